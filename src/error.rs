@@ -1,0 +1,116 @@
+//! The one error type of the library.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in volslice.
+///
+/// Each variant names the problem in words a user can act on. Foreign errors are wrapped, so
+/// `?` works on I/O, image and JSON results.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A parameter (a size, a sample distance, an angle, ...) is outside what the renderer accepts.
+    #[error("invalid parameter `{name}`: {reason}")]
+    InvalidParameter {
+        /// The parameter's name as the user knows it.
+        name: &'static str,
+        /// Why the value was refused.
+        reason: String,
+    },
+    /// A volume is malformed: wrong sample count, zero dims, bad spacing, non-finite data.
+    #[error("invalid volume: {0}")]
+    InvalidVolume(String),
+    /// A transfer function is malformed: unsorted points, values outside [0, 1], no points.
+    #[error("invalid transfer function: {0}")]
+    InvalidTransferFunction(String),
+    /// A volume file could not be parsed. `path` names the file, `reason` what is wrong with it.
+    #[error("cannot read volume {path}: {reason}", path = .path.display())]
+    VolumeFormat {
+        /// The file being read.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// No GPU adapter could be found.
+    #[error(
+        "no GPU adapter found ({0}). volslice needs a wgpu adapter: on a machine without a GPU install \
+         Mesa's CPU drivers (OpenGL through EGL: `libegl-mesa0 libgl1-mesa-dri`; Vulkan: \
+         `apt-get install mesa-vulkan-drivers`) and pick one with WGPU_BACKEND=gl or WGPU_BACKEND=vulkan"
+    )]
+    NoAdapter(String),
+    /// The device could not be created.
+    #[error("cannot create the GPU device: {0}")]
+    RequestDevice(#[from] wgpu::RequestDeviceError),
+    /// The scene asks for more than the device allows (a texture dimension, a feature, memory).
+    #[error("the device cannot do this: {what} needs {needed}, but the device allows {allowed}")]
+    DeviceLimit {
+        /// What needed the resource (e.g. "3D volume texture depth").
+        what: String,
+        /// What it needed.
+        needed: String,
+        /// What the device offers.
+        allowed: String,
+    },
+    /// A feature the request needs is missing on this adapter (e.g. blending into `rgba32float`).
+    #[error("the adapter lacks {feature}, which {needed_for} needs")]
+    MissingFeature {
+        /// The wgpu feature or capability.
+        feature: &'static str,
+        /// What needed it.
+        needed_for: String,
+    },
+    /// wgpu reported a validation or out-of-memory error inside an error scope.
+    #[error("GPU error during {during}: {message}")]
+    Gpu {
+        /// The operation that failed.
+        during: &'static str,
+        /// wgpu's message.
+        message: String,
+    },
+    /// Mapping a readback buffer failed.
+    #[error("GPU readback failed: {0}")]
+    Readback(String),
+    /// A method that is not implemented (yet).
+    #[error("method `{0}` is not implemented yet")]
+    NotImplemented(&'static str),
+    /// An I/O error.
+    #[error("I/O error on {path}: {source}", path = .path.display())]
+    Io {
+        /// The file involved.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Encoding or decoding an image failed.
+    #[error("image error: {0}")]
+    Image(#[from] image::ImageError),
+    /// JSON could not be parsed.
+    #[error("JSON error in {path}: {source}", path = .path.display())]
+    Json {
+        /// The file involved.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: serde_json::Error,
+    },
+}
+
+/// `Result` with [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    pub(crate) fn param(name: &'static str, reason: impl Into<String>) -> Self {
+        Error::InvalidParameter {
+            name,
+            reason: reason.into(),
+        }
+    }
+
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

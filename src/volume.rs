@@ -1,0 +1,292 @@
+//! The scalar volume: dims, spacing, samples in data units.
+//!
+//! Conventions (see `ARCHITECTURE.md`): the box is centred at the origin, its extent is
+//! `dims * spacing` from the outer edge of the first voxel to the outer edge of the last, and the
+//! centre of voxel `(i, j, k)` sits at `(i + 0.5, j + 0.5, k + 0.5) * spacing` from the box corner.
+//! Sampling is trilinear with clamp-to-edge, exactly like a GPU texture.
+
+use glam::DVec3;
+
+use crate::error::{Error, Result};
+
+/// The largest number of voxels a volume may have (4 Gi): larger requests are refused before any
+/// allocation, so a lying header cannot ask for terabytes.
+pub const MAX_VOXELS: u64 = 1 << 32;
+
+/// Scalar samples in their native type, x fastest, then y, then z.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum ScalarData {
+    /// Unsigned 8-bit samples.
+    U8(Vec<u8>),
+    /// Unsigned 16-bit samples.
+    U16(Vec<u16>),
+    /// Signed 16-bit samples (CT in Hounsfield units, for example).
+    I16(Vec<i16>),
+    /// 32-bit float samples.
+    F32(Vec<f32>),
+}
+
+/// The sample type of a [`ScalarData`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScalarType {
+    /// `u8`
+    U8,
+    /// `u16`
+    U16,
+    /// `i16`
+    I16,
+    /// `f32`
+    F32,
+}
+
+impl ScalarType {
+    /// Bytes per sample.
+    pub fn size(self) -> usize {
+        match self {
+            ScalarType::U8 => 1,
+            ScalarType::U16 | ScalarType::I16 => 2,
+            ScalarType::F32 => 4,
+        }
+    }
+}
+
+impl ScalarData {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        match self {
+            ScalarData::U8(v) => v.len(),
+            ScalarData::U16(v) => v.len(),
+            ScalarData::I16(v) => v.len(),
+            ScalarData::F32(v) => v.len(),
+        }
+    }
+
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The sample type.
+    pub fn scalar_type(&self) -> ScalarType {
+        match self {
+            ScalarData::U8(_) => ScalarType::U8,
+            ScalarData::U16(_) => ScalarType::U16,
+            ScalarData::I16(_) => ScalarType::I16,
+            ScalarData::F32(_) => ScalarType::F32,
+        }
+    }
+
+    /// Sample `i` in data units.
+    #[inline]
+    pub fn get(&self, i: usize) -> f64 {
+        match self {
+            ScalarData::U8(v) => f64::from(v[i]),
+            ScalarData::U16(v) => f64::from(v[i]),
+            ScalarData::I16(v) => f64::from(v[i]),
+            ScalarData::F32(v) => f64::from(v[i]),
+        }
+    }
+}
+
+/// A scalar volume on a regular grid with (possibly anisotropic) voxel spacing.
+#[derive(Clone, Debug)]
+pub struct Volume {
+    dims: [u32; 3],
+    spacing: DVec3,
+    data: ScalarData,
+    range: (f64, f64),
+}
+
+impl Volume {
+    /// A volume from its samples (x fastest), dims and spacing in world units.
+    ///
+    /// Fails when a dim is zero, the sample count does not match, the spacing is not finite and
+    /// positive, or a sample is NaN or infinite (volslice rejects non-finite data at load rather
+    /// than guessing what it should mean).
+    pub fn new(dims: [u32; 3], spacing: [f64; 3], data: ScalarData) -> Result<Volume> {
+        let n = checked_voxel_count(dims)?;
+        if data.len() as u64 != n {
+            return Err(Error::InvalidVolume(format!(
+                "dims {}x{}x{} need {n} samples, got {}",
+                dims[0],
+                dims[1],
+                dims[2],
+                data.len()
+            )));
+        }
+        for (axis, s) in spacing.iter().enumerate() {
+            if !(s.is_finite() && *s > 0.0) {
+                return Err(Error::InvalidVolume(format!(
+                    "spacing along {} is {s}; it must be finite and positive",
+                    ["x", "y", "z"][axis]
+                )));
+            }
+        }
+        let range = value_range(&data)?;
+        Ok(Volume {
+            dims,
+            spacing: DVec3::from_array(spacing),
+            data,
+            range,
+        })
+    }
+
+    /// Voxels along x, y, z.
+    pub fn dims(&self) -> [u32; 3] {
+        self.dims
+    }
+
+    /// Voxel spacing in world units.
+    pub fn spacing(&self) -> DVec3 {
+        self.spacing
+    }
+
+    /// The samples.
+    pub fn data(&self) -> &ScalarData {
+        &self.data
+    }
+
+    /// Smallest and largest sample value, in data units.
+    pub fn value_range(&self) -> (f64, f64) {
+        self.range
+    }
+
+    /// Number of voxels.
+    pub fn voxel_count(&self) -> usize {
+        self.data.len()
+    }
+
+    /// Box extent in world units: `dims * spacing`.
+    pub fn extent(&self) -> DVec3 {
+        DVec3::new(
+            f64::from(self.dims[0]),
+            f64::from(self.dims[1]),
+            f64::from(self.dims[2]),
+        ) * self.spacing
+    }
+
+    /// Box corner with the smallest coordinates (`-extent / 2`).
+    pub fn box_min(&self) -> DVec3 {
+        -0.5 * self.extent()
+    }
+
+    /// Box corner with the largest coordinates (`extent / 2`).
+    pub fn box_max(&self) -> DVec3 {
+        0.5 * self.extent()
+    }
+
+    /// Radius of the sphere around the box (half its diagonal).
+    pub fn bounding_radius(&self) -> f64 {
+        0.5 * self.extent().length()
+    }
+
+    /// Smallest voxel spacing.
+    pub fn min_spacing(&self) -> f64 {
+        self.spacing.min_element()
+    }
+
+    /// The sample at voxel `(i, j, k)`, in data units.
+    #[inline]
+    pub fn voxel(&self, i: u32, j: u32, k: u32) -> f64 {
+        let [nx, ny, _] = self.dims;
+        self.data
+            .get(i as usize + nx as usize * (j as usize + ny as usize * k as usize))
+    }
+
+    /// Trilinear sample at a world position, clamp-to-edge (the texture convention).
+    pub fn sample(&self, p: DVec3) -> f64 {
+        // Continuous voxel coordinate whose integer values are voxel centres.
+        let g = (p - self.box_min()) / self.spacing - DVec3::splat(0.5);
+        let mut i0 = [0u32; 3];
+        let mut i1 = [0u32; 3];
+        let mut f = [0f64; 3];
+        for a in 0..3 {
+            let max = f64::from(self.dims[a] - 1);
+            let c = g[a].clamp(0.0, max);
+            let fl = c.floor();
+            i0[a] = fl as u32;
+            i1[a] = (i0[a] + 1).min(self.dims[a] - 1);
+            f[a] = c - fl;
+        }
+        let v = |x: u32, y: u32, z: u32| self.voxel(x, y, z);
+        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        let c00 = lerp(v(i0[0], i0[1], i0[2]), v(i1[0], i0[1], i0[2]), f[0]);
+        let c10 = lerp(v(i0[0], i1[1], i0[2]), v(i1[0], i1[1], i0[2]), f[0]);
+        let c01 = lerp(v(i0[0], i0[1], i1[2]), v(i1[0], i0[1], i1[2]), f[0]);
+        let c11 = lerp(v(i0[0], i1[1], i1[2]), v(i1[0], i1[1], i1[2]), f[0]);
+        lerp(lerp(c00, c10, f[1]), lerp(c01, c11, f[1]), f[2])
+    }
+
+    /// Gradient of the trilinear field by central differences one voxel apart along each
+    /// axis, in data units per world unit.
+    pub fn gradient(&self, p: DVec3) -> DVec3 {
+        let h = self.spacing;
+        DVec3::new(
+            self.sample(p + DVec3::X * h.x) - self.sample(p - DVec3::X * h.x),
+            self.sample(p + DVec3::Y * h.y) - self.sample(p - DVec3::Y * h.y),
+            self.sample(p + DVec3::Z * h.z) - self.sample(p - DVec3::Z * h.z),
+        ) / (2.0 * h)
+    }
+
+    /// The samples mapped to `[0, 1]` over the value range, as f32 (what GPU textures hold).
+    /// A constant volume maps to 0.
+    pub fn normalized_f32(&self) -> Vec<f32> {
+        let (lo, hi) = self.range;
+        let scale = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
+        (0..self.data.len())
+            .map(|i| ((self.data.get(i) - lo) * scale) as f32)
+            .collect()
+    }
+}
+
+/// `dims[0] * dims[1] * dims[2]`, refusing zero and absurd sizes before anything is allocated.
+pub fn checked_voxel_count(dims: [u32; 3]) -> Result<u64> {
+    if dims.contains(&0) {
+        return Err(Error::InvalidVolume(format!(
+            "dims {}x{}x{} contain a zero",
+            dims[0], dims[1], dims[2]
+        )));
+    }
+    let n = u64::from(dims[0]) * u64::from(dims[1]) * u64::from(dims[2]);
+    if n > MAX_VOXELS {
+        return Err(Error::InvalidVolume(format!(
+            "dims {}x{}x{} ask for {n} voxels, more than the {MAX_VOXELS} volslice accepts",
+            dims[0], dims[1], dims[2]
+        )));
+    }
+    Ok(n)
+}
+
+fn value_range(data: &ScalarData) -> Result<(f64, f64)> {
+    fn minmax<T: Copy + PartialOrd + Into<f64>>(v: &[T]) -> (f64, f64) {
+        let mut lo = v[0];
+        let mut hi = v[0];
+        for &x in v {
+            if x < lo {
+                lo = x;
+            }
+            if x > hi {
+                hi = x;
+            }
+        }
+        (lo.into(), hi.into())
+    }
+    if data.is_empty() {
+        return Err(Error::InvalidVolume("no samples".into()));
+    }
+    Ok(match data {
+        ScalarData::U8(v) => minmax(v),
+        ScalarData::U16(v) => minmax(v),
+        ScalarData::I16(v) => minmax(v),
+        ScalarData::F32(v) => {
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(Error::InvalidVolume(format!(
+                    "sample {i} is {}; volslice rejects NaN and infinite data",
+                    v[i]
+                )));
+            }
+            minmax(v)
+        }
+    })
+}
