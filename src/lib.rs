@@ -1,10 +1,39 @@
 //! volslice: texture-slicing direct volume rendering on wgpu, measured against a ray-cast
 //! reference.
+//!
+//! # From the top
+//!
+//! A [`Scene`] holds a [`Volume`] (scalar samples with anisotropic spacing), a
+//! [`TransferFunction`] (scalar to colour and opacity), a [`Camera`] and an optional headlight.
+//! Every rendering method implements [`Renderer`]: give it the scene and a [`FrameSpec`] (image
+//! size, sample distance) and it returns a [`Frame`], an [`Image`] of linear premultiplied RGBA
+//! plus what it measured. GPU methods run on a [`gpu::GpuContext`].
+//!
+//! Conventions (also in `ARCHITECTURE.md`): the volume box is centred at the origin with extent
+//! `dims * spacing`; voxel centres sit at `(i + 0.5) * spacing` from the box corner; sampling
+//! is trilinear, clamp-to-edge. Azimuth rotates about +Y, elevation tilts toward +Y; azimuth 0,
+//! elevation 0 looks from +Z toward -Z. A transfer-function opacity is the opacity of a
+//! segment of length `opacity_unit_distance`; other lengths go through
+//! `a' = 1 - (1 - a)^(dt'/dt)` ([`optics::correct_opacity`]).
 
+pub mod camera;
 pub mod error;
+pub mod gpu;
 pub mod image;
+pub mod io;
+pub mod optics;
+pub mod output;
+pub mod render;
+pub mod scene;
+pub mod shaders;
+pub mod transfer;
 pub mod volume;
 
+pub use camera::{Camera, CameraFrame, Projection, Ray};
 pub use error::{Error, Result};
 pub use image::Image;
+pub use optics::Light;
+pub use render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+pub use scene::Scene;
+pub use transfer::{ControlPoint, TransferFunction};
 pub use volume::{ScalarData, ScalarType, Volume};

@@ -1,0 +1,90 @@
+// Shared WGSL for every volslice renderer. `src/shaders.rs` prepends this file to each
+// method's shader; what the naga test validates is exactly what gets compiled.
+//
+// Bind group 0 is the same for every renderer: the scene uniforms and the transfer function.
+// Method-specific resources live in group 1.
+
+// Keep in sync with `gpu::SceneUniforms` in src/gpu/resources.rs.
+struct Scene {
+    view_proj: mat4x4<f32>,
+    inv_view_proj: mat4x4<f32>,
+    // xyz: eye position; w: 1 for perspective, 0 for orthographic.
+    eye: vec4<f32>,
+    // xyz: unit view direction; w: near-plane distance.
+    forward: vec4<f32>,
+    // xyz: box corner with the smallest coordinates; w: far-plane distance.
+    box_min: vec4<f32>,
+    // xyz: box corner with the largest coordinates; w: sample distance in world units.
+    box_max: vec4<f32>,
+    // xyz: voxel spacing; w: opacity unit distance (for reference only, the LUT has extinction).
+    spacing: vec4<f32>,
+    // xyz: voxel counts; w: number of transfer-function LUT entries.
+    dims: vec4<f32>,
+    // ambient, diffuse, specular, shininess of the headlight.
+    light: vec4<f32>,
+    // x: 1 when shading is on; y: gradient length (normalised value per world unit) below
+    // which a sample counts as unshaded; z, w: viewport width and height in pixels.
+    params: vec4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> scene: Scene;
+// Entry i holds linear RGB and extinction per world unit at normalised value i / (n - 1).
+// Read with textureLoad and interpolated by hand: Rgba32Float is not filterable everywhere.
+@group(0) @binding(1) var tf_lut: texture_2d<f32>;
+
+// Colour (rgb) and extinction (a) at a normalised scalar in [0, 1].
+fn tf_lookup(v: f32) -> vec4<f32> {
+    let n = scene.dims.w;
+    let x = clamp(v, 0.0, 1.0) * (n - 1.0);
+    let i0 = min(u32(floor(x)), u32(n) - 1u);
+    let i1 = min(i0 + 1u, u32(n) - 1u);
+    let f = x - f32(i0);
+    let a = textureLoad(tf_lut, vec2<u32>(i0, 0u), 0);
+    let b = textureLoad(tf_lut, vec2<u32>(i1, 0u), 0);
+    return mix(a, b, f);
+}
+
+// Opacity of a segment of length dt with extinction sigma: -expm1(-sigma dt) in a form that
+// keeps tiny contributions (WGSL has no expm1). Twin of `optics::segment_opacity_f32`.
+fn opacity_from_extinction(sigma: f32, dt: f32) -> f32 {
+    let x = max(sigma * dt, 0.0);
+    // sigma = inf and dt = 0 give NaN; no segment means no opacity.
+    if (!(x >= 0.0)) {
+        return 0.0;
+    }
+    if (x < 0.125) {
+        return x * (1.0 - x / 2.0 * (1.0 - x / 3.0 * (1.0 - x / 4.0 * (1.0 - x / 5.0))));
+    }
+    return 1.0 - exp(-x);
+}
+
+// Entry and exit distances of the ray o + t d through the box; empty when t.x > t.y.
+fn ray_box(o: vec3<f32>, d: vec3<f32>, bmin: vec3<f32>, bmax: vec3<f32>) -> vec2<f32> {
+    let inv = 1.0 / d;
+    let t0 = (bmin - o) * inv;
+    let t1 = (bmax - o) * inv;
+    let lo = min(t0, t1);
+    let hi = max(t0, t1);
+    return vec2<f32>(max(max(lo.x, lo.y), lo.z), min(min(hi.x, hi.y), hi.z));
+}
+
+// World position to texture coordinates: the box spans [0, 1] edge to edge, so voxel centres
+// sit at (i + 0.5) / n, the texture convention.
+fn world_to_tex(p: vec3<f32>) -> vec3<f32> {
+    return (p - scene.box_min.xyz) / (scene.box_max.xyz - scene.box_min.xyz);
+}
+
+// Blinn-Phong headlight, two-sided. grad is the scalar gradient, to_eye a unit vector. Twin
+// of `optics::Light::shade`.
+fn shade(c: vec3<f32>, grad: vec3<f32>, to_eye: vec3<f32>) -> vec3<f32> {
+    if (scene.params.x < 0.5) {
+        return c;
+    }
+    let len = length(grad);
+    var ndotl = 1.0;
+    if (len > scene.params.y) {
+        ndotl = abs(dot(grad, to_eye)) / len;
+    }
+    let spec = scene.light.z * pow(ndotl, scene.light.w);
+    return c * (scene.light.x + scene.light.y * ndotl) + vec3<f32>(spec);
+}

@@ -1,0 +1,295 @@
+//! The orbit camera shared by every renderer, CPU and GPU.
+//!
+//! Azimuth rotates about +Y, elevation tilts toward +Y; azimuth 0 and elevation 0 put the eye on
+//! the +Z side looking toward -Z, with +Y up. Positive azimuth moves the eye toward +X.
+
+use glam::{DMat4, DVec3, DVec4};
+
+use crate::error::{Error, Result};
+
+/// Projection of a [`Camera`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// Parallel projection. `height` is the visible height in world units; `None` fits the
+    /// volume's bounding sphere.
+    Orthographic {
+        /// Visible height in world units.
+        height: Option<f64>,
+    },
+    /// Perspective projection with a vertical field of view in degrees.
+    Perspective {
+        /// Vertical field of view in degrees, in `(0, 180)`.
+        fov_y_deg: f64,
+    },
+}
+
+/// An orbit camera looking at `target` (by default the volume centre, the origin).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Rotation about +Y in degrees.
+    pub azimuth_deg: f64,
+    /// Tilt toward +Y in degrees, in `[-90, 90]`.
+    pub elevation_deg: f64,
+    /// Eye distance from the target in world units; `None` fits the volume in view.
+    pub distance: Option<f64>,
+    /// The projection.
+    pub projection: Projection,
+    /// The point looked at.
+    pub target: DVec3,
+    /// Near-plane distance in world units; `None` is a thousandth of the volume's bounding
+    /// radius. Rays start at the near plane, so a camera inside the volume sees its inside.
+    pub near: Option<f64>,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera {
+            azimuth_deg: 30.0,
+            elevation_deg: 20.0,
+            distance: None,
+            projection: Projection::Orthographic { height: None },
+            target: DVec3::ZERO,
+            near: None,
+        }
+    }
+}
+
+/// A primary ray: `origin + t * dir` for `t >= 0`, `origin` on the near plane, `dir` unit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Start on the near plane.
+    pub origin: DVec3,
+    /// Unit direction.
+    pub dir: DVec3,
+}
+
+/// A camera resolved for one volume and one image size: every matrix and vector a renderer
+/// needs, in f64. GPU renderers cast these to f32.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraFrame {
+    /// Eye position.
+    pub eye: DVec3,
+    /// Unit viewing direction (eye toward target).
+    pub forward: DVec3,
+    /// Unit right vector of the image plane.
+    pub right: DVec3,
+    /// Unit up vector of the image plane.
+    pub up: DVec3,
+    /// World to view (right-handed, looking down -Z).
+    pub view: DMat4,
+    /// View to clip, depth in `[0, 1]` (wgpu's convention).
+    pub proj: DMat4,
+    /// `proj * view`.
+    pub view_proj: DMat4,
+    /// Inverse of `view_proj`.
+    pub inv_view_proj: DMat4,
+    /// Near plane distance.
+    pub near: f64,
+    /// Far plane distance.
+    pub far: f64,
+    /// True for perspective.
+    pub perspective: bool,
+    /// Half the visible height at distance 1 (perspective: `tan(fov/2)`) or in world units
+    /// (orthographic).
+    pub half_height: f64,
+    /// Width over height.
+    pub aspect: f64,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+}
+
+impl Camera {
+    /// An orthographic orbit camera fitted to the volume.
+    pub fn orbit(azimuth_deg: f64, elevation_deg: f64) -> Camera {
+        Camera {
+            azimuth_deg,
+            elevation_deg,
+            ..Camera::default()
+        }
+    }
+
+    /// Returns the camera with a perspective projection.
+    pub fn with_perspective(mut self, fov_y_deg: f64) -> Camera {
+        self.projection = Projection::Perspective { fov_y_deg };
+        self
+    }
+
+    /// Returns the camera at a fixed distance.
+    pub fn with_distance(mut self, distance: f64) -> Camera {
+        self.distance = Some(distance);
+        self
+    }
+
+    /// Unit viewing direction (from the eye toward the target).
+    pub fn forward(&self) -> DVec3 {
+        let (az, el) = (self.azimuth_deg.to_radians(), self.elevation_deg.to_radians());
+        -DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos())
+    }
+
+    /// Resolves the camera for a volume of bounding radius `radius` and an image size.
+    pub fn frame(&self, radius: f64, width: u32, height: u32) -> Result<CameraFrame> {
+        if width == 0 || height == 0 {
+            return Err(Error::param("size", format!("{width}x{height} has a zero side")));
+        }
+        for (name, v) in [("azimuth", self.azimuth_deg), ("elevation", self.elevation_deg)] {
+            if !v.is_finite() {
+                return Err(Error::param(name, format!("{v} is not finite")));
+            }
+        }
+        if !(-90.0..=90.0).contains(&self.elevation_deg) {
+            return Err(Error::param(
+                "elevation",
+                format!("{} is outside [-90, 90] degrees", self.elevation_deg),
+            ));
+        }
+        if !self.target.is_finite() {
+            return Err(Error::param("target", "not finite"));
+        }
+        let aspect = f64::from(width) / f64::from(height);
+        let az = self.azimuth_deg.to_radians();
+        let forward = self.forward();
+        // Derived from the angles rather than cross(forward, Y), so elevation +-90 is fine.
+        let right = DVec3::new(az.cos(), 0.0, -az.sin());
+        let up = right.cross(forward).normalize();
+        let (perspective, half_height, fit_distance) = match self.projection {
+            Projection::Perspective { fov_y_deg } => {
+                if !(fov_y_deg > 0.0 && fov_y_deg < 180.0) {
+                    return Err(Error::param(
+                        "fov",
+                        format!("{fov_y_deg} degrees is outside (0, 180)"),
+                    ));
+                }
+                let half = (0.5 * fov_y_deg.to_radians()).tan();
+                let half_min = half * aspect.min(1.0);
+                // The bounding sphere touches the narrower side of the frustum.
+                let d = radius * (1.0 + half_min * half_min).sqrt() / half_min;
+                (true, half, d)
+            }
+            Projection::Orthographic { height } => {
+                let h = height.unwrap_or(2.0 * radius / aspect.min(1.0));
+                if !(h.is_finite() && h > 0.0) {
+                    return Err(Error::param("ortho height", format!("{h} must be positive")));
+                }
+                (false, 0.5 * h, 2.0 * radius)
+            }
+        };
+        let distance = self.distance.unwrap_or(fit_distance);
+        if !(distance.is_finite() && distance >= 0.0) {
+            return Err(Error::param("distance", format!("{distance} must be >= 0")));
+        }
+        let near = self.near.unwrap_or(1e-3 * radius);
+        if !(near.is_finite() && near > 0.0) {
+            return Err(Error::param("near", format!("{near} must be positive")));
+        }
+        let eye = self.target - forward * distance;
+        let far = (distance + 2.0 * radius).max(near * 2.0);
+        let view = DMat4::look_to_rh(eye, forward, up);
+        let proj = if perspective {
+            DMat4::perspective_rh(2.0 * half_height.atan(), aspect, near, far)
+        } else {
+            let hw = half_height * aspect;
+            DMat4::orthographic_rh(-hw, hw, -half_height, half_height, near, far)
+        };
+        let view_proj = proj * view;
+        Ok(CameraFrame {
+            eye,
+            forward,
+            right,
+            up,
+            view,
+            proj,
+            view_proj,
+            inv_view_proj: view_proj.inverse(),
+            near,
+            far,
+            perspective,
+            half_height,
+            aspect,
+            width,
+            height,
+        })
+    }
+}
+
+impl CameraFrame {
+    /// The ray through a point of the image given in pixels (`(0, 0)` the top-left corner,
+    /// `(x + 0.5, y + 0.5)` the centre of pixel `(x, y)`). It starts on the near plane.
+    pub fn ray(&self, px: f64, py: f64) -> Ray {
+        let nx = 2.0 * px / f64::from(self.width) - 1.0;
+        let ny = 1.0 - 2.0 * py / f64::from(self.height);
+        self.ray_ndc(nx, ny)
+    }
+
+    /// The ray through normalized device coordinates `(nx, ny)` in `[-1, 1]`, y up.
+    pub fn ray_ndc(&self, nx: f64, ny: f64) -> Ray {
+        let sx = nx * self.half_height * self.aspect;
+        let sy = ny * self.half_height;
+        if self.perspective {
+            let d = (self.forward + self.right * sx + self.up * sy).normalize();
+            // The near plane is at distance `near` along forward.
+            let t = self.near / d.dot(self.forward);
+            Ray {
+                origin: self.eye + d * t,
+                dir: d,
+            }
+        } else {
+            Ray {
+                origin: self.eye + self.right * sx + self.up * sy + self.forward * self.near,
+                dir: self.forward,
+            }
+        }
+    }
+
+    /// Projects a world point to pixel coordinates and depth in `[0, 1]`.
+    pub fn project(&self, p: DVec3) -> DVec3 {
+        let c = self.view_proj * DVec4::new(p.x, p.y, p.z, 1.0);
+        let n = c.truncate() / c.w;
+        DVec3::new(
+            (n.x + 1.0) * 0.5 * f64::from(self.width),
+            (1.0 - n.y) * 0.5 * f64::from(self.height),
+            n.z,
+        )
+    }
+
+    /// Direction that decides slice orientation: `forward` under both projections.
+    pub fn view_dir(&self) -> DVec3 {
+        self.forward
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conventions() {
+        let f = Camera::orbit(0.0, 0.0).frame(1.0, 4, 4).unwrap();
+        assert!((f.eye.normalize() - DVec3::Z).length() < 1e-12);
+        assert!((f.forward + DVec3::Z).length() < 1e-12);
+        assert!((f.up - DVec3::Y).length() < 1e-12);
+        let f = Camera::orbit(90.0, 0.0).frame(1.0, 4, 4).unwrap();
+        assert!((f.eye.normalize() - DVec3::X).length() < 1e-12);
+        let f = Camera::orbit(0.0, 90.0).frame(1.0, 4, 4).unwrap();
+        assert!((f.eye.normalize() - DVec3::Y).length() < 1e-12);
+        assert!(f.up.is_finite());
+    }
+
+    #[test]
+    fn rays_match_matrices() {
+        for cam in [
+            Camera::orbit(33.0, -17.0),
+            Camera::orbit(-120.0, 60.0).with_perspective(50.0),
+        ] {
+            let f = cam.frame(2.0, 64, 48).unwrap();
+            for (px, py) in [(0.5, 0.5), (31.5, 20.5), (63.5, 47.5)] {
+                let r = f.ray(px, py);
+                let p = f.project(r.origin + r.dir * 1.3);
+                assert!((p.x - px).abs() < 1e-9 && (p.y - py).abs() < 1e-9, "{p:?}");
+                let o = f.project(r.origin);
+                assert!(o.z.abs() < 1e-9, "origin on the near plane: {o:?}");
+            }
+        }
+    }
+}

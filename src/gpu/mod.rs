@@ -1,0 +1,255 @@
+//! Headless GPU context, offscreen targets, readback and the resources every GPU renderer shares.
+
+mod resources;
+mod target;
+mod timer;
+
+pub use resources::{GpuTransferFunction, GpuVolume, VolumeFormat};
+pub use target::{Target, TargetFormat};
+pub use timer::{FrameTiming, GpuTimer};
+pub use resources::{scene_bind_group_layout, SceneUniforms, LUT_SIZE};
+
+use std::sync::Arc;
+
+use crate::error::{Error, Result};
+
+/// Optional features volslice uses when the adapter has them.
+pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::FLOAT32_FILTERABLE
+    .union(wgpu::Features::FLOAT32_BLENDABLE)
+    .union(wgpu::Features::TIMESTAMP_QUERY)
+    .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
+
+/// How to pick an adapter.
+#[derive(Clone, Debug, Default)]
+pub struct ContextOptions {
+    /// Backends to consider; `None` honours `WGPU_BACKEND` and otherwise tries all.
+    pub backends: Option<wgpu::Backends>,
+    /// Adapter name substring (case-insensitive); `None` honours `WGPU_ADAPTER_NAME`.
+    pub adapter_name: Option<String>,
+    /// Turn on wgpu's validation and debug flags (on by default in debug builds).
+    pub validation: Option<bool>,
+}
+
+/// A wgpu device with what volslice learned about it.
+///
+/// ```no_run
+/// # fn main() -> volslice::Result<()> {
+/// let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
+/// println!("{}", ctx.describe());
+/// # Ok(()) }
+/// ```
+#[derive(Clone)]
+pub struct GpuContext {
+    inner: Arc<Inner>,
+}
+
+struct Inner {
+    _instance: wgpu::Instance,
+    adapter: wgpu::Adapter,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+}
+
+impl std::fmt::Debug for GpuContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuContext")
+            .field("adapter", &self.inner.info.name)
+            .field("backend", &self.inner.info.backend)
+            .finish()
+    }
+}
+
+impl GpuContext {
+    /// Creates a headless context: picks an adapter, requests the optional features it offers
+    /// and all of its limits (volumes may need more than the defaults, e.g. > 256 array layers).
+    pub fn new(options: &ContextOptions) -> Result<GpuContext> {
+        pollster::block_on(Self::new_async(options))
+    }
+
+    /// The async form of [`GpuContext::new`].
+    pub async fn new_async(options: &ContextOptions) -> Result<GpuContext> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
+        if let Some(b) = options.backends {
+            desc.backends = b;
+        }
+        let validation = options.validation.unwrap_or(cfg!(debug_assertions));
+        if validation {
+            desc.flags |= wgpu::InstanceFlags::VALIDATION;
+        }
+        let backends = desc.backends;
+        let instance = wgpu::Instance::new(desc);
+        let wanted_name = options
+            .adapter_name
+            .clone()
+            .or_else(|| std::env::var("WGPU_ADAPTER_NAME").ok())
+            .map(|s| s.to_lowercase());
+        let adapter = match &wanted_name {
+            Some(name) => {
+                let adapters = instance.enumerate_adapters(backends).await;
+                let names: Vec<String> = adapters
+                    .iter()
+                    .map(|a| {
+                        let i = a.get_info();
+                        format!("{} ({:?})", i.name, i.backend)
+                    })
+                    .collect();
+                adapters
+                    .into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(name))
+                    .ok_or_else(|| {
+                        Error::NoAdapter(format!(
+                            "none matches WGPU_ADAPTER_NAME={name:?}; found {names:?}"
+                        ))
+                    })?
+            }
+            None => instance
+                .request_adapter(&wgpu::RequestAdapterOptions::default())
+                .await
+                .map_err(|e| Error::NoAdapter(format!("backends {backends:?}: {e}")))?,
+        };
+        let info = adapter.get_info();
+        let features = adapter.features() & OPTIONAL_FEATURES;
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("volslice"),
+                required_features: features,
+                required_limits: limits,
+                ..Default::default()
+            })
+            .await?;
+        // Errors outside an error scope are bugs in volslice; log them rather than abort, the
+        // scoped call that follows will also see the broken state.
+        device.on_uncaptured_error(Arc::new(|e| log::error!("uncaptured wgpu error: {e}")));
+        Ok(GpuContext {
+            inner: Arc::new(Inner {
+                _instance: instance,
+                adapter,
+                device,
+                queue,
+                info,
+            }),
+        })
+    }
+
+    /// The device.
+    pub fn device(&self) -> &wgpu::Device {
+        &self.inner.device
+    }
+
+    /// The queue.
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.inner.queue
+    }
+
+    /// The adapter.
+    pub fn adapter(&self) -> &wgpu::Adapter {
+        &self.inner.adapter
+    }
+
+    /// Adapter name, backend, device type.
+    pub fn info(&self) -> &wgpu::AdapterInfo {
+        &self.inner.info
+    }
+
+    /// The features the device was created with.
+    pub fn features(&self) -> wgpu::Features {
+        self.inner.device.features()
+    }
+
+    /// The limits the device was created with.
+    pub fn limits(&self) -> wgpu::Limits {
+        self.inner.device.limits()
+    }
+
+    /// True when the device has all of `f`.
+    pub fn has(&self, f: wgpu::Features) -> bool {
+        self.features().contains(f)
+    }
+
+    /// One paragraph about the adapter and what it can do, for logs and reports.
+    pub fn describe(&self) -> String {
+        let i = &self.inner.info;
+        let l = self.limits();
+        let yes = |f| if self.has(f) { "yes" } else { "no" };
+        format!(
+            "{} ({:?}, {:?}, driver {} {}); max 3D texture {}, 2D {}, array layers {}; \
+             float32 filterable: {}, float32 blendable: {}, timestamps: {}",
+            i.name,
+            i.backend,
+            i.device_type,
+            i.driver,
+            i.driver_info,
+            l.max_texture_dimension_3d,
+            l.max_texture_dimension_2d,
+            l.max_texture_array_layers,
+            yes(wgpu::Features::FLOAT32_FILTERABLE),
+            yes(wgpu::Features::FLOAT32_BLENDABLE),
+            yes(wgpu::Features::TIMESTAMP_QUERY),
+        )
+    }
+
+    /// Runs `f` inside validation and out-of-memory error scopes and turns any error wgpu
+    /// reports into [`Error::Gpu`].
+    pub fn scoped<T>(&self, during: &'static str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+        let device = &self.inner.device;
+        let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = f();
+        let v = pollster::block_on(validation.pop());
+        let o = pollster::block_on(oom.pop());
+        if let Some(e) = v.or(o) {
+            return Err(Error::Gpu {
+                during,
+                message: e.to_string(),
+            });
+        }
+        out
+    }
+
+    /// Blocks until the GPU has finished all submitted work.
+    pub fn wait(&self) -> Result<()> {
+        self.inner
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| Error::Gpu {
+                during: "waiting for the GPU",
+                message: e.to_string(),
+            })
+    }
+
+    /// Checks that a 3D texture of `dims` fits the device.
+    pub fn check_3d(&self, what: &str, dims: [u32; 3]) -> Result<()> {
+        let max = self.limits().max_texture_dimension_3d;
+        if dims.iter().any(|&d| d > max) {
+            return Err(Error::DeviceLimit {
+                what: what.to_string(),
+                needed: format!("{}x{}x{}", dims[0], dims[1], dims[2]),
+                allowed: format!("max_texture_dimension_3d = {max}"),
+            });
+        }
+        Ok(())
+    }
+
+    /// Checks that a 2D texture array of `width x height x layers` fits the device.
+    pub fn check_2d_array(&self, what: &str, width: u32, height: u32, layers: u32) -> Result<()> {
+        let l = self.limits();
+        if width > l.max_texture_dimension_2d || height > l.max_texture_dimension_2d {
+            return Err(Error::DeviceLimit {
+                what: what.to_string(),
+                needed: format!("{width}x{height}"),
+                allowed: format!("max_texture_dimension_2d = {}", l.max_texture_dimension_2d),
+            });
+        }
+        if layers > l.max_texture_array_layers {
+            return Err(Error::DeviceLimit {
+                what: what.to_string(),
+                needed: format!("{layers} layers"),
+                allowed: format!("max_texture_array_layers = {}", l.max_texture_array_layers),
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,360 @@
+//! GPU resources shared by the renderers: the scene uniforms, the volume as a 3D texture and
+//! the transfer function as a lookup table. Each is built once and re-uploaded only when what
+//! it mirrors changes.
+
+use crate::camera::CameraFrame;
+use crate::error::Result;
+use crate::gpu::GpuContext;
+use crate::scene::Scene;
+use crate::transfer::TransferFunction;
+use crate::volume::{ScalarData, Volume};
+
+/// Number of transfer-function LUT entries.
+pub const LUT_SIZE: u32 = 4096;
+
+/// Mirrors `struct Scene` in `shaders/common.wgsl`; keep the two in sync.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SceneUniforms {
+    /// World to clip.
+    pub view_proj: [[f32; 4]; 4],
+    /// Clip to world.
+    pub inv_view_proj: [[f32; 4]; 4],
+    /// Eye; w = 1 for perspective.
+    pub eye: [f32; 4],
+    /// View direction; w = near distance.
+    pub forward: [f32; 4],
+    /// Box minimum; w = far distance.
+    pub box_min: [f32; 4],
+    /// Box maximum; w = sample distance.
+    pub box_max: [f32; 4],
+    /// Spacing; w = opacity unit distance.
+    pub spacing: [f32; 4],
+    /// Dims; w = LUT size.
+    pub dims: [f32; 4],
+    /// Ambient, diffuse, specular, shininess.
+    pub light: [f32; 4],
+    /// Shading flag, gradient threshold, viewport width, height.
+    pub params: [f32; 4],
+}
+
+impl SceneUniforms {
+    /// The uniforms for a scene seen through a resolved camera at a sample distance.
+    pub fn new(scene: &Scene, cam: &CameraFrame, sample_distance: f64) -> SceneUniforms {
+        let v = scene.volume();
+        let (lo, hi) = v.value_range();
+        let m = |m: glam::DMat4| m.as_mat4().to_cols_array_2d();
+        let v4 = |a: glam::DVec3, w: f64| [a.x as f32, a.y as f32, a.z as f32, w as f32];
+        let dims = v.dims();
+        let light = scene.light();
+        // Gradient threshold in normalised units per world unit, matching the reference's
+        // threshold in data units per world unit (optics::MIN_GRADIENT scaled by the range).
+        let grad_threshold = if hi > lo {
+            crate::optics::MIN_GRADIENT / v.min_spacing()
+        } else {
+            0.0
+        };
+        SceneUniforms {
+            view_proj: m(cam.view_proj),
+            inv_view_proj: m(cam.inv_view_proj),
+            eye: v4(cam.eye, if cam.perspective { 1.0 } else { 0.0 }),
+            forward: v4(cam.forward, cam.near),
+            box_min: v4(v.box_min(), cam.far),
+            box_max: v4(v.box_max(), sample_distance),
+            spacing: v4(v.spacing(), scene.opacity_unit_distance()),
+            dims: [
+                dims[0] as f32,
+                dims[1] as f32,
+                dims[2] as f32,
+                LUT_SIZE as f32,
+            ],
+            light: light.map_or([0.0; 4], |l| {
+                [
+                    l.ambient as f32,
+                    l.diffuse as f32,
+                    l.specular as f32,
+                    l.shininess as f32,
+                ]
+            }),
+            params: [
+                if light.is_some() { 1.0 } else { 0.0 },
+                grad_threshold as f32,
+                cam.width as f32,
+                cam.height as f32,
+            ],
+        }
+    }
+}
+
+/// How the volume is stored on the GPU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VolumeFormat {
+    /// 32-bit float, exact for every input type; needs `FLOAT32_FILTERABLE` for trilinear.
+    R32Float,
+    /// 16-bit float: 11-bit mantissa, about 5e-4 relative error on normalised values.
+    R16Float,
+    /// 8-bit unsigned normalised: exact for u8 data.
+    R8Unorm,
+}
+
+impl VolumeFormat {
+    /// The most accurate filterable format for this volume on this device.
+    pub fn best(ctx: &GpuContext, volume: &Volume) -> VolumeFormat {
+        if ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
+            VolumeFormat::R32Float
+        } else if matches!(volume.data(), ScalarData::U8(_)) {
+            VolumeFormat::R8Unorm
+        } else {
+            VolumeFormat::R16Float
+        }
+    }
+
+    /// The wgpu format.
+    pub fn wgpu(self) -> wgpu::TextureFormat {
+        match self {
+            VolumeFormat::R32Float => wgpu::TextureFormat::R32Float,
+            VolumeFormat::R16Float => wgpu::TextureFormat::R16Float,
+            VolumeFormat::R8Unorm => wgpu::TextureFormat::R8Unorm,
+        }
+    }
+
+    /// Bytes per voxel.
+    pub fn bytes(self) -> u64 {
+        match self {
+            VolumeFormat::R32Float => 4,
+            VolumeFormat::R16Float => 2,
+            VolumeFormat::R8Unorm => 1,
+        }
+    }
+
+    /// The normalised samples encoded for this format.
+    pub fn encode(self, volume: &Volume) -> Vec<u8> {
+        match (self, volume.data()) {
+            // u8 data with range [lo, hi] is not exactly (v - lo) / (hi - lo) in unorm8 unless
+            // lo = 0 and hi = 255; encode the normalised value, rounding to the nearest code.
+            (VolumeFormat::R8Unorm, _) => volume
+                .normalized_f32()
+                .iter()
+                .map(|&x| (x * 255.0).round() as u8)
+                .collect(),
+            (VolumeFormat::R16Float, _) => volume
+                .normalized_f32()
+                .iter()
+                .flat_map(|&x| half::f16::from_f32(x).to_le_bytes())
+                .collect(),
+            (VolumeFormat::R32Float, _) => bytemuck::cast_slice(&volume.normalized_f32()).to_vec(),
+        }
+    }
+}
+
+/// The volume as a 3D texture of normalised values (`(v - lo) / (hi - lo)`), trilinear,
+/// clamp-to-edge.
+#[derive(Debug)]
+pub struct GpuVolume {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+    format: VolumeFormat,
+    dims: [u32; 3],
+}
+
+impl GpuVolume {
+    /// Uploads a volume. Fails with a clear error when it exceeds the device's 3D limit.
+    pub fn new(ctx: &GpuContext, volume: &Volume, format: VolumeFormat) -> Result<GpuVolume> {
+        let dims = volume.dims();
+        ctx.check_3d("the volume's 3D texture", dims)?;
+        let size = wgpu::Extent3d {
+            width: dims[0],
+            height: dims[1],
+            depth_or_array_layers: dims[2],
+        };
+        let bytes = format.encode(volume);
+        let texture = ctx.scoped("uploading the volume", || {
+            let t = ctx.device().create_texture(&wgpu::TextureDescriptor {
+                label: Some("volslice volume"),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D3,
+                format: format.wgpu(),
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            });
+            ctx.queue().write_texture(
+                t.as_image_copy(),
+                &bytes,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(dims[0] * format.bytes() as u32),
+                    rows_per_image: Some(dims[1]),
+                },
+                size,
+            );
+            Ok(t)
+        })?;
+        let view = texture.create_view(&Default::default());
+        let sampler = linear_clamp_sampler(ctx);
+        Ok(GpuVolume {
+            texture,
+            view,
+            sampler,
+            format,
+            dims,
+        })
+    }
+
+    /// The texture.
+    pub fn texture(&self) -> &wgpu::Texture {
+        &self.texture
+    }
+
+    /// A 3D view of it.
+    pub fn view(&self) -> &wgpu::TextureView {
+        &self.view
+    }
+
+    /// A trilinear, clamp-to-edge sampler.
+    pub fn sampler(&self) -> &wgpu::Sampler {
+        &self.sampler
+    }
+
+    /// The storage format.
+    pub fn format(&self) -> VolumeFormat {
+        self.format
+    }
+
+    /// Voxel counts.
+    pub fn dims(&self) -> [u32; 3] {
+        self.dims
+    }
+
+    /// Bytes held on the GPU.
+    pub fn memory_bytes(&self) -> u64 {
+        self.dims.iter().map(|&d| u64::from(d)).product::<u64>() * self.format.bytes()
+    }
+}
+
+/// A linear, clamp-to-edge sampler.
+pub(crate) fn linear_clamp_sampler(ctx: &GpuContext) -> wgpu::Sampler {
+    ctx.device().create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("volslice linear clamp"),
+        address_mode_u: wgpu::AddressMode::ClampToEdge,
+        address_mode_v: wgpu::AddressMode::ClampToEdge,
+        address_mode_w: wgpu::AddressMode::ClampToEdge,
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        mipmap_filter: wgpu::MipmapFilterMode::Nearest,
+        ..Default::default()
+    })
+}
+
+/// The transfer function as an `LUT_SIZE x 1` Rgba32Float texture (RGB, extinction per world
+/// unit) over the volume's value range, plus the uniform buffer and bind group 0 that every
+/// renderer shares.
+#[derive(Debug)]
+pub struct GpuTransferFunction {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    key: Option<(TransferFunction, f64, (f64, f64))>,
+}
+
+impl GpuTransferFunction {
+    /// An empty table; call [`GpuTransferFunction::update`] before use.
+    pub fn new(ctx: &GpuContext) -> Result<GpuTransferFunction> {
+        let texture = ctx.scoped("creating the transfer-function table", || {
+            Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
+                label: Some("volslice tf lut"),
+                size: wgpu::Extent3d {
+                    width: LUT_SIZE,
+                    height: 1,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba32Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            }))
+        })?;
+        let view = texture.create_view(&Default::default());
+        Ok(GpuTransferFunction {
+            texture,
+            view,
+            key: None,
+        })
+    }
+
+    /// Re-uploads the table when the transfer function, opacity unit distance or value range
+    /// changed. Returns true when it did.
+    pub fn update(&mut self, ctx: &GpuContext, scene: &Scene) -> bool {
+        let key = (
+            scene.transfer_function().clone(),
+            scene.opacity_unit_distance(),
+            scene.volume().value_range(),
+        );
+        if self.key.as_ref() == Some(&key) {
+            return false;
+        }
+        let (lo, hi) = key.2;
+        let lut = key.0.lut(lo, hi, LUT_SIZE as usize, key.1);
+        ctx.queue().write_texture(
+            self.texture.as_image_copy(),
+            bytemuck::cast_slice(&lut),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(LUT_SIZE * 16),
+                rows_per_image: Some(1),
+            },
+            wgpu::Extent3d {
+                width: LUT_SIZE,
+                height: 1,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.key = Some(key);
+        true
+    }
+
+    /// A view of the table.
+    pub fn view(&self) -> &wgpu::TextureView {
+        &self.view
+    }
+
+    /// Bytes held on the GPU.
+    pub fn memory_bytes(&self) -> u64 {
+        u64::from(LUT_SIZE) * 16
+    }
+}
+
+/// The layout of bind group 0 (scene uniforms, TF table), shared by every renderer.
+pub fn scene_bind_group_layout(ctx: &GpuContext) -> wgpu::BindGroupLayout {
+    ctx.device()
+        .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("volslice scene"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(
+                            std::mem::size_of::<SceneUniforms>() as u64,
+                        ),
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+            ],
+        })
+}

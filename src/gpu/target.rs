@@ -1,0 +1,235 @@
+//! Offscreen render targets and their readback.
+
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::image::Image;
+
+/// Framebuffer formats a renderer can composite into.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum TargetFormat {
+    /// 8 bits per channel: what a window shows. Compositing many faint slices loses them.
+    Rgba8Unorm,
+    /// Half floats: 11-bit mantissa.
+    Rgba16Float,
+    /// Full floats; blending into it needs `FLOAT32_BLENDABLE` (lavapipe yes, GL no).
+    Rgba32Float,
+}
+
+impl TargetFormat {
+    /// The wgpu format.
+    pub fn wgpu(self) -> wgpu::TextureFormat {
+        match self {
+            TargetFormat::Rgba8Unorm => wgpu::TextureFormat::Rgba8Unorm,
+            TargetFormat::Rgba16Float => wgpu::TextureFormat::Rgba16Float,
+            TargetFormat::Rgba32Float => wgpu::TextureFormat::Rgba32Float,
+        }
+    }
+
+    /// The name used on the command line (`rgba8unorm`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            TargetFormat::Rgba8Unorm => "rgba8unorm",
+            TargetFormat::Rgba16Float => "rgba16float",
+            TargetFormat::Rgba32Float => "rgba32float",
+        }
+    }
+
+    /// All formats, narrowest first.
+    pub const ALL: [TargetFormat; 3] = [
+        TargetFormat::Rgba8Unorm,
+        TargetFormat::Rgba16Float,
+        TargetFormat::Rgba32Float,
+    ];
+
+    fn bytes_per_pixel(self) -> u32 {
+        match self {
+            TargetFormat::Rgba8Unorm => 4,
+            TargetFormat::Rgba16Float => 8,
+            TargetFormat::Rgba32Float => 16,
+        }
+    }
+
+    /// Fails when the device cannot render and blend into this format.
+    pub fn check(self, ctx: &GpuContext) -> Result<()> {
+        if self == TargetFormat::Rgba32Float && !ctx.has(wgpu::Features::FLOAT32_BLENDABLE) {
+            return Err(Error::MissingFeature {
+                feature: "FLOAT32_BLENDABLE",
+                needed_for: "blending into an rgba32float target (use rgba16float, or the Vulkan backend)"
+                    .into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl std::str::FromStr for TargetFormat {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        TargetFormat::ALL
+            .into_iter()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| {
+                Error::param(
+                    "format",
+                    format!("unknown format {s:?}; use rgba8unorm, rgba16float or rgba32float"),
+                )
+            })
+    }
+}
+
+/// An offscreen colour target that renderers draw into and tests read back.
+#[derive(Debug)]
+pub struct Target {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    format: TargetFormat,
+    width: u32,
+    height: u32,
+}
+
+impl Target {
+    /// A `width x height` target in `format`.
+    pub fn new(ctx: &GpuContext, width: u32, height: u32, format: TargetFormat) -> Result<Target> {
+        format.check(ctx)?;
+        let max = ctx.limits().max_texture_dimension_2d;
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(Error::param(
+                "size",
+                format!("{width}x{height}: each side must be in 1..={max} on this device"),
+            ));
+        }
+        let texture = ctx.scoped("creating the render target", || {
+            Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
+                label: Some("volslice target"),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: format.wgpu(),
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                    | wgpu::TextureUsages::COPY_SRC
+                    | wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            }))
+        })?;
+        let view = texture.create_view(&Default::default());
+        Ok(Target {
+            texture,
+            view,
+            format,
+            width,
+            height,
+        })
+    }
+
+    /// The texture.
+    pub fn texture(&self) -> &wgpu::Texture {
+        &self.texture
+    }
+
+    /// A view of the whole texture.
+    pub fn view(&self) -> &wgpu::TextureView {
+        &self.view
+    }
+
+    /// The format.
+    pub fn format(&self) -> TargetFormat {
+        self.format
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Bytes the target holds on the GPU.
+    pub fn memory_bytes(&self) -> u64 {
+        u64::from(self.width) * u64::from(self.height) * u64::from(self.format.bytes_per_pixel())
+    }
+
+    /// Copies the target back into an f32 image. Handles the 256-byte row alignment of
+    /// buffer copies for any width.
+    pub fn read(&self, ctx: &GpuContext) -> Result<Image> {
+        let bpp = self.format.bytes_per_pixel();
+        let unpadded = self.width * bpp;
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded = unpadded.div_ceil(align) * align;
+        let device = ctx.device();
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("volslice readback"),
+            size: u64::from(padded) * u64::from(self.height),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        ctx.scoped("reading back the target", || {
+            let mut enc = device.create_command_encoder(&Default::default());
+            enc.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &self.texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &buffer,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(padded),
+                        rows_per_image: Some(self.height),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: self.width,
+                    height: self.height,
+                    depth_or_array_layers: 1,
+                },
+            );
+            ctx.queue().submit([enc.finish()]);
+            Ok(())
+        })?;
+        let slice = buffer.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        ctx.wait()?;
+        rx.recv()
+            .map_err(|e| Error::Readback(e.to_string()))?
+            .map_err(|e| Error::Readback(e.to_string()))?;
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Readback(format!("{e:?}")))?;
+        let mut pixels = Vec::with_capacity(self.width as usize * self.height as usize);
+        for row in data.chunks(padded as usize) {
+            let row = &row[..unpadded as usize];
+            match self.format {
+                TargetFormat::Rgba8Unorm => pixels.extend(row.chunks_exact(4).map(|p| {
+                    [0, 1, 2, 3].map(|i| f32::from(p[i]) / 255.0)
+                })),
+                TargetFormat::Rgba16Float => pixels.extend(row.chunks_exact(8).map(|p| {
+                    [0, 1, 2, 3].map(|i| {
+                        half::f16::from_le_bytes([p[2 * i], p[2 * i + 1]]).to_f32()
+                    })
+                })),
+                TargetFormat::Rgba32Float => pixels.extend(row.chunks_exact(16).map(|p| {
+                    [0, 1, 2, 3].map(|i| {
+                        f32::from_le_bytes([p[4 * i], p[4 * i + 1], p[4 * i + 2], p[4 * i + 3]])
+                    })
+                })),
+            }
+        }
+        drop(data);
+        buffer.unmap();
+        Image::from_pixels(self.width, self.height, pixels)
+            .ok_or_else(|| Error::Readback("pixel count mismatch".into()))
+    }
+}

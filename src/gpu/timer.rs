@@ -1,0 +1,124 @@
+//! GPU frame timing: timestamp queries where the device has them, wall time otherwise.
+
+use std::time::{Duration, Instant};
+
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+
+/// Times one command encoder's worth of GPU work.
+#[derive(Debug)]
+pub struct GpuTimer {
+    queries: Option<Queries>,
+}
+
+#[derive(Debug)]
+struct Queries {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    read: wgpu::Buffer,
+    period_ns: f64,
+}
+
+/// How long a frame took.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameTiming {
+    /// GPU time between the first and last command, from timestamp queries.
+    pub gpu: Option<Duration>,
+    /// Wall time from submit until the GPU finished.
+    pub wall: Duration,
+}
+
+impl FrameTiming {
+    /// The GPU time if measured, else the wall time.
+    pub fn best(&self) -> Duration {
+        self.gpu.unwrap_or(self.wall)
+    }
+}
+
+impl GpuTimer {
+    /// A timer; it measures GPU time only when the device has timestamp queries inside
+    /// encoders.
+    pub fn new(ctx: &GpuContext) -> GpuTimer {
+        let need = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS;
+        let queries = ctx.has(need).then(|| {
+            let d = ctx.device();
+            Queries {
+                set: d.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("volslice timer"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: 2,
+                }),
+                resolve: d.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("volslice timer resolve"),
+                    size: 16,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                }),
+                read: d.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("volslice timer read"),
+                    size: 16,
+                    usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                    mapped_at_creation: false,
+                }),
+                period_ns: f64::from(ctx.queue().get_timestamp_period()),
+            }
+        });
+        GpuTimer { queries }
+    }
+
+    /// True when GPU time is measured.
+    pub fn has_timestamps(&self) -> bool {
+        self.queries.is_some()
+    }
+
+    /// Records `f` into a new encoder between two timestamps, submits it and waits.
+    pub fn submit(
+        &self,
+        ctx: &GpuContext,
+        f: impl FnOnce(&mut wgpu::CommandEncoder) -> Result<()>,
+    ) -> Result<FrameTiming> {
+        let mut enc = ctx
+            .device()
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("volslice frame") });
+        if let Some(q) = &self.queries {
+            enc.write_timestamp(&q.set, 0);
+        }
+        f(&mut enc)?;
+        if let Some(q) = &self.queries {
+            enc.write_timestamp(&q.set, 1);
+            enc.resolve_query_set(&q.set, 0..2, &q.resolve, 0);
+            enc.copy_buffer_to_buffer(&q.resolve, 0, &q.read, 0, 16);
+        }
+        let start = Instant::now();
+        ctx.queue().submit([enc.finish()]);
+        ctx.wait()?;
+        let wall = start.elapsed();
+        let gpu = match &self.queries {
+            Some(q) => Some(read_timestamps(ctx, q)?),
+            None => None,
+        };
+        Ok(FrameTiming { gpu, wall })
+    }
+}
+
+fn read_timestamps(ctx: &GpuContext, q: &Queries) -> Result<Duration> {
+    let slice = q.read.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.wait()?;
+    rx.recv()
+        .map_err(|e| Error::Readback(e.to_string()))?
+        .map_err(|e| Error::Readback(e.to_string()))?;
+    let ticks: [u64; 2] = {
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Readback(format!("{e:?}")))?;
+        let t: &[u64] = bytemuck::cast_slice(&data);
+        [t[0], t[1]]
+    };
+    q.read.unmap();
+    let ns = ticks[1].saturating_sub(ticks[0]) as f64 * q.period_ns;
+    Ok(Duration::from_nanos(ns as u64))
+}

@@ -1,0 +1,214 @@
+//! Shared optical math: opacity correction and compositing, in one place.
+//!
+//! Everything here has a WGSL twin in `shaders/common.wgsl`; keep the two in sync.
+//!
+//! The model is the density-emitter model (Sabella 1988) discretised into segments. A segment
+//! of length `dt` with extinction `sigma` (per world unit) has opacity `a = 1 - exp(-sigma dt)`;
+//! a transfer-function opacity `a0` defined for the length `d0` (the opacity unit distance) has
+//! `sigma = -ln(1 - a0) / d0`, so the lecture's correction `a' = 1 - (1 - a0)^(dt/d0)` is
+//! `-expm1(-sigma dt)`, which stays accurate when `sigma dt` is tiny and is exactly 1 for an
+//! opaque point (`sigma = inf`).
+
+/// Extinction `sigma` in 1/world units of an opacity `a` defined for a segment of length `d0`.
+/// `a = 1` gives `f64::INFINITY`.
+#[inline]
+pub fn extinction(a: f64, d0: f64) -> f64 {
+    -(-a.clamp(0.0, 1.0)).ln_1p() / d0
+}
+
+/// Opacity of a segment of length `dt` with extinction `sigma`: `1 - exp(-sigma dt)`, in the
+/// stable form `-expm1(-sigma dt)`.
+#[inline]
+pub fn segment_opacity(sigma: f64, dt: f64) -> f64 {
+    let x = sigma * dt;
+    if x.is_nan() {
+        return 0.0;
+    }
+    -(-x).exp_m1()
+}
+
+/// The lecture's opacity correction `a' = 1 - (1 - a)^r`, `r = dt'/dt`, in a stable form.
+#[inline]
+pub fn correct_opacity(a: f64, r: f64) -> f64 {
+    if a >= 1.0 {
+        return if r > 0.0 { 1.0 } else { 0.0 };
+    }
+    -(r * (-a.max(0.0)).ln_1p()).exp_m1()
+}
+
+/// The textbook form `1 - (1 - a)^r`, kept to test the stable forms against.
+/// It loses all precision when `a * r` is tiny.
+#[inline]
+pub fn correct_opacity_naive(a: f64, r: f64) -> f64 {
+    1.0 - (1.0 - a).powf(r)
+}
+
+/// Opacity from extinction in f32, exactly as `shaders/common.wgsl` computes it
+/// (`opacity_from_extinction`): a five-term series of `-expm1(-x)` below `x = 1/8`,
+/// `1 - exp(-x)` above. WGSL has no `expm1`; in f32, `1 - exp(-x)` has a relative error of
+/// about `6e-8 / x`, which is 6e-5 at `x = 1e-3` and total loss below `x = 6e-8`. The series'
+/// truncation error at `x = 1/8` is `x^5 / 720 = 4e-8` relative, so both halves stay near 5e-7.
+#[inline]
+pub fn segment_opacity_f32(sigma: f32, dt: f32) -> f32 {
+    let x = (sigma * dt).max(0.0);
+    if x < 0.125 {
+        x * (1.0 - x / 2.0 * (1.0 - x / 3.0 * (1.0 - x / 4.0 * (1.0 - x / 5.0))))
+    } else {
+        1.0 - (-x).exp()
+    }
+}
+
+/// Front-to-back accumulation (the lecture's second recurrence) in f64.
+///
+/// `B_k = c_k a_k (1 - A_{k-1}) + B_{k-1}`, `A_k = a_k (1 - A_{k-1}) + A_{k-1}`, with `c` the
+/// emitted colour and `a` the segment's opacity; `color` is premultiplied.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrontToBack {
+    /// Accumulated premultiplied colour `B`.
+    pub color: [f64; 3],
+    /// Accumulated opacity `A`.
+    pub alpha: f64,
+}
+
+impl FrontToBack {
+    /// Adds a segment behind everything accumulated so far.
+    #[inline]
+    pub fn add(&mut self, c: [f64; 3], a: f64) {
+        let w = a * (1.0 - self.alpha);
+        for i in 0..3 {
+            self.color[i] += c[i] * w;
+        }
+        self.alpha += w;
+    }
+
+    /// Transmittance left, `1 - A`.
+    pub fn transmittance(&self) -> f64 {
+        1.0 - self.alpha
+    }
+}
+
+/// Back-to-front accumulation (the lecture's first recurrence) in f64:
+/// `B_k = c_k a_k + (1 - a_k) B_{k+1}` (premultiplied "over").
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BackToFront {
+    /// Accumulated premultiplied colour.
+    pub color: [f64; 3],
+    /// Accumulated opacity.
+    pub alpha: f64,
+}
+
+impl BackToFront {
+    /// Adds a segment in front of everything accumulated so far.
+    #[inline]
+    pub fn add(&mut self, c: [f64; 3], a: f64) {
+        for i in 0..3 {
+            self.color[i] = c[i] * a + (1.0 - a) * self.color[i];
+        }
+        self.alpha = a + (1.0 - a) * self.alpha;
+    }
+}
+
+/// Blinn-Phong parameters of a headlight: the light sits at the eye, so light and view
+/// directions coincide and the half vector is the view direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Light {
+    /// Ambient coefficient.
+    pub ambient: f64,
+    /// Diffuse coefficient.
+    pub diffuse: f64,
+    /// Specular coefficient.
+    pub specular: f64,
+    /// Specular exponent.
+    pub shininess: f64,
+}
+
+impl Default for Light {
+    fn default() -> Self {
+        Light {
+            ambient: 0.3,
+            diffuse: 0.7,
+            specular: 0.2,
+            shininess: 20.0,
+        }
+    }
+}
+
+/// Gradients shorter than this (in data units per world unit, relative to the value range per
+/// smallest spacing) count as "no surface": the sample is lit as if facing the light.
+pub const MIN_GRADIENT: f64 = 1e-6;
+
+impl Light {
+    /// Shaded colour of a sample with colour `c`, scalar gradient `grad` and direction `to_eye`
+    /// (unit vector toward the eye). Two-sided: the normal is flipped toward the eye.
+    /// `grad_scale` is the gradient length below which the sample counts as unshaded
+    /// (see [`MIN_GRADIENT`]).
+    pub fn shade(&self, c: [f64; 3], grad: glam::DVec3, to_eye: glam::DVec3, grad_scale: f64) -> [f64; 3] {
+        let len = grad.length();
+        let ndotl = if len > grad_scale {
+            (grad.dot(to_eye) / len).abs()
+        } else {
+            1.0
+        };
+        let spec = self.specular * ndotl.powf(self.shininess);
+        let k = self.ambient + self.diffuse * ndotl;
+        [c[0] * k + spec, c[1] * k + spec, c[2] * k + spec]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stable_correction_matches_naive_where_naive_is_exact() {
+        for &a in &[0.0, 0.1, 0.5, 0.9, 0.999] {
+            for &r in &[0.25, 0.5, 1.0, 2.0, 3.7] {
+                let d = (correct_opacity(a, r) - correct_opacity_naive(a, r)).abs();
+                assert!(d < 1e-12, "a={a} r={r} d={d}");
+            }
+        }
+    }
+
+    #[test]
+    fn stable_correction_keeps_tiny_opacities() {
+        // a r = 1e-12: the naive f64 form keeps ~4 digits, the stable one all of them.
+        let a = 1e-9;
+        let r = 1e-3;
+        let exact = a * r; // first-order term; the second is ~1e-24
+        assert!((correct_opacity(a, r) / exact - 1.0).abs() < 1e-9);
+        assert!((correct_opacity_naive(a, r) / exact - 1.0).abs() > 1e-6);
+    }
+
+    #[test]
+    fn opaque_points_stay_opaque() {
+        assert_eq!(correct_opacity(1.0, 1e-6), 1.0);
+        assert_eq!(segment_opacity(extinction(1.0, 1.0), 1e-6), 1.0);
+        assert_eq!(segment_opacity(0.0, 1.0), 0.0);
+    }
+
+    #[test]
+    fn f32_form_tracks_f64() {
+        for &x in &[1e-12f64, 1e-8, 1e-5, 1e-4, 9e-4, 1e-3, 2e-3, 0.1, 1.0, 10.0, 100.0] {
+            let exact = segment_opacity(x, 1.0);
+            let got = f64::from(segment_opacity_f32(x as f32, 1.0));
+            assert!(((got - exact) / exact).abs() < 2e-6, "x={x}: {got} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn compositing_orders_agree() {
+        let segs = [([1.0, 0.0, 0.0], 0.3), ([0.0, 1.0, 0.0], 0.5), ([0.0, 0.0, 1.0], 0.9)];
+        let mut f = FrontToBack::default();
+        for (c, a) in segs {
+            f.add(c, a);
+        }
+        let mut b = BackToFront::default();
+        for (c, a) in segs.iter().rev() {
+            b.add(*c, *a);
+        }
+        for i in 0..3 {
+            assert!((f.color[i] - b.color[i]).abs() < 1e-15);
+        }
+        assert!((f.alpha - b.alpha).abs() < 1e-15);
+    }
+}

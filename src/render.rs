@@ -1,0 +1,149 @@
+//! The one interface every rendering method implements.
+
+use std::time::Duration;
+
+use crate::error::{Error, Result};
+use crate::gpu::FrameTiming;
+use crate::image::Image;
+use crate::scene::Scene;
+
+/// The rendering methods.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// The f64 CPU ray integrator, the ground truth.
+    Reference,
+    /// The GPU ray caster (image order).
+    Raycast,
+    /// Axis-aligned slicing: three stacks of 2D textures.
+    AxisAligned,
+    /// View-aligned slicing: one 3D texture, proxy polygons every frame.
+    ViewAligned,
+}
+
+impl Method {
+    /// Every method, reference first.
+    pub const ALL: [Method; 4] = [
+        Method::Reference,
+        Method::Raycast,
+        Method::AxisAligned,
+        Method::ViewAligned,
+    ];
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Reference => "reference",
+            Method::Raycast => "raycast",
+            Method::AxisAligned => "axis",
+            Method::ViewAligned => "view",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                Error::param(
+                    "method",
+                    format!("unknown method {s:?}; use reference, raycast, axis or view"),
+                )
+            })
+    }
+}
+
+/// The most samples along one ray a frame may ask for (box diagonal / sample distance).
+pub const MAX_SAMPLES_PER_RAY: f64 = 65536.0;
+
+/// What to render: image size and sample distance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameSpec {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// World-unit distance between samples (ray casters) or slices (slicing); `None` is
+    /// [`Scene::default_sample_distance`].
+    pub sample_distance: Option<f64>,
+}
+
+impl FrameSpec {
+    /// A frame of `width x height` at the default sample distance.
+    pub fn new(width: u32, height: u32) -> FrameSpec {
+        FrameSpec {
+            width,
+            height,
+            sample_distance: None,
+        }
+    }
+
+    /// Returns the spec with a sample distance.
+    pub fn with_sample_distance(mut self, d: f64) -> FrameSpec {
+        self.sample_distance = Some(d);
+        self
+    }
+
+    /// The sample distance for `scene`, checked: finite, positive, and at most
+    /// [`MAX_SAMPLES_PER_RAY`] samples across the box diagonal.
+    pub fn sample_distance(&self, scene: &Scene) -> Result<f64> {
+        let d = self
+            .sample_distance
+            .unwrap_or_else(|| scene.default_sample_distance());
+        if !(d.is_finite() && d > 0.0) {
+            return Err(Error::param(
+                "sample-distance",
+                format!("{d} must be finite and positive"),
+            ));
+        }
+        let diag = 2.0 * scene.volume().bounding_radius();
+        if diag / d > MAX_SAMPLES_PER_RAY {
+            return Err(Error::param(
+                "sample-distance",
+                format!(
+                    "{d} would take {:.0} samples across the box diagonal {diag}; the limit is {MAX_SAMPLES_PER_RAY}",
+                    diag / d
+                ),
+            ));
+        }
+        Ok(d)
+    }
+}
+
+/// What a renderer measured about one frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameStats {
+    /// GPU and wall time of the frame's GPU work (zero GPU time for the CPU reference).
+    pub timing: FrameTiming,
+    /// CPU time spent on proxy geometry, for slicing methods.
+    pub geometry_cpu: Option<Duration>,
+    /// Slices drawn, for slicing methods.
+    pub slices: Option<u32>,
+    /// GPU memory the renderer holds after the frame, in bytes.
+    pub gpu_memory_bytes: u64,
+}
+
+/// A rendered frame.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// Linear premultiplied RGBA, alpha = accumulated opacity.
+    pub image: Image,
+    /// What was measured.
+    pub stats: FrameStats,
+}
+
+/// A rendering method. The demo, the tests and the benchmarks all drive this interface.
+pub trait Renderer {
+    /// Which method this is.
+    fn method(&self) -> Method;
+
+    /// Renders the scene and reads the result back.
+    fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame>;
+
+    /// GPU memory held right now, in bytes (0 for CPU renderers).
+    fn gpu_memory_bytes(&self) -> u64 {
+        0
+    }
+}

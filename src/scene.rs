@@ -1,0 +1,95 @@
+//! The scene: what is rendered, independent of how.
+
+use std::sync::Arc;
+
+use crate::camera::{Camera, CameraFrame};
+use crate::error::Result;
+use crate::optics::Light;
+use crate::transfer::TransferFunction;
+use crate::volume::Volume;
+
+/// A volume, its transfer function, the camera and an optional headlight.
+///
+/// The volume is shared (`Arc`) so that several renderers and scenes can hold it without
+/// copies; GPU renderers re-upload it only when the `Arc` changes.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    volume: Arc<Volume>,
+    tf: TransferFunction,
+    /// The camera.
+    pub camera: Camera,
+    light: Option<Light>,
+}
+
+impl Scene {
+    /// A scene with the default camera and no shading.
+    pub fn new(volume: impl Into<Arc<Volume>>, tf: TransferFunction) -> Scene {
+        Scene {
+            volume: volume.into(),
+            tf,
+            camera: Camera::default(),
+            light: None,
+        }
+    }
+
+    /// Returns the scene with another camera.
+    pub fn with_camera(mut self, camera: Camera) -> Scene {
+        self.camera = camera;
+        self
+    }
+
+    /// Returns the scene with a headlight (gradient shading) or without.
+    pub fn with_light(mut self, light: Option<Light>) -> Scene {
+        self.light = light;
+        self
+    }
+
+    /// The volume.
+    pub fn volume(&self) -> &Volume {
+        &self.volume
+    }
+
+    /// The shared handle of the volume (renderers compare it to know when to re-upload).
+    pub fn volume_arc(&self) -> &Arc<Volume> {
+        &self.volume
+    }
+
+    /// The transfer function.
+    pub fn transfer_function(&self) -> &TransferFunction {
+        &self.tf
+    }
+
+    /// Replaces the transfer function.
+    pub fn set_transfer_function(&mut self, tf: TransferFunction) {
+        self.tf = tf;
+    }
+
+    /// The headlight, if shading is on.
+    pub fn light(&self) -> Option<Light> {
+        self.light
+    }
+
+    /// Sets or clears the headlight.
+    pub fn set_light(&mut self, light: Option<Light>) {
+        self.light = light;
+    }
+
+    /// The length for which the transfer function's opacities are defined: its own
+    /// `opacity_unit_distance`, or else the volume's smallest spacing.
+    pub fn opacity_unit_distance(&self) -> f64 {
+        self.tf
+            .opacity_unit_distance()
+            .unwrap_or_else(|| self.volume.min_spacing())
+    }
+
+    /// Half the smallest voxel spacing: the default sample distance.
+    pub fn default_sample_distance(&self) -> f64 {
+        0.5 * self.volume.min_spacing()
+    }
+
+    /// The camera resolved for this volume and an image size.
+    pub fn camera_frame(&self, width: u32, height: u32) -> Result<CameraFrame> {
+        self.camera
+            .frame(self.volume.bounding_radius(), width, height)
+    }
+}

@@ -1,0 +1,275 @@
+//! Transfer functions: scalar (data units) to linear RGB and opacity.
+
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::optics;
+
+/// One control point of a piecewise-linear transfer function.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlPoint {
+    /// Scalar value in data units.
+    pub value: f64,
+    /// Linear RGB emission, each in `[0, 1]`.
+    pub color: [f64; 3],
+    /// Opacity of a segment of length [`TransferFunction::opacity_unit_distance`], in `[0, 1]`.
+    pub opacity: f64,
+}
+
+/// A piecewise-linear transfer function in data units.
+///
+/// Below the first point and above the last, the end points' values hold. Two points with the
+/// same value make a step. The opacity of a point is the opacity of a segment of length
+/// `opacity_unit_distance` (world units); `None` means the smallest voxel spacing of the volume
+/// it is used with.
+///
+/// ```
+/// # fn main() -> volslice::Result<()> {
+/// use volslice::TransferFunction;
+/// let tf = TransferFunction::from_json(r#"{"points": [[0, 0,0,0, 0], [255, 1,1,1, 0.5]]}"#)?;
+/// let (rgb, a) = tf.eval(127.5);
+/// assert!((a - 0.25).abs() < 1e-12 && (rgb[0] - 0.5).abs() < 1e-12);
+/// # Ok(()) }
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct TransferFunction {
+    points: Vec<ControlPoint>,
+    opacity_unit_distance: Option<f64>,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TfJson {
+    points: Vec<Vec<f64>>,
+    #[serde(default)]
+    opacity_unit_distance: Option<f64>,
+}
+
+impl TransferFunction {
+    /// A transfer function from control points sorted by value.
+    pub fn new(
+        points: Vec<ControlPoint>,
+        opacity_unit_distance: Option<f64>,
+    ) -> Result<TransferFunction> {
+        let bad = |m: String| Err(Error::InvalidTransferFunction(m));
+        if points.is_empty() {
+            return bad("it has no control points".into());
+        }
+        for (i, p) in points.iter().enumerate() {
+            if !p.value.is_finite() {
+                return bad(format!("point {i} has value {}", p.value));
+            }
+            let comps = [p.color[0], p.color[1], p.color[2], p.opacity];
+            if comps.iter().any(|c| !(0.0..=1.0).contains(c)) {
+                return bad(format!(
+                    "point {i} (value {}) has colour/opacity {comps:?}; each must lie in [0, 1]",
+                    p.value
+                ));
+            }
+            if i > 0 && p.value < points[i - 1].value {
+                return bad(format!(
+                    "points are not sorted: point {i} has value {} after {}",
+                    p.value,
+                    points[i - 1].value
+                ));
+            }
+        }
+        if let Some(d) = opacity_unit_distance {
+            if !(d.is_finite() && d > 0.0) {
+                return bad(format!(
+                    "opacity_unit_distance is {d}; it must be finite and positive"
+                ));
+            }
+        }
+        Ok(TransferFunction {
+            points,
+            opacity_unit_distance,
+        })
+    }
+
+    /// Parses the JSON form `{"points": [[value, r, g, b, a], ...], "opacity_unit_distance": D}`.
+    pub fn from_json(text: &str) -> Result<TransferFunction> {
+        let raw: TfJson = serde_json::from_str(text)
+            .map_err(|e| Error::InvalidTransferFunction(format!("bad JSON: {e}")))?;
+        let mut points = Vec::with_capacity(raw.points.len());
+        for (i, p) in raw.points.iter().enumerate() {
+            let &[value, r, g, b, a] = p.as_slice() else {
+                return Err(Error::InvalidTransferFunction(format!(
+                    "point {i} has {} numbers; each point is [value, r, g, b, a]",
+                    p.len()
+                )));
+            };
+            points.push(ControlPoint {
+                value,
+                color: [r, g, b],
+                opacity: a,
+            });
+        }
+        TransferFunction::new(points, raw.opacity_unit_distance)
+    }
+
+    /// Reads the JSON form from a file.
+    pub fn from_json_file(path: impl AsRef<Path>) -> Result<TransferFunction> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        TransferFunction::from_json(&text).map_err(|e| match e {
+            Error::InvalidTransferFunction(m) => {
+                Error::InvalidTransferFunction(format!("{}: {m}", path.display()))
+            }
+            other => other,
+        })
+    }
+
+    /// The JSON form.
+    pub fn to_json(&self) -> String {
+        let pts: Vec<[f64; 5]> = self
+            .points
+            .iter()
+            .map(|p| [p.value, p.color[0], p.color[1], p.color[2], p.opacity])
+            .collect();
+        let mut v = serde_json::json!({ "points": pts });
+        if let Some(d) = self.opacity_unit_distance {
+            v["opacity_unit_distance"] = d.into();
+        }
+        v.to_string()
+    }
+
+    /// A greyscale ramp from `(lo, transparent black)` to `(hi, white with opacity max_opacity)`.
+    pub fn ramp(lo: f64, hi: f64, max_opacity: f64) -> Result<TransferFunction> {
+        TransferFunction::new(
+            vec![
+                ControlPoint {
+                    value: lo,
+                    color: [0.0; 3],
+                    opacity: 0.0,
+                },
+                ControlPoint {
+                    value: hi,
+                    color: [1.0; 3],
+                    opacity: max_opacity,
+                },
+            ],
+            None,
+        )
+    }
+
+    /// The control points.
+    pub fn points(&self) -> &[ControlPoint] {
+        &self.points
+    }
+
+    /// The opacity unit distance as given (`None`: the volume's smallest spacing).
+    pub fn opacity_unit_distance(&self) -> Option<f64> {
+        self.opacity_unit_distance
+    }
+
+    /// Returns a copy with another opacity unit distance.
+    pub fn with_opacity_unit_distance(mut self, d: Option<f64>) -> Result<TransferFunction> {
+        self.opacity_unit_distance = d;
+        TransferFunction::new(self.points, d)
+    }
+
+    /// Colour and opacity (for the opacity unit distance) at a value in data units.
+    pub fn eval(&self, v: f64) -> ([f64; 3], f64) {
+        let p = &self.points;
+        let first = p[0];
+        let last = p[p.len() - 1];
+        if v <= first.value {
+            return (first.color, first.opacity);
+        }
+        if v >= last.value {
+            return (last.color, last.opacity);
+        }
+        // First point with value > v; v > first.value guarantees i >= 1.
+        let i = p.partition_point(|q| q.value <= v);
+        let (a, b) = (p[i - 1], p[i]);
+        let t = (v - a.value) / (b.value - a.value);
+        let l = |x: f64, y: f64| x + (y - x) * t;
+        (
+            [
+                l(a.color[0], b.color[0]),
+                l(a.color[1], b.color[1]),
+                l(a.color[2], b.color[2]),
+            ],
+            l(a.opacity, b.opacity),
+        )
+    }
+
+    /// The largest opacity of any point.
+    pub fn max_opacity(&self) -> f64 {
+        self.points.iter().map(|p| p.opacity).fold(0.0, f64::max)
+    }
+
+    /// Samples the function into a lookup table for the GPU.
+    ///
+    /// Entry `i` of `n` holds the function at `lo + i (hi - lo) / (n - 1)`: linear RGB, and in
+    /// the fourth channel the extinction per world unit, `-ln(1 - a) / d0`, so shaders need no
+    /// `pow` and opaque points stay opaque at any step (`d0` is the resolved opacity unit
+    /// distance). Extinction is capped at [`MAX_EXTINCTION`] times `1 / d0`.
+    pub fn lut(&self, lo: f64, hi: f64, n: usize, d0: f64) -> Vec<[f32; 4]> {
+        let n = n.max(2);
+        (0..n)
+            .map(|i| {
+                let v = if hi > lo {
+                    lo + (hi - lo) * i as f64 / (n - 1) as f64
+                } else {
+                    lo
+                };
+                let (c, a) = self.eval(v);
+                let sigma = optics::extinction(a, d0).min(MAX_EXTINCTION / d0);
+                [c[0] as f32, c[1] as f32, c[2] as f32, sigma as f32]
+            })
+            .collect()
+    }
+
+    /// Intervals of values `[lo, hi]` where the opacity is zero... used for empty-space skipping:
+    /// true when the function is zero on the whole closed interval `[lo, hi]`.
+    pub fn is_transparent_on(&self, lo: f64, hi: f64) -> bool {
+        if self.eval(lo).1 > 0.0 || self.eval(hi).1 > 0.0 {
+            return false;
+        }
+        !self
+            .points
+            .iter()
+            .any(|p| p.value > lo && p.value < hi && p.opacity > 0.0)
+    }
+}
+
+/// Extinction cap in units of `1 / d0`: `-ln(1 - a)` for `a = 1 - e^-64`. A segment one
+/// thousandth of `d0` long still gets opacity `1 - e^-0.064`; anything at least `d0 / 8` is
+/// opaque to f32 precision.
+pub const MAX_EXTINCTION: f64 = 64.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eval_interpolates_and_clamps() {
+        let tf = TransferFunction::from_json(
+            r#"{"points": [[10, 0,0,0, 0], [20, 1,0.5,0, 1], [20, 0,0,1, 0.2], [30, 0,0,1, 0.2]]}"#,
+        )
+        .unwrap();
+        assert_eq!(tf.eval(0.0).1, 0.0);
+        assert!((tf.eval(15.0).1 - 0.5).abs() < 1e-12);
+        assert_eq!(tf.eval(25.0).0, [0.0, 0.0, 1.0]);
+        assert_eq!(tf.eval(99.0).1, 0.2);
+        assert!(tf.is_transparent_on(0.0, 10.0));
+        assert!(!tf.is_transparent_on(0.0, 10.5));
+    }
+
+    #[test]
+    fn bad_json_is_named() {
+        for (text, needle) in [
+            (r#"{"points": []}"#, "no control points"),
+            (r#"{"points": [[1, 0, 0, 0]]}"#, "4 numbers"),
+            (r#"{"points": [[5, 0,0,0,0], [1, 0,0,0,0]]}"#, "not sorted"),
+            (r#"{"points": [[5, 0,0,0,1.5]]}"#, "[0, 1]"),
+            (r#"{"points": [[5, 0,0,0,1]], "opacity_unit_distance": 0}"#, "opacity_unit_distance"),
+            (r#"{"pts": []}"#, "bad JSON"),
+        ] {
+            let e = TransferFunction::from_json(text).unwrap_err().to_string();
+            assert!(e.contains(needle), "{text}: {e}");
+        }
+    }
+}

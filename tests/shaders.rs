@@ -1,0 +1,62 @@
+//! Every `shaders/*.wgsl` parses and validates with naga, as assembled by `volslice::shaders`.
+
+use std::collections::BTreeSet;
+
+/// Entry points each method shader must have.
+const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[("fill.wgsl", &["vs_fullscreen", "fs_fill"])];
+
+#[test]
+fn every_shader_validates() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let on_disk: BTreeSet<String> = std::fs::read_dir(&dir)
+        .expect("shaders/ exists")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".wgsl") && n != "common.wgsl")
+        .collect();
+    assert!(!on_disk.is_empty(), "no shaders found in {}", dir.display());
+    let registered: BTreeSet<String> = volslice::shaders::METHOD_SHADERS
+        .iter()
+        .map(|(n, _)| n.to_string())
+        .collect();
+    assert_eq!(
+        on_disk, registered,
+        "every shaders/*.wgsl must be registered in src/shaders.rs METHOD_SHADERS"
+    );
+    for name in &on_disk {
+        let src = volslice::shaders::assemble(name).unwrap();
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("shaders/{name}: {}", e.emit_to_string(&src)));
+        let mut v = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        );
+        v.validate(&module)
+            .unwrap_or_else(|e| panic!("shaders/{name}: {}", e.emit_to_string(&src)));
+        let eps: BTreeSet<&str> = module.entry_points.iter().map(|e| e.name.as_str()).collect();
+        if let Some((_, want)) = EXPECTED_ENTRY_POINTS.iter().find(|(n, _)| n == name) {
+            for w in *want {
+                assert!(eps.contains(w), "shaders/{name} lacks entry point {w}; has {eps:?}");
+            }
+        } else {
+            panic!("shaders/{name} has no entry in EXPECTED_ENTRY_POINTS of tests/shaders.rs");
+        }
+    }
+}
+
+#[test]
+fn scene_uniforms_match_wgsl_layout() {
+    let src = volslice::shaders::assemble("fill.wgsl").unwrap();
+    let module = naga::front::wgsl::parse_str(&src).unwrap();
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, _) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some("Scene"))
+        .expect("struct Scene in common.wgsl");
+    assert_eq!(
+        layouter[handle].size as usize,
+        std::mem::size_of::<volslice::gpu::SceneUniforms>()
+    );
+}
