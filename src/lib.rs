@@ -22,6 +22,7 @@ pub mod gpu;
 pub mod image;
 pub mod io;
 pub mod optics;
+pub mod phantom;
 pub mod output;
 pub mod render;
 pub mod scene;
