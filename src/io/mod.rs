@@ -1,0 +1,234 @@
+//! Reading volumes from files: raw bricks, NRRD and NIfTI-1.
+//!
+//! Every reader returns a [`Volume`] whose samples are x fastest, then y, then z, in the file's
+//! native sample type where volslice has one ([`ScalarType`]).
+//!
+//! Bad files give [`Error::VolumeFormat`] naming the file and the problem. Readers never trust a
+//! header's sizes: the voxel count is checked against [`MAX_VOXELS`](crate::volume::MAX_VOXELS)
+//! and the byte count against what the file holds *before* the samples are allocated, and
+//! compressed data is decompressed with a limit one byte past what the header promises.
+//!
+//! ```no_run
+//! # fn main() -> volslice::Result<()> {
+//! let head = volslice::io::read_volume("head.nii.gz")?;
+//! println!("{:?} voxels, spacing {}", head.dims(), head.spacing());
+//! # Ok(())
+//! # }
+//! ```
+
+mod nifti;
+mod nrrd;
+mod raw;
+
+use std::io::Read;
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::volume::{checked_voxel_count, ScalarData, ScalarType, Volume};
+
+pub use self::nifti::read_nifti;
+pub use self::nrrd::read_nrrd;
+pub use self::raw::{read_raw, RawSpec};
+
+/// Byte order of multi-byte samples in a file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Endian {
+    /// Least significant byte first (x86, ARM, and most files written today).
+    #[default]
+    Little,
+    /// Most significant byte first.
+    Big,
+}
+
+impl Endian {
+    /// The byte order of the machine running this code.
+    pub fn native() -> Endian {
+        if cfg!(target_endian = "big") {
+            Endian::Big
+        } else {
+            Endian::Little
+        }
+    }
+}
+
+/// Reads a volume, choosing the format from the file name: `.nrrd` and `.nhdr` (NRRD),
+/// `.nii` and `.nii.gz` (NIfTI-1). The comparison ignores case.
+///
+/// Raw bricks carry no header, so they are not read here: use [`read_raw`] or [`RawSpec`].
+pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
+    let path = path.as_ref();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
+        read_nrrd(path)
+    } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
+        read_nifti(path)
+    } else if name.ends_with(".raw") {
+        Err(format_err(
+            path,
+            "a raw brick has no header: give its dims, type, spacing and byte order \
+             (io::read_raw, or a RawSpec such as `256x256x128:u16:1x1x2:little`)",
+        ))
+    } else {
+        Err(format_err(
+            path,
+            "unknown file type: volslice reads .nrrd, .nhdr, .nii and .nii.gz \
+             (and raw bricks through io::read_raw)",
+        ))
+    }
+}
+
+pub(crate) fn format_err(path: &Path, reason: impl Into<String>) -> Error {
+    Error::VolumeFormat {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+/// Moves a volume-level complaint (bad dims, bad spacing, NaN samples) onto the file it came
+/// from, so the user learns which file is wrong.
+fn in_file(path: &Path, e: Error) -> Error {
+    match e {
+        Error::InvalidVolume(reason) => format_err(path, reason),
+        e => e,
+    }
+}
+
+/// `Volume::new`, with its complaints naming the file.
+pub(crate) fn new_volume(
+    path: &Path,
+    dims: [u32; 3],
+    spacing: [f64; 3],
+    data: ScalarData,
+) -> Result<Volume> {
+    Volume::new(dims, spacing, data).map_err(|e| in_file(path, e))
+}
+
+/// Bytes the samples of `dims` take in `ty`, refusing zero and absurd dims before anything is
+/// allocated.
+pub(crate) fn expected_bytes(path: &Path, dims: [u32; 3], ty: ScalarType) -> Result<u64> {
+    let n = checked_voxel_count(dims).map_err(|e| in_file(path, e))?;
+    // At most 2^32 voxels of at most 8 bytes: no overflow.
+    Ok(n * ty.size() as u64)
+}
+
+pub(crate) fn scalar_type_name(ty: ScalarType) -> &'static str {
+    match ty {
+        ScalarType::U8 => "u8",
+        ScalarType::U16 => "u16",
+        ScalarType::I16 => "i16",
+        ScalarType::F32 => "f32",
+    }
+}
+
+/// A zeroed buffer of `n` bytes, or an error instead of an abort when memory is short.
+pub(crate) fn alloc_bytes(path: &Path, n: u64) -> Result<Vec<u8>> {
+    let len = usize::try_from(n)
+        .map_err(|_| format_err(path, format!("{n} bytes of samples do not fit in memory")))?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| {
+        format_err(
+            path,
+            format!("cannot allocate {n} bytes for the samples (out of memory)"),
+        )
+    })?;
+    v.resize(len, 0);
+    Ok(v)
+}
+
+/// Reads exactly `expected` bytes from a stream whose length is not known up front (gzip).
+///
+/// Reads at most `expected + 1` bytes, so a stream that holds more than the header says is
+/// noticed without reading it all; `what` names the stream in messages ("gzip data"). The
+/// buffer grows with the data actually read, so a header that lies about its size cannot make
+/// this allocate more than the stream delivers.
+pub(crate) fn read_stream_exact(
+    path: &Path,
+    reader: impl Read,
+    expected: u64,
+    what: &str,
+    allow_extra: bool,
+) -> Result<Vec<u8>> {
+    let mut buf = Vec::new();
+    let got = reader
+        .take(expected.saturating_add(1))
+        .read_to_end(&mut buf)
+        .map_err(|e| stream_err(path, what, e))? as u64;
+    if got < expected {
+        return Err(format_err(
+            path,
+            format!(
+                "truncated: the header needs {expected} bytes of samples, but the {what} \
+                 holds only {got}"
+            ),
+        ));
+    }
+    if got > expected {
+        if !allow_extra {
+            return Err(format_err(
+                path,
+                format!(
+                    "the {what} holds more than the {expected} bytes of samples the header \
+                     describes; its sizes or type are probably wrong"
+                ),
+            ));
+        }
+        buf.truncate(expected as usize);
+    }
+    Ok(buf)
+}
+
+/// An I/O error while decoding a stream: corrupt compressed data is a format problem, not an
+/// I/O one.
+pub(crate) fn stream_err(path: &Path, what: &str, e: std::io::Error) -> Error {
+    match e.kind() {
+        std::io::ErrorKind::InvalidData
+        | std::io::ErrorKind::InvalidInput
+        | std::io::ErrorKind::UnexpectedEof => {
+            format_err(path, format!("the {what} is corrupt: {e}"))
+        }
+        _ => Error::io(path, e),
+    }
+}
+
+/// Samples from bytes in the given order. `bytes.len()` must be a multiple of the sample size;
+/// a trailing partial sample is ignored.
+pub(crate) fn decode_samples(bytes: Vec<u8>, ty: ScalarType, endian: Endian) -> ScalarData {
+    fn words<const N: usize, T>(bytes: &[u8], f: impl Fn([u8; N]) -> T) -> Vec<T> {
+        bytes
+            .chunks_exact(N)
+            .map(|c| {
+                let mut a = [0u8; N];
+                a.copy_from_slice(c);
+                f(a)
+            })
+            .collect()
+    }
+    let big = endian == Endian::Big;
+    match ty {
+        ScalarType::U8 => ScalarData::U8(bytes),
+        ScalarType::U16 => ScalarData::U16(words(&bytes, |a| {
+            if big {
+                u16::from_be_bytes(a)
+            } else {
+                u16::from_le_bytes(a)
+            }
+        })),
+        ScalarType::I16 => ScalarData::I16(words(&bytes, |a| {
+            if big {
+                i16::from_be_bytes(a)
+            } else {
+                i16::from_le_bytes(a)
+            }
+        })),
+        ScalarType::F32 => ScalarData::F32(words(&bytes, |a| {
+            if big {
+                f32::from_be_bytes(a)
+            } else {
+                f32::from_le_bytes(a)
+            }
+        })),
+    }
+}

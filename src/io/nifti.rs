@@ -1,0 +1,297 @@
+//! NIfTI-1 single files (`.nii`, `.nii.gz`), through the `nifti` crate.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read};
+use std::path::Path;
+
+use ::nifti::volume::element::DataElement;
+use ::nifti::{InMemNiftiVolume, NiftiHeader, NiftiType};
+use flate2::bufread::GzDecoder;
+
+use super::{alloc_bytes, format_err, new_volume, read_stream_exact, stream_err};
+use crate::error::{Error, Result};
+use crate::volume::{checked_voxel_count, ScalarData, Volume};
+
+/// Size of the NIfTI-1 header.
+const HEADER_BYTES: u64 = 348;
+/// Where the samples of a single file start at the earliest: the header and the 4-byte
+/// extension flag.
+const MIN_VOX_OFFSET: u64 = 352;
+
+/// Reads a NIfTI-1 single file, `.nii` or gzip-compressed `.nii.gz` (recognised by its
+/// content, whatever the name).
+///
+/// - Dims: `dim[1..=3]`; a file with more dimensions is accepted when those are all 1.
+/// - Spacing: `|pixdim[1..=3]|`, in the file's units (usually mm). The orientation
+///   (qform/sform) is not applied: the voxel grid is rendered as stored.
+/// - Samples: `uint8`, `uint16`, `int16` and `float32` keep their type; `int8` becomes `i16`;
+///   `uint32`, `int32`, `int64`, `uint64` and `float64` become `f32` (nearest value). When
+///   `scl_slope` is non-zero and finite and `(scl_slope, scl_inter)` is not `(1, 0)`, the samples
+///   are scaled to `slope * v + inter` and held as `f32`; a slope of 0 (or NaN, as many writers
+///   leave it) means no scaling, per the NIfTI standard. Complex and RGB data are refused.
+///
+/// NIfTI stores x fastest, then y, then z, which is volslice's order, so no axis is reordered.
+/// Bytes after the samples (some writers pad) are ignored; missing ones are an error.
+pub fn read_nifti(path: impl AsRef<Path>) -> Result<Volume> {
+    let path = path.as_ref();
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let mut buffered = BufReader::new(file);
+    let gzipped = buffered
+        .fill_buf()
+        .map_err(|e| Error::io(path, e))?
+        .starts_with(&[0x1f, 0x8b]);
+    let mut reader: Box<dyn Read> = if gzipped {
+        Box::new(GzDecoder::new(buffered))
+    } else {
+        Box::new(buffered)
+    };
+
+    let header = NiftiHeader::from_reader(&mut reader).map_err(|e| header_err(path, e))?;
+    if &header.magic == ::nifti::header::MAGIC_CODE_NI1 {
+        return Err(format_err(
+            path,
+            "this is the header of a .hdr/.img pair (magic `ni1`); volslice reads single-file \
+             NIfTI-1 (.nii, .nii.gz)",
+        ));
+    }
+    let dims = dims(path, &header)?;
+    let datatype = header.data_type().map_err(|_| {
+        format_err(
+            path,
+            format!("unknown NIfTI datatype code {}", header.datatype),
+        )
+    })?;
+    let spacing = spacing(path, &header)?;
+    let scaling = scaling(path, &header)?;
+
+    let n = checked_voxel_count(dims).map_err(|e| match e {
+        Error::InvalidVolume(r) => format_err(path, r),
+        e => e,
+    })?;
+    // At most 2^32 voxels of at most 32 bytes: no overflow.
+    let expected = n * datatype.size_of() as u64;
+
+    let vox_offset = header.vox_offset;
+    if !(vox_offset.is_finite() && vox_offset >= 0.0) {
+        return Err(format_err(
+            path,
+            format!("vox_offset is {vox_offset}; it must be a non-negative byte offset"),
+        ));
+    }
+    // Many writers leave vox_offset at 0 in single files; the samples then follow the
+    // extension flag, which is where every reader looks.
+    let start = (vox_offset as u64).max(MIN_VOX_OFFSET);
+    let skip = start - HEADER_BYTES;
+    let skipped = std::io::copy(&mut reader.by_ref().take(skip), &mut std::io::sink())
+        .map_err(|e| stream_err(path, "file", e))?;
+    if skipped < skip {
+        return Err(format_err(
+            path,
+            format!(
+                "truncated: the samples should start at byte {start}, past the end of the data"
+            ),
+        ));
+    }
+
+    let bytes = if gzipped {
+        read_stream_exact(path, reader, expected, "gzip data", true)?
+    } else {
+        let available = file_len.saturating_sub(start);
+        if available < expected {
+            let [x, y, z] = dims;
+            return Err(format_err(
+                path,
+                format!(
+                    "truncated: {x}x{y}x{z} samples of {datatype:?} need {expected} bytes, but \
+                     the file holds only {available} after byte {start}"
+                ),
+            ));
+        }
+        let mut bytes = alloc_bytes(path, expected)?;
+        reader
+            .read_exact(&mut bytes)
+            .map_err(|e| Error::io(path, e))?;
+        bytes
+    };
+
+    let data = samples(path, &header, datatype, bytes, scaling)?;
+    new_volume(path, dims, spacing, data)
+}
+
+fn header_err(path: &Path, e: ::nifti::NiftiError) -> Error {
+    match e {
+        ::nifti::NiftiError::Io(io) => match io.kind() {
+            std::io::ErrorKind::UnexpectedEof => format_err(
+                path,
+                "truncated: the file ends inside the 348-byte NIfTI-1 header",
+            ),
+            _ => stream_err(path, "file", io),
+        },
+        ::nifti::NiftiError::InvalidFormat => format_err(
+            path,
+            "not a NIfTI-1 file: the header's magic is neither `n+1` nor `ni1`",
+        ),
+        e => format_err(path, format!("bad NIfTI-1 header: {e}")),
+    }
+}
+
+fn dims(path: &Path, h: &NiftiHeader) -> Result<[u32; 3]> {
+    let rank = usize::from(h.dim[0]);
+    if !(1..=7).contains(&rank) {
+        return Err(format_err(
+            path,
+            format!(
+                "dim[0] is {}; it must be the number of dimensions, 1 to 7",
+                h.dim[0] as i16
+            ),
+        ));
+    }
+    if rank < 3 {
+        return Err(format_err(
+            path,
+            format!("{rank}-D data (dim[0] = {rank}): volslice needs a 3-D volume"),
+        ));
+    }
+    // The header holds signed 16-bit values; the crate reads them unsigned.
+    let signed = |i: usize| h.dim[i] as i16;
+    for i in 1..=3 {
+        if signed(i) < 1 {
+            return Err(format_err(
+                path,
+                format!("dim[{i}] is {}; each size must be at least 1", signed(i)),
+            ));
+        }
+    }
+    if let Some(i) = (4..=rank).find(|&i| signed(i) != 1) {
+        return Err(format_err(
+            path,
+            format!(
+                "{rank}-D data with dim[{i}] = {}: volslice reads one 3-D scalar volume",
+                signed(i)
+            ),
+        ));
+    }
+    Ok([1, 2, 3].map(|i| u32::from(h.dim[i])))
+}
+
+fn spacing(path: &Path, h: &NiftiHeader) -> Result<[f64; 3]> {
+    let mut out = [0.0; 3];
+    for (axis, s) in out.iter_mut().enumerate() {
+        let p = h.pixdim[axis + 1];
+        let v = f64::from(p).abs();
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format_err(
+                path,
+                format!(
+                    "pixdim[{}] (the {} spacing) is {p}; it must be finite and non-zero",
+                    axis + 1,
+                    ["x", "y", "z"][axis]
+                ),
+            ));
+        }
+        *s = v;
+    }
+    Ok(out)
+}
+
+/// `(slope, inter)` to apply, or `None` for samples in their stored values.
+fn scaling(path: &Path, h: &NiftiHeader) -> Result<Option<(f64, f64)>> {
+    let slope = f64::from(h.scl_slope);
+    let inter = f64::from(h.scl_inter);
+    if slope == 0.0 || !slope.is_finite() {
+        return Ok(None);
+    }
+    if !inter.is_finite() {
+        return Err(format_err(
+            path,
+            format!("scl_slope is {slope} but scl_inter is {inter}; it must be finite"),
+        ));
+    }
+    Ok((slope != 1.0 || inter != 0.0).then_some((slope, inter)))
+}
+
+fn samples(
+    path: &Path,
+    h: &NiftiHeader,
+    datatype: NiftiType,
+    bytes: Vec<u8>,
+    scaling: Option<(f64, f64)>,
+) -> Result<ScalarData> {
+    let volume = InMemNiftiVolume::from_raw_fields(
+        [3, h.dim[1], h.dim[2], h.dim[3], 1, 1, 1, 1],
+        datatype,
+        0.0,
+        0.0,
+        bytes,
+        h.endianness,
+    )
+    .map_err(|e| format_err(path, format!("cannot decode the samples: {e}")))?;
+
+    fn typed<T: DataElement>(path: &Path, v: InMemNiftiVolume) -> Result<Vec<T>> {
+        v.into_nifti_typed_data::<T>()
+            .map_err(|e| format_err(path, format!("cannot decode the samples: {e}")))
+    }
+    fn to_f32<T: Copy + Into<f64>>(v: &[T], (slope, inter): (f64, f64)) -> Vec<f32> {
+        v.iter()
+            .map(|&x| (x.into() * slope + inter) as f32)
+            .collect()
+    }
+    const NONE: (f64, f64) = (1.0, 0.0);
+
+    Ok(match (datatype, scaling) {
+        (NiftiType::Uint8, None) => ScalarData::U8(typed(path, volume)?),
+        (NiftiType::Uint16, None) => ScalarData::U16(typed(path, volume)?),
+        (NiftiType::Int16, None) => ScalarData::I16(typed(path, volume)?),
+        (NiftiType::Float32, None) => ScalarData::F32(typed(path, volume)?),
+        (NiftiType::Int8, None) => ScalarData::I16(
+            typed::<i8>(path, volume)?
+                .into_iter()
+                .map(i16::from)
+                .collect(),
+        ),
+        (NiftiType::Uint8, Some(s)) => ScalarData::F32(to_f32(&typed::<u8>(path, volume)?, s)),
+        (NiftiType::Int8, Some(s)) => ScalarData::F32(to_f32(&typed::<i8>(path, volume)?, s)),
+        (NiftiType::Uint16, Some(s)) => ScalarData::F32(to_f32(&typed::<u16>(path, volume)?, s)),
+        (NiftiType::Int16, Some(s)) => ScalarData::F32(to_f32(&typed::<i16>(path, volume)?, s)),
+        (NiftiType::Float32, Some(s)) => ScalarData::F32(to_f32(&typed::<f32>(path, volume)?, s)),
+        (NiftiType::Uint32, s) => {
+            ScalarData::F32(to_f32(&typed::<u32>(path, volume)?, s.unwrap_or(NONE)))
+        }
+        (NiftiType::Int32, s) => {
+            ScalarData::F32(to_f32(&typed::<i32>(path, volume)?, s.unwrap_or(NONE)))
+        }
+        (NiftiType::Float64, s) => {
+            ScalarData::F32(to_f32(&typed::<f64>(path, volume)?, s.unwrap_or(NONE)))
+        }
+        (NiftiType::Uint64, s) => {
+            let (slope, inter) = s.unwrap_or(NONE);
+            let v = typed::<u64>(path, volume)?;
+            ScalarData::F32(
+                v.iter()
+                    .map(|&x| (x as f64 * slope + inter) as f32)
+                    .collect(),
+            )
+        }
+        (NiftiType::Int64, s) => {
+            let (slope, inter) = s.unwrap_or(NONE);
+            let v = typed::<i64>(path, volume)?;
+            ScalarData::F32(
+                v.iter()
+                    .map(|&x| (x as f64 * slope + inter) as f32)
+                    .collect(),
+            )
+        }
+        (other, _) => {
+            return Err(format_err(
+                path,
+                format!(
+                    "NIfTI datatype {other:?} (code {}) is not a scalar type volslice reads \
+                     (it reads uint8, int8, uint16, int16, uint32, int32, uint64, int64, \
+                     float32 and float64)",
+                    h.datatype
+                ),
+            ))
+        }
+    })
+}

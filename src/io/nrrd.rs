@@ -1,0 +1,673 @@
+//! A focused NRRD reader: what scalar 3-D volumes use, refused clearly beyond that.
+//!
+//! Format reference: the NRRD file format specification (teem, "NRRD0005").
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+use flate2::bufread::MultiGzDecoder;
+
+use super::{
+    alloc_bytes, decode_samples, expected_bytes, format_err, new_volume, read_stream_exact,
+    scalar_type_name, stream_err, Endian,
+};
+use crate::error::{Error, Result};
+use crate::volume::{ScalarType, Volume};
+
+/// Longest header volslice reads before deciding the file is not NRRD.
+const MAX_HEADER_BYTES: u64 = 1 << 20;
+
+/// Reads a NRRD volume, with its header attached (`.nrrd`) or detached (`.nhdr` with a
+/// `data file:` field naming the samples' file, relative to the header's folder).
+///
+/// Supported:
+/// - magic `NRRD0001` to `NRRD0005`; `#` comments; `key:=value` pairs (ignored);
+/// - `dimension: 3`, or `4` when the first axis has size 1 (a single-component axis);
+/// - `type`: `uchar` (`u8`, `uint8`, `unsigned char`), `ushort` (`u16`, `uint16`,
+///   `unsigned short`), `short` (`int16`, `signed short`) and `float`;
+/// - `encoding: raw` or `gzip` (`gz`); `endian: little` or `big` (required for multi-byte
+///   types); `byte skip` (`-1` with raw: the samples end the file) and `line skip`;
+/// - spacing from `space directions` (the length of each axis' vector) or `spacings`
+///   (absolute values). Without either, the spacing is 1 along each axis.
+///
+/// Refused with a message saying why: other types and encodings, other dimensions, multi-file
+/// data, NaN or zero spacing, and data that does not hold exactly the bytes the header's sizes
+/// and type describe.
+pub fn read_nrrd(path: impl AsRef<Path>) -> Result<Volume> {
+    let path = path.as_ref();
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = BufReader::new(file);
+    let (header, header_len) = read_header(path, &mut reader)?;
+    let layout = Layout::from_header(path, &header)?;
+    let expected = expected_bytes(path, layout.dims, layout.scalar_type)?;
+
+    let bytes = match &header.data_file {
+        Some(name) => {
+            let data_path = resolve_data_file(path, name)?;
+            let data = File::open(&data_path).map_err(|e| Error::io(&data_path, e))?;
+            let len = data.metadata().map_err(|e| Error::io(&data_path, e))?.len();
+            read_data(&data_path, BufReader::new(data), 0, len, &layout, expected)?
+        }
+        None => {
+            if !header.ended_by_blank_line {
+                return Err(format_err(
+                    path,
+                    if is_nhdr(path) {
+                        "this detached header (.nhdr) has no `data file:` field naming its data"
+                    } else {
+                        "the header ends without the blank line that separates it from the data \
+                         (and has no `data file:` field)"
+                    },
+                ));
+            }
+            let len = reader
+                .get_ref()
+                .metadata()
+                .map_err(|e| Error::io(path, e))?
+                .len();
+            read_data(path, reader, header_len, len, &layout, expected)?
+        }
+    };
+    new_volume(
+        path,
+        layout.dims,
+        layout.spacing,
+        decode_samples(bytes, layout.scalar_type, layout.endian),
+    )
+}
+
+fn is_nhdr(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("nhdr"))
+}
+
+/// The fields volslice uses, as written in the header.
+#[derive(Default)]
+struct Header {
+    dimension: Option<String>,
+    type_: Option<String>,
+    sizes: Option<String>,
+    encoding: Option<String>,
+    endian: Option<String>,
+    spacings: Option<String>,
+    space_directions: Option<String>,
+    data_file: Option<String>,
+    byte_skip: Option<String>,
+    line_skip: Option<String>,
+    ended_by_blank_line: bool,
+}
+
+/// Reads the magic line and the fields up to the blank line (or the end of a detached header).
+/// Returns the header and the number of bytes it took, blank line included.
+fn read_header(path: &Path, reader: &mut impl BufRead) -> Result<(Header, u64)> {
+    let mut consumed = 0u64;
+    let mut line_no = 0usize;
+    let mut header = Header::default();
+    let mut buf = Vec::new();
+    loop {
+        buf.clear();
+        // The magic line is short: a binary file does not get read as one long line.
+        let limit = if line_no == 0 {
+            64
+        } else {
+            MAX_HEADER_BYTES - consumed + 1
+        };
+        let n = reader
+            .by_ref()
+            .take(limit)
+            .read_until(b'\n', &mut buf)
+            .map_err(|e| Error::io(path, e))? as u64;
+        consumed += n;
+        if consumed > MAX_HEADER_BYTES {
+            return Err(format_err(
+                path,
+                format!(
+                    "no end of the header within its first {MAX_HEADER_BYTES} bytes; \
+                     is this a NRRD file?"
+                ),
+            ));
+        }
+        if n == 0 {
+            // End of file: fine for a detached header, checked by the caller.
+            if line_no == 0 {
+                return Err(format_err(path, "the file is empty, not NRRD"));
+            }
+            return Ok((header, consumed));
+        }
+        line_no += 1;
+        let text = String::from_utf8_lossy(&buf);
+        let line = text.trim_end_matches(['\n', '\r']);
+        if line_no == 1 {
+            check_magic(path, line)?;
+            continue;
+        }
+        if line.is_empty() {
+            header.ended_by_blank_line = true;
+            return Ok((header, consumed));
+        }
+        parse_line(path, line_no, line, &mut header)?;
+        if header
+            .data_file
+            .as_deref()
+            .is_some_and(|f| f.starts_with("LIST"))
+        {
+            // The remaining lines name data files; refused by the caller.
+            return Ok((header, consumed));
+        }
+    }
+}
+
+fn check_magic(path: &Path, line: &str) -> Result<()> {
+    let version = line
+        .strip_prefix("NRRD")
+        .filter(|v| v.len() == 4 && v.bytes().all(|b| b.is_ascii_digit()))
+        .and_then(|v| v.parse::<u32>().ok());
+    match version {
+        Some(1..=5) => Ok(()),
+        Some(v) => Err(format_err(
+            path,
+            format!(
+                "NRRD format version {v} (magic `{line}`): volslice reads NRRD0001 to NRRD0005"
+            ),
+        )),
+        None => {
+            let shown: String = line.chars().take(16).collect();
+            Err(format_err(
+                path,
+                format!(
+                    "not a NRRD file: the first line should be the magic NRRD0001..NRRD0005, \
+                     not `{shown}`"
+                ),
+            ))
+        }
+    }
+}
+
+fn parse_line(path: &Path, line_no: usize, line: &str, header: &mut Header) -> Result<()> {
+    if line.starts_with('#') {
+        return Ok(());
+    }
+    let field = line.find(": ");
+    let key_value = line.find(":=");
+    let (name, value) = match (field, key_value) {
+        (_, Some(kv)) if field.is_none_or(|f| kv < f) => return Ok(()),
+        (Some(f), _) => (&line[..f], line[f + 2..].trim()),
+        _ => match line.strip_suffix(':') {
+            // A field with an empty value.
+            Some(name) => (name, ""),
+            None => {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "header line {line_no} `{line}` is neither `field: value`, \
+                         `key:=value` nor a `#` comment"
+                    ),
+                ))
+            }
+        },
+    };
+    let name = name.trim().to_lowercase();
+    let slot = match name.as_str() {
+        "dimension" => &mut header.dimension,
+        "type" => &mut header.type_,
+        "sizes" => &mut header.sizes,
+        "encoding" => &mut header.encoding,
+        "endian" => &mut header.endian,
+        "spacings" => &mut header.spacings,
+        "space directions" => &mut header.space_directions,
+        "data file" | "datafile" => &mut header.data_file,
+        "byte skip" | "byteskip" => &mut header.byte_skip,
+        "line skip" | "lineskip" => &mut header.line_skip,
+        // Fields that do not change where the samples are or how far apart they lie
+        // (space, space origin, kinds, centers, content, min, max, ...).
+        _ => return Ok(()),
+    };
+    if slot.is_some() {
+        return Err(format_err(
+            path,
+            format!("header line {line_no}: field `{name}` appears twice"),
+        ));
+    }
+    *slot = Some(value.to_string());
+    Ok(())
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Encoding {
+    Raw,
+    Gzip,
+}
+
+/// Where the samples are and what they look like, checked.
+struct Layout {
+    dims: [u32; 3],
+    spacing: [f64; 3],
+    scalar_type: ScalarType,
+    endian: Endian,
+    encoding: Encoding,
+    /// `None` is `byte skip: -1`: the samples end the (raw) file.
+    byte_skip: Option<u64>,
+    line_skip: u64,
+}
+
+fn required<'a>(path: &Path, value: &'a Option<String>, name: &str) -> Result<&'a str> {
+    value.as_deref().ok_or_else(|| {
+        format_err(
+            path,
+            format!("the header lacks the required field `{name}`"),
+        )
+    })
+}
+
+impl Layout {
+    fn from_header(path: &Path, h: &Header) -> Result<Layout> {
+        let dimension_text = required(path, &h.dimension, "dimension")?;
+        let dimension: usize = dimension_text.parse().map_err(|_| {
+            format_err(
+                path,
+                format!("`dimension: {dimension_text}` is not a positive integer"),
+            )
+        })?;
+        let sizes_text = required(path, &h.sizes, "sizes")?;
+        let sizes: Vec<u64> = sizes_text
+            .split_whitespace()
+            .map(|s| {
+                s.parse::<u64>().map_err(|_| {
+                    format_err(
+                        path,
+                        format!("`sizes: {sizes_text}`: `{s}` is not a non-negative integer"),
+                    )
+                })
+            })
+            .collect::<Result<_>>()?;
+        if sizes.len() != dimension {
+            return Err(format_err(
+                path,
+                format!(
+                    "`sizes: {sizes_text}` has {} entries but `dimension` is {dimension}",
+                    sizes.len()
+                ),
+            ));
+        }
+        // Index of the first spatial axis: a 4-D file is accepted when its first axis is a
+        // single component (what some tools write for scalar data).
+        let first = match dimension {
+            3 => 0,
+            4 if sizes[0] == 1 => 1,
+            4 => {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "4-D data (sizes {sizes_text}): volslice reads one scalar 3-D volume, \
+                         and a 4-D file only when its first axis has size 1"
+                    ),
+                ))
+            }
+            0..=2 => {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "{dimension}-D data (dimension: {dimension}): volslice needs a 3-D volume"
+                    ),
+                ))
+            }
+            _ => {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "{dimension}-D data: volslice reads 3-D volumes (and 4-D ones with a \
+                         first axis of size 1)"
+                    ),
+                ))
+            }
+        };
+        let mut dims = [0u32; 3];
+        for (d, &s) in dims.iter_mut().zip(&sizes[first..]) {
+            *d = u32::try_from(s).map_err(|_| {
+                format_err(
+                    path,
+                    format!("`sizes: {sizes_text}`: {s} voxels along one axis is absurd"),
+                )
+            })?;
+        }
+
+        let type_text = required(path, &h.type_, "type")?;
+        let scalar_type = parse_type(path, type_text)?;
+
+        let encoding_text = required(path, &h.encoding, "encoding")?;
+        let encoding = match encoding_text.to_lowercase().as_str() {
+            "raw" => Encoding::Raw,
+            "gzip" | "gz" => Encoding::Gzip,
+            other => {
+                return Err(format_err(
+                    path,
+                    format!("encoding `{other}` is not supported: volslice reads `raw` and `gzip`"),
+                ))
+            }
+        };
+
+        let endian = match h.endian.as_deref().map(str::to_lowercase).as_deref() {
+            Some("little") => Endian::Little,
+            Some("big") => Endian::Big,
+            Some(other) => {
+                return Err(format_err(
+                    path,
+                    format!("`endian: {other}` is neither `little` nor `big`"),
+                ))
+            }
+            None if scalar_type.size() == 1 => Endian::Little,
+            None => {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "the header lacks the required field `endian` (needed for {}-byte \
+                         samples of type `{type_text}`)",
+                        scalar_type.size()
+                    ),
+                ))
+            }
+        };
+
+        let spacing = spacing(path, h, dimension, first)?;
+
+        let byte_skip =
+            match h.byte_skip.as_deref() {
+                None => Some(0),
+                Some("-1") if encoding == Encoding::Raw => None,
+                Some("-1") => return Err(format_err(
+                    path,
+                    "`byte skip: -1` (samples at the end of the file) works only with raw encoding",
+                )),
+                Some(text) => Some(text.parse::<u64>().map_err(|_| {
+                    format_err(
+                        path,
+                        format!("`byte skip: {text}` is neither -1 nor a non-negative integer"),
+                    )
+                })?),
+            };
+        let line_skip = match h.line_skip.as_deref() {
+            None => 0,
+            Some(text) => text.parse::<u64>().map_err(|_| {
+                format_err(
+                    path,
+                    format!("`line skip: {text}` is not a non-negative integer"),
+                )
+            })?,
+        };
+
+        Ok(Layout {
+            dims,
+            spacing,
+            scalar_type,
+            endian,
+            encoding,
+            byte_skip,
+            line_skip,
+        })
+    }
+}
+
+fn parse_type(path: &Path, text: &str) -> Result<ScalarType> {
+    let normalized = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    Ok(match normalized.to_lowercase().as_str() {
+        "uchar" | "unsigned char" | "uint8" | "uint8_t" | "u8" => ScalarType::U8,
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" | "u16" => {
+            ScalarType::U16
+        }
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t"
+        | "i16" => ScalarType::I16,
+        "float" | "f32" => ScalarType::F32,
+        _ => {
+            return Err(format_err(
+                path,
+                format!(
+                    "sample type `{text}` is not supported: volslice reads unsigned char (uint8), \
+                     unsigned short (uint16), short (int16) and float"
+                ),
+            ))
+        }
+    })
+}
+
+/// Spacing of the three spatial axes, from `space directions` or `spacings`.
+fn spacing(path: &Path, h: &Header, dimension: usize, first: usize) -> Result<[f64; 3]> {
+    let axis_name = |i: usize| ["x", "y", "z"][i - first];
+    let mut out = [1.0; 3];
+    if let Some(text) = &h.space_directions {
+        let dirs = parse_directions(path, text)?;
+        if dirs.len() != dimension {
+            return Err(format_err(
+                path,
+                format!(
+                    "`space directions: {text}` has {} entries but `dimension` is {dimension}",
+                    dirs.len()
+                ),
+            ));
+        }
+        for i in first..dimension {
+            let Some(v) = &dirs[i] else {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "`space directions` gives `none` for axis {i}, the {} axis of the volume; \
+                         a spatial axis needs a direction vector",
+                        axis_name(i)
+                    ),
+                ));
+            };
+            let norm = v.iter().map(|c| c * c).sum::<f64>().sqrt();
+            if !(norm.is_finite() && norm > 0.0) {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "`space directions`: the vector of the {} axis has length {norm}; \
+                         spacing must be finite and positive",
+                        axis_name(i)
+                    ),
+                ));
+            }
+            out[i - first] = norm;
+        }
+    } else if let Some(text) = &h.spacings {
+        let values: Vec<&str> = text.split_whitespace().collect();
+        if values.len() != dimension {
+            return Err(format_err(
+                path,
+                format!(
+                    "`spacings: {text}` has {} entries but `dimension` is {dimension}",
+                    values.len()
+                ),
+            ));
+        }
+        for i in first..dimension {
+            let s: f64 = values[i].parse().map_err(|_| {
+                format_err(
+                    path,
+                    format!("`spacings: {text}`: `{}` is not a number", values[i]),
+                )
+            })?;
+            let s = s.abs();
+            if !(s.is_finite() && s > 0.0) {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "`spacings: {text}`: the {} spacing is {}; it must be finite and \
+                         positive",
+                        axis_name(i),
+                        values[i]
+                    ),
+                ));
+            }
+            out[i - first] = s;
+        }
+    } else {
+        log::warn!(
+            "{}: no `space directions` or `spacings`; assuming spacing 1 along each axis",
+            path.display()
+        );
+    }
+    Ok(out)
+}
+
+/// `(1,0,0) (0,2,0) none ...` into one entry per axis.
+fn parse_directions(path: &Path, text: &str) -> Result<Vec<Option<Vec<f64>>>> {
+    let bad = |why: &str| format_err(path, format!("`space directions: {text}`: {why}"));
+    let mut out = Vec::new();
+    let mut rest = text.trim_start();
+    while !rest.is_empty() {
+        if let Some(after) = rest.strip_prefix("none") {
+            out.push(None);
+            rest = after.trim_start();
+        } else if let Some(after) = rest.strip_prefix('(') {
+            let close = after
+                .find(')')
+                .ok_or_else(|| bad("a vector lacks its closing `)`"))?;
+            let v = after[..close]
+                .split(',')
+                .map(|c| {
+                    c.trim()
+                        .parse::<f64>()
+                        .map_err(|_| bad(&format!("`{}` is not a number", c.trim())))
+                })
+                .collect::<Result<Vec<f64>>>()?;
+            out.push(Some(v));
+            rest = after[close + 1..].trim_start();
+        } else {
+            return Err(bad("each entry must be `(x,y,z)` or `none`"));
+        }
+    }
+    let lens: Vec<usize> = out.iter().flatten().map(Vec::len).collect();
+    if lens.windows(2).any(|w| w[0] != w[1]) {
+        return Err(bad(
+            "the vectors do not all have the same number of components",
+        ));
+    }
+    Ok(out)
+}
+
+fn resolve_data_file(header_path: &Path, name: &str) -> Result<PathBuf> {
+    let name = name.trim();
+    if name.is_empty() {
+        return Err(format_err(header_path, "`data file:` names no file"));
+    }
+    if name.starts_with("LIST") || name.split_whitespace().count() > 1 {
+        return Err(format_err(
+            header_path,
+            format!(
+                "`data file: {name}` spreads the samples over several files; volslice reads \
+                 one data file"
+            ),
+        ));
+    }
+    let p = Path::new(name);
+    Ok(if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        header_path
+            .parent()
+            .unwrap_or_else(|| Path::new(""))
+            .join(p)
+    })
+}
+
+/// Skips `n` lines without storing them.
+fn skip_lines(path: &Path, reader: &mut impl BufRead, n: u64) -> Result<u64> {
+    let mut skipped = 0u64;
+    for line in 0..n {
+        loop {
+            let buf = reader.fill_buf().map_err(|e| Error::io(path, e))?;
+            if buf.is_empty() {
+                return Err(format_err(
+                    path,
+                    format!("`line skip: {n}`, but the data ends after {line} lines"),
+                ));
+            }
+            match buf.iter().position(|&b| b == b'\n') {
+                Some(i) => {
+                    reader.consume(i + 1);
+                    skipped += i as u64 + 1;
+                    break;
+                }
+                None => {
+                    let len = buf.len();
+                    reader.consume(len);
+                    skipped += len as u64;
+                }
+            }
+        }
+    }
+    Ok(skipped)
+}
+
+/// The sample bytes from `reader`, which stands `offset` bytes into a file of `file_len`
+/// bytes.
+fn read_data<R: BufRead + Seek>(
+    path: &Path,
+    mut reader: R,
+    offset: u64,
+    file_len: u64,
+    layout: &Layout,
+    expected: u64,
+) -> Result<Vec<u8>> {
+    let offset = offset + skip_lines(path, &mut reader, layout.line_skip)?;
+    let [x, y, z] = layout.dims;
+    let ty = scalar_type_name(layout.scalar_type);
+    match layout.encoding {
+        Encoding::Raw => {
+            let start = match layout.byte_skip {
+                Some(skip) => offset.saturating_add(skip),
+                None => file_len.checked_sub(expected).ok_or_else(|| {
+                    format_err(
+                        path,
+                        format!(
+                            "truncated: sizes {x}x{y}x{z} of {ty} need {expected} bytes, but the \
+                             whole file holds only {file_len}"
+                        ),
+                    )
+                })?,
+            };
+            let available = file_len.saturating_sub(start);
+            if available < expected {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "truncated: sizes {x}x{y}x{z} of {ty} need {expected} bytes of raw data, \
+                         but the file holds only {available} after the header"
+                    ),
+                ));
+            }
+            if available > expected {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "the file holds {available} bytes of raw data after the header, more than \
+                         the {expected} that sizes {x}x{y}x{z} of {ty} need; the header's sizes \
+                         or type are probably wrong"
+                    ),
+                ));
+            }
+            reader
+                .seek(SeekFrom::Start(start))
+                .map_err(|e| Error::io(path, e))?;
+            let mut bytes = alloc_bytes(path, expected)?;
+            reader
+                .read_exact(&mut bytes)
+                .map_err(|e| Error::io(path, e))?;
+            Ok(bytes)
+        }
+        Encoding::Gzip => {
+            let mut gz = MultiGzDecoder::new(reader);
+            let skip = layout.byte_skip.unwrap_or(0);
+            let skipped = std::io::copy(&mut gz.by_ref().take(skip), &mut std::io::sink())
+                .map_err(|e| stream_err(path, "gzip data", e))?;
+            if skipped < skip {
+                return Err(format_err(
+                    path,
+                    format!("`byte skip: {skip}`, but the gzip data holds only {skipped} bytes"),
+                ));
+            }
+            read_stream_exact(path, gz, expected, "gzip data", false)
+        }
+    }
+}

@@ -1,0 +1,1211 @@
+//! Volume readers: the real NIfTI files in `../shared/data`, and NRRD, NIfTI and raw files the
+//! tests write themselves, good and bad.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use flate2::write::GzEncoder;
+use flate2::Compression;
+use volslice::io::{read_nifti, read_nrrd, read_raw, read_volume, Endian, RawSpec};
+use volslice::{Error, Result, ScalarData, ScalarType, Volume};
+
+// ---------------------------------------------------------------------------------------------
+// Helpers
+
+fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).expect("write test file");
+    p
+}
+
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut e = GzEncoder::new(Vec::new(), Compression::default());
+    e.write_all(bytes).expect("gzip");
+    e.finish().expect("gzip")
+}
+
+/// The error of a read that must fail, as text, checked to be a format error naming the file.
+fn format_error(r: Result<Volume>) -> String {
+    match r {
+        Ok(v) => panic!("expected an error, got a {:?} volume", v.dims()),
+        Err(e @ Error::VolumeFormat { .. }) => e.to_string(),
+        Err(e) => panic!("expected Error::VolumeFormat, got {e:?}"),
+    }
+}
+
+fn assert_mentions(msg: &str, words: &[&str]) {
+    for w in words {
+        assert!(
+            msg.to_lowercase().contains(&w.to_lowercase()),
+            "error message {msg:?} should mention {w:?}"
+        );
+    }
+}
+
+fn u8s(v: &Volume) -> &[u8] {
+    let ScalarData::U8(d) = v.data() else {
+        panic!("expected u8 samples, got {:?}", v.data().scalar_type())
+    };
+    d
+}
+
+fn u16s(v: &Volume) -> &[u16] {
+    let ScalarData::U16(d) = v.data() else {
+        panic!("expected u16 samples, got {:?}", v.data().scalar_type())
+    };
+    d
+}
+
+fn i16s(v: &Volume) -> &[i16] {
+    let ScalarData::I16(d) = v.data() else {
+        panic!("expected i16 samples, got {:?}", v.data().scalar_type())
+    };
+    d
+}
+
+fn f32s(v: &Volume) -> &[f32] {
+    let ScalarData::F32(d) = v.data() else {
+        panic!("expected f32 samples, got {:?}", v.data().scalar_type())
+    };
+    d
+}
+
+/// Sample values that tell the axes apart: `x + 10 y + 100 z` on a 4x3x2 grid.
+const DIMS: [u32; 3] = [4, 3, 2];
+
+fn ramp() -> Vec<u16> {
+    let [nx, ny, nz] = DIMS;
+    let mut v = Vec::new();
+    for z in 0..nz {
+        for y in 0..ny {
+            for x in 0..nx {
+                v.push((x + 10 * y + 100 * z) as u16);
+            }
+        }
+    }
+    v
+}
+
+fn check_ramp(v: &Volume) {
+    assert_eq!(v.dims(), DIMS);
+    assert_eq!(v.voxel(3, 0, 0), 3.0);
+    assert_eq!(v.voxel(0, 2, 0), 20.0);
+    assert_eq!(v.voxel(0, 0, 1), 100.0);
+    assert_eq!(v.voxel(3, 2, 1), 123.0);
+    assert_eq!(v.value_range(), (0.0, 123.0));
+}
+
+fn bytes_of<T: Copy>(v: &[T], f: impl Fn(T) -> Vec<u8>) -> Vec<u8> {
+    v.iter().flat_map(|&x| f(x)).collect()
+}
+
+fn ramp_le() -> Vec<u8> {
+    bytes_of(&ramp(), |x| x.to_le_bytes().to_vec())
+}
+
+fn ramp_be() -> Vec<u8> {
+    bytes_of(&ramp(), |x| x.to_be_bytes().to_vec())
+}
+
+fn ramp_u8() -> Vec<u8> {
+    ramp().iter().map(|&x| x as u8).collect()
+}
+
+/// An attached NRRD: header lines, blank line, data.
+fn nrrd(header: &str, data: &[u8]) -> Vec<u8> {
+    let mut out = header.as_bytes().to_vec();
+    out.extend_from_slice(b"\n");
+    out.extend_from_slice(data);
+    out
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real data
+
+fn shared_data(name: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(name);
+    if p.is_file() {
+        Some(p)
+    } else {
+        println!(
+            "SKIPPED: {} not found (the shared data sits beside the project as ../shared/data)",
+            p.display()
+        );
+        None
+    }
+}
+
+// Expected values from nibabel 5 (`nib.load(f)`; `np.asanyarray(img.dataobj)` indexed
+// `[i, j, k]`, x fastest like volslice): header dim, pixdim[1:4], raw min/max, mean, count of
+// non-zero voxels and a few voxels. scl_slope is NaN in both files, so no scaling applies and
+// the int16 samples keep their type.
+
+#[test]
+fn kmeans_t1_head_needs_shared_data() {
+    let Some(p) = shared_data("KmeansTest_T1UCharRaw.nii.gz") else {
+        return;
+    };
+    let v = read_volume(&p).expect("read KmeansTest_T1UCharRaw.nii.gz");
+    assert_eq!(v.dims(), [128, 128, 62]);
+    assert_eq!(v.spacing().to_array(), [2.0, 2.0, 3.0]);
+    assert_eq!(v.value_range(), (0.0, 255.0));
+    let d = i16s(&v);
+    let mean = d.iter().map(|&x| f64::from(x)).sum::<f64>() / d.len() as f64;
+    assert!((mean - 19.229813114289314).abs() < 1e-9, "mean {mean}");
+    assert_eq!(d.iter().filter(|&&x| x != 0).count(), 248_680);
+    // Voxels that a transposed axis order would get wrong.
+    assert_eq!(v.voxel(64, 64, 31), 97.0);
+    assert_eq!(v.voxel(40, 90, 20), 89.0);
+    assert_eq!(v.voxel(70, 30, 10), 9.0);
+    assert_eq!(v.voxel(57, 57, 23), 110.0);
+    assert_eq!(v.voxel(100, 50, 45), 0.0);
+}
+
+#[test]
+fn aniso_vox_needs_shared_data() {
+    let Some(p) = shared_data("aniso_vox.nii.gz") else {
+        return;
+    };
+    let v = read_nifti(&p).expect("read aniso_vox.nii.gz");
+    assert_eq!(v.dims(), [58, 58, 24]);
+    assert_eq!(v.spacing().to_array(), [4.0, 4.0, 5.0]);
+    assert_eq!(v.value_range(), (0.0, 2149.0));
+    let d = i16s(&v);
+    let mean = d.iter().map(|&x| f64::from(x)).sum::<f64>() / d.len() as f64;
+    assert!((mean - 96.1563614744352).abs() < 1e-9, "mean {mean}");
+    assert_eq!(d.iter().filter(|&&x| x != 0).count(), 79_341);
+    assert_eq!(v.voxel(29, 29, 12), 900.0);
+    assert_eq!(v.voxel(20, 35, 8), 348.0);
+    assert_eq!(v.voxel(40, 25, 15), 415.0);
+    assert_eq!(v.voxel(30, 10, 20), 45.0);
+    assert_eq!(v.voxel(57, 57, 23), 14.0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// NRRD: good files
+
+#[test]
+fn nrrd_attached_raw_u8_with_spacings() {
+    let d = tmp();
+    let p = write(
+        d.path(),
+        "a.nrrd",
+        &nrrd(
+            "NRRD0004\n# a comment\ntype: uchar\ndimension: 3\nsizes: 4 3 2\n\
+             spacings: 0.5 1 2.5\nencoding: raw\ncontent:=ignored: really\n",
+            &ramp_u8(),
+        ),
+    );
+    let v = read_volume(&p).expect("read");
+    check_ramp(&v);
+    assert_eq!(u8s(&v).len(), 24);
+    assert_eq!(v.spacing().to_array(), [0.5, 1.0, 2.5]);
+}
+
+#[test]
+fn nrrd_big_endian_u16_with_space_directions() {
+    let d = tmp();
+    let p = write(
+        d.path(),
+        "b.nrrd",
+        &nrrd(
+            "NRRD0005\ntype: unsigned short\ndimension: 3\nspace: left-posterior-superior\n\
+             sizes: 4 3 2\nspace directions: (0,0.8,0) (0.6, 0, 0) (0,0,-3)\n\
+             space origin: (1,2,3)\nkinds: domain domain domain\nendian: big\nencoding: raw\n",
+            &ramp_be(),
+        ),
+    );
+    let v = read_nrrd(&p).expect("read");
+    check_ramp(&v);
+    assert_eq!(u16s(&v), ramp().as_slice());
+    assert_eq!(v.spacing().to_array(), [0.8, 0.6, 3.0]);
+}
+
+#[test]
+fn nrrd_space_direction_norms() {
+    let d = tmp();
+    let p = write(
+        d.path(),
+        "c.nrrd",
+        &nrrd(
+            "NRRD0005\ntype: uint8\ndimension: 3\nsizes: 4 3 2\n\
+             space directions: (3,4,0) (0,1,1) (1,2,2)\nencoding: raw\n",
+            &ramp_u8(),
+        ),
+    );
+    let s = read_nrrd(&p).expect("read").spacing();
+    assert!((s.x - 5.0).abs() < 1e-12);
+    assert!((s.y - 2f64.sqrt()).abs() < 1e-12);
+    assert!((s.z - 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn nrrd_gzip_i16_little_and_gz_alias() {
+    let d = tmp();
+    let values: Vec<i16> = ramp().iter().map(|&x| x as i16 - 50).collect();
+    let data = gzip(&bytes_of(&values, |x| x.to_le_bytes().to_vec()));
+    for (name, enc, ty) in [
+        ("g1.nrrd", "gzip", "short"),
+        ("g2.nrrd", "gz", "int16"),
+        ("g3.nrrd", "GZIP", "signed short"),
+    ] {
+        let header = format!(
+            "NRRD0004\ntype: {ty}\ndimension: 3\nsizes: 4 3 2\nendian: little\nencoding: {enc}\n"
+        );
+        let p = write(d.path(), name, &nrrd(&header, &data));
+        let v = read_nrrd(&p).expect("read");
+        assert_eq!(i16s(&v), values.as_slice());
+        assert_eq!(v.value_range(), (-50.0, 73.0));
+    }
+}
+
+#[test]
+fn nrrd_float_both_endians_raw_and_gzip() {
+    let d = tmp();
+    let values: Vec<f32> = ramp().iter().map(|&x| f32::from(x) * 0.25 - 3.5).collect();
+    for endian in ["little", "big"] {
+        let raw = bytes_of(&values, |x| {
+            if endian == "big" {
+                x.to_be_bytes().to_vec()
+            } else {
+                x.to_le_bytes().to_vec()
+            }
+        });
+        for (enc, data) in [("raw", raw.clone()), ("gzip", gzip(&raw))] {
+            let header = format!(
+                "NRRD0004\ntype: float\ndimension: 3\nsizes: 4 3 2\nendian: {endian}\n\
+                 encoding: {enc}\n"
+            );
+            let p = write(
+                d.path(),
+                &format!("f-{endian}-{enc}.nrrd"),
+                &nrrd(&header, &data),
+            );
+            let v = read_nrrd(&p).unwrap_or_else(|e| panic!("{endian} {enc}: {e}"));
+            assert_eq!(f32s(&v), values.as_slice(), "{endian} {enc}");
+        }
+    }
+}
+
+#[test]
+fn nrrd_every_type_name() {
+    let d = tmp();
+    let cases: &[(&str, ScalarType)] = &[
+        ("uchar", ScalarType::U8),
+        ("unsigned char", ScalarType::U8),
+        ("uint8", ScalarType::U8),
+        ("uint8_t", ScalarType::U8),
+        ("u8", ScalarType::U8),
+        ("ushort", ScalarType::U16),
+        ("unsigned short", ScalarType::U16),
+        ("unsigned short int", ScalarType::U16),
+        ("uint16", ScalarType::U16),
+        ("u16", ScalarType::U16),
+        ("short", ScalarType::I16),
+        ("short int", ScalarType::I16),
+        ("signed short", ScalarType::I16),
+        ("int16", ScalarType::I16),
+        ("int16_t", ScalarType::I16),
+        ("float", ScalarType::F32),
+    ];
+    for (i, &(name, ty)) in cases.iter().enumerate() {
+        let data: Vec<u8> = match ty {
+            ScalarType::U8 => ramp_u8(),
+            ScalarType::U16 | ScalarType::I16 => ramp_le(),
+            ScalarType::F32 => bytes_of(&ramp(), |x| f32::from(x).to_le_bytes().to_vec()),
+        };
+        let header = format!(
+            "NRRD0004\ntype: {name}\ndimension: 3\nsizes: 4 3 2\nendian: little\nencoding: raw\n"
+        );
+        let p = write(d.path(), &format!("t{i}.nrrd"), &nrrd(&header, &data));
+        let v = read_nrrd(&p).unwrap_or_else(|e| panic!("type {name}: {e}"));
+        assert_eq!(v.data().scalar_type(), ty, "type {name}");
+        check_ramp(&v);
+    }
+}
+
+#[test]
+fn nrrd_every_magic_version_and_crlf() {
+    let d = tmp();
+    for version in 1..=5 {
+        let header = format!(
+            "NRRD000{version}\r\ntype: uchar\r\ndimension: 3\r\nsizes: 4 3 2\r\nencoding: raw\r\n\r"
+        );
+        let p = write(
+            d.path(),
+            &format!("m{version}.nrrd"),
+            &nrrd(&header, &ramp_u8()),
+        );
+        check_ramp(&read_nrrd(&p).unwrap_or_else(|e| panic!("NRRD000{version}: {e}")));
+    }
+}
+
+#[test]
+fn nrrd_detached_header_data_file_relative_to_header() {
+    let d = tmp();
+    let sub = d.path().join("hdr");
+    std::fs::create_dir_all(sub.join("bits")).expect("mkdir");
+    write(&sub.join("bits"), "ramp.raw", &ramp_le());
+    write(&sub, "ramp.raw.gz", &gzip(&ramp_be()));
+    let h1 = write(
+        &sub,
+        "one.nhdr",
+        b"NRRD0004\ntype: ushort\ndimension: 3\nsizes: 4 3 2\nspacings: 1 1 2\n\
+          endian: little\nencoding: raw\ndata file: bits/ramp.raw\n",
+    );
+    let v = read_volume(&h1).expect("detached raw");
+    check_ramp(&v);
+    assert_eq!(v.spacing().to_array(), [1.0, 1.0, 2.0]);
+    // `datafile:` spelling, gzip, big-endian, and a header that does end with a blank line.
+    let h2 = write(
+        &sub,
+        "two.nhdr",
+        b"NRRD0004\ntype: ushort\ndimension: 3\nsizes: 4 3 2\nendian: big\nencoding: gzip\n\
+          datafile: ramp.raw.gz\n\n",
+    );
+    check_ramp(&read_volume(&h2).expect("detached gzip"));
+    // An absolute data file path.
+    let abs = sub.join("bits/ramp.raw");
+    let h3 = write(
+        d.path(),
+        "three.nhdr",
+        format!(
+            "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 4 3 2\nendian: little\n\
+             encoding: raw\ndata file: {}\n",
+            abs.display()
+        )
+        .as_bytes(),
+    );
+    check_ramp(&read_volume(&h3).expect("absolute data file"));
+}
+
+#[test]
+fn nrrd_four_d_with_leading_size_one_axis() {
+    let d = tmp();
+    let p = write(
+        d.path(),
+        "four.nrrd",
+        &nrrd(
+            "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 1 4 3 2\nspacings: nan 2 3 4\n\
+             encoding: raw\n",
+            &ramp_u8(),
+        ),
+    );
+    let v = read_nrrd(&p).expect("4-D with a size-1 first axis");
+    check_ramp(&v);
+    assert_eq!(v.spacing().to_array(), [2.0, 3.0, 4.0]);
+    let p = write(
+        d.path(),
+        "four-dirs.nrrd",
+        &nrrd(
+            "NRRD0005\ntype: uchar\ndimension: 4\nsizes: 1 4 3 2\n\
+             space directions: none (2,0,0) (0,3,0) (0,0,4)\nencoding: raw\n",
+            &ramp_u8(),
+        ),
+    );
+    assert_eq!(
+        read_nrrd(&p).expect("4-D with none").spacing().to_array(),
+        [2.0, 3.0, 4.0]
+    );
+}
+
+#[test]
+fn nrrd_skips_and_default_spacing() {
+    let d = tmp();
+    let mut data = b"junk\nmore junk\n0123".to_vec();
+    data.extend(ramp_u8());
+    let p = write(
+        d.path(),
+        "skip.nrrd",
+        &nrrd(
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\nline skip: 2\n\
+             byte skip: 4\n",
+            &data,
+        ),
+    );
+    let v = read_nrrd(&p).expect("line and byte skip");
+    check_ramp(&v);
+    assert_eq!(v.spacing().to_array(), [1.0, 1.0, 1.0]);
+
+    let mut data = b"a header of some other tool".to_vec();
+    data.extend(ramp_u8());
+    let p = write(
+        d.path(),
+        "skip-end.nrrd",
+        &nrrd(
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\nbyte skip: -1\n",
+            &data,
+        ),
+    );
+    check_ramp(&read_nrrd(&p).expect("byte skip -1"));
+
+    // byte skip counts decompressed bytes for gzip.
+    let mut data = vec![7u8; 10];
+    data.extend(ramp_u8());
+    let p = write(
+        d.path(),
+        "skip-gz.nrrd",
+        &nrrd(
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: gzip\nbyte skip: 10\n",
+            &gzip(&data),
+        ),
+    );
+    check_ramp(&read_nrrd(&p).expect("gzip byte skip"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// NRRD: bad files
+
+const GOOD_U16: &str =
+    "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 4 3 2\nendian: little\nencoding: raw\n";
+
+fn nrrd_error(header: &str, data: &[u8]) -> String {
+    let d = tmp();
+    let p = write(d.path(), "bad.nrrd", &nrrd(header, data));
+    format_error(read_nrrd(&p))
+}
+
+#[test]
+fn nrrd_truncated_raw_data() {
+    let data = ramp_le();
+    let msg = nrrd_error(GOOD_U16, &data[..data.len() - 1]);
+    assert_mentions(&msg, &["truncated", "48 bytes", "47"]);
+}
+
+#[test]
+fn nrrd_header_lies_about_size() {
+    // The sizes say 4x3x200 but the file holds 4x3x2.
+    let msg = nrrd_error(&GOOD_U16.replace("4 3 2", "4 3 200"), &ramp_le());
+    assert_mentions(&msg, &["truncated", "4x3x200", "4800 bytes"]);
+    // The sizes say less than the file holds.
+    let msg = nrrd_error(&GOOD_U16.replace("4 3 2", "4 3 1"), &ramp_le());
+    assert_mentions(&msg, &["more than", "sizes"]);
+}
+
+#[test]
+fn nrrd_gzip_lies_about_size() {
+    let g = GOOD_U16.replace("raw", "gzip");
+    let msg = nrrd_error(&g.replace("4 3 2", "4 3 3"), &gzip(&ramp_le()));
+    assert_mentions(&msg, &["truncated", "gzip", "72 bytes", "48"]);
+    let msg = nrrd_error(&g.replace("4 3 2", "4 3 1"), &gzip(&ramp_le()));
+    assert_mentions(&msg, &["gzip", "more than", "24 bytes"]);
+}
+
+#[test]
+fn nrrd_gzip_cut_short_or_corrupt() {
+    let g = GOOD_U16.replace("raw", "gzip");
+    let data = gzip(&ramp_le());
+    let msg = nrrd_error(&g, &data[..data.len() / 2]);
+    assert_mentions(&msg, &["gzip"]);
+    let msg = nrrd_error(&g, b"this is not gzip at all, just text that goes on");
+    assert_mentions(&msg, &["gzip", "corrupt"]);
+}
+
+#[test]
+fn nrrd_absurd_sizes_refused_before_allocating() {
+    // 2^60 voxels: refused by the voxel limit, without touching the (tiny) data.
+    let msg = nrrd_error(
+        &GOOD_U16.replace("4 3 2", "1048576 1048576 1048576"),
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["1048576x1048576x1048576", "voxels"]);
+    // Within the voxel limit but far more than the file: refused by the length check.
+    let msg = nrrd_error(&GOOD_U16.replace("4 3 2", "2048 2048 1000"), &ramp_le());
+    assert_mentions(&msg, &["truncated"]);
+    let msg = nrrd_error(
+        &GOOD_U16
+            .replace("4 3 2", "2048 2048 1000")
+            .replace("raw", "gzip"),
+        &gzip(&ramp_le()),
+    );
+    assert_mentions(&msg, &["truncated"]);
+    let msg = nrrd_error(&GOOD_U16.replace("4 3 2", "4 3 99999999999"), &ramp_le());
+    assert_mentions(&msg, &["99999999999"]);
+}
+
+#[test]
+fn nrrd_unsupported_types_and_encodings() {
+    for ty in [
+        "double",
+        "int",
+        "unsigned int",
+        "signed char",
+        "int64",
+        "block",
+    ] {
+        let msg = nrrd_error(&GOOD_U16.replace("ushort", ty), &ramp_le());
+        assert_mentions(&msg, &[&format!("`{ty}`"), "not supported"]);
+    }
+    for enc in ["ascii", "hex", "bzip2", "zrl"] {
+        let msg = nrrd_error(&GOOD_U16.replace("raw", enc), &ramp_le());
+        assert_mentions(&msg, &[&format!("`{enc}`"), "encoding"]);
+    }
+}
+
+#[test]
+fn nrrd_bad_spacing() {
+    let msg = nrrd_error(&format!("{GOOD_U16}spacings: 1 nan 1\n"), &ramp_le());
+    assert_mentions(&msg, &["spacings", "y spacing", "nan"]);
+    let msg = nrrd_error(&format!("{GOOD_U16}spacings: 1 1 0\n"), &ramp_le());
+    assert_mentions(&msg, &["spacings", "z spacing", "0"]);
+    let msg = nrrd_error(&format!("{GOOD_U16}spacings: 1 1\n"), &ramp_le());
+    assert_mentions(&msg, &["spacings", "2 entries"]);
+    let msg = nrrd_error(&format!("{GOOD_U16}spacings: 1 x 1\n"), &ramp_le());
+    assert_mentions(&msg, &["`x` is not a number"]);
+    let msg = nrrd_error(
+        &format!("{GOOD_U16}space directions: (1,0,0) (0,0,0) (0,0,1)\n"),
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["space directions", "y axis", "length 0"]);
+    let msg = nrrd_error(
+        &format!("{GOOD_U16}space directions: (1,0,0) (0,nan,0) (0,0,1)\n"),
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["space directions", "NaN"]);
+    let msg = nrrd_error(
+        &format!("{GOOD_U16}space directions: (1,0,0) none (0,0,1)\n"),
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["none", "y axis"]);
+    let msg = nrrd_error(
+        &format!("{GOOD_U16}space directions: (1,0,0) (0,1) (0,0,1)\n"),
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["same number of components"]);
+    let msg = nrrd_error(
+        &format!("{GOOD_U16}space directions: (1,0,0) (0,1,0\n"),
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["closing"]);
+}
+
+#[test]
+fn nrrd_missing_required_fields() {
+    for field in ["type", "dimension", "sizes", "encoding", "endian"] {
+        let header: String = GOOD_U16
+            .lines()
+            .filter(|l| !l.starts_with(&format!("{field}:")))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let msg = nrrd_error(&header, &ramp_le());
+        assert_mentions(&msg, &["lacks the required field", &format!("`{field}`")]);
+    }
+    // endian may be left out for one-byte samples.
+    let d = tmp();
+    let p = write(
+        d.path(),
+        "u8.nrrd",
+        &nrrd(
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\n",
+            &ramp_u8(),
+        ),
+    );
+    check_ramp(&read_nrrd(&p).expect("u8 without endian"));
+}
+
+#[test]
+fn nrrd_wrong_dimension() {
+    let msg = nrrd_error(
+        "NRRD0004\ntype: ushort\ndimension: 2\nsizes: 8 3\nendian: little\nencoding: raw\n",
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["2-D", "3-D volume"]);
+    let msg = nrrd_error(
+        "NRRD0004\ntype: ushort\ndimension: 4\nsizes: 2 2 3 2\nendian: little\nencoding: raw\n",
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["4-D", "size 1"]);
+    let msg = nrrd_error(&GOOD_U16.replace("4 3 2", "4 3 2 1"), &ramp_le());
+    assert_mentions(&msg, &["4 entries", "dimension"]);
+    let msg = nrrd_error(
+        &GOOD_U16.replace("dimension: 3", "dimension: three"),
+        &ramp_le(),
+    );
+    assert_mentions(&msg, &["dimension: three"]);
+    let msg = nrrd_error(&GOOD_U16.replace("4 3 2", "4 0 2"), &ramp_le());
+    assert_mentions(&msg, &["zero"]);
+    let msg = nrrd_error(&GOOD_U16.replace("4 3 2", "4 -3 2"), &ramp_le());
+    assert_mentions(&msg, &["`-3`"]);
+}
+
+#[test]
+fn nrrd_bad_header_structure() {
+    let msg = nrrd_error(&GOOD_U16.replace("NRRD0004", "NRRD0006"), &ramp_le());
+    assert_mentions(&msg, &["version 6"]);
+    let msg = nrrd_error(&GOOD_U16.replace("NRRD0004", "P6 garbage"), &ramp_le());
+    assert_mentions(&msg, &["not a NRRD file", "magic"]);
+    let msg = nrrd_error(&format!("{GOOD_U16}this line is nonsense\n"), &ramp_le());
+    assert_mentions(&msg, &["line 7", "nonsense"]);
+    let msg = nrrd_error(&format!("{GOOD_U16}type: short\n"), &ramp_le());
+    assert_mentions(&msg, &["`type`", "twice"]);
+    let msg = nrrd_error(
+        &format!("{GOOD_U16}endian: middle\n").replace("endian: little\n", ""),
+        &[],
+    );
+    assert_mentions(&msg, &["middle"]);
+    let msg = nrrd_error(&format!("{GOOD_U16}byte skip: -2\n"), &ramp_le());
+    assert_mentions(&msg, &["byte skip: -2"]);
+    let msg = nrrd_error(
+        &format!("{GOOD_U16}byte skip: -1\n").replace("raw", "gzip"),
+        &gzip(&ramp_le()),
+    );
+    assert_mentions(&msg, &["-1", "raw"]);
+    let msg = nrrd_error(&format!("{GOOD_U16}line skip: 5\n"), b"one\ntwo\n");
+    assert_mentions(&msg, &["line skip: 5", "2 lines"]);
+
+    let d = tmp();
+    // No blank line and no data file.
+    let p = write(d.path(), "noblank.nrrd", GOOD_U16.as_bytes());
+    assert_mentions(&format_error(read_nrrd(&p)), &["blank line"]);
+    let p = write(d.path(), "empty.nrrd", b"");
+    assert_mentions(&format_error(read_nrrd(&p)), &["empty"]);
+    // A binary file of a megabyte and more without a newline.
+    let p = write(d.path(), "huge-line.nrrd", &vec![b'N'; (1 << 20) + 10]);
+    assert_mentions(&format_error(read_nrrd(&p)), &["not a NRRD"]);
+    let mut long = b"NRRD0004\n".to_vec();
+    long.extend(std::iter::repeat_n(b"# comment\n".as_slice(), 200_000).flatten());
+    let p = write(d.path(), "huge-header.nrrd", &long);
+    assert_mentions(&format_error(read_nrrd(&p)), &["no end of the header"]);
+}
+
+#[test]
+fn nrrd_detached_header_problems() {
+    let d = tmp();
+    let p = write(d.path(), "nodata.nhdr", GOOD_U16.as_bytes());
+    assert_mentions(&format_error(read_volume(&p)), &["data file"]);
+    let p = write(
+        d.path(),
+        "missing.nhdr",
+        format!("{GOOD_U16}data file: not-there.raw\n").as_bytes(),
+    );
+    match read_volume(&p) {
+        Err(e @ Error::Io { .. }) => assert_mentions(&e.to_string(), &["not-there.raw"]),
+        other => panic!("expected an I/O error naming the data file, got {other:?}"),
+    }
+    let p = write(
+        d.path(),
+        "list.nhdr",
+        format!("{GOOD_U16}data file: slice%03d.raw 1 2 1\n").as_bytes(),
+    );
+    assert_mentions(&format_error(read_volume(&p)), &["several files"]);
+    let p = write(
+        d.path(),
+        "list2.nhdr",
+        format!("{GOOD_U16}data file: LIST\na.raw\nb.raw\n").as_bytes(),
+    );
+    assert_mentions(&format_error(read_volume(&p)), &["several files"]);
+    write(d.path(), "short.raw", &ramp_le()[..40]);
+    let p = write(
+        d.path(),
+        "short.nhdr",
+        format!("{GOOD_U16}data file: short.raw\n").as_bytes(),
+    );
+    let msg = format_error(read_volume(&p));
+    assert_mentions(&msg, &["short.raw", "truncated"]);
+}
+
+#[test]
+fn nrrd_nan_samples_refused() {
+    let mut values: Vec<f32> = ramp().iter().map(|&x| f32::from(x)).collect();
+    values[5] = f32::NAN;
+    let msg = nrrd_error(
+        &GOOD_U16.replace("ushort", "float"),
+        &bytes_of(&values, |x| x.to_le_bytes().to_vec()),
+    );
+    assert_mentions(&msg, &["sample 5", "NaN"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dispatch
+
+#[test]
+fn read_volume_dispatch() {
+    let d = tmp();
+    let p = write(d.path(), "x.RAW", &ramp_u8());
+    assert_mentions(&format_error(read_volume(&p)), &["raw", "read_raw"]);
+    let p = write(d.path(), "x.vtk", b"# vtk DataFile");
+    assert_mentions(
+        &format_error(read_volume(&p)),
+        &["unknown file type", ".nrrd", ".nii.gz"],
+    );
+    let p = write(
+        d.path(),
+        "UPPER.NRRD",
+        &nrrd(
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\n",
+            &ramp_u8(),
+        ),
+    );
+    check_ramp(&read_volume(&p).expect("upper-case extension"));
+    match read_volume(d.path().join("absent.nrrd")) {
+        Err(e @ Error::Io { .. }) => assert_mentions(&e.to_string(), &["absent.nrrd"]),
+        other => panic!("expected an I/O error, got {other:?}"),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Raw
+
+#[test]
+fn raw_every_type_and_endian() {
+    let d = tmp();
+    let p = write(d.path(), "u8.raw", &ramp_u8());
+    let v = read_raw(&p, DIMS, ScalarType::U8, [1.0, 2.0, 3.0], Endian::Big).expect("u8");
+    check_ramp(&v);
+    assert_eq!(v.spacing().to_array(), [1.0, 2.0, 3.0]);
+
+    let p = write(d.path(), "u16le.raw", &ramp_le());
+    let v = read_raw(&p, DIMS, ScalarType::U16, [1.0; 3], Endian::Little).expect("u16 le");
+    assert_eq!(u16s(&v), ramp().as_slice());
+    let p = write(d.path(), "u16be.raw", &ramp_be());
+    let v = read_raw(&p, DIMS, ScalarType::U16, [1.0; 3], Endian::Big).expect("u16 be");
+    assert_eq!(u16s(&v), ramp().as_slice());
+
+    let values: Vec<i16> = ramp().iter().map(|&x| -(x as i16)).collect();
+    let p = write(
+        d.path(),
+        "i16be.raw",
+        &bytes_of(&values, |x| x.to_be_bytes().to_vec()),
+    );
+    let v = read_raw(&p, DIMS, ScalarType::I16, [1.0; 3], Endian::Big).expect("i16 be");
+    assert_eq!(i16s(&v), values.as_slice());
+    assert_eq!(v.value_range(), (-123.0, 0.0));
+
+    let values: Vec<f32> = ramp().iter().map(|&x| f32::from(x) / 8.0).collect();
+    for endian in [Endian::Little, Endian::Big] {
+        let p = write(
+            d.path(),
+            "f32.raw",
+            &bytes_of(&values, |x| match endian {
+                Endian::Little => x.to_le_bytes().to_vec(),
+                Endian::Big => x.to_be_bytes().to_vec(),
+            }),
+        );
+        let v = read_raw(&p, DIMS, ScalarType::F32, [1.0; 3], endian).expect("f32");
+        assert_eq!(f32s(&v), values.as_slice());
+    }
+    assert_eq!(Endian::default(), Endian::Little);
+    assert!(matches!(Endian::native(), Endian::Little | Endian::Big));
+}
+
+#[test]
+fn raw_bad_inputs() {
+    let d = tmp();
+    let p = write(d.path(), "r.raw", &ramp_le());
+    let msg = format_error(read_raw(
+        &p,
+        [4, 3, 3],
+        ScalarType::U16,
+        [1.0; 3],
+        Endian::Little,
+    ));
+    assert_mentions(&msg, &["4x3x3", "72 bytes", "holds 48", "truncated"]);
+    let msg = format_error(read_raw(
+        &p,
+        [4, 3, 1],
+        ScalarType::U16,
+        [1.0; 3],
+        Endian::Little,
+    ));
+    assert_mentions(&msg, &["24 bytes", "holds 48", "header"]);
+    let msg = format_error(read_raw(
+        &p,
+        [100_000, 100_000, 100_000],
+        ScalarType::U16,
+        [1.0; 3],
+        Endian::Little,
+    ));
+    assert_mentions(&msg, &["voxels"]);
+    let msg = format_error(read_raw(
+        &p,
+        [4, 0, 2],
+        ScalarType::U16,
+        [1.0; 3],
+        Endian::Little,
+    ));
+    assert_mentions(&msg, &["zero"]);
+    let msg = format_error(read_raw(
+        &p,
+        DIMS,
+        ScalarType::U16,
+        [1.0, f64::NAN, 1.0],
+        Endian::Little,
+    ));
+    assert_mentions(&msg, &["spacing along y", "NaN"]);
+    let msg = format_error(read_raw(
+        &p,
+        DIMS,
+        ScalarType::U16,
+        [0.0, 1.0, 1.0],
+        Endian::Little,
+    ));
+    assert_mentions(&msg, &["spacing along x", "0"]);
+    match read_raw(
+        d.path().join("nope.raw"),
+        DIMS,
+        ScalarType::U8,
+        [1.0; 3],
+        Endian::Little,
+    ) {
+        Err(Error::Io { .. }) => {}
+        other => panic!("expected an I/O error, got {other:?}"),
+    }
+}
+
+#[test]
+fn raw_spec_parse_display_read() {
+    let s: RawSpec = "4x3x2:u16:0.5x1x2.5:big".parse().expect("parse");
+    assert_eq!(
+        s,
+        RawSpec {
+            dims: DIMS,
+            scalar_type: ScalarType::U16,
+            spacing: [0.5, 1.0, 2.5],
+            endian: Endian::Big,
+        }
+    );
+    assert_eq!(s.to_string(), "4x3x2:u16:0.5x1x2.5:big");
+    assert_eq!(s.to_string().parse::<RawSpec>().expect("round trip"), s);
+    let d = tmp();
+    let p = write(d.path(), "spec.raw", &ramp_be());
+    check_ramp(&s.read(&p).expect("read with spec"));
+
+    let s: RawSpec = "4x3x2:uint8".parse().expect("defaults");
+    assert_eq!(s.spacing, [1.0; 3]);
+    assert_eq!(s.endian, Endian::Little);
+    assert_eq!(s.scalar_type, ScalarType::U8);
+    let s: RawSpec = "4X3X2:F32:1x1x1:LE".parse().expect("case");
+    assert_eq!(s.scalar_type, ScalarType::F32);
+
+    for (text, words) in [
+        ("4x3x2", &["DIMS:TYPE"][..]),
+        ("4x3:u8", &["dims", "three values"]),
+        ("4x3xq:u8", &["`q`"]),
+        ("4x0x2:u8", &["zero"]),
+        ("4x3x2:double", &["`double`"]),
+        ("4x3x2:u8:1x1", &["spacing", "three values"]),
+        ("4x3x2:u8:1x-1x1", &["finite and positive"]),
+        ("4x3x2:u8:1xnanx1", &["finite and positive"]),
+        ("4x3x2:u8:1x1x1:middle", &["`middle`"]),
+        ("4x3x2:u8:1x1x1:le:extra", &["DIMS:TYPE"]),
+    ] {
+        match text.parse::<RawSpec>() {
+            Err(e @ Error::InvalidParameter { .. }) => assert_mentions(&e.to_string(), words),
+            other => panic!("{text}: expected InvalidParameter, got {other:?}"),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// NIfTI files written here
+
+/// What goes into a hand-made NIfTI-1 header. The layout is the NIfTI-1 standard's
+/// (nifti1.h): offsets in bytes.
+struct Nii {
+    dim: [i16; 8],
+    datatype: i16,
+    bitpix: i16,
+    pixdim: [f32; 8],
+    vox_offset: f32,
+    slope: f32,
+    inter: f32,
+    magic: [u8; 4],
+    big: bool,
+}
+
+impl Nii {
+    fn new(datatype: i16, bitpix: i16) -> Nii {
+        Nii {
+            dim: [3, 4, 3, 2, 1, 1, 1, 1],
+            datatype,
+            bitpix,
+            pixdim: [1.0, 0.9, 1.1, 2.5, 1.0, 1.0, 1.0, 1.0],
+            vox_offset: 352.0,
+            slope: 0.0,
+            inter: 0.0,
+            magic: *b"n+1\0",
+            big: false,
+        }
+    }
+
+    fn bytes(&self, data: &[u8]) -> Vec<u8> {
+        let mut h = vec![0u8; 352];
+        let big = self.big;
+        let mut put = |at: usize, b: &[u8]| h[at..at + b.len()].copy_from_slice(b);
+        let i32b = |v: i32| {
+            if big {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        let i16b = |v: i16| {
+            if big {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        let f32b = |v: f32| {
+            if big {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        put(0, &i32b(348));
+        for (i, &d) in self.dim.iter().enumerate() {
+            put(40 + 2 * i, &i16b(d));
+        }
+        put(70, &i16b(self.datatype));
+        put(72, &i16b(self.bitpix));
+        for (i, &p) in self.pixdim.iter().enumerate() {
+            put(76 + 4 * i, &f32b(p));
+        }
+        put(108, &f32b(self.vox_offset));
+        put(112, &f32b(self.slope));
+        put(116, &f32b(self.inter));
+        put(344, &self.magic);
+        h.extend_from_slice(data);
+        h
+    }
+}
+
+fn nii_error(nii: &Nii, data: &[u8]) -> String {
+    let d = tmp();
+    let p = write(d.path(), "bad.nii", &nii.bytes(data));
+    format_error(read_nifti(&p))
+}
+
+#[test]
+fn nifti_native_types_keep_their_type() {
+    let d = tmp();
+    let p = write(d.path(), "u8.nii", &Nii::new(2, 8).bytes(&ramp_u8()));
+    let v = read_volume(&p).expect("u8");
+    check_ramp(&v);
+    assert_eq!(u8s(&v).len(), 24);
+    let s = v.spacing();
+    assert!((s.x - 0.9).abs() < 1e-6 && (s.y - 1.1).abs() < 1e-6 && s.z == 2.5);
+
+    let p = write(d.path(), "u16.nii", &Nii::new(512, 16).bytes(&ramp_le()));
+    assert_eq!(u16s(&read_nifti(&p).expect("u16")), ramp().as_slice());
+
+    let values: Vec<i16> = ramp().iter().map(|&x| x as i16 - 100).collect();
+    let p = write(
+        d.path(),
+        "i16.nii",
+        &Nii::new(4, 16).bytes(&bytes_of(&values, |x| x.to_le_bytes().to_vec())),
+    );
+    assert_eq!(i16s(&read_nifti(&p).expect("i16")), values.as_slice());
+
+    let values: Vec<f32> = ramp().iter().map(|&x| f32::from(x) * 0.5).collect();
+    let p = write(
+        d.path(),
+        "f32.nii",
+        &Nii::new(16, 32).bytes(&bytes_of(&values, |x| x.to_le_bytes().to_vec())),
+    );
+    assert_eq!(f32s(&read_nifti(&p).expect("f32")), values.as_slice());
+
+    // int8 widens to i16 without loss.
+    let values: Vec<i8> = ramp_u8()
+        .iter()
+        .map(|&x| (x as i8).wrapping_sub(60))
+        .collect();
+    let p = write(
+        d.path(),
+        "i8.nii",
+        &Nii::new(256, 8).bytes(&bytes_of(&values, |x| x.to_le_bytes().to_vec())),
+    );
+    let v = read_nifti(&p).expect("i8");
+    let widened: Vec<i16> = values.iter().map(|&x| i16::from(x)).collect();
+    assert_eq!(i16s(&v), widened.as_slice());
+}
+
+#[test]
+fn nifti_big_endian_and_gzip_and_extension_offset() {
+    let d = tmp();
+    let mut nii = Nii::new(512, 16);
+    nii.big = true;
+    let p = write(d.path(), "be.nii", &nii.bytes(&ramp_be()));
+    check_ramp(&read_nifti(&p).expect("big-endian"));
+    let p = write(d.path(), "be.nii.gz", &gzip(&nii.bytes(&ramp_be())));
+    check_ramp(&read_volume(&p).expect("big-endian gzip"));
+
+    // vox_offset past an extension block; and vox_offset 0, which some writers leave.
+    let mut nii = Nii::new(512, 16);
+    nii.vox_offset = 368.0;
+    let mut data = vec![0u8; 16];
+    data.extend(ramp_le());
+    let p = write(d.path(), "ext.nii.gz", &gzip(&nii.bytes(&data)));
+    check_ramp(&read_volume(&p).expect("offset 368 gzip"));
+    let p = write(d.path(), "ext.nii", &nii.bytes(&data));
+    check_ramp(&read_volume(&p).expect("offset 368"));
+    nii.vox_offset = 0.0;
+    let p = write(d.path(), "zero.nii", &nii.bytes(&ramp_le()));
+    check_ramp(&read_volume(&p).expect("offset 0"));
+    // Padding after the samples is ignored.
+    let mut padded = ramp_le();
+    padded.extend([0u8; 7]);
+    let p = write(d.path(), "pad.nii.gz", &gzip(&nii.bytes(&padded)));
+    check_ramp(&read_volume(&p).expect("padded"));
+    // Trailing size-1 dimensions.
+    nii.dim = [5, 4, 3, 2, 1, 1, 1, 1];
+    let p = write(d.path(), "5d.nii", &nii.bytes(&ramp_le()));
+    check_ramp(&read_volume(&p).expect("5-D with size-1 extra axes"));
+}
+
+#[test]
+fn nifti_scaling() {
+    let d = tmp();
+    let mut nii = Nii::new(4, 16);
+    nii.slope = 2.0;
+    nii.inter = -10.0;
+    let p = write(d.path(), "scaled.nii", &nii.bytes(&ramp_le()));
+    let v = read_nifti(&p).expect("scaled");
+    let expect: Vec<f32> = ramp().iter().map(|&x| f32::from(x) * 2.0 - 10.0).collect();
+    assert_eq!(f32s(&v), expect.as_slice());
+    assert_eq!(v.value_range(), (-10.0, 236.0));
+
+    // Intercept only.
+    nii.slope = 1.0;
+    nii.inter = 0.5;
+    let p = write(d.path(), "inter.nii", &nii.bytes(&ramp_le()));
+    assert_eq!(read_nifti(&p).expect("inter").value_range(), (0.5, 123.5));
+
+    // Trivial scaling, slope 0 and NaN slope: stored values, native type.
+    for (slope, inter) in [(1.0, 0.0), (0.0, 5.0), (f32::NAN, f32::NAN)] {
+        nii.slope = slope;
+        nii.inter = inter;
+        let p = write(d.path(), "plain.nii", &nii.bytes(&ramp_le()));
+        let v = read_nifti(&p).expect("unscaled");
+        assert_eq!(v.data().scalar_type(), ScalarType::I16, "slope {slope}");
+        check_ramp(&v);
+    }
+
+    nii.slope = 2.0;
+    nii.inter = f32::INFINITY;
+    assert_mentions(&nii_error(&nii, &ramp_le()), &["scl_inter", "inf"]);
+}
+
+#[test]
+fn nifti_wide_types_become_f32() {
+    let d = tmp();
+    let values: Vec<i32> = ramp().iter().map(|&x| i32::from(x) * 1000 - 7).collect();
+    let p = write(
+        d.path(),
+        "i32.nii",
+        &Nii::new(8, 32).bytes(&bytes_of(&values, |x| x.to_le_bytes().to_vec())),
+    );
+    let v = read_nifti(&p).expect("i32");
+    let expect: Vec<f32> = values.iter().map(|&x| x as f32).collect();
+    assert_eq!(f32s(&v), expect.as_slice());
+
+    let values: Vec<f64> = ramp().iter().map(|&x| f64::from(x) / 4.0).collect();
+    let mut nii = Nii::new(64, 64);
+    nii.slope = 4.0;
+    let p = write(
+        d.path(),
+        "f64.nii",
+        &nii.bytes(&bytes_of(&values, |x| x.to_le_bytes().to_vec())),
+    );
+    check_ramp(&read_nifti(&p).expect("f64 scaled"));
+
+    let values: Vec<u32> = ramp().iter().map(|&x| u32::from(x)).collect();
+    let p = write(
+        d.path(),
+        "u32.nii",
+        &Nii::new(768, 32).bytes(&bytes_of(&values, |x| x.to_le_bytes().to_vec())),
+    );
+    check_ramp(&read_nifti(&p).expect("u32"));
+}
+
+#[test]
+fn nifti_bad_files() {
+    let data = ramp_le();
+    let good = || Nii::new(512, 16);
+
+    let msg = nii_error(&good(), &data[..data.len() - 2]);
+    assert_mentions(&msg, &["truncated", "48 bytes", "46"]);
+
+    let d = tmp();
+    let p = write(d.path(), "t.nii.gz", &gzip(&good().bytes(&data[..30])));
+    assert_mentions(
+        &format_error(read_nifti(&p)),
+        &["truncated", "gzip", "48 bytes", "30"],
+    );
+    let full = gzip(&good().bytes(&data));
+    let p = write(d.path(), "cut.nii.gz", &full[..full.len() - 12]);
+    assert_mentions(&format_error(read_nifti(&p)), &["gzip"]);
+    let p = write(d.path(), "short.nii", &good().bytes(&[])[..200]);
+    assert_mentions(&format_error(read_nifti(&p)), &["truncated", "header"]);
+
+    // A header that lies about the size: dims say far more than the file holds.
+    let mut nii = good();
+    nii.dim = [3, 30000, 30000, 4, 1, 1, 1, 1];
+    assert_mentions(&nii_error(&nii, &data), &["truncated", "7200000000 bytes"]);
+    let d = tmp();
+    let p = write(d.path(), "lie.nii.gz", &gzip(&nii.bytes(&data)));
+    assert_mentions(&format_error(read_nifti(&p)), &["truncated", "gzip"]);
+    // Absurd dims: beyond the voxel limit.
+    nii.dim = [3, 30000, 30000, 30000, 1, 1, 1, 1];
+    assert_mentions(&nii_error(&nii, &data), &["30000x30000x30000", "voxels"]);
+
+    let mut nii = good();
+    nii.dim = [2, 8, 6, 1, 1, 1, 1, 1];
+    assert_mentions(&nii_error(&nii, &data), &["2-D", "3-D volume"]);
+    nii.dim = [4, 4, 3, 1, 2, 1, 1, 1];
+    assert_mentions(&nii_error(&nii, &data), &["4-D", "dim[4] = 2"]);
+    nii.dim = [3, 4, 0, 2, 1, 1, 1, 1];
+    assert_mentions(&nii_error(&nii, &data), &["dim[2] is 0"]);
+    nii.dim = [3, 4, -3, 2, 1, 1, 1, 1];
+    assert_mentions(&nii_error(&nii, &data), &["dim[2] is -3"]);
+
+    let mut nii = good();
+    nii.pixdim[2] = 0.0;
+    assert_mentions(&nii_error(&nii, &data), &["pixdim[2]", "y spacing", "0"]);
+    nii.pixdim[2] = f32::NAN;
+    assert_mentions(&nii_error(&nii, &data), &["pixdim[2]", "NaN"]);
+    // Negative pixdim (a flipped axis) is fine: its absolute value is the spacing.
+    nii.pixdim[2] = -1.5;
+    let d = tmp();
+    let p = write(d.path(), "neg.nii", &nii.bytes(&data));
+    assert_eq!(read_nifti(&p).expect("negative pixdim").spacing().y, 1.5);
+
+    for (code, name) in [(128, "Rgb24"), (32, "Complex64"), (2304, "Rgba32")] {
+        let mut nii = good();
+        nii.datatype = code;
+        assert_mentions(
+            &nii_error(&nii, &[0u8; 24 * 32]),
+            &[name, "not a scalar type"],
+        );
+    }
+    let mut nii = good();
+    nii.datatype = 999;
+    assert_mentions(&nii_error(&nii, &data), &["datatype code 999"]);
+
+    let mut nii = good();
+    nii.magic = *b"abc\0";
+    assert_mentions(&nii_error(&nii, &data), &["not a NIfTI-1", "magic"]);
+    nii.magic = *b"ni1\0";
+    assert_mentions(&nii_error(&nii, &data), &[".hdr/.img"]);
+
+    let mut nii = good();
+    nii.vox_offset = f32::NAN;
+    assert_mentions(&nii_error(&nii, &data), &["vox_offset"]);
+    nii.vox_offset = 100_000.0;
+    assert_mentions(&nii_error(&nii, &data), &["truncated"]);
+
+    let mut values: Vec<f32> = ramp().iter().map(|&x| f32::from(x)).collect();
+    values[7] = f32::INFINITY;
+    let msg = nii_error(
+        &Nii::new(16, 32),
+        &bytes_of(&values, |x| x.to_le_bytes().to_vec()),
+    );
+    assert_mentions(&msg, &["sample 7", "inf"]);
+}
