@@ -1,0 +1,119 @@
+// Axis-aligned slicing (the lecture's first object-order method): one stack of 2D textures per
+// principal axis; the stack most nearly facing the viewer is drawn as quads spanning the box,
+// blended back to front (or front to back). Each slice sits between two layers and mixes their
+// bilinear samples by its fractional position (the two-slice, "multi-texture" trilinear
+// interpolation). Used by `src/axis_aligned.rs`.
+
+// Keep in sync with `SlicingUniforms` in src/axis_aligned.rs.
+struct Slicing {
+    // x: the stack axis (0 = x, 1 = y, 2 = z); y, z: the volume axes along a layer's width
+    // and height; w: the number of layers.
+    axes: vec4<u32>,
+    // x: |cos| between the selection direction and the stack axis (per-slice correction);
+    // y: the box diagonal, the longest segment a ray can have; z: opacity correction
+    // (0 off, 1 per slice, 2 per fragment); w: unused.
+    params: vec4<f32>,
+}
+
+@group(1) @binding(0) var<uniform> slicing: Slicing;
+@group(1) @binding(1) var stack: texture_2d_array<f32>;
+@group(1) @binding(2) var stack_sampler: sampler;
+
+struct SliceIn {
+    // x: world coordinate along the stack axis; y: continuous layer coordinate (integer =
+    // layer centre); z: segment length along the axis that the slice stands for.
+    @location(0) slice: vec4<f32>,
+}
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) @interpolate(flat) layer: f32,
+    @location(2) @interpolate(flat) segment: f32,
+}
+
+fn put(p: vec3<f32>, axis: u32, value: f32) -> vec3<f32> {
+    return select(p, vec3<f32>(value), vec3<u32>(0u, 1u, 2u) == vec3<u32>(axis));
+}
+
+@vertex
+fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
+    let corner = vec2<f32>(f32(i & 1u), f32(i >> 1u));
+    let lo = scene.box_min.xyz;
+    let hi = scene.box_max.xyz;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    var p = put(vec3<f32>(0.0), slicing.axes.x, s.slice.x);
+    p = put(p, u, mix(lo[u], hi[u], corner.x));
+    p = put(p, v, mix(lo[v], hi[v], corner.y));
+    var out: VsOut;
+    out.clip = scene.view_proj * vec4<f32>(p, 1.0);
+    out.world = p;
+    out.layer = s.slice.y;
+    out.segment = s.slice.z;
+    return out;
+}
+
+// The trilinear field at in-layer coordinates uv and continuous layer coordinate g, clamped
+// like `Volume::sample` (clamp-to-edge in the layer by the sampler, across layers here).
+fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
+    let last = i32(slicing.axes.w) - 1;
+    let gc = clamp(g, 0.0, f32(last));
+    let l0 = floor(gc);
+    let i0 = i32(l0);
+    let i1 = min(i0 + 1, last);
+    let a = textureSampleLevel(stack, stack_sampler, uv, i0, 0.0).r;
+    let b = textureSampleLevel(stack, stack_sampler, uv, i1, 0.0).r;
+    return mix(a, b, gc - l0);
+}
+
+@fragment
+fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
+    let a = slicing.axes.x;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    let t = world_to_tex(in.world);
+    let uv = vec2<f32>(t[u], t[v]);
+    let value = stack_sample(uv, in.layer);
+    let tf = tf_lookup(value);
+
+    let perspective = scene.eye.w > 0.5;
+    var to_eye = -scene.forward.xyz;
+    if (perspective) {
+        to_eye = normalize(scene.eye.xyz - in.world);
+    }
+
+    var dt = in.segment;
+    let mode = slicing.params.z;
+    if (mode > 0.5) {
+        var c = slicing.params.x;
+        if (mode > 1.5) {
+            c = abs(to_eye[a]);
+        }
+        // seg / c, capped at the box diagonal (no ray is longer inside the box), written so
+        // that a slice seen edge-on (c = 0) divides by nothing.
+        let diag = slicing.params.y;
+        dt = select(diag, in.segment / c, c * diag > in.segment);
+    }
+    let alpha = opacity_from_extinction(tf.a, dt);
+
+    var rgb = tf.rgb;
+    if (scene.params.x > 0.5) {
+        // Central differences one voxel apart, as `Volume::gradient`: in the layer by bilinear
+        // samples one texel away, across by the layers one voxel away.
+        let n = scene.dims.xyz;
+        let du = 1.0 / n[u];
+        let dv = 1.0 / n[v];
+        let h = scene.spacing.xyz;
+        let gu = (stack_sample(uv + vec2<f32>(du, 0.0), in.layer)
+            - stack_sample(uv - vec2<f32>(du, 0.0), in.layer)) / (2.0 * h[u]);
+        let gv = (stack_sample(uv + vec2<f32>(0.0, dv), in.layer)
+            - stack_sample(uv - vec2<f32>(0.0, dv), in.layer)) / (2.0 * h[v]);
+        let ga = (stack_sample(uv, in.layer + 1.0) - stack_sample(uv, in.layer - 1.0)) / (2.0 * h[a]);
+        var grad = put(vec3<f32>(0.0), a, ga);
+        grad = put(grad, u, gu);
+        grad = put(grad, v, gv);
+        rgb = shade(rgb, grad, to_eye);
+    }
+    return vec4<f32>(rgb * alpha, alpha);
+}

@@ -1,0 +1,36 @@
+// Builds one axis-aligned stack (a 2D texture array) from the 3D volume texture on the GPU:
+// one render pass per array layer, each a full-screen triangle whose fragments copy one voxel
+// with textureLoad. Rendering works for every volume format (R32Float, R16Float, R8Unorm are
+// all renderable), unlike storage textures (R16Float and R8Unorm have no storage in core
+// WebGPU), so this one path serves Vulkan and GL alike. Used by `src/axis_aligned.rs`.
+
+// Keep in sync with `BuildUniforms` in src/axis_aligned.rs.
+struct Build {
+    // x: the stack axis (0 = x, 1 = y, 2 = z); y, z: the volume axes along the layer's
+    // width and height; w: the layer being written.
+    axes: vec4<u32>,
+}
+
+@group(1) @binding(0) var<uniform> build: Build;
+@group(1) @binding(1) var source: texture_3d<f32>;
+
+@vertex
+fn vs_build(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let x = f32((i << 1u) & 2u) * 2.0 - 1.0;
+    let y = f32(i & 2u) * 2.0 - 1.0;
+    return vec4<f32>(x, y, 0.0, 1.0);
+}
+
+// Component `axis` of the voxel index set to `value`.
+fn with_component(idx: vec3<u32>, axis: u32, value: u32) -> vec3<u32> {
+    return select(idx, vec3<u32>(value), vec3<u32>(0u, 1u, 2u) == vec3<u32>(axis));
+}
+
+@fragment
+fn fs_build(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    var idx = vec3<u32>(0u);
+    idx = with_component(idx, build.axes.x, build.axes.w);
+    idx = with_component(idx, build.axes.y, u32(pos.x));
+    idx = with_component(idx, build.axes.z, u32(pos.y));
+    return vec4<f32>(textureLoad(source, idx, 0).r, 0.0, 0.0, 1.0);
+}

@@ -1,0 +1,1017 @@
+//! Axis-aligned slicing, the lecture's first object-order method.
+//!
+//! The volume is held as up to three *stacks* of 2D textures (2D texture arrays), one per
+//! principal axis. A frame draws the stack whose axis is most nearly parallel to the viewing
+//! direction as quads spanning the box, blended in visibility order. Each slice samples the two
+//! layers around it bilinearly and mixes them by its fractional position (the two-slice,
+//! "multi-texture" trilinear interpolation), so slices need not sit on layers.
+//!
+//! # Stacks: lazy, built on the GPU, least recently used dropped
+//!
+//! A stack is built only when a frame needs it, on the GPU from the 3D volume texture: one
+//! render pass per array layer whose fragments copy voxels with `textureLoad`
+//! (`shaders/axis_stack_build.wgsl`). Rendering into the layers works for every volume format
+//! on every backend (storage textures would not: `R16Float` and `R8Unorm` have no storage
+//! access in core WebGPU), so there is no CPU transpose path. By default the renderer keeps at
+//! most two stacks ([`AxisAlignedOptions::max_resident_stacks`]): a fixed view holds one, and
+//! a view rocking across a switching angle does not rebuild on every frame. The 3D texture is
+//! freed once the stack is built ([`AxisAlignedOptions::keep_volume_texture`] = false): the
+//! scene only needs the stack, and a later stack re-uploads the volume from the scene for the
+//! time of its build. [`Renderer::gpu_memory_bytes`] counts everything held (stacks, the 3D
+//! texture if kept, the transfer-function table, buffers, the render target).
+//!
+//! # Which stack, in which order
+//!
+//! The stack is chosen by the largest absolute component of the *selection direction*
+//! ([`selection_direction`]): `forward` under orthographic projection (every ray has it), and
+//! the direction from the eye to the volume centre under perspective (the ray through the
+//! middle of the volume, which for the orbit camera aimed at the centre is `forward` again).
+//! Slices are cut from the face where that direction enters the box, in segments of the sample
+//! distance along the axis (the last one shortened), each drawn at its segment's midpoint;
+//! this is the reference's placement for rays parallel to the axis. They are drawn back to
+//! front: under orthographic projection by the sign of the axis component, under perspective
+//! by decreasing distance from the eye along the axis (which also orders slices correctly
+//! when the eye is inside the volume, since a ray moves monotonically along the axis).
+//! [`Stack`] can force a stack at any angle, up to a slice seen edge-on: there a quad covers
+//! no pixel and a segment's length is capped at the box diagonal, so nothing is NaN.
+//!
+//! # Popping at the switching angle
+//!
+//! Where two components of the selection direction are equal (45 degrees between the X and Z
+//! axes at elevation 0, for instance) the renderer switches from one stack to the other in one
+//! frame. Both stacks are wrong there in different ways: the slices are 45 degrees off the
+//! view, rays cross them `1/cos 45 = 1.41` times farther apart than the slice spacing, and the
+//! sample positions along each ray jump from one lattice to another, so the image changes
+//! abruptly ("pops"). Opacity correction keeps the overall opacity right on both sides; what
+//! remains is the resampling difference, strongest on thin, high-frequency structure.
+//! This module does not cross-fade; tests in `tests/axis_aligned.rs` measure the pop.
+
+use std::sync::{Arc, Weak};
+use std::time::{Duration, Instant};
+
+use glam::DVec3;
+
+use crate::camera::CameraFrame;
+use crate::error::{Error, Result};
+use crate::gpu::{
+    scene_bind_group_layout, GpuContext, GpuTimer, GpuTransferFunction, GpuVolume, SceneUniforms,
+    Target, TargetFormat, VolumeFormat,
+};
+use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::scene::Scene;
+use crate::volume::Volume;
+
+/// Which stack to draw.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Stack {
+    /// The stack most nearly facing the viewer (largest component of
+    /// [`selection_direction`]).
+    #[default]
+    Auto,
+    /// Layers perpendicular to x.
+    X,
+    /// Layers perpendicular to y.
+    Y,
+    /// Layers perpendicular to z.
+    Z,
+}
+
+impl Stack {
+    /// The three stacks.
+    pub const AXES: [Stack; 3] = [Stack::X, Stack::Y, Stack::Z];
+
+    /// The axis index (0 = x, 1 = y, 2 = z), `None` for [`Stack::Auto`].
+    pub fn axis(self) -> Option<usize> {
+        match self {
+            Stack::Auto => None,
+            Stack::X => Some(0),
+            Stack::Y => Some(1),
+            Stack::Z => Some(2),
+        }
+    }
+
+    fn from_axis(a: usize) -> Stack {
+        Stack::AXES[a.min(2)]
+    }
+
+    /// The stack chosen for a selection direction: its largest absolute component (ties go to
+    /// the lower axis, so the choice is deterministic).
+    pub fn for_direction(dir: DVec3) -> Stack {
+        let d = dir.abs();
+        if d.x >= d.y && d.x >= d.z {
+            Stack::X
+        } else if d.y >= d.z {
+            Stack::Y
+        } else {
+            Stack::Z
+        }
+    }
+}
+
+/// How a slice's opacity accounts for the real distance between consecutive slices along a
+/// ray (the lecture's opacity correction).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum OpacityCorrection {
+    /// [`OpacityCorrection::PerSlice`] under orthographic projection (exact there: every ray
+    /// has the same direction), [`OpacityCorrection::PerFragment`] under perspective.
+    #[default]
+    Auto,
+    /// The segment length is the slice spacing itself; rays at an angle come out too
+    /// transparent by the factor `|cos theta|` in the exponent.
+    Off,
+    /// Segment length `spacing / |cos theta|`, theta between the selection direction and the
+    /// stack axis.
+    PerSlice,
+    /// Segment length `spacing / |dot(ray dir, axis)|` for each fragment's own ray.
+    PerFragment,
+}
+
+/// The order slices are composited in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Compositing {
+    /// Farthest slice first, premultiplied "over" (blend One, OneMinusSrcAlpha).
+    #[default]
+    BackToFront,
+    /// Nearest slice first, the lecture's second recurrence (blend OneMinusDstAlpha, One).
+    FrontToBack,
+}
+
+/// Where slices go along the stack axis.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum SliceSpacing {
+    /// Spaced by the frame's sample distance ([`FrameSpec::sample_distance`], by default the
+    /// scene's), cut from the face where the view enters the box; what the other methods use,
+    /// so frames compare at equal sample distance.
+    #[default]
+    SampleDistance,
+    /// One slice per layer at the voxel centres, each standing for one voxel of depth (the
+    /// lecture's basic method); the frame's sample distance is ignored.
+    Layers,
+}
+
+/// Options of the [`AxisAlignedRenderer`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AxisAlignedOptions {
+    /// Framebuffer format composited into by [`Renderer::render`].
+    pub format: TargetFormat,
+    /// Which stack to draw.
+    pub stack: Stack,
+    /// Slice placement.
+    pub slice_spacing: SliceSpacing,
+    /// Two-slice interpolation between layers; off, each slice takes its nearest layer.
+    pub interpolation: bool,
+    /// Opacity correction.
+    pub opacity_correction: OpacityCorrection,
+    /// Compositing order.
+    pub compositing: Compositing,
+    /// Most stacks held at once, 1 to 3 (least recently used dropped first).
+    pub max_resident_stacks: usize,
+    /// Keep the 3D volume texture after building a stack: later stacks build without an
+    /// upload, at the cost of holding the volume twice.
+    pub keep_volume_texture: bool,
+}
+
+impl Default for AxisAlignedOptions {
+    fn default() -> Self {
+        AxisAlignedOptions {
+            format: TargetFormat::Rgba16Float,
+            stack: Stack::Auto,
+            slice_spacing: SliceSpacing::SampleDistance,
+            interpolation: true,
+            opacity_correction: OpacityCorrection::Auto,
+            compositing: Compositing::BackToFront,
+            max_resident_stacks: 2,
+            keep_volume_texture: false,
+        }
+    }
+}
+
+/// The direction that decides the stack: `forward` under orthographic projection, the unit
+/// vector from the eye to the volume centre (the origin) under perspective, or `forward` when
+/// the eye sits at the centre.
+pub fn selection_direction(cam: &CameraFrame) -> DVec3 {
+    if cam.perspective {
+        let d = -cam.eye;
+        if d.length() > 1e-12 * (1.0 + cam.near) {
+            return d.normalize();
+        }
+    }
+    cam.view_dir()
+}
+
+/// Mirrors `struct Build` in `shaders/axis_stack_build.wgsl`; keep the two in sync.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+struct BuildUniforms {
+    axes: [u32; 4],
+}
+
+/// Mirrors `struct Slicing` in `shaders/axis_aligned.wgsl`; keep the two in sync.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+struct SlicingUniforms {
+    axes: [u32; 4],
+    params: [f32; 4],
+}
+
+/// One slice as the vertex shader reads it: axis coordinate, layer coordinate, segment length.
+type SliceInstance = [f32; 4];
+
+/// The volume axes along a layer's width and height for stack axis `a`.
+fn layer_axes(a: usize) -> (usize, usize) {
+    match a {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    }
+}
+
+#[derive(Debug)]
+struct StackTexture {
+    _texture: wgpu::Texture,
+    bind_group: wgpu::BindGroup,
+    bytes: u64,
+    last_used: u64,
+}
+
+/// Axis-aligned slicing on the GPU. See the [module documentation](self).
+///
+/// ```no_run
+/// # fn main() -> volslice::Result<()> {
+/// use volslice::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
+/// use volslice::{phantom::Phantom, FrameSpec, Renderer, Scene};
+/// let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
+/// let p = Phantom::Sphere;
+/// let scene = Scene::new(p.volume(64)?, p.transfer_function());
+/// let mut r = AxisAlignedRenderer::new(&ctx, AxisAlignedOptions::default())?;
+/// let frame = r.render(&scene, &FrameSpec::new(256, 256))?;
+/// println!("{} slices from stack {:?}", frame.stats.slices.unwrap_or(0), r.last_stack());
+/// # Ok(()) }
+/// ```
+#[derive(Debug)]
+pub struct AxisAlignedRenderer {
+    ctx: GpuContext,
+    options: AxisAlignedOptions,
+    slice_layout: wgpu::BindGroupLayout,
+    slice_pipeline_layout: wgpu::PipelineLayout,
+    build_layout: wgpu::BindGroupLayout,
+    build_pipeline_layout: wgpu::PipelineLayout,
+    slice_module: wgpu::ShaderModule,
+    build_module: wgpu::ShaderModule,
+    pipelines: Vec<((wgpu::TextureFormat, Compositing), wgpu::RenderPipeline)>,
+    build_pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+    sampler: wgpu::Sampler,
+    tf: GpuTransferFunction,
+    scene_buffer: wgpu::Buffer,
+    scene_bind_group: wgpu::BindGroup,
+    slicing_buffer: wgpu::Buffer,
+    instances: Option<(wgpu::Buffer, u64)>,
+    volume_key: Option<Weak<Volume>>,
+    volume_format: VolumeFormat,
+    source: Option<GpuVolume>,
+    stacks: [Option<StackTexture>; 3],
+    clock: u64,
+    last_stack: Option<Stack>,
+    last_build: Option<Duration>,
+    target: Option<Target>,
+    timer: GpuTimer,
+}
+
+/// What [`AxisAlignedRenderer::encode`] recorded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EncodeStats {
+    /// The stack drawn.
+    pub stack: Stack,
+    /// Slices drawn.
+    pub slices: u32,
+    /// CPU time spent computing the slice list.
+    pub geometry_cpu: Duration,
+}
+
+impl AxisAlignedRenderer {
+    /// A renderer on `ctx`. Fails on options out of range or a target format the device cannot
+    /// blend into.
+    pub fn new(ctx: &GpuContext, options: AxisAlignedOptions) -> Result<AxisAlignedRenderer> {
+        if !(1..=3).contains(&options.max_resident_stacks) {
+            return Err(Error::param(
+                "max-resident-stacks",
+                format!("{} must be 1, 2 or 3", options.max_resident_stacks),
+            ));
+        }
+        options.format.check(ctx)?;
+        let ctx = ctx.clone();
+        ctx.scoped("creating the axis-aligned renderer", || {
+            let device = ctx.device();
+            let scene_layout = scene_bind_group_layout(&ctx);
+            let filterable = true;
+            let slice_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("axis-aligned slices"),
+                entries: &[
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 0,
+                        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                        ty: wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: false,
+                            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<
+                                SlicingUniforms,
+                            >()
+                                as u64),
+                        },
+                        count: None,
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 1,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Float { filterable },
+                            view_dimension: wgpu::TextureViewDimension::D2Array,
+                            multisampled: false,
+                        },
+                        count: None,
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 2,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                        count: None,
+                    },
+                ],
+            });
+            let build_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("axis-aligned stack build"),
+                entries: &[
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 0,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: true,
+                            min_binding_size: wgpu::BufferSize::new(
+                                std::mem::size_of::<BuildUniforms>() as u64,
+                            ),
+                        },
+                        count: None,
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 1,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                            view_dimension: wgpu::TextureViewDimension::D3,
+                            multisampled: false,
+                        },
+                        count: None,
+                    },
+                ],
+            });
+            let slice_pipeline_layout =
+                device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("axis-aligned slices"),
+                    bind_group_layouts: &[Some(&scene_layout), Some(&slice_layout)],
+                    immediate_size: 0,
+                });
+            // Group 0 (the scene) is declared by common.wgsl but unused by the build shader.
+            let build_pipeline_layout =
+                device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("axis-aligned stack build"),
+                    bind_group_layouts: &[None, Some(&build_layout)],
+                    immediate_size: 0,
+                });
+            let slice_module = crate::shaders::module(device, "axis_aligned.wgsl");
+            let build_module = crate::shaders::module(device, "axis_stack_build.wgsl");
+            let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("axis-aligned bilinear clamp"),
+                address_mode_u: wgpu::AddressMode::ClampToEdge,
+                address_mode_v: wgpu::AddressMode::ClampToEdge,
+                address_mode_w: wgpu::AddressMode::ClampToEdge,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                mipmap_filter: wgpu::MipmapFilterMode::Nearest,
+                ..Default::default()
+            });
+            let tf = GpuTransferFunction::new(&ctx)?;
+            let scene_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("axis-aligned scene uniforms"),
+                size: std::mem::size_of::<SceneUniforms>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let scene_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("axis-aligned scene"),
+                layout: &scene_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: scene_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(tf.view()),
+                    },
+                ],
+            });
+            let slicing_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("axis-aligned slicing uniforms"),
+                size: std::mem::size_of::<SlicingUniforms>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let timer = GpuTimer::new(&ctx);
+            Ok(AxisAlignedRenderer {
+                ctx: ctx.clone(),
+                options,
+                slice_layout,
+                slice_pipeline_layout,
+                build_layout,
+                build_pipeline_layout,
+                slice_module,
+                build_module,
+                pipelines: Vec::new(),
+                build_pipelines: Vec::new(),
+                sampler,
+                tf,
+                scene_buffer,
+                scene_bind_group,
+                slicing_buffer,
+                instances: None,
+                volume_key: None,
+                volume_format: VolumeFormat::R32Float,
+                source: None,
+                stacks: [None, None, None],
+                clock: 0,
+                last_stack: None,
+                last_build: None,
+                target: None,
+                timer,
+            })
+        })
+    }
+
+    /// The options.
+    pub fn options(&self) -> &AxisAlignedOptions {
+        &self.options
+    }
+
+    /// The stack drawn by the last frame (`X`, `Y` or `Z`), `None` before the first.
+    pub fn last_stack(&self) -> Option<Stack> {
+        self.last_stack
+    }
+
+    /// The stacks held right now with the GPU bytes of each.
+    pub fn resident_stacks(&self) -> Vec<(Stack, u64)> {
+        self.stacks
+            .iter()
+            .enumerate()
+            .filter_map(|(a, s)| s.as_ref().map(|s| (Stack::from_axis(a), s.bytes)))
+            .collect()
+    }
+
+    /// Bytes one stack of `volume` takes on this device (every stack holds each voxel once).
+    pub fn stack_bytes(&self, volume: &Volume) -> u64 {
+        volume.voxel_count() as u64 * VolumeFormat::best(&self.ctx, volume).bytes()
+    }
+
+    /// Bytes of the 3D volume texture held (0 unless
+    /// [`AxisAlignedOptions::keep_volume_texture`]).
+    pub fn volume_texture_bytes(&self) -> u64 {
+        self.source.as_ref().map_or(0, GpuVolume::memory_bytes)
+    }
+
+    /// GPU time (or wall time without timestamps) of the last stack build, upload included.
+    pub fn last_build_time(&self) -> Option<Duration> {
+        self.last_build
+    }
+
+    /// The stack format, as used for the current volume.
+    pub fn volume_format(&self) -> VolumeFormat {
+        self.volume_format
+    }
+
+    /// Records one frame into `encoder`, drawing into `view` (of `format`, cleared first).
+    /// Stacks the frame needs are built (and submitted) before it returns; the slice list and
+    /// uniforms are written through the queue, so submit `encoder` before encoding the next
+    /// frame with this renderer.
+    pub fn encode(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) -> Result<EncodeStats> {
+        let ctx = self.ctx.clone();
+        let (stats, n) = ctx.scoped("preparing an axis-aligned frame", || {
+            self.prepare(scene, spec)
+        })?;
+        self.pipeline(format)?;
+        ctx.scoped("recording an axis-aligned frame", || {
+            self.record(encoder, view, format, stats.stack, n);
+            Ok(())
+        })?;
+        Ok(stats)
+    }
+
+    fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<(EncodeStats, u32)> {
+        let h = spec.sample_distance(scene)?;
+        let cam = scene.camera_frame(spec.width, spec.height)?;
+        self.sync_volume(scene);
+        self.tf.update(&self.ctx, scene);
+        let dir = selection_direction(&cam);
+        let stack = match self.options.stack.axis() {
+            Some(a) => Stack::from_axis(a),
+            None => Stack::for_direction(dir),
+        };
+        let a = stack.axis().unwrap_or(2);
+        self.ensure_stack(scene, a)?;
+
+        let t0 = Instant::now();
+        let volume = scene.volume();
+        let cos = dir[a].abs();
+        let mut slices = slice_list(volume, a, dir[a], h, self.options);
+        let back_to_front = |s: &SliceInstance| -> f64 {
+            let p = f64::from(s[0]);
+            if cam.perspective {
+                -(p - cam.eye[a]).abs()
+            } else {
+                -p * dir[a]
+            }
+        };
+        slices.sort_by(|x, y| back_to_front(x).total_cmp(&back_to_front(y)));
+        if self.options.compositing == Compositing::FrontToBack {
+            slices.reverse();
+        }
+        let geometry_cpu = t0.elapsed();
+
+        let n = slices.len() as u32;
+        let bytes = (slices.len() * std::mem::size_of::<SliceInstance>()) as u64;
+        if self.instances.as_ref().is_none_or(|(_, cap)| *cap < bytes) {
+            let cap = bytes.next_power_of_two().max(256);
+            let buffer = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                label: Some("axis-aligned slices"),
+                size: cap,
+                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.instances = Some((buffer, cap));
+        }
+        let queue = self.ctx.queue();
+        if let Some((buffer, _)) = &self.instances {
+            queue.write_buffer(buffer, 0, bytemuck::cast_slice(&slices));
+        }
+        let uniforms = SceneUniforms::new(scene, &cam, h);
+        queue.write_buffer(&self.scene_buffer, 0, bytemuck::bytes_of(&uniforms));
+        let (u, v) = layer_axes(a);
+        let mode = match (self.options.opacity_correction, cam.perspective) {
+            (OpacityCorrection::Off, _) => 0.0,
+            (OpacityCorrection::PerSlice, _) | (OpacityCorrection::Auto, false) => 1.0,
+            (OpacityCorrection::PerFragment, _) | (OpacityCorrection::Auto, true) => 2.0,
+        };
+        let slicing = SlicingUniforms {
+            axes: [a as u32, u as u32, v as u32, volume.dims()[a]],
+            params: [cos as f32, volume.extent().length() as f32, mode, 0.0],
+        };
+        queue.write_buffer(&self.slicing_buffer, 0, bytemuck::bytes_of(&slicing));
+        self.last_stack = Some(stack);
+        Ok((
+            EncodeStats {
+                stack,
+                slices: n,
+                geometry_cpu,
+            },
+            n,
+        ))
+    }
+
+    fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        stack: Stack,
+        n: u32,
+    ) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("axis-aligned slices"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        let key = (format, self.options.compositing);
+        let pipeline = self
+            .pipelines
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, p)| p);
+        let stack = stack.axis().and_then(|a| self.stacks[a].as_ref());
+        let (Some(pipeline), Some(stack), Some((instances, _))) =
+            (pipeline, stack, self.instances.as_ref())
+        else {
+            return;
+        };
+        if n == 0 {
+            return;
+        }
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &self.scene_bind_group, &[]);
+        pass.set_bind_group(1, &stack.bind_group, &[]);
+        let bytes = u64::from(n) * std::mem::size_of::<SliceInstance>() as u64;
+        pass.set_vertex_buffer(0, instances.slice(..bytes));
+        pass.draw(0..4, 0..n);
+    }
+
+    /// Drops every stack and the 3D texture when the scene's volume is another one.
+    fn sync_volume(&mut self, scene: &Scene) {
+        let arc = scene.volume_arc();
+        let same = self
+            .volume_key
+            .as_ref()
+            .is_some_and(|w| std::ptr::eq(w.as_ptr(), Arc::as_ptr(arc)));
+        if !same {
+            self.stacks = [None, None, None];
+            self.source = None;
+            self.volume_key = Some(Arc::downgrade(arc));
+            self.volume_format = VolumeFormat::best(&self.ctx, scene.volume());
+        }
+    }
+
+    fn ensure_stack(&mut self, scene: &Scene, a: usize) -> Result<()> {
+        self.clock += 1;
+        if let Some(s) = &mut self.stacks[a] {
+            s.last_used = self.clock;
+            return Ok(());
+        }
+        let volume = scene.volume();
+        let dims = volume.dims();
+        let (u, v) = layer_axes(a);
+        let (w, h, layers) = (dims[u], dims[v], dims[a]);
+        let what = ["the x stack", "the y stack", "the z stack"][a];
+        self.ctx.check_2d_array(what, w, h, layers)?;
+        // Make room first so the build's peak is one stack less.
+        while self.stacks.iter().filter(|s| s.is_some()).count() >= self.options.max_resident_stacks
+        {
+            let oldest = (0..3)
+                .filter(|&i| self.stacks[i].is_some())
+                .min_by_key(|&i| self.stacks[i].as_ref().map_or(u64::MAX, |s| s.last_used));
+            match oldest {
+                Some(i) => self.stacks[i] = None,
+                None => break,
+            }
+        }
+        let t0 = Instant::now();
+        let source = match self.source.take() {
+            Some(s) => s,
+            None => GpuVolume::new(&self.ctx, volume, self.volume_format)?,
+        };
+        let format = self.volume_format.wgpu();
+        let build_pipeline = self.build_pipeline(format);
+        let device = self.ctx.device();
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(what),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: layers,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        let align = u64::from(self.ctx.limits().min_uniform_buffer_offset_alignment);
+        let stride = (std::mem::size_of::<BuildUniforms>() as u64).div_ceil(align) * align;
+        let mut uniforms = vec![0u8; (stride * u64::from(layers)) as usize];
+        for k in 0..layers {
+            let b = BuildUniforms {
+                axes: [a as u32, u as u32, v as u32, k],
+            };
+            let at = (stride * u64::from(k)) as usize;
+            uniforms[at..at + std::mem::size_of::<BuildUniforms>()]
+                .copy_from_slice(bytemuck::bytes_of(&b));
+        }
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("axis-aligned build uniforms"),
+            size: uniforms.len() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        self.ctx.queue().write_buffer(&buffer, 0, &uniforms);
+        let source_view = source.texture().create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D3),
+            ..Default::default()
+        });
+        let build_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("axis-aligned build"),
+            layout: &self.build_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &buffer,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(std::mem::size_of::<BuildUniforms>() as u64),
+                    }),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&source_view),
+                },
+            ],
+        });
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("axis-aligned stack build"),
+        });
+        for k in 0..layers {
+            let layer_view = texture.create_view(&wgpu::TextureViewDescriptor {
+                label: Some("axis-aligned stack layer"),
+                dimension: Some(wgpu::TextureViewDimension::D2),
+                base_array_layer: k,
+                array_layer_count: Some(1),
+                ..Default::default()
+            });
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("axis-aligned stack layer"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &layer_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&build_pipeline);
+            pass.set_bind_group(1, &build_group, &[(stride * u64::from(k)) as u32]);
+            pass.draw(0..3, 0..1);
+        }
+        self.ctx.queue().submit([enc.finish()]);
+        self.ctx.wait()?;
+        self.last_build = Some(t0.elapsed());
+        if self.options.keep_volume_texture {
+            self.source = Some(source);
+        }
+        let view = texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(what),
+            layout: &self.slice_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.slicing_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+            ],
+        });
+        self.stacks[a] = Some(StackTexture {
+            _texture: texture,
+            bind_group,
+            bytes: u64::from(w) * u64::from(h) * u64::from(layers) * self.volume_format.bytes(),
+            last_used: self.clock,
+        });
+        Ok(())
+    }
+
+    fn build_pipeline(&mut self, format: wgpu::TextureFormat) -> wgpu::RenderPipeline {
+        if let Some((_, p)) = self.build_pipelines.iter().find(|(f, _)| *f == format) {
+            return p.clone();
+        }
+        let p = self
+            .ctx
+            .device()
+            .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("axis-aligned stack build"),
+                layout: Some(&self.build_pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &self.build_module,
+                    entry_point: Some("vs_build"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: None,
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &self.build_module,
+                    entry_point: Some("fs_build"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            });
+        self.build_pipelines.push((format, p.clone()));
+        p
+    }
+
+    fn pipeline(&mut self, format: wgpu::TextureFormat) -> Result<()> {
+        let key = (format, self.options.compositing);
+        if self.pipelines.iter().any(|(k, _)| *k == key) {
+            return Ok(());
+        }
+        let component = match self.options.compositing {
+            Compositing::BackToFront => wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                operation: wgpu::BlendOperation::Add,
+            },
+            Compositing::FrontToBack => wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::OneMinusDstAlpha,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+        };
+        let ctx = self.ctx.clone();
+        let p = ctx.scoped("creating the axis-aligned pipeline", || {
+            Ok(ctx
+                .device()
+                .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some("axis-aligned slices"),
+                    layout: Some(&self.slice_pipeline_layout),
+                    vertex: wgpu::VertexState {
+                        module: &self.slice_module,
+                        entry_point: Some("vs_slice"),
+                        compilation_options: Default::default(),
+                        buffers: &[Some(wgpu::VertexBufferLayout {
+                            array_stride: std::mem::size_of::<SliceInstance>() as u64,
+                            step_mode: wgpu::VertexStepMode::Instance,
+                            attributes: &wgpu::vertex_attr_array![0 => Float32x4],
+                        })],
+                    },
+                    primitive: wgpu::PrimitiveState {
+                        topology: wgpu::PrimitiveTopology::TriangleStrip,
+                        cull_mode: None,
+                        ..Default::default()
+                    },
+                    depth_stencil: None,
+                    multisample: wgpu::MultisampleState::default(),
+                    fragment: Some(wgpu::FragmentState {
+                        module: &self.slice_module,
+                        entry_point: Some("fs_slice"),
+                        compilation_options: Default::default(),
+                        targets: &[Some(wgpu::ColorTargetState {
+                            format,
+                            blend: Some(wgpu::BlendState {
+                                color: component,
+                                alpha: component,
+                            }),
+                            write_mask: wgpu::ColorWrites::ALL,
+                        })],
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                }))
+        })?;
+        self.pipelines.push((key, p));
+        Ok(())
+    }
+
+    fn render_into(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        target: &Target,
+    ) -> Result<(crate::image::Image, EncodeStats, crate::gpu::FrameTiming)> {
+        let ctx = self.ctx.clone();
+        let format = target.format().wgpu();
+        let (stats, n) = ctx.scoped("preparing an axis-aligned frame", || {
+            self.prepare(scene, spec)
+        })?;
+        self.pipeline(format)?;
+        let timing = ctx.scoped("drawing an axis-aligned frame", || {
+            self.timer.submit(&ctx, |enc| {
+                self.record(enc, target.view(), format, stats.stack, n);
+                Ok(())
+            })
+        })?;
+        let image = target.read(&ctx)?;
+        Ok((image, stats, timing))
+    }
+
+    fn buffers_bytes(&self) -> u64 {
+        std::mem::size_of::<SceneUniforms>() as u64
+            + std::mem::size_of::<SlicingUniforms>() as u64
+            + self.instances.as_ref().map_or(0, |(_, cap)| *cap)
+    }
+}
+
+/// The slices along axis `a`, from the face where the selection direction (axis component
+/// `dir_a`) enters the box, as `[axis coordinate, layer coordinate, segment length, 0]`.
+fn slice_list(
+    volume: &Volume,
+    a: usize,
+    dir_a: f64,
+    h: f64,
+    options: AxisAlignedOptions,
+) -> Vec<SliceInstance> {
+    let n_layers = volume.dims()[a];
+    let s = volume.spacing()[a];
+    let lo = volume.box_min()[a];
+    let hi = volume.box_max()[a];
+    let last = f64::from(n_layers - 1);
+    let layer = |p: f64| {
+        let g = (p - lo) / s - 0.5;
+        if options.interpolation {
+            g
+        } else {
+            g.round().clamp(0.0, last)
+        }
+    };
+    match options.slice_spacing {
+        SliceSpacing::Layers => (0..n_layers)
+            .map(|k| {
+                let p = lo + (f64::from(k) + 0.5) * s;
+                [p as f32, k as f32, s as f32, 0.0]
+            })
+            .collect(),
+        SliceSpacing::SampleDistance => {
+            let len = hi - lo;
+            // A length within rounding of a whole number of steps is that many steps.
+            let n = ((len / h) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+            let (start, step) = if dir_a < 0.0 { (hi, -1.0) } else { (lo, 1.0) };
+            (0..n)
+                .map(|j| {
+                    let t0 = j as f64 * h;
+                    let t1 = ((j + 1) as f64 * h).min(len);
+                    let p = start + step * 0.5 * (t0 + t1);
+                    [p as f32, layer(p) as f32, (t1 - t0) as f32, 0.0]
+                })
+                .collect()
+        }
+    }
+}
+
+impl Renderer for AxisAlignedRenderer {
+    fn method(&self) -> Method {
+        Method::AxisAligned
+    }
+
+    fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
+        let target = match self.target.take() {
+            Some(t) if t.width() == spec.width && t.height() == spec.height => t,
+            _ => Target::new(&self.ctx, spec.width, spec.height, self.options.format)?,
+        };
+        let result = self.render_into(scene, spec, &target);
+        self.target = Some(target);
+        let (image, stats, timing) = result?;
+        Ok(Frame {
+            image,
+            stats: FrameStats {
+                timing,
+                geometry_cpu: Some(stats.geometry_cpu),
+                slices: Some(stats.slices),
+                gpu_memory_bytes: self.gpu_memory_bytes(),
+            },
+        })
+    }
+
+    fn gpu_memory_bytes(&self) -> u64 {
+        self.stacks.iter().flatten().map(|s| s.bytes).sum::<u64>()
+            + self.volume_texture_bytes()
+            + self.tf.memory_bytes()
+            + self.buffers_bytes()
+            + self.target.as_ref().map_or(0, Target::memory_bytes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stack_choice_follows_the_largest_component() {
+        assert_eq!(Stack::for_direction(DVec3::new(0.0, 0.0, -1.0)), Stack::Z);
+        assert_eq!(Stack::for_direction(DVec3::new(-0.8, 0.1, 0.5)), Stack::X);
+        assert_eq!(Stack::for_direction(DVec3::new(0.1, -0.9, 0.3)), Stack::Y);
+    }
+}
