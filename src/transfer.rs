@@ -240,6 +240,98 @@ impl TransferFunction {
 /// opaque to f32 precision.
 pub const MAX_EXTINCTION: f64 = 64.0;
 
+/// Transfer-function presets for CT-like and MRI-like data.
+pub mod presets {
+    use super::{ControlPoint, TransferFunction};
+    use crate::volume::Volume;
+
+    fn tf(points: &[[f64; 5]]) -> TransferFunction {
+        let points = points
+            .iter()
+            .map(|&[value, r, g, b, opacity]| ControlPoint {
+                value,
+                color: [r, g, b],
+                opacity,
+            })
+            .collect();
+        // The tables below are sorted and in range, so this cannot fail; fall back to a ramp
+        // rather than panic if someone edits them badly.
+        TransferFunction::new(points, None).unwrap_or_else(|_| ramp_fallback())
+    }
+
+    fn ramp_fallback() -> TransferFunction {
+        TransferFunction {
+            points: vec![
+                ControlPoint {
+                    value: 0.0,
+                    color: [0.0; 3],
+                    opacity: 0.0,
+                },
+                ControlPoint {
+                    value: 1.0,
+                    color: [1.0; 3],
+                    opacity: 1.0,
+                },
+            ],
+            opacity_unit_distance: None,
+        }
+    }
+
+    /// CT in Hounsfield units: air and fat transparent, soft tissue faint and warm, bone
+    /// nearly opaque and white.
+    pub fn ct() -> TransferFunction {
+        tf(&[
+            [-1000.0, 0.0, 0.0, 0.0, 0.0],
+            [-200.0, 0.0, 0.0, 0.0, 0.0],
+            [-100.0, 0.55, 0.25, 0.15, 0.0],
+            [40.0, 0.8, 0.4, 0.3, 0.02],
+            [150.0, 0.9, 0.6, 0.45, 0.03],
+            [300.0, 0.95, 0.9, 0.8, 0.4],
+            [1000.0, 1.0, 1.0, 0.95, 0.9],
+            [3000.0, 1.0, 1.0, 1.0, 0.95],
+        ])
+    }
+
+    /// MRI over a value range `[lo, hi]`: the darkest tenth (background, noise) transparent,
+    /// soft tissue faint, the brightest structures more opaque.
+    pub fn mri(lo: f64, hi: f64) -> TransferFunction {
+        let at = |f: f64| lo + f * (hi - lo);
+        if hi <= lo {
+            return tf(&[[lo, 1.0, 1.0, 1.0, 0.1]]);
+        }
+        tf(&[
+            [at(0.0), 0.0, 0.0, 0.0, 0.0],
+            [at(0.12), 0.0, 0.0, 0.0, 0.0],
+            [at(0.3), 0.7, 0.45, 0.35, 0.02],
+            [at(0.6), 0.95, 0.85, 0.75, 0.12],
+            [at(1.0), 1.0, 1.0, 1.0, 0.5],
+        ])
+    }
+
+    /// The preset that suits a volume: [`ct`] when its values look like Hounsfield units
+    /// (signed, reaching below -500), otherwise [`mri`] over its value range.
+    pub fn for_volume(v: &Volume) -> TransferFunction {
+        let (lo, hi) = v.value_range();
+        if lo < -500.0 && hi > 200.0 {
+            ct()
+        } else {
+            mri(lo, hi)
+        }
+    }
+
+    /// A preset by name: `ct`, or `mri` (over `[lo, hi]`).
+    pub fn by_name(name: &str, lo: f64, hi: f64) -> crate::Result<TransferFunction> {
+        match name {
+            "ct" => Ok(ct()),
+            "mri" => Ok(mri(lo, hi)),
+            _ => Err(crate::Error::param(
+                "preset",
+                format!("unknown transfer-function preset {name:?}; use ct or mri"),
+            )),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -265,7 +357,10 @@ mod tests {
             (r#"{"points": [[1, 0, 0, 0]]}"#, "4 numbers"),
             (r#"{"points": [[5, 0,0,0,0], [1, 0,0,0,0]]}"#, "not sorted"),
             (r#"{"points": [[5, 0,0,0,1.5]]}"#, "[0, 1]"),
-            (r#"{"points": [[5, 0,0,0,1]], "opacity_unit_distance": 0}"#, "opacity_unit_distance"),
+            (
+                r#"{"points": [[5, 0,0,0,1]], "opacity_unit_distance": 0}"#,
+                "opacity_unit_distance",
+            ),
             (r#"{"pts": []}"#, "bad JSON"),
         ] {
             let e = TransferFunction::from_json(text).unwrap_err().to_string();
