@@ -23,6 +23,7 @@ pub mod image;
 pub mod io;
 pub mod optics;
 pub mod phantom;
+pub mod reference;
 pub mod output;
 pub mod render;
 pub mod scene;
