@@ -23,6 +23,7 @@ pub mod image;
 pub mod io;
 pub mod optics;
 pub mod phantom;
+pub mod raycast;
 pub mod reference;
 pub mod output;
 pub mod render;

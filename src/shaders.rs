@@ -7,6 +7,7 @@ pub const COMMON: &str = include_str!("../shaders/common.wgsl");
 /// Every method shader as `(file name, source without the prelude)`.
 pub const METHOD_SHADERS: &[(&str, &str)] = &[
     ("fill.wgsl", include_str!("../shaders/fill.wgsl")),
+    ("raycast.wgsl", include_str!("../shaders/raycast.wgsl")),
 ];
 
 /// The full source of a method shader: the prelude, then the file.

@@ -3,7 +3,10 @@
 use std::collections::BTreeSet;
 
 /// Entry points each method shader must have.
-const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[("fill.wgsl", &["vs_fullscreen", "fs_fill"])];
+const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
+    ("fill.wgsl", &["vs_fullscreen", "fs_fill"]),
+    ("raycast.wgsl", &["vs_fullscreen", "fs_raycast"]),
+];
 
 #[test]
 fn every_shader_validates() {

@@ -1,0 +1,162 @@
+// The GPU ray caster (image order): one full-screen triangle, one ray per fragment, marched
+// front to back in f32 inside the shader. Sample placement follows the CPU reference exactly:
+// the ray is cut into segments of length h from its entry t0, the last one shortened to end at
+// the exit t1, each sampled at its midpoint with the opacity of its actual length.
+
+// Keep in sync with `RaycastUniforms` in src/raycast.rs.
+struct Raycast {
+    // x: early-termination opacity (> 1 disables it); y: 1 when jitter is on;
+    // z: 1 when empty-space skipping is on; w: brick edge in voxels.
+    opts: vec4<f32>,
+    // xyz: bricks along each axis; w: unused.
+    bricks: vec4<f32>,
+}
+
+@group(1) @binding(0) var<uniform> rc: Raycast;
+@group(1) @binding(1) var volume_tex: texture_3d<f32>;
+@group(1) @binding(2) var volume_sampler: sampler;
+// One texel per brick: 0 where the transfer function is transparent on the brick's value range
+// (apron included), so every sample inside it has zero opacity.
+@group(1) @binding(3) var occupancy: texture_3d<u32>;
+
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let x = f32((i << 1u) & 2u) * 2.0 - 1.0;
+    let y = f32(i & 2u) * 2.0 - 1.0;
+    return vec4<f32>(x, y, 0.0, 1.0);
+}
+
+// ray_box with axis-parallel rays made safe: 1/0 is not guaranteed to be inf in WGSL, so a zero
+// component becomes a tiny one of either sign; the slab it spans is then (-huge, huge) or empty.
+fn ray_box_safe(o: vec3<f32>, d: vec3<f32>, bmin: vec3<f32>, bmax: vec3<f32>) -> vec2<f32> {
+    let tiny = vec3<f32>(1e-30);
+    let safe = select(d, tiny, abs(d) < tiny);
+    return ray_box(o, safe, bmin, bmax);
+}
+
+// PCG hash of the pixel, mapped to [0, 1).
+fn pixel_hash(p: vec2<u32>) -> f32 {
+    var v = p.x * 1973u + p.y * 9277u + 26699u;
+    v = v * 747796405u + 2891336453u;
+    let w = ((v >> ((v >> 28u) + 4u)) ^ v) * 277803737u;
+    return f32((w >> 22u) ^ w) * (1.0 / 4294967296.0);
+}
+
+fn sample_volume(tc: vec3<f32>) -> f32 {
+    return textureSampleLevel(volume_tex, volume_sampler, tc, 0.0).r;
+}
+
+// Central differences one voxel apart along each axis, in normalised value per world unit
+// (the unit of scene.params.y; the CPU reference works in data units, which differ by hi - lo).
+fn gradient(tc: vec3<f32>) -> vec3<f32> {
+    let dx = vec3<f32>(1.0 / scene.dims.x, 0.0, 0.0);
+    let dy = vec3<f32>(0.0, 1.0 / scene.dims.y, 0.0);
+    let dz = vec3<f32>(0.0, 0.0, 1.0 / scene.dims.z);
+    let g = vec3<f32>(
+        sample_volume(tc + dx) - sample_volume(tc - dx),
+        sample_volume(tc + dy) - sample_volume(tc - dy),
+        sample_volume(tc + dz) - sample_volume(tc - dz),
+    );
+    return g / (2.0 * scene.spacing.xyz);
+}
+
+@fragment
+fn fs_raycast(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    // frag.xy is the pixel centre (x + 0.5, y + 0.5), y down: the convention of CameraFrame::ray.
+    let ndc = vec2<f32>(
+        2.0 * frag.x / scene.params.z - 1.0,
+        1.0 - 2.0 * frag.y / scene.params.w,
+    );
+    // Columns 0 and 1 of inv_view_proj are the image-plane axes scaled to the half extent of
+    // the view (right * half_width, up * half_height; per unit distance for perspective), so
+    // this is CameraFrame::ray term by term. Unprojecting points instead would lose the
+    // direction to f32 cancellation: with the default near plane of a thousandth of the
+    // radius it is off by ~2e-4 rad.
+    let m = scene.inv_view_proj;
+    let across = ndc.x * m[0].xyz + ndc.y * m[1].xyz;
+    let eye = scene.eye.xyz;
+    let fwd = scene.forward.xyz;
+    let near = scene.forward.w;
+    var o: vec3<f32>;
+    var d: vec3<f32>;
+    if (scene.eye.w > 0.5) {
+        d = normalize(fwd + across);
+        o = eye + d * (near / dot(d, fwd));
+    } else {
+        d = fwd;
+        o = eye + across + fwd * near;
+    }
+
+    let bmin = scene.box_min.xyz;
+    let bmax = scene.box_max.xyz;
+    let tb = ray_box_safe(o, d, bmin, bmax);
+    // Rays start on the near plane: a camera inside the box sees from there on.
+    let t0 = max(tb.x, 0.0);
+    let t1 = tb.y;
+    if (!(t1 > t0)) {
+        return vec4<f32>(0.0);
+    }
+
+    let h = scene.box_max.w;
+    var jit = 0.0;
+    if (rc.opts.y > 0.5) {
+        jit = pixel_hash(vec2<u32>(frag.xy));
+    }
+    // Segment k spans [t0 + (k - jit) h, t0 + (k + 1 - jit) h] clipped to [t0, t1].
+    let n = u32(ceil((t1 - t0) / h + jit));
+    let threshold = rc.opts.x;
+    let skipping = rc.opts.z > 0.5;
+    let brick = rc.opts.w;
+    let nb = vec3<i32>(rc.bricks.xyz);
+    let inv_spacing = 1.0 / scene.spacing.xyz;
+
+    var color = vec3<f32>(0.0);
+    var alpha = 0.0;
+    var k = 0u;
+    loop {
+        if (k >= n) {
+            break;
+        }
+        let ta = max(t0, t0 + (f32(k) - jit) * h);
+        let tz = min(t1, t0 + (f32(k) + 1.0 - jit) * h);
+        let dt = tz - ta;
+        let tm = 0.5 * (ta + tz);
+        let p = o + d * tm;
+        if (skipping) {
+            let g = (p - bmin) * inv_spacing;
+            let b = clamp(vec3<i32>(floor(g / brick)), vec3<i32>(0), nb - vec3<i32>(1));
+            if (textureLoad(occupancy, b, 0).r == 0u) {
+                // Every midpoint before the brick's exit lies inside it and contributes exactly
+                // zero: jump to the first midpoint past it, staying on the lattice. The apron
+                // covers half a voxel beyond the brick, so rounding at the exit is harmless.
+                let lo = bmin + vec3<f32>(b) * brick * scene.spacing.xyz;
+                let hi = min(lo + brick * scene.spacing.xyz, bmax);
+                let t_exit = ray_box_safe(o, d, lo, hi).y;
+                let next = ceil((t_exit - t0) / h + jit - 0.5 - 1e-3);
+                k = u32(clamp(next, f32(k + 1u), f32(n)));
+                continue;
+            }
+        }
+        if (dt > 0.0) {
+            let tc = world_to_tex(p);
+            let v = sample_volume(tc);
+            let s = tf_lookup(v);
+            let a = opacity_from_extinction(s.a, dt);
+            if (a > 0.0) {
+                var c = s.rgb;
+                if (scene.params.x > 0.5) {
+                    // Rays pass through the eye (or are parallel), so -d points at it.
+                    c = shade(c, gradient(tc), -d);
+                }
+                let w = a * (1.0 - alpha);
+                color += c * w;
+                alpha += w;
+                if (alpha >= threshold) {
+                    break;
+                }
+            }
+        }
+        k += 1u;
+    }
+    return vec4<f32>(color, alpha);
+}

@@ -1,0 +1,712 @@
+//! The GPU ray caster (image order), also the GPU reference that slicing is measured against.
+//!
+//! Entry and exit come from an analytic ray-box intersection in the fragment shader, not the
+//! two-pass back-face method: it needs no extra float target or pass, it is exact (no rasterised
+//! position interpolation), and a camera inside the volume just starts its rays on the near plane.
+//!
+//! One full-screen triangle; each fragment rebuilds its ray from `scene.inv_view_proj` exactly
+//! as [`CameraFrame::ray`](crate::CameraFrame::ray) does (pixel centres, y down, origin on the
+//! near plane), cuts `[t0, t1]` into segments of the sample distance `h` (the last one
+//! shortened), samples each at its midpoint, corrects opacity for the segment's length from the
+//! extinction in the LUT, and composites front to back in f32. The output is premultiplied RGBA
+//! written without blending, so the sample placement is that of the f64 CPU reference.
+//!
+//! Optimisations, each switchable in [`RaycastOptions`]:
+//! - early ray termination once the accumulated opacity reaches a threshold `T`: a pixel that
+//!   stops with opacity `A >= T` misses at most `(1 - A)` times the brightest emission behind it;
+//! - empty-space skipping over a grid of bricks whose value ranges (with a one-voxel apron,
+//!   so trilinear reads at the brick border are covered) are classified against the transfer
+//!   function; the skipped samples are exactly those that contribute zero, so the image does not
+//!   change;
+//! - a jittered ray start (off by default), which trades banding for noise.
+//!
+//! ```no_run
+//! # fn main() -> volslice::Result<()> {
+//! use volslice::raycast::{RaycastOptions, RaycastRenderer};
+//! use volslice::{FrameSpec, Renderer};
+//! # let scene: volslice::Scene = unimplemented!();
+//! let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
+//! let mut rc = RaycastRenderer::new(&ctx, RaycastOptions::default())?;
+//! let frame = rc.render(&scene, &FrameSpec::new(256, 256))?;
+//! # Ok(()) }
+//! ```
+
+use std::sync::{Arc, Weak};
+
+use crate::error::{Error, Result};
+use crate::gpu::{
+    scene_bind_group_layout, GpuContext, GpuTimer, GpuTransferFunction, GpuVolume, SceneUniforms,
+    Target, TargetFormat, VolumeFormat, LUT_SIZE,
+};
+use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::scene::Scene;
+use crate::transfer::TransferFunction;
+use crate::volume::Volume;
+
+const SHADER: &str = "raycast.wgsl";
+
+/// How the ray caster runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RaycastOptions {
+    /// Format of the target [`Renderer::render`] draws into.
+    pub format: TargetFormat,
+    /// Stop a ray once its opacity reaches this threshold, in `(0, 1]`; `None` marches every ray
+    /// to the end.
+    pub early_termination: Option<f32>,
+    /// Skip segments inside bricks the transfer function makes fully transparent. Exact: the
+    /// image is the same with and without it.
+    pub empty_space_skipping: bool,
+    /// Shift each ray's sample lattice by a per-pixel random fraction of the step.
+    pub jitter: bool,
+    /// Edge of an empty-space brick in voxels.
+    pub brick_size: u32,
+    /// How the volume is stored; `None` is [`VolumeFormat::best`].
+    pub volume_format: Option<VolumeFormat>,
+}
+
+/// The default early-termination threshold: what it can drop, `(1 - T)` times the brightest
+/// emission (at most 1.2 with the default headlight), is 1.2e-3, under half a step of an 8-bit
+/// display.
+pub const DEFAULT_EARLY_TERMINATION: f32 = 0.999;
+
+impl Default for RaycastOptions {
+    /// Fast and visually exact: empty-space skipping on (it changes nothing), early termination
+    /// at [`DEFAULT_EARLY_TERMINATION`], no jitter, 8^3 bricks, an `rgba16float` target.
+    fn default() -> Self {
+        RaycastOptions {
+            format: TargetFormat::Rgba16Float,
+            early_termination: Some(DEFAULT_EARLY_TERMINATION),
+            empty_space_skipping: true,
+            jitter: false,
+            brick_size: 8,
+            volume_format: None,
+        }
+    }
+}
+
+impl RaycastOptions {
+    /// Every optimisation off, for measurements against the CPU reference: every ray is
+    /// marched to its end, in `format`.
+    pub fn reference(format: TargetFormat) -> RaycastOptions {
+        RaycastOptions {
+            format,
+            early_termination: None,
+            empty_space_skipping: false,
+            jitter: false,
+            ..RaycastOptions::default()
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        if let Some(t) = self.early_termination {
+            if !(t > 0.0 && t <= 1.0) {
+                return Err(Error::param(
+                    "early-termination",
+                    format!("{t} must lie in (0, 1]"),
+                ));
+            }
+        }
+        if !(1..=256).contains(&self.brick_size) {
+            return Err(Error::param(
+                "brick-size",
+                format!("{} voxels must lie in 1..=256", self.brick_size),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Mirrors `struct Raycast` in `shaders/raycast.wgsl`; keep the two in sync.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct RaycastUniforms {
+    /// Early-termination threshold (> 1: off), jitter flag, skipping flag, brick edge in voxels.
+    pub opts: [f32; 4],
+    /// Bricks along x, y, z; w unused.
+    pub bricks: [f32; 4],
+}
+
+/// Per-brick value ranges of a volume, in the normalised units the GPU texture holds, over the
+/// brick's voxels plus a one-voxel apron on each side: every trilinear sample whose position
+/// lies within half a voxel of the brick reads only voxels of that range, so its value lies in
+/// `[min, max]`. Computed once per volume.
+#[derive(Clone, Debug)]
+pub struct BrickGrid {
+    brick: u32,
+    dims: [u32; 3],
+    min: Vec<f32>,
+    max: Vec<f32>,
+}
+
+impl BrickGrid {
+    /// The grid of `brick^3`-voxel bricks over `volume` as stored in `format` (so the ranges
+    /// are those of the values the shader reads).
+    pub fn new(volume: &Volume, format: VolumeFormat, brick: u32) -> Result<BrickGrid> {
+        if brick == 0 {
+            return Err(Error::param("brick-size", "0 voxels"));
+        }
+        let vd = volume.dims();
+        let values = decode(format, volume);
+        let dims = vd.map(|d| d.div_ceil(brick));
+        let (nx, ny) = (vd[0] as usize, vd[1] as usize);
+        // Ranges per brick along x first (rows), then fold y and z: separable min/max keeps
+        // this linear in the voxel count for any brick size.
+        let span = |b: u32, axis: usize| {
+            let lo = (b * brick).saturating_sub(1);
+            let hi = ((b + 1) * brick).min(vd[axis] - 1);
+            lo as usize..=hi as usize
+        };
+        let count = dims.iter().map(|&d| d as usize).product();
+        let mut min = vec![f32::INFINITY; count];
+        let mut max = vec![f32::NEG_INFINITY; count];
+        let [bx, by, _] = dims.map(|d| d as usize);
+        let mut row_min = vec![0f32; bx];
+        let mut row_max = vec![0f32; bx];
+        for z in 0..vd[2] as usize {
+            // Bricks whose apron-extended z range holds this slice: at most two.
+            let bz_lo = (z.saturating_sub(1) as u32 / brick) as usize;
+            let bz_hi = ((z as u32 + 1) / brick).min(dims[2] - 1) as usize;
+            for y in 0..ny {
+                let row = &values[(z * ny + y) * nx..(z * ny + y + 1) * nx];
+                for b in 0..bx {
+                    let (mut mn, mut mx) = (f32::INFINITY, f32::NEG_INFINITY);
+                    for &v in &row[span(b as u32, 0)] {
+                        mn = mn.min(v);
+                        mx = mx.max(v);
+                    }
+                    row_min[b] = mn;
+                    row_max[b] = mx;
+                }
+                let by_lo = (y.saturating_sub(1) as u32 / brick) as usize;
+                let by_hi = ((y as u32 + 1) / brick).min(dims[1] - 1) as usize;
+                for bzi in bz_lo..=bz_hi {
+                    if !span(bzi as u32, 2).contains(&z) {
+                        continue;
+                    }
+                    for byi in by_lo..=by_hi {
+                        if !span(byi as u32, 1).contains(&y) {
+                            continue;
+                        }
+                        let base = (bzi * by + byi) * bx;
+                        for b in 0..bx {
+                            min[base + b] = min[base + b].min(row_min[b]);
+                            max[base + b] = max[base + b].max(row_max[b]);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(BrickGrid {
+            brick,
+            dims,
+            min,
+            max,
+        })
+    }
+
+    /// Brick edge in voxels.
+    pub fn brick_size(&self) -> u32 {
+        self.brick
+    }
+
+    /// Bricks along x, y, z.
+    pub fn dims(&self) -> [u32; 3] {
+        self.dims
+    }
+
+    /// Normalised `(min, max)` of brick `(i, j, k)`, apron included.
+    pub fn range(&self, i: u32, j: u32, k: u32) -> (f32, f32) {
+        let idx =
+            i as usize + self.dims[0] as usize * (j as usize + self.dims[1] as usize * k as usize);
+        (self.min[idx], self.max[idx])
+    }
+
+    /// One byte per brick (x fastest): 0 where every sample the shader can read inside the
+    /// brick has zero opacity under `tf`, 1 elsewhere. `value_range` is the volume's
+    /// `(lo, hi)` in data units.
+    ///
+    /// The shader interpolates the transfer function from a LUT of [`LUT_SIZE`] entries, so a
+    /// brick's normalised range is widened to the LUT entries around it before the function is
+    /// tested on it in data units ([`TransferFunction::is_transparent_on`]).
+    pub fn occupancy(&self, tf: &TransferFunction, value_range: (f64, f64)) -> Vec<u8> {
+        let (lo, hi) = value_range;
+        let last = f64::from(LUT_SIZE - 1);
+        let to_data = |i: f64| {
+            if hi > lo {
+                lo + (hi - lo) * i / last
+            } else {
+                lo
+            }
+        };
+        self.min
+            .iter()
+            .zip(&self.max)
+            .map(|(&mn, &mx)| {
+                // The margin of a thousandth of an entry absorbs filtering round-off.
+                let i0 = (f64::from(mn) * last - 1e-3).floor().clamp(0.0, last);
+                let i1 = (f64::from(mx) * last + 1e-3).ceil().clamp(0.0, last);
+                u8::from(!tf.is_transparent_on(to_data(i0), to_data(i1)))
+            })
+            .collect()
+    }
+}
+
+/// The normalised values exactly as `format` stores them.
+fn decode(format: VolumeFormat, volume: &Volume) -> Vec<f32> {
+    let bytes = format.encode(volume);
+    match format {
+        VolumeFormat::R32Float => bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect(),
+        VolumeFormat::R16Float => bytes
+            .chunks_exact(2)
+            .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
+            .collect(),
+        VolumeFormat::R8Unorm => bytes.iter().map(|&b| f32::from(b) / 255.0).collect(),
+    }
+}
+
+struct VolumeState {
+    source: Weak<Volume>,
+    gpu: GpuVolume,
+    bricks: Option<BrickGrid>,
+    occupancy: wgpu::Texture,
+    occupancy_key: Option<(TransferFunction, (f64, f64))>,
+    bind_group: wgpu::BindGroup,
+}
+
+/// The GPU ray caster. See the [module documentation](self).
+pub struct RaycastRenderer {
+    ctx: GpuContext,
+    options: RaycastOptions,
+    shader: wgpu::ShaderModule,
+    volume_layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+    scene_buffer: wgpu::Buffer,
+    raycast_buffer: wgpu::Buffer,
+    tf: GpuTransferFunction,
+    scene_bind_group: wgpu::BindGroup,
+    volume: Option<VolumeState>,
+    target: Option<Target>,
+    timer: GpuTimer,
+}
+
+impl std::fmt::Debug for RaycastRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RaycastRenderer")
+            .field("options", &self.options)
+            .field("gpu_memory_bytes", &self.gpu_memory_bytes())
+            .finish()
+    }
+}
+
+impl RaycastRenderer {
+    /// A ray caster on `ctx`. Fails on bad options, or when the device cannot render into
+    /// `options.format` or filter `options.volume_format`.
+    pub fn new(ctx: &GpuContext, options: RaycastOptions) -> Result<RaycastRenderer> {
+        options.check()?;
+        options.format.check(ctx)?;
+        if options.volume_format == Some(VolumeFormat::R32Float)
+            && !ctx.has(wgpu::Features::FLOAT32_FILTERABLE)
+        {
+            return Err(Error::MissingFeature {
+                feature: "FLOAT32_FILTERABLE",
+                needed_for: "trilinear sampling of an r32float volume (use r16float)".into(),
+            });
+        }
+        let device = ctx.device();
+        ctx.scoped("creating the ray caster", || {
+            let shader = crate::shaders::module(device, SHADER);
+            let scene_layout = scene_bind_group_layout(ctx);
+            let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("volslice raycast"),
+                entries: &[
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 0,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: false,
+                            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<
+                                RaycastUniforms,
+                            >()
+                                as u64),
+                        },
+                        count: None,
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 1,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                            view_dimension: wgpu::TextureViewDimension::D3,
+                            multisampled: false,
+                        },
+                        count: None,
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 2,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                        count: None,
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 3,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Uint,
+                            view_dimension: wgpu::TextureViewDimension::D3,
+                            multisampled: false,
+                        },
+                        count: None,
+                    },
+                ],
+            });
+            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("volslice raycast"),
+                bind_group_layouts: &[Some(&scene_layout), Some(&volume_layout)],
+                immediate_size: 0,
+            });
+            let scene_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("volslice raycast scene"),
+                size: std::mem::size_of::<SceneUniforms>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let raycast_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("volslice raycast options"),
+                size: std::mem::size_of::<RaycastUniforms>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let tf = GpuTransferFunction::new(ctx)?;
+            let scene_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("volslice raycast scene"),
+                layout: &scene_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: scene_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(tf.view()),
+                    },
+                ],
+            });
+            Ok(RaycastRenderer {
+                ctx: ctx.clone(),
+                options,
+                shader,
+                volume_layout,
+                pipeline_layout,
+                pipelines: Vec::new(),
+                scene_buffer,
+                raycast_buffer,
+                tf,
+                scene_bind_group,
+                volume: None,
+                target: None,
+                timer: GpuTimer::new(ctx),
+            })
+        })
+    }
+
+    /// The options it was created with.
+    pub fn options(&self) -> &RaycastOptions {
+        &self.options
+    }
+
+    /// The brick grid of the current volume, when empty-space skipping is on and a volume has
+    /// been rendered.
+    pub fn brick_grid(&self) -> Option<&BrickGrid> {
+        self.volume.as_ref().and_then(|v| v.bricks.as_ref())
+    }
+
+    /// Records the ray cast of `scene` into `view` (of `format`, `spec.width x spec.height`
+    /// pixels) on `encoder`, replacing its contents with premultiplied RGBA. Uploads whatever
+    /// changed since the last call (volume, transfer function, brick occupancy, uniforms)
+    /// through the queue, so submit `encoder` before the next call.
+    pub fn encode(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) -> Result<()> {
+        self.prepare(scene, spec)?;
+        self.ensure_pipeline(format)?;
+        let ctx = self.ctx.clone();
+        ctx.scoped("recording the ray cast", || {
+            self.record(encoder, view, format);
+            Ok(())
+        })
+    }
+
+    fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
+        let h = spec.sample_distance(scene)?;
+        let cam = scene.camera_frame(spec.width, spec.height)?;
+        let ctx = self.ctx.clone();
+        ctx.scoped("uploading the ray caster's inputs", || {
+            self.ensure_volume(scene)?;
+            self.tf.update(&ctx, scene);
+            let Some(vs) = self.volume.as_mut() else {
+                return Err(Error::Gpu {
+                    during: "uploading the volume",
+                    message: "no volume".into(),
+                });
+            };
+            let mut bricks = [1.0; 4];
+            if let Some(grid) = &vs.bricks {
+                let key = (
+                    scene.transfer_function().clone(),
+                    scene.volume().value_range(),
+                );
+                if vs.occupancy_key.as_ref() != Some(&key) {
+                    let occ = grid.occupancy(&key.0, key.1);
+                    write_3d(&ctx, &vs.occupancy, &occ, grid.dims());
+                    vs.occupancy_key = Some(key);
+                }
+                let d = grid.dims();
+                bricks = [d[0] as f32, d[1] as f32, d[2] as f32, 0.0];
+            }
+            let o = &self.options;
+            let uniforms = RaycastUniforms {
+                opts: [
+                    o.early_termination.unwrap_or(2.0),
+                    if o.jitter { 1.0 } else { 0.0 },
+                    if vs.bricks.is_some() { 1.0 } else { 0.0 },
+                    o.brick_size as f32,
+                ],
+                bricks,
+            };
+            let q = ctx.queue();
+            q.write_buffer(
+                &self.scene_buffer,
+                0,
+                bytemuck::bytes_of(&SceneUniforms::new(scene, &cam, h)),
+            );
+            q.write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
+            Ok(())
+        })
+    }
+
+    fn ensure_volume(&mut self, scene: &Scene) -> Result<()> {
+        let arc = scene.volume_arc();
+        if let Some(vs) = &self.volume {
+            if vs.source.ptr_eq(&Arc::downgrade(arc)) {
+                return Ok(());
+            }
+        }
+        // Free the old textures before allocating the new ones.
+        self.volume = None;
+        let ctx = &self.ctx;
+        let volume: &Volume = arc;
+        let format = self
+            .options
+            .volume_format
+            .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
+        let gpu = GpuVolume::new(ctx, volume, format)?;
+        let bricks = if self.options.empty_space_skipping {
+            Some(BrickGrid::new(volume, format, self.options.brick_size)?)
+        } else {
+            None
+        };
+        let occ_dims = bricks.as_ref().map_or([1, 1, 1], BrickGrid::dims);
+        let occupancy = ctx.device().create_texture(&wgpu::TextureDescriptor {
+            label: Some("volslice raycast occupancy"),
+            size: wgpu::Extent3d {
+                width: occ_dims[0],
+                height: occ_dims[1],
+                depth_or_array_layers: occ_dims[2],
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D3,
+            format: wgpu::TextureFormat::R8Uint,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        if bricks.is_none() {
+            write_3d(ctx, &occupancy, &[1], [1, 1, 1]);
+        }
+        let occ_view = occupancy.create_view(&Default::default());
+        let bind_group = ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("volslice raycast volume"),
+            layout: &self.volume_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.raycast_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(gpu.view()),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(gpu.sampler()),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&occ_view),
+                },
+            ],
+        });
+        self.volume = Some(VolumeState {
+            source: Arc::downgrade(arc),
+            gpu,
+            bricks,
+            occupancy,
+            occupancy_key: None,
+            bind_group,
+        });
+        Ok(())
+    }
+
+    fn ensure_pipeline(&mut self, format: wgpu::TextureFormat) -> Result<()> {
+        if self.pipelines.iter().any(|(f, _)| *f == format) {
+            return Ok(());
+        }
+        let ctx = self.ctx.clone();
+        let pipeline = ctx.scoped("creating the ray-cast pipeline", || {
+            Ok(ctx
+                .device()
+                .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some("volslice raycast"),
+                    layout: Some(&self.pipeline_layout),
+                    vertex: wgpu::VertexState {
+                        module: &self.shader,
+                        entry_point: Some("vs_fullscreen"),
+                        compilation_options: Default::default(),
+                        buffers: &[],
+                    },
+                    primitive: wgpu::PrimitiveState::default(),
+                    depth_stencil: None,
+                    multisample: wgpu::MultisampleState::default(),
+                    fragment: Some(wgpu::FragmentState {
+                        module: &self.shader,
+                        entry_point: Some("fs_raycast"),
+                        compilation_options: Default::default(),
+                        targets: &[Some(wgpu::ColorTargetState {
+                            format,
+                            blend: None,
+                            write_mask: wgpu::ColorWrites::ALL,
+                        })],
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                }))
+        })?;
+        self.pipelines.push((format, pipeline));
+        Ok(())
+    }
+
+    fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) {
+        let (Some(vs), Some((_, pipeline))) = (
+            &self.volume,
+            self.pipelines.iter().find(|(f, _)| *f == format),
+        ) else {
+            return;
+        };
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("volslice raycast"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &self.scene_bind_group, &[]);
+        pass.set_bind_group(1, &vs.bind_group, &[]);
+        pass.draw(0..3, 0..1);
+    }
+}
+
+fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, bytes: &[u8], dims: [u32; 3]) {
+    ctx.queue().write_texture(
+        texture.as_image_copy(),
+        bytes,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(dims[0]),
+            rows_per_image: Some(dims[1]),
+        },
+        wgpu::Extent3d {
+            width: dims[0],
+            height: dims[1],
+            depth_or_array_layers: dims[2],
+        },
+    );
+}
+
+impl Renderer for RaycastRenderer {
+    fn method(&self) -> Method {
+        Method::Raycast
+    }
+
+    fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
+        self.prepare(scene, spec)?;
+        let format = self.options.format;
+        self.ensure_pipeline(format.wgpu())?;
+        let stale = self
+            .target
+            .as_ref()
+            .is_none_or(|t| t.width() != spec.width || t.height() != spec.height);
+        if stale {
+            self.target = None;
+            self.target = Some(Target::new(&self.ctx, spec.width, spec.height, format)?);
+        }
+        let ctx = self.ctx.clone();
+        let this = &*self;
+        let Some(target) = &this.target else {
+            return Err(Error::param("size", "no render target"));
+        };
+        let timing = ctx.scoped("ray casting", || {
+            this.timer.submit(&ctx, |enc| {
+                this.record(enc, target.view(), format.wgpu());
+                Ok(())
+            })
+        })?;
+        let image = target.read(&ctx)?;
+        Ok(Frame {
+            image,
+            stats: FrameStats {
+                timing,
+                geometry_cpu: None,
+                slices: None,
+                gpu_memory_bytes: self.gpu_memory_bytes(),
+            },
+        })
+    }
+
+    /// Volume texture, transfer-function table, brick occupancy, render target and uniforms.
+    fn gpu_memory_bytes(&self) -> u64 {
+        let uniforms =
+            (std::mem::size_of::<SceneUniforms>() + std::mem::size_of::<RaycastUniforms>()) as u64;
+        let volume = self.volume.as_ref().map_or(0, |v| {
+            let d = v.occupancy.size();
+            v.gpu.memory_bytes()
+                + u64::from(d.width) * u64::from(d.height) * u64::from(d.depth_or_array_layers)
+        });
+        let target = self.target.as_ref().map_or(0, Target::memory_bytes);
+        self.tf.memory_bytes() + volume + target + uniforms
+    }
+}
