@@ -82,6 +82,15 @@ pub fn read_nifti(path: impl AsRef<Path>) -> Result<Volume> {
     // Many writers leave vox_offset at 0 in single files; the samples then follow the
     // extension flag, which is where every reader looks.
     let start = (vox_offset as u64).max(MIN_VOX_OFFSET);
+    if !gzipped && start > file_len {
+        return Err(format_err(
+            path,
+            format!(
+                "truncated: the samples should start at byte {start}, past the end of the \
+                 file ({file_len} bytes)"
+            ),
+        ));
+    }
     let skip = start - HEADER_BYTES;
     let skipped = std::io::copy(&mut reader.by_ref().take(skip), &mut std::io::sink())
         .map_err(|e| stream_err(path, "file", e))?;
