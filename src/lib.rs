@@ -21,6 +21,7 @@ pub mod error;
 pub mod gpu;
 pub mod image;
 pub mod io;
+pub mod metrics;
 pub mod optics;
 pub mod phantom;
 pub mod raycast;
