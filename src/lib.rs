@@ -16,6 +16,7 @@
 //! segment of length `opacity_unit_distance`; other lengths go through
 //! `a' = 1 - (1 - a)^(dt'/dt)` ([`optics::correct_opacity`]).
 
+pub mod axis_aligned;
 pub mod camera;
 pub mod error;
 pub mod gpu;

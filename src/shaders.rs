@@ -7,6 +7,14 @@ pub const COMMON: &str = include_str!("../shaders/common.wgsl");
 /// Every method shader as `(file name, source without the prelude)`.
 pub const METHOD_SHADERS: &[(&str, &str)] = &[
     ("fill.wgsl", include_str!("../shaders/fill.wgsl")),
+    (
+        "axis_aligned.wgsl",
+        include_str!("../shaders/axis_aligned.wgsl"),
+    ),
+    (
+        "axis_stack_build.wgsl",
+        include_str!("../shaders/axis_stack_build.wgsl"),
+    ),
     ("raycast.wgsl", include_str!("../shaders/raycast.wgsl")),
 ];
 
