@@ -10,15 +10,16 @@ use volslice::raycast::{BrickGrid, RaycastOptions, RaycastRenderer};
 use volslice::reference::ReferenceRenderer;
 use volslice::{Camera, Error, FrameSpec, Image, Light, Renderer, Scene, TransferFunction, Volume};
 
-/// Largest absolute difference over all channels, and the pixel where it is.
+/// Largest absolute difference over all channels (a NaN counts as infinite), and the pixel
+/// where it is.
 fn max_diff(a: &Image, b: &Image) -> (f32, usize) {
     assert_eq!((a.width(), a.height()), (b.width(), b.height()));
     let mut worst = (0.0f32, 0);
     for (i, (p, q)) in a.pixels().iter().zip(b.pixels()).enumerate() {
-        for c in 0..4 {
-            let d = (p[c] - q[c]).abs();
-            // NaN must fail, so compare with !(d <= worst).
-            if !(d <= worst.0) {
+        for (x, y) in p.iter().zip(q) {
+            let d = (x - y).abs();
+            let d = if d.is_nan() { f32::INFINITY } else { d };
+            if d > worst.0 {
                 worst = (d, i);
             }
         }
@@ -51,8 +52,7 @@ fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
 /// The most accurate options each backend has for comparisons with the f64 reference, and
 /// the tolerance that goes with them.
 fn accurate(ctx: &GpuContext) -> (RaycastOptions, f32) {
-    if TargetFormat::Rgba32Float.check(ctx).is_ok() && ctx.has(wgpu::Features::FLOAT32_FILTERABLE)
-    {
+    if TargetFormat::Rgba32Float.check(ctx).is_ok() && ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
         let mut o = RaycastOptions::reference(TargetFormat::Rgba32Float);
         o.volume_format = Some(VolumeFormat::R32Float);
         // Measured on lavapipe: at most 1.2e-5 over every scene below (f32 rounding of ray
@@ -156,3 +156,336 @@ fn matches_reference_on_real_data() {
     }
 }
 
+/// The target each backend renders exactly-comparable images into, and the rounding of one
+/// channel in it (for bounds that compare two images rendered separately).
+fn exact_format(ctx: &GpuContext) -> (TargetFormat, f32) {
+    if TargetFormat::Rgba32Float.check(ctx).is_ok() {
+        (TargetFormat::Rgba32Float, 1e-6)
+    } else {
+        // Half of the rgba16float step just below 2 (colours reach 1.2 with shading).
+        (TargetFormat::Rgba16Float, 5e-4)
+    }
+}
+
+fn options(format: TargetFormat, skipping: bool, termination: Option<f32>) -> RaycastOptions {
+    RaycastOptions {
+        early_termination: termination,
+        empty_space_skipping: skipping,
+        ..RaycastOptions::reference(format)
+    }
+}
+
+#[test]
+fn empty_space_skipping_leaves_the_image_unchanged() {
+    let test = "empty_space_skipping_leaves_the_image_unchanged";
+    let n = 32;
+    for (name, ctx) in common::contexts(test) {
+        let (format, _) = exact_format(&ctx);
+        for p in [Phantom::Sphere, Phantom::MarschnerLobb, Phantom::Ct] {
+            let volume = Arc::new(p.volume(n).unwrap());
+            let radius = volume.bounding_radius();
+            let mut most_empty = 0;
+            for brick in [4, 5, 8] {
+                let grid = BrickGrid::new(&volume, VolumeFormat::R16Float, brick).unwrap();
+                let occ = grid.occupancy(&p.transfer_function(), volume.value_range());
+                let empty = occ.iter().filter(|&&o| o == 0).count();
+                most_empty = most_empty.max(empty);
+                for (i, (label, cam)) in cameras(radius).into_iter().enumerate() {
+                    let light = (i % 2 == 1).then(Light::default);
+                    let jitter = i % 3 == 2;
+                    let scene = Scene::new(volume.clone(), p.transfer_function())
+                        .with_camera(cam)
+                        .with_light(light);
+                    let spec = FrameSpec::new(32, 24).with_sample_distance(0.4);
+                    let mut off = options(format, false, None);
+                    off.jitter = jitter;
+                    let on = RaycastOptions {
+                        empty_space_skipping: true,
+                        brick_size: brick,
+                        ..off
+                    };
+                    let a = raycaster(&ctx, off).render(&scene, &spec).unwrap().image;
+                    let b = raycaster(&ctx, on).render(&scene, &spec).unwrap().image;
+                    let (d, at) = max_diff(&a, &b);
+                    println!(
+                        "{test}: {name}: {p} brick {brick} ({empty}/{} empty) {label} shaded={} jitter={jitter}: max diff {d:.1e}",
+                        occ.len(),
+                        light.is_some()
+                    );
+                    // The samples taken are bit for bit those of the full march and the
+                    // skipped ones add exactly zero: measured 0 everywhere.
+                    assert!(d <= 1e-6, "{name} {p} {label}: {d} at {at}");
+                }
+            }
+            // Not vacuous: every phantom has transparent bricks at some brick size.
+            assert!(most_empty > 0, "{p}: no empty brick");
+        }
+    }
+}
+
+#[test]
+fn early_termination_stays_within_its_bound() {
+    let test = "early_termination_stays_within_its_bound";
+    let n = 32;
+    for (name, ctx) in common::contexts(test) {
+        let (format, eps) = exact_format(&ctx);
+        for p in [Phantom::Sphere, Phantom::Ct] {
+            let volume = Arc::new(p.volume(n).unwrap());
+            let radius = volume.bounding_radius();
+            for light in [None, Some(Light::default())] {
+                // Brightest emission behind the stop: TF colours are at most 1; the headlight
+                // scales by ambient + diffuse and adds specular.
+                let c_max = light.map_or(1.0, |l| (l.ambient + l.diffuse + l.specular) as f32);
+                for threshold in [0.5f32, 0.9, 0.99] {
+                    let mut changed = 0.0f32;
+                    for (label, cam) in cameras(radius).into_iter().step_by(2) {
+                        let scene = Scene::new(volume.clone(), p.transfer_function())
+                            .with_camera(cam)
+                            .with_light(light);
+                        let spec = FrameSpec::new(32, 24).with_sample_distance(0.5);
+                        let full = raycaster(&ctx, options(format, false, None))
+                            .render(&scene, &spec)
+                            .unwrap()
+                            .image;
+                        let cut = raycaster(&ctx, options(format, true, Some(threshold)))
+                            .render(&scene, &spec)
+                            .unwrap()
+                            .image;
+                        let mut worst_ratio = 0.0f32;
+                        for (i, (f, c)) in full.pixels().iter().zip(cut.pixels()).enumerate() {
+                            // A ray that stopped has opacity A >= T; what it missed is at most
+                            // (1 - A) times the brightest emission behind (per colour channel)
+                            // and (1 - A) of opacity. A ray that did not stop is unchanged.
+                            let left = (1.0 - c[3]).max(0.0);
+                            for ch in 0..4 {
+                                let bound = if ch == 3 { left } else { left * c_max };
+                                let missed = f[ch] - c[ch];
+                                changed = changed.max(missed.abs());
+                                assert!(
+                                    missed >= -eps && missed <= bound + eps,
+                                    "{name} {p} T={threshold} {label} pixel {i} channel {ch}: full {f:?} cut {c:?}"
+                                );
+                                if bound > 0.0 {
+                                    worst_ratio = worst_ratio.max(missed / bound);
+                                }
+                                if c[3] < threshold - eps {
+                                    assert!(
+                                        missed.abs() <= eps,
+                                        "{name} {p} pixel {i}: changed without stopping"
+                                    );
+                                }
+                            }
+                        }
+                        println!(
+                            "{test}: {name}: {p} T={threshold} shaded={} {label}: largest change {changed:.2e}, at most {:.0}% of its bound (1 - A) c_max",
+                            light.is_some(),
+                            100.0 * worst_ratio
+                        );
+                    }
+                    // Not vacuous: termination changed something.
+                    assert!(
+                        changed > 1e-4,
+                        "{name} {p} T={threshold}: nothing terminated"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn caches_follow_the_scene() {
+    let test = "caches_follow_the_scene";
+    for (name, ctx) in common::contexts(test) {
+        let (format, _) = exact_format(&ctx);
+        let spec = FrameSpec::new(24, 24).with_sample_distance(0.5);
+        let sphere = Scene::new(
+            Phantom::Sphere.volume(24).unwrap(),
+            Phantom::Sphere.transfer_function(),
+        );
+        let mut shifted = sphere.clone();
+        // Opaque where the first one is transparent: a stale occupancy grid would skip it.
+        shifted.set_transfer_function(
+            TransferFunction::ramp(0.0, 0.3, 0.2)
+                .unwrap()
+                .with_opacity_unit_distance(Some(1.0))
+                .unwrap(),
+        );
+        let ct = Scene::new(
+            Phantom::Ct.volume(24).unwrap(),
+            Phantom::Ct.transfer_function(),
+        );
+        let mut rc = raycaster(&ctx, options(format, true, None));
+        for (label, scene) in [
+            ("sphere", &sphere),
+            ("new tf", &shifted),
+            ("new volume", &ct),
+            ("sphere again", &sphere),
+        ] {
+            let got = rc.render(scene, &spec).unwrap().image;
+            let want = raycaster(&ctx, options(format, false, None))
+                .render(scene, &spec)
+                .unwrap()
+                .image;
+            let (d, at) = max_diff(&got, &want);
+            println!("{test}: {name}: {label}: max diff to a fresh renderer {d:.1e}");
+            assert!(d <= 1e-6, "{name} {label}: {d} at {at}");
+        }
+        let mem = rc.gpu_memory_bytes();
+        let vol = 24u64.pow(3) * VolumeFormat::best(&ctx, sphere.volume()).bytes();
+        assert!(mem > vol + 24 * 24 * 8, "{name}: {mem} bytes");
+    }
+}
+
+#[test]
+fn encode_draws_into_an_external_view() {
+    let test = "encode_draws_into_an_external_view";
+    for (name, ctx) in common::contexts(test) {
+        let p = Phantom::Sphere;
+        let scene = Scene::new(p.volume(24).unwrap(), p.transfer_function());
+        let spec = FrameSpec::new(20, 12);
+        let options = RaycastOptions::default();
+        let want = raycaster(&ctx, options)
+            .render(&scene, &spec)
+            .unwrap()
+            .image;
+        let target = volslice::gpu::Target::new(&ctx, 20, 12, TargetFormat::Rgba16Float).unwrap();
+        let mut rc = raycaster(&ctx, options);
+        let mut enc = ctx.device().create_command_encoder(&Default::default());
+        rc.encode(
+            &scene,
+            &spec,
+            &mut enc,
+            target.view(),
+            wgpu::TextureFormat::Rgba16Float,
+        )
+        .unwrap();
+        ctx.queue().submit([enc.finish()]);
+        let got = target.read(&ctx).unwrap();
+        let (d, _) = max_diff(&got, &want);
+        assert!(d == 0.0, "{name}: {d}");
+        assert!(
+            got.pixels().iter().any(|p| p[3] > 0.1),
+            "{name}: empty image"
+        );
+    }
+}
+
+#[test]
+fn jitter_is_deterministic_and_stays_close() {
+    let test = "jitter_is_deterministic_and_stays_close";
+    for (name, ctx) in common::contexts(test) {
+        let (format, _) = exact_format(&ctx);
+        let p = Phantom::MarschnerLobb;
+        let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function());
+        let spec = FrameSpec::new(32, 32).with_sample_distance(0.5);
+        let plain = raycaster(&ctx, options(format, false, None))
+            .render(&scene, &spec)
+            .unwrap()
+            .image;
+        let jittered = RaycastOptions {
+            jitter: true,
+            ..options(format, false, None)
+        };
+        let a = raycaster(&ctx, jittered)
+            .render(&scene, &spec)
+            .unwrap()
+            .image;
+        let b = raycaster(&ctx, jittered)
+            .render(&scene, &spec)
+            .unwrap()
+            .image;
+        assert_eq!(a, b, "{name}: jitter must depend on the pixel only");
+        let (d, _) = max_diff(&a, &plain);
+        let mean: f32 = a
+            .pixels()
+            .iter()
+            .zip(plain.pixels())
+            .map(|(x, y)| (x[3] - y[3]).abs())
+            .sum::<f32>()
+            / a.pixels().len() as f32;
+        println!("{test}: {name}: jitter vs none: max {d:.2e}, mean alpha {mean:.2e}");
+        // Half a step at 0.5 voxel moves samples by at most a quarter voxel.
+        assert!(d > 1e-4 && d < 0.1, "{name}: {d}");
+    }
+}
+
+#[test]
+fn bad_options_are_refused() {
+    let Some((name, ctx)) = common::contexts("bad_options_are_refused")
+        .into_iter()
+        .next()
+    else {
+        return;
+    };
+    let base = RaycastOptions::default();
+    for o in [
+        RaycastOptions {
+            early_termination: Some(0.0),
+            ..base
+        },
+        RaycastOptions {
+            early_termination: Some(1.5),
+            ..base
+        },
+        RaycastOptions {
+            early_termination: Some(f32::NAN),
+            ..base
+        },
+        RaycastOptions {
+            brick_size: 0,
+            ..base
+        },
+    ] {
+        let e = RaycastRenderer::new(&ctx, o).unwrap_err();
+        assert!(
+            matches!(e, Error::InvalidParameter { .. }),
+            "{name} {o:?}: {e}"
+        );
+    }
+    let mut rc = raycaster(&ctx, base);
+    let scene = Scene::new(
+        Phantom::Sphere.volume(8).unwrap(),
+        Phantom::Sphere.transfer_function(),
+    );
+    let e = rc
+        .render(&scene, &FrameSpec::new(8, 8).with_sample_distance(-1.0))
+        .unwrap_err();
+    assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
+    let e = rc.render(&scene, &FrameSpec::new(0, 8)).unwrap_err();
+    assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
+}
+
+#[test]
+fn brick_ranges_bound_every_trilinear_sample() {
+    // CPU only: the apron claim the shader relies on. Positions up to half a voxel outside a
+    // brick still read only voxels of its apron-extended range.
+    let volume: Volume = Phantom::MarschnerLobb.volume(20).unwrap();
+    let (lo, hi) = volume.value_range();
+    for brick in [3, 4, 8] {
+        let grid = BrickGrid::new(&volume, VolumeFormat::R32Float, brick).unwrap();
+        let dims = grid.dims();
+        let mut seed = 12345u64;
+        let mut rand = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20000 {
+            let b = [0, 1, 2].map(|a| (rand() * f64::from(dims[a])) as u32);
+            // Voxel coordinates (0 at the box corner) within half a voxel of the brick.
+            let g = glam::DVec3::from_array([0, 1, 2].map(|a| {
+                let start = f64::from(b[a] * brick) - 0.5;
+                let end = (f64::from((b[a] + 1) * brick) + 0.5).min(20.0);
+                (start + rand() * (end - start)).clamp(0.0, 20.0)
+            }));
+            let v = ((volume.sample(volume.box_min() + g) - lo) / (hi - lo)) as f32;
+            let (mn, mx) = grid.range(b[0], b[1], b[2]);
+            assert!(
+                v >= mn - 1e-6 && v <= mx + 1e-6,
+                "brick {b:?} at {g}: {v} outside [{mn}, {mx}]"
+            );
+        }
+    }
+}
