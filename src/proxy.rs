@@ -232,19 +232,47 @@ impl ProxyGeometry {
         self.slices.iter().map(|s| s.len as usize - 2).sum()
     }
 
-    /// Appends all fans as a triangle list (`(v0, vi, vi+1)`) in f32, farthest first, for a
-    /// vertex buffer; `out` is cleared first.
-    pub fn write_triangles(&self, out: &mut Vec<[f32; 3]>) {
+    /// Writes all fans as a triangle list (`(v0, vi, vi+1)`) in f32, farthest first, for a
+    /// vertex buffer: xyz is the position, w the slice's lattice index
+    /// ([`ProxySlice::index`]). Every edge of each polygon is first pushed outward within its
+    /// plane by `grow.0 + grow.1 * depth` world units, so that rasterisation covers every pixel
+    /// whose ray meets the exact polygon despite f32 rounding and sub-pixel vertex snapping
+    /// (the fragment shader then decides exactly which fragments count); `(0.0, 0.0)` keeps
+    /// the polygons exact. `out` is cleared first.
+    pub fn write_triangles(&self, grow: (f64, f64), out: &mut Vec<[f32; 4]>) {
         out.clear();
         out.reserve(3 * self.triangle_count());
-        let f = |p: DVec3| [p.x as f32, p.y as f32, p.z as f32];
+        let f = self.forward;
+        let mut moved = [DVec3::ZERO; 6];
         for s in &self.slices {
             let poly = &self.vertices[s.first as usize..(s.first + s.len) as usize];
-            let v0 = f(poly[0]);
-            for pair in poly[1..].windows(2) {
+            let n = poly.len();
+            let g = grow.0 + grow.1 * s.depth;
+            if g > 0.0 {
+                // Polygons wind counter-clockwise about `forward`, so e x f points outward.
+                let normal = |i: usize| {
+                    let e = poly[(i + 1) % n] - poly[i];
+                    e.cross(f).normalize_or_zero()
+                };
+                let mut prev = normal(n - 1);
+                for i in 0..n {
+                    let next = normal(i);
+                    // Offsetting both edges by g moves their corner by g (a + b) / (1 + a.b);
+                    // capped at 8 g for needle-sharp corners.
+                    let k = g / (1.0 + prev.dot(next)).max(0.125);
+                    moved[i] = poly[i] + (prev + next) * k;
+                    prev = next;
+                }
+            } else {
+                moved[..n].copy_from_slice(poly);
+            }
+            let idx = s.index as f32;
+            let v = |p: DVec3| [p.x as f32, p.y as f32, p.z as f32, idx];
+            let v0 = v(moved[0]);
+            for pair in moved[1..n].windows(2) {
                 out.push(v0);
-                out.push(f(pair[0]));
-                out.push(f(pair[1]));
+                out.push(v(pair[0]));
+                out.push(v(pair[1]));
             }
         }
     }

@@ -262,7 +262,7 @@ fn reuse_does_not_reallocate() {
     assert_eq!(geo.slices().len(), n);
     assert_eq!(geo.vertices().as_ptr(), ptr);
     let mut tris = vec![];
-    geo.write_triangles(&mut tris);
+    geo.write_triangles((0.0, 0.0), &mut tris);
     assert_eq!(tris.len(), 3 * geo.triangle_count());
 }
 

@@ -1,0 +1,529 @@
+//! View-aligned slicing (object order): one 3D texture, proxy polygons perpendicular to the
+//! viewing direction rebuilt on the CPU every frame ([`crate::proxy`]), drawn back to front and
+//! composited by the blending hardware (premultiplied "over": source factor One, destination
+//! factor OneMinusSrcAlpha, for colour and alpha alike).
+//!
+//! Each plane stands for the slab of depth `s` (the sample distance) around it. A fragment
+//! samples the volume where its pixel's ray meets the plane (trilinear, post-classification
+//! through the transfer-function table, optional headlight shading from central differences)
+//! and takes the opacity of the ray's length inside that slab:
+//!
+//! - **opacity correction**: under perspective a ray crosses the slab obliquely, over
+//!   `s / cos(phi)` with `cos(phi) = dot(ray, forward)`; the opacity is corrected per fragment
+//!   for that length. [`ViewAlignedOptions::opacity_correction`] `= false` uses `s` for every
+//!   ray instead, the textbook shortcut whose error grows toward the image corners;
+//! - **partial slabs**: the nearest and the farthest plane a ray meets inside the box (or
+//!   behind the near plane, for a camera inside the volume) also take the partial slabs
+//!   beyond them, so the lengths of one ray's fragments add up to exactly its length inside
+//!   the box: a box of constant extinction comes out exact at any angle, and the silhouette
+//!   matches the reference up to the rays that meet no plane at all;
+//! - **slop**: polygons are rasterised slightly enlarged and the fragment shader keeps only
+//!   planes its pixel's ray (built exactly like [`CameraFrame::ray`](crate::CameraFrame::ray))
+//!   meets inside the box.
+//!
+//! Planes nearer than the camera's near plane are not drawn, so a camera inside the volume
+//! sees from the near plane on, like the ray casters; nothing behind the eye is drawn.
+//!
+//! ```no_run
+//! # fn main() -> volslice::Result<()> {
+//! use volslice::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+//! use volslice::{FrameSpec, Renderer};
+//! # let scene: volslice::Scene = unimplemented!();
+//! let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
+//! let mut va = ViewAlignedRenderer::new(&ctx, ViewAlignedOptions::default())?;
+//! let frame = va.render(&scene, &FrameSpec::new(256, 256))?;
+//! println!("{:?} slices in {:?}", frame.stats.slices, frame.stats.timing.best());
+//! # Ok(()) }
+//! ```
+
+use std::sync::{Arc, Weak};
+use std::time::{Duration, Instant};
+
+use crate::error::{Error, Result};
+use crate::gpu::{
+    scene_bind_group_layout, GpuContext, GpuTimer, GpuTransferFunction, GpuVolume, SceneUniforms,
+    Target, TargetFormat, VolumeFormat,
+};
+use crate::proxy::{ProxyGeometry, SliceSetup};
+use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::scene::Scene;
+use crate::volume::Volume;
+
+const SHADER: &str = "view_aligned.wgsl";
+
+/// How far every proxy polygon's edges are pushed outward before rasterisation, in pixels:
+/// rasterisers snap vertices to 1/256 pixel (8 sub-pixel bits) and f32 rounding is far below
+/// that, so a tenth of a pixel covers every pixel whose ray meets the exact polygon; the extra
+/// fragments fail the shader's exact test and are discarded.
+const POLYGON_GROW_PX: f64 = 0.1;
+
+/// Bytes per vertex: xyz position, w the plane's lattice index.
+const VERTEX_BYTES: u64 = 16;
+
+/// How the view-aligned slicer runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewAlignedOptions {
+    /// Format of the target [`Renderer::render`] draws into.
+    pub format: TargetFormat,
+    /// Correct each fragment's opacity for the ray's real length through its slab,
+    /// `s / cos(phi)`; `false` uses `s` for every ray (wrong away from the image centre under
+    /// perspective; kept to show the error it makes).
+    pub opacity_correction: bool,
+    /// How the volume is stored; `None` is [`VolumeFormat::best`].
+    pub volume_format: Option<VolumeFormat>,
+}
+
+impl Default for ViewAlignedOptions {
+    /// Opacity correction on, an `rgba16float` target, the best volume format.
+    fn default() -> Self {
+        ViewAlignedOptions {
+            format: TargetFormat::Rgba16Float,
+            opacity_correction: true,
+            volume_format: None,
+        }
+    }
+}
+
+/// Mirrors `struct ViewAligned` in `shaders/view_aligned.wgsl`; keep the two in sync.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ViewAlignedUniforms {
+    /// Plane spacing, lattice anchor depth, opacity-correction flag, unused.
+    pub params: [f32; 4],
+}
+
+struct VolumeState {
+    source: Weak<Volume>,
+    gpu: GpuVolume,
+    bind_group: wgpu::BindGroup,
+}
+
+/// The view-aligned slicer ([`Method::ViewAligned`]); see the [module docs](self).
+pub struct ViewAlignedRenderer {
+    ctx: GpuContext,
+    options: ViewAlignedOptions,
+    shader: wgpu::ShaderModule,
+    volume_layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+    scene_buffer: wgpu::Buffer,
+    va_buffer: wgpu::Buffer,
+    tf: GpuTransferFunction,
+    scene_bind_group: wgpu::BindGroup,
+    volume: Option<VolumeState>,
+    geometry: ProxyGeometry,
+    vertices: Vec<[f32; 4]>,
+    vertex_buffer: Option<wgpu::Buffer>,
+    vertex_count: u32,
+    geometry_cpu: Duration,
+    target: Option<Target>,
+    timer: GpuTimer,
+}
+
+impl std::fmt::Debug for ViewAlignedRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ViewAlignedRenderer")
+            .field("options", &self.options)
+            .field("slices", &self.geometry.slices().len())
+            .field("gpu_memory_bytes", &self.gpu_memory_bytes())
+            .finish()
+    }
+}
+
+impl ViewAlignedRenderer {
+    /// A view-aligned slicer on `ctx`. Fails when the device cannot blend into
+    /// `options.format` or filter `options.volume_format`.
+    pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedRenderer> {
+        options.format.check(ctx)?;
+        if options.volume_format == Some(VolumeFormat::R32Float)
+            && !ctx.has(wgpu::Features::FLOAT32_FILTERABLE)
+        {
+            return Err(Error::MissingFeature {
+                feature: "FLOAT32_FILTERABLE",
+                needed_for: "trilinear sampling of an r32float volume (use r16float)".into(),
+            });
+        }
+        let device = ctx.device();
+        ctx.scoped("creating the view-aligned slicer", || {
+            let shader = crate::shaders::module(device, SHADER);
+            let scene_layout = scene_bind_group_layout(ctx);
+            let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("volslice view-aligned"),
+                entries: &[
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 0,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: false,
+                            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<
+                                ViewAlignedUniforms,
+                            >()
+                                as u64),
+                        },
+                        count: None,
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 1,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                            view_dimension: wgpu::TextureViewDimension::D3,
+                            multisampled: false,
+                        },
+                        count: None,
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 2,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                        count: None,
+                    },
+                ],
+            });
+            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("volslice view-aligned"),
+                bind_group_layouts: &[Some(&scene_layout), Some(&volume_layout)],
+                immediate_size: 0,
+            });
+            let uniform = |label, size: usize| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: size as u64,
+                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            };
+            let scene_buffer = uniform(
+                "volslice view-aligned scene",
+                std::mem::size_of::<SceneUniforms>(),
+            );
+            let va_buffer = uniform(
+                "volslice view-aligned params",
+                std::mem::size_of::<ViewAlignedUniforms>(),
+            );
+            let tf = GpuTransferFunction::new(ctx)?;
+            let scene_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("volslice view-aligned scene"),
+                layout: &scene_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: scene_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(tf.view()),
+                    },
+                ],
+            });
+            Ok(ViewAlignedRenderer {
+                ctx: ctx.clone(),
+                options,
+                shader,
+                volume_layout,
+                pipeline_layout,
+                pipelines: Vec::new(),
+                scene_buffer,
+                va_buffer,
+                tf,
+                scene_bind_group,
+                volume: None,
+                geometry: ProxyGeometry::new(),
+                vertices: Vec::new(),
+                vertex_buffer: None,
+                vertex_count: 0,
+                geometry_cpu: Duration::ZERO,
+                target: None,
+                timer: GpuTimer::new(ctx),
+            })
+        })
+    }
+
+    /// The options it was created with.
+    pub fn options(&self) -> &ViewAlignedOptions {
+        &self.options
+    }
+
+    /// The proxy geometry of the last frame.
+    pub fn geometry(&self) -> &ProxyGeometry {
+        &self.geometry
+    }
+
+    /// CPU time the last frame spent on proxy geometry (cutting the box and writing the f32
+    /// triangle list).
+    pub fn geometry_cpu(&self) -> Duration {
+        self.geometry_cpu
+    }
+
+    /// Records the slicing of `scene` into `view` (of `format`, `spec.width x spec.height`
+    /// pixels) on `encoder`, replacing its contents with premultiplied RGBA. Rebuilds the proxy
+    /// geometry and uploads whatever changed (volume, transfer function, vertices, uniforms)
+    /// through the queue, so submit `encoder` before the next call.
+    pub fn encode(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) -> Result<()> {
+        self.prepare(scene, spec)?;
+        self.ensure_pipeline(format)?;
+        let ctx = self.ctx.clone();
+        ctx.scoped("recording the view-aligned slices", || {
+            self.record(encoder, view, format);
+            Ok(())
+        })
+    }
+
+    fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
+        let s = spec.sample_distance(scene)?;
+        let cam = scene.camera_frame(spec.width, spec.height)?;
+        let start = Instant::now();
+        self.geometry
+            .build(&SliceSetup::new(scene.volume(), &cam, s))?;
+        // One pixel in world units: constant (orthographic) or proportional to depth.
+        let px = 2.0 * cam.half_height / f64::from(spec.height);
+        let grow = if cam.perspective {
+            (0.0, POLYGON_GROW_PX * px)
+        } else {
+            (POLYGON_GROW_PX * px, 0.0)
+        };
+        self.geometry.write_triangles(grow, &mut self.vertices);
+        self.geometry_cpu = start.elapsed();
+        let count = u32::try_from(self.vertices.len())
+            .map_err(|_| Error::param("sample-distance", "too many proxy vertices"))?;
+        let ctx = self.ctx.clone();
+        ctx.scoped("uploading the view-aligned slicer's inputs", || {
+            self.ensure_volume(scene)?;
+            self.tf.update(&ctx, scene);
+            let bytes = u64::from(count) * VERTEX_BYTES;
+            let too_small = self.vertex_buffer.as_ref().is_none_or(|b| b.size() < bytes);
+            if too_small {
+                // Grow-only, in powers of two, so a slowly rotating view does not reallocate.
+                let size = bytes.max(4096).next_power_of_two();
+                self.vertex_buffer = None;
+                self.vertex_buffer = Some(ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("volslice view-aligned vertices"),
+                    size,
+                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }));
+            }
+            let q = ctx.queue();
+            if let (Some(buf), true) = (&self.vertex_buffer, count > 0) {
+                q.write_buffer(buf, 0, bytemuck::cast_slice(&self.vertices));
+            }
+            self.vertex_count = count;
+            let uniforms = ViewAlignedUniforms {
+                params: [
+                    s as f32,
+                    self.geometry.far_depth() as f32,
+                    if self.options.opacity_correction {
+                        1.0
+                    } else {
+                        0.0
+                    },
+                    0.0,
+                ],
+            };
+            q.write_buffer(
+                &self.scene_buffer,
+                0,
+                bytemuck::bytes_of(&SceneUniforms::new(scene, &cam, s)),
+            );
+            q.write_buffer(&self.va_buffer, 0, bytemuck::bytes_of(&uniforms));
+            Ok(())
+        })
+    }
+
+    fn ensure_volume(&mut self, scene: &Scene) -> Result<()> {
+        let arc = scene.volume_arc();
+        if let Some(vs) = &self.volume {
+            if vs.source.ptr_eq(&Arc::downgrade(arc)) {
+                return Ok(());
+            }
+        }
+        self.volume = None;
+        let ctx = &self.ctx;
+        let volume: &Volume = arc;
+        let format = self
+            .options
+            .volume_format
+            .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
+        let gpu = GpuVolume::new(ctx, volume, format)?;
+        let bind_group = ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("volslice view-aligned volume"),
+            layout: &self.volume_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.va_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(gpu.view()),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(gpu.sampler()),
+                },
+            ],
+        });
+        self.volume = Some(VolumeState {
+            source: Arc::downgrade(arc),
+            gpu,
+            bind_group,
+        });
+        Ok(())
+    }
+
+    fn ensure_pipeline(&mut self, format: wgpu::TextureFormat) -> Result<()> {
+        if self.pipelines.iter().any(|(f, _)| *f == format) {
+            return Ok(());
+        }
+        let ctx = self.ctx.clone();
+        let over = wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::One,
+            dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+            operation: wgpu::BlendOperation::Add,
+        };
+        let pipeline = ctx.scoped("creating the view-aligned pipeline", || {
+            Ok(ctx
+                .device()
+                .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some("volslice view-aligned"),
+                    layout: Some(&self.pipeline_layout),
+                    vertex: wgpu::VertexState {
+                        module: &self.shader,
+                        entry_point: Some("vs_slice"),
+                        compilation_options: Default::default(),
+                        buffers: &[Some(wgpu::VertexBufferLayout {
+                            array_stride: VERTEX_BYTES,
+                            step_mode: wgpu::VertexStepMode::Vertex,
+                            attributes: &[wgpu::VertexAttribute {
+                                format: wgpu::VertexFormat::Float32x4,
+                                offset: 0,
+                                shader_location: 0,
+                            }],
+                        })],
+                    },
+                    primitive: wgpu::PrimitiveState {
+                        topology: wgpu::PrimitiveTopology::TriangleList,
+                        cull_mode: None,
+                        ..Default::default()
+                    },
+                    depth_stencil: None,
+                    multisample: wgpu::MultisampleState::default(),
+                    fragment: Some(wgpu::FragmentState {
+                        module: &self.shader,
+                        entry_point: Some("fs_slice"),
+                        compilation_options: Default::default(),
+                        targets: &[Some(wgpu::ColorTargetState {
+                            format,
+                            blend: Some(wgpu::BlendState {
+                                color: over,
+                                alpha: over,
+                            }),
+                            write_mask: wgpu::ColorWrites::ALL,
+                        })],
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                }))
+        })?;
+        self.pipelines.push((format, pipeline));
+        Ok(())
+    }
+
+    fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("volslice view-aligned"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        let (Some(vs), Some((_, pipeline)), Some(vb)) = (
+            &self.volume,
+            self.pipelines.iter().find(|(f, _)| *f == format),
+            &self.vertex_buffer,
+        ) else {
+            return;
+        };
+        if self.vertex_count == 0 {
+            return;
+        }
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &self.scene_bind_group, &[]);
+        pass.set_bind_group(1, &vs.bind_group, &[]);
+        pass.set_vertex_buffer(0, vb.slice(..u64::from(self.vertex_count) * VERTEX_BYTES));
+        pass.draw(0..self.vertex_count, 0..1);
+    }
+}
+
+impl Renderer for ViewAlignedRenderer {
+    fn method(&self) -> Method {
+        Method::ViewAligned
+    }
+
+    fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
+        self.prepare(scene, spec)?;
+        let format = self.options.format;
+        self.ensure_pipeline(format.wgpu())?;
+        let stale = self
+            .target
+            .as_ref()
+            .is_none_or(|t| t.width() != spec.width || t.height() != spec.height);
+        if stale {
+            self.target = None;
+            self.target = Some(Target::new(&self.ctx, spec.width, spec.height, format)?);
+        }
+        let ctx = self.ctx.clone();
+        let this = &*self;
+        let Some(target) = &this.target else {
+            return Err(Error::param("size", "no render target"));
+        };
+        let timing = ctx.scoped("view-aligned slicing", || {
+            this.timer.submit(&ctx, |enc| {
+                this.record(enc, target.view(), format.wgpu());
+                Ok(())
+            })
+        })?;
+        let image = target.read(&ctx)?;
+        Ok(Frame {
+            image,
+            stats: FrameStats {
+                timing,
+                geometry_cpu: Some(self.geometry_cpu),
+                slices: Some(self.geometry.slices().len() as u32),
+                gpu_memory_bytes: self.gpu_memory_bytes(),
+            },
+        })
+    }
+
+    /// Volume texture, transfer-function table, vertex buffer, render target and uniforms.
+    fn gpu_memory_bytes(&self) -> u64 {
+        let uniforms = (std::mem::size_of::<SceneUniforms>()
+            + std::mem::size_of::<ViewAlignedUniforms>()) as u64;
+        let volume = self.volume.as_ref().map_or(0, |v| v.gpu.memory_bytes());
+        let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size);
+        let target = self.target.as_ref().map_or(0, Target::memory_bytes);
+        self.tf.memory_bytes() + volume + vertices + target + uniforms
+    }
+}
