@@ -1,0 +1,146 @@
+//! Arguments shared by the subcommands: which scene, which camera, which method options.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{bail, Context};
+use clap::{Args, ValueEnum};
+use volslice::gpu::TargetFormat;
+use volslice::phantom::Phantom;
+use volslice::{Camera, Light, Projection, Scene, TransferFunction, Volume};
+
+/// Where the volume comes from and how it is classified and seen.
+#[derive(Args, Debug, Clone)]
+pub(crate) struct SceneArgs {
+    /// A volume file: .nrrd, .nhdr, .nii, .nii.gz, or a raw brick with --raw.
+    #[arg(long, conflicts_with = "phantom")]
+    pub(crate) volume: Option<PathBuf>,
+    /// Describes a raw --volume file: DIMS:TYPE:SPACING[:ENDIAN], e.g. 256x256x128:u16:1x1x2:little.
+    #[arg(long, requires = "volume")]
+    pub(crate) raw: Option<String>,
+    /// A built-in phantom: sphere, marschner-lobb, slab, ct (the default scene).
+    #[arg(long)]
+    pub(crate) phantom: Option<String>,
+    /// Voxels per side of the phantom.
+    #[arg(long, default_value_t = 128)]
+    pub(crate) phantom_size: u32,
+    /// Transfer function JSON: {"points": [[value, r, g, b, a], ...], "opacity_unit_distance": D}.
+    #[arg(long)]
+    pub(crate) tf: Option<PathBuf>,
+    /// Camera azimuth in degrees (rotation about +Y; 0 looks from +Z).
+    #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
+    pub(crate) azimuth: f64,
+    /// Camera elevation in degrees (toward +Y), in [-90, 90].
+    #[arg(long, default_value_t = 20.0, allow_hyphen_values = true)]
+    pub(crate) elevation: f64,
+    /// Eye distance from the volume centre in world units (default: fit the volume).
+    #[arg(long)]
+    pub(crate) distance: Option<f64>,
+    /// Projection.
+    #[arg(long, value_enum, default_value_t = ProjectionArg::Ortho)]
+    pub(crate) projection: ProjectionArg,
+    /// Vertical field of view in degrees, for perspective.
+    #[arg(long, default_value_t = 40.0)]
+    pub(crate) fov: f64,
+    /// Gradient shading with a headlight.
+    #[arg(long)]
+    pub(crate) shading: bool,
+}
+
+/// The projection on the command line.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum ProjectionArg {
+    /// Parallel projection.
+    Ortho,
+    /// Perspective projection with --fov.
+    Perspective,
+}
+
+impl SceneArgs {
+    /// Loads the volume (or builds the phantom) and assembles the scene.
+    pub(crate) fn scene(&self) -> anyhow::Result<Scene> {
+        let (volume, default_tf) = if let Some(path) = &self.volume {
+            let v = match &self.raw {
+                Some(spec) => spec.parse::<volslice::io::RawSpec>()?.read(path)?,
+                None => volslice::io::read_volume(path)?,
+            };
+            let tf = volslice::transfer::presets::for_volume(&v);
+            (v, tf)
+        } else {
+            let name = self.phantom.as_deref().unwrap_or("ct");
+            let p: Phantom = name.parse()?;
+            if !(2..=1024).contains(&self.phantom_size) {
+                bail!("--phantom-size {} must be in 2..=1024", self.phantom_size);
+            }
+            (p.volume(self.phantom_size)?, p.transfer_function())
+        };
+        let tf = match &self.tf {
+            Some(path) => TransferFunction::from_json_file(path)
+                .with_context(|| format!("reading --tf {}", path.display()))?,
+            None => default_tf,
+        };
+        let mut camera = Camera::orbit(self.azimuth, self.elevation);
+        camera.distance = self.distance;
+        if self.projection == ProjectionArg::Perspective {
+            camera.projection = Projection::Perspective {
+                fov_y_deg: self.fov,
+            };
+        }
+        let light = self.shading.then(Light::default);
+        Ok(Scene::new(Arc::new(volume), tf)
+            .with_camera(camera)
+            .with_light(light))
+    }
+
+    /// A short description for logs: source, dims, spacing.
+    pub(crate) fn describe(scene: &Scene) -> String {
+        let v: &Volume = scene.volume();
+        let d = v.dims();
+        let s = v.spacing();
+        let (lo, hi) = v.value_range();
+        format!(
+            "{}x{}x{} voxels, spacing {:.3}x{:.3}x{:.3}, values {lo}..{hi}",
+            d[0], d[1], d[2], s.x, s.y, s.z
+        )
+    }
+}
+
+/// `WxH` image size.
+pub(crate) fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
+    let Some((w, h)) = s.split_once(['x', 'X']) else {
+        bail!("size {s:?} must look like 512x512");
+    };
+    let w: u32 = w
+        .trim()
+        .parse()
+        .with_context(|| format!("width in {s:?}"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .with_context(|| format!("height in {s:?}"))?;
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        bail!("size {w}x{h}: each side must be in 1..=16384");
+    }
+    Ok((w, h))
+}
+
+/// `r,g,b` in [0, 1].
+pub(crate) fn parse_rgb(s: &str) -> anyhow::Result<[f32; 3]> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [r, g, b] = parts.as_slice() else {
+        bail!("colour {s:?} must be r,g,b with each in [0, 1]");
+    };
+    let mut out = [0f32; 3];
+    for (o, p) in out.iter_mut().zip([r, g, b]) {
+        *o = p.trim().parse().with_context(|| format!("colour {s:?}"))?;
+        if !(0.0..=1.0).contains(o) {
+            bail!("colour {s:?}: each component must be in [0, 1]");
+        }
+    }
+    Ok(out)
+}
+
+/// A framebuffer format name.
+pub(crate) fn parse_format(s: &str) -> anyhow::Result<TargetFormat> {
+    Ok(s.parse::<TargetFormat>()?)
+}

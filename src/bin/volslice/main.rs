@@ -1,0 +1,65 @@
+//! The `volslice` command: render a scene with one method, compare every method, sweep the
+//! speed-accuracy trade.
+
+mod args;
+mod render_cmd;
+
+use clap::{Parser, Subcommand};
+
+/// Texture-slicing direct volume rendering, measured against a ray-cast reference.
+#[derive(Parser, Debug)]
+#[command(name = "volslice", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render one scene with one method into a PNG or EXR.
+    Render(render_cmd::RenderArgs),
+    /// Print the GPU adapter volslice picks and what it can do.
+    Info,
+}
+
+fn main() {
+    env_logger_init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(a) => render_cmd::run(a),
+        Command::Info => info(),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn info() -> anyhow::Result<()> {
+    let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
+    println!("{}", ctx.describe());
+    Ok(())
+}
+
+/// A minimal logger to stderr, honouring `RUST_LOG=warn|info|debug` for volslice's messages.
+fn env_logger_init() {
+    struct L(log::LevelFilter);
+    impl log::Log for L {
+        fn enabled(&self, m: &log::Metadata<'_>) -> bool {
+            m.level() <= self.0
+        }
+        fn log(&self, r: &log::Record<'_>) {
+            if self.enabled(r.metadata()) && r.target().starts_with("volslice") {
+                eprintln!("{}: {}", r.level(), r.args());
+            }
+        }
+        fn flush(&self) {}
+    }
+    let level = match std::env::var("RUST_LOG").as_deref() {
+        Ok("debug") => log::LevelFilter::Debug,
+        Ok("info") => log::LevelFilter::Info,
+        Ok("error") => log::LevelFilter::Error,
+        _ => log::LevelFilter::Warn,
+    };
+    let _ = log::set_boxed_logger(Box::new(L(level))).map(|()| log::set_max_level(level));
+}

@@ -1,0 +1,101 @@
+//! One place that turns a [`Method`] and a flat set of options into a [`Renderer`], so the
+//! command line, the comparison demo and the benchmarks build renderers the same way.
+
+use crate::axis_aligned::{
+    AxisAlignedOptions, AxisAlignedRenderer, Compositing, OpacityCorrection, Stack,
+};
+use crate::error::{Error, Result};
+use crate::gpu::{ContextOptions, GpuContext, TargetFormat};
+use crate::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
+use crate::reference::ReferenceRenderer;
+use crate::render::{Method, Renderer};
+
+/// The options of every method in one flat struct; each renderer takes the ones it knows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MethodOptions {
+    /// GPU framebuffer format.
+    pub format: TargetFormat,
+    /// Ray casters: early-termination threshold (`None`: off).
+    pub early_termination: Option<f32>,
+    /// GPU ray caster: empty-space skipping.
+    pub empty_space_skipping: bool,
+    /// GPU ray caster: jittered ray starts.
+    pub jitter: bool,
+    /// Axis-aligned: the stack.
+    pub stack: Stack,
+    /// Axis-aligned: two-slice blend between layers.
+    pub interpolation: bool,
+    /// Slicing: opacity correction for the real distance along each ray.
+    pub opacity_correction: bool,
+    /// Axis-aligned: compositing order.
+    pub compositing: Compositing,
+}
+
+impl Default for MethodOptions {
+    fn default() -> Self {
+        MethodOptions {
+            format: TargetFormat::Rgba16Float,
+            early_termination: Some(DEFAULT_EARLY_TERMINATION),
+            empty_space_skipping: true,
+            jitter: false,
+            stack: Stack::Auto,
+            interpolation: true,
+            opacity_correction: true,
+            compositing: Compositing::BackToFront,
+        }
+    }
+}
+
+/// A GPU context when `method` needs one (honouring `WGPU_BACKEND` / `WGPU_ADAPTER_NAME`),
+/// `None` for the CPU reference.
+pub fn context_for(method: Method) -> Result<Option<GpuContext>> {
+    match method {
+        Method::Reference => Ok(None),
+        _ => GpuContext::new(&ContextOptions::default()).map(Some),
+    }
+}
+
+/// Builds the renderer for `method`. GPU methods need `ctx`.
+pub fn create(
+    method: Method,
+    ctx: Option<&GpuContext>,
+    o: &MethodOptions,
+) -> Result<Box<dyn Renderer>> {
+    let need_ctx = || {
+        ctx.ok_or_else(|| {
+            Error::param(
+                "method",
+                format!("{} runs on the GPU and needs a GpuContext", method.name()),
+            )
+        })
+    };
+    Ok(match method {
+        Method::Reference => Box::new(ReferenceRenderer::new()),
+        Method::Raycast => Box::new(RaycastRenderer::new(
+            need_ctx()?,
+            RaycastOptions {
+                format: o.format,
+                early_termination: o.early_termination,
+                empty_space_skipping: o.empty_space_skipping,
+                jitter: o.jitter,
+                ..RaycastOptions::default()
+            },
+        )?),
+        Method::AxisAligned => Box::new(AxisAlignedRenderer::new(
+            need_ctx()?,
+            AxisAlignedOptions {
+                format: o.format,
+                stack: o.stack,
+                interpolation: o.interpolation,
+                opacity_correction: if o.opacity_correction {
+                    OpacityCorrection::Auto
+                } else {
+                    OpacityCorrection::Off
+                },
+                compositing: o.compositing,
+                ..AxisAlignedOptions::default()
+            },
+        )?),
+        Method::ViewAligned => return Err(Error::NotImplemented("view")),
+    })
+}
