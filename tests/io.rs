@@ -133,7 +133,9 @@ fn shared_data(name: &str) -> Option<PathBuf> {
     if p.is_file() {
         Some(p)
     } else {
-        println!(
+        // Straight to stderr, past libtest's capture, so the skip shows in every run.
+        let _ = writeln!(
+            std::io::stderr(),
             "SKIPPED: {} not found (the shared data sits beside the project as ../shared/data)",
             p.display()
         );
