@@ -1,0 +1,332 @@
+#!/usr/bin/env python3
+"""Peer comparison: VTK's CPU ray caster against volslice on the same scene, in the same run.
+
+    pip install vtk numpy          # VTK 9.x from PyPI; offscreen rendering through EGL
+    python3 scripts/vtk_peer.py --out /tmp/peer --size 256 --image 512
+
+Steps (all in one run):
+1. `cargo run --release --example export_scene` writes the phantom scene (volume, transfer
+   function, resolved opacity unit distance, camera) and the f64 CPU reference image into DIR
+   (the reference is cached there and re-rendered only when the scene changes).
+2. VTK renders the same scene with vtkFixedPointVolumeRayCastMapper (2 threads, sample
+   distance fixed, no automatic adjustment, image sample distance 1, trilinear, no shading,
+   composite blending) offscreen into a black RGBA window; the median of N forced re-renders
+   after a warm-up is its frame time.
+3. The same example times volslice's GPU methods at the requested sample distances
+   (median GPU time per frame, FrameStats.timing.best()).
+4. Every image is compared with the reference (RGB premultiplied over black, linear, in
+   [0, 1]): RMSE and max abs error. VTK's image comes through an 8-bit framebuffer, so its
+   error floor is about 1/255 max and 0.3/255 RMSE (uniform rounding) even when exact.
+
+Prints a table (method, sample distance, median ms, ratio to VTK, RMSE, max error) and writes
+it to DIR/peer.csv and DIR/peer.json.
+"""
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+try:
+    import numpy as np
+except ImportError:
+    sys.exit("vtk_peer.py needs numpy: pip install vtk numpy")
+
+REPO = Path(__file__).resolve().parent.parent
+SCALAR_TYPES = {"uint8": np.uint8, "uint16": np.uint16, "int16": np.int16, "float32": np.float32}
+
+
+def import_vtk():
+    try:
+        import vtkmodules.vtkRenderingVolumeOpenGL2  # noqa: F401  (registers the mappers' OpenGL overrides)
+        import vtkmodules.vtkRenderingOpenGL2  # noqa: F401
+        from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+        import vtkmodules.all as vtk
+    except ImportError as e:
+        sys.exit(f"VTK is missing ({e}). Install it with: pip install vtk numpy")
+    return vtk, numpy_to_vtk, vtk_to_numpy
+
+
+def run_export(args, extra):
+    """Runs the export_scene example with the common scene flags plus `extra`."""
+    cmd = [str(args.volslice_bin)] if args.volslice_bin else [
+        "cargo", "run", "--quiet", "--release", "--example", "export_scene", "--"]
+    cmd += ["--out", str(args.out), "--phantom", args.phantom, "--size", str(args.size),
+            "--image", str(args.image), "--azimuth", str(args.azimuth),
+            "--elevation", str(args.elevation)]
+    if args.u8:
+        cmd.append("--u8")
+    if args.perspective is not None:
+        cmd += ["--perspective", str(args.perspective)]
+    cmd += extra
+    print("$", " ".join(cmd), flush=True)
+    subprocess.run(cmd, cwd=REPO, check=True)
+
+
+def read_rgba(path, width, height):
+    """Raw float32 RGBA written by export_scene, rows top to bottom."""
+    return np.fromfile(path, dtype="<f4").reshape(height, width, 4)
+
+
+def errors(image, ref):
+    """RMSE and max abs error of RGB (premultiplied over black) in [0, 1]."""
+    d = image[..., :3].astype(np.float64) - ref[..., :3].astype(np.float64)
+    return float(np.sqrt(np.mean(d * d))), float(np.max(np.abs(d)))
+
+
+def centroid(image):
+    """(x, y) centroid of brightness (mean RGB) in pixels, y down, and the total."""
+    b = image[..., :3].astype(np.float64).mean(axis=2)
+    total = b.sum()
+    if total <= 0:
+        return float("nan"), float("nan"), 0.0
+    ys, xs = np.mgrid[0:b.shape[0], 0:b.shape[1]]
+    return float((b * (xs + 0.5)).sum() / total), float((b * (ys + 0.5)).sum() / total), float(total)
+
+
+def setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy):
+    """Builds the scene for vtkFixedPointVolumeRayCastMapper and renders a warm-up frame.
+    Returns (window, time_frames() -> (wall ms, mapper ms), grab_image() -> RGBA)."""
+    vol = scene["volume"]
+    nx, ny, nz = vol["dims"]
+    spacing = vol["spacing"]
+    data = np.fromfile(args.out / vol["file"], dtype=SCALAR_TYPES[vol["scalar_type"]])
+    if data.size != nx * ny * nz:
+        sys.exit(f"{vol['file']} holds {data.size} samples, expected {nx * ny * nz}")
+
+    img = vtk.vtkImageData()
+    img.SetDimensions(nx, ny, nz)
+    img.SetSpacing(*spacing)
+    # VTK puts voxel centres at origin + i*spacing, volslice at box_min + (i+0.5)*spacing.
+    img.SetOrigin(*[bm + 0.5 * s for bm, s in zip(vol["box_min"], spacing)])
+    arr = numpy_to_vtk(data, deep=True)  # x fastest, like VTK's point order
+    arr.SetName("scalars")
+    img.GetPointData().SetScalars(arr)
+
+    tf = scene["transfer_function"]
+    ctf = vtk.vtkColorTransferFunction()
+    ctf.SetColorSpaceToRGB()
+    otf = vtk.vtkPiecewiseFunction()
+    for value, r, g, b, a in tf["points"]:
+        ctf.AddRGBPoint(value, r, g, b)
+        otf.AddPoint(value, a)
+    ctf.ClampingOn()
+    otf.ClampingOn()
+
+    prop = vtk.vtkVolumeProperty()
+    prop.SetColor(ctf)
+    prop.SetScalarOpacity(otf)
+    prop.SetScalarOpacityUnitDistance(tf["opacity_unit_distance"])
+    prop.SetInterpolationTypeToLinear()
+    prop.ShadeOff()
+    prop.IndependentComponentsOn()
+
+    mapper = vtk.vtkFixedPointVolumeRayCastMapper()
+    mapper.SetInputData(img)
+    mapper.SetBlendModeToComposite()
+    mapper.AutoAdjustSampleDistancesOff()
+    mapper.LockSampleDistanceToInputSpacingOff()
+    mapper.SetSampleDistance(args.vtk_sample_distance)
+    mapper.SetInteractiveSampleDistance(args.vtk_sample_distance)
+    mapper.SetImageSampleDistance(1.0)
+    mapper.SetMinimumImageSampleDistance(1.0)
+    mapper.SetMaximumImageSampleDistance(1.0)
+    mapper.SetNumberOfThreads(args.threads)
+    mapper.IntermixIntersectingGeometryOff()
+
+    volume = vtk.vtkVolume()
+    volume.SetMapper(mapper)
+    volume.SetProperty(prop)
+
+    ren = vtk.vtkRenderer()
+    ren.SetBackground(0.0, 0.0, 0.0)
+    ren.SetBackgroundAlpha(0.0)
+    ren.AddVolume(volume)
+    win = vtk.vtkRenderWindow()
+    win.SetOffScreenRendering(1)
+    win.SetMultiSamples(0)
+    win.SetAlphaBitPlanes(1)
+    win.AddRenderer(ren)
+    w, h = scene["image"]["width"], scene["image"]["height"]
+    win.SetSize(w, h)
+
+    cam = scene["camera"]
+    c = ren.GetActiveCamera()
+    c.SetPosition(*cam["eye"])
+    c.SetFocalPoint(*cam["focal_point"])
+    c.SetViewUp(*cam["view_up"])
+    if cam["perspective"]:
+        c.ParallelProjectionOff()
+        c.SetViewAngle(cam["view_angle_deg"])  # vertical, like volslice's fov_y
+    else:
+        c.ParallelProjectionOn()
+        c.SetParallelScale(cam["parallel_scale"])
+    c.SetClippingRange(cam["near"], cam["far"])
+
+    win.Render()  # warm-up: window, scalar conversion, TF tables, threads
+    if win.GetClassName() != "vtkEGLRenderWindow":
+        print(f"note: VTK renders through {win.GetClassName()}, not vtkEGLRenderWindow")
+
+    def time_frames():
+        times, mapper_times = [], []
+        for _ in range(args.frames):
+            # The fixed-point mapper re-casts every ray on each Render; marking the mapper
+            # modified makes sure no cached image is shown regardless.
+            mapper.Modified()
+            t0 = time.perf_counter()
+            win.Render()
+            win.WaitForCompletion()
+            times.append((time.perf_counter() - t0) * 1e3)
+            mapper_times.append(mapper.GetTimeToDraw() * 1e3)
+        return times, mapper_times
+
+    def grab_image():
+        grab = vtk.vtkWindowToImageFilter()
+        grab.SetInput(win)
+        grab.SetInputBufferTypeToRGBA()
+        grab.ReadFrontBufferOff()
+        grab.ShouldRerenderOff()
+        grab.Update()
+        out = grab.GetOutput()
+        gw, gh, _ = out.GetDimensions()
+        pix = vtk_to_numpy(out.GetPointData().GetScalars()).reshape(gh, gw, -1)
+        # VTK's image origin is the bottom-left corner: flip rows to volslice's top-to-bottom.
+        return pix[::-1].astype(np.float32) / 255.0
+
+    return win, time_frames, grab_image
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out", type=Path, default=Path("/tmp/volslice-peer"))
+    p.add_argument("--phantom", default="ct")
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--image", type=int, default=512)
+    p.add_argument("--u8", action="store_true", help="u8 volume (like GPU-NOTES' measurement)")
+    p.add_argument("--azimuth", type=float, default=30.0)
+    p.add_argument("--elevation", type=float, default=20.0)
+    p.add_argument("--perspective", type=float, default=None, help="vertical fov in degrees")
+    p.add_argument("--vtk-sample-distance", type=float, default=0.5,
+                   help="VTK's sample distance in world units (= voxels for phantoms)")
+    p.add_argument("--reference-sample-distance", type=float, default=0.125)
+    p.add_argument("--methods", default="raycast,raycast-exact,view,axis")
+    p.add_argument("--sample-distances", default="0.5,1,2,4",
+                   help="volslice sample distances to time, comma separated")
+    p.add_argument("--frames", type=int, default=10)
+    p.add_argument("--threads", type=int, default=2, help="VTK ray-cast threads")
+    p.add_argument("--volslice-bin", type=Path, default=None,
+                   help="export_scene binary (default: cargo run --release --example export_scene)")
+    p.add_argument("--skip-volslice", action="store_true")
+    args = p.parse_args()
+    args.out = args.out.resolve()
+    vtk, numpy_to_vtk, vtk_to_numpy = import_vtk()
+    if args.volslice_bin is None and shutil.which("cargo") is None:
+        sys.exit("cargo not found; pass --volslice-bin target/release/examples/export_scene")
+
+    # 1. scene and reference
+    run_export(args, ["--reference-sample-distance", str(args.reference_sample_distance)])
+    scene = json.loads((args.out / "scene.json").read_text())
+    meta = json.loads((args.out / "reference.json").read_text())
+    w, h = scene["image"]["width"], scene["image"]["height"]
+    ref = read_rgba(args.out / meta["file"], w, h)
+
+    # 2. VTK
+    print(f"VTK {vtk.vtkVersion.GetVTKVersion()}: vtkFixedPointVolumeRayCastMapper, "
+          f"{args.threads} threads, sample distance {args.vtk_sample_distance}", flush=True)
+    win, vtk_time, vtk_grab = setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy)
+    vtk_ms, vtk_mapper_ms = vtk_time()
+    vtk_img = vtk_grab()
+    vtk_rgba = np.ascontiguousarray(vtk_img, dtype="<f4")
+    vtk_rgba.tofile(args.out / "vtk.f32")
+
+    # 3. volslice, same run
+    runs = []
+    if not args.skip_volslice:
+        run_export(args, ["--no-reference", "--time-method", args.methods,
+                          "--sample-distance", args.sample_distances,
+                          "--frames", str(args.frames)])
+        runs = json.loads((args.out / "volslice-timing.json").read_text())["runs"]
+        # VTK again after volslice: the machine is shared, so drift shows up here.
+        after_ms, after_mapper_ms = vtk_time()
+        print(f"VTK median before volslice {np.median(vtk_ms):.1f} ms, after {np.median(after_ms):.1f} ms")
+        vtk_ms += after_ms
+        vtk_mapper_ms += after_mapper_ms
+    win.Finalize()
+    vtk_median = float(np.median(vtk_ms))
+
+    # 4. compare
+    rows = []
+    rmse, mx = errors(vtk_img, ref)
+    rows.append({"method": "vtk-fixedpoint", "sample_distance": args.vtk_sample_distance,
+                 "median_ms": vtk_median, "ratio": 1.0, "rmse": rmse, "max_err": mx,
+                 "timing": "wall time of Render()",
+                 "mapper_median_ms": float(np.median(vtk_mapper_ms)),
+                 "centroid": centroid(vtk_img)})
+    missing = []
+    for r in runs:
+        if not r.get("available"):
+            missing.append(f"{r['method']}: {r.get('reason', 'not available')}")
+            continue
+        img = read_rgba(args.out / r["file"], w, h)
+        rmse, mx = errors(img, ref)
+        rows.append({"method": r["method"], "sample_distance": r["sample_distance"],
+                     "median_ms": r["median_ms"], "ratio": r["median_ms"] / vtk_median,
+                     "rmse": rmse, "max_err": mx, "timing": r["timing"],
+                     "centroid": centroid(img)})
+    rcx, rcy, rtot = centroid(ref)
+
+    print()
+    print(f"scene: {scene['phantom']} {scene['volume']['dims']} {scene['volume']['scalar_type']} "
+          f"into {w}x{h}; reference: f64 CPU at h = {meta['sample_distance']}")
+    print(f"reference brightness centroid ({rcx:.2f}, {rcy:.2f}) px, total {rtot:.1f}")
+    hdr = f"{'method':<16} {'h':>5} {'median ms':>10} {'ratio':>7} {'RMSE':>9} {'max err':>8}  centroid (dx, dy), brightness"
+    print(hdr)
+    print("-" * len(hdr))
+    for r in rows:
+        cx, cy, tot = r["centroid"]
+        print(f"{r['method']:<16} {r['sample_distance']:>5g} {r['median_ms']:>10.1f} {r['ratio']:>7.3f} "
+              f"{r['rmse']:>9.5f} {r['max_err']:>8.4f}  ({cx - rcx:+.2f}, {cy - rcy:+.2f}) "
+              f"{tot / rtot if rtot else float('nan'):.3f}")
+    for m in missing:
+        print(f"(not timed) {m}")
+    print(f"VTK: wall median {vtk_median:.1f} ms, its own GetTimeToDraw median "
+          f"{rows[0]['mapper_median_ms']:.1f} ms; 8-bit readback: error floor ~0.002 max, ~0.0011 RMSE")
+
+    vtk_err, vtk_max = rows[0]["rmse"], rows[0]["max_err"]
+    best = {}
+    for label, pred in (("rmse", lambda r: r["rmse"] <= vtk_err),
+                        ("rmse_and_max", lambda r: r["rmse"] <= vtk_err and r["max_err"] <= vtk_max)):
+        ok = [r for r in rows[1:] if pred(r)]
+        what = "RMSE" if label == "rmse" else "RMSE and max error"
+        if ok:
+            b = min(ok, key=lambda r: r["median_ms"])
+            best[label] = b
+            print(f"fastest volslice run at {what} <= VTK's: {b['method']} h={b['sample_distance']:g}, "
+                  f"{b['median_ms']:.1f} ms, ratio {b['ratio']:.3f}")
+        else:
+            best[label] = None
+            print(f"no volslice run reached VTK's {what}")
+
+    with open(args.out / "peer.csv", "w") as f:
+        f.write("method,sample_distance,median_ms,ratio_to_vtk,rmse,max_err,timing\n")
+        for r in rows:
+            f.write(f"{r['method']},{r['sample_distance']},{r['median_ms']:.3f},{r['ratio']:.4f},"
+                    f"{r['rmse']:.6f},{r['max_err']:.6f},{r['timing']}\n")
+    summary = {"scene": {k: scene[k] for k in ("phantom", "size", "u8", "image")},
+               "reference_sample_distance": meta["sample_distance"],
+               "vtk_version": vtk.vtkVersion.GetVTKVersion(), "vtk_threads": args.threads,
+               "vtk_frames_ms": vtk_ms, "rows": rows, "not_timed": missing,
+               "fastest_at_vtk_error": best, "vtk_median_ms": vtk_median,
+               "load_average": os.getloadavg()}
+    (args.out / "peer.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {args.out / 'peer.csv'} and {args.out / 'peer.json'}")
+
+
+if __name__ == "__main__":
+    main()
