@@ -292,7 +292,11 @@ pub fn compare(a: &Image, b: &Image, mask: &Mask) -> Result<Metrics> {
         for c in 0..4 {
             let d = (f64::from(pa[c]) - f64::from(pb[c])).abs();
             // NaN counts as the worst possible difference (f64::max would drop it).
-            here = if d.is_nan() { f64::INFINITY } else { here.max(d) };
+            here = if d.is_nan() {
+                f64::INFINITY
+            } else {
+                here.max(d)
+            };
             if c < 3 {
                 se_c += d * d;
                 ae_c += d;
