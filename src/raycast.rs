@@ -22,12 +22,14 @@
 //!
 //! ```no_run
 //! # fn main() -> volslice::Result<()> {
+//! use volslice::phantom::Phantom;
 //! use volslice::raycast::{RaycastOptions, RaycastRenderer};
-//! use volslice::{FrameSpec, Renderer};
-//! # let scene: volslice::Scene = unimplemented!();
+//! use volslice::{FrameSpec, Renderer, Scene};
 //! let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
+//! let scene = Scene::new(Phantom::Ct.volume(64)?, Phantom::Ct.transfer_function());
 //! let mut rc = RaycastRenderer::new(&ctx, RaycastOptions::default())?;
 //! let frame = rc.render(&scene, &FrameSpec::new(256, 256))?;
+//! println!("{:?} GPU, {} bytes", frame.stats.timing.gpu, frame.stats.gpu_memory_bytes);
 //! # Ok(()) }
 //! ```
 
