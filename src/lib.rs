@@ -18,6 +18,8 @@
 
 pub mod axis_aligned;
 pub mod camera;
+pub mod compare;
+pub mod draw;
 pub mod error;
 pub mod gpu;
 pub mod image;
@@ -34,6 +36,7 @@ pub mod render;
 pub mod scene;
 pub mod shaders;
 pub mod transfer;
+pub mod turntable;
 pub mod view_aligned;
 pub mod volume;
 

@@ -9,6 +9,7 @@ use crate::gpu::{ContextOptions, GpuContext, TargetFormat};
 use crate::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
 use crate::reference::ReferenceRenderer;
 use crate::render::{Method, Renderer};
+use crate::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 
 /// The options of every method in one flat struct; each renderer takes the ones it knows.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -96,6 +97,13 @@ pub fn create(
                 ..AxisAlignedOptions::default()
             },
         )?),
-        Method::ViewAligned => return Err(Error::NotImplemented("view")),
+        Method::ViewAligned => Box::new(ViewAlignedRenderer::new(
+            need_ctx()?,
+            ViewAlignedOptions {
+                format: o.format,
+                opacity_correction: o.opacity_correction,
+                ..ViewAlignedOptions::default()
+            },
+        )?),
     })
 }

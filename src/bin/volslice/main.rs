@@ -2,6 +2,7 @@
 //! speed-accuracy trade.
 
 mod args;
+mod compare_cmd;
 mod render_cmd;
 
 use clap::{Parser, Subcommand};
@@ -18,6 +19,9 @@ struct Cli {
 enum Command {
     /// Render one scene with one method into a PNG or EXR.
     Render(render_cmd::RenderArgs),
+    /// Render one scene with every method side by side, with error maps against the CPU
+    /// reference and a metrics table (the default scene when no volume is given).
+    Compare(Box<compare_cmd::CompareArgs>),
     /// Print the GPU adapter volslice picks and what it can do.
     Info,
 }
@@ -27,6 +31,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => render_cmd::run(a),
+        Command::Compare(a) => compare_cmd::run(*a),
         Command::Info => info(),
     };
     if let Err(e) = result {

@@ -1,0 +1,134 @@
+//! `volslice compare`: every method on one scene, side by side, with errors and costs.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use volslice::compare::{self, Config};
+use volslice::methods;
+use volslice::{FrameSpec, Method};
+
+use crate::args::{parse_rgb, parse_size, SceneArgs};
+use crate::render_cmd::MethodArgs;
+
+/// Arguments of `volslice compare`.
+#[derive(Args, Debug)]
+pub(crate) struct CompareArgs {
+    #[command(flatten)]
+    pub(crate) scene: SceneArgs,
+    /// Size of each panel, WxH.
+    #[arg(long, default_value = "320x320")]
+    pub(crate) size: String,
+    /// Sample distance of every method, in world units (default: half the smallest spacing).
+    #[arg(long)]
+    pub(crate) sample_distance: Option<f64>,
+    /// Sample distance of the CPU reference the errors are measured against (default: the
+    /// methods' own, so errors show each method's departure from exact integration).
+    #[arg(long)]
+    pub(crate) reference_sample_distance: Option<f64>,
+    /// Timed frames per GPU method (after one warm-up); the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub(crate) repeats: usize,
+    /// The contact sheet (PNG).
+    #[arg(long, default_value = "compare.png")]
+    pub(crate) out: PathBuf,
+    /// The metrics table as CSV (`.csv`) or JSON (`.json`).
+    #[arg(long, default_value = "compare.csv")]
+    pub(crate) table: PathBuf,
+    /// Linear RGB background, r,g,b.
+    #[arg(long, default_value = "0,0,0")]
+    pub(crate) background: String,
+    /// Also write a turntable through the axis-aligned stack switch: azimuths A..B (degrees)
+    /// in N frames, e.g. 40..50:11, into turntable.png.
+    #[arg(long, value_name = "A..B:N")]
+    pub(crate) angles: Option<String>,
+    /// Shorthand for --angles 43..47:17 (quarter-degree steps across the 45-degree switch).
+    #[arg(long)]
+    pub(crate) turntable: bool,
+    /// Where the turntable goes.
+    #[arg(long, default_value = "turntable.png")]
+    pub(crate) turntable_out: PathBuf,
+    #[command(flatten)]
+    pub(crate) options: MethodArgs,
+}
+
+pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
+    let (w, h) = parse_size(&a.size)?;
+    let background = parse_rgb(&a.background)?;
+    let options = a.options.options()?;
+    let angles = match (&a.angles, a.turntable) {
+        (Some(s), _) => Some(parse_angles(s)?),
+        (None, true) => Some((43.0, 47.0, 17)),
+        (None, false) => None,
+    };
+    for p in [&a.out, &a.table] {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            anyhow::ensure!(dir.is_dir(), "folder {} does not exist", dir.display());
+        }
+    }
+    let table_kind = match a.table.extension().and_then(|e| e.to_str()) {
+        Some("csv") => "csv",
+        Some("json") => "json",
+        _ => anyhow::bail!("--table {}: use a .csv or .json file", a.table.display()),
+    };
+    let scene = a.scene.scene()?;
+    eprintln!("scene: {}", SceneArgs::describe(&scene));
+    let ctx = methods::context_for(Method::Raycast)?;
+    if let Some(c) = &ctx {
+        eprintln!("adapter: {}", c.describe());
+    }
+    let mut spec = FrameSpec::new(w, h);
+    spec.sample_distance = a.sample_distance;
+    let config = Config {
+        spec,
+        reference_sample_distance: a.reference_sample_distance,
+        repeats: a.repeats,
+    };
+    let entries = compare::default_entries(options);
+    let mut progress = |s: &str| eprintln!("[{}] {s}", chrono_like_now());
+    let cmp = compare::run(&scene, ctx.as_ref(), &entries, &config, &mut progress)?;
+    print!("{}", cmp.table());
+    cmp.sheet(background)?
+        .save_png(&a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    let text = if table_kind == "csv" {
+        cmp.to_csv()
+    } else {
+        cmp.to_json()
+    };
+    std::fs::write(&a.table, text).with_context(|| format!("writing {}", a.table.display()))?;
+    eprintln!("wrote {} and {}", a.out.display(), a.table.display());
+    if let Some((a0, a1, n)) = angles {
+        let t = volslice::turntable::run(&scene, ctx.as_ref(), &options, spec, a0, a1, n)?;
+        t.sheet(background)?.save_png(&a.turntable_out)?;
+        print!("{}", t.table());
+        eprintln!("wrote {}", a.turntable_out.display());
+    }
+    Ok(())
+}
+
+fn parse_angles(s: &str) -> anyhow::Result<(f64, f64, usize)> {
+    let err = || anyhow::anyhow!("--angles {s:?}: use A..B:N, e.g. 40..50:11");
+    let (range, n) = s.split_once(':').ok_or_else(err)?;
+    let (a, b) = range.split_once("..").ok_or_else(err)?;
+    let a: f64 = a.trim().parse().map_err(|_| err())?;
+    let b: f64 = b.trim().parse().map_err(|_| err())?;
+    let n: usize = n.trim().parse().map_err(|_| err())?;
+    anyhow::ensure!(
+        a.is_finite() && b.is_finite() && a < b,
+        "--angles {s:?}: need A < B"
+    );
+    anyhow::ensure!(
+        (2..=181).contains(&n),
+        "--angles {s:?}: N must be in 2..=181"
+    );
+    Ok((a, b, n))
+}
+
+fn chrono_like_now() -> String {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    format!("{:02}:{:02}:{:02}", (t / 3600) % 24, (t / 60) % 60, t % 60)
+}

@@ -1,0 +1,355 @@
+//! The comparison demo's engine: render one scene with several methods, measure each against
+//! the CPU reference, and lay the results out as a labelled contact sheet, a table, CSV and
+//! JSON. `volslice compare` is a thin layer over this.
+
+use std::time::Duration;
+
+use crate::axis_aligned::Stack;
+use crate::draw::Canvas;
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::image::Image;
+use crate::methods::{self, MethodOptions};
+use crate::metrics::{self, Metrics};
+use crate::render::{FrameSpec, Method};
+use crate::scene::Scene;
+
+/// One column of the comparison: a method with its options.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Entry {
+    /// Label printed on the sheet and in the table.
+    pub label: String,
+    /// The method.
+    pub method: Method,
+    /// Its options.
+    pub options: MethodOptions,
+}
+
+/// The demo's standard line-up: the CPU reference, the GPU ray caster, axis-aligned slicing
+/// with and without the two-slice blend, and view-aligned slicing. Ray casting runs without
+/// early termination, so every GPU method shows only its own sampling error.
+pub fn default_entries(base: MethodOptions) -> Vec<Entry> {
+    let e = |label: &str, method, options| Entry {
+        label: label.to_string(),
+        method,
+        options,
+    };
+    vec![
+        e("reference (CPU f64)", Method::Reference, base),
+        e(
+            "raycast (GPU)",
+            Method::Raycast,
+            MethodOptions {
+                early_termination: None,
+                ..base
+            },
+        ),
+        e(
+            "axis, 2-slice blend",
+            Method::AxisAligned,
+            MethodOptions {
+                interpolation: true,
+                stack: Stack::Auto,
+                ..base
+            },
+        ),
+        e(
+            "axis, no blend",
+            Method::AxisAligned,
+            MethodOptions {
+                interpolation: false,
+                stack: Stack::Auto,
+                ..base
+            },
+        ),
+        e("view-aligned", Method::ViewAligned, base),
+    ]
+}
+
+/// How to run a comparison.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Config {
+    /// Image size and the sample distance every method uses.
+    pub spec: FrameSpec,
+    /// Sample distance of the CPU reference that errors are measured against; `None` is the
+    /// same as the methods', so errors show each method's departure from exact integration
+    /// at that spacing.
+    pub reference_sample_distance: Option<f64>,
+    /// Timed frames per GPU method after one warm-up frame; the median is reported.
+    pub repeats: usize,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            spec: FrameSpec::new(320, 320),
+            reference_sample_distance: None,
+            repeats: 5,
+        }
+    }
+}
+
+/// One method's result.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// The entry's label.
+    pub label: String,
+    /// The method.
+    pub method: Method,
+    /// Error against the reference (all pixels).
+    pub metrics: Metrics,
+    /// Median frame time: GPU time from timestamp queries when `gpu_timed`, else wall time.
+    pub median_time: Duration,
+    /// True when `median_time` comes from GPU timestamps.
+    pub gpu_timed: bool,
+    /// GPU memory the renderer held after its frames.
+    pub gpu_memory_bytes: u64,
+    /// Slices drawn, for slicing methods.
+    pub slices: Option<u32>,
+    /// The frame, linear premultiplied RGBA.
+    pub image: Image,
+}
+
+/// The outcome of [`run`].
+#[derive(Clone, Debug)]
+pub struct Comparison {
+    /// One row per entry, in order.
+    pub rows: Vec<Row>,
+    /// The reference image errors are measured against.
+    pub reference: Image,
+    /// The reference's sample distance.
+    pub reference_sample_distance: f64,
+    /// The methods' sample distance.
+    pub sample_distance: f64,
+    /// The GPU adapter, if one was used.
+    pub adapter: Option<String>,
+}
+
+/// Renders `scene` with each entry and measures it against the CPU reference. `progress` is
+/// called with a line before each step.
+pub fn run(
+    scene: &Scene,
+    ctx: Option<&GpuContext>,
+    entries: &[Entry],
+    config: &Config,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Comparison> {
+    if entries.is_empty() {
+        return Err(Error::param("methods", "nothing to compare"));
+    }
+    if config.repeats == 0 {
+        return Err(Error::param("repeats", "must be at least 1"));
+    }
+    let sample_distance = config.spec.sample_distance(scene)?;
+    let ref_spec = FrameSpec {
+        sample_distance: Some(config.reference_sample_distance.unwrap_or(sample_distance)),
+        ..config.spec
+    };
+    let reference_sample_distance = ref_spec.sample_distance(scene)?;
+    progress(&format!(
+        "reference: CPU f64 at sample distance {reference_sample_distance:.4}"
+    ));
+    let mut reference_renderer =
+        methods::create(Method::Reference, None, &MethodOptions::default())?;
+    let reference_frame = reference_renderer.render(scene, &ref_spec)?;
+    let reference = reference_frame.image;
+
+    let mut rows = Vec::with_capacity(entries.len());
+    for entry in entries {
+        progress(&format!("{}: rendering", entry.label));
+        let (image, median_time, gpu_timed, mem, slices) = if entry.method == Method::Reference {
+            let t = reference_frame.stats.timing.wall;
+            if ref_spec == config.spec {
+                (reference.clone(), t, false, 0, None)
+            } else {
+                let f = reference_renderer.render(scene, &config.spec)?;
+                (f.image, f.stats.timing.wall, false, 0, None)
+            }
+        } else {
+            let mut r = methods::create(entry.method, ctx, &entry.options)?;
+            let warm = r.render(scene, &config.spec)?;
+            let mut times = Vec::with_capacity(config.repeats);
+            let mut last = warm;
+            for _ in 0..config.repeats {
+                last = r.render(scene, &config.spec)?;
+                times.push(last.stats.timing.best());
+            }
+            times.sort();
+            (
+                last.image,
+                times[times.len() / 2],
+                last.stats.timing.gpu.is_some(),
+                r.gpu_memory_bytes(),
+                last.stats.slices,
+            )
+        };
+        let m = metrics::compare_all(&image, &reference)?;
+        rows.push(Row {
+            label: entry.label.clone(),
+            method: entry.method,
+            metrics: m,
+            median_time,
+            gpu_timed,
+            gpu_memory_bytes: mem,
+            slices,
+            image,
+        });
+    }
+    Ok(Comparison {
+        rows,
+        reference,
+        reference_sample_distance,
+        sample_distance,
+        adapter: ctx.map(|c| c.describe()),
+    })
+}
+
+impl Comparison {
+    /// The full scale of the heat maps: the largest error of any GPU method (at least 1e-3),
+    /// so every map shares one scale.
+    pub fn heat_full_scale(&self) -> f32 {
+        self.rows
+            .iter()
+            .map(|r| r.metrics.max_abs_color.max(r.metrics.max_abs_alpha) as f32)
+            .fold(1e-3, f32::max)
+    }
+
+    /// The contact sheet: renders side by side, each labelled, an error heat map against the
+    /// reference under each, and a colour bar.
+    pub fn sheet(&self, background: [f32; 3]) -> Result<Canvas> {
+        let (w, h) = (self.reference.width(), self.reference.height());
+        let pad = 8u32;
+        let label_h = 40u32;
+        let cols = self.rows.len() as u32;
+        let width = cols * (w + pad) + pad;
+        let height = label_h + h + pad + h + 60;
+        let mut c = Canvas::new(width, height, [24, 24, 28]);
+        let scale = self.heat_full_scale();
+        let white = [235, 235, 235];
+        for (i, row) in self.rows.iter().enumerate() {
+            let x = i64::from(pad + i as u32 * (w + pad));
+            c.text(x, 4, &row.label, 1, white);
+            let t = format!("{:.1} ms/frame", row.median_time.as_secs_f64() * 1e3);
+            c.text(x, 15, &t, 1, [180, 180, 180]);
+            let e = format!("rmse {:.2e}", row.metrics.rmse_color);
+            c.text(x, 26, &e, 1, [180, 180, 180]);
+            c.paste(&row.image, x, i64::from(label_h), background);
+            let err = metrics::error_map(&row.image, &self.reference)?;
+            c.paste_heat(&err, w, x, i64::from(label_h + h + pad), scale);
+        }
+        let bar_w = (width / 3).max(120);
+        c.colour_bar(
+            i64::from((width - bar_w) / 2),
+            i64::from(label_h + 2 * h + pad + 20),
+            bar_w,
+            10,
+            scale,
+            "max |diff| RGBA vs reference",
+        );
+        Ok(c)
+    }
+
+    /// A fixed-width table for the terminal.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{:<22} {:>10} {:>10} {:>9} {:>10} {:>10} {:>8} {:>10} {:>7}\n",
+            "method",
+            "rmse rgb",
+            "max rgb",
+            "psnr dB",
+            "rmse a",
+            "max a",
+            "ssim",
+            "ms/frame",
+            "MiB"
+        );
+        for r in &self.rows {
+            let m = &r.metrics;
+            s += &format!(
+                "{:<22} {:>10.3e} {:>10.3e} {:>9.2} {:>10.3e} {:>10.3e} {:>8.5} {:>9.1}{} {:>7.1}\n",
+                r.label,
+                m.rmse_color,
+                m.max_abs_color,
+                m.psnr_color,
+                m.rmse_alpha,
+                m.max_abs_alpha,
+                m.ssim,
+                r.median_time.as_secs_f64() * 1e3,
+                if r.gpu_timed { "g" } else { "w" },
+                r.gpu_memory_bytes as f64 / (1024.0 * 1024.0),
+            );
+        }
+        s +=
+            "ms/frame: g = GPU timestamp median, w = wall time. Errors vs the CPU f64 reference.\n";
+        s
+    }
+
+    /// CSV with one row per method.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from(
+            "method,label,rmse_rgb,max_rgb,psnr_rgb,rmse_alpha,max_alpha,psnr_alpha,ssim,median_ms,gpu_timed,gpu_memory_bytes,slices,sample_distance,reference_sample_distance\n",
+        );
+        for r in &self.rows {
+            let m = &r.metrics;
+            s += &format!(
+                "{},\"{}\",{:e},{:e},{},{:e},{:e},{},{},{},{},{},{},{},{}\n",
+                r.method.name(),
+                r.label,
+                m.rmse_color,
+                m.max_abs_color,
+                m.psnr_color,
+                m.rmse_alpha,
+                m.max_abs_alpha,
+                m.psnr_alpha,
+                m.ssim,
+                r.median_time.as_secs_f64() * 1e3,
+                r.gpu_timed,
+                r.gpu_memory_bytes,
+                r.slices.map(|s| s.to_string()).unwrap_or_default(),
+                self.sample_distance,
+                self.reference_sample_distance
+            );
+        }
+        s
+    }
+
+    /// JSON with the same content as [`Comparison::to_csv`] plus the adapter.
+    pub fn to_json(&self) -> String {
+        let finite = |x: f64| {
+            if x.is_finite() {
+                serde_json::json!(x)
+            } else {
+                serde_json::json!(null)
+            }
+        };
+        let rows: Vec<_> = self
+            .rows
+            .iter()
+            .map(|r| {
+                let m = &r.metrics;
+                serde_json::json!({
+                    "method": r.method.name(),
+                    "label": r.label,
+                    "rmse_rgb": m.rmse_color,
+                    "max_rgb": m.max_abs_color,
+                    "psnr_rgb": finite(m.psnr_color),
+                    "rmse_alpha": m.rmse_alpha,
+                    "max_alpha": m.max_abs_alpha,
+                    "psnr_alpha": finite(m.psnr_alpha),
+                    "ssim": m.ssim,
+                    "median_ms": r.median_time.as_secs_f64() * 1e3,
+                    "gpu_timed": r.gpu_timed,
+                    "gpu_memory_bytes": r.gpu_memory_bytes,
+                    "slices": r.slices,
+                })
+            })
+            .collect();
+        serde_json::to_string_pretty(&serde_json::json!({
+            "adapter": self.adapter,
+            "sample_distance": self.sample_distance,
+            "reference_sample_distance": self.reference_sample_distance,
+            "methods": rows,
+        }))
+        .unwrap_or_default()
+    }
+}
