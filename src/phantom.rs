@@ -148,7 +148,8 @@ impl Phantom {
     }
 
     /// [`Phantom::transfer_function`] moved to the `0..=255` data units of
-    /// [`Phantom::volume_u8`] for a volume of `n^3` voxels.
+    /// [`Phantom::volume_u8`] for a volume of `n^3` voxels. It samples the phantom once to
+    /// learn the range `volume_u8` maps to `0..=255` (the quantisation is exact only for that).
     pub fn transfer_function_u8(self, n: u32) -> Result<TransferFunction> {
         let (lo, hi) = match self.volume(n) {
             Ok(v) => v.value_range(),
