@@ -241,22 +241,24 @@ impl ProxyGeometry {
     /// the polygons exact. `out` is cleared first.
     pub fn write_triangles(&self, grow: (f64, f64), out: &mut Vec<[f32; 4]>) {
         out.clear();
-        out.reserve(3 * self.triangle_count());
+        out.resize(3 * self.triangle_count(), [0.0; 4]);
         let f = self.forward;
         let mut moved = [DVec3::ZERO; 6];
+        let mut normal = [DVec3::ZERO; 6];
+        let mut at = 0;
         for s in &self.slices {
             let poly = &self.vertices[s.first as usize..(s.first + s.len) as usize];
             let n = poly.len();
             let g = grow.0 + grow.1 * s.depth;
             if g > 0.0 {
                 // Polygons wind counter-clockwise about `forward`, so e x f points outward.
-                let normal = |i: usize| {
-                    let e = poly[(i + 1) % n] - poly[i];
-                    e.cross(f).normalize_or_zero()
-                };
-                let mut prev = normal(n - 1);
                 for i in 0..n {
-                    let next = normal(i);
+                    let j = if i + 1 == n { 0 } else { i + 1 };
+                    normal[i] = (poly[j] - poly[i]).cross(f).normalize_or_zero();
+                }
+                let mut prev = normal[n - 1];
+                for i in 0..n {
+                    let next = normal[i];
                     // Offsetting both edges by g moves their corner by g (a + b) / (1 + a.b);
                     // capped at 8 g for needle-sharp corners.
                     let k = g / (1.0 + prev.dot(next)).max(0.125);
@@ -269,10 +271,14 @@ impl ProxyGeometry {
             let idx = s.index as f32;
             let v = |p: DVec3| [p.x as f32, p.y as f32, p.z as f32, idx];
             let v0 = v(moved[0]);
-            for pair in moved[1..n].windows(2) {
-                out.push(v0);
-                out.push(v(pair[0]));
-                out.push(v(pair[1]));
+            let mut last = v(moved[1]);
+            for &p in &moved[2..n] {
+                let next = v(p);
+                out[at] = v0;
+                out[at + 1] = last;
+                out[at + 2] = next;
+                last = next;
+                at += 3;
             }
         }
     }
@@ -294,7 +300,8 @@ impl ProxyGeometry {
         // k runs from the farthest plane not beyond `far` to the nearest not before `lower`.
         let k_first = ((d_far - setup.far) / s - 0.5).ceil().max(0.0);
         let k_end = ((d_far - lower + fr.tol_d) / s - 0.5).floor() + 1.0;
-        if !(k_end > k_first) {
+        // Finite by construction: the setup was checked.
+        if k_end <= k_first {
             return Ok(());
         }
         // The spacing was checked against the box diagonal by FrameSpec; this bounds memory
@@ -471,7 +478,7 @@ impl Frame {
             let (p, q) = (pts[i] - c, pts[(i + 1) % m] - c);
             area2 += p.cross(q).dot(self.u.cross(self.w));
         }
-        if !(area2 > self.tol_p2.sqrt() * (pts[0] - c).length()) || m > 6 {
+        if area2.is_nan() || area2 <= self.tol_p2.sqrt() * (pts[0] - c).length() || m > 6 {
             // m > 6 cannot happen for a box; refusing it keeps the 3..=6 promise regardless.
             return 0;
         }

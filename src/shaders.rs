@@ -16,6 +16,10 @@ pub const METHOD_SHADERS: &[(&str, &str)] = &[
         include_str!("../shaders/axis_stack_build.wgsl"),
     ),
     ("raycast.wgsl", include_str!("../shaders/raycast.wgsl")),
+    (
+        "view_aligned.wgsl",
+        include_str!("../shaders/view_aligned.wgsl"),
+    ),
 ];
 
 /// The full source of a method shader: the prelude, then the file.

@@ -222,8 +222,10 @@ fn planes_through_vertices_and_faces() {
     assert_eq!(checked, 2 * 26 * 9 * 4);
 }
 
-/// The midpoint rule on a piecewise-quadratic, C1 area function: halving the spacing should
-/// cut the coverage error about fourfold. Measured (this box, these views): ratios 3.6 to 4.4.
+/// The midpoint rule on a piecewise-quadratic, C1 area function: the coverage error should
+/// fall about fourfold per halving of the spacing. Per-slab errors have mixed signs, so single
+/// halvings are not monotonic; measured over 32 -> 256 slices on these views the error falls
+/// 200x, 1900x and 30000x (ideal 64x), and ends below 8e-8 of the volume.
 #[test]
 fn coverage_error_is_second_order_for_generic_views() {
     let extent = DVec3::new(1.0, 1.3, 0.7);
@@ -242,8 +244,8 @@ fn coverage_error_is_second_order_for_generic_views() {
             errs.push((check(&s, &geo) - v).abs());
         }
         println!("{f}: coverage errors {errs:?}");
-        // The error is a sum of per-slab terms of mixed sign; a factor 2.5 per halving (vs
-        // the ideal 4) leaves room for sign changes while still failing first-order behaviour.
+        // Over three halvings, first order would give 8x, second order 64x; 15.6x (2.5^3)
+        // fails the first and leaves room for the mixed signs.
         let total_ratio = errs[0] / errs[3];
         assert!(total_ratio > 2.5f64.powi(3), "{f}: errors {errs:?}");
         assert!(errs[3] < 1e-4 * v, "{f}: errors {errs:?}");

@@ -5,7 +5,13 @@ use std::collections::BTreeSet;
 /// Entry points each method shader must have.
 const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
     ("fill.wgsl", &["vs_fullscreen", "fs_fill"]),
+    (
+        "axis_aligned.wgsl",
+        &["vs_slice", "fs_slice", "vs_fade", "fs_fade"],
+    ),
+    ("axis_stack_build.wgsl", &["vs_build", "fs_build"]),
     ("raycast.wgsl", &["vs_fullscreen", "fs_raycast"]),
+    ("view_aligned.wgsl", &["vs_slice", "fs_slice"]),
 ];
 
 #[test]
@@ -36,10 +42,17 @@ fn every_shader_validates() {
         );
         v.validate(&module)
             .unwrap_or_else(|e| panic!("shaders/{name}: {}", e.emit_to_string(&src)));
-        let eps: BTreeSet<&str> = module.entry_points.iter().map(|e| e.name.as_str()).collect();
+        let eps: BTreeSet<&str> = module
+            .entry_points
+            .iter()
+            .map(|e| e.name.as_str())
+            .collect();
         if let Some((_, want)) = EXPECTED_ENTRY_POINTS.iter().find(|(n, _)| n == name) {
             for w in *want {
-                assert!(eps.contains(w), "shaders/{name} lacks entry point {w}; has {eps:?}");
+                assert!(
+                    eps.contains(w),
+                    "shaders/{name} lacks entry point {w}; has {eps:?}"
+                );
             }
         } else {
             panic!("shaders/{name} has no entry in EXPECTED_ENTRY_POINTS of tests/shaders.rs");

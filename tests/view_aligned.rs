@@ -63,7 +63,7 @@ fn diff(a: &Image, b: &Image) -> (f32, f32, usize) {
         for c in 0..4 {
             let d = (p[c] - q[c]).abs();
             sum += f64::from(d);
-            if !(d <= max) {
+            if d > max || d.is_nan() {
                 max = d;
                 at = i;
             }
@@ -135,7 +135,6 @@ fn constant_box_is_exact_at_any_angle() {
                     let d = (0..4).map(|c| (p[c] - q[c]).abs()).fold(0.0, f32::max);
                     // A ray shorter than two slabs may pass between planes (nothing drawn).
                     if len >= 2.0 * s {
-                        if d > 1e-3 {}
                         worst = worst.max(d);
                     } else {
                         worst_short = worst_short.max(d);
@@ -295,12 +294,8 @@ fn opacity_correction_removes_the_perspective_error() {
         // rgba32float, up to 4.6e-3 on GL rgba16float; bound: blend_bound over the 85 slices
         // of the box diagonal).
         let floor = blend_bound(format, 85.0);
-        for r in 0..rings {
-            assert!(
-                on[r] <= f64::from(floor),
-                "{name}: corrected ring {r}: {}",
-                on[r]
-            );
+        for (r, e) in on.iter().enumerate() {
+            assert!(*e <= f64::from(floor), "{name}: corrected ring {r}: {e}");
         }
         for r in 1..rings {
             assert!(
