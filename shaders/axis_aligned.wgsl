@@ -117,3 +117,19 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     }
     return vec4<f32>(rgb * alpha, alpha);
 }
+
+// Cross-fade: the second stack's image, drawn over the first with blend constant w
+// (src * w + dst * (1 - w)), so the result is (1 - w) A + w B in premultiplied colour.
+@group(1) @binding(3) var faded: texture_2d<f32>;
+
+@vertex
+fn vs_fade(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let x = f32((i << 1u) & 2u) * 2.0 - 1.0;
+    let y = f32(i & 2u) * 2.0 - 1.0;
+    return vec4<f32>(x, y, 0.0, 1.0);
+}
+
+@fragment
+fn fs_fade(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    return textureLoad(faded, vec2<i32>(pos.xy), 0);
+}

@@ -35,16 +35,25 @@
 //! [`Stack`] can force a stack at any angle, up to a slice seen edge-on: there a quad covers
 //! no pixel and a segment's length is capped at the box diagonal, so nothing is NaN.
 //!
-//! # Popping at the switching angle
+//! # Popping at the switching angle, and the cross-fade
 //!
-//! Where two components of the selection direction are equal (45 degrees between the X and Z
+//! Where two components of the selection direction are equal (45 degrees between the x and z
 //! axes at elevation 0, for instance) the renderer switches from one stack to the other in one
 //! frame. Both stacks are wrong there in different ways: the slices are 45 degrees off the
-//! view, rays cross them `1/cos 45 = 1.41` times farther apart than the slice spacing, and the
-//! sample positions along each ray jump from one lattice to another, so the image changes
-//! abruptly ("pops"). Opacity correction keeps the overall opacity right on both sides; what
-//! remains is the resampling difference, strongest on thin, high-frequency structure.
-//! This module does not cross-fade; tests in `tests/axis_aligned.rs` measure the pop.
+//! view, rays cross them `1 / cos 45 = 1.41` times farther apart than the slice spacing, and
+//! the sample positions along each ray jump from one lattice to the other, so the image
+//! changes abruptly ("pops"). Opacity correction keeps the overall opacity right on both
+//! sides; what remains is the resampling difference, strongest on thin, high-frequency
+//! structure. Measured on a 32^3 Marschner-Lobb phantom at 48x48 between azimuth 44.9 and
+//! 45.1 degrees: the image changes by 4.9e-3 on average (0.14 at worst), while the reference
+//! changes by 1.4e-3 (`tests/axis_aligned.rs`, `popping_at_the_switching_angle`).
+//!
+//! [`AxisAlignedOptions::crossfade_deg`] draws both stacks inside a band around the switch
+//! and mixes the two images, weights meeting at one half on the switch
+//! ([`crossfade_weight`]): the second image goes to an offscreen texture and is blended over
+//! the first with a blend constant. With a 10 degree band the change over those 0.2 degrees
+//! drops to 9.8e-4 (0.032 at worst), at twice the slices inside the band and one extra
+//! frame-sized texture.
 
 use std::sync::{Arc, Weak};
 use std::time::{Duration, Instant};
@@ -169,6 +178,11 @@ pub struct AxisAlignedOptions {
     /// Keep the 3D volume texture after building a stack: later stacks build without an
     /// upload, at the cost of holding the volume twice.
     pub keep_volume_texture: bool,
+    /// Cross-fade between the two stacks over a band of this many degrees centred on the
+    /// switching angle (`None`: switch in one frame). Inside the band both stacks are drawn
+    /// and mixed by weights that meet at one half on the switch; see the module docs.
+    /// Applies to [`Stack::Auto`] only and needs `max_resident_stacks >= 2`.
+    pub crossfade_deg: Option<f64>,
 }
 
 impl Default for AxisAlignedOptions {
@@ -182,6 +196,7 @@ impl Default for AxisAlignedOptions {
             compositing: Compositing::BackToFront,
             max_resident_stacks: 2,
             keep_volume_texture: false,
+            crossfade_deg: None,
         }
     }
 }
@@ -229,7 +244,7 @@ fn layer_axes(a: usize) -> (usize, usize) {
 #[derive(Debug)]
 struct StackTexture {
     _texture: wgpu::Texture,
-    bind_group: wgpu::BindGroup,
+    view: wgpu::TextureView,
     bytes: u64,
     last_used: u64,
 }
@@ -264,8 +279,11 @@ pub struct AxisAlignedRenderer {
     tf: GpuTransferFunction,
     scene_buffer: wgpu::Buffer,
     scene_bind_group: wgpu::BindGroup,
-    slicing_buffer: wgpu::Buffer,
-    instances: Option<(wgpu::Buffer, u64)>,
+    passes: [PassBuffers; 2],
+    fade_layout: wgpu::BindGroupLayout,
+    fade_pipeline_layout: wgpu::PipelineLayout,
+    fade_pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+    fade_target: Option<FadeTarget>,
     volume_key: Option<Weak<Volume>>,
     volume_format: VolumeFormat,
     source: Option<GpuVolume>,
@@ -277,6 +295,24 @@ pub struct AxisAlignedRenderer {
     timer: GpuTimer,
 }
 
+/// Uniforms and slice list of one stack's pass (two passes when cross-fading).
+#[derive(Debug)]
+struct PassBuffers {
+    slicing: wgpu::Buffer,
+    instances: Option<(wgpu::Buffer, u64)>,
+    axis: usize,
+    slices: u32,
+}
+
+/// The offscreen image of the second stack while cross-fading.
+#[derive(Debug)]
+struct FadeTarget {
+    _texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    key: (wgpu::TextureFormat, u32, u32),
+    bytes: u64,
+}
+
 /// What [`AxisAlignedRenderer::encode`] recorded.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EncodeStats {
@@ -286,6 +322,9 @@ pub struct EncodeStats {
     pub slices: u32,
     /// CPU time spent computing the slice list.
     pub geometry_cpu: Duration,
+    /// While cross-fading: the second stack and its weight (in `(0, 0.5]`; the first stack has
+    /// `1 - weight`).
+    pub crossfade: Option<(Stack, f64)>,
 }
 
 impl AxisAlignedRenderer {
@@ -297,6 +336,20 @@ impl AxisAlignedRenderer {
                 "max-resident-stacks",
                 format!("{} must be 1, 2 or 3", options.max_resident_stacks),
             ));
+        }
+        if let Some(band) = options.crossfade_deg {
+            if !(band > 0.0 && band <= 90.0) {
+                return Err(Error::param(
+                    "crossfade",
+                    format!("{band} degrees is outside (0, 90]"),
+                ));
+            }
+            if options.max_resident_stacks < 2 {
+                return Err(Error::param(
+                    "crossfade",
+                    "cross-fading draws two stacks; max_resident_stacks must be at least 2",
+                ));
+            }
         }
         options.format.check(ctx)?;
         let ctx = ctx.clone();
@@ -411,12 +464,37 @@ impl AxisAlignedRenderer {
                     },
                 ],
             });
-            let slicing_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("axis-aligned slicing uniforms"),
-                size: std::mem::size_of::<SlicingUniforms>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
+            let pass_buffers = || PassBuffers {
+                slicing: device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("axis-aligned slicing uniforms"),
+                    size: std::mem::size_of::<SlicingUniforms>() as u64,
+                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }),
+                instances: None,
+                axis: 2,
+                slices: 0,
+            };
+            let passes = [pass_buffers(), pass_buffers()];
+            let fade_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("axis-aligned cross-fade"),
+                entries: &[wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                }],
             });
+            let fade_pipeline_layout =
+                device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("axis-aligned cross-fade"),
+                    bind_group_layouts: &[None, Some(&fade_layout)],
+                    immediate_size: 0,
+                });
             let timer = GpuTimer::new(&ctx);
             Ok(AxisAlignedRenderer {
                 ctx: ctx.clone(),
@@ -433,8 +511,11 @@ impl AxisAlignedRenderer {
                 tf,
                 scene_buffer,
                 scene_bind_group,
-                slicing_buffer,
-                instances: None,
+                passes,
+                fade_layout,
+                fade_pipeline_layout,
+                fade_pipelines: Vec::new(),
+                fade_target: None,
                 volume_key: None,
                 volume_format: VolumeFormat::R32Float,
                 source: None,
@@ -501,34 +582,71 @@ impl AxisAlignedRenderer {
         format: wgpu::TextureFormat,
     ) -> Result<EncodeStats> {
         let ctx = self.ctx.clone();
-        let (stats, n) = ctx.scoped("preparing an axis-aligned frame", || {
+        let stats = ctx.scoped("preparing an axis-aligned frame", || {
             self.prepare(scene, spec)
         })?;
         self.pipeline(format)?;
+        if stats.crossfade.is_some() {
+            self.fade_resources(format, spec.width, spec.height)?;
+        }
         ctx.scoped("recording an axis-aligned frame", || {
-            self.record(encoder, view, format, stats.stack, n);
+            self.record(encoder, view, format, &stats);
             Ok(())
         })?;
         Ok(stats)
     }
 
-    fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<(EncodeStats, u32)> {
+    fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<EncodeStats> {
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         self.sync_volume(scene);
         self.tf.update(&self.ctx, scene);
         let dir = selection_direction(&cam);
-        let stack = match self.options.stack.axis() {
-            Some(a) => Stack::from_axis(a),
-            None => Stack::for_direction(dir),
+        let (stack, crossfade) = match (self.options.stack.axis(), self.options.crossfade_deg) {
+            (Some(a), _) => (Stack::from_axis(a), None),
+            (None, band) => (
+                Stack::for_direction(dir),
+                band.and_then(|b| crossfade_weight(dir, b)),
+            ),
         };
         let a = stack.axis().unwrap_or(2);
         self.ensure_stack(scene, a)?;
+        if let Some((b, _)) = crossfade {
+            self.ensure_stack(scene, b.axis().unwrap_or(2))?;
+        }
+        let uniforms = SceneUniforms::new(scene, &cam, h);
+        self.ctx
+            .queue()
+            .write_buffer(&self.scene_buffer, 0, bytemuck::bytes_of(&uniforms));
+        let mut geometry_cpu = Duration::ZERO;
+        let mut slices = 0;
+        let axes = std::iter::once(a).chain(crossfade.map(|(b, _)| b.axis().unwrap_or(2)));
+        for (i, axis) in axes.enumerate() {
+            let t0 = Instant::now();
+            let list = self.slice_pass(scene, &cam, dir, axis, h);
+            geometry_cpu += t0.elapsed();
+            self.write_pass(i, scene, &cam, dir, axis, &list);
+            slices += list.len() as u32;
+        }
+        self.last_stack = Some(stack);
+        Ok(EncodeStats {
+            stack,
+            slices,
+            geometry_cpu,
+            crossfade,
+        })
+    }
 
-        let t0 = Instant::now();
-        let volume = scene.volume();
-        let cos = dir[a].abs();
-        let mut slices = slice_list(volume, a, dir[a], h, self.options);
+    /// The slices of one stack in drawing order.
+    fn slice_pass(
+        &self,
+        scene: &Scene,
+        cam: &CameraFrame,
+        dir: DVec3,
+        a: usize,
+        h: f64,
+    ) -> Vec<SliceInstance> {
+        let mut slices = slice_list(scene.volume(), a, dir[a], h, self.options);
         let back_to_front = |s: &SliceInstance| -> f64 {
             let p = f64::from(s[0]);
             if cam.perspective {
@@ -541,26 +659,36 @@ impl AxisAlignedRenderer {
         if self.options.compositing == Compositing::FrontToBack {
             slices.reverse();
         }
-        let geometry_cpu = t0.elapsed();
+        slices
+    }
 
-        let n = slices.len() as u32;
-        let bytes = (slices.len() * std::mem::size_of::<SliceInstance>()) as u64;
-        if self.instances.as_ref().is_none_or(|(_, cap)| *cap < bytes) {
+    fn write_pass(
+        &mut self,
+        i: usize,
+        scene: &Scene,
+        cam: &CameraFrame,
+        dir: DVec3,
+        a: usize,
+        slices: &[SliceInstance],
+    ) {
+        let device = self.ctx.device();
+        let queue = self.ctx.queue();
+        let pass = &mut self.passes[i];
+        let bytes = std::mem::size_of_val(slices) as u64;
+        if pass.instances.as_ref().is_none_or(|(_, cap)| *cap < bytes) {
             let cap = bytes.next_power_of_two().max(256);
-            let buffer = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("axis-aligned slices"),
                 size: cap,
                 usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
-            self.instances = Some((buffer, cap));
+            pass.instances = Some((buffer, cap));
         }
-        let queue = self.ctx.queue();
-        if let Some((buffer, _)) = &self.instances {
-            queue.write_buffer(buffer, 0, bytemuck::cast_slice(&slices));
+        if let Some((buffer, _)) = &pass.instances {
+            queue.write_buffer(buffer, 0, bytemuck::cast_slice(slices));
         }
-        let uniforms = SceneUniforms::new(scene, &cam, h);
-        queue.write_buffer(&self.scene_buffer, 0, bytemuck::bytes_of(&uniforms));
+        let volume = scene.volume();
         let (u, v) = layer_axes(a);
         let mode = match (self.options.opacity_correction, cam.perspective) {
             (OpacityCorrection::Off, _) => 0.0,
@@ -569,18 +697,16 @@ impl AxisAlignedRenderer {
         };
         let slicing = SlicingUniforms {
             axes: [a as u32, u as u32, v as u32, volume.dims()[a]],
-            params: [cos as f32, volume.extent().length() as f32, mode, 0.0],
+            params: [
+                dir[a].abs() as f32,
+                volume.extent().length() as f32,
+                mode,
+                0.0,
+            ],
         };
-        queue.write_buffer(&self.slicing_buffer, 0, bytemuck::bytes_of(&slicing));
-        self.last_stack = Some(stack);
-        Ok((
-            EncodeStats {
-                stack,
-                slices: n,
-                geometry_cpu,
-            },
-            n,
-        ))
+        queue.write_buffer(&pass.slicing, 0, bytemuck::bytes_of(&slicing));
+        pass.axis = a;
+        pass.slices = slices.len() as u32;
     }
 
     fn record(
@@ -588,8 +714,62 @@ impl AxisAlignedRenderer {
         encoder: &mut wgpu::CommandEncoder,
         view: &wgpu::TextureView,
         format: wgpu::TextureFormat,
-        stack: Stack,
-        n: u32,
+        stats: &EncodeStats,
+    ) {
+        self.record_pass(encoder, view, format, &self.passes[0]);
+        let Some((_, weight)) = stats.crossfade else {
+            return;
+        };
+        let fade = self.fade_target.as_ref();
+        let pipeline = self.fade_pipelines.iter().find(|(f, _)| *f == format);
+        let (Some(fade), Some((_, pipeline))) = (fade, pipeline) else {
+            return;
+        };
+        self.record_pass(encoder, &fade.view, format, &self.passes[1]);
+        let group = self
+            .ctx
+            .device()
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("axis-aligned cross-fade"),
+                layout: &self.fade_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&fade.view),
+                }],
+            });
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("axis-aligned cross-fade"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Load,
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(1, &group, &[]);
+        pass.set_blend_constant(wgpu::Color {
+            r: weight,
+            g: weight,
+            b: weight,
+            a: weight,
+        });
+        pass.draw(0..3, 0..1);
+    }
+
+    fn record_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        buffers: &PassBuffers,
     ) {
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("axis-aligned slices"),
@@ -613,21 +793,121 @@ impl AxisAlignedRenderer {
             .iter()
             .find(|(k, _)| *k == key)
             .map(|(_, p)| p);
-        let stack = stack.axis().and_then(|a| self.stacks[a].as_ref());
+        let stack = self.stacks[buffers.axis].as_ref();
         let (Some(pipeline), Some(stack), Some((instances, _))) =
-            (pipeline, stack, self.instances.as_ref())
+            (pipeline, stack, buffers.instances.as_ref())
         else {
             return;
         };
+        let n = buffers.slices;
         if n == 0 {
             return;
         }
+        let group = self
+            .ctx
+            .device()
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("axis-aligned slices"),
+                layout: &self.slice_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: buffers.slicing.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(&stack.view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::Sampler(&self.sampler),
+                    },
+                ],
+            });
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, &self.scene_bind_group, &[]);
-        pass.set_bind_group(1, &stack.bind_group, &[]);
+        pass.set_bind_group(1, &group, &[]);
         let bytes = u64::from(n) * std::mem::size_of::<SliceInstance>() as u64;
         pass.set_vertex_buffer(0, instances.slice(..bytes));
         pass.draw(0..4, 0..n);
+    }
+
+    /// The cross-fade pipeline for `format` and an offscreen image of the frame's size.
+    fn fade_resources(
+        &mut self,
+        format: wgpu::TextureFormat,
+        width: u32,
+        height: u32,
+    ) -> Result<()> {
+        let ctx = self.ctx.clone();
+        ctx.scoped("creating the axis-aligned cross-fade", || {
+            let device = ctx.device();
+            if !self.fade_pipelines.iter().any(|(f, _)| *f == format) {
+                let blend = wgpu::BlendComponent {
+                    src_factor: wgpu::BlendFactor::Constant,
+                    dst_factor: wgpu::BlendFactor::OneMinusConstant,
+                    operation: wgpu::BlendOperation::Add,
+                };
+                let p = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some("axis-aligned cross-fade"),
+                    layout: Some(&self.fade_pipeline_layout),
+                    vertex: wgpu::VertexState {
+                        module: &self.slice_module,
+                        entry_point: Some("vs_fade"),
+                        compilation_options: Default::default(),
+                        buffers: &[],
+                    },
+                    primitive: wgpu::PrimitiveState::default(),
+                    depth_stencil: None,
+                    multisample: wgpu::MultisampleState::default(),
+                    fragment: Some(wgpu::FragmentState {
+                        module: &self.slice_module,
+                        entry_point: Some("fs_fade"),
+                        compilation_options: Default::default(),
+                        targets: &[Some(wgpu::ColorTargetState {
+                            format,
+                            blend: Some(wgpu::BlendState {
+                                color: blend,
+                                alpha: blend,
+                            }),
+                            write_mask: wgpu::ColorWrites::ALL,
+                        })],
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                });
+                self.fade_pipelines.push((format, p));
+            }
+            let key = (format, width, height);
+            if self.fade_target.as_ref().is_none_or(|t| t.key != key) {
+                let texture = device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("axis-aligned cross-fade image"),
+                    size: wgpu::Extent3d {
+                        width,
+                        height,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                });
+                let view = texture.create_view(&Default::default());
+                let bytes = u64::from(width)
+                    * u64::from(height)
+                    * u64::from(format.block_copy_size(None).unwrap_or(16));
+                self.fade_target = Some(FadeTarget {
+                    _texture: texture,
+                    view,
+                    key,
+                    bytes,
+                });
+            }
+            Ok(())
+        })
     }
 
     /// Drops every stack and the 3D texture when the scene's volume is another one.
@@ -771,27 +1051,9 @@ impl AxisAlignedRenderer {
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
         });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(what),
-            layout: &self.slice_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.slicing_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
-                },
-            ],
-        });
         self.stacks[a] = Some(StackTexture {
             _texture: texture,
-            bind_group,
+            view,
             bytes: u64::from(w) * u64::from(h) * u64::from(layers) * self.volume_format.bytes(),
             last_used: self.clock,
         });
@@ -904,13 +1166,16 @@ impl AxisAlignedRenderer {
     ) -> Result<(crate::image::Image, EncodeStats, crate::gpu::FrameTiming)> {
         let ctx = self.ctx.clone();
         let format = target.format().wgpu();
-        let (stats, n) = ctx.scoped("preparing an axis-aligned frame", || {
+        let stats = ctx.scoped("preparing an axis-aligned frame", || {
             self.prepare(scene, spec)
         })?;
         self.pipeline(format)?;
+        if stats.crossfade.is_some() {
+            self.fade_resources(format, spec.width, spec.height)?;
+        }
         let timing = ctx.scoped("drawing an axis-aligned frame", || {
             self.timer.submit(&ctx, |enc| {
-                self.record(enc, target.view(), format, stats.stack, n);
+                self.record(enc, target.view(), format, &stats);
                 Ok(())
             })
         })?;
@@ -920,9 +1185,38 @@ impl AxisAlignedRenderer {
 
     fn buffers_bytes(&self) -> u64 {
         std::mem::size_of::<SceneUniforms>() as u64
-            + std::mem::size_of::<SlicingUniforms>() as u64
-            + self.instances.as_ref().map_or(0, |(_, cap)| *cap)
+            + self
+                .passes
+                .iter()
+                .map(|p| {
+                    std::mem::size_of::<SlicingUniforms>() as u64
+                        + p.instances.as_ref().map_or(0, |(_, cap)| *cap)
+                })
+                .sum::<u64>()
+            + self.fade_target.as_ref().map_or(0, |t| t.bytes)
     }
+}
+
+/// The second stack and its weight when `dir` lies within `band_deg / 2` of a switching angle.
+///
+/// With `theta_a`, `theta_b` the angles between `dir` and the two axes closest to it, the
+/// distance from the switch is `psi = (theta_b - theta_a) / 2` (for a rotation in the plane of
+/// the two axes, the rotation angle past the switch); the second stack gets weight
+/// `1/2 - psi / band`, which is 1/2 on the switch and 0 at the band's edge, so the image is
+/// continuous across both.
+pub fn crossfade_weight(dir: DVec3, band_deg: f64) -> Option<(Stack, f64)> {
+    let d = dir.abs();
+    let a = Stack::for_direction(dir).axis().unwrap_or(2);
+    let b = (0..3)
+        .filter(|&i| i != a)
+        .max_by(|&i, &j| d[i].total_cmp(&d[j]).then(j.cmp(&i)))?;
+    let len = d.length();
+    if len.is_nan() || len <= 0.0 {
+        return None;
+    }
+    let angle = |c: f64| (c / len).clamp(0.0, 1.0).acos().to_degrees();
+    let psi = 0.5 * (angle(d[b]) - angle(d[a]));
+    (psi < 0.5 * band_deg).then(|| (Stack::from_axis(b), 0.5 - psi / band_deg))
 }
 
 /// The slices along axis `a`, from the face where the selection direction (axis component

@@ -282,7 +282,10 @@ fn interpolation_beats_nearest_layer_at_equal_slice_count() {
             // llvmpipe GL (half floats); at 30/20 degrees 4.0e-3 vs 6.4e-3, the oblique
             // resampling error being common to both.
             let factor = if az == 0.0 { 5.0 } else { 1.3 };
-            assert!(off.1 > factor * on.1, "{name} az {az}: on {on:?} off {off:?}");
+            assert!(
+                off.1 > factor * on.1,
+                "{name} az {az}: on {on:?} off {off:?}"
+            );
         }
     }
 }
@@ -409,5 +412,57 @@ fn popping_at_the_switching_angle() {
         // true image does over 0.2 degrees, bounded by the two errors together.
         assert!(pop.1 > 2.0 * truth.1, "{name}: {pop:?} vs {truth:?}");
         assert!(pop.0 <= 2.5 * err.0 + truth.0, "{name}: {pop:?} vs {err:?}");
+    }
+}
+
+#[test]
+fn crossfade_removes_the_pop() {
+    for (name, ctx) in common::contexts("crossfade_removes_the_pop") {
+        let format = format_for(name);
+        let p = Phantom::MarschnerLobb;
+        let spec = FrameSpec::new(SIZE, SIZE);
+        let frame = |az: f64, crossfade_deg| {
+            let opts = AxisAlignedOptions {
+                format,
+                crossfade_deg,
+                ..Default::default()
+            };
+            let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function())
+                .with_camera(Camera::orbit(az, 0.0));
+            let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
+            let f = r.render(&scene, &spec).unwrap();
+            assert!(f.image.is_finite());
+            (
+                f,
+                r.resident_stacks().len(),
+                render_reference(&scene, &spec).unwrap(),
+            )
+        };
+        let (hard_a, _, ref_a) = frame(44.9, None);
+        let (hard_b, _, _) = frame(45.1, None);
+        let (soft_a, held, _) = frame(44.9, Some(10.0));
+        let (soft_b, _, _) = frame(45.1, Some(10.0));
+        assert_eq!(held, 2, "both stacks are drawn inside the band");
+        assert_eq!(soft_a.stats.slices, Some(2 * hard_a.stats.slices.unwrap()));
+        let hard = diff(&hard_a.image, &hard_b.image);
+        let soft = diff(&soft_a.image, &soft_b.image);
+        let err_hard = diff(&hard_a.image, &ref_a);
+        let err_soft = diff(&soft_a.image, &ref_a);
+        println!(
+            "{name}: pop over 44.9..45.1 deg mean {:.2e} (max {:.2e}) without cross-fade, {:.2e} \
+             ({:.2e}) with a 10 deg band; error vs reference at 44.9 mean {:.2e} vs {:.2e}",
+            hard.1, hard.0, soft.1, soft.0, err_hard.1, err_soft.1
+        );
+        // The fade's weights move by 0.02 over the 0.2 degrees, so what is left of the pop is
+        // about 2% of it plus the true change of the image. Measured 2026-12 (lavapipe and
+        // llvmpipe alike): mean 4.9e-3 (max 0.14) without, 9.8e-4 (max 0.032) with, below the
+        // reference's own change of 1.4e-3 over those 0.2 degrees; the error at 44.9 degrees
+        // drops from 4.4e-3 to 3.0e-3 (the two stacks' errors partly cancel).
+        assert!(soft.1 < 0.25 * hard.1, "{name}: {soft:?} vs {hard:?}");
+        // Outside the band the cross-fade changes nothing.
+        let (plain, _, _) = frame(30.0, None);
+        let (faded, held, _) = frame(30.0, Some(10.0));
+        assert_eq!(held, 1);
+        assert_eq!(diff(&plain.image, &faded.image).0, 0.0);
     }
 }
