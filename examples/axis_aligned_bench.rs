@@ -3,6 +3,7 @@
 //! ```text
 //! cargo run --release --example axis_aligned_bench            # 512x512, 256^3 sphere
 //! cargo run --release --example axis_aligned_bench -- --smoke # tiny, to keep it from rotting
+//! cargo run --release --example axis_aligned_bench -- --n 128 --size 256 --frames 5 --u8
 //! ```
 //!
 //! Honours `WGPU_BACKEND` (vulkan, gl). GPU time comes from timestamp queries around the slice
@@ -26,13 +27,33 @@ fn mib(b: u64) -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
-    let smoke = std::env::args().any(|a| a == "--smoke");
-    let (n, size, frames) = if smoke { (32, 64, 3) } else { (256, 512, 9) };
+    let args: Vec<String> = std::env::args().collect();
+    let flag = |name: &str| args.iter().any(|a| a == name);
+    let value = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .and_then(|v| v.parse::<u32>().ok())
+    };
+    let (n, size, frames) = if flag("--smoke") {
+        (32, 64, 3)
+    } else {
+        (
+            value("--n").unwrap_or(256),
+            value("--size").unwrap_or(512),
+            value("--frames").unwrap_or(9),
+        )
+    };
     let ctx = GpuContext::new(&Default::default())?;
     println!("{}", ctx.describe());
     let p = Phantom::Sphere;
-    let volume = p.volume(n)?;
-    let scene = Scene::new(volume, p.transfer_function()).with_camera(Camera::orbit(30.0, 20.0));
+    // --u8: the phantom quantised to bytes (an R8Unorm stack, a quarter of the memory).
+    let (volume, tf) = if flag("--u8") {
+        (p.volume_u8(n)?, p.transfer_function_u8(n)?)
+    } else {
+        (p.volume(n)?, p.transfer_function())
+    };
+    let scene = Scene::new(volume, tf).with_camera(Camera::orbit(30.0, 20.0));
     println!(
         "volume {n}^3 {}, image {size}x{size}, median of {frames} frames",
         p.name()
