@@ -7,7 +7,7 @@ use crate::error::Result;
 use crate::gpu::GpuContext;
 use crate::scene::Scene;
 use crate::transfer::TransferFunction;
-use crate::volume::{ScalarData, Volume};
+use crate::volume::Volume;
 
 /// Number of transfer-function LUT entries.
 pub const LUT_SIZE: u32 = 4096;
@@ -98,12 +98,15 @@ pub enum VolumeFormat {
 }
 
 impl VolumeFormat {
-    /// The most accurate filterable format for this volume on this device.
-    pub fn best(ctx: &GpuContext, volume: &Volume) -> VolumeFormat {
+    /// The most accurate filterable format for this volume on this device: `R32Float` where
+    /// the adapter filters it, else `R16Float`.
+    ///
+    /// Not `R8Unorm`, even for u8 data that it would store exactly: llvmpipe filters 8-bit
+    /// textures with 8-bit interpolation weights, which measured 1e-2 to 2e-2 max error against
+    /// the f64 reference on u8 phantoms, against 5e-4 to 1e-3 for `R16Float` (tests/raycast.rs).
+    pub fn best(ctx: &GpuContext, _volume: &Volume) -> VolumeFormat {
         if ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
             VolumeFormat::R32Float
-        } else if matches!(volume.data(), ScalarData::U8(_)) {
-            VolumeFormat::R8Unorm
         } else {
             VolumeFormat::R16Float
         }
