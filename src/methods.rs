@@ -30,6 +30,9 @@ pub struct MethodOptions {
     pub opacity_correction: bool,
     /// Axis-aligned: compositing order.
     pub compositing: Compositing,
+    /// Axis-aligned: cross-fade the two nearest stacks over this band of view angles around
+    /// the switch (degrees); `None` switches abruptly.
+    pub crossfade_deg: Option<f64>,
 }
 
 impl Default for MethodOptions {
@@ -43,6 +46,7 @@ impl Default for MethodOptions {
             interpolation: true,
             opacity_correction: true,
             compositing: Compositing::BackToFront,
+            crossfade_deg: None,
         }
     }
 }
@@ -94,6 +98,7 @@ pub fn create(
                     OpacityCorrection::Off
                 },
                 compositing: o.compositing,
+                crossfade_deg: o.crossfade_deg,
                 ..AxisAlignedOptions::default()
             },
         )?),

@@ -63,6 +63,10 @@ pub(crate) struct MethodArgs {
     /// Axis-aligned: compositing order (back-to-front|front-to-back).
     #[arg(long, default_value = "back-to-front")]
     pub(crate) compositing: String,
+    /// Axis-aligned: cross-fade the two nearest stacks over this many degrees around the
+    /// stack switch (removes popping at the cost of twice the slices inside the band).
+    #[arg(long)]
+    pub(crate) crossfade: Option<f64>,
 }
 
 fn parse_stack(s: &str) -> anyhow::Result<Stack> {
@@ -111,6 +115,7 @@ impl MethodArgs {
                 "front-to-back" => Compositing::FrontToBack,
                 c => anyhow::bail!("--compositing {c:?}: use back-to-front or front-to-back"),
             },
+            crossfade_deg: self.crossfade,
         })
     }
 }
