@@ -1,0 +1,556 @@
+//! `volslice sweep`: the benchmark. Every method x sample distance x framebuffer format on a
+//! phantom and a real volume, the fill-rate baseline, the proxy-geometry CPU time for 1024
+//! slices and the ray caster's empty-space-skipping speedup, all in one run; writes a CSV, a
+//! Pareto chart and (with `--results`) the Markdown report `docs/RESULTS.md`.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use volslice::gpu::{GpuContext, TargetFormat};
+use volslice::phantom::Phantom;
+use volslice::sweep::{self, ProxyTiming, SkipSpeedup, Sweep, SweepConfig, SweepScene};
+use volslice::{FrameSpec, Scene};
+
+use crate::args::parse_size;
+
+/// Arguments of `volslice sweep`.
+#[derive(Args, Debug)]
+pub(crate) struct SweepArgs {
+    /// Smoke run: a 32^3 phantom, 48x48 frames, sample distances 1 and 0.5 voxel, one repeat.
+    #[arg(long)]
+    pub(crate) quick: bool,
+    /// The phantom: sphere, marschner-lobb, slab, ct.
+    #[arg(long, default_value = "ct")]
+    pub(crate) phantom: String,
+    /// Voxels per side of the phantom (default 256; 32 with --quick).
+    #[arg(long)]
+    pub(crate) phantom_size: Option<u32>,
+    /// The real volume (default ../shared/data/KmeansTest_T1UCharRaw.nii.gz beside the crate;
+    /// skipped with a note when missing).
+    #[arg(long)]
+    pub(crate) volume: Option<PathBuf>,
+    /// Sweep the phantom only.
+    #[arg(long)]
+    pub(crate) no_volume: bool,
+    /// Size of the timed frames, WxH (default 512x512; 48x48 with --quick).
+    #[arg(long)]
+    pub(crate) size: Option<String>,
+    /// Size of the frames measured against the CPU reference (default 256x256; the timing
+    /// size with --quick).
+    #[arg(long)]
+    pub(crate) error_size: Option<String>,
+    /// Sample distances in voxels, comma-separated (default 2,1,0.5,0.25; 1,0.5 with --quick).
+    #[arg(long)]
+    pub(crate) sample_distances: Option<String>,
+    /// Framebuffer formats, comma-separated.
+    #[arg(long, default_value = "rgba8unorm,rgba16float,rgba32float")]
+    pub(crate) formats: String,
+    /// Timed frames per configuration (default 3; 1 with --quick); the median is reported.
+    #[arg(long)]
+    pub(crate) repeats: Option<usize>,
+    /// Warm-up frames per configuration.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) warmup: usize,
+    /// Sample distance of the CPU f64 reference, in voxels.
+    #[arg(long, default_value_t = 0.25)]
+    pub(crate) reference_step: f64,
+    /// Slices of the proxy-geometry timing.
+    #[arg(long, default_value_t = 1024)]
+    pub(crate) proxy_slices: u32,
+    /// Output folder for sweep.csv, sweep-pareto.png and sweep-extra.json (created if missing).
+    #[arg(long, default_value = "sweep-out")]
+    pub(crate) out: PathBuf,
+    /// Also write the Markdown report here (e.g. docs/RESULTS.md). Text between
+    /// `<!-- interpretation:begin -->` and `<!-- interpretation:end -->` in an existing file is
+    /// kept.
+    #[arg(long)]
+    pub(crate) results: Option<PathBuf>,
+    /// The VTK peer's table (`peer.csv` from scripts/vtk_peer.py), quoted in the report.
+    #[arg(long)]
+    pub(crate) peer_csv: Option<PathBuf>,
+}
+
+fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> anyhow::Result<Vec<T>>
+where
+    T::Err: std::fmt::Display,
+{
+    s.split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<T>()
+                .map_err(|e| anyhow::anyhow!("--{what} {x:?}: {e}"))
+        })
+        .collect()
+}
+
+pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
+    let mut config = if a.quick {
+        SweepConfig::quick()
+    } else {
+        SweepConfig::full()
+    };
+    if let Some(s) = &a.size {
+        config.time_size = parse_size(s)?;
+        if a.error_size.is_none() && a.quick {
+            config.error_size = config.time_size;
+        }
+    }
+    if let Some(s) = &a.error_size {
+        config.error_size = parse_size(s)?;
+    }
+    if let Some(s) = &a.sample_distances {
+        config.sample_distances_vox = parse_list(s, "sample-distances")?;
+    }
+    config.formats = parse_list::<TargetFormat>(&a.formats, "formats")?;
+    if let Some(r) = a.repeats {
+        config.repeats = r;
+    }
+    config.warmup = a.warmup;
+    config.reference_step_vox = a.reference_step;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+
+    let n = a.phantom_size.unwrap_or(if a.quick { 32 } else { 256 });
+    anyhow::ensure!(
+        (2..=1024).contains(&n),
+        "--phantom-size {n} must be in 2..=1024"
+    );
+    let p: Phantom = a.phantom.parse()?;
+    let phantom_volume = std::sync::Arc::new(p.volume(n)?);
+    let mut scenes = vec![SweepScene::new(
+        format!("{} phantom {n}^3", p.name()),
+        Scene::new(phantom_volume.clone(), p.transfer_function()),
+    )];
+    let mut notes = Vec::new();
+    if !a.no_volume {
+        let path = a.volume.clone().unwrap_or_else(|| {
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../shared/data/KmeansTest_T1UCharRaw.nii.gz")
+        });
+        if path.exists() {
+            let v = volslice::io::read_volume(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let tf = volslice::transfer::presets::for_volume(&v);
+            let [x, y, z] = v.dims();
+            let s = v.spacing();
+            let name = path
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            scenes.push(SweepScene::new(
+                format!("{name} {x}x{y}x{z} ({}x{}x{} mm)", s.x, s.y, s.z),
+                Scene::new(v, tf),
+            ));
+        } else {
+            let note = format!(
+                "real volume {} not found: swept the phantom only",
+                path.display()
+            );
+            eprintln!("note: {note}");
+            notes.push(note);
+        }
+    }
+
+    let ctx = GpuContext::new(&Default::default())?;
+    eprintln!("adapter: {}", ctx.describe());
+    let bar = ProgressBar::new(1);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} eta {eta} {msg}")
+            .map_err(|e| anyhow::anyhow!("progress bar: {e}"))?
+            .progress_chars("=> "),
+    );
+    let log_lines = !std::io::stderr().is_terminal();
+    let mut progress = |p: &sweep::Progress| {
+        bar.set_length(p.total as u64);
+        bar.set_position(p.done as u64);
+        bar.set_message(p.message.clone());
+        if log_lines {
+            eprintln!("[{}/{}] {}", p.done + 1, p.total, p.message);
+        }
+    };
+    let result = sweep::run(&ctx, &scenes, &config, &mut progress)?;
+    bar.finish_and_clear();
+
+    // The extras, in the same run and process.
+    let cam = scenes[0]
+        .scene
+        .camera_frame(config.time_size.0, config.time_size.1)?;
+    let proxy_runs = if a.quick { 20 } else { 501 };
+    eprintln!(
+        "proxy geometry: {} slices, {proxy_runs} runs",
+        a.proxy_slices
+    );
+    let proxy = sweep::proxy_timing(&phantom_volume, &cam, a.proxy_slices, proxy_runs)?;
+    let sparse = Scene::new(phantom_volume.clone(), sweep::bone_only()?);
+    let voxel = phantom_volume.min_spacing();
+    let spec =
+        FrameSpec::new(config.time_size.0, config.time_size.1).with_sample_distance(0.5 * voxel);
+    let ess_format = if config.formats.contains(&TargetFormat::Rgba16Float) {
+        TargetFormat::Rgba16Float
+    } else {
+        config.formats[0]
+    };
+    eprintln!("empty-space skipping and early termination on the sparse scene");
+    let ess = sweep::skipping_speedup(&ctx, &sparse, &spec, ess_format, config.repeats.max(3))?;
+
+    let csv = a.out.join("sweep.csv");
+    std::fs::write(&csv, result.to_csv()).with_context(|| format!("writing {}", csv.display()))?;
+    let png = a.out.join("sweep-pareto.png");
+    result.plot().save_png(&png)?;
+    let extra = a.out.join("sweep-extra.json");
+    std::fs::write(&extra, extra_json(&result, &proxy, &ess))?;
+    print!("{}", result.markdown_tables());
+    print!("{}", summary(&result, &proxy, &ess));
+    for s in &result.skipped {
+        println!("SKIPPED: {s}");
+    }
+    eprintln!(
+        "wrote {}, {} and {}",
+        csv.display(),
+        png.display(),
+        extra.display()
+    );
+    if let Some(path) = &a.results {
+        let peer = match &a.peer_csv {
+            Some(p) => Some(
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            ),
+            None => None,
+        };
+        let kept = std::fs::read_to_string(path)
+            .ok()
+            .and_then(|s| kept_interpretation(&s));
+        let doc = report(
+            &result,
+            &proxy,
+            &ess,
+            &a,
+            &png,
+            peer.as_deref(),
+            kept,
+            &notes,
+        );
+        std::fs::write(path, doc).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn extra_json(r: &Sweep, proxy: &ProxyTiming, ess: &SkipSpeedup) -> String {
+    let configs: Vec<_> = ess
+        .configs
+        .iter()
+        .map(|(n, t, g)| serde_json::json!({"config": n, "median_ms": ms(*t), "gpu_timed": g}))
+        .collect();
+    serde_json::to_string_pretty(&serde_json::json!({
+        "adapter": r.adapter,
+        "elapsed_s": r.elapsed.as_secs_f64(),
+        "references": r.references.iter().map(|(n, t, h)| serde_json::json!({"scene": n, "cpu_s": t.as_secs_f64(), "sample_distance": h})).collect::<Vec<_>>(),
+        "proxy": {
+            "slices": proxy.slices, "triangles": proxy.triangles, "median_us": proxy.median.as_secs_f64() * 1e6,
+            "min_us": proxy.min.as_secs_f64() * 1e6, "runs": proxy.runs, "release": proxy.release,
+        },
+        "skipping": {
+            "visible_bricks": ess.visible_bricks, "speedup": ess.speedup, "max_diff": ess.max_diff,
+            "size": [ess.spec.width, ess.spec.height], "format": ess.format.name(), "configs": configs,
+        },
+        "fill_ratio": r.fill_ratio_summary().iter().map(|(s, l, m, lo, hi)| serde_json::json!({"scene": s, "label": l, "median": m, "min": lo, "max": hi})).collect::<Vec<_>>(),
+        "skipped": r.skipped,
+    }))
+    .unwrap_or_default()
+}
+
+struct Target {
+    what: String,
+    goal: String,
+    measured: String,
+    met: bool,
+}
+
+fn targets(r: &Sweep, proxy: &ProxyTiming, ess: &SkipSpeedup) -> Vec<Target> {
+    let mut out = Vec::new();
+    let scene = r.scene_names().into_iter().next().unwrap_or_default();
+    let summary = r.fill_ratio_summary();
+    for (label, goal) in [("view", 0.8), ("axis", 0.7)] {
+        if let Some((_, _, m, lo, hi)) = summary.iter().find(|s| s.0 == scene && s.1 == label) {
+            out.push(Target {
+                what: format!("{label}: samples/s vs fill-rate baseline ({scene}, median over steps and formats)"),
+                goal: format!(">= {:.0}%", goal * 100.0),
+                measured: format!("{:.1}% (range {:.1}..{:.1}%)", m * 100.0, lo * 100.0, hi * 100.0),
+                met: *m >= goal,
+            });
+        }
+    }
+    out.push(Target {
+        what: format!(
+            "proxy geometry CPU time, {} slices ({} build)",
+            proxy.slices,
+            if proxy.release { "release" } else { "debug" }
+        ),
+        goal: "< 200 us".into(),
+        measured: format!(
+            "{:.0} us median (min {:.0} us, {} runs)",
+            proxy.median.as_secs_f64() * 1e6,
+            proxy.min.as_secs_f64() * 1e6,
+            proxy.runs
+        ),
+        met: proxy.median < Duration::from_micros(200),
+    });
+    out.push(Target {
+        what: format!(
+            "ray caster, sparse scene ({:.0}% of bricks visible): ESS+ET speedup",
+            ess.visible_bricks * 100.0
+        ),
+        goal: ">= 2x".into(),
+        measured: format!("{:.2}x", ess.speedup),
+        met: ess.speedup >= 2.0,
+    });
+    out
+}
+
+fn summary(r: &Sweep, proxy: &ProxyTiming, ess: &SkipSpeedup) -> String {
+    let mut s = String::from("\nTargets:\n");
+    for t in targets(r, proxy, ess) {
+        s += &format!(
+            "  [{}] {}: {} (goal {})\n",
+            if t.met { "met" } else { "MISSED" },
+            t.what,
+            t.measured,
+            t.goal
+        );
+    }
+    s += &format!(
+        "ESS/ET on the sparse scene ({}x{}, {}):\n",
+        ess.spec.width,
+        ess.spec.height,
+        ess.format.name()
+    );
+    for (n, t, g) in &ess.configs {
+        s += &format!(
+            "  {n:<22} {:>9.1} ms{}\n",
+            ms(*t),
+            if *g { "" } else { " (wall)" }
+        );
+    }
+    s += &format!(
+        "sweep took {:.0} s on {}\n",
+        r.elapsed.as_secs_f64(),
+        r.adapter
+    );
+    s
+}
+
+const KEEP_BEGIN: &str = "<!-- interpretation:begin -->";
+const KEEP_END: &str = "<!-- interpretation:end -->";
+
+fn kept_interpretation(doc: &str) -> Option<String> {
+    let b = doc.find(KEEP_BEGIN)? + KEEP_BEGIN.len();
+    let e = doc[b..].find(KEEP_END)? + b;
+    Some(doc[b..e].trim().to_string())
+}
+
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one call site; everything the report quotes"
+)]
+fn report(
+    r: &Sweep,
+    proxy: &ProxyTiming,
+    ess: &SkipSpeedup,
+    a: &SweepArgs,
+    png: &Path,
+    peer: Option<&str>,
+    kept: Option<String>,
+    notes: &[String],
+) -> String {
+    let c = &r.config;
+    let mut s = String::from("# volslice benchmark results\n\n");
+    s += "Generated by `scripts/results.sh` (`volslice sweep --results docs/RESULTS.md`); every number \
+          below comes from the same run of that command, in one process, on one adapter. Only the \
+          text between the interpretation markers is written by hand (the generator keeps it).\n\n";
+    s += &format!("- adapter: {}\n", r.adapter);
+    s += &format!(
+        "- build: {}; sweep wall time {:.0} s\n",
+        if proxy.release { "release" } else { "debug" },
+        r.elapsed.as_secs_f64()
+    );
+    s += &format!(
+        "- timed frames {}x{}, median of {} after {} warm-up; errors measured on {}x{} frames \
+         against the CPU f64 reference at {} voxel (the reference's own discretisation error is \
+         not in these numbers)\n",
+        c.time_size.0,
+        c.time_size.1,
+        c.repeats,
+        c.warmup,
+        c.error_size.0,
+        c.error_size.1,
+        c.reference_step_vox
+    );
+    for (n, t, h) in &r.references {
+        s += &format!(
+            "- reference for {n}: sample distance {h} world units, {:.1} s of CPU\n",
+            t.as_secs_f64()
+        );
+    }
+    s += &format!(
+        "- sample distances (voxels = smallest spacing): {:?}; formats: {}\n",
+        c.sample_distances_vox,
+        c.formats
+            .iter()
+            .map(|f| f.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    s += "- camera: orthographic orbit, azimuth 30, elevation 20 (the default); no shading\n";
+    s += "- no machine with a real GPU was available to this task, so there is no GPU table: all \
+          numbers are from Mesa's CPU Vulkan driver (lavapipe) on 2 shared cores\n";
+    for n in notes {
+        s += &format!("- note: {n}\n");
+    }
+    if a.quick {
+        s += "- **quick mode**: tiny sizes, one repeat; these numbers only show the benchmark runs\n";
+    }
+    s += "\n## Targets\n\n| target | goal | measured | |\n|---|---|---|---|\n";
+    for t in targets(r, proxy, ess) {
+        s += &format!(
+            "| {} | {} | {} | {} |\n",
+            t.what,
+            t.goal,
+            t.measured,
+            if t.met { "met" } else { "**missed**" }
+        );
+    }
+    s += "\n## Interpretation\n\n";
+    s += KEEP_BEGIN;
+    s += "\n";
+    s += kept.as_deref().unwrap_or("(not written yet)");
+    s += "\n";
+    s += KEEP_END;
+    s += "\n\n## Pareto chart\n\n";
+    let png_name = png
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    s += &format!("![error against time]({png_name})\n\n");
+    s += "RGB RMSE against the reference over median frame time, both logarithmic; one colour per \
+          method, one marker per framebuffer format; each line joins one method and format from \
+          the coarsest sample distance to the finest; the grey staircase is the Pareto front.\n\n";
+    for scene in r.scene_names() {
+        s += &format!("Pareto front, {scene}:\n\n| method | format | step (vox) | ms | RMSE rgb | max rgb |\n|---|---|---:|---:|---:|---:|\n");
+        for row in r.pareto(&scene) {
+            s += &format!(
+                "| {} | {} | {} | {:.1} | {:.2e} | {:.2e} |\n",
+                row.label,
+                row.format.name(),
+                row.sample_distance_vox,
+                ms(row.time),
+                row.metrics.rmse_color,
+                row.metrics.max_abs_color
+            );
+        }
+        s += "\n";
+    }
+    s += "## Fill-rate ratios\n\nA sample is one fragment of one slice for slicing (projected polygon area, \
+          computed on the CPU), one ray step for ray casting (`ceil(chord / step)` per pixel; for \
+          `raycast+ess+et` the nominal count, so its ratio counts the steps it skipped as done). \
+          The baseline draws N full-screen triangles with the trivial `shaders/fill.wgsl`, blended \
+          like the slicers, into the same format and size, N = the view-aligned slice count at that \
+          step: baseline samples/s = W*H*N / time.\n\n";
+    s += "| scene | method | median ratio | min | max |\n|---|---|---:|---:|---:|\n";
+    for (scene, label, m, lo, hi) in r.fill_ratio_summary() {
+        s += &format!("| {scene} | {label} | {m:.3} | {lo:.3} | {hi:.3} |\n");
+    }
+    s += "\nBaselines (Msamples/s):\n\n| scene | format | step (vox) | triangles | ms | Msamples/s |\n|---|---|---:|---:|---:|---:|\n";
+    let mut seen = Vec::new();
+    for row in &r.rows {
+        let key = (
+            row.scene.clone(),
+            row.format,
+            row.sample_distance_vox.to_bits(),
+        );
+        if seen.contains(&key) {
+            continue;
+        }
+        seen.push(key);
+        s += &format!(
+            "| {} | {} | {} | {} | {:.1} | {:.0} |\n",
+            row.scene,
+            row.format.name(),
+            row.sample_distance_vox,
+            row.baseline.triangles,
+            ms(row.baseline.time),
+            row.baseline.samples_per_s / 1e6
+        );
+    }
+    s += &format!(
+        "\n## Proxy geometry\n\n{} view-aligned slices ({} triangles) of the {} box, cut and written as an f32 \
+         triangle list: median {:.1} us, fastest {:.1} us over {} runs ({} build).\n",
+        proxy.slices,
+        proxy.triangles,
+        r.scene_names().first().cloned().unwrap_or_default(),
+        proxy.median.as_secs_f64() * 1e6,
+        proxy.min.as_secs_f64() * 1e6,
+        proxy.runs,
+        if proxy.release { "release" } else { "debug" }
+    );
+    s += &format!(
+        "\n## Empty-space skipping and early termination\n\nThe phantom with a bone-only transfer function \
+         ({:.0}% of 8^3 bricks visible), GPU ray caster at 0.5 voxel, {}x{}, {}; median of {} after a warm-up. \
+         Largest difference between the images with both and with neither: {:.2e} (early termination's \
+         bounded error; skipping is exact).\n\n| configuration | ms/frame | speedup |\n|---|---:|---:|\n",
+        ess.visible_bricks * 100.0,
+        ess.spec.width,
+        ess.spec.height,
+        ess.format.name(),
+        c.repeats.max(3),
+        ess.max_diff
+    );
+    let base = ess.configs.first().map(|x| x.1).unwrap_or_default();
+    for (n, t, g) in &ess.configs {
+        s += &format!(
+            "| {n} | {:.1}{} | {:.2}x |\n",
+            ms(*t),
+            if *g { "" } else { " (wall)" },
+            base.as_secs_f64() / t.as_secs_f64().max(1e-12)
+        );
+    }
+    s += "\n## Against the peer (VTK)\n\n";
+    match peer {
+        Some(text) => {
+            s += "From `scripts/vtk_peer.py` (its own run, not this one; see scripts/README.md):\n\n";
+            let mut lines = text.lines();
+            if let Some(h) = lines.next() {
+                let cols: Vec<&str> = h.split(',').collect();
+                s += &format!("| {} |\n|{}\n", cols.join(" | "), "---|".repeat(cols.len()));
+                for l in lines.filter(|l| !l.trim().is_empty()) {
+                    s += &format!("| {} |\n", l.split(',').collect::<Vec<_>>().join(" | "));
+                }
+            }
+        }
+        None => {
+            s += "The peer comparison is `scripts/vtk_peer.py` (VTK's CPU and GPU ray casters on the same \
+                  scene and reference; see scripts/README.md); its numbers are not regenerated here. \
+                  Pass its `peer.csv` with `--peer-csv` to quote them. /work/shared/GPU-NOTES.md \
+                  records for 256^3 into 512x512: vtkFixedPointVolumeRayCastMapper ~340 ms at 0.5 \
+                  voxel, ~210 ms at 1 voxel; vtkGPUVolumeRayCastMapper on llvmpipe ~1210 / ~630 ms.\n";
+        }
+    }
+    s += "\n## All rows\n\nms/frame is GPU time from timestamp queries unless marked (wall). Errors are of \
+          premultiplied RGB (and alpha, `a`) in [0, 1] over every pixel; the CSV beside this file has \
+          every column (`sweep.csv`).\n\n";
+    s += &r.markdown_tables();
+    if !r.skipped.is_empty() {
+        s += "Skipped:\n\n";
+        for k in &r.skipped {
+            s += &format!("- {k}\n");
+        }
+    }
+    s
+}

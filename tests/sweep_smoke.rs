@@ -1,0 +1,133 @@
+//! The benchmark cannot rot: the quick sweep runs through the library on a 32^3 phantom at
+//! 48x48 on every backend, and its CSV has the documented columns and finite numbers.
+
+mod common;
+
+use volslice::phantom::Phantom;
+use volslice::sweep::{self, SweepConfig, SweepScene, CSV_COLUMNS};
+use volslice::Scene;
+
+#[test]
+fn quick_sweep_writes_a_complete_csv() {
+    let test = "quick_sweep_writes_a_complete_csv";
+    for (backend, ctx) in common::contexts(test) {
+        let p = Phantom::Ct;
+        let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function());
+        let scenes = [SweepScene::new("ct 32^3", scene)];
+        let config = SweepConfig::quick();
+        assert_eq!(config.time_size, (48, 48));
+        let mut steps = 0;
+        let result = sweep::run(&ctx, &scenes, &config, &mut |p| {
+            assert!(p.done < p.total, "{p:?}");
+            steps += 1;
+        })
+        .unwrap();
+        assert!(steps > 0, "{backend}: no progress reported");
+        for s in &result.skipped {
+            common::skip(test, &format!("{backend}: {s}"));
+        }
+        let formats = config
+            .formats
+            .iter()
+            .filter(|f| f.check(&ctx).is_ok())
+            .count();
+        let expected = formats * config.sample_distances_vox.len() * config.entries.len();
+        assert_eq!(
+            result.rows.len(),
+            expected,
+            "{backend}: {:?}",
+            result.skipped
+        );
+
+        let csv = result.to_csv();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(header, CSV_COLUMNS, "{backend}");
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+        let body: Vec<Vec<String>> = lines.map(split_csv).collect();
+        assert_eq!(body.len(), expected, "{backend}");
+        for row in &body {
+            assert_eq!(row.len(), header.len(), "{backend}: {row:?}");
+            for name in [
+                "sample_distance_vox",
+                "median_ms",
+                "median_wall_ms",
+                "rmse_rgb",
+                "max_rgb",
+                "rmse_alpha",
+                "max_alpha",
+                "samples",
+                "samples_per_s",
+                "fill_ms",
+                "fill_samples_per_s",
+                "fill_ratio",
+            ] {
+                let v: f64 = row[col(name)]
+                    .parse()
+                    .unwrap_or_else(|e| panic!("{backend}: {name} = {:?}: {e}", row[col(name)]));
+                assert!(v.is_finite() && v >= 0.0, "{backend}: {name} = {v}");
+            }
+            // Every method draws something and is measured against a non-empty reference.
+            let samples: f64 = row[col("samples")].parse().unwrap();
+            assert!(samples > 0.0, "{backend}: {row:?}");
+            let memory: u64 = row[col("gpu_memory_bytes")].parse().unwrap();
+            assert!(memory > 0, "{backend}: {row:?}");
+            let method = row[col("method")].as_str();
+            if method == "axis" || method == "view" {
+                let us: f64 = row[col("geometry_cpu_us")].parse().unwrap();
+                assert!(us.is_finite() && us >= 0.0, "{backend}: {row:?}");
+                let slices: u32 = row[col("slices")].parse().unwrap();
+                assert!(slices > 0, "{backend}: {row:?}");
+            }
+        }
+        // A 32^3 phantom at 48x48: every method's RMSE against the 0.25-voxel reference stays
+        // well under 0.1 (measured on lavapipe: below 0.02 for all rows; the bound only catches
+        // a broken pipeline, not accuracy, which the methods' own tests check).
+        for r in &result.rows {
+            assert!(
+                r.metrics.rmse_color < 0.1,
+                "{backend}: {} {:?}",
+                r.label,
+                r.metrics
+            );
+        }
+        let plot = result.plot();
+        assert!(plot.width() > 0 && plot.height() > 0);
+        assert!(!result.markdown_tables().is_empty());
+    }
+}
+
+#[test]
+fn proxy_timing_and_sample_counts() {
+    let v = Phantom::Sphere.volume(32).unwrap();
+    let scene = Scene::new(v, Phantom::Sphere.transfer_function());
+    let cam = scene.camera_frame(48, 48).unwrap();
+    let t = sweep::proxy_timing(scene.volume(), &cam, 1024, 3).unwrap();
+    assert_eq!(t.slices, 1024);
+    assert!(t.triangles >= 1024);
+    // View-aligned slices cover the box's projection once per slab: their area summed over
+    // the slices, times the spacing, is the box volume in pixel area x world depth, which is
+    // what the ray steps count too (up to the per-ray rounding of ceil(chord / h)).
+    let h = 0.5;
+    let frags = sweep::view_fragments(&scene, &cam, h).unwrap();
+    let steps = sweep::ray_steps(&scene, &cam, h);
+    let axis = sweep::axis_fragments(&scene, &cam, h);
+    assert!(frags > 0.0 && steps > 0.0 && axis > 0.0);
+    let rel = (frags - steps).abs() / steps;
+    assert!(rel < 0.1, "view {frags} vs ray {steps}");
+}
+
+fn split_csv(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    for ch in line.chars() {
+        match ch {
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            c => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
