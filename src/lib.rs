@@ -35,6 +35,7 @@ pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod shaders;
+pub mod sweep;
 pub mod transfer;
 pub mod turntable;
 pub mod view_aligned;

@@ -4,6 +4,7 @@
 mod args;
 mod compare_cmd;
 mod render_cmd;
+mod sweep_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -22,6 +23,9 @@ enum Command {
     /// Render one scene with every method side by side, with error maps against the CPU
     /// reference and a metrics table (the default scene when no volume is given).
     Compare(Box<compare_cmd::CompareArgs>),
+    /// Benchmark every method x sample distance x framebuffer format: GPU time, geometry CPU
+    /// time, memory, error against the reference, fill-rate ratios; CSV, Pareto chart, report.
+    Sweep(Box<sweep_cmd::SweepArgs>),
     /// Print the GPU adapter volslice picks and what it can do.
     Info,
 }
@@ -32,6 +36,7 @@ fn main() {
     let result = match cli.command {
         Command::Render(a) => render_cmd::run(a),
         Command::Compare(a) => compare_cmd::run(*a),
+        Command::Sweep(a) => sweep_cmd::run(*a),
         Command::Info => info(),
     };
     if let Err(e) = result {
