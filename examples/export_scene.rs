@@ -200,12 +200,13 @@ fn reference(
     sample_distance: f64,
     scene_desc: &serde_json::Value,
 ) -> Result<()> {
-    let key = json!({ "scene": scene_desc, "sample_distance": sample_distance });
+    // Compared as text: serde_json does not promise that floats survive a parse bit for bit.
+    let key = json!({ "scene": scene_desc, "sample_distance": sample_distance }).to_string();
     let meta_path = dir.join("reference.json");
     let image_path = dir.join("reference.f32");
     if let Ok(text) = std::fs::read_to_string(&meta_path) {
         let old: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
-        if old.get("key") == Some(&key) && image_path.exists() {
+        if old.get("key").and_then(|k| k.as_str()) == Some(key.as_str()) && image_path.exists() {
             println!("reference: cached in {}", image_path.display());
             return Ok(());
         }

@@ -16,7 +16,9 @@ Steps (all in one run):
    (median GPU time per frame, FrameStats.timing.best()).
 4. Every image is compared with the reference (RGB premultiplied over black, linear, in
    [0, 1]): RMSE and max abs error. VTK's image comes through an 8-bit framebuffer, so its
-   error floor is about 1/255 max and 0.3/255 RMSE (uniform rounding) even when exact.
+   error floor is about 0.5/255 max and 0.3/255 RMSE (uniform rounding) even when exact.
+   VTK is listed twice: as displayed, and against the reference passed through VTK's display
+   stretch (vtk_display_model), which isolates the error of its rays.
 
 Prints a table (method, sample distance, median ms, ratio to VTK, RMSE, max error) and writes
 it to DIR/peer.csv and DIR/peer.json.
@@ -80,6 +82,40 @@ def errors(image, ref):
     return float(np.sqrt(np.mean(d * d))), float(np.max(np.abs(d)))
 
 
+def bilinear(a, xs, ys):
+    """Samples a[H, W, C] at pixel-centre index coordinates (xs = column), clamped to the edge."""
+    x0f, y0f = np.floor(xs), np.floor(ys)
+    fx, fy = (xs - x0f)[..., None], (ys - y0f)[..., None]
+    x0 = np.clip(x0f.astype(int), 0, a.shape[1] - 1)
+    y0 = np.clip(y0f.astype(int), 0, a.shape[0] - 1)
+    x1, y1 = np.clip(x0 + 1, 0, a.shape[1] - 1), np.clip(y0 + 1, 0, a.shape[0] - 1)
+    return (a[y0, x0] * (1 - fx) * (1 - fy) + a[y0, x1] * fx * (1 - fy)
+            + a[y1, x0] * (1 - fx) * fy + a[y1, x1] * fx * fy)
+
+
+def vtk_display_model(ref, origin, in_use):
+    """The reference as VTK's display step would show it, to separate VTK's ray-casting error
+    from its display error.
+
+    vtkFixedPointVolumeRayCastMapper casts one ray per pixel centre of a sub-image (origin,
+    in-use size) and vtkOpenGLRayCastImageDisplayHelper draws that sub-image as a linearly
+    filtered texture whose first and last texel CENTRES land on the quad's EDGES: the image is
+    stretched by n / (n - 1) about its centre (about half a pixel outward at each side) and
+    resampled. Applying the same mapping to the reference gives what VTK would show if its rays
+    were exact.
+    """
+    h, w = ref.shape[:2]
+    up = ref[::-1].astype(np.float64)  # VTK's bottom-up rows
+    py, px = np.mgrid[0:h, 0:w].astype(np.float64)
+    (ox, oy), (nx, ny) = origin, in_use
+    xs = ox + (px - ox + 0.5) * (nx - 1) / nx
+    ys = oy + (py - oy + 0.5) * (ny - 1) / ny
+    out = bilinear(up, xs, ys)
+    inside = (px >= ox) & (px < ox + nx) & (py >= oy) & (py < oy + ny)
+    out[~inside] = 0.0
+    return out[::-1].astype(np.float32)
+
+
 def centroid(image):
     """(x, y) centroid of brightness (mean RGB) in pixels, y down, and the total."""
     b = image[..., :3].astype(np.float64).mean(axis=2)
@@ -92,7 +128,8 @@ def centroid(image):
 
 def setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy):
     """Builds the scene for vtkFixedPointVolumeRayCastMapper and renders a warm-up frame.
-    Returns (window, time_frames() -> (wall ms, mapper ms), grab_image() -> RGBA)."""
+    Returns (window, time_frames() -> (wall ms, mapper ms), grab_image() -> RGBA,
+    display_geometry() -> (image origin, image in-use size))."""
     vol = scene["volume"]
     nx, ny, nz = vol["dims"]
     spacing = vol["spacing"]
@@ -199,7 +236,12 @@ def setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy):
         # VTK's image origin is the bottom-left corner: flip rows to volslice's top-to-bottom.
         return pix[::-1].astype(np.float32) / 255.0
 
-    return win, time_frames, grab_image
+    def display_geometry():
+        # Where the mapper's ray-cast image sits in the viewport (VTK's bottom-up pixels).
+        rc = mapper.GetRayCastImage()
+        return tuple(rc.GetImageOrigin()), tuple(rc.GetImageInUseSize())
+
+    return win, time_frames, grab_image, display_geometry
 
 
 def main():
@@ -220,6 +262,9 @@ def main():
                    help="volslice sample distances to time, comma separated")
     p.add_argument("--frames", type=int, default=10)
     p.add_argument("--threads", type=int, default=2, help="VTK ray-cast threads")
+    p.add_argument("--rounds", type=int, default=1,
+                   help="alternate VTK and volslice timing this many times; each keeps its "
+                        "smallest round median (the cores are shared)")
     p.add_argument("--volslice-bin", type=Path, default=None,
                    help="export_scene binary (default: cargo run --release --example export_scene)")
     p.add_argument("--skip-volslice", action="store_true")
@@ -239,34 +284,58 @@ def main():
     # 2. VTK
     print(f"VTK {vtk.vtkVersion.GetVTKVersion()}: vtkFixedPointVolumeRayCastMapper, "
           f"{args.threads} threads, sample distance {args.vtk_sample_distance}", flush=True)
-    win, vtk_time, vtk_grab = setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy)
+    win, vtk_time, vtk_grab, vtk_geometry = setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy)
     vtk_ms, vtk_mapper_ms = vtk_time()
     vtk_img = vtk_grab()
+    vtk_origin, vtk_in_use = vtk_geometry()
+    ref_displayed = vtk_display_model(ref, vtk_origin, vtk_in_use)
     vtk_rgba = np.ascontiguousarray(vtk_img, dtype="<f4")
     vtk_rgba.tofile(args.out / "vtk.f32")
 
-    # 3. volslice, same run
+    # 3. volslice, same run; with --rounds > 1, VTK and volslice alternate and each keeps its
+    # least disturbed round (the smallest median): the machine's cores are shared.
+    vtk_rounds = [float(np.median(vtk_ms))]
     runs = []
-    if not args.skip_volslice:
+    by_run = {}
+    for rnd in range(args.rounds if not args.skip_volslice else 0):
+        if rnd > 0:
+            more_ms, more_mapper_ms = vtk_time()
+            vtk_rounds.append(float(np.median(more_ms)))
+            vtk_ms += more_ms
+            vtk_mapper_ms += more_mapper_ms
         run_export(args, ["--no-reference", "--time-method", args.methods,
                           "--sample-distance", args.sample_distances,
                           "--frames", str(args.frames)])
         runs = json.loads((args.out / "volslice-timing.json").read_text())["runs"]
-        # VTK again after volslice: the machine is shared, so drift shows up here.
-        after_ms, after_mapper_ms = vtk_time()
-        print(f"VTK median before volslice {np.median(vtk_ms):.1f} ms, after {np.median(after_ms):.1f} ms")
-        vtk_ms += after_ms
-        vtk_mapper_ms += after_mapper_ms
+        for r in runs:
+            if r.get("available"):
+                by_run.setdefault((r["method"], r["sample_distance"]), []).append(r["median_ms"])
+    if not args.skip_volslice:
+        # VTK once more after the last volslice round, so drift shows in its rounds.
+        more_ms, more_mapper_ms = vtk_time()
+        vtk_rounds.append(float(np.median(more_ms)))
+        vtk_ms += more_ms
+        vtk_mapper_ms += more_mapper_ms
+    print("VTK round medians (ms): " + ", ".join(f"{m:.1f}" for m in vtk_rounds))
+    for r in runs:
+        if r.get("available"):
+            r["round_medians_ms"] = by_run[(r["method"], r["sample_distance"])]
+            r["median_ms"] = min(r["round_medians_ms"])
     win.Finalize()
-    vtk_median = float(np.median(vtk_ms))
+    vtk_median = min(vtk_rounds)
 
     # 4. compare
     rows = []
     rmse, mx = errors(vtk_img, ref)
     rows.append({"method": "vtk-fixedpoint", "sample_distance": args.vtk_sample_distance,
                  "median_ms": vtk_median, "ratio": 1.0, "rmse": rmse, "max_err": mx,
-                 "timing": "wall time of Render()",
+                 "timing": "wall time of Render()", "round_medians_ms": vtk_rounds,
                  "mapper_median_ms": float(np.median(vtk_mapper_ms)),
+                 "centroid": centroid(vtk_img)})
+    rmse, mx = errors(vtk_img, ref_displayed)
+    rows.append({"method": "vtk-raycast-only", "sample_distance": args.vtk_sample_distance,
+                 "median_ms": vtk_median, "ratio": 1.0, "rmse": rmse, "max_err": mx,
+                 "timing": "same frames; error vs the reference through VTK's display stretch",
                  "centroid": centroid(vtk_img)})
     missing = []
     for r in runs:
@@ -278,6 +347,7 @@ def main():
         rows.append({"method": r["method"], "sample_distance": r["sample_distance"],
                      "median_ms": r["median_ms"], "ratio": r["median_ms"] / vtk_median,
                      "rmse": rmse, "max_err": mx, "timing": r["timing"],
+                     "round_medians_ms": r.get("round_medians_ms"),
                      "centroid": centroid(img)})
     rcx, rcy, rtot = centroid(ref)
 
@@ -298,20 +368,24 @@ def main():
     print(f"VTK: wall median {vtk_median:.1f} ms, its own GetTimeToDraw median "
           f"{rows[0]['mapper_median_ms']:.1f} ms; 8-bit readback: error floor ~0.002 max, ~0.0011 RMSE")
 
-    vtk_err, vtk_max = rows[0]["rmse"], rows[0]["max_err"]
+    print("vtk-raycast-only: VTK's rays alone; its display step stretches the ray-cast image by "
+          "n/(n-1) (see vtk_display_model), which is most of vtk-fixedpoint's error")
     best = {}
-    for label, pred in (("rmse", lambda r: r["rmse"] <= vtk_err),
-                        ("rmse_and_max", lambda r: r["rmse"] <= vtk_err and r["max_err"] <= vtk_max)):
-        ok = [r for r in rows[1:] if pred(r)]
-        what = "RMSE" if label == "rmse" else "RMSE and max error"
-        if ok:
-            b = min(ok, key=lambda r: r["median_ms"])
-            best[label] = b
-            print(f"fastest volslice run at {what} <= VTK's: {b['method']} h={b['sample_distance']:g}, "
-                  f"{b['median_ms']:.1f} ms, ratio {b['ratio']:.3f}")
-        else:
-            best[label] = None
-            print(f"no volslice run reached VTK's {what}")
+    for vtk_row in rows[:2]:
+        vtk_err, vtk_max = vtk_row["rmse"], vtk_row["max_err"]
+        for what, pred in (("RMSE", lambda r: r["rmse"] <= vtk_err),
+                           ("RMSE and max error",
+                            lambda r: r["rmse"] <= vtk_err and r["max_err"] <= vtk_max)):
+            ok = [r for r in rows[2:] if pred(r)]
+            label = f"{vtk_row['method']}: {what}"
+            if ok:
+                b = min(ok, key=lambda r: r["median_ms"])
+                best[label] = b
+                print(f"fastest volslice run at {what} <= {vtk_row['method']}'s: {b['method']} "
+                      f"h={b['sample_distance']:g}, {b['median_ms']:.1f} ms, ratio {b['ratio']:.3f}")
+            else:
+                best[label] = None
+                print(f"no volslice run reached {vtk_row['method']}'s {what}")
 
     with open(args.out / "peer.csv", "w") as f:
         f.write("method,sample_distance,median_ms,ratio_to_vtk,rmse,max_err,timing\n")
@@ -321,7 +395,8 @@ def main():
     summary = {"scene": {k: scene[k] for k in ("phantom", "size", "u8", "image")},
                "reference_sample_distance": meta["sample_distance"],
                "vtk_version": vtk.vtkVersion.GetVTKVersion(), "vtk_threads": args.threads,
-               "vtk_frames_ms": vtk_ms, "rows": rows, "not_timed": missing,
+               "vtk_frames_ms": vtk_ms,
+               "vtk_display": {"origin": vtk_origin, "in_use": vtk_in_use}, "rows": rows, "not_timed": missing,
                "fastest_at_vtk_error": best, "vtk_median_ms": vtk_median,
                "load_average": os.getloadavg()}
     (args.out / "peer.json").write_text(json.dumps(summary, indent=2))
