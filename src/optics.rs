@@ -75,8 +75,8 @@ impl FrontToBack {
     #[inline]
     pub fn add(&mut self, c: [f64; 3], a: f64) {
         let w = a * (1.0 - self.alpha);
-        for i in 0..3 {
-            self.color[i] += c[i] * w;
+        for (b, ci) in self.color.iter_mut().zip(c) {
+            *b += ci * w;
         }
         self.alpha += w;
     }
@@ -101,8 +101,8 @@ impl BackToFront {
     /// Adds a segment in front of everything accumulated so far.
     #[inline]
     pub fn add(&mut self, c: [f64; 3], a: f64) {
-        for i in 0..3 {
-            self.color[i] = c[i] * a + (1.0 - a) * self.color[i];
+        for (b, ci) in self.color.iter_mut().zip(c) {
+            *b = ci * a + (1.0 - a) * *b;
         }
         self.alpha = a + (1.0 - a) * self.alpha;
     }
@@ -142,7 +142,13 @@ impl Light {
     /// (unit vector toward the eye). Two-sided: the normal is flipped toward the eye.
     /// `grad_scale` is the gradient length below which the sample counts as unshaded
     /// (see [`MIN_GRADIENT`]).
-    pub fn shade(&self, c: [f64; 3], grad: glam::DVec3, to_eye: glam::DVec3, grad_scale: f64) -> [f64; 3] {
+    pub fn shade(
+        &self,
+        c: [f64; 3],
+        grad: glam::DVec3,
+        to_eye: glam::DVec3,
+        grad_scale: f64,
+    ) -> [f64; 3] {
         let len = grad.length();
         let ndotl = if len > grad_scale {
             (grad.dot(to_eye) / len).abs()
@@ -188,16 +194,25 @@ mod tests {
 
     #[test]
     fn f32_form_tracks_f64() {
-        for &x in &[1e-12f64, 1e-8, 1e-5, 1e-4, 9e-4, 1e-3, 2e-3, 0.1, 1.0, 10.0, 100.0] {
+        for &x in &[
+            1e-12f64, 1e-8, 1e-5, 1e-4, 9e-4, 1e-3, 2e-3, 0.1, 1.0, 10.0, 100.0,
+        ] {
             let exact = segment_opacity(x, 1.0);
             let got = f64::from(segment_opacity_f32(x as f32, 1.0));
-            assert!(((got - exact) / exact).abs() < 2e-6, "x={x}: {got} vs {exact}");
+            assert!(
+                ((got - exact) / exact).abs() < 2e-6,
+                "x={x}: {got} vs {exact}"
+            );
         }
     }
 
     #[test]
     fn compositing_orders_agree() {
-        let segs = [([1.0, 0.0, 0.0], 0.3), ([0.0, 1.0, 0.0], 0.5), ([0.0, 0.0, 1.0], 0.9)];
+        let segs = [
+            ([1.0, 0.0, 0.0], 0.3),
+            ([0.0, 1.0, 0.0], 0.5),
+            ([0.0, 0.0, 1.0], 0.9),
+        ];
         let mut f = FrontToBack::default();
         for (c, a) in segs {
             f.add(c, a);

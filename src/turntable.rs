@@ -42,7 +42,7 @@ pub fn run(
     a1: f64,
     n: usize,
 ) -> Result<Turntable> {
-    if n < 2 || !(a0 < a1) {
+    if n < 2 || a0.is_nan() || a1.is_nan() || a0 >= a1 {
         return Err(Error::param(
             "angles",
             format!("need a0 < a1 and n >= 2, got {a0}..{a1}:{n}"),

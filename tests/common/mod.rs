@@ -5,17 +5,23 @@ use volslice::gpu::{ContextOptions, GpuContext};
 
 /// Prints a visible skip line. Tests that call this return early; the line is how a reader
 /// (and CI's log) tells a skip from a pass.
-pub fn skip(test: &str, why: &str) {
+pub(crate) fn skip(test: &str, why: &str) {
     println!("SKIPPED: {test}: {why}");
     eprintln!("SKIPPED: {test}: {why}");
 }
 
 /// The backends to test on: each one present on this machine, or only the one named by
 /// `WGPU_BACKEND`.
-pub fn backends() -> Vec<(&'static str, wgpu::Backends)> {
-    let all = [("vulkan", wgpu::Backends::VULKAN), ("gl", wgpu::Backends::GL)];
+pub(crate) fn backends() -> Vec<(&'static str, wgpu::Backends)> {
+    let all = [
+        ("vulkan", wgpu::Backends::VULKAN),
+        ("gl", wgpu::Backends::GL),
+    ];
     match std::env::var("WGPU_BACKEND") {
-        Ok(b) => all.into_iter().filter(|(n, _)| b.to_lowercase().contains(n)).collect(),
+        Ok(b) => all
+            .into_iter()
+            .filter(|(n, _)| b.to_lowercase().contains(n))
+            .collect(),
         Err(_) => all.to_vec(),
     }
 }
@@ -23,7 +29,7 @@ pub fn backends() -> Vec<(&'static str, wgpu::Backends)> {
 /// A context on one backend with validation on, or `None` (after a visible skip line) when the
 /// backend has no adapter here. Set `VOLSLICE_REQUIRE_BACKENDS=vulkan,gl` to turn a missing
 /// backend into a failure (CI does).
-pub fn context(test: &str, name: &str, backends: wgpu::Backends) -> Option<GpuContext> {
+pub(crate) fn context(test: &str, name: &str, backends: wgpu::Backends) -> Option<GpuContext> {
     let opts = ContextOptions {
         backends: Some(backends),
         adapter_name: None,
@@ -43,7 +49,7 @@ pub fn context(test: &str, name: &str, backends: wgpu::Backends) -> Option<GpuCo
 }
 
 /// Every available context, one per backend (skips are printed for the missing ones).
-pub fn contexts(test: &str) -> Vec<(&'static str, GpuContext)> {
+pub(crate) fn contexts(test: &str) -> Vec<(&'static str, GpuContext)> {
     backends()
         .into_iter()
         .filter_map(|(n, b)| context(test, n, b).map(|c| (n, c)))
@@ -51,7 +57,7 @@ pub fn contexts(test: &str) -> Vec<(&'static str, GpuContext)> {
 }
 
 /// `../shared/data/<name>` relative to the crate, if present.
-pub fn shared_data(name: &str) -> Option<std::path::PathBuf> {
+pub(crate) fn shared_data(name: &str) -> Option<std::path::PathBuf> {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../shared/data")
         .join(name);

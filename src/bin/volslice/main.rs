@@ -5,6 +5,8 @@ mod args;
 mod compare_cmd;
 mod render_cmd;
 mod sweep_cmd;
+#[cfg(feature = "viewer")]
+mod view_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -19,13 +21,16 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Render one scene with one method into a PNG or EXR.
-    Render(render_cmd::RenderArgs),
+    Render(Box<render_cmd::RenderArgs>),
     /// Render one scene with every method side by side, with error maps against the CPU
     /// reference and a metrics table (the default scene when no volume is given).
     Compare(Box<compare_cmd::CompareArgs>),
     /// Benchmark every method x sample distance x framebuffer format: GPU time, geometry CPU
     /// time, memory, error against the reference, fill-rate ratios; CSV, Pareto chart, report.
     Sweep(Box<sweep_cmd::SweepArgs>),
+    /// Open the interactive viewer (trackball, method switching, transfer-function editor).
+    #[cfg(feature = "viewer")]
+    View(Box<view_cmd::ViewArgs>),
     /// Print the GPU adapter volslice picks and what it can do.
     Info,
 }
@@ -34,9 +39,11 @@ fn main() {
     env_logger_init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Render(a) => render_cmd::run(a),
+        Command::Render(a) => render_cmd::run(*a),
         Command::Compare(a) => compare_cmd::run(*a),
         Command::Sweep(a) => sweep_cmd::run(*a),
+        #[cfg(feature = "viewer")]
+        Command::View(a) => view_cmd::run(*a),
         Command::Info => info(),
     };
     if let Err(e) = result {
