@@ -85,6 +85,9 @@ pub enum Error {
     /// Encoding or decoding an image failed.
     #[error("image error: {0}")]
     Image(#[from] image::ImageError),
+    /// The window system failed (the interactive viewer: no display, no surface).
+    #[error("window system error: {0}")]
+    Window(String),
     /// JSON could not be parsed.
     #[error("JSON error in {path}: {source}", path = .path.display())]
     Json {

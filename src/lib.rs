@@ -39,6 +39,8 @@ pub mod sweep;
 pub mod transfer;
 pub mod turntable;
 pub mod view_aligned;
+#[cfg(feature = "viewer")]
+pub mod viewer;
 pub mod volume;
 
 pub use camera::{Camera, CameraFrame, Projection, Ray};

@@ -133,6 +133,28 @@ impl GpuContext {
         })
     }
 
+    /// Wraps a device the caller created, e.g. one compatible with a window surface (the
+    /// interactive viewer). Request [`OPTIONAL_FEATURES`] the adapter has and its limits, as
+    /// [`GpuContext::new`] does, or renderers will refuse what needs them.
+    pub fn from_parts(
+        instance: wgpu::Instance,
+        adapter: wgpu::Adapter,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> GpuContext {
+        let info = adapter.get_info();
+        device.on_uncaptured_error(Arc::new(|e| log::error!("uncaptured wgpu error: {e}")));
+        GpuContext {
+            inner: Arc::new(Inner {
+                _instance: instance,
+                adapter,
+                device,
+                queue,
+                info,
+            }),
+        }
+    }
+
     /// The device.
     pub fn device(&self) -> &wgpu::Device {
         &self.inner.device

@@ -1,0 +1,63 @@
+//! `volslice view`: the interactive viewer (cargo feature `viewer`).
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use clap::Args;
+use volslice::viewer::{self, Settings, ViewerOptions, VIEWER_METHODS};
+use volslice::Method;
+
+use crate::args::{parse_format, parse_size, SceneArgs};
+
+/// Arguments of `volslice view`.
+#[derive(Args, Debug)]
+pub(crate) struct ViewArgs {
+    /// A volume file to open (.nrrd, .nhdr, .nii, .nii.gz); the same as --volume.
+    #[arg(conflicts_with_all = ["volume", "phantom"])]
+    pub(crate) file: Option<PathBuf>,
+    #[command(flatten)]
+    pub(crate) scene: SceneArgs,
+    /// Starting method: raycast, axis or view.
+    #[arg(long, default_value = "raycast")]
+    pub(crate) method: String,
+    /// Framebuffer format: rgba8unorm, rgba16float, rgba32float (needs FLOAT32_BLENDABLE).
+    #[arg(long, default_value = "rgba16float")]
+    pub(crate) format: String,
+    /// Window size WxH in pixels.
+    #[arg(long, default_value = "1024x640")]
+    pub(crate) size: String,
+    /// Self-test: drag the volume, switch the method, write a screenshot of the window to
+    /// this PNG and exit (0 when the drag rotated and the switch took).
+    #[arg(long)]
+    pub(crate) autotest: Option<PathBuf>,
+}
+
+pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
+    if let Some(f) = a.file.take() {
+        a.scene.volume = Some(f);
+    }
+    let method: Method = a.method.parse()?;
+    if !VIEWER_METHODS.contains(&method) {
+        bail!(
+            "--method {}: the viewer offers raycast, axis and view",
+            a.method
+        );
+    }
+    let (w, h) = parse_size(&a.size)?;
+    let scene = a.scene.scene()?;
+    eprintln!("volslice view: {}", SceneArgs::describe(&scene));
+    let mut options = ViewerOptions::new(scene);
+    options.settings = Settings {
+        method,
+        format: parse_format(&a.format)?,
+        shading: a.scene.shading,
+        ..Settings::default()
+    };
+    options.size = (w, h);
+    if let Some(p) = a.scene.volume.as_ref() {
+        options.title = format!("volslice view - {}", p.display());
+    }
+    options.autotest = a.autotest;
+    viewer::run(options)?;
+    Ok(())
+}

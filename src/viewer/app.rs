@@ -1,0 +1,961 @@
+//! The window: winit events, the wgpu surface, egui, screenshots and the scripted self-test.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use winit::application::ApplicationHandler;
+use winit::dpi::PhysicalSize;
+use winit::event::WindowEvent;
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::window::{Window, WindowId};
+
+use crate::error::{Error, Result};
+use crate::gpu::{GpuContext, TargetFormat, OPTIONAL_FEATURES};
+use crate::render::Method;
+use crate::scene::Scene;
+
+use super::controls::{FrameTimes, Histogram, Orbit, Settings, VIEWER_METHODS};
+use super::tf_editor::TfEditor;
+use super::volume_view::VolumeView;
+use super::ViewerOptions;
+
+fn win_err(e: impl std::fmt::Display) -> Error {
+    Error::Window(e.to_string())
+}
+
+/// Runs the viewer until its window closes (or the self-test finishes).
+pub(super) fn run(options: ViewerOptions) -> Result<()> {
+    let event_loop = EventLoop::new().map_err(win_err)?;
+    event_loop.set_control_flow(ControlFlow::Wait);
+    let mut app = App {
+        options: Some(options),
+        running: None,
+        result: Ok(()),
+    };
+    event_loop.run_app(&mut app).map_err(win_err)?;
+    app.result
+}
+
+struct App {
+    options: Option<ViewerOptions>,
+    running: Option<Running>,
+    result: Result<()>,
+}
+
+/// What the UI asks for; input handlers and the self-test both go through these.
+#[derive(Clone, Debug)]
+enum Action {
+    SetMethod(Method),
+    Screenshot(Option<PathBuf>),
+    Open(PathBuf),
+}
+
+struct Running {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    copy_to_surface: bool,
+    ctx: GpuContext,
+    frame: wgpu::Texture,
+    egui_ctx: egui::Context,
+    egui_state: egui_winit::State,
+    egui_renderer: egui_wgpu::Renderer,
+    volume_tex: Option<egui::TextureId>,
+    view: VolumeView,
+    scene: Scene,
+    base_camera: crate::camera::Camera,
+    orbit: Orbit,
+    settings: Settings,
+    applied: Settings,
+    histogram: Histogram,
+    tf_editor: TfEditor,
+    times: FrameTimes,
+    /// Volume image size in physical pixels, as the last layout left it.
+    view_size: (u32, u32),
+    /// Centre of the volume image in points (for the self-test's pointer).
+    view_center: egui::Pos2,
+    interacting: bool,
+    was_interacting: bool,
+    continuous: bool,
+    actions: Vec<Action>,
+    status: String,
+    last_sample_distance: f64,
+    screenshots: u32,
+    autotest: Option<Autotest>,
+    repaint_at: Option<Instant>,
+}
+
+struct Autotest {
+    out: PathBuf,
+    frame: u32,
+    start_azimuth: f64,
+    start_method: Method,
+    switched_to: Option<Method>,
+    started: Instant,
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        let Some(options) = self.options.take() else {
+            return;
+        };
+        match Running::new(event_loop, options) {
+            Ok(r) => {
+                r.window.request_redraw();
+                self.running = Some(r);
+            }
+            Err(e) => {
+                self.result = Err(e);
+                event_loop.exit();
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(r) = self.running.as_mut() else {
+            return;
+        };
+        let response = r.egui_state.on_window_event(&r.window, &event);
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) => {
+                r.resize(size);
+                r.window.request_redraw();
+            }
+            WindowEvent::RedrawRequested => match r.redraw() {
+                Ok(Some(done)) => {
+                    self.result = done;
+                    event_loop.exit();
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    if r.autotest.is_some() {
+                        self.result = Err(e);
+                        event_loop.exit();
+                    } else {
+                        r.status = format!("error: {e}");
+                        log::error!("viewer: {e}");
+                    }
+                }
+            },
+            _ => {
+                if response.repaint {
+                    r.window.request_redraw();
+                }
+            }
+        }
+    }
+
+    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        let Some(r) = self.running.as_mut() else {
+            return;
+        };
+        if r.autotest.is_some() || r.continuous {
+            r.window.request_redraw();
+            return;
+        }
+        match r.repaint_at {
+            Some(t) if t <= Instant::now() => {
+                r.repaint_at = None;
+                r.window.request_redraw();
+            }
+            Some(t) => event_loop.set_control_flow(ControlFlow::WaitUntil(t)),
+            None => event_loop.set_control_flow(ControlFlow::Wait),
+        }
+    }
+}
+
+fn install_fonts(ctx: &egui::Context) {
+    let mut fonts = egui::FontDefinitions::empty();
+    fonts.font_data.insert(
+        "Ubuntu-Light".into(),
+        Arc::new(egui::FontData::from_static(
+            epaint_default_fonts::UBUNTU_LIGHT,
+        )),
+    );
+    fonts.font_data.insert(
+        "Hack".into(),
+        Arc::new(egui::FontData::from_static(
+            epaint_default_fonts::HACK_REGULAR,
+        )),
+    );
+    fonts.families.insert(
+        egui::FontFamily::Proportional,
+        vec!["Ubuntu-Light".into(), "Hack".into()],
+    );
+    fonts.families.insert(
+        egui::FontFamily::Monospace,
+        vec!["Hack".into(), "Ubuntu-Light".into()],
+    );
+    ctx.set_fonts(fonts);
+}
+
+fn create_frame_texture(ctx: &GpuContext, config: &wgpu::SurfaceConfiguration) -> wgpu::Texture {
+    ctx.device().create_texture(&wgpu::TextureDescriptor {
+        label: Some("volslice viewer frame"),
+        size: wgpu::Extent3d {
+            width: config.width,
+            height: config.height,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: config.format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    })
+}
+
+impl Running {
+    fn new(event_loop: &ActiveEventLoop, options: ViewerOptions) -> Result<Running> {
+        let (w, h) = options.size;
+        let attrs = Window::default_attributes()
+            .with_title(options.title.clone())
+            .with_inner_size(PhysicalSize::new(w.max(64), h.max(64)));
+        let window = Arc::new(event_loop.create_window(attrs).map_err(win_err)?);
+
+        let mut desc =
+            wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(window.clone()));
+        if options.validation.unwrap_or(cfg!(debug_assertions)) {
+            desc.flags |= wgpu::InstanceFlags::VALIDATION;
+        }
+        let instance = wgpu::Instance::new(desc);
+        let surface = instance
+            .create_surface(window.clone())
+            .map_err(|e| win_err(format!("cannot create a surface for the window: {e}")))?;
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            compatible_surface: Some(&surface),
+            ..Default::default()
+        }))
+        .map_err(|e| Error::NoAdapter(format!("none can present to the window: {e}")))?;
+        let (device, queue) =
+            pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+                label: Some("volslice viewer"),
+                required_features: adapter.features() & OPTIONAL_FEATURES,
+                required_limits: adapter.limits(),
+                ..Default::default()
+            }))?;
+        let caps = surface.get_capabilities(&adapter);
+        let ctx = GpuContext::from_parts(instance, adapter, device, queue);
+        log::info!("viewer: {}", ctx.describe());
+        // A non-sRGB surface: egui blends in gamma space, as it is designed to.
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| !f.is_srgb())
+            .or_else(|| caps.formats.first().copied())
+            .ok_or_else(|| win_err("the surface offers no format"))?;
+        let copy_to_surface = caps.usages.contains(wgpu::TextureUsages::COPY_DST);
+        let size = window.inner_size();
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | if copy_to_surface {
+                    wgpu::TextureUsages::COPY_DST
+                } else {
+                    wgpu::TextureUsages::empty()
+                },
+            format,
+            width: size.width.max(1),
+            height: size.height.max(1),
+            present_mode: wgpu::PresentMode::AutoVsync,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: caps
+                .alpha_modes
+                .first()
+                .copied()
+                .unwrap_or(wgpu::CompositeAlphaMode::Auto),
+            view_formats: vec![],
+            color_space: wgpu::SurfaceColorSpace::Auto,
+        };
+        ctx.scoped("configuring the window surface", || {
+            surface.configure(ctx.device(), &config);
+            Ok(())
+        })?;
+        let frame = create_frame_texture(&ctx, &config);
+
+        let egui_ctx = egui::Context::default();
+        install_fonts(&egui_ctx);
+        let egui_state = egui_winit::State::new(
+            egui_ctx.clone(),
+            egui::ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            None,
+            Some(ctx.limits().max_texture_dimension_2d as usize),
+        );
+        let egui_renderer =
+            egui_wgpu::Renderer::new(ctx.device(), format, egui_wgpu::RendererOptions::default());
+
+        let mut settings = options.settings;
+        if settings.format.check(&ctx).is_err() {
+            log::warn!(
+                "viewer: {} is not blendable here; using rgba16float",
+                settings.format.name()
+            );
+            settings.format = TargetFormat::Rgba16Float;
+        }
+        settings.validate()?;
+        let view = VolumeView::new(&ctx)?;
+        let scene = options.scene;
+        let histogram = Histogram::of(scene.volume(), 128);
+        let base_camera = scene.camera;
+        let orbit = Orbit::from_camera(&base_camera);
+        let autotest = options.autotest.map(|out| Autotest {
+            out,
+            frame: 0,
+            start_azimuth: orbit.azimuth_deg,
+            start_method: settings.method,
+            switched_to: None,
+            started: Instant::now(),
+        });
+        Ok(Running {
+            window,
+            surface,
+            config,
+            copy_to_surface,
+            ctx,
+            frame,
+            egui_ctx,
+            egui_state,
+            egui_renderer,
+            volume_tex: None,
+            view,
+            scene,
+            base_camera,
+            orbit,
+            settings,
+            applied: settings,
+            histogram,
+            tf_editor: TfEditor::default(),
+            times: FrameTimes::new(120),
+            view_size: (size.width.max(1), size.height.max(1)),
+            view_center: egui::Pos2::new(size.width as f32 * 0.6, size.height as f32 * 0.5),
+            interacting: false,
+            was_interacting: false,
+            continuous: false,
+            actions: Vec::new(),
+            status: String::new(),
+            last_sample_distance: f64::NAN,
+            screenshots: 0,
+            autotest,
+            repaint_at: None,
+        })
+    }
+
+    fn resize(&mut self, size: PhysicalSize<u32>) {
+        if size.width == 0 || size.height == 0 {
+            return;
+        }
+        self.config.width = size.width;
+        self.config.height = size.height;
+        self.surface.configure(self.ctx.device(), &self.config);
+        self.frame = create_frame_texture(&self.ctx, &self.config);
+    }
+
+    /// One frame. `Some(result)` ends the viewer (the self-test finished).
+    fn redraw(&mut self) -> Result<Option<Result<()>>> {
+        let start = Instant::now();
+        let mut raw = self.egui_state.take_egui_input(&self.window);
+        self.drive_autotest(&mut raw);
+        let ppp = self.window.scale_factor() as f32;
+        let egui_ctx = self.egui_ctx.clone();
+        let full = egui_ctx.run_ui(raw, |ui| self.ui(ui, ppp));
+        self.egui_state
+            .handle_platform_output(&self.window, full.platform_output);
+        let mut screenshot = None;
+        for a in std::mem::take(&mut self.actions) {
+            match a {
+                Action::SetMethod(m) => self.set_method(m),
+                Action::Screenshot(path) => screenshot = Some(path),
+                Action::Open(path) => self.open(&path),
+            }
+        }
+        self.settings.apply_to_scene(&mut self.scene);
+        if self.settings != self.applied {
+            self.times.clear();
+            self.applied = self.settings;
+        }
+        let (vw, vh) = self.view_size;
+        self.scene.camera = self.orbit.camera(
+            &self.base_camera,
+            self.scene.volume().bounding_radius(),
+            vw,
+            vh,
+        );
+
+        let device = self.ctx.device().clone();
+        let queue = self.ctx.queue().clone();
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("volslice viewer frame"),
+        });
+        match self.view.encode(
+            &self.scene,
+            &self.settings,
+            vw,
+            vh,
+            self.interacting,
+            &mut encoder,
+        ) {
+            Ok(vf) => {
+                self.last_sample_distance = vf.sample_distance;
+                if let Some(display) = self.view.display_view() {
+                    match self.volume_tex {
+                        None => {
+                            self.volume_tex = Some(self.egui_renderer.register_native_texture(
+                                &device,
+                                display,
+                                wgpu::FilterMode::Nearest,
+                            ));
+                            self.window.request_redraw();
+                        }
+                        Some(id) if vf.new_texture => {
+                            self.egui_renderer.update_egui_texture_from_wgpu_texture(
+                                &device,
+                                display,
+                                wgpu::FilterMode::Nearest,
+                                id,
+                            );
+                        }
+                        Some(_) => {}
+                    }
+                }
+            }
+            Err(e) => {
+                // A bad setting (e.g. a format the device cannot blend) must not kill the
+                // window: fall back to what worked and say why.
+                self.status = format!("error: {e}");
+                log::warn!("viewer: {e}");
+                if self.autotest.is_some() {
+                    return Err(e);
+                }
+                self.settings = Settings {
+                    format: TargetFormat::Rgba16Float,
+                    ..self.settings
+                };
+            }
+        }
+
+        let prims = self.egui_ctx.tessellate(full.shapes, full.pixels_per_point);
+        for (id, deltas) in &full.textures_delta.set {
+            for delta in deltas {
+                self.egui_renderer
+                    .update_texture(&device, &queue, *id, delta);
+            }
+        }
+        let screen = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [self.config.width, self.config.height],
+            pixels_per_point: full.pixels_per_point,
+        };
+        let extra =
+            self.egui_renderer
+                .update_buffers(&device, &queue, &mut encoder, &prims, &screen);
+        let frame_view = self.frame.create_view(&Default::default());
+        self.paint_egui(&mut encoder, &frame_view, &prims, &screen);
+
+        let surface_tex = match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => Some(t),
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                self.resize(self.window.inner_size());
+                self.window.request_redraw();
+                None
+            }
+            _ => None,
+        };
+        if let Some(t) = &surface_tex {
+            if self.copy_to_surface {
+                encoder.copy_texture_to_texture(
+                    self.frame.as_image_copy(),
+                    t.texture.as_image_copy(),
+                    wgpu::Extent3d {
+                        width: self.config.width.min(t.texture.width()),
+                        height: self.config.height.min(t.texture.height()),
+                        depth_or_array_layers: 1,
+                    },
+                );
+            } else {
+                let v = t.texture.create_view(&Default::default());
+                self.paint_egui(&mut encoder, &v, &prims, &screen);
+            }
+        }
+        self.ctx.scoped("submitting the viewer frame", || {
+            queue.submit(extra.into_iter().chain([encoder.finish()]));
+            Ok(())
+        })?;
+        if let Some(t) = surface_tex {
+            self.window.pre_present_notify();
+            queue.present(t);
+        }
+        // Wait so the readout measures the GPU's work, not just its queueing.
+        self.ctx.wait()?;
+        for id in &full.textures_delta.free {
+            self.egui_renderer.free_texture(id);
+        }
+        self.times.push(start.elapsed());
+
+        if let Some(path) = screenshot {
+            let path = path.unwrap_or_else(|| {
+                self.screenshots += 1;
+                PathBuf::from(format!("volslice-screenshot-{:03}.png", self.screenshots))
+            });
+            match self.save_screenshot(&path) {
+                Ok(()) => self.status = format!("wrote {}", path.display()),
+                Err(e) => {
+                    self.status = format!("screenshot failed: {e}");
+                    if self.autotest.is_some() {
+                        return Err(e);
+                    }
+                }
+            }
+            if let Some(t) = &self.autotest {
+                return Ok(Some(self.finish_autotest(t, &path)));
+            }
+        }
+
+        // Refine once the camera stops: one more frame at full quality.
+        if self.was_interacting && !self.interacting {
+            self.window.request_redraw();
+        }
+        self.was_interacting = self.interacting;
+        let delay = full
+            .viewport_output
+            .get(&egui::ViewportId::ROOT)
+            .map_or(Duration::MAX, |v| v.repaint_delay);
+        if delay.is_zero() {
+            self.window.request_redraw();
+        } else if delay < Duration::from_secs(3600) {
+            self.repaint_at = Some(Instant::now() + delay);
+        }
+        Ok(None)
+    }
+
+    fn paint_egui(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        prims: &[egui::ClippedPrimitive],
+        screen: &egui_wgpu::ScreenDescriptor,
+    ) {
+        let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("volslice viewer egui"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color {
+                        r: 0.1,
+                        g: 0.1,
+                        b: 0.1,
+                        a: 1.0,
+                    }),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        self.egui_renderer
+            .render(&mut pass.forget_lifetime(), prims, screen);
+    }
+
+    fn set_method(&mut self, m: Method) {
+        if VIEWER_METHODS.contains(&m) {
+            self.settings.method = m;
+        }
+    }
+
+    fn open(&mut self, path: &Path) {
+        match crate::io::read_volume(path) {
+            Ok(v) => {
+                let tf = crate::transfer::presets::for_volume(&v);
+                self.histogram = Histogram::of(&v, 128);
+                let camera = self.scene.camera;
+                let light = self.scene.light();
+                self.scene = Scene::new(Arc::new(v), tf)
+                    .with_camera(camera)
+                    .with_light(light);
+                self.orbit.target = glam::DVec3::ZERO;
+                self.orbit.zoom = 1.0;
+                self.status = format!("opened {}", path.display());
+                self.window
+                    .set_title(&format!("volslice view - {}", path.display()));
+            }
+            Err(e) => self.status = format!("cannot open {}: {e}", path.display()),
+        }
+    }
+
+    /// Reads the frame texture (UI included) back and writes it as PNG.
+    fn save_screenshot(&self, path: &Path) -> Result<()> {
+        let (w, h) = (self.config.width, self.config.height);
+        let bgra = matches!(
+            self.config.format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        );
+        let rgba = matches!(
+            self.config.format,
+            wgpu::TextureFormat::Rgba8Unorm | wgpu::TextureFormat::Rgba8UnormSrgb
+        );
+        if !(bgra || rgba) {
+            return Err(Error::param(
+                "screenshot",
+                format!(
+                    "surface format {:?} is not 8-bit RGBA/BGRA",
+                    self.config.format
+                ),
+            ));
+        }
+        let padded = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let device = self.ctx.device();
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("volslice screenshot"),
+            size: u64::from(padded) * u64::from(h),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        self.ctx.scoped("reading back the screenshot", || {
+            let mut enc = device.create_command_encoder(&Default::default());
+            enc.copy_texture_to_buffer(
+                self.frame.as_image_copy(),
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &buffer,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(padded),
+                        rows_per_image: Some(h),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+            );
+            self.ctx.queue().submit([enc.finish()]);
+            Ok(())
+        })?;
+        let slice = buffer.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.ctx.wait()?;
+        rx.recv()
+            .map_err(|e| Error::Readback(e.to_string()))?
+            .map_err(|e| Error::Readback(e.to_string()))?;
+        let mut out = Vec::with_capacity((w * h * 4) as usize);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Readback(e.to_string()))?;
+            for row in data.chunks(padded as usize).take(h as usize) {
+                for px in row[..(w * 4) as usize].chunks_exact(4) {
+                    if bgra {
+                        out.extend_from_slice(&[px[2], px[1], px[0], 255]);
+                    } else {
+                        out.extend_from_slice(&[px[0], px[1], px[2], 255]);
+                    }
+                }
+            }
+        }
+        buffer.unmap();
+        let img = image::RgbaImage::from_raw(w, h, out)
+            .ok_or_else(|| Error::Readback("screenshot size mismatch".into()))?;
+        img.save(path).map_err(Error::from)
+    }
+
+    /// The self-test: after startup, a pointer drag on the volume (through egui's input, the
+    /// same path as the mouse), a method switch (the same action as the method box), a few
+    /// frames, then a screenshot and exit.
+    fn drive_autotest(&mut self, raw: &mut egui::RawInput) {
+        let center = self.view_center;
+        let Some(t) = self.autotest.as_mut() else {
+            return;
+        };
+        t.frame += 1;
+        let f = t.frame;
+        let ev = &mut raw.events;
+        let drag = |k: f32| center + egui::vec2(12.0 * k, 4.0 * k);
+        match f {
+            4 => ev.push(egui::Event::PointerMoved(center)),
+            5 => ev.push(egui::Event::PointerButton {
+                pos: center,
+                button: egui::PointerButton::Primary,
+                pressed: true,
+                modifiers: egui::Modifiers::NONE,
+            }),
+            6..=10 => ev.push(egui::Event::PointerMoved(drag((f - 5) as f32))),
+            11 => ev.push(egui::Event::PointerButton {
+                pos: drag(5.0),
+                button: egui::PointerButton::Primary,
+                pressed: false,
+                modifiers: egui::Modifiers::NONE,
+            }),
+            13 => {
+                let i = VIEWER_METHODS
+                    .iter()
+                    .position(|&m| m == t.start_method)
+                    .unwrap_or(0);
+                let next = VIEWER_METHODS[(i + 2) % VIEWER_METHODS.len()];
+                t.switched_to = Some(next);
+                self.actions.push(Action::SetMethod(next));
+            }
+            18 => self.actions.push(Action::Screenshot(Some(t.out.clone()))),
+            _ => {}
+        }
+    }
+
+    fn finish_autotest(&self, t: &Autotest, path: &Path) -> Result<()> {
+        let rotated = (self.orbit.azimuth_deg - t.start_azimuth).abs() > 1.0;
+        let switched = t.switched_to == Some(self.settings.method)
+            && self.view.method() == Some(self.settings.method);
+        println!(
+            "autotest: {:?} {}: azimuth {:.1} -> {:.1}, elevation {:.1}, method {} -> {}, {} frames \
+             in {:.2} s, median frame {:.1} ms, wrote {} ({}x{})",
+            self.ctx.info().backend,
+            self.ctx.info().name,
+            t.start_azimuth,
+            self.orbit.azimuth_deg,
+            self.orbit.elevation_deg,
+            t.start_method.name(),
+            self.settings.method.name(),
+            t.frame,
+            t.started.elapsed().as_secs_f64(),
+            self.times.median().unwrap_or_default().as_secs_f64() * 1e3,
+            path.display(),
+            self.config.width,
+            self.config.height,
+        );
+        if !rotated {
+            return Err(Error::param(
+                "autotest",
+                "the drag did not rotate the camera",
+            ));
+        }
+        if !switched {
+            return Err(Error::param("autotest", "the method switch did not take"));
+        }
+        Ok(())
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, ppp: f32) {
+        if ui.input(|i| i.key_pressed(egui::Key::F12))
+            || (!ui.ctx().egui_wants_keyboard_input() && ui.input(|i| i.key_pressed(egui::Key::P)))
+        {
+            self.actions.push(Action::Screenshot(None));
+        }
+        let dropped: Vec<PathBuf> = ui.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_path_buf())
+                .collect()
+        });
+        if let Some(p) = dropped.into_iter().next() {
+            self.actions.push(Action::Open(p));
+        }
+        egui::Panel::left("volslice controls")
+            .resizable(false)
+            .exact_size(270.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
+            });
+        egui::CentralPanel::no_frame().show(ui, |ui| self.volume_ui(ui, ppp));
+    }
+
+    fn controls(&mut self, ui: &mut egui::Ui) {
+        ui.heading("volslice");
+        self.readout(ui);
+        ui.separator();
+        let mut method = self.settings.method;
+        egui::ComboBox::from_label("method")
+            .selected_text(method_label(method))
+            .show_ui(ui, |ui| {
+                for m in VIEWER_METHODS {
+                    ui.selectable_value(&mut method, m, method_label(m));
+                }
+            });
+        if method != self.settings.method {
+            self.actions.push(Action::SetMethod(method));
+        }
+        let mut fmt = self.settings.format;
+        egui::ComboBox::from_label("framebuffer")
+            .selected_text(fmt.name())
+            .show_ui(ui, |ui| {
+                for f in TargetFormat::ALL {
+                    let ok = f.check(&self.ctx).is_ok();
+                    ui.add_enabled_ui(ok, |ui| {
+                        ui.selectable_value(&mut fmt, f, f.name());
+                    });
+                }
+            });
+        self.settings.format = fmt;
+        ui.add(
+            egui::Slider::new(&mut self.settings.sample_distance_voxels, 0.1..=4.0)
+                .logarithmic(true)
+                .text("sample distance (voxels)"),
+        );
+        ui.add(
+            egui::Slider::new(&mut self.settings.interaction_factor, 1.0..=8.0)
+                .text("while moving: distance x"),
+        );
+        let s = &mut self.settings;
+        let slicer = matches!(s.method, Method::AxisAligned | Method::ViewAligned);
+        ui.add_enabled(
+            s.method == Method::AxisAligned,
+            egui::Checkbox::new(&mut s.interpolation, "two-slice interpolation"),
+        );
+        ui.add_enabled(
+            slicer,
+            egui::Checkbox::new(&mut s.opacity_correction, "opacity correction"),
+        );
+        ui.checkbox(&mut s.shading, "shading (headlight)");
+        ui.add_enabled(
+            s.method == Method::Raycast,
+            egui::Checkbox::new(&mut s.early_termination, "early ray termination"),
+        );
+        ui.add_enabled(
+            s.method == Method::Raycast,
+            egui::Checkbox::new(&mut s.empty_space_skipping, "empty-space skipping"),
+        );
+        ui.checkbox(&mut self.continuous, "render continuously");
+        ui.horizontal(|ui| {
+            if ui.button("reset view").clicked() {
+                self.orbit = Orbit::from_camera(&self.base_camera);
+            }
+            if ui.button("screenshot (F12)").clicked() {
+                self.actions.push(Action::Screenshot(None));
+            }
+        });
+        ui.separator();
+        ui.label("transfer function");
+        if let Some(tf) = self
+            .tf_editor
+            .ui(ui, self.scene.transfer_function(), &self.histogram)
+        {
+            self.scene.set_transfer_function(tf);
+        }
+        ui.separator();
+        let v = self.scene.volume();
+        let d = v.dims();
+        let (lo, hi) = v.value_range();
+        ui.label(format!(
+            "{}x{}x{} voxels, values {lo:.4}..{hi:.4}",
+            d[0], d[1], d[2]
+        ));
+        ui.label(format!(
+            "sample distance {:.4} world units{}",
+            self.last_sample_distance,
+            if self.interacting { " (moving)" } else { "" }
+        ));
+        ui.label(
+            "drag: rotate; right/middle or shift drag: pan; wheel: zoom; drop a file to open it",
+        );
+        ui.label("The CPU reference is not offered: it takes seconds per frame.");
+        if !self.status.is_empty() {
+            ui.colored_label(egui::Color32::LIGHT_YELLOW, &self.status);
+        }
+    }
+
+    /// stats.js-style readout: the last frames as bars, the last frame and their median.
+    fn readout(&self, ui: &mut egui::Ui) {
+        let last = self.times.last().unwrap_or_default().as_secs_f64() * 1e3;
+        let median = self.times.median().unwrap_or_default().as_secs_f64() * 1e3;
+        ui.monospace(format!(
+            "{last:6.1} ms  median {median:6.1} ms ({} frames)",
+            self.times.len()
+        ));
+        let (resp, painter) =
+            ui.allocate_painter(egui::vec2(ui.available_width(), 40.0), egui::Sense::hover());
+        let r = resp.rect;
+        painter.rect_filled(r, 0.0, egui::Color32::from_rgb(0, 0, 34));
+        let scale = self
+            .times
+            .iter()
+            .max()
+            .unwrap_or_default()
+            .as_secs_f64()
+            .max(1e-3);
+        let n = 120.0;
+        let bw = r.width() / n;
+        let offset = n as usize - self.times.len();
+        for (i, t) in self.times.iter().enumerate() {
+            let x = r.min.x + (offset + i) as f32 * bw;
+            let hgt = (t.as_secs_f64() / scale) as f32 * r.height();
+            painter.rect_filled(
+                egui::Rect::from_min_max(egui::pos2(x, r.max.y - hgt), egui::pos2(x + bw, r.max.y)),
+                0.0,
+                egui::Color32::from_rgb(0, 255, 255),
+            );
+        }
+        let my = r.max.y - (median / 1e3 / scale) as f32 * r.height();
+        painter.line_segment(
+            [egui::pos2(r.min.x, my), egui::pos2(r.max.x, my)],
+            egui::Stroke::new(1.0, egui::Color32::YELLOW),
+        );
+    }
+
+    fn volume_ui(&mut self, ui: &mut egui::Ui, ppp: f32) {
+        let rect = ui.available_rect_before_wrap();
+        let px = (
+            ((rect.width() * ppp).round() as u32).max(1),
+            ((rect.height() * ppp).round() as u32).max(1),
+        );
+        if px != self.view_size {
+            self.view_size = px;
+            ui.ctx().request_repaint();
+        }
+        self.view_center = rect.center();
+        let resp = match self.volume_tex {
+            Some(id) => ui.put(
+                rect,
+                egui::Image::new((id, rect.size())).sense(egui::Sense::click_and_drag()),
+            ),
+            None => {
+                ui.ctx().request_repaint();
+                ui.allocate_rect(rect, egui::Sense::click_and_drag())
+            }
+        };
+        let shift = ui.input(|i| i.modifiers.shift);
+        let delta = resp.drag_delta() * ppp;
+        let mut moving = false;
+        if resp.dragged_by(egui::PointerButton::Primary) && !shift {
+            self.orbit.rotate(f64::from(delta.x), f64::from(delta.y));
+            moving = true;
+        } else if resp.dragged() {
+            let (w, h) = self.view_size;
+            self.orbit.pan(
+                &self.scene.camera,
+                self.scene.volume().bounding_radius(),
+                w,
+                h,
+                f64::from(delta.x),
+                f64::from(delta.y),
+            );
+            moving = true;
+        }
+        if resp.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                self.orbit.zoom_by(f64::from(scroll) / 50.0);
+                moving = true;
+            }
+        }
+        self.interacting = moving || resp.dragged();
+    }
+}
+
+fn method_label(m: Method) -> &'static str {
+    match m {
+        Method::Raycast => "ray casting (GPU)",
+        Method::AxisAligned => "axis-aligned slices",
+        Method::ViewAligned => "view-aligned slices",
+        Method::Reference => "CPU reference",
+    }
+}

@@ -1,0 +1,405 @@
+//! The viewer's state that needs no window: render settings, the orbit trackball, frame times.
+
+use std::collections::VecDeque;
+use std::time::Duration;
+
+use glam::DVec3;
+
+use crate::axis_aligned::OpacityCorrection;
+use crate::camera::{Camera, Projection};
+use crate::error::{Error, Result};
+use crate::gpu::TargetFormat;
+use crate::methods::MethodOptions;
+use crate::optics::Light;
+use crate::raycast::DEFAULT_EARLY_TERMINATION;
+use crate::render::{FrameSpec, Method};
+use crate::scene::Scene;
+
+/// The GPU methods the viewer offers; the CPU reference is far too slow to be interactive.
+pub const VIEWER_METHODS: [Method; 3] = [Method::Raycast, Method::AxisAligned, Method::ViewAligned];
+
+/// What the control panel sets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    /// The rendering method (one of [`VIEWER_METHODS`]).
+    pub method: Method,
+    /// Framebuffer format the volume is composited into.
+    pub format: TargetFormat,
+    /// Sample (ray casters) or slice (slicers) distance in units of the smallest voxel spacing.
+    pub sample_distance_voxels: f64,
+    /// Axis-aligned: two-slice interpolation between layers.
+    pub interpolation: bool,
+    /// Slicers: opacity correction for the real distance along each ray.
+    pub opacity_correction: bool,
+    /// Gradient shading with the default headlight.
+    pub shading: bool,
+    /// Ray caster: early ray termination at [`DEFAULT_EARLY_TERMINATION`].
+    pub early_termination: bool,
+    /// Ray caster: empty-space skipping.
+    pub empty_space_skipping: bool,
+    /// While the camera moves, the sample distance is multiplied by this (1: no quality drop).
+    /// Opacity correction uses the real distance, so brightness holds across the change.
+    pub interaction_factor: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            method: Method::Raycast,
+            format: TargetFormat::Rgba16Float,
+            sample_distance_voxels: 0.5,
+            interpolation: true,
+            opacity_correction: true,
+            shading: false,
+            early_termination: true,
+            empty_space_skipping: true,
+            interaction_factor: 2.0,
+        }
+    }
+}
+
+impl Settings {
+    /// Checks the values a user can set.
+    pub fn validate(&self) -> Result<()> {
+        if !VIEWER_METHODS.contains(&self.method) {
+            return Err(Error::param(
+                "method",
+                format!(
+                    "{} is not interactive; use raycast, axis or view",
+                    self.method.name()
+                ),
+            ));
+        }
+        if !(self.sample_distance_voxels.is_finite() && self.sample_distance_voxels > 0.0) {
+            return Err(Error::param(
+                "sample distance",
+                format!("{} voxels must be positive", self.sample_distance_voxels),
+            ));
+        }
+        if !(self.interaction_factor.is_finite() && self.interaction_factor >= 1.0) {
+            return Err(Error::param(
+                "interaction factor",
+                format!("{} must be at least 1", self.interaction_factor),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The options the renderer is built with (the ones a renderer fixes at construction).
+    pub fn method_options(&self) -> MethodOptions {
+        MethodOptions {
+            format: self.format,
+            early_termination: self.early_termination.then_some(DEFAULT_EARLY_TERMINATION),
+            empty_space_skipping: self.empty_space_skipping,
+            interpolation: self.interpolation,
+            opacity_correction: self.opacity_correction,
+            ..MethodOptions::default()
+        }
+    }
+
+    /// The axis-aligned opacity-correction mode for [`Settings::opacity_correction`].
+    pub fn axis_opacity_correction(&self) -> OpacityCorrection {
+        if self.opacity_correction {
+            OpacityCorrection::Auto
+        } else {
+            OpacityCorrection::Off
+        }
+    }
+
+    /// World-unit sample distance for `scene`, coarser by [`Settings::interaction_factor`]
+    /// while `interacting`.
+    pub fn sample_distance(&self, scene: &Scene, interacting: bool) -> f64 {
+        let d = self.sample_distance_voxels * scene.volume().min_spacing();
+        if interacting {
+            d * self.interaction_factor
+        } else {
+            d
+        }
+    }
+
+    /// The frame spec of a `width x height` view.
+    pub fn frame_spec(
+        &self,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        interacting: bool,
+    ) -> FrameSpec {
+        FrameSpec::new(width, height).with_sample_distance(self.sample_distance(scene, interacting))
+    }
+
+    /// Applies the scene-side settings (shading) to `scene`.
+    pub fn apply_to_scene(&self, scene: &mut Scene) {
+        let want = self.shading.then(Light::default);
+        if scene.light() != want {
+            scene.set_light(want);
+        }
+    }
+}
+
+/// An orbit trackball: dragging turns azimuth and elevation, the wheel zooms, a secondary drag
+/// pans the target in the image plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Orbit {
+    /// Azimuth in degrees.
+    pub azimuth_deg: f64,
+    /// Elevation in degrees, kept inside `[-89, 89]` so the image's up vector stays put.
+    pub elevation_deg: f64,
+    /// Magnification over the fitted view (> 0).
+    pub zoom: f64,
+    /// The point orbited and looked at.
+    pub target: DVec3,
+    /// Degrees per pixel of drag.
+    pub degrees_per_pixel: f64,
+}
+
+/// Elevation limit of the trackball in degrees.
+pub const MAX_ELEVATION_DEG: f64 = 89.0;
+
+impl Orbit {
+    /// The trackball starting from `camera`'s angles and target.
+    pub fn from_camera(camera: &Camera) -> Orbit {
+        Orbit {
+            azimuth_deg: camera.azimuth_deg,
+            elevation_deg: camera
+                .elevation_deg
+                .clamp(-MAX_ELEVATION_DEG, MAX_ELEVATION_DEG),
+            zoom: 1.0,
+            target: camera.target,
+            degrees_per_pixel: 0.4,
+        }
+    }
+
+    /// A drag of `(dx, dy)` pixels (x right, y down): the volume follows the pointer.
+    pub fn rotate(&mut self, dx: f64, dy: f64) {
+        if !(dx.is_finite() && dy.is_finite()) {
+            return;
+        }
+        self.azimuth_deg = (self.azimuth_deg - dx * self.degrees_per_pixel).rem_euclid(360.0);
+        self.elevation_deg = (self.elevation_deg + dy * self.degrees_per_pixel)
+            .clamp(-MAX_ELEVATION_DEG, MAX_ELEVATION_DEG);
+    }
+
+    /// Wheel zoom: `steps` > 0 magnifies, each step by 10 %.
+    pub fn zoom_by(&mut self, steps: f64) {
+        if steps.is_finite() {
+            self.zoom = (self.zoom * 1.1f64.powf(steps)).clamp(0.05, 100.0);
+        }
+    }
+
+    /// A pan of `(dx, dy)` pixels in a `height`-pixel view of `camera` (the camera as
+    /// [`Orbit::camera`] made it): the point under the pointer stays under it.
+    pub fn pan(&mut self, camera: &Camera, radius: f64, width: u32, height: u32, dx: f64, dy: f64) {
+        let Ok(f) = camera.frame(radius, width.max(1), height.max(1)) else {
+            return;
+        };
+        // World units per pixel at the target's depth.
+        let depth = if f.perspective {
+            (f.eye - camera.target).length()
+        } else {
+            1.0
+        };
+        let per_px = 2.0 * f.half_height * depth / f64::from(height.max(1));
+        let shift = (-dx * f.right + dy * f.up) * per_px;
+        if shift.is_finite() {
+            self.target += shift;
+        }
+    }
+
+    /// `base` (for the projection and near plane) turned, zoomed and panned by the trackball
+    /// for a volume of bounding radius `radius` seen in a `width x height` view.
+    pub fn camera(&self, base: &Camera, radius: f64, width: u32, height: u32) -> Camera {
+        let mut c = Camera {
+            azimuth_deg: self.azimuth_deg,
+            elevation_deg: self.elevation_deg,
+            target: self.target,
+            ..*base
+        };
+        let aspect = f64::from(width.max(1)) / f64::from(height.max(1));
+        match base.projection {
+            Projection::Orthographic { height: h } => {
+                let fit = h.unwrap_or(2.0 * radius / aspect.min(1.0));
+                c.projection = Projection::Orthographic {
+                    height: Some(fit / self.zoom),
+                };
+            }
+            Projection::Perspective { .. } => {
+                let fit = base
+                    .frame(radius, width.max(1), height.max(1))
+                    .map(|f| (f.eye - base.target).length())
+                    .unwrap_or(4.0 * radius);
+                c.distance = Some(fit / self.zoom);
+            }
+        }
+        c
+    }
+}
+
+/// The last frame times, as stats.js shows them.
+#[derive(Clone, Debug)]
+pub struct FrameTimes {
+    times: VecDeque<Duration>,
+    capacity: usize,
+}
+
+impl FrameTimes {
+    /// Keeps the last `capacity` frames (at least 1).
+    pub fn new(capacity: usize) -> FrameTimes {
+        FrameTimes {
+            times: VecDeque::with_capacity(capacity.max(1)),
+            capacity: capacity.max(1),
+        }
+    }
+
+    /// Records one frame.
+    pub fn push(&mut self, t: Duration) {
+        if self.times.len() == self.capacity {
+            self.times.pop_front();
+        }
+        self.times.push_back(t);
+    }
+
+    /// The frames kept, oldest first.
+    pub fn iter(&self) -> impl Iterator<Item = Duration> + '_ {
+        self.times.iter().copied()
+    }
+
+    /// Frames kept.
+    pub fn len(&self) -> usize {
+        self.times.len()
+    }
+
+    /// True before the first frame.
+    pub fn is_empty(&self) -> bool {
+        self.times.is_empty()
+    }
+
+    /// The most recent frame.
+    pub fn last(&self) -> Option<Duration> {
+        self.times.back().copied()
+    }
+
+    /// The median of the frames kept (the mean of the middle two for an even count).
+    pub fn median(&self) -> Option<Duration> {
+        if self.times.is_empty() {
+            return None;
+        }
+        let mut v: Vec<Duration> = self.times.iter().copied().collect();
+        v.sort_unstable();
+        let n = v.len();
+        Some(if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            (v[n / 2 - 1] + v[n / 2]) / 2
+        })
+    }
+
+    /// Forgets every frame (after a setting changes what a frame costs).
+    pub fn clear(&mut self) {
+        self.times.clear();
+    }
+}
+
+/// A histogram of a volume's values over its value range, for the transfer-function editor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Histogram {
+    /// Counts per bin.
+    pub counts: Vec<u64>,
+    /// Value range the bins span.
+    pub range: (f64, f64),
+}
+
+impl Histogram {
+    /// `bins` equal bins over the volume's value range (a constant volume fills the first).
+    pub fn of(volume: &crate::volume::Volume, bins: usize) -> Histogram {
+        let bins = bins.max(1);
+        let (lo, hi) = volume.value_range();
+        let mut counts = vec![0u64; bins];
+        let data = volume.data();
+        let scale = if hi > lo {
+            bins as f64 / (hi - lo)
+        } else {
+            0.0
+        };
+        for i in 0..data.len() {
+            let b = ((data.get(i) - lo) * scale) as usize;
+            counts[b.min(bins - 1)] += 1;
+        }
+        Histogram {
+            counts,
+            range: (lo, hi),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_odd_even_and_capacity() {
+        let mut t = FrameTimes::new(3);
+        assert_eq!(t.median(), None);
+        for ms in [5, 1, 3, 100] {
+            t.push(Duration::from_millis(ms));
+        }
+        assert_eq!(t.len(), 3);
+        assert_eq!(t.median(), Some(Duration::from_millis(3)));
+        t.clear();
+        t.push(Duration::from_millis(2));
+        t.push(Duration::from_millis(4));
+        assert_eq!(t.median(), Some(Duration::from_millis(3)));
+    }
+
+    #[test]
+    fn orbit_rotates_clamps_and_zooms() {
+        let mut o = Orbit::from_camera(&Camera::orbit(0.0, 0.0));
+        o.rotate(100.0, 0.0);
+        assert!((o.azimuth_deg - 320.0).abs() < 1e-9);
+        o.rotate(0.0, 1e6);
+        assert_eq!(o.elevation_deg, MAX_ELEVATION_DEG);
+        o.rotate(f64::NAN, 0.0);
+        assert!((o.azimuth_deg - 320.0).abs() < 1e-9);
+        let base = Camera::default();
+        let c1 = o.camera(&base, 1.0, 100, 100);
+        o.zoom_by(1.0);
+        let c2 = o.camera(&base, 1.0, 100, 100);
+        let h = |c: &Camera| match c.projection {
+            Projection::Orthographic { height } => height.unwrap(),
+            Projection::Perspective { .. } => unreachable!(),
+        };
+        assert!((h(&c1) / h(&c2) - 1.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pan_keeps_the_point_under_the_pointer() {
+        for base in [
+            Camera::orbit(30.0, 20.0),
+            Camera::orbit(30.0, 20.0).with_perspective(40.0),
+        ] {
+            let mut o = Orbit::from_camera(&base);
+            let c = o.camera(&base, 1.0, 200, 100);
+            let before = c.frame(1.0, 200, 100).unwrap().project(DVec3::ZERO);
+            o.pan(&c, 1.0, 200, 100, 10.0, -4.0);
+            let after = o.camera(&base, 1.0, 200, 100).frame(1.0, 200, 100).unwrap();
+            let p = after.project(DVec3::ZERO);
+            assert!((p.x - before.x - 10.0).abs() < 1e-6, "{p:?} {before:?}");
+            assert!((p.y - before.y + 4.0).abs() < 1e-6, "{p:?} {before:?}");
+        }
+    }
+
+    #[test]
+    fn interaction_doubles_the_distance_and_settings_validate() {
+        let v = crate::phantom::Phantom::Sphere.volume(8).unwrap();
+        let scene = Scene::new(v, crate::TransferFunction::ramp(0.0, 1.0, 0.5).unwrap());
+        let s = Settings::default();
+        let d = s.sample_distance(&scene, false);
+        assert!((s.sample_distance(&scene, true) - 2.0 * d).abs() < 1e-15);
+        assert!(s.validate().is_ok());
+        let bad = Settings {
+            method: Method::Reference,
+            ..s
+        };
+        assert!(bad.validate().is_err());
+    }
+}

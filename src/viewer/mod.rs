@@ -1,0 +1,75 @@
+//! The interactive viewer (cargo feature `viewer`): a winit window rendering through wgpu, with
+//! an egui control panel, in the spirit of the lecture's dat.GUI + stats.js viewer.
+//!
+//! - Trackball: drag rotates (orbit: azimuth and elevation), the wheel zooms, a right, middle
+//!   or shift drag pans the target.
+//! - Live switching between the GPU methods (ray casting, axis- and view-aligned slicing);
+//!   sample distance, interpolation, opacity correction, shading, early termination and
+//!   empty-space skipping; the framebuffer format (formats the device cannot blend into are
+//!   greyed out). The CPU reference is not offered: it takes seconds per frame.
+//! - A transfer-function editor: control points over a log histogram of the data.
+//! - A frame-time readout: the last 120 frames as bars, the last frame and their median. The
+//!   viewer waits for the GPU every frame, so a frame time is the GPU's work, not its queueing.
+//! - Files open from the command line (`volslice view FILE`) or by drag and drop.
+//! - F12 (or P) writes a PNG of the window, UI included.
+//! - While the camera moves the sample distance grows by [`Settings::interaction_factor`]
+//!   (2 by default) and the frame after it stops refines. Every renderer corrects opacity for
+//!   the distance it actually uses, so brightness holds across the change (tested).
+//!
+//! Every frame goes the same way: egui lays out the UI and turns input into camera and setting
+//! changes; [`VolumeView`] draws the volume with the method's `encode` into an offscreen target
+//! of the chosen format and composites it over black into an sRGB-encoded `rgba8unorm` texture
+//! that egui shows; egui paints the whole window into a frame texture of the surface's size,
+//! which is copied to the surface (and read back for screenshots).
+
+mod app;
+mod controls;
+mod tf_editor;
+mod volume_view;
+
+use std::path::PathBuf;
+
+pub use controls::{FrameTimes, Histogram, Orbit, Settings, MAX_ELEVATION_DEG, VIEWER_METHODS};
+pub use tf_editor::TfEditor;
+pub use volume_view::{ViewFrame, VolumeView, BACKGROUND, DISPLAY_FORMAT};
+
+use crate::error::Result;
+use crate::scene::Scene;
+
+/// What the viewer starts with.
+#[derive(Clone, Debug)]
+pub struct ViewerOptions {
+    /// The scene (its camera is the trackball's starting point).
+    pub scene: Scene,
+    /// The starting settings.
+    pub settings: Settings,
+    /// Window size in physical pixels.
+    pub size: (u32, u32),
+    /// Window title.
+    pub title: String,
+    /// Self-test: after startup, drag the volume and switch the method through the viewer's
+    /// input paths, write a screenshot of the window here, and return.
+    pub autotest: Option<PathBuf>,
+    /// wgpu validation; `None` is on in debug builds.
+    pub validation: Option<bool>,
+}
+
+impl ViewerOptions {
+    /// A 1024x640 window on `scene` with the default settings.
+    pub fn new(scene: Scene) -> ViewerOptions {
+        ViewerOptions {
+            scene,
+            settings: Settings::default(),
+            size: (1024, 640),
+            title: "volslice view".into(),
+            autotest: None,
+            validation: None,
+        }
+    }
+}
+
+/// Opens the window and runs until it closes (or the self-test ends). Needs a display
+/// (X11; on Wayland through XWayland): fails with [`crate::Error::Window`] without one.
+pub fn run(options: ViewerOptions) -> Result<()> {
+    app::run(options)
+}

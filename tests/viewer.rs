@@ -1,0 +1,205 @@
+//! The interactive viewer: its quality drop while moving keeps brightness (headless, through
+//! the viewer's own `VolumeView`), and the window itself under Xvfb: `volslice view --autotest`
+//! drags the volume, switches the method and writes a screenshot, which is checked for content.
+//!
+//! Run with `cargo test --release --features viewer --test viewer` (or scripts/viewer_test.sh,
+//! which installs Xvfb first).
+#![cfg(feature = "viewer")]
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::Arc;
+
+use volslice::phantom::Phantom;
+use volslice::viewer::{Settings, ViewFrame, VolumeView, VIEWER_METHODS};
+use volslice::{Camera, Scene};
+
+fn mean_alpha(
+    ctx: &volslice::gpu::GpuContext,
+    view: &mut VolumeView,
+    scene: &Scene,
+    s: &Settings,
+    moving: bool,
+) -> (f64, ViewFrame) {
+    let mut enc = ctx.device().create_command_encoder(&Default::default());
+    let vf = view.encode(scene, s, 64, 64, moving, &mut enc).unwrap();
+    ctx.queue().submit([enc.finish()]);
+    let img = view.target().unwrap().read(ctx).unwrap();
+    let a = img.pixels().iter().map(|p| f64::from(p[3])).sum::<f64>() / img.pixels().len() as f64;
+    (a, vf)
+}
+
+/// While the camera moves the viewer doubles the sample distance; opacity correction must
+/// keep the frame's brightness. Mean alpha of a 64x64 frame at d and 2d, per method.
+#[test]
+fn quality_drop_keeps_brightness() {
+    let volume = Arc::new(Phantom::Sphere.volume(32).unwrap());
+    let scene = Scene::new(volume, Phantom::Sphere.transfer_function())
+        .with_camera(Camera::orbit(35.0, 25.0));
+    for (backend, ctx) in common::contexts("quality_drop_keeps_brightness") {
+        let mut view = VolumeView::new(&ctx).unwrap();
+        for method in VIEWER_METHODS {
+            let s = Settings {
+                method,
+                ..Settings::default()
+            };
+            let (still, f_still) = mean_alpha(&ctx, &mut view, &scene, &s, false);
+            let (moving, f_moving) = mean_alpha(&ctx, &mut view, &scene, &s, true);
+            let rel = (moving - still).abs() / still;
+            println!(
+                "{backend} {}: mean alpha {still:.5} at d = {:.3}, {moving:.5} at {:.3}, \
+                 relative change {rel:.2e}, slices {:?} -> {:?}",
+                method.name(),
+                f_still.sample_distance,
+                f_moving.sample_distance,
+                f_still.slices,
+                f_moving.slices,
+            );
+            // The drop happened: twice the distance (and half the slices for the slicer
+            // that reports them).
+            assert!((f_moving.sample_distance / f_still.sample_distance - 2.0).abs() < 1e-12);
+            if let (Some(a), Some(b)) = (f_still.slices, f_moving.slices) {
+                assert!(b * 2 <= a + 2, "{a} -> {b} slices");
+            }
+            assert!(still > 0.05, "the sphere covers part of the frame: {still}");
+            // Measured on lavapipe: relative changes 2e-5 (raycast), 6e-4 (axis), 9e-4 (view),
+            // the coarser quadrature of a smooth shell; an uncorrected drop would change
+            // the opacity of every sample by about a factor 2. 5e-3 leaves room for drivers.
+            assert!(rel < 5e-3, "{backend} {}: brightness jumps by {rel:.3}", method.name());
+        }
+    }
+}
+
+fn have(cmd: &str) -> bool {
+    Command::new("sh")
+        .args(["-c", &format!("command -v {cmd} >/dev/null 2>&1")])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Checks a viewer screenshot: a volume region with varied, non-black pixels right of the
+/// panel, and UI pixels (panel and text) in it.
+fn check_screenshot(path: &Path) {
+    let img = image::open(path).unwrap().to_rgb8();
+    let (w, h) = img.dimensions();
+    let lum = |x: u32, y: u32| {
+        let p = img.get_pixel(x, y);
+        (u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])) / 3
+    };
+    // The panel is 270 points wide (1 pixel per point under Xvfb); the volume is to its right.
+    let (panel, volume) = ((0..250, 0..h), (300..w, 0..h));
+    let stats = |(xs, ys): (std::ops::Range<u32>, std::ops::Range<u32>)| {
+        let (mut n, mut bright, mut sum, mut sum2) = (0u64, 0u64, 0f64, 0f64);
+        let mut levels = std::collections::HashSet::new();
+        for y in ys {
+            for x in xs.clone() {
+                let l = lum(x, y);
+                n += 1;
+                bright += u64::from(l > 60);
+                sum += f64::from(l);
+                sum2 += f64::from(l * l);
+                levels.insert(l);
+            }
+        }
+        let mean = sum / n as f64;
+        (
+            bright as f64 / n as f64,
+            (sum2 / n as f64 - mean * mean).sqrt(),
+            levels.len(),
+        )
+    };
+    let (vb, vsd, vl) = stats(volume);
+    let (pb, psd, pl) = stats(panel);
+    println!(
+        "screenshot {w}x{h}: volume region {:.1}% bright, sd {vsd:.1}, {vl} levels; \
+         panel {:.1}% bright, sd {psd:.1}, {pl} levels",
+        100.0 * vb,
+        100.0 * pb
+    );
+    // Measured: the CT phantom fills ~20 % of the volume region with sd ~50 and >150 levels;
+    // the panel has ~10 % text/widget pixels over a uniform grey. The bounds only catch a
+    // black, uniform or UI-less window.
+    assert!(
+        vb > 0.03 && vsd > 10.0 && vl > 30,
+        "volume region has no content"
+    );
+    assert!(
+        pb > 0.01 && psd > 5.0 && pl > 10,
+        "no UI in the panel region"
+    );
+}
+
+/// Starts the viewer under Xvfb on each backend, lets it drag the volume and switch the
+/// method through its input paths, and checks the screenshot it writes.
+#[test]
+fn window_autotest_under_xvfb() {
+    let test = "window_autotest_under_xvfb";
+    if !have("xvfb-run") || !have("Xvfb") {
+        common::skip(
+            test,
+            "xvfb-run/Xvfb not installed (apt-get install xvfb xauth, or scripts/viewer_test.sh)",
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for (name, backend) in [("vulkan", "vulkan"), ("gl", "gl")] {
+        let out = dir.path().join(format!("viewer-{name}.png"));
+        let start = std::time::Instant::now();
+        let run = Command::new("timeout")
+            .arg("300")
+            .arg("xvfb-run")
+            .args(["-a", "-s", "-screen 0 1280x800x24"])
+            .arg(env!("CARGO_BIN_EXE_volslice"))
+            .args([
+                "view",
+                "--phantom",
+                "ct",
+                "--phantom-size",
+                "48",
+                "--size",
+                "560x360",
+            ])
+            .arg("--autotest")
+            .arg(&out)
+            .env("WGPU_BACKEND", backend)
+            .env("XDG_RUNTIME_DIR", dir.path())
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&run.stdout);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        println!(
+            "{name}: {:.1} s\n{stdout}{stderr}",
+            start.elapsed().as_secs_f64()
+        );
+        assert!(
+            !stderr.contains("unrecognized subcommand"),
+            "{} was built without --features viewer (another build in a shared target dir may \
+             have replaced it; scripts/viewer_test.sh uses its own target dir)",
+            env!("CARGO_BIN_EXE_volslice")
+        );
+        if !run.status.success() {
+            // No adapter for this backend, or no display: say so, but a viewer that started
+            // and then failed its own checks is a failure.
+            let started = stdout.contains("autotest:");
+            if !started
+                && (stderr.contains("NoAdapter")
+                    || stderr.contains("no adapter")
+                    || stderr.contains("window system error")
+                    || stderr.contains("cannot open display")
+                    || stderr.contains("surface"))
+            {
+                common::skip(
+                    test,
+                    &format!("{name}: the viewer could not start: {}", stderr.trim()),
+                );
+                continue;
+            }
+            panic!("{name}: the viewer failed: {}", run.status);
+        }
+        assert!(stdout.contains("autotest:"), "{stdout}");
+        assert!(stdout.contains("method raycast -> view"), "{stdout}");
+        check_screenshot(&out);
+    }
+}
