@@ -935,8 +935,9 @@ impl AxisAlignedRenderer {
         let dims = volume.dims();
         let (u, v) = layer_axes(a);
         let (w, h, layers) = (dims[u], dims[v], dims[a]);
+        let allocated = gl_safe_layer_count(&self.ctx, w, h, layers);
         let what = ["the x stack", "the y stack", "the z stack"][a];
-        self.ctx.check_2d_array(what, w, h, layers)?;
+        self.ctx.check_2d_array(what, w, h, allocated)?;
         // Make room first so the build's peak is one stack less.
         while self.stacks.iter().filter(|s| s.is_some()).count() >= self.options.max_resident_stacks
         {
@@ -961,7 +962,7 @@ impl AxisAlignedRenderer {
             size: wgpu::Extent3d {
                 width: w,
                 height: h,
-                depth_or_array_layers: layers,
+                depth_or_array_layers: allocated,
             },
             mip_level_count: 1,
             sample_count: 1,
@@ -1054,7 +1055,7 @@ impl AxisAlignedRenderer {
         self.stacks[a] = Some(StackTexture {
             _texture: texture,
             view,
-            bytes: u64::from(w) * u64::from(h) * u64::from(layers) * self.volume_format.bytes(),
+            bytes: u64::from(w) * u64::from(h) * u64::from(allocated) * self.volume_format.bytes(),
             last_used: self.clock,
         });
         Ok(())
@@ -1194,6 +1195,23 @@ impl AxisAlignedRenderer {
                 })
                 .sum::<u64>()
             + self.fade_target.as_ref().map_or(0, |t| t.bytes)
+    }
+}
+
+/// Array layers to allocate for a stack of `layers` layers of `w x h`. wgpu's GL backend picks
+/// the GL texture target from the layer count alone (wgpu issues 1574, 1614): one layer makes a
+/// `TEXTURE_2D`, and square layers with a count divisible by 6 a cube map, and neither can be viewed
+/// as the `D2Array` the slice shader samples (measured on llvmpipe: stacks of 1 layer came out
+/// up to 0.35 off the reference). One spare layer, never read, avoids both; other backends get
+/// exactly `layers`.
+fn gl_safe_layer_count(ctx: &GpuContext, w: u32, h: u32, layers: u32) -> u32 {
+    if ctx.info().backend != wgpu::Backend::Gl {
+        return layers;
+    }
+    if layers == 1 || (w == h && layers % 6 == 0) {
+        layers + 1
+    } else {
+        layers
     }
 }
 
