@@ -22,7 +22,7 @@ use volslice::phantom::Phantom;
 use volslice::raycast::{RaycastOptions, RaycastRenderer};
 use volslice::reference::render_reference;
 use volslice::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
-use volslice::{Camera, ControlPoint, FrameSpec, Image, Renderer, Scene, TransferFunction, Volume};
+use volslice::{Camera, ControlPoint, FrameSpec, Image, Renderer, Scene, TransferFunction};
 
 const SIZE: u32 = 48;
 
@@ -105,12 +105,6 @@ fn phantom_scene(p: Phantom, n: u32, cam: Camera) -> Scene {
     Scene::new(p.volume(n).unwrap(), p.transfer_function()).with_camera(cam)
 }
 
-/// Mean absolute difference over all four channels of all pixels.
-fn mean_abs(a: &Image, b: &Image) -> f64 {
-    let m = compare_all(a, b).unwrap();
-    (3.0 * m.mean_abs_color + m.mean_abs_alpha) / 4.0
-}
-
 /// Mean signed alpha error `got - want` over the pixels where `want` has alpha above 0.01.
 fn alpha_bias(got: &Image, want: &Image) -> f64 {
     let (mut sum, mut n) = (0.0, 0usize);
@@ -140,7 +134,7 @@ impl Table {
     }
 }
 
-/// 1. Convergence: for each method the error against a converged reference falls as the slices
+/// Item 1 of the issue: Convergence: for each method the error against a converged reference falls as the slices
 /// or samples get denser.
 #[test]
 fn convergence_with_sample_density() {
@@ -236,7 +230,7 @@ fn convergence_with_sample_density() {
     }
 }
 
-/// 2. Inconsistent sampling rate of one axis-aligned stack as the view turns away from its
+/// Item 2 of the issue: Inconsistent sampling rate of one axis-aligned stack as the view turns away from its
 /// axis: error against the reference and the bias of accumulated opacity, with and without
 /// opacity correction.
 #[test]
@@ -320,7 +314,7 @@ fn sampling_rate_of_one_stack_against_view_angle() {
     }
 }
 
-/// 3. Popping: the frame-to-frame change across the stack switch (azimuth 44.9 to 45.1
+/// Item 3 of the issue: Popping: the frame-to-frame change across the stack switch (azimuth 44.9 to 45.1
 /// degrees) against the reference's own change over those 0.2 degrees.
 #[test]
 fn popping_at_the_stack_switch() {
@@ -399,7 +393,7 @@ fn popping_at_the_stack_switch() {
     assert!(fade < 0.5 * ax, "crossfade {fade} vs {ax}");
 }
 
-/// 4. Aliasing at slice edges: at oblique views the error concentrates in a band around the
+/// Item 4 of the issue: Aliasing at slice edges: at oblique views the error concentrates in a band around the
 /// silhouette, where rays cross the box's faces between slices.
 #[test]
 fn error_at_the_silhouette() {
@@ -473,7 +467,7 @@ fn error_at_the_silhouette() {
     assert!(mean_view > 1.3, "{view_ratios:?}");
 }
 
-/// 5. The two-slice blend against snapping each slice to its nearest layer, at equal slice
+/// Item 5 of the issue: The two-slice blend against snapping each slice to its nearest layer, at equal slice
 /// counts.
 #[test]
 fn two_slice_blend_against_nearest_layer() {
@@ -548,7 +542,7 @@ fn two_slice_blend_against_nearest_layer() {
     }
 }
 
-/// 6. Perspective sampling of planar view-aligned slices: at a 90 degree field of view, the
+/// Item 6 of the issue: Perspective sampling of planar view-aligned slices: at a 90 degree field of view, the
 /// error by distance from the image centre, with and without per-fragment correction.
 #[test]
 fn perspective_error_by_radius() {
@@ -701,7 +695,7 @@ fn optical_depth_error(img: &Image, reference: &Image, mask: &Mask) -> f64 {
     sum / n.max(1) as f64
 }
 
-/// 7. "Colour and opacity slightly incorrect": accumulated opacity as the slice count changes,
+/// Item 7 of the issue: "Colour and opacity slightly incorrect": accumulated opacity as the slice count changes,
 /// with opacity correction and without it.
 #[test]
 fn opacity_correction_keeps_opacity_across_slice_counts() {
@@ -801,7 +795,7 @@ fn opacity_correction_keeps_opacity_across_slice_counts() {
     assert!(spread(3) < 1e-3, "{rows:?}");
 }
 
-/// 8. Framebuffer precision: a low-opacity transfer function composited over many slices into
+/// Item 8 of the issue: Framebuffer precision: a low-opacity transfer function composited over many slices into
 /// rgba8unorm, rgba16float and rgba32float, against the f64 reference.
 #[test]
 fn framebuffer_precision() {
