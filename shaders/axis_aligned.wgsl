@@ -74,6 +74,12 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     let v = slicing.axes.z;
     let t = world_to_tex(in.world);
     let uv = vec2<f32>(t[u], t[v]);
+    // The quads lie exactly on the box faces, and the rasteriser snaps vertices to sub-pixel
+    // precision: a pixel whose centre lies a hair outside the box can still be covered.
+    // Outside the box the reference sees nothing, so neither does the slice.
+    if (any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
+        discard;
+    }
     let value = stack_sample(uv, in.layer);
     let tf = tf_lookup(value);
 

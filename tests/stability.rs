@@ -363,14 +363,9 @@ fn degenerate_volumes() {
             let scene = Scene::new(volume.clone(), tf.clone()).with_camera(cam);
             let l = format!("{label} {}/{}", cam.azimuth_deg, cam.elevation_deg);
             // Looking down z at the 1x1x32 box, the box edges fall 4.7e-4 px from the centres
-            // of four pixels: the reference's rays miss, the rasteriser (8 sub-pixel bits)
-            // covers one of them with an axis-aligned quad, which has no in-box test. Measured
-            // 0.994 at pixel (15, 15); reported, bounded only by sanity here.
-            let bound = if label == "1x1x32 ramp" && cam.azimuth_deg == 0.0 {
-                [bound[0], 1.0, bound[2]]
-            } else {
-                bound
-            };
+            // of four pixels: the reference's rays miss them. The rasteriser (8 sub-pixel bits)
+            // used to cover one with the axis-aligned quad (0.994 at pixel (15, 15)); the
+            // slice shader now discards fragments outside the box, so the general bound holds.
             out += &case(&contexts, &l, &scene, &FrameSpec::new(SIZE, SIZE), bound);
         }
     }
