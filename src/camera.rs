@@ -124,16 +124,25 @@ impl Camera {
 
     /// Unit viewing direction (from the eye toward the target).
     pub fn forward(&self) -> DVec3 {
-        let (az, el) = (self.azimuth_deg.to_radians(), self.elevation_deg.to_radians());
+        let (az, el) = (
+            self.azimuth_deg.to_radians(),
+            self.elevation_deg.to_radians(),
+        );
         -DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos())
     }
 
     /// Resolves the camera for a volume of bounding radius `radius` and an image size.
     pub fn frame(&self, radius: f64, width: u32, height: u32) -> Result<CameraFrame> {
         if width == 0 || height == 0 {
-            return Err(Error::param("size", format!("{width}x{height} has a zero side")));
+            return Err(Error::param(
+                "size",
+                format!("{width}x{height} has a zero side"),
+            ));
         }
-        for (name, v) in [("azimuth", self.azimuth_deg), ("elevation", self.elevation_deg)] {
+        for (name, v) in [
+            ("azimuth", self.azimuth_deg),
+            ("elevation", self.elevation_deg),
+        ] {
             if !v.is_finite() {
                 return Err(Error::param(name, format!("{v} is not finite")));
             }
@@ -170,7 +179,10 @@ impl Camera {
             Projection::Orthographic { height } => {
                 let h = height.unwrap_or(2.0 * radius / aspect.min(1.0));
                 if !(h.is_finite() && h > 0.0) {
-                    return Err(Error::param("ortho height", format!("{h} must be positive")));
+                    return Err(Error::param(
+                        "ortho height",
+                        format!("{h} must be positive"),
+                    ));
                 }
                 (false, 0.5 * h, 2.0 * radius)
             }

@@ -23,7 +23,12 @@ fn clear_and_read_back_on_each_backend() {
             }
             // 37 pixels: 148 / 296 / 592 bytes per row, none a multiple of 256.
             let t = Target::new(&ctx, 37, 5, format).unwrap();
-            let color = wgpu::Color { r: 0.25, g: 0.5, b: 0.75, a: 1.0 };
+            let color = wgpu::Color {
+                r: 0.25,
+                g: 0.5,
+                b: 0.75,
+                a: 1.0,
+            };
             ctx.scoped("clear", || {
                 let mut enc = ctx.device().create_command_encoder(&Default::default());
                 {
@@ -49,7 +54,11 @@ fn clear_and_read_back_on_each_backend() {
             })
             .unwrap();
             let img = t.read(&ctx).unwrap();
-            let tol = if format == TargetFormat::Rgba8Unorm { 0.5 / 255.0 + 1e-6 } else { 1e-6 };
+            let tol = if format == TargetFormat::Rgba8Unorm {
+                0.5 / 255.0 + 1e-6
+            } else {
+                1e-6
+            };
             for p in img.pixels() {
                 for (got, want) in p.iter().zip([0.25, 0.5, 0.75, 1.0]) {
                     assert!((got - want).abs() <= tol, "{name} {}: {p:?}", format.name());
@@ -61,7 +70,9 @@ fn clear_and_read_back_on_each_backend() {
 
 #[test]
 fn validation_errors_become_rust_errors() {
-    let Some((_, ctx)) = common::contexts("validation_errors_become_rust_errors").into_iter().next()
+    let Some((_, ctx)) = common::contexts("validation_errors_become_rust_errors")
+        .into_iter()
+        .next()
     else {
         return;
     };
@@ -69,7 +80,11 @@ fn validation_errors_become_rust_errors() {
         .scoped("a deliberately invalid texture", || {
             let _ = ctx.device().create_texture(&wgpu::TextureDescriptor {
                 label: None,
-                size: wgpu::Extent3d { width: 0, height: 0, depth_or_array_layers: 1 },
+                size: wgpu::Extent3d {
+                    width: 0,
+                    height: 0,
+                    depth_or_array_layers: 1,
+                },
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
@@ -85,11 +100,18 @@ fn validation_errors_become_rust_errors() {
 
 #[test]
 fn oversized_volume_names_the_limit() {
-    let Some((_, ctx)) = common::contexts("oversized_volume_names_the_limit").into_iter().next()
+    let Some((_, ctx)) = common::contexts("oversized_volume_names_the_limit")
+        .into_iter()
+        .next()
     else {
         return;
     };
     let max = ctx.limits().max_texture_dimension_3d;
-    let err = ctx.check_3d("the volume's 3D texture", [max + 1, 1, 1]).unwrap_err();
-    assert!(err.to_string().contains("max_texture_dimension_3d"), "{err}");
+    let err = ctx
+        .check_3d("the volume's 3D texture", [max + 1, 1, 1])
+        .unwrap_err();
+    assert!(
+        err.to_string().contains("max_texture_dimension_3d"),
+        "{err}"
+    );
 }

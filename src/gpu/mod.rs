@@ -4,10 +4,10 @@ mod resources;
 mod target;
 mod timer;
 
+pub use resources::{scene_bind_group_layout, SceneUniforms, LUT_SIZE};
 pub use resources::{GpuTransferFunction, GpuVolume, VolumeFormat};
 pub use target::{Target, TargetFormat};
 pub use timer::{FrameTiming, GpuTimer};
-pub use resources::{scene_bind_group_layout, SceneUniforms, LUT_SIZE};
 
 use std::sync::Arc;
 

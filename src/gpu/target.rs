@@ -54,8 +54,9 @@ impl TargetFormat {
         if self == TargetFormat::Rgba32Float && !ctx.has(wgpu::Features::FLOAT32_BLENDABLE) {
             return Err(Error::MissingFeature {
                 feature: "FLOAT32_BLENDABLE",
-                needed_for: "blending into an rgba32float target (use rgba16float, or the Vulkan backend)"
-                    .into(),
+                needed_for:
+                    "blending into an rgba32float target (use rgba16float, or the Vulkan backend)"
+                        .into(),
             });
         }
         Ok(())
@@ -212,13 +213,13 @@ impl Target {
         for row in data.chunks(padded as usize) {
             let row = &row[..unpadded as usize];
             match self.format {
-                TargetFormat::Rgba8Unorm => pixels.extend(row.chunks_exact(4).map(|p| {
-                    [0, 1, 2, 3].map(|i| f32::from(p[i]) / 255.0)
-                })),
+                TargetFormat::Rgba8Unorm => pixels.extend(
+                    row.chunks_exact(4)
+                        .map(|p| [0, 1, 2, 3].map(|i| f32::from(p[i]) / 255.0)),
+                ),
                 TargetFormat::Rgba16Float => pixels.extend(row.chunks_exact(8).map(|p| {
-                    [0, 1, 2, 3].map(|i| {
-                        half::f16::from_le_bytes([p[2 * i], p[2 * i + 1]]).to_f32()
-                    })
+                    [0, 1, 2, 3]
+                        .map(|i| half::f16::from_le_bytes([p[2 * i], p[2 * i + 1]]).to_f32())
                 })),
                 TargetFormat::Rgba32Float => pixels.extend(row.chunks_exact(16).map(|p| {
                     [0, 1, 2, 3].map(|i| {

@@ -39,7 +39,8 @@ impl GpuTimer {
     /// A timer; it measures GPU time only when the device has timestamp queries inside
     /// encoders.
     pub fn new(ctx: &GpuContext) -> GpuTimer {
-        let need = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS;
+        let need =
+            wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS;
         let queries = ctx.has(need).then(|| {
             let d = ctx.device();
             Queries {
@@ -79,7 +80,9 @@ impl GpuTimer {
     ) -> Result<FrameTiming> {
         let mut enc = ctx
             .device()
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("volslice frame") });
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("volslice frame"),
+            });
         if let Some(q) = &self.queries {
             enc.write_timestamp(&q.set, 0);
         }
