@@ -107,7 +107,9 @@ pub struct SweepConfig {
     pub formats: Vec<TargetFormat>,
     /// The methods; each entry's `options.format` is replaced by the format being swept.
     pub entries: Vec<Entry>,
-    /// Untimed frames before the timed ones.
+    /// Untimed frames before a renderer's first timed frame (at least one). Each method and
+    /// format has one renderer for all sample distances, so later sample distances reuse its
+    /// pipelines and uploads; the timestamps bracket only GPU work.
     pub warmup: usize,
     /// Timed frames; the median is reported.
     pub repeats: usize,
@@ -386,7 +388,7 @@ pub fn run(
                     }
                 }
             }
-            for &sd_vox in &config.sample_distances_vox {
+            for (sd_index, &sd_vox) in config.sample_distances_vox.iter().enumerate() {
                 let h = sd_vox * voxel;
                 let time_spec = FrameSpec::new(tw, th).with_sample_distance(h);
                 let error_spec = FrameSpec::new(ew, eh).with_sample_distance(h);
@@ -427,6 +429,7 @@ pub fn run(
                         (time_spec, error_spec),
                         config,
                         &reference,
+                        sd_index == 0,
                     );
                     match row {
                         Ok(mut row) => {
@@ -469,9 +472,14 @@ fn measure(
     (time_spec, error_spec): (FrameSpec, FrameSpec),
     config: &SweepConfig,
     reference: &crate::image::Image,
+    first: bool,
 ) -> Result<SweepRow> {
     let h = time_spec.sample_distance(scene)?;
-    for _ in 0..config.warmup {
+    // Pipelines, uploads and stacks are created by a renderer's first frame; later sample
+    // distances reuse them and the timestamps bracket only GPU work, so only the first
+    // configuration of each renderer is warmed up.
+    let warmup = if first { config.warmup.max(1) } else { 0 };
+    for _ in 0..warmup {
         r.render(scene, &time_spec)?;
     }
     let mut times = Vec::with_capacity(config.repeats);
@@ -1253,7 +1261,12 @@ impl Sweep {
             c.line(x0, y0 + ph, x0 + pw, y0 + ph, ink);
             c.line(x0 + pw, y0, x0 + pw, y0 + ph, ink);
             c.line(x0, y0, x0 + pw, y0, ink);
-            c.text(x0, 8, scene, 2, ink);
+            let scale = if Canvas::text_width(scene, 2) as i64 <= pw {
+                2
+            } else {
+                1
+            };
+            c.text(x0, 8, scene, scale, ink);
             let xl = "median frame time (ms, log)";
             c.text(
                 x0 + pw / 2 - i64::from(Canvas::text_width(xl, 1)) / 2,
@@ -1300,10 +1313,15 @@ impl Sweep {
         // Legend under the panels.
         let ly = mt + ph + mb + 6;
         let mut y = ly;
+        let sds = &self.config.sample_distances_vox;
+        let range = match (sds.first(), sds.last()) {
+            (Some(a), Some(b)) => format!("{a} -> {b}"),
+            _ => String::new(),
+        };
         c.text(
             ml,
             y,
-            "methods (lines join sample distances 2 -> 0.25 voxel, left to right):",
+            &format!("methods (lines join sample distances {range} voxel, in sweep order):"),
             1,
             ink,
         );

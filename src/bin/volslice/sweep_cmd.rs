@@ -52,7 +52,7 @@ pub(crate) struct SweepArgs {
     /// Timed frames per configuration (default 3; 1 with --quick); the median is reported.
     #[arg(long)]
     pub(crate) repeats: Option<usize>,
-    /// Warm-up frames per configuration.
+    /// Warm-up frames before each renderer's first timed frame.
     #[arg(long, default_value_t = 1)]
     pub(crate) warmup: usize,
     /// Sample distance of the CPU f64 reference, in voxels.
@@ -140,8 +140,9 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
                 .file_name()
                 .map(|f| f.to_string_lossy().into_owned())
                 .unwrap_or_default();
+            let stem = name.split('.').next().unwrap_or("volume").to_string();
             scenes.push(SweepScene::new(
-                format!("{name} {x}x{y}x{z} ({}x{}x{} mm)", s.x, s.y, s.z),
+                format!("{stem} {x}x{y}x{z}, {}x{}x{} mm", s.x, s.y, s.z),
                 Scene::new(v, tf),
             ));
         } else {
@@ -171,6 +172,7 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
             eprintln!("[{}/{}] {}", p.done + 1, p.total, p.message);
         }
     };
+    let load_before = load_average();
     let result = sweep::run(&ctx, &scenes, &config, &mut progress)?;
     bar.finish_and_clear();
 
@@ -195,6 +197,12 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
     };
     eprintln!("empty-space skipping and early termination on the sparse scene");
     let ess = sweep::skipping_speedup(&ctx, &sparse, &spec, ess_format, config.repeats.max(3))?;
+    notes.push(format!(
+        "load average (1, 5, 15 min) of this machine, shared with other users: {} before the \
+         sweep, {} after everything; lavapipe's times grow with the load",
+        load_before,
+        load_average()
+    ));
 
     let csv = a.out.join("sweep.csv");
     std::fs::write(&csv, result.to_csv()).with_context(|| format!("writing {}", csv.display()))?;
@@ -237,6 +245,13 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
         eprintln!("wrote {}", path.display());
     }
     Ok(())
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|| "unknown".into())
 }
 
 fn ms(d: Duration) -> f64 {
@@ -382,7 +397,7 @@ fn report(
         r.elapsed.as_secs_f64()
     );
     s += &format!(
-        "- timed frames {}x{}, median of {} after {} warm-up; errors measured on {}x{} frames \
+        "- timed frames {}x{}, median of {} (each renderer warmed up with {} frame before its first configuration); errors measured on {}x{} frames \
          against the CPU f64 reference at {} voxel (the reference's own discretisation error is \
          not in these numbers)\n",
         c.time_size.0,
