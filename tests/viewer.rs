@@ -67,7 +67,11 @@ fn quality_drop_keeps_brightness() {
             // Measured on lavapipe: relative changes 2e-5 (raycast), 6e-4 (axis), 9e-4 (view),
             // the coarser quadrature of a smooth shell; an uncorrected drop would change
             // the opacity of every sample by about a factor 2. 5e-3 leaves room for drivers.
-            assert!(rel < 5e-3, "{backend} {}: brightness jumps by {rel:.3}", method.name());
+            assert!(
+                rel < 5e-3,
+                "{backend} {}: brightness jumps by {rel:.3}",
+                method.name()
+            );
         }
     }
 }
@@ -183,13 +187,9 @@ fn window_autotest_under_xvfb() {
             // No adapter for this backend, or no display: say so, but a viewer that started
             // and then failed its own checks is a failure.
             let started = stdout.contains("autotest:");
-            if !started
-                && (stderr.contains("NoAdapter")
-                    || stderr.contains("no adapter")
-                    || stderr.contains("window system error")
-                    || stderr.contains("cannot open display")
-                    || stderr.contains("surface"))
-            {
+            let cannot_start =
+                stderr.contains("no GPU adapter found") || stderr.contains("window system error");
+            if !started && cannot_start {
                 common::skip(
                     test,
                     &format!("{name}: the viewer could not start: {}", stderr.trim()),

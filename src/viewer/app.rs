@@ -71,6 +71,7 @@ struct Running {
     histogram: Histogram,
     tf_editor: TfEditor,
     times: FrameTimes,
+    volume_times: FrameTimes,
     /// Volume image size in physical pixels, as the last layout left it.
     view_size: (u32, u32),
     /// Centre of the volume image in points (for the self-test's pointer).
@@ -331,6 +332,7 @@ impl Running {
             histogram,
             tf_editor: TfEditor::default(),
             times: FrameTimes::new(120),
+            volume_times: FrameTimes::new(120),
             view_size: (size.width.max(1), size.height.max(1)),
             view_center: egui::Pos2::new(size.width as f32 * 0.6, size.height as f32 * 0.5),
             interacting: false,
@@ -376,6 +378,7 @@ impl Running {
         self.settings.apply_to_scene(&mut self.scene);
         if self.settings != self.applied {
             self.times.clear();
+            self.volume_times.clear();
             self.applied = self.settings;
         }
         let (vw, vh) = self.view_size;
@@ -437,6 +440,21 @@ impl Running {
                 };
             }
         }
+
+        // The volume goes first, on its own, so the readout can tell its time from the UI's.
+        let volume_start = Instant::now();
+        self.ctx.scoped("submitting the volume", || {
+            queue.submit([std::mem::replace(
+                &mut encoder,
+                device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("volslice viewer ui"),
+                }),
+            )
+            .finish()]);
+            Ok(())
+        })?;
+        self.ctx.wait()?;
+        self.volume_times.push(volume_start.elapsed());
 
         let prims = self.egui_ctx.tessellate(full.shapes, full.pixels_per_point);
         for (id, deltas) in &full.textures_delta.set {
@@ -717,7 +735,7 @@ impl Running {
             && self.view.method() == Some(self.settings.method);
         println!(
             "autotest: {:?} {}: azimuth {:.1} -> {:.1}, elevation {:.1}, method {} -> {}, {} frames \
-             in {:.2} s, median frame {:.1} ms, wrote {} ({}x{})",
+             in {:.2} s, median frame {:.1} ms (volume {:.1} ms), wrote {} ({}x{})",
             self.ctx.info().backend,
             self.ctx.info().name,
             t.start_azimuth,
@@ -728,6 +746,7 @@ impl Running {
             t.frame,
             t.started.elapsed().as_secs_f64(),
             self.times.median().unwrap_or_default().as_secs_f64() * 1e3,
+            self.volume_times.median().unwrap_or_default().as_secs_f64() * 1e3,
             path.display(),
             self.config.width,
             self.config.height,
@@ -867,8 +886,9 @@ impl Running {
     fn readout(&self, ui: &mut egui::Ui) {
         let last = self.times.last().unwrap_or_default().as_secs_f64() * 1e3;
         let median = self.times.median().unwrap_or_default().as_secs_f64() * 1e3;
+        let vol = self.volume_times.median().unwrap_or_default().as_secs_f64() * 1e3;
         ui.monospace(format!(
-            "{last:6.1} ms  median {median:6.1} ms ({} frames)",
+            "frame {last:6.1} ms, median {median:6.1} ms\nof {} frames; volume median {vol:.1} ms",
             self.times.len()
         ));
         let (resp, painter) =
