@@ -64,7 +64,8 @@ fn quality_drop_keeps_brightness() {
                 assert!(b * 2 <= a + 2, "{a} -> {b} slices");
             }
             assert!(still > 0.05, "the sphere covers part of the frame: {still}");
-            // Measured on lavapipe: relative changes 2e-5 (raycast), 6e-4 (axis), 9e-4 (view),
+            // Measured on lavapipe and llvmpipe GL alike: relative changes 2e-5 (raycast), 6e-4
+            // (axis), 9e-4 (view),
             // the coarser quadrature of a smooth shell; an uncorrected drop would change
             // the opacity of every sample by about a factor 2. 5e-3 leaves room for drivers.
             assert!(
@@ -122,9 +123,9 @@ fn check_screenshot(path: &Path) {
         100.0 * vb,
         100.0 * pb
     );
-    // Measured: the CT phantom fills ~20 % of the volume region with sd ~50 and >150 levels;
-    // the panel has ~10 % text/widget pixels over a uniform grey. The bounds only catch a
-    // black, uniform or UI-less window.
+    // Measured (48^3 CT phantom, 560x360, lavapipe and llvmpipe GL): the volume region is
+    // 15.6 % bright with sd 83 and ~250 levels; the panel 7.2 % bright, sd 30, ~190 levels.
+    // The bounds only catch a black, uniform or UI-less window.
     assert!(
         vb > 0.03 && vsd > 10.0 && vl > 30,
         "volume region has no content"
