@@ -6,8 +6,10 @@ use volslice::gpu::{ContextOptions, GpuContext};
 /// Prints a visible skip line. Tests that call this return early; the line is how a reader
 /// (and CI's log) tells a skip from a pass.
 pub(crate) fn skip(test: &str, why: &str) {
-    println!("SKIPPED: {test}: {why}");
-    eprintln!("SKIPPED: {test}: {why}");
+    use std::io::Write;
+    // Straight to stderr, past libtest's output capture, so every run shows the skip; `.ci/run`
+    // counts these lines and lists them after the test summary.
+    let _ = writeln!(std::io::stderr(), "SKIPPED: {test}: {why}");
 }
 
 /// The backends to test on: each one present on this machine, or only the one named by
