@@ -64,10 +64,10 @@ fn quality_drop_keeps_brightness() {
                 assert!(b * 2 <= a + 2, "{a} -> {b} slices");
             }
             assert!(still > 0.05, "the sphere covers part of the frame: {still}");
-            // Measured on lavapipe and llvmpipe GL alike: relative changes 2e-5 (raycast), 6e-4
-            // (axis), 9e-4 (view),
-            // the coarser quadrature of a smooth shell; an uncorrected drop would change
-            // the opacity of every sample by about a factor 2. 5e-3 leaves room for drivers.
+            // Measured on lavapipe and llvmpipe GL alike: relative changes 2e-5 (raycast),
+            // 6e-4 (axis), 9e-4 (view), the coarser quadrature of a smooth shell; without
+            // opacity correction half the samples would absorb half as much. 5e-3 leaves room
+            // for other drivers.
             assert!(
                 rel < 5e-3,
                 "{backend} {}: brightness jumps by {rel:.3}",

@@ -65,6 +65,10 @@ impl Key {
     }
 }
 
+#[expect(
+    clippy::large_enum_variant,
+    reason = "one renderer lives at a time, once per view; boxing buys nothing"
+)]
 enum Gpu {
     Raycast(RaycastRenderer),
     Axis(AxisAlignedRenderer),
