@@ -59,8 +59,11 @@ fn opacity_from_extinction(sigma: f32, dt: f32) -> f32 {
 }
 
 // Entry and exit distances of the ray o + t d through the box; empty when t.x > t.y.
+// 1/0 is not guaranteed to be inf in WGSL, so a zero direction component becomes a tiny one
+// (of positive sign): the slab it spans is then (-huge, huge) or empty, as it should be.
 fn ray_box(o: vec3<f32>, d: vec3<f32>, bmin: vec3<f32>, bmax: vec3<f32>) -> vec2<f32> {
-    let inv = 1.0 / d;
+    let tiny = vec3<f32>(1e-30);
+    let inv = 1.0 / select(d, tiny, abs(d) < tiny);
     let t0 = (bmin - o) * inv;
     let t1 = (bmax - o) * inv;
     let lo = min(t0, t1);

@@ -13,8 +13,6 @@ struct Raycast {
 }
 
 @group(1) @binding(0) var<uniform> rc: Raycast;
-@group(1) @binding(1) var volume_tex: texture_3d<f32>;
-@group(1) @binding(2) var volume_sampler: sampler;
 // One texel per brick: 0 where the transfer function is transparent on the brick's value range
 // (apron included), so every sample inside it has zero opacity.
 @group(1) @binding(3) var occupancy: texture_3d<u32>;
@@ -26,38 +24,12 @@ fn vs_fullscreen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> 
     return vec4<f32>(x, y, 0.0, 1.0);
 }
 
-// ray_box with axis-parallel rays made safe: 1/0 is not guaranteed to be inf in WGSL, so a zero
-// component becomes a tiny one of either sign; the slab it spans is then (-huge, huge) or empty.
-fn ray_box_safe(o: vec3<f32>, d: vec3<f32>, bmin: vec3<f32>, bmax: vec3<f32>) -> vec2<f32> {
-    let tiny = vec3<f32>(1e-30);
-    let safe = select(d, tiny, abs(d) < tiny);
-    return ray_box(o, safe, bmin, bmax);
-}
-
 // PCG hash of the pixel, mapped to [0, 1).
 fn pixel_hash(p: vec2<u32>) -> f32 {
     var v = p.x * 1973u + p.y * 9277u + 26699u;
     v = v * 747796405u + 2891336453u;
     let w = ((v >> ((v >> 28u) + 4u)) ^ v) * 277803737u;
     return f32((w >> 22u) ^ w) * (1.0 / 4294967296.0);
-}
-
-fn sample_volume(tc: vec3<f32>) -> f32 {
-    return textureSampleLevel(volume_tex, volume_sampler, tc, 0.0).r;
-}
-
-// Central differences one voxel apart along each axis, in normalised value per world unit
-// (the unit of scene.params.y; the CPU reference works in data units, which differ by hi - lo).
-fn gradient(tc: vec3<f32>) -> vec3<f32> {
-    let dx = vec3<f32>(1.0 / scene.dims.x, 0.0, 0.0);
-    let dy = vec3<f32>(0.0, 1.0 / scene.dims.y, 0.0);
-    let dz = vec3<f32>(0.0, 0.0, 1.0 / scene.dims.z);
-    let g = vec3<f32>(
-        sample_volume(tc + dx) - sample_volume(tc - dx),
-        sample_volume(tc + dy) - sample_volume(tc - dy),
-        sample_volume(tc + dz) - sample_volume(tc - dz),
-    );
-    return g / (2.0 * scene.spacing.xyz);
 }
 
 @fragment
@@ -89,7 +61,7 @@ fn fs_raycast(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
 
     let bmin = scene.box_min.xyz;
     let bmax = scene.box_max.xyz;
-    let tb = ray_box_safe(o, d, bmin, bmax);
+    let tb = ray_box(o, d, bmin, bmax);
     // Rays start on the near plane: a camera inside the box sees from there on.
     let t0 = max(tb.x, 0.0);
     let t1 = tb.y;
@@ -131,7 +103,7 @@ fn fs_raycast(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
                 // covers half a voxel beyond the brick, so rounding at the exit is harmless.
                 let lo = bmin + vec3<f32>(b) * brick * scene.spacing.xyz;
                 let hi = min(lo + brick * scene.spacing.xyz, bmax);
-                let t_exit = ray_box_safe(o, d, lo, hi).y;
+                let t_exit = ray_box(o, d, lo, hi).y;
                 let next = ceil((t_exit - t0) / h + jit - 0.5 - 1e-3);
                 k = u32(clamp(next, f32(k + 1u), f32(n)));
                 continue;
@@ -146,7 +118,7 @@ fn fs_raycast(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
                 var c = s.rgb;
                 if (scene.params.x > 0.5) {
                     // Rays pass through the eye (or are parallel), so -d points at it.
-                    c = shade(c, gradient(tc), -d);
+                    c = shade(c, volume_gradient(tc), -d);
                 }
                 let w = a * (1.0 - alpha);
                 color += c * w;

@@ -12,8 +12,6 @@ struct ViewAligned {
 }
 
 @group(1) @binding(0) var<uniform> va: ViewAligned;
-@group(1) @binding(1) var volume_tex: texture_3d<f32>;
-@group(1) @binding(2) var volume_sampler: sampler;
 
 struct SliceVertex {
     @builtin(position) clip: vec4<f32>,
@@ -28,32 +26,6 @@ fn vs_slice(@location(0) v: vec4<f32>) -> SliceVertex {
     out.clip = scene.view_proj * vec4<f32>(v.xyz, 1.0);
     out.index = v.w;
     return out;
-}
-
-// As in raycast.wgsl: 1/0 is not guaranteed to be inf in WGSL, so a zero direction component
-// becomes a tiny one.
-fn va_ray_box(o: vec3<f32>, d: vec3<f32>) -> vec2<f32> {
-    let tiny = vec3<f32>(1e-30);
-    let safe = select(d, tiny, abs(d) < tiny);
-    return ray_box(o, safe, scene.box_min.xyz, scene.box_max.xyz);
-}
-
-fn va_sample(tc: vec3<f32>) -> f32 {
-    return textureSampleLevel(volume_tex, volume_sampler, tc, 0.0).r;
-}
-
-// Central differences one voxel apart per axis, in normalised value per world unit (the unit
-// of scene.params.y).
-fn va_gradient(tc: vec3<f32>) -> vec3<f32> {
-    let dx = vec3<f32>(1.0 / scene.dims.x, 0.0, 0.0);
-    let dy = vec3<f32>(0.0, 1.0 / scene.dims.y, 0.0);
-    let dz = vec3<f32>(0.0, 0.0, 1.0 / scene.dims.z);
-    let g = vec3<f32>(
-        va_sample(tc + dx) - va_sample(tc - dx),
-        va_sample(tc + dy) - va_sample(tc - dy),
-        va_sample(tc + dz) - va_sample(tc - dz),
-    );
-    return g / (2.0 * scene.spacing.xyz);
 }
 
 @fragment
@@ -79,7 +51,7 @@ fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
         d = fwd;
         o = eye + across + fwd * near;
     }
-    let tb = va_ray_box(o, d);
+    let tb = ray_box(o, d, scene.box_min.xyz, scene.box_max.xyz);
     let t0 = max(tb.x, 0.0);
     let t1 = tb.y;
 
@@ -111,7 +83,7 @@ fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
     }
     let p = o + d * tk;
     let tc = world_to_tex(p);
-    let v = va_sample(tc);
+    let v = sample_volume(tc);
     let cs = tf_lookup(v);
     let a = opacity_from_extinction(cs.a, dt);
     if (!(a > 0.0)) {
@@ -119,7 +91,7 @@ fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
     }
     var c = cs.rgb;
     if (scene.params.x > 0.5) {
-        c = shade(c, va_gradient(tc), -d);
+        c = shade(c, volume_gradient(tc), -d);
     }
     return vec4<f32>(c * a, a);
 }

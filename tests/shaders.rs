@@ -21,12 +21,14 @@ fn every_shader_validates() {
         .expect("shaders/ exists")
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".wgsl") && n != "common.wgsl")
+        .filter(|n| {
+            n.ends_with(".wgsl") && !volslice::shaders::PRELUDES.iter().any(|(p, _)| p == n)
+        })
         .collect();
     assert!(!on_disk.is_empty(), "no shaders found in {}", dir.display());
     let registered: BTreeSet<String> = volslice::shaders::METHOD_SHADERS
         .iter()
-        .map(|(n, _)| n.to_string())
+        .map(|(n, _, _)| n.to_string())
         .collect();
     assert_eq!(
         on_disk, registered,
