@@ -310,50 +310,20 @@ impl RaycastRenderer {
     pub fn new(ctx: &GpuContext, options: RaycastOptions) -> Result<RaycastRenderer> {
         options.check()?;
         options.format.check(ctx)?;
-        if options.volume_format == Some(VolumeFormat::R32Float)
-            && !ctx.has(wgpu::Features::FLOAT32_FILTERABLE)
-        {
-            return Err(Error::MissingFeature {
-                feature: "FLOAT32_FILTERABLE",
-                needed_for: "trilinear sampling of an r32float volume (use r16float)".into(),
-            });
-        }
+        crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
         let device = ctx.device();
         ctx.scoped("creating the ray caster", || {
             let shader = crate::shaders::module(device, SHADER);
             let scene_layout = scene_bind_group_layout(ctx);
+            let [v0, v1, v2] = crate::gpu::resources::volume3d_layout_entries(std::mem::size_of::<
+                RaycastUniforms,
+            >());
             let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("volslice raycast"),
                 entries: &[
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 0,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Uniform,
-                            has_dynamic_offset: false,
-                            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<
-                                RaycastUniforms,
-                            >()
-                                as u64),
-                        },
-                        count: None,
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 1,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Texture {
-                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                            view_dimension: wgpu::TextureViewDimension::D3,
-                            multisampled: false,
-                        },
-                        count: None,
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 2,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                        count: None,
-                    },
+                    v0,
+                    v1,
+                    v2,
                     wgpu::BindGroupLayoutEntry {
                         binding: 3,
                         visibility: wgpu::ShaderStages::FRAGMENT,

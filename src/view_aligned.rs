@@ -135,51 +135,16 @@ impl ViewAlignedRenderer {
     /// `options.format` or filter `options.volume_format`.
     pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedRenderer> {
         options.format.check(ctx)?;
-        if options.volume_format == Some(VolumeFormat::R32Float)
-            && !ctx.has(wgpu::Features::FLOAT32_FILTERABLE)
-        {
-            return Err(Error::MissingFeature {
-                feature: "FLOAT32_FILTERABLE",
-                needed_for: "trilinear sampling of an r32float volume (use r16float)".into(),
-            });
-        }
+        crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
         let device = ctx.device();
         ctx.scoped("creating the view-aligned slicer", || {
             let shader = crate::shaders::module(device, SHADER);
             let scene_layout = scene_bind_group_layout(ctx);
             let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("volslice view-aligned"),
-                entries: &[
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 0,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Uniform,
-                            has_dynamic_offset: false,
-                            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<
-                                ViewAlignedUniforms,
-                            >()
-                                as u64),
-                        },
-                        count: None,
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 1,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Texture {
-                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                            view_dimension: wgpu::TextureViewDimension::D3,
-                            multisampled: false,
-                        },
-                        count: None,
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 2,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                        count: None,
-                    },
-                ],
+                entries: &crate::gpu::resources::volume3d_layout_entries(std::mem::size_of::<
+                    ViewAlignedUniforms,
+                >()),
             });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("volslice view-aligned"),

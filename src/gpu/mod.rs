@@ -1,6 +1,6 @@
 //! Headless GPU context, offscreen targets, readback and the resources every GPU renderer shares.
 
-mod resources;
+pub(crate) mod resources;
 mod target;
 mod timer;
 

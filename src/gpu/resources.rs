@@ -361,3 +361,48 @@ pub fn scene_bind_group_layout(ctx: &GpuContext) -> wgpu::BindGroupLayout {
             ],
         })
 }
+
+/// Fails when an `R32Float` volume is requested on a device that cannot filter it.
+pub(crate) fn check_volume_format(ctx: &GpuContext, format: Option<VolumeFormat>) -> Result<()> {
+    if format == Some(VolumeFormat::R32Float) && !ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
+        return Err(crate::Error::MissingFeature {
+            feature: "FLOAT32_FILTERABLE",
+            needed_for: "trilinear sampling of an r32float volume (use r16float)".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Bind group 1 entries of the 3D-texture methods: the method's uniform buffer of
+/// `uniform_size` bytes at binding 0, and the volume texture and sampler that
+/// `shaders/volume3d.wgsl` declares at bindings 1 and 2.
+pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLayoutEntry; 3] {
+    [
+        wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: wgpu::BufferSize::new(uniform_size as u64),
+            },
+            count: None,
+        },
+        wgpu::BindGroupLayoutEntry {
+            binding: 1,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D3,
+                multisampled: false,
+            },
+            count: None,
+        },
+        wgpu::BindGroupLayoutEntry {
+            binding: 2,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        },
+    ]
+}
