@@ -4,6 +4,9 @@
 // the exit t1, each sampled at its midpoint with the opacity of its actual length.
 
 // Keep in sync with `RaycastUniforms` in src/raycast.rs.
+// Shading code compiled in or out per pipeline (llvmpipe executes masked branches).
+override SHADING: bool = true;
+
 struct Raycast {
     // x: early-termination opacity (> 1 disables it); y: 1 when jitter is on;
     // z: 1 when empty-space skipping is on; w: brick edge in voxels.
@@ -116,7 +119,7 @@ fn fs_raycast(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
             let a = opacity_from_extinction(s.a, dt);
             if (a > 0.0) {
                 var c = s.rgb;
-                if (scene.params.x > 0.5) {
+                if (SHADING && scene.params.x > 0.5) {
                     // Rays pass through the eye (or are parallel), so -d points at it.
                     c = shade(c, volume_gradient(tc), -d);
                 }

@@ -4,6 +4,9 @@
 // plane, and gives the sample the opacity of the ray's part of the slab the plane stands for.
 
 // Keep in sync with `ViewAlignedUniforms` in src/view_aligned.rs.
+// Shading code compiled in or out per pipeline (llvmpipe executes masked branches).
+override SHADING: bool = true;
+
 struct ViewAligned {
     // x: plane spacing s (world units, along forward); y: depth of the lattice anchor (the
     // box vertex farthest from the eye, along forward from the eye); z: 1 when per-fragment
@@ -90,7 +93,7 @@ fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
         discard;
     }
     var c = cs.rgb;
-    if (scene.params.x > 0.5) {
+    if (SHADING && scene.params.x > 0.5) {
         c = shade(c, volume_gradient(tc), -d);
     }
     return vec4<f32>(c * a, a);

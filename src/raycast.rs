@@ -285,7 +285,7 @@ pub struct RaycastRenderer {
     shader: wgpu::ShaderModule,
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+    pipelines: Vec<((wgpu::TextureFormat, bool), wgpu::RenderPipeline)>,
     scene_buffer: wgpu::Buffer,
     raycast_buffer: wgpu::Buffer,
     tf: GpuTransferFunction,
@@ -410,10 +410,10 @@ impl RaycastRenderer {
         format: wgpu::TextureFormat,
     ) -> Result<()> {
         self.prepare(scene, spec)?;
-        self.ensure_pipeline(format)?;
+        self.ensure_pipeline(format, scene.light().is_some())?;
         let ctx = self.ctx.clone();
         ctx.scoped("recording the ray cast", || {
-            self.record(encoder, view, format);
+            self.record(encoder, view, format, scene.light().is_some());
             Ok(())
         })
     }
@@ -539,8 +539,8 @@ impl RaycastRenderer {
         Ok(())
     }
 
-    fn ensure_pipeline(&mut self, format: wgpu::TextureFormat) -> Result<()> {
-        if self.pipelines.iter().any(|(f, _)| *f == format) {
+    fn ensure_pipeline(&mut self, format: wgpu::TextureFormat, shaded: bool) -> Result<()> {
+        if self.pipelines.iter().any(|(k, _)| *k == (format, shaded)) {
             return Ok(());
         }
         let ctx = self.ctx.clone();
@@ -562,7 +562,13 @@ impl RaycastRenderer {
                     fragment: Some(wgpu::FragmentState {
                         module: &self.shader,
                         entry_point: Some("fs_raycast"),
-                        compilation_options: Default::default(),
+                        // llvmpipe runs both sides of a branch under a mask, so the shading
+                        // code (6 extra fetches) cost unshaded frames 2x until it was compiled
+                        // out through this override.
+                        compilation_options: wgpu::PipelineCompilationOptions {
+                            constants: &[("SHADING", if shaded { 1.0 } else { 0.0 })],
+                            ..Default::default()
+                        },
                         targets: &[Some(wgpu::ColorTargetState {
                             format,
                             blend: None,
@@ -573,7 +579,7 @@ impl RaycastRenderer {
                     cache: None,
                 }))
         })?;
-        self.pipelines.push((format, pipeline));
+        self.pipelines.push(((format, shaded), pipeline));
         Ok(())
     }
 
@@ -582,10 +588,11 @@ impl RaycastRenderer {
         encoder: &mut wgpu::CommandEncoder,
         view: &wgpu::TextureView,
         format: wgpu::TextureFormat,
+        shaded: bool,
     ) {
         let (Some(vs), Some((_, pipeline))) = (
             &self.volume,
-            self.pipelines.iter().find(|(f, _)| *f == format),
+            self.pipelines.iter().find(|(k, _)| *k == (format, shaded)),
         ) else {
             return;
         };
@@ -637,7 +644,7 @@ impl Renderer for RaycastRenderer {
     fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
         self.prepare(scene, spec)?;
         let format = self.options.format;
-        self.ensure_pipeline(format.wgpu())?;
+        self.ensure_pipeline(format.wgpu(), scene.light().is_some())?;
         let stale = self
             .target
             .as_ref()
@@ -653,7 +660,7 @@ impl Renderer for RaycastRenderer {
         };
         let timing = ctx.scoped("ray casting", || {
             this.timer.submit(&ctx, |enc| {
-                this.record(enc, target.view(), format.wgpu());
+                this.record(enc, target.view(), format.wgpu(), scene.light().is_some());
                 Ok(())
             })
         })?;

@@ -105,7 +105,7 @@ pub struct ViewAlignedRenderer {
     shader: wgpu::ShaderModule,
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+    pipelines: Vec<((wgpu::TextureFormat, bool), wgpu::RenderPipeline)>,
     scene_buffer: wgpu::Buffer,
     va_buffer: wgpu::Buffer,
     tf: GpuTransferFunction,
@@ -234,10 +234,10 @@ impl ViewAlignedRenderer {
         format: wgpu::TextureFormat,
     ) -> Result<()> {
         self.prepare(scene, spec)?;
-        self.ensure_pipeline(format)?;
+        self.ensure_pipeline(format, scene.light().is_some())?;
         let ctx = self.ctx.clone();
         ctx.scoped("recording the view-aligned slices", || {
-            self.record(encoder, view, format);
+            self.record(encoder, view, format, scene.light().is_some());
             Ok(())
         })
     }
@@ -344,8 +344,8 @@ impl ViewAlignedRenderer {
         Ok(())
     }
 
-    fn ensure_pipeline(&mut self, format: wgpu::TextureFormat) -> Result<()> {
-        if self.pipelines.iter().any(|(f, _)| *f == format) {
+    fn ensure_pipeline(&mut self, format: wgpu::TextureFormat, shaded: bool) -> Result<()> {
+        if self.pipelines.iter().any(|(k, _)| *k == (format, shaded)) {
             return Ok(());
         }
         let ctx = self.ctx.clone();
@@ -384,7 +384,13 @@ impl ViewAlignedRenderer {
                     fragment: Some(wgpu::FragmentState {
                         module: &self.shader,
                         entry_point: Some("fs_slice"),
-                        compilation_options: Default::default(),
+                        // llvmpipe runs both sides of a branch under a mask, so the shading
+                        // code (6 extra fetches) cost unshaded frames 2x until it was compiled
+                        // out through this override.
+                        compilation_options: wgpu::PipelineCompilationOptions {
+                            constants: &[("SHADING", if shaded { 1.0 } else { 0.0 })],
+                            ..Default::default()
+                        },
                         targets: &[Some(wgpu::ColorTargetState {
                             format,
                             blend: Some(wgpu::BlendState {
@@ -398,7 +404,7 @@ impl ViewAlignedRenderer {
                     cache: None,
                 }))
         })?;
-        self.pipelines.push((format, pipeline));
+        self.pipelines.push(((format, shaded), pipeline));
         Ok(())
     }
 
@@ -407,6 +413,7 @@ impl ViewAlignedRenderer {
         encoder: &mut wgpu::CommandEncoder,
         view: &wgpu::TextureView,
         format: wgpu::TextureFormat,
+        shaded: bool,
     ) {
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("volslice view-aligned"),
@@ -426,7 +433,7 @@ impl ViewAlignedRenderer {
         });
         let (Some(vs), Some((_, pipeline)), Some(vb)) = (
             &self.volume,
-            self.pipelines.iter().find(|(f, _)| *f == format),
+            self.pipelines.iter().find(|(k, _)| *k == (format, shaded)),
             &self.vertex_buffer,
         ) else {
             return;
@@ -450,7 +457,7 @@ impl Renderer for ViewAlignedRenderer {
     fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
         self.prepare(scene, spec)?;
         let format = self.options.format;
-        self.ensure_pipeline(format.wgpu())?;
+        self.ensure_pipeline(format.wgpu(), scene.light().is_some())?;
         let stale = self
             .target
             .as_ref()
@@ -466,7 +473,7 @@ impl Renderer for ViewAlignedRenderer {
         };
         let timing = ctx.scoped("view-aligned slicing", || {
             this.timer.submit(&ctx, |enc| {
-                this.record(enc, target.view(), format.wgpu());
+                this.record(enc, target.view(), format.wgpu(), scene.light().is_some());
                 Ok(())
             })
         })?;
