@@ -5,6 +5,9 @@
 // interpolation). Used by `src/axis_aligned.rs`.
 
 // Keep in sync with `SlicingUniforms` in src/axis_aligned.rs.
+// Shading code compiled in or out per pipeline (llvmpipe executes masked branches).
+override SHADING: bool = true;
+
 struct Slicing {
     // x: the stack axis (0 = x, 1 = y, 2 = z); y, z: the volume axes along a layer's width
     // and height; w: the number of layers.
@@ -104,7 +107,7 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     let alpha = opacity_from_extinction(tf.a, dt);
 
     var rgb = tf.rgb;
-    if (scene.params.x > 0.5) {
+    if (SHADING && scene.params.x > 0.5) {
         // Central differences one voxel apart, as `Volume::gradient`: in the layer by bilinear
         // samples one texel away, across by the layers one voxel away.
         let n = scene.dims.xyz;

@@ -273,7 +273,13 @@ pub struct AxisAlignedRenderer {
     build_pipeline_layout: wgpu::PipelineLayout,
     slice_module: wgpu::ShaderModule,
     build_module: wgpu::ShaderModule,
-    pipelines: Vec<((wgpu::TextureFormat, Compositing), wgpu::RenderPipeline)>,
+    pipelines: Vec<(
+        (wgpu::TextureFormat, Compositing, bool),
+        wgpu::RenderPipeline,
+    )>,
+    /// Whether the frame being prepared is shaded: selects the pipeline with or without the
+    /// shading code (set by `prepare`).
+    shaded: bool,
     build_pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
     sampler: wgpu::Sampler,
     tf: GpuTransferFunction,
@@ -506,6 +512,7 @@ impl AxisAlignedRenderer {
                 slice_module,
                 build_module,
                 pipelines: Vec::new(),
+                shaded: false,
                 build_pipelines: Vec::new(),
                 sampler,
                 tf,
@@ -597,6 +604,7 @@ impl AxisAlignedRenderer {
     }
 
     fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<EncodeStats> {
+        self.shaded = scene.light().is_some();
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         self.sync_volume(scene);
@@ -787,7 +795,7 @@ impl AxisAlignedRenderer {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        let key = (format, self.options.compositing);
+        let key = (format, self.options.compositing, self.shaded);
         let pipeline = self
             .pipelines
             .iter()
@@ -1098,7 +1106,7 @@ impl AxisAlignedRenderer {
     }
 
     fn pipeline(&mut self, format: wgpu::TextureFormat) -> Result<()> {
-        let key = (format, self.options.compositing);
+        let key = (format, self.options.compositing, self.shaded);
         if self.pipelines.iter().any(|(k, _)| *k == key) {
             return Ok(());
         }
@@ -1141,7 +1149,12 @@ impl AxisAlignedRenderer {
                     fragment: Some(wgpu::FragmentState {
                         module: &self.slice_module,
                         entry_point: Some("fs_slice"),
-                        compilation_options: Default::default(),
+                        // llvmpipe runs both sides of a branch under a mask: the 14 gradient
+                        // fetches would cost unshaded frames too unless compiled out here.
+                        compilation_options: wgpu::PipelineCompilationOptions {
+                            constants: &[("SHADING", if self.shaded { 1.0 } else { 0.0 })],
+                            ..Default::default()
+                        },
                         targets: &[Some(wgpu::ColorTargetState {
                             format,
                             blend: Some(wgpu::BlendState {
