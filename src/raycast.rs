@@ -645,26 +645,21 @@ impl Renderer for RaycastRenderer {
         self.prepare(scene, spec)?;
         let format = self.options.format;
         self.ensure_pipeline(format.wgpu(), scene.light().is_some())?;
-        let stale = self
-            .target
-            .as_ref()
-            .is_none_or(|t| t.width() != spec.width || t.height() != spec.height);
-        if stale {
-            self.target = None;
-            self.target = Some(Target::new(&self.ctx, spec.width, spec.height, format)?);
-        }
         let ctx = self.ctx.clone();
-        let this = &*self;
-        let Some(target) = &this.target else {
-            return Err(Error::param("size", "no render target"));
-        };
-        let timing = ctx.scoped("ray casting", || {
-            this.timer.submit(&ctx, |enc| {
-                this.record(enc, target.view(), format.wgpu(), scene.light().is_some());
-                Ok(())
-            })
-        })?;
-        let image = target.read(&ctx)?;
+        // The target leaves its slot for the frame, so that `record` can borrow `self`.
+        let mut slot = self.target.take();
+        let drawn =
+            Target::ensure(&mut slot, &ctx, spec.width, spec.height, format).and_then(|target| {
+                let timing = ctx.scoped("ray casting", || {
+                    self.timer.submit(&ctx, |enc| {
+                        self.record(enc, target.view(), format.wgpu(), scene.light().is_some());
+                        Ok(())
+                    })
+                })?;
+                Ok((target.read(&ctx)?, timing))
+            });
+        self.target = slot;
+        let (image, timing) = drawn?;
         Ok(Frame {
             image,
             stats: FrameStats {

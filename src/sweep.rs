@@ -786,14 +786,7 @@ impl FillRate {
         repeats: usize,
     ) -> Result<Baseline> {
         self.pipeline(format.wgpu())?;
-        let stale = self
-            .target
-            .as_ref()
-            .is_none_or(|t| t.width() != width || t.height() != height || t.format() != format);
-        if stale {
-            self.target = None;
-            self.target = Some(Target::new(&self.ctx, width, height, format)?);
-        }
+        Target::ensure(&mut self.target, &self.ctx, width, height, format)?;
         let (Some(target), Some((_, pipeline))) = (
             &self.target,
             self.pipelines.iter().find(|(f, _)| *f == format.wgpu()),

@@ -127,6 +127,28 @@ impl Target {
         })
     }
 
+    /// The target in `slot`, (re)created when it is missing or differs in size or format:
+    /// renderers keep one and reuse it across frames.
+    pub fn ensure<'a>(
+        slot: &'a mut Option<Target>,
+        ctx: &GpuContext,
+        width: u32,
+        height: u32,
+        format: TargetFormat,
+    ) -> Result<&'a Target> {
+        let stale = slot
+            .as_ref()
+            .is_none_or(|t| t.width != width || t.height != height || t.format != format);
+        if stale {
+            // Free the old one before allocating its successor.
+            *slot = None;
+        }
+        match slot {
+            Some(t) => Ok(t),
+            None => Ok(slot.insert(Target::new(ctx, width, height, format)?)),
+        }
+    }
+
     /// The texture.
     pub fn texture(&self) -> &wgpu::Texture {
         &self.texture
