@@ -856,34 +856,20 @@ impl AxisAlignedRenderer {
                     dst_factor: wgpu::BlendFactor::OneMinusConstant,
                     operation: wgpu::BlendOperation::Add,
                 };
-                let p = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                    label: Some("axis-aligned cross-fade"),
-                    layout: Some(&self.fade_pipeline_layout),
-                    vertex: wgpu::VertexState {
-                        module: &self.slice_module,
-                        entry_point: Some("vs_fade"),
-                        compilation_options: Default::default(),
-                        buffers: &[],
-                    },
-                    primitive: wgpu::PrimitiveState::default(),
-                    depth_stencil: None,
-                    multisample: wgpu::MultisampleState::default(),
-                    fragment: Some(wgpu::FragmentState {
-                        module: &self.slice_module,
-                        entry_point: Some("fs_fade"),
-                        compilation_options: Default::default(),
-                        targets: &[Some(wgpu::ColorTargetState {
-                            format,
-                            blend: Some(wgpu::BlendState {
-                                color: blend,
-                                alpha: blend,
-                            }),
-                            write_mask: wgpu::ColorWrites::ALL,
-                        })],
+                let p = crate::gpu::resources::BufferlessPipeline {
+                    label: "axis-aligned cross-fade",
+                    layout: &self.fade_pipeline_layout,
+                    module: &self.slice_module,
+                    vertex: "vs_fade",
+                    fragment: "fs_fade",
+                    format,
+                    blend: Some(wgpu::BlendState {
+                        color: blend,
+                        alpha: blend,
                     }),
-                    multiview_mask: None,
-                    cache: None,
-                });
+                    constants: &[],
+                }
+                .create(device);
                 self.fade_pipelines.push((format, p));
             }
             let key = (format, width, height);
@@ -1073,34 +1059,17 @@ impl AxisAlignedRenderer {
         if let Some((_, p)) = self.build_pipelines.iter().find(|(f, _)| *f == format) {
             return p.clone();
         }
-        let p = self
-            .ctx
-            .device()
-            .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("axis-aligned stack build"),
-                layout: Some(&self.build_pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &self.build_module,
-                    entry_point: Some("vs_build"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: wgpu::PrimitiveState::default(),
-                depth_stencil: None,
-                multisample: wgpu::MultisampleState::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &self.build_module,
-                    entry_point: Some("fs_build"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            });
+        let p = crate::gpu::resources::BufferlessPipeline {
+            label: "axis-aligned stack build",
+            layout: &self.build_pipeline_layout,
+            module: &self.build_module,
+            vertex: "vs_build",
+            fragment: "fs_build",
+            format,
+            blend: None,
+            constants: &[],
+        }
+        .create(self.ctx.device());
         self.build_pipelines.push((format, p.clone()));
         p
     }

@@ -545,39 +545,20 @@ impl RaycastRenderer {
         }
         let ctx = self.ctx.clone();
         let pipeline = ctx.scoped("creating the ray-cast pipeline", || {
-            Ok(ctx
-                .device()
-                .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                    label: Some("volslice raycast"),
-                    layout: Some(&self.pipeline_layout),
-                    vertex: wgpu::VertexState {
-                        module: &self.shader,
-                        entry_point: Some("vs_fullscreen"),
-                        compilation_options: Default::default(),
-                        buffers: &[],
-                    },
-                    primitive: wgpu::PrimitiveState::default(),
-                    depth_stencil: None,
-                    multisample: wgpu::MultisampleState::default(),
-                    fragment: Some(wgpu::FragmentState {
-                        module: &self.shader,
-                        entry_point: Some("fs_raycast"),
-                        // llvmpipe runs both sides of a branch under a mask, so the shading
-                        // code (6 extra fetches) cost unshaded frames 2x until it was compiled
-                        // out through this override.
-                        compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &[("SHADING", if shaded { 1.0 } else { 0.0 })],
-                            ..Default::default()
-                        },
-                        targets: &[Some(wgpu::ColorTargetState {
-                            format,
-                            blend: None,
-                            write_mask: wgpu::ColorWrites::ALL,
-                        })],
-                    }),
-                    multiview_mask: None,
-                    cache: None,
-                }))
+            Ok(crate::gpu::resources::BufferlessPipeline {
+                label: "volslice raycast",
+                layout: &self.pipeline_layout,
+                module: &self.shader,
+                vertex: "vs_fullscreen",
+                fragment: "fs_raycast",
+                format,
+                blend: None,
+                // llvmpipe runs both sides of a branch under a mask, so the shading code
+                // (6 extra fetches) cost unshaded frames 2x until it was compiled out through
+                // this override.
+                constants: &[("SHADING", if shaded { 1.0 } else { 0.0 })],
+            }
+            .create(ctx.device()))
         })?;
         self.pipelines.push(((format, shaded), pipeline));
         Ok(())

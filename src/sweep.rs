@@ -739,36 +739,20 @@ impl FillRate {
         };
         let ctx = self.ctx.clone();
         let p = ctx.scoped("creating the fill-rate pipeline", || {
-            Ok(ctx
-                .device()
-                .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                    label: Some("volslice fill"),
-                    layout: Some(&self.layout),
-                    vertex: wgpu::VertexState {
-                        module: &self.shader,
-                        entry_point: Some("vs_fullscreen"),
-                        compilation_options: Default::default(),
-                        buffers: &[],
-                    },
-                    primitive: wgpu::PrimitiveState::default(),
-                    depth_stencil: None,
-                    multisample: wgpu::MultisampleState::default(),
-                    fragment: Some(wgpu::FragmentState {
-                        module: &self.shader,
-                        entry_point: Some("fs_fill"),
-                        compilation_options: Default::default(),
-                        targets: &[Some(wgpu::ColorTargetState {
-                            format,
-                            blend: Some(wgpu::BlendState {
-                                color: over,
-                                alpha: over,
-                            }),
-                            write_mask: wgpu::ColorWrites::ALL,
-                        })],
-                    }),
-                    multiview_mask: None,
-                    cache: None,
-                }))
+            Ok(crate::gpu::resources::BufferlessPipeline {
+                label: "volslice fill",
+                layout: &self.layout,
+                module: &self.shader,
+                vertex: "vs_fullscreen",
+                fragment: "fs_fill",
+                format,
+                blend: Some(wgpu::BlendState {
+                    color: over,
+                    alpha: over,
+                }),
+                constants: &[],
+            }
+            .create(ctx.device()))
         })?;
         self.pipelines.push((format, p));
         Ok(())
