@@ -4,12 +4,16 @@
 // the exit t1, each sampled at its midpoint with the opacity of its actual length.
 
 // Keep in sync with `RaycastUniforms` in src/raycast.rs.
-// Shading code compiled in or out per pipeline (llvmpipe executes masked branches).
+// Optional code compiled in or out per pipeline: llvmpipe executes both sides of a branch
+// under a mask, even when the condition is uniform, so a disabled option still costs its work.
 override SHADING: bool = true;
+override SKIPPING: bool = true;
+override JITTER: bool = false;
 
 struct Raycast {
-    // x: early-termination opacity (> 1 disables it); y: 1 when jitter is on;
-    // z: 1 when empty-space skipping is on; w: brick edge in voxels.
+    // x: early-termination opacity (> 1 disables it); y: 1 when jitter is on (the JITTER
+    // override decides); z: 1 when empty-space skipping is on (the SKIPPING override decides);
+    // w: brick edge in voxels.
     opts: vec4<f32>,
     // xyz: bricks along each axis; w: unused.
     bricks: vec4<f32>,
@@ -71,19 +75,27 @@ fn fs_raycast(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     if (!(t1 > t0)) {
         return vec4<f32>(0.0);
     }
+    // The march runs in texture coordinates (the box is [0, 1]^3 there): the same ray
+    // parameter t, without a world-to-texture division per step.
+    let size = bmax - bmin;
+    let o_tex = (o - bmin) / size;
+    let d_tex = d / size;
 
     let h = scene.box_max.w;
     var jit = 0.0;
-    if (rc.opts.y > 0.5) {
+    if (JITTER) {
         jit = pixel_hash(vec2<u32>(frag.xy));
     }
     // Segment k spans [t0 + (k - jit) h, t0 + (k + 1 - jit) h] clipped to [t0, t1].
     let n = u32(ceil((t1 - t0) / h + jit));
     let threshold = rc.opts.x;
-    let skipping = rc.opts.z > 0.5;
-    let brick = rc.opts.w;
+    // Bricks per unit of texture coordinate, the brick edge in texture coordinates, and the
+    // reciprocal direction for the exit of a skipped brick (ray_box's guard against 1/0).
     let nb = vec3<i32>(rc.bricks.xyz);
-    let inv_spacing = 1.0 / scene.spacing.xyz;
+    let bricks_per_tex = scene.dims.xyz / rc.opts.w;
+    let brick_tex = rc.opts.w / scene.dims.xyz;
+    let tiny = vec3<f32>(1e-30);
+    let inv_d = 1.0 / select(d_tex, tiny, abs(d_tex) < tiny);
 
     var color = vec3<f32>(0.0);
     var alpha = 0.0;
@@ -96,24 +108,23 @@ fn fs_raycast(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
         let tz = min(t1, t0 + (f32(k) + 1.0 - jit) * h);
         let dt = tz - ta;
         let tm = 0.5 * (ta + tz);
-        let p = o + d * tm;
-        if (skipping) {
-            let g = (p - bmin) * inv_spacing;
-            let b = clamp(vec3<i32>(floor(g / brick)), vec3<i32>(0), nb - vec3<i32>(1));
+        let tc = o_tex + d_tex * tm;
+        if (SKIPPING) {
+            let b = clamp(vec3<i32>(floor(tc * bricks_per_tex)), vec3<i32>(0), nb - vec3<i32>(1));
             if (textureLoad(occupancy, b, 0).r == 0u) {
                 // Every midpoint before the brick's exit lies inside it and contributes exactly
                 // zero: jump to the first midpoint past it, staying on the lattice. The apron
                 // covers half a voxel beyond the brick, so rounding at the exit is harmless.
-                let lo = bmin + vec3<f32>(b) * brick * scene.spacing.xyz;
-                let hi = min(lo + brick * scene.spacing.xyz, bmax);
-                let t_exit = ray_box(o, d, lo, hi).y;
+                let lo = vec3<f32>(b) * brick_tex;
+                let hi = min(lo + brick_tex, vec3<f32>(1.0));
+                let e = max((lo - o_tex) * inv_d, (hi - o_tex) * inv_d);
+                let t_exit = min(min(e.x, e.y), e.z);
                 let next = ceil((t_exit - t0) / h + jit - 0.5 - 1e-3);
                 k = u32(clamp(next, f32(k + 1u), f32(n)));
                 continue;
             }
         }
         if (dt > 0.0) {
-            let tc = world_to_tex(p);
             let v = sample_volume(tc);
             let s = tf_lookup(v);
             let a = opacity_from_extinction(s.a, dt);

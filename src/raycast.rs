@@ -543,6 +543,7 @@ impl RaycastRenderer {
         if self.pipelines.iter().any(|(k, _)| *k == (format, shaded)) {
             return Ok(());
         }
+        let flag = |on: bool| if on { 1.0 } else { 0.0 };
         let ctx = self.ctx.clone();
         let pipeline = ctx.scoped("creating the ray-cast pipeline", || {
             Ok(crate::gpu::resources::BufferlessPipeline {
@@ -555,8 +556,12 @@ impl RaycastRenderer {
                 blend: None,
                 // llvmpipe runs both sides of a branch under a mask, so the shading code
                 // (6 extra fetches) cost unshaded frames 2x until it was compiled out through
-                // this override.
-                constants: &[("SHADING", if shaded { 1.0 } else { 0.0 })],
+                // this override; skipping and jitter likewise.
+                constants: &[
+                    ("SHADING", flag(shaded)),
+                    ("SKIPPING", flag(self.options.empty_space_skipping)),
+                    ("JITTER", flag(self.options.jitter)),
+                ],
             }
             .create(ctx.device()))
         })?;
