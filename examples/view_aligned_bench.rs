@@ -4,6 +4,7 @@
 //! ```text
 //! cargo run --release --example view_aligned_bench            # 512x512, 256^3 sphere
 //! cargo run --release --example view_aligned_bench -- --smoke # tiny, to keep it from rotting
+//! cargo run --release --example view_aligned_bench -- --one    # rgba16float, 1 voxel only
 //! ```
 //!
 //! Honours `WGPU_BACKEND` (vulkan, gl). GPU time comes from timestamp queries around the slice
@@ -73,6 +74,7 @@ fn geometry_only(runs: usize) -> (Duration, Duration, usize) {
 
 fn main() -> anyhow::Result<()> {
     let smoke = std::env::args().any(|a| a == "--smoke");
+    let one = std::env::args().any(|a| a == "--one");
     let (n, size, frames, runs) = if smoke {
         (32, 64, 3, 20)
     } else {
@@ -99,9 +101,13 @@ fn main() -> anyhow::Result<()> {
     let formats: Vec<TargetFormat> = [TargetFormat::Rgba16Float, TargetFormat::Rgba32Float]
         .into_iter()
         .filter(|f| f.check(&ctx).is_ok())
+        .take(if one { 1 } else { 2 })
         .collect();
     for format in formats {
         for (label, h) in [("0.5 voxel", 0.5), ("1 voxel", 1.0)] {
+            if one && h != 1.0 {
+                continue;
+            }
             let mut r = ViewAlignedRenderer::new(
                 &ctx,
                 ViewAlignedOptions {

@@ -24,6 +24,7 @@ pub mod error;
 pub mod gpu;
 pub mod image;
 pub mod io;
+pub mod ladder;
 pub mod methods;
 pub mod metrics;
 pub mod optics;

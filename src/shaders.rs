@@ -16,6 +16,11 @@ pub const PRELUDES: &[(&str, &str)] = &[
 pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
     ("fill.wgsl", include_str!("../shaders/fill.wgsl"), &[]),
     (
+        "fragment_cost.wgsl",
+        include_str!("../shaders/fragment_cost.wgsl"),
+        &[],
+    ),
+    (
         "axis_aligned.wgsl",
         include_str!("../shaders/axis_aligned.wgsl"),
         &[],

@@ -6,6 +6,24 @@ use std::collections::BTreeSet;
 const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
     ("fill.wgsl", &["vs_fullscreen", "fs_fill"]),
     (
+        "fragment_cost.wgsl",
+        &[
+            "vs_slice",
+            "fs_constant",
+            "fs_varying",
+            "fs_nearest3d",
+            "fs_linear3d",
+            "fs_linear3d_lut",
+            "fs_linear3d_lut_filtered",
+            "fs_linear3d_lut_buffer",
+            "fs_linear3d_lut_one",
+            "fs_linear3d_lut_exp",
+            "fs_stack1",
+            "fs_stack2",
+            "fs_classified3d",
+        ],
+    ),
+    (
         "axis_aligned.wgsl",
         &["vs_slice", "fs_slice", "vs_fade", "fs_fade"],
     ),

@@ -131,3 +131,34 @@ fn split_csv(line: &str) -> Vec<String> {
     out.push(cur);
     out
 }
+
+/// The fragment-cost ladder measures every rung, relative to its own first (constant-colour)
+/// rung, with finite positive rates; nonsense sizes are refused with the parameter named.
+#[test]
+fn fragment_ladder_measures_every_rung() {
+    use volslice::gpu::TargetFormat;
+    use volslice::ladder::{self, FragmentLadder};
+    let test = "fragment_ladder_measures_every_rung";
+    for (backend, ctx) in common::contexts(test) {
+        let mut l = FragmentLadder::new(&ctx, 8).unwrap();
+        let rungs = l
+            .measure(TargetFormat::Rgba8Unorm, 16, 16, 4, 0, 1)
+            .unwrap();
+        assert_eq!(rungs.len(), ladder::RUNGS.len(), "{backend}");
+        assert_eq!(rungs[0].entry, "fs_constant");
+        assert_eq!(rungs[0].ratio, 1.0, "{backend}");
+        for r in &rungs {
+            assert!(
+                r.samples_per_s.is_finite() && r.samples_per_s > 0.0 && r.ratio > 0.0,
+                "{backend}: {r:?}"
+            );
+        }
+        assert!(ladder::ratio_of(&rungs, "fs_linear3d").is_some());
+        let e = l
+            .measure(TargetFormat::Rgba8Unorm, 16, 16, 0, 0, 1)
+            .unwrap_err();
+        assert!(e.to_string().contains("ladder slices"), "{e}");
+        let e = FragmentLadder::new(&ctx, 1).unwrap_err();
+        assert!(e.to_string().contains("ladder volume"), "{e}");
+    }
+}
