@@ -5,16 +5,24 @@
 // interpolation). Used by `src/axis_aligned.rs`.
 
 // Keep in sync with `SlicingUniforms` in src/axis_aligned.rs.
-// Shading code compiled in or out per pipeline (llvmpipe executes masked branches).
+// Code compiled in or out per pipeline: llvmpipe executes both sides of a branch under a
+// mask, even a uniform one, so work a frame does not need must not be in its shader.
+// SHADING: the gradient and the headlight. TWO_LAYERS: the two-slice blend; off when every
+// slice of the pass sits on a layer (the blend's weight is then exactly 0). PER_FRAGMENT:
+// opacity correction by each fragment's own ray (perspective); otherwise the slice's segment
+// length arrives already corrected (per slice) or uncorrected.
 override SHADING: bool = true;
+override TWO_LAYERS: bool = true;
+override PER_FRAGMENT: bool = false;
 
 struct Slicing {
     // x: the stack axis (0 = x, 1 = y, 2 = z); y, z: the volume axes along a layer's width
     // and height; w: the number of layers.
     axes: vec4<u32>,
-    // x: |cos| between the selection direction and the stack axis (per-slice correction);
-    // y: the box diagonal, the longest segment a ray can have; z: opacity correction
-    // (0 off, 1 per slice, 2 per fragment); w: unused.
+    // x: |cos| between the selection direction and the stack axis (what the per-slice
+    // correction divided by); y: the box diagonal, the longest segment a ray can have;
+    // z: opacity correction (0 off, 1 per slice, 2 per fragment; PER_FRAGMENT decides);
+    // w: unused.
     params: vec4<f32>,
 }
 
@@ -24,7 +32,8 @@ struct Slicing {
 
 struct SliceIn {
     // x: world coordinate along the stack axis; y: continuous layer coordinate (integer =
-    // layer centre); z: segment length along the axis that the slice stands for.
+    // layer centre); z: segment length the slice stands for (along the axis, or already
+    // divided by the per-slice cosine).
     @location(0) slice: vec4<f32>,
 }
 
@@ -33,6 +42,8 @@ struct VsOut {
     @location(0) world: vec3<f32>,
     @location(1) @interpolate(flat) layer: f32,
     @location(2) @interpolate(flat) segment: f32,
+    // In-layer texture coordinates: the quad spans the layer from (0, 0) to (1, 1).
+    @location(3) uv: vec2<f32>,
 }
 
 fn put(p: vec3<f32>, axis: u32, value: f32) -> vec3<f32> {
@@ -54,6 +65,7 @@ fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
     out.world = p;
     out.layer = s.slice.y;
     out.segment = s.slice.z;
+    out.uv = corner;
     return out;
 }
 
@@ -62,6 +74,9 @@ fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
 fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
     let last = i32(slicing.axes.w) - 1;
     let gc = clamp(g, 0.0, f32(last));
+    if (!TWO_LAYERS) {
+        return textureSampleLevel(stack, stack_sampler, uv, i32(round(gc)), 0.0).r;
+    }
     let l0 = floor(gc);
     let i0 = i32(l0);
     let i1 = min(i0 + 1, last);
@@ -75,8 +90,7 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     let a = slicing.axes.x;
     let u = slicing.axes.y;
     let v = slicing.axes.z;
-    let t = world_to_tex(in.world);
-    let uv = vec2<f32>(t[u], t[v]);
+    let uv = in.uv;
     // The quads lie exactly on the box faces, and the rasteriser snaps vertices to sub-pixel
     // precision: a pixel whose centre lies a hair outside the box can still be covered.
     // Outside the box the reference sees nothing, so neither does the slice.
@@ -86,21 +100,12 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     let value = stack_sample(uv, in.layer);
     let tf = tf_lookup(value);
 
-    let perspective = scene.eye.w > 0.5;
-    var to_eye = -scene.forward.xyz;
-    if (perspective) {
-        to_eye = normalize(scene.eye.xyz - in.world);
-    }
-
     var dt = in.segment;
-    let mode = slicing.params.z;
-    if (mode > 0.5) {
-        var c = slicing.params.x;
-        if (mode > 1.5) {
-            c = abs(to_eye[a]);
-        }
+    if (PER_FRAGMENT) {
         // seg / c, capped at the box diagonal (no ray is longer inside the box), written so
-        // that a slice seen edge-on (c = 0) divides by nothing.
+        // that a slice seen edge-on (c = 0) divides by nothing. Twin of `per_slice_segment`
+        // in src/axis_aligned.rs, which does the same once per slice.
+        let c = abs(normalize(scene.eye.xyz - in.world)[a]);
         let diag = slicing.params.y;
         dt = select(diag, in.segment / c, c * diag > in.segment);
     }
@@ -108,6 +113,10 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
 
     var rgb = tf.rgb;
     if (SHADING && scene.params.x > 0.5) {
+        var to_eye = -scene.forward.xyz;
+        if (scene.eye.w > 0.5) {
+            to_eye = normalize(scene.eye.xyz - in.world);
+        }
         // Central differences one voxel apart, as `Volume::gradient`: in the layer by bilinear
         // samples one texel away, across by the layers one voxel away.
         let n = scene.dims.xyz;

@@ -274,7 +274,7 @@ pub struct AxisAlignedRenderer {
     slice_module: wgpu::ShaderModule,
     build_module: wgpu::ShaderModule,
     pipelines: Vec<(
-        (wgpu::TextureFormat, Compositing, bool),
+        (wgpu::TextureFormat, Compositing, bool, Variant),
         wgpu::RenderPipeline,
     )>,
     /// Whether the frame being prepared is shaded: selects the pipeline with or without the
@@ -308,6 +308,29 @@ struct PassBuffers {
     instances: Option<(wgpu::Buffer, u64)>,
     axis: usize,
     slices: u32,
+    variant: Variant,
+}
+
+/// What a pass's fragment shader must do, compiled in per pipeline (WGSL overrides): llvmpipe
+/// runs both sides of a branch under a mask, so an unused path still costs its fetches.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Variant {
+    /// Some slice lies between layers: the two-slice blend (two fetches) is needed.
+    two_layers: bool,
+    /// Opacity correction by each fragment's own ray (perspective per-fragment correction).
+    per_fragment: bool,
+}
+
+/// The per-slice opacity correction: the segment `seg` along the axis over `c`, the |cosine|
+/// between the view and the axis, capped at the box diagonal `diag` (no ray is longer inside
+/// the box) so that a slice seen edge-on (c = 0) divides by nothing. In f32, as the shader's
+/// per-fragment twin computes it.
+fn per_slice_segment(seg: f32, c: f32, diag: f32) -> f32 {
+    if c * diag > seg {
+        seg / c
+    } else {
+        diag
+    }
 }
 
 /// The offscreen image of the second stack while cross-fading.
@@ -480,6 +503,7 @@ impl AxisAlignedRenderer {
                 instances: None,
                 axis: 2,
                 slices: 0,
+                variant: Variant::default(),
             };
             let passes = [pass_buffers(), pass_buffers()];
             let fade_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -592,7 +616,7 @@ impl AxisAlignedRenderer {
         let stats = ctx.scoped("preparing an axis-aligned frame", || {
             self.prepare(scene, spec)
         })?;
-        self.pipeline(format)?;
+        self.pipelines_for(format, 1 + usize::from(stats.crossfade.is_some()))?;
         if stats.crossfade.is_some() {
             self.fade_resources(format, spec.width, spec.height)?;
         }
@@ -679,10 +703,32 @@ impl AxisAlignedRenderer {
         a: usize,
         slices: &[SliceInstance],
     ) {
+        let volume = scene.volume();
+        let (u, v) = layer_axes(a);
+        let mode = match (self.options.opacity_correction, cam.perspective) {
+            (OpacityCorrection::Off, _) => 0.0,
+            // Under orthographic projection every ray has the selection direction, so the
+            // per-fragment correction is the per-slice one.
+            (OpacityCorrection::PerSlice, _)
+            | (OpacityCorrection::Auto | OpacityCorrection::PerFragment, false) => 1.0,
+            (OpacityCorrection::PerFragment | OpacityCorrection::Auto, true) => 2.0,
+        };
+        let cos = dir[a].abs() as f32;
+        let diag = volume.extent().length() as f32;
+        let mut slices = slices.to_vec();
+        if mode == 1.0 {
+            for s in &mut slices {
+                s[2] = per_slice_segment(s[2], cos, diag);
+            }
+        }
+        let variant = Variant {
+            two_layers: slices.iter().any(|s| s[1].fract() != 0.0),
+            per_fragment: mode == 2.0,
+        };
         let device = self.ctx.device();
         let queue = self.ctx.queue();
         let pass = &mut self.passes[i];
-        let bytes = std::mem::size_of_val(slices) as u64;
+        let bytes = std::mem::size_of_val(slices.as_slice()) as u64;
         if pass.instances.as_ref().is_none_or(|(_, cap)| *cap < bytes) {
             let cap = bytes.next_power_of_two().max(256);
             let buffer = device.create_buffer(&wgpu::BufferDescriptor {
@@ -694,27 +740,16 @@ impl AxisAlignedRenderer {
             pass.instances = Some((buffer, cap));
         }
         if let Some((buffer, _)) = &pass.instances {
-            queue.write_buffer(buffer, 0, bytemuck::cast_slice(slices));
+            queue.write_buffer(buffer, 0, bytemuck::cast_slice(&slices));
         }
-        let volume = scene.volume();
-        let (u, v) = layer_axes(a);
-        let mode = match (self.options.opacity_correction, cam.perspective) {
-            (OpacityCorrection::Off, _) => 0.0,
-            (OpacityCorrection::PerSlice, _) | (OpacityCorrection::Auto, false) => 1.0,
-            (OpacityCorrection::PerFragment, _) | (OpacityCorrection::Auto, true) => 2.0,
-        };
         let slicing = SlicingUniforms {
             axes: [a as u32, u as u32, v as u32, volume.dims()[a]],
-            params: [
-                dir[a].abs() as f32,
-                volume.extent().length() as f32,
-                mode,
-                0.0,
-            ],
+            params: [cos, diag, mode, 0.0],
         };
         queue.write_buffer(&pass.slicing, 0, bytemuck::bytes_of(&slicing));
         pass.axis = a;
         pass.slices = slices.len() as u32;
+        pass.variant = variant;
     }
 
     fn record(
@@ -795,7 +830,12 @@ impl AxisAlignedRenderer {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        let key = (format, self.options.compositing, self.shaded);
+        let key = (
+            format,
+            self.options.compositing,
+            self.shaded,
+            buffers.variant,
+        );
         let pipeline = self
             .pipelines
             .iter()
@@ -1074,11 +1114,20 @@ impl AxisAlignedRenderer {
         p
     }
 
-    fn pipeline(&mut self, format: wgpu::TextureFormat) -> Result<()> {
-        let key = (format, self.options.compositing, self.shaded);
+    /// The pipelines the prepared passes need (`passes` of them: 2 when cross-fading).
+    fn pipelines_for(&mut self, format: wgpu::TextureFormat, passes: usize) -> Result<()> {
+        for i in 0..passes.min(self.passes.len()) {
+            self.pipeline(format, self.passes[i].variant)?;
+        }
+        Ok(())
+    }
+
+    fn pipeline(&mut self, format: wgpu::TextureFormat, variant: Variant) -> Result<()> {
+        let key = (format, self.options.compositing, self.shaded, variant);
         if self.pipelines.iter().any(|(k, _)| *k == key) {
             return Ok(());
         }
+        let flag = |on: bool| if on { 1.0 } else { 0.0 };
         let component = match self.options.compositing {
             Compositing::BackToFront => wgpu::BlendComponent {
                 src_factor: wgpu::BlendFactor::One,
@@ -1119,9 +1168,14 @@ impl AxisAlignedRenderer {
                         module: &self.slice_module,
                         entry_point: Some("fs_slice"),
                         // llvmpipe runs both sides of a branch under a mask: the 14 gradient
-                        // fetches would cost unshaded frames too unless compiled out here.
+                        // fetches would cost unshaded frames too unless compiled out here, and
+                        // so would the second layer and the per-fragment correction.
                         compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &[("SHADING", if self.shaded { 1.0 } else { 0.0 })],
+                            constants: &[
+                                ("SHADING", flag(self.shaded)),
+                                ("TWO_LAYERS", flag(variant.two_layers)),
+                                ("PER_FRAGMENT", flag(variant.per_fragment)),
+                            ],
                             ..Default::default()
                         },
                         targets: &[Some(wgpu::ColorTargetState {
@@ -1152,7 +1206,7 @@ impl AxisAlignedRenderer {
         let stats = ctx.scoped("preparing an axis-aligned frame", || {
             self.prepare(scene, spec)
         })?;
-        self.pipeline(format)?;
+        self.pipelines_for(format, 1 + usize::from(stats.crossfade.is_some()))?;
         if stats.crossfade.is_some() {
             self.fade_resources(format, spec.width, spec.height)?;
         }
