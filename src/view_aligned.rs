@@ -39,6 +39,9 @@
 use std::sync::{Arc, Weak};
 use std::time::{Duration, Instant};
 
+use glam::{DVec3, Vec3};
+
+use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
 use crate::gpu::{
     scene_bind_group_layout, GpuContext, GpuTimer, GpuTransferFunction, GpuVolume, SceneUniforms,
@@ -90,6 +93,67 @@ impl Default for ViewAlignedOptions {
 pub struct ViewAlignedUniforms {
     /// Plane spacing, lattice anchor depth, opacity-correction flag, unused.
     pub params: [f32; 4],
+    /// The pixel's ray at framebuffer position (0, 0): its origin on the near plane in
+    /// texture coordinates (orthographic) or its unnormalised world direction (perspective).
+    pub ray0: [f32; 4],
+    /// Change of `ray0` per pixel to the right.
+    pub ray_dx: [f32; 4],
+    /// Change of `ray0` per pixel down.
+    pub ray_dy: [f32; 4],
+    /// 1 / box size, the world-to-texture scale.
+    pub inv_size: [f32; 4],
+    /// Orthographic: the view direction in texture coordinates.
+    pub dir_tex: [f32; 4],
+    /// Orthographic: its reciprocal, a zero component replaced by 1e-30 first.
+    pub inv_dir: [f32; 4],
+}
+
+impl ViewAlignedUniforms {
+    /// The uniforms for planes `spacing` apart anchored at depth `anchor`, seen through `cam`.
+    ///
+    /// The pixel ray's terms are those of [`CameraFrame::ray`]: with `nx = 2 px / W - 1` and
+    /// `ny = 1 - 2 py / H`, `across = right * nx * half_width + up * ny * half_height` is
+    /// affine in `(px, py)`, and so are the orthographic origin `eye + across + forward * near`
+    /// (mapped to texture coordinates) and the perspective direction `forward + across`.
+    pub fn new(
+        cam: &CameraFrame,
+        volume: &Volume,
+        spacing: f64,
+        anchor: f64,
+        correction: bool,
+    ) -> ViewAlignedUniforms {
+        let half_w = cam.half_height * cam.aspect;
+        let half_h = cam.half_height;
+        let per_px = cam.right * (2.0 * half_w / f64::from(cam.width));
+        let per_py = -cam.up * (2.0 * half_h / f64::from(cam.height));
+        let corner = -cam.right * half_w + cam.up * half_h;
+        let size = volume.extent();
+        let to_tex = |p: DVec3| p / size;
+        let (ray0, dx, dy) = if cam.perspective {
+            (cam.forward + corner, per_px, per_py)
+        } else {
+            let o = cam.eye + corner + cam.forward * cam.near - volume.box_min();
+            (to_tex(o), to_tex(per_px), to_tex(per_py))
+        };
+        let dir = to_tex(cam.forward).as_vec3();
+        let guarded = Vec3::select(dir.abs().cmplt(Vec3::splat(1e-30)), Vec3::splat(1e-30), dir);
+        let v4 = |a: DVec3| [a.x as f32, a.y as f32, a.z as f32, 0.0];
+        let f4 = |a: Vec3| [a.x, a.y, a.z, 0.0];
+        ViewAlignedUniforms {
+            params: [
+                spacing as f32,
+                anchor as f32,
+                if correction { 1.0 } else { 0.0 },
+                0.0,
+            ],
+            ray0: v4(ray0),
+            ray_dx: v4(dx),
+            ray_dy: v4(dy),
+            inv_size: v4(size.recip()),
+            dir_tex: f4(dir),
+            inv_dir: f4(guarded.recip()),
+        }
+    }
 }
 
 struct VolumeState {
@@ -105,7 +169,10 @@ pub struct ViewAlignedRenderer {
     shader: wgpu::ShaderModule,
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    pipelines: Vec<((wgpu::TextureFormat, bool), wgpu::RenderPipeline)>,
+    /// One pipeline per (target format, shaded, perspective): those select compiled-in code.
+    pipelines: Vec<((wgpu::TextureFormat, bool, bool), wgpu::RenderPipeline)>,
+    /// Whether the prepared frame uses a perspective projection (set by `prepare`).
+    perspective: bool,
     scene_buffer: wgpu::Buffer,
     va_buffer: wgpu::Buffer,
     tf: GpuTransferFunction,
@@ -189,6 +256,7 @@ impl ViewAlignedRenderer {
                 volume_layout,
                 pipeline_layout,
                 pipelines: Vec::new(),
+                perspective: false,
                 scene_buffer,
                 va_buffer,
                 tf,
@@ -245,6 +313,7 @@ impl ViewAlignedRenderer {
     fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
         let s = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
+        self.perspective = cam.perspective;
         let start = Instant::now();
         self.geometry
             .build(&SliceSetup::new(scene.volume(), &cam, s))?;
@@ -281,18 +350,13 @@ impl ViewAlignedRenderer {
                 q.write_buffer(buf, 0, bytemuck::cast_slice(&self.vertices));
             }
             self.vertex_count = count;
-            let uniforms = ViewAlignedUniforms {
-                params: [
-                    s as f32,
-                    self.geometry.far_depth() as f32,
-                    if self.options.opacity_correction {
-                        1.0
-                    } else {
-                        0.0
-                    },
-                    0.0,
-                ],
-            };
+            let uniforms = ViewAlignedUniforms::new(
+                &cam,
+                scene.volume(),
+                s,
+                self.geometry.far_depth(),
+                self.options.opacity_correction,
+            );
             q.write_buffer(
                 &self.scene_buffer,
                 0,
@@ -345,9 +409,15 @@ impl ViewAlignedRenderer {
     }
 
     fn ensure_pipeline(&mut self, format: wgpu::TextureFormat, shaded: bool) -> Result<()> {
-        if self.pipelines.iter().any(|(k, _)| *k == (format, shaded)) {
+        let perspective = self.perspective;
+        if self
+            .pipelines
+            .iter()
+            .any(|(k, _)| *k == (format, shaded, perspective))
+        {
             return Ok(());
         }
+        let flag = |on: bool| if on { 1.0 } else { 0.0 };
         let ctx = self.ctx.clone();
         let over = wgpu::BlendComponent {
             src_factor: wgpu::BlendFactor::One,
@@ -388,7 +458,10 @@ impl ViewAlignedRenderer {
                         // code (6 extra fetches) cost unshaded frames 2x until it was compiled
                         // out through this override.
                         compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &[("SHADING", if shaded { 1.0 } else { 0.0 })],
+                            constants: &[
+                                ("SHADING", flag(shaded)),
+                                ("PERSPECTIVE", flag(perspective)),
+                            ],
                             ..Default::default()
                         },
                         targets: &[Some(wgpu::ColorTargetState {
@@ -404,7 +477,8 @@ impl ViewAlignedRenderer {
                     cache: None,
                 }))
         })?;
-        self.pipelines.push(((format, shaded), pipeline));
+        self.pipelines
+            .push(((format, shaded, perspective), pipeline));
         Ok(())
     }
 
@@ -433,7 +507,9 @@ impl ViewAlignedRenderer {
         });
         let (Some(vs), Some((_, pipeline)), Some(vb)) = (
             &self.volume,
-            self.pipelines.iter().find(|(k, _)| *k == (format, shaded)),
+            self.pipelines
+                .iter()
+                .find(|(k, _)| *k == (format, shaded, self.perspective)),
             &self.vertex_buffer,
         ) else {
             return;

@@ -373,14 +373,14 @@ pub(crate) fn check_volume_format(ctx: &GpuContext, format: Option<VolumeFormat>
     Ok(())
 }
 
-/// Bind group 1 entries of the 3D-texture methods: the method's uniform buffer of
+/// Bind group 1 entries of the 3D-texture methods: the method's uniform buffer (both stages) of
 /// `uniform_size` bytes at binding 0, and the volume texture and sampler that
 /// `shaders/volume3d.wgsl` declares at bindings 1 and 2.
 pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLayoutEntry; 3] {
     [
         wgpu::BindGroupLayoutEntry {
             binding: 0,
-            visibility: wgpu::ShaderStages::FRAGMENT,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
             ty: wgpu::BindingType::Buffer {
                 ty: wgpu::BufferBindingType::Uniform,
                 has_dynamic_offset: false,
