@@ -100,16 +100,36 @@ fn fs_stack1(in: Varyings) -> @location(0) vec4<f32> {
     return vec4<f32>(vec3<f32>(v * FAINT), FAINT);
 }
 
-@fragment
-fn fs_stack2(in: Varyings) -> @location(0) vec4<f32> {
+fn stack_two(tc: vec3<f32>) -> f32 {
     let layers = f32(textureNumLayers(stack));
-    let z = clamp(in.tc.z * layers - 0.5, 0.0, layers - 1.0);
+    let z = clamp(tc.z * layers - 0.5, 0.0, layers - 1.0);
     let l0 = u32(floor(z));
     let l1 = min(l0 + 1u, u32(layers) - 1u);
-    let a = textureSampleLevel(stack, vol_linear, in.tc.xy, l0, 0.0).r;
-    let b = textureSampleLevel(stack, vol_linear, in.tc.xy, l1, 0.0).r;
-    let v = mix(a, b, z - f32(l0));
+    let a = textureSampleLevel(stack, vol_linear, tc.xy, l0, 0.0).r;
+    let b = textureSampleLevel(stack, vol_linear, tc.xy, l1, 0.0).r;
+    return mix(a, b, z - f32(l0));
+}
+
+@fragment
+fn fs_stack2(in: Varyings) -> @location(0) vec4<f32> {
+    let v = stack_two(in.tc);
     return vec4<f32>(vec3<f32>(v * FAINT), FAINT);
+}
+
+@fragment
+fn fs_stack1_lut_exp(in: Varyings) -> @location(0) vec4<f32> {
+    let layers = f32(textureNumLayers(stack));
+    let l = u32(min(in.tc.z * layers, layers - 1.0));
+    let c = lut_manual(textureSampleLevel(stack, vol_linear, in.tc.xy, l, 0.0).r);
+    let a = 1.0 - exp(-c.a * FAINT);
+    return vec4<f32>(c.rgb * a, a);
+}
+
+@fragment
+fn fs_stack2_lut_exp(in: Varyings) -> @location(0) vec4<f32> {
+    let c = lut_manual(stack_two(in.tc));
+    let a = 1.0 - exp(-c.a * FAINT);
+    return vec4<f32>(c.rgb * a, a);
 }
 
 @fragment

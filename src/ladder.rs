@@ -57,6 +57,14 @@ pub const RUNGS: &[(&str, &str)] = &[
         "2D-array fetch, two layers + mix (the two-slice blend)",
     ),
     (
+        "fs_stack1_lut_exp",
+        "2D-array fetch, one layer + TF lookup + exp opacity",
+    ),
+    (
+        "fs_stack2_lut_exp",
+        "2D-array fetch, two layers + mix + TF lookup + exp opacity",
+    ),
+    (
         "fs_classified3d",
         "pre-classified rgba8unorm 3D fetch, trilinear",
     ),

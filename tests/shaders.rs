@@ -20,6 +20,8 @@ const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
             "fs_linear3d_lut_exp",
             "fs_stack1",
             "fs_stack2",
+            "fs_stack1_lut_exp",
+            "fs_stack2_lut_exp",
             "fs_classified3d",
         ],
     ),

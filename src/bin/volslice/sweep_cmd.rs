@@ -11,6 +11,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use volslice::gpu::{GpuContext, TargetFormat};
+use volslice::ladder::{self, FragmentLadder, Rung};
 use volslice::phantom::Phantom;
 use volslice::sweep::{self, ProxyTiming, SkipSpeedup, Sweep, SweepConfig, SweepScene};
 use volslice::{FrameSpec, Scene};
@@ -197,6 +198,30 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
     };
     eprintln!("empty-space skipping and early termination on the sparse scene");
     let ess = sweep::skipping_speedup(&ctx, &sparse, &spec, ess_format, config.repeats.max(3))?;
+    let ladder_n = if a.quick { 16 } else { 256 };
+    let ladder_slices = if a.quick { 16 } else { 256 };
+    eprintln!("fragment-cost ladder: {ladder_slices} full-screen slices, {ladder_n}^3 volume");
+    let mut fragment_ladder = FragmentLadder::new(&ctx, ladder_n)?;
+    let mut ladders = Vec::new();
+    for &f in config.formats.iter().filter(|f| f.check(&ctx).is_ok()) {
+        let (w, h) = config.time_size;
+        let rungs = fragment_ladder.measure(
+            f,
+            w,
+            h,
+            ladder_slices,
+            config.warmup.max(1),
+            config.repeats,
+        )?;
+        ladders.push((f, rungs));
+    }
+    let extras = Extras {
+        proxy,
+        ess,
+        ladders,
+        ladder_slices,
+        ladder_volume: format!("{ladder_n}^3 {:?}", fragment_ladder.volume_format()),
+    };
     notes.push(format!(
         "load average (1, 5, 15 min) of this machine, shared with other users: {} before the \
          sweep, {} after everything; lavapipe's times grow with the load",
@@ -209,9 +234,9 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
     let png = a.out.join("sweep-pareto.png");
     result.plot().save_png(&png)?;
     let extra = a.out.join("sweep-extra.json");
-    std::fs::write(&extra, extra_json(&result, &proxy, &ess))?;
+    std::fs::write(&extra, extra_json(&result, &extras))?;
     print!("{}", result.markdown_tables());
-    print!("{}", summary(&result, &proxy, &ess));
+    print!("{}", summary(&result, &extras));
     for s in &result.skipped {
         println!("SKIPPED: {s}");
     }
@@ -231,16 +256,7 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
         let kept = std::fs::read_to_string(path)
             .ok()
             .and_then(|s| kept_interpretation(&s));
-        let doc = report(
-            &result,
-            &proxy,
-            &ess,
-            &a,
-            &png,
-            peer.as_deref(),
-            kept,
-            &notes,
-        );
+        let doc = report(&result, &extras, &a, &png, peer.as_deref(), kept, &notes);
         std::fs::write(path, doc).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("wrote {}", path.display());
     }
@@ -258,7 +274,44 @@ fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
-fn extra_json(r: &Sweep, proxy: &ProxyTiming, ess: &SkipSpeedup) -> String {
+/// What the sweep measures besides its rows, in the same run.
+struct Extras {
+    proxy: ProxyTiming,
+    ess: SkipSpeedup,
+    /// The fragment-cost ladder per framebuffer format.
+    ladders: Vec<(TargetFormat, Vec<Rung>)>,
+    ladder_slices: u32,
+    ladder_volume: String,
+}
+
+impl Extras {
+    /// The median over formats of rung `entry`'s ratio to the constant-colour rung.
+    fn ceiling(&self, entry: &str) -> Option<f64> {
+        let mut v: Vec<f64> = self
+            .ladders
+            .iter()
+            .filter_map(|(_, r)| ladder::ratio_of(r, entry))
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    }
+}
+
+fn extra_json(r: &Sweep, x: &Extras) -> String {
+    let (proxy, ess) = (&x.proxy, &x.ess);
+    let ladders: Vec<_> = x
+        .ladders
+        .iter()
+        .map(|(f, rungs)| {
+            serde_json::json!({
+                "format": f.name(),
+                "rungs": rungs.iter().map(|g| serde_json::json!({
+                    "entry": g.entry, "what": g.what, "median_ms": ms(g.time),
+                    "gpu_timed": g.gpu_timed, "samples_per_s": g.samples_per_s, "ratio": g.ratio,
+                })).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
     let configs: Vec<_> = ess
         .configs
         .iter()
@@ -276,6 +329,7 @@ fn extra_json(r: &Sweep, proxy: &ProxyTiming, ess: &SkipSpeedup) -> String {
             "visible_bricks": ess.visible_bricks, "speedup": ess.speedup, "max_diff": ess.max_diff,
             "size": [ess.spec.width, ess.spec.height], "format": ess.format.name(), "configs": configs,
         },
+        "ladder": { "slices": x.ladder_slices, "volume": x.ladder_volume, "formats": ladders },
         "fill_ratio": r.fill_ratio_summary().iter().map(|(s, l, m, lo, hi)| serde_json::json!({"scene": s, "label": l, "median": m, "min": lo, "max": hi})).collect::<Vec<_>>(),
         "skipped": r.skipped,
     }))
@@ -289,16 +343,50 @@ struct Target {
     met: bool,
 }
 
-fn targets(r: &Sweep, proxy: &ProxyTiming, ess: &SkipSpeedup) -> Vec<Target> {
+fn targets(r: &Sweep, x: &Extras) -> Vec<Target> {
+    let (proxy, ess) = (&x.proxy, &x.ess);
     let mut out = Vec::new();
     let scene = r.scene_names().into_iter().next().unwrap_or_default();
     let summary = r.fill_ratio_summary();
-    for (label, goal) in [("view", 0.8), ("axis", 0.7)] {
+    // The ladder rungs that bound each slicer from above: its bare fetch, and the fetch with
+    // the transfer-function lookup and the exponential its fragments also do.
+    let ceilings = [
+        (
+            "view",
+            0.8,
+            "fs_linear3d",
+            "fs_linear3d_lut_exp",
+            "trilinear 3D fetch",
+        ),
+        (
+            "axis",
+            0.7,
+            "fs_stack1",
+            "fs_stack1_lut_exp",
+            "bilinear 2D-array fetch",
+        ),
+    ];
+    for (label, goal, bare, work, what) in ceilings {
         if let Some((_, _, m, lo, hi)) = summary.iter().find(|s| s.0 == scene && s.1 == label) {
+            let ceiling = match (x.ceiling(bare), x.ceiling(work)) {
+                (Some(b), Some(w)) => format!(
+                    "; ceiling on this adapter (fragment-cost ladder): a bare {what} alone \
+                     reaches {:.0}%, {} {:.0}%",
+                    b * 100.0,
+                    "with TF lookup and exp",
+                    w * 100.0
+                ),
+                _ => String::new(),
+            };
             out.push(Target {
                 what: format!("{label}: samples/s vs fill-rate baseline ({scene}, median over steps and formats)"),
                 goal: format!(">= {:.0}%", goal * 100.0),
-                measured: format!("{:.1}% (range {:.1}..{:.1}%)", m * 100.0, lo * 100.0, hi * 100.0),
+                measured: format!(
+                    "{:.1}% (range {:.1}..{:.1}%){ceiling}",
+                    m * 100.0,
+                    lo * 100.0,
+                    hi * 100.0
+                ),
                 met: *m >= goal,
             });
         }
@@ -330,9 +418,10 @@ fn targets(r: &Sweep, proxy: &ProxyTiming, ess: &SkipSpeedup) -> Vec<Target> {
     out
 }
 
-fn summary(r: &Sweep, proxy: &ProxyTiming, ess: &SkipSpeedup) -> String {
+fn summary(r: &Sweep, x: &Extras) -> String {
+    let ess = &x.ess;
     let mut s = String::from("\nTargets:\n");
-    for t in targets(r, proxy, ess) {
+    for t in targets(r, x) {
         s += &format!(
             "  [{}] {}: {} (goal {})\n",
             if t.met { "met" } else { "MISSED" },
@@ -371,20 +460,16 @@ fn kept_interpretation(doc: &str) -> Option<String> {
     Some(doc[b..e].trim().to_string())
 }
 
-#[expect(
-    clippy::too_many_arguments,
-    reason = "one call site; everything the report quotes"
-)]
 fn report(
     r: &Sweep,
-    proxy: &ProxyTiming,
-    ess: &SkipSpeedup,
+    x: &Extras,
     a: &SweepArgs,
     png: &Path,
     peer: Option<&str>,
     kept: Option<String>,
     notes: &[String],
 ) -> String {
+    let (proxy, ess) = (&x.proxy, &x.ess);
     let c = &r.config;
     let mut s = String::from("# volslice benchmark results\n\n");
     s += "Generated by `scripts/results.sh` (`volslice sweep --results docs/RESULTS.md`); every number \
@@ -433,7 +518,7 @@ fn report(
         s += "- **quick mode**: tiny sizes, one repeat; these numbers only show the benchmark runs\n";
     }
     s += "\n## Targets\n\n| target | goal | measured | |\n|---|---|---|---|\n";
-    for t in targets(r, proxy, ess) {
+    for t in targets(r, x) {
         s += &format!(
             "| {} | {} | {} | {} |\n",
             t.what,
@@ -504,6 +589,7 @@ fn report(
             row.baseline.samples_per_s / 1e6
         );
     }
+    s += &ladder_section(x, c.time_size);
     s += &format!(
         "\n## Proxy geometry\n\n{} view-aligned slices ({} triangles) of the {} box, cut and written as an f32 \
          triangle list: median {:.1} us, fastest {:.1} us over {} runs ({} build).\n",
@@ -566,6 +652,44 @@ fn report(
         for k in &r.skipped {
             s += &format!("- {k}\n");
         }
+    }
+    s
+}
+
+/// The fragment-cost ladder as a Markdown section: one row per rung, one column per format.
+fn ladder_section(x: &Extras, (w, h): (u32, u32)) -> String {
+    let mut s = format!(
+        "\n## Fragment-cost ladder\n\nWhat each piece of a slice fragment costs here \
+         (`volslice::ladder`, `shaders/fragment_cost.wgsl`): {} full-screen triangles at {w}x{h}, \
+         blended like the baseline, one fragment shader per rung, volume {}; ratio = the rung's \
+         samples/s over the constant-colour rung's (the fill-rate baseline's shader), same format, \
+         same run. A method whose fragments do at least a rung's work cannot beat that rung's \
+         ratio, so the view-aligned target (80%) is bounded by the trilinear rungs and the \
+         axis-aligned one (70%) by the 2D-array rungs.\n\n| rung | what |",
+        x.ladder_slices, x.ladder_volume
+    );
+    for (f, _) in &x.ladders {
+        s += &format!(" {} |", f.name());
+    }
+    s += "\n|---|---|";
+    s += &"---:|".repeat(x.ladders.len());
+    s += "\n";
+    for (i, &(entry, what)) in ladder::RUNGS.iter().enumerate() {
+        s += &format!("| `{entry}` | {what} |");
+        for (_, rungs) in &x.ladders {
+            match rungs.get(i) {
+                Some(g) => {
+                    s += &format!(
+                        " {:.1}% ({:.1} ms{}) |",
+                        g.ratio * 100.0,
+                        ms(g.time),
+                        if g.gpu_timed { "" } else { ", wall" }
+                    )
+                }
+                None => s += " - |",
+            }
+        }
+        s += "\n";
     }
     s
 }
