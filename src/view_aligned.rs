@@ -21,6 +21,9 @@
 //!   planes its pixel's ray (built exactly like [`CameraFrame::ray`](crate::CameraFrame::ray))
 //!   meets inside the box.
 //!
+//! A sample distance beyond the box's depth along the view is clamped to that depth
+//! ([`plane_spacing`]): one plane through the middle rather than none.
+//!
 //! Planes nearer than the camera's near plane are not drawn, so a camera inside the volume
 //! sees from the near plane on, like the ray casters; nothing behind the eye is drawn.
 //!
@@ -84,6 +87,21 @@ impl Default for ViewAlignedOptions {
             opacity_correction: true,
             volume_format: None,
         }
+    }
+}
+
+/// The plane spacing for sample distance `h`: `h`, or the box's depth along the view where
+/// that is smaller. Planes sit half a spacing in front of the box's farthest vertex and on from
+/// there, so a spacing beyond twice the depth would leave no plane inside the box and an empty
+/// image; at the depth, one plane cuts the box through its middle and each ray's fragment
+/// takes the ray's whole length inside the box, as the reference's single segment does when
+/// `h` exceeds the chord.
+pub fn plane_spacing(volume: &Volume, cam: &CameraFrame, h: f64) -> f64 {
+    let depth = (cam.forward.abs() * volume.extent()).element_sum();
+    if depth > 0.0 {
+        h.min(depth)
+    } else {
+        h
     }
 }
 
@@ -311,8 +329,8 @@ impl ViewAlignedRenderer {
     }
 
     fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
-        let s = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
+        let s = plane_spacing(scene.volume(), &cam, spec.sample_distance(scene)?);
         self.perspective = cam.perspective;
         let start = Instant::now();
         self.geometry

@@ -369,6 +369,21 @@ fn degenerate_volumes() {
             out += &case(&contexts, &l, &scene, &FrameSpec::new(SIZE, SIZE), bound);
         }
     }
+    // A sample distance beyond the box's depth along the view: view-aligned slicing used to
+    // put no plane inside the box (an empty image, max error 0.29 here); its spacing is now the
+    // depth, one plane through the middle whose fragments take each ray's whole chord, like
+    // the reference's single segment. Looking down z at the one-voxel slab, that plane is
+    // exactly the reference's sample: measured 1.2e-7 (view), 2.1e-7 (axis, one layer).
+    let scene = Scene::new(std::sync::Arc::new(ramp([32, 32, 1])), tf.clone())
+        .with_camera(Camera::orbit(0.0, 0.0));
+    let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(4.0);
+    out += &case(
+        &contexts,
+        "32x32x1 at 0/0, step 4 voxels",
+        &scene,
+        &spec,
+        [1e-4, 1e-4, 1e-4],
+    );
     print!("{out}");
 }
 
