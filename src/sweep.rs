@@ -545,7 +545,8 @@ fn measure(
 /// Slices the view-aligned slicer draws for `scene` seen through `cam` at spacing `h`.
 pub fn view_slice_count(scene: &Scene, cam: &CameraFrame, h: f64) -> Result<u32> {
     let mut g = ProxyGeometry::new();
-    g.build(&SliceSetup::new(scene.volume(), cam, h))?;
+    let s = crate::view_aligned::plane_spacing(scene.volume(), cam, h);
+    g.build(&SliceSetup::new(scene.volume(), cam, s))?;
     Ok(g.slices().len() as u32)
 }
 
@@ -564,7 +565,8 @@ fn projected_area(cam: &CameraFrame, poly: &[DVec3]) -> f64 {
 /// Fragments of view-aligned slicing: the summed pixel area of the projected proxy polygons.
 pub fn view_fragments(scene: &Scene, cam: &CameraFrame, h: f64) -> Result<f64> {
     let mut g = ProxyGeometry::new();
-    g.build(&SliceSetup::new(scene.volume(), cam, h))?;
+    let s = crate::view_aligned::plane_spacing(scene.volume(), cam, h);
+    g.build(&SliceSetup::new(scene.volume(), cam, s))?;
     Ok((0..g.slices().len())
         .map(|i| projected_area(cam, g.polygon(i)))
         .sum())
