@@ -29,6 +29,10 @@ struct Args {
     volume_format: Option<VolumeFormat>,
 }
 
+fn volume_spacing(scene: &Scene) -> f64 {
+    scene.volume().min_spacing()
+}
+
 fn parse_args() -> Result<Args> {
     let mut a = Args {
         size: 512,
@@ -124,7 +128,9 @@ fn main() -> Result<()> {
             Scene::new(volume, bone_only()?).with_camera(camera),
         ),
     ];
-    let spec = FrameSpec::new(args.size, args.size).with_sample_distance(args.step);
+    // --step is in voxels (the smallest spacing); the frame spec takes world units.
+    let voxel = volume_spacing(&scenes[0].1);
+    let spec = FrameSpec::new(args.size, args.size).with_sample_distance(args.step * voxel);
     println!(
         "{}x{} pixels, {}^3 voxels, sample distance {} voxel, {} target, volume {}, median of {} after 1 warm-up",
         args.size,
