@@ -36,6 +36,11 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
         &["volume3d.wgsl"],
     ),
     (
+        "viewer_display.wgsl",
+        include_str!("../shaders/viewer_display.wgsl"),
+        &[],
+    ),
+    (
         "view_aligned.wgsl",
         include_str!("../shaders/view_aligned.wgsl"),
         &["volume3d.wgsl"],

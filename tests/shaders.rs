@@ -32,6 +32,7 @@ const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
     ("axis_stack_build.wgsl", &["vs_build", "fs_build"]),
     ("raycast.wgsl", &["vs_fullscreen", "fs_raycast"]),
     ("view_aligned.wgsl", &["vs_slice", "fs_slice"]),
+    ("viewer_display.wgsl", &["vs_main", "fs_main"]),
 ];
 
 #[test]

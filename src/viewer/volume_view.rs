@@ -18,29 +18,6 @@ pub const DISPLAY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Linear background the volume is composited over (black, as in the lecture's viewer).
 pub const BACKGROUND: [f32; 3] = [0.0, 0.0, 0.0];
 
-const DISPLAY_WGSL: &str = r"
-@group(0) @binding(0) var src: texture_2d<f32>;
-
-@vertex
-fn vs_main(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
-    let uv = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
-    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
-}
-
-fn srgb(c: vec3<f32>) -> vec3<f32> {
-    let lo = c * 12.92;
-    let hi = 1.055 * pow(c, vec3<f32>(1.0 / 2.4)) - 0.055;
-    return select(hi, lo, c <= vec3<f32>(0.0031308));
-}
-
-@fragment
-fn fs_main(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
-    let c = textureLoad(src, vec2<i32>(pos.xy), 0);
-    let rgb = c.rgb + (1.0 - c.a) * vec3<f32>(BG_R, BG_G, BG_B);
-    return vec4<f32>(srgb(clamp(rgb, vec3<f32>(0.0), vec3<f32>(1.0))), 1.0);
-}
-";
-
 /// The settings a renderer fixes when it is built; a change rebuilds it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Key {
@@ -157,6 +134,7 @@ pub struct VolumeView {
     gpu: Option<(Key, Gpu)>,
     target: Option<Target>,
     display: Option<Display>,
+    empty: wgpu::BindGroup,
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::RenderPipeline,
 }
@@ -166,13 +144,16 @@ impl VolumeView {
     pub fn new(ctx: &GpuContext) -> Result<VolumeView> {
         ctx.scoped("creating the viewer's display pass", || {
             let device = ctx.device();
-            let src = DISPLAY_WGSL
-                .replace("BG_R", &format!("{:?}", BACKGROUND[0]))
-                .replace("BG_G", &format!("{:?}", BACKGROUND[1]))
-                .replace("BG_B", &format!("{:?}", BACKGROUND[2]));
-            let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("volslice viewer display"),
-                source: wgpu::ShaderSource::Wgsl(src.into()),
+            let shader = crate::shaders::module(device, "viewer_display.wgsl");
+            // Group 0 is the common prelude's (unused by the display pass).
+            let empty_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("volslice viewer display empty"),
+                entries: &[],
+            });
+            let empty = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("volslice viewer display empty"),
+                layout: &empty_layout,
+                entries: &[],
             });
             let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("volslice viewer display"),
@@ -190,39 +171,30 @@ impl VolumeView {
             });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("volslice viewer display"),
-                bind_group_layouts: &[Some(&layout)],
+                bind_group_layouts: &[Some(&empty_layout), Some(&layout)],
                 immediate_size: 0,
             });
-            let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("volslice viewer display"),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &shader,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: wgpu::PrimitiveState::default(),
-                depth_stencil: None,
-                multisample: wgpu::MultisampleState::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &shader,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: DISPLAY_FORMAT,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            });
+            let pipeline = crate::gpu::resources::BufferlessPipeline {
+                label: "volslice viewer display",
+                layout: &pipeline_layout,
+                module: &shader,
+                vertex: "vs_main",
+                fragment: "fs_main",
+                format: DISPLAY_FORMAT,
+                blend: None,
+                constants: &[
+                    ("BG_R", f64::from(BACKGROUND[0])),
+                    ("BG_G", f64::from(BACKGROUND[1])),
+                    ("BG_B", f64::from(BACKGROUND[2])),
+                ],
+            }
+            .create(device);
             Ok(VolumeView {
                 ctx: ctx.clone(),
                 gpu: None,
                 target: None,
                 display: None,
+                empty,
                 layout,
                 pipeline,
             })
@@ -289,7 +261,8 @@ impl VolumeView {
                 multiview_mask: None,
             });
             pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &display.bind_group, &[]);
+            pass.set_bind_group(0, &self.empty, &[]);
+            pass.set_bind_group(1, &display.bind_group, &[]);
             pass.draw(0..3, 0..1);
             Ok(())
         })?;
