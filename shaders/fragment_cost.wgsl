@@ -60,6 +60,8 @@ fn fs_linear3d(in: Varyings) -> @location(0) vec4<f32> {
     return vec4<f32>(vec3<f32>(v * FAINT), FAINT);
 }
 
+// common.wgsl's tf_lookup on the ladder's own table (group 1): the same instructions, so the
+// rung costs what the renderers' lookup costs.
 fn lut_manual(v: f32) -> vec4<f32> {
     let n = ladder.params.y;
     let x = clamp(v, 0.0, 1.0) * (n - 1.0);

@@ -780,22 +780,12 @@ impl AxisAlignedRenderer {
                     resource: wgpu::BindingResource::TextureView(&fade.view),
                 }],
             });
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("axis-aligned cross-fade"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Load,
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: None,
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        let mut pass = crate::gpu::resources::color_pass(
+            encoder,
+            "axis-aligned cross-fade",
+            view,
+            wgpu::LoadOp::Load,
+        );
         pass.set_pipeline(pipeline);
         pass.set_bind_group(1, &group, &[]);
         pass.set_blend_constant(wgpu::Color {
@@ -814,22 +804,12 @@ impl AxisAlignedRenderer {
         format: wgpu::TextureFormat,
         buffers: &PassBuffers,
     ) {
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("axis-aligned slices"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: None,
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        let mut pass = crate::gpu::resources::color_pass(
+            encoder,
+            "axis-aligned slices",
+            view,
+            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+        );
         let key = (
             format,
             self.options.compositing,
@@ -1056,22 +1036,12 @@ impl AxisAlignedRenderer {
                 array_layer_count: Some(1),
                 ..Default::default()
             });
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("axis-aligned stack layer"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &layer_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let mut pass = crate::gpu::resources::color_pass(
+                &mut enc,
+                "axis-aligned stack layer",
+                &layer_view,
+                wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+            );
             pass.set_pipeline(&build_pipeline);
             pass.set_bind_group(1, &build_group, &[(stride * u64::from(k)) as u32]);
             pass.draw(0..3, 0..1);

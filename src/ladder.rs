@@ -401,11 +401,6 @@ impl FragmentLadder {
         {
             return Ok(i);
         }
-        let over = wgpu::BlendComponent {
-            src_factor: wgpu::BlendFactor::One,
-            dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-            operation: wgpu::BlendOperation::Add,
-        };
         let ctx = self.ctx.clone();
         let p = ctx.scoped("creating a ladder pipeline", || {
             Ok(crate::gpu::resources::BufferlessPipeline {
@@ -415,10 +410,7 @@ impl FragmentLadder {
                 vertex: "vs_slice",
                 fragment: entry,
                 format,
-                blend: Some(wgpu::BlendState {
-                    color: over,
-                    alpha: over,
-                }),
+                blend: Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
                 constants: &[],
             }
             .create(ctx.device()))
@@ -454,41 +446,18 @@ impl FragmentLadder {
             let (Some(target), Some((_, pipeline))) = (&self.target, self.pipelines.get(i)) else {
                 return Err(Error::param("format", "no ladder target"));
             };
-            let mut times = Vec::with_capacity(repeats.max(1));
-            let mut gpu_timed = true;
-            for frame in 0..warmup + repeats.max(1) {
-                let t = ctx.scoped("drawing a ladder rung", || {
-                    self.timer.submit(&ctx, |enc| {
-                        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                            label: Some("volslice ladder"),
-                            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                                view: target.view(),
-                                depth_slice: None,
-                                resolve_target: None,
-                                ops: wgpu::Operations {
-                                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                                    store: wgpu::StoreOp::Store,
-                                },
-                            })],
-                            depth_stencil_attachment: None,
-                            timestamp_writes: None,
-                            occlusion_query_set: None,
-                            multiview_mask: None,
-                        });
-                        pass.set_pipeline(pipeline);
-                        pass.set_bind_group(0, &self.empty, &[]);
-                        pass.set_bind_group(1, &self.group, &[]);
-                        pass.draw(0..3, 0..slices);
-                        Ok(())
-                    })
-                })?;
-                if frame >= warmup {
-                    gpu_timed &= t.gpu.is_some();
-                    times.push(t.best());
-                }
-            }
-            times.sort();
-            let time = times[times.len() / 2];
+            let (time, gpu_timed) =
+                self.timer
+                    .median(&ctx, "drawing a ladder rung", warmup, repeats, |enc| {
+                        crate::gpu::resources::draw_fullscreen(
+                            enc,
+                            "volslice ladder",
+                            target.view(),
+                            pipeline,
+                            [&self.empty, &self.group],
+                            slices,
+                        );
+                    })?;
             let samples_per_s = f64::from(width) * f64::from(height) * f64::from(slices)
                 / time.as_secs_f64().max(1e-12);
             let base = out.first().map_or(samples_per_s, |r| r.samples_per_s);

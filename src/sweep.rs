@@ -734,11 +734,6 @@ impl FillRate {
         if self.pipelines.iter().any(|(f, _)| *f == format) {
             return Ok(());
         }
-        let over = wgpu::BlendComponent {
-            src_factor: wgpu::BlendFactor::One,
-            dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-            operation: wgpu::BlendOperation::Add,
-        };
         let ctx = self.ctx.clone();
         let p = ctx.scoped("creating the fill-rate pipeline", || {
             Ok(crate::gpu::resources::BufferlessPipeline {
@@ -748,10 +743,7 @@ impl FillRate {
                 vertex: "vs_fullscreen",
                 fragment: "fs_fill",
                 format,
-                blend: Some(wgpu::BlendState {
-                    color: over,
-                    alpha: over,
-                }),
+                blend: Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
                 constants: &[],
             }
             .create(ctx.device()))
@@ -780,40 +772,18 @@ impl FillRate {
             return Err(Error::param("format", "no fill pipeline"));
         };
         let ctx = &self.ctx;
-        let mut times = Vec::new();
-        let mut gpu_timed = true;
-        for i in 0..warmup + repeats.max(1) {
-            let t = ctx.scoped("fill-rate baseline", || {
-                self.timer.submit(ctx, |enc| {
-                    let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                        label: Some("volslice fill"),
-                        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                            view: target.view(),
-                            depth_slice: None,
-                            resolve_target: None,
-                            ops: wgpu::Operations {
-                                load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                                store: wgpu::StoreOp::Store,
-                            },
-                        })],
-                        depth_stencil_attachment: None,
-                        timestamp_writes: None,
-                        occlusion_query_set: None,
-                        multiview_mask: None,
-                    });
-                    pass.set_pipeline(pipeline);
-                    pass.set_bind_group(0, &self.empty, &[]);
-                    pass.set_bind_group(1, &self.group, &[]);
-                    pass.draw(0..3, 0..triangles);
-                    Ok(())
-                })
-            })?;
-            if i >= warmup {
-                gpu_timed &= t.gpu.is_some();
-                times.push(t.best());
-            }
-        }
-        let time = median(times);
+        let (time, gpu_timed) =
+            self.timer
+                .median(ctx, "fill-rate baseline", warmup, repeats, |enc| {
+                    crate::gpu::resources::draw_fullscreen(
+                        enc,
+                        "volslice fill",
+                        target.view(),
+                        pipeline,
+                        [&self.empty, &self.group],
+                        triangles,
+                    );
+                })?;
         Ok(Baseline {
             triangles,
             time,

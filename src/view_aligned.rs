@@ -437,11 +437,6 @@ impl ViewAlignedRenderer {
         }
         let flag = |on: bool| if on { 1.0 } else { 0.0 };
         let ctx = self.ctx.clone();
-        let over = wgpu::BlendComponent {
-            src_factor: wgpu::BlendFactor::One,
-            dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-            operation: wgpu::BlendOperation::Add,
-        };
         let pipeline = ctx.scoped("creating the view-aligned pipeline", || {
             Ok(ctx
                 .device()
@@ -484,10 +479,7 @@ impl ViewAlignedRenderer {
                         },
                         targets: &[Some(wgpu::ColorTargetState {
                             format,
-                            blend: Some(wgpu::BlendState {
-                                color: over,
-                                alpha: over,
-                            }),
+                            blend: Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
                             write_mask: wgpu::ColorWrites::ALL,
                         })],
                     }),
@@ -507,22 +499,12 @@ impl ViewAlignedRenderer {
         format: wgpu::TextureFormat,
         shaded: bool,
     ) {
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("volslice view-aligned"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: None,
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        let mut pass = crate::gpu::resources::color_pass(
+            encoder,
+            "volslice view-aligned",
+            view,
+            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+        );
         let (Some(vs), Some((_, pipeline)), Some(vb)) = (
             &self.volume,
             self.pipelines

@@ -407,6 +407,54 @@ pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLa
     ]
 }
 
+/// A render pass into one colour target, `load`ed (cleared or kept) and stored: the only kind
+/// of pass volslice records.
+pub(crate) fn color_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    view: &wgpu::TextureView,
+    load: wgpu::LoadOp<wgpu::Color>,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load,
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: None,
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
+/// Clears `view` and draws `instances` full-screen triangles (three vertices each, generated in
+/// the vertex shader) with bind groups 0 and 1: the fill-rate baseline's and the ladder's draw.
+pub(crate) fn draw_fullscreen(
+    encoder: &mut wgpu::CommandEncoder,
+    label: &str,
+    view: &wgpu::TextureView,
+    pipeline: &wgpu::RenderPipeline,
+    groups: [&wgpu::BindGroup; 2],
+    instances: u32,
+) {
+    let mut pass = color_pass(
+        encoder,
+        label,
+        view,
+        wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+    );
+    pass.set_pipeline(pipeline);
+    pass.set_bind_group(0, groups[0], &[]);
+    pass.set_bind_group(1, groups[1], &[]);
+    pass.draw(0..3, 0..instances);
+}
+
 /// A render pipeline that draws without vertex buffers (full-screen triangles, layer quads
 /// generated from the vertex index): both stages from one module, the default primitive state,
 /// one colour target.

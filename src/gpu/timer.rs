@@ -104,6 +104,37 @@ impl GpuTimer {
     }
 }
 
+impl GpuTimer {
+    /// The median time of `repeats` frames (at least one) after `warmup` untimed ones, each
+    /// recorded by `record` into its own encoder, submitted and waited for; and whether every
+    /// timed frame had GPU timestamps (else its wall time counted). Errors name `during`.
+    pub fn median(
+        &self,
+        ctx: &GpuContext,
+        during: &'static str,
+        warmup: usize,
+        repeats: usize,
+        mut record: impl FnMut(&mut wgpu::CommandEncoder),
+    ) -> Result<(Duration, bool)> {
+        let mut times = Vec::with_capacity(repeats.max(1));
+        let mut gpu_timed = true;
+        for frame in 0..warmup + repeats.max(1) {
+            let t = ctx.scoped(during, || {
+                self.submit(ctx, |enc| {
+                    record(enc);
+                    Ok(())
+                })
+            })?;
+            if frame >= warmup {
+                gpu_timed &= t.gpu.is_some();
+                times.push(t.best());
+            }
+        }
+        times.sort();
+        Ok((times[times.len() / 2], gpu_timed))
+    }
+}
+
 fn read_timestamps(ctx: &GpuContext, q: &Queries) -> Result<Duration> {
     let slice = q.read.slice(..);
     let (tx, rx) = std::sync::mpsc::channel();

@@ -244,22 +244,12 @@ impl VolumeView {
         let spec = settings.frame_spec(scene, width, height, interacting);
         let slices = gpu.encode(scene, &spec, encoder, target.view(), settings.format.wgpu())?;
         self.ctx.scoped("recording the viewer's display pass", || {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("volslice viewer display"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &display.view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let mut pass = crate::gpu::resources::color_pass(
+                encoder,
+                "volslice viewer display",
+                &display.view,
+                wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+            );
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.empty, &[]);
             pass.set_bind_group(1, &display.bind_group, &[]);
