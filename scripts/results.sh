@@ -3,7 +3,7 @@
 # in one run of `volslice sweep` (release build): the ct phantom 256^3 and the KmeansTest MRI
 # head, 512x512 timed frames, errors at 256x256 against the CPU f64 reference at 0.25 voxel,
 # sample distances 2, 1, 0.5, 0.25 voxel, all three framebuffer formats, median of 3.
-# About 15-20 minutes on the project's 2-core lavapipe machines.
+# About 3 minutes on the project's 2-core lavapipe machines when they are idle (plus the build).
 #
 #   scripts/results.sh                       # the full run
 #   scripts/results.sh --quick               # a smoke run (seconds); overwrites docs/ too
