@@ -112,6 +112,10 @@ fn bad_arguments_fail_with_a_clear_message() {
         (vec!["compare", "--size", "0x10"], "size"),
         (vec!["compare", "--phantom", "teapot"], "teapot"),
         (vec!["compare", "--table", "x.txt"], ".csv or .json"),
+        (
+            vec!["compare", "--out", "/tmp/sheet"],
+            "--out /tmp/sheet: use a .png file",
+        ),
         (vec!["render", "--method", "magic"], "unknown method"),
         (vec!["render", "--out", "x.jpg"], ".png or .exr"),
         (

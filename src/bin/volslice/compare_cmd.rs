@@ -61,10 +61,18 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
         (None, true) => Some((43.0, 47.0, 17)),
         (None, false) => None,
     };
-    for p in [&a.out, &a.table] {
+    for p in [&a.out, &a.table, &a.turntable_out] {
         if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
             anyhow::ensure!(dir.is_dir(), "folder {} does not exist", dir.display());
         }
+    }
+    // The sheets are PNG: say so before minutes of rendering, not after.
+    for (flag, p) in [("--out", &a.out), ("--turntable-out", &a.turntable_out)] {
+        let png = p
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+        anyhow::ensure!(png, "{flag} {}: use a .png file", p.display());
     }
     let table_kind = match a.table.extension().and_then(|e| e.to_str()) {
         Some("csv") => "csv",
