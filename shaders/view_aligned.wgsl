@@ -66,15 +66,12 @@ fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
     var o_tex: vec3<f32>;
     var d_tex: vec3<f32>;
     var inv_dir: vec3<f32>;
-    // cos(phi), phi the ray's angle to forward, and its reciprocal: planes are met at
-    // depth / cos(phi).
-    var cos_phi = 1.0;
+    // 1 / cos(phi), the ray's angle to forward: planes are met at depth / cos(phi).
     var inv_cos = 1.0;
     var d = scene.forward.xyz;
     if (PERSPECTIVE) {
         d = normalize(ray);
-        cos_phi = dot(d, scene.forward.xyz);
-        inv_cos = 1.0 / cos_phi;
+        inv_cos = 1.0 / dot(d, scene.forward.xyz);
         let o = scene.eye.xyz + d * (scene.forward.w * inv_cos);
         o_tex = (o - scene.box_min.xyz) * va.inv_size.xyz;
         d_tex = d * va.inv_size.xyz;
@@ -112,7 +109,7 @@ fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
     var dt = hi - lo;
     if (va.params.z < 0.5) {
         // No correction: as if every ray crossed the slabs head-on (interior slabs get s).
-        dt = dt * cos_phi;
+        dt = dt / inv_cos;
     }
     let tc = o_tex + d_tex * tk;
     let v = sample_volume(tc);
