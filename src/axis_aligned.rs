@@ -62,9 +62,12 @@ use glam::DVec3;
 
 use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
+use crate::gpu::resources::{
+    linear_clamp_sampler, sampler_entry, texture_entry, uniform_buffer, uniform_entry,
+};
 use crate::gpu::{
-    scene_bind_group_layout, GpuContext, GpuTimer, GpuTransferFunction, GpuVolume, SceneUniforms,
-    Target, TargetFormat, VolumeFormat,
+    GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms, Target, TargetFormat,
+    VolumeFormat,
 };
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::Scene;
@@ -282,9 +285,7 @@ pub struct AxisAlignedRenderer {
     shaded: bool,
     build_pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
     sampler: wgpu::Sampler,
-    tf: GpuTransferFunction,
-    scene_buffer: wgpu::Buffer,
-    scene_bind_group: wgpu::BindGroup,
+    scene_binding: SceneBinding,
     passes: [PassBuffers; 2],
     fade_layout: wgpu::BindGroupLayout,
     fade_pipeline_layout: wgpu::PipelineLayout,
@@ -384,40 +385,22 @@ impl AxisAlignedRenderer {
         let ctx = ctx.clone();
         ctx.scoped("creating the axis-aligned renderer", || {
             let device = ctx.device();
-            let scene_layout = scene_bind_group_layout(&ctx);
-            let filterable = true;
+            let scene_binding = SceneBinding::new(&ctx)?;
             let slice_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("axis-aligned slices"),
                 entries: &[
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 0,
-                        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                        ty: wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Uniform,
-                            has_dynamic_offset: false,
-                            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<
-                                SlicingUniforms,
-                            >()
-                                as u64),
-                        },
-                        count: None,
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 1,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Texture {
-                            sample_type: wgpu::TextureSampleType::Float { filterable },
-                            view_dimension: wgpu::TextureViewDimension::D2Array,
-                            multisampled: false,
-                        },
-                        count: None,
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 2,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                        count: None,
-                    },
+                    uniform_entry(
+                        0,
+                        wgpu::ShaderStages::VERTEX_FRAGMENT,
+                        std::mem::size_of::<SlicingUniforms>(),
+                    ),
+                    texture_entry(
+                        1,
+                        wgpu::ShaderStages::FRAGMENT,
+                        wgpu::TextureViewDimension::D2Array,
+                        wgpu::TextureSampleType::Float { filterable: true },
+                    ),
+                    sampler_entry(2),
                 ],
             });
             let build_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -435,22 +418,18 @@ impl AxisAlignedRenderer {
                         },
                         count: None,
                     },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 1,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Texture {
-                            sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                            view_dimension: wgpu::TextureViewDimension::D3,
-                            multisampled: false,
-                        },
-                        count: None,
-                    },
+                    texture_entry(
+                        1,
+                        wgpu::ShaderStages::FRAGMENT,
+                        wgpu::TextureViewDimension::D3,
+                        wgpu::TextureSampleType::Float { filterable: false },
+                    ),
                 ],
             });
             let slice_pipeline_layout =
                 device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                     label: Some("axis-aligned slices"),
-                    bind_group_layouts: &[Some(&scene_layout), Some(&slice_layout)],
+                    bind_group_layouts: &[Some(scene_binding.layout()), Some(&slice_layout)],
                     immediate_size: 0,
                 });
             // Group 0 (the scene) is declared by common.wgsl but unused by the build shader.
@@ -462,44 +441,13 @@ impl AxisAlignedRenderer {
                 });
             let slice_module = crate::shaders::module(device, "axis_aligned.wgsl");
             let build_module = crate::shaders::module(device, "axis_stack_build.wgsl");
-            let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-                label: Some("axis-aligned bilinear clamp"),
-                address_mode_u: wgpu::AddressMode::ClampToEdge,
-                address_mode_v: wgpu::AddressMode::ClampToEdge,
-                address_mode_w: wgpu::AddressMode::ClampToEdge,
-                mag_filter: wgpu::FilterMode::Linear,
-                min_filter: wgpu::FilterMode::Linear,
-                mipmap_filter: wgpu::MipmapFilterMode::Nearest,
-                ..Default::default()
-            });
-            let tf = GpuTransferFunction::new(&ctx)?;
-            let scene_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("axis-aligned scene uniforms"),
-                size: std::mem::size_of::<SceneUniforms>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let scene_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("axis-aligned scene"),
-                layout: &scene_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: scene_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(tf.view()),
-                    },
-                ],
-            });
+            let sampler = linear_clamp_sampler(&ctx);
             let pass_buffers = || PassBuffers {
-                slicing: device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("axis-aligned slicing uniforms"),
-                    size: std::mem::size_of::<SlicingUniforms>() as u64,
-                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                }),
+                slicing: uniform_buffer(
+                    device,
+                    "axis-aligned slicing uniforms",
+                    std::mem::size_of::<SlicingUniforms>(),
+                ),
                 instances: None,
                 axis: 2,
                 slices: 0,
@@ -508,16 +456,12 @@ impl AxisAlignedRenderer {
             let passes = [pass_buffers(), pass_buffers()];
             let fade_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("axis-aligned cross-fade"),
-                entries: &[wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                }],
+                entries: &[texture_entry(
+                    3,
+                    wgpu::ShaderStages::FRAGMENT,
+                    wgpu::TextureViewDimension::D2,
+                    wgpu::TextureSampleType::Float { filterable: false },
+                )],
             });
             let fade_pipeline_layout =
                 device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -539,9 +483,7 @@ impl AxisAlignedRenderer {
                 shaded: false,
                 build_pipelines: Vec::new(),
                 sampler,
-                tf,
-                scene_buffer,
-                scene_bind_group,
+                scene_binding,
                 passes,
                 fade_layout,
                 fade_pipeline_layout,
@@ -632,7 +574,6 @@ impl AxisAlignedRenderer {
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         self.sync_volume(scene);
-        self.tf.update(&self.ctx, scene);
         let dir = selection_direction(&cam);
         let (stack, crossfade) = match (self.options.stack.axis(), self.options.crossfade_deg) {
             (Some(a), _) => (Stack::from_axis(a), None),
@@ -646,10 +587,8 @@ impl AxisAlignedRenderer {
         if let Some((b, _)) = crossfade {
             self.ensure_stack(scene, b.axis().unwrap_or(2))?;
         }
-        let uniforms = SceneUniforms::new(scene, &cam, h);
-        self.ctx
-            .queue()
-            .write_buffer(&self.scene_buffer, 0, bytemuck::bytes_of(&uniforms));
+        self.scene_binding
+            .write(&self.ctx, scene, &SceneUniforms::new(scene, &cam, h));
         let mut geometry_cpu = Duration::ZERO;
         let mut slices = 0;
         let axes = std::iter::once(a).chain(crossfade.map(|(b, _)| b.axis().unwrap_or(2)));
@@ -853,7 +792,7 @@ impl AxisAlignedRenderer {
                 ],
             });
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &self.scene_bind_group, &[]);
+        pass.set_bind_group(0, self.scene_binding.group(), &[]);
         pass.set_bind_group(1, &group, &[]);
         let bytes = u64::from(n) * std::mem::size_of::<SliceInstance>() as u64;
         pass.set_vertex_buffer(0, instances.slice(..bytes));
@@ -1191,15 +1130,13 @@ impl AxisAlignedRenderer {
     }
 
     fn buffers_bytes(&self) -> u64 {
-        std::mem::size_of::<SceneUniforms>() as u64
-            + self
-                .passes
-                .iter()
-                .map(|p| {
-                    std::mem::size_of::<SlicingUniforms>() as u64
-                        + p.instances.as_ref().map_or(0, |(_, cap)| *cap)
-                })
-                .sum::<u64>()
+        self.passes
+            .iter()
+            .map(|p| {
+                std::mem::size_of::<SlicingUniforms>() as u64
+                    + p.instances.as_ref().map_or(0, |(_, cap)| *cap)
+            })
+            .sum::<u64>()
             + self.fade_target.as_ref().map_or(0, |t| t.bytes)
     }
 }
@@ -1295,12 +1232,18 @@ impl Renderer for AxisAlignedRenderer {
     }
 
     fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
-        let target = match self.target.take() {
-            Some(t) if t.width() == spec.width && t.height() == spec.height => t,
-            _ => Target::new(&self.ctx, spec.width, spec.height, self.options.format)?,
-        };
-        let result = self.render_into(scene, spec, &target);
-        self.target = Some(target);
+        let ctx = self.ctx.clone();
+        // The target leaves its slot for the frame, so that `render_into` can borrow `self`.
+        let mut slot = self.target.take();
+        let result = Target::ensure(
+            &mut slot,
+            &ctx,
+            spec.width,
+            spec.height,
+            self.options.format,
+        )
+        .and_then(|target| self.render_into(scene, spec, target));
+        self.target = slot;
         let (image, stats, timing) = result?;
         Ok(Frame {
             image,
@@ -1316,7 +1259,7 @@ impl Renderer for AxisAlignedRenderer {
     fn gpu_memory_bytes(&self) -> u64 {
         self.stacks.iter().flatten().map(|s| s.bytes).sum::<u64>()
             + self.volume_texture_bytes()
-            + self.tf.memory_bytes()
+            + self.scene_binding.memory_bytes()
             + self.buffers_bytes()
             + self.target.as_ref().map_or(0, Target::memory_bytes)
     }

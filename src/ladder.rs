@@ -26,6 +26,7 @@
 use std::time::Duration;
 
 use crate::error::{Error, Result};
+use crate::gpu::resources::{sampler_entry, uniform_buffer, uniform_entry};
 use crate::gpu::{GpuContext, GpuTimer, Target, TargetFormat};
 
 /// The rungs: fragment entry point of `shaders/fragment_cost.wgsl` and what it does, in order.
@@ -98,7 +99,6 @@ pub struct FragmentLadder {
     volume_format: wgpu::TextureFormat,
     module: wgpu::ShaderModule,
     layout: wgpu::PipelineLayout,
-    empty: wgpu::BindGroup,
     group: wgpu::BindGroup,
     uniforms: wgpu::Buffer,
     _textures: Vec<wgpu::Texture>,
@@ -158,29 +158,12 @@ fn texture_entry(
     view_dimension: wgpu::TextureViewDimension,
     filterable: bool,
 ) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
+    crate::gpu::resources::texture_entry(
         binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable },
-            view_dimension,
-            multisampled: false,
-        },
-        count: None,
-    }
-}
-
-fn buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
+        wgpu::ShaderStages::FRAGMENT,
+        view_dimension,
+        wgpu::TextureSampleType::Float { filterable },
+    )
 }
 
 impl FragmentLadder {
@@ -274,12 +257,7 @@ impl FragmentLadder {
         });
         ctx.queue()
             .write_buffer(&lut_buffer, 0, bytemuck::cast_slice(&lut32));
-        let uniforms = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("volslice ladder"),
-            size: 16,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let uniforms = uniform_buffer(d, "volslice ladder", 16);
         let sampler = |filter| {
             d.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some("volslice ladder"),
@@ -291,16 +269,10 @@ impl FragmentLadder {
         let linear = sampler(wgpu::FilterMode::Linear);
         let nearest = sampler(wgpu::FilterMode::Nearest);
         use wgpu::TextureViewDimension as V;
-        let sampler_entry = |binding| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-            count: None,
-        };
         let group_layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("volslice ladder"),
             entries: &[
-                buffer_entry(0, wgpu::BufferBindingType::Uniform),
+                uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT, 16),
                 texture_entry(1, V::D3, true),
                 sampler_entry(2),
                 sampler_entry(3),
@@ -308,7 +280,16 @@ impl FragmentLadder {
                 texture_entry(5, V::D2, true),
                 texture_entry(6, V::D2Array, true),
                 texture_entry(7, V::D3, true),
-                buffer_entry(8, wgpu::BufferBindingType::Storage { read_only: true }),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 8,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
             ],
         });
         let view = |t: &wgpu::Texture, dim| {
@@ -352,18 +333,9 @@ impl FragmentLadder {
             entries: &entries,
         });
         // Group 0 belongs to the common prelude (not used by the ladder), as in fill.wgsl.
-        let empty_layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("volslice ladder empty"),
-            entries: &[],
-        });
-        let empty = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("volslice ladder empty"),
-            layout: &empty_layout,
-            entries: &[],
-        });
         let layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("volslice ladder"),
-            bind_group_layouts: &[Some(&empty_layout), Some(&group_layout)],
+            bind_group_layouts: &[None, Some(&group_layout)],
             immediate_size: 0,
         });
         Ok(FragmentLadder {
@@ -372,7 +344,6 @@ impl FragmentLadder {
             volume_format,
             module: crate::shaders::module(d, "fragment_cost.wgsl"),
             layout,
-            empty,
             group,
             uniforms,
             _textures: vec![volume, stack, classified, lut, lut_filtered],
@@ -454,7 +425,7 @@ impl FragmentLadder {
                             "volslice ladder",
                             target.view(),
                             pipeline,
-                            [&self.empty, &self.group],
+                            &self.group,
                             slices,
                         );
                     })?;

@@ -37,8 +37,8 @@ use std::sync::{Arc, Weak};
 
 use crate::error::{Error, Result};
 use crate::gpu::{
-    scene_bind_group_layout, GpuContext, GpuTimer, GpuTransferFunction, GpuVolume, SceneUniforms,
-    Target, TargetFormat, VolumeFormat, LUT_SIZE,
+    GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms, Target, TargetFormat,
+    VolumeFormat, LUT_SIZE,
 };
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::Scene;
@@ -286,10 +286,8 @@ pub struct RaycastRenderer {
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     pipelines: Vec<((wgpu::TextureFormat, bool), wgpu::RenderPipeline)>,
-    scene_buffer: wgpu::Buffer,
     raycast_buffer: wgpu::Buffer,
-    tf: GpuTransferFunction,
-    scene_bind_group: wgpu::BindGroup,
+    scene_binding: SceneBinding,
     volume: Option<VolumeState>,
     target: Option<Target>,
     timer: GpuTimer,
@@ -314,7 +312,7 @@ impl RaycastRenderer {
         let device = ctx.device();
         ctx.scoped("creating the ray caster", || {
             let shader = crate::shaders::module(device, SHADER);
-            let scene_layout = scene_bind_group_layout(ctx);
+            let scene_binding = SceneBinding::new(ctx)?;
             let [v0, v1, v2] = crate::gpu::resources::volume3d_layout_entries(std::mem::size_of::<
                 RaycastUniforms,
             >());
@@ -324,50 +322,24 @@ impl RaycastRenderer {
                     v0,
                     v1,
                     v2,
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 3,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Texture {
-                            sample_type: wgpu::TextureSampleType::Uint,
-                            view_dimension: wgpu::TextureViewDimension::D3,
-                            multisampled: false,
-                        },
-                        count: None,
-                    },
+                    crate::gpu::resources::texture_entry(
+                        3,
+                        wgpu::ShaderStages::FRAGMENT,
+                        wgpu::TextureViewDimension::D3,
+                        wgpu::TextureSampleType::Uint,
+                    ),
                 ],
             });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("volslice raycast"),
-                bind_group_layouts: &[Some(&scene_layout), Some(&volume_layout)],
+                bind_group_layouts: &[Some(scene_binding.layout()), Some(&volume_layout)],
                 immediate_size: 0,
             });
-            let scene_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("volslice raycast scene"),
-                size: std::mem::size_of::<SceneUniforms>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let raycast_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("volslice raycast options"),
-                size: std::mem::size_of::<RaycastUniforms>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let tf = GpuTransferFunction::new(ctx)?;
-            let scene_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("volslice raycast scene"),
-                layout: &scene_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: scene_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(tf.view()),
-                    },
-                ],
-            });
+            let raycast_buffer = crate::gpu::resources::uniform_buffer(
+                device,
+                "volslice raycast options",
+                std::mem::size_of::<RaycastUniforms>(),
+            );
             Ok(RaycastRenderer {
                 ctx: ctx.clone(),
                 options,
@@ -375,10 +347,8 @@ impl RaycastRenderer {
                 volume_layout,
                 pipeline_layout,
                 pipelines: Vec::new(),
-                scene_buffer,
                 raycast_buffer,
-                tf,
-                scene_bind_group,
+                scene_binding,
                 volume: None,
                 target: None,
                 timer: GpuTimer::new(ctx),
@@ -424,7 +394,6 @@ impl RaycastRenderer {
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the ray caster's inputs", || {
             self.ensure_volume(scene)?;
-            self.tf.update(&ctx, scene);
             let Some(vs) = self.volume.as_mut() else {
                 return Err(Error::Gpu {
                     during: "uploading the volume",
@@ -455,13 +424,10 @@ impl RaycastRenderer {
                 ],
                 bricks,
             };
-            let q = ctx.queue();
-            q.write_buffer(
-                &self.scene_buffer,
-                0,
-                bytemuck::bytes_of(&SceneUniforms::new(scene, &cam, h)),
-            );
-            q.write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
+            self.scene_binding
+                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, h));
+            ctx.queue()
+                .write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
             Ok(())
         })
     }
@@ -589,7 +555,7 @@ impl RaycastRenderer {
             wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
         );
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &self.scene_bind_group, &[]);
+        pass.set_bind_group(0, self.scene_binding.group(), &[]);
         pass.set_bind_group(1, &vs.bind_group, &[]);
         pass.draw(0..3, 0..1);
     }
@@ -624,16 +590,15 @@ impl Renderer for RaycastRenderer {
         let ctx = self.ctx.clone();
         // The target leaves its slot for the frame, so that `record` can borrow `self`.
         let mut slot = self.target.take();
-        let drawn =
-            Target::ensure(&mut slot, &ctx, spec.width, spec.height, format).and_then(|target| {
-                let timing = ctx.scoped("ray casting", || {
-                    self.timer.submit(&ctx, |enc| {
-                        self.record(enc, target.view(), format.wgpu(), scene.light().is_some());
-                        Ok(())
-                    })
-                })?;
-                Ok((target.read(&ctx)?, timing))
-            });
+        let drawn = Target::render_frame(
+            &mut slot,
+            &ctx,
+            &self.timer,
+            (spec.width, spec.height),
+            format,
+            "ray casting",
+            |enc, view| self.record(enc, view, format.wgpu(), scene.light().is_some()),
+        );
         self.target = slot;
         let (image, timing) = drawn?;
         Ok(Frame {
@@ -649,14 +614,13 @@ impl Renderer for RaycastRenderer {
 
     /// Volume texture, transfer-function table, brick occupancy, render target and uniforms.
     fn gpu_memory_bytes(&self) -> u64 {
-        let uniforms =
-            (std::mem::size_of::<SceneUniforms>() + std::mem::size_of::<RaycastUniforms>()) as u64;
+        let uniforms = std::mem::size_of::<RaycastUniforms>() as u64;
         let volume = self.volume.as_ref().map_or(0, |v| {
             let d = v.occupancy.size();
             v.gpu.memory_bytes()
                 + u64::from(d.width) * u64::from(d.height) * u64::from(d.depth_or_array_layers)
         });
         let target = self.target.as_ref().map_or(0, Target::memory_bytes);
-        self.tf.memory_bytes() + volume + target + uniforms
+        self.scene_binding.memory_bytes() + volume + target + uniforms
     }
 }

@@ -63,6 +63,7 @@ use crate::camera::CameraFrame;
 use crate::compare::Entry;
 use crate::draw::Canvas;
 use crate::error::{Error, Result};
+use crate::gpu::resources::{uniform_buffer, uniform_entry};
 use crate::gpu::{GpuContext, GpuTimer, Target, TargetFormat};
 use crate::methods::{self, MethodOptions};
 use crate::metrics::{self, Metrics};
@@ -647,7 +648,6 @@ pub struct FillRate {
     ctx: GpuContext,
     shader: wgpu::ShaderModule,
     layout: wgpu::PipelineLayout,
-    empty: wgpu::BindGroup,
     group: wgpu::BindGroup,
     _uniforms: wgpu::Buffer,
     pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
@@ -669,45 +669,24 @@ impl FillRate {
         let d = ctx.device();
         ctx.scoped("creating the fill-rate baseline", || {
             let shader = crate::shaders::module(d, "fill.wgsl");
-            let empty_layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("volslice fill empty"),
-                entries: &[],
-            });
+            let size = std::mem::size_of::<FillUniforms>();
             let fill_layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("volslice fill"),
-                entries: &[wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                }],
+                entries: &[uniform_entry(0, wgpu::ShaderStages::FRAGMENT, size)],
             });
+            // Group 0 is the common prelude's, unused by fill.wgsl.
             let layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("volslice fill"),
-                bind_group_layouts: &[Some(&empty_layout), Some(&fill_layout)],
+                bind_group_layouts: &[None, Some(&fill_layout)],
                 immediate_size: 0,
             });
-            let uniforms = d.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("volslice fill colour"),
-                size: std::mem::size_of::<FillUniforms>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
+            let uniforms = uniform_buffer(d, "volslice fill colour", size);
             // A faint premultiplied grey: nothing saturates however many layers are drawn.
             let colour = FillUniforms {
                 color: [1e-3, 1e-3, 1e-3, 2e-3],
             };
             ctx.queue()
                 .write_buffer(&uniforms, 0, bytemuck::bytes_of(&colour));
-            let empty = d.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("volslice fill empty"),
-                layout: &empty_layout,
-                entries: &[],
-            });
             let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("volslice fill"),
                 layout: &fill_layout,
@@ -720,7 +699,6 @@ impl FillRate {
                 ctx: ctx.clone(),
                 shader,
                 layout,
-                empty,
                 group,
                 _uniforms: uniforms,
                 pipelines: Vec::new(),
@@ -780,7 +758,7 @@ impl FillRate {
                         "volslice fill",
                         target.view(),
                         pipeline,
-                        [&self.empty, &self.group],
+                        &self.group,
                         triangles,
                     );
                 })?;

@@ -47,8 +47,8 @@ use glam::{DVec3, Vec3};
 use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
 use crate::gpu::{
-    scene_bind_group_layout, GpuContext, GpuTimer, GpuTransferFunction, GpuVolume, SceneUniforms,
-    Target, TargetFormat, VolumeFormat,
+    GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms, Target, TargetFormat,
+    VolumeFormat,
 };
 use crate::proxy::{ProxyGeometry, SliceSetup};
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
@@ -191,10 +191,8 @@ pub struct ViewAlignedRenderer {
     pipelines: Vec<((wgpu::TextureFormat, bool, bool), wgpu::RenderPipeline)>,
     /// Whether the prepared frame uses a perspective projection (set by `prepare`).
     perspective: bool,
-    scene_buffer: wgpu::Buffer,
     va_buffer: wgpu::Buffer,
-    tf: GpuTransferFunction,
-    scene_bind_group: wgpu::BindGroup,
+    scene_binding: SceneBinding,
     volume: Option<VolumeState>,
     geometry: ProxyGeometry,
     vertices: Vec<[f32; 4]>,
@@ -224,7 +222,7 @@ impl ViewAlignedRenderer {
         let device = ctx.device();
         ctx.scoped("creating the view-aligned slicer", || {
             let shader = crate::shaders::module(device, SHADER);
-            let scene_layout = scene_bind_group_layout(ctx);
+            let scene_binding = SceneBinding::new(ctx)?;
             let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("volslice view-aligned"),
                 entries: &crate::gpu::resources::volume3d_layout_entries(std::mem::size_of::<
@@ -233,40 +231,14 @@ impl ViewAlignedRenderer {
             });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("volslice view-aligned"),
-                bind_group_layouts: &[Some(&scene_layout), Some(&volume_layout)],
+                bind_group_layouts: &[Some(scene_binding.layout()), Some(&volume_layout)],
                 immediate_size: 0,
             });
-            let uniform = |label, size: usize| {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: size as u64,
-                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            };
-            let scene_buffer = uniform(
-                "volslice view-aligned scene",
-                std::mem::size_of::<SceneUniforms>(),
-            );
-            let va_buffer = uniform(
+            let va_buffer = crate::gpu::resources::uniform_buffer(
+                device,
                 "volslice view-aligned params",
                 std::mem::size_of::<ViewAlignedUniforms>(),
             );
-            let tf = GpuTransferFunction::new(ctx)?;
-            let scene_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("volslice view-aligned scene"),
-                layout: &scene_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: scene_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(tf.view()),
-                    },
-                ],
-            });
             Ok(ViewAlignedRenderer {
                 ctx: ctx.clone(),
                 options,
@@ -275,10 +247,8 @@ impl ViewAlignedRenderer {
                 pipeline_layout,
                 pipelines: Vec::new(),
                 perspective: false,
-                scene_buffer,
                 va_buffer,
-                tf,
-                scene_bind_group,
+                scene_binding,
                 volume: None,
                 geometry: ProxyGeometry::new(),
                 vertices: Vec::new(),
@@ -349,7 +319,6 @@ impl ViewAlignedRenderer {
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the view-aligned slicer's inputs", || {
             self.ensure_volume(scene)?;
-            self.tf.update(&ctx, scene);
             let bytes = u64::from(count) * VERTEX_BYTES;
             let too_small = self.vertex_buffer.as_ref().is_none_or(|b| b.size() < bytes);
             if too_small {
@@ -375,11 +344,8 @@ impl ViewAlignedRenderer {
                 self.geometry.far_depth(),
                 self.options.opacity_correction,
             );
-            q.write_buffer(
-                &self.scene_buffer,
-                0,
-                bytemuck::bytes_of(&SceneUniforms::new(scene, &cam, s)),
-            );
+            self.scene_binding
+                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s));
             q.write_buffer(&self.va_buffer, 0, bytemuck::bytes_of(&uniforms));
             Ok(())
         })
@@ -518,7 +484,7 @@ impl ViewAlignedRenderer {
             return;
         }
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &self.scene_bind_group, &[]);
+        pass.set_bind_group(0, self.scene_binding.group(), &[]);
         pass.set_bind_group(1, &vs.bind_group, &[]);
         pass.set_vertex_buffer(0, vb.slice(..u64::from(self.vertex_count) * VERTEX_BYTES));
         pass.draw(0..self.vertex_count, 0..1);
@@ -537,16 +503,15 @@ impl Renderer for ViewAlignedRenderer {
         let ctx = self.ctx.clone();
         // The target leaves its slot for the frame, so that `record` can borrow `self`.
         let mut slot = self.target.take();
-        let drawn =
-            Target::ensure(&mut slot, &ctx, spec.width, spec.height, format).and_then(|target| {
-                let timing = ctx.scoped("view-aligned slicing", || {
-                    self.timer.submit(&ctx, |enc| {
-                        self.record(enc, target.view(), format.wgpu(), scene.light().is_some());
-                        Ok(())
-                    })
-                })?;
-                Ok((target.read(&ctx)?, timing))
-            });
+        let drawn = Target::render_frame(
+            &mut slot,
+            &ctx,
+            &self.timer,
+            (spec.width, spec.height),
+            format,
+            "view-aligned slicing",
+            |enc, view| self.record(enc, view, format.wgpu(), scene.light().is_some()),
+        );
         self.target = slot;
         let (image, timing) = drawn?;
         Ok(Frame {
@@ -562,11 +527,10 @@ impl Renderer for ViewAlignedRenderer {
 
     /// Volume texture, transfer-function table, vertex buffer, render target and uniforms.
     fn gpu_memory_bytes(&self) -> u64 {
-        let uniforms = (std::mem::size_of::<SceneUniforms>()
-            + std::mem::size_of::<ViewAlignedUniforms>()) as u64;
+        let uniforms = std::mem::size_of::<ViewAlignedUniforms>() as u64;
         let volume = self.volume.as_ref().map_or(0, |v| v.gpu.memory_bytes());
         let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size);
         let target = self.target.as_ref().map_or(0, Target::memory_bytes);
-        self.tf.memory_bytes() + volume + vertices + target + uniforms
+        self.scene_binding.memory_bytes() + volume + vertices + target + uniforms
     }
 }

@@ -4,7 +4,7 @@ pub(crate) mod resources;
 mod target;
 mod timer;
 
-pub use resources::{scene_bind_group_layout, SceneUniforms, LUT_SIZE};
+pub use resources::{scene_bind_group_layout, SceneBinding, SceneUniforms, LUT_SIZE};
 pub use resources::{GpuTransferFunction, GpuVolume, VolumeFormat};
 pub use target::{Target, TargetFormat};
 pub use timer::{FrameTiming, GpuTimer};

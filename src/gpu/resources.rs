@@ -252,8 +252,8 @@ pub(crate) fn linear_clamp_sampler(ctx: &GpuContext) -> wgpu::Sampler {
 }
 
 /// The transfer function as an `LUT_SIZE x 1` Rgba32Float texture (RGB, extinction per world
-/// unit) over the volume's value range, plus the uniform buffer and bind group 0 that every
-/// renderer shares.
+/// unit) over the volume's value range. [`SceneBinding`] puts it in bind group 0 beside the
+/// scene uniforms.
 #[derive(Debug)]
 pub struct GpuTransferFunction {
     texture: wgpu::Texture,
@@ -336,30 +336,143 @@ pub fn scene_bind_group_layout(ctx: &GpuContext) -> wgpu::BindGroupLayout {
         .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("volslice scene"),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: wgpu::BufferSize::new(
-                            std::mem::size_of::<SceneUniforms>() as u64,
-                        ),
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
+                uniform_entry(
+                    0,
+                    wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    std::mem::size_of::<SceneUniforms>(),
+                ),
+                texture_entry(
+                    1,
+                    wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    wgpu::TextureViewDimension::D2,
+                    wgpu::TextureSampleType::Float { filterable: false },
+                ),
             ],
         })
+}
+
+/// Bind group 0 of every renderer: the scene uniforms and the transfer-function table
+/// ([`scene_bind_group_layout`]), the one place a renderer writes them from.
+#[derive(Debug)]
+pub struct SceneBinding {
+    layout: wgpu::BindGroupLayout,
+    buffer: wgpu::Buffer,
+    tf: GpuTransferFunction,
+    group: wgpu::BindGroup,
+}
+
+impl SceneBinding {
+    /// The layout, an empty table and a uniform buffer, bound together.
+    pub fn new(ctx: &GpuContext) -> Result<SceneBinding> {
+        let layout = scene_bind_group_layout(ctx);
+        let device = ctx.device();
+        let buffer = uniform_buffer(
+            device,
+            "volslice scene uniforms",
+            std::mem::size_of::<SceneUniforms>(),
+        );
+        let tf = GpuTransferFunction::new(ctx)?;
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("volslice scene"),
+            layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(tf.view()),
+                },
+            ],
+        });
+        Ok(SceneBinding {
+            layout,
+            buffer,
+            tf,
+            group,
+        })
+    }
+
+    /// The layout of the group (for pipeline layouts).
+    pub fn layout(&self) -> &wgpu::BindGroupLayout {
+        &self.layout
+    }
+
+    /// Writes a frame's uniforms, and the table when the scene's transfer function, opacity
+    /// unit distance or value range changed.
+    pub fn write(&mut self, ctx: &GpuContext, scene: &Scene, uniforms: &SceneUniforms) {
+        self.tf.update(ctx, scene);
+        ctx.queue()
+            .write_buffer(&self.buffer, 0, bytemuck::bytes_of(uniforms));
+    }
+
+    /// The bind group.
+    pub fn group(&self) -> &wgpu::BindGroup {
+        &self.group
+    }
+
+    /// Bytes held on the GPU: the table and the uniforms.
+    pub fn memory_bytes(&self) -> u64 {
+        self.tf.memory_bytes() + std::mem::size_of::<SceneUniforms>() as u64
+    }
+}
+
+/// A uniform buffer of `size` bytes that the queue writes.
+pub(crate) fn uniform_buffer(device: &wgpu::Device, label: &str, size: usize) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size as u64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// A layout entry for a uniform buffer of at least `size` bytes.
+pub(crate) fn uniform_entry(
+    binding: u32,
+    visibility: wgpu::ShaderStages,
+    size: usize,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: wgpu::BufferSize::new(size as u64),
+        },
+        count: None,
+    }
+}
+
+/// A layout entry for a single-sampled texture.
+pub(crate) fn texture_entry(
+    binding: u32,
+    visibility: wgpu::ShaderStages,
+    view_dimension: wgpu::TextureViewDimension,
+    sample_type: wgpu::TextureSampleType,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Texture {
+            sample_type,
+            view_dimension,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
+/// A layout entry for a filtering sampler in the fragment stage.
+pub(crate) fn sampler_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        count: None,
+    }
 }
 
 /// Fails when an `R32Float` volume is requested on a device that cannot filter it.
@@ -378,32 +491,14 @@ pub(crate) fn check_volume_format(ctx: &GpuContext, format: Option<VolumeFormat>
 /// `shaders/volume3d.wgsl` declares at bindings 1 and 2.
 pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLayoutEntry; 3] {
     [
-        wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: wgpu::BufferSize::new(uniform_size as u64),
-            },
-            count: None,
-        },
-        wgpu::BindGroupLayoutEntry {
-            binding: 1,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Texture {
-                sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                view_dimension: wgpu::TextureViewDimension::D3,
-                multisampled: false,
-            },
-            count: None,
-        },
-        wgpu::BindGroupLayoutEntry {
-            binding: 2,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-            count: None,
-        },
+        uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT, uniform_size),
+        texture_entry(
+            1,
+            wgpu::ShaderStages::FRAGMENT,
+            wgpu::TextureViewDimension::D3,
+            wgpu::TextureSampleType::Float { filterable: true },
+        ),
+        sampler_entry(2),
     ]
 }
 
@@ -434,13 +529,14 @@ pub(crate) fn color_pass<'e>(
 }
 
 /// Clears `view` and draws `instances` full-screen triangles (three vertices each, generated in
-/// the vertex shader) with bind groups 0 and 1: the fill-rate baseline's and the ladder's draw.
+/// the vertex shader) with bind group 1 (group 0, the common prelude's, unused and left out of
+/// the pipeline layout): the fill-rate baseline's and the ladder's draw.
 pub(crate) fn draw_fullscreen(
     encoder: &mut wgpu::CommandEncoder,
     label: &str,
     view: &wgpu::TextureView,
     pipeline: &wgpu::RenderPipeline,
-    groups: [&wgpu::BindGroup; 2],
+    group: &wgpu::BindGroup,
     instances: u32,
 ) {
     let mut pass = color_pass(
@@ -450,8 +546,7 @@ pub(crate) fn draw_fullscreen(
         wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
     );
     pass.set_pipeline(pipeline);
-    pass.set_bind_group(0, groups[0], &[]);
-    pass.set_bind_group(1, groups[1], &[]);
+    pass.set_bind_group(1, group, &[]);
     pass.draw(0..3, 0..instances);
 }
 

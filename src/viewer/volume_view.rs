@@ -134,7 +134,6 @@ pub struct VolumeView {
     gpu: Option<(Key, Gpu)>,
     target: Option<Target>,
     display: Option<Display>,
-    empty: wgpu::BindGroup,
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::RenderPipeline,
 }
@@ -145,33 +144,20 @@ impl VolumeView {
         ctx.scoped("creating the viewer's display pass", || {
             let device = ctx.device();
             let shader = crate::shaders::module(device, "viewer_display.wgsl");
-            // Group 0 is the common prelude's (unused by the display pass).
-            let empty_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("volslice viewer display empty"),
-                entries: &[],
-            });
-            let empty = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("volslice viewer display empty"),
-                layout: &empty_layout,
-                entries: &[],
-            });
             let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("volslice viewer display"),
-                entries: &[wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        // textureLoad only: any float format, rgba32float included.
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                }],
+                // textureLoad only: any float format, rgba32float included.
+                entries: &[crate::gpu::resources::texture_entry(
+                    0,
+                    wgpu::ShaderStages::FRAGMENT,
+                    wgpu::TextureViewDimension::D2,
+                    wgpu::TextureSampleType::Float { filterable: false },
+                )],
             });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("volslice viewer display"),
-                bind_group_layouts: &[Some(&empty_layout), Some(&layout)],
+                // Group 0 is the common prelude's, unused by the display pass.
+                bind_group_layouts: &[None, Some(&layout)],
                 immediate_size: 0,
             });
             let pipeline = crate::gpu::resources::BufferlessPipeline {
@@ -194,7 +180,6 @@ impl VolumeView {
                 gpu: None,
                 target: None,
                 display: None,
-                empty,
                 layout,
                 pipeline,
             })
@@ -251,7 +236,6 @@ impl VolumeView {
                 wgpu::LoadOp::Clear(wgpu::Color::BLACK),
             );
             pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &self.empty, &[]);
             pass.set_bind_group(1, &display.bind_group, &[]);
             pass.draw(0..3, 0..1);
             Ok(())
