@@ -19,7 +19,8 @@ use anyhow::{bail, Context, Result};
 use volslice::gpu::{ContextOptions, GpuContext, TargetFormat, VolumeFormat};
 use volslice::phantom::Phantom;
 use volslice::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
-use volslice::{Camera, ControlPoint, FrameSpec, Image, Renderer, Scene, TransferFunction};
+use volslice::sweep::bone_only;
+use volslice::{Camera, FrameSpec, Image, Renderer, Scene};
 
 struct Args {
     size: u32,
@@ -73,25 +74,6 @@ fn parse_args() -> Result<Args> {
         bail!("--reps must be at least 1");
     }
     Ok(a)
-}
-
-/// The CT phantom with bone only: air, fat, soft tissue and lungs transparent.
-fn bone_only() -> Result<TransferFunction> {
-    let p = |value: f64, color: [f64; 3], opacity: f64| ControlPoint {
-        value,
-        color,
-        opacity,
-    };
-    Ok(TransferFunction::new(
-        vec![
-            p(-1000.0, [0.0; 3], 0.0),
-            p(250.0, [1.0, 0.95, 0.85], 0.0),
-            p(400.0, [1.0, 0.95, 0.85], 0.6),
-            p(1000.0, [1.0, 1.0, 0.95], 0.97),
-            p(2000.0, [1.0, 1.0, 1.0], 0.99),
-        ],
-        Some(1.0),
-    )?)
 }
 
 fn median(mut v: Vec<Duration>) -> Duration {
