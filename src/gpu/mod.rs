@@ -242,6 +242,22 @@ impl GpuContext {
             })
     }
 
+    /// Maps `slice` for reading, waits for the GPU, and returns the mapped bytes (unmap the
+    /// buffer after dropping them). Readback failures become [`Error::Readback`].
+    pub(crate) fn map_read(&self, slice: wgpu::BufferSlice<'_>) -> Result<wgpu::BufferView> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .map_err(|e| Error::Readback(e.to_string()))?
+            .map_err(|e| Error::Readback(e.to_string()))?;
+        slice
+            .get_mapped_range()
+            .map_err(|e| Error::Readback(format!("{e:?}")))
+    }
+
     /// Checks that a 3D texture of `dims` fits the device.
     pub fn check_3d(&self, what: &str, dims: [u32; 3]) -> Result<()> {
         let max = self.limits().max_texture_dimension_3d;

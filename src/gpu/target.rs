@@ -242,18 +242,7 @@ impl Target {
             ctx.queue().submit([enc.finish()]);
             Ok(())
         })?;
-        let slice = buffer.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        ctx.wait()?;
-        rx.recv()
-            .map_err(|e| Error::Readback(e.to_string()))?
-            .map_err(|e| Error::Readback(e.to_string()))?;
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| Error::Readback(format!("{e:?}")))?;
+        let data = ctx.map_read(buffer.slice(..))?;
         let mut pixels = Vec::with_capacity(self.width as usize * self.height as usize);
         for row in data.chunks(padded as usize) {
             let row = &row[..unpadded as usize];

@@ -2,7 +2,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::gpu::GpuContext;
 
 /// Times one command encoder's worth of GPU work.
@@ -136,19 +136,8 @@ impl GpuTimer {
 }
 
 fn read_timestamps(ctx: &GpuContext, q: &Queries) -> Result<Duration> {
-    let slice = q.read.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    ctx.wait()?;
-    rx.recv()
-        .map_err(|e| Error::Readback(e.to_string()))?
-        .map_err(|e| Error::Readback(e.to_string()))?;
     let ticks: [u64; 2] = {
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| Error::Readback(format!("{e:?}")))?;
+        let data = ctx.map_read(q.read.slice(..))?;
         let t: &[u64] = bytemuck::cast_slice(&data);
         [t[0], t[1]]
     };

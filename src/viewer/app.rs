@@ -658,20 +658,9 @@ impl Running {
             self.ctx.queue().submit([enc.finish()]);
             Ok(())
         })?;
-        let slice = buffer.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.ctx.wait()?;
-        rx.recv()
-            .map_err(|e| Error::Readback(e.to_string()))?
-            .map_err(|e| Error::Readback(e.to_string()))?;
         let mut out = Vec::with_capacity((w * h * 4) as usize);
         {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| Error::Readback(e.to_string()))?;
+            let data = self.ctx.map_read(buffer.slice(..))?;
             for row in data.chunks(padded as usize).take(h as usize) {
                 for px in row[..(w * 4) as usize].chunks_exact(4) {
                     if bgra {
