@@ -596,8 +596,8 @@ impl AxisAlignedRenderer {
             let t0 = Instant::now();
             let list = self.slice_pass(scene, &cam, dir, axis, h);
             geometry_cpu += t0.elapsed();
-            self.write_pass(i, scene, &cam, dir, axis, &list);
             slices += list.len() as u32;
+            self.write_pass(i, scene, &cam, dir, axis, list);
         }
         self.last_stack = Some(stack);
         Ok(EncodeStats {
@@ -640,7 +640,7 @@ impl AxisAlignedRenderer {
         cam: &CameraFrame,
         dir: DVec3,
         a: usize,
-        slices: &[SliceInstance],
+        mut slices: Vec<SliceInstance>,
     ) {
         let volume = scene.volume();
         let (u, v) = layer_axes(a);
@@ -654,7 +654,6 @@ impl AxisAlignedRenderer {
         };
         let cos = dir[a].abs() as f32;
         let diag = volume.extent().length() as f32;
-        let mut slices = slices.to_vec();
         if mode == 1.0 {
             for s in &mut slices {
                 s[2] = per_slice_segment(s[2], cos, diag);

@@ -90,7 +90,26 @@ pub struct SliceSetup {
     pub far: f64,
 }
 
+/// The extent of the volume's box along the unit direction `forward`: the depth between its
+/// nearest and its farthest vertex.
+pub fn box_depth(volume: &Volume, forward: DVec3) -> f64 {
+    (forward.abs() * volume.extent()).element_sum()
+}
+
 impl SliceSetup {
+    /// The setup view-aligned slicing uses at sample distance `h`: planes `h` apart, or the
+    /// box's depth along the view ([`box_depth`]) where that is smaller. Planes sit half a
+    /// spacing in front of the box's farthest vertex and on from there, so a spacing beyond
+    /// twice the depth would leave no plane inside the box and an empty image; at the depth,
+    /// one plane cuts the box through its middle and each ray's fragment takes the ray's whole
+    /// length inside the box, as the reference's single segment does when `h` exceeds the
+    /// chord.
+    pub fn for_sample_distance(volume: &Volume, cam: &CameraFrame, h: f64) -> SliceSetup {
+        let depth = box_depth(volume, cam.forward);
+        let spacing = if depth > 0.0 { h.min(depth) } else { h };
+        SliceSetup::new(volume, cam, spacing)
+    }
+
     /// The setup for a volume seen through a resolved camera.
     pub fn new(volume: &Volume, cam: &CameraFrame, spacing: f64) -> SliceSetup {
         SliceSetup {

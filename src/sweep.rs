@@ -546,8 +546,7 @@ fn measure(
 /// Slices the view-aligned slicer draws for `scene` seen through `cam` at spacing `h`.
 pub fn view_slice_count(scene: &Scene, cam: &CameraFrame, h: f64) -> Result<u32> {
     let mut g = ProxyGeometry::new();
-    let s = crate::view_aligned::plane_spacing(scene.volume(), cam, h);
-    g.build(&SliceSetup::new(scene.volume(), cam, s))?;
+    g.build(&SliceSetup::for_sample_distance(scene.volume(), cam, h))?;
     Ok(g.slices().len() as u32)
 }
 
@@ -566,8 +565,7 @@ fn projected_area(cam: &CameraFrame, poly: &[DVec3]) -> f64 {
 /// Fragments of view-aligned slicing: the summed pixel area of the projected proxy polygons.
 pub fn view_fragments(scene: &Scene, cam: &CameraFrame, h: f64) -> Result<f64> {
     let mut g = ProxyGeometry::new();
-    let s = crate::view_aligned::plane_spacing(scene.volume(), cam, h);
-    g.build(&SliceSetup::new(scene.volume(), cam, s))?;
+    g.build(&SliceSetup::for_sample_distance(scene.volume(), cam, h))?;
     Ok((0..g.slices().len())
         .map(|i| projected_area(cam, g.polygon(i)))
         .sum())
@@ -806,7 +804,7 @@ pub fn proxy_timing(
         ));
     }
     let f = cam.forward.normalize();
-    let depth_range = (volume.extent() * f.abs()).element_sum();
+    let depth_range = crate::proxy::box_depth(volume, f);
     // Planes sit at d_far - (k + 0.5) s: (slices - 0.5) s < range <= (slices + 0.5) s.
     let spacing = depth_range / f64::from(slices);
     let setup = SliceSetup::new(volume, cam, spacing);

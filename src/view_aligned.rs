@@ -22,7 +22,7 @@
 //!   meets inside the box.
 //!
 //! A sample distance beyond the box's depth along the view is clamped to that depth
-//! ([`plane_spacing`]): one plane through the middle rather than none.
+//! ([`SliceSetup::for_sample_distance`]): one plane through the middle rather than none.
 //!
 //! Planes nearer than the camera's near plane are not drawn, so a camera inside the volume
 //! sees from the near plane on, like the ray casters; nothing behind the eye is drawn.
@@ -87,21 +87,6 @@ impl Default for ViewAlignedOptions {
             opacity_correction: true,
             volume_format: None,
         }
-    }
-}
-
-/// The plane spacing for sample distance `h`: `h`, or the box's depth along the view where
-/// that is smaller. Planes sit half a spacing in front of the box's farthest vertex and on from
-/// there, so a spacing beyond twice the depth would leave no plane inside the box and an empty
-/// image; at the depth, one plane cuts the box through its middle and each ray's fragment
-/// takes the ray's whole length inside the box, as the reference's single segment does when
-/// `h` exceeds the chord.
-pub fn plane_spacing(volume: &Volume, cam: &CameraFrame, h: f64) -> f64 {
-    let depth = (cam.forward.abs() * volume.extent()).element_sum();
-    if depth > 0.0 {
-        h.min(depth)
-    } else {
-        h
     }
 }
 
@@ -300,11 +285,12 @@ impl ViewAlignedRenderer {
 
     fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
         let cam = scene.camera_frame(spec.width, spec.height)?;
-        let s = plane_spacing(scene.volume(), &cam, spec.sample_distance(scene)?);
+        let setup =
+            SliceSetup::for_sample_distance(scene.volume(), &cam, spec.sample_distance(scene)?);
+        let s = setup.spacing;
         self.perspective = cam.perspective;
         let start = Instant::now();
-        self.geometry
-            .build(&SliceSetup::new(scene.volume(), &cam, s))?;
+        self.geometry.build(&setup)?;
         // One pixel in world units: constant (orthographic) or proportional to depth.
         let px = 2.0 * cam.half_height / f64::from(spec.height);
         let grow = if cam.perspective {
