@@ -19,10 +19,8 @@ struct Slicing {
     // x: the stack axis (0 = x, 1 = y, 2 = z); y, z: the volume axes along a layer's width
     // and height; w: the number of layers.
     axes: vec4<u32>,
-    // x: |cos| between the selection direction and the stack axis (what the per-slice
-    // correction divided by); y: the box diagonal, the longest segment a ray can have;
-    // z: opacity correction (0 off, 1 per slice, 2 per fragment; PER_FRAGMENT decides);
-    // w: unused.
+    // y: the box diagonal, the longest segment a ray can have; x, z, w: unused (the
+    // per-slice correction is in the slice list, the per-fragment one is PER_FRAGMENT).
     params: vec4<f32>,
 }
 

@@ -11,9 +11,8 @@ override SKIPPING: bool = true;
 override JITTER: bool = false;
 
 struct Raycast {
-    // x: early-termination opacity (> 1 disables it); y: 1 when jitter is on (the JITTER
-    // override decides); z: 1 when empty-space skipping is on (the SKIPPING override decides);
-    // w: brick edge in voxels.
+    // x: early-termination opacity (> 1 disables it); w: brick edge in voxels; y, z: unused
+    // (jitter and skipping are the JITTER and SKIPPING overrides).
     opts: vec4<f32>,
     // xyz: bricks along each axis; w: unused.
     bricks: vec4<f32>,

@@ -644,24 +644,24 @@ impl AxisAlignedRenderer {
     ) {
         let volume = scene.volume();
         let (u, v) = layer_axes(a);
-        let mode = match (self.options.opacity_correction, cam.perspective) {
-            (OpacityCorrection::Off, _) => 0.0,
-            // Under orthographic projection every ray has the selection direction, so the
-            // per-fragment correction is the per-slice one.
+        // (per slice, per fragment): under orthographic projection every ray has the
+        // selection direction, so the per-fragment correction is the per-slice one.
+        let (per_slice, per_fragment) = match (self.options.opacity_correction, cam.perspective) {
+            (OpacityCorrection::Off, _) => (false, false),
             (OpacityCorrection::PerSlice, _)
-            | (OpacityCorrection::Auto | OpacityCorrection::PerFragment, false) => 1.0,
-            (OpacityCorrection::PerFragment | OpacityCorrection::Auto, true) => 2.0,
+            | (OpacityCorrection::Auto | OpacityCorrection::PerFragment, false) => (true, false),
+            (OpacityCorrection::PerFragment | OpacityCorrection::Auto, true) => (false, true),
         };
-        let cos = dir[a].abs() as f32;
         let diag = volume.extent().length() as f32;
-        if mode == 1.0 {
+        if per_slice {
+            let cos = dir[a].abs() as f32;
             for s in &mut slices {
                 s[2] = per_slice_segment(s[2], cos, diag);
             }
         }
         let variant = Variant {
             two_layers: slices.iter().any(|s| s[1].fract() != 0.0),
-            per_fragment: mode == 2.0,
+            per_fragment,
         };
         let device = self.ctx.device();
         let queue = self.ctx.queue();
@@ -682,7 +682,7 @@ impl AxisAlignedRenderer {
         }
         let slicing = SlicingUniforms {
             axes: [a as u32, u as u32, v as u32, volume.dims()[a]],
-            params: [cos, diag, mode, 0.0],
+            params: [0.0, diag, 0.0, 0.0],
         };
         queue.write_buffer(&pass.slicing, 0, bytemuck::bytes_of(&slicing));
         pass.axis = a;

@@ -122,7 +122,8 @@ impl RaycastOptions {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct RaycastUniforms {
-    /// Early-termination threshold (> 1: off), jitter flag, skipping flag, brick edge in voxels.
+    /// Early-termination threshold (> 1: off), unused, unused, brick edge in voxels (jitter and
+    /// skipping are the pipeline's `JITTER` and `SKIPPING` overrides).
     pub opts: [f32; 4],
     /// Bricks along x, y, z; w unused.
     pub bricks: [f32; 4],
@@ -418,8 +419,8 @@ impl RaycastRenderer {
             let uniforms = RaycastUniforms {
                 opts: [
                     o.early_termination.unwrap_or(2.0),
-                    if o.jitter { 1.0 } else { 0.0 },
-                    if vs.bricks.is_some() { 1.0 } else { 0.0 },
+                    0.0,
+                    0.0,
                     o.brick_size as f32,
                 ],
                 bricks,
