@@ -16,19 +16,8 @@ use volslice::{Camera, FrameSpec, Image, Light, Renderer, Scene};
 
 /// Largest and mean absolute channel difference.
 fn diff(a: &Image, b: &Image) -> (f64, f64) {
-    assert_eq!((a.width(), a.height()), (b.width(), b.height()));
-    let mut max = 0.0f64;
-    let mut sum = 0.0f64;
-    let mut n = 0usize;
-    for (p, q) in a.pixels().iter().zip(b.pixels()) {
-        for i in 0..4 {
-            let d = (f64::from(p[i]) - f64::from(q[i])).abs();
-            max = max.max(d);
-            sum += d;
-            n += 1;
-        }
-    }
-    (max, sum / n as f64)
+    let d = common::diff(a, b);
+    (d.max, d.mean)
 }
 
 /// The target format each backend composites into here.

@@ -13,18 +13,8 @@ use volslice::{Camera, Error, FrameSpec, Image, Light, Renderer, Scene, Transfer
 /// Largest absolute difference over all channels (a NaN counts as infinite), and the pixel
 /// where it is.
 fn max_diff(a: &Image, b: &Image) -> (f32, usize) {
-    assert_eq!((a.width(), a.height()), (b.width(), b.height()));
-    let mut worst = (0.0f32, 0);
-    for (i, (p, q)) in a.pixels().iter().zip(b.pixels()).enumerate() {
-        for (x, y) in p.iter().zip(q) {
-            let d = (x - y).abs();
-            let d = if d.is_nan() { f32::INFINITY } else { d };
-            if d > worst.0 {
-                worst = (d, i);
-            }
-        }
-    }
-    worst
+    let d = common::diff(a, b);
+    (d.max as f32, d.at)
 }
 
 fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {

@@ -56,20 +56,8 @@ fn slicer(ctx: &GpuContext, format: TargetFormat, correction: bool) -> ViewAlign
 
 /// Max and mean of |a - b| over all channels and pixels, and the pixel of the max.
 fn diff(a: &Image, b: &Image) -> (f32, f32, usize) {
-    let mut max = 0.0f32;
-    let mut at = 0;
-    let mut sum = 0.0f64;
-    for (i, (p, q)) in a.pixels().iter().zip(b.pixels()).enumerate() {
-        for c in 0..4 {
-            let d = (p[c] - q[c]).abs();
-            sum += f64::from(d);
-            if d > max || d.is_nan() {
-                max = d;
-                at = i;
-            }
-        }
-    }
-    (max, (sum / (4 * a.pixels().len()) as f64) as f32, at)
+    let d = common::diff(a, b);
+    (d.max as f32, d.mean as f32, d.at)
 }
 
 fn constant_box(n: u32, opacity: f64) -> Scene {

@@ -65,3 +65,37 @@ pub(crate) fn shared_data(name: &str) -> Option<std::path::PathBuf> {
         .join(name);
     p.exists().then_some(p)
 }
+
+/// Per-channel absolute differences of two same-size images.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Diff {
+    /// The largest (a NaN in either image counts as infinite).
+    pub(crate) max: f64,
+    /// The mean over every channel of every pixel.
+    pub(crate) mean: f64,
+    /// The pixel index (row-major) of the largest.
+    pub(crate) at: usize,
+}
+
+/// The differences of `a` and `b`; panics when their sizes differ.
+pub(crate) fn diff(a: &volslice::Image, b: &volslice::Image) -> Diff {
+    assert_eq!((a.width(), a.height()), (b.width(), b.height()));
+    let mut out = Diff {
+        max: 0.0,
+        mean: 0.0,
+        at: 0,
+    };
+    for (i, (p, q)) in a.pixels().iter().zip(b.pixels()).enumerate() {
+        for (x, y) in p.iter().zip(q) {
+            let d = (f64::from(*x) - f64::from(*y)).abs();
+            let d = if d.is_nan() { f64::INFINITY } else { d };
+            out.mean += d;
+            if d > out.max {
+                out.max = d;
+                out.at = i;
+            }
+        }
+    }
+    out.mean /= (4 * a.pixels().len()).max(1) as f64;
+    out
+}
