@@ -58,6 +58,14 @@ fn opacity_from_extinction(sigma: f32, dt: f32) -> f32 {
     return 1.0 - exp(-x);
 }
 
+// Vertex i of the full-screen triangle (clip space, it spans [-1, 3]^2 so that it covers the
+// viewport): draw 3 vertices without a vertex buffer.
+fn fullscreen_vertex(i: u32) -> vec4<f32> {
+    let x = f32((i << 1u) & 2u) * 2.0 - 1.0;
+    let y = f32(i & 2u) * 2.0 - 1.0;
+    return vec4<f32>(x, y, 0.0, 1.0);
+}
+
 // Entry and exit distances of the ray o + t d through the box; empty when t.x > t.y.
 // 1/0 is not guaranteed to be inf in WGSL, so a zero direction component becomes a tiny one
 // (of positive sign): the slab it spans is then (-huge, huge) or empty, as it should be.

@@ -26,10 +26,10 @@ struct Varyings {
 
 @vertex
 fn vs_slice(@builtin(vertex_index) i: u32, @builtin(instance_index) k: u32) -> Varyings {
-    let x = f32((i << 1u) & 2u) * 2.0 - 1.0;
-    let y = f32(i & 2u) * 2.0 - 1.0;
     var out: Varyings;
-    out.clip = vec4<f32>(x, y, 0.0, 1.0);
+    out.clip = fullscreen_vertex(i);
+    let x = out.clip.x;
+    let y = out.clip.y;
     // The full-screen triangle spans [-1, 3]^2 in clip space: texture coordinates 0..1 over
     // the viewport, the slice's depth from its index.
     out.tc = vec3<f32>(0.5 * x + 0.5, 0.5 - 0.5 * y, (f32(k) + 0.5) / ladder.params.x);

@@ -11,8 +11,7 @@ override BG_B: f32 = 0.0;
 
 @vertex
 fn vs_main(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
-    let uv = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
-    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
+    return fullscreen_vertex(i);
 }
 
 fn srgb(c: vec3<f32>) -> vec3<f32> {
