@@ -38,6 +38,17 @@ fn pixel_hash(p: vec2<u32>) -> f32 {
 
 @fragment
 fn fs_raycast(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    return march(frag);
+}
+
+// The same colour into an rgba32uint target holding f32 bit patterns (rgba32float where the
+// device cannot render it, see gpu::Target).
+@fragment
+fn fs_raycast_bits(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<u32> {
+    return bitcast<vec4<u32>>(march(frag));
+}
+
+fn march(frag: vec4<f32>) -> vec4<f32> {
     // frag.xy is the pixel centre (x + 0.5, y + 0.5), y down: the convention of CameraFrame::ray.
     let ndc = vec2<f32>(
         2.0 * frag.x / scene.params.z - 1.0,

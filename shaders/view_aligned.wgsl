@@ -29,6 +29,9 @@ struct ViewAligned {
     // (a zero component replaced by 1e-30 first, as ray_box does); unused under perspective.
     dir_tex: vec4<f32>,
     inv_dir: vec4<f32>,
+    // Passes of several planes (vs_pass): x the first plane's lattice index, y planes per
+    // pass, z one past the last plane; unused by one-plane fragments.
+    passes: vec4<f32>,
 }
 
 @group(1) @binding(0) var<uniform> va: ViewAligned;
@@ -49,78 +52,146 @@ fn vs_slice(@location(0) v: vec4<f32>) -> SliceVertex {
     var out: SliceVertex;
     out.clip = scene.view_proj * vec4<f32>(v.xyz, 1.0);
     out.index = v.w;
-    let s = va.params.x;
-    let e = va.params.y - scene.forward.w;
-    out.depths = vec3<f32>(e - (v.w + 0.5) * s, e - (v.w + 1.5) * s, e - (v.w - 0.5) * s);
+    out.depths = plane_depths(v.w);
     return out;
 }
 
-@fragment
-fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
-    // The pixel's own ray, built from its centre and uniforms only (as raycast.wgsl and
-    // CameraFrame::ray build it, origin on the near plane), so every plane a pixel sees uses
-    // the same ray and the same box interval [t0, t1]. Texture coordinates throughout: the
-    // box is [0, 1]^3 there and the ray keeps its parameter t.
-    let pix = in.clip.xy;
-    let ray = va.ray0.xyz + pix.x * va.ray_dx.xyz + pix.y * va.ray_dy.xyz;
-    var o_tex: vec3<f32>;
-    var d_tex: vec3<f32>;
-    var inv_dir: vec3<f32>;
+// The pixel's own ray, built from its centre and uniforms only (as raycast.wgsl and
+// CameraFrame::ray build it, origin on the near plane), so every plane a pixel sees uses the
+// same ray and the same box interval [t0, t1]. Texture coordinates throughout: the box is
+// [0, 1]^3 there and the ray keeps its parameter t.
+struct PixelRay {
+    o_tex: vec3<f32>,
+    d_tex: vec3<f32>,
+    // The world direction (unit), for shading.
+    d: vec3<f32>,
     // 1 / cos(phi), the ray's angle to forward: planes are met at depth / cos(phi).
-    var inv_cos = 1.0;
-    var d = scene.forward.xyz;
+    inv_cos: f32,
+    t0: f32,
+    t1: f32,
+}
+
+fn pixel_ray(pix: vec2<f32>) -> PixelRay {
+    let ray = va.ray0.xyz + pix.x * va.ray_dx.xyz + pix.y * va.ray_dy.xyz;
+    var r: PixelRay;
+    var inv_dir: vec3<f32>;
+    r.inv_cos = 1.0;
+    r.d = scene.forward.xyz;
     if (PERSPECTIVE) {
-        d = normalize(ray);
-        inv_cos = 1.0 / dot(d, scene.forward.xyz);
-        let o = scene.eye.xyz + d * (scene.forward.w * inv_cos);
-        o_tex = (o - scene.box_min.xyz) * va.inv_size.xyz;
-        d_tex = d * va.inv_size.xyz;
+        r.d = normalize(ray);
+        r.inv_cos = 1.0 / dot(r.d, scene.forward.xyz);
+        let o = scene.eye.xyz + r.d * (scene.forward.w * r.inv_cos);
+        r.o_tex = (o - scene.box_min.xyz) * va.inv_size.xyz;
+        r.d_tex = r.d * va.inv_size.xyz;
         let tiny = vec3<f32>(1e-30);
-        inv_dir = 1.0 / select(d_tex, tiny, abs(d_tex) < tiny);
+        inv_dir = 1.0 / select(r.d_tex, tiny, abs(r.d_tex) < tiny);
     } else {
-        o_tex = ray;
-        d_tex = va.dir_tex.xyz;
+        r.o_tex = ray;
+        r.d_tex = va.dir_tex.xyz;
         inv_dir = va.inv_dir.xyz;
     }
-    let ta = -o_tex * inv_dir;
-    let tb = (vec3<f32>(1.0) - o_tex) * inv_dir;
+    let ta = -r.o_tex * inv_dir;
+    let tb = (vec3<f32>(1.0) - r.o_tex) * inv_dir;
     let lo3 = min(ta, tb);
     let hi3 = max(ta, tb);
     // Rays start on the near plane (t = 0): a camera inside the box sees from there on.
-    let t0 = max(max(max(lo3.x, lo3.y), lo3.z), 0.0);
-    let t1 = min(min(hi3.x, hi3.y), hi3.z);
+    r.t0 = max(max(max(lo3.x, lo3.y), lo3.z), 0.0);
+    r.t1 = min(min(hi3.x, hi3.y), hi3.z);
+    return r;
+}
 
-    let tk = in.depths.x * inv_cos;
-    // Slop: the polygon is rasterised slightly enlarged; only planes the ray meets inside the
+// Depth beyond the near plane of plane k (x), of its nearer neighbour k + 1 (y) and of its
+// farther neighbour k - 1 (z): the same expression wherever it is evaluated, so a pixel's
+// fragments agree bit for bit on where each plane meets its ray.
+fn plane_depths(k: f32) -> vec3<f32> {
+    let s = va.params.x;
+    let e = va.params.y - scene.forward.w;
+    return vec3<f32>(e - (k + 0.5) * s, e - (k + 1.5) * s, e - (k - 0.5) * s);
+}
+
+// Premultiplied colour of the plane with `depths` (plane_depths) along r: zero where r meets
+// it outside the box.
+fn plane_colour(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
+    let tk = depths.x * r.inv_cos;
+    // Slop: polygons are rasterised slightly enlarged; only planes the ray meets inside the
     // box count.
-    if (!(tk >= t0 && tk <= t1)) {
-        discard;
+    if (!(tk >= r.t0 && tk <= r.t1)) {
+        return vec4<f32>(0.0);
     }
     // The slab of plane k spans h = s / cos(phi) along this ray. The nearest and farthest
     // planes the ray meets inside the box also take the partial slabs beyond them, whose own
     // planes it meets outside the box (or before the near plane), so the lengths of one ray's
     // fragments add up to exactly t1 - t0.
     let s = va.params.x;
-    let h = s * inv_cos;
-    let t_front = in.depths.y * inv_cos;
-    let t_back = in.depths.z * inv_cos;
-    let lo = select(tk - 0.5 * h, t0, t_front < t0);
-    let hi = select(tk + 0.5 * h, t1, t_back > t1);
+    let h = s * r.inv_cos;
+    let t_front = depths.y * r.inv_cos;
+    let t_back = depths.z * r.inv_cos;
+    let lo = select(tk - 0.5 * h, r.t0, t_front < r.t0);
+    let hi = select(tk + 0.5 * h, r.t1, t_back > r.t1);
     var dt = hi - lo;
     if (va.params.z < 0.5) {
         // No correction: as if every ray crossed the slabs head-on (interior slabs get s).
-        dt = dt / inv_cos;
+        dt = dt / r.inv_cos;
     }
-    let tc = o_tex + d_tex * tk;
+    let tc = r.o_tex + r.d_tex * tk;
     let v = sample_volume(tc);
     let cs = tf_lookup(v);
     let a = opacity_from_extinction(cs.a, dt);
     if (!(a > 0.0)) {
-        discard;
+        return vec4<f32>(0.0);
     }
     var c = cs.rgb;
     if (SHADING && scene.params.x > 0.5) {
-        c = shade(c, volume_gradient(tc), -d);
+        c = shade(c, volume_gradient(tc), -r.d);
     }
     return vec4<f32>(c * a, a);
+}
+
+@fragment
+fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
+    let c = plane_colour(pixel_ray(in.clip.xy), in.depths);
+    if (!(c.a > 0.0)) {
+        discard;
+    }
+    return c;
+}
+
+// ---- Several planes per fragment (see composite.wgsl) ----
+
+// xy: a vertex of the box's footprint in NDC; one instance per pass.
+@vertex
+fn vs_pass(@location(0) ndc: vec2<f32>, @builtin(instance_index) i: u32) -> PassVertex {
+    return pass_vertex(ndc, i, va.passes.x, va.passes.y, va.passes.z);
+}
+
+// Planes range.x .. range.y - 1 composited back to front ("over", k ascending is nearer), in
+// f32: the same planes, sample points and slab lengths as one fragment per plane.
+fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
+    let r = pixel_ray(pix);
+    // The planes the ray meets inside the box, widened by one on each side against rounding
+    // (plane_colour's exact test decides): tk = (e - (k + 1/2) s) / cos in [t0, t1].
+    let s = va.params.x;
+    let e = va.params.y - scene.forward.w;
+    let first = max(range.x, floor((e - r.t1 / r.inv_cos) / s - 0.5) - 1.0);
+    let last = min(range.y - 1.0, ceil((e - r.t0 / r.inv_cos) / s - 0.5) + 1.0);
+    var acc = vec4<f32>(0.0);
+    for (var k = first; k <= last; k += 1.0) {
+        let c = plane_colour(r, plane_depths(k));
+        acc = c + (1.0 - c.a) * acc;
+    }
+    return acc;
+}
+
+@fragment
+fn fs_pass(in: PassVertex) -> @location(0) vec4<f32> {
+    let c = pass_colour(in.clip.xy, in.range);
+    if (!(c.a > 0.0)) {
+        discard;
+    }
+    return c;
+}
+
+@fragment
+fn fs_pass_shader(in: PassVertex) -> @location(0) vec4<u32> {
+    return over_prev(in.clip.xy, pass_colour(in.clip.xy, in.range));
 }

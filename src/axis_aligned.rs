@@ -66,8 +66,8 @@ use crate::gpu::resources::{
     linear_clamp_sampler, sampler_entry, texture_entry, uniform_buffer, uniform_entry,
 };
 use crate::gpu::{
-    GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms, Target, TargetFormat,
-    VolumeFormat,
+    CompositePath, FormatChoice, GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms,
+    Target, TargetFormat, VolumeFormat,
 };
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::Scene;
@@ -164,8 +164,14 @@ pub enum SliceSpacing {
 /// Options of the [`AxisAlignedRenderer`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AxisAlignedOptions {
-    /// Framebuffer format composited into by [`Renderer::render`].
-    pub format: TargetFormat,
+    /// Framebuffer format composited into by [`Renderer::render`] ([`FormatChoice::Auto`]:
+    /// `rgba32float`, composited in the shader where the device cannot blend it).
+    pub format: FormatChoice,
+    /// Slices composited per fragment ([`crate::gpu::composite`]); `None` is
+    /// [`crate::gpu::composite::default_slices_per_pass`] for the format's
+    /// [`CompositePath`]. 1 draws one quad per slice (the textbook method); more draw the
+    /// box's footprint once per run of slices, each fragment compositing its run in f32.
+    pub slices_per_pass: Option<u32>,
     /// Which stack to draw.
     pub stack: Stack,
     /// Slice placement.
@@ -191,7 +197,8 @@ pub struct AxisAlignedOptions {
 impl Default for AxisAlignedOptions {
     fn default() -> Self {
         AxisAlignedOptions {
-            format: TargetFormat::Rgba16Float,
+            format: FormatChoice::Auto,
+            slices_per_pass: None,
             stack: Stack::Auto,
             slice_spacing: SliceSpacing::SampleDistance,
             interpolation: true,
@@ -270,6 +277,9 @@ struct StackTexture {
 pub struct AxisAlignedRenderer {
     ctx: GpuContext,
     options: AxisAlignedOptions,
+    /// `options.format` resolved on the device, and how slices composite into it.
+    format: TargetFormat,
+    composite: CompositePath,
     slice_layout: wgpu::BindGroupLayout,
     slice_pipeline_layout: wgpu::PipelineLayout,
     build_layout: wgpu::BindGroupLayout,
@@ -350,6 +360,8 @@ pub struct EncodeStats {
     pub stack: Stack,
     /// Slices drawn.
     pub slices: u32,
+    /// Draw passes (one per slice, or one per run of slices; both stacks when cross-fading).
+    pub passes: u32,
     /// CPU time spent computing the slice list.
     pub geometry_cpu: Duration,
     /// While cross-fading: the second stack and its weight (in `(0, 0.5]`; the first stack has
@@ -381,7 +393,14 @@ impl AxisAlignedRenderer {
                 ));
             }
         }
-        options.format.check(ctx)?;
+        if options.slices_per_pass == Some(0) {
+            return Err(Error::param(
+                "slices-per-pass",
+                "0: at least one slice per pass",
+            ));
+        }
+        let format = options.format.resolve(ctx);
+        let composite = format.composite_path(ctx);
         let ctx = ctx.clone();
         ctx.scoped("creating the axis-aligned renderer", || {
             let device = ctx.device();
@@ -473,6 +492,8 @@ impl AxisAlignedRenderer {
             Ok(AxisAlignedRenderer {
                 ctx: ctx.clone(),
                 options,
+                format,
+                composite,
                 slice_layout,
                 slice_pipeline_layout,
                 build_layout,
@@ -603,6 +624,7 @@ impl AxisAlignedRenderer {
         Ok(EncodeStats {
             stack,
             slices,
+            passes: slices,
             geometry_cpu,
             crossfade,
         })
@@ -1234,14 +1256,8 @@ impl Renderer for AxisAlignedRenderer {
         let ctx = self.ctx.clone();
         // The target leaves its slot for the frame, so that `render_into` can borrow `self`.
         let mut slot = self.target.take();
-        let result = Target::ensure(
-            &mut slot,
-            &ctx,
-            spec.width,
-            spec.height,
-            self.options.format,
-        )
-        .and_then(|target| self.render_into(scene, spec, target));
+        let result = Target::ensure(&mut slot, &ctx, spec.width, spec.height, self.format)
+            .and_then(|target| self.render_into(scene, spec, target));
         self.target = slot;
         let (image, stats, timing) = result?;
         Ok(Frame {
@@ -1251,6 +1267,9 @@ impl Renderer for AxisAlignedRenderer {
                 geometry_cpu: Some(stats.geometry_cpu),
                 slices: Some(stats.slices),
                 gpu_memory_bytes: self.gpu_memory_bytes(),
+                format: Some(self.format),
+                composite: Some(self.composite),
+                passes: Some(stats.passes),
             },
         })
     }

@@ -5,7 +5,7 @@ use crate::axis_aligned::{
     AxisAlignedOptions, AxisAlignedRenderer, Compositing, OpacityCorrection, Stack,
 };
 use crate::error::{Error, Result};
-use crate::gpu::{ContextOptions, GpuContext, TargetFormat};
+use crate::gpu::{ContextOptions, FormatChoice, GpuContext};
 use crate::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
 use crate::reference::ReferenceRenderer;
 use crate::render::{Method, Renderer};
@@ -14,8 +14,11 @@ use crate::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 /// The options of every method in one flat struct; each renderer takes the ones it knows.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MethodOptions {
-    /// GPU framebuffer format.
-    pub format: TargetFormat,
+    /// GPU framebuffer format ([`FormatChoice::Auto`]: the most precise, `rgba32float`).
+    pub format: FormatChoice,
+    /// Slicing: slices composited per fragment (`None`: the default for the format's
+    /// composite path, see [`crate::gpu::composite`]).
+    pub slices_per_pass: Option<u32>,
     /// Ray casters: early-termination threshold (`None`: off).
     pub early_termination: Option<f32>,
     /// GPU ray caster: empty-space skipping.
@@ -38,7 +41,8 @@ pub struct MethodOptions {
 impl Default for MethodOptions {
     fn default() -> Self {
         MethodOptions {
-            format: TargetFormat::Rgba16Float,
+            format: FormatChoice::Auto,
+            slices_per_pass: None,
             early_termination: Some(DEFAULT_EARLY_TERMINATION),
             empty_space_skipping: true,
             jitter: false,
@@ -90,6 +94,7 @@ pub fn create(
             need_ctx()?,
             AxisAlignedOptions {
                 format: o.format,
+                slices_per_pass: o.slices_per_pass,
                 stack: o.stack,
                 interpolation: o.interpolation,
                 opacity_correction: if o.opacity_correction {
@@ -106,6 +111,7 @@ pub fn create(
             need_ctx()?,
             ViewAlignedOptions {
                 format: o.format,
+                slices_per_pass: o.slices_per_pass,
                 opacity_correction: o.opacity_correction,
                 ..ViewAlignedOptions::default()
             },

@@ -37,8 +37,8 @@ use std::sync::{Arc, Weak};
 
 use crate::error::{Error, Result};
 use crate::gpu::{
-    GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms, Target, TargetFormat,
-    VolumeFormat, LUT_SIZE,
+    FormatChoice, GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms, Target,
+    TargetFormat, VolumeFormat, LUT_SIZE,
 };
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::Scene;
@@ -50,8 +50,9 @@ const SHADER: &str = "raycast.wgsl";
 /// How the ray caster runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RaycastOptions {
-    /// Format of the target [`Renderer::render`] draws into.
-    pub format: TargetFormat,
+    /// Format of the target [`Renderer::render`] draws into ([`FormatChoice::Auto`]:
+    /// `rgba32float`, stored as f32 bits where the device cannot render it).
+    pub format: FormatChoice,
     /// Stop a ray once its opacity reaches this threshold, in `(0, 1]`; `None` marches every ray
     /// to the end.
     pub early_termination: Option<f32>,
@@ -73,10 +74,10 @@ pub const DEFAULT_EARLY_TERMINATION: f32 = 0.999;
 
 impl Default for RaycastOptions {
     /// Fast and visually exact: empty-space skipping on (it changes nothing), early termination
-    /// at [`DEFAULT_EARLY_TERMINATION`], no jitter, 8^3 bricks, an `rgba16float` target.
+    /// at [`DEFAULT_EARLY_TERMINATION`], no jitter, 8^3 bricks, the most precise target.
     fn default() -> Self {
         RaycastOptions {
-            format: TargetFormat::Rgba16Float,
+            format: FormatChoice::Auto,
             early_termination: Some(DEFAULT_EARLY_TERMINATION),
             empty_space_skipping: true,
             jitter: false,
@@ -89,9 +90,9 @@ impl Default for RaycastOptions {
 impl RaycastOptions {
     /// Every optimisation off, for measurements against the CPU reference: every ray is
     /// marched to its end, in `format`.
-    pub fn reference(format: TargetFormat) -> RaycastOptions {
+    pub fn reference(format: impl Into<FormatChoice>) -> RaycastOptions {
         RaycastOptions {
-            format,
+            format: format.into(),
             early_termination: None,
             empty_space_skipping: false,
             jitter: false,
@@ -287,6 +288,8 @@ pub struct RaycastRenderer {
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     pipelines: Vec<((wgpu::TextureFormat, bool), wgpu::RenderPipeline)>,
+    /// `options.format` resolved on the device.
+    format: TargetFormat,
     raycast_buffer: wgpu::Buffer,
     scene_binding: SceneBinding,
     volume: Option<VolumeState>,
@@ -308,7 +311,6 @@ impl RaycastRenderer {
     /// `options.format` or filter `options.volume_format`.
     pub fn new(ctx: &GpuContext, options: RaycastOptions) -> Result<RaycastRenderer> {
         options.check()?;
-        options.format.check(ctx)?;
         crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
         let device = ctx.device();
         ctx.scoped("creating the ray caster", || {
@@ -343,6 +345,7 @@ impl RaycastRenderer {
             );
             Ok(RaycastRenderer {
                 ctx: ctx.clone(),
+                format: options.format.resolve(ctx),
                 options,
                 shader,
                 volume_layout,
@@ -360,6 +363,11 @@ impl RaycastRenderer {
     /// The options it was created with.
     pub fn options(&self) -> &RaycastOptions {
         &self.options
+    }
+
+    /// The framebuffer format [`Renderer::render`] draws into (`options.format` resolved).
+    pub fn format(&self) -> TargetFormat {
+        self.format
     }
 
     /// The brick grid of the current volume, when empty-space skipping is on and a volume has
@@ -512,13 +520,14 @@ impl RaycastRenderer {
         }
         let flag = |on: bool| if on { 1.0 } else { 0.0 };
         let ctx = self.ctx.clone();
+        let fragment = crate::gpu::fragment_entry("fs_raycast", format);
         let pipeline = ctx.scoped("creating the ray-cast pipeline", || {
             Ok(crate::gpu::resources::BufferlessPipeline {
                 label: "volslice raycast",
                 layout: &self.pipeline_layout,
                 module: &self.shader,
                 vertex: "vs_fullscreen",
-                fragment: "fs_raycast",
+                fragment: &fragment,
                 format,
                 blend: None,
                 // llvmpipe runs both sides of a branch under a mask, so the shading code
@@ -586,8 +595,9 @@ impl Renderer for RaycastRenderer {
 
     fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
         self.prepare(scene, spec)?;
-        let format = self.options.format;
-        self.ensure_pipeline(format.wgpu(), scene.light().is_some())?;
+        let format = self.format;
+        let storage = crate::gpu::storage_format(&self.ctx, format);
+        self.ensure_pipeline(storage, scene.light().is_some())?;
         let ctx = self.ctx.clone();
         // The target leaves its slot for the frame, so that `record` can borrow `self`.
         let mut slot = self.target.take();
@@ -598,7 +608,7 @@ impl Renderer for RaycastRenderer {
             (spec.width, spec.height),
             format,
             "ray casting",
-            |enc, view| self.record(enc, view, format.wgpu(), scene.light().is_some()),
+            |enc, view, storage| self.record(enc, view, storage, scene.light().is_some()),
         );
         self.target = slot;
         let (image, timing) = drawn?;
@@ -609,6 +619,9 @@ impl Renderer for RaycastRenderer {
                 geometry_cpu: None,
                 slices: None,
                 gpu_memory_bytes: self.gpu_memory_bytes(),
+                format: Some(format),
+                composite: None,
+                passes: None,
             },
         })
     }

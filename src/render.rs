@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use crate::error::{Error, Result};
-use crate::gpu::FrameTiming;
+use crate::gpu::{CompositePath, FrameTiming, TargetFormat};
 use crate::image::Image;
 use crate::scene::Scene;
 
@@ -123,6 +123,27 @@ pub struct FrameStats {
     pub slices: Option<u32>,
     /// GPU memory the renderer holds after the frame, in bytes.
     pub gpu_memory_bytes: u64,
+    /// The framebuffer format the frame was composited into (`None` for the CPU reference,
+    /// which keeps f64 until the image is stored as f32).
+    pub format: Option<TargetFormat>,
+    /// How the slices were composited: by the blending hardware or in the shader (`None`
+    /// for the ray casters and the reference, which write each pixel once).
+    pub composite: Option<CompositePath>,
+    /// Draw passes of the frame's slices, for slicing methods (slices / passes = slices
+    /// composited per fragment).
+    pub passes: Option<u32>,
+}
+
+impl FrameStats {
+    /// The format as a table shows it: `rgba32float`, `rgba32float/shader` where the shader
+    /// composited (no hardware blending), `f64` for the CPU reference.
+    pub fn format_label(&self) -> String {
+        match (self.format, self.composite) {
+            (None, _) => "f64".into(),
+            (Some(f), Some(CompositePath::Shader)) => format!("{}/shader", f.name()),
+            (Some(f), _) => f.name().into(),
+        }
+    }
 }
 
 /// A rendered frame.

@@ -10,6 +10,7 @@ pub const COMMON: &str = include_str!("../shaders/common.wgsl");
 pub const PRELUDES: &[(&str, &str)] = &[
     ("common.wgsl", COMMON),
     ("volume3d.wgsl", include_str!("../shaders/volume3d.wgsl")),
+    ("composite.wgsl", include_str!("../shaders/composite.wgsl")),
 ];
 
 /// Every method shader as `(file name, source, preludes after common.wgsl)`.
@@ -23,7 +24,7 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
     (
         "axis_aligned.wgsl",
         include_str!("../shaders/axis_aligned.wgsl"),
-        &[],
+        &["composite.wgsl"],
     ),
     (
         "axis_stack_build.wgsl",
@@ -43,7 +44,7 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
     (
         "view_aligned.wgsl",
         include_str!("../shaders/view_aligned.wgsl"),
-        &["volume3d.wgsl"],
+        &["volume3d.wgsl", "composite.wgsl"],
     ),
 ];
 

@@ -363,17 +363,12 @@ pub fn run(
         references.push((sc.name.clone(), t0.elapsed(), ref_h));
         let cam = scene.camera_frame(tw, th)?;
         for &format in &config.formats {
-            if let Err(e) = format.check(ctx) {
-                skipped.push(format!("{}: {}: {e}", sc.name, format.name()));
-                done += config.sample_distances_vox.len() * (1 + config.entries.len());
-                continue;
-            }
             // One renderer per method for all sample distances of this format, so uploads
             // (volume, stacks) happen once and only the frames are timed.
             let mut renderers: Vec<Option<Box<dyn Renderer>>> = Vec::new();
             for entry in &config.entries {
                 let options = MethodOptions {
-                    format,
+                    format: format.into(),
                     ..entry.options
                 };
                 match methods::create(entry.method, Some(ctx), &options) {
@@ -880,7 +875,7 @@ pub fn skipping_speedup(
         let mut rc = RaycastRenderer::new(
             ctx,
             RaycastOptions {
-                format,
+                format: format.into(),
                 early_termination: et,
                 empty_space_skipping: ess,
                 ..RaycastOptions::default()

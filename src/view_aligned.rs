@@ -46,9 +46,10 @@ use glam::{DVec3, Vec3};
 
 use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
+use crate::gpu::composite::{self, PingPong};
 use crate::gpu::{
-    GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms, Target, TargetFormat,
-    VolumeFormat,
+    CompositePath, FormatChoice, GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms,
+    Target, TargetFormat, VolumeFormat,
 };
 use crate::proxy::{ProxyGeometry, SliceSetup};
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
@@ -69,8 +70,14 @@ const VERTEX_BYTES: u64 = 16;
 /// How the view-aligned slicer runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViewAlignedOptions {
-    /// Format of the target [`Renderer::render`] draws into.
-    pub format: TargetFormat,
+    /// Format of the target [`Renderer::render`] draws into ([`FormatChoice::Auto`]:
+    /// `rgba32float`, composited in the shader where the device cannot blend it).
+    pub format: FormatChoice,
+    /// Planes composited per fragment ([`crate::gpu::composite`]); `None` is
+    /// [`default_slices_per_pass`] for the format's [`CompositePath`]. 1 draws one proxy
+    /// polygon per plane (the textbook method); more draw the box's footprint once per run of
+    /// planes, and each fragment composites its run in f32 registers.
+    pub slices_per_pass: Option<u32>,
     /// Correct each fragment's opacity for the ray's real length through its slab,
     /// `s / cos(phi)`; `false` uses `s` for every ray (wrong away from the image centre under
     /// perspective; kept to show the error it makes).
@@ -80,10 +87,11 @@ pub struct ViewAlignedOptions {
 }
 
 impl Default for ViewAlignedOptions {
-    /// Opacity correction on, an `rgba16float` target, the best volume format.
+    /// Opacity correction on, the most precise target, the best volume format.
     fn default() -> Self {
         ViewAlignedOptions {
-            format: TargetFormat::Rgba16Float,
+            format: FormatChoice::Auto,
+            slices_per_pass: None,
             opacity_correction: true,
             volume_format: None,
         }
@@ -109,6 +117,8 @@ pub struct ViewAlignedUniforms {
     pub dir_tex: [f32; 4],
     /// Orthographic: its reciprocal, a zero component replaced by 1e-30 first.
     pub inv_dir: [f32; 4],
+    /// Passes of several planes: first plane, planes per pass, one past the last plane, unused.
+    pub passes: [f32; 4],
 }
 
 impl ViewAlignedUniforms {
@@ -155,6 +165,7 @@ impl ViewAlignedUniforms {
             inv_size: v4(size.recip()),
             dir_tex: f4(dir),
             inv_dir: f4(guarded.recip()),
+            passes: [0.0; 4],
         }
     }
 }
@@ -165,15 +176,36 @@ struct VolumeState {
     bind_group: wgpu::BindGroup,
 }
 
+/// Which fragment program a pipeline runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Program {
+    /// One proxy polygon per plane, blended by the hardware.
+    Slice,
+    /// Runs of planes over the footprint, blended by the hardware.
+    Pass,
+    /// Runs of planes over the footprint, composited in the shader (ping-pong).
+    PassShader,
+}
+
+/// Pipelines are keyed on what selects compiled-in code: target format, shading,
+/// perspective, program.
+type PipelineKey = (wgpu::TextureFormat, bool, bool, Program);
+
 /// The view-aligned slicer ([`Method::ViewAligned`]); see the [module docs](self).
 pub struct ViewAlignedRenderer {
     ctx: GpuContext,
     options: ViewAlignedOptions,
+    /// `options.format` resolved on the device, and how slices composite into it.
+    format: TargetFormat,
+    composite: CompositePath,
     shader: wgpu::ShaderModule,
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    /// One pipeline per (target format, shaded, perspective): those select compiled-in code.
-    pipelines: Vec<((wgpu::TextureFormat, bool, bool), wgpu::RenderPipeline)>,
+    prev_layout: wgpu::BindGroupLayout,
+    shader_pipeline_layout: wgpu::PipelineLayout,
+    resolve_layout: wgpu::PipelineLayout,
+    pipelines: Vec<(PipelineKey, wgpu::RenderPipeline)>,
+    resolve_pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
     /// Whether the prepared frame uses a perspective projection (set by `prepare`).
     perspective: bool,
     va_buffer: wgpu::Buffer,
@@ -183,8 +215,13 @@ pub struct ViewAlignedRenderer {
     vertices: Vec<[f32; 4]>,
     vertex_buffer: Option<wgpu::Buffer>,
     vertex_count: u32,
+    footprint_buffer: Option<wgpu::Buffer>,
+    footprint_count: u32,
+    /// Draw passes of the prepared frame (one per plane, or one per run of planes).
+    passes: u32,
     geometry_cpu: Duration,
     target: Option<Target>,
+    ping_pong: Option<PingPong>,
     timer: GpuTimer,
 }
 
@@ -192,6 +229,8 @@ impl std::fmt::Debug for ViewAlignedRenderer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ViewAlignedRenderer")
             .field("options", &self.options)
+            .field("format", &self.format)
+            .field("composite", &self.composite)
             .field("slices", &self.geometry.slices().len())
             .field("gpu_memory_bytes", &self.gpu_memory_bytes())
             .finish()
@@ -199,11 +238,18 @@ impl std::fmt::Debug for ViewAlignedRenderer {
 }
 
 impl ViewAlignedRenderer {
-    /// A view-aligned slicer on `ctx`. Fails when the device cannot blend into
-    /// `options.format` or filter `options.volume_format`.
+    /// A view-aligned slicer on `ctx`. Fails when `options.slices_per_pass` is 0 or the
+    /// device cannot filter `options.volume_format`.
     pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedRenderer> {
-        options.format.check(ctx)?;
+        if options.slices_per_pass == Some(0) {
+            return Err(Error::param(
+                "slices-per-pass",
+                "0: at least one slice per pass",
+            ));
+        }
         crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
+        let format = options.format.resolve(ctx);
+        let composite = format.composite_path(ctx);
         let device = ctx.device();
         ctx.scoped("creating the view-aligned slicer", || {
             let shader = crate::shaders::module(device, SHADER);
@@ -214,11 +260,21 @@ impl ViewAlignedRenderer {
                     ViewAlignedUniforms,
                 >()),
             });
-            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("volslice view-aligned"),
-                bind_group_layouts: &[Some(scene_binding.layout()), Some(&volume_layout)],
-                immediate_size: 0,
-            });
+            let prev_layout = composite::prev_image_layout(device);
+            let layout = |groups: &[Option<&wgpu::BindGroupLayout>]| {
+                device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("volslice view-aligned"),
+                    bind_group_layouts: groups,
+                    immediate_size: 0,
+                })
+            };
+            let pipeline_layout = layout(&[Some(scene_binding.layout()), Some(&volume_layout)]);
+            let shader_pipeline_layout = layout(&[
+                Some(scene_binding.layout()),
+                Some(&volume_layout),
+                Some(&prev_layout),
+            ]);
+            let resolve_layout = layout(&[None, None, Some(&prev_layout)]);
             let va_buffer = crate::gpu::resources::uniform_buffer(
                 device,
                 "volslice view-aligned params",
@@ -227,10 +283,16 @@ impl ViewAlignedRenderer {
             Ok(ViewAlignedRenderer {
                 ctx: ctx.clone(),
                 options,
+                format,
+                composite,
                 shader,
                 volume_layout,
                 pipeline_layout,
+                prev_layout,
+                shader_pipeline_layout,
+                resolve_layout,
                 pipelines: Vec::new(),
+                resolve_pipelines: Vec::new(),
                 perspective: false,
                 va_buffer,
                 scene_binding,
@@ -239,8 +301,12 @@ impl ViewAlignedRenderer {
                 vertices: Vec::new(),
                 vertex_buffer: None,
                 vertex_count: 0,
+                footprint_buffer: None,
+                footprint_count: 0,
+                passes: 0,
                 geometry_cpu: Duration::ZERO,
                 target: None,
+                ping_pong: None,
                 timer: GpuTimer::new(ctx),
             })
         })
@@ -249,6 +315,24 @@ impl ViewAlignedRenderer {
     /// The options it was created with.
     pub fn options(&self) -> &ViewAlignedOptions {
         &self.options
+    }
+
+    /// The framebuffer format [`Renderer::render`] composites into (`options.format`
+    /// resolved).
+    pub fn format(&self) -> TargetFormat {
+        self.format
+    }
+
+    /// How slices composite into [`ViewAlignedRenderer::format`] on this device.
+    pub fn composite_path(&self) -> CompositePath {
+        self.composite
+    }
+
+    /// Planes composited per fragment.
+    pub fn slices_per_pass(&self) -> u32 {
+        self.options
+            .slices_per_pass
+            .unwrap_or_else(|| composite::default_slices_per_pass(self.composite))
     }
 
     /// The proxy geometry of the last frame.
@@ -262,10 +346,22 @@ impl ViewAlignedRenderer {
         self.geometry_cpu
     }
 
+    /// The program the frame runs: runs of planes when more than one plane per pass, and
+    /// always where the shader composites.
+    fn program(&self) -> Program {
+        match (self.composite, self.slices_per_pass()) {
+            (CompositePath::Shader, _) => Program::PassShader,
+            (CompositePath::Hardware, 1) => Program::Slice,
+            (CompositePath::Hardware, _) => Program::Pass,
+        }
+    }
+
     /// Records the slicing of `scene` into `view` (of `format`, `spec.width x spec.height`
     /// pixels) on `encoder`, replacing its contents with premultiplied RGBA. Rebuilds the proxy
     /// geometry and uploads whatever changed (volume, transfer function, vertices, uniforms)
-    /// through the queue, so submit `encoder` before the next call.
+    /// through the queue, so submit `encoder` before the next call. Where the renderer's
+    /// format composites in the shader, the frame is composited in its own images and copied
+    /// into `view` at the end.
     pub fn encode(
         &mut self,
         scene: &Scene,
@@ -275,10 +371,29 @@ impl ViewAlignedRenderer {
         format: wgpu::TextureFormat,
     ) -> Result<()> {
         self.prepare(scene, spec)?;
-        self.ensure_pipeline(format, scene.light().is_some())?;
+        let shaded = scene.light().is_some();
+        let program = self.program();
+        if program == Program::PassShader {
+            self.ensure_pipeline(wgpu::TextureFormat::Rgba32Uint, shaded, program)?;
+            self.ensure_resolve(format)?;
+            let ctx = self.ctx.clone();
+            let mut slot = self.ping_pong.take();
+            let result =
+                PingPong::ensure(&mut slot, &ctx, &self.prev_layout, spec.width, spec.height)
+                    .and_then(|pp| {
+                        ctx.scoped("recording the view-aligned slices", || {
+                            let i = self.record_shader(encoder, pp, shaded);
+                            self.record_resolve(encoder, pp, i, view, format);
+                            Ok(())
+                        })
+                    });
+            self.ping_pong = slot;
+            return result;
+        }
+        self.ensure_pipeline(format, shaded, program)?;
         let ctx = self.ctx.clone();
         ctx.scoped("recording the view-aligned slices", || {
-            self.record(encoder, view, format, scene.light().is_some());
+            self.record(encoder, view, format, shaded);
             Ok(())
         })
     }
@@ -289,47 +404,68 @@ impl ViewAlignedRenderer {
             SliceSetup::for_sample_distance(scene.volume(), &cam, spec.sample_distance(scene)?);
         let s = setup.spacing;
         self.perspective = cam.perspective;
+        let program = self.program();
         let start = Instant::now();
         self.geometry.build(&setup)?;
-        // One pixel in world units: constant (orthographic) or proportional to depth.
-        let px = 2.0 * cam.half_height / f64::from(spec.height);
-        let grow = if cam.perspective {
-            (0.0, POLYGON_GROW_PX * px)
-        } else {
-            (POLYGON_GROW_PX * px, 0.0)
+        let mut footprint = Vec::new();
+        let per_pass = self.slices_per_pass();
+        // Lattice indices of the planes: the slices are farthest (lowest k) first.
+        let slices = self.geometry.slices();
+        let (k_first, k_end) = match (slices.first(), slices.last()) {
+            (Some(a), Some(b)) => (a.index, b.index + 1),
+            _ => (0, 0),
         };
-        self.geometry.write_triangles(grow, &mut self.vertices);
+        if program == Program::Slice {
+            // One pixel in world units: constant (orthographic) or proportional to depth.
+            let px = 2.0 * cam.half_height / f64::from(spec.height);
+            let grow = if cam.perspective {
+                (0.0, POLYGON_GROW_PX * px)
+            } else {
+                (POLYGON_GROW_PX * px, 0.0)
+            };
+            self.geometry.write_triangles(grow, &mut self.vertices);
+            self.passes = slices.len() as u32;
+        } else {
+            self.vertices.clear();
+            footprint = composite::footprint(&cam, scene.volume());
+            self.passes = if footprint.is_empty() {
+                0
+            } else {
+                (k_end - k_first).div_ceil(per_pass)
+            };
+        }
         self.geometry_cpu = start.elapsed();
         let count = u32::try_from(self.vertices.len())
             .map_err(|_| Error::param("sample-distance", "too many proxy vertices"))?;
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the view-aligned slicer's inputs", || {
             self.ensure_volume(scene)?;
-            let bytes = u64::from(count) * VERTEX_BYTES;
-            let too_small = self.vertex_buffer.as_ref().is_none_or(|b| b.size() < bytes);
-            if too_small {
-                // Grow-only, in powers of two, so a slowly rotating view does not reallocate.
-                let size = bytes.max(4096).next_power_of_two();
-                self.vertex_buffer = None;
-                self.vertex_buffer = Some(ctx.device().create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("volslice view-aligned vertices"),
-                    size,
-                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                }));
-            }
+            let device = ctx.device();
             let q = ctx.queue();
-            if let (Some(buf), true) = (&self.vertex_buffer, count > 0) {
-                q.write_buffer(buf, 0, bytemuck::cast_slice(&self.vertices));
-            }
+            grow_and_write(
+                device,
+                q,
+                &mut self.vertex_buffer,
+                "volslice view-aligned vertices",
+                bytemuck::cast_slice(&self.vertices),
+            );
             self.vertex_count = count;
-            let uniforms = ViewAlignedUniforms::new(
+            grow_and_write(
+                device,
+                q,
+                &mut self.footprint_buffer,
+                "volslice view-aligned footprint",
+                bytemuck::cast_slice(&footprint),
+            );
+            self.footprint_count = footprint.len() as u32;
+            let mut uniforms = ViewAlignedUniforms::new(
                 &cam,
                 scene.volume(),
                 s,
                 self.geometry.far_depth(),
                 self.options.opacity_correction,
             );
+            uniforms.passes = [k_first as f32, per_pass as f32, k_end as f32, 0.0];
             self.scene_binding
                 .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s));
             q.write_buffer(&self.va_buffer, 0, bytemuck::bytes_of(&uniforms));
@@ -378,36 +514,62 @@ impl ViewAlignedRenderer {
         Ok(())
     }
 
-    fn ensure_pipeline(&mut self, format: wgpu::TextureFormat, shaded: bool) -> Result<()> {
-        let perspective = self.perspective;
-        if self
-            .pipelines
-            .iter()
-            .any(|(k, _)| *k == (format, shaded, perspective))
-        {
+    fn ensure_pipeline(
+        &mut self,
+        format: wgpu::TextureFormat,
+        shaded: bool,
+        program: Program,
+    ) -> Result<()> {
+        let key = (format, shaded, self.perspective, program);
+        if self.pipelines.iter().any(|(k, _)| *k == key) {
             return Ok(());
         }
         let flag = |on: bool| if on { 1.0 } else { 0.0 };
+        let slice_layout = [Some(wgpu::VertexBufferLayout {
+            array_stride: VERTEX_BYTES,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &[wgpu::VertexAttribute {
+                format: wgpu::VertexFormat::Float32x4,
+                offset: 0,
+                shader_location: 0,
+            }],
+        })];
+        let pass_layout = [Some(composite::FOOTPRINT_LAYOUT)];
+        let (vertex, fragment, buffers, layout, blend) = match program {
+            Program::Slice => (
+                "vs_slice",
+                "fs_slice",
+                &slice_layout,
+                &self.pipeline_layout,
+                Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+            ),
+            Program::Pass => (
+                "vs_pass",
+                "fs_pass",
+                &pass_layout,
+                &self.pipeline_layout,
+                Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+            ),
+            Program::PassShader => (
+                "vs_pass",
+                "fs_pass_shader",
+                &pass_layout,
+                &self.shader_pipeline_layout,
+                None,
+            ),
+        };
         let ctx = self.ctx.clone();
         let pipeline = ctx.scoped("creating the view-aligned pipeline", || {
             Ok(ctx
                 .device()
                 .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                     label: Some("volslice view-aligned"),
-                    layout: Some(&self.pipeline_layout),
+                    layout: Some(layout),
                     vertex: wgpu::VertexState {
                         module: &self.shader,
-                        entry_point: Some("vs_slice"),
+                        entry_point: Some(vertex),
                         compilation_options: Default::default(),
-                        buffers: &[Some(wgpu::VertexBufferLayout {
-                            array_stride: VERTEX_BYTES,
-                            step_mode: wgpu::VertexStepMode::Vertex,
-                            attributes: &[wgpu::VertexAttribute {
-                                format: wgpu::VertexFormat::Float32x4,
-                                offset: 0,
-                                shader_location: 0,
-                            }],
-                        })],
+                        buffers,
                     },
                     primitive: wgpu::PrimitiveState {
                         topology: wgpu::PrimitiveTopology::TriangleList,
@@ -418,20 +580,20 @@ impl ViewAlignedRenderer {
                     multisample: wgpu::MultisampleState::default(),
                     fragment: Some(wgpu::FragmentState {
                         module: &self.shader,
-                        entry_point: Some("fs_slice"),
+                        entry_point: Some(fragment),
                         // llvmpipe runs both sides of a branch under a mask, so the shading
                         // code (6 extra fetches) cost unshaded frames 2x until it was compiled
                         // out through this override.
                         compilation_options: wgpu::PipelineCompilationOptions {
                             constants: &[
                                 ("SHADING", flag(shaded)),
-                                ("PERSPECTIVE", flag(perspective)),
+                                ("PERSPECTIVE", flag(self.perspective)),
                             ],
                             ..Default::default()
                         },
                         targets: &[Some(wgpu::ColorTargetState {
                             format,
-                            blend: Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+                            blend,
                             write_mask: wgpu::ColorWrites::ALL,
                         })],
                     }),
@@ -439,11 +601,42 @@ impl ViewAlignedRenderer {
                     cache: None,
                 }))
         })?;
-        self.pipelines
-            .push(((format, shaded, perspective), pipeline));
+        self.pipelines.push((key, pipeline));
         Ok(())
     }
 
+    fn ensure_resolve(&mut self, format: wgpu::TextureFormat) -> Result<()> {
+        if self.resolve_pipelines.iter().any(|(f, _)| *f == format) {
+            return Ok(());
+        }
+        let ctx = self.ctx.clone();
+        let fragment = crate::gpu::fragment_entry("fs_resolve", format);
+        let p = ctx.scoped("creating the view-aligned resolve pipeline", || {
+            Ok(crate::gpu::resources::BufferlessPipeline {
+                label: "volslice view-aligned resolve",
+                layout: &self.resolve_layout,
+                module: &self.shader,
+                vertex: "vs_resolve",
+                fragment: &fragment,
+                format,
+                blend: None,
+                constants: &[],
+            }
+            .create(ctx.device()))
+        })?;
+        self.resolve_pipelines.push((format, p));
+        Ok(())
+    }
+
+    fn pipeline(&self, format: wgpu::TextureFormat, shaded: bool) -> Option<&wgpu::RenderPipeline> {
+        let key = (format, shaded, self.perspective, self.program());
+        self.pipelines
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, p)| p)
+    }
+
+    /// Hardware-blended frame: one polygon per plane, or the footprint once per pass.
     fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -457,23 +650,125 @@ impl ViewAlignedRenderer {
             view,
             wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
         );
-        let (Some(vs), Some((_, pipeline)), Some(vb)) = (
-            &self.volume,
-            self.pipelines
-                .iter()
-                .find(|(k, _)| *k == (format, shaded, self.perspective)),
-            &self.vertex_buffer,
-        ) else {
+        let (Some(vs), Some(pipeline)) = (&self.volume, self.pipeline(format, shaded)) else {
             return;
         };
-        if self.vertex_count == 0 {
-            return;
-        }
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, self.scene_binding.group(), &[]);
         pass.set_bind_group(1, &vs.bind_group, &[]);
-        pass.set_vertex_buffer(0, vb.slice(..u64::from(self.vertex_count) * VERTEX_BYTES));
-        pass.draw(0..self.vertex_count, 0..1);
+        match self.program() {
+            Program::Slice => {
+                let Some(vb) = &self.vertex_buffer else {
+                    return;
+                };
+                if self.vertex_count == 0 {
+                    return;
+                }
+                pass.set_vertex_buffer(0, vb.slice(..u64::from(self.vertex_count) * VERTEX_BYTES));
+                pass.draw(0..self.vertex_count, 0..1);
+            }
+            _ => {
+                let Some(fb) = &self.footprint_buffer else {
+                    return;
+                };
+                if self.footprint_count == 0 || self.passes == 0 {
+                    return;
+                }
+                let bytes = u64::from(self.footprint_count) * composite::FOOTPRINT_VERTEX_BYTES;
+                pass.set_vertex_buffer(0, fb.slice(..bytes));
+                pass.draw(0..self.footprint_count, 0..self.passes);
+            }
+        }
+    }
+
+    /// Shader-composited frame into `pp`; returns the index of the image with the result.
+    fn record_shader(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        pp: &PingPong,
+        shaded: bool,
+    ) -> usize {
+        let parts = (
+            &self.volume,
+            self.pipeline(wgpu::TextureFormat::Rgba32Uint, shaded),
+            &self.footprint_buffer,
+        );
+        let (Some(vs), Some(pipeline), Some(fb)) = parts else {
+            return pp.record(encoder, "volslice view-aligned", 0, |_, _| {});
+        };
+        let passes = if self.footprint_count == 0 {
+            0
+        } else {
+            self.passes
+        };
+        let bytes = u64::from(self.footprint_count) * composite::FOOTPRINT_VERTEX_BYTES;
+        pp.record(encoder, "volslice view-aligned", passes, |pass, i| {
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, self.scene_binding.group(), &[]);
+            pass.set_bind_group(1, &vs.bind_group, &[]);
+            pass.set_vertex_buffer(0, fb.slice(..bytes));
+            pass.draw(0..self.footprint_count, i..i + 1);
+        })
+    }
+
+    /// Copies image `i` of `pp` into `view`.
+    fn record_resolve(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        pp: &PingPong,
+        i: usize,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) {
+        let Some((_, pipeline)) = self.resolve_pipelines.iter().find(|(f, _)| *f == format) else {
+            return;
+        };
+        let mut pass = crate::gpu::resources::color_pass(
+            encoder,
+            "volslice view-aligned resolve",
+            view,
+            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+        );
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(2, pp.read_group(i), &[]);
+        pass.draw(0..3, 0..1);
+    }
+
+    fn stats(&self, timing: crate::gpu::FrameTiming) -> FrameStats {
+        FrameStats {
+            timing,
+            geometry_cpu: Some(self.geometry_cpu),
+            slices: Some(self.geometry.slices().len() as u32),
+            gpu_memory_bytes: self.gpu_memory_bytes(),
+            format: Some(self.format),
+            composite: Some(self.composite),
+            passes: Some(self.passes),
+        }
+    }
+}
+
+/// Writes `data` into the buffer in `slot`, replacing it with a larger one (powers of two,
+/// at least 4 KiB) when it is too small, so that a slowly rotating view does not reallocate.
+fn grow_and_write(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    slot: &mut Option<wgpu::Buffer>,
+    label: &str,
+    data: &[u8],
+) {
+    let bytes = data.len() as u64;
+    if slot.as_ref().is_none_or(|b| b.size() < bytes) {
+        let size = bytes.max(4096).next_power_of_two();
+        *slot = None;
+        *slot = Some(device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        }));
+    }
+    if let (Some(buf), true) = (slot.as_ref(), bytes > 0) {
+        queue.write_buffer(buf, 0, data);
     }
 }
 
@@ -484,9 +779,33 @@ impl Renderer for ViewAlignedRenderer {
 
     fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
         self.prepare(scene, spec)?;
-        let format = self.options.format;
-        self.ensure_pipeline(format.wgpu(), scene.light().is_some())?;
+        let shaded = scene.light().is_some();
         let ctx = self.ctx.clone();
+        if self.program() == Program::PassShader {
+            self.ensure_pipeline(wgpu::TextureFormat::Rgba32Uint, shaded, Program::PassShader)?;
+            let mut slot = self.ping_pong.take();
+            let drawn =
+                PingPong::ensure(&mut slot, &ctx, &self.prev_layout, spec.width, spec.height)
+                    .and_then(|pp| {
+                        let mut result = 0;
+                        let timing = ctx.scoped("view-aligned slicing", || {
+                            self.timer.submit(&ctx, |enc| {
+                                result = self.record_shader(enc, pp, shaded);
+                                Ok(())
+                            })
+                        })?;
+                        Ok((pp.image(result).read(&ctx)?, timing))
+                    });
+            self.ping_pong = slot;
+            let (image, timing) = drawn?;
+            return Ok(Frame {
+                image,
+                stats: self.stats(timing),
+            });
+        }
+        let format = self.format;
+        let storage = crate::gpu::storage_format(&ctx, format);
+        self.ensure_pipeline(storage, shaded, self.program())?;
         // The target leaves its slot for the frame, so that `record` can borrow `self`.
         let mut slot = self.target.take();
         let drawn = Target::render_frame(
@@ -496,27 +815,24 @@ impl Renderer for ViewAlignedRenderer {
             (spec.width, spec.height),
             format,
             "view-aligned slicing",
-            |enc, view| self.record(enc, view, format.wgpu(), scene.light().is_some()),
+            |enc, view, storage| self.record(enc, view, storage, shaded),
         );
         self.target = slot;
         let (image, timing) = drawn?;
         Ok(Frame {
             image,
-            stats: FrameStats {
-                timing,
-                geometry_cpu: Some(self.geometry_cpu),
-                slices: Some(self.geometry.slices().len() as u32),
-                gpu_memory_bytes: self.gpu_memory_bytes(),
-            },
+            stats: self.stats(timing),
         })
     }
 
-    /// Volume texture, transfer-function table, vertex buffer, render target and uniforms.
+    /// Volume texture, transfer-function table, vertex buffers, render target(s) and uniforms.
     fn gpu_memory_bytes(&self) -> u64 {
         let uniforms = std::mem::size_of::<ViewAlignedUniforms>() as u64;
         let volume = self.volume.as_ref().map_or(0, |v| v.gpu.memory_bytes());
-        let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size);
-        let target = self.target.as_ref().map_or(0, Target::memory_bytes);
+        let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size)
+            + self.footprint_buffer.as_ref().map_or(0, wgpu::Buffer::size);
+        let target = self.target.as_ref().map_or(0, Target::memory_bytes)
+            + self.ping_pong.as_ref().map_or(0, PingPong::memory_bytes);
         self.scene_binding.memory_bytes() + volume + vertices + target + uniforms
     }
 }

@@ -1,12 +1,15 @@
 //! Headless GPU context, offscreen targets, readback and the resources every GPU renderer shares.
 
+pub mod composite;
 pub(crate) mod resources;
 mod target;
 mod timer;
 
 pub use resources::{scene_bind_group_layout, SceneBinding, SceneUniforms, LUT_SIZE};
 pub use resources::{GpuTransferFunction, GpuVolume, VolumeFormat};
-pub use target::{Target, TargetFormat};
+pub use target::{
+    fragment_entry, storage_format, CompositePath, FormatChoice, Target, TargetFormat,
+};
 pub use timer::{FrameTiming, GpuTimer};
 
 use std::sync::Arc;

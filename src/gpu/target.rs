@@ -49,17 +49,103 @@ impl TargetFormat {
         }
     }
 
-    /// Fails when the device cannot render and blend into this format.
-    pub fn check(self, ctx: &GpuContext) -> Result<()> {
+    /// How slices composite into this format on `ctx`: by the blending hardware where the
+    /// device can blend it, else by the "over" operator in the fragment shader between two
+    /// targets (only `rgba32float` lacks blending anywhere: `FLOAT32_BLENDABLE`).
+    pub fn composite_path(self, ctx: &GpuContext) -> CompositePath {
         if self == TargetFormat::Rgba32Float && !ctx.has(wgpu::Features::FLOAT32_BLENDABLE) {
-            return Err(Error::MissingFeature {
-                feature: "FLOAT32_BLENDABLE",
-                needed_for:
-                    "blending into an rgba32float target (use rgba16float, or the Vulkan backend)"
-                        .into(),
-            });
+            CompositePath::Shader
+        } else {
+            CompositePath::Hardware
         }
-        Ok(())
+    }
+
+    /// Whether `ctx` can use this format as a render attachment itself; where it cannot
+    /// (`rgba32float` on wgpu's GL backend), the target stores the f32 bit patterns in an
+    /// `rgba32uint` texture instead ([`Target::storage_format`]).
+    pub fn renderable(self, ctx: &GpuContext) -> bool {
+        ctx.adapter()
+            .get_texture_format_features(self.wgpu())
+            .allowed_usages
+            .contains(wgpu::TextureUsages::RENDER_ATTACHMENT)
+    }
+}
+
+/// How a slicer's fragments are composited into the target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CompositePath {
+    /// The blending hardware ("over": One, OneMinusSrcAlpha).
+    Hardware,
+    /// The fragment shader reads the image so far from one target and writes the composite
+    /// into the other (ping-pong), in f32: for formats the device cannot blend.
+    Shader,
+}
+
+impl CompositePath {
+    /// `hardware` or `shader`, as printed in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            CompositePath::Hardware => "hardware",
+            CompositePath::Shader => "shader",
+        }
+    }
+}
+
+/// The framebuffer format a renderer is asked for: a fixed one, or the most precise one the
+/// device offers ([`FormatChoice::Auto`], the default everywhere).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum FormatChoice {
+    /// The most precise format: `rgba32float` on every device, blended by the hardware where
+    /// it has `FLOAT32_BLENDABLE` and composited in the shader where it does not
+    /// ([`CompositePath`]). Slicing composites hundreds of slices into each pixel, and every
+    /// narrower format rounds each of those steps: with `rgba16float` finer slicing gives a
+    /// *worse* image (measured in docs/RESULTS.md).
+    #[default]
+    Auto,
+    /// This format, whatever it costs in accuracy (to measure what it costs).
+    Fixed(TargetFormat),
+}
+
+impl FormatChoice {
+    /// The format this choice means on `ctx`.
+    pub fn resolve(self, _ctx: &GpuContext) -> TargetFormat {
+        match self {
+            FormatChoice::Auto => TargetFormat::Rgba32Float,
+            FormatChoice::Fixed(f) => f,
+        }
+    }
+
+    /// `auto` or the fixed format's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            FormatChoice::Auto => "auto",
+            FormatChoice::Fixed(f) => f.name(),
+        }
+    }
+}
+
+impl From<TargetFormat> for FormatChoice {
+    fn from(f: TargetFormat) -> Self {
+        FormatChoice::Fixed(f)
+    }
+}
+
+impl std::str::FromStr for FormatChoice {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        if s == "auto" {
+            return Ok(FormatChoice::Auto);
+        }
+        s.parse::<TargetFormat>()
+            .map(FormatChoice::Fixed)
+            .map_err(|_| {
+                Error::param(
+                    "format",
+                    format!(
+                        "unknown format {s:?}; use auto, rgba8unorm, rgba16float or rgba32float"
+                    ),
+                )
+            })
     }
 }
 
@@ -79,19 +165,54 @@ impl std::str::FromStr for TargetFormat {
 }
 
 /// An offscreen colour target that renderers draw into and tests read back.
+///
+/// Where the device cannot render into the format itself (`rgba32float` on wgpu's GL
+/// backend), the texture is `rgba32uint` holding the f32 bit patterns: shaders write
+/// `bitcast<vec4<u32>>` of their colour (the `_bits` fragment entry points, chosen by
+/// [`fragment_entry`]) and the readback is byte for byte that of `rgba32float`.
 #[derive(Debug)]
 pub struct Target {
     texture: wgpu::Texture,
     view: wgpu::TextureView,
     format: TargetFormat,
+    storage: wgpu::TextureFormat,
     width: u32,
     height: u32,
+}
+
+/// The texture format that holds `format` on `ctx`: the format itself where it is renderable,
+/// `rgba32uint` (f32 bit patterns) for `rgba32float` where it is not.
+pub fn storage_format(ctx: &GpuContext, format: TargetFormat) -> wgpu::TextureFormat {
+    if format == TargetFormat::Rgba32Float && !format.renderable(ctx) {
+        wgpu::TextureFormat::Rgba32Uint
+    } else {
+        format.wgpu()
+    }
+}
+
+/// The fragment entry point `base` for a target stored as `storage`: `base` itself, or
+/// `base_bits` (the same colour written as its f32 bit pattern) for `rgba32uint`.
+pub fn fragment_entry(base: &'static str, storage: wgpu::TextureFormat) -> String {
+    if storage == wgpu::TextureFormat::Rgba32Uint {
+        format!("{base}_bits")
+    } else {
+        base.to_string()
+    }
 }
 
 impl Target {
     /// A `width x height` target in `format`.
     pub fn new(ctx: &GpuContext, width: u32, height: u32, format: TargetFormat) -> Result<Target> {
-        format.check(ctx)?;
+        Target::with_storage(ctx, width, height, format, storage_format(ctx, format))
+    }
+
+    fn with_storage(
+        ctx: &GpuContext,
+        width: u32,
+        height: u32,
+        format: TargetFormat,
+        storage: wgpu::TextureFormat,
+    ) -> Result<Target> {
         let max = ctx.limits().max_texture_dimension_2d;
         if width == 0 || height == 0 || width > max || height > max {
             return Err(Error::param(
@@ -110,7 +231,7 @@ impl Target {
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
-                format: format.wgpu(),
+                format: storage,
                 usage: wgpu::TextureUsages::RENDER_ATTACHMENT
                     | wgpu::TextureUsages::COPY_SRC
                     | wgpu::TextureUsages::TEXTURE_BINDING,
@@ -122,9 +243,22 @@ impl Target {
             texture,
             view,
             format,
+            storage,
             width,
             height,
         })
+    }
+
+    /// A `width x height` `rgba32float` image stored as f32 bit patterns in `rgba32uint`
+    /// (renderable everywhere, never blended): the images of shader compositing.
+    pub fn new_bits(ctx: &GpuContext, width: u32, height: u32) -> Result<Target> {
+        Target::with_storage(
+            ctx,
+            width,
+            height,
+            TargetFormat::Rgba32Float,
+            wgpu::TextureFormat::Rgba32Uint,
+        )
     }
 
     /// The target in `slot`, (re)created when it is missing or differs in size or format:
@@ -160,12 +294,12 @@ impl Target {
         (width, height): (u32, u32),
         format: TargetFormat,
         during: &'static str,
-        record: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::TextureView),
+        record: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::TextureView, wgpu::TextureFormat),
     ) -> Result<(Image, FrameTiming)> {
         let target = Target::ensure(slot, ctx, width, height, format)?;
         let timing = ctx.scoped(during, || {
             timer.submit(ctx, |enc| {
-                record(enc, target.view());
+                record(enc, target.view(), target.storage_format());
                 Ok(())
             })
         })?;
@@ -185,6 +319,11 @@ impl Target {
     /// The format.
     pub fn format(&self) -> TargetFormat {
         self.format
+    }
+
+    /// The texture's own format: [`Target::format`]'s, or `rgba32uint` holding f32 bits.
+    pub fn storage_format(&self) -> wgpu::TextureFormat {
+        self.storage
     }
 
     /// Width in pixels.

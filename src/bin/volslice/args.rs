@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
-use volslice::gpu::TargetFormat;
+use volslice::gpu::FormatChoice;
 use volslice::phantom::Phantom;
 use volslice::{Camera, Light, Projection, Scene, TransferFunction, Volume};
 
@@ -140,7 +140,18 @@ pub(crate) fn parse_rgb(s: &str) -> anyhow::Result<[f32; 3]> {
     Ok(out)
 }
 
-/// A framebuffer format name.
-pub(crate) fn parse_format(s: &str) -> anyhow::Result<TargetFormat> {
-    Ok(s.parse::<TargetFormat>()?)
+/// A framebuffer format name, or `auto`.
+pub(crate) fn parse_format(s: &str) -> anyhow::Result<FormatChoice> {
+    Ok(s.parse::<FormatChoice>()?)
+}
+
+/// `--slices-per-pass`: `auto` or a positive count.
+pub(crate) fn parse_slices_per_pass(s: &str) -> anyhow::Result<Option<u32>> {
+    if s == "auto" {
+        return Ok(None);
+    }
+    match s.parse::<u32>() {
+        Ok(n) if n > 0 => Ok(Some(n)),
+        _ => bail!("--slices-per-pass {s:?}: use auto or a whole number from 1"),
+    }
 }

@@ -8,7 +8,7 @@ use volslice::axis_aligned::{Compositing, Stack};
 use volslice::methods::{self, MethodOptions};
 use volslice::{FrameSpec, Method};
 
-use crate::args::{parse_format, parse_rgb, parse_size, SceneArgs};
+use crate::args::{parse_format, parse_rgb, parse_size, parse_slices_per_pass, SceneArgs};
 
 /// Arguments of `volslice render`.
 #[derive(Args, Debug)]
@@ -39,9 +39,15 @@ pub(crate) struct RenderArgs {
 /// Options of the individual methods.
 #[derive(Args, Debug, Clone)]
 pub(crate) struct MethodArgs {
-    /// GPU framebuffer format: rgba8unorm, rgba16float, rgba32float (needs FLOAT32_BLENDABLE).
-    #[arg(long, default_value = "rgba16float")]
+    /// GPU framebuffer format: auto (the most precise: rgba32float, blended by the hardware
+    /// where the device has FLOAT32_BLENDABLE, composited in the shader where it does not),
+    /// rgba8unorm, rgba16float or rgba32float. Narrower formats round every slice's blend.
+    #[arg(long, default_value = "auto")]
     pub(crate) format: String,
+    /// Slicing: slices composited per fragment in f32 before one blend (auto: 1 where the
+    /// hardware blends, 16 where the shader composites).
+    #[arg(long, default_value = "auto")]
+    pub(crate) slices_per_pass: String,
     /// Ray casters: stop a ray once its opacity reaches this (0 < T <= 1); 1 or `off` disables.
     #[arg(long, default_value = "0.999")]
     pub(crate) early_termination: String,
@@ -104,6 +110,7 @@ impl MethodArgs {
         };
         Ok(MethodOptions {
             format: parse_format(&self.format)?,
+            slices_per_pass: parse_slices_per_pass(&self.slices_per_pass)?,
             early_termination,
             empty_space_skipping: on_off("empty-space-skipping", &self.empty_space_skipping)?,
             jitter: self.jitter,

@@ -10,7 +10,7 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use volslice::gpu::{GpuContext, TargetFormat};
+use volslice::gpu::{CompositePath, GpuContext, TargetFormat};
 use volslice::ladder::{self, FragmentLadder, Rung};
 use volslice::phantom::Phantom;
 use volslice::sweep::{self, ProxyTiming, SkipSpeedup, Sweep, SweepConfig, SweepScene};
@@ -203,7 +203,9 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
     eprintln!("fragment-cost ladder: {ladder_slices} full-screen slices, {ladder_n}^3 volume");
     let mut fragment_ladder = FragmentLadder::new(&ctx, ladder_n)?;
     let mut ladders = Vec::new();
-    for &f in config.formats.iter().filter(|f| f.check(&ctx).is_ok()) {
+    // The ladder's rungs blend by the hardware: formats the device cannot blend have none.
+    let blendable = |f: &&TargetFormat| f.composite_path(&ctx) == CompositePath::Hardware;
+    for &f in config.formats.iter().filter(blendable) {
         let (w, h) = config.time_size;
         let rungs = fragment_ladder.measure(
             f,
