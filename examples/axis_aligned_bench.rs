@@ -61,7 +61,7 @@ fn main() -> anyhow::Result<()> {
 
     let formats: Vec<TargetFormat> = [TargetFormat::Rgba16Float, TargetFormat::Rgba32Float]
         .into_iter()
-        .filter(|f| f.check(&ctx).is_ok())
+        .filter(|f| f.blendable(&ctx))
         .collect();
     for format in formats {
         for (label, spacing, h) in [
@@ -73,7 +73,7 @@ fn main() -> anyhow::Result<()> {
             ("one slice per layer", SliceSpacing::Layers, None),
         ] {
             let opts = AxisAlignedOptions {
-                format,
+                format: format.into(),
                 slice_spacing: spacing,
                 ..Default::default()
             };

@@ -93,7 +93,7 @@ fn main() -> Result<()> {
     let args = parse_args()?;
     let ctx = GpuContext::new(&ContextOptions::default())?;
     println!("device: {}", ctx.describe());
-    let format = if TargetFormat::Rgba32Float.check(&ctx).is_ok() {
+    let format = if TargetFormat::Rgba32Float.blendable(&ctx) {
         TargetFormat::Rgba32Float
     } else {
         TargetFormat::Rgba16Float
@@ -152,7 +152,7 @@ fn main() -> Result<()> {
         let mut baseline: Option<(Duration, Image)> = None;
         for (name, termination, skipping) in configs {
             let options = RaycastOptions {
-                format,
+                format: format.into(),
                 early_termination: termination,
                 empty_space_skipping: skipping,
                 jitter: false,

@@ -100,7 +100,7 @@ fn main() -> anyhow::Result<()> {
     );
     let formats: Vec<TargetFormat> = [TargetFormat::Rgba16Float, TargetFormat::Rgba32Float]
         .into_iter()
-        .filter(|f| f.check(&ctx).is_ok())
+        .filter(|f| f.blendable(&ctx))
         .take(if one { 1 } else { 2 })
         .collect();
     for format in formats {
@@ -111,7 +111,7 @@ fn main() -> anyhow::Result<()> {
             let mut r = ViewAlignedRenderer::new(
                 &ctx,
                 ViewAlignedOptions {
-                    format,
+                    format: format.into(),
                     ..Default::default()
                 },
             )?;

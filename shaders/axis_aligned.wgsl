@@ -11,9 +11,13 @@
 // slice of the pass sits on a layer (the blend's weight is then exactly 0). PER_FRAGMENT:
 // opacity correction by each fragment's own ray (perspective); otherwise the slice's segment
 // length arrives already corrected (per slice) or uncorrected.
+// PERSPECTIVE and FRONT_TO_BACK: the projection's rays and the compositing order of the
+// several-slices-per-fragment passes (vs_pass / fs_pass*).
 override SHADING: bool = true;
 override TWO_LAYERS: bool = true;
 override PER_FRAGMENT: bool = false;
+override PERSPECTIVE: bool = false;
+override FRONT_TO_BACK: bool = false;
 
 struct Slicing {
     // x: the stack axis (0 = x, 1 = y, 2 = z); y, z: the volume axes along a layer's width
@@ -22,11 +26,22 @@ struct Slicing {
     // y: the box diagonal, the longest segment a ray can have; x, z, w: unused (the
     // per-slice correction is in the slice list, the per-fragment one is PER_FRAGMENT).
     params: vec4<f32>,
+    // Passes of several slices: the pixel's ray as an affine function of its framebuffer
+    // position, ray0 + px ray_dx + py ray_dy: its origin on the near plane (orthographic) or
+    // its unnormalised direction (perspective), in world units, from the terms of
+    // CameraFrame::ray (`ViewAlignedUniforms::new` computes them the same way).
+    ray0: vec4<f32>,
+    ray_dx: vec4<f32>,
+    ray_dy: vec4<f32>,
+    // x: unused; y: slices per pass; z: the number of slices.
+    passes: vec4<f32>,
 }
 
 @group(1) @binding(0) var<uniform> slicing: Slicing;
 @group(1) @binding(1) var stack: texture_2d_array<f32>;
 @group(1) @binding(2) var stack_sampler: sampler;
+// The slice list in drawing order, 256 slices a row: what vs_slice gets as instance data.
+@group(1) @binding(4) var slice_list: texture_2d<f32>;
 
 struct SliceIn {
     // x: world coordinate along the stack axis; y: continuous layer coordinate (integer =
@@ -83,29 +98,23 @@ fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
     return mix(a, b, gc - l0);
 }
 
-@fragment
-fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
+// Premultiplied colour of the slice at layer coordinate `layer` with segment length
+// `segment`, at in-layer coordinates uv and world position `world`.
+fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> vec4<f32> {
     let a = slicing.axes.x;
     let u = slicing.axes.y;
     let v = slicing.axes.z;
-    let uv = in.uv;
-    // The quads lie exactly on the box faces, and the rasteriser snaps vertices to sub-pixel
-    // precision: a pixel whose centre lies a hair outside the box can still be covered.
-    // Outside the box the reference sees nothing, so neither does the slice.
-    if (any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
-        discard;
-    }
-    let value = stack_sample(uv, in.layer);
+    let value = stack_sample(uv, layer);
     let tf = tf_lookup(value);
 
-    var dt = in.segment;
+    var dt = segment;
     if (PER_FRAGMENT) {
         // seg / c, capped at the box diagonal (no ray is longer inside the box), written so
         // that a slice seen edge-on (c = 0) divides by nothing. Twin of `per_slice_segment`
         // in src/axis_aligned.rs, which does the same once per slice.
-        let c = abs(normalize(scene.eye.xyz - in.world)[a]);
+        let c = abs(normalize(scene.eye.xyz - world)[a]);
         let diag = slicing.params.y;
-        dt = select(diag, in.segment / c, c * diag > in.segment);
+        dt = select(diag, segment / c, c * diag > segment);
     }
     let alpha = opacity_from_extinction(tf.a, dt);
 
@@ -113,7 +122,7 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     if (SHADING && scene.params.x > 0.5) {
         var to_eye = -scene.forward.xyz;
         if (scene.eye.w > 0.5) {
-            to_eye = normalize(scene.eye.xyz - in.world);
+            to_eye = normalize(scene.eye.xyz - world);
         }
         // Central differences one voxel apart, as `Volume::gradient`: in the layer by bilinear
         // samples one texel away, across by the layers one voxel away.
@@ -121,17 +130,96 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
         let du = 1.0 / n[u];
         let dv = 1.0 / n[v];
         let h = scene.spacing.xyz;
-        let gu = (stack_sample(uv + vec2<f32>(du, 0.0), in.layer)
-            - stack_sample(uv - vec2<f32>(du, 0.0), in.layer)) / (2.0 * h[u]);
-        let gv = (stack_sample(uv + vec2<f32>(0.0, dv), in.layer)
-            - stack_sample(uv - vec2<f32>(0.0, dv), in.layer)) / (2.0 * h[v]);
-        let ga = (stack_sample(uv, in.layer + 1.0) - stack_sample(uv, in.layer - 1.0)) / (2.0 * h[a]);
+        let gu = (stack_sample(uv + vec2<f32>(du, 0.0), layer)
+            - stack_sample(uv - vec2<f32>(du, 0.0), layer)) / (2.0 * h[u]);
+        let gv = (stack_sample(uv + vec2<f32>(0.0, dv), layer)
+            - stack_sample(uv - vec2<f32>(0.0, dv), layer)) / (2.0 * h[v]);
+        let ga = (stack_sample(uv, layer + 1.0) - stack_sample(uv, layer - 1.0)) / (2.0 * h[a]);
         var grad = put(vec3<f32>(0.0), a, ga);
         grad = put(grad, u, gu);
         grad = put(grad, v, gv);
         rgb = shade(rgb, grad, to_eye);
     }
     return vec4<f32>(rgb * alpha, alpha);
+}
+
+@fragment
+fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
+    // The quads lie exactly on the box faces, and the rasteriser snaps vertices to sub-pixel
+    // precision: a pixel whose centre lies a hair outside the box can still be covered.
+    // Outside the box the reference sees nothing, so neither does the slice.
+    if (any(in.uv < vec2<f32>(0.0)) || any(in.uv > vec2<f32>(1.0))) {
+        discard;
+    }
+    return slice_colour(in.uv, in.layer, in.segment, in.world);
+}
+
+// ---- Several slices per fragment (see composite.wgsl) ----
+
+// xy: a vertex of the box's footprint in NDC; one instance per pass.
+@vertex
+fn vs_pass(@location(0) ndc: vec2<f32>, @builtin(instance_index) i: u32) -> PassVertex {
+    return pass_vertex(ndc, i, 0.0, slicing.passes.y, slicing.passes.z);
+}
+
+// Slices range.x .. range.y - 1 of the list, composited in list order in f32: each where the
+// pixel's ray meets its plane (what rasterising its quad interpolates), skipped where that
+// lies outside the box or before the near plane (what the quad's edges and clipping skip).
+fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
+    let a = slicing.axes.x;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    let ray = slicing.ray0.xyz + pix.x * slicing.ray_dx.xyz + pix.y * slicing.ray_dy.xyz;
+    var o = ray;
+    var d = scene.forward.xyz;
+    if (PERSPECTIVE) {
+        d = normalize(ray);
+        o = scene.eye.xyz + d * (scene.forward.w / dot(d, scene.forward.xyz));
+    }
+    let lo = scene.box_min.xyz;
+    let ext = scene.box_max.xyz - lo;
+    var acc = vec4<f32>(0.0);
+    // A ray parallel to the slices meets none of them.
+    if (!(abs(d[a]) > 1e-30)) {
+        return acc;
+    }
+    let inv = 1.0 / d[a];
+    for (var j = u32(range.x); j < u32(range.y); j += 1u) {
+        let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
+        let t = (s.x - o[a]) * inv;
+        let p = o + t * d;
+        let uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
+        if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
+            continue;
+        }
+        let c = slice_colour(uv, s.y, s.z, p);
+        if (FRONT_TO_BACK) {
+            acc = acc + (1.0 - acc.a) * c;
+        } else {
+            acc = c + (1.0 - c.a) * acc;
+        }
+    }
+    return acc;
+}
+
+@fragment
+fn fs_pass(in: PassVertex) -> @location(0) vec4<f32> {
+    let c = pass_colour(in.clip.xy, in.range);
+    if (!(c.a > 0.0)) {
+        discard;
+    }
+    return c;
+}
+
+// The image so far is behind the pass (back to front) or in front of it (front to back).
+@fragment
+fn fs_pass_shader(in: PassVertex) -> @location(0) vec4<u32> {
+    let c = pass_colour(in.clip.xy, in.range);
+    if (FRONT_TO_BACK) {
+        let prev = bitcast<vec4<f32>>(textureLoad(prev_image, vec2<i32>(in.clip.xy), 0));
+        return bitcast<vec4<u32>>(prev + (1.0 - prev.a) * c);
+    }
+    return over_prev(in.clip.xy, c);
 }
 
 // Cross-fade: the second stack's image, drawn over the first with blend constant w

@@ -62,6 +62,7 @@ use glam::DVec3;
 
 use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
+use crate::gpu::composite::{self, PingPong, Resolve};
 use crate::gpu::resources::{
     linear_clamp_sampler, sampler_entry, texture_entry, uniform_buffer, uniform_entry,
 };
@@ -237,6 +238,10 @@ struct BuildUniforms {
 struct SlicingUniforms {
     axes: [u32; 4],
     params: [f32; 4],
+    ray0: [f32; 4],
+    ray_dx: [f32; 4],
+    ray_dy: [f32; 4],
+    passes: [f32; 4],
 }
 
 /// One slice as the vertex shader reads it: axis coordinate, layer coordinate, segment length.
@@ -286,10 +291,13 @@ pub struct AxisAlignedRenderer {
     build_pipeline_layout: wgpu::PipelineLayout,
     slice_module: wgpu::ShaderModule,
     build_module: wgpu::ShaderModule,
-    pipelines: Vec<(
-        (wgpu::TextureFormat, Compositing, bool, Variant),
-        wgpu::RenderPipeline,
-    )>,
+    pipelines: Vec<(PipelineKey, wgpu::RenderPipeline)>,
+    prev_layout: wgpu::BindGroupLayout,
+    shader_pipeline_layout: wgpu::PipelineLayout,
+    resolve: Resolve,
+    footprint_buffer: Option<wgpu::Buffer>,
+    footprint_count: u32,
+    ping_pong: Option<PingPong>,
     /// Whether the frame being prepared is shaded: selects the pipeline with or without the
     /// shading code (set by `prepare`).
     shaded: bool,
@@ -317,10 +325,31 @@ pub struct AxisAlignedRenderer {
 struct PassBuffers {
     slicing: wgpu::Buffer,
     instances: Option<(wgpu::Buffer, u64)>,
+    /// The slice list as a texture (256 slices a row), for passes of several slices.
+    list: Option<(wgpu::Texture, wgpu::TextureView)>,
     axis: usize,
     slices: u32,
+    /// Draw passes: one per slice, or one per run of slices.
+    draws: u32,
     variant: Variant,
 }
+
+/// Slices per row of the slice-list texture (`slice_list` in shaders/axis_aligned.wgsl).
+const LIST_ROW: u32 = 256;
+
+/// Which fragment program a pipeline runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Program {
+    /// One quad per slice, blended by the hardware.
+    Slice,
+    /// Runs of slices over the box's footprint, blended by the hardware.
+    Pass,
+    /// Runs of slices over the footprint, composited in the shader (ping-pong).
+    PassShader,
+}
+
+/// Pipelines are keyed on target format, compositing order, shading, variant and program.
+type PipelineKey = (wgpu::TextureFormat, Compositing, bool, Variant, Program);
 
 /// What a pass's fragment shader must do, compiled in per pipeline (WGSL overrides): llvmpipe
 /// runs both sides of a branch under a mask, so an unused path still costs its fetches.
@@ -330,6 +359,8 @@ struct Variant {
     two_layers: bool,
     /// Opacity correction by each fragment's own ray (perspective per-fragment correction).
     per_fragment: bool,
+    /// Perspective rays (passes of several slices rebuild each pixel's ray).
+    perspective: bool,
 }
 
 /// The per-slice opacity correction: the segment `seg` along the axis over `c`, the |cosine|
@@ -401,6 +432,16 @@ impl AxisAlignedRenderer {
         }
         let format = options.format.resolve(ctx);
         let composite = format.composite_path(ctx);
+        if composite == CompositePath::Shader && options.crossfade_deg.is_some() {
+            return Err(Error::param(
+                "crossfade",
+                format!(
+                    "cross-fading mixes two blended images; this device cannot blend {} \
+                     (composited in the shader here): use --format rgba16float with --crossfade",
+                    format.name()
+                ),
+            ));
+        }
         let ctx = ctx.clone();
         ctx.scoped("creating the axis-aligned renderer", || {
             let device = ctx.device();
@@ -420,6 +461,12 @@ impl AxisAlignedRenderer {
                         wgpu::TextureSampleType::Float { filterable: true },
                     ),
                     sampler_entry(2),
+                    texture_entry(
+                        4,
+                        wgpu::ShaderStages::FRAGMENT,
+                        wgpu::TextureViewDimension::D2,
+                        wgpu::TextureSampleType::Float { filterable: false },
+                    ),
                 ],
             });
             let build_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -451,6 +498,18 @@ impl AxisAlignedRenderer {
                     bind_group_layouts: &[Some(scene_binding.layout()), Some(&slice_layout)],
                     immediate_size: 0,
                 });
+            let prev_layout = composite::prev_image_layout(device);
+            let shader_pipeline_layout =
+                device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("axis-aligned slices, shader compositing"),
+                    bind_group_layouts: &[
+                        Some(scene_binding.layout()),
+                        Some(&slice_layout),
+                        Some(&prev_layout),
+                    ],
+                    immediate_size: 0,
+                });
+            let resolve = Resolve::new(device, &prev_layout);
             // Group 0 (the scene) is declared by common.wgsl but unused by the build shader.
             let build_pipeline_layout =
                 device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -468,8 +527,10 @@ impl AxisAlignedRenderer {
                     std::mem::size_of::<SlicingUniforms>(),
                 ),
                 instances: None,
+                list: None,
                 axis: 2,
                 slices: 0,
+                draws: 0,
                 variant: Variant::default(),
             };
             let passes = [pass_buffers(), pass_buffers()];
@@ -501,6 +562,12 @@ impl AxisAlignedRenderer {
                 slice_module,
                 build_module,
                 pipelines: Vec::new(),
+                prev_layout,
+                shader_pipeline_layout,
+                resolve,
+                footprint_buffer: None,
+                footprint_count: 0,
+                ping_pong: None,
                 shaded: false,
                 build_pipelines: Vec::new(),
                 sampler,
@@ -563,10 +630,37 @@ impl AxisAlignedRenderer {
         self.volume_format
     }
 
+    /// The framebuffer format [`Renderer::render`] composites into (`options.format`
+    /// resolved).
+    pub fn format(&self) -> TargetFormat {
+        self.format
+    }
+
+    /// How slices composite into [`AxisAlignedRenderer::format`] on this device.
+    pub fn composite_path(&self) -> CompositePath {
+        self.composite
+    }
+
+    /// Slices composited per fragment.
+    pub fn slices_per_pass(&self) -> u32 {
+        self.options
+            .slices_per_pass
+            .unwrap_or_else(|| composite::default_slices_per_pass(self.composite))
+    }
+
+    fn program(&self) -> Program {
+        match (self.composite, self.slices_per_pass()) {
+            (CompositePath::Shader, _) => Program::PassShader,
+            (CompositePath::Hardware, 1) => Program::Slice,
+            (CompositePath::Hardware, _) => Program::Pass,
+        }
+    }
+
     /// Records one frame into `encoder`, drawing into `view` (of `format`, cleared first).
     /// Stacks the frame needs are built (and submitted) before it returns; the slice list and
     /// uniforms are written through the queue, so submit `encoder` before encoding the next
-    /// frame with this renderer.
+    /// frame with this renderer. Where the renderer's format composites in the shader, the
+    /// frame is composited in its own images and copied into `view` at the end.
     pub fn encode(
         &mut self,
         scene: &Scene,
@@ -579,6 +673,22 @@ impl AxisAlignedRenderer {
         let stats = ctx.scoped("preparing an axis-aligned frame", || {
             self.prepare(scene, spec)
         })?;
+        if self.program() == Program::PassShader {
+            self.pipelines_for(wgpu::TextureFormat::Rgba32Uint, 1)?;
+            self.resolve.ensure(&ctx, &self.slice_module, format)?;
+            let mut slot = self.ping_pong.take();
+            let result =
+                PingPong::ensure(&mut slot, &ctx, &self.prev_layout, spec.width, spec.height)
+                    .and_then(|pp| {
+                        ctx.scoped("recording an axis-aligned frame", || {
+                            let i = self.record_shader(encoder, pp);
+                            self.resolve.record(encoder, pp, i, view, format);
+                            Ok(())
+                        })
+                    });
+            self.ping_pong = slot;
+            return result.map(|()| stats);
+        }
         self.pipelines_for(format, 1 + usize::from(stats.crossfade.is_some()))?;
         if stats.crossfade.is_some() {
             self.fade_resources(format, spec.width, spec.height)?;
@@ -612,19 +722,33 @@ impl AxisAlignedRenderer {
             .write(&self.ctx, scene, &SceneUniforms::new(scene, &cam, h));
         let mut geometry_cpu = Duration::ZERO;
         let mut slices = 0;
+        let mut draws = 0;
         let axes = std::iter::once(a).chain(crossfade.map(|(b, _)| b.axis().unwrap_or(2)));
         for (i, axis) in axes.enumerate() {
             let t0 = Instant::now();
             let list = self.slice_pass(scene, &cam, dir, axis, h);
             geometry_cpu += t0.elapsed();
             slices += list.len() as u32;
-            self.write_pass(i, scene, &cam, dir, axis, list);
+            self.write_pass(i, scene, &cam, dir, axis, list)?;
+            draws += self.passes[i].draws;
+        }
+        if self.program() != Program::Slice {
+            let t0 = Instant::now();
+            let footprint = composite::footprint(&cam, scene.volume());
+            geometry_cpu += t0.elapsed();
+            composite::write_vertices(
+                &self.ctx,
+                &mut self.footprint_buffer,
+                "axis-aligned footprint",
+                bytemuck::cast_slice(&footprint),
+            );
+            self.footprint_count = footprint.len() as u32;
         }
         self.last_stack = Some(stack);
         Ok(EncodeStats {
             stack,
             slices,
-            passes: slices,
+            passes: draws,
             geometry_cpu,
             crossfade,
         })
@@ -663,7 +787,7 @@ impl AxisAlignedRenderer {
         dir: DVec3,
         a: usize,
         mut slices: Vec<SliceInstance>,
-    ) {
+    ) -> Result<()> {
         let volume = scene.volume();
         let (u, v) = layer_axes(a);
         // (per slice, per fragment): under orthographic projection every ray has the
@@ -684,10 +808,15 @@ impl AxisAlignedRenderer {
         let variant = Variant {
             two_layers: slices.iter().any(|s| s[1].fract() != 0.0),
             per_fragment,
+            perspective: cam.perspective,
         };
-        let device = self.ctx.device();
-        let queue = self.ctx.queue();
+        let per_pass = self.slices_per_pass();
+        let program = self.program();
+        let ctx = self.ctx.clone();
+        let device = ctx.device();
+        let queue = ctx.queue();
         let pass = &mut self.passes[i];
+        let n = slices.len() as u32;
         let bytes = std::mem::size_of_val(slices.as_slice()) as u64;
         if pass.instances.as_ref().is_none_or(|(_, cap)| *cap < bytes) {
             let cap = bytes.next_power_of_two().max(256);
@@ -702,14 +831,68 @@ impl AxisAlignedRenderer {
         if let Some((buffer, _)) = &pass.instances {
             queue.write_buffer(buffer, 0, bytemuck::cast_slice(&slices));
         }
+        // The same list as a texture for passes of several slices (one row of zeros when
+        // unused, so that one bind group layout serves every program).
+        let rows = n.div_ceil(LIST_ROW).max(1);
+        let list_rows = pass.list.as_ref().map(|(t, _)| t.height());
+        if list_rows.is_none_or(|r| r < rows) {
+            let texture = ctx.scoped("creating the axis-aligned slice list", || {
+                Ok(device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("axis-aligned slice list"),
+                    size: wgpu::Extent3d {
+                        width: LIST_ROW,
+                        height: rows.next_power_of_two(),
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                    view_formats: &[],
+                }))
+            })?;
+            let view = texture.create_view(&Default::default());
+            pass.list = Some((texture, view));
+        }
+        if let (Some((texture, _)), true) = (&pass.list, program != Program::Slice && n > 0) {
+            let mut padded = slices.clone();
+            padded.resize((rows * LIST_ROW) as usize, [0.0; 4]);
+            queue.write_texture(
+                texture.as_image_copy(),
+                bytemuck::cast_slice(&padded),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(LIST_ROW * 16),
+                    rows_per_image: Some(rows),
+                },
+                wgpu::Extent3d {
+                    width: LIST_ROW,
+                    height: rows,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        let (r0, dx, dy) = cam.pixel_ray_affine();
+        let v4 = |p: DVec3| [p.x as f32, p.y as f32, p.z as f32, 0.0];
         let slicing = SlicingUniforms {
             axes: [a as u32, u as u32, v as u32, volume.dims()[a]],
             params: [0.0, diag, 0.0, 0.0],
+            ray0: v4(r0),
+            ray_dx: v4(dx),
+            ray_dy: v4(dy),
+            passes: [0.0, per_pass as f32, n as f32, 0.0],
         };
         queue.write_buffer(&pass.slicing, 0, bytemuck::bytes_of(&slicing));
         pass.axis = a;
-        pass.slices = slices.len() as u32;
+        pass.slices = n;
+        pass.draws = if program == Program::Slice {
+            n
+        } else {
+            n.div_ceil(per_pass)
+        };
         pass.variant = variant;
+        Ok(())
     }
 
     fn record(
@@ -757,6 +940,57 @@ impl AxisAlignedRenderer {
         pass.draw(0..3, 0..1);
     }
 
+    /// Bind group 1 of a pass: its uniforms, stack, sampler and slice list.
+    fn slice_group(&self, buffers: &PassBuffers) -> Option<wgpu::BindGroup> {
+        let stack = self.stacks[buffers.axis].as_ref()?;
+        let (_, list) = buffers.list.as_ref()?;
+        Some(
+            self.ctx
+                .device()
+                .create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("axis-aligned slices"),
+                    layout: &self.slice_layout,
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: buffers.slicing.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: wgpu::BindingResource::TextureView(&stack.view),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: wgpu::BindingResource::Sampler(&self.sampler),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 4,
+                            resource: wgpu::BindingResource::TextureView(list),
+                        },
+                    ],
+                }),
+        )
+    }
+
+    fn pipeline_for(
+        &self,
+        format: wgpu::TextureFormat,
+        variant: Variant,
+    ) -> Option<&wgpu::RenderPipeline> {
+        let key = (
+            format,
+            self.options.compositing,
+            self.shaded,
+            variant,
+            self.program(),
+        );
+        self.pipelines
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, p)| p)
+    }
+
+    /// A hardware-blended pass: one quad per slice, or the footprint once per run of slices.
     fn record_pass(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -770,54 +1004,57 @@ impl AxisAlignedRenderer {
             view,
             wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
         );
-        let key = (
-            format,
-            self.options.compositing,
-            self.shaded,
-            buffers.variant,
-        );
-        let pipeline = self
-            .pipelines
-            .iter()
-            .find(|(k, _)| *k == key)
-            .map(|(_, p)| p);
-        let stack = self.stacks[buffers.axis].as_ref();
-        let (Some(pipeline), Some(stack), Some((instances, _))) =
-            (pipeline, stack, buffers.instances.as_ref())
-        else {
+        let pipeline = self.pipeline_for(format, buffers.variant);
+        let (Some(pipeline), Some(group), Some((instances, _))) = (
+            pipeline,
+            self.slice_group(buffers),
+            buffers.instances.as_ref(),
+        ) else {
             return;
         };
         let n = buffers.slices;
         if n == 0 {
             return;
         }
-        let group = self
-            .ctx
-            .device()
-            .create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("axis-aligned slices"),
-                layout: &self.slice_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: buffers.slicing.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(&stack.view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: wgpu::BindingResource::Sampler(&self.sampler),
-                    },
-                ],
-            });
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, self.scene_binding.group(), &[]);
         pass.set_bind_group(1, &group, &[]);
-        let bytes = u64::from(n) * std::mem::size_of::<SliceInstance>() as u64;
-        pass.set_vertex_buffer(0, instances.slice(..bytes));
-        pass.draw(0..4, 0..n);
+        if self.program() == Program::Slice {
+            let bytes = u64::from(n) * std::mem::size_of::<SliceInstance>() as u64;
+            pass.set_vertex_buffer(0, instances.slice(..bytes));
+            pass.draw(0..4, 0..n);
+        } else if let (Some(fb), true) = (&self.footprint_buffer, self.footprint_count > 0) {
+            let bytes = u64::from(self.footprint_count) * composite::FOOTPRINT_VERTEX_BYTES;
+            pass.set_vertex_buffer(0, fb.slice(..bytes));
+            pass.draw(0..self.footprint_count, 0..buffers.draws);
+        }
+    }
+
+    /// The first stack's passes composited in the shader into `pp`; returns the index of the
+    /// image with the result.
+    fn record_shader(&self, encoder: &mut wgpu::CommandEncoder, pp: &PingPong) -> usize {
+        let buffers = &self.passes[0];
+        let parts = (
+            self.pipeline_for(wgpu::TextureFormat::Rgba32Uint, buffers.variant),
+            self.slice_group(buffers),
+            &self.footprint_buffer,
+        );
+        let (Some(pipeline), Some(group), Some(fb)) = parts else {
+            return pp.record(encoder, "axis-aligned slices", 0, |_, _| {});
+        };
+        let draws = if self.footprint_count == 0 || buffers.slices == 0 {
+            0
+        } else {
+            buffers.draws
+        };
+        let bytes = u64::from(self.footprint_count) * composite::FOOTPRINT_VERTEX_BYTES;
+        pp.record(encoder, "axis-aligned slices", draws, |pass, i| {
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, self.scene_binding.group(), &[]);
+            pass.set_bind_group(1, &group, &[]);
+            pass.set_vertex_buffer(0, fb.slice(..bytes));
+            pass.draw(0..self.footprint_count, i..i + 1);
+        })
     }
 
     /// The cross-fade pipeline for `format` and an offscreen image of the frame's size.
@@ -1053,7 +1290,14 @@ impl AxisAlignedRenderer {
     }
 
     fn pipeline(&mut self, format: wgpu::TextureFormat, variant: Variant) -> Result<()> {
-        let key = (format, self.options.compositing, self.shaded, variant);
+        let program = self.program();
+        let key = (
+            format,
+            self.options.compositing,
+            self.shaded,
+            variant,
+            program,
+        );
         if self.pipelines.iter().any(|(k, _)| *k == key) {
             return Ok(());
         }
@@ -1070,25 +1314,57 @@ impl AxisAlignedRenderer {
                 operation: wgpu::BlendOperation::Add,
             },
         };
+        let blend = Some(wgpu::BlendState {
+            color: component,
+            alpha: component,
+        });
+        let instance_layout = [Some(wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<SliceInstance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x4],
+        })];
+        let footprint_layout = [Some(composite::FOOTPRINT_LAYOUT)];
+        let (vertex, fragment, buffers, topology, layout, blend) = match program {
+            Program::Slice => (
+                "vs_slice",
+                "fs_slice",
+                &instance_layout,
+                wgpu::PrimitiveTopology::TriangleStrip,
+                &self.slice_pipeline_layout,
+                blend,
+            ),
+            Program::Pass => (
+                "vs_pass",
+                "fs_pass",
+                &footprint_layout,
+                wgpu::PrimitiveTopology::TriangleList,
+                &self.slice_pipeline_layout,
+                blend,
+            ),
+            Program::PassShader => (
+                "vs_pass",
+                "fs_pass_shader",
+                &footprint_layout,
+                wgpu::PrimitiveTopology::TriangleList,
+                &self.shader_pipeline_layout,
+                None,
+            ),
+        };
         let ctx = self.ctx.clone();
         let p = ctx.scoped("creating the axis-aligned pipeline", || {
             Ok(ctx
                 .device()
                 .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                     label: Some("axis-aligned slices"),
-                    layout: Some(&self.slice_pipeline_layout),
+                    layout: Some(layout),
                     vertex: wgpu::VertexState {
                         module: &self.slice_module,
-                        entry_point: Some("vs_slice"),
+                        entry_point: Some(vertex),
                         compilation_options: Default::default(),
-                        buffers: &[Some(wgpu::VertexBufferLayout {
-                            array_stride: std::mem::size_of::<SliceInstance>() as u64,
-                            step_mode: wgpu::VertexStepMode::Instance,
-                            attributes: &wgpu::vertex_attr_array![0 => Float32x4],
-                        })],
+                        buffers,
                     },
                     primitive: wgpu::PrimitiveState {
-                        topology: wgpu::PrimitiveTopology::TriangleStrip,
+                        topology,
                         cull_mode: None,
                         ..Default::default()
                     },
@@ -1096,7 +1372,7 @@ impl AxisAlignedRenderer {
                     multisample: wgpu::MultisampleState::default(),
                     fragment: Some(wgpu::FragmentState {
                         module: &self.slice_module,
-                        entry_point: Some("fs_slice"),
+                        entry_point: Some(fragment),
                         // llvmpipe runs both sides of a branch under a mask: the 14 gradient
                         // fetches would cost unshaded frames too unless compiled out here, and
                         // so would the second layer and the per-fragment correction.
@@ -1105,15 +1381,17 @@ impl AxisAlignedRenderer {
                                 ("SHADING", flag(self.shaded)),
                                 ("TWO_LAYERS", flag(variant.two_layers)),
                                 ("PER_FRAGMENT", flag(variant.per_fragment)),
+                                ("PERSPECTIVE", flag(variant.perspective)),
+                                (
+                                    "FRONT_TO_BACK",
+                                    flag(self.options.compositing == Compositing::FrontToBack),
+                                ),
                             ],
                             ..Default::default()
                         },
                         targets: &[Some(wgpu::ColorTargetState {
                             format,
-                            blend: Some(wgpu::BlendState {
-                                color: component,
-                                alpha: component,
-                            }),
+                            blend,
                             write_mask: wgpu::ColorWrites::ALL,
                         })],
                     }),
@@ -1132,7 +1410,7 @@ impl AxisAlignedRenderer {
         target: &Target,
     ) -> Result<(crate::image::Image, EncodeStats, crate::gpu::FrameTiming)> {
         let ctx = self.ctx.clone();
-        let format = target.format().wgpu();
+        let format = target.storage_format();
         let stats = ctx.scoped("preparing an axis-aligned frame", || {
             self.prepare(scene, spec)
         })?;
@@ -1156,9 +1434,26 @@ impl AxisAlignedRenderer {
             .map(|p| {
                 std::mem::size_of::<SlicingUniforms>() as u64
                     + p.instances.as_ref().map_or(0, |(_, cap)| *cap)
+                    + p.list.as_ref().map_or(0, |(t, _)| {
+                        u64::from(t.width()) * u64::from(t.height()) * 16
+                    })
             })
             .sum::<u64>()
             + self.fade_target.as_ref().map_or(0, |t| t.bytes)
+            + self.footprint_buffer.as_ref().map_or(0, wgpu::Buffer::size)
+            + self.ping_pong.as_ref().map_or(0, PingPong::memory_bytes)
+    }
+
+    fn frame_stats(&self, stats: &EncodeStats, timing: crate::gpu::FrameTiming) -> FrameStats {
+        FrameStats {
+            timing,
+            geometry_cpu: Some(stats.geometry_cpu),
+            slices: Some(stats.slices),
+            gpu_memory_bytes: self.gpu_memory_bytes(),
+            format: Some(self.format),
+            composite: Some(self.composite),
+            passes: Some(stats.passes),
+        }
     }
 }
 
@@ -1254,6 +1549,28 @@ impl Renderer for AxisAlignedRenderer {
 
     fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
         let ctx = self.ctx.clone();
+        if self.program() == Program::PassShader {
+            let stats = ctx.scoped("preparing an axis-aligned frame", || {
+                self.prepare(scene, spec)
+            })?;
+            self.pipelines_for(wgpu::TextureFormat::Rgba32Uint, 1)?;
+            let mut slot = self.ping_pong.take();
+            let drawn = PingPong::render_frame(
+                &mut slot,
+                &ctx,
+                &self.prev_layout,
+                &self.timer,
+                (spec.width, spec.height),
+                "axis-aligned slicing",
+                |enc, pp| self.record_shader(enc, pp),
+            );
+            self.ping_pong = slot;
+            let (image, timing) = drawn?;
+            return Ok(Frame {
+                image,
+                stats: self.frame_stats(&stats, timing),
+            });
+        }
         // The target leaves its slot for the frame, so that `render_into` can borrow `self`.
         let mut slot = self.target.take();
         let result = Target::ensure(&mut slot, &ctx, spec.width, spec.height, self.format)
@@ -1262,15 +1579,7 @@ impl Renderer for AxisAlignedRenderer {
         let (image, stats, timing) = result?;
         Ok(Frame {
             image,
-            stats: FrameStats {
-                timing,
-                geometry_cpu: Some(stats.geometry_cpu),
-                slices: Some(stats.slices),
-                gpu_memory_bytes: self.gpu_memory_bytes(),
-                format: Some(self.format),
-                composite: Some(self.composite),
-                passes: Some(stats.passes),
-            },
+            stats: self.frame_stats(&stats, timing),
         })
     }
 

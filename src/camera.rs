@@ -254,6 +254,24 @@ impl CameraFrame {
         }
     }
 
+    /// The pixel's ray as an affine function of its framebuffer position, `(r0, dx, dy)` with
+    /// `r(px, py) = r0 + px dx + py dy`: the ray's origin on the near plane (orthographic) or
+    /// its unnormalised direction `forward + across` (perspective), in world units, from the
+    /// terms of [`CameraFrame::ray`]. Shaders rebuild each pixel's ray from these with no
+    /// division.
+    pub fn pixel_ray_affine(&self) -> (DVec3, DVec3, DVec3) {
+        let half_w = self.half_height * self.aspect;
+        let half_h = self.half_height;
+        let per_px = self.right * (2.0 * half_w / f64::from(self.width));
+        let per_py = -self.up * (2.0 * half_h / f64::from(self.height));
+        let corner = -self.right * half_w + self.up * half_h;
+        if self.perspective {
+            (self.forward + corner, per_px, per_py)
+        } else {
+            (self.eye + corner + self.forward * self.near, per_px, per_py)
+        }
+    }
+
     /// Projects a world point to pixel coordinates and depth in `[0, 1]`.
     pub fn project(&self, p: DVec3) -> DVec3 {
         let c = self.view_proj * DVec4::new(p.x, p.y, p.z, 1.0);

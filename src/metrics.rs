@@ -218,6 +218,15 @@ pub struct Metrics {
     pub worst_pixel: (u32, u32),
 }
 
+impl Metrics {
+    /// PSNR over all four premultiplied channels pooled (RGB and alpha), peak 1:
+    /// `10 log10(1 / mse_rgba)` with `mse_rgba = (3 mse_rgb + mse_alpha) / 4`.
+    pub fn psnr_rgba(&self) -> f64 {
+        let mse = (3.0 * self.rmse_color.powi(2) + self.rmse_alpha.powi(2)) / 4.0;
+        psnr(mse)
+    }
+}
+
 impl std::fmt::Display for Metrics {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(

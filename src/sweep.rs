@@ -245,6 +245,27 @@ pub struct Baseline {
     pub samples_per_s: f64,
 }
 
+impl Baseline {
+    /// Median frame time in milliseconds; NaN for [`Baseline::unavailable`].
+    pub fn ms(&self) -> f64 {
+        if self.samples_per_s.is_nan() {
+            f64::NAN
+        } else {
+            self.time.as_secs_f64() * 1e3
+        }
+    }
+
+    /// No baseline: the device cannot blend the format (samples per second NaN).
+    pub fn unavailable() -> Baseline {
+        Baseline {
+            triangles: 0,
+            time: Duration::ZERO,
+            gpu_timed: false,
+            samples_per_s: f64::NAN,
+        }
+    }
+}
+
 /// One row of the sweep.
 #[derive(Clone, Debug)]
 pub struct SweepRow {
@@ -288,8 +309,11 @@ impl SweepRow {
         self.samples / self.time.as_secs_f64().max(1e-12)
     }
 
-    /// Samples per second as a fraction of the fill-rate baseline's.
+    /// Samples per second as a fraction of the fill-rate baseline's (NaN without one).
     pub fn fill_ratio(&self) -> f64 {
+        if self.baseline.samples_per_s.is_nan() {
+            return f64::NAN;
+        }
         self.samples_per_s() / self.baseline.samples_per_s.max(1e-12)
     }
 }
@@ -397,14 +421,20 @@ pub fn run(
                         format.name()
                     ),
                 );
-                let baseline = fill.measure(
-                    format,
-                    tw,
-                    th,
-                    view_slices.max(1),
-                    config.warmup,
-                    config.repeats,
-                )?;
+                // The baseline blends by the hardware; a format the device cannot blend (its
+                // slices composite in the shader) has none, and its ratios are NaN.
+                let baseline = if format.blendable(ctx) {
+                    fill.measure(
+                        format,
+                        tw,
+                        th,
+                        view_slices.max(1),
+                        config.warmup,
+                        config.repeats,
+                    )?
+                } else {
+                    Baseline::unavailable()
+                };
                 for (entry, r) in config.entries.iter().zip(renderers.iter_mut()) {
                     step(
                         &mut done,
@@ -1010,7 +1040,7 @@ impl Sweep {
                 r.samples_kind,
                 r.samples_per_s(),
                 r.baseline.triangles,
-                r.baseline.time.as_secs_f64() * 1e3,
+                r.baseline.ms(),
                 r.baseline.samples_per_s,
                 r.fill_ratio(),
             );

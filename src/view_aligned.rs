@@ -46,7 +46,7 @@ use glam::{DVec3, Vec3};
 
 use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
-use crate::gpu::composite::{self, PingPong};
+use crate::gpu::composite::{self, PingPong, Resolve};
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms,
     Target, TargetFormat, VolumeFormat,
@@ -135,18 +135,13 @@ impl ViewAlignedUniforms {
         anchor: f64,
         correction: bool,
     ) -> ViewAlignedUniforms {
-        let half_w = cam.half_height * cam.aspect;
-        let half_h = cam.half_height;
-        let per_px = cam.right * (2.0 * half_w / f64::from(cam.width));
-        let per_py = -cam.up * (2.0 * half_h / f64::from(cam.height));
-        let corner = -cam.right * half_w + cam.up * half_h;
         let size = volume.extent();
         let to_tex = |p: DVec3| p / size;
+        let (r0, dx, dy) = cam.pixel_ray_affine();
         let (ray0, dx, dy) = if cam.perspective {
-            (cam.forward + corner, per_px, per_py)
+            (r0, dx, dy)
         } else {
-            let o = cam.eye + corner + cam.forward * cam.near - volume.box_min();
-            (to_tex(o), to_tex(per_px), to_tex(per_py))
+            (to_tex(r0 - volume.box_min()), to_tex(dx), to_tex(dy))
         };
         let dir = to_tex(cam.forward).as_vec3();
         let guarded = Vec3::select(dir.abs().cmplt(Vec3::splat(1e-30)), Vec3::splat(1e-30), dir);
@@ -203,9 +198,8 @@ pub struct ViewAlignedRenderer {
     pipeline_layout: wgpu::PipelineLayout,
     prev_layout: wgpu::BindGroupLayout,
     shader_pipeline_layout: wgpu::PipelineLayout,
-    resolve_layout: wgpu::PipelineLayout,
     pipelines: Vec<(PipelineKey, wgpu::RenderPipeline)>,
-    resolve_pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+    resolve: Resolve,
     /// Whether the prepared frame uses a perspective projection (set by `prepare`).
     perspective: bool,
     va_buffer: wgpu::Buffer,
@@ -274,7 +268,7 @@ impl ViewAlignedRenderer {
                 Some(&volume_layout),
                 Some(&prev_layout),
             ]);
-            let resolve_layout = layout(&[None, None, Some(&prev_layout)]);
+            let resolve = Resolve::new(device, &prev_layout);
             let va_buffer = crate::gpu::resources::uniform_buffer(
                 device,
                 "volslice view-aligned params",
@@ -290,9 +284,8 @@ impl ViewAlignedRenderer {
                 pipeline_layout,
                 prev_layout,
                 shader_pipeline_layout,
-                resolve_layout,
                 pipelines: Vec::new(),
-                resolve_pipelines: Vec::new(),
+                resolve,
                 perspective: false,
                 va_buffer,
                 scene_binding,
@@ -375,15 +368,15 @@ impl ViewAlignedRenderer {
         let program = self.program();
         if program == Program::PassShader {
             self.ensure_pipeline(wgpu::TextureFormat::Rgba32Uint, shaded, program)?;
-            self.ensure_resolve(format)?;
             let ctx = self.ctx.clone();
+            self.resolve.ensure(&ctx, &self.shader, format)?;
             let mut slot = self.ping_pong.take();
             let result =
                 PingPong::ensure(&mut slot, &ctx, &self.prev_layout, spec.width, spec.height)
                     .and_then(|pp| {
                         ctx.scoped("recording the view-aligned slices", || {
                             let i = self.record_shader(encoder, pp, shaded);
-                            self.record_resolve(encoder, pp, i, view, format);
+                            self.resolve.record(encoder, pp, i, view, format);
                             Ok(())
                         })
                     });
@@ -440,19 +433,16 @@ impl ViewAlignedRenderer {
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the view-aligned slicer's inputs", || {
             self.ensure_volume(scene)?;
-            let device = ctx.device();
             let q = ctx.queue();
-            grow_and_write(
-                device,
-                q,
+            composite::write_vertices(
+                &ctx,
                 &mut self.vertex_buffer,
                 "volslice view-aligned vertices",
                 bytemuck::cast_slice(&self.vertices),
             );
             self.vertex_count = count;
-            grow_and_write(
-                device,
-                q,
+            composite::write_vertices(
+                &ctx,
                 &mut self.footprint_buffer,
                 "volslice view-aligned footprint",
                 bytemuck::cast_slice(&footprint),
@@ -605,29 +595,6 @@ impl ViewAlignedRenderer {
         Ok(())
     }
 
-    fn ensure_resolve(&mut self, format: wgpu::TextureFormat) -> Result<()> {
-        if self.resolve_pipelines.iter().any(|(f, _)| *f == format) {
-            return Ok(());
-        }
-        let ctx = self.ctx.clone();
-        let fragment = crate::gpu::fragment_entry("fs_resolve", format);
-        let p = ctx.scoped("creating the view-aligned resolve pipeline", || {
-            Ok(crate::gpu::resources::BufferlessPipeline {
-                label: "volslice view-aligned resolve",
-                layout: &self.resolve_layout,
-                module: &self.shader,
-                vertex: "vs_resolve",
-                fragment: &fragment,
-                format,
-                blend: None,
-                constants: &[],
-            }
-            .create(ctx.device()))
-        })?;
-        self.resolve_pipelines.push((format, p));
-        Ok(())
-    }
-
     fn pipeline(&self, format: wgpu::TextureFormat, shaded: bool) -> Option<&wgpu::RenderPipeline> {
         let key = (format, shaded, self.perspective, self.program());
         self.pipelines
@@ -711,29 +678,6 @@ impl ViewAlignedRenderer {
         })
     }
 
-    /// Copies image `i` of `pp` into `view`.
-    fn record_resolve(
-        &self,
-        encoder: &mut wgpu::CommandEncoder,
-        pp: &PingPong,
-        i: usize,
-        view: &wgpu::TextureView,
-        format: wgpu::TextureFormat,
-    ) {
-        let Some((_, pipeline)) = self.resolve_pipelines.iter().find(|(f, _)| *f == format) else {
-            return;
-        };
-        let mut pass = crate::gpu::resources::color_pass(
-            encoder,
-            "volslice view-aligned resolve",
-            view,
-            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-        );
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(2, pp.read_group(i), &[]);
-        pass.draw(0..3, 0..1);
-    }
-
     fn stats(&self, timing: crate::gpu::FrameTiming) -> FrameStats {
         FrameStats {
             timing,
@@ -744,31 +688,6 @@ impl ViewAlignedRenderer {
             composite: Some(self.composite),
             passes: Some(self.passes),
         }
-    }
-}
-
-/// Writes `data` into the buffer in `slot`, replacing it with a larger one (powers of two,
-/// at least 4 KiB) when it is too small, so that a slowly rotating view does not reallocate.
-fn grow_and_write(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    slot: &mut Option<wgpu::Buffer>,
-    label: &str,
-    data: &[u8],
-) {
-    let bytes = data.len() as u64;
-    if slot.as_ref().is_none_or(|b| b.size() < bytes) {
-        let size = bytes.max(4096).next_power_of_two();
-        *slot = None;
-        *slot = Some(device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        }));
-    }
-    if let (Some(buf), true) = (slot.as_ref(), bytes > 0) {
-        queue.write_buffer(buf, 0, data);
     }
 }
 
@@ -784,18 +703,15 @@ impl Renderer for ViewAlignedRenderer {
         if self.program() == Program::PassShader {
             self.ensure_pipeline(wgpu::TextureFormat::Rgba32Uint, shaded, Program::PassShader)?;
             let mut slot = self.ping_pong.take();
-            let drawn =
-                PingPong::ensure(&mut slot, &ctx, &self.prev_layout, spec.width, spec.height)
-                    .and_then(|pp| {
-                        let mut result = 0;
-                        let timing = ctx.scoped("view-aligned slicing", || {
-                            self.timer.submit(&ctx, |enc| {
-                                result = self.record_shader(enc, pp, shaded);
-                                Ok(())
-                            })
-                        })?;
-                        Ok((pp.image(result).read(&ctx)?, timing))
-                    });
+            let drawn = PingPong::render_frame(
+                &mut slot,
+                &ctx,
+                &self.prev_layout,
+                &self.timer,
+                (spec.width, spec.height),
+                "view-aligned slicing",
+                |enc, pp| self.record_shader(enc, pp, shaded),
+            );
             self.ping_pong = slot;
             let (image, timing) = drawn?;
             return Ok(Frame {

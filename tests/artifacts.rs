@@ -29,9 +29,7 @@ const SIZE: u32 = 48;
 /// Vulkan with rgba32float blending and r32float filtering, or a visible skip.
 fn vulkan(test: &str) -> Option<GpuContext> {
     let ctx = common::context(test, "vulkan", wgpu::Backends::VULKAN)?;
-    if TargetFormat::Rgba32Float.check(&ctx).is_err()
-        || !ctx.has(wgpu::Features::FLOAT32_FILTERABLE)
-    {
+    if !TargetFormat::Rgba32Float.blendable(&ctx) || !ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
         common::skip(
             test,
             "the Vulkan adapter cannot blend rgba32float or filter r32float",
@@ -73,7 +71,7 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
         Gpu::Axis => Box::new(axis(
             ctx,
             AxisAlignedOptions {
-                format,
+                format: format.into(),
                 ..Default::default()
             },
         )),
@@ -81,9 +79,10 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
             ViewAlignedRenderer::new(
                 ctx,
                 ViewAlignedOptions {
-                    format,
+                    format: format.into(),
                     opacity_correction: true,
                     volume_format: Some(VolumeFormat::R32Float),
+                    slices_per_pass: None,
                 },
             )
             .unwrap(),
@@ -244,7 +243,7 @@ fn sampling_rate_of_one_stack_against_view_angle() {
         axis(
             &ctx,
             AxisAlignedOptions {
-                format: TargetFormat::Rgba32Float,
+                format: TargetFormat::Rgba32Float.into(),
                 stack: Stack::Z,
                 opacity_correction: c,
                 ..Default::default()
@@ -363,7 +362,7 @@ fn popping_at_the_stack_switch() {
         Box::new(axis(
             &ctx,
             AxisAlignedOptions {
-                format: TargetFormat::Rgba32Float,
+                format: TargetFormat::Rgba32Float.into(),
                 crossfade_deg: Some(10.0),
                 ..Default::default()
             },
@@ -504,7 +503,7 @@ fn two_slice_blend_against_nearest_layer() {
                 let mut r = axis(
                     &ctx,
                     AxisAlignedOptions {
-                        format: TargetFormat::Rgba32Float,
+                        format: TargetFormat::Rgba32Float.into(),
                         interpolation,
                         ..Default::default()
                     },
@@ -580,9 +579,10 @@ fn perspective_error_by_radius() {
                 ViewAlignedRenderer::new(
                     &ctx,
                     ViewAlignedOptions {
-                        format: TargetFormat::Rgba32Float,
+                        format: TargetFormat::Rgba32Float.into(),
                         opacity_correction: false,
                         volume_format: Some(VolumeFormat::R32Float),
+                        slices_per_pass: None,
                     },
                 )
                 .unwrap(),
@@ -593,7 +593,7 @@ fn perspective_error_by_radius() {
             Box::new(axis(
                 &ctx,
                 AxisAlignedOptions {
-                    format: TargetFormat::Rgba32Float,
+                    format: TargetFormat::Rgba32Float.into(),
                     opacity_correction: OpacityCorrection::PerFragment,
                     ..Default::default()
                 },
@@ -604,7 +604,7 @@ fn perspective_error_by_radius() {
             Box::new(axis(
                 &ctx,
                 AxisAlignedOptions {
-                    format: TargetFormat::Rgba32Float,
+                    format: TargetFormat::Rgba32Float.into(),
                     opacity_correction: OpacityCorrection::PerSlice,
                     ..Default::default()
                 },
@@ -733,7 +733,7 @@ fn opacity_correction_keeps_opacity_across_slice_counts() {
     let mut ax_off = axis(
         &ctx,
         AxisAlignedOptions {
-            format: TargetFormat::Rgba32Float,
+            format: TargetFormat::Rgba32Float.into(),
             opacity_correction: OpacityCorrection::Off,
             ..Default::default()
         },

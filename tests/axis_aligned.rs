@@ -50,7 +50,7 @@ fn matches_reference_looking_down_an_axis() {
     for (name, ctx) in common::contexts("matches_reference_looking_down_an_axis") {
         let format = format_for(name);
         let opts = AxisAlignedOptions {
-            format,
+            format: format.into(),
             ..Default::default()
         };
         for light in [false, true] {
@@ -92,7 +92,7 @@ fn matches_reference_at_an_oblique_angle() {
     for (name, ctx) in common::contexts("matches_reference_at_an_oblique_angle") {
         let format = format_for(name);
         let opts = AxisAlignedOptions {
-            format,
+            format: format.into(),
             ..Default::default()
         };
         let scene = sphere_scene(32, Camera::orbit(30.0, 20.0), false);
@@ -122,7 +122,7 @@ fn matches_reference_at_an_oblique_angle() {
 fn a_fixed_view_holds_one_stack() {
     for (name, ctx) in common::contexts("a_fixed_view_holds_one_stack") {
         let opts = AxisAlignedOptions {
-            format: TargetFormat::Rgba16Float,
+            format: TargetFormat::Rgba16Float.into(),
             ..Default::default()
         };
         let mut scene = sphere_scene(32, Camera::orbit(10.0, 5.0), false);
@@ -225,7 +225,7 @@ fn back_to_front_equals_front_to_back() {
         let scene = sphere_scene(32, Camera::orbit(30.0, 20.0), true);
         let spec = FrameSpec::new(SIZE, SIZE);
         let mk = |compositing| AxisAlignedOptions {
-            format,
+            format: format.into(),
             compositing,
             ..Default::default()
         };
@@ -259,7 +259,7 @@ fn interpolation_beats_nearest_layer_at_equal_slice_count() {
             let spec = FrameSpec::new(SIZE, SIZE);
             let want = render_reference(&scene, &spec).unwrap();
             let mk = |interpolation| AxisAlignedOptions {
-                format,
+                format: format.into(),
                 interpolation,
                 ..Default::default()
             };
@@ -288,7 +288,7 @@ fn opacity_correction_removes_the_oblique_error() {
         let spec = FrameSpec::new(SIZE, SIZE);
         let want = render_reference(&scene, &spec).unwrap();
         let mk = |opacity_correction| AxisAlignedOptions {
-            format,
+            format: format.into(),
             opacity_correction,
             ..Default::default()
         };
@@ -317,7 +317,7 @@ fn one_slice_per_layer() {
     let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(1.0);
     let want = render_reference(&scene, &spec).unwrap();
     let opts = AxisAlignedOptions {
-        format: format_for(name),
+        format: format_for(name).into(),
         slice_spacing: SliceSpacing::Layers,
         ..Default::default()
     };
@@ -344,7 +344,7 @@ fn perspective_per_fragment_correction() {
         let spec = FrameSpec::new(SIZE, SIZE);
         let want = render_reference(&scene, &spec).unwrap();
         let mk = |opacity_correction| AxisAlignedOptions {
-            format,
+            format: format.into(),
             opacity_correction,
             ..Default::default()
         };
@@ -369,7 +369,7 @@ fn popping_at_the_switching_angle() {
     for (name, ctx) in common::contexts("popping_at_the_switching_angle") {
         let format = format_for(name);
         let opts = AxisAlignedOptions {
-            format,
+            format: format.into(),
             ..Default::default()
         };
         let p = Phantom::MarschnerLobb;
@@ -412,7 +412,7 @@ fn crossfade_removes_the_pop() {
         let spec = FrameSpec::new(SIZE, SIZE);
         let frame = |az: f64, crossfade_deg| {
             let opts = AxisAlignedOptions {
-                format,
+                format: format.into(),
                 crossfade_deg,
                 ..Default::default()
             };

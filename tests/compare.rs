@@ -35,14 +35,7 @@ fn compare_writes_sheet_and_table_that_match_the_library() {
             "--size",
             "40x32",
         ])
-        .args([
-            "--sample-distance",
-            "0.5",
-            "--repeats",
-            "1",
-            "--format",
-            "rgba16float",
-        ])
+        .args(["--sample-distance", "0.5", "--repeats", "1"])
         .args(["--azimuth", "30", "--elevation", "20"])
         .arg("--out")
         .arg(&sheet)

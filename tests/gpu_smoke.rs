@@ -14,7 +14,7 @@ fn clear_and_read_back_on_each_backend() {
     for (name, ctx) in ctxs {
         println!("{name}: {}", ctx.describe());
         for format in TargetFormat::ALL {
-            if format.check(&ctx).is_err() {
+            if !format.blendable(&ctx) {
                 common::skip(
                     "clear_and_read_back_on_each_backend",
                     &format!("{name} cannot blend into {}", format.name()),

@@ -42,7 +42,7 @@ fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
 /// The most accurate options each backend has for comparisons with the f64 reference, and
 /// the tolerance that goes with them.
 fn accurate(ctx: &GpuContext) -> (RaycastOptions, f32) {
-    if TargetFormat::Rgba32Float.check(ctx).is_ok() && ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
+    if TargetFormat::Rgba32Float.blendable(ctx) && ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
         let mut o = RaycastOptions::reference(TargetFormat::Rgba32Float);
         o.volume_format = Some(VolumeFormat::R32Float);
         // Measured on lavapipe: at most 1.2e-5 over every scene below (f32 rounding of ray
@@ -149,7 +149,7 @@ fn matches_reference_on_real_data() {
 /// The target each backend renders exactly-comparable images into, and the rounding of one
 /// channel in it (for bounds that compare two images rendered separately).
 fn exact_format(ctx: &GpuContext) -> (TargetFormat, f32) {
-    if TargetFormat::Rgba32Float.check(ctx).is_ok() {
+    if TargetFormat::Rgba32Float.blendable(ctx) {
         (TargetFormat::Rgba32Float, 1e-6)
     } else {
         // Half of the rgba16float step just below 2 (colours reach 1.2 with shading).
@@ -334,7 +334,11 @@ fn encode_draws_into_an_external_view() {
         let p = Phantom::Sphere;
         let scene = Scene::new(p.volume(24).unwrap(), p.transfer_function());
         let spec = FrameSpec::new(20, 12);
-        let options = RaycastOptions::default();
+        // The view's format: the rendered image must then match bit for bit.
+        let options = RaycastOptions {
+            format: TargetFormat::Rgba16Float.into(),
+            ..RaycastOptions::default()
+        };
         let want = raycaster(&ctx, options)
             .render(&scene, &spec)
             .unwrap()

@@ -29,7 +29,7 @@ const SIZE: u32 = 32;
 
 /// rgba32float where the device blends it (Vulkan), else rgba16float (GL).
 fn best_format(ctx: &GpuContext) -> TargetFormat {
-    if TargetFormat::Rgba32Float.check(ctx).is_ok() {
+    if TargetFormat::Rgba32Float.blendable(ctx) {
         TargetFormat::Rgba32Float
     } else {
         TargetFormat::Rgba16Float
@@ -50,7 +50,7 @@ fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
                 AxisAlignedRenderer::new(
                     ctx,
                     AxisAlignedOptions {
-                        format,
+                        format: format.into(),
                         ..Default::default()
                     },
                 )
@@ -63,7 +63,7 @@ fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
                 ViewAlignedRenderer::new(
                     ctx,
                     ViewAlignedOptions {
-                        format,
+                        format: format.into(),
                         ..Default::default()
                     },
                 )

@@ -26,11 +26,9 @@ fn quick_sweep_writes_a_complete_csv() {
         for s in &result.skipped {
             common::skip(test, &format!("{backend}: {s}"));
         }
-        let formats = config
-            .formats
-            .iter()
-            .filter(|f| f.check(&ctx).is_ok())
-            .count();
+        // Every format runs on every device now: one the device cannot blend composites in
+        // the shader.
+        let formats = config.formats.len();
         let expected = formats * config.sample_distances_vox.len() * config.entries.len();
         assert_eq!(
             result.rows.len(),
@@ -65,6 +63,13 @@ fn quick_sweep_writes_a_complete_csv() {
                 let v: f64 = row[col(name)]
                     .parse()
                     .unwrap_or_else(|e| panic!("{backend}: {name} = {:?}: {e}", row[col(name)]));
+                // The fill-rate baseline blends by the hardware: NaN, and only then, for a
+                // format this device composites in the shader.
+                let format: volslice::gpu::TargetFormat = row[col("format")].parse().unwrap();
+                if name.starts_with("fill") && !format.blendable(&ctx) {
+                    assert!(v.is_nan(), "{backend}: {name} = {v} without a baseline");
+                    continue;
+                }
                 assert!(v.is_finite() && v >= 0.0, "{backend}: {name} = {v}");
             }
             // Every method draws something and is measured against a non-empty reference.

@@ -23,7 +23,7 @@ use volslice::{
 /// The most accurate target on this backend: rgba32float where it can be blended (Vulkan),
 /// else rgba16float (GL).
 fn best_format(ctx: &GpuContext) -> TargetFormat {
-    if TargetFormat::Rgba32Float.check(ctx).is_ok() {
+    if TargetFormat::Rgba32Float.blendable(ctx) {
         TargetFormat::Rgba32Float
     } else {
         TargetFormat::Rgba16Float
@@ -46,9 +46,10 @@ fn slicer(ctx: &GpuContext, format: TargetFormat, correction: bool) -> ViewAlign
     ViewAlignedRenderer::new(
         ctx,
         ViewAlignedOptions {
-            format,
+            format: format.into(),
             opacity_correction: correction,
             volume_format: None,
+            slices_per_pass: None,
         },
     )
     .unwrap()

@@ -22,7 +22,8 @@ use glam::{DVec2, DVec3};
 
 use crate::camera::CameraFrame;
 use crate::error::Result;
-use crate::gpu::{GpuContext, Target};
+use crate::gpu::{FrameTiming, GpuContext, GpuTimer, Target};
+use crate::image::Image;
 use crate::volume::Volume;
 
 /// How far the footprint polygon is pushed outward, in pixels: rasterisers snap vertices to
@@ -230,11 +231,6 @@ impl PingPong {
         (passes % 2) as usize
     }
 
-    /// Image `i`.
-    pub(crate) fn image(&self, i: usize) -> &Target {
-        &self.images[i]
-    }
-
     /// The bind group reading image `i`.
     pub(crate) fn read_group(&self, i: usize) -> &wgpu::BindGroup {
         &self.reads[i]
@@ -243,5 +239,129 @@ impl PingPong {
     /// Bytes both images hold.
     pub(crate) fn memory_bytes(&self) -> u64 {
         self.images.iter().map(Target::memory_bytes).sum()
+    }
+}
+
+impl PingPong {
+    /// One offscreen frame composited in the shader: the pair in `slot`
+    /// ([`PingPong::ensure`]d), `record` encoding the passes between `timer`'s timestamps and
+    /// returning the index of the image with the result, which is read back.
+    pub(crate) fn render_frame(
+        slot: &mut Option<PingPong>,
+        ctx: &GpuContext,
+        layout: &wgpu::BindGroupLayout,
+        timer: &GpuTimer,
+        (width, height): (u32, u32),
+        during: &'static str,
+        record: impl FnOnce(&mut wgpu::CommandEncoder, &PingPong) -> usize,
+    ) -> Result<(Image, FrameTiming)> {
+        let pp = PingPong::ensure(slot, ctx, layout, width, height)?;
+        let mut result = 0;
+        let timing = ctx.scoped(during, || {
+            timer.submit(ctx, |enc| {
+                result = record(enc, pp);
+                Ok(())
+            })
+        })?;
+        Ok((pp.images[result].read(ctx)?, timing))
+    }
+}
+
+/// Copies a shader-composited image into a caller's view of any format (`vs_resolve` and
+/// `fs_resolve` in `shaders/composite.wgsl`), one pipeline per view format.
+#[derive(Debug)]
+pub(crate) struct Resolve {
+    layout: wgpu::PipelineLayout,
+    pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+}
+
+impl Resolve {
+    /// The resolve pass's layout: group 2 is the image ([`prev_image_layout`]).
+    pub(crate) fn new(device: &wgpu::Device, prev_layout: &wgpu::BindGroupLayout) -> Resolve {
+        Resolve {
+            layout: device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("volslice resolve"),
+                bind_group_layouts: &[None, None, Some(prev_layout)],
+                immediate_size: 0,
+            }),
+            pipelines: Vec::new(),
+        }
+    }
+
+    /// Creates the pipeline for views of `format` from `module` (a slicer's, which includes
+    /// composite.wgsl) unless it exists.
+    pub(crate) fn ensure(
+        &mut self,
+        ctx: &GpuContext,
+        module: &wgpu::ShaderModule,
+        format: wgpu::TextureFormat,
+    ) -> Result<()> {
+        if self.pipelines.iter().any(|(f, _)| *f == format) {
+            return Ok(());
+        }
+        let fragment = crate::gpu::fragment_entry("fs_resolve", format);
+        let p = ctx.scoped("creating the resolve pipeline", || {
+            Ok(crate::gpu::resources::BufferlessPipeline {
+                label: "volslice resolve",
+                layout: &self.layout,
+                module,
+                vertex: "vs_resolve",
+                fragment: &fragment,
+                format,
+                blend: None,
+                constants: &[],
+            }
+            .create(ctx.device()))
+        })?;
+        self.pipelines.push((format, p));
+        Ok(())
+    }
+
+    /// Records the copy of image `i` of `pp` into `view` (its pipeline [`Resolve::ensure`]d).
+    pub(crate) fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        pp: &PingPong,
+        i: usize,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) {
+        let Some((_, pipeline)) = self.pipelines.iter().find(|(f, _)| *f == format) else {
+            return;
+        };
+        let mut pass = crate::gpu::resources::color_pass(
+            encoder,
+            "volslice resolve",
+            view,
+            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+        );
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(2, pp.read_group(i), &[]);
+        pass.draw(0..3, 0..1);
+    }
+}
+
+/// Writes `data` into the vertex buffer in `slot`, replacing it with a larger one (powers of
+/// two, at least 4 KiB) when it is too small, so that a slowly rotating view does not
+/// reallocate.
+pub(crate) fn write_vertices(
+    ctx: &GpuContext,
+    slot: &mut Option<wgpu::Buffer>,
+    label: &str,
+    data: &[u8],
+) {
+    let bytes = data.len() as u64;
+    if slot.as_ref().is_none_or(|b| b.size() < bytes) {
+        let size = bytes.max(4096).next_power_of_two();
+        *slot = None;
+        *slot = Some(ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        }));
+    }
+    if let (Some(buf), true) = (slot.as_ref(), bytes > 0) {
+        ctx.queue().write_buffer(buf, 0, data);
     }
 }

@@ -60,6 +60,12 @@ impl TargetFormat {
         }
     }
 
+    /// Whether the blending hardware of `ctx` can composite into this format
+    /// ([`CompositePath::Hardware`]).
+    pub fn blendable(self, ctx: &GpuContext) -> bool {
+        self.composite_path(ctx) == CompositePath::Hardware
+    }
+
     /// Whether `ctx` can use this format as a render attachment itself; where it cannot
     /// (`rgba32float` on wgpu's GL backend), the target stores the f32 bit patterns in an
     /// `rgba32uint` texture instead ([`Target::storage_format`]).

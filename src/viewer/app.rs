@@ -291,7 +291,7 @@ impl Running {
             egui_wgpu::Renderer::new(ctx.device(), format, egui_wgpu::RendererOptions::default());
 
         let mut settings = options.settings;
-        if settings.format.check(&ctx).is_err() {
+        if !settings.format.blendable(&ctx) {
             log::warn!(
                 "viewer: {} is not blendable here; using rgba16float",
                 settings.format.name()
@@ -797,7 +797,7 @@ impl Running {
             .selected_text(fmt.name())
             .show_ui(ui, |ui| {
                 for f in TargetFormat::ALL {
-                    let ok = f.check(&self.ctx).is_ok();
+                    let ok = f.blendable(&self.ctx);
                     ui.add_enabled_ui(ok, |ui| {
                         ui.selectable_value(&mut fmt, f, f.name());
                     });

@@ -587,7 +587,7 @@ fn report(
             row.format.name(),
             row.sample_distance_vox,
             row.baseline.triangles,
-            ms(row.baseline.time),
+            row.baseline.ms(),
             row.baseline.samples_per_s / 1e6
         );
     }

@@ -1,0 +1,246 @@
+//! Precision by default: at the options a user gets without flags, slicing converges on a real
+//! MRI head on every backend, the lecture's sampling-rate claims show, and compositing several
+//! slices per fragment (the path where the device cannot blend rgba32float) changes nothing
+//! but rounding.
+//!
+//! PSNR is over premultiplied RGBA against the f64 reference at the finest step
+//! (`Metrics::psnr_rgba`), as in the issue that set the bounds. Run with `--nocapture` for
+//! the tables.
+
+mod common;
+
+use std::sync::Arc;
+
+use volslice::methods::{self, MethodOptions};
+use volslice::phantom::Phantom;
+use volslice::reference::ReferenceRenderer;
+use volslice::{Camera, FrameSpec, Method, Renderer, Scene};
+
+const HEAD: &str = "KmeansTest_T1UCharRaw.nii.gz";
+
+/// The MRI head with its default (`mri`) preset, seen from `camera`, or a visible skip.
+fn head(test: &str, camera: Camera) -> Option<Scene> {
+    let Some(path) = common::shared_data(HEAD) else {
+        common::skip(test, &format!("../shared/data/{HEAD} is missing"));
+        return None;
+    };
+    let v = volslice::io::read_volume(&path).expect("the shared MRI head loads");
+    let tf = volslice::transfer::presets::for_volume(&v);
+    Some(Scene::new(Arc::new(v), tf).with_camera(camera))
+}
+
+fn voxel(scene: &Scene) -> f64 {
+    scene.volume().spacing().min_element()
+}
+
+fn psnr(img: &volslice::Image, reference: &volslice::Image) -> f64 {
+    volslice::metrics::compare_all(img, reference)
+        .expect("same size")
+        .psnr_rgba()
+}
+
+/// The least PSNR each backend must reach at 0.1 voxel with the default options: the
+/// issue's acceptance bounds. Vulkan blends rgba32float in hardware; GL composites it in the
+/// shader (two f32 images, "over" in f32), and its R16Float volume texture (GL filters no
+/// r32float) bounds what it can reach.
+fn floor_db(backend: &str) -> f64 {
+    if backend == "gl" {
+        70.0
+    } else {
+        85.0
+    }
+}
+
+#[test]
+fn default_slicing_converges_on_a_real_mri_head() {
+    let test = "default_slicing_converges_on_a_real_mri_head";
+    let Some(scene) = head(test, Camera::orbit(33.0, 12.0)) else {
+        return;
+    };
+    let vox = voxel(&scene);
+    let steps = [1.0, 0.5, 0.25, 0.1];
+    let spec = |s: f64| FrameSpec::new(128, 128).with_sample_distance(s * vox);
+    let reference = ReferenceRenderer::new()
+        .render_image(&scene, &spec(0.1))
+        .unwrap();
+    for (backend, ctx) in common::contexts(test) {
+        for method in [Method::AxisAligned, Method::ViewAligned] {
+            let mut r = methods::create(method, Some(&ctx), &MethodOptions::default()).unwrap();
+            let mut row = Vec::new();
+            let mut label = String::new();
+            for s in steps {
+                let frame = r.render(&scene, &spec(s)).unwrap();
+                label = frame.stats.format_label();
+                row.push(psnr(&frame.image, &reference));
+            }
+            println!(
+                "{backend} {} ({label}): {}",
+                method.name(),
+                row.iter()
+                    .zip(steps)
+                    .map(|(p, s)| format!("{s} vox {p:.1} dB"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+            assert!(
+                label.starts_with("rgba32float"),
+                "{backend} {}: the default format resolved to {label}",
+                method.name()
+            );
+            for w in row.windows(2) {
+                assert!(
+                    w[1] > w[0],
+                    "{backend} {}: PSNR must rise as the slices get denser: {row:?}",
+                    method.name()
+                );
+            }
+            let last = row[row.len() - 1];
+            assert!(
+                last >= floor_db(backend),
+                "{backend} {}: {last:.1} dB at 0.1 voxel, below {} dB",
+                method.name(),
+                floor_db(backend)
+            );
+        }
+    }
+}
+
+/// The lecture: axis-aligned stacks sample a ray at the slice spacing only head-on; at 45
+/// degrees the samples along a ray are sqrt(2) further apart, so the error grows. View-aligned
+/// planes keep the spacing at every angle, so its error changes less. At the default sample
+/// distance and options, on the MRI head (whose 2 x 2 x 3 mm voxels make 0 and 45 degrees
+/// about the y axis cross the same two in-plane axes).
+#[test]
+fn the_lecture_sampling_claims_show_at_the_defaults() {
+    let test = "the_lecture_sampling_claims_show_at_the_defaults";
+    let angles = [0.0, 45.0];
+    let scenes: Vec<Scene> = match angles
+        .iter()
+        .map(|&az| head(test, Camera::orbit(az, 0.0)))
+        .collect()
+    {
+        Some(s) => s,
+        None => return,
+    };
+    let spec = FrameSpec::new(128, 128);
+    let references: Vec<_> = scenes
+        .iter()
+        .map(|sc| {
+            let fine = spec.with_sample_distance(0.1 * voxel(sc));
+            ReferenceRenderer::new().render_image(sc, &fine).unwrap()
+        })
+        .collect();
+    for (backend, ctx) in common::contexts(test) {
+        let mut drop = Vec::new();
+        for method in [Method::AxisAligned, Method::ViewAligned] {
+            let mut r = methods::create(method, Some(&ctx), &MethodOptions::default()).unwrap();
+            let p: Vec<f64> = scenes
+                .iter()
+                .zip(&references)
+                .map(|(sc, reference)| psnr(&r.render(sc, &spec).unwrap().image, reference))
+                .collect();
+            println!(
+                "{backend} {}: {:.1} dB at 0 degrees, {:.1} dB at 45 degrees",
+                method.name(),
+                p[0],
+                p[1]
+            );
+            drop.push(p[0] - p[1]);
+        }
+        assert!(
+            drop[0] > 0.0,
+            "{backend}: axis-aligned PSNR must drop from 0 to 45 degrees (drop {:.2} dB)",
+            drop[0]
+        );
+        assert!(
+            drop[1] < drop[0],
+            "{backend}: view-aligned must lose less than axis-aligned from 0 to 45 degrees \
+             ({:.2} dB against {:.2} dB)",
+            drop[1],
+            drop[0]
+        );
+    }
+}
+
+/// Compositing k slices per fragment uses the same sample points, slab lengths and order as
+/// one fragment per slice; what moves is where the running image is rounded, and where the
+/// in-slice position comes from: one fragment per slice interpolates it over a polygon whose
+/// vertices the rasteriser snaps to 1/256 pixel, a run of slices intersects the pixel's ray
+/// with each plane exactly. On the CT phantom (opaque bone, faint tissue), orthographic,
+/// perspective and from inside the volume, at 7 slices per pass (passes that end mid-run) and
+/// at the default, against 1 (textbook):
+/// - unshaded, every pixel within 5e-5 per channel: a 1/512-pixel shift moves a sample by
+///   1.3e-3 voxel on this 48x40 view of 32^3 voxels, and the phantom's steepest ramp turns
+///   that into ~1e-5 per slice (measured: at most 1.9e-5 on lavapipe and llvmpipe);
+/// - shaded, the mean within 1e-6 and every pixel within 2e-3: the headlight switches shading
+///   off below a gradient threshold, a discontinuity that those shifts can cross at a single
+///   sample (measured: one pixel at 2.0e-4, the next at 2.9e-5).
+#[test]
+fn runs_of_slices_per_fragment_change_only_rounding() {
+    let test = "runs_of_slices_per_fragment_change_only_rounding";
+    let p = Phantom::Ct;
+    let volume = Arc::new(p.volume(32).unwrap());
+    let cameras = [
+        ("ortho", Camera::orbit(30.0, 20.0)),
+        (
+            "perspective",
+            Camera::orbit(-50.0, 35.0).with_perspective(40.0),
+        ),
+        (
+            "inside",
+            Camera::orbit(10.0, 5.0)
+                .with_perspective(60.0)
+                .with_distance(0.3),
+        ),
+    ];
+    let spec = FrameSpec::new(48, 40);
+    for (backend, ctx) in common::contexts(test) {
+        for method in [Method::AxisAligned, Method::ViewAligned] {
+            for (name, cam) in &cameras {
+                for shaded in [false, true] {
+                    let scene = Scene::new(volume.clone(), p.transfer_function())
+                        .with_camera(*cam)
+                        .with_light(shaded.then(volslice::Light::default));
+                    let image = |k: Option<u32>| {
+                        let o = MethodOptions {
+                            slices_per_pass: k,
+                            ..MethodOptions::default()
+                        };
+                        let mut r = methods::create(method, Some(&ctx), &o).unwrap();
+                        r.render(&scene, &spec).unwrap()
+                    };
+                    let one = image(Some(1));
+                    let what = format!(
+                        "{backend} {} {name}{}",
+                        method.name(),
+                        if shaded { " shaded" } else { "" }
+                    );
+                    assert!(
+                        one.image.pixels().iter().any(|px| px[3] > 0.5),
+                        "{what}: the scene shows nothing"
+                    );
+                    for k in [Some(7), None] {
+                        let other = image(k);
+                        let d = common::diff(&one.image, &other.image);
+                        println!(
+                            "{what}: {} vs 1 slice per pass ({}, {} passes): max {:.2e}, mean {:.2e}",
+                            k.map_or("default".into(), |k| k.to_string()),
+                            other.stats.format_label(),
+                            other.stats.passes.unwrap_or(0),
+                            d.max,
+                            d.mean
+                        );
+                        let (max, mean) = if shaded { (2e-3, 1e-6) } else { (5e-5, 1e-6) };
+                        assert!(
+                            d.max <= max && d.mean <= mean,
+                            "{what}: {k:?} slices per pass differ by {} (mean {}) at pixel {}",
+                            d.max,
+                            d.mean,
+                            d.at
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
