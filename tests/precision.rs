@@ -14,7 +14,7 @@ use std::sync::Arc;
 use volslice::methods::{self, MethodOptions};
 use volslice::phantom::Phantom;
 use volslice::reference::ReferenceRenderer;
-use volslice::{Camera, FrameSpec, Method, Renderer, Scene};
+use volslice::{Camera, FrameSpec, Method, Scene};
 
 const HEAD: &str = "KmeansTest_T1UCharRaw.nii.gz";
 
