@@ -84,8 +84,11 @@ fn compare_writes_sheet_and_table_that_match_the_library() {
         .unwrap()
         .render(&scene, &spec)
         .unwrap();
+    // The same options compare's ray-cast column used, --format rgba16float included (the
+    // default is rgba32float since the format choice went in).
     let options = MethodOptions {
         early_termination: None,
+        format: volslice::gpu::FormatChoice::Fixed(volslice::gpu::TargetFormat::Rgba16Float),
         ..MethodOptions::default()
     };
     let ray = methods::create(Method::Raycast, Some(&ctx), &options)
