@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use crate::axis_aligned::Stack;
-use crate::draw::Canvas;
+use crate::draw::{Canvas, LogScale};
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::image::Image;
@@ -205,17 +205,32 @@ pub fn run(
 }
 
 impl Comparison {
-    /// The full scale of the heat maps: the largest error of any GPU method (at least 1e-3),
-    /// so every map shares one scale.
-    pub fn heat_full_scale(&self) -> f32 {
-        self.rows
+    /// Decades of the heat maps' logarithmic scale: the four ending at the largest error of
+    /// any method rounded up to a whole decade, with that top decade kept within 1e-3..=1e0
+    /// (so float noise alone is not blown up, and RGBA errors, at most 1 outside NaN, fill
+    /// the scale). A largest error of 0.03 gives 1e-5..1e-1; every map shares the scale.
+    pub fn heat_scale(&self) -> LogScale {
+        let max = self
+            .rows
             .iter()
-            .map(|r| r.metrics.max_abs_color.max(r.metrics.max_abs_alpha) as f32)
-            .fold(1e-3, f32::max)
+            .map(|r| {
+                let m = r.metrics.max_abs_color.max(r.metrics.max_abs_alpha);
+                // A NaN in a metric means a NaN pixel: the map shows those at the top anyway.
+                if m.is_nan() {
+                    0.0
+                } else {
+                    m
+                }
+            })
+            .fold(1e-3, f64::max);
+        let s = LogScale::decades_up_to(max.min(1.0), 4);
+        debug_assert!((-3..=0).contains(&s.high_exp));
+        s
     }
 
     /// The contact sheet: renders side by side, each labelled, an error heat map against the
-    /// reference under each, and a colour bar.
+    /// reference under each on the shared [`Comparison::heat_scale`], and its colour bar with
+    /// decade labels.
     pub fn sheet(&self, background: [f32; 3]) -> Result<Canvas> {
         let (w, h) = (self.reference.width(), self.reference.height());
         let pad = 8u32;
@@ -224,7 +239,7 @@ impl Comparison {
         let width = cols * (w + pad) + pad;
         let height = label_h + h + pad + h + 60;
         let mut c = Canvas::new(width, height, [24, 24, 28]);
-        let scale = self.heat_full_scale();
+        let scale = self.heat_scale();
         let white = [235, 235, 235];
         for (i, row) in self.rows.iter().enumerate() {
             let x = i64::from(pad + i as u32 * (w + pad));
@@ -237,14 +252,15 @@ impl Comparison {
             let err = metrics::error_map(&row.image, &self.reference)?;
             c.paste_heat(&err, w, x, i64::from(label_h + h + pad), scale);
         }
-        let bar_w = (width / 3).max(120);
+        // Wide enough for a label per decade, and room for the end labels past its ends.
+        let bar_w = (width / 3).max(200).min(width.saturating_sub(64)).max(40);
         c.colour_bar(
-            i64::from((width - bar_w) / 2),
+            i64::from(width.saturating_sub(bar_w) / 2),
             i64::from(label_h + 2 * h + pad + 20),
             bar_w,
             10,
             scale,
-            "max |diff| RGBA vs reference",
+            "max |diff| RGBA vs reference (log scale)",
         );
         Ok(c)
     }

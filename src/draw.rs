@@ -1,5 +1,6 @@
 //! A small 8-bit RGB canvas for the demo's contact sheets and the benchmark's plots: text from
-//! an 8x8 bitmap font, rectangles, lines, markers and an error colour map.
+//! an 8x8 bitmap font, rectangles, lines, markers and an error colour map
+//! on a logarithmic scale ([`LogScale`]).
 
 use crate::image::Image;
 
@@ -125,31 +126,60 @@ impl Canvas {
         }
     }
 
-    /// Pastes per-pixel values through the error colour map, `full_scale` mapping to the top.
-    pub fn paste_heat(&mut self, values: &[f32], w: u32, x: i64, y: i64, full_scale: f32) {
+    /// Pastes per-pixel values (e.g. [`crate::metrics::error_map`]) through the error colour
+    /// map on the logarithmic `scale`: see [`LogScale::colour`].
+    pub fn paste_heat(&mut self, values: &[f32], w: u32, x: i64, y: i64, scale: LogScale) {
+        let w = w.max(1);
         for (n, v) in values.iter().enumerate() {
             let (i, j) = (n as u32 % w, n as u32 / w);
-            self.put(x + i64::from(i), y + i64::from(j), heat(v / full_scale));
+            self.put(x + i64::from(i), y + i64::from(j), scale.colour(*v));
         }
     }
 
-    /// A horizontal colour bar of the error map with labels at 0 and `full_scale`.
-    pub fn colour_bar(&mut self, x: i64, y: i64, w: u32, h: u32, full_scale: f32, label: &str) {
+    /// A horizontal colour bar of the logarithmic error map, `w` x `h` pixels with its top-left
+    /// corner at `(x, y)`: a tick under the bar at every decade of `scale`, labelled `1e-5`,
+    /// `1e-4`, ... centred under its tick (so the end labels reach half a label past the bar;
+    /// where the bar is too narrow for every label, every second or third decade is labelled,
+    /// the top one always), and `label` centred above the bar.
+    pub fn colour_bar(&mut self, x: i64, y: i64, w: u32, h: u32, scale: LogScale, label: &str) {
+        let w = w.max(2);
         for i in 0..w {
-            let c = heat(i as f32 / (w.max(2) - 1) as f32);
+            let c = heat(i as f32 / (w - 1) as f32);
             self.fill_rect(x + i64::from(i), y, 1, h, c);
         }
         let white = [230, 230, 230];
-        let ty = y + i64::from(h) + 2;
-        self.text(x, ty, "0", 1, white);
-        let top = format!("{full_scale:.3}");
-        self.text(
-            x + i64::from(w) - i64::from(Canvas::text_width(&top, 1)),
-            ty,
-            &top,
-            1,
-            white,
-        );
+        let decades = scale.decades();
+        let tick_x = |k: u32| x + (i64::from(w - 1) * i64::from(k)) / i64::from(decades);
+        let widest = (0..=decades)
+            .map(|k| Canvas::text_width(&LogScale::label(scale.low_exp + k as i32), 1))
+            .max()
+            .unwrap_or(0);
+        let spacing = f64::from(w - 1) / f64::from(decades);
+        // Label every `step`-th decade so that neighbouring labels keep 4 pixels apart.
+        let min_gap = f64::from(widest + 4);
+        let step = (1..=decades)
+            .find(|s| spacing * f64::from(*s) >= min_gap)
+            .unwrap_or(decades);
+        let mut labelled: Vec<u32> = (0..=decades).step_by(step as usize).collect();
+        if labelled.last() != Some(&decades) {
+            // The top decade is always labelled; drop the one before it where they would touch.
+            if labelled
+                .last()
+                .is_some_and(|&k| spacing * f64::from(decades - k) < min_gap)
+            {
+                labelled.pop();
+            }
+            labelled.push(decades);
+        }
+        let ty = y + i64::from(h) + 5;
+        for k in 0..=decades {
+            self.fill_rect(tick_x(k), y + i64::from(h), 1, 3, white);
+        }
+        for k in labelled {
+            let t = LogScale::label(scale.low_exp + k as i32);
+            let tw = i64::from(Canvas::text_width(&t, 1));
+            self.text(tick_x(k) - tw / 2, ty, &t, 1, white);
+        }
         let mid = x + i64::from(w / 2) - i64::from(Canvas::text_width(label, 1) / 2);
         self.text(mid, y - 11, label, 1, white);
     }
@@ -178,6 +208,74 @@ pub fn to_srgb8(v: f32) -> u8 {
         1.055 * v.powf(1.0 / 2.4) - 0.055
     };
     (s * 255.0).round() as u8
+}
+
+/// A logarithmic scale for error heat maps: whole decades from `10^low_exp` to `10^high_exp`.
+/// A value maps to its position between the two on a log axis; values below the lowest decade
+/// get the ramp's bottom colour, values above the top one (and infinities and NaN) its top
+/// colour, and exactly 0 pure black. On such a scale a 1e-3 structure is as visible next to a
+/// 1e-1 one as their ratio deserves, where a linear map would show the first as black.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LogScale {
+    /// The exponent of the bottom decade.
+    pub low_exp: i32,
+    /// The exponent of the top decade, above `low_exp`.
+    pub high_exp: i32,
+}
+
+impl LogScale {
+    /// Decades `10^low_exp ..= 10^high_exp`; `None` unless `low_exp < high_exp` and both are in
+    /// -30..=30 (within f32).
+    pub fn new(low_exp: i32, high_exp: i32) -> Option<LogScale> {
+        let ok = low_exp < high_exp && (-30..=30).contains(&low_exp) && high_exp <= 30;
+        ok.then_some(LogScale { low_exp, high_exp })
+    }
+
+    /// `decades` decades (at least 1) ending at `max` rounded up to a whole decade, e.g. 4
+    /// decades for a `max` of 0.03: 1e-5..1e-1. A `max` that is 0, negative, not finite or
+    /// outside 1e-30..1e30 is clamped into that range first (a non-finite one to the top).
+    pub fn decades_up_to(max: f64, decades: u32) -> LogScale {
+        let decades = decades.clamp(1, 60) as i32;
+        let top = if max.is_nan() || max == f64::INFINITY {
+            30
+        } else {
+            max.clamp(1e-30, 1e30).log10().ceil() as i32
+        };
+        let high_exp = top.clamp(-30 + decades, 30);
+        LogScale {
+            low_exp: high_exp - decades,
+            high_exp,
+        }
+    }
+
+    /// The number of decades.
+    pub fn decades(&self) -> u32 {
+        self.high_exp.abs_diff(self.low_exp).max(1)
+    }
+
+    /// The colour-map position of `v` in `[0, 1]`: 0 at and below `10^low_exp`, 1 at and above
+    /// `10^high_exp` (infinities and NaN too), `None` for exactly 0.
+    pub fn position(&self, v: f32) -> Option<f32> {
+        if v == 0.0 {
+            return None;
+        }
+        if !v.is_finite() {
+            return Some(1.0);
+        }
+        let lg = f64::from(v.abs()).log10();
+        let t = (lg - f64::from(self.low_exp)) / f64::from(self.decades());
+        Some(t.clamp(0.0, 1.0) as f32)
+    }
+
+    /// The colour of `v`: [`heat`] at [`LogScale::position`], pure black for exactly 0.
+    pub fn colour(&self, v: f32) -> [u8; 3] {
+        self.position(v).map_or([0, 0, 0], heat)
+    }
+
+    /// The tick label of decade `10^exp`: `1e-3`, `1e0`, `1e2`.
+    pub fn label(exp: i32) -> String {
+        format!("1e{exp}")
+    }
 }
 
 /// The error colour map at `t` in `[0, 1]` (clamped): black, purple, orange, pale yellow

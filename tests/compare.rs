@@ -5,6 +5,7 @@ mod common;
 
 use std::process::Command;
 
+use volslice::draw::{heat, Canvas, LogScale};
 use volslice::methods::{self, MethodOptions};
 use volslice::phantom::Phantom;
 use volslice::{metrics, Camera, FrameSpec, Method, Scene};
@@ -143,4 +144,102 @@ fn bad_arguments_fail_with_a_clear_message() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
+}
+
+#[test]
+fn log_heat_map_separates_decades() {
+    let s = LogScale::new(-5, -1).unwrap();
+    assert_eq!(s.decades(), 4);
+    let (small, big) = (s.colour(1e-3), s.colour(1e-1));
+    let dist = small
+        .iter()
+        .zip(big)
+        .map(|(a, b)| (f64::from(*a) - f64::from(b)).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(dist > 100.0, "1e-3 {small:?} and 1e-1 {big:?} look alike");
+    // Visible, not black: on a linear map with full scale 1e-1 it would be 1% of the ramp.
+    let brightness = |c: [u8; 3]| c.iter().map(|v| u32::from(*v)).sum::<u32>();
+    assert!(brightness(small) > 200, "1e-3 is dark: {small:?}");
+    assert_eq!(small, heat(0.5), "1e-3 is half way up 1e-5..1e-1");
+    // Each decade brighter than the one below.
+    let ramp: Vec<u32> = (-5..=-1)
+        .map(|e| brightness(s.colour(10f32.powi(e))))
+        .collect();
+    assert!(ramp.windows(2).all(|w| w[0] < w[1]), "{ramp:?}");
+    // Below the bottom decade: the bottom colour; above the top, inf and NaN: the top; 0: black.
+    assert_eq!(s.colour(1e-9), heat(0.0));
+    assert_eq!(s.colour(1e-5), heat(0.0));
+    assert_eq!(s.colour(0.5), heat(1.0));
+    assert_eq!(s.colour(f32::INFINITY), heat(1.0));
+    assert_eq!(s.colour(f32::NAN), heat(1.0));
+    assert_eq!(s.colour(0.0), [0, 0, 0]);
+    assert_eq!(s.position(0.0), None);
+
+    assert_eq!(LogScale::decades_up_to(0.03, 4), s);
+    assert_eq!(
+        LogScale::decades_up_to(0.5, 4),
+        LogScale::new(-4, 0).unwrap()
+    );
+    assert_eq!(
+        LogScale::decades_up_to(2e-7, 2),
+        LogScale::new(-8, -6).unwrap()
+    );
+    assert_eq!(LogScale::decades_up_to(0.0, 4).decades(), 4);
+    assert_eq!(LogScale::decades_up_to(f64::NAN, 4).decades(), 4);
+    assert!(LogScale::new(-1, -1).is_none());
+    assert!(LogScale::new(-1, -5).is_none());
+
+    let mut c = Canvas::new(4, 1, [9, 9, 9]);
+    c.paste_heat(&[0.0, 1e-5, 1e-3, 1e-1], 4, 0, 0, s);
+    assert_eq!(
+        [c.get(0, 0), c.get(1, 0), c.get(2, 0), c.get(3, 0)],
+        [[0, 0, 0], heat(0.0), heat(0.5), heat(1.0)]
+    );
+}
+
+#[test]
+fn colour_bar_draws_the_ramp_and_labels_every_decade() {
+    let bg = [24, 24, 28];
+    let white = [230, 230, 230];
+    let s = LogScale::new(-5, -1).unwrap();
+    let (x, y, w, h) = (40i64, 20i64, 241u32, 10u32);
+    let mut c = Canvas::new(320, 60, bg);
+    c.colour_bar(x, y, w, h, s, "err");
+    assert_eq!(c.get(x as u32, y as u32 + 5), heat(0.0));
+    assert_eq!(c.get(x as u32 + w / 2, y as u32 + 5), heat(0.5));
+    assert_eq!(c.get(x as u32 + w - 1, y as u32 + 5), heat(1.0));
+    // A tick and a label centred under each decade, as `Canvas::text` draws it.
+    for (k, e) in (-5..=-1).enumerate() {
+        let tx = x + (i64::from(w) - 1) * k as i64 / 4;
+        assert_eq!(c.get(tx as u32, y as u32 + h + 1), white, "tick {e}");
+        let t = LogScale::label(e);
+        assert_eq!(t, format!("1e{e}"));
+        let tw = i64::from(Canvas::text_width(&t, 1));
+        let mut want = Canvas::new(320, 60, bg);
+        want.text(tx - tw / 2, y + i64::from(h) + 5, &t, 1, white);
+        let mut lit = 0;
+        for j in 0..8 {
+            for i in 0..tw {
+                let (px, py) = ((tx - tw / 2 + i) as u32, (y + i64::from(h) + 5) as u32 + j);
+                assert_eq!(c.get(px, py), want.get(px, py), "label {t} at ({px}, {py})");
+                lit += u32::from(want.get(px, py) == white);
+            }
+        }
+        assert!(lit > 10, "label {t} drew nothing");
+    }
+
+    // Too narrow for five labels: the two ends still show, the middle one does not.
+    let mut c = Canvas::new(320, 60, bg);
+    c.colour_bar(x, y, 61, h, s, "err");
+    let label_row = |c: &Canvas, from: i64, to: i64| {
+        (from..to)
+            .any(|i| (0..8).any(|j| c.get(i as u32, (y + i64::from(h) + 5 + j) as u32) == white))
+    };
+    assert!(label_row(&c, x - 16, x + 16), "no 1e-5 label");
+    assert!(label_row(&c, x + 60 - 16, x + 60 + 16), "no 1e-1 label");
+    assert!(
+        !label_row(&c, x + 30 - 3, x + 30 + 3),
+        "labels crowd the middle"
+    );
 }
