@@ -7,11 +7,11 @@ use std::time::Duration;
 use crate::axis_aligned::Stack;
 use crate::draw::{Canvas, LogScale};
 use crate::error::{Error, Result};
-use crate::gpu::GpuContext;
+use crate::gpu::{CompositePath, GpuContext, TargetFormat};
 use crate::image::Image;
 use crate::methods::{self, MethodOptions};
 use crate::metrics::{self, Metrics};
-use crate::render::{FrameSpec, Method};
+use crate::render::{FrameSpec, FrameStats, Method};
 use crate::scene::Scene;
 
 /// One column of the comparison: a method with its options.
@@ -106,8 +106,25 @@ pub struct Row {
     pub gpu_memory_bytes: u64,
     /// Slices drawn, for slicing methods.
     pub slices: Option<u32>,
+    /// The framebuffer format the method resolved to (`None` for the CPU reference's f64).
+    pub format: Option<TargetFormat>,
+    /// How the slices were composited (`None` for the ray casters and the reference).
+    pub composite: Option<CompositePath>,
     /// The frame, linear premultiplied RGBA.
     pub image: Image,
+}
+
+impl Row {
+    /// The format as the table shows it ([`FrameStats::format_label`]): `rgba32float`,
+    /// `rgba32float/shader`, `f64`.
+    pub fn format_label(&self) -> String {
+        FrameStats {
+            format: self.format,
+            composite: self.composite,
+            ..FrameStats::default()
+        }
+        .format_label()
+    }
 }
 
 /// The outcome of [`run`].
@@ -157,13 +174,13 @@ pub fn run(
     let mut rows = Vec::with_capacity(entries.len());
     for entry in entries {
         progress(&format!("{}: rendering", entry.label));
-        let (image, median_time, gpu_timed, mem, slices) = if entry.method == Method::Reference {
+        let (image, median_time, gpu_timed, mem, stats) = if entry.method == Method::Reference {
             let t = reference_frame.stats.timing.wall;
             if ref_spec == config.spec {
-                (reference.clone(), t, false, 0, None)
+                (reference.clone(), t, false, 0, reference_frame.stats)
             } else {
                 let f = reference_renderer.render(scene, &config.spec)?;
-                (f.image, f.stats.timing.wall, false, 0, None)
+                (f.image, f.stats.timing.wall, false, 0, f.stats)
             }
         } else {
             let mut r = methods::create(entry.method, ctx, &entry.options)?;
@@ -180,7 +197,7 @@ pub fn run(
                 times[times.len() / 2],
                 last.stats.timing.gpu.is_some(),
                 r.gpu_memory_bytes(),
-                last.stats.slices,
+                last.stats,
             )
         };
         let m = metrics::compare_all(&image, &reference)?;
@@ -191,7 +208,9 @@ pub fn run(
             median_time,
             gpu_timed,
             gpu_memory_bytes: mem,
-            slices,
+            slices: stats.slices,
+            format: stats.format,
+            composite: stats.composite,
             image,
         });
     }
@@ -228,13 +247,13 @@ impl Comparison {
         s
     }
 
-    /// The contact sheet: renders side by side, each labelled, an error heat map against the
-    /// reference under each on the shared [`Comparison::heat_scale`], and its colour bar with
-    /// decade labels.
+    /// The contact sheet: renders side by side, each labelled (frame time, RMSE, format), an
+    /// error heat map against the reference under each on the shared [`Comparison::heat_scale`],
+    /// and its colour bar with decade labels.
     pub fn sheet(&self, background: [f32; 3]) -> Result<Canvas> {
         let (w, h) = (self.reference.width(), self.reference.height());
         let pad = 8u32;
-        let label_h = 40u32;
+        let label_h = 51u32;
         let cols = self.rows.len() as u32;
         let width = cols * (w + pad) + pad;
         let height = label_h + h + pad + h + 60;
@@ -248,6 +267,7 @@ impl Comparison {
             c.text(x, 15, &t, 1, [180, 180, 180]);
             let e = format!("rmse {:.2e}", row.metrics.rmse_color);
             c.text(x, 26, &e, 1, [180, 180, 180]);
+            c.text(x, 37, &row.format_label(), 1, [180, 180, 180]);
             c.paste(&row.image, x, i64::from(label_h), background);
             let err = metrics::error_map(&row.image, &self.reference)?;
             c.paste_heat(&err, w, x, i64::from(label_h + h + pad), scale);
@@ -268,8 +288,9 @@ impl Comparison {
     /// A fixed-width table for the terminal.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "{:<22} {:>10} {:>10} {:>9} {:>10} {:>10} {:>8} {:>10} {:>7}\n",
+            "{:<22} {:<18} {:>10} {:>10} {:>9} {:>10} {:>10} {:>8} {:>10} {:>7}\n",
             "method",
+            "format",
             "rmse rgb",
             "max rgb",
             "psnr dB",
@@ -282,8 +303,9 @@ impl Comparison {
         for r in &self.rows {
             let m = &r.metrics;
             s += &format!(
-                "{:<22} {:>10.3e} {:>10.3e} {:>9.2} {:>10.3e} {:>10.3e} {:>8.5} {:>9.1}{} {:>7.1}\n",
+                "{:<22} {:<18} {:>10.3e} {:>10.3e} {:>9.2} {:>10.3e} {:>10.3e} {:>8.5} {:>9.1}{} {:>7.1}\n",
                 r.label,
+                r.format_label(),
                 m.rmse_color,
                 m.max_abs_color,
                 m.psnr_color,
@@ -296,19 +318,21 @@ impl Comparison {
             );
         }
         s +=
-            "ms/frame: g = GPU timestamp median, w = wall time. Errors vs the CPU f64 reference.\n";
+            "ms/frame: g = GPU timestamp median, w = wall time. Errors vs the CPU f64 reference.\n\
+             format: the framebuffer each method composited into (/shader: in the shader, no \
+             hardware blending); f64: the CPU reference.\n";
         s
     }
 
     /// CSV with one row per method.
     pub fn to_csv(&self) -> String {
         let mut s = String::from(
-            "method,label,rmse_rgb,max_rgb,psnr_rgb,rmse_alpha,max_alpha,psnr_alpha,ssim,median_ms,gpu_timed,gpu_memory_bytes,slices,sample_distance,reference_sample_distance\n",
+            "method,label,rmse_rgb,max_rgb,psnr_rgb,rmse_alpha,max_alpha,psnr_alpha,ssim,median_ms,gpu_timed,gpu_memory_bytes,slices,sample_distance,reference_sample_distance,format,composite\n",
         );
         for r in &self.rows {
             let m = &r.metrics;
             s += &format!(
-                "{},\"{}\",{:e},{:e},{},{:e},{:e},{},{},{},{},{},{},{},{}\n",
+                "{},\"{}\",{:e},{:e},{},{:e},{:e},{},{},{},{},{},{},{},{},{},{}\n",
                 r.method.name(),
                 r.label,
                 m.rmse_color,
@@ -323,13 +347,16 @@ impl Comparison {
                 r.gpu_memory_bytes,
                 r.slices.map(|s| s.to_string()).unwrap_or_default(),
                 self.sample_distance,
-                self.reference_sample_distance
+                self.reference_sample_distance,
+                format_name(r.format),
+                r.composite.map(CompositePath::name).unwrap_or_default(),
             );
         }
         s
     }
 
-    /// JSON with the same content as [`Comparison::to_csv`] plus the adapter.
+    /// JSON with the same content as [`Comparison::to_csv`] plus the adapter and each row's
+    /// `format_label` (the table's format column).
     pub fn to_json(&self) -> String {
         let finite = |x: f64| {
             if x.is_finite() {
@@ -357,6 +384,9 @@ impl Comparison {
                     "gpu_timed": r.gpu_timed,
                     "gpu_memory_bytes": r.gpu_memory_bytes,
                     "slices": r.slices,
+                    "format": format_name(r.format),
+                    "composite": r.composite.map(CompositePath::name),
+                    "format_label": r.format_label(),
                 })
             })
             .collect();
@@ -368,4 +398,10 @@ impl Comparison {
         }))
         .unwrap_or_default()
     }
+}
+
+/// The name of a resolved format as the CSV and JSON give it: `rgba32float`, or `f64` for the
+/// CPU reference.
+fn format_name(f: Option<TargetFormat>) -> &'static str {
+    f.map_or("f64", TargetFormat::name)
 }

@@ -68,6 +68,29 @@ fn compare_writes_sheet_and_table_that_match_the_library() {
     let rows = json["methods"].as_array().unwrap();
     let names: Vec<&str> = rows.iter().map(|r| r["method"].as_str().unwrap()).collect();
     assert_eq!(names, ["reference", "raycast", "axis", "axis", "view"]);
+    let formats: Vec<&str> = rows.iter().map(|r| r["format"].as_str().unwrap()).collect();
+    assert_eq!(
+        formats,
+        [
+            "f64",
+            "rgba16float",
+            "rgba16float",
+            "rgba16float",
+            "rgba16float"
+        ]
+    );
+    let composites: Vec<Option<&str>> = rows.iter().map(|r| r["composite"].as_str()).collect();
+    assert_eq!(
+        composites,
+        [
+            None,
+            None,
+            Some("hardware"),
+            Some("hardware"),
+            Some("hardware")
+        ],
+        "rgba16float blends in hardware everywhere"
+    );
     assert_eq!(
         rows[0]["rmse_rgb"].as_f64().unwrap(),
         0.0,
@@ -144,6 +167,109 @@ fn bad_arguments_fail_with_a_clear_message() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
+}
+
+/// The CSV names each row's resolved format and compositing path, and the terminal table
+/// shows the format label; at the default (auto) format that is rgba32float, composited in
+/// the shader where the device cannot blend it.
+#[test]
+fn compare_csv_and_table_name_the_resolved_format() {
+    let test = "compare_csv_and_table_name_the_resolved_format";
+    // Axis-aligned slicing into rgba32float fails on GL for now ("not renderable"): there the
+    // table is checked at rgba16float instead.
+    for (backend, ctx) in common::contexts(test) {
+        let format = if backend == "gl" {
+            "rgba16float"
+        } else {
+            "auto"
+        };
+        check_csv_and_table(&ctx, backend, format);
+    }
+}
+
+fn check_csv_and_table(ctx: &volslice::gpu::GpuContext, backend: &str, format: &str) {
+    let resolved = if format == "auto" {
+        volslice::gpu::TargetFormat::Rgba32Float
+    } else {
+        volslice::gpu::TargetFormat::Rgba16Float
+    };
+    let composite = resolved.composite_path(ctx).name();
+    let label = if composite == "shader" {
+        format!("{}/shader", resolved.name())
+    } else {
+        resolved.name().to_string()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("c.csv");
+    let out = volslice()
+        .args(["compare", "--phantom", "sphere", "--phantom-size", "16"])
+        .args([
+            "--size",
+            "24x24",
+            "--sample-distance",
+            "0.5",
+            "--repeats",
+            "1",
+        ])
+        .args(["--format", format])
+        .arg("--out")
+        .arg(dir.path().join("c.png"))
+        .arg("--table")
+        .arg(&table)
+        .env("WGPU_BACKEND", backend)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{backend}: compare failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(&table).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("no {name} column in {header:?}"))
+    };
+    let (method, fmt, comp) = (col("method"), col("format"), col("composite"));
+    // The labels are quoted and may hold commas: split the fields after the label.
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| {
+            let (head, rest) = l.split_once(",\"").unwrap();
+            let (label, tail) = rest.split_once("\",").unwrap();
+            let mut f = vec![head.to_string(), label.to_string()];
+            f.extend(tail.split(',').map(str::to_string));
+            assert_eq!(f.len(), header.len(), "{l}");
+            f
+        })
+        .collect();
+    let got: Vec<(&str, &str, &str)> = rows
+        .iter()
+        .map(|r| (r[method].as_str(), r[fmt].as_str(), r[comp].as_str()))
+        .collect();
+    let f = resolved.name();
+    assert_eq!(
+        got,
+        [
+            ("reference", "f64", ""),
+            ("raycast", f, ""),
+            ("axis", f, composite),
+            ("axis", f, composite),
+            ("view", f, composite),
+        ],
+        "{backend}"
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let mut table_lines = stdout.lines();
+    let head = table_lines.next().unwrap();
+    assert!(head.split_whitespace().nth(1) == Some("format"), "{head}");
+    let labels: Vec<&str> = table_lines
+        .take(5)
+        .map(|l| l[23..].split_whitespace().next().unwrap())
+        .collect();
+    assert_eq!(labels, ["f64", &label, &label, &label, &label], "{stdout}");
 }
 
 #[test]
