@@ -1,11 +1,14 @@
 //! `volslice render`: one scene, one method, one image.
 
 use std::path::PathBuf;
+use std::time::Duration;
 
 use anyhow::Context;
 use clap::Args;
 use volslice::axis_aligned::{Compositing, Stack};
+use volslice::gpu::{CompositePath, TargetFormat};
 use volslice::methods::{self, MethodOptions};
+use volslice::render::FrameStats;
 use volslice::{FrameSpec, Method};
 
 use crate::args::{parse_format, parse_rgb, parse_size, parse_slices_per_pass, SceneArgs};
@@ -32,6 +35,21 @@ pub(crate) struct RenderArgs {
     /// Linear RGB background for PNG output, r,g,b.
     #[arg(long, default_value = "0,0,0")]
     pub(crate) background: String,
+    /// Timed frames, 1..=10000. With more than 1 (or with --stats) one untimed warm-up frame
+    /// comes first, then N timed ones; the times reported are medians over the N, and the
+    /// image written is the last frame. With 1 and no --stats: one frame, no warm-up.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        allow_hyphen_values = true
+    )]
+    pub(crate) frames: i64,
+    /// Also write the frame statistics as JSON: method, resolved format, compositing path,
+    /// backend, adapter, median GPU and wall milliseconds (and each frame's), slices, passes,
+    /// GPU memory, sample distance, size. Implies the warm-up frame, even with --frames 1.
+    #[arg(long, value_name = "FILE.json")]
+    pub(crate) stats: Option<PathBuf>,
     #[command(flatten)]
     pub(crate) options: MethodArgs,
 }
@@ -127,38 +145,164 @@ impl MethodArgs {
     }
 }
 
+/// The most `--frames` a render takes.
+const MAX_FRAMES: i64 = 10_000;
+
 /// Runs `volslice render`.
 pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     let method: Method = a.method.parse()?;
     let (w, h) = parse_size(&a.size)?;
+    let frames = check_frames(a.frames)?;
     let background = parse_rgb(&a.background)?;
     let options = a.options.options()?;
-    // Check the output path before the (possibly long) render.
+    // Check the output paths before the (possibly long) render.
     check_output_path(&a.out)?;
+    if let Some(p) = &a.stats {
+        check_stats_path(p)?;
+    }
     let scene = a.scene.scene()?;
     eprintln!("scene: {}", SceneArgs::describe(&scene));
     let mut spec = FrameSpec::new(w, h);
     spec.sample_distance = a.sample_distance;
+    let sample_distance = spec.sample_distance(&scene)?;
     let ctx = methods::context_for(method)?;
     if let Some(ctx) = &ctx {
         eprintln!("adapter: {}", ctx.describe());
     }
     let mut renderer = methods::create(method, ctx.as_ref(), &options)?;
-    let frame = renderer.render(&scene, &spec)?;
+    // The first frame pays for pipeline and upload work the later ones do not: drop it
+    // whenever the times are meant as measurements.
+    let warm_up = frames > 1 || a.stats.is_some();
+    if warm_up {
+        renderer.render(&scene, &spec)?;
+    }
+    let mut frame = renderer.render(&scene, &spec)?;
+    let mut timed = vec![frame.stats];
+    for _ in 1..frames {
+        frame = renderer.render(&scene, &spec)?;
+        timed.push(frame.stats);
+    }
     volslice::output::write_image(&frame.image, &a.out, background)?;
-    let t = frame.stats.timing;
+    let m = Measured::of(&timed);
     eprintln!(
-        "{}: {}x{} at sample distance {:.4} in {:.1} ms{} -> {}",
+        "{}: {}x{} {} at sample distance {:.4} in {:.1} ms{}{} -> {}",
         method.name(),
         w,
         h,
-        spec.sample_distance(&scene)?,
-        t.wall.as_secs_f64() * 1e3,
-        t.gpu
-            .map(|g| format!(" (GPU {:.1} ms)", g.as_secs_f64() * 1e3))
+        frame.stats.format_label(),
+        sample_distance,
+        m.wall_ms,
+        m.gpu_ms
+            .map(|g| format!(" (GPU {g:.1} ms)"))
             .unwrap_or_default(),
+        match (frames, warm_up) {
+            (1, false) => String::new(),
+            (1, true) => " after a warm-up".to_string(),
+            _ => format!(", median of {frames} frames after a warm-up"),
+        },
         a.out.display()
     );
+    if let Some(path) = &a.stats {
+        let s = &frame.stats;
+        let info = ctx.as_ref().map(|c| c.info());
+        let json = serde_json::json!({
+            "method": method.name(),
+            "format": s.format.map_or("f64", TargetFormat::name),
+            "composite": s.composite.map(CompositePath::name),
+            "format_label": s.format_label(),
+            "backend": info.map(|i| i.backend.to_str()),
+            "adapter": info.map(|i| i.name.clone()),
+            "gpu_ms_median": m.gpu_ms,
+            "wall_ms_median": m.wall_ms,
+            "geometry_cpu_ms_median": m.geometry_cpu_ms,
+            "gpu_ms": m.gpu_ms_each,
+            "wall_ms": m.wall_ms_each,
+            "frames": frames,
+            "warm_up_frames": u32::from(warm_up),
+            "slices": s.slices,
+            "passes": s.passes,
+            "gpu_memory_bytes": renderer.gpu_memory_bytes(),
+            "sample_distance": sample_distance,
+            "size": [w, h],
+            "out": a.out.display().to_string(),
+        });
+        let text = serde_json::to_string_pretty(&json)? + "\n";
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("stats -> {}", path.display());
+    }
+    Ok(())
+}
+
+/// What the timed frames measured, in milliseconds.
+struct Measured {
+    /// Median wall time.
+    wall_ms: f64,
+    /// Median GPU time; `None` unless every frame has one (timestamp queries).
+    gpu_ms: Option<f64>,
+    /// Median CPU time of the proxy geometry, for slicing methods.
+    geometry_cpu_ms: Option<f64>,
+    /// Each frame's wall time, in order.
+    wall_ms_each: Vec<f64>,
+    /// Each frame's GPU time, in order, when every frame has one.
+    gpu_ms_each: Option<Vec<f64>>,
+}
+
+impl Measured {
+    fn of(frames: &[FrameStats]) -> Measured {
+        // Whole nanoseconds over 1e6: prints as the short decimal it is (0.891812, not
+        // 0.8918119999999999).
+        let ms = |d: Duration| d.as_nanos() as f64 / 1e6;
+        let wall: Vec<Duration> = frames.iter().map(|f| f.timing.wall).collect();
+        let gpu: Option<Vec<Duration>> = frames.iter().map(|f| f.timing.gpu).collect();
+        let geometry: Option<Vec<Duration>> = frames.iter().map(|f| f.geometry_cpu).collect();
+        Measured {
+            wall_ms: ms(median(&wall)),
+            gpu_ms: gpu.as_deref().map(|g| ms(median(g))),
+            geometry_cpu_ms: geometry.as_deref().map(|g| ms(median(g))),
+            wall_ms_each: wall.iter().copied().map(ms).collect(),
+            gpu_ms_each: gpu.map(|g| g.into_iter().map(ms).collect()),
+        }
+    }
+}
+
+/// The median (the mean of the middle two for an even count); zero for none.
+fn median(v: &[Duration]) -> Duration {
+    let mut v = v.to_vec();
+    v.sort();
+    match v.len() {
+        0 => Duration::ZERO,
+        n if n % 2 == 1 => v[n / 2],
+        n => (v[n / 2 - 1] + v[n / 2]) / 2,
+    }
+}
+
+fn check_frames(n: i64) -> anyhow::Result<usize> {
+    if !(1..=MAX_FRAMES).contains(&n) {
+        anyhow::bail!("--frames {n}: must be a whole number in 1..={MAX_FRAMES}");
+    }
+    Ok(n as usize)
+}
+
+fn check_stats_path(p: &std::path::Path) -> anyhow::Result<()> {
+    let json = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    if !json {
+        anyhow::bail!("--stats {}: use a .json file", p.display());
+    }
+    if p.is_dir() {
+        anyhow::bail!("--stats {}: is a folder", p.display());
+    }
+    if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            anyhow::bail!(
+                "--stats {}: folder {} does not exist",
+                p.display(),
+                dir.display()
+            );
+        }
+    }
     Ok(())
 }
 

@@ -1,0 +1,255 @@
+//! `volslice render --frames N --stats FILE.json`: the measurement contract. The JSON has every
+//! key with values that agree with the library and the device, medians are medians of the
+//! per-frame times it lists, and bad arguments fail before any rendering.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use volslice::gpu::TargetFormat;
+use volslice::phantom::Phantom;
+use volslice::Scene;
+
+fn volslice() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_volslice"))
+}
+
+/// Every key the stats JSON promises.
+const KEYS: [&str; 16] = [
+    "method",
+    "format",
+    "composite",
+    "backend",
+    "adapter",
+    "gpu_ms_median",
+    "wall_ms_median",
+    "frames",
+    "slices",
+    "passes",
+    "gpu_memory_bytes",
+    "sample_distance",
+    "size",
+    "wall_ms",
+    "gpu_ms",
+    "warm_up_frames",
+];
+
+/// Runs `render` on the sphere phantom at 32x32 with `extra` arguments and returns the stats
+/// JSON; panics with stderr when it fails.
+fn render_stats(dir: &Path, backend: Option<&str>, extra: &[&str]) -> serde_json::Value {
+    let stats = dir.join("x.json");
+    let image = dir.join("x.png");
+    let mut cmd = volslice();
+    cmd.args(["render", "--phantom", "sphere", "--phantom-size", "16"])
+        .args(["--size", "32x32"])
+        .args(extra)
+        .arg("--stats")
+        .arg(&stats)
+        .arg("--out")
+        .arg(&image);
+    if let Some(b) = backend {
+        cmd.env("WGPU_BACKEND", b);
+    }
+    let out = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "render {extra:?} failed: {err}");
+    let png = image::open(&image).unwrap();
+    assert_eq!((png.width(), png.height()), (32, 32));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    for k in KEYS {
+        assert!(json.get(k).is_some(), "key {k:?} missing: {json}");
+    }
+    // The stderr summary line names the resolved format too.
+    let label = json["format_label"].as_str().unwrap();
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with(json["method"].as_str().unwrap()) && l.contains(label)),
+        "no summary line with {label}: {err}"
+    );
+    json
+}
+
+/// The per-frame times listed under `key` (N of them, each positive) and their median.
+fn check_median(json: &serde_json::Value, key: &str, frames: usize) -> f64 {
+    let each: Vec<f64> = json[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("{key} is not an array: {json}"))
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(each.len(), frames, "{key}: {json}");
+    assert!(each.iter().all(|t| *t > 0.0), "{key}: {json}");
+    let mut sorted = each.clone();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    let want = if n % 2 == 1 {
+        sorted[n / 2]
+    } else {
+        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+    };
+    let got = json[format!("{key}_median")].as_f64().unwrap();
+    assert!(
+        (got - want).abs() <= 1e-5,
+        "{key}_median {got}, want {want}"
+    );
+    got
+}
+
+fn default_sample_distance() -> f64 {
+    let p = Phantom::Sphere;
+    Scene::new(p.volume(16).unwrap(), p.transfer_function()).default_sample_distance()
+}
+
+#[test]
+fn reference_stats_have_every_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let j = render_stats(
+        dir.path(),
+        None,
+        &["--method", "reference", "--frames", "3"],
+    );
+    assert_eq!(j["method"], "reference");
+    assert_eq!(j["format"], "f64");
+    assert_eq!(j["composite"], serde_json::Value::Null);
+    assert_eq!(j["backend"], serde_json::Value::Null);
+    assert_eq!(j["adapter"], serde_json::Value::Null);
+    assert_eq!(j["gpu_ms_median"], serde_json::Value::Null);
+    assert_eq!(j["gpu_ms"], serde_json::Value::Null);
+    assert_eq!(j["slices"], serde_json::Value::Null);
+    assert_eq!(j["passes"], serde_json::Value::Null);
+    assert_eq!(j["frames"], 3);
+    assert_eq!(j["warm_up_frames"], 1);
+    assert_eq!(j["gpu_memory_bytes"], 0);
+    assert_eq!(j["size"], serde_json::json!([32, 32]));
+    assert_eq!(
+        j["sample_distance"].as_f64(),
+        Some(default_sample_distance())
+    );
+    check_median(&j, "wall_ms", 3);
+
+    // An explicit sample distance is the one reported; an even count's median is the mean of
+    // the middle two.
+    let j = render_stats(
+        dir.path(),
+        None,
+        &[
+            "--method",
+            "reference",
+            "--frames",
+            "4",
+            "--sample-distance",
+            "0.75",
+        ],
+    );
+    assert_eq!(j["sample_distance"].as_f64(), Some(0.75));
+    assert_eq!(j["frames"], 4);
+    check_median(&j, "wall_ms", 4);
+}
+
+#[test]
+fn gpu_stats_have_every_key_on_each_backend() {
+    let test = "gpu_stats_have_every_key_on_each_backend";
+    for (name, ctx) in common::contexts(test) {
+        let dir = tempfile::tempdir().unwrap();
+        let j = render_stats(
+            dir.path(),
+            Some(name),
+            &["--method", "view", "--frames", "3"],
+        );
+        let info = ctx.info();
+        assert_eq!(j["method"], "view", "{name}");
+        assert_eq!(
+            j["format"], "rgba32float",
+            "{name}: the default resolves to it"
+        );
+        let composite = TargetFormat::Rgba32Float.composite_path(&ctx).name();
+        assert_eq!(j["composite"], composite, "{name}");
+        let label = if composite == "shader" {
+            "rgba32float/shader"
+        } else {
+            "rgba32float"
+        };
+        assert_eq!(j["format_label"], label, "{name}");
+        assert_eq!(j["backend"], name);
+        assert_eq!(j["adapter"].as_str(), Some(info.name.as_str()), "{name}");
+        assert_eq!(j["frames"], 3, "{name}");
+        assert_eq!(j["warm_up_frames"], 1, "{name}");
+        assert_eq!(j["size"], serde_json::json!([32, 32]), "{name}");
+        assert_eq!(
+            j["sample_distance"].as_f64(),
+            Some(default_sample_distance()),
+            "{name}"
+        );
+        let slices = j["slices"]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{name}: {j}"));
+        let passes = j["passes"]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{name}: {j}"));
+        assert!(slices > 0 && (1..=slices).contains(&passes), "{name}: {j}");
+        assert!(j["gpu_memory_bytes"].as_u64().unwrap() > 0, "{name}: {j}");
+        check_median(&j, "wall_ms", 3);
+        let timestamps = ctx
+            .has(wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
+        if timestamps {
+            check_median(&j, "gpu_ms", 3);
+        } else {
+            assert_eq!(j["gpu_ms_median"], serde_json::Value::Null, "{name}: {j}");
+        }
+
+        // A ray caster draws no slices and composites nothing.
+        let j = render_stats(dir.path(), Some(name), &["--method", "raycast"]);
+        assert_eq!(j["format"], "rgba32float", "{name}");
+        assert_eq!(j["composite"], serde_json::Value::Null, "{name}");
+        assert_eq!(j["slices"], serde_json::Value::Null, "{name}");
+        assert_eq!(j["passes"], serde_json::Value::Null, "{name}");
+        assert_eq!(j["frames"], 1, "{name}");
+        assert_eq!(j["warm_up_frames"], 1, "{name}: --stats always warms up");
+
+        // A fixed format is the one reported.
+        let j = render_stats(
+            dir.path(),
+            Some(name),
+            &["--method", "view", "--format", "rgba16float"],
+        );
+        assert_eq!(j["format"], "rgba16float", "{name}");
+        assert_eq!(j["composite"], "hardware", "{name}");
+    }
+}
+
+#[test]
+fn bad_frames_and_stats_paths_fail_before_rendering() {
+    let dir = tempfile::tempdir().unwrap();
+    let image = dir.path().join("never.png");
+    let missing = dir.path().join("no-such-folder").join("s.json");
+    let missing = missing.to_str().unwrap();
+    for (extra, needle) in [
+        (vec!["--frames", "0"], "--frames 0"),
+        (vec!["--frames", "10001"], "--frames 10001"),
+        (vec!["--frames", "-3"], "--frames -3"),
+        (vec!["--frames", "many"], "--frames"),
+        (vec!["--stats", missing], "does not exist"),
+        (
+            vec!["--stats", "stats.txt"],
+            "--stats stats.txt: use a .json file",
+        ),
+    ] {
+        let out = volslice()
+            .args(["render", "--method", "reference"])
+            .args(&extra)
+            .arg("--out")
+            .arg(&image)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{extra:?} succeeded");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert!(!err.contains("panicked"), "{extra:?} panicked: {err}");
+        assert!(!image.exists(), "{extra:?} rendered before failing");
+        assert!(
+            !err.contains("scene:"),
+            "{extra:?} loaded the scene first: {err}"
+        );
+    }
+}
