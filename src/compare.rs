@@ -5,13 +5,13 @@
 use std::time::Duration;
 
 use crate::axis_aligned::Stack;
-use crate::draw::Canvas;
+use crate::draw::{Canvas, LogScale};
 use crate::error::{Error, Result};
-use crate::gpu::GpuContext;
+use crate::gpu::{CompositePath, GpuContext, TargetFormat};
 use crate::image::Image;
 use crate::methods::{self, MethodOptions};
 use crate::metrics::{self, Metrics};
-use crate::render::{FrameSpec, Method};
+use crate::render::{FrameSpec, FrameStats, Method};
 use crate::scene::Scene;
 
 /// One column of the comparison: a method with its options.
@@ -106,8 +106,25 @@ pub struct Row {
     pub gpu_memory_bytes: u64,
     /// Slices drawn, for slicing methods.
     pub slices: Option<u32>,
+    /// The framebuffer format the method resolved to (`None` for the CPU reference's f64).
+    pub format: Option<TargetFormat>,
+    /// How the slices were composited (`None` for the ray casters and the reference).
+    pub composite: Option<CompositePath>,
     /// The frame, linear premultiplied RGBA.
     pub image: Image,
+}
+
+impl Row {
+    /// The format as the table shows it ([`FrameStats::format_label`]): `rgba32float`,
+    /// `rgba32float/shader`, `f64`.
+    pub fn format_label(&self) -> String {
+        FrameStats {
+            format: self.format,
+            composite: self.composite,
+            ..FrameStats::default()
+        }
+        .format_label()
+    }
 }
 
 /// The outcome of [`run`].
@@ -157,13 +174,13 @@ pub fn run(
     let mut rows = Vec::with_capacity(entries.len());
     for entry in entries {
         progress(&format!("{}: rendering", entry.label));
-        let (image, median_time, gpu_timed, mem, slices) = if entry.method == Method::Reference {
+        let (image, median_time, gpu_timed, mem, stats) = if entry.method == Method::Reference {
             let t = reference_frame.stats.timing.wall;
             if ref_spec == config.spec {
-                (reference.clone(), t, false, 0, None)
+                (reference.clone(), t, false, 0, reference_frame.stats)
             } else {
                 let f = reference_renderer.render(scene, &config.spec)?;
-                (f.image, f.stats.timing.wall, false, 0, None)
+                (f.image, f.stats.timing.wall, false, 0, f.stats)
             }
         } else {
             let mut r = methods::create(entry.method, ctx, &entry.options)?;
@@ -180,7 +197,7 @@ pub fn run(
                 times[times.len() / 2],
                 last.stats.timing.gpu.is_some(),
                 r.gpu_memory_bytes(),
-                last.stats.slices,
+                last.stats,
             )
         };
         let m = metrics::compare_all(&image, &reference)?;
@@ -191,7 +208,9 @@ pub fn run(
             median_time,
             gpu_timed,
             gpu_memory_bytes: mem,
-            slices,
+            slices: stats.slices,
+            format: stats.format,
+            composite: stats.composite,
             image,
         });
     }
@@ -205,26 +224,41 @@ pub fn run(
 }
 
 impl Comparison {
-    /// The full scale of the heat maps: the largest error of any GPU method (at least 1e-3),
-    /// so every map shares one scale.
-    pub fn heat_full_scale(&self) -> f32 {
-        self.rows
+    /// Decades of the heat maps' logarithmic scale: the four ending at the largest error of
+    /// any method rounded up to a whole decade, with that top decade kept within 1e-3..=1e0
+    /// (so float noise alone is not blown up, and RGBA errors, at most 1 outside NaN, fill
+    /// the scale). A largest error of 0.03 gives 1e-5..1e-1; every map shares the scale.
+    pub fn heat_scale(&self) -> LogScale {
+        let max = self
+            .rows
             .iter()
-            .map(|r| r.metrics.max_abs_color.max(r.metrics.max_abs_alpha) as f32)
-            .fold(1e-3, f32::max)
+            .map(|r| {
+                let m = r.metrics.max_abs_color.max(r.metrics.max_abs_alpha);
+                // A NaN in a metric means a NaN pixel: the map shows those at the top anyway.
+                if m.is_nan() {
+                    0.0
+                } else {
+                    m
+                }
+            })
+            .fold(1e-3, f64::max);
+        let s = LogScale::decades_up_to(max.min(1.0), 4);
+        debug_assert!((-3..=0).contains(&s.high_exp));
+        s
     }
 
-    /// The contact sheet: renders side by side, each labelled, an error heat map against the
-    /// reference under each, and a colour bar.
+    /// The contact sheet: renders side by side, each labelled (frame time, RMSE, format), an
+    /// error heat map against the reference under each on the shared [`Comparison::heat_scale`],
+    /// and its colour bar with decade labels.
     pub fn sheet(&self, background: [f32; 3]) -> Result<Canvas> {
         let (w, h) = (self.reference.width(), self.reference.height());
         let pad = 8u32;
-        let label_h = 40u32;
+        let label_h = 51u32;
         let cols = self.rows.len() as u32;
         let width = cols * (w + pad) + pad;
         let height = label_h + h + pad + h + 60;
         let mut c = Canvas::new(width, height, [24, 24, 28]);
-        let scale = self.heat_full_scale();
+        let scale = self.heat_scale();
         let white = [235, 235, 235];
         for (i, row) in self.rows.iter().enumerate() {
             let x = i64::from(pad + i as u32 * (w + pad));
@@ -233,18 +267,20 @@ impl Comparison {
             c.text(x, 15, &t, 1, [180, 180, 180]);
             let e = format!("rmse {:.2e}", row.metrics.rmse_color);
             c.text(x, 26, &e, 1, [180, 180, 180]);
+            c.text(x, 37, &row.format_label(), 1, [180, 180, 180]);
             c.paste(&row.image, x, i64::from(label_h), background);
             let err = metrics::error_map(&row.image, &self.reference)?;
             c.paste_heat(&err, w, x, i64::from(label_h + h + pad), scale);
         }
-        let bar_w = (width / 3).max(120);
+        // Wide enough for a label per decade, and room for the end labels past its ends.
+        let bar_w = (width / 3).max(200).min(width.saturating_sub(64)).max(40);
         c.colour_bar(
-            i64::from((width - bar_w) / 2),
+            i64::from(width.saturating_sub(bar_w) / 2),
             i64::from(label_h + 2 * h + pad + 20),
             bar_w,
             10,
             scale,
-            "max |diff| RGBA vs reference",
+            "max |diff| RGBA vs reference (log scale)",
         );
         Ok(c)
     }
@@ -252,8 +288,9 @@ impl Comparison {
     /// A fixed-width table for the terminal.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "{:<22} {:>10} {:>10} {:>9} {:>10} {:>10} {:>8} {:>10} {:>7}\n",
+            "{:<22} {:<18} {:>10} {:>10} {:>9} {:>10} {:>10} {:>8} {:>10} {:>7}\n",
             "method",
+            "format",
             "rmse rgb",
             "max rgb",
             "psnr dB",
@@ -266,8 +303,9 @@ impl Comparison {
         for r in &self.rows {
             let m = &r.metrics;
             s += &format!(
-                "{:<22} {:>10.3e} {:>10.3e} {:>9.2} {:>10.3e} {:>10.3e} {:>8.5} {:>9.1}{} {:>7.1}\n",
+                "{:<22} {:<18} {:>10.3e} {:>10.3e} {:>9.2} {:>10.3e} {:>10.3e} {:>8.5} {:>9.1}{} {:>7.1}\n",
                 r.label,
+                r.format_label(),
                 m.rmse_color,
                 m.max_abs_color,
                 m.psnr_color,
@@ -280,19 +318,21 @@ impl Comparison {
             );
         }
         s +=
-            "ms/frame: g = GPU timestamp median, w = wall time. Errors vs the CPU f64 reference.\n";
+            "ms/frame: g = GPU timestamp median, w = wall time. Errors vs the CPU f64 reference.\n\
+             format: the framebuffer each method composited into (/shader: in the shader, no \
+             hardware blending); f64: the CPU reference.\n";
         s
     }
 
     /// CSV with one row per method.
     pub fn to_csv(&self) -> String {
         let mut s = String::from(
-            "method,label,rmse_rgb,max_rgb,psnr_rgb,rmse_alpha,max_alpha,psnr_alpha,ssim,median_ms,gpu_timed,gpu_memory_bytes,slices,sample_distance,reference_sample_distance\n",
+            "method,label,rmse_rgb,max_rgb,psnr_rgb,rmse_alpha,max_alpha,psnr_alpha,ssim,median_ms,gpu_timed,gpu_memory_bytes,slices,sample_distance,reference_sample_distance,format,composite\n",
         );
         for r in &self.rows {
             let m = &r.metrics;
             s += &format!(
-                "{},\"{}\",{:e},{:e},{},{:e},{:e},{},{},{},{},{},{},{},{}\n",
+                "{},\"{}\",{:e},{:e},{},{:e},{:e},{},{},{},{},{},{},{},{},{},{}\n",
                 r.method.name(),
                 r.label,
                 m.rmse_color,
@@ -307,13 +347,16 @@ impl Comparison {
                 r.gpu_memory_bytes,
                 r.slices.map(|s| s.to_string()).unwrap_or_default(),
                 self.sample_distance,
-                self.reference_sample_distance
+                self.reference_sample_distance,
+                format_name(r.format),
+                r.composite.map(CompositePath::name).unwrap_or_default(),
             );
         }
         s
     }
 
-    /// JSON with the same content as [`Comparison::to_csv`] plus the adapter.
+    /// JSON with the same content as [`Comparison::to_csv`] plus the adapter and each row's
+    /// `format_label` (the table's format column).
     pub fn to_json(&self) -> String {
         let finite = |x: f64| {
             if x.is_finite() {
@@ -341,6 +384,9 @@ impl Comparison {
                     "gpu_timed": r.gpu_timed,
                     "gpu_memory_bytes": r.gpu_memory_bytes,
                     "slices": r.slices,
+                    "format": format_name(r.format),
+                    "composite": r.composite.map(CompositePath::name),
+                    "format_label": r.format_label(),
                 })
             })
             .collect();
@@ -352,4 +398,10 @@ impl Comparison {
         }))
         .unwrap_or_default()
     }
+}
+
+/// The name of a resolved format as the CSV and JSON give it: `rgba32float`, or `f64` for the
+/// CPU reference.
+fn format_name(f: Option<TargetFormat>) -> &'static str {
+    f.map_or("f64", TargetFormat::name)
 }
