@@ -37,6 +37,7 @@ fn compare_writes_sheet_and_table_that_match_the_library() {
             "40x32",
         ])
         .args(["--sample-distance", "0.5", "--repeats", "1"])
+        .args(["--format", "rgba16float"])
         .args(["--azimuth", "30", "--elevation", "20"])
         .arg("--out")
         .arg(&sheet)
@@ -168,15 +169,11 @@ fn bad_arguments_fail_with_a_clear_message() {
 #[test]
 fn compare_csv_and_table_name_the_resolved_format() {
     let test = "compare_csv_and_table_name_the_resolved_format";
-    // Axis-aligned slicing into rgba32float fails on GL for now ("not renderable"): there the
-    // table is checked at rgba16float instead.
+    // At the default on every backend (shader-composited on GL), and at a fixed format.
     for (backend, ctx) in common::contexts(test) {
-        let format = if backend == "gl" {
-            "rgba16float"
-        } else {
-            "auto"
-        };
-        check_csv_and_table(&ctx, backend, format);
+        for format in ["auto", "rgba16float"] {
+            check_csv_and_table(&ctx, backend, format);
+        }
     }
 }
 
@@ -262,7 +259,8 @@ fn check_csv_and_table(ctx: &volslice::gpu::GpuContext, backend: &str, format: &
         .take(5)
         .map(|l| l[23..].split_whitespace().next().unwrap())
         .collect();
-    assert_eq!(labels, ["f64", &label, &label, &label, &label], "{stdout}");
+    // The ray caster writes each pixel once: no compositing path in its label.
+    assert_eq!(labels, ["f64", f, &label, &label, &label], "{stdout}");
 }
 
 #[test]
