@@ -86,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for &m in &methods {
         for &f in &formats {
             let o = MethodOptions {
-                format: f.into(),
+                format: f,
                 slices_per_pass: per_pass,
                 ..MethodOptions::default()
             };

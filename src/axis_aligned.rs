@@ -35,6 +35,15 @@
 //! [`Stack`] can force a stack at any angle, up to a slice seen edge-on: there a quad covers
 //! no pixel and a segment's length is capped at the box diagonal, so nothing is NaN.
 //!
+//! # Several slices per fragment
+//!
+//! With [`AxisAlignedOptions::slices_per_pass`] > 1, and always where the device cannot blend
+//! the target format, each pass draws the box's screen footprint once and each fragment
+//! composites a run of consecutive slices of the list in f32 ([`crate::gpu::composite`]): it
+//! intersects its pixel's ray with each slice plane (what rasterising the slice's quad
+//! interpolates) and skips the intersections outside the box or before the near plane (what
+//! the quad's edges and clipping skip). Cross-fading needs a blended format.
+//!
 //! # Popping at the switching angle, and the cross-fade
 //!
 //! Where two components of the selection direction are equal (45 degrees between the x and z
@@ -169,9 +178,10 @@ pub struct AxisAlignedOptions {
     /// `rgba32float`, composited in the shader where the device cannot blend it).
     pub format: FormatChoice,
     /// Slices composited per fragment ([`crate::gpu::composite`]); `None` is
-    /// [`crate::gpu::composite::default_slices_per_pass`] for the format's
-    /// [`CompositePath`]. 1 draws one quad per slice (the textbook method); more draw the
-    /// box's footprint once per run of slices, each fragment compositing its run in f32.
+    /// [`crate::gpu::composite::default_slices_per_pass`]: 1 where the hardware blends the
+    /// format, 64 where the shader composites. 1 draws one quad per slice (the textbook
+    /// method); more draw the box's footprint once per run of slices, each fragment
+    /// compositing its run in f32.
     pub slices_per_pass: Option<u32>,
     /// Which stack to draw.
     pub stack: Stack,
@@ -643,9 +653,9 @@ impl AxisAlignedRenderer {
 
     /// Slices composited per fragment.
     pub fn slices_per_pass(&self) -> u32 {
-        self.options
-            .slices_per_pass
-            .unwrap_or_else(|| composite::default_slices_per_pass(self.composite))
+        self.options.slices_per_pass.unwrap_or_else(|| {
+            composite::default_slices_per_pass(Method::AxisAligned, self.composite)
+        })
     }
 
     fn program(&self) -> Program {

@@ -120,7 +120,8 @@ pub struct SweepConfig {
 
 /// The sweep's standard line-up: the ray caster marching every step, the ray caster with
 /// empty-space skipping and early termination, axis-aligned slicing with the two-slice blend,
-/// and view-aligned slicing.
+/// and view-aligned slicing (at their default slices per pass), and each slicer at the other
+/// count: axis-aligned with 64 slices per pass, view-aligned with one polygon per plane.
 pub fn default_entries() -> Vec<Entry> {
     let base = MethodOptions::default();
     let e = |label: &str, method, options| Entry {
@@ -157,6 +158,25 @@ pub fn default_entries() -> Vec<Entry> {
             },
         ),
         e("view", Method::ViewAligned, base),
+        // The other number of slices per fragment (gpu::composite): the same samples, one
+        // blend per slice (view x1, the textbook polygon per plane) or per run of 64 (axis
+        // x64, the default where the device cannot blend the format).
+        e(
+            "axis x64",
+            Method::AxisAligned,
+            MethodOptions {
+                slices_per_pass: Some(64),
+                ..base
+            },
+        ),
+        e(
+            "view x1",
+            Method::ViewAligned,
+            MethodOptions {
+                slices_per_pass: Some(1),
+                ..base
+            },
+        ),
     ]
 }
 

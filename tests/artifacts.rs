@@ -82,7 +82,9 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
                     format: format.into(),
                     opacity_correction: true,
                     volume_format: Some(VolumeFormat::R32Float),
-                    slices_per_pass: None,
+                    // The lecture's method, one polygon and one blend per plane: what these
+                    // artifacts (framebuffer precision above all) are measured for.
+                    slices_per_pass: Some(1),
                 },
             )
             .unwrap(),
@@ -582,7 +584,7 @@ fn perspective_error_by_radius() {
                         format: TargetFormat::Rgba32Float.into(),
                         opacity_correction: false,
                         volume_format: Some(VolumeFormat::R32Float),
-                        slices_per_pass: None,
+                        slices_per_pass: Some(1),
                     },
                 )
                 .unwrap(),

@@ -14,21 +14,26 @@ fn clear_and_read_back_on_each_backend() {
     for (name, ctx) in ctxs {
         println!("{name}: {}", ctx.describe());
         for format in TargetFormat::ALL {
-            if !format.blendable(&ctx) {
-                common::skip(
-                    "clear_and_read_back_on_each_backend",
-                    &format!("{name} cannot blend into {}", format.name()),
-                );
-                continue;
-            }
             // 37 pixels: 148 / 296 / 592 bytes per row, none a multiple of 256.
             let t = Target::new(&ctx, 37, 5, format).unwrap();
-            let color = wgpu::Color {
+            let mut color = wgpu::Color {
                 r: 0.25,
                 g: 0.5,
                 b: 0.75,
                 a: 1.0,
             };
+            // rgba32float where the device cannot render it is stored as f32 bits in
+            // rgba32uint: clear it to the bit patterns, which must read back as the floats.
+            if t.storage_format() == wgpu::TextureFormat::Rgba32Uint {
+                println!("{name}: {} stored as f32 bits", format.name());
+                let bits = |v: f64| f64::from((v as f32).to_bits());
+                color = wgpu::Color {
+                    r: bits(color.r),
+                    g: bits(color.g),
+                    b: bits(color.b),
+                    a: bits(color.a),
+                };
+            }
             ctx.scoped("clear", || {
                 let mut enc = ctx.device().create_command_encoder(&Default::default());
                 {

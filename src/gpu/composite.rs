@@ -154,13 +154,24 @@ pub(crate) fn prev_image_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout 
     })
 }
 
-/// Slices per pass when the options leave it open: 16 where the shader composites (each pass
-/// reads and writes the whole footprint, so fewer passes pay; measured in ARCHITECTURE.md),
-/// 1 (the textbook one polygon per slice) where the hardware blends.
-pub fn default_slices_per_pass(path: crate::gpu::CompositePath) -> u32 {
-    match path {
-        crate::gpu::CompositePath::Hardware => 1,
-        crate::gpu::CompositePath::Shader => 16,
+/// Slices per pass when the options leave it open, for a slicing `method` whose target
+/// composites by `path`. Measured on lavapipe and llvmpipe (docs/RESULTS.md, ARCHITECTURE.md):
+/// - where the shader composites, 64 for both slicers: each pass reads and writes the whole
+///   footprint, so fewer passes pay (view-aligned at 0.25 voxel, 512x512: 2342 ms at 1,
+///   484 at 16, 416-469 at 64);
+/// - where the hardware blends, 64 for view-aligned slicing, the same image 1.5-1.9x faster
+///   than one polygon per plane (its per-fragment ray and box setup is then paid once per
+///   run), and 1 for axis-aligned slicing, whose runs are 1.9x slower there (the layer index
+///   varies inside the loop; one quad per slice keeps it constant per draw).
+pub fn default_slices_per_pass(
+    method: crate::render::Method,
+    path: crate::gpu::CompositePath,
+) -> u32 {
+    use crate::gpu::CompositePath;
+    use crate::render::Method;
+    match (method, path) {
+        (_, CompositePath::Shader) | (Method::ViewAligned, CompositePath::Hardware) => 64,
+        (_, CompositePath::Hardware) => 1,
     }
 }
 

@@ -290,14 +290,7 @@ impl Running {
         let egui_renderer =
             egui_wgpu::Renderer::new(ctx.device(), format, egui_wgpu::RendererOptions::default());
 
-        let mut settings = options.settings;
-        if !settings.format.blendable(&ctx) {
-            log::warn!(
-                "viewer: {} is not blendable here; using rgba16float",
-                settings.format.name()
-            );
-            settings.format = TargetFormat::Rgba16Float;
-        }
+        let settings = options.settings;
         settings.validate()?;
         let view = VolumeView::new(&ctx)?;
         let scene = options.scene;
@@ -793,14 +786,19 @@ impl Running {
             self.actions.push(Action::SetMethod(method));
         }
         let mut fmt = self.settings.format;
+        // Every format works everywhere; one the device cannot blend composites in the shader.
+        let label = |f: TargetFormat| {
+            if f.blendable(&self.ctx) {
+                f.name().to_string()
+            } else {
+                format!("{} (shader)", f.name())
+            }
+        };
         egui::ComboBox::from_label("framebuffer")
-            .selected_text(fmt.name())
+            .selected_text(label(fmt))
             .show_ui(ui, |ui| {
                 for f in TargetFormat::ALL {
-                    let ok = f.blendable(&self.ctx);
-                    ui.add_enabled_ui(ok, |ui| {
-                        ui.selectable_value(&mut fmt, f, f.name());
-                    });
+                    ui.selectable_value(&mut fmt, f, label(f));
                 }
             });
         self.settings.format = fmt;

@@ -46,7 +46,9 @@ impl Default for Settings {
     fn default() -> Self {
         Settings {
             method: Method::Raycast,
-            format: TargetFormat::Rgba16Float,
+            // What `--format auto` resolves to: composited in the shader where the device
+            // cannot blend it.
+            format: TargetFormat::Rgba32Float,
             sample_distance_voxels: 0.5,
             interpolation: true,
             opacity_correction: true,
@@ -88,7 +90,7 @@ impl Settings {
     /// The options the renderer is built with (the ones a renderer fixes at construction).
     pub fn method_options(&self) -> MethodOptions {
         MethodOptions {
-            format: self.format,
+            format: self.format.into(),
             early_termination: self.early_termination.then_some(DEFAULT_EARLY_TERMINATION),
             empty_space_skipping: self.empty_space_skipping,
             interpolation: self.interpolation,

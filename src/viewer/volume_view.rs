@@ -70,6 +70,7 @@ impl Gpu {
                 ctx,
                 AxisAlignedOptions {
                     format: o.format,
+                    slices_per_pass: o.slices_per_pass,
                     interpolation: o.interpolation,
                     opacity_correction: s.axis_opacity_correction(),
                     ..AxisAlignedOptions::default()
@@ -79,6 +80,7 @@ impl Gpu {
                 ctx,
                 ViewAlignedOptions {
                     format: o.format,
+                    slices_per_pass: o.slices_per_pass,
                     opacity_correction: o.opacity_correction,
                     ..ViewAlignedOptions::default()
                 },
@@ -207,13 +209,22 @@ impl VolumeView {
             self.gpu = Some((key, Gpu::new(&self.ctx, settings)?));
         }
         let mut new_texture = false;
-        let stale = self.target.as_ref().is_none_or(|t| {
-            t.width() != width || t.height() != height || t.format() != settings.format
-        });
+        // The image the display pass samples: in the settings' format where the device renders
+        // it, else (rgba32float on GL) rgba16float, into which the slicers copy their
+        // f32-composited image once (a single rounding, for display only).
+        let shown = if settings.format.renderable(&self.ctx) {
+            settings.format
+        } else {
+            TargetFormat::Rgba16Float
+        };
+        let stale = self
+            .target
+            .as_ref()
+            .is_none_or(|t| t.width() != width || t.height() != height || t.format() != shown);
         if stale {
             self.display = None;
             self.target = None;
-            let target = Target::new(&self.ctx, width, height, settings.format)?;
+            let target = Target::new(&self.ctx, width, height, shown)?;
             self.display = Some(self.make_display(&target)?);
             self.target = Some(target);
             new_texture = true;
@@ -227,7 +238,7 @@ impl VolumeView {
             });
         };
         let spec = settings.frame_spec(scene, width, height, interacting);
-        let slices = gpu.encode(scene, &spec, encoder, target.view(), settings.format.wgpu())?;
+        let slices = gpu.encode(scene, &spec, encoder, target.view(), shown.wgpu())?;
         self.ctx.scoped("recording the viewer's display pass", || {
             let mut pass = crate::gpu::resources::color_pass(
                 encoder,

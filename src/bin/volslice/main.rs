@@ -53,8 +53,23 @@ fn main() {
 }
 
 fn info() -> anyhow::Result<()> {
+    use volslice::gpu::{composite, FormatChoice};
     let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
     println!("{}", ctx.describe());
+    let f = FormatChoice::Auto.resolve(&ctx);
+    let path = f.composite_path(&ctx);
+    println!(
+        "default framebuffer (--format auto): {}, composited by the {}{}; slices per pass by default: axis {}, view {}",
+        f.name(),
+        path.name(),
+        if path == volslice::gpu::CompositePath::Shader {
+            " (two f32 images, \"over\" in the fragment shader: the device cannot blend it)"
+        } else {
+            " blend unit"
+        },
+        composite::default_slices_per_pass(volslice::Method::AxisAligned, path),
+        composite::default_slices_per_pass(volslice::Method::ViewAligned, path),
+    );
     Ok(())
 }
 

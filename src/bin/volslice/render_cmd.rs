@@ -62,8 +62,8 @@ pub(crate) struct MethodArgs {
     /// rgba8unorm, rgba16float or rgba32float. Narrower formats round every slice's blend.
     #[arg(long, default_value = "auto")]
     pub(crate) format: String,
-    /// Slicing: slices composited per fragment in f32 before one blend (auto: 1 where the
-    /// hardware blends, 16 where the shader composites).
+    /// Slicing: slices composited per fragment in f32 before one blend (auto: view-aligned
+    /// 64; axis-aligned 1 where the hardware blends, 64 where the shader composites).
     #[arg(long, default_value = "auto")]
     pub(crate) slices_per_pass: String,
     /// Ray casters: stop a ray once its opacity reaches this (0 < T <= 1); 1 or `off` disables.

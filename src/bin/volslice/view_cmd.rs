@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::Args;
+use volslice::gpu::FormatChoice;
 use volslice::viewer::{self, Settings, ViewerOptions, VIEWER_METHODS};
 use volslice::Method;
 
@@ -20,8 +21,9 @@ pub(crate) struct ViewArgs {
     /// Starting method: raycast, axis or view.
     #[arg(long, default_value = "raycast")]
     pub(crate) method: String,
-    /// Framebuffer format: rgba8unorm, rgba16float, rgba32float (needs FLOAT32_BLENDABLE).
-    #[arg(long, default_value = "rgba16float")]
+    /// Framebuffer format: auto (rgba32float, composited in the shader where the device
+    /// cannot blend it), rgba8unorm, rgba16float or rgba32float.
+    #[arg(long, default_value = "auto")]
     pub(crate) format: String,
     /// Window size WxH in pixels.
     #[arg(long, default_value = "1024x640")]
@@ -49,7 +51,10 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
     let mut options = ViewerOptions::new(scene);
     options.settings = Settings {
         method,
-        format: parse_format(&a.format)?,
+        format: match parse_format(&a.format)? {
+            FormatChoice::Auto => Settings::default().format,
+            FormatChoice::Fixed(f) => f,
+        },
         shading: a.scene.shading,
         ..Settings::default()
     };
