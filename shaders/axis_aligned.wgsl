@@ -11,13 +11,12 @@
 // slice of the pass sits on a layer (the blend's weight is then exactly 0). PER_FRAGMENT:
 // opacity correction by each fragment's own ray (perspective); otherwise the slice's segment
 // length arrives already corrected (per slice) or uncorrected.
-// PERSPECTIVE and FRONT_TO_BACK: the projection's rays and the compositing order of the
-// several-slices-per-fragment passes (vs_pass / fs_pass*).
+// PERSPECTIVE: the projection's rays in the several-slices-per-fragment passes (vs_pass;
+// their compositing order FRONT_TO_BACK is composite.wgsl's).
 override SHADING: bool = true;
 override TWO_LAYERS: bool = true;
 override PER_FRAGMENT: bool = false;
 override PERSPECTIVE: bool = false;
-override FRONT_TO_BACK: bool = false;
 
 struct Slicing {
     // x: the stack axis (0 = x, 1 = y, 2 = z); y, z: the volume axes along a layer's width
@@ -200,26 +199,6 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         }
     }
     return acc;
-}
-
-@fragment
-fn fs_pass(in: PassVertex) -> @location(0) vec4<f32> {
-    let c = pass_colour(in.clip.xy, in.range);
-    if (!(c.a > 0.0)) {
-        discard;
-    }
-    return c;
-}
-
-// The image so far is behind the pass (back to front) or in front of it (front to back).
-@fragment
-fn fs_pass_shader(in: PassVertex) -> @location(0) vec4<u32> {
-    let c = pass_colour(in.clip.xy, in.range);
-    if (FRONT_TO_BACK) {
-        let prev = bitcast<vec4<f32>>(textureLoad(prev_image, vec2<i32>(in.clip.xy), 0));
-        return bitcast<vec4<u32>>(prev + (1.0 - prev.a) * c);
-    }
-    return over_prev(in.clip.xy, c);
 }
 
 // Cross-fade: the second stack's image, drawn over the first with blend constant w

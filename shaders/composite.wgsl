@@ -8,6 +8,11 @@
 // so far is read from one target and the composite written into the other (ping-pong). Both
 // targets are rgba32uint holding f32 bit patterns, which every device can render into.
 
+// Compositing order of the passes: the image so far lies behind each pass (back to front,
+// "over") or in front of it (front to back, "under"). Axis-aligned slicing offers both;
+// view-aligned slicing draws back to front.
+override FRONT_TO_BACK: bool = false;
+
 // The image so far (shader compositing only), as f32 bit patterns.
 @group(2) @binding(0) var prev_image: texture_2d<u32>;
 
@@ -27,11 +32,31 @@ fn pass_vertex(ndc: vec2<f32>, instance: u32, first: f32, per_pass: f32, end: f3
     return out;
 }
 
-// "over": the pass's composite `front` (premultiplied) over the image so far, read from
-// prev_image at the fragment's pixel; the same arithmetic as the blend state, in f32.
-fn over_prev(pix: vec2<f32>, front: vec4<f32>) -> vec4<u32> {
-    let prev = bitcast<vec4<f32>>(textureLoad(prev_image, vec2<i32>(pix), 0));
-    return bitcast<vec4<u32>>(front + (1.0 - front.a) * prev);
+// The fragment programs of a pass. Each slicer's shader defines
+// `pass_colour(pix, range) -> vec4<f32>`: the premultiplied composite of the slices
+// range.x .. range.y - 1 along the pixel's ray, in the pass's compositing order.
+
+// Blended by the hardware; a pass that adds nothing leaves the pixel alone.
+@fragment
+fn fs_pass(in: PassVertex) -> @location(0) vec4<f32> {
+    let c = pass_colour(in.clip.xy, in.range);
+    if (!(c.a > 0.0)) {
+        discard;
+    }
+    return c;
+}
+
+// Composited in the shader: the pass over the image so far read from prev_image at the
+// fragment's pixel (or under it, front to back), the same arithmetic as the blend states,
+// in f32.
+@fragment
+fn fs_pass_shader(in: PassVertex) -> @location(0) vec4<u32> {
+    let c = pass_colour(in.clip.xy, in.range);
+    let prev = bitcast<vec4<f32>>(textureLoad(prev_image, vec2<i32>(in.clip.xy), 0));
+    if (FRONT_TO_BACK) {
+        return bitcast<vec4<u32>>(prev + (1.0 - prev.a) * c);
+    }
+    return bitcast<vec4<u32>>(c + (1.0 - c.a) * prev);
 }
 
 // Resolve: the f32 image in prev_image into a target of any format.

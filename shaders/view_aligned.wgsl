@@ -181,17 +181,3 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     }
     return acc;
 }
-
-@fragment
-fn fs_pass(in: PassVertex) -> @location(0) vec4<f32> {
-    let c = pass_colour(in.clip.xy, in.range);
-    if (!(c.a > 0.0)) {
-        discard;
-    }
-    return c;
-}
-
-@fragment
-fn fs_pass_shader(in: PassVertex) -> @location(0) vec4<u32> {
-    return over_prev(in.clip.xy, pass_colour(in.clip.xy, in.range));
-}

@@ -71,7 +71,7 @@ use glam::DVec3;
 
 use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
-use crate::gpu::composite::{self, PingPong, Resolve};
+use crate::gpu::composite::{self, PingPong, Program, Resolve};
 use crate::gpu::resources::{
     linear_clamp_sampler, sampler_entry, texture_entry, uniform_buffer, uniform_entry,
 };
@@ -346,17 +346,6 @@ struct PassBuffers {
 
 /// Slices per row of the slice-list texture (`slice_list` in shaders/axis_aligned.wgsl).
 const LIST_ROW: u32 = 256;
-
-/// Which fragment program a pipeline runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Program {
-    /// One quad per slice, blended by the hardware.
-    Slice,
-    /// Runs of slices over the box's footprint, blended by the hardware.
-    Pass,
-    /// Runs of slices over the footprint, composited in the shader (ping-pong).
-    PassShader,
-}
 
 /// Pipelines are keyed on target format, compositing order, shading, variant and program.
 type PipelineKey = (wgpu::TextureFormat, Compositing, bool, Variant, Program);
@@ -659,11 +648,7 @@ impl AxisAlignedRenderer {
     }
 
     fn program(&self) -> Program {
-        match (self.composite, self.slices_per_pass()) {
-            (CompositePath::Shader, _) => Program::PassShader,
-            (CompositePath::Hardware, 1) => Program::Slice,
-            (CompositePath::Hardware, _) => Program::Pass,
-        }
+        Program::choose(self.composite, self.slices_per_pass())
     }
 
     /// Records one frame into `encoder`, drawing into `view` (of `format`, cleared first).

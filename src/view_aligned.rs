@@ -52,7 +52,7 @@ use glam::{DVec3, Vec3};
 
 use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
-use crate::gpu::composite::{self, PingPong, Resolve};
+use crate::gpu::composite::{self, PingPong, Program, Resolve};
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms,
     Target, TargetFormat, VolumeFormat,
@@ -176,17 +176,6 @@ struct VolumeState {
     source: Weak<Volume>,
     gpu: GpuVolume,
     bind_group: wgpu::BindGroup,
-}
-
-/// Which fragment program a pipeline runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Program {
-    /// One proxy polygon per plane, blended by the hardware.
-    Slice,
-    /// Runs of planes over the footprint, blended by the hardware.
-    Pass,
-    /// Runs of planes over the footprint, composited in the shader (ping-pong).
-    PassShader,
 }
 
 /// Pipelines are keyed on what selects compiled-in code: target format, shading,
@@ -346,14 +335,8 @@ impl ViewAlignedRenderer {
         self.geometry_cpu
     }
 
-    /// The program the frame runs: runs of planes when more than one plane per pass, and
-    /// always where the shader composites.
     fn program(&self) -> Program {
-        match (self.composite, self.slices_per_pass()) {
-            (CompositePath::Shader, _) => Program::PassShader,
-            (CompositePath::Hardware, 1) => Program::Slice,
-            (CompositePath::Hardware, _) => Program::Pass,
-        }
+        Program::choose(self.composite, self.slices_per_pass())
     }
 
     /// Records the slicing of `scene` into `view` (of `format`, `spec.width x spec.height`

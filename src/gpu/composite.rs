@@ -127,6 +127,30 @@ fn convex_hull(mut p: Vec<DVec2>) -> Vec<DVec2> {
     hull
 }
 
+/// Which fragment program a slicer's frame runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum Program {
+    /// One polygon per slice, blended by the hardware (`fs_slice`).
+    Slice,
+    /// Runs of slices over the box's footprint, blended by the hardware (`fs_pass`).
+    Pass,
+    /// Runs of slices over the footprint, composited in the shader (`fs_pass_shader`,
+    /// [`PingPong`]).
+    PassShader,
+}
+
+impl Program {
+    /// The program for a target that composites by `path` at `slices_per_pass`.
+    pub(crate) fn choose(path: crate::gpu::CompositePath, slices_per_pass: u32) -> Program {
+        use crate::gpu::CompositePath;
+        match (path, slices_per_pass) {
+            (CompositePath::Shader, _) => Program::PassShader,
+            (CompositePath::Hardware, 1) => Program::Slice,
+            (CompositePath::Hardware, _) => Program::Pass,
+        }
+    }
+}
+
 /// Bytes per footprint vertex (NDC xy, f32).
 pub(crate) const FOOTPRINT_VERTEX_BYTES: u64 = 8;
 
