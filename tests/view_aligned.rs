@@ -20,14 +20,10 @@ use volslice::{
     Volume,
 };
 
-/// The most accurate target on this backend: rgba32float where it can be blended (Vulkan),
-/// else rgba16float (GL).
-fn best_format(ctx: &GpuContext) -> TargetFormat {
-    if TargetFormat::Rgba32Float.blendable(ctx) {
-        TargetFormat::Rgba32Float
-    } else {
-        TargetFormat::Rgba16Float
-    }
+/// The most accurate target: rgba32float on every backend, blended by the hardware on Vulkan
+/// and composited in the shader on GL (which cannot blend it).
+fn best_format(_ctx: &GpuContext) -> TargetFormat {
+    TargetFormat::Rgba32Float
 }
 
 /// Bound on what blending into `format` adds over `slices` slices along a ray. Each blend
@@ -201,30 +197,30 @@ fn matches_reference_and_converges() {
                 );
                 // Measured on Vulkan rgba32float: max 7.8e-3 at s = 1, 2.4e-3 at s = 0.5,
                 // 6.3e-4 at s = 0.25, about the reference's own error at h = s against the fine
-                // one (the sample-placement term), falling as s^2. Bound: 0.016 s^2 (1.6x to 2x
-                // the measurement) plus the blending bound (GL rgba16float measured 8.4e-3,
-                // 4.9e-3, 6.1e-3: the f16 rounding of 55 / s blends dominates from s = 0.5).
+                // one (the sample-placement term), falling as s^2; GL (rgba32float composited
+                // in the shader) 7.5e-3, 2.4e-3, 6.7e-4 unshaded. Bound: 0.016 s^2 (1.6x to 2x
+                // the measurement) plus the blending bound.
                 let diag = 2.0 * volume.bounding_radius();
                 let tol = (0.016 * s * s) as f32 + blend_bound(format, diag / s + 2.0);
+                // GL filters no r32float, so its volume is R16Float: central differences of
+                // 11-bit values move the headlight's normals, a floor that does not fall with s
+                // (measured on llvmpipe: max 1.3e-2 to 1.5e-2 shaded, at every s; unshaded
+                // the same as Vulkan).
+                let volume_floor =
+                    if light.is_some() && !ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
+                        2e-2
+                    } else {
+                        0.0
+                    };
+                let tol = tol + volume_floor;
                 assert!(max_same <= tol, "{name} {label} s={s}: {max_same} > {tol}");
                 means.push(mean_fine);
             }
-            if format == TargetFormat::Rgba32Float {
-                // Denser slices, smaller error against the converged integral.
-                assert!(
-                    means[0] > means[1] && means[1] > means[2],
-                    "{name} {label}: mean errors vs fine {means:?} do not fall"
-                );
-            } else {
-                common::skip(
-                    test,
-                    &format!(
-                        "{name} {label}: convergence not checked on {}: its rounding over up to \
-                         220 blends (mean errors {means:?}) exceeds the sample-placement error",
-                        format.name()
-                    ),
-                );
-            }
+            // Denser slices, smaller error against the converged integral.
+            assert!(
+                means[0] > means[1] && means[1] > means[2],
+                "{name} {label}: mean errors vs fine {means:?} do not fall"
+            );
         }
     }
 }
