@@ -244,3 +244,79 @@ fn runs_of_slices_per_fragment_change_only_rounding() {
         }
     }
 }
+
+/// The footprint each pass rasterises must cover every pixel whose ray meets the box (else a
+/// pass would leave pixels out, and under shader compositing the two images would disagree
+/// there). Checked pixel by pixel against the f64 ray-box test at 64x48, for orthographic and
+/// perspective views, an anisotropic box, a grazing view, and a camera close enough that a
+/// corner lies before the near plane (the full-screen case).
+#[test]
+fn the_pass_footprint_covers_every_ray_that_meets_the_box() {
+    use volslice::gpu::composite::footprint;
+    let volume = volslice::Volume::new(
+        [24, 10, 17],
+        [1.0, 2.5, 0.7],
+        volslice::ScalarData::F32(vec![0.0; 24 * 10 * 17]),
+    )
+    .unwrap();
+    let scene_for = |cam: Camera| {
+        Scene::new(
+            Arc::new(volume.clone()),
+            Phantom::Sphere.transfer_function(),
+        )
+        .with_camera(cam)
+    };
+    let (w, h) = (64u32, 48u32);
+    for (name, cam) in [
+        ("ortho", Camera::orbit(30.0, 20.0)),
+        ("ortho grazing", Camera::orbit(90.0, 0.0)),
+        (
+            "perspective",
+            Camera::orbit(-40.0, 60.0).with_perspective(50.0),
+        ),
+        (
+            "perspective close",
+            Camera::orbit(10.0, 5.0)
+                .with_perspective(70.0)
+                .with_distance(12.0),
+        ),
+    ] {
+        let scene = scene_for(cam);
+        let frame = scene.camera_frame(w, h).unwrap();
+        let tris = footprint(&frame, scene.volume());
+        assert!(tris.len() >= 3 && tris.len() % 3 == 0, "{name}: {tris:?}");
+        let inside = |x: f64, y: f64| {
+            tris.chunks(3).any(|t| {
+                let p = |i: usize| (f64::from(t[i][0]), f64::from(t[i][1]));
+                let (a, b, c) = (p(0), p(1), p(2));
+                let cross = |(x0, y0): (f64, f64), (x1, y1): (f64, f64)| {
+                    (x1 - x0) * (y - y0) - (y1 - y0) * (x - x0)
+                };
+                let (d0, d1, d2) = (cross(a, b), cross(b, c), cross(c, a));
+                (d0 >= 0.0 && d1 >= 0.0 && d2 >= 0.0) || (d0 <= 0.0 && d1 <= 0.0 && d2 <= 0.0)
+            })
+        };
+        let mut hits = 0;
+        for py in 0..h {
+            for px in 0..w {
+                let (cx, cy) = (f64::from(px) + 0.5, f64::from(py) + 0.5);
+                let ray = frame.ray(cx, cy);
+                let meets = volslice::reference::ray_box(
+                    &ray,
+                    scene.volume().box_min(),
+                    scene.volume().box_max(),
+                )
+                .is_some_and(|(t0, t1)| t1 > t0.max(0.0));
+                if meets {
+                    hits += 1;
+                    let (nx, ny) = (2.0 * cx / f64::from(w) - 1.0, 1.0 - 2.0 * cy / f64::from(h));
+                    assert!(
+                        inside(nx, ny),
+                        "{name}: pixel ({px}, {py}) meets the box outside the footprint"
+                    );
+                }
+            }
+        }
+        assert!(hits > 0, "{name}: no pixel meets the box");
+    }
+}
