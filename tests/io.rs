@@ -1062,6 +1062,45 @@ fn nifti_big_endian_and_gzip_and_extension_offset() {
     check_ramp(&read_volume(&p).expect("5-D with size-1 extra axes"));
 }
 
+/// Issue 19: a `.nii.gz` is read to the end of its gzip stream, so a wrong CRC is refused even
+/// when the stream holds more than the samples (padding), and not rendered as garbage.
+#[test]
+fn nifti_gzip_crc_checked_past_the_samples() {
+    let d = tmp();
+    let nii = Nii::new(512, 16);
+    let mut padded = ramp_le();
+    padded.extend([0u8; 64]);
+    let good = gzip(&nii.bytes(&padded));
+    let p = write(d.path(), "pad.nii.gz", &good);
+    check_ramp(&read_nifti(&p).expect("padded, good CRC"));
+    // The gzip trailer is CRC32 then ISIZE, the last 8 bytes.
+    let mut bad = good.clone();
+    let at = bad.len() - 8;
+    bad[at] ^= 0x55;
+    let p = write(d.path(), "crc.nii.gz", &bad);
+    let msg = format_error(read_nifti(&p));
+    assert_mentions(&msg, &["crc.nii.gz", "corrupt"]);
+    // Without padding too.
+    let mut bad = gzip(&nii.bytes(&ramp_le()));
+    let at = bad.len() - 8;
+    bad[at] ^= 0x55;
+    let p = write(d.path(), "crc2.nii.gz", &bad);
+    assert_mentions(&format_error(read_nifti(&p)), &["crc2.nii.gz", "corrupt"]);
+}
+
+/// Issue 19: a multi-member `.nii.gz` (`cat a.gz b.gz`) is one stream, as gzip reads it.
+#[test]
+fn nifti_multi_member_gzip() {
+    let d = tmp();
+    let bytes = Nii::new(512, 16).bytes(&ramp_le());
+    for split in [100, 352, 360, bytes.len() - 1] {
+        let mut cat = gzip(&bytes[..split]);
+        cat.extend(gzip(&bytes[split..]));
+        let p = write(d.path(), &format!("multi{split}.nii.gz"), &cat);
+        check_ramp(&read_nifti(&p).unwrap_or_else(|e| panic!("split at {split}: {e}")));
+    }
+}
+
 #[test]
 fn nifti_scaling() {
     let d = tmp();

@@ -20,6 +20,7 @@ mod nifti;
 mod nrrd;
 mod raw;
 
+use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 
@@ -123,6 +124,58 @@ pub(crate) fn scalar_type_name(ty: ScalarType) -> &'static str {
     }
 }
 
+/// Opens a volume or data file after checking that it is a regular file, and returns it with
+/// its length.
+///
+/// A FIFO, a socket or a device (`/dev/zero`, a terminal) would block in `open()` or never end,
+/// so it is refused from its metadata, before it is opened. The metadata is checked again on
+/// the open handle, so a file swapped between the two checks is refused too.
+pub(crate) fn open_regular(path: &Path) -> Result<(File, u64)> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    check_regular(path, &meta)?;
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let meta = file.metadata().map_err(|e| Error::io(path, e))?;
+    check_regular(path, &meta)?;
+    Ok((file, meta.len()))
+}
+
+fn check_regular(path: &Path, meta: &std::fs::Metadata) -> Result<()> {
+    if meta.is_file() {
+        return Ok(());
+    }
+    let kind = if meta.is_dir() {
+        "a directory"
+    } else {
+        file_kind(meta)
+    };
+    Err(format_err(
+        path,
+        format!("not a regular file ({kind}); volslice reads volumes from regular files only"),
+    ))
+}
+
+#[cfg(unix)]
+fn file_kind(meta: &std::fs::Metadata) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    let t = meta.file_type();
+    if t.is_fifo() {
+        "a FIFO"
+    } else if t.is_char_device() {
+        "a character device"
+    } else if t.is_block_device() {
+        "a block device"
+    } else if t.is_socket() {
+        "a socket"
+    } else {
+        "not a plain file"
+    }
+}
+
+#[cfg(not(unix))]
+fn file_kind(_: &std::fs::Metadata) -> &'static str {
+    "not a plain file"
+}
+
 /// A zeroed buffer of `n` bytes, or an error instead of an abort when memory is short.
 pub(crate) fn alloc_bytes(path: &Path, n: u64) -> Result<Vec<u8>> {
     let len = usize::try_from(n)
@@ -138,10 +191,17 @@ pub(crate) fn alloc_bytes(path: &Path, n: u64) -> Result<Vec<u8>> {
     Ok(v)
 }
 
+/// The most bytes past the samples a compressed stream may hold when extra bytes are allowed
+/// (or as many as the samples, if more).
+pub(crate) const MAX_TRAILING: u64 = 64 << 20;
+
 /// Reads exactly `expected` bytes from a stream whose length is not known up front (gzip).
 ///
 /// Reads at most `expected + 1` bytes, so a stream that holds more than the header says is
-/// noticed without reading it all; `what` names the stream in messages ("gzip data"). The
+/// noticed without reading it all; `what` names the stream in messages ("gzip data"). With
+/// `allow_extra`, the bytes past the samples are read (and dropped) to the end of the stream,
+/// so its checksum is checked, up to [`MAX_TRAILING`] bytes or as many as the samples, whichever
+/// is more; a stream longer than that is refused rather than decompressed for ever. The
 /// buffer grows with the data actually read, so a header that lies about its size cannot make
 /// this allocate more than the stream delivers.
 pub(crate) fn read_stream_exact(
@@ -152,8 +212,8 @@ pub(crate) fn read_stream_exact(
     allow_extra: bool,
 ) -> Result<Vec<u8>> {
     let mut buf = Vec::new();
+    let mut reader = reader.take(expected.saturating_add(1));
     let got = reader
-        .take(expected.saturating_add(1))
         .read_to_end(&mut buf)
         .map_err(|e| stream_err(path, what, e))? as u64;
     if got < expected {
@@ -176,6 +236,20 @@ pub(crate) fn read_stream_exact(
             ));
         }
         buf.truncate(expected as usize);
+        let limit = expected.max(MAX_TRAILING);
+        // `got` counted the first byte past the samples.
+        let mut rest = reader.into_inner();
+        let drained = std::io::copy(&mut rest.by_ref().take(limit), &mut std::io::sink())
+            .map_err(|e| stream_err(path, what, e))?
+            + 1;
+        if drained > limit {
+            return Err(format_err(
+                path,
+                format!(
+                    "the {what} holds more than {limit} bytes past the {expected} bytes of                      samples the header describes; its sizes or type are probably wrong"
+                ),
+            ));
+        }
     }
     Ok(buf)
 }

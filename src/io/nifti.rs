@@ -1,14 +1,13 @@
 //! NIfTI-1 single files (`.nii`, `.nii.gz`), through the `nifti` crate.
 
-use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 use ::nifti::volume::element::DataElement;
 use ::nifti::{InMemNiftiVolume, NiftiHeader, NiftiType};
-use flate2::bufread::GzDecoder;
+use flate2::bufread::MultiGzDecoder;
 
-use super::{alloc_bytes, format_err, new_volume, read_stream_exact, stream_err};
+use super::{alloc_bytes, format_err, new_volume, open_regular, read_stream_exact, stream_err};
 use crate::error::{Error, Result};
 use crate::volume::{checked_voxel_count, ScalarData, Volume};
 
@@ -31,18 +30,19 @@ const MIN_VOX_OFFSET: u64 = 352;
 ///   leave it) means no scaling, per the NIfTI standard. Complex and RGB data are refused.
 ///
 /// NIfTI stores x fastest, then y, then z, which is volslice's order, so no axis is reordered.
-/// Bytes after the samples (some writers pad) are ignored; missing ones are an error.
+/// Bytes after the samples (some writers pad) are ignored; missing ones are an error. A
+/// `.nii.gz` is read to the end of its gzip stream, so its checksum is checked even when the
+/// samples end early; a stream of several gzip members (`cat a.gz b.gz`) is one stream.
 pub fn read_nifti(path: impl AsRef<Path>) -> Result<Volume> {
     let path = path.as_ref();
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let (file, file_len) = open_regular(path)?;
     let mut buffered = BufReader::new(file);
     let gzipped = buffered
         .fill_buf()
         .map_err(|e| Error::io(path, e))?
         .starts_with(&[0x1f, 0x8b]);
     let mut reader: Box<dyn Read> = if gzipped {
-        Box::new(GzDecoder::new(buffered))
+        Box::new(MultiGzDecoder::new(buffered))
     } else {
         Box::new(buffered)
     };

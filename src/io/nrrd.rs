@@ -2,15 +2,14 @@
 //!
 //! Format reference: the NRRD file format specification (teem, "NRRD0005").
 
-use std::fs::File;
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use flate2::bufread::MultiGzDecoder;
 
 use super::{
-    alloc_bytes, decode_samples, expected_bytes, format_err, new_volume, read_stream_exact,
-    scalar_type_name, stream_err, Endian,
+    alloc_bytes, decode_samples, expected_bytes, format_err, new_volume, open_regular,
+    read_stream_exact, scalar_type_name, stream_err, Endian,
 };
 use crate::error::{Error, Result};
 use crate::volume::{ScalarType, Volume};
@@ -36,7 +35,7 @@ const MAX_HEADER_BYTES: u64 = 1 << 20;
 /// and type describe.
 pub fn read_nrrd(path: impl AsRef<Path>) -> Result<Volume> {
     let path = path.as_ref();
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let (file, file_len) = open_regular(path)?;
     let mut reader = BufReader::new(file);
     let (header, header_len) = read_header(path, &mut reader)?;
     let layout = Layout::from_header(path, &header)?;
@@ -45,8 +44,7 @@ pub fn read_nrrd(path: impl AsRef<Path>) -> Result<Volume> {
     let bytes = match &header.data_file {
         Some(name) => {
             let data_path = resolve_data_file(path, name)?;
-            let data = File::open(&data_path).map_err(|e| Error::io(&data_path, e))?;
-            let len = data.metadata().map_err(|e| Error::io(&data_path, e))?.len();
+            let (data, len) = open_regular(&data_path)?;
             read_data(&data_path, BufReader::new(data), 0, len, &layout, expected)?
         }
         None => {
@@ -61,12 +59,7 @@ pub fn read_nrrd(path: impl AsRef<Path>) -> Result<Volume> {
                     },
                 ));
             }
-            let len = reader
-                .get_ref()
-                .metadata()
-                .map_err(|e| Error::io(path, e))?
-                .len();
-            read_data(path, reader, header_len, len, &layout, expected)?
+            read_data(path, reader, header_len, file_len, &layout, expected)?
         }
     };
     new_volume(
@@ -571,13 +564,14 @@ fn resolve_data_file(header_path: &Path, name: &str) -> Result<PathBuf> {
     })
 }
 
-/// Skips `n` lines without storing them.
-fn skip_lines(path: &Path, reader: &mut impl BufRead, n: u64) -> Result<u64> {
+/// Skips `n` lines without storing them, reading at most `limit` bytes (what is left of the
+/// file), so a file that never ends cannot make this spin.
+fn skip_lines(path: &Path, reader: &mut impl BufRead, n: u64, limit: u64) -> Result<u64> {
     let mut skipped = 0u64;
     for line in 0..n {
         loop {
             let buf = reader.fill_buf().map_err(|e| Error::io(path, e))?;
-            if buf.is_empty() {
+            if buf.is_empty() || skipped >= limit {
                 return Err(format_err(
                     path,
                     format!("`line skip: {n}`, but the data ends after {line} lines"),
@@ -610,7 +604,13 @@ fn read_data<R: BufRead + Seek>(
     layout: &Layout,
     expected: u64,
 ) -> Result<Vec<u8>> {
-    let offset = offset + skip_lines(path, &mut reader, layout.line_skip)?;
+    let offset = offset
+        + skip_lines(
+            path,
+            &mut reader,
+            layout.line_skip,
+            file_len.saturating_sub(offset),
+        )?;
     let [x, y, z] = layout.dims;
     let ty = scalar_type_name(layout.scalar_type);
     match layout.encoding {

@@ -1,7 +1,6 @@
 //! Raw bricks: samples only, no header; the caller says what they are.
 
 use std::fmt;
-use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 use std::str::FromStr;
@@ -25,8 +24,7 @@ pub fn read_raw(
 ) -> Result<Volume> {
     let path = path.as_ref();
     let expected = expected_bytes(path, dims, scalar_type)?;
-    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let (mut file, len) = super::open_regular(path)?;
     if len != expected {
         let [x, y, z] = dims;
         let ty = super::scalar_type_name(scalar_type);
