@@ -40,7 +40,7 @@ pub enum Error {
     NoAdapter(String),
     /// The device could not be created.
     #[error("cannot create the GPU device: {0}")]
-    RequestDevice(#[from] wgpu::RequestDeviceError),
+    RequestDevice(wgpu::RequestDeviceError),
     /// The scene asks for more than the device allows (a texture dimension, a feature, memory).
     #[error("the device cannot do this: {what} needs {needed}, but the device allows {allowed}")]
     DeviceLimit {
@@ -74,29 +74,44 @@ pub enum Error {
     #[error("method `{0}` is not implemented yet")]
     NotImplemented(&'static str),
     /// An I/O error.
-    #[error("I/O error on {path}: {source}", path = .path.display())]
+    ///
+    /// The message ends with the I/O error's own, so it is not also given as the
+    /// [`source`](std::error::Error::source): a printer that walks the chain (`anyhow`'s `{:#}`)
+    /// would repeat it ("Is a directory (os error 21): Is a directory (os error 21)").
+    #[error("I/O error on {path}: {error}", path = .path.display())]
     Io {
         /// The file involved.
         path: PathBuf,
         /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Encoding or decoding an image failed.
     #[error("image error: {0}")]
-    Image(#[from] image::ImageError),
+    Image(image::ImageError),
     /// The window system failed (the interactive viewer: no display, no surface).
     #[error("window system error: {0}")]
     Window(String),
     /// JSON could not be parsed.
-    #[error("JSON error in {path}: {source}", path = .path.display())]
+    #[error("JSON error in {path}: {error}", path = .path.display())]
     Json {
         /// The file involved.
         path: PathBuf,
-        /// The underlying error.
-        #[source]
-        source: serde_json::Error,
+        /// The underlying error (in the message, not repeated as the source).
+        error: serde_json::Error,
     },
+}
+
+// The wrapped errors are part of the message, so they are not also the `source` (see `Io`).
+impl From<wgpu::RequestDeviceError> for Error {
+    fn from(e: wgpu::RequestDeviceError) -> Self {
+        Error::RequestDevice(e)
+    }
+}
+
+impl From<image::ImageError> for Error {
+    fn from(e: image::ImageError) -> Self {
+        Error::Image(e)
+    }
 }
 
 /// `Result` with [`Error`].
@@ -113,7 +128,7 @@ impl Error {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            error: source,
         }
     }
 }

@@ -139,3 +139,139 @@ fn line_skip_past_the_end_of_a_regular_file() {
     let msg = format_error(within_10s("line skip", move || read_nrrd(&h)));
     assert!(msg.contains("line skip"), "{msg}");
 }
+
+/// Issue 19: a reader quoting file content escapes NUL, CR, escape and undecodable bytes.
+#[test]
+fn messages_escape_control_and_binary_bytes() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let cases: [(&str, &[u8]); 3] = [
+        (
+            "nul.nrrd",
+            b"NRRD0004\ntype: ushort\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\
+              endian: li\0t\rtle\x1b[2J\n\n",
+        ),
+        ("bad-line.nrrd", b"NRRD0004\nno colon\r here\0\n\n"),
+        ("binary.nrrd", b"NRRD0004\ntype: \xff\xfe\x01\n\n"),
+    ];
+    for (name, bytes) in cases {
+        let p = dir.path().join(name);
+        std::fs::write(&p, bytes).expect("write");
+        let msg = format_error(read_nrrd(&p));
+        assert!(msg.contains(name), "{msg:?}");
+        assert!(
+            !msg.chars().any(|c| c.is_control() || c == '\u{fffd}'),
+            "{name}: raw control or binary bytes in {msg:?}"
+        );
+    }
+    let p = dir.path().join("nul.nrrd");
+    let msg = format_error(read_nrrd(&p));
+    assert!(msg.contains(r"li\u{0}t\rtle\u{1b}[2j"), "{msg}");
+}
+
+/// Issue 19: an I/O cause is printed once, also by printers that walk the source chain
+/// (anyhow's `{:#}`, which the CLI uses).
+#[test]
+fn io_causes_do_not_repeat() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let e = volslice::io::read_raw(
+        dir.path().join("absent.raw"),
+        [1, 1, 1],
+        volslice::ScalarType::U8,
+        [1.0; 3],
+        volslice::io::Endian::Little,
+    )
+    .expect_err("absent");
+    assert!(matches!(e, Error::Io { .. }), "{e:?}");
+    let chained = format!("{:#}", anyhow::Error::new(e));
+    assert_eq!(chained.matches("os error 2").count(), 1, "{chained}");
+
+    let e = volslice::output::write_image(
+        &volslice::Image::new(1, 1),
+        dir.path().join("no/such/dir/x.png"),
+        [0.0; 3],
+    )
+    .expect_err("no folder");
+    let chained = format!("{:#}", anyhow::Error::new(e));
+    assert_eq!(chained.matches("os error").count(), 1, "{chained}");
+}
+
+fn volslice_cli() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
+}
+
+/// Issue 19: an unwritable `--out` is reported before the render, not after.
+#[test]
+fn unwritable_out_is_refused_before_rendering() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let as_dir = dir.path().join("frame.png");
+    std::fs::create_dir(&as_dir).expect("dir");
+    let mut outs = vec![(as_dir.clone(), "directory")];
+    if Path::new("/sys/kernel").is_dir() {
+        outs.push((PathBuf::from("/sys/kernel/volslice-test.png"), "/sys"));
+    }
+    for (out, why) in outs {
+        let run = volslice_cli()
+            .args(["render", "--method", "reference", "--phantom", "sphere"])
+            .args(["--phantom-size", "16", "--size", "16x16", "--out"])
+            .arg(&out)
+            .output()
+            .expect("run volslice");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{why}: succeeded");
+        assert!(err.contains("--out"), "{why}: {err}");
+        assert!(!err.contains("scene:"), "{why}: rendered first: {err}");
+        assert!(!err.contains("panicked"), "{why}: {err}");
+    }
+    let run = volslice_cli()
+        .args(["compare", "--size", "16x16", "--out"])
+        .arg(&as_dir)
+        .arg("--table")
+        .arg(dir.path().join("t.csv"))
+        .output()
+        .expect("run volslice");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "compare succeeded");
+    assert!(
+        err.contains("frame.png") && err.contains("directory"),
+        "{err}"
+    );
+    assert!(!err.contains("scene:"), "compare rendered first: {err}");
+}
+
+/// Issue 19: a write that fails part-way (here EFBIG under `ulimit -f`) leaves the existing
+/// image as it was and no temporary file.
+#[test]
+fn failed_write_keeps_the_existing_image() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("frame.exr");
+    std::fs::write(&out, b"the old image").expect("old file");
+    let run = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 1 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_volslice"))
+        .args(["render", "--method", "reference", "--phantom", "sphere"])
+        .args(["--phantom-size", "16", "--size", "256x256", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run sh");
+    let err = String::from_utf8_lossy(&run.stderr);
+    if err.contains("ulimit") {
+        common::skip(
+            "failed_write_keeps_the_existing_image",
+            &format!("sh: {err}"),
+        );
+        return;
+    }
+    assert!(
+        !run.status.success(),
+        "wrote past the file-size limit: {err}"
+    );
+    assert!(err.contains("frame.exr"), "{err}");
+    assert!(!err.contains("decoding"), "{err}");
+    assert_eq!(std::fs::read(&out).expect("old file"), b"the old image");
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("list")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "temporary file left: {names:?}");
+}

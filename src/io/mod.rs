@@ -81,11 +81,29 @@ pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
     }
 }
 
+/// A format error on `path`. Readers quote file content in `reason` (a header line, a field's
+/// value, a magic), so its control characters and undecodable bytes are escaped here: the
+/// message stays one readable line whatever the file holds.
 pub(crate) fn format_err(path: &Path, reason: impl Into<String>) -> Error {
     Error::VolumeFormat {
         path: path.to_path_buf(),
-        reason: reason.into(),
+        reason: quote(&reason.into()),
     }
+}
+
+/// Quotes text taken from a file for a message: control characters (NUL, CR, escape, ...)
+/// and the replacement characters of invalid UTF-8 are escaped, so a message stays one
+/// readable line whatever the file holds.
+pub(crate) fn quote(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() || c == '\u{fffd}' {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
 }
 
 /// Moves a volume-level complaint (bad dims, bad spacing, NaN samples) onto the file it came

@@ -66,6 +66,10 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
             anyhow::ensure!(dir.is_dir(), "folder {} does not exist", dir.display());
         }
     }
+    // Read-only folders, /sys, a directory given as the file: say so before the render.
+    for p in [&a.out, &a.table, &a.turntable_out] {
+        volslice::output::check_writable(p).map_err(anyhow::Error::new)?;
+    }
     // The sheets are PNG: say so before minutes of rendering, not after.
     for (flag, p) in [("--out", &a.out), ("--turntable-out", &a.turntable_out)] {
         let png = p

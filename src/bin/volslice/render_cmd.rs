@@ -303,6 +303,8 @@ fn check_stats_path(p: &std::path::Path) -> anyhow::Result<()> {
             );
         }
     }
+    // Read-only folders and /sys: say so before the render.
+    volslice::output::check_writable(p).map_err(|e| anyhow::anyhow!("--stats: {e}"))?;
     Ok(())
 }
 
@@ -323,5 +325,7 @@ fn check_output_path(p: &std::path::Path) -> anyhow::Result<()> {
             );
         }
     }
+    // Read-only folders, /sys, a directory given as the file: say so before the render.
+    volslice::output::check_writable(p).map_err(|e| anyhow::anyhow!("--out: {e}"))?;
     Ok(())
 }
