@@ -183,7 +183,7 @@ impl TransferFunction {
         // First point with value > v; v > first.value guarantees i >= 1.
         let i = p.partition_point(|q| q.value <= v);
         let (a, b) = (p[i - 1], p[i]);
-        let t = (v - a.value) / (b.value - a.value);
+        let t = fraction(v, a.value, b.value);
         let l = |x: f64, y: f64| x + (y - x) * t;
         (
             [
@@ -233,6 +233,19 @@ impl TransferFunction {
             .iter()
             .any(|p| p.value > lo && p.value < hi && p.opacity > 0.0)
     }
+}
+
+/// Where `v` lies between `a < v < b`, in `(0, 1)`, without overflow: when `b - a` exceeds
+/// the largest f64 (points at -1e308 and 1e308), the same fraction is computed from halves,
+/// which cannot overflow; otherwise the plain form, so ordinary points keep exact results.
+fn fraction(v: f64, a: f64, b: f64) -> f64 {
+    let d = b - a;
+    let t = if d.is_finite() {
+        (v - a) / d
+    } else {
+        (v * 0.5 - a * 0.5) / (b * 0.5 - a * 0.5)
+    };
+    t.clamp(0.0, 1.0)
 }
 
 /// Extinction cap in units of `1 / d0`: `-ln(1 - a)` for `a = 1 - e^-64`. A segment one
