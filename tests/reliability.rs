@@ -275,3 +275,63 @@ fn failed_write_keeps_the_existing_image() {
         .collect();
     assert_eq!(names.len(), 1, "temporary file left: {names:?}");
 }
+
+/// Issue 19: points at -1e308 and 1e308 interpolate as they say (their difference overflows
+/// f64), instead of evaluating to the first point's opacity everywhere.
+#[test]
+fn transfer_function_with_extreme_points_interpolates() {
+    let tf = volslice::TransferFunction::from_json(
+        r#"{"points": [[-1e308, 0,0,0, 0], [1e308, 1,1,1, 1]]}"#,
+    )
+    .expect("finite, sorted points");
+    for (v, want) in [(0.0, 0.5), (5e307, 0.75), (-5e307, 0.25), (1e308, 1.0)] {
+        let (c, a) = tf.eval(v);
+        assert!((a - want).abs() < 1e-9, "opacity at {v}: {a}, want {want}");
+        assert!((c[0] - want).abs() < 1e-9, "red at {v}: {c:?}");
+    }
+    let lut = tf.lut(0.0, 255.0, 16, 1.0);
+    assert!(lut.iter().all(|e| e[3] > 0.0), "{lut:?}");
+    // Ordinary points keep their exact values.
+    let tf = volslice::TransferFunction::from_json(r#"{"points": [[0, 0,0,0, 0], [3, 0,0,0, 1]]}"#)
+        .expect("tf");
+    assert_eq!(tf.eval(1.0).1, 1.0 / 3.0);
+}
+
+/// Issue 19: a size whose readback buffer exceeds the device's `max_buffer_size` is refused
+/// when the target is made, before any rendering, with the size and the limit in the message.
+#[test]
+fn readback_larger_than_max_buffer_is_refused_up_front() {
+    use volslice::gpu::{Target, TargetFormat};
+    let test = "readback_larger_than_max_buffer_is_refused_up_front";
+    for (name, ctx) in common::contexts(test) {
+        let limits = ctx.limits();
+        let side = limits.max_texture_dimension_2d;
+        // Rows of 16 bytes per pixel, already a multiple of 256 for these sides.
+        let bytes = u64::from(side) * 16 * u64::from(side);
+        if bytes <= limits.max_buffer_size {
+            common::skip(
+                test,
+                &format!("{name}: a {side}x{side} readback fits one buffer"),
+            );
+            continue;
+        }
+        let started = std::time::Instant::now();
+        let err = Target::new(&ctx, side, side, TargetFormat::Rgba32Float)
+            .err()
+            .unwrap_or_else(|| panic!("{name}: {side}x{side} rgba32float accepted"));
+        let msg = err.to_string();
+        assert!(
+            matches!(err, volslice::Error::DeviceLimit { .. }),
+            "{name}: {err:?}"
+        );
+        assert!(msg.contains(&bytes.to_string()), "{name}: {msg}");
+        assert!(
+            msg.contains(&limits.max_buffer_size.to_string()),
+            "{name}: {msg}"
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(5),
+            "{name}: slow refusal"
+        );
+    }
+}

@@ -206,8 +206,19 @@ pub fn fragment_entry(base: &'static str, storage: wgpu::TextureFormat) -> Strin
     }
 }
 
+/// Bytes of the readback buffer of a `width x height` image of `bpp` bytes per pixel: rows
+/// padded to wgpu's copy alignment.
+pub(crate) fn readback_bytes(width: u32, height: u32, bpp: u32) -> u64 {
+    let align = u64::from(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
+    let unpadded = u64::from(width) * u64::from(bpp);
+    unpadded.div_ceil(align) * align * u64::from(height)
+}
+
 impl Target {
     /// A `width x height` target in `format`.
+    ///
+    /// Refuses a size whose readback buffer (rows padded to 256 bytes) exceeds the device's
+    /// `max_buffer_size`, before anything is rendered.
     pub fn new(ctx: &GpuContext, width: u32, height: u32, format: TargetFormat) -> Result<Target> {
         Target::with_storage(ctx, width, height, format, storage_format(ctx, format))
     }
@@ -225,6 +236,17 @@ impl Target {
                 "size",
                 format!("{width}x{height}: each side must be in 1..={max} on this device"),
             ));
+        }
+        // The image is read back through one buffer: refuse a size it cannot hold now, not
+        // after the render.
+        let readback = readback_bytes(width, height, format.bytes_per_pixel());
+        let max_buffer = ctx.limits().max_buffer_size;
+        if readback > max_buffer {
+            return Err(Error::DeviceLimit {
+                what: format!("reading back a {width}x{height} {} image", format.name()),
+                needed: format!("a buffer of {readback} bytes"),
+                allowed: format!("{max_buffer} bytes per buffer"),
+            });
         }
         let texture = ctx.scoped("creating the render target", || {
             Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
