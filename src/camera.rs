@@ -41,6 +41,11 @@ pub struct Camera {
     pub near: Option<f64>,
 }
 
+/// The narrowest perspective field of view accepted, in degrees. At 1e-3 degrees the fitted
+/// camera stands ~1e5 bounding radii away and the view-aligned slicer's f32 geometry renders an
+/// empty image; 0.01 keeps a factor of 10 from there. A narrower view is an orthographic one.
+pub const MIN_FOV_DEG: f64 = 0.01;
+
 impl Default for Camera {
     fn default() -> Self {
         Camera {
@@ -164,10 +169,14 @@ impl Camera {
         let up = right.cross(forward).normalize();
         let (perspective, half_height, fit_distance) = match self.projection {
             Projection::Perspective { fov_y_deg } => {
-                if !(fov_y_deg > 0.0 && fov_y_deg < 180.0) {
+                if !(MIN_FOV_DEG..180.0).contains(&fov_y_deg) {
                     return Err(Error::param(
                         "fov",
-                        format!("{fov_y_deg} degrees is outside (0, 180)"),
+                        format!(
+                            "{fov_y_deg} degrees is outside [{MIN_FOV_DEG}, 180): narrower fields \
+                             of view put the camera so far away that the GPU methods' f32 \
+                             geometry loses the volume (use an orthographic camera instead)"
+                        ),
                     ));
                 }
                 let half = (0.5 * fov_y_deg.to_radians()).tan();

@@ -335,3 +335,21 @@ fn readback_larger_than_max_buffer_is_refused_up_front() {
         );
     }
 }
+
+/// Issue 19: a perspective field of view too narrow for f32 geometry (1e-3 degrees rendered an
+/// empty image with view-aligned slicing) is refused with a message, not rendered empty.
+#[test]
+fn too_narrow_fov_is_refused() {
+    for fov in [1e-3, 1e-6, 0.009] {
+        let err = volslice::Camera::default()
+            .with_perspective(fov)
+            .frame(1.0, 64, 64)
+            .expect_err("too narrow");
+        let msg = err.to_string();
+        assert!(msg.contains("fov") && msg.contains("0.01"), "{fov}: {msg}");
+    }
+    assert!(volslice::Camera::default()
+        .with_perspective(volslice::camera::MIN_FOV_DEG)
+        .frame(1.0, 64, 64)
+        .is_ok());
+}
