@@ -1,0 +1,355 @@
+//! Regression tests for issue 19: readers that must not hang on special files, messages that
+//! stay readable, and output that is never half-written.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use volslice::io::{read_nrrd, read_volume};
+use volslice::{Error, Result, Volume};
+
+/// Runs `f` on a thread and fails the test if it has not returned within 10 s (the bug these
+/// tests guard against is a hang, which would otherwise hang the test run).
+fn within_10s<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    match rx.recv_timeout(Duration::from_secs(10)) {
+        Ok(v) => v,
+        Err(_) => panic!("{what}: still running after 10 s (hang)"),
+    }
+}
+
+fn format_error(r: Result<Volume>) -> String {
+    match r {
+        Ok(v) => panic!("expected an error, got a {:?} volume", v.dims()),
+        Err(e @ Error::VolumeFormat { .. }) => e.to_string(),
+        Err(e) => panic!("expected Error::VolumeFormat, got {e:?}"),
+    }
+}
+
+/// A FIFO at `path`, or `None` (after a visible skip) where `mkfifo` is missing.
+fn mkfifo(test: &str, path: &Path) -> Option<PathBuf> {
+    match std::process::Command::new("mkfifo").arg(path).status() {
+        Ok(s) if s.success() => Some(path.to_path_buf()),
+        Ok(s) => {
+            common::skip(test, &format!("mkfifo failed ({s})"));
+            None
+        }
+        Err(e) => {
+            common::skip(test, &format!("no mkfifo: {e}"));
+            None
+        }
+    }
+}
+
+#[test]
+fn volume_path_that_is_a_fifo_is_refused_not_opened() {
+    let test = "volume_path_that_is_a_fifo_is_refused_not_opened";
+    let dir = tempfile::tempdir().expect("temp dir");
+    for name in ["vol.nii", "vol.nii.gz", "vol.nrrd"] {
+        let Some(fifo) = mkfifo(test, &dir.path().join(name)) else {
+            return;
+        };
+        let p = fifo.clone();
+        let msg = format_error(within_10s(name, move || read_volume(&p)));
+        assert!(msg.contains(name), "{msg}");
+        assert!(msg.contains("not a regular file"), "{msg}");
+        assert!(msg.contains("FIFO"), "{msg}");
+    }
+    let Some(fifo) = mkfifo(test, &dir.path().join("brick.raw")) else {
+        return;
+    };
+    let r = within_10s("raw", move || {
+        volslice::io::read_raw(
+            &fifo,
+            [2, 2, 2],
+            volslice::ScalarType::U8,
+            [1.0; 3],
+            volslice::io::Endian::Little,
+        )
+    });
+    assert!(format_error(r).contains("not a regular file"));
+}
+
+#[test]
+fn detached_data_file_that_is_a_fifo_is_refused() {
+    let test = "detached_data_file_that_is_a_fifo_is_refused";
+    let dir = tempfile::tempdir().expect("temp dir");
+    let Some(_) = mkfifo(test, &dir.path().join("data.raw")) else {
+        return;
+    };
+    let h = dir.path().join("h.nhdr");
+    std::fs::write(
+        &h,
+        "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: data.raw\n",
+    )
+    .expect("write header");
+    let msg = format_error(within_10s("fifo data file", move || read_nrrd(&h)));
+    assert!(
+        msg.contains("data.raw") && msg.contains("not a regular file"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn detached_data_file_dev_zero_with_line_skip_is_refused() {
+    if !Path::new("/dev/zero").exists() {
+        common::skip(
+            "detached_data_file_dev_zero_with_line_skip_is_refused",
+            "no /dev/zero",
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (name, enc) in [("raw.nhdr", "raw"), ("gz.nhdr", "gzip")] {
+        let h = dir.path().join(name);
+        std::fs::write(
+            &h,
+            format!(
+                "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: {enc}\n\
+                 line skip: 3\ndata file: /dev/zero\n"
+            ),
+        )
+        .expect("write header");
+        let msg = format_error(within_10s(name, move || read_nrrd(&h)));
+        assert!(
+            msg.contains("/dev/zero") && msg.contains("not a regular file"),
+            "{msg}"
+        );
+    }
+}
+
+/// `line skip` is bounded by the file's size: a data file with fewer lines than the skip is
+/// refused, however the lines are spread.
+#[test]
+fn line_skip_past_the_end_of_a_regular_file() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    std::fs::write(dir.path().join("d.raw"), [7u8; 8]).expect("write data");
+    let h = dir.path().join("h.nhdr");
+    std::fs::write(
+        &h,
+        "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\nline skip: 1000000\n\
+         data file: d.raw\n",
+    )
+    .expect("write header");
+    let msg = format_error(within_10s("line skip", move || read_nrrd(&h)));
+    assert!(msg.contains("line skip"), "{msg}");
+}
+
+/// Issue 19: a reader quoting file content escapes NUL, CR, escape and undecodable bytes.
+#[test]
+fn messages_escape_control_and_binary_bytes() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let cases: [(&str, &[u8]); 3] = [
+        (
+            "nul.nrrd",
+            b"NRRD0004\ntype: ushort\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\
+              endian: li\0t\rtle\x1b[2J\n\n",
+        ),
+        ("bad-line.nrrd", b"NRRD0004\nno colon\r here\0\n\n"),
+        ("binary.nrrd", b"NRRD0004\ntype: \xff\xfe\x01\n\n"),
+    ];
+    for (name, bytes) in cases {
+        let p = dir.path().join(name);
+        std::fs::write(&p, bytes).expect("write");
+        let msg = format_error(read_nrrd(&p));
+        assert!(msg.contains(name), "{msg:?}");
+        assert!(
+            !msg.chars().any(|c| c.is_control() || c == '\u{fffd}'),
+            "{name}: raw control or binary bytes in {msg:?}"
+        );
+    }
+    let p = dir.path().join("nul.nrrd");
+    let msg = format_error(read_nrrd(&p));
+    assert!(msg.contains(r"li\u{0}t\rtle\u{1b}[2j"), "{msg}");
+}
+
+/// Issue 19: an I/O cause is printed once, also by printers that walk the source chain
+/// (anyhow's `{:#}`, which the CLI uses).
+#[test]
+fn io_causes_do_not_repeat() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let e = volslice::io::read_raw(
+        dir.path().join("absent.raw"),
+        [1, 1, 1],
+        volslice::ScalarType::U8,
+        [1.0; 3],
+        volslice::io::Endian::Little,
+    )
+    .expect_err("absent");
+    assert!(matches!(e, Error::Io { .. }), "{e:?}");
+    let chained = format!("{:#}", anyhow::Error::new(e));
+    assert_eq!(chained.matches("os error 2").count(), 1, "{chained}");
+
+    let e = volslice::output::write_image(
+        &volslice::Image::new(1, 1),
+        dir.path().join("no/such/dir/x.png"),
+        [0.0; 3],
+    )
+    .expect_err("no folder");
+    let chained = format!("{:#}", anyhow::Error::new(e));
+    assert_eq!(chained.matches("os error").count(), 1, "{chained}");
+}
+
+fn volslice_cli() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
+}
+
+/// Issue 19: an unwritable `--out` is reported before the render, not after.
+#[test]
+fn unwritable_out_is_refused_before_rendering() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let as_dir = dir.path().join("frame.png");
+    std::fs::create_dir(&as_dir).expect("dir");
+    let mut outs = vec![(as_dir.clone(), "directory")];
+    if Path::new("/sys/kernel").is_dir() {
+        outs.push((PathBuf::from("/sys/kernel/volslice-test.png"), "/sys"));
+    }
+    for (out, why) in outs {
+        let run = volslice_cli()
+            .args(["render", "--method", "reference", "--phantom", "sphere"])
+            .args(["--phantom-size", "16", "--size", "16x16", "--out"])
+            .arg(&out)
+            .output()
+            .expect("run volslice");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{why}: succeeded");
+        assert!(err.contains("--out"), "{why}: {err}");
+        assert!(!err.contains("scene:"), "{why}: rendered first: {err}");
+        assert!(!err.contains("panicked"), "{why}: {err}");
+    }
+    let run = volslice_cli()
+        .args(["compare", "--size", "16x16", "--out"])
+        .arg(&as_dir)
+        .arg("--table")
+        .arg(dir.path().join("t.csv"))
+        .output()
+        .expect("run volslice");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "compare succeeded");
+    assert!(
+        err.contains("frame.png") && err.contains("directory"),
+        "{err}"
+    );
+    assert!(!err.contains("scene:"), "compare rendered first: {err}");
+}
+
+/// Issue 19: a write that fails part-way (here EFBIG under `ulimit -f`) leaves the existing
+/// image as it was and no temporary file.
+#[test]
+fn failed_write_keeps_the_existing_image() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("frame.exr");
+    std::fs::write(&out, b"the old image").expect("old file");
+    let run = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 1 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_volslice"))
+        .args(["render", "--method", "reference", "--phantom", "sphere"])
+        .args(["--phantom-size", "16", "--size", "256x256", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run sh");
+    let err = String::from_utf8_lossy(&run.stderr);
+    if err.contains("ulimit") {
+        common::skip(
+            "failed_write_keeps_the_existing_image",
+            &format!("sh: {err}"),
+        );
+        return;
+    }
+    assert!(
+        !run.status.success(),
+        "wrote past the file-size limit: {err}"
+    );
+    assert!(err.contains("frame.exr"), "{err}");
+    assert!(!err.contains("decoding"), "{err}");
+    assert_eq!(std::fs::read(&out).expect("old file"), b"the old image");
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("list")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "temporary file left: {names:?}");
+}
+
+/// Issue 19: points at -1e308 and 1e308 interpolate as they say (their difference overflows
+/// f64), instead of evaluating to the first point's opacity everywhere.
+#[test]
+fn transfer_function_with_extreme_points_interpolates() {
+    let tf = volslice::TransferFunction::from_json(
+        r#"{"points": [[-1e308, 0,0,0, 0], [1e308, 1,1,1, 1]]}"#,
+    )
+    .expect("finite, sorted points");
+    for (v, want) in [(0.0, 0.5), (5e307, 0.75), (-5e307, 0.25), (1e308, 1.0)] {
+        let (c, a) = tf.eval(v);
+        assert!((a - want).abs() < 1e-9, "opacity at {v}: {a}, want {want}");
+        assert!((c[0] - want).abs() < 1e-9, "red at {v}: {c:?}");
+    }
+    let lut = tf.lut(0.0, 255.0, 16, 1.0);
+    assert!(lut.iter().all(|e| e[3] > 0.0), "{lut:?}");
+    // Ordinary points keep their exact values.
+    let tf = volslice::TransferFunction::from_json(r#"{"points": [[0, 0,0,0, 0], [3, 0,0,0, 1]]}"#)
+        .expect("tf");
+    assert_eq!(tf.eval(1.0).1, 1.0 / 3.0);
+}
+
+/// Issue 19: a size whose readback buffer exceeds the device's `max_buffer_size` is refused
+/// when the target is made, before any rendering, with the size and the limit in the message.
+#[test]
+fn readback_larger_than_max_buffer_is_refused_up_front() {
+    use volslice::gpu::{Target, TargetFormat};
+    let test = "readback_larger_than_max_buffer_is_refused_up_front";
+    for (name, ctx) in common::contexts(test) {
+        let limits = ctx.limits();
+        let side = limits.max_texture_dimension_2d;
+        // Rows of 16 bytes per pixel, already a multiple of 256 for these sides.
+        let bytes = u64::from(side) * 16 * u64::from(side);
+        if bytes <= limits.max_buffer_size {
+            common::skip(
+                test,
+                &format!("{name}: a {side}x{side} readback fits one buffer"),
+            );
+            continue;
+        }
+        let started = std::time::Instant::now();
+        let err = Target::new(&ctx, side, side, TargetFormat::Rgba32Float)
+            .err()
+            .unwrap_or_else(|| panic!("{name}: {side}x{side} rgba32float accepted"));
+        let msg = err.to_string();
+        assert!(
+            matches!(err, volslice::Error::DeviceLimit { .. }),
+            "{name}: {err:?}"
+        );
+        assert!(msg.contains(&bytes.to_string()), "{name}: {msg}");
+        assert!(
+            msg.contains(&limits.max_buffer_size.to_string()),
+            "{name}: {msg}"
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(5),
+            "{name}: slow refusal"
+        );
+    }
+}
+
+/// Issue 19: a perspective field of view too narrow for f32 geometry (1e-3 degrees rendered an
+/// empty image with view-aligned slicing) is refused with a message, not rendered empty.
+#[test]
+fn too_narrow_fov_is_refused() {
+    for fov in [1e-3, 1e-6, 0.009] {
+        let err = volslice::Camera::default()
+            .with_perspective(fov)
+            .frame(1.0, 64, 64)
+            .expect_err("too narrow");
+        let msg = err.to_string();
+        assert!(msg.contains("fov") && msg.contains("0.01"), "{fov}: {msg}");
+    }
+    assert!(volslice::Camera::default()
+        .with_perspective(volslice::camera::MIN_FOV_DEG)
+        .frame(1.0, 64, 64)
+        .is_ok());
+}
