@@ -18,12 +18,15 @@
 
 pub mod axis_aligned;
 pub mod camera;
+#[cfg(feature = "measure")]
 pub mod compare;
+#[cfg(feature = "measure")]
 pub mod draw;
 pub mod error;
 pub mod gpu;
 pub mod image;
 pub mod io;
+#[cfg(feature = "measure")]
 pub mod ladder;
 pub mod methods;
 pub mod metrics;
@@ -36,8 +39,10 @@ pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod shaders;
+#[cfg(feature = "measure")]
 pub mod sweep;
 pub mod transfer;
+#[cfg(feature = "measure")]
 pub mod turntable;
 pub mod view_aligned;
 #[cfg(feature = "viewer")]

@@ -531,6 +531,7 @@ pub(crate) fn color_pass<'e>(
 /// Clears `view` and draws `instances` full-screen triangles (three vertices each, generated in
 /// the vertex shader) with bind group 1 (group 0, the common prelude's, unused and left out of
 /// the pipeline layout): the fill-rate baseline's and the ladder's draw.
+#[cfg(feature = "measure")]
 pub(crate) fn draw_fullscreen(
     encoder: &mut wgpu::CommandEncoder,
     label: &str,
