@@ -235,23 +235,25 @@ pub fn selection_direction(cam: &CameraFrame) -> DVec3 {
     cam.view_dir()
 }
 
-/// Mirrors `struct Build` in `shaders/axis_stack_build.wgsl`; keep the two in sync.
+/// Mirrors `struct Build` in `shaders/axis_stack_build.wgsl` (layout checked by
+/// `tests/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
-struct BuildUniforms {
-    axes: [u32; 4],
+pub(crate) struct BuildUniforms {
+    pub(crate) axes: [u32; 4],
 }
 
-/// Mirrors `struct Slicing` in `shaders/axis_aligned.wgsl`; keep the two in sync.
+/// Mirrors `struct Slicing` in `shaders/axis_aligned.wgsl` (layout checked by
+/// `tests/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
-struct SlicingUniforms {
-    axes: [u32; 4],
-    params: [f32; 4],
-    ray0: [f32; 4],
-    ray_dx: [f32; 4],
-    ray_dy: [f32; 4],
-    passes: [f32; 4],
+pub(crate) struct SlicingUniforms {
+    pub(crate) axes: [u32; 4],
+    pub(crate) params: [f32; 4],
+    pub(crate) ray0: [f32; 4],
+    pub(crate) ray_dx: [f32; 4],
+    pub(crate) ray_dy: [f32; 4],
+    pub(crate) passes: [f32; 4],
 }
 
 /// One slice as the vertex shader reads it: axis coordinate, layer coordinate, segment length.

@@ -119,7 +119,7 @@ impl RaycastOptions {
     }
 }
 
-/// Mirrors `struct Raycast` in `shaders/raycast.wgsl`; keep the two in sync.
+/// Mirrors `struct Raycast` in `shaders/raycast.wgsl` (layout checked by `tests/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct RaycastUniforms {

@@ -677,11 +677,11 @@ pub fn ray_steps(scene: &Scene, cam: &CameraFrame, h: f64) -> f64 {
         .sum()
 }
 
-/// Mirrors `struct Fill` in `shaders/fill.wgsl`; keep the two in sync.
+/// Mirrors `struct Fill` in `shaders/fill.wgsl` (layout checked by `tests/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
-struct FillUniforms {
-    color: [f32; 4],
+pub(crate) struct FillUniforms {
+    pub(crate) color: [f32; 4],
 }
 
 /// The fill-rate baseline: `N` full-screen triangles of one constant premultiplied colour

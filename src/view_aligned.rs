@@ -105,7 +105,8 @@ impl Default for ViewAlignedOptions {
     }
 }
 
-/// Mirrors `struct ViewAligned` in `shaders/view_aligned.wgsl`; keep the two in sync.
+/// Mirrors `struct ViewAligned` in `shaders/view_aligned.wgsl` (layout checked by
+/// `tests/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ViewAlignedUniforms {

@@ -83,6 +83,43 @@ fn every_shader_validates() {
     }
 }
 
+/// Every uniform struct the Rust side writes has the layout of its WGSL twin: the same
+/// members in the same order at the same offsets, and the same size (naga's layouter, the
+/// rules wgpu validates buffers against). A field added on one side only fails here.
+#[test]
+fn mirrored_uniform_structs_match_their_wgsl_layout() {
+    let structs = volslice::shaders::mirrored_structs();
+    assert!(structs.len() >= 5, "{structs:?}");
+    for m in structs {
+        let src = volslice::shaders::assemble(m.shader).unwrap();
+        let module = naga::front::wgsl::parse_str(&src).unwrap();
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).unwrap();
+        let (handle, ty) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(m.wgsl))
+            .unwrap_or_else(|| panic!("struct {} in {}", m.wgsl, m.shader));
+        let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+            panic!("{} is not a struct", m.wgsl);
+        };
+        let wgsl: Vec<(&str, usize)> = members
+            .iter()
+            .map(|mem| (mem.name.as_deref().unwrap_or("?"), mem.offset as usize))
+            .collect();
+        assert_eq!(
+            wgsl, m.fields,
+            "{} in {}: members (name, offset)",
+            m.wgsl, m.shader
+        );
+        assert_eq!(
+            layouter[handle].size as usize, m.size,
+            "{} in {}: size",
+            m.wgsl, m.shader
+        );
+    }
+}
+
 #[test]
 fn scene_uniforms_match_wgsl_layout() {
     let src = volslice::shaders::assemble("fill.wgsl").unwrap();

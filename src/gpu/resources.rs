@@ -12,7 +12,7 @@ use crate::volume::Volume;
 /// Number of transfer-function LUT entries.
 pub const LUT_SIZE: u32 = 4096;
 
-/// Mirrors `struct Scene` in `shaders/common.wgsl`; keep the two in sync.
+/// Mirrors `struct Scene` in `shaders/common.wgsl` (layout checked by `tests/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct SceneUniforms {
