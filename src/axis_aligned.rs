@@ -1179,7 +1179,13 @@ impl AxisAlignedRenderer {
         });
         let align = u64::from(self.ctx.limits().min_uniform_buffer_offset_alignment);
         let stride = (std::mem::size_of::<BuildUniforms>() as u64).div_ceil(align) * align;
-        let mut uniforms = vec![0u8; (stride * u64::from(layers)) as usize];
+        let mut uniforms = Vec::new();
+        crate::gpu::resources::try_reserve(
+            &mut uniforms,
+            stride * u64::from(layers),
+            "the axis-aligned stack build's uniforms",
+        )?;
+        uniforms.resize((stride * u64::from(layers)) as usize, 0u8);
         for k in 0..layers {
             let b = BuildUniforms {
                 axes: [a as u32, u as u32, v as u32, k],

@@ -59,6 +59,18 @@ pub enum Error {
         /// What needed it.
         needed_for: String,
     },
+    /// A buffer of the CPU side could not be allocated (the volume's upload or a derived copy of
+    /// it): reported instead of aborting the process.
+    #[error(
+        "out of memory: {what} needs {bytes} bytes ({mib:.1} MiB), which could not be allocated",
+        mib = *.bytes as f64 / 1048576.0
+    )]
+    OutOfMemory {
+        /// What the memory was for.
+        what: String,
+        /// How many bytes it needed.
+        bytes: u64,
+    },
     /// wgpu reported a validation or out-of-memory error inside an error scope.
     #[error("GPU error during {during}: {message}")]
     Gpu {

@@ -150,7 +150,7 @@ impl BrickGrid {
             return Err(Error::param("brick-size", "0 voxels"));
         }
         let vd = volume.dims();
-        let values = decode(format, volume);
+        let values = decode(format, volume)?;
         let dims = vd.map(|d| d.div_ceil(brick));
         let (nx, ny) = (vd[0] as usize, vd[1] as usize);
         // Ranges per brick along x first (rows), then fold y and z: separable min/max keeps
@@ -161,8 +161,12 @@ impl BrickGrid {
             lo as usize..=hi as usize
         };
         let count = dims.iter().map(|&d| d as usize).product();
-        let mut min = vec![f32::INFINITY; count];
-        let mut max = vec![f32::NEG_INFINITY; count];
+        let mut min = Vec::new();
+        let mut max = Vec::new();
+        for (v, fill) in [(&mut min, f32::INFINITY), (&mut max, f32::NEG_INFINITY)] {
+            crate::gpu::resources::try_reserve(v, count as u64 * 4, "the ray caster's brick grid")?;
+            v.resize(count, fill);
+        }
         let [bx, by, _] = dims.map(|d| d as usize);
         let mut row_min = vec![0f32; bx];
         let mut row_max = vec![0f32; bx];
@@ -255,20 +259,40 @@ impl BrickGrid {
     }
 }
 
-/// The normalised values exactly as `format` stores them.
-fn decode(format: VolumeFormat, volume: &Volume) -> Vec<f32> {
-    let bytes = format.encode(volume);
-    match format {
-        VolumeFormat::R32Float => bytes
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect(),
-        VolumeFormat::R16Float => bytes
-            .chunks_exact(2)
-            .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
-            .collect(),
-        VolumeFormat::R8Unorm => bytes.iter().map(|&b| f32::from(b) / 255.0).collect(),
+/// The normalised values exactly as `format` stores them, allocated fallibly
+/// ([`Error::OutOfMemory`] naming the bytes) and decoded a slab of z-slices at a time, so no
+/// full-size encoded copy exists beside them.
+fn decode(format: VolumeFormat, volume: &Volume) -> Result<Vec<f32>> {
+    let [nx, ny, nz] = volume.dims();
+    let slice = u64::from(nx) * u64::from(ny);
+    let mut values: Vec<f32> = Vec::new();
+    crate::gpu::resources::try_reserve(
+        &mut values,
+        slice * u64::from(nz) * 4,
+        "the ray caster's brick grid (the volume as f32)",
+    )?;
+    let slab = (crate::gpu::resources::UPLOAD_SLAB_BYTES / (slice * format.bytes())).max(1) as u32;
+    let mut bytes = Vec::new();
+    let mut z = 0;
+    while z < nz {
+        let z1 = z.saturating_add(slab).min(nz);
+        format.encode_slices(volume, z..z1, &mut bytes)?;
+        match format {
+            VolumeFormat::R32Float => values.extend(
+                bytes
+                    .chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+            ),
+            VolumeFormat::R16Float => values.extend(
+                bytes
+                    .chunks_exact(2)
+                    .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()),
+            ),
+            VolumeFormat::R8Unorm => values.extend(bytes.iter().map(|&b| f32::from(b) / 255.0)),
+        }
+        z = z1;
     }
+    Ok(values)
 }
 
 struct VolumeState {

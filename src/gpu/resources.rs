@@ -3,7 +3,7 @@
 //! it mirrors changes.
 
 use crate::camera::CameraFrame;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::scene::Scene;
 use crate::transfer::TransferFunction;
@@ -130,24 +130,64 @@ impl VolumeFormat {
         }
     }
 
-    /// The normalised samples encoded for this format.
-    pub fn encode(self, volume: &Volume) -> Vec<u8> {
-        match (self, volume.data()) {
+    /// Encodes z-slices `z` of `volume` (normalised samples, x fastest, then y, then z) into
+    /// `out`, replacing its contents. `out` is grown fallibly, so a caller that reuses it for
+    /// slab after slab allocates once; an allocation that fails is an [`Error::OutOfMemory`]
+    /// naming the bytes.
+    pub fn encode_slices(
+        self,
+        volume: &Volume,
+        z: std::ops::Range<u32>,
+        out: &mut Vec<u8>,
+    ) -> Result<()> {
+        let [nx, ny, nz] = volume.dims();
+        let (z0, z1) = (z.start.min(nz), z.end.min(nz).max(z.start.min(nz)));
+        let slice = u64::from(nx) * u64::from(ny);
+        let first = slice * u64::from(z0);
+        let voxels = slice * u64::from(z1 - z0);
+        out.clear();
+        try_reserve(out, voxels * self.bytes(), "the volume's upload buffer")?;
+        let (lo, hi) = volume.value_range();
+        let scale = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
+        let data = volume.data();
+        // The same arithmetic as `Volume::normalized_f32`, one sample at a time.
+        let norm = |i: u64| ((data.get(i as usize) - lo) * scale) as f32;
+        let range = first..first + voxels;
+        match self {
             // u8 data with range [lo, hi] is not exactly (v - lo) / (hi - lo) in unorm8 unless
             // lo = 0 and hi = 255; encode the normalised value, rounding to the nearest code.
-            (VolumeFormat::R8Unorm, _) => volume
-                .normalized_f32()
-                .iter()
-                .map(|&x| (x * 255.0).round() as u8)
-                .collect(),
-            (VolumeFormat::R16Float, _) => volume
-                .normalized_f32()
-                .iter()
-                .flat_map(|&x| half::f16::from_f32(x).to_le_bytes())
-                .collect(),
-            (VolumeFormat::R32Float, _) => bytemuck::cast_slice(&volume.normalized_f32()).to_vec(),
+            VolumeFormat::R8Unorm => out.extend(range.map(|i| (norm(i) * 255.0).round() as u8)),
+            VolumeFormat::R16Float => {
+                out.extend(range.flat_map(|i| half::f16::from_f32(norm(i)).to_le_bytes()))
+            }
+            VolumeFormat::R32Float => out.extend(range.flat_map(|i| norm(i).to_le_bytes())),
         }
+        Ok(())
     }
+
+    /// The normalised samples of the whole volume encoded for this format: a full-size copy,
+    /// allocated fallibly ([`Error::OutOfMemory`] with the byte count when it cannot be).
+    /// [`GpuVolume::new`] does not use it; it uploads in slabs.
+    pub fn encode(self, volume: &Volume) -> Result<Vec<u8>> {
+        let mut out = Vec::new();
+        self.encode_slices(volume, 0..volume.dims()[2], &mut out)?;
+        Ok(out)
+    }
+}
+
+/// The most encoded bytes one `write_texture` call of [`GpuVolume::new`] uploads (one z-slice
+/// at least).
+pub(crate) const UPLOAD_SLAB_BYTES: u64 = 64 << 20;
+
+/// Reserves room for `bytes` more bytes in `v` without aborting: a failure (or a size that
+/// does not fit the address space) is an [`Error::OutOfMemory`] naming `what` and the bytes.
+pub(crate) fn try_reserve<T>(v: &mut Vec<T>, bytes: u64, what: &str) -> Result<()> {
+    let oom = || Error::OutOfMemory {
+        what: what.to_string(),
+        bytes,
+    };
+    let n = usize::try_from(bytes / std::mem::size_of::<T>().max(1) as u64).map_err(|_| oom())?;
+    v.try_reserve_exact(n).map_err(|_| oom())
 }
 
 /// The volume as a 3D texture of normalised values (`(v - lo) / (hi - lo)`), trilinear,
@@ -162,39 +202,89 @@ pub struct GpuVolume {
 }
 
 impl GpuVolume {
-    /// Uploads a volume. Fails with a clear error when it exceeds the device's 3D limit.
+    /// Uploads a volume. Fails with a clear error when it exceeds the device's 3D limit (checked
+    /// before anything is allocated) or when memory runs out.
+    ///
+    /// The volume is encoded and written 64 MiB at a time (whole z-slices) through
+    /// one reused buffer, so no full-size copy of it exists on the CPU.
     pub fn new(ctx: &GpuContext, volume: &Volume, format: VolumeFormat) -> Result<GpuVolume> {
+        GpuVolume::upload(ctx, volume, format, UPLOAD_SLAB_BYTES)
+    }
+
+    /// [`GpuVolume::new`] with slabs of at most `slab_bytes` encoded bytes (one slice at least).
+    pub(crate) fn upload(
+        ctx: &GpuContext,
+        volume: &Volume,
+        format: VolumeFormat,
+        slab_bytes: u64,
+    ) -> Result<GpuVolume> {
         let dims = volume.dims();
         ctx.check_3d("the volume's 3D texture", dims)?;
-        let size = wgpu::Extent3d {
-            width: dims[0],
-            height: dims[1],
-            depth_or_array_layers: dims[2],
-        };
-        let bytes = format.encode(volume);
+        let row_bytes = u64::from(dims[0]) * format.bytes();
+        let slice_bytes = row_bytes * u64::from(dims[1]);
+        let slab_slices = (slab_bytes / slice_bytes).clamp(1, u64::from(dims[2])) as u32;
+        let mut bytes = Vec::new();
+        try_reserve(
+            &mut bytes,
+            slice_bytes * u64::from(slab_slices),
+            "the volume's upload buffer",
+        )?;
+        // Tests read the texture back.
+        let usage = wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_DST
+            | if cfg!(test) {
+                wgpu::TextureUsages::COPY_SRC
+            } else {
+                wgpu::TextureUsages::empty()
+            };
         let texture = ctx.scoped("uploading the volume", || {
-            let t = ctx.device().create_texture(&wgpu::TextureDescriptor {
+            Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
                 label: Some("volslice volume"),
-                size,
+                size: wgpu::Extent3d {
+                    width: dims[0],
+                    height: dims[1],
+                    depth_or_array_layers: dims[2],
+                },
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D3,
                 format: format.wgpu(),
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                usage,
                 view_formats: &[],
-            });
-            ctx.queue().write_texture(
-                t.as_image_copy(),
-                &bytes,
-                wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(dims[0] * format.bytes() as u32),
-                    rows_per_image: Some(dims[1]),
-                },
-                size,
-            );
-            Ok(t)
+            }))
         })?;
+        let mut z = 0;
+        while z < dims[2] {
+            let z1 = (z + slab_slices).min(dims[2]);
+            format.encode_slices(volume, z..z1, &mut bytes)?;
+            ctx.scoped("uploading the volume", || {
+                ctx.queue().write_texture(
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &texture,
+                        mip_level: 0,
+                        origin: wgpu::Origin3d { x: 0, y: 0, z },
+                        aspect: wgpu::TextureAspect::All,
+                    },
+                    &bytes,
+                    wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(row_bytes as u32),
+                        rows_per_image: Some(dims[1]),
+                    },
+                    wgpu::Extent3d {
+                        width: dims[0],
+                        height: dims[1],
+                        depth_or_array_layers: z1 - z,
+                    },
+                );
+                Ok(())
+            })?;
+            // Submit and wait so wgpu's staging copy of this slab is freed before the next one:
+            // otherwise every slab's copy is held until the first frame's submission.
+            ctx.queue().submit([]);
+            ctx.wait()?;
+            z = z1;
+        }
         let view = texture.create_view(&Default::default());
         let sampler = linear_clamp_sampler(ctx);
         Ok(GpuVolume {
@@ -596,5 +686,119 @@ impl BufferlessPipeline<'_> {
             multiview_mask: None,
             cache: None,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gpu::ContextOptions;
+    use crate::volume::ScalarData;
+
+    /// Issue 19, item 1: a size that cannot be allocated is an error naming the bytes, not an
+    /// abort (neither call allocates: one is refused by the allocator, one by `usize`).
+    #[test]
+    fn absurd_allocation_is_an_error_naming_the_bytes() {
+        for bytes in [1u64 << 62, u64::MAX] {
+            let mut v: Vec<f32> = Vec::new();
+            let err = try_reserve(&mut v, bytes, "the volume's upload buffer").unwrap_err();
+            let msg = err.to_string();
+            assert!(matches!(err, Error::OutOfMemory { .. }), "{err:?}");
+            assert!(msg.contains(&bytes.to_string()), "{msg}");
+            assert!(msg.contains("upload buffer"), "{msg}");
+            assert_eq!(v.capacity(), 0);
+        }
+    }
+
+    fn test_volume() -> Volume {
+        let dims = [64, 3, 7];
+        let n = 64 * 3 * 7;
+        let data = (0..n).map(|i| ((i * 7919) % 65521) as u16).collect();
+        Volume::new(dims, [1.0, 0.5, 2.0], ScalarData::U16(data)).unwrap()
+    }
+
+    /// The texture's bytes, x fastest, unpadded.
+    fn read_back(ctx: &GpuContext, v: &GpuVolume) -> Vec<u8> {
+        let [nx, ny, nz] = v.dims();
+        let row = nx * v.format().bytes() as u32;
+        let padded = row.div_ceil(256) * 256;
+        let buffer = ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some("test readback"),
+            size: u64::from(padded * ny * nz),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut enc = ctx.device().create_command_encoder(&Default::default());
+        enc.copy_texture_to_buffer(
+            v.texture().as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded),
+                    rows_per_image: Some(ny),
+                },
+            },
+            wgpu::Extent3d {
+                width: nx,
+                height: ny,
+                depth_or_array_layers: nz,
+            },
+        );
+        ctx.queue().submit([enc.finish()]);
+        let out = {
+            let mapped = ctx.map_read(buffer.slice(..)).unwrap();
+            mapped
+                .chunks_exact(padded as usize)
+                .flat_map(|r| r[..row as usize].to_vec())
+                .collect()
+        };
+        buffer.unmap();
+        out
+    }
+
+    /// Issue 19, item 1: a volume uploaded in several slabs of z-slices (one slice each, three
+    /// with a short last one) holds exactly the bytes of a one-slab upload and of the full
+    /// encoding, on every backend present.
+    #[test]
+    fn slab_upload_matches_one_slab_bit_for_bit() {
+        let volume = test_volume();
+        for (name, backends) in [
+            ("vulkan", wgpu::Backends::VULKAN),
+            ("gl", wgpu::Backends::GL),
+        ] {
+            let opts = ContextOptions {
+                backends: Some(backends),
+                adapter_name: None,
+                validation: Some(true),
+            };
+            let ctx = match GpuContext::new(&opts) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("SKIPPED: slab_upload_matches_one_slab_bit_for_bit: {name}: {e}");
+                    continue;
+                }
+            };
+            for format in [
+                VolumeFormat::R32Float,
+                VolumeFormat::R16Float,
+                VolumeFormat::R8Unorm,
+            ] {
+                let full = format.encode(&volume).unwrap();
+                let slice = 64 * 3 * format.bytes();
+                let one = read_back(
+                    &ctx,
+                    &GpuVolume::upload(&ctx, &volume, format, u64::MAX).unwrap(),
+                );
+                assert_eq!(one, full, "{name} {format:?}: one slab");
+                for slab in [1, 3 * slice] {
+                    let v = GpuVolume::upload(&ctx, &volume, format, slab).unwrap();
+                    assert!(
+                        read_back(&ctx, &v) == one,
+                        "{name} {format:?}: slabs of {slab} bytes"
+                    );
+                }
+            }
+        }
     }
 }
