@@ -115,14 +115,7 @@ impl Volume {
                 data.len()
             )));
         }
-        for (axis, s) in spacing.iter().enumerate() {
-            if !(s.is_finite() && *s > 0.0) {
-                return Err(Error::InvalidVolume(format!(
-                    "spacing along {} is {s}; it must be finite and positive",
-                    ["x", "y", "z"][axis]
-                )));
-            }
-        }
+        check_geometry(dims, spacing)?;
         let range = value_range(&data)?;
         Ok(Volume {
             dims,
@@ -238,6 +231,72 @@ impl Volume {
             .map(|i| ((self.data.get(i) - lo) * scale) as f32)
             .collect()
     }
+}
+
+/// The smallest voxel spacing and box extent volslice accepts, in world units.
+pub const MIN_WORLD_LENGTH: f64 = 1e-12;
+
+/// The largest voxel spacing and box extent volslice accepts, in world units.
+pub const MAX_WORLD_LENGTH: f64 = 1e12;
+
+/// The largest ratio of the box's longest extent to its shortest.
+pub const MAX_EXTENT_RATIO: f64 = 1e5;
+
+/// Refuses spacings and box extents the GPU's f32 geometry cannot carry.
+///
+/// The image does not depend on the unit, but the GPU methods compute in f32: lengths beyond
+/// about 1e19 overflow when squared and below about 1e-19 underflow, and perspective distances
+/// and slice offsets multiply them further (spacings of 1e-45, 1e-160, 1e30 and 1e150 rendered
+/// empty images where the f64 reference did not). [`MIN_WORLD_LENGTH`] and
+/// [`MAX_WORLD_LENGTH`] leave many orders of magnitude of margin either side (clinical data in
+/// metres, 1e-3, and microscopy in metres, 1e-7, are well inside). Within one box, an f32
+/// position resolves 6e-8 of the longest extent, so [`MAX_EXTENT_RATIO`] keeps the shortest
+/// extent at least about 160 f32 steps wide (a 1e-6 x 1 x 1 spacing rendered empty slicer
+/// images); a 2D image of 16384 x 16384 pixels stored as one slice is still accepted.
+fn check_geometry(dims: [u32; 3], spacing: [f64; 3]) -> Result<()> {
+    const AXES: [&str; 3] = ["x", "y", "z"];
+    let range = format!("[{MIN_WORLD_LENGTH:e}, {MAX_WORLD_LENGTH:e}] world units");
+    for (axis, s) in spacing.iter().enumerate() {
+        if !(s.is_finite() && *s > 0.0) {
+            return Err(Error::InvalidVolume(format!(
+                "spacing along {} is {s}; it must be finite and positive",
+                AXES[axis]
+            )));
+        }
+        if !(MIN_WORLD_LENGTH..=MAX_WORLD_LENGTH).contains(s) {
+            return Err(Error::InvalidVolume(format!(
+                "spacing along {} is {s:e}; volslice accepts spacings in {range} (the GPU \
+                 methods compute in f32): rescale the volume's unit",
+                AXES[axis]
+            )));
+        }
+    }
+    let extent: Vec<f64> = (0..3).map(|a| f64::from(dims[a]) * spacing[a]).collect();
+    for (axis, e) in extent.iter().enumerate() {
+        if !(MIN_WORLD_LENGTH..=MAX_WORLD_LENGTH).contains(e) {
+            return Err(Error::InvalidVolume(format!(
+                "the box extent along {} is {e:e} ({} voxels x spacing {:e}); volslice accepts \
+                 extents in {range} (the GPU methods compute in f32): rescale the volume's unit",
+                AXES[axis], dims[axis], spacing[axis]
+            )));
+        }
+    }
+    let (lo, hi) = (0..3).fold((0, 0), |(lo, hi), a| {
+        (
+            if extent[a] < extent[lo] { a } else { lo },
+            if extent[a] > extent[hi] { a } else { hi },
+        )
+    });
+    let ratio = extent[hi] / extent[lo];
+    if ratio > MAX_EXTENT_RATIO {
+        return Err(Error::InvalidVolume(format!(
+            "the box is {ratio:.3e} times longer along {} ({:e}) than along {} ({:e}, spacing \
+             {:e}); volslice accepts a ratio of at most {MAX_EXTENT_RATIO:e} (f32 positions \
+             could not resolve the short axis)",
+            AXES[hi], extent[hi], AXES[lo], extent[lo], spacing[lo]
+        )));
+    }
+    Ok(())
 }
 
 /// `dims[0] * dims[1] * dims[2]`, refusing zero and absurd sizes before anything is allocated.

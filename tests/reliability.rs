@@ -353,3 +353,88 @@ fn too_narrow_fov_is_refused() {
         .frame(1.0, 64, 64)
         .is_ok());
 }
+
+/// A small raw u8 NRRD with `spacing_line` (a `spacings:` or `space directions:` line).
+fn write_nrrd(dir: &Path, name: &str, spacing_line: &str) -> PathBuf {
+    let mut bytes = format!(
+        "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 8 8 8\n{spacing_line}\nencoding: raw\n\n"
+    )
+    .into_bytes();
+    bytes.extend((0..512u32).map(|i| (i % 251) as u8));
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).expect("write nrrd");
+    p
+}
+
+/// Issue 19, item 3d: spacings f32 cannot carry (the GPU methods rendered empty images where the
+/// reference did not) are refused where the volume is made, naming the spacing and the range.
+#[test]
+fn spacing_outside_the_f32_range_is_refused() {
+    let data = || volslice::ScalarData::U8(vec![7; 512]);
+    for (spacing, named) in [
+        ([1e-45, 1.0, 1.0], "1e-45"),
+        ([1.0, 1e150, 1.0], "1e150"),
+        ([1.0, 1.0, 1e-160], "1e-160"),
+        ([1e30; 3], "1e30"),
+        ([1e-13; 3], "1e-13"),
+        ([1e-6, 1.0, 1.0], "1e-6"),
+    ] {
+        let err = Volume::new([8; 3], spacing, data()).expect_err(named);
+        let msg = err.to_string();
+        assert!(matches!(err, Error::InvalidVolume(_)), "{named}: {err:?}");
+        assert!(msg.contains(named), "{named}: {msg}");
+        assert!(
+            msg.contains("1e-12") || msg.contains("1e5"),
+            "{named}: no range in {msg}"
+        );
+    }
+    // The box extent (dims x spacing) is held to the same range.
+    let msg = Volume::new([8; 3], [2e11; 3], data())
+        .expect_err("extent 1.6e12")
+        .to_string();
+    assert!(msg.contains("extent") && msg.contains("1.6e12"), "{msg}");
+    // The ends of the range, and a 1e-4 x 1 x 1 spacing, are accepted.
+    for spacing in [[1e-12; 3], [1e11; 3], [1e-4, 1.0, 1.0]] {
+        Volume::new([8; 3], spacing, data()).unwrap_or_else(|e| panic!("{spacing:?}: {e}"));
+    }
+    // Through the NRRD reader, `space directions` included, the message names the file.
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (line, named) in [
+        ("space directions: (1e-160,0,0) (0,1,0) (0,0,1)", "1e-160"),
+        ("space directions: (1,0,0) (0,1e150,0) (0,0,1)", "1e150"),
+        ("spacings: 1 1 1e-45", "1e-45"),
+    ] {
+        let p = write_nrrd(dir.path(), "tiny.nrrd", line);
+        let msg = format_error(read_nrrd(&p));
+        assert!(
+            msg.contains("tiny.nrrd") && msg.contains(named),
+            "{line}: {msg}"
+        );
+    }
+}
+
+/// Issue 19, item 3d, through the binary: `spacings: 1e-6 1 1` with `--sample-distance 1` (the
+/// slicers rendered an empty image) is refused before rendering, with the spacing named.
+#[test]
+fn cli_refuses_a_spacing_f32_cannot_carry() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let vol = write_nrrd(dir.path(), "thin.nrrd", "spacings: 1e-6 1 1");
+    let out = dir.path().join("thin.png");
+    for method in ["axis", "view"] {
+        let run = volslice_cli()
+            .args(["render", "--method", method, "--volume"])
+            .arg(&vol)
+            .args(["--sample-distance", "1", "--size", "16x16", "--out"])
+            .arg(&out)
+            .output()
+            .expect("run volslice");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{method}: rendered: {err}");
+        assert!(
+            err.contains("thin.nrrd") && err.contains("1e-6"),
+            "{method}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{method}: {err}");
+        assert!(!out.exists(), "{method}: wrote an image");
+    }
+}

@@ -449,7 +449,14 @@ fn spacing(path: &Path, h: &Header, dimension: usize, first: usize) -> Result<[f
                     ),
                 ));
             };
-            let norm = v.iter().map(|c| c * c).sum::<f64>().sqrt();
+            // Scaled so the squares neither overflow nor underflow (1e-160 stays 1e-160, not
+            // the subnormal square's root, and 1e200 is not infinite).
+            let m = v.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+            let norm = if m > 0.0 && m.is_finite() {
+                m * v.iter().map(|c| (c / m) * (c / m)).sum::<f64>().sqrt()
+            } else {
+                v.iter().map(|c| c * c).sum::<f64>().sqrt()
+            };
             if !(norm.is_finite() && norm > 0.0) {
                 return Err(format_err(
                     path,
