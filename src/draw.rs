@@ -184,18 +184,11 @@ impl Canvas {
         self.text(mid, y - 11, label, 1, white);
     }
 
-    /// Writes the canvas as PNG.
+    /// Writes the canvas as PNG, atomically: into a temporary file in the target directory,
+    /// renamed over `path` once complete, so a failed write leaves an existing file as it was.
     pub fn save_png(&self, path: impl AsRef<std::path::Path>) -> crate::Result<()> {
-        let path = path.as_ref();
         let bytes: Vec<u8> = self.rgb.iter().flatten().copied().collect();
-        image::save_buffer(
-            path,
-            &bytes,
-            self.width,
-            self.height,
-            image::ColorType::Rgb8,
-        )?;
-        Ok(())
+        crate::output::write_rgb8_png(path.as_ref(), &bytes, self.width, self.height)
     }
 }
 

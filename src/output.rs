@@ -98,14 +98,14 @@ pub fn write_png(image: &Image, path: impl AsRef<Path>, background: [f32; 3]) ->
                 .map(move |(c, bg)| to_srgb8(c + t * bg))
         })
         .collect();
+    write_rgb8_png(path, &bytes, image.width(), image.height())
+}
+
+/// Writes 8-bit RGB rows (`width * height * 3` bytes) as a PNG, atomically ([`write_atomic`]).
+pub(crate) fn write_rgb8_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<()> {
     write_atomic(path, |w| {
         PngEncoder::new(w)
-            .write_image(
-                &bytes,
-                image.width(),
-                image.height(),
-                ExtendedColorType::Rgb8,
-            )
+            .write_image(rgb, width, height, ExtendedColorType::Rgb8)
             .map_err(|e| encode_err(path, "PNG", e))
     })
 }

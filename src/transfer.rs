@@ -109,9 +109,36 @@ impl TransferFunction {
     }
 
     /// Reads the JSON form from a file.
+    ///
+    /// Only a regular file is opened (a FIFO or a device would block or never end), and one
+    /// over [`MAX_JSON_BYTES`] is refused, before and while reading (a file that grows).
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<TransferFunction> {
+        use std::io::Read;
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let in_file =
+            |m: String| Error::InvalidTransferFunction(format!("{}: {m}", path.display()));
+        let (file, len) = crate::io::open_regular_as(path, "transfer functions", in_file)?;
+        let too_big = |n: u64| {
+            in_file(format!(
+                "{n} bytes; a transfer-function file may hold at most {MAX_JSON_BYTES} bytes"
+            ))
+        };
+        if len > MAX_JSON_BYTES {
+            return Err(too_big(len));
+        }
+        let mut bytes = Vec::new();
+        file.take(MAX_JSON_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| Error::io(path, e))?;
+        if bytes.len() as u64 > MAX_JSON_BYTES {
+            return Err(too_big(bytes.len() as u64));
+        }
+        let text = String::from_utf8(bytes).map_err(|e| {
+            in_file(format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ))
+        })?;
         TransferFunction::from_json(&text).map_err(|e| match e {
             Error::InvalidTransferFunction(m) => {
                 Error::InvalidTransferFunction(format!("{}: {m}", path.display()))
@@ -252,6 +279,10 @@ fn fraction(v: f64, a: f64, b: f64) -> f64 {
 /// thousandth of `d0` long still gets opacity `1 - e^-0.064`; anything at least `d0 / 8` is
 /// opaque to f32 precision.
 pub const MAX_EXTINCTION: f64 = 64.0;
+
+/// The largest transfer-function JSON file [`TransferFunction::from_json_file`] reads (16 MiB:
+/// far more than any table of points needs).
+pub const MAX_JSON_BYTES: u64 = 16 << 20;
 
 /// Transfer-function presets for CT-like and MRI-like data.
 pub mod presets {

@@ -438,3 +438,82 @@ fn cli_refuses_a_spacing_f32_cannot_carry() {
         assert!(!out.exists(), "{method}: wrote an image");
     }
 }
+
+/// Issue 19, item 3: a `--tf` that is a FIFO is refused without opening it (it blocked in
+/// `read_to_string`), and one over `MAX_JSON_BYTES` is refused without reading it all.
+#[test]
+fn transfer_function_file_must_be_regular_and_bounded() {
+    use volslice::transfer::MAX_JSON_BYTES;
+    let test = "transfer_function_file_must_be_regular_and_bounded";
+    let dir = tempfile::tempdir().expect("temp dir");
+    let big = dir.path().join("big.json");
+    let f = std::fs::File::create(&big).expect("create");
+    f.set_len(MAX_JSON_BYTES + 1).expect("sparse file");
+    let msg = volslice::TransferFunction::from_json_file(&big)
+        .expect_err("too big")
+        .to_string();
+    assert!(msg.contains("big.json"), "{msg}");
+    assert!(msg.contains(&(MAX_JSON_BYTES + 1).to_string()), "{msg}");
+    assert!(msg.contains(&MAX_JSON_BYTES.to_string()), "{msg}");
+    let ok = dir.path().join("ok.json");
+    std::fs::write(&ok, r#"{"points": [[0, 0,0,0, 0], [1, 1,1,1, 1]]}"#).expect("write");
+    volslice::TransferFunction::from_json_file(&ok).expect("a regular file reads");
+    let Some(fifo) = mkfifo(test, &dir.path().join("tf.json")) else {
+        return;
+    };
+    let p = fifo.clone();
+    let err = within_10s("from_json_file", move || {
+        volslice::TransferFunction::from_json_file(&p)
+    })
+    .expect_err("a FIFO");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("tf.json") && msg.contains("not a regular file"),
+        "{msg}"
+    );
+    assert!(msg.contains("transfer function"), "{msg}");
+    let out = dir.path().join("x.png");
+    let run = within_10s("volslice --tf fifo", move || {
+        volslice_cli()
+            .args(["render", "--method", "reference", "--phantom", "sphere"])
+            .args(["--phantom-size", "8", "--size", "8x8", "--tf"])
+            .arg(&fifo)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .expect("run volslice")
+    });
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "{err}");
+    assert!(err.contains("not a regular file"), "{err}");
+}
+
+/// Issue 19, item 5 for compare's sheet: `Canvas::save_png` writes a new file and renames it
+/// into place (a hard link to the old file keeps the old bytes; the old code truncated and
+/// rewrote the file in place), leaving no temporary file, and a failed save keeps the old file.
+#[test]
+fn canvas_png_is_written_atomically() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let sheet = dir.path().join("sheet.png");
+    std::fs::write(&sheet, b"the old sheet").expect("old file");
+    let link = dir.path().join("link");
+    std::fs::hard_link(&sheet, &link).expect("hard link");
+    let canvas = volslice::draw::Canvas::new(4, 3, [10, 20, 30]);
+    canvas.save_png(&sheet).expect("save");
+    assert_eq!(std::fs::read(&link).expect("link"), b"the old sheet");
+    let img = image::open(&sheet).expect("a PNG").to_rgb8();
+    assert_eq!(img.dimensions(), (4, 3));
+    assert_eq!(img.get_pixel(3, 2).0, [10, 20, 30]);
+    let mut names: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("list")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["link", "sheet.png"], "temporary file left");
+    // A sheet that cannot be written (its parent is a file) fails and changes nothing.
+    let err = canvas
+        .save_png(link.join("sheet.png"))
+        .expect_err("parent is a file");
+    assert!(err.to_string().contains("sheet.png"), "{err}");
+    assert_eq!(std::fs::read(&link).expect("link"), b"the old sheet");
+}

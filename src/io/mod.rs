@@ -149,27 +149,39 @@ pub(crate) fn scalar_type_name(ty: ScalarType) -> &'static str {
 /// so it is refused from its metadata, before it is opened. The metadata is checked again on
 /// the open handle, so a file swapped between the two checks is refused too.
 pub(crate) fn open_regular(path: &Path) -> Result<(File, u64)> {
+    open_regular_as(path, "volumes", |reason| format_err(path, reason))
+}
+
+/// [`open_regular`] for files other than volumes: the refusal says volslice reads `what`
+/// (plural) from regular files only, and `error` turns that reason into the caller's error.
+pub(crate) fn open_regular_as(
+    path: &Path,
+    what: &str,
+    error: impl Fn(String) -> Error,
+) -> Result<(File, u64)> {
+    let check = |meta: &std::fs::Metadata| match regular_kind(meta) {
+        None => Ok(()),
+        Some(kind) => Err(error(format!(
+            "not a regular file ({kind}); volslice reads {what} from regular files only"
+        ))),
+    };
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    check_regular(path, &meta)?;
+    check(&meta)?;
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     let meta = file.metadata().map_err(|e| Error::io(path, e))?;
-    check_regular(path, &meta)?;
+    check(&meta)?;
     Ok((file, meta.len()))
 }
 
-fn check_regular(path: &Path, meta: &std::fs::Metadata) -> Result<()> {
+/// `None` for a regular file, else what it is.
+fn regular_kind(meta: &std::fs::Metadata) -> Option<&'static str> {
     if meta.is_file() {
-        return Ok(());
-    }
-    let kind = if meta.is_dir() {
-        "a directory"
+        None
+    } else if meta.is_dir() {
+        Some("a directory")
     } else {
-        file_kind(meta)
-    };
-    Err(format_err(
-        path,
-        format!("not a regular file ({kind}); volslice reads volumes from regular files only"),
-    ))
+        Some(file_kind(meta))
+    }
 }
 
 #[cfg(unix)]
