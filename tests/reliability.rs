@@ -353,3 +353,167 @@ fn too_narrow_fov_is_refused() {
         .frame(1.0, 64, 64)
         .is_ok());
 }
+
+/// A small raw u8 NRRD with `spacing_line` (a `spacings:` or `space directions:` line).
+fn write_nrrd(dir: &Path, name: &str, spacing_line: &str) -> PathBuf {
+    let mut bytes = format!(
+        "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 8 8 8\n{spacing_line}\nencoding: raw\n\n"
+    )
+    .into_bytes();
+    bytes.extend((0..512u32).map(|i| (i % 251) as u8));
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).expect("write nrrd");
+    p
+}
+
+/// Issue 19, item 3d: spacings f32 cannot carry (the GPU methods rendered empty images where the
+/// reference did not) are refused where the volume is made, naming the spacing and the range.
+#[test]
+fn spacing_outside_the_f32_range_is_refused() {
+    let data = || volslice::ScalarData::U8(vec![7; 512]);
+    for (spacing, named) in [
+        ([1e-45, 1.0, 1.0], "1e-45"),
+        ([1.0, 1e150, 1.0], "1e150"),
+        ([1.0, 1.0, 1e-160], "1e-160"),
+        ([1e30; 3], "1e30"),
+        ([1e-13; 3], "1e-13"),
+        ([1e-6, 1.0, 1.0], "1e-6"),
+    ] {
+        let err = Volume::new([8; 3], spacing, data()).expect_err(named);
+        let msg = err.to_string();
+        assert!(matches!(err, Error::InvalidVolume(_)), "{named}: {err:?}");
+        assert!(msg.contains(named), "{named}: {msg}");
+        assert!(
+            msg.contains("1e-12") || msg.contains("1e5"),
+            "{named}: no range in {msg}"
+        );
+    }
+    // The box extent (dims x spacing) is held to the same range.
+    let msg = Volume::new([8; 3], [2e11; 3], data())
+        .expect_err("extent 1.6e12")
+        .to_string();
+    assert!(msg.contains("extent") && msg.contains("1.6e12"), "{msg}");
+    // The ends of the range, and a 1e-4 x 1 x 1 spacing, are accepted.
+    for spacing in [[1e-12; 3], [1e11; 3], [1e-4, 1.0, 1.0]] {
+        Volume::new([8; 3], spacing, data()).unwrap_or_else(|e| panic!("{spacing:?}: {e}"));
+    }
+    // Through the NRRD reader, `space directions` included, the message names the file.
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (line, named) in [
+        ("space directions: (1e-160,0,0) (0,1,0) (0,0,1)", "1e-160"),
+        ("space directions: (1,0,0) (0,1e150,0) (0,0,1)", "1e150"),
+        ("spacings: 1 1 1e-45", "1e-45"),
+    ] {
+        let p = write_nrrd(dir.path(), "tiny.nrrd", line);
+        let msg = format_error(read_nrrd(&p));
+        assert!(
+            msg.contains("tiny.nrrd") && msg.contains(named),
+            "{line}: {msg}"
+        );
+    }
+}
+
+/// Issue 19, item 3d, through the binary: `spacings: 1e-6 1 1` with `--sample-distance 1` (the
+/// slicers rendered an empty image) is refused before rendering, with the spacing named.
+#[test]
+fn cli_refuses_a_spacing_f32_cannot_carry() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let vol = write_nrrd(dir.path(), "thin.nrrd", "spacings: 1e-6 1 1");
+    let out = dir.path().join("thin.png");
+    for method in ["axis", "view"] {
+        let run = volslice_cli()
+            .args(["render", "--method", method, "--volume"])
+            .arg(&vol)
+            .args(["--sample-distance", "1", "--size", "16x16", "--out"])
+            .arg(&out)
+            .output()
+            .expect("run volslice");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{method}: rendered: {err}");
+        assert!(
+            err.contains("thin.nrrd") && err.contains("1e-6"),
+            "{method}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{method}: {err}");
+        assert!(!out.exists(), "{method}: wrote an image");
+    }
+}
+
+/// Issue 19, item 3: a `--tf` that is a FIFO is refused without opening it (it blocked in
+/// `read_to_string`), and one over `MAX_JSON_BYTES` is refused without reading it all.
+#[test]
+fn transfer_function_file_must_be_regular_and_bounded() {
+    use volslice::transfer::MAX_JSON_BYTES;
+    let test = "transfer_function_file_must_be_regular_and_bounded";
+    let dir = tempfile::tempdir().expect("temp dir");
+    let big = dir.path().join("big.json");
+    let f = std::fs::File::create(&big).expect("create");
+    f.set_len(MAX_JSON_BYTES + 1).expect("sparse file");
+    let msg = volslice::TransferFunction::from_json_file(&big)
+        .expect_err("too big")
+        .to_string();
+    assert!(msg.contains("big.json"), "{msg}");
+    assert!(msg.contains(&(MAX_JSON_BYTES + 1).to_string()), "{msg}");
+    assert!(msg.contains(&MAX_JSON_BYTES.to_string()), "{msg}");
+    let ok = dir.path().join("ok.json");
+    std::fs::write(&ok, r#"{"points": [[0, 0,0,0, 0], [1, 1,1,1, 1]]}"#).expect("write");
+    volslice::TransferFunction::from_json_file(&ok).expect("a regular file reads");
+    let Some(fifo) = mkfifo(test, &dir.path().join("tf.json")) else {
+        return;
+    };
+    let p = fifo.clone();
+    let err = within_10s("from_json_file", move || {
+        volslice::TransferFunction::from_json_file(&p)
+    })
+    .expect_err("a FIFO");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("tf.json") && msg.contains("not a regular file"),
+        "{msg}"
+    );
+    assert!(msg.contains("transfer function"), "{msg}");
+    let out = dir.path().join("x.png");
+    let run = within_10s("volslice --tf fifo", move || {
+        volslice_cli()
+            .args(["render", "--method", "reference", "--phantom", "sphere"])
+            .args(["--phantom-size", "8", "--size", "8x8", "--tf"])
+            .arg(&fifo)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .expect("run volslice")
+    });
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "{err}");
+    assert!(err.contains("not a regular file"), "{err}");
+}
+
+/// Issue 19, item 5 for compare's sheet: `Canvas::save_png` writes a new file and renames it
+/// into place (a hard link to the old file keeps the old bytes; the old code truncated and
+/// rewrote the file in place), leaving no temporary file, and a failed save keeps the old file.
+#[test]
+fn canvas_png_is_written_atomically() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let sheet = dir.path().join("sheet.png");
+    std::fs::write(&sheet, b"the old sheet").expect("old file");
+    let link = dir.path().join("link");
+    std::fs::hard_link(&sheet, &link).expect("hard link");
+    let canvas = volslice::draw::Canvas::new(4, 3, [10, 20, 30]);
+    canvas.save_png(&sheet).expect("save");
+    assert_eq!(std::fs::read(&link).expect("link"), b"the old sheet");
+    let img = image::open(&sheet).expect("a PNG").to_rgb8();
+    assert_eq!(img.dimensions(), (4, 3));
+    assert_eq!(img.get_pixel(3, 2).0, [10, 20, 30]);
+    let mut names: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("list")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["link", "sheet.png"], "temporary file left");
+    // A sheet that cannot be written (its parent is a file) fails and changes nothing.
+    let err = canvas
+        .save_png(link.join("sheet.png"))
+        .expect_err("parent is a file");
+    assert!(err.to_string().contains("sheet.png"), "{err}");
+    assert_eq!(std::fs::read(&link).expect("link"), b"the old sheet");
+}
