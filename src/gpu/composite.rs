@@ -219,22 +219,34 @@ impl PingPong {
             .as_ref()
             .is_none_or(|p| p.images[0].width() != width || p.images[0].height() != height);
         if stale {
+            // Free the old pair before allocating its successor.
             *slot = None;
-            let make = || Target::new_bits(ctx, width, height);
-            let images = [make()?, make()?];
-            let reads = std::array::from_fn(|i| {
-                ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("volslice image so far"),
-                    layout,
-                    entries: &[wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: wgpu::BindingResource::TextureView(images[i].view()),
-                    }],
-                })
-            });
-            *slot = Some(PingPong { images, reads });
         }
-        Ok(slot.as_ref().expect("created above"))
+        match slot {
+            Some(p) => Ok(p),
+            None => Ok(slot.insert(PingPong::new(ctx, layout, width, height)?)),
+        }
+    }
+
+    fn new(
+        ctx: &GpuContext,
+        layout: &wgpu::BindGroupLayout,
+        width: u32,
+        height: u32,
+    ) -> Result<PingPong> {
+        let make = || Target::new_bits(ctx, width, height);
+        let images = [make()?, make()?];
+        let reads = std::array::from_fn(|i| {
+            ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("volslice image so far"),
+                layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(images[i].view()),
+                }],
+            })
+        });
+        Ok(PingPong { images, reads })
     }
 
     /// Records `passes` passes: pass `i` reads image `i % 2` (bind group 2, set before
