@@ -674,15 +674,17 @@ impl AxisAlignedRenderer {
             self.pipelines_for(wgpu::TextureFormat::Rgba32Uint, 1)?;
             self.resolve.ensure(&ctx, &self.slice_module, format)?;
             let mut slot = self.ping_pong.take();
-            let result =
-                PingPong::ensure(&mut slot, &ctx, &self.prev_layout, spec.width, spec.height)
-                    .and_then(|pp| {
-                        ctx.scoped("recording an axis-aligned frame", || {
-                            let i = self.record_shader(encoder, pp);
-                            self.resolve.record(encoder, pp, i, view, format);
-                            Ok(())
-                        })
-                    });
+            let result = PingPong::encode_into(
+                &mut slot,
+                &ctx,
+                &self.prev_layout,
+                &self.resolve,
+                (spec.width, spec.height),
+                "recording an axis-aligned frame",
+                encoder,
+                (view, format),
+                |enc, pp| self.record_shader(enc, pp),
+            );
             self.ping_pong = slot;
             return result.map(|()| stats);
         }

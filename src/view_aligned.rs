@@ -362,15 +362,17 @@ impl ViewAlignedRenderer {
             let ctx = self.ctx.clone();
             self.resolve.ensure(&ctx, &self.shader, format)?;
             let mut slot = self.ping_pong.take();
-            let result =
-                PingPong::ensure(&mut slot, &ctx, &self.prev_layout, spec.width, spec.height)
-                    .and_then(|pp| {
-                        ctx.scoped("recording the view-aligned slices", || {
-                            let i = self.record_shader(encoder, pp, shaded);
-                            self.resolve.record(encoder, pp, i, view, format);
-                            Ok(())
-                        })
-                    });
+            let result = PingPong::encode_into(
+                &mut slot,
+                &ctx,
+                &self.prev_layout,
+                &self.resolve,
+                (spec.width, spec.height),
+                "recording the view-aligned slices",
+                encoder,
+                (view, format),
+                |enc, pp| self.record_shader(enc, pp, shaded),
+            );
             self.ping_pong = slot;
             return result;
         }

@@ -314,6 +314,35 @@ impl PingPong {
     }
 }
 
+impl PingPong {
+    /// One frame composited in the shader into a caller's `view` of `format`: the pair in
+    /// `slot` ([`PingPong::ensure`]d), `record` encoding the passes and returning the index of
+    /// the image with the result, which `resolve` (its pipeline for `format` already
+    /// [`Resolve::ensure`]d) copies into `view`.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the twin of render_frame plus the view"
+    )]
+    pub(crate) fn encode_into(
+        slot: &mut Option<PingPong>,
+        ctx: &GpuContext,
+        layout: &wgpu::BindGroupLayout,
+        resolve: &Resolve,
+        (width, height): (u32, u32),
+        during: &'static str,
+        encoder: &mut wgpu::CommandEncoder,
+        (view, format): (&wgpu::TextureView, wgpu::TextureFormat),
+        record: impl FnOnce(&mut wgpu::CommandEncoder, &PingPong) -> usize,
+    ) -> Result<()> {
+        let pp = PingPong::ensure(slot, ctx, layout, width, height)?;
+        ctx.scoped(during, || {
+            let i = record(encoder, pp);
+            resolve.record(encoder, pp, i, view, format);
+            Ok(())
+        })
+    }
+}
+
 /// Copies a shader-composited image into a caller's view of any format (`vs_resolve` and
 /// `fs_resolve` in `shaders/composite.wgsl`), one pipeline per view format.
 #[derive(Debug)]
