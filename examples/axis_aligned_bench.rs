@@ -12,9 +12,9 @@
 
 use std::time::Duration;
 
-use volslice::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer, SliceSpacing};
 use volslice::gpu::{GpuContext, TargetFormat};
-use volslice::phantom::Phantom;
+use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer, SliceSpacing};
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Renderer, Scene};
 
 fn median(mut v: Vec<Duration>) -> Duration {

@@ -4,9 +4,9 @@
 //! `cargo run --release --example compare_two`
 
 use volslice::gpu::{ContextOptions, GpuContext};
+use volslice::measure::metrics;
 use volslice::methods::{self, MethodOptions};
-use volslice::metrics;
-use volslice::phantom::Phantom;
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Method, Scene};
 
 fn main() -> anyhow::Result<()> {

@@ -16,8 +16,8 @@
 use std::sync::Arc;
 
 use volslice::gpu::{FormatChoice, GpuContext};
+use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::{self, MethodOptions};
-use volslice::reference::ReferenceRenderer;
 use volslice::{Camera, FrameSpec, Method, Scene};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -66,7 +66,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .into()
     });
     let v = volslice::io::read_volume(&path)?;
-    let tf = volslice::transfer::presets::for_volume(&v);
+    let tf = volslice::scene::transfer::presets::for_volume(&v);
     let vox = v.spacing().min_element();
     let scene = Scene::new(Arc::new(v), tf).with_camera(Camera::orbit(az, el));
     let finest = steps.iter().copied().fold(f64::INFINITY, f64::min);
@@ -105,7 +105,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let fr = last.expect("five frames");
                 times.sort_by(f64::total_cmp);
                 label = fr.stats.format_label();
-                let p = volslice::metrics::compare_all(&fr.image, &reference)?.psnr_rgba();
+                let p = volslice::measure::metrics::compare_all(&fr.image, &reference)?.psnr_rgba();
                 cells.push(format!("{p:.1} ({:.1} ms)", times[2]));
             }
             println!(

@@ -27,12 +27,12 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use serde_json::json;
-use volslice::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
 use volslice::gpu::{ContextOptions, GpuContext};
-use volslice::phantom::Phantom;
-use volslice::raycast::{RaycastOptions, RaycastRenderer};
-use volslice::reference::ReferenceRenderer;
-use volslice::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
+use volslice::methods::reference::ReferenceRenderer;
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Image, Renderer, ScalarData, Scene};
 
 #[derive(Parser, Debug)]
@@ -217,7 +217,7 @@ fn reference(
     let secs = start.elapsed().as_secs_f64();
     println!("reference: {w}x{h} at h = {sample_distance} in {secs:.1} s");
     write_f32(&image_path, &image)?;
-    volslice::output::write_exr(&image, dir.join("reference.exr"))?;
+    volslice::io::output::write_exr(&image, dir.join("reference.exr"))?;
     let meta = json!({
         "key": key,
         "file": "reference.f32",

@@ -1,4 +1,4 @@
-//! The fragment-cost ladder ([`volslice::ladder`]): what each piece of a slice fragment costs
+//! The fragment-cost ladder ([`volslice::measure::ladder`]): what each piece of a slice fragment costs
 //! on this device, as a fraction of the fill-rate baseline (constant colour, blended "over").
 //!
 //! ```text
@@ -10,7 +10,7 @@
 //! one warm-up frame, then the median of the timed frames.
 
 use volslice::gpu::{GpuContext, TargetFormat};
-use volslice::ladder::FragmentLadder;
+use volslice::measure::ladder::FragmentLadder;
 
 fn main() -> anyhow::Result<()> {
     let smoke = std::env::args().any(|a| a == "--smoke");

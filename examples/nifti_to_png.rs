@@ -3,8 +3,8 @@
 //! `cargo run --release --example nifti_to_png -- ../shared/data/KmeansTest_T1UCharRaw.nii.gz head.png`
 
 use volslice::gpu::{ContextOptions, GpuContext};
-use volslice::raycast::{RaycastOptions, RaycastRenderer};
-use volslice::{transfer::presets, Camera, FrameSpec, Renderer, Scene};
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
+use volslice::{scene::transfer::presets, Camera, FrameSpec, Renderer, Scene};
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
@@ -17,7 +17,7 @@ fn main() -> anyhow::Result<()> {
     let ctx = GpuContext::new(&ContextOptions::default())?;
     let mut renderer = RaycastRenderer::new(&ctx, RaycastOptions::default())?;
     let frame = renderer.render(&scene, &FrameSpec::new(512, 512))?;
-    volslice::output::write_png(&frame.image, &output, [0.0, 0.0, 0.0])?;
+    volslice::io::output::write_png(&frame.image, &output, [0.0, 0.0, 0.0])?;
     println!(
         "{input} -> {output} in {:.1} ms",
         frame.stats.timing.best().as_secs_f64() * 1e3

@@ -17,9 +17,9 @@ use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use volslice::gpu::{ContextOptions, GpuContext, TargetFormat, VolumeFormat};
-use volslice::phantom::Phantom;
-use volslice::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
-use volslice::sweep::bone_only;
+use volslice::measure::sweep::bone_only;
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Image, Renderer, Scene};
 
 struct Args {
@@ -137,7 +137,8 @@ fn main() -> Result<()> {
             .volume_format
             .unwrap_or_else(|| VolumeFormat::best(&ctx, scene.volume()));
         let cover = {
-            let grid = volslice::raycast::BrickGrid::new(scene.volume(), volume_format, 8)?;
+            let grid =
+                volslice::methods::raycast::BrickGrid::new(scene.volume(), volume_format, 8)?;
             let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
             occ.iter().filter(|&&o| o == 1).count() as f64 / occ.len() as f64
         };

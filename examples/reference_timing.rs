@@ -9,8 +9,8 @@
 
 use std::time::Duration;
 
-use volslice::phantom::Phantom;
-use volslice::reference::ReferenceRenderer;
+use volslice::methods::reference::ReferenceRenderer;
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Light, Renderer, Scene};
 
 fn main() -> anyhow::Result<()> {

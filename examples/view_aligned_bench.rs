@@ -18,9 +18,9 @@ use std::time::{Duration, Instant};
 
 use glam::DVec3;
 use volslice::gpu::{GpuContext, TargetFormat};
-use volslice::phantom::Phantom;
-use volslice::proxy::{ProxyGeometry, SliceSetup};
-use volslice::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::methods::proxy::{ProxyGeometry, SliceSetup};
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Renderer, Scene};
 
 fn median(mut v: Vec<Duration>) -> Duration {

@@ -16,44 +16,23 @@
 //! segment of length `opacity_unit_distance`; other lengths go through
 //! `a' = 1 - (1 - a)^(dt'/dt)` ([`optics::correct_opacity`]).
 
-pub mod axis_aligned;
-pub mod camera;
-#[cfg(feature = "measure")]
-pub mod compare;
-#[cfg(feature = "measure")]
-pub mod draw;
 pub mod error;
 pub mod gpu;
 pub mod image;
 pub mod io;
-#[cfg(feature = "measure")]
-pub mod ladder;
+pub mod measure;
 pub mod methods;
-pub mod metrics;
-pub mod optics;
-pub mod output;
-pub mod phantom;
-pub mod proxy;
-pub mod raycast;
-pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod shaders;
-#[cfg(feature = "measure")]
-pub mod sweep;
-pub mod transfer;
-#[cfg(feature = "measure")]
-pub mod turntable;
-pub mod view_aligned;
 #[cfg(feature = "viewer")]
 pub mod viewer;
-pub mod volume;
 
-pub use camera::{Camera, CameraFrame, Projection, Ray};
 pub use error::{Error, Result};
 pub use image::Image;
-pub use optics::Light;
 pub use render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+pub use scene::camera::{Camera, CameraFrame, Projection, Ray};
+pub use scene::optics::Light;
+pub use scene::transfer::{ControlPoint, TransferFunction};
+pub use scene::volume::{ScalarData, ScalarType, Volume};
 pub use scene::Scene;
-pub use transfer::{ControlPoint, TransferFunction};
-pub use volume::{ScalarData, ScalarType, Volume};

@@ -123,25 +123,25 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
         mirrored!(
             "raycast.wgsl",
             "Raycast",
-            crate::raycast::RaycastUniforms,
+            crate::methods::raycast::RaycastUniforms,
             [opts, bricks]
         ),
         mirrored!(
             "view_aligned.wgsl",
             "ViewAligned",
-            crate::view_aligned::ViewAlignedUniforms,
+            crate::methods::view_aligned::ViewAlignedUniforms,
             [params, ray0, ray_dx, ray_dy, inv_size, dir_tex, inv_dir, passes]
         ),
         mirrored!(
             "axis_aligned.wgsl",
             "Slicing",
-            crate::axis_aligned::SlicingUniforms,
+            crate::methods::axis_aligned::SlicingUniforms,
             [axes, params, ray0, ray_dx, ray_dy, passes]
         ),
         mirrored!(
             "axis_stack_build.wgsl",
             "Build",
-            crate::axis_aligned::BuildUniforms,
+            crate::methods::axis_aligned::BuildUniforms,
             [axes]
         ),
     ];
@@ -149,7 +149,7 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
     out.push(mirrored!(
         "fill.wgsl",
         "Fill",
-        crate::sweep::FillUniforms,
+        crate::measure::sweep::FillUniforms,
         [color]
     ));
     out

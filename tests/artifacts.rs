@@ -15,13 +15,15 @@ mod common;
 
 use std::sync::Arc;
 
-use volslice::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer, OpacityCorrection, Stack};
 use volslice::gpu::{GpuContext, TargetFormat, VolumeFormat};
-use volslice::metrics::{compare, compare_all, Mask};
-use volslice::phantom::Phantom;
-use volslice::raycast::{RaycastOptions, RaycastRenderer};
-use volslice::reference::render_reference;
-use volslice::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::measure::metrics::{compare, compare_all, Mask};
+use volslice::methods::axis_aligned::{
+    AxisAlignedOptions, AxisAlignedRenderer, OpacityCorrection, Stack,
+};
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
+use volslice::methods::reference::render_reference;
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, ControlPoint, FrameSpec, Image, Renderer, Scene, TransferFunction};
 
 const SIZE: u32 = 48;

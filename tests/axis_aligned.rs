@@ -6,12 +6,12 @@
 
 mod common;
 
-use volslice::axis_aligned::{
+use volslice::gpu::{GpuContext, TargetFormat};
+use volslice::methods::axis_aligned::{
     AxisAlignedOptions, AxisAlignedRenderer, Compositing, OpacityCorrection, SliceSpacing, Stack,
 };
-use volslice::gpu::{GpuContext, TargetFormat};
-use volslice::phantom::Phantom;
-use volslice::reference::render_reference;
+use volslice::methods::reference::render_reference;
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Image, Light, Renderer, Scene};
 
 /// Largest and mean absolute channel difference.

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::Command;
 
 use volslice::gpu::TargetFormat;
-use volslice::phantom::Phantom;
+use volslice::scene::phantom::Phantom;
 use volslice::Scene;
 
 fn volslice() -> Command {

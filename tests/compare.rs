@@ -5,10 +5,10 @@ mod common;
 
 use std::process::Command;
 
-use volslice::draw::{heat, Canvas, LogScale};
+use volslice::measure::draw::{heat, Canvas, LogScale};
 use volslice::methods::{self, MethodOptions};
-use volslice::phantom::Phantom;
-use volslice::{metrics, Camera, FrameSpec, Method, Scene};
+use volslice::scene::phantom::Phantom;
+use volslice::{measure::metrics, Camera, FrameSpec, Method, Scene};
 
 fn volslice() -> Command {
     Command::new(env!("CARGO_BIN_EXE_volslice"))

@@ -1,6 +1,6 @@
 //! Image metrics against known values.
 
-use volslice::metrics::{compare, compare_all, error_map, heat_map, ssim_map, Mask};
+use volslice::measure::metrics::{compare, compare_all, error_map, heat_map, ssim_map, Mask};
 use volslice::Image;
 
 fn pattern(w: u32, h: u32) -> Image {

@@ -1,6 +1,6 @@
 //! Image output: PNG (composited, sRGB 8-bit) and EXR (linear float, premultiplied) round trips.
 
-use volslice::output::{
+use volslice::io::output::{
     linear_to_srgb, read_exr, srgb_to_linear, write_exr, write_image, write_png,
 };
 use volslice::{Error, Image};

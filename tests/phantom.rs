@@ -1,6 +1,6 @@
 //! The procedural phantoms: names, sizes, values, transfer functions.
 
-use volslice::phantom::{marschner_lobb, slab_profile, slab_with_profile, Phantom};
+use volslice::scene::phantom::{marschner_lobb, slab_profile, slab_with_profile, Phantom};
 use volslice::ScalarData;
 
 #[test]

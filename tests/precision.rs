@@ -11,9 +11,9 @@ mod common;
 
 use std::sync::Arc;
 
+use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::{self, MethodOptions};
-use volslice::phantom::Phantom;
-use volslice::reference::ReferenceRenderer;
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Method, Scene};
 
 const HEAD: &str = "KmeansTest_T1UCharRaw.nii.gz";
@@ -25,7 +25,7 @@ fn head(test: &str, camera: Camera) -> Option<Scene> {
         return None;
     };
     let v = volslice::io::read_volume(&path).expect("the shared MRI head loads");
-    let tf = volslice::transfer::presets::for_volume(&v);
+    let tf = volslice::scene::transfer::presets::for_volume(&v);
     Some(Scene::new(Arc::new(v), tf).with_camera(camera))
 }
 
@@ -34,7 +34,7 @@ fn voxel(scene: &Scene) -> f64 {
 }
 
 fn psnr(img: &volslice::Image, reference: &volslice::Image) -> f64 {
-    volslice::metrics::compare_all(img, reference)
+    volslice::measure::metrics::compare_all(img, reference)
         .expect("same size")
         .psnr_rgba()
 }
@@ -301,7 +301,7 @@ fn the_pass_footprint_covers_every_ray_that_meets_the_box() {
             for px in 0..w {
                 let (cx, cy) = (f64::from(px) + 0.5, f64::from(py) + 0.5);
                 let ray = frame.ray(cx, cy);
-                let meets = volslice::reference::ray_box(
+                let meets = volslice::methods::reference::ray_box(
                     &ray,
                     scene.volume().box_min(),
                     scene.volume().box_max(),

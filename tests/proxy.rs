@@ -2,7 +2,7 @@
 
 use glam::DVec3;
 use proptest::prelude::*;
-use volslice::proxy::{ProxyGeometry, SliceSetup, TOLERANCE};
+use volslice::methods::proxy::{ProxyGeometry, SliceSetup, TOLERANCE};
 
 fn setup(extent: DVec3, forward: DVec3, eye: DVec3, spacing: f64, near: f64) -> SliceSetup {
     SliceSetup {

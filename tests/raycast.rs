@@ -5,9 +5,9 @@ mod common;
 use std::sync::Arc;
 
 use volslice::gpu::{GpuContext, TargetFormat, VolumeFormat};
-use volslice::phantom::Phantom;
-use volslice::raycast::{BrickGrid, RaycastOptions, RaycastRenderer};
-use volslice::reference::ReferenceRenderer;
+use volslice::methods::raycast::{BrickGrid, RaycastOptions, RaycastRenderer};
+use volslice::methods::reference::ReferenceRenderer;
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, Error, FrameSpec, Image, Light, Renderer, Scene, TransferFunction, Volume};
 
 /// Largest absolute difference over all channels (a NaN counts as infinite), and the pixel

@@ -5,9 +5,9 @@
 //! Run with `--nocapture` to see the measured errors.
 
 use glam::DVec3;
-use volslice::camera::{Camera, Ray};
-use volslice::phantom::{slab_with_profile, Phantom};
-use volslice::reference::{integrate_ray, ray_box, ReferenceOptions, ReferenceRenderer};
+use volslice::methods::reference::{integrate_ray, ray_box, ReferenceOptions, ReferenceRenderer};
+use volslice::scene::camera::{Camera, Ray};
+use volslice::scene::phantom::{slab_with_profile, Phantom};
 use volslice::{ControlPoint, FrameSpec, Light, Method, Renderer, Scene, TransferFunction, Volume};
 
 fn constant_tf(color: [f64; 3], opacity: f64, d0: Option<f64>) -> TransferFunction {
@@ -178,7 +178,7 @@ fn exact_slab(volume: &Volume, tf: &TransferFunction, theta: f64, n: usize) -> (
     let cos = theta.cos();
     // s = distance along the ray from the top face.
     let z_of = |s: f64| ztop - s * cos;
-    let sigma = |s: f64| volslice::optics::extinction(tf.eval(value(z_of(s))).1, d0);
+    let sigma = |s: f64| volslice::scene::optics::extinction(tf.eval(value(z_of(s))).1, d0);
     let color = |s: f64| tf.eval(value(z_of(s))).0;
     // Kinks in z: faces, voxel centres, and where the linear pieces cross a TF point.
     let mut zs = vec![ztop, zbot];
@@ -225,7 +225,7 @@ fn slab_scene(smooth: bool) -> Scene {
     // 16 voxels along z; x and y so wide (spacing 1000) that oblique rays leave through the
     // bottom face. The field is constant in x and y, so their spacing changes nothing else.
     let volume = slab_with_profile([2, 2, 16], [1000.0, 1000.0, 1.0], |z| {
-        volslice::phantom::slab_profile(z / 8.0)
+        volslice::scene::phantom::slab_profile(z / 8.0)
     })
     .unwrap();
     let tf = if smooth {

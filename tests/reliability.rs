@@ -185,7 +185,7 @@ fn io_causes_do_not_repeat() {
     let chained = format!("{:#}", anyhow::Error::new(e));
     assert_eq!(chained.matches("os error 2").count(), 1, "{chained}");
 
-    let e = volslice::output::write_image(
+    let e = volslice::io::output::write_image(
         &volslice::Image::new(1, 1),
         dir.path().join("no/such/dir/x.png"),
         [0.0; 3],
@@ -349,7 +349,7 @@ fn too_narrow_fov_is_refused() {
         assert!(msg.contains("fov") && msg.contains("0.01"), "{fov}: {msg}");
     }
     assert!(volslice::Camera::default()
-        .with_perspective(volslice::camera::MIN_FOV_DEG)
+        .with_perspective(volslice::scene::camera::MIN_FOV_DEG)
         .frame(1.0, 64, 64)
         .is_ok());
 }
@@ -443,7 +443,7 @@ fn cli_refuses_a_spacing_f32_cannot_carry() {
 /// `read_to_string`), and one over `MAX_JSON_BYTES` is refused without reading it all.
 #[test]
 fn transfer_function_file_must_be_regular_and_bounded() {
-    use volslice::transfer::MAX_JSON_BYTES;
+    use volslice::scene::transfer::MAX_JSON_BYTES;
     let test = "transfer_function_file_must_be_regular_and_bounded";
     let dir = tempfile::tempdir().expect("temp dir");
     let big = dir.path().join("big.json");
@@ -498,7 +498,7 @@ fn canvas_png_is_written_atomically() {
     std::fs::write(&sheet, b"the old sheet").expect("old file");
     let link = dir.path().join("link");
     std::fs::hard_link(&sheet, &link).expect("hard link");
-    let canvas = volslice::draw::Canvas::new(4, 3, [10, 20, 30]);
+    let canvas = volslice::measure::draw::Canvas::new(4, 3, [10, 20, 30]);
     canvas.save_png(&sheet).expect("save");
     assert_eq!(std::fs::read(&link).expect("link"), b"the old sheet");
     let img = image::open(&sheet).expect("a PNG").to_rgb8();

@@ -10,16 +10,16 @@ mod common;
 
 use std::io::Write;
 
-use volslice::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
 use volslice::gpu::{GpuContext, TargetFormat};
-use volslice::metrics::compare_all;
-use volslice::optics::{
+use volslice::measure::metrics::compare_all;
+use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
+use volslice::methods::reference::render_reference;
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::optics::{
     correct_opacity, correct_opacity_naive, extinction, segment_opacity, segment_opacity_f32,
 };
-use volslice::phantom::Phantom;
-use volslice::raycast::{RaycastOptions, RaycastRenderer};
-use volslice::reference::render_reference;
-use volslice::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::phantom::Phantom;
 use volslice::{
     Camera, ControlPoint, Error, FrameSpec, Image, Renderer, ScalarData, Scene, TransferFunction,
     Volume,

@@ -3,8 +3,8 @@
 
 mod common;
 
-use volslice::phantom::Phantom;
-use volslice::sweep::{self, SweepConfig, SweepScene, CSV_COLUMNS};
+use volslice::measure::sweep::{self, SweepConfig, SweepScene, CSV_COLUMNS};
+use volslice::scene::phantom::Phantom;
 use volslice::Scene;
 
 #[test]
@@ -142,7 +142,7 @@ fn split_csv(line: &str) -> Vec<String> {
 #[test]
 fn fragment_ladder_measures_every_rung() {
     use volslice::gpu::TargetFormat;
-    use volslice::ladder::{self, FragmentLadder};
+    use volslice::measure::ladder::{self, FragmentLadder};
     let test = "fragment_ladder_measures_every_rung";
     for (backend, ctx) in common::contexts(test) {
         let mut l = FragmentLadder::new(&ctx, 8).unwrap();

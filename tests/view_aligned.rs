@@ -12,9 +12,9 @@ mod common;
 
 use glam::DVec3;
 use volslice::gpu::{GpuContext, TargetFormat};
-use volslice::phantom::Phantom;
-use volslice::reference::{ray_box, render_reference};
-use volslice::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::methods::reference::{ray_box, render_reference};
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::phantom::Phantom;
 use volslice::{
     Camera, ControlPoint, FrameSpec, Image, Light, Renderer, ScalarData, Scene, TransferFunction,
     Volume,

@@ -12,7 +12,7 @@ use std::path::Path;
 use std::process::Command;
 use std::sync::Arc;
 
-use volslice::phantom::Phantom;
+use volslice::scene::phantom::Phantom;
 use volslice::viewer::{Settings, ViewFrame, VolumeView, VIEWER_METHODS};
 use volslice::{Camera, Scene};
 

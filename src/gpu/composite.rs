@@ -20,11 +20,11 @@
 
 use glam::{DVec2, DVec3};
 
-use crate::camera::CameraFrame;
 use crate::error::Result;
 use crate::gpu::{FrameTiming, GpuContext, GpuTimer, Target};
 use crate::image::Image;
-use crate::volume::Volume;
+use crate::scene::camera::CameraFrame;
+use crate::scene::volume::Volume;
 
 /// How far the footprint polygon is pushed outward, in pixels: rasterisers snap vertices to
 /// 1/256 pixel, so half a pixel covers every pixel whose ray meets the box. Fragments of the

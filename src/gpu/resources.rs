@@ -2,12 +2,12 @@
 //! the transfer function as a lookup table. Each is built once and re-uploaded only when what
 //! it mirrors changes.
 
-use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
+use crate::scene::camera::CameraFrame;
+use crate::scene::transfer::TransferFunction;
+use crate::scene::volume::Volume;
 use crate::scene::Scene;
-use crate::transfer::TransferFunction;
-use crate::volume::Volume;
 
 /// Number of transfer-function LUT entries.
 pub const LUT_SIZE: u32 = 4096;
@@ -50,7 +50,7 @@ impl SceneUniforms {
         // Gradient threshold in normalised units per world unit, matching the reference's
         // threshold in data units per world unit (optics::MIN_GRADIENT scaled by the range).
         let grad_threshold = if hi > lo {
-            crate::optics::MIN_GRADIENT / v.min_spacing()
+            crate::scene::optics::MIN_GRADIENT / v.min_spacing()
         } else {
             0.0
         };
@@ -694,7 +694,7 @@ impl BufferlessPipeline<'_> {
 mod tests {
     use super::*;
     use crate::gpu::ContextOptions;
-    use crate::volume::ScalarData;
+    use crate::scene::volume::ScalarData;
 
     /// Issue 19, item 1: a size that cannot be allocated is an error naming the bytes, not an
     /// abort (neither call allocates: one is refused by the allocator, one by `usize`).

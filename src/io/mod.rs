@@ -4,7 +4,7 @@
 //! native sample type where volslice has one ([`ScalarType`]).
 //!
 //! Bad files give [`Error::VolumeFormat`] naming the file and the problem. Readers never trust a
-//! header's sizes: the voxel count is checked against [`MAX_VOXELS`](crate::volume::MAX_VOXELS)
+//! header's sizes: the voxel count is checked against [`MAX_VOXELS`](crate::scene::volume::MAX_VOXELS)
 //! and the byte count against what the file holds *before* the samples are allocated, and
 //! compressed data is decompressed with a limit one byte past what the header promises.
 //!
@@ -18,6 +18,7 @@
 
 mod nifti;
 mod nrrd;
+pub mod output;
 mod raw;
 
 use std::fs::File;
@@ -25,7 +26,7 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::volume::{checked_voxel_count, ScalarData, ScalarType, Volume};
+use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume};
 
 pub use self::nifti::read_nifti;
 pub use self::nrrd::read_nrrd;

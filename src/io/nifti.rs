@@ -9,7 +9,7 @@ use flate2::bufread::MultiGzDecoder;
 
 use super::{alloc_bytes, format_err, new_volume, open_regular, read_stream_exact, stream_err};
 use crate::error::{Error, Result};
-use crate::volume::{checked_voxel_count, ScalarData, Volume};
+use crate::scene::volume::{checked_voxel_count, ScalarData, Volume};
 
 /// Size of the NIfTI-1 header.
 const HEADER_BYTES: u64 = 348;

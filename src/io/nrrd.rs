@@ -12,7 +12,7 @@ use super::{
     read_stream_exact, scalar_type_name, stream_err, Endian,
 };
 use crate::error::{Error, Result};
-use crate::volume::{ScalarType, Volume};
+use crate::scene::volume::{ScalarType, Volume};
 
 /// Longest header volslice reads before deciding the file is not NRRD.
 const MAX_HEADER_BYTES: u64 = 1 << 20;

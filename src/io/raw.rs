@@ -7,7 +7,7 @@ use std::str::FromStr;
 
 use super::{alloc_bytes, decode_samples, expected_bytes, format_err, new_volume, Endian};
 use crate::error::{Error, Result};
-use crate::volume::{ScalarType, Volume};
+use crate::scene::volume::{ScalarType, Volume};
 
 /// Reads a raw brick: `dims[0] * dims[1] * dims[2]` samples of `scalar_type`, x fastest, then y,
 /// then z, in byte order `endian`, and nothing else.

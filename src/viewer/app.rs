@@ -64,7 +64,7 @@ struct Running {
     volume_tex: Option<egui::TextureId>,
     view: VolumeView,
     scene: Scene,
-    base_camera: crate::camera::Camera,
+    base_camera: crate::scene::camera::Camera,
     orbit: Orbit,
     settings: Settings,
     applied: Settings,
@@ -584,7 +584,7 @@ impl Running {
     fn open(&mut self, path: &Path) {
         match crate::io::read_volume(path) {
             Ok(v) => {
-                let tf = crate::transfer::presets::for_volume(&v);
+                let tf = crate::scene::transfer::presets::for_volume(&v);
                 self.histogram = Histogram::of(&v, 128);
                 let camera = self.scene.camera;
                 let light = self.scene.light();

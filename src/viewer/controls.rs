@@ -5,14 +5,14 @@ use std::time::Duration;
 
 use glam::DVec3;
 
-use crate::axis_aligned::OpacityCorrection;
-use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::gpu::TargetFormat;
+use crate::methods::axis_aligned::OpacityCorrection;
+use crate::methods::raycast::DEFAULT_EARLY_TERMINATION;
 use crate::methods::MethodOptions;
-use crate::optics::Light;
-use crate::raycast::DEFAULT_EARLY_TERMINATION;
 use crate::render::{FrameSpec, Method};
+use crate::scene::camera::{Camera, Projection};
+use crate::scene::optics::Light;
 use crate::scene::Scene;
 
 /// The GPU methods the viewer offers; the CPU reference is far too slow to be interactive.
@@ -313,7 +313,7 @@ pub struct Histogram {
 
 impl Histogram {
     /// `bins` equal bins over the volume's value range (a constant volume fills the first).
-    pub fn of(volume: &crate::volume::Volume, bins: usize) -> Histogram {
+    pub fn of(volume: &crate::scene::volume::Volume, bins: usize) -> Histogram {
         let bins = bins.max(1);
         let (lo, hi) = volume.value_range();
         let mut counts = vec![0u64; bins];
@@ -392,7 +392,7 @@ mod tests {
 
     #[test]
     fn interaction_doubles_the_distance_and_settings_validate() {
-        let v = crate::phantom::Phantom::Sphere.volume(8).unwrap();
+        let v = crate::scene::phantom::Phantom::Sphere.volume(8).unwrap();
         let scene = Scene::new(v, crate::TransferFunction::ramp(0.0, 1.0, 0.5).unwrap());
         let s = Settings::default();
         let d = s.sample_distance(&scene, false);

@@ -2,7 +2,7 @@
 
 use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2};
 
-use crate::transfer::{ControlPoint, TransferFunction};
+use crate::scene::transfer::{ControlPoint, TransferFunction};
 
 use super::controls::Histogram;
 

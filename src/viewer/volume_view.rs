@@ -2,13 +2,13 @@
 //! the chosen format, then a small pass that composites it over the background and encodes
 //! sRGB into an `rgba8unorm` texture that egui shows. Needs no window.
 
-use crate::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
 use crate::error::{Error, Result};
 use crate::gpu::{GpuContext, Target, TargetFormat};
-use crate::raycast::{RaycastOptions, RaycastRenderer};
+use crate::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
+use crate::methods::raycast::{RaycastOptions, RaycastRenderer};
+use crate::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 use crate::render::{FrameSpec, Method};
 use crate::scene::Scene;
-use crate::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 
 use super::controls::Settings;
 

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use volslice::gpu::FormatChoice;
-use volslice::phantom::Phantom;
+use volslice::scene::phantom::Phantom;
 use volslice::{Camera, Light, Projection, Scene, TransferFunction, Volume};
 
 /// Where the volume comes from and how it is classified and seen.
@@ -64,7 +64,7 @@ impl SceneArgs {
                 Some(spec) => spec.parse::<volslice::io::RawSpec>()?.read(path)?,
                 None => volslice::io::read_volume(path)?,
             };
-            let tf = volslice::transfer::presets::for_volume(&v);
+            let tf = volslice::scene::transfer::presets::for_volume(&v);
             (v, tf)
         } else {
             let name = self.phantom.as_deref().unwrap_or("ct");

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use volslice::compare::{self, Config};
+use volslice::measure::compare::{self, Config};
 use volslice::methods;
 use volslice::{FrameSpec, Method};
 
@@ -68,7 +68,7 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
     }
     // Read-only folders, /sys, a directory given as the file: say so before the render.
     for p in [&a.out, &a.table, &a.turntable_out] {
-        volslice::output::check_writable(p).map_err(anyhow::Error::new)?;
+        volslice::io::output::check_writable(p).map_err(anyhow::Error::new)?;
     }
     // The sheets are PNG: say so before minutes of rendering, not after.
     for (flag, p) in [("--out", &a.out), ("--turntable-out", &a.turntable_out)] {
@@ -111,7 +111,7 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
     std::fs::write(&a.table, text).with_context(|| format!("writing {}", a.table.display()))?;
     eprintln!("wrote {} and {}", a.out.display(), a.table.display());
     if let Some((a0, a1, n)) = angles {
-        let t = volslice::turntable::run(&scene, ctx.as_ref(), &options, spec, a0, a1, n)?;
+        let t = volslice::measure::turntable::run(&scene, ctx.as_ref(), &options, spec, a0, a1, n)?;
         t.sheet(background)?.save_png(&a.turntable_out)?;
         print!("{}", t.table());
         eprintln!("wrote {}", a.turntable_out.display());

@@ -5,8 +5,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Args;
-use volslice::axis_aligned::{Compositing, Stack};
 use volslice::gpu::{CompositePath, TargetFormat};
+use volslice::methods::axis_aligned::{Compositing, Stack};
 use volslice::methods::{self, MethodOptions};
 use volslice::render::FrameStats;
 use volslice::{FrameSpec, Method};
@@ -182,7 +182,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         frame = renderer.render(&scene, &spec)?;
         timed.push(frame.stats);
     }
-    volslice::output::write_image(&frame.image, &a.out, background)?;
+    volslice::io::output::write_image(&frame.image, &a.out, background)?;
     let m = Measured::of(&timed);
     eprintln!(
         "{}: {}x{} {} at sample distance {:.4} in {:.1} ms{}{} -> {}",
@@ -304,7 +304,7 @@ fn check_stats_path(p: &std::path::Path) -> anyhow::Result<()> {
         }
     }
     // Read-only folders and /sys: say so before the render.
-    volslice::output::check_writable(p).map_err(|e| anyhow::anyhow!("--stats: {e}"))?;
+    volslice::io::output::check_writable(p).map_err(|e| anyhow::anyhow!("--stats: {e}"))?;
     Ok(())
 }
 
@@ -326,6 +326,6 @@ fn check_output_path(p: &std::path::Path) -> anyhow::Result<()> {
         }
     }
     // Read-only folders, /sys, a directory given as the file: say so before the render.
-    volslice::output::check_writable(p).map_err(|e| anyhow::anyhow!("--out: {e}"))?;
+    volslice::io::output::check_writable(p).map_err(|e| anyhow::anyhow!("--out: {e}"))?;
     Ok(())
 }

@@ -11,9 +11,9 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use volslice::gpu::{CompositePath, GpuContext, TargetFormat};
-use volslice::ladder::{self, FragmentLadder, Rung};
-use volslice::phantom::Phantom;
-use volslice::sweep::{self, ProxyTiming, SkipSpeedup, Sweep, SweepConfig, SweepScene};
+use volslice::measure::ladder::{self, FragmentLadder, Rung};
+use volslice::measure::sweep::{self, ProxyTiming, SkipSpeedup, Sweep, SweepConfig, SweepScene};
+use volslice::scene::phantom::Phantom;
 use volslice::{FrameSpec, Scene};
 
 use crate::args::parse_size;
@@ -134,7 +134,7 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
         if path.exists() {
             let v = volslice::io::read_volume(&path)
                 .with_context(|| format!("reading {}", path.display()))?;
-            let tf = volslice::transfer::presets::for_volume(&v);
+            let tf = volslice::scene::transfer::presets::for_volume(&v);
             let [x, y, z] = v.dims();
             let s = v.spacing();
             let name = path
@@ -662,7 +662,7 @@ fn report(
 fn ladder_section(x: &Extras, (w, h): (u32, u32)) -> String {
     let mut s = format!(
         "\n## Fragment-cost ladder\n\nWhat each piece of a slice fragment costs here \
-         (`volslice::ladder`, `shaders/fragment_cost.wgsl`): {} full-screen triangles at {w}x{h}, \
+         (`volslice::measure::ladder`, `shaders/fragment_cost.wgsl`): {} full-screen triangles at {w}x{h}, \
          blended like the baseline, one fragment shader per rung, volume {}; ratio = the rung's \
          samples/s over the constant-colour rung's (the fill-rate baseline's shader), same format, \
          same run. A method whose fragments do at least a rung's work cannot beat that rung's \

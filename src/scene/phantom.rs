@@ -2,14 +2,14 @@
 //! use, each with a transfer function that suits it.
 //!
 //! All phantoms are cubes of `n^3` voxels with spacing 1 (world units = voxels), built by
-//! evaluating a continuous field at the voxel centres (see [`crate::volume`] for the
+//! evaluating a continuous field at the voxel centres (see [`crate::scene::volume`] for the
 //! convention). [`Phantom::Sphere`], [`Phantom::MarschnerLobb`] and [`Phantom::Slab`] hold `f32`
 //! samples in `[0, 1]`; [`Phantom::Ct`] holds `i16` samples in Hounsfield units. [`Phantom::volume_u8`]
 //! quantises any of them to `u8` (exact on every GPU volume format, `R8Unorm` included).
 //!
 //! ```
 //! # fn main() -> volslice::Result<()> {
-//! use volslice::phantom::Phantom;
+//! use volslice::scene::phantom::Phantom;
 //! let p: Phantom = "marschner-lobb".parse()?;
 //! let volume = p.volume(32)?;
 //! assert_eq!(volume.dims(), [32, 32, 32]);
@@ -22,8 +22,8 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::transfer::{ControlPoint, TransferFunction};
-use crate::volume::{checked_voxel_count, ScalarData, Volume};
+use crate::scene::transfer::{ControlPoint, TransferFunction};
+use crate::scene::volume::{checked_voxel_count, ScalarData, Volume};
 
 /// A procedural test volume.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -1,5 +1,5 @@
 //! View-aligned slicing (object order): one 3D texture, proxy polygons perpendicular to the
-//! viewing direction rebuilt on the CPU every frame ([`crate::proxy`]), drawn back to front and
+//! viewing direction rebuilt on the CPU every frame ([`crate::methods::proxy`]), drawn back to front and
 //! composited by the blending hardware (premultiplied "over": source factor One, destination
 //! factor OneMinusSrcAlpha, for colour and alpha alike).
 //!
@@ -35,7 +35,7 @@
 //!
 //! ```no_run
 //! # fn main() -> volslice::Result<()> {
-//! use volslice::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+//! use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 //! use volslice::{FrameSpec, Renderer};
 //! # let scene: volslice::Scene = unimplemented!();
 //! let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
@@ -50,17 +50,17 @@ use std::time::{Duration, Instant};
 
 use glam::{DVec3, Vec3};
 
-use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
 use crate::gpu::composite::{self, PingPong, Program, Resolve};
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms,
     Target, TargetFormat, VolumeFormat,
 };
-use crate::proxy::{ProxyGeometry, SliceSetup};
+use crate::methods::proxy::{ProxyGeometry, SliceSetup};
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::scene::camera::CameraFrame;
+use crate::scene::volume::Volume;
 use crate::scene::Scene;
-use crate::volume::Volume;
 
 const SHADER: &str = "view_aligned.wgsl";
 

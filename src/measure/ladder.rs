@@ -1,7 +1,7 @@
 //! The fragment-cost ladder: what each piece of a slice fragment costs on the device.
 //!
 //! The sweep sets every method's samples per second against a fill-rate baseline: full-screen
-//! triangles of one constant colour, blended "over" ([`crate::sweep::FillRate`]). How close a
+//! triangles of one constant colour, blended "over" ([`crate::measure::sweep::FillRate`]). How close a
 //! slicer can come to that baseline depends on what a texture fetch costs on the device: on a
 //! GPU the texture units filter in hardware, on Mesa's llvmpipe every fetch, filter and
 //! transcendental runs in software. The ladder measures exactly that, with the baseline's own
@@ -14,7 +14,7 @@
 //! ```no_run
 //! # fn main() -> volslice::Result<()> {
 //! use volslice::gpu::{GpuContext, TargetFormat};
-//! use volslice::ladder::FragmentLadder;
+//! use volslice::measure::ladder::FragmentLadder;
 //! let ctx = GpuContext::new(&Default::default())?;
 //! let mut ladder = FragmentLadder::new(&ctx, 64)?;
 //! for rung in ladder.measure(TargetFormat::Rgba16Float, 256, 256, 64, 1, 3)? {

@@ -8,8 +8,8 @@
 //! ```no_run
 //! # fn main() -> volslice::Result<()> {
 //! let image = volslice::Image::new(64, 64);
-//! volslice::output::write_image(&image, "out/frame.png", [0.0, 0.0, 0.0])?;
-//! volslice::output::write_image(&image, "out/frame.exr", [0.0, 0.0, 0.0])?;
+//! volslice::io::output::write_image(&image, "out/frame.png", [0.0, 0.0, 0.0])?;
+//! volslice::io::output::write_image(&image, "out/frame.exr", [0.0, 0.0, 0.0])?;
 //! # Ok(())
 //! # }
 //! ```

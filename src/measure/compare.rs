@@ -4,13 +4,13 @@
 
 use std::time::Duration;
 
-use crate::axis_aligned::Stack;
-use crate::draw::{Canvas, LogScale};
 use crate::error::{Error, Result};
 use crate::gpu::{CompositePath, GpuContext, TargetFormat};
 use crate::image::Image;
+use crate::measure::draw::{Canvas, LogScale};
+use crate::measure::metrics::{self, Metrics};
+use crate::methods::axis_aligned::Stack;
 use crate::methods::{self, MethodOptions};
-use crate::metrics::{self, Metrics};
 use crate::render::{FrameSpec, FrameStats, Method};
 use crate::scene::Scene;
 

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::optics;
+use crate::scene::optics;
 
 /// One control point of a piecewise-linear transfer function.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -287,7 +287,7 @@ pub const MAX_JSON_BYTES: u64 = 16 << 20;
 /// Transfer-function presets for CT-like and MRI-like data.
 pub mod presets {
     use super::{ControlPoint, TransferFunction};
-    use crate::volume::Volume;
+    use crate::scene::volume::Volume;
 
     fn tf(points: &[[f64; 5]]) -> TransferFunction {
         let points = points

@@ -69,7 +69,6 @@ use std::time::{Duration, Instant};
 
 use glam::DVec3;
 
-use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
 use crate::gpu::composite::{self, PingPong, Program, Resolve};
 use crate::gpu::resources::{
@@ -80,8 +79,9 @@ use crate::gpu::{
     Target, TargetFormat, VolumeFormat,
 };
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::scene::camera::CameraFrame;
+use crate::scene::volume::Volume;
 use crate::scene::Scene;
-use crate::volume::Volume;
 
 /// Which stack to draw.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -280,8 +280,8 @@ struct StackTexture {
 ///
 /// ```no_run
 /// # fn main() -> volslice::Result<()> {
-/// use volslice::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
-/// use volslice::{phantom::Phantom, FrameSpec, Renderer, Scene};
+/// use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
+/// use volslice::{scene::phantom::Phantom, FrameSpec, Renderer, Scene};
 /// let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
 /// let p = Phantom::Sphere;
 /// let scene = Scene::new(p.volume(64)?, p.transfer_function());

@@ -12,7 +12,7 @@
 //!   over the same frames;
 //! - **GPU memory held** after the frames ([`Renderer::gpu_memory_bytes`](crate::Renderer));
 //! - **error against the reference**: RMSE, PSNR and max abs error of premultiplied RGB and
-//!   alpha against the f64 CPU reference ([`crate::reference`]) at
+//!   alpha against the f64 CPU reference ([`crate::methods::reference`]) at
 //!   [`SweepConfig::reference_step_vox`] voxels, both rendered at [`SweepConfig::error_size`]
 //!   (a second frame of each configuration, since the f64 reference at the timing size costs
 //!   too much CPU time);
@@ -42,8 +42,8 @@
 //!
 //! ```no_run
 //! # fn main() -> volslice::Result<()> {
-//! use volslice::phantom::Phantom;
-//! use volslice::sweep::{self, SweepConfig, SweepScene};
+//! use volslice::scene::phantom::Phantom;
+//! use volslice::measure::sweep::{self, SweepConfig, SweepScene};
 //! use volslice::Scene;
 //! let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
 //! let p = Phantom::Ct;
@@ -58,22 +58,24 @@ use std::time::{Duration, Instant};
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::axis_aligned::{selection_direction, Stack};
-use crate::camera::CameraFrame;
-use crate::compare::Entry;
-use crate::draw::Canvas;
 use crate::error::{Error, Result};
 use crate::gpu::resources::{uniform_buffer, uniform_entry};
 use crate::gpu::{GpuContext, GpuTimer, Target, TargetFormat};
+use crate::measure::compare::Entry;
+use crate::measure::draw::Canvas;
+use crate::measure::metrics::{self, Metrics};
+use crate::methods::axis_aligned::{selection_direction, Stack};
+use crate::methods::proxy::{ProxyGeometry, SliceSetup};
+use crate::methods::raycast::{
+    BrickGrid, RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION,
+};
+use crate::methods::reference::{ray_box, ReferenceRenderer};
 use crate::methods::{self, MethodOptions};
-use crate::metrics::{self, Metrics};
-use crate::proxy::{ProxyGeometry, SliceSetup};
-use crate::raycast::{BrickGrid, RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
-use crate::reference::{ray_box, ReferenceRenderer};
 use crate::render::{FrameSpec, Method, Renderer};
+use crate::scene::camera::CameraFrame;
+use crate::scene::transfer::{ControlPoint, TransferFunction};
+use crate::scene::volume::Volume;
 use crate::scene::Scene;
-use crate::transfer::{ControlPoint, TransferFunction};
-use crate::volume::Volume;
 
 /// One scene of the sweep, with the name its rows carry.
 #[derive(Clone, Debug)]
@@ -849,7 +851,7 @@ pub fn proxy_timing(
         ));
     }
     let f = cam.forward.normalize();
-    let depth_range = crate::proxy::box_depth(volume, f);
+    let depth_range = crate::methods::proxy::box_depth(volume, f);
     // Planes sit at d_far - (k + 0.5) s: (slices - 0.5) s < range <= (slices + 0.5) s.
     let spacing = depth_range / f64::from(slices);
     let setup = SliceSetup::new(volume, cam, spacing);

@@ -1,15 +1,21 @@
 //! One place that turns a [`Method`] and a flat set of options into a [`Renderer`], so the
 //! command line, the comparison demo and the benchmarks build renderers the same way.
 
-use crate::axis_aligned::{
-    AxisAlignedOptions, AxisAlignedRenderer, Compositing, OpacityCorrection, Stack,
-};
+pub mod axis_aligned;
+pub mod proxy;
+pub mod raycast;
+pub mod reference;
+pub mod view_aligned;
+
 use crate::error::{Error, Result};
 use crate::gpu::{ContextOptions, FormatChoice, GpuContext};
-use crate::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
-use crate::reference::ReferenceRenderer;
+use crate::methods::axis_aligned::{
+    AxisAlignedOptions, AxisAlignedRenderer, Compositing, OpacityCorrection, Stack,
+};
+use crate::methods::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
+use crate::methods::reference::ReferenceRenderer;
+use crate::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 use crate::render::{Method, Renderer};
-use crate::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 
 /// The options of every method in one flat struct; each renderer takes the ones it knows.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -2,13 +2,13 @@
 //! frames at azimuths `a0..a1`, and the frame-to-frame RMSE of each method, where a method
 //! that pops jumps at the switch while the ray caster changes smoothly.
 
-use crate::axis_aligned::Stack;
-use crate::draw::Canvas;
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::image::Image;
+use crate::measure::draw::Canvas;
+use crate::measure::metrics;
+use crate::methods::axis_aligned::Stack;
 use crate::methods::{self, MethodOptions};
-use crate::metrics;
 use crate::render::{FrameSpec, Method};
 use crate::scene::Scene;
 
@@ -73,7 +73,7 @@ pub fn run(
             if method == Method::AxisAligned {
                 let cam = s.camera_frame(spec.width, spec.height)?;
                 stacks.push(Stack::for_direction(
-                    crate::axis_aligned::selection_direction(&cam),
+                    crate::methods::axis_aligned::selection_direction(&cam),
                 ));
                 axis_frames.push(f.image.clone());
             }

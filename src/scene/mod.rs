@@ -1,12 +1,20 @@
-//! The scene: what is rendered, independent of how.
+//! The scene: what is rendered, independent of how: the volume, the transfer function, the
+//! camera, the optics they share (opacity correction, compositing, shading) and the built-in
+//! phantoms.
+
+pub mod camera;
+pub mod optics;
+pub mod phantom;
+pub mod transfer;
+pub mod volume;
 
 use std::sync::Arc;
 
-use crate::camera::{Camera, CameraFrame};
 use crate::error::Result;
-use crate::optics::Light;
-use crate::transfer::TransferFunction;
-use crate::volume::Volume;
+use crate::scene::camera::{Camera, CameraFrame};
+use crate::scene::optics::Light;
+use crate::scene::transfer::TransferFunction;
+use crate::scene::volume::Volume;
 
 /// A volume, its transfer function, the camera and an optional headlight.
 ///

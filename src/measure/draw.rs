@@ -126,7 +126,7 @@ impl Canvas {
         }
     }
 
-    /// Pastes per-pixel values (e.g. [`crate::metrics::error_map`]) through the error colour
+    /// Pastes per-pixel values (e.g. [`crate::measure::metrics::error_map`]) through the error colour
     /// map on the logarithmic `scale`: see [`LogScale::colour`].
     pub fn paste_heat(&mut self, values: &[f32], w: u32, x: i64, y: i64, scale: LogScale) {
         let w = w.max(1);
@@ -188,7 +188,7 @@ impl Canvas {
     /// renamed over `path` once complete, so a failed write leaves an existing file as it was.
     pub fn save_png(&self, path: impl AsRef<std::path::Path>) -> crate::Result<()> {
         let bytes: Vec<u8> = self.rgb.iter().flatten().copied().collect();
-        crate::output::write_rgb8_png(path.as_ref(), &bytes, self.width, self.height)
+        crate::io::output::write_rgb8_png(path.as_ref(), &bytes, self.width, self.height)
     }
 }
 

@@ -14,7 +14,7 @@
 //!
 //! ```
 //! # fn main() -> volslice::Result<()> {
-//! use volslice::{metrics::{compare, Mask}, Image};
+//! use volslice::{measure::metrics::{compare, Mask}, Image};
 //! let a = Image::new(8, 8);
 //! let m = compare(&a, &a, &Mask::all(8, 8))?;
 //! assert_eq!(m.rmse_color, 0.0);

@@ -17,7 +17,7 @@
 //!
 //! ```
 //! # fn main() -> volslice::Result<()> {
-//! use volslice::{phantom::Phantom, reference::ReferenceRenderer, FrameSpec, Renderer, Scene};
+//! use volslice::{scene::phantom::Phantom, methods::reference::ReferenceRenderer, FrameSpec, Renderer, Scene};
 //! let p = Phantom::Sphere;
 //! let scene = Scene::new(p.volume(16)?, p.transfer_function());
 //! let frame = ReferenceRenderer::new().render(&scene, &FrameSpec::new(8, 8))?;
@@ -30,15 +30,15 @@ use std::time::Instant;
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::camera::{CameraFrame, Ray};
 use crate::error::{Error, Result};
 use crate::gpu::FrameTiming;
 use crate::image::Image;
-use crate::optics::{self, FrontToBack, Light};
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::scene::camera::{CameraFrame, Ray};
+use crate::scene::optics::{self, FrontToBack, Light};
+use crate::scene::transfer::TransferFunction;
+use crate::scene::volume::Volume;
 use crate::scene::Scene;
-use crate::transfer::TransferFunction;
-use crate::volume::Volume;
 
 /// The most pixels one reference frame may have (8192 x 8192): larger requests are refused
 /// before the image is allocated.

@@ -22,8 +22,8 @@
 //!
 //! ```no_run
 //! # fn main() -> volslice::Result<()> {
-//! use volslice::phantom::Phantom;
-//! use volslice::raycast::{RaycastOptions, RaycastRenderer};
+//! use volslice::scene::phantom::Phantom;
+//! use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
 //! use volslice::{FrameSpec, Renderer, Scene};
 //! let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
 //! let scene = Scene::new(Phantom::Ct.volume(64)?, Phantom::Ct.transfer_function());
@@ -41,9 +41,9 @@ use crate::gpu::{
     TargetFormat, VolumeFormat, LUT_SIZE,
 };
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::scene::transfer::TransferFunction;
+use crate::scene::volume::Volume;
 use crate::scene::Scene;
-use crate::transfer::TransferFunction;
-use crate::volume::Volume;
 
 const SHADER: &str = "raycast.wgsl";
 

@@ -41,7 +41,7 @@
 //! ```
 //! # fn main() -> volslice::Result<()> {
 //! use glam::DVec3;
-//! use volslice::proxy::{ProxyGeometry, SliceSetup};
+//! use volslice::methods::proxy::{ProxyGeometry, SliceSetup};
 //! let setup = SliceSetup {
 //!     box_min: DVec3::splat(-1.0),
 //!     box_max: DVec3::splat(1.0),
@@ -58,13 +58,13 @@
 //! # Ok(()) }
 //! ```
 //!
-//! [`CameraFrame::forward`]: crate::camera::CameraFrame::forward
+//! [`CameraFrame::forward`]: crate::scene::camera::CameraFrame::forward
 
 use glam::DVec3;
 
-use crate::camera::CameraFrame;
 use crate::error::{Error, Result};
-use crate::volume::Volume;
+use crate::scene::camera::CameraFrame;
+use crate::scene::volume::Volume;
 
 /// Relative tolerance (in box diagonals) for "a plane passes through a vertex" and for
 /// merging vertices. f64 rounding in the depths is ~1e-16 diagonals; 1e-9 leaves a wide
