@@ -5,7 +5,7 @@
 
 use volslice::gpu::{ContextOptions, GpuContext};
 use volslice::measure::metrics;
-use volslice::methods::{self, MethodOptions};
+use volslice::methods::MethodConfig;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Method, Scene};
 
@@ -15,10 +15,11 @@ fn main() -> anyhow::Result<()> {
         Scene::new(p.volume(64)?, p.transfer_function()).with_camera(Camera::orbit(30.0, 20.0));
     let spec = FrameSpec::new(128, 128).with_sample_distance(0.5);
     let ctx = GpuContext::new(&ContextOptions::default())?;
-    let reference = methods::create(Method::Reference, None, &MethodOptions::default())?
+    let reference = MethodConfig::Reference
+        .renderer(None)?
         .render(&scene, &spec)?;
     for method in [Method::ViewAligned, Method::Raycast] {
-        let mut r = methods::create(method, Some(&ctx), &MethodOptions::default())?;
+        let mut r = MethodConfig::default_for(method).renderer(Some(&ctx))?;
         let frame = r.render(&scene, &spec)?;
         let m = metrics::compare_all(&frame.image, &reference.image)?;
         println!("{:>9}: {m}", method.name());

@@ -17,7 +17,7 @@ use std::sync::Arc;
 
 use volslice::gpu::{FormatChoice, GpuContext};
 use volslice::methods::reference::ReferenceRenderer;
-use volslice::methods::{self, MethodOptions};
+use volslice::methods::MethodConfig;
 use volslice::{Camera, FrameSpec, Method, Scene};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -85,12 +85,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("|---|---|{}", "---:|".repeat(steps.len()));
     for &m in &methods {
         for &f in &formats {
-            let o = MethodOptions {
-                format: f,
-                slices_per_pass: per_pass,
-                ..MethodOptions::default()
-            };
-            let mut r = methods::create(m, Some(&ctx), &o)?;
+            let mut r = MethodConfig::default_for(m)
+                .with_format(f)
+                .with_slices_per_pass(per_pass)
+                .renderer(Some(&ctx))?;
             let mut cells = Vec::new();
             let mut label = String::new();
             for &s in &steps {

@@ -156,9 +156,8 @@ fn main() -> Result<()> {
                 format: format.into(),
                 early_termination: termination,
                 empty_space_skipping: skipping,
-                jitter: false,
-                brick_size: 8,
                 volume_format: Some(volume_format),
+                ..RaycastOptions::default()
             };
             let mut rc = RaycastRenderer::new(&ctx, options)?;
             let first = rc.render(scene, &spec)?;

@@ -8,14 +8,13 @@
 // Code compiled in or out per pipeline: llvmpipe executes both sides of a branch under a
 // mask, even a uniform one, so work a frame does not need must not be in its shader.
 // SHADING: the gradient and the headlight. TWO_LAYERS: the two-slice blend; off when every
-// slice of the pass sits on a layer (the blend's weight is then exactly 0). PER_FRAGMENT:
-// opacity correction by each fragment's own ray (perspective); otherwise the slice's segment
-// length arrives already corrected (per slice) or uncorrected.
+// slice of the pass sits on a layer (the blend's weight is then exactly 0).
+// OPACITY_CORRECTION (common.wgsl) per fragment: corrected by each fragment's own ray;
+// otherwise the slice's segment length arrives already corrected (per slice) or uncorrected.
 // PERSPECTIVE: the projection's rays in the several-slices-per-fragment passes (vs_pass;
 // their compositing order FRONT_TO_BACK is composite.wgsl's).
 override SHADING: bool = true;
 override TWO_LAYERS: bool = true;
-override PER_FRAGMENT: bool = false;
 override PERSPECTIVE: bool = false;
 
 struct Slicing {
@@ -23,7 +22,7 @@ struct Slicing {
     // and height; w: the number of layers.
     axes: vec4<u32>,
     // y: the box diagonal, the longest segment a ray can have; x, z, w: unused (the
-    // per-slice correction is in the slice list, the per-fragment one is PER_FRAGMENT).
+    // per-slice correction is in the slice list, the per-fragment one is OPACITY_CORRECTION).
     params: vec4<f32>,
     // Passes of several slices: the pixel's ray as an affine function of its framebuffer
     // position, ray0 + px ray_dx + py ray_dy: its origin on the near plane (orthographic) or
@@ -107,10 +106,10 @@ fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> ve
     let tf = tf_lookup(value);
 
     var dt = segment;
-    if (PER_FRAGMENT) {
+    if (OPACITY_CORRECTION == CORRECTION_PER_FRAGMENT) {
         // seg / c, capped at the box diagonal (no ray is longer inside the box), written so
         // that a slice seen edge-on (c = 0) divides by nothing. Twin of `per_slice_segment`
-        // in src/axis_aligned.rs, which does the same once per slice.
+        // in src/methods/axis_aligned/slices.rs, which does the same once per slice.
         let c = abs(normalize(scene.eye.xyz - world)[a]);
         let diag = slicing.params.y;
         dt = select(diag, segment / c, c * diag > segment);

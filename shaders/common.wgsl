@@ -28,6 +28,14 @@ struct Scene {
 }
 
 @group(0) @binding(0) var<uniform> scene: Scene;
+
+// Opacity correction (`scene::optics::OpacityCorrection`, resolved): how the length a sample
+// stands for is measured. Each method's pipelines set it; the meaning per method is in the
+// Rust docs' table.
+const CORRECTION_OFF: u32 = 0u;
+const CORRECTION_PER_SLICE: u32 = 1u;
+const CORRECTION_PER_FRAGMENT: u32 = 2u;
+override OPACITY_CORRECTION: u32 = CORRECTION_PER_FRAGMENT;
 // Entry i holds linear RGB and extinction per world unit at normalised value i / (n - 1).
 // Read with textureLoad and interpolated by hand: Rgba32Float is not filterable everywhere.
 @group(0) @binding(1) var tf_lut: texture_2d<f32>;

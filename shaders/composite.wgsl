@@ -58,19 +58,3 @@ fn fs_pass_shader(in: PassVertex) -> @location(0) vec4<u32> {
     }
     return bitcast<vec4<u32>>(c + (1.0 - c.a) * prev);
 }
-
-// Resolve: the f32 image in prev_image into a target of any format.
-@vertex
-fn vs_resolve(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
-    return fullscreen_vertex(i);
-}
-
-@fragment
-fn fs_resolve(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
-    return bitcast<vec4<f32>>(textureLoad(prev_image, vec2<i32>(pos.xy), 0));
-}
-
-@fragment
-fn fs_resolve_bits(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<u32> {
-    return textureLoad(prev_image, vec2<i32>(pos.xy), 0);
-}

@@ -135,7 +135,8 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
         if (dt > 0.0) {
             let v = sample_volume(tc);
             let s = tf_lookup(v);
-            let a = opacity_from_extinction(s.a, dt);
+            // Off: every segment counts as the sample distance, the shortened last one too.
+            let a = opacity_from_extinction(s.a, select(dt, h, OPACITY_CORRECTION == CORRECTION_OFF));
             if (a > 0.0) {
                 var c = s.rgb;
                 if (SHADING && scene.params.x > 0.5) {

@@ -12,8 +12,8 @@ override PERSPECTIVE: bool = false;
 
 struct ViewAligned {
     // x: plane spacing s (world units, along forward); y: depth of the lattice anchor (the
-    // box vertex farthest from the eye, along forward from the eye); z: 1 when per-fragment
-    // opacity correction is on; w: unused.
+    // box vertex farthest from the eye, along forward from the eye); z, w: unused (opacity
+    // correction is the OPACITY_CORRECTION override).
     params: vec4<f32>,
     // The pixel's ray as an affine function of its framebuffer position (px, py), so that the
     // fragment needs no division for it: ray0 + px ray_dx + py ray_dy is the ray's origin on
@@ -129,8 +129,9 @@ fn plane_colour(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
     let lo = select(tk - 0.5 * h, r.t0, t_front < r.t0);
     let hi = select(tk + 0.5 * h, r.t1, t_back > r.t1);
     var dt = hi - lo;
-    if (va.params.z < 0.5) {
-        // No correction: as if every ray crossed the slabs head-on (interior slabs get s).
+    if (OPACITY_CORRECTION != CORRECTION_PER_FRAGMENT) {
+        // Off, or per slice (the slab normal is the view direction): as if every ray crossed
+        // the slabs head-on (interior slabs get s).
         dt = dt / r.inv_cos;
     }
     let tc = r.o_tex + r.d_tex * tk;

@@ -1,9 +1,12 @@
-//! The one interface every rendering method implements.
+//! The interfaces of the rendering methods: [`Renderer`], which every method implements
+//! (render a scene, get an image back), and [`GpuRenderer`], which the GPU methods implement
+//! (prepare a frame, then record it into a caller's texture view on the caller's device).
+//! [`crate::gpu::Offscreen`] turns any [`GpuRenderer`] into a [`Renderer`].
 
 use std::time::Duration;
 
 use crate::error::{Error, Result};
-use crate::gpu::{CompositePath, FrameTiming, TargetFormat};
+use crate::gpu::{CompositePath, FrameTiming, GpuContext, TargetFormat};
 use crate::image::Image;
 use crate::scene::Scene;
 
@@ -166,5 +169,81 @@ pub trait Renderer {
     /// GPU memory held right now, in bytes (0 for CPU renderers).
     fn gpu_memory_bytes(&self) -> u64 {
         0
+    }
+}
+
+/// What a GPU renderer prepared for one frame (the CPU side of [`FrameStats`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EncodeStats {
+    /// CPU time spent on proxy geometry or the slice list, for slicing methods.
+    pub geometry_cpu: Option<Duration>,
+    /// Slices drawn, for slicing methods (both stacks while axis-aligned slicing cross-fades).
+    pub slices: Option<u32>,
+    /// Draw passes of the slices, for slicing methods.
+    pub passes: Option<u32>,
+}
+
+/// A GPU rendering method: prepares a frame of a scene, then records it into a texture view
+/// the caller owns, on the device and queue of its [`GpuContext`] (which may be the
+/// application's own, [`GpuContext::from_parts`]).
+///
+/// A frame is two calls:
+/// 1. [`GpuRenderer::prepare`] uploads what changed since the last frame (the volume, the
+///    transfer function, stacks or brick occupancy, geometry, uniforms) through the queue and
+///    creates the pipelines for the view's format. It may submit work of its own (an
+///    axis-aligned stack build) but does not wait for the GPU, except while a new volume is
+///    uploaded (slab by slab, so that wgpu's staging memory stays bounded).
+/// 2. [`GpuRenderer::encode`] records the frame into `view`, replacing its contents with
+///    linear premultiplied RGBA. It never blocks and writes nothing through the queue.
+///
+/// Submit the encoder before preparing the next frame with the same renderer: the queue
+/// writes of `prepare` land before the next submission.
+///
+/// Slices are composited in the renderer's own format ([`GpuRenderer::format`], by default
+/// `rgba32float`): where the view has another format, the frame is composited in an image of
+/// the renderer's and copied into the view at the end, so the view's format rounds the
+/// result once, not every slice. The ray caster writes each pixel once and draws into the
+/// view directly.
+pub trait GpuRenderer {
+    /// Which method this is.
+    fn method(&self) -> Method;
+
+    /// The context it renders on.
+    fn context(&self) -> &GpuContext;
+
+    /// The format the frame is composited in (its options' format resolved on the device).
+    fn format(&self) -> TargetFormat;
+
+    /// How slices are composited into [`GpuRenderer::format`] (`None` for the ray caster,
+    /// which writes each pixel once).
+    fn composite_path(&self) -> Option<CompositePath>;
+
+    /// Prepares a `spec.width x spec.height` frame of `scene` for a view of `view_format`.
+    fn prepare(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        view_format: wgpu::TextureFormat,
+    ) -> Result<EncodeStats>;
+
+    /// Records the prepared frame into `view` (of the format and size given to
+    /// [`GpuRenderer::prepare`]). An encode without a matching prepare is an error, never a
+    /// blank frame.
+    fn encode(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) -> Result<()>;
+
+    /// GPU memory held right now, in bytes (the caller's view excluded).
+    fn gpu_memory_bytes(&self) -> u64;
+}
+
+/// The error of an [`GpuRenderer::encode`] whose frame was not prepared (or whose
+/// preparation failed): the renderer has nothing to draw.
+pub(crate) fn not_prepared(method: Method) -> Error {
+    Error::Gpu {
+        during: "recording a frame",
+        message: format!(
+            "the {} renderer has no prepared frame for this view: call prepare (with this \
+             view's format and size) before encode",
+            method.name()
+        ),
     }
 }

@@ -36,11 +36,7 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
         include_str!("../shaders/raycast.wgsl"),
         &["volume3d.wgsl"],
     ),
-    (
-        "viewer_display.wgsl",
-        include_str!("../shaders/viewer_display.wgsl"),
-        &[],
-    ),
+    ("present.wgsl", include_str!("../shaders/present.wgsl"), &[]),
     (
         "view_aligned.wgsl",
         include_str!("../shaders/view_aligned.wgsl"),

@@ -82,7 +82,7 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
                 ctx,
                 ViewAlignedOptions {
                     format: format.into(),
-                    opacity_correction: true,
+                    opacity_correction: OpacityCorrection::Auto,
                     volume_format: Some(VolumeFormat::R32Float),
                     // The lecture's method, one polygon and one blend per plane: what these
                     // artifacts (framebuffer precision above all) are measured for.
@@ -584,7 +584,7 @@ fn perspective_error_by_radius() {
                     &ctx,
                     ViewAlignedOptions {
                         format: TargetFormat::Rgba32Float.into(),
-                        opacity_correction: false,
+                        opacity_correction: OpacityCorrection::Off,
                         volume_format: Some(VolumeFormat::R32Float),
                         slices_per_pass: Some(1),
                     },

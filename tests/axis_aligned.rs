@@ -8,7 +8,8 @@ mod common;
 
 use volslice::gpu::{GpuContext, TargetFormat};
 use volslice::methods::axis_aligned::{
-    AxisAlignedOptions, AxisAlignedRenderer, Compositing, OpacityCorrection, SliceSpacing, Stack,
+    Axis, AxisAlignedOptions, AxisAlignedRenderer, Compositing, OpacityCorrection, SliceSpacing,
+    Stack,
 };
 use volslice::methods::reference::render_reference;
 use volslice::scene::phantom::Phantom;
@@ -65,7 +66,7 @@ fn matches_reference_looking_down_an_axis() {
             let want = render_reference(&scene, &spec).unwrap();
             let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
             let got = r.render(&scene, &spec).unwrap();
-            assert_eq!(r.last_stack(), Some(Stack::Z));
+            assert_eq!(r.last_stack(), Some(Axis::Z));
             assert_eq!(got.stats.slices, Some(64), "32 voxels at half a voxel");
             let (max, mean) = diff(&got.image, &want);
             println!("{name} 0 deg light={light}: max {max:.2e} mean {mean:.2e}");
@@ -100,7 +101,7 @@ fn matches_reference_at_an_oblique_angle() {
         let want = render_reference(&scene, &spec).unwrap();
         let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
         let got = r.render(&scene, &spec).unwrap();
-        assert_eq!(r.last_stack(), Some(Stack::Z));
+        assert_eq!(r.last_stack(), Some(Axis::Z));
         let (max, mean) = diff(&got.image, &want);
         println!("{name} oblique: max {max:.2e} mean {mean:.2e}");
         // Measured 2026-12: max 2.2e-3 (mean 4.5e-5) on lavapipe rgba32float, 4.2e-3 (mean
@@ -134,7 +135,7 @@ fn a_fixed_view_holds_one_stack() {
         }
         let held = r.resident_stacks();
         assert_eq!(held.len(), 1, "{name}: {held:?}");
-        assert_eq!(held[0], (Stack::Z, stack));
+        assert_eq!(held[0], (Axis::Z, stack));
         assert_eq!(
             r.volume_texture_bytes(),
             0,
@@ -152,21 +153,21 @@ fn a_fixed_view_holds_one_stack() {
         // Turning to the x stack keeps the recently used z stack (two resident by default)...
         scene.camera = Camera::orbit(80.0, 5.0);
         r.render(&scene, &spec).unwrap();
-        assert_eq!(r.last_stack(), Some(Stack::X));
+        assert_eq!(r.last_stack(), Some(Axis::X));
         assert_eq!(r.resident_stacks().len(), 2);
         assert!(r.gpu_memory_bytes() >= 2 * stack);
         // ...and a third drops the least recently used.
         scene.camera = Camera::orbit(10.0, 80.0);
         r.render(&scene, &spec).unwrap();
-        let axes: Vec<Stack> = r.resident_stacks().iter().map(|s| s.0).collect();
-        assert_eq!(axes, vec![Stack::X, Stack::Y]);
+        let axes: Vec<Axis> = r.resident_stacks().iter().map(|s| s.0).collect();
+        assert_eq!(axes, vec![Axis::X, Axis::Y]);
 
         // A new volume releases every stack built from the old one.
         let scene2 = sphere_scene(16, Camera::orbit(10.0, 5.0), false);
         r.render(&scene2, &spec).unwrap();
         assert_eq!(
             r.resident_stacks(),
-            vec![(Stack::Z, r.stack_bytes(scene2.volume()))]
+            vec![(Axis::Z, r.stack_bytes(scene2.volume()))]
         );
     }
 }
@@ -182,13 +183,13 @@ fn stacks_are_chosen_by_the_view_and_can_be_forced() {
     let spec = FrameSpec::new(32, 32);
     let mut r = AxisAlignedRenderer::new(&ctx, AxisAlignedOptions::default()).unwrap();
     for (az, el, want) in [
-        (0.0, 0.0, Stack::Z),
-        (44.0, 0.0, Stack::Z),
-        (46.0, 0.0, Stack::X),
-        (180.0, 10.0, Stack::Z),
-        (-90.0, 0.0, Stack::X),
-        (0.0, 60.0, Stack::Y),
-        (0.0, -90.0, Stack::Y),
+        (0.0, 0.0, Axis::Z),
+        (44.0, 0.0, Axis::Z),
+        (46.0, 0.0, Axis::X),
+        (180.0, 10.0, Axis::Z),
+        (-90.0, 0.0, Axis::X),
+        (0.0, 60.0, Axis::Y),
+        (0.0, -90.0, Axis::Y),
     ] {
         let scene = sphere_scene(16, Camera::orbit(az, el), false);
         r.render(&scene, &spec).unwrap();
@@ -388,7 +389,7 @@ fn popping_at_the_switching_angle() {
         // Either side of the 45 degree switch between the z and x stacks.
         let (a, sa, ra) = frame(44.9);
         let (b, sb, rb) = frame(45.1);
-        assert_eq!((sa, sb), (Some(Stack::Z), Some(Stack::X)));
+        assert_eq!((sa, sb), (Some(Axis::Z), Some(Axis::X)));
         let pop = diff(&a, &b);
         let truth = diff(&ra, &rb);
         let err = diff(&a, &ra);

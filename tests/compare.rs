@@ -6,9 +6,10 @@ mod common;
 use std::process::Command;
 
 use volslice::measure::draw::{heat, Canvas, LogScale};
-use volslice::methods::{self, MethodOptions};
+use volslice::methods::raycast::RaycastOptions;
+use volslice::methods::MethodConfig;
 use volslice::scene::phantom::Phantom;
-use volslice::{measure::metrics, Camera, FrameSpec, Method, Scene};
+use volslice::{measure::metrics, Camera, FrameSpec, Scene};
 
 fn volslice() -> Command {
     Command::new(env!("CARGO_BIN_EXE_volslice"))
@@ -98,18 +99,20 @@ fn compare_writes_sheet_and_table_that_match_the_library() {
     let scene = Scene::new(p.volume(24).unwrap(), p.transfer_function())
         .with_camera(Camera::orbit(30.0, 20.0));
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.5);
-    let reference = methods::create(Method::Reference, None, &MethodOptions::default())
+    let reference = MethodConfig::Reference
+        .renderer(None)
         .unwrap()
         .render(&scene, &spec)
         .unwrap();
     // The same options compare's ray-cast column used, --format rgba16float included (the
     // default is rgba32float since the format choice went in).
-    let options = MethodOptions {
+    let options = MethodConfig::Raycast(RaycastOptions {
         early_termination: None,
         format: volslice::gpu::FormatChoice::Fixed(volslice::gpu::TargetFormat::Rgba16Float),
-        ..MethodOptions::default()
-    };
-    let ray = methods::create(Method::Raycast, Some(&ctx), &options)
+        ..RaycastOptions::default()
+    });
+    let ray = options
+        .renderer(Some(&ctx))
         .unwrap()
         .render(&scene, &spec)
         .unwrap();

@@ -12,7 +12,7 @@ mod common;
 use std::sync::Arc;
 
 use volslice::methods::reference::ReferenceRenderer;
-use volslice::methods::{self, MethodOptions};
+use volslice::methods::MethodConfig;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Method, Scene};
 
@@ -65,7 +65,9 @@ fn default_slicing_converges_on_a_real_mri_head() {
         .unwrap();
     for (backend, ctx) in common::contexts(test) {
         for method in [Method::AxisAligned, Method::ViewAligned] {
-            let mut r = methods::create(method, Some(&ctx), &MethodOptions::default()).unwrap();
+            let mut r = MethodConfig::default_for(method)
+                .renderer(Some(&ctx))
+                .unwrap();
             let mut row = Vec::new();
             let mut label = String::new();
             for s in steps {
@@ -133,7 +135,9 @@ fn the_lecture_sampling_claims_show_at_the_defaults() {
     for (backend, ctx) in common::contexts(test) {
         let mut drop = Vec::new();
         for method in [Method::AxisAligned, Method::ViewAligned] {
-            let mut r = methods::create(method, Some(&ctx), &MethodOptions::default()).unwrap();
+            let mut r = MethodConfig::default_for(method)
+                .renderer(Some(&ctx))
+                .unwrap();
             let p: Vec<f64> = scenes
                 .iter()
                 .zip(&references)
@@ -202,11 +206,10 @@ fn runs_of_slices_per_fragment_change_only_rounding() {
                         .with_camera(*cam)
                         .with_light(shaded.then(volslice::Light::default));
                     let image = |k: Option<u32>| {
-                        let o = MethodOptions {
-                            slices_per_pass: k,
-                            ..MethodOptions::default()
-                        };
-                        let mut r = methods::create(method, Some(&ctx), &o).unwrap();
+                        let mut r = MethodConfig::default_for(method)
+                            .with_slices_per_pass(k)
+                            .renderer(Some(&ctx))
+                            .unwrap();
                         r.render(&scene, &spec).unwrap()
                     };
                     let one = image(Some(1));

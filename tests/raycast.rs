@@ -7,6 +7,7 @@ use std::sync::Arc;
 use volslice::gpu::{GpuContext, TargetFormat, VolumeFormat};
 use volslice::methods::raycast::{BrickGrid, RaycastOptions, RaycastRenderer};
 use volslice::methods::reference::ReferenceRenderer;
+use volslice::render::GpuRenderer;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, Error, FrameSpec, Image, Light, Renderer, Scene, TransferFunction, Volume};
 
@@ -346,14 +347,9 @@ fn encode_draws_into_an_external_view() {
         let target = volslice::gpu::Target::new(&ctx, 20, 12, TargetFormat::Rgba16Float).unwrap();
         let mut rc = raycaster(&ctx, options);
         let mut enc = ctx.device().create_command_encoder(&Default::default());
-        rc.encode(
-            &scene,
-            &spec,
-            &mut enc,
-            target.view(),
-            wgpu::TextureFormat::Rgba16Float,
-        )
-        .unwrap();
+        rc.prepare(&scene, &spec, wgpu::TextureFormat::Rgba16Float)
+            .unwrap();
+        rc.encode(&mut enc, target.view()).unwrap();
         ctx.queue().submit([enc.finish()]);
         let got = target.read(&ctx).unwrap();
         let (d, _) = max_diff(&got, &want);

@@ -32,7 +32,18 @@ const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
     ("axis_stack_build.wgsl", &["vs_build", "fs_build"]),
     ("raycast.wgsl", &["vs_fullscreen", "fs_raycast"]),
     ("view_aligned.wgsl", &["vs_slice", "fs_slice"]),
-    ("viewer_display.wgsl", &["vs_main", "fs_main"]),
+    (
+        "present.wgsl",
+        &[
+            "vs_present",
+            "fs_copy_from_bits",
+            "fs_copy_from_bits_bits",
+            "fs_copy_from_float",
+            "fs_copy_from_float_bits",
+            "fs_display_from_bits",
+            "fs_display_from_float",
+        ],
+    ),
 ];
 
 #[test]

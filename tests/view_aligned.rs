@@ -14,6 +14,7 @@ use glam::DVec3;
 use volslice::gpu::{GpuContext, TargetFormat};
 use volslice::methods::reference::{ray_box, render_reference};
 use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::optics::OpacityCorrection;
 use volslice::scene::phantom::Phantom;
 use volslice::{
     Camera, ControlPoint, FrameSpec, Image, Light, Renderer, ScalarData, Scene, TransferFunction,
@@ -43,7 +44,11 @@ fn slicer(ctx: &GpuContext, format: TargetFormat, correction: bool) -> ViewAlign
         ctx,
         ViewAlignedOptions {
             format: format.into(),
-            opacity_correction: correction,
+            opacity_correction: if correction {
+                OpacityCorrection::Auto
+            } else {
+                OpacityCorrection::Off
+            },
             volume_format: None,
             slices_per_pass: None,
         },

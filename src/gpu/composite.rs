@@ -10,8 +10,9 @@
 //!
 //! - [`CompositePath::Hardware`]: blended "over" into the target like a single slice;
 //! - [`CompositePath::Shader`]: for a format the device cannot blend (`rgba32float` without
-//!   `FLOAT32_BLENDABLE`, e.g. wgpu's GL backend), [`PingPong`] holds two `rgba32uint`
-//!   images of f32 bit patterns; pass `i` reads one and writes the composite into the other.
+//!   `FLOAT32_BLENDABLE`, e.g. wgpu's GL backend), two `rgba32uint`
+//!   images of f32 bit patterns; pass `i` reads one and writes the composite into the other
+//!   ([`Compositor`] records both paths).
 //!   Every pass covers the same footprint, so pixels outside it stay cleared in both.
 //!
 //! [`CompositePath`]: crate::gpu::CompositePath
@@ -20,9 +21,11 @@
 
 use glam::{DVec2, DVec3};
 
+use std::ops::Range;
+
 use crate::error::Result;
-use crate::gpu::{FrameTiming, GpuContext, GpuTimer, Target};
-use crate::image::Image;
+use crate::gpu::present::{PreparedCopy, Resolve};
+use crate::gpu::{CompositePath, GpuContext, Target, TargetFormat};
 use crate::scene::camera::CameraFrame;
 use crate::scene::volume::Volume;
 
@@ -201,33 +204,12 @@ pub fn default_slices_per_pass(
 
 /// The two images of shader compositing, with a bind group reading each.
 #[derive(Debug)]
-pub(crate) struct PingPong {
+struct PingPong {
     images: [Target; 2],
     reads: [wgpu::BindGroup; 2],
 }
 
 impl PingPong {
-    /// The pair in `slot`, (re)created for `width x height`.
-    pub(crate) fn ensure<'a>(
-        slot: &'a mut Option<PingPong>,
-        ctx: &GpuContext,
-        layout: &wgpu::BindGroupLayout,
-        width: u32,
-        height: u32,
-    ) -> Result<&'a PingPong> {
-        let stale = slot
-            .as_ref()
-            .is_none_or(|p| p.images[0].width() != width || p.images[0].height() != height);
-        if stale {
-            // Free the old pair before allocating its successor.
-            *slot = None;
-        }
-        match slot {
-            Some(p) => Ok(p),
-            None => Ok(slot.insert(PingPong::new(ctx, layout, width, height)?)),
-        }
-    }
-
     fn new(
         ctx: &GpuContext,
         layout: &wgpu::BindGroupLayout,
@@ -249,14 +231,21 @@ impl PingPong {
         Ok(PingPong { images, reads })
     }
 
-    /// Records `passes` passes: pass `i` reads image `i % 2` (bind group 2, set before
-    /// `draw` is called) and renders into the other. Returns the index of the image holding
-    /// the result. Both images start cleared.
-    pub(crate) fn record(
+    fn size(&self) -> (u32, u32) {
+        (self.images[0].width(), self.images[0].height())
+    }
+
+    /// Records `passes` passes: pass `i` reads image `i % 2` (bind group 2, set before `draw`
+    /// is called) and renders into the other, or, for the last pass when `last` is given,
+    /// into `last` (cleared: every pass covers the same footprint, so the pixels it leaves
+    /// are empty in the images too). Returns the index of the image holding the result when
+    /// it is not in `last`. Both images start cleared.
+    fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         label: &str,
         passes: u32,
+        last: Option<&wgpu::TextureView>,
         mut draw: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
     ) -> usize {
         let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
@@ -266,154 +255,268 @@ impl PingPong {
             self.images[0].view(),
             clear,
         ));
+        if passes == 0 {
+            if let Some(v) = last {
+                drop(crate::gpu::resources::color_pass(encoder, label, v, clear));
+            }
+        }
         for i in 0..passes {
             let read = (i % 2) as usize;
-            let write = 1 - read;
-            let load = if i == 0 { clear } else { wgpu::LoadOp::Load };
-            let mut pass =
-                crate::gpu::resources::color_pass(encoder, label, self.images[write].view(), load);
+            let (view, load) = match last {
+                Some(v) if i + 1 == passes => (v, clear),
+                _ if i == 0 => (self.images[1 - read].view(), clear),
+                _ => (self.images[1 - read].view(), wgpu::LoadOp::Load),
+            };
+            let mut pass = crate::gpu::resources::color_pass(encoder, label, view, load);
             pass.set_bind_group(2, &self.reads[read], &[]);
             draw(&mut pass, i);
         }
         (passes % 2) as usize
     }
 
-    /// The bind group reading image `i`.
-    pub(crate) fn read_group(&self, i: usize) -> &wgpu::BindGroup {
-        &self.reads[i]
-    }
-
-    /// Bytes both images hold.
-    pub(crate) fn memory_bytes(&self) -> u64 {
+    fn memory_bytes(&self) -> u64 {
         self.images.iter().map(Target::memory_bytes).sum()
     }
 }
 
-impl PingPong {
-    /// One offscreen frame composited in the shader: the pair in `slot`
-    /// ([`PingPong::ensure`]d), `record` encoding the passes between `timer`'s timestamps and
-    /// returning the index of the image with the result, which is read back.
-    pub(crate) fn render_frame(
-        slot: &mut Option<PingPong>,
-        ctx: &GpuContext,
-        layout: &wgpu::BindGroupLayout,
-        timer: &GpuTimer,
-        (width, height): (u32, u32),
-        during: &'static str,
-        record: impl FnOnce(&mut wgpu::CommandEncoder, &PingPong) -> usize,
-    ) -> Result<(Image, FrameTiming)> {
-        let pp = PingPong::ensure(slot, ctx, layout, width, height)?;
-        let mut result = 0;
-        let timing = ctx.scoped(during, || {
-            timer.submit(ctx, |enc| {
-                result = record(enc, pp);
-                Ok(())
-            })
-        })?;
-        Ok((pp.images[result].read(ctx)?, timing))
-    }
+/// How a slicer's frame reaches the caller's view: the composite path and fragment program
+/// for the renderer's format, the box footprint its passes draw, the images it composites in
+/// where the view cannot take the slices itself, and the copy into the view. Both slicers
+/// record through it, so compositing is written once.
+///
+/// - Hardware path, view of the renderer's format: the slices are blended into the view.
+/// - Hardware path, view of another format: they are blended into an image of the renderer's
+///   format, copied into the view at the end.
+/// - Shader path: passes ping-pong between two bit-pattern images; the last pass writes into
+///   the view itself when it holds bit patterns (an offscreen `rgba32float` target on GL),
+///   else the result is copied into it.
+#[derive(Debug)]
+pub(crate) struct Compositor {
+    method: crate::render::Method,
+    format: TargetFormat,
+    path: CompositePath,
+    per_pass: u32,
+    prev_layout: wgpu::BindGroupLayout,
+    resolve: Resolve,
+    ping_pong: Option<PingPong>,
+    staging: Option<Target>,
+    footprint: Option<wgpu::Buffer>,
+    footprint_count: u32,
+    prepared: Option<Prepared>,
 }
 
-impl PingPong {
-    /// One frame composited in the shader into a caller's `view` of `format`: the pair in
-    /// `slot` ([`PingPong::ensure`]d), `record` encoding the passes and returning the index of
-    /// the image with the result, which `resolve` (its pipeline for `format` already
-    /// [`Resolve::ensure`]d) copies into `view`.
-    #[allow(
-        clippy::too_many_arguments,
-        reason = "the twin of render_frame plus the view"
-    )]
-    pub(crate) fn encode_into(
-        slot: &mut Option<PingPong>,
+/// The frame [`Compositor::prepare`] set up.
+#[derive(Debug)]
+struct Prepared {
+    /// The copies into the view: from the staging image (index 0), or from ping-pong image
+    /// 0 or 1; empty when the frame is drawn into the view itself.
+    copies: Vec<PreparedCopy>,
+}
+
+impl Compositor {
+    /// The compositor of a slicing `method` asked for `format` at `slices_per_pass` (`None`:
+    /// [`default_slices_per_pass`]).
+    pub(crate) fn new(
         ctx: &GpuContext,
-        layout: &wgpu::BindGroupLayout,
-        resolve: &Resolve,
-        (width, height): (u32, u32),
-        during: &'static str,
-        encoder: &mut wgpu::CommandEncoder,
-        (view, format): (&wgpu::TextureView, wgpu::TextureFormat),
-        record: impl FnOnce(&mut wgpu::CommandEncoder, &PingPong) -> usize,
-    ) -> Result<()> {
-        let pp = PingPong::ensure(slot, ctx, layout, width, height)?;
-        ctx.scoped(during, || {
-            let i = record(encoder, pp);
-            resolve.record(encoder, pp, i, view, format);
-            Ok(())
+        method: crate::render::Method,
+        format: crate::gpu::FormatChoice,
+        slices_per_pass: Option<u32>,
+    ) -> Result<Compositor> {
+        if slices_per_pass == Some(0) {
+            return Err(crate::Error::param(
+                "slices-per-pass",
+                "0: at least one slice per pass",
+            ));
+        }
+        let format = format.resolve(ctx);
+        let path = format.composite_path(ctx);
+        let prev_layout = prev_image_layout(ctx.device());
+        Ok(Compositor {
+            method,
+            format,
+            path,
+            per_pass: slices_per_pass.unwrap_or_else(|| default_slices_per_pass(method, path)),
+            resolve: Resolve::new(ctx, &prev_layout),
+            prev_layout,
+            ping_pong: None,
+            staging: None,
+            footprint: None,
+            footprint_count: 0,
+            prepared: None,
         })
     }
-}
 
-/// Copies a shader-composited image into a caller's view of any format (`vs_resolve` and
-/// `fs_resolve` in `shaders/composite.wgsl`), one pipeline per view format.
-#[derive(Debug)]
-pub(crate) struct Resolve {
-    layout: wgpu::PipelineLayout,
-    pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
-}
+    /// The format the frame is composited in.
+    pub(crate) fn format(&self) -> TargetFormat {
+        self.format
+    }
 
-impl Resolve {
-    /// The resolve pass's layout: group 2 is the image ([`prev_image_layout`]).
-    pub(crate) fn new(device: &wgpu::Device, prev_layout: &wgpu::BindGroupLayout) -> Resolve {
-        Resolve {
-            layout: device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("volslice resolve"),
-                bind_group_layouts: &[None, None, Some(prev_layout)],
-                immediate_size: 0,
-            }),
-            pipelines: Vec::new(),
+    /// How slices composite into it.
+    pub(crate) fn path(&self) -> CompositePath {
+        self.path
+    }
+
+    /// Slices composited per fragment.
+    pub(crate) fn slices_per_pass(&self) -> u32 {
+        self.per_pass
+    }
+
+    /// The fragment program of every frame.
+    pub(crate) fn program(&self) -> Program {
+        Program::choose(self.path, self.per_pass)
+    }
+
+    /// Layout of bind group 2 of shader-composited passes (the image so far).
+    pub(crate) fn prev_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.prev_layout
+    }
+
+    /// The texture format the slicer's pipelines draw into: `rgba32uint` bit patterns on the
+    /// shader path, the renderer's format on the hardware path.
+    pub(crate) fn draw_format(&self, ctx: &GpuContext) -> wgpu::TextureFormat {
+        match self.path {
+            CompositePath::Shader => wgpu::TextureFormat::Rgba32Uint,
+            CompositePath::Hardware => crate::gpu::storage_format(ctx, self.format),
         }
     }
 
-    /// Creates the pipeline for views of `format` from `module` (a slicer's, which includes
-    /// composite.wgsl) unless it exists.
-    pub(crate) fn ensure(
+    /// Sets up a `size` frame for views of `view_format`: the footprint (for programs of
+    /// several slices per fragment), the images and copies the frame needs. Returns the CPU
+    /// time the footprint took.
+    pub(crate) fn prepare(
         &mut self,
         ctx: &GpuContext,
-        module: &wgpu::ShaderModule,
-        format: wgpu::TextureFormat,
-    ) -> Result<()> {
-        if self.pipelines.iter().any(|(f, _)| *f == format) {
-            return Ok(());
+        cam: &CameraFrame,
+        volume: &Volume,
+        view_format: wgpu::TextureFormat,
+    ) -> Result<std::time::Duration> {
+        self.prepared = None;
+        let size = (cam.width, cam.height);
+        let t0 = std::time::Instant::now();
+        if self.program() != Program::Slice {
+            let footprint = footprint(cam, volume);
+            write_vertices(
+                ctx,
+                &mut self.footprint,
+                "volslice footprint",
+                bytemuck::cast_slice(&footprint),
+            );
+            self.footprint_count = footprint.len() as u32;
         }
-        let fragment = crate::gpu::fragment_entry("fs_resolve", format);
-        let p = ctx.scoped("creating the resolve pipeline", || {
-            Ok(crate::gpu::resources::BufferlessPipeline {
-                label: "volslice resolve",
-                layout: &self.layout,
-                module,
-                vertex: "vs_resolve",
-                fragment: &fragment,
-                format,
-                blend: None,
-                constants: &[],
+        let geometry = t0.elapsed();
+        let draw_format = self.draw_format(ctx);
+        let copies = match self.path {
+            CompositePath::Hardware if view_format == draw_format => {
+                self.staging = None;
+                Vec::new()
             }
-            .create(ctx.device()))
-        })?;
-        self.pipelines.push((format, p));
+            CompositePath::Hardware => {
+                let staging = Target::ensure(&mut self.staging, ctx, size.0, size.1, self.format)?;
+                vec![self.resolve.prepare(
+                    ctx,
+                    (staging.view(), staging.storage_format()),
+                    view_format,
+                )?]
+            }
+            CompositePath::Shader => {
+                if self.ping_pong.as_ref().is_none_or(|p| p.size() != size) {
+                    // Free the old pair before allocating its successor.
+                    self.ping_pong = None;
+                    self.ping_pong = Some(PingPong::new(ctx, &self.prev_layout, size.0, size.1)?);
+                }
+                match (
+                    &self.ping_pong,
+                    view_format == wgpu::TextureFormat::Rgba32Uint,
+                ) {
+                    (Some(pp), false) => pp
+                        .reads
+                        .iter()
+                        .map(|g| self.resolve.prepare_bits(ctx, g, view_format))
+                        .collect::<Result<Vec<_>>>()?,
+                    _ => Vec::new(),
+                }
+            }
+        };
+        self.prepared = Some(Prepared { copies });
+        Ok(geometry)
+    }
+
+    fn prepared(&self) -> Result<&Prepared> {
+        self.prepared
+            .as_ref()
+            .ok_or_else(|| crate::render::not_prepared(self.method))
+    }
+
+    /// Records a hardware-blended frame: `draw` into a cleared pass on the frame's image (the
+    /// view, or the staging image), then `after` with the encoder and that image (the
+    /// cross-fade), then the copy into `view` where the frame had its own image.
+    pub(crate) fn record_hardware(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        label: &str,
+        draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+        after: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::TextureView),
+    ) -> Result<()> {
+        let prepared = self.prepared()?;
+        let frame = match (&self.staging, prepared.copies.first()) {
+            (Some(s), Some(_)) => s.view(),
+            _ => view,
+        };
+        {
+            let mut pass = crate::gpu::resources::color_pass(
+                encoder,
+                label,
+                frame,
+                wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+            );
+            draw(&mut pass);
+        }
+        after(encoder, frame);
+        if let Some(copy) = prepared.copies.first() {
+            copy.record(encoder, view);
+        }
         Ok(())
     }
 
-    /// Records the copy of image `i` of `pp` into `view` (its pipeline [`Resolve::ensure`]d).
-    pub(crate) fn record(
+    /// Records a shader-composited frame of `passes` passes, `draw` recording pass `i` (bind
+    /// group 2 is set), ending in `view`.
+    pub(crate) fn record_shader(
         &self,
         encoder: &mut wgpu::CommandEncoder,
-        pp: &PingPong,
-        i: usize,
         view: &wgpu::TextureView,
-        format: wgpu::TextureFormat,
-    ) {
-        let Some((_, pipeline)) = self.pipelines.iter().find(|(f, _)| *f == format) else {
-            return;
-        };
-        let mut pass = crate::gpu::resources::color_pass(
-            encoder,
-            "volslice resolve",
-            view,
-            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-        );
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(2, pp.read_group(i), &[]);
-        pass.draw(0..3, 0..1);
+        label: &str,
+        passes: u32,
+        draw: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
+    ) -> Result<()> {
+        let prepared = self.prepared()?;
+        let pp = self
+            .ping_pong
+            .as_ref()
+            .ok_or_else(|| crate::render::not_prepared(self.method))?;
+        let last = prepared.copies.is_empty().then_some(view);
+        let passes = if self.footprint_count == 0 { 0 } else { passes };
+        let result = pp.record(encoder, label, passes, last, draw);
+        if let Some(copy) = prepared.copies.get(result) {
+            copy.record(encoder, view);
+        }
+        Ok(())
+    }
+
+    /// Draws the footprint for `instances` (one instance per pass of slices).
+    pub(crate) fn draw_footprint(&self, pass: &mut wgpu::RenderPass<'_>, instances: Range<u32>) {
+        if let (Some(fb), true) = (&self.footprint, self.footprint_count > 0) {
+            let bytes = u64::from(self.footprint_count) * FOOTPRINT_VERTEX_BYTES;
+            pass.set_vertex_buffer(0, fb.slice(..bytes));
+            pass.draw(0..self.footprint_count, instances);
+        }
+    }
+
+    /// Bytes held: the images, the footprint buffer.
+    pub(crate) fn memory_bytes(&self) -> u64 {
+        self.ping_pong.as_ref().map_or(0, PingPong::memory_bytes)
+            + self.staging.as_ref().map_or(0, Target::memory_bytes)
+            + self.footprint.as_ref().map_or(0, wgpu::Buffer::size)
     }
 }
 

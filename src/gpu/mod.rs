@@ -1,10 +1,15 @@
 //! Headless GPU context, offscreen targets, readback and the resources every GPU renderer shares.
 
 pub mod composite;
+mod offscreen;
+pub(crate) mod pipeline;
+pub mod present;
 pub(crate) mod resources;
 mod target;
 mod timer;
 
+pub use offscreen::Offscreen;
+pub use present::DisplayPass;
 pub use resources::{scene_bind_group_layout, SceneBinding, SceneUniforms, LUT_SIZE};
 pub use resources::{GpuTransferFunction, GpuVolume, VolumeFormat};
 pub use target::{
@@ -12,9 +17,10 @@ pub use target::{
 };
 pub use timer::{FrameTiming, GpuTimer};
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, Weak};
 
 use crate::error::{Error, Result};
+use crate::scene::volume::Volume;
 
 /// Optional features volslice uses when the adapter has them.
 pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::FLOAT32_FILTERABLE
@@ -52,6 +58,25 @@ struct Inner {
     device: wgpu::Device,
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
+    /// Volumes uploaded on this device, shared by every renderer that draws the same volume in
+    /// the same format ([`GpuContext::upload_volume`]). Weak on both sides: an upload lives as
+    /// long as some renderer holds it.
+    uploads: Mutex<Vec<SharedUpload>>,
+}
+
+struct SharedUpload {
+    volume: Weak<Volume>,
+    format: VolumeFormat,
+    gpu: Weak<GpuVolume>,
+}
+
+/// The features and limits a device needs for every volslice method at its best: the
+/// [`OPTIONAL_FEATURES`] the adapter offers and all of its limits (volumes may need more than
+/// wgpu's defaults, e.g. more than 256 array layers). An application that creates its own
+/// device for volslice requests these, merged with its own needs, then wraps it with
+/// [`GpuContext::from_parts`].
+pub fn device_requirements(adapter: &wgpu::Adapter) -> (wgpu::Features, wgpu::Limits) {
+    (adapter.features() & OPTIONAL_FEATURES, adapter.limits())
 }
 
 impl std::fmt::Debug for GpuContext {
@@ -111,9 +136,7 @@ impl GpuContext {
                 .await
                 .map_err(|e| Error::NoAdapter(format!("backends {backends:?}: {e}")))?,
         };
-        let info = adapter.get_info();
-        let features = adapter.features() & OPTIONAL_FEATURES;
-        let limits = adapter.limits();
+        let (features, limits) = device_requirements(&adapter);
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("volslice"),
@@ -125,28 +148,30 @@ impl GpuContext {
         // Errors outside an error scope are bugs in volslice; log them rather than abort, the
         // scoped call that follows will also see the broken state.
         device.on_uncaptured_error(Arc::new(|e| log::error!("uncaptured wgpu error: {e}")));
-        Ok(GpuContext {
-            inner: Arc::new(Inner {
-                _instance: instance,
-                adapter,
-                device,
-                queue,
-                info,
-            }),
-        })
+        Ok(GpuContext::wrap(instance, adapter, device, queue))
     }
 
-    /// Wraps a device the caller created, e.g. one compatible with a window surface (the
-    /// interactive viewer). Request [`OPTIONAL_FEATURES`] the adapter has and its limits, as
-    /// [`GpuContext::new`] does, or renderers will refuse what needs them.
+    /// Wraps a device an application created, e.g. one compatible with its window surface:
+    /// volslice renders on the application's device and queue and leaves its error handling
+    /// alone (volslice's own calls run inside error scopes). Request
+    /// [`device_requirements`] when creating the device, or renderers will refuse (or fall
+    /// back from) what needs the missing features.
     pub fn from_parts(
         instance: wgpu::Instance,
         adapter: wgpu::Adapter,
         device: wgpu::Device,
         queue: wgpu::Queue,
     ) -> GpuContext {
+        GpuContext::wrap(instance, adapter, device, queue)
+    }
+
+    fn wrap(
+        instance: wgpu::Instance,
+        adapter: wgpu::Adapter,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> GpuContext {
         let info = adapter.get_info();
-        device.on_uncaptured_error(Arc::new(|e| log::error!("uncaptured wgpu error: {e}")));
         GpuContext {
             inner: Arc::new(Inner {
                 _instance: instance,
@@ -154,8 +179,42 @@ impl GpuContext {
                 device,
                 queue,
                 info,
+                uploads: Mutex::new(Vec::new()),
             }),
         }
+    }
+
+    /// `volume` as a 3D texture in `format`: the upload another renderer on this context
+    /// already holds for the same volume (the same `Arc`) and format, else a new one
+    /// ([`GpuVolume::new`]). The texture is freed when the last holder drops it.
+    pub fn upload_volume(
+        &self,
+        volume: &Arc<Volume>,
+        format: VolumeFormat,
+    ) -> Result<Arc<GpuVolume>> {
+        let same = |u: &SharedUpload| {
+            u.format == format && std::ptr::eq(u.volume.as_ptr(), Arc::as_ptr(volume))
+        };
+        {
+            let mut uploads = self.inner.uploads.lock().unwrap_or_else(|e| e.into_inner());
+            uploads.retain(|u| u.gpu.strong_count() > 0 && u.volume.strong_count() > 0);
+            if let Some(gpu) = uploads
+                .iter()
+                .find(|u| same(u))
+                .and_then(|u| u.gpu.upgrade())
+            {
+                return Ok(gpu);
+            }
+        }
+        // Uploaded outside the lock: a large volume takes a while.
+        let gpu = Arc::new(GpuVolume::new(self, volume, format)?);
+        let mut uploads = self.inner.uploads.lock().unwrap_or_else(|e| e.into_inner());
+        uploads.push(SharedUpload {
+            volume: Arc::downgrade(volume),
+            format,
+            gpu: Arc::downgrade(&gpu),
+        });
+        Ok(gpu)
     }
 
     /// The device.

@@ -327,6 +327,46 @@ impl GpuVolume {
     }
 }
 
+/// The GPU copy of a scene's volume that a renderer holds: re-fetched only when the scene's
+/// volume (its `Arc`) or the wanted format changes, from the context's shared uploads
+/// ([`GpuContext::upload_volume`]).
+#[derive(Debug)]
+pub(crate) struct VolumeSlot {
+    source: std::sync::Weak<Volume>,
+    gpu: std::sync::Arc<GpuVolume>,
+}
+
+impl VolumeSlot {
+    /// Makes `slot` hold `scene`'s volume in `format`; returns true when it changed (the
+    /// renderer's bind groups and derived data must follow).
+    pub(crate) fn sync(
+        slot: &mut Option<VolumeSlot>,
+        ctx: &GpuContext,
+        scene: &Scene,
+        format: VolumeFormat,
+    ) -> Result<bool> {
+        let arc = scene.volume_arc();
+        let current = slot.as_ref().is_some_and(|s| {
+            s.gpu.format() == format && std::ptr::eq(s.source.as_ptr(), std::sync::Arc::as_ptr(arc))
+        });
+        if current {
+            return Ok(false);
+        }
+        // Let go of the old texture before the new one is allocated.
+        *slot = None;
+        *slot = Some(VolumeSlot {
+            source: std::sync::Arc::downgrade(arc),
+            gpu: ctx.upload_volume(arc, format)?,
+        });
+        Ok(true)
+    }
+
+    /// The texture.
+    pub(crate) fn gpu(&self) -> &GpuVolume {
+        &self.gpu
+    }
+}
+
 /// A linear, clamp-to-edge sampler.
 pub(crate) fn linear_clamp_sampler(ctx: &GpuContext) -> wgpu::Sampler {
     ctx.device().create_sampler(&wgpu::SamplerDescriptor {
@@ -639,55 +679,6 @@ pub(crate) fn draw_fullscreen(
     pass.set_pipeline(pipeline);
     pass.set_bind_group(1, group, &[]);
     pass.draw(0..3, 0..instances);
-}
-
-/// A render pipeline that draws without vertex buffers (full-screen triangles, layer quads
-/// generated from the vertex index): both stages from one module, the default primitive state,
-/// one colour target.
-pub(crate) struct BufferlessPipeline<'a> {
-    pub(crate) label: &'a str,
-    pub(crate) layout: &'a wgpu::PipelineLayout,
-    pub(crate) module: &'a wgpu::ShaderModule,
-    pub(crate) vertex: &'a str,
-    pub(crate) fragment: &'a str,
-    pub(crate) format: wgpu::TextureFormat,
-    pub(crate) blend: Option<wgpu::BlendState>,
-    /// Values of the fragment stage's WGSL `override` constants.
-    pub(crate) constants: &'a [(&'a str, f64)],
-}
-
-impl BufferlessPipeline<'_> {
-    /// Creates the pipeline.
-    pub(crate) fn create(&self, device: &wgpu::Device) -> wgpu::RenderPipeline {
-        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(self.label),
-            layout: Some(self.layout),
-            vertex: wgpu::VertexState {
-                module: self.module,
-                entry_point: Some(self.vertex),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: self.module,
-                entry_point: Some(self.fragment),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: self.constants,
-                    ..Default::default()
-                },
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: self.format,
-                    blend: self.blend,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        })
-    }
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! Offscreen render targets and their readback.
 
 use crate::error::{Error, Result};
-use crate::gpu::{FrameTiming, GpuContext, GpuTimer};
+use crate::gpu::GpuContext;
 use crate::image::Image;
 
 /// Framebuffer formats a renderer can composite into.
@@ -309,29 +309,6 @@ impl Target {
             Some(t) => Ok(t),
             None => Ok(slot.insert(Target::new(ctx, width, height, format)?)),
         }
-    }
-
-    /// One offscreen frame: the target in `slot` ([`Target::ensure`]d for `(width, height)`
-    /// and `format`), `record` encoding into its view between `timer`'s timestamps, the submission
-    /// waited for and the image read back. Renderers keep `slot` outside themselves for the
-    /// call, so that `record` may borrow them.
-    pub(crate) fn render_frame(
-        slot: &mut Option<Target>,
-        ctx: &GpuContext,
-        timer: &GpuTimer,
-        (width, height): (u32, u32),
-        format: TargetFormat,
-        during: &'static str,
-        record: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::TextureView, wgpu::TextureFormat),
-    ) -> Result<(Image, FrameTiming)> {
-        let target = Target::ensure(slot, ctx, width, height, format)?;
-        let timing = ctx.scoped(during, || {
-            timer.submit(ctx, |enc| {
-                record(enc, target.view(), target.storage_format());
-                Ok(())
-            })
-        })?;
-        Ok((target.read(ctx)?, timing))
     }
 
     /// The texture.

@@ -9,8 +9,9 @@ use crate::gpu::{CompositePath, GpuContext, TargetFormat};
 use crate::image::Image;
 use crate::measure::draw::{Canvas, LogScale};
 use crate::measure::metrics::{self, Metrics};
-use crate::methods::axis_aligned::Stack;
-use crate::methods::{self, MethodOptions};
+use crate::methods::axis_aligned::{AxisAlignedOptions, Stack};
+use crate::methods::raycast::RaycastOptions;
+use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, FrameStats, Method};
 use crate::scene::Scene;
 
@@ -19,50 +20,38 @@ use crate::scene::Scene;
 pub struct Entry {
     /// Label printed on the sheet and in the table.
     pub label: String,
-    /// The method.
-    pub method: Method,
-    /// Its options.
-    pub options: MethodOptions,
+    /// The method and its options.
+    pub config: MethodConfig,
 }
 
-/// The demo's standard line-up: the CPU reference, the GPU ray caster, axis-aligned slicing
-/// with and without the two-slice blend, and view-aligned slicing. Ray casting runs without
-/// early termination, so every GPU method shows only its own sampling error.
-pub fn default_entries(base: MethodOptions) -> Vec<Entry> {
-    let e = |label: &str, method, options| Entry {
+/// The demo's standard line-up from `base` (the options the command line set): the CPU
+/// reference, the GPU ray caster, axis-aligned slicing with and without the two-slice blend,
+/// and view-aligned slicing. Ray casting runs without early termination, so every GPU method
+/// shows only its own sampling error.
+pub fn default_entries(base: &AllOptions) -> Vec<Entry> {
+    let e = |label: &str, config| Entry {
         label: label.to_string(),
-        method,
-        options,
+        config,
+    };
+    let axis = |interpolation| {
+        MethodConfig::AxisAligned(AxisAlignedOptions {
+            interpolation,
+            stack: Stack::Auto,
+            ..base.axis_aligned
+        })
     };
     vec![
-        e("reference (CPU f64)", Method::Reference, base),
+        e("reference (CPU f64)", MethodConfig::Reference),
         e(
             "raycast (GPU)",
-            Method::Raycast,
-            MethodOptions {
+            MethodConfig::Raycast(RaycastOptions {
                 early_termination: None,
-                ..base
-            },
+                ..base.raycast
+            }),
         ),
-        e(
-            "axis, 2-slice blend",
-            Method::AxisAligned,
-            MethodOptions {
-                interpolation: true,
-                stack: Stack::Auto,
-                ..base
-            },
-        ),
-        e(
-            "axis, no blend",
-            Method::AxisAligned,
-            MethodOptions {
-                interpolation: false,
-                stack: Stack::Auto,
-                ..base
-            },
-        ),
-        e("view-aligned", Method::ViewAligned, base),
+        e("axis, 2-slice blend", axis(true)),
+        e("axis, no blend", axis(false)),
+        e("view-aligned", MethodConfig::ViewAligned(base.view_aligned)),
     ]
 }
 
@@ -166,44 +155,44 @@ pub fn run(
     progress(&format!(
         "reference: CPU f64 at sample distance {reference_sample_distance:.4}"
     ));
-    let mut reference_renderer =
-        methods::create(Method::Reference, None, &MethodOptions::default())?;
+    let mut reference_renderer = MethodConfig::Reference.renderer(None)?;
     let reference_frame = reference_renderer.render(scene, &ref_spec)?;
     let reference = reference_frame.image;
 
     let mut rows = Vec::with_capacity(entries.len());
     for entry in entries {
         progress(&format!("{}: rendering", entry.label));
-        let (image, median_time, gpu_timed, mem, stats) = if entry.method == Method::Reference {
-            let t = reference_frame.stats.timing.wall;
-            if ref_spec == config.spec {
-                (reference.clone(), t, false, 0, reference_frame.stats)
+        let (image, median_time, gpu_timed, mem, stats) =
+            if entry.config.method() == Method::Reference {
+                let t = reference_frame.stats.timing.wall;
+                if ref_spec == config.spec {
+                    (reference.clone(), t, false, 0, reference_frame.stats)
+                } else {
+                    let f = reference_renderer.render(scene, &config.spec)?;
+                    (f.image, f.stats.timing.wall, false, 0, f.stats)
+                }
             } else {
-                let f = reference_renderer.render(scene, &config.spec)?;
-                (f.image, f.stats.timing.wall, false, 0, f.stats)
-            }
-        } else {
-            let mut r = methods::create(entry.method, ctx, &entry.options)?;
-            let warm = r.render(scene, &config.spec)?;
-            let mut times = Vec::with_capacity(config.repeats);
-            let mut last = warm;
-            for _ in 0..config.repeats {
-                last = r.render(scene, &config.spec)?;
-                times.push(last.stats.timing.best());
-            }
-            times.sort();
-            (
-                last.image,
-                times[times.len() / 2],
-                last.stats.timing.gpu.is_some(),
-                r.gpu_memory_bytes(),
-                last.stats,
-            )
-        };
+                let mut r = entry.config.renderer(ctx)?;
+                let warm = r.render(scene, &config.spec)?;
+                let mut times = Vec::with_capacity(config.repeats);
+                let mut last = warm;
+                for _ in 0..config.repeats {
+                    last = r.render(scene, &config.spec)?;
+                    times.push(last.stats.timing.best());
+                }
+                times.sort();
+                (
+                    last.image,
+                    times[times.len() / 2],
+                    last.stats.timing.gpu.is_some(),
+                    r.gpu_memory_bytes(),
+                    last.stats,
+                )
+            };
         let m = metrics::compare_all(&image, &reference)?;
         rows.push(Row {
             label: entry.label.clone(),
-            method: entry.method,
+            method: entry.config.method(),
             metrics: m,
             median_time,
             gpu_timed,

@@ -103,7 +103,7 @@ pub struct FragmentLadder {
     uniforms: wgpu::Buffer,
     _textures: Vec<wgpu::Texture>,
     _lut_buffer: wgpu::Buffer,
-    pipelines: Vec<((wgpu::TextureFormat, &'static str), wgpu::RenderPipeline)>,
+    pipelines: crate::gpu::pipeline::PipelineCache,
     target: Option<Target>,
     timer: GpuTimer,
 }
@@ -348,7 +348,7 @@ impl FragmentLadder {
             uniforms,
             _textures: vec![volume, stack, classified, lut, lut_filtered],
             _lut_buffer: lut_buffer,
-            pipelines: Vec::new(),
+            pipelines: Default::default(),
             target: None,
             timer: GpuTimer::new(ctx),
         })
@@ -364,30 +364,20 @@ impl FragmentLadder {
         self.n
     }
 
-    fn pipeline(&mut self, format: wgpu::TextureFormat, entry: &'static str) -> Result<usize> {
-        if let Some(i) = self
-            .pipelines
-            .iter()
-            .position(|(k, _)| *k == (format, entry))
-        {
-            return Ok(i);
-        }
-        let ctx = self.ctx.clone();
-        let p = ctx.scoped("creating a ladder pipeline", || {
-            Ok(crate::gpu::resources::BufferlessPipeline {
-                label: entry,
-                layout: &self.layout,
-                module: &self.module,
-                vertex: "vs_slice",
-                fragment: entry,
-                format,
-                blend: Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
-                constants: &[],
-            }
-            .create(ctx.device()))
-        })?;
-        self.pipelines.push(((format, entry), p));
-        Ok(self.pipelines.len() - 1)
+    fn pipeline(
+        &mut self,
+        format: wgpu::TextureFormat,
+        entry: &'static str,
+    ) -> Result<wgpu::RenderPipeline> {
+        let desc = crate::gpu::pipeline::PipelineDesc::bufferless(
+            entry,
+            &self.layout,
+            &self.module,
+            ("vs_slice", entry),
+            format,
+        )
+        .blend(Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING));
+        self.pipelines.get(&self.ctx, &desc)
     }
 
     /// Every rung: `slices` full-screen triangles into a `width x height` target of `format`,
@@ -413,8 +403,8 @@ impl FragmentLadder {
         );
         let mut out: Vec<Rung> = Vec::with_capacity(RUNGS.len());
         for &(entry, what) in RUNGS {
-            let i = self.pipeline(format.wgpu(), entry)?;
-            let (Some(target), Some((_, pipeline))) = (&self.target, self.pipelines.get(i)) else {
+            let pipeline = self.pipeline(format.wgpu(), entry)?;
+            let Some(target) = &self.target else {
                 return Err(Error::param("format", "no ladder target"));
             };
             let (time, gpu_timed) =
@@ -424,7 +414,7 @@ impl FragmentLadder {
                             enc,
                             "volslice ladder",
                             target.view(),
-                            pipeline,
+                            &pipeline,
                             &self.group,
                             slices,
                         );

@@ -64,13 +64,13 @@ use crate::gpu::{GpuContext, GpuTimer, Target, TargetFormat};
 use crate::measure::compare::Entry;
 use crate::measure::draw::Canvas;
 use crate::measure::metrics::{self, Metrics};
-use crate::methods::axis_aligned::{selection_direction, Stack};
+use crate::methods::axis_aligned::{self, selection_direction, Axis, AxisAlignedOptions};
 use crate::methods::proxy::{ProxyGeometry, SliceSetup};
 use crate::methods::raycast::{
     BrickGrid, RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION,
 };
 use crate::methods::reference::{ray_box, ReferenceRenderer};
-use crate::methods::{self, MethodOptions};
+use crate::methods::MethodConfig;
 use crate::render::{FrameSpec, Method, Renderer};
 use crate::scene::camera::CameraFrame;
 use crate::scene::transfer::{ControlPoint, TransferFunction};
@@ -125,60 +125,29 @@ pub struct SweepConfig {
 /// and view-aligned slicing (at their default slices per pass), and each slicer at the other
 /// count: axis-aligned with 64 slices per pass, view-aligned with one polygon per plane.
 pub fn default_entries() -> Vec<Entry> {
-    let base = MethodOptions::default();
-    let e = |label: &str, method, options| Entry {
+    let e = |label: &str, config| Entry {
         label: label.to_string(),
-        method,
-        options,
+        config,
     };
+    let raycast = |skip_and_terminate: bool| {
+        MethodConfig::Raycast(RaycastOptions {
+            early_termination: skip_and_terminate.then_some(DEFAULT_EARLY_TERMINATION),
+            empty_space_skipping: skip_and_terminate,
+            ..RaycastOptions::default()
+        })
+    };
+    let axis = MethodConfig::default_for(Method::AxisAligned);
+    let view = MethodConfig::default_for(Method::ViewAligned);
     vec![
-        e(
-            "raycast",
-            Method::Raycast,
-            MethodOptions {
-                early_termination: None,
-                empty_space_skipping: false,
-                ..base
-            },
-        ),
-        e(
-            "raycast+ess+et",
-            Method::Raycast,
-            MethodOptions {
-                early_termination: Some(DEFAULT_EARLY_TERMINATION),
-                empty_space_skipping: true,
-                ..base
-            },
-        ),
-        e(
-            "axis",
-            Method::AxisAligned,
-            MethodOptions {
-                interpolation: true,
-                stack: Stack::Auto,
-                ..base
-            },
-        ),
-        e("view", Method::ViewAligned, base),
+        e("raycast", raycast(false)),
+        e("raycast+ess+et", raycast(true)),
+        e("axis", axis),
+        e("view", view),
         // The other number of slices per fragment (gpu::composite): the same samples, one
         // blend per slice (view x1, the textbook polygon per plane) or per run of 64 (axis
         // x64, the default where the device cannot blend the format).
-        e(
-            "axis x64",
-            Method::AxisAligned,
-            MethodOptions {
-                slices_per_pass: Some(64),
-                ..base
-            },
-        ),
-        e(
-            "view x1",
-            Method::ViewAligned,
-            MethodOptions {
-                slices_per_pass: Some(1),
-                ..base
-            },
-        ),
+        e("axis x64", axis.with_slices_per_pass(Some(64))),
+        e("view x1", view.with_slices_per_pass(Some(1))),
     ]
 }
 
@@ -413,11 +382,7 @@ pub fn run(
             // (volume, stacks) happen once and only the frames are timed.
             let mut renderers: Vec<Option<Box<dyn Renderer>>> = Vec::new();
             for entry in &config.entries {
-                let options = MethodOptions {
-                    format: format.into(),
-                    ..entry.options
-                };
-                match methods::create(entry.method, Some(ctx), &options) {
+                match entry.config.with_format(format).renderer(Some(ctx)) {
                     Ok(r) => renderers.push(Some(r)),
                     Err(e) => {
                         skipped.push(format!(
@@ -552,11 +517,15 @@ fn measure(
         r.render(scene, &error_spec)?.image
     };
     let metrics = metrics::compare_all(&error_image, reference)?;
-    let (samples, samples_kind) = match entry.method {
-        Method::ViewAligned => (view_fragments(scene, cam, h)?, "fragments (projected area)"),
-        Method::AxisAligned => (axis_fragments(scene, cam, h), "fragments (projected area)"),
-        Method::Raycast | Method::Reference => {
-            let o = &entry.options;
+    let (samples, samples_kind) = match &entry.config {
+        MethodConfig::ViewAligned(_) => {
+            (view_fragments(scene, cam, h)?, "fragments (projected area)")
+        }
+        MethodConfig::AxisAligned(_) => {
+            (axis_fragments(scene, cam, h), "fragments (projected area)")
+        }
+        MethodConfig::Reference => (ray_steps(scene, cam, h), "ray steps (chord / step)"),
+        MethodConfig::Raycast(o) => {
             let kind = if o.early_termination.is_some() || o.empty_space_skipping {
                 "ray steps, nominal (ESS/ET take fewer)"
             } else {
@@ -568,7 +537,7 @@ fn measure(
     Ok(SweepRow {
         scene: String::new(),
         label: entry.label.clone(),
-        method: entry.method,
+        method: entry.config.method(),
         format,
         sample_distance_vox: 0.0,
         sample_distance: h,
@@ -619,28 +588,22 @@ pub fn view_fragments(scene: &Scene, cam: &CameraFrame, h: f64) -> Result<f64> {
 }
 
 /// Fragments of axis-aligned slicing: the summed pixel area of the projected slice quads of
-/// the stack [`Stack::Auto`] picks, placed as the renderer places them (segments of `h` from
-/// the entry face, the last one shortened, each drawn at its midpoint).
+/// the stack [`Stack::Auto`] picks, placed as the renderer places them
+/// ([`axis_aligned::slice_list`] at the default options).
 pub fn axis_fragments(scene: &Scene, cam: &CameraFrame, h: f64) -> f64 {
     let v = scene.volume();
     let dir = selection_direction(cam);
-    let a = Stack::for_direction(dir).axis().unwrap_or(2);
-    let (u, w) = match a {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
+    let axis = Axis::of_direction(dir);
+    let a = axis.index();
+    let (u, w) = axis.layer_axes();
     let (lo, hi) = (v.box_min(), v.box_max());
-    let len = hi[a] - lo[a];
-    let n = ((len / h) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
-    (0..n)
-        .map(|j| {
-            let t0 = j as f64 * h;
-            let t1 = ((j + 1) as f64 * h).min(len);
-            let p = lo[a] + 0.5 * (t0 + t1);
+    let slices = axis_aligned::slice_list(v, axis, dir[a], h, &AxisAlignedOptions::default());
+    slices
+        .iter()
+        .map(|s| {
             let corner = |cu: f64, cw: f64| {
                 let mut q = DVec3::ZERO;
-                q[a] = p;
+                q[a] = f64::from(s[0]);
                 q[u] = cu;
                 q[w] = cw;
                 q
@@ -695,7 +658,7 @@ pub struct FillRate {
     layout: wgpu::PipelineLayout,
     group: wgpu::BindGroup,
     _uniforms: wgpu::Buffer,
-    pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
+    pipelines: crate::gpu::pipeline::PipelineCache,
     target: Option<Target>,
     timer: GpuTimer,
 }
@@ -703,7 +666,7 @@ pub struct FillRate {
 impl std::fmt::Debug for FillRate {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("FillRate")
-            .field("pipelines", &self.pipelines.len())
+            .field("pipelines", &self.pipelines)
             .finish()
     }
 }
@@ -746,33 +709,23 @@ impl FillRate {
                 layout,
                 group,
                 _uniforms: uniforms,
-                pipelines: Vec::new(),
+                pipelines: Default::default(),
                 target: None,
                 timer: GpuTimer::new(ctx),
             })
         })
     }
 
-    fn pipeline(&mut self, format: wgpu::TextureFormat) -> Result<()> {
-        if self.pipelines.iter().any(|(f, _)| *f == format) {
-            return Ok(());
-        }
-        let ctx = self.ctx.clone();
-        let p = ctx.scoped("creating the fill-rate pipeline", || {
-            Ok(crate::gpu::resources::BufferlessPipeline {
-                label: "volslice fill",
-                layout: &self.layout,
-                module: &self.shader,
-                vertex: "vs_fullscreen",
-                fragment: "fs_fill",
-                format,
-                blend: Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
-                constants: &[],
-            }
-            .create(ctx.device()))
-        })?;
-        self.pipelines.push((format, p));
-        Ok(())
+    fn pipeline(&mut self, format: wgpu::TextureFormat) -> Result<wgpu::RenderPipeline> {
+        let desc = crate::gpu::pipeline::PipelineDesc::bufferless(
+            "volslice fill",
+            &self.layout,
+            &self.shader,
+            ("vs_fullscreen", "fs_fill"),
+            format,
+        )
+        .blend(Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING));
+        self.pipelines.get(&self.ctx, &desc)
     }
 
     /// Draws `triangles` full-screen triangles into a `width x height` target of `format`,
@@ -786,14 +739,8 @@ impl FillRate {
         warmup: usize,
         repeats: usize,
     ) -> Result<Baseline> {
-        self.pipeline(format.wgpu())?;
-        Target::ensure(&mut self.target, &self.ctx, width, height, format)?;
-        let (Some(target), Some((_, pipeline))) = (
-            &self.target,
-            self.pipelines.iter().find(|(f, _)| *f == format.wgpu()),
-        ) else {
-            return Err(Error::param("format", "no fill pipeline"));
-        };
+        let pipeline = self.pipeline(format.wgpu())?;
+        let target = Target::ensure(&mut self.target, &self.ctx, width, height, format)?;
         let ctx = &self.ctx;
         let (time, gpu_timed) =
             self.timer
@@ -802,7 +749,7 @@ impl FillRate {
                         enc,
                         "volslice fill",
                         target.view(),
-                        pipeline,
+                        &pipeline,
                         &self.group,
                         triangles,
                     );

@@ -7,8 +7,9 @@ use crate::gpu::GpuContext;
 use crate::image::Image;
 use crate::measure::draw::Canvas;
 use crate::measure::metrics;
-use crate::methods::axis_aligned::Stack;
-use crate::methods::{self, MethodOptions};
+use crate::methods::axis_aligned::{Axis, AxisAlignedOptions, Stack};
+use crate::methods::raycast::RaycastOptions;
+use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, Method};
 use crate::scene::Scene;
 
@@ -27,7 +28,7 @@ pub struct Turntable {
     /// Axis-aligned frames, one per angle.
     pub axis_frames: Vec<Image>,
     /// Stack used per axis-aligned frame.
-    pub stacks: Vec<Stack>,
+    pub stacks: Vec<Axis>,
     /// Per method: RMSE (RGB) between consecutive frames; entry `i` compares angles `i` and `i + 1`.
     pub steps: Vec<(String, Vec<f64>)>,
 }
@@ -36,7 +37,7 @@ pub struct Turntable {
 pub fn run(
     scene: &Scene,
     ctx: Option<&GpuContext>,
-    options: &MethodOptions,
+    options: &AllOptions,
     spec: FrameSpec,
     a0: f64,
     a1: f64,
@@ -55,12 +56,18 @@ pub fn run(
     let mut axis_frames = Vec::new();
     let mut stacks = Vec::new();
     for (name, method, _) in TRACKS {
-        let o = MethodOptions {
-            early_termination: None,
-            stack: Stack::Auto,
-            ..*options
+        let config = match options.config(method) {
+            MethodConfig::Raycast(o) => MethodConfig::Raycast(RaycastOptions {
+                early_termination: None,
+                ..o
+            }),
+            MethodConfig::AxisAligned(o) => MethodConfig::AxisAligned(AxisAlignedOptions {
+                stack: Stack::Auto,
+                ..o
+            }),
+            c => c,
         };
-        let mut r = methods::create(method, ctx, &o)?;
+        let mut r = config.renderer(ctx)?;
         let mut prev: Option<Image> = None;
         let mut d = Vec::with_capacity(n - 1);
         for &az in &angles {
@@ -72,7 +79,7 @@ pub fn run(
             }
             if method == Method::AxisAligned {
                 let cam = s.camera_frame(spec.width, spec.height)?;
-                stacks.push(Stack::for_direction(
+                stacks.push(Axis::of_direction(
                     crate::methods::axis_aligned::selection_direction(&cam),
                 ));
                 axis_frames.push(f.image.clone());

@@ -1,5 +1,13 @@
-//! One place that turns a [`Method`] and a flat set of options into a [`Renderer`], so the
-//! command line, the comparison demo and the benchmarks build renderers the same way.
+//! The rendering methods, one module each, and [`MethodConfig`]: the one place that turns a
+//! method and its options into a renderer, so the command line, the comparison demo, the
+//! viewer, the benchmarks and the tests build renderers the same way.
+//!
+//! | method | module | GPU renderer | offscreen [`Renderer`] |
+//! |---|---|---|---|
+//! | CPU f64 reference | [`reference`] | | [`reference::ReferenceRenderer`] |
+//! | GPU ray caster | [`raycast`] | [`raycast::Raycaster`] | [`raycast::RaycastRenderer`] |
+//! | axis-aligned slicing | [`axis_aligned`] | [`axis_aligned::AxisAlignedSlicer`] | [`axis_aligned::AxisAlignedRenderer`] |
+//! | view-aligned slicing | [`view_aligned`] (+ [`proxy`]) | [`view_aligned::ViewAlignedSlicer`] | [`view_aligned::ViewAlignedRenderer`] |
 
 pub mod axis_aligned;
 pub mod proxy;
@@ -8,55 +16,167 @@ pub mod reference;
 pub mod view_aligned;
 
 use crate::error::{Error, Result};
-use crate::gpu::{ContextOptions, FormatChoice, GpuContext};
-use crate::methods::axis_aligned::{
-    AxisAlignedOptions, AxisAlignedRenderer, Compositing, OpacityCorrection, Stack,
-};
-use crate::methods::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
-use crate::methods::reference::ReferenceRenderer;
-use crate::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
-use crate::render::{Method, Renderer};
+use crate::gpu::{ContextOptions, FormatChoice, GpuContext, Offscreen};
+use crate::render::{GpuRenderer, Method, Renderer};
+use crate::scene::optics::OpacityCorrection;
+use axis_aligned::{AxisAlignedOptions, AxisAlignedSlicer};
+use raycast::{RaycastOptions, Raycaster};
+use reference::ReferenceRenderer;
+use view_aligned::{ViewAlignedOptions, ViewAlignedSlicer};
 
-/// The options of every method in one flat struct; each renderer takes the ones it knows.
+/// A method with its options: what a renderer is built from.
+///
+/// ```no_run
+/// # fn main() -> volslice::Result<()> {
+/// use volslice::methods::MethodConfig;
+/// use volslice::Method;
+/// let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
+/// let mut config = MethodConfig::default_for(Method::ViewAligned);
+/// if let MethodConfig::ViewAligned(o) = &mut config {
+///     o.slices_per_pass = Some(1);
+/// }
+/// let renderer = config.renderer(Some(&ctx))?;
+/// # Ok(()) }
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MethodOptions {
-    /// GPU framebuffer format ([`FormatChoice::Auto`]: the most precise, `rgba32float`).
-    pub format: FormatChoice,
-    /// Slicing: slices composited per fragment (`None`: the default for the format's
-    /// composite path, see [`crate::gpu::composite`]).
-    pub slices_per_pass: Option<u32>,
-    /// Ray casters: early-termination threshold (`None`: off).
-    pub early_termination: Option<f32>,
-    /// GPU ray caster: empty-space skipping.
-    pub empty_space_skipping: bool,
-    /// GPU ray caster: jittered ray starts.
-    pub jitter: bool,
-    /// Axis-aligned: the stack.
-    pub stack: Stack,
-    /// Axis-aligned: two-slice blend between layers.
-    pub interpolation: bool,
-    /// Slicing: opacity correction for the real distance along each ray.
-    pub opacity_correction: bool,
-    /// Axis-aligned: compositing order.
-    pub compositing: Compositing,
-    /// Axis-aligned: cross-fade the two nearest stacks over this band of view angles around
-    /// the switch (degrees); `None` switches abruptly.
-    pub crossfade_deg: Option<f64>,
+pub enum MethodConfig {
+    /// The f64 CPU reference (no options).
+    Reference,
+    /// The GPU ray caster.
+    Raycast(RaycastOptions),
+    /// Axis-aligned slicing.
+    AxisAligned(AxisAlignedOptions),
+    /// View-aligned slicing.
+    ViewAligned(ViewAlignedOptions),
 }
 
-impl Default for MethodOptions {
-    fn default() -> Self {
-        MethodOptions {
-            format: FormatChoice::Auto,
-            slices_per_pass: None,
-            early_termination: Some(DEFAULT_EARLY_TERMINATION),
-            empty_space_skipping: true,
-            jitter: false,
-            stack: Stack::Auto,
-            interpolation: true,
-            opacity_correction: true,
-            compositing: Compositing::BackToFront,
-            crossfade_deg: None,
+impl MethodConfig {
+    /// `method` with its default options.
+    pub fn default_for(method: Method) -> MethodConfig {
+        match method {
+            Method::Reference => MethodConfig::Reference,
+            Method::Raycast => MethodConfig::Raycast(RaycastOptions::default()),
+            Method::AxisAligned => MethodConfig::AxisAligned(AxisAlignedOptions::default()),
+            Method::ViewAligned => MethodConfig::ViewAligned(ViewAlignedOptions::default()),
+        }
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        match self {
+            MethodConfig::Reference => Method::Reference,
+            MethodConfig::Raycast(_) => Method::Raycast,
+            MethodConfig::AxisAligned(_) => Method::AxisAligned,
+            MethodConfig::ViewAligned(_) => Method::ViewAligned,
+        }
+    }
+
+    /// The framebuffer format of a GPU method (`None` for the reference).
+    pub fn format(&self) -> Option<FormatChoice> {
+        match self {
+            MethodConfig::Reference => None,
+            MethodConfig::Raycast(o) => Some(o.format),
+            MethodConfig::AxisAligned(o) => Some(o.format),
+            MethodConfig::ViewAligned(o) => Some(o.format),
+        }
+    }
+
+    /// Returns the config with framebuffer format `format` (the reference keeps f64).
+    pub fn with_format(mut self, format: impl Into<FormatChoice>) -> MethodConfig {
+        let f = format.into();
+        match &mut self {
+            MethodConfig::Reference => {}
+            MethodConfig::Raycast(o) => o.format = f,
+            MethodConfig::AxisAligned(o) => o.format = f,
+            MethodConfig::ViewAligned(o) => o.format = f,
+        }
+        self
+    }
+
+    /// Returns the config with opacity correction `c` (the reference integrates exactly).
+    pub fn with_opacity_correction(mut self, c: OpacityCorrection) -> MethodConfig {
+        match &mut self {
+            MethodConfig::Reference => {}
+            MethodConfig::Raycast(o) => o.opacity_correction = c,
+            MethodConfig::AxisAligned(o) => o.opacity_correction = c,
+            MethodConfig::ViewAligned(o) => o.opacity_correction = c,
+        }
+        self
+    }
+
+    /// Returns the config with `slices_per_pass` for the slicers (the others have none).
+    pub fn with_slices_per_pass(mut self, n: Option<u32>) -> MethodConfig {
+        match &mut self {
+            MethodConfig::AxisAligned(o) => o.slices_per_pass = n,
+            MethodConfig::ViewAligned(o) => o.slices_per_pass = n,
+            MethodConfig::Reference | MethodConfig::Raycast(_) => {}
+        }
+        self
+    }
+
+    /// The GPU renderer of a GPU method on `ctx`; the reference has none.
+    pub fn gpu_renderer(&self, ctx: &GpuContext) -> Result<Box<dyn GpuRenderer>> {
+        Ok(match self {
+            MethodConfig::Reference => {
+                return Err(Error::param(
+                    "method",
+                    "the CPU reference does not draw on the GPU; use raycast, axis or view",
+                ))
+            }
+            MethodConfig::Raycast(o) => Box::new(Raycaster::new(ctx, *o)?),
+            MethodConfig::AxisAligned(o) => Box::new(AxisAlignedSlicer::new(ctx, *o)?),
+            MethodConfig::ViewAligned(o) => Box::new(ViewAlignedSlicer::new(ctx, *o)?),
+        })
+    }
+
+    /// The renderer: the CPU reference, or a GPU method behind an offscreen target
+    /// ([`Offscreen`]); GPU methods need `ctx`.
+    pub fn renderer(&self, ctx: Option<&GpuContext>) -> Result<Box<dyn Renderer>> {
+        if let MethodConfig::Reference = self {
+            return Ok(Box::new(ReferenceRenderer::new()));
+        }
+        let ctx = ctx.ok_or_else(|| {
+            Error::param(
+                "method",
+                format!(
+                    "{} runs on the GPU and needs a GpuContext",
+                    self.method().name()
+                ),
+            )
+        })?;
+        Ok(match self {
+            MethodConfig::Raycast(o) => Box::new(Offscreen::wrap(Raycaster::new(ctx, *o)?)),
+            MethodConfig::AxisAligned(o) => {
+                Box::new(Offscreen::wrap(AxisAlignedSlicer::new(ctx, *o)?))
+            }
+            MethodConfig::ViewAligned(o) => {
+                Box::new(Offscreen::wrap(ViewAlignedSlicer::new(ctx, *o)?))
+            }
+            MethodConfig::Reference => Box::new(ReferenceRenderer::new()),
+        })
+    }
+}
+
+/// The options of every method at once, as one command line sets them; each method's
+/// [`MethodConfig`] is taken from it ([`AllOptions::config`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AllOptions {
+    /// The ray caster's.
+    pub raycast: RaycastOptions,
+    /// Axis-aligned slicing's.
+    pub axis_aligned: AxisAlignedOptions,
+    /// View-aligned slicing's.
+    pub view_aligned: ViewAlignedOptions,
+}
+
+impl AllOptions {
+    /// The configuration of `method`.
+    pub fn config(&self, method: Method) -> MethodConfig {
+        match method {
+            Method::Reference => MethodConfig::Reference,
+            Method::Raycast => MethodConfig::Raycast(self.raycast),
+            Method::AxisAligned => MethodConfig::AxisAligned(self.axis_aligned),
+            Method::ViewAligned => MethodConfig::ViewAligned(self.view_aligned),
         }
     }
 }
@@ -68,59 +188,4 @@ pub fn context_for(method: Method) -> Result<Option<GpuContext>> {
         Method::Reference => Ok(None),
         _ => GpuContext::new(&ContextOptions::default()).map(Some),
     }
-}
-
-/// Builds the renderer for `method`. GPU methods need `ctx`.
-pub fn create(
-    method: Method,
-    ctx: Option<&GpuContext>,
-    o: &MethodOptions,
-) -> Result<Box<dyn Renderer>> {
-    let need_ctx = || {
-        ctx.ok_or_else(|| {
-            Error::param(
-                "method",
-                format!("{} runs on the GPU and needs a GpuContext", method.name()),
-            )
-        })
-    };
-    Ok(match method {
-        Method::Reference => Box::new(ReferenceRenderer::new()),
-        Method::Raycast => Box::new(RaycastRenderer::new(
-            need_ctx()?,
-            RaycastOptions {
-                format: o.format,
-                early_termination: o.early_termination,
-                empty_space_skipping: o.empty_space_skipping,
-                jitter: o.jitter,
-                ..RaycastOptions::default()
-            },
-        )?),
-        Method::AxisAligned => Box::new(AxisAlignedRenderer::new(
-            need_ctx()?,
-            AxisAlignedOptions {
-                format: o.format,
-                slices_per_pass: o.slices_per_pass,
-                stack: o.stack,
-                interpolation: o.interpolation,
-                opacity_correction: if o.opacity_correction {
-                    OpacityCorrection::Auto
-                } else {
-                    OpacityCorrection::Off
-                },
-                compositing: o.compositing,
-                crossfade_deg: o.crossfade_deg,
-                ..AxisAlignedOptions::default()
-            },
-        )?),
-        Method::ViewAligned => Box::new(ViewAlignedRenderer::new(
-            need_ctx()?,
-            ViewAlignedOptions {
-                format: o.format,
-                slices_per_pass: o.slices_per_pass,
-                opacity_correction: o.opacity_correction,
-                ..ViewAlignedOptions::default()
-            },
-        )?),
-    })
 }

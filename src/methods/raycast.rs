@@ -33,14 +33,15 @@
 //! # Ok(()) }
 //! ```
 
-use std::sync::{Arc, Weak};
-
 use crate::error::{Error, Result};
+use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
+use crate::gpu::resources::VolumeSlot;
 use crate::gpu::{
-    FormatChoice, GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms, Target,
-    TargetFormat, VolumeFormat, LUT_SIZE,
+    CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
+    VolumeFormat, LUT_SIZE,
 };
-use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::render::{EncodeStats, FrameSpec, GpuRenderer, Method};
+use crate::scene::optics::OpacityCorrection;
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
@@ -61,6 +62,10 @@ pub struct RaycastOptions {
     pub empty_space_skipping: bool,
     /// Shift each ray's sample lattice by a per-pixel random fraction of the step.
     pub jitter: bool,
+    /// Opacity correction: each segment's own length (`Auto`, `PerSlice` and `PerFragment`
+    /// alike: the segments lie along each ray), or the sample distance for every segment
+    /// (`Off`).
+    pub opacity_correction: OpacityCorrection,
     /// Edge of an empty-space brick in voxels.
     pub brick_size: u32,
     /// How the volume is stored; `None` is [`VolumeFormat::best`].
@@ -81,6 +86,7 @@ impl Default for RaycastOptions {
             early_termination: Some(DEFAULT_EARLY_TERMINATION),
             empty_space_skipping: true,
             jitter: false,
+            opacity_correction: OpacityCorrection::Auto,
             brick_size: 8,
             volume_format: None,
         }
@@ -295,45 +301,57 @@ fn decode(format: VolumeFormat, volume: &Volume) -> Result<Vec<f32>> {
     Ok(values)
 }
 
+/// What the ray caster derives from the volume: the brick grid and its occupancy texture
+/// for the current transfer function, bound with the volume in group 1.
 struct VolumeState {
-    source: Weak<Volume>,
-    gpu: GpuVolume,
     bricks: Option<BrickGrid>,
     occupancy: wgpu::Texture,
     occupancy_key: Option<(TransferFunction, (f64, f64))>,
     bind_group: wgpu::BindGroup,
 }
 
-/// The GPU ray caster. See the [module documentation](self).
-pub struct RaycastRenderer {
+/// The GPU ray caster as a [`GpuRenderer`]; see the [module documentation](self).
+/// [`RaycastRenderer`] is the same behind an offscreen target.
+pub struct Raycaster {
     ctx: GpuContext,
     options: RaycastOptions,
+    /// `options.format` resolved on the device.
+    format: TargetFormat,
     shader: wgpu::ShaderModule,
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    pipelines: Vec<((wgpu::TextureFormat, bool), wgpu::RenderPipeline)>,
-    /// `options.format` resolved on the device.
-    format: TargetFormat,
+    pipelines: PipelineCache,
     raycast_buffer: wgpu::Buffer,
     scene_binding: SceneBinding,
-    volume: Option<VolumeState>,
-    target: Option<Target>,
-    timer: GpuTimer,
+    volume: Option<VolumeSlot>,
+    state: Option<VolumeState>,
+    /// The pipeline of the prepared frame.
+    prepared: Option<wgpu::RenderPipeline>,
 }
 
-impl std::fmt::Debug for RaycastRenderer {
+/// The GPU ray caster drawing into its own target and reading each frame back.
+pub type RaycastRenderer = Offscreen<Raycaster>;
+
+impl std::fmt::Debug for Raycaster {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RaycastRenderer")
+        f.debug_struct("Raycaster")
             .field("options", &self.options)
             .field("gpu_memory_bytes", &self.gpu_memory_bytes())
             .finish()
     }
 }
 
-impl RaycastRenderer {
-    /// A ray caster on `ctx`. Fails on bad options, or when the device cannot render into
-    /// `options.format` or filter `options.volume_format`.
+impl Offscreen<Raycaster> {
+    /// A ray caster on `ctx` with its own offscreen target ([`Raycaster::new`]).
     pub fn new(ctx: &GpuContext, options: RaycastOptions) -> Result<RaycastRenderer> {
+        Raycaster::new(ctx, options).map(Offscreen::wrap)
+    }
+}
+
+impl Raycaster {
+    /// A ray caster on `ctx`. Fails on bad options, or when the device cannot filter
+    /// `options.volume_format`.
+    pub fn new(ctx: &GpuContext, options: RaycastOptions) -> Result<Raycaster> {
         options.check()?;
         crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
         let device = ctx.device();
@@ -367,19 +385,19 @@ impl RaycastRenderer {
                 "volslice raycast options",
                 std::mem::size_of::<RaycastUniforms>(),
             );
-            Ok(RaycastRenderer {
+            Ok(Raycaster {
                 ctx: ctx.clone(),
                 format: options.format.resolve(ctx),
                 options,
                 shader,
                 volume_layout,
                 pipeline_layout,
-                pipelines: Vec::new(),
+                pipelines: PipelineCache::default(),
                 raycast_buffer,
                 scene_binding,
                 volume: None,
-                target: None,
-                timer: GpuTimer::new(ctx),
+                state: None,
+                prepared: None,
             })
         })
     }
@@ -389,49 +407,20 @@ impl RaycastRenderer {
         &self.options
     }
 
-    /// The framebuffer format [`Renderer::render`] draws into (`options.format` resolved).
-    pub fn format(&self) -> TargetFormat {
-        self.format
-    }
-
     /// The brick grid of the current volume, when empty-space skipping is on and a volume has
     /// been rendered.
     pub fn brick_grid(&self) -> Option<&BrickGrid> {
-        self.volume.as_ref().and_then(|v| v.bricks.as_ref())
+        self.state.as_ref().and_then(|v| v.bricks.as_ref())
     }
 
-    /// Records the ray cast of `scene` into `view` (of `format`, `spec.width x spec.height`
-    /// pixels) on `encoder`, replacing its contents with premultiplied RGBA. Uploads whatever
-    /// changed since the last call (volume, transfer function, brick occupancy, uniforms)
-    /// through the queue, so submit `encoder` before the next call.
-    pub fn encode(
-        &mut self,
-        scene: &Scene,
-        spec: &FrameSpec,
-        encoder: &mut wgpu::CommandEncoder,
-        view: &wgpu::TextureView,
-        format: wgpu::TextureFormat,
-    ) -> Result<()> {
-        self.prepare(scene, spec)?;
-        self.ensure_pipeline(format, scene.light().is_some())?;
-        let ctx = self.ctx.clone();
-        ctx.scoped("recording the ray cast", || {
-            self.record(encoder, view, format, scene.light().is_some());
-            Ok(())
-        })
-    }
-
-    fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
+    fn upload(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the ray caster's inputs", || {
-            self.ensure_volume(scene)?;
-            let Some(vs) = self.volume.as_mut() else {
-                return Err(Error::Gpu {
-                    during: "uploading the volume",
-                    message: "no volume".into(),
-                });
+            self.sync_volume(scene)?;
+            let Some(vs) = self.state.as_mut() else {
+                return Err(crate::render::not_prepared(Method::Raycast));
             };
             let mut bricks = [1.0; 4];
             if let Some(grid) = &vs.bricks {
@@ -465,22 +454,22 @@ impl RaycastRenderer {
         })
     }
 
-    fn ensure_volume(&mut self, scene: &Scene) -> Result<()> {
-        let arc = scene.volume_arc();
-        if let Some(vs) = &self.volume {
-            if vs.source.ptr_eq(&Arc::downgrade(arc)) {
-                return Ok(());
-            }
-        }
-        // Free the old textures before allocating the new ones.
-        self.volume = None;
+    fn sync_volume(&mut self, scene: &Scene) -> Result<()> {
         let ctx = &self.ctx;
-        let volume: &Volume = arc;
+        let volume: &Volume = scene.volume();
         let format = self
             .options
             .volume_format
             .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
-        let gpu = GpuVolume::new(ctx, volume, format)?;
+        if !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? && self.state.is_some() {
+            return Ok(());
+        }
+        // Free the old brick data before building the new.
+        self.state = None;
+        let Some(slot) = &self.volume else {
+            return Err(crate::render::not_prepared(Method::Raycast));
+        };
+        let gpu = slot.gpu();
         let bricks = if self.options.empty_space_skipping {
             Some(BrickGrid::new(volume, format, self.options.brick_size)?)
         } else {
@@ -527,9 +516,7 @@ impl RaycastRenderer {
                 },
             ],
         });
-        self.volume = Some(VolumeState {
-            source: Arc::downgrade(arc),
-            gpu,
+        self.state = Some(VolumeState {
             bricks,
             occupancy,
             occupancy_key: None,
@@ -537,50 +524,59 @@ impl RaycastRenderer {
         });
         Ok(())
     }
+}
 
-    fn ensure_pipeline(&mut self, format: wgpu::TextureFormat, shaded: bool) -> Result<()> {
-        if self.pipelines.iter().any(|(k, _)| *k == (format, shaded)) {
-            return Ok(());
-        }
-        let flag = |on: bool| if on { 1.0 } else { 0.0 };
-        let ctx = self.ctx.clone();
-        let fragment = crate::gpu::fragment_entry("fs_raycast", format);
-        let pipeline = ctx.scoped("creating the ray-cast pipeline", || {
-            Ok(crate::gpu::resources::BufferlessPipeline {
-                label: "volslice raycast",
-                layout: &self.pipeline_layout,
-                module: &self.shader,
-                vertex: "vs_fullscreen",
-                fragment: &fragment,
-                format,
-                blend: None,
-                // llvmpipe runs both sides of a branch under a mask, so the shading code
-                // (6 extra fetches) cost unshaded frames 2x until it was compiled out through
-                // this override; skipping and jitter likewise.
-                constants: &[
-                    ("SHADING", flag(shaded)),
-                    ("SKIPPING", flag(self.options.empty_space_skipping)),
-                    ("JITTER", flag(self.options.jitter)),
-                ],
-            }
-            .create(ctx.device()))
-        })?;
-        self.pipelines.push(((format, shaded), pipeline));
-        Ok(())
+impl GpuRenderer for Raycaster {
+    fn method(&self) -> Method {
+        Method::Raycast
     }
 
-    fn record(
-        &self,
-        encoder: &mut wgpu::CommandEncoder,
-        view: &wgpu::TextureView,
-        format: wgpu::TextureFormat,
-        shaded: bool,
-    ) {
-        let (Some(vs), Some((_, pipeline))) = (
-            &self.volume,
-            self.pipelines.iter().find(|(k, _)| *k == (format, shaded)),
-        ) else {
-            return;
+    fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    fn format(&self) -> TargetFormat {
+        self.format
+    }
+
+    fn composite_path(&self) -> Option<CompositePath> {
+        None
+    }
+
+    fn prepare(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        view_format: wgpu::TextureFormat,
+    ) -> Result<EncodeStats> {
+        self.prepared = None;
+        self.upload(scene, spec)?;
+        let fragment = crate::gpu::fragment_entry("fs_raycast", view_format);
+        let o = &self.options;
+        // llvmpipe runs both sides of a branch under a mask, so the shading code (6 extra
+        // fetches) cost unshaded frames 2x until it was compiled out through this override;
+        // skipping and jitter likewise.
+        let desc = PipelineDesc::bufferless(
+            "volslice raycast",
+            &self.pipeline_layout,
+            &self.shader,
+            ("vs_fullscreen", &fragment),
+            view_format,
+        )
+        .flag("SHADING", scene.light().is_some())
+        .flag("SKIPPING", o.empty_space_skipping)
+        .flag("JITTER", o.jitter)
+        .constant(
+            "OPACITY_CORRECTION",
+            o.opacity_correction.pipeline_constant(),
+        );
+        self.prepared = Some(self.pipelines.get(&self.ctx, &desc)?);
+        Ok(EncodeStats::default())
+    }
+
+    fn encode(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) -> Result<()> {
+        let (Some(pipeline), Some(vs)) = (&self.prepared, &self.state) else {
+            return Err(crate::render::not_prepared(Method::Raycast));
         };
         let mut pass = crate::gpu::resources::color_pass(
             encoder,
@@ -592,6 +588,18 @@ impl RaycastRenderer {
         pass.set_bind_group(0, self.scene_binding.group(), &[]);
         pass.set_bind_group(1, &vs.bind_group, &[]);
         pass.draw(0..3, 0..1);
+        Ok(())
+    }
+
+    /// Volume texture, transfer-function table, brick occupancy and uniforms.
+    fn gpu_memory_bytes(&self) -> u64 {
+        let uniforms = std::mem::size_of::<RaycastUniforms>() as u64;
+        let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes());
+        let occupancy = self.state.as_ref().map_or(0, |v| {
+            let d = v.occupancy.size();
+            u64::from(d.width) * u64::from(d.height) * u64::from(d.depth_or_array_layers)
+        });
+        self.scene_binding.memory_bytes() + volume + occupancy + uniforms
     }
 }
 
@@ -610,55 +618,4 @@ fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, bytes: &[u8], dims: [u32;
             depth_or_array_layers: dims[2],
         },
     );
-}
-
-impl Renderer for RaycastRenderer {
-    fn method(&self) -> Method {
-        Method::Raycast
-    }
-
-    fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
-        self.prepare(scene, spec)?;
-        let format = self.format;
-        let storage = crate::gpu::storage_format(&self.ctx, format);
-        self.ensure_pipeline(storage, scene.light().is_some())?;
-        let ctx = self.ctx.clone();
-        // The target leaves its slot for the frame, so that `record` can borrow `self`.
-        let mut slot = self.target.take();
-        let drawn = Target::render_frame(
-            &mut slot,
-            &ctx,
-            &self.timer,
-            (spec.width, spec.height),
-            format,
-            "ray casting",
-            |enc, view, storage| self.record(enc, view, storage, scene.light().is_some()),
-        );
-        self.target = slot;
-        let (image, timing) = drawn?;
-        Ok(Frame {
-            image,
-            stats: FrameStats {
-                timing,
-                geometry_cpu: None,
-                slices: None,
-                gpu_memory_bytes: self.gpu_memory_bytes(),
-                format: Some(format),
-                composite: None,
-                passes: None,
-            },
-        })
-    }
-
-    /// Volume texture, transfer-function table, brick occupancy, render target and uniforms.
-    fn gpu_memory_bytes(&self) -> u64 {
-        let uniforms = std::mem::size_of::<RaycastUniforms>() as u64;
-        let volume = self.volume.as_ref().map_or(0, |v| {
-            let d = v.occupancy.size();
-            v.gpu.memory_bytes()
-                + u64::from(d.width) * u64::from(d.height) * u64::from(d.depth_or_array_layers)
-        });
-        let target = self.target.as_ref().map_or(0, Target::memory_bytes);
-        self.scene_binding.memory_bytes() + volume + target + uniforms
-    }
 }

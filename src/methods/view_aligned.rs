@@ -45,20 +45,22 @@
 //! # Ok(()) }
 //! ```
 
-use std::sync::{Arc, Weak};
 use std::time::{Duration, Instant};
 
 use glam::{DVec3, Vec3};
 
 use crate::error::{Error, Result};
-use crate::gpu::composite::{self, PingPong, Program, Resolve};
+use crate::gpu::composite::{self, Compositor, Program};
+use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
+use crate::gpu::resources::VolumeSlot;
 use crate::gpu::{
-    CompositePath, FormatChoice, GpuContext, GpuTimer, GpuVolume, SceneBinding, SceneUniforms,
-    Target, TargetFormat, VolumeFormat,
+    CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
+    VolumeFormat,
 };
 use crate::methods::proxy::{ProxyGeometry, SliceSetup};
-use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
+use crate::render::{EncodeStats, FrameSpec, GpuRenderer, Method};
 use crate::scene::camera::CameraFrame;
+use crate::scene::optics::OpacityCorrection;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
 
@@ -85,10 +87,11 @@ pub struct ViewAlignedOptions {
     /// fragment composites its run in f32 registers: the same samples, 1.5-1.9x faster on
     /// lavapipe at 64.
     pub slices_per_pass: Option<u32>,
-    /// Correct each fragment's opacity for the ray's real length through its slab,
-    /// `s / cos(phi)`; `false` uses `s` for every ray (wrong away from the image centre under
-    /// perspective; kept to show the error it makes).
-    pub opacity_correction: bool,
+    /// Opacity correction: `Auto` (= `PerFragment`) corrects each fragment for its ray's real
+    /// length through its slab, `s / cos(phi)`; `Off` (= `PerSlice`: the slab normal is the
+    /// view direction) uses `s` for every ray, wrong away from the image centre under
+    /// perspective (kept to show the error it makes).
+    pub opacity_correction: OpacityCorrection,
     /// How the volume is stored; `None` is [`VolumeFormat::best`].
     pub volume_format: Option<VolumeFormat>,
 }
@@ -99,7 +102,7 @@ impl Default for ViewAlignedOptions {
         ViewAlignedOptions {
             format: FormatChoice::Auto,
             slices_per_pass: None,
-            opacity_correction: true,
+            opacity_correction: OpacityCorrection::Auto,
             volume_format: None,
         }
     }
@@ -110,7 +113,7 @@ impl Default for ViewAlignedOptions {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ViewAlignedUniforms {
-    /// Plane spacing, lattice anchor depth, opacity-correction flag, unused.
+    /// Plane spacing, lattice anchor depth, unused, unused.
     pub params: [f32; 4],
     /// The pixel's ray at framebuffer position (0, 0): its origin on the near plane in
     /// texture coordinates (orthographic) or its unnormalised world direction (perspective).
@@ -141,7 +144,6 @@ impl ViewAlignedUniforms {
         volume: &Volume,
         spacing: f64,
         anchor: f64,
-        correction: bool,
     ) -> ViewAlignedUniforms {
         let size = volume.extent();
         let to_tex = |p: DVec3| p / size;
@@ -156,12 +158,7 @@ impl ViewAlignedUniforms {
         let v4 = |a: DVec3| [a.x as f32, a.y as f32, a.z as f32, 0.0];
         let f4 = |a: Vec3| [a.x, a.y, a.z, 0.0];
         ViewAlignedUniforms {
-            params: [
-                spacing as f32,
-                anchor as f32,
-                if correction { 1.0 } else { 0.0 },
-                0.0,
-            ],
+            params: [spacing as f32, anchor as f32, 0.0, 0.0],
             ray0: v4(ray0),
             ray_dx: v4(dx),
             ray_dy: v4(dy),
@@ -173,76 +170,67 @@ impl ViewAlignedUniforms {
     }
 }
 
-struct VolumeState {
-    source: Weak<Volume>,
-    gpu: GpuVolume,
-    bind_group: wgpu::BindGroup,
-}
-
-/// Pipelines are keyed on what selects compiled-in code: target format, shading,
-/// perspective, program.
-type PipelineKey = (wgpu::TextureFormat, bool, bool, Program);
-
-/// The view-aligned slicer ([`Method::ViewAligned`]); see the [module docs](self).
-pub struct ViewAlignedRenderer {
+/// The view-aligned slicer as a [`GpuRenderer`] ([`Method::ViewAligned`]); see the
+/// [module docs](self). [`ViewAlignedRenderer`] is the same behind an offscreen target.
+pub struct ViewAlignedSlicer {
     ctx: GpuContext,
     options: ViewAlignedOptions,
-    /// `options.format` resolved on the device, and how slices composite into it.
-    format: TargetFormat,
-    composite: CompositePath,
+    compositor: Compositor,
     shader: wgpu::ShaderModule,
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    prev_layout: wgpu::BindGroupLayout,
     shader_pipeline_layout: wgpu::PipelineLayout,
-    pipelines: Vec<(PipelineKey, wgpu::RenderPipeline)>,
-    resolve: Resolve,
-    /// Whether the prepared frame uses a perspective projection (set by `prepare`).
-    perspective: bool,
+    pipelines: PipelineCache,
     va_buffer: wgpu::Buffer,
     scene_binding: SceneBinding,
-    volume: Option<VolumeState>,
+    volume: Option<VolumeSlot>,
+    bind_group: Option<wgpu::BindGroup>,
     geometry: ProxyGeometry,
     vertices: Vec<[f32; 4]>,
     vertex_buffer: Option<wgpu::Buffer>,
     vertex_count: u32,
-    footprint_buffer: Option<wgpu::Buffer>,
-    footprint_count: u32,
     /// Draw passes of the prepared frame (one per plane, or one per run of planes).
     passes: u32,
     geometry_cpu: Duration,
-    target: Option<Target>,
-    ping_pong: Option<PingPong>,
-    timer: GpuTimer,
+    /// The pipeline of the prepared frame.
+    prepared: Option<wgpu::RenderPipeline>,
 }
 
-impl std::fmt::Debug for ViewAlignedRenderer {
+/// The view-aligned slicer drawing into its own target and reading each frame back.
+pub type ViewAlignedRenderer = Offscreen<ViewAlignedSlicer>;
+
+impl std::fmt::Debug for ViewAlignedSlicer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ViewAlignedRenderer")
+        f.debug_struct("ViewAlignedSlicer")
             .field("options", &self.options)
-            .field("format", &self.format)
-            .field("composite", &self.composite)
+            .field("compositor", &self.compositor)
             .field("slices", &self.geometry.slices().len())
             .field("gpu_memory_bytes", &self.gpu_memory_bytes())
             .finish()
     }
 }
 
-impl ViewAlignedRenderer {
+impl Offscreen<ViewAlignedSlicer> {
+    /// A view-aligned slicer on `ctx` with its own offscreen target
+    /// ([`ViewAlignedSlicer::new`]).
+    pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedRenderer> {
+        ViewAlignedSlicer::new(ctx, options).map(Offscreen::wrap)
+    }
+}
+
+impl ViewAlignedSlicer {
     /// A view-aligned slicer on `ctx`. Fails when `options.slices_per_pass` is 0 or the
     /// device cannot filter `options.volume_format`.
-    pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedRenderer> {
-        if options.slices_per_pass == Some(0) {
-            return Err(Error::param(
-                "slices-per-pass",
-                "0: at least one slice per pass",
-            ));
-        }
+    pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedSlicer> {
         crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
-        let format = options.format.resolve(ctx);
-        let composite = format.composite_path(ctx);
         let device = ctx.device();
         ctx.scoped("creating the view-aligned slicer", || {
+            let compositor = Compositor::new(
+                ctx,
+                Method::ViewAligned,
+                options.format,
+                options.slices_per_pass,
+            )?;
             let shader = crate::shaders::module(device, SHADER);
             let scene_binding = SceneBinding::new(ctx)?;
             let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -251,7 +239,6 @@ impl ViewAlignedRenderer {
                     ViewAlignedUniforms,
                 >()),
             });
-            let prev_layout = composite::prev_image_layout(device);
             let layout = |groups: &[Option<&wgpu::BindGroupLayout>]| {
                 device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                     label: Some("volslice view-aligned"),
@@ -263,41 +250,33 @@ impl ViewAlignedRenderer {
             let shader_pipeline_layout = layout(&[
                 Some(scene_binding.layout()),
                 Some(&volume_layout),
-                Some(&prev_layout),
+                Some(compositor.prev_layout()),
             ]);
-            let resolve = Resolve::new(device, &prev_layout);
             let va_buffer = crate::gpu::resources::uniform_buffer(
                 device,
                 "volslice view-aligned params",
                 std::mem::size_of::<ViewAlignedUniforms>(),
             );
-            Ok(ViewAlignedRenderer {
+            Ok(ViewAlignedSlicer {
                 ctx: ctx.clone(),
                 options,
-                format,
-                composite,
+                compositor,
                 shader,
                 volume_layout,
                 pipeline_layout,
-                prev_layout,
                 shader_pipeline_layout,
-                pipelines: Vec::new(),
-                resolve,
-                perspective: false,
+                pipelines: PipelineCache::default(),
                 va_buffer,
                 scene_binding,
                 volume: None,
+                bind_group: None,
                 geometry: ProxyGeometry::new(),
                 vertices: Vec::new(),
                 vertex_buffer: None,
                 vertex_count: 0,
-                footprint_buffer: None,
-                footprint_count: 0,
                 passes: 0,
                 geometry_cpu: Duration::ZERO,
-                target: None,
-                ping_pong: None,
-                timer: GpuTimer::new(ctx),
+                prepared: None,
             })
         })
     }
@@ -307,22 +286,9 @@ impl ViewAlignedRenderer {
         &self.options
     }
 
-    /// The framebuffer format [`Renderer::render`] composites into (`options.format`
-    /// resolved).
-    pub fn format(&self) -> TargetFormat {
-        self.format
-    }
-
-    /// How slices composite into [`ViewAlignedRenderer::format`] on this device.
-    pub fn composite_path(&self) -> CompositePath {
-        self.composite
-    }
-
     /// Planes composited per fragment.
     pub fn slices_per_pass(&self) -> u32 {
-        self.options.slices_per_pass.unwrap_or_else(|| {
-            composite::default_slices_per_pass(Method::ViewAligned, self.composite)
-        })
+        self.compositor.slices_per_pass()
     }
 
     /// The proxy geometry of the last frame.
@@ -331,69 +297,21 @@ impl ViewAlignedRenderer {
     }
 
     /// CPU time the last frame spent on proxy geometry (cutting the box and writing the f32
-    /// triangle list).
+    /// triangle list, or the footprint).
     pub fn geometry_cpu(&self) -> Duration {
         self.geometry_cpu
     }
 
-    fn program(&self) -> Program {
-        Program::choose(self.composite, self.slices_per_pass())
-    }
-
-    /// Records the slicing of `scene` into `view` (of `format`, `spec.width x spec.height`
-    /// pixels) on `encoder`, replacing its contents with premultiplied RGBA. Rebuilds the proxy
-    /// geometry and uploads whatever changed (volume, transfer function, vertices, uniforms)
-    /// through the queue, so submit `encoder` before the next call. Where the renderer's
-    /// format composites in the shader, the frame is composited in its own images and copied
-    /// into `view` at the end.
-    pub fn encode(
+    fn build_geometry(
         &mut self,
         scene: &Scene,
         spec: &FrameSpec,
-        encoder: &mut wgpu::CommandEncoder,
-        view: &wgpu::TextureView,
-        format: wgpu::TextureFormat,
-    ) -> Result<()> {
-        self.prepare(scene, spec)?;
-        let shaded = scene.light().is_some();
-        let program = self.program();
-        if program == Program::PassShader {
-            self.ensure_pipeline(wgpu::TextureFormat::Rgba32Uint, shaded, program)?;
-            let ctx = self.ctx.clone();
-            self.resolve.ensure(&ctx, &self.shader, format)?;
-            let mut slot = self.ping_pong.take();
-            let result = PingPong::encode_into(
-                &mut slot,
-                &ctx,
-                &self.prev_layout,
-                &self.resolve,
-                (spec.width, spec.height),
-                "recording the view-aligned slices",
-                encoder,
-                (view, format),
-                |enc, pp| self.record_shader(enc, pp, shaded),
-            );
-            self.ping_pong = slot;
-            return result;
-        }
-        self.ensure_pipeline(format, shaded, program)?;
-        let ctx = self.ctx.clone();
-        ctx.scoped("recording the view-aligned slices", || {
-            self.record(encoder, view, format, shaded);
-            Ok(())
-        })
-    }
-
-    fn prepare(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
-        let cam = scene.camera_frame(spec.width, spec.height)?;
+        cam: &CameraFrame,
+    ) -> Result<f64> {
         let setup =
-            SliceSetup::for_sample_distance(scene.volume(), &cam, spec.sample_distance(scene)?);
-        let s = setup.spacing;
-        self.perspective = cam.perspective;
-        let program = self.program();
+            SliceSetup::for_sample_distance(scene.volume(), cam, spec.sample_distance(scene)?);
         let start = Instant::now();
         self.geometry.build(&setup)?;
-        let mut footprint = Vec::new();
         let per_pass = self.slices_per_pass();
         // Lattice indices of the planes: the slices are farthest (lowest k) first.
         let slices = self.geometry.slices();
@@ -401,7 +319,7 @@ impl ViewAlignedRenderer {
             (Some(a), Some(b)) => (a.index, b.index + 1),
             _ => (0, 0),
         };
-        if program == Program::Slice {
+        if self.compositor.program() == Program::Slice {
             // One pixel in world units: constant (orthographic) or proportional to depth.
             let px = 2.0 * cam.half_height / f64::from(spec.height);
             let grow = if cam.perspective {
@@ -413,65 +331,39 @@ impl ViewAlignedRenderer {
             self.passes = slices.len() as u32;
         } else {
             self.vertices.clear();
-            footprint = composite::footprint(&cam, scene.volume());
-            self.passes = if footprint.is_empty() {
-                0
-            } else {
-                (k_end - k_first).div_ceil(per_pass)
-            };
+            self.passes = (k_end - k_first).div_ceil(per_pass);
         }
-        self.geometry_cpu = start.elapsed();
-        let count = u32::try_from(self.vertices.len())
+        self.vertex_count = u32::try_from(self.vertices.len())
             .map_err(|_| Error::param("sample-distance", "too many proxy vertices"))?;
-        let ctx = self.ctx.clone();
-        ctx.scoped("uploading the view-aligned slicer's inputs", || {
-            self.ensure_volume(scene)?;
-            let q = ctx.queue();
-            composite::write_vertices(
-                &ctx,
-                &mut self.vertex_buffer,
-                "volslice view-aligned vertices",
-                bytemuck::cast_slice(&self.vertices),
-            );
-            self.vertex_count = count;
-            composite::write_vertices(
-                &ctx,
-                &mut self.footprint_buffer,
-                "volslice view-aligned footprint",
-                bytemuck::cast_slice(&footprint),
-            );
-            self.footprint_count = footprint.len() as u32;
-            let mut uniforms = ViewAlignedUniforms::new(
-                &cam,
-                scene.volume(),
-                s,
-                self.geometry.far_depth(),
-                self.options.opacity_correction,
-            );
-            uniforms.passes = [k_first as f32, per_pass as f32, k_end as f32, 0.0];
-            self.scene_binding
-                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s));
-            q.write_buffer(&self.va_buffer, 0, bytemuck::bytes_of(&uniforms));
-            Ok(())
-        })
+        self.geometry_cpu = start.elapsed();
+        let mut uniforms = ViewAlignedUniforms::new(
+            cam,
+            scene.volume(),
+            setup.spacing,
+            self.geometry.far_depth(),
+        );
+        uniforms.passes = [k_first as f32, per_pass as f32, k_end as f32, 0.0];
+        self.ctx
+            .queue()
+            .write_buffer(&self.va_buffer, 0, bytemuck::bytes_of(&uniforms));
+        Ok(setup.spacing)
     }
 
-    fn ensure_volume(&mut self, scene: &Scene) -> Result<()> {
-        let arc = scene.volume_arc();
-        if let Some(vs) = &self.volume {
-            if vs.source.ptr_eq(&Arc::downgrade(arc)) {
-                return Ok(());
-            }
-        }
-        self.volume = None;
+    fn sync_volume(&mut self, scene: &Scene) -> Result<()> {
         let ctx = &self.ctx;
-        let volume: &Volume = arc;
+        let volume: &Volume = scene.volume();
         let format = self
             .options
             .volume_format
             .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
-        let gpu = GpuVolume::new(ctx, volume, format)?;
-        let bind_group = ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+        if !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? && self.bind_group.is_some() {
+            return Ok(());
+        }
+        let Some(slot) = &self.volume else {
+            return Err(crate::render::not_prepared(Method::ViewAligned));
+        };
+        let gpu = slot.gpu();
+        self.bind_group = Some(ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("volslice view-aligned volume"),
             layout: &self.volume_layout,
             entries: &[
@@ -488,26 +380,11 @@ impl ViewAlignedRenderer {
                     resource: wgpu::BindingResource::Sampler(gpu.sampler()),
                 },
             ],
-        });
-        self.volume = Some(VolumeState {
-            source: Arc::downgrade(arc),
-            gpu,
-            bind_group,
-        });
+        }));
         Ok(())
     }
 
-    fn ensure_pipeline(
-        &mut self,
-        format: wgpu::TextureFormat,
-        shaded: bool,
-        program: Program,
-    ) -> Result<()> {
-        let key = (format, shaded, self.perspective, program);
-        if self.pipelines.iter().any(|(k, _)| *k == key) {
-            return Ok(());
-        }
-        let flag = |on: bool| if on { 1.0 } else { 0.0 };
+    fn pipeline(&mut self, shaded: bool, perspective: bool) -> Result<wgpu::RenderPipeline> {
         let slice_layout = [Some(wgpu::VertexBufferLayout {
             array_stride: VERTEX_BYTES,
             step_mode: wgpu::VertexStepMode::Vertex,
@@ -518,20 +395,21 @@ impl ViewAlignedRenderer {
             }],
         })];
         let pass_layout = [Some(composite::FOOTPRINT_LAYOUT)];
-        let (vertex, fragment, buffers, layout, blend) = match program {
+        let over = Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING);
+        let (vertex, fragment, buffers, layout, blend) = match self.compositor.program() {
             Program::Slice => (
                 "vs_slice",
                 "fs_slice",
                 &slice_layout,
                 &self.pipeline_layout,
-                Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+                over,
             ),
             Program::Pass => (
                 "vs_pass",
                 "fs_pass",
                 &pass_layout,
                 &self.pipeline_layout,
-                Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+                over,
             ),
             Program::PassShader => (
                 "vs_pass",
@@ -541,207 +419,135 @@ impl ViewAlignedRenderer {
                 None,
             ),
         };
-        let ctx = self.ctx.clone();
-        let pipeline = ctx.scoped("creating the view-aligned pipeline", || {
-            Ok(ctx
-                .device()
-                .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                    label: Some("volslice view-aligned"),
-                    layout: Some(layout),
-                    vertex: wgpu::VertexState {
-                        module: &self.shader,
-                        entry_point: Some(vertex),
-                        compilation_options: Default::default(),
-                        buffers,
-                    },
-                    primitive: wgpu::PrimitiveState {
-                        topology: wgpu::PrimitiveTopology::TriangleList,
-                        cull_mode: None,
-                        ..Default::default()
-                    },
-                    depth_stencil: None,
-                    multisample: wgpu::MultisampleState::default(),
-                    fragment: Some(wgpu::FragmentState {
-                        module: &self.shader,
-                        entry_point: Some(fragment),
-                        // llvmpipe runs both sides of a branch under a mask, so the shading
-                        // code (6 extra fetches) cost unshaded frames 2x until it was compiled
-                        // out through this override.
-                        compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &[
-                                ("SHADING", flag(shaded)),
-                                ("PERSPECTIVE", flag(self.perspective)),
-                            ],
-                            ..Default::default()
-                        },
-                        targets: &[Some(wgpu::ColorTargetState {
-                            format,
-                            blend,
-                            write_mask: wgpu::ColorWrites::ALL,
-                        })],
-                    }),
-                    multiview_mask: None,
-                    cache: None,
-                }))
-        })?;
-        self.pipelines.push((key, pipeline));
-        Ok(())
-    }
-
-    fn pipeline(&self, format: wgpu::TextureFormat, shaded: bool) -> Option<&wgpu::RenderPipeline> {
-        let key = (format, shaded, self.perspective, self.program());
-        self.pipelines
-            .iter()
-            .find(|(k, _)| *k == key)
-            .map(|(_, p)| p)
-    }
-
-    /// Hardware-blended frame: one polygon per plane, or the footprint once per pass.
-    fn record(
-        &self,
-        encoder: &mut wgpu::CommandEncoder,
-        view: &wgpu::TextureView,
-        format: wgpu::TextureFormat,
-        shaded: bool,
-    ) {
-        let mut pass = crate::gpu::resources::color_pass(
-            encoder,
+        let format = self.compositor.draw_format(&self.ctx);
+        // llvmpipe runs both sides of a branch under a mask, so the shading code (6 extra
+        // fetches) cost unshaded frames 2x until it was compiled out through this override.
+        let desc = PipelineDesc::bufferless(
             "volslice view-aligned",
-            view,
-            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+            layout,
+            &self.shader,
+            (vertex, fragment),
+            format,
+        )
+        .vertices(wgpu::PrimitiveTopology::TriangleList, buffers)
+        .blend(blend)
+        .flag("SHADING", shaded)
+        .flag("PERSPECTIVE", perspective)
+        .constant(
+            "OPACITY_CORRECTION",
+            self.options.opacity_correction.pipeline_constant(),
         );
-        let (Some(vs), Some(pipeline)) = (&self.volume, self.pipeline(format, shaded)) else {
-            return;
-        };
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, self.scene_binding.group(), &[]);
-        pass.set_bind_group(1, &vs.bind_group, &[]);
-        match self.program() {
-            Program::Slice => {
-                let Some(vb) = &self.vertex_buffer else {
-                    return;
-                };
-                if self.vertex_count == 0 {
-                    return;
-                }
-                pass.set_vertex_buffer(0, vb.slice(..u64::from(self.vertex_count) * VERTEX_BYTES));
-                pass.draw(0..self.vertex_count, 0..1);
-            }
-            _ => {
-                let Some(fb) = &self.footprint_buffer else {
-                    return;
-                };
-                if self.footprint_count == 0 || self.passes == 0 {
-                    return;
-                }
-                let bytes = u64::from(self.footprint_count) * composite::FOOTPRINT_VERTEX_BYTES;
-                pass.set_vertex_buffer(0, fb.slice(..bytes));
-                pass.draw(0..self.footprint_count, 0..self.passes);
-            }
-        }
-    }
-
-    /// Shader-composited frame into `pp`; returns the index of the image with the result.
-    fn record_shader(
-        &self,
-        encoder: &mut wgpu::CommandEncoder,
-        pp: &PingPong,
-        shaded: bool,
-    ) -> usize {
-        let parts = (
-            &self.volume,
-            self.pipeline(wgpu::TextureFormat::Rgba32Uint, shaded),
-            &self.footprint_buffer,
-        );
-        let (Some(vs), Some(pipeline), Some(fb)) = parts else {
-            return pp.record(encoder, "volslice view-aligned", 0, |_, _| {});
-        };
-        let passes = if self.footprint_count == 0 {
-            0
-        } else {
-            self.passes
-        };
-        let bytes = u64::from(self.footprint_count) * composite::FOOTPRINT_VERTEX_BYTES;
-        pp.record(encoder, "volslice view-aligned", passes, |pass, i| {
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, self.scene_binding.group(), &[]);
-            pass.set_bind_group(1, &vs.bind_group, &[]);
-            pass.set_vertex_buffer(0, fb.slice(..bytes));
-            pass.draw(0..self.footprint_count, i..i + 1);
-        })
-    }
-
-    fn stats(&self, timing: crate::gpu::FrameTiming) -> FrameStats {
-        FrameStats {
-            timing,
-            geometry_cpu: Some(self.geometry_cpu),
-            slices: Some(self.geometry.slices().len() as u32),
-            gpu_memory_bytes: self.gpu_memory_bytes(),
-            format: Some(self.format),
-            composite: Some(self.composite),
-            passes: Some(self.passes),
-        }
+        self.pipelines.get(&self.ctx, &desc)
     }
 }
 
-impl Renderer for ViewAlignedRenderer {
+impl GpuRenderer for ViewAlignedSlicer {
     fn method(&self) -> Method {
         Method::ViewAligned
     }
 
-    fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
-        self.prepare(scene, spec)?;
-        let shaded = scene.light().is_some();
+    fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    fn format(&self) -> TargetFormat {
+        self.compositor.format()
+    }
+
+    fn composite_path(&self) -> Option<CompositePath> {
+        Some(self.compositor.path())
+    }
+
+    fn prepare(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        view_format: wgpu::TextureFormat,
+    ) -> Result<EncodeStats> {
+        self.prepared = None;
+        let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
-        if self.program() == Program::PassShader {
-            self.ensure_pipeline(wgpu::TextureFormat::Rgba32Uint, shaded, Program::PassShader)?;
-            let mut slot = self.ping_pong.take();
-            let drawn = PingPong::render_frame(
-                &mut slot,
+        ctx.scoped("preparing a view-aligned frame", || {
+            let s = self.build_geometry(scene, spec, &cam)?;
+            self.sync_volume(scene)?;
+            composite::write_vertices(
                 &ctx,
-                &self.prev_layout,
-                &self.timer,
-                (spec.width, spec.height),
-                "view-aligned slicing",
-                |enc, pp| self.record_shader(enc, pp, shaded),
+                &mut self.vertex_buffer,
+                "volslice view-aligned vertices",
+                bytemuck::cast_slice(&self.vertices),
             );
-            self.ping_pong = slot;
-            let (image, timing) = drawn?;
-            return Ok(Frame {
-                image,
-                stats: self.stats(timing),
-            });
-        }
-        let format = self.format;
-        let storage = crate::gpu::storage_format(&ctx, format);
-        self.ensure_pipeline(storage, shaded, self.program())?;
-        // The target leaves its slot for the frame, so that `record` can borrow `self`.
-        let mut slot = self.target.take();
-        let drawn = Target::render_frame(
-            &mut slot,
-            &ctx,
-            &self.timer,
-            (spec.width, spec.height),
-            format,
-            "view-aligned slicing",
-            |enc, view, storage| self.record(enc, view, storage, shaded),
-        );
-        self.target = slot;
-        let (image, timing) = drawn?;
-        Ok(Frame {
-            image,
-            stats: self.stats(timing),
+            let footprint = self
+                .compositor
+                .prepare(&ctx, &cam, scene.volume(), view_format)?;
+            self.geometry_cpu += footprint;
+            self.scene_binding
+                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s));
+            self.prepared = Some(self.pipeline(scene.light().is_some(), cam.perspective)?);
+            Ok(EncodeStats {
+                geometry_cpu: Some(self.geometry_cpu),
+                slices: Some(self.geometry.slices().len() as u32),
+                passes: Some(self.passes),
+            })
         })
     }
 
-    /// Volume texture, transfer-function table, vertex buffers, render target(s) and uniforms.
+    fn encode(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) -> Result<()> {
+        let (Some(pipeline), Some(group)) = (&self.prepared, &self.bind_group) else {
+            return Err(crate::render::not_prepared(Method::ViewAligned));
+        };
+        let bind = |pass: &mut wgpu::RenderPass<'_>| {
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, self.scene_binding.group(), &[]);
+            pass.set_bind_group(1, group, &[]);
+        };
+        let label = "volslice view-aligned";
+        match self.compositor.program() {
+            Program::PassShader => {
+                self.compositor
+                    .record_shader(encoder, view, label, self.passes, |pass, i| {
+                        bind(pass);
+                        self.compositor.draw_footprint(pass, i..i + 1);
+                    })
+            }
+            Program::Pass => self.compositor.record_hardware(
+                encoder,
+                view,
+                label,
+                |pass| {
+                    bind(pass);
+                    self.compositor.draw_footprint(pass, 0..self.passes);
+                },
+                |_, _| {},
+            ),
+            Program::Slice => self.compositor.record_hardware(
+                encoder,
+                view,
+                label,
+                |pass| {
+                    if let (Some(vb), true) = (&self.vertex_buffer, self.vertex_count > 0) {
+                        bind(pass);
+                        pass.set_vertex_buffer(
+                            0,
+                            vb.slice(..u64::from(self.vertex_count) * VERTEX_BYTES),
+                        );
+                        pass.draw(0..self.vertex_count, 0..1);
+                    }
+                },
+                |_, _| {},
+            ),
+        }
+    }
+
+    /// Volume texture, transfer-function table, vertex buffers, compositing images and
+    /// uniforms.
     fn gpu_memory_bytes(&self) -> u64 {
         let uniforms = std::mem::size_of::<ViewAlignedUniforms>() as u64;
-        let volume = self.volume.as_ref().map_or(0, |v| v.gpu.memory_bytes());
-        let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size)
-            + self.footprint_buffer.as_ref().map_or(0, wgpu::Buffer::size);
-        let target = self.target.as_ref().map_or(0, Target::memory_bytes)
-            + self.ping_pong.as_ref().map_or(0, PingPong::memory_bytes);
-        self.scene_binding.memory_bytes() + volume + vertices + target + uniforms
+        let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes());
+        let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size);
+        self.scene_binding.memory_bytes()
+            + volume
+            + vertices
+            + self.compositor.memory_bytes()
+            + uniforms
     }
 }

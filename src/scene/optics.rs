@@ -36,6 +36,72 @@ pub fn correct_opacity(a: f64, r: f64) -> f64 {
     -(r * (-a.max(0.0)).ln_1p()).exp_m1()
 }
 
+/// How each sample's opacity accounts for the length of ray it stands for: the lecture's
+/// correction `a' = 1 - (1 - a)^(dt'/dt)` with `dt'` the real length, one vocabulary for every
+/// method. Compiled into every method's pipelines as the WGSL override
+/// `OPACITY_CORRECTION` ([`OpacityCorrection::pipeline_constant`], `shaders/common.wgsl`).
+///
+/// | mode | ray caster | view-aligned slicing | axis-aligned slicing |
+/// |---|---|---|---|
+/// | `Auto` | = `PerFragment` | = `PerFragment` | `PerSlice` under orthographic projection, `PerFragment` under perspective |
+/// | `Off` | every segment counts as the sample distance (the last, shortened one too) | every ray crosses the slabs head-on: `s` | the slice spacing `s` for every ray |
+/// | `PerSlice` | = `PerFragment` (its segments lie along each ray) | = `Off` (the slab normal is the view direction) | `s / cos` of the angle between the selection direction and the stack axis, once per slice |
+/// | `PerFragment` | each segment's own length | `s / cos(phi)` for each fragment's own ray, partial slabs at the box faces | `s / |dot(ray, axis)|` for each fragment's own ray |
+///
+/// `Auto` is the exact choice everywhere: `PerSlice` equals `PerFragment` for axis-aligned
+/// slicing under orthographic projection, where every ray has the same direction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum OpacityCorrection {
+    /// The exact length for the method and projection (the table above).
+    #[default]
+    Auto,
+    /// No correction for the ray's direction: every sample stands for the nominal sample
+    /// distance; rays at an angle come out too transparent.
+    Off,
+    /// One length per slice, from the angle between the selection direction and the slices.
+    PerSlice,
+    /// Each fragment's own ray.
+    PerFragment,
+}
+
+impl OpacityCorrection {
+    /// The value of the shaders' `OPACITY_CORRECTION` override: 0 off, 1 per slice, 2 per
+    /// fragment (`Auto` as per fragment; axis-aligned slicing resolves `Auto` itself first).
+    pub fn pipeline_constant(self) -> f64 {
+        match self {
+            OpacityCorrection::Off => 0.0,
+            OpacityCorrection::PerSlice => 1.0,
+            OpacityCorrection::Auto | OpacityCorrection::PerFragment => 2.0,
+        }
+    }
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            OpacityCorrection::Auto => "auto",
+            OpacityCorrection::Off => "off",
+            OpacityCorrection::PerSlice => "per-slice",
+            OpacityCorrection::PerFragment => "per-fragment",
+        }
+    }
+}
+
+impl std::str::FromStr for OpacityCorrection {
+    type Err = crate::Error;
+    fn from_str(s: &str) -> crate::Result<Self> {
+        match s {
+            "auto" | "on" => Ok(OpacityCorrection::Auto),
+            "off" => Ok(OpacityCorrection::Off),
+            "per-slice" => Ok(OpacityCorrection::PerSlice),
+            "per-fragment" => Ok(OpacityCorrection::PerFragment),
+            _ => Err(crate::Error::param(
+                "opacity-correction",
+                format!("unknown mode {s:?}; use auto (on), off, per-slice or per-fragment"),
+            )),
+        }
+    }
+}
+
 /// The textbook form `1 - (1 - a)^r`, kept to test the stable forms against.
 /// It loses all precision when `a * r` is tiny.
 #[inline]

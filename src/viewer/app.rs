@@ -11,7 +11,7 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::window::{Window, WindowId};
 
 use crate::error::{Error, Result};
-use crate::gpu::{GpuContext, TargetFormat, OPTIONAL_FEATURES};
+use crate::gpu::{GpuContext, TargetFormat};
 use crate::render::Method;
 use crate::scene::Scene;
 
@@ -231,13 +231,19 @@ impl Running {
             ..Default::default()
         }))
         .map_err(|e| Error::NoAdapter(format!("none can present to the window: {e}")))?;
+        let (required_features, required_limits) = crate::gpu::device_requirements(&adapter);
         let (device, queue) =
             pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
                 label: Some("volslice viewer"),
-                required_features: adapter.features() & OPTIONAL_FEATURES,
-                required_limits: adapter.limits(),
+                required_features,
+                required_limits,
                 ..Default::default()
             }))?;
+        // The viewer is the host of this device: errors outside volslice's error scopes (egui's
+        // and the surface's) are logged rather than aborting.
+        device.on_uncaptured_error(std::sync::Arc::new(|e| {
+            log::error!("uncaptured wgpu error: {e}")
+        }));
         let caps = surface.get_capabilities(&adapter);
         let ctx = GpuContext::from_parts(instance, adapter, device, queue);
         log::info!("viewer: {}", ctx.describe());

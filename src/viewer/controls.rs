@@ -7,12 +7,12 @@ use glam::DVec3;
 
 use crate::error::{Error, Result};
 use crate::gpu::TargetFormat;
-use crate::methods::axis_aligned::OpacityCorrection;
 use crate::methods::raycast::DEFAULT_EARLY_TERMINATION;
-use crate::methods::MethodOptions;
+use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, Method};
 use crate::scene::camera::{Camera, Projection};
 use crate::scene::optics::Light;
+use crate::scene::optics::OpacityCorrection;
 use crate::scene::Scene;
 
 /// The GPU methods the viewer offers; the CPU reference is far too slow to be interactive.
@@ -29,7 +29,7 @@ pub struct Settings {
     pub sample_distance_voxels: f64,
     /// Axis-aligned: two-slice interpolation between layers.
     pub interpolation: bool,
-    /// Slicers: opacity correction for the real distance along each ray.
+    /// Opacity correction for the real distance along each ray (`Auto`), or none (`Off`).
     pub opacity_correction: bool,
     /// Gradient shading with the default headlight.
     pub shading: bool,
@@ -87,25 +87,21 @@ impl Settings {
         Ok(())
     }
 
-    /// The options the renderer is built with (the ones a renderer fixes at construction).
-    pub fn method_options(&self) -> MethodOptions {
-        MethodOptions {
-            format: self.format.into(),
-            early_termination: self.early_termination.then_some(DEFAULT_EARLY_TERMINATION),
-            empty_space_skipping: self.empty_space_skipping,
-            interpolation: self.interpolation,
-            opacity_correction: self.opacity_correction,
-            ..MethodOptions::default()
-        }
-    }
-
-    /// The axis-aligned opacity-correction mode for [`Settings::opacity_correction`].
-    pub fn axis_opacity_correction(&self) -> OpacityCorrection {
-        if self.opacity_correction {
+    /// The method and options the renderer is built with (the ones a renderer fixes at
+    /// construction); the rest are the library's defaults.
+    pub fn config(&self) -> MethodConfig {
+        let mut o = AllOptions::default();
+        o.raycast.early_termination = self.early_termination.then_some(DEFAULT_EARLY_TERMINATION);
+        o.raycast.empty_space_skipping = self.empty_space_skipping;
+        o.axis_aligned.interpolation = self.interpolation;
+        let correction = if self.opacity_correction {
             OpacityCorrection::Auto
         } else {
             OpacityCorrection::Off
-        }
+        };
+        o.config(self.method)
+            .with_format(self.format)
+            .with_opacity_correction(correction)
     }
 
     /// World-unit sample distance for `scene`, coarser by [`Settings::interaction_factor`]

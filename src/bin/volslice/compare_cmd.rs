@@ -96,7 +96,7 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
         reference_sample_distance: a.reference_sample_distance,
         repeats: a.repeats,
     };
-    let entries = compare::default_entries(options);
+    let entries = compare::default_entries(&options);
     let mut progress = |s: &str| eprintln!("[{}] {s}", chrono_like_now());
     let cmp = compare::run(&scene, ctx.as_ref(), &entries, &config, &mut progress)?;
     print!("{}", cmp.table());

@@ -6,9 +6,12 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::Args;
 use volslice::gpu::{CompositePath, TargetFormat};
-use volslice::methods::axis_aligned::{Compositing, Stack};
-use volslice::methods::{self, MethodOptions};
+use volslice::methods::axis_aligned::{AxisAlignedOptions, Compositing, Stack};
+use volslice::methods::raycast::RaycastOptions;
+use volslice::methods::view_aligned::ViewAlignedOptions;
+use volslice::methods::{self, AllOptions};
 use volslice::render::FrameStats;
+use volslice::scene::optics::OpacityCorrection;
 use volslice::{FrameSpec, Method};
 
 use crate::args::{parse_format, parse_rgb, parse_size, parse_slices_per_pass, SceneArgs};
@@ -81,8 +84,10 @@ pub(crate) struct MethodArgs {
     /// Axis-aligned: two-slice blend between layers (on|off; off snaps slices to layers).
     #[arg(long, default_value = "on")]
     pub(crate) interp: String,
-    /// Slicing: opacity correction for the real distance along each ray (on|off).
-    #[arg(long, default_value = "on")]
+    /// Opacity correction for the length each sample stands for along its ray: auto (on:
+    /// the exact length for each method), off (the sample distance for every ray),
+    /// per-slice (axis-aligned: one length per slice from the view angle) or per-fragment.
+    #[arg(long, default_value = "auto")]
     pub(crate) opacity_correction: String,
     /// Axis-aligned: compositing order (back-to-front|front-to-back).
     #[arg(long, default_value = "back-to-front")]
@@ -112,8 +117,8 @@ fn on_off(name: &str, v: &str) -> anyhow::Result<bool> {
 }
 
 impl MethodArgs {
-    /// The library's options.
-    pub(crate) fn options(&self) -> anyhow::Result<MethodOptions> {
+    /// Every method's options (the one mapping from flags to the library's options).
+    pub(crate) fn options(&self) -> anyhow::Result<AllOptions> {
         let early_termination = match self.early_termination.as_str() {
             "off" => None,
             t => {
@@ -126,21 +131,38 @@ impl MethodArgs {
                 (t < 1.0).then_some(t)
             }
         };
-        Ok(MethodOptions {
-            format: parse_format(&self.format)?,
-            slices_per_pass: parse_slices_per_pass(&self.slices_per_pass)?,
-            early_termination,
-            empty_space_skipping: on_off("empty-space-skipping", &self.empty_space_skipping)?,
-            jitter: self.jitter,
-            stack: parse_stack(&self.stack)?,
-            interpolation: on_off("interp", &self.interp)?,
-            opacity_correction: on_off("opacity-correction", &self.opacity_correction)?,
-            compositing: match self.compositing.as_str() {
-                "back-to-front" => Compositing::BackToFront,
-                "front-to-back" => Compositing::FrontToBack,
-                c => anyhow::bail!("--compositing {c:?}: use back-to-front or front-to-back"),
+        let format = parse_format(&self.format)?;
+        let slices_per_pass = parse_slices_per_pass(&self.slices_per_pass)?;
+        let opacity_correction: OpacityCorrection = self.opacity_correction.parse()?;
+        Ok(AllOptions {
+            raycast: RaycastOptions {
+                format,
+                early_termination,
+                empty_space_skipping: on_off("empty-space-skipping", &self.empty_space_skipping)?,
+                jitter: self.jitter,
+                opacity_correction,
+                ..RaycastOptions::default()
             },
-            crossfade_deg: self.crossfade,
+            axis_aligned: AxisAlignedOptions {
+                format,
+                slices_per_pass,
+                stack: parse_stack(&self.stack)?,
+                interpolation: on_off("interp", &self.interp)?,
+                opacity_correction,
+                compositing: match self.compositing.as_str() {
+                    "back-to-front" => Compositing::BackToFront,
+                    "front-to-back" => Compositing::FrontToBack,
+                    c => anyhow::bail!("--compositing {c:?}: use back-to-front or front-to-back"),
+                },
+                crossfade_deg: self.crossfade,
+                ..AxisAlignedOptions::default()
+            },
+            view_aligned: ViewAlignedOptions {
+                format,
+                slices_per_pass,
+                opacity_correction,
+                ..ViewAlignedOptions::default()
+            },
         })
     }
 }
@@ -169,7 +191,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     if let Some(ctx) = &ctx {
         eprintln!("adapter: {}", ctx.describe());
     }
-    let mut renderer = methods::create(method, ctx.as_ref(), &options)?;
+    let mut renderer = options.config(method).renderer(ctx.as_ref())?;
     // The first frame pays for pipeline and upload work the later ones do not: drop it
     // whenever the times are meant as measurements.
     let warm_up = frames > 1 || a.stats.is_some();

@@ -1,0 +1,188 @@
+//! Render pipelines: one description for every pipeline volslice creates, and one keyed cache
+//! that every renderer keeps its pipelines in.
+//!
+//! A renderer's pipelines differ only in what is compiled into them: the entry points, the
+//! target format, the blend state, the vertex layout and topology, and the WGSL `override`
+//! constants (llvmpipe runs both sides of a branch under a mask, so optional work, such as
+//! shading, is compiled out rather than branched over). [`PipelineDesc`] names all of these;
+//! [`PipelineCache`] creates each distinct one once, keyed on exactly those fields.
+
+use std::collections::HashMap;
+
+use crate::error::Result;
+use crate::gpu::GpuContext;
+
+/// Everything that defines one render pipeline of a renderer: both stages from one module,
+/// one colour target.
+#[derive(Clone, Debug)]
+pub(crate) struct PipelineDesc<'a> {
+    /// Debug label.
+    pub(crate) label: &'static str,
+    /// The pipeline layout (fixed per entry-point pair within a renderer).
+    pub(crate) layout: &'a wgpu::PipelineLayout,
+    /// The shader module holding both entry points.
+    pub(crate) module: &'a wgpu::ShaderModule,
+    /// Vertex entry point.
+    pub(crate) vertex: &'static str,
+    /// Fragment entry point (a `_bits` variant for `rgba32uint` targets, see
+    /// [`crate::gpu::fragment_entry`]).
+    pub(crate) fragment: String,
+    /// Vertex buffer layouts (none for pipelines that generate their vertices).
+    pub(crate) buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+    /// Primitive topology.
+    pub(crate) topology: wgpu::PrimitiveTopology,
+    /// The colour target's format.
+    pub(crate) format: wgpu::TextureFormat,
+    /// The colour target's blend state (`None`: written, not blended).
+    pub(crate) blend: Option<wgpu::BlendState>,
+    /// Values of the WGSL `override` constants.
+    pub(crate) constants: Vec<(&'static str, f64)>,
+}
+
+impl<'a> PipelineDesc<'a> {
+    /// A pipeline that draws without vertex buffers (full-screen triangles, quads generated
+    /// from the vertex index) into `format`, unblended, no constants.
+    pub(crate) fn bufferless(
+        label: &'static str,
+        layout: &'a wgpu::PipelineLayout,
+        module: &'a wgpu::ShaderModule,
+        (vertex, fragment): (&'static str, &str),
+        format: wgpu::TextureFormat,
+    ) -> PipelineDesc<'a> {
+        PipelineDesc {
+            label,
+            layout,
+            module,
+            vertex,
+            fragment: fragment.to_string(),
+            buffers: &[],
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            format,
+            blend: None,
+            constants: Vec::new(),
+        }
+    }
+
+    /// Returns the description with `blend`.
+    pub(crate) fn blend(mut self, blend: Option<wgpu::BlendState>) -> Self {
+        self.blend = blend;
+        self
+    }
+
+    /// Returns the description with override `name` set to `value`.
+    pub(crate) fn constant(mut self, name: &'static str, value: f64) -> Self {
+        self.constants.push((name, value));
+        self
+    }
+
+    /// Returns the description with override `name` set to 1 (true) or 0 (false).
+    pub(crate) fn flag(self, name: &'static str, on: bool) -> Self {
+        self.constant(name, if on { 1.0 } else { 0.0 })
+    }
+
+    /// Returns the description drawing `topology` from `buffers`.
+    pub(crate) fn vertices(
+        mut self,
+        topology: wgpu::PrimitiveTopology,
+        buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+    ) -> Self {
+        self.topology = topology;
+        self.buffers = buffers;
+        self
+    }
+
+    /// What distinguishes this pipeline from the renderer's others.
+    fn key(&self) -> PipelineKey {
+        let mut constants: Vec<(&'static str, u64)> = self
+            .constants
+            .iter()
+            .map(|&(n, v)| (n, v.to_bits()))
+            .collect();
+        constants.sort_unstable();
+        PipelineKey {
+            vertex: self.vertex,
+            fragment: self.fragment.clone(),
+            topology: self.topology,
+            format: self.format,
+            blend: self.blend,
+            constants,
+        }
+    }
+
+    /// Creates the pipeline (inside an error scope, so a bad description is an error).
+    pub(crate) fn create(&self, ctx: &GpuContext) -> Result<wgpu::RenderPipeline> {
+        ctx.scoped("creating a render pipeline", || {
+            Ok(ctx
+                .device()
+                .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some(self.label),
+                    layout: Some(self.layout),
+                    vertex: wgpu::VertexState {
+                        module: self.module,
+                        entry_point: Some(self.vertex),
+                        compilation_options: Default::default(),
+                        buffers: self.buffers,
+                    },
+                    primitive: wgpu::PrimitiveState {
+                        topology: self.topology,
+                        cull_mode: None,
+                        ..Default::default()
+                    },
+                    depth_stencil: None,
+                    multisample: wgpu::MultisampleState::default(),
+                    fragment: Some(wgpu::FragmentState {
+                        module: self.module,
+                        entry_point: Some(&self.fragment),
+                        compilation_options: wgpu::PipelineCompilationOptions {
+                            constants: &self.constants,
+                            ..Default::default()
+                        },
+                        targets: &[Some(wgpu::ColorTargetState {
+                            format: self.format,
+                            blend: self.blend,
+                            write_mask: wgpu::ColorWrites::ALL,
+                        })],
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                }))
+        })
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+struct PipelineKey {
+    vertex: &'static str,
+    fragment: String,
+    topology: wgpu::PrimitiveTopology,
+    format: wgpu::TextureFormat,
+    blend: Option<wgpu::BlendState>,
+    constants: Vec<(&'static str, u64)>,
+}
+
+/// A renderer's pipelines, each created the first time a frame needs it.
+///
+/// The key is what a [`PipelineDesc`] compiles in; its layout, module and vertex layouts are
+/// fixed per entry-point pair within one renderer, so one cache must not be shared between
+/// renderers with different layouts.
+#[derive(Debug, Default)]
+pub(crate) struct PipelineCache {
+    pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+}
+
+impl PipelineCache {
+    /// The pipeline `desc` describes, created now if it is new.
+    pub(crate) fn get(
+        &mut self,
+        ctx: &GpuContext,
+        desc: &PipelineDesc<'_>,
+    ) -> Result<wgpu::RenderPipeline> {
+        let key = desc.key();
+        if let Some(p) = self.pipelines.get(&key) {
+            return Ok(p.clone());
+        }
+        let p = desc.create(ctx)?;
+        self.pipelines.insert(key, p.clone());
+        Ok(p)
+    }
+}

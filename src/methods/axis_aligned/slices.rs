@@ -1,0 +1,346 @@
+//! Which stack, which slices, in which order, and the GPU buffers one stack's pass reads.
+
+use glam::DVec3;
+
+use crate::error::Result;
+use crate::gpu::composite::Program;
+use crate::gpu::GpuContext;
+use crate::scene::camera::CameraFrame;
+use crate::scene::optics::OpacityCorrection;
+use crate::scene::volume::Volume;
+
+use super::{Axis, AxisAlignedOptions, Compositing, SliceSpacing};
+
+/// The direction that decides the stack: `forward` under orthographic projection, the unit
+/// vector from the eye to the volume centre (the origin) under perspective, or `forward` when
+/// the eye sits at the centre.
+pub fn selection_direction(cam: &CameraFrame) -> DVec3 {
+    if cam.perspective {
+        let d = -cam.eye;
+        if d.length() > 1e-12 * (1.0 + cam.near) {
+            return d.normalize();
+        }
+    }
+    cam.view_dir()
+}
+
+/// Mirrors `struct Slicing` in `shaders/axis_aligned.wgsl` (layout checked by
+/// `tests/shaders.rs`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub(crate) struct SlicingUniforms {
+    pub(crate) axes: [u32; 4],
+    pub(crate) params: [f32; 4],
+    pub(crate) ray0: [f32; 4],
+    pub(crate) ray_dx: [f32; 4],
+    pub(crate) ray_dy: [f32; 4],
+    pub(crate) passes: [f32; 4],
+}
+
+/// One slice as the vertex shader reads it: axis coordinate, layer coordinate, segment length.
+pub(super) type SliceInstance = [f32; 4];
+
+/// Slices per row of the slice-list texture (`slice_list` in shaders/axis_aligned.wgsl).
+const LIST_ROW: u32 = 256;
+
+/// The per-slice opacity correction: the segment `seg` along the axis over `c`, the |cosine|
+/// between the view and the axis, capped at the box diagonal `diag` (no ray is longer inside
+/// the box) so that a slice seen edge-on (c = 0) divides by nothing. In f32, as the shader's
+/// per-fragment twin computes it.
+fn per_slice_segment(seg: f32, c: f32, diag: f32) -> f32 {
+    if c * diag > seg {
+        seg / c
+    } else {
+        diag
+    }
+}
+
+/// The correction axis-aligned slicing applies: `Auto` is per slice under orthographic
+/// projection (exact there: every ray has the selection direction) and per fragment under
+/// perspective; per fragment under orthographic projection is the same as per slice, and
+/// done once per slice (the shader's per-fragment form assumes rays through the eye).
+pub(super) fn resolve_correction(c: OpacityCorrection, perspective: bool) -> OpacityCorrection {
+    match (c, perspective) {
+        (OpacityCorrection::Off, _) => OpacityCorrection::Off,
+        (_, false) | (OpacityCorrection::PerSlice, true) => OpacityCorrection::PerSlice,
+        (_, true) => OpacityCorrection::PerFragment,
+    }
+}
+
+/// The slices along `axis`, from the face where the selection direction (axis component
+/// `dir_a`) enters the box, as `[axis coordinate, layer coordinate, segment length, 0]`.
+pub(crate) fn slice_list(
+    volume: &Volume,
+    axis: Axis,
+    dir_a: f64,
+    h: f64,
+    options: &AxisAlignedOptions,
+) -> Vec<SliceInstance> {
+    let a = axis.index();
+    let n_layers = volume.dims()[a];
+    let s = volume.spacing()[a];
+    let lo = volume.box_min()[a];
+    let hi = volume.box_max()[a];
+    let last = f64::from(n_layers - 1);
+    let layer = |p: f64| {
+        let g = (p - lo) / s - 0.5;
+        if options.interpolation {
+            g
+        } else {
+            g.round().clamp(0.0, last)
+        }
+    };
+    match options.slice_spacing {
+        SliceSpacing::Layers => (0..n_layers)
+            .map(|k| {
+                let p = lo + (f64::from(k) + 0.5) * s;
+                [p as f32, k as f32, s as f32, 0.0]
+            })
+            .collect(),
+        SliceSpacing::SampleDistance => {
+            let len = hi - lo;
+            // A length within rounding of a whole number of steps is that many steps.
+            let n = ((len / h) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+            let (start, step) = if dir_a < 0.0 { (hi, -1.0) } else { (lo, 1.0) };
+            (0..n)
+                .map(|j| {
+                    let t0 = j as f64 * h;
+                    let t1 = ((j + 1) as f64 * h).min(len);
+                    let p = start + step * 0.5 * (t0 + t1);
+                    [p as f32, layer(p) as f32, (t1 - t0) as f32, 0.0]
+                })
+                .collect()
+        }
+    }
+}
+
+/// The slices of one stack in drawing order: back to front (by the sign of the axis component
+/// under orthographic projection, by decreasing distance from the eye along the axis under
+/// perspective), reversed for front-to-back compositing.
+pub(super) fn ordered_slices(
+    volume: &Volume,
+    cam: &CameraFrame,
+    dir: DVec3,
+    axis: Axis,
+    h: f64,
+    options: &AxisAlignedOptions,
+) -> Vec<SliceInstance> {
+    let a = axis.index();
+    let mut slices = slice_list(volume, axis, dir[a], h, options);
+    let back_to_front = |s: &SliceInstance| -> f64 {
+        let p = f64::from(s[0]);
+        if cam.perspective {
+            -(p - cam.eye[a]).abs()
+        } else {
+            -p * dir[a]
+        }
+    };
+    slices.sort_by(|x, y| back_to_front(x).total_cmp(&back_to_front(y)));
+    if options.compositing == Compositing::FrontToBack {
+        slices.reverse();
+    }
+    slices
+}
+
+/// What a pass's fragment shader must do, compiled in per pipeline (WGSL overrides): llvmpipe
+/// runs both sides of a branch under a mask, so an unused path still costs its fetches.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub(super) struct Variant {
+    /// Some slice lies between layers: the two-slice blend (two fetches) is needed.
+    pub(super) two_layers: bool,
+    /// Opacity correction, resolved for the projection.
+    pub(super) correction: OpacityCorrection,
+    /// Perspective rays (passes of several slices rebuild each pixel's ray).
+    pub(super) perspective: bool,
+}
+
+/// Uniforms and slice list of one stack's pass (two passes when cross-fading).
+#[derive(Debug)]
+pub(super) struct PassBuffers {
+    slicing: wgpu::Buffer,
+    instances: Option<(wgpu::Buffer, u64)>,
+    /// The slice list as a texture (256 slices a row), for passes of several slices.
+    list: Option<(wgpu::Texture, wgpu::TextureView)>,
+    pub(super) axis: Axis,
+    pub(super) slices: u32,
+    /// Draw passes: one per slice, or one per run of slices.
+    pub(super) draws: u32,
+    pub(super) variant: Variant,
+}
+
+impl PassBuffers {
+    pub(super) fn new(ctx: &GpuContext) -> PassBuffers {
+        PassBuffers {
+            slicing: crate::gpu::resources::uniform_buffer(
+                ctx.device(),
+                "axis-aligned slicing uniforms",
+                std::mem::size_of::<SlicingUniforms>(),
+            ),
+            instances: None,
+            list: None,
+            axis: Axis::Z,
+            slices: 0,
+            draws: 0,
+            variant: Variant::default(),
+        }
+    }
+
+    /// The slicing uniforms, the instance buffer and the slice-list texture.
+    pub(super) fn memory_bytes(&self) -> u64 {
+        std::mem::size_of::<SlicingUniforms>() as u64
+            + self.instances.as_ref().map_or(0, |(_, cap)| *cap)
+            + self.list.as_ref().map_or(0, |(t, _)| {
+                u64::from(t.width()) * u64::from(t.height()) * 16
+            })
+    }
+
+    /// The instance buffer holding the slices, and its bytes in use.
+    pub(super) fn instances(&self) -> Option<(&wgpu::Buffer, u64)> {
+        let bytes = u64::from(self.slices) * std::mem::size_of::<SliceInstance>() as u64;
+        self.instances.as_ref().map(|(b, _)| (b, bytes))
+    }
+
+    /// Bind group 1 of the pass: its uniforms, the stack, the sampler and the slice list.
+    pub(super) fn group(
+        &self,
+        ctx: &GpuContext,
+        layout: &wgpu::BindGroupLayout,
+        stack: &wgpu::TextureView,
+        sampler: &wgpu::Sampler,
+    ) -> Option<wgpu::BindGroup> {
+        let (_, list) = self.list.as_ref()?;
+        Some(ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("axis-aligned slices"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.slicing.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(stack),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(list),
+                },
+            ],
+        }))
+    }
+
+    /// Writes the pass of `slices` (in drawing order) along `axis` seen through `cam`: the
+    /// per-slice opacity correction, the instance buffer, the slice-list texture (passes of
+    /// several slices), the uniforms.
+    #[expect(clippy::too_many_arguments, reason = "one pass's full description")]
+    pub(super) fn write(
+        &mut self,
+        ctx: &GpuContext,
+        volume: &Volume,
+        cam: &CameraFrame,
+        dir: DVec3,
+        axis: Axis,
+        mut slices: Vec<SliceInstance>,
+        correction: OpacityCorrection,
+        (program, per_pass): (Program, u32),
+    ) -> Result<()> {
+        let a = axis.index();
+        let (u, v) = axis.layer_axes();
+        let correction = resolve_correction(correction, cam.perspective);
+        let diag = volume.extent().length() as f32;
+        if correction == OpacityCorrection::PerSlice {
+            let cos = dir[a].abs() as f32;
+            for s in &mut slices {
+                s[2] = per_slice_segment(s[2], cos, diag);
+            }
+        }
+        let variant = Variant {
+            two_layers: slices.iter().any(|s| s[1].fract() != 0.0),
+            correction,
+            perspective: cam.perspective,
+        };
+        let device = ctx.device();
+        let queue = ctx.queue();
+        let n = slices.len() as u32;
+        let bytes = std::mem::size_of_val(slices.as_slice()) as u64;
+        if self.instances.as_ref().is_none_or(|(_, cap)| *cap < bytes) {
+            let cap = bytes.next_power_of_two().max(256);
+            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("axis-aligned slices"),
+                size: cap,
+                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.instances = Some((buffer, cap));
+        }
+        if let Some((buffer, _)) = &self.instances {
+            queue.write_buffer(buffer, 0, bytemuck::cast_slice(&slices));
+        }
+        // The same list as a texture for passes of several slices (one row of zeros when
+        // unused, so that one bind group layout serves every program).
+        let rows = n.div_ceil(LIST_ROW).max(1);
+        let list_rows = self.list.as_ref().map(|(t, _)| t.height());
+        if list_rows.is_none_or(|r| r < rows) {
+            let texture = ctx.scoped("creating the axis-aligned slice list", || {
+                Ok(device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("axis-aligned slice list"),
+                    size: wgpu::Extent3d {
+                        width: LIST_ROW,
+                        height: rows.next_power_of_two(),
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                    view_formats: &[],
+                }))
+            })?;
+            let view = texture.create_view(&Default::default());
+            self.list = Some((texture, view));
+        }
+        if let (Some((texture, _)), true) = (&self.list, program != Program::Slice && n > 0) {
+            let mut padded = slices.clone();
+            padded.resize((rows * LIST_ROW) as usize, [0.0; 4]);
+            queue.write_texture(
+                texture.as_image_copy(),
+                bytemuck::cast_slice(&padded),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(LIST_ROW * 16),
+                    rows_per_image: Some(rows),
+                },
+                wgpu::Extent3d {
+                    width: LIST_ROW,
+                    height: rows,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        let (r0, dx, dy) = cam.pixel_ray_affine();
+        let v4 = |p: DVec3| [p.x as f32, p.y as f32, p.z as f32, 0.0];
+        let slicing = SlicingUniforms {
+            axes: [a as u32, u as u32, v as u32, volume.dims()[a]],
+            params: [0.0, diag, 0.0, 0.0],
+            ray0: v4(r0),
+            ray_dx: v4(dx),
+            ray_dy: v4(dy),
+            passes: [0.0, per_pass as f32, n as f32, 0.0],
+        };
+        queue.write_buffer(&self.slicing, 0, bytemuck::bytes_of(&slicing));
+        self.axis = axis;
+        self.slices = n;
+        self.draws = if program == Program::Slice {
+            n
+        } else {
+            n.div_ceil(per_pass)
+        };
+        self.variant = variant;
+        Ok(())
+    }
+}
