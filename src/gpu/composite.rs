@@ -202,81 +202,91 @@ pub fn default_slices_per_pass(
     }
 }
 
-/// The two images of shader compositing, with a bind group reading each.
+/// The images of shader compositing, with a bind group reading each: two when the result is
+/// copied into the view, one when the view itself (holding bit patterns) takes the other
+/// image's place.
 #[derive(Debug)]
 struct PingPong {
-    images: [Target; 2],
-    reads: [wgpu::BindGroup; 2],
+    images: Vec<Target>,
+    reads: Vec<wgpu::BindGroup>,
 }
 
 impl PingPong {
     fn new(
         ctx: &GpuContext,
         layout: &wgpu::BindGroupLayout,
-        width: u32,
-        height: u32,
+        (width, height): (u32, u32),
+        count: usize,
     ) -> Result<PingPong> {
-        let make = || Target::new_bits(ctx, width, height);
-        let images = [make()?, make()?];
-        let reads = std::array::from_fn(|i| {
-            ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("volslice image so far"),
-                layout,
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(images[i].view()),
-                }],
-            })
-        });
+        let images = (0..count)
+            .map(|_| Target::new_bits(ctx, width, height))
+            .collect::<Result<Vec<_>>>()?;
+        let reads = images
+            .iter()
+            .map(|image| read_group(ctx, layout, image.view()))
+            .collect();
         Ok(PingPong { images, reads })
     }
 
-    fn size(&self) -> (u32, u32) {
-        (self.images[0].width(), self.images[0].height())
+    fn fits(&self, size: (u32, u32), count: usize) -> bool {
+        self.images.len() == count
+            && self
+                .images
+                .first()
+                .is_some_and(|i| (i.width(), i.height()) == size)
     }
 
-    /// Records `passes` passes: pass `i` reads image `i % 2` (bind group 2, set before `draw`
-    /// is called) and renders into the other, or, for the last pass when `last` is given,
-    /// into `last` (cleared: every pass covers the same footprint, so the pixels it leaves
-    /// are empty in the images too). Returns the index of the image holding the result when
-    /// it is not in `last`. Both images start cleared.
+    /// Records `passes` passes between two images `a` and `b` (a view and the bind group
+    /// reading it, each): `a` is cleared, pass 0 reads it and writes `b` (cleared), pass 1
+    /// reads `b` and writes `a`, and so on; bind group 2 is set before `draw` is called. Every
+    /// pass covers the same footprint, so the pixels it leaves stay cleared in both. Returns
+    /// whether the result is in `b` (an odd number of passes).
     fn record(
-        &self,
         encoder: &mut wgpu::CommandEncoder,
         label: &str,
         passes: u32,
-        last: Option<&wgpu::TextureView>,
+        [a, b]: [(&wgpu::TextureView, &wgpu::BindGroup); 2],
         mut draw: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
-    ) -> usize {
+    ) -> bool {
         let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
         drop(crate::gpu::resources::color_pass(
-            encoder,
-            label,
-            self.images[0].view(),
-            clear,
+            encoder, label, a.0, clear,
         ));
         if passes == 0 {
-            if let Some(v) = last {
-                drop(crate::gpu::resources::color_pass(encoder, label, v, clear));
-            }
+            // Nothing drawn: `b` is cleared too, so either holds the (empty) result.
+            drop(crate::gpu::resources::color_pass(
+                encoder, label, b.0, clear,
+            ));
         }
         for i in 0..passes {
-            let read = (i % 2) as usize;
-            let (view, load) = match last {
-                Some(v) if i + 1 == passes => (v, clear),
-                _ if i == 0 => (self.images[1 - read].view(), clear),
-                _ => (self.images[1 - read].view(), wgpu::LoadOp::Load),
-            };
-            let mut pass = crate::gpu::resources::color_pass(encoder, label, view, load);
-            pass.set_bind_group(2, &self.reads[read], &[]);
+            let (read, write) = if i % 2 == 0 { (a, b) } else { (b, a) };
+            let load = if i == 0 { clear } else { wgpu::LoadOp::Load };
+            let mut pass = crate::gpu::resources::color_pass(encoder, label, write.0, load);
+            pass.set_bind_group(2, read.1, &[]);
             draw(&mut pass, i);
         }
-        (passes % 2) as usize
+        passes % 2 == 1
     }
 
     fn memory_bytes(&self) -> u64 {
         self.images.iter().map(Target::memory_bytes).sum()
     }
+}
+
+/// A bind group of the image-so-far layout reading `view`.
+fn read_group(
+    ctx: &GpuContext,
+    layout: &wgpu::BindGroupLayout,
+    view: &wgpu::TextureView,
+) -> wgpu::BindGroup {
+    ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("volslice image so far"),
+        layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::TextureView(view),
+        }],
+    })
 }
 
 /// How a slicer's frame reaches the caller's view: the composite path and fragment program
@@ -292,6 +302,7 @@ impl PingPong {
 ///   else the result is copied into it.
 #[derive(Debug)]
 pub(crate) struct Compositor {
+    ctx: GpuContext,
     method: crate::render::Method,
     format: TargetFormat,
     path: CompositePath,
@@ -332,6 +343,7 @@ impl Compositor {
         let path = format.composite_path(ctx);
         let prev_layout = prev_image_layout(ctx.device());
         Ok(Compositor {
+            ctx: ctx.clone(),
             method,
             format,
             path,
@@ -419,16 +431,17 @@ impl Compositor {
                 )?]
             }
             CompositePath::Shader => {
-                if self.ping_pong.as_ref().is_none_or(|p| p.size() != size) {
-                    // Free the old pair before allocating its successor.
+                // A view of bit patterns takes one image's place (it is read as well as
+                // written); any other view gets the result copied in.
+                let into_view = view_format == wgpu::TextureFormat::Rgba32Uint;
+                let count = if into_view { 1 } else { 2 };
+                if self.ping_pong.as_ref().is_none_or(|p| !p.fits(size, count)) {
+                    // Free the old images before allocating their successors.
                     self.ping_pong = None;
-                    self.ping_pong = Some(PingPong::new(ctx, &self.prev_layout, size.0, size.1)?);
+                    self.ping_pong = Some(PingPong::new(ctx, &self.prev_layout, size, count)?);
                 }
-                match (
-                    &self.ping_pong,
-                    view_format == wgpu::TextureFormat::Rgba32Uint,
-                ) {
-                    (Some(pp), false) => pp
+                match &self.ping_pong {
+                    Some(pp) if !into_view => pp
                         .reads
                         .iter()
                         .map(|g| self.resolve.prepare_bits(ctx, g, view_format))
@@ -480,7 +493,9 @@ impl Compositor {
     }
 
     /// Records a shader-composited frame of `passes` passes, `draw` recording pass `i` (bind
-    /// group 2 is set), ending in `view`.
+    /// group 2 is set), ending in `view`. A view of bit patterns (`rgba32uint`) is read as well
+    /// as written, so its texture needs `TEXTURE_BINDING` as well as `RENDER_ATTACHMENT`
+    /// ([`Target`] has both).
     pub(crate) fn record_shader(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -494,12 +509,21 @@ impl Compositor {
             .ping_pong
             .as_ref()
             .ok_or_else(|| crate::render::not_prepared(self.method))?;
-        let last = prepared.copies.is_empty().then_some(view);
         let passes = if self.footprint_count == 0 { 0 } else { passes };
-        let result = pp.record(encoder, label, passes, last, draw);
-        if let Some(copy) = prepared.copies.get(result) {
-            copy.record(encoder, view);
+        let image = |i: usize| (pp.images[i].view(), &pp.reads[i]);
+        if prepared.copies.is_empty() {
+            // The view is one of the two: the last pass writes it.
+            let group = read_group(&self.ctx, &self.prev_layout, view);
+            let pair = if passes % 2 == 1 {
+                [image(0), (view, &group)]
+            } else {
+                [(view, &group), image(0)]
+            };
+            PingPong::record(encoder, label, passes, pair, draw);
+            return Ok(());
         }
+        let in_b = PingPong::record(encoder, label, passes, [image(0), image(1)], draw);
+        prepared.copies[usize::from(in_b)].record(encoder, view);
         Ok(())
     }
 
