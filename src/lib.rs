@@ -14,7 +14,7 @@
 //! is trilinear, clamp-to-edge. Azimuth rotates about +Y, elevation tilts toward +Y; azimuth 0,
 //! elevation 0 looks from +Z toward -Z. A transfer-function opacity is the opacity of a
 //! segment of length `opacity_unit_distance`; other lengths go through
-//! `a' = 1 - (1 - a)^(dt'/dt)` ([`optics::correct_opacity`]).
+//! `a' = 1 - (1 - a)^(dt'/dt)` ([`scene::optics::correct_opacity`]).
 
 pub mod error;
 pub mod gpu;

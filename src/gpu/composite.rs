@@ -12,7 +12,7 @@
 //! - [`CompositePath::Shader`]: for a format the device cannot blend (`rgba32float` without
 //!   `FLOAT32_BLENDABLE`, e.g. wgpu's GL backend), two `rgba32uint`
 //!   images of f32 bit patterns; pass `i` reads one and writes the composite into the other
-//!   ([`Compositor`] records both paths).
+//!   (the crate-internal `Compositor` records both paths).
 //!   Every pass covers the same footprint, so pixels outside it stay cleared in both.
 //!
 //! [`CompositePath`]: crate::gpu::CompositePath

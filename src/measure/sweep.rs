@@ -588,8 +588,8 @@ pub fn view_fragments(scene: &Scene, cam: &CameraFrame, h: f64) -> Result<f64> {
 }
 
 /// Fragments of axis-aligned slicing: the summed pixel area of the projected slice quads of
-/// the stack [`Stack::Auto`] picks, placed as the renderer places them
-/// ([`axis_aligned::slice_list`] at the default options).
+/// the stack [`axis_aligned::Stack::Auto`] picks, placed as the renderer places them (its slice
+/// list at the default options).
 pub fn axis_fragments(scene: &Scene, cam: &CameraFrame, h: f64) -> f64 {
     let v = scene.volume();
     let dir = selection_direction(cam);

@@ -4,7 +4,7 @@
 //!
 //! | method | module | GPU renderer | offscreen [`Renderer`] |
 //! |---|---|---|---|
-//! | CPU f64 reference | [`reference`] | | [`reference::ReferenceRenderer`] |
+//! | CPU f64 reference | [`mod@reference`] | | [`reference::ReferenceRenderer`] |
 //! | GPU ray caster | [`raycast`] | [`raycast::Raycaster`] | [`raycast::RaycastRenderer`] |
 //! | axis-aligned slicing | [`axis_aligned`] | [`axis_aligned::AxisAlignedSlicer`] | [`axis_aligned::AxisAlignedRenderer`] |
 //! | view-aligned slicing | [`view_aligned`] (+ [`proxy`]) | [`view_aligned::ViewAlignedSlicer`] | [`view_aligned::ViewAlignedRenderer`] |

@@ -51,7 +51,7 @@ const SHADER: &str = "raycast.wgsl";
 /// How the ray caster runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RaycastOptions {
-    /// Format of the target [`Renderer::render`] draws into ([`FormatChoice::Auto`]:
+    /// Format of the target [`crate::Renderer::render`] draws into ([`FormatChoice::Auto`]:
     /// `rgba32float`, stored as f32 bits where the device cannot render it).
     pub format: FormatChoice,
     /// Stop a ray once its opacity reaches this threshold, in `(0, 1]`; `None` marches every ray

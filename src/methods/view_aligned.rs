@@ -78,7 +78,7 @@ const VERTEX_BYTES: u64 = 16;
 /// How the view-aligned slicer runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViewAlignedOptions {
-    /// Format of the target [`Renderer::render`] draws into ([`FormatChoice::Auto`]:
+    /// Format of the target [`crate::Renderer::render`] draws into ([`FormatChoice::Auto`]:
     /// `rgba32float`, composited in the shader where the device cannot blend it).
     pub format: FormatChoice,
     /// Planes composited per fragment ([`crate::gpu::composite`]); `None` is

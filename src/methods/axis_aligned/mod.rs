@@ -86,6 +86,7 @@ use crate::scene::Scene;
 
 pub use crossfade::crossfade_weight;
 pub use slices::selection_direction;
+#[cfg(feature = "measure")]
 pub(crate) use slices::slice_list;
 pub(crate) use slices::SlicingUniforms;
 pub(crate) use stacks::BuildUniforms;
