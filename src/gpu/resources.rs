@@ -394,22 +394,13 @@ pub struct GpuTransferFunction {
 impl GpuTransferFunction {
     /// An empty table; call [`GpuTransferFunction::update`] before use.
     pub fn new(ctx: &GpuContext) -> Result<GpuTransferFunction> {
-        let texture = ctx.scoped("creating the transfer-function table", || {
-            Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
-                label: Some("volslice tf lut"),
-                size: wgpu::Extent3d {
-                    width: LUT_SIZE,
-                    height: 1,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba32Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            }))
-        })?;
+        let texture = texture_2d(
+            ctx,
+            "volslice transfer-function table",
+            (LUT_SIZE, 1, 1),
+            wgpu::TextureFormat::Rgba32Float,
+            wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        )?;
         let view = texture.create_view(&Default::default());
         Ok(GpuTransferFunction {
             texture,
@@ -546,6 +537,33 @@ impl SceneBinding {
     pub fn memory_bytes(&self) -> u64 {
         self.tf.memory_bytes() + std::mem::size_of::<SceneUniforms>() as u64
     }
+}
+
+/// A 2D texture (an array of `layers` when more than one), one mip level, created inside an
+/// error scope so that a size the device refuses is an [`Error::Gpu`] naming `label`.
+pub(crate) fn texture_2d(
+    ctx: &GpuContext,
+    label: &'static str,
+    (width, height, layers): (u32, u32, u32),
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> Result<wgpu::Texture> {
+    ctx.scoped(label, || {
+        Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: layers,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        }))
+    })
 }
 
 /// A uniform buffer of `size` bytes that the queue writes.

@@ -248,24 +248,15 @@ impl Target {
                 allowed: format!("{max_buffer} bytes per buffer"),
             });
         }
-        let texture = ctx.scoped("creating the render target", || {
-            Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
-                label: Some("volslice target"),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: storage,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                    | wgpu::TextureUsages::COPY_SRC
-                    | wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            }))
-        })?;
+        let texture = crate::gpu::resources::texture_2d(
+            ctx,
+            "volslice target",
+            (width, height, 1),
+            storage,
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
+        )?;
         let view = texture.create_view(&Default::default());
         Ok(Target {
             texture,

@@ -110,27 +110,17 @@ impl VolumeView {
     }
 
     fn make_display(&self, target: &Target) -> Result<DisplayImage> {
-        self.ctx
-            .scoped("creating the viewer's display texture", || {
-                let texture = self.ctx.device().create_texture(&wgpu::TextureDescriptor {
-                    label: Some("volslice viewer display"),
-                    size: wgpu::Extent3d {
-                        width: target.width(),
-                        height: target.height(),
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format: DISPLAY_FORMAT,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                        | wgpu::TextureUsages::TEXTURE_BINDING
-                        | wgpu::TextureUsages::COPY_SRC,
-                    view_formats: &[],
-                });
-                let view = texture.create_view(&Default::default());
-                Ok(DisplayImage { texture, view })
-            })
+        let texture = crate::gpu::resources::texture_2d(
+            &self.ctx,
+            "volslice viewer display",
+            (target.width(), target.height(), 1),
+            DISPLAY_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+        )?;
+        let view = texture.create_view(&Default::default());
+        Ok(DisplayImage { texture, view })
     }
 
     /// The volume target of the last frame (linear premultiplied RGBA in the chosen format).

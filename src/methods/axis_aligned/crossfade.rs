@@ -112,23 +112,13 @@ impl Crossfade {
         let key = (format, width, height);
         if self.image.as_ref().is_none_or(|t| t.key != key) {
             self.image = None;
-            let texture = ctx.scoped("creating the axis-aligned cross-fade image", || {
-                Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
-                    label: Some("axis-aligned cross-fade image"),
-                    size: wgpu::Extent3d {
-                        width,
-                        height,
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                        | wgpu::TextureUsages::TEXTURE_BINDING,
-                    view_formats: &[],
-                }))
-            })?;
+            let texture = crate::gpu::resources::texture_2d(
+                ctx,
+                "axis-aligned cross-fade image",
+                (width, height, 1),
+                format,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            )?;
             let view = texture.create_view(&Default::default());
             let group = ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("axis-aligned cross-fade"),

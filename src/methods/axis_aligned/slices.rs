@@ -285,22 +285,13 @@ impl PassBuffers {
         let rows = n.div_ceil(LIST_ROW).max(1);
         let list_rows = self.list.as_ref().map(|(t, _)| t.height());
         if list_rows.is_none_or(|r| r < rows) {
-            let texture = ctx.scoped("creating the axis-aligned slice list", || {
-                Ok(device.create_texture(&wgpu::TextureDescriptor {
-                    label: Some("axis-aligned slice list"),
-                    size: wgpu::Extent3d {
-                        width: LIST_ROW,
-                        height: rows.next_power_of_two(),
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format: wgpu::TextureFormat::Rgba32Float,
-                    usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                    view_formats: &[],
-                }))
-            })?;
+            let texture = crate::gpu::resources::texture_2d(
+                ctx,
+                "axis-aligned slice list",
+                (LIST_ROW, rows.next_power_of_two(), 1),
+                wgpu::TextureFormat::Rgba32Float,
+                wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            )?;
             let view = texture.create_view(&Default::default());
             self.list = Some((texture, view));
         }

@@ -183,21 +183,14 @@ impl Stacks {
                 format.wgpu(),
             ),
         )?;
+        let texture = crate::gpu::resources::texture_2d(
+            &self.ctx,
+            what,
+            (w, h, allocated),
+            format.wgpu(),
+            wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )?;
         let device = self.ctx.device();
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(what),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: allocated,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: format.wgpu(),
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
         let align = u64::from(self.ctx.limits().min_uniform_buffer_offset_alignment);
         let stride = (std::mem::size_of::<BuildUniforms>() as u64).div_ceil(align) * align;
         let mut uniforms = Vec::new();
