@@ -3,15 +3,19 @@
 //! unless a test says otherwise.
 //!
 //! Each test prints its table (run with `--nocapture`), then asserts a bound or a trend whose
-//! origin is written next to it. Everything runs on Vulkan (lavapipe) into rgba32float with an
-//! r32float volume, so what is measured is the method and not the framebuffer; the framebuffer
-//! test compares the three target formats on purpose. Without a Vulkan adapter the tests print
-//! SKIPPED.
+//! origin is written next to it. Everything runs into rgba32float with an r32float volume, on
+//! each backend that blends and filters float32 (here Vulkan, lavapipe), so what is measured
+//! is the method and not the framebuffer; the framebuffer test compares the three target
+//! formats on purpose. A backend without float32 blending and
+//! filtering (GL) has these trials ignored.
 //!
 //! Errors are in units of full intensity on premultiplied RGBA (`metrics::compare`): `rmse` is
 //! over the RGB channels, `alpha` the signed or absolute error of accumulated opacity.
 
 mod common;
+
+use common::fixtures::phantom_scene;
+use common::harness::{self, gpu, note, Backend};
 
 use std::sync::Arc;
 
@@ -28,17 +32,10 @@ use volslice::{Camera, ControlPoint, FrameSpec, Image, Renderer, Scene, Transfer
 
 const SIZE: u32 = 48;
 
-/// Vulkan with rgba32float blending and r32float filtering, or a visible skip.
-fn vulkan(test: &str) -> Option<GpuContext> {
-    let ctx = common::context(test, "vulkan", wgpu::Backends::VULKAN)?;
-    if !TargetFormat::Rgba32Float.blendable(&ctx) || !ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
-        common::skip(
-            test,
-            "the Vulkan adapter cannot blend rgba32float or filter r32float",
-        );
-        return None;
-    }
-    Some(ctx)
+/// What every measurement here needs: rgba32float blended by the hardware and r32float
+/// volumes filtered (Vulkan on lavapipe has both, wgpu's GL backend neither).
+fn float32_blending_and_filtering(ctx: &GpuContext) -> bool {
+    TargetFormat::Rgba32Float.blendable(ctx) && ctx.has(wgpu::Features::FLOAT32_FILTERABLE)
 }
 
 /// The three GPU methods.
@@ -104,10 +101,6 @@ fn render(r: &mut dyn Renderer, scene: &Scene, spec: &FrameSpec) -> Image {
     img
 }
 
-fn phantom_scene(p: Phantom, n: u32, cam: Camera) -> Scene {
-    Scene::new(p.volume(n).unwrap(), p.transfer_function()).with_camera(cam)
-}
-
 /// Mean signed alpha error `got - want` over the pixels where `want` has alpha above 0.01.
 fn alpha_bias(got: &Image, want: &Image) -> f64 {
     let (mut sum, mut n) = (0.0, 0usize);
@@ -133,16 +126,15 @@ impl Table {
         self.0.push('\n');
     }
     fn print(&self) {
-        print!("{}", self.0);
+        note!("{}", self.0.trim_end());
     }
 }
 
-/// Item 1 of the issue: Convergence: for each method the error against a converged reference falls as the slices
+/// Convergence: for each method the error against a converged reference falls as the slices
 /// or samples get denser.
-#[test]
-fn convergence_with_sample_density() {
+fn convergence_with_sample_density(backend: &Backend) {
     let test = "convergence_with_sample_density";
-    let Some(ctx) = vulkan(test) else { return };
+    let ctx = &backend.ctx;
     let spec = |s: f64| FrameSpec::new(SIZE, SIZE).with_sample_distance(s);
     let steps = [2.0, 1.0, 0.5, 0.25, 0.125];
     for (label, p, cam) in [
@@ -170,7 +162,7 @@ fn convergence_with_sample_density() {
         curves.extend(Gpu::ALL.iter().map(|m| (m.name(), vec![])));
         let mut rs: Vec<_> = Gpu::ALL
             .iter()
-            .map(|&m| renderer(&ctx, m, TargetFormat::Rgba32Float))
+            .map(|&m| renderer(ctx, m, TargetFormat::Rgba32Float))
             .collect();
         let mut floor = 0.0f64;
         for &s in &steps {
@@ -233,19 +225,18 @@ fn convergence_with_sample_density() {
     }
 }
 
-/// Item 2 of the issue: Inconsistent sampling rate of one axis-aligned stack as the view turns away from its
+/// Inconsistent sampling rate of one axis-aligned stack as the view turns away from its
 /// axis: error against the reference and the bias of accumulated opacity, with and without
 /// opacity correction.
-#[test]
-fn sampling_rate_of_one_stack_against_view_angle() {
+fn sampling_rate_of_one_stack_against_view_angle(backend: &Backend) {
     let test = "sampling_rate_of_one_stack_against_view_angle";
-    let Some(ctx) = vulkan(test) else { return };
+    let ctx = &backend.ctx;
     let volume = Arc::new(Phantom::Sphere.volume(32).unwrap());
     let s = 0.5;
     let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(s);
     let mk = |c| {
         axis(
-            &ctx,
+            ctx,
             AxisAlignedOptions {
                 format: TargetFormat::Rgba32Float.into(),
                 stack: Stack::Z,
@@ -317,12 +308,11 @@ fn sampling_rate_of_one_stack_against_view_angle() {
     }
 }
 
-/// Item 3 of the issue: Popping: the frame-to-frame change across the stack switch (azimuth 44.9 to 45.1
+/// Popping: the frame-to-frame change across the stack switch (azimuth 44.9 to 45.1
 /// degrees) against the reference's own change over those 0.2 degrees.
-#[test]
-fn popping_at_the_stack_switch() {
+fn popping_at_the_stack_switch(backend: &Backend) {
     let test = "popping_at_the_stack_switch";
-    let Some(ctx) = vulkan(test) else { return };
+    let ctx = &backend.ctx;
     let p = Phantom::MarschnerLobb;
     let volume = Arc::new(p.volume(32).unwrap());
     let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(0.5);
@@ -357,14 +347,14 @@ fn popping_at_the_stack_switch() {
         .map(|&m| {
             (
                 m.name().to_string(),
-                renderer(&ctx, m, TargetFormat::Rgba32Float),
+                renderer(ctx, m, TargetFormat::Rgba32Float),
             )
         })
         .collect();
     methods.push((
         "axis, 10 deg crossfade".into(),
         Box::new(axis(
-            &ctx,
+            ctx,
             AxisAlignedOptions {
                 format: TargetFormat::Rgba32Float.into(),
                 crossfade_deg: Some(10.0),
@@ -396,12 +386,11 @@ fn popping_at_the_stack_switch() {
     assert!(fade < 0.5 * ax, "crossfade {fade} vs {ax}");
 }
 
-/// Item 4 of the issue: Aliasing at slice edges: at oblique views the error concentrates in a band around the
+/// Aliasing at slice edges: at oblique views the error concentrates in a band around the
 /// silhouette, where rays cross the box's faces between slices.
-#[test]
-fn error_at_the_silhouette() {
+fn error_at_the_silhouette(backend: &Backend) {
     let test = "error_at_the_silhouette";
-    let Some(ctx) = vulkan(test) else { return };
+    let ctx = &backend.ctx;
     let mut t = Table::new(format!(
         "{test}: slab phantom 32^3 (fills the box, so the silhouette is the box's edges, where \
          slices end), against the reference at h = 1/16; rgb rmse in the 2-px silhouette band \
@@ -433,7 +422,7 @@ fn error_at_the_silhouette() {
             let mut row = vec![];
             for m in Gpu::ALL {
                 let img = render(
-                    renderer(&ctx, m, TargetFormat::Rgba32Float).as_mut(),
+                    renderer(ctx, m, TargetFormat::Rgba32Float).as_mut(),
                     &scene,
                     &spec,
                 );
@@ -470,12 +459,11 @@ fn error_at_the_silhouette() {
     assert!(mean_view > 1.3, "{view_ratios:?}");
 }
 
-/// Item 5 of the issue: The two-slice blend against snapping each slice to its nearest layer, at equal slice
+/// The two-slice blend against snapping each slice to its nearest layer, at equal slice
 /// counts.
-#[test]
-fn two_slice_blend_against_nearest_layer() {
+fn two_slice_blend_against_nearest_layer(backend: &Backend) {
     let test = "two_slice_blend_against_nearest_layer";
-    let Some(ctx) = vulkan(test) else { return };
+    let ctx = &backend.ctx;
     let mut t = Table::new(format!(
         "{test}: axis-aligned, rgb rmse against the reference at h = 1/16"
     ));
@@ -505,7 +493,7 @@ fn two_slice_blend_against_nearest_layer() {
             let mut slices = 0;
             for interpolation in [true, false] {
                 let mut r = axis(
-                    &ctx,
+                    ctx,
                     AxisAlignedOptions {
                         format: TargetFormat::Rgba32Float.into(),
                         interpolation,
@@ -545,12 +533,11 @@ fn two_slice_blend_against_nearest_layer() {
     }
 }
 
-/// Item 6 of the issue: Perspective sampling of planar view-aligned slices: at a 90 degree field of view, the
+/// Perspective sampling of planar view-aligned slices: at a 90 degree field of view, the
 /// error by distance from the image centre, with and without per-fragment correction.
-#[test]
-fn perspective_error_by_radius() {
+fn perspective_error_by_radius(backend: &Backend) {
     let test = "perspective_error_by_radius";
-    let Some(ctx) = vulkan(test) else { return };
+    let ctx = &backend.ctx;
     let cam = Camera::orbit(20.0, 15.0)
         .with_perspective(90.0)
         .with_distance(36.0);
@@ -575,13 +562,13 @@ fn perspective_error_by_radius() {
     let variants: Vec<(&str, Box<dyn Renderer>)> = vec![
         (
             "view corrected",
-            renderer(&ctx, Gpu::View, TargetFormat::Rgba32Float),
+            renderer(ctx, Gpu::View, TargetFormat::Rgba32Float),
         ),
         (
             "view uncorrected",
             Box::new(
                 ViewAlignedRenderer::new(
-                    &ctx,
+                    ctx,
                     ViewAlignedOptions {
                         format: TargetFormat::Rgba32Float.into(),
                         opacity_correction: false,
@@ -595,7 +582,7 @@ fn perspective_error_by_radius() {
         (
             "axis per fragment",
             Box::new(axis(
-                &ctx,
+                ctx,
                 AxisAlignedOptions {
                     format: TargetFormat::Rgba32Float.into(),
                     opacity_correction: OpacityCorrection::PerFragment,
@@ -606,7 +593,7 @@ fn perspective_error_by_radius() {
         (
             "axis per slice",
             Box::new(axis(
-                &ctx,
+                ctx,
                 AxisAlignedOptions {
                     format: TargetFormat::Rgba32Float.into(),
                     opacity_correction: OpacityCorrection::PerSlice,
@@ -616,7 +603,7 @@ fn perspective_error_by_radius() {
         ),
         (
             "raycast",
-            renderer(&ctx, Gpu::Raycast, TargetFormat::Rgba32Float),
+            renderer(ctx, Gpu::Raycast, TargetFormat::Rgba32Float),
         ),
     ];
     for (name, mut r) in variants {
@@ -699,12 +686,11 @@ fn optical_depth_error(img: &Image, reference: &Image, mask: &Mask) -> f64 {
     sum / n.max(1) as f64
 }
 
-/// Item 7 of the issue: "Colour and opacity slightly incorrect": accumulated opacity as the slice count changes,
+/// "Colour and opacity slightly incorrect": accumulated opacity as the slice count changes,
 /// with opacity correction and without it.
-#[test]
-fn opacity_correction_keeps_opacity_across_slice_counts() {
+fn opacity_correction_keeps_opacity_across_slice_counts(backend: &Backend) {
     let test = "opacity_correction_keeps_opacity_across_slice_counts";
-    let Some(ctx) = vulkan(test) else { return };
+    let ctx = &backend.ctx;
     let p = Phantom::Sphere;
     let volume = Arc::new(p.volume(32).unwrap());
     let cam = Camera::orbit(30.0, 20.0);
@@ -732,10 +718,10 @@ fn opacity_correction_keeps_opacity_across_slice_counts() {
         }
         s / n as f64
     };
-    let mut view = renderer(&ctx, Gpu::View, TargetFormat::Rgba32Float);
-    let mut ax = renderer(&ctx, Gpu::Axis, TargetFormat::Rgba32Float);
+    let mut view = renderer(ctx, Gpu::View, TargetFormat::Rgba32Float);
+    let mut ax = renderer(ctx, Gpu::Axis, TargetFormat::Rgba32Float);
     let mut ax_off = axis(
-        &ctx,
+        ctx,
         AxisAlignedOptions {
             format: TargetFormat::Rgba32Float.into(),
             opacity_correction: OpacityCorrection::Off,
@@ -799,12 +785,11 @@ fn opacity_correction_keeps_opacity_across_slice_counts() {
     assert!(spread(3) < 1e-3, "{rows:?}");
 }
 
-/// Item 8 of the issue: Framebuffer precision: a low-opacity transfer function composited over many slices into
+/// Framebuffer precision: a low-opacity transfer function composited over many slices into
 /// rgba8unorm, rgba16float and rgba32float, against the f64 reference.
-#[test]
-fn framebuffer_precision() {
+fn framebuffer_precision(backend: &Backend) {
     let test = "framebuffer_precision";
-    let Some(ctx) = vulkan(test) else { return };
+    let ctx = &backend.ctx;
     // A faint ball: opacity at most 0.02 per voxel, white.
     let volume = Arc::new(Phantom::Sphere.volume(32).unwrap());
     let tf = TransferFunction::new(
@@ -846,7 +831,7 @@ fn framebuffer_precision() {
         let mut row = format!("{slices:>7} {per_slice:>10.2e}");
         let mut r = vec![];
         for f in TargetFormat::ALL {
-            let img = render(renderer(&ctx, Gpu::View, f).as_mut(), &scene, &spec);
+            let img = render(renderer(ctx, Gpu::View, f).as_mut(), &scene, &spec);
             let m = compare_all(&img, &fine).unwrap();
             let bias = alpha_bias(&img, &fine);
             let max = m.max_abs_color.max(m.max_abs_alpha);
@@ -856,7 +841,7 @@ fn framebuffer_precision() {
         }
         // The ray caster writes each pixel once: rgba8unorm costs it one rounding.
         let img = render(
-            renderer(&ctx, Gpu::Raycast, TargetFormat::Rgba8Unorm).as_mut(),
+            renderer(ctx, Gpu::Raycast, TargetFormat::Rgba8Unorm).as_mut(),
             &scene,
             &spec,
         );
@@ -900,4 +885,41 @@ fn framebuffer_precision() {
         // rgba16float loses more with every doubling of the slices.
         assert!(w[1].2[1].0 < w[0].2[1].0, "{rows:?}");
     }
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(convergence_with_sample_density).needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        ),
+        gpu!(sampling_rate_of_one_stack_against_view_angle).needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        ),
+        gpu!(popping_at_the_stack_switch).needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        ),
+        gpu!(error_at_the_silhouette).needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        ),
+        gpu!(two_slice_blend_against_nearest_layer).needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        ),
+        gpu!(perspective_error_by_radius).needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        ),
+        gpu!(opacity_correction_keeps_opacity_across_slice_counts).needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        ),
+        gpu!(framebuffer_precision).needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        ),
+    ])
 }

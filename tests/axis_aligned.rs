@@ -1,10 +1,14 @@
 //! Axis-aligned slicing against the f64 CPU reference, on every backend present.
 //!
-//! Vulkan (lavapipe) composites into rgba32float, GL (llvmpipe) into rgba16float (GL cannot
-//! blend into rgba32float). Errors are the largest absolute difference over all channels of all
+//! Each test composites into `tolerance::comparison_format`: rgba32float on Vulkan (lavapipe),
+//! rgba16float on GL (llvmpipe, which cannot blend rgba32float). Errors are the largest absolute difference over all channels of all
 //! pixels (premultiplied, so in units of full intensity), next to the mean.
 
 mod common;
+
+use common::fixtures::{phantom_scene, sphere_scene};
+use common::harness::{self, gpu, note, Backend};
+use common::tolerance::{comparison_format, tolerance, Metric};
 
 use volslice::gpu::{GpuContext, TargetFormat};
 use volslice::methods::axis_aligned::{
@@ -12,28 +16,12 @@ use volslice::methods::axis_aligned::{
 };
 use volslice::methods::reference::render_reference;
 use volslice::scene::phantom::Phantom;
-use volslice::{Camera, FrameSpec, Image, Light, Renderer, Scene};
+use volslice::{Camera, FrameSpec, Image, Method, Renderer, Scene};
 
 /// Largest and mean absolute channel difference.
 fn diff(a: &Image, b: &Image) -> (f64, f64) {
     let d = common::diff(a, b);
     (d.max, d.mean)
-}
-
-/// The target format each backend composites into here.
-fn format_for(backend: &str) -> TargetFormat {
-    if backend == "vulkan" {
-        TargetFormat::Rgba32Float
-    } else {
-        TargetFormat::Rgba16Float
-    }
-}
-
-fn sphere_scene(n: u32, camera: Camera, light: bool) -> Scene {
-    let p = Phantom::Sphere;
-    Scene::new(p.volume(n).unwrap(), p.transfer_function())
-        .with_camera(camera)
-        .with_light(light.then(Light::default))
 }
 
 fn render(ctx: &GpuContext, options: AxisAlignedOptions, scene: &Scene, spec: &FrameSpec) -> Image {
@@ -45,142 +33,126 @@ fn render(ctx: &GpuContext, options: AxisAlignedOptions, scene: &Scene, spec: &F
 
 const SIZE: u32 = 48;
 
-#[test]
-fn matches_reference_looking_down_an_axis() {
-    for (name, ctx) in common::contexts("matches_reference_looking_down_an_axis") {
-        let format = format_for(name);
-        let opts = AxisAlignedOptions {
-            format: format.into(),
-            ..Default::default()
-        };
-        for light in [false, true] {
-            // Azimuth 0, elevation 0: rays run along -z, the z stack faces them. With the
-            // slice spacing equal to the reference's step, every slice sample is a reference
-            // sample (same point, same segment length): the two-slice blend of two bilinear
-            // layer samples is the trilinear field, so what differs is only f32 arithmetic,
-            // the texture unit's 8-bit filter weights, the 4096-entry TF table and the
-            // framebuffer.
-            let scene = sphere_scene(32, Camera::orbit(0.0, 0.0), light);
-            let spec = FrameSpec::new(SIZE, SIZE);
-            let want = render_reference(&scene, &spec).unwrap();
-            let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
-            let got = r.render(&scene, &spec).unwrap();
-            assert_eq!(r.last_stack(), Some(Stack::Z));
-            assert_eq!(got.stats.slices, Some(64), "32 voxels at half a voxel");
-            let (max, mean) = diff(&got.image, &want);
-            println!("{name} 0 deg light={light}: max {max:.2e} mean {mean:.2e}");
-            // Measured 2026-12 on lavapipe rgba32float (R32Float stack): max 1.9e-6 unshaded,
-            // 2.2e-5 shaded (lavapipe filters float textures in f32, so only rounding is
-            // left; shading adds the gradient's cancellation and the specular power 20). On
-            // llvmpipe GL rgba16float (R16Float stack): max 3.1e-3 unshaded, 8.7e-3 shaded:
-            // half-float values (5e-4 relative) and 64 blends rounded to half floats, the
-            // gradient's difference of half floats amplified by the specular term. Bounds are
-            // about 5x (Vulkan) and 2x (GL) what was measured.
-            let bound = match (format, light) {
-                (TargetFormat::Rgba32Float, false) => 1e-5,
-                (TargetFormat::Rgba32Float, true) => 1e-4,
-                (_, false) => 6e-3,
-                (_, true) => 1.5e-2,
-            };
-            assert!(max < bound, "{name}: max {max} >= {bound}");
-        }
-    }
-}
-
-#[test]
-fn matches_reference_at_an_oblique_angle() {
-    for (name, ctx) in common::contexts("matches_reference_at_an_oblique_angle") {
-        let format = format_for(name);
-        let opts = AxisAlignedOptions {
-            format: format.into(),
-            ..Default::default()
-        };
-        let scene = sphere_scene(32, Camera::orbit(30.0, 20.0), false);
+fn matches_reference_looking_down_an_axis(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let format = comparison_format(ctx);
+    let opts = AxisAlignedOptions {
+        format: format.into(),
+        ..Default::default()
+    };
+    for light in [false, true] {
+        // Azimuth 0, elevation 0: rays run along -z, the z stack faces them. With the
+        // slice spacing equal to the reference's step, every slice sample is a reference
+        // sample (same point, same segment length): the two-slice blend of two bilinear
+        // layer samples is the trilinear field, so what differs is only f32 arithmetic,
+        // the texture unit's 8-bit filter weights, the 4096-entry TF table and the
+        // framebuffer.
+        let scene = sphere_scene(32, Camera::orbit(0.0, 0.0), light);
         let spec = FrameSpec::new(SIZE, SIZE);
         let want = render_reference(&scene, &spec).unwrap();
-        let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
+        let mut r = AxisAlignedRenderer::new(ctx, opts).unwrap();
         let got = r.render(&scene, &spec).unwrap();
         assert_eq!(r.last_stack(), Some(Stack::Z));
+        assert_eq!(got.stats.slices, Some(64), "32 voxels at half a voxel");
         let (max, mean) = diff(&got.image, &want);
-        println!("{name} oblique: max {max:.2e} mean {mean:.2e}");
-        // Measured 2026-12: max 2.2e-3 (mean 4.5e-5) on lavapipe rgba32float, 4.2e-3 (mean
-        // 2.5e-4) on llvmpipe rgba16float. At an angle the slices sample each ray where it
-        // crosses the slice planes, 1/cos(theta) = 1.14 steps apart, not at the reference's
-        // midpoints from the entry point: two midpoint rules on different lattices (each
-        // O(h^2)), plus the partial segments where rays enter or leave through the box's
-        // side faces. The bound is about 2.5x the measurement.
-        let bound = if format == TargetFormat::Rgba32Float {
-            5e-3
-        } else {
-            1e-2
-        };
-        assert!(max < bound, "{name}: max {max} >= {bound}");
-    }
-}
-
-#[test]
-fn a_fixed_view_holds_one_stack() {
-    for (name, ctx) in common::contexts("a_fixed_view_holds_one_stack") {
-        let opts = AxisAlignedOptions {
-            format: TargetFormat::Rgba16Float.into(),
-            ..Default::default()
-        };
-        let mut scene = sphere_scene(32, Camera::orbit(10.0, 5.0), false);
-        let spec = FrameSpec::new(32, 32);
-        let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
-        let stack = r.stack_bytes(scene.volume());
-        for _ in 0..3 {
-            r.render(&scene, &spec).unwrap();
-        }
-        let held = r.resident_stacks();
-        assert_eq!(held.len(), 1, "{name}: {held:?}");
-        assert_eq!(held[0], (Stack::Z, stack));
-        assert_eq!(
-            r.volume_texture_bytes(),
-            0,
-            "the 3D texture is freed after the build"
+        note!("{name} 0 deg light={light}: max {max:.2e} mean {mean:.2e}");
+        // Same sample points and segment lengths as the reference: only rounding (and the
+        // shading's cancellation) is left; the table has the measurements.
+        let bound = tolerance(
+            Method::AxisAligned,
+            format,
+            Metric::AlongStackAxis { shaded: light },
         );
-        let mem = r.gpu_memory_bytes();
-        println!("{name}: one stack {stack} bytes, renderer holds {mem}");
-        // One stack plus the TF table (64 KiB), the target and small buffers; a second stack
-        // or the 3D texture would add another `stack`.
         assert!(
-            mem >= stack && mem < stack + 96 * 1024,
-            "{name}: {mem} vs stack {stack}"
-        );
-
-        // Turning to the x stack keeps the recently used z stack (two resident by default)...
-        scene.camera = Camera::orbit(80.0, 5.0);
-        r.render(&scene, &spec).unwrap();
-        assert_eq!(r.last_stack(), Some(Stack::X));
-        assert_eq!(r.resident_stacks().len(), 2);
-        assert!(r.gpu_memory_bytes() >= 2 * stack);
-        // ...and a third drops the least recently used.
-        scene.camera = Camera::orbit(10.0, 80.0);
-        r.render(&scene, &spec).unwrap();
-        let axes: Vec<Stack> = r.resident_stacks().iter().map(|s| s.0).collect();
-        assert_eq!(axes, vec![Stack::X, Stack::Y]);
-
-        // A new volume releases every stack built from the old one.
-        let scene2 = sphere_scene(16, Camera::orbit(10.0, 5.0), false);
-        r.render(&scene2, &spec).unwrap();
-        assert_eq!(
-            r.resident_stacks(),
-            vec![(Stack::Z, r.stack_bytes(scene2.volume()))]
+            max < bound.max,
+            "{name}: max {max} >= {} ({})",
+            bound.max,
+            bound.reason
         );
     }
 }
 
-#[test]
-fn stacks_are_chosen_by_the_view_and_can_be_forced() {
-    let Some((name, ctx)) = common::contexts("stacks_are_chosen_by_the_view")
-        .into_iter()
-        .next()
-    else {
-        return;
+fn matches_reference_at_an_oblique_angle(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let format = comparison_format(ctx);
+    let opts = AxisAlignedOptions {
+        format: format.into(),
+        ..Default::default()
     };
+    let scene = sphere_scene(32, Camera::orbit(30.0, 20.0), false);
+    let spec = FrameSpec::new(SIZE, SIZE);
+    let want = render_reference(&scene, &spec).unwrap();
+    let mut r = AxisAlignedRenderer::new(ctx, opts).unwrap();
+    let got = r.render(&scene, &spec).unwrap();
+    assert_eq!(r.last_stack(), Some(Stack::Z));
+    let (max, mean) = diff(&got.image, &want);
+    note!("{name} oblique: max {max:.2e} mean {mean:.2e}");
+    // At an angle the slices sample each ray 1/cos(theta) = 1.14 steps apart, on another
+    // lattice than the reference's midpoints (the table has the measurements).
+    let bound = tolerance(Method::AxisAligned, format, Metric::AgainstReference);
+    assert!(
+        max < bound.max,
+        "{name}: max {max} >= {} ({})",
+        bound.max,
+        bound.reason
+    );
+}
+
+fn a_fixed_view_holds_one_stack(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let opts = AxisAlignedOptions {
+        format: TargetFormat::Rgba16Float.into(),
+        ..Default::default()
+    };
+    let mut scene = sphere_scene(32, Camera::orbit(10.0, 5.0), false);
     let spec = FrameSpec::new(32, 32);
-    let mut r = AxisAlignedRenderer::new(&ctx, AxisAlignedOptions::default()).unwrap();
+    let mut r = AxisAlignedRenderer::new(ctx, opts).unwrap();
+    let stack = r.stack_bytes(scene.volume());
+    for _ in 0..3 {
+        r.render(&scene, &spec).unwrap();
+    }
+    let held = r.resident_stacks();
+    assert_eq!(held.len(), 1, "{name}: {held:?}");
+    assert_eq!(held[0], (Stack::Z, stack));
+    assert_eq!(
+        r.volume_texture_bytes(),
+        0,
+        "the 3D texture is freed after the build"
+    );
+    let mem = r.gpu_memory_bytes();
+    note!("{name}: one stack {stack} bytes, renderer holds {mem}");
+    // One stack plus the TF table (64 KiB), the target and small buffers; a second stack
+    // or the 3D texture would add another `stack`.
+    assert!(
+        mem >= stack && mem < stack + 96 * 1024,
+        "{name}: {mem} vs stack {stack}"
+    );
+
+    // Turning to the x stack keeps the recently used z stack (two resident by default)...
+    scene.camera = Camera::orbit(80.0, 5.0);
+    r.render(&scene, &spec).unwrap();
+    assert_eq!(r.last_stack(), Some(Stack::X));
+    assert_eq!(r.resident_stacks().len(), 2);
+    assert!(r.gpu_memory_bytes() >= 2 * stack);
+    // ...and a third drops the least recently used.
+    scene.camera = Camera::orbit(10.0, 80.0);
+    r.render(&scene, &spec).unwrap();
+    let axes: Vec<Stack> = r.resident_stacks().iter().map(|s| s.0).collect();
+    assert_eq!(axes, vec![Stack::X, Stack::Y]);
+
+    // A new volume releases every stack built from the old one.
+    let scene2 = sphere_scene(16, Camera::orbit(10.0, 5.0), false);
+    r.render(&scene2, &spec).unwrap();
+    assert_eq!(
+        r.resident_stacks(),
+        vec![(Stack::Z, r.stack_bytes(scene2.volume()))]
+    );
+}
+
+fn stacks_are_chosen_by_the_view_and_can_be_forced(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let spec = FrameSpec::new(32, 32);
+    let mut r = AxisAlignedRenderer::new(ctx, AxisAlignedOptions::default()).unwrap();
     for (az, el, want) in [
         (0.0, 0.0, Stack::Z),
         (44.0, 0.0, Stack::Z),
@@ -203,7 +175,7 @@ fn stacks_are_chosen_by_the_view_and_can_be_forced() {
                 opacity_correction: correction,
                 ..Default::default()
             };
-            let img = render(&ctx, opts, &scene, &spec);
+            let img = render(ctx, opts, &scene, &spec);
             assert!(
                 img.pixels().iter().all(|p| p[3] <= 1.0 + 1e-3),
                 "{name} az {az}"
@@ -214,244 +186,262 @@ fn stacks_are_chosen_by_the_view_and_can_be_forced() {
             stack: Stack::Z,
             ..Default::default()
         };
-        render(&ctx, opts, &persp, &spec);
+        render(ctx, opts, &persp, &spec);
     }
 }
 
-#[test]
-fn back_to_front_equals_front_to_back() {
-    for (name, ctx) in common::contexts("back_to_front_equals_front_to_back") {
-        let format = format_for(name);
-        let scene = sphere_scene(32, Camera::orbit(30.0, 20.0), true);
-        let spec = FrameSpec::new(SIZE, SIZE);
-        let mk = |compositing| AxisAlignedOptions {
-            format: format.into(),
-            compositing,
-            ..Default::default()
-        };
-        let b2f = render(&ctx, mk(Compositing::BackToFront), &scene, &spec);
-        let f2b = render(&ctx, mk(Compositing::FrontToBack), &scene, &spec);
-        let (max, mean) = diff(&b2f, &f2b);
-        println!("{name} b2f vs f2b: max {max:.2e} mean {mean:.2e}");
-        // Same recurrences in another order. Measured 2026-12: max 7.2e-7 on lavapipe
-        // rgba32float (f32 rounding of 64 blends); 4.9e-3 on llvmpipe rgba16float, i.e. 5 half-
-        // float ulps near 1 (each of the 64 blends rounds to 11 bits, in another order).
-        let bound = if format == TargetFormat::Rgba32Float {
-            1e-5
-        } else {
-            1e-2
-        };
-        assert!(max < bound, "{name}: max {max} >= {bound}");
-    }
+fn back_to_front_equals_front_to_back(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let format = comparison_format(ctx);
+    let scene = sphere_scene(32, Camera::orbit(30.0, 20.0), true);
+    let spec = FrameSpec::new(SIZE, SIZE);
+    let mk = |compositing| AxisAlignedOptions {
+        format: format.into(),
+        compositing,
+        ..Default::default()
+    };
+    let b2f = render(ctx, mk(Compositing::BackToFront), &scene, &spec);
+    let f2b = render(ctx, mk(Compositing::FrontToBack), &scene, &spec);
+    let (max, mean) = diff(&b2f, &f2b);
+    note!("{name} b2f vs f2b: max {max:.2e} mean {mean:.2e}");
+    let bound = tolerance(Method::AxisAligned, format, Metric::CompositingOrder);
+    assert!(
+        max < bound.max,
+        "{name}: max {max} >= {} ({})",
+        bound.max,
+        bound.reason
+    );
 }
 
-#[test]
-fn interpolation_beats_nearest_layer_at_equal_slice_count() {
-    for (name, ctx) in common::contexts("interpolation_beats_nearest_layer") {
-        let format = format_for(name);
-        for (az, el) in [(0.0, 0.0), (30.0, 20.0)] {
-            // Marschner-Lobb: a signal near the grid's Nyquist limit, where snapping a slice a
-            // quarter voxel to its nearest layer shows (on the smooth ball the rgba16float
-            // rounding on GL hides it).
-            let p = Phantom::MarschnerLobb;
-            let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function())
-                .with_camera(Camera::orbit(az, el));
-            let spec = FrameSpec::new(SIZE, SIZE);
-            let want = render_reference(&scene, &spec).unwrap();
-            let mk = |interpolation| AxisAlignedOptions {
-                format: format.into(),
-                interpolation,
-                ..Default::default()
-            };
-            let on = diff(&render(&ctx, mk(true), &scene, &spec), &want);
-            let off = diff(&render(&ctx, mk(false), &scene, &spec), &want);
-            println!("{name} az {az}: interpolation on max {:.2e} mean {:.2e}, off max {:.2e} mean {:.2e}", on.0, on.1, off.0, off.1);
-            // Measured 2026-12, mean error on vs off: at 0 degrees 6.2e-7 vs 2.9e-3 on
-            // lavapipe (on, the slices are the reference's samples) and 3.8e-4 vs 3.0e-3 on
-            // llvmpipe GL (half floats); at 30/20 degrees 4.0e-3 vs 6.4e-3, the oblique
-            // resampling error being common to both.
-            let factor = if az == 0.0 { 5.0 } else { 1.3 };
-            assert!(
-                off.1 > factor * on.1,
-                "{name} az {az}: on {on:?} off {off:?}"
-            );
-        }
-    }
-}
-
-#[test]
-fn opacity_correction_removes_the_oblique_error() {
-    for (name, ctx) in common::contexts("opacity_correction_removes_the_oblique_error") {
-        let format = format_for(name);
-        // 40 degrees off the z axis: rays cross slices 1/cos 40 = 1.31 times their spacing apart.
-        let scene = sphere_scene(32, Camera::orbit(40.0, 0.0), false);
+fn interpolation_beats_nearest_layer_at_equal_slice_count(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let format = comparison_format(ctx);
+    for (az, el) in [(0.0, 0.0), (30.0, 20.0)] {
+        // Marschner-Lobb: a signal near the grid's Nyquist limit, where snapping a slice a
+        // quarter voxel to its nearest layer shows (on the smooth ball the rgba16float
+        // rounding on GL hides it).
+        let p = Phantom::MarschnerLobb;
+        let scene = phantom_scene(p, 32, Camera::orbit(az, el));
         let spec = FrameSpec::new(SIZE, SIZE);
         let want = render_reference(&scene, &spec).unwrap();
-        let mk = |opacity_correction| AxisAlignedOptions {
+        let mk = |interpolation| AxisAlignedOptions {
             format: format.into(),
-            opacity_correction,
+            interpolation,
             ..Default::default()
         };
-        let on = diff(
-            &render(&ctx, mk(OpacityCorrection::Auto), &scene, &spec),
-            &want,
+        let on = diff(&render(ctx, mk(true), &scene, &spec), &want);
+        let off = diff(&render(ctx, mk(false), &scene, &spec), &want);
+        note!(
+            "{name} az {az}: interpolation on max {:.2e} mean {:.2e}, off max {:.2e} mean {:.2e}",
+            on.0,
+            on.1,
+            off.0,
+            off.1
         );
-        let off = diff(
-            &render(&ctx, mk(OpacityCorrection::Off), &scene, &spec),
-            &want,
+        // Measured 2026-12, mean error on vs off: at 0 degrees 6.2e-7 vs 2.9e-3 on
+        // lavapipe (on, the slices are the reference's samples) and 3.8e-4 vs 3.0e-3 on
+        // llvmpipe GL (half floats); at 30/20 degrees 4.0e-3 vs 6.4e-3, the oblique
+        // resampling error being common to both.
+        let factor = if az == 0.0 { 5.0 } else { 1.3 };
+        assert!(
+            off.1 > factor * on.1,
+            "{name} az {az}: on {on:?} off {off:?}"
         );
-        println!(
-            "{name}: correction on max {:.2e} mean {:.2e}, off max {:.2e} mean {:.2e}",
-            on.0, on.1, off.0, off.1
-        );
-        assert!(off.1 > 3.0 * on.1, "{name}: on {on:?} off {off:?}");
     }
 }
 
-#[test]
-fn one_slice_per_layer() {
-    let Some((name, ctx)) = common::contexts("one_slice_per_layer").into_iter().next() else {
-        return;
+fn opacity_correction_removes_the_oblique_error(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let format = comparison_format(ctx);
+    // 40 degrees off the z axis: rays cross slices 1/cos 40 = 1.31 times their spacing apart.
+    let scene = sphere_scene(32, Camera::orbit(40.0, 0.0), false);
+    let spec = FrameSpec::new(SIZE, SIZE);
+    let want = render_reference(&scene, &spec).unwrap();
+    let mk = |opacity_correction| AxisAlignedOptions {
+        format: format.into(),
+        opacity_correction,
+        ..Default::default()
     };
+    let on = diff(
+        &render(ctx, mk(OpacityCorrection::Auto), &scene, &spec),
+        &want,
+    );
+    let off = diff(
+        &render(ctx, mk(OpacityCorrection::Off), &scene, &spec),
+        &want,
+    );
+    note!(
+        "{name}: correction on max {:.2e} mean {:.2e}, off max {:.2e} mean {:.2e}",
+        on.0,
+        on.1,
+        off.0,
+        off.1
+    );
+    assert!(off.1 > 3.0 * on.1, "{name}: on {on:?} off {off:?}");
+}
+
+fn one_slice_per_layer(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
     let scene = sphere_scene(32, Camera::orbit(0.0, 0.0), false);
     let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(1.0);
     let want = render_reference(&scene, &spec).unwrap();
     let opts = AxisAlignedOptions {
-        format: format_for(name).into(),
+        format: comparison_format(ctx).into(),
         slice_spacing: SliceSpacing::Layers,
         ..Default::default()
     };
-    let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
+    let mut r = AxisAlignedRenderer::new(ctx, opts).unwrap();
     let got = r.render(&scene, &FrameSpec::new(SIZE, SIZE)).unwrap();
     assert_eq!(got.stats.slices, Some(32));
     let (max, mean) = diff(&got.image, &want);
-    println!("{name} layers vs reference at h = 1: max {max:.2e} mean {mean:.2e}");
+    note!("{name} layers vs reference at h = 1: max {max:.2e} mean {mean:.2e}");
     // Voxel-centre slices are the reference's samples at h = 1 looking down z; same bound as
     // the half-voxel case above.
     assert!(max < 4e-3, "{name}: {max}");
 }
 
-#[test]
-fn perspective_per_fragment_correction() {
-    for (name, ctx) in common::contexts("perspective_per_fragment_correction") {
-        let format = format_for(name);
-        // A wide field of view close to the box: rays at the image corners are up to ~40
-        // degrees off the central ray, so one cosine per slice is wrong at the edges.
-        let cam = Camera::orbit(20.0, 15.0)
-            .with_perspective(70.0)
-            .with_distance(40.0);
-        let scene = sphere_scene(32, cam, false);
-        let spec = FrameSpec::new(SIZE, SIZE);
-        let want = render_reference(&scene, &spec).unwrap();
-        let mk = |opacity_correction| AxisAlignedOptions {
-            format: format.into(),
-            opacity_correction,
-            ..Default::default()
-        };
-        let frag = diff(
-            &render(&ctx, mk(OpacityCorrection::PerFragment), &scene, &spec),
-            &want,
-        );
-        let slice = diff(
-            &render(&ctx, mk(OpacityCorrection::PerSlice), &scene, &spec),
-            &want,
-        );
-        println!(
-            "{name} perspective: per fragment max {:.2e} mean {:.2e}, per slice max {:.2e} mean {:.2e}",
-            frag.0, frag.1, slice.0, slice.1
-        );
-        assert!(frag.1 < slice.1, "{name}: {frag:?} vs {slice:?}");
-    }
+fn perspective_per_fragment_correction(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let format = comparison_format(ctx);
+    // A wide field of view close to the box: rays at the image corners are up to ~40
+    // degrees off the central ray, so one cosine per slice is wrong at the edges.
+    let cam = Camera::orbit(20.0, 15.0)
+        .with_perspective(70.0)
+        .with_distance(40.0);
+    let scene = sphere_scene(32, cam, false);
+    let spec = FrameSpec::new(SIZE, SIZE);
+    let want = render_reference(&scene, &spec).unwrap();
+    let mk = |opacity_correction| AxisAlignedOptions {
+        format: format.into(),
+        opacity_correction,
+        ..Default::default()
+    };
+    let frag = diff(
+        &render(ctx, mk(OpacityCorrection::PerFragment), &scene, &spec),
+        &want,
+    );
+    let slice = diff(
+        &render(ctx, mk(OpacityCorrection::PerSlice), &scene, &spec),
+        &want,
+    );
+    note!(
+        "{name} perspective: per fragment max {:.2e} mean {:.2e}, per slice max {:.2e} mean {:.2e}",
+        frag.0,
+        frag.1,
+        slice.0,
+        slice.1
+    );
+    assert!(frag.1 < slice.1, "{name}: {frag:?} vs {slice:?}");
 }
 
-#[test]
-fn popping_at_the_switching_angle() {
-    for (name, ctx) in common::contexts("popping_at_the_switching_angle") {
-        let format = format_for(name);
+fn popping_at_the_switching_angle(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let format = comparison_format(ctx);
+    let opts = AxisAlignedOptions {
+        format: format.into(),
+        ..Default::default()
+    };
+    let p = Phantom::MarschnerLobb;
+    let spec = FrameSpec::new(SIZE, SIZE);
+    let frame = |az: f64| {
+        let scene = phantom_scene(p, 32, Camera::orbit(az, 0.0));
+        let mut r = AxisAlignedRenderer::new(ctx, opts).unwrap();
+        let img = r.render(&scene, &spec).unwrap().image;
+        (
+            img,
+            r.last_stack(),
+            render_reference(&scene, &spec).unwrap(),
+        )
+    };
+    // Either side of the 45 degree switch between the z and x stacks.
+    let (a, sa, ra) = frame(44.9);
+    let (b, sb, rb) = frame(45.1);
+    assert_eq!((sa, sb), (Some(Stack::Z), Some(Stack::X)));
+    let pop = diff(&a, &b);
+    let truth = diff(&ra, &rb);
+    let err = diff(&a, &ra);
+    note!(
+        "{name}: pop between 44.9 and 45.1 deg max {:.2e} mean {:.2e}; reference moves max \
+         {:.2e} mean {:.2e}; error at 44.9 max {:.2e} mean {:.2e}",
+        pop.0,
+        pop.1,
+        truth.0,
+        truth.1,
+        err.0,
+        err.1
+    );
+    // The pop is the two stacks' resampling errors, which differ: larger than what the
+    // true image does over 0.2 degrees, bounded by the two errors together.
+    assert!(pop.1 > 2.0 * truth.1, "{name}: {pop:?} vs {truth:?}");
+    assert!(pop.0 <= 2.5 * err.0 + truth.0, "{name}: {pop:?} vs {err:?}");
+}
+
+fn crossfade_removes_the_pop(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let format = comparison_format(ctx);
+    let p = Phantom::MarschnerLobb;
+    let spec = FrameSpec::new(SIZE, SIZE);
+    let frame = |az: f64, crossfade_deg| {
         let opts = AxisAlignedOptions {
             format: format.into(),
+            crossfade_deg,
             ..Default::default()
         };
-        let p = Phantom::MarschnerLobb;
-        let spec = FrameSpec::new(SIZE, SIZE);
-        let frame = |az: f64| {
-            let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function())
-                .with_camera(Camera::orbit(az, 0.0));
-            let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
-            let img = r.render(&scene, &spec).unwrap().image;
-            (
-                img,
-                r.last_stack(),
-                render_reference(&scene, &spec).unwrap(),
-            )
-        };
-        // Either side of the 45 degree switch between the z and x stacks.
-        let (a, sa, ra) = frame(44.9);
-        let (b, sb, rb) = frame(45.1);
-        assert_eq!((sa, sb), (Some(Stack::Z), Some(Stack::X)));
-        let pop = diff(&a, &b);
-        let truth = diff(&ra, &rb);
-        let err = diff(&a, &ra);
-        println!(
-            "{name}: pop between 44.9 and 45.1 deg max {:.2e} mean {:.2e}; reference moves max \
-             {:.2e} mean {:.2e}; error at 44.9 max {:.2e} mean {:.2e}",
-            pop.0, pop.1, truth.0, truth.1, err.0, err.1
-        );
-        // The pop is the two stacks' resampling errors, which differ: larger than what the
-        // true image does over 0.2 degrees, bounded by the two errors together.
-        assert!(pop.1 > 2.0 * truth.1, "{name}: {pop:?} vs {truth:?}");
-        assert!(pop.0 <= 2.5 * err.0 + truth.0, "{name}: {pop:?} vs {err:?}");
-    }
+        let scene = phantom_scene(p, 32, Camera::orbit(az, 0.0));
+        let mut r = AxisAlignedRenderer::new(ctx, opts).unwrap();
+        let f = r.render(&scene, &spec).unwrap();
+        assert!(f.image.is_finite());
+        (
+            f,
+            r.resident_stacks().len(),
+            render_reference(&scene, &spec).unwrap(),
+        )
+    };
+    let (hard_a, _, ref_a) = frame(44.9, None);
+    let (hard_b, _, _) = frame(45.1, None);
+    let (soft_a, held, _) = frame(44.9, Some(10.0));
+    let (soft_b, _, _) = frame(45.1, Some(10.0));
+    assert_eq!(held, 2, "both stacks are drawn inside the band");
+    assert_eq!(soft_a.stats.slices, Some(2 * hard_a.stats.slices.unwrap()));
+    let hard = diff(&hard_a.image, &hard_b.image);
+    let soft = diff(&soft_a.image, &soft_b.image);
+    let err_hard = diff(&hard_a.image, &ref_a);
+    let err_soft = diff(&soft_a.image, &ref_a);
+    note!(
+        "{name}: pop over 44.9..45.1 deg mean {:.2e} (max {:.2e}) without cross-fade, {:.2e} \
+         ({:.2e}) with a 10 deg band; error vs reference at 44.9 mean {:.2e} vs {:.2e}",
+        hard.1,
+        hard.0,
+        soft.1,
+        soft.0,
+        err_hard.1,
+        err_soft.1
+    );
+    // The fade's weights move by 0.02 over the 0.2 degrees, so what is left of the pop is
+    // about 2% of it plus the true change of the image. Measured 2026-12 (lavapipe and
+    // llvmpipe alike): mean 4.9e-3 (max 0.14) without, 9.8e-4 (max 0.032) with, below the
+    // reference's own change of 1.4e-3 over those 0.2 degrees; the error at 44.9 degrees
+    // drops from 4.4e-3 to 3.0e-3 (the two stacks' errors partly cancel).
+    assert!(soft.1 < 0.25 * hard.1, "{name}: {soft:?} vs {hard:?}");
+    // Outside the band the cross-fade changes nothing.
+    let (plain, _, _) = frame(30.0, None);
+    let (faded, held, _) = frame(30.0, Some(10.0));
+    assert_eq!(held, 1);
+    assert_eq!(diff(&plain.image, &faded.image).0, 0.0);
 }
 
-#[test]
-fn crossfade_removes_the_pop() {
-    for (name, ctx) in common::contexts("crossfade_removes_the_pop") {
-        let format = format_for(name);
-        let p = Phantom::MarschnerLobb;
-        let spec = FrameSpec::new(SIZE, SIZE);
-        let frame = |az: f64, crossfade_deg| {
-            let opts = AxisAlignedOptions {
-                format: format.into(),
-                crossfade_deg,
-                ..Default::default()
-            };
-            let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function())
-                .with_camera(Camera::orbit(az, 0.0));
-            let mut r = AxisAlignedRenderer::new(&ctx, opts).unwrap();
-            let f = r.render(&scene, &spec).unwrap();
-            assert!(f.image.is_finite());
-            (
-                f,
-                r.resident_stacks().len(),
-                render_reference(&scene, &spec).unwrap(),
-            )
-        };
-        let (hard_a, _, ref_a) = frame(44.9, None);
-        let (hard_b, _, _) = frame(45.1, None);
-        let (soft_a, held, _) = frame(44.9, Some(10.0));
-        let (soft_b, _, _) = frame(45.1, Some(10.0));
-        assert_eq!(held, 2, "both stacks are drawn inside the band");
-        assert_eq!(soft_a.stats.slices, Some(2 * hard_a.stats.slices.unwrap()));
-        let hard = diff(&hard_a.image, &hard_b.image);
-        let soft = diff(&soft_a.image, &soft_b.image);
-        let err_hard = diff(&hard_a.image, &ref_a);
-        let err_soft = diff(&soft_a.image, &ref_a);
-        println!(
-            "{name}: pop over 44.9..45.1 deg mean {:.2e} (max {:.2e}) without cross-fade, {:.2e} \
-             ({:.2e}) with a 10 deg band; error vs reference at 44.9 mean {:.2e} vs {:.2e}",
-            hard.1, hard.0, soft.1, soft.0, err_hard.1, err_soft.1
-        );
-        // The fade's weights move by 0.02 over the 0.2 degrees, so what is left of the pop is
-        // about 2% of it plus the true change of the image. Measured 2026-12 (lavapipe and
-        // llvmpipe alike): mean 4.9e-3 (max 0.14) without, 9.8e-4 (max 0.032) with, below the
-        // reference's own change of 1.4e-3 over those 0.2 degrees; the error at 44.9 degrees
-        // drops from 4.4e-3 to 3.0e-3 (the two stacks' errors partly cancel).
-        assert!(soft.1 < 0.25 * hard.1, "{name}: {soft:?} vs {hard:?}");
-        // Outside the band the cross-fade changes nothing.
-        let (plain, _, _) = frame(30.0, None);
-        let (faded, held, _) = frame(30.0, Some(10.0));
-        assert_eq!(held, 1);
-        assert_eq!(diff(&plain.image, &faded.image).0, 0.0);
-    }
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(matches_reference_looking_down_an_axis),
+        gpu!(matches_reference_at_an_oblique_angle),
+        gpu!(a_fixed_view_holds_one_stack),
+        gpu!(stacks_are_chosen_by_the_view_and_can_be_forced),
+        gpu!(back_to_front_equals_front_to_back),
+        gpu!(interpolation_beats_nearest_layer_at_equal_slice_count),
+        gpu!(opacity_correction_removes_the_oblique_error),
+        gpu!(one_slice_per_layer),
+        gpu!(perspective_per_fragment_correction),
+        gpu!(popping_at_the_switching_angle),
+        gpu!(crossfade_removes_the_pop),
+    ])
 }

@@ -4,6 +4,8 @@
 
 mod common;
 
+use common::harness::{self, cpu, gpu, Backend};
+
 use std::path::Path;
 use std::process::Command;
 
@@ -101,7 +103,6 @@ fn default_sample_distance() -> f64 {
     Scene::new(p.volume(16).unwrap(), p.transfer_function()).default_sample_distance()
 }
 
-#[test]
 fn reference_stats_have_every_key() {
     let dir = tempfile::tempdir().unwrap();
     let j = render_stats(
@@ -147,78 +148,74 @@ fn reference_stats_have_every_key() {
     check_median(&j, "wall_ms", 4);
 }
 
-#[test]
-fn gpu_stats_have_every_key_on_each_backend() {
-    let test = "gpu_stats_have_every_key_on_each_backend";
-    for (name, ctx) in common::contexts(test) {
-        let dir = tempfile::tempdir().unwrap();
-        let j = render_stats(
-            dir.path(),
-            Some(name),
-            &["--method", "view", "--frames", "3"],
-        );
-        let info = ctx.info();
-        assert_eq!(j["method"], "view", "{name}");
-        assert_eq!(
-            j["format"], "rgba32float",
-            "{name}: the default resolves to it"
-        );
-        let composite = TargetFormat::Rgba32Float.composite_path(&ctx).name();
-        assert_eq!(j["composite"], composite, "{name}");
-        let label = if composite == "shader" {
-            "rgba32float/shader"
-        } else {
-            "rgba32float"
-        };
-        assert_eq!(j["format_label"], label, "{name}");
-        assert_eq!(j["backend"], name);
-        assert_eq!(j["adapter"].as_str(), Some(info.name.as_str()), "{name}");
-        assert_eq!(j["frames"], 3, "{name}");
-        assert_eq!(j["warm_up_frames"], 1, "{name}");
-        assert_eq!(j["size"], serde_json::json!([32, 32]), "{name}");
-        assert_eq!(
-            j["sample_distance"].as_f64(),
-            Some(default_sample_distance()),
-            "{name}"
-        );
-        let slices = j["slices"]
-            .as_u64()
-            .unwrap_or_else(|| panic!("{name}: {j}"));
-        let passes = j["passes"]
-            .as_u64()
-            .unwrap_or_else(|| panic!("{name}: {j}"));
-        assert!(slices > 0 && (1..=slices).contains(&passes), "{name}: {j}");
-        assert!(j["gpu_memory_bytes"].as_u64().unwrap() > 0, "{name}: {j}");
-        check_median(&j, "wall_ms", 3);
-        let timestamps = ctx
-            .has(wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
-        if timestamps {
-            check_median(&j, "gpu_ms", 3);
-        } else {
-            assert_eq!(j["gpu_ms_median"], serde_json::Value::Null, "{name}: {j}");
-        }
-
-        // A ray caster draws no slices and composites nothing.
-        let j = render_stats(dir.path(), Some(name), &["--method", "raycast"]);
-        assert_eq!(j["format"], "rgba32float", "{name}");
-        assert_eq!(j["composite"], serde_json::Value::Null, "{name}");
-        assert_eq!(j["slices"], serde_json::Value::Null, "{name}");
-        assert_eq!(j["passes"], serde_json::Value::Null, "{name}");
-        assert_eq!(j["frames"], 1, "{name}");
-        assert_eq!(j["warm_up_frames"], 1, "{name}: --stats always warms up");
-
-        // A fixed format is the one reported.
-        let j = render_stats(
-            dir.path(),
-            Some(name),
-            &["--method", "view", "--format", "rgba16float"],
-        );
-        assert_eq!(j["format"], "rgba16float", "{name}");
-        assert_eq!(j["composite"], "hardware", "{name}");
+fn gpu_stats_have_every_key_on_each_backend(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let dir = tempfile::tempdir().unwrap();
+    let j = render_stats(
+        dir.path(),
+        Some(name),
+        &["--method", "view", "--frames", "3"],
+    );
+    let info = ctx.info();
+    assert_eq!(j["method"], "view", "{name}");
+    assert_eq!(
+        j["format"], "rgba32float",
+        "{name}: the default resolves to it"
+    );
+    let composite = TargetFormat::Rgba32Float.composite_path(ctx).name();
+    assert_eq!(j["composite"], composite, "{name}");
+    let label = if composite == "shader" {
+        "rgba32float/shader"
+    } else {
+        "rgba32float"
+    };
+    assert_eq!(j["format_label"], label, "{name}");
+    assert_eq!(j["backend"], name);
+    assert_eq!(j["adapter"].as_str(), Some(info.name.as_str()), "{name}");
+    assert_eq!(j["frames"], 3, "{name}");
+    assert_eq!(j["warm_up_frames"], 1, "{name}");
+    assert_eq!(j["size"], serde_json::json!([32, 32]), "{name}");
+    assert_eq!(
+        j["sample_distance"].as_f64(),
+        Some(default_sample_distance()),
+        "{name}"
+    );
+    let slices = j["slices"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{name}: {j}"));
+    let passes = j["passes"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{name}: {j}"));
+    assert!(slices > 0 && (1..=slices).contains(&passes), "{name}: {j}");
+    assert!(j["gpu_memory_bytes"].as_u64().unwrap() > 0, "{name}: {j}");
+    check_median(&j, "wall_ms", 3);
+    let timestamps =
+        ctx.has(wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
+    if timestamps {
+        check_median(&j, "gpu_ms", 3);
+    } else {
+        assert_eq!(j["gpu_ms_median"], serde_json::Value::Null, "{name}: {j}");
     }
+
+    // A ray caster draws no slices and composites nothing.
+    let j = render_stats(dir.path(), Some(name), &["--method", "raycast"]);
+    assert_eq!(j["format"], "rgba32float", "{name}");
+    assert_eq!(j["composite"], serde_json::Value::Null, "{name}");
+    assert_eq!(j["slices"], serde_json::Value::Null, "{name}");
+    assert_eq!(j["passes"], serde_json::Value::Null, "{name}");
+    assert_eq!(j["frames"], 1, "{name}");
+    assert_eq!(j["warm_up_frames"], 1, "{name}: --stats always warms up");
+
+    // A fixed format is the one reported.
+    let j = render_stats(
+        dir.path(),
+        Some(name),
+        &["--method", "view", "--format", "rgba16float"],
+    );
+    assert_eq!(j["format"], "rgba16float", "{name}");
+    assert_eq!(j["composite"], "hardware", "{name}");
 }
 
-#[test]
 fn bad_frames_and_stats_paths_fail_before_rendering() {
     let dir = tempfile::tempdir().unwrap();
     let image = dir.path().join("never.png");
@@ -252,4 +249,12 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
             "{extra:?} loaded the scene first: {err}"
         );
     }
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(reference_stats_have_every_key),
+        gpu!(gpu_stats_have_every_key_on_each_backend),
+        cpu!(bad_frames_and_stats_paths_fail_before_rendering),
+    ])
 }

@@ -3,6 +3,8 @@
 
 mod common;
 
+use common::harness::{self, cpu, gpu, Backend};
+
 use std::process::Command;
 
 use volslice::measure::draw::{heat, Canvas, LogScale};
@@ -14,15 +16,9 @@ fn volslice() -> Command {
     Command::new(env!("CARGO_BIN_EXE_volslice"))
 }
 
-#[test]
-fn compare_writes_sheet_and_table_that_match_the_library() {
-    let test = "compare_writes_sheet_and_table_that_match_the_library";
-    let Some(ctx) = common::context(test, "vulkan", wgpu::Backends::VULKAN)
-        .or_else(|| common::context(test, "gl", wgpu::Backends::GL))
-    else {
-        return;
-    };
-    let backend = format!("{:?}", ctx.info().backend).to_lowercase();
+fn compare_writes_sheet_and_table_that_match_the_library(backend: &Backend) {
+    let ctx = &backend.ctx;
+    let backend = backend.name;
     let dir = tempfile::tempdir().unwrap();
     let sheet = dir.path().join("c.png");
     let table = dir.path().join("c.json");
@@ -109,7 +105,7 @@ fn compare_writes_sheet_and_table_that_match_the_library() {
         format: volslice::gpu::FormatChoice::Fixed(volslice::gpu::TargetFormat::Rgba16Float),
         ..MethodOptions::default()
     };
-    let ray = methods::create(Method::Raycast, Some(&ctx), &options)
+    let ray = methods::create(Method::Raycast, Some(ctx), &options)
         .unwrap()
         .render(&scene, &spec)
         .unwrap();
@@ -127,7 +123,6 @@ fn compare_writes_sheet_and_table_that_match_the_library() {
     }
 }
 
-#[test]
 fn bad_arguments_fail_with_a_clear_message() {
     for (args, needle) in [
         (vec!["compare", "--size", "0x10"], "size"),
@@ -166,14 +161,11 @@ fn bad_arguments_fail_with_a_clear_message() {
 /// The CSV names each row's resolved format and compositing path, and the terminal table
 /// shows the format label; at the default (auto) format that is rgba32float, composited in
 /// the shader where the device cannot blend it.
-#[test]
-fn compare_csv_and_table_name_the_resolved_format() {
-    let test = "compare_csv_and_table_name_the_resolved_format";
+fn compare_csv_and_table_name_the_resolved_format(backend: &Backend) {
     // At the default on every backend (shader-composited on GL), and at a fixed format.
-    for (backend, ctx) in common::contexts(test) {
-        for format in ["auto", "rgba16float"] {
-            check_csv_and_table(&ctx, backend, format);
-        }
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    for format in ["auto", "rgba16float"] {
+        check_csv_and_table(ctx, backend, format);
     }
 }
 
@@ -263,7 +255,6 @@ fn check_csv_and_table(ctx: &volslice::gpu::GpuContext, backend: &str, format: &
     assert_eq!(labels, ["f64", f, &label, &label, &label], "{stdout}");
 }
 
-#[test]
 fn log_heat_map_separates_decades() {
     let s = LogScale::new(-5, -1).unwrap();
     assert_eq!(s.decades(), 4);
@@ -315,7 +306,6 @@ fn log_heat_map_separates_decades() {
     );
 }
 
-#[test]
 fn colour_bar_draws_the_ramp_and_labels_every_decade() {
     let bg = [24, 24, 28];
     let white = [230, 230, 230];
@@ -359,4 +349,14 @@ fn colour_bar_draws_the_ramp_and_labels_every_decade() {
         !label_row(&c, x + 30 - 3, x + 30 + 3),
         "labels crowd the middle"
     );
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(compare_writes_sheet_and_table_that_match_the_library),
+        cpu!(bad_arguments_fail_with_a_clear_message),
+        gpu!(compare_csv_and_table_name_the_resolved_format),
+        cpu!(log_heat_map_separates_decades),
+        cpu!(colour_bar_draws_the_ramp_and_labels_every_decade),
+    ])
 }

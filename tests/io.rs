@@ -1,6 +1,11 @@
 //! Volume readers: the real NIfTI files in `../shared/data`, and NRRD, NIfTI and raw files the
 //! tests write themselves, good and bad.
 
+mod common;
+
+use common::fixtures::{data_path, ANISO_VOX, MRI_HEAD};
+use common::harness::{self, cpu};
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -126,34 +131,13 @@ fn nrrd(header: &str, data: &[u8]) -> Vec<u8> {
 // ---------------------------------------------------------------------------------------------
 // Real data
 
-fn shared_data(name: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(name);
-    if p.is_file() {
-        Some(p)
-    } else {
-        // Straight to stderr, past libtest's capture, so the skip shows in every run.
-        let _ = writeln!(
-            std::io::stderr(),
-            "SKIPPED: {} not found (the shared data sits beside the project as ../shared/data)",
-            p.display()
-        );
-        None
-    }
-}
-
 // Expected values from nibabel 5 (`nib.load(f)`; `np.asanyarray(img.dataobj)` indexed
 // `[i, j, k]`, x fastest like volslice): header dim, pixdim[1:4], raw min/max, mean, count of
 // non-zero voxels and a few voxels. scl_slope is NaN in both files, so no scaling applies and
 // the int16 samples keep their type.
 
-#[test]
-fn kmeans_t1_head_needs_shared_data() {
-    let Some(p) = shared_data("KmeansTest_T1UCharRaw.nii.gz") else {
-        return;
-    };
-    let v = read_volume(&p).expect("read KmeansTest_T1UCharRaw.nii.gz");
+fn mri_head_matches_nibabel() {
+    let v = read_volume(&data_path(MRI_HEAD)).expect("read KmeansTest_T1UCharRaw.nii.gz");
     assert_eq!(v.dims(), [128, 128, 62]);
     assert_eq!(v.spacing().to_array(), [2.0, 2.0, 3.0]);
     assert_eq!(v.value_range(), (0.0, 255.0));
@@ -169,12 +153,8 @@ fn kmeans_t1_head_needs_shared_data() {
     assert_eq!(v.voxel(100, 50, 45), 0.0);
 }
 
-#[test]
-fn aniso_vox_needs_shared_data() {
-    let Some(p) = shared_data("aniso_vox.nii.gz") else {
-        return;
-    };
-    let v = read_nifti(&p).expect("read aniso_vox.nii.gz");
+fn aniso_vox_matches_nibabel() {
+    let v = read_nifti(&data_path(ANISO_VOX)).expect("read aniso_vox.nii.gz");
     assert_eq!(v.dims(), [58, 58, 24]);
     assert_eq!(v.spacing().to_array(), [4.0, 4.0, 5.0]);
     assert_eq!(v.value_range(), (0.0, 2149.0));
@@ -192,7 +172,6 @@ fn aniso_vox_needs_shared_data() {
 // ---------------------------------------------------------------------------------------------
 // NRRD: good files
 
-#[test]
 fn nrrd_attached_raw_u8_with_spacings() {
     let d = tmp();
     let p = write(
@@ -210,7 +189,6 @@ fn nrrd_attached_raw_u8_with_spacings() {
     assert_eq!(v.spacing().to_array(), [0.5, 1.0, 2.5]);
 }
 
-#[test]
 fn nrrd_big_endian_u16_with_space_directions() {
     let d = tmp();
     let p = write(
@@ -229,7 +207,6 @@ fn nrrd_big_endian_u16_with_space_directions() {
     assert_eq!(v.spacing().to_array(), [0.8, 0.6, 3.0]);
 }
 
-#[test]
 fn nrrd_space_direction_norms() {
     let d = tmp();
     let p = write(
@@ -247,7 +224,6 @@ fn nrrd_space_direction_norms() {
     assert!((s.z - 3.0).abs() < 1e-12);
 }
 
-#[test]
 fn nrrd_gzip_i16_little_and_gz_alias() {
     let d = tmp();
     let values: Vec<i16> = ramp().iter().map(|&x| x as i16 - 50).collect();
@@ -267,7 +243,6 @@ fn nrrd_gzip_i16_little_and_gz_alias() {
     }
 }
 
-#[test]
 fn nrrd_float_both_endians_raw_and_gzip() {
     let d = tmp();
     let values: Vec<f32> = ramp().iter().map(|&x| f32::from(x) * 0.25 - 3.5).collect();
@@ -295,7 +270,6 @@ fn nrrd_float_both_endians_raw_and_gzip() {
     }
 }
 
-#[test]
 fn nrrd_every_type_name() {
     let d = tmp();
     let cases: &[(&str, ScalarType)] = &[
@@ -332,7 +306,6 @@ fn nrrd_every_type_name() {
     }
 }
 
-#[test]
 fn nrrd_every_magic_version_and_crlf() {
     let d = tmp();
     for version in 1..=5 {
@@ -348,7 +321,6 @@ fn nrrd_every_magic_version_and_crlf() {
     }
 }
 
-#[test]
 fn nrrd_detached_header_data_file_relative_to_header() {
     let d = tmp();
     let sub = d.path().join("hdr");
@@ -387,7 +359,6 @@ fn nrrd_detached_header_data_file_relative_to_header() {
     check_ramp(&read_volume(&h3).expect("absolute data file"));
 }
 
-#[test]
 fn nrrd_four_d_with_leading_size_one_axis() {
     let d = tmp();
     let p = write(
@@ -417,7 +388,6 @@ fn nrrd_four_d_with_leading_size_one_axis() {
     );
 }
 
-#[test]
 fn nrrd_skips_and_default_spacing() {
     let d = tmp();
     let mut data = b"junk\nmore junk\n0123".to_vec();
@@ -473,14 +443,12 @@ fn nrrd_error(header: &str, data: &[u8]) -> String {
     format_error(read_nrrd(&p))
 }
 
-#[test]
 fn nrrd_truncated_raw_data() {
     let data = ramp_le();
     let msg = nrrd_error(GOOD_U16, &data[..data.len() - 1]);
     assert_mentions(&msg, &["truncated", "48 bytes", "47"]);
 }
 
-#[test]
 fn nrrd_header_lies_about_size() {
     // The sizes say 4x3x200 but the file holds 4x3x2.
     let msg = nrrd_error(&GOOD_U16.replace("4 3 2", "4 3 200"), &ramp_le());
@@ -490,7 +458,6 @@ fn nrrd_header_lies_about_size() {
     assert_mentions(&msg, &["more than", "sizes"]);
 }
 
-#[test]
 fn nrrd_gzip_lies_about_size() {
     let g = GOOD_U16.replace("raw", "gzip");
     let msg = nrrd_error(&g.replace("4 3 2", "4 3 3"), &gzip(&ramp_le()));
@@ -499,7 +466,6 @@ fn nrrd_gzip_lies_about_size() {
     assert_mentions(&msg, &["gzip", "more than", "24 bytes"]);
 }
 
-#[test]
 fn nrrd_gzip_cut_short_or_corrupt() {
     let g = GOOD_U16.replace("raw", "gzip");
     let data = gzip(&ramp_le());
@@ -509,7 +475,6 @@ fn nrrd_gzip_cut_short_or_corrupt() {
     assert_mentions(&msg, &["gzip", "corrupt"]);
 }
 
-#[test]
 fn nrrd_absurd_sizes_refused_before_allocating() {
     // 2^60 voxels: refused by the voxel limit, without touching the (tiny) data.
     let msg = nrrd_error(
@@ -531,7 +496,6 @@ fn nrrd_absurd_sizes_refused_before_allocating() {
     assert_mentions(&msg, &["99999999999"]);
 }
 
-#[test]
 fn nrrd_unsupported_types_and_encodings() {
     for ty in [
         "double",
@@ -550,7 +514,6 @@ fn nrrd_unsupported_types_and_encodings() {
     }
 }
 
-#[test]
 fn nrrd_bad_spacing() {
     let msg = nrrd_error(&format!("{GOOD_U16}spacings: 1 nan 1\n"), &ramp_le());
     assert_mentions(&msg, &["spacings", "y spacing", "nan"]);
@@ -587,7 +550,6 @@ fn nrrd_bad_spacing() {
     assert_mentions(&msg, &["closing"]);
 }
 
-#[test]
 fn nrrd_missing_required_fields() {
     for field in ["type", "dimension", "sizes", "encoding", "endian"] {
         let header: String = GOOD_U16
@@ -611,7 +573,6 @@ fn nrrd_missing_required_fields() {
     check_ramp(&read_nrrd(&p).expect("u8 without endian"));
 }
 
-#[test]
 fn nrrd_wrong_dimension() {
     let msg = nrrd_error(
         "NRRD0004\ntype: ushort\ndimension: 2\nsizes: 8 3\nendian: little\nencoding: raw\n",
@@ -636,7 +597,6 @@ fn nrrd_wrong_dimension() {
     assert_mentions(&msg, &["`-3`"]);
 }
 
-#[test]
 fn nrrd_bad_header_structure() {
     let msg = nrrd_error(&GOOD_U16.replace("NRRD0004", "NRRD0006"), &ramp_le());
     assert_mentions(&msg, &["version 6"]);
@@ -676,7 +636,6 @@ fn nrrd_bad_header_structure() {
     assert_mentions(&format_error(read_nrrd(&p)), &["no end of the header"]);
 }
 
-#[test]
 fn nrrd_detached_header_problems() {
     let d = tmp();
     let p = write(d.path(), "nodata.nhdr", GOOD_U16.as_bytes());
@@ -712,7 +671,6 @@ fn nrrd_detached_header_problems() {
     assert_mentions(&msg, &["short.raw", "truncated"]);
 }
 
-#[test]
 fn nrrd_nan_samples_refused() {
     let mut values: Vec<f32> = ramp().iter().map(|&x| f32::from(x)).collect();
     values[5] = f32::NAN;
@@ -726,7 +684,6 @@ fn nrrd_nan_samples_refused() {
 // ---------------------------------------------------------------------------------------------
 // Dispatch
 
-#[test]
 fn read_volume_dispatch() {
     let d = tmp();
     let p = write(d.path(), "x.RAW", &ramp_u8());
@@ -754,7 +711,6 @@ fn read_volume_dispatch() {
 // ---------------------------------------------------------------------------------------------
 // Raw
 
-#[test]
 fn raw_every_type_and_endian() {
     let d = tmp();
     let p = write(d.path(), "u8.raw", &ramp_u8());
@@ -796,7 +752,6 @@ fn raw_every_type_and_endian() {
     assert!(matches!(Endian::native(), Endian::Little | Endian::Big));
 }
 
-#[test]
 fn raw_bad_inputs() {
     let d = tmp();
     let p = write(d.path(), "r.raw", &ramp_le());
@@ -860,7 +815,6 @@ fn raw_bad_inputs() {
     }
 }
 
-#[test]
 fn raw_spec_parse_display_read() {
     let s: RawSpec = "4x3x2:u16:0.5x1x2.5:big".parse().expect("parse");
     assert_eq!(
@@ -985,7 +939,6 @@ fn nii_error(nii: &Nii, data: &[u8]) -> String {
     format_error(read_nifti(&p))
 }
 
-#[test]
 fn nifti_native_types_keep_their_type() {
     let d = tmp();
     let p = write(d.path(), "u8.nii", &Nii::new(2, 8).bytes(&ramp_u8()));
@@ -1029,7 +982,6 @@ fn nifti_native_types_keep_their_type() {
     assert_eq!(i16s(&v), widened.as_slice());
 }
 
-#[test]
 fn nifti_big_endian_and_gzip_and_extension_offset() {
     let d = tmp();
     let mut nii = Nii::new(512, 16);
@@ -1062,9 +1014,8 @@ fn nifti_big_endian_and_gzip_and_extension_offset() {
     check_ramp(&read_volume(&p).expect("5-D with size-1 extra axes"));
 }
 
-/// Issue 19: a `.nii.gz` is read to the end of its gzip stream, so a wrong CRC is refused even
+/// A `.nii.gz` is read to the end of its gzip stream, so a wrong CRC is refused even
 /// when the stream holds more than the samples (padding), and not rendered as garbage.
-#[test]
 fn nifti_gzip_crc_checked_past_the_samples() {
     let d = tmp();
     let nii = Nii::new(512, 16);
@@ -1088,8 +1039,7 @@ fn nifti_gzip_crc_checked_past_the_samples() {
     assert_mentions(&format_error(read_nifti(&p)), &["crc2.nii.gz", "corrupt"]);
 }
 
-/// Issue 19: a multi-member `.nii.gz` (`cat a.gz b.gz`) is one stream, as gzip reads it.
-#[test]
+/// A multi-member `.nii.gz` (`cat a.gz b.gz`) is one stream, as gzip reads it.
 fn nifti_multi_member_gzip() {
     let d = tmp();
     let bytes = Nii::new(512, 16).bytes(&ramp_le());
@@ -1101,7 +1051,6 @@ fn nifti_multi_member_gzip() {
     }
 }
 
-#[test]
 fn nifti_scaling() {
     let d = tmp();
     let mut nii = Nii::new(4, 16);
@@ -1134,7 +1083,6 @@ fn nifti_scaling() {
     assert_mentions(&nii_error(&nii, &ramp_le()), &["scl_inter", "inf"]);
 }
 
-#[test]
 fn nifti_wide_types_become_f32() {
     let d = tmp();
     let values: Vec<i32> = ramp().iter().map(|&x| i32::from(x) * 1000 - 7).collect();
@@ -1166,7 +1114,6 @@ fn nifti_wide_types_become_f32() {
     check_ramp(&read_nifti(&p).expect("u32"));
 }
 
-#[test]
 fn nifti_bad_files() {
     let data = ramp_le();
     let good = || Nii::new(512, 16);
@@ -1249,4 +1196,44 @@ fn nifti_bad_files() {
         &bytes_of(&values, |x| x.to_le_bytes().to_vec()),
     );
     assert_mentions(&msg, &["sample 7", "inf"]);
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(mri_head_matches_nibabel).needs_data(MRI_HEAD),
+        cpu!(aniso_vox_matches_nibabel).needs_data(ANISO_VOX),
+        cpu!(nrrd_attached_raw_u8_with_spacings),
+        cpu!(nrrd_big_endian_u16_with_space_directions),
+        cpu!(nrrd_space_direction_norms),
+        cpu!(nrrd_gzip_i16_little_and_gz_alias),
+        cpu!(nrrd_float_both_endians_raw_and_gzip),
+        cpu!(nrrd_every_type_name),
+        cpu!(nrrd_every_magic_version_and_crlf),
+        cpu!(nrrd_detached_header_data_file_relative_to_header),
+        cpu!(nrrd_four_d_with_leading_size_one_axis),
+        cpu!(nrrd_skips_and_default_spacing),
+        cpu!(nrrd_truncated_raw_data),
+        cpu!(nrrd_header_lies_about_size),
+        cpu!(nrrd_gzip_lies_about_size),
+        cpu!(nrrd_gzip_cut_short_or_corrupt),
+        cpu!(nrrd_absurd_sizes_refused_before_allocating),
+        cpu!(nrrd_unsupported_types_and_encodings),
+        cpu!(nrrd_bad_spacing),
+        cpu!(nrrd_missing_required_fields),
+        cpu!(nrrd_wrong_dimension),
+        cpu!(nrrd_bad_header_structure),
+        cpu!(nrrd_detached_header_problems),
+        cpu!(nrrd_nan_samples_refused),
+        cpu!(read_volume_dispatch),
+        cpu!(raw_every_type_and_endian),
+        cpu!(raw_bad_inputs),
+        cpu!(raw_spec_parse_display_read),
+        cpu!(nifti_native_types_keep_their_type),
+        cpu!(nifti_big_endian_and_gzip_and_extension_offset),
+        cpu!(nifti_gzip_crc_checked_past_the_samples),
+        cpu!(nifti_multi_member_gzip),
+        cpu!(nifti_scaling),
+        cpu!(nifti_wide_types_become_f32),
+        cpu!(nifti_bad_files),
+    ])
 }

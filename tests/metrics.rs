@@ -1,5 +1,9 @@
 //! Image metrics against known values.
 
+mod common;
+
+use common::harness::{self, cpu, note};
+
 use volslice::measure::metrics::{compare, compare_all, error_map, heat_map, ssim_map, Mask};
 use volslice::Image;
 
@@ -14,11 +18,10 @@ fn pattern(w: u32, h: u32) -> Image {
     img
 }
 
-#[test]
 fn identical_images() {
     let a = pattern(23, 17);
     let m = compare_all(&a, &a).unwrap();
-    println!("identical: {m}");
+    note!("identical: {m}");
     assert_eq!(m.pixels, 23 * 17);
     assert_eq!(m.rmse_color, 0.0);
     assert_eq!(m.rmse_alpha, 0.0);
@@ -31,7 +34,6 @@ fn identical_images() {
     assert!(error_map(&a, &a).unwrap().iter().all(|e| *e == 0.0));
 }
 
-#[test]
 fn constant_offset_gives_exact_errors() {
     let a = pattern(20, 10);
     let mut b = a.clone();
@@ -43,7 +45,7 @@ fn constant_offset_gives_exact_errors() {
         }
     }
     let m = compare_all(&a, &b).unwrap();
-    println!("offset: {m}");
+    note!("offset: {m}");
     let want_rmse_c = ((0.125f64.powi(2) + 0.25f64.powi(2)) / 3.0).sqrt();
     assert!((m.rmse_color - want_rmse_c).abs() < 1e-12);
     assert!((m.rmse_alpha - 0.5).abs() < 1e-12);
@@ -59,7 +61,6 @@ fn constant_offset_gives_exact_errors() {
     assert!((mh.rmse_alpha - 0.5).abs() < 1e-12);
 }
 
-#[test]
 fn masks_locate_errors() {
     // Reference: an opaque disk of radius 10 in a 40x40 image.
     let (w, h) = (40, 40);
@@ -106,7 +107,7 @@ fn masks_locate_errors() {
     }
     let mb = compare(&reference, &b, &band).unwrap();
     let mi = compare(&reference, &b, &interior).unwrap();
-    println!("band: {mb}\ninterior: {mi}");
+    note!("band: {mb}\ninterior: {mi}");
     assert_eq!(mb.max_abs_alpha, 0.5);
     assert_eq!(mi.max_abs_alpha, 0.0);
     let ring = Mask::radial_band(w, h, [20.0, 20.0], 9.0, 11.0);
@@ -114,7 +115,6 @@ fn masks_locate_errors() {
     assert_eq!(ring.or(&ring.not()).unwrap().count(), (w * h) as usize);
 }
 
-#[test]
 fn errors_are_reported() {
     let a = Image::new(4, 4);
     let b = Image::new(4, 5);
@@ -136,7 +136,6 @@ fn errors_are_reported() {
     assert_eq!(hm.get(0, 0), [0.0, 0.0, 0.0, 1.0]);
 }
 
-#[test]
 fn ssim_known_cases() {
     // A constant image against a constant image of another level: SSIM is the luminance
     // term alone, (2 m1 m2 + C1) / (m1^2 + m2^2 + C1) (variances and covariance are 0).
@@ -165,4 +164,14 @@ fn ssim_known_cases() {
     }
     let m = compare_all(&p, &q).unwrap();
     assert!(m.ssim_alpha < 0.0, "{}", m.ssim_alpha);
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(identical_images),
+        cpu!(constant_offset_gives_exact_errors),
+        cpu!(masks_locate_errors),
+        cpu!(errors_are_reported),
+        cpu!(ssim_known_cases),
+    ])
 }

@@ -1,5 +1,9 @@
 //! Image output: PNG (composited, sRGB 8-bit) and EXR (linear float, premultiplied) round trips.
 
+mod common;
+
+use common::harness::{self, cpu};
+
 use volslice::io::output::{
     linear_to_srgb, read_exr, srgb_to_linear, write_exr, write_image, write_png,
 };
@@ -26,7 +30,6 @@ fn read_png_rgb(path: &std::path::Path) -> image::RgbImage {
     image::open(path).expect("decode PNG").into_rgb8()
 }
 
-#[test]
 fn png_composites_over_background_in_linear_and_encodes_srgb() {
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("frame.png");
@@ -52,7 +55,6 @@ fn png_composites_over_background_in_linear_and_encodes_srgb() {
     }
 }
 
-#[test]
 fn png_of_a_larger_gradient_round_trips_within_quantisation() {
     let (w, h) = (37, 5);
     let mut image = Image::new(w, h);
@@ -85,7 +87,6 @@ fn png_of_a_larger_gradient_round_trips_within_quantisation() {
     }
 }
 
-#[test]
 fn exr_round_trip_is_exact_and_keeps_alpha() {
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("frame.exr");
@@ -103,7 +104,6 @@ fn exr_round_trip_is_exact_and_keeps_alpha() {
     );
 }
 
-#[test]
 fn exr_keeps_non_finite_values_for_inspection() {
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("nan.exr");
@@ -115,7 +115,6 @@ fn exr_keeps_non_finite_values_for_inspection() {
     assert_eq!(back.get(1, 0), [0.0; 4]);
 }
 
-#[test]
 fn unknown_extensions_and_bad_images_are_refused() {
     let dir = tempfile::tempdir().expect("temp dir");
     let image = test_image();
@@ -160,7 +159,6 @@ fn unknown_extensions_and_bad_images_are_refused() {
     assert!(read_exr(&junk).is_err());
 }
 
-#[test]
 fn srgb_curve() {
     assert_eq!(linear_to_srgb(0.0), 0.0);
     assert!((linear_to_srgb(1.0) - 1.0).abs() < 1e-6);
@@ -172,4 +170,15 @@ fn srgb_curve() {
         let c = i as f32 / 100.0;
         assert!((srgb_to_linear(linear_to_srgb(c)) - c).abs() < 1e-5, "{c}");
     }
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(png_composites_over_background_in_linear_and_encodes_srgb),
+        cpu!(png_of_a_larger_gradient_round_trips_within_quantisation),
+        cpu!(exr_round_trip_is_exact_and_keeps_alpha),
+        cpu!(exr_keeps_non_finite_values_for_inspection),
+        cpu!(unknown_extensions_and_bad_images_are_refused),
+        cpu!(srgb_curve),
+    ])
 }

@@ -1,9 +1,12 @@
 //! The procedural phantoms: names, sizes, values, transfer functions.
 
+mod common;
+
+use common::harness::{self, cpu};
+
 use volslice::scene::phantom::{marschner_lobb, slab_profile, slab_with_profile, Phantom};
 use volslice::ScalarData;
 
-#[test]
 fn names_round_trip_and_unknown_names_list_the_choices() {
     for p in Phantom::ALL {
         assert_eq!(p.name().parse::<Phantom>().unwrap(), p);
@@ -14,7 +17,6 @@ fn names_round_trip_and_unknown_names_list_the_choices() {
     }
 }
 
-#[test]
 fn volumes_have_the_promised_shape_and_range() {
     for p in Phantom::ALL {
         let v = p.volume(24).unwrap();
@@ -50,14 +52,12 @@ fn volumes_have_the_promised_shape_and_range() {
     }
 }
 
-#[test]
 fn bad_sizes_are_errors() {
     assert!(Phantom::Sphere.volume(0).is_err());
     // 2^11 cubed is 8 Gi voxels: refused before allocating.
     assert!(Phantom::Ct.volume(2048).is_err());
 }
 
-#[test]
 fn marschner_lobb_is_sampled_at_voxel_centres() {
     let n = 20;
     let v = Phantom::MarschnerLobb.volume(n).unwrap();
@@ -70,7 +70,6 @@ fn marschner_lobb_is_sampled_at_voxel_centres() {
     assert!((marschner_lobb(0.0, 0.0, 0.0) - 0.6).abs() < 1e-12);
 }
 
-#[test]
 fn slab_varies_along_z_only() {
     let v = Phantom::Slab.volume(16).unwrap();
     for k in 0..16 {
@@ -86,4 +85,14 @@ fn slab_varies_along_z_only() {
         let z = (f64::from(k) + 0.5) * 0.5 - 1.0;
         assert!((s.voxel(2, 1, k) - (z + 10.0)).abs() < 1e-6);
     }
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(names_round_trip_and_unknown_names_list_the_choices),
+        cpu!(volumes_have_the_promised_shape_and_range),
+        cpu!(bad_sizes_are_errors),
+        cpu!(marschner_lobb_is_sampled_at_voxel_centres),
+        cpu!(slab_varies_along_z_only),
+    ])
 }

@@ -4,30 +4,20 @@
 //! but rounding.
 //!
 //! PSNR is over premultiplied RGBA against the f64 reference at the finest step
-//! (`Metrics::psnr_rgba`), as in the issue that set the bounds. Run with `--nocapture` for
-//! the tables.
+//! (`Metrics::psnr_rgba`). Run with `--nocapture` for the tables. The references on the head
+//! are rendered once per binary and shared by the backends' trials.
 
 mod common;
 
-use std::sync::Arc;
+use common::fixtures::{mri_head, MRI_HEAD};
+use common::harness::{self, cpu, gpu, note, Backend};
+
+use std::sync::{Arc, OnceLock};
 
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::{self, MethodOptions};
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Method, Scene};
-
-const HEAD: &str = "KmeansTest_T1UCharRaw.nii.gz";
-
-/// The MRI head with its default (`mri`) preset, seen from `camera`, or a visible skip.
-fn head(test: &str, camera: Camera) -> Option<Scene> {
-    let Some(path) = common::shared_data(HEAD) else {
-        common::skip(test, &format!("../shared/data/{HEAD} is missing"));
-        return None;
-    };
-    let v = volslice::io::read_volume(&path).expect("the shared MRI head loads");
-    let tf = volslice::scene::transfer::presets::for_volume(&v);
-    Some(Scene::new(Arc::new(v), tf).with_camera(camera))
-}
 
 fn voxel(scene: &Scene) -> f64 {
     scene.volume().spacing().min_element()
@@ -39,8 +29,8 @@ fn psnr(img: &volslice::Image, reference: &volslice::Image) -> f64 {
         .psnr_rgba()
 }
 
-/// The least PSNR each backend must reach at 0.1 voxel with the default options: the
-/// issue's acceptance bounds. Vulkan blends rgba32float in hardware; GL composites it in the
+/// The least PSNR each backend must reach at 0.1 voxel with the default options: the bounds
+/// the rgba32float default was accepted with. Vulkan blends rgba32float in hardware; GL composites it in the
 /// shader (two f32 images, "over" in f32), and its R16Float volume texture (GL filters no
 /// r32float) bounds what it can reach.
 fn floor_db(backend: &str) -> f64 {
@@ -51,57 +41,56 @@ fn floor_db(backend: &str) -> f64 {
     }
 }
 
-#[test]
-fn default_slicing_converges_on_a_real_mri_head() {
-    let test = "default_slicing_converges_on_a_real_mri_head";
-    let Some(scene) = head(test, Camera::orbit(33.0, 12.0)) else {
-        return;
-    };
-    let vox = voxel(&scene);
+fn default_slicing_converges_on_a_real_mri_head(backend: &Backend) {
+    static SCENE: OnceLock<(Scene, volslice::Image)> = OnceLock::new();
     let steps = [1.0, 0.5, 0.25, 0.1];
-    let spec = |s: f64| FrameSpec::new(128, 128).with_sample_distance(s * vox);
-    let reference = ReferenceRenderer::new()
-        .render_image(&scene, &spec(0.1))
-        .unwrap();
-    for (backend, ctx) in common::contexts(test) {
-        for method in [Method::AxisAligned, Method::ViewAligned] {
-            let mut r = methods::create(method, Some(&ctx), &MethodOptions::default()).unwrap();
-            let mut row = Vec::new();
-            let mut label = String::new();
-            for s in steps {
-                let frame = r.render(&scene, &spec(s)).unwrap();
-                label = frame.stats.format_label();
-                row.push(psnr(&frame.image, &reference));
-            }
-            println!(
-                "{backend} {} ({label}): {}",
-                method.name(),
-                row.iter()
-                    .zip(steps)
-                    .map(|(p, s)| format!("{s} vox {p:.1} dB"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
+    let spec =
+        |scene: &Scene, s: f64| FrameSpec::new(128, 128).with_sample_distance(s * voxel(scene));
+    let (scene, reference) = SCENE.get_or_init(|| {
+        let scene = mri_head(Camera::orbit(33.0, 12.0));
+        let reference = ReferenceRenderer::new()
+            .render_image(&scene, &spec(&scene, 0.1))
+            .unwrap();
+        (scene, reference)
+    });
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    for method in [Method::AxisAligned, Method::ViewAligned] {
+        let mut r = methods::create(method, Some(ctx), &MethodOptions::default()).unwrap();
+        let mut row = Vec::new();
+        let mut label = String::new();
+        for s in steps {
+            let frame = r.render(scene, &spec(scene, s)).unwrap();
+            label = frame.stats.format_label();
+            row.push(psnr(&frame.image, reference));
+        }
+        note!(
+            "{backend} {} ({label}): {}",
+            method.name(),
+            row.iter()
+                .zip(steps)
+                .map(|(p, s)| format!("{s} vox {p:.1} dB"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        assert!(
+            label.starts_with("rgba32float"),
+            "{backend} {}: the default format resolved to {label}",
+            method.name()
+        );
+        for w in row.windows(2) {
             assert!(
-                label.starts_with("rgba32float"),
-                "{backend} {}: the default format resolved to {label}",
+                w[1] > w[0],
+                "{backend} {}: PSNR must rise as the slices get denser: {row:?}",
                 method.name()
             );
-            for w in row.windows(2) {
-                assert!(
-                    w[1] > w[0],
-                    "{backend} {}: PSNR must rise as the slices get denser: {row:?}",
-                    method.name()
-                );
-            }
-            let last = row[row.len() - 1];
-            assert!(
-                last >= floor_db(backend),
-                "{backend} {}: {last:.1} dB at 0.1 voxel, below {} dB",
-                method.name(),
-                floor_db(backend)
-            );
         }
+        let last = row[row.len() - 1];
+        assert!(
+            last >= floor_db(backend),
+            "{backend} {}: {last:.1} dB at 0.1 voxel, below {} dB",
+            method.name(),
+            floor_db(backend)
+        );
     }
 }
 
@@ -110,56 +99,50 @@ fn default_slicing_converges_on_a_real_mri_head() {
 /// planes keep the spacing at every angle, so its error changes less. At the default sample
 /// distance and options, on the MRI head (whose 2 x 2 x 3 mm voxels make 0 and 45 degrees
 /// about the y axis cross the same two in-plane axes).
-#[test]
-fn the_lecture_sampling_claims_show_at_the_defaults() {
-    let test = "the_lecture_sampling_claims_show_at_the_defaults";
-    let angles = [0.0, 45.0];
-    let scenes: Vec<Scene> = match angles
-        .iter()
-        .map(|&az| head(test, Camera::orbit(az, 0.0)))
-        .collect()
-    {
-        Some(s) => s,
-        None => return,
-    };
+fn the_lecture_sampling_claims_show_at_the_defaults(backend: &Backend) {
+    static SCENES: OnceLock<Vec<(Scene, volslice::Image)>> = OnceLock::new();
     let spec = FrameSpec::new(128, 128);
-    let references: Vec<_> = scenes
-        .iter()
-        .map(|sc| {
-            let fine = spec.with_sample_distance(0.1 * voxel(sc));
-            ReferenceRenderer::new().render_image(sc, &fine).unwrap()
-        })
-        .collect();
-    for (backend, ctx) in common::contexts(test) {
-        let mut drop = Vec::new();
-        for method in [Method::AxisAligned, Method::ViewAligned] {
-            let mut r = methods::create(method, Some(&ctx), &MethodOptions::default()).unwrap();
-            let p: Vec<f64> = scenes
-                .iter()
-                .zip(&references)
-                .map(|(sc, reference)| psnr(&r.render(sc, &spec).unwrap().image, reference))
-                .collect();
-            println!(
-                "{backend} {}: {:.1} dB at 0 degrees, {:.1} dB at 45 degrees",
-                method.name(),
-                p[0],
-                p[1]
-            );
-            drop.push(p[0] - p[1]);
-        }
-        assert!(
-            drop[0] > 0.0,
-            "{backend}: axis-aligned PSNR must drop from 0 to 45 degrees (drop {:.2} dB)",
-            drop[0]
+    let scenes = SCENES.get_or_init(|| {
+        [0.0, 45.0]
+            .into_iter()
+            .map(|az| {
+                let scene = mri_head(Camera::orbit(az, 0.0));
+                let fine = spec.with_sample_distance(0.1 * voxel(&scene));
+                let reference = ReferenceRenderer::new()
+                    .render_image(&scene, &fine)
+                    .unwrap();
+                (scene, reference)
+            })
+            .collect()
+    });
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    let mut drop = Vec::new();
+    for method in [Method::AxisAligned, Method::ViewAligned] {
+        let mut r = methods::create(method, Some(ctx), &MethodOptions::default()).unwrap();
+        let p: Vec<f64> = scenes
+            .iter()
+            .map(|(sc, reference)| psnr(&r.render(sc, &spec).unwrap().image, reference))
+            .collect();
+        note!(
+            "{backend} {}: {:.1} dB at 0 degrees, {:.1} dB at 45 degrees",
+            method.name(),
+            p[0],
+            p[1]
         );
-        assert!(
-            drop[1] < drop[0],
-            "{backend}: view-aligned must lose less than axis-aligned from 0 to 45 degrees \
-             ({:.2} dB against {:.2} dB)",
-            drop[1],
-            drop[0]
-        );
+        drop.push(p[0] - p[1]);
     }
+    assert!(
+        drop[0] > 0.0,
+        "{backend}: axis-aligned PSNR must drop from 0 to 45 degrees (drop {:.2} dB)",
+        drop[0]
+    );
+    assert!(
+        drop[1] < drop[0],
+        "{backend}: view-aligned must lose less than axis-aligned from 0 to 45 degrees \
+         ({:.2} dB against {:.2} dB)",
+        drop[1],
+        drop[0]
+    );
 }
 
 /// Compositing k slices per fragment uses the same sample points, slab lengths and order as
@@ -175,9 +158,7 @@ fn the_lecture_sampling_claims_show_at_the_defaults() {
 /// - shaded, the mean within 1e-6 and every pixel within 2e-3: the headlight switches shading
 ///   off below a gradient threshold, a discontinuity that those shifts can cross at a single
 ///   sample (measured: one pixel at 2.0e-4, the next at 2.9e-5).
-#[test]
-fn runs_of_slices_per_fragment_change_only_rounding() {
-    let test = "runs_of_slices_per_fragment_change_only_rounding";
+fn runs_of_slices_per_fragment_change_only_rounding(backend: &Backend) {
     let p = Phantom::Ct;
     let volume = Arc::new(p.volume(32).unwrap());
     let cameras = [
@@ -194,51 +175,50 @@ fn runs_of_slices_per_fragment_change_only_rounding() {
         ),
     ];
     let spec = FrameSpec::new(48, 40);
-    for (backend, ctx) in common::contexts(test) {
-        for method in [Method::AxisAligned, Method::ViewAligned] {
-            for (name, cam) in &cameras {
-                for shaded in [false, true] {
-                    let scene = Scene::new(volume.clone(), p.transfer_function())
-                        .with_camera(*cam)
-                        .with_light(shaded.then(volslice::Light::default));
-                    let image = |k: Option<u32>| {
-                        let o = MethodOptions {
-                            slices_per_pass: k,
-                            ..MethodOptions::default()
-                        };
-                        let mut r = methods::create(method, Some(&ctx), &o).unwrap();
-                        r.render(&scene, &spec).unwrap()
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    for method in [Method::AxisAligned, Method::ViewAligned] {
+        for (name, cam) in &cameras {
+            for shaded in [false, true] {
+                let scene = Scene::new(volume.clone(), p.transfer_function())
+                    .with_camera(*cam)
+                    .with_light(shaded.then(volslice::Light::default));
+                let image = |k: Option<u32>| {
+                    let o = MethodOptions {
+                        slices_per_pass: k,
+                        ..MethodOptions::default()
                     };
-                    let one = image(Some(1));
-                    let what = format!(
-                        "{backend} {} {name}{}",
-                        method.name(),
-                        if shaded { " shaded" } else { "" }
+                    let mut r = methods::create(method, Some(ctx), &o).unwrap();
+                    r.render(&scene, &spec).unwrap()
+                };
+                let one = image(Some(1));
+                let what = format!(
+                    "{backend} {} {name}{}",
+                    method.name(),
+                    if shaded { " shaded" } else { "" }
+                );
+                assert!(
+                    one.image.pixels().iter().any(|px| px[3] > 0.5),
+                    "{what}: the scene shows nothing"
+                );
+                for k in [Some(7), None] {
+                    let other = image(k);
+                    let d = common::diff(&one.image, &other.image);
+                    note!(
+                        "{what}: {} vs 1 slice per pass ({}, {} passes): max {:.2e}, mean {:.2e}",
+                        k.map_or("default".into(), |k| k.to_string()),
+                        other.stats.format_label(),
+                        other.stats.passes.unwrap_or(0),
+                        d.max,
+                        d.mean
                     );
+                    let (max, mean) = if shaded { (2e-3, 1e-6) } else { (5e-5, 1e-6) };
                     assert!(
-                        one.image.pixels().iter().any(|px| px[3] > 0.5),
-                        "{what}: the scene shows nothing"
+                        d.max <= max && d.mean <= mean,
+                        "{what}: {k:?} slices per pass differ by {} (mean {}) at pixel {}",
+                        d.max,
+                        d.mean,
+                        d.at
                     );
-                    for k in [Some(7), None] {
-                        let other = image(k);
-                        let d = common::diff(&one.image, &other.image);
-                        println!(
-                            "{what}: {} vs 1 slice per pass ({}, {} passes): max {:.2e}, mean {:.2e}",
-                            k.map_or("default".into(), |k| k.to_string()),
-                            other.stats.format_label(),
-                            other.stats.passes.unwrap_or(0),
-                            d.max,
-                            d.mean
-                        );
-                        let (max, mean) = if shaded { (2e-3, 1e-6) } else { (5e-5, 1e-6) };
-                        assert!(
-                            d.max <= max && d.mean <= mean,
-                            "{what}: {k:?} slices per pass differ by {} (mean {}) at pixel {}",
-                            d.max,
-                            d.mean,
-                            d.at
-                        );
-                    }
                 }
             }
         }
@@ -250,7 +230,6 @@ fn runs_of_slices_per_fragment_change_only_rounding() {
 /// there). Checked pixel by pixel against the f64 ray-box test at 64x48, for orthographic and
 /// perspective views, an anisotropic box, a grazing view, and a camera close enough that a
 /// corner lies before the near plane (the full-screen case).
-#[test]
 fn the_pass_footprint_covers_every_ray_that_meets_the_box() {
     use volslice::gpu::composite::footprint;
     let volume = volslice::Volume::new(
@@ -319,4 +298,13 @@ fn the_pass_footprint_covers_every_ray_that_meets_the_box() {
         }
         assert!(hits > 0, "{name}: no pixel meets the box");
     }
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(default_slicing_converges_on_a_real_mri_head).needs_data(MRI_HEAD),
+        gpu!(the_lecture_sampling_claims_show_at_the_defaults).needs_data(MRI_HEAD),
+        gpu!(runs_of_slices_per_fragment_change_only_rounding),
+        cpu!(the_pass_footprint_covers_every_ray_that_meets_the_box),
+    ])
 }

@@ -1,5 +1,9 @@
 //! Proxy geometry of view-aligned slicing: properties over random and degenerate orientations.
 
+mod common;
+
+use common::harness::{self, cpu, note};
+
 use glam::DVec3;
 use proptest::prelude::*;
 use volslice::methods::proxy::{ProxyGeometry, SliceSetup, TOLERANCE};
@@ -128,7 +132,6 @@ fn unit_vector() -> impl Strategy<Value = DVec3> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
 
-    #[test]
     fn random_orientations(
         f in unit_vector(),
         ex in 0.5f64..3.0, ey in 0.5f64..3.0, ez in 0.5f64..3.0,
@@ -149,7 +152,6 @@ proptest! {
         prop_assert!(err <= coverage_bound(extent, spacing), "covered {covered} of {volume}");
     }
 
-    #[test]
     fn eye_inside_the_box(
         f in unit_vector(),
         eye in (-0.4f64..0.4, -0.4f64..0.4, -0.4f64..0.4),
@@ -171,7 +173,6 @@ proptest! {
 
 /// Planes exactly through vertices, along edges and faces, for axis, face-diagonal and
 /// body-diagonal views: the depths of the middle vertices are hit by choosing the spacing.
-#[test]
 fn planes_through_vertices_and_faces() {
     let extent = DVec3::new(2.0, 1.0, 1.5);
     let mut dirs = vec![];
@@ -226,7 +227,6 @@ fn planes_through_vertices_and_faces() {
 /// fall about fourfold per halving of the spacing. Per-slab errors have mixed signs, so single
 /// halvings are not monotonic; measured over 32 -> 256 slices on these views the error falls
 /// 200x, 1900x and 30000x (ideal 64x), and ends below 8e-8 of the volume.
-#[test]
 fn coverage_error_is_second_order_for_generic_views() {
     let extent = DVec3::new(1.0, 1.3, 0.7);
     let v = extent.x * extent.y * extent.z;
@@ -243,7 +243,7 @@ fn coverage_error_is_second_order_for_generic_views() {
             geo.build(&s).unwrap();
             errs.push((check(&s, &geo) - v).abs());
         }
-        println!("{f}: coverage errors {errs:?}");
+        note!("{f}: coverage errors {errs:?}");
         // Over three halvings, first order would give 8x, second order 64x; 15.6x (2.5^3)
         // fails the first and leaves room for the mixed signs.
         let total_ratio = errs[0] / errs[3];
@@ -252,7 +252,6 @@ fn coverage_error_is_second_order_for_generic_views() {
     }
 }
 
-#[test]
 fn reuse_does_not_reallocate() {
     let f = DVec3::new(0.2, 0.3, -0.9).normalize();
     let s = setup(DVec3::ONE, f, -f * 5.0, 1.0 / 512.0, 1e-3);
@@ -268,7 +267,6 @@ fn reuse_does_not_reallocate() {
     assert_eq!(tris.len(), 3 * geo.triangle_count());
 }
 
-#[test]
 fn bad_setups_are_errors() {
     let good = setup(DVec3::ONE, DVec3::Z, DVec3::ZERO, 0.1, 1e-3);
     let mut geo = ProxyGeometry::new();
@@ -308,4 +306,15 @@ fn bad_setups_are_errors() {
     let behind = setup(DVec3::ONE, DVec3::Z, DVec3::new(0.0, 0.0, 5.0), 0.1, 1e-3);
     geo.build(&behind).unwrap();
     assert!(geo.slices().is_empty());
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(random_orientations),
+        cpu!(eye_inside_the_box),
+        cpu!(planes_through_vertices_and_faces),
+        cpu!(coverage_error_is_second_order_for_generic_views),
+        cpu!(reuse_does_not_reallocate),
+        cpu!(bad_setups_are_errors),
+    ])
 }

@@ -2,13 +2,19 @@
 
 mod common;
 
+use common::fixtures::{data_path, ANISO_VOX};
+use common::harness::{self, cpu, gpu, note, Backend};
+use common::tolerance::{comparison_format, tolerance, Bound, Metric};
+
 use std::sync::Arc;
 
 use volslice::gpu::{GpuContext, TargetFormat, VolumeFormat};
 use volslice::methods::raycast::{BrickGrid, RaycastOptions, RaycastRenderer};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::scene::phantom::Phantom;
-use volslice::{Camera, Error, FrameSpec, Image, Light, Renderer, Scene, TransferFunction, Volume};
+use volslice::{
+    Camera, Error, FrameSpec, Image, Light, Method, Renderer, Scene, TransferFunction, Volume,
+};
 
 /// Largest absolute difference over all channels (a NaN counts as infinite), and the pixel
 /// where it is.
@@ -40,54 +46,55 @@ fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
 }
 
 /// The most accurate options each backend has for comparisons with the f64 reference, and
-/// the tolerance that goes with them.
-fn accurate(ctx: &GpuContext) -> (RaycastOptions, f32) {
-    if TargetFormat::Rgba32Float.blendable(ctx) && ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
-        let mut o = RaycastOptions::reference(TargetFormat::Rgba32Float);
-        o.volume_format = Some(VolumeFormat::R32Float);
-        // Measured on lavapipe: at most 1.2e-5 over every scene below (f32 rounding of ray
-        // setup and filtering); the budget is the requirement.
-        (o, 2e-3)
+/// the tolerance that goes with them: an r32float volume where the device filters it, else
+/// R16Float (even for u8 data: llvmpipe filters R8Unorm with 8-bit weights).
+fn accurate(ctx: &GpuContext) -> (RaycastOptions, Bound) {
+    let filters_f32 = ctx.has(wgpu::Features::FLOAT32_FILTERABLE);
+    let format = if filters_f32 {
+        comparison_format(ctx)
     } else {
-        // GL (llvmpipe) renders no rgba32float and filters no r32float: rgba16float rounds a
-        // channel in [0.5, 1) to 2^-12 = 2.4e-4, and R16Float volumes (11-bit mantissa) move
-        // steep transfer functions (Marschner-Lobb's tent: 1.9e-3). R16Float even for u8 data:
-        // llvmpipe filters R8Unorm with 8-bit weights, 1-2e-2 off. Measured at most 1.9e-3.
-        let mut o = RaycastOptions::reference(TargetFormat::Rgba16Float);
-        o.volume_format = Some(VolumeFormat::R16Float);
-        (o, 4e-3)
-    }
+        TargetFormat::Rgba16Float
+    };
+    let mut o = RaycastOptions::reference(format);
+    o.volume_format = Some(if format == TargetFormat::Rgba32Float {
+        VolumeFormat::R32Float
+    } else {
+        VolumeFormat::R16Float
+    });
+    (
+        o,
+        tolerance(Method::Raycast, format, Metric::AgainstReference),
+    )
 }
 
 fn raycaster(ctx: &GpuContext, options: RaycastOptions) -> RaycastRenderer {
     RaycastRenderer::new(ctx, options).unwrap()
 }
 
-/// Renders `scene` with the reference and on every backend, and checks the error.
-fn check_against_reference(test: &str, label: &str, scene: &Scene, spec: &FrameSpec) {
+/// Renders `scene` with the reference and on `backend`, and checks the error.
+fn check_against_reference(backend: &Backend, label: &str, scene: &Scene, spec: &FrameSpec) {
+    let (name, ctx) = (backend.name, &backend.ctx);
     let reference = ReferenceRenderer::new().render(scene, spec).unwrap().image;
-    for (name, ctx) in common::contexts(test) {
-        let (options, tol) = accurate(&ctx);
-        let format = options.format;
-        let mut rc = raycaster(&ctx, options);
-        let got = rc.render(scene, spec).unwrap().image;
-        let (err, at) = max_diff(&got, &reference);
-        println!(
-            "{test}: {name} {}: {label}: max |gpu - reference| = {err:.2e} at pixel {at} (tolerance {tol:.0e})",
-            format.name()
-        );
-        assert!(
-            err <= tol,
-            "{name} {label}: {err} at pixel {at}: gpu {:?} vs reference {:?}",
-            got.pixels()[at],
-            reference.pixels()[at]
-        );
-    }
+    let (options, tol) = accurate(ctx);
+    let format = options.format;
+    let mut rc = raycaster(ctx, options);
+    let got = rc.render(scene, spec).unwrap().image;
+    let (err, at) = max_diff(&got, &reference);
+    note!(
+        "{name} {}: {label}: max |gpu - reference| = {err:.2e} at pixel {at} (tolerance {:.0e})",
+        format.name(),
+        tol.max
+    );
+    assert!(
+        f64::from(err) <= tol.max,
+        "{name} {label}: {err} at pixel {at}: gpu {:?} vs reference {:?} ({})",
+        got.pixels()[at],
+        reference.pixels()[at],
+        tol.reason
+    );
 }
 
-#[test]
-fn matches_reference_on_phantoms() {
-    let test = "matches_reference_on_phantoms";
+fn matches_reference_on_phantoms(backend: &Backend) {
     let n = 32;
     for p in Phantom::ALL {
         let volume = Arc::new(p.volume(n).unwrap());
@@ -96,14 +103,12 @@ fn matches_reference_on_phantoms() {
             let scene = Scene::new(volume.clone(), p.transfer_function()).with_camera(cam);
             // A quarter voxel; 40 x 30 so that aspect and row padding are exercised.
             let spec = FrameSpec::new(40, 30).with_sample_distance(0.25);
-            check_against_reference(test, &format!("{p} {label}"), &scene, &spec);
+            check_against_reference(backend, &format!("{p} {label}"), &scene, &spec);
         }
     }
 }
 
-#[test]
-fn matches_reference_with_shading() {
-    let test = "matches_reference_with_shading";
+fn matches_reference_with_shading(backend: &Backend) {
     // u8 phantoms: on GL the R16Float volume then holds values within 2^-12 of the data's,
     // so gradients are not dominated by half-float noise where the field is flat (the f32
     // sphere's core measured 1e-2 on GL: shading amplifies noise in near-zero gradients).
@@ -116,18 +121,13 @@ fn matches_reference_with_shading() {
                 .with_camera(cam)
                 .with_light(Some(Light::default()));
             let spec = FrameSpec::new(32, 32).with_sample_distance(0.25);
-            check_against_reference(test, &format!("{p} shaded {label}"), &scene, &spec);
+            check_against_reference(backend, &format!("{p} shaded {label}"), &scene, &spec);
         }
     }
 }
 
-#[test]
-fn matches_reference_on_real_data() {
-    let test = "matches_reference_on_real_data";
-    let Some(path) = common::shared_data("aniso_vox.nii.gz") else {
-        common::skip(test, "../shared/data/aniso_vox.nii.gz is missing");
-        return;
-    };
+fn matches_reference_on_real_data(backend: &Backend) {
+    let path = data_path(ANISO_VOX);
     // 58 x 58 x 24 voxels of 4 x 4 x 5 mm: small enough as it is, and anisotropic.
     let volume = Arc::new(volslice::io::read_volume(&path).unwrap());
     let (lo, hi) = volume.value_range();
@@ -141,7 +141,7 @@ fn matches_reference_on_real_data() {
                 .with_light(light);
             let spec = FrameSpec::new(36, 36).with_sample_distance(h);
             let label = format!("aniso_vox {label} shaded={}", light.is_some());
-            check_against_reference(test, &label, &scene, &spec);
+            check_against_reference(backend, &label, &scene, &spec);
         }
     }
 }
@@ -149,12 +149,9 @@ fn matches_reference_on_real_data() {
 /// The target each backend renders exactly-comparable images into, and the rounding of one
 /// channel in it (for bounds that compare two images rendered separately).
 fn exact_format(ctx: &GpuContext) -> (TargetFormat, f32) {
-    if TargetFormat::Rgba32Float.blendable(ctx) {
-        (TargetFormat::Rgba32Float, 1e-6)
-    } else {
-        // Half of the rgba16float step just below 2 (colours reach 1.2 with shading).
-        (TargetFormat::Rgba16Float, 5e-4)
-    }
+    let format = comparison_format(ctx);
+    let rounding = tolerance(Method::Raycast, format, Metric::Rounding);
+    (format, rounding.max as f32)
 }
 
 fn options(format: TargetFormat, skipping: bool, termination: Option<f32>) -> RaycastOptions {
@@ -165,253 +162,233 @@ fn options(format: TargetFormat, skipping: bool, termination: Option<f32>) -> Ra
     }
 }
 
-#[test]
-fn empty_space_skipping_leaves_the_image_unchanged() {
+fn empty_space_skipping_leaves_the_image_unchanged(backend: &Backend) {
     let test = "empty_space_skipping_leaves_the_image_unchanged";
     let n = 32;
-    for (name, ctx) in common::contexts(test) {
-        let (format, _) = exact_format(&ctx);
-        for p in [Phantom::Sphere, Phantom::MarschnerLobb, Phantom::Ct] {
-            let volume = Arc::new(p.volume(n).unwrap());
-            let radius = volume.bounding_radius();
-            let mut most_empty = 0;
-            for brick in [4, 5, 8] {
-                let grid = BrickGrid::new(&volume, VolumeFormat::R16Float, brick).unwrap();
-                let occ = grid.occupancy(&p.transfer_function(), volume.value_range());
-                let empty = occ.iter().filter(|&&o| o == 0).count();
-                most_empty = most_empty.max(empty);
-                for (i, (label, cam)) in cameras(radius).into_iter().enumerate() {
-                    let light = (i % 2 == 1).then(Light::default);
-                    let jitter = i % 3 == 2;
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let (format, _) = exact_format(ctx);
+    for p in [Phantom::Sphere, Phantom::MarschnerLobb, Phantom::Ct] {
+        let volume = Arc::new(p.volume(n).unwrap());
+        let radius = volume.bounding_radius();
+        let mut most_empty = 0;
+        for brick in [4, 5, 8] {
+            let grid = BrickGrid::new(&volume, VolumeFormat::R16Float, brick).unwrap();
+            let occ = grid.occupancy(&p.transfer_function(), volume.value_range());
+            let empty = occ.iter().filter(|&&o| o == 0).count();
+            most_empty = most_empty.max(empty);
+            for (i, (label, cam)) in cameras(radius).into_iter().enumerate() {
+                let light = (i % 2 == 1).then(Light::default);
+                let jitter = i % 3 == 2;
+                let scene = Scene::new(volume.clone(), p.transfer_function())
+                    .with_camera(cam)
+                    .with_light(light);
+                let spec = FrameSpec::new(32, 24).with_sample_distance(0.4);
+                let mut off = options(format, false, None);
+                off.jitter = jitter;
+                let on = RaycastOptions {
+                    empty_space_skipping: true,
+                    brick_size: brick,
+                    ..off
+                };
+                let a = raycaster(ctx, off).render(&scene, &spec).unwrap().image;
+                let b = raycaster(ctx, on).render(&scene, &spec).unwrap().image;
+                let (d, at) = max_diff(&a, &b);
+                note!(
+                    "{test}: {name}: {p} brick {brick} ({empty}/{} empty) {label} shaded={} jitter={jitter}: max diff {d:.1e}",
+                    occ.len(),
+                    light.is_some()
+                );
+                // The samples taken are bit for bit those of the full march and the
+                // skipped ones add exactly zero: measured 0 everywhere.
+                assert!(d <= 1e-6, "{name} {p} {label}: {d} at {at}");
+            }
+        }
+        // Not vacuous: every phantom has transparent bricks at some brick size.
+        assert!(most_empty > 0, "{p}: no empty brick");
+    }
+}
+
+fn early_termination_stays_within_its_bound(backend: &Backend) {
+    let test = "early_termination_stays_within_its_bound";
+    let n = 32;
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let (format, eps) = exact_format(ctx);
+    for p in [Phantom::Sphere, Phantom::Ct] {
+        let volume = Arc::new(p.volume(n).unwrap());
+        let radius = volume.bounding_radius();
+        for light in [None, Some(Light::default())] {
+            // Brightest emission behind the stop: TF colours are at most 1; the headlight
+            // scales by ambient + diffuse and adds specular.
+            let c_max = light.map_or(1.0, |l| (l.ambient + l.diffuse + l.specular) as f32);
+            for threshold in [0.5f32, 0.9, 0.99] {
+                let mut changed = 0.0f32;
+                for (label, cam) in cameras(radius).into_iter().step_by(2) {
                     let scene = Scene::new(volume.clone(), p.transfer_function())
                         .with_camera(cam)
                         .with_light(light);
-                    let spec = FrameSpec::new(32, 24).with_sample_distance(0.4);
-                    let mut off = options(format, false, None);
-                    off.jitter = jitter;
-                    let on = RaycastOptions {
-                        empty_space_skipping: true,
-                        brick_size: brick,
-                        ..off
-                    };
-                    let a = raycaster(&ctx, off).render(&scene, &spec).unwrap().image;
-                    let b = raycaster(&ctx, on).render(&scene, &spec).unwrap().image;
-                    let (d, at) = max_diff(&a, &b);
-                    println!(
-                        "{test}: {name}: {p} brick {brick} ({empty}/{} empty) {label} shaded={} jitter={jitter}: max diff {d:.1e}",
-                        occ.len(),
-                        light.is_some()
-                    );
-                    // The samples taken are bit for bit those of the full march and the
-                    // skipped ones add exactly zero: measured 0 everywhere.
-                    assert!(d <= 1e-6, "{name} {p} {label}: {d} at {at}");
-                }
-            }
-            // Not vacuous: every phantom has transparent bricks at some brick size.
-            assert!(most_empty > 0, "{p}: no empty brick");
-        }
-    }
-}
-
-#[test]
-fn early_termination_stays_within_its_bound() {
-    let test = "early_termination_stays_within_its_bound";
-    let n = 32;
-    for (name, ctx) in common::contexts(test) {
-        let (format, eps) = exact_format(&ctx);
-        for p in [Phantom::Sphere, Phantom::Ct] {
-            let volume = Arc::new(p.volume(n).unwrap());
-            let radius = volume.bounding_radius();
-            for light in [None, Some(Light::default())] {
-                // Brightest emission behind the stop: TF colours are at most 1; the headlight
-                // scales by ambient + diffuse and adds specular.
-                let c_max = light.map_or(1.0, |l| (l.ambient + l.diffuse + l.specular) as f32);
-                for threshold in [0.5f32, 0.9, 0.99] {
-                    let mut changed = 0.0f32;
-                    for (label, cam) in cameras(radius).into_iter().step_by(2) {
-                        let scene = Scene::new(volume.clone(), p.transfer_function())
-                            .with_camera(cam)
-                            .with_light(light);
-                        let spec = FrameSpec::new(32, 24).with_sample_distance(0.5);
-                        let full = raycaster(&ctx, options(format, false, None))
-                            .render(&scene, &spec)
-                            .unwrap()
-                            .image;
-                        let cut = raycaster(&ctx, options(format, true, Some(threshold)))
-                            .render(&scene, &spec)
-                            .unwrap()
-                            .image;
-                        let mut worst_ratio = 0.0f32;
-                        for (i, (f, c)) in full.pixels().iter().zip(cut.pixels()).enumerate() {
-                            // A ray that stopped has opacity A >= T; what it missed is at most
-                            // (1 - A) times the brightest emission behind (per colour channel)
-                            // and (1 - A) of opacity. A ray that did not stop is unchanged.
-                            let left = (1.0 - c[3]).max(0.0);
-                            for ch in 0..4 {
-                                let bound = if ch == 3 { left } else { left * c_max };
-                                let missed = f[ch] - c[ch];
-                                changed = changed.max(missed.abs());
+                    let spec = FrameSpec::new(32, 24).with_sample_distance(0.5);
+                    let full = raycaster(ctx, options(format, false, None))
+                        .render(&scene, &spec)
+                        .unwrap()
+                        .image;
+                    let cut = raycaster(ctx, options(format, true, Some(threshold)))
+                        .render(&scene, &spec)
+                        .unwrap()
+                        .image;
+                    let mut worst_ratio = 0.0f32;
+                    for (i, (f, c)) in full.pixels().iter().zip(cut.pixels()).enumerate() {
+                        // A ray that stopped has opacity A >= T; what it missed is at most
+                        // (1 - A) times the brightest emission behind (per colour channel)
+                        // and (1 - A) of opacity. A ray that did not stop is unchanged.
+                        let left = (1.0 - c[3]).max(0.0);
+                        for ch in 0..4 {
+                            let bound = if ch == 3 { left } else { left * c_max };
+                            let missed = f[ch] - c[ch];
+                            changed = changed.max(missed.abs());
+                            assert!(
+                                missed >= -eps && missed <= bound + eps,
+                                "{name} {p} T={threshold} {label} pixel {i} channel {ch}: full {f:?} cut {c:?}"
+                            );
+                            if bound > 0.0 {
+                                worst_ratio = worst_ratio.max(missed / bound);
+                            }
+                            if c[3] < threshold - eps {
                                 assert!(
-                                    missed >= -eps && missed <= bound + eps,
-                                    "{name} {p} T={threshold} {label} pixel {i} channel {ch}: full {f:?} cut {c:?}"
+                                    missed.abs() <= eps,
+                                    "{name} {p} pixel {i}: changed without stopping"
                                 );
-                                if bound > 0.0 {
-                                    worst_ratio = worst_ratio.max(missed / bound);
-                                }
-                                if c[3] < threshold - eps {
-                                    assert!(
-                                        missed.abs() <= eps,
-                                        "{name} {p} pixel {i}: changed without stopping"
-                                    );
-                                }
                             }
                         }
-                        println!(
-                            "{test}: {name}: {p} T={threshold} shaded={} {label}: largest change {changed:.2e}, at most {:.0}% of its bound (1 - A) c_max",
-                            light.is_some(),
-                            100.0 * worst_ratio
-                        );
                     }
-                    // Not vacuous: termination changed something.
-                    assert!(
-                        changed > 1e-4,
-                        "{name} {p} T={threshold}: nothing terminated"
+                    note!(
+                        "{test}: {name}: {p} T={threshold} shaded={} {label}: largest change {changed:.2e}, at most {:.0}% of its bound (1 - A) c_max",
+                        light.is_some(),
+                        100.0 * worst_ratio
                     );
                 }
+                // Not vacuous: termination changed something.
+                assert!(
+                    changed > 1e-4,
+                    "{name} {p} T={threshold}: nothing terminated"
+                );
             }
         }
     }
 }
 
-#[test]
-fn caches_follow_the_scene() {
+fn caches_follow_the_scene(backend: &Backend) {
     let test = "caches_follow_the_scene";
-    for (name, ctx) in common::contexts(test) {
-        let (format, _) = exact_format(&ctx);
-        let spec = FrameSpec::new(24, 24).with_sample_distance(0.5);
-        let sphere = Scene::new(
-            Phantom::Sphere.volume(24).unwrap(),
-            Phantom::Sphere.transfer_function(),
-        );
-        let mut shifted = sphere.clone();
-        // Opaque where the first one is transparent: a stale occupancy grid would skip it.
-        shifted.set_transfer_function(
-            TransferFunction::ramp(0.0, 0.3, 0.2)
-                .unwrap()
-                .with_opacity_unit_distance(Some(1.0))
-                .unwrap(),
-        );
-        let ct = Scene::new(
-            Phantom::Ct.volume(24).unwrap(),
-            Phantom::Ct.transfer_function(),
-        );
-        let mut rc = raycaster(&ctx, options(format, true, None));
-        for (label, scene) in [
-            ("sphere", &sphere),
-            ("new tf", &shifted),
-            ("new volume", &ct),
-            ("sphere again", &sphere),
-        ] {
-            let got = rc.render(scene, &spec).unwrap().image;
-            let want = raycaster(&ctx, options(format, false, None))
-                .render(scene, &spec)
-                .unwrap()
-                .image;
-            let (d, at) = max_diff(&got, &want);
-            println!("{test}: {name}: {label}: max diff to a fresh renderer {d:.1e}");
-            assert!(d <= 1e-6, "{name} {label}: {d} at {at}");
-        }
-        let mem = rc.gpu_memory_bytes();
-        let vol = 24u64.pow(3) * VolumeFormat::best(&ctx, sphere.volume()).bytes();
-        assert!(mem > vol + 24 * 24 * 8, "{name}: {mem} bytes");
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let (format, _) = exact_format(ctx);
+    let spec = FrameSpec::new(24, 24).with_sample_distance(0.5);
+    let sphere = Scene::new(
+        Phantom::Sphere.volume(24).unwrap(),
+        Phantom::Sphere.transfer_function(),
+    );
+    let mut shifted = sphere.clone();
+    // Opaque where the first one is transparent: a stale occupancy grid would skip it.
+    shifted.set_transfer_function(
+        TransferFunction::ramp(0.0, 0.3, 0.2)
+            .unwrap()
+            .with_opacity_unit_distance(Some(1.0))
+            .unwrap(),
+    );
+    let ct = Scene::new(
+        Phantom::Ct.volume(24).unwrap(),
+        Phantom::Ct.transfer_function(),
+    );
+    let mut rc = raycaster(ctx, options(format, true, None));
+    for (label, scene) in [
+        ("sphere", &sphere),
+        ("new tf", &shifted),
+        ("new volume", &ct),
+        ("sphere again", &sphere),
+    ] {
+        let got = rc.render(scene, &spec).unwrap().image;
+        let want = raycaster(ctx, options(format, false, None))
+            .render(scene, &spec)
+            .unwrap()
+            .image;
+        let (d, at) = max_diff(&got, &want);
+        note!("{test}: {name}: {label}: max diff to a fresh renderer {d:.1e}");
+        assert!(d <= 1e-6, "{name} {label}: {d} at {at}");
     }
+    let mem = rc.gpu_memory_bytes();
+    let vol = 24u64.pow(3) * VolumeFormat::best(ctx, sphere.volume()).bytes();
+    assert!(mem > vol + 24 * 24 * 8, "{name}: {mem} bytes");
 }
 
-#[test]
-fn encode_draws_into_an_external_view() {
-    let test = "encode_draws_into_an_external_view";
-    for (name, ctx) in common::contexts(test) {
-        let p = Phantom::Sphere;
-        let scene = Scene::new(p.volume(24).unwrap(), p.transfer_function());
-        let spec = FrameSpec::new(20, 12);
-        // The view's format: the rendered image must then match bit for bit.
-        let options = RaycastOptions {
-            format: TargetFormat::Rgba16Float.into(),
-            ..RaycastOptions::default()
-        };
-        let want = raycaster(&ctx, options)
-            .render(&scene, &spec)
-            .unwrap()
-            .image;
-        let target = volslice::gpu::Target::new(&ctx, 20, 12, TargetFormat::Rgba16Float).unwrap();
-        let mut rc = raycaster(&ctx, options);
-        let mut enc = ctx.device().create_command_encoder(&Default::default());
-        rc.encode(
-            &scene,
-            &spec,
-            &mut enc,
-            target.view(),
-            wgpu::TextureFormat::Rgba16Float,
-        )
-        .unwrap();
-        ctx.queue().submit([enc.finish()]);
-        let got = target.read(&ctx).unwrap();
-        let (d, _) = max_diff(&got, &want);
-        assert!(d == 0.0, "{name}: {d}");
-        assert!(
-            got.pixels().iter().any(|p| p[3] > 0.1),
-            "{name}: empty image"
-        );
-    }
-}
-
-#[test]
-fn jitter_is_deterministic_and_stays_close() {
-    let test = "jitter_is_deterministic_and_stays_close";
-    for (name, ctx) in common::contexts(test) {
-        let (format, _) = exact_format(&ctx);
-        let p = Phantom::MarschnerLobb;
-        let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function());
-        let spec = FrameSpec::new(32, 32).with_sample_distance(0.5);
-        let plain = raycaster(&ctx, options(format, false, None))
-            .render(&scene, &spec)
-            .unwrap()
-            .image;
-        let jittered = RaycastOptions {
-            jitter: true,
-            ..options(format, false, None)
-        };
-        let a = raycaster(&ctx, jittered)
-            .render(&scene, &spec)
-            .unwrap()
-            .image;
-        let b = raycaster(&ctx, jittered)
-            .render(&scene, &spec)
-            .unwrap()
-            .image;
-        assert_eq!(a, b, "{name}: jitter must depend on the pixel only");
-        let (d, _) = max_diff(&a, &plain);
-        let mean: f32 = a
-            .pixels()
-            .iter()
-            .zip(plain.pixels())
-            .map(|(x, y)| (x[3] - y[3]).abs())
-            .sum::<f32>()
-            / a.pixels().len() as f32;
-        println!("{test}: {name}: jitter vs none: max {d:.2e}, mean alpha {mean:.2e}");
-        // Half a step at 0.5 voxel moves samples by at most a quarter voxel.
-        assert!(d > 1e-4 && d < 0.1, "{name}: {d}");
-    }
-}
-
-#[test]
-fn bad_options_are_refused() {
-    let Some((name, ctx)) = common::contexts("bad_options_are_refused")
-        .into_iter()
-        .next()
-    else {
-        return;
+fn encode_draws_into_an_external_view(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let p = Phantom::Sphere;
+    let scene = Scene::new(p.volume(24).unwrap(), p.transfer_function());
+    let spec = FrameSpec::new(20, 12);
+    // The view's format: the rendered image must then match bit for bit.
+    let options = RaycastOptions {
+        format: TargetFormat::Rgba16Float.into(),
+        ..RaycastOptions::default()
     };
+    let want = raycaster(ctx, options).render(&scene, &spec).unwrap().image;
+    let target = volslice::gpu::Target::new(ctx, 20, 12, TargetFormat::Rgba16Float).unwrap();
+    let mut rc = raycaster(ctx, options);
+    let mut enc = ctx.device().create_command_encoder(&Default::default());
+    rc.encode(
+        &scene,
+        &spec,
+        &mut enc,
+        target.view(),
+        wgpu::TextureFormat::Rgba16Float,
+    )
+    .unwrap();
+    ctx.queue().submit([enc.finish()]);
+    let got = target.read(ctx).unwrap();
+    let (d, _) = max_diff(&got, &want);
+    assert!(d == 0.0, "{name}: {d}");
+    assert!(
+        got.pixels().iter().any(|p| p[3] > 0.1),
+        "{name}: empty image"
+    );
+}
+
+fn jitter_is_deterministic_and_stays_close(backend: &Backend) {
+    let test = "jitter_is_deterministic_and_stays_close";
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let (format, _) = exact_format(ctx);
+    let p = Phantom::MarschnerLobb;
+    let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function());
+    let spec = FrameSpec::new(32, 32).with_sample_distance(0.5);
+    let plain = raycaster(ctx, options(format, false, None))
+        .render(&scene, &spec)
+        .unwrap()
+        .image;
+    let jittered = RaycastOptions {
+        jitter: true,
+        ..options(format, false, None)
+    };
+    let a = raycaster(ctx, jittered)
+        .render(&scene, &spec)
+        .unwrap()
+        .image;
+    let b = raycaster(ctx, jittered)
+        .render(&scene, &spec)
+        .unwrap()
+        .image;
+    assert_eq!(a, b, "{name}: jitter must depend on the pixel only");
+    let (d, _) = max_diff(&a, &plain);
+    let mean: f32 = a
+        .pixels()
+        .iter()
+        .zip(plain.pixels())
+        .map(|(x, y)| (x[3] - y[3]).abs())
+        .sum::<f32>()
+        / a.pixels().len() as f32;
+    note!("{test}: {name}: jitter vs none: max {d:.2e}, mean alpha {mean:.2e}");
+    // Half a step at 0.5 voxel moves samples by at most a quarter voxel.
+    assert!(d > 1e-4 && d < 0.1, "{name}: {d}");
+}
+
+fn bad_options_are_refused(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
     let base = RaycastOptions::default();
     for o in [
         RaycastOptions {
@@ -431,13 +408,13 @@ fn bad_options_are_refused() {
             ..base
         },
     ] {
-        let e = RaycastRenderer::new(&ctx, o).unwrap_err();
+        let e = RaycastRenderer::new(ctx, o).unwrap_err();
         assert!(
             matches!(e, Error::InvalidParameter { .. }),
             "{name} {o:?}: {e}"
         );
     }
-    let mut rc = raycaster(&ctx, base);
+    let mut rc = raycaster(ctx, base);
     let scene = Scene::new(
         Phantom::Sphere.volume(8).unwrap(),
         Phantom::Sphere.transfer_function(),
@@ -450,7 +427,6 @@ fn bad_options_are_refused() {
     assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
 }
 
-#[test]
 fn brick_ranges_bound_every_trilinear_sample() {
     // CPU only: the apron claim the shader relies on. Positions up to half a voxel outside a
     // brick still read only voxels of its apron-extended range.
@@ -482,4 +458,19 @@ fn brick_ranges_bound_every_trilinear_sample() {
             );
         }
     }
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(matches_reference_on_phantoms),
+        gpu!(matches_reference_with_shading),
+        gpu!(matches_reference_on_real_data).needs_data(ANISO_VOX),
+        gpu!(empty_space_skipping_leaves_the_image_unchanged),
+        gpu!(early_termination_stays_within_its_bound),
+        gpu!(caches_follow_the_scene),
+        gpu!(encode_draws_into_an_external_view),
+        gpu!(jitter_is_deterministic_and_stays_close),
+        gpu!(bad_options_are_refused),
+        cpu!(brick_ranges_bound_every_trilinear_sample),
+    ])
 }

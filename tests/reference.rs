@@ -4,6 +4,10 @@
 //!
 //! Run with `--nocapture` to see the measured errors.
 
+mod common;
+
+use common::harness::{self, cpu, note};
+
 use glam::DVec3;
 use volslice::methods::reference::{integrate_ray, ray_box, ReferenceOptions, ReferenceRenderer};
 use volslice::scene::camera::{Camera, Ray};
@@ -59,7 +63,6 @@ fn rel_err(got: f64, want: f64) -> f64 {
     }
 }
 
-#[test]
 fn constant_box_is_exact_for_every_ray() {
     // Anisotropic box 8 x 9 x 7 world units, constant value 1.
     let volume = slab_with_profile([8, 6, 10], [1.0, 1.5, 0.7], |_| 1.0).unwrap();
@@ -117,7 +120,7 @@ fn constant_box_is_exact_for_every_ray() {
             }
         }
     }
-    println!("constant box: {hits} rays, worst f64 relative error {worst:.2e}");
+    note!("constant box: {hits} rays, worst f64 relative error {worst:.2e}");
     // Measured ~1e-15 (rounding in ~30 products of exp(-sigma dt)); 1e-12 leaves room.
     assert!(worst < 1e-12, "worst relative error {worst}");
     assert!(hits > 500, "too few rays hit the box: {hits}");
@@ -268,7 +271,6 @@ fn max_rel(got: ([f64; 3], f64), want: ([f64; 3], f64)) -> f64 {
     e
 }
 
-#[test]
 fn quadrature_is_converged() {
     let scene = slab_scene(false);
     for deg in [0.0f64, 80.0] {
@@ -276,13 +278,12 @@ fn quadrature_is_converged() {
         let a = exact_slab(scene.volume(), scene.transfer_function(), t, 16);
         let b = exact_slab(scene.volume(), scene.transfer_function(), t, 32);
         let e = max_rel(a, b);
-        println!("quadrature at {deg} deg: 16 vs 32 points differ by {e:.1e}; exact = {b:?}");
+        note!("quadrature at {deg} deg: 16 vs 32 points differ by {e:.1e}; exact = {b:?}");
         // Each piece is analytic, so Gauss-Legendre converges exponentially: measured ~1e-15.
         assert!(e < 1e-12, "{e}");
     }
 }
 
-#[test]
 fn slab_converges_to_the_exact_integral_at_second_order() {
     for smooth in [true, false] {
         let scene = slab_scene(smooth);
@@ -329,11 +330,11 @@ fn slab_converges_to_the_exact_integral_at_second_order() {
                     })
                     .collect::<String>()
             };
-            println!(
+            note!(
                 "slab, {tf_name}, {deg:>2} deg, aligned:  {}",
                 show(&aligned)
             );
-            println!(
+            note!(
                 "slab, {tf_name}, {deg:>2} deg, unaligned:{}",
                 show(&unaligned)
             );
@@ -358,7 +359,6 @@ fn slab_converges_to_the_exact_integral_at_second_order() {
     }
 }
 
-#[test]
 fn camera_inside_and_on_the_surface() {
     // A constant 8^3 box; the eye at the centre, off-centre, and exactly on the +z face.
     let volume = slab_with_profile([8, 8, 8], [1.0; 3], |_| 1.0).unwrap();
@@ -414,7 +414,7 @@ fn camera_inside_and_on_the_surface() {
                 assert!((f64::from(img.get(x, y)[3]) - want).abs() <= 2e-7 * want + 1e-7);
             }
         }
-        println!("{name}: worst relative error {worst:.2e}");
+        note!("{name}: worst relative error {worst:.2e}");
         // Measured ~1e-15: the chord starts at the near plane and the box math is exact.
         assert!(worst < 1e-12, "{name}: {worst}");
         // The centre pixel sees something: the camera is inside or on the box.
@@ -422,7 +422,6 @@ fn camera_inside_and_on_the_surface() {
     }
 }
 
-#[test]
 fn grazing_edge_and_corner_rays() {
     let volume = slab_with_profile([4, 6, 8], [1.0; 3], |_| 1.0).unwrap();
     let (bmin, bmax) = (volume.box_min(), volume.box_max());
@@ -483,7 +482,7 @@ fn grazing_edge_and_corner_rays() {
     for (name, origin, dir, want) in cases {
         let ray = Ray { origin, dir };
         let (c, got) = integrate_ray(&scene, &ray, 0.5);
-        println!("{name}: alpha {got:.15} (want {want:.15})");
+        note!("{name}: alpha {got:.15} (want {want:.15})");
         assert!(got.is_finite() && c.iter().all(|v| v.is_finite()), "{name}");
         assert!(
             (got - want).abs() <= 1e-12 * want.max(1e-300) + 1e-15,
@@ -499,7 +498,6 @@ fn grazing_edge_and_corner_rays() {
     }
 }
 
-#[test]
 fn no_nan_anywhere() {
     // Opaque points (sigma = inf), shading on a constant volume (zero gradient), the CT phantom
     // shaded, perspective from inside, and an opaque wall.
@@ -552,7 +550,6 @@ fn no_nan_anywhere() {
     assert!((c[0] - 0.5).abs() < 1e-15);
 }
 
-#[test]
 fn shading_matches_the_headlight_formula_on_a_slab() {
     // z-only linear ramp: gradient (0, 0, slope) everywhere inside; a constant TF opacity, so
     // every segment has the same shaded colour and the composite is colour * alpha.
@@ -590,7 +587,7 @@ fn shading_matches_the_headlight_formula_on_a_slab() {
     let want = [0.6 * k + spec, 0.4 * k + spec, 0.2 * k + spec];
     for ch in 0..3 {
         let got = c[ch] / a;
-        println!("shaded channel {ch}: {got:.15} want {:.15}", want[ch]);
+        note!("shaded channel {ch}: {got:.15} want {:.15}", want[ch]);
         // Direction is exact in f64; measured ~1e-15.
         assert!(
             (got - want[ch]).abs() < 1e-12,
@@ -600,7 +597,6 @@ fn shading_matches_the_headlight_formula_on_a_slab() {
     }
 }
 
-#[test]
 fn renderer_interface_and_errors() {
     let p = Phantom::Sphere;
     let scene = Scene::new(p.volume(16).unwrap(), p.transfer_function());
@@ -632,4 +628,17 @@ fn renderer_interface_and_errors() {
     for (a, b) in f.image.pixels().iter().zip(g.image.pixels()) {
         assert!((a[3] - b[3]).abs() <= 0.0100001);
     }
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(constant_box_is_exact_for_every_ray),
+        cpu!(quadrature_is_converged),
+        cpu!(slab_converges_to_the_exact_integral_at_second_order),
+        cpu!(camera_inside_and_on_the_surface),
+        cpu!(grazing_edge_and_corner_rays),
+        cpu!(no_nan_anywhere),
+        cpu!(shading_matches_the_headlight_formula_on_a_slab),
+        cpu!(renderer_interface_and_errors),
+    ])
 }

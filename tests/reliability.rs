@@ -1,7 +1,9 @@
-//! Regression tests for issue 19: readers that must not hang on special files, messages that
-//! stay readable, and output that is never half-written.
+//! Reliability at the edges of the input: readers that must not hang on special files, messages
+//! that stay readable, and output that is never half-written.
 
 mod common;
+
+use common::harness::{self, cpu, gpu, Backend};
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
@@ -31,38 +33,26 @@ fn format_error(r: Result<Volume>) -> String {
     }
 }
 
-/// A FIFO at `path`, or `None` (after a visible skip) where `mkfifo` is missing.
-fn mkfifo(test: &str, path: &Path) -> Option<PathBuf> {
+/// A FIFO at `path`; the trial is ignored where `mkfifo` is missing or fails.
+fn mkfifo(path: &Path) -> PathBuf {
     match std::process::Command::new("mkfifo").arg(path).status() {
-        Ok(s) if s.success() => Some(path.to_path_buf()),
-        Ok(s) => {
-            common::skip(test, &format!("mkfifo failed ({s})"));
-            None
-        }
-        Err(e) => {
-            common::skip(test, &format!("no mkfifo: {e}"));
-            None
-        }
+        Ok(s) if s.success() => path.to_path_buf(),
+        Ok(s) => harness::ignore(format!("mkfifo failed ({s})")),
+        Err(e) => harness::ignore(format!("no mkfifo: {e}")),
     }
 }
 
-#[test]
 fn volume_path_that_is_a_fifo_is_refused_not_opened() {
-    let test = "volume_path_that_is_a_fifo_is_refused_not_opened";
     let dir = tempfile::tempdir().expect("temp dir");
     for name in ["vol.nii", "vol.nii.gz", "vol.nrrd"] {
-        let Some(fifo) = mkfifo(test, &dir.path().join(name)) else {
-            return;
-        };
+        let fifo = mkfifo(&dir.path().join(name));
         let p = fifo.clone();
         let msg = format_error(within_10s(name, move || read_volume(&p)));
         assert!(msg.contains(name), "{msg}");
         assert!(msg.contains("not a regular file"), "{msg}");
         assert!(msg.contains("FIFO"), "{msg}");
     }
-    let Some(fifo) = mkfifo(test, &dir.path().join("brick.raw")) else {
-        return;
-    };
+    let fifo = mkfifo(&dir.path().join("brick.raw"));
     let r = within_10s("raw", move || {
         volslice::io::read_raw(
             &fifo,
@@ -75,13 +65,9 @@ fn volume_path_that_is_a_fifo_is_refused_not_opened() {
     assert!(format_error(r).contains("not a regular file"));
 }
 
-#[test]
 fn detached_data_file_that_is_a_fifo_is_refused() {
-    let test = "detached_data_file_that_is_a_fifo_is_refused";
     let dir = tempfile::tempdir().expect("temp dir");
-    let Some(_) = mkfifo(test, &dir.path().join("data.raw")) else {
-        return;
-    };
+    mkfifo(&dir.path().join("data.raw"));
     let h = dir.path().join("h.nhdr");
     std::fs::write(
         &h,
@@ -95,14 +81,9 @@ fn detached_data_file_that_is_a_fifo_is_refused() {
     );
 }
 
-#[test]
 fn detached_data_file_dev_zero_with_line_skip_is_refused() {
     if !Path::new("/dev/zero").exists() {
-        common::skip(
-            "detached_data_file_dev_zero_with_line_skip_is_refused",
-            "no /dev/zero",
-        );
-        return;
+        harness::ignore("no /dev/zero");
     }
     let dir = tempfile::tempdir().expect("temp dir");
     for (name, enc) in [("raw.nhdr", "raw"), ("gz.nhdr", "gzip")] {
@@ -125,7 +106,6 @@ fn detached_data_file_dev_zero_with_line_skip_is_refused() {
 
 /// `line skip` is bounded by the file's size: a data file with fewer lines than the skip is
 /// refused, however the lines are spread.
-#[test]
 fn line_skip_past_the_end_of_a_regular_file() {
     let dir = tempfile::tempdir().expect("temp dir");
     std::fs::write(dir.path().join("d.raw"), [7u8; 8]).expect("write data");
@@ -140,8 +120,7 @@ fn line_skip_past_the_end_of_a_regular_file() {
     assert!(msg.contains("line skip"), "{msg}");
 }
 
-/// Issue 19: a reader quoting file content escapes NUL, CR, escape and undecodable bytes.
-#[test]
+/// A reader quoting file content escapes NUL, CR, escape and undecodable bytes.
 fn messages_escape_control_and_binary_bytes() {
     let dir = tempfile::tempdir().expect("temp dir");
     let cases: [(&str, &[u8]); 3] = [
@@ -168,9 +147,8 @@ fn messages_escape_control_and_binary_bytes() {
     assert!(msg.contains(r"li\u{0}t\rtle\u{1b}[2j"), "{msg}");
 }
 
-/// Issue 19: an I/O cause is printed once, also by printers that walk the source chain
+/// An I/O cause is printed once, also by printers that walk the source chain
 /// (anyhow's `{:#}`, which the CLI uses).
-#[test]
 fn io_causes_do_not_repeat() {
     let dir = tempfile::tempdir().expect("temp dir");
     let e = volslice::io::read_raw(
@@ -199,8 +177,7 @@ fn volslice_cli() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
 }
 
-/// Issue 19: an unwritable `--out` is reported before the render, not after.
-#[test]
+/// An unwritable `--out` is reported before the render, not after.
 fn unwritable_out_is_refused_before_rendering() {
     let dir = tempfile::tempdir().expect("temp dir");
     let as_dir = dir.path().join("frame.png");
@@ -238,9 +215,8 @@ fn unwritable_out_is_refused_before_rendering() {
     assert!(!err.contains("scene:"), "compare rendered first: {err}");
 }
 
-/// Issue 19: a write that fails part-way (here EFBIG under `ulimit -f`) leaves the existing
+/// A write that fails part-way (here EFBIG under `ulimit -f`) leaves the existing
 /// image as it was and no temporary file.
-#[test]
 fn failed_write_keeps_the_existing_image() {
     let dir = tempfile::tempdir().expect("temp dir");
     let out = dir.path().join("frame.exr");
@@ -256,11 +232,7 @@ fn failed_write_keeps_the_existing_image() {
         .expect("run sh");
     let err = String::from_utf8_lossy(&run.stderr);
     if err.contains("ulimit") {
-        common::skip(
-            "failed_write_keeps_the_existing_image",
-            &format!("sh: {err}"),
-        );
-        return;
+        harness::ignore(format!("sh cannot set a file-size limit: {err}"));
     }
     assert!(
         !run.status.success(),
@@ -276,9 +248,8 @@ fn failed_write_keeps_the_existing_image() {
     assert_eq!(names.len(), 1, "temporary file left: {names:?}");
 }
 
-/// Issue 19: points at -1e308 and 1e308 interpolate as they say (their difference overflows
+/// Points at -1e308 and 1e308 interpolate as they say (their difference overflows
 /// f64), instead of evaluating to the first point's opacity everywhere.
-#[test]
 fn transfer_function_with_extreme_points_interpolates() {
     let tf = volslice::TransferFunction::from_json(
         r#"{"points": [[-1e308, 0,0,0, 0], [1e308, 1,1,1, 1]]}"#,
@@ -297,48 +268,40 @@ fn transfer_function_with_extreme_points_interpolates() {
     assert_eq!(tf.eval(1.0).1, 1.0 / 3.0);
 }
 
-/// Issue 19: a size whose readback buffer exceeds the device's `max_buffer_size` is refused
+/// A size whose readback buffer exceeds the device's `max_buffer_size` is refused
 /// when the target is made, before any rendering, with the size and the limit in the message.
-#[test]
-fn readback_larger_than_max_buffer_is_refused_up_front() {
+fn readback_larger_than_max_buffer_is_refused_up_front(backend: &Backend) {
     use volslice::gpu::{Target, TargetFormat};
-    let test = "readback_larger_than_max_buffer_is_refused_up_front";
-    for (name, ctx) in common::contexts(test) {
-        let limits = ctx.limits();
-        let side = limits.max_texture_dimension_2d;
-        // Rows of 16 bytes per pixel, already a multiple of 256 for these sides.
-        let bytes = u64::from(side) * 16 * u64::from(side);
-        if bytes <= limits.max_buffer_size {
-            common::skip(
-                test,
-                &format!("{name}: a {side}x{side} readback fits one buffer"),
-            );
-            continue;
-        }
-        let started = std::time::Instant::now();
-        let err = Target::new(&ctx, side, side, TargetFormat::Rgba32Float)
-            .err()
-            .unwrap_or_else(|| panic!("{name}: {side}x{side} rgba32float accepted"));
-        let msg = err.to_string();
-        assert!(
-            matches!(err, volslice::Error::DeviceLimit { .. }),
-            "{name}: {err:?}"
-        );
-        assert!(msg.contains(&bytes.to_string()), "{name}: {msg}");
-        assert!(
-            msg.contains(&limits.max_buffer_size.to_string()),
-            "{name}: {msg}"
-        );
-        assert!(
-            started.elapsed() < Duration::from_secs(5),
-            "{name}: slow refusal"
-        );
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let limits = ctx.limits();
+    let side = limits.max_texture_dimension_2d;
+    // Rows of 16 bytes per pixel, already a multiple of 256 for these sides.
+    let bytes = u64::from(side) * 16 * u64::from(side);
+    if bytes <= limits.max_buffer_size {
+        harness::ignore(format!("{name}: a {side}x{side} readback fits one buffer"));
     }
+    let started = std::time::Instant::now();
+    let err = Target::new(ctx, side, side, TargetFormat::Rgba32Float)
+        .err()
+        .unwrap_or_else(|| panic!("{name}: {side}x{side} rgba32float accepted"));
+    let msg = err.to_string();
+    assert!(
+        matches!(err, volslice::Error::DeviceLimit { .. }),
+        "{name}: {err:?}"
+    );
+    assert!(msg.contains(&bytes.to_string()), "{name}: {msg}");
+    assert!(
+        msg.contains(&limits.max_buffer_size.to_string()),
+        "{name}: {msg}"
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "{name}: slow refusal"
+    );
 }
 
-/// Issue 19: a perspective field of view too narrow for f32 geometry (1e-3 degrees rendered an
+/// A perspective field of view too narrow for f32 geometry (1e-3 degrees rendered an
 /// empty image with view-aligned slicing) is refused with a message, not rendered empty.
-#[test]
 fn too_narrow_fov_is_refused() {
     for fov in [1e-3, 1e-6, 0.009] {
         let err = volslice::Camera::default()
@@ -366,9 +329,8 @@ fn write_nrrd(dir: &Path, name: &str, spacing_line: &str) -> PathBuf {
     p
 }
 
-/// Issue 19, item 3d: spacings f32 cannot carry (the GPU methods rendered empty images where the
+/// Spacings f32 cannot carry (the GPU methods rendered empty images where the
 /// reference did not) are refused where the volume is made, naming the spacing and the range.
-#[test]
 fn spacing_outside_the_f32_range_is_refused() {
     let data = || volslice::ScalarData::U8(vec![7; 512]);
     for (spacing, named) in [
@@ -413,9 +375,8 @@ fn spacing_outside_the_f32_range_is_refused() {
     }
 }
 
-/// Issue 19, item 3d, through the binary: `spacings: 1e-6 1 1` with `--sample-distance 1` (the
+/// Through the binary: `spacings: 1e-6 1 1` with `--sample-distance 1` (the
 /// slicers rendered an empty image) is refused before rendering, with the spacing named.
-#[test]
 fn cli_refuses_a_spacing_f32_cannot_carry() {
     let dir = tempfile::tempdir().expect("temp dir");
     let vol = write_nrrd(dir.path(), "thin.nrrd", "spacings: 1e-6 1 1");
@@ -439,12 +400,10 @@ fn cli_refuses_a_spacing_f32_cannot_carry() {
     }
 }
 
-/// Issue 19, item 3: a `--tf` that is a FIFO is refused without opening it (it blocked in
+/// A `--tf` that is a FIFO is refused without opening it (it blocked in
 /// `read_to_string`), and one over `MAX_JSON_BYTES` is refused without reading it all.
-#[test]
 fn transfer_function_file_must_be_regular_and_bounded() {
     use volslice::scene::transfer::MAX_JSON_BYTES;
-    let test = "transfer_function_file_must_be_regular_and_bounded";
     let dir = tempfile::tempdir().expect("temp dir");
     let big = dir.path().join("big.json");
     let f = std::fs::File::create(&big).expect("create");
@@ -458,9 +417,7 @@ fn transfer_function_file_must_be_regular_and_bounded() {
     let ok = dir.path().join("ok.json");
     std::fs::write(&ok, r#"{"points": [[0, 0,0,0, 0], [1, 1,1,1, 1]]}"#).expect("write");
     volslice::TransferFunction::from_json_file(&ok).expect("a regular file reads");
-    let Some(fifo) = mkfifo(test, &dir.path().join("tf.json")) else {
-        return;
-    };
+    let fifo = mkfifo(&dir.path().join("tf.json"));
     let p = fifo.clone();
     let err = within_10s("from_json_file", move || {
         volslice::TransferFunction::from_json_file(&p)
@@ -488,10 +445,9 @@ fn transfer_function_file_must_be_regular_and_bounded() {
     assert!(err.contains("not a regular file"), "{err}");
 }
 
-/// Issue 19, item 5 for compare's sheet: `Canvas::save_png` writes a new file and renames it
+/// Compare's sheet: `Canvas::save_png` writes a new file and renames it
 /// into place (a hard link to the old file keeps the old bytes; the old code truncated and
 /// rewrote the file in place), leaving no temporary file, and a failed save keeps the old file.
-#[test]
 fn canvas_png_is_written_atomically() {
     let dir = tempfile::tempdir().expect("temp dir");
     let sheet = dir.path().join("sheet.png");
@@ -516,4 +472,24 @@ fn canvas_png_is_written_atomically() {
         .expect_err("parent is a file");
     assert!(err.to_string().contains("sheet.png"), "{err}");
     assert_eq!(std::fs::read(&link).expect("link"), b"the old sheet");
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(volume_path_that_is_a_fifo_is_refused_not_opened),
+        cpu!(detached_data_file_that_is_a_fifo_is_refused),
+        cpu!(detached_data_file_dev_zero_with_line_skip_is_refused),
+        cpu!(line_skip_past_the_end_of_a_regular_file),
+        cpu!(messages_escape_control_and_binary_bytes),
+        cpu!(io_causes_do_not_repeat),
+        cpu!(unwritable_out_is_refused_before_rendering),
+        cpu!(failed_write_keeps_the_existing_image),
+        cpu!(transfer_function_with_extreme_points_interpolates),
+        gpu!(readback_larger_than_max_buffer_is_refused_up_front),
+        cpu!(too_narrow_fov_is_refused),
+        cpu!(spacing_outside_the_f32_range_is_refused),
+        cpu!(cli_refuses_a_spacing_f32_cannot_carry),
+        cpu!(transfer_function_file_must_be_regular_and_bounded),
+        cpu!(canvas_png_is_written_atomically),
+    ])
 }

@@ -1,5 +1,9 @@
 //! Every `shaders/*.wgsl` parses and validates with naga, as assembled by `volslice::shaders`.
 
+mod common;
+
+use common::harness::{self, cpu};
+
 use std::collections::BTreeSet;
 
 /// Entry points each method shader must have.
@@ -35,7 +39,6 @@ const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
     ("viewer_display.wgsl", &["vs_main", "fs_main"]),
 ];
 
-#[test]
 fn every_shader_validates() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
     let on_disk: BTreeSet<String> = std::fs::read_dir(&dir)
@@ -86,7 +89,6 @@ fn every_shader_validates() {
 /// Every uniform struct the Rust side writes has the layout of its WGSL twin: the same
 /// members in the same order at the same offsets, and the same size (naga's layouter, the
 /// rules wgpu validates buffers against). A field added on one side only fails here.
-#[test]
 fn mirrored_uniform_structs_match_their_wgsl_layout() {
     let structs = volslice::shaders::mirrored_structs();
     assert!(structs.len() >= 5, "{structs:?}");
@@ -120,7 +122,6 @@ fn mirrored_uniform_structs_match_their_wgsl_layout() {
     }
 }
 
-#[test]
 fn scene_uniforms_match_wgsl_layout() {
     let src = volslice::shaders::assemble("fill.wgsl").unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap();
@@ -135,4 +136,12 @@ fn scene_uniforms_match_wgsl_layout() {
         layouter[handle].size as usize,
         std::mem::size_of::<volslice::gpu::SceneUniforms>()
     );
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(every_shader_validates),
+        cpu!(mirrored_uniform_structs_match_their_wgsl_layout),
+        cpu!(scene_uniforms_match_wgsl_layout),
+    ])
 }

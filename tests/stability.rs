@@ -8,6 +8,10 @@
 
 mod common;
 
+use common::fixtures::{constant_volume, one_point_tf};
+use common::harness::{self, cpu, gpu, note, Backend};
+use common::tolerance::{comparison_format, tolerance, Metric};
+
 use std::io::Write;
 
 use volslice::gpu::{GpuContext, TargetFormat};
@@ -21,24 +25,15 @@ use volslice::scene::optics::{
 };
 use volslice::scene::phantom::Phantom;
 use volslice::{
-    Camera, ControlPoint, Error, FrameSpec, Image, Renderer, ScalarData, Scene, TransferFunction,
-    Volume,
+    Camera, ControlPoint, Error, FrameSpec, Image, Method, Renderer, ScalarData, Scene,
+    TransferFunction, Volume,
 };
 
 const SIZE: u32 = 32;
 
-/// rgba32float where the device blends it (Vulkan), else rgba16float (GL).
-fn best_format(ctx: &GpuContext) -> TargetFormat {
-    if TargetFormat::Rgba32Float.blendable(ctx) {
-        TargetFormat::Rgba32Float
-    } else {
-        TargetFormat::Rgba16Float
-    }
-}
-
 /// The GPU methods, image-changing optimisations off.
 fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
-    let format = best_format(ctx);
+    let format = comparison_format(ctx);
     vec![
         (
             "raycast",
@@ -92,57 +87,43 @@ fn max_diff(a: &Image, b: &Image) -> f64 {
     m.max_abs_color.max(m.max_abs_alpha)
 }
 
-/// One extreme case: the reference and every GPU method on every backend, each sane and within
+/// One extreme case: the reference and every GPU method on `backend`, each sane and within
 /// `bound` (per method: raycast, axis, view) of the reference at the same sample distance.
 /// Returns the printed rows.
 fn case(
-    contexts: &[(&'static str, GpuContext)],
+    backend: &Backend,
     label: &str,
     scene: &Scene,
     spec: &FrameSpec,
     bound: [f64; 3],
 ) -> String {
+    let (backend, ctx) = (backend.name, &backend.ctx);
     let reference =
         render_reference(scene, spec).unwrap_or_else(|e| panic!("{label}: reference: {e}"));
     sane(&reference).unwrap_or_else(|e| panic!("{label}: reference: {e}"));
     let mut out = String::new();
-    for (backend, ctx) in contexts {
-        let format = best_format(ctx);
-        // GL blends into rgba16float: up to 2^-12 per blend over the slices of the diagonal
-        // (the view_aligned tests' blend bound) on top of the method's own error.
-        let extra = if format == TargetFormat::Rgba32Float {
-            0.0
-        } else {
-            let slices =
-                2.0 * scene.volume().bounding_radius() / spec.sample_distance(scene).unwrap();
-            slices * 2f64.powi(-12) + 4e-3
-        };
-        for (i, (name, mut r)) in renderers(ctx).into_iter().enumerate() {
-            let frame = r
-                .render(scene, spec)
-                .unwrap_or_else(|e| panic!("{label}: {backend} {name}: {e}"));
-            sane(&frame.image).unwrap_or_else(|e| panic!("{label}: {backend} {name}: {e}"));
-            let d = max_diff(&frame.image, &reference);
-            let tol = bound[i] + extra;
-            out += &format!(
-                "  {label:<34} {backend:<6} {name:<8} max |diff| {d:>9.2e} (bound {tol:.1e})\n"
-            );
-            assert!(d <= tol, "{label}: {backend} {name}: {d} > {tol}\n{out}");
-        }
+    let format = comparison_format(ctx);
+    // Blending into rgba16float (GL) adds up to 2^-12 per blend over the slices of the
+    // diagonal on top of the method's own error, and 4e-3 for its half-float rounding.
+    let extra = if format == TargetFormat::Rgba32Float {
+        0.0
+    } else {
+        let slices = 2.0 * scene.volume().bounding_radius() / spec.sample_distance(scene).unwrap();
+        tolerance(Method::ViewAligned, format, Metric::Blending { slices }).max + 4e-3
+    };
+    for (i, (name, mut r)) in renderers(ctx).into_iter().enumerate() {
+        let frame = r
+            .render(scene, spec)
+            .unwrap_or_else(|e| panic!("{label}: {backend} {name}: {e}"));
+        sane(&frame.image).unwrap_or_else(|e| panic!("{label}: {backend} {name}: {e}"));
+        let d = max_diff(&frame.image, &reference);
+        let tol = bound[i] + extra;
+        out += &format!(
+            "  {label:<34} {backend:<6} {name:<8} max |diff| {d:>9.2e} (bound {tol:.1e})\n"
+        );
+        assert!(d <= tol, "{label}: {backend} {name}: {d} > {tol}\n{out}");
     }
     out
-}
-
-fn tf1(value: f64, color: [f64; 3], opacity: f64, d0: Option<f64>) -> TransferFunction {
-    TransferFunction::new(
-        vec![ControlPoint {
-            value,
-            color,
-            opacity,
-        }],
-        d0,
-    )
-    .unwrap()
 }
 
 fn sphere_tf(max_opacity: f64, d0: Option<f64>) -> TransferFunction {
@@ -169,21 +150,14 @@ fn sphere_tf(max_opacity: f64, d0: Option<f64>) -> TransferFunction {
     .unwrap()
 }
 
-fn constant(dims: [u32; 3], value: f32) -> Volume {
-    let n = dims.iter().map(|&d| d as usize).product();
-    Volume::new(dims, [1.0; 3], ScalarData::F32(vec![value; n])).unwrap()
-}
-
 /// Bounds (raycast, axis, view) against the reference at the same sample distance on Vulkan
 /// rgba32float. Measured 2026-12 on lavapipe over the ordinary cases below: raycast at most
 /// 4e-6 (f32 and the LUT), axis 7.3e-3 and view 4.1e-3 (their sample lattices differ from the
 /// reference's by up to half a step; the main diagonal is the worst). About 3x that.
 const ORDINARY: [f64; 3] = [1e-4, 2e-2, 1.5e-2];
 
-#[test]
-fn extreme_transfer_functions() {
+fn extreme_transfer_functions(backend: &Backend) {
     let test = "extreme_transfer_functions";
-    let contexts = common::contexts(test);
     let sphere = std::sync::Arc::new(Phantom::Sphere.volume(16).unwrap());
     let spec = FrameSpec::new(SIZE, SIZE);
     let mut out = format!("{test}: sphere 16^3, 30/20 ortho, s = 0.5\n");
@@ -217,15 +191,13 @@ fn extreme_transfer_functions() {
         ),
     ] {
         let scene = Scene::new(sphere.clone(), tf).with_camera(Camera::orbit(30.0, 20.0));
-        out += &case(&contexts, label, &scene, &spec, bound);
+        out += &case(backend, label, &scene, &spec, bound);
     }
-    print!("{out}");
+    note!("{}", out.trim_end());
 }
 
-#[test]
-fn extreme_slice_counts_and_views() {
+fn extreme_slice_counts_and_views(backend: &Backend) {
     let test = "extreme_slice_counts_and_views";
-    let contexts = common::contexts(test);
     let p = Phantom::Sphere;
     let volume = std::sync::Arc::new(p.volume(16).unwrap());
     let diag = 2.0 * volume.bounding_radius();
@@ -300,15 +272,13 @@ fn extreme_slice_counts_and_views() {
     ] {
         let scene = base.clone().with_camera(cam);
         let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(s);
-        out += &case(&contexts, label, &scene, &spec, bound);
+        out += &case(backend, label, &scene, &spec, bound);
     }
-    print!("{out}");
+    note!("{}", out.trim_end());
 }
 
-#[test]
-fn degenerate_volumes() {
+fn degenerate_volumes(backend: &Backend) {
     let test = "degenerate_volumes";
-    let contexts = common::contexts(test);
     let mut out = format!("{test}\n");
     let ramp = |dims: [u32; 3]| {
         let n: usize = dims.iter().map(|&d| d as usize).product();
@@ -328,21 +298,21 @@ fn degenerate_volumes() {
         ("32x32x1 ramp", ramp([32, 32, 1]), tf.clone(), thin),
         (
             "1x1x1",
-            constant([1, 1, 1], 0.5),
-            tf1(0.5, [1.0, 0.5, 0.2], 0.3, None),
+            constant_volume([1, 1, 1], 0.5),
+            one_point_tf(0.5, [1.0, 0.5, 0.2], 0.3, None),
             thin,
         ),
         // Constant: the value range is empty, the LUT holds one value; measured up to 5.6e-2
         // for axis at 100/-50 (segments at the side faces).
         (
             "constant 16^3",
-            constant([16; 3], 0.5),
-            tf1(0.5, [1.0, 0.5, 0.2], 0.1, None),
+            constant_volume([16; 3], 0.5),
+            one_point_tf(0.5, [1.0, 0.5, 0.2], 0.1, None),
             [1e-4, 0.1, 0.1],
         ),
         (
             "constant 16^3 at 0",
-            constant([16; 3], 0.0),
+            constant_volume([16; 3], 0.0),
             tf.clone(),
             [0.0; 3],
         ),
@@ -366,7 +336,7 @@ fn degenerate_volumes() {
             // of four pixels: the reference's rays miss them. The rasteriser (8 sub-pixel bits)
             // used to cover one with the axis-aligned quad (0.994 at pixel (15, 15)); the
             // slice shader now discards fragments outside the box, so the general bound holds.
-            out += &case(&contexts, &l, &scene, &FrameSpec::new(SIZE, SIZE), bound);
+            out += &case(backend, &l, &scene, &FrameSpec::new(SIZE, SIZE), bound);
         }
     }
     // A sample distance beyond the box's depth along the view: view-aligned slicing used to
@@ -378,19 +348,17 @@ fn degenerate_volumes() {
         .with_camera(Camera::orbit(0.0, 0.0));
     let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(4.0);
     out += &case(
-        &contexts,
+        backend,
         "32x32x1 at 0/0, step 4 voxels",
         &scene,
         &spec,
         [1e-4, 1e-4, 1e-4],
     );
-    print!("{out}");
+    note!("{}", out.trim_end());
 }
 
-#[test]
-fn camera_inside_and_on_the_surface() {
+fn camera_inside_and_on_the_surface(backend: &Backend) {
     let test = "camera_inside_and_on_the_surface";
-    let contexts = common::contexts(test);
     let p = Phantom::Sphere;
     let volume = std::sync::Arc::new(p.volume(16).unwrap());
     let r = volume.bounding_radius();
@@ -443,19 +411,12 @@ fn camera_inside_and_on_the_surface() {
         ),
     ] {
         let scene = base.clone().with_camera(cam);
-        out += &case(
-            &contexts,
-            label,
-            &scene,
-            &FrameSpec::new(SIZE, SIZE),
-            inside,
-        );
+        out += &case(backend, label, &scene, &FrameSpec::new(SIZE, SIZE), inside);
     }
-    print!("{out}");
+    note!("{}", out.trim_end());
 }
 
 /// NaN and infinite samples are refused when the volume is made, from memory and from files.
-#[test]
 fn non_finite_data_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     for (name, bad) in [
@@ -479,7 +440,7 @@ fn non_finite_data_is_refused() {
         f.write_all(&bytes).unwrap();
         drop(f);
         let e = volslice::io::read_volume(&nrrd).unwrap_err();
-        println!("{name} in a NRRD file: {e}");
+        note!("{name} in a NRRD file: {e}");
         assert!(e.to_string().contains("sample 5"), "{name}: {e}");
         // Raw brick.
         let raw = dir.path().join("bad.raw");
@@ -492,7 +453,7 @@ fn non_finite_data_is_refused() {
             volslice::io::Endian::Little,
         )
         .unwrap_err();
-        println!("{name} in a raw file: {e}");
+        note!("{name} in a raw file: {e}");
         assert!(e.to_string().contains("sample 5"), "{name}: {e}");
         // The same files with the sample made finite load.
         let mut good = data.clone();
@@ -512,7 +473,6 @@ fn non_finite_data_is_refused() {
 
 /// The opacity-correction forms against each other: the stable f64 form, the textbook form,
 /// the extinction form and its f32 twin (the WGSL form's CPU copy).
-#[test]
 fn opacity_correction_forms_agree() {
     let mut out = String::from("opacity_correction_forms_agree: worst relative differences to correct_opacity (f64 stable)\n");
     let (mut worst_ext, mut worst_f32, mut worst_naive) = (0.0f64, 0.0f64, 0.0f64);
@@ -542,7 +502,7 @@ fn opacity_correction_forms_agree() {
         / correct_opacity(1e-9, 1e-3))
     .abs();
     out += &format!("  worst: extinction form {worst_ext:.1e}, f32 form {worst_f32:.1e}, naive (a r > 1e-6) {worst_naive:.1e}; naive at a = 1e-9, r = 1e-3: {naive_tiny:.1e}\n");
-    print!("{out}");
+    note!("{}", out.trim_end());
     // Measured 2026-12: the extinction form is the stable form rearranged (0 difference); the
     // f32 form within 2.2e-7 (its documented error is about 5e-7); the textbook form within
     // 2.8e-8 where a r > 1e-6 and off by far more where a r is tiny.
@@ -554,44 +514,56 @@ fn opacity_correction_forms_agree() {
 
 /// The WGSL opacity form through renders of a constant box with tiny opacity, against the f64
 /// closed form `1 - (1 - a)^(L / d0)`.
-#[test]
-fn wgsl_opacity_form_on_a_constant_box() {
+fn wgsl_opacity_form_on_a_constant_box(backend: &Backend) {
     let test = "wgsl_opacity_form_on_a_constant_box";
     let mut out = format!("{test}: 16^3 box seen along z (L = 16, d0 = 1), s = 0.5: relative alpha error at the centre pixel\n");
-    for (backend, ctx) in common::contexts(test) {
-        for a in [1e-7, 1e-5, 1e-3, 0.1, 0.9] {
-            let scene = Scene::new(constant([16; 3], 0.5), tf1(0.5, [1.0; 3], a, Some(1.0)))
-                .with_camera(Camera::orbit(0.0, 0.0));
-            let exact = correct_opacity(a, 16.0);
-            let spec = FrameSpec::new(SIZE, SIZE);
-            let reference = render_reference(&scene, &spec).unwrap();
-            let rel =
-                |img: &Image| (f64::from(img.get(SIZE / 2, SIZE / 2)[3]) - exact).abs() / exact;
-            out += &format!(
-                "  {backend:<6} a {a:<6e} exact {exact:.6e} reference {:.1e}",
-                rel(&reference)
-            );
-            // The image holds f32.
-            assert!(rel(&reference) < 1e-7);
-            let format = best_format(&ctx);
-            for (name, mut r) in renderers(&ctx) {
-                let img = r.render(&scene, &spec).unwrap().image;
-                sane(&img).unwrap();
-                let e = rel(&img);
-                out += &format!(" {name} {e:.1e}");
-                if format == TargetFormat::Rgba32Float {
-                    // Measured at most 5.6e-7 (32 f32 blends); the naive 1 - exp(-x) in f32
-                    // would lose all of a = 1e-7 (x = 5e-8 per segment).
-                    assert!(e < 2e-6, "{backend} {name} a {a}: {e}");
-                } else {
-                    // rgba16float: 32 blends rounded to 2^-12 at most each (and subnormal
-                    // halves flushed: a = 1e-7 is lost entirely on llvmpipe).
-                    let abs = e * exact;
-                    assert!(abs < 32.0 * 2f64.powi(-12), "{backend} {name} a {a}: {abs}");
-                }
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    for a in [1e-7, 1e-5, 1e-3, 0.1, 0.9] {
+        let scene = Scene::new(
+            constant_volume([16; 3], 0.5),
+            one_point_tf(0.5, [1.0; 3], a, Some(1.0)),
+        )
+        .with_camera(Camera::orbit(0.0, 0.0));
+        let exact = correct_opacity(a, 16.0);
+        let spec = FrameSpec::new(SIZE, SIZE);
+        let reference = render_reference(&scene, &spec).unwrap();
+        let rel = |img: &Image| (f64::from(img.get(SIZE / 2, SIZE / 2)[3]) - exact).abs() / exact;
+        out += &format!(
+            "  {backend:<6} a {a:<6e} exact {exact:.6e} reference {:.1e}",
+            rel(&reference)
+        );
+        // The image holds f32.
+        assert!(rel(&reference) < 1e-7);
+        let format = comparison_format(ctx);
+        for (name, mut r) in renderers(ctx) {
+            let img = r.render(&scene, &spec).unwrap().image;
+            sane(&img).unwrap();
+            let e = rel(&img);
+            out += &format!(" {name} {e:.1e}");
+            if format == TargetFormat::Rgba32Float {
+                // Measured at most 5.6e-7 (32 f32 blends); the naive 1 - exp(-x) in f32
+                // would lose all of a = 1e-7 (x = 5e-8 per segment).
+                assert!(e < 2e-6, "{backend} {name} a {a}: {e}");
+            } else {
+                // rgba16float: 32 blends rounded to 2^-12 at most each (and subnormal
+                // halves flushed: a = 1e-7 is lost entirely on llvmpipe).
+                let abs = e * exact;
+                assert!(abs < 32.0 * 2f64.powi(-12), "{backend} {name} a {a}: {abs}");
             }
-            out += "\n";
         }
+        out += "\n";
     }
-    print!("{out}");
+    note!("{}", out.trim_end());
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(extreme_transfer_functions),
+        gpu!(extreme_slice_counts_and_views),
+        gpu!(degenerate_volumes),
+        gpu!(camera_inside_and_on_the_surface),
+        cpu!(non_finite_data_is_refused),
+        cpu!(opacity_correction_forms_agree),
+        gpu!(wgsl_opacity_form_on_a_constant_box),
+    ])
 }

@@ -3,106 +3,106 @@
 
 mod common;
 
+use common::harness::{self, cpu, gpu, Backend};
+
 use volslice::measure::sweep::{self, SweepConfig, SweepScene, CSV_COLUMNS};
 use volslice::scene::phantom::Phantom;
 use volslice::Scene;
 
-#[test]
-fn quick_sweep_writes_a_complete_csv() {
-    let test = "quick_sweep_writes_a_complete_csv";
-    for (backend, ctx) in common::contexts(test) {
-        let p = Phantom::Ct;
-        let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function());
-        let scenes = [SweepScene::new("ct 32^3", scene)];
-        let config = SweepConfig::quick();
-        assert_eq!(config.time_size, (48, 48));
-        let mut steps = 0;
-        let result = sweep::run(&ctx, &scenes, &config, &mut |p| {
-            assert!(p.done < p.total, "{p:?}");
-            steps += 1;
-        })
-        .unwrap();
-        assert!(steps > 0, "{backend}: no progress reported");
-        for s in &result.skipped {
-            common::skip(test, &format!("{backend}: {s}"));
-        }
-        // Every format runs on every device now: one the device cannot blend composites in
-        // the shader.
-        let formats = config.formats.len();
-        let expected = formats * config.sample_distances_vox.len() * config.entries.len();
-        assert_eq!(
-            result.rows.len(),
-            expected,
-            "{backend}: {:?}",
-            result.skipped
-        );
+fn quick_sweep_writes_a_complete_csv(backend: &Backend) {
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    let p = Phantom::Ct;
+    let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function());
+    let scenes = [SweepScene::new("ct 32^3", scene)];
+    let config = SweepConfig::quick();
+    assert_eq!(config.time_size, (48, 48));
+    let mut steps = 0;
+    let result = sweep::run(ctx, &scenes, &config, &mut |p| {
+        assert!(p.done < p.total, "{p:?}");
+        steps += 1;
+    })
+    .unwrap();
+    assert!(steps > 0, "{backend}: no progress reported");
+    // Every format runs on every device now: one the device cannot blend composites in
+    // the shader, so nothing is skipped.
+    assert!(
+        result.skipped.is_empty(),
+        "{backend}: skipped {:?}",
+        result.skipped
+    );
+    let formats = config.formats.len();
+    let expected = formats * config.sample_distances_vox.len() * config.entries.len();
+    assert_eq!(
+        result.rows.len(),
+        expected,
+        "{backend}: {:?}",
+        result.skipped
+    );
 
-        let csv = result.to_csv();
-        let mut lines = csv.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        assert_eq!(header, CSV_COLUMNS, "{backend}");
-        let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-        let body: Vec<Vec<String>> = lines.map(split_csv).collect();
-        assert_eq!(body.len(), expected, "{backend}");
-        for row in &body {
-            assert_eq!(row.len(), header.len(), "{backend}: {row:?}");
-            for name in [
-                "sample_distance_vox",
-                "median_ms",
-                "median_wall_ms",
-                "rmse_rgb",
-                "max_rgb",
-                "rmse_alpha",
-                "max_alpha",
-                "samples",
-                "samples_per_s",
-                "fill_ms",
-                "fill_samples_per_s",
-                "fill_ratio",
-            ] {
-                let v: f64 = row[col(name)]
-                    .parse()
-                    .unwrap_or_else(|e| panic!("{backend}: {name} = {:?}: {e}", row[col(name)]));
-                // The fill-rate baseline blends by the hardware: NaN, and only then, for a
-                // format this device composites in the shader.
-                let format: volslice::gpu::TargetFormat = row[col("format")].parse().unwrap();
-                if name.starts_with("fill") && !format.blendable(&ctx) {
-                    assert!(v.is_nan(), "{backend}: {name} = {v} without a baseline");
-                    continue;
-                }
-                assert!(v.is_finite() && v >= 0.0, "{backend}: {name} = {v}");
+    let csv = result.to_csv();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header, CSV_COLUMNS, "{backend}");
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let body: Vec<Vec<String>> = lines.map(split_csv).collect();
+    assert_eq!(body.len(), expected, "{backend}");
+    for row in &body {
+        assert_eq!(row.len(), header.len(), "{backend}: {row:?}");
+        for name in [
+            "sample_distance_vox",
+            "median_ms",
+            "median_wall_ms",
+            "rmse_rgb",
+            "max_rgb",
+            "rmse_alpha",
+            "max_alpha",
+            "samples",
+            "samples_per_s",
+            "fill_ms",
+            "fill_samples_per_s",
+            "fill_ratio",
+        ] {
+            let v: f64 = row[col(name)]
+                .parse()
+                .unwrap_or_else(|e| panic!("{backend}: {name} = {:?}: {e}", row[col(name)]));
+            // The fill-rate baseline blends by the hardware: NaN, and only then, for a
+            // format this device composites in the shader.
+            let format: volslice::gpu::TargetFormat = row[col("format")].parse().unwrap();
+            if name.starts_with("fill") && !format.blendable(ctx) {
+                assert!(v.is_nan(), "{backend}: {name} = {v} without a baseline");
+                continue;
             }
-            // Every method draws something and is measured against a non-empty reference.
-            let samples: f64 = row[col("samples")].parse().unwrap();
-            assert!(samples > 0.0, "{backend}: {row:?}");
-            let memory: u64 = row[col("gpu_memory_bytes")].parse().unwrap();
-            assert!(memory > 0, "{backend}: {row:?}");
-            let method = row[col("method")].as_str();
-            if method == "axis" || method == "view" {
-                let us: f64 = row[col("geometry_cpu_us")].parse().unwrap();
-                assert!(us.is_finite() && us >= 0.0, "{backend}: {row:?}");
-                let slices: u32 = row[col("slices")].parse().unwrap();
-                assert!(slices > 0, "{backend}: {row:?}");
-            }
+            assert!(v.is_finite() && v >= 0.0, "{backend}: {name} = {v}");
         }
-        // A 32^3 phantom at 48x48: every method's RMSE against the 0.25-voxel reference stays
-        // well under 0.1 (measured on lavapipe: below 0.02 for all rows; the bound only catches
-        // a broken pipeline, not accuracy, which the methods' own tests check).
-        for r in &result.rows {
-            assert!(
-                r.metrics.rmse_color < 0.1,
-                "{backend}: {} {:?}",
-                r.label,
-                r.metrics
-            );
+        // Every method draws something and is measured against a non-empty reference.
+        let samples: f64 = row[col("samples")].parse().unwrap();
+        assert!(samples > 0.0, "{backend}: {row:?}");
+        let memory: u64 = row[col("gpu_memory_bytes")].parse().unwrap();
+        assert!(memory > 0, "{backend}: {row:?}");
+        let method = row[col("method")].as_str();
+        if method == "axis" || method == "view" {
+            let us: f64 = row[col("geometry_cpu_us")].parse().unwrap();
+            assert!(us.is_finite() && us >= 0.0, "{backend}: {row:?}");
+            let slices: u32 = row[col("slices")].parse().unwrap();
+            assert!(slices > 0, "{backend}: {row:?}");
         }
-        let plot = result.plot();
-        assert!(plot.width() > 0 && plot.height() > 0);
-        assert!(!result.markdown_tables().is_empty());
     }
+    // A 32^3 phantom at 48x48: every method's RMSE against the 0.25-voxel reference stays
+    // well under 0.1 (measured on lavapipe: below 0.02 for all rows; the bound only catches
+    // a broken pipeline, not accuracy, which the methods' own tests check).
+    for r in &result.rows {
+        assert!(
+            r.metrics.rmse_color < 0.1,
+            "{backend}: {} {:?}",
+            r.label,
+            r.metrics
+        );
+    }
+    let plot = result.plot();
+    assert!(plot.width() > 0 && plot.height() > 0);
+    assert!(!result.markdown_tables().is_empty());
 }
 
-#[test]
 fn proxy_timing_and_sample_counts() {
     let v = Phantom::Sphere.volume(32).unwrap();
     let scene = Scene::new(v, Phantom::Sphere.transfer_function());
@@ -139,31 +139,36 @@ fn split_csv(line: &str) -> Vec<String> {
 
 /// The fragment-cost ladder measures every rung, relative to its own first (constant-colour)
 /// rung, with finite positive rates; nonsense sizes are refused with the parameter named.
-#[test]
-fn fragment_ladder_measures_every_rung() {
+fn fragment_ladder_measures_every_rung(backend: &Backend) {
     use volslice::gpu::TargetFormat;
     use volslice::measure::ladder::{self, FragmentLadder};
-    let test = "fragment_ladder_measures_every_rung";
-    for (backend, ctx) in common::contexts(test) {
-        let mut l = FragmentLadder::new(&ctx, 8).unwrap();
-        let rungs = l
-            .measure(TargetFormat::Rgba8Unorm, 16, 16, 4, 0, 1)
-            .unwrap();
-        assert_eq!(rungs.len(), ladder::RUNGS.len(), "{backend}");
-        assert_eq!(rungs[0].entry, "fs_constant");
-        assert_eq!(rungs[0].ratio, 1.0, "{backend}");
-        for r in &rungs {
-            assert!(
-                r.samples_per_s.is_finite() && r.samples_per_s > 0.0 && r.ratio > 0.0,
-                "{backend}: {r:?}"
-            );
-        }
-        assert!(ladder::ratio_of(&rungs, "fs_linear3d").is_some());
-        let e = l
-            .measure(TargetFormat::Rgba8Unorm, 16, 16, 0, 0, 1)
-            .unwrap_err();
-        assert!(e.to_string().contains("ladder slices"), "{e}");
-        let e = FragmentLadder::new(&ctx, 1).unwrap_err();
-        assert!(e.to_string().contains("ladder volume"), "{e}");
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    let mut l = FragmentLadder::new(ctx, 8).unwrap();
+    let rungs = l
+        .measure(TargetFormat::Rgba8Unorm, 16, 16, 4, 0, 1)
+        .unwrap();
+    assert_eq!(rungs.len(), ladder::RUNGS.len(), "{backend}");
+    assert_eq!(rungs[0].entry, "fs_constant");
+    assert_eq!(rungs[0].ratio, 1.0, "{backend}");
+    for r in &rungs {
+        assert!(
+            r.samples_per_s.is_finite() && r.samples_per_s > 0.0 && r.ratio > 0.0,
+            "{backend}: {r:?}"
+        );
     }
+    assert!(ladder::ratio_of(&rungs, "fs_linear3d").is_some());
+    let e = l
+        .measure(TargetFormat::Rgba8Unorm, 16, 16, 0, 0, 1)
+        .unwrap_err();
+    assert!(e.to_string().contains("ladder slices"), "{e}");
+    let e = FragmentLadder::new(ctx, 1).unwrap_err();
+    assert!(e.to_string().contains("ladder volume"), "{e}");
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(quick_sweep_writes_a_complete_csv),
+        cpu!(proxy_timing_and_sample_counts),
+        gpu!(fragment_ladder_measures_every_rung),
+    ])
 }

@@ -3,10 +3,11 @@
 //! drags the volume, switches the method and writes a screenshot, which is checked for content.
 //!
 //! Run with `cargo test --release --features viewer --test viewer` (or scripts/viewer_test.sh,
-//! which installs Xvfb first).
-#![cfg(feature = "viewer")]
+//! which installs Xvfb first); Cargo builds it only with the `viewer` feature.
 
 mod common;
+
+use common::harness::{self, gpu, note, Backend};
 
 use std::path::Path;
 use std::process::Command;
@@ -33,47 +34,45 @@ fn mean_alpha(
 
 /// While the camera moves the viewer doubles the sample distance; opacity correction must
 /// keep the frame's brightness. Mean alpha of a 64x64 frame at d and 2d, per method.
-#[test]
-fn quality_drop_keeps_brightness() {
+fn quality_drop_keeps_brightness(backend: &Backend) {
     let volume = Arc::new(Phantom::Sphere.volume(32).unwrap());
     let scene = Scene::new(volume, Phantom::Sphere.transfer_function())
         .with_camera(Camera::orbit(35.0, 25.0));
-    for (backend, ctx) in common::contexts("quality_drop_keeps_brightness") {
-        let mut view = VolumeView::new(&ctx).unwrap();
-        for method in VIEWER_METHODS {
-            let s = Settings {
-                method,
-                ..Settings::default()
-            };
-            let (still, f_still) = mean_alpha(&ctx, &mut view, &scene, &s, false);
-            let (moving, f_moving) = mean_alpha(&ctx, &mut view, &scene, &s, true);
-            let rel = (moving - still).abs() / still;
-            println!(
-                "{backend} {}: mean alpha {still:.5} at d = {:.3}, {moving:.5} at {:.3}, \
-                 relative change {rel:.2e}, slices {:?} -> {:?}",
-                method.name(),
-                f_still.sample_distance,
-                f_moving.sample_distance,
-                f_still.slices,
-                f_moving.slices,
-            );
-            // The drop happened: twice the distance (and half the slices for the slicer
-            // that reports them).
-            assert!((f_moving.sample_distance / f_still.sample_distance - 2.0).abs() < 1e-12);
-            if let (Some(a), Some(b)) = (f_still.slices, f_moving.slices) {
-                assert!(b * 2 <= a + 2, "{a} -> {b} slices");
-            }
-            assert!(still > 0.05, "the sphere covers part of the frame: {still}");
-            // Measured on lavapipe and llvmpipe GL alike: relative changes 2e-5 (raycast),
-            // 6e-4 (axis), 9e-4 (view), the coarser quadrature of a smooth shell; without
-            // opacity correction half the samples would absorb half as much. 5e-3 leaves room
-            // for other drivers.
-            assert!(
-                rel < 5e-3,
-                "{backend} {}: brightness jumps by {rel:.3}",
-                method.name()
-            );
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    let mut view = VolumeView::new(ctx).unwrap();
+    for method in VIEWER_METHODS {
+        let s = Settings {
+            method,
+            ..Settings::default()
+        };
+        let (still, f_still) = mean_alpha(ctx, &mut view, &scene, &s, false);
+        let (moving, f_moving) = mean_alpha(ctx, &mut view, &scene, &s, true);
+        let rel = (moving - still).abs() / still;
+        note!(
+            "{backend} {}: mean alpha {still:.5} at d = {:.3}, {moving:.5} at {:.3}, \
+             relative change {rel:.2e}, slices {:?} -> {:?}",
+            method.name(),
+            f_still.sample_distance,
+            f_moving.sample_distance,
+            f_still.slices,
+            f_moving.slices,
+        );
+        // The drop happened: twice the distance (and half the slices for the slicer
+        // that reports them).
+        assert!((f_moving.sample_distance / f_still.sample_distance - 2.0).abs() < 1e-12);
+        if let (Some(a), Some(b)) = (f_still.slices, f_moving.slices) {
+            assert!(b * 2 <= a + 2, "{a} -> {b} slices");
         }
+        assert!(still > 0.05, "the sphere covers part of the frame: {still}");
+        // Measured on lavapipe and llvmpipe GL alike: relative changes 2e-5 (raycast),
+        // 6e-4 (axis), 9e-4 (view), the coarser quadrature of a smooth shell; without
+        // opacity correction half the samples would absorb half as much. 5e-3 leaves room
+        // for other drivers.
+        assert!(
+            rel < 5e-3,
+            "{backend} {}: brightness jumps by {rel:.3}",
+            method.name()
+        );
     }
 }
 
@@ -117,7 +116,7 @@ fn check_screenshot(path: &Path) {
     };
     let (vb, vsd, vl) = stats(volume);
     let (pb, psd, pl) = stats(panel);
-    println!(
+    note!(
         "screenshot {w}x{h}: volume region {:.1}% bright, sd {vsd:.1}, {vl} levels; \
          panel {:.1}% bright, sd {psd:.1}, {pl} levels",
         100.0 * vb,
@@ -136,71 +135,72 @@ fn check_screenshot(path: &Path) {
     );
 }
 
-/// Starts the viewer under Xvfb on each backend, lets it drag the volume and switch the
-/// method through its input paths, and checks the screenshot it writes.
-#[test]
-fn window_autotest_under_xvfb() {
-    let test = "window_autotest_under_xvfb";
+/// Starts the viewer under Xvfb on the trial's backend, lets it drag the volume and switch
+/// the method through its input paths, and checks the screenshot it writes.
+fn window_autotest_under_xvfb(backend: &Backend) {
     if !have("xvfb-run") || !have("Xvfb") {
-        common::skip(
-            test,
+        harness::ignore(
             "xvfb-run/Xvfb not installed (apt-get install xvfb xauth, or scripts/viewer_test.sh)",
         );
-        return;
     }
     let dir = tempfile::tempdir().unwrap();
-    for (name, backend) in [("vulkan", "vulkan"), ("gl", "gl")] {
-        let out = dir.path().join(format!("viewer-{name}.png"));
-        let start = std::time::Instant::now();
-        let run = Command::new("timeout")
-            .arg("300")
-            .arg("xvfb-run")
-            .args(["-a", "-s", "-screen 0 1280x800x24"])
-            .arg(env!("CARGO_BIN_EXE_volslice"))
-            .args([
-                "view",
-                "--phantom",
-                "ct",
-                "--phantom-size",
-                "48",
-                "--size",
-                "560x360",
-            ])
-            .arg("--autotest")
-            .arg(&out)
-            .env("WGPU_BACKEND", backend)
-            .env("XDG_RUNTIME_DIR", dir.path())
-            .output()
-            .unwrap();
-        let stdout = String::from_utf8_lossy(&run.stdout);
-        let stderr = String::from_utf8_lossy(&run.stderr);
-        println!(
-            "{name}: {:.1} s\n{stdout}{stderr}",
-            start.elapsed().as_secs_f64()
-        );
-        assert!(
-            !stderr.contains("unrecognized subcommand"),
-            "{} was built without --features viewer (another build in a shared target dir may \
-             have replaced it; scripts/viewer_test.sh uses its own target dir)",
-            env!("CARGO_BIN_EXE_volslice")
-        );
-        if !run.status.success() {
-            // No adapter for this backend, or no display: say so, but a viewer that started
-            // and then failed its own checks is a failure.
-            let started = stdout.contains("autotest:");
-            let cannot_start =
-                stderr.contains("no GPU adapter found") || stderr.contains("window system error");
-            if !started && cannot_start {
-                common::skip(
-                    test,
-                    &format!("{name}: the viewer could not start: {}", stderr.trim()),
-                );
-                continue;
-            }
-            panic!("{name}: the viewer failed: {}", run.status);
+    let name = backend.name;
+    let out = dir.path().join(format!("viewer-{name}.png"));
+    let start = std::time::Instant::now();
+    let run = Command::new("timeout")
+        .arg("300")
+        .arg("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1280x800x24"])
+        .arg(env!("CARGO_BIN_EXE_volslice"))
+        .args([
+            "view",
+            "--phantom",
+            "ct",
+            "--phantom-size",
+            "48",
+            "--size",
+            "560x360",
+        ])
+        .arg("--autotest")
+        .arg(&out)
+        .env("WGPU_BACKEND", name)
+        .env("XDG_RUNTIME_DIR", dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    note!(
+        "{name}: {:.1} s\n{stdout}{stderr}",
+        start.elapsed().as_secs_f64()
+    );
+    assert!(
+        !stderr.contains("unrecognized subcommand"),
+        "{} was built without --features viewer (another build in a shared target dir may \
+         have replaced it; scripts/viewer_test.sh uses its own target dir)",
+        env!("CARGO_BIN_EXE_volslice")
+    );
+    if !run.status.success() {
+        // No adapter for this backend, or no display: say so, but a viewer that started
+        // and then failed its own checks is a failure.
+        let started = stdout.contains("autotest:");
+        let cannot_start =
+            stderr.contains("no GPU adapter found") || stderr.contains("window system error");
+        if !started && cannot_start {
+            harness::ignore(format!(
+                "{name}: the viewer could not start: {}",
+                stderr.trim()
+            ));
         }
-        assert!(stdout.contains("autotest:"), "{stdout}");
-        assert!(stdout.contains("method raycast -> view"), "{stdout}");
-        check_screenshot(&out);
+        panic!("{name}: the viewer failed: {}", run.status);
     }
+    assert!(stdout.contains("autotest:"), "{stdout}");
+    assert!(stdout.contains("method raycast -> view"), "{stdout}");
+    check_screenshot(&out);
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(quality_drop_keeps_brightness),
+        gpu!(window_autotest_under_xvfb),
+    ])
 }

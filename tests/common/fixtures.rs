@@ -1,0 +1,67 @@
+//! Scenes, volumes and data paths that several test files use.
+
+use std::sync::Arc;
+
+use volslice::scene::phantom::Phantom;
+use volslice::{Camera, ControlPoint, Light, ScalarData, Scene, TransferFunction, Volume};
+
+/// The MRI head in `../shared/data` (u8, 2 x 2 x 3 mm voxels).
+pub(crate) const MRI_HEAD: &str = "KmeansTest_T1UCharRaw.nii.gz";
+/// A small anisotropic volume in `../shared/data`: 58 x 58 x 24 i16 voxels of 4 x 4 x 5 mm.
+pub(crate) const ANISO_VOX: &str = "aniso_vox.nii.gz";
+
+/// `../shared/data/<name>`; panics when it is missing (declare the test with
+/// `.needs_data(name)`, so that it is ignored there instead).
+pub(crate) fn data_path(name: &str) -> std::path::PathBuf {
+    super::harness::shared_data(name)
+        .unwrap_or_else(|| panic!("../shared/data/{name} is missing (declare needs_data)"))
+}
+
+/// The MRI head with its default (`mri`) preset, seen from `camera`.
+pub(crate) fn mri_head(camera: Camera) -> Scene {
+    let v = volslice::io::read_volume(&data_path(MRI_HEAD)).expect("the shared MRI head loads");
+    let tf = volslice::scene::transfer::presets::for_volume(&v);
+    Scene::new(Arc::new(v), tf).with_camera(camera)
+}
+
+/// Phantom `p` at `n`^3 with its default transfer function, seen from `camera`.
+pub(crate) fn phantom_scene(p: Phantom, n: u32, camera: Camera) -> Scene {
+    Scene::new(p.volume(n).unwrap(), p.transfer_function()).with_camera(camera)
+}
+
+/// The sphere phantom at `n`^3 from `camera`, with the default headlight where `light`.
+pub(crate) fn sphere_scene(n: u32, camera: Camera, light: bool) -> Scene {
+    phantom_scene(Phantom::Sphere, n, camera).with_light(light.then(Light::default))
+}
+
+/// A `dims` volume of unit spacing whose every f32 sample is `value`.
+pub(crate) fn constant_volume(dims: [u32; 3], value: f32) -> Volume {
+    let n = dims.iter().map(|&d| d as usize).product();
+    Volume::new(dims, [1.0; 3], ScalarData::F32(vec![value; n])).unwrap()
+}
+
+/// A transfer function of one control point: `color` and `opacity` at every value.
+pub(crate) fn one_point_tf(
+    value: f64,
+    color: [f64; 3],
+    opacity: f64,
+    d0: Option<f64>,
+) -> TransferFunction {
+    TransferFunction::new(
+        vec![ControlPoint {
+            value,
+            color,
+            opacity,
+        }],
+        d0,
+    )
+    .unwrap()
+}
+
+/// A box of `n`^3 voxels of constant extinction: `opacity` per voxel, colour (0.9, 0.6, 0.3).
+pub(crate) fn constant_box(n: u32, opacity: f64) -> Scene {
+    Scene::new(
+        constant_volume([n; 3], 0.5),
+        one_point_tf(0.5, [0.9, 0.6, 0.3], opacity, Some(1.0)),
+    )
+}
