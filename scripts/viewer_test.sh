@@ -14,7 +14,7 @@ if ! command -v xvfb-run >/dev/null 2>&1 || ! dpkg -s mesa-vulkan-drivers >/dev/
         DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb xauth mesa-vulkan-drivers >/dev/null
     else
         echo "viewer_test.sh: xvfb-run or mesa-vulkan-drivers missing and cannot apt-get install them;" \
-             "the window test will print SKIPPED" >&2
+             "the window test will be ignored" >&2
     fi
 fi
 
