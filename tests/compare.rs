@@ -39,7 +39,7 @@ fn compare_writes_sheet_and_table_that_match_the_library(backend: &Backend) {
         .arg(&sheet)
         .arg("--table")
         .arg(&table)
-        .env("WGPU_BACKEND", &backend)
+        .env("WGPU_BACKEND", backend)
         .output()
         .unwrap();
     assert!(

@@ -137,7 +137,7 @@ fn nrrd(header: &str, data: &[u8]) -> Vec<u8> {
 // the int16 samples keep their type.
 
 fn mri_head_matches_nibabel() {
-    let v = read_volume(&data_path(MRI_HEAD)).expect("read KmeansTest_T1UCharRaw.nii.gz");
+    let v = read_volume(data_path(MRI_HEAD)).expect("read KmeansTest_T1UCharRaw.nii.gz");
     assert_eq!(v.dims(), [128, 128, 62]);
     assert_eq!(v.spacing().to_array(), [2.0, 2.0, 3.0]);
     assert_eq!(v.value_range(), (0.0, 255.0));
@@ -154,7 +154,7 @@ fn mri_head_matches_nibabel() {
 }
 
 fn aniso_vox_matches_nibabel() {
-    let v = read_nifti(&data_path(ANISO_VOX)).expect("read aniso_vox.nii.gz");
+    let v = read_nifti(data_path(ANISO_VOX)).expect("read aniso_vox.nii.gz");
     assert_eq!(v.dims(), [58, 58, 24]);
     assert_eq!(v.spacing().to_array(), [4.0, 4.0, 5.0]);
     assert_eq!(v.value_range(), (0.0, 2149.0));

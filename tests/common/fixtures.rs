@@ -19,7 +19,7 @@ pub(crate) fn data_path(name: &str) -> std::path::PathBuf {
 
 /// The MRI head with its default (`mri`) preset, seen from `camera`.
 pub(crate) fn mri_head(camera: Camera) -> Scene {
-    let v = volslice::io::read_volume(&data_path(MRI_HEAD)).expect("the shared MRI head loads");
+    let v = volslice::io::read_volume(data_path(MRI_HEAD)).expect("the shared MRI head loads");
     let tf = volslice::scene::transfer::presets::for_volume(&v);
     Scene::new(Arc::new(v), tf).with_camera(camera)
 }

@@ -52,6 +52,9 @@ const BACKENDS: [(&str, wgpu::Backends); 2] = [
     ("gl", wgpu::Backends::GL),
 ];
 
+/// What a backend must offer for a test: a name for the reason, and the check.
+type Feature = (&'static str, fn(&GpuContext) -> bool);
+
 enum Body {
     Cpu(fn()),
     Gpu(fn(&Backend)),
@@ -62,7 +65,7 @@ pub(crate) struct Test {
     name: &'static str,
     body: Body,
     data: Vec<&'static str>,
-    features: Vec<(&'static str, fn(&GpuContext) -> bool)>,
+    features: Vec<Feature>,
 }
 
 impl Test {
