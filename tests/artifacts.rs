@@ -15,7 +15,7 @@
 mod common;
 
 use common::fixtures::phantom_scene;
-use common::harness::{self, gpu, note, Backend};
+use common::harness::{self, gpu, note, Backend, Test};
 
 use std::sync::Arc;
 
@@ -888,38 +888,20 @@ fn framebuffer_precision(backend: &Backend) {
 }
 
 fn main() -> std::process::ExitCode {
+    let float32 = |t: Test| {
+        t.needs(
+            "float32 blending and filtering",
+            float32_blending_and_filtering,
+        )
+    };
     harness::run(vec![
-        gpu!(convergence_with_sample_density).needs(
-            "float32 blending and filtering",
-            float32_blending_and_filtering,
-        ),
-        gpu!(sampling_rate_of_one_stack_against_view_angle).needs(
-            "float32 blending and filtering",
-            float32_blending_and_filtering,
-        ),
-        gpu!(popping_at_the_stack_switch).needs(
-            "float32 blending and filtering",
-            float32_blending_and_filtering,
-        ),
-        gpu!(error_at_the_silhouette).needs(
-            "float32 blending and filtering",
-            float32_blending_and_filtering,
-        ),
-        gpu!(two_slice_blend_against_nearest_layer).needs(
-            "float32 blending and filtering",
-            float32_blending_and_filtering,
-        ),
-        gpu!(perspective_error_by_radius).needs(
-            "float32 blending and filtering",
-            float32_blending_and_filtering,
-        ),
-        gpu!(opacity_correction_keeps_opacity_across_slice_counts).needs(
-            "float32 blending and filtering",
-            float32_blending_and_filtering,
-        ),
-        gpu!(framebuffer_precision).needs(
-            "float32 blending and filtering",
-            float32_blending_and_filtering,
-        ),
+        float32(gpu!(convergence_with_sample_density)),
+        float32(gpu!(sampling_rate_of_one_stack_against_view_angle)),
+        float32(gpu!(popping_at_the_stack_switch)),
+        float32(gpu!(error_at_the_silhouette)),
+        float32(gpu!(two_slice_blend_against_nearest_layer)),
+        float32(gpu!(perspective_error_by_radius)),
+        float32(gpu!(opacity_correction_keeps_opacity_across_slice_counts)),
+        float32(gpu!(framebuffer_precision)),
     ])
 }
