@@ -241,7 +241,7 @@ pub(crate) fn run(tests: Vec<Test>) -> ExitCode {
         (!args.list || args.ignored)
             && tests.iter().any(|t| {
                 matches!(t.body, Body::Gpu(_))
-                    && !args.is_filtered_out(&Trial::test(trial_name(t, Some(backend)), || Ok(())))
+                    && !args.is_filtered_out(&probe(trial_name(t, Some(backend))))
             })
     };
     let wanted: Vec<bool> = BACKENDS.iter().map(|(n, _)| wanted(n)).collect();
@@ -313,6 +313,12 @@ pub(crate) fn run(tests: Vec<Test>) -> ExitCode {
         }
     }
     libtest_mimic::run(&args, trials).exit_code()
+}
+
+/// A stand-in trial for asking whether the name filters leave `name` in; flagged ignored so
+/// that `--ignored` does not filter it out before its backend has been probed.
+fn probe(name: String) -> Trial {
+    Trial::test(name, || Ok(())).with_ignored_flag(true)
 }
 
 /// A trial flagged ignored; run anyway (`--ignored`), it reports why it cannot run.
