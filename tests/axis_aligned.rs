@@ -250,25 +250,35 @@ fn interpolation_beats_nearest_layer_at_equal_slice_count(backend: &Backend) {
     }
 }
 
+/// (max, mean) error against the reference at the same step of the scene rendered with each
+/// of two opacity corrections.
+fn correction_errors(
+    ctx: &GpuContext,
+    scene: &Scene,
+    spec: &FrameSpec,
+    corrections: [OpacityCorrection; 2],
+) -> [(f64, f64); 2] {
+    let want = render_reference(scene, spec).unwrap();
+    corrections.map(|opacity_correction| {
+        let options = AxisAlignedOptions {
+            format: comparison_format(ctx).into(),
+            opacity_correction,
+            ..Default::default()
+        };
+        diff(&render(ctx, options, scene, spec), &want)
+    })
+}
+
 fn opacity_correction_removes_the_oblique_error(backend: &Backend) {
     let (name, ctx) = (backend.name, &backend.ctx);
-    let format = comparison_format(ctx);
     // 40 degrees off the z axis: rays cross slices 1/cos 40 = 1.31 times their spacing apart.
     let scene = sphere_scene(32, Camera::orbit(40.0, 0.0), false);
     let spec = FrameSpec::new(SIZE, SIZE);
-    let want = render_reference(&scene, &spec).unwrap();
-    let mk = |opacity_correction| AxisAlignedOptions {
-        format: format.into(),
-        opacity_correction,
-        ..Default::default()
-    };
-    let on = diff(
-        &render(ctx, mk(OpacityCorrection::Auto), &scene, &spec),
-        &want,
-    );
-    let off = diff(
-        &render(ctx, mk(OpacityCorrection::Off), &scene, &spec),
-        &want,
+    let [on, off] = correction_errors(
+        ctx,
+        &scene,
+        &spec,
+        [OpacityCorrection::Auto, OpacityCorrection::Off],
     );
     note!(
         "{name}: correction on max {:.2e} mean {:.2e}, off max {:.2e} mean {:.2e}",
@@ -302,7 +312,6 @@ fn one_slice_per_layer(backend: &Backend) {
 
 fn perspective_per_fragment_correction(backend: &Backend) {
     let (name, ctx) = (backend.name, &backend.ctx);
-    let format = comparison_format(ctx);
     // A wide field of view close to the box: rays at the image corners are up to ~40
     // degrees off the central ray, so one cosine per slice is wrong at the edges.
     let cam = Camera::orbit(20.0, 15.0)
@@ -310,19 +319,11 @@ fn perspective_per_fragment_correction(backend: &Backend) {
         .with_distance(40.0);
     let scene = sphere_scene(32, cam, false);
     let spec = FrameSpec::new(SIZE, SIZE);
-    let want = render_reference(&scene, &spec).unwrap();
-    let mk = |opacity_correction| AxisAlignedOptions {
-        format: format.into(),
-        opacity_correction,
-        ..Default::default()
-    };
-    let frag = diff(
-        &render(ctx, mk(OpacityCorrection::PerFragment), &scene, &spec),
-        &want,
-    );
-    let slice = diff(
-        &render(ctx, mk(OpacityCorrection::PerSlice), &scene, &spec),
-        &want,
+    let [frag, slice] = correction_errors(
+        ctx,
+        &scene,
+        &spec,
+        [OpacityCorrection::PerFragment, OpacityCorrection::PerSlice],
     );
     note!(
         "{name} perspective: per fragment max {:.2e} mean {:.2e}, per slice max {:.2e} mean {:.2e}",
