@@ -40,6 +40,7 @@ pub enum Error {
     NoAdapter(String),
     /// The device could not be created.
     #[error("cannot create the GPU device: {0}")]
+    #[cfg(feature = "gpu")]
     RequestDevice(wgpu::RequestDeviceError),
     /// The scene asks for more than the device allows (a texture dimension, a feature, memory).
     #[error("the device cannot do this: {what} needs {needed}, but the device allows {allowed}")]
@@ -114,6 +115,7 @@ pub enum Error {
 }
 
 // The wrapped errors are part of the message, so they are not also the `source` (see `Io`).
+#[cfg(feature = "gpu")]
 impl From<wgpu::RequestDeviceError> for Error {
     fn from(e: wgpu::RequestDeviceError) -> Self {
         Error::RequestDevice(e)

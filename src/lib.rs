@@ -7,7 +7,7 @@
 //! [`TransferFunction`] (scalar to colour and opacity), a [`Camera`] and an optional headlight.
 //! Every rendering method implements [`Renderer`]: give it the scene and a [`FrameSpec`] (image
 //! size, sample distance) and it returns a [`Frame`], an [`Image`] of linear premultiplied RGBA
-//! plus what it measured. GPU methods run on a [`gpu::GpuContext`].
+//! plus what it measured. GPU methods (feature `gpu`, on by default) run on a `gpu::GpuContext`.
 //!
 //! Conventions (also in `ARCHITECTURE.md`): the volume box is centred at the origin with extent
 //! `dims * spacing`; voxel centres sit at `(i + 0.5) * spacing` from the box corner; sampling
@@ -17,6 +17,8 @@
 //! `a' = 1 - (1 - a)^(dt'/dt)` ([`scene::optics::correct_opacity`]).
 
 pub mod error;
+pub mod format;
+#[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod image;
 pub mod io;
@@ -24,6 +26,7 @@ pub mod measure;
 pub mod methods;
 pub mod render;
 pub mod scene;
+#[cfg(feature = "gpu")]
 pub mod shaders;
 #[cfg(feature = "viewer")]
 pub mod viewer;

@@ -3,10 +3,20 @@
 //! (prepare a frame, then record it into a caller's texture view on the caller's device).
 //! [`crate::gpu::Offscreen`] turns any [`GpuRenderer`] into a [`Renderer`].
 
+#![cfg_attr(
+    not(feature = "gpu"),
+    allow(
+        rustdoc::broken_intra_doc_links,
+        reason = "the docs name the GPU interface"
+    )
+)]
+
 use std::time::Duration;
 
 use crate::error::{Error, Result};
-use crate::gpu::{CompositePath, FrameTiming, GpuContext, TargetFormat};
+use crate::format::{CompositePath, TargetFormat};
+#[cfg(feature = "gpu")]
+use crate::gpu::GpuContext;
 use crate::image::Image;
 use crate::scene::Scene;
 
@@ -115,6 +125,22 @@ impl FrameSpec {
     }
 }
 
+/// How long a frame took.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameTiming {
+    /// GPU time between the first and last command, from timestamp queries.
+    pub gpu: Option<Duration>,
+    /// Wall time from submit until the GPU finished.
+    pub wall: Duration,
+}
+
+impl FrameTiming {
+    /// The GPU time if measured, else the wall time.
+    pub fn best(&self) -> Duration {
+        self.gpu.unwrap_or(self.wall)
+    }
+}
+
 /// What a renderer measured about one frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FrameStats {
@@ -183,6 +209,7 @@ pub struct EncodeStats {
     pub passes: Option<u32>,
 }
 
+#[cfg(feature = "gpu")]
 /// A GPU rendering method: prepares a frame of a scene, then records it into a texture view
 /// the caller owns, on the device and queue of its [`GpuContext`] (which may be the
 /// application's own, [`GpuContext::from_parts`]).
@@ -235,6 +262,7 @@ pub trait GpuRenderer {
     fn gpu_memory_bytes(&self) -> u64;
 }
 
+#[cfg(feature = "gpu")]
 /// The error of an [`GpuRenderer::encode`] whose frame was not prepared (or whose
 /// preparation failed): the renderer has nothing to draw.
 pub(crate) fn not_prepared(method: Method) -> Error {

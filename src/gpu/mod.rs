@@ -8,14 +8,14 @@ pub(crate) mod resources;
 mod target;
 mod timer;
 
+pub use crate::format::{CompositePath, FormatChoice, TargetFormat};
+pub use crate::render::FrameTiming;
 pub use offscreen::Offscreen;
 pub use present::DisplayPass;
 pub use resources::{scene_bind_group_layout, SceneBinding, SceneUniforms, LUT_SIZE};
 pub use resources::{GpuTransferFunction, GpuVolume, VolumeFormat};
-pub use target::{
-    fragment_entry, storage_format, CompositePath, FormatChoice, Target, TargetFormat,
-};
-pub use timer::{FrameTiming, GpuTimer};
+pub use target::{fragment_entry, storage_format, Target};
+pub use timer::GpuTimer;
 
 use std::sync::{Arc, Mutex, Weak};
 

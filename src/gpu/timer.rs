@@ -4,6 +4,7 @@ use std::time::{Duration, Instant};
 
 use crate::error::Result;
 use crate::gpu::GpuContext;
+use crate::render::FrameTiming;
 
 /// Times one command encoder's worth of GPU work.
 #[derive(Debug)]
@@ -17,22 +18,6 @@ struct Queries {
     resolve: wgpu::Buffer,
     read: wgpu::Buffer,
     period_ns: f64,
-}
-
-/// How long a frame took.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct FrameTiming {
-    /// GPU time between the first and last command, from timestamp queries.
-    pub gpu: Option<Duration>,
-    /// Wall time from submit until the GPU finished.
-    pub wall: Duration,
-}
-
-impl FrameTiming {
-    /// The GPU time if measured, else the wall time.
-    pub fn best(&self) -> Duration {
-        self.gpu.unwrap_or(self.wall)
-    }
 }
 
 impl GpuTimer {

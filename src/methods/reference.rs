@@ -31,8 +31,8 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::gpu::FrameTiming;
 use crate::image::Image;
+use crate::render::FrameTiming;
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::camera::{CameraFrame, Ray};
 use crate::scene::optics::{self, FrontToBack, Light};
