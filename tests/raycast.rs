@@ -14,7 +14,8 @@ use volslice::methods::reference::ReferenceRenderer;
 use volslice::render::GpuRenderer;
 use volslice::scene::phantom::Phantom;
 use volslice::{
-    Camera, Error, FrameSpec, Image, Light, Method, Renderer, Scene, TransferFunction, Volume,
+    Camera, ControlPoint, Error, FrameSpec, Image, Light, Method, Renderer, Scene,
+    TransferFunction, Volume,
 };
 
 /// Largest absolute difference over all channels (a NaN counts as infinite), and the pixel
@@ -161,6 +162,108 @@ fn options(format: TargetFormat, skipping: bool, termination: Option<f32>) -> Ra
         empty_space_skipping: skipping,
         ..RaycastOptions::reference(format)
     }
+}
+
+/// A label map: label 0 everywhere but two boxes of labels 1 and 3, under a transfer function
+/// that rises right above label 0 (0 transparent, 1 already visible), as label maps and many
+/// MRI transfer functions do.
+fn label_scene() -> Scene {
+    let n = 24usize;
+    let mut data = vec![0u8; n * n * n];
+    for z in 0..n {
+        for y in 0..n {
+            for x in 0..n {
+                let label = if (3..8).contains(&x) && (4..9).contains(&y) && (5..10).contains(&z) {
+                    1
+                } else if (15..20).contains(&x) && (14..21).contains(&y) && (13..17).contains(&z) {
+                    3
+                } else {
+                    0
+                };
+                data[(z * n + y) * n + x] = label;
+            }
+        }
+    }
+    let volume = Volume::new(
+        [n as u32; 3],
+        [1.0, 1.0, 1.5],
+        volslice::ScalarData::U8(data),
+    )
+    .unwrap();
+    let point = |value, color, opacity| ControlPoint {
+        value,
+        color,
+        opacity,
+    };
+    let tf = TransferFunction::new(
+        vec![
+            point(0.0, [0.0; 3], 0.0),
+            point(1.0, [0.9, 0.3, 0.2], 0.4),
+            point(3.0, [0.2, 0.5, 0.9], 0.8),
+        ],
+        None,
+    )
+    .unwrap();
+    Scene::new(volume, tf).with_camera(Camera::orbit(30.0, 20.0))
+}
+
+/// Bricks whose voxels and apron are all label 0 sample exactly 0, which the table maps to its
+/// first entry alone: transparent, so skipped, although the function is visible one label up.
+fn all_zero_bricks_are_empty_under_a_function_rising_at_the_minimum() {
+    let scene = label_scene();
+    let volume = scene.volume();
+    let grid = BrickGrid::new(volume, VolumeFormat::R32Float, 4).unwrap();
+    let occ = grid.occupancy(scene.transfer_function(), volume.value_range());
+    let [bx, by, bz] = grid.dims();
+    let mut expected_empty = 0;
+    for k in 0..bz {
+        for j in 0..by {
+            for i in 0..bx {
+                let (mn, mx) = grid.range(i, j, k);
+                let idx = (i + bx * (j + by * k)) as usize;
+                if mx == 0.0 {
+                    expected_empty += 1;
+                    assert_eq!(
+                        occ[idx], 0,
+                        "all-zero brick ({i}, {j}, {k}) counted as occupied"
+                    );
+                }
+                if mn > 0.0 || mx > 0.0 {
+                    assert_eq!(
+                        occ[idx], 1,
+                        "brick ({i}, {j}, {k}) holds labels, range {mn}..{mx}"
+                    );
+                }
+            }
+        }
+    }
+    let empty = occ.iter().filter(|&&o| o == 0).count();
+    note!("{empty} of {} bricks empty", occ.len());
+    assert!(
+        expected_empty > occ.len() / 2,
+        "{expected_empty} of {}",
+        occ.len()
+    );
+    assert_eq!(empty, expected_empty);
+}
+
+/// On that label map, skipping the empty bricks leaves the image as the full march makes it.
+fn empty_space_skipping_is_exact_on_a_label_map(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let (format, _) = exact_format(ctx);
+    let scene = label_scene();
+    let spec = FrameSpec::new(32, 24).with_sample_distance(0.5);
+    let off = options(format, false, None);
+    let on = RaycastOptions {
+        empty_space_skipping: true,
+        brick_size: 4,
+        ..off
+    };
+    let a = raycaster(ctx, off).render(&scene, &spec).unwrap().image;
+    let b = raycaster(ctx, on).render(&scene, &spec).unwrap().image;
+    let (d, at) = max_diff(&a, &b);
+    assert!(a.pixels().iter().any(|p| p[3] > 0.1), "{name}: empty image");
+    assert!(d <= 1e-6, "{name}: {d} at {at}");
 }
 
 fn empty_space_skipping_leaves_the_image_unchanged(backend: &Backend) {
@@ -462,6 +565,8 @@ fn main() -> std::process::ExitCode {
         gpu!(matches_reference_with_shading),
         gpu!(matches_reference_on_real_data).needs_data(ANISO_VOX),
         gpu!(empty_space_skipping_leaves_the_image_unchanged),
+        cpu!(all_zero_bricks_are_empty_under_a_function_rising_at_the_minimum),
+        gpu!(empty_space_skipping_is_exact_on_a_label_map),
         gpu!(early_termination_stays_within_its_bound),
         gpu!(caches_follow_the_scene),
         gpu!(encode_draws_into_an_external_view),

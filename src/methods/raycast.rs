@@ -240,7 +240,8 @@ impl BrickGrid {
     /// `(lo, hi)` in data units.
     ///
     /// The shader interpolates the transfer function from a LUT of [`LUT_SIZE`] entries, so a
-    /// brick's normalised range is widened to the LUT entries around it before the function is
+    /// brick's normalised range is widened to the LUT entries whose weights can be non-zero for
+    /// a value in it (for a value exactly on an entry, that entry alone) before the function is
     /// tested on it in data units ([`TransferFunction::is_transparent_on`]).
     pub fn occupancy(&self, tf: &TransferFunction, value_range: (f64, f64)) -> Vec<u8> {
         let (lo, hi) = value_range;
@@ -256,9 +257,17 @@ impl BrickGrid {
             .iter()
             .zip(&self.max)
             .map(|(&mn, &mx)| {
-                // The margin of a thousandth of an entry absorbs filtering round-off.
-                let i0 = (f64::from(mn) * last - 1e-3).floor().clamp(0.0, last);
-                let i1 = (f64::from(mx) * last + 1e-3).ceil().clamp(0.0, last);
+                // A filtered sample is a convex combination of the brick's texels, so it lies
+                // in [mn, mx] up to a few f32 ulps of its value: a relative margin (1e-5, far
+                // above f32 rounding), which keeps a brick of one value exactly at that value's
+                // entries. An absolute one would widen an all-zero brick to entry 1 and, under
+                // a transfer function that rises right above the minimum, never skip it.
+                let i0 = (f64::from(mn) * last * (1.0 - 1e-5))
+                    .floor()
+                    .clamp(0.0, last);
+                let i1 = (f64::from(mx) * last * (1.0 + 1e-5))
+                    .ceil()
+                    .clamp(0.0, last);
                 u8::from(!tf.is_transparent_on(to_data(i0), to_data(i1)))
             })
             .collect()
