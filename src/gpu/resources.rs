@@ -190,6 +190,24 @@ pub(crate) fn try_reserve<T>(v: &mut Vec<T>, bytes: u64, what: &str) -> Result<(
     v.try_reserve_exact(n).map_err(|_| oom())
 }
 
+/// `e` with the size of the volume texture that could not be allocated (wgpu's out-of-memory
+/// error is a fixed text).
+fn with_bytes(e: Error, dims: [u32; 3], format: VolumeFormat) -> Error {
+    match e {
+        Error::Gpu { during, message } => {
+            let bytes = dims.iter().map(|&d| u64::from(d)).product::<u64>() * format.bytes();
+            Error::Gpu {
+                during,
+                message: format!(
+                    "{message} (a {}x{}x{} {format:?} texture of {bytes} bytes)",
+                    dims[0], dims[1], dims[2]
+                ),
+            }
+        }
+        e => e,
+    }
+}
+
 /// The volume as a 3D texture of normalised values (`(v - lo) / (hi - lo)`), trilinear,
 /// clamp-to-edge.
 #[derive(Debug)]
@@ -237,22 +255,24 @@ impl GpuVolume {
             } else {
                 wgpu::TextureUsages::empty()
             };
-        let texture = ctx.scoped("uploading the volume", || {
-            Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
-                label: Some("volslice volume"),
-                size: wgpu::Extent3d {
-                    width: dims[0],
-                    height: dims[1],
-                    depth_or_array_layers: dims[2],
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D3,
-                format: format.wgpu(),
-                usage,
-                view_formats: &[],
-            }))
-        })?;
+        let texture = ctx
+            .scoped("uploading the volume", || {
+                Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
+                    label: Some("volslice volume"),
+                    size: wgpu::Extent3d {
+                        width: dims[0],
+                        height: dims[1],
+                        depth_or_array_layers: dims[2],
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D3,
+                    format: format.wgpu(),
+                    usage,
+                    view_formats: &[],
+                }))
+            })
+            .map_err(|e| with_bytes(e, dims, format))?;
         let mut z = 0;
         while z < dims[2] {
             let z1 = (z + slab_slices).min(dims[2]);
