@@ -262,6 +262,15 @@ pub trait GpuRenderer {
     fn gpu_memory_bytes(&self) -> u64;
 }
 
+/// A GPU renderer built from its own options: what [`crate::gpu::Offscreen::new`] builds.
+#[cfg(feature = "gpu")]
+pub trait GpuMethod: GpuRenderer + Sized {
+    /// Its options.
+    type Options;
+    /// The renderer on `ctx`.
+    fn create(ctx: &GpuContext, options: Self::Options) -> Result<Self>;
+}
+
 #[cfg(feature = "gpu")]
 /// The error of an [`GpuRenderer::encode`] whose frame was not prepared (or whose
 /// preparation failed): the renderer has nothing to draw.

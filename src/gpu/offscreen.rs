@@ -31,6 +31,14 @@ pub struct Offscreen<R> {
     timer: GpuTimer,
 }
 
+impl<R: crate::render::GpuMethod> Offscreen<R> {
+    /// The renderer `R` built from `options` on `ctx`, with its own target (e.g.
+    /// `RaycastRenderer::new(&ctx, RaycastOptions::default())`).
+    pub fn new(ctx: &crate::gpu::GpuContext, options: R::Options) -> Result<Offscreen<R>> {
+        R::create(ctx, options).map(Offscreen::wrap)
+    }
+}
+
 impl<R: GpuRenderer> Offscreen<R> {
     /// Wraps `renderer`; the target is created by the first frame.
     pub fn wrap(renderer: R) -> Offscreen<R> {

@@ -40,7 +40,7 @@ use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
     VolumeFormat, LUT_SIZE,
 };
-use crate::render::{EncodeStats, FrameSpec, GpuRenderer, Method};
+use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 use crate::scene::optics::OpacityCorrection;
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::Volume;
@@ -312,6 +312,7 @@ fn decode(format: VolumeFormat, volume: &Volume) -> Result<Vec<f32>> {
 
 /// What the ray caster derives from the volume: the brick grid and its occupancy texture
 /// for the current transfer function, bound with the volume in group 1.
+#[derive(Debug)]
 struct VolumeState {
     bricks: Option<BrickGrid>,
     occupancy: wgpu::Texture,
@@ -321,6 +322,7 @@ struct VolumeState {
 
 /// The GPU ray caster as a [`GpuRenderer`]; see the [module documentation](self).
 /// [`RaycastRenderer`] is the same behind an offscreen target.
+#[derive(Debug)]
 pub struct Raycaster {
     ctx: GpuContext,
     options: RaycastOptions,
@@ -340,22 +342,6 @@ pub struct Raycaster {
 
 /// The GPU ray caster drawing into its own target and reading each frame back.
 pub type RaycastRenderer = Offscreen<Raycaster>;
-
-impl std::fmt::Debug for Raycaster {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Raycaster")
-            .field("options", &self.options)
-            .field("gpu_memory_bytes", &self.gpu_memory_bytes())
-            .finish()
-    }
-}
-
-impl Offscreen<Raycaster> {
-    /// A ray caster on `ctx` with its own offscreen target ([`Raycaster::new`]).
-    pub fn new(ctx: &GpuContext, options: RaycastOptions) -> Result<RaycastRenderer> {
-        Raycaster::new(ctx, options).map(Offscreen::wrap)
-    }
-}
 
 impl Raycaster {
     /// A ray caster on `ctx`. Fails on bad options, or when the device cannot filter
@@ -532,6 +518,13 @@ impl Raycaster {
             bind_group,
         });
         Ok(())
+    }
+}
+
+impl GpuMethod for Raycaster {
+    type Options = RaycastOptions;
+    fn create(ctx: &GpuContext, options: RaycastOptions) -> Result<Raycaster> {
+        Raycaster::new(ctx, options)
     }
 }
 

@@ -58,7 +58,7 @@ use crate::gpu::{
     VolumeFormat,
 };
 use crate::methods::proxy::{ProxyGeometry, SliceSetup};
-use crate::render::{EncodeStats, FrameSpec, GpuRenderer, Method};
+use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 use crate::scene::camera::CameraFrame;
 use crate::scene::optics::OpacityCorrection;
 use crate::scene::volume::Volume;
@@ -172,6 +172,7 @@ impl ViewAlignedUniforms {
 
 /// The view-aligned slicer as a [`GpuRenderer`] ([`Method::ViewAligned`]); see the
 /// [module docs](self). [`ViewAlignedRenderer`] is the same behind an offscreen target.
+#[derive(Debug)]
 pub struct ViewAlignedSlicer {
     ctx: GpuContext,
     options: ViewAlignedOptions,
@@ -198,25 +199,6 @@ pub struct ViewAlignedSlicer {
 
 /// The view-aligned slicer drawing into its own target and reading each frame back.
 pub type ViewAlignedRenderer = Offscreen<ViewAlignedSlicer>;
-
-impl std::fmt::Debug for ViewAlignedSlicer {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ViewAlignedSlicer")
-            .field("options", &self.options)
-            .field("compositor", &self.compositor)
-            .field("slices", &self.geometry.slices().len())
-            .field("gpu_memory_bytes", &self.gpu_memory_bytes())
-            .finish()
-    }
-}
-
-impl Offscreen<ViewAlignedSlicer> {
-    /// A view-aligned slicer on `ctx` with its own offscreen target
-    /// ([`ViewAlignedSlicer::new`]).
-    pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedRenderer> {
-        ViewAlignedSlicer::new(ctx, options).map(Offscreen::wrap)
-    }
-}
 
 impl ViewAlignedSlicer {
     /// A view-aligned slicer on `ctx`. Fails when `options.slices_per_pass` is 0 or the
@@ -438,6 +420,13 @@ impl ViewAlignedSlicer {
             self.options.opacity_correction.pipeline_constant(),
         );
         self.pipelines.get(&self.ctx, &desc)
+    }
+}
+
+impl GpuMethod for ViewAlignedSlicer {
+    type Options = ViewAlignedOptions;
+    fn create(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedSlicer> {
+        ViewAlignedSlicer::new(ctx, options)
     }
 }
 

@@ -79,7 +79,7 @@ use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
     VolumeFormat,
 };
-use crate::render::{EncodeStats, FrameSpec, GpuRenderer, Method};
+use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 pub use crate::scene::optics::OpacityCorrection;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
@@ -329,14 +329,6 @@ struct PreparedFrame {
 /// Axis-aligned slicing drawing into its own target and reading each frame back.
 pub type AxisAlignedRenderer = Offscreen<AxisAlignedSlicer>;
 
-impl Offscreen<AxisAlignedSlicer> {
-    /// Axis-aligned slicing on `ctx` with its own offscreen target
-    /// ([`AxisAlignedSlicer::new`]).
-    pub fn new(ctx: &GpuContext, options: AxisAlignedOptions) -> Result<AxisAlignedRenderer> {
-        AxisAlignedSlicer::new(ctx, options).map(Offscreen::wrap)
-    }
-}
-
 impl AxisAlignedSlicer {
     /// A renderer on `ctx`. Fails on options out of range, or cross-fading into a format the
     /// device cannot blend.
@@ -546,6 +538,13 @@ impl AxisAlignedSlicer {
             }
             _ => self.compositor.draw_footprint(pass, 0..buffers.draws),
         }
+    }
+}
+
+impl GpuMethod for AxisAlignedSlicer {
+    type Options = AxisAlignedOptions;
+    fn create(ctx: &GpuContext, options: AxisAlignedOptions) -> Result<AxisAlignedSlicer> {
+        AxisAlignedSlicer::new(ctx, options)
     }
 }
 
