@@ -105,10 +105,11 @@ pub struct SweepConfig {
     pub error_size: (u32, u32),
     /// Sample distances in voxels (multiples of the volume's smallest spacing).
     pub sample_distances_vox: Vec<f64>,
-    /// Framebuffer formats; one the device cannot blend into is skipped and listed in
+    /// Framebuffer formats (every one runs: where the device cannot blend one, the slicers
+    /// composite it in the shader); a renderer that cannot be created for one is listed in
     /// [`Sweep::skipped`].
     pub formats: Vec<TargetFormat>,
-    /// The methods; each entry's `options.format` is replaced by the format being swept.
+    /// The methods; each entry's format is replaced by the format being swept.
     pub entries: Vec<Entry>,
     /// Untimed frames before a renderer's first timed frame (at least one). Each method and
     /// format has one renderer for all sample distances, so later sample distances reuse its
