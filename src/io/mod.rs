@@ -8,6 +8,12 @@
 //! and the byte count against what the file holds *before* the samples are allocated, and
 //! compressed data is decompressed with a limit one byte past what the header promises.
 //!
+//! Each reader also reads from memory, through the same parser: [`read_nrrd_bytes`],
+//! [`read_nrrd_detached_bytes`] (a header and its data file's bytes), [`read_nifti_bytes`]
+//! (`.nii` or `.nii.gz`) and [`read_raw_bytes`] (or [`RawSpec::read_bytes`]) take a name, which
+//! stands for the file in messages, and the file's bytes. (Transfer functions:
+//! [`TransferFunction::from_json_bytes`](crate::TransferFunction::from_json_bytes).)
+//!
 //! ```no_run
 //! # fn main() -> volslice::Result<()> {
 //! let head = volslice::io::read_volume("head.nii.gz")?;
@@ -28,9 +34,9 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume};
 
-pub use self::nifti::read_nifti;
-pub use self::nrrd::read_nrrd;
-pub use self::raw::{read_raw, RawSpec};
+pub use self::nifti::{read_nifti, read_nifti_bytes};
+pub use self::nrrd::{read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes};
+pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
 
 /// Byte order of multi-byte samples in a file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -277,7 +283,8 @@ pub(crate) fn read_stream_exact(
             return Err(format_err(
                 path,
                 format!(
-                    "the {what} holds more than {limit} bytes past the {expected} bytes of                      samples the header describes; its sizes or type are probably wrong"
+                    "the {what} holds more than {limit} bytes past the {expected} bytes of \
+                     samples the header describes; its sizes or type are probably wrong"
                 ),
             ));
         }

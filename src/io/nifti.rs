@@ -36,12 +36,24 @@ const MIN_VOX_OFFSET: u64 = 352;
 pub fn read_nifti(path: impl AsRef<Path>) -> Result<Volume> {
     let path = path.as_ref();
     let (file, file_len) = open_regular(path)?;
-    let mut buffered = BufReader::new(file);
+    read_nifti_from(path, BufReader::new(file), file_len)
+}
+
+/// Reads a NIfTI-1 single file from memory, `.nii` or gzip-compressed `.nii.gz` (recognised by
+/// its content): [`read_nifti`] without the file system. `name` stands for the file in
+/// messages.
+pub fn read_nifti_bytes(name: impl AsRef<Path>, bytes: &[u8]) -> Result<Volume> {
+    read_nifti_from(name.as_ref(), bytes, bytes.len() as u64)
+}
+
+/// The one NIfTI-1 reader behind [`read_nifti`] and [`read_nifti_bytes`]: `buffered` stands at
+/// the start of `path`, `file_len` bytes long.
+fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Result<Volume> {
     let gzipped = buffered
         .fill_buf()
         .map_err(|e| Error::io(path, e))?
         .starts_with(&[0x1f, 0x8b]);
-    let mut reader: Box<dyn Read> = if gzipped {
+    let mut reader: Box<dyn Read + '_> = if gzipped {
         Box::new(MultiGzDecoder::new(buffered))
     } else {
         Box::new(buffered)

@@ -2,7 +2,7 @@
 //!
 //! Format reference: the NRRD file format specification (teem, "NRRD0005").
 
-use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
+use std::io::{BufRead, BufReader, Cursor, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use flate2::bufread::MultiGzDecoder;
@@ -36,28 +36,120 @@ const MAX_HEADER_BYTES: u64 = 1 << 20;
 pub fn read_nrrd(path: impl AsRef<Path>) -> Result<Volume> {
     let path = path.as_ref();
     let (file, file_len) = open_regular(path)?;
-    let mut reader = BufReader::new(file);
+    read_nrrd_from(path, BufReader::new(file), file_len, Data::Files)
+}
+
+/// Reads an attached NRRD (header, blank line, samples) from memory: [`read_nrrd`] without the
+/// file system. `name` stands for the file in messages (and, with a `.nhdr` extension, makes a
+/// header without data a detached header missing its `data file:`).
+///
+/// A header naming a `data file:` is refused here: give that file's bytes to
+/// [`read_nrrd_detached_bytes`].
+///
+/// ```
+/// # fn main() -> volslice::Result<()> {
+/// let mut file = b"NRRD0004\ndimension: 3\ntype: uchar\nsizes: 2 1 1\nencoding: raw\n\n".to_vec();
+/// file.extend_from_slice(&[7, 9]);
+/// let v = volslice::io::read_nrrd_bytes("two.nrrd", &file)?;
+/// assert_eq!((v.dims(), v.value_range()), ([2, 1, 1], (7.0, 9.0)));
+/// # Ok(()) }
+/// ```
+pub fn read_nrrd_bytes(name: impl AsRef<Path>, bytes: &[u8]) -> Result<Volume> {
+    read_nrrd_from(
+        name.as_ref(),
+        Cursor::new(bytes),
+        bytes.len() as u64,
+        Data::Attached,
+    )
+}
+
+/// Reads a detached NRRD from memory: the header (`.nhdr`, with a `data file:` field) and the
+/// bytes of the one data file it names. `header_name` stands for the header in messages; the
+/// data is named in them as the header's `data file:` resolves against it, as [`read_nrrd`]
+/// would open it. A header without `data file:` is refused.
+pub fn read_nrrd_detached_bytes(
+    header_name: impl AsRef<Path>,
+    header: &[u8],
+    data: &[u8],
+) -> Result<Volume> {
+    read_nrrd_from(
+        header_name.as_ref(),
+        Cursor::new(header),
+        header.len() as u64,
+        Data::Detached(data),
+    )
+}
+
+/// Where the samples of a header come from.
+#[derive(Clone, Copy)]
+enum Data<'a> {
+    /// The file system: after the header (attached) or in the `data file:` it names.
+    Files,
+    /// Memory, attached only: after the header in the same bytes.
+    Attached,
+    /// Memory, detached only: these bytes are the `data file:`.
+    Detached(&'a [u8]),
+}
+
+/// The one NRRD reader behind [`read_nrrd`], [`read_nrrd_bytes`] and
+/// [`read_nrrd_detached_bytes`]: `reader` stands at the start of `path`, `file_len` bytes long.
+fn read_nrrd_from<R: BufRead + Seek>(
+    path: &Path,
+    mut reader: R,
+    file_len: u64,
+    source: Data<'_>,
+) -> Result<Volume> {
     let (header, header_len) = read_header(path, &mut reader)?;
     let layout = Layout::from_header(path, &header)?;
     let expected = expected_bytes(path, layout.dims, layout.scalar_type)?;
 
-    let bytes = match &header.data_file {
-        Some(name) => {
+    let no_data_file = || {
+        format_err(
+            path,
+            "this detached header (.nhdr) has no `data file:` field naming its data",
+        )
+    };
+    let bytes = match (&header.data_file, source) {
+        (Some(name), source) => {
             let data_path = resolve_data_file(path, name)?;
-            let (data, len) = open_regular(&data_path)?;
-            read_data(&data_path, BufReader::new(data), 0, len, &layout, expected)?
+            match source {
+                Data::Files => {
+                    let (data, len) = open_regular(&data_path)?;
+                    read_data(&data_path, BufReader::new(data), 0, len, &layout, expected)?
+                }
+                Data::Detached(data) => read_data(
+                    &data_path,
+                    Cursor::new(data),
+                    0,
+                    data.len() as u64,
+                    &layout,
+                    expected,
+                )?,
+                Data::Attached => {
+                    return Err(format_err(
+                        path,
+                        format!(
+                            "the header names a data file (`data file: {}`), which is not read \
+                             from memory: give its bytes with the header \
+                             (io::read_nrrd_detached_bytes)",
+                            name.trim()
+                        ),
+                    ))
+                }
+            }
         }
-        None => {
+        (None, Data::Detached(_)) => return Err(no_data_file()),
+        (None, Data::Files | Data::Attached) => {
             if !header.ended_by_blank_line {
-                return Err(format_err(
-                    path,
-                    if is_nhdr(path) {
-                        "this detached header (.nhdr) has no `data file:` field naming its data"
-                    } else {
+                return Err(if is_nhdr(path) {
+                    no_data_file()
+                } else {
+                    format_err(
+                        path,
                         "the header ends without the blank line that separates it from the data \
-                         (and has no `data file:` field)"
-                    },
-                ));
+                         (and has no `data file:` field)",
+                    )
+                });
             }
             read_data(path, reader, header_len, file_len, &layout, expected)?
         }

@@ -24,7 +24,69 @@ pub fn read_raw(
 ) -> Result<Volume> {
     let path = path.as_ref();
     let expected = expected_bytes(path, dims, scalar_type)?;
-    let (mut file, len) = super::open_regular(path)?;
+    let (file, len) = super::open_regular(path)?;
+    raw_volume(
+        path,
+        file,
+        len,
+        expected,
+        dims,
+        scalar_type,
+        spacing,
+        endian,
+    )
+}
+
+/// Reads a raw brick from memory: [`read_raw`] without the file system, `bytes` being the
+/// whole file. `name` stands for the file in messages.
+///
+/// ```
+/// use volslice::io::{read_raw_bytes, Endian};
+/// use volslice::ScalarType;
+///
+/// let bytes = [1u8, 0, 2, 0]; // two little-endian u16 samples
+/// let v = read_raw_bytes("two.raw", &bytes, [2, 1, 1], ScalarType::U16, [1.0; 3], Endian::Little)?;
+/// assert_eq!(v.value_range(), (1.0, 2.0));
+/// # Ok::<(), volslice::Error>(())
+/// ```
+pub fn read_raw_bytes(
+    name: impl AsRef<Path>,
+    bytes: &[u8],
+    dims: [u32; 3],
+    scalar_type: ScalarType,
+    spacing: [f64; 3],
+    endian: Endian,
+) -> Result<Volume> {
+    let path = name.as_ref();
+    let expected = expected_bytes(path, dims, scalar_type)?;
+    raw_volume(
+        path,
+        bytes,
+        bytes.len() as u64,
+        expected,
+        dims,
+        scalar_type,
+        spacing,
+        endian,
+    )
+}
+
+/// The one raw reader behind [`read_raw`] and [`read_raw_bytes`]: `reader` holds `len` bytes,
+/// which must be the `expected` bytes of the samples.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "read_raw's parameters plus the source and its checked sizes; private"
+)]
+fn raw_volume(
+    path: &Path,
+    mut reader: impl Read,
+    len: u64,
+    expected: u64,
+    dims: [u32; 3],
+    scalar_type: ScalarType,
+    spacing: [f64; 3],
+    endian: Endian,
+) -> Result<Volume> {
     if len != expected {
         let [x, y, z] = dims;
         let ty = super::scalar_type_name(scalar_type);
@@ -42,7 +104,8 @@ pub fn read_raw(
         ));
     }
     let mut bytes = alloc_bytes(path, expected)?;
-    file.read_exact(&mut bytes)
+    reader
+        .read_exact(&mut bytes)
         .map_err(|e| Error::io(path, e))?;
     new_volume(
         path,
@@ -89,6 +152,18 @@ impl RawSpec {
     /// Reads a raw brick described by this spec (see [`read_raw`]).
     pub fn read(&self, path: impl AsRef<Path>) -> Result<Volume> {
         read_raw(path, self.dims, self.scalar_type, self.spacing, self.endian)
+    }
+
+    /// Reads a raw brick described by this spec from memory (see [`read_raw_bytes`]).
+    pub fn read_bytes(&self, name: impl AsRef<Path>, bytes: &[u8]) -> Result<Volume> {
+        read_raw_bytes(
+            name,
+            bytes,
+            self.dims,
+            self.scalar_type,
+            self.spacing,
+            self.endian,
+        )
     }
 }
 

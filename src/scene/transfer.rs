@@ -108,41 +108,45 @@ impl TransferFunction {
         TransferFunction::new(points, raw.opacity_unit_distance)
     }
 
-    /// Reads the JSON form from a file.
+    /// Parses the JSON form from bytes, as a file holds it: [`from_json_file`] without the file
+    /// system. More than [`MAX_JSON_BYTES`] bytes, or bytes that are not UTF-8, are refused.
+    ///
+    /// [`from_json_file`]: TransferFunction::from_json_file
+    pub fn from_json_bytes(bytes: &[u8]) -> Result<TransferFunction> {
+        let bad = |m: String| Err(Error::InvalidTransferFunction(m));
+        if bytes.len() as u64 > MAX_JSON_BYTES {
+            return bad(too_big(bytes.len() as u64));
+        }
+        match std::str::from_utf8(bytes) {
+            Ok(text) => TransferFunction::from_json(text),
+            Err(e) => bad(format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.valid_up_to()
+            )),
+        }
+    }
+
+    /// Reads the JSON form from a file (see [`from_json_bytes`]); messages name the file.
     ///
     /// Only a regular file is opened (a FIFO or a device would block or never end), and one
     /// over [`MAX_JSON_BYTES`] is refused, before and while reading (a file that grows).
+    ///
+    /// [`from_json_bytes`]: TransferFunction::from_json_bytes
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<TransferFunction> {
         use std::io::Read;
         let path = path.as_ref();
         let in_file =
             |m: String| Error::InvalidTransferFunction(format!("{}: {m}", path.display()));
         let (file, len) = crate::io::open_regular_as(path, "transfer functions", in_file)?;
-        let too_big = |n: u64| {
-            in_file(format!(
-                "{n} bytes; a transfer-function file may hold at most {MAX_JSON_BYTES} bytes"
-            ))
-        };
         if len > MAX_JSON_BYTES {
-            return Err(too_big(len));
+            return Err(in_file(too_big(len)));
         }
         let mut bytes = Vec::new();
         file.take(MAX_JSON_BYTES + 1)
             .read_to_end(&mut bytes)
             .map_err(|e| Error::io(path, e))?;
-        if bytes.len() as u64 > MAX_JSON_BYTES {
-            return Err(too_big(bytes.len() as u64));
-        }
-        let text = String::from_utf8(bytes).map_err(|e| {
-            in_file(format!(
-                "not UTF-8 text (invalid byte at offset {})",
-                e.utf8_error().valid_up_to()
-            ))
-        })?;
-        TransferFunction::from_json(&text).map_err(|e| match e {
-            Error::InvalidTransferFunction(m) => {
-                Error::InvalidTransferFunction(format!("{}: {m}", path.display()))
-            }
+        TransferFunction::from_json_bytes(&bytes).map_err(|e| match e {
+            Error::InvalidTransferFunction(m) => in_file(m),
             other => other,
         })
     }
@@ -280,8 +284,13 @@ fn fraction(v: f64, a: f64, b: f64) -> f64 {
 /// opaque to f32 precision.
 pub const MAX_EXTINCTION: f64 = 64.0;
 
-/// The largest transfer-function JSON file [`TransferFunction::from_json_file`] reads (16 MiB:
-/// far more than any table of points needs).
+/// The refusal of `n` bytes of JSON, more than [`MAX_JSON_BYTES`].
+fn too_big(n: u64) -> String {
+    format!("{n} bytes; a transfer-function file may hold at most {MAX_JSON_BYTES} bytes")
+}
+
+/// The largest transfer-function JSON [`TransferFunction::from_json_file`] and
+/// [`TransferFunction::from_json_bytes`] read (16 MiB: far more than any table of points needs).
 pub const MAX_JSON_BYTES: u64 = 16 << 20;
 
 /// Transfer-function presets for CT-like and MRI-like data.
