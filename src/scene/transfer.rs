@@ -200,12 +200,15 @@ impl TransferFunction {
         TransferFunction::new(self.points, d)
     }
 
-    /// Colour and opacity (for the opacity unit distance) at a value in data units.
+    /// Colour and opacity (for the opacity unit distance) at a value in data units. NaN gives
+    /// the first point's, as values below the first point do.
     pub fn eval(&self, v: f64) -> ([f64; 3], f64) {
         let p = &self.points;
         let first = p[0];
         let last = p[p.len() - 1];
-        if v <= first.value {
+        // `!(v > ..)` rather than `v <= ..`: NaN compares false both ways, and would find no
+        // segment below.
+        if !(v > first.value) {
             return (first.color, first.opacity);
         }
         if v >= last.value {
@@ -241,10 +244,15 @@ impl TransferFunction {
         let n = n.max(2);
         (0..n)
             .map(|i| {
-                let v = if hi > lo {
-                    lo + (hi - lo) * i as f64 / (n - 1) as f64
-                } else {
+                let t = i as f64 / (n - 1) as f64;
+                let v = if !(hi > lo) {
                     lo
+                } else if (hi - lo).is_finite() {
+                    lo + (hi - lo) * t
+                } else {
+                    // The range overflows (-1e308..1e308): this form cannot, and ordinary
+                    // ranges keep the exact form above.
+                    lo * (1.0 - t) + hi * t
                 };
                 let (c, a) = self.eval(v);
                 let sigma = optics::extinction(a, d0).min(MAX_EXTINCTION / d0);
