@@ -1,6 +1,238 @@
-//! Findings of the fuzz targets (`fuzz/`), kept fixed.
+//! The fuzz targets' inputs, replayed without the nightly toolchain: every seed in
+//! `fuzz/seeds/<target>/` and every finding in `fuzz/regressions/<target>/` goes through the
+//! target's own body (`fuzz/src/lib.rs`, included here as a module), so a fixed finding stays
+//! fixed. And the in-memory readers the targets drive give what the file readers give, byte
+//! for byte and message for message.
 
-use volslice::TransferFunction;
+use std::path::{Path, PathBuf};
+
+use volslice::io::{
+    read_nifti, read_nifti_bytes, read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes, read_raw,
+    read_raw_bytes, Endian,
+};
+use volslice::{Result, ScalarType, TransferFunction, Volume};
+
+#[path = "../fuzz/src/lib.rs"]
+#[expect(
+    unreachable_pub,
+    reason = "the fuzz crate's public functions, private to this test"
+)]
+mod harness;
+
+type Target = fn(&[u8]);
+
+const TARGETS: [(&str, Target); 6] = [
+    ("nrrd_attached", harness::nrrd_attached),
+    ("nrrd_detached", harness::nrrd_detached),
+    ("nifti", harness::nifti),
+    ("nifti_gz", harness::nifti_gz),
+    ("raw", harness::raw),
+    ("transfer_json", harness::transfer_json),
+];
+
+fn fuzz_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz")
+}
+
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut out: Vec<PathBuf> = entries
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.is_file())
+        .collect();
+    out.sort();
+    out
+}
+
+/// Runs every file of `kind` (`seeds` or `regressions`) through its target; returns how many
+/// ran, and panics naming each input that failed.
+fn replay(kind: &str) -> usize {
+    let mut ran = 0;
+    let mut failed = Vec::new();
+    for (name, target) in TARGETS {
+        for path in files(&fuzz_dir().join(kind).join(name)) {
+            let bytes = std::fs::read(&path).expect("read fuzz input");
+            if std::panic::catch_unwind(|| target(&bytes)).is_err() {
+                failed.push(path.display().to_string());
+            }
+            ran += 1;
+        }
+    }
+    assert!(failed.is_empty(), "fuzz inputs that fail: {failed:#?}");
+    ran
+}
+
+#[test]
+fn every_seed_passes_its_target() {
+    let ran = replay("seeds");
+    // fuzz/make_seeds.py writes 80 (committed): at least that many, so a moved folder cannot
+    // make this pass vacuously.
+    assert!(
+        ran >= 80,
+        "only {ran} seeds found under {}",
+        fuzz_dir().display()
+    );
+    for (name, _) in TARGETS {
+        assert!(
+            !files(&fuzz_dir().join("seeds").join(name)).is_empty(),
+            "no seeds for target {name}"
+        );
+    }
+}
+
+#[test]
+fn every_fuzz_finding_stays_fixed() {
+    let ran = replay("regressions");
+    eprintln!("replayed {ran} fuzz findings");
+}
+
+/// The same outcome: equal volumes, or errors with equal messages.
+fn same(a: &Result<Volume>, b: &Result<Volume>, what: &str) {
+    match (a, b) {
+        (Ok(a), Ok(b)) => {
+            assert_eq!(a.dims(), b.dims(), "{what}");
+            assert_eq!(a.spacing(), b.spacing(), "{what}");
+            assert_eq!(a.data(), b.data(), "{what}");
+        }
+        (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{what}"),
+        _ => panic!("{what}: from a file {a:?}, from memory {b:?}"),
+    }
+}
+
+/// The file readers and the in-memory ones agree on every seed, refusals included (the bytes
+/// readers get the file's path as their name, so even the messages match).
+#[test]
+fn bytes_and_files_read_alike() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let seeds = fuzz_dir().join("seeds");
+    let mut n = 0;
+    for seed in files(&seeds.join("nrrd_attached")) {
+        let bytes = std::fs::read(&seed).expect("read seed");
+        if bytes.windows(10).any(|w| w == b"data file:") {
+            // From a file its data file is opened; from memory it is refused (below).
+            continue;
+        }
+        let p = dir.path().join("seed.nrrd");
+        std::fs::write(&p, &bytes).expect("write");
+        same(
+            &read_nrrd(&p),
+            &read_nrrd_bytes(&p, &bytes),
+            &seed.display().to_string(),
+        );
+        n += 1;
+    }
+    for seed in files(&seeds.join("nifti")) {
+        let bytes = std::fs::read(&seed).expect("read seed");
+        for (name, bytes) in [("seed.nii", bytes.clone()), ("seed.nii.gz", gzip(&bytes))] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, &bytes).expect("write");
+            same(
+                &read_nifti(&p),
+                &read_nifti_bytes(&p, &bytes),
+                &seed.display().to_string(),
+            );
+            n += 1;
+        }
+    }
+    assert!(n >= 40, "only {n} seeds compared");
+
+    // Detached: the header names its data relative to itself; from memory the data is given.
+    std::fs::create_dir_all(dir.path().join("bits")).expect("mkdir");
+    let samples: Vec<u8> = (0..24u16).flat_map(u16::to_le_bytes).collect();
+    for (header, data) in [
+        ("encoding: raw\ndata file: bits/d.raw\n", samples.clone()),
+        ("encoding: gzip\ndata file: bits/d.raw\n", gzip(&samples)),
+        (
+            "encoding: raw\ndata file: bits/d.raw\n",
+            samples[..40].to_vec(),
+        ),
+        (
+            "encoding: raw\nline skip: 3\ndata file: bits/d.raw\n",
+            samples.clone(),
+        ),
+        ("encoding: raw\n\n", samples.clone()),
+        (
+            "encoding: raw\ndata file: LIST\nbits/d.raw\n",
+            samples.clone(),
+        ),
+    ] {
+        let header =
+            format!("NRRD0004\ntype: ushort\ndimension: 3\nsizes: 4 3 2\nendian: little\n{header}");
+        let h = dir.path().join("d.nhdr");
+        std::fs::write(&h, &header).expect("write");
+        std::fs::write(dir.path().join("bits/d.raw"), &data).expect("write");
+        let from_memory = read_nrrd_detached_bytes(&h, header.as_bytes(), &data);
+        if header.ends_with("raw\n\n") {
+            // An attached header read as detached: refused, where the file reader reads it.
+            let e = from_memory.expect_err("no data file");
+            assert!(e.to_string().contains("no `data file:`"), "{e}");
+        } else {
+            same(&read_nrrd(&h), &from_memory, &header);
+        }
+    }
+    // From memory, an attached read of a header that names a data file says where to go.
+    let e = read_nrrd_bytes(
+        "d.nrrd",
+        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: raw\ndata file: x.raw\n",
+    )
+    .expect_err("names a data file");
+    assert!(
+        e.to_string().contains("read_nrrd_detached_bytes") && e.to_string().contains("x.raw"),
+        "{e}"
+    );
+
+    for (dims, ty, len) in [
+        ([4, 3, 2], ScalarType::U16, 48),
+        ([4, 3, 2], ScalarType::U16, 47),
+        ([4, 3, 2], ScalarType::U8, 25),
+        ([4, 0, 2], ScalarType::U8, 0),
+        ([2, 3, 2], ScalarType::F32, 48),
+    ] {
+        let bytes: Vec<u8> = (0..len).map(|i| i as u8).collect();
+        let p = dir.path().join("b.raw");
+        std::fs::write(&p, &bytes).expect("write");
+        same(
+            &read_raw(&p, dims, ty, [1.0, 1.0, 2.0], Endian::Big),
+            &read_raw_bytes(&p, &bytes, dims, ty, [1.0, 1.0, 2.0], Endian::Big),
+            &format!("raw {dims:?} {ty:?} {len}"),
+        );
+    }
+
+    for seed in files(&seeds.join("transfer_json")) {
+        let bytes = std::fs::read(&seed).expect("read seed");
+        let p = dir.path().join("tf.json");
+        std::fs::write(&p, &bytes).expect("write");
+        match (
+            TransferFunction::from_json_file(&p),
+            TransferFunction::from_json_bytes(&bytes),
+        ) {
+            (Ok(a), Ok(b)) => assert_eq!(a, b),
+            (Err(a), Err(b)) => {
+                let b = b.to_string();
+                let m = b
+                    .strip_prefix("invalid transfer function: ")
+                    .expect("prefix");
+                assert_eq!(
+                    a.to_string(),
+                    format!("invalid transfer function: {}: {m}", p.display())
+                );
+            }
+            (a, b) => panic!("{}: file {a:?}, bytes {b:?}", seed.display()),
+        }
+    }
+    let e = TransferFunction::from_json_bytes(b"{\"points\": [[0, 0,0,0, \xff]]}")
+        .expect_err("not UTF-8");
+    assert!(e.to_string().contains("not UTF-8"), "{e}");
+}
+
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    use std::io::Write;
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    e.write_all(bytes).expect("gzip");
+    e.finish().expect("gzip")
+}
 
 /// Found by the `transfer_json` target on its first seed: with points at -1e308 and 1e308,
 /// `lut` over the points' own range computed its first entry at `lo + inf * 0 = NaN`, and
