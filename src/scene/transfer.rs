@@ -206,9 +206,8 @@ impl TransferFunction {
         let p = &self.points;
         let first = p[0];
         let last = p[p.len() - 1];
-        // `!(v > ..)` rather than `v <= ..`: NaN compares false both ways, and would find no
-        // segment below.
-        if !(v > first.value) {
+        // NaN compares false both ways, and would find no segment below.
+        if v.is_nan() || v <= first.value {
             return (first.color, first.opacity);
         }
         if v >= last.value {
@@ -245,14 +244,14 @@ impl TransferFunction {
         (0..n)
             .map(|i| {
                 let t = i as f64 / (n - 1) as f64;
-                let v = if !(hi > lo) {
-                    lo
-                } else if (hi - lo).is_finite() {
+                let v = if hi > lo && (hi - lo).is_finite() {
                     lo + (hi - lo) * t
-                } else {
+                } else if hi > lo {
                     // The range overflows (-1e308..1e308): this form cannot, and ordinary
                     // ranges keep the exact form above.
                     lo * (1.0 - t) + hi * t
+                } else {
+                    lo
                 };
                 let (c, a) = self.eval(v);
                 let sigma = optics::extinction(a, d0).min(MAX_EXTINCTION / d0);
