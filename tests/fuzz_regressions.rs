@@ -256,3 +256,35 @@ fn transfer_function_lut_over_an_overflowing_range_and_nan() {
     assert_eq!(&lut[16][..3], &[1.0; 3]);
     assert!(lut.iter().flatten().all(|c| c.is_finite()), "{lut:?}");
 }
+
+/// Found by the `nrrd_detached` target in its first second: a `data file:` name holding
+/// control bytes (`ramp.raw\x13\0\0...`) reached the message naming the data file unescaped
+/// (the path is not file content quoted by the reader, so the escaping missed it); from a
+/// file the same header gave an I/O error with the raw bytes. Now such a name, or one that
+/// was not UTF-8, is refused naming the header, escaped.
+#[test]
+fn data_file_names_with_control_bytes_are_refused() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let head = b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 1 1\nencoding: raw\ndata file: ";
+    for name in [
+        &b"a\x1b[2Jb.raw"[..],
+        b"ramp.raw\x13\0\0.gz",
+        b"r\xffw.raw",
+        b"a\rb.raw",
+    ] {
+        let mut header = head.to_vec();
+        header.extend_from_slice(name);
+        header.push(b'\n');
+        let h = dir.path().join("c.nhdr");
+        std::fs::write(&h, &header).expect("write");
+        for e in [
+            read_nrrd(&h).expect_err("file"),
+            read_nrrd_detached_bytes(&h, &header, &[1, 2]).expect_err("bytes"),
+        ] {
+            let m = e.to_string();
+            assert!(m.contains("control characters"), "{name:?}: {m}");
+            assert!(!m.chars().any(char::is_control), "{name:?}: {m:?}");
+            assert!(m.contains("c.nhdr"), "{name:?}: {m}");
+        }
+    }
+}

@@ -643,6 +643,17 @@ fn resolve_data_file(header_path: &Path, name: &str) -> Result<PathBuf> {
     if name.is_empty() {
         return Err(format_err(header_path, "`data file:` names no file"));
     }
+    if name.chars().any(|c| c.is_control() || c == '\u{fffd}') {
+        // Such a name cannot be opened as written (NUL), or was not UTF-8 and lost its bytes in
+        // decoding, and would put raw control bytes into every message naming the data file.
+        return Err(format_err(
+            header_path,
+            format!(
+                "`data file: {name}`: the name holds control characters or bytes that are not \
+                 UTF-8; volslice opens data files named in plain text"
+            ),
+        ));
+    }
     if name.starts_with("LIST") || name.split_whitespace().count() > 1 {
         return Err(format_err(
             header_path,
