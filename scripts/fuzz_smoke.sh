@@ -61,7 +61,7 @@ for t in "${targets[@]}"; do
     -print_final_stats=1 ${dict:+-dict="$dict"} >"$log" 2>&1
   status=$?
   set -e
-  grep -E '^#[0-9]+ +DONE' "$log" | tail -n 1 || true
+  grep -E '^#[0-9]+[[:space:]]+DONE' "$log" | tail -n 1 || true
   grep -E '^stat::number_of_executed_units' "$log" || true
   if [ "$status" != 0 ]; then
     echo "fuzz_smoke: $t FAILED (exit $status); the end of its log:"
