@@ -288,3 +288,39 @@ fn data_file_names_with_control_bytes_are_refused() {
         }
     }
 }
+
+/// Found by the `raw` target (a `RawSpec` of `365536636X224668X365536:u8`): the voxel count
+/// of three u32 sizes was multiplied in u64, which overflows near 2^32 each (a panic with
+/// overflow checks; without them the product wraps, and a wrapped product below the limit
+/// would pass it). The readers now take it exactly and name the true count.
+#[test]
+fn voxel_counts_past_u64_are_refused_with_the_true_count() {
+    let e = read_raw_bytes(
+        "huge.raw",
+        &[0; 24],
+        [u32::MAX; 3],
+        ScalarType::U8,
+        [1.0; 3],
+        Endian::Little,
+    )
+    .expect_err("2^96 voxels");
+    let m = e.to_string();
+    assert!(m.contains("79228162458924105385300197375 voxels"), "{m}");
+    assert!(m.contains("huge.raw"), "{m}");
+
+    let spec: volslice::io::RawSpec = "365536636X224668X365536:u8".parse().expect("spec");
+    let m = spec
+        .read_bytes("b.raw", &[0; 8])
+        .expect_err("huge")
+        .to_string();
+    assert!(m.contains("30019419172275670528 voxels"), "{m}");
+
+    let m = read_nrrd_bytes(
+        "huge.nrrd",
+        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4294967295 4294967295 4294967295\n\
+          encoding: raw\n\n\0",
+    )
+    .expect_err("2^96 voxels")
+    .to_string();
+    assert!(m.contains("79228162458924105385300197375 voxels"), "{m}");
+}

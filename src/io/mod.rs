@@ -32,7 +32,7 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume};
+use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume, MAX_VOXELS};
 
 pub use self::nifti::{read_nifti, read_nifti_bytes};
 pub use self::nrrd::{read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes};
@@ -135,9 +135,26 @@ pub(crate) fn new_volume(
 /// Bytes the samples of `dims` take in `ty`, refusing zero and absurd dims before anything is
 /// allocated.
 pub(crate) fn expected_bytes(path: &Path, dims: [u32; 3], ty: ScalarType) -> Result<u64> {
-    let n = checked_voxel_count(dims).map_err(|e| in_file(path, e))?;
+    let n = voxel_count(path, dims)?;
     // At most 2^32 voxels of at most 8 bytes: no overflow.
     Ok(n * ty.size() as u64)
+}
+
+/// [`checked_voxel_count`] with its complaints naming the file, for any three u32 sizes: their
+/// product is taken exactly (in u128), since in u64 three sizes near 2^32 overflow (a panic
+/// with overflow checks; without them a product wrapped below the limit would pass it).
+pub(crate) fn voxel_count(path: &Path, dims: [u32; 3]) -> Result<u64> {
+    let exact: u128 = dims.iter().map(|&d| u128::from(d)).product();
+    if exact > u128::from(MAX_VOXELS) {
+        return Err(format_err(
+            path,
+            format!(
+                "dims {}x{}x{} ask for {exact} voxels, more than the {MAX_VOXELS} volslice accepts",
+                dims[0], dims[1], dims[2]
+            ),
+        ));
+    }
+    checked_voxel_count(dims).map_err(|e| in_file(path, e))
 }
 
 pub(crate) fn scalar_type_name(ty: ScalarType) -> &'static str {

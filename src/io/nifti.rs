@@ -7,9 +7,11 @@ use ::nifti::volume::element::DataElement;
 use ::nifti::{InMemNiftiVolume, NiftiHeader, NiftiType};
 use flate2::bufread::MultiGzDecoder;
 
-use super::{alloc_bytes, format_err, new_volume, open_regular, read_stream_exact, stream_err};
+use super::{
+    alloc_bytes, format_err, new_volume, open_regular, read_stream_exact, stream_err, voxel_count,
+};
 use crate::error::{Error, Result};
-use crate::scene::volume::{checked_voxel_count, ScalarData, Volume};
+use crate::scene::volume::{ScalarData, Volume};
 
 /// Size of the NIfTI-1 header.
 const HEADER_BYTES: u64 = 348;
@@ -77,10 +79,7 @@ fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Re
     let spacing = spacing(path, &header)?;
     let scaling = scaling(path, &header)?;
 
-    let n = checked_voxel_count(dims).map_err(|e| match e {
-        Error::InvalidVolume(r) => format_err(path, r),
-        e => e,
-    })?;
+    let n = voxel_count(path, dims)?;
     // At most 2^32 voxels of at most 32 bytes: no overflow.
     let expected = n * datatype.size_of() as u64;
 
