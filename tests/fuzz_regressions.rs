@@ -324,3 +324,20 @@ fn voxel_counts_past_u64_are_refused_with_the_true_count() {
     .to_string();
     assert!(m.contains("79228162458924105385300197375 voxels"), "{m}");
 }
+
+/// Found by the `transfer_json` target: serde_json quotes an unknown field's name in its
+/// message, so a name holding control characters (here DEL; `\u0000` in a JSON string too)
+/// reached the message raw. It is escaped now, as the volume readers' messages are.
+#[test]
+fn transfer_function_json_messages_escape_control_characters() {
+    for json in [
+        &b"{\"p\x7fint\": [[0, 0,0,0, 0]]}"[..],
+        br#"{"points": [[0, 0,0,0, 0]], "a\u0000\u001b[2Jb": 1}"#,
+    ] {
+        let m = TransferFunction::from_json_bytes(json)
+            .expect_err("unknown field")
+            .to_string();
+        assert!(!m.chars().any(char::is_control), "{m:?}");
+        assert!(m.contains("unknown field"), "{m}");
+    }
+}

@@ -89,8 +89,14 @@ impl TransferFunction {
 
     /// Parses the JSON form `{"points": [[value, r, g, b, a], ...], "opacity_unit_distance": D}`.
     pub fn from_json(text: &str) -> Result<TransferFunction> {
-        let raw: TfJson = serde_json::from_str(text)
-            .map_err(|e| Error::InvalidTransferFunction(format!("bad JSON: {e}")))?;
+        // serde_json quotes the text (an unknown field's name): escaped like the readers'
+        // messages, so a message stays one readable line whatever the file holds.
+        let raw: TfJson = serde_json::from_str(text).map_err(|e| {
+            Error::InvalidTransferFunction(format!(
+                "bad JSON: {}",
+                crate::io::quote(&e.to_string())
+            ))
+        })?;
         let mut points = Vec::with_capacity(raw.points.len());
         for (i, p) in raw.points.iter().enumerate() {
             let &[value, r, g, b, a] = p.as_slice() else {
