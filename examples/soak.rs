@@ -37,10 +37,11 @@ use volslice::{Camera, FrameSpec, Light, Method, Renderer, Scene, TransferFuncti
 const CYCLE: u64 = 500;
 /// Cycles before the reference sample.
 const WARMUP_CYCLES: u64 = 2;
-/// RSS growth allowed from the sample after warm-up to the last one: over the 8000 frames
-/// after warm-up of a default run, a leak of 1 KiB a frame (a 32x32 image is 16 KiB) or of
-/// 32 KiB per renderer created and dropped exceeds it. The samples after warm-up wander by
-/// well under 1 MiB on Mesa's llvmpipe, Vulkan and GL (see the note of issue 19).
+/// RSS growth allowed from the sample after warm-up to the last one. Measured on Mesa's
+/// llvmpipe (LLVM 15) over a default run: the samples after warm-up wander within 2 MiB on
+/// Vulkan (+1.6 at the end) and 0.2 MiB on GL, while one 32x32 image (16 KiB) leaked every
+/// seventh frame ends at +18 MiB. A leak of about 1.5 KiB a frame, or of 32 KiB per renderer
+/// created and dropped, exceeds it.
 const RSS_TOLERANCE_MIB: f64 = 8.0;
 
 const GPU_METHODS: [Method; 3] = [Method::Raycast, Method::AxisAligned, Method::ViewAligned];
