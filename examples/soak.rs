@@ -20,9 +20,10 @@
 //! (`Renderer::gpu_memory_bytes`) and VmRSS from /proc/self/status (on Mesa's CPU drivers the
 //! "GPU" memory is in the process too, so a leak of device objects shows there). The first two
 //! cycles are warm-up (shader compilation, driver caches, allocator pools). Verdict: flat
-//! when, at the last sample, GPU bytes equal the sample after warm-up (the cycle is the same
-//! every time, so the renderers hold the same resources) and RSS is within
-//! `RSS_TOLERANCE_MIB` of it; otherwise growing. Exits non-zero on any error or on growth.
+//! when every sample from the one after warm-up on holds the same GPU bytes (the cycle is the
+//! same every time, so the renderers hold the same resources) and the last sample's RSS is
+//! within `RSS_TOLERANCE_MIB` of the one after warm-up; otherwise growing. Exits non-zero on
+//! any error or on growth.
 
 use std::sync::Arc;
 use std::time::Instant;
