@@ -4,7 +4,7 @@
 //! native sample type where volslice has one ([`ScalarType`]).
 //!
 //! Bad files give [`Error::VolumeFormat`] naming the file and the problem. Readers never trust a
-//! header's sizes: the voxel count is checked against [`MAX_VOXELS`](crate::scene::volume::MAX_VOXELS)
+//! header's sizes: the voxel count is checked against [`MAX_VOXELS`]
 //! and the byte count against what the file holds *before* the samples are allocated, and
 //! compressed data is decompressed with a limit one byte past what the header promises.
 //!
