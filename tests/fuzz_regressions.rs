@@ -341,3 +341,18 @@ fn transfer_function_json_messages_escape_control_characters() {
         assert!(m.contains("unknown field"), "{m}");
     }
 }
+
+/// Found by the `transfer_json` target (its JSON round trip): serde_json's default float
+/// parser is not correctly rounded, so a point's opacity written `0.9999999999999999` was
+/// read as 1.0 (opaque), and a function did not survive its own `to_json`. The crate now
+/// enables serde_json's `float_roundtrip`: numbers are read as written.
+#[test]
+fn transfer_function_numbers_are_read_as_written() {
+    let tf = TransferFunction::from_json(
+        r#"{"points": [[0, 0,0,0, 0.9999999999999999], [255, 1,1,1, 0.4]]}"#,
+    )
+    .expect("parse");
+    assert_eq!(tf.points()[0].opacity, 1.0 - f64::EPSILON / 2.0);
+    let again = TransferFunction::from_json(&tf.to_json()).expect("round trip");
+    assert_eq!(again, tf);
+}
