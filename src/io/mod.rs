@@ -4,9 +4,15 @@
 //! native sample type where volslice has one ([`ScalarType`]).
 //!
 //! Bad files give [`Error::VolumeFormat`] naming the file and the problem. Readers never trust a
-//! header's sizes: the voxel count is checked against [`MAX_VOXELS`](crate::scene::volume::MAX_VOXELS)
+//! header's sizes: the voxel count is checked against [`MAX_VOXELS`]
 //! and the byte count against what the file holds *before* the samples are allocated, and
 //! compressed data is decompressed with a limit one byte past what the header promises.
+//!
+//! Each reader also reads from memory, through the same parser: [`read_nrrd_bytes`],
+//! [`read_nrrd_detached_bytes`] (a header and its data file's bytes), [`read_nifti_bytes`]
+//! (`.nii` or `.nii.gz`) and [`read_raw_bytes`] (or [`RawSpec::read_bytes`]) take a name, which
+//! stands for the file in messages, and the file's bytes. (Transfer functions:
+//! [`TransferFunction::from_json_bytes`](crate::TransferFunction::from_json_bytes).)
 //!
 //! ```no_run
 //! # fn main() -> volslice::Result<()> {
@@ -26,11 +32,11 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume};
+use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume, MAX_VOXELS};
 
-pub use self::nifti::read_nifti;
-pub use self::nrrd::read_nrrd;
-pub use self::raw::{read_raw, RawSpec};
+pub use self::nifti::{read_nifti, read_nifti_bytes};
+pub use self::nrrd::{read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes};
+pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
 
 /// Byte order of multi-byte samples in a file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -129,9 +135,26 @@ pub(crate) fn new_volume(
 /// Bytes the samples of `dims` take in `ty`, refusing zero and absurd dims before anything is
 /// allocated.
 pub(crate) fn expected_bytes(path: &Path, dims: [u32; 3], ty: ScalarType) -> Result<u64> {
-    let n = checked_voxel_count(dims).map_err(|e| in_file(path, e))?;
+    let n = voxel_count(path, dims)?;
     // At most 2^32 voxels of at most 8 bytes: no overflow.
     Ok(n * ty.size() as u64)
+}
+
+/// [`checked_voxel_count`] with its complaints naming the file, for any three u32 sizes: their
+/// product is taken exactly (in u128), since in u64 three sizes near 2^32 overflow (a panic
+/// with overflow checks; without them a product wrapped below the limit would pass it).
+pub(crate) fn voxel_count(path: &Path, dims: [u32; 3]) -> Result<u64> {
+    let exact: u128 = dims.iter().map(|&d| u128::from(d)).product();
+    if exact > u128::from(MAX_VOXELS) {
+        return Err(format_err(
+            path,
+            format!(
+                "dims {}x{}x{} ask for {exact} voxels, more than the {MAX_VOXELS} volslice accepts",
+                dims[0], dims[1], dims[2]
+            ),
+        ));
+    }
+    checked_voxel_count(dims).map_err(|e| in_file(path, e))
 }
 
 pub(crate) fn scalar_type_name(ty: ScalarType) -> &'static str {
@@ -277,7 +300,8 @@ pub(crate) fn read_stream_exact(
             return Err(format_err(
                 path,
                 format!(
-                    "the {what} holds more than {limit} bytes past the {expected} bytes of                      samples the header describes; its sizes or type are probably wrong"
+                    "the {what} holds more than {limit} bytes past the {expected} bytes of \
+                     samples the header describes; its sizes or type are probably wrong"
                 ),
             ));
         }

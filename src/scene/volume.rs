@@ -307,14 +307,15 @@ pub fn checked_voxel_count(dims: [u32; 3]) -> Result<u64> {
             dims[0], dims[1], dims[2]
         )));
     }
-    let n = u64::from(dims[0]) * u64::from(dims[1]) * u64::from(dims[2]);
-    if n > MAX_VOXELS {
+    // In u128: three u32 factors can exceed u64 (and wrap below the limit in release builds).
+    let n = u128::from(dims[0]) * u128::from(dims[1]) * u128::from(dims[2]);
+    if n > u128::from(MAX_VOXELS) {
         return Err(Error::InvalidVolume(format!(
             "dims {}x{}x{} ask for {n} voxels, more than the {MAX_VOXELS} volslice accepts",
             dims[0], dims[1], dims[2]
         )));
     }
-    Ok(n)
+    Ok(n as u64)
 }
 
 fn value_range(data: &ScalarData) -> Result<(f64, f64)> {
