@@ -527,6 +527,12 @@ impl Compositor {
         Ok(())
     }
 
+    /// Whether the prepared footprint covers no pixel (the box is off screen): passes of
+    /// several slices then draw nothing.
+    pub(crate) fn footprint_is_empty(&self) -> bool {
+        self.footprint_count == 0
+    }
+
     /// Draws the footprint for `instances` (one instance per pass of slices).
     pub(crate) fn draw_footprint(&self, pass: &mut wgpu::RenderPass<'_>, instances: Range<u32>) {
         if let (Some(fb), true) = (&self.footprint, self.footprint_count > 0) {

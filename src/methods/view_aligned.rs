@@ -469,6 +469,9 @@ impl GpuRenderer for ViewAlignedSlicer {
                 .compositor
                 .prepare(&ctx, &cam, scene.volume(), view_format)?;
             self.geometry_cpu += footprint;
+            if self.compositor.program() != Program::Slice && self.compositor.footprint_is_empty() {
+                self.passes = 0;
+            }
             self.scene_binding
                 .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s));
             self.prepared = Some(self.pipeline(scene.light().is_some(), cam.perspective)?);
