@@ -198,17 +198,8 @@ pub struct DisplayPass {
 impl DisplayPass {
     /// A display pass into views of `view_format` over the linear `background` colour.
     pub fn new(ctx: &GpuContext, view_format: wgpu::TextureFormat, background: [f32; 3]) -> Self {
-        let bits_layout = ctx
-            .device()
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("volslice present source (bits)"),
-                entries: &[texture_entry(
-                    0,
-                    wgpu::ShaderStages::FRAGMENT,
-                    wgpu::TextureViewDimension::D2,
-                    wgpu::TextureSampleType::Uint,
-                )],
-            });
+        // The same bit-pattern source layout as shader compositing's image so far.
+        let bits_layout = crate::gpu::composite::prev_image_layout(ctx.device());
         DisplayPass {
             ctx: ctx.clone(),
             sources: Sources::new(ctx, &bits_layout),
