@@ -141,6 +141,34 @@ fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> ve
     return vec4<f32>(rgb * alpha, alpha);
 }
 
+// Stencil mode (composite.wgsl): a box, flat at slice u's coordinate (the part of the slice
+// inside the box), for slice u = lo.w of the list.
+@vertex
+fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
+    let j = u32(b.lo.w);
+    let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
+    let p = box_corner(i, b.lo.xyz, b.hi.xyz);
+    let lo = scene.box_min.xyz;
+    let ext = scene.box_max.xyz - lo;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    var out: VsOut;
+    out.clip = scene.view_proj * vec4<f32>(p, 1.0);
+    out.world = p;
+    out.layer = s.y;
+    out.segment = s.z;
+    out.uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
+    return out;
+}
+
+// fs_slice without discard, for the stencil test to run first: outside the box it adds zero.
+@fragment
+fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
+    let c = slice_colour(in.uv, in.layer, in.segment, in.world);
+    let inside = all(in.uv >= vec2<f32>(0.0)) && all(in.uv <= vec2<f32>(1.0));
+    return select(vec4<f32>(0.0), c, inside);
+}
+
 @fragment
 fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     // The quads lie exactly on the box faces, and the rasteriser snaps vertices to sub-pixel
@@ -158,6 +186,16 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
 @vertex
 fn vs_pass(@location(0) ndc: vec2<f32>, @builtin(instance_index) i: u32) -> PassVertex {
     return pass_vertex(ndc, i, 0.0, slicing.passes.y, slicing.passes.z);
+}
+
+// A box's vertex i for its unit u = lo.w, slices u * per .. of the list (stencil mode).
+@vertex
+fn vs_pass_box(@builtin(vertex_index) i: u32, b: BoxIn) -> PassVertex {
+    let lo = f32(u32(b.lo.w)) * slicing.passes.y;
+    var out: PassVertex;
+    out.clip = pass_box_clip(box_corner(i, b.lo.xyz, b.hi.xyz));
+    out.range = vec2<f32>(lo, min(lo + slicing.passes.y, slicing.passes.z));
+    return out;
 }
 
 // Slices range.x .. range.y - 1 of the list, composited in list order in f32: each where the
@@ -193,6 +231,9 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         let c = slice_colour(uv, s.y, s.z, p);
         if (FRONT_TO_BACK) {
             acc = acc + (1.0 - acc.a) * c;
+            if (acc.a >= TERMINATION) {
+                break;
+            }
         } else {
             acc = c + (1.0 - c.a) * acc;
         }

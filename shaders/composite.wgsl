@@ -58,3 +58,55 @@ fn fs_pass_shader(in: PassVertex) -> @location(0) vec4<u32> {
     }
     return bitcast<vec4<u32>>(c + (1.0 - c.a) * prev);
 }
+
+// ---- Boxes: skipping and culling (src/gpu/culling.rs, src/methods/skipping.rs) ----
+//
+// With empty-space skipping or occlusion culling on, a slicer draws each unit (one slice, or
+// one pass of several) as the back faces of boxes, one instance each (`BoxInstance`), and a
+// stencil test lets each pixel through once per unit. The fragment programs below never
+// discard (a fragment that adds nothing returns zero, which "over" and "under" leave the
+// pixel unchanged by exactly), so the stencil test runs before them.
+
+// Early termination inside a pass, front to back: a fragment stops compositing its run once
+// its alpha reaches this (> 1: never); the occlusion check stops the later passes.
+override TERMINATION: f32 = 2.0;
+
+// xyz: the box's smallest corner, w: its unit; xyz: the largest corner.
+struct BoxIn {
+    @location(0) lo: vec4<f32>,
+    @location(1) hi: vec4<f32>,
+}
+
+// Vertex i (0..36) of the box's 12 triangles, counter-clockwise seen from outside: face
+// i / 6 is the min (even) or max (odd) face along axis i / 12.
+fn box_corner(i: u32, lo: vec3<f32>, hi: vec3<f32>) -> vec3<f32> {
+    let face = i / 6u;
+    let axis = face / 2u;
+    let max_side = face % 2u == 1u;
+    let j = i % 6u;
+    var uv = vec2<f32>(f32(j == 1u || j == 2u || j == 4u), f32(j == 2u || j == 4u || j == 5u));
+    if (!max_side) {
+        uv = uv.yx;
+    }
+    let b = (axis + 1u) % 3u;
+    let c = (axis + 2u) % 3u;
+    var p = select(lo, hi, max_side);
+    p[b] = mix(lo[b], hi[b], uv.x);
+    p[c] = mix(lo[c], hi[c], uv.y);
+    return p;
+}
+
+// Clip position of a box corner p for a pass of several slices: depth fixed mid-range, so
+// that only the eye plane (w = 0) clips. The fragment finds its own samples along its pixel's
+// ray and skips those before the near plane, so clipping at the near plane would only risk
+// rounding away a pixel whose ray meets the slices right behind it.
+fn pass_box_clip(p: vec3<f32>) -> vec4<f32> {
+    let c = scene.view_proj * vec4<f32>(p, 1.0);
+    return vec4<f32>(c.xy, 0.5 * c.w, c.w);
+}
+
+// Blended by the hardware in stencil mode: no discard.
+@fragment
+fn fs_pass_stencil(in: PassVertex) -> @location(0) vec4<f32> {
+    return pass_colour(in.clip.xy, in.range);
+}

@@ -165,8 +165,30 @@ fn vs_pass(@location(0) ndc: vec2<f32>, @builtin(instance_index) i: u32) -> Pass
     return pass_vertex(ndc, i, va.passes.x, va.passes.y, va.passes.z);
 }
 
-// Planes range.x .. range.y - 1 composited back to front ("over", k ascending is nearer), in
-// f32: the same planes, sample points and slab lengths as one fragment per plane.
+// The planes of unit u in stencil mode: runs of va.passes.y planes from the farthest (back to
+// front) or from the nearest (front to back).
+fn unit_range(u: u32) -> vec2<f32> {
+    let per = va.passes.y;
+    if (FRONT_TO_BACK) {
+        let hi = va.passes.z - f32(u) * per;
+        return vec2<f32>(max(hi - per, va.passes.x), hi);
+    }
+    let lo = va.passes.x + f32(u) * per;
+    return vec2<f32>(lo, min(lo + per, va.passes.z));
+}
+
+// A box's vertex i for its unit (stencil mode).
+@vertex
+fn vs_pass_box(@builtin(vertex_index) i: u32, b: BoxIn) -> PassVertex {
+    var out: PassVertex;
+    out.clip = pass_box_clip(box_corner(i, b.lo.xyz, b.hi.xyz));
+    out.range = unit_range(u32(b.lo.w));
+    return out;
+}
+
+// Planes range.x .. range.y - 1 composited in f32 in the pass's order (back to front: "over",
+// k ascending is nearer; front to back: "under", k descending, stopping at TERMINATION): the
+// same planes, sample points and slab lengths as one fragment per plane.
 fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     let r = pixel_ray(pix);
     // The planes the ray meets inside the box, widened by one on each side against rounding
@@ -176,6 +198,16 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     let first = max(range.x, floor((e - r.t1 / r.inv_cos) / s - 0.5) - 1.0);
     let last = min(range.y - 1.0, ceil((e - r.t0 / r.inv_cos) / s - 0.5) + 1.0);
     var acc = vec4<f32>(0.0);
+    if (FRONT_TO_BACK) {
+        for (var k = last; k >= first; k -= 1.0) {
+            let c = plane_colour(r, plane_depths(k));
+            acc = acc + (1.0 - acc.a) * c;
+            if (acc.a >= TERMINATION) {
+                break;
+            }
+        }
+        return acc;
+    }
     for (var k = first; k <= last; k += 1.0) {
         let c = plane_colour(r, plane_depths(k));
         acc = c + (1.0 - c.a) * acc;

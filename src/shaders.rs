@@ -36,6 +36,11 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
         include_str!("../shaders/raycast.wgsl"),
         &["volume3d.wgsl"],
     ),
+    (
+        "occlusion.wgsl",
+        include_str!("../shaders/occlusion.wgsl"),
+        &[],
+    ),
     ("present.wgsl", include_str!("../shaders/present.wgsl"), &[]),
     (
         "view_aligned.wgsl",

@@ -84,6 +84,9 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
                     // The lecture's method, one polygon and one blend per plane: what these
                     // artifacts (framebuffer precision above all) are measured for.
                     slices_per_pass: Some(1),
+                    empty_space_skipping: false,
+                    early_termination: None,
+                    brick_size: None,
                 },
             )
             .unwrap(),
@@ -574,6 +577,9 @@ fn perspective_error_by_radius(backend: &Backend) {
                         opacity_correction: OpacityCorrection::Off,
                         volume_format: Some(VolumeFormat::R32Float),
                         slices_per_pass: Some(1),
+                        empty_space_skipping: false,
+                        early_termination: None,
+                        brick_size: None,
                     },
                 )
                 .unwrap(),

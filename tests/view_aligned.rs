@@ -41,8 +41,7 @@ fn slicer(ctx: &GpuContext, format: TargetFormat, correction: bool) -> ViewAlign
             } else {
                 OpacityCorrection::Off
             },
-            volume_format: None,
-            slices_per_pass: None,
+            ..ViewAlignedOptions::default()
         },
     )
     .unwrap()

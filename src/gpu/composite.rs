@@ -24,6 +24,7 @@ use glam::{DVec2, DVec3};
 use std::ops::Range;
 
 use crate::error::Result;
+use crate::gpu::culling::{CullOptions, Culling, StencilUse};
 use crate::gpu::present::{PreparedCopy, Resolve};
 use crate::gpu::{CompositePath, GpuContext, Target, TargetFormat};
 use crate::scene::camera::CameraFrame;
@@ -167,6 +168,39 @@ pub(crate) const FOOTPRINT_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::Ver
         shader_location: 0,
     }],
 };
+
+/// The vertex layout of box instances in stencil mode (`BoxIn` in `shaders/composite.wgsl`,
+/// [`crate::methods::skipping::BoxInstance`]): two `vec4<f32>` per instance.
+pub(crate) const BOX_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
+    array_stride: crate::methods::skipping::BOX_INSTANCE_BYTES,
+    step_mode: wgpu::VertexStepMode::Instance,
+    attributes: &wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4],
+};
+
+/// Vertices of one box instance: 12 triangles (`box_corner` in `shaders/composite.wgsl`).
+pub(crate) const BOX_VERTICES: u32 = 36;
+
+/// Premultiplied compositing by the blending hardware: "over" (One, OneMinusSrcAlpha) back to
+/// front, "under" (OneMinusDstAlpha, One) front to back, for colour and alpha alike.
+pub(crate) fn blend_state(front_to_back: bool) -> wgpu::BlendState {
+    let component = if front_to_back {
+        wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::OneMinusDstAlpha,
+            dst_factor: wgpu::BlendFactor::One,
+            operation: wgpu::BlendOperation::Add,
+        }
+    } else {
+        wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::One,
+            dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+            operation: wgpu::BlendOperation::Add,
+        }
+    };
+    wgpu::BlendState {
+        color: component,
+        alpha: component,
+    }
+}
 
 /// The bind group layout of group 2 of a shader-composited pass: the image so far.
 pub(crate) fn prev_image_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
@@ -313,6 +347,8 @@ pub(crate) struct Compositor {
     staging: Option<Target>,
     footprint: Option<wgpu::Buffer>,
     footprint_count: u32,
+    /// Skipping and culling: frames drawn in units through the stencil.
+    culling: Option<Culling>,
     prepared: Option<Prepared>,
 }
 
@@ -322,6 +358,8 @@ struct Prepared {
     /// The copies into the view: from the staging image (index 0), or from ping-pong image
     /// 0 or 1; empty when the frame is drawn into the view itself.
     copies: Vec<PreparedCopy>,
+    /// Culling on the hardware path: the staging image read by the occlusion check.
+    staging_read: Option<wgpu::BindGroup>,
 }
 
 impl Compositor {
@@ -332,6 +370,7 @@ impl Compositor {
         method: crate::render::Method,
         format: crate::gpu::FormatChoice,
         slices_per_pass: Option<u32>,
+        cull: CullOptions,
     ) -> Result<Compositor> {
         if slices_per_pass == Some(0) {
             return Err(crate::Error::param(
@@ -342,6 +381,9 @@ impl Compositor {
         let format = format.resolve(ctx);
         let path = format.composite_path(ctx);
         let prev_layout = prev_image_layout(ctx.device());
+        let culling = cull
+            .active()
+            .then(|| Culling::new(ctx, cull, &prev_layout));
         Ok(Compositor {
             ctx: ctx.clone(),
             method,
@@ -354,8 +396,27 @@ impl Compositor {
             staging: None,
             footprint: None,
             footprint_count: 0,
+            culling,
             prepared: None,
         })
+    }
+
+    /// Skipping and culling as asked for; frames with either draw boxes in units through the
+    /// stencil ([`crate::gpu::culling`]).
+    pub(crate) fn cull_options(&self) -> CullOptions {
+        self.culling
+            .as_ref()
+            .map_or(CullOptions::default(), Culling::options)
+    }
+
+    /// Whether frames draw through the stencil (skipping or culling on).
+    pub(crate) fn stencil_mode(&self) -> bool {
+        self.culling.is_some()
+    }
+
+    /// The stencil test of the slice pipelines: `Some` in stencil mode.
+    pub(crate) fn stencil_use(&self) -> Option<StencilUse> {
+        self.culling.as_ref().map(|_| StencilUse::Units)
     }
 
     /// The format the frame is composited in.
@@ -373,9 +434,18 @@ impl Compositor {
         self.per_pass
     }
 
-    /// The fragment program of every frame.
+    /// The fragment program of every frame. View-aligned slicing in stencil mode runs passes
+    /// even of one slice: its boxes cover the screen, not the planes (the same arithmetic as
+    /// one polygon per plane, `plane_colour` in `shaders/view_aligned.wgsl`).
     pub(crate) fn program(&self) -> Program {
-        Program::choose(self.path, self.per_pass)
+        match Program::choose(self.path, self.per_pass) {
+            Program::Slice
+                if self.culling.is_some() && self.method == crate::render::Method::ViewAligned =>
+            {
+                Program::Pass
+            }
+            p => p,
+        }
     }
 
     /// Layout of bind group 2 of shader-composited passes (the image so far).
@@ -417,8 +487,14 @@ impl Compositor {
         }
         let geometry = t0.elapsed();
         let draw_format = self.draw_format(ctx);
+        // The occlusion check reads the frame: it must be an image of ours.
+        let read_frame = self
+            .culling
+            .as_ref()
+            .is_some_and(|c| c.options().termination.is_some())
+            && self.path == CompositePath::Hardware;
         let copies = match self.path {
-            CompositePath::Hardware if view_format == draw_format => {
+            CompositePath::Hardware if view_format == draw_format && !read_frame => {
                 self.staging = None;
                 Vec::new()
             }
@@ -450,7 +526,24 @@ impl Compositor {
                 }
             }
         };
-        self.prepared = Some(Prepared { copies });
+        let mut staging_read = None;
+        if let Some(culling) = &mut self.culling {
+            culling.prepare(ctx, size, draw_format, self.per_pass)?;
+            if let (true, Some(staging)) = (read_frame, &self.staging) {
+                staging_read = Some(ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("volslice occlusion image"),
+                    layout: culling.image_layout(),
+                    entries: &[wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::TextureView(staging.view()),
+                    }],
+                }));
+            }
+        }
+        self.prepared = Some(Prepared {
+            copies,
+            staging_read,
+        });
         Ok(geometry)
     }
 
@@ -527,6 +620,72 @@ impl Compositor {
         Ok(())
     }
 
+    /// Records a frame of `units` units in stencil mode ([`crate::gpu::culling`]) on either
+    /// path, ending in `view`: `begin_pass` sets up each render pass (bind group 2, the image
+    /// so far, is already set where the shader composites), `unit` draws unit `i`; `after` as
+    /// for [`Compositor::record_hardware`] (hardware path only).
+    pub(crate) fn record_units(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        label: &str,
+        units: u32,
+        begin_pass: impl FnMut(&mut wgpu::RenderPass<'_>),
+        unit: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
+        after: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::TextureView),
+    ) -> Result<()> {
+        let prepared = self.prepared()?;
+        let culling = self
+            .culling
+            .as_ref()
+            .ok_or_else(|| crate::render::not_prepared(self.method))?;
+        if self.path == CompositePath::Hardware {
+            let frame = match (&self.staging, prepared.copies.first()) {
+                (Some(s), Some(_)) => s.view(),
+                _ => view,
+            };
+            culling.record_hardware(
+                encoder,
+                label,
+                frame,
+                prepared.staging_read.as_ref(),
+                units,
+                begin_pass,
+                unit,
+            )?;
+            after(encoder, frame);
+            if let Some(copy) = prepared.copies.first() {
+                copy.record(encoder, view);
+            }
+            return Ok(());
+        }
+        let pp = self
+            .ping_pong
+            .as_ref()
+            .ok_or_else(|| crate::render::not_prepared(self.method))?;
+        let image = |i: usize| (pp.images[i].view(), &pp.reads[i]);
+        if prepared.copies.is_empty() {
+            let group = read_group(&self.ctx, &self.prev_layout, view);
+            let pair = if units % 2 == 1 {
+                [image(0), (view, &group)]
+            } else {
+                [(view, &group), image(0)]
+            };
+            culling.record_shader(encoder, label, units, pair, begin_pass, unit)?;
+            return Ok(());
+        }
+        let in_b = culling.record_shader(
+            encoder,
+            label,
+            units,
+            [image(0), image(1)],
+            begin_pass,
+            unit,
+        )?;
+        prepared.copies[usize::from(in_b)].record(encoder, view);
+        Ok(())
+    }
+
     /// Whether the prepared footprint covers no pixel (the box is off screen): passes of
     /// several slices then draw nothing.
     pub(crate) fn footprint_is_empty(&self) -> bool {
@@ -542,9 +701,10 @@ impl Compositor {
         }
     }
 
-    /// Bytes held: the images, the footprint buffer.
+    /// Bytes held: the images, the footprint buffer, the stencil image.
     pub(crate) fn memory_bytes(&self) -> u64 {
-        self.ping_pong.as_ref().map_or(0, PingPong::memory_bytes)
+        self.culling.as_ref().map_or(0, Culling::memory_bytes)
+            + self.ping_pong.as_ref().map_or(0, PingPong::memory_bytes)
             + self.staging.as_ref().map_or(0, Target::memory_bytes)
             + self.footprint.as_ref().map_or(0, wgpu::Buffer::size)
     }

@@ -1,6 +1,7 @@
 //! Headless GPU context, offscreen targets, readback and the resources every GPU renderer shares.
 
 pub mod composite;
+pub(crate) mod culling;
 mod offscreen;
 pub(crate) mod pipeline;
 pub mod present;

@@ -37,6 +37,12 @@ pub(crate) struct PipelineDesc<'a> {
     pub(crate) blend: Option<wgpu::BlendState>,
     /// Values of the WGSL `override` constants.
     pub(crate) constants: Vec<(&'static str, f64)>,
+    /// The stencil test, where the pass has a stencil attachment ([`crate::gpu::culling`]).
+    pub(crate) stencil: Option<crate::gpu::culling::StencilUse>,
+    /// Faces not drawn.
+    pub(crate) cull: Option<wgpu::Face>,
+    /// No colour target (a pass that writes only the stencil).
+    pub(crate) no_target: bool,
 }
 
 impl<'a> PipelineDesc<'a> {
@@ -60,6 +66,9 @@ impl<'a> PipelineDesc<'a> {
             format,
             blend: None,
             constants: Vec::new(),
+            stencil: None,
+            cull: None,
+            no_target: false,
         }
     }
 
@@ -70,6 +79,21 @@ impl<'a> PipelineDesc<'a> {
     }
 
     /// Returns the description with override `name` set to `value`.
+    pub(crate) fn stencil(mut self, stencil: Option<crate::gpu::culling::StencilUse>) -> Self {
+        self.stencil = stencil;
+        self
+    }
+
+    pub(crate) fn cull(mut self, face: Option<wgpu::Face>) -> Self {
+        self.cull = face;
+        self
+    }
+
+    pub(crate) fn no_target(mut self) -> Self {
+        self.no_target = true;
+        self
+    }
+
     pub(crate) fn constant(mut self, name: &'static str, value: f64) -> Self {
         self.constants.push((name, value));
         self
@@ -106,11 +130,19 @@ impl<'a> PipelineDesc<'a> {
             format: self.format,
             blend: self.blend,
             constants,
+            stencil: self.stencil,
+            cull: self.cull,
+            no_target: self.no_target,
         }
     }
 
     /// Creates the pipeline (inside an error scope, so a bad description is an error).
     pub(crate) fn create(&self, ctx: &GpuContext) -> Result<wgpu::RenderPipeline> {
+        let target = [Some(wgpu::ColorTargetState {
+            format: self.format,
+            blend: self.blend,
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
         ctx.scoped("creating a render pipeline", || {
             Ok(ctx
                 .device()
@@ -120,15 +152,18 @@ impl<'a> PipelineDesc<'a> {
                     vertex: wgpu::VertexState {
                         module: self.module,
                         entry_point: Some(self.vertex),
-                        compilation_options: Default::default(),
+                        compilation_options: wgpu::PipelineCompilationOptions {
+                            constants: &self.constants,
+                            ..Default::default()
+                        },
                         buffers: self.buffers,
                     },
                     primitive: wgpu::PrimitiveState {
                         topology: self.topology,
-                        cull_mode: None,
+                        cull_mode: self.cull,
                         ..Default::default()
                     },
-                    depth_stencil: None,
+                    depth_stencil: self.stencil.map(crate::gpu::culling::StencilUse::state),
                     multisample: wgpu::MultisampleState::default(),
                     fragment: Some(wgpu::FragmentState {
                         module: self.module,
@@ -137,11 +172,11 @@ impl<'a> PipelineDesc<'a> {
                             constants: &self.constants,
                             ..Default::default()
                         },
-                        targets: &[Some(wgpu::ColorTargetState {
-                            format: self.format,
-                            blend: self.blend,
-                            write_mask: wgpu::ColorWrites::ALL,
-                        })],
+                        targets: if self.no_target {
+                            &[]
+                        } else {
+                            &target
+                        },
                     }),
                     multiview_mask: None,
                     cache: None,
@@ -158,6 +193,9 @@ struct PipelineKey {
     format: wgpu::TextureFormat,
     blend: Option<wgpu::BlendState>,
     constants: Vec<(&'static str, u64)>,
+    stencil: Option<crate::gpu::culling::StencilUse>,
+    cull: Option<wgpu::Face>,
+    no_target: bool,
 }
 
 /// A renderer's pipelines, each created the first time a frame needs it.

@@ -25,6 +25,8 @@ pub mod proxy;
 pub mod raycast;
 pub mod reference;
 #[cfg(feature = "gpu")]
+pub mod skipping;
+#[cfg(feature = "gpu")]
 pub mod view_aligned;
 
 #[cfg(feature = "gpu")]

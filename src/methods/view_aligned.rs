@@ -57,7 +57,10 @@ use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
     VolumeFormat,
 };
+use crate::gpu::culling::CullOptions;
 use crate::methods::proxy::{ProxyGeometry, SliceSetup};
+use crate::methods::raycast::DEFAULT_EARLY_TERMINATION;
+use crate::methods::skipping::{self, OccupancyCache, PlaneLattice, UnitBoxes, WorldBox};
 use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 use crate::scene::camera::CameraFrame;
 use crate::scene::optics::OpacityCorrection;
@@ -94,18 +97,62 @@ pub struct ViewAlignedOptions {
     pub opacity_correction: OpacityCorrection,
     /// How the volume is stored; `None` is [`VolumeFormat::best`].
     pub volume_format: Option<VolumeFormat>,
+    /// Empty-space skipping: each pass draws only the boxes of the bricks its planes cross
+    /// that the transfer function does not map to zero opacity
+    /// ([`crate::methods::skipping`]); the image is unchanged.
+    pub empty_space_skipping: bool,
+    /// Occlusion culling at this alpha, in (0, 1]: planes are composited front to back, and
+    /// no fragment runs where the image so far is this opaque ([`crate::gpu::culling`]; each
+    /// pixel then differs from the full composite by at most `1 - alpha` per channel, as for
+    /// the ray caster's early termination). `None`: back to front, every plane.
+    pub early_termination: Option<f32>,
+    /// Brick edge (voxels) of the skipping's occupancy; `None` is
+    /// [`crate::methods::skipping::DEFAULT_SLICER_BRICK`].
+    pub brick_size: Option<u32>,
 }
 
 impl Default for ViewAlignedOptions {
-    /// Opacity correction on, the most precise target, the best volume format.
+    /// Opacity correction on, the most precise target, the best volume format, empty-space
+    /// skipping and occlusion culling at [`DEFAULT_EARLY_TERMINATION`] (as the ray caster).
     fn default() -> Self {
         ViewAlignedOptions {
             format: FormatChoice::Auto,
             slices_per_pass: None,
             opacity_correction: OpacityCorrection::Auto,
             volume_format: None,
+            empty_space_skipping: true,
+            early_termination: Some(DEFAULT_EARLY_TERMINATION),
+            brick_size: None,
         }
     }
+}
+
+impl ViewAlignedOptions {
+    /// Skipping and culling as the compositor takes them; fails on a threshold outside (0, 1]
+    /// or a zero brick size.
+    fn cull_options(&self) -> Result<CullOptions> {
+        check_cull_options(self.early_termination, self.brick_size)?;
+        Ok(CullOptions {
+            skipping: self.empty_space_skipping,
+            termination: self.early_termination,
+        })
+    }
+}
+
+/// Checks an early-termination threshold and a brick size of a slicer's options.
+pub(crate) fn check_cull_options(termination: Option<f32>, brick: Option<u32>) -> Result<()> {
+    if let Some(t) = termination {
+        if !(t > 0.0 && t <= 1.0) {
+            return Err(Error::param(
+                "early-termination",
+                format!("{t} is outside (0, 1]"),
+            ));
+        }
+    }
+    if brick == Some(0) {
+        return Err(Error::param("brick-size", "0 voxels"));
+    }
+    Ok(())
 }
 
 /// Mirrors `struct ViewAligned` in `shaders/view_aligned.wgsl` (layout checked by
@@ -195,6 +242,10 @@ pub struct ViewAlignedSlicer {
     geometry_cpu: Duration,
     /// The pipeline of the prepared frame.
     prepared: Option<wgpu::RenderPipeline>,
+    /// Stencil mode: the occupied boxes, each unit's boxes and their buffer.
+    occupancy: OccupancyCache,
+    units: UnitBoxes,
+    box_buffer: Option<wgpu::Buffer>,
 }
 
 /// The view-aligned slicer drawing into its own target and reading each frame back.
@@ -205,6 +256,7 @@ impl ViewAlignedSlicer {
     /// device cannot filter `options.volume_format`.
     pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedSlicer> {
         crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
+        let cull = options.cull_options()?;
         let device = ctx.device();
         ctx.scoped("creating the view-aligned slicer", || {
             let compositor = Compositor::new(
@@ -212,6 +264,7 @@ impl ViewAlignedSlicer {
                 Method::ViewAligned,
                 options.format,
                 options.slices_per_pass,
+                cull,
             )?;
             let shader = crate::shaders::module(device, SHADER);
             let scene_binding = SceneBinding::new(ctx)?;
@@ -259,6 +312,9 @@ impl ViewAlignedSlicer {
                 passes: 0,
                 geometry_cpu: Duration::ZERO,
                 prepared: None,
+                occupancy: OccupancyCache::default(),
+                units: UnitBoxes::default(),
+                box_buffer: None,
             })
         })
     }
@@ -301,7 +357,33 @@ impl ViewAlignedSlicer {
             (Some(a), Some(b)) => (a.index, b.index + 1),
             _ => (0, 0),
         };
-        if self.compositor.program() == Program::Slice {
+        if self.compositor.stencil_mode() {
+            self.vertices.clear();
+            let lattice = PlaneLattice {
+                forward: self.geometry.forward(),
+                eye: cam.eye,
+                anchor: self.geometry.far_depth(),
+                spacing: setup.spacing,
+                planes: k_first..k_end,
+                per_unit: per_pass,
+                front_to_back: self.options.early_termination.is_some(),
+            };
+            let whole = [skipping::whole_box(scene.volume())];
+            let boxes: &[WorldBox] = if self.options.empty_space_skipping {
+                let format = self
+                    .options
+                    .volume_format
+                    .unwrap_or_else(|| VolumeFormat::best(&self.ctx, scene.volume()));
+                let brick = self.options.brick_size.unwrap_or(skipping::DEFAULT_SLICER_BRICK);
+                self.occupancy.boxes(scene, format, brick)?
+            } else {
+                &whole
+            };
+            let pairs = skipping::view_aligned_units(&lattice, boxes);
+            let shader = self.compositor.path() == CompositePath::Shader;
+            self.units = UnitBoxes::bucket(lattice.units(), &pairs, shader);
+            self.passes = lattice.units() as u32;
+        } else if self.compositor.program() == Program::Slice {
             // One pixel in world units: constant (orthographic) or proportional to depth.
             let px = 2.0 * cam.half_height / f64::from(spec.height);
             let grow = if cam.perspective {
@@ -377,8 +459,25 @@ impl ViewAlignedSlicer {
             }],
         })];
         let pass_layout = [Some(composite::FOOTPRINT_LAYOUT)];
+        let box_layout = [Some(composite::BOX_LAYOUT)];
         let over = Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING);
+        let front_to_back = self.options.early_termination.is_some();
+        let stencil = self.compositor.stencil_use();
         let (vertex, fragment, buffers, layout, blend) = match self.compositor.program() {
+            Program::Pass if stencil.is_some() => (
+                "vs_pass_box",
+                "fs_pass_stencil",
+                &box_layout,
+                &self.pipeline_layout,
+                Some(composite::blend_state(front_to_back)),
+            ),
+            Program::PassShader if stencil.is_some() => (
+                "vs_pass_box",
+                "fs_pass_shader",
+                &box_layout,
+                &self.shader_pipeline_layout,
+                None,
+            ),
             Program::Slice => (
                 "vs_slice",
                 "fs_slice",
@@ -418,7 +517,14 @@ impl ViewAlignedSlicer {
         .constant(
             "OPACITY_CORRECTION",
             self.options.opacity_correction.pipeline_constant(),
-        );
+        )
+        .flag("FRONT_TO_BACK", front_to_back)
+        .constant(
+            "TERMINATION",
+            self.options.early_termination.map_or(2.0, f64::from),
+        )
+        .stencil(stencil)
+        .cull(stencil.map(|_| wgpu::Face::Front));
         self.pipelines.get(&self.ctx, &desc)
     }
 }
@@ -465,11 +571,22 @@ impl GpuRenderer for ViewAlignedSlicer {
                 "volslice view-aligned vertices",
                 bytemuck::cast_slice(&self.vertices),
             );
+            if self.compositor.stencil_mode() {
+                composite::write_vertices(
+                    &ctx,
+                    &mut self.box_buffer,
+                    "volslice view-aligned boxes",
+                    bytemuck::cast_slice(&self.units.instances),
+                );
+            }
             let footprint = self
                 .compositor
                 .prepare(&ctx, &cam, scene.volume(), view_format)?;
             self.geometry_cpu += footprint;
-            if self.compositor.program() != Program::Slice && self.compositor.footprint_is_empty() {
+            if self.compositor.program() != Program::Slice
+                && !self.compositor.stencil_mode()
+                && self.compositor.footprint_is_empty()
+            {
                 self.passes = 0;
             }
             self.scene_binding
@@ -493,6 +610,31 @@ impl GpuRenderer for ViewAlignedSlicer {
             pass.set_bind_group(1, group, &[]);
         };
         let label = "volslice view-aligned";
+        if self.compositor.stencil_mode() {
+            let Some(boxes) = &self.box_buffer else {
+                return Err(crate::render::not_prepared(Method::ViewAligned));
+            };
+            let bytes = self.units.len() as u64 * skipping::BOX_INSTANCE_BYTES;
+            return self.compositor.record_units(
+                encoder,
+                view,
+                label,
+                self.passes,
+                |pass| {
+                    bind(pass);
+                    if bytes > 0 {
+                        pass.set_vertex_buffer(0, boxes.slice(..bytes));
+                    }
+                },
+                |pass, i| {
+                    let range = self.units.ranges[i as usize].clone();
+                    if !range.is_empty() {
+                        pass.draw(0..composite::BOX_VERTICES, range);
+                    }
+                },
+                |_, _| {},
+            );
+        }
         match self.compositor.program() {
             Program::PassShader => {
                 self.compositor
@@ -535,7 +677,8 @@ impl GpuRenderer for ViewAlignedSlicer {
     fn gpu_memory_bytes(&self) -> u64 {
         let uniforms = std::mem::size_of::<ViewAlignedUniforms>() as u64;
         let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes());
-        let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size);
+        let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size)
+            + self.box_buffer.as_ref().map_or(0, wgpu::Buffer::size);
         self.scene_binding.memory_bytes()
             + volume
             + vertices

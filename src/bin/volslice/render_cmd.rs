@@ -69,10 +69,13 @@ pub(crate) struct MethodArgs {
     /// 64; axis-aligned 1 where the hardware blends, 64 where the shader composites).
     #[arg(long, default_value = "auto")]
     pub(crate) slices_per_pass: String,
-    /// Ray casters: stop a ray once its opacity reaches this (0 < T <= 1); 1 or `off` disables.
+    /// Early termination at this opacity (0 < T <= 1; 1 or `off` disables): ray casters stop
+    /// a ray there; the slicers composite front to back and cull (no fragment runs on a pixel
+    /// already this opaque). Either way a pixel errs by at most 1 - T per channel.
     #[arg(long, default_value = "0.999")]
     pub(crate) early_termination: String,
-    /// Ray caster: skip bricks the transfer function maps to zero opacity (on|off).
+    /// Skip bricks the transfer function maps to zero opacity (on|off): the ray caster steps
+    /// over them, the slicers draw no fragment there. The image is unchanged.
     #[arg(long, default_value = "on")]
     pub(crate) empty_space_skipping: String,
     /// Ray caster: jitter ray starts (trades wood-grain artifacts for noise).
@@ -89,8 +92,10 @@ pub(crate) struct MethodArgs {
     /// per-slice (axis-aligned: one length per slice from the view angle) or per-fragment.
     #[arg(long, default_value = "auto")]
     pub(crate) opacity_correction: String,
-    /// Axis-aligned: compositing order (back-to-front|front-to-back).
-    #[arg(long, default_value = "back-to-front")]
+    /// Axis-aligned: compositing order (auto|back-to-front|front-to-back); auto is front to
+    /// back with early termination, back to front without (back-to-front needs
+    /// --early-termination off).
+    #[arg(long, default_value = "auto")]
     pub(crate) compositing: String,
     /// Axis-aligned: cross-fade the two nearest stacks over this many degrees around the
     /// stack switch (removes popping at the cost of twice the slices inside the band).
@@ -134,11 +139,12 @@ impl MethodArgs {
         let format = parse_format(&self.format)?;
         let slices_per_pass = parse_slices_per_pass(&self.slices_per_pass)?;
         let opacity_correction: OpacityCorrection = self.opacity_correction.parse()?;
+        let empty_space_skipping = on_off("empty-space-skipping", &self.empty_space_skipping)?;
         Ok(AllOptions {
             raycast: RaycastOptions {
                 format,
                 early_termination,
-                empty_space_skipping: on_off("empty-space-skipping", &self.empty_space_skipping)?,
+                empty_space_skipping,
                 jitter: self.jitter,
                 opacity_correction,
                 ..RaycastOptions::default()
@@ -150,17 +156,24 @@ impl MethodArgs {
                 interpolation: on_off("interp", &self.interp)?,
                 opacity_correction,
                 compositing: match self.compositing.as_str() {
+                    "auto" => Compositing::Auto,
                     "back-to-front" => Compositing::BackToFront,
                     "front-to-back" => Compositing::FrontToBack,
-                    c => anyhow::bail!("--compositing {c:?}: use back-to-front or front-to-back"),
+                    c => anyhow::bail!(
+                        "--compositing {c:?}: use auto, back-to-front or front-to-back"
+                    ),
                 },
                 crossfade_deg: self.crossfade,
+                empty_space_skipping,
+                early_termination,
                 ..AxisAlignedOptions::default()
             },
             view_aligned: ViewAlignedOptions {
                 format,
                 slices_per_pass,
                 opacity_correction,
+                empty_space_skipping,
+                early_termination,
                 ..ViewAlignedOptions::default()
             },
         })

@@ -91,6 +91,7 @@ pub(crate) use slices::slice_list;
 pub(crate) use slices::SlicingUniforms;
 pub(crate) use stacks::BuildUniforms;
 
+use crate::methods::skipping::{self, OccupancyCache, WorldBox};
 use crossfade::{Crossfade, PreparedFade};
 use pipelines::SlicePipelines;
 use slices::PassBuffers;
@@ -188,11 +189,24 @@ impl From<Axis> for Stack {
 /// The order slices are composited in.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Compositing {
-    /// Farthest slice first, premultiplied "over" (blend One, OneMinusSrcAlpha).
+    /// Front to back with early termination (which needs it), back to front without.
     #[default]
+    Auto,
+    /// Farthest slice first, premultiplied "over" (blend One, OneMinusSrcAlpha).
     BackToFront,
     /// Nearest slice first, the lecture's second recurrence (blend OneMinusDstAlpha, One).
     FrontToBack,
+}
+
+impl Compositing {
+    /// The order for a frame with early termination at `termination` (`Auto` resolved).
+    pub fn resolve(self, termination: Option<f32>) -> Compositing {
+        match (self, termination) {
+            (Compositing::Auto, Some(_)) => Compositing::FrontToBack,
+            (Compositing::Auto, None) => Compositing::BackToFront,
+            (c, _) => c,
+        }
+    }
 }
 
 /// Where slices go along the stack axis.
@@ -229,7 +243,8 @@ pub struct AxisAlignedOptions {
     /// Opacity correction (`Auto`: per slice under orthographic projection, per fragment
     /// under perspective; see [`OpacityCorrection`]).
     pub opacity_correction: OpacityCorrection,
-    /// Compositing order.
+    /// Compositing order (`Auto`: front to back with early termination, back to front
+    /// without; back to front with early termination is an error).
     pub compositing: Compositing,
     /// Most stacks held at once, 1 to 3 (least recently used dropped first).
     pub max_resident_stacks: usize,
@@ -241,6 +256,19 @@ pub struct AxisAlignedOptions {
     /// and mixed by weights that meet at one half on the switch; see the module docs.
     /// Applies to [`Stack::Auto`] only and needs `max_resident_stacks >= 2`.
     pub crossfade_deg: Option<f64>,
+    /// Empty-space skipping: each slice (or pass) draws only the boxes of the bricks it
+    /// crosses that the transfer function does not map to zero opacity
+    /// ([`crate::methods::skipping`]); the image is unchanged.
+    pub empty_space_skipping: bool,
+    /// Occlusion culling at this alpha, in (0, 1]: slices composited front to back, and no
+    /// fragment runs where the image so far is this opaque ([`crate::gpu::culling`]; a pixel
+    /// then differs from the full composite by at most `1 - alpha` per channel, as for the
+    /// ray caster's early termination). `None`: every slice. Cross-fading frames draw their
+    /// second stack without skipping or culling.
+    pub early_termination: Option<f32>,
+    /// Brick edge (voxels) of the skipping's occupancy; `None` is
+    /// [`crate::methods::skipping::DEFAULT_SLICER_BRICK`].
+    pub brick_size: Option<u32>,
 }
 
 impl Default for AxisAlignedOptions {
@@ -252,16 +280,32 @@ impl Default for AxisAlignedOptions {
             slice_spacing: SliceSpacing::SampleDistance,
             interpolation: true,
             opacity_correction: OpacityCorrection::Auto,
-            compositing: Compositing::BackToFront,
+            compositing: Compositing::Auto,
             max_resident_stacks: 2,
             keep_volume_texture: false,
             crossfade_deg: None,
+            empty_space_skipping: true,
+            early_termination: Some(crate::methods::raycast::DEFAULT_EARLY_TERMINATION),
+            brick_size: None,
         }
     }
 }
 
 impl AxisAlignedOptions {
+    /// The compositing order of every frame.
+    pub fn order(&self) -> Compositing {
+        self.compositing.resolve(self.early_termination)
+    }
+
     fn check(&self) -> Result<()> {
+        crate::methods::view_aligned::check_cull_options(self.early_termination, self.brick_size)?;
+        if self.compositing == Compositing::BackToFront && self.early_termination.is_some() {
+            return Err(Error::param(
+                "compositing",
+                "back to front cannot terminate early: turn early termination off \
+                 (--early-termination off) or composite front to back (auto)",
+            ));
+        }
         if !(1..=3).contains(&self.max_resident_stacks) {
             return Err(Error::param(
                 "max-resident-stacks",
@@ -317,6 +361,8 @@ pub struct AxisAlignedSlicer {
     last_stack: Option<Axis>,
     last_crossfade: Option<(Axis, f64)>,
     prepared: Option<PreparedFrame>,
+    /// Skipping: the occupied boxes of the scene.
+    occupancy: OccupancyCache,
 }
 
 /// The pipelines and bind groups of the prepared frame's passes, and its cross-fade.
@@ -339,6 +385,10 @@ impl AxisAlignedSlicer {
             Method::AxisAligned,
             options.format,
             options.slices_per_pass,
+            crate::gpu::culling::CullOptions {
+                skipping: options.empty_space_skipping,
+                termination: options.early_termination,
+            },
         )?;
         if compositor.path() == CompositePath::Shader && options.crossfade_deg.is_some() {
             return Err(Error::param(
@@ -371,6 +421,7 @@ impl AxisAlignedSlicer {
                 last_stack: None,
                 last_crossfade: None,
                 prepared: None,
+                occupancy: OccupancyCache::default(),
             })
         })
     }
@@ -453,10 +504,24 @@ impl AxisAlignedSlicer {
         let mut geometry_cpu = std::time::Duration::ZERO;
         let (mut slices, mut draws) = (0, 0);
         let program = (self.compositor.program(), self.compositor.slices_per_pass());
+        let whole = [skipping::whole_box(scene.volume())];
+        let stencil = self.compositor.stencil_mode();
+        let shader_path = self.compositor.path() == CompositePath::Shader;
         for (i, &a) in axes.iter().enumerate() {
             let t0 = std::time::Instant::now();
             let list = slices::ordered_slices(scene.volume(), &cam, dir, a, h, &self.options);
-            geometry_cpu += t0.elapsed();
+            // The first stack draws through the stencil; a cross-fade's second one does not.
+            let boxes: Option<&[WorldBox]> = match (stencil && i == 0, self.options.empty_space_skipping) {
+                (false, _) => None,
+                (true, false) => Some(&whole),
+                (true, true) => Some(self.occupancy.boxes(
+                    scene,
+                    self.volume_format,
+                    self.options
+                        .brick_size
+                        .unwrap_or(skipping::DEFAULT_SLICER_BRICK),
+                )?),
+            };
             slices += list.len() as u32;
             self.passes[i].write(
                 &self.ctx,
@@ -467,7 +532,9 @@ impl AxisAlignedSlicer {
                 list,
                 self.options.opacity_correction,
                 program,
+                boxes.map(|b| (b, shader_path)),
             )?;
+            geometry_cpu += t0.elapsed();
             draws += self.passes[i].draws;
         }
         geometry_cpu += self
@@ -477,12 +544,17 @@ impl AxisAlignedSlicer {
         let mut passes = Vec::with_capacity(axes.len());
         for (i, &a) in axes.iter().enumerate() {
             let pass = &self.passes[i];
+            let cull = match i {
+                0 => (self.compositor.stencil_use(), self.options.early_termination),
+                _ => (None, None),
+            };
             let pipeline = self.pipelines.get(
                 &self.ctx,
                 (program.0, draw_format),
-                self.options.compositing,
+                self.options.order(),
                 shaded,
                 pass.variant,
+                cull,
             )?;
             let group = self
                 .stacks
@@ -584,6 +656,40 @@ impl GpuRenderer for AxisAlignedSlicer {
             .as_ref()
             .ok_or_else(|| crate::render::not_prepared(Method::AxisAligned))?;
         let label = "axis-aligned slices";
+        if self.compositor.stencil_mode() {
+            let pass = &self.passes[0];
+            let (Some((pipeline, group)), Some((boxes, bytes))) = (frame.passes.first(), pass.boxes())
+            else {
+                return Err(crate::render::not_prepared(Method::AxisAligned));
+            };
+            let units = if pass.slices == 0 { 0 } else { pass.draws };
+            return self.compositor.record_units(
+                encoder,
+                view,
+                label,
+                units,
+                |p| {
+                    p.set_pipeline(pipeline);
+                    p.set_bind_group(0, self.scene_binding.group(), &[]);
+                    p.set_bind_group(1, group, &[]);
+                    if bytes > 0 {
+                        p.set_vertex_buffer(0, boxes.slice(..bytes));
+                    }
+                },
+                |p, i| {
+                    let range = pass.units.ranges[i as usize].clone();
+                    if !range.is_empty() {
+                        p.draw(0..crate::gpu::composite::BOX_VERTICES, range);
+                    }
+                },
+                |encoder, image| {
+                    if let Some(fade) = &frame.fade {
+                        self.crossfade
+                            .record(encoder, image, fade, |p| self.draw_pass(frame, 1, p));
+                    }
+                },
+            );
+        }
         if self.compositor.program() == Program::PassShader {
             let (first, draws) = (&self.passes[0], self.passes[0].draws);
             let draws = if first.slices == 0 { 0 } else { draws };

@@ -3,6 +3,7 @@
 
 use crate::error::Result;
 use crate::gpu::composite::{self, Program};
+use crate::gpu::culling::StencilUse;
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
 use crate::gpu::resources::{sampler_entry, texture_entry, uniform_entry};
 use crate::gpu::{GpuContext, SceneBinding};
@@ -45,7 +46,7 @@ impl SlicePipelines {
                 sampler_entry(2),
                 texture_entry(
                     4,
-                    wgpu::ShaderStages::FRAGMENT,
+                    wgpu::ShaderStages::VERTEX_FRAGMENT,
                     wgpu::TextureViewDimension::D2,
                     wgpu::TextureSampleType::Float { filterable: false },
                 ),
@@ -81,32 +82,43 @@ impl SlicePipelines {
         compositing: Compositing,
         shaded: bool,
         variant: Variant,
+        (stencil, termination): (Option<StencilUse>, Option<f32>),
     ) -> Result<wgpu::RenderPipeline> {
-        let component = match compositing {
-            Compositing::BackToFront => wgpu::BlendComponent {
-                src_factor: wgpu::BlendFactor::One,
-                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-                operation: wgpu::BlendOperation::Add,
-            },
-            Compositing::FrontToBack => wgpu::BlendComponent {
-                src_factor: wgpu::BlendFactor::OneMinusDstAlpha,
-                dst_factor: wgpu::BlendFactor::One,
-                operation: wgpu::BlendOperation::Add,
-            },
-        };
-        let blend = Some(wgpu::BlendState {
-            color: component,
-            alpha: component,
-        });
+        let blend = Some(composite::blend_state(compositing == Compositing::FrontToBack));
         let instance_layout = [Some(wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<SliceInstance>() as u64,
             step_mode: wgpu::VertexStepMode::Instance,
             attributes: &wgpu::vertex_attr_array![0 => Float32x4],
         })];
         let footprint_layout = [Some(composite::FOOTPRINT_LAYOUT)];
+        let box_layout = [Some(composite::BOX_LAYOUT)];
         let strip = wgpu::PrimitiveTopology::TriangleStrip;
         let list = wgpu::PrimitiveTopology::TriangleList;
         let (vertex, fragment, buffers, topology, layout, blend) = match program {
+            Program::Slice if stencil.is_some() => (
+                "vs_slice_box",
+                "fs_slice_stencil",
+                &box_layout,
+                list,
+                &self.pipeline_layout,
+                blend,
+            ),
+            Program::Pass if stencil.is_some() => (
+                "vs_pass_box",
+                "fs_pass_stencil",
+                &box_layout,
+                list,
+                &self.pipeline_layout,
+                blend,
+            ),
+            Program::PassShader if stencil.is_some() => (
+                "vs_pass_box",
+                "fs_pass_shader",
+                &box_layout,
+                list,
+                &self.shader_pipeline_layout,
+                None,
+            ),
             Program::Slice => (
                 "vs_slice",
                 "fs_slice",
@@ -148,7 +160,10 @@ impl SlicePipelines {
         .flag("TWO_LAYERS", variant.two_layers)
         .constant("OPACITY_CORRECTION", variant.correction.pipeline_constant())
         .flag("PERSPECTIVE", variant.perspective)
-        .flag("FRONT_TO_BACK", compositing == Compositing::FrontToBack);
+        .flag("FRONT_TO_BACK", compositing == Compositing::FrontToBack)
+        .constant("TERMINATION", termination.map_or(2.0, f64::from))
+        .stencil(stencil)
+        .cull(stencil.map(|_| wgpu::Face::Front));
         self.cache.get(ctx, &desc)
     }
 }

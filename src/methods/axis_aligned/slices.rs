@@ -4,6 +4,7 @@ use glam::DVec3;
 
 use crate::error::Result;
 use crate::gpu::composite::Program;
+use crate::methods::skipping::{self, UnitBoxes, WorldBox};
 use crate::gpu::GpuContext;
 use crate::scene::camera::CameraFrame;
 use crate::scene::optics::OpacityCorrection;
@@ -136,7 +137,7 @@ pub(super) fn ordered_slices(
         }
     };
     slices.sort_by(|x, y| back_to_front(x).total_cmp(&back_to_front(y)));
-    if options.compositing == Compositing::FrontToBack {
+    if options.order() == Compositing::FrontToBack {
         slices.reverse();
     }
     slices
@@ -166,6 +167,9 @@ pub(super) struct PassBuffers {
     /// Draw passes: one per slice, or one per run of slices.
     pub(super) draws: u32,
     pub(super) variant: Variant,
+    /// Stencil mode: each unit's boxes and their buffer.
+    pub(super) units: UnitBoxes,
+    box_buffer: Option<wgpu::Buffer>,
 }
 
 impl PassBuffers {
@@ -182,7 +186,15 @@ impl PassBuffers {
             slices: 0,
             draws: 0,
             variant: Variant::default(),
+            units: UnitBoxes::default(),
+            box_buffer: None,
         }
+    }
+
+    /// Stencil mode: the box instances and their bytes in use.
+    pub(super) fn boxes(&self) -> Option<(&wgpu::Buffer, u64)> {
+        let bytes = self.units.len() as u64 * crate::methods::skipping::BOX_INSTANCE_BYTES;
+        self.box_buffer.as_ref().map(|b| (b, bytes))
     }
 
     /// The slicing uniforms, the instance buffer and the slice-list texture.
@@ -192,6 +204,7 @@ impl PassBuffers {
             + self.list.as_ref().map_or(0, |(t, _)| {
                 u64::from(t.width()) * u64::from(t.height()) * 16
             })
+            + self.box_buffer.as_ref().map_or(0, wgpu::Buffer::size)
     }
 
     /// The instance buffer holding the slices, and its bytes in use.
@@ -235,7 +248,8 @@ impl PassBuffers {
 
     /// Writes the pass of `slices` (in drawing order) along `axis` seen through `cam`: the
     /// per-slice opacity correction, the instance buffer, the slice-list texture (passes of
-    /// several slices), the uniforms.
+    /// several slices, and stencil mode), the uniforms; in stencil mode (`boxes`: the boxes to
+    /// draw, and whether each unit also draws the previous unit's) each unit's boxes.
     #[expect(clippy::too_many_arguments, reason = "one pass's full description")]
     pub(super) fn write(
         &mut self,
@@ -247,6 +261,7 @@ impl PassBuffers {
         mut slices: Vec<SliceInstance>,
         correction: OpacityCorrection,
         (program, per_pass): (Program, u32),
+        boxes: Option<(&[WorldBox], bool)>,
     ) -> Result<()> {
         let a = axis.index();
         let (u, v) = axis.layer_axes();
@@ -295,7 +310,8 @@ impl PassBuffers {
             let view = texture.create_view(&Default::default());
             self.list = Some((texture, view));
         }
-        if let (Some((texture, _)), true) = (&self.list, program != Program::Slice && n > 0) {
+        let list_used = program != Program::Slice || boxes.is_some();
+        if let (Some((texture, _)), true) = (&self.list, list_used && n > 0) {
             let mut padded = slices.clone();
             padded.resize((rows * LIST_ROW) as usize, [0.0; 4]);
             queue.write_texture(
@@ -326,11 +342,19 @@ impl PassBuffers {
         queue.write_buffer(&self.slicing, 0, bytemuck::bytes_of(&slicing));
         self.axis = axis;
         self.slices = n;
-        self.draws = if program == Program::Slice {
-            n
-        } else {
-            n.div_ceil(per_pass)
-        };
+        let per_unit = if program == Program::Slice { 1 } else { per_pass };
+        self.draws = n.div_ceil(per_unit);
+        if let Some((boxes, with_previous)) = boxes {
+            let xs: Vec<f32> = slices.iter().map(|s| s[0]).collect();
+            let pairs = skipping::axis_aligned_units(a, &xs, per_unit, boxes);
+            self.units = UnitBoxes::bucket(self.draws as usize, &pairs, with_previous);
+            crate::gpu::composite::write_vertices(
+                ctx,
+                &mut self.box_buffer,
+                "axis-aligned boxes",
+                bytemuck::cast_slice(&self.units.instances),
+            );
+        }
         self.variant = variant;
         Ok(())
     }

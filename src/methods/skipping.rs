@@ -1,0 +1,426 @@
+//! What the slicers draw of each slice: empty-space skipping and the drawing units of occlusion
+//! culling, on the CPU (the stencil and the occlusion passes are [`crate::gpu::composite`]'s).
+//!
+//! **Skipping.** The volume's bricks ([`BrickGrid`], the ray caster's, with its apron) are
+//! classified by the transfer function ([`BrickGrid::occupancy`], exact for the lookup table's
+//! interpolation); the occupied ones are merged into disjoint boxes ([`occupied_boxes`]).
+//! A slicer draws, for each *unit* (one slice, or one pass of several slices), the back faces
+//! of the boxes that unit's slices cross ([`UnitBoxes`]). A pixel whose ray crosses no such box
+//! inside the unit samples only bricks the transfer function maps to zero opacity there, so
+//! leaving it out changes nothing. Boxes of one unit may overlap on the screen; a stencil test
+//! lets each pixel through once per unit, and the fragment recomputes everything from its
+//! pixel's ray (or its slice plane), so which box covered it does not matter: the samples,
+//! slab lengths and compositing order are those of the whole box.
+//!
+//! **Culling** with skipping off draws the whole volume as one box ([`whole_box`]) through the
+//! same units.
+
+use std::ops::Range;
+use std::sync::{Arc, Weak};
+
+use glam::DVec3;
+
+use crate::error::Result;
+use crate::gpu::VolumeFormat;
+use crate::methods::raycast::BrickGrid;
+use crate::scene::transfer::TransferFunction;
+use crate::scene::volume::Volume;
+use crate::scene::Scene;
+
+/// Brick edge (voxels) of the slicers' skipping when the options leave it open: each occupied
+/// box is drawn once per unit it crosses, so fewer, larger bricks keep the geometry small;
+/// measured on the CT phantom's bone (docs/RESULTS.md).
+pub const DEFAULT_SLICER_BRICK: u32 = 16;
+
+/// An axis-aligned box in world units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldBox {
+    /// Smallest corner.
+    pub lo: DVec3,
+    /// Largest corner.
+    pub hi: DVec3,
+}
+
+/// The volume's whole box.
+pub fn whole_box(volume: &Volume) -> WorldBox {
+    WorldBox {
+        lo: volume.box_min(),
+        hi: volume.box_max(),
+    }
+}
+
+/// The occupied bricks (`occupancy[i] != 0`, x fastest, as [`BrickGrid::occupancy`] returns
+/// them) merged into disjoint boxes, greedily: a run along x, grown along y while the whole
+/// run is occupied, then along z while the whole rectangle is. Each box spans its bricks'
+/// voxels edge to edge (a brick's range holds every sample within half a voxel of them).
+pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Vec<WorldBox> {
+    let [bx, by, bz] = grid.dims().map(|d| d as usize);
+    let brick = f64::from(grid.brick_size());
+    let dims = volume.dims().map(f64::from);
+    let (lo, spacing) = (volume.box_min(), volume.spacing());
+    debug_assert_eq!(occupancy.len(), bx * by * bz);
+    let mut free: Vec<bool> = occupancy.iter().map(|&o| o != 0).collect();
+    let idx = |x: usize, y: usize, z: usize| x + bx * (y + by * z);
+    let edge = |b: usize, axis: usize| (b as f64 * brick).min(dims[axis]);
+    let mut boxes = Vec::new();
+    for z in 0..bz {
+        for y in 0..by {
+            for x in 0..bx {
+                if !free[idx(x, y, z)] {
+                    continue;
+                }
+                let mut x1 = x + 1;
+                while x1 < bx && free[idx(x1, y, z)] {
+                    x1 += 1;
+                }
+                let mut y1 = y + 1;
+                while y1 < by && (x..x1).all(|i| free[idx(i, y1, z)]) {
+                    y1 += 1;
+                }
+                let mut z1 = z + 1;
+                while z1 < bz && (y..y1).all(|j| (x..x1).all(|i| free[idx(i, j, z1)])) {
+                    z1 += 1;
+                }
+                for k in z..z1 {
+                    for j in y..y1 {
+                        for i in x..x1 {
+                            free[idx(i, j, k)] = false;
+                        }
+                    }
+                }
+                let v0 = DVec3::new(edge(x, 0), edge(y, 1), edge(z, 2));
+                let v1 = DVec3::new(edge(x1, 0), edge(y1, 1), edge(z1, 2));
+                boxes.push(WorldBox {
+                    lo: lo + v0 * spacing,
+                    hi: lo + v1 * spacing,
+                });
+            }
+        }
+    }
+    boxes
+}
+
+/// The occupied boxes of a scene's volume under its transfer function: the brick grid is
+/// rebuilt when the volume (or its format, or the brick size) changes, the boxes when the
+/// transfer function or the value range changes.
+#[derive(Debug, Default)]
+pub(crate) struct OccupancyCache {
+    volume: Option<(Weak<Volume>, VolumeFormat, u32)>,
+    grid: Option<BrickGrid>,
+    key: Option<(TransferFunction, (f64, f64))>,
+    boxes: Vec<WorldBox>,
+    occupied: usize,
+}
+
+impl OccupancyCache {
+    /// The occupied boxes of `scene` with its volume stored in `format`, in `brick`^3 bricks.
+    pub(crate) fn boxes(
+        &mut self,
+        scene: &Scene,
+        format: VolumeFormat,
+        brick: u32,
+    ) -> Result<&[WorldBox]> {
+        let arc: &Arc<Volume> = scene.volume_arc();
+        let same_volume = self.volume.as_ref().is_some_and(|(w, f, b)| {
+            w.upgrade().is_some_and(|v| Arc::ptr_eq(&v, arc)) && *f == format && *b == brick
+        });
+        if !same_volume || self.grid.is_none() {
+            self.grid = None;
+            self.key = None;
+            self.grid = Some(BrickGrid::new(scene.volume(), format, brick)?);
+            self.volume = Some((Arc::downgrade(arc), format, brick));
+        }
+        let range = scene.volume().value_range();
+        let tf = scene.transfer_function();
+        let fresh = self
+            .key
+            .as_ref()
+            .is_some_and(|(t, r)| t == tf && *r == range);
+        if let (false, Some(grid)) = (fresh, &self.grid) {
+            let occupancy = grid.occupancy(tf, range);
+            self.occupied = occupancy.iter().filter(|&&o| o != 0).count();
+            self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
+            self.key = Some((tf.clone(), range));
+        }
+        Ok(&self.boxes)
+    }
+
+    /// Occupied bricks and all bricks of the last classification.
+    pub(crate) fn occupied_bricks(&self) -> (usize, usize) {
+        let total = self
+            .grid
+            .as_ref()
+            .map_or(0, |g| g.dims().iter().map(|&d| d as usize).product());
+        (self.occupied, total)
+    }
+}
+
+/// One box as the vertex shaders read it (`@location(0)`, `@location(1)`): the smallest corner
+/// and the unit's index, the largest corner and 0.
+pub type BoxInstance = [f32; 8];
+
+/// Bytes per [`BoxInstance`].
+pub(crate) const BOX_INSTANCE_BYTES: u64 = 32;
+
+/// The boxes each drawing unit draws: the instances of unit `u` are
+/// `instances[ranges[u]]`.
+#[derive(Clone, Debug, Default)]
+pub struct UnitBoxes {
+    /// Every unit's boxes, unit after unit.
+    pub instances: Vec<BoxInstance>,
+    /// The instances of each unit.
+    pub ranges: Vec<Range<u32>>,
+}
+
+impl UnitBoxes {
+    /// Buckets `(unit, box)` pairs by unit (`units` of them). With `with_previous`, every unit
+    /// also draws the boxes of the unit before it: where the shader composites, a pass must
+    /// rewrite every pixel the pass before it wrote (`crate::gpu::composite`).
+    pub fn bucket(
+        units: usize,
+        pairs: &[(u32, WorldBox)],
+        with_previous: bool,
+    ) -> UnitBoxes {
+        let mut counts = vec![0u32; units + 1];
+        let mut add = |u: usize| {
+            if u < units {
+                counts[u + 1] += 1;
+            }
+        };
+        for &(u, _) in pairs {
+            add(u as usize);
+            if with_previous {
+                add(u as usize + 1);
+            }
+        }
+        for u in 0..units {
+            counts[u + 1] += counts[u];
+        }
+        let mut next = counts.clone();
+        let mut instances = vec![[0f32; 8]; counts[units] as usize];
+        let mut put = |u: usize, b: &WorldBox| {
+            if u < units {
+                let lo = b.lo.as_vec3();
+                let hi = b.hi.as_vec3();
+                instances[next[u] as usize] = [lo.x, lo.y, lo.z, u as f32, hi.x, hi.y, hi.z, 0.0];
+                next[u] += 1;
+            }
+        };
+        for (u, b) in pairs {
+            put(*u as usize, b);
+            if with_previous {
+                put(*u as usize + 1, b);
+            }
+        }
+        let ranges = (0..units).map(|u| counts[u]..counts[u + 1]).collect();
+        UnitBoxes { instances, ranges }
+    }
+
+    /// Boxes drawn over all units.
+    pub fn len(&self) -> usize {
+        self.instances.len()
+    }
+
+    /// Whether no unit draws anything.
+    pub fn is_empty(&self) -> bool {
+        self.instances.is_empty()
+    }
+}
+
+/// The planes of a view-aligned frame, for [`view_aligned_units`].
+#[derive(Clone, Debug)]
+pub struct PlaneLattice {
+    /// Unit viewing direction.
+    pub forward: DVec3,
+    /// The eye.
+    pub eye: DVec3,
+    /// Depth (along `forward` from the eye) of the lattice anchor: plane `k` lies at
+    /// `anchor - (k + 0.5) * spacing`.
+    pub anchor: f64,
+    /// Plane spacing.
+    pub spacing: f64,
+    /// The planes drawn: `first..end` (higher `k` is nearer).
+    pub planes: Range<u32>,
+    /// Planes per unit.
+    pub per_unit: u32,
+    /// Units nearest first (front to back) instead of farthest first.
+    pub front_to_back: bool,
+}
+
+impl PlaneLattice {
+    /// The number of units.
+    pub fn units(&self) -> usize {
+        (self.planes.end.saturating_sub(self.planes.start)).div_ceil(self.per_unit) as usize
+    }
+
+    fn unit_of(&self, k: u32) -> u32 {
+        if self.front_to_back {
+            (self.planes.end - 1 - k) / self.per_unit
+        } else {
+            (k - self.planes.start) / self.per_unit
+        }
+    }
+}
+
+/// The `(unit, box)` pairs of a view-aligned frame: each box goes to every unit holding a
+/// plane that crosses it (widened by one plane each side against rounding).
+pub fn view_aligned_units(lattice: &PlaneLattice, boxes: &[WorldBox]) -> Vec<(u32, WorldBox)> {
+    let mut pairs = Vec::with_capacity(boxes.len() * 2);
+    let (first, end) = (lattice.planes.start, lattice.planes.end);
+    if end <= first {
+        return pairs;
+    }
+    for b in boxes {
+        let (mut dmin, mut dmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in 0..8 {
+            let c = DVec3::new(
+                if i & 1 != 0 { b.hi.x } else { b.lo.x },
+                if i & 2 != 0 { b.hi.y } else { b.lo.y },
+                if i & 4 != 0 { b.hi.z } else { b.lo.z },
+            );
+            let d = (c - lattice.eye).dot(lattice.forward);
+            dmin = dmin.min(d);
+            dmax = dmax.max(d);
+        }
+        // depth(k) in [dmin, dmax] <=> k in [(anchor - dmax) / s - 1/2, (anchor - dmin) / s - 1/2].
+        let s = lattice.spacing;
+        let k_lo = ((lattice.anchor - dmax) / s - 0.5).ceil() - 1.0;
+        let k_hi = ((lattice.anchor - dmin) / s - 0.5).floor() + 1.0;
+        let k_lo = k_lo.max(f64::from(first));
+        let k_hi = k_hi.min(f64::from(end - 1));
+        if !(k_lo <= k_hi) {
+            continue;
+        }
+        let (u0, u1) = (
+            lattice.unit_of(k_lo as u32),
+            lattice.unit_of(k_hi as u32),
+        );
+        for u in u0.min(u1)..=u0.max(u1) {
+            pairs.push((u, *b));
+        }
+    }
+    pairs
+}
+
+/// The `(unit, box)` pairs of an axis-aligned frame whose slices (in drawing order) lie at
+/// axis coordinates `slice_axis` along `axis`, `per_unit` consecutive slices a unit: each box,
+/// clipped along the axis to the unit's slices (a flat box in the slice's plane for one slice
+/// a unit), goes to every unit with a slice inside it.
+pub fn axis_aligned_units(
+    axis: usize,
+    slice_axis: &[f32],
+    per_unit: u32,
+    boxes: &[WorldBox],
+) -> Vec<(u32, WorldBox)> {
+    let mut pairs = Vec::with_capacity(boxes.len() * 4);
+    let per = per_unit as usize;
+    let units = slice_axis.len().div_ceil(per);
+    // Each unit's axis interval.
+    let spans: Vec<(f64, f64)> = (0..units)
+        .map(|u| {
+            let run = &slice_axis[u * per..((u + 1) * per).min(slice_axis.len())];
+            run.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(f64::from(x)), b.max(f64::from(x)))
+            })
+        })
+        .collect();
+    let ascending = slice_axis.first() <= slice_axis.last();
+    for b in boxes {
+        let (a0, a1) = (b.lo[axis], b.hi[axis]);
+        // Slices inside [a0, a1]: a contiguous run of the monotone list.
+        let inside = |x: f32| f64::from(x) >= a0 && f64::from(x) <= a1;
+        let before = |x: f32| {
+            if ascending {
+                f64::from(x) < a0
+            } else {
+                f64::from(x) > a1
+            }
+        };
+        let j0 = slice_axis.partition_point(|&x| before(x));
+        let mut j = j0;
+        while j < slice_axis.len() && inside(slice_axis[j]) {
+            let u = j / per;
+            let (lo, hi) = spans[u];
+            let mut clipped = *b;
+            clipped.lo[axis] = lo.max(a0);
+            clipped.hi[axis] = hi.min(a1);
+            pairs.push((u as u32, clipped));
+            j = (u + 1) * per;
+        }
+    }
+    pairs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn buckets_keep_every_pair_once_and_add_the_previous_unit() {
+        let b = |x: f64| WorldBox {
+            lo: DVec3::splat(x),
+            hi: DVec3::splat(x + 1.0),
+        };
+        let pairs = [(2, b(0.0)), (0, b(1.0)), (2, b(2.0))];
+        let u = UnitBoxes::bucket(3, &pairs, false);
+        assert_eq!(u.ranges, vec![0..1, 1..1, 1..3]);
+        assert!(u.instances.iter().enumerate().all(|(i, inst)| {
+            let unit = u.ranges.iter().position(|r| r.contains(&(i as u32)));
+            unit == Some(inst[3] as usize)
+        }));
+        let p = UnitBoxes::bucket(3, &pairs, true);
+        // Unit 1 draws unit 0's box relabelled; unit 2's boxes have no unit 3.
+        assert_eq!(p.ranges, vec![0..1, 1..2, 2..4]);
+        assert_eq!(p.instances[1][3], 1.0);
+        assert_eq!(p.instances[1][0], 1.0);
+    }
+
+    #[test]
+    fn axis_units_find_the_slices_inside_each_box_in_either_order() {
+        let boxes = [WorldBox {
+            lo: DVec3::new(-1.0, -1.0, 0.25),
+            hi: DVec3::new(1.0, 1.0, 0.75),
+        }];
+        // Slices at 1/16, 3/16, ...: 5/16 ..= 11/16 (slices 2..=5) lie inside the box.
+        let xs: Vec<f32> = (0..10).map(|j| j as f32 * 0.125 + 0.0625).collect();
+        let one = axis_aligned_units(2, &xs, 1, &boxes);
+        let units: Vec<u32> = one.iter().map(|p| p.0).collect();
+        assert_eq!(units, vec![2, 3, 4, 5]);
+        assert!(one.iter().all(|(u, b)| b.lo.z == b.hi.z && b.lo.z == f64::from(xs[*u as usize])));
+        let rev: Vec<f32> = xs.iter().rev().copied().collect();
+        let units: Vec<u32> = axis_aligned_units(2, &rev, 3, &boxes)
+            .iter()
+            .map(|p| p.0)
+            .collect();
+        // Slices 4..=7 of the reversed list are inside: units 1 and 2.
+        assert_eq!(units, vec![1, 2]);
+    }
+
+    #[test]
+    fn view_units_cover_every_plane_a_box_crosses() {
+        let lattice = PlaneLattice {
+            forward: DVec3::new(0.0, 0.0, -1.0),
+            eye: DVec3::new(0.0, 0.0, 10.0),
+            anchor: 11.0,
+            spacing: 0.1,
+            planes: 0..20,
+            per_unit: 4,
+            front_to_back: false,
+        };
+        let b = WorldBox {
+            lo: DVec3::new(-0.5, -0.5, -0.3),
+            hi: DVec3::new(0.5, 0.5, -0.1),
+        };
+        // Depths 10.1 ..= 10.3: planes k with 11 - (k + 0.5) 0.1 in range, k = 7..=8, and a
+        // plane's margin each side: k = 6..=9, units 1 and 2.
+        let units: Vec<u32> = view_aligned_units(&lattice, &[b]).iter().map(|p| p.0).collect();
+        assert_eq!(units, vec![1, 2]);
+        let ftb = PlaneLattice {
+            front_to_back: true,
+            ..lattice
+        };
+        let units: Vec<u32> = view_aligned_units(&ftb, &[b]).iter().map(|p| p.0).collect();
+        // Nearest first: plane 19 is unit 0; planes 6..=9 are units 2 and 3.
+        assert_eq!(units, vec![2, 3]);
+    }
+}

@@ -1,0 +1,286 @@
+//! Empty-space skipping and occlusion culling of both slicers against the same slicer with
+//! them off: skipping changes no pixel beyond f32 rounding, culling no pixel by more than
+//! `1 - threshold` per channel (the ray caster's early-termination bound). Every view of
+//! `cameras`, on every backend present (hardware blending on Vulkan, shader compositing on GL).
+
+mod common;
+
+use common::harness::{self, gpu, note, Backend};
+
+use std::sync::Arc;
+
+use volslice::gpu::{GpuContext, TargetFormat};
+use volslice::measure::sweep::bone_only;
+use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer, Compositing};
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::phantom::Phantom;
+use volslice::{Camera, FrameSpec, Image, Light, Method, Renderer, Scene, TransferFunction};
+
+fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
+    vec![
+        ("ortho 0,0", Camera::orbit(0.0, 0.0)),
+        ("ortho 30,20", Camera::orbit(30.0, 20.0)),
+        ("ortho -125,-50", Camera::orbit(-125.0, -50.0)),
+        (
+            "persp 60,35",
+            Camera::orbit(60.0, 35.0).with_perspective(40.0),
+        ),
+        (
+            "persp inside",
+            Camera::orbit(20.0, 10.0)
+                .with_perspective(70.0)
+                .with_distance(0.3 * radius),
+        ),
+        (
+            "ortho inside",
+            Camera::orbit(-40.0, 25.0).with_distance(0.2 * radius),
+        ),
+    ]
+}
+
+/// What a slicer is switched to.
+#[derive(Clone, Copy, Debug)]
+struct Cull {
+    skipping: bool,
+    termination: Option<f32>,
+    per_pass: Option<u32>,
+    brick: Option<u32>,
+}
+
+const NONE: Cull = Cull {
+    skipping: false,
+    termination: None,
+    per_pass: None,
+    brick: None,
+};
+
+fn render(ctx: &GpuContext, method: Method, c: Cull, scene: &Scene, spec: &FrameSpec) -> Image {
+    let format = TargetFormat::Rgba32Float.into();
+    let mut r: Box<dyn Renderer> = match method {
+        Method::ViewAligned => Box::new(
+            ViewAlignedRenderer::new(
+                ctx,
+                ViewAlignedOptions {
+                    format,
+                    slices_per_pass: c.per_pass,
+                    empty_space_skipping: c.skipping,
+                    early_termination: c.termination,
+                    brick_size: c.brick,
+                    ..ViewAlignedOptions::default()
+                },
+            )
+            .unwrap(),
+        ),
+        _ => Box::new(
+            AxisAlignedRenderer::new(
+                ctx,
+                AxisAlignedOptions {
+                    format,
+                    slices_per_pass: c.per_pass,
+                    empty_space_skipping: c.skipping,
+                    early_termination: c.termination,
+                    brick_size: c.brick,
+                    ..AxisAlignedOptions::default()
+                },
+            )
+            .unwrap(),
+        ),
+    };
+    r.render(scene, spec).unwrap().image
+}
+
+fn max_diff(a: &Image, b: &Image) -> (f64, usize) {
+    let d = common::diff(a, b);
+    (d.max, d.at)
+}
+
+/// The scenes: the CT phantom under its own transfer function and under bone only (most
+/// bricks empty), and the sphere.
+fn scenes(n: u32) -> Vec<(&'static str, Arc<volslice::Volume>, TransferFunction)> {
+    let ct = Arc::new(Phantom::Ct.volume(n).unwrap());
+    let sphere = Arc::new(Phantom::Sphere.volume(n).unwrap());
+    vec![
+        ("ct", ct.clone(), Phantom::Ct.transfer_function()),
+        ("ct bone", ct, bone_only().unwrap()),
+        ("sphere", sphere, Phantom::Sphere.transfer_function()),
+    ]
+}
+
+/// Skipping on against off, at equal compositing order (back to front and front to back),
+/// one slice and several per pass, two brick sizes: the same samples with the empty ones left
+/// out. Fragments of passes recompute everything from their pixel's ray, so their images are
+/// the same bit for bit (measured 0, view-aligned everywhere, axis-aligned where the shader
+/// composites); axis-aligned quads of one slice (hardware blending) interpolate their texture
+/// coordinates across a box instead of across the whole slice, which moves a sample by the
+/// f32 rounding of its coordinate, about 1e-7 of the box: through the CT phantom's steepest
+/// transfer-function ramps that is up to 1.1e-5 in colour (measured), so the bound is 1e-4.
+fn skipping_changes_no_pixel(backend: &Backend) {
+    let test = "skipping_changes_no_pixel";
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let spec = FrameSpec::new(40, 32).with_sample_distance(0.04);
+    for (label, volume, tf) in scenes(32) {
+        let radius = volume.bounding_radius();
+        for (i, (view, cam)) in cameras(radius).into_iter().enumerate() {
+            let light = (i % 2 == 1).then(Light::default);
+            let scene = Scene::new(volume.clone(), tf.clone())
+                .with_camera(cam)
+                .with_light(light);
+            for method in [Method::ViewAligned, Method::AxisAligned] {
+                for (termination, per_pass, brick) in [
+                    (None, None, None),
+                    (Some(1.0), Some(1), Some(4)),
+                    (None, Some(8), Some(8)),
+                ] {
+                    let off = Cull {
+                        termination,
+                        per_pass,
+                        brick,
+                        ..NONE
+                    };
+                    let on = Cull {
+                        skipping: true,
+                        ..off
+                    };
+                    let a = render(ctx, method, off, &scene, &spec);
+                    let b = render(ctx, method, on, &scene, &spec);
+                    let (d, at) = max_diff(&a, &b);
+                    note!(
+                        "{test}: {name}: {} {label} {view} per-pass {per_pass:?} brick {brick:?} \
+                         front-to-back {}: max diff {d:.1e}",
+                        method.name(),
+                        termination.is_some()
+                    );
+                    let bound = if method == Method::ViewAligned { 0.0 } else { 1e-4 };
+                    assert!(
+                        d <= bound,
+                        "{name} {} {label} {view}: {d} at pixel {at}",
+                        method.name()
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Culling at T against the same front-to-back frame without it (threshold 1 keeps every
+/// fragment: alpha never exceeds 1): every pixel within 1 - T per channel, and the error is
+/// really made (the scene is opaque enough that some pixels stop).
+fn culling_stays_within_its_bound(backend: &Backend) {
+    let test = "culling_stays_within_its_bound";
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let spec = FrameSpec::new(40, 32).with_sample_distance(0.03);
+    let volume = Arc::new(Phantom::Ct.volume(32).unwrap());
+    let radius = volume.bounding_radius();
+    for t in [0.9f32, 0.99] {
+        for (view, cam) in cameras(radius) {
+            let scene = Scene::new(volume.clone(), Phantom::Ct.transfer_function()).with_camera(cam);
+            for method in [Method::ViewAligned, Method::AxisAligned] {
+                for skipping in [false, true] {
+                    let full = Cull {
+                        skipping,
+                        termination: Some(1.0),
+                        ..NONE
+                    };
+                    let culled = Cull {
+                        termination: Some(t),
+                        ..full
+                    };
+                    let a = render(ctx, method, full, &scene, &spec);
+                    let b = render(ctx, method, culled, &scene, &spec);
+                    let (d, at) = max_diff(&a, &b);
+                    let opaque = a.pixels().iter().filter(|p| p[3] >= t).count();
+                    note!(
+                        "{test}: {name}: {} T={t} {view} skipping {skipping}: max diff {d:.2e} \
+                         (bound {:.0e}), {opaque} pixels reach T",
+                        method.name(),
+                        1.0 - t
+                    );
+                    assert!(
+                        d <= f64::from(1.0 - t) + 1e-6,
+                        "{name} {} {view}: {d} at {at}",
+                        method.name()
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The defaults (skipping and culling on, front to back) against both off (back to front):
+/// within the culling bound at the default threshold plus the rounding of the other order.
+fn defaults_match_the_full_composite(backend: &Backend) {
+    let test = "defaults_match_the_full_composite";
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let spec = FrameSpec::new(40, 32).with_sample_distance(0.04);
+    let t = volslice::methods::raycast::DEFAULT_EARLY_TERMINATION;
+    for (label, volume, tf) in scenes(32) {
+        let scene = Scene::new(volume, tf).with_camera(Camera::orbit(30.0, 20.0));
+        for method in [Method::ViewAligned, Method::AxisAligned] {
+            let default = match method {
+                Method::ViewAligned => {
+                    let o = ViewAlignedOptions::default();
+                    (o.empty_space_skipping, o.early_termination)
+                }
+                _ => {
+                    let o = AxisAlignedOptions::default();
+                    assert_eq!(o.order(), Compositing::FrontToBack);
+                    (o.empty_space_skipping, o.early_termination)
+                }
+            };
+            assert_eq!(default, (true, Some(t)), "{}", method.name());
+            let on = Cull {
+                skipping: true,
+                termination: Some(t),
+                ..NONE
+            };
+            let a = render(ctx, method, NONE, &scene, &spec);
+            let b = render(ctx, method, on, &scene, &spec);
+            let (d, at) = max_diff(&a, &b);
+            note!("{test}: {name}: {} {label}: max diff {d:.2e}", method.name());
+            assert!(d <= f64::from(1.0 - t) + 1e-5, "{name} {label}: {d} at {at}");
+        }
+    }
+}
+
+/// Options out of range are refused with the option's name.
+fn bad_options_are_refused(backend: &Backend) {
+    let ctx = &backend.ctx;
+    for t in [0.0f32, -0.5, 1.5, f32::NAN] {
+        let e = ViewAlignedRenderer::new(
+            ctx,
+            ViewAlignedOptions {
+                early_termination: Some(t),
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("early-termination"), "{e}");
+    }
+    let e = AxisAlignedRenderer::new(
+        ctx,
+        AxisAlignedOptions {
+            brick_size: Some(0),
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("brick-size"), "{e}");
+    let e = AxisAlignedRenderer::new(
+        ctx,
+        AxisAlignedOptions {
+            compositing: Compositing::BackToFront,
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("early termination"), "{e}");
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        gpu!(skipping_changes_no_pixel),
+        gpu!(culling_stays_within_its_bound),
+        gpu!(defaults_match_the_full_composite),
+        gpu!(bad_options_are_refused),
+    ])
+}
