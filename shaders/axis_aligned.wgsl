@@ -141,34 +141,6 @@ fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> ve
     return vec4<f32>(rgb * alpha, alpha);
 }
 
-// Stencil mode (composite.wgsl): a box, flat at slice u's coordinate (the part of the slice
-// inside the box), for slice u = lo.w of the list.
-@vertex
-fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
-    let j = u32(b.lo.w);
-    let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
-    let p = box_corner(i, b.lo.xyz, b.hi.xyz);
-    let lo = scene.box_min.xyz;
-    let ext = scene.box_max.xyz - lo;
-    let u = slicing.axes.y;
-    let v = slicing.axes.z;
-    var out: VsOut;
-    out.clip = scene.view_proj * vec4<f32>(p, 1.0);
-    out.world = p;
-    out.layer = s.y;
-    out.segment = s.z;
-    out.uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
-    return out;
-}
-
-// fs_slice without discard, for the stencil test to run first: outside the box it adds zero.
-@fragment
-fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
-    let c = slice_colour(in.uv, in.layer, in.segment, in.world);
-    let inside = all(in.uv >= vec2<f32>(0.0)) && all(in.uv <= vec2<f32>(1.0));
-    return select(vec4<f32>(0.0), c, inside);
-}
-
 @fragment
 fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     // The quads lie exactly on the box faces, and the rasteriser snaps vertices to sub-pixel

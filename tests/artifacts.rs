@@ -71,6 +71,9 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
             ctx,
             AxisAlignedOptions {
                 format: format.into(),
+                // The artifacts of slicing itself: culling's bounded error (1 - T,
+                // tests/skipping.rs) is left out, as the ray caster's early termination is.
+                early_termination: None,
                 ..Default::default()
             },
         )),
@@ -244,6 +247,9 @@ fn sampling_rate_of_one_stack_against_view_angle(backend: &Backend) {
                 format: TargetFormat::Rgba32Float.into(),
                 stack: Stack::Z,
                 opacity_correction: c,
+                // The artifacts of slicing itself: culling's bounded error (1 - T,
+                // tests/skipping.rs) is left out, as the ray caster's early termination is.
+                early_termination: None,
                 ..Default::default()
             },
         )
@@ -361,6 +367,9 @@ fn popping_at_the_stack_switch(backend: &Backend) {
             AxisAlignedOptions {
                 format: TargetFormat::Rgba32Float.into(),
                 crossfade_deg: Some(10.0),
+                // The artifacts of slicing itself: culling's bounded error (1 - T,
+                // tests/skipping.rs) is left out, as the ray caster's early termination is.
+                early_termination: None,
                 ..Default::default()
             },
         )),
@@ -500,6 +509,9 @@ fn two_slice_blend_against_nearest_layer(backend: &Backend) {
                     AxisAlignedOptions {
                         format: TargetFormat::Rgba32Float.into(),
                         interpolation,
+                        // The artifacts of slicing itself: culling's bounded error (1 - T,
+                        // tests/skipping.rs) is left out, as the ray caster's early termination is.
+                        early_termination: None,
                         ..Default::default()
                     },
                 );
@@ -592,6 +604,9 @@ fn perspective_error_by_radius(backend: &Backend) {
                 AxisAlignedOptions {
                     format: TargetFormat::Rgba32Float.into(),
                     opacity_correction: OpacityCorrection::PerFragment,
+                    // The artifacts of slicing itself: culling's bounded error (1 - T,
+                    // tests/skipping.rs) is left out, as the ray caster's early termination is.
+                    early_termination: None,
                     ..Default::default()
                 },
             )),
@@ -603,6 +618,9 @@ fn perspective_error_by_radius(backend: &Backend) {
                 AxisAlignedOptions {
                     format: TargetFormat::Rgba32Float.into(),
                     opacity_correction: OpacityCorrection::PerSlice,
+                    // The artifacts of slicing itself: culling's bounded error (1 - T,
+                    // tests/skipping.rs) is left out, as the ray caster's early termination is.
+                    early_termination: None,
                     ..Default::default()
                 },
             )),
@@ -731,6 +749,9 @@ fn opacity_correction_keeps_opacity_across_slice_counts(backend: &Backend) {
         AxisAlignedOptions {
             format: TargetFormat::Rgba32Float.into(),
             opacity_correction: OpacityCorrection::Off,
+            // The artifacts of slicing itself: culling's bounded error (1 - T,
+            // tests/skipping.rs) is left out, as the ray caster's early termination is.
+            early_termination: None,
             ..Default::default()
         },
     );

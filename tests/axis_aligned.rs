@@ -3,6 +3,9 @@
 //! Each test composites into `tolerance::comparison_format`: rgba32float on Vulkan (lavapipe),
 //! rgba16float on GL (llvmpipe, which cannot blend rgba32float). Errors are the largest absolute difference over all channels of all
 //! pixels (premultiplied, so in units of full intensity), next to the mean.
+//!
+//! Early termination (occlusion culling, on by default) is off here: its bounded error
+//! (1 - T per channel) is tested in tests/skipping.rs, and these bounds are rounding's.
 
 mod common;
 
@@ -39,6 +42,7 @@ fn matches_reference_looking_down_an_axis(backend: &Backend) {
     let format = comparison_format(ctx);
     let opts = AxisAlignedOptions {
         format: format.into(),
+        early_termination: None,
         ..Default::default()
     };
     for light in [false, true] {
@@ -78,6 +82,7 @@ fn matches_reference_at_an_oblique_angle(backend: &Backend) {
     let format = comparison_format(ctx);
     let opts = AxisAlignedOptions {
         format: format.into(),
+        early_termination: None,
         ..Default::default()
     };
     let scene = sphere_scene(32, Camera::orbit(30.0, 20.0), false);
@@ -103,6 +108,7 @@ fn a_fixed_view_holds_one_stack(backend: &Backend) {
     let (name, ctx) = (backend.name, &backend.ctx);
     let opts = AxisAlignedOptions {
         format: TargetFormat::Rgba16Float.into(),
+        early_termination: None,
         ..Default::default()
     };
     let mut scene = sphere_scene(32, Camera::orbit(10.0, 5.0), false);
@@ -174,6 +180,7 @@ fn stacks_are_chosen_by_the_view_and_can_be_forced(backend: &Backend) {
             let opts = AxisAlignedOptions {
                 stack: Stack::Z,
                 opacity_correction: correction,
+                early_termination: None,
                 ..Default::default()
             };
             let img = render(ctx, opts, &scene, &spec);
@@ -185,6 +192,7 @@ fn stacks_are_chosen_by_the_view_and_can_be_forced(backend: &Backend) {
         let persp = sphere_scene(16, Camera::orbit(az, 0.0).with_perspective(40.0), true);
         let opts = AxisAlignedOptions {
             stack: Stack::Z,
+            early_termination: None,
             ..Default::default()
         };
         render(ctx, opts, &persp, &spec);
@@ -199,6 +207,7 @@ fn back_to_front_equals_front_to_back(backend: &Backend) {
     let mk = |compositing| AxisAlignedOptions {
         format: format.into(),
         compositing,
+        early_termination: None,
         ..Default::default()
     };
     let b2f = render(ctx, mk(Compositing::BackToFront), &scene, &spec);
@@ -228,6 +237,7 @@ fn interpolation_beats_nearest_layer_at_equal_slice_count(backend: &Backend) {
         let mk = |interpolation| AxisAlignedOptions {
             format: format.into(),
             interpolation,
+            early_termination: None,
             ..Default::default()
         };
         let on = diff(&render(ctx, mk(true), &scene, &spec), &want);
@@ -264,6 +274,7 @@ fn correction_errors(
         let options = AxisAlignedOptions {
             format: comparison_format(ctx).into(),
             opacity_correction,
+            early_termination: None,
             ..Default::default()
         };
         diff(&render(ctx, options, scene, spec), &want)
@@ -299,6 +310,7 @@ fn one_slice_per_layer(backend: &Backend) {
     let opts = AxisAlignedOptions {
         format: comparison_format(ctx).into(),
         slice_spacing: SliceSpacing::Layers,
+        early_termination: None,
         ..Default::default()
     };
     let mut r = AxisAlignedRenderer::new(ctx, opts).unwrap();
@@ -341,6 +353,7 @@ fn popping_at_the_switching_angle(backend: &Backend) {
     let format = comparison_format(ctx);
     let opts = AxisAlignedOptions {
         format: format.into(),
+        early_termination: None,
         ..Default::default()
     };
     let p = Phantom::MarschnerLobb;
@@ -387,6 +400,7 @@ fn crossfade_removes_the_pop(backend: &Backend) {
         let opts = AxisAlignedOptions {
             format: format.into(),
             crossfade_deg,
+            early_termination: None,
             ..Default::default()
         };
         let scene = phantom_scene(p, 32, Camera::orbit(az, 0.0));

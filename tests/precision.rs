@@ -187,8 +187,11 @@ fn runs_of_slices_per_fragment_change_only_rounding(backend: &Backend) {
                     .with_camera(*cam)
                     .with_light(shaded.then(volslice::Light::default));
                 let image = |k: Option<u32>| {
+                    // Rounding alone: culling's bounded error (tests/skipping.rs) would move
+                    // with the check points, which depend on the run length.
                     let mut r = MethodConfig::default_for(method)
                         .with_slices_per_pass(k)
+                        .with_early_termination(None)
                         .renderer(Some(ctx))
                         .unwrap();
                     r.render(&scene, &spec).unwrap()

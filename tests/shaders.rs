@@ -31,11 +31,33 @@ const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
     ),
     (
         "axis_aligned.wgsl",
-        &["vs_slice", "fs_slice", "vs_fade", "fs_fade"],
+        &[
+            "vs_slice",
+            "fs_slice",
+            "vs_pass",
+            "vs_pass_box",
+            "fs_pass",
+            "fs_pass_stencil",
+            "fs_pass_shader",
+            "vs_fade",
+            "fs_fade",
+        ],
     ),
     ("axis_stack_build.wgsl", &["vs_build", "fs_build"]),
     ("raycast.wgsl", &["vs_fullscreen", "fs_raycast"]),
-    ("view_aligned.wgsl", &["vs_slice", "fs_slice"]),
+    (
+        "view_aligned.wgsl",
+        &[
+            "vs_slice",
+            "fs_slice",
+            "vs_pass",
+            "vs_pass_box",
+            "fs_pass",
+            "fs_pass_stencil",
+            "fs_pass_shader",
+        ],
+    ),
+    ("occlusion.wgsl", &["vs_full", "fs_mark", "fs_mark_bits"]),
     (
         "present.wgsl",
         &[

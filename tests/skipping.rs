@@ -108,16 +108,17 @@ fn scenes(n: u32) -> Vec<(&'static str, Arc<volslice::Volume>, TransferFunction)
 
 /// Skipping on against off, at equal compositing order (back to front and front to back),
 /// one slice and several per pass, two brick sizes: the same samples with the empty ones left
-/// out. Fragments of passes recompute everything from their pixel's ray, so their images are
-/// the same bit for bit (measured 0, view-aligned everywhere, axis-aligned where the shader
-/// composites); axis-aligned quads of one slice (hardware blending) interpolate their texture
-/// coordinates across a box instead of across the whole slice, which moves a sample by the
-/// f32 rounding of its coordinate, about 1e-7 of the box: through the CT phantom's steepest
-/// transfer-function ramps that is up to 1.1e-5 in colour (measured), so the bound is 1e-4.
+/// out. With either on, a slicer draws passes (of one slice or more) whose fragments find
+/// their samples along their pixel's ray, so which box covered a pixel cannot change them:
+/// the image is the same bit for bit (bound 0, measured 0). Axis-aligned slicing with both
+/// off where the hardware blends draws the textbook quads instead, a different program (they
+/// interpolate their coordinates and clip at the near plane): that pair is left out here;
+/// tests/precision.rs compares quads with passes.
 fn skipping_changes_no_pixel(backend: &Backend) {
     let test = "skipping_changes_no_pixel";
     let (name, ctx) = (backend.name, &backend.ctx);
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.04);
+    let mut worst = 0.0f64;
     for (label, volume, tf) in scenes(32) {
         let radius = volume.bounding_radius();
         for (i, (view, cam)) in cameras(radius).into_iter().enumerate() {
@@ -144,15 +145,22 @@ fn skipping_changes_no_pixel(backend: &Backend) {
                     let a = render(ctx, method, off, &scene, &spec);
                     let b = render(ctx, method, on, &scene, &spec);
                     let (d, at) = max_diff(&a, &b);
+                    worst = worst.max(d);
                     note!(
                         "{test}: {name}: {} {label} {view} per-pass {per_pass:?} brick {brick:?} \
                          front-to-back {}: max diff {d:.1e}",
                         method.name(),
                         termination.is_some()
                     );
-                    let bound = if method == Method::ViewAligned { 0.0 } else { 1e-4 };
+                    let quads = method == Method::AxisAligned
+                        && termination.is_none()
+                        && per_pass.is_none()
+                        && ctx.has(wgpu::Features::FLOAT32_BLENDABLE);
+                    if quads {
+                        continue;
+                    }
                     assert!(
-                        d <= bound,
+                        d == 0.0,
                         "{name} {} {label} {view}: {d} at pixel {at}",
                         method.name()
                     );
@@ -160,6 +168,7 @@ fn skipping_changes_no_pixel(backend: &Backend) {
             }
         }
     }
+    note!("{test}: {name}: largest difference {worst:.1e}");
 }
 
 /// Culling at T against the same front-to-back frame without it (threshold 1 keeps every

@@ -46,6 +46,7 @@ fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
                     ctx,
                     AxisAlignedOptions {
                         format: format.into(),
+                        early_termination: None,
                         ..Default::default()
                     },
                 )
@@ -59,6 +60,7 @@ fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
                     ctx,
                     ViewAlignedOptions {
                         format: format.into(),
+                        early_termination: None,
                         ..Default::default()
                     },
                 )

@@ -41,6 +41,9 @@ fn slicer(ctx: &GpuContext, format: TargetFormat, correction: bool) -> ViewAlign
             } else {
                 OpacityCorrection::Off
             },
+            // Culling's bounded error (1 - T, tests/skipping.rs) is left out: these bounds
+            // are slicing's and rounding's.
+            early_termination: None,
             ..ViewAlignedOptions::default()
         },
     )

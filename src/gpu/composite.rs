@@ -434,16 +434,13 @@ impl Compositor {
         self.per_pass
     }
 
-    /// The fragment program of every frame. View-aligned slicing in stencil mode runs passes
-    /// even of one slice: its boxes cover the screen, not the planes (the same arithmetic as
-    /// one polygon per plane, `plane_colour` in `shaders/view_aligned.wgsl`).
+    /// The fragment program of every frame. In stencil mode it is a pass even of one slice:
+    /// its fragments find their samples along their pixel's ray, so which box covered a
+    /// pixel cannot change them (a quad interpolating its coordinates would round them
+    /// differently per box, and clip differently at the near plane).
     pub(crate) fn program(&self) -> Program {
         match Program::choose(self.path, self.per_pass) {
-            Program::Slice
-                if self.culling.is_some() && self.method == crate::render::Method::ViewAligned =>
-            {
-                Program::Pass
-            }
+            Program::Slice if self.culling.is_some() => Program::Pass,
             p => p,
         }
     }

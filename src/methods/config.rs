@@ -100,6 +100,29 @@ impl MethodConfig {
         self
     }
 
+    /// Returns the config with early termination at `t` (`None`: off) for the GPU methods:
+    /// the ray caster stops rays there, the slicers composite front to back and cull.
+    pub fn with_early_termination(mut self, t: Option<f32>) -> MethodConfig {
+        match &mut self {
+            MethodConfig::Reference => {}
+            MethodConfig::Raycast(o) => o.early_termination = t,
+            MethodConfig::AxisAligned(o) => o.early_termination = t,
+            MethodConfig::ViewAligned(o) => o.early_termination = t,
+        }
+        self
+    }
+
+    /// Returns the config with empty-space skipping on or off for the GPU methods.
+    pub fn with_empty_space_skipping(mut self, on: bool) -> MethodConfig {
+        match &mut self {
+            MethodConfig::Reference => {}
+            MethodConfig::Raycast(o) => o.empty_space_skipping = on,
+            MethodConfig::AxisAligned(o) => o.empty_space_skipping = on,
+            MethodConfig::ViewAligned(o) => o.empty_space_skipping = on,
+        }
+        self
+    }
+
     /// The GPU renderer of a GPU method on `ctx`; the reference has none.
     pub fn gpu_renderer(&self, ctx: &GpuContext) -> Result<Box<dyn GpuRenderer>> {
         Ok(match self {

@@ -41,18 +41,27 @@ pub struct WorldBox {
     pub hi: DVec3,
 }
 
-/// The volume's whole box.
+/// How far every box is pushed outward, in voxels. Rasterisers snap vertices to 1/256 pixel,
+/// and a box's edges (on the volume's faces too) are not the slice's own: without a margin a
+/// pixel whose ray meets a slice right at a box's edge could fall out of every box. Half a
+/// voxel keeps such samples covered, and a sample within half a voxel of an empty brick reads
+/// only that brick's range, so the margin costs a few fragments and changes no pixel.
+const BOX_MARGIN_VOXELS: f64 = 0.5;
+
+/// The volume's whole box (with the margin).
 pub fn whole_box(volume: &Volume) -> WorldBox {
+    let m = volume.spacing() * BOX_MARGIN_VOXELS;
     WorldBox {
-        lo: volume.box_min(),
-        hi: volume.box_max(),
+        lo: volume.box_min() - m,
+        hi: volume.box_max() + m,
     }
 }
 
 /// The occupied bricks (`occupancy[i] != 0`, x fastest, as [`BrickGrid::occupancy`] returns
 /// them) merged into disjoint boxes, greedily: a run along x, grown along y while the whole
 /// run is occupied, then along z while the whole rectangle is. Each box spans its bricks'
-/// voxels edge to edge (a brick's range holds every sample within half a voxel of them).
+/// voxels edge to edge (a brick's range holds every sample within half a voxel of them),
+/// pushed out by half a voxel (`BOX_MARGIN_VOXELS`): neighbouring boxes overlap by that much.
 pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Vec<WorldBox> {
     let [bx, by, bz] = grid.dims().map(|d| d as usize);
     let brick = f64::from(grid.brick_size());
@@ -91,8 +100,8 @@ pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Ve
                 let v0 = DVec3::new(edge(x, 0), edge(y, 1), edge(z, 2));
                 let v1 = DVec3::new(edge(x1, 0), edge(y1, 1), edge(z1, 2));
                 boxes.push(WorldBox {
-                    lo: lo + v0 * spacing,
-                    hi: lo + v1 * spacing,
+                    lo: lo + (v0 - BOX_MARGIN_VOXELS) * spacing,
+                    hi: lo + (v1 + BOX_MARGIN_VOXELS) * spacing,
                 });
             }
         }
@@ -304,48 +313,58 @@ pub fn view_aligned_units(lattice: &PlaneLattice, boxes: &[WorldBox]) -> Vec<(u3
 
 /// The `(unit, box)` pairs of an axis-aligned frame whose slices (in drawing order) lie at
 /// axis coordinates `slice_axis` along `axis`, `per_unit` consecutive slices a unit: each box,
-/// clipped along the axis to the unit's slices (a flat box in the slice's plane for one slice
-/// a unit), goes to every unit with a slice inside it.
+/// clipped along the axis to the span of the unit's slices (a flat box in the slice's plane
+/// for one slice a unit), goes to every unit with a slice inside it. The drawing order need
+/// not be monotone along the axis (a perspective eye inside the volume sorts the slices by
+/// distance from it, from both sides).
 pub fn axis_aligned_units(
     axis: usize,
     slice_axis: &[f32],
     per_unit: u32,
     boxes: &[WorldBox],
 ) -> Vec<(u32, WorldBox)> {
+    let per = per_unit.max(1) as usize;
     let mut pairs = Vec::with_capacity(boxes.len() * 4);
-    let per = per_unit as usize;
-    let units = slice_axis.len().div_ceil(per);
-    // Each unit's axis interval.
-    let spans: Vec<(f64, f64)> = (0..units)
-        .map(|u| {
-            let run = &slice_axis[u * per..((u + 1) * per).min(slice_axis.len())];
-            run.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                (a.min(f64::from(x)), b.max(f64::from(x)))
-            })
-        })
-        .collect();
-    let ascending = slice_axis.first() <= slice_axis.last();
-    for b in boxes {
-        let (a0, a1) = (b.lo[axis], b.hi[axis]);
-        // Slices inside [a0, a1]: a contiguous run of the monotone list.
-        let inside = |x: f32| f64::from(x) >= a0 && f64::from(x) <= a1;
-        let before = |x: f32| {
-            if ascending {
-                f64::from(x) < a0
-            } else {
-                f64::from(x) > a1
+    // The boxes' axis ranges cut the axis into elementary intervals; each interval lists the
+    // boxes spanning it, so a slice finds its boxes by one binary search.
+    let mut cuts: Vec<f64> = boxes.iter().flat_map(|b| [b.lo[axis], b.hi[axis]]).collect();
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup();
+    if cuts.len() < 2 {
+        return pairs;
+    }
+    let mut cover: Vec<Vec<u32>> = vec![Vec::new(); cuts.len() - 1];
+    let at = |x: f64| cuts.partition_point(|&c| c < x);
+    for (i, b) in boxes.iter().enumerate() {
+        for c in &mut cover[at(b.lo[axis])..at(b.hi[axis])] {
+            c.push(i as u32);
+        }
+    }
+    let mut stamp = vec![usize::MAX; boxes.len()];
+    for (u, run) in slice_axis.chunks(per).enumerate() {
+        let (lo, hi) = run.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(f64::from(x)), b.max(f64::from(x)))
+        });
+        for &x in run {
+            let x = f64::from(x);
+            // The interval holding x; both neighbours when x is a cut.
+            let k = cuts.partition_point(|&c| c <= x);
+            let below = k.checked_sub(1).filter(|&e| e < cover.len());
+            let on_cut = k > 0 && cuts[k - 1] == x;
+            let above = on_cut.then(|| k.checked_sub(2)).flatten();
+            for e in [below, above].into_iter().flatten() {
+                for &i in &cover[e] {
+                    if stamp[i as usize] == u {
+                        continue;
+                    }
+                    stamp[i as usize] = u;
+                    let b = boxes[i as usize];
+                    let mut clipped = b;
+                    clipped.lo[axis] = lo.max(b.lo[axis]);
+                    clipped.hi[axis] = hi.min(b.hi[axis]);
+                    pairs.push((u as u32, clipped));
+                }
             }
-        };
-        let j0 = slice_axis.partition_point(|&x| before(x));
-        let mut j = j0;
-        while j < slice_axis.len() && inside(slice_axis[j]) {
-            let u = j / per;
-            let (lo, hi) = spans[u];
-            let mut clipped = *b;
-            clipped.lo[axis] = lo.max(a0);
-            clipped.hi[axis] = hi.min(a1);
-            pairs.push((u as u32, clipped));
-            j = (u + 1) * per;
         }
     }
     pairs
@@ -394,6 +413,13 @@ mod tests {
             .collect();
         // Slices 4..=7 of the reversed list are inside: units 1 and 2.
         assert_eq!(units, vec![1, 2]);
+        // Sorted by distance from an eye inside the box, from both sides; a slice on the
+        // box's face counts.
+        let mixed = [0.0625f32, 0.9375, 0.25, 0.6875, 0.4375, 0.5625];
+        let pairs = axis_aligned_units(2, &mixed, 2, &boxes);
+        let units: Vec<u32> = pairs.iter().map(|p| p.0).collect();
+        assert_eq!(units, vec![1, 2]);
+        assert_eq!((pairs[0].1.lo.z, pairs[0].1.hi.z), (0.25, 0.6875));
     }
 
     #[test]

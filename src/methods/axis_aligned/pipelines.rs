@@ -46,7 +46,7 @@ impl SlicePipelines {
                 sampler_entry(2),
                 texture_entry(
                     4,
-                    wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    wgpu::ShaderStages::FRAGMENT,
                     wgpu::TextureViewDimension::D2,
                     wgpu::TextureSampleType::Float { filterable: false },
                 ),
@@ -95,14 +95,6 @@ impl SlicePipelines {
         let strip = wgpu::PrimitiveTopology::TriangleStrip;
         let list = wgpu::PrimitiveTopology::TriangleList;
         let (vertex, fragment, buffers, topology, layout, blend) = match program {
-            Program::Slice if stencil.is_some() => (
-                "vs_slice_box",
-                "fs_slice_stencil",
-                &box_layout,
-                list,
-                &self.pipeline_layout,
-                blend,
-            ),
             Program::Pass if stencil.is_some() => (
                 "vs_pass_box",
                 "fs_pass_stencil",

@@ -310,8 +310,7 @@ impl PassBuffers {
             let view = texture.create_view(&Default::default());
             self.list = Some((texture, view));
         }
-        let list_used = program != Program::Slice || boxes.is_some();
-        if let (Some((texture, _)), true) = (&self.list, list_used && n > 0) {
+        if let (Some((texture, _)), true) = (&self.list, program != Program::Slice && n > 0) {
             let mut padded = slices.clone();
             padded.resize((rows * LIST_ROW) as usize, [0.0; 4]);
             queue.write_texture(
