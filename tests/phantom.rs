@@ -2,9 +2,11 @@
 
 mod common;
 
-use common::harness::{self, cpu};
+use common::harness::{self, cpu, note};
 
-use volslice::scene::phantom::{marschner_lobb, slab_profile, slab_with_profile, Phantom};
+use volslice::scene::phantom::{
+    label_map_dims, marschner_lobb, slab_profile, slab_with_profile, Phantom, LABEL_MAP_SPACING,
+};
 use volslice::ScalarData;
 
 fn names_round_trip_and_unknown_names_list_the_choices() {
@@ -20,8 +22,14 @@ fn names_round_trip_and_unknown_names_list_the_choices() {
 fn volumes_have_the_promised_shape_and_range() {
     for p in Phantom::ALL {
         let v = p.volume(24).unwrap();
-        assert_eq!(v.dims(), [24; 3], "{p}");
-        assert_eq!(v.spacing().to_array(), [1.0; 3], "{p}");
+        let [nx, ny, _] = v.dims();
+        if p == Phantom::LabelMap {
+            assert_eq!(v.dims(), [24, 22, 9], "{p}");
+            assert_eq!(v.spacing().to_array(), LABEL_MAP_SPACING, "{p}");
+        } else {
+            assert_eq!(v.dims(), [24; 3], "{p}");
+            assert_eq!(v.spacing().to_array(), [1.0; 3], "{p}");
+        }
         let (lo, hi) = v.value_range();
         assert!(hi > lo, "{p}: constant volume");
         match p {
@@ -30,6 +38,10 @@ fn volumes_have_the_promised_shape_and_range() {
                 assert!(lo >= -1000.0 && hi <= 2000.0, "{p}: {lo}..{hi}");
                 // Bone and dense spheres must be present, not blurred away.
                 assert!(hi > 1000.0, "{p}: max {hi}");
+            }
+            Phantom::LabelMap => {
+                assert!(matches!(v.data(), ScalarData::U8(_)));
+                assert_eq!((lo, hi), (0.0, 6.0), "{p}");
             }
             _ => {
                 assert!(matches!(v.data(), ScalarData::F32(_)));
@@ -43,12 +55,60 @@ fn volumes_have_the_promised_shape_and_range() {
         assert_eq!(u8v.value_range(), (0.0, 255.0), "{p}");
         let tf8 = p.transfer_function_u8(24).unwrap();
         // The same voxel classifies (nearly) the same in both units.
-        let idx = 12 + 24 * (12 + 24 * 9);
+        let idx = (12 + nx * (12 + ny * 4)) as usize;
         let a = tf.eval(v.data().get(idx)).1;
         let b = tf8.eval(u8v.data().get(idx)).1;
         // One u8 step of quantisation moves opacity by at most the TF's steepest slope times
         // the range / 255; 0.05 covers every table here.
         assert!((a - b).abs() < 0.05, "{p}: {a} vs {b}");
+    }
+}
+
+/// The label map: every label present, label 0 almost everywhere, and few 16^3 bricks holding
+/// a label at the design size 256 (what empty-space skipping is measured on; the same
+/// fraction of bricks scaled with the size at other sizes); its transfer function is exactly
+/// transparent at label 0 and visible from label 1 on.
+fn label_map_is_mostly_empty_with_small_labelled_structures() {
+    for n in [64, 256] {
+        let v = Phantom::LabelMap.volume(n).unwrap();
+        let dims = v.dims();
+        assert_eq!(dims, label_map_dims(n));
+        let ScalarData::U8(labels) = v.data() else {
+            panic!("label map is not u8");
+        };
+        let mut count = [0usize; 7];
+        for &l in labels {
+            count[l as usize] += 1;
+        }
+        assert!(count.iter().all(|&c| c > 0), "n = {n}: labels {count:?}");
+        let background = count[0] as f64 / labels.len() as f64;
+        let b = 16 * n / 256;
+        let bd = dims.map(|d| d.div_ceil(b));
+        let mut occupied = vec![false; (bd[0] * bd[1] * bd[2]) as usize];
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    if labels[(i + dims[0] * (j + dims[1] * k)) as usize] != 0 {
+                        occupied[(i / b + bd[0] * (j / b + bd[1] * (k / b))) as usize] = true;
+                    }
+                }
+            }
+        }
+        let frac = occupied.iter().filter(|&&o| o).count() as f64 / occupied.len() as f64;
+        note!(
+            "label map n = {n}: {dims:?}, background {:.1}%, {:.1}% of {b}^3 bricks hold a label, labels {count:?}",
+            100.0 * background,
+            100.0 * frac
+        );
+        assert!(background > 0.97, "n = {n}: background {background}");
+        assert!((0.05..=0.15).contains(&frac), "n = {n}: {frac}");
+    }
+    let tf = Phantom::LabelMap.transfer_function();
+    assert_eq!(tf.eval(0.0).1, 0.0);
+    assert!(tf.is_transparent_on(0.0, 0.0));
+    assert!(!tf.is_transparent_on(0.0, 1e-3));
+    for label in 1..=6 {
+        assert!(tf.eval(f64::from(label)).1 >= 0.3, "label {label}");
     }
 }
 
@@ -91,6 +151,7 @@ fn main() -> std::process::ExitCode {
     harness::run(vec![
         cpu!(names_round_trip_and_unknown_names_list_the_choices),
         cpu!(volumes_have_the_promised_shape_and_range),
+        cpu!(label_map_is_mostly_empty_with_small_labelled_structures),
         cpu!(bad_sizes_are_errors),
         cpu!(marschner_lobb_is_sampled_at_voxel_centres),
         cpu!(slab_varies_along_z_only),

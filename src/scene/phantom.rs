@@ -1,11 +1,14 @@
 //! Procedural phantoms: the volumes every test, example, benchmark and the demo's default scene
 //! use, each with a transfer function that suits it.
 //!
-//! All phantoms are cubes of `n^3` voxels with spacing 1 (world units = voxels), built by
-//! evaluating a continuous field at the voxel centres (see [`crate::scene::volume`] for the
-//! convention). [`Phantom::Sphere`], [`Phantom::MarschnerLobb`] and [`Phantom::Slab`] hold `f32`
-//! samples in `[0, 1]`; [`Phantom::Ct`] holds `i16` samples in Hounsfield units. [`Phantom::volume_u8`]
-//! quantises any of them to `u8` (exact on every GPU volume format, `R8Unorm` included).
+//! All phantoms but the label map are cubes of `n^3` voxels with spacing 1 (world units =
+//! voxels), built by evaluating a continuous field at the voxel centres (see
+//! [`crate::scene::volume`] for the convention). [`Phantom::Sphere`], [`Phantom::MarschnerLobb`]
+//! and [`Phantom::Slab`] hold `f32` samples in `[0, 1]`; [`Phantom::Ct`] holds `i16` samples in
+//! Hounsfield units. [`Phantom::LabelMap`] is a mostly empty `u8` label map of
+//! [`label_map_dims`]`(n)` voxels (`n x 15n/16 x 3n/8`, 256 x 240 x 96 at `n = 256`) with
+//! anisotropic spacing [`LABEL_MAP_SPACING`] (1 x 1 x 1.5). [`Phantom::volume_u8`] quantises any
+//! of them to `u8` (exact on every GPU volume format, `R8Unorm` included).
 //!
 //! ```
 //! # fn main() -> volslice::Result<()> {
@@ -39,15 +42,37 @@ pub enum Phantom {
     /// A CT-like torso in Hounsfield units (`i16`): air, fat, soft tissue, lungs, a bone ring
     /// and small dense spheres, with edges blurred over about one voxel like a scanner's.
     Ct,
+    /// A segmentation-style label map (`u8`): label 0 (background) almost everywhere, and a few
+    /// small structures labelled 1..=6 (a branching vessel, blobs, a short tube, an ellipsoid),
+    /// hard-edged as label maps are, on an anisotropic grid ([`label_map_dims`],
+    /// [`LABEL_MAP_SPACING`]): 99% of its voxels are background and 6.5% of its
+    /// 16^3-voxel bricks hold a label at `n = 256`. Its transfer function rises right from the minimum: label 0 transparent,
+    /// label 1 already visible, the case where empty-space skipping must not be fooled by the
+    /// interpolation weights and must pay.
+    LabelMap,
+}
+
+/// Voxel spacing of [`Phantom::LabelMap`] (world units along x, y, z).
+pub const LABEL_MAP_SPACING: [f64; 3] = [1.0, 1.0, 1.5];
+
+/// Dimensions of [`Phantom::LabelMap`] of size `n`: `n x 15n/16 x 3n/8` (rounded down, at least
+/// 2), e.g. 256 x 240 x 96, so that its box is `n x 0.94n x 0.56n` world units.
+pub fn label_map_dims(n: u32) -> [u32; 3] {
+    [
+        n,
+        (u64::from(n) * 15 / 16).max(2) as u32,
+        (u64::from(n) * 3 / 8).max(2) as u32,
+    ]
 }
 
 impl Phantom {
     /// Every phantom.
-    pub const ALL: [Phantom; 4] = [
+    pub const ALL: [Phantom; 5] = [
         Phantom::Sphere,
         Phantom::MarschnerLobb,
         Phantom::Slab,
         Phantom::Ct,
+        Phantom::LabelMap,
     ];
 
     /// The name on the command line.
@@ -57,12 +82,17 @@ impl Phantom {
             Phantom::MarschnerLobb => "marschner-lobb",
             Phantom::Slab => "slab",
             Phantom::Ct => "ct",
+            Phantom::LabelMap => "label-map",
         }
     }
 
     /// The phantom as an `n^3` volume with spacing 1 (`f32` in `[0, 1]`, or `i16` HU for
-    /// [`Phantom::Ct`]).
+    /// [`Phantom::Ct`]); [`Phantom::LabelMap`] is `u8` labels on [`label_map_dims`]`(n)` voxels
+    /// of [`LABEL_MAP_SPACING`].
     pub fn volume(self, n: u32) -> Result<Volume> {
+        if self == Phantom::LabelMap {
+            return label_map(n);
+        }
         let dims = [n; 3];
         checked_voxel_count(dims)?;
         let data = match self {
@@ -75,6 +105,7 @@ impl Phantom {
                 let voxel = 2.0 / f64::from(n);
                 ScalarData::I16(fill(n, |u| ct_field(u, voxel).round() as i16))
             }
+            Phantom::LabelMap => unreachable!("built by label_map above"),
         };
         Volume::new(dims, [1.0; 3], data)
     }
@@ -97,6 +128,7 @@ impl Phantom {
     fn nominal_range(self) -> (f64, f64) {
         match self {
             Phantom::Ct => (-1000.0, 2000.0),
+            Phantom::LabelMap => (0.0, f64::from(LABEL_MAX)),
             _ => (0.0, 1.0),
         }
     }
@@ -142,6 +174,20 @@ impl Phantom {
                 p(1000.0, [1.0, 1.0, 0.95], 0.97),
                 p(2000.0, [1.0, 1.0, 1.0], 0.99),
             ],
+            // Background transparent, every label visible with its own colour: exactly 0 at
+            // label 0, rising linearly to label 1's opacity at 1 (so a sample interpolated
+            // between background and a label is partly visible, and only exact zeros are
+            // transparent).
+            Phantom::LabelMap => {
+                let mut pts = vec![p(0.0, [0.0; 3], 0.0)];
+                pts.extend(
+                    LABEL_COLORS
+                        .iter()
+                        .zip(1..)
+                        .map(|(&(color, opacity), label)| p(f64::from(label), color, opacity)),
+                );
+                pts
+            }
         };
         // Constants, not user input; the unit tests check that every table is accepted.
         TransferFunction::new(points, Some(1.0)).expect("phantom transfer functions are valid")
@@ -178,7 +224,9 @@ impl std::str::FromStr for Phantom {
             .ok_or_else(|| {
                 Error::param(
                     "phantom",
-                    format!("unknown phantom {s:?}; use sphere, marschner-lobb, slab or ct"),
+                    format!(
+                        "unknown phantom {s:?}; use sphere, marschner-lobb, slab, ct or label-map"
+                    ),
                 )
             })
     }
@@ -188,6 +236,98 @@ impl std::fmt::Display for Phantom {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
     }
+}
+
+/// The largest label of [`Phantom::LabelMap`].
+const LABEL_MAX: u8 = 6;
+
+/// Colour (linear RGB) and opacity per unit length of labels 1..=6 of [`Phantom::LabelMap`].
+const LABEL_COLORS: [([f64; 3], f64); LABEL_MAX as usize] = [
+    ([0.9, 0.2, 0.15], 0.5),  // 1: vessel
+    ([0.95, 0.8, 0.3], 0.35), // 2: large blob
+    ([0.25, 0.5, 0.95], 0.6), // 3: ellipsoid
+    ([0.3, 0.85, 0.35], 0.5), // 4: small blob
+    ([0.8, 0.4, 0.9], 0.7),   // 5: short tube
+    ([1.0, 1.0, 1.0], 0.9),   // 6: two small dense spheres
+];
+
+/// Distance from `p` to the segment `a..b`.
+fn segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+    (p - (a + t * ab)).length()
+}
+
+/// The [`Phantom::LabelMap`] label at `p`, world units from the box centre of the 256-size
+/// design (the caller scales `p` by `256 / n`): 0 outside every structure, later structures
+/// painted over earlier ones.
+fn label_field(p: DVec3) -> u8 {
+    let v = |x, y, z| DVec3::new(x, y, z);
+    let mut label = 0;
+    // 1: a vessel, a polyline tube (radius 4.5) with one branch, winding through the box.
+    let vessel = [
+        v(-110.0, -35.0, -20.0),
+        v(-60.0, -15.0, -5.0),
+        v(-10.0, -25.0, 10.0),
+        v(40.0, 5.0, 15.0),
+        v(105.0, 20.0, 0.0),
+    ];
+    let branch = [
+        v(-10.0, -25.0, 10.0),
+        v(10.0, 40.0, 25.0),
+        v(0.0, 85.0, 30.0),
+    ];
+    for path in [&vessel[..], &branch[..]] {
+        for w in path.windows(2) {
+            if segment_distance(p, w[0], w[1]) < 4.5 {
+                label = 1;
+            }
+        }
+    }
+    // 2: a large blob, 3: an ellipsoid, 4: a small blob.
+    if (p - v(55.0, -55.0, -25.0)).length() < 17.0 {
+        label = 2;
+    }
+    if ((p - v(-65.0, 55.0, 20.0)) / v(26.0, 13.0, 11.0)).length() < 1.0 {
+        label = 3;
+    }
+    if (p - v(-70.0, -75.0, 35.0)).length() < 9.0 {
+        label = 4;
+    }
+    // 5: a short tube along z, nearly through the slab.
+    if segment_distance(p, v(85.0, 70.0, -40.0), v(85.0, 70.0, 35.0)) < 6.0 {
+        label = 5;
+    }
+    // 6: two small dense spheres, one inside the large blob.
+    for (c, r) in [(v(55.0, -55.0, -25.0), 6.0), (v(20.0, 80.0, -30.0), 5.0)] {
+        if (p - c).length() < r {
+            label = 6;
+        }
+    }
+    label
+}
+
+/// [`Phantom::LabelMap`] of size `n`.
+fn label_map(n: u32) -> Result<Volume> {
+    let dims = label_map_dims(n);
+    checked_voxel_count(dims)?;
+    let [nx, ny, nz] = dims.map(|d| d as usize);
+    let s = DVec3::from_array(LABEL_MAP_SPACING);
+    let half = DVec3::new(nx as f64, ny as f64, nz as f64) * s * 0.5;
+    // Structures are designed at n = 256 in world units: scale positions to that design.
+    let scale = 256.0 / f64::from(n);
+    let mut data = vec![0u8; nx * ny * nz];
+    data.par_chunks_mut(nx * ny)
+        .enumerate()
+        .for_each(|(k, slice)| {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let c = (DVec3::new(i as f64, j as f64, k as f64) + 0.5) * s - half;
+                    slice[i + nx * j] = label_field(c * scale);
+                }
+            }
+        });
+    Volume::new(dims, LABEL_MAP_SPACING, ScalarData::U8(data))
 }
 
 /// Samples `field(u)` at the voxel centres of an `n^3` box, `u` in `[-1, 1]^3` edge to edge,
