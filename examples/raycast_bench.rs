@@ -1,37 +1,40 @@
 //! What the ray caster's optimisations buy: median GPU frame time with early ray termination
-//! and empty-space skipping off and on (each alone and both), on an opaque and a sparse scene.
+//! and empty-space skipping off and on (each alone and both), through
+//! [`volslice::measure::sweep::skipping_speedup_with`], on the CT phantom with an opaque and a
+//! sparse transfer function, or on any phantom with its own.
 //!
 //! ```text
-//! cargo run --release --example raycast_bench            # 512x512, 256^3, median of 5
+//! cargo run --release --example raycast_bench            # 512x512, 256^3 CT, median of 5
 //! cargo run --release --example raycast_bench -- --quick  # 64x64, 32^3: a smoke run
+//! cargo run --release --example raycast_bench -- --phantom label-map --step 0.5,1,2 --reps 7
 //! ```
 //!
-//! Options: `--size N` (image N x N), `--n N` (phantom N^3), `--reps N`, `--step H` (sample
-//! distance in voxels), `--volume-format r32float|r16float|r8unorm`, `--quick`. GPU time comes from timestamp queries where the adapter has
-//! them (wall time otherwise, flagged). Each configuration gets one warm-up frame, then the
-//! median of the repetitions. Each image is also compared with the unoptimised one, so the
-//! table shows what each optimisation costs in accuracy (skipping: nothing).
+//! Options: `--phantom NAME` (default: the CT phantom twice, opaque and bone only), `--size N`
+//! (image N x N), `--n N` (phantom size), `--reps N`, `--step H[,H...]` (sample distances in
+//! world units, i.e. voxels of the smallest spacing), `--brick N` (brick edge in voxels),
+//! `--volume-format r32float|r16float|r8unorm`, `--quick`. GPU time comes from timestamp
+//! queries where the adapter has them (wall time otherwise, flagged). Each configuration gets
+//! one warm-up frame, then the median of the repetitions. Each image is also compared with the
+//! unoptimised one, so the table shows what each optimisation costs in accuracy (skipping:
+//! nothing).
 
 use std::sync::Arc;
-use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use volslice::gpu::{ContextOptions, GpuContext, TargetFormat, VolumeFormat};
-use volslice::measure::sweep::bone_only;
-use volslice::methods::raycast::{RaycastOptions, RaycastRenderer, DEFAULT_EARLY_TERMINATION};
+use volslice::measure::sweep::{bone_only, skipping_speedup_with};
+use volslice::methods::raycast::{RaycastOptions, DEFAULT_EARLY_TERMINATION};
 use volslice::scene::phantom::Phantom;
-use volslice::{Camera, FrameSpec, Image, Renderer, Scene};
+use volslice::{Camera, FrameSpec, Scene};
 
 struct Args {
     size: u32,
     n: u32,
     reps: usize,
-    step: f64,
+    steps: Vec<f64>,
+    brick: u32,
+    phantom: Option<Phantom>,
     volume_format: Option<VolumeFormat>,
-}
-
-fn volume_spacing(scene: &Scene) -> f64 {
-    scene.volume().min_spacing()
 }
 
 fn parse_args() -> Result<Args> {
@@ -39,7 +42,9 @@ fn parse_args() -> Result<Args> {
         size: 512,
         n: 256,
         reps: 5,
-        step: 0.5,
+        steps: vec![0.5],
+        brick: RaycastOptions::default().brick_size,
+        phantom: None,
         volume_format: None,
     };
     let mut it = std::env::args().skip(1);
@@ -51,7 +56,14 @@ fn parse_args() -> Result<Args> {
             "--size" => a.size = value("--size")?.parse()?,
             "--n" => a.n = value("--n")?.parse()?,
             "--reps" => a.reps = value("--reps")?.parse()?,
-            "--step" => a.step = value("--step")?.parse()?,
+            "--brick" => a.brick = value("--brick")?.parse()?,
+            "--step" => {
+                a.steps = value("--step")?
+                    .split(',')
+                    .map(|s| s.trim().parse())
+                    .collect::<Result<_, _>>()?
+            }
+            "--phantom" => a.phantom = Some(value("--phantom")?.parse()?),
             "--volume-format" => {
                 a.volume_format = Some(match value("--volume-format")?.as_str() {
                     "r32float" => VolumeFormat::R32Float,
@@ -76,19 +88,6 @@ fn parse_args() -> Result<Args> {
     Ok(a)
 }
 
-fn median(mut v: Vec<Duration>) -> Duration {
-    v.sort();
-    v[v.len() / 2]
-}
-
-fn max_diff(a: &Image, b: &Image) -> f32 {
-    a.pixels()
-        .iter()
-        .zip(b.pixels())
-        .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| (x - y).abs()))
-        .fold(0.0, f32::max)
-}
-
 fn main() -> Result<()> {
     let args = parse_args()?;
     let ctx = GpuContext::new(&ContextOptions::default())?;
@@ -98,102 +97,69 @@ fn main() -> Result<()> {
     } else {
         TargetFormat::Rgba16Float
     };
-    let volume = Arc::new(Phantom::Ct.volume(args.n)?);
     let camera = Camera::orbit(30.0, 20.0);
-    let scenes = [
-        (
-            "opaque (CT, default TF: soft tissue and bone)",
-            Scene::new(volume.clone(), Phantom::Ct.transfer_function()).with_camera(camera),
-        ),
-        (
-            "sparse (CT, bone only)",
-            Scene::new(volume, bone_only()?).with_camera(camera),
-        ),
-    ];
-    // --step is in voxels (the smallest spacing); the frame spec takes world units.
-    let voxel = volume_spacing(&scenes[0].1);
-    let spec = FrameSpec::new(args.size, args.size).with_sample_distance(args.step * voxel);
-    println!(
-        "{}x{} pixels, {}^3 voxels, sample distance {} voxel, {} target, volume {}, median of {} after 1 warm-up",
-        args.size,
-        args.size,
-        args.n,
-        args.step,
-        format.name(),
-        args
-            .volume_format
-            .map_or("best format".to_string(), |f| format!("{f:?}")),
-        args.reps
-    );
-    let t = DEFAULT_EARLY_TERMINATION;
-    let configs = [
-        ("none", None, false),
-        ("early termination", Some(t), false),
-        ("empty-space skipping", None, true),
-        ("both", Some(t), true),
-    ];
-    for (scene_name, scene) in &scenes {
-        let volume_format = args
-            .volume_format
-            .unwrap_or_else(|| VolumeFormat::best(&ctx, scene.volume()));
-        let cover = {
-            let grid =
-                volslice::methods::raycast::BrickGrid::new(scene.volume(), volume_format, 8)?;
-            let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
-            occ.iter().filter(|&&o| o == 1).count() as f64 / occ.len() as f64
-        };
-        println!(
-            "\n{scene_name}: {:.0}% of 8^3 bricks visible",
-            100.0 * cover
-        );
-        println!(
-            "  {:<22} {:>12} {:>12} {:>9} {:>14}",
-            "optimisation", "median GPU", "median wall", "speedup", "max |diff|"
-        );
-        let mut baseline: Option<(Duration, Image)> = None;
-        for (name, termination, skipping) in configs {
-            let options = RaycastOptions {
-                format: format.into(),
-                early_termination: termination,
-                empty_space_skipping: skipping,
-                volume_format: Some(volume_format),
-                ..RaycastOptions::default()
-            };
-            let mut rc = RaycastRenderer::new(&ctx, options)?;
-            let first = rc.render(scene, &spec)?;
-            let mut gpu = Vec::new();
-            let mut wall = Vec::new();
-            let mut timestamps = true;
-            for _ in 0..args.reps {
-                let f = rc.render(scene, &spec)?;
-                timestamps &= f.stats.timing.gpu.is_some();
-                gpu.push(f.stats.timing.best());
-                wall.push(f.stats.timing.wall);
-            }
-            let (g, w) = (median(gpu), median(wall));
-            let (speedup, diff) = match &baseline {
-                Some((b, img)) => (
-                    b.as_secs_f64() / g.as_secs_f64(),
-                    max_diff(&first.image, img),
+    let scenes = match args.phantom {
+        None => {
+            let volume = Arc::new(Phantom::Ct.volume(args.n)?);
+            vec![
+                (
+                    "opaque (CT, default TF: soft tissue and bone)".to_string(),
+                    Scene::new(volume.clone(), Phantom::Ct.transfer_function()).with_camera(camera),
                 ),
-                None => (1.0, 0.0),
-            };
+                (
+                    "sparse (CT, bone only)".to_string(),
+                    Scene::new(volume, bone_only()?).with_camera(camera),
+                ),
+            ]
+        }
+        Some(p) => vec![(
+            format!("{p}, its default TF"),
+            Scene::new(p.volume(args.n)?, p.transfer_function()).with_camera(camera),
+        )],
+    };
+    let base = RaycastOptions {
+        format: format.into(),
+        brick_size: args.brick,
+        volume_format: args.volume_format,
+        ..RaycastOptions::default()
+    };
+    for (scene_name, scene) in &scenes {
+        let [x, y, z] = scene.volume().dims();
+        // --step is in world units: voxels of the smallest spacing.
+        let voxel = scene.volume().min_spacing();
+        for &step in &args.steps {
+            let spec = FrameSpec::new(args.size, args.size).with_sample_distance(step * voxel);
+            let r = skipping_speedup_with(&ctx, scene, &spec, base, args.reps)?;
             println!(
-                "  {:<22} {:>9.1} ms{} {:>9.1} ms {:>8.2}x {:>14.2e}",
-                name,
-                g.as_secs_f64() * 1e3,
-                if timestamps { "  " } else { "* " },
-                w.as_secs_f64() * 1e3,
-                speedup,
-                diff
+                "\n{scene_name}: {x}x{y}x{z} voxels, {}x{} pixels, sample distance {step}, {} target, volume {}, {:.1}% of {}^3 bricks visible, median of {} after 1 warm-up",
+                args.size,
+                args.size,
+                format.name(),
+                args.volume_format
+                    .map_or("best format".to_string(), |f| format!("{f:?}")),
+                100.0 * r.visible_bricks,
+                args.brick,
+                args.reps
             );
-            if baseline.is_none() {
-                baseline = Some((g, first.image));
+            println!(
+                "  {:<22} {:>12} {:>9} {:>14}",
+                "optimisation", "median GPU", "speedup", "max |diff|"
+            );
+            let none = r.configs[0].1.as_secs_f64();
+            for ((name, t, timed), diff) in r.configs.iter().zip(&r.diffs) {
+                println!(
+                    "  {:<22} {:>9.1} ms{} {:>8.2}x {:>14.2e}",
+                    name,
+                    t.as_secs_f64() * 1e3,
+                    if *timed { "  " } else { "* " },
+                    none / t.as_secs_f64().max(1e-12),
+                    diff
+                );
             }
         }
     }
     println!(
-        "\nearly termination at opacity {t}; * = no timestamp queries, wall time shown as GPU time"
+        "\nearly termination at opacity {DEFAULT_EARLY_TERMINATION}; * = no timestamp queries, wall time shown as GPU time"
     );
     Ok(())
 }

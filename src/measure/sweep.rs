@@ -836,11 +836,15 @@ pub fn proxy_timing(
 /// the speedup of both together over neither.
 #[derive(Clone, Debug)]
 pub struct SkipSpeedup {
-    /// Fraction of 8^3 bricks the transfer function leaves visible.
+    /// Fraction of bricks (of the options' brick size, 8^3 by default) the transfer function
+    /// leaves visible.
     pub visible_bricks: f64,
     /// `(configuration, median time, GPU timed)`: none, early termination, empty-space
     /// skipping, both.
     pub configs: Vec<(&'static str, Duration, bool)>,
+    /// Per configuration (in the order of `configs`), the largest abs difference between its
+    /// image and that of "none" (0 for skipping alone: it is exact).
+    pub diffs: Vec<f32>,
     /// Time of "none" over time of "both".
     pub speedup: f64,
     /// Largest abs difference between the images of "both" and "none" (early termination's
@@ -853,7 +857,7 @@ pub struct SkipSpeedup {
 }
 
 /// Measures empty-space skipping and early termination of the GPU ray caster on `scene`
-/// (median of `repeats` after one warm-up each).
+/// (median of `repeats` after one warm-up each), with the default options otherwise.
 pub fn skipping_speedup(
     ctx: &GpuContext,
     scene: &Scene,
@@ -861,6 +865,23 @@ pub fn skipping_speedup(
     format: TargetFormat,
     repeats: usize,
 ) -> Result<SkipSpeedup> {
+    let base = RaycastOptions {
+        format: format.into(),
+        ..RaycastOptions::default()
+    };
+    skipping_speedup_with(ctx, scene, spec, base, repeats)
+}
+
+/// [`skipping_speedup`] from `base` options (target and volume format, brick size, jitter,
+/// opacity correction), whose early termination and skipping it switches.
+pub fn skipping_speedup_with(
+    ctx: &GpuContext,
+    scene: &Scene,
+    spec: &FrameSpec,
+    base: RaycastOptions,
+    repeats: usize,
+) -> Result<SkipSpeedup> {
+    let format = base.format.resolve(ctx);
     let t = Some(DEFAULT_EARLY_TERMINATION);
     let configs = [
         ("none", None, false),
@@ -870,15 +891,13 @@ pub fn skipping_speedup(
     ];
     let mut out = Vec::new();
     let mut images = Vec::new();
-    let mut volume_format = None;
     for (name, et, ess) in configs {
         let mut rc = RaycastRenderer::new(
             ctx,
             RaycastOptions {
-                format: format.into(),
                 early_termination: et,
                 empty_space_skipping: ess,
-                ..RaycastOptions::default()
+                ..base
             },
         )?;
         let first = rc.render(scene, spec)?;
@@ -889,29 +908,34 @@ pub fn skipping_speedup(
             timed &= f.stats.timing.gpu.is_some();
             times.push(f.stats.timing.best());
         }
-        volume_format = Some(crate::gpu::VolumeFormat::best(ctx, scene.volume()));
         out.push((name, median(times), timed));
         images.push(first.image);
     }
-    let visible_bricks = match volume_format {
-        Some(vf) => {
-            let grid = BrickGrid::new(scene.volume(), vf, 8)?;
-            let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
-            occ.iter().filter(|&&o| o == 1).count() as f64 / occ.len().max(1) as f64
-        }
-        None => 0.0,
+    let volume_format = base
+        .volume_format
+        .unwrap_or_else(|| crate::gpu::VolumeFormat::best(ctx, scene.volume()));
+    let visible_bricks = {
+        let grid = BrickGrid::new(scene.volume(), volume_format, base.brick_size)?;
+        let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
+        occ.iter().filter(|&&o| o == 1).count() as f64 / occ.len().max(1) as f64
     };
-    let max_diff = images[0]
-        .pixels()
+    let diffs: Vec<f32> = images
         .iter()
-        .zip(images[3].pixels())
-        .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| (x - y).abs()))
-        .fold(0.0, f32::max);
+        .map(|img| {
+            images[0]
+                .pixels()
+                .iter()
+                .zip(img.pixels())
+                .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| (x - y).abs()))
+                .fold(0.0, f32::max)
+        })
+        .collect();
     Ok(SkipSpeedup {
         visible_bricks,
         speedup: out[0].1.as_secs_f64() / out[3].1.as_secs_f64().max(1e-12),
         configs: out,
-        max_diff,
+        max_diff: diffs[3],
+        diffs,
         spec: *spec,
         format,
     })
