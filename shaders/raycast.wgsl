@@ -19,8 +19,10 @@ struct Raycast {
 }
 
 @group(1) @binding(0) var<uniform> rc: Raycast;
-// One texel per brick: 0 where the transfer function is transparent on the brick's value range
-// (apron included), so every sample inside it has zero opacity.
+// One texel per brick: 0 where some sample inside the brick may be visible; d >= 1 where the
+// transfer function is transparent on the value range (apron included) of every brick within
+// Chebyshev distance d - 1 of it (raycast::skip_distances), so every sample in that cube of
+// bricks has zero opacity.
 @group(1) @binding(3) var occupancy: texture_3d<u32>;
 
 @vertex
@@ -119,12 +121,17 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
         let tc = o_tex + d_tex * tm;
         if (SKIPPING) {
             let b = clamp(vec3<i32>(floor(tc * bricks_per_tex)), vec3<i32>(0), nb - vec3<i32>(1));
-            if (textureLoad(occupancy, b, 0).r == 0u) {
-                // Every midpoint before the brick's exit lies inside it and contributes exactly
-                // zero: jump to the first midpoint past it, staying on the lattice. The apron
-                // covers half a voxel beyond the brick, so rounding at the exit is harmless.
-                let lo = vec3<f32>(b) * brick_tex;
-                let hi = min(lo + brick_tex, vec3<f32>(1.0));
+            let dist = textureLoad(occupancy, b, 0).r;
+            if (dist != 0u) {
+                // Every brick within Chebyshev distance dist - 1 of b is empty, so is the cube
+                // of them around b (bricks past the grid lie outside the box, where no sample
+                // is taken), and every midpoint before the cube's exit lies in it and
+                // contributes exactly zero: jump to the first midpoint past it, staying on the
+                // lattice. The apron covers half a voxel beyond each brick, so rounding at the
+                // exit is harmless.
+                let r = f32(dist - 1u);
+                let lo = (vec3<f32>(b) - r) * brick_tex;
+                let hi = (vec3<f32>(b) + (r + 1.0)) * brick_tex;
                 let e = max((lo - o_tex) * inv_d, (hi - o_tex) * inv_d);
                 let t_exit = min(min(e.x, e.y), e.z);
                 let next = ceil((t_exit - t0) / h + jit - 0.5 - 1e-3);

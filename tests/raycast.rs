@@ -9,7 +9,9 @@ use common::tolerance::{comparison_format, tolerance, Bound, Metric};
 use std::sync::Arc;
 
 use volslice::gpu::{GpuContext, TargetFormat, VolumeFormat};
-use volslice::methods::raycast::{BrickGrid, RaycastOptions, RaycastRenderer};
+use volslice::methods::raycast::{
+    skip_distances, BrickGrid, RaycastOptions, RaycastRenderer, MAX_SKIP_DISTANCE,
+};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::render::GpuRenderer;
 use volslice::scene::phantom::Phantom;
@@ -312,6 +314,163 @@ fn empty_space_skipping_leaves_the_image_unchanged(backend: &Backend) {
     }
 }
 
+/// The skip distances against brute force: for every brick, the smallest Chebyshev distance
+/// to an occupied brick (capped), on random grids of several shapes and densities, a grid
+/// without occupied bricks, one with all occupied, and one long enough to hit the cap.
+fn skip_distances_match_brute_force() {
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rand = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let brute = |occ: &[u8], dims: [u32; 3]| -> Vec<u8> {
+        let [nx, ny, nz] = dims.map(|d| d as i64);
+        let occupied: Vec<[i64; 3]> = (0..nz)
+            .flat_map(|z| (0..ny).flat_map(move |y| (0..nx).map(move |x| [x, y, z])))
+            .filter(|&[x, y, z]| occ[(x + nx * (y + ny * z)) as usize] != 0)
+            .collect();
+        (0..nz)
+            .flat_map(|z| (0..ny).flat_map(move |y| (0..nx).map(move |x| [x, y, z])))
+            .map(|p| {
+                let d = occupied
+                    .iter()
+                    .map(|q| (0..3).map(|a| (p[a] - q[a]).abs()).max().unwrap())
+                    .min()
+                    .unwrap_or(i64::MAX);
+                d.min(i64::from(MAX_SKIP_DISTANCE)) as u8
+            })
+            .collect()
+    };
+    let mut cases: Vec<([u32; 3], Vec<u8>)> = Vec::new();
+    for dims in [[1, 1, 1], [7, 1, 1], [5, 9, 3], [13, 11, 6], [32, 30, 12]] {
+        let count = (dims[0] * dims[1] * dims[2]) as usize;
+        for density in [0.0, 0.01, 0.05, 0.3, 1.0] {
+            let occ = (0..count).map(|_| u8::from(rand() < density)).collect();
+            cases.push((dims, occ));
+        }
+    }
+    let mut long = vec![0u8; 300 * 2];
+    long[0] = 1;
+    cases.push(([300, 2, 1], long));
+    let mut largest = 0;
+    for (dims, occ) in &cases {
+        let got = skip_distances(occ, *dims);
+        let want = brute(occ, *dims);
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(g, w, "{dims:?}: brick {i}");
+        }
+        largest = largest.max(*got.iter().max().unwrap());
+    }
+    assert_eq!(largest, MAX_SKIP_DISTANCE, "the cap was never reached");
+}
+
+/// What the shader relies on, on the label-map phantom: a brick of skip distance `d` has only
+/// transparent bricks (by `occupancy`) within Chebyshev distance `d - 1`, and the leaps are
+/// longer than one brick on average (measured: 3.2 bricks at brick 4, 1.7 at brick 8, whose
+/// grid is only 16 x 15 x 6 bricks here).
+fn label_map_skip_distances_clear_only_transparent_bricks() {
+    let p = Phantom::LabelMap;
+    let volume = p.volume(128).unwrap();
+    let range = volume.value_range();
+    for brick in [4, 8] {
+        let grid = BrickGrid::new(&volume, VolumeFormat::R8Unorm, brick).unwrap();
+        let tf = p.transfer_function();
+        let occ = grid.occupancy(&tf, range);
+        let dist = grid.skip_distances(&tf, range);
+        let [bx, by, bz] = grid.dims().map(|d| d as i64);
+        let at = |x: i64, y: i64, z: i64| (x + bx * (y + by * z)) as usize;
+        let mut total = 0u64;
+        for z in 0..bz {
+            for y in 0..by {
+                for x in 0..bx {
+                    let d = i64::from(dist[at(x, y, z)]);
+                    assert_eq!(d == 0, occ[at(x, y, z)] != 0, "brick ({x}, {y}, {z})");
+                    total += d as u64;
+                    if d == 0 {
+                        continue;
+                    }
+                    let r = d - 1;
+                    for zz in (z - r).max(0)..=(z + r).min(bz - 1) {
+                        for yy in (y - r).max(0)..=(y + r).min(by - 1) {
+                            for xx in (x - r).max(0)..=(x + r).min(bx - 1) {
+                                assert_eq!(
+                                    occ[at(xx, yy, zz)],
+                                    0,
+                                    "brick ({x}, {y}, {z}) of distance {d} covers occupied ({xx}, {yy}, {zz})"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let empty = occ.iter().filter(|&&o| o == 0).count();
+        let mean = total as f64 / empty as f64;
+        note!(
+            "label map 128, brick {brick}: {empty} of {} bricks empty, mean skip distance {mean:.1} bricks",
+            occ.len()
+        );
+        assert!(mean > 1.5, "brick {brick}: mean skip distance {mean}");
+    }
+}
+
+/// On the label-map phantom (transfer function rising right from label 0), skipping with the
+/// distance field and with one-brick leaps leaves the image as the full march makes it, at
+/// orthographic, perspective and camera-inside views, two sample distances, two brick sizes,
+/// with and without jitter.
+///
+/// Bound 1e-6: the samples taken are those of the full march (their positions come from the
+/// lattice index alone, by the same expressions) and each skipped one has opacity exactly 0,
+/// so its weight is 0 and adds exactly nothing; the images are bit for bit equal unless the
+/// compiler rounds the differently specialised pipelines differently, which is a few f32 ulps
+/// of values <= 1 (ulp 6e-8). A wrongly skipped visible sample changes a pixel by its weight,
+/// far more than 1e-6 except for interpolated values within ~1e-6 of label 0.
+fn empty_space_leaps_are_exact_on_the_label_map_phantom(backend: &Backend) {
+    let test = "empty_space_leaps_are_exact_on_the_label_map_phantom";
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let (format, _) = exact_format(ctx);
+    let p = Phantom::LabelMap;
+    let volume = Arc::new(p.volume(64).unwrap());
+    let radius = volume.bounding_radius();
+    let mut visible = 0usize;
+    for (i, (label, cam)) in cameras(radius).into_iter().enumerate() {
+        let scene = Scene::new(volume.clone(), p.transfer_function()).with_camera(cam);
+        for h in [0.5, 1.0] {
+            let spec = FrameSpec::new(40, 32).with_sample_distance(h);
+            let mut off = options(format, false, None);
+            off.jitter = i % 2 == 1;
+            let full = raycaster(ctx, off).render(&scene, &spec).unwrap().image;
+            visible += full.pixels().iter().filter(|p| p[3] > 0.05).count();
+            for brick in [4, 8] {
+                for leap in [MAX_SKIP_DISTANCE, 1] {
+                    let on = RaycastOptions {
+                        empty_space_skipping: true,
+                        brick_size: brick,
+                        max_skip_distance: leap,
+                        ..off
+                    };
+                    let got = raycaster(ctx, on).render(&scene, &spec).unwrap().image;
+                    let (d, at) = max_diff(&full, &got);
+                    note!(
+                        "{test}: {name}: {label} h={h} jitter={} brick {brick} leaps <= {leap}: max diff {d:.1e}",
+                        off.jitter
+                    );
+                    assert!(
+                        d <= 1e-6,
+                        "{name} {label} h={h} brick {brick} leap {leap}: {d} at pixel {at}: {:?} vs {:?}",
+                        got.pixels()[at],
+                        full.pixels()[at]
+                    );
+                }
+            }
+        }
+    }
+    // Not vacuous: the structures are seen.
+    assert!(visible > 100, "{name}: {visible} visible pixels");
+}
+
 fn early_termination_stays_within_its_bound(backend: &Backend) {
     let test = "early_termination_stays_within_its_bound";
     let n = 32;
@@ -506,6 +665,10 @@ fn bad_options_are_refused(backend: &Backend) {
             brick_size: 0,
             ..base
         },
+        RaycastOptions {
+            max_skip_distance: 0,
+            ..base
+        },
     ] {
         let e = RaycastRenderer::new(ctx, o).unwrap_err();
         assert!(
@@ -567,6 +730,9 @@ fn main() -> std::process::ExitCode {
         gpu!(empty_space_skipping_leaves_the_image_unchanged),
         cpu!(all_zero_bricks_are_empty_under_a_function_rising_at_the_minimum),
         gpu!(empty_space_skipping_is_exact_on_a_label_map),
+        cpu!(skip_distances_match_brute_force),
+        cpu!(label_map_skip_distances_clear_only_transparent_bricks),
+        gpu!(empty_space_leaps_are_exact_on_the_label_map_phantom),
         gpu!(early_termination_stays_within_its_bound),
         gpu!(caches_follow_the_scene),
         gpu!(encode_draws_into_an_external_view),

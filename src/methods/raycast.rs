@@ -16,7 +16,10 @@
 //!   stops with opacity `A >= T` misses at most `(1 - A)` times the brightest emission behind it;
 //! - empty-space skipping over a grid of bricks whose value ranges (with a one-voxel apron,
 //!   so trilinear reads at the brick border are covered) are classified against the transfer
-//!   function; the skipped samples are exactly those that contribute zero, so the image does not
+//!   function; each empty brick stores its Chebyshev distance `d` (in bricks) to the nearest
+//!   visible one ([`skip_distances`]), so a ray in it leaps over the whole empty cube of
+//!   `2d - 1` bricks around it in one step, to the first sample of its own lattice past the
+//!   cube. The skipped samples are exactly those that contribute zero, so the image does not
 //!   change;
 //! - a jittered ray start (off by default), which trades banding for noise.
 //!
@@ -68,6 +71,12 @@ pub struct RaycastOptions {
     pub opacity_correction: OpacityCorrection,
     /// Edge of an empty-space brick in voxels.
     pub brick_size: u32,
+    /// The longest leap of empty-space skipping, as a Chebyshev distance in bricks
+    /// ([`skip_distances`] are capped at it), in `1..=`[`MAX_SKIP_DISTANCE`]: 1 leaves one
+    /// brick at a time (what skipping did before the distance field, kept to measure it),
+    /// the default [`MAX_SKIP_DISTANCE`] clears the whole empty cube around the brick. The image
+    /// is the same for every value.
+    pub max_skip_distance: u8,
     /// How the volume is stored; `None` is [`VolumeFormat::best`].
     pub volume_format: Option<VolumeFormat>,
 }
@@ -78,8 +87,9 @@ pub struct RaycastOptions {
 pub const DEFAULT_EARLY_TERMINATION: f32 = 0.999;
 
 impl Default for RaycastOptions {
-    /// Fast and visually exact: empty-space skipping on (it changes nothing), early termination
-    /// at [`DEFAULT_EARLY_TERMINATION`], no jitter, 8^3 bricks, the most precise target.
+    /// Fast and visually exact: empty-space skipping on (it changes nothing) with the longest
+    /// leaps, early termination at [`DEFAULT_EARLY_TERMINATION`], no jitter, 8^3 bricks, the
+    /// most precise target.
     fn default() -> Self {
         RaycastOptions {
             format: FormatChoice::Auto,
@@ -88,6 +98,7 @@ impl Default for RaycastOptions {
             jitter: false,
             opacity_correction: OpacityCorrection::Auto,
             brick_size: 8,
+            max_skip_distance: MAX_SKIP_DISTANCE,
             volume_format: None,
         }
     }
@@ -114,6 +125,12 @@ impl RaycastOptions {
                     format!("{t} must lie in (0, 1]"),
                 ));
             }
+        }
+        if self.max_skip_distance == 0 {
+            return Err(Error::param(
+                "max-skip-distance",
+                "0 bricks; 1 leaves one brick at a time",
+            ));
         }
         if !(1..=256).contains(&self.brick_size) {
             return Err(Error::param(
@@ -272,6 +289,66 @@ impl BrickGrid {
             })
             .collect()
     }
+
+    /// What the shader's occupancy texture holds: [`skip_distances`] of
+    /// [`BrickGrid::occupancy`] (0 for a brick with visible samples, else the Chebyshev
+    /// distance in bricks to the nearest such brick, capped at [`MAX_SKIP_DISTANCE`]).
+    pub fn skip_distances(&self, tf: &TransferFunction, value_range: (f64, f64)) -> Vec<u8> {
+        skip_distances(&self.occupancy(tf, value_range), self.dims)
+    }
+}
+
+/// The largest skip distance the occupancy texture holds (one byte per brick).
+pub const MAX_SKIP_DISTANCE: u8 = u8::MAX;
+
+/// Per brick of a grid of `dims` (x fastest), the Chebyshev distance in bricks to the nearest
+/// brick that `occupancy` marks occupied (non-zero), capped at [`MAX_SKIP_DISTANCE`]: 0 for an
+/// occupied brick, `d >= 1` for an empty one, meaning that every brick `c` of the grid with
+/// `max_axis |c - b| <= d - 1` is empty, so a ray inside brick `b` may leap to the exit of
+/// that cube of `2d - 1` bricks per side. Bricks outside the grid count as empty (rays end at
+/// the box). A grid without occupied bricks is [`MAX_SKIP_DISTANCE`] everywhere.
+///
+/// Multi-source breadth-first search over the 26 neighbours: within a box of bricks the
+/// 26-connected path length is exactly the Chebyshev distance (the diagonal-then-straight
+/// path stays inside the box spanned by its ends), so this is exact, in `O(26 n)`.
+pub fn skip_distances(occupancy: &[u8], dims: [u32; 3]) -> Vec<u8> {
+    let [nx, ny, nz] = dims.map(|d| d as usize);
+    assert_eq!(
+        occupancy.len(),
+        nx * ny * nz,
+        "occupancy of {dims:?} bricks"
+    );
+    let mut dist = vec![MAX_SKIP_DISTANCE; occupancy.len()];
+    let mut frontier: Vec<usize> = Vec::new();
+    for (i, (&o, d)) in occupancy.iter().zip(dist.iter_mut()).enumerate() {
+        if o != 0 {
+            *d = 0;
+            frontier.push(i);
+        }
+    }
+    let mut next = Vec::new();
+    for r in 1..MAX_SKIP_DISTANCE {
+        if frontier.is_empty() {
+            break;
+        }
+        next.clear();
+        for &i in &frontier {
+            let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
+            for zz in z.saturating_sub(1)..=(z + 1).min(nz - 1) {
+                for yy in y.saturating_sub(1)..=(y + 1).min(ny - 1) {
+                    for xx in x.saturating_sub(1)..=(x + 1).min(nx - 1) {
+                        let j = xx + nx * (yy + ny * zz);
+                        if dist[j] == MAX_SKIP_DISTANCE {
+                            dist[j] = r;
+                            next.push(j);
+                        }
+                    }
+                }
+            }
+        }
+        std::mem::swap(&mut frontier, &mut next);
+    }
+    dist
 }
 
 /// The normalised values exactly as `format` stores them, allocated fallibly
@@ -311,7 +388,8 @@ fn decode(format: VolumeFormat, volume: &Volume) -> Result<Vec<f32>> {
 }
 
 /// What the ray caster derives from the volume: the brick grid and its occupancy texture
-/// for the current transfer function, bound with the volume in group 1.
+/// (the [`skip_distances`] of the bricks) for the current transfer function, bound with the
+/// volume in group 1.
 #[derive(Debug)]
 struct VolumeState {
     bricks: Option<BrickGrid>,
@@ -424,8 +502,10 @@ impl Raycaster {
                     scene.volume().value_range(),
                 );
                 if vs.occupancy_key.as_ref() != Some(&key) {
-                    let occ = grid.occupancy(&key.0, key.1);
-                    write_3d(&ctx, &vs.occupancy, &occ, grid.dims());
+                    let mut dist = grid.skip_distances(&key.0, key.1);
+                    let cap = self.options.max_skip_distance;
+                    dist.iter_mut().for_each(|d| *d = (*d).min(cap));
+                    write_3d(&ctx, &vs.occupancy, &dist, grid.dims());
                     vs.occupancy_key = Some(key);
                 }
                 let d = grid.dims();
@@ -486,7 +566,8 @@ impl Raycaster {
             view_formats: &[],
         });
         if bricks.is_none() {
-            write_3d(ctx, &occupancy, &[1], [1, 1, 1]);
+            // Distance 0: occupied (the pipeline compiles skipping out anyway).
+            write_3d(ctx, &occupancy, &[0], [1, 1, 1]);
         }
         let occ_view = occupancy.create_view(&Default::default());
         let bind_group = ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
