@@ -840,7 +840,9 @@ pub struct SkipSpeedup {
     /// leaves visible.
     pub visible_bricks: f64,
     /// `(configuration, median time, GPU timed)`: none, early termination, empty-space
-    /// skipping, both.
+    /// skipping, both; then skipping alone and both with leaps of one brick at a time
+    /// (`max_skip_distance` 1, the skipping before the distance field) where the base options
+    /// leap further.
     pub configs: Vec<(&'static str, Duration, bool)>,
     /// Per configuration (in the order of `configs`), the largest abs difference between its
     /// image and that of "none" (0 for skipping alone: it is exact).
@@ -883,20 +885,26 @@ pub fn skipping_speedup_with(
 ) -> Result<SkipSpeedup> {
     let format = base.format.resolve(ctx);
     let t = Some(DEFAULT_EARLY_TERMINATION);
-    let configs = [
-        ("none", None, false),
-        ("early termination", t, false),
-        ("empty-space skipping", None, true),
-        ("both", t, true),
+    let far = base.max_skip_distance;
+    let mut configs = vec![
+        ("none", None, false, far),
+        ("early termination", t, false, far),
+        ("empty-space skipping", None, true, far),
+        ("both", t, true, far),
     ];
+    if far > 1 {
+        configs.push(("skipping, 1-brick leaps", None, true, 1));
+        configs.push(("both, 1-brick leaps", t, true, 1));
+    }
     let mut out = Vec::new();
     let mut images = Vec::new();
-    for (name, et, ess) in configs {
+    for (name, et, ess, leap) in configs {
         let mut rc = RaycastRenderer::new(
             ctx,
             RaycastOptions {
                 early_termination: et,
                 empty_space_skipping: ess,
+                max_skip_distance: leap,
                 ..base
             },
         )?;
