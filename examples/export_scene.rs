@@ -5,7 +5,8 @@
 //! cargo run --release --example export_scene -- --out DIR [--phantom ct] [--size 256] [--image 512]
 //!     [--u8] [--azimuth 30 --elevation 20] [--perspective FOV]
 //!     [--reference-sample-distance 0.125] [--no-reference]
-//!     [--time-method raycast,raycast-exact,view,axis] [--sample-distance 0.5,1] [--frames 10]
+//!     [--time-method raycast,raycast-skip,raycast-exact,raycast-1brick,view,axis]
+//!     [--sample-distance 0.5,1] [--frames 10]
 //! ```
 //!
 //! Writes into `DIR`:
@@ -41,10 +42,10 @@ struct Args {
     /// Output directory (created if missing).
     #[arg(long)]
     out: PathBuf,
-    /// Phantom: sphere, marschner-lobb, slab or ct.
+    /// Phantom: sphere, marschner-lobb, slab, ct or label-map.
     #[arg(long, default_value = "ct")]
     phantom: String,
-    /// Volume edge in voxels.
+    /// Volume edge in voxels (the label map's x edge: 256 is 256x240x96).
     #[arg(long, default_value_t = 256)]
     size: u32,
     /// Image edge in pixels (square image).
@@ -69,7 +70,9 @@ struct Args {
     #[arg(long)]
     no_reference: bool,
     /// volslice methods to time, comma separated: raycast (default options: empty-space
-    /// skipping, early termination), raycast-exact (both off), view, axis.
+    /// skipping, early termination), raycast-skip (skipping only), raycast-exact (both off),
+    /// raycast-1brick (both, leaps of one brick: the skipping before the distance field),
+    /// view, axis.
     #[arg(long, value_delimiter = ',')]
     time_method: Vec<String>,
     /// Sample distances (world units) to time each method at, comma separated.
@@ -182,9 +185,11 @@ fn export_scene(args: &Args, scene: &Scene, phantom: Phantom) -> Result<serde_js
         serde_json::to_string_pretty(&desc)?.as_bytes(),
     )?;
     println!(
-        "exported {} {}^3 ({ty}) to {}",
+        "exported {} {}x{}x{} ({ty}) to {}",
         phantom.name(),
-        args.size,
+        v.dims()[0],
+        v.dims()[1],
+        v.dims()[2],
         args.out.display()
     );
     Ok(desc)
@@ -239,9 +244,23 @@ fn renderer(ctx: &GpuContext, method: &str) -> Result<Option<Box<dyn Renderer>>>
             ctx,
             RaycastOptions::default(),
         )?)),
+        "raycast-skip" => Some(Box::new(RaycastRenderer::new(
+            ctx,
+            RaycastOptions {
+                early_termination: None,
+                ..RaycastOptions::default()
+            },
+        )?)),
         "raycast-exact" => Some(Box::new(RaycastRenderer::new(
             ctx,
             RaycastOptions::reference(RaycastOptions::default().format),
+        )?)),
+        "raycast-1brick" => Some(Box::new(RaycastRenderer::new(
+            ctx,
+            RaycastOptions {
+                max_skip_distance: 1,
+                ..RaycastOptions::default()
+            },
         )?)),
         "view" => Some(Box::new(ViewAlignedRenderer::new(
             ctx,
@@ -251,7 +270,10 @@ fn renderer(ctx: &GpuContext, method: &str) -> Result<Option<Box<dyn Renderer>>>
             ctx,
             AxisAlignedOptions::default(),
         )?)),
-        other => bail!("unknown method {other:?}; use raycast, raycast-exact, view or axis"),
+        other => bail!(
+            "unknown method {other:?}; use raycast, raycast-skip, raycast-exact, raycast-1brick, \
+             view or axis"
+        ),
     })
 }
 

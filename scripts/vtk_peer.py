@@ -1,10 +1,15 @@
 #!/usr/bin/env python3
 """Peer comparison: VTK's CPU ray caster against volslice on the same scene, in the same run.
 
-    pip install vtk numpy          # VTK 9.x from PyPI; offscreen rendering through EGL
     python3 scripts/vtk_peer.py --out /tmp/peer --size 256 --image 512
+    python3 scripts/vtk_peer.py --out /tmp/peer-labels --phantom label-map \
+        --vtk-sample-distance 0.5,1,2 --sample-distances 0.5,1,2 \
+        --methods raycast,raycast-skip,raycast-exact
 
 Steps (all in one run):
+0. Dependencies: when `vtk` or `numpy` cannot be imported, the script installs them with
+   `python3 -m pip install vtk numpy` (VTK 9.x from PyPI; offscreen rendering through EGL)
+   and goes on; `--no-install` makes a missing package an error instead.
 1. `cargo run --release --example export_scene` writes the phantom scene (volume, transfer
    function, resolved opacity unit distance, camera) and the f64 CPU reference image into DIR
    (the reference is cached there and re-rendered only when the scene changes).
@@ -35,10 +40,26 @@ from pathlib import Path
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
-try:
-    import numpy as np
-except ImportError:
-    sys.exit("vtk_peer.py needs numpy: pip install vtk numpy")
+PIP_PACKAGES = ["vtk", "numpy"]
+
+
+def ensure_dependencies():
+    """Step 0: installs vtk and numpy with this interpreter's pip when either is missing
+    (unless --no-install is given)."""
+    import importlib.util
+    missing = [m for m in ("vtkmodules", "numpy") if importlib.util.find_spec(m) is None]
+    if not missing:
+        return
+    if "--no-install" in sys.argv:
+        sys.exit(f"vtk_peer.py needs {', '.join(missing)}: python3 -m pip install vtk numpy")
+    cmd = [sys.executable, "-m", "pip", "install", *PIP_PACKAGES]
+    print(f"missing {', '.join(missing)}; installing: $ {' '.join(cmd)}", flush=True)
+    subprocess.run(cmd, check=True)
+    importlib.invalidate_caches()
+
+
+ensure_dependencies()
+import numpy as np  # noqa: E402  (installed by ensure_dependencies when missing)
 
 REPO = Path(__file__).resolve().parent.parent
 SCALAR_TYPES = {"uint8": np.uint8, "uint16": np.uint16, "int16": np.int16, "float32": np.float32}
@@ -126,10 +147,11 @@ def centroid(image):
     return float((b * (xs + 0.5)).sum() / total), float((b * (ys + 0.5)).sum() / total), float(total)
 
 
-def setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy):
-    """Builds the scene for vtkFixedPointVolumeRayCastMapper and renders a warm-up frame.
-    Returns (window, time_frames() -> (wall ms, mapper ms), grab_image() -> RGBA,
-    display_geometry() -> (image origin, image in-use size))."""
+def setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy, sample_distance):
+    """Builds the scene for vtkFixedPointVolumeRayCastMapper at `sample_distance` and renders
+    a warm-up frame. Returns (window, time_frames() -> (wall ms, mapper ms), grab_image() ->
+    RGBA, display_geometry() -> (image origin, image in-use size), set_sample_distance(h),
+    which changes the mapper's sample distance and renders a warm-up frame)."""
     vol = scene["volume"]
     nx, ny, nz = vol["dims"]
     spacing = vol["spacing"]
@@ -169,8 +191,8 @@ def setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy):
     mapper.SetBlendModeToComposite()
     mapper.AutoAdjustSampleDistancesOff()
     mapper.LockSampleDistanceToInputSpacingOff()
-    mapper.SetSampleDistance(args.vtk_sample_distance)
-    mapper.SetInteractiveSampleDistance(args.vtk_sample_distance)
+    mapper.SetSampleDistance(sample_distance)
+    mapper.SetInteractiveSampleDistance(sample_distance)
     mapper.SetImageSampleDistance(1.0)
     mapper.SetMinimumImageSampleDistance(1.0)
     mapper.SetMaximumImageSampleDistance(1.0)
@@ -241,7 +263,13 @@ def setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy):
         rc = mapper.GetRayCastImage()
         return tuple(rc.GetImageOrigin()), tuple(rc.GetImageInUseSize())
 
-    return win, time_frames, grab_image, display_geometry
+    def set_sample_distance(h):
+        mapper.SetSampleDistance(h)
+        mapper.SetInteractiveSampleDistance(h)
+        mapper.Modified()
+        win.Render()  # warm-up at the new distance
+
+    return win, time_frames, grab_image, display_geometry, set_sample_distance
 
 
 def main():
@@ -254,10 +282,15 @@ def main():
     p.add_argument("--azimuth", type=float, default=30.0)
     p.add_argument("--elevation", type=float, default=20.0)
     p.add_argument("--perspective", type=float, default=None, help="vertical fov in degrees")
-    p.add_argument("--vtk-sample-distance", type=float, default=0.5,
-                   help="VTK's sample distance in world units (= voxels for phantoms)")
+    p.add_argument("--vtk-sample-distance", default="0.5",
+                   help="VTK's sample distances in world units (= voxels of the smallest "
+                        "spacing for phantoms), comma separated; each volslice run's ratio is "
+                        "to VTK at its own sample distance where VTK ran at it, else at the first")
     p.add_argument("--reference-sample-distance", type=float, default=0.125)
-    p.add_argument("--methods", default="raycast,raycast-exact,view,axis")
+    p.add_argument("--methods", default="raycast,raycast-exact,view,axis",
+                   help="raycast (skipping + early termination), raycast-skip (skipping only), "
+                        "raycast-exact (neither), raycast-1brick (both, one-brick leaps: the "
+                        "skipping before the distance field), view, axis")
     p.add_argument("--sample-distances", default="0.5,1,2,4",
                    help="volslice sample distances to time, comma separated")
     p.add_argument("--frames", type=int, default=10)
@@ -268,6 +301,8 @@ def main():
     p.add_argument("--volslice-bin", type=Path, default=None,
                    help="export_scene binary (default: cargo run --release --example export_scene)")
     p.add_argument("--skip-volslice", action="store_true")
+    p.add_argument("--no-install", action="store_true",
+                   help="fail instead of pip-installing vtk and numpy when they are missing")
     args = p.parse_args()
     args.out = args.out.resolve()
     vtk, numpy_to_vtk, vtk_to_numpy = import_vtk()
@@ -281,28 +316,41 @@ def main():
     w, h = scene["image"]["width"], scene["image"]["height"]
     ref = read_rgba(args.out / meta["file"], w, h)
 
-    # 2. VTK
+    # 2. VTK, at each of its sample distances
+    vtk_hs = [float(x) for x in str(args.vtk_sample_distance).split(",") if x.strip()]
     print(f"VTK {vtk.vtkVersion.GetVTKVersion()}: vtkFixedPointVolumeRayCastMapper, "
-          f"{args.threads} threads, sample distance {args.vtk_sample_distance}", flush=True)
-    win, vtk_time, vtk_grab, vtk_geometry = setup_vtk(args, scene, vtk, numpy_to_vtk, vtk_to_numpy)
-    vtk_ms, vtk_mapper_ms = vtk_time()
-    vtk_img = vtk_grab()
+          f"{args.threads} threads, sample distances {', '.join(f'{sd:g}' for sd in vtk_hs)}",
+          flush=True)
+    win, vtk_time, vtk_grab, vtk_geometry, vtk_set_h = setup_vtk(
+        args, scene, vtk, numpy_to_vtk, vtk_to_numpy, vtk_hs[0])
+    vtk_runs = {}
+    for i, sd in enumerate(vtk_hs):
+        if i > 0:
+            vtk_set_h(sd)
+        ms, mapper_ms = vtk_time()
+        img = vtk_grab()
+        vtk_runs[sd] = {"ms": ms, "mapper_ms": mapper_ms, "rounds": [float(np.median(ms))],
+                       "img": img}
+        np.ascontiguousarray(img, dtype="<f4").tofile(
+            args.out / ("vtk.f32" if i == 0 else f"vtk-sd{sd:g}.f32"))
     vtk_origin, vtk_in_use = vtk_geometry()
     ref_displayed = vtk_display_model(ref, vtk_origin, vtk_in_use)
-    vtk_rgba = np.ascontiguousarray(vtk_img, dtype="<f4")
-    vtk_rgba.tofile(args.out / "vtk.f32")
+
+    def vtk_round():
+        for sd in vtk_hs:
+            vtk_set_h(sd)
+            more_ms, more_mapper_ms = vtk_time()
+            vtk_runs[sd]["rounds"].append(float(np.median(more_ms)))
+            vtk_runs[sd]["ms"] += more_ms
+            vtk_runs[sd]["mapper_ms"] += more_mapper_ms
 
     # 3. volslice, same run; with --rounds > 1, VTK and volslice alternate and each keeps its
     # least disturbed round (the smallest median): the machine's cores are shared.
-    vtk_rounds = [float(np.median(vtk_ms))]
     runs = []
     by_run = {}
     for rnd in range(args.rounds if not args.skip_volslice else 0):
         if rnd > 0:
-            more_ms, more_mapper_ms = vtk_time()
-            vtk_rounds.append(float(np.median(more_ms)))
-            vtk_ms += more_ms
-            vtk_mapper_ms += more_mapper_ms
+            vtk_round()
         run_export(args, ["--no-reference", "--time-method", args.methods,
                           "--sample-distance", args.sample_distances,
                           "--frames", str(args.frames)])
@@ -312,40 +360,54 @@ def main():
                 by_run.setdefault((r["method"], r["sample_distance"]), []).append(r["median_ms"])
     if not args.skip_volslice:
         # VTK once more after the last volslice round, so drift shows in its rounds.
-        more_ms, more_mapper_ms = vtk_time()
-        vtk_rounds.append(float(np.median(more_ms)))
-        vtk_ms += more_ms
-        vtk_mapper_ms += more_mapper_ms
-    print("VTK round medians (ms): " + ", ".join(f"{m:.1f}" for m in vtk_rounds))
+        vtk_round()
+    for sd in vtk_hs:
+        print(f"VTK h={sd:g} round medians (ms): "
+              + ", ".join(f"{m:.1f}" for m in vtk_runs[sd]["rounds"]))
     for r in runs:
         if r.get("available"):
             r["round_medians_ms"] = by_run[(r["method"], r["sample_distance"])]
             r["median_ms"] = min(r["round_medians_ms"])
     win.Finalize()
-    vtk_median = min(vtk_rounds)
+    for sd in vtk_hs:
+        vtk_runs[sd]["median"] = min(vtk_runs[sd]["rounds"])
+
+    def vtk_h_for(sd):
+        return sd if sd in vtk_runs else vtk_hs[0]
 
     # 4. compare
     rows = []
-    rmse, mx = errors(vtk_img, ref)
-    rows.append({"method": "vtk-fixedpoint", "sample_distance": args.vtk_sample_distance,
-                 "median_ms": vtk_median, "ratio": 1.0, "rmse": rmse, "max_err": mx,
-                 "timing": "wall time of Render()", "round_medians_ms": vtk_rounds,
-                 "mapper_median_ms": float(np.median(vtk_mapper_ms)),
-                 "centroid": centroid(vtk_img)})
-    rmse, mx = errors(vtk_img, ref_displayed)
-    rows.append({"method": "vtk-raycast-only", "sample_distance": args.vtk_sample_distance,
-                 "median_ms": vtk_median, "ratio": 1.0, "rmse": rmse, "max_err": mx,
-                 "timing": "same frames; error vs the reference through VTK's display stretch",
-                 "centroid": centroid(vtk_img)})
+    for sd in vtk_hs:
+        v = vtk_runs[sd]
+        rmse, mx = errors(v["img"], ref)
+        rows.append({"method": "vtk-fixedpoint", "sample_distance": sd,
+                     "median_ms": v["median"], "ratio": 1.0, "vtk_sample_distance": sd,
+                     "rmse": rmse, "max_err": mx,
+                     "timing": "wall time of Render()", "round_medians_ms": v["rounds"],
+                     "mapper_median_ms": float(np.median(v["mapper_ms"])),
+                     "centroid": centroid(v["img"])})
+        rmse, mx = errors(v["img"], ref_displayed)
+        rows.append({"method": "vtk-raycast-only", "sample_distance": sd,
+                     "median_ms": v["median"], "ratio": 1.0, "vtk_sample_distance": sd,
+                     "rmse": rmse, "max_err": mx,
+                     "timing": "same frames; error vs the reference through VTK's display stretch",
+                     "centroid": centroid(v["img"])})
+    n_vtk_rows = len(rows)
     missing = []
+    exact_ms = {r["sample_distance"]: r["median_ms"] for r in runs
+                if r.get("available") and r["method"] == "raycast-exact"}
     for r in runs:
         if not r.get("available"):
             missing.append(f"{r['method']}: {r.get('reason', 'not available')}")
             continue
         img = read_rgba(args.out / r["file"], w, h)
         rmse, mx = errors(img, ref)
+        vh = vtk_h_for(r["sample_distance"])
+        exact = exact_ms.get(r["sample_distance"])
         rows.append({"method": r["method"], "sample_distance": r["sample_distance"],
-                     "median_ms": r["median_ms"], "ratio": r["median_ms"] / vtk_median,
+                     "median_ms": r["median_ms"], "ratio": r["median_ms"] / vtk_runs[vh]["median"],
+                     "vtk_sample_distance": vh,
+                     "speedup_vs_exact": exact / r["median_ms"] if exact else None,
                      "rmse": rmse, "max_err": mx, "timing": r["timing"],
                      "round_medians_ms": r.get("round_medians_ms"),
                      "centroid": centroid(img)})
@@ -355,49 +417,61 @@ def main():
     print(f"scene: {scene['phantom']} {scene['volume']['dims']} {scene['volume']['scalar_type']} "
           f"into {w}x{h}; reference: f64 CPU at h = {meta['sample_distance']}")
     print(f"reference brightness centroid ({rcx:.2f}, {rcy:.2f}) px, total {rtot:.1f}")
-    hdr = f"{'method':<16} {'h':>5} {'median ms':>10} {'ratio':>7} {'RMSE':>9} {'max err':>8}  centroid (dx, dy), brightness"
+    hdr = (f"{'method':<16} {'h':>5} {'median ms':>10} {'vs VTK':>7} {'at h':>5} {'vs exact':>8} "
+           f"{'RMSE':>9} {'max err':>8}  centroid (dx, dy), brightness")
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
         cx, cy, tot = r["centroid"]
+        sp = r.get("speedup_vs_exact")
+        sp = f"{sp:>7.2f}x" if sp else f"{'':>8}"
         print(f"{r['method']:<16} {r['sample_distance']:>5g} {r['median_ms']:>10.1f} {r['ratio']:>7.3f} "
+              f"{r['vtk_sample_distance']:>5g} {sp} "
               f"{r['rmse']:>9.5f} {r['max_err']:>8.4f}  ({cx - rcx:+.2f}, {cy - rcy:+.2f}) "
               f"{tot / rtot if rtot else float('nan'):.3f}")
     for m in missing:
         print(f"(not timed) {m}")
-    print(f"VTK: wall median {vtk_median:.1f} ms, its own GetTimeToDraw median "
-          f"{rows[0]['mapper_median_ms']:.1f} ms; 8-bit readback: error floor ~0.002 max, ~0.0011 RMSE")
+    for r in rows[:n_vtk_rows:2]:
+        print(f"VTK h={r['sample_distance']:g}: wall median {r['median_ms']:.1f} ms, its own "
+              f"GetTimeToDraw median {r['mapper_median_ms']:.1f} ms")
+    print("VTK's 8-bit readback: error floor ~0.002 max, ~0.0011 RMSE; 'vs VTK' is the ratio of "
+          "median times to VTK's at the sample distance 'at h'; 'vs exact' the speedup over "
+          "raycast-exact (no skipping, no early termination) at the same h")
 
     print("vtk-raycast-only: VTK's rays alone; its display step stretches the ray-cast image by "
           "n/(n-1) (see vtk_display_model), which is most of vtk-fixedpoint's error")
     best = {}
-    for vtk_row in rows[:2]:
+    for vtk_row in rows[:n_vtk_rows]:
         vtk_err, vtk_max = vtk_row["rmse"], vtk_row["max_err"]
         for what, pred in (("RMSE", lambda r: r["rmse"] <= vtk_err),
                            ("RMSE and max error",
                             lambda r: r["rmse"] <= vtk_err and r["max_err"] <= vtk_max)):
-            ok = [r for r in rows[2:] if pred(r)]
-            label = f"{vtk_row['method']}: {what}"
+            ok = [r for r in rows[n_vtk_rows:] if pred(r)]
+            label = f"{vtk_row['method']} h={vtk_row['sample_distance']:g}: {what}"
             if ok:
                 b = min(ok, key=lambda r: r["median_ms"])
                 best[label] = b
-                print(f"fastest volslice run at {what} <= {vtk_row['method']}'s: {b['method']} "
+                print(f"fastest volslice run at {what} <= {label.split(':')[0]}'s: {b['method']} "
                       f"h={b['sample_distance']:g}, {b['median_ms']:.1f} ms, ratio {b['ratio']:.3f}")
             else:
                 best[label] = None
-                print(f"no volslice run reached {vtk_row['method']}'s {what}")
+                print(f"no volslice run reached {label.split(':')[0]}'s {what}")
 
     with open(args.out / "peer.csv", "w") as f:
-        f.write("method,sample_distance,median_ms,ratio_to_vtk,rmse,max_err,timing\n")
+        f.write("method,sample_distance,median_ms,ratio_to_vtk,vtk_sample_distance,"
+                "speedup_vs_exact,rmse,max_err,timing\n")
         for r in rows:
+            sp = r.get("speedup_vs_exact")
             f.write(f"{r['method']},{r['sample_distance']},{r['median_ms']:.3f},{r['ratio']:.4f},"
+                    f"{r['vtk_sample_distance']},{'' if sp is None else f'{sp:.3f}'},"
                     f"{r['rmse']:.6f},{r['max_err']:.6f},{r['timing']}\n")
     summary = {"scene": {k: scene[k] for k in ("phantom", "size", "u8", "image")},
                "reference_sample_distance": meta["sample_distance"],
                "vtk_version": vtk.vtkVersion.GetVTKVersion(), "vtk_threads": args.threads,
-               "vtk_frames_ms": vtk_ms,
+               "vtk_frames_ms": {f"{h:g}": vtk_runs[h]["ms"] for h in vtk_hs},
                "vtk_display": {"origin": vtk_origin, "in_use": vtk_in_use}, "rows": rows, "not_timed": missing,
-               "fastest_at_vtk_error": best, "vtk_median_ms": vtk_median,
+               "fastest_at_vtk_error": best,
+               "vtk_median_ms": {f"{h:g}": vtk_runs[h]["median"] for h in vtk_hs},
                "load_average": os.getloadavg()}
     (args.out / "peer.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {args.out / 'peer.csv'} and {args.out / 'peer.json'}")
