@@ -141,6 +141,39 @@ fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> ve
     return vec4<f32>(rgb * alpha, alpha);
 }
 
+// Stencil mode (composite.wgsl): a box flattened into the plane of slice j = i / 36 of the
+// list (the part of the slice inside the box); the instances are shared by every slice.
+@vertex
+fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
+    let j = i / 36u;
+    let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
+    var p = box_corner(i, b.lo.xyz, b.hi.xyz);
+    p[slicing.axes.x] = s.x;
+    let lo = scene.box_min.xyz;
+    let ext = scene.box_max.xyz - lo;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    var out: VsOut;
+    // Clipped only at the eye plane: fs_slice_stencil tests the near plane itself, so that a
+    // pixel does not depend on where a box's polygon was clipped.
+    out.clip = pass_box_clip(p);
+    out.world = p;
+    out.layer = s.y;
+    out.segment = s.z;
+    out.uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
+    return out;
+}
+
+// fs_slice without discard, for the stencil test to run first: outside the box, or before the
+// near plane (scene.forward.w along forward from the eye), it adds zero.
+@fragment
+fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
+    let c = slice_colour(in.uv, in.layer, in.segment, in.world);
+    let inside = all(in.uv >= vec2<f32>(0.0)) && all(in.uv <= vec2<f32>(1.0));
+    let beyond_near = dot(in.world - scene.eye.xyz, scene.forward.xyz) >= scene.forward.w;
+    return select(vec4<f32>(0.0), c, inside && beyond_near);
+}
+
 @fragment
 fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     // The quads lie exactly on the box faces, and the rasteriser snaps vertices to sub-pixel

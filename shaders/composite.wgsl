@@ -77,9 +77,11 @@ struct BoxIn {
     @location(1) hi: vec4<f32>,
 }
 
-// Vertex i (0..36) of the box's 12 triangles, counter-clockwise seen from outside: face
-// i / 6 is the min (even) or max (odd) face along axis i / 12.
-fn box_corner(i: u32, lo: vec3<f32>, hi: vec3<f32>) -> vec3<f32> {
+// Vertex i % 36 of the box's 12 triangles, counter-clockwise seen from outside: face
+// (i % 36) / 6 is the min (even) or max (odd) face along axis (i % 36) / 12. A unit u's draw
+// spans vertices 36 u .. 36 u + 36, so i / 36 is its unit.
+fn box_corner(vertex: u32, lo: vec3<f32>, hi: vec3<f32>) -> vec3<f32> {
+    let i = vertex % 36u;
     let face = i / 6u;
     let axis = face / 2u;
     let max_side = face % 2u == 1u;

@@ -161,6 +161,9 @@ pub struct FrameStats {
     /// Draw passes of the frame's slices, for slicing methods (slices / passes = slices
     /// composited per fragment).
     pub passes: Option<u32>,
+    /// Fragments the slices ran, measured by the GPU, where counting was turned on
+    /// ([`GpuRenderer::set_fragment_counting`]) and the device can count.
+    pub fragments: Option<u64>,
 }
 
 impl FrameStats {
@@ -195,6 +198,13 @@ pub trait Renderer {
     /// GPU memory held right now, in bytes (0 for CPU renderers).
     fn gpu_memory_bytes(&self) -> u64 {
         0
+    }
+
+    /// Counts the fragments of the following frames into [`FrameStats::fragments`] (the
+    /// slicers, on a device with pipeline-statistics queries), or stops; returns whether
+    /// this renderer can count.
+    fn set_fragment_counting(&mut self, on: bool) -> bool {
+        !on
     }
 }
 
@@ -260,6 +270,20 @@ pub trait GpuRenderer {
 
     /// GPU memory held right now, in bytes (the caller's view excluded).
     fn gpu_memory_bytes(&self) -> u64;
+
+    /// Counts the fragments of the following frames (fragment shader invocations, measured
+    /// by a pipeline-statistics query where the device has one) or stops; returns whether
+    /// it can count. The ray caster runs one fragment per pixel and does not count.
+    fn set_fragment_counting(&mut self, on: bool) -> bool {
+        !on
+    }
+
+    /// The fragment shader invocations of the last submitted frame's slices (skipped and
+    /// culled fragments are not run, so not counted), once the frame has completed; `None`
+    /// when not counting.
+    fn fragment_count(&self) -> Result<Option<u64>> {
+        Ok(None)
+    }
 }
 
 /// A GPU renderer built from its own options: what [`crate::gpu::Offscreen::new`] builds.

@@ -159,8 +159,14 @@ fn skipping_changes_no_pixel(backend: &Backend) {
                     if quads {
                         continue;
                     }
+                    // Quads of one slice (axis-aligned, hardware blending, one slice a unit)
+                    // interpolate their coordinates across each box: rounding of positions.
+                    let quads = method == Method::AxisAligned
+                        && per_pass.is_none_or(|k| k == 1)
+                        && ctx.has(wgpu::Features::FLOAT32_BLENDABLE);
+                    let bound = if quads { 1e-4 } else { 0.0 };
                     assert!(
-                        d == 0.0,
+                        d <= bound,
                         "{name} {} {label} {view}: {d} at pixel {at}",
                         method.name()
                     );
@@ -182,7 +188,8 @@ fn culling_stays_within_its_bound(backend: &Backend) {
     let radius = volume.bounding_radius();
     for t in [0.9f32, 0.99] {
         for (view, cam) in cameras(radius) {
-            let scene = Scene::new(volume.clone(), Phantom::Ct.transfer_function()).with_camera(cam);
+            let scene =
+                Scene::new(volume.clone(), Phantom::Ct.transfer_function()).with_camera(cam);
             for method in [Method::ViewAligned, Method::AxisAligned] {
                 for skipping in [false, true] {
                     let full = Cull {
@@ -245,8 +252,14 @@ fn defaults_match_the_full_composite(backend: &Backend) {
             let a = render(ctx, method, NONE, &scene, &spec);
             let b = render(ctx, method, on, &scene, &spec);
             let (d, at) = max_diff(&a, &b);
-            note!("{test}: {name}: {} {label}: max diff {d:.2e}", method.name());
-            assert!(d <= f64::from(1.0 - t) + 1e-5, "{name} {label}: {d} at {at}");
+            note!(
+                "{test}: {name}: {} {label}: max diff {d:.2e}",
+                method.name()
+            );
+            assert!(
+                d <= f64::from(1.0 - t) + 1e-5,
+                "{name} {label}: {d} at {at}"
+            );
         }
     }
 }

@@ -24,7 +24,11 @@ use glam::{DVec2, DVec3};
 use std::ops::Range;
 
 use crate::error::Result;
+use crate::gpu::counter::FragmentCounter;
 use crate::gpu::culling::{CullOptions, Culling, StencilUse};
+
+/// Render passes one counted frame may have (one query each).
+const MAX_COUNTED_PASSES: u32 = 4096;
 use crate::gpu::present::{PreparedCopy, Resolve};
 use crate::gpu::{CompositePath, GpuContext, Target, TargetFormat};
 use crate::scene::camera::CameraFrame;
@@ -280,6 +284,7 @@ impl PingPong {
         label: &str,
         passes: u32,
         [a, b]: [(&wgpu::TextureView, &wgpu::BindGroup); 2],
+        counter: Option<&FragmentCounter>,
         mut draw: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
     ) -> bool {
         let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
@@ -297,7 +302,9 @@ impl PingPong {
             let load = if i == 0 { clear } else { wgpu::LoadOp::Load };
             let mut pass = crate::gpu::resources::color_pass(encoder, label, write.0, load);
             pass.set_bind_group(2, read.1, &[]);
+            let begun = counter.is_some_and(|c| c.begin(&mut pass));
             draw(&mut pass, i);
+            FragmentCounter::end(&mut pass, begun);
         }
         passes % 2 == 1
     }
@@ -349,6 +356,8 @@ pub(crate) struct Compositor {
     footprint_count: u32,
     /// Skipping and culling: frames drawn in units through the stencil.
     culling: Option<Culling>,
+    /// Fragment counting (pipeline statistics), where asked for and the device can.
+    counter: Option<FragmentCounter>,
     prepared: Option<Prepared>,
 }
 
@@ -381,9 +390,7 @@ impl Compositor {
         let format = format.resolve(ctx);
         let path = format.composite_path(ctx);
         let prev_layout = prev_image_layout(ctx.device());
-        let culling = cull
-            .active()
-            .then(|| Culling::new(ctx, cull, &prev_layout));
+        let culling = cull.active().then(|| Culling::new(ctx, cull, &prev_layout));
         Ok(Compositor {
             ctx: ctx.clone(),
             method,
@@ -397,16 +404,31 @@ impl Compositor {
             footprint: None,
             footprint_count: 0,
             culling,
+            counter: None,
             prepared: None,
         })
     }
 
-    /// Skipping and culling as asked for; frames with either draw boxes in units through the
-    /// stencil ([`crate::gpu::culling`]).
-    pub(crate) fn cull_options(&self) -> CullOptions {
-        self.culling
-            .as_ref()
-            .map_or(CullOptions::default(), Culling::options)
+    /// Counts the fragments of the following frames ([`crate::gpu::counter`]) or stops;
+    /// returns whether the device can count.
+    pub(crate) fn set_counting(&mut self, on: bool) -> bool {
+        self.counter = if on {
+            self.counter
+                .take()
+                .or_else(|| FragmentCounter::new(&self.ctx, MAX_COUNTED_PASSES))
+        } else {
+            None
+        };
+        !on || self.counter.is_some()
+    }
+
+    /// The fragment shader invocations of the last frame's slices, once it has completed;
+    /// `None` when not counting (or the device cannot).
+    pub(crate) fn fragment_count(&self) -> Result<Option<u64>> {
+        match &self.counter {
+            Some(c) => c.read(&self.ctx),
+            None => Ok(None),
+        }
     }
 
     /// Whether frames draw through the stencil (skipping or culling on).
@@ -434,13 +456,20 @@ impl Compositor {
         self.per_pass
     }
 
-    /// The fragment program of every frame. In stencil mode it is a pass even of one slice:
-    /// its fragments find their samples along their pixel's ray, so which box covered a
-    /// pixel cannot change them (a quad interpolating its coordinates would round them
-    /// differently per box, and clip differently at the near plane).
+    /// The fragment program of every frame. View-aligned slicing in stencil mode runs passes
+    /// even of one plane: its fragments find their samples along their pixel's ray, so which
+    /// box covered a pixel cannot change them. Axis-aligned quads of one slice stay quads (2x
+    /// cheaper per fragment on lavapipe than a pass of one slice): each box's part of the
+    /// slice interpolates its texture coordinates, which rounds them differently per box
+    /// (measured up to 1.1e-5 in colour), and tests the near plane in the shader rather than
+    /// by clipping, so that no pixel depends on where a polygon was clipped.
     pub(crate) fn program(&self) -> Program {
         match Program::choose(self.path, self.per_pass) {
-            Program::Slice if self.culling.is_some() => Program::Pass,
+            Program::Slice
+                if self.culling.is_some() && self.method == crate::render::Method::ViewAligned =>
+            {
+                Program::Pass
+            }
             p => p,
         }
     }
@@ -566,6 +595,10 @@ impl Compositor {
             (Some(s), Some(_)) => s.view(),
             _ => view,
         };
+        let counter = self.counter.as_ref();
+        if let Some(c) = counter {
+            c.reset();
+        }
         {
             let mut pass = crate::gpu::resources::color_pass(
                 encoder,
@@ -573,7 +606,12 @@ impl Compositor {
                 frame,
                 wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
             );
+            let begun = counter.is_some_and(|c| c.begin(&mut pass));
             draw(&mut pass);
+            FragmentCounter::end(&mut pass, begun);
+        }
+        if let Some(c) = counter {
+            c.resolve(encoder);
         }
         after(encoder, frame);
         if let Some(copy) = prepared.copies.first() {
@@ -601,6 +639,10 @@ impl Compositor {
             .ok_or_else(|| crate::render::not_prepared(self.method))?;
         let passes = if self.footprint_count == 0 { 0 } else { passes };
         let image = |i: usize| (pp.images[i].view(), &pp.reads[i]);
+        let counter = self.counter.as_ref();
+        if let Some(c) = counter {
+            c.reset();
+        }
         if prepared.copies.is_empty() {
             // The view is one of the two: the last pass writes it.
             let group = read_group(&self.ctx, &self.prev_layout, view);
@@ -609,10 +651,16 @@ impl Compositor {
             } else {
                 [(view, &group), image(0)]
             };
-            PingPong::record(encoder, label, passes, pair, draw);
+            PingPong::record(encoder, label, passes, pair, counter, draw);
+            if let Some(c) = counter {
+                c.resolve(encoder);
+            }
             return Ok(());
         }
-        let in_b = PingPong::record(encoder, label, passes, [image(0), image(1)], draw);
+        let in_b = PingPong::record(encoder, label, passes, [image(0), image(1)], counter, draw);
+        if let Some(c) = counter {
+            c.resolve(encoder);
+        }
         prepared.copies[usize::from(in_b)].record(encoder, view);
         Ok(())
     }
@@ -636,6 +684,10 @@ impl Compositor {
             .culling
             .as_ref()
             .ok_or_else(|| crate::render::not_prepared(self.method))?;
+        let counter = self.counter.as_ref();
+        if let Some(c) = counter {
+            c.reset();
+        }
         if self.path == CompositePath::Hardware {
             let frame = match (&self.staging, prepared.copies.first()) {
                 (Some(s), Some(_)) => s.view(),
@@ -646,10 +698,13 @@ impl Compositor {
                 label,
                 frame,
                 prepared.staging_read.as_ref(),
-                units,
+                (units, counter),
                 begin_pass,
                 unit,
             )?;
+            if let Some(c) = counter {
+                c.resolve(encoder);
+            }
             after(encoder, frame);
             if let Some(copy) = prepared.copies.first() {
                 copy.record(encoder, view);
@@ -668,17 +723,23 @@ impl Compositor {
             } else {
                 [(view, &group), image(0)]
             };
-            culling.record_shader(encoder, label, units, pair, begin_pass, unit)?;
+            culling.record_shader(encoder, label, (units, counter), pair, begin_pass, unit)?;
+            if let Some(c) = counter {
+                c.resolve(encoder);
+            }
             return Ok(());
         }
         let in_b = culling.record_shader(
             encoder,
             label,
-            units,
+            (units, counter),
             [image(0), image(1)],
             begin_pass,
             unit,
         )?;
+        if let Some(c) = counter {
+            c.resolve(encoder);
+        }
         prepared.copies[usize::from(in_b)].record(encoder, view);
         Ok(())
     }

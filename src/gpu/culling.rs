@@ -23,6 +23,7 @@
 //! the image the next pass writes, after which both images hold its final value.
 
 use crate::error::Result;
+use crate::gpu::counter::FragmentCounter;
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
 use crate::gpu::GpuContext;
 
@@ -35,9 +36,13 @@ const OPAQUE: u32 = 255;
 /// The most units one stencil clear serves (references 1 to 254).
 const MAX_REF: u32 = 254;
 
-/// Slices between two occlusion checks (rounded to whole units, at least one): a check costs
-/// about one slice of one texture fetch per pixel.
-const CHECK_SLICES: u32 = 16;
+/// Slices between two occlusion checks (rounded to whole units, at least one). A check is a
+/// full-screen pass of one fetch per pixel, and it ends the render pass, which on llvmpipe
+/// costs about as much again; measured on lavapipe (CT phantom 256^3, 512x512, 0.5 voxel,
+/// axis-aligned, culling alone): 0.64x the frame rate of no culling checking every 8 slices,
+/// 0.67x every 16, 0.80x every 64. View-aligned passes are 64 slices by default, so both
+/// slicers check every 64.
+const CHECK_SLICES: u32 = 64;
 
 /// Which stencil test a pipeline runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -240,7 +245,14 @@ impl Culling {
         let Some(mark) = &self.mark else {
             return Ok(());
         };
-        let mut pass = begin(encoder, "volslice occlusion check", color, wgpu::LoadOp::Load, self.stencil_view()?, stencil);
+        let mut pass = begin(
+            encoder,
+            "volslice occlusion check",
+            color,
+            wgpu::LoadOp::Load,
+            self.stencil_view()?,
+            stencil,
+        );
         pass.set_pipeline(mark);
         match source {
             MarkSource::Float(g) => pass.set_bind_group(1, *g, &[]),
@@ -260,7 +272,7 @@ impl Culling {
         label: &str,
         frame: &wgpu::TextureView,
         source: Option<&wgpu::BindGroup>,
-        units: u32,
+        (units, counter): (u32, Option<&FragmentCounter>),
         mut begin_pass: impl FnMut(&mut wgpu::RenderPass<'_>),
         mut unit: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
     ) -> Result<()> {
@@ -286,13 +298,22 @@ impl Culling {
             } else {
                 wgpu::LoadOp::Load
             };
-            let mut pass = begin(encoder, label, Some(frame), color_load, stencil, stencil_load);
+            let mut pass = begin(
+                encoder,
+                label,
+                Some(frame),
+                color_load,
+                stencil,
+                stencil_load,
+            );
+            let begun = counter.is_some_and(|c| c.begin(&mut pass));
             begin_pass(&mut pass);
             for i in u..end {
                 pass.set_stencil_reference(next_ref);
                 next_ref += 1;
                 unit(&mut pass, i);
             }
+            FragmentCounter::end(&mut pass, begun);
             drop(pass);
             u = end;
             if u >= units {
@@ -309,16 +330,20 @@ impl Culling {
         &self,
         encoder: &mut wgpu::CommandEncoder,
         label: &str,
-        units: u32,
+        (units, counter): (u32, Option<&FragmentCounter>),
         [a, b]: [(&wgpu::TextureView, &wgpu::BindGroup); 2],
         mut begin_pass: impl FnMut(&mut wgpu::RenderPass<'_>),
         mut unit: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
     ) -> Result<bool> {
         let stencil = self.stencil_view()?;
         let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
-        drop(crate::gpu::resources::color_pass(encoder, label, a.0, clear));
+        drop(crate::gpu::resources::color_pass(
+            encoder, label, a.0, clear,
+        ));
         if units == 0 {
-            drop(crate::gpu::resources::color_pass(encoder, label, b.0, clear));
+            drop(crate::gpu::resources::color_pass(
+                encoder, label, b.0, clear,
+            ));
         }
         let mut next_ref = 1;
         for i in 0..units {
@@ -330,16 +355,30 @@ impl Culling {
             }
             let restarted = stencil_load != wgpu::LoadOp::Load;
             if self.mark.is_some() && i > 0 && (i % self.check_every == 0 || restarted) {
-                self.record_mark(encoder, Some(write.0), stencil_load, &MarkSource::Bits(read.1))?;
+                self.record_mark(
+                    encoder,
+                    Some(write.0),
+                    stencil_load,
+                    &MarkSource::Bits(read.1),
+                )?;
                 stencil_load = wgpu::LoadOp::Load;
             }
             let color_load = if i == 0 { clear } else { wgpu::LoadOp::Load };
-            let mut pass = begin(encoder, label, Some(write.0), color_load, stencil, stencil_load);
+            let mut pass = begin(
+                encoder,
+                label,
+                Some(write.0),
+                color_load,
+                stencil,
+                stencil_load,
+            );
             pass.set_bind_group(2, read.1, &[]);
+            let begun = counter.is_some_and(|c| c.begin(&mut pass));
             begin_pass(&mut pass);
             pass.set_stencil_reference(next_ref);
             next_ref += 1;
             unit(&mut pass, i);
+            FragmentCounter::end(&mut pass, begun);
         }
         Ok(units % 2 == 1)
     }

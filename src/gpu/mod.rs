@@ -1,6 +1,7 @@
 //! Headless GPU context, offscreen targets, readback and the resources every GPU renderer shares.
 
 pub mod composite;
+pub(crate) mod counter;
 pub(crate) mod culling;
 mod offscreen;
 pub(crate) mod pipeline;
@@ -27,7 +28,8 @@ use crate::scene::volume::Volume;
 pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::FLOAT32_FILTERABLE
     .union(wgpu::Features::FLOAT32_BLENDABLE)
     .union(wgpu::Features::TIMESTAMP_QUERY)
-    .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
+    .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
+    .union(wgpu::Features::PIPELINE_STATISTICS_QUERY);
 
 /// How to pick an adapter.
 #[derive(Clone, Debug, Default)]

@@ -102,6 +102,7 @@ impl<R: GpuRenderer> Renderer for Offscreen<R> {
                 .submit(&ctx, |enc| renderer.encode(enc, target.view()))
         })?;
         let image = target.read(&ctx)?;
+        let fragments = self.renderer.fragment_count()?;
         Ok(Frame {
             image,
             stats: FrameStats {
@@ -112,8 +113,13 @@ impl<R: GpuRenderer> Renderer for Offscreen<R> {
                 format: Some(format),
                 composite: self.renderer.composite_path(),
                 passes: prepared.passes,
+                fragments,
             },
         })
+    }
+
+    fn set_fragment_counting(&mut self, on: bool) -> bool {
+        self.renderer.set_fragment_counting(on)
     }
 
     /// The renderer's GPU memory and the target's.

@@ -172,11 +172,7 @@ impl<'a> PipelineDesc<'a> {
                             constants: &self.constants,
                             ..Default::default()
                         },
-                        targets: if self.no_target {
-                            &[]
-                        } else {
-                            &target
-                        },
+                        targets: if self.no_target { &[] } else { &target },
                     }),
                     multiview_mask: None,
                     cache: None,

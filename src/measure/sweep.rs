@@ -852,6 +852,14 @@ pub struct SkipSpeedup {
     /// Largest abs difference between the images of "both" and "none" (early termination's
     /// bounded error; skipping is exact).
     pub max_diff: f32,
+    /// Per configuration, the fragments the slices ran (measured by the GPU's pipeline
+    /// statistics; `None` for the ray caster, which runs one per pixel, and where the device
+    /// cannot count).
+    pub fragments: Vec<Option<u64>>,
+    /// Per configuration, the median CPU time of the frame's geometry (slicers).
+    pub geometry: Vec<Option<Duration>>,
+    /// The method measured.
+    pub method: Method,
     /// The format and spec used.
     pub spec: FrameSpec,
     /// The target format.
@@ -927,7 +935,24 @@ pub fn skipping_speedup_with(
         let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
         occ.iter().filter(|&&o| o == 1).count() as f64 / occ.len().max(1) as f64
     };
-    let diffs: Vec<f32> = images
+    let diffs = diffs_to_first(&images);
+    Ok(SkipSpeedup {
+        visible_bricks,
+        speedup: out[0].1.as_secs_f64() / out[3].1.as_secs_f64().max(1e-12),
+        fragments: vec![None; out.len()],
+        geometry: vec![None; out.len()],
+        configs: out,
+        max_diff: diffs[3],
+        diffs,
+        method: Method::Raycast,
+        spec: *spec,
+        format,
+    })
+}
+
+/// The largest absolute difference of each image to the first.
+fn diffs_to_first(images: &[crate::Image]) -> Vec<f32> {
+    images
         .iter()
         .map(|img| {
             images[0]
@@ -937,13 +962,76 @@ pub fn skipping_speedup_with(
                 .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| (x - y).abs()))
                 .fold(0.0, f32::max)
         })
-        .collect();
+        .collect()
+}
+
+/// Empty-space skipping and occlusion culling of a slicer (`config`, a slicing method's
+/// options, whose skipping and early termination it switches) on `scene`: the slicing twin
+/// of [`skipping_speedup`], with the fragments each configuration ran (counted by the GPU
+/// in one extra frame, outside the timed ones) and its geometry time.
+pub fn slicer_skipping(
+    ctx: &GpuContext,
+    scene: &Scene,
+    spec: &FrameSpec,
+    config: MethodConfig,
+    repeats: usize,
+) -> Result<SkipSpeedup> {
+    let method = config.method();
+    if !matches!(method, Method::AxisAligned | Method::ViewAligned) {
+        return Err(Error::param(
+            "method",
+            format!("{} is not a slicer", method.name()),
+        ));
+    }
+    let t = Some(DEFAULT_EARLY_TERMINATION);
+    let configs = [
+        ("none", None, false),
+        ("early termination", t, false),
+        ("empty-space skipping", None, true),
+        ("both", t, true),
+    ];
+    let (mut out, mut images, mut fragments, mut geometry) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut format = TargetFormat::Rgba32Float;
+    for (name, et, ess) in configs {
+        let mut r = config
+            .with_early_termination(et)
+            .with_empty_space_skipping(ess)
+            .renderer(Some(ctx))?;
+        let first = r.render(scene, spec)?;
+        format = first.stats.format.unwrap_or(format);
+        r.set_fragment_counting(true);
+        fragments.push(r.render(scene, spec)?.stats.fragments);
+        r.set_fragment_counting(false);
+        let (mut times, mut geo) = (Vec::new(), Vec::new());
+        let mut timed = true;
+        for _ in 0..repeats.max(1) {
+            let f = r.render(scene, spec)?;
+            timed &= f.stats.timing.gpu.is_some();
+            times.push(f.stats.timing.best());
+            geo.extend(f.stats.geometry_cpu);
+        }
+        geometry.push((!geo.is_empty()).then(|| median(geo)));
+        out.push((name, median(times), timed));
+        images.push(first.image);
+    }
+    let volume_format = crate::gpu::VolumeFormat::best(ctx, scene.volume());
+    let visible_bricks = {
+        let brick = crate::methods::skipping::DEFAULT_SLICER_BRICK;
+        let grid = BrickGrid::new(scene.volume(), volume_format, brick)?;
+        let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
+        occ.iter().filter(|&&o| o != 0).count() as f64 / occ.len().max(1) as f64
+    };
+    let diffs = diffs_to_first(&images);
     Ok(SkipSpeedup {
         visible_bricks,
         speedup: out[0].1.as_secs_f64() / out[3].1.as_secs_f64().max(1e-12),
         configs: out,
         max_diff: diffs[3],
         diffs,
+        fragments,
+        geometry,
+        method,
         spec: *spec,
         format,
     })

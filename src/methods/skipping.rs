@@ -27,10 +27,11 @@ use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
 
-/// Brick edge (voxels) of the slicers' skipping when the options leave it open: each occupied
-/// box is drawn once per unit it crosses, so fewer, larger bricks keep the geometry small;
-/// measured on the CT phantom's bone (docs/RESULTS.md).
-pub const DEFAULT_SLICER_BRICK: u32 = 16;
+/// Brick edge (voxels) of the slicers' skipping when the options leave it open, the ray
+/// caster's. Measured on lavapipe (CT phantom 256^3, 512x512, 0.5 voxel, skipping and culling
+/// on): bone only, view-aligned 145 / 189 / 299 ms and axis-aligned 80 / 111 / 219 ms at
+/// 8 / 16 / 32 voxel bricks; the whole CT, view 246 / 298 / 378, axis 274 / 254 / 342.
+pub const DEFAULT_SLICER_BRICK: u32 = 8;
 
 /// An axis-aligned box in world units.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -172,24 +173,20 @@ pub type BoxInstance = [f32; 8];
 pub(crate) const BOX_INSTANCE_BYTES: u64 = 32;
 
 /// The boxes each drawing unit draws: the instances of unit `u` are
-/// `instances[ranges[u]]`.
+/// `instances[ranges[u][0]]` and `instances[ranges[u][1]]`.
 #[derive(Clone, Debug, Default)]
 pub struct UnitBoxes {
-    /// Every unit's boxes, unit after unit.
+    /// Every unit's boxes, unit after unit (or shared: [`UnitBoxes::shared`]).
     pub instances: Vec<BoxInstance>,
-    /// The instances of each unit.
-    pub ranges: Vec<Range<u32>>,
+    /// The instances of each unit, in up to two ranges.
+    pub ranges: Vec<[Range<u32>; 2]>,
 }
 
 impl UnitBoxes {
     /// Buckets `(unit, box)` pairs by unit (`units` of them). With `with_previous`, every unit
     /// also draws the boxes of the unit before it: where the shader composites, a pass must
     /// rewrite every pixel the pass before it wrote (`crate::gpu::composite`).
-    pub fn bucket(
-        units: usize,
-        pairs: &[(u32, WorldBox)],
-        with_previous: bool,
-    ) -> UnitBoxes {
+    pub fn bucket(units: usize, pairs: &[(u32, WorldBox)], with_previous: bool) -> UnitBoxes {
         let mut counts = vec![0u32; units + 1];
         let mut add = |u: usize| {
             if u < units {
@@ -221,8 +218,19 @@ impl UnitBoxes {
                 put(*u as usize + 1, b);
             }
         }
-        let ranges = (0..units).map(|u| counts[u]..counts[u + 1]).collect();
+        let ranges = (0..units)
+            .map(|u| [counts[u]..counts[u + 1], 0..0])
+            .collect();
         UnitBoxes { instances, ranges }
+    }
+
+    /// One-slice units of an axis-aligned frame drawing `cover`'s shared instances: slice
+    /// `j` (at axis coordinate `slice_axis[j]`) draws the ranges of its interval.
+    pub fn shared(cover: &AxisCover, slice_axis: &[f32]) -> UnitBoxes {
+        UnitBoxes {
+            instances: cover.instances.clone(),
+            ranges: slice_axis.iter().map(|&x| cover.slice_ranges(x)).collect(),
+        }
     }
 
     /// Boxes drawn over all units.
@@ -300,10 +308,7 @@ pub fn view_aligned_units(lattice: &PlaneLattice, boxes: &[WorldBox]) -> Vec<(u3
         if !(k_lo <= k_hi) {
             continue;
         }
-        let (u0, u1) = (
-            lattice.unit_of(k_lo as u32),
-            lattice.unit_of(k_hi as u32),
-        );
+        let (u0, u1) = (lattice.unit_of(k_lo as u32), lattice.unit_of(k_hi as u32));
         for u in u0.min(u1)..=u0.max(u1) {
             pairs.push((u, *b));
         }
@@ -327,7 +332,10 @@ pub fn axis_aligned_units(
     let mut pairs = Vec::with_capacity(boxes.len() * 4);
     // The boxes' axis ranges cut the axis into elementary intervals; each interval lists the
     // boxes spanning it, so a slice finds its boxes by one binary search.
-    let mut cuts: Vec<f64> = boxes.iter().flat_map(|b| [b.lo[axis], b.hi[axis]]).collect();
+    let mut cuts: Vec<f64> = boxes
+        .iter()
+        .flat_map(|b| [b.lo[axis], b.hi[axis]])
+        .collect();
     cuts.sort_by(f64::total_cmp);
     cuts.dedup();
     if cuts.len() < 2 {
@@ -342,9 +350,11 @@ pub fn axis_aligned_units(
     }
     let mut stamp = vec![usize::MAX; boxes.len()];
     for (u, run) in slice_axis.chunks(per).enumerate() {
-        let (lo, hi) = run.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-            (a.min(f64::from(x)), b.max(f64::from(x)))
-        });
+        let (lo, hi) = run
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(f64::from(x)), b.max(f64::from(x)))
+            });
         for &x in run {
             let x = f64::from(x);
             // The interval holding x; both neighbours when x is a cut.
@@ -370,6 +380,73 @@ pub fn axis_aligned_units(
     pairs
 }
 
+/// The boxes of one-slice units of an axis-aligned frame, shared by every slice: the boxes'
+/// ranges along the stack axis cut it into intervals, and each interval's boxes are stored
+/// once; the vertex shader flattens a box into the plane of the slice it is drawn for (the
+/// slice is the draw's vertex range, `vertex_index / 36`). A slice draws the boxes of the
+/// interval holding it, and of both intervals when it lies on a cut. The instances change only
+/// with the boxes and the axis, not with the view.
+#[derive(Clone, Debug, Default)]
+pub struct AxisCover {
+    cuts: Vec<f64>,
+    /// Every interval's boxes, interval after interval.
+    pub instances: Vec<BoxInstance>,
+    /// The instances of each interval.
+    intervals: Vec<Range<u32>>,
+}
+
+impl AxisCover {
+    /// The cover of `boxes` along `axis`.
+    pub fn new(axis: usize, boxes: &[WorldBox]) -> AxisCover {
+        let mut cuts: Vec<f64> = boxes
+            .iter()
+            .flat_map(|b| [b.lo[axis], b.hi[axis]])
+            .collect();
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        let n = cuts.len().saturating_sub(1);
+        let at = |x: f64| cuts.partition_point(|&c| c < x);
+        let mut lists: Vec<Vec<&WorldBox>> = vec![Vec::new(); n];
+        for b in boxes {
+            for l in &mut lists[at(b.lo[axis])..at(b.hi[axis])] {
+                l.push(b);
+            }
+        }
+        let mut instances = Vec::new();
+        let mut intervals = Vec::with_capacity(n);
+        for l in &lists {
+            let start = instances.len() as u32;
+            instances.extend(l.iter().map(|b| {
+                let (lo, hi) = (b.lo.as_vec3(), b.hi.as_vec3());
+                [lo.x, lo.y, lo.z, 0.0, hi.x, hi.y, hi.z, 0.0]
+            }));
+            intervals.push(start..instances.len() as u32);
+        }
+        AxisCover {
+            cuts,
+            instances,
+            intervals,
+        }
+    }
+
+    /// The instances a slice at axis coordinate `x` draws: the interval holding it, and the
+    /// one before where `x` is a cut.
+    pub fn slice_ranges(&self, x: f32) -> [Range<u32>; 2] {
+        let x = f64::from(x);
+        let k = self.cuts.partition_point(|&c| c <= x);
+        let get = |e: Option<usize>| {
+            e.and_then(|e| self.intervals.get(e))
+                .cloned()
+                .unwrap_or(0..0)
+        };
+        let on_cut = k > 0 && self.cuts[k - 1] == x;
+        [
+            get(k.checked_sub(1)),
+            get(on_cut.then(|| k.checked_sub(2)).flatten()),
+        ]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -382,14 +459,17 @@ mod tests {
         };
         let pairs = [(2, b(0.0)), (0, b(1.0)), (2, b(2.0))];
         let u = UnitBoxes::bucket(3, &pairs, false);
-        assert_eq!(u.ranges, vec![0..1, 1..1, 1..3]);
+        let first: Vec<_> = u.ranges.iter().map(|r| r[0].clone()).collect();
+        assert_eq!(first, vec![0..1, 1..1, 1..3]);
+        assert!(u.ranges.iter().all(|r| r[1].is_empty()));
         assert!(u.instances.iter().enumerate().all(|(i, inst)| {
-            let unit = u.ranges.iter().position(|r| r.contains(&(i as u32)));
+            let unit = u.ranges.iter().position(|r| r[0].contains(&(i as u32)));
             unit == Some(inst[3] as usize)
         }));
         let p = UnitBoxes::bucket(3, &pairs, true);
         // Unit 1 draws unit 0's box relabelled; unit 2's boxes have no unit 3.
-        assert_eq!(p.ranges, vec![0..1, 1..2, 2..4]);
+        let first: Vec<_> = p.ranges.iter().map(|r| r[0].clone()).collect();
+        assert_eq!(first, vec![0..1, 1..2, 2..4]);
         assert_eq!(p.instances[1][3], 1.0);
         assert_eq!(p.instances[1][0], 1.0);
     }
@@ -405,7 +485,9 @@ mod tests {
         let one = axis_aligned_units(2, &xs, 1, &boxes);
         let units: Vec<u32> = one.iter().map(|p| p.0).collect();
         assert_eq!(units, vec![2, 3, 4, 5]);
-        assert!(one.iter().all(|(u, b)| b.lo.z == b.hi.z && b.lo.z == f64::from(xs[*u as usize])));
+        assert!(one
+            .iter()
+            .all(|(u, b)| b.lo.z == b.hi.z && b.lo.z == f64::from(xs[*u as usize])));
         let rev: Vec<f32> = xs.iter().rev().copied().collect();
         let units: Vec<u32> = axis_aligned_units(2, &rev, 3, &boxes)
             .iter()
@@ -420,6 +502,25 @@ mod tests {
         let units: Vec<u32> = pairs.iter().map(|p| p.0).collect();
         assert_eq!(units, vec![1, 2]);
         assert_eq!((pairs[0].1.lo.z, pairs[0].1.hi.z), (0.25, 0.6875));
+    }
+
+    #[test]
+    fn a_shared_cover_gives_each_slice_the_boxes_through_its_plane() {
+        let b = |z0: f64, z1: f64| WorldBox {
+            lo: DVec3::new(-1.0, -1.0, z0),
+            hi: DVec3::new(1.0, 1.0, z1),
+        };
+        let cover = AxisCover::new(2, &[b(0.0, 0.5), b(0.25, 1.0)]);
+        // Intervals [0, 0.25], [0.25, 0.5], [0.5, 1]: one box, both, the second.
+        let boxes = |x: f32| -> usize { cover.slice_ranges(x).iter().map(|r| r.len()).sum() };
+        assert_eq!(boxes(0.125), 1);
+        assert_eq!(boxes(0.375), 2);
+        assert_eq!(boxes(0.75), 1);
+        assert_eq!(boxes(-0.5), 0);
+        assert_eq!(boxes(1.5), 0);
+        // On a cut, both neighbours (a box may come twice: the stencil lets it through once).
+        assert_eq!(boxes(0.25), 3);
+        assert_eq!(boxes(1.0), 1);
     }
 
     #[test]
@@ -439,7 +540,10 @@ mod tests {
         };
         // Depths 10.1 ..= 10.3: planes k with 11 - (k + 0.5) 0.1 in range, k = 7..=8, and a
         // plane's margin each side: k = 6..=9, units 1 and 2.
-        let units: Vec<u32> = view_aligned_units(&lattice, &[b]).iter().map(|p| p.0).collect();
+        let units: Vec<u32> = view_aligned_units(&lattice, &[b])
+            .iter()
+            .map(|p| p.0)
+            .collect();
         assert_eq!(units, vec![1, 2]);
         let ftb = PlaneLattice {
             front_to_back: true,

@@ -51,13 +51,13 @@ use glam::{DVec3, Vec3};
 
 use crate::error::{Error, Result};
 use crate::gpu::composite::{self, Compositor, Program};
+use crate::gpu::culling::CullOptions;
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
 use crate::gpu::resources::VolumeSlot;
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
     VolumeFormat,
 };
-use crate::gpu::culling::CullOptions;
 use crate::methods::proxy::{ProxyGeometry, SliceSetup};
 use crate::methods::raycast::DEFAULT_EARLY_TERMINATION;
 use crate::methods::skipping::{self, OccupancyCache, PlaneLattice, UnitBoxes, WorldBox};
@@ -329,6 +329,12 @@ impl ViewAlignedSlicer {
         self.compositor.slices_per_pass()
     }
 
+    /// Empty-space skipping: the occupied bricks and all bricks of the last classification
+    /// (0 of 0 before a frame with skipping on).
+    pub fn occupied_bricks(&self) -> (usize, usize) {
+        self.occupancy.occupied_bricks()
+    }
+
     /// The proxy geometry of the last frame.
     pub fn geometry(&self) -> &ProxyGeometry {
         &self.geometry
@@ -374,7 +380,10 @@ impl ViewAlignedSlicer {
                     .options
                     .volume_format
                     .unwrap_or_else(|| VolumeFormat::best(&self.ctx, scene.volume()));
-                let brick = self.options.brick_size.unwrap_or(skipping::DEFAULT_SLICER_BRICK);
+                let brick = self
+                    .options
+                    .brick_size
+                    .unwrap_or(skipping::DEFAULT_SLICER_BRICK);
                 self.occupancy.boxes(scene, format, brick)?
             } else {
                 &whole
@@ -553,6 +562,14 @@ impl GpuRenderer for ViewAlignedSlicer {
         Some(self.compositor.path())
     }
 
+    fn set_fragment_counting(&mut self, on: bool) -> bool {
+        self.compositor.set_counting(on)
+    }
+
+    fn fragment_count(&self) -> Result<Option<u64>> {
+        self.compositor.fragment_count()
+    }
+
     fn prepare(
         &mut self,
         scene: &Scene,
@@ -627,9 +644,11 @@ impl GpuRenderer for ViewAlignedSlicer {
                     }
                 },
                 |pass, i| {
-                    let range = self.units.ranges[i as usize].clone();
-                    if !range.is_empty() {
-                        pass.draw(0..composite::BOX_VERTICES, range);
+                    let first = i * composite::BOX_VERTICES;
+                    for range in self.units.ranges[i as usize].clone() {
+                        if !range.is_empty() {
+                            pass.draw(first..first + composite::BOX_VERTICES, range);
+                        }
                     }
                 },
                 |_, _| {},

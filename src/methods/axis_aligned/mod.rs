@@ -474,6 +474,12 @@ impl AxisAlignedSlicer {
         self.compositor.slices_per_pass()
     }
 
+    /// Empty-space skipping: the occupied bricks and all bricks of the last classification
+    /// (0 of 0 before a frame with skipping on).
+    pub fn occupied_bricks(&self) -> (usize, usize) {
+        self.occupancy.occupied_bricks()
+    }
+
     fn prepare_frame(
         &mut self,
         scene: &Scene,
@@ -511,17 +517,20 @@ impl AxisAlignedSlicer {
             let t0 = std::time::Instant::now();
             let list = slices::ordered_slices(scene.volume(), &cam, dir, a, h, &self.options);
             // The first stack draws through the stencil; a cross-fade's second one does not.
-            let boxes: Option<&[WorldBox]> = match (stencil && i == 0, self.options.empty_space_skipping) {
-                (false, _) => None,
-                (true, false) => Some(&whole),
-                (true, true) => Some(self.occupancy.boxes(
-                    scene,
-                    self.volume_format,
-                    self.options
-                        .brick_size
-                        .unwrap_or(skipping::DEFAULT_SLICER_BRICK),
-                )?),
-            };
+            let boxes: Option<&[WorldBox]> =
+                match (stencil && i == 0, self.options.empty_space_skipping) {
+                    (false, _) => None,
+                    (true, false) => Some(&whole),
+                    (true, true) => Some(
+                        self.occupancy.boxes(
+                            scene,
+                            self.volume_format,
+                            self.options
+                                .brick_size
+                                .unwrap_or(skipping::DEFAULT_SLICER_BRICK),
+                        )?,
+                    ),
+                };
             slices += list.len() as u32;
             self.passes[i].write(
                 &self.ctx,
@@ -545,7 +554,10 @@ impl AxisAlignedSlicer {
         for (i, &a) in axes.iter().enumerate() {
             let pass = &self.passes[i];
             let cull = match i {
-                0 => (self.compositor.stencil_use(), self.options.early_termination),
+                0 => (
+                    self.compositor.stencil_use(),
+                    self.options.early_termination,
+                ),
                 _ => (None, None),
             };
             let pipeline = self.pipelines.get(
@@ -637,6 +649,14 @@ impl GpuRenderer for AxisAlignedSlicer {
         Some(self.compositor.path())
     }
 
+    fn set_fragment_counting(&mut self, on: bool) -> bool {
+        self.compositor.set_counting(on)
+    }
+
+    fn fragment_count(&self) -> Result<Option<u64>> {
+        self.compositor.fragment_count()
+    }
+
     fn prepare(
         &mut self,
         scene: &Scene,
@@ -658,7 +678,8 @@ impl GpuRenderer for AxisAlignedSlicer {
         let label = "axis-aligned slices";
         if self.compositor.stencil_mode() {
             let pass = &self.passes[0];
-            let (Some((pipeline, group)), Some((boxes, bytes))) = (frame.passes.first(), pass.boxes())
+            let (Some((pipeline, group)), Some((boxes, bytes))) =
+                (frame.passes.first(), pass.boxes())
             else {
                 return Err(crate::render::not_prepared(Method::AxisAligned));
             };
@@ -677,9 +698,11 @@ impl GpuRenderer for AxisAlignedSlicer {
                     }
                 },
                 |p, i| {
-                    let range = pass.units.ranges[i as usize].clone();
-                    if !range.is_empty() {
-                        p.draw(0..crate::gpu::composite::BOX_VERTICES, range);
+                    let first = i * crate::gpu::composite::BOX_VERTICES;
+                    for range in pass.units.ranges[i as usize].clone() {
+                        if !range.is_empty() {
+                            p.draw(first..first + crate::gpu::composite::BOX_VERTICES, range);
+                        }
                     }
                 },
                 |encoder, image| {

@@ -46,7 +46,7 @@ impl SlicePipelines {
                 sampler_entry(2),
                 texture_entry(
                     4,
-                    wgpu::ShaderStages::FRAGMENT,
+                    wgpu::ShaderStages::VERTEX_FRAGMENT,
                     wgpu::TextureViewDimension::D2,
                     wgpu::TextureSampleType::Float { filterable: false },
                 ),
@@ -84,7 +84,9 @@ impl SlicePipelines {
         variant: Variant,
         (stencil, termination): (Option<StencilUse>, Option<f32>),
     ) -> Result<wgpu::RenderPipeline> {
-        let blend = Some(composite::blend_state(compositing == Compositing::FrontToBack));
+        let blend = Some(composite::blend_state(
+            compositing == Compositing::FrontToBack,
+        ));
         let instance_layout = [Some(wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<SliceInstance>() as u64,
             step_mode: wgpu::VertexStepMode::Instance,
@@ -95,6 +97,14 @@ impl SlicePipelines {
         let strip = wgpu::PrimitiveTopology::TriangleStrip;
         let list = wgpu::PrimitiveTopology::TriangleList;
         let (vertex, fragment, buffers, topology, layout, blend) = match program {
+            Program::Slice if stencil.is_some() => (
+                "vs_slice_box",
+                "fs_slice_stencil",
+                &box_layout,
+                list,
+                &self.pipeline_layout,
+                blend,
+            ),
             Program::Pass if stencil.is_some() => (
                 "vs_pass_box",
                 "fs_pass_stencil",

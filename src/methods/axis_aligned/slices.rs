@@ -4,8 +4,8 @@ use glam::DVec3;
 
 use crate::error::Result;
 use crate::gpu::composite::Program;
-use crate::methods::skipping::{self, UnitBoxes, WorldBox};
 use crate::gpu::GpuContext;
+use crate::methods::skipping::{self, AxisCover, UnitBoxes, WorldBox};
 use crate::scene::camera::CameraFrame;
 use crate::scene::optics::OpacityCorrection;
 use crate::scene::volume::Volume;
@@ -310,7 +310,8 @@ impl PassBuffers {
             let view = texture.create_view(&Default::default());
             self.list = Some((texture, view));
         }
-        if let (Some((texture, _)), true) = (&self.list, program != Program::Slice && n > 0) {
+        let list_used = program != Program::Slice || boxes.is_some();
+        if let (Some((texture, _)), true) = (&self.list, list_used && n > 0) {
             let mut padded = slices.clone();
             padded.resize((rows * LIST_ROW) as usize, [0.0; 4]);
             queue.write_texture(
@@ -341,12 +342,20 @@ impl PassBuffers {
         queue.write_buffer(&self.slicing, 0, bytemuck::bytes_of(&slicing));
         self.axis = axis;
         self.slices = n;
-        let per_unit = if program == Program::Slice { 1 } else { per_pass };
+        let per_unit = if program == Program::Slice {
+            1
+        } else {
+            per_pass
+        };
         self.draws = n.div_ceil(per_unit);
         if let Some((boxes, with_previous)) = boxes {
             let xs: Vec<f32> = slices.iter().map(|s| s[0]).collect();
-            let pairs = skipping::axis_aligned_units(a, &xs, per_unit, boxes);
-            self.units = UnitBoxes::bucket(self.draws as usize, &pairs, with_previous);
+            self.units = if program == Program::Slice {
+                UnitBoxes::shared(&AxisCover::new(a, boxes), &xs)
+            } else {
+                let pairs = skipping::axis_aligned_units(a, &xs, per_unit, boxes);
+                UnitBoxes::bucket(self.draws as usize, &pairs, with_previous)
+            };
             crate::gpu::composite::write_vertices(
                 ctx,
                 &mut self.box_buffer,
