@@ -123,8 +123,9 @@ pub struct SweepConfig {
 
 /// The sweep's standard line-up: the ray caster marching every step, the ray caster with
 /// empty-space skipping and early termination, axis-aligned slicing with the two-slice blend,
-/// and view-aligned slicing (at their default slices per pass), and each slicer at the other
-/// count: axis-aligned with 64 slices per pass, view-aligned with one polygon per plane.
+/// and view-aligned slicing (at their defaults: slices per pass, skipping and culling), each
+/// slicer with neither skipping nor culling ("plain"), and each slicer at the other count:
+/// axis-aligned with 64 slices per pass, view-aligned with one polygon per plane.
 pub fn default_entries() -> Vec<Entry> {
     let e = |label: &str, config| Entry {
         label: label.to_string(),
@@ -139,16 +140,25 @@ pub fn default_entries() -> Vec<Entry> {
     };
     let axis = MethodConfig::default_for(Method::AxisAligned);
     let view = MethodConfig::default_for(Method::ViewAligned);
+    let plain = |c: MethodConfig| {
+        c.with_empty_space_skipping(false)
+            .with_early_termination(None)
+    };
     vec![
         e("raycast", raycast(false)),
         e("raycast+ess+et", raycast(true)),
+        // The slicers at their defaults: empty-space skipping and culling on (front to back).
         e("axis", axis),
         e("view", view),
-        // The other number of slices per fragment (gpu::composite): the same samples, one
-        // blend per slice (view x1, the textbook polygon per plane) or per run of 64 (axis
-        // x64, the default where the device cannot blend the format).
-        e("axis x64", axis.with_slices_per_pass(Some(64))),
-        e("view x1", view.with_slices_per_pass(Some(1))),
+        // Neither: every slice across the whole box, back to front.
+        e("axis plain", plain(axis)),
+        e("view plain", plain(view)),
+        // The other number of slices per fragment (gpu::composite), without skipping or
+        // culling (to compare with the plain ones): the same samples, one blend per slice
+        // (view x1, the textbook polygon per plane) or per run of 64 (axis x64, the default
+        // where the device cannot blend the format).
+        e("axis x64", plain(axis).with_slices_per_pass(Some(64))),
+        e("view x1", plain(view).with_slices_per_pass(Some(1))),
     ]
 }
 

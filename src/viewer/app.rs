@@ -828,12 +828,13 @@ impl Running {
             egui::Checkbox::new(&mut s.opacity_correction, "opacity correction"),
         );
         ui.checkbox(&mut s.shading, "shading (headlight)");
+        let gpu = s.method != Method::Reference;
         ui.add_enabled(
-            s.method == Method::Raycast,
-            egui::Checkbox::new(&mut s.early_termination, "early ray termination"),
+            gpu,
+            egui::Checkbox::new(&mut s.early_termination, "early termination / culling"),
         );
         ui.add_enabled(
-            s.method == Method::Raycast,
+            gpu,
             egui::Checkbox::new(&mut s.empty_space_skipping, "empty-space skipping"),
         );
         ui.checkbox(&mut self.continuous, "render continuously");

@@ -33,9 +33,10 @@ pub struct Settings {
     pub opacity_correction: bool,
     /// Gradient shading with the default headlight.
     pub shading: bool,
-    /// Ray caster: early ray termination at [`DEFAULT_EARLY_TERMINATION`].
+    /// Early termination at [`DEFAULT_EARLY_TERMINATION`]: the ray caster stops rays, the
+    /// slicers composite front to back and cull.
     pub early_termination: bool,
-    /// Ray caster: empty-space skipping.
+    /// Empty-space skipping (every GPU method).
     pub empty_space_skipping: bool,
     /// While the camera moves, the sample distance is multiplied by this (1: no quality drop).
     /// Opacity correction uses the real distance, so brightness holds across the change.
@@ -91,8 +92,6 @@ impl Settings {
     /// construction); the rest are the library's defaults.
     pub fn config(&self) -> MethodConfig {
         let mut o = AllOptions::default();
-        o.raycast.early_termination = self.early_termination.then_some(DEFAULT_EARLY_TERMINATION);
-        o.raycast.empty_space_skipping = self.empty_space_skipping;
         o.axis_aligned.interpolation = self.interpolation;
         let correction = if self.opacity_correction {
             OpacityCorrection::Auto
@@ -102,6 +101,8 @@ impl Settings {
         o.config(self.method)
             .with_format(self.format)
             .with_opacity_correction(correction)
+            .with_early_termination(self.early_termination.then_some(DEFAULT_EARLY_TERMINATION))
+            .with_empty_space_skipping(self.empty_space_skipping)
     }
 
     /// World-unit sample distance for `scene`, coarser by [`Settings::interaction_factor`]

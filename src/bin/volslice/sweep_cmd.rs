@@ -13,7 +13,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use volslice::gpu::{CompositePath, GpuContext, TargetFormat};
 use volslice::measure::ladder::{self, FragmentLadder, Rung};
 use volslice::measure::sweep::{self, ProxyTiming, SkipSpeedup, Sweep, SweepConfig, SweepScene};
+use volslice::methods::MethodConfig;
 use volslice::scene::phantom::Phantom;
+use volslice::Method;
 use volslice::{FrameSpec, Scene};
 
 use crate::args::parse_size;
@@ -197,7 +199,20 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
         config.formats[0]
     };
     eprintln!("empty-space skipping and early termination on the sparse scene");
-    let ess = sweep::skipping_speedup(&ctx, &sparse, &spec, ess_format, config.repeats.max(3))?;
+    let reps = config.repeats.max(3);
+    let mut ess = vec![sweep::skipping_speedup(
+        &ctx, &sparse, &spec, ess_format, reps,
+    )?];
+    for m in [Method::ViewAligned, Method::AxisAligned] {
+        eprintln!("  {} skipping and culling", m.name());
+        ess.push(sweep::slicer_skipping(
+            &ctx,
+            &sparse,
+            &spec,
+            MethodConfig::default_for(m),
+            reps,
+        )?);
+    }
     let ladder_n = if a.quick { 16 } else { 256 };
     let ladder_slices = if a.quick { 16 } else { 256 };
     eprintln!("fragment-cost ladder: {ladder_slices} full-screen slices, {ladder_n}^3 volume");
@@ -279,7 +294,8 @@ fn ms(d: Duration) -> f64 {
 /// What the sweep measures besides its rows, in the same run.
 struct Extras {
     proxy: ProxyTiming,
-    ess: SkipSpeedup,
+    /// Skipping and early termination on the sparse scene: the ray caster, then the slicers.
+    ess: Vec<SkipSpeedup>,
     /// The fragment-cost ladder per framebuffer format.
     ladders: Vec<(TargetFormat, Vec<Rung>)>,
     ladder_slices: u32,
@@ -314,10 +330,27 @@ fn extra_json(r: &Sweep, x: &Extras) -> String {
             })
         })
         .collect();
-    let configs: Vec<_> = ess
-        .configs
+    let skipping: Vec<_> = ess
         .iter()
-        .map(|(n, t, g)| serde_json::json!({"config": n, "median_ms": ms(*t), "gpu_timed": g}))
+        .map(|e| {
+            let configs: Vec<_> = e
+                .configs
+                .iter()
+                .enumerate()
+                .map(|(i, (n, t, g))| {
+                    serde_json::json!({
+                        "config": n, "median_ms": ms(*t), "gpu_timed": g,
+                        "max_diff": e.diffs.get(i), "fragments": e.fragments.get(i).copied().flatten(),
+                        "geometry_us": e.geometry.get(i).copied().flatten().map(|d| d.as_secs_f64() * 1e6),
+                    })
+                })
+                .collect();
+            serde_json::json!({
+                "method": e.method.name(), "visible_bricks": e.visible_bricks, "speedup": e.speedup,
+                "max_diff": e.max_diff, "size": [e.spec.width, e.spec.height],
+                "format": e.format.name(), "configs": configs,
+            })
+        })
         .collect();
     serde_json::to_string_pretty(&serde_json::json!({
         "adapter": r.adapter,
@@ -327,10 +360,7 @@ fn extra_json(r: &Sweep, x: &Extras) -> String {
             "slices": proxy.slices, "triangles": proxy.triangles, "median_us": proxy.median.as_secs_f64() * 1e6,
             "min_us": proxy.min.as_secs_f64() * 1e6, "runs": proxy.runs, "release": proxy.release,
         },
-        "skipping": {
-            "visible_bricks": ess.visible_bricks, "speedup": ess.speedup, "max_diff": ess.max_diff,
-            "size": [ess.spec.width, ess.spec.height], "format": ess.format.name(), "configs": configs,
-        },
+        "skipping": skipping,
         "ladder": { "slices": x.ladder_slices, "volume": x.ladder_volume, "formats": ladders },
         "fill_ratio": r.fill_ratio_summary().iter().map(|(s, l, m, lo, hi)| serde_json::json!({"scene": s, "label": l, "median": m, "min": lo, "max": hi})).collect::<Vec<_>>(),
         "skipped": r.skipped,
@@ -408,16 +438,37 @@ fn targets(r: &Sweep, x: &Extras) -> Vec<Target> {
         ),
         met: proxy.median < Duration::from_micros(200),
     });
-    out.push(Target {
-        what: format!(
-            "ray caster, sparse scene ({:.0}% of bricks visible): ESS+ET speedup",
-            ess.visible_bricks * 100.0
-        ),
-        goal: ">= 2x".into(),
-        measured: format!("{:.2}x", ess.speedup),
-        met: ess.speedup >= 2.0,
-    });
+    for e in ess {
+        // The slicers' goal (issue 14): at least 4x from skipping on the sparse scene.
+        let (goal, speed) = match e.method {
+            Method::Raycast => (2.0, e.speedup),
+            _ => (4.0, skipping_only(e)),
+        };
+        out.push(Target {
+            what: format!(
+                "{}, sparse scene ({:.0}% of bricks visible): {} speedup",
+                e.method.name(),
+                e.visible_bricks * 100.0,
+                if e.method == Method::Raycast {
+                    "ESS+ET"
+                } else {
+                    "ESS"
+                }
+            ),
+            goal: format!(">= {goal}x"),
+            measured: format!("{speed:.2}x"),
+            met: speed >= goal,
+        });
+    }
     out
+}
+
+/// A slicer's speedup from empty-space skipping alone (configuration 2 over 0).
+fn skipping_only(e: &SkipSpeedup) -> f64 {
+    match (e.configs.first(), e.configs.get(2)) {
+        (Some(none), Some(skip)) => none.1.as_secs_f64() / skip.1.as_secs_f64().max(1e-12),
+        _ => 0.0,
+    }
 }
 
 fn summary(r: &Sweep, x: &Extras) -> String {
@@ -432,18 +483,21 @@ fn summary(r: &Sweep, x: &Extras) -> String {
             t.goal
         );
     }
-    s += &format!(
-        "ESS/ET on the sparse scene ({}x{}, {}):\n",
-        ess.spec.width,
-        ess.spec.height,
-        ess.format.name()
-    );
-    for (n, t, g) in &ess.configs {
+    for e in ess {
         s += &format!(
-            "  {n:<22} {:>9.1} ms{}\n",
-            ms(*t),
-            if *g { "" } else { " (wall)" }
+            "ESS/ET on the sparse scene, {} ({}x{}, {}):\n",
+            e.method.name(),
+            e.spec.width,
+            e.spec.height,
+            e.format.name()
         );
+        for (n, t, g) in &e.configs {
+            s += &format!(
+                "  {n:<26} {:>9.1} ms{}\n",
+                ms(*t),
+                if *g { "" } else { " (wall)" }
+            );
+        }
     }
     s += &format!(
         "sweep took {:.0} s on {}\n",
@@ -604,25 +658,54 @@ fn report(
         if proxy.release { "release" } else { "debug" }
     );
     s += &format!(
-        "\n## Empty-space skipping and early termination\n\nThe phantom with a bone-only transfer function \
-         ({:.0}% of 8^3 bricks visible), GPU ray caster at 0.5 voxel, {}x{}, {}; median of {} after a warm-up. \
-         Largest difference between the images with both and with neither: {:.2e} (early termination's \
-         bounded error; skipping is exact).\n\n| configuration | ms/frame | speedup |\n|---|---:|---:|\n",
-        ess.visible_bricks * 100.0,
-        ess.spec.width,
-        ess.spec.height,
-        ess.format.name(),
+        "\n## Empty-space skipping and early termination\n\nThe phantom with a bone-only transfer \
+         function, at 0.5 voxel, {}x{}; median of {} after a warm-up, every method in this run. \
+         The ray caster steps over empty bricks and stops rays at alpha {t}; the slicers draw only \
+         the boxes of visible bricks and cull (front to back, a stencil check every 64 slices) where \
+         the image is {t} opaque. *max diff*: the largest difference to the image with neither \
+         (skipping is exact; early termination's bound is 1 - {t} per channel). *fragments*: what \
+         the GPU rasterised for the slices (pipeline statistics; on lavapipe they include fragments \
+         the stencil then rejects, so culling does not lower them). *geometry*: median CPU time of \
+         the frame's geometry.\n",
+        c.time_size.0,
+        c.time_size.1,
         c.repeats.max(3),
-        ess.max_diff
+        t = volslice::methods::raycast::DEFAULT_EARLY_TERMINATION
     );
-    let base = ess.configs.first().map(|x| x.1).unwrap_or_default();
-    for (n, t, g) in &ess.configs {
+    for e in ess {
         s += &format!(
-            "| {n} | {:.1}{} | {:.2}x |\n",
-            ms(*t),
-            if *g { "" } else { " (wall)" },
-            base.as_secs_f64() / t.as_secs_f64().max(1e-12)
+            "\n**{}** ({}, {:.0}% of {}^3 bricks visible)\n\n\
+             | configuration | ms/frame | speedup | max diff | fragments | geometry us |\n\
+             |---|---:|---:|---:|---:|---:|\n",
+            e.method.name(),
+            e.format.name(),
+            e.visible_bricks * 100.0,
+            if e.method == Method::Raycast {
+                8
+            } else {
+                volslice::methods::skipping::DEFAULT_SLICER_BRICK
+            }
         );
+        let base = e.configs.first().map(|x| x.1).unwrap_or_default();
+        for (i, (n, t, g)) in e.configs.iter().enumerate() {
+            s += &format!(
+                "| {n} | {:.1}{} | {:.2}x | {:.1e} | {} | {} |\n",
+                ms(*t),
+                if *g { "" } else { " (wall)" },
+                base.as_secs_f64() / t.as_secs_f64().max(1e-12),
+                e.diffs.get(i).copied().unwrap_or(0.0),
+                e.fragments
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .map_or("-".into(), |f| format!("{:.3e}", f as f64)),
+                e.geometry
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .map_or("-".into(), |g| format!("{:.0}", g.as_secs_f64() * 1e6)),
+            );
+        }
     }
     s += "\n## Against the peer (VTK)\n\n";
     match peer {
