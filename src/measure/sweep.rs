@@ -20,8 +20,10 @@
 //!
 //! # What counts as a sample
 //!
-//! Counted analytically on the CPU from the same camera and geometry (no occlusion query: the
-//! renderers' passes are theirs):
+//! Counted analytically on the CPU from the same camera and geometry (the whole slices, as a
+//! plain slicer draws them; what the GPU really ran, with skipping and culling, is measured
+//! separately where the device has pipeline statistics: [`SweepRow::fragments`], the CSV's
+//! `fragments_gpu`):
 //! - view-aligned slicing: the pixel area of every proxy polygon as projected
 //!   ([`ProxyGeometry`], the same planes the renderer draws), summed: the fragments whose ray
 //!   meets a slice. The renderer rasterises each polygon grown by 0.1 pixel and discards the
@@ -33,7 +35,8 @@
 //!   early termination or empty-space skipping the ray caster takes fewer steps than that:
 //!   for those rows the count is the *nominal* one (`samples_kind` says so), so their
 //!   samples per second are "effective" samples (what a plain ray caster would need to do
-//!   the same work), not steps actually taken.
+//!   the same work), not steps actually taken. Slicer rows with skipping or culling are
+//!   nominal in the same way.
 //!
 //! The fill-rate baseline for a (scene, sample distance, format) draws `N` full-screen
 //! blended triangles with the trivial `shaders/fill.wgsl` into a target of the same format and
@@ -303,6 +306,10 @@ pub struct SweepRow {
     pub metrics: Metrics,
     /// The fill-rate baseline of this (scene, sample distance, format).
     pub baseline: Baseline,
+    /// Fragments the slices ran in one frame, measured by the GPU (pipeline statistics, in
+    /// one more frame after the timed ones) where the device counts; `None` for the ray
+    /// casters and elsewhere.
+    pub fragments: Option<u64>,
 }
 
 impl SweepRow {
@@ -528,13 +535,32 @@ fn measure(
         r.render(scene, &error_spec)?.image
     };
     let metrics = metrics::compare_all(&error_image, reference)?;
+    let fragments = if r.set_fragment_counting(true) {
+        let f = r.render(scene, &time_spec)?.stats.fragments;
+        r.set_fragment_counting(false);
+        f
+    } else {
+        None
+    };
+    // Slicers skipping or culling draw fewer fragments than the whole slices: their count is
+    // the nominal one (the work a plain slicer does for the same image), as for the ray
+    // caster; `fragments` has what the GPU ran.
+    let slice_kind = |skips: bool| {
+        if skips {
+            "fragments (projected area), nominal (skipping/culling draw fewer)"
+        } else {
+            "fragments (projected area)"
+        }
+    };
     let (samples, samples_kind) = match &entry.config {
-        MethodConfig::ViewAligned(_) => {
-            (view_fragments(scene, cam, h)?, "fragments (projected area)")
-        }
-        MethodConfig::AxisAligned(_) => {
-            (axis_fragments(scene, cam, h), "fragments (projected area)")
-        }
+        MethodConfig::ViewAligned(o) => (
+            view_fragments(scene, cam, h)?,
+            slice_kind(o.empty_space_skipping || o.early_termination.is_some()),
+        ),
+        MethodConfig::AxisAligned(o) => (
+            axis_fragments(scene, cam, h),
+            slice_kind(o.empty_space_skipping || o.early_termination.is_some()),
+        ),
         MethodConfig::Reference => (ray_steps(scene, cam, h), "ray steps (chord / step)"),
         MethodConfig::Raycast(o) => {
             let kind = if o.early_termination.is_some() || o.empty_space_skipping {
@@ -567,6 +593,7 @@ fn measure(
             gpu_timed: false,
             samples_per_s: 0.0,
         },
+        fragments,
     })
 }
 
@@ -1095,15 +1122,20 @@ pub const CSV_COLUMNS: &[&str] = &[
     "fill_ms",
     "fill_samples_per_s",
     "fill_ratio",
+    "fragments_gpu",
 ];
 
-const COLOURS: [[u8; 3]; 6] = [
+const COLOURS: [[u8; 3]; 10] = [
     [86, 180, 233],
     [0, 158, 115],
     [230, 159, 0],
     [213, 94, 0],
     [204, 121, 167],
     [240, 228, 66],
+    [0, 114, 178],
+    [120, 120, 120],
+    [153, 79, 0],
+    [30, 30, 30],
 ];
 
 impl Sweep {
@@ -1114,7 +1146,7 @@ impl Sweep {
         for r in &self.rows {
             let m = &r.metrics;
             s += &format!(
-                "\"{}\",{},\"{}\",{},{},{},{},{},{},{},{},{},{:e},{},{:e},{:e},{},{:e},{},{},\"{}\",{:e},{},{},{:e},{}\n",
+                "\"{}\",{},\"{}\",{},{},{},{},{},{},{},{},{},{:e},{},{:e},{:e},{},{:e},{},{},\"{}\",{:e},{},{},{:e},{},{}\n",
                 r.scene,
                 r.method.name(),
                 r.label,
@@ -1143,6 +1175,7 @@ impl Sweep {
                 r.baseline.ms(),
                 r.baseline.samples_per_s,
                 r.fill_ratio(),
+                r.fragments.map(|f| f.to_string()).unwrap_or_default(),
             );
         }
         s
@@ -1195,12 +1228,12 @@ impl Sweep {
         let mut s = String::new();
         for scene in self.scene_names() {
             s += &format!("### {scene}\n\n");
-            s += "| method | format | step (vox) | slices | ms/frame | geometry CPU (us) | GPU MiB | RMSE rgb | PSNR dB | max rgb | RMSE a | Msamples/s | fill Msamples/s | ratio |\n";
-            s += "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+            s += "| method | format | step (vox) | slices | ms/frame | geometry CPU (us) | GPU MiB | RMSE rgb | PSNR dB | max rgb | RMSE a | Msamples/s | fill Msamples/s | ratio | GPU fragments |\n";
+            s += "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
             for r in self.rows.iter().filter(|r| r.scene == scene) {
                 let m = &r.metrics;
                 s += &format!(
-                    "| {} | {} | {} | {} | {:.1}{} | {} | {:.1} | {:.2e} | {:.1} | {:.2e} | {:.2e} | {:.0} | {:.0} | {:.2} |\n",
+                    "| {} | {} | {} | {} | {:.1}{} | {} | {:.1} | {:.2e} | {:.1} | {:.2e} | {:.2e} | {:.0} | {:.0} | {:.2} | {} |\n",
                     r.label,
                     r.format.name(),
                     r.sample_distance_vox,
@@ -1218,6 +1251,8 @@ impl Sweep {
                     r.samples_per_s() / 1e6,
                     r.baseline.samples_per_s / 1e6,
                     r.fill_ratio(),
+                    r.fragments
+                        .map_or_else(|| "-".into(), |f| format!("{:.2e}", f as f64)),
                 );
             }
             s.push('\n');
