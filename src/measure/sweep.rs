@@ -547,7 +547,7 @@ fn measure(
     // caster; `fragments` has what the GPU ran.
     let slice_kind = |skips: bool| {
         if skips {
-            "fragments (projected area), nominal (skipping/culling draw fewer)"
+            "fragments (projected area; nominal: skipping and culling draw fewer)"
         } else {
             "fragments (projected area)"
         }
