@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::fixtures::{data_path, ANISO_VOX};
+use common::fixtures::{cameras, data_path, ANISO_VOX};
 use common::harness::{self, cpu, gpu, note, Backend};
 use common::tolerance::{comparison_format, tolerance, Bound, Metric};
 
@@ -25,28 +25,6 @@ use volslice::{
 fn max_diff(a: &Image, b: &Image) -> (f32, usize) {
     let d = common::diff(a, b);
     (d.max as f32, d.at)
-}
-
-fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
-    vec![
-        ("ortho 0,0", Camera::orbit(0.0, 0.0)),
-        ("ortho 30,20", Camera::orbit(30.0, 20.0)),
-        ("ortho -125,-50", Camera::orbit(-125.0, -50.0)),
-        (
-            "persp 60,35",
-            Camera::orbit(60.0, 35.0).with_perspective(40.0),
-        ),
-        (
-            "persp inside",
-            Camera::orbit(20.0, 10.0)
-                .with_perspective(70.0)
-                .with_distance(0.3 * radius),
-        ),
-        (
-            "ortho inside",
-            Camera::orbit(-40.0, 25.0).with_distance(0.2 * radius),
-        ),
-    ]
 }
 
 /// The most accurate options each backend has for comparisons with the f64 reference, and

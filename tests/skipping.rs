@@ -5,6 +5,7 @@
 
 mod common;
 
+use common::fixtures::cameras;
 use common::harness::{self, gpu, note, Backend};
 
 use std::sync::Arc;
@@ -15,28 +16,6 @@ use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer, C
 use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Image, Light, Method, Renderer, Scene, TransferFunction};
-
-fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
-    vec![
-        ("ortho 0,0", Camera::orbit(0.0, 0.0)),
-        ("ortho 30,20", Camera::orbit(30.0, 20.0)),
-        ("ortho -125,-50", Camera::orbit(-125.0, -50.0)),
-        (
-            "persp 60,35",
-            Camera::orbit(60.0, 35.0).with_perspective(40.0),
-        ),
-        (
-            "persp inside",
-            Camera::orbit(20.0, 10.0)
-                .with_perspective(70.0)
-                .with_distance(0.3 * radius),
-        ),
-        (
-            "ortho inside",
-            Camera::orbit(-40.0, 25.0).with_distance(0.2 * radius),
-        ),
-    ]
-}
 
 /// What a slicer is switched to.
 #[derive(Clone, Copy, Debug)]

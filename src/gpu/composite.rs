@@ -669,6 +669,10 @@ impl Compositor {
     /// path, ending in `view`: `begin_pass` sets up each render pass (bind group 2, the image
     /// so far, is already set where the shader composites), `unit` draws unit `i`; `after` as
     /// for [`Compositor::record_hardware`] (hardware path only).
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "one frame: where it goes, its units, and the slicer's three closures"
+    )]
     pub(crate) fn record_units(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -696,8 +700,7 @@ impl Compositor {
             culling.record_hardware(
                 encoder,
                 label,
-                frame,
-                prepared.staging_read.as_ref(),
+                (frame, prepared.staging_read.as_ref()),
                 (units, counter),
                 begin_pass,
                 unit,

@@ -3,9 +3,9 @@
 //!
 //! A frame with skipping or culling on is drawn in *units* (one slice, or one pass of several
 //! slices, [`crate::methods::skipping`]), each with its own stencil reference, increasing from
-//! 1. Every slice fragment passes the stencil test only where its unit's reference is greater
-//! than the stored value and then stores it ([`StencilUse::Units`]): a pixel covered by
-//! several boxes of one unit runs its fragment once, and once per unit.
+//! one. Every slice fragment passes the stencil test only where its unit's reference is
+//! greater than the stored value and then stores it ([`StencilUse::Units`]): a pixel covered
+//! by several boxes of one unit runs its fragment once, and once per unit.
 //!
 //! **Occlusion culling** (front to back only): every few units a check pass reads the image
 //! so far and sets the stencil to 255 where its alpha has reached the threshold
@@ -265,13 +265,12 @@ impl Culling {
 
     /// Records `units` units blended by the hardware into `frame` (cleared first): `begin`
     /// sets up each render pass (pipeline, bind groups, buffers), `unit` draws unit `i`. With
-    /// culling, `source` reads `frame` for the checks.
+    /// culling, `source` reads `frame` for the checks; `counter` counts the fragments.
     pub(crate) fn record_hardware(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         label: &str,
-        frame: &wgpu::TextureView,
-        source: Option<&wgpu::BindGroup>,
+        (frame, source): (&wgpu::TextureView, Option<&wgpu::BindGroup>),
         (units, counter): (u32, Option<&FragmentCounter>),
         mut begin_pass: impl FnMut(&mut wgpu::RenderPass<'_>),
         mut unit: impl FnMut(&mut wgpu::RenderPass<'_>, u32),

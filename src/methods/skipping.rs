@@ -305,7 +305,11 @@ pub fn view_aligned_units(lattice: &PlaneLattice, boxes: &[WorldBox]) -> Vec<(u3
         let k_hi = ((lattice.anchor - dmin) / s - 0.5).floor() + 1.0;
         let k_lo = k_lo.max(f64::from(first));
         let k_hi = k_hi.min(f64::from(end - 1));
-        if !(k_lo <= k_hi) {
+        // Also skips a NaN bound (a degenerate camera).
+        if k_lo
+            .partial_cmp(&k_hi)
+            .is_none_or(|o| o == std::cmp::Ordering::Greater)
+        {
             continue;
         }
         let (u0, u1) = (lattice.unit_of(k_lo as u32), lattice.unit_of(k_hi as u32));
@@ -316,12 +320,50 @@ pub fn view_aligned_units(lattice: &PlaneLattice, boxes: &[WorldBox]) -> Vec<(u3
     pairs
 }
 
+/// The boxes' ranges along an axis cut it into elementary intervals; each interval lists the
+/// boxes spanning it, so that a slice finds its boxes by one binary search.
+#[derive(Clone, Debug)]
+struct AxisIntervals {
+    cuts: Vec<f64>,
+    /// The indices of the boxes spanning each interval.
+    boxes: Vec<Vec<u32>>,
+}
+
+impl AxisIntervals {
+    fn new(axis: usize, boxes: &[WorldBox]) -> AxisIntervals {
+        let mut cuts: Vec<f64> = boxes
+            .iter()
+            .flat_map(|b| [b.lo[axis], b.hi[axis]])
+            .collect();
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        let mut lists = vec![Vec::new(); cuts.len().saturating_sub(1)];
+        let at = |x: f64| cuts.partition_point(|&c| c < x);
+        for (i, b) in boxes.iter().enumerate() {
+            for l in &mut lists[at(b.lo[axis])..at(b.hi[axis])] {
+                l.push(i as u32);
+            }
+        }
+        AxisIntervals { cuts, boxes: lists }
+    }
+
+    /// The interval holding `x`, and the one before it where `x` is a cut.
+    fn of(&self, x: f64) -> [Option<usize>; 2] {
+        let k = self.cuts.partition_point(|&c| c <= x);
+        let n = self.boxes.len();
+        let on_cut = k > 0 && self.cuts[k - 1] == x;
+        [
+            k.checked_sub(1).filter(|&e| e < n),
+            on_cut.then(|| k.checked_sub(2)).flatten(),
+        ]
+    }
+}
+
 /// The `(unit, box)` pairs of an axis-aligned frame whose slices (in drawing order) lie at
 /// axis coordinates `slice_axis` along `axis`, `per_unit` consecutive slices a unit: each box,
-/// clipped along the axis to the span of the unit's slices (a flat box in the slice's plane
-/// for one slice a unit), goes to every unit with a slice inside it. The drawing order need
-/// not be monotone along the axis (a perspective eye inside the volume sorts the slices by
-/// distance from it, from both sides).
+/// clipped along the axis to the span of the unit's slices, goes to every unit with a slice
+/// inside it. The drawing order need not be monotone along the axis (a perspective eye inside
+/// the volume sorts the slices by distance from it, from both sides).
 pub fn axis_aligned_units(
     axis: usize,
     slice_axis: &[f32],
@@ -330,24 +372,7 @@ pub fn axis_aligned_units(
 ) -> Vec<(u32, WorldBox)> {
     let per = per_unit.max(1) as usize;
     let mut pairs = Vec::with_capacity(boxes.len() * 4);
-    // The boxes' axis ranges cut the axis into elementary intervals; each interval lists the
-    // boxes spanning it, so a slice finds its boxes by one binary search.
-    let mut cuts: Vec<f64> = boxes
-        .iter()
-        .flat_map(|b| [b.lo[axis], b.hi[axis]])
-        .collect();
-    cuts.sort_by(f64::total_cmp);
-    cuts.dedup();
-    if cuts.len() < 2 {
-        return pairs;
-    }
-    let mut cover: Vec<Vec<u32>> = vec![Vec::new(); cuts.len() - 1];
-    let at = |x: f64| cuts.partition_point(|&c| c < x);
-    for (i, b) in boxes.iter().enumerate() {
-        for c in &mut cover[at(b.lo[axis])..at(b.hi[axis])] {
-            c.push(i as u32);
-        }
-    }
+    let intervals = AxisIntervals::new(axis, boxes);
     let mut stamp = vec![usize::MAX; boxes.len()];
     for (u, run) in slice_axis.chunks(per).enumerate() {
         let (lo, hi) = run
@@ -356,14 +381,8 @@ pub fn axis_aligned_units(
                 (a.min(f64::from(x)), b.max(f64::from(x)))
             });
         for &x in run {
-            let x = f64::from(x);
-            // The interval holding x; both neighbours when x is a cut.
-            let k = cuts.partition_point(|&c| c <= x);
-            let below = k.checked_sub(1).filter(|&e| e < cover.len());
-            let on_cut = k > 0 && cuts[k - 1] == x;
-            let above = on_cut.then(|| k.checked_sub(2)).flatten();
-            for e in [below, above].into_iter().flatten() {
-                for &i in &cover[e] {
+            for e in intervals.of(f64::from(x)).into_iter().flatten() {
+                for &i in &intervals.boxes[e] {
                     if stamp[i as usize] == u {
                         continue;
                     }
@@ -380,70 +399,49 @@ pub fn axis_aligned_units(
     pairs
 }
 
-/// The boxes of one-slice units of an axis-aligned frame, shared by every slice: the boxes'
-/// ranges along the stack axis cut it into intervals, and each interval's boxes are stored
-/// once; the vertex shader flattens a box into the plane of the slice it is drawn for (the
-/// slice is the draw's vertex range, `vertex_index / 36`). A slice draws the boxes of the
-/// interval holding it, and of both intervals when it lies on a cut. The instances change only
-/// with the boxes and the axis, not with the view.
-#[derive(Clone, Debug, Default)]
+/// The boxes of one-slice units of an axis-aligned frame, shared by every slice: each interval
+/// of [`AxisIntervals`] stores its boxes once, and the vertex shader flattens a box into the
+/// plane of the slice it is drawn for (the slice is the draw's vertex range,
+/// `vertex_index / 36`). A slice draws the boxes of the interval holding it, and of both
+/// intervals when it lies on a cut. The instances change only with the boxes and the axis, not
+/// with the view.
+#[derive(Clone, Debug)]
 pub struct AxisCover {
-    cuts: Vec<f64>,
+    intervals: AxisIntervals,
     /// Every interval's boxes, interval after interval.
     pub instances: Vec<BoxInstance>,
     /// The instances of each interval.
-    intervals: Vec<Range<u32>>,
+    ranges: Vec<Range<u32>>,
 }
 
 impl AxisCover {
     /// The cover of `boxes` along `axis`.
     pub fn new(axis: usize, boxes: &[WorldBox]) -> AxisCover {
-        let mut cuts: Vec<f64> = boxes
-            .iter()
-            .flat_map(|b| [b.lo[axis], b.hi[axis]])
-            .collect();
-        cuts.sort_by(f64::total_cmp);
-        cuts.dedup();
-        let n = cuts.len().saturating_sub(1);
-        let at = |x: f64| cuts.partition_point(|&c| c < x);
-        let mut lists: Vec<Vec<&WorldBox>> = vec![Vec::new(); n];
-        for b in boxes {
-            for l in &mut lists[at(b.lo[axis])..at(b.hi[axis])] {
-                l.push(b);
-            }
-        }
+        let intervals = AxisIntervals::new(axis, boxes);
         let mut instances = Vec::new();
-        let mut intervals = Vec::with_capacity(n);
-        for l in &lists {
+        let mut ranges = Vec::with_capacity(intervals.boxes.len());
+        for l in &intervals.boxes {
             let start = instances.len() as u32;
-            instances.extend(l.iter().map(|b| {
+            instances.extend(l.iter().map(|&i| {
+                let b = &boxes[i as usize];
                 let (lo, hi) = (b.lo.as_vec3(), b.hi.as_vec3());
                 [lo.x, lo.y, lo.z, 0.0, hi.x, hi.y, hi.z, 0.0]
             }));
-            intervals.push(start..instances.len() as u32);
+            ranges.push(start..instances.len() as u32);
         }
         AxisCover {
-            cuts,
-            instances,
             intervals,
+            instances,
+            ranges,
         }
     }
 
     /// The instances a slice at axis coordinate `x` draws: the interval holding it, and the
     /// one before where `x` is a cut.
     pub fn slice_ranges(&self, x: f32) -> [Range<u32>; 2] {
-        let x = f64::from(x);
-        let k = self.cuts.partition_point(|&c| c <= x);
-        let get = |e: Option<usize>| {
-            e.and_then(|e| self.intervals.get(e))
-                .cloned()
-                .unwrap_or(0..0)
-        };
-        let on_cut = k > 0 && self.cuts[k - 1] == x;
-        [
-            get(k.checked_sub(1)),
-            get(on_cut.then(|| k.checked_sub(2)).flatten()),
-        ]
+        self.intervals
+            .of(f64::from(x))
+            .map(|e| e.map_or(0..0, |e| self.ranges[e].clone()))
     }
 }
 

@@ -65,3 +65,27 @@ pub(crate) fn constant_box(n: u32, opacity: f64) -> Scene {
         one_point_tf(0.5, [0.9, 0.6, 0.3], opacity, Some(1.0)),
     )
 }
+
+/// Views every optimisation is checked at: orthographic head-on and oblique, perspective, and
+/// a perspective and an orthographic camera inside a volume of bounding radius `radius`.
+pub(crate) fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
+    vec![
+        ("ortho 0,0", Camera::orbit(0.0, 0.0)),
+        ("ortho 30,20", Camera::orbit(30.0, 20.0)),
+        ("ortho -125,-50", Camera::orbit(-125.0, -50.0)),
+        (
+            "persp 60,35",
+            Camera::orbit(60.0, 35.0).with_perspective(40.0),
+        ),
+        (
+            "persp inside",
+            Camera::orbit(20.0, 10.0)
+                .with_perspective(70.0)
+                .with_distance(0.3 * radius),
+        ),
+        (
+            "ortho inside",
+            Camera::orbit(-40.0, 25.0).with_distance(0.2 * radius),
+        ),
+    ]
+}
