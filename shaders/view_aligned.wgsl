@@ -9,11 +9,14 @@
 // projection's ray construction.
 override SHADING: bool = true;
 override PERSPECTIVE: bool = false;
+// Empty-space leaps inside a pass (skipping on): planes whose samples lie in bricks the
+// transfer function maps to zero opacity are stepped over, as the ray caster steps.
+override LEAPS: bool = false;
 
 struct ViewAligned {
     // x: plane spacing s (world units, along forward); y: depth of the lattice anchor (the
-    // box vertex farthest from the eye, along forward from the eye); z, w: unused (opacity
-    // correction is the OPACITY_CORRECTION override).
+    // box vertex farthest from the eye, along forward from the eye); z: brick edge in voxels
+    // of skip_distance; w: unused (opacity correction is the OPACITY_CORRECTION override).
     params: vec4<f32>,
     // The pixel's ray as an affine function of its framebuffer position (px, py), so that the
     // fragment needs no division for it: ray0 + px ray_dx + py ray_dy is the ray's origin on
@@ -35,6 +38,9 @@ struct ViewAligned {
 }
 
 @group(1) @binding(0) var<uniform> va: ViewAligned;
+// Per brick of va.params.z voxels: 0 where a sample inside may be visible, d >= 1 where every
+// brick within Chebyshev distance d - 1 is transparent (raycast::skip_distances).
+@group(1) @binding(3) var skip_distance: texture_3d<u32>;
 
 struct SliceVertex {
     @builtin(position) clip: vec4<f32>,
@@ -186,9 +192,45 @@ fn vs_pass_box(@builtin(vertex_index) i: u32, b: BoxIn) -> PassVertex {
     return out;
 }
 
+// Where the ray leaves (toward_far) or enters the transparent cube of bricks around the
+// sample at tc, as a ray parameter; `found` is false where the sample's brick may be visible.
+struct Leap {
+    found: bool,
+    t: f32,
+}
+
+fn leap(r: PixelRay, tc: vec3<f32>, toward_far: bool) -> Leap {
+    let nb = ceil(scene.dims.xyz / va.params.z);
+    let b = clamp(floor(tc * scene.dims.xyz / va.params.z), vec3<f32>(0.0), nb - 1.0);
+    let dist = textureLoad(skip_distance, vec3<i32>(b), 0).r;
+    var out: Leap;
+    out.found = dist != 0u;
+    // The cube of 2 dist - 1 bricks around b, in texture coordinates (bricks past the grid
+    // lie outside the box, where no plane is sampled).
+    let brick_tex = va.params.z / scene.dims.xyz;
+    let rr = f32(dist) - 1.0;
+    let lo = (b - rr) * brick_tex;
+    let hi = (b + rr + 1.0) * brick_tex;
+    let tiny = vec3<f32>(1e-30);
+    let inv_d = 1.0 / select(r.d_tex, tiny, abs(r.d_tex) < tiny);
+    let ta = (lo - r.o_tex) * inv_d;
+    let tb = (hi - r.o_tex) * inv_d;
+    if (toward_far) {
+        let e = max(ta, tb);
+        out.t = min(min(e.x, e.y), e.z);
+    } else {
+        let e = min(ta, tb);
+        out.t = max(max(e.x, e.y), e.z);
+    }
+    return out;
+}
+
 // Planes range.x .. range.y - 1 composited in f32 in the pass's order (back to front: "over",
 // k ascending is nearer; front to back: "under", k descending, stopping at TERMINATION): the
-// same planes, sample points and slab lengths as one fragment per plane.
+// same planes, sample points and slab lengths as one fragment per plane. With LEAPS, planes
+// whose samples lie in a transparent cube of bricks are stepped over (they add exactly
+// nothing); the apron of the bricks covers half a voxel beyond each, so rounding at the cube's
+// face is harmless, and the next plane is chosen on the near side of it.
 fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     let r = pixel_ray(pix);
     // The planes the ray meets inside the box, widened by one on each side against rounding
@@ -199,18 +241,48 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     let last = min(range.y - 1.0, ceil((e - r.t0 / r.inv_cos) / s - 0.5) + 1.0);
     var acc = vec4<f32>(0.0);
     if (FRONT_TO_BACK) {
-        for (var k = last; k >= first; k -= 1.0) {
-            let c = plane_colour(r, plane_depths(k));
+        var k = last;
+        loop {
+            if (k < first) {
+                break;
+            }
+            let d = plane_depths(k);
+            if (LEAPS) {
+                let l = leap(r, r.o_tex + r.d_tex * (d.x * r.inv_cos), true);
+                if (l.found) {
+                    // The nearest plane beyond the cube's exit: t(k) > t_exit <=> k < X.
+                    let x = (e - l.t / r.inv_cos) / s - 0.5;
+                    k = min(k - 1.0, ceil(x + 1e-3) - 1.0);
+                    continue;
+                }
+            }
+            let c = plane_colour(r, d);
             acc = acc + (1.0 - acc.a) * c;
             if (acc.a >= TERMINATION) {
                 break;
             }
+            k -= 1.0;
         }
         return acc;
     }
-    for (var k = first; k <= last; k += 1.0) {
-        let c = plane_colour(r, plane_depths(k));
+    var k = first;
+    loop {
+        if (k > last) {
+            break;
+        }
+        let d = plane_depths(k);
+        if (LEAPS) {
+            let l = leap(r, r.o_tex + r.d_tex * (d.x * r.inv_cos), false);
+            if (l.found) {
+                // The farthest plane before the cube's entry: t(k) < t_entry <=> k > X.
+                let x = (e - l.t / r.inv_cos) / s - 0.5;
+                k = max(k + 1.0, floor(x - 1e-3) + 1.0);
+                continue;
+            }
+        }
+        let c = plane_colour(r, d);
         acc = c + (1.0 - c.a) * acc;
+        k += 1.0;
     }
     return acc;
 }

@@ -91,8 +91,11 @@ fn every_method_composites_in_its_own_format_whatever_the_view(b: &Backend) {
                 .image;
             let (via_view, via_f16) = (max_diff(&viewed, &exact), max_diff(&direct, &exact));
             note!("{}: {method:?}: max error via the view {via_view:.2e}, blended in rgba16float {via_f16:.2e}", b.name);
+            // No worse through the view; strictly better where rgba16float rounds many blends
+            // (view-aligned slicing with skipping composites 256 planes per pass in f32, so
+            // its few blends in rgba16float round about as often as the copy: equal there).
             assert!(
-                via_view < via_f16,
+                via_view <= via_f16,
                 "{} {method:?}: {via_view} vs {via_f16}",
                 b.name
             );

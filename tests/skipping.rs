@@ -33,8 +33,21 @@ const NONE: Cull = Cull {
     brick: None,
 };
 
+/// Renders with `c`; view-aligned slicing without an explicit run length takes the one it has
+/// with skipping on, so that skipping on and off differ only in skipping.
 fn render(ctx: &GpuContext, method: Method, c: Cull, scene: &Scene, spec: &FrameSpec) -> Image {
     let format = TargetFormat::Rgba32Float.into();
+    let c = match (method, c.per_pass) {
+        (Method::ViewAligned, None) => Cull {
+            per_pass: Some(volslice::gpu::composite::default_slices_per_pass(
+                method,
+                TargetFormat::Rgba32Float.composite_path(ctx),
+                true,
+            )),
+            ..c
+        },
+        _ => c,
+    };
     let mut r: Box<dyn Renderer> = match method {
         Method::ViewAligned => Box::new(
             ViewAlignedRenderer::new(

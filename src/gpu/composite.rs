@@ -220,23 +220,30 @@ pub(crate) fn prev_image_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout 
 }
 
 /// Slices per pass when the options leave it open, for a slicing `method` whose target
-/// composites by `path`. Measured on lavapipe and llvmpipe (docs/RESULTS.md, ARCHITECTURE.md):
+/// composites by `path`, with or without empty-space `skipping`. Measured on lavapipe and
+/// llvmpipe (docs/RESULTS.md, ARCHITECTURE.md):
 /// - where the shader composites, 64 for both slicers: each pass reads and writes the whole
 ///   footprint, so fewer passes pay (view-aligned at 0.25 voxel, 512x512: 2342 ms at 1,
 ///   484 at 16, 416-469 at 64);
 /// - where the hardware blends, 64 for view-aligned slicing, the same image 1.5-1.9x faster
 ///   than one polygon per plane (its per-fragment ray and box setup is then paid once per
 ///   run), and 1 for axis-aligned slicing, whose runs are 1.9x slower there (the layer index
-///   varies inside the loop; one quad per slice keeps it constant per draw).
+///   varies inside the loop; one quad per slice keeps it constant per draw);
+/// - view-aligned slicing with skipping, 256 on either path: its fragments leap over the
+///   transparent bricks along their ray, so longer runs skip more (CT phantom 256^3, 512x512,
+///   skipping and culling on, bone only / whole CT at 0.5 and 1 voxel: 62 / 54 / 192 / 135 ms
+///   at 64, 56 / 47 / 192 / 103 at 128, 45 / 29 / 150 / 86 at 256, 50 / 29 / 158 / 89 at 512).
 pub fn default_slices_per_pass(
     method: crate::render::Method,
     path: crate::gpu::CompositePath,
+    skipping: bool,
 ) -> u32 {
     use crate::gpu::CompositePath;
     use crate::render::Method;
-    match (method, path) {
-        (_, CompositePath::Shader) | (Method::ViewAligned, CompositePath::Hardware) => 64,
-        (_, CompositePath::Hardware) => 1,
+    match (method, path, skipping) {
+        (Method::ViewAligned, _, true) => 256,
+        (_, CompositePath::Shader, _) | (Method::ViewAligned, CompositePath::Hardware, _) => 64,
+        (_, CompositePath::Hardware, _) => 1,
     }
 }
 
@@ -396,7 +403,8 @@ impl Compositor {
             method,
             format,
             path,
-            per_pass: slices_per_pass.unwrap_or_else(|| default_slices_per_pass(method, path)),
+            per_pass: slices_per_pass
+                .unwrap_or_else(|| default_slices_per_pass(method, path, cull.skipping)),
             resolve: Resolve::new(ctx, &prev_layout),
             prev_layout,
             ping_pong: None,

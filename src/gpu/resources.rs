@@ -670,6 +670,52 @@ pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLa
     ]
 }
 
+/// A brick grid's skip distances as a 3D `R8Uint` texture of `dims` texels (one per brick,
+/// x fastest): what the ray caster and view-aligned slicing leap by. Without `distances`, one
+/// texel of 0 (occupied: no leap).
+pub(crate) fn occupancy_texture(
+    ctx: &GpuContext,
+    label: &str,
+    dims: [u32; 3],
+    distances: Option<&[u8]>,
+) -> wgpu::Texture {
+    let dims = if distances.is_some() { dims } else { [1, 1, 1] };
+    let texture = ctx.device().create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: dims[0],
+            height: dims[1],
+            depth_or_array_layers: dims[2],
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format: wgpu::TextureFormat::R8Uint,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    write_3d(ctx, &texture, distances.unwrap_or(&[0]), dims);
+    texture
+}
+
+/// Writes `bytes` (one per texel, x fastest) into the `R8Uint` 3D texture of `dims`.
+pub(crate) fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, bytes: &[u8], dims: [u32; 3]) {
+    ctx.queue().write_texture(
+        texture.as_image_copy(),
+        bytes,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(dims[0]),
+            rows_per_image: Some(dims[1]),
+        },
+        wgpu::Extent3d {
+            width: dims[0],
+            height: dims[1],
+            depth_or_array_layers: dims[2],
+        },
+    );
+}
+
 /// A render pass into one colour target, `load`ed (cleared or kept) and stored: the only kind
 /// of pass volslice records.
 pub(crate) fn color_pass<'e>(

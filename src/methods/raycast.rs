@@ -505,7 +505,7 @@ impl Raycaster {
                     let mut dist = grid.skip_distances(&key.0, key.1);
                     let cap = self.options.max_skip_distance;
                     dist.iter_mut().for_each(|d| *d = (*d).min(cap));
-                    write_3d(&ctx, &vs.occupancy, &dist, grid.dims());
+                    crate::gpu::resources::write_3d(&ctx, &vs.occupancy, &dist, grid.dims());
                     vs.occupancy_key = Some(key);
                 }
                 let d = grid.dims();
@@ -551,24 +551,15 @@ impl Raycaster {
             None
         };
         let occ_dims = bricks.as_ref().map_or([1, 1, 1], BrickGrid::dims);
-        let occupancy = ctx.device().create_texture(&wgpu::TextureDescriptor {
-            label: Some("volslice raycast occupancy"),
-            size: wgpu::Extent3d {
-                width: occ_dims[0],
-                height: occ_dims[1],
-                depth_or_array_layers: occ_dims[2],
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D3,
-            format: wgpu::TextureFormat::R8Uint,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        if bricks.is_none() {
-            // Distance 0: occupied (the pipeline compiles skipping out anyway).
-            write_3d(ctx, &occupancy, &[0], [1, 1, 1]);
-        }
+        // Without bricks one texel of distance 0 (the pipeline compiles skipping out anyway);
+        // with them, written when the transfer function is known.
+        let zeros = vec![0u8; occ_dims.iter().map(|&d| d as usize).product()];
+        let occupancy = crate::gpu::resources::occupancy_texture(
+            ctx,
+            "volslice raycast occupancy",
+            occ_dims,
+            bricks.is_some().then_some(zeros.as_slice()),
+        );
         let occ_view = occupancy.create_view(&Default::default());
         let bind_group = ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("volslice raycast volume"),
@@ -684,21 +675,4 @@ impl GpuRenderer for Raycaster {
         });
         self.scene_binding.memory_bytes() + volume + occupancy + uniforms
     }
-}
-
-fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, bytes: &[u8], dims: [u32; 3]) {
-    ctx.queue().write_texture(
-        texture.as_image_copy(),
-        bytes,
-        wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some(dims[0]),
-            rows_per_image: Some(dims[1]),
-        },
-        wgpu::Extent3d {
-            width: dims[0],
-            height: dims[1],
-            depth_or_array_layers: dims[2],
-        },
-    );
 }

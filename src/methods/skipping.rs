@@ -119,6 +119,10 @@ pub(crate) struct OccupancyCache {
     grid: Option<BrickGrid>,
     key: Option<(TransferFunction, (f64, f64))>,
     boxes: Vec<WorldBox>,
+    /// Per brick, the skip distance ([`crate::methods::raycast::skip_distances`]).
+    distances: Vec<u8>,
+    /// Incremented whenever the boxes and distances change.
+    generation: u64,
     occupied: usize,
 }
 
@@ -150,9 +154,18 @@ impl OccupancyCache {
             let occupancy = grid.occupancy(tf, range);
             self.occupied = occupancy.iter().filter(|&&o| o != 0).count();
             self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
+            self.distances = crate::methods::raycast::skip_distances(&occupancy, grid.dims());
+            self.generation += 1;
             self.key = Some((tf.clone(), range));
         }
         Ok(&self.boxes)
+    }
+
+    /// The skip distance of every brick of the last classification, the grid's dimensions,
+    /// and the classification's generation (changes whenever they do).
+    pub(crate) fn distances(&self) -> (&[u8], [u32; 3], u64) {
+        let dims = self.grid.as_ref().map_or([1, 1, 1], BrickGrid::dims);
+        (&self.distances, dims, self.generation)
     }
 
     /// Occupied bricks and all bricks of the last classification.

@@ -85,10 +85,10 @@ pub struct ViewAlignedOptions {
     /// `rgba32float`, composited in the shader where the device cannot blend it).
     pub format: FormatChoice,
     /// Planes composited per fragment ([`crate::gpu::composite`]); `None` is
-    /// [`composite::default_slices_per_pass`] (64). 1 draws one proxy polygon per plane (the
-    /// textbook method); more draw the box's footprint once per run of planes, and each
-    /// fragment composites its run in f32 registers: the same samples, 1.5-1.9x faster on
-    /// lavapipe at 64.
+    /// [`composite::default_slices_per_pass`] (256 with empty-space skipping, 64 without). 1
+    /// draws one proxy polygon per plane (the textbook method); more draw the box's footprint
+    /// (or the visible boxes) once per run of planes, and each fragment composites its run in
+    /// f32 registers: the same samples, 1.5-1.9x faster on lavapipe at 64 without skipping.
     pub slices_per_pass: Option<u32>,
     /// Opacity correction: `Auto` (= `PerFragment`) corrects each fragment for its ray's real
     /// length through its slab, `s / cos(phi)`; `Off` (= `PerSlice`: the slab normal is the
@@ -160,7 +160,8 @@ pub(crate) fn check_cull_options(termination: Option<f32>, brick: Option<u32>) -
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ViewAlignedUniforms {
-    /// Plane spacing, lattice anchor depth, unused, unused.
+    /// Plane spacing, lattice anchor depth, brick edge in voxels of the skip distances (leaps
+    /// inside passes; 0: none), unused.
     pub params: [f32; 4],
     /// The pixel's ray at framebuffer position (0, 0): its origin on the near plane in
     /// texture coordinates (orthographic) or its unnormalised world direction (perspective).
@@ -217,6 +218,20 @@ impl ViewAlignedUniforms {
     }
 }
 
+/// Bind group 1: the uniforms, the volume and its sampler, and the bricks' skip distances.
+fn volume_layout_entries() -> Vec<wgpu::BindGroupLayoutEntry> {
+    let mut entries =
+        crate::gpu::resources::volume3d_layout_entries(std::mem::size_of::<ViewAlignedUniforms>())
+            .to_vec();
+    entries.push(crate::gpu::resources::texture_entry(
+        3,
+        wgpu::ShaderStages::FRAGMENT,
+        wgpu::TextureViewDimension::D3,
+        wgpu::TextureSampleType::Uint,
+    ));
+    entries
+}
+
 /// The view-aligned slicer as a [`GpuRenderer`] ([`Method::ViewAligned`]); see the
 /// [module docs](self). [`ViewAlignedRenderer`] is the same behind an offscreen target.
 #[derive(Debug)]
@@ -246,6 +261,8 @@ pub struct ViewAlignedSlicer {
     occupancy: OccupancyCache,
     units: UnitBoxes,
     box_buffer: Option<wgpu::Buffer>,
+    /// Skipping: the bricks' skip distances (binding 3) and the classification they are of.
+    leaps: Option<(wgpu::Texture, u64)>,
 }
 
 /// The view-aligned slicer drawing into its own target and reading each frame back.
@@ -270,9 +287,7 @@ impl ViewAlignedSlicer {
             let scene_binding = SceneBinding::new(ctx)?;
             let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("volslice view-aligned"),
-                entries: &crate::gpu::resources::volume3d_layout_entries(std::mem::size_of::<
-                    ViewAlignedUniforms,
-                >()),
+                entries: &volume_layout_entries(),
             });
             let layout = |groups: &[Option<&wgpu::BindGroupLayout>]| {
                 device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -315,6 +330,7 @@ impl ViewAlignedSlicer {
                 occupancy: OccupancyCache::default(),
                 units: UnitBoxes::default(),
                 box_buffer: None,
+                leaps: None,
             })
         })
     }
@@ -416,6 +432,13 @@ impl ViewAlignedSlicer {
             self.geometry.far_depth(),
         );
         uniforms.passes = [k_first as f32, per_pass as f32, k_end as f32, 0.0];
+        if self.options.empty_space_skipping {
+            let brick = self
+                .options
+                .brick_size
+                .unwrap_or(skipping::DEFAULT_SLICER_BRICK);
+            uniforms.params[2] = brick as f32;
+        }
         self.ctx
             .queue()
             .write_buffer(&self.va_buffer, 0, bytemuck::bytes_of(&uniforms));
@@ -429,12 +452,31 @@ impl ViewAlignedSlicer {
             .options
             .volume_format
             .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
-        if !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? && self.bind_group.is_some() {
+        let volume_changed = VolumeSlot::sync(&mut self.volume, ctx, scene, format)?;
+        // The skip distances of the classification build_geometry made (none without
+        // skipping: one texel of distance 0, and the pipeline compiles leaps out).
+        let generation = self
+            .options
+            .empty_space_skipping
+            .then(|| self.occupancy.distances().2);
+        let leaps_changed = self.leaps.as_ref().map(|l| l.1) != Some(generation.unwrap_or(0));
+        if leaps_changed {
+            let (distances, dims, _) = self.occupancy.distances();
+            let texture = crate::gpu::resources::occupancy_texture(
+                ctx,
+                "volslice view-aligned skip distances",
+                dims,
+                generation.map(|_| distances),
+            );
+            self.leaps = Some((texture, generation.unwrap_or(0)));
+        }
+        if !volume_changed && !leaps_changed && self.bind_group.is_some() {
             return Ok(());
         }
-        let Some(slot) = &self.volume else {
+        let (Some(slot), Some((leaps, _))) = (&self.volume, &self.leaps) else {
             return Err(crate::render::not_prepared(Method::ViewAligned));
         };
+        let leaps_view = leaps.create_view(&Default::default());
         let gpu = slot.gpu();
         self.bind_group = Some(ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("volslice view-aligned volume"),
@@ -451,6 +493,10 @@ impl ViewAlignedSlicer {
                 wgpu::BindGroupEntry {
                     binding: 2,
                     resource: wgpu::BindingResource::Sampler(gpu.sampler()),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&leaps_view),
                 },
             ],
         }));
@@ -528,6 +574,10 @@ impl ViewAlignedSlicer {
             self.options.opacity_correction.pipeline_constant(),
         )
         .flag("FRONT_TO_BACK", front_to_back)
+        .flag(
+            "LEAPS",
+            self.options.empty_space_skipping && self.compositor.program() != Program::Slice,
+        )
         .constant(
             "TERMINATION",
             self.options.early_termination.map_or(2.0, f64::from),
@@ -698,10 +748,15 @@ impl GpuRenderer for ViewAlignedSlicer {
         let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes());
         let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size)
             + self.box_buffer.as_ref().map_or(0, wgpu::Buffer::size);
+        let leaps = self.leaps.as_ref().map_or(0, |(t, _)| {
+            let d = t.size();
+            u64::from(d.width) * u64::from(d.height) * u64::from(d.depth_or_array_layers)
+        });
         self.scene_binding.memory_bytes()
             + volume
             + vertices
             + self.compositor.memory_bytes()
             + uniforms
+            + leaps
     }
 }

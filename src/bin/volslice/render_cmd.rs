@@ -66,7 +66,8 @@ pub(crate) struct MethodArgs {
     #[arg(long, default_value = "auto")]
     pub(crate) format: String,
     /// Slicing: slices composited per fragment in f32 before one blend (auto: view-aligned
-    /// 64; axis-aligned 1 where the hardware blends, 64 where the shader composites).
+    /// 256 with empty-space skipping, 64 without; axis-aligned 1 where the hardware blends,
+    /// 64 where the shader composites).
     #[arg(long, default_value = "auto")]
     pub(crate) slices_per_pass: String,
     /// Early termination at this opacity (0 < T <= 1; 1 or `off` disables): ray casters stop
