@@ -9,8 +9,8 @@
 // targets are rgba32uint holding f32 bit patterns, which every device can render into.
 
 // Compositing order of the passes: the image so far lies behind each pass (back to front,
-// "over") or in front of it (front to back, "under"). Axis-aligned slicing offers both;
-// view-aligned slicing draws back to front.
+// "over") or in front of it (front to back, "under"). Both slicers composite front to back
+// when they cull (early termination, their default) and back to front otherwise.
 override FRONT_TO_BACK: bool = false;
 
 // The image so far (shader compositing only), as f32 bit patterns.

@@ -673,7 +673,7 @@ impl Compositor {
         Ok(())
     }
 
-    /// Records a frame of `units` units in stencil mode ([`crate::gpu::culling`]) on either
+    /// Records a frame of `units` units in stencil mode (`gpu::culling`) on either
     /// path, ending in `view`: `begin_pass` sets up each render pass (bind group 2, the image
     /// so far, is already set where the shader composites), `unit` draws unit `i`; `after` as
     /// for [`Compositor::record_hardware`] (hardware path only).

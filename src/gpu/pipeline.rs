@@ -37,7 +37,7 @@ pub(crate) struct PipelineDesc<'a> {
     pub(crate) blend: Option<wgpu::BlendState>,
     /// Values of the WGSL `override` constants.
     pub(crate) constants: Vec<(&'static str, f64)>,
-    /// The stencil test, where the pass has a stencil attachment ([`crate::gpu::culling`]).
+    /// The stencil test, where the pass has a stencil attachment (`gpu::culling`).
     pub(crate) stencil: Option<crate::gpu::culling::StencilUse>,
     /// Faces not drawn.
     pub(crate) cull: Option<wgpu::Face>,

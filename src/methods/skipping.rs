@@ -413,7 +413,7 @@ pub fn axis_aligned_units(
 }
 
 /// The boxes of one-slice units of an axis-aligned frame, shared by every slice: each interval
-/// of [`AxisIntervals`] stores its boxes once, and the vertex shader flattens a box into the
+/// of the axis intervals stores its boxes once, and the vertex shader flattens a box into the
 /// plane of the slice it is drawn for (the slice is the draw's vertex range,
 /// `vertex_index / 36`). A slice draws the boxes of the interval holding it, and of both
 /// intervals when it lies on a cut. The instances change only with the boxes and the axis, not

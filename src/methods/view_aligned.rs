@@ -1,7 +1,15 @@
 //! View-aligned slicing (object order): one 3D texture, proxy polygons perpendicular to the
-//! viewing direction rebuilt on the CPU every frame ([`crate::methods::proxy`]), drawn back to front and
-//! composited by the blending hardware (premultiplied "over": source factor One, destination
-//! factor OneMinusSrcAlpha, for colour and alpha alike).
+//! viewing direction rebuilt on the CPU every frame ([`crate::methods::proxy`]), composited by
+//! the blending hardware: back to front with premultiplied "over" (source factor One,
+//! destination factor OneMinusSrcAlpha, for colour and alpha alike), or front to back with
+//! "under" (OneMinusDstAlpha, One) when early termination culls
+//! ([`ViewAlignedOptions::early_termination`], the default).
+//!
+//! **Skipping and culling** (both on by default, [`crate::methods::skipping`],
+//! `gpu::culling`): each pass draws only the boxes of the visible bricks its planes
+//! cross, and its fragments leap over the planes whose samples lie in transparent bricks along
+//! their ray; the image is the same bit for bit. With culling, pixels already opaque to the
+//! threshold run no more fragments.
 //!
 //! Each plane stands for the slab of depth `s` (the sample distance) around it. A fragment
 //! samples the volume where its pixel's ray meets the plane (trilinear, post-classification
@@ -102,7 +110,7 @@ pub struct ViewAlignedOptions {
     /// ([`crate::methods::skipping`]); the image is unchanged.
     pub empty_space_skipping: bool,
     /// Occlusion culling at this alpha, in (0, 1]: planes are composited front to back, and
-    /// no fragment runs where the image so far is this opaque ([`crate::gpu::culling`]; each
+    /// no fragment runs where the image so far is this opaque (`gpu::culling`; each
     /// pixel then differs from the full composite by at most `1 - alpha` per channel, as for
     /// the ray caster's early termination). `None`: back to front, every plane.
     pub early_termination: Option<f32>,

@@ -261,7 +261,7 @@ pub struct AxisAlignedOptions {
     /// ([`crate::methods::skipping`]); the image is unchanged.
     pub empty_space_skipping: bool,
     /// Occlusion culling at this alpha, in (0, 1]: slices composited front to back, and no
-    /// fragment runs where the image so far is this opaque ([`crate::gpu::culling`]; a pixel
+    /// fragment runs where the image so far is this opaque (`gpu::culling`; a pixel
     /// then differs from the full composite by at most `1 - alpha` per channel, as for the
     /// ray caster's early termination). `None`: every slice. Cross-fading frames draw their
     /// second stack without skipping or culling.
