@@ -231,6 +231,15 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
             vec!["--stats", "stats.txt"],
             "--stats stats.txt: use a .json file",
         ),
+        // The slicers' skipping and culling flags (issue 14).
+        (
+            vec!["--compositing", "back-to-front"],
+            "add --early-termination off",
+        ),
+        (vec!["--early-termination", "1.5"], "(0, 1]"),
+        (vec!["--early-termination", "soon"], "--early-termination"),
+        (vec!["--empty-space-skipping", "maybe"], "use on or off"),
+        (vec!["--compositing", "sideways"], "--compositing"),
     ] {
         let out = volslice()
             .args(["render", "--method", "reference"])

@@ -256,6 +256,56 @@ fn defaults_match_the_full_composite(backend: &Backend) {
     }
 }
 
+/// The GPU's fragment counts: where the device has pipeline statistics, a scene the transfer
+/// function makes wholly transparent rasterises fragments for every slice without skipping and
+/// none with it, and turning counting off stops the counts; where the device has none,
+/// counting is refused and no count is reported. (On lavapipe the counts include fragments the
+/// stencil rejects, so on small scenes of overlapping boxes skipping can count more than
+/// drawing every slice; the sweep's sparse scene at 256^3 counts 5x fewer.)
+fn fragment_counts_follow_skipping(backend: &Backend) {
+    let test = "fragment_counts_follow_skipping";
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let spec = FrameSpec::new(48, 40);
+    let volume = Arc::new(Phantom::Ct.volume(32).unwrap());
+    let (lo, hi) = volume.value_range();
+    let clear = |value| volslice::ControlPoint {
+        value,
+        color: [1.0; 3],
+        opacity: 0.0,
+    };
+    let tf = TransferFunction::new(vec![clear(lo), clear(hi)], None).unwrap();
+    let scene = Scene::new(volume, tf).with_camera(Camera::orbit(30.0, 20.0));
+    let can = ctx.has(wgpu::Features::PIPELINE_STATISTICS_QUERY);
+    for method in [Method::ViewAligned, Method::AxisAligned] {
+        let count = |skipping: bool| {
+            // The same runs with and without (view-aligned takes longer ones with skipping).
+            let per_pass = (method == Method::ViewAligned).then_some(64);
+            let mut r = volslice::methods::MethodConfig::default_for(method)
+                .with_early_termination(None)
+                .with_empty_space_skipping(skipping)
+                .with_slices_per_pass(per_pass)
+                .renderer(Some(ctx))
+                .unwrap();
+            assert_eq!(r.set_fragment_counting(true), can, "{name}");
+            let counted = r.render(&scene, &spec).unwrap().stats.fragments;
+            r.set_fragment_counting(false);
+            let after = r.render(&scene, &spec).unwrap().stats.fragments;
+            assert_eq!(after, None, "{name}: counted after counting stopped");
+            counted
+        };
+        let (plain, skipped) = (count(false), count(true));
+        note!(
+            "{test}: {name}: {}: fragments plain {plain:?}, with skipping {skipped:?}",
+            method.name()
+        );
+        match (plain, skipped) {
+            (Some(p), Some(s)) => assert!(p > 0 && s == 0, "{name} {}: {s} of {p}", method.name()),
+            (None, None) => assert!(!can, "{name}: no count on a device that counts"),
+            _ => panic!("{name}: counted once only: {plain:?} {skipped:?}"),
+        }
+    }
+}
+
 /// Options out of range are refused with the option's name.
 fn bad_options_are_refused(backend: &Backend) {
     let ctx = &backend.ctx;
@@ -295,6 +345,7 @@ fn main() -> std::process::ExitCode {
         gpu!(skipping_changes_no_pixel),
         gpu!(culling_stays_within_its_bound),
         gpu!(defaults_match_the_full_composite),
+        gpu!(fragment_counts_follow_skipping),
         gpu!(bad_options_are_refused),
     ])
 }

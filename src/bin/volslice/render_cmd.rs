@@ -141,6 +141,12 @@ impl MethodArgs {
         let slices_per_pass = parse_slices_per_pass(&self.slices_per_pass)?;
         let opacity_correction: OpacityCorrection = self.opacity_correction.parse()?;
         let empty_space_skipping = on_off("empty-space-skipping", &self.empty_space_skipping)?;
+        if self.compositing == "back-to-front" && early_termination.is_some() {
+            anyhow::bail!(
+                "--compositing back-to-front cannot terminate early: add --early-termination off, \
+                 or use --compositing auto (front to back with early termination)"
+            );
+        }
         Ok(AllOptions {
             raycast: RaycastOptions {
                 format,
