@@ -178,6 +178,7 @@ fn culling_stays_within_its_bound(backend: &Backend) {
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.03);
     let volume = Arc::new(Phantom::Ct.volume(32).unwrap());
     let radius = volume.bounding_radius();
+    let (mut stopped, mut changed) = (0usize, 0usize);
     for t in [0.9f32, 0.99] {
         for (view, cam) in cameras(radius) {
             let scene =
@@ -208,10 +209,18 @@ fn culling_stays_within_its_bound(backend: &Backend) {
                         "{name} {} {view}: {d} at {at}",
                         method.name()
                     );
+                    stopped += opaque;
+                    changed += usize::from(d > 1e-5);
                 }
             }
         }
     }
+    // Culling really happened: pixels reached the threshold and frames changed by more than
+    // rounding (otherwise the bound above would hold trivially).
+    assert!(
+        stopped > 0 && changed > 0,
+        "{name}: {stopped} opaque pixels, {changed} frames changed"
+    );
 }
 
 /// The defaults (skipping and culling on, front to back) against both off (back to front):
