@@ -76,7 +76,8 @@ pub(crate) struct MethodArgs {
     #[arg(long, default_value = "0.999")]
     pub(crate) early_termination: String,
     /// Skip bricks the transfer function maps to zero opacity (on|off): the ray caster steps
-    /// over them, the slicers draw no fragment there. The image is unchanged.
+    /// over them, the slicers draw no fragment there. The image is unchanged (axis-aligned
+    /// quads: within the rounding of their texture coordinates).
     #[arg(long, default_value = "on")]
     pub(crate) empty_space_skipping: String,
     /// Ray caster: jitter ray starts (trades wood-grain artifacts for noise).
