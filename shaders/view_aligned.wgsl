@@ -192,6 +192,25 @@ fn vs_pass_box(@builtin(vertex_index) i: u32, b: BoxIn) -> PassVertex {
     return out;
 }
 
+// Per fragment: what every leap of its ray needs (bricks per texture unit, the brick edge in
+// texture units, the number of bricks, the ray's reciprocal direction).
+struct LeapFrame {
+    bricks_per_tex: vec3<f32>,
+    brick_tex: vec3<f32>,
+    last: vec3<f32>,
+    inv_d: vec3<f32>,
+}
+
+fn leap_frame(r: PixelRay) -> LeapFrame {
+    var f: LeapFrame;
+    f.bricks_per_tex = scene.dims.xyz / va.params.z;
+    f.brick_tex = va.params.z / scene.dims.xyz;
+    f.last = ceil(f.bricks_per_tex) - 1.0;
+    let tiny = vec3<f32>(1e-30);
+    f.inv_d = 1.0 / select(r.d_tex, tiny, abs(r.d_tex) < tiny);
+    return f;
+}
+
 // Where the ray leaves (toward_far) or enters the transparent cube of bricks around the
 // sample at tc, as a ray parameter; `found` is false where the sample's brick may be visible.
 struct Leap {
@@ -199,22 +218,16 @@ struct Leap {
     t: f32,
 }
 
-fn leap(r: PixelRay, tc: vec3<f32>, toward_far: bool) -> Leap {
-    let nb = ceil(scene.dims.xyz / va.params.z);
-    let b = clamp(floor(tc * scene.dims.xyz / va.params.z), vec3<f32>(0.0), nb - 1.0);
+fn leap(r: PixelRay, f: LeapFrame, tc: vec3<f32>, toward_far: bool) -> Leap {
+    let b = clamp(floor(tc * f.bricks_per_tex), vec3<f32>(0.0), f.last);
     let dist = textureLoad(skip_distance, vec3<i32>(b), 0).r;
     var out: Leap;
     out.found = dist != 0u;
     // The cube of 2 dist - 1 bricks around b, in texture coordinates (bricks past the grid
     // lie outside the box, where no plane is sampled).
-    let brick_tex = va.params.z / scene.dims.xyz;
     let rr = f32(dist) - 1.0;
-    let lo = (b - rr) * brick_tex;
-    let hi = (b + rr + 1.0) * brick_tex;
-    let tiny = vec3<f32>(1e-30);
-    let inv_d = 1.0 / select(r.d_tex, tiny, abs(r.d_tex) < tiny);
-    let ta = (lo - r.o_tex) * inv_d;
-    let tb = (hi - r.o_tex) * inv_d;
+    let ta = ((b - rr) * f.brick_tex - r.o_tex) * f.inv_d;
+    let tb = ((b + rr + 1.0) * f.brick_tex - r.o_tex) * f.inv_d;
     if (toward_far) {
         let e = max(ta, tb);
         out.t = min(min(e.x, e.y), e.z);
@@ -240,6 +253,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     let first = max(range.x, floor((e - r.t1 / r.inv_cos) / s - 0.5) - 1.0);
     let last = min(range.y - 1.0, ceil((e - r.t0 / r.inv_cos) / s - 0.5) + 1.0);
     var acc = vec4<f32>(0.0);
+    let lf = leap_frame(r);
     if (FRONT_TO_BACK) {
         var k = last;
         loop {
@@ -248,7 +262,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
             }
             let d = plane_depths(k);
             if (LEAPS) {
-                let l = leap(r, r.o_tex + r.d_tex * (d.x * r.inv_cos), true);
+                let l = leap(r, lf, r.o_tex + r.d_tex * (d.x * r.inv_cos), true);
                 if (l.found) {
                     // The nearest plane beyond the cube's exit: t(k) > t_exit <=> k < X.
                     let x = (e - l.t / r.inv_cos) / s - 0.5;
@@ -272,7 +286,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         }
         let d = plane_depths(k);
         if (LEAPS) {
-            let l = leap(r, r.o_tex + r.d_tex * (d.x * r.inv_cos), false);
+            let l = leap(r, lf, r.o_tex + r.d_tex * (d.x * r.inv_cos), false);
             if (l.found) {
                 // The farthest plane before the cube's entry: t(k) < t_entry <=> k > X.
                 let x = (e - l.t / r.inv_cos) / s - 0.5;
