@@ -587,15 +587,20 @@ impl Compositor {
             .ok_or_else(|| crate::render::not_prepared(self.method))
     }
 
-    /// Records a hardware-blended frame: `draw` into a cleared pass on the frame's image (the
-    /// view, or the staging image), then `after` with the encoder and that image (the
-    /// cross-fade), then the copy into `view` where the frame had its own image.
-    pub(crate) fn record_hardware(
+    /// The skeleton of a hardware-blended frame: `record` draws into the frame's image (the
+    /// view, or the staging image) with the fragment counter of this frame (reset, and resolved
+    /// after), then `after` with the encoder and that image (the cross-fade), then the copy
+    /// into `view` where the frame had its own image.
+    fn hardware_frame(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         view: &wgpu::TextureView,
-        label: &str,
-        draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+        record: impl FnOnce(
+            &mut wgpu::CommandEncoder,
+            &wgpu::TextureView,
+            &Prepared,
+            Option<&FragmentCounter>,
+        ) -> Result<()>,
         after: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::TextureView),
     ) -> Result<()> {
         let prepared = self.prepared()?;
@@ -607,17 +612,7 @@ impl Compositor {
         if let Some(c) = counter {
             c.reset();
         }
-        {
-            let mut pass = crate::gpu::resources::color_pass(
-                encoder,
-                label,
-                frame,
-                wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-            );
-            let begun = counter.is_some_and(|c| c.begin(&mut pass));
-            draw(&mut pass);
-            FragmentCounter::end(&mut pass, begun);
-        }
+        record(encoder, frame, prepared, counter)?;
         if let Some(c) = counter {
             c.resolve(encoder);
         }
@@ -628,10 +623,87 @@ impl Compositor {
         Ok(())
     }
 
+    /// The skeleton of a shader-composited frame ending in `view`: `record` ping-pongs between
+    /// the two images it is given (each a view and the bind group reading it; the view itself
+    /// is one of them when it holds bit patterns, placed so that the last of `passes` passes
+    /// writes it) with the frame's fragment counter, and returns whether the result is in the
+    /// second; otherwise that image is copied into `view`. A view of bit patterns
+    /// (`rgba32uint`) is read as well as written, so its texture needs `TEXTURE_BINDING` as well
+    /// as `RENDER_ATTACHMENT` ([`Target`] has both).
+    fn shader_frame(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        passes: u32,
+        record: impl FnOnce(
+            &mut wgpu::CommandEncoder,
+            [(&wgpu::TextureView, &wgpu::BindGroup); 2],
+            Option<&FragmentCounter>,
+        ) -> Result<bool>,
+    ) -> Result<()> {
+        let prepared = self.prepared()?;
+        let pp = self
+            .ping_pong
+            .as_ref()
+            .ok_or_else(|| crate::render::not_prepared(self.method))?;
+        let image = |i: usize| (pp.images[i].view(), &pp.reads[i]);
+        let counter = self.counter.as_ref();
+        if let Some(c) = counter {
+            c.reset();
+        }
+        let in_b = if prepared.copies.is_empty() {
+            let group = read_group(&self.ctx, &self.prev_layout, view);
+            let pair = if passes % 2 == 1 {
+                [image(0), (view, &group)]
+            } else {
+                [(view, &group), image(0)]
+            };
+            record(encoder, pair, counter)?;
+            None
+        } else {
+            Some(record(encoder, [image(0), image(1)], counter)?)
+        };
+        if let Some(c) = counter {
+            c.resolve(encoder);
+        }
+        if let Some(in_b) = in_b {
+            prepared.copies[usize::from(in_b)].record(encoder, view);
+        }
+        Ok(())
+    }
+
+    /// Records a hardware-blended frame: `draw` into a cleared pass on the frame's image (the
+    /// view, or the staging image), then `after` with the encoder and that image (the
+    /// cross-fade), then the copy into `view` where the frame had its own image.
+    pub(crate) fn record_hardware(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        label: &str,
+        draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+        after: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::TextureView),
+    ) -> Result<()> {
+        self.hardware_frame(
+            encoder,
+            view,
+            |encoder, frame, _, counter| {
+                let mut pass = crate::gpu::resources::color_pass(
+                    encoder,
+                    label,
+                    frame,
+                    wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                );
+                let begun = counter.is_some_and(|c| c.begin(&mut pass));
+                draw(&mut pass);
+                FragmentCounter::end(&mut pass, begun);
+                Ok(())
+            },
+            after,
+        )
+    }
+
     /// Records a shader-composited frame of `passes` passes, `draw` recording pass `i` (bind
-    /// group 2 is set), ending in `view`. A view of bit patterns (`rgba32uint`) is read as well
-    /// as written, so its texture needs `TEXTURE_BINDING` as well as `RENDER_ATTACHMENT`
-    /// ([`Target`] has both).
+    /// group 2 is set), ending in `view` ([`Compositor::shader_frame`]).
     pub(crate) fn record_shader(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -640,37 +712,12 @@ impl Compositor {
         passes: u32,
         draw: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
     ) -> Result<()> {
-        let prepared = self.prepared()?;
-        let pp = self
-            .ping_pong
-            .as_ref()
-            .ok_or_else(|| crate::render::not_prepared(self.method))?;
         let passes = if self.footprint_count == 0 { 0 } else { passes };
-        let image = |i: usize| (pp.images[i].view(), &pp.reads[i]);
-        let counter = self.counter.as_ref();
-        if let Some(c) = counter {
-            c.reset();
-        }
-        if prepared.copies.is_empty() {
-            // The view is one of the two: the last pass writes it.
-            let group = read_group(&self.ctx, &self.prev_layout, view);
-            let pair = if passes % 2 == 1 {
-                [image(0), (view, &group)]
-            } else {
-                [(view, &group), image(0)]
-            };
-            PingPong::record(encoder, label, passes, pair, counter, draw);
-            if let Some(c) = counter {
-                c.resolve(encoder);
-            }
-            return Ok(());
-        }
-        let in_b = PingPong::record(encoder, label, passes, [image(0), image(1)], counter, draw);
-        if let Some(c) = counter {
-            c.resolve(encoder);
-        }
-        prepared.copies[usize::from(in_b)].record(encoder, view);
-        Ok(())
+        self.shader_frame(encoder, view, passes, |encoder, pair, counter| {
+            Ok(PingPong::record(
+                encoder, label, passes, pair, counter, draw,
+            ))
+        })
     }
 
     /// Records a frame of `units` units in stencil mode (`gpu::culling`) on either
@@ -691,68 +738,30 @@ impl Compositor {
         unit: impl FnMut(&mut wgpu::RenderPass<'_>, u32),
         after: impl FnOnce(&mut wgpu::CommandEncoder, &wgpu::TextureView),
     ) -> Result<()> {
-        let prepared = self.prepared()?;
         let culling = self
             .culling
             .as_ref()
             .ok_or_else(|| crate::render::not_prepared(self.method))?;
-        let counter = self.counter.as_ref();
-        if let Some(c) = counter {
-            c.reset();
-        }
         if self.path == CompositePath::Hardware {
-            let frame = match (&self.staging, prepared.copies.first()) {
-                (Some(s), Some(_)) => s.view(),
-                _ => view,
-            };
-            culling.record_hardware(
+            return self.hardware_frame(
                 encoder,
-                label,
-                (frame, prepared.staging_read.as_ref()),
-                (units, counter),
-                begin_pass,
-                unit,
-            )?;
-            if let Some(c) = counter {
-                c.resolve(encoder);
-            }
-            after(encoder, frame);
-            if let Some(copy) = prepared.copies.first() {
-                copy.record(encoder, view);
-            }
-            return Ok(());
+                view,
+                |encoder, frame, prepared, counter| {
+                    culling.record_hardware(
+                        encoder,
+                        label,
+                        (frame, prepared.staging_read.as_ref()),
+                        (units, counter),
+                        begin_pass,
+                        unit,
+                    )
+                },
+                after,
+            );
         }
-        let pp = self
-            .ping_pong
-            .as_ref()
-            .ok_or_else(|| crate::render::not_prepared(self.method))?;
-        let image = |i: usize| (pp.images[i].view(), &pp.reads[i]);
-        if prepared.copies.is_empty() {
-            let group = read_group(&self.ctx, &self.prev_layout, view);
-            let pair = if units % 2 == 1 {
-                [image(0), (view, &group)]
-            } else {
-                [(view, &group), image(0)]
-            };
-            culling.record_shader(encoder, label, (units, counter), pair, begin_pass, unit)?;
-            if let Some(c) = counter {
-                c.resolve(encoder);
-            }
-            return Ok(());
-        }
-        let in_b = culling.record_shader(
-            encoder,
-            label,
-            (units, counter),
-            [image(0), image(1)],
-            begin_pass,
-            unit,
-        )?;
-        if let Some(c) = counter {
-            c.resolve(encoder);
-        }
-        prepared.copies[usize::from(in_b)].record(encoder, view);
-        Ok(())
+        self.shader_frame(encoder, view, units, |encoder, pair, counter| {
+            culling.record_shader(encoder, label, (units, counter), pair, begin_pass, unit)
+        })
     }
 
     /// Whether the prepared footprint covers no pixel (the box is off screen): passes of
