@@ -954,24 +954,14 @@ pub fn skipping_speedup_with(
             },
         )?;
         let first = rc.render(scene, spec)?;
-        let mut times = Vec::new();
-        let mut timed = true;
-        for _ in 0..repeats.max(1) {
-            let f = rc.render(scene, spec)?;
-            timed &= f.stats.timing.gpu.is_some();
-            times.push(f.stats.timing.best());
-        }
-        out.push((name, median(times), timed));
+        let (time, timed, _) = timed_frames(&mut rc, scene, spec, repeats)?;
+        out.push((name, time, timed));
         images.push(first.image);
     }
     let volume_format = base
         .volume_format
         .unwrap_or_else(|| crate::gpu::VolumeFormat::best(ctx, scene.volume()));
-    let visible_bricks = {
-        let grid = BrickGrid::new(scene.volume(), volume_format, base.brick_size)?;
-        let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
-        occ.iter().filter(|&&o| o == 1).count() as f64 / occ.len().max(1) as f64
-    };
+    let visible_bricks = visible_fraction(scene, volume_format, base.brick_size)?;
     let diffs = diffs_to_first(&images);
     Ok(SkipSpeedup {
         visible_bricks,
@@ -985,6 +975,33 @@ pub fn skipping_speedup_with(
         spec: *spec,
         format,
     })
+}
+
+/// `repeats` (at least one) timed frames of `r`: the median time, whether every frame was
+/// GPU-timed, and the median geometry time (slicers).
+fn timed_frames(
+    r: &mut dyn crate::Renderer,
+    scene: &Scene,
+    spec: &FrameSpec,
+    repeats: usize,
+) -> Result<(Duration, bool, Option<Duration>)> {
+    let (mut times, mut geo) = (Vec::new(), Vec::new());
+    let mut timed = true;
+    for _ in 0..repeats.max(1) {
+        let f = r.render(scene, spec)?;
+        timed &= f.stats.timing.gpu.is_some();
+        times.push(f.stats.timing.best());
+        geo.extend(f.stats.geometry_cpu);
+    }
+    Ok((median(times), timed, (!geo.is_empty()).then(|| median(geo))))
+}
+
+/// The fraction of `brick`^3 bricks of `scene`'s volume (stored in `format`) that its
+/// transfer function leaves visible.
+fn visible_fraction(scene: &Scene, format: crate::gpu::VolumeFormat, brick: u32) -> Result<f64> {
+    let grid = BrickGrid::new(scene.volume(), format, brick)?;
+    let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
+    Ok(occ.iter().filter(|&&o| o != 0).count() as f64 / occ.len().max(1) as f64)
 }
 
 /// The largest absolute difference of each image to the first.
@@ -1040,25 +1057,16 @@ pub fn slicer_skipping(
         r.set_fragment_counting(true);
         fragments.push(r.render(scene, spec)?.stats.fragments);
         r.set_fragment_counting(false);
-        let (mut times, mut geo) = (Vec::new(), Vec::new());
-        let mut timed = true;
-        for _ in 0..repeats.max(1) {
-            let f = r.render(scene, spec)?;
-            timed &= f.stats.timing.gpu.is_some();
-            times.push(f.stats.timing.best());
-            geo.extend(f.stats.geometry_cpu);
-        }
-        geometry.push((!geo.is_empty()).then(|| median(geo)));
-        out.push((name, median(times), timed));
+        let (time, timed, geo) = timed_frames(r.as_mut(), scene, spec, repeats)?;
+        geometry.push(geo);
+        out.push((name, time, timed));
         images.push(first.image);
     }
-    let volume_format = crate::gpu::VolumeFormat::best(ctx, scene.volume());
-    let visible_bricks = {
-        let brick = crate::methods::skipping::DEFAULT_SLICER_BRICK;
-        let grid = BrickGrid::new(scene.volume(), volume_format, brick)?;
-        let occ = grid.occupancy(scene.transfer_function(), scene.volume().value_range());
-        occ.iter().filter(|&&o| o != 0).count() as f64 / occ.len().max(1) as f64
-    };
+    let visible_bricks = visible_fraction(
+        scene,
+        crate::gpu::VolumeFormat::best(ctx, scene.volume()),
+        crate::methods::skipping::DEFAULT_SLICER_BRICK,
+    )?;
     let diffs = diffs_to_first(&images);
     Ok(SkipSpeedup {
         visible_bricks,
