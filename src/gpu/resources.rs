@@ -670,17 +670,11 @@ pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLa
     ]
 }
 
-/// A brick grid's skip distances as a 3D `R8Uint` texture of `dims` texels (one per brick,
-/// x fastest): what the ray caster and view-aligned slicing leap by. Without `distances`, one
-/// texel of 0 (occupied: no leap).
-pub(crate) fn occupancy_texture(
-    ctx: &GpuContext,
-    label: &str,
-    dims: [u32; 3],
-    distances: Option<&[u8]>,
-) -> wgpu::Texture {
-    let dims = if distances.is_some() { dims } else { [1, 1, 1] };
-    let texture = ctx.device().create_texture(&wgpu::TextureDescriptor {
+/// A 3D `R8Uint` texture of `dims` texels for a brick grid's skip distances (one per brick,
+/// x fastest): what the ray caster and view-aligned slicing leap by. wgpu zero-initialises it
+/// (distance 0 everywhere: occupied, no leap) until [`write_3d`] fills it.
+pub(crate) fn occupancy_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> wgpu::Texture {
+    ctx.device().create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size: wgpu::Extent3d {
             width: dims[0],
@@ -693,9 +687,7 @@ pub(crate) fn occupancy_texture(
         format: wgpu::TextureFormat::R8Uint,
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
-    });
-    write_3d(ctx, &texture, distances.unwrap_or(&[0]), dims);
-    texture
+    })
 }
 
 /// Writes `bytes` (one per texel, x fastest) into the `R8Uint` 3D texture of `dims`.

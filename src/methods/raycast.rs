@@ -553,13 +553,8 @@ impl Raycaster {
         let occ_dims = bricks.as_ref().map_or([1, 1, 1], BrickGrid::dims);
         // Without bricks one texel of distance 0 (the pipeline compiles skipping out anyway);
         // with them, written when the transfer function is known.
-        let zeros = vec![0u8; occ_dims.iter().map(|&d| d as usize).product()];
-        let occupancy = crate::gpu::resources::occupancy_texture(
-            ctx,
-            "volslice raycast occupancy",
-            occ_dims,
-            bricks.is_some().then_some(zeros.as_slice()),
-        );
+        let occupancy =
+            crate::gpu::resources::occupancy_texture(ctx, "volslice raycast occupancy", occ_dims);
         let occ_view = occupancy.create_view(&Default::default());
         let bind_group = ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("volslice raycast volume"),

@@ -370,6 +370,20 @@ impl ViewAlignedSlicer {
         self.geometry_cpu
     }
 
+    /// How `volume` is stored: the options' format, or the best this device filters.
+    fn volume_format(&self, volume: &Volume) -> VolumeFormat {
+        self.options
+            .volume_format
+            .unwrap_or_else(|| VolumeFormat::best(&self.ctx, volume))
+    }
+
+    /// The brick edge of the skipping's occupancy.
+    fn brick(&self) -> u32 {
+        self.options
+            .brick_size
+            .unwrap_or(skipping::DEFAULT_SLICER_BRICK)
+    }
+
     fn build_geometry(
         &mut self,
         scene: &Scene,
@@ -400,15 +414,8 @@ impl ViewAlignedSlicer {
             };
             let whole = [skipping::whole_box(scene.volume())];
             let boxes: &[WorldBox] = if self.options.empty_space_skipping {
-                let format = self
-                    .options
-                    .volume_format
-                    .unwrap_or_else(|| VolumeFormat::best(&self.ctx, scene.volume()));
-                let brick = self
-                    .options
-                    .brick_size
-                    .unwrap_or(skipping::DEFAULT_SLICER_BRICK);
-                self.occupancy.boxes(scene, format, brick)?
+                let format = self.volume_format(scene.volume());
+                self.occupancy.boxes(scene, format, self.brick())?
             } else {
                 &whole
             };
@@ -441,11 +448,7 @@ impl ViewAlignedSlicer {
         );
         uniforms.passes = [k_first as f32, per_pass as f32, k_end as f32, 0.0];
         if self.options.empty_space_skipping {
-            let brick = self
-                .options
-                .brick_size
-                .unwrap_or(skipping::DEFAULT_SLICER_BRICK);
-            uniforms.params[2] = brick as f32;
+            uniforms.params[2] = self.brick() as f32;
         }
         self.ctx
             .queue()
@@ -455,11 +458,7 @@ impl ViewAlignedSlicer {
 
     fn sync_volume(&mut self, scene: &Scene) -> Result<()> {
         let ctx = &self.ctx;
-        let volume: &Volume = scene.volume();
-        let format = self
-            .options
-            .volume_format
-            .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
+        let format = self.volume_format(scene.volume());
         let volume_changed = VolumeSlot::sync(&mut self.volume, ctx, scene, format)?;
         // The skip distances of the classification build_geometry made (none without
         // skipping: one texel of distance 0, and the pipeline compiles leaps out).
@@ -470,12 +469,19 @@ impl ViewAlignedSlicer {
         let leaps_changed = self.leaps.as_ref().map(|l| l.1) != Some(generation.unwrap_or(0));
         if leaps_changed {
             let (distances, dims, _) = self.occupancy.distances();
+            let dims = if generation.is_some() {
+                dims
+            } else {
+                [1, 1, 1]
+            };
             let texture = crate::gpu::resources::occupancy_texture(
                 ctx,
                 "volslice view-aligned skip distances",
                 dims,
-                generation.map(|_| distances),
             );
+            if generation.is_some() {
+                crate::gpu::resources::write_3d(ctx, &texture, distances, dims);
+            }
             self.leaps = Some((texture, generation.unwrap_or(0)));
         }
         if !volume_changed && !leaps_changed && self.bind_group.is_some() {
