@@ -25,6 +25,9 @@ struct Scene {
     // x: 1 when shading is on; y: gradient length (normalised value per world unit) below
     // which a sample counts as unshaded; z, w: viewport width and height in pixels.
     params: vec4<f32>,
+    // Pre-integration (PREINTEGRATED): x entries per axis of preint_table, y its lengths
+    // (layers), z and w the shortest and longest; zero when post-classified.
+    preint: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> scene: Scene;
@@ -50,6 +53,49 @@ fn tf_lookup(v: f32) -> vec4<f32> {
     let a = textureLoad(tf_lut, vec2<u32>(i0, 0u), 0);
     let b = textureLoad(tf_lut, vec2<u32>(i1, 0u), 0);
     return mix(a, b, f);
+}
+
+// Pre-integrated classification (`scene::preintegration`): each slab between two consecutive
+// samples is looked up by its front and back value; off, every sample is classified alone.
+override PREINTEGRATED: bool = false;
+// Per length (layer) and front (x) and back (y) normalised value i / (n - 1): the slab's colour
+// per unit opacity (rgb) and its mean extinction per world unit (a). One texel when unused.
+@group(0) @binding(2) var preint_table: texture_2d_array<f32>;
+
+fn preint_bilinear(x: f32, y: f32, layer: i32) -> vec4<f32> {
+    let last = u32(scene.preint.x) - 1u;
+    let x0 = min(u32(floor(x)), last);
+    let y0 = min(u32(floor(y)), last);
+    let x1 = min(x0 + 1u, last);
+    let y1 = min(y0 + 1u, last);
+    let fx = x - f32(x0);
+    let fy = y - f32(y0);
+    let a = textureLoad(preint_table, vec2<u32>(x0, y0), layer, 0);
+    let b = textureLoad(preint_table, vec2<u32>(x1, y0), layer, 0);
+    let c = textureLoad(preint_table, vec2<u32>(x0, y1), layer, 0);
+    let d = textureLoad(preint_table, vec2<u32>(x1, y1), layer, 0);
+    return mix(mix(a, b, fx), mix(c, d, fx), fy);
+}
+
+// The slab of length len (world units) from normalised value front to back: colour per unit
+// opacity (rgb, unshaded) and opacity (a), the table interpolated bilinearly in the values and
+// linearly in the length, the opacity exact for len from the mean extinction. Twin of
+// `PreintegrationTable::lookup`.
+fn preint_slab(front: f32, back: f32, len: f32) -> vec4<f32> {
+    let last = scene.preint.x - 1.0;
+    let x = clamp(front, 0.0, 1.0) * last;
+    let y = clamp(back, 0.0, 1.0) * last;
+    let levels = scene.preint.y;
+    var lo = preint_bilinear(x, y, 0);
+    if (levels > 1.5) {
+        let l = clamp((len - scene.preint.z) / (scene.preint.w - scene.preint.z), 0.0, 1.0)
+            * (levels - 1.0);
+        let m0 = min(floor(l), levels - 2.0);
+        lo = preint_bilinear(x, y, i32(m0));
+        let hi = preint_bilinear(x, y, i32(m0) + 1);
+        lo = vec4<f32>(mix(lo.rgb, hi.rgb, l - m0), lo.a);
+    }
+    return vec4<f32>(lo.rgb, opacity_from_extinction(max(lo.a, 0.0), len));
 }
 
 // Opacity of a segment of length dt with extinction sigma: -expm1(-sigma dt) in a form that

@@ -118,7 +118,8 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
                 spacing,
                 dims,
                 light,
-                params
+                params,
+                preint
             ]
         ),
         mirrored!(

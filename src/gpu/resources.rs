@@ -5,6 +5,7 @@
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::scene::camera::CameraFrame;
+use crate::scene::preintegration::{self, PreintegrationTable};
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
@@ -36,6 +37,9 @@ pub struct SceneUniforms {
     pub light: [f32; 4],
     /// Shading flag, gradient threshold, viewport width, height.
     pub params: [f32; 4],
+    /// Pre-integration: entries per axis, lengths, shortest and longest length (all 0 when
+    /// post-classified; [`SceneBinding::write`] fills it).
+    pub preint: [f32; 4],
 }
 
 impl SceneUniforms {
@@ -82,6 +86,7 @@ impl SceneUniforms {
                 cam.width as f32,
                 cam.height as f32,
             ],
+            preint: [0.0; 4],
         }
     }
 }
@@ -488,17 +493,25 @@ pub fn scene_bind_group_layout(ctx: &GpuContext) -> wgpu::BindGroupLayout {
                     wgpu::TextureViewDimension::D2,
                     wgpu::TextureSampleType::Float { filterable: false },
                 ),
+                texture_entry(
+                    2,
+                    wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    wgpu::TextureViewDimension::D2Array,
+                    wgpu::TextureSampleType::Float { filterable: false },
+                ),
             ],
         })
 }
 
-/// Bind group 0 of every renderer: the scene uniforms and the transfer-function table
-/// ([`scene_bind_group_layout`]), the one place a renderer writes them from.
+/// Bind group 0 of every renderer: the scene uniforms, the transfer-function table and the
+/// pre-integration table ([`scene_bind_group_layout`]), the one place a renderer writes them
+/// from.
 #[derive(Debug)]
 pub struct SceneBinding {
     layout: wgpu::BindGroupLayout,
     buffer: wgpu::Buffer,
     tf: GpuTransferFunction,
+    preint: GpuPreintegration,
     group: wgpu::BindGroup,
 }
 
@@ -513,24 +526,13 @@ impl SceneBinding {
             std::mem::size_of::<SceneUniforms>(),
         );
         let tf = GpuTransferFunction::new(ctx)?;
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("volslice scene"),
-            layout: &layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(tf.view()),
-                },
-            ],
-        });
+        let preint = GpuPreintegration::new(ctx)?;
+        let group = scene_group(ctx, &layout, &buffer, &tf, &preint);
         Ok(SceneBinding {
             layout,
             buffer,
             tf,
+            preint,
             group,
         })
     }
@@ -540,12 +542,27 @@ impl SceneBinding {
         &self.layout
     }
 
-    /// Writes a frame's uniforms, and the table when the scene's transfer function, opacity
-    /// unit distance or value range changed.
-    pub fn write(&mut self, ctx: &GpuContext, scene: &Scene, uniforms: &SceneUniforms) {
+    /// Writes a frame's uniforms, and the tables when what they mirror changed: the
+    /// transfer-function table when the scene's transfer function, opacity unit distance or
+    /// value range changed; with `slab_lengths` (the shortest and longest slab of the frame,
+    /// world units: pre-integrated classification) the pre-integration table when those or
+    /// the lengths changed. Without, the pre-integration table shrinks to one texel.
+    pub fn write(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        uniforms: &SceneUniforms,
+        slab_lengths: Option<(f64, f64)>,
+    ) -> Result<()> {
         self.tf.update(ctx, scene);
+        let mut uniforms = *uniforms;
+        if self.preint.update(ctx, scene, slab_lengths)? {
+            self.group = scene_group(ctx, &self.layout, &self.buffer, &self.tf, &self.preint);
+        }
+        uniforms.preint = self.preint.uniforms();
         ctx.queue()
-            .write_buffer(&self.buffer, 0, bytemuck::bytes_of(uniforms));
+            .write_buffer(&self.buffer, 0, bytemuck::bytes_of(&uniforms));
+        Ok(())
     }
 
     /// The bind group.
@@ -553,10 +570,165 @@ impl SceneBinding {
         &self.group
     }
 
-    /// Bytes held on the GPU: the table and the uniforms.
-    pub fn memory_bytes(&self) -> u64 {
-        self.tf.memory_bytes() + std::mem::size_of::<SceneUniforms>() as u64
+    /// The pre-integration table last built, if the last frame was pre-integrated.
+    pub fn preintegration(&self) -> Option<&PreintegrationTable> {
+        self.preint.table.as_ref()
     }
+
+    /// Bytes held on the GPU: the tables and the uniforms.
+    pub fn memory_bytes(&self) -> u64 {
+        self.tf.memory_bytes()
+            + self.preint.memory_bytes()
+            + std::mem::size_of::<SceneUniforms>() as u64
+    }
+}
+
+fn scene_group(
+    ctx: &GpuContext,
+    layout: &wgpu::BindGroupLayout,
+    buffer: &wgpu::Buffer,
+    tf: &GpuTransferFunction,
+    preint: &GpuPreintegration,
+) -> wgpu::BindGroup {
+    ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("volslice scene"),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buffer.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(tf.view()),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::TextureView(&preint.view),
+            },
+        ],
+    })
+}
+
+/// What a pre-integration table is built from: it is rebuilt only when this changes.
+type PreintKey = (TransferFunction, f64, (f64, f64), usize, Vec<f64>);
+
+/// The pre-integration table on the GPU: an `N x N` Rgba32Float array with one layer per slab
+/// length (`shaders/common.wgsl`, `preint_slab`), or one texel while post-classified.
+#[derive(Debug)]
+struct GpuPreintegration {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    table: Option<PreintegrationTable>,
+    key: Option<PreintKey>,
+}
+
+impl GpuPreintegration {
+    fn new(ctx: &GpuContext) -> Result<GpuPreintegration> {
+        let (texture, view) = preint_texture(ctx, 1, 1)?;
+        Ok(GpuPreintegration {
+            texture,
+            view,
+            table: None,
+            key: None,
+        })
+    }
+
+    /// Rebuilds for `lengths` when needed; true when the texture was replaced.
+    fn update(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        lengths: Option<(f64, f64)>,
+    ) -> Result<bool> {
+        let Some((lo, hi)) = lengths else {
+            if self.table.is_none() {
+                return Ok(false);
+            }
+            self.table = None;
+            self.key = None;
+            (self.texture, self.view) = preint_texture(ctx, 1, 1)?;
+            return Ok(true);
+        };
+        let tf = scene.transfer_function();
+        let range = scene.volume().value_range();
+        let size = preintegration::table_size(tf, range);
+        let levels = preintegration::table_lengths(lo, hi)?;
+        let key = (
+            tf.clone(),
+            scene.opacity_unit_distance(),
+            range,
+            size,
+            levels,
+        );
+        if self.key.as_ref() == Some(&key) {
+            return Ok(false);
+        }
+        let table = PreintegrationTable::build(tf, range, key.1, size, &key.4)?;
+        let n = size as u32;
+        let layers = key.4.len() as u32;
+        let replaced = self.texture.width() != n || self.texture.depth_or_array_layers() != layers;
+        if replaced {
+            // Free the old table before allocating the new.
+            (self.texture, self.view) = preint_texture(ctx, 1, 1)?;
+            (self.texture, self.view) = preint_texture(ctx, n, layers)?;
+        }
+        ctx.queue().write_texture(
+            self.texture.as_image_copy(),
+            bytemuck::cast_slice(table.texels()),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(n * 16),
+                rows_per_image: Some(n),
+            },
+            wgpu::Extent3d {
+                width: n,
+                height: n,
+                depth_or_array_layers: layers,
+            },
+        );
+        self.table = Some(table);
+        self.key = Some(key);
+        Ok(replaced)
+    }
+
+    fn uniforms(&self) -> [f32; 4] {
+        self.table.as_ref().map_or([0.0; 4], |t| {
+            let l = t.lengths();
+            [
+                t.size() as f32,
+                l.len() as f32,
+                l[0] as f32,
+                l[l.len() - 1] as f32,
+            ]
+        })
+    }
+
+    fn memory_bytes(&self) -> u64 {
+        u64::from(self.texture.width())
+            * u64::from(self.texture.height())
+            * u64::from(self.texture.depth_or_array_layers())
+            * 16
+    }
+}
+
+fn preint_texture(
+    ctx: &GpuContext,
+    n: u32,
+    layers: u32,
+) -> Result<(wgpu::Texture, wgpu::TextureView)> {
+    let texture = texture_2d(
+        ctx,
+        "volslice pre-integration table",
+        (n, n, layers),
+        wgpu::TextureFormat::Rgba32Float,
+        wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+    )?;
+    let view = texture.create_view(&wgpu::TextureViewDescriptor {
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        ..Default::default()
+    });
+    Ok((texture, view))
 }
 
 /// A 2D texture (an array of `layers` when more than one), one mip level, created inside an

@@ -522,7 +522,7 @@ impl Raycaster {
                 bricks,
             };
             self.scene_binding
-                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, h));
+                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, h), None)?;
             ctx.queue()
                 .write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
             Ok(())

@@ -36,6 +36,7 @@ use crate::render::FrameTiming;
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::camera::{CameraFrame, Ray};
 use crate::scene::optics::{self, FrontToBack, Light};
+use crate::scene::preintegration::{self, Classification};
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
@@ -50,6 +51,12 @@ pub struct ReferenceOptions {
     /// Stop a ray once its accumulated opacity reaches this value (in `(0, 1]`). `None` (the
     /// default) integrates every ray to its exit, so the reference carries no termination error.
     pub early_termination: Option<f64>,
+    /// How samples are classified. Pre-integrated: the slabs between consecutive samples
+    /// (`t0 + (k + 1/2) h`, the post-classified midpoints) integrated exactly for a scalar
+    /// linear between them ([`preintegration::slab`], f64, no table), the pieces before the
+    /// first sample and after the last at their midpoint with their exact length; shaded with
+    /// the gradient at each slab's midpoint.
+    pub classification: Classification,
 }
 
 /// The CPU reference renderer ([`Method::Reference`]); see the [module docs](self).
@@ -180,6 +187,7 @@ struct RayIntegrator<'a> {
     /// sync with `gpu::SceneUniforms::new`, which passes the same threshold normalised.
     grad_scale: f64,
     stop_at: f64,
+    preintegrated: bool,
 }
 
 impl<'a> RayIntegrator<'a> {
@@ -201,6 +209,7 @@ impl<'a> RayIntegrator<'a> {
             },
             // Opacity never exceeds 1, so a threshold above 1 never stops a ray.
             stop_at: options.early_termination.unwrap_or(2.0),
+            preintegrated: options.classification.is_preintegrated(),
         }
     }
 
@@ -217,35 +226,82 @@ impl<'a> RayIntegrator<'a> {
         if t1 <= t0 {
             return (acc.color, acc.alpha);
         }
-        // The ray direction is the unit vector from the eye, so -dir points toward the eye
-        // under both projections (perspective rays pass through the eye).
-        let to_eye = -ray.dir;
+        if self.preintegrated {
+            self.integrate_slabs(ray, t0, t1, &mut acc);
+            return (acc.color, acc.alpha);
+        }
         // Segment k is [t0 + k h, min(t0 + (k + 1) h, t1)]; computed from k, not accumulated,
         // so long rays do not drift.
         let segments = ((t1 - t0) / h).ceil().max(1.0) as u64;
         for k in 0..segments {
             let a_start = t0 + k as f64 * h;
             let a_end = (t0 + (k + 1) as f64 * h).min(t1);
-            let dt = a_end - a_start;
-            if dt <= 0.0 {
+            if a_end <= a_start {
                 break;
             }
-            let p = ray.origin + ray.dir * (0.5 * (a_start + a_end));
-            let v = self.volume.sample(p);
-            let (mut c, a_tf) = self.tf.eval(v);
-            if a_tf <= 0.0 {
-                continue;
-            }
-            let alpha = optics::segment_opacity(optics::extinction(a_tf, self.d0), dt);
-            if let Some(light) = &self.light {
-                c = light.shade(c, self.volume.gradient(p), to_eye, self.grad_scale);
-            }
-            acc.add(c, alpha);
-            if acc.alpha >= self.stop_at {
+            if self.add_segment(ray, a_start, a_end, &mut acc) {
                 break;
             }
         }
         (acc.color, acc.alpha)
+    }
+
+    /// The post-classified segment `[a, b]` of `ray`: classified at its midpoint, with the
+    /// opacity of its length. Returns true when the ray may stop.
+    fn add_segment(&self, ray: &Ray, a: f64, b: f64, acc: &mut FrontToBack) -> bool {
+        let p = ray.origin + ray.dir * (0.5 * (a + b));
+        let (mut c, a_tf) = self.tf.eval(self.volume.sample(p));
+        if a_tf <= 0.0 {
+            return false;
+        }
+        let alpha = optics::segment_opacity(optics::extinction(a_tf, self.d0), b - a);
+        if let Some(light) = &self.light {
+            // The ray direction is the unit vector from the eye, so -dir points toward the
+            // eye under both projections (perspective rays pass through the eye).
+            c = light.shade(c, self.volume.gradient(p), -ray.dir, self.grad_scale);
+        }
+        acc.add(c, alpha);
+        acc.alpha >= self.stop_at
+    }
+
+    /// Pre-integrated classification of `[t0, t1]`: samples at `t0 + (k + 1/2) h` inside it,
+    /// exact slabs between consecutive samples, post-classified pieces before the first and
+    /// after the last.
+    fn integrate_slabs(&self, ray: &Ray, t0: f64, t1: f64, acc: &mut FrontToBack) {
+        let h = self.h;
+        let len = t1 - t0;
+        if len < 0.5 * h {
+            self.add_segment(ray, t0, t1, acc);
+            return;
+        }
+        let samples = (len / h - 0.5).floor() as u64 + 1;
+        let at = |k: u64| t0 + (k as f64 + 0.5) * h;
+        if self.add_segment(ray, t0, at(0), acc) {
+            return;
+        }
+        let mut front = self.volume.sample(ray.origin + ray.dir * at(0));
+        for k in 0..samples - 1 {
+            let (ta, tb) = (at(k), at(k + 1));
+            let back = self.volume.sample(ray.origin + ray.dir * tb);
+            let (c, alpha) = preintegration::slab(self.tf, self.d0, front, back, h, 1);
+            front = back;
+            if !(alpha > 0.0) {
+                continue;
+            }
+            let mut colour = c.map(|ci| ci / alpha);
+            if let Some(light) = &self.light {
+                let p = ray.origin + ray.dir * (0.5 * (ta + tb));
+                colour = light.shade(colour, self.volume.gradient(p), -ray.dir, self.grad_scale);
+            }
+            acc.add(colour, alpha);
+            if acc.alpha >= self.stop_at {
+                return;
+            }
+        }
+        let last = at(samples - 1);
+        if t1 > last {
+            self.add_segment(ray, last, t1, acc);
+        }
     }
 }
 

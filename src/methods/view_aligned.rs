@@ -671,7 +671,7 @@ impl GpuRenderer for ViewAlignedSlicer {
                 self.passes = 0;
             }
             self.scene_binding
-                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s));
+                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s), None)?;
             self.prepared = Some(self.pipeline(scene.light().is_some(), cam.perspective)?);
             Ok(EncodeStats {
                 geometry_cpu: Some(self.geometry_cpu),

@@ -5,6 +5,7 @@
 pub mod camera;
 pub mod optics;
 pub mod phantom;
+pub mod preintegration;
 pub mod transfer;
 pub mod volume;
 

@@ -506,7 +506,7 @@ impl AxisAlignedSlicer {
             self.stacks.ensure(scene, a, self.volume_format)?;
         }
         self.scene_binding
-            .write(&self.ctx, scene, &SceneUniforms::new(scene, &cam, h));
+            .write(&self.ctx, scene, &SceneUniforms::new(scene, &cam, h), None)?;
         let mut geometry_cpu = std::time::Duration::ZERO;
         let (mut slices, mut draws) = (0, 0);
         let program = (self.compositor.program(), self.compositor.slices_per_pass());

@@ -1,0 +1,733 @@
+//! Pre-integrated classification (Engel, Kraus and Ertl 2001): the exact emission-absorption
+//! integral of a slab whose scalar runs linearly from its front sample `s_f` to its back sample
+//! `s_b`, looked up from a table instead of classifying one point per segment.
+//!
+//! # The slab model, shared by every method
+//!
+//! Each method samples where post-classification samples (the ray caster on its segment
+//! midpoints `t0 + (k + 1/2) h`, the slicers on their planes), and every pair of consecutive
+//! samples along a ray bounds one slab of length `L` (`h` for the ray caster, `s / cos` for a
+//! slicer), integrated exactly for a scalar linear between the two samples. The pieces of the
+//! ray before its first sample and after its last (inside the box, at most one step long) have
+//! no sample at both ends; they are classified at their midpoint with their exact length, as
+//! post-classification does, so the integration domain stays exactly `[t0, t1]`.
+//!
+//! For a slab of length `L`, scalar `s(u) = s_f + u (s_b - s_f)`, `u` in `[0, 1]`, extinction
+//! `sigma(s)` and colour `c(s)` from the transfer function (colour emitted per unit of
+//! extinction, the density-emitter model):
+//!
+//! ```text
+//! alpha = 1 - exp(-L S),   S = mean of sigma over [s_f, s_b]
+//! C     = L ∫0^1 c(s(u)) sigma(s(u)) exp(-L ∫0^u sigma(s(w)) dw) du
+//! ```
+//!
+//! `S` (hence `alpha`) holds for every length; `C` does not: the attenuation inside the slab
+//! makes it non-linear in `L` (the running-integral shortcut `C ≈ L ∫ c sigma` errs by about
+//! half the slab's optical depth, relatively).
+//!
+//! # The table
+//!
+//! [`PreintegrationTable`] holds, for `N` scalars `v_i = i / (N - 1)` (normalised over the
+//! volume's value range) and `M` slab lengths, the mean extinction `S(v_i, v_j)` and the
+//! slab's colour per unit opacity `C / alpha`. Shaders interpolate both bilinearly in
+//! `(s_f, s_b)` and the colour linearly in the length, then form `alpha` from `S` and the
+//! fragment's own length exactly. Storing `C / alpha` rather than `C` keeps the length
+//! interpolation to a bounded, slowly varying quantity (it moves between the extinction-weighted
+//! mean colour at `L -> 0` and the front sample's colour at `L -> inf`).
+//!
+//! The table is built exactly for the scalar's piecewise-linear path through the table's
+//! grid: entry `(i, j)` is the composition, front to back, of the `|j - i|` sub-slabs between
+//! consecutive grid values, each of length `L / |j - i|` and itself composited from
+//! [`SUBSTEPS`] midpoint steps of the transfer function (evaluated exactly, not from the
+//! post-classification table). All entries of one diagonal `j - i = d` have sub-slabs of the
+//! same length, so each diagonal's windows of `d` sub-slabs are composited with prefix and
+//! suffix products over blocks of `d` (no division, so no cancellation): `O(N^2)` work per
+//! length, where the direct composition is `O(N^3)`. [`slab`] is the brute-force f64 oracle.
+
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::scene::optics;
+use crate::scene::transfer::{TransferFunction, MAX_EXTINCTION};
+
+/// How samples become colour and opacity.
+///
+/// | mode | sample | slab between samples |
+/// |---|---|---|
+/// | `PostClassified` | classified at its point, stands for its segment | - |
+/// | `PreIntegrated` | front or back of a slab | the exact integral for a scalar linear between its two samples ([module docs](self)) |
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Classification {
+    /// Classify each sample and give it the opacity of the segment it stands for.
+    #[default]
+    PostClassified,
+    /// Look up each slab's exact integral from a pre-integrated table.
+    PreIntegrated,
+}
+
+impl Classification {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Classification::PostClassified => "post",
+            Classification::PreIntegrated => "preintegrated",
+        }
+    }
+
+    /// True for [`Classification::PreIntegrated`].
+    pub fn is_preintegrated(self) -> bool {
+        self == Classification::PreIntegrated
+    }
+}
+
+impl std::str::FromStr for Classification {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "post" | "post-classified" => Ok(Classification::PostClassified),
+            "preintegrated" | "pre-integrated" | "pre" => Ok(Classification::PreIntegrated),
+            _ => Err(Error::param(
+                "classification",
+                format!("unknown classification {s:?}; use post or preintegrated"),
+            )),
+        }
+    }
+}
+
+/// Midpoint steps per sub-slab between two grid values in [`PreintegrationTable::build`]
+/// (more where a control point of the function cuts the interval).
+pub const SUBSTEPS: usize = 4;
+
+/// The most steps per piece of an interval between grid values.
+const MAX_STEPS: usize = 64;
+
+/// The fewest entries per axis of a table ([`table_size`]).
+pub const MIN_TABLE_SIZE: usize = 256;
+
+/// The most entries per axis of a table: 1024^2 entries of 16 bytes are 16 MiB per length.
+pub const MAX_TABLE_SIZE: usize = 1024;
+
+/// The most lengths a table holds.
+pub const MAX_LEVELS: usize = 16;
+
+/// The largest table, in bytes ([`PreintegrationTable::build`] refuses larger ones).
+pub const MAX_TABLE_BYTES: u64 = 64 << 20;
+
+/// Entries per axis for a transfer function over a value range: the smallest power of two
+/// that gives the narrowest interval between two control points with different values at
+/// least four entries (so that the bilinear interpolation of the table resolves each linear
+/// piece of the function), at least [`MIN_TABLE_SIZE`], at most [`MAX_TABLE_SIZE`].
+///
+/// The resolution follows the transfer function, not the data's bit depth: the table is
+/// interpolated bilinearly between its entries for any scalar, so 16-bit data needs no more
+/// entries than 8-bit data does for the same function; a function with a band one
+/// thousandth of the value range wide (common for 16-bit CT windows) gets 1024.
+pub fn table_size(tf: &TransferFunction, value_range: (f64, f64)) -> usize {
+    let (lo, hi) = value_range;
+    let width = hi - lo;
+    if !(width > 0.0 && width.is_finite()) {
+        return MIN_TABLE_SIZE;
+    }
+    let narrowest = tf
+        .points()
+        .windows(2)
+        .map(|w| w[1].value - w[0].value)
+        .filter(|&g| g > 0.0)
+        .map(|g| g.min(width))
+        .fold(width, f64::min);
+    let wanted = (4.0 * width / narrowest).ceil().min(MAX_TABLE_SIZE as f64) as usize;
+    wanted
+        .next_power_of_two()
+        .clamp(MIN_TABLE_SIZE, MAX_TABLE_SIZE)
+}
+
+/// The slab lengths a table holds for lengths in `[lo, hi]` (world units): one when they are
+/// equal (to f64 rounding), else evenly spaced levels no more than 2% of `lo` apart, at most
+/// [`MAX_LEVELS`]. Fails when a length is not finite and positive or `hi < lo`.
+pub fn table_lengths(lo: f64, hi: f64) -> Result<Vec<f64>> {
+    if !(lo > 0.0 && lo.is_finite() && hi.is_finite() && hi >= lo) {
+        return Err(Error::param(
+            "slab length",
+            format!("[{lo}, {hi}] is not a range of finite positive lengths"),
+        ));
+    }
+    if hi - lo <= 1e-12 * hi {
+        return Ok(vec![lo]);
+    }
+    let levels = (((hi - lo) / (0.02 * lo) - 1e-9).ceil() as usize + 1).clamp(2, MAX_LEVELS);
+    Ok((0..levels)
+        .map(|m| lo + (hi - lo) * m as f64 / (levels - 1) as f64)
+        .collect())
+}
+
+/// Colour and extinction of `tf` at value `v` (data units), the extinction for opacity unit
+/// distance `d0`, capped as the post-classification table caps it.
+fn classify(tf: &TransferFunction, v: f64, d0: f64) -> ([f64; 3], f64) {
+    let (c, a) = tf.eval(v);
+    (c, optics::extinction(a, d0).min(MAX_EXTINCTION / d0))
+}
+
+/// The mean extinction of `tf` over the values between `a` and `b` (data units), on which the
+/// function is linear in opacity: `-ln(1 - alpha)` integrated exactly
+/// (`∫ ln y dy = y ln y - y`, `y = 1 - alpha`), capped as [`classify`] caps it. The colour of a
+/// step is taken at its midpoint; its attenuation is then exact, so the table's opacities carry
+/// no quadrature error.
+fn mean_extinction(tf: &TransferFunction, a: f64, b: f64, d0: f64) -> f64 {
+    let cap = MAX_EXTINCTION / d0;
+    let (ya, yb) = (1.0 - tf.eval(a).1, 1.0 - tf.eval(b).1);
+    if (ya - yb).abs() < 1e-6 * ya.max(yb) || ya <= 0.0 || yb <= 0.0 {
+        return classify(tf, 0.5 * (a + b), d0).1;
+    }
+    let f = |y: f64| y * y.ln() - y;
+    let mean = (f(yb) - f(ya)) / (yb - ya);
+    (-mean / d0).clamp(0.0, cap)
+}
+
+/// One step of a sub-slab: the function is linear in colour between its ends `c0` and `c1`,
+/// and `sigma` is its exact mean extinction; `share` is its part of the interval between two
+/// grid values.
+#[derive(Clone, Copy, Debug)]
+struct Step {
+    c0: [f64; 3],
+    c1: [f64; 3],
+    sigma: f64,
+    share: f64,
+}
+
+/// `∫0^1 u x e^(-x u) du = alpha / x - (1 - alpha)` with `alpha = 1 - e^-x`: the weight of the
+/// colour's rise across a step of optical depth `x` (the step's colour is
+/// `c0 alpha + (c1 - c0) ramp_weight`), by its series where the closed form cancels.
+fn ramp_weight(x: f64, alpha: f64) -> f64 {
+    if x < 1e-3 {
+        x * (0.5 - x * (1.0 / 3.0 - x * 0.125))
+    } else {
+        alpha / x - (1.0 - alpha)
+    }
+}
+
+/// A slab's integral: premultiplied colour, transmittance and optical depth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Slab {
+    c: [f64; 3],
+    t: f64,
+    tau: f64,
+}
+
+impl Slab {
+    const EMPTY: Slab = Slab {
+        c: [0.0; 3],
+        t: 1.0,
+        tau: 0.0,
+    };
+
+    /// `self` in front of `back`.
+    #[inline]
+    fn then(self, back: Slab) -> Slab {
+        Slab {
+            c: [
+                self.c[0] + self.t * back.c[0],
+                self.c[1] + self.t * back.c[1],
+                self.c[2] + self.t * back.c[2],
+            ],
+            t: self.t * back.t,
+            tau: self.tau + back.tau,
+        }
+    }
+
+    /// A step of length `dt` with colour `c` and extinction `sigma` behind `self`.
+    #[inline]
+    fn step(mut self, c: [f64; 3], sigma: f64, dt: f64) -> Slab {
+        let x = sigma * dt;
+        let a = -(-x).exp_m1();
+        for (acc, ci) in self.c.iter_mut().zip(c) {
+            *acc += self.t * ci * a;
+        }
+        self.t *= 1.0 - a;
+        self.tau += x;
+        self
+    }
+
+    fn alpha(&self) -> f64 {
+        -(-self.tau).exp_m1()
+    }
+}
+
+/// The exact integral of a slab of length `length` (world units) whose scalar runs linearly
+/// from `front` to `back` (data units) under `tf` with opacity unit distance `d0`: premultiplied
+/// colour and opacity, in f64. The brute-force oracle of the table, and the CPU reference's
+/// pre-integrated slabs.
+///
+/// The scalar path is cut at the function's control points (it is linear in colour and
+/// opacity between them) and each piece into midpoint steps no more than 1/4096 of the
+/// function's span of values apart (at least `min_steps` in all), composited front to back
+/// with each step's exact exponential attenuation. Extinction is not capped (an opaque point
+/// stays opaque).
+pub fn slab(
+    tf: &TransferFunction,
+    d0: f64,
+    front: f64,
+    back: f64,
+    length: f64,
+    min_steps: usize,
+) -> ([f64; 3], f64) {
+    if !(length > 0.0) {
+        return ([0.0; 3], 0.0);
+    }
+    let points = tf.points();
+    let span = (points[points.len() - 1].value - points[0].value).max(0.0);
+    let ds = back - front;
+    if ds == 0.0 || !ds.is_finite() {
+        let (c, a) = tf.eval(front);
+        let alpha = optics::segment_opacity(optics::extinction(a, d0), length);
+        return (c.map(|ci| ci * alpha), alpha);
+    }
+    // Breaks in path parameter u in [0, 1]: the ends and every control point between.
+    let mut breaks = vec![0.0, 1.0];
+    for p in points {
+        let u = (p.value - front) / ds;
+        if u > 0.0 && u < 1.0 {
+            breaks.push(u);
+        }
+    }
+    breaks.sort_by(f64::total_cmp);
+    let fine = if span > 0.0 { span / 4096.0 } else { ds.abs() };
+    let mut acc = Slab::EMPTY;
+    for w in breaks.windows(2) {
+        let (u0, u1) = (w[0], w[1]);
+        let share = u1 - u0;
+        if share <= 0.0 {
+            continue;
+        }
+        let steps = ((share * ds.abs() / fine).ceil() as usize)
+            .max((share * min_steps as f64).ceil() as usize)
+            .max(1);
+        let du = share / steps as f64;
+        for m in 0..steps {
+            let u = u0 + (m as f64 + 0.5) * du;
+            let (c, a) = tf.eval(front + u * ds);
+            acc = acc.step(c, optics::extinction(a, d0), du * length);
+        }
+    }
+    (acc.c, 1.0 - acc.t)
+}
+
+/// A pre-integrated table for one transfer function, value range, opacity unit distance and
+/// set of slab lengths; see the [module docs](self).
+#[derive(Clone, Debug)]
+pub struct PreintegrationTable {
+    size: usize,
+    lengths: Vec<f64>,
+    /// `size * size * levels` texels, front index fastest, then back index, then length:
+    /// colour per unit opacity (rgb) and mean extinction per world unit (a).
+    texels: Vec<[f32; 4]>,
+    build_time: Duration,
+}
+
+impl PreintegrationTable {
+    /// Builds the table of `size` entries per axis over `value_range` (data units) for the
+    /// slab `lengths` (world units, increasing and evenly spaced: [`table_lengths`]).
+    pub fn build(
+        tf: &TransferFunction,
+        value_range: (f64, f64),
+        d0: f64,
+        size: usize,
+        lengths: &[f64],
+    ) -> Result<PreintegrationTable> {
+        let start = Instant::now();
+        if !(2..=MAX_TABLE_SIZE).contains(&size) {
+            return Err(Error::param(
+                "pre-integration table",
+                format!("{size} entries per axis; use 2 to {MAX_TABLE_SIZE}"),
+            ));
+        }
+        if lengths.is_empty() || lengths.len() > MAX_LEVELS {
+            return Err(Error::param(
+                "pre-integration table",
+                format!("{} lengths; use 1 to {MAX_LEVELS}", lengths.len()),
+            ));
+        }
+        if let Some(l) = lengths.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
+            return Err(Error::param(
+                "pre-integration table",
+                format!("slab length {l} is not finite and positive"),
+            ));
+        }
+        if !(d0.is_finite() && d0 > 0.0) {
+            return Err(Error::param(
+                "pre-integration table",
+                format!("opacity unit distance {d0} is not finite and positive"),
+            ));
+        }
+        let bytes = (size * size * lengths.len()) as u64 * 16;
+        if bytes > MAX_TABLE_BYTES {
+            return Err(Error::param(
+                "pre-integration table",
+                format!(
+                    "{size}^2 entries x {} lengths is {bytes} bytes; at most {MAX_TABLE_BYTES}",
+                    lengths.len()
+                ),
+            ));
+        }
+        let (lo, hi) = value_range;
+        let value = |x: f64| {
+            if hi > lo {
+                lo + (hi - lo) * x
+            } else {
+                lo
+            }
+        };
+        let n = size;
+        let last = (n - 1) as f64;
+        let grid: Vec<([f64; 3], f64)> = (0..n)
+            .map(|i| classify(tf, value(i as f64 / last), d0))
+            .collect();
+        // Steps of each interval between grid values, cut at the control points inside it
+        // (the function is linear between them).
+        let mut sub: Vec<Vec<Step>> = Vec::with_capacity(n - 1);
+        for k in 0..n - 1 {
+            let (a, b) = (value(k as f64 / last), value((k + 1) as f64 / last));
+            let mut breaks = vec![0.0, 1.0];
+            if b > a {
+                breaks.extend(
+                    tf.points()
+                        .iter()
+                        .map(|p| (p.value - a) / (b - a))
+                        .filter(|&u| u > 0.0 && u < 1.0),
+                );
+            }
+            breaks.sort_by(f64::total_cmp);
+            let mut steps = Vec::with_capacity(SUBSTEPS + 2);
+            for w in breaks.windows(2) {
+                let share = w[1] - w[0];
+                if share <= 0.0 {
+                    continue;
+                }
+                // More steps where the extinction changes fast (the step's colour weighting
+                // assumes it constant): at most a 5% change of 1 - alpha per step.
+                let (y0, y1) = (
+                    1.0 - tf.eval(a + (b - a) * w[0]).1,
+                    1.0 - tf.eval(a + (b - a) * w[1]).1,
+                );
+                let change = if y0 > 0.0 && y1 > 0.0 {
+                    (y0 / y1).ln().abs() / 0.05
+                } else {
+                    MAX_STEPS as f64
+                };
+                let m = ((share * SUBSTEPS as f64).max(change).ceil() as usize).clamp(1, MAX_STEPS);
+                for j in 0..m {
+                    let u0 = w[0] + share * j as f64 / m as f64;
+                    let u1 = w[0] + share * (j + 1) as f64 / m as f64;
+                    let (v0, v1) = (a + (b - a) * u0, a + (b - a) * u1);
+                    let sigma = mean_extinction(tf, v0, v1, d0);
+                    steps.push(Step {
+                        c0: tf.eval(v0).0,
+                        c1: tf.eval(v1).0,
+                        sigma,
+                        share: share / m as f64,
+                    });
+                }
+            }
+            sub.push(steps);
+        }
+        let mut texels = Vec::new();
+        crate::gpu::resources::try_reserve(&mut texels, bytes, "the pre-integration table")?;
+        texels.resize(n * n * lengths.len(), [0.0f32; 4]);
+        for (level, &length) in lengths.iter().enumerate() {
+            let plane = &mut texels[level * n * n..(level + 1) * n * n];
+            // Diagonal d: entries (i, i + d) and (i + d, i), all with sub-slabs of length
+            // length / d.
+            let diagonals: Vec<(Vec<Slab>, Vec<Slab>)> = (1..n)
+                .into_par_iter()
+                .map(|d| diagonal(&sub, d, length))
+                .collect();
+            for (i, &(c, sigma)) in grid.iter().enumerate() {
+                plane[i * n + i] = texel(
+                    Slab {
+                        c: c.map(|ci| ci * -(-sigma * length).exp_m1()),
+                        t: (-sigma * length).exp(),
+                        tau: sigma * length,
+                    },
+                    c,
+                    length,
+                );
+            }
+            for (d, (up, down)) in (1..n).zip(diagonals) {
+                for (i, s) in up.into_iter().enumerate() {
+                    // Front v_i, back v_{i+d}: texel (x = i, y = i + d).
+                    let mid = midpoint_colour(&grid, i, i + d);
+                    plane[(i + d) * n + i] = texel(s, mid, length);
+                }
+                for (i, s) in down.into_iter().enumerate() {
+                    // Front v_{i+d}, back v_i.
+                    let mid = midpoint_colour(&grid, i, i + d);
+                    plane[i * n + i + d] = texel(s, mid, length);
+                }
+            }
+        }
+        Ok(PreintegrationTable {
+            size,
+            lengths: lengths.to_vec(),
+            texels,
+            build_time: start.elapsed(),
+        })
+    }
+
+    /// Entries per axis.
+    pub fn size(&self) -> usize {
+        self.size
+    }
+
+    /// The slab lengths, one per level.
+    pub fn lengths(&self) -> &[f64] {
+        &self.lengths
+    }
+
+    /// The texels: `size^2` per length, front index fastest, then back index; colour per unit
+    /// opacity (rgb) and mean extinction per world unit (a).
+    pub fn texels(&self) -> &[[f32; 4]] {
+        &self.texels
+    }
+
+    /// How long [`PreintegrationTable::build`] took.
+    pub fn build_time(&self) -> Duration {
+        self.build_time
+    }
+
+    /// Bytes of the texels.
+    pub fn bytes(&self) -> u64 {
+        self.texels.len() as u64 * 16
+    }
+
+    /// Premultiplied colour and opacity of a slab from normalised `front` to `back` of
+    /// `length`, interpolated as the shaders interpolate (`preint_lookup` in
+    /// `shaders/common.wgsl`), in f64.
+    pub fn lookup(&self, front: f64, back: f64, length: f64) -> ([f64; 3], f64) {
+        let n = self.size;
+        let last = (n - 1) as f64;
+        let level = self.level(length);
+        let fetch = |x: usize, y: usize, m: usize| self.texels[(m * n + y) * n + x];
+        let bilinear = |m: usize| {
+            let fx = front.clamp(0.0, 1.0) * last;
+            let fy = back.clamp(0.0, 1.0) * last;
+            let (x0, y0) = (
+                (fx.floor() as usize).min(n - 1),
+                (fy.floor() as usize).min(n - 1),
+            );
+            let (x1, y1) = ((x0 + 1).min(n - 1), (y0 + 1).min(n - 1));
+            let (wx, wy) = (fx - x0 as f64, fy - y0 as f64);
+            let mut out = [0.0; 4];
+            for (k, o) in out.iter_mut().enumerate() {
+                let a = f64::from(fetch(x0, y0, m)[k]);
+                let b = f64::from(fetch(x1, y0, m)[k]);
+                let c = f64::from(fetch(x0, y1, m)[k]);
+                let d = f64::from(fetch(x1, y1, m)[k]);
+                *o = (a + (b - a) * wx) + ((c + (d - c) * wx) - (a + (b - a) * wx)) * wy;
+            }
+            out
+        };
+        let (m0, m1, w) = level;
+        let a = bilinear(m0);
+        let b = bilinear(m1);
+        let colour = [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * w);
+        let alpha = optics::segment_opacity(a[3].max(0.0), length);
+        (colour.map(|c| c * alpha), alpha)
+    }
+
+    /// The two levels around `length` and the weight of the second.
+    fn level(&self, length: f64) -> (usize, usize, f64) {
+        let m = self.lengths.len();
+        if m == 1 {
+            return (0, 0, 0.0);
+        }
+        let (lo, hi) = (self.lengths[0], self.lengths[m - 1]);
+        let x = ((length - lo) / (hi - lo)).clamp(0.0, 1.0) * (m - 1) as f64;
+        let m0 = (x.floor() as usize).min(m - 2);
+        (m0, m0 + 1, x - m0 as f64)
+    }
+}
+
+/// The texel of a slab: colour per unit opacity and mean extinction. A slab too thin to have
+/// a meaningful ratio takes `fallback`, the colour at its midpoint (which the bilinear
+/// interpolation then mixes in harmlessly: the opacity there is zero).
+fn texel(s: Slab, fallback: [f64; 3], length: f64) -> [f32; 4] {
+    let alpha = s.alpha();
+    let colour = if alpha > 1e-30 {
+        s.c.map(|c| c / alpha)
+    } else {
+        fallback
+    };
+    [
+        colour[0] as f32,
+        colour[1] as f32,
+        colour[2] as f32,
+        (s.tau / length) as f32,
+    ]
+}
+
+fn midpoint_colour(grid: &[([f64; 3], f64)], i: usize, j: usize) -> [f64; 3] {
+    grid[(i + j) / 2].0
+}
+
+/// The windows of diagonal `d`: `(i -> i + d)` and `(i + d -> i)` for `i = 0 .. n - d`.
+fn diagonal(sub: &[Vec<Step>], d: usize, length: f64) -> (Vec<Slab>, Vec<Slab>) {
+    // Every interval between grid values is a sub-slab of length / d.
+    let dt = length / d as f64;
+    let mut forward = Vec::with_capacity(sub.len());
+    let mut backward = Vec::with_capacity(sub.len());
+    let mut weights = Vec::with_capacity(2 * SUBSTEPS);
+    for steps in sub {
+        if steps.iter().all(|st| st.sigma == 0.0) {
+            forward.push(Slab::EMPTY);
+            backward.push(Slab::EMPTY);
+            continue;
+        }
+        // The steps' attenuation serves both directions.
+        weights.clear();
+        weights.extend(steps.iter().map(|st| {
+            let x = st.sigma * st.share * dt;
+            let alpha = -(-x).exp_m1();
+            (alpha, ramp_weight(x, alpha), x)
+        }));
+        let fold = |acc: Slab, c0: [f64; 3], c1: [f64; 3], (alpha, g, x): (f64, f64, f64)| Slab {
+            c: [0, 1, 2].map(|k| acc.c[k] + acc.t * (c0[k] * alpha + (c1[k] - c0[k]) * g)),
+            t: acc.t * (1.0 - alpha),
+            tau: acc.tau + x,
+        };
+        forward.push(
+            steps
+                .iter()
+                .zip(&weights)
+                .fold(Slab::EMPTY, |acc, (st, &w)| fold(acc, st.c0, st.c1, w)),
+        );
+        // Traversed from the higher grid value to the lower: each step from its far end.
+        backward.push(
+            steps
+                .iter()
+                .zip(&weights)
+                .rev()
+                .fold(Slab::EMPTY, |acc, (st, &w)| fold(acc, st.c1, st.c0, w)),
+        );
+    }
+    let up = windows(&forward, d);
+    // Entry (i + d -> i) composes backward[i + d - 1] in front of ... backward[i]: windows
+    // of the reversed sequence, read back reversed.
+    backward.reverse();
+    let mut down = windows(&backward, d);
+    down.reverse();
+    (up, down)
+}
+
+/// The compositions `e[i] then e[i + 1] ... then e[i + d - 1]` for every `i`, from prefix and
+/// suffix compositions over blocks of `d` elements: each window is one block's suffix then the
+/// next block's prefix, two compositions per element and one per window.
+fn windows(e: &[Slab], d: usize) -> Vec<Slab> {
+    let len = e.len();
+    if d == 0 || d > len {
+        return Vec::new();
+    }
+    let mut suffix = e.to_vec();
+    let mut prefix = e.to_vec();
+    for start in (0..len).step_by(d) {
+        let end = (start + d).min(len);
+        for k in start + 1..end {
+            prefix[k] = prefix[k - 1].then(e[k]);
+        }
+        for k in (start..end - 1).rev() {
+            suffix[k] = e[k].then(suffix[k + 1]);
+        }
+    }
+    (0..=len - d)
+        .map(|i| {
+            if i % d == 0 {
+                suffix[i]
+            } else {
+                suffix[i].then(prefix[i + d - 1])
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn band() -> TransferFunction {
+        TransferFunction::from_json(
+            r#"{"points": [[0, 0,0,0, 0], [0.45, 0.2,0.3,0.9, 0], [0.5, 1,0.8,0.2, 0.9],
+                [0.55, 0.9,0.1,0.1, 0], [1, 0,0,0, 0]], "opacity_unit_distance": 1}"#,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn windows_compose_every_run() {
+        let e: Vec<Slab> = (0..11)
+            .map(|k| Slab::EMPTY.step([k as f64 / 10.0, 0.5, 1.0], 0.3 + k as f64 * 0.1, 0.7))
+            .collect();
+        for d in 1..=11 {
+            let w = windows(&e, d);
+            assert_eq!(w.len(), 12 - d);
+            for (i, got) in w.iter().enumerate() {
+                let want = e[i..i + d].iter().fold(Slab::EMPTY, |a, &b| a.then(b));
+                for k in 0..3 {
+                    assert!((got.c[k] - want.c[k]).abs() < 1e-14, "d={d} i={i}");
+                }
+                assert!((got.t - want.t).abs() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn table_entries_match_the_oracle() {
+        let tf = band();
+        let n = 64;
+        for length in [0.25, 1.0, 4.0] {
+            let t = PreintegrationTable::build(&tf, (0.0, 1.0), 1.0, n, &[length]).unwrap();
+            let mut worst: f64 = 0.0;
+            for i in (0..n).step_by(3) {
+                for j in (0..n).step_by(5) {
+                    let (fi, fj) = (i as f64 / 63.0, j as f64 / 63.0);
+                    let (c, a) = t.lookup(fi, fj, length);
+                    let (wc, wa) = slab(&tf, 1.0, fi, fj, length, 4096);
+                    let mut e = (a - wa).abs();
+                    for k in 0..3 {
+                        e = e.max((c[k] - wc[k]).abs());
+                    }
+                    worst = worst.max(e);
+                }
+            }
+            // Measured 2.0e-5, 7.0e-5 and 2.1e-4 (the colour weighting inside a step of the
+            // band's steepest piece at 64 entries): the bound leaves 2.5x.
+            assert!(worst < 5e-4, "length {length}: {worst}");
+        }
+    }
+
+    #[test]
+    fn attenuation_inside_the_slab_is_kept() {
+        // A constant function: C = c (1 - e^-tau) exactly, where the running-integral
+        // shortcut gives c tau.
+        let tf = TransferFunction::from_json(r#"{"points": [[0, 1,1,1, 0.5]]}"#).unwrap();
+        let t = PreintegrationTable::build(&tf, (0.0, 1.0), 1.0, 16, &[1.0]).unwrap();
+        let (c, a) = t.lookup(0.2, 0.7, 1.0);
+        assert!(
+            (a - 0.5).abs() < 1e-6 && (c[0] - 0.5).abs() < 1e-6,
+            "{c:?} {a}"
+        );
+    }
+
+    #[test]
+    fn sizes_follow_the_narrowest_piece() {
+        assert_eq!(table_size(&band(), (0.0, 1.0)), 256);
+        let narrow = TransferFunction::from_json(
+            r#"{"points": [[0, 0,0,0, 0], [0.5, 1,1,1, 0], [0.501, 1,1,1, 1]]}"#,
+        )
+        .unwrap();
+        assert_eq!(table_size(&narrow, (0.0, 1.0)), MAX_TABLE_SIZE);
+        assert_eq!(table_lengths(1.0, 1.0).unwrap(), vec![1.0]);
+        let l = table_lengths(1.0, 1.1).unwrap();
+        assert_eq!(l.len(), 6);
+        assert!(table_lengths(0.0, 1.0).is_err());
+    }
+}
