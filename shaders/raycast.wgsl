@@ -107,6 +107,10 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
     let tiny = vec3<f32>(1e-30);
     let inv_d = 1.0 / select(d_tex, tiny, abs(d_tex) < tiny);
 
+    if (PREINTEGRATED) {
+        return march_slabs(o_tex, d_tex, d, t0, t1, h, jit, inv_d);
+    }
+
     var color = vec3<f32>(0.0);
     var alpha = 0.0;
     var k = 0u;
@@ -161,4 +165,99 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
         k += 1u;
     }
     return vec4<f32>(color, alpha);
+}
+
+// The post-classified piece [ta, tz] of the ray (texture coordinates o + t dt, world direction
+// d): classified at its midpoint with the opacity of its length, premultiplied.
+fn piece(o: vec3<f32>, dt: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f32> {
+    let len = tz - ta;
+    if (!(len > 0.0)) {
+        return vec4<f32>(0.0);
+    }
+    let tc = o + dt * (0.5 * (ta + tz));
+    let s = tf_lookup(sample_volume(tc));
+    let a = opacity_from_extinction(s.a, len);
+    if (!(a > 0.0)) {
+        return vec4<f32>(0.0);
+    }
+    var c = s.rgb;
+    if (SHADING && scene.params.x > 0.5) {
+        c = shade(c, volume_gradient(tc), -d);
+    }
+    return vec4<f32>(c * a, a);
+}
+
+// Pre-integrated classification (scene::preintegration, the CPU reference's
+// integrate_slabs): samples at t0 + (k + phase) h inside [t0, t1] (phase 1/2 without jitter:
+// the post-classified midpoints), the exact slab between each two consecutive ones from the
+// table, the pieces before the first and after the last post-classified. With skipping, a
+// sample in a brick whose skip distance is non-zero starts a slab that adds nothing (the
+// occupancy is classified over the hull of the ranges a slab can reach), and so does every
+// sample up to the empty cube's exit: the march leaps to the first sample past it, rounding to
+// the near side.
+fn march_slabs(
+    o: vec3<f32>,
+    dt: vec3<f32>,
+    d: vec3<f32>,
+    t0: f32,
+    t1: f32,
+    h: f32,
+    jit: f32,
+    inv_d: vec3<f32>,
+) -> vec4<f32> {
+    let phase = fract(0.5 - jit);
+    let len = t1 - t0;
+    if (len < phase * h) {
+        return piece(o, dt, d, t0, t1);
+    }
+    let n = u32(floor(len / h - phase)) + 1u;
+    let threshold = rc.opts.x;
+    var acc = piece(o, dt, d, t0, t0 + phase * h);
+    if (acc.a >= threshold) {
+        return acc;
+    }
+    let nb = vec3<i32>(rc.bricks.xyz);
+    let bricks_per_tex = scene.dims.xyz / rc.opts.w;
+    let brick_tex = rc.opts.w / scene.dims.xyz;
+    var front = sample_volume(o + dt * (t0 + phase * h));
+    var k = 0u;
+    loop {
+        if (k + 1u >= n) {
+            break;
+        }
+        let ta = t0 + (f32(k) + phase) * h;
+        if (SKIPPING) {
+            let tc = o + dt * ta;
+            let b = clamp(vec3<i32>(floor(tc * bricks_per_tex)), vec3<i32>(0), nb - vec3<i32>(1));
+            let dist = textureLoad(occupancy, b, 0).r;
+            if (dist != 0u) {
+                let r = f32(dist - 1u);
+                let lo = (vec3<f32>(b) - r) * brick_tex;
+                let hi = (vec3<f32>(b) + (r + 1.0)) * brick_tex;
+                let e = max((lo - o) * inv_d, (hi - o) * inv_d);
+                let t_exit = min(min(e.x, e.y), e.z);
+                let next = ceil((t_exit - t0) / h - phase - 1e-3);
+                k = u32(clamp(next, f32(k + 1u), f32(n - 1u)));
+                front = sample_volume(o + dt * (t0 + (f32(k) + phase) * h));
+                continue;
+            }
+        }
+        let tb = t0 + (f32(k + 1u) + phase) * h;
+        let back = sample_volume(o + dt * tb);
+        let slab = preint_slab(front, back, h);
+        front = back;
+        if (slab.a > 0.0) {
+            var c = slab.rgb;
+            if (SHADING && scene.params.x > 0.5) {
+                c = shade(c, volume_gradient(o + dt * (0.5 * (ta + tb))), -d);
+            }
+            acc += (1.0 - acc.a) * vec4<f32>(c * slab.a, slab.a);
+            if (acc.a >= threshold) {
+                return acc;
+            }
+        }
+        k += 1u;
+    }
+    let last = t0 + (f32(n - 1u) + phase) * h;
+    return acc + (1.0 - acc.a) * piece(o, dt, d, last, t1);
 }

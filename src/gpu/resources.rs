@@ -667,7 +667,8 @@ impl GpuPreintegration {
         let table = PreintegrationTable::build(tf, range, key.1, size, &key.4)?;
         let n = size as u32;
         let layers = key.4.len() as u32;
-        let replaced = self.texture.width() != n || self.texture.depth_or_array_layers() != layers;
+        let replaced =
+            self.texture.width() != n || self.texture.depth_or_array_layers() != layers.max(2);
         if replaced {
             // Free the old table before allocating the new.
             (self.texture, self.view) = preint_texture(ctx, 1, 1)?;
@@ -717,10 +718,12 @@ fn preint_texture(
     n: u32,
     layers: u32,
 ) -> Result<(wgpu::Texture, wgpu::TextureView)> {
+    // At least two layers: wgpu's GL backend makes a one-layer texture a plain 2D texture,
+    // which a 2D-array view then reads as nothing.
     let texture = texture_2d(
         ctx,
         "volslice pre-integration table",
-        (n, n, layers),
+        (n, n, layers.max(2)),
         wgpu::TextureFormat::Rgba32Float,
         wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
     )?;

@@ -1102,6 +1102,29 @@ pub fn bone_only() -> Result<TransferFunction> {
     )
 }
 
+/// A narrow opaque band for CT data: transparent except within 50 HU of 300 HU (the bone
+/// surface), opacity 0.9 per voxel at its peak; an iso-surface-like function whose features
+/// are far narrower than what the data changes over one voxel at an edge: the scene of the
+/// pre-integration benchmark.
+pub fn narrow_band() -> Result<TransferFunction> {
+    let p = |value: f64, color: [f64; 3], opacity: f64| ControlPoint {
+        value,
+        color,
+        opacity,
+    };
+    let bone = [1.0, 0.9, 0.8];
+    TransferFunction::new(
+        vec![
+            p(-1000.0, [0.0; 3], 0.0),
+            p(250.0, bone, 0.0),
+            p(300.0, bone, 0.9),
+            p(350.0, bone, 0.0),
+            p(3000.0, [0.0; 3], 0.0),
+        ],
+        None,
+    )
+}
+
 /// The CSV header of [`Sweep::to_csv`].
 pub const CSV_COLUMNS: &[&str] = &[
     "scene",

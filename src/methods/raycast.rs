@@ -45,6 +45,7 @@ use crate::gpu::{
 };
 use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 use crate::scene::optics::OpacityCorrection;
+use crate::scene::preintegration::{self, Classification};
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
@@ -79,6 +80,9 @@ pub struct RaycastOptions {
     pub max_skip_distance: u8,
     /// How the volume is stored; `None` is [`VolumeFormat::best`].
     pub volume_format: Option<VolumeFormat>,
+    /// Post-classified segments, or pre-integrated slabs between the same samples
+    /// ([`crate::scene::preintegration`]).
+    pub classification: Classification,
 }
 
 /// The default early-termination threshold: what it can drop, `(1 - T)` times the brightest
@@ -100,6 +104,7 @@ impl Default for RaycastOptions {
             brick_size: 8,
             max_skip_distance: MAX_SKIP_DISTANCE,
             volume_format: None,
+            classification: Classification::PostClassified,
         }
     }
 }
@@ -261,8 +266,66 @@ impl BrickGrid {
     /// a value in it (for a value exactly on an entry, that entry alone) before the function is
     /// tested on it in data units ([`TransferFunction::is_transparent_on`]).
     pub fn occupancy(&self, tf: &TransferFunction, value_range: (f64, f64)) -> Vec<u8> {
+        self.classify(tf, value_range, LUT_SIZE as usize, &self.min, &self.max)
+    }
+
+    /// [`BrickGrid::occupancy`] for pre-integrated classification with slabs up to `reach`
+    /// bricks long along each axis: a brick is empty when the transfer function is zero over
+    /// the hull of the ranges of every brick within `reach` of it (a slab whose front sample
+    /// lies in the brick ends in one of them, and pre-integration assumes every value between
+    /// its two samples), widened to the entries of a table of `entries` values.
+    pub fn occupancy_preintegrated(
+        &self,
+        tf: &TransferFunction,
+        value_range: (f64, f64),
+        entries: usize,
+        reach: [u32; 3],
+    ) -> Vec<u8> {
+        let (min, max) = self.dilated(reach);
+        self.classify(tf, value_range, entries, &min, &max)
+    }
+
+    /// The ranges' hull over the bricks within `reach` along each axis (separable running
+    /// min and max, one axis at a time).
+    fn dilated(&self, reach: [u32; 3]) -> (Vec<f32>, Vec<f32>) {
+        let [nx, ny, nz] = self.dims.map(|d| d as usize);
+        let mut min = self.min.clone();
+        let mut max = self.max.clone();
+        let strides = [1, nx, nx * ny];
+        let lens = [nx, ny, nz];
+        for axis in 0..3 {
+            let r = reach[axis] as usize;
+            if r == 0 {
+                continue;
+            }
+            let (src_min, src_max) = (min.clone(), max.clone());
+            for i in 0..min.len() {
+                let c = (i / strides[axis]) % lens[axis];
+                let lo = c.saturating_sub(r);
+                let hi = (c + r).min(lens[axis] - 1);
+                let base = i - c * strides[axis];
+                let (mut mn, mut mx) = (f32::INFINITY, f32::NEG_INFINITY);
+                for k in lo..=hi {
+                    mn = mn.min(src_min[base + k * strides[axis]]);
+                    mx = mx.max(src_max[base + k * strides[axis]]);
+                }
+                min[i] = mn;
+                max[i] = mx;
+            }
+        }
+        (min, max)
+    }
+
+    fn classify(
+        &self,
+        tf: &TransferFunction,
+        value_range: (f64, f64),
+        entries: usize,
+        min: &[f32],
+        max: &[f32],
+    ) -> Vec<u8> {
         let (lo, hi) = value_range;
-        let last = f64::from(LUT_SIZE - 1);
+        let last = (entries.max(2) - 1) as f64;
         let to_data = |i: f64| {
             if hi > lo {
                 lo + (hi - lo) * i / last
@@ -270,9 +333,8 @@ impl BrickGrid {
                 lo
             }
         };
-        self.min
-            .iter()
-            .zip(&self.max)
+        min.iter()
+            .zip(max)
             .map(|(&mn, &mx)| {
                 // A filtered sample is a convex combination of the brick's texels, so it lies
                 // in [mn, mx] up to a few f32 ulps of its value: a relative margin (1e-5, far
@@ -288,6 +350,13 @@ impl BrickGrid {
                 u8::from(!tf.is_transparent_on(to_data(i0), to_data(i1)))
             })
             .collect()
+    }
+
+    /// The bricks a slab of `length` world units can reach along each axis from the brick of
+    /// its front sample, for a volume of `spacing`.
+    pub fn slab_reach(&self, length: f64, spacing: glam::DVec3) -> [u32; 3] {
+        let edge = f64::from(self.brick);
+        [0, 1, 2].map(|a| (length / (spacing[a] * edge)).ceil().max(1.0) as u32)
     }
 
     /// What the shader's occupancy texture holds: [`skip_distances`] of
@@ -390,11 +459,15 @@ fn decode(format: VolumeFormat, volume: &Volume) -> Result<Vec<f32>> {
 /// What the ray caster derives from the volume: the brick grid and its occupancy texture
 /// (the [`skip_distances`] of the bricks) for the current transfer function, bound with the
 /// volume in group 1.
+/// What the occupancy texture was classified for: the transfer function, the value range,
+/// and for pre-integration the table size and the slab reach in bricks.
+type OccupancyKey = (TransferFunction, (f64, f64), Option<(usize, [u32; 3])>);
+
 #[derive(Debug)]
 struct VolumeState {
     bricks: Option<BrickGrid>,
     occupancy: wgpu::Texture,
-    occupancy_key: Option<(TransferFunction, (f64, f64))>,
+    occupancy_key: Option<OccupancyKey>,
     bind_group: wgpu::BindGroup,
 }
 
@@ -497,12 +570,23 @@ impl Raycaster {
             };
             let mut bricks = [1.0; 4];
             if let Some(grid) = &vs.bricks {
-                let key = (
-                    scene.transfer_function().clone(),
-                    scene.volume().value_range(),
-                );
+                let tf = scene.transfer_function();
+                let range = scene.volume().value_range();
+                let preint = self.options.classification.is_preintegrated().then(|| {
+                    (
+                        preintegration::table_size(tf, range),
+                        grid.slab_reach(h, scene.volume().spacing()),
+                    )
+                });
+                let key = (tf.clone(), range, preint);
                 if vs.occupancy_key.as_ref() != Some(&key) {
-                    let mut dist = grid.skip_distances(&key.0, key.1);
+                    let mut dist = match preint {
+                        None => grid.skip_distances(tf, range),
+                        Some((entries, reach)) => skip_distances(
+                            &grid.occupancy_preintegrated(tf, range, entries, reach),
+                            grid.dims(),
+                        ),
+                    };
                     let cap = self.options.max_skip_distance;
                     dist.iter_mut().for_each(|d| *d = (*d).min(cap));
                     crate::gpu::resources::write_3d(&ctx, &vs.occupancy, &dist, grid.dims());
@@ -521,8 +605,15 @@ impl Raycaster {
                 ],
                 bricks,
             };
-            self.scene_binding
-                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, h), None)?;
+            self.scene_binding.write(
+                &ctx,
+                scene,
+                &SceneUniforms::new(scene, &cam, h),
+                self.options
+                    .classification
+                    .is_preintegrated()
+                    .then_some((h, h)),
+            )?;
             ctx.queue()
                 .write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
             Ok(())
@@ -635,6 +726,7 @@ impl GpuRenderer for Raycaster {
         .flag("SHADING", scene.light().is_some())
         .flag("SKIPPING", o.empty_space_skipping)
         .flag("JITTER", o.jitter)
+        .flag("PREINTEGRATED", o.classification.is_preintegrated())
         .constant(
             "OPACITY_CORRECTION",
             o.opacity_correction.pipeline_constant(),

@@ -117,8 +117,13 @@ pub const MAX_TABLE_BYTES: u64 = 64 << 20;
 
 /// Entries per axis for a transfer function over a value range: the smallest power of two
 /// that gives the narrowest interval between two control points with different values at
-/// least four entries (so that the bilinear interpolation of the table resolves each linear
-/// piece of the function), at least [`MIN_TABLE_SIZE`], at most [`MAX_TABLE_SIZE`].
+/// least 16 entries, at least [`MIN_TABLE_SIZE`], at most [`MAX_TABLE_SIZE`].
+///
+/// The table is exact on its grid, but between entries it is interpolated bilinearly, which
+/// rounds the function's corners (its control points) over one entry, as a post-classification
+/// table of that many entries would: for the CT preset at 256 entries that measured 2.2e-3 max
+/// against the f64 reference on the ray caster, at 512 half of it (the ray caster's bound
+/// is 2e-3). With 16 entries to the narrowest piece, the CT and bone presets get 512, MRI 256.
 ///
 /// The resolution follows the transfer function, not the data's bit depth: the table is
 /// interpolated bilinearly between its entries for any scalar, so 16-bit data needs no more
@@ -137,7 +142,7 @@ pub fn table_size(tf: &TransferFunction, value_range: (f64, f64)) -> usize {
         .filter(|&g| g > 0.0)
         .map(|g| g.min(width))
         .fold(width, f64::min);
-    let wanted = (4.0 * width / narrowest).ceil().min(MAX_TABLE_SIZE as f64) as usize;
+    let wanted = (16.0 * width / narrowest).ceil().min(MAX_TABLE_SIZE as f64) as usize;
     wanted
         .next_power_of_two()
         .clamp(MIN_TABLE_SIZE, MAX_TABLE_SIZE)
@@ -719,7 +724,7 @@ mod tests {
 
     #[test]
     fn sizes_follow_the_narrowest_piece() {
-        assert_eq!(table_size(&band(), (0.0, 1.0)), 256);
+        assert_eq!(table_size(&band(), (0.0, 1.0)), 512);
         let narrow = TransferFunction::from_json(
             r#"{"points": [[0, 0,0,0, 0], [0.5, 1,1,1, 0], [0.501, 1,1,1, 1]]}"#,
         )
