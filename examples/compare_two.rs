@@ -15,7 +15,7 @@ fn main() -> anyhow::Result<()> {
         Scene::new(p.volume(64)?, p.transfer_function()).with_camera(Camera::orbit(30.0, 20.0));
     let spec = FrameSpec::new(128, 128).with_sample_distance(0.5);
     let ctx = GpuContext::new(&ContextOptions::default())?;
-    let reference = MethodConfig::Reference
+    let reference = MethodConfig::Reference(Default::default())
         .renderer(None)?
         .render(&scene, &spec)?;
     for method in [Method::ViewAligned, Method::Raycast] {

@@ -116,7 +116,7 @@ fn main() -> Result<()> {
             renderers.push(options(method, format).renderer(Some(&ctx))?);
         }
     }
-    let mut reference = MethodConfig::Reference.renderer(None)?;
+    let mut reference = MethodConfig::Reference(Default::default()).renderer(None)?;
     println!("soak: {frames} frames at {size}x{size} on {info}");
 
     // Every seventh frame another size, so targets and readback buffers are reallocated.

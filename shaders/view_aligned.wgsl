@@ -154,9 +154,104 @@ fn plane_colour(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
     return vec4<f32>(c * a, a);
 }
 
+// ---- Pre-integrated classification (PREINTEGRATED) ----
+//
+// Plane k's fragment owns the slab from its own sample (front) to the sample of its farther
+// neighbour k - 1 (back), s / cos(phi) along the ray, looked up in the pre-integration table;
+// the nearest plane the ray meets inside the box also owns the piece from the box entry (or
+// the near plane) to it, and the farthest the piece from it to the exit, both classified at
+// their midpoint with their length (scene::preintegration). The lengths still add up to
+// exactly t1 - t0.
+
+// Where plane k (depths) meets r, and what its slab needs: x the ray parameter of the plane,
+// y of the farther plane, z 1 when the ray meets the plane inside the box.
+fn plane_ts(r: PixelRay, depths: vec3<f32>) -> vec3<f32> {
+    let tk = depths.x * r.inv_cos;
+    return vec3<f32>(tk, depths.z * r.inv_cos, select(0.0, 1.0, tk >= r.t0 && tk <= r.t1));
+}
+
+// The post-classified piece [ta, tz] of r, premultiplied.
+fn plane_piece(r: PixelRay, ta: f32, tz: f32) -> vec4<f32> {
+    var dt = tz - ta;
+    if (!(dt > 0.0)) {
+        return vec4<f32>(0.0);
+    }
+    let tc = r.o_tex + r.d_tex * (0.5 * (ta + tz));
+    let cs = tf_lookup(sample_volume(tc));
+    if (OPACITY_CORRECTION != CORRECTION_PER_FRAGMENT) {
+        dt = dt / r.inv_cos;
+    }
+    let a = opacity_from_extinction(cs.a, dt);
+    if (!(a > 0.0)) {
+        return vec4<f32>(0.0);
+    }
+    var c = cs.rgb;
+    if (SHADING && scene.params.x > 0.5) {
+        c = shade(c, volume_gradient(tc), -r.d);
+    }
+    return vec4<f32>(c * a, a);
+}
+
+// The premultiplied colour plane k (depths, ray parameters ts from plane_ts) adds along r,
+// given the values at its sample (front) and at its farther neighbour's (back; unused where
+// that lies past the exit).
+fn plane_slab(r: PixelRay, depths: vec3<f32>, ts: vec3<f32>, front: f32, back: f32) -> vec4<f32> {
+    if (ts.z < 0.5) {
+        return vec4<f32>(0.0);
+    }
+    var near = vec4<f32>(0.0);
+    if (depths.y * r.inv_cos < r.t0) {
+        near = plane_piece(r, r.t0, ts.x);
+    }
+    var far = vec4<f32>(0.0);
+    if (ts.y > r.t1) {
+        far = plane_piece(r, ts.x, r.t1);
+    } else {
+        var len = ts.y - ts.x;
+        if (OPACITY_CORRECTION != CORRECTION_PER_FRAGMENT) {
+            len = va.params.x;
+        }
+        let slab = preint_slab(front, back, len);
+        if (slab.a > 0.0) {
+            var c = slab.rgb;
+            if (SHADING && scene.params.x > 0.5) {
+                c = shade(c, volume_gradient(r.o_tex + r.d_tex * (0.5 * (ts.x + ts.y))), -r.d);
+            }
+            far = vec4<f32>(c * slab.a, slab.a);
+        }
+    }
+    return near + (1.0 - near.a) * far;
+}
+
+// The value at ray parameter t of r.
+fn value_at(r: PixelRay, t: f32) -> f32 {
+    return sample_volume(r.o_tex + r.d_tex * t);
+}
+
+// plane_slab with both samples taken here (one plane per fragment).
+fn plane_preintegrated(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
+    let ts = plane_ts(r, depths);
+    if (ts.z < 0.5) {
+        return vec4<f32>(0.0);
+    }
+    var back = 0.0;
+    if (ts.y <= r.t1) {
+        back = value_at(r, ts.y);
+    }
+    return plane_slab(r, depths, ts, value_at(r, ts.x), back);
+}
+
+// What plane k adds along r, post-classified or pre-integrated.
+fn plane_contribution(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
+    if (PREINTEGRATED) {
+        return plane_preintegrated(r, depths);
+    }
+    return plane_colour(r, depths);
+}
+
 @fragment
 fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
-    let c = plane_colour(pixel_ray(in.clip.xy), in.depths);
+    let c = plane_contribution(pixel_ray(in.clip.xy), in.depths);
     if (!(c.a > 0.0)) {
         discard;
     }
@@ -254,6 +349,9 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     let last = min(range.y - 1.0, ceil((e - r.t0 / r.inv_cos) / s - 0.5) + 1.0);
     var acc = vec4<f32>(0.0);
     let lf = leap_frame(r);
+    // Pre-integration: the value sampled at plane `carried` by the previous plane, if any.
+    var carry = 0.0;
+    var carried = -1e30;
     if (FRONT_TO_BACK) {
         var k = last;
         loop {
@@ -270,7 +368,23 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
                     continue;
                 }
             }
-            let c = plane_colour(r, d);
+            var c: vec4<f32>;
+            if (PREINTEGRATED) {
+                // Near to far: this plane's back sample is the next plane's front.
+                let ts = plane_ts(r, d);
+                var front = carry;
+                if (carried != k) {
+                    front = value_at(r, ts.x);
+                }
+                carry = 0.0;
+                if (ts.y <= r.t1) {
+                    carry = value_at(r, ts.y);
+                }
+                carried = k - 1.0;
+                c = plane_slab(r, d, ts, front, carry);
+            } else {
+                c = plane_colour(r, d);
+            }
             acc = acc + (1.0 - acc.a) * c;
             if (acc.a >= TERMINATION) {
                 break;
@@ -294,7 +408,20 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
                 continue;
             }
         }
-        let c = plane_colour(r, d);
+        var c: vec4<f32>;
+        if (PREINTEGRATED) {
+            // Far to near: this plane's back sample is the previous plane's front.
+            let ts = plane_ts(r, d);
+            var back = carry;
+            if (carried != k - 1.0 && ts.y <= r.t1) {
+                back = value_at(r, ts.y);
+            }
+            carry = value_at(r, ts.x);
+            carried = k;
+            c = plane_slab(r, d, ts, carry, back);
+        } else {
+            c = plane_colour(r, d);
+        }
         acc = c + (1.0 - c.a) * acc;
         k += 1.0;
     }

@@ -95,7 +95,7 @@ fn compare_writes_sheet_and_table_that_match_the_library(backend: &Backend) {
     let scene = Scene::new(p.volume(24).unwrap(), p.transfer_function())
         .with_camera(Camera::orbit(30.0, 20.0));
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.5);
-    let reference = MethodConfig::Reference
+    let reference = MethodConfig::Reference(Default::default())
         .renderer(None)
         .unwrap()
         .render(&scene, &spec)

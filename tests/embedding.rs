@@ -113,7 +113,7 @@ fn encode_without_prepare_is_an_error(b: &Backend) {
         let err = r.encode(&mut enc, target.view()).unwrap_err().to_string();
         assert!(err.contains("prepare"), "{} {method:?}: {err}", b.name);
     }
-    let err = MethodConfig::Reference
+    let err = MethodConfig::Reference(Default::default())
         .gpu_renderer(ctx)
         .err()
         .map(|e| e.to_string());

@@ -616,12 +616,14 @@ fn renderer_interface_and_errors() {
         .is_err());
     assert!(r.render(&scene, &FrameSpec::new(100_000, 100_000)).is_err());
     assert!(ReferenceRenderer::with_options(ReferenceOptions {
-        early_termination: Some(1.5)
+        early_termination: Some(1.5),
+        ..ReferenceOptions::default()
     })
     .is_err());
     // Early termination at 0.99 changes alpha by at most 0.01.
     let mut et = ReferenceRenderer::with_options(ReferenceOptions {
         early_termination: Some(0.99),
+        ..ReferenceOptions::default()
     })
     .unwrap();
     let g = et.render(&scene, &FrameSpec::new(10, 6)).unwrap();

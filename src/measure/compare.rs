@@ -41,7 +41,10 @@ pub fn default_entries(base: &AllOptions) -> Vec<Entry> {
         })
     };
     vec![
-        e("reference (CPU f64)", MethodConfig::Reference),
+        e(
+            "reference (CPU f64)",
+            MethodConfig::Reference(Default::default()),
+        ),
         e(
             "raycast (GPU)",
             MethodConfig::Raycast(RaycastOptions {
@@ -155,7 +158,7 @@ pub fn run(
     progress(&format!(
         "reference: CPU f64 at sample distance {reference_sample_distance:.4}"
     ));
-    let mut reference_renderer = MethodConfig::Reference.renderer(None)?;
+    let mut reference_renderer = MethodConfig::Reference(Default::default()).renderer(None)?;
     let reference_frame = reference_renderer.render(scene, &ref_spec)?;
     let reference = reference_frame.image;
 

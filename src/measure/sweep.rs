@@ -561,7 +561,7 @@ fn measure(
             axis_fragments(scene, cam, h),
             slice_kind(o.empty_space_skipping || o.early_termination.is_some()),
         ),
-        MethodConfig::Reference => (ray_steps(scene, cam, h), "ray steps (chord / step)"),
+        MethodConfig::Reference(_) => (ray_steps(scene, cam, h), "ray steps (chord / step)"),
         MethodConfig::Raycast(o) => {
             let kind = if o.early_termination.is_some() || o.empty_space_skipping {
                 "ray steps, nominal (ESS/ET take fewer)"

@@ -4,10 +4,11 @@ use crate::error::{Error, Result};
 use crate::gpu::{ContextOptions, FormatChoice, GpuContext, Offscreen};
 use crate::render::{GpuRenderer, Method, Renderer};
 use crate::scene::optics::OpacityCorrection;
+use crate::scene::preintegration::Classification;
 
 use super::axis_aligned::{AxisAlignedOptions, AxisAlignedSlicer};
 use super::raycast::{RaycastOptions, Raycaster};
-use super::reference::ReferenceRenderer;
+use super::reference::{ReferenceOptions, ReferenceRenderer};
 use super::view_aligned::{ViewAlignedOptions, ViewAlignedSlicer};
 
 /// A method with its options: what a renderer is built from.
@@ -26,8 +27,8 @@ use super::view_aligned::{ViewAlignedOptions, ViewAlignedSlicer};
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MethodConfig {
-    /// The f64 CPU reference (no options).
-    Reference,
+    /// The f64 CPU reference.
+    Reference(ReferenceOptions),
     /// The GPU ray caster.
     Raycast(RaycastOptions),
     /// Axis-aligned slicing.
@@ -40,7 +41,7 @@ impl MethodConfig {
     /// `method` with its default options.
     pub fn default_for(method: Method) -> MethodConfig {
         match method {
-            Method::Reference => MethodConfig::Reference,
+            Method::Reference => MethodConfig::Reference(ReferenceOptions::default()),
             Method::Raycast => MethodConfig::Raycast(RaycastOptions::default()),
             Method::AxisAligned => MethodConfig::AxisAligned(AxisAlignedOptions::default()),
             Method::ViewAligned => MethodConfig::ViewAligned(ViewAlignedOptions::default()),
@@ -50,7 +51,7 @@ impl MethodConfig {
     /// The method.
     pub fn method(&self) -> Method {
         match self {
-            MethodConfig::Reference => Method::Reference,
+            MethodConfig::Reference(_) => Method::Reference,
             MethodConfig::Raycast(_) => Method::Raycast,
             MethodConfig::AxisAligned(_) => Method::AxisAligned,
             MethodConfig::ViewAligned(_) => Method::ViewAligned,
@@ -60,7 +61,7 @@ impl MethodConfig {
     /// The framebuffer format of a GPU method (`None` for the reference).
     pub fn format(&self) -> Option<FormatChoice> {
         match self {
-            MethodConfig::Reference => None,
+            MethodConfig::Reference(_) => None,
             MethodConfig::Raycast(o) => Some(o.format),
             MethodConfig::AxisAligned(o) => Some(o.format),
             MethodConfig::ViewAligned(o) => Some(o.format),
@@ -71,7 +72,7 @@ impl MethodConfig {
     pub fn with_format(mut self, format: impl Into<FormatChoice>) -> MethodConfig {
         let f = format.into();
         match &mut self {
-            MethodConfig::Reference => {}
+            MethodConfig::Reference(_) => {}
             MethodConfig::Raycast(o) => o.format = f,
             MethodConfig::AxisAligned(o) => o.format = f,
             MethodConfig::ViewAligned(o) => o.format = f,
@@ -82,7 +83,7 @@ impl MethodConfig {
     /// Returns the config with opacity correction `c` (the reference integrates exactly).
     pub fn with_opacity_correction(mut self, c: OpacityCorrection) -> MethodConfig {
         match &mut self {
-            MethodConfig::Reference => {}
+            MethodConfig::Reference(_) => {}
             MethodConfig::Raycast(o) => o.opacity_correction = c,
             MethodConfig::AxisAligned(o) => o.opacity_correction = c,
             MethodConfig::ViewAligned(o) => o.opacity_correction = c,
@@ -95,7 +96,7 @@ impl MethodConfig {
         match &mut self {
             MethodConfig::AxisAligned(o) => o.slices_per_pass = n,
             MethodConfig::ViewAligned(o) => o.slices_per_pass = n,
-            MethodConfig::Reference | MethodConfig::Raycast(_) => {}
+            MethodConfig::Reference(_) | MethodConfig::Raycast(_) => {}
         }
         self
     }
@@ -104,7 +105,7 @@ impl MethodConfig {
     /// the ray caster stops rays there, the slicers composite front to back and cull.
     pub fn with_early_termination(mut self, t: Option<f32>) -> MethodConfig {
         match &mut self {
-            MethodConfig::Reference => {}
+            MethodConfig::Reference(_) => {}
             MethodConfig::Raycast(o) => o.early_termination = t,
             MethodConfig::AxisAligned(o) => o.early_termination = t,
             MethodConfig::ViewAligned(o) => o.early_termination = t,
@@ -112,10 +113,22 @@ impl MethodConfig {
         self
     }
 
+    /// Returns the config with classification `c` (the reference's pre-integrated mode
+    /// integrates each slab exactly, without a table).
+    pub fn with_classification(mut self, c: Classification) -> MethodConfig {
+        match &mut self {
+            MethodConfig::Reference(o) => o.classification = c,
+            MethodConfig::Raycast(o) => o.classification = c,
+            MethodConfig::AxisAligned(o) => o.classification = c,
+            MethodConfig::ViewAligned(o) => o.classification = c,
+        }
+        self
+    }
+
     /// Returns the config with empty-space skipping on or off for the GPU methods.
     pub fn with_empty_space_skipping(mut self, on: bool) -> MethodConfig {
         match &mut self {
-            MethodConfig::Reference => {}
+            MethodConfig::Reference(_) => {}
             MethodConfig::Raycast(o) => o.empty_space_skipping = on,
             MethodConfig::AxisAligned(o) => o.empty_space_skipping = on,
             MethodConfig::ViewAligned(o) => o.empty_space_skipping = on,
@@ -126,7 +139,7 @@ impl MethodConfig {
     /// The GPU renderer of a GPU method on `ctx`; the reference has none.
     pub fn gpu_renderer(&self, ctx: &GpuContext) -> Result<Box<dyn GpuRenderer>> {
         Ok(match self {
-            MethodConfig::Reference => {
+            MethodConfig::Reference(_) => {
                 return Err(Error::param(
                     "method",
                     "the CPU reference does not draw on the GPU; use raycast, axis or view",
@@ -141,8 +154,8 @@ impl MethodConfig {
     /// The renderer: the CPU reference, or a GPU method behind an offscreen target
     /// ([`Offscreen`]); GPU methods need `ctx`.
     pub fn renderer(&self, ctx: Option<&GpuContext>) -> Result<Box<dyn Renderer>> {
-        if let MethodConfig::Reference = self {
-            return Ok(Box::new(ReferenceRenderer::new()));
+        if let MethodConfig::Reference(o) = self {
+            return Ok(Box::new(ReferenceRenderer::with_options(*o)?));
         }
         let ctx = ctx.ok_or_else(|| {
             Error::param(
@@ -161,7 +174,7 @@ impl MethodConfig {
             MethodConfig::ViewAligned(o) => {
                 Box::new(Offscreen::wrap(ViewAlignedSlicer::new(ctx, *o)?))
             }
-            MethodConfig::Reference => Box::new(ReferenceRenderer::new()),
+            MethodConfig::Reference(o) => Box::new(ReferenceRenderer::with_options(*o)?),
         })
     }
 }
@@ -182,7 +195,7 @@ impl AllOptions {
     /// The configuration of `method`.
     pub fn config(&self, method: Method) -> MethodConfig {
         match method {
-            Method::Reference => MethodConfig::Reference,
+            Method::Reference => MethodConfig::Reference(ReferenceOptions::default()),
             Method::Raycast => MethodConfig::Raycast(self.raycast),
             Method::AxisAligned => MethodConfig::AxisAligned(self.axis_aligned),
             Method::ViewAligned => MethodConfig::ViewAligned(self.view_aligned),

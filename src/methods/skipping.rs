@@ -117,7 +117,7 @@ pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Ve
 pub(crate) struct OccupancyCache {
     volume: Option<(Weak<Volume>, VolumeFormat, u32)>,
     grid: Option<BrickGrid>,
-    key: Option<(TransferFunction, (f64, f64))>,
+    key: Option<(TransferFunction, (f64, f64), Option<(usize, [u32; 3])>)>,
     boxes: Vec<WorldBox>,
     /// Per brick, the skip distance ([`crate::methods::raycast::skip_distances`]).
     distances: Vec<u8>,
@@ -128,11 +128,16 @@ pub(crate) struct OccupancyCache {
 
 impl OccupancyCache {
     /// The occupied boxes of `scene` with its volume stored in `format`, in `brick`^3 bricks.
+    ///
+    /// With `slab` (pre-integrated classification: the table's entries and the longest slab in
+    /// world units), a brick is occupied unless the function is zero over the hull of the
+    /// ranges a slab starting in it can reach ([`BrickGrid::occupancy_preintegrated`]).
     pub(crate) fn boxes(
         &mut self,
         scene: &Scene,
         format: VolumeFormat,
         brick: u32,
+        slab: Option<(usize, f64)>,
     ) -> Result<&[WorldBox]> {
         let arc: &Arc<Volume> = scene.volume_arc();
         let same_volume = self.volume.as_ref().is_some_and(|(w, f, b)| {
@@ -146,17 +151,26 @@ impl OccupancyCache {
         }
         let range = scene.volume().value_range();
         let tf = scene.transfer_function();
+        let preint = match (slab, &self.grid) {
+            (Some((entries, length)), Some(grid)) => {
+                Some((entries, grid.slab_reach(length, scene.volume().spacing())))
+            }
+            _ => None,
+        };
         let fresh = self
             .key
             .as_ref()
-            .is_some_and(|(t, r)| t == tf && *r == range);
+            .is_some_and(|(t, r, p)| t == tf && *r == range && *p == preint);
         if let (false, Some(grid)) = (fresh, &self.grid) {
-            let occupancy = grid.occupancy(tf, range);
+            let occupancy = match preint {
+                None => grid.occupancy(tf, range),
+                Some((entries, reach)) => grid.occupancy_preintegrated(tf, range, entries, reach),
+            };
             self.occupied = occupancy.iter().filter(|&&o| o != 0).count();
             self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
             self.distances = crate::methods::raycast::skip_distances(&occupancy, grid.dims());
             self.generation += 1;
-            self.key = Some((tf.clone(), range));
+            self.key = Some((tf.clone(), range, preint));
         }
         Ok(&self.boxes)
     }

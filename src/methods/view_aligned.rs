@@ -72,6 +72,7 @@ use crate::methods::skipping::{self, OccupancyCache, PlaneLattice, UnitBoxes, Wo
 use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 use crate::scene::camera::CameraFrame;
 use crate::scene::optics::OpacityCorrection;
+use crate::scene::preintegration::{self, Classification};
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
 
@@ -117,6 +118,9 @@ pub struct ViewAlignedOptions {
     /// Brick edge (voxels) of the skipping's occupancy; `None` is
     /// [`crate::methods::skipping::DEFAULT_SLICER_BRICK`].
     pub brick_size: Option<u32>,
+    /// Post-classified planes, or pre-integrated slabs between consecutive planes
+    /// ([`crate::scene::preintegration`]).
+    pub classification: Classification,
 }
 
 impl Default for ViewAlignedOptions {
@@ -131,6 +135,7 @@ impl Default for ViewAlignedOptions {
             empty_space_skipping: true,
             early_termination: Some(DEFAULT_EARLY_TERMINATION),
             brick_size: None,
+            classification: Classification::PostClassified,
         }
     }
 }
@@ -377,6 +382,16 @@ impl ViewAlignedSlicer {
             .unwrap_or_else(|| VolumeFormat::best(&self.ctx, volume))
     }
 
+    /// The shortest and longest slab between two planes `s` apart along any ray of `cam`:
+    /// `s` and `s / cos` of the ray at the image corner (per-fragment correction), or `s` for
+    /// every ray (correction off).
+    fn slab_lengths(&self, cam: &CameraFrame, s: f64) -> (f64, f64) {
+        match self.options.opacity_correction {
+            OpacityCorrection::Off | OpacityCorrection::PerSlice => (s, s),
+            OpacityCorrection::Auto | OpacityCorrection::PerFragment => (s, s * cam.max_inv_cos()),
+        }
+    }
+
     /// The brick edge of the skipping's occupancy.
     fn brick(&self) -> u32 {
         self.options
@@ -415,7 +430,14 @@ impl ViewAlignedSlicer {
             let whole = [skipping::whole_box(scene.volume())];
             let boxes: &[WorldBox] = if self.options.empty_space_skipping {
                 let format = self.volume_format(scene.volume());
-                self.occupancy.boxes(scene, format, self.brick())?
+                let slab = self.options.classification.is_preintegrated().then(|| {
+                    let tf = scene.transfer_function();
+                    (
+                        preintegration::table_size(tf, scene.volume().value_range()),
+                        self.slab_lengths(cam, setup.spacing).1,
+                    )
+                });
+                self.occupancy.boxes(scene, format, self.brick(), slab)?
             } else {
                 &whole
             };
@@ -589,6 +611,10 @@ impl ViewAlignedSlicer {
         )
         .flag("FRONT_TO_BACK", front_to_back)
         .flag(
+            "PREINTEGRATED",
+            self.options.classification.is_preintegrated(),
+        )
+        .flag(
             "LEAPS",
             self.options.empty_space_skipping && self.compositor.program() != Program::Slice,
         )
@@ -670,8 +696,13 @@ impl GpuRenderer for ViewAlignedSlicer {
             {
                 self.passes = 0;
             }
+            let slabs = self
+                .options
+                .classification
+                .is_preintegrated()
+                .then(|| self.slab_lengths(&cam, s));
             self.scene_binding
-                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s), None)?;
+                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s), slabs)?;
             self.prepared = Some(self.pipeline(scene.light().is_some(), cam.perspective)?);
             Ok(EncodeStats {
                 geometry_cpu: Some(self.geometry_cpu),

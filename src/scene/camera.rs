@@ -281,6 +281,18 @@ impl CameraFrame {
         }
     }
 
+    /// The largest `1 / cos` of the angle between a pixel's ray and `forward` (at the image's
+    /// corners): 1 under orthographic projection. A slab of depth `s` along `forward` is at
+    /// most `s` times this long along any ray of the image.
+    pub fn max_inv_cos(&self) -> f64 {
+        if self.perspective {
+            let half_w = self.half_height * self.aspect;
+            (1.0 + half_w * half_w + self.half_height * self.half_height).sqrt()
+        } else {
+            1.0
+        }
+    }
+
     /// Projects a world point to pixel coordinates and depth in `[0, 1]`.
     pub fn project(&self, p: DVec3) -> DVec3 {
         let c = self.view_proj * DVec4::new(p.x, p.y, p.z, 1.0);

@@ -81,6 +81,7 @@ use crate::gpu::{
 };
 use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 pub use crate::scene::optics::OpacityCorrection;
+use crate::scene::preintegration::{self, Classification};
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
 
@@ -269,6 +270,9 @@ pub struct AxisAlignedOptions {
     /// Brick edge (voxels) of the skipping's occupancy; `None` is
     /// [`crate::methods::skipping::DEFAULT_SLICER_BRICK`].
     pub brick_size: Option<u32>,
+    /// Post-classified slices, or pre-integrated slabs between consecutive slices
+    /// ([`crate::scene::preintegration`]).
+    pub classification: Classification,
 }
 
 impl Default for AxisAlignedOptions {
@@ -287,6 +291,7 @@ impl Default for AxisAlignedOptions {
             empty_space_skipping: true,
             early_termination: Some(crate::methods::raycast::DEFAULT_EARLY_TERMINATION),
             brick_size: None,
+            classification: Classification::PostClassified,
         }
     }
 }
@@ -528,6 +533,7 @@ impl AxisAlignedSlicer {
                             self.options
                                 .brick_size
                                 .unwrap_or(skipping::DEFAULT_SLICER_BRICK),
+                            None,
                         )?,
                     ),
                 };
