@@ -21,8 +21,11 @@ struct Slicing {
     // x: the stack axis (0 = x, 1 = y, 2 = z); y, z: the volume axes along a layer's width
     // and height; w: the number of layers.
     axes: vec4<u32>,
-    // y: the box diagonal, the longest segment a ray can have; x, z, w: unused (the
-    // per-slice correction is in the slice list, the per-fragment one is OPACITY_CORRECTION).
+    // y: the box diagonal, the longest segment a ray can have (the per-slice correction is in
+    // the slice list, the per-fragment one is OPACITY_CORRECTION). Pre-integration: x the axis
+    // coordinate of the face the slices are cut from, z the step between slices along the
+    // axis (signed: the direction they are cut in), w the axis extent in steps (the last
+    // step may be shorter), so that slice j of the cut lies at slice_x(j).
     params: vec4<f32>,
     // Passes of several slices: the pixel's ray as an affine function of its framebuffer
     // position, ray0 + px ray_dx + py ray_dy: its origin on the near plane (orthographic) or
@@ -55,6 +58,7 @@ struct VsOut {
     @location(2) @interpolate(flat) segment: f32,
     // In-layer texture coordinates: the quad spans the layer from (0, 0) to (1, 1).
     @location(3) uv: vec2<f32>,
+    @location(4) @interpolate(flat) index: f32,
 }
 
 fn put(p: vec3<f32>, axis: u32, value: f32) -> vec3<f32> {
@@ -77,6 +81,7 @@ fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
     out.layer = s.slice.y;
     out.segment = s.slice.z;
     out.uv = corner;
+    out.index = s.slice.w;
     return out;
 }
 
@@ -100,8 +105,6 @@ fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
 // `segment`, at in-layer coordinates uv and world position `world`.
 fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> vec4<f32> {
     let a = slicing.axes.x;
-    let u = slicing.axes.y;
-    let v = slicing.axes.z;
     let value = stack_sample(uv, layer);
     let tf = tf_lookup(value);
 
@@ -116,29 +119,153 @@ fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> ve
     }
     let alpha = opacity_from_extinction(tf.a, dt);
 
-    var rgb = tf.rgb;
-    if (SHADING && scene.params.x > 0.5) {
-        var to_eye = -scene.forward.xyz;
-        if (scene.eye.w > 0.5) {
-            to_eye = normalize(scene.eye.xyz - world);
-        }
-        // Central differences one voxel apart, as `Volume::gradient`: in the layer by bilinear
-        // samples one texel away, across by the layers one voxel away.
-        let n = scene.dims.xyz;
-        let du = 1.0 / n[u];
-        let dv = 1.0 / n[v];
-        let h = scene.spacing.xyz;
-        let gu = (stack_sample(uv + vec2<f32>(du, 0.0), layer)
-            - stack_sample(uv - vec2<f32>(du, 0.0), layer)) / (2.0 * h[u]);
-        let gv = (stack_sample(uv + vec2<f32>(0.0, dv), layer)
-            - stack_sample(uv - vec2<f32>(0.0, dv), layer)) / (2.0 * h[v]);
-        let ga = (stack_sample(uv, layer + 1.0) - stack_sample(uv, layer - 1.0)) / (2.0 * h[a]);
-        var grad = put(vec3<f32>(0.0), a, ga);
-        grad = put(grad, u, gu);
-        grad = put(grad, v, gv);
-        rgb = shade(rgb, grad, to_eye);
+    return vec4<f32>(shade_slice(tf.rgb, uv, layer, world) * alpha, alpha);
+}
+
+// The headlight on colour rgb at in-layer coordinates uv, layer coordinate `layer` and world
+// position `world` (unchanged without shading).
+fn shade_slice(rgb: vec3<f32>, uv: vec2<f32>, layer: f32, world: vec3<f32>) -> vec3<f32> {
+    if (!(SHADING && scene.params.x > 0.5)) {
+        return rgb;
     }
-    return vec4<f32>(rgb * alpha, alpha);
+    let a = slicing.axes.x;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    var to_eye = -scene.forward.xyz;
+    if (scene.eye.w > 0.5) {
+        to_eye = normalize(scene.eye.xyz - world);
+    }
+    // Central differences one voxel apart, as `Volume::gradient`: in the layer by bilinear
+    // samples one texel away, across by the layers one voxel away.
+    let n = scene.dims.xyz;
+    let du = 1.0 / n[u];
+    let dv = 1.0 / n[v];
+    let h = scene.spacing.xyz;
+    let gu = (stack_sample(uv + vec2<f32>(du, 0.0), layer)
+        - stack_sample(uv - vec2<f32>(du, 0.0), layer)) / (2.0 * h[u]);
+    let gv = (stack_sample(uv + vec2<f32>(0.0, dv), layer)
+        - stack_sample(uv - vec2<f32>(0.0, dv), layer)) / (2.0 * h[v]);
+    let ga = (stack_sample(uv, layer + 1.0) - stack_sample(uv, layer - 1.0)) / (2.0 * h[a]);
+    var grad = put(vec3<f32>(0.0), a, ga);
+    grad = put(grad, u, gu);
+    grad = put(grad, v, gv);
+    return shade(rgb, grad, to_eye);
+}
+
+// ---- Pre-integrated classification (PREINTEGRATED) ----
+//
+// Slice j's fragment owns the slab from its own sample (front) to where the ray meets the
+// next slice of the cut in the ray's direction (back), looked up in the pre-integration table
+// for the ray's length between them; the first slice a ray meets inside the box also owns the
+// piece from the box entry (or the near plane) to it, the last the piece from it to the exit
+// (through the far face or a side face), both classified at their midpoint with their length
+// (scene::preintegration).
+
+// Axis coordinate of slice j of the cut.
+fn slice_x(j: f32) -> f32 {
+    return slicing.params.x + slicing.params.z * 0.5 * (j + min(j + 1.0, slicing.params.w));
+}
+
+// The layer coordinate of a point at axis coordinate x (the trilinear convention: integer =
+// layer centre).
+fn layer_of(x: f32) -> f32 {
+    let a = slicing.axes.x;
+    return (x - scene.box_min.xyz[a]) / scene.spacing.xyz[a] - 0.5;
+}
+
+// In-layer texture coordinates of a world point.
+fn uv_of(p: vec3<f32>) -> vec2<f32> {
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    let lo = scene.box_min.xyz;
+    let ext = scene.box_max.xyz - lo;
+    return vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
+}
+
+// The length a ray piece of length len stands for: itself, or along the axis without
+// correction.
+fn corrected_length(len: f32, da: f32) -> f32 {
+    if (OPACITY_CORRECTION == CORRECTION_OFF) {
+        return len * abs(da);
+    }
+    return len;
+}
+
+// The post-classified piece [ta, tz] of the ray world + t d, premultiplied.
+fn axis_piece(world: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f32> {
+    let len = tz - ta;
+    if (!(len > 0.0)) {
+        return vec4<f32>(0.0);
+    }
+    let p = world + d * (0.5 * (ta + tz));
+    let g = layer_of(p[slicing.axes.x]);
+    let uv = uv_of(p);
+    let tf = tf_lookup(stack_sample(uv, g));
+    let alpha = opacity_from_extinction(tf.a, corrected_length(len, d[slicing.axes.x]));
+    if (!(alpha > 0.0)) {
+        return vec4<f32>(0.0);
+    }
+    return vec4<f32>(shade_slice(tf.rgb, uv, g, p) * alpha, alpha);
+}
+
+// What slice j (the cut's index) at layer coordinate `layer` adds where the ray meets it at
+// `world` (in-layer coordinates uv), premultiplied.
+fn slice_slab(uv: vec2<f32>, layer: f32, j: f32, world: vec3<f32>) -> vec4<f32> {
+    let a = slicing.axes.x;
+    var d = scene.forward.xyz;
+    if (scene.eye.w > 0.5) {
+        d = normalize(world - scene.eye.xyz);
+    }
+    let da = d[a];
+    if (!(abs(da) > 1e-30)) {
+        return vec4<f32>(0.0);
+    }
+    let n = slicing.passes.z;
+    // Along d the axis coordinate moves by sign(da); along the cut by sign(step).
+    let ahead = sign(da) * sign(slicing.params.z);
+    let j_far = j + ahead;
+    let j_near = j - ahead;
+    // The ray's box interval relative to this point, from the near plane on.
+    let tb = ray_box(world, d, scene.box_min.xyz, scene.box_max.xyz);
+    let fwd = scene.forward.xyz;
+    let t_near = (scene.forward.w - dot(world - scene.eye.xyz, fwd)) / dot(d, fwd);
+    let t_enter = max(tb.x, t_near);
+    let t_exit = tb.y;
+    var near = vec4<f32>(0.0);
+    var tn = -3.0e38;
+    if (j_near >= 0.0 && j_near < n) {
+        tn = (slice_x(j_near) - world[a]) / da;
+    }
+    if (tn < t_enter) {
+        near = axis_piece(world, d, t_enter, 0.0);
+    }
+    var far = vec4<f32>(0.0);
+    var tf_ = 3.0e38;
+    if (j_far >= 0.0 && j_far < n) {
+        tf_ = (slice_x(j_far) - world[a]) / da;
+    }
+    if (tf_ > t_exit) {
+        far = axis_piece(world, d, 0.0, t_exit);
+    } else {
+        let front = stack_sample(uv, layer);
+        let pb = world + d * tf_;
+        let back = stack_sample(uv_of(pb), layer_of(slice_x(j_far)));
+        let slab = preint_slab(front, back, corrected_length(tf_, da));
+        if (slab.a > 0.0) {
+            let pm = world + d * (0.5 * tf_);
+            let c = shade_slice(slab.rgb, uv_of(pm), layer_of(pm[a]), pm);
+            far = vec4<f32>(c * slab.a, slab.a);
+        }
+    }
+    return near + (1.0 - near.a) * far;
+}
+
+// What a slice adds, post-classified or pre-integrated.
+fn slice_contribution(uv: vec2<f32>, layer: f32, segment: f32, j: f32, world: vec3<f32>) -> vec4<f32> {
+    if (PREINTEGRATED) {
+        return slice_slab(uv, layer, j, world);
+    }
+    return slice_colour(uv, layer, segment, world);
 }
 
 // Stencil mode (composite.wgsl): a box flattened into the plane of slice j = i / 36 of the
@@ -161,6 +288,7 @@ fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
     out.layer = s.y;
     out.segment = s.z;
     out.uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
+    out.index = s.w;
     return out;
 }
 
@@ -168,7 +296,7 @@ fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
 // near plane (scene.forward.w along forward from the eye), it adds zero.
 @fragment
 fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
-    let c = slice_colour(in.uv, in.layer, in.segment, in.world);
+    let c = slice_contribution(in.uv, in.layer, in.segment, in.index, in.world);
     let inside = all(in.uv >= vec2<f32>(0.0)) && all(in.uv <= vec2<f32>(1.0));
     let beyond_near = dot(in.world - scene.eye.xyz, scene.forward.xyz) >= scene.forward.w;
     return select(vec4<f32>(0.0), c, inside && beyond_near);
@@ -182,7 +310,7 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     if (any(in.uv < vec2<f32>(0.0)) || any(in.uv > vec2<f32>(1.0))) {
         discard;
     }
-    return slice_colour(in.uv, in.layer, in.segment, in.world);
+    return slice_contribution(in.uv, in.layer, in.segment, in.index, in.world);
 }
 
 // ---- Several slices per fragment (see composite.wgsl) ----
@@ -233,7 +361,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
             continue;
         }
-        let c = slice_colour(uv, s.y, s.z, p);
+        let c = slice_contribution(uv, s.y, s.z, s.w, p);
         if (FRONT_TO_BACK) {
             acc = acc + (1.0 - acc.a) * c;
             if (acc.a >= TERMINATION) {

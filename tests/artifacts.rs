@@ -90,6 +90,7 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
                     empty_space_skipping: false,
                     early_termination: None,
                     brick_size: None,
+                    ..ViewAlignedOptions::default()
                 },
             )
             .unwrap(),
@@ -592,6 +593,7 @@ fn perspective_error_by_radius(backend: &Backend) {
                         empty_space_skipping: false,
                         early_termination: None,
                         brick_size: None,
+                        ..ViewAlignedOptions::default()
                     },
                 )
                 .unwrap(),

@@ -510,8 +510,27 @@ impl AxisAlignedSlicer {
         for &a in &axes {
             self.stacks.ensure(scene, a, self.volume_format)?;
         }
-        self.scene_binding
-            .write(&self.ctx, scene, &SceneUniforms::new(scene, &cam, h), None)?;
+        let preint = self.options.classification.is_preintegrated();
+        let slab_lengths = preint.then(|| {
+            axes.iter()
+                .map(|&a| slices::slab_lengths(scene.volume(), &cam, dir, a, h, &self.options))
+                .fold((f64::INFINITY, 0.0f64), |(lo, hi), (l, m)| {
+                    (lo.min(l), hi.max(m))
+                })
+        });
+        self.scene_binding.write(
+            &self.ctx,
+            scene,
+            &SceneUniforms::new(scene, &cam, h),
+            slab_lengths,
+        )?;
+        let slab = slab_lengths.map(|(_, longest)| {
+            let tf = scene.transfer_function();
+            (
+                preintegration::table_size(tf, scene.volume().value_range()),
+                longest,
+            )
+        });
         let mut geometry_cpu = std::time::Duration::ZERO;
         let (mut slices, mut draws) = (0, 0);
         let program = (self.compositor.program(), self.compositor.slices_per_pass());
@@ -533,7 +552,7 @@ impl AxisAlignedSlicer {
                             self.options
                                 .brick_size
                                 .unwrap_or(skipping::DEFAULT_SLICER_BRICK),
-                            None,
+                            slab,
                         )?,
                     ),
                 };
@@ -548,6 +567,7 @@ impl AxisAlignedSlicer {
                 self.options.opacity_correction,
                 program,
                 boxes.map(|b| (b, shader_path)),
+                preint.then(|| slices::cut(scene.volume(), a, dir[a.index()], h, &self.options)),
             )?;
             geometry_cpu += t0.elapsed();
             draws += self.passes[i].draws;

@@ -162,6 +162,7 @@ impl SlicePipelines {
         .flag("TWO_LAYERS", variant.two_layers)
         .constant("OPACITY_CORRECTION", variant.correction.pipeline_constant())
         .flag("PERSPECTIVE", variant.perspective)
+        .flag("PREINTEGRATED", variant.preintegrated)
         .flag("FRONT_TO_BACK", compositing == Compositing::FrontToBack)
         .constant("TERMINATION", termination.map_or(2.0, f64::from))
         .stencil(stencil)

@@ -38,7 +38,8 @@ pub(crate) struct SlicingUniforms {
     pub(crate) passes: [f32; 4],
 }
 
-/// One slice as the vertex shader reads it: axis coordinate, layer coordinate, segment length.
+/// One slice as the vertex shader reads it: axis coordinate, layer coordinate, segment length,
+/// index in the cut (`slice_x` in the shader).
 pub(super) type SliceInstance = [f32; 4];
 
 /// Slices per row of the slice-list texture (`slice_list` in shaders/axis_aligned.wgsl).
@@ -95,7 +96,7 @@ pub(crate) fn slice_list(
         SliceSpacing::Layers => (0..n_layers)
             .map(|k| {
                 let p = lo + (f64::from(k) + 0.5) * s;
-                [p as f32, k as f32, s as f32, 0.0]
+                [p as f32, k as f32, s as f32, k as f32]
             })
             .collect(),
         SliceSpacing::SampleDistance => {
@@ -108,11 +109,100 @@ pub(crate) fn slice_list(
                     let t0 = j as f64 * h;
                     let t1 = ((j + 1) as f64 * h).min(len);
                     let p = start + step * 0.5 * (t0 + t1);
-                    [p as f32, layer(p) as f32, (t1 - t0) as f32, 0.0]
+                    [p as f32, layer(p) as f32, (t1 - t0) as f32, j as f32]
                 })
                 .collect()
         }
     }
+}
+
+/// Where the cut of [`slice_list`] starts along an axis (the face), its signed step and the
+/// axis extent in steps: slice `j` lies at `start + step (j + min(j + 1, steps)) / 2`, the
+/// shader's `slice_x`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Cut {
+    pub(crate) start: f64,
+    pub(crate) step: f64,
+    pub(crate) steps: f64,
+    /// Two-slice interpolation (off: every sample takes its nearest layer).
+    pub(crate) interpolation: bool,
+}
+
+/// The cut of [`slice_list`] along `axis`.
+pub(crate) fn cut(
+    volume: &Volume,
+    axis: Axis,
+    dir_a: f64,
+    h: f64,
+    options: &AxisAlignedOptions,
+) -> Cut {
+    let a = axis.index();
+    let (lo, hi) = (volume.box_min()[a], volume.box_max()[a]);
+    let (start, step, steps) = match options.slice_spacing {
+        SliceSpacing::Layers => {
+            let s = volume.spacing()[a];
+            (lo, s, f64::from(volume.dims()[a]))
+        }
+        SliceSpacing::SampleDistance => {
+            let steps = (hi - lo) / h;
+            if dir_a < 0.0 {
+                (hi, -h, steps)
+            } else {
+                (lo, h, steps)
+            }
+        }
+    };
+    Cut {
+        start,
+        step,
+        steps,
+        interpolation: options.interpolation,
+    }
+}
+
+/// The shortest and longest slab between consecutive slices of the cut along `axis`, along
+/// any ray of `cam` (world units, capped at the box diagonal): the step over the largest and
+/// the smallest |cosine| between a ray and the axis (one cosine under orthographic projection;
+/// under perspective those of the image's corners and the selection direction), the last
+/// slab of a shortened last step included; along the axis alone without opacity correction.
+pub(crate) fn slab_lengths(
+    volume: &Volume,
+    cam: &CameraFrame,
+    dir: DVec3,
+    axis: Axis,
+    h: f64,
+    options: &AxisAlignedOptions,
+) -> (f64, f64) {
+    let a = axis.index();
+    let Cut { step, steps, .. } = cut(volume, axis, dir[a], h, options);
+    let hs = step.abs();
+    // The last step's share of a full one, in (0, 1]; the last slab spans half of each.
+    let last = steps - (steps.ceil() - 1.0).max(0.0);
+    let shortest = if steps > 1.0 {
+        hs * 0.5 * (1.0 + last)
+    } else {
+        hs
+    };
+    if options.opacity_correction == OpacityCorrection::Off {
+        return (shortest, hs);
+    }
+    let (cos_lo, cos_hi) = if cam.perspective {
+        let (r0, dx, dy) = cam.pixel_ray_affine();
+        let (w, hh) = (f64::from(cam.width), f64::from(cam.height));
+        [r0, r0 + dx * w, r0 + dy * hh, r0 + dx * w + dy * hh]
+            .iter()
+            .map(|r| r.normalize()[a].abs())
+            .chain(std::iter::once(dir[a].abs()))
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), c| {
+                (lo.min(c), hi.max(c))
+            })
+    } else {
+        (dir[a].abs(), dir[a].abs())
+    };
+    let diag = volume.extent().length();
+    let lo = (shortest / cos_hi.max(1e-12)).min(diag);
+    let hi = (hs / cos_lo.max(1e-12)).min(diag);
+    (lo.min(hi), hi)
 }
 
 /// The slices of one stack in drawing order: back to front (by the sign of the axis component
@@ -153,6 +243,8 @@ pub(super) struct Variant {
     pub(super) correction: OpacityCorrection,
     /// Perspective rays (passes of several slices rebuild each pixel's ray).
     pub(super) perspective: bool,
+    /// Pre-integrated slabs between consecutive slices.
+    pub(super) preintegrated: bool,
 }
 
 /// Uniforms and slice list of one stack's pass (two passes when cross-fading).
@@ -249,7 +341,8 @@ impl PassBuffers {
     /// Writes the pass of `slices` (in drawing order) along `axis` seen through `cam`: the
     /// per-slice opacity correction, the instance buffer, the slice-list texture (passes of
     /// several slices, and stencil mode), the uniforms; in stencil mode (`boxes`: the boxes to
-    /// draw, and whether each unit also draws the previous unit's) each unit's boxes.
+    /// draw, and whether each unit also draws the previous unit's) each unit's boxes; with
+    /// `cut` ([`cut`]: pre-integrated classification) the slabs between the slices.
     #[expect(clippy::too_many_arguments, reason = "one pass's full description")]
     pub(super) fn write(
         &mut self,
@@ -262,6 +355,7 @@ impl PassBuffers {
         correction: OpacityCorrection,
         (program, per_pass): (Program, u32),
         boxes: Option<(&[WorldBox], bool)>,
+        cut: Option<Cut>,
     ) -> Result<()> {
         let a = axis.index();
         let (u, v) = axis.layer_axes();
@@ -277,6 +371,13 @@ impl PassBuffers {
             two_layers: slices.iter().any(|s| s[1].fract() != 0.0),
             correction,
             perspective: cam.perspective,
+            preintegrated: cut.is_some(),
+        };
+        // Pre-integration samples between slices too (the far slice, the pieces, the slab
+        // midpoints), wherever interpolation is on.
+        let variant = Variant {
+            two_layers: variant.two_layers || cut.is_some_and(|c| c.interpolation),
+            ..variant
         };
         let device = ctx.device();
         let queue = ctx.queue();
@@ -333,7 +434,9 @@ impl PassBuffers {
         let v4 = |p: DVec3| [p.x as f32, p.y as f32, p.z as f32, 0.0];
         let slicing = SlicingUniforms {
             axes: [a as u32, u as u32, v as u32, volume.dims()[a]],
-            params: [0.0, diag, 0.0, 0.0],
+            params: cut.map_or([0.0, diag, 0.0, 0.0], |c| {
+                [c.start as f32, diag, c.step as f32, c.steps as f32]
+            }),
             ray0: v4(r0),
             ray_dx: v4(dx),
             ray_dy: v4(dy),
