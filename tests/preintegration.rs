@@ -364,9 +364,15 @@ fn slicer_skipping_changes_no_pixel(b: &Backend) {
                 let c = on.render(&scene, &spec).unwrap().image;
                 let d = common::diff(&a, &c);
                 assert!(a.pixels().iter().any(|p| p[3] > 0.05), "{view}: empty");
-                // Rounding only: the same planes and samples, leaps over zero slabs.
+                // Rounding only: the same planes and samples, leaps over zero slabs; quads of
+                // one slice (axis-aligned, hardware blending) interpolate their coordinates
+                // across each box, as tests/skipping.rs bounds them.
+                let quads = method == Method::AxisAligned
+                    && per_pass == 1
+                    && ctx.has(wgpu::Features::FLOAT32_BLENDABLE);
+                let bound = if quads { 1e-4 } else { 1e-6 };
                 assert!(
-                    d.max <= 1e-6,
+                    d.max <= bound,
                     "{method:?} {view} h={h}: {} at {}",
                     d.max,
                     d.at
