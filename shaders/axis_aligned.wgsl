@@ -208,13 +208,40 @@ fn axis_piece(world: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f32> {
     return vec4<f32>(shade_slice(tf.rgb, uv, g, p) * alpha, alpha);
 }
 
-// What slice j (the cut's index) at layer coordinate `layer` adds where the ray meets it at
-// `world` (in-layer coordinates uv), premultiplied.
-fn slice_slab(uv: vec2<f32>, layer: f32, j: f32, world: vec3<f32>) -> vec4<f32> {
+// The pixel's ray (framebuffer position pix): origin on the near plane and unit direction,
+// as CameraFrame::ray builds it (from the affine terms of the uniforms).
+struct AxisRay {
+    o: vec3<f32>,
+    d: vec3<f32>,
+}
+
+fn axis_ray(pix: vec2<f32>) -> AxisRay {
+    let ray = slicing.ray0.xyz + pix.x * slicing.ray_dx.xyz + pix.y * slicing.ray_dy.xyz;
+    var r: AxisRay;
+    r.o = ray;
+    r.d = scene.forward.xyz;
+    if (PERSPECTIVE) {
+        r.d = normalize(ray);
+        r.o = scene.eye.xyz + r.d * (scene.forward.w / dot(r.d, scene.forward.xyz));
+    }
+    return r;
+}
+
+// What slice j of the cut (layer coordinate `layer`) adds where the pixel's ray meets it,
+// premultiplied: found from the pixel's own ray, not from interpolated quad attributes, so
+// that every way of drawing the slice (quads, boxes, passes) agrees on it.
+fn slice_slab(pix: vec2<f32>, layer: f32, j: f32) -> vec4<f32> {
     let a = slicing.axes.x;
-    var d = scene.forward.xyz;
-    if (scene.eye.w > 0.5) {
-        d = normalize(world - scene.eye.xyz);
+    let r = axis_ray(pix);
+    let d = r.d;
+    if (!(abs(d[a]) > 1e-30)) {
+        return vec4<f32>(0.0);
+    }
+    let t = (slice_x(j) - r.o[a]) / d[a];
+    let world = r.o + d * t;
+    let uv = uv_of(world);
+    if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
+        return vec4<f32>(0.0);
     }
     let da = d[a];
     if (!(abs(da) > 1e-30)) {
@@ -260,10 +287,18 @@ fn slice_slab(uv: vec2<f32>, layer: f32, j: f32, world: vec3<f32>) -> vec4<f32> 
     return near + (1.0 - near.a) * far;
 }
 
-// What a slice adds, post-classified or pre-integrated.
-fn slice_contribution(uv: vec2<f32>, layer: f32, segment: f32, j: f32, world: vec3<f32>) -> vec4<f32> {
+// What a slice adds where the ray of pixel pix meets it, post-classified (at the rasterised
+// uv and world position) or pre-integrated (slice_slab).
+fn slice_contribution(
+    pix: vec2<f32>,
+    uv: vec2<f32>,
+    layer: f32,
+    segment: f32,
+    j: f32,
+    world: vec3<f32>,
+) -> vec4<f32> {
     if (PREINTEGRATED) {
-        return slice_slab(uv, layer, j, world);
+        return slice_slab(pix, layer, j);
     }
     return slice_colour(uv, layer, segment, world);
 }
@@ -296,7 +331,7 @@ fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
 // near plane (scene.forward.w along forward from the eye), it adds zero.
 @fragment
 fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
-    let c = slice_contribution(in.uv, in.layer, in.segment, in.index, in.world);
+    let c = slice_contribution(in.clip.xy, in.uv, in.layer, in.segment, in.index, in.world);
     let inside = all(in.uv >= vec2<f32>(0.0)) && all(in.uv <= vec2<f32>(1.0));
     let beyond_near = dot(in.world - scene.eye.xyz, scene.forward.xyz) >= scene.forward.w;
     return select(vec4<f32>(0.0), c, inside && beyond_near);
@@ -310,7 +345,7 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     if (any(in.uv < vec2<f32>(0.0)) || any(in.uv > vec2<f32>(1.0))) {
         discard;
     }
-    return slice_contribution(in.uv, in.layer, in.segment, in.index, in.world);
+    return slice_contribution(in.clip.xy, in.uv, in.layer, in.segment, in.index, in.world);
 }
 
 // ---- Several slices per fragment (see composite.wgsl) ----
@@ -361,7 +396,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
             continue;
         }
-        let c = slice_contribution(uv, s.y, s.z, s.w, p);
+        let c = slice_contribution(pix, uv, s.y, s.z, s.w, p);
         if (FRONT_TO_BACK) {
             acc = acc + (1.0 - acc.a) * c;
             if (acc.a >= TERMINATION) {
