@@ -29,8 +29,18 @@ pub struct Entry {
 /// and view-aligned slicing. Ray casting runs without early termination, so every GPU method
 /// shows only its own sampling error.
 pub fn default_entries(base: &AllOptions) -> Vec<Entry> {
-    let e = |label: &str, config| Entry {
-        label: label.to_string(),
+    // Pre-integrated GPU methods say so; the reference stays the post-classified ground truth.
+    let pre = if base.raycast.classification.is_preintegrated() {
+        ", pre-integrated"
+    } else {
+        ""
+    };
+    let e = |label: &str, config: MethodConfig| Entry {
+        label: if config.method() == Method::Reference {
+            label.to_string()
+        } else {
+            format!("{label}{pre}")
+        },
         config,
     };
     let axis = |interpolation| {

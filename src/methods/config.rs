@@ -183,6 +183,8 @@ impl MethodConfig {
 /// [`MethodConfig`] is taken from it ([`AllOptions::config`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct AllOptions {
+    /// The CPU reference's.
+    pub reference: ReferenceOptions,
     /// The ray caster's.
     pub raycast: RaycastOptions,
     /// Axis-aligned slicing's.
@@ -195,7 +197,7 @@ impl AllOptions {
     /// The configuration of `method`.
     pub fn config(&self, method: Method) -> MethodConfig {
         match method {
-            Method::Reference => MethodConfig::Reference(ReferenceOptions::default()),
+            Method::Reference => MethodConfig::Reference(self.reference),
             Method::Raycast => MethodConfig::Raycast(self.raycast),
             Method::AxisAligned => MethodConfig::AxisAligned(self.axis_aligned),
             Method::ViewAligned => MethodConfig::ViewAligned(self.view_aligned),

@@ -837,6 +837,10 @@ impl Running {
             gpu,
             egui::Checkbox::new(&mut s.empty_space_skipping, "empty-space skipping"),
         );
+        ui.add_enabled(
+            gpu,
+            egui::Checkbox::new(&mut s.preintegrated, "pre-integrated classification"),
+        );
         ui.checkbox(&mut self.continuous, "render continuously");
         ui.horizontal(|ui| {
             if ui.button("reset view").clicked() {

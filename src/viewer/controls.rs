@@ -13,6 +13,7 @@ use crate::render::{FrameSpec, Method};
 use crate::scene::camera::{Camera, Projection};
 use crate::scene::optics::Light;
 use crate::scene::optics::OpacityCorrection;
+use crate::scene::preintegration::Classification;
 use crate::scene::Scene;
 
 /// The GPU methods the viewer offers; the CPU reference is far too slow to be interactive.
@@ -38,6 +39,8 @@ pub struct Settings {
     pub early_termination: bool,
     /// Empty-space skipping (every GPU method).
     pub empty_space_skipping: bool,
+    /// Pre-integrated classification (every GPU method).
+    pub preintegrated: bool,
     /// While the camera moves, the sample distance is multiplied by this (1: no quality drop).
     /// Opacity correction uses the real distance, so brightness holds across the change.
     pub interaction_factor: f64,
@@ -56,6 +59,7 @@ impl Default for Settings {
             shading: false,
             early_termination: true,
             empty_space_skipping: true,
+            preintegrated: false,
             interaction_factor: 2.0,
         }
     }
@@ -103,6 +107,11 @@ impl Settings {
             .with_opacity_correction(correction)
             .with_early_termination(self.early_termination.then_some(DEFAULT_EARLY_TERMINATION))
             .with_empty_space_skipping(self.empty_space_skipping)
+            .with_classification(if self.preintegrated {
+                Classification::PreIntegrated
+            } else {
+                Classification::PostClassified
+            })
     }
 
     /// World-unit sample distance for `scene`, coarser by [`Settings::interaction_factor`]

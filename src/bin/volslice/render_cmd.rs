@@ -8,10 +8,12 @@ use clap::Args;
 use volslice::gpu::{CompositePath, TargetFormat};
 use volslice::methods::axis_aligned::{AxisAlignedOptions, Compositing, Stack};
 use volslice::methods::raycast::RaycastOptions;
+use volslice::methods::reference::ReferenceOptions;
 use volslice::methods::view_aligned::ViewAlignedOptions;
 use volslice::methods::{self, AllOptions};
 use volslice::render::FrameStats;
 use volslice::scene::optics::OpacityCorrection;
+use volslice::scene::preintegration::Classification;
 use volslice::{FrameSpec, Method};
 
 use crate::args::{parse_format, parse_rgb, parse_size, parse_slices_per_pass, SceneArgs};
@@ -94,6 +96,13 @@ pub(crate) struct MethodArgs {
     /// per-slice (axis-aligned: one length per slice from the view angle) or per-fragment.
     #[arg(long, default_value = "auto")]
     pub(crate) opacity_correction: String,
+    /// Classification: post (each sample through the transfer function, standing for its
+    /// segment) or preintegrated (each slab between two consecutive samples from a table of
+    /// exact integrals for a scalar linear between them: the transfer function's sharp
+    /// features survive coarse steps; measured in docs/RESULTS.md). Every method, the
+    /// reference included (it integrates each slab exactly, without a table).
+    #[arg(long, default_value = "post")]
+    pub(crate) classification: String,
     /// Axis-aligned: compositing order (auto|back-to-front|front-to-back); auto is front to
     /// back with early termination, back to front without (back-to-front needs
     /// --early-termination off).
@@ -142,6 +151,7 @@ impl MethodArgs {
         let slices_per_pass = parse_slices_per_pass(&self.slices_per_pass)?;
         let opacity_correction: OpacityCorrection = self.opacity_correction.parse()?;
         let empty_space_skipping = on_off("empty-space-skipping", &self.empty_space_skipping)?;
+        let classification: Classification = self.classification.parse()?;
         if self.compositing == "back-to-front" && early_termination.is_some() {
             anyhow::bail!(
                 "--compositing back-to-front cannot terminate early: add --early-termination off, \
@@ -149,12 +159,17 @@ impl MethodArgs {
             );
         }
         Ok(AllOptions {
+            reference: ReferenceOptions {
+                classification,
+                ..ReferenceOptions::default()
+            },
             raycast: RaycastOptions {
                 format,
                 early_termination,
                 empty_space_skipping,
                 jitter: self.jitter,
                 opacity_correction,
+                classification,
                 ..RaycastOptions::default()
             },
             axis_aligned: AxisAlignedOptions {
@@ -174,6 +189,7 @@ impl MethodArgs {
                 crossfade_deg: self.crossfade,
                 empty_space_skipping,
                 early_termination,
+                classification,
                 ..AxisAlignedOptions::default()
             },
             view_aligned: ViewAlignedOptions {
@@ -182,6 +198,7 @@ impl MethodArgs {
                 opacity_correction,
                 empty_space_skipping,
                 early_termination,
+                classification,
                 ..ViewAlignedOptions::default()
             },
         })
