@@ -191,13 +191,13 @@ fn corrected_length(len: f32, da: f32) -> f32 {
     return len;
 }
 
-// The post-classified piece [ta, tz] of the ray world + t d, premultiplied.
-fn axis_piece(world: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f32> {
+// The post-classified piece [ta, tz] of the ray o + t d, premultiplied.
+fn axis_piece(o: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f32> {
     let len = tz - ta;
     if (!(len > 0.0)) {
         return vec4<f32>(0.0);
     }
-    let p = world + d * (0.5 * (ta + tz));
+    let p = o + d * (0.5 * (ta + tz));
     let g = layer_of(p[slicing.axes.x]);
     let uv = uv_of(p);
     let tf = tf_lookup(stack_sample(uv, g));
@@ -209,10 +209,13 @@ fn axis_piece(world: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f32> {
 }
 
 // The pixel's ray (framebuffer position pix): origin on the near plane and unit direction,
-// as CameraFrame::ray builds it (from the affine terms of the uniforms).
+// as CameraFrame::ray builds it (from the affine terms of the uniforms), and its box interval
+// from the near plane on.
 struct AxisRay {
     o: vec3<f32>,
     d: vec3<f32>,
+    t_enter: f32,
+    t_exit: f32,
 }
 
 fn axis_ray(pix: vec2<f32>) -> AxisRay {
@@ -224,67 +227,87 @@ fn axis_ray(pix: vec2<f32>) -> AxisRay {
         r.d = normalize(ray);
         r.o = scene.eye.xyz + r.d * (scene.forward.w / dot(r.d, scene.forward.xyz));
     }
+    let tb = ray_box(r.o, r.d, scene.box_min.xyz, scene.box_max.xyz);
+    r.t_enter = max(tb.x, 0.0);
+    r.t_exit = tb.y;
     return r;
 }
 
-// What slice j of the cut (layer coordinate `layer`) adds where the pixel's ray meets it,
-// premultiplied: found from the pixel's own ray, not from interpolated quad attributes, so
-// that every way of drawing the slice (quads, boxes, passes) agrees on it.
-fn slice_slab(pix: vec2<f32>, layer: f32, j: f32) -> vec4<f32> {
+// What slice j of the cut contributes along r without its end pieces, and which of them it
+// owns: c the slab from the slice to the next one along the ray (zero past the exit), near
+// and far the ray parameter of the slice where it owns the piece from the entry to it or from
+// it to the exit (below -1e30 where not).
+struct SliceHit {
+    c: vec4<f32>,
+    near: f32,
+    far: f32,
+}
+
+fn slice_interior(r: AxisRay, layer: f32, j: f32) -> SliceHit {
+    var hit = SliceHit(vec4<f32>(0.0), -3e38, -3e38);
     let a = slicing.axes.x;
-    let r = axis_ray(pix);
-    let d = r.d;
-    if (!(abs(d[a]) > 1e-30)) {
-        return vec4<f32>(0.0);
-    }
-    let t = (slice_x(j) - r.o[a]) / d[a];
-    let world = r.o + d * t;
-    let uv = uv_of(world);
-    if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
-        return vec4<f32>(0.0);
-    }
-    let da = d[a];
+    let da = r.d[a];
     if (!(abs(da) > 1e-30)) {
-        return vec4<f32>(0.0);
+        return hit;
+    }
+    let t = (slice_x(j) - r.o[a]) / da;
+    let uv = uv_of(r.o + r.d * t);
+    if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
+        return hit;
     }
     let n = slicing.passes.z;
     // Along d the axis coordinate moves by sign(da); along the cut by sign(step).
     let ahead = sign(da) * sign(slicing.params.z);
     let j_far = j + ahead;
     let j_near = j - ahead;
-    // The ray's box interval relative to this point, from the near plane on.
-    let tb = ray_box(world, d, scene.box_min.xyz, scene.box_max.xyz);
-    let fwd = scene.forward.xyz;
-    let t_near = (scene.forward.w - dot(world - scene.eye.xyz, fwd)) / dot(d, fwd);
-    let t_enter = max(tb.x, t_near);
-    let t_exit = tb.y;
-    var near = vec4<f32>(0.0);
     var tn = -3.0e38;
     if (j_near >= 0.0 && j_near < n) {
-        tn = (slice_x(j_near) - world[a]) / da;
+        tn = (slice_x(j_near) - r.o[a]) / da;
     }
-    if (tn < t_enter) {
-        near = axis_piece(world, d, t_enter, 0.0);
+    if (tn < r.t_enter) {
+        hit.near = t;
     }
-    var far = vec4<f32>(0.0);
     var tf_ = 3.0e38;
     if (j_far >= 0.0 && j_far < n) {
-        tf_ = (slice_x(j_far) - world[a]) / da;
+        tf_ = (slice_x(j_far) - r.o[a]) / da;
     }
-    if (tf_ > t_exit) {
-        far = axis_piece(world, d, 0.0, t_exit);
-    } else {
-        let front = stack_sample(uv, layer);
-        let pb = world + d * tf_;
-        let back = stack_sample(uv_of(pb), layer_of(slice_x(j_far)));
-        let slab = preint_slab(front, back, corrected_length(tf_, da));
-        if (slab.a > 0.0) {
-            let pm = world + d * (0.5 * tf_);
-            let c = shade_slice(slab.rgb, uv_of(pm), layer_of(pm[a]), pm);
-            far = vec4<f32>(c * slab.a, slab.a);
-        }
+    if (tf_ > r.t_exit) {
+        hit.far = t;
+        return hit;
     }
-    return near + (1.0 - near.a) * far;
+    let front = stack_sample(uv, layer);
+    let back = stack_sample(uv_of(r.o + r.d * tf_), layer_of(slice_x(j_far)));
+    let slab = preint_slab(front, back, corrected_length(tf_ - t, da));
+    if (slab.a > 0.0) {
+        let pm = r.o + r.d * (0.5 * (t + tf_));
+        let c = shade_slice(slab.rgb, uv_of(pm), layer_of(pm[a]), pm);
+        hit.c = vec4<f32>(c * slab.a, slab.a);
+    }
+    return hit;
+}
+
+// acc with the end pieces whose slices were met (near and far as in SliceHit): the near one
+// in front, the far one behind; added once per fragment, not per slice (llvmpipe runs both
+// sides of a branch, so a piece inside the loop would cost every slice its sample).
+fn add_axis_pieces(acc: vec4<f32>, r: AxisRay, near: f32, far: f32) -> vec4<f32> {
+    var out = acc;
+    if (far > -1e30) {
+        out = out + (1.0 - out.a) * axis_piece(r.o, r.d, far, r.t_exit);
+    }
+    if (near > -1e30) {
+        let p = axis_piece(r.o, r.d, r.t_enter, near);
+        out = p + (1.0 - p.a) * out;
+    }
+    return out;
+}
+
+// What slice j of the cut (layer coordinate `layer`) adds where the pixel's ray meets it,
+// premultiplied, end pieces included: found from the pixel's own ray, not from interpolated
+// quad attributes, so that every way of drawing the slice (quads, boxes, passes) agrees.
+fn slice_slab(pix: vec2<f32>, layer: f32, j: f32) -> vec4<f32> {
+    let r = axis_ray(pix);
+    let hit = slice_interior(r, layer, j);
+    return add_axis_pieces(hit.c, r, hit.near, hit.far);
 }
 
 // What a slice adds where the ray of pixel pix meets it, post-classified (at the rasterised
@@ -388,15 +411,27 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         return acc;
     }
     let inv = 1.0 / d[a];
+    // Pre-integration: the pixel's ray with its box interval, and the end pieces of the run.
+    let r = axis_ray(pix);
+    var near = -3e38;
+    var far = -3e38;
     for (var j = u32(range.x); j < u32(range.y); j += 1u) {
         let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
-        let t = (s.x - o[a]) * inv;
-        let p = o + t * d;
-        let uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
-        if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
-            continue;
+        var c: vec4<f32>;
+        if (PREINTEGRATED) {
+            let hit = slice_interior(r, s.y, s.w);
+            near = max(near, hit.near);
+            far = max(far, hit.far);
+            c = hit.c;
+        } else {
+            let t = (s.x - o[a]) * inv;
+            let p = o + t * d;
+            let uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
+            if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
+                continue;
+            }
+            c = slice_colour(uv, s.y, s.z, p);
         }
-        let c = slice_contribution(pix, uv, s.y, s.z, s.w, p);
         if (FRONT_TO_BACK) {
             acc = acc + (1.0 - acc.a) * c;
             if (acc.a >= TERMINATION) {
@@ -405,6 +440,9 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         } else {
             acc = c + (1.0 - c.a) * acc;
         }
+    }
+    if (PREINTEGRATED) {
+        return add_axis_pieces(acc, r, near, far);
     }
     return acc;
 }

@@ -58,6 +58,9 @@ fn tf_lookup(v: f32) -> vec4<f32> {
 // Pre-integrated classification (`scene::preintegration`): each slab between two consecutive
 // samples is looked up by its front and back value; off, every sample is classified alone.
 override PREINTEGRATED: bool = false;
+// The table holds more than one slab length (perspective, axis-aligned stacks at an angle):
+// compiled in only then, since llvmpipe runs both sides of a branch.
+override PREINT_LENGTHS: bool = false;
 // Per length (layer) and front (x) and back (y) normalised value i / (n - 1): the slab's colour
 // per unit opacity (rgb) and its mean extinction per world unit (a). One texel when unused.
 @group(0) @binding(2) var preint_table: texture_2d_array<f32>;
@@ -87,7 +90,7 @@ fn preint_slab(front: f32, back: f32, len: f32) -> vec4<f32> {
     let y = clamp(back, 0.0, 1.0) * last;
     let levels = scene.preint.y;
     var lo = preint_bilinear(x, y, 0);
-    if (levels > 1.5) {
+    if (PREINT_LENGTHS && levels > 1.5) {
         let l = clamp((len - scene.preint.z) / (scene.preint.w - scene.preint.z), 0.0, 1.0)
             * (levels - 1.0);
         let m0 = min(floor(l), levels - 2.0);

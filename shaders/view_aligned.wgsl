@@ -196,31 +196,62 @@ fn plane_piece(r: PixelRay, ta: f32, tz: f32) -> vec4<f32> {
 // given the values at its sample (front) and at its farther neighbour's (back; unused where
 // that lies past the exit).
 fn plane_slab(r: PixelRay, depths: vec3<f32>, ts: vec3<f32>, front: f32, back: f32) -> vec4<f32> {
-    if (ts.z < 0.5) {
+    let p = note_pieces(Pieces(-3e38, -3e38), r, depths, ts);
+    return add_pieces(plane_interior(r, ts, front, back), p, r);
+}
+
+// The slab plane k (depths, ray parameters ts) owns along r, without the end pieces: zero
+// where the ray meets the plane outside the box or the farther plane past the exit.
+fn plane_interior(r: PixelRay, ts: vec3<f32>, front: f32, back: f32) -> vec4<f32> {
+    if (ts.z < 0.5 || ts.y > r.t1) {
         return vec4<f32>(0.0);
     }
-    var near = vec4<f32>(0.0);
-    if (depths.y * r.inv_cos < r.t0) {
-        near = plane_piece(r, r.t0, ts.x);
+    var len = ts.y - ts.x;
+    if (OPACITY_CORRECTION != CORRECTION_PER_FRAGMENT) {
+        len = va.params.x;
     }
-    var far = vec4<f32>(0.0);
-    if (ts.y > r.t1) {
-        far = plane_piece(r, ts.x, r.t1);
-    } else {
-        var len = ts.y - ts.x;
-        if (OPACITY_CORRECTION != CORRECTION_PER_FRAGMENT) {
-            len = va.params.x;
-        }
-        let slab = preint_slab(front, back, len);
-        if (slab.a > 0.0) {
-            var c = slab.rgb;
-            if (SHADING && scene.params.x > 0.5) {
-                c = shade(c, volume_gradient(r.o_tex + r.d_tex * (0.5 * (ts.x + ts.y))), -r.d);
-            }
-            far = vec4<f32>(c * slab.a, slab.a);
-        }
+    let slab = preint_slab(front, back, len);
+    if (!(slab.a > 0.0)) {
+        return vec4<f32>(0.0);
     }
-    return near + (1.0 - near.a) * far;
+    var c = slab.rgb;
+    if (SHADING && scene.params.x > 0.5) {
+        c = shade(c, volume_gradient(r.o_tex + r.d_tex * (0.5 * (ts.x + ts.y))), -r.d);
+    }
+    return vec4<f32>(c * slab.a, slab.a);
+}
+
+// The end pieces a run of planes owns, found while compositing it and added once after (a
+// piece inside the loop would cost every plane its sample: llvmpipe runs both sides of a
+// branch): x the ray parameter of the nearest plane inside the box (whose piece runs from t0
+// to it), y of the farthest (to t1); below -1e30 where the run holds neither.
+struct Pieces {
+    near: f32,
+    far: f32,
+}
+
+fn note_pieces(p: Pieces, r: PixelRay, depths: vec3<f32>, ts: vec3<f32>) -> Pieces {
+    var out = p;
+    if (ts.z > 0.5 && depths.y * r.inv_cos < r.t0) {
+        out.near = ts.x;
+    }
+    if (ts.z > 0.5 && ts.y > r.t1) {
+        out.far = ts.x;
+    }
+    return out;
+}
+
+// acc (the run's composite) with its end pieces: the near one in front, the far one behind.
+fn add_pieces(acc: vec4<f32>, p: Pieces, r: PixelRay) -> vec4<f32> {
+    var out = acc;
+    if (p.far > -1e30) {
+        out = out + (1.0 - out.a) * plane_piece(r, p.far, r.t1);
+    }
+    if (p.near > -1e30) {
+        let n = plane_piece(r, r.t0, p.near);
+        out = n + (1.0 - n.a) * out;
+    }
+    return out;
 }
 
 // The value at ray parameter t of r.
@@ -352,6 +383,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     // Pre-integration: the value sampled at plane `carried` by the previous plane, if any.
     var carry = 0.0;
     var carried = -1e30;
+    var pieces = Pieces(-3e38, -3e38);
     if (FRONT_TO_BACK) {
         var k = last;
         loop {
@@ -381,7 +413,8 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
                     carry = value_at(r, ts.y);
                 }
                 carried = k - 1.0;
-                c = plane_slab(r, d, ts, front, carry);
+                pieces = note_pieces(pieces, r, d, ts);
+                c = plane_interior(r, ts, front, carry);
             } else {
                 c = plane_colour(r, d);
             }
@@ -390,6 +423,9 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
                 break;
             }
             k -= 1.0;
+        }
+        if (PREINTEGRATED) {
+            return add_pieces(acc, pieces, r);
         }
         return acc;
     }
@@ -418,12 +454,16 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
             }
             carry = value_at(r, ts.x);
             carried = k;
-            c = plane_slab(r, d, ts, carry, back);
+            pieces = note_pieces(pieces, r, d, ts);
+            c = plane_interior(r, ts, carry, back);
         } else {
             c = plane_colour(r, d);
         }
         acc = c + (1.0 - c.a) * acc;
         k += 1.0;
+    }
+    if (PREINTEGRATED) {
+        return add_pieces(acc, pieces, r);
     }
     return acc;
 }

@@ -569,6 +569,7 @@ impl AxisAlignedSlicer {
                 boxes.map(|b| (b, shader_path)),
                 preint.then(|| slices::cut(scene.volume(), a, dir[a.index()], h, &self.options)),
             )?;
+            self.passes[i].variant.preint_lengths = self.scene_binding.preint_lengths();
             geometry_cpu += t0.elapsed();
             draws += self.passes[i].draws;
         }

@@ -163,6 +163,7 @@ impl SlicePipelines {
         .constant("OPACITY_CORRECTION", variant.correction.pipeline_constant())
         .flag("PERSPECTIVE", variant.perspective)
         .flag("PREINTEGRATED", variant.preintegrated)
+        .flag("PREINT_LENGTHS", variant.preint_lengths)
         .flag("FRONT_TO_BACK", compositing == Compositing::FrontToBack)
         .constant("TERMINATION", termination.map_or(2.0, f64::from))
         .stencil(stencil)

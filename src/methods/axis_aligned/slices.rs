@@ -245,6 +245,8 @@ pub(super) struct Variant {
     pub(super) perspective: bool,
     /// Pre-integrated slabs between consecutive slices.
     pub(super) preintegrated: bool,
+    /// The pre-integration table holds several slab lengths.
+    pub(super) preint_lengths: bool,
 }
 
 /// Uniforms and slice list of one stack's pass (two passes when cross-fading).
@@ -372,6 +374,7 @@ impl PassBuffers {
             correction,
             perspective: cam.perspective,
             preintegrated: cut.is_some(),
+            preint_lengths: false,
         };
         // Pre-integration samples between slices too (the far slice, the pieces, the slab
         // midpoints), wherever interpolation is on.
