@@ -573,7 +573,10 @@ impl SceneBinding {
     /// Whether the pre-integration table holds more than one slab length (the shaders'
     /// `PREINT_LENGTHS` override).
     pub fn preint_lengths(&self) -> bool {
-        self.preint.table.as_ref().is_some_and(|t| t.lengths().len() > 1)
+        self.preint
+            .table
+            .as_ref()
+            .is_some_and(|t| t.lengths().len() > 1)
     }
 
     /// The pre-integration table last built, if the last frame was pre-integrated.

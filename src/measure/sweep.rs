@@ -1106,7 +1106,10 @@ pub struct LadderPoint {
 /// at `error_size`, and its median frame time at `time_spec`'s size. The pre-integration
 /// table's build is not in the timed frames (it happens once per transfer function and
 /// length; [`table_build_times`] measures it).
-#[expect(clippy::too_many_arguments, reason = "one measurement's full description")]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one measurement's full description"
+)]
 pub fn classification_ladder(
     ctx: &GpuContext,
     scene: &Scene,
@@ -1126,7 +1129,10 @@ pub fn classification_ladder(
     )?;
     let mut out = Vec::new();
     for &method in methods {
-        for classification in [Classification::PostClassified, Classification::PreIntegrated] {
+        for classification in [
+            Classification::PostClassified,
+            Classification::PreIntegrated,
+        ] {
             let mut r = MethodConfig::default_for(method)
                 .with_format(format)
                 .with_classification(classification)
@@ -1194,9 +1200,7 @@ pub fn table_build_times(
         let lengths = if levels <= 1 {
             vec![d0]
         } else {
-            (0..levels)
-                .map(|m| d0 * (1.0 + 0.02 * m as f64))
-                .collect()
+            (0..levels).map(|m| d0 * (1.0 + 0.02 * m as f64)).collect()
         };
         let mut times = Vec::new();
         for _ in 0..runs.max(1) {

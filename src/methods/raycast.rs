@@ -159,12 +159,14 @@ pub struct RaycastUniforms {
 }
 
 /// Per-brick value ranges of a volume, in the normalised units the GPU texture holds, over the
-/// brick's voxels plus a one-voxel apron on each side: every trilinear sample whose position
-/// lies within half a voxel of the brick reads only voxels of that range, so its value lies in
-/// `[min, max]`. Computed once per volume.
+/// brick's voxels plus an apron of voxels on each side (one by default): with an apron of `a`
+/// voxels along an axis, every trilinear sample whose position lies within `a - 1/2` voxels of
+/// the brick reads only voxels of that range, so its value lies in `[min, max]`. Computed once
+/// per volume (and apron).
 #[derive(Clone, Debug)]
 pub struct BrickGrid {
     brick: u32,
+    apron: [u32; 3],
     dims: [u32; 3],
     min: Vec<f32>,
     max: Vec<f32>,
@@ -172,11 +174,22 @@ pub struct BrickGrid {
 
 impl BrickGrid {
     /// The grid of `brick^3`-voxel bricks over `volume` as stored in `format` (so the ranges
-    /// are those of the values the shader reads).
+    /// are those of the values the shader reads), with a one-voxel apron.
     pub fn new(volume: &Volume, format: VolumeFormat, brick: u32) -> Result<BrickGrid> {
+        BrickGrid::with_apron(volume, format, brick, [1; 3])
+    }
+
+    /// [`BrickGrid::new`] with an apron of `apron[a]` voxels along axis `a` (at least 1).
+    pub fn with_apron(
+        volume: &Volume,
+        format: VolumeFormat,
+        brick: u32,
+        apron: [u32; 3],
+    ) -> Result<BrickGrid> {
         if brick == 0 {
             return Err(Error::param("brick-size", "0 voxels"));
         }
+        let apron = apron.map(|a| a.max(1));
         let vd = volume.dims();
         let values = decode(format, volume)?;
         let dims = vd.map(|d| d.div_ceil(brick));
@@ -184,9 +197,17 @@ impl BrickGrid {
         // Ranges per brick along x first (rows), then fold y and z: separable min/max keeps
         // this linear in the voxel count for any brick size.
         let span = |b: u32, axis: usize| {
-            let lo = (b * brick).saturating_sub(1);
-            let hi = ((b + 1) * brick).min(vd[axis] - 1);
+            let lo = (b * brick).saturating_sub(apron[axis]);
+            let hi = ((b + 1) * brick + apron[axis] - 1).min(vd[axis] - 1);
             lo as usize..=hi as usize
+        };
+        // The bricks whose apron-extended range along `axis` holds voxel `i`.
+        let holding = |i: usize, axis: usize| {
+            let a = apron[axis] as usize;
+            let b = brick as usize;
+            let lo = i.saturating_sub(a) / b;
+            let hi = ((i + a) / b).min(dims[axis] as usize - 1);
+            lo..=hi
         };
         let count = dims.iter().map(|&d| d as usize).product();
         let mut min = Vec::new();
@@ -199,9 +220,6 @@ impl BrickGrid {
         let mut row_min = vec![0f32; bx];
         let mut row_max = vec![0f32; bx];
         for z in 0..vd[2] as usize {
-            // Bricks whose apron-extended z range holds this slice: at most two.
-            let bz_lo = (z.saturating_sub(1) as u32 / brick) as usize;
-            let bz_hi = ((z as u32 + 1) / brick).min(dims[2] - 1) as usize;
             for y in 0..ny {
                 let row = &values[(z * ny + y) * nx..(z * ny + y + 1) * nx];
                 for b in 0..bx {
@@ -213,13 +231,11 @@ impl BrickGrid {
                     row_min[b] = mn;
                     row_max[b] = mx;
                 }
-                let by_lo = (y.saturating_sub(1) as u32 / brick) as usize;
-                let by_hi = ((y as u32 + 1) / brick).min(dims[1] - 1) as usize;
-                for bzi in bz_lo..=bz_hi {
+                for bzi in holding(z, 2) {
                     if !span(bzi as u32, 2).contains(&z) {
                         continue;
                     }
-                    for byi in by_lo..=by_hi {
+                    for byi in holding(y, 1) {
                         if !span(byi as u32, 1).contains(&y) {
                             continue;
                         }
@@ -234,10 +250,16 @@ impl BrickGrid {
         }
         Ok(BrickGrid {
             brick,
+            apron,
             dims,
             min,
             max,
         })
+    }
+
+    /// The apron in voxels along each axis.
+    pub fn apron(&self) -> [u32; 3] {
+        self.apron
     }
 
     /// Brick edge in voxels.
@@ -269,51 +291,17 @@ impl BrickGrid {
         self.classify(tf, value_range, LUT_SIZE as usize, &self.min, &self.max)
     }
 
-    /// [`BrickGrid::occupancy`] for pre-integrated classification with slabs up to `reach`
-    /// bricks long along each axis: a brick is empty when the transfer function is zero over
-    /// the hull of the ranges of every brick within `reach` of it (a slab whose front sample
-    /// lies in the brick ends in one of them, and pre-integration assumes every value between
-    /// its two samples), widened to the entries of a table of `entries` values.
+    /// [`BrickGrid::occupancy`] for pre-integrated classification from a table of `entries`
+    /// values: a brick is empty when the function is zero over its whole range (a slab
+    /// assumes every value between its two samples). The grid's apron must reach as far as
+    /// a slab does from the brick of its front sample ([`slab_apron`]).
     pub fn occupancy_preintegrated(
         &self,
         tf: &TransferFunction,
         value_range: (f64, f64),
         entries: usize,
-        reach: [u32; 3],
     ) -> Vec<u8> {
-        let (min, max) = self.dilated(reach);
-        self.classify(tf, value_range, entries, &min, &max)
-    }
-
-    /// The ranges' hull over the bricks within `reach` along each axis (separable running
-    /// min and max, one axis at a time).
-    fn dilated(&self, reach: [u32; 3]) -> (Vec<f32>, Vec<f32>) {
-        let [nx, ny, nz] = self.dims.map(|d| d as usize);
-        let mut min = self.min.clone();
-        let mut max = self.max.clone();
-        let strides = [1, nx, nx * ny];
-        let lens = [nx, ny, nz];
-        for axis in 0..3 {
-            let r = reach[axis] as usize;
-            if r == 0 {
-                continue;
-            }
-            let (src_min, src_max) = (min.clone(), max.clone());
-            for i in 0..min.len() {
-                let c = (i / strides[axis]) % lens[axis];
-                let lo = c.saturating_sub(r);
-                let hi = (c + r).min(lens[axis] - 1);
-                let base = i - c * strides[axis];
-                let (mut mn, mut mx) = (f32::INFINITY, f32::NEG_INFINITY);
-                for k in lo..=hi {
-                    mn = mn.min(src_min[base + k * strides[axis]]);
-                    mx = mx.max(src_max[base + k * strides[axis]]);
-                }
-                min[i] = mn;
-                max[i] = mx;
-            }
-        }
-        (min, max)
+        self.classify(tf, value_range, entries, &self.min, &self.max)
     }
 
     fn classify(
@@ -352,19 +340,19 @@ impl BrickGrid {
             .collect()
     }
 
-    /// The bricks a slab of `length` world units can reach along each axis from the brick of
-    /// its front sample, for a volume of `spacing`.
-    pub fn slab_reach(&self, length: f64, spacing: glam::DVec3) -> [u32; 3] {
-        let edge = f64::from(self.brick);
-        [0, 1, 2].map(|a| (length / (spacing[a] * edge)).ceil().max(1.0) as u32)
-    }
-
     /// What the shader's occupancy texture holds: [`skip_distances`] of
     /// [`BrickGrid::occupancy`] (0 for a brick with visible samples, else the Chebyshev
     /// distance in bricks to the nearest such brick, capped at [`MAX_SKIP_DISTANCE`]).
     pub fn skip_distances(&self, tf: &TransferFunction, value_range: (f64, f64)) -> Vec<u8> {
         skip_distances(&self.occupancy(tf, value_range), self.dims)
     }
+}
+
+/// The apron (voxels per axis) a brick grid needs for pre-integrated slabs of up to `length`
+/// world units over a volume of `spacing`: a slab's back sample lies within `length / spacing`
+/// voxels of its front sample's brick, and its trilinear read half a voxel farther.
+pub fn slab_apron(length: f64, spacing: glam::DVec3) -> [u32; 3] {
+    [0, 1, 2].map(|a| (length / spacing[a] + 0.5).ceil().clamp(1.0, 1e6) as u32)
 }
 
 /// The largest skip distance the occupancy texture holds (one byte per brick).
@@ -460,8 +448,8 @@ fn decode(format: VolumeFormat, volume: &Volume) -> Result<Vec<f32>> {
 /// (the [`skip_distances`] of the bricks) for the current transfer function, bound with the
 /// volume in group 1.
 /// What the occupancy texture was classified for: the transfer function, the value range,
-/// and for pre-integration the table size and the slab reach in bricks.
-type OccupancyKey = (TransferFunction, (f64, f64), Option<(usize, [u32; 3])>);
+/// and for pre-integration the table size (the grid's apron is the slab's reach).
+type OccupancyKey = (TransferFunction, (f64, f64), Option<usize>);
 
 #[derive(Debug)]
 struct VolumeState {
@@ -564,7 +552,7 @@ impl Raycaster {
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the ray caster's inputs", || {
-            self.sync_volume(scene)?;
+            self.sync_volume(scene, h)?;
             let Some(vs) = self.state.as_mut() else {
                 return Err(crate::render::not_prepared(Method::Raycast));
             };
@@ -572,18 +560,17 @@ impl Raycaster {
             if let Some(grid) = &vs.bricks {
                 let tf = scene.transfer_function();
                 let range = scene.volume().value_range();
-                let preint = self.options.classification.is_preintegrated().then(|| {
-                    (
-                        preintegration::table_size(tf, range),
-                        grid.slab_reach(h, scene.volume().spacing()),
-                    )
-                });
+                let preint = self
+                    .options
+                    .classification
+                    .is_preintegrated()
+                    .then(|| preintegration::table_size(tf, range));
                 let key = (tf.clone(), range, preint);
                 if vs.occupancy_key.as_ref() != Some(&key) {
                     let mut dist = match preint {
                         None => grid.skip_distances(tf, range),
-                        Some((entries, reach)) => skip_distances(
-                            &grid.occupancy_preintegrated(tf, range, entries, reach),
+                        Some(entries) => skip_distances(
+                            &grid.occupancy_preintegrated(tf, range, entries),
                             grid.dims(),
                         ),
                     };
@@ -620,15 +607,27 @@ impl Raycaster {
         })
     }
 
-    fn sync_volume(&mut self, scene: &Scene) -> Result<()> {
+    fn sync_volume(&mut self, scene: &Scene, h: f64) -> Result<()> {
         let ctx = &self.ctx;
         let volume: &Volume = scene.volume();
         let format = self
             .options
             .volume_format
             .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
-        if !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? && self.state.is_some() {
-            return Ok(());
+        // Pre-integrated slabs reach past their front sample's brick: the grid's apron follows.
+        let apron = if self.options.classification.is_preintegrated() {
+            slab_apron(h, volume.spacing())
+        } else {
+            [1; 3]
+        };
+        if !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? {
+            if let Some(vs) = self.state.as_mut() {
+                if let Some(grid) = vs.bricks.as_mut().filter(|g| g.apron() != apron) {
+                    *grid = BrickGrid::with_apron(volume, format, self.options.brick_size, apron)?;
+                    vs.occupancy_key = None;
+                }
+                return Ok(());
+            }
         }
         // Free the old brick data before building the new.
         self.state = None;
@@ -637,7 +636,12 @@ impl Raycaster {
         };
         let gpu = slot.gpu();
         let bricks = if self.options.empty_space_skipping {
-            Some(BrickGrid::new(volume, format, self.options.brick_size)?)
+            Some(BrickGrid::with_apron(
+                volume,
+                format,
+                self.options.brick_size,
+                apron,
+            )?)
         } else {
             None
         };

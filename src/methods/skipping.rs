@@ -130,8 +130,9 @@ impl OccupancyCache {
     /// The occupied boxes of `scene` with its volume stored in `format`, in `brick`^3 bricks.
     ///
     /// With `slab` (pre-integrated classification: the table's entries and the longest slab in
-    /// world units), a brick is occupied unless the function is zero over the hull of the
-    /// ranges a slab starting in it can reach ([`BrickGrid::occupancy_preintegrated`]).
+    /// world units), the grid's apron reaches as far as such a slab does from its front
+    /// sample's brick ([`crate::methods::raycast::slab_apron`]), and a brick is occupied unless
+    /// the function is zero over its whole range ([`BrickGrid::occupancy_preintegrated`]).
     pub(crate) fn boxes(
         &mut self,
         scene: &Scene,
@@ -140,23 +141,23 @@ impl OccupancyCache {
         slab: Option<(usize, f64)>,
     ) -> Result<&[WorldBox]> {
         let arc: &Arc<Volume> = scene.volume_arc();
+        // Pre-integrated slabs reach past their front sample's brick: the grid's apron follows.
+        let apron = slab.map_or([1; 3], |(_, length)| {
+            crate::methods::raycast::slab_apron(length, scene.volume().spacing())
+        });
         let same_volume = self.volume.as_ref().is_some_and(|(w, f, b)| {
             w.upgrade().is_some_and(|v| Arc::ptr_eq(&v, arc)) && *f == format && *b == brick
         });
-        if !same_volume || self.grid.is_none() {
+        let same_apron = self.grid.as_ref().is_some_and(|g| g.apron() == apron);
+        if !same_volume || !same_apron {
             self.grid = None;
             self.key = None;
-            self.grid = Some(BrickGrid::new(scene.volume(), format, brick)?);
+            self.grid = Some(BrickGrid::with_apron(scene.volume(), format, brick, apron)?);
             self.volume = Some((Arc::downgrade(arc), format, brick));
         }
         let range = scene.volume().value_range();
         let tf = scene.transfer_function();
-        let preint = match (slab, &self.grid) {
-            (Some((entries, length)), Some(grid)) => {
-                Some((entries, grid.slab_reach(length, scene.volume().spacing())))
-            }
-            _ => None,
-        };
+        let preint = slab.map(|(entries, _)| (entries, apron));
         let fresh = self
             .key
             .as_ref()
@@ -164,7 +165,7 @@ impl OccupancyCache {
         if let (false, Some(grid)) = (fresh, &self.grid) {
             let occupancy = match preint {
                 None => grid.occupancy(tf, range),
-                Some((entries, reach)) => grid.occupancy_preintegrated(tf, range, entries, reach),
+                Some((entries, _)) => grid.occupancy_preintegrated(tf, range, entries),
             };
             self.occupied = occupancy.iter().filter(|&&o| o != 0).count();
             self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
