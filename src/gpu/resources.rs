@@ -662,7 +662,7 @@ impl GpuPreintegration {
         let tf = scene.transfer_function();
         let range = scene.volume().value_range();
         let size = preintegration::table_size(tf, range);
-        let levels = preintegration::table_lengths(lo, hi)?;
+        let levels = preintegration::table_lengths(lo, hi, size)?;
         let key = (
             tf.clone(),
             scene.opacity_unit_distance(),

@@ -128,8 +128,9 @@ pub struct SweepConfig {
 /// The sweep's standard line-up: the ray caster marching every step, the ray caster with
 /// empty-space skipping and early termination, axis-aligned slicing with the two-slice blend,
 /// and view-aligned slicing (at their defaults: slices per pass, skipping and culling), each
-/// slicer with neither skipping nor culling ("plain"), and each slicer at the other count:
-/// axis-aligned with 64 slices per pass, view-aligned with one polygon per plane.
+/// slicer with neither skipping nor culling ("plain"), each slicer at the other count:
+/// axis-aligned with 64 slices per pass, view-aligned with one polygon per plane; and the
+/// fast ray caster and both default slicers pre-integrated ("pre").
 pub fn default_entries() -> Vec<Entry> {
     let e = |label: &str, config| Entry {
         label: label.to_string(),
@@ -163,6 +164,19 @@ pub fn default_entries() -> Vec<Entry> {
         // where the device cannot blend the format).
         e("axis x64", plain(axis).with_slices_per_pass(Some(64))),
         e("view x1", plain(view).with_slices_per_pass(Some(1))),
+        // Pre-integrated classification at the defaults otherwise.
+        e(
+            "raycast+ess+et pre",
+            raycast(true).with_classification(Classification::PreIntegrated),
+        ),
+        e(
+            "axis pre",
+            axis.with_classification(Classification::PreIntegrated),
+        ),
+        e(
+            "view pre",
+            view.with_classification(Classification::PreIntegrated),
+        ),
     ]
 }
 

@@ -148,10 +148,12 @@ pub fn table_size(tf: &TransferFunction, value_range: (f64, f64)) -> usize {
         .clamp(MIN_TABLE_SIZE, MAX_TABLE_SIZE)
 }
 
-/// The slab lengths a table holds for lengths in `[lo, hi]` (world units): one when they are
-/// equal (to f64 rounding), else evenly spaced levels no more than 2% of `lo` apart, at most
-/// [`MAX_LEVELS`]. Fails when a length is not finite and positive or `hi < lo`.
-pub fn table_lengths(lo: f64, hi: f64) -> Result<Vec<f64>> {
+/// The slab lengths a table of `size` entries per axis holds for lengths in `[lo, hi]` (world
+/// units): one when they are equal (to f64 rounding), else evenly spaced levels no more than
+/// 2% of `lo` apart, at most [`MAX_LEVELS`] and at most as many as keep the table within
+/// [`MAX_TABLE_BYTES`] (4 at 1024 entries; fewer levels interpolate the colour over longer
+/// steps of length). Fails when a length is not finite and positive or `hi < lo`.
+pub fn table_lengths(lo: f64, hi: f64, size: usize) -> Result<Vec<f64>> {
     if !(lo > 0.0 && lo.is_finite() && hi.is_finite() && hi >= lo) {
         return Err(Error::param(
             "slab length",
@@ -161,7 +163,9 @@ pub fn table_lengths(lo: f64, hi: f64) -> Result<Vec<f64>> {
     if hi - lo <= 1e-12 * hi {
         return Ok(vec![lo]);
     }
-    let levels = (((hi - lo) / (0.02 * lo) - 1e-9).ceil() as usize + 1).clamp(2, MAX_LEVELS);
+    let fit = (MAX_TABLE_BYTES / (size.max(1) * size.max(1) * 16) as u64).max(2) as usize;
+    let levels =
+        (((hi - lo) / (0.02 * lo) - 1e-9).ceil() as usize + 1).clamp(2, MAX_LEVELS.min(fit));
     Ok((0..levels)
         .map(|m| lo + (hi - lo) * m as f64 / (levels - 1) as f64)
         .collect())
@@ -730,9 +734,10 @@ mod tests {
         )
         .unwrap();
         assert_eq!(table_size(&narrow, (0.0, 1.0)), MAX_TABLE_SIZE);
-        assert_eq!(table_lengths(1.0, 1.0).unwrap(), vec![1.0]);
-        let l = table_lengths(1.0, 1.1).unwrap();
+        assert_eq!(table_lengths(1.0, 1.0, 256).unwrap(), vec![1.0]);
+        let l = table_lengths(1.0, 1.1, 256).unwrap();
         assert_eq!(l.len(), 6);
-        assert!(table_lengths(0.0, 1.0).is_err());
+        assert_eq!(table_lengths(1.0, 2.0, 1024).unwrap().len(), 4);
+        assert!(table_lengths(0.0, 1.0, 256).is_err());
     }
 }

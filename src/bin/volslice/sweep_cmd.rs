@@ -213,6 +213,61 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
             reps,
         )?);
     }
+    // Pre-integration against post-classification on scenes with narrow features: the
+    // phantom under a narrow band, and the real volume under its preset and a narrow band.
+    let mut classification = Vec::new();
+    {
+        let methods = [Method::Raycast, Method::ViewAligned, Method::AxisAligned];
+        let spacings: &[f64] = if a.quick {
+            &[0.5, 2.0]
+        } else {
+            &[0.25, 0.5, 1.0, 2.0, 4.0]
+        };
+        let (fine, es) = if a.quick { (0.25, 16) } else { (0.05, 128) };
+        let mut ladder_scenes = vec![(
+            format!("{} phantom {n}^3, narrow band at 300 HU", p.name()),
+            Scene::new(phantom_volume.clone(), sweep::narrow_band()?),
+        )];
+        if let Some(real) = scenes.get(1) {
+            let v = real.scene.volume_arc().clone();
+            let (lo, hi) = v.value_range();
+            ladder_scenes.push((format!("{}, its preset", real.name), real.scene.clone()));
+            ladder_scenes.push((
+                format!("{}, band at 0.4 +- 0.02 of its range", real.name),
+                Scene::new(
+                    v,
+                    sweep::band(lo + 0.4 * (hi - lo), 0.02 * (hi - lo), (lo, hi))?,
+                ),
+            ));
+        }
+        for (name, scene) in ladder_scenes {
+            eprintln!("classification ladder: {name}");
+            let points = sweep::classification_ladder(
+                &ctx,
+                &scene,
+                &methods,
+                spacings,
+                fine,
+                (es, es),
+                &FrameSpec::new(config.time_size.0, config.time_size.1),
+                TargetFormat::Rgba32Float,
+                config.repeats,
+            )?;
+            classification.push(ClassificationLadder {
+                scene: name,
+                fine,
+                error_size: es,
+                points,
+            });
+        }
+    }
+    let table_times = sweep::table_build_times(
+        &volslice::scene::transfer::presets::ct(),
+        phantom_volume.value_range(),
+        1.0,
+        &[(256, 1), (512, 1), (1024, 1), (512, 6)],
+        if a.quick { 3 } else { 11 },
+    )?;
     let ladder_n = if a.quick { 16 } else { 256 };
     let ladder_slices = if a.quick { 16 } else { 256 };
     eprintln!("fragment-cost ladder: {ladder_slices} full-screen slices, {ladder_n}^3 volume");
@@ -235,6 +290,8 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
     let extras = Extras {
         proxy,
         ess,
+        classification,
+        table_times,
         ladders,
         ladder_slices,
         ladder_volume: format!("{ladder_n}^3 {:?}", fragment_ladder.volume_format()),
@@ -291,9 +348,21 @@ fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
+/// One scene's [`sweep::classification_ladder`].
+struct ClassificationLadder {
+    scene: String,
+    fine: f64,
+    error_size: u32,
+    points: Vec<sweep::LadderPoint>,
+}
+
 /// What the sweep measures besides its rows, in the same run.
 struct Extras {
     proxy: ProxyTiming,
+    /// Pre-integration against post-classification, per scene.
+    classification: Vec<ClassificationLadder>,
+    /// Median build times of the pre-integration table: entries, lengths, time.
+    table_times: Vec<(usize, usize, Duration)>,
     /// Skipping and early termination on the sparse scene: the ray caster, then the slicers.
     ess: Vec<SkipSpeedup>,
     /// The fragment-cost ladder per framebuffer format.
@@ -361,6 +430,17 @@ fn extra_json(r: &Sweep, x: &Extras) -> String {
             "min_us": proxy.min.as_secs_f64() * 1e6, "runs": proxy.runs, "release": proxy.release,
         },
         "skipping": skipping,
+        "classification": x.classification.iter().map(|c| serde_json::json!({
+            "scene": c.scene, "fine_vox": c.fine, "error_size": c.error_size,
+            "points": c.points.iter().map(|p| serde_json::json!({
+                "method": p.method.name(), "classification": p.classification.name(),
+                "spacing_vox": p.spacing_vox, "rmse_rgb": p.rmse, "median_ms": ms(p.time),
+                "gpu_timed": p.gpu_timed,
+            })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+        "preintegration_table_build": x.table_times.iter().map(|(n, l, t)| serde_json::json!({
+            "entries": n, "lengths": l, "median_ms": ms(*t),
+        })).collect::<Vec<_>>(),
         "ladder": { "slices": x.ladder_slices, "volume": x.ladder_volume, "formats": ladders },
         "fill_ratio": r.fill_ratio_summary().iter().map(|(s, l, m, lo, hi)| serde_json::json!({"scene": s, "label": l, "median": m, "min": lo, "max": hi})).collect::<Vec<_>>(),
         "skipped": r.skipped,
@@ -460,7 +540,58 @@ fn targets(r: &Sweep, x: &Extras) -> Vec<Target> {
             met: speed >= goal,
         });
     }
+    for c in &x.classification {
+        for m in [Method::ViewAligned, Method::Raycast] {
+            let pairs = quadruple_spacing(&c.points, m);
+            if pairs.is_empty() {
+                continue;
+            }
+            let met = pairs.iter().all(|&(_, post, _, pre)| pre <= post);
+            out.push(Target {
+                what: format!(
+                    "{}: pre-integrated at 4x the spacing vs post-classified, RMSE ({})",
+                    m.name(),
+                    c.scene
+                ),
+                goal: "equal or lower".into(),
+                measured: pairs
+                    .iter()
+                    .map(|(s, post, s4, pre)| format!("{s} vox {post:.2e} -> {s4} vox {pre:.2e}"))
+                    .collect::<Vec<_>>()
+                    .join("; "),
+                met,
+            });
+        }
+    }
+    if let Some((n, _, t)) = x.table_times.iter().find(|(n, l, _)| *n == 256 && *l == 1) {
+        out.push(Target {
+            what: format!("pre-integration table build, {n}x{n} (CPU)"),
+            goal: "< 5 ms".into(),
+            measured: format!("{:.2} ms median", ms(*t)),
+            met: *t < Duration::from_millis(5),
+        });
+    }
     out
+}
+
+/// The ladder's pairs (post spacing, post RMSE, 4x that spacing, pre-integrated RMSE there)
+/// for `method`.
+fn quadruple_spacing(points: &[sweep::LadderPoint], method: Method) -> Vec<(f64, f64, f64, f64)> {
+    use volslice::scene::preintegration::Classification;
+    let at = |c: Classification, s: f64| {
+        points
+            .iter()
+            .find(|p| p.method == method && p.classification == c && p.spacing_vox == s)
+    };
+    points
+        .iter()
+        .filter(|p| p.method == method && p.classification == Classification::PostClassified)
+        .filter_map(|post| {
+            let s4 = 4.0 * post.spacing_vox;
+            at(Classification::PreIntegrated, s4)
+                .map(|pre| (post.spacing_vox, post.rmse, s4, pre.rmse))
+        })
+        .collect()
 }
 
 /// A slicer's speedup from empty-space skipping alone (configuration 2 over 0).
@@ -646,6 +777,7 @@ fn report(
         );
     }
     s += &ladder_section(x, c.time_size);
+    s += &classification_section(x, c.time_size);
     s += &format!(
         "\n## Proxy geometry\n\n{} view-aligned slices ({} triangles) of the {} box, cut and written as an f32 \
          triangle list: median {:.1} us, fastest {:.1} us over {} runs ({} build).\n",
@@ -736,6 +868,74 @@ fn report(
         s += "Skipped:\n\n";
         for k in &r.skipped {
             s += &format!("- {k}\n");
+        }
+    }
+    s
+}
+
+/// Pre-integrated against post-classified: the table's build time and each scene's ladder.
+fn classification_section(x: &Extras, (w, h): (u32, u32)) -> String {
+    let mut s = String::from(
+        "\n## Pre-integrated classification\n\nEach GPU method at its defaults (rgba32float), \
+         post-classified and pre-integrated (`--classification preintegrated`), against the \
+         post-classified f64 reference at a fine step (the ground truth: it converges to the \
+         exact integral of the transfer function's own model); RMSE of premultiplied RGB on the \
+         error frames, ms/frame (GPU, median) at the timing size. The table build is not in the \
+         frame time (it runs once per transfer function, value range and slab length; below).\n\n\
+         Table build on the CPU (all cores), the CT preset over the phantom's range, median:\n\n\
+         | entries | lengths | ms |\n|---:|---:|---:|\n",
+    );
+    for (n, l, t) in &x.table_times {
+        s += &format!("| {n}^2 | {l} | {:.2} |\n", ms(*t));
+    }
+    for c in &x.classification {
+        let mut spacings: Vec<f64> = c.points.iter().map(|p| p.spacing_vox).collect();
+        spacings.sort_by(f64::total_cmp);
+        spacings.dedup();
+        s += &format!(
+            "\n**{}** (reference at {} voxel, errors at {}x{}, times at {w}x{h}): RMSE (ms)\n\n| method | classification |",
+            c.scene, c.fine, c.error_size, c.error_size
+        );
+        for sp in &spacings {
+            s += &format!(" {sp} vox |");
+        }
+        s += "\n|---|---|";
+        s += &"---:|".repeat(spacings.len());
+        s += "\n";
+        let mut seen = Vec::new();
+        for p in &c.points {
+            if seen.contains(&(p.method, p.classification)) {
+                continue;
+            }
+            seen.push((p.method, p.classification));
+            s += &format!("| {} | {} |", p.method.name(), p.classification.name());
+            for sp in &spacings {
+                match c.points.iter().find(|q| {
+                    q.method == p.method
+                        && q.classification == p.classification
+                        && q.spacing_vox == *sp
+                }) {
+                    Some(q) => s += &format!(" {:.2e} ({:.0}) |", q.rmse, ms(q.time)),
+                    None => s += " - |",
+                }
+            }
+            s += "\n";
+        }
+        s += "\nLargest pre-integrated spacing at equal or lower RMSE:\n\n";
+        for m in [Method::Raycast, Method::ViewAligned, Method::AxisAligned] {
+            for (sp, e, pre) in sweep::spacing_at_equal_error(&c.points, m) {
+                s += &match pre {
+                    Some((ps, pe)) => format!(
+                        "- {}: post {sp} vox ({e:.2e}) -> pre-integrated {ps} vox ({pe:.2e}), {:.2}x the spacing\n",
+                        m.name(),
+                        ps / sp
+                    ),
+                    None => format!(
+                        "- {}: post {sp} vox ({e:.2e}) -> no pre-integrated spacing here is as close\n",
+                        m.name()
+                    ),
+                };
+            }
         }
     }
     s
