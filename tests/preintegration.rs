@@ -469,8 +469,8 @@ fn layered_slab_is_exact_but_for_the_table(b: &Backend) {
                 }
                 inside += 1;
                 let p = img.get(x, y);
-                for i in 0..3 {
-                    worst = worst.max((f64::from(p[i]) - exact.color[i]).abs());
+                for (c, e) in p.iter().zip(exact.color) {
+                    worst = worst.max((f64::from(*c) - e).abs());
                 }
                 worst = worst.max((f64::from(p[3]) - exact.alpha).abs());
             }

@@ -184,16 +184,7 @@ impl VolumeFormat {
 /// at least).
 pub(crate) const UPLOAD_SLAB_BYTES: u64 = 64 << 20;
 
-/// Reserves room for `bytes` more bytes in `v` without aborting: a failure (or a size that
-/// does not fit the address space) is an [`Error::OutOfMemory`] naming `what` and the bytes.
-pub(crate) fn try_reserve<T>(v: &mut Vec<T>, bytes: u64, what: &str) -> Result<()> {
-    let oom = || Error::OutOfMemory {
-        what: what.to_string(),
-        bytes,
-    };
-    let n = usize::try_from(bytes / std::mem::size_of::<T>().max(1) as u64).map_err(|_| oom())?;
-    v.try_reserve_exact(n).map_err(|_| oom())
-}
+pub(crate) use crate::error::try_reserve;
 
 /// `e` with the size of the volume texture that could not be allocated (wgpu's out-of-memory
 /// error is a fixed text).

@@ -1177,13 +1177,14 @@ pub fn classification_ladder(
     Ok(out)
 }
 
+/// A post-classified spacing and RMSE, and the largest pre-integrated spacing (with its RMSE)
+/// whose RMSE is no higher, if any.
+pub type EqualError = (f64, f64, Option<(f64, f64)>);
+
 /// For each post-classified point of `method` in `ladder`, the largest pre-integrated spacing
 /// whose RMSE is no higher: `(post spacing, post RMSE, pre spacing, pre RMSE)`, `None` in the
 /// last two where no pre-integrated spacing reaches it.
-pub fn spacing_at_equal_error(
-    ladder: &[LadderPoint],
-    method: Method,
-) -> Vec<(f64, f64, Option<(f64, f64)>)> {
+pub fn spacing_at_equal_error(ladder: &[LadderPoint], method: Method) -> Vec<EqualError> {
     let of = |c: Classification| {
         ladder
             .iter()

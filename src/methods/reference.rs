@@ -285,7 +285,7 @@ impl<'a> RayIntegrator<'a> {
             let back = self.volume.sample(ray.origin + ray.dir * tb);
             let (c, alpha) = preintegration::slab(self.tf, self.d0, front, back, h, 1);
             front = back;
-            if !(alpha > 0.0) {
+            if alpha.is_nan() || alpha <= 0.0 {
                 continue;
             }
             let mut colour = c.map(|ci| ci / alpha);

@@ -110,6 +110,10 @@ pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Ve
     boxes
 }
 
+/// What an occupancy was classified for: the transfer function, the value range, and for
+/// pre-integration the table's entries and the grid's apron.
+type ClassifiedFor = (TransferFunction, (f64, f64), Option<(usize, [u32; 3])>);
+
 /// The occupied boxes of a scene's volume under its transfer function: the brick grid is
 /// rebuilt when the volume (or its format, or the brick size) changes, the boxes when the
 /// transfer function or the value range changes.
@@ -117,7 +121,7 @@ pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Ve
 pub(crate) struct OccupancyCache {
     volume: Option<(Weak<Volume>, VolumeFormat, u32)>,
     grid: Option<BrickGrid>,
-    key: Option<(TransferFunction, (f64, f64), Option<(usize, [u32; 3])>)>,
+    key: Option<ClassifiedFor>,
     boxes: Vec<WorldBox>,
     /// Per brick, the skip distance ([`crate::methods::raycast::skip_distances`]).
     distances: Vec<u8>,

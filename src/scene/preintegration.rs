@@ -281,7 +281,7 @@ pub fn slab(
     length: f64,
     min_steps: usize,
 ) -> ([f64; 3], f64) {
-    if !(length > 0.0) {
+    if length.is_nan() || length <= 0.0 {
         return ([0.0; 3], 0.0);
     }
     let points = tf.points();
@@ -441,7 +441,7 @@ impl PreintegrationTable {
             sub.push(steps);
         }
         let mut texels = Vec::new();
-        crate::gpu::resources::try_reserve(&mut texels, bytes, "the pre-integration table")?;
+        crate::error::try_reserve(&mut texels, bytes, "the pre-integration table")?;
         texels.resize(n * n * lengths.len(), [0.0f32; 4]);
         for (level, &length) in lengths.iter().enumerate() {
             let plane = &mut texels[level * n * n..(level + 1) * n * n];
