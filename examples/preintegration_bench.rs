@@ -5,6 +5,7 @@
 //! ```text
 //! cargo run --release --example preintegration_bench -- [--phantom-size 256] [--fine 0.05]
 //!     [--error-size 128] [--size 512] [--scene ct|mri|both] [--methods raycast,view,axis]
+//!     [--light]
 //! ```
 
 use std::sync::Arc;
@@ -27,6 +28,9 @@ fn main() -> volslice::Result<()> {
     let es: u32 = arg("--error-size").map_or(128, |s| s.parse().expect("a size"));
     let ts: u32 = arg("--size").map_or(512, |s| s.parse().expect("a size"));
     let which = arg("--scene").unwrap_or_else(|| "both".into());
+    let light = std::env::args()
+        .any(|a| a == "--light")
+        .then(volslice::Light::default);
     let methods: Vec<Method> = arg("--methods")
         .unwrap_or_else(|| "raycast,view,axis".into())
         .split(',')
@@ -73,7 +77,13 @@ fn main() -> volslice::Result<()> {
     let ctx = GpuContext::new(&Default::default())?;
     println!("adapter: {}", ctx.describe());
     let spacings = [0.25, 0.5, 1.0, 2.0, 4.0];
-    for (name, scene) in &scenes {
+    for (name, scene) in &mut scenes {
+        scene.set_light(light);
+        let name = if light.is_some() {
+            format!("{name}, shaded")
+        } else {
+            name.clone()
+        };
         println!("\n{name}: RMSE (premultiplied RGB) against the post-classified reference at {fine} voxel, {es}x{es}; time at {ts}x{ts}");
         let ladder = sweep::classification_ladder(
             &ctx,

@@ -205,6 +205,18 @@ struct Step {
     share: f64,
 }
 
+/// `1 - e^-x`: by its series below `x = 1/64` (truncation `x^6 / 720`, 1e-14 relative; most of
+/// a table's steps are that thin, and the series is several times cheaper than `expm1`), else
+/// `-expm1(-x)`.
+#[inline]
+fn step_opacity(x: f64) -> f64 {
+    if x < 1.0 / 64.0 {
+        x * (1.0 - x / 2.0 * (1.0 - x / 3.0 * (1.0 - x / 4.0 * (1.0 - x / 5.0))))
+    } else {
+        -(-x).exp_m1()
+    }
+}
+
 /// `∫0^1 u x e^(-x u) du = alpha / x - (1 - alpha)` with `alpha = 1 - e^-x`: the weight of the
 /// colour's rise across a step of optical depth `x` (the step's colour is
 /// `c0 alpha + (c1 - c0) ramp_weight`), by its series where the closed form cancels.
@@ -596,7 +608,7 @@ fn diagonal(sub: &[Vec<Step>], d: usize, length: f64) -> (Vec<Slab>, Vec<Slab>) 
         weights.clear();
         weights.extend(steps.iter().map(|st| {
             let x = st.sigma * st.share * dt;
-            let alpha = -(-x).exp_m1();
+            let alpha = step_opacity(x);
             (alpha, ramp_weight(x, alpha), x)
         }));
         let fold = |acc: Slab, c0: [f64; 3], c1: [f64; 3], (alpha, g, x): (f64, f64, f64)| Slab {
