@@ -343,9 +343,14 @@ fn slicer_skipping_changes_no_pixel(b: &Backend) {
     let ctx = &b.ctx;
     let mut scene = phantom_scene(Phantom::Ct, 48, Camera::default());
     scene.set_transfer_function(volslice::measure::sweep::bone_only().unwrap());
-    for method in [Method::ViewAligned, Method::AxisAligned] {
-        let path = TargetFormat::Rgba32Float.composite_path(ctx);
-        let per_pass = volslice::gpu::composite::default_slices_per_pass(method, path, true);
+    let path = TargetFormat::Rgba32Float.composite_path(ctx);
+    let default = |m| volslice::gpu::composite::default_slices_per_pass(m, path, true, true);
+    // The defaults (runs of planes or slices), and axis-aligned quads of one slice.
+    for (method, per_pass) in [
+        (Method::ViewAligned, default(Method::ViewAligned)),
+        (Method::AxisAligned, default(Method::AxisAligned)),
+        (Method::AxisAligned, 1),
+    ] {
         let config = |skip| {
             MethodConfig::default_for(method)
                 .with_format(TargetFormat::Rgba32Float)
@@ -364,16 +369,12 @@ fn slicer_skipping_changes_no_pixel(b: &Backend) {
                 let c = on.render(&scene, &spec).unwrap().image;
                 let d = common::diff(&a, &c);
                 assert!(a.pixels().iter().any(|p| p[3] > 0.05), "{view}: empty");
-                // Rounding only: the same planes and samples, leaps over zero slabs; quads of
-                // one slice (axis-aligned, hardware blending) interpolate their coordinates
-                // across each box, as tests/skipping.rs bounds them.
-                let quads = method == Method::AxisAligned
-                    && per_pass == 1
-                    && ctx.has(wgpu::Features::FLOAT32_BLENDABLE);
-                let bound = if quads { 1e-4 } else { 1e-6 };
+                // Rounding only: the same planes and samples, leaps over zero slabs (quads find
+                // their slice along the pixel's own ray, so they agree as runs do).
+                let bound = 1e-6;
                 assert!(
                     d.max <= bound,
-                    "{method:?} {view} h={h}: {} at {}",
+                    "{method:?} x{per_pass} {view} h={h}: {} at {}",
                     d.max,
                     d.at
                 );

@@ -43,6 +43,7 @@ fn render(ctx: &GpuContext, method: Method, c: Cull, scene: &Scene, spec: &Frame
                 method,
                 TargetFormat::Rgba32Float.composite_path(ctx),
                 true,
+                false,
             )),
             ..c
         },

@@ -232,18 +232,27 @@ pub(crate) fn prev_image_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout 
 /// - view-aligned slicing with skipping, 256 on either path: its fragments leap over the
 ///   transparent bricks along their ray, so longer runs skip more (CT phantom 256^3, 512x512,
 ///   skipping and culling on, bone only / whole CT at 0.5 and 1 voxel: 62 / 54 / 192 / 135 ms
-///   at 64, 56 / 47 / 192 / 103 at 128, 45 / 29 / 150 / 86 at 256, 50 / 29 / 158 / 89 at 512).
+///   at 64, 56 / 47 / 192 / 103 at 128, 45 / 29 / 150 / 86 at 256, 50 / 29 / 158 / 89 at 512);
+/// - axis-aligned slicing pre-integrated, 32 on either path: a quad's fragment samples its
+///   slice and the next one and evaluates the end pieces (under a branch llvmpipe runs for
+///   every lane), where a run carries them once per fragment (MRI head, 512x512, defaults:
+///   286-316 ms at 1, 165-210 at 16, 168-170 at 32, 258 at 64; CT phantom 571 ms at 1, 348 at
+///   32).
 pub fn default_slices_per_pass(
     method: crate::render::Method,
     path: crate::gpu::CompositePath,
     skipping: bool,
+    preintegrated: bool,
 ) -> u32 {
     use crate::gpu::CompositePath;
     use crate::render::Method;
-    match (method, path, skipping) {
-        (Method::ViewAligned, _, true) => 256,
-        (_, CompositePath::Shader, _) | (Method::ViewAligned, CompositePath::Hardware, _) => 64,
-        (_, CompositePath::Hardware, _) => 1,
+    match (method, path, skipping, preintegrated) {
+        (Method::ViewAligned, _, true, _) => 256,
+        (Method::AxisAligned, _, _, true) => 32,
+        (_, CompositePath::Shader, _, _) | (Method::ViewAligned, CompositePath::Hardware, _, _) => {
+            64
+        }
+        (_, CompositePath::Hardware, _, _) => 1,
     }
 }
 
@@ -387,6 +396,7 @@ impl Compositor {
         format: crate::gpu::FormatChoice,
         slices_per_pass: Option<u32>,
         cull: CullOptions,
+        preintegrated: bool,
     ) -> Result<Compositor> {
         if slices_per_pass == Some(0) {
             return Err(crate::Error::param(
@@ -403,8 +413,9 @@ impl Compositor {
             method,
             format,
             path,
-            per_pass: slices_per_pass
-                .unwrap_or_else(|| default_slices_per_pass(method, path, cull.skipping)),
+            per_pass: slices_per_pass.unwrap_or_else(|| {
+                default_slices_per_pass(method, path, cull.skipping, preintegrated)
+            }),
             resolve: Resolve::new(ctx, &prev_layout),
             prev_layout,
             ping_pong: None,

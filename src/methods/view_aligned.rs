@@ -295,6 +295,7 @@ impl ViewAlignedSlicer {
                 options.format,
                 options.slices_per_pass,
                 cull,
+                options.classification.is_preintegrated(),
             )?;
             let shader = crate::shaders::module(device, SHADER);
             let scene_binding = SceneBinding::new(ctx)?;

@@ -67,8 +67,8 @@ fn info() -> anyhow::Result<()> {
         } else {
             " blend unit"
         },
-        composite::default_slices_per_pass(volslice::Method::AxisAligned, path, true),
-        composite::default_slices_per_pass(volslice::Method::ViewAligned, path, true),
+        composite::default_slices_per_pass(volslice::Method::AxisAligned, path, true, false),
+        composite::default_slices_per_pass(volslice::Method::ViewAligned, path, true, false),
     );
     Ok(())
 }

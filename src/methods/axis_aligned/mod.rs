@@ -230,7 +230,7 @@ pub struct AxisAlignedOptions {
     /// `rgba32float`, composited in the shader where the device cannot blend it).
     pub format: FormatChoice,
     /// Slices composited per fragment ([`crate::gpu::composite`]); `None` is
-    /// [`crate::gpu::composite::default_slices_per_pass`]: 1 where the hardware blends the
+    /// [`crate::gpu::composite::default_slices_per_pass`]: 32 pre-integrated, else 1 where the hardware blends the
     /// format, 64 where the shader composites. 1 draws one quad per slice (the textbook
     /// method); more draw the box's footprint once per run of slices, each fragment
     /// compositing its run in f32.
@@ -394,6 +394,7 @@ impl AxisAlignedSlicer {
                 skipping: options.empty_space_skipping,
                 termination: options.early_termination,
             },
+            options.classification.is_preintegrated(),
         )?;
         if compositor.path() == CompositePath::Shader && options.crossfade_deg.is_some() {
             return Err(Error::param(
