@@ -50,6 +50,30 @@ fn fs_raycast_bits(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<u32>
     return bitcast<vec4<u32>>(march(frag));
 }
 
+// Where the ray o + t d (texture coordinates; inv_d its guarded reciprocal) leaves the empty
+// cube of bricks around the sample at tc, or -3e38 where the sample's brick may be visible.
+// Every brick within Chebyshev distance dist - 1 of the sample's brick b is empty, so is the
+// cube of them around b (bricks past the grid lie outside the box, where no sample is taken).
+fn empty_cube_exit(
+    tc: vec3<f32>,
+    o: vec3<f32>,
+    inv_d: vec3<f32>,
+    nb: vec3<i32>,
+    bricks_per_tex: vec3<f32>,
+    brick_tex: vec3<f32>,
+) -> f32 {
+    let b = clamp(vec3<i32>(floor(tc * bricks_per_tex)), vec3<i32>(0), nb - vec3<i32>(1));
+    let dist = textureLoad(occupancy, b, 0).r;
+    if (dist == 0u) {
+        return -3e38;
+    }
+    let r = f32(dist - 1u);
+    let lo = (vec3<f32>(b) - r) * brick_tex;
+    let hi = (vec3<f32>(b) + (r + 1.0)) * brick_tex;
+    let e = max((lo - o) * inv_d, (hi - o) * inv_d);
+    return min(min(e.x, e.y), e.z);
+}
+
 fn march(frag: vec4<f32>) -> vec4<f32> {
     // frag.xy is the pixel centre (x + 0.5, y + 0.5), y down: the convention of CameraFrame::ray.
     let ndc = vec2<f32>(
@@ -124,20 +148,11 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
         let tm = 0.5 * (ta + tz);
         let tc = o_tex + d_tex * tm;
         if (SKIPPING) {
-            let b = clamp(vec3<i32>(floor(tc * bricks_per_tex)), vec3<i32>(0), nb - vec3<i32>(1));
-            let dist = textureLoad(occupancy, b, 0).r;
-            if (dist != 0u) {
-                // Every brick within Chebyshev distance dist - 1 of b is empty, so is the cube
-                // of them around b (bricks past the grid lie outside the box, where no sample
-                // is taken), and every midpoint before the cube's exit lies in it and
-                // contributes exactly zero: jump to the first midpoint past it, staying on the
-                // lattice. The apron covers half a voxel beyond each brick, so rounding at the
-                // exit is harmless.
-                let r = f32(dist - 1u);
-                let lo = (vec3<f32>(b) - r) * brick_tex;
-                let hi = (vec3<f32>(b) + (r + 1.0)) * brick_tex;
-                let e = max((lo - o_tex) * inv_d, (hi - o_tex) * inv_d);
-                let t_exit = min(min(e.x, e.y), e.z);
+            let t_exit = empty_cube_exit(tc, o_tex, inv_d, nb, bricks_per_tex, brick_tex);
+            if (t_exit > -1e30) {
+                // Every midpoint before the cube's exit lies in it and contributes exactly
+                // zero: jump to the first midpoint past it, staying on the lattice. The apron
+                // covers half a voxel beyond each brick, so rounding at the exit is harmless.
                 let next = ceil((t_exit - t0) / h + jit - 0.5 - 1e-3);
                 k = u32(clamp(next, f32(k + 1u), f32(n)));
                 continue;
@@ -227,15 +242,8 @@ fn march_slabs(
         }
         let ta = t0 + (f32(k) + phase) * h;
         if (SKIPPING) {
-            let tc = o + dt * ta;
-            let b = clamp(vec3<i32>(floor(tc * bricks_per_tex)), vec3<i32>(0), nb - vec3<i32>(1));
-            let dist = textureLoad(occupancy, b, 0).r;
-            if (dist != 0u) {
-                let r = f32(dist - 1u);
-                let lo = (vec3<f32>(b) - r) * brick_tex;
-                let hi = (vec3<f32>(b) + (r + 1.0)) * brick_tex;
-                let e = max((lo - o) * inv_d, (hi - o) * inv_d);
-                let t_exit = min(min(e.x, e.y), e.z);
+            let t_exit = empty_cube_exit(o + dt * ta, o, inv_d, nb, bricks_per_tex, brick_tex);
+            if (t_exit > -1e30) {
                 let next = ceil((t_exit - t0) / h - phase - 1e-3);
                 k = u32(clamp(next, f32(k + 1u), f32(n - 1u)));
                 front = sample_volume(o + dt * (t0 + (f32(k) + phase) * h));

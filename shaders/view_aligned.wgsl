@@ -140,9 +140,13 @@ fn plane_colour(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
         // the slabs head-on (interior slabs get s).
         dt = dt / r.inv_cos;
     }
-    let tc = r.o_tex + r.d_tex * tk;
-    let v = sample_volume(tc);
-    let cs = tf_lookup(v);
+    return classified(r, r.o_tex + r.d_tex * tk, dt);
+}
+
+// The sample of r at texture coordinates tc standing for a segment of length dt, classified
+// (post-classification) and shaded, premultiplied.
+fn classified(r: PixelRay, tc: vec3<f32>, dt: f32) -> vec4<f32> {
+    let cs = tf_lookup(sample_volume(tc));
     let a = opacity_from_extinction(cs.a, dt);
     if (!(a > 0.0)) {
         return vec4<f32>(0.0);
@@ -176,20 +180,10 @@ fn plane_piece(r: PixelRay, ta: f32, tz: f32) -> vec4<f32> {
     if (!(dt > 0.0)) {
         return vec4<f32>(0.0);
     }
-    let tc = r.o_tex + r.d_tex * (0.5 * (ta + tz));
-    let cs = tf_lookup(sample_volume(tc));
     if (OPACITY_CORRECTION != CORRECTION_PER_FRAGMENT) {
         dt = dt / r.inv_cos;
     }
-    let a = opacity_from_extinction(cs.a, dt);
-    if (!(a > 0.0)) {
-        return vec4<f32>(0.0);
-    }
-    var c = cs.rgb;
-    if (SHADING && scene.params.x > 0.5) {
-        c = shade(c, volume_gradient(tc), -r.d);
-    }
-    return vec4<f32>(c * a, a);
+    return classified(r, r.o_tex + r.d_tex * (0.5 * (ta + tz)), dt);
 }
 
 // The premultiplied colour plane k (depths, ray parameters ts from plane_ts) adds along r,
