@@ -18,7 +18,7 @@ fn volslice() -> Command {
 }
 
 /// Every key the stats JSON promises.
-const KEYS: [&str; 16] = [
+const KEYS: [&str; 17] = [
     "method",
     "format",
     "composite",
@@ -31,6 +31,7 @@ const KEYS: [&str; 16] = [
     "passes",
     "gpu_memory_bytes",
     "sample_distance",
+    "classification",
     "size",
     "wall_ms",
     "gpu_ms",
@@ -240,6 +241,11 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
         (vec!["--early-termination", "soon"], "--early-termination"),
         (vec!["--empty-space-skipping", "maybe"], "use on or off"),
         (vec!["--compositing", "sideways"], "--compositing"),
+        // Pre-integration (issue 15).
+        (
+            vec!["--classification", "fancy"],
+            "use post or preintegrated",
+        ),
     ] {
         let out = volslice()
             .args(["render", "--method", "reference"])
@@ -260,10 +266,41 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
     }
 }
 
+/// `--classification preintegrated` renders with every method and says so in the stats; the
+/// pre-integrated image differs from the post-classified one (a sphere at 2 voxels).
+fn preintegrated_renders_with_every_method(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    for method in ["reference", "raycast", "axis", "view"] {
+        if method == "reference" && backend.name != "vulkan" {
+            continue;
+        }
+        let read = |c: &str| {
+            let json = render_stats(
+                dir.path(),
+                Some(backend.name),
+                &[
+                    "--method",
+                    method,
+                    "--classification",
+                    c,
+                    "--sample-distance",
+                    "2",
+                ],
+            );
+            assert_eq!(json["classification"], c, "{method}");
+            image::open(dir.path().join("x.png")).unwrap().to_rgba8()
+        };
+        let post = read("post");
+        let pre = read("preintegrated");
+        assert_ne!(post, pre, "{method}: pre-integration changed nothing");
+    }
+}
+
 fn main() -> std::process::ExitCode {
     harness::run(vec![
         cpu!(reference_stats_have_every_key),
         gpu!(gpu_stats_have_every_key_on_each_backend),
         cpu!(bad_frames_and_stats_paths_fail_before_rendering),
+        gpu!(preintegrated_renders_with_every_method),
     ])
 }

@@ -118,10 +118,24 @@ fn raycast_matches_the_preintegrated_reference(b: &Backend) {
 fn raycast_skipping_changes_no_pixel(b: &Backend) {
     let (format, volume) = formats(&b.ctx);
     let rounding = tolerance(Method::Raycast, format, Metric::Rounding);
+    // With jitter too: the lattice's phase shifts per pixel, and the leaps must land on it.
+    for jitter in [false, true] {
+        raycast_skipping_is_exact(b, format, volume, rounding.max, jitter);
+    }
+}
+
+fn raycast_skipping_is_exact(
+    b: &Backend,
+    format: TargetFormat,
+    volume: VolumeFormat,
+    rounding: f64,
+    jitter: bool,
+) {
     let opts = |skip| RaycastOptions {
         classification: PRE,
         volume_format: Some(volume),
         empty_space_skipping: skip,
+        jitter,
         ..RaycastOptions::reference(format)
     };
     let mut off = RaycastRenderer::new(&b.ctx, opts(false)).unwrap();
@@ -136,7 +150,12 @@ fn raycast_skipping_changes_no_pixel(b: &Backend) {
             let c = on.render(&scene, &spec).unwrap().image;
             let d = common::diff(&a, &c);
             assert!(a.pixels().iter().any(|p| p[3] > 0.05), "{view}: empty");
-            assert!(d.max <= rounding.max, "{view} h={h}: {} at {}", d.max, d.at);
+            assert!(
+                d.max <= rounding,
+                "{view} h={h} jitter {jitter}: {} at {}",
+                d.max,
+                d.at
+            );
         }
     }
 }

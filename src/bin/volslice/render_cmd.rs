@@ -283,6 +283,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "passes": s.passes,
             "gpu_memory_bytes": renderer.gpu_memory_bytes(),
             "sample_distance": sample_distance,
+            "classification": a.options.classification,
             "size": [w, h],
             "out": a.out.display().to_string(),
         });
