@@ -235,24 +235,7 @@ fn slicers_meet_the_post_classified_bounds(b: &Backend) {
         .renderer(Some(ctx))
         .unwrap();
     let volume = std::sync::Arc::new(Phantom::Sphere.volume(32).unwrap());
-    for (label, cam, light) in [
-        ("ortho", Camera::orbit(30.0, 20.0), None),
-        (
-            "ortho shaded",
-            Camera::orbit(-50.0, 35.0),
-            Some(Light::default()),
-        ),
-        (
-            "perspective",
-            Camera::orbit(70.0, -25.0).with_perspective(50.0),
-            None,
-        ),
-        (
-            "perspective shaded",
-            Camera::orbit(15.0, 40.0).with_perspective(70.0),
-            Some(Light::default()),
-        ),
-    ] {
+    for (label, cam, light) in common::fixtures::view_aligned_views() {
         let scene = Scene::new(volume.clone(), Phantom::Sphere.transfer_function())
             .with_camera(cam)
             .with_light(light);

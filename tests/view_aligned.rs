@@ -20,7 +20,7 @@ use volslice::methods::reference::{ray_box, render_reference};
 use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 use volslice::scene::optics::OpacityCorrection;
 use volslice::scene::phantom::Phantom;
-use volslice::{Camera, FrameSpec, Image, Light, Method, Renderer, Scene};
+use volslice::{Camera, FrameSpec, Image, Method, Renderer, Scene};
 
 /// The most accurate target: rgba32float on every backend, blended by the hardware on Vulkan
 /// and composited in the shader on GL (which cannot blend it).
@@ -133,24 +133,7 @@ fn matches_reference_and_converges(backend: &Backend) {
     let (name, ctx) = (backend.name, &backend.ctx);
     let format = FORMAT;
     let mut va = slicer(ctx, format, true);
-    for (label, cam, light) in [
-        ("ortho", Camera::orbit(30.0, 20.0), None),
-        (
-            "ortho shaded",
-            Camera::orbit(-50.0, 35.0),
-            Some(Light::default()),
-        ),
-        (
-            "perspective",
-            Camera::orbit(70.0, -25.0).with_perspective(50.0),
-            None,
-        ),
-        (
-            "perspective shaded",
-            Camera::orbit(15.0, 40.0).with_perspective(70.0),
-            Some(Light::default()),
-        ),
-    ] {
+    for (label, cam, light) in common::fixtures::view_aligned_views() {
         let scene = Scene::new(volume.clone(), p.transfer_function())
             .with_camera(cam)
             .with_light(light);

@@ -180,9 +180,8 @@ fn classify(tf: &TransferFunction, v: f64, d0: f64) -> ([f64; 3], f64) {
 
 /// The mean extinction of `tf` over the values between `a` and `b` (data units), on which the
 /// function is linear in opacity: `-ln(1 - alpha)` integrated exactly
-/// (`∫ ln y dy = y ln y - y`, `y = 1 - alpha`), capped as [`classify`] caps it. The colour of a
-/// step is taken at its midpoint; its attenuation is then exact, so the table's opacities carry
-/// no quadrature error.
+/// (`∫ ln y dy = y ln y - y`, `y = 1 - alpha`), capped as [`classify`] caps it, so the table's
+/// opacities carry no quadrature error.
 fn mean_extinction(tf: &TransferFunction, a: f64, b: f64, d0: f64) -> f64 {
     let cap = MAX_EXTINCTION / d0;
     let (ya, yb) = (1.0 - tf.eval(a).1, 1.0 - tf.eval(b).1);
@@ -226,6 +225,25 @@ fn ramp_weight(x: f64, alpha: f64) -> f64 {
     } else {
         alpha / x - (1.0 - alpha)
     }
+}
+
+/// Where the path from value `from` to value `to` (data units) meets the transfer function's
+/// control points, as increasing fractions of the path in `[0, 1]`, its ends included: the
+/// function is linear in colour and opacity between two of them. Just the ends for an empty
+/// or non-finite path.
+fn breaks(tf: &TransferFunction, from: f64, to: f64) -> Vec<f64> {
+    let mut out = vec![0.0, 1.0];
+    let ds = to - from;
+    if ds != 0.0 && ds.is_finite() {
+        out.extend(
+            tf.points()
+                .iter()
+                .map(|p| (p.value - from) / ds)
+                .filter(|&u| u > 0.0 && u < 1.0),
+        );
+        out.sort_by(f64::total_cmp);
+    }
+    out
 }
 
 /// A slab's integral: premultiplied colour, transmittance and optical depth.
@@ -304,15 +322,7 @@ pub fn slab(
         let alpha = optics::segment_opacity(optics::extinction(a, d0), length);
         return (c.map(|ci| ci * alpha), alpha);
     }
-    // Breaks in path parameter u in [0, 1]: the ends and every control point between.
-    let mut breaks = vec![0.0, 1.0];
-    for p in points {
-        let u = (p.value - front) / ds;
-        if u > 0.0 && u < 1.0 {
-            breaks.push(u);
-        }
-    }
-    breaks.sort_by(f64::total_cmp);
+    let breaks = breaks(tf, front, back);
     let fine = if span > 0.0 { span / 4096.0 } else { ds.abs() };
     let mut acc = Slab::EMPTY;
     for w in breaks.windows(2) {
@@ -409,18 +419,8 @@ impl PreintegrationTable {
         let mut sub: Vec<Vec<Step>> = Vec::with_capacity(n - 1);
         for k in 0..n - 1 {
             let (a, b) = (value(k as f64 / last), value((k + 1) as f64 / last));
-            let mut breaks = vec![0.0, 1.0];
-            if b > a {
-                breaks.extend(
-                    tf.points()
-                        .iter()
-                        .map(|p| (p.value - a) / (b - a))
-                        .filter(|&u| u > 0.0 && u < 1.0),
-                );
-            }
-            breaks.sort_by(f64::total_cmp);
             let mut steps = Vec::with_capacity(SUBSTEPS + 2);
-            for w in breaks.windows(2) {
+            for w in breaks(tf, a, b).windows(2) {
                 let share = w[1] - w[0];
                 if share <= 0.0 {
                     continue;
@@ -463,16 +463,9 @@ impl PreintegrationTable {
                 .into_par_iter()
                 .map(|d| diagonal(&sub, d, length))
                 .collect();
+            // A constant value: its own colour and extinction, whatever the length.
             for (i, &(c, sigma)) in grid.iter().enumerate() {
-                plane[i * n + i] = texel(
-                    Slab {
-                        c: c.map(|ci| ci * -(-sigma * length).exp_m1()),
-                        t: (-sigma * length).exp(),
-                        tau: sigma * length,
-                    },
-                    c,
-                    length,
-                );
+                plane[i * n + i] = [c[0] as f32, c[1] as f32, c[2] as f32, sigma as f32];
             }
             for (d, (up, down)) in (1..n).zip(diagonals) {
                 for (i, s) in up.into_iter().enumerate() {
@@ -516,13 +509,8 @@ impl PreintegrationTable {
         self.build_time
     }
 
-    /// Bytes of the texels.
-    pub fn bytes(&self) -> u64 {
-        self.texels.len() as u64 * 16
-    }
-
     /// Premultiplied colour and opacity of a slab from normalised `front` to `back` of
-    /// `length`, interpolated as the shaders interpolate (`preint_lookup` in
+    /// `length`, interpolated as the shaders interpolate (`preint_slab` in
     /// `shaders/common.wgsl`), in f64.
     pub fn lookup(&self, front: f64, back: f64, length: f64) -> ([f64; 3], f64) {
         let n = self.size;

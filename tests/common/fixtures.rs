@@ -89,3 +89,26 @@ pub(crate) fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
         ),
     ]
 }
+
+/// The views view-aligned slicing is held to its accuracy bound at (tests/view_aligned.rs, and
+/// pre-integrated in tests/preintegration.rs): orthographic and perspective, shaded and not.
+pub(crate) fn view_aligned_views() -> Vec<(&'static str, Camera, Option<Light>)> {
+    vec![
+        ("ortho", Camera::orbit(30.0, 20.0), None),
+        (
+            "ortho shaded",
+            Camera::orbit(-50.0, 35.0),
+            Some(Light::default()),
+        ),
+        (
+            "perspective",
+            Camera::orbit(70.0, -25.0).with_perspective(50.0),
+            None,
+        ),
+        (
+            "perspective shaded",
+            Camera::orbit(15.0, 40.0).with_perspective(70.0),
+            Some(Light::default()),
+        ),
+    ]
+}
