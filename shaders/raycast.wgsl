@@ -24,6 +24,36 @@ struct Raycast {
 // Chebyshev distance d - 1 of it (raycast::skip_distances), so every sample in that cube of
 // bricks has zero opacity.
 @group(1) @binding(3) var occupancy: texture_3d<u32>;
+// Bricked volumes (BRICKED): what the bricks in front of this one left in each pixel, as f32
+// bit patterns; the march continues from it (an unused texel without bricks).
+@group(2) @binding(0) var carry_image: texture_2d<u32>;
+
+// What the passes of the bricks in front left at this pixel (nothing without bricks).
+fn carried(frag: vec4<f32>) -> vec4<f32> {
+    if (!BRICKED) {
+        return vec4<f32>(0.0);
+    }
+    return bitcast<vec4<f32>>(textureLoad(carry_image, vec2<i32>(frag.xy), 0));
+}
+
+// The lattice indices a bricked pass may find in its brick along the ray o + t d (texture
+// coordinates), for samples at t0 + (k + phase) h: from the brick's core entry and exit,
+// widened by a sample on each side against rounding (in_brick decides each sample).
+// Everything without bricks.
+fn brick_indices(o: vec3<f32>, d: vec3<f32>, t0: f32, h: f32, phase: f32, n: u32) -> vec2<u32> {
+    if (!BRICKED) {
+        return vec2<u32>(0u, n);
+    }
+    let tb = ray_box(
+        o,
+        d,
+        max(vbrick.core_lo.xyz, vec3<f32>(0.0)),
+        min(vbrick.core_hi.xyz, vec3<f32>(1.0)),
+    );
+    let lo = clamp(floor((tb.x - t0) / h - phase) - 1.0, 0.0, f32(n));
+    let hi = clamp(ceil((tb.y - t0) / h - phase) + 2.0, 0.0, f32(n));
+    return vec2<u32>(u32(lo), u32(hi));
+}
 
 @vertex
 fn vs_fullscreen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
@@ -106,8 +136,9 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
     // Rays start on the near plane: a camera inside the box sees from there on.
     let t0 = max(tb.x, 0.0);
     let t1 = tb.y;
-    if (!(t1 > t0)) {
-        return vec4<f32>(0.0);
+    let start = carried(frag);
+    if (!(t1 > t0) || start.a >= rc.opts.x) {
+        return start;
     }
     // The march runs in texture coordinates (the box is [0, 1]^3 there): the same ray
     // parameter t, without a world-to-texture division per step.
@@ -132,14 +163,17 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
     let inv_d = 1.0 / select(d_tex, tiny, abs(d_tex) < tiny);
 
     if (PREINTEGRATED) {
-        return march_slabs(o_tex, d_tex, d, t0, t1, h, jit, inv_d);
+        return march_slabs(o_tex, d_tex, d, t0, t1, h, jit, inv_d, start);
     }
 
-    var color = vec3<f32>(0.0);
-    var alpha = 0.0;
-    var k = 0u;
+    // Bricked, the march continues what the bricks in front left, over the segments whose
+    // midpoint lies in this brick: the same arithmetic in the same order as one texture.
+    var color = start.rgb;
+    var alpha = start.a;
+    let span = brick_indices(o_tex, d_tex, t0, h, 0.5 - jit, n);
+    var k = span.x;
     loop {
-        if (k >= n) {
+        if (k >= span.y) {
             break;
         }
         let ta = max(t0, t0 + (f32(k) - jit) * h);
@@ -147,6 +181,10 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
         let dt = tz - ta;
         let tm = 0.5 * (ta + tz);
         let tc = o_tex + d_tex * tm;
+        if (!in_brick(tc)) {
+            k += 1u;
+            continue;
+        }
         if (SKIPPING) {
             let t_exit = empty_cube_exit(tc, o_tex, inv_d, nb, bricks_per_tex, brick_tex);
             if (t_exit > -1e30) {
@@ -219,28 +257,44 @@ fn march_slabs(
     h: f32,
     jit: f32,
     inv_d: vec3<f32>,
+    start: vec4<f32>,
 ) -> vec4<f32> {
     let phase = fract(0.5 - jit);
     let len = t1 - t0;
+    // Bricked, each piece and slab belongs to the brick of its midpoint (pieces) or front
+    // sample (slabs), and the march continues what the bricks in front left.
     if (len < phase * h) {
-        return piece(o, dt, d, t0, t1);
+        if (!in_brick(o + dt * (0.5 * (t0 + t1)))) {
+            return start;
+        }
+        return start + (1.0 - start.a) * piece(o, dt, d, t0, t1);
     }
     let n = u32(floor(len / h - phase)) + 1u;
     let threshold = rc.opts.x;
-    var acc = piece(o, dt, d, t0, t0 + phase * h);
-    if (acc.a >= threshold) {
-        return acc;
+    var acc = start;
+    let first = t0 + phase * h;
+    if (in_brick(o + dt * (0.5 * (t0 + first)))) {
+        acc = acc + (1.0 - acc.a) * piece(o, dt, d, t0, first);
+        if (acc.a >= threshold) {
+            return acc;
+        }
     }
     let nb = vec3<i32>(rc.bricks.xyz);
     let bricks_per_tex = scene.dims.xyz / rc.opts.w;
     let brick_tex = rc.opts.w / scene.dims.xyz;
-    var front = sample_volume(o + dt * (t0 + phase * h));
-    var k = 0u;
+    let span = brick_indices(o, dt, t0, h, phase, n);
+    var k = span.x;
+    var front = sample_volume(o + dt * (t0 + (f32(k) + phase) * h));
     loop {
-        if (k + 1u >= n) {
+        if (k + 1u >= min(n, span.y + 1u)) {
             break;
         }
         let ta = t0 + (f32(k) + phase) * h;
+        if (!in_brick(o + dt * ta)) {
+            k += 1u;
+            front = sample_volume(o + dt * (t0 + (f32(k) + phase) * h));
+            continue;
+        }
         if (SKIPPING) {
             let t_exit = empty_cube_exit(o + dt * ta, o, inv_d, nb, bricks_per_tex, brick_tex);
             if (t_exit > -1e30) {
@@ -267,5 +321,8 @@ fn march_slabs(
         k += 1u;
     }
     let last = t0 + (f32(n - 1u) + phase) * h;
+    if (!in_brick(o + dt * (0.5 * (last + t1)))) {
+        return acc;
+    }
     return acc + (1.0 - acc.a) * piece(o, dt, d, last, t1);
 }

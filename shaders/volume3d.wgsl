@@ -5,10 +5,48 @@
 @group(1) @binding(1) var volume_tex: texture_3d<f32>;
 @group(1) @binding(2) var volume_sampler: sampler;
 
-// Trilinear sample at texture coordinates; textureSampleLevel so that ray-march loops with
-// data-dependent exits stay valid everywhere.
+// The volume split into bricks (gpu::bricks): the bound texture is one brick, core plus apron,
+// and a pass takes only the samples whose position lies in the core. Compiled in only for
+// bricked volumes (llvmpipe runs both sides of a branch).
+override BRICKED: bool = false;
+
+// Keep in sync with `BrickUniforms` in src/gpu/bricks.rs.
+struct VolumeBrick {
+    // xyz: the core in the volume's texture coordinates, [core_lo, core_hi) per axis, +-1e30
+    // at the volume's own faces; w unused.
+    core_lo: vec4<f32>,
+    core_hi: vec4<f32>,
+    // xyz: the volume texel at the brick texture's first texel, and one over the brick
+    // texture's texels (a power of two): volume coordinates tc are (tc * dims - origin) *
+    // inv_texels in the brick's, exactly the texel position the whole texture would filter at
+    // (the subtraction of a whole number and the power of two round nothing). inv_texels is
+    // 0 along an axis the bricks do not split: the brick spans the volume there, and tc
+    // stays. w unused.
+    origin: vec4<f32>,
+    inv_texels: vec4<f32>,
+}
+
+@group(1) @binding(4) var<uniform> vbrick: VolumeBrick;
+
+// True where the sample at texture coordinates tc belongs to the bound brick (always without
+// bricks): the faces two bricks share are the same f32 value in both, so every sample belongs
+// to exactly one.
+fn in_brick(tc: vec3<f32>) -> bool {
+    if (!BRICKED) {
+        return true;
+    }
+    return all(tc >= vbrick.core_lo.xyz) && all(tc < vbrick.core_hi.xyz);
+}
+
+// Trilinear sample at texture coordinates of the whole volume; textureSampleLevel so that
+// ray-march loops with data-dependent exits stay valid everywhere.
 fn sample_volume(tc: vec3<f32>) -> f32 {
-    return textureSampleLevel(volume_tex, volume_sampler, tc, 0.0).r;
+    var c = tc;
+    if (BRICKED) {
+        let inside = (tc * scene.dims.xyz - vbrick.origin.xyz) * vbrick.inv_texels.xyz;
+        c = select(tc, inside, vbrick.inv_texels.xyz > vec3<f32>(0.0));
+    }
+    return textureSampleLevel(volume_tex, volume_sampler, c, 0.0).r;
 }
 
 // Central differences one voxel apart along each axis, in normalised value per world unit

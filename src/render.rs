@@ -164,6 +164,8 @@ pub struct FrameStats {
     /// Fragments the slices ran, measured by the GPU, where counting was turned on
     /// ([`GpuRenderer::set_fragment_counting`]) and the device can count.
     pub fragments: Option<u64>,
+    /// Bricks drawn, where the volume is split into bricks; `None` for one texture.
+    pub bricks: Option<u32>,
 }
 
 impl FrameStats {
@@ -217,6 +219,9 @@ pub struct EncodeStats {
     pub slices: Option<u32>,
     /// Draw passes of the slices, for slicing methods.
     pub passes: Option<u32>,
+    /// Bricks drawn, where the volume is split into bricks (`gpu::bricks`); `None` for one
+    /// texture.
+    pub bricks: Option<u32>,
 }
 
 #[cfg(feature = "gpu")]

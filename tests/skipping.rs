@@ -338,7 +338,7 @@ fn bad_options_are_refused(backend: &Backend) {
         },
     )
     .unwrap_err();
-    assert!(e.to_string().contains("brick-size"), "{e}");
+    assert!(e.to_string().contains("skip-brick-size"), "{e}");
     let e = AxisAlignedRenderer::new(
         ctx,
         AxisAlignedOptions {

@@ -331,7 +331,7 @@ impl PingPong {
 }
 
 /// A bind group of the image-so-far layout reading `view`.
-fn read_group(
+pub(crate) fn read_group(
     ctx: &GpuContext,
     layout: &wgpu::BindGroupLayout,
     view: &wgpu::TextureView,

@@ -1,5 +1,6 @@
 //! Headless GPU context, offscreen targets, readback and the resources every GPU renderer shares.
 
+pub mod bricks;
 pub mod composite;
 pub(crate) mod counter;
 pub(crate) mod culling;

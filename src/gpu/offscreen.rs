@@ -114,6 +114,7 @@ impl<R: GpuRenderer> Renderer for Offscreen<R> {
                 composite: self.renderer.composite_path(),
                 passes: prepared.passes,
                 fragments,
+                bricks: prepared.bricks,
             },
         })
     }

@@ -170,6 +170,52 @@ impl VolumeFormat {
         Ok(())
     }
 
+    /// Encodes the box of `size` voxels from `origin` (x fastest), which may reach past the
+    /// volume: a voxel outside takes the value of the nearest one inside, as a clamp-to-edge
+    /// sampler reads it, so a brick's apron at the volume's faces filters exactly like the
+    /// whole texture. The same normalisation and rounding as [`VolumeFormat::encode_slices`];
+    /// `out` is replaced and grown fallibly.
+    pub fn encode_box(
+        self,
+        volume: &Volume,
+        origin: [i64; 3],
+        size: [u32; 3],
+        out: &mut Vec<u8>,
+    ) -> Result<()> {
+        let dims = volume.dims();
+        let voxels = size.iter().map(|&s| u64::from(s)).product::<u64>();
+        out.clear();
+        try_reserve(out, voxels * self.bytes(), "a brick's upload buffer")?;
+        let (lo, hi) = volume.value_range();
+        let scale = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
+        let data = volume.data();
+        let clamp = |a: usize, i: i64| i.clamp(0, i64::from(dims[a]) - 1) as usize;
+        let (nx, ny) = (dims[0] as usize, dims[1] as usize);
+        let xs: Vec<usize> = (0..i64::from(size[0]))
+            .map(|i| clamp(0, origin[0] + i))
+            .collect();
+        for z in 0..i64::from(size[2]) {
+            let zi = clamp(2, origin[2] + z);
+            for y in 0..i64::from(size[1]) {
+                let row = (zi * ny + clamp(1, origin[1] + y)) * nx;
+                let norm = |x: &usize| ((data.get(row + x) - lo) * scale) as f32;
+                match self {
+                    VolumeFormat::R8Unorm => {
+                        out.extend(xs.iter().map(|x| (norm(x) * 255.0).round() as u8))
+                    }
+                    VolumeFormat::R16Float => out.extend(
+                        xs.iter()
+                            .flat_map(|x| half::f16::from_f32(norm(x)).to_le_bytes()),
+                    ),
+                    VolumeFormat::R32Float => {
+                        out.extend(xs.iter().flat_map(|x| norm(x).to_le_bytes()))
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The normalised samples of the whole volume encoded for this format: a full-size copy,
     /// allocated fallibly ([`Error::OutOfMemory`] with the byte count when it cannot be).
     /// [`GpuVolume::new`] does not use it; it uploads in slabs.
@@ -832,7 +878,7 @@ pub(crate) fn check_volume_format(ctx: &GpuContext, format: Option<VolumeFormat>
 /// Bind group 1 entries of the 3D-texture methods: the method's uniform buffer (both stages) of
 /// `uniform_size` bytes at binding 0, and the volume texture and sampler that
 /// `shaders/volume3d.wgsl` declares at bindings 1 and 2.
-pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLayoutEntry; 3] {
+pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLayoutEntry; 4] {
     [
         uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT, uniform_size),
         texture_entry(
@@ -842,7 +888,28 @@ pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLa
             wgpu::TextureSampleType::Float { filterable: true },
         ),
         sampler_entry(2),
+        uniform_entry(
+            4,
+            wgpu::ShaderStages::FRAGMENT,
+            std::mem::size_of::<crate::gpu::bricks::BrickUniforms>(),
+        ),
     ]
+}
+
+/// A uniform buffer holding [`BrickUniforms::zeroed_identity`](crate::gpu::bricks::BrickUniforms):
+/// binding 4 of a 3D-texture method's group 1 when the volume is one texture.
+pub(crate) fn identity_brick_buffer(ctx: &GpuContext) -> wgpu::Buffer {
+    let buf = uniform_buffer(
+        ctx.device(),
+        "volslice whole volume",
+        std::mem::size_of::<crate::gpu::bricks::BrickUniforms>(),
+    );
+    ctx.queue().write_buffer(
+        &buf,
+        0,
+        bytemuck::bytes_of(&crate::gpu::bricks::BrickUniforms::zeroed_identity()),
+    );
+    buf
 }
 
 /// A 3D `R8Uint` texture of `dims` texels for a brick grid's skip distances (one per brick,

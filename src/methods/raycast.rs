@@ -37,11 +37,12 @@
 //! ```
 
 use crate::error::{Error, Result};
+use crate::gpu::bricks::{BrickLayout, Bricking, GpuBricks};
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
 use crate::gpu::resources::VolumeSlot;
 use crate::gpu::{
-    CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
-    VolumeFormat, LUT_SIZE,
+    CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, Target,
+    TargetFormat, VolumeFormat, LUT_SIZE,
 };
 use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 use crate::scene::optics::OpacityCorrection;
@@ -83,6 +84,9 @@ pub struct RaycastOptions {
     /// Post-classified segments, or pre-integrated slabs between the same samples
     /// ([`crate::scene::preintegration`]).
     pub classification: Classification,
+    /// One 3D texture, or bricks where the volume does not fit one (or a memory budget);
+    /// [`crate::gpu::bricks`].
+    pub bricking: Bricking,
 }
 
 /// The default early-termination threshold: what it can drop, `(1 - T)` times the brightest
@@ -105,6 +109,7 @@ impl Default for RaycastOptions {
             max_skip_distance: MAX_SKIP_DISTANCE,
             volume_format: None,
             classification: Classification::PostClassified,
+            bricking: Bricking::default(),
         }
     }
 }
@@ -137,9 +142,10 @@ impl RaycastOptions {
                 "0 bricks; 1 leaves one brick at a time",
             ));
         }
+        self.bricking.check()?;
         if !(1..=256).contains(&self.brick_size) {
             return Err(Error::param(
-                "brick-size",
+                "skip-brick-size",
                 format!("{} voxels must lie in 1..=256", self.brick_size),
             ));
         }
@@ -187,7 +193,7 @@ impl BrickGrid {
         apron: [u32; 3],
     ) -> Result<BrickGrid> {
         if brick == 0 {
-            return Err(Error::param("brick-size", "0 voxels"));
+            return Err(Error::param("skip-brick-size", "0 voxels"));
         }
         let apron = apron.map(|a| a.max(1));
         let vd = volume.dims();
@@ -444,19 +450,55 @@ fn decode(format: VolumeFormat, volume: &Volume) -> Result<Vec<f32>> {
     Ok(values)
 }
 
-/// What the ray caster derives from the volume: the brick grid and its occupancy texture
-/// (the [`skip_distances`] of the bricks) for the current transfer function, bound with the
-/// volume in group 1.
 /// What the occupancy texture was classified for: the transfer function, the value range,
 /// and for pre-integration the table size (the grid's apron is the slab's reach).
 type OccupancyKey = (TransferFunction, (f64, f64), Option<usize>);
 
+/// How the volume is held: one texture (shared with the context's other renderers), or
+/// bricks ([`crate::gpu::bricks`]) with a bind group each once uploaded.
+#[derive(Debug)]
+enum Storage {
+    Single(wgpu::BindGroup),
+    Bricked {
+        gpu: GpuBricks,
+        groups: Vec<Option<wgpu::BindGroup>>,
+    },
+}
+
+/// What the ray caster derives from the volume: the brick grid and its occupancy texture
+/// (the [`skip_distances`] of the bricks) for the current transfer function, and the volume's
+/// storage, bound in group 1.
 #[derive(Debug)]
 struct VolumeState {
     bricks: Option<BrickGrid>,
     occupancy: wgpu::Texture,
+    occupancy_view: wgpu::TextureView,
     occupancy_key: Option<OccupancyKey>,
-    bind_group: wgpu::BindGroup,
+    /// The skip distances last written (empty without skipping): which volume bricks hold a
+    /// visible sample.
+    distances: Vec<u8>,
+    storage: Storage,
+}
+
+/// The two images bricked passes ping-pong between (f32 bit patterns), with the bind group
+/// reading each.
+#[derive(Debug)]
+struct Carry {
+    images: [Target; 2],
+    reads: [wgpu::BindGroup; 2],
+}
+
+/// The pipelines and bricks of the prepared frame.
+#[derive(Debug)]
+enum Prepared {
+    Single(wgpu::RenderPipeline),
+    Bricked {
+        /// Into the ping-pong images, and into the view (the last brick).
+        between: wgpu::RenderPipeline,
+        last: wgpu::RenderPipeline,
+        /// The bricks to draw, front to back.
+        order: Vec<usize>,
+    },
 }
 
 /// The GPU ray caster as a [`GpuRenderer`]; see the [module documentation](self).
@@ -469,18 +511,37 @@ pub struct Raycaster {
     format: TargetFormat,
     shader: wgpu::ShaderModule,
     volume_layout: wgpu::BindGroupLayout,
+    carry_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     pipelines: PipelineCache,
     raycast_buffer: wgpu::Buffer,
+    /// The whole volume as the one brick (binding 4 of group 1 for one texture).
+    whole_volume: wgpu::Buffer,
+    /// Group 2 without bricks: a texel nothing reads.
+    no_carry: (Target, wgpu::BindGroup),
+    carry: Option<Carry>,
     scene_binding: SceneBinding,
     volume: Option<VolumeSlot>,
     state: Option<VolumeState>,
-    /// The pipeline of the prepared frame.
-    prepared: Option<wgpu::RenderPipeline>,
+    prepared: Option<Prepared>,
 }
 
 /// The GPU ray caster drawing into its own target and reading each frame back.
 pub type RaycastRenderer = Offscreen<Raycaster>;
+
+/// The apron (voxels per axis) bricks need for steps of `h` world units: two voxels for
+/// trilinear reads and central differences around a sample in the core; with pre-integrated
+/// slabs, whose back sample lies `h` beyond the front one in the core, that reach plus one
+/// voxel, and half of it plus two for the gradient at the slab's midpoint.
+pub fn brick_apron(classification: Classification, h: f64, spacing: glam::DVec3) -> [u32; 3] {
+    [0, 1, 2].map(|a| {
+        if !classification.is_preintegrated() {
+            return 2;
+        }
+        let r = (h / spacing[a]).clamp(0.0, 1e6);
+        (r.ceil() as u32 + 1).max((0.5 * r).ceil() as u32 + 2)
+    })
+}
 
 impl Raycaster {
     /// A ray caster on `ctx`. Fails on bad options, or when the device cannot filter
@@ -492,9 +553,9 @@ impl Raycaster {
         ctx.scoped("creating the ray caster", || {
             let shader = crate::shaders::module(device, SHADER);
             let scene_binding = SceneBinding::new(ctx)?;
-            let [v0, v1, v2] = crate::gpu::resources::volume3d_layout_entries(std::mem::size_of::<
-                RaycastUniforms,
-            >());
+            let [v0, v1, v2, v4] = crate::gpu::resources::volume3d_layout_entries(
+                std::mem::size_of::<RaycastUniforms>(),
+            );
             let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("volslice raycast"),
                 entries: &[
@@ -507,11 +568,17 @@ impl Raycaster {
                         wgpu::TextureViewDimension::D3,
                         wgpu::TextureSampleType::Uint,
                     ),
+                    v4,
                 ],
             });
+            let carry_layout = crate::gpu::composite::prev_image_layout(device);
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("volslice raycast"),
-                bind_group_layouts: &[Some(scene_binding.layout()), Some(&volume_layout)],
+                bind_group_layouts: &[
+                    Some(scene_binding.layout()),
+                    Some(&volume_layout),
+                    Some(&carry_layout),
+                ],
                 immediate_size: 0,
             });
             let raycast_buffer = crate::gpu::resources::uniform_buffer(
@@ -519,15 +586,22 @@ impl Raycaster {
                 "volslice raycast options",
                 std::mem::size_of::<RaycastUniforms>(),
             );
+            let texel = Target::new_bits(ctx, 1, 1)?;
+            let no_carry_group =
+                crate::gpu::composite::read_group(ctx, &carry_layout, texel.view());
             Ok(Raycaster {
                 ctx: ctx.clone(),
                 format: options.format.resolve(ctx),
                 options,
                 shader,
                 volume_layout,
+                carry_layout,
                 pipeline_layout,
                 pipelines: PipelineCache::default(),
                 raycast_buffer,
+                whole_volume: crate::gpu::resources::identity_brick_buffer(ctx),
+                no_carry: (texel, no_carry_group),
+                carry: None,
                 scene_binding,
                 volume: None,
                 state: None,
@@ -547,7 +621,19 @@ impl Raycaster {
         self.state.as_ref().and_then(|v| v.bricks.as_ref())
     }
 
-    fn upload(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<()> {
+    /// How the current volume is split into bricks ([`BrickLayout::is_single`] for one
+    /// texture), once a volume has been rendered.
+    pub fn brick_layout(&self) -> Option<BrickLayout> {
+        let vs = self.state.as_ref()?;
+        Some(match &vs.storage {
+            Storage::Single(_) => BrickLayout::single(self.volume.as_ref()?.gpu().dims()),
+            Storage::Bricked { gpu, .. } => gpu.layout().clone(),
+        })
+    }
+
+    /// Uploads what changed and returns the bricks to draw, front to back (`None` for one
+    /// texture).
+    fn upload(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Option<Vec<usize>>> {
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
@@ -577,6 +663,7 @@ impl Raycaster {
                     let cap = self.options.max_skip_distance;
                     dist.iter_mut().for_each(|d| *d = (*d).min(cap));
                     crate::gpu::resources::write_3d(&ctx, &vs.occupancy, &dist, grid.dims());
+                    vs.distances = dist;
                     vs.occupancy_key = Some(key);
                 }
                 let d = grid.dims();
@@ -603,7 +690,53 @@ impl Raycaster {
             )?;
             ctx.queue()
                 .write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
-            Ok(())
+            let volume = scene.volume();
+            let budget = self.options.bricking.memory_budget;
+            let Storage::Bricked { gpu, groups } = &mut vs.storage else {
+                return Ok(None);
+            };
+            // Bricks whose core holds no sample the transfer function leaves visible are
+            // neither drawn nor uploaded (with skipping on; each sample lies in one of the
+            // skip grid's bricks its core overlaps).
+            let visible = |b: &crate::gpu::bricks::Brick| match &vs.bricks {
+                Some(grid) if !vs.distances.is_empty() => {
+                    let e = grid.brick_size();
+                    let g = grid.dims();
+                    let range = |a: usize| (b.lo[a] / e)..=((b.hi[a] - 1) / e).min(g[a] - 1);
+                    range(2).any(|z| {
+                        range(1).any(|y| {
+                            range(0).any(|x| {
+                                let i = x as usize
+                                    + g[0] as usize * (y as usize + g[1] as usize * z as usize);
+                                vs.distances[i] == 0
+                            })
+                        })
+                    })
+                }
+                _ => true,
+            };
+            let order: Vec<usize> = gpu
+                .layout()
+                .visibility_order(&cam, volume.box_min(), volume.spacing())
+                .into_iter()
+                .filter(|&i| visible(&gpu.layout().brick(i)))
+                .collect();
+            for &i in &order {
+                if gpu.ensure(&ctx, volume, i, budget)? || groups[i].is_none() {
+                    let Some(view) = gpu.view(i) else {
+                        return Err(crate::render::not_prepared(Method::Raycast));
+                    };
+                    groups[i] = Some(volume_group(
+                        &ctx,
+                        &self.volume_layout,
+                        [&self.raycast_buffer, gpu.uniforms(i)],
+                        view,
+                        gpu.sampler(),
+                        &vs.occupancy_view,
+                    ));
+                }
+            }
+            Ok(Some(order))
         })
     }
 
@@ -614,13 +747,52 @@ impl Raycaster {
             .options
             .volume_format
             .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
+        let preintegrated = self.options.classification.is_preintegrated();
         // Pre-integrated slabs reach past their front sample's brick: the grid's apron follows.
-        let apron = if self.options.classification.is_preintegrated() {
+        let apron = if preintegrated {
             slab_apron(h, volume.spacing())
         } else {
             [1; 3]
         };
-        if !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? {
+        let layout = BrickLayout::plan(
+            volume.dims(),
+            brick_apron(self.options.classification, h, volume.spacing()),
+            ctx.limits().max_texture_dimension_3d,
+            format.bytes(),
+            &self.options.bricking,
+        )?;
+        let was_single = matches!(
+            self.state.as_ref().map(|v| &v.storage),
+            Some(Storage::Single(_))
+        );
+        let unchanged = if layout.is_single() {
+            if !was_single {
+                // Free the bricks before the whole texture is allocated.
+                self.state = None;
+            }
+            if let Some(b) = self.options.bricking.memory_budget {
+                let bytes =
+                    format.bytes() * volume.dims().iter().map(|&d| u64::from(d)).product::<u64>();
+                if bytes > b {
+                    return Err(Error::param(
+                        "gpu-memory-budget",
+                        format!(
+                            "the volume's texture needs {}, above the budget of {}",
+                            crate::gpu::bricks::mib(bytes),
+                            crate::gpu::bricks::mib(b)
+                        ),
+                    ));
+                }
+            }
+            !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? && was_single
+        } else {
+            self.volume = None;
+            matches!(
+                self.state.as_ref().map(|v| &v.storage),
+                Some(Storage::Bricked { gpu, .. }) if gpu.matches(scene.volume_arc(), format, &layout)
+            )
+        };
+        if unchanged {
             if let Some(vs) = self.state.as_mut() {
                 if let Some(grid) = vs.bricks.as_mut().filter(|g| g.apron() != apron) {
                     *grid = BrickGrid::with_apron(volume, format, self.options.brick_size, apron)?;
@@ -631,10 +803,6 @@ impl Raycaster {
         }
         // Free the old brick data before building the new.
         self.state = None;
-        let Some(slot) = &self.volume else {
-            return Err(crate::render::not_prepared(Method::Raycast));
-        };
-        let gpu = slot.gpu();
         let bricks = if self.options.empty_space_skipping {
             Some(BrickGrid::with_apron(
                 volume,
@@ -650,37 +818,96 @@ impl Raycaster {
         // with them, written when the transfer function is known.
         let occupancy =
             crate::gpu::resources::occupancy_texture(ctx, "volslice raycast occupancy", occ_dims);
-        let occ_view = occupancy.create_view(&Default::default());
-        let bind_group = ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("volslice raycast volume"),
-            layout: &self.volume_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.raycast_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(gpu.view()),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(gpu.sampler()),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::TextureView(&occ_view),
-                },
-            ],
-        });
+        let occupancy_view = occupancy.create_view(&Default::default());
+        let storage = if layout.is_single() {
+            let Some(slot) = &self.volume else {
+                return Err(crate::render::not_prepared(Method::Raycast));
+            };
+            let gpu = slot.gpu();
+            Storage::Single(volume_group(
+                ctx,
+                &self.volume_layout,
+                [&self.raycast_buffer, &self.whole_volume],
+                gpu.view(),
+                gpu.sampler(),
+                &occupancy_view,
+            ))
+        } else {
+            let count = layout.len();
+            Storage::Bricked {
+                gpu: GpuBricks::new(ctx, scene.volume_arc(), format, layout),
+                groups: (0..count).map(|_| None).collect(),
+            }
+        };
         self.state = Some(VolumeState {
             bricks,
             occupancy,
+            occupancy_view,
             occupancy_key: None,
-            bind_group,
+            distances: Vec::new(),
+            storage,
         });
         Ok(())
     }
+
+    /// The ping-pong images of a bricked `size` frame.
+    fn sync_carry(&mut self, (width, height): (u32, u32)) -> Result<()> {
+        let fits = self
+            .carry
+            .as_ref()
+            .is_some_and(|c| (c.images[0].width(), c.images[0].height()) == (width, height));
+        if fits {
+            return Ok(());
+        }
+        self.carry = None;
+        let images = [
+            Target::new_bits(&self.ctx, width, height)?,
+            Target::new_bits(&self.ctx, width, height)?,
+        ];
+        let reads = [0, 1].map(|i| {
+            crate::gpu::composite::read_group(&self.ctx, &self.carry_layout, images[i].view())
+        });
+        self.carry = Some(Carry { images, reads });
+        Ok(())
+    }
+}
+
+/// Group 1 of a pass: the ray caster's uniforms and the brick's (`buffers`), the volume's (or
+/// brick's) texture and sampler, the skip distances.
+fn volume_group(
+    ctx: &GpuContext,
+    layout: &wgpu::BindGroupLayout,
+    [options, brick]: [&wgpu::Buffer; 2],
+    view: &wgpu::TextureView,
+    sampler: &wgpu::Sampler,
+    occupancy: &wgpu::TextureView,
+) -> wgpu::BindGroup {
+    ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("volslice raycast volume"),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: options.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::Sampler(sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(occupancy),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: brick.as_entire_binding(),
+            },
+        ],
+    })
 }
 
 impl GpuMethod for Raycaster {
@@ -714,49 +941,134 @@ impl GpuRenderer for Raycaster {
         view_format: wgpu::TextureFormat,
     ) -> Result<EncodeStats> {
         self.prepared = None;
-        self.upload(scene, spec)?;
-        let fragment = crate::gpu::fragment_entry("fs_raycast", view_format);
+        let order = self.upload(scene, spec)?;
         let o = &self.options;
         // llvmpipe runs both sides of a branch under a mask, so the shading code (6 extra
         // fetches) cost unshaded frames 2x until it was compiled out through this override;
-        // skipping and jitter likewise.
-        let desc = PipelineDesc::bufferless(
-            "volslice raycast",
-            &self.pipeline_layout,
-            &self.shader,
-            ("vs_fullscreen", &fragment),
-            view_format,
-        )
-        .flag("SHADING", scene.light().is_some())
-        .flag("SKIPPING", o.empty_space_skipping)
-        .flag("JITTER", o.jitter)
-        .flag("PREINTEGRATED", o.classification.is_preintegrated())
-        .constant(
-            "OPACITY_CORRECTION",
-            o.opacity_correction.pipeline_constant(),
-        );
-        self.prepared = Some(self.pipelines.get(&self.ctx, &desc)?);
-        Ok(EncodeStats::default())
+        // skipping, jitter and bricks likewise.
+        let desc = |fragment: &str, format: wgpu::TextureFormat, bricked: bool| {
+            let desc = PipelineDesc::bufferless(
+                "volslice raycast",
+                &self.pipeline_layout,
+                &self.shader,
+                ("vs_fullscreen", fragment),
+                format,
+            )
+            .flag("SHADING", scene.light().is_some())
+            .flag("SKIPPING", o.empty_space_skipping)
+            .flag("JITTER", o.jitter)
+            .flag("PREINTEGRATED", o.classification.is_preintegrated())
+            .constant(
+                "OPACITY_CORRECTION",
+                o.opacity_correction.pipeline_constant(),
+            );
+            if bricked {
+                desc.flag("BRICKED", true)
+            } else {
+                desc
+            }
+        };
+        let fragment = crate::gpu::fragment_entry("fs_raycast", view_format);
+        let Some(order) = order else {
+            let pipeline = self
+                .pipelines
+                .get(&self.ctx, &desc(&fragment, view_format, false))?;
+            self.prepared = Some(Prepared::Single(pipeline));
+            return Ok(EncodeStats::default());
+        };
+        let between = self.pipelines.get(
+            &self.ctx,
+            &desc("fs_raycast_bits", wgpu::TextureFormat::Rgba32Uint, true),
+        )?;
+        let last = self
+            .pipelines
+            .get(&self.ctx, &desc(&fragment, view_format, true))?;
+        self.sync_carry((spec.width, spec.height))?;
+        let drawn = order.len() as u32;
+        self.prepared = Some(Prepared::Bricked {
+            between,
+            last,
+            order,
+        });
+        Ok(EncodeStats {
+            bricks: Some(drawn),
+            ..EncodeStats::default()
+        })
     }
 
     fn encode(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) -> Result<()> {
-        let (Some(pipeline), Some(vs)) = (&self.prepared, &self.state) else {
+        let (Some(prepared), Some(vs)) = (&self.prepared, &self.state) else {
             return Err(crate::render::not_prepared(Method::Raycast));
         };
-        let mut pass = crate::gpu::resources::color_pass(
-            encoder,
-            "volslice raycast",
-            view,
-            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-        );
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, self.scene_binding.group(), &[]);
-        pass.set_bind_group(1, &vs.bind_group, &[]);
-        pass.draw(0..3, 0..1);
+        let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
+        match (prepared, &vs.storage) {
+            (Prepared::Single(pipeline), Storage::Single(group)) => {
+                let mut pass =
+                    crate::gpu::resources::color_pass(encoder, "volslice raycast", view, clear);
+                pass.set_pipeline(pipeline);
+                pass.set_bind_group(0, self.scene_binding.group(), &[]);
+                pass.set_bind_group(1, group, &[]);
+                pass.set_bind_group(2, &self.no_carry.1, &[]);
+                pass.draw(0..3, 0..1);
+            }
+            (
+                Prepared::Bricked {
+                    between,
+                    last,
+                    order,
+                },
+                Storage::Bricked { groups, .. },
+            ) => {
+                let Some(carry) = &self.carry else {
+                    return Err(crate::render::not_prepared(Method::Raycast));
+                };
+                if order.is_empty() {
+                    drop(crate::gpu::resources::color_pass(
+                        encoder,
+                        "volslice raycast",
+                        view,
+                        clear,
+                    ));
+                    return Ok(());
+                }
+                // Pass i reads image (i + 1) % 2 (image 1, cleared, for the first) and writes
+                // image i % 2, the last one the view. Every pass covers the whole view.
+                drop(crate::gpu::resources::color_pass(
+                    encoder,
+                    "volslice raycast",
+                    carry.images[1].view(),
+                    clear,
+                ));
+                for (i, &b) in order.iter().enumerate() {
+                    let Some(group) = &groups[b] else {
+                        return Err(crate::render::not_prepared(Method::Raycast));
+                    };
+                    let is_last = i + 1 == order.len();
+                    let target = if is_last {
+                        view
+                    } else {
+                        carry.images[i % 2].view()
+                    };
+                    let mut pass = crate::gpu::resources::color_pass(
+                        encoder,
+                        "volslice raycast brick",
+                        target,
+                        clear,
+                    );
+                    pass.set_pipeline(if is_last { last } else { between });
+                    pass.set_bind_group(0, self.scene_binding.group(), &[]);
+                    pass.set_bind_group(1, group, &[]);
+                    pass.set_bind_group(2, &carry.reads[(i + 1) % 2], &[]);
+                    pass.draw(0..3, 0..1);
+                }
+            }
+            _ => return Err(crate::render::not_prepared(Method::Raycast)),
+        }
         Ok(())
     }
 
-    /// Volume texture, transfer-function table, brick occupancy and uniforms.
+    /// Volume texture (or resident bricks and the images between them), transfer-function
+    /// table, brick occupancy and uniforms.
     fn gpu_memory_bytes(&self) -> u64 {
         let uniforms = std::mem::size_of::<RaycastUniforms>() as u64;
         let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes());
@@ -764,6 +1076,13 @@ impl GpuRenderer for Raycaster {
             let d = v.occupancy.size();
             u64::from(d.width) * u64::from(d.height) * u64::from(d.depth_or_array_layers)
         });
-        self.scene_binding.memory_bytes() + volume + occupancy + uniforms
+        let bricks = self.state.as_ref().map_or(0, |v| match &v.storage {
+            Storage::Single(_) => 0,
+            Storage::Bricked { gpu, .. } => gpu.memory_bytes(),
+        });
+        let carry = self.carry.as_ref().map_or(0, |c| {
+            c.images.iter().map(Target::memory_bytes).sum::<u64>()
+        });
+        self.scene_binding.memory_bytes() + volume + occupancy + uniforms + bricks + carry
     }
 }

@@ -121,6 +121,10 @@ pub struct ViewAlignedOptions {
     /// Post-classified planes, or pre-integrated slabs between consecutive planes
     /// ([`crate::scene::preintegration`]).
     pub classification: Classification,
+    /// Must be the default: slicing does not split volumes into bricks yet (the ray caster
+    /// does, [`crate::gpu::bricks`]); a volume past the adapter's 3D limit is refused with
+    /// the limit named.
+    pub bricking: crate::gpu::bricks::Bricking,
 }
 
 impl Default for ViewAlignedOptions {
@@ -136,6 +140,7 @@ impl Default for ViewAlignedOptions {
             early_termination: Some(DEFAULT_EARLY_TERMINATION),
             brick_size: None,
             classification: Classification::PostClassified,
+            bricking: crate::gpu::bricks::Bricking::default(),
         }
     }
 }
@@ -145,11 +150,30 @@ impl ViewAlignedOptions {
     /// or a zero brick size.
     fn cull_options(&self) -> Result<CullOptions> {
         check_cull_options(self.early_termination, self.brick_size)?;
+        check_no_bricking(&self.bricking, "view-aligned slicing")?;
         Ok(CullOptions {
             skipping: self.empty_space_skipping,
             termination: self.early_termination,
         })
     }
+}
+
+/// Refuses bricking options for `method`, which does not brick volumes yet.
+pub(crate) fn check_no_bricking(
+    bricking: &crate::gpu::bricks::Bricking,
+    method: &str,
+) -> Result<()> {
+    bricking.check()?;
+    if *bricking != crate::gpu::bricks::Bricking::default() {
+        return Err(Error::param(
+            "brick-size",
+            format!(
+                "{method} does not split volumes into bricks yet (--brick-size and \
+                 --gpu-memory-budget apply to the ray caster only)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Checks an early-termination threshold and a brick size of a slicer's options.
@@ -163,7 +187,7 @@ pub(crate) fn check_cull_options(termination: Option<f32>, brick: Option<u32>) -
         }
     }
     if brick == Some(0) {
-        return Err(Error::param("brick-size", "0 voxels"));
+        return Err(Error::param("skip-brick-size", "0 voxels"));
     }
     Ok(())
 }
@@ -258,6 +282,8 @@ pub struct ViewAlignedSlicer {
     shader_pipeline_layout: wgpu::PipelineLayout,
     pipelines: PipelineCache,
     va_buffer: wgpu::Buffer,
+    /// The whole volume as the one brick (binding 4, `vbrick` in volume3d.wgsl).
+    whole_volume: wgpu::Buffer,
     scene_binding: SceneBinding,
     volume: Option<VolumeSlot>,
     bind_group: Option<wgpu::BindGroup>,
@@ -331,6 +357,7 @@ impl ViewAlignedSlicer {
                 shader_pipeline_layout,
                 pipelines: PipelineCache::default(),
                 va_buffer,
+                whole_volume: crate::gpu::resources::identity_brick_buffer(ctx),
                 scene_binding,
                 volume: None,
                 bind_group: None,
@@ -535,6 +562,10 @@ impl ViewAlignedSlicer {
                     binding: 3,
                     resource: wgpu::BindingResource::TextureView(&leaps_view),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: self.whole_volume.as_entire_binding(),
+                },
             ],
         }));
         Ok(())
@@ -709,6 +740,7 @@ impl GpuRenderer for ViewAlignedSlicer {
                 geometry_cpu: Some(self.geometry_cpu),
                 slices: Some(self.geometry.slices().len() as u32),
                 passes: Some(self.passes),
+                ..EncodeStats::default()
             })
         })
     }

@@ -5,6 +5,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Args;
+use volslice::gpu::bricks::Bricking;
 use volslice::gpu::{CompositePath, TargetFormat};
 use volslice::methods::axis_aligned::{AxisAlignedOptions, Compositing, Stack};
 use volslice::methods::raycast::RaycastOptions;
@@ -112,6 +113,18 @@ pub(crate) struct MethodArgs {
     /// stack switch (removes popping at the cost of twice the slices inside the band).
     #[arg(long)]
     pub(crate) crossfade: Option<f64>,
+    /// Ray caster: split the volume into bricks of at most N voxels per side (plus an apron),
+    /// each its own 3D texture, drawn front to back; the image equals one texture's within
+    /// f32 rounding. Without it, a volume is bricked only where it exceeds the adapter's 3D
+    /// texture limit or --gpu-memory-budget. The slicers do not brick yet.
+    #[arg(long, value_name = "N")]
+    pub(crate) brick_size: Option<u32>,
+    /// Ray caster: the most GPU memory the volume's textures may take, in MiB (default: no
+    /// budget beyond the adapter's limits; wgpu does not report an adapter's memory). A volume
+    /// over it is bricked and only the bricks the transfer function leaves visible are
+    /// uploaded; if those do not fit either, the render fails naming both sizes.
+    #[arg(long, value_name = "MIB")]
+    pub(crate) gpu_memory_budget: Option<u64>,
 }
 
 fn parse_stack(s: &str) -> anyhow::Result<Stack> {
@@ -152,6 +165,19 @@ impl MethodArgs {
         let opacity_correction: OpacityCorrection = self.opacity_correction.parse()?;
         let empty_space_skipping = on_off("empty-space-skipping", &self.empty_space_skipping)?;
         let classification: Classification = self.classification.parse()?;
+        if self.brick_size == Some(0) {
+            anyhow::bail!("--brick-size 0: use 1 or more voxels");
+        }
+        let bricking = Bricking {
+            brick_size: self.brick_size,
+            memory_budget: match self.gpu_memory_budget {
+                Some(0) => anyhow::bail!("--gpu-memory-budget 0: use 1 MiB or more"),
+                Some(m) => Some(m.checked_mul(1 << 20).with_context(|| {
+                    format!("--gpu-memory-budget {m} MiB does not fit in 64 bits of bytes")
+                })?),
+                None => None,
+            },
+        };
         if self.compositing == "back-to-front" && early_termination.is_some() {
             anyhow::bail!(
                 "--compositing back-to-front cannot terminate early: add --early-termination off, \
@@ -170,6 +196,7 @@ impl MethodArgs {
                 jitter: self.jitter,
                 opacity_correction,
                 classification,
+                bricking,
                 ..RaycastOptions::default()
             },
             axis_aligned: AxisAlignedOptions {
@@ -190,6 +217,7 @@ impl MethodArgs {
                 empty_space_skipping,
                 early_termination,
                 classification,
+                bricking,
                 ..AxisAlignedOptions::default()
             },
             view_aligned: ViewAlignedOptions {
@@ -199,6 +227,7 @@ impl MethodArgs {
                 empty_space_skipping,
                 early_termination,
                 classification,
+                bricking,
                 ..ViewAlignedOptions::default()
             },
         })
@@ -281,6 +310,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "warm_up_frames": u32::from(warm_up),
             "slices": s.slices,
             "passes": s.passes,
+            "bricks": s.bricks,
             "gpu_memory_bytes": renderer.gpu_memory_bytes(),
             "sample_distance": sample_distance,
             "classification": a.options.classification,

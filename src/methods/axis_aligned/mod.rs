@@ -273,6 +273,10 @@ pub struct AxisAlignedOptions {
     /// Post-classified slices, or pre-integrated slabs between consecutive slices
     /// ([`crate::scene::preintegration`]).
     pub classification: Classification,
+    /// Must be the default: slicing does not split volumes into bricks yet (the ray caster
+    /// does, [`crate::gpu::bricks`]); a volume past the adapter's 3D limit is refused with
+    /// the limit named.
+    pub bricking: crate::gpu::bricks::Bricking,
 }
 
 impl Default for AxisAlignedOptions {
@@ -292,6 +296,7 @@ impl Default for AxisAlignedOptions {
             early_termination: Some(crate::methods::raycast::DEFAULT_EARLY_TERMINATION),
             brick_size: None,
             classification: Classification::PostClassified,
+            bricking: crate::gpu::bricks::Bricking::default(),
         }
     }
 }
@@ -304,6 +309,7 @@ impl AxisAlignedOptions {
 
     fn check(&self) -> Result<()> {
         crate::methods::view_aligned::check_cull_options(self.early_termination, self.brick_size)?;
+        crate::methods::view_aligned::check_no_bricking(&self.bricking, "axis-aligned slicing")?;
         if self.compositing == Compositing::BackToFront && self.early_termination.is_some() {
             return Err(Error::param(
                 "compositing",
@@ -627,6 +633,7 @@ impl AxisAlignedSlicer {
             geometry_cpu: Some(geometry_cpu),
             slices: Some(slices),
             passes: Some(draws),
+            ..EncodeStats::default()
         })
     }
 

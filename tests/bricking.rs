@@ -1,0 +1,517 @@
+//! Volumes split into bricks (`volslice::gpu::bricks`): the layout covers every voxel once and
+//! orders the bricks front to back for every ray; the bricked ray caster equals the one-texture
+//! ray caster within f32 rounding at every view of `cameras` (defaults, reference options,
+//! pre-integrated, shaded, jittered); a volume past the adapter's 3D limit renders and matches
+//! the f64 reference; a memory budget leaves empty bricks out and refuses what does not fit.
+
+mod common;
+
+use common::fixtures::{cameras, phantom_scene};
+use common::harness::{self, cpu, gpu, note, Backend};
+use common::tolerance::{tolerance, Metric};
+
+use std::sync::Arc;
+
+use glam::DVec3;
+use volslice::gpu::bricks::{BrickLayout, Bricking};
+use volslice::gpu::{TargetFormat, VolumeFormat};
+use volslice::measure::metrics::compare_all;
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
+use volslice::methods::reference::ReferenceRenderer;
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::phantom::Phantom;
+use volslice::scene::preintegration::Classification;
+use volslice::scene::transfer::ControlPoint;
+use volslice::scene::volume::ScalarData;
+use volslice::{Camera, FrameSpec, Light, Method, Renderer, Scene, TransferFunction, Volume};
+
+fn layout_covers_every_voxel_once() {
+    for (dims, core, apron) in [
+        ([48, 48, 48], [16, 16, 16], [2, 2, 2]),
+        ([45, 38, 52], [20, 20, 20], [3, 2, 4]),
+        ([100, 7, 9], [28, 8, 2], [2, 2, 2]),
+    ] {
+        let layout = BrickLayout::grid(dims, core, [apron[0], apron[1], apron[2]]).unwrap();
+        let mut count = vec![0u8; dims.iter().map(|&d| d as usize).product()];
+        for b in layout.bricks() {
+            for a in 0..3 {
+                assert!(b.hi[a] > b.lo[a] && b.hi[a] - b.lo[a] <= core[a], "{b:?}");
+                if b.split(a) {
+                    let used = b.hi[a] - b.lo[a] + 2 * apron[a];
+                    assert!(b.texels()[a] >= used && b.texels()[a] < 2 * used);
+                    assert!(b.texels()[a].is_power_of_two());
+                } else {
+                    assert_eq!((b.lo[a], b.hi[a], b.texels()[a]), (0, dims[a], dims[a]));
+                }
+            }
+            for z in b.lo[2]..b.hi[2] {
+                for y in b.lo[1]..b.hi[1] {
+                    for x in b.lo[0]..b.hi[0] {
+                        let i = x as usize
+                            + dims[0] as usize * (y as usize + dims[1] as usize * z as usize);
+                        count[i] += 1;
+                    }
+                }
+            }
+        }
+        assert!(count.iter().all(|&c| c == 1), "{dims:?} / {core:?}");
+        note!(
+            "{dims:?} in cores of {core:?}: {:?} bricks",
+            layout.counts()
+        );
+    }
+}
+
+fn plan_bricks_only_where_needed() {
+    let none = Bricking::default();
+    let apron = [2; 3];
+    assert!(BrickLayout::plan([96, 96, 96], apron, 2048, 4, &none)
+        .unwrap()
+        .is_single());
+    let long = BrickLayout::plan([3000, 96, 96], apron, 2048, 2, &none).unwrap();
+    assert_eq!(long.counts(), [2, 1, 1], "the long axis alone is split");
+    let texels: Vec<[u32; 3]> = long.bricks().map(|b| b.texels()).collect();
+    assert_eq!(
+        texels,
+        [[2048, 96, 96], [1024, 96, 96]],
+        "cores 2044 and 956"
+    );
+    let forced = Bricking {
+        brick_size: Some(32),
+        ..none
+    };
+    assert_eq!(
+        BrickLayout::plan([64, 64, 40], apron, 2048, 4, &forced)
+            .unwrap()
+            .counts(),
+        [2, 2, 2]
+    );
+    let e = BrickLayout::plan(
+        [5000, 8, 8],
+        apron,
+        2048,
+        4,
+        &Bricking {
+            brick_size: Some(2046),
+            ..none
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("4096 texels"), "{e}");
+    // A brick size that covers the volume is one texture.
+    let big = Bricking {
+        brick_size: Some(128),
+        ..none
+    };
+    assert!(BrickLayout::plan([64, 64, 40], apron, 2048, 4, &big)
+        .unwrap()
+        .is_single());
+    // Over the budget: bricks small enough to leave empty ones out.
+    let budget = Bricking {
+        memory_budget: Some(1 << 20),
+        ..none
+    };
+    let b = BrickLayout::plan([256, 256, 256], apron, 2048, 4, &budget).unwrap();
+    assert!(!b.is_single() && b.len() >= 8, "{:?}", b.counts());
+    for (bad, what) in [
+        (
+            Bricking {
+                brick_size: Some(0),
+                ..none
+            },
+            "brick-size",
+        ),
+        (
+            Bricking {
+                memory_budget: Some(0),
+                ..none
+            },
+            "gpu-memory-budget",
+        ),
+    ] {
+        let e = BrickLayout::plan([64; 3], apron, 2048, 4, &bad).unwrap_err();
+        assert!(e.to_string().contains(what), "{e}");
+    }
+    let e = BrickLayout::plan([4000; 3], [1100; 3], 2048, 4, &none).unwrap_err();
+    assert!(e.to_string().contains("max_texture_dimension_3d"), "{e}");
+}
+
+/// Along any ray, the bricks it passes through come in visibility order: checked by marching
+/// rays of orthographic and perspective cameras (outside and inside the volume) in fine steps.
+fn visibility_order_is_front_to_back_for_every_ray() {
+    let dims = [45, 38, 52];
+    let spacing = DVec3::new(1.0, 1.3, 0.8);
+    let layout = BrickLayout::grid(dims, [10, 12, 9], [2; 3]).unwrap();
+    let volume = Volume::new(
+        dims,
+        spacing.to_array(),
+        ScalarData::U8(vec![0; dims.iter().map(|&d| d as usize).product()]),
+    )
+    .unwrap();
+    let scene = Scene::new(volume, Phantom::Ct.transfer_function());
+    let (bmin, bmax) = (scene.volume().box_min(), scene.volume().box_max());
+    let radius = scene.volume().bounding_radius();
+    let mut rays = 0;
+    for (name, camera) in cameras(radius) {
+        let cam = scene
+            .clone()
+            .with_camera(camera)
+            .camera_frame(24, 24)
+            .unwrap();
+        let order = layout.visibility_order(&cam, bmin, spacing);
+        let mut rank = vec![0; layout.len()];
+        for (r, &i) in order.iter().enumerate() {
+            rank[i] = r;
+        }
+        for py in 0..24 {
+            for px in 0..24 {
+                let ray = cam.ray(f64::from(px) + 0.5, f64::from(py) + 0.5);
+                let mut last = None;
+                let step = 0.05;
+                for k in 0..(8.0 * radius / step) as usize {
+                    let p = ray.origin + ray.dir * (k as f64 * step);
+                    if p.cmplt(bmin).any() || p.cmpge(bmax).any() {
+                        continue;
+                    }
+                    let v = (p - bmin) / spacing;
+                    let b = (0..layout.len())
+                        .find(|&i| {
+                            let b = layout.brick(i);
+                            (0..3).all(|a| v[a] >= f64::from(b.lo[a]) && v[a] < f64::from(b.hi[a]))
+                        })
+                        .unwrap();
+                    if let Some(l) = last {
+                        assert!(
+                            rank[b] >= rank[l],
+                            "{name}: pixel {px},{py} meets brick {b} after {l}"
+                        );
+                    }
+                    last = Some(b);
+                }
+                rays += 1;
+            }
+        }
+    }
+    note!("{rays} rays checked");
+}
+
+/// A clamped box of the volume encodes like the voxels it stands for.
+fn encoded_box_clamps_to_the_edge() {
+    let dims = [5, 4, 3];
+    let data: Vec<u8> = (0..60).map(|i| (i * 4) as u8).collect();
+    let v = Volume::new(dims, [1.0; 3], ScalarData::U8(data.clone())).unwrap();
+    let mut out = Vec::new();
+    VolumeFormat::R32Float
+        .encode_box(&v, [-2, -1, 1], [9, 6, 4], &mut out)
+        .unwrap();
+    let got: Vec<f32> = out
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    let (lo, hi) = v.value_range();
+    for z in 0..4i64 {
+        for y in 0..6i64 {
+            for x in 0..9i64 {
+                let c = |i: i64, n: u32| i.clamp(0, i64::from(n) - 1) as usize;
+                let (vx, vy, vz) = (c(x - 2, 5), c(y - 1, 4), c(z + 1, 3));
+                let want = ((f64::from(data[vx + 5 * (vy + 4 * vz)]) - lo) / (hi - lo)) as f32;
+                assert_eq!(got[(x + 9 * (y + 6 * z)) as usize], want, "{x},{y},{z}");
+            }
+        }
+    }
+}
+
+fn raycast(
+    ctx: &volslice::gpu::GpuContext,
+    o: RaycastOptions,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> volslice::Frame {
+    RaycastRenderer::new(ctx, o)
+        .unwrap()
+        .render(scene, spec)
+        .unwrap()
+}
+
+/// The bound for a bricked image against the one-texture image: the bricks' texture
+/// coordinates round differently (tc * scale + offset in f32), which moves a trilinear sample
+/// by ~1e-7 of the texture; measured below it by far (see the notes), the 1e-5 is the
+/// bound.
+const BRICKED_MAX: f64 = 1e-5;
+
+fn bricked_raycast_equals_one_texture(b: &Backend) {
+    let n = 40;
+    let format = TargetFormat::Rgba32Float.into();
+    let spec = FrameSpec::new(48, 48);
+    let mut worst: f64 = 0.0;
+    for (name, camera) in cameras(Phantom::Ct.volume(n).unwrap().bounding_radius()) {
+        for (what, base, light) in [
+            (
+                "defaults",
+                RaycastOptions {
+                    format,
+                    ..RaycastOptions::default()
+                },
+                None,
+            ),
+            (
+                "reference options",
+                RaycastOptions::reference(TargetFormat::Rgba32Float),
+                None,
+            ),
+            (
+                "shaded",
+                RaycastOptions {
+                    format,
+                    ..RaycastOptions::default()
+                },
+                Some(Light::default()),
+            ),
+            (
+                "pre-integrated shaded",
+                RaycastOptions {
+                    format,
+                    classification: Classification::PreIntegrated,
+                    ..RaycastOptions::default()
+                },
+                Some(Light::default()),
+            ),
+            (
+                "jitter",
+                RaycastOptions {
+                    format,
+                    jitter: true,
+                    ..RaycastOptions::default()
+                },
+                None,
+            ),
+        ] {
+            let scene = phantom_scene(Phantom::Ct, n, camera).with_light(light);
+            let one = raycast(&b.ctx, base, &scene, &spec);
+            assert_eq!(one.stats.bricks, None);
+            let bricked_opts = RaycastOptions {
+                bricking: Bricking {
+                    brick_size: Some(14),
+                    ..Bricking::default()
+                },
+                ..base
+            };
+            let bricked = raycast(&b.ctx, bricked_opts, &scene, &spec);
+            let drawn = bricked
+                .stats
+                .bricks
+                .expect("bricked frames count their bricks");
+            assert!(drawn >= 1 && drawn <= 27, "{drawn} of 27 bricks");
+            let m = compare_all(&one.image, &bricked.image).unwrap();
+            let max = m.max_abs_color.max(m.max_abs_alpha);
+            worst = worst.max(max);
+            note!("{name}, {what}: {drawn} bricks, max {max:.2e}");
+            // The alpha sum guards against two blank images agreeing.
+            let covered: f64 = one.image.pixels().iter().map(|p| f64::from(p[3])).sum();
+            assert!(covered > 10.0, "{name}: the view shows the volume");
+        }
+    }
+    note!(
+        "{}: bricked vs one texture, worst max {worst:.2e} (bound {BRICKED_MAX:.0e})",
+        b.name
+    );
+    assert!(
+        worst <= BRICKED_MAX,
+        "bricked differs by {worst:.2e} > {BRICKED_MAX:.0e}"
+    );
+}
+
+/// A volume longer than the adapter's 3D limit (3000 on GL's 2048; limit + 52 elsewhere)
+/// renders with the ray caster, bricked automatically, and matches the f64 reference within
+/// the bound of unbricked volumes. The slicers refuse it, naming the limit.
+fn volume_past_the_3d_limit_renders(b: &Backend) {
+    let max = b.ctx.limits().max_texture_dimension_3d;
+    let nx = if max <= 2048 { 3000 } else { max + 52 };
+    let dims = [nx, 24, 24];
+    // A tube along x whose value varies along it, so every brick holds visible structure.
+    let data: Vec<f32> = (0..24 * 24 * nx as usize)
+        .map(|i| {
+            let x = (i % nx as usize) as f64;
+            let y = ((i / nx as usize) % 24) as f64 - 11.5;
+            let z = (i / (nx as usize * 24)) as f64 - 11.5;
+            let r = (y * y + z * z).sqrt();
+            let wave = 0.5 + 0.5 * (x * 0.01).sin();
+            ((10.0 - r).clamp(0.0, 1.0) * wave) as f32
+        })
+        .collect();
+    let volume = Volume::new(dims, [1.0; 3], ScalarData::F32(data)).unwrap();
+    let p = |value: f64, color: [f64; 3], opacity: f64| ControlPoint {
+        value,
+        color,
+        opacity,
+    };
+    let tf = TransferFunction::new(
+        vec![
+            p(0.0, [0.0; 3], 0.0),
+            p(0.3, [1.0, 0.5, 0.2], 0.02),
+            p(1.0, [0.3, 0.7, 1.0], 0.05),
+        ],
+        Some(1.0),
+    )
+    .unwrap();
+    let scene = Scene::new(Arc::new(volume), tf).with_camera(
+        Camera::orbit(90.0, 25.0)
+            .with_distance(1500.0)
+            .with_perspective(20.0),
+    );
+    let spec = FrameSpec::new(64, 40).with_sample_distance(2.0);
+    let format = volslice::gpu::FormatChoice::Auto;
+    let frame = raycast(
+        &b.ctx,
+        RaycastOptions {
+            format,
+            ..RaycastOptions::default()
+        },
+        &scene,
+        &spec,
+    );
+    let bricks = frame.stats.bricks.expect("the volume is bricked");
+    assert!(bricks >= 2, "{bricks} bricks drawn");
+    let reference = ReferenceRenderer::new()
+        .render(&scene, &spec)
+        .unwrap()
+        .image;
+    let m = compare_all(&reference, &frame.image).unwrap();
+    let stored = frame.stats.format.unwrap();
+    let bound = tolerance(
+        Method::Raycast,
+        if stored == TargetFormat::Rgba32Float
+            && volslice::gpu::VolumeFormat::best(&b.ctx, scene.volume()) == VolumeFormat::R32Float
+        {
+            TargetFormat::Rgba32Float
+        } else {
+            TargetFormat::Rgba16Float
+        },
+        Metric::AgainstReference,
+    );
+    let max = m.max_abs_color.max(m.max_abs_alpha);
+    note!("{}: {nx}x24x24 against limit {max_dim}: {bricks} bricks, max {max:.2e} vs the f64 reference (bound {:.0e}: {})", b.name, bound.max, bound.reason, max_dim = max);
+    assert!(max <= bound.max, "{max:.2e} > {:.0e}", bound.max);
+    let covered: f64 = reference.pixels().iter().map(|p| f64::from(p[3])).sum();
+    assert!(covered > 20.0, "the view shows the tube ({covered})");
+    let e = ViewAlignedRenderer::new(&b.ctx, ViewAlignedOptions::default())
+        .unwrap()
+        .render(&scene, &spec)
+        .unwrap_err();
+    assert!(e.to_string().contains("max_texture_dimension_3d"), "{e}");
+}
+
+/// Under a memory budget below the whole texture, the volume is bricked and only the bricks
+/// with visible samples are uploaded; a budget they do not fit is refused, naming both sizes.
+fn memory_budget_leaves_empty_bricks_out(b: &Backend) {
+    let n = 96;
+    // A ball in one corner of an empty volume: a few bricks of 64 hold it.
+    let data: Vec<f32> = (0..n * n * n)
+        .map(|i| {
+            let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
+            let d = [x, y, z].map(|c| f64::from(c) - 20.0);
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            (12.0 - r).clamp(0.0, 1.0) as f32
+        })
+        .collect();
+    let volume = Volume::new([n; 3], [1.0; 3], ScalarData::F32(data)).unwrap();
+    let scene = Scene::new(
+        Arc::new(volume),
+        TransferFunction::ramp(0.2, 1.0, 0.3).unwrap(),
+    )
+    .with_camera(Camera::orbit(30.0, 20.0));
+    let spec = FrameSpec::new(48, 48);
+    let format = TargetFormat::Rgba32Float.into();
+    let base = RaycastOptions {
+        format,
+        ..RaycastOptions::default()
+    };
+    let one = raycast(&b.ctx, base, &scene, &spec);
+    let whole = u64::from(n).pow(3) * VolumeFormat::best(&b.ctx, scene.volume()).bytes();
+    let unlimited = raycast(
+        &b.ctx,
+        RaycastOptions {
+            bricking: Bricking {
+                brick_size: Some(28),
+                memory_budget: None,
+            },
+            ..base
+        },
+        &scene,
+        &spec,
+    );
+    note!(
+        "no budget: {:?} bricks, {} bytes; whole {whole}",
+        unlimited.stats.bricks,
+        unlimited.stats.gpu_memory_bytes
+    );
+    let budget = RaycastOptions {
+        bricking: Bricking {
+            brick_size: Some(28),
+            memory_budget: Some(whole / 2),
+        },
+        ..base
+    };
+    let mut r = RaycastRenderer::new(&b.ctx, budget).unwrap();
+    let frame = r.render(&scene, &spec).unwrap();
+    let bricks = frame.stats.bricks.unwrap();
+    let m = compare_all(&one.image, &frame.image).unwrap();
+    note!(
+        "{}: budget {whole} / 2: {bricks} of 64 bricks (28^3 + apron = 32^3) drawn, {} bytes on the GPU against {} with one texture; max diff {:.2e}",
+        b.name,
+        frame.stats.gpu_memory_bytes,
+        one.stats.gpu_memory_bytes,
+        m.max_abs_color.max(m.max_abs_alpha)
+    );
+    assert!(bricks < 64, "empty bricks are left out ({bricks} drawn)");
+    assert!(
+        frame.stats.gpu_memory_bytes < one.stats.gpu_memory_bytes,
+        "fewer bytes than one texture"
+    );
+    assert!(m.max_abs_color.max(m.max_abs_alpha) <= BRICKED_MAX);
+    let tight = RaycastOptions {
+        bricking: Bricking {
+            brick_size: Some(28),
+            memory_budget: Some(whole / 200),
+        },
+        ..base
+    };
+    let e = RaycastRenderer::new(&b.ctx, tight)
+        .unwrap()
+        .render(&scene, &spec)
+        .unwrap_err();
+    let text = e.to_string();
+    assert!(
+        text.contains("gpu-memory-budget") && text.contains("MiB"),
+        "{text}"
+    );
+    let slicer = ViewAlignedRenderer::new(
+        &b.ctx,
+        ViewAlignedOptions {
+            bricking: Bricking {
+                brick_size: Some(24),
+                ..Bricking::default()
+            },
+            ..ViewAlignedOptions::default()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        slicer
+            .to_string()
+            .contains("does not split volumes into bricks yet"),
+        "{slicer}"
+    );
+}
+
+fn main() -> std::process::ExitCode {
+    harness::run(vec![
+        cpu!(layout_covers_every_voxel_once),
+        cpu!(plan_bricks_only_where_needed),
+        cpu!(visibility_order_is_front_to_back_for_every_ray),
+        cpu!(encoded_box_clamps_to_the_edge),
+        gpu!(bricked_raycast_equals_one_texture),
+        gpu!(volume_past_the_3d_limit_renders),
+        gpu!(memory_budget_leaves_empty_bricks_out),
+    ])
+}
