@@ -38,9 +38,41 @@ fn in_brick(tc: vec3<f32>) -> bool {
     return all(tc >= vbrick.core_lo.xyz) && all(tc < vbrick.core_hi.xyz);
 }
 
+// The volume as bricks packed into one atlas texture (gpu::bricks::GpuAtlas), each with a
+// voxel of apron, found per sample through the page table: the methods sample, order and
+// composite exactly as with one texture. Compiled in only for such volumes.
+override ATLAS: bool = false;
+
+// Keep in sync with `AtlasUniforms` in src/gpu/bricks.rs.
+struct VolumeAtlas {
+    // xyz: voxels of a brick's core; the last brick index; one over the atlas's texels.
+    core: vec4<f32>,
+    last: vec4<f32>,
+    inv_atlas: vec4<f32>,
+}
+
+@group(1) @binding(5) var<uniform> vatlas: VolumeAtlas;
+// Per brick: xyz what turns a volume texel position into the atlas's, w = 1; or, for a brick
+// the atlas leaves out, x a value the transfer function makes transparent, w = 0.
+@group(1) @binding(6) var page_table: texture_3d<f32>;
+
 // Trilinear sample at texture coordinates of the whole volume; textureSampleLevel so that
 // ray-march loops with data-dependent exits stay valid everywhere.
 fn sample_volume(tc: vec3<f32>) -> f32 {
+    if (ATLAS) {
+        // Clamped to the outermost voxel centres, which is what clamp-to-edge filtering
+        // reads beyond them; the position's brick then holds its trilinear reach.
+        let p = clamp(tc * scene.dims.xyz, vec3<f32>(0.5), scene.dims.xyz - 0.5);
+        let b = min(floor(p / vatlas.core.xyz), vatlas.last.xyz);
+        let page = textureLoad(page_table, vec3<i32>(b), 0);
+        let v = textureSampleLevel(
+            volume_tex,
+            volume_sampler,
+            (p + page.xyz) * vatlas.inv_atlas.xyz,
+            0.0,
+        ).r;
+        return select(page.x, v, page.w > 0.5);
+    }
     var c = tc;
     if (BRICKED) {
         let inside = (tc * scene.dims.xyz - vbrick.origin.xyz) * vbrick.inv_texels.xyz;

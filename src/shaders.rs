@@ -129,6 +129,18 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
             [opts, bricks]
         ),
         mirrored!(
+            "raycast.wgsl",
+            "VolumeBrick",
+            crate::gpu::bricks::BrickUniforms,
+            [core_lo, core_hi, origin, inv_texels]
+        ),
+        mirrored!(
+            "view_aligned.wgsl",
+            "VolumeAtlas",
+            crate::gpu::bricks::AtlasUniforms,
+            [core, last, inv_atlas]
+        ),
+        mirrored!(
             "view_aligned.wgsl",
             "ViewAligned",
             crate::methods::view_aligned::ViewAlignedUniforms,

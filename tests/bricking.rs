@@ -233,11 +233,29 @@ fn raycast(
         .unwrap()
 }
 
-/// The bound for a bricked image against the one-texture image: the bricks' texture
-/// coordinates round differently (tc * scale + offset in f32), which moves a trilinear sample
-/// by ~1e-7 of the texture; measured below it by far (see the notes), the issue's 1e-5 is the
-/// bound.
+fn view_aligned(
+    ctx: &volslice::gpu::GpuContext,
+    o: ViewAlignedOptions,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> volslice::Frame {
+    ViewAlignedRenderer::new(ctx, o)
+        .unwrap()
+        .render(scene, spec)
+        .unwrap()
+}
+
+/// The bound for a bricked image against the one-texture image (the issue's): every sample
+/// is taken at the same position, in the same order, from a brick texture whose coordinate
+/// conversion rounds nothing (power-of-two sizes), so what is left is the rounding of the
+/// sample position where the shader and the sampler compute it differently.
 const BRICKED_MAX: f64 = 1e-5;
+
+/// The largest channel difference of two images.
+fn max_diff(a: &volslice::Image, b: &volslice::Image) -> f64 {
+    let m = compare_all(a, b).unwrap();
+    m.max_abs_color.max(m.max_abs_alpha)
+}
 
 fn bricked_raycast_equals_one_texture(b: &Backend) {
     let n = 40;
@@ -301,9 +319,8 @@ fn bricked_raycast_equals_one_texture(b: &Backend) {
                 .stats
                 .bricks
                 .expect("bricked frames count their bricks");
-            assert!(drawn >= 1 && drawn <= 27, "{drawn} of 27 bricks");
-            let m = compare_all(&one.image, &bricked.image).unwrap();
-            let max = m.max_abs_color.max(m.max_abs_alpha);
+            assert!((1..=27).contains(&drawn), "{drawn} of 27 bricks");
+            let max = max_diff(&one.image, &bricked.image);
             worst = worst.max(max);
             note!("{name}, {what}: {drawn} bricks, max {max:.2e}");
             // The alpha sum guards against two blank images agreeing.
@@ -318,6 +335,112 @@ fn bricked_raycast_equals_one_texture(b: &Backend) {
     assert!(
         worst <= BRICKED_MAX,
         "bricked differs by {worst:.2e} > {BRICKED_MAX:.0e}"
+    );
+}
+
+/// The bound for shaded images through the atlas: the headlight's normal is the gradient's
+/// direction, which the atlas's rounding of the sample position (above) turns where the
+/// gradient nearly vanishes; measured 1.8e-5 at most (one pixel, pre-integrated, whose
+/// shading sits at slab midpoints); before slots mirrored the brick grid (positions up to 432
+/// texels, 2^-15 rounding) it was 4.5e-3 head-on. A wrong brick or slot shows as 1e-2 and more.
+const SHADED_MAX: f64 = 1e-4;
+
+/// View-aligned slicing through the atlas against one texture. Each sample finds its brick's
+/// slot, and the slot's position added to the sample's rounds to the atlas's precision (one
+/// ulp of its coordinate: slots mirror the brick grid where every brick is held, so that is
+/// about the volume's own), so the images are not bit for bit equal: unshaded within the
+/// issue's 1e-5 (measured 5.1e-6 at most), shaded within SHADED_MAX.
+fn bricked_view_aligned_equals_one_texture(b: &Backend) {
+    let n = 40;
+    let format = TargetFormat::Rgba32Float.into();
+    let spec = FrameSpec::new(48, 48);
+    let mut worst: f64 = 0.0;
+    let mut worst_shaded: f64 = 0.0;
+    for (name, camera) in cameras(Phantom::Ct.volume(n).unwrap().bounding_radius()) {
+        for (what, base, light) in [
+            (
+                "defaults",
+                ViewAlignedOptions {
+                    format,
+                    ..ViewAlignedOptions::default()
+                },
+                None,
+            ),
+            (
+                "no skipping or culling, one plane per fragment",
+                ViewAlignedOptions {
+                    format,
+                    empty_space_skipping: false,
+                    early_termination: None,
+                    slices_per_pass: Some(1),
+                    ..ViewAlignedOptions::default()
+                },
+                None,
+            ),
+            (
+                "pre-integrated",
+                ViewAlignedOptions {
+                    format,
+                    classification: Classification::PreIntegrated,
+                    ..ViewAlignedOptions::default()
+                },
+                None,
+            ),
+            (
+                "shaded",
+                ViewAlignedOptions {
+                    format,
+                    ..ViewAlignedOptions::default()
+                },
+                Some(Light::default()),
+            ),
+            (
+                "pre-integrated shaded",
+                ViewAlignedOptions {
+                    format,
+                    classification: Classification::PreIntegrated,
+                    ..ViewAlignedOptions::default()
+                },
+                Some(Light::default()),
+            ),
+        ] {
+            let scene = phantom_scene(Phantom::Ct, n, camera).with_light(light);
+            let one = view_aligned(&b.ctx, base, &scene, &spec);
+            assert_eq!(one.stats.bricks, None);
+            let bricked_opts = ViewAlignedOptions {
+                bricking: Bricking {
+                    brick_size: Some(14),
+                    ..Bricking::default()
+                },
+                ..base
+            };
+            let bricked = view_aligned(&b.ctx, bricked_opts, &scene, &spec);
+            let held = bricked.stats.bricks.expect("an atlas counts its bricks");
+            assert!((1..=27).contains(&held), "{held} of 27 bricks");
+            let max = max_diff(&one.image, &bricked.image);
+            let slot = if light.is_some() {
+                &mut worst_shaded
+            } else {
+                &mut worst
+            };
+            *slot = slot.max(max);
+            note!("{name}, {what}: {held} bricks in the atlas, max {max:.2e}");
+            let covered: f64 = one.image.pixels().iter().map(|p| f64::from(p[3])).sum();
+            assert!(covered > 10.0, "{name}: the view shows the volume");
+        }
+    }
+    note!(
+        "{}: view-aligned through the atlas vs one texture, worst max {worst:.2e} unshaded \
+         (bound {BRICKED_MAX:.0e}), {worst_shaded:.2e} shaded (bound {SHADED_MAX:.0e})",
+        b.name
+    );
+    assert!(
+        worst <= BRICKED_MAX,
+        "bricked differs by {worst:.2e} > {BRICKED_MAX:.0e}"
+    );
+    assert!(
+        worst_shaded <= SHADED_MAX,
+        "bricked, shaded, differs by {worst_shaded:.2e} > {SHADED_MAX:.0e}"
     );
 }
 
@@ -354,12 +477,14 @@ fn volume_past_the_3d_limit_renders(b: &Backend) {
         Some(1.0),
     )
     .unwrap();
+    // Down the tube from beyond its end, so that every ray crosses from one brick into the
+    // other (cores 2044 and the rest on GL).
     let scene = Scene::new(Arc::new(volume), tf).with_camera(
         Camera::orbit(90.0, 25.0)
             .with_distance(1500.0)
             .with_perspective(20.0),
     );
-    let spec = FrameSpec::new(64, 40).with_sample_distance(2.0);
+    let spec = FrameSpec::new(64, 40).with_sample_distance(1.0);
     let format = volslice::gpu::FormatChoice::Auto;
     let frame = raycast(
         &b.ctx,
@@ -389,16 +514,46 @@ fn volume_past_the_3d_limit_renders(b: &Backend) {
         },
         Metric::AgainstReference,
     );
-    let max = m.max_abs_color.max(m.max_abs_alpha);
-    note!("{}: {nx}x24x24 against limit {max_dim}: {bricks} bricks, max {max:.2e} vs the f64 reference (bound {:.0e}: {})", b.name, bound.max, bound.reason, max_dim = max);
-    assert!(max <= bound.max, "{max:.2e} > {:.0e}", bound.max);
+    let worst = m.max_abs_color.max(m.max_abs_alpha);
+    note!(
+        "{}: {nx}x24x24 against a 3D limit of {max}: ray caster, {bricks} bricks, max \
+         {worst:.2e} vs the f64 reference (bound {:.0e}: {})",
+        b.name,
+        bound.max,
+        bound.reason
+    );
+    assert!(worst <= bound.max, "{worst:.2e} > {:.0e}", bound.max);
     let covered: f64 = reference.pixels().iter().map(|p| f64::from(p[3])).sum();
     assert!(covered > 20.0, "the view shows the tube ({covered})");
-    let e = ViewAlignedRenderer::new(&b.ctx, ViewAlignedOptions::default())
+    // View-aligned slicing through the atlas: the bound tests/view_aligned.rs holds it to
+    // against the reference at the same step (0.016 s^2, the sample-placement term, plus
+    // blending over the planes a ray meets).
+    let va = view_aligned(&b.ctx, ViewAlignedOptions::default(), &scene, &spec);
+    let held = va.stats.bricks.expect("the volume is an atlas");
+    let m = compare_all(&reference, &va.image).unwrap();
+    let va_worst = m.max_abs_color.max(m.max_abs_alpha);
+    let planes = 2.0 * scene.volume().bounding_radius() + 2.0;
+    let va_bound = 0.016
+        + tolerance(
+            Method::ViewAligned,
+            va.stats.format.unwrap(),
+            Metric::Blending { slices: planes },
+        )
+        .max;
+    note!(
+        "{}: view-aligned, {held} bricks in the atlas, max {va_worst:.2e} vs the f64 reference \
+         (bound {va_bound:.2e})",
+        b.name
+    );
+    assert!(held >= 2, "{held} bricks");
+    assert!(va_worst <= va_bound, "{va_worst:.2e} > {va_bound:.2e}");
+    // Axis-aligned slicing does not brick yet: refused, naming the limit or the option.
+    let e = volslice::methods::axis_aligned::AxisAlignedRenderer::new(&b.ctx, Default::default())
         .unwrap()
         .render(&scene, &spec)
         .unwrap_err();
-    assert!(e.to_string().contains("max_texture_dimension_3d"), "{e}");
+    note!("{}: axis-aligned: {e}", b.name);
+    assert!(e.to_string().contains("max_texture"), "{e}");
 }
 
 /// Under a memory budget below the whole texture, the volume is bricked and only the bricks
@@ -485,14 +640,45 @@ fn memory_budget_leaves_empty_bricks_out(b: &Backend) {
         text.contains("gpu-memory-budget") && text.contains("MiB"),
         "{text}"
     );
-    let slicer = ViewAlignedRenderer::new(
+    // View-aligned slicing holds only the bricks in use (and their neighbours' reach) in its
+    // atlas.
+    let va_opts = ViewAlignedOptions {
+        format,
+        bricking: Bricking {
+            brick_size: Some(30),
+            memory_budget: Some(whole / 2),
+        },
+        ..ViewAlignedOptions::default()
+    };
+    let va_one = view_aligned(
         &b.ctx,
         ViewAlignedOptions {
+            format,
+            ..ViewAlignedOptions::default()
+        },
+        &scene,
+        &spec,
+    );
+    let va = view_aligned(&b.ctx, va_opts, &scene, &spec);
+    let held = va.stats.bricks.unwrap();
+    let va_max = max_diff(&va_one.image, &va.image);
+    note!(
+        "{}: view-aligned: {held} of 64 bricks (30^3 + apron = 32^3) in the atlas, {} bytes on \
+         the GPU against {} with one texture; max diff {va_max:.2e}",
+        b.name,
+        va.stats.gpu_memory_bytes,
+        va_one.stats.gpu_memory_bytes
+    );
+    assert!(held < 64 && va.stats.gpu_memory_bytes < va_one.stats.gpu_memory_bytes);
+    assert!(va_max <= BRICKED_MAX);
+    let slicer = volslice::methods::axis_aligned::AxisAlignedRenderer::new(
+        &b.ctx,
+        volslice::methods::axis_aligned::AxisAlignedOptions {
             bricking: Bricking {
                 brick_size: Some(24),
                 ..Bricking::default()
             },
-            ..ViewAlignedOptions::default()
+            ..Default::default()
         },
     )
     .unwrap_err();
@@ -511,6 +697,7 @@ fn main() -> std::process::ExitCode {
         cpu!(visibility_order_is_front_to_back_for_every_ray),
         cpu!(encoded_box_clamps_to_the_edge),
         gpu!(bricked_raycast_equals_one_texture),
+        gpu!(bricked_view_aligned_equals_one_texture),
         gpu!(volume_past_the_3d_limit_renders),
         gpu!(memory_budget_leaves_empty_bricks_out),
     ])

@@ -878,7 +878,7 @@ pub(crate) fn check_volume_format(ctx: &GpuContext, format: Option<VolumeFormat>
 /// Bind group 1 entries of the 3D-texture methods: the method's uniform buffer (both stages) of
 /// `uniform_size` bytes at binding 0, and the volume texture and sampler that
 /// `shaders/volume3d.wgsl` declares at bindings 1 and 2.
-pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLayoutEntry; 4] {
+pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLayoutEntry; 6] {
     [
         uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT, uniform_size),
         texture_entry(
@@ -892,6 +892,17 @@ pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLa
             4,
             wgpu::ShaderStages::FRAGMENT,
             std::mem::size_of::<crate::gpu::bricks::BrickUniforms>(),
+        ),
+        uniform_entry(
+            5,
+            wgpu::ShaderStages::FRAGMENT,
+            std::mem::size_of::<crate::gpu::bricks::AtlasUniforms>(),
+        ),
+        texture_entry(
+            6,
+            wgpu::ShaderStages::FRAGMENT,
+            wgpu::TextureViewDimension::D3,
+            wgpu::TextureSampleType::Float { filterable: false },
         ),
     ]
 }

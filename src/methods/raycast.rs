@@ -519,6 +519,9 @@ pub struct Raycaster {
     whole_volume: wgpu::Buffer,
     /// Group 2 without bricks: a texel nothing reads.
     no_carry: (Target, wgpu::BindGroup),
+    /// Bindings 5 and 6 of group 1 (the ray caster draws bricks one by one, not through an
+    /// atlas).
+    no_atlas: crate::gpu::bricks::NoAtlas,
     carry: Option<Carry>,
     scene_binding: SceneBinding,
     volume: Option<VolumeSlot>,
@@ -553,7 +556,7 @@ impl Raycaster {
         ctx.scoped("creating the ray caster", || {
             let shader = crate::shaders::module(device, SHADER);
             let scene_binding = SceneBinding::new(ctx)?;
-            let [v0, v1, v2, v4] = crate::gpu::resources::volume3d_layout_entries(
+            let [v0, v1, v2, v4, v5, v6] = crate::gpu::resources::volume3d_layout_entries(
                 std::mem::size_of::<RaycastUniforms>(),
             );
             let volume_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -569,6 +572,8 @@ impl Raycaster {
                         wgpu::TextureSampleType::Uint,
                     ),
                     v4,
+                    v5,
+                    v6,
                 ],
             });
             let carry_layout = crate::gpu::composite::prev_image_layout(device);
@@ -601,6 +606,7 @@ impl Raycaster {
                 raycast_buffer,
                 whole_volume: crate::gpu::resources::identity_brick_buffer(ctx),
                 no_carry: (texel, no_carry_group),
+                no_atlas: crate::gpu::bricks::NoAtlas::new(ctx),
                 carry: None,
                 scene_binding,
                 volume: None,
@@ -697,29 +703,18 @@ impl Raycaster {
             };
             // Bricks whose core holds no sample the transfer function leaves visible are
             // neither drawn nor uploaded (with skipping on; each sample lies in one of the
-            // skip grid's bricks its core overlaps).
-            let visible = |b: &crate::gpu::bricks::Brick| match &vs.bricks {
-                Some(grid) if !vs.distances.is_empty() => {
-                    let e = grid.brick_size();
-                    let g = grid.dims();
-                    let range = |a: usize| (b.lo[a] / e)..=((b.hi[a] - 1) / e).min(g[a] - 1);
-                    range(2).any(|z| {
-                        range(1).any(|y| {
-                            range(0).any(|x| {
-                                let i = x as usize
-                                    + g[0] as usize * (y as usize + g[1] as usize * z as usize);
-                                vs.distances[i] == 0
-                            })
-                        })
-                    })
+            // skip grid's bricks its core overlaps, and a brick's pass reads only its own).
+            let in_use = match &vs.bricks {
+                Some(grid) => {
+                    crate::gpu::bricks::bricks_in_use(gpu.layout(), grid, &vs.distances, 0)
                 }
-                _ => true,
+                None => vec![true; gpu.layout().len()],
             };
             let order: Vec<usize> = gpu
                 .layout()
                 .visibility_order(&cam, volume.box_min(), volume.spacing())
                 .into_iter()
-                .filter(|&i| visible(&gpu.layout().brick(i)))
+                .filter(|&i| in_use[i])
                 .collect();
             for &i in &order {
                 if gpu.ensure(&ctx, volume, i, budget)? || groups[i].is_none() {
@@ -733,6 +728,7 @@ impl Raycaster {
                         view,
                         gpu.sampler(),
                         &vs.occupancy_view,
+                        &self.no_atlas,
                     ));
                 }
             }
@@ -831,6 +827,7 @@ impl Raycaster {
                 gpu.view(),
                 gpu.sampler(),
                 &occupancy_view,
+                &self.no_atlas,
             ))
         } else {
             let count = layout.len();
@@ -881,6 +878,7 @@ fn volume_group(
     view: &wgpu::TextureView,
     sampler: &wgpu::Sampler,
     occupancy: &wgpu::TextureView,
+    no_atlas: &crate::gpu::bricks::NoAtlas,
 ) -> wgpu::BindGroup {
     ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("volslice raycast volume"),
@@ -905,6 +903,14 @@ fn volume_group(
             wgpu::BindGroupEntry {
                 binding: 4,
                 resource: brick.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 5,
+                resource: no_atlas.uniforms.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 6,
+                resource: wgpu::BindingResource::TextureView(&no_atlas.page_view),
             },
         ],
     })

@@ -187,6 +187,11 @@ impl OccupancyCache {
         (&self.distances, dims, self.generation)
     }
 
+    /// The brick grid, once a volume was classified.
+    pub(crate) fn grid(&self) -> Option<&BrickGrid> {
+        self.grid.as_ref()
+    }
+
     /// Occupied bricks and all bricks of the last classification.
     pub(crate) fn occupied_bricks(&self) -> (usize, usize) {
         let total = self

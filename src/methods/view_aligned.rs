@@ -121,9 +121,8 @@ pub struct ViewAlignedOptions {
     /// Post-classified planes, or pre-integrated slabs between consecutive planes
     /// ([`crate::scene::preintegration`]).
     pub classification: Classification,
-    /// Must be the default: slicing does not split volumes into bricks yet (the ray caster
-    /// does, [`crate::gpu::bricks`]); a volume past the adapter's 3D limit is refused with
-    /// the limit named.
+    /// One 3D texture, or bricks packed into an atlas where the volume does not fit one (or
+    /// a memory budget, or `brick_size` asks for it); [`crate::gpu::bricks::GpuAtlas`].
     pub bricking: crate::gpu::bricks::Bricking,
 }
 
@@ -150,7 +149,7 @@ impl ViewAlignedOptions {
     /// or a zero brick size.
     fn cull_options(&self) -> Result<CullOptions> {
         check_cull_options(self.early_termination, self.brick_size)?;
-        check_no_bricking(&self.bricking, "view-aligned slicing")?;
+        self.bricking.check()?;
         Ok(CullOptions {
             skipping: self.empty_space_skipping,
             termination: self.early_termination,
@@ -169,7 +168,7 @@ pub(crate) fn check_no_bricking(
             "brick-size",
             format!(
                 "{method} does not split volumes into bricks yet (--brick-size and \
-                 --gpu-memory-budget apply to the ray caster only)"
+                 --gpu-memory-budget apply to the ray caster and view-aligned slicing)"
             ),
         ));
     }
@@ -284,6 +283,10 @@ pub struct ViewAlignedSlicer {
     va_buffer: wgpu::Buffer,
     /// The whole volume as the one brick (binding 4, `vbrick` in volume3d.wgsl).
     whole_volume: wgpu::Buffer,
+    /// Bindings 5 and 6 where the volume is one texture.
+    no_atlas: crate::gpu::bricks::NoAtlas,
+    /// The volume's bricks where it is not one texture (then `volume` is `None`).
+    atlas: Option<crate::gpu::bricks::GpuAtlas>,
     scene_binding: SceneBinding,
     volume: Option<VolumeSlot>,
     bind_group: Option<wgpu::BindGroup>,
@@ -358,6 +361,8 @@ impl ViewAlignedSlicer {
                 pipelines: PipelineCache::default(),
                 va_buffer,
                 whole_volume: crate::gpu::resources::identity_brick_buffer(ctx),
+                no_atlas: crate::gpu::bricks::NoAtlas::new(ctx),
+                atlas: None,
                 scene_binding,
                 volume: None,
                 bind_group: None,
@@ -507,9 +512,9 @@ impl ViewAlignedSlicer {
     }
 
     fn sync_volume(&mut self, scene: &Scene) -> Result<()> {
-        let ctx = &self.ctx;
         let format = self.volume_format(scene.volume());
-        let volume_changed = VolumeSlot::sync(&mut self.volume, ctx, scene, format)?;
+        let volume_changed = self.sync_storage(scene, format)?;
+        let ctx = &self.ctx;
         // The skip distances of the classification build_geometry made (none without
         // skipping: one texel of distance 0, and the pipeline compiles leaps out).
         let generation = self
@@ -537,11 +542,20 @@ impl ViewAlignedSlicer {
         if !volume_changed && !leaps_changed && self.bind_group.is_some() {
             return Ok(());
         }
-        let (Some(slot), Some((leaps, _))) = (&self.volume, &self.leaps) else {
+        let Some((leaps, _)) = &self.leaps else {
             return Err(crate::render::not_prepared(Method::ViewAligned));
         };
         let leaps_view = leaps.create_view(&Default::default());
-        let gpu = slot.gpu();
+        let (view, sampler, atlas_uniforms, page) = match (&self.volume, &self.atlas) {
+            (Some(slot), _) => (
+                slot.gpu().view(),
+                slot.gpu().sampler(),
+                &self.no_atlas.uniforms,
+                &self.no_atlas.page_view,
+            ),
+            (None, Some(a)) => (a.view(), a.sampler(), a.uniforms(), a.page_view()),
+            (None, None) => return Err(crate::render::not_prepared(Method::ViewAligned)),
+        };
         self.bind_group = Some(ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("volslice view-aligned volume"),
             layout: &self.volume_layout,
@@ -552,11 +566,11 @@ impl ViewAlignedSlicer {
                 },
                 wgpu::BindGroupEntry {
                     binding: 1,
-                    resource: wgpu::BindingResource::TextureView(gpu.view()),
+                    resource: wgpu::BindingResource::TextureView(view),
                 },
                 wgpu::BindGroupEntry {
                     binding: 2,
-                    resource: wgpu::BindingResource::Sampler(gpu.sampler()),
+                    resource: wgpu::BindingResource::Sampler(sampler),
                 },
                 wgpu::BindGroupEntry {
                     binding: 3,
@@ -566,9 +580,96 @@ impl ViewAlignedSlicer {
                     binding: 4,
                     resource: self.whole_volume.as_entire_binding(),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: atlas_uniforms.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: wgpu::BindingResource::TextureView(page),
+                },
             ],
         }));
         Ok(())
+    }
+
+    /// Makes the volume one texture (`volume`), or an atlas of the bricks a frame may read
+    /// (`atlas`) where it does not fit one, the budget, or `bricking` asks for bricks; true
+    /// when what is bound changed.
+    fn sync_storage(&mut self, scene: &Scene, format: VolumeFormat) -> Result<bool> {
+        let ctx = &self.ctx.clone();
+        let volume = scene.volume();
+        let layout = crate::gpu::bricks::BrickLayout::plan(
+            volume.dims(),
+            [1; 3],
+            ctx.limits().max_texture_dimension_3d,
+            format.bytes(),
+            &self.options.bricking,
+        )?;
+        if layout.is_single() {
+            let was_atlas = self.atlas.take().is_some();
+            if let Some(b) = self.options.bricking.memory_budget {
+                let bytes =
+                    format.bytes() * volume.dims().iter().map(|&d| u64::from(d)).product::<u64>();
+                if bytes > b {
+                    return Err(Error::param(
+                        "gpu-memory-budget",
+                        format!(
+                            "the volume's texture needs {}, above the budget of {}",
+                            crate::gpu::bricks::mib(bytes),
+                            crate::gpu::bricks::mib(b)
+                        ),
+                    ));
+                }
+            }
+            return Ok(VolumeSlot::sync(&mut self.volume, ctx, scene, format)? || was_atlas);
+        }
+        self.volume = None;
+        // Post-classified with skipping: a brick no visible sample lies in or next to (the
+        // gradient's reach) is left out. Pre-integrated slabs read both ends wherever they
+        // lie, so every brick stays.
+        let grid = self.occupancy.grid();
+        let (distances, _, _) = self.occupancy.distances();
+        let in_use = match grid {
+            Some(g)
+                if self.options.empty_space_skipping
+                    && !self.options.classification.is_preintegrated() =>
+            {
+                crate::gpu::bricks::bricks_in_use(&layout, g, distances, 1)
+            }
+            _ => vec![true; layout.len()],
+        };
+        if self
+            .atlas
+            .as_ref()
+            .is_some_and(|a| a.matches(scene.volume_arc(), format, &layout, &in_use))
+        {
+            return Ok(false);
+        }
+        // A left-out brick's samples read a value of a skip-grid brick its core overlaps:
+        // all of those are transparent under the transfer function.
+        let fill: Vec<f32> = layout
+            .bricks()
+            .map(|b| match grid {
+                Some(g) => {
+                    let e = g.brick_size();
+                    let [i, j, k] = [0, 1, 2].map(|a| (b.lo[a] / e).min(g.dims()[a] - 1));
+                    g.range(i, j, k).0
+                }
+                None => 0.0,
+            })
+            .collect();
+        self.atlas = None;
+        self.atlas = Some(crate::gpu::bricks::GpuAtlas::new(
+            ctx,
+            scene.volume_arc(),
+            format,
+            layout,
+            in_use,
+            &fill,
+            self.options.bricking.memory_budget,
+        )?);
+        Ok(true)
     }
 
     fn pipeline(&mut self, shaded: bool, perspective: bool) -> Result<wgpu::RenderPipeline> {
@@ -637,6 +738,7 @@ impl ViewAlignedSlicer {
         .blend(blend)
         .flag("SHADING", shaded)
         .flag("PERSPECTIVE", perspective)
+        .flag("ATLAS", self.atlas.is_some())
         .constant(
             "OPACITY_CORRECTION",
             self.options.opacity_correction.pipeline_constant(),
@@ -740,7 +842,7 @@ impl GpuRenderer for ViewAlignedSlicer {
                 geometry_cpu: Some(self.geometry_cpu),
                 slices: Some(self.geometry.slices().len() as u32),
                 passes: Some(self.passes),
-                ..EncodeStats::default()
+                bricks: self.atlas.as_ref().map(|a| a.resident() as u32),
             })
         })
     }
@@ -823,7 +925,11 @@ impl GpuRenderer for ViewAlignedSlicer {
     /// uniforms.
     fn gpu_memory_bytes(&self) -> u64 {
         let uniforms = std::mem::size_of::<ViewAlignedUniforms>() as u64;
-        let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes());
+        let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes())
+            + self
+                .atlas
+                .as_ref()
+                .map_or(0, crate::gpu::bricks::GpuAtlas::memory_bytes);
         let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size)
             + self.box_buffer.as_ref().map_or(0, wgpu::Buffer::size);
         let leaps = self.leaps.as_ref().map_or(0, |(t, _)| {
