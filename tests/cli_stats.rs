@@ -18,7 +18,7 @@ fn volslice() -> Command {
 }
 
 /// Every key the stats JSON promises.
-const KEYS: [&str; 17] = [
+const KEYS: [&str; 18] = [
     "method",
     "format",
     "composite",
@@ -29,6 +29,7 @@ const KEYS: [&str; 17] = [
     "frames",
     "slices",
     "passes",
+    "bricks",
     "gpu_memory_bytes",
     "sample_distance",
     "classification",
@@ -296,11 +297,60 @@ fn preintegrated_renders_with_every_method(backend: &Backend) {
     }
 }
 
+/// `--brick-size` splits the volume for the ray caster and view-aligned slicing (the stats
+/// count the bricks, the image is the one-texture image to within rounding), axis-aligned
+/// slicing refuses it naming the option, and bad values fail before the scene loads.
+fn brick_size_bricks_the_volume(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    for method in ["raycast", "view"] {
+        let read = |extra: &[&str]| {
+            let mut args = vec!["--method", method];
+            args.extend_from_slice(extra);
+            let json = render_stats(dir.path(), Some(backend.name), &args);
+            let png = image::open(dir.path().join("x.png")).unwrap().to_rgba8();
+            (json, png)
+        };
+        let (one, one_png) = read(&[]);
+        assert!(one["bricks"].is_null(), "{method}: {one}");
+        let (bricked, bricked_png) = read(&["--brick-size", "6"]);
+        let n = bricked["bricks"].as_u64().unwrap_or(0);
+        assert!((2..=27).contains(&n), "{method}: {n} bricks of 16^3 in cores of 6");
+        // 8-bit PNGs of images within 1e-5 of each other: at most one code apart.
+        let off = one_png
+            .pixels()
+            .zip(bricked_png.pixels())
+            .map(|(a, b)| (0..4).map(|c| a[c].abs_diff(b[c])).max().unwrap_or(0))
+            .max()
+            .unwrap_or(0);
+        assert!(off <= 1, "{method}: bricked PNG differs by {off} codes");
+    }
+    let out = volslice()
+        .args(["render", "--phantom", "sphere", "--phantom-size", "16", "--size", "16x16"])
+        .args(["--method", "axis", "--brick-size", "6", "--out"])
+        .arg(dir.path().join("a.png"))
+        .env("WGPU_BACKEND", backend.name)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("does not split volumes into bricks yet"), "{err}");
+    for bad in [["--brick-size", "0"], ["--gpu-memory-budget", "0"]] {
+        let out = volslice()
+            .args(["render", "--phantom", "sphere", "--out"])
+            .arg(dir.path().join("b.png"))
+            .args(bad)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(bad[0]), "{bad:?}: {err}");
+    }
+}
+
 fn main() -> std::process::ExitCode {
     harness::run(vec![
         cpu!(reference_stats_have_every_key),
         gpu!(gpu_stats_have_every_key_on_each_backend),
         cpu!(bad_frames_and_stats_paths_fail_before_rendering),
         gpu!(preintegrated_renders_with_every_method),
+        gpu!(brick_size_bricks_the_volume),
     ])
 }
