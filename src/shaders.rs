@@ -150,7 +150,7 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
             "axis_aligned.wgsl",
             "Slicing",
             crate::methods::axis_aligned::SlicingUniforms,
-            [axes, params, ray0, ray_dx, ray_dy, passes]
+            [axes, params, ray0, ray_dx, ray_dy, passes, parts]
         ),
         mirrored!(
             "axis_stack_build.wgsl",

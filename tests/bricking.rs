@@ -16,6 +16,7 @@ use glam::DVec3;
 use volslice::gpu::bricks::{BrickLayout, Bricking};
 use volslice::gpu::{TargetFormat, VolumeFormat};
 use volslice::measure::metrics::compare_all;
+use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
 use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
@@ -444,6 +445,84 @@ fn bricked_view_aligned_equals_one_texture(b: &Backend) {
     );
 }
 
+/// Axis-aligned slicing with its stacks split into arrays of 14 layers: every layer read
+/// picks its part, the texel coordinates within a layer are unchanged, so the images equal
+/// those of one array per stack.
+fn split_stacks_equal_one_array(b: &Backend) {
+    let n = 40;
+    let format = TargetFormat::Rgba32Float.into();
+    let spec = FrameSpec::new(48, 48);
+    let mut worst: f64 = 0.0;
+    for (name, camera) in cameras(Phantom::Ct.volume(n).unwrap().bounding_radius()) {
+        for (what, base, light) in [
+            (
+                "defaults",
+                AxisAlignedOptions {
+                    format,
+                    ..AxisAlignedOptions::default()
+                },
+                None,
+            ),
+            (
+                "shaded",
+                AxisAlignedOptions {
+                    format,
+                    ..AxisAlignedOptions::default()
+                },
+                Some(Light::default()),
+            ),
+            (
+                "pre-integrated, 8 slices per pass",
+                AxisAlignedOptions {
+                    format,
+                    classification: Classification::PreIntegrated,
+                    slices_per_pass: Some(8),
+                    ..AxisAlignedOptions::default()
+                },
+                None,
+            ),
+        ] {
+            let scene = phantom_scene(Phantom::Ct, n, camera).with_light(light);
+            let one = axis_aligned(&b.ctx, base, &scene, &spec);
+            let split = axis_aligned(
+                &b.ctx,
+                AxisAlignedOptions {
+                    bricking: Bricking {
+                        brick_size: Some(14),
+                        ..Bricking::default()
+                    },
+                    ..base
+                },
+                &scene,
+                &spec,
+            );
+            let max = max_diff(&one.image, &split.image);
+            worst = worst.max(max);
+            assert_eq!((one.stats.bricks, split.stats.bricks), (None, Some(3)));
+            note!("{name}, {what}: stacks in 3 arrays, max {max:.2e}");
+            let covered: f64 = one.image.pixels().iter().map(|p| f64::from(p[3])).sum();
+            assert!(covered > 10.0, "{name}: the view shows the volume");
+        }
+    }
+    note!(
+        "{}: split stacks vs one array, worst max {worst:.2e} (bound {BRICKED_MAX:.0e})",
+        b.name
+    );
+    assert!(worst <= BRICKED_MAX, "split stacks differ by {worst:.2e}");
+}
+
+fn axis_aligned(
+    ctx: &volslice::gpu::GpuContext,
+    o: AxisAlignedOptions,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> volslice::Frame {
+    AxisAlignedRenderer::new(ctx, o)
+        .unwrap()
+        .render(scene, spec)
+        .unwrap()
+}
+
 /// A volume longer than the adapter's 3D limit (3000 on GL's 2048; limit + 52 elsewhere)
 /// renders with the ray caster, bricked automatically, and matches the f64 reference within
 /// the bound of unbricked volumes. The slicers refuse it, naming the limit.
@@ -547,13 +626,35 @@ fn volume_past_the_3d_limit_renders(b: &Backend) {
     );
     assert!(held >= 2, "{held} bricks");
     assert!(va_worst <= va_bound, "{va_worst:.2e} > {va_bound:.2e}");
-    // Axis-aligned slicing does not brick yet: refused, naming the limit or the option.
-    let e = volslice::methods::axis_aligned::AxisAlignedRenderer::new(&b.ctx, Default::default())
-        .unwrap()
-        .render(&scene, &spec)
-        .unwrap_err();
-    note!("{}: axis-aligned: {e}", b.name);
-    assert!(e.to_string().contains("max_texture"), "{e}");
+    // Axis-aligned slicing: the x stack (more layers than one array holds) in two arrays,
+    // built on the CPU.
+    let aa = axis_aligned(&b.ctx, AxisAlignedOptions::default(), &scene, &spec);
+    let m = compare_all(&reference, &aa.image).unwrap();
+    let aa_worst = m.max_abs_color.max(m.max_abs_alpha);
+    let aa_bound = tolerance(
+        Method::AxisAligned,
+        if aa.stats.format == Some(TargetFormat::Rgba32Float) && stored == TargetFormat::Rgba32Float
+        {
+            TargetFormat::Rgba32Float
+        } else {
+            TargetFormat::Rgba16Float
+        },
+        Metric::AgainstReference,
+    );
+    note!(
+        "{}: axis-aligned, the stack in {:?} arrays, max {aa_worst:.2e} vs the f64 reference \
+         (bound {:.0e}: {})",
+        b.name,
+        aa.stats.bricks,
+        aa_bound.max,
+        aa_bound.reason
+    );
+    assert!(aa.stats.bricks >= Some(2), "the x stack is split");
+    assert!(
+        aa_worst <= aa_bound.max,
+        "{aa_worst:.2e} > {:.0e}",
+        aa_bound.max
+    );
 }
 
 /// Under a memory budget below the whole texture, the volume is bricked and only the bricks
@@ -671,22 +772,24 @@ fn memory_budget_leaves_empty_bricks_out(b: &Backend) {
     );
     assert!(held < 64 && va.stats.gpu_memory_bytes < va_one.stats.gpu_memory_bytes);
     assert!(va_max <= BRICKED_MAX);
-    let slicer = volslice::methods::axis_aligned::AxisAlignedRenderer::new(
+    // Axis-aligned slicing holds whole stacks: a budget below one stack is refused.
+    let e = AxisAlignedRenderer::new(
         &b.ctx,
-        volslice::methods::axis_aligned::AxisAlignedOptions {
+        AxisAlignedOptions {
             bricking: Bricking {
-                brick_size: Some(24),
+                memory_budget: Some(whole / 2),
                 ..Bricking::default()
             },
             ..Default::default()
         },
     )
+    .unwrap()
+    .render(&scene, &spec)
     .unwrap_err();
+    let text = e.to_string();
     assert!(
-        slicer
-            .to_string()
-            .contains("does not split volumes into bricks yet"),
-        "{slicer}"
+        text.contains("stack needs") && text.contains("budget"),
+        "{text}"
     );
 }
 
@@ -698,6 +801,7 @@ fn main() -> std::process::ExitCode {
         cpu!(encoded_box_clamps_to_the_edge),
         gpu!(bricked_raycast_equals_one_texture),
         gpu!(bricked_view_aligned_equals_one_texture),
+        gpu!(split_stacks_equal_one_array),
         gpu!(volume_past_the_3d_limit_renders),
         gpu!(memory_budget_leaves_empty_bricks_out),
     ])

@@ -297,12 +297,12 @@ fn preintegrated_renders_with_every_method(backend: &Backend) {
     }
 }
 
-/// `--brick-size` splits the volume for the ray caster and view-aligned slicing (the stats
-/// count the bricks, the image is the one-texture image to within rounding), axis-aligned
-/// slicing refuses it naming the option, and bad values fail before the scene loads.
+/// `--brick-size` splits the volume for every GPU method (the stats count the bricks, or the
+/// arrays of the axis-aligned stack; the image is the one-texture image to within rounding),
+/// and bad values fail before the scene loads.
 fn brick_size_bricks_the_volume(backend: &Backend) {
     let dir = tempfile::tempdir().unwrap();
-    for method in ["raycast", "view"] {
+    for method in ["raycast", "view", "axis"] {
         let read = |extra: &[&str]| {
             let mut args = vec!["--method", method];
             args.extend_from_slice(extra);
@@ -314,7 +314,10 @@ fn brick_size_bricks_the_volume(backend: &Backend) {
         assert!(one["bricks"].is_null(), "{method}: {one}");
         let (bricked, bricked_png) = read(&["--brick-size", "6"]);
         let n = bricked["bricks"].as_u64().unwrap_or(0);
-        assert!((2..=27).contains(&n), "{method}: {n} bricks of 16^3 in cores of 6");
+        assert!(
+            (2..=27).contains(&n),
+            "{method}: {n} bricks of 16^3 in cores of 6"
+        );
         // 8-bit PNGs of images within 1e-5 of each other: at most one code apart.
         let off = one_png
             .pixels()
@@ -324,15 +327,6 @@ fn brick_size_bricks_the_volume(backend: &Backend) {
             .unwrap_or(0);
         assert!(off <= 1, "{method}: bricked PNG differs by {off} codes");
     }
-    let out = volslice()
-        .args(["render", "--phantom", "sphere", "--phantom-size", "16", "--size", "16x16"])
-        .args(["--method", "axis", "--brick-size", "6", "--out"])
-        .arg(dir.path().join("a.png"))
-        .env("WGPU_BACKEND", backend.name)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("does not split volumes into bricks yet"), "{err}");
     for bad in [["--brick-size", "0"], ["--gpu-memory-budget", "0"]] {
         let out = volslice()
             .args(["render", "--phantom", "sphere", "--out"])
@@ -341,7 +335,10 @@ fn brick_size_bricks_the_volume(backend: &Backend) {
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success() && err.contains(bad[0]), "{bad:?}: {err}");
+        assert!(
+            !out.status.success() && err.contains(bad[0]),
+            "{bad:?}: {err}"
+        );
     }
 }
 

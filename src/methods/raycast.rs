@@ -197,7 +197,6 @@ impl BrickGrid {
         }
         let apron = apron.map(|a| a.max(1));
         let vd = volume.dims();
-        let values = decode(format, volume)?;
         let dims = vd.map(|d| d.div_ceil(brick));
         let (nx, ny) = (vd[0] as usize, vd[1] as usize);
         // Ranges per brick along x first (rows), then fold y and z: separable min/max keeps
@@ -225,9 +224,13 @@ impl BrickGrid {
         let [bx, by, _] = dims.map(|d| d as usize);
         let mut row_min = vec![0f32; bx];
         let mut row_max = vec![0f32; bx];
+        // One z-slice decoded at a time: the grid never holds the volume beside the caller's.
+        let mut bytes = Vec::new();
+        let mut values: Vec<f32> = Vec::new();
         for z in 0..vd[2] as usize {
+            decode_slice(format, volume, z as u32, &mut bytes, &mut values)?;
             for y in 0..ny {
-                let row = &values[(z * ny + y) * nx..(z * ny + y + 1) * nx];
+                let row = &values[y * nx..(y + 1) * nx];
                 for b in 0..bx {
                     let (mut mn, mut mx) = (f32::INFINITY, f32::NEG_INFINITY);
                     for &v in &row[span(b as u32, 0)] {
@@ -414,40 +417,31 @@ pub fn skip_distances(occupancy: &[u8], dims: [u32; 3]) -> Vec<u8> {
     dist
 }
 
-/// The normalised values exactly as `format` stores them, allocated fallibly
-/// ([`Error::OutOfMemory`] naming the bytes) and decoded a slab of z-slices at a time, so no
-/// full-size encoded copy exists beside them.
-fn decode(format: VolumeFormat, volume: &Volume) -> Result<Vec<f32>> {
-    let [nx, ny, nz] = volume.dims();
-    let slice = u64::from(nx) * u64::from(ny);
-    let mut values: Vec<f32> = Vec::new();
-    crate::gpu::resources::try_reserve(
-        &mut values,
-        slice * u64::from(nz) * 4,
-        "the ray caster's brick grid (the volume as f32)",
-    )?;
-    let slab = (crate::gpu::resources::UPLOAD_SLAB_BYTES / (slice * format.bytes())).max(1) as u32;
-    let mut bytes = Vec::new();
-    let mut z = 0;
-    while z < nz {
-        let z1 = z.saturating_add(slab).min(nz);
-        format.encode_slices(volume, z..z1, &mut bytes)?;
-        match format {
-            VolumeFormat::R32Float => values.extend(
-                bytes
-                    .chunks_exact(4)
-                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
-            ),
-            VolumeFormat::R16Float => values.extend(
-                bytes
-                    .chunks_exact(2)
-                    .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()),
-            ),
-            VolumeFormat::R8Unorm => values.extend(bytes.iter().map(|&b| f32::from(b) / 255.0)),
-        }
-        z = z1;
+/// The normalised values of z-slice `z` exactly as `format` stores them, into `values`
+/// (through the encoded `bytes`; both reused from slice to slice).
+fn decode_slice(
+    format: VolumeFormat,
+    volume: &Volume,
+    z: u32,
+    bytes: &mut Vec<u8>,
+    values: &mut Vec<f32>,
+) -> Result<()> {
+    format.encode_slices(volume, z..z + 1, bytes)?;
+    values.clear();
+    match format {
+        VolumeFormat::R32Float => values.extend(
+            bytes
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+        ),
+        VolumeFormat::R16Float => values.extend(
+            bytes
+                .chunks_exact(2)
+                .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()),
+        ),
+        VolumeFormat::R8Unorm => values.extend(bytes.iter().map(|&b| f32::from(b) / 255.0)),
     }
-    Ok(values)
+    Ok(())
 }
 
 /// What the occupancy texture was classified for: the transfer function, the value range,

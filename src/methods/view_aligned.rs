@@ -157,24 +157,6 @@ impl ViewAlignedOptions {
     }
 }
 
-/// Refuses bricking options for `method`, which does not brick volumes yet.
-pub(crate) fn check_no_bricking(
-    bricking: &crate::gpu::bricks::Bricking,
-    method: &str,
-) -> Result<()> {
-    bricking.check()?;
-    if *bricking != crate::gpu::bricks::Bricking::default() {
-        return Err(Error::param(
-            "brick-size",
-            format!(
-                "{method} does not split volumes into bricks yet (--brick-size and \
-                 --gpu-memory-budget apply to the ray caster and view-aligned slicing)"
-            ),
-        ));
-    }
-    Ok(())
-}
-
 /// Checks an early-termination threshold and a brick size of a slicer's options.
 pub(crate) fn check_cull_options(termination: Option<f32>, brick: Option<u32>) -> Result<()> {
     if let Some(t) = termination {

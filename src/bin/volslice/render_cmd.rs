@@ -113,16 +113,19 @@ pub(crate) struct MethodArgs {
     /// stack switch (removes popping at the cost of twice the slices inside the band).
     #[arg(long)]
     pub(crate) crossfade: Option<f64>,
-    /// Ray caster: split the volume into bricks of at most N voxels per side (plus an apron),
-    /// each its own 3D texture, drawn front to back; the image equals one texture's within
-    /// f32 rounding. Without it, a volume is bricked only where it exceeds the adapter's 3D
-    /// texture limit or --gpu-memory-budget. The slicers do not brick yet.
+    /// Split the volume into bricks of at most N voxels per side even where it fits one
+    /// texture (for tests and to measure bricking): the ray caster draws each brick's own 3D
+    /// texture front to back, view-aligned slicing samples them from one atlas texture,
+    /// axis-aligned slicing holds each stack in arrays of N layers. Images equal one
+    /// texture's within f32 rounding. Without it, a volume is bricked only where it exceeds
+    /// the adapter's texture limits or --gpu-memory-budget.
     #[arg(long, value_name = "N")]
     pub(crate) brick_size: Option<u32>,
-    /// Ray caster: the most GPU memory the volume's textures may take, in MiB (default: no
-    /// budget beyond the adapter's limits; wgpu does not report an adapter's memory). A volume
-    /// over it is bricked and only the bricks the transfer function leaves visible are
-    /// uploaded; if those do not fit either, the render fails naming both sizes.
+    /// The most GPU memory the volume's textures may take, in MiB (default: no budget beyond
+    /// the adapter's limits; wgpu does not report an adapter's memory). A volume over it is
+    /// bricked and only the bricks the transfer function leaves visible are uploaded (ray
+    /// caster, view-aligned slicing; axis-aligned stacks are held whole, older ones dropped);
+    /// if those do not fit either, the render fails naming both sizes.
     #[arg(long, value_name = "MIB")]
     pub(crate) gpu_memory_budget: Option<u64>,
 }

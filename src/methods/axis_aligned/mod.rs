@@ -273,9 +273,9 @@ pub struct AxisAlignedOptions {
     /// Post-classified slices, or pre-integrated slabs between consecutive slices
     /// ([`crate::scene::preintegration`]).
     pub classification: Classification,
-    /// Must be the default: slicing does not split volumes into bricks yet (the ray caster
-    /// does, [`crate::gpu::bricks`]); a volume past the adapter's 3D limit is refused with
-    /// the limit named.
+    /// Stacks split into arrays of at most `brick_size` layers (and where they exceed the
+    /// device's `max_texture_array_layers`), built on the CPU where the volume exceeds the 3D
+    /// limit, held within `memory_budget`; see `stacks.rs`.
     pub bricking: crate::gpu::bricks::Bricking,
 }
 
@@ -309,7 +309,7 @@ impl AxisAlignedOptions {
 
     fn check(&self) -> Result<()> {
         crate::methods::view_aligned::check_cull_options(self.early_termination, self.brick_size)?;
-        crate::methods::view_aligned::check_no_bricking(&self.bricking, "axis-aligned slicing")?;
+        self.bricking.check()?;
         if self.compositing == Compositing::BackToFront && self.early_termination.is_some() {
             return Err(Error::param(
                 "compositing",
@@ -515,7 +515,8 @@ impl AxisAlignedSlicer {
             .chain(crossfade.map(|(b, _)| b))
             .collect();
         for &a in &axes {
-            self.stacks.ensure(scene, a, self.volume_format)?;
+            self.stacks
+                .ensure(scene, a, self.volume_format, &self.options.bricking)?;
         }
         let preint = self.options.classification.is_preintegrated();
         let slab_lengths = preint.then(|| {
@@ -575,8 +576,12 @@ impl AxisAlignedSlicer {
                 program,
                 boxes.map(|b| (b, shader_path)),
                 preint.then(|| slices::cut(scene.volume(), a, dir[a.index()], h, &self.options)),
+                self.stacks
+                    .get(a)
+                    .map_or([1e9; 4], stacks::StackTexture::part_starts),
             )?;
             self.passes[i].variant.preint_lengths = self.scene_binding.preint_lengths();
+            self.passes[i].variant.parts = self.stacks.get(a).map_or(1, |s| s.part_count());
             geometry_cpu += t0.elapsed();
             draws += self.passes[i].draws;
         }
@@ -609,7 +614,7 @@ impl AxisAlignedSlicer {
                     pass.group(
                         &self.ctx,
                         &self.pipelines.slice_layout,
-                        &stack.view,
+                        stack.views(),
                         &self.sampler,
                     )
                 })
@@ -633,7 +638,12 @@ impl AxisAlignedSlicer {
             geometry_cpu: Some(geometry_cpu),
             slices: Some(slices),
             passes: Some(draws),
-            ..EncodeStats::default()
+            // Split stacks count their arrays (parts), as bricks.
+            bricks: self
+                .stacks
+                .get(axis)
+                .map(|s| s.part_count())
+                .filter(|&p| p > 1),
         })
     }
 

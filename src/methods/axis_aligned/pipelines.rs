@@ -45,6 +45,24 @@ impl SlicePipelines {
                 ),
                 sampler_entry(2),
                 texture_entry(
+                    5,
+                    wgpu::ShaderStages::FRAGMENT,
+                    wgpu::TextureViewDimension::D2Array,
+                    wgpu::TextureSampleType::Float { filterable: true },
+                ),
+                texture_entry(
+                    6,
+                    wgpu::ShaderStages::FRAGMENT,
+                    wgpu::TextureViewDimension::D2Array,
+                    wgpu::TextureSampleType::Float { filterable: true },
+                ),
+                texture_entry(
+                    7,
+                    wgpu::ShaderStages::FRAGMENT,
+                    wgpu::TextureViewDimension::D2Array,
+                    wgpu::TextureSampleType::Float { filterable: true },
+                ),
+                texture_entry(
                     4,
                     wgpu::ShaderStages::VERTEX_FRAGMENT,
                     wgpu::TextureViewDimension::D2,
@@ -160,6 +178,7 @@ impl SlicePipelines {
         .blend(blend)
         .flag("SHADING", shaded)
         .flag("TWO_LAYERS", variant.two_layers)
+        .constant("PARTS", f64::from(variant.parts.max(1)))
         .constant("OPACITY_CORRECTION", variant.correction.pipeline_constant())
         .flag("PERSPECTIVE", variant.perspective)
         .flag("PREINTEGRATED", variant.preintegrated)

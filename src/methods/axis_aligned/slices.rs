@@ -36,6 +36,7 @@ pub(crate) struct SlicingUniforms {
     pub(crate) ray_dx: [f32; 4],
     pub(crate) ray_dy: [f32; 4],
     pub(crate) passes: [f32; 4],
+    pub(crate) parts: [f32; 4],
 }
 
 /// One slice as the vertex shader reads it: axis coordinate, layer coordinate, segment length,
@@ -247,6 +248,8 @@ pub(super) struct Variant {
     pub(super) preintegrated: bool,
     /// The pre-integration table holds several slab lengths.
     pub(super) preint_lengths: bool,
+    /// Arrays the stack is split into (`PARTS`; 0 counts as 1).
+    pub(super) parts: u32,
 }
 
 /// Uniforms and slice list of one stack's pass (two passes when cross-fading).
@@ -312,7 +315,7 @@ impl PassBuffers {
         &self,
         ctx: &GpuContext,
         layout: &wgpu::BindGroupLayout,
-        stack: &wgpu::TextureView,
+        stack: [&wgpu::TextureView; super::stacks::MAX_PARTS],
         sampler: &wgpu::Sampler,
     ) -> Option<wgpu::BindGroup> {
         let (_, list) = self.list.as_ref()?;
@@ -326,7 +329,19 @@ impl PassBuffers {
                 },
                 wgpu::BindGroupEntry {
                     binding: 1,
-                    resource: wgpu::BindingResource::TextureView(stack),
+                    resource: wgpu::BindingResource::TextureView(stack[0]),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: wgpu::BindingResource::TextureView(stack[1]),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: wgpu::BindingResource::TextureView(stack[2]),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 7,
+                    resource: wgpu::BindingResource::TextureView(stack[3]),
                 },
                 wgpu::BindGroupEntry {
                     binding: 2,
@@ -358,6 +373,7 @@ impl PassBuffers {
         (program, per_pass): (Program, u32),
         boxes: Option<(&[WorldBox], bool)>,
         cut: Option<Cut>,
+        parts: [f32; 4],
     ) -> Result<()> {
         let a = axis.index();
         let (u, v) = axis.layer_axes();
@@ -375,6 +391,7 @@ impl PassBuffers {
             perspective: cam.perspective,
             preintegrated: cut.is_some(),
             preint_lengths: false,
+            parts: 1,
         };
         // Pre-integration samples between slices too (the far slice, the pieces, the slab
         // midpoints), wherever interpolation is on.
@@ -444,6 +461,7 @@ impl PassBuffers {
             ray_dx: v4(dx),
             ray_dy: v4(dy),
             passes: [0.0, per_pass as f32, n as f32, 0.0],
+            parts,
         };
         queue.write_buffer(&self.slicing, 0, bytemuck::bytes_of(&slicing));
         self.axis = axis;

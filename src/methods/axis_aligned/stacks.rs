@@ -19,14 +19,51 @@ pub(crate) struct BuildUniforms {
     pub(crate) axes: [u32; 4],
 }
 
-/// One stack: a 2D texture array whose layers are the volume's slices perpendicular to its
-/// axis.
+/// The most arrays one stack is split into (`stack` .. `stack3` in
+/// `shaders/axis_aligned.wgsl`): a stack of more layers than the device allows in one array
+/// (or than `--brick-size` asks for) is held as consecutive parts, and each layer read picks
+/// its part.
+pub(crate) const MAX_PARTS: usize = 4;
+
+/// One part of a stack: layers `first..` of it in one 2D texture array.
+#[derive(Debug)]
+struct StackPart {
+    first: u32,
+    _texture: wgpu::Texture,
+    view: wgpu::TextureView,
+}
+
+/// One stack: 2D texture arrays whose layers are the volume's slices perpendicular to its
+/// axis, in one part or a few ([`MAX_PARTS`]).
 #[derive(Debug)]
 pub(super) struct StackTexture {
-    _texture: wgpu::Texture,
-    pub(super) view: wgpu::TextureView,
+    parts: Vec<StackPart>,
     pub(super) bytes: u64,
     last_used: u64,
+}
+
+impl StackTexture {
+    /// The parts' views for bindings `stack`, `stack1` .. `stack3` (the last one repeated
+    /// where there are fewer parts; the pipeline reads only as many as it has).
+    pub(super) fn views(&self) -> [&wgpu::TextureView; MAX_PARTS] {
+        let last = self.parts.len() - 1;
+        [0, 1, 2, 3].map(|i| &self.parts[i.min(last)].view)
+    }
+
+    /// The number of parts.
+    pub(super) fn part_count(&self) -> u32 {
+        self.parts.len() as u32
+    }
+
+    /// The first layer of parts 1, 2, 3 (a layer past every part where there are fewer), as
+    /// `Slicing.parts` holds them.
+    pub(super) fn part_starts(&self) -> [f32; 4] {
+        [1, 2, 3, 0].map(|i| match self.parts.get(i) {
+            Some(p) if i > 0 => p.first as f32,
+            _ if i > 0 => 1e9,
+            _ => 0.0,
+        })
+    }
 }
 
 /// The stacks of the current volume and what builds them.
@@ -142,21 +179,74 @@ impl Stacks {
     /// Makes the stack along `axis` resident, building it on the GPU when it is not: the
     /// build is submitted now, not waited for (the frame that samples it is submitted after
     /// it, on the same queue).
-    pub(super) fn ensure(&mut self, scene: &Scene, axis: Axis, format: VolumeFormat) -> Result<()> {
+    ///
+    /// The stack is split into parts of at most `bricking.brick_size` layers (or the device's
+    /// `max_texture_array_layers`); a volume past the device's 3D limit is built on the CPU,
+    /// layer by layer, as no 3D texture of it can exist. Under `bricking.memory_budget` older
+    /// stacks are dropped to make room, and a stack larger than the budget is refused.
+    pub(super) fn ensure(
+        &mut self,
+        scene: &Scene,
+        axis: Axis,
+        format: VolumeFormat,
+        bricking: &crate::gpu::bricks::Bricking,
+    ) -> Result<()> {
         self.clock += 1;
         if let Some(s) = &mut self.stacks[axis.index()] {
             s.last_used = self.clock;
             return Ok(());
         }
+        bricking.check()?;
         let dims = scene.volume().dims();
         let a = axis.index();
         let (u, v) = axis.layer_axes();
         let (w, h, layers) = (dims[u], dims[v], dims[a]);
-        let allocated = gl_safe_layer_count(&self.ctx, w, h, layers);
         let what = ["the x stack", "the y stack", "the z stack"][a];
-        self.ctx.check_2d_array(what, w, h, allocated)?;
+        let max_layers = self.ctx.limits().max_texture_array_layers.max(2);
+        // One spare layer may be added on GL (gl_safe_layer_count).
+        let per_part = bricking.brick_size.unwrap_or(u32::MAX).min(max_layers - 1);
+        let count = layers.div_ceil(per_part);
+        if count as usize > MAX_PARTS {
+            return Err(crate::error::Error::DeviceLimit {
+                what: what.to_string(),
+                needed: format!(
+                    "{layers} layers in at most {MAX_PARTS} arrays of {per_part} layers"
+                ),
+                allowed: format!("max_texture_array_layers = {max_layers}"),
+            });
+        }
+        let parts: Vec<(u32, u32)> = (0..count)
+            .map(|p| (p * per_part, (layers - p * per_part).min(per_part)))
+            .collect();
+        let allocated: Vec<u32> = parts
+            .iter()
+            .map(|&(_, n)| gl_safe_layer_count(&self.ctx, w, h, n))
+            .collect();
+        for &n in &allocated {
+            self.ctx.check_2d_array(what, w, h, n)?;
+        }
+        let bytes = u64::from(w)
+            * u64::from(h)
+            * allocated.iter().map(|&n| u64::from(n)).sum::<u64>()
+            * format.bytes();
+        if let Some(budget) = bricking.memory_budget {
+            if bytes > budget {
+                return Err(crate::error::Error::param(
+                    "gpu-memory-budget",
+                    format!(
+                        "{what} needs {}, above the budget of {}",
+                        crate::gpu::bricks::mib(bytes),
+                        crate::gpu::bricks::mib(budget)
+                    ),
+                ));
+            }
+        }
         // Make room first so the build's peak is one stack less.
-        while self.stacks.iter().flatten().count() >= self.max_resident {
+        while self.stacks.iter().flatten().count() >= self.max_resident
+            || bricking
+                .memory_budget
+                .is_some_and(|b| self.memory_bytes() + bytes > b && self.memory_bytes() > 0)
+        {
             let oldest = Axis::ALL
                 .into_iter()
                 .filter_map(|x| self.get(x).map(|s| (x, s.last_used)))
@@ -167,6 +257,72 @@ impl Stacks {
             }
         }
         let t0 = Instant::now();
+        let textures = parts
+            .iter()
+            .zip(&allocated)
+            .map(|(_, &n)| {
+                crate::gpu::resources::texture_2d(
+                    &self.ctx,
+                    what,
+                    (w, h, n),
+                    format.wgpu(),
+                    wgpu::TextureUsages::TEXTURE_BINDING
+                        | wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::COPY_DST,
+                )
+            })
+            .collect::<Result<Vec<_>>>()?;
+        // The part and its layer for each layer of the stack.
+        let place = |k: u32| {
+            let p = (k / per_part) as usize;
+            (p, k - parts[p].0)
+        };
+        let fits_3d = dims
+            .iter()
+            .all(|&d| d <= self.ctx.limits().max_texture_dimension_3d);
+        if fits_3d {
+            self.build_on_gpu(scene, format, axis, &textures, &place)?;
+        } else {
+            self.build_on_cpu(scene, format, axis, &textures, &place)?;
+        }
+        self.last_build = Some(t0.elapsed());
+        if !self.keep_volume_texture {
+            self.source = None;
+        }
+        let parts = parts
+            .iter()
+            .zip(textures)
+            .map(|(&(first, _), texture)| StackPart {
+                first,
+                view: texture.create_view(&wgpu::TextureViewDescriptor {
+                    dimension: Some(wgpu::TextureViewDimension::D2Array),
+                    ..Default::default()
+                }),
+                _texture: texture,
+            })
+            .collect();
+        self.stacks[a] = Some(StackTexture {
+            parts,
+            bytes,
+            last_used: self.clock,
+        });
+        Ok(())
+    }
+
+    /// Fills the stack's parts from the 3D texture on the GPU: one render pass per layer
+    /// copying it with textureLoad. Submitted, not waited for.
+    fn build_on_gpu(
+        &mut self,
+        scene: &Scene,
+        format: VolumeFormat,
+        axis: Axis,
+        textures: &[wgpu::Texture],
+        place: &dyn Fn(u32) -> (usize, u32),
+    ) -> Result<()> {
+        let dims = scene.volume().dims();
+        let a = axis.index();
+        let (u, v) = axis.layer_axes();
+        let layers = dims[a];
         VolumeSlot::sync(&mut self.source, &self.ctx, scene, format)?;
         let Some(source) = &self.source else {
             return Err(crate::render::not_prepared(
@@ -182,13 +338,6 @@ impl Stacks {
                 ("vs_build", "fs_build"),
                 format.wgpu(),
             ),
-        )?;
-        let texture = crate::gpu::resources::texture_2d(
-            &self.ctx,
-            what,
-            (w, h, allocated),
-            format.wgpu(),
-            wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::RENDER_ATTACHMENT,
         )?;
         let device = self.ctx.device();
         let align = u64::from(self.ctx.limits().min_uniform_buffer_offset_alignment);
@@ -244,10 +393,11 @@ impl Stacks {
             label: Some("axis-aligned stack build"),
         });
         for k in 0..layers {
-            let layer_view = texture.create_view(&wgpu::TextureViewDescriptor {
+            let (p, layer) = place(k);
+            let layer_view = textures[p].create_view(&wgpu::TextureViewDescriptor {
                 label: Some("axis-aligned stack layer"),
                 dimension: Some(wgpu::TextureViewDimension::D2),
-                base_array_layer: k,
+                base_array_layer: layer,
                 array_layer_count: Some(1),
                 ..Default::default()
             });
@@ -264,21 +414,65 @@ impl Stacks {
         // Submitted, not waited for: the source texture and the uniforms stay alive in the
         // submission after they are dropped here.
         self.ctx.queue().submit([enc.finish()]);
-        self.last_build = Some(t0.elapsed());
-        if !self.keep_volume_texture {
-            self.source = None;
-        }
-        let view = texture.create_view(&wgpu::TextureViewDescriptor {
-            dimension: Some(wgpu::TextureViewDimension::D2Array),
-            ..Default::default()
-        });
-        self.stacks[a] = Some(StackTexture {
-            _texture: texture,
-            view,
-            bytes: u64::from(w) * u64::from(h) * u64::from(allocated) * format.bytes(),
-            last_used: self.clock,
-        });
         Ok(())
+    }
+
+    /// Fills the stack's parts on the CPU, layer by layer (the same normalisation and
+    /// rounding as the 3D texture's upload), for a volume no 3D texture can hold.
+    fn build_on_cpu(
+        &mut self,
+        scene: &Scene,
+        format: VolumeFormat,
+        axis: Axis,
+        textures: &[wgpu::Texture],
+        place: &dyn Fn(u32) -> (usize, u32),
+    ) -> Result<()> {
+        let volume = scene.volume();
+        let dims = volume.dims();
+        let a = axis.index();
+        let (u, v) = axis.layer_axes();
+        let mut data = Vec::new();
+        let mut pending = 0u64;
+        for k in 0..dims[a] {
+            let mut origin = [0i64; 3];
+            origin[a] = i64::from(k);
+            let mut size = dims;
+            size[a] = 1;
+            format.encode_box(volume, origin, size, &mut data)?;
+            let (p, layer) = place(k);
+            self.ctx.queue().write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &textures[p],
+                    mip_level: 0,
+                    origin: wgpu::Origin3d {
+                        x: 0,
+                        y: 0,
+                        z: layer,
+                    },
+                    aspect: wgpu::TextureAspect::All,
+                },
+                &data,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(dims[u] * format.bytes() as u32),
+                    rows_per_image: Some(dims[v]),
+                },
+                wgpu::Extent3d {
+                    width: dims[u],
+                    height: dims[v],
+                    depth_or_array_layers: 1,
+                },
+            );
+            pending += data.len() as u64;
+            // As GpuVolume::upload: free wgpu's staging copies every 64 MiB.
+            if pending >= crate::gpu::resources::UPLOAD_SLAB_BYTES {
+                self.ctx.queue().submit([]);
+                self.ctx.wait()?;
+                pending = 0;
+            }
+        }
+        self.ctx.queue().submit([]);
+        self.ctx.wait()
     }
 }
 
