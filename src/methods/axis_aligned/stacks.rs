@@ -257,6 +257,15 @@ impl Stacks {
             }
         }
         let t0 = Instant::now();
+        let fits_3d = dims
+            .iter()
+            .all(|&d| d <= self.ctx.limits().max_texture_dimension_3d);
+        // Built by rendering where a 3D texture of the volume fits, else written by the queue.
+        let fill_usage = if fits_3d {
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+        } else {
+            wgpu::TextureUsages::COPY_DST
+        };
         let textures = parts
             .iter()
             .zip(&allocated)
@@ -266,9 +275,7 @@ impl Stacks {
                     what,
                     (w, h, n),
                     format.wgpu(),
-                    wgpu::TextureUsages::TEXTURE_BINDING
-                        | wgpu::TextureUsages::RENDER_ATTACHMENT
-                        | wgpu::TextureUsages::COPY_DST,
+                    wgpu::TextureUsages::TEXTURE_BINDING | fill_usage,
                 )
             })
             .collect::<Result<Vec<_>>>()?;
@@ -277,9 +284,6 @@ impl Stacks {
             let p = (k / per_part) as usize;
             (p, k - parts[p].0)
         };
-        let fits_3d = dims
-            .iter()
-            .all(|&d| d <= self.ctx.limits().max_texture_dimension_3d);
         if fits_3d {
             self.build_on_gpu(scene, format, axis, &textures, &place)?;
         } else {
