@@ -15,9 +15,6 @@
 // their compositing order FRONT_TO_BACK is composite.wgsl's).
 override SHADING: bool = true;
 override TWO_LAYERS: bool = true;
-// Arrays the stack is held in (1 to 4: `stack`, `stack1` .. `stack3`), where it has more
-// layers than one array may (or --brick-size asks for fewer); each layer read picks its part.
-override PARTS: u32 = 1u;
 override PERSPECTIVE: bool = false;
 
 struct Slicing {
@@ -39,16 +36,14 @@ struct Slicing {
     ray_dy: vec4<f32>,
     // x: unused; y: slices per pass; z: the number of slices.
     passes: vec4<f32>,
-    // xyz: the first layer of parts 1, 2, 3 of the stack (1e9 past the last part); w unused.
+    // xyz: the first layer of parts 1, 2, 3 of a split stack (1e9 past the last part; see
+    // axis_split.wgsl); w unused.
     parts: vec4<f32>,
 }
 
 @group(1) @binding(0) var<uniform> slicing: Slicing;
 @group(1) @binding(1) var stack: texture_2d_array<f32>;
 @group(1) @binding(2) var stack_sampler: sampler;
-@group(1) @binding(5) var stack1: texture_2d_array<f32>;
-@group(1) @binding(6) var stack2: texture_2d_array<f32>;
-@group(1) @binding(7) var stack3: texture_2d_array<f32>;
 // The slice list in drawing order, 256 slices a row: what vs_slice gets as instance data.
 @group(1) @binding(4) var slice_list: texture_2d<f32>;
 
@@ -109,27 +104,6 @@ fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
     return mix(a, b, gc - l0);
 }
 
-// Layer i of the stack, bilinear at uv, from the part that holds it (array indices past a
-// part's end clamp, and that part's value is not selected).
-fn layer_sample(uv: vec2<f32>, i: i32) -> f32 {
-    var v = textureSampleLevel(stack, stack_sampler, uv, i, 0.0).r;
-    if (PARTS > 1u) {
-        let first = i32(slicing.parts.x);
-        let w = textureSampleLevel(stack1, stack_sampler, uv, i - first, 0.0).r;
-        v = select(v, w, i >= first);
-    }
-    if (PARTS > 2u) {
-        let first = i32(slicing.parts.y);
-        let w = textureSampleLevel(stack2, stack_sampler, uv, i - first, 0.0).r;
-        v = select(v, w, i >= first);
-    }
-    if (PARTS > 3u) {
-        let first = i32(slicing.parts.z);
-        let w = textureSampleLevel(stack3, stack_sampler, uv, i - first, 0.0).r;
-        v = select(v, w, i >= first);
-    }
-    return v;
-}
 
 // Premultiplied colour of the slice at layer coordinate `layer` with segment length
 // `segment`, at in-layer coordinates uv and world position `world`.

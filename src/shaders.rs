@@ -11,6 +11,14 @@ pub const PRELUDES: &[(&str, &str)] = &[
     ("common.wgsl", COMMON),
     ("volume3d.wgsl", include_str!("../shaders/volume3d.wgsl")),
     ("composite.wgsl", include_str!("../shaders/composite.wgsl")),
+    (
+        "axis_one_array.wgsl",
+        include_str!("../shaders/axis_one_array.wgsl"),
+    ),
+    (
+        "axis_split.wgsl",
+        include_str!("../shaders/axis_split.wgsl"),
+    ),
 ];
 
 /// Every method shader as `(file name, source, preludes after common.wgsl)`.
@@ -24,7 +32,13 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
     (
         "axis_aligned.wgsl",
         include_str!("../shaders/axis_aligned.wgsl"),
-        &["composite.wgsl"],
+        &["composite.wgsl", "axis_one_array.wgsl"],
+    ),
+    // The same slicer for stacks split into several arrays.
+    (
+        "axis_aligned_split.wgsl",
+        include_str!("../shaders/axis_aligned.wgsl"),
+        &["composite.wgsl", "axis_split.wgsl"],
     ),
     (
         "axis_stack_build.wgsl",

@@ -43,6 +43,18 @@ const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
             "fs_fade",
         ],
     ),
+    (
+        "axis_aligned_split.wgsl",
+        &[
+            "vs_slice",
+            "fs_slice",
+            "vs_pass",
+            "vs_pass_box",
+            "fs_pass",
+            "fs_pass_stencil",
+            "fs_pass_shader",
+        ],
+    ),
     ("axis_stack_build.wgsl", &["vs_build", "fs_build"]),
     ("raycast.wgsl", &["vs_fullscreen", "fs_raycast"]),
     (
@@ -83,9 +95,23 @@ fn every_shader_validates() {
         })
         .collect();
     assert!(!on_disk.is_empty(), "no shaders found in {}", dir.display());
+    // A variant (another set of preludes around a method's file, e.g.
+    // axis_aligned_split.wgsl) has no file of its own: its source must be a file's.
+    for (name, src, _) in volslice::shaders::METHOD_SHADERS {
+        if !on_disk.contains(*name) {
+            let twin = on_disk
+                .iter()
+                .find(|f| std::fs::read_to_string(dir.join(f)).is_ok_and(|t| t == *src));
+            assert!(
+                twin.is_some(),
+                "{name} is neither a file in shaders/ nor a variant of one"
+            );
+        }
+    }
     let registered: BTreeSet<String> = volslice::shaders::METHOD_SHADERS
         .iter()
         .map(|(n, _, _)| n.to_string())
+        .filter(|n| on_disk.contains(n))
         .collect();
     assert_eq!(
         on_disk, registered,

@@ -613,8 +613,9 @@ impl AxisAlignedSlicer {
                 .and_then(|stack| {
                     pass.group(
                         &self.ctx,
-                        &self.pipelines.slice_layout,
+                        self.pipelines.group_layout(stack.part_count()),
                         stack.views(),
+                        stack.part_count() > 1,
                         &self.sampler,
                     )
                 })

@@ -15,7 +15,12 @@ use super::Compositing;
 pub(super) struct SlicePipelines {
     pub(super) module: wgpu::ShaderModule,
     /// Bind group 1: uniforms, stack, sampler, slice list.
-    pub(super) slice_layout: wgpu::BindGroupLayout,
+    slice_layout: wgpu::BindGroupLayout,
+    /// The same for stacks split into several arrays, with `split_module`.
+    split_module: wgpu::ShaderModule,
+    split_layout: wgpu::BindGroupLayout,
+    split_pipeline_layout: wgpu::PipelineLayout,
+    split_shader_pipeline_layout: wgpu::PipelineLayout,
     pipeline_layout: wgpu::PipelineLayout,
     /// With group 2, the image so far, for shader compositing.
     shader_pipeline_layout: wgpu::PipelineLayout,
@@ -29,47 +34,42 @@ impl SlicePipelines {
         prev_layout: &wgpu::BindGroupLayout,
     ) -> SlicePipelines {
         let device = ctx.device();
-        let slice_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("axis-aligned slices"),
-            entries: &[
+        // Group 1: uniforms, the stack and its sampler, the slice list; split stacks add
+        // their other arrays (5, 6, 7), so one-array stacks bind none of them.
+        let group_layout = |split: bool| {
+            let array = |binding| {
+                texture_entry(
+                    binding,
+                    wgpu::ShaderStages::FRAGMENT,
+                    wgpu::TextureViewDimension::D2Array,
+                    wgpu::TextureSampleType::Float { filterable: true },
+                )
+            };
+            let mut entries = vec![
                 uniform_entry(
                     0,
                     wgpu::ShaderStages::VERTEX_FRAGMENT,
                     std::mem::size_of::<SlicingUniforms>(),
                 ),
-                texture_entry(
-                    1,
-                    wgpu::ShaderStages::FRAGMENT,
-                    wgpu::TextureViewDimension::D2Array,
-                    wgpu::TextureSampleType::Float { filterable: true },
-                ),
+                array(1),
                 sampler_entry(2),
-                texture_entry(
-                    5,
-                    wgpu::ShaderStages::FRAGMENT,
-                    wgpu::TextureViewDimension::D2Array,
-                    wgpu::TextureSampleType::Float { filterable: true },
-                ),
-                texture_entry(
-                    6,
-                    wgpu::ShaderStages::FRAGMENT,
-                    wgpu::TextureViewDimension::D2Array,
-                    wgpu::TextureSampleType::Float { filterable: true },
-                ),
-                texture_entry(
-                    7,
-                    wgpu::ShaderStages::FRAGMENT,
-                    wgpu::TextureViewDimension::D2Array,
-                    wgpu::TextureSampleType::Float { filterable: true },
-                ),
                 texture_entry(
                     4,
                     wgpu::ShaderStages::VERTEX_FRAGMENT,
                     wgpu::TextureViewDimension::D2,
                     wgpu::TextureSampleType::Float { filterable: false },
                 ),
-            ],
-        });
+            ];
+            if split {
+                entries.extend([array(5), array(6), array(7)]);
+            }
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("axis-aligned slices"),
+                entries: &entries,
+            })
+        };
+        let slice_layout = group_layout(false);
+        let split_layout = group_layout(true);
         let layout = |groups: &[Option<&wgpu::BindGroupLayout>]| {
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("axis-aligned slices"),
@@ -77,18 +77,33 @@ impl SlicePipelines {
                 immediate_size: 0,
             })
         };
-        let pipeline_layout = layout(&[Some(scene_binding.layout()), Some(&slice_layout)]);
-        let shader_pipeline_layout = layout(&[
-            Some(scene_binding.layout()),
-            Some(&slice_layout),
-            Some(prev_layout),
-        ]);
+        let layouts = |group: &wgpu::BindGroupLayout| {
+            [
+                layout(&[Some(scene_binding.layout()), Some(group)]),
+                layout(&[Some(scene_binding.layout()), Some(group), Some(prev_layout)]),
+            ]
+        };
+        let [pipeline_layout, shader_pipeline_layout] = layouts(&slice_layout);
+        let [split_pipeline_layout, split_shader_pipeline_layout] = layouts(&split_layout);
         SlicePipelines {
             module: crate::shaders::module(device, "axis_aligned.wgsl"),
+            split_module: crate::shaders::module(device, "axis_aligned_split.wgsl"),
             slice_layout,
+            split_layout,
             pipeline_layout,
             shader_pipeline_layout,
+            split_pipeline_layout,
+            split_shader_pipeline_layout,
             cache: PipelineCache::default(),
+        }
+    }
+
+    /// Layout of group 1 for a stack in `parts` arrays.
+    pub(super) fn group_layout(&self, parts: u32) -> &wgpu::BindGroupLayout {
+        if parts > 1 {
+            &self.split_layout
+        } else {
+            &self.slice_layout
         }
     }
 
@@ -111,6 +126,20 @@ impl SlicePipelines {
             attributes: &wgpu::vertex_attr_array![0 => Float32x4],
         })];
         let footprint_layout = [Some(composite::FOOTPRINT_LAYOUT)];
+        let split = variant.parts > 1;
+        let (hw_layout, sh_layout, module) = if split {
+            (
+                &self.split_pipeline_layout,
+                &self.split_shader_pipeline_layout,
+                &self.split_module,
+            )
+        } else {
+            (
+                &self.pipeline_layout,
+                &self.shader_pipeline_layout,
+                &self.module,
+            )
+        };
         let box_layout = [Some(composite::BOX_LAYOUT)];
         let strip = wgpu::PrimitiveTopology::TriangleStrip;
         let list = wgpu::PrimitiveTopology::TriangleList;
@@ -120,7 +149,7 @@ impl SlicePipelines {
                 "fs_slice_stencil",
                 &box_layout,
                 list,
-                &self.pipeline_layout,
+                hw_layout,
                 blend,
             ),
             Program::Pass if stencil.is_some() => (
@@ -128,7 +157,7 @@ impl SlicePipelines {
                 "fs_pass_stencil",
                 &box_layout,
                 list,
-                &self.pipeline_layout,
+                hw_layout,
                 blend,
             ),
             Program::PassShader if stencil.is_some() => (
@@ -136,7 +165,7 @@ impl SlicePipelines {
                 "fs_pass_shader",
                 &box_layout,
                 list,
-                &self.shader_pipeline_layout,
+                sh_layout,
                 None,
             ),
             Program::Slice => (
@@ -144,7 +173,7 @@ impl SlicePipelines {
                 "fs_slice",
                 &instance_layout,
                 strip,
-                &self.pipeline_layout,
+                hw_layout,
                 blend,
             ),
             Program::Pass => (
@@ -152,7 +181,7 @@ impl SlicePipelines {
                 "fs_pass",
                 &footprint_layout,
                 list,
-                &self.pipeline_layout,
+                hw_layout,
                 blend,
             ),
             Program::PassShader => (
@@ -160,7 +189,7 @@ impl SlicePipelines {
                 "fs_pass_shader",
                 &footprint_layout,
                 list,
-                &self.shader_pipeline_layout,
+                sh_layout,
                 None,
             ),
         };
@@ -170,7 +199,7 @@ impl SlicePipelines {
         let desc = PipelineDesc::bufferless(
             "axis-aligned slices",
             layout,
-            &self.module,
+            module,
             (vertex, fragment),
             format,
         )
@@ -178,7 +207,6 @@ impl SlicePipelines {
         .blend(blend)
         .flag("SHADING", shaded)
         .flag("TWO_LAYERS", variant.two_layers)
-        .constant("PARTS", f64::from(variant.parts.max(1)))
         .constant("OPACITY_CORRECTION", variant.correction.pipeline_constant())
         .flag("PERSPECTIVE", variant.perspective)
         .flag("PREINTEGRATED", variant.preintegrated)
@@ -187,6 +215,11 @@ impl SlicePipelines {
         .constant("TERMINATION", termination.map_or(2.0, f64::from))
         .stencil(stencil)
         .cull(stencil.map(|_| wgpu::Face::Front));
+        let desc = if split {
+            desc.constant("PARTS", f64::from(variant.parts))
+        } else {
+            desc
+        };
         self.cache.get(ctx, &desc)
     }
 }

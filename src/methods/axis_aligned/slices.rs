@@ -316,42 +316,39 @@ impl PassBuffers {
         ctx: &GpuContext,
         layout: &wgpu::BindGroupLayout,
         stack: [&wgpu::TextureView; super::stacks::MAX_PARTS],
+        split: bool,
         sampler: &wgpu::Sampler,
     ) -> Option<wgpu::BindGroup> {
         let (_, list) = self.list.as_ref()?;
+        let mut entries = vec![
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: self.slicing.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(stack[0]),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::Sampler(sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: wgpu::BindingResource::TextureView(list),
+            },
+        ];
+        // A split stack's other arrays (the split layout has them).
+        if split {
+            entries.extend((1..super::stacks::MAX_PARTS).map(|i| wgpu::BindGroupEntry {
+                binding: 4 + i as u32,
+                resource: wgpu::BindingResource::TextureView(stack[i]),
+            }));
+        }
         Some(ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("axis-aligned slices"),
             layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.slicing.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(stack[0]),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 5,
-                    resource: wgpu::BindingResource::TextureView(stack[1]),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 6,
-                    resource: wgpu::BindingResource::TextureView(stack[2]),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 7,
-                    resource: wgpu::BindingResource::TextureView(stack[3]),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: wgpu::BindingResource::TextureView(list),
-                },
-            ],
+            entries: &entries,
         }))
     }
 
