@@ -793,6 +793,93 @@ fn memory_budget_leaves_empty_bricks_out(b: &Backend) {
     );
 }
 
+/// Bricks streamed through a budget that holds three of the eight a frame draws: the frame is
+/// drawn in groups (each submitted before the next group's uploads take the room), equals the
+/// one-texture image within rounding, keeps the bricks within the budget, and the next frame
+/// of the same view finds the bricks it needs first still resident.
+fn streaming_through_a_budget_equals_one_texture(b: &Backend) {
+    let n = 96;
+    let data: Vec<f32> = (0..n * n * n)
+        .map(|i| {
+            let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
+            let d = [x, y, z].map(|c| f64::from(c) - 30.0);
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            (20.0 - r).clamp(0.0, 1.0) as f32
+        })
+        .collect();
+    let volume = Volume::new([n; 3], [1.0; 3], ScalarData::F32(data)).unwrap();
+    let scene = Scene::new(
+        Arc::new(volume),
+        TransferFunction::ramp(0.2, 1.0, 0.3).unwrap(),
+    )
+    .with_camera(Camera::orbit(30.0, 20.0))
+    .with_light(Some(Light::default()));
+    let spec = FrameSpec::new(48, 48);
+    let format = TargetFormat::Rgba32Float.into();
+    let base = RaycastOptions {
+        format,
+        ..RaycastOptions::default()
+    };
+    let one = raycast(&b.ctx, base, &scene, &spec);
+    let brick_bytes = 32u64.pow(3) * VolumeFormat::best(&b.ctx, scene.volume()).bytes();
+    let budget = 3 * brick_bytes + brick_bytes / 2;
+    let mut r = volslice::gpu::Offscreen::<volslice::methods::raycast::Raycaster>::new(
+        &b.ctx,
+        RaycastOptions {
+            bricking: Bricking {
+                brick_size: Some(28),
+                memory_budget: Some(budget),
+            },
+            ..base
+        },
+    )
+    .unwrap();
+    let first = r.render(&scene, &spec).unwrap();
+    let s1 = r.renderer().stream_stats();
+    let second = r.render(&scene, &spec).unwrap();
+    let s2 = r.renderer().stream_stats();
+    let max = max_diff(&one.image, &first.image).max(max_diff(&one.image, &second.image));
+    note!(
+        "{}: {} bricks through a budget of 3.5 bricks: frame 1 {s1:?}, frame 2 {s2:?}; max {max:.2e}",
+        b.name,
+        s1.bricks
+    );
+    assert_eq!(s1.bricks, 8, "the ball spans 2x2x2 bricks");
+    assert!(s1.submissions >= 2 && s1.uploads == 8, "{s1:?}");
+    // Each group fills the budget, so no brick survives into the next frame's first group:
+    // a frame that needs more than the budget uploads every brick, every frame.
+    assert_eq!(s2.uploads, 8, "{s2:?}");
+    assert!(max <= BRICKED_MAX, "streamed differs by {max:.2e}");
+    assert!(
+        first.stats.gpu_memory_bytes < one.stats.gpu_memory_bytes,
+        "{} bytes streamed against {} for one texture",
+        first.stats.gpu_memory_bytes,
+        one.stats.gpu_memory_bytes
+    );
+    // A budget the frame fits: nothing is submitted early, and the next frame uploads nothing.
+    let mut fits = volslice::gpu::Offscreen::<volslice::methods::raycast::Raycaster>::new(
+        &b.ctx,
+        RaycastOptions {
+            bricking: Bricking {
+                brick_size: Some(28),
+                memory_budget: Some(9 * brick_bytes),
+            },
+            ..base
+        },
+    )
+    .unwrap();
+    fits.render(&scene, &spec).unwrap();
+    let f1 = fits.renderer().stream_stats();
+    fits.render(&scene, &spec).unwrap();
+    let f2 = fits.renderer().stream_stats();
+    assert_eq!(
+        (f1.uploads, f1.submissions, f2.uploads, f2.submissions),
+        (8, 0, 0, 0)
+    );
+    let covered: f64 = one.image.pixels().iter().map(|p| f64::from(p[3])).sum();
+    assert!(covered > 10.0, "the view shows the ball");
+}
+
 fn main() -> std::process::ExitCode {
     harness::run(vec![
         cpu!(layout_covers_every_voxel_once),
@@ -804,5 +891,6 @@ fn main() -> std::process::ExitCode {
         gpu!(split_stacks_equal_one_array),
         gpu!(volume_past_the_3d_limit_renders),
         gpu!(memory_budget_leaves_empty_bricks_out),
+        gpu!(streaming_through_a_budget_equals_one_texture),
     ])
 }

@@ -392,7 +392,8 @@ struct BrickTexture {
 }
 
 /// The bricks of one volume on the GPU, each uploaded the first time a frame draws it (so
-/// the bricks a transfer function leaves empty are never uploaded), with their uniforms.
+/// the bricks a transfer function leaves empty are never uploaded) and evicted when a memory
+/// budget needs the room, with their uniforms.
 #[derive(Debug)]
 pub(crate) struct GpuBricks {
     source: std::sync::Weak<crate::scene::volume::Volume>,
@@ -452,37 +453,18 @@ impl GpuBricks {
         &self.layout
     }
 
-    /// Uploads brick `i` of `volume` unless it is resident; true when it was uploaded. Fails
-    /// with an error naming both sizes when it would take the resident bricks past `budget`.
+    /// Uploads brick `i` of `volume` unless it is resident; true when it was uploaded.
     pub(crate) fn ensure(
         &mut self,
         ctx: &super::GpuContext,
         volume: &crate::scene::volume::Volume,
         i: usize,
-        budget: Option<u64>,
     ) -> Result<bool> {
         if self.textures[i].is_some() {
             return Ok(false);
         }
         let brick = self.layout.brick(i);
         let bytes = brick.texture_bytes(self.format.bytes());
-        if let Some(b) = budget {
-            let resident = self.memory_bytes();
-            if resident + bytes > b {
-                return Err(Error::param(
-                    "gpu-memory-budget",
-                    format!(
-                        "{} holds {} of bricks already and brick {:?} needs {} more; \
-                         the visible bricks of this volume do not fit (streaming bricks \
-                         through a budget is not built yet: raise the budget)",
-                        mib(b),
-                        mib(resident),
-                        brick.index,
-                        mib(bytes)
-                    ),
-                ));
-            }
-        }
         let texels = brick.texels();
         ctx.check_3d("a brick's 3D texture", texels)?;
         let format = self.format;
@@ -551,6 +533,26 @@ impl GpuBricks {
             bytes,
         });
         Ok(true)
+    }
+
+    /// True when brick `i` is uploaded.
+    pub(crate) fn is_resident(&self, i: usize) -> bool {
+        self.textures[i].is_some()
+    }
+
+    /// Bytes brick `i`'s texture takes.
+    pub(crate) fn brick_bytes(&self, i: usize) -> u64 {
+        self.layout.brick(i).texture_bytes(self.format.bytes())
+    }
+
+    /// Drops brick `i`'s texture (freed once no submission uses it).
+    pub(crate) fn evict(&mut self, i: usize) {
+        self.textures[i] = None;
+    }
+
+    /// The resident bricks.
+    pub(crate) fn resident(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.textures.len()).filter(|&i| self.textures[i].is_some())
     }
 
     /// Brick `i`'s texture view, once uploaded.

@@ -490,9 +490,25 @@ enum Prepared {
         /// Into the ping-pong images, and into the view (the last brick).
         between: wgpu::RenderPipeline,
         last: wgpu::RenderPipeline,
-        /// The bricks to draw, front to back.
+        /// The bricks `encode` draws, front to back: the frame's last `order.len()` of
+        /// `total` (the ones before were drawn by `prepare`, streaming through a budget).
         order: Vec<usize>,
+        total: usize,
     },
+}
+
+/// What streaming bricks through a memory budget did in the last frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StreamStats {
+    /// Bricks drawn.
+    pub bricks: u32,
+    /// Bricks uploaded (not resident from an earlier frame or group).
+    pub uploads: u32,
+    /// Their bytes.
+    pub uploaded_bytes: u64,
+    /// Groups of bricks `prepare` drew and submitted before the last one (0 when every brick
+    /// the frame needs fits the budget at once).
+    pub submissions: u32,
 }
 
 /// The GPU ray caster as a [`GpuRenderer`]; see the [module documentation](self).
@@ -521,6 +537,7 @@ pub struct Raycaster {
     volume: Option<VolumeSlot>,
     state: Option<VolumeState>,
     prepared: Option<Prepared>,
+    stream_stats: StreamStats,
 }
 
 /// The GPU ray caster drawing into its own target and reading each frame back.
@@ -606,8 +623,14 @@ impl Raycaster {
                 volume: None,
                 state: None,
                 prepared: None,
+                stream_stats: StreamStats::default(),
             })
         })
+    }
+
+    /// What the last bricked frame uploaded and submitted.
+    pub fn stream_stats(&self) -> StreamStats {
+        self.stream_stats
     }
 
     /// The options it was created with.
@@ -632,7 +655,7 @@ impl Raycaster {
     }
 
     /// Uploads what changed and returns the bricks to draw, front to back (`None` for one
-    /// texture).
+    /// texture); [`Raycaster::stream`] uploads them.
     fn upload(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Option<Vec<usize>>> {
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
@@ -691,8 +714,7 @@ impl Raycaster {
             ctx.queue()
                 .write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
             let volume = scene.volume();
-            let budget = self.options.bricking.memory_budget;
-            let Storage::Bricked { gpu, groups } = &mut vs.storage else {
+            let Storage::Bricked { gpu, .. } = &vs.storage else {
                 return Ok(None);
             };
             // Bricks whose core holds no sample the transfer function leaves visible are
@@ -710,22 +732,6 @@ impl Raycaster {
                 .into_iter()
                 .filter(|&i| in_use[i])
                 .collect();
-            for &i in &order {
-                if gpu.ensure(&ctx, volume, i, budget)? || groups[i].is_none() {
-                    let Some(view) = gpu.view(i) else {
-                        return Err(crate::render::not_prepared(Method::Raycast));
-                    };
-                    groups[i] = Some(volume_group(
-                        &ctx,
-                        &self.volume_layout,
-                        [&self.raycast_buffer, gpu.uniforms(i)],
-                        view,
-                        gpu.sampler(),
-                        &vs.occupancy_view,
-                        &self.no_atlas,
-                    ));
-                }
-            }
             Ok(Some(order))
         })
     }
@@ -841,6 +847,130 @@ impl Raycaster {
         Ok(())
     }
 
+    /// Makes the frame's bricks (`order`, front to back) resident and draws them: all at
+    /// once where they fit the memory budget (then `encode` draws every one), else in groups
+    /// that do, each drawn and submitted here and waited for before the next group's uploads
+    /// take the room (evicting first bricks the frame does not need, then, as the next frame
+    /// will likely walk the same order, the ones it needs latest). Returns the last group,
+    /// and the frame's index of its first brick, for `encode`.
+    fn stream(
+        &mut self,
+        volume: &Volume,
+        order: &[usize],
+        [between, last]: [&wgpu::RenderPipeline; 2],
+    ) -> Result<(Vec<usize>, usize)> {
+        let ctx = self.ctx.clone();
+        let budget = self.options.bricking.memory_budget;
+        let mut stats = StreamStats {
+            bricks: order.len() as u32,
+            ..StreamStats::default()
+        };
+        let Some(vs) = self.state.as_mut() else {
+            return Err(crate::render::not_prepared(Method::Raycast));
+        };
+        let Storage::Bricked { gpu, groups } = &mut vs.storage else {
+            return Err(crate::render::not_prepared(Method::Raycast));
+        };
+        let mut place = vec![usize::MAX; gpu.layout().len()];
+        for (k, &b) in order.iter().enumerate() {
+            place[b] = k;
+        }
+        let total = order.len();
+        let mut i = 0;
+        loop {
+            let start = i;
+            while i < total {
+                let b = order[i];
+                if !gpu.is_resident(b) {
+                    let need = gpu.brick_bytes(b);
+                    if let Some(budget) = budget {
+                        // Next use of a resident brick outside the group: never this frame
+                        // (first out), later this frame, or next frame where this one was.
+                        let next_use = |r: usize| match place[r] {
+                            usize::MAX => usize::MAX,
+                            p if p >= i => p,
+                            p => total + p,
+                        };
+                        while gpu.memory_bytes() + need > budget {
+                            let victim = gpu
+                                .resident()
+                                .filter(|&r| !(start..i).contains(&place[r]))
+                                .max_by_key(|&r| next_use(r));
+                            let Some(v) = victim else { break };
+                            gpu.evict(v);
+                            groups[v] = None;
+                        }
+                        if gpu.memory_bytes() + need > budget {
+                            if i == start {
+                                return Err(Error::param(
+                                    "gpu-memory-budget",
+                                    format!(
+                                        "{} cannot hold one brick of {}: raise the budget or \
+                                         use a smaller --brick-size",
+                                        crate::gpu::bricks::mib(budget),
+                                        crate::gpu::bricks::mib(need)
+                                    ),
+                                ));
+                            }
+                            break;
+                        }
+                    }
+                    gpu.ensure(&ctx, volume, b)?;
+                    stats.uploads += 1;
+                    stats.uploaded_bytes += need;
+                }
+                if groups[b].is_none() {
+                    let Some(view) = gpu.view(b) else {
+                        return Err(crate::render::not_prepared(Method::Raycast));
+                    };
+                    groups[b] = Some(volume_group(
+                        &ctx,
+                        &self.volume_layout,
+                        [&self.raycast_buffer, gpu.uniforms(b)],
+                        view,
+                        gpu.sampler(),
+                        &vs.occupancy_view,
+                        &self.no_atlas,
+                    ));
+                }
+                i += 1;
+            }
+            if i == total {
+                self.stream_stats = stats;
+                return Ok((order[start..].to_vec(), start));
+            }
+            // Draw this group now, and wait, so that its bricks can make room.
+            let mut encoder =
+                ctx.device()
+                    .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                        label: Some("volslice raycast bricks"),
+                    });
+            let Some(carry) = &self.carry else {
+                return Err(crate::render::not_prepared(Method::Raycast));
+            };
+            let passes = order[start..i]
+                .iter()
+                .map(|&b| groups[b].as_ref())
+                .collect::<Option<Vec<_>>>()
+                .ok_or_else(|| crate::render::not_prepared(Method::Raycast))?;
+            record_bricks(
+                &mut encoder,
+                BrickPasses {
+                    groups: &passes,
+                    first: start,
+                    total,
+                    pipelines: [between, last],
+                    scene: self.scene_binding.group(),
+                    carry,
+                },
+                None,
+            );
+            ctx.queue().submit([encoder.finish()]);
+            ctx.wait()?;
+            stats.submissions += 1;
+        }
+    }
+
     /// The ping-pong images of a bricked `size` frame.
     fn sync_carry(&mut self, (width, height): (u32, u32)) -> Result<()> {
         let fits = self
@@ -860,6 +990,50 @@ impl Raycaster {
         });
         self.carry = Some(Carry { images, reads });
         Ok(())
+    }
+}
+
+/// Consecutive passes of a bricked frame: the bricks' group 1 bind groups, the frame's index
+/// of the first of them and its number of bricks.
+struct BrickPasses<'a> {
+    groups: &'a [&'a wgpu::BindGroup],
+    first: usize,
+    total: usize,
+    pipelines: [&'a wgpu::RenderPipeline; 2],
+    scene: &'a wgpu::BindGroup,
+    carry: &'a Carry,
+}
+
+/// Records `p`'s passes: the frame's pass i reads image (i + 1) % 2 (image 1, cleared here
+/// before the first) and writes image i % 2, the frame's last one `view`. Every pass covers
+/// the whole view.
+fn record_bricks(
+    encoder: &mut wgpu::CommandEncoder,
+    p: BrickPasses<'_>,
+    view: Option<&wgpu::TextureView>,
+) {
+    let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
+    if p.first == 0 {
+        drop(crate::gpu::resources::color_pass(
+            encoder,
+            "volslice raycast",
+            p.carry.images[1].view(),
+            clear,
+        ));
+    }
+    for (j, group) in p.groups.iter().enumerate() {
+        let i = p.first + j;
+        let target = match view {
+            Some(v) if i + 1 == p.total => v,
+            _ => p.carry.images[i % 2].view(),
+        };
+        let mut pass =
+            crate::gpu::resources::color_pass(encoder, "volslice raycast brick", target, clear);
+        pass.set_pipeline(p.pipelines[usize::from(i + 1 == p.total)]);
+        pass.set_bind_group(0, p.scene, &[]);
+        pass.set_bind_group(1, *group, &[]);
+        pass.set_bind_group(2, &p.carry.reads[(i + 1) % 2], &[]);
+        pass.draw(0..3, 0..1);
     }
 }
 
@@ -985,10 +1159,12 @@ impl GpuRenderer for Raycaster {
             .get(&self.ctx, &desc(&fragment, view_format, true))?;
         self.sync_carry((spec.width, spec.height))?;
         let drawn = order.len() as u32;
+        let (rest, _) = self.stream(scene.volume(), &order, [&between, &last])?;
         self.prepared = Some(Prepared::Bricked {
             between,
             last,
-            order,
+            order: rest,
+            total: order.len(),
         });
         Ok(EncodeStats {
             bricks: Some(drawn),
@@ -1016,6 +1192,7 @@ impl GpuRenderer for Raycaster {
                     between,
                     last,
                     order,
+                    total,
                 },
                 Storage::Bricked { groups, .. },
             ) => {
@@ -1031,36 +1208,23 @@ impl GpuRenderer for Raycaster {
                     ));
                     return Ok(());
                 }
-                // Pass i reads image (i + 1) % 2 (image 1, cleared, for the first) and writes
-                // image i % 2, the last one the view. Every pass covers the whole view.
-                drop(crate::gpu::resources::color_pass(
+                let passes = order
+                    .iter()
+                    .map(|&b| groups[b].as_ref())
+                    .collect::<Option<Vec<_>>>()
+                    .ok_or_else(|| crate::render::not_prepared(Method::Raycast))?;
+                record_bricks(
                     encoder,
-                    "volslice raycast",
-                    carry.images[1].view(),
-                    clear,
-                ));
-                for (i, &b) in order.iter().enumerate() {
-                    let Some(group) = &groups[b] else {
-                        return Err(crate::render::not_prepared(Method::Raycast));
-                    };
-                    let is_last = i + 1 == order.len();
-                    let target = if is_last {
-                        view
-                    } else {
-                        carry.images[i % 2].view()
-                    };
-                    let mut pass = crate::gpu::resources::color_pass(
-                        encoder,
-                        "volslice raycast brick",
-                        target,
-                        clear,
-                    );
-                    pass.set_pipeline(if is_last { last } else { between });
-                    pass.set_bind_group(0, self.scene_binding.group(), &[]);
-                    pass.set_bind_group(1, group, &[]);
-                    pass.set_bind_group(2, &carry.reads[(i + 1) % 2], &[]);
-                    pass.draw(0..3, 0..1);
-                }
+                    BrickPasses {
+                        groups: &passes,
+                        first: total - order.len(),
+                        total: *total,
+                        pipelines: [between, last],
+                        scene: self.scene_binding.group(),
+                        carry,
+                    },
+                    Some(view),
+                );
             }
             _ => return Err(crate::render::not_prepared(Method::Raycast)),
         }
