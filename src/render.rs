@@ -234,7 +234,9 @@ pub struct EncodeStats {
 ///    transfer function, stacks or brick occupancy, geometry, uniforms) through the queue and
 ///    creates the pipelines for the view's format. It may submit work of its own (an
 ///    axis-aligned stack build) but does not wait for the GPU, except while a new volume is
-///    uploaded (slab by slab, so that wgpu's staging memory stays bounded).
+///    uploaded (slab by slab, so that wgpu's staging memory stays bounded) and while the ray
+///    caster streams bricks through a memory budget (it draws the frame's first groups of
+///    bricks there, waiting for each before the next group's uploads).
 /// 2. [`GpuRenderer::encode`] records the frame into `view`, replacing its contents with
 ///    linear premultiplied RGBA. It never blocks and writes nothing through the queue.
 ///
