@@ -14,9 +14,10 @@
 //! ```text
 //! cargo run --release --example bricking_bench -- [--n 1024] [--budget-mib 512] [--frames 2] [--size 512] [--resident]
 //! ```
-//! `--resident` also renders the dense scene without a budget (the whole volume as one set of
-//! bricks held at once: 4 GiB more RSS on these drivers), last, after the peak RSS of the
-//! budgeted cases is recorded.
+//! `--resident` also renders the dense scene without a budget (as one texture, which lavapipe
+//! cannot allocate at 4 GiB, and as the budget's bricks all held at once: 5.7 GiB more RSS on
+//! these drivers), last, after the peak RSS of the budgeted cases is recorded;
+//! `--resident-only` skips the budgeted cases.
 
 use std::io::Write;
 use std::sync::Arc;
@@ -158,7 +159,11 @@ fn main() -> volslice::Result<()> {
             path: path.clone(),
             error: e,
         })?;
-        println!("wrote {} ({n}^3 u8) in {:.1} s", path.display(), t0.elapsed().as_secs_f64());
+        println!(
+            "wrote {} ({n}^3 u8) in {:.1} s",
+            path.display(),
+            t0.elapsed().as_secs_f64()
+        );
     }
     let t0 = Instant::now();
     let dims = [n as u32; 3];
@@ -177,7 +182,11 @@ fn main() -> volslice::Result<()> {
         brick_size: None,
         memory_budget: Some(budget),
     };
-    for (name, dense) in [("sparse", false), ("dense", true)] {
+    let budgeted = !std::env::args().any(|a| a == "--resident-only");
+    for (name, dense) in [("sparse", false), ("dense", true)]
+        .into_iter()
+        .filter(|_| budgeted)
+    {
         let scene = Scene::new(volume.clone(), tf(dense)).with_camera(camera);
         let mut rc = Offscreen::<Raycaster>::new(
             &ctx,
@@ -212,9 +221,31 @@ fn main() -> volslice::Result<()> {
     }
     if resident {
         let scene = Scene::new(volume.clone(), tf(true)).with_camera(camera);
-        let mut rc = Offscreen::<Raycaster>::new(&ctx, RaycastOptions::default())?;
-        run("dense: ray caster, resident (no budget)", &mut rc, &scene, &spec, frames);
-        println!("  streaming: {:?}", rc.renderer().stream_stats());
+        // One 4 GiB r32float texture is more than lavapipe allocates at once: the same bricks
+        // as under the budget, all held.
+        for (label, bricking) in [
+            (
+                "dense: ray caster, one texture (no budget)",
+                Bricking::default(),
+            ),
+            (
+                "dense: ray caster, the budget's bricks all resident (no budget)",
+                Bricking {
+                    brick_size: Some(124),
+                    memory_budget: None,
+                },
+            ),
+        ] {
+            let mut rc = Offscreen::<Raycaster>::new(
+                &ctx,
+                RaycastOptions {
+                    bricking,
+                    ..RaycastOptions::default()
+                },
+            )?;
+            run(label, &mut rc, &scene, &spec, frames);
+            println!("  streaming: {:?}", rc.renderer().stream_stats());
+        }
     }
     Ok(())
 }

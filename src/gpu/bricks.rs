@@ -40,6 +40,23 @@ pub struct Bricking {
 }
 
 impl Bricking {
+    /// Refuses a volume of `dims` voxels held as one texture of `bytes_per_voxel` over the
+    /// memory budget.
+    pub(crate) fn check_single(&self, dims: [u32; 3], bytes_per_voxel: u64) -> Result<()> {
+        let bytes = bytes_per_voxel * dims.iter().map(|&d| u64::from(d)).product::<u64>();
+        match self.memory_budget {
+            Some(b) if bytes > b => Err(Error::param(
+                "gpu-memory-budget",
+                format!(
+                    "the volume's texture needs {}, above the budget of {}",
+                    mib(bytes),
+                    mib(b)
+                ),
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// Checks the values.
     pub fn check(&self) -> Result<()> {
         if self.brick_size == Some(0) {
@@ -484,48 +501,25 @@ impl GpuBricks {
                 view_formats: &[],
             }))
         })?;
-        let row_bytes = u64::from(texels[0]) * format.bytes();
-        let slice_bytes = row_bytes * u64::from(texels[1]);
-        let slab = (super::resources::UPLOAD_SLAB_BYTES / slice_bytes)
-            .clamp(1, u64::from(texels[2])) as u32;
+        let slice_bytes = u64::from(texels[0]) * u64::from(texels[1]) * format.bytes();
+        let slab =
+            (super::resources::UPLOAD_SLAB_BYTES / slice_bytes).clamp(1, u64::from(texels[2]));
         let origin = brick.origin();
-        let mut data = Vec::new();
-        let mut z = 0;
-        while z < texels[2] {
-            let z1 = (z + slab).min(texels[2]);
-            format.encode_box(
-                volume,
-                [origin[0], origin[1], origin[2] + i64::from(z)],
-                [texels[0], texels[1], z1 - z],
-                &mut data,
-            )?;
-            ctx.scoped("uploading a brick", || {
-                ctx.queue().write_texture(
-                    wgpu::TexelCopyTextureInfo {
-                        texture: &texture,
-                        mip_level: 0,
-                        origin: wgpu::Origin3d { x: 0, y: 0, z },
-                        aspect: wgpu::TextureAspect::All,
-                    },
-                    &data,
-                    wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(row_bytes as u32),
-                        rows_per_image: Some(texels[1]),
-                    },
-                    wgpu::Extent3d {
-                        width: texels[0],
-                        height: texels[1],
-                        depth_or_array_layers: z1 - z,
-                    },
-                );
-                Ok(())
-            })?;
-            // As GpuVolume::upload: free wgpu's staging copy before the next slab.
-            ctx.queue().submit([]);
-            ctx.wait()?;
-            z = z1;
-        }
+        super::resources::write_slabs(
+            ctx,
+            &texture,
+            (texels, format, slab as u32),
+            "uploading a brick",
+            &mut Vec::new(),
+            |z, out| {
+                format.encode_box(
+                    volume,
+                    [origin[0], origin[1], origin[2] + i64::from(z.start)],
+                    [texels[0], texels[1], z.end - z.start],
+                    out,
+                )
+            },
+        )?;
         let view = texture.create_view(&Default::default());
         self.textures[i] = Some(BrickTexture {
             _texture: texture,
@@ -680,7 +674,6 @@ impl GpuAtlas {
         let core = layout.core;
         let slot = core.map(|c| c + 2);
         let count = in_use.iter().filter(|&&u| u).count().max(1) as u64;
-        // The slot grid whose power-of-two atlas is smallest.
         let fit = |a: usize| u64::from(top / slot[a]);
         if (0..3).any(|a| fit(a) == 0) {
             return Err(Error::DeviceLimit {
@@ -689,33 +682,39 @@ impl GpuAtlas {
                 allowed: format!("max_texture_dimension_3d = {max_side}"),
             });
         }
-        // Every brick in use and the grid of bricks fits as a grid of slots: each brick in the
+        // Packed: the slot grid whose power-of-two atlas is smallest. Mirrored: with every
+        // brick in use and the grid of bricks fitting as a grid of slots, each brick in the
         // slot of its own index, so that a slot lies near its brick's place in the volume and
-        // the atlas's coordinates round about as the volume's would. Otherwise packed.
+        // the atlas's coordinates round about as the volume's would.
         let counts = layout.counts();
         let all = in_use.iter().all(|&u| u);
-        let mirror = all && (0..3).all(|a| u64::from(counts[a]) <= fit(a));
-        let mut best: Option<([u64; 3], u64)> = mirror.then(|| {
-            let grid = counts.map(u64::from);
-            let texels = (0..3)
+        let texels_of = |grid: [u64; 3]| -> u64 {
+            (0..3)
                 .map(|a| (grid[a] * u64::from(slot[a])).next_power_of_two())
-                .product();
-            (grid, texels)
-        });
-        for ax in (1..=fit(0).min(count)).filter(|_| !mirror) {
+                .product()
+        };
+        let mut best: Option<([u64; 3], u64)> = None;
+        for ax in 1..=fit(0).min(count) {
             for ay in 1..=fit(1).min(count.div_ceil(ax)) {
                 let az = count.div_ceil(ax * ay);
                 if az > fit(2) {
                     continue;
                 }
                 let grid = [ax, ay, az];
-                let texels: u64 = (0..3)
-                    .map(|a| (grid[a] * u64::from(slot[a])).next_power_of_two())
-                    .product();
+                let texels = texels_of(grid);
                 if best.is_none_or(|(_, t)| texels < t) {
                     best = Some((grid, texels));
                 }
             }
+        }
+        // Mirrored where it costs at most twice the packed atlas (small volumes; a large one
+        // packs: 1024^3 in 128-voxel slots mirrored would take 32 GiB against 8 GiB).
+        let mirror_grid = counts.map(u64::from);
+        let mirror = all
+            && (0..3).all(|a| mirror_grid[a] <= fit(a))
+            && best.is_none_or(|(_, t)| texels_of(mirror_grid) <= 2 * t);
+        if mirror {
+            best = Some((mirror_grid, texels_of(mirror_grid)));
         }
         let Some((grid, texels)) = best else {
             return Err(Error::DeviceLimit {

@@ -250,6 +250,52 @@ fn with_bytes(e: Error, dims: [u32; 3], format: VolumeFormat) -> Error {
     }
 }
 
+/// Writes the 3D `texture` of `dims` texels in `format` a slab of `slab` z-slices at a time,
+/// each slab's bytes made by `encode(z range, out)` into the reused `out`, submitting and
+/// waiting after each so that wgpu's staging copy of a slab is freed before the next one
+/// (otherwise every slab's copy is held until the next submission).
+pub(crate) fn write_slabs(
+    ctx: &GpuContext,
+    texture: &wgpu::Texture,
+    (dims, format, slab): ([u32; 3], VolumeFormat, u32),
+    during: &'static str,
+    out: &mut Vec<u8>,
+    mut encode: impl FnMut(std::ops::Range<u32>, &mut Vec<u8>) -> Result<()>,
+) -> Result<()> {
+    let row_bytes = u64::from(dims[0]) * format.bytes();
+    let mut z = 0;
+    while z < dims[2] {
+        let z1 = (z + slab.max(1)).min(dims[2]);
+        encode(z..z1, out)?;
+        ctx.scoped(during, || {
+            ctx.queue().write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d { x: 0, y: 0, z },
+                    aspect: wgpu::TextureAspect::All,
+                },
+                out,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row_bytes as u32),
+                    rows_per_image: Some(dims[1]),
+                },
+                wgpu::Extent3d {
+                    width: dims[0],
+                    height: dims[1],
+                    depth_or_array_layers: z1 - z,
+                },
+            );
+            Ok(())
+        })?;
+        ctx.queue().submit([]);
+        ctx.wait()?;
+        z = z1;
+    }
+    Ok(())
+}
+
 /// The volume as a 3D texture of normalised values (`(v - lo) / (hi - lo)`), trilinear,
 /// clamp-to-edge.
 #[derive(Debug)]
@@ -315,38 +361,14 @@ impl GpuVolume {
                 }))
             })
             .map_err(|e| with_bytes(e, dims, format))?;
-        let mut z = 0;
-        while z < dims[2] {
-            let z1 = (z + slab_slices).min(dims[2]);
-            format.encode_slices(volume, z..z1, &mut bytes)?;
-            ctx.scoped("uploading the volume", || {
-                ctx.queue().write_texture(
-                    wgpu::TexelCopyTextureInfo {
-                        texture: &texture,
-                        mip_level: 0,
-                        origin: wgpu::Origin3d { x: 0, y: 0, z },
-                        aspect: wgpu::TextureAspect::All,
-                    },
-                    &bytes,
-                    wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(row_bytes as u32),
-                        rows_per_image: Some(dims[1]),
-                    },
-                    wgpu::Extent3d {
-                        width: dims[0],
-                        height: dims[1],
-                        depth_or_array_layers: z1 - z,
-                    },
-                );
-                Ok(())
-            })?;
-            // Submit and wait so wgpu's staging copy of this slab is freed before the next one:
-            // otherwise every slab's copy is held until the first frame's submission.
-            ctx.queue().submit([]);
-            ctx.wait()?;
-            z = z1;
-        }
+        write_slabs(
+            ctx,
+            &texture,
+            (dims, format, slab_slices),
+            "uploading the volume",
+            &mut bytes,
+            |z, out| format.encode_slices(volume, z, out),
+        )?;
         let view = texture.create_view(&Default::default());
         let sampler = linear_clamp_sampler(ctx);
         Ok(GpuVolume {

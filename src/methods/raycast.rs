@@ -766,20 +766,10 @@ impl Raycaster {
                 // Free the bricks before the whole texture is allocated.
                 self.state = None;
             }
-            if let Some(b) = self.options.bricking.memory_budget {
-                let bytes =
-                    format.bytes() * volume.dims().iter().map(|&d| u64::from(d)).product::<u64>();
-                if bytes > b {
-                    return Err(Error::param(
-                        "gpu-memory-budget",
-                        format!(
-                            "the volume's texture needs {}, above the budget of {}",
-                            crate::gpu::bricks::mib(bytes),
-                            crate::gpu::bricks::mib(b)
-                        ),
-                    ));
-                }
-            }
+            self.options
+                .bricking
+                .check_single(volume.dims(), format.bytes())?;
+
             !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? && was_single
         } else {
             self.volume = None;
