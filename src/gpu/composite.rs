@@ -44,7 +44,11 @@ const FOOTPRINT_GROW_PX: f64 = 0.5;
 /// before the near plane (a camera inside or close to the box under perspective) it is the
 /// full-screen triangle instead.
 pub fn footprint(cam: &CameraFrame, volume: &Volume) -> Vec<[f32; 2]> {
-    let (lo, hi) = (volume.box_min(), volume.box_max());
+    footprint_of_box(cam, volume.box_min(), volume.box_max())
+}
+
+/// [`footprint`] of the box from `lo` to `hi` (world units).
+pub fn footprint_of_box(cam: &CameraFrame, lo: DVec3, hi: DVec3) -> Vec<[f32; 2]> {
     let corners: [DVec3; 8] = std::array::from_fn(|i| {
         DVec3::new(
             if i & 1 != 0 { hi.x } else { lo.x },

@@ -538,6 +538,10 @@ pub struct Raycaster {
     state: Option<VolumeState>,
     prepared: Option<Prepared>,
     stream_stats: StreamStats,
+    /// The screen footprints of the frame's bricks (triangle lists in NDC), and each one's
+    /// vertices in it, by the brick's place in the frame's order.
+    footprints: Option<wgpu::Buffer>,
+    footprint_ranges: Vec<std::ops::Range<u32>>,
 }
 
 /// The GPU ray caster drawing into its own target and reading each frame back.
@@ -624,6 +628,8 @@ impl Raycaster {
                 state: None,
                 prepared: None,
                 stream_stats: StreamStats::default(),
+                footprints: None,
+                footprint_ranges: Vec::new(),
             })
         })
     }
@@ -935,7 +941,7 @@ impl Raycaster {
                     .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                         label: Some("volslice raycast bricks"),
                     });
-            let Some(carry) = &self.carry else {
+            let (Some(carry), Some(footprints)) = (&self.carry, &self.footprints) else {
                 return Err(crate::render::not_prepared(Method::Raycast));
             };
             let passes = order[start..i]
@@ -952,6 +958,7 @@ impl Raycaster {
                     pipelines: [between, last],
                     scene: self.scene_binding.group(),
                     carry,
+                    footprints: (footprints, &self.footprint_ranges),
                 },
                 None,
             );
@@ -959,6 +966,36 @@ impl Raycaster {
             ctx.wait()?;
             stats.submissions += 1;
         }
+    }
+
+    /// The screen footprint of every brick of the frame, in its order.
+    fn write_footprints(&mut self, scene: &Scene, spec: &FrameSpec, order: &[usize]) -> Result<()> {
+        let cam = scene.camera_frame(spec.width, spec.height)?;
+        let Some(Storage::Bricked { gpu, .. }) = self.state.as_ref().map(|v| &v.storage) else {
+            return Err(crate::render::not_prepared(Method::Raycast));
+        };
+        let volume = scene.volume();
+        let (lo, spacing) = (volume.box_min(), volume.spacing());
+        let mut vertices: Vec<[f32; 2]> = Vec::new();
+        self.footprint_ranges.clear();
+        for &b in order {
+            let brick = gpu.layout().brick(b);
+            let corner = |v: [u32; 3]| lo + glam::DVec3::from_array(v.map(f64::from)) * spacing;
+            let start = vertices.len() as u32;
+            vertices.extend(crate::gpu::composite::footprint_of_box(
+                &cam,
+                corner(brick.lo),
+                corner(brick.hi),
+            ));
+            self.footprint_ranges.push(start..vertices.len() as u32);
+        }
+        crate::gpu::composite::write_vertices(
+            &self.ctx,
+            &mut self.footprints,
+            "volslice raycast brick footprints",
+            bytemuck::cast_slice(&vertices),
+        );
+        Ok(())
     }
 
     /// The ping-pong images of a bricked `size` frame.
@@ -992,11 +1029,15 @@ struct BrickPasses<'a> {
     pipelines: [&'a wgpu::RenderPipeline; 2],
     scene: &'a wgpu::BindGroup,
     carry: &'a Carry,
+    /// The footprints' vertex buffer and each brick's vertices, by place in the frame.
+    footprints: (&'a wgpu::Buffer, &'a [std::ops::Range<u32>]),
 }
 
-/// Records `p`'s passes: the frame's pass i reads image (i + 1) % 2 (image 1, cleared here
-/// before the first) and writes image i % 2, the frame's last one `view`. Every pass covers
-/// the whole view.
+/// Records `p`'s passes: the frame's pass i reads image (i + 1) % 2 and writes image i % 2
+/// (both cleared here before the first pass), the frame's last one `view`. Image i % 2 then
+/// holds the result of pass i - 2, which differs from pass i - 1's only inside brick i - 1's
+/// footprint, and from pass i's only inside brick i's: so a pass draws just those two
+/// footprints over it. The last pass covers the whole view.
 fn record_bricks(
     encoder: &mut wgpu::CommandEncoder,
     p: BrickPasses<'_>,
@@ -1004,26 +1045,39 @@ fn record_bricks(
 ) {
     let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
     if p.first == 0 {
-        drop(crate::gpu::resources::color_pass(
-            encoder,
-            "volslice raycast",
-            p.carry.images[1].view(),
-            clear,
-        ));
+        for image in &p.carry.images {
+            drop(crate::gpu::resources::color_pass(
+                encoder,
+                "volslice raycast",
+                image.view(),
+                clear,
+            ));
+        }
     }
+    let (vertices, ranges) = p.footprints;
     for (j, group) in p.groups.iter().enumerate() {
         let i = p.first + j;
-        let target = match view {
-            Some(v) if i + 1 == p.total => v,
-            _ => p.carry.images[i % 2].view(),
+        let last = i + 1 == p.total;
+        let (target, load) = match view {
+            Some(v) if last => (v, clear),
+            _ => (p.carry.images[i % 2].view(), wgpu::LoadOp::Load),
         };
         let mut pass =
-            crate::gpu::resources::color_pass(encoder, "volslice raycast brick", target, clear);
-        pass.set_pipeline(p.pipelines[usize::from(i + 1 == p.total)]);
+            crate::gpu::resources::color_pass(encoder, "volslice raycast brick", target, load);
+        pass.set_pipeline(p.pipelines[usize::from(last)]);
         pass.set_bind_group(0, p.scene, &[]);
         pass.set_bind_group(1, *group, &[]);
         pass.set_bind_group(2, &p.carry.reads[(i + 1) % 2], &[]);
-        pass.draw(0..3, 0..1);
+        if last {
+            pass.draw(0..3, 0..1);
+        } else {
+            pass.set_vertex_buffer(0, vertices.slice(..));
+            for k in [Some(i), i.checked_sub(1)].into_iter().flatten() {
+                if !ranges[k].is_empty() {
+                    pass.draw(ranges[k].clone(), 0..1);
+                }
+            }
+        }
     }
 }
 
@@ -1140,14 +1194,20 @@ impl GpuRenderer for Raycaster {
             self.prepared = Some(Prepared::Single(pipeline));
             return Ok(EncodeStats::default());
         };
+        let footprint_layout = [Some(crate::gpu::composite::FOOTPRINT_LAYOUT)];
         let between = self.pipelines.get(
             &self.ctx,
-            &desc("fs_raycast_bits", wgpu::TextureFormat::Rgba32Uint, true),
+            &PipelineDesc {
+                vertex: "vs_footprint",
+                ..desc("fs_raycast_bits", wgpu::TextureFormat::Rgba32Uint, true)
+            }
+            .vertices(wgpu::PrimitiveTopology::TriangleList, &footprint_layout),
         )?;
         let last = self
             .pipelines
             .get(&self.ctx, &desc(&fragment, view_format, true))?;
         self.sync_carry((spec.width, spec.height))?;
+        self.write_footprints(scene, spec, &order)?;
         let drawn = order.len() as u32;
         let (rest, _) = self.stream(scene.volume(), &order, [&between, &last])?;
         self.prepared = Some(Prepared::Bricked {
@@ -1186,7 +1246,7 @@ impl GpuRenderer for Raycaster {
                 },
                 Storage::Bricked { groups, .. },
             ) => {
-                let Some(carry) = &self.carry else {
+                let (Some(carry), Some(footprints)) = (&self.carry, &self.footprints) else {
                     return Err(crate::render::not_prepared(Method::Raycast));
                 };
                 if order.is_empty() {
@@ -1212,6 +1272,7 @@ impl GpuRenderer for Raycaster {
                         pipelines: [between, last],
                         scene: self.scene_binding.group(),
                         carry,
+                        footprints: (footprints, &self.footprint_ranges),
                     },
                     Some(view),
                 );
