@@ -37,7 +37,8 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::gpu::bricks::{BrickLayout, Bricking, GpuBricks};
+pub use crate::gpu::bricks::StreamStats;
+use crate::gpu::bricks::{BrickFrames, BrickLayout, BrickPipelines, Bricking, GpuBricks};
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
 use crate::gpu::resources::VolumeSlot;
 use crate::gpu::{
@@ -453,10 +454,7 @@ type OccupancyKey = (TransferFunction, (f64, f64), Option<usize>);
 #[derive(Debug)]
 enum Storage {
     Single(wgpu::BindGroup),
-    Bricked {
-        gpu: GpuBricks,
-        groups: Vec<Option<wgpu::BindGroup>>,
-    },
+    Bricked(BrickFrames),
 }
 
 /// What the ray caster derives from the volume: the brick grid and its occupancy texture
@@ -474,41 +472,15 @@ struct VolumeState {
     storage: Storage,
 }
 
-/// The two images bricked passes ping-pong between (f32 bit patterns), with the bind group
-/// reading each.
-#[derive(Debug)]
-struct Carry {
-    images: [Target; 2],
-    reads: [wgpu::BindGroup; 2],
-}
-
 /// The pipelines and bricks of the prepared frame.
 #[derive(Debug)]
 enum Prepared {
     Single(wgpu::RenderPipeline),
     Bricked {
-        /// Into the ping-pong images, and into the view (the last brick).
+        /// Into the ping-pong images (brick footprints), and into the view (the last brick).
         between: wgpu::RenderPipeline,
         last: wgpu::RenderPipeline,
-        /// The bricks `encode` draws, front to back: the frame's last `order.len()` of
-        /// `total` (the ones before were drawn by `prepare`, streaming through a budget).
-        order: Vec<usize>,
-        total: usize,
     },
-}
-
-/// What streaming bricks through a memory budget did in the last frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct StreamStats {
-    /// Bricks drawn.
-    pub bricks: u32,
-    /// Bricks uploaded (not resident from an earlier frame or group).
-    pub uploads: u32,
-    /// Their bytes.
-    pub uploaded_bytes: u64,
-    /// Groups of bricks `prepare` drew and submitted before the last one (0 when every brick
-    /// the frame needs fits the budget at once).
-    pub submissions: u32,
 }
 
 /// The GPU ray caster as a [`GpuRenderer`]; see the [module documentation](self).
@@ -532,16 +504,10 @@ pub struct Raycaster {
     /// Bindings 5 and 6 of group 1 (the ray caster draws bricks one by one, not through an
     /// atlas).
     no_atlas: crate::gpu::bricks::NoAtlas,
-    carry: Option<Carry>,
     scene_binding: SceneBinding,
     volume: Option<VolumeSlot>,
     state: Option<VolumeState>,
     prepared: Option<Prepared>,
-    stream_stats: StreamStats,
-    /// The screen footprints of the frame's bricks (triangle lists in NDC), and each one's
-    /// vertices in it, by the brick's place in the frame's order.
-    footprints: Option<wgpu::Buffer>,
-    footprint_ranges: Vec<std::ops::Range<u32>>,
 }
 
 /// The GPU ray caster drawing into its own target and reading each frame back.
@@ -622,21 +588,20 @@ impl Raycaster {
                 whole_volume: crate::gpu::resources::identity_brick_buffer(ctx),
                 no_carry: (texel, no_carry_group),
                 no_atlas: crate::gpu::bricks::NoAtlas::new(ctx),
-                carry: None,
                 scene_binding,
                 volume: None,
                 state: None,
                 prepared: None,
-                stream_stats: StreamStats::default(),
-                footprints: None,
-                footprint_ranges: Vec::new(),
             })
         })
     }
 
     /// What the last bricked frame uploaded and submitted.
     pub fn stream_stats(&self) -> StreamStats {
-        self.stream_stats
+        match self.state.as_ref().map(|v| &v.storage) {
+            Some(Storage::Bricked(frames)) => frames.stats(),
+            _ => StreamStats::default(),
+        }
     }
 
     /// The options it was created with.
@@ -656,7 +621,7 @@ impl Raycaster {
         let vs = self.state.as_ref()?;
         Some(match &vs.storage {
             Storage::Single(_) => BrickLayout::single(self.volume.as_ref()?.gpu().dims()),
-            Storage::Bricked { gpu, .. } => gpu.layout().clone(),
+            Storage::Bricked(frames) => frames.gpu.layout().clone(),
         })
     }
 
@@ -720,9 +685,10 @@ impl Raycaster {
             ctx.queue()
                 .write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
             let volume = scene.volume();
-            let Storage::Bricked { gpu, .. } = &vs.storage else {
+            let Storage::Bricked(frames) = &vs.storage else {
                 return Ok(None);
             };
+            let gpu = &frames.gpu;
             // Bricks whose core holds no sample the transfer function leaves visible are
             // neither drawn nor uploaded (with skipping on; each sample lies in one of the
             // skip grid's bricks its core overlaps, and a brick's pass reads only its own).
@@ -781,7 +747,7 @@ impl Raycaster {
             self.volume = None;
             matches!(
                 self.state.as_ref().map(|v| &v.storage),
-                Some(Storage::Bricked { gpu, .. }) if gpu.matches(scene.volume_arc(), format, &layout)
+                Some(Storage::Bricked(frames)) if frames.gpu.matches(scene.volume_arc(), format, &layout)
             )
         };
         if unchanged {
@@ -826,11 +792,12 @@ impl Raycaster {
                 &self.no_atlas,
             ))
         } else {
-            let count = layout.len();
-            Storage::Bricked {
-                gpu: GpuBricks::new(ctx, scene.volume_arc(), format, layout),
-                groups: (0..count).map(|_| None).collect(),
-            }
+            Storage::Bricked(BrickFrames::new(GpuBricks::new(
+                ctx,
+                scene.volume_arc(),
+                format,
+                layout,
+            )))
         };
         self.state = Some(VolumeState {
             bricks,
@@ -841,243 +808,6 @@ impl Raycaster {
             storage,
         });
         Ok(())
-    }
-
-    /// Makes the frame's bricks (`order`, front to back) resident and draws them: all at
-    /// once where they fit the memory budget (then `encode` draws every one), else in groups
-    /// that do, each drawn and submitted here and waited for before the next group's uploads
-    /// take the room (evicting first bricks the frame does not need, then, as the next frame
-    /// will likely walk the same order, the ones it needs latest). Returns the last group,
-    /// and the frame's index of its first brick, for `encode`.
-    fn stream(
-        &mut self,
-        volume: &Volume,
-        order: &[usize],
-        [between, last]: [&wgpu::RenderPipeline; 2],
-    ) -> Result<(Vec<usize>, usize)> {
-        let ctx = self.ctx.clone();
-        let budget = self.options.bricking.memory_budget;
-        let mut stats = StreamStats {
-            bricks: order.len() as u32,
-            ..StreamStats::default()
-        };
-        let Some(vs) = self.state.as_mut() else {
-            return Err(crate::render::not_prepared(Method::Raycast));
-        };
-        let Storage::Bricked { gpu, groups } = &mut vs.storage else {
-            return Err(crate::render::not_prepared(Method::Raycast));
-        };
-        let mut place = vec![usize::MAX; gpu.layout().len()];
-        for (k, &b) in order.iter().enumerate() {
-            place[b] = k;
-        }
-        let total = order.len();
-        let mut i = 0;
-        loop {
-            let start = i;
-            while i < total {
-                let b = order[i];
-                if !gpu.is_resident(b) {
-                    let need = gpu.brick_bytes(b);
-                    if let Some(budget) = budget {
-                        // Next use of a resident brick outside the group: never this frame
-                        // (first out), later this frame, or next frame where this one was.
-                        let next_use = |r: usize| match place[r] {
-                            usize::MAX => usize::MAX,
-                            p if p >= i => p,
-                            p => total + p,
-                        };
-                        while gpu.memory_bytes() + need > budget {
-                            let victim = gpu
-                                .resident()
-                                .filter(|&r| !(start..i).contains(&place[r]))
-                                .max_by_key(|&r| next_use(r));
-                            let Some(v) = victim else { break };
-                            gpu.evict(v);
-                            groups[v] = None;
-                        }
-                        if gpu.memory_bytes() + need > budget {
-                            if i == start {
-                                return Err(Error::param(
-                                    "gpu-memory-budget",
-                                    format!(
-                                        "{} cannot hold one brick of {}: raise the budget or \
-                                         use a smaller --brick-size",
-                                        crate::gpu::bricks::mib(budget),
-                                        crate::gpu::bricks::mib(need)
-                                    ),
-                                ));
-                            }
-                            break;
-                        }
-                    }
-                    gpu.ensure(&ctx, volume, b)?;
-                    stats.uploads += 1;
-                    stats.uploaded_bytes += need;
-                }
-                if groups[b].is_none() {
-                    let Some(view) = gpu.view(b) else {
-                        return Err(crate::render::not_prepared(Method::Raycast));
-                    };
-                    groups[b] = Some(volume_group(
-                        &ctx,
-                        &self.volume_layout,
-                        [&self.raycast_buffer, gpu.uniforms(b)],
-                        view,
-                        gpu.sampler(),
-                        &vs.occupancy_view,
-                        &self.no_atlas,
-                    ));
-                }
-                i += 1;
-            }
-            if i == total {
-                self.stream_stats = stats;
-                return Ok((order[start..].to_vec(), start));
-            }
-            // Draw this group now, and wait, so that its bricks can make room.
-            let mut encoder =
-                ctx.device()
-                    .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                        label: Some("volslice raycast bricks"),
-                    });
-            let (Some(carry), Some(footprints)) = (&self.carry, &self.footprints) else {
-                return Err(crate::render::not_prepared(Method::Raycast));
-            };
-            let passes = order[start..i]
-                .iter()
-                .map(|&b| groups[b].as_ref())
-                .collect::<Option<Vec<_>>>()
-                .ok_or_else(|| crate::render::not_prepared(Method::Raycast))?;
-            record_bricks(
-                &mut encoder,
-                BrickPasses {
-                    groups: &passes,
-                    first: start,
-                    total,
-                    pipelines: [between, last],
-                    scene: self.scene_binding.group(),
-                    carry,
-                    footprints: (footprints, &self.footprint_ranges),
-                },
-                None,
-            );
-            ctx.queue().submit([encoder.finish()]);
-            ctx.wait()?;
-            stats.submissions += 1;
-        }
-    }
-
-    /// The screen footprint of every brick of the frame, in its order.
-    fn write_footprints(&mut self, scene: &Scene, spec: &FrameSpec, order: &[usize]) -> Result<()> {
-        let cam = scene.camera_frame(spec.width, spec.height)?;
-        let Some(Storage::Bricked { gpu, .. }) = self.state.as_ref().map(|v| &v.storage) else {
-            return Err(crate::render::not_prepared(Method::Raycast));
-        };
-        let volume = scene.volume();
-        let (lo, spacing) = (volume.box_min(), volume.spacing());
-        let mut vertices: Vec<[f32; 2]> = Vec::new();
-        self.footprint_ranges.clear();
-        for &b in order {
-            let brick = gpu.layout().brick(b);
-            let corner = |v: [u32; 3]| lo + glam::DVec3::from_array(v.map(f64::from)) * spacing;
-            let start = vertices.len() as u32;
-            vertices.extend(crate::gpu::composite::footprint_of_box(
-                &cam,
-                corner(brick.lo),
-                corner(brick.hi),
-            ));
-            self.footprint_ranges.push(start..vertices.len() as u32);
-        }
-        crate::gpu::composite::write_vertices(
-            &self.ctx,
-            &mut self.footprints,
-            "volslice raycast brick footprints",
-            bytemuck::cast_slice(&vertices),
-        );
-        Ok(())
-    }
-
-    /// The ping-pong images of a bricked `size` frame.
-    fn sync_carry(&mut self, (width, height): (u32, u32)) -> Result<()> {
-        let fits = self
-            .carry
-            .as_ref()
-            .is_some_and(|c| (c.images[0].width(), c.images[0].height()) == (width, height));
-        if fits {
-            return Ok(());
-        }
-        self.carry = None;
-        let images = [
-            Target::new_bits(&self.ctx, width, height)?,
-            Target::new_bits(&self.ctx, width, height)?,
-        ];
-        let reads = [0, 1].map(|i| {
-            crate::gpu::composite::read_group(&self.ctx, &self.carry_layout, images[i].view())
-        });
-        self.carry = Some(Carry { images, reads });
-        Ok(())
-    }
-}
-
-/// Consecutive passes of a bricked frame: the bricks' group 1 bind groups, the frame's index
-/// of the first of them and its number of bricks.
-struct BrickPasses<'a> {
-    groups: &'a [&'a wgpu::BindGroup],
-    first: usize,
-    total: usize,
-    pipelines: [&'a wgpu::RenderPipeline; 2],
-    scene: &'a wgpu::BindGroup,
-    carry: &'a Carry,
-    /// The footprints' vertex buffer and each brick's vertices, by place in the frame.
-    footprints: (&'a wgpu::Buffer, &'a [std::ops::Range<u32>]),
-}
-
-/// Records `p`'s passes: the frame's pass i reads image (i + 1) % 2 and writes image i % 2
-/// (both cleared here before the first pass), the frame's last one `view`. Image i % 2 then
-/// holds the result of pass i - 2, which differs from pass i - 1's only inside brick i - 1's
-/// footprint, and from pass i's only inside brick i's: so a pass draws just those two
-/// footprints over it. The last pass covers the whole view.
-fn record_bricks(
-    encoder: &mut wgpu::CommandEncoder,
-    p: BrickPasses<'_>,
-    view: Option<&wgpu::TextureView>,
-) {
-    let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
-    if p.first == 0 {
-        for image in &p.carry.images {
-            drop(crate::gpu::resources::color_pass(
-                encoder,
-                "volslice raycast",
-                image.view(),
-                clear,
-            ));
-        }
-    }
-    let (vertices, ranges) = p.footprints;
-    for (j, group) in p.groups.iter().enumerate() {
-        let i = p.first + j;
-        let last = i + 1 == p.total;
-        let (target, load) = match view {
-            Some(v) if last => (v, clear),
-            _ => (p.carry.images[i % 2].view(), wgpu::LoadOp::Load),
-        };
-        let mut pass =
-            crate::gpu::resources::color_pass(encoder, "volslice raycast brick", target, load);
-        pass.set_pipeline(p.pipelines[usize::from(last)]);
-        pass.set_bind_group(0, p.scene, &[]);
-        pass.set_bind_group(1, *group, &[]);
-        pass.set_bind_group(2, &p.carry.reads[(i + 1) % 2], &[]);
-        if last {
-            pass.draw(0..3, 0..1);
-        } else {
-            pass.set_vertex_buffer(0, vertices.slice(..));
-            for k in [Some(i), i.checked_sub(1)].into_iter().flatten() {
-                if !ranges[k].is_empty() {
-                    pass.draw(ranges[k].clone(), 0..1);
-                }
-            }
-        }
     }
 }
 
@@ -1206,16 +936,41 @@ impl GpuRenderer for Raycaster {
         let last = self
             .pipelines
             .get(&self.ctx, &desc(&fragment, view_format, true))?;
-        self.sync_carry((spec.width, spec.height))?;
-        self.write_footprints(scene, spec, &order)?;
         let drawn = order.len() as u32;
-        let (rest, _) = self.stream(scene.volume(), &order, [&between, &last])?;
-        self.prepared = Some(Prepared::Bricked {
-            between,
-            last,
-            order: rest,
-            total: order.len(),
-        });
+        let cam = scene.camera_frame(spec.width, spec.height)?;
+        let Some(vs) = self.state.as_mut() else {
+            return Err(crate::render::not_prepared(Method::Raycast));
+        };
+        let Storage::Bricked(frames) = &mut vs.storage else {
+            return Err(crate::render::not_prepared(Method::Raycast));
+        };
+        let (ctx, layout, buffer) = (&self.ctx, &self.volume_layout, &self.raycast_buffer);
+        let (occupancy, no_atlas) = (&vs.occupancy_view, &self.no_atlas);
+        frames.prepare(
+            ctx,
+            &cam,
+            scene.volume(),
+            order,
+            self.options.bricking.memory_budget,
+            &self.carry_layout,
+            &BrickPipelines {
+                between: &between,
+                last: &last,
+                scene: self.scene_binding.group(),
+            },
+            &mut |view, sampler, brick| {
+                volume_group(
+                    ctx,
+                    layout,
+                    [buffer, brick],
+                    view,
+                    sampler,
+                    occupancy,
+                    no_atlas,
+                )
+            },
+        )?;
+        self.prepared = Some(Prepared::Bricked { between, last });
         Ok(EncodeStats {
             bricks: Some(drawn),
             ..EncodeStats::default()
@@ -1237,45 +992,16 @@ impl GpuRenderer for Raycaster {
                 pass.set_bind_group(2, &self.no_carry.1, &[]);
                 pass.draw(0..3, 0..1);
             }
-            (
-                Prepared::Bricked {
-                    between,
-                    last,
-                    order,
-                    total,
-                },
-                Storage::Bricked { groups, .. },
-            ) => {
-                let (Some(carry), Some(footprints)) = (&self.carry, &self.footprints) else {
-                    return Err(crate::render::not_prepared(Method::Raycast));
-                };
-                if order.is_empty() {
-                    drop(crate::gpu::resources::color_pass(
-                        encoder,
-                        "volslice raycast",
-                        view,
-                        clear,
-                    ));
-                    return Ok(());
-                }
-                let passes = order
-                    .iter()
-                    .map(|&b| groups[b].as_ref())
-                    .collect::<Option<Vec<_>>>()
-                    .ok_or_else(|| crate::render::not_prepared(Method::Raycast))?;
-                record_bricks(
+            (Prepared::Bricked { between, last }, Storage::Bricked(frames)) => {
+                frames.encode(
                     encoder,
-                    BrickPasses {
-                        groups: &passes,
-                        first: total - order.len(),
-                        total: *total,
-                        pipelines: [between, last],
+                    view,
+                    &BrickPipelines {
+                        between,
+                        last,
                         scene: self.scene_binding.group(),
-                        carry,
-                        footprints: (footprints, &self.footprint_ranges),
                     },
-                    Some(view),
-                );
+                )?;
             }
             _ => return Err(crate::render::not_prepared(Method::Raycast)),
         }
@@ -1293,11 +1019,8 @@ impl GpuRenderer for Raycaster {
         });
         let bricks = self.state.as_ref().map_or(0, |v| match &v.storage {
             Storage::Single(_) => 0,
-            Storage::Bricked { gpu, .. } => gpu.memory_bytes(),
+            Storage::Bricked(frames) => frames.memory_bytes(),
         });
-        let carry = self.carry.as_ref().map_or(0, |c| {
-            c.images.iter().map(Target::memory_bytes).sum::<u64>()
-        });
-        self.scene_binding.memory_bytes() + volume + occupancy + uniforms + bricks + carry
+        self.scene_binding.memory_bytes() + volume + occupancy + uniforms + bricks
     }
 }
