@@ -6,18 +6,18 @@
 //!
 //! Two transfer functions over the same volume (a few balls in an otherwise empty volume, a
 //! sparse scene like most segmentations): *sparse*, transparent at 0, so the empty bricks are
-//! neither uploaded nor drawn and the visible ones fit the budget; *dense*, faintly visible at
-//! 0, so every brick is in use and the ray caster streams 4 GiB of r32float bricks through the
-//! budget each frame (view-aligned slicing, whose atlas must hold a frame's bricks at once,
-//! refuses it naming both sizes).
+//! neither uploaded nor drawn and the visible ones fit the budget (view-aligned slicing in its
+//! atlas); *dense*, faintly visible at 0, so every brick is in use and both methods stream
+//! 5.8 GB of r32float bricks (with their aprons) through the budget each frame, brick by brick.
 //!
 //! ```text
 //! cargo run --release --example bricking_bench -- [--n 1024] [--budget-mib 512] [--frames 2] [--size 512] [--resident]
 //! ```
-//! `--resident` also renders the dense scene without a budget (as one texture, which lavapipe
-//! cannot allocate at 4 GiB, and as the budget's bricks all held at once: 5.7 GiB more RSS on
-//! these drivers), last, after the peak RSS of the budgeted cases is recorded;
-//! `--resident-only` skips the budgeted cases.
+//! `--resident` also renders the dense scene with every brick held (the ray caster as one
+//! texture, which lavapipe cannot allocate at 4 GiB, and as the budget's bricks without a
+//! budget; view-aligned slicing under a budget that holds the bricks but not their atlas:
+//! 5.8 GiB more RSS on these drivers), last, after the peak RSS of the budgeted cases is
+//! recorded; `--resident-only` skips the budgeted cases.
 
 use std::io::Write;
 use std::sync::Arc;
@@ -27,7 +27,7 @@ use volslice::gpu::bricks::Bricking;
 use volslice::gpu::{GpuContext, Offscreen};
 use volslice::io::Endian;
 use volslice::methods::raycast::{RaycastOptions, Raycaster};
-use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedSlicer};
 use volslice::scene::transfer::ControlPoint;
 use volslice::{Camera, FrameSpec, Renderer, ScalarType, Scene, TransferFunction};
 
@@ -204,7 +204,7 @@ fn main() -> volslice::Result<()> {
         );
         println!("  streaming: {:?}", rc.renderer().stream_stats());
         drop(rc);
-        let mut va = ViewAlignedRenderer::new(
+        let mut va = Offscreen::<ViewAlignedSlicer>::new(
             &ctx,
             ViewAlignedOptions {
                 bricking,
@@ -218,6 +218,7 @@ fn main() -> volslice::Result<()> {
             &spec,
             frames,
         );
+        println!("  streaming: {:?}", va.renderer().stream_stats());
     }
     if resident {
         let scene = Scene::new(volume.clone(), tf(true)).with_camera(camera);
@@ -246,6 +247,26 @@ fn main() -> volslice::Result<()> {
             run(label, &mut rc, &scene, &spec, frames);
             println!("  streaming: {:?}", rc.renderer().stream_stats());
         }
+        // View-aligned slicing with room for every brick but not for their 8 GiB atlas: brick
+        // by brick, all resident.
+        let mut va = Offscreen::<ViewAlignedSlicer>::new(
+            &ctx,
+            ViewAlignedOptions {
+                bricking: Bricking {
+                    brick_size: None,
+                    memory_budget: Some(6000 << 20),
+                },
+                ..ViewAlignedOptions::default()
+            },
+        )?;
+        run(
+            "dense: view-aligned, every brick resident (budget 6000 MiB)",
+            &mut va,
+            &scene,
+            &spec,
+            frames,
+        );
+        println!("  streaming: {:?}", va.renderer().stream_stats());
     }
     Ok(())
 }

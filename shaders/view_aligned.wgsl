@@ -461,3 +461,70 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     }
     return acc;
 }
+
+// ---- Brick by brick (BRICKED; gpu::bricks::BrickFrames) ----
+//
+// Where a frame's bricks exceed what the atlas may hold, each brick is its own texture and
+// its own pass, in visibility order: the pass composites, front to back and continuing from
+// the image the bricks in front left (prev_image), the planes whose sample lies in its brick's
+// core, each with the slab plane_colour gives it (the end pieces included): the planes, their
+// samples, lengths and order of one texture. Early termination is per sample, as the ray
+// caster's.
+
+@vertex
+fn vs_brick_full(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    return fullscreen_vertex(i);
+}
+
+// A vertex of the brick's screen footprint (NDC).
+@vertex
+fn vs_brick_footprint(@location(0) ndc: vec2<f32>) -> @builtin(position) vec4<f32> {
+    return vec4<f32>(ndc, 0.0, 1.0);
+}
+
+fn brick_colour(frag: vec4<f32>) -> vec4<f32> {
+    let start = bitcast<vec4<f32>>(textureLoad(prev_image, vec2<i32>(frag.xy), 0));
+    let r = pixel_ray(frag.xy);
+    if (start.a >= TERMINATION || !(r.t1 > r.t0)) {
+        return start;
+    }
+    // The planes the ray meets inside the brick's core, widened by one on each side against
+    // rounding (in_brick decides each sample).
+    let tb = ray_box(
+        r.o_tex,
+        r.d_tex,
+        max(vbrick.core_lo.xyz, vec3<f32>(0.0)),
+        min(vbrick.core_hi.xyz, vec3<f32>(1.0)),
+    );
+    let ta = max(tb.x, r.t0);
+    let tz = min(tb.y, r.t1);
+    let s = va.params.x;
+    let e = va.params.y - scene.forward.w;
+    let first = floor((e - tz / r.inv_cos) / s - 0.5) - 1.0;
+    var k = ceil((e - ta / r.inv_cos) / s - 0.5) + 1.0;
+    var acc = start;
+    loop {
+        if (k < first) {
+            break;
+        }
+        let d = plane_depths(k);
+        if (in_brick(r.o_tex + r.d_tex * (d.x * r.inv_cos))) {
+            acc = acc + (1.0 - acc.a) * plane_colour(r, d);
+            if (acc.a >= TERMINATION) {
+                break;
+            }
+        }
+        k -= 1.0;
+    }
+    return acc;
+}
+
+@fragment
+fn fs_brick(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    return brick_colour(frag);
+}
+
+@fragment
+fn fs_brick_bits(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<u32> {
+    return bitcast<vec4<u32>>(brick_colour(frag));
+}

@@ -876,6 +876,39 @@ fn streaming_through_a_budget_equals_one_texture(b: &Backend) {
         (f1.uploads, f1.submissions, f2.uploads, f2.submissions),
         (8, 0, 0, 0)
     );
+    // View-aligned slicing past what its atlas may hold: brick by brick on the plane lattice,
+    // streamed the same way. Without early termination its samples, lengths and order are one
+    // texture's (rounding apart); with it, the one texture's culling stops pixels within
+    // 1 - T of where the bricks' per-sample termination does.
+    for (termination, bound) in [(None, BRICKED_MAX), (Some(0.999), 1.001e-3)] {
+        let base = ViewAlignedOptions {
+            format,
+            early_termination: termination,
+            ..ViewAlignedOptions::default()
+        };
+        let one = view_aligned(&b.ctx, base, &scene, &spec);
+        let mut va =
+            volslice::gpu::Offscreen::<volslice::methods::view_aligned::ViewAlignedSlicer>::new(
+                &b.ctx,
+                ViewAlignedOptions {
+                    bricking: Bricking {
+                        brick_size: Some(28),
+                        memory_budget: Some(budget),
+                    },
+                    ..base
+                },
+            )
+            .unwrap();
+        let frame = va.render(&scene, &spec).unwrap();
+        let st = va.renderer().stream_stats();
+        let max = max_diff(&one.image, &frame.image);
+        note!(
+            "{}: view-aligned, termination {termination:?}, brick by brick through 3.5 bricks: {st:?}; max {max:.2e} (bound {bound:.1e})",
+            b.name
+        );
+        assert!(st.submissions >= 2 && st.bricks == 8, "{st:?}");
+        assert!(max <= bound, "view-aligned streamed differs by {max:.2e}");
+    }
     let covered: f64 = one.image.pixels().iter().map(|p| f64::from(p[3])).sum();
     assert!(covered > 10.0, "the view shows the ball");
 }

@@ -614,62 +614,19 @@ pub struct AtlasUniforms {
     pub inv_atlas: [f32; 4],
 }
 
-/// The bricks a frame may read, packed with a one-voxel apron each into one 3D texture (the
-/// atlas), and a page table with one texel per brick: where its slot starts (relative to the
-/// brick, so that a volume texel position plus it is the atlas texel position), or for a
-/// brick left out (no sample in it or next to it is visible) a value the transfer function
-/// maps to zero opacity. Every sample finds its own brick, so the methods' sample positions,
-/// order and compositing stay those of one texture.
-#[derive(Debug)]
-pub(crate) struct GpuAtlas {
-    key: AtlasKey,
-    _texture: wgpu::Texture,
-    view: wgpu::TextureView,
-    _page: wgpu::Texture,
-    page_view: wgpu::TextureView,
-    uniforms: wgpu::Buffer,
-    sampler: wgpu::Sampler,
-    bytes: u64,
-    resident: usize,
+/// Where an atlas puts its slots: `slot` texels per brick (core plus a voxel of apron on each
+/// side), a grid of them, mirrored on the bricks' own grid or packed, and its texels.
+struct AtlasPlan {
+    slot: [u32; 3],
+    grid: [u64; 3],
+    mirror: bool,
+    texels: u64,
 }
 
-/// What an atlas holds: the volume, its format, the layout and which bricks.
-#[derive(Clone, Debug)]
-pub(crate) struct AtlasKey {
-    source: std::sync::Weak<crate::scene::volume::Volume>,
-    format: super::VolumeFormat,
-    layout: BrickLayout,
-    in_use: Vec<bool>,
-}
-
-impl GpuAtlas {
-    /// True when it holds the bricks `in_use` of `volume` in `format` cut by `layout`.
-    pub(crate) fn matches(
-        &self,
-        volume: &std::sync::Arc<crate::scene::volume::Volume>,
-        format: super::VolumeFormat,
-        layout: &BrickLayout,
-        in_use: &[bool],
-    ) -> bool {
-        self.key.format == format
-            && &self.key.layout == layout
-            && self.key.in_use == in_use
-            && std::ptr::eq(self.key.source.as_ptr(), std::sync::Arc::as_ptr(volume))
-    }
-
-    /// Packs the bricks `in_use` of `volume` (cut by `layout`, whose apron is ignored: slots
-    /// have one voxel of apron) into an atlas that fits the device and `budget`; `fill[i]`
-    /// is what the page table returns for a brick left out.
-    pub(crate) fn new(
-        ctx: &super::GpuContext,
-        volume: &std::sync::Arc<crate::scene::volume::Volume>,
-        format: super::VolumeFormat,
-        layout: BrickLayout,
-        in_use: Vec<bool>,
-        fill: &[f32],
-        budget: Option<u64>,
-    ) -> Result<GpuAtlas> {
-        let max_side = ctx.limits().max_texture_dimension_3d;
+impl AtlasPlan {
+    /// The atlas for the bricks `in_use` of `layout` on a device of `max_side` texels per
+    /// side of a 3D texture.
+    fn new(max_side: u32, layout: &BrickLayout, in_use: &[bool]) -> Result<AtlasPlan> {
         let top = 1u32 << (31 - max_side.max(1).leading_zeros());
         let core = layout.core;
         let slot = core.map(|c| c + 2);
@@ -726,6 +683,90 @@ impl GpuAtlas {
                 allowed: format!("max_texture_dimension_3d = {max_side} per side"),
             });
         };
+        Ok(AtlasPlan {
+            slot,
+            grid,
+            mirror,
+            texels,
+        })
+    }
+}
+
+/// Bytes the atlas of the bricks `in_use` of `layout` takes in `format` on `ctx`'s device.
+pub(crate) fn atlas_bytes(
+    ctx: &super::GpuContext,
+    layout: &BrickLayout,
+    in_use: &[bool],
+    format: super::VolumeFormat,
+) -> Result<u64> {
+    let plan = AtlasPlan::new(ctx.limits().max_texture_dimension_3d, layout, in_use)?;
+    Ok(plan.texels * format.bytes())
+}
+
+/// The bricks a frame may read, packed with a one-voxel apron each into one 3D texture (the
+/// atlas), and a page table with one texel per brick: where its slot starts (relative to the
+/// brick, so that a volume texel position plus it is the atlas texel position), or for a
+/// brick left out (no sample in it or next to it is visible) a value the transfer function
+/// maps to zero opacity. Every sample finds its own brick, so the methods' sample positions,
+/// order and compositing stay those of one texture.
+#[derive(Debug)]
+pub(crate) struct GpuAtlas {
+    key: AtlasKey,
+    _texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    _page: wgpu::Texture,
+    page_view: wgpu::TextureView,
+    uniforms: wgpu::Buffer,
+    sampler: wgpu::Sampler,
+    bytes: u64,
+    resident: usize,
+}
+
+/// What an atlas holds: the volume, its format, the layout and which bricks.
+#[derive(Clone, Debug)]
+pub(crate) struct AtlasKey {
+    source: std::sync::Weak<crate::scene::volume::Volume>,
+    format: super::VolumeFormat,
+    layout: BrickLayout,
+    in_use: Vec<bool>,
+}
+
+impl GpuAtlas {
+    /// True when it holds the bricks `in_use` of `volume` in `format` cut by `layout`.
+    pub(crate) fn matches(
+        &self,
+        volume: &std::sync::Arc<crate::scene::volume::Volume>,
+        format: super::VolumeFormat,
+        layout: &BrickLayout,
+        in_use: &[bool],
+    ) -> bool {
+        self.key.format == format
+            && &self.key.layout == layout
+            && self.key.in_use == in_use
+            && std::ptr::eq(self.key.source.as_ptr(), std::sync::Arc::as_ptr(volume))
+    }
+
+    /// Packs the bricks `in_use` of `volume` (cut by `layout`, whose apron is ignored: slots
+    /// have one voxel of apron) into an atlas that fits the device and `budget`; `fill[i]`
+    /// is what the page table returns for a brick left out.
+    pub(crate) fn new(
+        ctx: &super::GpuContext,
+        volume: &std::sync::Arc<crate::scene::volume::Volume>,
+        format: super::VolumeFormat,
+        layout: BrickLayout,
+        in_use: Vec<bool>,
+        fill: &[f32],
+        budget: Option<u64>,
+    ) -> Result<GpuAtlas> {
+        let AtlasPlan {
+            slot,
+            grid,
+            mirror,
+            texels,
+        } = AtlasPlan::new(ctx.limits().max_texture_dimension_3d, &layout, &in_use)?;
+        let core = layout.core;
+        let counts = layout.counts();
+        let count = in_use.iter().filter(|&&u| u).count().max(1) as u64;
         let bytes = texels * format.bytes();
         if let Some(b) = budget {
             if bytes > b {
@@ -733,7 +774,9 @@ impl GpuAtlas {
                     "gpu-memory-budget",
                     format!(
                         "the volume atlas of {count} bricks needs {}, above the budget of {} \
-                         (streaming bricks through a budget is not built yet: raise the budget)",
+                         (pre-integrated view-aligned slicing holds the bricks a frame reads \
+                         at once: raise the budget, or use --classification post, which \
+                         streams them)",
                         mib(bytes),
                         mib(b)
                     ),
@@ -1017,11 +1060,6 @@ impl BrickFrames {
         self.stats
     }
 
-    /// Bricks of the prepared frame.
-    pub(crate) fn drawn(&self) -> usize {
-        self.total
-    }
-
     /// Bytes of the resident bricks and the ping-pong images.
     pub(crate) fn memory_bytes(&self) -> u64 {
         self.gpu.memory_bytes()
@@ -1112,7 +1150,7 @@ impl BrickFrames {
                 if self.groups[b].is_none() {
                     let Some(view) = self.gpu.view(b) else {
                         return Err(Error::Gpu {
-                            during: "uploading a brick".into(),
+                            during: "uploading a brick",
                             message: format!("brick {b} has no texture"),
                         });
                     };

@@ -454,7 +454,7 @@ type OccupancyKey = (TransferFunction, (f64, f64), Option<usize>);
 #[derive(Debug)]
 enum Storage {
     Single(wgpu::BindGroup),
-    Bricked(BrickFrames),
+    Bricked(Box<BrickFrames>),
 }
 
 /// What the ray caster derives from the volume: the brick grid and its occupancy texture
@@ -792,12 +792,12 @@ impl Raycaster {
                 &self.no_atlas,
             ))
         } else {
-            Storage::Bricked(BrickFrames::new(GpuBricks::new(
+            Storage::Bricked(Box::new(BrickFrames::new(GpuBricks::new(
                 ctx,
                 scene.volume_arc(),
                 format,
                 layout,
-            )))
+            ))))
         };
         self.state = Some(VolumeState {
             bricks,

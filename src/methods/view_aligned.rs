@@ -269,6 +269,12 @@ pub struct ViewAlignedSlicer {
     no_atlas: crate::gpu::bricks::NoAtlas,
     /// The volume's bricks where it is not one texture (then `volume` is `None`).
     atlas: Option<crate::gpu::bricks::GpuAtlas>,
+    /// The volume drawn brick by brick, where even the atlas of the bricks a frame reads
+    /// exceeds the memory budget (or the device), with the bricks a frame draws.
+    frames: Option<(crate::gpu::bricks::BrickFrames, Vec<bool>)>,
+    /// The prepared brick-by-brick frame's pipelines (into the ping-pong images, into the
+    /// view).
+    brick_prepared: Option<[wgpu::RenderPipeline; 2]>,
     scene_binding: SceneBinding,
     volume: Option<VolumeSlot>,
     bind_group: Option<wgpu::BindGroup>,
@@ -355,6 +361,8 @@ impl ViewAlignedSlicer {
                 passes: 0,
                 geometry_cpu: Duration::ZERO,
                 prepared: None,
+                frames: None,
+                brick_prepared: None,
                 occupancy: OccupancyCache::default(),
                 units: UnitBoxes::default(),
                 box_buffer: None,
@@ -521,6 +529,11 @@ impl ViewAlignedSlicer {
             }
             self.leaps = Some((texture, generation.unwrap_or(0)));
         }
+        if self.frames.is_some() {
+            // Each brick binds its own group 1 (prepare).
+            self.bind_group = None;
+            return Ok(());
+        }
         if !volume_changed && !leaps_changed && self.bind_group.is_some() {
             return Ok(());
         }
@@ -589,6 +602,7 @@ impl ViewAlignedSlicer {
             &self.options.bricking,
         )?;
         if layout.is_single() {
+            self.frames = None;
             let was_atlas = self.atlas.take().is_some();
             self.options
                 .bricking
@@ -611,6 +625,50 @@ impl ViewAlignedSlicer {
             }
             _ => vec![true; layout.len()],
         };
+        // Where the atlas would exceed the budget (or the device), post-classified frames are
+        // drawn brick by brick, streaming through the budget; pre-integrated slabs need both
+        // samples of a slab in one texture, so they keep the atlas and its error.
+        let budget = self.options.bricking.memory_budget;
+        let atlas_fits = crate::gpu::bricks::atlas_bytes(ctx, &layout, &in_use, format)
+            .is_ok_and(|bytes| budget.is_none_or(|b| bytes <= b));
+        if !atlas_fits && !self.options.classification.is_preintegrated() {
+            self.atlas = None;
+            let layout = crate::gpu::bricks::BrickLayout::plan(
+                volume.dims(),
+                [2; 3],
+                ctx.limits().max_texture_dimension_3d,
+                format.bytes(),
+                &self.options.bricking,
+            )?;
+            let in_use = match grid {
+                Some(g) if self.options.empty_space_skipping => {
+                    crate::gpu::bricks::bricks_in_use(&layout, g, distances, 0)
+                }
+                _ => vec![true; layout.len()],
+            };
+            let same = self
+                .frames
+                .as_ref()
+                .is_some_and(|(f, _)| f.gpu.matches(scene.volume_arc(), format, &layout));
+            if same {
+                if let Some((_, used)) = &mut self.frames {
+                    *used = in_use;
+                }
+                return Ok(false);
+            }
+            self.frames = None;
+            self.frames = Some((
+                crate::gpu::bricks::BrickFrames::new(crate::gpu::bricks::GpuBricks::new(
+                    ctx,
+                    scene.volume_arc(),
+                    format,
+                    layout,
+                )),
+                in_use,
+            ));
+            return Ok(true);
+        }
+        self.frames = None;
         if self
             .atlas
             .as_ref()
@@ -642,6 +700,121 @@ impl ViewAlignedSlicer {
             self.options.bricking.memory_budget,
         )?);
         Ok(true)
+    }
+
+    /// Prepares a brick-by-brick frame (`frames`): its pipelines, then the bricks drawn in
+    /// visibility order, streaming through the budget. Returns the bricks drawn.
+    fn prepare_bricks(
+        &mut self,
+        scene: &Scene,
+        cam: &CameraFrame,
+        view_format: wgpu::TextureFormat,
+    ) -> Result<u32> {
+        let footprint = [Some(composite::FOOTPRINT_LAYOUT)];
+        let (shaded, perspective) = (scene.light().is_some(), cam.perspective);
+        let correction = self.options.opacity_correction.pipeline_constant();
+        let termination = self.options.early_termination.map_or(2.0, f64::from);
+        let desc = |vertex: &'static str, fragment: &str, format| {
+            PipelineDesc::bufferless(
+                "volslice view-aligned bricks",
+                &self.shader_pipeline_layout,
+                &self.shader,
+                (vertex, fragment),
+                format,
+            )
+            .flag("SHADING", shaded)
+            .flag("PERSPECTIVE", perspective)
+            .flag("BRICKED", true)
+            .constant("OPACITY_CORRECTION", correction)
+            .constant("TERMINATION", termination)
+        };
+        let between = self.pipelines.get(
+            &self.ctx,
+            &desc(
+                "vs_brick_footprint",
+                "fs_brick_bits",
+                wgpu::TextureFormat::Rgba32Uint,
+            )
+            .vertices(wgpu::PrimitiveTopology::TriangleList, &footprint),
+        )?;
+        let fragment = crate::gpu::fragment_entry("fs_brick", view_format);
+        let last = self
+            .pipelines
+            .get(&self.ctx, &desc("vs_brick_full", &fragment, view_format))?;
+        let (Some((frames, in_use)), Some((leaps, _))) = (&mut self.frames, &self.leaps) else {
+            return Err(crate::render::not_prepared(Method::ViewAligned));
+        };
+        let volume = scene.volume();
+        let order: Vec<usize> = frames
+            .gpu
+            .layout()
+            .visibility_order(cam, volume.box_min(), volume.spacing())
+            .into_iter()
+            .filter(|&i| in_use[i])
+            .collect();
+        let drawn = order.len() as u32;
+        let leaps_view = leaps.create_view(&Default::default());
+        let (ctx, layout, va) = (&self.ctx, &self.volume_layout, &self.va_buffer);
+        let no_atlas = &self.no_atlas;
+        frames.prepare(
+            ctx,
+            cam,
+            volume,
+            order,
+            self.options.bricking.memory_budget,
+            self.compositor.prev_layout(),
+            &crate::gpu::bricks::BrickPipelines {
+                between: &between,
+                last: &last,
+                scene: self.scene_binding.group(),
+            },
+            &mut |view, sampler, brick| {
+                let entries = [
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: va.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::Sampler(sampler),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::TextureView(&leaps_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: brick.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: no_atlas.uniforms.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 6,
+                        resource: wgpu::BindingResource::TextureView(&no_atlas.page_view),
+                    },
+                ];
+                ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("volslice view-aligned brick"),
+                    layout,
+                    entries: &entries,
+                })
+            },
+        )?;
+        self.brick_prepared = Some([between, last]);
+        Ok(drawn)
+    }
+
+    /// What the last brick-by-brick frame streamed (nothing for one texture or the atlas).
+    pub fn stream_stats(&self) -> crate::gpu::bricks::StreamStats {
+        self.frames
+            .as_ref()
+            .map_or_else(Default::default, |(f, _)| f.stats())
     }
 
     fn pipeline(&mut self, shaded: bool, perspective: bool) -> Result<wgpu::RenderPipeline> {
@@ -773,6 +946,7 @@ impl GpuRenderer for ViewAlignedSlicer {
         view_format: wgpu::TextureFormat,
     ) -> Result<EncodeStats> {
         self.prepared = None;
+        self.brick_prepared = None;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
         ctx.scoped("preparing a view-aligned frame", || {
@@ -809,6 +983,15 @@ impl GpuRenderer for ViewAlignedSlicer {
                 .then(|| self.slab_lengths(&cam, s));
             self.scene_binding
                 .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s), slabs)?;
+            if self.frames.is_some() {
+                let bricks = self.prepare_bricks(scene, &cam, view_format)?;
+                return Ok(EncodeStats {
+                    geometry_cpu: Some(self.geometry_cpu),
+                    slices: Some(self.geometry.slices().len() as u32),
+                    passes: Some(bricks),
+                    bricks: Some(bricks),
+                });
+            }
             self.prepared = Some(self.pipeline(scene.light().is_some(), cam.perspective)?);
             Ok(EncodeStats {
                 geometry_cpu: Some(self.geometry_cpu),
@@ -820,6 +1003,17 @@ impl GpuRenderer for ViewAlignedSlicer {
     }
 
     fn encode(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) -> Result<()> {
+        if let (Some((frames, _)), Some([between, last])) = (&self.frames, &self.brick_prepared) {
+            return frames.encode(
+                encoder,
+                view,
+                &crate::gpu::bricks::BrickPipelines {
+                    between,
+                    last,
+                    scene: self.scene_binding.group(),
+                },
+            );
+        }
         let (Some(pipeline), Some(group)) = (&self.prepared, &self.bind_group) else {
             return Err(crate::render::not_prepared(Method::ViewAligned));
         };
@@ -901,7 +1095,8 @@ impl GpuRenderer for ViewAlignedSlicer {
             + self
                 .atlas
                 .as_ref()
-                .map_or(0, crate::gpu::bricks::GpuAtlas::memory_bytes);
+                .map_or(0, crate::gpu::bricks::GpuAtlas::memory_bytes)
+            + self.frames.as_ref().map_or(0, |(f, _)| f.memory_bytes());
         let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size)
             + self.box_buffer.as_ref().map_or(0, wgpu::Buffer::size);
         let leaps = self.leaps.as_ref().map_or(0, |(t, _)| {
