@@ -253,7 +253,7 @@ fn main() -> volslice::Result<()> {
             &ctx,
             ViewAlignedOptions {
                 bricking: Bricking {
-                    brick_size: None,
+                    brick_size: Some(124),
                     memory_budget: Some(6000 << 20),
                 },
                 ..ViewAlignedOptions::default()

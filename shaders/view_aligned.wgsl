@@ -467,9 +467,9 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
 // Where a frame's bricks exceed what the atlas may hold, each brick is its own texture and
 // its own pass, in visibility order: the pass composites, front to back and continuing from
 // the image the bricks in front left (prev_image), the planes whose sample lies in its brick's
-// core, each with the slab plane_colour gives it (the end pieces included): the planes, their
-// samples, lengths and order of one texture. Early termination is per sample, as the ray
-// caster's.
+// core, each with the slab plane_colour gives it (the end pieces included; pre-integrated:
+// brick_slab): the planes, their samples, lengths and order of one texture. Early termination
+// is per sample, as the ray caster's.
 
 @vertex
 fn vs_brick_full(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
@@ -509,7 +509,11 @@ fn brick_colour(frag: vec4<f32>) -> vec4<f32> {
         }
         let d = plane_depths(k);
         if (in_brick(r.o_tex + r.d_tex * (d.x * r.inv_cos))) {
-            acc = acc + (1.0 - acc.a) * plane_colour(r, d);
+            if (PREINTEGRATED) {
+                acc = brick_slab(acc, r, d);
+            } else {
+                acc = acc + (1.0 - acc.a) * plane_colour(r, d);
+            }
             if (acc.a >= TERMINATION) {
                 break;
             }
@@ -517,6 +521,30 @@ fn brick_colour(frag: vec4<f32>) -> vec4<f32> {
         k -= 1.0;
     }
     return acc;
+}
+
+// Pre-integrated, brick by brick: acc with what plane k (depths d) owns along r composited
+// behind it, front to back: the piece from the entry if it is the nearest plane inside the
+// box, its slab to the farther plane (whose sample may lie in the next brick: the bricks'
+// apron reaches a slab), the piece to the exit if it is the farthest.
+fn brick_slab(acc: vec4<f32>, r: PixelRay, d: vec3<f32>) -> vec4<f32> {
+    let ts = plane_ts(r, d);
+    if (ts.z < 0.5) {
+        return acc;
+    }
+    var out = acc;
+    if (d.y * r.inv_cos < r.t0) {
+        out = out + (1.0 - out.a) * plane_piece(r, r.t0, ts.x);
+    }
+    var back = 0.0;
+    if (ts.y <= r.t1) {
+        back = value_at(r, ts.y);
+    }
+    out = out + (1.0 - out.a) * plane_interior(r, ts, value_at(r, ts.x), back);
+    if (ts.y > r.t1) {
+        out = out + (1.0 - out.a) * plane_piece(r, ts.x, r.t1);
+    }
+    return out;
 }
 
 @fragment

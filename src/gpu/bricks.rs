@@ -773,10 +773,7 @@ impl GpuAtlas {
                 return Err(Error::param(
                     "gpu-memory-budget",
                     format!(
-                        "the volume atlas of {count} bricks needs {}, above the budget of {} \
-                         (pre-integrated view-aligned slicing holds the bricks a frame reads \
-                         at once: raise the budget, or use --classification post, which \
-                         streams them)",
+                        "the volume atlas of {count} bricks needs {}, above the budget of {}",
                         mib(bytes),
                         mib(b)
                     ),

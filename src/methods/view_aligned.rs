@@ -501,9 +501,9 @@ impl ViewAlignedSlicer {
         Ok(setup.spacing)
     }
 
-    fn sync_volume(&mut self, scene: &Scene) -> Result<()> {
+    fn sync_volume(&mut self, scene: &Scene, longest_slab: f64) -> Result<()> {
         let format = self.volume_format(scene.volume());
-        let volume_changed = self.sync_storage(scene, format)?;
+        let volume_changed = self.sync_storage(scene, format, longest_slab)?;
         let ctx = &self.ctx;
         // The skip distances of the classification build_geometry made (none without
         // skipping: one texel of distance 0, and the pipeline compiles leaps out).
@@ -591,7 +591,12 @@ impl ViewAlignedSlicer {
     /// Makes the volume one texture (`volume`), or an atlas of the bricks a frame may read
     /// (`atlas`) where it does not fit one, the budget, or `bricking` asks for bricks; true
     /// when what is bound changed.
-    fn sync_storage(&mut self, scene: &Scene, format: VolumeFormat) -> Result<bool> {
+    fn sync_storage(
+        &mut self,
+        scene: &Scene,
+        format: VolumeFormat,
+        longest_slab: f64,
+    ) -> Result<bool> {
         let ctx = &self.ctx.clone();
         let volume = scene.volume();
         let layout = crate::gpu::bricks::BrickLayout::plan(
@@ -625,17 +630,22 @@ impl ViewAlignedSlicer {
             }
             _ => vec![true; layout.len()],
         };
-        // Where the atlas would exceed the budget (or the device), post-classified frames are
-        // drawn brick by brick, streaming through the budget; pre-integrated slabs need both
-        // samples of a slab in one texture, so they keep the atlas and its error.
+        // Where the atlas would exceed the budget (or the device), frames are drawn brick by
+        // brick, streaming through the budget.
         let budget = self.options.bricking.memory_budget;
         let atlas_fits = crate::gpu::bricks::atlas_bytes(ctx, &layout, &in_use, format)
             .is_ok_and(|bytes| budget.is_none_or(|b| bytes <= b));
-        if !atlas_fits && !self.options.classification.is_preintegrated() {
+        if !atlas_fits {
             self.atlas = None;
+            // Pre-integrated slabs reach the farther plane from their front sample's brick.
+            let apron = crate::methods::raycast::brick_apron(
+                self.options.classification,
+                longest_slab,
+                volume.spacing(),
+            );
             let layout = crate::gpu::bricks::BrickLayout::plan(
                 volume.dims(),
-                [2; 3],
+                apron,
                 ctx.limits().max_texture_dimension_3d,
                 format.bytes(),
                 &self.options.bricking,
@@ -712,6 +722,7 @@ impl ViewAlignedSlicer {
     ) -> Result<u32> {
         let footprint = [Some(composite::FOOTPRINT_LAYOUT)];
         let (shaded, perspective) = (scene.light().is_some(), cam.perspective);
+        let preintegrated = self.options.classification.is_preintegrated();
         let correction = self.options.opacity_correction.pipeline_constant();
         let termination = self.options.early_termination.map_or(2.0, f64::from);
         let desc = |vertex: &'static str, fragment: &str, format| {
@@ -725,6 +736,7 @@ impl ViewAlignedSlicer {
             .flag("SHADING", shaded)
             .flag("PERSPECTIVE", perspective)
             .flag("BRICKED", true)
+            .flag("PREINTEGRATED", preintegrated)
             .constant("OPACITY_CORRECTION", correction)
             .constant("TERMINATION", termination)
         };
@@ -951,7 +963,7 @@ impl GpuRenderer for ViewAlignedSlicer {
         let ctx = self.ctx.clone();
         ctx.scoped("preparing a view-aligned frame", || {
             let s = self.build_geometry(scene, spec, &cam)?;
-            self.sync_volume(scene)?;
+            self.sync_volume(scene, self.slab_lengths(&cam, s).1)?;
             composite::write_vertices(
                 &ctx,
                 &mut self.vertex_buffer,
