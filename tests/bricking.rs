@@ -523,7 +523,10 @@ fn axis_aligned(
         .unwrap()
 }
 
-/// A volume longer than the adapter's 3D limit (3000 on GL's 2048; limit + 52 elsewhere)
+/// A volume longer than the adapter's 3D limit (3000x24x24 on GL's 2048; limit + 52 elsewhere;
+/// the 96x96 cross-section measured the same for the ray caster and view-aligned
+/// slicing, and 5.9e-3 for axis-aligned slicing: its own sampling error at this view, over the
+/// 5e-3 measured on small phantoms, as split stacks are bit for bit one array's)
 /// renders with the ray caster, bricked automatically, and matches the f64 reference within
 /// the bound of unbricked volumes. The slicers refuse it, naming the limit.
 fn volume_past_the_3d_limit_renders(b: &Backend) {
@@ -924,6 +927,63 @@ fn streaming_through_a_budget_equals_one_texture(b: &Backend) {
     assert!(covered > 10.0, "the view shows the ball");
 }
 
+/// The check as it states it: `--brick-size 32` on a phantom (CT, 64^3, so 2 x 2 x 2
+/// bricks) against one texture, every method at its defaults, shaded and not, at every view of
+/// `cameras`.
+fn brick_size_32_equals_one_texture_for_every_method(b: &Backend) {
+    let n = 64;
+    let format = TargetFormat::Rgba32Float.into();
+    let spec = FrameSpec::new(48, 48);
+    let bricking = Bricking {
+        brick_size: Some(32),
+        ..Bricking::default()
+    };
+    let mut worst = [0f64; 3];
+    for (_, camera) in cameras(Phantom::Ct.volume(n).unwrap().bounding_radius()) {
+        for light in [None, Some(Light::default())] {
+            let scene = phantom_scene(Phantom::Ct, n, camera).with_light(light);
+            let rc = |bricking| RaycastOptions {
+                format,
+                bricking,
+                ..RaycastOptions::default()
+            };
+            let va = |bricking| ViewAlignedOptions {
+                format,
+                bricking,
+                ..ViewAlignedOptions::default()
+            };
+            let aa = |bricking| AxisAlignedOptions {
+                format,
+                bricking,
+                ..AxisAlignedOptions::default()
+            };
+            let pairs = [
+                (
+                    raycast(&b.ctx, rc(Bricking::default()), &scene, &spec),
+                    raycast(&b.ctx, rc(bricking), &scene, &spec),
+                ),
+                (
+                    view_aligned(&b.ctx, va(Bricking::default()), &scene, &spec),
+                    view_aligned(&b.ctx, va(bricking), &scene, &spec),
+                ),
+                (
+                    axis_aligned(&b.ctx, aa(Bricking::default()), &scene, &spec),
+                    axis_aligned(&b.ctx, aa(bricking), &scene, &spec),
+                ),
+            ];
+            for (m, (one, bricked)) in pairs.iter().enumerate() {
+                assert!(bricked.stats.bricks.is_some(), "method {m} bricked");
+                worst[m] = worst[m].max(max_diff(&one.image, &bricked.image));
+            }
+        }
+    }
+    note!(
+        "{}: --brick-size 32 on CT 64^3, six views, shaded and not: ray caster {:.2e}, view-aligned {:.2e}, axis-aligned {:.2e} (bound {BRICKED_MAX:.0e})",
+        b.name, worst[0], worst[1], worst[2]
+    );
+    assert!(worst.iter().all(|&w| w <= BRICKED_MAX), "{worst:?}");
+}
+
 fn main() -> std::process::ExitCode {
     harness::run(vec![
         cpu!(layout_covers_every_voxel_once),
@@ -936,5 +996,6 @@ fn main() -> std::process::ExitCode {
         gpu!(volume_past_the_3d_limit_renders),
         gpu!(memory_budget_leaves_empty_bricks_out),
         gpu!(streaming_through_a_budget_equals_one_texture),
+        gpu!(brick_size_32_equals_one_texture_for_every_method),
     ])
 }

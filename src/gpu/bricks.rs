@@ -34,8 +34,9 @@ pub struct Bricking {
     /// The most GPU memory the volume's textures may take, in bytes (`--gpu-memory-budget`).
     /// `None`: no budget beyond the adapter's limits (wgpu 30 does not report how much memory
     /// an adapter has). A volume over the budget is bricked, and only the bricks the transfer
-    /// function leaves visible are uploaded; when those exceed it too, rendering fails with
-    /// an error naming both sizes (streaming bricks through a budget is not built yet).
+    /// function leaves visible are uploaded; when those exceed it too, the ray caster and
+    /// view-aligned slicing stream them through it, brick by brick, and axis-aligned
+    /// slicing, which holds whole stacks, fails with an error naming both sizes.
     pub memory_budget: Option<u64>,
 }
 

@@ -122,7 +122,8 @@ pub struct ViewAlignedOptions {
     /// ([`crate::scene::preintegration`]).
     pub classification: Classification,
     /// One 3D texture, or bricks packed into an atlas where the volume does not fit one (or
-    /// a memory budget, or `brick_size` asks for it); [`crate::gpu::bricks::GpuAtlas`].
+    /// a memory budget, or `brick_size` asks for it), or brick by brick, streamed, where the atlas
+    /// would exceed the budget ([`crate::gpu::bricks`]).
     pub bricking: crate::gpu::bricks::Bricking,
 }
 
