@@ -324,6 +324,62 @@ pub(crate) fn stream_err(path: &Path, what: &str, e: std::io::Error) -> Error {
 
 /// Samples from bytes in the given order. `bytes.len()` must be a multiple of the sample size;
 /// a trailing partial sample is ignored.
+/// Reads `n` samples of `ty` in `endian` order from `reader` straight into the vector the
+/// volume keeps (allocated fallibly, an error naming `path` and the bytes when it cannot be),
+/// swapping bytes in place where the file's order is not the machine's: one copy of the data in
+/// memory, where reading bytes and decoding them ([`decode_samples`]) holds two.
+pub(crate) fn read_samples(
+    path: &Path,
+    reader: &mut impl std::io::Read,
+    n: u64,
+    ty: ScalarType,
+    endian: Endian,
+) -> Result<ScalarData> {
+    fn typed<T: bytemuck::Pod + Default>(
+        path: &Path,
+        reader: &mut impl std::io::Read,
+        n: u64,
+        swap: impl Fn(T) -> T,
+        foreign: bool,
+    ) -> Result<Vec<T>> {
+        let bytes = n.saturating_mul(std::mem::size_of::<T>() as u64);
+        let len = usize::try_from(n).map_err(|_| {
+            format_err(
+                path,
+                format!("{bytes} bytes of samples do not fit in memory"),
+            )
+        })?;
+        let mut v: Vec<T> = Vec::new();
+        v.try_reserve_exact(len).map_err(|_| {
+            format_err(
+                path,
+                format!("cannot allocate {bytes} bytes for the samples (out of memory)"),
+            )
+        })?;
+        v.resize(len, T::default());
+        reader
+            .read_exact(bytemuck::cast_slice_mut(&mut v))
+            .map_err(|e| Error::io(path, e))?;
+        if foreign {
+            v.iter_mut().for_each(|x| *x = swap(*x));
+        }
+        Ok(v)
+    }
+    let foreign = (endian == Endian::Big) != cfg!(target_endian = "big");
+    Ok(match ty {
+        ScalarType::U8 => ScalarData::U8(typed(path, reader, n, |x: u8| x, false)?),
+        ScalarType::U16 => ScalarData::U16(typed(path, reader, n, u16::swap_bytes, foreign)?),
+        ScalarType::I16 => ScalarData::I16(typed(path, reader, n, i16::swap_bytes, foreign)?),
+        ScalarType::F32 => ScalarData::F32(typed(
+            path,
+            reader,
+            n,
+            |x: f32| f32::from_bits(x.to_bits().swap_bytes()),
+            foreign,
+        )?),
+    })
+}
+
 pub(crate) fn decode_samples(bytes: Vec<u8>, ty: ScalarType, endian: Endian) -> ScalarData {
     fn words<const N: usize, T>(bytes: &[u8], f: impl Fn([u8; N]) -> T) -> Vec<T> {
         bytes

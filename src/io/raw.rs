@@ -5,7 +5,7 @@ use std::io::Read;
 use std::path::Path;
 use std::str::FromStr;
 
-use super::{alloc_bytes, decode_samples, expected_bytes, format_err, new_volume, Endian};
+use super::{expected_bytes, format_err, new_volume, Endian};
 use crate::error::{Error, Result};
 use crate::scene::volume::{ScalarType, Volume};
 
@@ -103,16 +103,9 @@ fn raw_volume(
             ),
         ));
     }
-    let mut bytes = alloc_bytes(path, expected)?;
-    reader
-        .read_exact(&mut bytes)
-        .map_err(|e| Error::io(path, e))?;
-    new_volume(
-        path,
-        dims,
-        spacing,
-        decode_samples(bytes, scalar_type, endian),
-    )
+    let samples = dims.iter().map(|&d| u64::from(d)).product();
+    let data = super::read_samples(path, &mut reader, samples, scalar_type, endian)?;
+    new_volume(path, dims, spacing, data)
 }
 
 /// What a raw brick holds, as given on a command line.
