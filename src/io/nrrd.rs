@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 use flate2::bufread::MultiGzDecoder;
 
 use super::{
-    alloc_bytes, decode_samples, expected_bytes, format_err, new_volume, open_regular,
+    decode_samples, expected_bytes, format_err, new_volume, open_regular, read_samples,
     read_stream_exact, scalar_type_name, stream_err, Endian,
 };
 use crate::error::{Error, Result};
-use crate::scene::volume::{ScalarType, Volume};
+use crate::scene::volume::{ScalarData, ScalarType, Volume};
 
 /// Longest header volslice reads before deciding the file is not NRRD.
 const MAX_HEADER_BYTES: u64 = 1 << 20;
@@ -109,7 +109,7 @@ fn read_nrrd_from<R: BufRead + Seek>(
             "this detached header (.nhdr) has no `data file:` field naming its data",
         )
     };
-    let bytes = match (&header.data_file, source) {
+    let data = match (&header.data_file, source) {
         (Some(name), source) => {
             let data_path = resolve_data_file(path, name)?;
             match source {
@@ -154,12 +154,7 @@ fn read_nrrd_from<R: BufRead + Seek>(
             read_data(path, reader, header_len, file_len, &layout, expected)?
         }
     };
-    new_volume(
-        path,
-        layout.dims,
-        layout.spacing,
-        decode_samples(bytes, layout.scalar_type, layout.endian),
-    )
+    new_volume(path, layout.dims, layout.spacing, data)
 }
 
 fn is_nhdr(path: &Path) -> bool {
@@ -713,7 +708,7 @@ fn read_data<R: BufRead + Seek>(
     file_len: u64,
     layout: &Layout,
     expected: u64,
-) -> Result<Vec<u8>> {
+) -> Result<ScalarData> {
     let offset = offset
         + skip_lines(
             path,
@@ -760,11 +755,15 @@ fn read_data<R: BufRead + Seek>(
             reader
                 .seek(SeekFrom::Start(start))
                 .map_err(|e| Error::io(path, e))?;
-            let mut bytes = alloc_bytes(path, expected)?;
-            reader
-                .read_exact(&mut bytes)
-                .map_err(|e| Error::io(path, e))?;
-            Ok(bytes)
+            // Straight into the samples' vector: one copy in memory.
+            let samples = layout.dims.iter().map(|&d| u64::from(d)).product();
+            read_samples(
+                path,
+                &mut reader,
+                samples,
+                layout.scalar_type,
+                layout.endian,
+            )
         }
         Encoding::Gzip => {
             let mut gz = MultiGzDecoder::new(reader);
@@ -777,7 +776,8 @@ fn read_data<R: BufRead + Seek>(
                     format!("`byte skip: {skip}`, but the gzip data holds only {skipped} bytes"),
                 ));
             }
-            read_stream_exact(path, gz, expected, "gzip data", false)
+            let bytes = read_stream_exact(path, gz, expected, "gzip data", false)?;
+            Ok(decode_samples(bytes, layout.scalar_type, layout.endian))
         }
     }
 }
