@@ -929,6 +929,65 @@ pub(crate) fn volume3d_layout_entries(uniform_size: usize) -> [wgpu::BindGroupLa
     ]
 }
 
+/// What group 1 of a 3D-texture method binds (the layout of
+/// [`volume3d_layout_entries`] plus the method's skip distances at binding 3).
+pub(crate) struct Volume3dGroup<'a> {
+    /// Binding 0: the method's uniforms.
+    pub(crate) uniforms: &'a wgpu::Buffer,
+    /// Bindings 1 and 2: the volume's (a brick's, the atlas's) texture and sampler.
+    pub(crate) volume: (&'a wgpu::TextureView, &'a wgpu::Sampler),
+    /// Binding 3: the skip distances.
+    pub(crate) skip: &'a wgpu::TextureView,
+    /// Binding 4: the brick's uniforms (`BrickUniforms`).
+    pub(crate) brick: &'a wgpu::Buffer,
+    /// Bindings 5 and 6: the atlas's uniforms and page table (or `NoAtlas`'s).
+    pub(crate) atlas: (&'a wgpu::Buffer, &'a wgpu::TextureView),
+}
+
+/// Group 1 of a 3D-texture method's pass (the ray caster, view-aligned slicing).
+pub(crate) fn volume3d_group(
+    ctx: &GpuContext,
+    label: &str,
+    layout: &wgpu::BindGroupLayout,
+    g: Volume3dGroup<'_>,
+) -> wgpu::BindGroup {
+    let view = wgpu::BindingResource::TextureView;
+    ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: g.uniforms.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: view(g.volume.0),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::Sampler(g.volume.1),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: view(g.skip),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: g.brick.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 5,
+                resource: g.atlas.0.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 6,
+                resource: view(g.atlas.1),
+            },
+        ],
+    })
+}
+
 /// A uniform buffer holding [`BrickUniforms::zeroed_identity`](crate::gpu::bricks::BrickUniforms):
 /// binding 4 of a 3D-texture method's group 1 when the volume is one texture.
 pub(crate) fn identity_brick_buffer(ctx: &GpuContext) -> wgpu::Buffer {

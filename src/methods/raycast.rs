@@ -822,40 +822,18 @@ fn volume_group(
     occupancy: &wgpu::TextureView,
     no_atlas: &crate::gpu::bricks::NoAtlas,
 ) -> wgpu::BindGroup {
-    ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("volslice raycast volume"),
+    crate::gpu::resources::volume3d_group(
+        ctx,
+        "volslice raycast volume",
         layout,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: options.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: wgpu::BindingResource::TextureView(view),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: wgpu::BindingResource::Sampler(sampler),
-            },
-            wgpu::BindGroupEntry {
-                binding: 3,
-                resource: wgpu::BindingResource::TextureView(occupancy),
-            },
-            wgpu::BindGroupEntry {
-                binding: 4,
-                resource: brick.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 5,
-                resource: no_atlas.uniforms.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 6,
-                resource: wgpu::BindingResource::TextureView(&no_atlas.page_view),
-            },
-        ],
-    })
+        crate::gpu::resources::Volume3dGroup {
+            uniforms: options,
+            volume: (view, sampler),
+            skip: occupancy,
+            brick,
+            atlas: (&no_atlas.uniforms, &no_atlas.page_view),
+        },
+    )
 }
 
 impl GpuMethod for Raycaster {

@@ -552,40 +552,18 @@ impl ViewAlignedSlicer {
             (None, Some(a)) => (a.view(), a.sampler(), a.uniforms(), a.page_view()),
             (None, None) => return Err(crate::render::not_prepared(Method::ViewAligned)),
         };
-        self.bind_group = Some(ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("volslice view-aligned volume"),
-            layout: &self.volume_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.va_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::TextureView(&leaps_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: self.whole_volume.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 5,
-                    resource: atlas_uniforms.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 6,
-                    resource: wgpu::BindingResource::TextureView(page),
-                },
-            ],
-        }));
+        self.bind_group = Some(crate::gpu::resources::volume3d_group(
+            ctx,
+            "volslice view-aligned volume",
+            &self.volume_layout,
+            crate::gpu::resources::Volume3dGroup {
+                uniforms: &self.va_buffer,
+                volume: (view, sampler),
+                skip: &leaps_view,
+                brick: &self.whole_volume,
+                atlas: (atlas_uniforms, page),
+            },
+        ));
         Ok(())
     }
 
@@ -782,41 +760,18 @@ impl ViewAlignedSlicer {
                 scene: self.scene_binding.group(),
             },
             &mut |view, sampler, brick| {
-                let entries = [
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: va.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: wgpu::BindingResource::Sampler(sampler),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: wgpu::BindingResource::TextureView(&leaps_view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: brick.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 5,
-                        resource: no_atlas.uniforms.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 6,
-                        resource: wgpu::BindingResource::TextureView(&no_atlas.page_view),
-                    },
-                ];
-                ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("volslice view-aligned brick"),
+                crate::gpu::resources::volume3d_group(
+                    ctx,
+                    "volslice view-aligned brick",
                     layout,
-                    entries: &entries,
-                })
+                    crate::gpu::resources::Volume3dGroup {
+                        uniforms: va,
+                        volume: (view, sampler),
+                        skip: &leaps_view,
+                        brick,
+                        atlas: (&no_atlas.uniforms, &no_atlas.page_view),
+                    },
+                )
             },
         )?;
         self.brick_prepared = Some([between, last]);
