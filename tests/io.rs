@@ -1051,6 +1051,58 @@ fn nifti_multi_member_gzip() {
     }
 }
 
+/// Gzip data is decoded straight into the samples in 1 MiB steps: a volume of several steps
+/// (the last one partial) reads whole, with its bytes swapped and scaled per sample, and a
+/// stream cut off in a later step is refused with the bytes it held.
+fn gzip_streams_past_one_step() {
+    let d = tmp();
+    let (x, y, z) = (600usize, 500usize, 3usize);
+    let values: Vec<i16> = (0..x * y * z)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 7) as i16)
+        .collect();
+    let be = bytes_of(&values, |v| v.to_be_bytes().to_vec());
+    let mut nii = Nii::new(4, 16);
+    nii.big = true;
+    nii.dim = [3, x as i16, y as i16, z as i16, 1, 1, 1, 1];
+    let p = write(d.path(), "big.nii.gz", &gzip(&nii.bytes(&be)));
+    assert_eq!(i16s(&read_nifti(&p).expect("3 steps")), values.as_slice());
+    nii.slope = 0.5;
+    nii.inter = 3.0;
+    let p = write(d.path(), "scaled.nii.gz", &gzip(&nii.bytes(&be)));
+    let scaled: Vec<f32> = values.iter().map(|&v| f32::from(v) * 0.5 + 3.0).collect();
+    assert_eq!(f32s(&read_nifti(&p).expect("scaled")), scaled.as_slice());
+    // Cut in the second step: the message says how much there was.
+    let cut = 352 + (1 << 20) + 1000;
+    let p = write(d.path(), "cut.nii.gz", &gzip(&nii.bytes(&be)[..cut]));
+    assert_mentions(
+        &format_error(read_nifti(&p)),
+        &[
+            "cut.nii.gz",
+            "truncated",
+            "1800000",
+            &(cut - 352).to_string(),
+        ],
+    );
+
+    let header = format!(
+        "NRRD0004\ntype: short\ndimension: 3\nsizes: {x} {y} {z}\nendian: big\n\
+         encoding: gzip\n\n"
+    );
+    let mut file = header.clone().into_bytes();
+    file.extend(gzip(&be));
+    let p = write(d.path(), "big.nrrd", &file);
+    assert_eq!(
+        i16s(&read_nrrd(&p).expect("nrrd, 3 steps")),
+        values.as_slice()
+    );
+    let mut file = header.into_bytes();
+    let mut more = be.clone();
+    more.extend([0u8; 2]);
+    file.extend(gzip(&more));
+    let p = write(d.path(), "long.nrrd", &file);
+    assert_mentions(&format_error(read_nrrd(&p)), &["long.nrrd", "more than"]);
+}
+
 fn nifti_scaling() {
     let d = tmp();
     let mut nii = Nii::new(4, 16);
@@ -1232,6 +1284,7 @@ fn main() -> std::process::ExitCode {
         cpu!(nifti_big_endian_and_gzip_and_extension_offset),
         cpu!(nifti_gzip_crc_checked_past_the_samples),
         cpu!(nifti_multi_member_gzip),
+        cpu!(gzip_streams_past_one_step),
         cpu!(nifti_scaling),
         cpu!(nifti_wide_types_become_f32),
         cpu!(nifti_bad_files),

@@ -230,83 +230,180 @@ fn file_kind(_: &std::fs::Metadata) -> &'static str {
     "not a plain file"
 }
 
-/// A zeroed buffer of `n` bytes, or an error instead of an abort when memory is short.
-pub(crate) fn alloc_bytes(path: &Path, n: u64) -> Result<Vec<u8>> {
-    let len = usize::try_from(n)
-        .map_err(|_| format_err(path, format!("{n} bytes of samples do not fit in memory")))?;
-    let mut v = Vec::new();
-    v.try_reserve_exact(len).map_err(|_| {
-        format_err(
-            path,
-            format!("cannot allocate {n} bytes for the samples (out of memory)"),
-        )
-    })?;
-    v.resize(len, 0);
-    Ok(v)
-}
-
 /// The most bytes past the samples a compressed stream may hold when extra bytes are allowed
 /// (or as many as the samples, if more).
 pub(crate) const MAX_TRAILING: u64 = 64 << 20;
 
-/// Reads exactly `expected` bytes from a stream whose length is not known up front (gzip).
+/// What a stream may hold past its samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Trailing {
+    /// Nothing: more bytes mean the header's sizes or type are wrong.
+    Refuse,
+    /// Anything: the bytes are not read (padding after a plain file's samples).
+    Ignore,
+    /// Up to [`MAX_TRAILING`] bytes or as many as the samples, whichever is more, read and
+    /// dropped to the end of the stream so that a gzip checksum is checked; a stream longer
+    /// than that is refused rather than decompressed for ever.
+    Drain,
+}
+
+/// A sample type as files store it: plain old data whose bytes can be swapped.
+pub(crate) trait Sample: bytemuck::Pod {
+    /// The value with its bytes in the other order.
+    fn swap(self) -> Self;
+    /// The value as an `f64` (the nearest one for 64-bit integers).
+    fn to_f64(self) -> f64;
+}
+
+macro_rules! int_sample {
+    ($($t:ty),*) => {$(
+        impl Sample for $t {
+            fn swap(self) -> Self {
+                self.swap_bytes()
+            }
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+        }
+    )*};
+}
+int_sample!(u8, i8, u16, i16, u32, i32, u64, i64);
+
+impl Sample for f32 {
+    fn swap(self) -> Self {
+        f32::from_bits(self.to_bits().swap_bytes())
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+impl Sample for f64 {
+    fn swap(self) -> Self {
+        f64::from_bits(self.to_bits().swap_bytes())
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+/// Bytes of a stream decoded per step by [`read_stream_samples`].
+const STREAM_CHUNK: usize = 1 << 20;
+
+/// Reads `n` samples of `S` in `endian` order from a stream (gzip data, or a plain file after
+/// its header) into the vector the volume keeps, each converted by `convert` as it arrives:
+/// one copy of the data in memory (and a 1 MiB buffer), whatever the conversion.
 ///
-/// Reads at most `expected + 1` bytes, so a stream that holds more than the header says is
-/// noticed without reading it all; `what` names the stream in messages ("gzip data"). With
-/// `allow_extra`, the bytes past the samples are read (and dropped) to the end of the stream,
-/// so its checksum is checked, up to [`MAX_TRAILING`] bytes or as many as the samples, whichever
-/// is more; a stream longer than that is refused rather than decompressed for ever. The
-/// buffer grows with the data actually read, so a header that lies about its size cannot make
-/// this allocate more than the stream delivers.
-pub(crate) fn read_stream_exact(
+/// The vector grows with the data actually read (doubling, up to `n`), so a header that lies
+/// about its size cannot make this allocate more than the stream delivers; an allocation that
+/// fails is an error naming the bytes, not an abort. `what` names the stream in messages ("gzip
+/// data"); `trailing` says what may follow the samples.
+pub(crate) fn read_stream_samples<S: Sample, T>(
     path: &Path,
-    reader: impl Read,
+    mut reader: impl Read,
+    n: u64,
+    endian: Endian,
+    what: &str,
+    trailing: Trailing,
+    convert: impl Fn(S) -> T,
+) -> Result<Vec<T>> {
+    let size = std::mem::size_of::<S>();
+    let expected = n.saturating_mul(size as u64);
+    let len = usize::try_from(n).map_err(|_| {
+        format_err(
+            path,
+            format!("{expected} bytes of samples do not fit in memory"),
+        )
+    })?;
+    let foreign = (endian == Endian::Big) != cfg!(target_endian = "big");
+    let mut chunk = vec![S::zeroed(); (STREAM_CHUNK / size).max(1)];
+    let mut out: Vec<T> = Vec::new();
+    while out.len() < len {
+        let want = (len - out.len()).min(chunk.len());
+        let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut chunk[..want]);
+        let got = fill(&mut reader, bytes).map_err(|e| stream_err(path, what, e))?;
+        if got < bytes.len() {
+            let read = (out.len() * size + got) as u64;
+            return Err(format_err(
+                path,
+                format!(
+                    "truncated: the header needs {expected} bytes of samples, but the {what} \
+                     holds only {read}"
+                ),
+            ));
+        }
+        if out.capacity() - out.len() < want {
+            // Doubling, never past `n`: the vector ends exactly as long as the samples.
+            let more = want.max(out.capacity().min(len - out.len()));
+            out.try_reserve_exact(more).map_err(|_| {
+                format_err(
+                    path,
+                    format!("cannot allocate {expected} bytes for the samples (out of memory)"),
+                )
+            })?;
+        }
+        out.extend(chunk[..want].iter().map(|&s| {
+            let s = if foreign { s.swap() } else { s };
+            convert(s)
+        }));
+    }
+    if trailing != Trailing::Ignore {
+        check_trailing(path, reader, expected, what, trailing == Trailing::Drain)?;
+    }
+    Ok(out)
+}
+
+/// Reads into `buf` until it is full or the stream ends; the bytes read.
+fn fill(reader: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut got = 0;
+    while got < buf.len() {
+        match reader.read(&mut buf[got..]) {
+            Ok(0) => break,
+            Ok(k) => got += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(got)
+}
+
+/// The bytes past `expected` samples: none, or (with `drain`) a bounded number read to the end
+/// of the stream ([`Trailing::Drain`]).
+fn check_trailing(
+    path: &Path,
+    mut reader: impl Read,
     expected: u64,
     what: &str,
-    allow_extra: bool,
-) -> Result<Vec<u8>> {
-    let mut buf = Vec::new();
-    let mut reader = reader.take(expected.saturating_add(1));
-    let got = reader
-        .read_to_end(&mut buf)
-        .map_err(|e| stream_err(path, what, e))? as u64;
-    if got < expected {
+    drain: bool,
+) -> Result<()> {
+    let mut byte = [0u8; 1];
+    if fill(&mut reader, &mut byte).map_err(|e| stream_err(path, what, e))? == 0 {
+        return Ok(());
+    }
+    if !drain {
         return Err(format_err(
             path,
             format!(
-                "truncated: the header needs {expected} bytes of samples, but the {what} \
-                 holds only {got}"
+                "the {what} holds more than the {expected} bytes of samples the header \
+                 describes; its sizes or type are probably wrong"
             ),
         ));
     }
-    if got > expected {
-        if !allow_extra {
-            return Err(format_err(
-                path,
-                format!(
-                    "the {what} holds more than the {expected} bytes of samples the header \
-                     describes; its sizes or type are probably wrong"
-                ),
-            ));
-        }
-        buf.truncate(expected as usize);
-        let limit = expected.max(MAX_TRAILING);
-        // `got` counted the first byte past the samples.
-        let mut rest = reader.into_inner();
-        let drained = std::io::copy(&mut rest.by_ref().take(limit), &mut std::io::sink())
-            .map_err(|e| stream_err(path, what, e))?
-            + 1;
-        if drained > limit {
-            return Err(format_err(
-                path,
-                format!(
-                    "the {what} holds more than {limit} bytes past the {expected} bytes of \
-                     samples the header describes; its sizes or type are probably wrong"
-                ),
-            ));
-        }
+    let limit = expected.max(MAX_TRAILING);
+    // The byte just read counts.
+    let drained = std::io::copy(&mut reader.take(limit), &mut std::io::sink())
+        .map_err(|e| stream_err(path, what, e))?
+        + 1;
+    if drained > limit {
+        return Err(format_err(
+            path,
+            format!(
+                "the {what} holds more than {limit} bytes past the {expected} bytes of \
+                 samples the header describes; its sizes or type are probably wrong"
+            ),
+        ));
     }
-    Ok(buf)
+    Ok(())
 }
 
 /// An I/O error while decoding a stream: corrupt compressed data is a format problem, not an
@@ -322,12 +419,11 @@ pub(crate) fn stream_err(path: &Path, what: &str, e: std::io::Error) -> Error {
     }
 }
 
-/// Samples from bytes in the given order. `bytes.len()` must be a multiple of the sample size;
-/// a trailing partial sample is ignored.
 /// Reads `n` samples of `ty` in `endian` order from `reader` straight into the vector the
 /// volume keeps (allocated fallibly, an error naming `path` and the bytes when it cannot be),
 /// swapping bytes in place where the file's order is not the machine's: one copy of the data in
-/// memory, where reading bytes and decoding them ([`decode_samples`]) holds two.
+/// memory. For a file whose length is known (the caller has checked it holds the samples);
+/// streams go through [`read_stream_samples`].
 pub(crate) fn read_samples(
     path: &Path,
     reader: &mut impl std::io::Read,
@@ -335,12 +431,11 @@ pub(crate) fn read_samples(
     ty: ScalarType,
     endian: Endian,
 ) -> Result<ScalarData> {
-    fn typed<T: bytemuck::Pod + Default>(
+    fn typed<T: Sample>(
         path: &Path,
         reader: &mut impl std::io::Read,
         n: u64,
-        swap: impl Fn(T) -> T,
-        foreign: bool,
+        endian: Endian,
     ) -> Result<Vec<T>> {
         let bytes = n.saturating_mul(std::mem::size_of::<T>() as u64);
         let len = usize::try_from(n).map_err(|_| {
@@ -356,64 +451,66 @@ pub(crate) fn read_samples(
                 format!("cannot allocate {bytes} bytes for the samples (out of memory)"),
             )
         })?;
-        v.resize(len, T::default());
+        v.resize(len, T::zeroed());
         reader
             .read_exact(bytemuck::cast_slice_mut(&mut v))
             .map_err(|e| Error::io(path, e))?;
-        if foreign {
-            v.iter_mut().for_each(|x| *x = swap(*x));
+        if (endian == Endian::Big) != cfg!(target_endian = "big") {
+            v.iter_mut().for_each(|x| *x = x.swap());
         }
         Ok(v)
     }
-    let foreign = (endian == Endian::Big) != cfg!(target_endian = "big");
     Ok(match ty {
-        ScalarType::U8 => ScalarData::U8(typed(path, reader, n, |x: u8| x, false)?),
-        ScalarType::U16 => ScalarData::U16(typed(path, reader, n, u16::swap_bytes, foreign)?),
-        ScalarType::I16 => ScalarData::I16(typed(path, reader, n, i16::swap_bytes, foreign)?),
-        ScalarType::F32 => ScalarData::F32(typed(
-            path,
-            reader,
-            n,
-            |x: f32| f32::from_bits(x.to_bits().swap_bytes()),
-            foreign,
-        )?),
+        ScalarType::U8 => ScalarData::U8(typed(path, reader, n, endian)?),
+        ScalarType::U16 => ScalarData::U16(typed(path, reader, n, endian)?),
+        ScalarType::I16 => ScalarData::I16(typed(path, reader, n, endian)?),
+        ScalarType::F32 => ScalarData::F32(typed(path, reader, n, endian)?),
     })
 }
 
-pub(crate) fn decode_samples(bytes: Vec<u8>, ty: ScalarType, endian: Endian) -> ScalarData {
-    fn words<const N: usize, T>(bytes: &[u8], f: impl Fn([u8; N]) -> T) -> Vec<T> {
-        bytes
-            .chunks_exact(N)
-            .map(|c| {
-                let mut a = [0u8; N];
-                a.copy_from_slice(c);
-                f(a)
-            })
-            .collect()
+/// [`read_stream_samples`] for samples kept as they are stored, `n` of `ty`.
+pub(crate) fn read_stream_scalars(
+    path: &Path,
+    reader: impl Read,
+    n: u64,
+    ty: ScalarType,
+    endian: Endian,
+    what: &str,
+    trailing: Trailing,
+) -> Result<ScalarData> {
+    fn same<T>(x: T) -> T {
+        x
     }
-    let big = endian == Endian::Big;
-    match ty {
-        ScalarType::U8 => ScalarData::U8(bytes),
-        ScalarType::U16 => ScalarData::U16(words(&bytes, |a| {
-            if big {
-                u16::from_be_bytes(a)
-            } else {
-                u16::from_le_bytes(a)
-            }
-        })),
-        ScalarType::I16 => ScalarData::I16(words(&bytes, |a| {
-            if big {
-                i16::from_be_bytes(a)
-            } else {
-                i16::from_le_bytes(a)
-            }
-        })),
-        ScalarType::F32 => ScalarData::F32(words(&bytes, |a| {
-            if big {
-                f32::from_be_bytes(a)
-            } else {
-                f32::from_le_bytes(a)
-            }
-        })),
-    }
+    Ok(match ty {
+        ScalarType::U8 => ScalarData::U8(read_stream_samples(
+            path, reader, n, endian, what, trailing, same::<u8>,
+        )?),
+        ScalarType::U16 => ScalarData::U16(read_stream_samples(
+            path,
+            reader,
+            n,
+            endian,
+            what,
+            trailing,
+            same::<u16>,
+        )?),
+        ScalarType::I16 => ScalarData::I16(read_stream_samples(
+            path,
+            reader,
+            n,
+            endian,
+            what,
+            trailing,
+            same::<i16>,
+        )?),
+        ScalarType::F32 => ScalarData::F32(read_stream_samples(
+            path,
+            reader,
+            n,
+            endian,
+            what,
+            trailing,
+            same::<f32>,
+        )?),
+    })
 }

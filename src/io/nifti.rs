@@ -3,12 +3,12 @@
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
-use ::nifti::volume::element::DataElement;
-use ::nifti::{InMemNiftiVolume, NiftiHeader, NiftiType};
+use ::nifti::{NiftiHeader, NiftiType};
 use flate2::bufread::MultiGzDecoder;
 
 use super::{
-    alloc_bytes, format_err, new_volume, open_regular, read_stream_exact, stream_err, voxel_count,
+    format_err, new_volume, open_regular, read_stream_samples, stream_err, voxel_count, Endian,
+    Sample, Trailing,
 };
 use crate::error::{Error, Result};
 use crate::scene::volume::{ScalarData, Volume};
@@ -114,9 +114,7 @@ fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Re
         ));
     }
 
-    let bytes = if gzipped {
-        read_stream_exact(path, reader, expected, "gzip data", true)?
-    } else {
+    if !gzipped {
         let available = file_len.saturating_sub(start);
         if available < expected {
             let [x, y, z] = dims;
@@ -128,15 +126,57 @@ fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Re
                 ),
             ));
         }
-        let mut bytes = alloc_bytes(path, expected)?;
-        reader
-            .read_exact(&mut bytes)
-            .map_err(|e| Error::io(path, e))?;
-        bytes
+    }
+    // A gzip stream is read to its end (its checksum checked); a plain file's padding is not.
+    let (what, trailing) = if gzipped {
+        ("gzip data", Trailing::Drain)
+    } else {
+        ("file", Trailing::Ignore)
     };
-
-    let data = samples(path, &header, datatype, bytes, scaling)?;
+    let endian = match header.endianness {
+        ::nifti::Endianness::Little => Endian::Little,
+        ::nifti::Endianness::Big => Endian::Big,
+    };
+    let stream = Stream {
+        path,
+        reader,
+        n,
+        endian,
+        what,
+        trailing,
+    };
+    let data = samples(path, &header, datatype, stream, scaling)?;
     new_volume(path, dims, spacing, data)
+}
+
+/// Where a file's samples come from: what [`read_stream_samples`] needs besides their type.
+struct Stream<'a, R> {
+    path: &'a Path,
+    reader: R,
+    n: u64,
+    endian: Endian,
+    what: &'static str,
+    trailing: Trailing,
+}
+
+impl<R: Read> Stream<'_, R> {
+    /// The samples of `S`, each converted by `convert` as it is read: one copy in memory.
+    fn read<S: Sample, T>(self, convert: impl Fn(S) -> T) -> Result<Vec<T>> {
+        read_stream_samples(
+            self.path,
+            self.reader,
+            self.n,
+            self.endian,
+            self.what,
+            self.trailing,
+            convert,
+        )
+    }
+
+    /// The samples of `S` as `f32`, scaled to `slope * v + inter` (in f64, rounded once).
+    fn scaled<S: Sample>(self, (slope, inter): (f64, f64)) -> Result<Vec<f32>> {
+        self.read(|x: S| (x.to_f64() * slope + inter) as f32)
+    }
 }
 
 fn header_err(path: &Path, e: ::nifti::NiftiError) -> Error {
@@ -235,73 +275,30 @@ fn samples(
     path: &Path,
     h: &NiftiHeader,
     datatype: NiftiType,
-    bytes: Vec<u8>,
+    stream: Stream<'_, impl Read>,
     scaling: Option<(f64, f64)>,
 ) -> Result<ScalarData> {
-    let volume = InMemNiftiVolume::from_raw_fields(
-        [3, h.dim[1], h.dim[2], h.dim[3], 1, 1, 1, 1],
-        datatype,
-        0.0,
-        0.0,
-        bytes,
-        h.endianness,
-    )
-    .map_err(|e| format_err(path, format!("cannot decode the samples: {e}")))?;
-
-    fn typed<T: DataElement>(path: &Path, v: InMemNiftiVolume) -> Result<Vec<T>> {
-        v.into_nifti_typed_data::<T>()
-            .map_err(|e| format_err(path, format!("cannot decode the samples: {e}")))
-    }
-    fn to_f32<T: Copy + Into<f64>>(v: &[T], (slope, inter): (f64, f64)) -> Vec<f32> {
-        v.iter()
-            .map(|&x| (x.into() * slope + inter) as f32)
-            .collect()
-    }
     const NONE: (f64, f64) = (1.0, 0.0);
+    fn same<T>(x: T) -> T {
+        x
+    }
 
     Ok(match (datatype, scaling) {
-        (NiftiType::Uint8, None) => ScalarData::U8(typed(path, volume)?),
-        (NiftiType::Uint16, None) => ScalarData::U16(typed(path, volume)?),
-        (NiftiType::Int16, None) => ScalarData::I16(typed(path, volume)?),
-        (NiftiType::Float32, None) => ScalarData::F32(typed(path, volume)?),
-        (NiftiType::Int8, None) => ScalarData::I16(
-            typed::<i8>(path, volume)?
-                .into_iter()
-                .map(i16::from)
-                .collect(),
-        ),
-        (NiftiType::Uint8, Some(s)) => ScalarData::F32(to_f32(&typed::<u8>(path, volume)?, s)),
-        (NiftiType::Int8, Some(s)) => ScalarData::F32(to_f32(&typed::<i8>(path, volume)?, s)),
-        (NiftiType::Uint16, Some(s)) => ScalarData::F32(to_f32(&typed::<u16>(path, volume)?, s)),
-        (NiftiType::Int16, Some(s)) => ScalarData::F32(to_f32(&typed::<i16>(path, volume)?, s)),
-        (NiftiType::Float32, Some(s)) => ScalarData::F32(to_f32(&typed::<f32>(path, volume)?, s)),
-        (NiftiType::Uint32, s) => {
-            ScalarData::F32(to_f32(&typed::<u32>(path, volume)?, s.unwrap_or(NONE)))
-        }
-        (NiftiType::Int32, s) => {
-            ScalarData::F32(to_f32(&typed::<i32>(path, volume)?, s.unwrap_or(NONE)))
-        }
-        (NiftiType::Float64, s) => {
-            ScalarData::F32(to_f32(&typed::<f64>(path, volume)?, s.unwrap_or(NONE)))
-        }
-        (NiftiType::Uint64, s) => {
-            let (slope, inter) = s.unwrap_or(NONE);
-            let v = typed::<u64>(path, volume)?;
-            ScalarData::F32(
-                v.iter()
-                    .map(|&x| (x as f64 * slope + inter) as f32)
-                    .collect(),
-            )
-        }
-        (NiftiType::Int64, s) => {
-            let (slope, inter) = s.unwrap_or(NONE);
-            let v = typed::<i64>(path, volume)?;
-            ScalarData::F32(
-                v.iter()
-                    .map(|&x| (x as f64 * slope + inter) as f32)
-                    .collect(),
-            )
-        }
+        (NiftiType::Uint8, None) => ScalarData::U8(stream.read(same::<u8>)?),
+        (NiftiType::Uint16, None) => ScalarData::U16(stream.read(same::<u16>)?),
+        (NiftiType::Int16, None) => ScalarData::I16(stream.read(same::<i16>)?),
+        (NiftiType::Float32, None) => ScalarData::F32(stream.read(same::<f32>)?),
+        (NiftiType::Int8, None) => ScalarData::I16(stream.read(|x: i8| i16::from(x))?),
+        (NiftiType::Uint8, Some(s)) => ScalarData::F32(stream.scaled::<u8>(s)?),
+        (NiftiType::Int8, Some(s)) => ScalarData::F32(stream.scaled::<i8>(s)?),
+        (NiftiType::Uint16, Some(s)) => ScalarData::F32(stream.scaled::<u16>(s)?),
+        (NiftiType::Int16, Some(s)) => ScalarData::F32(stream.scaled::<i16>(s)?),
+        (NiftiType::Float32, Some(s)) => ScalarData::F32(stream.scaled::<f32>(s)?),
+        (NiftiType::Uint32, s) => ScalarData::F32(stream.scaled::<u32>(s.unwrap_or(NONE))?),
+        (NiftiType::Int32, s) => ScalarData::F32(stream.scaled::<i32>(s.unwrap_or(NONE))?),
+        (NiftiType::Float64, s) => ScalarData::F32(stream.scaled::<f64>(s.unwrap_or(NONE))?),
+        (NiftiType::Uint64, s) => ScalarData::F32(stream.scaled::<u64>(s.unwrap_or(NONE))?),
+        (NiftiType::Int64, s) => ScalarData::F32(stream.scaled::<i64>(s.unwrap_or(NONE))?),
         (other, _) => {
             return Err(format_err(
                 path,

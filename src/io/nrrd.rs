@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use flate2::bufread::MultiGzDecoder;
 
 use super::{
-    decode_samples, expected_bytes, format_err, new_volume, open_regular, read_samples,
-    read_stream_exact, scalar_type_name, stream_err, Endian,
+    expected_bytes, format_err, new_volume, open_regular, read_samples, read_stream_scalars,
+    scalar_type_name, stream_err, Endian, Trailing,
 };
 use crate::error::{Error, Result};
 use crate::scene::volume::{ScalarData, ScalarType, Volume};
@@ -776,8 +776,17 @@ fn read_data<R: BufRead + Seek>(
                     format!("`byte skip: {skip}`, but the gzip data holds only {skipped} bytes"),
                 ));
             }
-            let bytes = read_stream_exact(path, gz, expected, "gzip data", false)?;
-            Ok(decode_samples(bytes, layout.scalar_type, layout.endian))
+            // Decoded straight into the samples' vector: one copy in memory.
+            let samples = layout.dims.iter().map(|&d| u64::from(d)).product();
+            read_stream_scalars(
+                path,
+                gz,
+                samples,
+                layout.scalar_type,
+                layout.endian,
+                "gzip data",
+                Trailing::Refuse,
+            )
         }
     }
 }
