@@ -487,20 +487,14 @@ impl GpuBricks {
         ctx.check_3d("a brick's 3D texture", texels)?;
         let format = self.format;
         let texture = ctx.scoped("uploading a brick", || {
-            Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
-                label: Some("volslice brick"),
-                size: wgpu::Extent3d {
-                    width: texels[0],
-                    height: texels[1],
-                    depth_or_array_layers: texels[2],
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D3,
-                format: format.wgpu(),
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            }))
+            Ok(ctx
+                .device()
+                .create_texture(&super::resources::texture_3d_descriptor(
+                    "volslice brick",
+                    texels,
+                    format.wgpu(),
+                    wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                )))
         })?;
         let slice_bytes = u64::from(texels[0]) * u64::from(texels[1]) * format.bytes();
         let slab =
@@ -783,20 +777,14 @@ impl GpuAtlas {
         }
         let dims = [0, 1, 2].map(|a| (grid[a] * u64::from(slot[a])).next_power_of_two() as u32);
         let texture = ctx.scoped("allocating the volume atlas", || {
-            Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
-                label: Some("volslice volume atlas"),
-                size: wgpu::Extent3d {
-                    width: dims[0],
-                    height: dims[1],
-                    depth_or_array_layers: dims[2],
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D3,
-                format: format.wgpu(),
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            }))
+            Ok(ctx
+                .device()
+                .create_texture(&super::resources::texture_3d_descriptor(
+                    "volslice volume atlas",
+                    dims,
+                    format.wgpu(),
+                    wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                )))
         })?;
         let mut page = vec![[0f32; 4]; layout.len()];
         let mut data = Vec::new();
@@ -855,20 +843,14 @@ impl GpuAtlas {
                 pending = 0;
             }
         }
-        let page_texture = ctx.device().create_texture(&wgpu::TextureDescriptor {
-            label: Some("volslice page table"),
-            size: wgpu::Extent3d {
-                width: counts[0],
-                height: counts[1],
-                depth_or_array_layers: counts[2],
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D3,
-            format: wgpu::TextureFormat::Rgba32Float,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
+        let page_texture = ctx
+            .device()
+            .create_texture(&super::resources::texture_3d_descriptor(
+                "volslice page table",
+                counts,
+                wgpu::TextureFormat::Rgba32Float,
+                wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            ));
         ctx.queue().write_texture(
             page_texture.as_image_copy(),
             bytemuck::cast_slice(&page),
@@ -962,20 +944,14 @@ impl NoAtlas {
             "volslice no atlas",
             std::mem::size_of::<AtlasUniforms>(),
         );
-        let page = ctx.device().create_texture(&wgpu::TextureDescriptor {
-            label: Some("volslice no page table"),
-            size: wgpu::Extent3d {
-                width: 1,
-                height: 1,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D3,
-            format: wgpu::TextureFormat::Rgba32Float,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        });
+        let page = ctx
+            .device()
+            .create_texture(&super::resources::texture_3d_descriptor(
+                "volslice no page table",
+                [1, 1, 1],
+                wgpu::TextureFormat::Rgba32Float,
+                wgpu::TextureUsages::TEXTURE_BINDING,
+            ));
         NoAtlas {
             uniforms,
             page_view: page.create_view(&Default::default()),

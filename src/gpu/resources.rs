@@ -345,20 +345,12 @@ impl GpuVolume {
             };
         let texture = ctx
             .scoped("uploading the volume", || {
-                Ok(ctx.device().create_texture(&wgpu::TextureDescriptor {
-                    label: Some("volslice volume"),
-                    size: wgpu::Extent3d {
-                        width: dims[0],
-                        height: dims[1],
-                        depth_or_array_layers: dims[2],
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D3,
-                    format: format.wgpu(),
+                Ok(ctx.device().create_texture(&texture_3d_descriptor(
+                    "volslice volume",
+                    dims,
+                    format.wgpu(),
                     usage,
-                    view_formats: &[],
-                }))
+                )))
             })
             .map_err(|e| with_bytes(e, dims, format))?;
         write_slabs(
@@ -829,6 +821,30 @@ pub(crate) fn texture_2d(
     })
 }
 
+/// The descriptor of a 3D texture of `dims` texels with one mip level, as every 3D texture
+/// volslice makes (volumes, bricks, the atlas and its page table, skip distances).
+pub(crate) fn texture_3d_descriptor(
+    label: &str,
+    dims: [u32; 3],
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::TextureDescriptor<'_> {
+    wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: dims[0],
+            height: dims[1],
+            depth_or_array_layers: dims[2],
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format,
+        usage,
+        view_formats: &[],
+    }
+}
+
 /// A uniform buffer of `size` bytes that the queue writes.
 pub(crate) fn uniform_buffer(device: &wgpu::Device, label: &str, size: usize) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
@@ -1008,20 +1024,12 @@ pub(crate) fn identity_brick_buffer(ctx: &GpuContext) -> wgpu::Buffer {
 /// x fastest): what the ray caster and view-aligned slicing leap by. wgpu zero-initialises it
 /// (distance 0 everywhere: occupied, no leap) until [`write_3d`] fills it.
 pub(crate) fn occupancy_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> wgpu::Texture {
-    ctx.device().create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size: wgpu::Extent3d {
-            width: dims[0],
-            height: dims[1],
-            depth_or_array_layers: dims[2],
-        },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D3,
-        format: wgpu::TextureFormat::R8Uint,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    })
+    ctx.device().create_texture(&texture_3d_descriptor(
+        label,
+        dims,
+        wgpu::TextureFormat::R8Uint,
+        wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+    ))
 }
 
 /// Writes `bytes` (one per texel, x fastest) into the `R8Uint` 3D texture of `dims`.
