@@ -315,3 +315,41 @@ pub(crate) fn not_prepared(method: Method) -> Error {
         ),
     }
 }
+
+/// A boxed renderer ([`crate::methods::MethodConfig::gpu_renderer`]) is a renderer, so that
+/// [`crate::gpu::Offscreen`] can own one chosen at run time.
+#[cfg(feature = "gpu")]
+impl<R: GpuRenderer + ?Sized> GpuRenderer for Box<R> {
+    fn method(&self) -> Method {
+        (**self).method()
+    }
+    fn context(&self) -> &GpuContext {
+        (**self).context()
+    }
+    fn format(&self) -> TargetFormat {
+        (**self).format()
+    }
+    fn composite_path(&self) -> Option<CompositePath> {
+        (**self).composite_path()
+    }
+    fn prepare(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        view_format: wgpu::TextureFormat,
+    ) -> Result<EncodeStats> {
+        (**self).prepare(scene, spec, view_format)
+    }
+    fn encode(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) -> Result<()> {
+        (**self).encode(encoder, view)
+    }
+    fn gpu_memory_bytes(&self) -> u64 {
+        (**self).gpu_memory_bytes()
+    }
+    fn set_fragment_counting(&mut self, on: bool) -> bool {
+        (**self).set_fragment_counting(on)
+    }
+    fn fragment_count(&self) -> Result<Option<u64>> {
+        (**self).fragment_count()
+    }
+}

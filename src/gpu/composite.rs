@@ -523,7 +523,7 @@ impl Compositor {
     ) -> Result<std::time::Duration> {
         self.prepared = None;
         let size = (cam.width, cam.height);
-        let t0 = std::time::Instant::now();
+        let t0 = web_time::Instant::now();
         if self.program() != Program::Slice {
             let footprint = footprint(cam, volume);
             write_vertices(

@@ -280,20 +280,32 @@ impl GpuContext {
 
     /// Runs `f` inside validation and out-of-memory error scopes and turns any error wgpu
     /// reports into [`Error::Gpu`].
+    ///
+    /// On the web (wasm32) nothing may block, and popping an error scope is a promise: `f` runs
+    /// without scopes there, and an error reaches the device's uncaptured-error handler (the
+    /// browser's console) instead of the caller.
     pub fn scoped<T>(&self, during: &'static str, f: impl FnOnce() -> Result<T>) -> Result<T> {
-        let device = &self.inner.device;
-        let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let out = f();
-        let v = pollster::block_on(validation.pop());
-        let o = pollster::block_on(oom.pop());
-        if let Some(e) = v.or(o) {
-            return Err(Error::Gpu {
-                during,
-                message: e.to_string(),
-            });
+        #[cfg(target_arch = "wasm32")]
+        {
+            let _ = during;
+            f()
         }
-        out
+        #[cfg(not(target_arch = "wasm32"))]
+        {
+            let device = &self.inner.device;
+            let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+            let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let out = f();
+            let v = pollster::block_on(validation.pop());
+            let o = pollster::block_on(oom.pop());
+            if let Some(e) = v.or(o) {
+                return Err(Error::Gpu {
+                    during,
+                    message: e.to_string(),
+                });
+            }
+            out
+        }
     }
 
     /// Blocks until the GPU has finished all submitted work.
@@ -310,7 +322,17 @@ impl GpuContext {
 
     /// Maps `slice` for reading, waits for the GPU, and returns the mapped bytes (unmap the
     /// buffer after dropping them). Readback failures become [`Error::Readback`].
+    ///
+    /// Blocking: on the web (wasm32), where the map completes only once control returns to the
+    /// browser, this is an error; [`GpuContext::map_read_async`] works everywhere.
     pub(crate) fn map_read(&self, slice: wgpu::BufferSlice<'_>) -> Result<wgpu::BufferView> {
+        if cfg!(target_arch = "wasm32") {
+            return Err(Error::Readback(
+                "a blocking readback is not possible on the web; use the async one \
+                 (Target::read_async)"
+                    .into(),
+            ));
+        }
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -319,6 +341,30 @@ impl GpuContext {
         rx.recv()
             .map_err(|e| Error::Readback(e.to_string()))?
             .map_err(|e| Error::Readback(e.to_string()))?;
+        slice
+            .get_mapped_range()
+            .map_err(|e| Error::Readback(format!("{e:?}")))
+    }
+
+    /// [`GpuContext::map_read`] as a future: on native it waits for the GPU as that does; on
+    /// the web it resolves when the browser has mapped the buffer.
+    pub(crate) async fn map_read_async(
+        &self,
+        slice: wgpu::BufferSlice<'_>,
+    ) -> Result<wgpu::BufferView> {
+        let state = std::sync::Arc::new(std::sync::Mutex::new(MapState::default()));
+        let done = state.clone();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let mut s = done.lock().unwrap_or_else(|e| e.into_inner());
+            s.result = Some(r.map_err(|e| e.to_string()));
+            if let Some(w) = s.waker.take() {
+                w.wake();
+            }
+        });
+        if !cfg!(target_arch = "wasm32") {
+            self.wait()?;
+        }
+        MapFuture(state).await.map_err(Error::Readback)?;
         slice
             .get_mapped_range()
             .map_err(|e| Error::Readback(format!("{e:?}")))
@@ -355,5 +401,33 @@ impl GpuContext {
             });
         }
         Ok(())
+    }
+}
+
+/// Where a buffer map's callback leaves its result for [`MapFuture`].
+#[derive(Default)]
+struct MapState {
+    result: Option<std::result::Result<(), String>>,
+    waker: Option<std::task::Waker>,
+}
+
+/// Resolves when the map callback has run.
+struct MapFuture(std::sync::Arc<std::sync::Mutex<MapState>>);
+
+impl std::future::Future for MapFuture {
+    type Output = std::result::Result<(), String>;
+
+    fn poll(
+        self: std::pin::Pin<&mut Self>,
+        cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<Self::Output> {
+        let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        match s.result.take() {
+            Some(r) => std::task::Poll::Ready(r),
+            None => {
+                s.waker = Some(cx.waker().clone());
+                std::task::Poll::Pending
+            }
+        }
     }
 }

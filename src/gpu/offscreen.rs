@@ -3,7 +3,7 @@
 
 use crate::error::Result;
 use crate::gpu::{GpuTimer, Target};
-use crate::render::{Frame, FrameSpec, FrameStats, GpuRenderer, Method, Renderer};
+use crate::render::{Frame, FrameSpec, FrameStats, FrameTiming, GpuRenderer, Method, Renderer};
 use crate::scene::Scene;
 
 /// A GPU renderer drawing into its own offscreen [`Target`] (in the renderer's
@@ -68,6 +68,46 @@ impl<R: GpuRenderer> Offscreen<R> {
     /// The target of the last frame.
     pub fn target(&self) -> Option<&Target> {
         self.target.as_ref()
+    }
+}
+
+impl<R: GpuRenderer> Offscreen<R> {
+    /// [`Renderer::render`] as a future, for the web, where nothing may block: the frame is
+    /// submitted and read back asynchronously ([`Target::read_async`]); the same image. Its
+    /// time is the wall time from submitting the frame to the pixels' arrival, readback
+    /// included (GPU timestamps would need a second readback; fragments are not counted).
+    pub async fn render_async(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
+        let ctx = self.renderer.context().clone();
+        let format = self.renderer.format();
+        let target = Target::ensure(&mut self.target, &ctx, spec.width, spec.height, format)?;
+        let prepared = self
+            .renderer
+            .prepare(scene, spec, target.storage_format())?;
+        let renderer = &self.renderer;
+        let start = web_time::Instant::now();
+        ctx.scoped("rendering a frame", || {
+            let mut encoder = ctx.device().create_command_encoder(&Default::default());
+            renderer.encode(&mut encoder, target.view())?;
+            ctx.queue().submit([encoder.finish()]);
+            Ok(())
+        })?;
+        let image = target.read_async(&ctx).await?;
+        let wall = start.elapsed();
+        Ok(Frame {
+            image,
+            stats: FrameStats {
+                timing: FrameTiming { gpu: None, wall },
+                geometry_cpu: prepared.geometry_cpu,
+                slices: prepared.slices,
+                gpu_memory_bytes: self.renderer.gpu_memory_bytes()
+                    + self.target.as_ref().map_or(0, Target::memory_bytes),
+                format: Some(format),
+                composite: self.renderer.composite_path(),
+                passes: prepared.passes,
+                fragments: None,
+                bricks: prepared.bricks,
+            },
+        })
     }
 }
 

@@ -173,8 +173,31 @@ impl Target {
     }
 
     /// Copies the target back into an f32 image. Handles the 256-byte row alignment of
-    /// buffer copies for any width.
+    /// buffer copies for any width. Blocks until the GPU is done: on the web, use
+    /// [`Target::read_async`].
     pub fn read(&self, ctx: &GpuContext) -> Result<Image> {
+        let (buffer, padded) = self.copy_out(ctx)?;
+        let data = ctx.map_read(buffer.slice(..))?;
+        let image = self.decode(&data, padded);
+        drop(data);
+        buffer.unmap();
+        image
+    }
+
+    /// [`Target::read`] as a future, which is how the web reads pixels back (nothing may block
+    /// there); on native it waits for the GPU as `read` does.
+    pub async fn read_async(&self, ctx: &GpuContext) -> Result<Image> {
+        let (buffer, padded) = self.copy_out(ctx)?;
+        let data = ctx.map_read_async(buffer.slice(..)).await?;
+        let image = self.decode(&data, padded);
+        drop(data);
+        buffer.unmap();
+        image
+    }
+
+    /// Submits a copy of the target into a new mappable buffer; the buffer and its padded row
+    /// length in bytes.
+    fn copy_out(&self, ctx: &GpuContext) -> Result<(wgpu::Buffer, u32)> {
         let bpp = self.format.bytes_per_pixel();
         let unpadded = self.width * bpp;
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
@@ -212,7 +235,12 @@ impl Target {
             ctx.queue().submit([enc.finish()]);
             Ok(())
         })?;
-        let data = ctx.map_read(buffer.slice(..))?;
+        Ok((buffer, padded))
+    }
+
+    /// The pixels of a buffer [`Target::copy_out`] filled, rows `padded` bytes apart.
+    fn decode(&self, data: &[u8], padded: u32) -> Result<Image> {
+        let unpadded = self.width * self.format.bytes_per_pixel();
         let mut pixels = Vec::with_capacity(self.width as usize * self.height as usize);
         for row in data.chunks(padded as usize) {
             let row = &row[..unpadded as usize];
@@ -232,8 +260,6 @@ impl Target {
                 })),
             }
         }
-        drop(data);
-        buffer.unmap();
         Image::from_pixels(self.width, self.height, pixels)
             .ok_or_else(|| Error::Readback("pixel count mismatch".into()))
     }

@@ -1,6 +1,8 @@
 //! GPU frame timing: timestamp queries where the device has them, wall time otherwise.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use web_time::Instant;
 
 use crate::error::Result;
 use crate::gpu::GpuContext;

@@ -226,27 +226,9 @@ pub fn run(
 }
 
 impl Comparison {
-    /// Decades of the heat maps' logarithmic scale: the four ending at the largest error of
-    /// any method rounded up to a whole decade, with that top decade kept within 1e-3..=1e0
-    /// (so float noise alone is not blown up, and RGBA errors, at most 1 outside NaN, fill
-    /// the scale). A largest error of 0.03 gives 1e-5..1e-1; every map shares the scale.
+    /// The [`heat_scale`] of its rows, which every heat map of the sheet shares.
     pub fn heat_scale(&self) -> LogScale {
-        let max = self
-            .rows
-            .iter()
-            .map(|r| {
-                let m = r.metrics.max_abs_color.max(r.metrics.max_abs_alpha);
-                // A NaN in a metric means a NaN pixel: the map shows those at the top anyway.
-                if m.is_nan() {
-                    0.0
-                } else {
-                    m
-                }
-            })
-            .fold(1e-3, f64::max);
-        let s = LogScale::decades_up_to(max.min(1.0), 4);
-        debug_assert!((-3..=0).contains(&s.high_exp));
-        s
+        heat_scale(self.rows.iter().map(|r| &r.metrics))
     }
 
     /// The contact sheet: renders side by side, each labelled (frame time, RMSE, format), an
@@ -406,4 +388,26 @@ impl Comparison {
 /// CPU reference.
 fn format_name(f: Option<TargetFormat>) -> &'static str {
     f.map_or("f64", TargetFormat::name)
+}
+
+/// Decades of a comparison's heat maps: the four ending at the largest error of any of
+/// `metrics` rounded up to a whole decade, with that top decade kept within 1e-3..=1e0 (so
+/// float noise alone is not blown up, and RGBA errors, at most 1 outside NaN, fill the scale).
+/// A largest error of 0.03 gives 1e-5..1e-1; every map shares the scale.
+pub fn heat_scale<'a>(metrics: impl IntoIterator<Item = &'a Metrics>) -> LogScale {
+    let max = metrics
+        .into_iter()
+        .map(|m| {
+            let m = m.max_abs_color.max(m.max_abs_alpha);
+            // A NaN in a metric means a NaN pixel: the map shows those at the top anyway.
+            if m.is_nan() {
+                0.0
+            } else {
+                m
+            }
+        })
+        .fold(1e-3, f64::max);
+    let s = LogScale::decades_up_to(max.min(1.0), 4);
+    debug_assert!((-3..=0).contains(&s.high_exp));
+    s
 }

@@ -25,7 +25,7 @@
 //! # Ok(()) }
 //! ```
 
-use std::time::Instant;
+use web_time::Instant;
 
 use glam::DVec3;
 use rayon::prelude::*;

@@ -44,7 +44,9 @@
 //! suffix products over blocks of `d` (no division, so no cancellation): `O(N^2)` work per
 //! length, where the direct composition is `O(N^3)`. [`slab`] is the brute-force f64 oracle.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use web_time::Instant;
 
 use rayon::prelude::*;
 

@@ -546,7 +546,7 @@ impl AxisAlignedSlicer {
         let stencil = self.compositor.stencil_mode();
         let shader_path = self.compositor.path() == CompositePath::Shader;
         for (i, &a) in axes.iter().enumerate() {
-            let t0 = std::time::Instant::now();
+            let t0 = web_time::Instant::now();
             let list = slices::ordered_slices(scene.volume(), &cam, dir, a, h, &self.options);
             // The first stack draws through the stencil; a cross-fade's second one does not.
             let boxes: Option<&[WorldBox]> =

@@ -1,7 +1,9 @@
 //! The three stacks of 2D textures: built lazily on the GPU from the 3D volume texture, at
 //! most `max_resident` held, the least recently used dropped first.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use web_time::Instant;
 
 use crate::error::Result;
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
