@@ -54,23 +54,80 @@ struct SliceIn {
     @location(0) slice: vec4<f32>,
 }
 
+// A slice's fragment: where it samples comes from its pixel's ray and the slice's plane
+// (fragment_hit), not from interpolated coordinates.
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) world: vec3<f32>,
-    @location(1) @interpolate(flat) layer: f32,
-    @location(2) @interpolate(flat) segment: f32,
-    // In-layer texture coordinates: the quad spans the layer from (0, 0) to (1, 1).
-    @location(3) uv: vec2<f32>,
-    @location(4) @interpolate(flat) index: f32,
+    @location(0) @interpolate(flat) layer: f32,
+    @location(1) @interpolate(flat) segment: f32,
+    @location(2) @interpolate(flat) index: f32,
+    // The slice's coordinate along the stack axis.
+    @location(3) @interpolate(flat) plane: f32,
+    // Orthographic: the slice point's (u, v, t) at pixel centre pix is
+    // k + pix.x * kx + pix.y * ky (slice_affine), exact for parallel rays.
+    @location(4) @interpolate(flat) k: vec3<f32>,
+    @location(5) @interpolate(flat) kx: vec3<f32>,
+    @location(6) @interpolate(flat) ky: vec3<f32>,
+}
+
+// Under orthographic projection the point where a pixel's ray meets a slice is an affine
+// function of the pixel centre: its (u, v, t) (slice_point's uv and t) as k + pix.x * kx +
+// pix.y * ky, computed once per vertex instead of once per fragment.
+struct SliceAffine {
+    k: vec3<f32>,
+    kx: vec3<f32>,
+    ky: vec3<f32>,
+}
+
+fn slice_affine(plane: f32) -> SliceAffine {
+    let a = slicing.axes.x;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    let d = scene.forward.xyz;
+    let lo = scene.box_min.xyz;
+    let ext = scene.box_max.xyz - lo;
+    let r0 = slicing.ray0.xyz;
+    let dx = slicing.ray_dx.xyz;
+    let dy = slicing.ray_dy.xyz;
+    // A ray parallel to the slices meets none: infinities and NaN, which in_slice refuses.
+    let ra = 1.0 / d[a];
+    let t0 = (plane - r0[a]) * ra;
+    let tx = -dx[a] * ra;
+    let ty = -dy[a] * ra;
+    var s: SliceAffine;
+    s.k = vec3<f32>((r0[u] + t0 * d[u] - lo[u]) / ext[u], (r0[v] + t0 * d[v] - lo[v]) / ext[v], t0);
+    s.kx = vec3<f32>((dx[u] + tx * d[u]) / ext[u], (dx[v] + tx * d[v]) / ext[v], tx);
+    s.ky = vec3<f32>((dy[u] + ty * d[u]) / ext[u], (dy[v] + ty * d[v]) / ext[v], ty);
+    return s;
+}
+
+fn with_affine(out: VsOut, plane: f32) -> VsOut {
+    var o = out;
+    o.plane = plane;
+    if (!PERSPECTIVE) {
+        let s = slice_affine(plane);
+        o.k = s.k;
+        o.kx = s.kx;
+        o.ky = s.ky;
+    }
+    return o;
 }
 
 fn put(p: vec3<f32>, axis: u32, value: f32) -> vec3<f32> {
     return select(p, vec3<f32>(value), vec3<u32>(0u, 1u, 2u) == vec3<u32>(axis));
 }
 
+// How far past the box a slice's quad reaches, in box units per side (1/128 of its extent).
+// The rasteriser snaps vertices to its sub-pixel grid (1/16 of a pixel on some devices, 1/256
+// on others), so a quad ending exactly on the box covers a pixel whose centre lies a hair
+// inside the box on one device and not on another. Reaching past the box and discarding
+// outside it (fs_slice: in_slice) makes coverage the fragment's own test, the same on every
+// device. (The boxes of the stencil mode carry their own half-voxel margin, skipping.rs.)
+const EDGE_MARGIN: f32 = 1.0 / 128.0;
+
 @vertex
 fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
-    let corner = vec2<f32>(f32(i & 1u), f32(i >> 1u));
+    let corner = vec2<f32>(f32(i & 1u), f32(i >> 1u)) * (1.0 + 2.0 * EDGE_MARGIN) - EDGE_MARGIN;
     let lo = scene.box_min.xyz;
     let hi = scene.box_max.xyz;
     let u = slicing.axes.y;
@@ -80,12 +137,10 @@ fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
     p = put(p, v, mix(lo[v], hi[v], corner.y));
     var out: VsOut;
     out.clip = scene.view_proj * vec4<f32>(p, 1.0);
-    out.world = p;
     out.layer = s.slice.y;
     out.segment = s.slice.z;
-    out.uv = corner;
     out.index = s.slice.w;
-    return out;
+    return with_affine(out, s.slice.x);
 }
 
 // The trilinear field at in-layer coordinates uv and continuous layer coordinate g, clamped
@@ -222,7 +277,9 @@ struct AxisRay {
     t_exit: f32,
 }
 
-fn axis_ray(pix: vec2<f32>) -> AxisRay {
+// The ray of pixel pix (its centre, framebuffer coordinates) from the near plane: o and d of
+// an AxisRay, without its box interval.
+fn axis_pixel_ray(pix: vec2<f32>) -> AxisRay {
     let ray = slicing.ray0.xyz + pix.x * slicing.ray_dx.xyz + pix.y * slicing.ray_dy.xyz;
     var r: AxisRay;
     r.o = ray;
@@ -231,6 +288,36 @@ fn axis_ray(pix: vec2<f32>) -> AxisRay {
         r.d = normalize(ray);
         r.o = scene.eye.xyz + r.d * (scene.forward.w / dot(r.d, scene.forward.xyz));
     }
+    return r;
+}
+
+// Where ray r meets the slice at `plane` along the stack axis: the point, its in-layer uv
+// (outside [0, 1]: outside the box), and t along r (negative: before the near plane). The
+// passes and fs_slice both sample there, from the fragment's own pixel centre: a quad's
+// interpolated varyings would follow its vertices, which the rasteriser snaps to a sub-pixel
+// grid (one device's 1/16 pixel against another's 1/256 moved samples by up to ~0.01 voxel
+// and pixels by 2e-2 on the CT phantom), so the image would depend on the device.
+struct SlicePoint {
+    p: vec3<f32>,
+    uv: vec2<f32>,
+    t: f32,
+}
+
+fn slice_point(r: AxisRay, inv: f32, plane: f32) -> SlicePoint {
+    let a = slicing.axes.x;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    let lo = scene.box_min.xyz;
+    let ext = scene.box_max.xyz - lo;
+    var h: SlicePoint;
+    h.t = (plane - r.o[a]) * inv;
+    h.p = r.o + h.t * r.d;
+    h.uv = vec2<f32>((h.p[u] - lo[u]) / ext[u], (h.p[v] - lo[v]) / ext[v]);
+    return h;
+}
+
+fn axis_ray(pix: vec2<f32>) -> AxisRay {
+    var r = axis_pixel_ray(pix);
     let tb = ray_box(r.o, r.d, scene.box_min.xyz, scene.box_max.xyz);
     r.t_enter = max(tb.x, 0.0);
     r.t_exit = tb.y;
@@ -316,18 +403,35 @@ fn slice_slab(pix: vec2<f32>, layer: f32, j: f32) -> vec4<f32> {
 
 // What a slice adds where the ray of pixel pix meets it, post-classified (at the rasterised
 // uv and world position) or pre-integrated (slice_slab).
-fn slice_contribution(
-    pix: vec2<f32>,
-    uv: vec2<f32>,
-    layer: f32,
-    segment: f32,
-    j: f32,
-    world: vec3<f32>,
-) -> vec4<f32> {
+// Where the ray of the fragment's pixel meets its slice (slice_point): from the slice's affine
+// map under orthographic projection, from the pixel's ray under perspective.
+fn fragment_hit(in: VsOut) -> SlicePoint {
+    if (PERSPECTIVE) {
+        let r = axis_pixel_ray(in.clip.xy);
+        return slice_point(r, 1.0 / r.d[slicing.axes.x], in.plane);
+    }
+    let q = in.k + in.clip.x * in.kx + in.clip.y * in.ky;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    let lo = scene.box_min.xyz;
+    let ext = scene.box_max.xyz - lo;
+    var h: SlicePoint;
+    h.uv = q.xy;
+    h.t = q.z;
+    h.p = put(put(put(vec3<f32>(0.0), slicing.axes.x, in.plane), u, lo[u] + q.x * ext[u]), v, lo[v] + q.y * ext[v]);
+    return h;
+}
+
+// Inside the box and past the near plane: where the reference sees the slice's samples.
+fn in_slice(h: SlicePoint) -> bool {
+    return h.t >= 0.0 && all(h.uv >= vec2<f32>(0.0)) && all(h.uv <= vec2<f32>(1.0));
+}
+
+fn slice_contribution(pix: vec2<f32>, h: SlicePoint, layer: f32, segment: f32, j: f32) -> vec4<f32> {
     if (PREINTEGRATED) {
         return slice_slab(pix, layer, j);
     }
-    return slice_colour(uv, layer, segment, world);
+    return slice_colour(h.uv, layer, segment, h.p);
 }
 
 // Stencil mode (composite.wgsl): a box flattened into the plane of slice j = i / 36 of the
@@ -338,41 +442,34 @@ fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
     let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
     var p = box_corner(i, b.lo.xyz, b.hi.xyz);
     p[slicing.axes.x] = s.x;
-    let lo = scene.box_min.xyz;
-    let ext = scene.box_max.xyz - lo;
-    let u = slicing.axes.y;
-    let v = slicing.axes.z;
     var out: VsOut;
     // Clipped only at the eye plane: fs_slice_stencil tests the near plane itself, so that a
     // pixel does not depend on where a box's polygon was clipped.
     out.clip = pass_box_clip(p);
-    out.world = p;
     out.layer = s.y;
     out.segment = s.z;
-    out.uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
     out.index = s.w;
-    return out;
+    return with_affine(out, s.x);
 }
 
 // fs_slice without discard, for the stencil test to run first: outside the box, or before the
 // near plane (scene.forward.w along forward from the eye), it adds zero.
 @fragment
 fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
-    let c = slice_contribution(in.clip.xy, in.uv, in.layer, in.segment, in.index, in.world);
-    let inside = all(in.uv >= vec2<f32>(0.0)) && all(in.uv <= vec2<f32>(1.0));
-    let beyond_near = dot(in.world - scene.eye.xyz, scene.forward.xyz) >= scene.forward.w;
-    return select(vec4<f32>(0.0), c, inside && beyond_near);
+    let h = fragment_hit(in);
+    let c = slice_contribution(in.clip.xy, h, in.layer, in.segment, in.index);
+    return select(vec4<f32>(0.0), c, in_slice(h));
 }
 
 @fragment
 fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
-    // The quads lie exactly on the box faces, and the rasteriser snaps vertices to sub-pixel
-    // precision: a pixel whose centre lies a hair outside the box can still be covered.
-    // Outside the box the reference sees nothing, so neither does the slice.
-    if (any(in.uv < vec2<f32>(0.0)) || any(in.uv > vec2<f32>(1.0))) {
+    // The quads reach past the box (EDGE_MARGIN); outside it the reference sees nothing, so
+    // neither does the slice.
+    let h = fragment_hit(in);
+    if (!in_slice(h)) {
         discard;
     }
-    return slice_contribution(in.clip.xy, in.uv, in.layer, in.segment, in.index, in.world);
+    return slice_contribution(in.clip.xy, h, in.layer, in.segment, in.index);
 }
 
 // ---- Several slices per fragment (see composite.wgsl) ----
@@ -398,23 +495,13 @@ fn vs_pass_box(@builtin(vertex_index) i: u32, b: BoxIn) -> PassVertex {
 // lies outside the box or before the near plane (what the quad's edges and clipping skip).
 fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     let a = slicing.axes.x;
-    let u = slicing.axes.y;
-    let v = slicing.axes.z;
-    let ray = slicing.ray0.xyz + pix.x * slicing.ray_dx.xyz + pix.y * slicing.ray_dy.xyz;
-    var o = ray;
-    var d = scene.forward.xyz;
-    if (PERSPECTIVE) {
-        d = normalize(ray);
-        o = scene.eye.xyz + d * (scene.forward.w / dot(d, scene.forward.xyz));
-    }
-    let lo = scene.box_min.xyz;
-    let ext = scene.box_max.xyz - lo;
+    let ray = axis_pixel_ray(pix);
     var acc = vec4<f32>(0.0);
     // A ray parallel to the slices meets none of them.
-    if (!(abs(d[a]) > 1e-30)) {
+    if (!(abs(ray.d[a]) > 1e-30)) {
         return acc;
     }
-    let inv = 1.0 / d[a];
+    let inv = 1.0 / ray.d[a];
     // Pre-integration: the pixel's ray with its box interval, and the end pieces of the run.
     let r = axis_ray(pix);
     var near = -3e38;
@@ -428,13 +515,11 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
             far = max(far, hit.far);
             c = hit.c;
         } else {
-            let t = (s.x - o[a]) * inv;
-            let p = o + t * d;
-            let uv = vec2<f32>((p[u] - lo[u]) / ext[u], (p[v] - lo[v]) / ext[v]);
-            if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
+            let h = slice_point(ray, inv, s.x);
+            if (!in_slice(h)) {
                 continue;
             }
-            c = slice_colour(uv, s.y, s.z, p);
+            c = slice_colour(h.uv, s.y, s.z, h.p);
         }
         if (FRONT_TO_BACK) {
             acc = acc + (1.0 - acc.a) * c;
