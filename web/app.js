@@ -1,0 +1,348 @@
+// The volslice page: controls, orbit/zoom, the transfer-function editor and the comparison
+// view over the wasm module (web/src/lib.rs). Every call into the module goes through
+// `serial`, one at a time, since a render or a comparison awaits the GPU.
+import init, { App } from './pkg/volslice_web.js';
+
+const $ = (id) => document.getElementById(id);
+const view = { azimuth: 30, elevation: 20, zoom: 1 };
+let app = null;
+let queue = Promise.resolve();
+let dirty = true;
+let lastMove = 0;
+let compareDue = true;
+let pumping = false;
+
+/** Runs `f` after every call queued before it; resolves to its result. */
+function serial(f) {
+  const run = queue.then(f);
+  queue = run.catch(() => {});
+  return run;
+}
+
+function showError(e) {
+  const box = $('error');
+  box.hidden = false;
+  box.textContent = (e && e.message) ? e.message : String(e);
+}
+
+function clearError() {
+  $('error').hidden = true;
+  $('error').textContent = '';
+}
+
+function method() {
+  return document.querySelector('input[name=method]:checked').value;
+}
+
+function size() {
+  return parseInt($('size').value, 10);
+}
+
+function stepVoxels() {
+  return Math.pow(2, parseFloat($('step').value));
+}
+
+function put(canvas, bytes, w, h) {
+  canvas.width = w;
+  canvas.height = h;
+  const pixels = new Uint8ClampedArray(bytes.buffer, bytes.byteOffset, bytes.length);
+  canvas.getContext('2d').putImageData(new ImageData(pixels, w, h), 0, 0);
+}
+
+/** Renders the current view into the main canvas. */
+async function renderFrame() {
+  const n = size();
+  app.set_camera(view.azimuth, view.elevation, view.zoom);
+  const stats = JSON.parse(await app.render(method(), n, n));
+  put($('canvas'), app.display_rgba8(), n, n);
+  const slices = stats.slices === null ? '' : `, ${stats.slices} slices`;
+  $('frame').textContent = `${stats.method}: ${stats.millis.toFixed(1)} ms per frame ` +
+    `(submit to pixels read back)${slices}, ${stats.format}, ` +
+    `${(stats.gpu_memory_bytes / 1048576).toFixed(1)} MiB on the GPU`;
+  return stats;
+}
+
+/** Runs the comparison line-up and shows each panel, its heat map and its numbers. */
+async function compare() {
+  const n = 160;
+  $('compare-status').textContent = 'comparing (the CPU reference runs in this tab)…';
+  app.set_camera(view.azimuth, view.elevation, view.zoom);
+  const result = JSON.parse(await app.compare(n, n, parseFloat($('ref-step').value)));
+  const panels = $('panels');
+  panels.replaceChildren();
+  result.rows.forEach((row, i) => {
+    const div = document.createElement('div');
+    div.className = 'panel';
+    const img = document.createElement('canvas');
+    put(img, app.panel_rgba8(i), n, n);
+    const heat = document.createElement('canvas');
+    put(heat, app.heat_rgba8(i), n, n);
+    const text = document.createElement('p');
+    const psnr = row.psnr_color === null ? '∞' : row.psnr_color.toFixed(1);
+    text.textContent = `${row.label}: RMSE ${row.rmse_color.toExponential(2)}, ` +
+      `PSNR ${psnr} dB, max ${row.max_abs_color.toExponential(2)}, ` +
+      `${row.millis.toFixed(1)} ms`;
+    div.append(img, heat, text);
+    panels.append(div);
+  });
+  const bar = app.colour_bar_rgba8(320);
+  const rows = new Uint8Array(320 * 4 * 16);
+  for (let y = 0; y < 16; y++) rows.set(bar, y * 320 * 4);
+  put($('colour-bar'), rows, 320, 16);
+  $('bar-low').textContent = `≤ 1e${result.scale[0]}`;
+  $('bar-high').textContent = `≥ 1e${result.scale[1]} per channel`;
+  $('compare-status').textContent = '';
+  return result;
+}
+
+/** Draws what is dirty, then (when the view has rested) the comparison. */
+async function pump() {
+  if (pumping) return;
+  pumping = true;
+  try {
+    while (dirty || compareDue) {
+      if (dirty) {
+        dirty = false;
+        await serial(renderFrame).then(clearError, showError);
+        continue;
+      }
+      const rest = 400 - (performance.now() - lastMove);
+      if (rest > 0) {
+        await new Promise((r) => setTimeout(r, rest));
+        continue;
+      }
+      compareDue = false;
+      if ($('auto-compare').checked) await serial(compare).catch(showError);
+    }
+  } finally {
+    pumping = false;
+  }
+}
+
+function changed() {
+  dirty = true;
+  compareDue = true;
+  lastMove = performance.now();
+  pump();
+}
+
+function setOption(key, value) {
+  return serial(() => app.set(key, value)).then(changed, showError);
+}
+
+// --- transfer-function editor: the histogram (log counts) and the opacity of each point ---
+let tf = null;
+let histogram = null;
+let dragging = -1;
+
+async function refreshTf() {
+  tf = JSON.parse(await serial(() => app.transfer_function()));
+  histogram = await serial(() => app.histogram(160));
+  drawTf();
+}
+
+function tfX(value, w) {
+  const lo = histogram[histogram.length - 2];
+  const hi = histogram[histogram.length - 1];
+  return hi > lo ? ((value - lo) / (hi - lo)) * w : 0;
+}
+
+function drawTf() {
+  const c = $('tf');
+  const g = c.getContext('2d');
+  const w = c.width;
+  const h = c.height;
+  g.clearRect(0, 0, w, h);
+  const bins = histogram.length - 2;
+  const top = Math.log1p(Math.max(...histogram.slice(0, bins)));
+  g.fillStyle = '#555';
+  for (let i = 0; i < bins; i++) {
+    const bh = top > 0 ? (Math.log1p(histogram[i]) / top) * h : 0;
+    g.fillRect((i / bins) * w, h - bh, w / bins + 0.5, bh);
+  }
+  g.strokeStyle = '#fff';
+  g.beginPath();
+  tf.points.forEach((p, i) => {
+    const x = tfX(p[0], w);
+    const y = h - p[4] * h;
+    if (i === 0) g.moveTo(x, y); else g.lineTo(x, y);
+  });
+  g.stroke();
+  tf.points.forEach((p) => {
+    const [r, gg, b] = p.slice(1, 4).map((v) => Math.round(Math.min(1, v) * 255));
+    g.fillStyle = `rgb(${r},${gg},${b})`;
+    g.beginPath();
+    g.arc(tfX(p[0], w), h - p[4] * h, 4, 0, 2 * Math.PI);
+    g.fill();
+    g.stroke();
+  });
+}
+
+function tfPointer(e) {
+  const c = $('tf');
+  const r = c.getBoundingClientRect();
+  return [((e.clientX - r.left) / r.width) * c.width, ((e.clientY - r.top) / r.height) * c.height];
+}
+
+function setupTfEditor() {
+  const c = $('tf');
+  c.addEventListener('pointerdown', (e) => {
+    if (!tf) return;
+    const [x] = tfPointer(e);
+    let best = -1;
+    let bestD = 12;
+    tf.points.forEach((p, i) => {
+      const d = Math.abs(tfX(p[0], c.width) - x);
+      if (d < bestD) { best = i; bestD = d; }
+    });
+    dragging = best;
+    if (best >= 0) c.setPointerCapture(e.pointerId);
+  });
+  c.addEventListener('pointermove', (e) => {
+    if (dragging < 0) return;
+    const [, y] = tfPointer(e);
+    tf.points[dragging][4] = Math.min(1, Math.max(0, 1 - y / c.height));
+    drawTf();
+  });
+  c.addEventListener('pointerup', () => {
+    if (dragging < 0) return;
+    dragging = -1;
+    serial(() => app.set_transfer_function(JSON.stringify(tf))).then(changed, showError);
+  });
+}
+
+// --- orbit (mouse and touch through pointer events), wheel and pinch zoom ---
+function setupOrbit() {
+  const canvas = $('canvas');
+  const pointers = new Map();
+  let pinch = 0;
+  canvas.addEventListener('pointerdown', (e) => {
+    canvas.setPointerCapture(e.pointerId);
+    pointers.set(e.pointerId, [e.clientX, e.clientY]);
+  });
+  canvas.addEventListener('pointermove', (e) => {
+    if (!pointers.has(e.pointerId)) return;
+    const [px, py] = pointers.get(e.pointerId);
+    pointers.set(e.pointerId, [e.clientX, e.clientY]);
+    if (pointers.size === 2) {
+      const [a, b] = [...pointers.values()];
+      const d = Math.hypot(a[0] - b[0], a[1] - b[1]);
+      if (pinch > 0) view.zoom = Math.min(20, Math.max(0.2, view.zoom * (d / pinch)));
+      pinch = d;
+    } else {
+      view.azimuth -= (e.clientX - px) * 0.5;
+      view.elevation = Math.min(90, Math.max(-90, view.elevation + (e.clientY - py) * 0.5));
+    }
+    changed();
+  });
+  const up = (e) => {
+    pointers.delete(e.pointerId);
+    if (pointers.size < 2) pinch = 0;
+  };
+  canvas.addEventListener('pointerup', up);
+  canvas.addEventListener('pointercancel', up);
+  canvas.addEventListener('wheel', (e) => {
+    e.preventDefault();
+    view.zoom = Math.min(20, Math.max(0.2, view.zoom * Math.exp(-e.deltaY * 0.001)));
+    changed();
+  }, { passive: false });
+}
+
+// --- loading a volume: progress while the file is read, a message for a bad one ---
+async function loadFile(file) {
+  const bar = $('progress');
+  bar.hidden = false;
+  bar.value = 0;
+  const bytes = await new Promise((resolve, reject) => {
+    const reader = new FileReader();
+    reader.onprogress = (e) => { if (e.lengthComputable) bar.value = e.loaded / e.total; };
+    reader.onload = () => resolve(new Uint8Array(reader.result));
+    reader.onerror = () => reject(new Error(`${file.name}: cannot read the file`));
+    reader.readAsArrayBuffer(file);
+  });
+  $('summary').textContent = `decoding ${file.name}…`;
+  // Let the page paint before the (synchronous) decode.
+  await new Promise((r) => setTimeout(r, 0));
+  try {
+    const summary = await serial(() => app.load_file(file.name, bytes));
+    $('summary').textContent = summary;
+    await refreshTf();
+    changed();
+  } catch (e) {
+    $('summary').textContent = '';
+    showError(e);
+  } finally {
+    bar.hidden = true;
+  }
+}
+
+async function loadPhantom() {
+  const name = $('phantom').value;
+  const n = parseInt($('phantom-size').value, 10);
+  try {
+    $('summary').textContent = await serial(() => app.load_phantom(name, n));
+    await refreshTf();
+    changed();
+  } catch (e) {
+    showError(e);
+  }
+}
+
+function setupControls() {
+  $('phantom').addEventListener('change', loadPhantom);
+  $('phantom-size').addEventListener('change', loadPhantom);
+  $('file').addEventListener('change', (e) => { if (e.target.files[0]) loadFile(e.target.files[0]); });
+  const drop = document.body;
+  drop.addEventListener('dragover', (e) => { e.preventDefault(); $('drop').classList.add('over'); });
+  drop.addEventListener('dragleave', () => $('drop').classList.remove('over'));
+  drop.addEventListener('drop', (e) => {
+    e.preventDefault();
+    $('drop').classList.remove('over');
+    if (e.dataTransfer.files[0]) loadFile(e.dataTransfer.files[0]);
+  });
+  document.querySelectorAll('input[name=method]').forEach((r) => r.addEventListener('change', changed));
+  $('size').addEventListener('change', changed);
+  $('step').addEventListener('input', () => {
+    const v = stepVoxels();
+    $('step-out').textContent = v < 1 ? v.toPrecision(3) : v.toFixed(2);
+    setOption('step', String(v));
+  });
+  for (const id of ['interpolation', 'shading', 'skipping', 'early_termination']) {
+    $(id).addEventListener('change', (e) => setOption(id, e.target.checked ? 'on' : 'off'));
+  }
+  for (const id of ['opacity_correction', 'classification', 'projection']) {
+    $(id).addEventListener('change', (e) => setOption(id, e.target.value));
+  }
+  $('preset').addEventListener('change', async (e) => {
+    await setOption('preset', e.target.value);
+    await refreshTf();
+  });
+  $('ref-step').addEventListener('change', () => { compareDue = true; pump(); });
+  $('compare-now').addEventListener('click', () => serial(compare).catch(showError));
+}
+
+async function main() {
+  await init();
+  app = await App.create();
+  $('adapter').textContent = app.adapter();
+  $('summary').textContent = app.summary();
+  setupControls();
+  setupOrbit();
+  setupTfEditor();
+  await refreshTf();
+  changed();
+}
+
+// What the browser test drives (web/test/browser_test.mjs), through the same queue.
+window.volslice = {
+  ready: main().catch((e) => { showError(e); throw e; }),
+  view,
+  serial,
+  app: () => app,
+  renderFrame: () => serial(renderFrame),
+  compare: () => serial(compare),
+  idle: async () => {
+    while (pumping) await new Promise((r) => setTimeout(r, 20));
+    await queue;
+  },
+};

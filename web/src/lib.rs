@@ -1,0 +1,609 @@
+//! volslice in the browser: the library's own renderers on WebGPU (WebGL2 where WebGPU is
+//! missing), driven by `web/index.html`.
+//!
+//! The page holds one [`App`]. Everything that waits for the GPU returns a promise (nothing
+//! may block on the web): [`App::create`] asks the browser for an adapter and a device,
+//! [`App::render`] draws one method into an offscreen `rgba32float` target and reads it back,
+//! [`App::compare`] runs the comparison demo's line-up (`volslice compare`'s) against the CPU
+//! f64 reference and keeps each panel's image and error heat map for the page to show. The
+//! renderers, the reference, the metrics and the heat-map scale are the native ones, so the
+//! page's numbers are the command line's.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use volslice::gpu::{ContextOptions, GpuContext, Offscreen};
+use volslice::measure::compare::{default_entries, heat_scale};
+use volslice::measure::draw::{heat, to_srgb8};
+use volslice::measure::metrics::{self, Metrics};
+use volslice::methods::{AllOptions, MethodConfig};
+use volslice::render::GpuRenderer;
+use volslice::scene::phantom::Phantom;
+use volslice::scene::transfer::presets;
+use volslice::{Camera, FrameSpec, Image, Light, Method, Projection, Scene, TransferFunction};
+use wasm_bindgen::prelude::*;
+
+/// The default early-termination threshold of the command line.
+const EARLY_TERMINATION: f32 = volslice::methods::raycast::DEFAULT_EARLY_TERMINATION;
+
+/// Renderers kept between frames (one per method and options seen last).
+const MAX_RENDERERS: usize = 6;
+
+#[wasm_bindgen(start)]
+fn start() {
+    console_error_panic_hook::set_once();
+}
+
+/// A panel of the last comparison.
+struct Panel {
+    label: String,
+    image: Image,
+    /// Per-pixel error against the reference (`metrics::error_map`).
+    error: Vec<f32>,
+    metrics: Metrics,
+    millis: f64,
+}
+
+struct State {
+    ctx: GpuContext,
+    scene: Scene,
+    /// What the scene shows: a phantom's name or a file's.
+    source: String,
+    options: AllOptions,
+    /// Sample distance in units of the smallest voxel spacing.
+    step_voxels: f64,
+    zoom: f64,
+    renderers: Vec<(MethodConfig, Offscreen<Box<dyn GpuRenderer>>)>,
+    last: Option<Image>,
+    panels: Vec<Panel>,
+    scale: Option<volslice::measure::draw::LogScale>,
+}
+
+/// The page's handle on volslice. Calls that return a promise must be awaited before the
+/// next call: one at a time, as the page's event handlers make them.
+#[wasm_bindgen]
+pub struct App {
+    state: Rc<RefCell<State>>,
+}
+
+fn js_err(e: impl std::fmt::Display) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+fn on_off(key: &str, value: &str) -> Result<bool, JsError> {
+    match value {
+        "on" | "true" => Ok(true),
+        "off" | "false" => Ok(false),
+        _ => Err(JsError::new(&format!("{key}: {value:?} is not on or off"))),
+    }
+}
+
+/// The phantom a name stands for, at `size^3` (the label map on its own grid).
+fn phantom_scene(name: &str, size: u32) -> Result<Scene, JsError> {
+    let p: Phantom = name.parse().map_err(js_err)?;
+    if !(2..=256).contains(&size) {
+        return Err(JsError::new(&format!(
+            "phantom size {size} must be in 2..=256 in the browser"
+        )));
+    }
+    Ok(Scene::new(
+        p.volume(size).map_err(js_err)?,
+        p.transfer_function(),
+    ))
+}
+
+/// Linear premultiplied RGBA over black, sRGB-encoded bytes: what the command line's PNGs hold.
+fn display_bytes(image: &Image) -> Vec<u8> {
+    image
+        .pixels()
+        .iter()
+        .flat_map(|p| [to_srgb8(p[0]), to_srgb8(p[1]), to_srgb8(p[2]), 255])
+        .collect()
+}
+
+impl State {
+    fn spec(&self, width: u32, height: u32) -> Result<FrameSpec, JsError> {
+        if width == 0 || height == 0 || width > 2048 || height > 2048 {
+            return Err(JsError::new(&format!(
+                "image size {width}x{height}: each side must be in 1..=2048"
+            )));
+        }
+        let mut spec = FrameSpec::new(width, height);
+        spec.sample_distance = Some(self.step_voxels * self.scene.volume().min_spacing());
+        Ok(spec)
+    }
+
+    /// The scene with the camera zoomed for a `width x height` image.
+    fn zoomed(&self, width: u32, height: u32) -> Result<Scene, JsError> {
+        let mut scene = self.scene.clone();
+        if self.zoom != 1.0 {
+            let mut camera = scene.camera;
+            let r = scene.volume().bounding_radius();
+            match camera.projection {
+                Projection::Orthographic { .. } => {
+                    let aspect = f64::from(width) / f64::from(height);
+                    camera.projection = Projection::Orthographic {
+                        height: Some(2.0 * r / aspect.min(1.0) / self.zoom),
+                    };
+                }
+                Projection::Perspective { .. } => {
+                    let fitted = camera.frame(r, width, height).map_err(js_err)?;
+                    camera.distance = Some((fitted.eye - camera.target).length() / self.zoom);
+                }
+            }
+            scene = scene.with_camera(camera);
+        }
+        Ok(scene)
+    }
+
+    fn set_scene(&mut self, scene: Scene, source: String) {
+        let camera = self.scene.camera;
+        let light = self.scene.light();
+        self.scene = scene.with_camera(camera).with_light(light);
+        self.source = source;
+        // Renderers hold the old volume's textures.
+        self.renderers.clear();
+        self.panels.clear();
+        self.last = None;
+    }
+
+    fn renderer(
+        &mut self,
+        config: MethodConfig,
+    ) -> Result<&mut Offscreen<Box<dyn GpuRenderer>>, JsError> {
+        let i = match self.renderers.iter().position(|(c, _)| *c == config) {
+            Some(i) => i,
+            None => {
+                if self.renderers.len() >= MAX_RENDERERS {
+                    self.renderers.remove(0);
+                }
+                let r = config.gpu_renderer(&self.ctx).map_err(js_err)?;
+                self.renderers.push((config, Offscreen::wrap(r)));
+                self.renderers.len() - 1
+            }
+        };
+        Ok(&mut self.renderers[i].1)
+    }
+
+    fn summary(&self) -> String {
+        let v = self.scene.volume();
+        let [x, y, z] = v.dims();
+        let s = v.spacing();
+        let (lo, hi) = v.value_range();
+        format!(
+            "{}: {x}x{y}x{z} {:?}, spacing {:.3}x{:.3}x{:.3}, values {lo}..{hi}",
+            self.source,
+            v.data().scalar_type(),
+            s.x,
+            s.y,
+            s.z
+        )
+    }
+}
+
+#[wasm_bindgen]
+impl App {
+    /// Asks the browser for an adapter and a device (WebGPU, else WebGL2) and shows the CT
+    /// phantom at 64^3 from the command line's default camera.
+    pub async fn create() -> Result<App, JsError> {
+        let ctx = GpuContext::new_async(&ContextOptions::default())
+            .await
+            .map_err(js_err)?;
+        let scene = phantom_scene("ct", 64)?.with_camera(Camera::default());
+        Ok(App {
+            state: Rc::new(RefCell::new(State {
+                ctx,
+                scene,
+                source: "ct phantom".into(),
+                options: AllOptions::default(),
+                step_voxels: 0.5,
+                zoom: 1.0,
+                renderers: Vec::new(),
+                last: None,
+                panels: Vec::new(),
+                scale: None,
+            })),
+        })
+    }
+
+    fn state(&self) -> Result<std::cell::RefMut<'_, State>, JsError> {
+        self.state
+            .try_borrow_mut()
+            .map_err(|_| JsError::new("volslice is busy: await the previous call first"))
+    }
+
+    /// The adapter: name, backend, limits and the features volslice uses.
+    pub fn adapter(&self) -> Result<String, JsError> {
+        Ok(self.state()?.ctx.describe())
+    }
+
+    /// The volume shown, in one line.
+    pub fn summary(&self) -> Result<String, JsError> {
+        Ok(self.state()?.summary())
+    }
+
+    /// Shows a built-in phantom (`ct`, `sphere`, `marschner-lobb`, `slab`, `label-map`) of
+    /// `size^3` voxels with its own transfer function; returns the summary.
+    pub fn load_phantom(&self, name: &str, size: u32) -> Result<String, JsError> {
+        let scene = phantom_scene(name, size)?;
+        let mut s = self.state()?;
+        s.set_scene(scene, format!("{name} phantom"));
+        Ok(s.summary())
+    }
+
+    /// Shows a volume file the user picked or dropped (`.nrrd` with attached data, `.nii`,
+    /// `.nii.gz`), with the command line's transfer function for it; returns the summary.
+    /// A bad file is an error naming the problem.
+    pub fn load_file(&self, name: &str, bytes: &[u8]) -> Result<String, JsError> {
+        let lower = name.to_ascii_lowercase();
+        let volume = if lower.ends_with(".nrrd") {
+            volslice::io::read_nrrd_bytes(name, bytes)
+        } else if lower.ends_with(".nii") || lower.ends_with(".nii.gz") {
+            volslice::io::read_nifti_bytes(name, bytes)
+        } else if lower.ends_with(".nhdr") {
+            return Err(JsError::new(&format!(
+                "{name}: a detached NRRD header needs its data file; in the browser, use a \
+                 .nrrd with the data attached"
+            )));
+        } else {
+            return Err(JsError::new(&format!(
+                "{name}: not a volume volslice reads here (.nrrd, .nii, .nii.gz)"
+            )));
+        }
+        .map_err(js_err)?;
+        let tf = presets::for_volume(&volume);
+        let mut s = self.state()?;
+        s.set_scene(Scene::new(volume, tf), name.to_string());
+        Ok(s.summary())
+    }
+
+    /// Sets one option, as the viewer's controls do:
+    /// - `step`: sample distance in voxels (of the smallest spacing), > 0;
+    /// - `interpolation` (axis-aligned two-slice blend), `shading`, `skipping`,
+    ///   `early_termination` (the slicers' culling): `on` or `off`;
+    /// - `opacity_correction`: `auto`, `off`, `per-slice`, `per-fragment`;
+    /// - `classification`: `post` or `preintegrated`;
+    /// - `slices_per_pass` (the slicers): `auto` or how many slices one fragment composites;
+    /// - `projection`: `ortho` or `perspective` (40 degrees);
+    /// - `preset`: the transfer function, `ct`, `mri` (over the volume's range) or `auto`
+    ///   (the one the command line picks for this volume).
+    pub fn set(&self, key: &str, value: &str) -> Result<(), JsError> {
+        let mut s = self.state()?;
+        let o = &mut s.options;
+        match key {
+            "step" => {
+                let v: f64 = value
+                    .parse()
+                    .map_err(|_| JsError::new(&format!("step: {value:?} is not a number")))?;
+                if !(v.is_finite() && v > 0.0 && v <= 64.0) {
+                    return Err(JsError::new(&format!("step {v} must be in (0, 64] voxels")));
+                }
+                s.step_voxels = v;
+            }
+            "interpolation" => o.axis_aligned.interpolation = on_off(key, value)?,
+            "slices_per_pass" => {
+                let n = match value {
+                    "auto" => None,
+                    n => match n.parse::<u32>() {
+                        Ok(n) if n > 0 => Some(n),
+                        _ => {
+                            return Err(JsError::new(&format!(
+                                "slices_per_pass: {value:?} is not auto or a whole number from 1"
+                            )))
+                        }
+                    },
+                };
+                o.axis_aligned.slices_per_pass = n;
+                o.view_aligned.slices_per_pass = n;
+            }
+            "skipping" => {
+                let on = on_off(key, value)?;
+                o.raycast.empty_space_skipping = on;
+                o.axis_aligned.empty_space_skipping = on;
+                o.view_aligned.empty_space_skipping = on;
+            }
+            "early_termination" => {
+                let t = on_off(key, value)?.then_some(EARLY_TERMINATION);
+                o.raycast.early_termination = t;
+                o.axis_aligned.early_termination = t;
+                o.view_aligned.early_termination = t;
+            }
+            "opacity_correction" => {
+                let c = value.parse().map_err(js_err)?;
+                o.raycast.opacity_correction = c;
+                o.axis_aligned.opacity_correction = c;
+                o.view_aligned.opacity_correction = c;
+            }
+            "classification" => {
+                let c = value.parse().map_err(js_err)?;
+                o.reference.classification = c;
+                o.raycast.classification = c;
+                o.axis_aligned.classification = c;
+                o.view_aligned.classification = c;
+            }
+            "shading" => {
+                let light = on_off(key, value)?.then(Light::default);
+                s.scene.set_light(light);
+            }
+            "projection" => {
+                let mut camera = s.scene.camera;
+                camera.projection = match value {
+                    "ortho" => Projection::Orthographic { height: None },
+                    "perspective" => Projection::Perspective { fov_y_deg: 40.0 },
+                    _ => {
+                        return Err(JsError::new(&format!(
+                            "projection: {value:?} is not ortho or perspective"
+                        )))
+                    }
+                };
+                s.scene.camera = camera;
+            }
+            "preset" => {
+                let tf = match value {
+                    "auto" => presets::for_volume(s.scene.volume()),
+                    name => {
+                        let (lo, hi) = s.scene.volume().value_range();
+                        presets::by_name(name, lo, hi).map_err(js_err)?
+                    }
+                };
+                s.scene.set_transfer_function(tf);
+            }
+            _ => return Err(JsError::new(&format!("unknown option {key:?}"))),
+        }
+        Ok(())
+    }
+
+    /// Replaces the transfer function by one in volslice's JSON form (the editor's, and
+    /// `--tf`'s).
+    pub fn set_transfer_function(&self, json: &str) -> Result<(), JsError> {
+        let tf = TransferFunction::from_json(json).map_err(js_err)?;
+        self.state()?.scene.set_transfer_function(tf);
+        Ok(())
+    }
+
+    /// The transfer function in volslice's JSON form.
+    pub fn transfer_function(&self) -> Result<String, JsError> {
+        Ok(self.state()?.scene.transfer_function().to_json())
+    }
+
+    /// The histogram of the volume's values in `bins` equal bins over its range, as counts
+    /// (for the transfer-function editor), followed by the range's two ends.
+    pub fn histogram(&self, bins: u32) -> Result<Vec<f64>, JsError> {
+        let s = self.state()?;
+        let bins = bins.clamp(1, 4096) as usize;
+        let v = s.scene.volume();
+        let (lo, hi) = v.value_range();
+        let mut counts = vec![0f64; bins];
+        let width = (hi - lo).max(f64::MIN_POSITIVE);
+        for i in 0..v.voxel_count() {
+            let t = ((v.data().get(i) - lo) / width * bins as f64) as usize;
+            counts[t.min(bins - 1)] += 1.0;
+        }
+        counts.extend([lo, hi]);
+        Ok(counts)
+    }
+
+    /// Orbits the camera to `azimuth` and `elevation` (degrees, the command line's
+    /// `--azimuth`/`--elevation`) and zooms by `zoom` (1 fits the volume).
+    pub fn set_camera(&self, azimuth: f64, elevation: f64, zoom: f64) -> Result<(), JsError> {
+        if !(azimuth.is_finite() && elevation.is_finite() && zoom.is_finite() && zoom > 0.0) {
+            return Err(JsError::new(&format!(
+                "camera: azimuth {azimuth}, elevation {elevation}, zoom {zoom} must be finite \
+                 and the zoom positive"
+            )));
+        }
+        let mut s = self.state()?;
+        let mut camera = s.scene.camera;
+        camera.azimuth_deg = azimuth;
+        camera.elevation_deg = elevation.clamp(-90.0, 90.0);
+        s.scene.camera = camera;
+        s.zoom = zoom;
+        Ok(())
+    }
+
+    /// Renders the scene with `method` (`raycast`, `axis`, `view`) into `width x height` and
+    /// keeps the image; resolves to a JSON object of the frame's statistics (`millis`: submit
+    /// to pixels read back).
+    pub fn render(&self, method: String, width: u32, height: u32) -> js_sys::Promise {
+        let state = self.state.clone();
+        wasm_bindgen_futures::future_to_promise(async move {
+            let mut s = state
+                .try_borrow_mut()
+                .map_err(|_| JsError::new("volslice is busy: await the previous call first"))?;
+            let method: Method = method.parse().map_err(js_err)?;
+            if method == Method::Reference {
+                return Err(JsError::new(
+                    "the page renders the GPU methods; the CPU reference is the comparison's",
+                )
+                .into());
+            }
+            let spec = s.spec(width, height)?;
+            let scene = s.zoomed(width, height)?;
+            let config = s.options.config(method);
+            let frame = s
+                .renderer(config)?
+                .render_async(&scene, &spec)
+                .await
+                .map_err(js_err)?;
+            let st = frame.stats;
+            let json = format!(
+                "{{\"method\":\"{}\",\"millis\":{:.3},\"slices\":{},\"gpu_memory_bytes\":{},\
+                 \"format\":\"{}\"}}",
+                method.name(),
+                st.timing.wall.as_secs_f64() * 1e3,
+                st.slices.map_or("null".to_string(), |n| n.to_string()),
+                st.gpu_memory_bytes,
+                st.format_label(),
+            );
+            s.last = Some(frame.image);
+            Ok(JsValue::from_str(&json))
+        })
+    }
+
+    /// The last rendered image over black, sRGB bytes (RGBA8, for a canvas).
+    pub fn display_rgba8(&self) -> Result<Vec<u8>, JsError> {
+        let s = self.state()?;
+        let image = s
+            .last
+            .as_ref()
+            .ok_or_else(|| JsError::new("nothing rendered yet"))?;
+        Ok(display_bytes(image))
+    }
+
+    /// The last rendered image, linear premultiplied RGBA as f32 (what `render --out x.exr`
+    /// writes), for comparing with the native renderers.
+    pub fn image_f32(&self) -> Result<Vec<f32>, JsError> {
+        let s = self.state()?;
+        let image = s
+            .last
+            .as_ref()
+            .ok_or_else(|| JsError::new("nothing rendered yet"))?;
+        Ok(image.pixels().iter().flatten().copied().collect())
+    }
+
+    /// The comparison demo (`volslice compare`'s line-up: the CPU f64 reference, the GPU ray
+    /// caster without early termination, axis-aligned slicing with and without the two-slice
+    /// blend, view-aligned slicing) at `width x height`, the reference at `reference_step`
+    /// voxels (0: the methods' own step, as `compare` does by default). Resolves to JSON:
+    /// `{"rows": [{label, rmse_color, rmse_alpha, psnr_color, max_abs_color, max_abs_alpha,
+    /// millis}], "scale": [low_exp, high_exp]}`; the panels' images and heat maps stay for
+    /// [`App::panel_rgba8`] and [`App::heat_rgba8`].
+    pub fn compare(&self, width: u32, height: u32, reference_step: f64) -> js_sys::Promise {
+        let state = self.state.clone();
+        wasm_bindgen_futures::future_to_promise(async move {
+            let mut s = state
+                .try_borrow_mut()
+                .map_err(|_| JsError::new("volslice is busy: await the previous call first"))?;
+            let spec = s.spec(width, height)?;
+            let scene = s.zoomed(width, height)?;
+            let mut ref_spec = spec;
+            if reference_step > 0.0 {
+                ref_spec.sample_distance = Some(reference_step * scene.volume().min_spacing());
+            }
+            let entries = default_entries(&s.options);
+            let t0 = web_time::Instant::now();
+            let mut reference_renderer = MethodConfig::Reference(s.options.reference)
+                .renderer(None)
+                .map_err(js_err)?;
+            let reference = reference_renderer
+                .render(&scene, &ref_spec)
+                .map_err(js_err)?
+                .image;
+            let reference_millis = t0.elapsed().as_secs_f64() * 1e3;
+            let mut panels = Vec::new();
+            for entry in entries {
+                let (image, millis) = if entry.config.method() == Method::Reference {
+                    if ref_spec == spec {
+                        (reference.clone(), reference_millis)
+                    } else {
+                        // The reference at the methods' step: its own sampling error.
+                        let t = web_time::Instant::now();
+                        let f = reference_renderer.render(&scene, &spec).map_err(js_err)?;
+                        (f.image, t.elapsed().as_secs_f64() * 1e3)
+                    }
+                } else {
+                    let r = s.renderer(entry.config)?;
+                    // One warm-up frame (shader compilation, uploads), then the timed one.
+                    r.render_async(&scene, &spec).await.map_err(js_err)?;
+                    let f = r.render_async(&scene, &spec).await.map_err(js_err)?;
+                    (f.image, f.stats.timing.wall.as_secs_f64() * 1e3)
+                };
+                let m = metrics::compare_all(&image, &reference).map_err(js_err)?;
+                let error = metrics::error_map(&image, &reference).map_err(js_err)?;
+                panels.push(Panel {
+                    label: entry.label,
+                    image,
+                    error,
+                    metrics: m,
+                    millis,
+                });
+            }
+            let scale = heat_scale(panels.iter().map(|p| &p.metrics));
+            let rows: Vec<String> = panels
+                .iter()
+                .map(|p| {
+                    let m = &p.metrics;
+                    format!(
+                        "{{\"label\":{:?},\"rmse_color\":{},\"rmse_alpha\":{},\"psnr_color\":{},\
+                         \"max_abs_color\":{},\"max_abs_alpha\":{},\"millis\":{:.3}}}",
+                        p.label,
+                        json_number(m.rmse_color),
+                        json_number(m.rmse_alpha),
+                        json_number(m.psnr_color),
+                        json_number(m.max_abs_color),
+                        json_number(m.max_abs_alpha),
+                        p.millis
+                    )
+                })
+                .collect();
+            let json = format!(
+                "{{\"rows\":[{}],\"scale\":[{},{}]}}",
+                rows.join(","),
+                scale.low_exp,
+                scale.high_exp
+            );
+            s.panels = panels;
+            s.scale = Some(scale);
+            Ok(JsValue::from_str(&json))
+        })
+    }
+
+    /// Panel `i` of the last comparison over black, sRGB bytes (RGBA8).
+    pub fn panel_rgba8(&self, i: usize) -> Result<Vec<u8>, JsError> {
+        let s = self.state()?;
+        let p = s
+            .panels
+            .get(i)
+            .ok_or_else(|| JsError::new("no such panel"))?;
+        Ok(display_bytes(&p.image))
+    }
+
+    /// The error heat map of panel `i` against the reference on the comparison's shared
+    /// logarithmic scale (RGBA8).
+    pub fn heat_rgba8(&self, i: usize) -> Result<Vec<u8>, JsError> {
+        let s = self.state()?;
+        let p = s
+            .panels
+            .get(i)
+            .ok_or_else(|| JsError::new("no such panel"))?;
+        let scale = s.scale.ok_or_else(|| JsError::new("no comparison yet"))?;
+        Ok(p.error
+            .iter()
+            .flat_map(|&e| {
+                let [r, g, b] = scale.colour(e);
+                [r, g, b, 255]
+            })
+            .collect())
+    }
+
+    /// The heat maps' colour bar, `width` pixels from the scale's lowest decade to its highest
+    /// (RGBA8, one row).
+    pub fn colour_bar_rgba8(&self, width: u32) -> Vec<u8> {
+        let w = width.max(2);
+        (0..w)
+            .flat_map(|x| {
+                let [r, g, b] = heat(x as f32 / (w - 1) as f32);
+                [r, g, b, 255]
+            })
+            .collect()
+    }
+
+    /// Panel `i`'s image as linear premultiplied f32 RGBA.
+    pub fn panel_f32(&self, i: usize) -> Result<Vec<f32>, JsError> {
+        let s = self.state()?;
+        let p = s
+            .panels
+            .get(i)
+            .ok_or_else(|| JsError::new("no such panel"))?;
+        Ok(p.image.pixels().iter().flatten().copied().collect())
+    }
+}
+
+/// A number as JSON has them (NaN and infinities as null).
+fn json_number(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        "null".into()
+    }
+}

@@ -1,0 +1,235 @@
+// The page in a real browser: headless Chromium on SwiftShader's WebGPU, driven through a
+// scripted session, checked against the native command line on this machine's GPU driver.
+//
+// `node web/test/browser_test.mjs` after web/build.sh and `cargo build --release --bin volslice
+// --example image_diff` (web/test/run.sh does all of it). Writes web/test/out/: the page's
+// frames (.f32), the native ones (.exr), a screenshot (page.png) and results.json; exits
+// non-zero when a check fails.
+//
+// Checks:
+// - the page starts with no console error (a bad file's message is the page's, not the
+//   console's);
+// - each GPU method's frame of the same scene as `volslice render` (CT phantom 64^3, 256x256,
+//   the command line's defaults, two views: one on each side of the axis-aligned stack switch)
+//   matches the native frame within IMAGE_BOUND per channel (max abs, linear premultiplied
+//   RGBA); so does a small anisotropic NRRD loaded through the file input;
+// - the comparison view's RMSE per method agrees with `volslice compare` (same scene, 160x160,
+//   the reference at the methods' step) within COMPARE_BOUND;
+// - orbiting by dragging the canvas changes the frame, and a bad file shows a message that
+//   names it.
+import { execFileSync } from 'node:child_process';
+import { mkdirSync, writeFileSync, readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { serve } from '../serve.mjs';
+
+const here = fileURLToPath(new URL('.', import.meta.url));
+const repo = join(here, '..', '..');
+const out = join(here, 'out');
+mkdirSync(out, { recursive: true });
+const { chromium } = await import(join(here, 'node_modules', 'playwright-core', 'index.mjs'));
+const target = process.env.CARGO_TARGET_DIR || join(repo, 'target');
+const volslice = process.env.VOLSLICE_BIN || join(target, 'release', 'volslice');
+const imageDiff = join(target, 'release', 'examples', 'image_diff');
+const chromiumPath = process.env.CHROMIUM || '/usr/bin/chromium';
+
+// SwiftShader (the browser's CPU Vulkan) against lavapipe or llvmpipe (the command line's):
+// the same WGSL and the same f32 arithmetic on two devices, so frames agree within f32
+// rounding (measured: at most 4.8e-7 per channel; the bricking issue's 1e-5 for "equal
+// within f32 rounding"). Every sample position comes from the pixel's own ray, never from
+// vertices the rasteriser snaps (which moved axis-aligned samples by up to 1/32 pixel on
+// SwiftShader, 2e-2 per channel, before fs_slice computed its point per pixel). A wrong option,
+// transfer function or camera mapping moves pixels by 1e-2 and more.
+const IMAGE_BOUND = 1e-5;
+// The comparison's RMSEs come from such frames: two RMSEs of errors that differ by at most d
+// per pixel differ by at most d (the triangle inequality of the RMS), so the same bound holds.
+const COMPARE_BOUND = IMAGE_BOUND;
+
+const failures = [];
+const results = { images: [], compare: [], timings: {}, console: [] };
+function check(ok, what) {
+  console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}`);
+  if (!ok) failures.push(what);
+}
+
+function run(cmd, args) {
+  return execFileSync(cmd, args, { encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe'] });
+}
+
+function diff(a, b, size) {
+  return JSON.parse(run(imageDiff, [a, b, size]));
+}
+
+/** A small anisotropic u16 NRRD (a ball with a ramp), attached raw data, little-endian. */
+function writeNrrd(path) {
+  const [x, y, z] = [40, 32, 24];
+  const data = new Uint16Array(x * y * z);
+  for (let k = 0; k < z; k++) {
+    for (let j = 0; j < y; j++) {
+      for (let i = 0; i < x; i++) {
+        const dx = (i - x / 2) / (x / 2);
+        const dy = (j - y / 2) / (y / 2);
+        const dz = (k - z / 2) / (z / 2);
+        const r = Math.sqrt(dx * dx + dy * dy + dz * dz);
+        data[i + x * (j + y * k)] = Math.round(Math.max(0, 1 - r) * 3000 + i * 10);
+      }
+    }
+  }
+  const header = 'NRRD0004\ntype: ushort\ndimension: 3\n' +
+    `sizes: ${x} ${y} ${z}\nspacings: 1 1.25 2\nendian: little\nencoding: raw\n\n`;
+  writeFileSync(path, Buffer.concat([Buffer.from(header), Buffer.from(data.buffer)]));
+}
+
+const server = await serve(0);
+const port = server.address().port;
+const browser = await chromium.launch({
+  executablePath: chromiumPath,
+  args: ['--headless=new', '--enable-unsafe-webgpu', '--use-webgpu-adapter=swiftshader',
+    '--enable-features=Vulkan', '--use-vulkan=swiftshader', '--no-sandbox'],
+});
+let exitCode = 1;
+try {
+  const page = await browser.newPage({ viewport: { width: 1280, height: 1500 } });
+  page.on('console', (m) => {
+    results.console.push(`${m.type()}: ${m.text()}`);
+    if (m.type() === 'error') failures.push(`console error: ${m.text()}`);
+  });
+  page.on('pageerror', (e) => failures.push(`page error: ${e.message}`));
+  await page.goto(`http://127.0.0.1:${port}/`);
+  await page.evaluate(() => window.volslice.ready);
+  await page.evaluate(() => window.volslice.idle());
+  results.adapter = await page.textContent('#adapter');
+  console.log(`adapter: ${results.adapter}`);
+  check(/BrowserWebGpu/.test(results.adapter), 'the page runs on WebGPU');
+
+  // Frames of fixed scenes, read back as f32, against the command line's.
+  async function frame(method, azimuth, elevation, n) {
+    await page.check(`input[name=method][value=${method}]`);
+    await page.evaluate(() => window.volslice.idle());
+    return page.evaluate(async ([m, az, el, size]) => {
+      const v = window.volslice;
+      const app = v.app();
+      v.view.azimuth = az;
+      v.view.elevation = el;
+      v.view.zoom = 1;
+      await v.serial(async () => {
+        app.set_camera(az, el, 1);
+        await app.render(m, size, size);
+      });
+      return Array.from(await v.serial(() => app.image_f32()));
+    }, [method, azimuth, elevation, n]);
+  }
+  const n = 256;
+  for (const [az, el] of [[30, 20], [60, -15]]) {
+    for (const m of ['raycast', 'axis', 'view']) {
+      const pixels = await frame(m, az, el, n);
+      const name = `ct64_${m}_az${az}_el${el}`;
+      writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
+      run(volslice, ['render', '--phantom', 'ct', '--phantom-size', '64', '--method', m,
+        '--size', `${n}x${n}`, '--azimuth', String(az), '--elevation', String(el),
+        '--out', join(out, `native_${name}.exr`)]);
+      const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), `${n}x${n}`);
+      results.images.push({ name, ...d });
+      check(d.max_abs_color <= IMAGE_BOUND && d.max_abs_alpha <= IMAGE_BOUND,
+        `${name}: browser vs native max |d| colour ${d.max_abs_color.toExponential(2)}, ` +
+        `alpha ${d.max_abs_alpha.toExponential(2)} (bound ${IMAGE_BOUND})`);
+    }
+  }
+
+  // Frame times at 512x512 on SwiftShader: median of 5 after a warm-up, submit to readback.
+  for (const m of ['raycast', 'axis', 'view']) {
+    const times = await page.evaluate(async (method) => {
+      const v = window.volslice;
+      const app = v.app();
+      const t = [];
+      await v.serial(async () => {
+        app.set_camera(30, 20, 1);
+        await app.render(method, 512, 512);
+        for (let i = 0; i < 5; i++) t.push(JSON.parse(await app.render(method, 512, 512)).millis);
+      });
+      return t;
+    }, m);
+    times.sort((a, b) => a - b);
+    results.timings[m] = times[2];
+    console.log(`     ${m} at 512x512 in the browser: median ${times[2].toFixed(1)} ms`);
+  }
+
+  // Orbiting by mouse changes the frame.
+  await page.check('input[name=method][value=raycast]');
+  await page.evaluate(() => window.volslice.idle());
+  const before = await page.evaluate(() => Array.from(window.volslice.app().display_rgba8()));
+  const box = await page.locator('#canvas').boundingBox();
+  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(box.x + box.width / 2 + 60, box.y + box.height / 2 + 20, { steps: 5 });
+  await page.mouse.up();
+  await page.evaluate(() => window.volslice.idle());
+  const after = await page.evaluate(() => Array.from(window.volslice.app().display_rgba8()));
+  const moved = before.length === after.length && before.some((b, i) => b !== after[i]);
+  check(moved, 'dragging the canvas orbits the camera (the frame changes)');
+
+  // The comparison view against `volslice compare` (reference at the methods' step).
+  await page.selectOption('#ref-step', '0');
+  const compared = await page.evaluate(async () => {
+    const v = window.volslice;
+    v.view.azimuth = 30;
+    v.view.elevation = 20;
+    v.view.zoom = 1;
+    return v.compare();
+  });
+  run(volslice, ['compare', '--phantom', 'ct', '--phantom-size', '64', '--size', '160x160',
+    '--repeats', '1', '--out', join(out, 'native_compare.png'),
+    '--table', join(out, 'native_compare.json')]);
+  const native = JSON.parse(readFileSync(join(out, 'native_compare.json'), 'utf8'));
+  check(compared.rows.length === native.methods.length,
+    `the comparison has ${compared.rows.length} rows, as compare's ${native.methods.length}`);
+  compared.rows.forEach((row, i) => {
+    const nat = native.methods[i];
+    if (!nat) return;
+    const d = Math.abs(row.rmse_color - nat.rmse_rgb);
+    const ok = row.label === nat.label && d <= COMPARE_BOUND;
+    results.compare.push({ label: row.label, browser: row.rmse_color, native: nat.rmse_rgb });
+    check(ok, `compare "${row.label}": RMSE browser ${row.rmse_color.toExponential(4)}, ` +
+      `native ${nat.rmse_rgb.toExponential(4)}, |d| ${d.toExponential(1)} (bound ${COMPARE_BOUND})`);
+  });
+
+  // A small NRRD through the file input, against the command line on the same file.
+  const nrrd = join(out, 'ball.nrrd');
+  writeNrrd(nrrd);
+  await page.setInputFiles('#file', nrrd);
+  await page.waitForFunction(() => /ball\.nrrd: 40x32x24/.test(document.getElementById('summary').textContent));
+  const ball = await frame('raycast', 30, 20, n);
+  writeFileSync(join(out, 'browser_ball.f32'), Buffer.from(new Float32Array(ball).buffer));
+  run(volslice, ['render', '--volume', nrrd, '--method', 'raycast', '--size', `${n}x${n}`,
+    '--out', join(out, 'native_ball.exr')]);
+  const db = diff(join(out, 'native_ball.exr'), join(out, 'browser_ball.f32'), `${n}x${n}`);
+  results.images.push({ name: 'ball.nrrd raycast', ...db });
+  check(db.max_abs_color <= IMAGE_BOUND && db.max_abs_alpha <= IMAGE_BOUND,
+    `ball.nrrd: browser vs native max |d| colour ${db.max_abs_color.toExponential(2)} ` +
+    `(bound ${IMAGE_BOUND})`);
+
+  // A bad file: a message on the page naming it, the last volume still shown.
+  const bad = join(out, 'broken.nrrd');
+  writeFileSync(bad, 'NRRD0004\ntype: ushort\ndimension: 3\nsizes: 40 32\n\n');
+  await page.setInputFiles('#file', bad);
+  await page.waitForFunction(() => !document.getElementById('error').hidden);
+  const message = await page.textContent('#error');
+  results.bad_file_message = message;
+  check(/broken\.nrrd/.test(message), `a bad file names itself on the page: "${message}"`);
+
+  await page.screenshot({ path: join(out, 'page.png'), fullPage: true });
+  exitCode = failures.length === 0 ? 0 : 1;
+} catch (e) {
+  failures.push(`the session failed: ${e.stack || e}`);
+} finally {
+  await browser.close();
+  server.close();
+}
+results.failures = failures;
+writeFileSync(join(out, 'results.json'), JSON.stringify(results, null, 2));
+if (failures.length) {
+  console.log(`browser test: ${failures.length} failure(s):\n  ${failures.join('\n  ')}`);
+} else {
+  console.log('browser test: all checks passed; screenshot in web/test/out/page.png');
+}
+process.exit(failures.length ? 1 : exitCode);
