@@ -63,53 +63,73 @@ struct VsOut {
     @location(2) @interpolate(flat) index: f32,
     // The slice's coordinate along the stack axis.
     @location(3) @interpolate(flat) plane: f32,
-    // Orthographic: the slice point's (u, v, t) at pixel centre pix is
-    // k + pix.x * kx + pix.y * ky (slice_affine), exact for parallel rays.
+    // The slice point's (u, v, t) at pixel centre pix is (k + pix.x kx + pix.y ky) divided
+    // by w . (1, pix.x, pix.y) (slice_map): exact for parallel and perspective rays.
     @location(4) @interpolate(flat) k: vec3<f32>,
     @location(5) @interpolate(flat) kx: vec3<f32>,
     @location(6) @interpolate(flat) ky: vec3<f32>,
+    @location(7) @interpolate(flat) w: vec3<f32>,
 }
 
-// Under orthographic projection the point where a pixel's ray meets a slice is an affine
-// function of the pixel centre: its (u, v, t) (slice_point's uv and t) as k + pix.x * kx +
-// pix.y * ky, computed once per vertex instead of once per fragment.
-struct SliceAffine {
+// Where a pixel's ray meets a slice, as a map of the pixel centre: (u, v, t) (slice_point's uv,
+// and a t of the same sign as its) = (k + x kx + y ky) / (w0 + x wx + y wy), affine under
+// orthographic projection (w = (1, 0, 0)), projective under perspective. Computed once per
+// vertex, it leaves a fragment a few multiply-adds (and one division under perspective) where
+// intersecting its ray costs a normalisation and three divisions.
+struct SliceMap {
     k: vec3<f32>,
     kx: vec3<f32>,
     ky: vec3<f32>,
+    w: vec3<f32>,
 }
 
-fn slice_affine(plane: f32) -> SliceAffine {
+fn slice_map(plane: f32) -> SliceMap {
     let a = slicing.axes.x;
     let u = slicing.axes.y;
     let v = slicing.axes.z;
-    let d = scene.forward.xyz;
     let lo = scene.box_min.xyz;
     let ext = scene.box_max.xyz - lo;
     let r0 = slicing.ray0.xyz;
     let dx = slicing.ray_dx.xyz;
     let dy = slicing.ray_dy.xyz;
-    // A ray parallel to the slices meets none: infinities and NaN, which in_slice refuses.
+    var m: SliceMap;
+    if (PERSPECTIVE) {
+        // The pixel's ray is eye + s r with r = r0 + x dx + y dy, meeting the plane at
+        // s = (plane - eye[a]) / r[a]: uv = ((eye - lo) r[a] + (plane - eye[a]) r)[u, v] / ext
+        // over r[a], and the distance past the near plane, (plane - eye[a]) (r . forward) -
+        // near r[a], over r[a] too. A ray parallel to the slices divides by zero: infinities and
+        // NaN, which in_slice refuses.
+        let e = scene.eye.xyz;
+        let f = scene.forward.xyz;
+        let near = scene.forward.w;
+        let c = plane - e[a];
+        m.k = vec3<f32>((e[u] - lo[u]) * r0[a] + c * r0[u], (e[v] - lo[v]) * r0[a] + c * r0[v], c * dot(r0, f) - near * r0[a]) / vec3<f32>(ext[u], ext[v], 1.0);
+        m.kx = vec3<f32>((e[u] - lo[u]) * dx[a] + c * dx[u], (e[v] - lo[v]) * dx[a] + c * dx[v], c * dot(dx, f) - near * dx[a]) / vec3<f32>(ext[u], ext[v], 1.0);
+        m.ky = vec3<f32>((e[u] - lo[u]) * dy[a] + c * dy[u], (e[v] - lo[v]) * dy[a] + c * dy[v], c * dot(dy, f) - near * dy[a]) / vec3<f32>(ext[u], ext[v], 1.0);
+        m.w = vec3<f32>(r0[a], dx[a], dy[a]);
+        return m;
+    }
+    // Parallel rays o + t d from the near plane, o = r0 + x dx + y dy: t = (plane - o[a]) / d[a].
+    let d = scene.forward.xyz;
     let ra = 1.0 / d[a];
     let t0 = (plane - r0[a]) * ra;
     let tx = -dx[a] * ra;
     let ty = -dy[a] * ra;
-    var s: SliceAffine;
-    s.k = vec3<f32>((r0[u] + t0 * d[u] - lo[u]) / ext[u], (r0[v] + t0 * d[v] - lo[v]) / ext[v], t0);
-    s.kx = vec3<f32>((dx[u] + tx * d[u]) / ext[u], (dx[v] + tx * d[v]) / ext[v], tx);
-    s.ky = vec3<f32>((dy[u] + ty * d[u]) / ext[u], (dy[v] + ty * d[v]) / ext[v], ty);
-    return s;
+    m.k = vec3<f32>((r0[u] + t0 * d[u] - lo[u]) / ext[u], (r0[v] + t0 * d[v] - lo[v]) / ext[v], t0);
+    m.kx = vec3<f32>((dx[u] + tx * d[u]) / ext[u], (dx[v] + tx * d[v]) / ext[v], tx);
+    m.ky = vec3<f32>((dy[u] + ty * d[u]) / ext[u], (dy[v] + ty * d[v]) / ext[v], ty);
+    m.w = vec3<f32>(1.0, 0.0, 0.0);
+    return m;
 }
 
-fn with_affine(out: VsOut, plane: f32) -> VsOut {
+fn with_map(out: VsOut, plane: f32) -> VsOut {
     var o = out;
     o.plane = plane;
-    if (!PERSPECTIVE) {
-        let s = slice_affine(plane);
-        o.k = s.k;
-        o.kx = s.kx;
-        o.ky = s.ky;
-    }
+    let m = slice_map(plane);
+    o.k = m.k;
+    o.kx = m.kx;
+    o.ky = m.ky;
+    o.w = m.w;
     return o;
 }
 
@@ -117,17 +137,30 @@ fn put(p: vec3<f32>, axis: u32, value: f32) -> vec3<f32> {
     return select(p, vec3<f32>(value), vec3<u32>(0u, 1u, 2u) == vec3<u32>(axis));
 }
 
-// How far past the box a slice's quad reaches, in box units per side (1/128 of its extent).
-// The rasteriser snaps vertices to its sub-pixel grid (1/16 of a pixel on some devices, 1/256
-// on others), so a quad ending exactly on the box covers a pixel whose centre lies a hair
-// inside the box on one device and not on another. Reaching past the box and discarding
-// outside it (fs_slice: in_slice) makes coverage the fragment's own test, the same on every
-// device. (The boxes of the stencil mode carry their own half-voxel margin, skipping.rs.)
-const EDGE_MARGIN: f32 = 1.0 / 128.0;
+// How far past the box a slice's quad reaches, in pixels (world units of one pixel at the
+// corner's depth). The rasteriser snaps vertices to its sub-pixel grid (1/16 of a pixel on some
+// devices, 1/256 on others), so a quad ending exactly on the box covers a pixel whose centre
+// lies a hair inside the box on one device and not on another. Reaching past the box and
+// discarding outside it (fs_slice: in_slice) makes coverage the fragment's own test, the same
+// on every device. One pixel in the slice's plane is at least 0.58 pixel on the screen (the
+// stack faces the eye within 55 degrees). (The boxes of the stencil mode carry their own
+// half-voxel margin, skipping.rs.)
+const EDGE_MARGIN_PX: f32 = 1.0;
+
+// The world size of a pixel at p: the near plane's under orthographic projection, growing
+// with the depth along forward under perspective (the pixel rays' across terms are per unit
+// depth).
+fn pixel_size_at(p: vec3<f32>) -> f32 {
+    let s = length(slicing.ray_dx.xyz);
+    if (PERSPECTIVE) {
+        return s * max(dot(p - scene.eye.xyz, scene.forward.xyz), 0.0);
+    }
+    return s;
+}
 
 @vertex
 fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
-    let corner = vec2<f32>(f32(i & 1u), f32(i >> 1u)) * (1.0 + 2.0 * EDGE_MARGIN) - EDGE_MARGIN;
+    let corner = vec2<f32>(f32(i & 1u), f32(i >> 1u));
     let lo = scene.box_min.xyz;
     let hi = scene.box_max.xyz;
     let u = slicing.axes.y;
@@ -135,12 +168,15 @@ fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
     var p = put(vec3<f32>(0.0), slicing.axes.x, s.slice.x);
     p = put(p, u, mix(lo[u], hi[u], corner.x));
     p = put(p, v, mix(lo[v], hi[v], corner.y));
+    let out_by = (2.0 * corner - 1.0) * (EDGE_MARGIN_PX * pixel_size_at(p));
+    p = put(p, u, p[u] + out_by.x);
+    p = put(p, v, p[v] + out_by.y);
     var out: VsOut;
     out.clip = scene.view_proj * vec4<f32>(p, 1.0);
     out.layer = s.slice.y;
     out.segment = s.slice.z;
     out.index = s.slice.w;
-    return with_affine(out, s.slice.x);
+    return with_map(out, s.slice.x);
 }
 
 // The trilinear field at in-layer coordinates uv and continuous layer coordinate g, clamped
@@ -403,14 +439,13 @@ fn slice_slab(pix: vec2<f32>, layer: f32, j: f32) -> vec4<f32> {
 
 // What a slice adds where the ray of pixel pix meets it, post-classified (at the rasterised
 // uv and world position) or pre-integrated (slice_slab).
-// Where the ray of the fragment's pixel meets its slice (slice_point): from the slice's affine
-// map under orthographic projection, from the pixel's ray under perspective.
+// Where the ray of the fragment's pixel meets its slice (slice_point), from the slice's map.
 fn fragment_hit(in: VsOut) -> SlicePoint {
+    var q = in.k + in.clip.x * in.kx + in.clip.y * in.ky;
     if (PERSPECTIVE) {
-        let r = axis_pixel_ray(in.clip.xy);
-        return slice_point(r, 1.0 / r.d[slicing.axes.x], in.plane);
+        // One division, not three (a vector divided by a scalar is divided per lane).
+        q = q * (1.0 / (in.w.x + in.clip.x * in.w.y + in.clip.y * in.w.z));
     }
-    let q = in.k + in.clip.x * in.kx + in.clip.y * in.ky;
     let u = slicing.axes.y;
     let v = slicing.axes.z;
     let lo = scene.box_min.xyz;
@@ -449,7 +484,7 @@ fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
     out.layer = s.y;
     out.segment = s.z;
     out.index = s.w;
-    return with_affine(out, s.x);
+    return with_map(out, s.x);
 }
 
 // fs_slice without discard, for the stencil test to run first: outside the box, or before the
@@ -463,7 +498,7 @@ fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
 
 @fragment
 fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
-    // The quads reach past the box (EDGE_MARGIN); outside it the reference sees nothing, so
+    // The quads reach past the box (EDGE_MARGIN_PX); outside it the reference sees nothing, so
     // neither does the slice.
     let h = fragment_hit(in);
     if (!in_slice(h)) {

@@ -10,9 +10,11 @@
 // - the page starts with no console error (a bad file's message is the page's, not the
 //   console's);
 // - each GPU method's frame of the same scene as `volslice render` (CT phantom 64^3, 256x256,
-//   the command line's defaults, two views: one on each side of the axis-aligned stack switch)
+//   the command line's defaults, three views: orthographic on each side of the axis-aligned
+//   stack switch, and perspective)
 //   matches the native frame within IMAGE_BOUND per channel (max abs, linear premultiplied
-//   RGBA); so does a small anisotropic NRRD loaded through the file input;
+//   RGBA; PERSPECTIVE_BOUND under perspective); so does a small anisotropic NRRD loaded
+//   through the file input;
 // - the comparison view's RMSE per method agrees with `volslice compare` (same scene, 160x160,
 //   the reference at the methods' step) within COMPARE_BOUND;
 // - orbiting by dragging the canvas changes the frame, and a bad file shows a message that
@@ -41,6 +43,12 @@ const chromiumPath = process.env.CHROMIUM || '/usr/bin/chromium';
 // SwiftShader, 2e-2 per channel, before fs_slice computed its point per pixel). A wrong option,
 // transfer function or camera mapping moves pixels by 1e-2 and more.
 const IMAGE_BOUND = 1e-5;
+// Under perspective each pixel's ray direction is normalised, and WGSL lets `normalize` and
+// `inverseSqrt` err by a few ulps, differently per device: a direction off by ~1e-7 moves a
+// sample 100 voxels down the ray by ~1e-5 voxel. Measured: 2.3e-5 (ray caster), 1.9e-5
+// (view-aligned); axis-aligned slices, whose points come from a projective map without a
+// square root, 4.2e-7.
+const PERSPECTIVE_BOUND = 1e-4;
 // The comparison's RMSEs come from such frames: two RMSEs of errors that differ by at most d
 // per pixel differ by at most d (the triangle inequality of the RMS), so the same bound holds.
 const COMPARE_BOUND = IMAGE_BOUND;
@@ -120,21 +128,25 @@ try {
     }, [method, azimuth, elevation, n]);
   }
   const n = 256;
-  for (const [az, el] of [[30, 20], [60, -15]]) {
+  for (const [az, el, projection] of [[30, 20, 'ortho'], [60, -15, 'ortho'], [30, 20, 'perspective']]) {
+    await page.selectOption('#projection', projection);
     for (const m of ['raycast', 'axis', 'view']) {
       const pixels = await frame(m, az, el, n);
-      const name = `ct64_${m}_az${az}_el${el}`;
+      const name = `ct64_${m}_az${az}_el${el}_${projection}`;
       writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
       run(volslice, ['render', '--phantom', 'ct', '--phantom-size', '64', '--method', m,
         '--size', `${n}x${n}`, '--azimuth', String(az), '--elevation', String(el),
-        '--out', join(out, `native_${name}.exr`)]);
+        '--projection', projection, '--out', join(out, `native_${name}.exr`)]);
       const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), `${n}x${n}`);
       results.images.push({ name, ...d });
-      check(d.max_abs_color <= IMAGE_BOUND && d.max_abs_alpha <= IMAGE_BOUND,
+      const bound = projection === 'perspective' ? PERSPECTIVE_BOUND : IMAGE_BOUND;
+      check(d.max_abs_color <= bound && d.max_abs_alpha <= bound,
         `${name}: browser vs native max |d| colour ${d.max_abs_color.toExponential(2)}, ` +
-        `alpha ${d.max_abs_alpha.toExponential(2)} (bound ${IMAGE_BOUND})`);
+        `alpha ${d.max_abs_alpha.toExponential(2)} (bound ${bound})`);
     }
   }
+
+  await page.selectOption('#projection', 'ortho');
 
   // Frame times at 512x512 on SwiftShader: median of 5 after a warm-up, submit to readback.
   for (const m of ['raycast', 'axis', 'view']) {
@@ -167,6 +179,13 @@ try {
   const after = await page.evaluate(() => Array.from(window.volslice.app().display_rgba8()));
   const moved = before.length === after.length && before.some((b, i) => b !== after[i]);
   check(moved, 'dragging the canvas orbits the camera (the frame changes)');
+  // What the canvas shows is the frame that was read back and measured.
+  const shown = await page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    return Array.from(c.getContext('2d').getImageData(0, 0, c.width, c.height).data);
+  });
+  check(shown.length === after.length && shown.every((b, i) => b === after[i]),
+    'the canvas holds the rendered frame (sRGB over black)');
 
   // The comparison view against `volslice compare` (reference at the methods' step).
   await page.selectOption('#ref-step', '0');
