@@ -169,6 +169,13 @@ impl GpuContext {
         GpuContext::wrap(instance, adapter, device, queue)
     }
 
+    #[cfg_attr(
+        target_arch = "wasm32",
+        allow(
+            clippy::arc_with_non_send_sync,
+            reason = "wgpu's handles are not Send on the web, which runs this on one thread"
+        )
+    )]
     fn wrap(
         instance: wgpu::Instance,
         adapter: wgpu::Adapter,
@@ -191,6 +198,13 @@ impl GpuContext {
     /// `volume` as a 3D texture in `format`: the upload another renderer on this context
     /// already holds for the same volume (the same `Arc`) and format, else a new one
     /// ([`GpuVolume::new`]). The texture is freed when the last holder drops it.
+    #[cfg_attr(
+        target_arch = "wasm32",
+        allow(
+            clippy::arc_with_non_send_sync,
+            reason = "wgpu's handles are not Send on the web, which runs this on one thread"
+        )
+    )]
     pub fn upload_volume(
         &self,
         volume: &Arc<Volume>,

@@ -141,8 +141,8 @@ pub fn check_writable(path: impl AsRef<Path>) -> Result<()> {
             ),
         ));
     }
-    let (tmp, file) = create_temp(path)?;
-    drop(file);
+    // Closed before it is removed (which some systems need).
+    let (tmp, _) = create_temp(path)?;
     std::fs::remove_file(&tmp).map_err(|e| Error::io(&tmp, e))
 }
 

@@ -404,6 +404,11 @@ impl App {
     /// Renders the scene with `method` (`raycast`, `axis`, `view`) into `width x height` and
     /// keeps the image; resolves to a JSON object of the frame's statistics (`millis`: submit
     /// to pixels read back).
+    #[allow(
+        clippy::await_holding_refcell_ref,
+        reason = "the state is held for the whole frame on purpose: a call made meanwhile gets \
+                  the busy error from try_borrow_mut, never a second mutable borrow"
+    )]
     pub fn render(&self, method: String, width: u32, height: u32) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
@@ -468,6 +473,11 @@ impl App {
     /// `{"rows": [{label, rmse_color, rmse_alpha, psnr_color, max_abs_color, max_abs_alpha,
     /// millis}], "scale": [low_exp, high_exp]}`; the panels' images and heat maps stay for
     /// [`App::panel_rgba8`] and [`App::heat_rgba8`].
+    #[allow(
+        clippy::await_holding_refcell_ref,
+        reason = "the state is held for the whole frame on purpose: a call made meanwhile gets \
+                  the busy error from try_borrow_mut, never a second mutable borrow"
+    )]
     pub fn compare(&self, width: u32, height: u32, reference_step: f64) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
