@@ -63,12 +63,12 @@ struct VsOut {
     @location(2) @interpolate(flat) index: f32,
     // The slice's coordinate along the stack axis.
     @location(3) @interpolate(flat) plane: f32,
-    // The slice point's (u, v, t) at pixel centre pix is (k + pix.x kx + pix.y ky) divided
-    // by w . (1, pix.x, pix.y) (slice_map): exact for parallel and perspective rays.
-    @location(4) @interpolate(flat) k: vec3<f32>,
-    @location(5) @interpolate(flat) kx: vec3<f32>,
-    @location(6) @interpolate(flat) ky: vec3<f32>,
-    @location(7) @interpolate(flat) w: vec3<f32>,
+    // The slice's map (slice_map), each vector with its w component in .w: the slice point's
+    // (u, v, t) at pixel centre pix is (k + pix.x kx + pix.y ky).xyz divided by the same's .w.
+    // Three vectors, not four (fewer varyings to set up per quad).
+    @location(4) @interpolate(flat) k: vec4<f32>,
+    @location(5) @interpolate(flat) kx: vec4<f32>,
+    @location(6) @interpolate(flat) ky: vec4<f32>,
 }
 
 // Where a pixel's ray meets a slice, as a map of the pixel centre: (u, v, t) (slice_point's uv,
@@ -126,10 +126,9 @@ fn with_map(out: VsOut, plane: f32) -> VsOut {
     var o = out;
     o.plane = plane;
     let m = slice_map(plane);
-    o.k = m.k;
-    o.kx = m.kx;
-    o.ky = m.ky;
-    o.w = m.w;
+    o.k = vec4<f32>(m.k, m.w.x);
+    o.kx = vec4<f32>(m.kx, m.w.y);
+    o.ky = vec4<f32>(m.ky, m.w.z);
     return o;
 }
 
@@ -441,10 +440,11 @@ fn slice_slab(pix: vec2<f32>, layer: f32, j: f32) -> vec4<f32> {
 // uv and world position) or pre-integrated (slice_slab).
 // Where the ray of the fragment's pixel meets its slice (slice_point), from the slice's map.
 fn fragment_hit(in: VsOut) -> SlicePoint {
-    var q = in.k + in.clip.x * in.kx + in.clip.y * in.ky;
+    let m = in.k + in.clip.x * in.kx + in.clip.y * in.ky;
+    var q = m.xyz;
     if (PERSPECTIVE) {
         // One division, not three (a vector divided by a scalar is divided per lane).
-        q = q * (1.0 / (in.w.x + in.clip.x * in.w.y + in.clip.y * in.w.z));
+        q = q * (1.0 / m.w);
     }
     let u = slicing.axes.y;
     let v = slicing.axes.z;
