@@ -20,8 +20,11 @@ fn vs_build(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
 }
 
 // Component `axis` of the voxel index set to `value`.
+// (Indexed, not a select over vec3<u32>: GLSL ES 3.0, WebGL2's, has no mix of uint vectors.)
 fn with_component(idx: vec3<u32>, axis: u32, value: u32) -> vec3<u32> {
-    return select(idx, vec3<u32>(value), vec3<u32>(0u, 1u, 2u) == vec3<u32>(axis));
+    var r = idx;
+    r[axis] = value;
+    return r;
 }
 
 @fragment

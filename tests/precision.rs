@@ -150,10 +150,11 @@ fn the_lecture_sampling_claims_show_at_the_defaults(backend: &Backend) {
 }
 
 /// Compositing k slices per fragment uses the same sample points, slab lengths and order as
-/// one fragment per slice; what moves is where the running image is rounded, and where the
-/// in-slice position comes from: one fragment per slice interpolates it over a polygon whose
-/// vertices the rasteriser snaps to 1/256 pixel, a run of slices intersects the pixel's ray
-/// with each plane exactly. On the CT phantom (opaque bone, faint tissue), orthographic,
+/// one fragment per slice; what moves is where the running image is rounded, and how the
+/// in-slice position is rounded: one fragment per slice evaluates its slice's map of the pixel
+/// centre (the bound below dates from when it interpolated the position over a polygon whose
+/// vertices the rasteriser snaps to 1/256 pixel), a run of slices intersects the pixel's ray
+/// with each plane. On the CT phantom (opaque bone, faint tissue), orthographic,
 /// perspective and from inside the volume, at 7 slices per pass (passes that end mid-run) and
 /// at the default, against 1 (textbook):
 /// - unshaded, every pixel within 5e-5 per channel: a 1/512-pixel shift moves a sample by

@@ -322,8 +322,14 @@ impl GpuContext {
         }
     }
 
-    /// Blocks until the GPU has finished all submitted work.
+    /// Blocks until the GPU has finished all submitted work. On the web (wasm32) nothing may
+    /// block: this only lets wgpu make progress (WebGL2 needs the poll) and returns; submissions
+    /// stay ordered, and readbacks wait for their own map ([`GpuContext::map_read_async`]).
     pub fn wait(&self) -> Result<()> {
+        if cfg!(target_arch = "wasm32") {
+            let _ = self.inner.device.poll(wgpu::PollType::Poll);
+            return Ok(());
+        }
         self.inner
             .device
             .poll(wgpu::PollType::wait_indefinitely())
@@ -377,6 +383,20 @@ impl GpuContext {
         });
         if !cfg!(target_arch = "wasm32") {
             self.wait()?;
+        }
+        #[cfg(target_arch = "wasm32")]
+        if self.inner.info.backend == wgpu::Backend::Gl {
+            // WebGL2 maps a buffer only when wgpu is polled after the browser has signalled the
+            // GPU's fence, which it does between tasks: poll, and give the browser a turn.
+            while state
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .result
+                .is_none()
+            {
+                let _ = self.inner.device.poll(wgpu::PollType::Poll);
+                web::next_task().await;
+            }
         }
         MapFuture(state).await.map_err(Error::Readback)?;
         slice
@@ -443,5 +463,31 @@ impl std::future::Future for MapFuture {
                 std::task::Poll::Pending
             }
         }
+    }
+}
+
+/// What waiting needs on the web.
+#[cfg(target_arch = "wasm32")]
+mod web {
+    use wasm_bindgen::{JsCast, JsValue};
+
+    /// Resolves in a later task of the browser's event loop (`setTimeout(resolve, 0)`), after
+    /// it has had its turn: what a WebGL2 fence needs to signal.
+    pub(super) async fn next_task() {
+        let promise = js_sys::Promise::new(&mut |resolve, _| {
+            let set_timeout = js_sys::Reflect::get(&js_sys::global(), &"setTimeout".into())
+                .ok()
+                .and_then(|f| f.dyn_into::<js_sys::Function>().ok());
+            match set_timeout {
+                Some(f) => {
+                    let _ = f.call2(&JsValue::NULL, &resolve, &JsValue::from(0));
+                }
+                // No timers (not a browser or worker): resolve at once.
+                None => {
+                    let _ = resolve.call0(&JsValue::NULL);
+                }
+            }
+        });
+        let _ = wasm_bindgen_futures::JsFuture::from(promise).await;
     }
 }

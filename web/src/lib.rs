@@ -186,9 +186,23 @@ impl App {
     /// Asks the browser for an adapter and a device (WebGPU, else WebGL2) and shows the CT
     /// phantom at 64^3 from the command line's default camera.
     pub async fn create() -> Result<App, JsError> {
-        let ctx = GpuContext::new_async(&ContextOptions::default())
-            .await
-            .map_err(js_err)?;
+        // WebGPU first; WebGL2 where the browser has no WebGPU adapter (navigator.gpu can be
+        // there and still offer none, as on GPUs a browser blocks).
+        let ctx = match GpuContext::new_async(&ContextOptions::default()).await {
+            Ok(ctx) => ctx,
+            Err(webgpu) => webgl2_context().await.map_err(|webgl| {
+                JsError::new(&format!(
+                    "this browser offers no GPU adapter volslice can use. WebGPU: {}. WebGL2: \
+                     {webgl}",
+                    no_adapter_reason(&webgpu)
+                ))
+            })?,
+        };
+        // What no scope catches goes to the console (wgpu's default handler panics).
+        ctx.device()
+            .on_uncaptured_error(std::sync::Arc::new(|e: wgpu::Error| {
+                web_sys::console::error_1(&format!("volslice: uncaught GPU error: {e}").into());
+            }));
         let scene = phantom_scene("ct", 64)?.with_camera(Camera::default());
         Ok(App {
             state: Rc::new(RefCell::new(State {
@@ -425,11 +439,10 @@ impl App {
             let spec = s.spec(width, height)?;
             let scene = s.zoomed(width, height)?;
             let config = s.options.config(method);
-            let frame = s
-                .renderer(config)?
-                .render_async(&scene, &spec)
-                .await
-                .map_err(js_err)?;
+            let scope = GpuErrors::push(&s.ctx);
+            let frame = s.renderer(config)?.render_async(&scene, &spec).await;
+            scope.check("rendering a frame").await?;
+            let frame = frame.map_err(js_err)?;
             let st = frame.stats;
             let json = format!(
                 "{{\"method\":\"{}\",\"millis\":{:.3},\"slices\":{},\"gpu_memory_bytes\":{},\
@@ -512,10 +525,16 @@ impl App {
                         (f.image, t.elapsed().as_secs_f64() * 1e3)
                     }
                 } else {
+                    let scope = GpuErrors::push(&s.ctx);
                     let r = s.renderer(entry.config)?;
                     // One warm-up frame (shader compilation, uploads), then the timed one.
-                    r.render_async(&scene, &spec).await.map_err(js_err)?;
-                    let f = r.render_async(&scene, &spec).await.map_err(js_err)?;
+                    let warm = r.render_async(&scene, &spec).await;
+                    let f = match warm {
+                        Ok(_) => r.render_async(&scene, &spec).await,
+                        Err(e) => Err(e),
+                    };
+                    scope.check(&format!("rendering {}", entry.label)).await?;
+                    let f = f.map_err(js_err)?;
                     (f.image, f.stats.timing.wall.as_secs_f64() * 1e3)
                 };
                 let m = metrics::compare_all(&image, &reference).map_err(js_err)?;
@@ -607,6 +626,77 @@ impl App {
             .ok_or_else(|| JsError::new("no such panel"))?;
         Ok(p.image.pixels().iter().flatten().copied().collect())
     }
+}
+
+/// Validation and out-of-memory error scopes around an asynchronous step: on the web the
+/// library cannot pop its own scopes (that is a promise), so the page's calls do, and a GPU
+/// error becomes the call's error instead of a console message (or, uncaught, a panic).
+struct GpuErrors {
+    validation: wgpu::ErrorScopeGuard,
+    oom: wgpu::ErrorScopeGuard,
+}
+
+impl GpuErrors {
+    fn push(ctx: &GpuContext) -> GpuErrors {
+        let oom = ctx
+            .device()
+            .push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = ctx.device().push_error_scope(wgpu::ErrorFilter::Validation);
+        GpuErrors { validation, oom }
+    }
+
+    async fn check(self, during: &str) -> Result<(), JsError> {
+        let v = self.validation.pop().await;
+        let o = self.oom.pop().await;
+        match v.or(o) {
+            Some(e) => Err(JsError::new(&format!("GPU error while {during}: {e}"))),
+            None => Ok(()),
+        }
+    }
+}
+
+/// What a failed adapter request says, without the native advice (Mesa drivers) the library's
+/// message carries.
+fn no_adapter_reason(e: &volslice::Error) -> String {
+    match e {
+        volslice::Error::NoAdapter(why) => why.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// A context on WebGL2. wgpu's WebGL backend offers an adapter only for a surface, so one is
+/// made on a canvas of our own (never shown: frames are read back like WebGPU's).
+async fn webgl2_context() -> Result<GpuContext, String> {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+        backends: wgpu::Backends::GL,
+        ..wgpu::InstanceDescriptor::new_without_display_handle()
+    });
+    let canvas = web_sys::window()
+        .and_then(|w| w.document())
+        .and_then(|d| d.create_element("canvas").ok())
+        .and_then(|e| wasm_bindgen::JsCast::dyn_into::<web_sys::HtmlCanvasElement>(e).ok())
+        .ok_or("cannot create a canvas")?;
+    let surface = instance
+        .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
+        .map_err(|e| format!("no WebGL2 context: {e}"))?;
+    let adapter = instance
+        .request_adapter(&wgpu::RequestAdapterOptions {
+            compatible_surface: Some(&surface),
+            ..Default::default()
+        })
+        .await
+        .map_err(|e| format!("no adapter: {e}"))?;
+    let (required_features, required_limits) = volslice::gpu::device_requirements(&adapter);
+    let (device, queue) = adapter
+        .request_device(&wgpu::DeviceDescriptor {
+            required_features,
+            required_limits,
+            ..Default::default()
+        })
+        .await
+        .map_err(|e| format!("no device: {e}"))?;
+    drop(surface);
+    Ok(GpuContext::from_parts(instance, adapter, device, queue))
 }
 
 /// A number as JSON has them (NaN and infinities as null).

@@ -17,8 +17,10 @@
 //   through the file input;
 // - the comparison view's RMSE per method agrees with `volslice compare` (same scene, 160x160,
 //   the reference at the methods' step) within COMPARE_BOUND;
-// - orbiting by dragging the canvas changes the frame, and a bad file shows a message that
-//   names it.
+// - orbiting by dragging the canvas changes the frame, the canvas shows the measured frame,
+//   and a bad file shows a message that names it;
+// - with WebGPU off, the page falls back to WebGL2 and each method's frame matches the
+//   command line's on GL within IMAGE_BOUND.
 import { execFileSync } from 'node:child_process';
 import { mkdirSync, writeFileSync, readFileSync } from 'node:fs';
 import { join } from 'node:path';
@@ -53,6 +55,9 @@ const PERSPECTIVE_BOUND = 1e-4;
 // per pixel differ by at most d (the triangle inequality of the RMS), so the same bound holds.
 const COMPARE_BOUND = IMAGE_BOUND;
 
+// Frames compared with the command line, n x n.
+const SIZE = 256;
+const n = SIZE;
 const failures = [];
 const results = { images: [], compare: [], timings: {}, console: [] };
 function check(ok, what) {
@@ -127,7 +132,7 @@ try {
       return Array.from(await v.serial(() => app.image_f32()));
     }, [method, azimuth, elevation, n]);
   }
-  const n = 256;
+
   for (const [az, el, projection] of [[30, 20, 'ortho'], [60, -15, 'ortho'], [30, 20, 'perspective']]) {
     await page.selectOption('#projection', projection);
     for (const m of ['raycast', 'axis', 'view']) {
@@ -237,13 +242,93 @@ try {
   check(/broken\.nrrd/.test(message), `a bad file names itself on the page: "${message}"`);
 
   await page.screenshot({ path: join(out, 'page.png'), fullPage: true });
-  exitCode = failures.length === 0 ? 0 : 1;
 } catch (e) {
   failures.push(`the session failed: ${e.stack || e}`);
 } finally {
   await browser.close();
+}
+
+// WebGL2, wgpu's fallback where the browser offers no WebGPU adapter: the same page on
+// Chromium with WebGPU off (ANGLE on SwiftShader). WebGL2 there filters float32 textures (the
+// volume stays R32Float, as on Vulkan; llvmpipe's GL holds it as R16Float, so the command line
+// on Vulkan is the counterpart) but does not blend them, so the slicers composite in the shader.
+// Axis-aligned slicing then checks its early termination per run of slices instead of per
+// slice, which moves pixels within 1 - T of the full composite on both sides: it is compared
+// with termination off on both, within PATHS_BOUND: the two paths sample the same points but
+// round the running image in different places (tests/precision.rs bounds them by 5e-5 on the
+// CT phantom; measured here 2.8e-5).
+const PATHS_BOUND = 5e-5;
+const gl = await chromium.launch({
+  executablePath: chromiumPath,
+  args: ['--headless=new', '--disable-features=WebGPU', '--use-angle=swiftshader',
+    '--enable-unsafe-swiftshader', '--no-sandbox'],
+});
+try {
+  const page = await gl.newPage();
+  page.on('console', (m) => {
+    results.console.push(`webgl2 ${m.type()}: ${m.text()}`);
+    if (m.type() === 'error') failures.push(`webgl2 console error: ${m.text()}`);
+  });
+  page.on('pageerror', (e) => failures.push(`webgl2 page error: ${e.message}`));
+  await page.goto(`http://127.0.0.1:${port}/`);
+  await page.evaluate(() => window.volslice.ready);
+  await page.evaluate(() => window.volslice.idle());
+  results.webgl2_adapter = await page.textContent('#adapter');
+  console.log(`webgl2 adapter: ${results.webgl2_adapter}`);
+  check(/\(Gl, /.test(results.webgl2_adapter), 'without WebGPU the page runs on WebGL2');
+  results.webgl2_timings = {};
+  for (const [az, el] of [[30, 20], [60, -15]]) {
+    for (const m of ['raycast', 'axis', 'view']) {
+      const termination = m === 'axis' ? 'off' : 'on';
+      const [stats, pixels] = await page.evaluate(async ([method, a, e, size, et]) => {
+        const v = window.volslice;
+        return v.serial(async () => {
+          const app = v.app();
+          app.set('early_termination', et);
+          app.set_camera(a, e, 1);
+          const st = JSON.parse(await app.render(method, size, size));
+          return [st, Array.from(app.image_f32())];
+        });
+      }, [m, az, el, n, termination]);
+      const name = `webgl2_ct64_${m}_az${az}_el${el}`;
+      writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
+      run(volslice, ['render', '--phantom', 'ct', '--phantom-size', '64', '--method', m,
+        '--size', `${n}x${n}`, '--azimuth', String(az), '--elevation', String(el),
+        '--early-termination', termination === 'off' ? 'off' : '0.999',
+        '--out', join(out, `native_${name}.exr`)]);
+      const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), `${n}x${n}`);
+      results.images.push({ name, format: stats.format, ...d });
+      const bound = m === 'axis' ? PATHS_BOUND : IMAGE_BOUND;
+      check(d.max_abs_color <= bound && d.max_abs_alpha <= bound,
+        `${name} (${stats.format}, termination ${termination}): WebGL2 vs native max |d| colour ` +
+        `${d.max_abs_color.toExponential(2)}, alpha ${d.max_abs_alpha.toExponential(2)} ` +
+        `(bound ${bound})`);
+    }
+  }
+  await page.evaluate(() => window.volslice.serial(() => window.volslice.app().set('early_termination', 'on')));
+  for (const m of ['raycast', 'axis', 'view']) {
+    const times = await page.evaluate(async (method) => {
+      const v = window.volslice;
+      const app = v.app();
+      const t = [];
+      await v.serial(async () => {
+        app.set_camera(30, 20, 1);
+        await app.render(method, 512, 512);
+        for (let i = 0; i < 5; i++) t.push(JSON.parse(await app.render(method, 512, 512)).millis);
+      });
+      return t;
+    }, m);
+    times.sort((a, b) => a - b);
+    results.webgl2_timings[m] = times[2];
+    console.log(`     ${m} at 512x512 on WebGL2: median ${times[2].toFixed(1)} ms`);
+  }
+} catch (e) {
+  failures.push(`the WebGL2 session failed: ${e.stack || e}`);
+} finally {
+  await gl.close();
   server.close();
 }
+exitCode = failures.length === 0 ? 0 : 1;
 results.failures = failures;
 writeFileSync(join(out, 'results.json'), JSON.stringify(results, null, 2));
 if (failures.length) {
