@@ -184,19 +184,70 @@ function tfPointer(e) {
   return [((e.clientX - r.left) / r.width) * c.width, ((e.clientY - r.top) / r.height) * c.height];
 }
 
+function tfValue(x, w) {
+  const lo = histogram[histogram.length - 2];
+  const hi = histogram[histogram.length - 1];
+  return lo + (x / w) * (hi - lo);
+}
+
+/** The transfer function's colour and opacity at `value`, linear between its points. */
+function tfAt(value) {
+  const p = tf.points;
+  if (value <= p[0][0]) return p[0].slice(1);
+  for (let i = 1; i < p.length; i++) {
+    if (value <= p[i][0]) {
+      const t = (value - p[i - 1][0]) / (p[i][0] - p[i - 1][0]);
+      return [1, 2, 3, 4].map((k) => p[i - 1][k] + t * (p[i][k] - p[i - 1][k]));
+    }
+  }
+  return p[p.length - 1].slice(1);
+}
+
+function commitTf() {
+  serial(() => app.set_transfer_function(JSON.stringify(tf))).then(changed, showError);
+}
+
+/** The point nearest x (within 12 px), or -1. */
+function nearestPoint(x, w) {
+  let best = -1;
+  let bestD = 12;
+  tf.points.forEach((p, i) => {
+    const d = Math.abs(tfX(p[0], w) - x);
+    if (d < bestD) { best = i; bestD = d; }
+  });
+  return best;
+}
+
+// Drag a point up or down (opacity); double-click adds a point there (the colour the function
+// has at that value); shift-click or right-click removes one (two stay at least).
 function setupTfEditor() {
   const c = $('tf');
-  c.addEventListener('pointerdown', (e) => {
+  c.addEventListener('dblclick', (e) => {
     if (!tf) return;
-    const [x] = tfPointer(e);
-    let best = -1;
-    let bestD = 12;
-    tf.points.forEach((p, i) => {
-      const d = Math.abs(tfX(p[0], c.width) - x);
-      if (d < bestD) { best = i; bestD = d; }
-    });
-    dragging = best;
-    if (best >= 0) c.setPointerCapture(e.pointerId);
+    const [x, y] = tfPointer(e);
+    const value = tfValue(x, c.width);
+    const [r, g, b] = tfAt(value);
+    const opacity = Math.min(1, Math.max(0, 1 - y / c.height));
+    tf.points.push([value, r, g, b, opacity]);
+    tf.points.sort((a, b2) => a[0] - b2[0]);
+    drawTf();
+    commitTf();
+  });
+  const remove = (e) => {
+    if (!tf || tf.points.length <= 2) return false;
+    const i = nearestPoint(tfPointer(e)[0], c.width);
+    if (i < 0) return false;
+    tf.points.splice(i, 1);
+    drawTf();
+    commitTf();
+    return true;
+  };
+  c.addEventListener('contextmenu', (e) => { e.preventDefault(); remove(e); });
+  c.addEventListener('pointerdown', (e) => {
+    if (!tf || e.button !== 0) return;
+    if (e.shiftKey) { remove(e); return; }
+    dragging = nearestPoint(tfPointer(e)[0], c.width);
+    if (dragging >= 0) c.setPointerCapture(e.pointerId);
   });
   c.addEventListener('pointermove', (e) => {
     if (dragging < 0) return;
@@ -207,7 +258,7 @@ function setupTfEditor() {
   c.addEventListener('pointerup', () => {
     if (dragging < 0) return;
     dragging = -1;
-    serial(() => app.set_transfer_function(JSON.stringify(tf))).then(changed, showError);
+    commitTf();
   });
 }
 
@@ -260,6 +311,7 @@ async function loadFile(file) {
     reader.onerror = () => reject(new Error(`${file.name}: cannot read the file`));
     reader.readAsArrayBuffer(file);
   });
+  const before = $('summary').textContent;
   $('summary').textContent = `decoding ${file.name}…`;
   // Let the page paint before the (synchronous) decode.
   await new Promise((r) => setTimeout(r, 0));
@@ -269,7 +321,8 @@ async function loadFile(file) {
     await refreshTf();
     changed();
   } catch (e) {
-    $('summary').textContent = '';
+    // The volume shown before stays, and so does its line.
+    $('summary').textContent = before;
     showError(e);
   } finally {
     bar.hidden = true;

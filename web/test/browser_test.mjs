@@ -232,6 +232,22 @@ try {
     `ball.nrrd: browser vs native max |d| colour ${db.max_abs_color.toExponential(2)} ` +
     `(bound ${IMAGE_BOUND})`);
 
+  // The transfer-function editor: a double-click adds a point, a right-click removes it.
+  const points = () => page.evaluate(async () => JSON.parse(
+    await window.volslice.serial(() => window.volslice.app().transfer_function())).points.length);
+  const tfBox = await page.locator('#tf').boundingBox();
+  const count = await points();
+  await page.mouse.dblclick(tfBox.x + tfBox.width * 0.37, tfBox.y + tfBox.height * 0.5);
+  await page.evaluate(() => window.volslice.idle());
+  const added = await points();
+  await page.mouse.click(tfBox.x + tfBox.width * 0.37, tfBox.y + tfBox.height * 0.5,
+    { button: 'right' });
+  await page.evaluate(() => window.volslice.idle());
+  const removed = await points();
+  check(added === count + 1 && removed === count,
+    `the editor adds a point by double-click and removes it by right-click (${count} -> ` +
+    `${added} -> ${removed} points)`);
+
   // A bad file: a message on the page naming it, the last volume still shown.
   const bad = join(out, 'broken.nrrd');
   writeFileSync(bad, 'NRRD0004\ntype: ushort\ndimension: 3\nsizes: 40 32\n\n');
@@ -240,6 +256,8 @@ try {
   const message = await page.textContent('#error');
   results.bad_file_message = message;
   check(/broken\.nrrd/.test(message), `a bad file names itself on the page: "${message}"`);
+  const still = await page.textContent('#summary');
+  check(/ball\.nrrd: 40x32x24/.test(still), `the volume before it stays shown: "${still}"`);
 
   await page.screenshot({ path: join(out, 'page.png'), fullPage: true });
 } catch (e) {
