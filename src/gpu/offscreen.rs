@@ -3,7 +3,9 @@
 
 use crate::error::Result;
 use crate::gpu::{GpuTimer, Target};
-use crate::render::{Frame, FrameSpec, FrameStats, FrameTiming, GpuRenderer, Method, Renderer};
+use crate::render::{
+    EncodeStats, Frame, FrameSpec, FrameStats, FrameTiming, GpuRenderer, Method, Renderer,
+};
 use crate::scene::Scene;
 
 /// A GPU renderer drawing into its own offscreen [`Target`] (in the renderer's
@@ -92,22 +94,35 @@ impl<R: GpuRenderer> Offscreen<R> {
             Ok(())
         })?;
         let image = target.read_async(&ctx).await?;
-        let wall = start.elapsed();
+        let timing = FrameTiming {
+            gpu: None,
+            wall: start.elapsed(),
+        };
         Ok(Frame {
             image,
-            stats: FrameStats {
-                timing: FrameTiming { gpu: None, wall },
-                geometry_cpu: prepared.geometry_cpu,
-                slices: prepared.slices,
-                gpu_memory_bytes: self.renderer.gpu_memory_bytes()
-                    + self.target.as_ref().map_or(0, Target::memory_bytes),
-                format: Some(format),
-                composite: self.renderer.composite_path(),
-                passes: prepared.passes,
-                fragments: None,
-                bricks: prepared.bricks,
-            },
+            stats: self.stats(&prepared, timing, None),
         })
+    }
+
+    /// What a frame's statistics say besides its timing and fragment count.
+    fn stats(
+        &self,
+        prepared: &EncodeStats,
+        timing: FrameTiming,
+        fragments: Option<u64>,
+    ) -> FrameStats {
+        FrameStats {
+            timing,
+            geometry_cpu: prepared.geometry_cpu,
+            slices: prepared.slices,
+            gpu_memory_bytes: self.renderer.gpu_memory_bytes()
+                + self.target.as_ref().map_or(0, Target::memory_bytes),
+            format: Some(self.renderer.format()),
+            composite: self.renderer.composite_path(),
+            passes: prepared.passes,
+            fragments,
+            bricks: prepared.bricks,
+        }
     }
 }
 
@@ -145,17 +160,7 @@ impl<R: GpuRenderer> Renderer for Offscreen<R> {
         let fragments = self.renderer.fragment_count()?;
         Ok(Frame {
             image,
-            stats: FrameStats {
-                timing,
-                geometry_cpu: prepared.geometry_cpu,
-                slices: prepared.slices,
-                gpu_memory_bytes: self.gpu_memory_bytes(),
-                format: Some(format),
-                composite: self.renderer.composite_path(),
-                passes: prepared.passes,
-                fragments,
-                bricks: prepared.bricks,
-            },
+            stats: self.stats(&prepared, timing, fragments),
         })
     }
 

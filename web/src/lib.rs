@@ -66,6 +66,14 @@ pub struct App {
     state: Rc<RefCell<State>>,
 }
 
+/// The state for one call, or the busy error while another call (a render awaiting the GPU)
+/// holds it.
+fn borrow(state: &RefCell<State>) -> Result<std::cell::RefMut<'_, State>, JsError> {
+    state
+        .try_borrow_mut()
+        .map_err(|_| JsError::new("volslice is busy: await the previous call first"))
+}
+
 fn js_err(e: impl std::fmt::Display) -> JsError {
     JsError::new(&e.to_string())
 }
@@ -221,9 +229,7 @@ impl App {
     }
 
     fn state(&self) -> Result<std::cell::RefMut<'_, State>, JsError> {
-        self.state
-            .try_borrow_mut()
-            .map_err(|_| JsError::new("volslice is busy: await the previous call first"))
+        borrow(&self.state)
     }
 
     /// The adapter: name, backend, limits and the features volslice uses.
@@ -426,9 +432,7 @@ impl App {
     pub fn render(&self, method: String, width: u32, height: u32) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
-            let mut s = state
-                .try_borrow_mut()
-                .map_err(|_| JsError::new("volslice is busy: await the previous call first"))?;
+            let mut s = borrow(&state)?;
             let method: Method = method.parse().map_err(js_err)?;
             if method == Method::Reference {
                 return Err(JsError::new(
@@ -494,9 +498,7 @@ impl App {
     pub fn compare(&self, width: u32, height: u32, reference_step: f64) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
-            let mut s = state
-                .try_borrow_mut()
-                .map_err(|_| JsError::new("volslice is busy: await the previous call first"))?;
+            let mut s = borrow(&state)?;
             let spec = s.spec(width, height)?;
             let scene = s.zoomed(width, height)?;
             let mut ref_spec = spec;

@@ -59,7 +59,7 @@ const COMPARE_BOUND = IMAGE_BOUND;
 const SIZE = 256;
 const n = SIZE;
 const failures = [];
-const results = { images: [], compare: [], timings: {}, console: [] };
+const results = { images: [], compare: [], console: [] };
 function check(ok, what) {
   console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}`);
   if (!ok) failures.push(what);
@@ -91,6 +91,29 @@ function writeNrrd(path) {
   const header = 'NRRD0004\ntype: ushort\ndimension: 3\n' +
     `sizes: ${x} ${y} ${z}\nspacings: 1 1.25 2\nendian: little\nencoding: raw\n\n`;
   writeFileSync(path, Buffer.concat([Buffer.from(header), Buffer.from(data.buffer)]));
+}
+
+/** Each method's frame time at 512x512 (the default view): median of 5 after a warm-up,
+ * submit to pixels read back. */
+async function frameTimes(page, where) {
+  const medians = {};
+  for (const m of ['raycast', 'axis', 'view']) {
+    const times = await page.evaluate(async (method) => {
+      const v = window.volslice;
+      const app = v.app();
+      const t = [];
+      await v.serial(async () => {
+        app.set_camera(30, 20, 1);
+        await app.render(method, 512, 512);
+        for (let i = 0; i < 5; i++) t.push(JSON.parse(await app.render(method, 512, 512)).millis);
+      });
+      return t;
+    }, m);
+    times.sort((a, b) => a - b);
+    medians[m] = times[2];
+    console.log(`     ${m} at 512x512 ${where}: median ${times[2].toFixed(1)} ms`);
+  }
+  return medians;
 }
 
 const server = await serve(0);
@@ -154,22 +177,7 @@ try {
   await page.selectOption('#projection', 'ortho');
 
   // Frame times at 512x512 on SwiftShader: median of 5 after a warm-up, submit to readback.
-  for (const m of ['raycast', 'axis', 'view']) {
-    const times = await page.evaluate(async (method) => {
-      const v = window.volslice;
-      const app = v.app();
-      const t = [];
-      await v.serial(async () => {
-        app.set_camera(30, 20, 1);
-        await app.render(method, 512, 512);
-        for (let i = 0; i < 5; i++) t.push(JSON.parse(await app.render(method, 512, 512)).millis);
-      });
-      return t;
-    }, m);
-    times.sort((a, b) => a - b);
-    results.timings[m] = times[2];
-    console.log(`     ${m} at 512x512 in the browser: median ${times[2].toFixed(1)} ms`);
-  }
+  results.timings = await frameTimes(page, 'in the browser (WebGPU)');
 
   // Orbiting by mouse changes the frame.
   await page.check('input[name=method][value=raycast]');
@@ -294,7 +302,6 @@ try {
   results.webgl2_adapter = await page.textContent('#adapter');
   console.log(`webgl2 adapter: ${results.webgl2_adapter}`);
   check(/\(Gl, /.test(results.webgl2_adapter), 'without WebGPU the page runs on WebGL2');
-  results.webgl2_timings = {};
   for (const [az, el] of [[30, 20], [60, -15]]) {
     for (const m of ['raycast', 'axis', 'view']) {
       const termination = m === 'axis' ? 'off' : 'on';
@@ -324,22 +331,7 @@ try {
     }
   }
   await page.evaluate(() => window.volslice.serial(() => window.volslice.app().set('early_termination', 'on')));
-  for (const m of ['raycast', 'axis', 'view']) {
-    const times = await page.evaluate(async (method) => {
-      const v = window.volslice;
-      const app = v.app();
-      const t = [];
-      await v.serial(async () => {
-        app.set_camera(30, 20, 1);
-        await app.render(method, 512, 512);
-        for (let i = 0; i < 5; i++) t.push(JSON.parse(await app.render(method, 512, 512)).millis);
-      });
-      return t;
-    }, m);
-    times.sort((a, b) => a - b);
-    results.webgl2_timings[m] = times[2];
-    console.log(`     ${m} at 512x512 on WebGL2: median ${times[2].toFixed(1)} ms`);
-  }
+  results.webgl2_timings = await frameTimes(page, 'on WebGL2');
 } catch (e) {
   failures.push(`the WebGL2 session failed: ${e.stack || e}`);
 } finally {
