@@ -10,6 +10,7 @@
 // - the page starts with no console error (a bad file's message is the page's, not the
 //   console's);
 // - each GPU method's frame of the same scene as `volslice render` (CT phantom 64^3, 256x256,
+//   and the Marschner-Lobb phantom at 32^3 picked in the page's selects;
 //   the command line's defaults, three views: orthographic on each side of the axis-aligned
 //   stack switch, and perspective)
 //   matches the native frame within IMAGE_BOUND per channel (max abs, linear premultiplied
@@ -224,6 +225,24 @@ try {
     check(ok, `compare "${row.label}": RMSE browser ${row.rmse_color.toExponential(4)}, ` +
       `native ${nat.rmse_rgb.toExponential(4)}, |d| ${d.toExponential(1)} (bound ${COMPARE_BOUND})`);
   });
+
+  // Another phantom through the page's own selects, against the command line.
+  await page.selectOption('#phantom-size', '32');
+  await page.selectOption('#phantom', 'marschner-lobb');
+  await page.waitForFunction(() =>
+    /marschner-lobb phantom: 32x32x32/.test(document.getElementById('summary').textContent));
+  for (const m of ['raycast', 'axis', 'view']) {
+    const pixels = await frame(m, 30, 20, n);
+    const name = `ml32_${m}`;
+    writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
+    run(volslice, ['render', '--phantom', 'marschner-lobb', '--phantom-size', '32', '--method', m,
+      '--size', `${n}x${n}`, '--out', join(out, `native_${name}.exr`)]);
+    const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), `${n}x${n}`);
+    results.images.push({ name, ...d });
+    check(d.max_abs_color <= IMAGE_BOUND && d.max_abs_alpha <= IMAGE_BOUND,
+      `${name} (picked in the page): browser vs native max |d| colour ` +
+      `${d.max_abs_color.toExponential(2)} (bound ${IMAGE_BOUND})`);
+  }
 
   // A small NRRD through the file input, against the command line on the same file.
   const nrrd = join(out, 'ball.nrrd');
