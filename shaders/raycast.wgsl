@@ -55,19 +55,6 @@ fn brick_indices(o: vec3<f32>, d: vec3<f32>, t0: f32, h: f32, phase: f32, n: u32
     return vec2<u32>(u32(lo), u32(hi));
 }
 
-@vertex
-fn vs_fullscreen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
-    return fullscreen_vertex(i);
-}
-
-// A vertex of a brick's screen footprint (NDC; gpu::composite::footprint_of_box): bricked
-// passes draw only where their brick may add something (and the brick before, see
-// src/methods/raycast.rs).
-@vertex
-fn vs_footprint(@location(0) ndc: vec2<f32>) -> @builtin(position) vec4<f32> {
-    return vec4<f32>(ndc, 0.0, 1.0);
-}
-
 // PCG hash of the pixel, mapped to [0, 1).
 fn pixel_hash(p: vec2<u32>) -> f32 {
     var v = p.x * 1973u + p.y * 9277u + 26699u;

@@ -471,17 +471,6 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
 // brick_slab): the planes, their samples, lengths and order of one texture. Early termination
 // is per sample, as the ray caster's.
 
-@vertex
-fn vs_brick_full(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
-    return fullscreen_vertex(i);
-}
-
-// A vertex of the brick's screen footprint (NDC).
-@vertex
-fn vs_brick_footprint(@location(0) ndc: vec2<f32>) -> @builtin(position) vec4<f32> {
-    return vec4<f32>(ndc, 0.0, 1.0);
-}
-
 fn brick_colour(frag: vec4<f32>) -> vec4<f32> {
     let start = bitcast<vec4<f32>>(textureLoad(prev_image, vec2<i32>(frag.xy), 0));
     let r = pixel_ray(frag.xy);

@@ -95,3 +95,17 @@ fn volume_gradient(tc: vec3<f32>) -> vec3<f32> {
     );
     return g / (2.0 * scene.spacing.xyz);
 }
+
+// The vertex stages of brick-by-brick passes (gpu::bricks::BrickFrames), for the ray caster and
+// view-aligned slicing alike: the whole image, or a brick's screen footprint (NDC;
+// gpu::composite::footprint_of_box), so that a pass draws only where its brick may add
+// something (and the brick before it).
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    return fullscreen_vertex(i);
+}
+
+@vertex
+fn vs_footprint(@location(0) ndc: vec2<f32>) -> @builtin(position) vec4<f32> {
+    return vec4<f32>(ndc, 0.0, 1.0);
+}

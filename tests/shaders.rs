@@ -56,7 +56,10 @@ const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
         ],
     ),
     ("axis_stack_build.wgsl", &["vs_build", "fs_build"]),
-    ("raycast.wgsl", &["vs_fullscreen", "fs_raycast"]),
+    (
+        "raycast.wgsl",
+        &["vs_fullscreen", "vs_footprint", "fs_raycast"],
+    ),
     (
         "view_aligned.wgsl",
         &[
@@ -67,8 +70,8 @@ const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
             "fs_pass",
             "fs_pass_stencil",
             "fs_pass_shader",
-            "vs_brick_full",
-            "vs_brick_footprint",
+            "vs_fullscreen",
+            "vs_footprint",
             "fs_brick",
             "fs_brick_bits",
         ],

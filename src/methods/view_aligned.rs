@@ -724,7 +724,7 @@ impl ViewAlignedSlicer {
         let between = self.pipelines.get(
             &self.ctx,
             &desc(
-                "vs_brick_footprint",
+                "vs_footprint",
                 "fs_brick_bits",
                 wgpu::TextureFormat::Rgba32Uint,
             )
@@ -733,7 +733,7 @@ impl ViewAlignedSlicer {
         let fragment = crate::gpu::fragment_entry("fs_brick", view_format);
         let last = self
             .pipelines
-            .get(&self.ctx, &desc("vs_brick_full", &fragment, view_format))?;
+            .get(&self.ctx, &desc("vs_fullscreen", &fragment, view_format))?;
         let (Some((frames, in_use)), Some((leaps, _))) = (&mut self.frames, &self.leaps) else {
             return Err(crate::render::not_prepared(Method::ViewAligned));
         };
