@@ -146,6 +146,45 @@ fn run<R: Renderer>(label: &str, r: &mut R, scene: &Scene, spec: &FrameSpec, fra
     );
 }
 
+/// A method under test: the ray caster or view-aligned slicing.
+#[derive(Clone, Copy)]
+enum Method {
+    Raycast,
+    ViewAligned,
+}
+
+/// Builds `method` with `bricking`, runs it ([`run`]) and prints what streaming did.
+fn bench(
+    ctx: &GpuContext,
+    method: Method,
+    bricking: Bricking,
+    label: &str,
+    scene: &Scene,
+    (spec, frames): (&FrameSpec, u64),
+) -> volslice::Result<()> {
+    match method {
+        Method::Raycast => {
+            let options = RaycastOptions {
+                bricking,
+                ..RaycastOptions::default()
+            };
+            let mut r = Offscreen::<Raycaster>::new(ctx, options)?;
+            run(label, &mut r, scene, spec, frames);
+            println!("  streaming: {:?}", r.renderer().stream_stats());
+        }
+        Method::ViewAligned => {
+            let options = ViewAlignedOptions {
+                bricking,
+                ..ViewAlignedOptions::default()
+            };
+            let mut r = Offscreen::<ViewAlignedSlicer>::new(ctx, options)?;
+            run(label, &mut r, scene, spec, frames);
+            println!("  streaming: {:?}", r.renderer().stream_stats());
+        }
+    }
+    Ok(())
+}
+
 fn main() -> volslice::Result<()> {
     let n = arg("--n", 1024) as usize;
     let budget = arg("--budget-mib", 512) << 20;
@@ -188,37 +227,23 @@ fn main() -> volslice::Result<()> {
         .filter(|_| budgeted)
     {
         let scene = Scene::new(volume.clone(), tf(dense)).with_camera(camera);
-        let mut rc = Offscreen::<Raycaster>::new(
+        let mib = budget >> 20;
+        bench(
             &ctx,
-            RaycastOptions {
-                bricking,
-                ..RaycastOptions::default()
-            },
-        )?;
-        run(
-            &format!("{name}: ray caster, budget {} MiB", budget >> 20),
-            &mut rc,
+            Method::Raycast,
+            bricking,
+            &format!("{name}: ray caster, budget {mib} MiB"),
             &scene,
-            &spec,
-            frames,
-        );
-        println!("  streaming: {:?}", rc.renderer().stream_stats());
-        drop(rc);
-        let mut va = Offscreen::<ViewAlignedSlicer>::new(
+            (&spec, frames),
+        )?;
+        bench(
             &ctx,
-            ViewAlignedOptions {
-                bricking,
-                ..ViewAlignedOptions::default()
-            },
-        )?;
-        run(
-            &format!("{name}: view-aligned, budget {} MiB", budget >> 20),
-            &mut va,
+            Method::ViewAligned,
+            bricking,
+            &format!("{name}: view-aligned, budget {mib} MiB"),
             &scene,
-            &spec,
-            frames,
-        );
-        println!("  streaming: {:?}", va.renderer().stream_stats());
+            (&spec, frames),
+        )?;
     }
     if resident {
         let scene = Scene::new(volume.clone(), tf(true)).with_camera(camera);
@@ -237,36 +262,28 @@ fn main() -> volslice::Result<()> {
                 },
             ),
         ] {
-            let mut rc = Offscreen::<Raycaster>::new(
+            bench(
                 &ctx,
-                RaycastOptions {
-                    bricking,
-                    ..RaycastOptions::default()
-                },
+                Method::Raycast,
+                bricking,
+                label,
+                &scene,
+                (&spec, frames),
             )?;
-            run(label, &mut rc, &scene, &spec, frames);
-            println!("  streaming: {:?}", rc.renderer().stream_stats());
         }
         // View-aligned slicing with room for every brick but not for their 8 GiB atlas: brick
         // by brick, all resident.
-        let mut va = Offscreen::<ViewAlignedSlicer>::new(
+        bench(
             &ctx,
-            ViewAlignedOptions {
-                bricking: Bricking {
-                    brick_size: Some(124),
-                    memory_budget: Some(6000 << 20),
-                },
-                ..ViewAlignedOptions::default()
+            Method::ViewAligned,
+            Bricking {
+                brick_size: Some(124),
+                memory_budget: Some(6000 << 20),
             },
-        )?;
-        run(
             "dense: view-aligned, every brick resident (budget 6000 MiB)",
-            &mut va,
             &scene,
-            &spec,
-            frames,
-        );
-        println!("  streaming: {:?}", va.renderer().stream_stats());
+            (&spec, frames),
+        )?;
     }
     Ok(())
 }
