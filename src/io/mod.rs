@@ -287,6 +287,24 @@ impl Sample for f64 {
     }
 }
 
+/// `n` samples (`bytes` of them) as a vector length, or an error naming the bytes.
+fn sample_len(path: &Path, n: u64, bytes: u64) -> Result<usize> {
+    usize::try_from(n).map_err(|_| {
+        format_err(
+            path,
+            format!("{bytes} bytes of samples do not fit in memory"),
+        )
+    })
+}
+
+/// The error of a failed allocation for `bytes` of samples: a message, not an abort.
+fn out_of_memory(path: &Path, bytes: u64) -> Error {
+    format_err(
+        path,
+        format!("cannot allocate {bytes} bytes for the samples (out of memory)"),
+    )
+}
+
 /// Bytes of a stream decoded per step by [`read_stream_samples`].
 const STREAM_CHUNK: usize = 1 << 20;
 
@@ -309,13 +327,8 @@ pub(crate) fn read_stream_samples<S: Sample, T>(
 ) -> Result<Vec<T>> {
     let size = std::mem::size_of::<S>();
     let expected = n.saturating_mul(size as u64);
-    let len = usize::try_from(n).map_err(|_| {
-        format_err(
-            path,
-            format!("{expected} bytes of samples do not fit in memory"),
-        )
-    })?;
-    let foreign = (endian == Endian::Big) != cfg!(target_endian = "big");
+    let len = sample_len(path, n, expected)?;
+    let foreign = endian != Endian::native();
     let mut chunk = vec![S::zeroed(); (STREAM_CHUNK / size).max(1)];
     let mut out: Vec<T> = Vec::new();
     while out.len() < len {
@@ -335,12 +348,8 @@ pub(crate) fn read_stream_samples<S: Sample, T>(
         if out.capacity() - out.len() < want {
             // Doubling, never past `n`: the vector ends exactly as long as the samples.
             let more = want.max(out.capacity().min(len - out.len()));
-            out.try_reserve_exact(more).map_err(|_| {
-                format_err(
-                    path,
-                    format!("cannot allocate {expected} bytes for the samples (out of memory)"),
-                )
-            })?;
+            out.try_reserve_exact(more)
+                .map_err(|_| out_of_memory(path, expected))?;
         }
         out.extend(chunk[..want].iter().map(|&s| {
             let s = if foreign { s.swap() } else { s };
@@ -438,24 +447,15 @@ pub(crate) fn read_samples(
         endian: Endian,
     ) -> Result<Vec<T>> {
         let bytes = n.saturating_mul(std::mem::size_of::<T>() as u64);
-        let len = usize::try_from(n).map_err(|_| {
-            format_err(
-                path,
-                format!("{bytes} bytes of samples do not fit in memory"),
-            )
-        })?;
+        let len = sample_len(path, n, bytes)?;
         let mut v: Vec<T> = Vec::new();
-        v.try_reserve_exact(len).map_err(|_| {
-            format_err(
-                path,
-                format!("cannot allocate {bytes} bytes for the samples (out of memory)"),
-            )
-        })?;
+        v.try_reserve_exact(len)
+            .map_err(|_| out_of_memory(path, bytes))?;
         v.resize(len, T::zeroed());
         reader
             .read_exact(bytemuck::cast_slice_mut(&mut v))
             .map_err(|e| Error::io(path, e))?;
-        if (endian == Endian::Big) != cfg!(target_endian = "big") {
+        if endian != Endian::native() {
             v.iter_mut().for_each(|x| *x = x.swap());
         }
         Ok(v)
