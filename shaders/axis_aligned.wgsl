@@ -328,10 +328,11 @@ fn axis_pixel_ray(pix: vec2<f32>) -> AxisRay {
 
 // Where ray r meets the slice at `plane` along the stack axis: the point, its in-layer uv
 // (outside [0, 1]: outside the box), and t along r (negative: before the near plane). The
-// passes and fs_slice both sample there, from the fragment's own pixel centre: a quad's
-// interpolated varyings would follow its vertices, which the rasteriser snaps to a sub-pixel
-// grid (one device's 1/16 pixel against another's 1/256 moved samples by up to ~0.01 voxel
-// and pixels by 2e-2 on the CT phantom), so the image would depend on the device.
+// passes sample there; fs_slice samples at the same point through its slice's map
+// (fragment_hit). Both start from the fragment's own pixel centre: a quad's interpolated
+// varyings would follow its vertices, which the rasteriser snaps to a sub-pixel grid (one
+// device's 1/16 pixel against another's 1/256 moved samples by up to ~0.01 voxel and pixels
+// by 2e-2 on the CT phantom), so the image would depend on the device.
 struct SlicePoint {
     p: vec3<f32>,
     uv: vec2<f32>,
