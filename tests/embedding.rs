@@ -120,6 +120,31 @@ fn encode_without_prepare_is_an_error(b: &Backend) {
     assert!(err.is_some_and(|e| e.contains("reference")));
 }
 
+/// The web's path, `Offscreen::render_async` (awaited here with pollster), gives every method's
+/// frame of `Renderer::render` bit for bit, with the same statistics.
+fn render_async_is_render(b: &Backend) {
+    use volslice::gpu::Offscreen;
+    use volslice::Renderer;
+    let ctx = &b.ctx;
+    let scene = scene();
+    let spec = FrameSpec::new(40, 30);
+    for method in GPU_METHODS {
+        let config = MethodConfig::default_for(method);
+        let mut sync = Offscreen::wrap(config.gpu_renderer(ctx).unwrap());
+        let mut asynchronous = Offscreen::wrap(config.gpu_renderer(ctx).unwrap());
+        let a = sync.render(&scene, &spec).unwrap();
+        let f = pollster::block_on(asynchronous.render_async(&scene, &spec)).unwrap();
+        assert_eq!(a.image.pixels(), f.image.pixels(), "{} {method:?}", b.name);
+        assert_eq!(
+            (a.stats.slices, a.stats.passes, a.stats.format),
+            (f.stats.slices, f.stats.passes, f.stats.format),
+            "{} {method:?}",
+            b.name
+        );
+        assert!(f.stats.timing.gpu.is_none() && f.stats.fragments.is_none());
+    }
+}
+
 /// A context made from the application's own device renders every method and leaves the
 /// application's uncaptured-error handler in place.
 fn from_parts_keeps_the_host_error_handler(b: &Backend) {
@@ -290,6 +315,7 @@ fn main() -> std::process::ExitCode {
     harness::run(vec![
         gpu!(every_method_composites_in_its_own_format_whatever_the_view),
         gpu!(encode_without_prepare_is_an_error),
+        gpu!(render_async_is_render),
         gpu!(from_parts_keeps_the_host_error_handler),
         gpu!(uploads_are_shared_per_volume_and_format),
         gpu!(display_pass_shows_a_linear_frame),

@@ -322,6 +322,30 @@ impl GpuContext {
         }
     }
 
+    /// [`GpuContext::scoped`] around a future, on every target: the scopes are popped after it
+    /// completes, which on the web (where popping is a promise) is the only way a GPU error
+    /// becomes the caller's error instead of a console message. Scopes are a stack per device:
+    /// nothing else may push or pop on this device while `f` runs.
+    pub async fn scoped_async<T>(
+        &self,
+        during: &'static str,
+        f: impl std::future::Future<Output = Result<T>>,
+    ) -> Result<T> {
+        let device = &self.inner.device;
+        let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = f.await;
+        let v = validation.pop().await;
+        let o = oom.pop().await;
+        if let Some(e) = v.or(o) {
+            return Err(Error::Gpu {
+                during,
+                message: e.to_string(),
+            });
+        }
+        out
+    }
+
     /// Blocks until the GPU has finished all submitted work. On the web (wasm32) nothing may
     /// block: this only lets wgpu make progress (WebGL2 needs the poll) and returns; submissions
     /// stay ordered, and readbacks wait for their own map ([`GpuContext::map_read_async`]).

@@ -77,23 +77,32 @@ impl<R: GpuRenderer> Offscreen<R> {
     /// [`Renderer::render`] as a future, for the web, where nothing may block: the frame is
     /// submitted and read back asynchronously ([`Target::read_async`]); the same image. Its
     /// time is the wall time from submitting the frame to the pixels' arrival, readback
-    /// included (GPU timestamps would need a second readback; fragments are not counted).
+    /// included (GPU timestamps would need a second readback; fragments are not counted). GPU
+    /// errors while preparing, drawing or reading it back are its error on every target
+    /// ([`GpuContext::scoped_async`](crate::gpu::GpuContext::scoped_async)).
     pub async fn render_async(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
         let ctx = self.renderer.context().clone();
+        ctx.scoped_async("rendering a frame", self.frame_async(&ctx, scene, spec))
+            .await
+    }
+
+    /// [`Offscreen::render_async`] inside its error scopes.
+    async fn frame_async(
+        &mut self,
+        ctx: &crate::gpu::GpuContext,
+        scene: &Scene,
+        spec: &FrameSpec,
+    ) -> Result<Frame> {
         let format = self.renderer.format();
-        let target = Target::ensure(&mut self.target, &ctx, spec.width, spec.height, format)?;
+        let target = Target::ensure(&mut self.target, ctx, spec.width, spec.height, format)?;
         let prepared = self
             .renderer
             .prepare(scene, spec, target.storage_format())?;
-        let renderer = &self.renderer;
         let start = web_time::Instant::now();
-        ctx.scoped("rendering a frame", || {
-            let mut encoder = ctx.device().create_command_encoder(&Default::default());
-            renderer.encode(&mut encoder, target.view())?;
-            ctx.queue().submit([encoder.finish()]);
-            Ok(())
-        })?;
-        let image = target.read_async(&ctx).await?;
+        let mut encoder = ctx.device().create_command_encoder(&Default::default());
+        self.renderer.encode(&mut encoder, target.view())?;
+        ctx.queue().submit([encoder.finish()]);
+        let image = target.read_async(ctx).await?;
         let timing = FrameTiming {
             gpu: None,
             wall: start.elapsed(),

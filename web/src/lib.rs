@@ -155,7 +155,9 @@ impl State {
         self.last = None;
     }
 
-    fn renderer(
+    /// The renderer for `config`, kept or made (its pipelines inside error scopes, so that a
+    /// GPU error is the call's error on the web too).
+    async fn renderer(
         &mut self,
         config: MethodConfig,
     ) -> Result<&mut Offscreen<Box<dyn GpuRenderer>>, JsError> {
@@ -165,7 +167,11 @@ impl State {
                 if self.renderers.len() >= MAX_RENDERERS {
                     self.renderers.remove(0);
                 }
-                let r = config.gpu_renderer(&self.ctx).map_err(js_err)?;
+                let ctx = &self.ctx;
+                let r = ctx
+                    .scoped_async("creating a renderer", async { config.gpu_renderer(ctx) })
+                    .await
+                    .map_err(js_err)?;
                 self.renderers.push((config, Offscreen::wrap(r)));
                 self.renderers.len() - 1
             }
@@ -443,10 +449,12 @@ impl App {
             let spec = s.spec(width, height)?;
             let scene = s.zoomed(width, height)?;
             let config = s.options.config(method);
-            let scope = GpuErrors::push(&s.ctx);
-            let frame = s.renderer(config)?.render_async(&scene, &spec).await;
-            scope.check("rendering a frame").await?;
-            let frame = frame.map_err(js_err)?;
+            let frame = s
+                .renderer(config)
+                .await?
+                .render_async(&scene, &spec)
+                .await
+                .map_err(js_err)?;
             let st = frame.stats;
             let json = format!(
                 "{{\"method\":\"{}\",\"millis\":{:.3},\"slices\":{},\"gpu_memory_bytes\":{},\
@@ -527,16 +535,12 @@ impl App {
                         (f.image, t.elapsed().as_secs_f64() * 1e3)
                     }
                 } else {
-                    let scope = GpuErrors::push(&s.ctx);
-                    let r = s.renderer(entry.config)?;
+                    let r = s.renderer(entry.config).await?;
+                    let in_entry =
+                        |e: volslice::Error| JsError::new(&format!("{}: {e}", entry.label));
                     // One warm-up frame (shader compilation, uploads), then the timed one.
-                    let warm = r.render_async(&scene, &spec).await;
-                    let f = match warm {
-                        Ok(_) => r.render_async(&scene, &spec).await,
-                        Err(e) => Err(e),
-                    };
-                    scope.check(&format!("rendering {}", entry.label)).await?;
-                    let f = f.map_err(js_err)?;
+                    r.render_async(&scene, &spec).await.map_err(in_entry)?;
+                    let f = r.render_async(&scene, &spec).await.map_err(in_entry)?;
                     (f.image, f.stats.timing.wall.as_secs_f64() * 1e3)
                 };
                 let m = metrics::compare_all(&image, &reference).map_err(js_err)?;
@@ -627,33 +631,6 @@ impl App {
             .get(i)
             .ok_or_else(|| JsError::new("no such panel"))?;
         Ok(p.image.pixels().iter().flatten().copied().collect())
-    }
-}
-
-/// Validation and out-of-memory error scopes around an asynchronous step: on the web the
-/// library cannot pop its own scopes (that is a promise), so the page's calls do, and a GPU
-/// error becomes the call's error instead of a console message (or, uncaught, a panic).
-struct GpuErrors {
-    validation: wgpu::ErrorScopeGuard,
-    oom: wgpu::ErrorScopeGuard,
-}
-
-impl GpuErrors {
-    fn push(ctx: &GpuContext) -> GpuErrors {
-        let oom = ctx
-            .device()
-            .push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let validation = ctx.device().push_error_scope(wgpu::ErrorFilter::Validation);
-        GpuErrors { validation, oom }
-    }
-
-    async fn check(self, during: &str) -> Result<(), JsError> {
-        let v = self.validation.pop().await;
-        let o = self.oom.pop().await;
-        match v.or(o) {
-            Some(e) => Err(JsError::new(&format!("GPU error while {during}: {e}"))),
-            None => Ok(()),
-        }
     }
 }
 
