@@ -36,6 +36,7 @@ pub use image::Image;
 pub use render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 pub use scene::camera::{Camera, CameraFrame, Projection, Ray};
 pub use scene::optics::Light;
+pub use scene::orientation::{Orientation, View};
 pub use scene::transfer::{ControlPoint, TransferFunction};
 pub use scene::volume::{ScalarData, ScalarType, Volume};
 pub use scene::Scene;

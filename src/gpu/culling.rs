@@ -44,6 +44,18 @@ const MAX_REF: u32 = 254;
 /// slicers check every 64.
 const CHECK_SLICES: u32 = 64;
 
+/// The face to cull so that only the back faces of the boxes drawn through the stencil are
+/// rasterised (each covered pixel once, the camera inside a box included): the front faces,
+/// or the back ones when the box frame is mirrored (their winding on screen is then reversed,
+/// [`CameraFrame::mirrored`](crate::CameraFrame::mirrored)).
+pub(crate) fn box_back_faces(mirrored: bool) -> wgpu::Face {
+    if mirrored {
+        wgpu::Face::Back
+    } else {
+        wgpu::Face::Front
+    }
+}
+
 /// Which stencil test a pipeline runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(crate) enum StencilUse {

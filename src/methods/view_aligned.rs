@@ -61,7 +61,7 @@ use glam::{DVec3, Vec3};
 
 use crate::error::{Error, Result};
 use crate::gpu::composite::{self, Compositor, Program};
-use crate::gpu::culling::CullOptions;
+use crate::gpu::culling::{box_back_faces, CullOptions};
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
 use crate::gpu::resources::VolumeSlot;
 use crate::gpu::{
@@ -787,7 +787,12 @@ impl ViewAlignedSlicer {
             .map_or_else(Default::default, |(f, _)| f.stats())
     }
 
-    fn pipeline(&mut self, shaded: bool, perspective: bool) -> Result<wgpu::RenderPipeline> {
+    fn pipeline(
+        &mut self,
+        shaded: bool,
+        perspective: bool,
+        mirrored: bool,
+    ) -> Result<wgpu::RenderPipeline> {
         let slice_layout = [Some(wgpu::VertexBufferLayout {
             array_stride: VERTEX_BYTES,
             step_mode: wgpu::VertexStepMode::Vertex,
@@ -872,7 +877,7 @@ impl ViewAlignedSlicer {
             self.options.early_termination.map_or(2.0, f64::from),
         )
         .stencil(stencil)
-        .cull(stencil.map(|_| wgpu::Face::Front));
+        .cull(stencil.map(|_| box_back_faces(mirrored)));
         self.pipelines.get(&self.ctx, &desc)
     }
 }
@@ -962,7 +967,8 @@ impl GpuRenderer for ViewAlignedSlicer {
                     bricks: Some(bricks),
                 });
             }
-            self.prepared = Some(self.pipeline(scene.light().is_some(), cam.perspective)?);
+            self.prepared =
+                Some(self.pipeline(scene.light().is_some(), cam.perspective, cam.mirrored)?);
             Ok(EncodeStats {
                 geometry_cpu: Some(self.geometry_cpu),
                 slices: Some(self.geometry.slices().len() as u32),

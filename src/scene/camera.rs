@@ -1,11 +1,19 @@
 //! The orbit camera shared by every renderer, CPU and GPU.
 //!
-//! Azimuth rotates about +Y, elevation tilts toward +Y; azimuth 0 and elevation 0 put the eye on
-//! the +Z side looking toward -Z, with +Y up. Positive azimuth moves the eye toward +X.
+//! The camera lives in the world frame (the patient frame's axes, RAS+, centred on the volume:
+//! [`orientation`](crate::scene::orientation)). Its [`View`] gives the basis: right, up and
+//! toward-the-eye at azimuth 0 and elevation 0. Azimuth rotates about the view's up, elevation
+//! tilts toward it; positive azimuth moves the eye toward the view's right. With
+//! [`View::Axes`] (and `Auto` for a volume without orientation) azimuth 0 and elevation 0 put
+//! the eye on the +Z side looking toward -Z, with +Y up, and positive azimuth moves it toward +X.
+//!
+//! [`Camera::frame`] resolves the camera in the world frame; renderers get it in the box frame
+//! from [`Scene::camera_frame`](crate::Scene::camera_frame) ([`CameraFrame::in_box_frame`]).
 
-use glam::{DMat4, DVec3, DVec4};
+use glam::{DMat3, DMat4, DVec3, DVec4};
 
 use crate::error::{Error, Result};
+use crate::scene::orientation::View;
 
 /// Projection of a [`Camera`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,6 +34,8 @@ pub enum Projection {
 /// An orbit camera looking at `target` (by default the volume centre, the origin).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
+    /// The basis azimuth and elevation start from (an anatomical view, or the world axes).
+    pub view: View,
     /// Rotation about +Y in degrees.
     pub azimuth_deg: f64,
     /// Tilt toward +Y in degrees, in `[-90, 90]`.
@@ -49,6 +59,7 @@ pub const MIN_FOV_DEG: f64 = 0.01;
 impl Default for Camera {
     fn default() -> Self {
         Camera {
+            view: View::Auto,
             azimuth_deg: 30.0,
             elevation_deg: 20.0,
             distance: None,
@@ -103,6 +114,10 @@ pub struct CameraFrame {
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
+    /// True when the box frame is a mirror image of the world frame (the volume's axes include
+    /// a reflection): triangles of the box then wind clockwise on screen where they would
+    /// wind counter-clockwise.
+    pub mirrored: bool,
 }
 
 impl Camera {
@@ -113,6 +128,22 @@ impl Camera {
             elevation_deg,
             ..Camera::default()
         }
+    }
+
+    /// An orthographic camera from an anatomical view, with no azimuth or elevation offset.
+    pub fn anatomical(view: View) -> Camera {
+        Camera {
+            view,
+            azimuth_deg: 0.0,
+            elevation_deg: 0.0,
+            ..Camera::default()
+        }
+    }
+
+    /// Returns the camera with another view basis.
+    pub fn with_view(mut self, view: View) -> Camera {
+        self.view = view;
+        self
     }
 
     /// Returns the camera with a perspective projection.
@@ -127,8 +158,14 @@ impl Camera {
         self
     }
 
-    /// Unit viewing direction (from the eye toward the target).
+    /// Unit viewing direction (from the eye toward the target), in the world frame (`Auto`
+    /// taken as `Axes`).
     pub fn forward(&self) -> DVec3 {
+        self.view.basis() * self.local_forward()
+    }
+
+    /// The viewing direction in the view's basis.
+    fn local_forward(&self) -> DVec3 {
         let (az, el) = (
             self.azimuth_deg.to_radians(),
             self.elevation_deg.to_radians(),
@@ -136,7 +173,9 @@ impl Camera {
         -DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos())
     }
 
-    /// Resolves the camera for a volume of bounding radius `radius` and an image size.
+    /// Resolves the camera in the world frame for a volume of bounding radius `radius` and an
+    /// image size (`View::Auto` taken as `Axes`; [`Scene::camera_frame`](crate::Scene::camera_frame)
+    /// resolves it for the scene's volume).
     pub fn frame(&self, radius: f64, width: u32, height: u32) -> Result<CameraFrame> {
         if width == 0 || height == 0 {
             return Err(Error::param(
@@ -163,9 +202,10 @@ impl Camera {
         }
         let aspect = f64::from(width) / f64::from(height);
         let az = self.azimuth_deg.to_radians();
-        let forward = self.forward();
-        // Derived from the angles rather than cross(forward, Y), so elevation +-90 is fine.
-        let right = DVec3::new(az.cos(), 0.0, -az.sin());
+        let basis = self.view.basis();
+        let forward = basis * self.local_forward();
+        // Derived from the angles rather than cross(forward, up), so elevation +-90 is fine.
+        let right = basis * DVec3::new(az.cos(), 0.0, -az.sin());
         let up = right.cross(forward).normalize();
         let (perspective, half_height, fit_distance) = match self.projection {
             Projection::Perspective { fov_y_deg } => {
@@ -230,11 +270,37 @@ impl Camera {
             aspect,
             width,
             height,
+            mirrored: false,
         })
     }
 }
 
 impl CameraFrame {
+    /// The frame carried from the world frame into the box frame, where the renderers work:
+    /// `world_from_box` is the volume's [`world_from_box`](crate::Volume::world_from_box), a
+    /// rotation or a rotation and a reflection. Under a reflection the image is the same but
+    /// the box's faces wind the other way on screen ([`CameraFrame::mirrored`]).
+    pub fn in_box_frame(self, world_from_box: DMat3) -> CameraFrame {
+        if world_from_box == DMat3::IDENTITY {
+            return self;
+        }
+        let box_from_world = world_from_box.transpose();
+        let m = DMat4::from_mat3(world_from_box);
+        let view = self.view * m;
+        let view_proj = self.proj * view;
+        CameraFrame {
+            eye: box_from_world * self.eye,
+            forward: box_from_world * self.forward,
+            right: box_from_world * self.right,
+            up: box_from_world * self.up,
+            view,
+            view_proj,
+            inv_view_proj: view_proj.inverse(),
+            mirrored: self.mirrored ^ (world_from_box.determinant() < 0.0),
+            ..self
+        }
+    }
+
     /// The ray through a point of the image given in pixels (`(0, 0)` the top-left corner,
     /// `(x + 0.5, y + 0.5)` the centre of pixel `(x, y)`). It starts on the near plane.
     pub fn ray(&self, px: f64, py: f64) -> Ray {

@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod optics;
+pub mod orientation;
 pub mod phantom;
 pub mod preintegration;
 pub mod transfer;
@@ -96,9 +97,25 @@ impl Scene {
         0.5 * self.volume.min_spacing()
     }
 
-    /// The camera resolved for this volume and an image size.
+    /// The camera resolved for this volume and an image size, in the box frame the renderers
+    /// work in: its [`View::Auto`](crate::View::Auto) resolved for the volume, then carried
+    /// from the world frame by the volume's orientation ([`CameraFrame::in_box_frame`]).
     pub fn camera_frame(&self, width: u32, height: u32) -> Result<CameraFrame> {
+        Ok(self
+            .world_camera_frame(width, height)?
+            .in_box_frame(self.volume.world_from_box()))
+    }
+
+    /// The camera resolved for this volume and an image size in the world frame (the patient
+    /// frame's axes centred on the volume), before [`Scene::camera_frame`] carries it into the
+    /// box frame.
+    pub fn world_camera_frame(&self, width: u32, height: u32) -> Result<CameraFrame> {
+        let view = self
+            .camera
+            .view
+            .resolve(self.volume.orientation().is_some());
         self.camera
+            .with_view(view)
             .frame(self.volume.bounding_radius(), width, height)
     }
 }

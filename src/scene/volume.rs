@@ -5,9 +5,10 @@
 //! centre of voxel `(i, j, k)` sits at `(i + 0.5, j + 0.5, k + 0.5) * spacing` from the box corner.
 //! Sampling is trilinear with clamp-to-edge, exactly like a GPU texture.
 
-use glam::DVec3;
+use glam::{DMat3, DMat4, DVec3};
 
 use crate::error::{Error, Result};
+use crate::scene::orientation::Orientation;
 
 /// The largest number of voxels a volume may have (4 Gi): larger requests are refused before any
 /// allocation, so a lying header cannot ask for terabytes.
@@ -96,6 +97,7 @@ pub struct Volume {
     spacing: DVec3,
     data: ScalarData,
     range: (f64, f64),
+    orientation: Option<Orientation>,
 }
 
 impl Volume {
@@ -122,7 +124,45 @@ impl Volume {
             spacing: DVec3::from_array(spacing),
             data,
             range,
+            orientation: None,
         })
+    }
+
+    /// Returns the volume placed in the patient frame (what its file said); see
+    /// [`orientation`](crate::scene::orientation).
+    pub fn with_orientation(mut self, orientation: Orientation) -> Volume {
+        self.orientation = Some(orientation);
+        self
+    }
+
+    /// The volume's placement in the patient frame, when its file gave one. `None` renders
+    /// the voxel axes as the world axes (and reports them as RAS).
+    pub fn orientation(&self) -> Option<&Orientation> {
+        self.orientation.as_ref()
+    }
+
+    /// The volume's orientation, or the voxel axes as RAS with voxel `(0, 0, 0)`'s centre where
+    /// the box convention puts it (`box_min + spacing / 2`).
+    pub fn orientation_or_axes(&self) -> Orientation {
+        self.orientation.unwrap_or_else(|| {
+            Orientation::from_ras(
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                (self.box_min() + 0.5 * self.spacing).to_array(),
+            )
+            .expect("the identity is orthonormal")
+        })
+    }
+
+    /// Voxel indices of voxel centres to the patient frame (RAS+, mm): the orientation's
+    /// [`world_from_voxel`](Orientation::world_from_voxel) with this volume's spacing.
+    pub fn world_from_voxel(&self) -> DMat4 {
+        self.orientation_or_axes().world_from_voxel(self.spacing)
+    }
+
+    /// The rotation (or rotation and reflection) from the box frame to the world frame: the
+    /// orientation's axes, the identity without one.
+    pub fn world_from_box(&self) -> DMat3 {
+        self.orientation.map_or(DMat3::IDENTITY, |o| o.axes())
     }
 
     /// Voxels along x, y, z.

@@ -214,7 +214,7 @@ impl SlicePipelines {
         .flag("FRONT_TO_BACK", compositing == Compositing::FrontToBack)
         .constant("TERMINATION", termination.map_or(2.0, f64::from))
         .stencil(stencil)
-        .cull(stencil.map(|_| wgpu::Face::Front));
+        .cull(stencil.map(|_| crate::gpu::culling::box_back_faces(variant.mirrored)));
         let desc = if split {
             desc.constant("PARTS", f64::from(variant.parts))
         } else {

@@ -250,6 +250,8 @@ pub(super) struct Variant {
     pub(super) preint_lengths: bool,
     /// Arrays the stack is split into (`PARTS`; 0 counts as 1).
     pub(super) parts: u32,
+    /// The box frame mirrors the world ([`CameraFrame::mirrored`]): boxes wind the other way.
+    pub(super) mirrored: bool,
 }
 
 /// Uniforms and slice list of one stack's pass (two passes when cross-fading).
@@ -386,6 +388,7 @@ impl PassBuffers {
             two_layers: slices.iter().any(|s| s[1].fract() != 0.0),
             correction,
             perspective: cam.perspective,
+            mirrored: cam.mirrored,
             preintegrated: cut.is_some(),
             preint_lengths: false,
             parts: 1,
