@@ -11,6 +11,7 @@ use super::{
     Sample, Trailing,
 };
 use crate::error::{Error, Result};
+use crate::scene::orientation::Orientation;
 use crate::scene::volume::{ScalarData, Volume};
 
 /// Size of the NIfTI-1 header.
@@ -23,8 +24,13 @@ const MIN_VOX_OFFSET: u64 = 352;
 /// content, whatever the name).
 ///
 /// - Dims: `dim[1..=3]`; a file with more dimensions is accepted when those are all 1.
-/// - Spacing: `|pixdim[1..=3]|`, in the file's units (usually mm). The orientation
-///   (qform/sform) is not applied: the voxel grid is rendered as stored.
+/// - Spacing: `|pixdim[1..=3]|`, in the file's units (usually mm); with an sform, the lengths
+///   of its columns.
+/// - Orientation ([`orientation`](crate::scene::orientation), NIfTI's frame is volslice's RAS+):
+///   the sform where `sform_code > 0`, else the qform (quaternion, `qfac = pixdim[0]`, offset)
+///   where `qform_code > 0`, else none (the grid is rendered as stored). An sform whose columns
+///   are not orthogonal (a shear, which a box cannot render) falls back to the qform, or to
+///   none, with a warning.
 /// - Samples: `uint8`, `uint16`, `int16` and `float32` keep their type; `int8` becomes `i16`;
 ///   `uint32`, `int32`, `int64`, `uint64` and `float64` become `f32` (nearest value). When
 ///   `scl_slope` is non-zero and finite and `(scl_slope, scl_inter)` is not `(1, 0)`, the samples
@@ -76,7 +82,8 @@ fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Re
             format!("unknown NIfTI datatype code {}", header.datatype),
         )
     })?;
-    let spacing = spacing(path, &header)?;
+    let mut spacing = spacing(path, &header)?;
+    let orientation = orientation(path, &header, &mut spacing)?;
     let scaling = scaling(path, &header)?;
 
     let n = voxel_count(path, dims)?;
@@ -146,7 +153,95 @@ fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Re
         trailing,
     };
     let data = samples(path, &header, datatype, stream, scaling)?;
-    new_volume(path, dims, spacing, data)
+    let volume = new_volume(path, dims, spacing, data)?;
+    Ok(match orientation {
+        Some(o) => volume.with_orientation(o),
+        None => volume,
+    })
+}
+
+/// The orientation the header gives (sform, else qform, else none); with an sform, `spacing`
+/// becomes the lengths of its columns.
+fn orientation(
+    path: &Path,
+    h: &NiftiHeader,
+    spacing: &mut [f64; 3],
+) -> Result<Option<Orientation>> {
+    let f = |v: f32| f64::from(v);
+    if h.sform_code > 0 {
+        let rows = [h.srow_x, h.srow_y, h.srow_z].map(|r| r.map(f));
+        let mut axes = [[0.0; 3]; 3];
+        let mut lengths = [0.0; 3];
+        for c in 0..3 {
+            let col = [rows[0][c], rows[1][c], rows[2][c]];
+            let len = col.iter().map(|x| x * x).sum::<f64>().sqrt();
+            lengths[c] = len;
+            axes[c] = col.map(|x| x / len);
+        }
+        let origin = [rows[0][3], rows[1][3], rows[2][3]];
+        let usable = lengths.iter().all(|l| l.is_finite() && *l > 0.0);
+        match usable.then(|| Orientation::from_ras(axes, origin)) {
+            Some(Ok(o)) => {
+                *spacing = lengths;
+                return Ok(Some(o));
+            }
+            Some(Err(e)) => log::warn!(
+                "{}: the sform cannot be rendered as a box ({e}); using the {}",
+                path.display(),
+                if h.qform_code > 0 {
+                    "qform"
+                } else {
+                    "voxel grid as stored"
+                }
+            ),
+            None => log::warn!(
+                "{}: the sform has a zero or non-finite column ({lengths:?}); using the {}",
+                path.display(),
+                if h.qform_code > 0 {
+                    "qform"
+                } else {
+                    "voxel grid as stored"
+                }
+            ),
+        }
+    }
+    if h.qform_code > 0 {
+        let (b, c, d) = (f(h.quatern_b), f(h.quatern_c), f(h.quatern_d));
+        // The NIfTI-1 standard: a = sqrt(1 - b^2 - c^2 - d^2); a slightly negative radicand
+        // (rounding in a writer) is a 180 degree rotation, a = 0.
+        let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
+        let r = [
+            [
+                a * a + b * b - c * c - d * d,
+                2.0 * (b * c - a * d),
+                2.0 * (b * d + a * c),
+            ],
+            [
+                2.0 * (b * c + a * d),
+                a * a + c * c - b * b - d * d,
+                2.0 * (c * d - a * b),
+            ],
+            [
+                2.0 * (b * d - a * c),
+                2.0 * (c * d + a * b),
+                a * a + d * d - c * c - b * b,
+            ],
+        ];
+        let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+        let axes = [0, 1, 2].map(|col| {
+            let s = if col == 2 { qfac } else { 1.0 };
+            [r[0][col] * s, r[1][col] * s, r[2][col] * s]
+        });
+        let origin = [f(h.quatern_x), f(h.quatern_y), f(h.quatern_z)];
+        // A quaternion whose b, c, d exceed unit length is not a rotation.
+        return Orientation::from_ras(axes, origin).map(Some).map_err(|e| {
+            format_err(
+                path,
+                format!("the qform (quatern_b, c, d = {b}, {c}, {d}) is not a rotation: {e}"),
+            )
+        });
+    }
+    Ok(None)
 }
 
 /// Where a file's samples come from: what [`read_stream_samples`] needs besides their type.

@@ -12,6 +12,7 @@ use super::{
     scalar_type_name, stream_err, Endian, Trailing,
 };
 use crate::error::{Error, Result};
+use crate::scene::orientation::Orientation;
 use crate::scene::volume::{ScalarData, ScalarType, Volume};
 
 /// Longest header volslice reads before deciding the file is not NRRD.
@@ -28,7 +29,12 @@ const MAX_HEADER_BYTES: u64 = 1 << 20;
 /// - `encoding: raw` or `gzip` (`gz`); `endian: little` or `big` (required for multi-byte
 ///   types); `byte skip` (`-1` with raw: the samples end the file) and `line skip`;
 /// - spacing from `space directions` (the length of each axis' vector) or `spacings`
-///   (absolute values). Without either, the spacing is 1 along each axis.
+///   (absolute values). Without either, the spacing is 1 along each axis;
+/// - orientation from `space directions` and `space origin` where `space` is a patient frame
+///   (`right-anterior-superior`, `left-anterior-superior`, `left-posterior-superior` or their
+///   three-letter forms), converted to volslice's RAS+
+///   ([`orientation`](crate::scene::orientation)). Other spaces and headers with only
+///   `spacings` carry none (the grid is rendered as stored); sheared directions are refused.
 ///
 /// Refused with a message saying why: other types and encodings, other dimensions, multi-file
 /// data, NaN or zero spacing, and data that does not hold exactly the bytes the header's sizes
@@ -154,7 +160,11 @@ fn read_nrrd_from<R: BufRead + Seek>(
             read_data(path, reader, header_len, file_len, &layout, expected)?
         }
     };
-    new_volume(path, layout.dims, layout.spacing, data)
+    let volume = new_volume(path, layout.dims, layout.spacing, data)?;
+    Ok(match layout.orientation {
+        Some(o) => volume.with_orientation(o),
+        None => volume,
+    })
 }
 
 fn is_nhdr(path: &Path) -> bool {
@@ -172,6 +182,8 @@ struct Header {
     endian: Option<String>,
     spacings: Option<String>,
     space_directions: Option<String>,
+    space: Option<String>,
+    space_origin: Option<String>,
     data_file: Option<String>,
     byte_skip: Option<String>,
     line_skip: Option<String>,
@@ -296,11 +308,13 @@ fn parse_line(path: &Path, line_no: usize, line: &str, header: &mut Header) -> R
         "endian" => &mut header.endian,
         "spacings" => &mut header.spacings,
         "space directions" => &mut header.space_directions,
+        "space" => &mut header.space,
+        "space origin" => &mut header.space_origin,
         "data file" | "datafile" => &mut header.data_file,
         "byte skip" | "byteskip" => &mut header.byte_skip,
         "line skip" | "lineskip" => &mut header.line_skip,
         // Fields that do not change where the samples are or how far apart they lie
-        // (space, space origin, kinds, centers, content, min, max, ...).
+        // (kinds, centers, content, min, max, ...).
         _ => return Ok(()),
     };
     if slot.is_some() {
@@ -323,6 +337,7 @@ enum Encoding {
 struct Layout {
     dims: [u32; 3],
     spacing: [f64; 3],
+    orientation: Option<Orientation>,
     scalar_type: ScalarType,
     endian: Endian,
     encoding: Encoding,
@@ -450,6 +465,7 @@ impl Layout {
         };
 
         let spacing = spacing(path, h, dimension, first)?;
+        let orientation = orientation(path, h, first)?;
 
         let byte_skip =
             match h.byte_skip.as_deref() {
@@ -479,6 +495,7 @@ impl Layout {
         Ok(Layout {
             dims,
             spacing,
+            orientation,
             scalar_type,
             endian,
             encoding,
@@ -595,6 +612,80 @@ fn spacing(path: &Path, h: &Header, dimension: usize, first: usize) -> Result<[f
         );
     }
     Ok(out)
+}
+
+/// The patient frames NRRD names in `space`, as the signs that take their x and y to RAS.
+fn patient_space(name: &str) -> Option<(f64, f64)> {
+    let base = name.trim().to_lowercase();
+    let base = base.strip_suffix("-time").unwrap_or(&base);
+    match base {
+        "right-anterior-superior" | "ras" => Some((1.0, 1.0)),
+        "left-anterior-superior" | "las" => Some((-1.0, 1.0)),
+        "left-posterior-superior" | "lps" => Some((-1.0, -1.0)),
+        _ => None,
+    }
+}
+
+/// The volume's orientation: from `space directions` (unit vectors of the spatial axes) and
+/// `space origin` (zero when absent) where `space` names a patient frame (RAS, LAS or LPS,
+/// converted to RAS). Other spaces (`scanner-xyz`, `3D-right-handed`, ...) and headers without
+/// `space directions` carry no patient frame: `None`, the grid rendered as stored.
+fn orientation(path: &Path, h: &Header, first: usize) -> Result<Option<Orientation>> {
+    let (Some(space), Some(text)) = (&h.space, &h.space_directions) else {
+        return Ok(None);
+    };
+    let Some((sx, sy)) = patient_space(space) else {
+        log::info!(
+            "{}: `space: {space}` is not a patient frame; the grid is rendered as stored",
+            path.display()
+        );
+        return Ok(None);
+    };
+    let to_ras = |v: &[f64]| [sx * v[0], sy * v[1], v[2]];
+    let dirs = parse_directions(path, text)?;
+    let mut axes = [[0.0; 3]; 3];
+    for (a, axis) in axes.iter_mut().enumerate() {
+        // `spacing` has checked that each spatial axis has a vector of finite non-zero length.
+        let Some(v) = dirs.get(first + a).and_then(Option::as_ref) else {
+            return Ok(None);
+        };
+        if v.len() != 3 {
+            return Err(format_err(
+                path,
+                format!(
+                    "`space: {space}` is 3-D but the `space directions` vectors have {}                      components",
+                    v.len()
+                ),
+            ));
+        }
+        let norm = v.iter().map(|c| c * c).sum::<f64>().sqrt();
+        *axis = to_ras(&v.iter().map(|c| c / norm).collect::<Vec<f64>>());
+    }
+    let origin = match &h.space_origin {
+        None => [0.0; 3],
+        Some(text) => {
+            let v = parse_directions(path, text)
+                .ok()
+                .and_then(|d| match d.as_slice() {
+                    [Some(v)] if v.len() == 3 => Some(to_ras(v)),
+                    _ => None,
+                })
+                .ok_or_else(|| {
+                    format_err(
+                        path,
+                        format!("`space origin: {text}` is not one vector `(x,y,z)`"),
+                    )
+                })?;
+            v
+        }
+    };
+    Orientation::from_ras(axes, origin).map(Some).map_err(|e| {
+        let why = match e {
+            Error::InvalidVolume(why) => why,
+            e => e.to_string(),
+        };
+        format_err(path, format!("`space directions: {text}`: {why}"))
+    })
 }
 
 /// `(1,0,0) (0,2,0) none ...` into one entry per axis.

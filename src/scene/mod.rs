@@ -3,6 +3,7 @@
 //! phantoms.
 
 pub mod camera;
+pub mod histogram;
 pub mod optics;
 pub mod orientation;
 pub mod phantom;

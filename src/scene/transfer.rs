@@ -374,12 +374,26 @@ pub mod presets {
         ])
     }
 
+    /// The quantiles [`for_volume`] places the [`mri`] preset between: the 1st and the 99.5th
+    /// percentile of the samples. A volume's extremes are often a few voxels (a bright
+    /// vessel, a marker, a saturated edge) that would squeeze the tissue into the preset's
+    /// transparent tenth; percentiles follow where the samples are.
+    pub const MRI_QUANTILES: (f64, f64) = (0.01, 0.995);
+
     /// The preset that suits a volume: [`ct`] when its values look like Hounsfield units
-    /// (signed, reaching below -500), otherwise [`mri`] over its value range.
+    /// (signed, reaching below -500 and above 200: HU are absolute, so the preset stays where
+    /// the tissues are), otherwise [`mri`] between the [`MRI_QUANTILES`] of its samples (exact
+    /// for integer samples; for f32, from 4096 bins over the value range, each end within
+    /// 1/4096 of the range), or over its whole range where those coincide.
     pub fn for_volume(v: &Volume) -> TransferFunction {
         let (lo, hi) = v.value_range();
         if lo < -500.0 && hi > 200.0 {
-            ct()
+            return ct();
+        }
+        let h = crate::scene::histogram::Histogram::of_values(v, 4096);
+        let (qlo, qhi) = (h.quantile(MRI_QUANTILES.0), h.quantile(MRI_QUANTILES.1));
+        if qhi > qlo {
+            mri(qlo, qhi)
         } else {
             mri(lo, hi)
         }

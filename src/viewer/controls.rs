@@ -308,37 +308,7 @@ impl FrameTimes {
     }
 }
 
-/// A histogram of a volume's values over its value range, for the transfer-function editor.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Histogram {
-    /// Counts per bin.
-    pub counts: Vec<u64>,
-    /// Value range the bins span.
-    pub range: (f64, f64),
-}
-
-impl Histogram {
-    /// `bins` equal bins over the volume's value range (a constant volume fills the first).
-    pub fn of(volume: &crate::scene::volume::Volume, bins: usize) -> Histogram {
-        let bins = bins.max(1);
-        let (lo, hi) = volume.value_range();
-        let mut counts = vec![0u64; bins];
-        let data = volume.data();
-        let scale = if hi > lo {
-            bins as f64 / (hi - lo)
-        } else {
-            0.0
-        };
-        for i in 0..data.len() {
-            let b = ((data.get(i) - lo) * scale) as usize;
-            counts[b.min(bins - 1)] += 1;
-        }
-        Histogram {
-            counts,
-            range: (lo, hi),
-        }
-    }
-}
+pub use crate::scene::histogram::Histogram;
 
 #[cfg(test)]
 mod tests {

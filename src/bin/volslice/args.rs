@@ -27,12 +27,21 @@ pub(crate) struct SceneArgs {
     /// Transfer function JSON: {"points": [[value, r, g, b, a], ...], "opacity_unit_distance": D}.
     #[arg(long)]
     pub(crate) tf: Option<PathBuf>,
-    /// Camera azimuth in degrees (rotation about +Y; 0 looks from +Z).
-    #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
-    pub(crate) azimuth: f64,
-    /// Camera elevation in degrees (toward +Y), in [-90, 90].
-    #[arg(long, default_value_t = 20.0, allow_hyphen_values = true)]
-    pub(crate) elevation: f64,
+    /// Where the camera looks from before --azimuth and --elevation: an anatomical view
+    /// (radiological conventions: anterior looks at the face, superior up, the patient's left
+    /// on the image's right; README "Patient orientation"), `axes` for the world axes (0, 0
+    /// looks from +Z with +Y up), or `auto`: anterior for a volume whose file gives its
+    /// orientation, axes otherwise.
+    #[arg(long, default_value = "auto", value_parser = parse_view)]
+    pub(crate) view: volslice::View,
+    /// Camera azimuth in degrees: a rotation about the view's up, toward the view's right
+    /// [default: 0 with --view, else 30].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) azimuth: Option<f64>,
+    /// Camera elevation in degrees, toward the view's up, in [-90, 90] [default: 0 with
+    /// --view, else 20].
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) elevation: Option<f64>,
     /// Eye distance from the volume centre in world units (default: fit the volume).
     #[arg(long)]
     pub(crate) distance: Option<f64>,
@@ -79,7 +88,13 @@ impl SceneArgs {
                 .with_context(|| format!("reading --tf {}", path.display()))?,
             None => default_tf,
         };
-        let mut camera = Camera::orbit(self.azimuth, self.elevation);
+        // An explicit view is an exact view; offsets from it default to none.
+        let explicit = self.view != volslice::View::Auto;
+        let mut camera = Camera::orbit(
+            self.azimuth.unwrap_or(if explicit { 0.0 } else { 30.0 }),
+            self.elevation.unwrap_or(if explicit { 0.0 } else { 20.0 }),
+        )
+        .with_view(self.view);
         camera.distance = self.distance;
         if self.projection == ProjectionArg::Perspective {
             camera.projection = Projection::Perspective {
@@ -103,6 +118,11 @@ impl SceneArgs {
             d[0], d[1], d[2], s.x, s.y, s.z
         )
     }
+}
+
+/// A `--view` name.
+fn parse_view(s: &str) -> anyhow::Result<volslice::View> {
+    Ok(volslice::View::parse(s)?)
 }
 
 /// `WxH` image size.

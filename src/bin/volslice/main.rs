@@ -3,6 +3,7 @@
 
 mod args;
 mod compare_cmd;
+mod inspect_cmd;
 mod render_cmd;
 mod sweep_cmd;
 #[cfg(feature = "viewer")]
@@ -31,6 +32,9 @@ enum Command {
     /// Open the interactive viewer (trackball, method switching, transfer-function editor).
     #[cfg(feature = "viewer")]
     View(Box<view_cmd::ViewArgs>),
+    /// Describe a volume file: dims, type, values, spacing, orientation in the patient frame
+    /// (world-from-voxel matrix), histogram percentiles, the default transfer function.
+    Inspect(inspect_cmd::InspectArgs),
     /// Print the GPU adapter volslice picks and what it can do.
     Info,
 }
@@ -44,6 +48,7 @@ fn main() {
         Command::Sweep(a) => sweep_cmd::run(*a),
         #[cfg(feature = "viewer")]
         Command::View(a) => view_cmd::run(*a),
+        Command::Inspect(a) => inspect_cmd::run(a),
         Command::Info => info(),
     };
     if let Err(e) = result {

@@ -1,0 +1,201 @@
+//! `volslice inspect`: what a volume file holds and how volslice will place and store it.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use volslice::scene::histogram::Histogram;
+use volslice::{ScalarType, Volume};
+
+/// Arguments of `volslice inspect`.
+#[derive(Args, Debug)]
+pub(crate) struct InspectArgs {
+    /// The volume: .nrrd, .nhdr, .nii, .nii.gz, or a raw brick with --raw.
+    pub(crate) path: PathBuf,
+    /// Describes a raw file: DIMS:TYPE:SPACING[:ENDIAN], e.g. 256x256x128:u16:1x1x2:little.
+    #[arg(long)]
+    pub(crate) raw: Option<String>,
+    /// Print JSON (keys in README "volslice inspect") instead of text.
+    #[arg(long)]
+    pub(crate) json: bool,
+}
+
+/// The quantiles the histogram summary lists.
+const QUANTILES: [f64; 9] = [0.0, 0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.995, 1.0];
+
+/// Bins of the histogram the summary is computed from.
+const BINS: usize = 4096;
+
+pub(crate) fn run(a: InspectArgs) -> anyhow::Result<()> {
+    let volume = match &a.raw {
+        Some(spec) => spec.parse::<volslice::io::RawSpec>()?.read(&a.path)?,
+        None => volslice::io::read_volume(&a.path)?,
+    };
+    let report = Report::of(&volume);
+    let text = if a.json {
+        serde_json::to_string_pretty(&report.json(&a.path))? + "\n"
+    } else {
+        report.text(&a.path)
+    };
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        // `volslice inspect ... | head` closes the pipe early: not an error.
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
+    }
+}
+
+/// `x` to 7 significant digits, trailing zeros dropped (the f32 digits of most headers).
+fn g(x: f64) -> String {
+    let s = format!("{:.*e}", 6, x);
+    let v: f64 = s.parse().unwrap_or(x);
+    format!("{v}")
+}
+
+/// Everything `inspect` prints, computed once.
+struct Report<'a> {
+    volume: &'a Volume,
+    histogram: Histogram,
+    default_tf: &'static str,
+}
+
+fn type_name(t: ScalarType) -> &'static str {
+    match t {
+        ScalarType::U8 => "u8",
+        ScalarType::U16 => "u16",
+        ScalarType::I16 => "i16",
+        ScalarType::F32 => "f32",
+    }
+}
+
+impl<'a> Report<'a> {
+    fn of(volume: &'a Volume) -> Report<'a> {
+        let (lo, hi) = volume.value_range();
+        Report {
+            volume,
+            histogram: Histogram::of_values(volume, BINS),
+            default_tf: if lo < -500.0 && hi > 200.0 {
+                "ct"
+            } else {
+                "mri"
+            },
+        }
+    }
+
+    /// `world_from_voxel` as four rows.
+    fn matrix(&self) -> [[f64; 4]; 4] {
+        let m = self
+            .volume
+            .world_from_voxel()
+            .transpose()
+            .to_cols_array_2d();
+        m.map(|row| row.map(|x| if x == 0.0 { 0.0 } else { x }))
+    }
+
+    fn json(&self, path: &std::path::Path) -> serde_json::Value {
+        let v = self.volume;
+        let (lo, hi) = v.value_range();
+        let o = v.orientation_or_axes();
+        let quantiles: serde_json::Map<String, serde_json::Value> = QUANTILES
+            .iter()
+            .map(|&q| (format!("{}", q * 100.0), self.histogram.quantile(q).into()))
+            .collect();
+        serde_json::json!({
+            "file": path.display().to_string(),
+            "dims": v.dims(),
+            "voxels": v.voxel_count(),
+            "spacing": v.spacing().to_array(),
+            "extent": v.extent().to_array(),
+            "scalar_type": type_name(v.data().scalar_type()),
+            "bytes": v.voxel_count() as u64 * v.data().scalar_type().size() as u64,
+            "value_range": [lo, hi],
+            "frame": "RAS",
+            "oriented": v.orientation().is_some(),
+            "orientation": o.axis_code(),
+            "world_from_voxel": self.matrix(),
+            "histogram": {
+                "bins": self.histogram.counts.len(),
+            "exact": self.histogram.integer,
+                "bin_width": self.histogram.bin_width(),
+                "percentiles": quantiles,
+            },
+            "default_transfer_function": self.default_tf,
+        })
+    }
+
+    fn text(&self, path: &std::path::Path) -> String {
+        use std::fmt::Write;
+        let v = self.volume;
+        let [nx, ny, nz] = v.dims();
+        let s = v.spacing();
+        let e = v.extent();
+        let (lo, hi) = v.value_range();
+        let t = v.data().scalar_type();
+        let bytes = v.voxel_count() as u64 * t.size() as u64;
+        let mut out = String::new();
+        let _ = writeln!(out, "{}", path.display());
+        let _ = writeln!(
+            out,
+            "  dims         {nx} x {ny} x {nz} ({} voxels), {} ({:.1} MiB)",
+            v.voxel_count(),
+            type_name(t),
+            bytes as f64 / (1u64 << 20) as f64
+        );
+        let _ = writeln!(out, "  values       {lo} .. {hi}");
+        let _ = writeln!(
+            out,
+            "  spacing      {} x {} x {} (extent {} x {} x {})",
+            g(s.x),
+            g(s.y),
+            g(s.z),
+            g(e.x),
+            g(e.y),
+            g(e.z)
+        );
+        let o = v.orientation_or_axes();
+        let _ = writeln!(
+            out,
+            "  orientation  {} in RAS+{}",
+            o.axis_code(),
+            if v.orientation().is_some() {
+                ""
+            } else {
+                " (none in the file: the voxel axes are taken as R, A, S, centred on the box)"
+            }
+        );
+        let _ = writeln!(out, "  world_from_voxel (voxel centres to RAS+ mm):");
+        for row in self.matrix() {
+            let _ = writeln!(
+                out,
+                "    [{:>12.5} {:>12.5} {:>12.5} {:>12.5} ]",
+                row[0], row[1], row[2], row[3]
+            );
+        }
+        let _ = write!(out, "  percentiles ");
+        for q in QUANTILES {
+            let _ = write!(out, " p{}={:.4}", q * 100.0, self.histogram.quantile(q));
+        }
+        if self.histogram.integer {
+            let _ = writeln!(out, " (exact)");
+        } else {
+            let _ = writeln!(
+                out,
+                "\n               (from {BINS} bins of {:.4e}: each within one bin)",
+                self.histogram.bin_width()
+            );
+        }
+        let _ = writeln!(
+            out,
+            "  default transfer function: {}",
+            if self.default_tf == "ct" {
+                "ct (values look like Hounsfield units)".to_string()
+            } else {
+                format!(
+                    "mri between the 1st and 99.5th percentiles, {:.4} .. {:.4}",
+                    self.histogram.quantile(0.01),
+                    self.histogram.quantile(0.995)
+                )
+            }
+        );
+        out
+    }
+}
