@@ -111,12 +111,17 @@ impl Scene {
     /// frame's axes centred on the volume), before [`Scene::camera_frame`] carries it into the
     /// box frame.
     pub fn world_camera_frame(&self, width: u32, height: u32) -> Result<CameraFrame> {
+        self.resolved_camera()
+            .frame(self.volume.bounding_radius(), width, height)
+    }
+
+    /// The camera with its [`View::Auto`](crate::View::Auto) resolved for the volume (what a
+    /// caller of [`Camera::frame`] that moves the camera in the world frame needs).
+    pub fn resolved_camera(&self) -> Camera {
         let view = self
             .camera
             .view
             .resolve(self.volume.orientation().is_some());
-        self.camera
-            .with_view(view)
-            .frame(self.volume.bounding_radius(), width, height)
+        self.camera.with_view(view)
     }
 }

@@ -949,7 +949,7 @@ impl Running {
         } else if resp.dragged() {
             let (w, h) = self.view_size;
             self.orbit.pan(
-                &self.scene.camera,
+                &self.scene.resolved_camera(),
                 self.scene.volume().bounding_radius(),
                 w,
                 h,

@@ -397,14 +397,9 @@ impl App {
     pub fn histogram(&self, bins: u32) -> Result<Vec<f64>, JsError> {
         let s = self.state()?;
         let bins = bins.clamp(1, 4096) as usize;
-        let v = s.scene.volume();
-        let (lo, hi) = v.value_range();
-        let mut counts = vec![0f64; bins];
-        let width = (hi - lo).max(f64::MIN_POSITIVE);
-        for i in 0..v.voxel_count() {
-            let t = ((v.data().get(i) - lo) / width * bins as f64) as usize;
-            counts[t.min(bins - 1)] += 1.0;
-        }
+        let h = volslice::scene::histogram::Histogram::of(s.scene.volume(), bins);
+        let (lo, hi) = h.range;
+        let mut counts: Vec<f64> = h.counts.iter().map(|&c| c as f64).collect();
         counts.extend([lo, hi]);
         Ok(counts)
     }
