@@ -1,4 +1,4 @@
-//! Reading volumes from files: raw bricks, NRRD and NIfTI-1.
+//! Reading volumes from files: raw bricks, NRRD, NIfTI-1 and (feature `dicom`) DICOM series.
 //!
 //! Every reader returns a [`Volume`] whose samples are x fastest, then y, then z, in the file's
 //! native sample type where volslice has one ([`ScalarType`]).
@@ -22,6 +22,8 @@
 //! # }
 //! ```
 
+#[cfg(feature = "dicom")]
+mod dicom;
 mod nifti;
 mod nrrd;
 pub mod output;
@@ -34,6 +36,10 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume, MAX_VOXELS};
 
+#[cfg(feature = "dicom")]
+pub use self::dicom::{
+    list_dicom_series, read_dicom, DicomSeries, IN_PLANE_TOLERANCE, SLICE_GAP_TOLERANCE,
+};
 pub use self::nifti::{read_nifti, read_nifti_bytes};
 pub use self::nrrd::{read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes};
 pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
@@ -60,7 +66,9 @@ impl Endian {
 }
 
 /// Reads a volume, choosing the format from the file name: `.nrrd` and `.nhdr` (NRRD),
-/// `.nii` and `.nii.gz` (NIfTI-1). The comparison ignores case.
+/// `.nii` and `.nii.gz` (NIfTI-1), and a folder or a `.dcm` file (a DICOM series with the
+/// feature `dicom`: `read_dicom(path, None)`, which refuses a folder of several series). The
+/// comparison ignores case.
 ///
 /// Raw bricks carry no header, so they are not read here: use [`read_raw`] or [`RawSpec`].
 pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
@@ -69,6 +77,16 @@ pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
+    if path.is_dir() || name.ends_with(".dcm") {
+        #[cfg(feature = "dicom")]
+        return read_dicom(path, None);
+        #[cfg(not(feature = "dicom"))]
+        return Err(format_err(
+            path,
+            "a DICOM series (a folder or a .dcm file), but this build of volslice lacks DICOM \
+             support: build it with the cargo feature `dicom`",
+        ));
+    }
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         read_nrrd(path)
     } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
@@ -82,8 +100,8 @@ pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
     } else {
         Err(format_err(
             path,
-            "unknown file type: volslice reads .nrrd, .nhdr, .nii and .nii.gz \
-             (and raw bricks through io::read_raw)",
+            "unknown file type: volslice reads .nrrd, .nhdr, .nii and .nii.gz, DICOM \
+             series (a folder or a .dcm file), and raw bricks through io::read_raw",
         ))
     }
 }
