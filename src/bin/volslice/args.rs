@@ -12,9 +12,13 @@ use volslice::{Camera, Light, Projection, Scene, TransferFunction, Volume};
 /// Where the volume comes from and how it is classified and seen.
 #[derive(Args, Debug, Clone)]
 pub(crate) struct SceneArgs {
-    /// A volume file: .nrrd, .nhdr, .nii, .nii.gz, or a raw brick with --raw.
+    /// A volume file: .nrrd, .nhdr, .nii, .nii.gz, a DICOM series (a folder of its files, or
+    /// one .dcm file), or a raw brick with --raw.
     #[arg(long, conflicts_with = "phantom")]
     pub(crate) volume: Option<PathBuf>,
+    /// The SeriesInstanceUID to read from a --volume folder holding several DICOM series.
+    #[arg(long, requires = "volume", conflicts_with = "raw")]
+    pub(crate) series: Option<String>,
     /// Describes a raw --volume file: DIMS:TYPE:SPACING[:ENDIAN], e.g. 256x256x128:u16:1x1x2:little.
     #[arg(long, requires = "volume")]
     pub(crate) raw: Option<String>,
@@ -62,7 +66,10 @@ impl SceneArgs {
         let (volume, default_tf) = if let Some(path) = &self.volume {
             let v = match &self.raw {
                 Some(spec) => spec.parse::<volslice::io::RawSpec>()?.read(path)?,
-                None => volslice::io::read_volume(path)?,
+                None => match &self.series {
+                    Some(uid) => volslice::io::read_dicom(path, Some(uid))?,
+                    None => volslice::io::read_volume(path)?,
+                },
             };
             let tf = volslice::scene::transfer::presets::for_volume(&v);
             (v, tf)
