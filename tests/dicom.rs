@@ -170,7 +170,7 @@ impl Slice {
         }
         let pixels = if self.rle {
             let frame = match &self.samples {
-                Samples::U8(v) => rle(&[v.clone()]),
+                Samples::U8(v) => rle(std::slice::from_ref(v)),
                 Samples::U16(v, _) => rle(&[
                     v.iter().map(|x| (x >> 8) as u8).collect(),
                     v.iter().map(|&x| x as u8).collect(),
@@ -774,6 +774,38 @@ fn transfer_syntaxes() {
     assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k)));
 }
 
+/// JPEG baseline (lossy, 8-bit), encoded by dicom-pixeldata's transcoder: decoded through the
+/// `jpeg` feature, close to the samples written.
+fn jpeg_baseline() {
+    use dicom_pixeldata::Transcode;
+    let dir = tmp();
+    for p in write_series(dir.path(), 4, Slice::axial) {
+        let mut obj = dicom_object::open_file(&p).expect("reopen");
+        obj.transcode(&dicom_transfer_syntax_registry::entries::JPEG_BASELINE.erased())
+            .expect("encode JPEG baseline");
+        obj.write_to_file(&p).expect("rewrite");
+        let back = dicom_object::open_file(&p).expect("reopen");
+        assert_eq!(back.meta().transfer_syntax(), uids::JPEG_BASELINE8_BIT);
+    }
+    let v = read_dicom(dir.path(), None).expect("JPEG baseline series");
+    assert_eq!(v.dims(), [6, 5, 4]);
+    assert_eq!(v.data().scalar_type(), ScalarType::U8);
+    let [nx, ny, nz] = v.dims();
+    let mut worst = 0.0f64;
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let want = f64::from(pattern(i as usize, j as usize, k as usize));
+                worst = worst.max((v.voxel(i, j, k) - want).abs());
+            }
+        }
+    }
+    common::note!("JPEG baseline: worst sample {worst} grey levels off");
+    // Quality 85 (the encoder's default) on these ramps: measured 1 grey level off at worst
+    // (dicom-pixeldata 0.10.1, jpeg-encoder 0.7); 6 leaves room for another encoder version.
+    assert!(worst <= 6.0, "JPEG samples {worst} grey levels off");
+}
+
 /// Headers asking for more voxels than volslice accepts are refused before any pixel data is
 /// decoded or samples allocated.
 fn absurd_sizes_refused_before_allocating() {
@@ -800,6 +832,7 @@ fn main() -> std::process::ExitCode {
         cpu!(non_dicom_files_skipped),
         cpu!(single_file),
         cpu!(transfer_syntaxes),
+        cpu!(jpeg_baseline),
         cpu!(absurd_sizes_refused_before_allocating),
     ])
 }

@@ -104,7 +104,7 @@ pub fn list_dicom_series(dir: impl AsRef<Path>) -> Result<Vec<DicomSeries>> {
 struct Image {
     path: PathBuf,
     name: String,
-    header: DefaultDicomObject,
+    header: Box<DefaultDicomObject>,
 }
 
 impl Image {
@@ -186,7 +186,7 @@ fn file_name(p: &Path) -> String {
 }
 
 enum Header {
-    Image(DefaultDicomObject),
+    Image(Box<DefaultDicomObject>),
     NotDicom,
     NoImage,
 }
@@ -214,7 +214,7 @@ fn read_header(path: &Path, name: &str) -> Result<Header> {
     {
         return Ok(Header::NoImage);
     }
-    Ok(Header::Image(header))
+    Ok(Header::Image(Box::new(header)))
 }
 
 /// An error with its sources, one message (dicom-rs puts the detail in the sources).
