@@ -275,6 +275,7 @@ fn format_error(r: Result<Volume>) -> String {
 }
 
 fn assert_mentions(msg: &str, words: &[&str]) {
+    common::note!("{msg}");
     for w in words {
         assert!(
             msg.to_lowercase().contains(&w.to_lowercase()),

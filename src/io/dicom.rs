@@ -491,6 +491,14 @@ struct Geometry {
     orientation: Option<Orientation>,
 }
 
+/// An attribute's values for a message, or `none`.
+fn values<const N: usize>(v: Option<[f64; N]>) -> String {
+    match v {
+        Some(v) => format!("{v:?}"),
+        None => "none".into(),
+    }
+}
+
 fn fmt3(v: DVec3) -> String {
     format!("({:.4}, {:.4}, {:.4})", v.x, v.y, v.z)
 }
@@ -531,7 +539,7 @@ fn geometry(path: &Path, slices: &mut [Slice]) -> Result<Geometry> {
         match (first.pixel_spacing, s.pixel_spacing) {
             (Some(a), Some(b)) if close(&a, &b, 1e-4 * a[0].max(a[1])) => {}
             (None, None) => {}
-            (a, b) => return differ("PixelSpacing", format!("{a:?}"), format!("{b:?}")),
+            (a, b) => return differ("PixelSpacing", values(a), values(b)),
         }
         match (first.iop, s.iop) {
             (Some(a), Some(b)) if close(&a, &b, 1e-4) => {}
@@ -539,8 +547,8 @@ fn geometry(path: &Path, slices: &mut [Slice]) -> Result<Geometry> {
             (a, b) => {
                 return differ(
                     "ImageOrientationPatient (slices of different planes)",
-                    format!("{a:?}"),
-                    format!("{b:?}"),
+                    values(a),
+                    values(b),
                 )
             }
         }

@@ -532,3 +532,19 @@ pub(crate) fn read_stream_scalars(
         )?),
     })
 }
+
+#[cfg(all(test, not(feature = "dicom")))]
+mod tests {
+    /// Without the feature, folders and `.dcm` files are refused with the reason, not read as
+    /// an unknown type or an I/O error.
+    #[test]
+    fn dicom_needs_the_feature() {
+        for path in [std::env::temp_dir(), "no/such/scan.dcm".into()] {
+            let msg = super::read_volume(&path).unwrap_err().to_string();
+            assert!(
+                msg.contains("lacks DICOM support") && msg.contains("`dicom`"),
+                "{msg}"
+            );
+        }
+    }
+}
