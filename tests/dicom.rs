@@ -665,6 +665,24 @@ fn malformed_series_refused() {
         )]),
         &["RescaleSlope"],
     );
+    refused(
+        2,
+        &with(vec![(
+            tags::BITS_ALLOCATED,
+            VR::US,
+            PrimitiveValue::from(32u16),
+        )]),
+        &["BitsAllocated 32", "8- and 16-bit"],
+    );
+    refused(
+        2,
+        &with(vec![(
+            tags::RESCALE_SLOPE,
+            VR::DS,
+            PrimitiveValue::from("0"),
+        )]),
+        &["RescaleSlope is 0"],
+    );
 }
 
 /// A README and a DICOM file without an image (a DICOMDIR) are skipped; a folder of only such
@@ -711,6 +729,23 @@ fn non_dicom_files_skipped() {
         &format_error(read_volume(&not)),
         &["x.dcm", "not a DICOM file"],
     );
+}
+
+/// MONOCHROME1 (white at the low end) keeps its values as stored: the inversion is a display
+/// convention, the transfer function's business.
+fn monochrome1_kept_as_stored() {
+    let dir = tmp();
+    write_series(dir.path(), 3, |k| {
+        let mut s = Slice::axial(k);
+        s.extra.push((
+            tags::PHOTOMETRIC_INTERPRETATION,
+            VR::CS,
+            PrimitiveValue::from("MONOCHROME1"),
+        ));
+        s
+    });
+    let v = read_dicom(dir.path(), None).expect("MONOCHROME1");
+    assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k)));
 }
 
 /// One file: a one-slice volume whose step is SliceThickness; read_volume reads `.dcm`.
@@ -831,6 +866,7 @@ fn main() -> std::process::ExitCode {
         cpu!(two_series_listed_then_picked),
         cpu!(malformed_series_refused),
         cpu!(non_dicom_files_skipped),
+        cpu!(monochrome1_kept_as_stored),
         cpu!(single_file),
         cpu!(transfer_syntaxes),
         cpu!(jpeg_baseline),
