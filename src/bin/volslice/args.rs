@@ -73,13 +73,7 @@ impl SceneArgs {
     /// Loads the volume (or builds the phantom) and assembles the scene.
     pub(crate) fn scene(&self) -> anyhow::Result<Scene> {
         let (volume, default_tf) = if let Some(path) = &self.volume {
-            let v = match &self.raw {
-                Some(spec) => spec.parse::<volslice::io::RawSpec>()?.read(path)?,
-                None => match &self.series {
-                    Some(uid) => volslice::io::read_dicom(path, Some(uid))?,
-                    None => volslice::io::read_volume(path)?,
-                },
-            };
+            let v = read_volume(path, self.raw.as_deref(), self.series.as_deref())?;
             let tf = volslice::scene::transfer::presets::for_volume(&v);
             (v, tf)
         } else {
@@ -125,6 +119,20 @@ impl SceneArgs {
             d[0], d[1], d[2], s.x, s.y, s.z
         )
     }
+}
+
+/// The volume at `path`: a raw brick described by `raw`, the DICOM series `series` of a
+/// folder, or any file `io::read_volume` reads.
+pub(crate) fn read_volume(
+    path: &std::path::Path,
+    raw: Option<&str>,
+    series: Option<&str>,
+) -> anyhow::Result<Volume> {
+    Ok(match (raw, series) {
+        (Some(spec), _) => spec.parse::<volslice::io::RawSpec>()?.read(path)?,
+        (None, Some(uid)) => volslice::io::read_dicom(path, Some(uid))?,
+        (None, None) => volslice::io::read_volume(path)?,
+    })
 }
 
 /// A `--view` name.

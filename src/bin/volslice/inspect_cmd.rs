@@ -9,11 +9,15 @@ use volslice::{ScalarType, Volume};
 /// Arguments of `volslice inspect`.
 #[derive(Args, Debug)]
 pub(crate) struct InspectArgs {
-    /// The volume: .nrrd, .nhdr, .nii, .nii.gz, or a raw brick with --raw.
+    /// The volume: .nrrd, .nhdr, .nii, .nii.gz, a DICOM series (a folder of its files, or one
+    /// .dcm file), or a raw brick with --raw.
     pub(crate) path: PathBuf,
     /// Describes a raw file: DIMS:TYPE:SPACING[:ENDIAN], e.g. 256x256x128:u16:1x1x2:little.
     #[arg(long)]
     pub(crate) raw: Option<String>,
+    /// The SeriesInstanceUID to read from a folder holding several DICOM series.
+    #[arg(long, conflicts_with = "raw")]
+    pub(crate) series: Option<String>,
     /// Print JSON (keys in README "volslice inspect") instead of text.
     #[arg(long)]
     pub(crate) json: bool,
@@ -26,10 +30,7 @@ const QUANTILES: [f64; 9] = [0.0, 0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.995, 1.0]
 const BINS: usize = 4096;
 
 pub(crate) fn run(a: InspectArgs) -> anyhow::Result<()> {
-    let volume = match &a.raw {
-        Some(spec) => spec.parse::<volslice::io::RawSpec>()?.read(&a.path)?,
-        None => volslice::io::read_volume(&a.path)?,
-    };
+    let volume = crate::args::read_volume(&a.path, a.raw.as_deref(), a.series.as_deref())?;
     let report = Report::of(&volume);
     let text = if a.json {
         serde_json::to_string_pretty(&report.json(&a.path))? + "\n"
