@@ -1,4 +1,4 @@
-//! Reading volumes from files: raw bricks, NRRD and NIfTI-1.
+//! Reading volumes from files: raw bricks, NRRD, NIfTI-1 and VTK image data (`.vti`).
 //!
 //! Every reader returns a [`Volume`] whose samples are x fastest, then y, then z, in the file's
 //! native sample type where volslice has one ([`ScalarType`]).
@@ -10,7 +10,7 @@
 //!
 //! Each reader also reads from memory, through the same parser: [`read_nrrd_bytes`],
 //! [`read_nrrd_detached_bytes`] (a header and its data file's bytes), [`read_nifti_bytes`]
-//! (`.nii` or `.nii.gz`) and [`read_raw_bytes`] (or [`RawSpec::read_bytes`]) take a name, which
+//! (`.nii` or `.nii.gz`), [`read_vti_bytes`] and [`read_raw_bytes`] (or [`RawSpec::read_bytes`]) take a name, which
 //! stands for the file in messages, and the file's bytes. (Transfer functions:
 //! [`TransferFunction::from_json_bytes`](crate::TransferFunction::from_json_bytes).)
 //!
@@ -26,6 +26,7 @@ mod nifti;
 mod nrrd;
 pub mod output;
 mod raw;
+mod vti;
 
 use std::fs::File;
 use std::io::Read;
@@ -37,6 +38,7 @@ use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume, 
 pub use self::nifti::{read_nifti, read_nifti_bytes};
 pub use self::nrrd::{read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes};
 pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
+pub use self::vti::{read_vti, read_vti_bytes};
 
 /// Byte order of multi-byte samples in a file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -60,7 +62,7 @@ impl Endian {
 }
 
 /// Reads a volume, choosing the format from the file name: `.nrrd` and `.nhdr` (NRRD),
-/// `.nii` and `.nii.gz` (NIfTI-1). The comparison ignores case.
+/// `.nii` and `.nii.gz` (NIfTI-1), `.vti` (VTK XML image data). The comparison ignores case.
 ///
 /// Raw bricks carry no header, so they are not read here: use [`read_raw`] or [`RawSpec`].
 pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
@@ -73,6 +75,8 @@ pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
         read_nrrd(path)
     } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
         read_nifti(path)
+    } else if name.ends_with(".vti") {
+        read_vti(path)
     } else if name.ends_with(".raw") {
         Err(format_err(
             path,
@@ -82,7 +86,7 @@ pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
     } else {
         Err(format_err(
             path,
-            "unknown file type: volslice reads .nrrd, .nhdr, .nii and .nii.gz \
+            "unknown file type: volslice reads .nrrd, .nhdr, .nii, .nii.gz and .vti \
              (and raw bricks through io::read_raw)",
         ))
     }
