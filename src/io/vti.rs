@@ -192,9 +192,8 @@ impl Grid {
         let d = self.direction;
         let cols = [0, 1, 2].map(|c| [d[c], d[3 + c], d[6 + c]]);
         let start = [0, 1, 2].map(|a| self.extent[2 * a] as f64 * self.spacing[a]);
-        let origin = [0, 1, 2].map(|r| {
-            self.origin[r] + (0..3).map(|c| d[3 * r + c] * start[c]).sum::<f64>()
-        });
+        let origin = [0, 1, 2]
+            .map(|r| self.origin[r] + (0..3).map(|c| d[3 * r + c] * start[c]).sum::<f64>());
         Orientation::from_ras(cols, origin)
     }
 }
@@ -419,9 +418,8 @@ fn section_if(has_content: bool, section: Section) -> Section {
 fn attr(path: &Path, e: &BytesStart<'_>, name: &str) -> Result<Option<String>> {
     let tag = String::from_utf8_lossy(e.local_name().as_ref()).into_owned();
     for a in e.attributes() {
-        let a = a.map_err(|err| {
-            format_err(path, format!("<{tag}> has a malformed attribute: {err}"))
-        })?;
+        let a =
+            a.map_err(|err| format_err(path, format!("<{tag}> has a malformed attribute: {err}")))?;
         if a.key.local_name().as_ref() == name.as_bytes() {
             let value = a.normalized_value(XmlVersion::Implicit1_0).map_err(|err| {
                 format_err(path, format!("<{tag} {name}=...> cannot be read: {err}"))
@@ -447,12 +445,12 @@ fn numbers<T: std::str::FromStr + Copy + Default, const N: usize>(
                 format_err(
                     path,
                     format!(
-                        "<{tag} {name}=\"{}\">: `{word}` is not a{} number",
+                        "<{tag} {name}=\"{}\">: `{word}` is not {}",
                         text.trim(),
                         if std::any::type_name::<T>().starts_with('i') {
-                            "n integer"
+                            "an integer"
                         } else {
-                            ""
+                            "a number"
                         }
                     ),
                 )
@@ -484,7 +482,10 @@ fn file_attrs(path: &Path, e: &BytesStart<'_>) -> Result<FileAttrs> {
         ));
     }
     if let Some(version) = attr(path, e, "version")? {
-        let major = version.split('.').next().and_then(|m| m.parse::<u32>().ok());
+        let major = version
+            .split('.')
+            .next()
+            .and_then(|m| m.parse::<u32>().ok());
         let known = matches!(major, Some(0..=2))
             && version.split('.').count() <= 2
             && version.split('.').all(|p| p.parse::<u32>().is_ok());
@@ -846,7 +847,9 @@ fn read_binary(
         if file.endian == Endian::Big {
             b.reverse();
         }
-        Ok(b.iter().rev().fold(0u64, |acc, &x| (acc << 8) | u64::from(x)))
+        Ok(b.iter()
+            .rev()
+            .fold(0u64, |acc, &x| (acc << 8) | u64::from(x)))
     };
     let compressed = match &file.compressor {
         Compressor::None => false,
@@ -914,7 +917,11 @@ fn read_binary(
         )));
     }
     // A last block of size 0 is a full one.
-    let last = if last_size == 0 { block_size } else { last_size };
+    let last = if last_size == 0 {
+        block_size
+    } else {
+        last_size
+    };
     let total = u128::from(block_size) * u128::from(blocks - 1) + u128::from(last);
     if total != u128::from(expected) {
         return Err(header_err(format!(
@@ -1251,7 +1258,11 @@ impl<'a> Base64<'a> {
 
     /// The most bytes the text can decode to.
     fn max_len(&self) -> u64 {
-        let chars = self.text.iter().filter(|b| !b.is_ascii_whitespace()).count() as u64;
+        let chars = self
+            .text
+            .iter()
+            .filter(|b| !b.is_ascii_whitespace())
+            .count() as u64;
         chars / 4 * 3
     }
 
@@ -1296,11 +1307,16 @@ impl<'a> Base64<'a> {
                 b'/' => 63,
                 _ => {
                     self.at = start;
+                    let at = start + self.text[start..].iter().position(|&b| b == c).unwrap_or(0);
+                    let before = self.text[..at]
+                        .iter()
+                        .filter(|b| !b.is_ascii_whitespace())
+                        .count();
                     return Err(invalid(format!(
-                        "its base64 text holds `{}` (byte {}), not a base64 character",
-                        char::from(c).escape_default(),
-                        start
-                    )))
+                        "base64 character {before} (counting from 0, whitespace skipped) is `{}`, \
+                         not a base64 character",
+                        char::from(c).escape_default()
+                    )));
                 }
             };
             bits = (bits << 6) | u32::from(v);
