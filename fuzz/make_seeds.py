@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Writes the fuzz targets' seed corpora into fuzz/seeds/<target>/ (committed; a few KB each).
 
-The seeds are the files tests/io.rs writes (NRRD, NIfTI, raw, good and a few bad), in each
+The seeds are the files tests/io.rs writes (NRRD, NIfTI, raw, good and a few bad; VTK image
+data as tests/vti.rs writes it), in each
 target's input form (see the doc comment of fuzz_targets/<target>.rs), plus two NIfTI crops of
 the real volumes in ../shared/data (their headers as written by real tools, an 8x8x4 block of
 their samples). Run from anywhere: python3 fuzz/make_seeds.py
@@ -223,6 +224,65 @@ def raw_seeds():
     write("raw", "spec_defaults", b"\x084X3X2:uint8\n" + RAMP_U8)
 
 
+def vti_seeds():
+    import base64
+    import zlib
+
+    t = "vti"
+    b64 = base64.b64encode
+
+    def word(v, big, h64):
+        return struct.pack((">" if big else "<") + ("Q" if h64 else "I"), v)
+
+    def binary(data, big=False, h64=False, block=None):
+        """[header][data] as VTK writes them: (header, data) bytes, zlib blocks with `block`."""
+        if block is None:
+            return word(len(data), big, h64), data
+        blocks = [zlib.compress(data[i:i + block]) for i in range(0, len(data), block)]
+        header = word(len(blocks), big, h64) + word(block, big, h64)
+        header += word(len(data) % block, big, h64)
+        header += b"".join(word(len(b), big, h64) for b in blocks)
+        return header, b"".join(blocks)
+
+    def vti(vtk_type, fmt, content, big=False, h64=False, zlib_on=False, appended=None,
+            comps=1, direction="0 -1 0 1 0 0 0 0 1"):
+        head = '<?xml version="1.0"?>\n<VTKFile type="ImageData" version="%s" byte_order="%s"%s%s>\n' % (
+            "1.0" if h64 else "0.1", "BigEndian" if big else "LittleEndian",
+            ' header_type="UInt64"' if h64 else "",
+            ' compressor="vtkZLibDataCompressor"' if zlib_on else "")
+        head += ('<ImageData WholeExtent="1 4 -1 1 5 6" Origin="1 2 3" Spacing="0.5 1 2" '
+                 'Direction="%s">\n<Piece Extent="1 4 -1 1 5 6">\n<PointData Scalars="v">\n'
+                 % direction)
+        array = '<DataArray type="%s" Name="v" NumberOfComponents="%d" format="%s"' % (
+            vtk_type, comps, fmt)
+        if appended is None:
+            body = (array + ">\n").encode() + content + b"\n</DataArray>\n"
+            tail = b"</PointData>\n</Piece>\n</ImageData>\n</VTKFile>\n"
+        else:
+            body = (array + ' offset="0"/>\n').encode()
+            tail = (b'</PointData>\n</Piece>\n</ImageData>\n<AppendedData encoding="'
+                    + appended.encode() + b'">\n_' + content
+                    + b"\n</AppendedData>\n</VTKFile>\n")
+        return head.encode() + body + tail
+
+    write(t, "ascii_u8", vti("UInt8", "ascii", " ".join(map(str, RAMP)).encode()))
+    h, d = binary(RAMP_LE)
+    write(t, "binary_u16", vti("UInt16", "binary", b64(h + d)))
+    h, d = binary(pack("<h", [v - 50 for v in RAMP]), block=16)
+    write(t, "binary_zlib_i16", vti("Int16", "binary", b64(h) + b64(d), zlib_on=True))
+    h, d = binary(pack(">f", RAMP), big=True, h64=True, block=32)
+    write(t, "appended_raw_zlib_f32_be_u64", vti("Float32", "appended", h + d, big=True,
+                                                 h64=True, zlib_on=True, appended="raw"))
+    h, d = binary(pack("<d", RAMP))
+    write(t, "appended_raw_f64", vti("Float64", "appended", h + d, appended="raw"))
+    h, d = binary(RAMP_LE, block=20)
+    write(t, "appended_b64_zlib_u16", vti("UInt16", "appended", b64(h) + b64(d),
+                                          zlib_on=True, appended="base64"))
+    write(t, "bad_vector", vti("Float32", "ascii", b"0 " * 72, comps=3))
+    write(t, "bad_shear", vti("UInt8", "ascii", " ".join(map(str, RAMP)).encode(),
+                              direction="1 0.6 0 0 0.8 0 0 0 1"))
+
+
 def transfer_seeds():
     seeds = {
         "readme": '{"points": [[0, 0, 0, 0, 0], [80, 0.8, 0.5, 0.4, 0.05], '
@@ -246,6 +306,7 @@ def main():
     nifti_seeds()
     raw_seeds()
     transfer_seeds()
+    vti_seeds()
     total = 0
     for root, _, names in os.walk(SEEDS):
         total += sum(os.path.getsize(os.path.join(root, n)) for n in names)

@@ -41,6 +41,7 @@ dict_of() {
     nifti*) echo fuzz/dicts/nifti.dict ;;
     raw) echo fuzz/dicts/raw.dict ;;
     transfer_json) echo fuzz/dicts/json.dict ;;
+    vti) echo fuzz/dicts/vti.dict ;;
   esac
 }
 

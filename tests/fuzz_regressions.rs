@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use volslice::io::{
     read_nifti, read_nifti_bytes, read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes, read_raw,
-    read_raw_bytes, Endian,
+    read_raw_bytes, read_vti, read_vti_bytes, Endian,
 };
 use volslice::{Result, ScalarType, TransferFunction, Volume};
 
@@ -25,13 +25,14 @@ mod bodies;
 
 type Target = fn(&[u8]);
 
-const TARGETS: [(&str, Target); 6] = [
+const TARGETS: [(&str, Target); 7] = [
     ("nrrd_attached", bodies::nrrd_attached),
     ("nrrd_detached", bodies::nrrd_detached),
     ("nifti", bodies::nifti),
     ("nifti_gz", bodies::nifti_gz),
     ("raw", bodies::raw),
     ("transfer_json", bodies::transfer_json),
+    ("vti", bodies::vti),
 ];
 
 fn fuzz_dir() -> PathBuf {
@@ -137,7 +138,18 @@ fn bytes_and_files_read_alike() {
             n += 1;
         }
     }
-    assert!(n >= 40, "only {n} seeds compared");
+    for seed in files(&seeds.join("vti")) {
+        let bytes = std::fs::read(&seed).expect("read seed");
+        let p = dir.path().join("seed.vti");
+        std::fs::write(&p, &bytes).expect("write");
+        same(
+            &read_vti(&p),
+            &read_vti_bytes(&p, &bytes),
+            &seed.display().to_string(),
+        );
+        n += 1;
+    }
+    assert!(n >= 48, "only {n} seeds compared");
 
     // Detached: the header names its data relative to itself; from memory the data is given.
     std::fs::create_dir_all(dir.path().join("bits")).expect("mkdir");

@@ -94,11 +94,10 @@ trait Value: Copy + std::fmt::Display + PartialEq + std::fmt::Debug {
 }
 
 macro_rules! value {
-    ($t:ty, $f:expr) => {
+    ($t:ty, |$r:ident| $f:expr) => {
         impl Value for $t {
-            fn of(r: f64) -> Self {
-                #[allow(clippy::redundant_closure_call, reason = "a formula per type")]
-                ($f)(r)
+            fn of($r: f64) -> Self {
+                $f
             }
             fn le(self) -> Vec<u8> {
                 self.to_le_bytes().to_vec()
@@ -109,13 +108,13 @@ macro_rules! value {
         }
     };
 }
-value!(u8, |r: f64| r as u8);
-value!(u16, |r: f64| (r * 1000.0) as u16);
-value!(i16, |r: f64| (r * 100.0 - 3000.0) as i16);
-value!(f32, |r: f64| (r * 0.25 - 3.5) as f32);
-value!(f64, |r: f64| r * 0.125 - 1.0);
-value!(i32, |r: f64| (r * 1000.0 - 20000.0) as i32);
-value!(i8, |r: f64| (r - 30.0) as i8);
+value!(u8, |r| r as u8);
+value!(u16, |r| (r * 1000.0) as u16);
+value!(i16, |r| (r * 100.0 - 3000.0) as i16);
+value!(f32, |r| (r * 0.25 - 3.5) as f32);
+value!(f64, |r| r * 0.125 - 1.0);
+value!(i32, |r| (r * 1000.0 - 20000.0) as i32);
+value!(i8, |r| (r - 30.0) as i8);
 
 fn values<T: Value>() -> Vec<T> {
     indices().map(|(i, j, k)| T::of(ramp(i, j, k))).collect()
@@ -505,6 +504,48 @@ fn read_volume_dispatches_vti() {
     check_samples::<u16, u16>(&v, |x| x, u16s, "read_volume");
 }
 
+/// The fuzz seeds (`fuzz/make_seeds.py`, written with Python's zlib and base64: another
+/// writer than this file's) read as the ramp they hold, `x + 10 y + 100 z` on 4x3x2, or are
+/// refused when their name says `bad_`.
+fn fuzz_seeds_read_as_written() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/vti");
+    let mut names: Vec<_> = std::fs::read_dir(&dir)
+        .expect("fuzz/seeds/vti")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    names.sort();
+    assert!(
+        names.len() >= 8,
+        "only {} seeds in {}",
+        names.len(),
+        dir.display()
+    );
+    for path in names {
+        let name = path
+            .file_name()
+            .expect("name")
+            .to_string_lossy()
+            .into_owned();
+        let bytes = std::fs::read(&path).expect("read seed");
+        let r = read_vti_bytes("test.vti", &bytes);
+        if name.starts_with("bad_") {
+            format_error(r);
+            continue;
+        }
+        let v = r.unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(v.dims(), [4, 3, 2], "{name}");
+        let offset = if name.contains("i16") { -50.0 } else { 0.0 };
+        for k in 0..2 {
+            for j in 0..3 {
+                for i in 0..4 {
+                    let want = f64::from(i + 10 * j + 100 * k) + offset;
+                    assert_eq!(v.voxel(i, j, k), want, "{name} ({i}, {j}, {k})");
+                }
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Bad files
 
@@ -748,6 +789,7 @@ fn main() -> std::process::ExitCode {
         cpu!(no_direction_is_identity),
         cpu!(chooses_the_scalars_array),
         cpu!(read_volume_dispatches_vti),
+        cpu!(fuzz_seeds_read_as_written),
         cpu!(three_components_names_the_array),
         cpu!(missing_data),
         cpu!(truncated_data),

@@ -201,6 +201,11 @@ pub fn raw(data: &[u8]) {
     check(read_raw_bytes(NAME, file, dims, ty, spacing, endian));
 }
 
+/// Target `vti`: a VTK XML image data file (`.vti`), XML and appended data as given.
+pub fn vti(data: &[u8]) {
+    check(volslice::io::read_vti_bytes(NAME, data));
+}
+
 /// Target `transfer_json`: the transfer-function JSON (`--tf`), as bytes. A function that
 /// parses must evaluate to colours and opacities in [0, 1] everywhere, give a finite
 /// non-negative lookup table, and come back unchanged from its own JSON form.
