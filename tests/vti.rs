@@ -489,6 +489,27 @@ fn chooses_the_scalars_array() {
         .replace(" Scalars=\"density\"", "");
     let v = read_vti_bytes("test.vti", xml.as_bytes()).expect("read");
     assert_eq!(v.value_range(), (1.0, 1.0));
+    // A Scalars attribute naming no array lists the arrays.
+    let xml = String::from_utf8(s.xml())
+        .expect("ascii file")
+        .replace(" Scalars=\"density\"", " Scalars=\"pressure\"");
+    let m = format_error(read_vti_bytes("test.vti", xml.as_bytes()));
+    assert_mentions(
+        &m,
+        &["Scalars=\"pressure\"", "`velocity`, `other`, `density`"],
+    );
+    // Field data arrays (any type, any content) are not read.
+    let xml = String::from_utf8(s.xml()).expect("ascii file").replace(
+        "  <Piece",
+        "  <FieldData><DataArray type=\"String\" Name=\"note\" NumberOfTuples=\"1\" \
+         format=\"ascii\">72 105 &amp; <!-- c --></DataArray></FieldData>\n  <Piece",
+    );
+    check_samples::<u8, u8>(
+        &read_vti_bytes("test.vti", xml.as_bytes()).expect("read"),
+        |x| x,
+        u8s,
+        "with field data",
+    );
 }
 
 fn read_volume_dispatches_vti() {
@@ -611,6 +632,14 @@ fn truncated_data() {
         let tail = b"\n  </AppendedData>\n</VTKFile>\n".len();
         let short = &xml[..xml.len() - tail - 5];
         let m = format_error(read_vti_bytes("test.vti", short));
+        assert_mentions(&m, &["truncated", "density"]);
+        // Cut inside the samples with the closing tags kept: the tags are not read as samples.
+        let s = spec::<u16>("UInt16", enc);
+        let payload = s.payload();
+        let m = format_error(read_vti_bytes(
+            "test.vti",
+            &s.xml_with(&payload[..payload.len() - 8]),
+        ));
         assert_mentions(&m, &["truncated", "density"]);
     }
 }
@@ -736,7 +765,14 @@ fn not_image_data() {
 fn sheared_direction() {
     let mut s = spec::<u8>("UInt8", Enc::Ascii);
     s.direction = Some("1 0.6 0 0 0.8 0 0 0 1".into());
-    assert_mentions(&format_error(read(&s)), &["sheared", "not perpendicular"]);
+    assert_mentions(
+        &format_error(read(&s)),
+        &[
+            "Direction=\"1 0.6 0 0 0.8 0 0 0 1\"",
+            "sheared",
+            "not perpendicular",
+        ],
+    );
     s.direction = Some("2 0 0 0 1 0 0 0 1".into());
     assert_mentions(&format_error(read(&s)), &["unit"]);
 }

@@ -111,10 +111,17 @@ fn read_vti_from(path: &Path, bytes: &[u8]) -> Result<Volume> {
     }
     let dims = grid.dims(path)?;
     let n = voxel_count(path, dims)?;
+    // Before the samples are decoded: a sheared grid is refused without reading them.
+    let orientation = grid.orientation().map_err(|e| match e {
+        Error::InvalidVolume(reason) => {
+            let d = grid.direction.map(|v| v.to_string()).join(" ");
+            format_err(path, format!("<ImageData Direction=\"{d}\">: {reason}"))
+        }
+        e => in_file(path, e),
+    })?;
     let array = choose_array(path, &doc)?;
     let data = decode_array(path, bytes, file, doc.appended.as_ref(), array, n)?;
     let volume = new_volume(path, dims, grid.spacing, data)?;
-    let orientation = grid.orientation().map_err(|e| in_file(path, e))?;
     Ok(volume.with_orientation(orientation))
 }
 
@@ -327,6 +334,20 @@ fn parse<'a>(path: &Path, bytes: &'a [u8]) -> Result<Doc<'a>> {
             }
             b"CellData" => section = section_if(has_content, Section::Cell),
             b"FieldData" => section = section_if(has_content, Section::Other),
+            b"DataArray" if section != Section::Point => {
+                // Cell and field arrays are only named (in a refusal of cell data): their
+                // attributes and content are not read.
+                if section == Section::Cell {
+                    let name = attr(path, &e, "Name")?;
+                    doc.cell_arrays
+                        .push(name.unwrap_or_else(|| "(unnamed)".into()));
+                }
+                if has_content {
+                    reader
+                        .read_to_end(e.name())
+                        .map_err(|e| xml_err(&reader, e))?;
+                }
+            }
             b"DataArray" => {
                 let start = reader.buffer_position() as usize;
                 let text = if has_content {
@@ -358,11 +379,7 @@ fn parse<'a>(path: &Path, bytes: &'a [u8]) -> Result<Doc<'a>> {
                         }
                     }
                 }
-                match section {
-                    Section::Point => doc.point_arrays.push(array),
-                    Section::Cell => doc.cell_arrays.push(array.name),
-                    Section::Outside | Section::Other => {}
-                }
+                doc.point_arrays.push(array);
             }
             b"AppendedData" => {
                 let encoding = attr(path, &e, "encoding")?.unwrap_or_else(|| "raw".into());
@@ -779,12 +796,15 @@ fn decode_array(
                 )
             })?;
             let data = &bytes[appended.start..];
-            let data = if appended.base64 {
-                let end = data.iter().position(|&b| b == b'<').unwrap_or(data.len());
-                &data[..end]
+            // Base64 text ends at the next markup; raw bytes may hold any byte, so they end at
+            // the last `</AppendedData>` (or the end of a file cut short).
+            let end = if appended.base64 {
+                data.iter().position(|&b| b == b'<')
             } else {
-                data
+                const END: &[u8] = b"</AppendedData";
+                data.windows(END.len()).rposition(|w| w == END)
             };
+            let data = &data[..end.unwrap_or(data.len())];
             let at = usize::try_from(offset)
                 .ok()
                 .filter(|&o| o <= data.len())

@@ -258,7 +258,7 @@ impl App {
     }
 
     /// Shows a volume file the user picked or dropped (`.nrrd` with attached data, `.nii`,
-    /// `.nii.gz`), with the command line's transfer function for it; returns the summary.
+    /// `.nii.gz`, `.vti`), with the command line's transfer function for it; returns the summary.
     /// A bad file is an error naming the problem.
     pub fn load_file(&self, name: &str, bytes: &[u8]) -> Result<String, JsError> {
         let lower = name.to_ascii_lowercase();
@@ -266,6 +266,8 @@ impl App {
             volslice::io::read_nrrd_bytes(name, bytes)
         } else if lower.ends_with(".nii") || lower.ends_with(".nii.gz") {
             volslice::io::read_nifti_bytes(name, bytes)
+        } else if lower.ends_with(".vti") {
+            volslice::io::read_vti_bytes(name, bytes)
         } else if lower.ends_with(".nhdr") {
             return Err(JsError::new(&format!(
                 "{name}: a detached NRRD header needs its data file; in the browser, use a \
@@ -273,7 +275,7 @@ impl App {
             )));
         } else {
             return Err(JsError::new(&format!(
-                "{name}: not a volume volslice reads here (.nrrd, .nii, .nii.gz)"
+                "{name}: not a volume volslice reads here (.nrrd, .nii, .nii.gz, .vti)"
             )));
         }
         .map_err(js_err)?;

@@ -12,7 +12,7 @@ use volslice::{Camera, Light, Projection, Scene, TransferFunction, Volume};
 /// Where the volume comes from and how it is classified and seen.
 #[derive(Args, Debug, Clone)]
 pub(crate) struct SceneArgs {
-    /// A volume file: .nrrd, .nhdr, .nii, .nii.gz, or a raw brick with --raw.
+    /// A volume file: .nrrd, .nhdr, .nii, .nii.gz, .vti, or a raw brick with --raw.
     #[arg(long, conflicts_with = "phantom")]
     pub(crate) volume: Option<PathBuf>,
     /// Describes a raw --volume file: DIMS:TYPE:SPACING[:ENDIAN], e.g. 256x256x128:u16:1x1x2:little.

@@ -13,7 +13,7 @@ use crate::args::{parse_format, parse_size, SceneArgs};
 /// Arguments of `volslice view`.
 #[derive(Args, Debug)]
 pub(crate) struct ViewArgs {
-    /// A volume file to open (.nrrd, .nhdr, .nii, .nii.gz); the same as --volume.
+    /// A volume file to open (.nrrd, .nhdr, .nii, .nii.gz, .vti); the same as --volume.
     #[arg(conflicts_with_all = ["volume", "phantom"])]
     pub(crate) file: Option<PathBuf>,
     #[command(flatten)]
