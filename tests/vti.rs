@@ -567,6 +567,48 @@ fn fuzz_seeds_read_as_written() {
     }
 }
 
+/// Files written by VTK itself (`tests/data/vti/write_with_vtk.py`, vtkXMLImageDataWriter of
+/// VTK 9.7.2): the same grid and ramp as [`spec`], in every data mode, encoding and
+/// compression (zlib blocks of 16 bytes), with UInt64 headers and big endian, and the converted
+/// types.
+fn vtk_written_files() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/vti");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).expect("tests/data/vti") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_none_or(|e| e != "vti") {
+            continue;
+        }
+        let name = path
+            .file_name()
+            .expect("name")
+            .to_string_lossy()
+            .into_owned();
+        n += 1;
+        let r = read_volume(&path);
+        if name.starts_with("bad_vector") {
+            let e = r.expect_err("a 3-component array");
+            assert_mentions(&e.to_string(), &["`velocity`", "3 components"]);
+            continue;
+        }
+        let v = r.unwrap_or_else(|e| panic!("{name}: {e}"));
+        check_geometry(&v);
+        let ty = name.split('_').next().expect("type");
+        match ty {
+            "UInt8" => check_samples::<u8, u8>(&v, |x| x, u8s, &name),
+            "UInt16" => check_samples::<u16, u16>(&v, |x| x, u16s, &name),
+            "Int16" => check_samples::<i16, i16>(&v, |x| x, i16s, &name),
+            "Float32" => check_samples::<f32, f32>(&v, |x| x, f32s, &name),
+            "Float64" => check_samples::<f64, f32>(&v, |x| x as f32, f32s, &name),
+            "Int32" => check_samples::<i32, f32>(&v, |x| x as f32, f32s, &name),
+            "Int8" => check_samples::<i8, i16>(&v, i16::from, i16s, &name),
+            other => panic!("{name}: no check for type {other}"),
+        }
+    }
+    // write_with_vtk.py writes 44.
+    assert!(n >= 44, "only {n} .vti files in {}", dir.display());
+}
+
 // ---------------------------------------------------------------------------------------------
 // Bad files
 
@@ -600,6 +642,10 @@ fn missing_data() {
         &format_error(read(&s)),
         &["truncated", "3 values", "60 points"],
     );
+    // Markup inside ascii data cuts it short.
+    let mut s = spec::<u8>("UInt8", Enc::Ascii);
+    s.text = s.text.replacen(" 9 ", " 9 <!-- a comment --> ", 1);
+    assert_mentions(&format_error(read(&s)), &["truncated", "10 values"]);
     // No point data at all.
     let mut s = spec::<u8>("UInt8", Enc::Ascii);
     s.name = "x";
@@ -806,6 +852,12 @@ fn every_prefix_and_byte_flip() {
     for len in 0..xml.len() {
         let _ = read_vti_bytes("test.vti", &xml[..len]);
     }
+    let vtk = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/vti/UInt16_appended_raw_zlib_u64_be.vti");
+    let xml = std::fs::read(vtk).expect("VTK's file");
+    for len in 0..xml.len() {
+        let _ = read_vti_bytes("test.vti", &xml[..len]);
+    }
     let xml = spec::<i16>("Int16", Enc::BinaryZlib { block: 16 }).xml();
     for at in 0..xml.len() {
         let mut bad = xml.clone();
@@ -826,6 +878,7 @@ fn main() -> std::process::ExitCode {
         cpu!(chooses_the_scalars_array),
         cpu!(read_volume_dispatches_vti),
         cpu!(fuzz_seeds_read_as_written),
+        cpu!(vtk_written_files),
         cpu!(three_components_names_the_array),
         cpu!(missing_data),
         cpu!(truncated_data),

@@ -361,23 +361,13 @@ fn parse<'a>(path: &Path, bytes: &'a [u8]) -> Result<Doc<'a>> {
                 };
                 let array = data_array(path, &e, text)?;
                 if has_content {
-                    // Only text up to `</DataArray>`: the slice above is the whole content.
-                    loop {
-                        match reader.read_event().map_err(|e| xml_err(&reader, e))? {
-                            Event::Text(_) => {}
-                            Event::End(_) => break,
-                            _ => {
-                                return Err(format_err(
-                                    path,
-                                    format!(
-                                        "DataArray `{}` holds markup (an element, a comment, \
-                                         CDATA or an entity) inside its data",
-                                        array.name
-                                    ),
-                                ))
-                            }
-                        }
-                    }
+                    // The data is the text before any markup; what follows it (VTK writes
+                    // `<InformationKey>` elements there, with a vector's norm range) is
+                    // skipped. Markup inside ascii data cuts it short, and the count of values
+                    // says so.
+                    reader
+                        .read_to_end(e.name())
+                        .map_err(|e| xml_err(&reader, e))?;
                 }
                 doc.point_arrays.push(array);
             }
