@@ -12,8 +12,8 @@ use volslice::{Camera, Light, Projection, Scene, TransferFunction, Volume};
 /// Where the volume comes from and how it is classified and seen.
 #[derive(Args, Debug, Clone)]
 pub(crate) struct SceneArgs {
-    /// A volume file: .nrrd, .nhdr, .nii, .nii.gz, a DICOM series (a folder of its files, or
-    /// one .dcm file), or a raw brick with --raw.
+    /// A volume file: .nrrd, .nhdr, .nii, .nii.gz, .vti, a DICOM series (a folder of its
+    /// files, or one .dcm file), or a raw brick with --raw.
     #[arg(long, conflicts_with = "phantom")]
     pub(crate) volume: Option<PathBuf>,
     /// The SeriesInstanceUID to read from a --volume folder holding several DICOM series.
