@@ -33,11 +33,17 @@ fn psnr(img: &volslice::Image, reference: &volslice::Image) -> f64 {
 /// the rgba32float default was accepted with. Vulkan blends rgba32float in hardware; GL composites it in the
 /// shader (two f32 images, "over" in f32), and its R16Float volume texture (GL filters no
 /// r32float) bounds what it can reach.
+///
+/// Vulkan's was 85 dB with the head's default transfer function over its value range (0-255;
+/// axis-aligned measured 86.6 dB). Since that function sits between the 1st and 99.5th
+/// percentiles (0-187), it is 255/187 = 1.36x steeper, and errors that follow its slope grow
+/// by as much: 20 log10(1.36) = 2.7 dB, measured 83.7 dB (view-aligned 93 dB). 82 dB keeps the
+/// old margin.
 fn floor_db(backend: &str) -> f64 {
     if backend == "gl" {
         70.0
     } else {
-        85.0
+        82.0
     }
 }
 

@@ -25,7 +25,7 @@ const MIN_VOX_OFFSET: u64 = 352;
 ///
 /// - Dims: `dim[1..=3]`; a file with more dimensions is accepted when those are all 1.
 /// - Spacing: `|pixdim[1..=3]|`, in the file's units (usually mm); with an sform, the lengths
-///   of its columns.
+///   of its columns where they differ from pixdim by more than f32 rounding (1e-6).
 /// - Orientation ([`orientation`](crate::scene::orientation), NIfTI's frame is volslice's RAS+):
 ///   the sform where `sform_code > 0`, else the qform (quaternion, `qfac = pixdim[0]`, offset)
 ///   where `qform_code > 0`, else none (the grid is rendered as stored). An sform whose columns
@@ -161,7 +161,7 @@ fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Re
 }
 
 /// The orientation the header gives (sform, else qform, else none); with an sform, `spacing`
-/// becomes the lengths of its columns.
+/// becomes the lengths of its columns where they differ from pixdim by more than f32 rounding.
 fn orientation(
     path: &Path,
     h: &NiftiHeader,
@@ -182,7 +182,14 @@ fn orientation(
         let usable = lengths.iter().all(|l| l.is_finite() && *l > 0.0);
         match usable.then(|| Orientation::from_ras(axes, origin)) {
             Some(Ok(o)) => {
-                *spacing = lengths;
+                // The sform's column lengths are the spacing; where they agree with pixdim to
+                // f32 rounding (writers store both from one number), pixdim's value is kept, so
+                // that 4 mm stays 4 and not 3.99999992.
+                for (s, l) in spacing.iter_mut().zip(lengths) {
+                    if (*s - l).abs() > 1e-6 * l {
+                        *s = l;
+                    }
+                }
                 return Ok(Some(o));
             }
             Some(Err(e)) => log::warn!(

@@ -308,9 +308,12 @@ mod tests {
             w.transform_point3(DVec3::new(1.0, 1.0, 1.0)),
             DVec3::new(-2.0, 3.0, 4.0)
         );
-        let e = Orientation::from_ras([[1., 0., 0.], [0.1, 1., 0.], [0., 0., 1.]], [0.; 3])
-            .unwrap_err()
-            .to_string();
+        let e = Orientation::from_ras(
+            [[1., 0., 0.], [0.1, 0.99f64.sqrt(), 0.], [0., 0., 1.]],
+            [0.; 3],
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("sheared"), "{e}");
         let e = Orientation::from_ras([[2., 0., 0.], [0., 1., 0.], [0., 0., 1.]], [0.; 3])
             .unwrap_err()
