@@ -178,20 +178,20 @@ fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
     return with_map(out, s.slice.x);
 }
 
-// The trilinear field at in-layer coordinates uv and continuous layer coordinate g, clamped
-// like `Volume::sample` (clamp-to-edge in the layer by the sampler, across layers here).
+// The trilinear field (normalised value) at in-layer coordinates uv and continuous layer
+// coordinate g, clamped like `Volume::sample` (clamp-to-edge in the layer by the sampler, across layers here).
 fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
     let last = i32(slicing.axes.w) - 1;
     let gc = clamp(g, 0.0, f32(last));
     if (!TWO_LAYERS) {
-        return layer_sample(uv, i32(round(gc)));
+        return texel_value(layer_sample(uv, i32(round(gc))));
     }
     let l0 = floor(gc);
     let i0 = i32(l0);
     let i1 = min(i0 + 1, last);
     let a = layer_sample(uv, i0);
     let b = layer_sample(uv, i1);
-    return mix(a, b, gc - l0);
+    return texel_value(mix(a, b, gc - l0));
 }
 
 

@@ -28,9 +28,18 @@ struct Scene {
     // Pre-integration (PREINTEGRATED): x entries per axis of preint_table, y its lengths
     // (layers), z and w the shortest and longest; zero when post-classified.
     preint: vec4<f32>,
+    // A volume texel t to its normalised value: t * x + y (gpu::VolumeFormat::value_map: the
+    // integer formats hold the data's codes, the float formats normalised values).
+    value_map: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> scene: Scene;
+
+// The normalised value of a (filtered) volume texel: the one place every method maps the
+// texture's contents to the transfer function's coordinate. Twin of `VolumeFormat::decode`.
+fn texel_value(t: f32) -> f32 {
+    return t * scene.value_map.x + scene.value_map.y;
+}
 
 // Opacity correction (`scene::optics::OpacityCorrection`, resolved): how the length a sample
 // stands for is measured. Each method's pipelines set it; the meaning per method is in the

@@ -71,14 +71,14 @@ fn sample_volume(tc: vec3<f32>) -> f32 {
             (p + page.xyz) * vatlas.inv_atlas.xyz,
             0.0,
         ).r;
-        return select(page.x, v, page.w > 0.5);
+        return select(page.x, texel_value(v), page.w > 0.5);
     }
     var c = tc;
     if (BRICKED) {
         let inside = (tc * scene.dims.xyz - vbrick.origin.xyz) * vbrick.inv_texels.xyz;
         c = select(tc, inside, vbrick.inv_texels.xyz > vec3<f32>(0.0));
     }
-    return textureSampleLevel(volume_tex, volume_sampler, c, 0.0).r;
+    return texel_value(textureSampleLevel(volume_tex, volume_sampler, c, 0.0).r);
 }
 
 // Central differences one voxel apart along each axis, in normalised value per world unit

@@ -25,6 +25,11 @@ pub const PRELUDES: &[(&str, &str)] = &[
 pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
     ("fill.wgsl", include_str!("../shaders/fill.wgsl"), &[]),
     (
+        "format_probe.wgsl",
+        include_str!("../shaders/format_probe.wgsl"),
+        &[],
+    ),
+    (
         "fragment_cost.wgsl",
         include_str!("../shaders/fragment_cost.wgsl"),
         &[],

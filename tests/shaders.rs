@@ -9,6 +9,7 @@ use std::collections::BTreeSet;
 /// Entry points each method shader must have.
 const EXPECTED_ENTRY_POINTS: &[(&str, &[&str])] = &[
     ("fill.wgsl", &["vs_fullscreen", "fs_fill"]),
+    ("format_probe.wgsl", &["vs_probe", "fs_probe"]),
     (
         "fragment_cost.wgsl",
         &[

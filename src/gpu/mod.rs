@@ -7,6 +7,7 @@ pub(crate) mod culling;
 mod offscreen;
 pub(crate) mod pipeline;
 pub mod present;
+mod probe;
 pub(crate) mod resources;
 mod target;
 mod timer;
@@ -15,8 +16,11 @@ pub use crate::format::{CompositePath, FormatChoice, TargetFormat};
 pub use crate::render::FrameTiming;
 pub use offscreen::Offscreen;
 pub use present::DisplayPass;
+pub use probe::FormatProbe;
+pub use resources::{
+    estimate_bytes, GpuTransferFunction, GpuVolume, MemoryEstimate, VolumeFormat, FILTER_TOLERANCE,
+};
 pub use resources::{scene_bind_group_layout, SceneBinding, SceneUniforms, LUT_SIZE};
-pub use resources::{GpuTransferFunction, GpuVolume, VolumeFormat};
 pub use target::{fragment_entry, storage_format, Target};
 pub use timer::GpuTimer;
 
@@ -30,7 +34,8 @@ pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::FLOAT32_FILTERABLE
     .union(wgpu::Features::FLOAT32_BLENDABLE)
     .union(wgpu::Features::TIMESTAMP_QUERY)
     .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
-    .union(wgpu::Features::PIPELINE_STATISTICS_QUERY);
+    .union(wgpu::Features::PIPELINE_STATISTICS_QUERY)
+    .union(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
 
 /// How to pick an adapter.
 #[derive(Clone, Debug, Default)]
@@ -66,6 +71,8 @@ struct Inner {
     /// the same format ([`GpuContext::upload_volume`]). Weak on both sides: an upload lives as
     /// long as some renderer holds it.
     uploads: Mutex<Vec<SharedUpload>>,
+    /// The volume-format probe's measurements, taken the first time they are asked for.
+    probes: std::sync::OnceLock<Vec<FormatProbe>>,
 }
 
 struct SharedUpload {
@@ -191,6 +198,7 @@ impl GpuContext {
                 queue,
                 info,
                 uploads: Mutex::new(Vec::new()),
+                probes: std::sync::OnceLock::new(),
             }),
         }
     }
@@ -270,6 +278,22 @@ impl GpuContext {
         self.features().contains(f)
     }
 
+    /// How exactly this device filters each volume format it can sample (`gpu::probe`):
+    /// measured once per context, the first time it is asked (a few milliseconds), and what
+    /// [`VolumeFormat::best`] picks by. Empty on the web, where the probe's readback cannot
+    /// block, and where the probe failed (logged as a warning).
+    pub fn format_probes(&self) -> &[FormatProbe] {
+        self.inner.probes.get_or_init(|| {
+            if cfg!(target_arch = "wasm32") {
+                return Vec::new();
+            }
+            probe::run(self).unwrap_or_else(|e| {
+                log::warn!("the volume-format probe failed ({e}); picking by features alone");
+                Vec::new()
+            })
+        })
+    }
+
     /// One paragraph about the adapter and what it can do, for logs and reports.
     pub fn describe(&self) -> String {
         let i = &self.inner.info;
@@ -277,7 +301,7 @@ impl GpuContext {
         let yes = |f| if self.has(f) { "yes" } else { "no" };
         format!(
             "{} ({:?}, {:?}, driver {} {}); max 3D texture {}, 2D {}, array layers {}; \
-             float32 filterable: {}, float32 blendable: {}, timestamps: {}",
+             float32 filterable: {}, float32 blendable: {}, 16-bit norm textures: {}, timestamps: {}",
             i.name,
             i.backend,
             i.device_type,
@@ -288,6 +312,7 @@ impl GpuContext {
             l.max_texture_array_layers,
             yes(wgpu::Features::FLOAT32_FILTERABLE),
             yes(wgpu::Features::FLOAT32_BLENDABLE),
+            yes(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM),
             yes(wgpu::Features::TIMESTAMP_QUERY),
         )
     }

@@ -7,7 +7,7 @@ use crate::gpu::GpuContext;
 use crate::scene::camera::CameraFrame;
 use crate::scene::preintegration::{self, PreintegrationTable};
 use crate::scene::transfer::TransferFunction;
-use crate::scene::volume::Volume;
+use crate::scene::volume::{ScalarType, Volume};
 use crate::scene::Scene;
 
 /// Number of transfer-function LUT entries.
@@ -40,6 +40,9 @@ pub struct SceneUniforms {
     /// Pre-integration: entries per axis, lengths, shortest and longest length (all 0 when
     /// post-classified; [`SceneBinding::write`] fills it).
     pub preint: [f32; 4],
+    /// A volume texel to its normalised value: `t * x + y` ([`VolumeFormat::value_map`];
+    /// `[1, 0, 0, 0]` from [`SceneUniforms::new`], [`SceneUniforms::for_format`] sets it).
+    pub value_map: [f32; 4],
 }
 
 impl SceneUniforms {
@@ -87,33 +90,178 @@ impl SceneUniforms {
                 cam.height as f32,
             ],
             preint: [0.0; 4],
+            value_map: [1.0, 0.0, 0.0, 0.0],
         }
+    }
+
+    /// These uniforms for `volume` stored in `format` (its [`VolumeFormat::value_map`]).
+    pub fn for_format(mut self, format: VolumeFormat, volume: &Volume) -> SceneUniforms {
+        self.value_map = format.value_map(volume);
+        self
     }
 }
 
 /// How the volume is stored on the GPU.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+///
+/// The unsigned normalised formats hold the data's own integer codes (`u8` as is, `u16` as is,
+/// `i16` offset by 32768), so the upload rounds nothing; the float formats hold the normalised
+/// value `(v - lo) / (hi - lo)`. Either way the shaders turn a filtered texel `t` into the
+/// normalised value as `t * map.x + map.y` ([`VolumeFormat::value_map`], carried in
+/// [`SceneUniforms::value_map`]), in one place: `shaders/common.wgsl`'s `texel_value`.
+///
+/// `R16Snorm` is not offered: its codes -32768 and -32767 both read as -1, so it is not exact
+/// for i16 data; `R16Unorm` with the offset code is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum VolumeFormat {
     /// 32-bit float, exact for every input type; needs `FLOAT32_FILTERABLE` for trilinear.
     R32Float,
-    /// 16-bit float: 11-bit mantissa, about 5e-4 relative error on normalised values.
+    /// 16-bit float: 11-bit mantissa, up to 2^-12 (2.4e-4) rounding of a normalised value.
     R16Float,
-    /// 8-bit unsigned normalised: exact for u8 data.
+    /// 16-bit unsigned normalised codes: exact for u8, u16 and i16 data; needs
+    /// `TEXTURE_FORMAT_16BIT_NORM`.
+    R16Unorm,
+    /// 8-bit unsigned normalised codes: exact for u8 data (and only for u8 data).
     R8Unorm,
 }
 
+/// The largest filtering error (in units of the texture's full range) a format may show in
+/// [`FormatProbe`] for [`VolumeFormat::best`] to pick it: 2^-11, twice `R16Float`'s worst rounding
+/// of a normalised value in [0.5, 1] (half of its 2^-11 ulp there). A format within it filters no
+/// worse than the always-available `R16Float` fallback stores; llvmpipe's 8-bit filter weights
+/// (up to 2^-9 of a step between neighbours) are outside it.
+pub const FILTER_TOLERANCE: f64 = 1.0 / 2048.0;
+
 impl VolumeFormat {
-    /// The most accurate filterable format for this volume on this device: `R32Float` where
-    /// the adapter filters it, else `R16Float`.
+    /// Every format, most compact first.
+    pub const ALL: [VolumeFormat; 4] = [
+        VolumeFormat::R8Unorm,
+        VolumeFormat::R16Unorm,
+        VolumeFormat::R16Float,
+        VolumeFormat::R32Float,
+    ];
+
+    /// The format for this volume on this device: the most compact one that stores the
+    /// volume's samples exactly ([`VolumeFormat::exact_for`]), that the device filters, and whose
+    /// filtering error measured on this device ([`GpuContext::format_probes`]) is within
+    /// [`FILTER_TOLERANCE`]; `R16Float` when none is (it rounds, but filters everywhere).
     ///
-    /// Not `R8Unorm`, even for u8 data that it would store exactly: llvmpipe filters 8-bit
-    /// textures with 8-bit interpolation weights, which measured 1e-2 to 2e-2 max error against
-    /// the f64 reference on u8 phantoms, against 5e-4 to 1e-3 for `R16Float` (tests/raycast.rs).
-    pub fn best(ctx: &GpuContext, _volume: &Volume) -> VolumeFormat {
-        if ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
-            VolumeFormat::R32Float
+    /// On llvmpipe (lavapipe and GL alike) the probe finds 8-bit textures filtered with 8-bit
+    /// weights (about 2e-3 of the range off between neighbours a full range apart), so u8
+    /// volumes go to `R16Unorm` there, which filters exactly; force `R8Unorm` for a quarter of
+    /// the memory at that cost. On the web no probe runs (nothing may block there) and the
+    /// choice is `R32Float` where it filters, else `R16Float`, as before the probe.
+    pub fn best(ctx: &GpuContext, volume: &Volume) -> VolumeFormat {
+        let probes = ctx.format_probes();
+        if probes.is_empty() {
+            return if ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
+                VolumeFormat::R32Float
+            } else {
+                VolumeFormat::R16Float
+            };
+        }
+        VolumeFormat::ALL
+            .into_iter()
+            .filter(|f| f.exact_for(volume) && f.check(ctx).is_ok())
+            .find(|f| {
+                probes
+                    .iter()
+                    .any(|p| p.format == *f && p.max_error <= FILTER_TOLERANCE)
+            })
+            .unwrap_or(VolumeFormat::R16Float)
+    }
+
+    /// The name of the format in the CLI's `--volume-format` (`r8`, `r16`, `f16`, `f32`).
+    pub fn name(self) -> &'static str {
+        match self {
+            VolumeFormat::R32Float => "f32",
+            VolumeFormat::R16Float => "f16",
+            VolumeFormat::R16Unorm => "r16",
+            VolumeFormat::R8Unorm => "r8",
+        }
+    }
+
+    /// Parses [`VolumeFormat::name`]; `auto` is `None` (the caller's [`VolumeFormat::best`]).
+    pub fn parse(s: &str) -> Result<Option<VolumeFormat>> {
+        match s {
+            "auto" => Ok(None),
+            _ => VolumeFormat::ALL
+                .into_iter()
+                .find(|f| f.name() == s)
+                .map(Some)
+                .ok_or_else(|| Error::InvalidParameter {
+                    name: "volume format",
+                    reason: format!("{s:?}: use auto, r8, r16, f16 or f32"),
+                }),
+        }
+    }
+
+    /// True when the format holds every sample of `volume` exactly: `R32Float` always (u8, u16
+    /// and i16 are integers below 2^24; f32 is itself), `R16Unorm` for integer data, `R8Unorm`
+    /// for u8 data, `R16Float` never (it rounds the normalised value).
+    pub fn exact_for(self, volume: &Volume) -> bool {
+        match (self, volume.data().scalar_type()) {
+            (VolumeFormat::R32Float, _) => true,
+            (VolumeFormat::R16Unorm, t) => t != ScalarType::F32,
+            (VolumeFormat::R8Unorm, t) => t == ScalarType::U8,
+            (VolumeFormat::R16Float, _) => false,
+        }
+    }
+
+    /// Fails when the format cannot hold `volume` at all: the unsigned normalised formats take
+    /// only the integer types that fit their codes (`R8Unorm` u8, `R16Unorm` u8, u16 and i16).
+    /// The float formats take everything.
+    pub fn check_data(self, volume: &Volume) -> Result<()> {
+        let t = volume.data().scalar_type();
+        let fits = match self {
+            VolumeFormat::R8Unorm => t == ScalarType::U8,
+            VolumeFormat::R16Unorm => t != ScalarType::F32,
+            VolumeFormat::R16Float | VolumeFormat::R32Float => true,
+        };
+        if fits {
+            Ok(())
         } else {
-            VolumeFormat::R16Float
+            Err(Error::InvalidParameter {
+                name: "volume format",
+                reason: format!(
+                    "{} holds the codes of {} data, not {t:?} samples (it would quantise them): \
+                     use {} or auto",
+                    self.name(),
+                    if self == VolumeFormat::R8Unorm {
+                        "u8"
+                    } else {
+                        "u8, u16 or i16"
+                    },
+                    if t == ScalarType::F32 {
+                        "f32 or f16"
+                    } else {
+                        "r16, f32 or f16"
+                    },
+                ),
+            })
+        }
+    }
+
+    /// Fails when the device cannot sample the format with trilinear filtering.
+    pub fn check(self, ctx: &GpuContext) -> Result<()> {
+        let (feature, name) = match self {
+            VolumeFormat::R32Float => (wgpu::Features::FLOAT32_FILTERABLE, "FLOAT32_FILTERABLE"),
+            VolumeFormat::R16Unorm => (
+                wgpu::Features::TEXTURE_FORMAT_16BIT_NORM,
+                "TEXTURE_FORMAT_16BIT_NORM",
+            ),
+            VolumeFormat::R16Float | VolumeFormat::R8Unorm => return Ok(()),
+        };
+        if ctx.has(feature) {
+            Ok(())
+        } else {
+            Err(Error::MissingFeature {
+                feature: name,
+                needed_for: format!(
+                    "a {} volume texture (--volume-format {}; use auto, or f16)",
+                    self.wgpu_name(),
+                    self.name()
+                ),
+            })
         }
     }
 
@@ -122,7 +270,18 @@ impl VolumeFormat {
         match self {
             VolumeFormat::R32Float => wgpu::TextureFormat::R32Float,
             VolumeFormat::R16Float => wgpu::TextureFormat::R16Float,
+            VolumeFormat::R16Unorm => wgpu::TextureFormat::R16Unorm,
             VolumeFormat::R8Unorm => wgpu::TextureFormat::R8Unorm,
+        }
+    }
+
+    /// The WebGPU name of the format (`r8unorm`, ...).
+    pub fn wgpu_name(self) -> &'static str {
+        match self {
+            VolumeFormat::R32Float => "r32float",
+            VolumeFormat::R16Float => "r16float",
+            VolumeFormat::R16Unorm => "r16unorm",
+            VolumeFormat::R8Unorm => "r8unorm",
         }
     }
 
@@ -130,51 +289,101 @@ impl VolumeFormat {
     pub fn bytes(self) -> u64 {
         match self {
             VolumeFormat::R32Float => 4,
-            VolumeFormat::R16Float => 2,
+            VolumeFormat::R16Float | VolumeFormat::R16Unorm => 2,
             VolumeFormat::R8Unorm => 1,
         }
     }
 
-    /// Encodes z-slices `z` of `volume` (normalised samples, x fastest, then y, then z) into
-    /// `out`, replacing its contents. `out` is grown fallibly, so a caller that reuses it for
-    /// slab after slab allocates once; an allocation that fails is an [`Error::OutOfMemory`]
-    /// naming the bytes.
+    /// True when the format can be a render target without adapter-specific features (the
+    /// axis-aligned stacks are built by rendering into their format; `R16Unorm` stacks are
+    /// built on the CPU instead).
+    pub(crate) fn renderable(self) -> bool {
+        self != VolumeFormat::R16Unorm
+    }
+
+    /// The largest code and the value of code 0 for the normalised formats (`None` for the
+    /// float formats, which hold normalised values).
+    fn codes(self, volume: &Volume) -> Option<(f64, f64)> {
+        let base = if volume.data().scalar_type() == ScalarType::I16 {
+            -32768.0
+        } else {
+            0.0
+        };
+        match self {
+            VolumeFormat::R8Unorm => Some((255.0, base)),
+            VolumeFormat::R16Unorm => Some((65535.0, base)),
+            VolumeFormat::R16Float | VolumeFormat::R32Float => None,
+        }
+    }
+
+    /// The affine map from a texel `t` of this format holding `volume` to the normalised value
+    /// `(v - lo) / (hi - lo)`: `t * map[0] + map[1]` (`[1, 0]` for the float formats; for codes
+    /// `c = v - base` read as `t = c / max`, `[max / (hi - lo), (base - lo) / (hi - lo)]`). All
+    /// zero for a constant volume, as the normalisation makes it. `[2]` and `[3]` are 0.
+    pub fn value_map(self, volume: &Volume) -> [f32; 4] {
+        let (lo, hi) = volume.value_range();
+        let inv = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
+        match self.codes(volume) {
+            None => [if hi > lo { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0],
+            Some((max, base)) => [(max * inv) as f32, ((base - lo) * inv) as f32, 0.0, 0.0],
+        }
+    }
+
+    /// The texels of `n` samples, the `i`-th from `sample(i)`, appended to `out`.
+    fn encode_into(
+        self,
+        volume: &Volume,
+        n: usize,
+        sample: impl Fn(usize) -> f64,
+        out: &mut Vec<u8>,
+    ) {
+        let (lo, hi) = volume.value_range();
+        let scale = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
+        // The same arithmetic as `Volume::normalized_f32`, one sample at a time.
+        let norm = |i: usize| ((sample(i) - lo) * scale) as f32;
+        match (self, self.codes(volume)) {
+            (VolumeFormat::R8Unorm, Some((_, base))) => {
+                out.extend((0..n).map(|i| (sample(i) - base) as u8))
+            }
+            (VolumeFormat::R16Unorm, Some((_, base))) => {
+                out.extend((0..n).flat_map(|i| ((sample(i) - base) as u16).to_le_bytes()))
+            }
+            (VolumeFormat::R16Float, _) => {
+                out.extend((0..n).flat_map(|i| half::f16::from_f32(norm(i)).to_le_bytes()))
+            }
+            _ => out.extend((0..n).flat_map(|i| norm(i).to_le_bytes())),
+        }
+    }
+
+    /// Encodes z-slices `z` of `volume` (x fastest, then y, then z) into `out`, replacing its
+    /// contents: codes or normalised values as the format holds them (see [`VolumeFormat`]).
+    /// `out` is grown fallibly, so a caller that reuses it for slab after slab allocates once;
+    /// an allocation that fails is an [`Error::OutOfMemory`] naming the bytes. Data the format
+    /// cannot hold is an [`Error::InvalidParameter`] ([`VolumeFormat::check_data`]).
     pub fn encode_slices(
         self,
         volume: &Volume,
         z: std::ops::Range<u32>,
         out: &mut Vec<u8>,
     ) -> Result<()> {
+        self.check_data(volume)?;
         let [nx, ny, nz] = volume.dims();
         let (z0, z1) = (z.start.min(nz), z.end.min(nz).max(z.start.min(nz)));
         let slice = u64::from(nx) * u64::from(ny);
-        let first = slice * u64::from(z0);
+        let first = (slice * u64::from(z0)) as usize;
         let voxels = slice * u64::from(z1 - z0);
         out.clear();
         try_reserve(out, voxels * self.bytes(), "the volume's upload buffer")?;
-        let (lo, hi) = volume.value_range();
-        let scale = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
         let data = volume.data();
-        // The same arithmetic as `Volume::normalized_f32`, one sample at a time.
-        let norm = |i: u64| ((data.get(i as usize) - lo) * scale) as f32;
-        let range = first..first + voxels;
-        match self {
-            // u8 data with range [lo, hi] is not exactly (v - lo) / (hi - lo) in unorm8 unless
-            // lo = 0 and hi = 255; encode the normalised value, rounding to the nearest code.
-            VolumeFormat::R8Unorm => out.extend(range.map(|i| (norm(i) * 255.0).round() as u8)),
-            VolumeFormat::R16Float => {
-                out.extend(range.flat_map(|i| half::f16::from_f32(norm(i)).to_le_bytes()))
-            }
-            VolumeFormat::R32Float => out.extend(range.flat_map(|i| norm(i).to_le_bytes())),
-        }
+        self.encode_into(volume, voxels as usize, |i| data.get(first + i), out);
         Ok(())
     }
 
     /// Encodes the box of `size` voxels from `origin` (x fastest), which may reach past the
     /// volume: a voxel outside takes the value of the nearest one inside, as a clamp-to-edge
     /// sampler reads it, so a brick's apron at the volume's faces filters exactly like the
-    /// whole texture. The same normalisation and rounding as [`VolumeFormat::encode_slices`];
-    /// `out` is replaced and grown fallibly.
+    /// whole texture. The same texels as [`VolumeFormat::encode_slices`]; `out` is replaced and
+    /// grown fallibly.
     pub fn encode_box(
         self,
         volume: &Volume,
@@ -182,12 +391,11 @@ impl VolumeFormat {
         size: [u32; 3],
         out: &mut Vec<u8>,
     ) -> Result<()> {
+        self.check_data(volume)?;
         let dims = volume.dims();
         let voxels = size.iter().map(|&s| u64::from(s)).product::<u64>();
         out.clear();
         try_reserve(out, voxels * self.bytes(), "a brick's upload buffer")?;
-        let (lo, hi) = volume.value_range();
-        let scale = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
         let data = volume.data();
         let clamp = |a: usize, i: i64| i.clamp(0, i64::from(dims[a]) - 1) as usize;
         let (nx, ny) = (dims[0] as usize, dims[1] as usize);
@@ -198,31 +406,126 @@ impl VolumeFormat {
             let zi = clamp(2, origin[2] + z);
             for y in 0..i64::from(size[1]) {
                 let row = (zi * ny + clamp(1, origin[1] + y)) * nx;
-                let norm = |x: &usize| ((data.get(row + x) - lo) * scale) as f32;
-                match self {
-                    VolumeFormat::R8Unorm => {
-                        out.extend(xs.iter().map(|x| (norm(x) * 255.0).round() as u8))
-                    }
-                    VolumeFormat::R16Float => out.extend(
-                        xs.iter()
-                            .flat_map(|x| half::f16::from_f32(norm(x)).to_le_bytes()),
-                    ),
-                    VolumeFormat::R32Float => {
-                        out.extend(xs.iter().flat_map(|x| norm(x).to_le_bytes()))
-                    }
-                }
+                self.encode_into(volume, xs.len(), |i| data.get(row + xs[i]), out);
             }
         }
         Ok(())
     }
 
-    /// The normalised samples of the whole volume encoded for this format: a full-size copy,
-    /// allocated fallibly ([`Error::OutOfMemory`] with the byte count when it cannot be).
+    /// The normalised values of `bytes` (texels of this format holding `volume`) as the shaders
+    /// compute them unfiltered (`texel_value`: `t * map.x + map.y` in f32), into `values`,
+    /// replacing its contents.
+    pub fn decode(self, volume: &Volume, bytes: &[u8], values: &mut Vec<f32>) {
+        let [a, b, _, _] = self.value_map(volume);
+        let map = |t: f32| t * a + b;
+        values.clear();
+        match self {
+            VolumeFormat::R32Float => values.extend(
+                bytes
+                    .chunks_exact(4)
+                    .map(|b| map(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))),
+            ),
+            VolumeFormat::R16Float => values.extend(
+                bytes
+                    .chunks_exact(2)
+                    .map(|b| map(half::f16::from_le_bytes([b[0], b[1]]).to_f32())),
+            ),
+            VolumeFormat::R16Unorm => values.extend(
+                bytes
+                    .chunks_exact(2)
+                    .map(|b| map(f32::from(u16::from_le_bytes([b[0], b[1]])) / 65535.0)),
+            ),
+            VolumeFormat::R8Unorm => {
+                values.extend(bytes.iter().map(|&c| map(f32::from(c) / 255.0)))
+            }
+        }
+    }
+
+    /// The texels of the whole volume encoded for this format: a full-size copy, allocated
+    /// fallibly ([`Error::OutOfMemory`] with the byte count when it cannot be).
     /// [`GpuVolume::new`] does not use it; it uploads in slabs.
     pub fn encode(self, volume: &Volume) -> Result<Vec<u8>> {
         let mut out = Vec::new();
         self.encode_slices(volume, 0..volume.dims()[2], &mut out)?;
         Ok(out)
+    }
+}
+
+/// The GPU memory a method would take for a volume, by part: what [`estimate_bytes`] returns.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MemoryEstimate {
+    /// The volume as the method holds it between frames: one 3D texture (ray caster,
+    /// view-aligned slicing) or the resident stacks (axis-aligned slicing, two by default,
+    /// each holding every voxel once).
+    pub volume: u64,
+    /// The skip distances of empty-space skipping (one byte per 8^3 brick; ray caster and
+    /// view-aligned slicing with their default options).
+    pub skipping: u64,
+    /// The transfer-function table, the unused one-texel pre-integration table and the
+    /// uniforms.
+    pub tables: u64,
+    /// The most held at once while the volume is set up: axis-aligned slicing builds a stack
+    /// from a 3D texture it then frees (with `keep_volume_texture` off), so its peak is the
+    /// stacks plus one texture; the others' peak is their total.
+    pub peak: u64,
+}
+
+impl MemoryEstimate {
+    /// Bytes held between frames: volume, skipping and tables.
+    pub fn total(&self) -> u64 {
+        self.volume + self.skipping + self.tables
+    }
+}
+
+/// The GPU memory `method` takes for a volume of `dims` voxels stored in `format`, with the
+/// method's default options and the volume in one texture (not bricked), without a GPU: for
+/// `volslice inspect` and for planning. Left out, because they depend on the frame and not the
+/// volume: the framebuffer and the compositor's images, per-frame vertex and instance buffers,
+/// and a pre-integration table (built only for pre-integrated frames). The reference holds
+/// nothing on the GPU (0). For the ray caster the total equals what
+/// [`crate::render::Renderer::gpu_memory_bytes`] reports after a post-classified frame
+/// (`tests/volume_format.rs`).
+pub fn estimate_bytes(
+    dims: [u32; 3],
+    format: VolumeFormat,
+    method: crate::render::Method,
+) -> MemoryEstimate {
+    use crate::render::Method;
+    let voxels = dims.iter().map(|&d| u64::from(d)).product::<u64>();
+    let texture = voxels * format.bytes();
+    let grid = |b: u32| {
+        dims.iter()
+            .map(|&d| u64::from(d.div_ceil(b)))
+            .product::<u64>()
+    };
+    // The transfer-function table, the two-texel pre-integration table and the scene uniforms
+    // (`SceneBinding::memory_bytes`).
+    let scene = u64::from(LUT_SIZE) * 16 + 2 * 16 + std::mem::size_of::<SceneUniforms>() as u64;
+    let e = match method {
+        Method::Reference => MemoryEstimate::default(),
+        Method::Raycast => MemoryEstimate {
+            volume: texture,
+            skipping: grid(8),
+            tables: scene + std::mem::size_of::<crate::methods::raycast::RaycastUniforms>() as u64,
+            peak: 0,
+        },
+        Method::ViewAligned => MemoryEstimate {
+            volume: texture,
+            skipping: grid(crate::methods::skipping::DEFAULT_SLICER_BRICK),
+            tables: scene
+                + std::mem::size_of::<crate::methods::view_aligned::ViewAlignedUniforms>() as u64,
+            peak: 0,
+        },
+        Method::AxisAligned => MemoryEstimate {
+            volume: 2 * texture,
+            skipping: 0,
+            tables: scene,
+            peak: 3 * texture + scene,
+        },
+    };
+    MemoryEstimate {
+        peak: e.peak.max(e.total()),
+        ..e
     }
 }
 
@@ -902,15 +1205,10 @@ pub(crate) fn sampler_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-/// Fails when an `R32Float` volume is requested on a device that cannot filter it.
+/// Fails when a forced volume format is one the device cannot filter
+/// ([`VolumeFormat::check`]); `None` (auto) always passes.
 pub(crate) fn check_volume_format(ctx: &GpuContext, format: Option<VolumeFormat>) -> Result<()> {
-    if format == Some(VolumeFormat::R32Float) && !ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
-        return Err(crate::Error::MissingFeature {
-            feature: "FLOAT32_FILTERABLE",
-            needed_for: "trilinear sampling of an r32float volume (use r16float)".into(),
-        });
-    }
-    Ok(())
+    format.map_or(Ok(()), |f| f.check(ctx))
 }
 
 /// Bind group 1 entries of the 3D-texture methods: the method's uniform buffer (both stages) of

@@ -428,20 +428,7 @@ fn decode_slice(
     values: &mut Vec<f32>,
 ) -> Result<()> {
     format.encode_slices(volume, z..z + 1, bytes)?;
-    values.clear();
-    match format {
-        VolumeFormat::R32Float => values.extend(
-            bytes
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
-        ),
-        VolumeFormat::R16Float => values.extend(
-            bytes
-                .chunks_exact(2)
-                .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()),
-        ),
-        VolumeFormat::R8Unorm => values.extend(bytes.iter().map(|&b| f32::from(b) / 255.0)),
-    }
+    format.decode(volume, bytes, values);
     Ok(())
 }
 
@@ -633,6 +620,7 @@ impl Raycaster {
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the ray caster's inputs", || {
             self.sync_volume(scene, h)?;
+            let format = self.volume_format(scene.volume());
             let Some(vs) = self.state.as_mut() else {
                 return Err(crate::render::not_prepared(Method::Raycast));
             };
@@ -676,7 +664,7 @@ impl Raycaster {
             self.scene_binding.write(
                 &ctx,
                 scene,
-                &SceneUniforms::new(scene, &cam, h),
+                &SceneUniforms::new(scene, &cam, h).for_format(format, scene.volume()),
                 self.options
                     .classification
                     .is_preintegrated()
@@ -708,13 +696,18 @@ impl Raycaster {
         })
     }
 
+    /// The volume format in use: the forced one, else [`VolumeFormat::best`].
+    fn volume_format(&self, volume: &Volume) -> VolumeFormat {
+        self.options
+            .volume_format
+            .unwrap_or_else(|| VolumeFormat::best(&self.ctx, volume))
+    }
+
     fn sync_volume(&mut self, scene: &Scene, h: f64) -> Result<()> {
+        let format = self.volume_format(scene.volume());
+        format.check_data(scene.volume())?;
         let ctx = &self.ctx;
         let volume: &Volume = scene.volume();
-        let format = self
-            .options
-            .volume_format
-            .unwrap_or_else(|| VolumeFormat::best(ctx, volume));
         let preintegrated = self.options.classification.is_preintegrated();
         // Pre-integrated slabs reach past their front sample's brick: the grid's apron follows.
         let apron = if preintegrated {

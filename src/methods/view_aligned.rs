@@ -956,8 +956,13 @@ impl GpuRenderer for ViewAlignedSlicer {
                 .classification
                 .is_preintegrated()
                 .then(|| self.slab_lengths(&cam, s));
-            self.scene_binding
-                .write(&ctx, scene, &SceneUniforms::new(scene, &cam, s), slabs)?;
+            self.scene_binding.write(
+                &ctx,
+                scene,
+                &SceneUniforms::new(scene, &cam, s)
+                    .for_format(self.volume_format(scene.volume()), scene.volume()),
+                slabs,
+            )?;
             if self.frames.is_some() {
                 let bricks = self.prepare_bricks(scene, &cam, view_format)?;
                 return Ok(EncodeStats {

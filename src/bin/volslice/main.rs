@@ -70,6 +70,24 @@ fn info() -> anyhow::Result<()> {
         composite::default_slices_per_pass(volslice::Method::AxisAligned, path, true, false),
         composite::default_slices_per_pass(volslice::Method::ViewAligned, path, true, false),
     );
+    println!(
+        "volume formats, trilinear error against exact f64 interpolation (max, rms; units of the \
+         texture's range; auto picks within {:.2e}):",
+        volslice::gpu::FILTER_TOLERANCE
+    );
+    for p in ctx.format_probes() {
+        println!(
+            "  {:<9} max {:.2e}  rms {:.2e}{}",
+            p.format.wgpu_name(),
+            p.max_error,
+            p.rms_error,
+            if p.max_error <= volslice::gpu::FILTER_TOLERANCE {
+                ""
+            } else {
+                "  (outside the tolerance)"
+            }
+        );
+    }
     Ok(())
 }
 

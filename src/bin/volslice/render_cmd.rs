@@ -68,6 +68,13 @@ pub(crate) struct MethodArgs {
     /// rgba8unorm, rgba16float or rgba32float. Narrower formats round every slice's blend.
     #[arg(long, default_value = "auto")]
     pub(crate) format: String,
+    /// How the GPU methods store the volume: auto (per adapter: the most compact format that
+    /// holds the data exactly and that the device filters within 2^-11 of the range, measured
+    /// by `volslice info`'s probe; else r16float), r8 (r8unorm: u8 data, 1 byte per voxel),
+    /// r16 (r16unorm: u8, u16 or i16 data), f16 (r16float: rounds to 11 bits) or f32
+    /// (r32float, needs FLOAT32_FILTERABLE).
+    #[arg(long, default_value = "auto")]
+    pub(crate) volume_format: String,
     /// Slicing: slices composited per fragment in f32 before one blend (auto: view-aligned
     /// 256 with empty-space skipping, 64 without; axis-aligned 1 where the hardware blends,
     /// 64 where the shader composites).
@@ -149,6 +156,13 @@ fn on_off(name: &str, v: &str) -> anyhow::Result<bool> {
 }
 
 impl MethodArgs {
+    /// The forced volume format (`None`: auto); a bad name is refused by [`MethodArgs::options`].
+    pub(crate) fn volume_format(&self) -> Option<volslice::gpu::VolumeFormat> {
+        volslice::gpu::VolumeFormat::parse(&self.volume_format)
+            .ok()
+            .flatten()
+    }
+
     /// Every method's options (the one mapping from flags to the library's options).
     pub(crate) fn options(&self) -> anyhow::Result<AllOptions> {
         let early_termination = match self.early_termination.as_str() {
@@ -164,6 +178,8 @@ impl MethodArgs {
             }
         };
         let format = parse_format(&self.format)?;
+        let volume_format = volslice::gpu::VolumeFormat::parse(&self.volume_format)
+            .map_err(|e| anyhow::anyhow!("--volume-format {e}"))?;
         let slices_per_pass = parse_slices_per_pass(&self.slices_per_pass)?;
         let opacity_correction: OpacityCorrection = self.opacity_correction.parse()?;
         let empty_space_skipping = on_off("empty-space-skipping", &self.empty_space_skipping)?;
@@ -200,6 +216,7 @@ impl MethodArgs {
                 opacity_correction,
                 classification,
                 bricking,
+                volume_format,
                 ..RaycastOptions::default()
             },
             axis_aligned: AxisAlignedOptions {
@@ -221,6 +238,7 @@ impl MethodArgs {
                 early_termination,
                 classification,
                 bricking,
+                volume_format,
                 ..AxisAlignedOptions::default()
             },
             view_aligned: ViewAlignedOptions {
@@ -231,6 +249,7 @@ impl MethodArgs {
                 early_termination,
                 classification,
                 bricking,
+                volume_format,
                 ..ViewAlignedOptions::default()
             },
         })
@@ -276,6 +295,27 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     }
     volslice::io::output::write_image(&frame.image, &a.out, background)?;
     let m = Measured::of(&timed);
+    // The format the GPU methods stored the volume in (they resolve auto the same way).
+    let volume_format = ctx
+        .as_ref()
+        .filter(|_| method != Method::Reference)
+        .map(|c| {
+            let v = scene.volume();
+            let f = a
+                .options
+                .volume_format()
+                .unwrap_or_else(|| volslice::gpu::VolumeFormat::best(c, v));
+            let data = v.voxel_count() as u64 * v.data().scalar_type().size() as u64;
+            let mem = renderer.gpu_memory_bytes();
+            eprintln!(
+                "volume as {}: {:.1} MiB on the GPU in all for {:.1} MiB of data ({:.2}x)",
+                f.wgpu_name(),
+                mem as f64 / 1048576.0,
+                data as f64 / 1048576.0,
+                mem as f64 / data as f64
+            );
+            f
+        });
     eprintln!(
         "{}: {}x{} {} at sample distance {:.4} in {:.1} ms{}{} -> {}",
         method.name(),
@@ -315,6 +355,9 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "passes": s.passes,
             "bricks": s.bricks,
             "gpu_memory_bytes": renderer.gpu_memory_bytes(),
+            "volume_format": volume_format.map(volslice::gpu::VolumeFormat::wgpu_name),
+            "volume_data_bytes": scene.volume().voxel_count() as u64
+                * scene.volume().data().scalar_type().size() as u64,
             "sample_distance": sample_distance,
             "classification": a.options.classification,
             "size": [w, h],

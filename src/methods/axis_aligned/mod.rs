@@ -277,6 +277,9 @@ pub struct AxisAlignedOptions {
     /// device's `max_texture_array_layers`), built on the CPU where the volume exceeds the 3D
     /// limit, held within `memory_budget`; see `stacks.rs`.
     pub bricking: crate::gpu::bricks::Bricking,
+    /// How the stacks (and the 3D texture they are built from) store the volume; `None` is
+    /// [`VolumeFormat::best`].
+    pub volume_format: Option<VolumeFormat>,
 }
 
 impl Default for AxisAlignedOptions {
@@ -297,6 +300,7 @@ impl Default for AxisAlignedOptions {
             brick_size: None,
             classification: Classification::PostClassified,
             bricking: crate::gpu::bricks::Bricking::default(),
+            volume_format: None,
         }
     }
 }
@@ -391,6 +395,7 @@ impl AxisAlignedSlicer {
     /// device cannot blend.
     pub fn new(ctx: &GpuContext, options: AxisAlignedOptions) -> Result<AxisAlignedSlicer> {
         options.check()?;
+        crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
         let compositor = Compositor::new(
             ctx,
             Method::AxisAligned,
@@ -454,6 +459,13 @@ impl AxisAlignedSlicer {
         self.last_crossfade
     }
 
+    /// How `volume` is stored: the options' format, or the best this device filters.
+    fn format_for(&self, volume: &Volume) -> VolumeFormat {
+        self.options
+            .volume_format
+            .unwrap_or_else(|| VolumeFormat::best(&self.ctx, volume))
+    }
+
     /// The stacks held right now with the GPU bytes of each.
     pub fn resident_stacks(&self) -> Vec<(Axis, u64)> {
         self.stacks.resident()
@@ -461,7 +473,7 @@ impl AxisAlignedSlicer {
 
     /// Bytes one stack of `volume` takes on this device (every stack holds each voxel once).
     pub fn stack_bytes(&self, volume: &Volume) -> u64 {
-        volume.voxel_count() as u64 * VolumeFormat::best(&self.ctx, volume).bytes()
+        volume.voxel_count() as u64 * self.format_for(volume).bytes()
     }
 
     /// Bytes of the 3D volume texture held (0 unless
@@ -501,7 +513,8 @@ impl AxisAlignedSlicer {
         let shaded = scene.light().is_some();
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
-        self.volume_format = VolumeFormat::best(&self.ctx, scene.volume());
+        self.volume_format = self.format_for(scene.volume());
+        self.volume_format.check_data(scene.volume())?;
         self.stacks.sync(scene, self.volume_format);
         let dir = selection_direction(&cam);
         let (axis, crossfade) = match (self.options.stack.axis(), self.options.crossfade_deg) {
@@ -529,7 +542,7 @@ impl AxisAlignedSlicer {
         self.scene_binding.write(
             &self.ctx,
             scene,
-            &SceneUniforms::new(scene, &cam, h),
+            &SceneUniforms::new(scene, &cam, h).for_format(self.volume_format, scene.volume()),
             slab_lengths,
         )?;
         let slab = slab_lengths.map(|(_, longest)| {

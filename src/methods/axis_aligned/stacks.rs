@@ -259,10 +259,12 @@ impl Stacks {
             }
         }
         let t0 = Instant::now();
-        let fits_3d = dims
-            .iter()
-            .all(|&d| d <= self.ctx.limits().max_texture_dimension_3d);
-        // Built by rendering where a 3D texture of the volume fits, else written by the queue.
+        // Built by rendering where a 3D texture of the volume fits and the format is a render
+        // target, else written by the queue.
+        let fits_3d = format.renderable()
+            && dims
+                .iter()
+                .all(|&d| d <= self.ctx.limits().max_texture_dimension_3d);
         let fill_usage = if fits_3d {
             wgpu::TextureUsages::RENDER_ATTACHMENT
         } else {
