@@ -12,7 +12,7 @@
 //! Options: `--phantom NAME` (default: the CT phantom twice, opaque and bone only), `--size N`
 //! (image N x N), `--n N` (phantom size), `--reps N`, `--step H[,H...]` (sample distances in
 //! world units, i.e. voxels of the smallest spacing), `--brick N` (brick edge in voxels),
-//! `--volume-format r32float|r16float|r8unorm`, `--quick`. GPU time comes from timestamp
+//! `--volume-format r32float|r16float|r16unorm|r8unorm`, `--quick`. GPU time comes from timestamp
 //! queries where the adapter has them (wall time otherwise, flagged). Each configuration gets
 //! one warm-up frame, then the median of the repetitions. Each image is also compared with the
 //! unoptimised one, so the table shows what each optimisation costs in accuracy (skipping:
@@ -68,9 +68,13 @@ fn parse_args() -> Result<Args> {
                 a.volume_format = Some(match value("--volume-format")?.as_str() {
                     "r32float" => VolumeFormat::R32Float,
                     "r16float" => VolumeFormat::R16Float,
+                    "r16unorm" => VolumeFormat::R16Unorm,
                     "r8unorm" => VolumeFormat::R8Unorm,
                     other => {
-                        bail!("unknown volume format {other}; use r32float, r16float or r8unorm")
+                        bail!(
+                            "unknown volume format {other}; use r32float, r16float, r16unorm \
+                             or r8unorm"
+                        )
                     }
                 })
             }

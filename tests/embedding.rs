@@ -218,7 +218,7 @@ fn uploads_are_shared_per_volume_and_format(b: &Backend) {
         b.name
     );
     let other = ctx
-        .upload_volume(&volume, volslice::gpu::VolumeFormat::R8Unorm)
+        .upload_volume(&volume, volslice::gpu::VolumeFormat::R32Float)
         .unwrap();
     assert!(!Arc::ptr_eq(&a, &other));
     let copy = Arc::new(Phantom::Sphere.volume(16).unwrap());

@@ -142,7 +142,8 @@ impl VolumeFormat {
 
     /// The format for this volume on this device: the most compact one that stores the
     /// volume's samples exactly ([`VolumeFormat::exact_for`]), that the device filters, and whose
-    /// filtering error measured on this device ([`GpuContext::format_probes`]) is within
+    /// filtering error measured on this device ([`GpuContext::format_probes`]), in units of
+    /// this volume's normalised values ([`VolumeFormat::volume_error`]), is within
     /// [`FILTER_TOLERANCE`]; `R16Float` when none is (it rounds, but filters everywhere).
     ///
     /// On llvmpipe (lavapipe and GL alike) the probe finds 8-bit textures filtered with 8-bit
@@ -163,11 +164,24 @@ impl VolumeFormat {
             .into_iter()
             .filter(|f| f.exact_for(volume) && f.check(ctx).is_ok())
             .find(|f| {
-                probes
-                    .iter()
-                    .any(|p| p.format == *f && p.max_error <= FILTER_TOLERANCE)
+                probes.iter().any(|p| {
+                    p.format == *f && f.volume_error(volume, p.max_error) <= FILTER_TOLERANCE
+                })
             })
             .unwrap_or(VolumeFormat::R16Float)
+    }
+
+    /// A filtering error in units of this format's full range (what [`FormatProbe`] measures)
+    /// in units of `volume`'s normalised values: scaled by `max_code / (hi - lo)` for the code
+    /// formats (a u16 volume spanning 100 codes magnifies the filter's error 655 times), as is
+    /// for the float formats, which hold normalised values.
+    ///
+    /// [`FormatProbe`]: crate::gpu::FormatProbe
+    pub fn volume_error(self, volume: &Volume, texture_error: f64) -> f64 {
+        match self.codes(volume) {
+            Some(_) => texture_error * f64::from(self.value_map(volume)[0]),
+            None => texture_error,
+        }
     }
 
     /// The name of the format in the CLI's `--volume-format` (`r8`, `r16`, `f16`, `f32`).
@@ -455,8 +469,9 @@ impl VolumeFormat {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct MemoryEstimate {
     /// The volume as the method holds it between frames: one 3D texture (ray caster,
-    /// view-aligned slicing) or the resident stacks (axis-aligned slicing, two by default,
-    /// each holding every voxel once).
+    /// view-aligned slicing) or the stack a view draws (axis-aligned slicing: each stack holds
+    /// every voxel once; an orbit that crosses a switch holds up to `max_resident_stacks`, two
+    /// by default, and a cross-fade band two).
     pub volume: u64,
     /// The skip distances of empty-space skipping (one byte per 8^3 brick; ray caster and
     /// view-aligned slicing with their default options).
@@ -517,10 +532,10 @@ pub fn estimate_bytes(
             peak: 0,
         },
         Method::AxisAligned => MemoryEstimate {
-            volume: 2 * texture,
+            volume: texture,
             skipping: 0,
             tables: scene,
-            peak: 3 * texture + scene,
+            peak: 2 * texture + scene,
         },
     };
     MemoryEstimate {
@@ -1467,10 +1482,16 @@ mod tests {
 
     /// Issue 19, item 1: a volume uploaded in several slabs of z-slices (one slice each, three
     /// with a short last one) holds exactly the bytes of a one-slab upload and of the full
-    /// encoding, on every backend present.
+    /// encoding, on every backend present. Issue 16: the integer formats' textures hold the
+    /// data's codes (u16 in R16Unorm, u8 in R8Unorm), read back as they were written.
     #[test]
     fn slab_upload_matches_one_slab_bit_for_bit() {
-        let volume = test_volume();
+        let u16_volume = test_volume();
+        let u8_volume = {
+            let n = 64 * 3 * 7;
+            let data = (0..n).map(|i| ((i * 7919) % 256) as u8).collect();
+            Volume::new([64, 3, 7], [1.0, 0.5, 2.0], ScalarData::U8(data)).unwrap()
+        };
         for (name, backends) in [
             ("vulkan", wgpu::Backends::VULKAN),
             ("gl", wgpu::Backends::GL),
@@ -1487,20 +1508,33 @@ mod tests {
                     continue;
                 }
             };
-            for format in [
-                VolumeFormat::R32Float,
-                VolumeFormat::R16Float,
-                VolumeFormat::R8Unorm,
-            ] {
-                let full = format.encode(&volume).unwrap();
+            for format in VolumeFormat::ALL {
+                if format.check(&ctx).is_err() && format != VolumeFormat::R32Float {
+                    eprintln!("SKIPPED: {name} {format:?}: not on this adapter");
+                    continue;
+                }
+                let volume = if format == VolumeFormat::R8Unorm {
+                    &u8_volume
+                } else {
+                    &u16_volume
+                };
+                let full = format.encode(volume).unwrap();
+                let codes: Vec<u8> = match volume.data() {
+                    ScalarData::U8(d) => d.clone(),
+                    ScalarData::U16(d) => d.iter().flat_map(|c| c.to_le_bytes()).collect(),
+                    _ => unreachable!("the two test volumes"),
+                };
+                if matches!(format, VolumeFormat::R8Unorm | VolumeFormat::R16Unorm) {
+                    assert_eq!(full, codes, "{format:?} holds the codes");
+                }
                 let slice = 64 * 3 * format.bytes();
                 let one = read_back(
                     &ctx,
-                    &GpuVolume::upload(&ctx, &volume, format, u64::MAX).unwrap(),
+                    &GpuVolume::upload(&ctx, volume, format, u64::MAX).unwrap(),
                 );
                 assert_eq!(one, full, "{name} {format:?}: one slab");
                 for slab in [1, 3 * slice] {
-                    let v = GpuVolume::upload(&ctx, &volume, format, slab).unwrap();
+                    let v = GpuVolume::upload(&ctx, volume, format, slab).unwrap();
                     assert!(
                         read_back(&ctx, &v) == one,
                         "{name} {format:?}: slabs of {slab} bytes"
