@@ -138,7 +138,8 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
                 dims,
                 light,
                 params,
-                preint
+                preint,
+                value_map
             ]
         ),
         mirrored!(
