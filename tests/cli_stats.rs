@@ -18,7 +18,7 @@ fn volslice() -> Command {
 }
 
 /// Every key the stats JSON promises.
-const KEYS: [&str; 18] = [
+const KEYS: [&str; 20] = [
     "method",
     "format",
     "composite",
@@ -31,6 +31,8 @@ const KEYS: [&str; 18] = [
     "passes",
     "bricks",
     "gpu_memory_bytes",
+    "volume_format",
+    "volume_data_bytes",
     "sample_distance",
     "classification",
     "size",
@@ -124,6 +126,8 @@ fn reference_stats_have_every_key() {
     assert_eq!(j["frames"], 3);
     assert_eq!(j["warm_up_frames"], 1);
     assert_eq!(j["gpu_memory_bytes"], 0);
+    assert_eq!(j["volume_format"], serde_json::Value::Null);
+    assert_eq!(j["volume_data_bytes"], 16 * 16 * 16 * 4);
     assert_eq!(j["size"], serde_json::json!([32, 32]));
     assert_eq!(
         j["sample_distance"].as_f64(),
@@ -190,6 +194,13 @@ fn gpu_stats_have_every_key_on_each_backend(backend: &Backend) {
         .unwrap_or_else(|| panic!("{name}: {j}"));
     assert!(slices > 0 && (1..=slices).contains(&passes), "{name}: {j}");
     assert!(j["gpu_memory_bytes"].as_u64().unwrap() > 0, "{name}: {j}");
+    // The f32 sphere: r32float where the device filters it, else r16float.
+    let volume_format = if ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
+        "r32float"
+    } else {
+        "r16float"
+    };
+    assert_eq!(j["volume_format"], volume_format, "{name}: {j}");
     check_median(&j, "wall_ms", 3);
     let timestamps =
         ctx.has(wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
@@ -198,6 +209,35 @@ fn gpu_stats_have_every_key_on_each_backend(backend: &Backend) {
     } else {
         assert_eq!(j["gpu_ms_median"], serde_json::Value::Null, "{name}: {j}");
     }
+
+    // A forced volume format is the one used, and one the data cannot take is refused.
+    let j = render_stats(
+        dir.path(),
+        Some(name),
+        &["--method", "raycast", "--volume-format", "f16"],
+    );
+    assert_eq!(j["volume_format"], "r16float", "{name}: {j}");
+    let out = volslice()
+        .args(["render", "--phantom", "sphere", "--phantom-size", "8"])
+        .args([
+            "--method",
+            "raycast",
+            "--volume-format",
+            "r8",
+            "--size",
+            "8x8",
+        ])
+        .arg("--out")
+        .arg(dir.path().join("r8.png"))
+        .env("WGPU_BACKEND", name)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{name}: r8 for f32 data rendered");
+    assert!(
+        err.contains("r8") && err.contains("quantise"),
+        "{name}: {err}"
+    );
 
     // A ray caster draws no slices and composites nothing.
     let j = render_stats(dir.path(), Some(name), &["--method", "raycast"]);
