@@ -283,10 +283,9 @@ mod tests {
     fn trilinear_is_exact_at_centres_and_clamps() {
         let values: Vec<f64> = (0..60).map(f64::from).collect();
         let c = |i: u32, n: u32| (i as f32 + 0.5) / n as f32;
-        assert_eq!(
-            trilinear(&values, [c(2, 5), c(1, 4), c(2, 3)]),
-            2.0 + 5.0 + 40.0
-        );
+        // The centres are f32 positions: exact to f32 rounding.
+        let at = trilinear(&values, [c(2, 5), c(1, 4), c(2, 3)]);
+        assert!((at - (2.0 + 5.0 + 40.0)).abs() < 1e-5, "{at}");
         assert_eq!(trilinear(&values, [0.0, 0.0, 0.0]), 0.0);
         assert_eq!(trilinear(&values, [1.0, 1.0, 1.0]), 59.0);
         let mid = trilinear(&values, [(c(0, 5) + c(1, 5)) / 2.0, c(0, 4), c(0, 3)]);
