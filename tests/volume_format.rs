@@ -74,15 +74,12 @@ fn encodings_round_trip_the_codes() {
             }
             let bytes = f.encode(&v).unwrap();
             assert_eq!(bytes.len() as u64, v.voxel_count() as u64 * f.bytes());
-            let base = if t == volslice::scene::volume::ScalarType::I16 {
-                -32768.0
-            } else {
-                0.0
-            };
+            // Codes count from the volume's minimum.
+            let base = lo;
             match f {
                 VolumeFormat::R8Unorm => {
                     for (i, &c) in bytes.iter().enumerate() {
-                        assert_eq!(f64::from(c), v.data().get(i), "{t:?} code {i}");
+                        assert_eq!(f64::from(c) + base, v.data().get(i), "{t:?} code {i}");
                     }
                 }
                 VolumeFormat::R16Unorm => {
@@ -115,8 +112,20 @@ fn encodings_round_trip_the_codes() {
 }
 
 /// A format that cannot hold the data is refused by name, not quantised silently, and
-/// `auto` / names parse.
+/// `auto` / names parse. Integer data spanning few values fits the 8-bit codes whatever its
+/// type.
 fn formats_refuse_data_they_cannot_hold() {
+    let labels = Volume::new(
+        [4, 2, 2],
+        [1.0; 3],
+        ScalarData::U16((0..16).map(|i| 1000 + (i * 17) % 256).collect()),
+    )
+    .unwrap();
+    assert!(VolumeFormat::R8Unorm.exact_for(&labels));
+    let bytes = VolumeFormat::R8Unorm.encode(&labels).unwrap();
+    for (i, &c) in bytes.iter().enumerate() {
+        assert_eq!(f64::from(c) + labels.value_range().0, labels.data().get(i));
+    }
     let f32v = Phantom::Sphere.volume(4).unwrap();
     let u16v = &integer_volumes()[2];
     for (f, v) in [

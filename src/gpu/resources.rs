@@ -103,14 +103,14 @@ impl SceneUniforms {
 
 /// How the volume is stored on the GPU.
 ///
-/// The unsigned normalised formats hold the data's own integer codes (`u8` as is, `u16` as is,
-/// `i16` offset by 32768), so the upload rounds nothing; the float formats hold the normalised
+/// The unsigned normalised formats hold the data's own integers counted from its minimum
+/// (`v - lo`), so the upload rounds nothing; the float formats hold the normalised
 /// value `(v - lo) / (hi - lo)`. Either way the shaders turn a filtered texel `t` into the
 /// normalised value as `t * map.x + map.y` ([`VolumeFormat::value_map`], carried in
 /// [`SceneUniforms::value_map`]), in one place: `shaders/common.wgsl`'s `texel_value`.
 ///
 /// `R16Snorm` is not offered: its codes -32768 and -32767 both read as -1, so it is not exact
-/// for i16 data; `R16Unorm` with the offset code is.
+/// for i16 data; `R16Unorm` with codes from the minimum is (every 16-bit range fits 65535).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum VolumeFormat {
     /// 32-bit float, exact for every input type; needs `FLOAT32_FILTERABLE` for trilinear.
@@ -120,7 +120,8 @@ pub enum VolumeFormat {
     /// 16-bit unsigned normalised codes: exact for u8, u16 and i16 data; needs
     /// `TEXTURE_FORMAT_16BIT_NORM`.
     R16Unorm,
-    /// 8-bit unsigned normalised codes: exact for u8 data (and only for u8 data).
+    /// 8-bit unsigned normalised codes: exact for integer data spanning at most 256 values
+    /// (every u8 volume).
     R8Unorm,
 }
 
@@ -210,49 +211,50 @@ impl VolumeFormat {
     }
 
     /// True when the format holds every sample of `volume` exactly: `R32Float` always (u8, u16
-    /// and i16 are integers below 2^24; f32 is itself), `R16Unorm` for integer data, `R8Unorm`
-    /// for u8 data, `R16Float` never (it rounds the normalised value).
+    /// and i16 are integers below 2^24; f32 is itself), the integer formats where the data is
+    /// integer and spans at most their codes ([`VolumeFormat::check_data`]), `R16Float` never
+    /// (it rounds the normalised value).
     pub fn exact_for(self, volume: &Volume) -> bool {
-        match (self, volume.data().scalar_type()) {
-            (VolumeFormat::R32Float, _) => true,
-            (VolumeFormat::R16Unorm, t) => t != ScalarType::F32,
-            (VolumeFormat::R8Unorm, t) => t == ScalarType::U8,
-            (VolumeFormat::R16Float, _) => false,
+        match self {
+            VolumeFormat::R32Float => true,
+            VolumeFormat::R16Float => false,
+            VolumeFormat::R8Unorm | VolumeFormat::R16Unorm => self.check_data(volume).is_ok(),
         }
     }
 
-    /// Fails when the format cannot hold `volume` at all: the unsigned normalised formats take
-    /// only the integer types that fit their codes (`R8Unorm` u8, `R16Unorm` u8, u16 and i16).
-    /// The float formats take everything.
+    /// Fails when the format cannot hold `volume` without quantising it: the integer formats
+    /// hold `v - lo` as a code, so they take integer data (u8, u16, i16) whose range `hi - lo`
+    /// is at most their largest code: 255 for `R8Unorm` (every u8 volume, and e.g. a u16 label
+    /// map of 256 labels or fewer), 65535 for `R16Unorm` (every 8- and 16-bit volume). The float
+    /// formats take everything.
     pub fn check_data(self, volume: &Volume) -> Result<()> {
         let t = volume.data().scalar_type();
-        let fits = match self {
-            VolumeFormat::R8Unorm => t == ScalarType::U8,
-            VolumeFormat::R16Unorm => t != ScalarType::F32,
-            VolumeFormat::R16Float | VolumeFormat::R32Float => true,
+        let Some((max, _)) = self.codes(volume) else {
+            return Ok(());
         };
-        if fits {
-            Ok(())
-        } else {
-            Err(Error::InvalidParameter {
-                name: "volume format",
-                reason: format!(
-                    "{} holds the codes of {} data, not {t:?} samples (it would quantise them): \
-                     use {} or auto",
-                    self.name(),
-                    if self == VolumeFormat::R8Unorm {
-                        "u8"
-                    } else {
-                        "u8, u16 or i16"
-                    },
-                    if t == ScalarType::F32 {
-                        "f32 or f16"
-                    } else {
-                        "r16, f32 or f16"
-                    },
-                ),
-            })
+        let (lo, hi) = volume.value_range();
+        if t != ScalarType::F32 && hi - lo <= max {
+            return Ok(());
         }
+        let why = if t == ScalarType::F32 {
+            "f32 samples".to_string()
+        } else {
+            format!("{t:?} samples spanning [{lo}, {hi}]")
+        };
+        Err(Error::InvalidParameter {
+            name: "volume format",
+            reason: format!(
+                "{} holds at most {} integer codes, not {why} (it would quantise them): use {} \
+                 or auto",
+                self.name(),
+                max + 1.0,
+                if t == ScalarType::F32 {
+                    "f32 or f16"
+                } else {
+                    "r16, f32 or f16"
+                },
+            ),
+        })
     }
 
     /// Fails when the device cannot sample the format with trilinear filtering.
@@ -315,25 +317,25 @@ impl VolumeFormat {
         self != VolumeFormat::R16Unorm
     }
 
-    /// The largest code and the value of code 0 for the normalised formats (`None` for the
-    /// float formats, which hold normalised values).
+    /// The largest code and the value of code 0 (the data's minimum) for the integer formats
+    /// (`None` for the float formats, which hold normalised values). Codes count from the
+    /// minimum, so a filtered texel `t` is small where the value is, and `t * max / (hi - lo)`
+    /// keeps f32's relative precision: with a fixed offset (i16 + 32768) an i16 CT range of 2500
+    /// would have lost 4-5 bits to the cancellation of `t * 26 - 12.7`.
     fn codes(self, volume: &Volume) -> Option<(f64, f64)> {
-        let base = if volume.data().scalar_type() == ScalarType::I16 {
-            -32768.0
-        } else {
-            0.0
-        };
+        let lo = volume.value_range().0;
         match self {
-            VolumeFormat::R8Unorm => Some((255.0, base)),
-            VolumeFormat::R16Unorm => Some((65535.0, base)),
+            VolumeFormat::R8Unorm => Some((255.0, lo)),
+            VolumeFormat::R16Unorm => Some((65535.0, lo)),
             VolumeFormat::R16Float | VolumeFormat::R32Float => None,
         }
     }
 
     /// The affine map from a texel `t` of this format holding `volume` to the normalised value
     /// `(v - lo) / (hi - lo)`: `t * map[0] + map[1]` (`[1, 0]` for the float formats; for codes
-    /// `c = v - base` read as `t = c / max`, `[max / (hi - lo), (base - lo) / (hi - lo)]`). All
-    /// zero for a constant volume, as the normalisation makes it. `[2]` and `[3]` are 0.
+    /// `c = v - lo` read as `t = c / max`, `[max / (hi - lo), 0]`). All zero for a constant
+    /// volume, as the normalisation makes it. `[2]` and `[3]` are 0: the offset and the spare
+    /// components leave room for a code base other than the minimum.
     pub fn value_map(self, volume: &Volume) -> [f32; 4] {
         let (lo, hi) = volume.value_range();
         let inv = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };

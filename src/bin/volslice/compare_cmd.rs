@@ -88,6 +88,19 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
     let ctx = methods::context_for(Method::Raycast)?;
     if let Some(c) = &ctx {
         eprintln!("adapter: {}", c.describe());
+        // The MiB column is each method's GPU memory; say what the volume is stored as and
+        // what its data takes, to read it against.
+        let v = scene.volume();
+        let f = a
+            .options
+            .volume_format()
+            .unwrap_or_else(|| volslice::gpu::VolumeFormat::best(c, v));
+        eprintln!(
+            "volume on the GPU as {} ({} bytes per voxel; the data: {:.1} MiB)",
+            f.wgpu_name(),
+            f.bytes(),
+            (v.voxel_count() * v.data().scalar_type().size()) as f64 / 1048576.0
+        );
     }
     let mut spec = FrameSpec::new(w, h);
     spec.sample_distance = a.sample_distance;
