@@ -129,7 +129,8 @@ pub enum VolumeFormat {
 /// [`FormatProbe`] for [`VolumeFormat::best`] to pick it: 2^-11, twice `R16Float`'s worst rounding
 /// of a normalised value in [0.5, 1] (half of its 2^-11 ulp there). A format within it filters no
 /// worse than the always-available `R16Float` fallback stores; llvmpipe's 8-bit filter weights
-/// (up to 2^-9 of a step between neighbours) are outside it.
+/// (up to 2^-9 of the step between neighbours per axis; the probe measures 5.0e-3 of the range
+/// at worst) are outside it.
 pub const FILTER_TOLERANCE: f64 = 1.0 / 2048.0;
 
 impl VolumeFormat {
@@ -148,9 +149,9 @@ impl VolumeFormat {
     /// [`FILTER_TOLERANCE`]; `R16Float` when none is (it rounds, but filters everywhere).
     ///
     /// On llvmpipe (lavapipe and GL alike) the probe finds 8-bit textures filtered with 8-bit
-    /// weights (about 2e-3 of the range off between neighbours a full range apart), so u8
-    /// volumes go to `R16Unorm` there, which filters exactly; force `R8Unorm` for a quarter of
-    /// the memory at that cost. On the web no probe runs (nothing may block there) and the
+    /// weights (5.0e-3 of the range off at worst, between neighbours a full range apart) and
+    /// `R16Unorm` filtered to 9e-8, so u8 volumes go to `R16Unorm` there; force `R8Unorm` for
+    /// half that memory at the 8-bit weights' cost. On the web no probe runs (nothing may block there) and the
     /// choice is `R32Float` where it filters, else `R16Float`, as before the probe.
     pub fn best(ctx: &GpuContext, volume: &Volume) -> VolumeFormat {
         let probes = ctx.format_probes();
