@@ -31,7 +31,7 @@ space directions: (0,0.5,0) (2,0,0) (0,0,-3)\nspace origin: (10,20,30)\n\n"
 fn inspect_json_has_the_documented_keys() {
     let path = write_nrrd();
     let out = volslice()
-        .args(["inspect", "--json"])
+        .args(["inspect", "--json", "--no-gpu"])
         .arg(&path)
         .output()
         .unwrap();
@@ -71,6 +71,23 @@ fn inspect_json_has_the_documented_keys() {
     assert_eq!(j["histogram"]["percentiles"]["50"], 110.0);
     assert_eq!(j["histogram"]["percentiles"]["100"], 230.0);
     assert_eq!(j["default_transfer_function"], "mri");
+    // u16 values spanning 230 codes: r8 holds them exactly, as r16 and f32 do; f16 is listed
+    // as the format every adapter filters.
+    let formats = j["gpu_memory"]["formats"].as_object().unwrap();
+    let names: Vec<&str> = formats.keys().map(String::as_str).collect();
+    assert_eq!(names, ["f16", "f32", "r16", "r8"]);
+    for (name, format) in volslice::gpu::VolumeFormat::ALL.map(|f| (f.name(), f)) {
+        for m in [
+            volslice::Method::Raycast,
+            volslice::Method::ViewAligned,
+            volslice::Method::AxisAligned,
+        ] {
+            let e = volslice::gpu::estimate_bytes([4, 3, 2], format, m);
+            assert_eq!(formats[name][m.name()]["total"], e.total(), "{name} {m:?}");
+            assert_eq!(formats[name][m.name()]["peak"], e.peak, "{name} {m:?}");
+        }
+    }
+    assert!(j["gpu_memory"]["auto_format"].is_null());
 
     let text = volslice().arg("inspect").arg(&path).output().unwrap();
     let text = String::from_utf8_lossy(&text.stdout);

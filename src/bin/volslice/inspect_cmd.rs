@@ -3,8 +3,12 @@
 use std::path::PathBuf;
 
 use clap::Args;
+use volslice::gpu::{estimate_bytes, VolumeFormat};
 use volslice::scene::histogram::Histogram;
-use volslice::{ScalarType, Volume};
+use volslice::{Method, ScalarType, Volume};
+
+/// The GPU methods, in the order `inspect` lists their memory.
+const GPU_METHODS: [Method; 3] = [Method::Raycast, Method::ViewAligned, Method::AxisAligned];
 
 /// Arguments of `volslice inspect`.
 #[derive(Args, Debug)]
@@ -21,6 +25,9 @@ pub(crate) struct InspectArgs {
     /// Print JSON (keys in README "volslice inspect") instead of text.
     #[arg(long)]
     pub(crate) json: bool,
+    /// Do not open a GPU to find the volume format `--volume-format auto` picks there.
+    #[arg(long)]
+    pub(crate) no_gpu: bool,
 }
 
 /// The quantiles the histogram summary lists.
@@ -31,7 +38,24 @@ const BINS: usize = 4096;
 
 pub(crate) fn run(a: InspectArgs) -> anyhow::Result<()> {
     let volume = crate::args::read_volume(&a.path, a.raw.as_deref(), a.series.as_deref())?;
-    let report = Report::of(&volume);
+    let mut report = Report::of(&volume);
+    if !a.no_gpu {
+        // The format `--volume-format auto` picks depends on the device's measured filtering.
+        report.auto_format = Some(
+            volslice::gpu::GpuContext::new(&Default::default())
+                .map(|ctx| {
+                    (
+                        VolumeFormat::best(&ctx, &volume),
+                        ctx.describe()
+                            .lines()
+                            .next()
+                            .unwrap_or_default()
+                            .to_string(),
+                    )
+                })
+                .map_err(|e| e.to_string()),
+        );
+    }
     let text = if a.json {
         serde_json::to_string_pretty(&report.json(&a.path))? + "\n"
     } else {
@@ -57,6 +81,9 @@ struct Report<'a> {
     volume: &'a Volume,
     histogram: Histogram,
     default_tf: &'static str,
+    /// The format `auto` picks on this machine's default adapter and the adapter, or why no
+    /// adapter opened; `None` with `--no-gpu`.
+    auto_format: Option<Result<(VolumeFormat, String), String>>,
 }
 
 fn type_name(t: ScalarType) -> &'static str {
@@ -79,7 +106,43 @@ impl<'a> Report<'a> {
             } else {
                 "mri"
             },
+            auto_format: None,
         }
+    }
+
+    /// The formats that hold this volume without quantising it, and `f16` (which rounds, but
+    /// every adapter filters it), most compact first.
+    fn formats(&self) -> Vec<VolumeFormat> {
+        VolumeFormat::ALL
+            .into_iter()
+            .filter(|f| *f == VolumeFormat::R16Float || f.exact_for(self.volume))
+            .collect()
+    }
+
+    fn memory_json(&self) -> serde_json::Value {
+        let dims = self.volume.dims();
+        let formats: serde_json::Map<String, serde_json::Value> = self
+            .formats()
+            .into_iter()
+            .map(|f| {
+                let per: serde_json::Map<String, serde_json::Value> = GPU_METHODS
+                    .iter()
+                    .map(|&m| {
+                        let e = estimate_bytes(dims, f, m);
+                        (
+                            m.name().to_string(),
+                            serde_json::json!({"total": e.total(), "peak": e.peak}),
+                        )
+                    })
+                    .collect();
+                (f.name().to_string(), per.into())
+            })
+            .collect();
+        let (auto, adapter) = match &self.auto_format {
+            Some(Ok((f, a))) => (f.name().into(), a.clone().into()),
+            _ => (serde_json::Value::Null, serde_json::Value::Null),
+        };
+        serde_json::json!({"auto_format": auto, "adapter": adapter, "formats": formats})
     }
 
     /// `world_from_voxel` as four rows.
@@ -120,6 +183,7 @@ impl<'a> Report<'a> {
                 "percentiles": quantiles,
             },
             "default_transfer_function": self.default_tf,
+            "gpu_memory": self.memory_json(),
         })
     }
 
@@ -197,6 +261,45 @@ impl<'a> Report<'a> {
                 )
             }
         );
+        let _ = writeln!(
+            out,
+            "  GPU memory between frames (volume, skipping grid, tables; framebuffers not \
+             included), MiB:"
+        );
+        let _ = writeln!(
+            out,
+            "    {:<8} {}",
+            "format",
+            GPU_METHODS.map(|m| format!("{:>16}", m.name())).join("")
+        );
+        let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
+        for f in self.formats() {
+            let cells: String = GPU_METHODS
+                .iter()
+                .map(|&m| {
+                    let e = estimate_bytes(v.dims(), f, m);
+                    format!(
+                        "{:>10.2} {:>4.2}x",
+                        mib(e.total()),
+                        e.total() as f64 / bytes as f64
+                    )
+                })
+                .collect();
+            let _ = writeln!(out, "    {:<8} {cells}", f.name());
+        }
+        match &self.auto_format {
+            Some(Ok((f, adapter))) => {
+                let _ = writeln!(
+                    out,
+                    "    --volume-format auto picks {} on {adapter}",
+                    f.name()
+                );
+            }
+            Some(Err(e)) => {
+                let _ = writeln!(out, "    --volume-format auto: no adapter here ({e})");
+            }
+            None => {}
+        }
         out
     }
 }
