@@ -2,6 +2,8 @@
 
 mod common;
 
+use common::{assert_mentions, format_error};
+
 use common::harness::{self, cpu};
 
 use std::path::{Path, PathBuf};
@@ -12,7 +14,7 @@ use dicom_dictionary_std::{tags, uids};
 use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
 use glam::{DMat3, DVec3};
 use volslice::io::{list_dicom_series, read_dicom, read_volume};
-use volslice::{Error, Result, ScalarData, ScalarType, Volume};
+use volslice::{ScalarData, ScalarType, Volume};
 
 // ---------------------------------------------------------------------------------------------
 // Writing series
@@ -264,24 +266,6 @@ fn write_series(dir: &Path, n: usize, make: impl Fn(usize) -> Slice) -> Vec<Path
             s.write(dir, &format!("IM{:04}", (7 * k + 3) % 11 + 10 * (n - k)), k)
         })
         .collect()
-}
-
-fn format_error(r: Result<Volume>) -> String {
-    match r {
-        Ok(v) => panic!("expected an error, got a {:?} volume", v.dims()),
-        Err(e @ Error::VolumeFormat { .. }) => e.to_string(),
-        Err(e) => panic!("expected Error::VolumeFormat, got {e:?}"),
-    }
-}
-
-fn assert_mentions(msg: &str, words: &[&str]) {
-    common::note!("{msg}");
-    for w in words {
-        assert!(
-            msg.to_lowercase().contains(&w.to_lowercase()),
-            "error message {msg:?} should mention {w:?}"
-        );
-    }
 }
 
 fn ras(v: [f64; 3]) -> DVec3 {

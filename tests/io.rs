@@ -3,6 +3,8 @@
 
 mod common;
 
+use common::{assert_mentions, format_error};
+
 use common::fixtures::{data_path, ANISO_VOX, MRI_HEAD};
 use common::harness::{self, cpu};
 
@@ -12,7 +14,7 @@ use std::path::{Path, PathBuf};
 use flate2::write::GzEncoder;
 use flate2::Compression;
 use volslice::io::{read_nifti, read_nrrd, read_raw, read_volume, Endian, RawSpec};
-use volslice::{Error, Result, ScalarData, ScalarType, Volume};
+use volslice::{Error, ScalarData, ScalarType, Volume};
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
@@ -31,24 +33,6 @@ fn gzip(bytes: &[u8]) -> Vec<u8> {
     let mut e = GzEncoder::new(Vec::new(), Compression::default());
     e.write_all(bytes).expect("gzip");
     e.finish().expect("gzip")
-}
-
-/// The error of a read that must fail, as text, checked to be a format error naming the file.
-fn format_error(r: Result<Volume>) -> String {
-    match r {
-        Ok(v) => panic!("expected an error, got a {:?} volume", v.dims()),
-        Err(e @ Error::VolumeFormat { .. }) => e.to_string(),
-        Err(e) => panic!("expected Error::VolumeFormat, got {e:?}"),
-    }
-}
-
-fn assert_mentions(msg: &str, words: &[&str]) {
-    for w in words {
-        assert!(
-            msg.to_lowercase().contains(&w.to_lowercase()),
-            "error message {msg:?} should mention {w:?}"
-        );
-    }
 }
 
 fn u8s(v: &Volume) -> &[u8] {

@@ -5,6 +5,8 @@
 
 mod common;
 
+use common::assert_mentions;
+
 use common::harness::{self, cpu};
 
 use std::io::Write;
@@ -311,24 +313,9 @@ fn ok(s: &Spec) -> Volume {
 
 /// The error of a read that must fail, as text, checked to be a format error naming the file.
 fn format_error(r: Result<Volume>) -> String {
-    match r {
-        Ok(v) => panic!("expected an error, got a {:?} volume", v.dims()),
-        Err(e @ Error::VolumeFormat { .. }) => {
-            let m = e.to_string();
-            assert!(m.contains("test.vti"), "{m:?} should name the file");
-            m
-        }
-        Err(e) => panic!("expected Error::VolumeFormat, got {e:?}"),
-    }
-}
-
-fn assert_mentions(msg: &str, words: &[&str]) {
-    for w in words {
-        assert!(
-            msg.to_lowercase().contains(&w.to_lowercase()),
-            "error message {msg:?} should mention {w:?}"
-        );
-    }
+    let m = common::format_error(r);
+    assert!(m.contains("test.vti"), "{m:?} should name the file");
+    m
 }
 
 /// Dims, spacing and orientation of the test grid.

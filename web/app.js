@@ -366,6 +366,13 @@ function setupControls() {
   for (const id of ['opacity_correction', 'classification', 'projection']) {
     $(id).addEventListener('change', (e) => setOption(id, e.target.value));
   }
+  // A view is exact, as on the command line: the orbit restarts from it (auto: 30, 20).
+  $('view').addEventListener('change', async (e) => {
+    const auto = e.target.value === 'auto';
+    view.azimuth = auto ? 30 : 0;
+    view.elevation = auto ? 20 : 0;
+    await setOption('view', e.target.value);
+  });
   $('preset').addEventListener('change', async (e) => {
     await setOption('preset', e.target.value);
     await refreshTf();

@@ -46,3 +46,25 @@ pub(crate) fn diff(a: &volslice::Image, b: &volslice::Image) -> Diff {
     out.mean /= (4 * a.pixels().len()).max(1) as f64;
     out
 }
+
+/// The error of a volume read that must fail, as text, checked to be a format error (which
+/// names the file).
+pub(crate) fn format_error(r: volslice::Result<volslice::Volume>) -> String {
+    match r {
+        Ok(v) => panic!("expected an error, got a {:?} volume", v.dims()),
+        Err(e @ volslice::Error::VolumeFormat { .. }) => e.to_string(),
+        Err(e) => panic!("expected Error::VolumeFormat, got {e:?}"),
+    }
+}
+
+/// Asserts that an error message mentions each of `words` (ignoring case); the message shows
+/// with the test's notes.
+pub(crate) fn assert_mentions(msg: &str, words: &[&str]) {
+    note!("{msg}");
+    for w in words {
+        assert!(
+            msg.to_lowercase().contains(&w.to_lowercase()),
+            "error message {msg:?} should mention {w:?}"
+        );
+    }
+}

@@ -353,6 +353,9 @@ impl App {
                 let light = on_off(key, value)?.then(Light::default);
                 s.scene.set_light(light);
             }
+            "view" => {
+                s.scene.camera.view = volslice::View::parse(value).map_err(js_err)?;
+            }
             "projection" => {
                 let mut camera = s.scene.camera;
                 camera.projection = match value {
