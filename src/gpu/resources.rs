@@ -3,7 +3,7 @@
 //! it mirrors changes.
 
 use crate::error::{Error, Result};
-use crate::gpu::GpuContext;
+use crate::gpu::{FormatProbe, GpuContext};
 use crate::scene::camera::CameraFrame;
 use crate::scene::preintegration::{self, PreintegrationTable};
 use crate::scene::transfer::TransferFunction;
@@ -146,13 +146,14 @@ impl VolumeFormat {
     /// volume's samples exactly ([`VolumeFormat::exact_for`]), that the device filters, and whose
     /// filtering error measured on this device ([`GpuContext::format_probes`]), in units of
     /// this volume's normalised values ([`VolumeFormat::volume_error`]), is within
-    /// [`FILTER_TOLERANCE`]; `R16Float` when none is (it rounds, but filters everywhere).
+    /// [`FILTER_TOLERANCE`] ([`VolumeFormat::choose`]).
     ///
     /// On llvmpipe (lavapipe and GL alike) the probe finds 8-bit textures filtered with 8-bit
     /// weights (5.0e-3 of the range off at worst, between neighbours a full range apart) and
     /// `R16Unorm` filtered to 9e-8, so u8 volumes go to `R16Unorm` there; force `R8Unorm` for
-    /// half that memory at the 8-bit weights' cost. On the web no probe runs (nothing may block there) and the
-    /// choice is `R32Float` where it filters, else `R16Float`, as before the probe.
+    /// half that memory at the 8-bit weights' cost. On the web no probe runs (nothing may block
+    /// there) and the choice is `R32Float` where it filters, else `R16Float`, as before the
+    /// probe.
     pub fn best(ctx: &GpuContext, volume: &Volume) -> VolumeFormat {
         let probes = ctx.format_probes();
         if probes.is_empty() {
@@ -162,15 +163,38 @@ impl VolumeFormat {
                 VolumeFormat::R16Float
             };
         }
-        VolumeFormat::ALL
+        let usable: Vec<FormatProbe> = probes
+            .iter()
+            .copied()
+            .filter(|p| p.format.check(ctx).is_ok())
+            .collect();
+        VolumeFormat::choose(&usable, volume)
+    }
+
+    /// [`VolumeFormat::best`]'s rule over the measurements of the formats a device filters:
+    /// the most compact format that holds `volume` exactly and whose measured error (in the
+    /// volume's normalised units) is within [`FILTER_TOLERANCE`]. Where none is (a device that
+    /// filters every format with coarse weights: the error is then the weights', whatever the
+    /// format holds), the most compact exact format whose error is within twice the least
+    /// measured: no format would be more accurate there, so the smallest is the sensible one.
+    /// `R16Float` where no exact format was measured.
+    pub fn choose(probes: &[FormatProbe], volume: &Volume) -> VolumeFormat {
+        let exact: Vec<(VolumeFormat, f64)> = VolumeFormat::ALL
             .into_iter()
-            .filter(|f| f.exact_for(volume) && f.check(ctx).is_ok())
-            .find(|f| {
-                probes.iter().any(|p| {
-                    p.format == *f && f.volume_error(volume, p.max_error) <= FILTER_TOLERANCE
-                })
+            .filter(|f| f.exact_for(volume))
+            .filter_map(|f| {
+                let p = probes.iter().find(|p| p.format == f)?;
+                Some((f, f.volume_error(volume, p.max_error)))
             })
-            .unwrap_or(VolumeFormat::R16Float)
+            .collect();
+        if let Some(&(f, _)) = exact.iter().find(|(_, e)| *e <= FILTER_TOLERANCE) {
+            return f;
+        }
+        let least = exact.iter().map(|(_, e)| *e).fold(f64::INFINITY, f64::min);
+        exact
+            .iter()
+            .find(|(_, e)| *e <= 2.0 * least)
+            .map_or(VolumeFormat::R16Float, |&(f, _)| f)
     }
 
     /// A filtering error in units of this format's full range (what [`FormatProbe`] measures)
@@ -1434,6 +1458,53 @@ mod tests {
             assert!(msg.contains("upload buffer"), "{msg}");
             assert_eq!(v.capacity(), 0);
         }
+    }
+
+    /// The choice follows the measurements: the most compact exact format within the
+    /// tolerance; where every format filters coarsely, the most compact of the (equally)
+    /// least-wrong ones, not the rounding `R16Float`; `R16Float` where nothing exact was
+    /// measured.
+    #[test]
+    fn the_choice_follows_the_measurements() {
+        let probe = |format, max_error| FormatProbe {
+            format,
+            max_error,
+            rms_error: max_error / 3.0,
+        };
+        use VolumeFormat::*;
+        let u8s = Volume::new([4, 1, 1], [1.0; 3], ScalarData::U8(vec![0, 9, 200, 255])).unwrap();
+        let f32s = Volume::new([2, 1, 1], [1.0; 3], ScalarData::F32(vec![0.0, 0.5])).unwrap();
+        // llvmpipe: 8-bit weights for 8-bit textures only.
+        let llvmpipe = [
+            probe(R8Unorm, 5.0e-3),
+            probe(R16Unorm, 8.7e-8),
+            probe(R16Float, 2.1e-4),
+            probe(R32Float, 7.3e-8),
+        ];
+        assert_eq!(VolumeFormat::choose(&llvmpipe, &u8s), R16Unorm);
+        assert_eq!(VolumeFormat::choose(&llvmpipe, &f32s), R32Float);
+        // Exact 8-bit filtering: the smallest wins.
+        let exact = [
+            probe(R8Unorm, 1e-7),
+            probe(R16Unorm, 1e-7),
+            probe(R32Float, 1e-7),
+        ];
+        assert_eq!(VolumeFormat::choose(&exact, &u8s), R8Unorm);
+        // Coarse weights for every format: all are as wrong, so the most compact exact one.
+        let coarse = [
+            probe(R8Unorm, 2.1e-3),
+            probe(R16Unorm, 2.0e-3),
+            probe(R32Float, 2.0e-3),
+        ];
+        assert_eq!(VolumeFormat::choose(&coarse, &u8s), R8Unorm);
+        assert_eq!(VolumeFormat::choose(&coarse, &f32s), R32Float);
+        // No float32 filtering (GL): f32 data has no exact measured format.
+        let gl = [
+            probe(R8Unorm, 5.0e-3),
+            probe(R16Unorm, 8.7e-8),
+            probe(R16Float, 2.1e-4),
+        ];
+        assert_eq!(VolumeFormat::choose(&gl, &f32s), R16Float);
     }
 
     fn test_volume() -> Volume {
