@@ -839,8 +839,54 @@ fn absurd_sizes_refused_before_allocating() {
     assert_mentions(&msg, &["65535x65535x2", "voxels"]);
 }
 
+/// Prefixes of a file (every 11th length) and single-byte corruptions of it (every fifth byte
+/// past the preamble), plain and RLE, 8- and 16-bit, read as an error or a volume, never a
+/// panic: dicom-rs parses what a damaged
+/// file holds, and the reader checks what it gets before trusting it.
+fn damaged_files_never_panic() {
+    let dir = tmp();
+    let files = [
+        Slice::axial(2).write(dir.path(), "plain.dcm", 2),
+        Slice {
+            rle: true,
+            ..Slice::axial(2)
+        }
+        .write(dir.path(), "rle.dcm", 2),
+        Slice {
+            samples: Samples::U16((0..(ROWS * COLS) as u16).map(|v| v * 999).collect(), true),
+            ..Slice::axial(2)
+        }
+        .write(dir.path(), "signed.dcm", 2),
+    ];
+    let damaged = dir.path().join("damaged");
+    std::fs::create_dir_all(&damaged).unwrap();
+    let target = damaged.join("x.dcm");
+    let (mut errors, mut volumes) = (0, 0);
+    for file in &files {
+        let bytes = std::fs::read(file).unwrap();
+        let prefixes = (0..bytes.len()).step_by(11).map(|n| bytes[..n].to_vec());
+        let flips = (132..bytes.len()).step_by(5).map(|i| {
+            let mut b = bytes.clone();
+            b[i] ^= 0xa5;
+            b
+        });
+        for b in prefixes.chain(flips) {
+            std::fs::write(&target, &b).unwrap();
+            let r = std::panic::catch_unwind(|| read_dicom(&target, None));
+            match r {
+                Ok(Ok(_)) => volumes += 1,
+                Ok(Err(_)) => errors += 1,
+                Err(_) => panic!("{}: a damaged copy panicked", file.display()),
+            }
+        }
+    }
+    common::note!("{errors} errors, {volumes} volumes");
+    assert!(errors > 0);
+}
+
 fn main() -> std::process::ExitCode {
     harness::run(vec![
+        cpu!(damaged_files_never_panic),
         cpu!(axial_u8_series_sorted_by_position),
         cpu!(oblique_series_orientation),
         cpu!(u16_and_i16_values),

@@ -200,21 +200,41 @@ fn read_header(path: &Path, name: &str) -> Result<Header> {
     if magic.len() < 132 || &magic[128..] != b"DICM" {
         return Ok(Header::NotDicom);
     }
-    let header = OpenFileOptions::new()
-        .read_until(tags::PIXEL_DATA)
-        .open_file(path)
-        .map_err(|e| {
-            format_err(
-                path,
-                format!("{name}: not a readable DICOM file: {}", chain(&e)),
-            )
-        })?;
+    let header = guarded(path, name, || {
+        OpenFileOptions::new()
+            .read_until(tags::PIXEL_DATA)
+            .open_file(path)
+    })?
+    .map_err(|e| {
+        format_err(
+            path,
+            format!("{name}: not a readable DICOM file: {}", chain(&e)),
+        )
+    })?;
     if header.element_opt(tags::ROWS).ok().flatten().is_none()
         || header.element_opt(tags::COLUMNS).ok().flatten().is_none()
     {
         return Ok(Header::NoImage);
     }
     Ok(Header::Image(Box::new(header)))
+}
+
+/// `f`'s result, or an error naming the file where it panicked: dicom-rs can panic on damaged
+/// input (dicom-transfer-syntax-registry 0.10.1's RLE decoder indexes past a segment whose
+/// offsets a corrupted byte moved; found by `tests/dicom.rs`'s damaged copies), and a bad
+/// file must be an error, not a crash. The default panic hook still prints the panic.
+fn guarded<T>(path: &Path, name: &str, f: impl FnOnce() -> T) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|panic| {
+        let why = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "no message".into());
+        format_err(
+            path,
+            format!("{name}: the DICOM decoder failed on this file (it is damaged): {why}"),
+        )
+    })
 }
 
 /// An error with its sources, one message (dicom-rs puts the detail in the sources).
@@ -774,13 +794,13 @@ fn read_series(path: &Path, images: Vec<Image>) -> Result<Volume> {
 /// returns their smallest and largest.
 fn decode_slice(path: &Path, s: &Slice, per_slice: usize, out: &mut Stored) -> Result<(i32, i32)> {
     let name = &s.image.name;
-    let obj = dicom_object::open_file(&s.image.path).map_err(|e| {
+    let obj = guarded(path, name, || dicom_object::open_file(&s.image.path))?.map_err(|e| {
         format_err(
             path,
             format!("{name}: not a readable DICOM file: {}", chain(&e)),
         )
     })?;
-    let decoded = obj.decode_pixel_data().map_err(|e| {
+    let decoded = guarded(path, name, || obj.decode_pixel_data())?.map_err(|e| {
         format_err(
             path,
             format!("{name}: cannot decode the pixel data: {}", chain(&e)),
