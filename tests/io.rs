@@ -3,6 +3,8 @@
 
 mod common;
 
+use common::nifti::Nii;
+
 use common::{assert_mentions, format_error};
 
 use common::fixtures::{data_path, ANISO_VOX, MRI_HEAD};
@@ -844,78 +846,6 @@ fn raw_spec_parse_display_read() {
 
 // ---------------------------------------------------------------------------------------------
 // NIfTI files written here
-
-/// What goes into a hand-made NIfTI-1 header. The layout is the NIfTI-1 standard's
-/// (nifti1.h): offsets in bytes.
-struct Nii {
-    dim: [i16; 8],
-    datatype: i16,
-    bitpix: i16,
-    pixdim: [f32; 8],
-    vox_offset: f32,
-    slope: f32,
-    inter: f32,
-    magic: [u8; 4],
-    big: bool,
-}
-
-impl Nii {
-    fn new(datatype: i16, bitpix: i16) -> Nii {
-        Nii {
-            dim: [3, 4, 3, 2, 1, 1, 1, 1],
-            datatype,
-            bitpix,
-            pixdim: [1.0, 0.9, 1.1, 2.5, 1.0, 1.0, 1.0, 1.0],
-            vox_offset: 352.0,
-            slope: 0.0,
-            inter: 0.0,
-            magic: *b"n+1\0",
-            big: false,
-        }
-    }
-
-    fn bytes(&self, data: &[u8]) -> Vec<u8> {
-        let mut h = vec![0u8; 352];
-        let big = self.big;
-        let mut put = |at: usize, b: &[u8]| h[at..at + b.len()].copy_from_slice(b);
-        let i32b = |v: i32| {
-            if big {
-                v.to_be_bytes()
-            } else {
-                v.to_le_bytes()
-            }
-        };
-        let i16b = |v: i16| {
-            if big {
-                v.to_be_bytes()
-            } else {
-                v.to_le_bytes()
-            }
-        };
-        let f32b = |v: f32| {
-            if big {
-                v.to_be_bytes()
-            } else {
-                v.to_le_bytes()
-            }
-        };
-        put(0, &i32b(348));
-        for (i, &d) in self.dim.iter().enumerate() {
-            put(40 + 2 * i, &i16b(d));
-        }
-        put(70, &i16b(self.datatype));
-        put(72, &i16b(self.bitpix));
-        for (i, &p) in self.pixdim.iter().enumerate() {
-            put(76 + 4 * i, &f32b(p));
-        }
-        put(108, &f32b(self.vox_offset));
-        put(112, &f32b(self.slope));
-        put(116, &f32b(self.inter));
-        put(344, &self.magic);
-        h.extend_from_slice(data);
-        h
-    }
-}
 
 fn nii_error(nii: &Nii, data: &[u8]) -> String {
     let d = tmp();

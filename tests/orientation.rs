@@ -14,6 +14,7 @@ use std::sync::Arc;
 
 use common::fixtures::{data_path, ANISO_VOX, MRI_HEAD};
 use common::harness::{self, cpu, gpu, note, Backend};
+use common::nifti::Nii;
 use common::tolerance::{comparison_format, tolerance, Metric};
 
 use glam::{DMat3, DMat4, DVec3, DVec4};
@@ -23,48 +24,31 @@ use volslice::{
     Volume,
 };
 
-/// A NIfTI-1 single file of u8 samples with an sform and/or a qform.
-struct Nii {
-    dims: [u16; 3],
-    pixdim: [f32; 4],
-    sform: Option<[[f32; 4]; 3]>,
-    /// `(b, c, d, offset)`.
-    qform: Option<([f32; 3], [f32; 3])>,
-}
-
-impl Nii {
-    fn bytes(&self, data: &[u8]) -> Vec<u8> {
-        let mut h = vec![0u8; 352];
-        let mut put = |at: usize, b: &[u8]| h[at..at + b.len()].copy_from_slice(b);
-        put(0, &348i32.to_le_bytes());
-        let dim = [3, self.dims[0], self.dims[1], self.dims[2], 1, 1, 1, 1];
-        for (i, d) in dim.iter().enumerate() {
-            put(40 + 2 * i, &(*d as i16).to_le_bytes());
-        }
-        put(70, &2i16.to_le_bytes()); // uint8
-        put(72, &8i16.to_le_bytes());
-        for (i, p) in self.pixdim.iter().enumerate() {
-            put(76 + 4 * i, &p.to_le_bytes());
-        }
-        put(108, &352f32.to_le_bytes());
-        if let Some((q, o)) = self.qform {
-            put(252, &1i16.to_le_bytes());
-            for (i, v) in q.iter().chain(o.iter()).enumerate() {
-                put(256 + 4 * i, &v.to_le_bytes());
-            }
-        }
-        if let Some(rows) = self.sform {
-            put(254, &2i16.to_le_bytes());
-            for (r, row) in rows.iter().enumerate() {
-                for (c, v) in row.iter().enumerate() {
-                    put(280 + 16 * r + 4 * c, &v.to_le_bytes());
-                }
-            }
-        }
-        put(344, b"n+1\0");
-        h.extend_from_slice(data);
-        h
-    }
+/// A u8 NIfTI header of `dims` voxels of `spacing`, `pixdim[0]` (the qform's qfac) `qfac`, no
+/// orientation yet.
+fn u8_nii(dims: [u16; 3], qfac: f32, spacing: [f64; 3]) -> Nii {
+    let mut nii = Nii::new(2, 8);
+    nii.dim = [
+        3,
+        dims[0] as i16,
+        dims[1] as i16,
+        dims[2] as i16,
+        1,
+        1,
+        1,
+        1,
+    ];
+    nii.pixdim = [
+        qfac,
+        spacing[0] as f32,
+        spacing[1] as f32,
+        spacing[2] as f32,
+        1.0,
+        1.0,
+        1.0,
+        1.0,
+    ];
+    nii
 }
 
 /// A rotation by `deg` degrees about `axis`.
@@ -133,10 +117,8 @@ fn oblique_patient() -> (Volume, DMat4) {
     let m = oblique_sform(spacing);
     let rows = sform_rows(m);
     let nii = Nii {
-        dims,
-        pixdim: [1.0, spacing[0] as f32, spacing[1] as f32, spacing[2] as f32],
         sform: Some(rows),
-        qform: None,
+        ..u8_nii(dims, 1.0, spacing)
     };
     let path = write_tmp("oblique.nii", &nii.bytes(&data));
     let v = volslice::io::read_volume(&path).unwrap();
@@ -452,15 +434,8 @@ fn nifti_qform_and_sform() {
     // 90 degrees about z: quaternion (a, b, c, d) = (cos 45, 0, 0, sin 45); qfac -1 flips k.
     let h = std::f32::consts::FRAC_1_SQRT_2;
     let nii = Nii {
-        dims,
-        pixdim: [
-            -1.0,
-            spacing[0] as f32,
-            spacing[1] as f32,
-            spacing[2] as f32,
-        ],
-        sform: None,
         qform: Some(([0.0, 0.0, h], [10.0, -20.0, 30.0])),
+        ..u8_nii(dims, -1.0, spacing)
     };
     let v = volslice::io::read_volume(write_tmp("qform.nii", &nii.bytes(&data))).unwrap();
     let o = v.orientation().unwrap();
