@@ -171,6 +171,16 @@ impl VolumeFormat {
         VolumeFormat::choose(&usable, volume)
     }
 
+    /// The format a renderer stores `volume` in: `forced` (an option's `volume_format`), else
+    /// [`VolumeFormat::best`] on this device.
+    pub fn resolve(
+        forced: Option<VolumeFormat>,
+        ctx: &GpuContext,
+        volume: &Volume,
+    ) -> VolumeFormat {
+        forced.unwrap_or_else(|| VolumeFormat::best(ctx, volume))
+    }
+
     /// [`VolumeFormat::best`]'s rule over the measurements of the formats a device filters:
     /// the most compact format that holds `volume` exactly and whose measured error (in the
     /// volume's normalised units) is within [`FILTER_TOLERANCE`]. Where none is (a device that

@@ -975,9 +975,7 @@ pub fn skipping_speedup_with(
         out.push((name, time, timed));
         images.push(first.image);
     }
-    let volume_format = base
-        .volume_format
-        .unwrap_or_else(|| crate::gpu::VolumeFormat::best(ctx, scene.volume()));
+    let volume_format = crate::gpu::VolumeFormat::resolve(base.volume_format, ctx, scene.volume());
     let visible_bricks = visible_fraction(scene, volume_format, base.brick_size)?;
     let diffs = diffs_to_first(&images);
     Ok(SkipSpeedup {

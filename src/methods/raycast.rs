@@ -698,9 +698,7 @@ impl Raycaster {
 
     /// The volume format in use: the forced one, else [`VolumeFormat::best`].
     fn volume_format(&self, volume: &Volume) -> VolumeFormat {
-        self.options
-            .volume_format
-            .unwrap_or_else(|| VolumeFormat::best(&self.ctx, volume))
+        VolumeFormat::resolve(self.options.volume_format, &self.ctx, volume)
     }
 
     fn sync_volume(&mut self, scene: &Scene, h: f64) -> Result<()> {

@@ -403,9 +403,7 @@ impl ViewAlignedSlicer {
 
     /// How `volume` is stored: the options' format, or the best this device filters.
     fn volume_format(&self, volume: &Volume) -> VolumeFormat {
-        self.options
-            .volume_format
-            .unwrap_or_else(|| VolumeFormat::best(&self.ctx, volume))
+        VolumeFormat::resolve(self.options.volume_format, &self.ctx, volume)
     }
 
     /// The shortest and longest slab between two planes `s` apart along any ray of `cam`:

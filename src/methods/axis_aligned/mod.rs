@@ -461,9 +461,7 @@ impl AxisAlignedSlicer {
 
     /// How `volume` is stored: the options' format, or the best this device filters.
     fn format_for(&self, volume: &Volume) -> VolumeFormat {
-        self.options
-            .volume_format
-            .unwrap_or_else(|| VolumeFormat::best(&self.ctx, volume))
+        VolumeFormat::resolve(self.options.volume_format, &self.ctx, volume)
     }
 
     /// The stacks held right now with the GPU bytes of each.
