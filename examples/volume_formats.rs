@@ -48,7 +48,7 @@ fn main() -> Result<()> {
     }
     let volume = std::sync::Arc::new(Phantom::Ct.volume_u8(n)?);
     let scene = Scene::new(volume.clone(), Phantom::Ct.transfer_function_u8(n)?);
-    let data = volume.voxel_count() as u64;
+    let data = volume.data_bytes();
     println!(
         "u8 CT phantom {n}^3 ({:.1} MiB of data), {size}x{size}; auto picks {}",
         data as f64 / 1048576.0,

@@ -17,7 +17,7 @@ use dicom_object::{DefaultDicomObject, OpenFileOptions};
 use dicom_pixeldata::PixelDecoder;
 use glam::DVec3;
 
-use super::{format_err, in_file, new_volume, open_regular, voxel_count};
+use super::{format_err, in_field, new_volume, open_regular, voxel_count};
 use crate::error::{try_reserve, Error, Result};
 use crate::scene::orientation::Orientation;
 use crate::scene::volume::{ScalarData, ScalarType, Volume};
@@ -726,15 +726,8 @@ fn orientation(path: &Path, name: &str, iop: [f64; 6], ipp: [f64; 3]) -> Result<
     let row = DVec3::new(iop[0], iop[1], iop[2]);
     let col = DVec3::new(iop[3], iop[4], iop[5]);
     let normal = row.cross(col).normalize_or_zero();
-    Orientation::from_lps([row.to_array(), col.to_array(), normal.to_array()], ipp).map_err(|e| {
-        match in_file(path, e) {
-            Error::VolumeFormat { path, reason } => Error::VolumeFormat {
-                path,
-                reason: format!("{name}: ImageOrientationPatient {iop:?}: {reason}"),
-            },
-            e => e,
-        }
-    })
+    Orientation::from_lps([row.to_array(), col.to_array(), normal.to_array()], ipp)
+        .map_err(|e| in_field(path, &format!("{name}: ImageOrientationPatient {iop:?}"), e))
 }
 
 /// Stored samples of the whole stack, in the type the files hold them.
@@ -783,11 +776,7 @@ fn read_series(path: &Path, images: Vec<Image>) -> Result<Volume> {
         hi = hi.max(a.max(b));
     }
     let data = convert(stored, &slices, per_slice, lo, hi)?;
-    let v = new_volume(path, dims, geometry.spacing, data)?;
-    Ok(match geometry.orientation {
-        Some(o) => v.with_orientation(o),
-        None => v,
-    })
+    new_volume(path, dims, geometry.spacing, data, geometry.orientation)
 }
 
 /// Appends one slice's stored values (bits outside BitsStored dropped, the sign extended) and

@@ -36,6 +36,7 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::scene::orientation::Orientation;
 use crate::scene::volume::{checked_voxel_count, ScalarData, ScalarType, Volume, MAX_VOXELS};
 
 #[cfg(feature = "dicom")]
@@ -145,14 +146,28 @@ fn in_file(path: &Path, e: Error) -> Error {
     }
 }
 
+/// [`in_file`] for a complaint about one field of the file (a sheared orientation, say):
+/// `what` (the field as written) leads the reason.
+pub(crate) fn in_field(path: &Path, what: &str, e: Error) -> Error {
+    match e {
+        Error::InvalidVolume(reason) => format_err(path, format!("{what}: {reason}")),
+        e => e,
+    }
+}
+
 /// `Volume::new`, with its complaints naming the file.
 pub(crate) fn new_volume(
     path: &Path,
     dims: [u32; 3],
     spacing: [f64; 3],
     data: ScalarData,
+    orientation: Option<Orientation>,
 ) -> Result<Volume> {
-    Volume::new(dims, spacing, data).map_err(|e| in_file(path, e))
+    let volume = Volume::new(dims, spacing, data).map_err(|e| in_file(path, e))?;
+    Ok(match orientation {
+        Some(o) => volume.with_orientation(o),
+        None => volume,
+    })
 }
 
 /// Bytes the samples of `dims` take in `ty`, refusing zero and absurd dims before anything is
@@ -178,15 +193,6 @@ pub(crate) fn voxel_count(path: &Path, dims: [u32; 3]) -> Result<u64> {
         ));
     }
     checked_voxel_count(dims).map_err(|e| in_file(path, e))
-}
-
-pub(crate) fn scalar_type_name(ty: ScalarType) -> &'static str {
-    match ty {
-        ScalarType::U8 => "u8",
-        ScalarType::U16 => "u16",
-        ScalarType::I16 => "i16",
-        ScalarType::F32 => "f32",
-    }
 }
 
 /// Opens a volume or data file after checking that it is a regular file, and returns it with

@@ -7,8 +7,8 @@ use ::nifti::{NiftiHeader, NiftiType};
 use flate2::bufread::MultiGzDecoder;
 
 use super::{
-    format_err, new_volume, open_regular, read_stream_samples, stream_err, voxel_count, Endian,
-    Sample, Trailing,
+    format_err, in_field, new_volume, open_regular, read_stream_samples, stream_err, voxel_count,
+    Endian, Sample, Trailing,
 };
 use crate::error::{Error, Result};
 use crate::scene::orientation::Orientation;
@@ -153,11 +153,7 @@ fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Re
         trailing,
     };
     let data = samples(path, &header, datatype, stream, scaling)?;
-    let volume = new_volume(path, dims, spacing, data)?;
-    Ok(match orientation {
-        Some(o) => volume.with_orientation(o),
-        None => volume,
-    })
+    new_volume(path, dims, spacing, data, orientation)
 }
 
 /// The orientation the header gives (sform, else qform, else none); with an sform, `spacing`
@@ -180,7 +176,7 @@ fn orientation(
         }
         let origin = [rows[0][3], rows[1][3], rows[2][3]];
         let usable = lengths.iter().all(|l| l.is_finite() && *l > 0.0);
-        match usable.then(|| Orientation::from_ras(axes, origin)) {
+        let why = match usable.then(|| Orientation::from_ras(axes, origin)) {
             Some(Ok(o)) => {
                 // The sform's column lengths are the spacing; where they agree with pixdim to
                 // f32 rounding (writers store both from one number), pixdim's value is kept, so
@@ -192,25 +188,15 @@ fn orientation(
                 }
                 return Ok(Some(o));
             }
-            Some(Err(e)) => log::warn!(
-                "{}: the sform cannot be rendered as a box ({e}); using the {}",
-                path.display(),
-                if h.qform_code > 0 {
-                    "qform"
-                } else {
-                    "voxel grid as stored"
-                }
-            ),
-            None => log::warn!(
-                "{}: the sform has a zero or non-finite column ({lengths:?}); using the {}",
-                path.display(),
-                if h.qform_code > 0 {
-                    "qform"
-                } else {
-                    "voxel grid as stored"
-                }
-            ),
-        }
+            Some(Err(e)) => format!("cannot be rendered as a box ({e})"),
+            None => format!("has a zero or non-finite column ({lengths:?})"),
+        };
+        let instead = if h.qform_code > 0 {
+            "qform"
+        } else {
+            "voxel grid as stored"
+        };
+        log::warn!("{}: the sform {why}; using the {instead}", path.display());
     }
     if h.qform_code > 0 {
         let (b, c, d) = (f(h.quatern_b), f(h.quatern_c), f(h.quatern_d));
@@ -241,12 +227,10 @@ fn orientation(
         });
         let origin = [f(h.quatern_x), f(h.quatern_y), f(h.quatern_z)];
         // A quaternion whose b, c, d exceed unit length is not a rotation.
-        return Orientation::from_ras(axes, origin).map(Some).map_err(|e| {
-            format_err(
-                path,
-                format!("the qform (quatern_b, c, d = {b}, {c}, {d}) is not a rotation: {e}"),
-            )
-        });
+        let what = format!("the qform (quatern_b, c, d = {b}, {c}, {d}) is not a rotation");
+        return Orientation::from_ras(axes, origin)
+            .map(Some)
+            .map_err(|e| in_field(path, &what, e));
     }
     Ok(None)
 }

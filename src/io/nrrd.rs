@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use flate2::bufread::MultiGzDecoder;
 
 use super::{
-    expected_bytes, format_err, new_volume, open_regular, read_samples, read_stream_scalars,
-    scalar_type_name, stream_err, Endian, Trailing,
+    expected_bytes, format_err, in_field, new_volume, open_regular, read_samples,
+    read_stream_scalars, stream_err, Endian, Trailing,
 };
 use crate::error::{Error, Result};
 use crate::scene::orientation::Orientation;
@@ -160,11 +160,7 @@ fn read_nrrd_from<R: BufRead + Seek>(
             read_data(path, reader, header_len, file_len, &layout, expected)?
         }
     };
-    let volume = new_volume(path, layout.dims, layout.spacing, data)?;
-    Ok(match layout.orientation {
-        Some(o) => volume.with_orientation(o),
-        None => volume,
-    })
+    new_volume(path, layout.dims, layout.spacing, data, layout.orientation)
 }
 
 fn is_nhdr(path: &Path) -> bool {
@@ -679,13 +675,9 @@ fn orientation(path: &Path, h: &Header, first: usize) -> Result<Option<Orientati
             v
         }
     };
-    Orientation::from_ras(axes, origin).map(Some).map_err(|e| {
-        let why = match e {
-            Error::InvalidVolume(why) => why,
-            e => e.to_string(),
-        };
-        format_err(path, format!("`space directions: {text}`: {why}"))
-    })
+    Orientation::from_ras(axes, origin)
+        .map(Some)
+        .map_err(|e| in_field(path, &format!("`space directions: {text}`"), e))
 }
 
 /// `(1,0,0) (0,2,0) none ...` into one entry per axis.
@@ -808,7 +800,7 @@ fn read_data<R: BufRead + Seek>(
             file_len.saturating_sub(offset),
         )?;
     let [x, y, z] = layout.dims;
-    let ty = scalar_type_name(layout.scalar_type);
+    let ty = layout.scalar_type.name();
     match layout.encoding {
         Encoding::Raw => {
             let start = match layout.byte_skip {

@@ -89,7 +89,7 @@ fn raw_volume(
 ) -> Result<Volume> {
     if len != expected {
         let [x, y, z] = dims;
-        let ty = super::scalar_type_name(scalar_type);
+        let ty = scalar_type.name();
         let what = if len < expected {
             "truncated or the dims are too large"
         } else {
@@ -105,7 +105,7 @@ fn raw_volume(
     }
     let samples = dims.iter().map(|&d| u64::from(d)).product();
     let data = super::read_samples(path, &mut reader, samples, scalar_type, endian)?;
-    new_volume(path, dims, spacing, data)
+    new_volume(path, dims, spacing, data, None)
 }
 
 /// What a raw brick holds, as given on a command line.
@@ -245,7 +245,7 @@ impl fmt::Display for RawSpec {
         write!(
             f,
             "{x}x{y}x{z}:{}:{sx}x{sy}x{sz}:{endian}",
-            super::scalar_type_name(self.scalar_type)
+            self.scalar_type.name()
         )
     }
 }

@@ -14,7 +14,7 @@ use quick_xml::events::{BytesStart, Event};
 use quick_xml::XmlVersion;
 
 use super::{
-    format_err, in_file, new_volume, open_regular, read_stream_samples, read_stream_scalars,
+    format_err, in_field, new_volume, open_regular, read_stream_samples, read_stream_scalars,
     stream_err, voxel_count, Endian, Sample, Trailing,
 };
 use crate::error::{Error, Result};
@@ -112,17 +112,13 @@ fn read_vti_from(path: &Path, bytes: &[u8]) -> Result<Volume> {
     let dims = grid.dims(path)?;
     let n = voxel_count(path, dims)?;
     // Before the samples are decoded: a sheared grid is refused without reading them.
-    let orientation = grid.orientation().map_err(|e| match e {
-        Error::InvalidVolume(reason) => {
-            let d = grid.direction.map(|v| v.to_string()).join(" ");
-            format_err(path, format!("<ImageData Direction=\"{d}\">: {reason}"))
-        }
-        e => in_file(path, e),
+    let orientation = grid.orientation().map_err(|e| {
+        let d = grid.direction.map(|v| v.to_string()).join(" ");
+        in_field(path, &format!("<ImageData Direction=\"{d}\">"), e)
     })?;
     let array = choose_array(path, &doc)?;
     let data = decode_array(path, bytes, file, doc.appended.as_ref(), array, n)?;
-    let volume = new_volume(path, dims, grid.spacing, data)?;
-    Ok(volume.with_orientation(orientation))
+    new_volume(path, dims, grid.spacing, data, Some(orientation))
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -95,9 +95,15 @@ impl Orientation {
 
     /// The identity: voxel axes i, j, k along R, A, S, voxel `(0, 0, 0)` at the origin.
     pub fn identity() -> Orientation {
+        Orientation::axes_at(DVec3::ZERO)
+    }
+
+    /// Voxel axes i, j, k along R, A, S, the centre of voxel `(0, 0, 0)` at `origin` (finite:
+    /// the caller's box convention).
+    pub(crate) fn axes_at(origin: DVec3) -> Orientation {
         Orientation {
             axes: DMat3::IDENTITY,
-            origin: DVec3::ZERO,
+            origin,
         }
     }
 

@@ -309,6 +309,7 @@ pub const MAX_JSON_BYTES: u64 = 16 << 20;
 /// Transfer-function presets for CT-like and MRI-like data.
 pub mod presets {
     use super::{ControlPoint, TransferFunction};
+    use crate::scene::histogram::Histogram;
     use crate::scene::volume::Volume;
 
     fn tf(points: &[[f64; 5]]) -> TransferFunction {
@@ -386,16 +387,46 @@ pub mod presets {
     /// for integer samples; for f32, from 4096 bins over the value range, each end within
     /// 1/4096 of the range), or over its whole range where those coincide.
     pub fn for_volume(v: &Volume) -> TransferFunction {
+        match choose(v, &Histogram::of_values(v, HISTOGRAM_BINS)) {
+            Choice::Ct => ct(),
+            Choice::Mri { lo, hi } => mri(lo, hi),
+        }
+    }
+
+    /// Bins of the histogram [`for_volume`] places [`mri`] by, for f32 samples (integer
+    /// samples get one bin per value).
+    pub const HISTOGRAM_BINS: usize = 4096;
+
+    /// Which preset [`for_volume`] takes, and where.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub enum Choice {
+        /// [`ct`], in Hounsfield units.
+        Ct,
+        /// [`mri`] over `[lo, hi]`.
+        Mri {
+            /// Where the preset starts (the 1st percentile).
+            lo: f64,
+            /// Where it ends (the 99.5th percentile).
+            hi: f64,
+        },
+    }
+
+    /// [`for_volume`]'s choice for `v`, given `v`'s histogram
+    /// ([`Histogram::of_values`] with [`HISTOGRAM_BINS`]; `volslice inspect` reports from the
+    /// same one).
+    pub fn choose(v: &Volume, histogram: &Histogram) -> Choice {
         let (lo, hi) = v.value_range();
         if lo < -500.0 && hi > 200.0 {
-            return ct();
+            return Choice::Ct;
         }
-        let h = crate::scene::histogram::Histogram::of_values(v, 4096);
-        let (qlo, qhi) = (h.quantile(MRI_QUANTILES.0), h.quantile(MRI_QUANTILES.1));
+        let (qlo, qhi) = (
+            histogram.quantile(MRI_QUANTILES.0),
+            histogram.quantile(MRI_QUANTILES.1),
+        );
         if qhi > qlo {
-            mri(qlo, qhi)
+            Choice::Mri { lo: qlo, hi: qhi }
         } else {
-            mri(lo, hi)
+            Choice::Mri { lo, hi }
         }
     }
 

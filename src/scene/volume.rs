@@ -42,6 +42,16 @@ pub enum ScalarType {
 }
 
 impl ScalarType {
+    /// The type's short name (`u8`, `u16`, `i16`, `f32`), as raw specs and messages write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ScalarType::U8 => "u8",
+            ScalarType::U16 => "u16",
+            ScalarType::I16 => "i16",
+            ScalarType::F32 => "f32",
+        }
+    }
+
     /// Bytes per sample.
     pub fn size(self) -> usize {
         match self {
@@ -144,13 +154,8 @@ impl Volume {
     /// The volume's orientation, or the voxel axes as RAS with voxel `(0, 0, 0)`'s centre where
     /// the box convention puts it (`box_min + spacing / 2`).
     pub fn orientation_or_axes(&self) -> Orientation {
-        self.orientation.unwrap_or_else(|| {
-            Orientation::from_ras(
-                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-                (self.box_min() + 0.5 * self.spacing).to_array(),
-            )
-            .expect("the identity is orthonormal")
-        })
+        self.orientation
+            .unwrap_or_else(|| Orientation::axes_at(self.box_min() + 0.5 * self.spacing))
     }
 
     /// Voxel indices of voxel centres to the patient frame (RAS+, mm): the orientation's
@@ -188,6 +193,11 @@ impl Volume {
     /// Number of voxels.
     pub fn voxel_count(&self) -> usize {
         self.data.len()
+    }
+
+    /// Bytes the samples take in their native type (what GPU memory is measured against).
+    pub fn data_bytes(&self) -> u64 {
+        self.data.len() as u64 * self.data.scalar_type().size() as u64
     }
 
     /// Box extent in world units: `dims * spacing`.

@@ -91,15 +91,12 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
         // The MiB column is each method's GPU memory; say what the volume is stored as and
         // what its data takes, to read it against.
         let v = scene.volume();
-        let f = a
-            .options
-            .volume_format()
-            .unwrap_or_else(|| volslice::gpu::VolumeFormat::best(c, v));
+        let f = volslice::gpu::VolumeFormat::resolve(a.options.volume_format(), c, v);
         eprintln!(
             "volume on the GPU as {} ({} bytes per voxel; the data: {:.1} MiB)",
             f.wgpu_name(),
             f.bytes(),
-            (v.voxel_count() * v.data().scalar_type().size()) as f64 / 1048576.0
+            v.data_bytes() as f64 / 1048576.0
         );
     }
     let mut spec = FrameSpec::new(w, h);

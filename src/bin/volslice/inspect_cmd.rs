@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use clap::Args;
 use volslice::gpu::{estimate_bytes, VolumeFormat};
 use volslice::scene::histogram::Histogram;
-use volslice::{Method, ScalarType, Volume};
+use volslice::scene::transfer::presets::{self, Choice};
+use volslice::{Method, Volume};
 
 /// The GPU methods, in the order `inspect` lists their memory.
 const GPU_METHODS: [Method; 3] = [Method::Raycast, Method::ViewAligned, Method::AxisAligned];
@@ -33,8 +34,9 @@ pub(crate) struct InspectArgs {
 /// The quantiles the histogram summary lists.
 const QUANTILES: [f64; 9] = [0.0, 0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.995, 1.0];
 
-/// Bins of the histogram the summary is computed from.
-const BINS: usize = 4096;
+/// Bins of the histogram the summary is computed from (for f32; integers get one per value):
+/// the default transfer function's, so the summary shows the percentiles it was placed by.
+const BINS: usize = presets::HISTOGRAM_BINS;
 
 pub(crate) fn run(a: InspectArgs) -> anyhow::Result<()> {
     let volume = crate::args::read_volume(&a.path, a.raw.as_deref(), a.series.as_deref())?;
@@ -80,32 +82,19 @@ fn g(x: f64) -> String {
 struct Report<'a> {
     volume: &'a Volume,
     histogram: Histogram,
-    default_tf: &'static str,
+    default_tf: Choice,
     /// The format `auto` picks on this machine's default adapter and the adapter, or why no
     /// adapter opened; `None` with `--no-gpu`.
     auto_format: Option<Result<(VolumeFormat, String), String>>,
 }
 
-fn type_name(t: ScalarType) -> &'static str {
-    match t {
-        ScalarType::U8 => "u8",
-        ScalarType::U16 => "u16",
-        ScalarType::I16 => "i16",
-        ScalarType::F32 => "f32",
-    }
-}
-
 impl<'a> Report<'a> {
     fn of(volume: &'a Volume) -> Report<'a> {
-        let (lo, hi) = volume.value_range();
+        let histogram = Histogram::of_values(volume, BINS);
         Report {
             volume,
-            histogram: Histogram::of_values(volume, BINS),
-            default_tf: if lo < -500.0 && hi > 200.0 {
-                "ct"
-            } else {
-                "mri"
-            },
+            default_tf: presets::choose(volume, &histogram),
+            histogram,
             auto_format: None,
         }
     }
@@ -169,8 +158,8 @@ impl<'a> Report<'a> {
             "voxels": v.voxel_count(),
             "spacing": v.spacing().to_array(),
             "extent": v.extent().to_array(),
-            "scalar_type": type_name(v.data().scalar_type()),
-            "bytes": v.voxel_count() as u64 * v.data().scalar_type().size() as u64,
+            "scalar_type": v.data().scalar_type().name(),
+            "bytes": v.data_bytes(),
             "value_range": [lo, hi],
             "frame": "RAS",
             "oriented": v.orientation().is_some(),
@@ -178,11 +167,14 @@ impl<'a> Report<'a> {
             "world_from_voxel": self.matrix(),
             "histogram": {
                 "bins": self.histogram.counts.len(),
-            "exact": self.histogram.integer,
+                "exact": self.histogram.integer,
                 "bin_width": self.histogram.bin_width(),
                 "percentiles": quantiles,
             },
-            "default_transfer_function": self.default_tf,
+            "default_transfer_function": match self.default_tf {
+                Choice::Ct => "ct",
+                Choice::Mri { .. } => "mri",
+            },
             "gpu_memory": self.memory_json(),
         })
     }
@@ -195,14 +187,14 @@ impl<'a> Report<'a> {
         let e = v.extent();
         let (lo, hi) = v.value_range();
         let t = v.data().scalar_type();
-        let bytes = v.voxel_count() as u64 * t.size() as u64;
+        let bytes = v.data_bytes();
         let mut out = String::new();
         let _ = writeln!(out, "{}", path.display());
         let _ = writeln!(
             out,
             "  dims         {nx} x {ny} x {nz} ({} voxels), {} ({:.1} MiB)",
             v.voxel_count(),
-            type_name(t),
+            t.name(),
             bytes as f64 / (1u64 << 20) as f64
         );
         let _ = writeln!(out, "  values       {lo} .. {hi}");
@@ -251,14 +243,13 @@ impl<'a> Report<'a> {
         let _ = writeln!(
             out,
             "  default transfer function: {}",
-            if self.default_tf == "ct" {
-                "ct (values look like Hounsfield units)".to_string()
-            } else {
-                format!(
-                    "mri between the 1st and 99.5th percentiles, {:.4} .. {:.4}",
-                    self.histogram.quantile(0.01),
-                    self.histogram.quantile(0.995)
-                )
+            match self.default_tf {
+                Choice::Ct => "ct (values look like Hounsfield units)".to_string(),
+                Choice::Mri { lo, hi } => format!(
+                    "mri placed between p{} and p{} of the samples: {lo:.4} .. {hi:.4}",
+                    presets::MRI_QUANTILES.0 * 100.0,
+                    presets::MRI_QUANTILES.1 * 100.0
+                ),
             }
         );
         let _ = writeln!(

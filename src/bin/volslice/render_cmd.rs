@@ -301,11 +301,8 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         .filter(|_| method != Method::Reference)
         .map(|c| {
             let v = scene.volume();
-            let f = a
-                .options
-                .volume_format()
-                .unwrap_or_else(|| volslice::gpu::VolumeFormat::best(c, v));
-            let data = v.voxel_count() as u64 * v.data().scalar_type().size() as u64;
+            let f = volslice::gpu::VolumeFormat::resolve(a.options.volume_format(), c, v);
+            let data = v.data_bytes();
             let mem = renderer.gpu_memory_bytes();
             eprintln!(
                 "volume as {}: {:.1} MiB on the GPU in all for {:.1} MiB of data ({:.2}x)",
@@ -356,8 +353,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "bricks": s.bricks,
             "gpu_memory_bytes": renderer.gpu_memory_bytes(),
             "volume_format": volume_format.map(volslice::gpu::VolumeFormat::wgpu_name),
-            "volume_data_bytes": scene.volume().voxel_count() as u64
-                * scene.volume().data().scalar_type().size() as u64,
+            "volume_data_bytes": scene.volume().data_bytes(),
             "sample_distance": sample_distance,
             "classification": a.options.classification,
             "size": [w, h],
