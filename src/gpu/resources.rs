@@ -1090,8 +1090,9 @@ impl GpuPreintegration {
         let table = PreintegrationTable::build(tf, range, key.1, size, &key.4)?;
         let n = size as u32;
         let layers = key.4.len() as u32;
-        let replaced =
-            self.texture.width() != n || self.texture.depth_or_array_layers() != layers.max(2);
+        let replaced = self.texture.width() != n
+            || self.texture.depth_or_array_layers()
+                != gl_safe_array_layers(ctx, n, n, layers.max(2));
         if replaced {
             // Free the old table before allocating the new.
             (self.texture, self.view) = preint_texture(ctx, 1, 1)?;
@@ -1141,12 +1142,11 @@ fn preint_texture(
     n: u32,
     layers: u32,
 ) -> Result<(wgpu::Texture, wgpu::TextureView)> {
-    // At least two layers: wgpu's GL backend makes a one-layer texture a plain 2D texture,
-    // which a 2D-array view then reads as nothing.
     let texture = texture_2d(
         ctx,
         "volslice pre-integration table",
-        (n, n, layers.max(2)),
+        // At least two layers, on every backend, so that memory is the same everywhere.
+        (n, n, gl_safe_array_layers(ctx, n, n, layers.max(2))),
         wgpu::TextureFormat::Rgba32Float,
         wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
     )?;
@@ -1155,6 +1155,25 @@ fn preint_texture(
         ..Default::default()
     });
     Ok((texture, view))
+}
+
+/// Array layers to allocate for a 2D array of `layers` layers of `w x h` that shaders view as
+/// `D2Array`. wgpu's GL backend picks the GL texture target from the layer count alone (wgpu
+/// issues 1574, 1614; `get_info_from_desc` in wgpu-hal's `gles/mod.rs`): one layer makes a
+/// `TEXTURE_2D`, and square layers with a count divisible by 6 a cube map (array), and
+/// neither can be viewed as a `D2Array` (measured on llvmpipe: axis-aligned stacks of 1 layer
+/// came out up to 0.35 off the reference; a pre-integration table of 12 slab lengths, 512^2
+/// entries each, read as all zeros, a black image). One spare layer, never read, avoids both;
+/// other backends get exactly `layers`.
+pub(crate) fn gl_safe_array_layers(ctx: &GpuContext, w: u32, h: u32, layers: u32) -> u32 {
+    if ctx.info().backend != wgpu::Backend::Gl {
+        return layers;
+    }
+    if layers == 1 || (w == h && layers % 6 == 0) {
+        layers + 1
+    } else {
+        layers
+    }
 }
 
 /// A 2D texture (an array of `layers` when more than one), one mip level, created inside an

@@ -205,7 +205,7 @@ impl Stacks {
         let (w, h, layers) = (dims[u], dims[v], dims[a]);
         let what = ["the x stack", "the y stack", "the z stack"][a];
         let max_layers = self.ctx.limits().max_texture_array_layers.max(2);
-        // One spare layer may be added on GL (gl_safe_layer_count).
+        // One spare layer may be added on GL (gl_safe_array_layers).
         let per_part = bricking.brick_size.unwrap_or(u32::MAX).min(max_layers - 1);
         let count = layers.div_ceil(per_part);
         if count as usize > MAX_PARTS && per_part < max_layers - 1 {
@@ -233,7 +233,7 @@ impl Stacks {
             .collect();
         let allocated: Vec<u32> = parts
             .iter()
-            .map(|&(_, n)| gl_safe_layer_count(&self.ctx, w, h, n))
+            .map(|&(_, n)| crate::gpu::resources::gl_safe_array_layers(&self.ctx, w, h, n))
             .collect();
         for &n in &allocated {
             self.ctx.check_2d_array(what, w, h, n)?;
@@ -492,22 +492,5 @@ impl Stacks {
         }
         self.ctx.queue().submit([]);
         self.ctx.wait()
-    }
-}
-
-/// Array layers to allocate for a stack of `layers` layers of `w x h`. wgpu's GL backend picks
-/// the GL texture target from the layer count alone (wgpu issues 1574, 1614): one layer makes a
-/// `TEXTURE_2D`, and square layers with a count divisible by 6 a cube map, and neither can be
-/// viewed as the `D2Array` the slice shader samples (measured on llvmpipe: stacks of 1 layer
-/// came out up to 0.35 off the reference). One spare layer, never read, avoids both; other
-/// backends get exactly `layers`.
-fn gl_safe_layer_count(ctx: &GpuContext, w: u32, h: u32, layers: u32) -> u32 {
-    if ctx.info().backend != wgpu::Backend::Gl {
-        return layers;
-    }
-    if layers == 1 || (w == h && layers % 6 == 0) {
-        layers + 1
-    } else {
-        layers
     }
 }
