@@ -247,7 +247,7 @@ fn renderer(ctx: &GpuContext, method: &str) -> Result<Option<Box<dyn Renderer>>>
         "raycast-skip" => Some(Box::new(RaycastRenderer::new(
             ctx,
             RaycastOptions {
-                early_termination: None,
+                early_termination: volslice::scene::optics::Termination::Off,
                 ..RaycastOptions::default()
             },
         )?)),

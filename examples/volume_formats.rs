@@ -65,7 +65,7 @@ fn main() -> Result<()> {
         let vf = Some(f);
         for config in [
             MethodConfig::Raycast(RaycastOptions {
-                early_termination: None,
+                early_termination: volslice::scene::optics::Termination::Off,
                 volume_format: vf,
                 ..RaycastOptions::default()
             }),

@@ -22,10 +22,11 @@ struct Slicing {
     // and height; w: the number of layers.
     axes: vec4<u32>,
     // y: the box diagonal, the longest segment a ray can have (the per-slice correction is in
-    // the slice list, the per-fragment one is OPACITY_CORRECTION). Pre-integration: x the axis
+    // the slice list, the per-fragment one is OPACITY_CORRECTION). The cut: x the axis
     // coordinate of the face the slices are cut from, z the step between slices along the
     // axis (signed: the direction they are cut in), w the axis extent in steps (the last
-    // step may be shorter), so that slice j of the cut lies at slice_x(j).
+    // step may be shorter), so that slice j of the cut lies at slice_x(j) and stands for the
+    // axis interval between cut_bound(j) and cut_bound(j + 1).
     params: vec4<f32>,
     // Passes of several slices: the pixel's ray as an affine function of its framebuffer
     // position, ray0 + px ray_dx + py ray_dy: its origin on the near plane (orthographic) or
@@ -34,7 +35,8 @@ struct Slicing {
     ray0: vec4<f32>,
     ray_dx: vec4<f32>,
     ray_dy: vec4<f32>,
-    // x: unused; y: slices per pass; z: the number of slices.
+    // x: the number of slices of the cut (those a part draws are fewer); y: slices per pass;
+    // z: the number of slices in the list.
     passes: vec4<f32>,
     // xyz: the first layer of parts 1, 2, 3 of a split stack (1e9 past the last part; see
     // axis_split.wgsl); w unused.
@@ -44,6 +46,9 @@ struct Slicing {
     // part_hi; +-1e30 at the volume's own faces (everything without a part). w unused.
     part_lo: vec4<f32>,
     part_hi: vec4<f32>,
+    // Orthographic: xyz the reciprocal of the view direction (a zero component replaced by
+    // 1e-30 first, as ray_box does), for end_share's box interval; unused under perspective.
+    inv_dir: vec4<f32>,
 }
 
 @group(1) @binding(0) var<uniform> slicing: Slicing;
@@ -74,6 +79,8 @@ struct VsOut {
     @location(4) @interpolate(flat) k: vec4<f32>,
     @location(5) @interpolate(flat) kx: vec4<f32>,
     @location(6) @interpolate(flat) ky: vec4<f32>,
+    // The slice's slab and neighbours along its rays (slice_ends), for its end pieces.
+    @location(7) @interpolate(flat) ends: vec4<f32>,
 }
 
 // Where a pixel's ray meets a slice, as a map of the pixel centre: (u, v, t) (slice_point's uv,
@@ -130,6 +137,7 @@ fn slice_map(plane: f32) -> SliceMap {
 fn with_map(out: VsOut, plane: f32) -> VsOut {
     var o = out;
     o.plane = plane;
+    o.ends = slice_ends(plane, out.index);
     let m = slice_map(plane);
     o.k = vec4<f32>(m.k, m.w.x);
     o.kx = vec4<f32>(m.kx, m.w.y);
@@ -201,8 +209,8 @@ fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
 
 
 // Premultiplied colour of the slice at layer coordinate `layer` with segment length
-// `segment`, at in-layer coordinates uv and world position `world`.
-fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> vec4<f32> {
+// `segment` times `share` (end_share), at in-layer coordinates uv and world position `world`.
+fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, share: f32, world: vec3<f32>) -> vec4<f32> {
     let a = slicing.axes.x;
     let value = stack_sample(uv, layer);
     let tf = tf_lookup(value);
@@ -216,7 +224,7 @@ fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, world: vec3<f32>) -> ve
         let diag = slicing.params.y;
         dt = select(diag, segment / c, c * diag > segment);
     }
-    let alpha = opacity_from_extinction(tf.a, dt);
+    let alpha = opacity_from_extinction(tf.a, dt * share);
 
     return vec4<f32>(shade_slice(tf.rgb, uv, layer, world) * alpha, alpha);
 }
@@ -263,6 +271,77 @@ fn shade_slice(rgb: vec3<f32>, uv: vec2<f32>, layer: f32, world: vec3<f32>) -> v
 // Axis coordinate of slice j of the cut.
 fn slice_x(j: f32) -> f32 {
     return slicing.params.x + slicing.params.z * 0.5 * (j + min(j + 1.0, slicing.params.w));
+}
+
+// Axis coordinate of boundary k of the cut: slice j stands for the axis interval between
+// boundaries j and j + 1 (k = 0 the face the cut starts from, the last one the far face).
+fn cut_bound(k: f32) -> f32 {
+    return slicing.params.x + slicing.params.z * min(k, slicing.params.w);
+}
+
+// Post-classified end pieces. Slice j stands for its slab: the part of its rays between
+// boundaries j and j + 1 of the cut. A slice whose neighbour before it along a ray is not met
+// inside the box (the ray enters between them, through a side face or the near plane) also
+// stands for the piece from the entry to its slab, one whose neighbour after it for the piece
+// from its slab to the exit. So the pieces of one ray add up to exactly t_exit - t_enter
+// wherever it enters and leaves, as view-aligned slicing's planes do: the first and last
+// slices a ray meets stand for the partial slabs beyond them, sampled at the slice. A
+// neighbour's sample lies on the same ray, so it is met exactly where its position lies in the
+// ray's box interval. Everything is measured along the stack axis from the slice's plane, in
+// the direction the rays cross it ("ahead" coordinates y: the axis coordinate minus the
+// plane's, times the sign of the rays' axis component), where a ray's length is y / |d[a]|
+// and the share of a slab is the same in either.
+
+// What slice j at axis coordinate `plane` knows of its slab without its pixel: in ahead
+// coordinates, x the previous slice's sample along the rays and y the next one's (where there
+// is none, the slab's own boundary that way: a box face), z and w the slab's near and far
+// boundaries. Every ray that meets the slice in front of the eye crosses it the same way
+// (orthographic: the view direction's; perspective: away from the eye).
+fn slice_ends(plane: f32, j: f32) -> vec4<f32> {
+    let a = slicing.axes.x;
+    var sigma = sign(scene.forward[a]);
+    if (PERSPECTIVE) {
+        sigma = sign(plane - scene.eye[a]);
+    }
+    let ahead = sigma * sign(slicing.params.z);
+    let y0 = (cut_bound(j) - plane) * sigma;
+    let y1 = (cut_bound(j + 1.0) - plane) * sigma;
+    let near = min(y0, y1);
+    let far = max(y0, y1);
+    let count = slicing.passes.x;
+    let prev = j - ahead;
+    let next = j + ahead;
+    let y_prev = select(near, (slice_x(prev) - plane) * sigma, prev >= 0.0 && prev < count);
+    let y_next = select(far, (slice_x(next) - plane) * sigma, next >= 0.0 && next < count);
+    return vec4<f32>(y_prev, y_next, near, far);
+}
+
+// The share of its slab that a slice with `ends` (slice_ends) owns along the ray of
+// direction d (unit) through its sample p, which lies t_near along d past the near plane:
+// 1 for every slice between two met ones (exactly: the same expression over itself).
+fn end_share(ends: vec4<f32>, p: vec3<f32>, d: vec3<f32>, t_near: f32) -> f32 {
+    let a = slicing.axes.x;
+    let u = slicing.axes.y;
+    let v = slicing.axes.z;
+    var inv_d = slicing.inv_dir.xyz;
+    if (PERSPECTIVE) {
+        inv_d = 1.0 / select(d, vec3<f32>(1e-30), abs(d) < vec3<f32>(1e-30));
+    }
+    // The ray's box interval across the layer axes and from the near plane, in ahead
+    // coordinates (a ray parameter t from the sample is y = t |d[a]|); the faces along the
+    // stack axis are the cut's own boundaries, which bound the slab where it has no neighbour.
+    let da = abs(d[a]);
+    let ku = inv_d[u] * da;
+    let kv = inv_d[v] * da;
+    let bu0 = (scene.box_min[u] - p[u]) * ku;
+    let bu1 = (scene.box_max[u] - p[u]) * ku;
+    let bv0 = (scene.box_min[v] - p[v]) * kv;
+    let bv1 = (scene.box_max[v] - p[v]) * kv;
+    let y_enter = max(max(min(bu0, bu1), min(bv0, bv1)), -t_near * da);
+    let y_exit = min(max(bu0, bu1), max(bv0, bv1));
+    let lo = select(y_enter, ends.z, ends.x >= y_enter);
+    let hi = select(y_exit, ends.w, ends.y <= y_exit);
+    return select(1.0, (hi - lo) / (ends.w - ends.z), hi > lo);
 }
 
 // The layer coordinate of a point at axis coordinate x (the trilinear convention: integer =
@@ -388,7 +467,8 @@ fn slice_interior(r: AxisRay, layer: f32, j: f32) -> SliceHit {
         || !in_part(slice_x(j), uv)) {
         return hit;
     }
-    let n = slicing.passes.z;
+    // The cut's slices (a part's list holds fewer).
+    let n = slicing.passes.x;
     // Along d the axis coordinate moves by sign(da); along the cut by sign(step).
     let ahead = sign(da) * sign(slicing.params.z);
     let j_far = j + ahead;
@@ -485,11 +565,19 @@ fn in_slice(h: SlicePoint) -> bool {
         && in_part(h.p[slicing.axes.x], h.uv);
 }
 
-fn slice_contribution(pix: vec2<f32>, h: SlicePoint, layer: f32, segment: f32, j: f32) -> vec4<f32> {
+fn slice_contribution(pix: vec2<f32>, h: SlicePoint, layer: f32, segment: f32, j: f32, ends: vec4<f32>) -> vec4<f32> {
     if (PREINTEGRATED) {
         return slice_slab(pix, layer, j);
     }
-    return slice_colour(h.uv, layer, segment, h.p);
+    // The fragment's ray through its sample, and how far back along it the near plane lies
+    // (fragment_hit's t is that distance along forward under perspective).
+    var d = scene.forward.xyz;
+    var t_near = h.t;
+    if (PERSPECTIVE) {
+        d = normalize(h.p - scene.eye.xyz);
+        t_near = h.t / dot(d, scene.forward.xyz);
+    }
+    return slice_colour(h.uv, layer, segment, end_share(ends, h.p, d, t_near), h.p);
 }
 
 // Stencil mode (composite.wgsl): a box flattened into the plane of slice j = i / 36 of the
@@ -515,7 +603,7 @@ fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
 @fragment
 fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
     let h = fragment_hit(in);
-    let c = slice_contribution(in.clip.xy, h, in.layer, in.segment, in.index);
+    let c = slice_contribution(in.clip.xy, h, in.layer, in.segment, in.index, in.ends);
     return select(vec4<f32>(0.0), c, in_slice(h));
 }
 
@@ -527,7 +615,7 @@ fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     if (!in_slice(h)) {
         discard;
     }
-    return slice_contribution(in.clip.xy, h, in.layer, in.segment, in.index);
+    return slice_contribution(in.clip.xy, h, in.layer, in.segment, in.index, in.ends);
 }
 
 // ---- Several slices per fragment (see composite.wgsl) ----
@@ -577,7 +665,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
             if (!in_slice(h)) {
                 continue;
             }
-            c = slice_colour(h.uv, s.y, s.z, h.p);
+            c = slice_colour(h.uv, s.y, s.z, end_share(slice_ends(s.x, s.w), h.p, ray.d, h.t), h.p);
         }
         if (FRONT_TO_BACK) {
             acc = acc + (1.0 - acc.a) * c;

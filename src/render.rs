@@ -18,6 +18,7 @@ use crate::format::{CompositePath, TargetFormat};
 #[cfg(feature = "gpu")]
 use crate::gpu::GpuContext;
 use crate::image::Image;
+use crate::scene::classification::ClassificationDecision;
 use crate::scene::Scene;
 
 /// The rendering methods.
@@ -166,9 +167,26 @@ pub struct FrameStats {
     pub fragments: Option<u64>,
     /// Bricks drawn, where the volume is split into bricks; `None` for one texture.
     pub bricks: Option<u32>,
+    /// The classification the frame used and, where it was chosen (`auto`), why.
+    pub classification: Option<ClassificationDecision>,
+    /// The early-termination threshold the frame used (`None`: every ray to its end).
+    pub termination: Option<f32>,
 }
 
 impl FrameStats {
+    /// What the frame resolved from `auto` options, in one line: the classification and
+    /// why, and the early-termination threshold, e.g. `classification post (auto: ...);
+    /// termination 0.99999`.
+    pub fn resolved_summary(&self) -> String {
+        let c = self
+            .classification
+            .map_or_else(|| "-".to_string(), |d| d.reason());
+        let t = self
+            .termination
+            .map_or_else(|| "off".to_string(), |t| t.to_string());
+        format!("classification {c}; termination {t}")
+    }
+
     /// The format as a table shows it: `rgba32float`, `rgba32float/shader` where the shader
     /// composited (no hardware blending), `f64` for the CPU reference.
     pub fn format_label(&self) -> String {
@@ -222,6 +240,10 @@ pub struct EncodeStats {
     /// Bricks drawn, where the volume is split into bricks (`gpu::bricks`); `None` for one
     /// texture.
     pub bricks: Option<u32>,
+    /// The classification the frame uses and, where it was chosen (`auto`), why.
+    pub classification: Option<ClassificationDecision>,
+    /// The early-termination threshold the frame uses (`None`: every ray to its end).
+    pub termination: Option<f32>,
 }
 
 #[cfg(feature = "gpu")]

@@ -170,7 +170,7 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
             "axis_aligned.wgsl",
             "Slicing",
             crate::methods::axis_aligned::SlicingUniforms,
-            [axes, params, ray0, ray_dx, ray_dy, passes, parts, part_lo, part_hi]
+            [axes, params, ray0, ray_dx, ray_dy, passes, parts, part_lo, part_hi, inv_dir]
         ),
         mirrored!(
             "axis_stack_build.wgsl",

@@ -22,7 +22,7 @@ use std::sync::Arc;
 use volslice::gpu::{GpuContext, TargetFormat, VolumeFormat};
 use volslice::measure::metrics::{compare, compare_all, Mask};
 use volslice::methods::axis_aligned::{
-    AxisAlignedOptions, AxisAlignedRenderer, OpacityCorrection, Stack,
+    AxisAlignedOptions, AxisAlignedRenderer, OpacityCorrection, SliceSpacing, Stack,
 };
 use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
 use volslice::methods::reference::render_reference;
@@ -31,6 +31,11 @@ use volslice::scene::phantom::Phantom;
 use volslice::{Camera, ControlPoint, FrameSpec, Image, Renderer, Scene, TransferFunction};
 
 const SIZE: u32 = 48;
+
+/// The lecture's classification: each sample through the transfer function (the default,
+/// `auto`, would pre-integrate some of these phantoms; tests/preintegration.rs measures that).
+const POST: volslice::scene::classification::ClassificationChoice =
+    volslice::scene::classification::ClassificationChoice::PostClassified;
 
 /// What every measurement here needs: rgba32float blended by the hardware and r32float
 /// volumes filtered (Vulkan on lavapipe has both, wgpu's GL backend neither).
@@ -59,12 +64,13 @@ impl Gpu {
 }
 
 /// A renderer of `m` into `format`, every optimisation that changes the image off (no early
-/// termination), defaults otherwise.
+/// termination), post-classified, defaults otherwise.
 fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer> {
     match m {
         Gpu::Raycast => {
             let mut o = RaycastOptions::reference(format);
             o.volume_format = Some(VolumeFormat::R32Float);
+            o.classification = POST;
             Box::new(RaycastRenderer::new(ctx, o).unwrap())
         }
         Gpu::Axis => Box::new(axis(
@@ -73,7 +79,8 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
                 format: format.into(),
                 // The artifacts of slicing itself: culling's bounded error (1 - T,
                 // tests/skipping.rs) is left out, as the ray caster's early termination is.
-                early_termination: None,
+                early_termination: volslice::scene::optics::Termination::Off,
+                classification: POST,
                 ..Default::default()
             },
         )),
@@ -88,8 +95,9 @@ fn renderer(ctx: &GpuContext, m: Gpu, format: TargetFormat) -> Box<dyn Renderer>
                     // artifacts (framebuffer precision above all) are measured for.
                     slices_per_pass: Some(1),
                     empty_space_skipping: false,
-                    early_termination: None,
+                    early_termination: volslice::scene::optics::Termination::Off,
                     brick_size: None,
+                    classification: POST,
                     ..ViewAlignedOptions::default()
                 },
             )
@@ -221,9 +229,10 @@ fn convergence_with_sample_density(backend: &Backend) {
                 );
             }
             // Measured 2026-12 over the four halvings: reference, raycast and view fall
-            // 150-310x (second order, the midpoint rule), axis 218x orthographic but only 33x
-            // under perspective (one slice lattice for rays of every direction: first order
-            // plus a resampling term). 20x is below the slowest.
+            // 150-310x (second order, the midpoint rule), axis 317x orthographic and 145x
+            // under perspective (33x before its end pieces were exact: a ray entering through
+            // a side face between two slices took a whole slab, first order). 20x is below
+            // the slowest.
             assert!(
                 c[0] > 20.0 * c[c.len() - 1],
                 "{label} {name}: error falls too slowly: {c:?}"
@@ -247,10 +256,14 @@ fn sampling_rate_of_one_stack_against_view_angle(backend: &Backend) {
             AxisAlignedOptions {
                 format: TargetFormat::Rgba32Float.into(),
                 stack: Stack::Z,
+                // The textbook placement, h apart along the axis: the sampling rate the
+                // lecture calls inconsistent (the default spaces slices h apart along rays).
+                slice_spacing: volslice::methods::axis_aligned::SliceSpacing::AlongAxis,
                 opacity_correction: c,
                 // The artifacts of slicing itself: culling's bounded error (1 - T,
                 // tests/skipping.rs) is left out, as the ray caster's early termination is.
-                early_termination: None,
+                early_termination: volslice::scene::optics::Termination::Off,
+                classification: POST,
                 ..Default::default()
             },
         )
@@ -361,16 +374,28 @@ fn popping_at_the_stack_switch(backend: &Backend) {
             )
         })
         .collect();
+    // The textbook placement, slices h apart along the axis (rays sample h / cos apart, a
+    // different rate on either side of the switch), alone and cross-faded.
+    let textbook = AxisAlignedOptions {
+        format: TargetFormat::Rgba32Float.into(),
+        slice_spacing: SliceSpacing::AlongAxis,
+        early_termination: volslice::scene::optics::Termination::Off,
+        classification: POST,
+        ..Default::default()
+    };
+    methods.push(("axis, along-axis".into(), Box::new(axis(ctx, textbook))));
     methods.push((
-        "axis, 10 deg crossfade".into(),
+        "axis, along-axis, 10 deg crossfade".into(),
         Box::new(axis(
             ctx,
             AxisAlignedOptions {
                 format: TargetFormat::Rgba32Float.into(),
+                slice_spacing: SliceSpacing::AlongAxis,
                 crossfade_deg: Some(10.0),
                 // The artifacts of slicing itself: culling's bounded error (1 - T,
                 // tests/skipping.rs) is left out, as the ray caster's early termination is.
-                early_termination: None,
+                early_termination: volslice::scene::optics::Termination::Off,
+                classification: POST,
                 ..Default::default()
             },
         )),
@@ -389,14 +414,26 @@ fn popping_at_the_stack_switch(backend: &Backend) {
     }
     t.print();
     // Measured 2026-12 (lavapipe rgba32float), mean change: reference 1.41e-3 (max 2.9e-2),
-    // raycast 1.41e-3 (1.00x), axis 4.94e-3 (3.51x, max 0.142), view 1.03e-3 (0.73x), axis
-    // with a 10 degree cross-fade 9.8e-4 (0.70x). The hard switch swaps one sample lattice for another and pops; the ray
-    // caster follows the reference's lattice; view-aligned slices turn with the view.
-    let [rc, ax, va, fade] = [pops[0], pops[1], pops[2], pops[3]];
-    assert!(ax > 2.5, "axis-aligned pop {ax}x the reference's change");
+    // raycast 1.41e-3 (1.00x), view 1.03e-3 (0.73x); axis-aligned along the axis 4.94e-3
+    // (3.51x, max 0.142), cross-faded over 10 degrees 9.8e-4 (0.70x). The textbook switch swaps
+    // one sample lattice for another whose rays sample at another rate, and pops; the ray
+    // caster follows the reference's lattice; view-aligned slices turn with the view. The
+    // default spacing (slices h cos apart, so that rays sample h apart on either side of the
+    // switch, end pieces exact) pops 1.72x (2.43e-3, max 7.7e-2): the switch still swaps one
+    // lattice for another, but of the same rate; the along-axis row is 2.94x with exact end
+    // pieces (3.51x before them).
+    let [rc, ax, va, textbook, fade] = [pops[0], pops[1], pops[2], pops[3], pops[4]];
+    assert!(
+        textbook > 2.5,
+        "axis-aligned pop {textbook}x the reference's change"
+    );
     assert!((0.8..1.25).contains(&rc), "raycast {rc}");
     assert!((0.5..1.5).contains(&va), "view-aligned {va}");
-    assert!(fade < 0.5 * ax, "crossfade {fade} vs {ax}");
+    assert!(
+        ax < 0.7 * textbook,
+        "default spacing {ax} vs along-axis {textbook}"
+    );
+    assert!(fade < 0.5 * textbook, "crossfade {fade} vs {textbook}");
 }
 
 /// Aliasing at slice edges: at oblique views the error concentrates in a band around the
@@ -510,9 +547,12 @@ fn two_slice_blend_against_nearest_layer(backend: &Backend) {
                     AxisAlignedOptions {
                         format: TargetFormat::Rgba32Float.into(),
                         interpolation,
+                        // h apart along the axis: at s = 1 every slice sits on a layer.
+                        slice_spacing: SliceSpacing::AlongAxis,
                         // The artifacts of slicing itself: culling's bounded error (1 - T,
                         // tests/skipping.rs) is left out, as the ray caster's early termination is.
-                        early_termination: None,
+                        early_termination: volslice::scene::optics::Termination::Off,
+                        classification: POST,
                         ..Default::default()
                     },
                 );
@@ -591,8 +631,9 @@ fn perspective_error_by_radius(backend: &Backend) {
                         volume_format: Some(VolumeFormat::R32Float),
                         slices_per_pass: Some(1),
                         empty_space_skipping: false,
-                        early_termination: None,
+                        early_termination: volslice::scene::optics::Termination::Off,
                         brick_size: None,
+                        classification: POST,
                         ..ViewAlignedOptions::default()
                     },
                 )
@@ -608,7 +649,8 @@ fn perspective_error_by_radius(backend: &Backend) {
                     opacity_correction: OpacityCorrection::PerFragment,
                     // The artifacts of slicing itself: culling's bounded error (1 - T,
                     // tests/skipping.rs) is left out, as the ray caster's early termination is.
-                    early_termination: None,
+                    early_termination: volslice::scene::optics::Termination::Off,
+                    classification: POST,
                     ..Default::default()
                 },
             )),
@@ -622,7 +664,8 @@ fn perspective_error_by_radius(backend: &Backend) {
                     opacity_correction: OpacityCorrection::PerSlice,
                     // The artifacts of slicing itself: culling's bounded error (1 - T,
                     // tests/skipping.rs) is left out, as the ray caster's early termination is.
-                    early_termination: None,
+                    early_termination: volslice::scene::optics::Termination::Off,
+                    classification: POST,
                     ..Default::default()
                 },
             )),
@@ -753,7 +796,8 @@ fn opacity_correction_keeps_opacity_across_slice_counts(backend: &Backend) {
             opacity_correction: OpacityCorrection::Off,
             // The artifacts of slicing itself: culling's bounded error (1 - T,
             // tests/skipping.rs) is left out, as the ray caster's early termination is.
-            early_termination: None,
+            early_termination: volslice::scene::optics::Termination::Off,
+            classification: POST,
             ..Default::default()
         },
     );

@@ -290,7 +290,7 @@ fn bricked_raycast_equals_one_texture(b: &Backend) {
                 "pre-integrated shaded",
                 RaycastOptions {
                     format,
-                    classification: Classification::PreIntegrated,
+                    classification: Classification::PreIntegrated.into(),
                     ..RaycastOptions::default()
                 },
                 Some(Light::default()),
@@ -372,7 +372,7 @@ fn bricked_view_aligned_equals_one_texture(b: &Backend) {
                 ViewAlignedOptions {
                     format,
                     empty_space_skipping: false,
-                    early_termination: None,
+                    early_termination: volslice::scene::optics::Termination::Off,
                     slices_per_pass: Some(1),
                     ..ViewAlignedOptions::default()
                 },
@@ -382,7 +382,7 @@ fn bricked_view_aligned_equals_one_texture(b: &Backend) {
                 "pre-integrated",
                 ViewAlignedOptions {
                     format,
-                    classification: Classification::PreIntegrated,
+                    classification: Classification::PreIntegrated.into(),
                     ..ViewAlignedOptions::default()
                 },
                 None,
@@ -399,7 +399,7 @@ fn bricked_view_aligned_equals_one_texture(b: &Backend) {
                 "pre-integrated shaded",
                 ViewAlignedOptions {
                     format,
-                    classification: Classification::PreIntegrated,
+                    classification: Classification::PreIntegrated.into(),
                     ..ViewAlignedOptions::default()
                 },
                 Some(Light::default()),
@@ -475,7 +475,7 @@ fn split_stacks_equal_one_array(b: &Backend) {
                 "pre-integrated, 8 slices per pass",
                 AxisAlignedOptions {
                     format,
-                    classification: Classification::PreIntegrated,
+                    classification: Classification::PreIntegrated.into(),
                     slices_per_pass: Some(8),
                     ..AxisAlignedOptions::default()
                 },
@@ -890,8 +890,8 @@ fn streaming_through_a_budget_equals_one_texture(b: &Backend) {
     ] {
         let base = ViewAlignedOptions {
             format,
-            early_termination: termination,
-            classification,
+            early_termination: termination.into(),
+            classification: classification.into(),
             ..ViewAlignedOptions::default()
         };
         let one = view_aligned(&b.ctx, base, &scene, &spec);

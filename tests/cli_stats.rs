@@ -285,7 +285,7 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
         // Pre-integration (issue 15).
         (
             vec!["--classification", "fancy"],
-            "use post or preintegrated",
+            "use auto, post or preintegrated",
         ),
     ] {
         let out = volslice()

@@ -103,7 +103,7 @@ fn compare_writes_sheet_and_table_that_match_the_library(backend: &Backend) {
     // The same options compare's ray-cast column used, --format rgba16float included (the
     // default is rgba32float since the format choice went in).
     let options = MethodConfig::Raycast(RaycastOptions {
-        early_termination: None,
+        early_termination: volslice::scene::optics::Termination::Off,
         format: volslice::gpu::FormatChoice::Fixed(volslice::gpu::TargetFormat::Rgba16Float),
         ..RaycastOptions::default()
     });

@@ -15,6 +15,7 @@ use volslice::measure::metrics::compare_all;
 use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
 use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
 use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::classification::ClassificationDecision;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::volume::VoxelBox;
 use volslice::{FrameSpec, Image, Light, Renderer, Scene};
@@ -25,10 +26,12 @@ use volslice::{FrameSpec, Image, Light, Renderer, Scene};
 const PARTS_MAX: f64 = 1e-5;
 
 /// View-aligned slicing, shaded: the whole image samples through its atlas (one pass per run
-/// of planes), a part brick by brick (`fs_brick`), and the two paths' gradients differ by up
-/// to 2.0e-5 at the perspective camera inside the volume (measured with and without
-/// skipping, the same for parts along each axis: the paths, not the parts).
-const VIEW_SHADED_MAX: f64 = 2.5e-5;
+/// of planes), a part brick by brick (`fs_brick`), and the two paths' gradients differ at the
+/// perspective camera inside the volume by up to 2.0e-5 post-classified and 4.1e-5
+/// pre-integrated (what `auto` picks for the CT phantom: the slab's gradient at its midpoint,
+/// read through either path; measured with and without skipping, the same for parts along
+/// each axis: the paths, not the parts).
+const VIEW_SHADED_MAX: f64 = 5e-5;
 
 /// Cores of 16 voxels on a 48^3 phantom: 3 x 3 x 3 bricks.
 const BRICK: u32 = 16;
@@ -93,8 +96,14 @@ fn slabs(scene: &Scene, axis: usize, cuts: &[u32], spec: &FrameSpec) -> Vec<Voxe
 }
 
 /// Each part's image (a window of the volume holding the part and 4 voxels around it), composed
-/// front to back.
-fn composed(render: &mut dyn FnMut(&Scene) -> Image, scene: &Scene, parts: &[VoxelBox]) -> Image {
+/// front to back. Every part carries the whole scene's classification (`decision`, from the
+/// whole frame), as a distributed frame gives every rank the one it decided from all of them.
+fn composed(
+    render: &mut dyn FnMut(&Scene) -> Image,
+    scene: &Scene,
+    parts: &[VoxelBox],
+    decision: ClassificationDecision,
+) -> Image {
     let dims = scene.volume().dims();
     let mut acc: Option<Image> = None;
     for p in parts {
@@ -103,7 +112,8 @@ fn composed(render: &mut dyn FnMut(&Scene) -> Image, scene: &Scene, parts: &[Vox
             .with_camera(scene.camera)
             .with_light(scene.light())
             .with_part(*p)
-            .unwrap();
+            .unwrap()
+            .with_classification(decision);
         let image = render(&part);
         acc = Some(match acc {
             None => image,
@@ -123,19 +133,19 @@ fn parts_compose_to_the_whole_image(b: &Backend) {
     let rc = RaycastOptions {
         format,
         bricking,
-        early_termination: None,
+        early_termination: volslice::scene::optics::Termination::Off,
         ..RaycastOptions::default()
     };
     let va = ViewAlignedOptions {
         format,
         bricking,
-        early_termination: None,
+        early_termination: volslice::scene::optics::Termination::Off,
         ..ViewAlignedOptions::default()
     };
     let aa = AxisAlignedOptions {
         format,
         bricking,
-        early_termination: None,
+        early_termination: volslice::scene::optics::Termination::Off,
         ..AxisAlignedOptions::default()
     };
     let mut methods: Vec<(&str, Box<dyn Renderer>)> = vec![
@@ -159,13 +169,19 @@ fn parts_compose_to_the_whole_image(b: &Backend) {
         for light in [None, Some(Light::default())] {
             let scene = phantom_scene(Phantom::Ct, N, camera).with_light(light);
             for (m, (name, r)) in methods.iter_mut().enumerate() {
-                let whole = r.render(&scene, &spec).unwrap().image;
+                let whole = r.render(&scene, &spec).unwrap();
+                let decision = whole
+                    .stats
+                    .classification
+                    .expect("a GPU frame's classification");
+                let whole = whole.image;
                 for (axis, cuts) in [(0, &[16u32, 32][..]), (1, &[32][..]), (2, &[16][..])] {
                     let parts = slabs(&scene, axis, cuts, &spec);
                     let image = composed(
                         &mut |s: &Scene| r.render(s, &spec).unwrap().image,
                         &scene,
                         &parts,
+                        decision,
                     );
                     let d = max_diff(&whole, &image);
                     worst[m] = worst[m].max(d);

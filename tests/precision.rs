@@ -14,6 +14,7 @@ use common::harness::{self, cpu, gpu, note, Backend};
 
 use std::sync::{Arc, OnceLock};
 
+use volslice::methods::axis_aligned::{AxisAlignedOptions, SliceSpacing};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::MethodConfig;
 use volslice::scene::phantom::Phantom;
@@ -104,10 +105,13 @@ fn default_slicing_converges_on_a_real_mri_head(backend: &Backend) {
 
 /// The lecture: axis-aligned stacks sample a ray at the slice spacing only head-on; at 45
 /// degrees the samples along a ray are sqrt(2) further apart, so the error grows. View-aligned
-/// planes keep the spacing at every angle, so its error changes less. At the default sample
-/// distance and options, on the MRI head (whose 2 x 2 x 3 mm voxels make 0 and 45 degrees
-/// about the y axis cross the same two in-plane axes).
-fn the_lecture_sampling_claims_show_at_the_defaults(backend: &Backend) {
+/// planes keep the spacing at every angle, so its error changes less. That holds for the
+/// textbook placement (`SliceSpacing::AlongAxis`, slices the sample distance apart along the
+/// axis); the default places them `h cos` apart, so that rays sample `h` apart at every angle,
+/// and axis-aligned slicing then loses no more than view-aligned slicing does. At the default
+/// sample distance and options otherwise, on the MRI head (whose 2 x 2 x 3 mm voxels make 0
+/// and 45 degrees about the y axis cross the same two in-plane axes).
+fn the_lecture_sampling_claims_show_along_the_axis(backend: &Backend) {
     static SCENES: OnceLock<Vec<(Scene, volslice::Image)>> = OnceLock::new();
     let spec = FrameSpec::new(128, 128);
     let scenes = SCENES.get_or_init(|| {
@@ -124,34 +128,44 @@ fn the_lecture_sampling_claims_show_at_the_defaults(backend: &Backend) {
             .collect()
     });
     let (backend, ctx) = (backend.name, &backend.ctx);
+    let textbook = MethodConfig::AxisAligned(AxisAlignedOptions {
+        slice_spacing: SliceSpacing::AlongAxis,
+        ..AxisAlignedOptions::default()
+    });
     let mut drop = Vec::new();
-    for method in [Method::AxisAligned, Method::ViewAligned] {
-        let mut r = MethodConfig::default_for(method)
-            .renderer(Some(ctx))
-            .unwrap();
+    for (label, config) in [
+        ("axis along-axis", textbook),
+        ("axis", MethodConfig::default_for(Method::AxisAligned)),
+        ("view", MethodConfig::default_for(Method::ViewAligned)),
+    ] {
+        let mut r = config.renderer(Some(ctx)).unwrap();
         let p: Vec<f64> = scenes
             .iter()
             .map(|(sc, reference)| psnr(&r.render(sc, &spec).unwrap().image, reference))
             .collect();
         note!(
-            "{backend} {}: {:.1} dB at 0 degrees, {:.1} dB at 45 degrees",
-            method.name(),
+            "{backend} {label}: {:.1} dB at 0 degrees, {:.1} dB at 45 degrees",
             p[0],
             p[1]
         );
         drop.push(p[0] - p[1]);
     }
+    let [textbook, axis, view] = [drop[0], drop[1], drop[2]];
     assert!(
-        drop[0] > 0.0,
-        "{backend}: axis-aligned PSNR must drop from 0 to 45 degrees (drop {:.2} dB)",
-        drop[0]
+        textbook > 0.0,
+        "{backend}: axis-aligned along the axis must lose PSNR from 0 to 45 degrees (drop \
+         {textbook:.2} dB)"
     );
     assert!(
-        drop[1] < drop[0],
-        "{backend}: view-aligned must lose less than axis-aligned from 0 to 45 degrees \
-         ({:.2} dB against {:.2} dB)",
-        drop[1],
-        drop[0]
+        view < textbook,
+        "{backend}: view-aligned must lose less than axis-aligned along the axis from 0 to 45 \
+         degrees ({view:.2} dB against {textbook:.2} dB)"
+    );
+    assert!(
+        axis < textbook && axis <= view + 1.0,
+        "{backend}: at the default spacing axis-aligned must lose less than along the axis and \
+         at most 1 dB more than view-aligned ({axis:.2} dB; along the axis {textbook:.2}, view \
+         {view:.2})"
     );
 }
 
@@ -316,7 +330,7 @@ fn the_pass_footprint_covers_every_ray_that_meets_the_box() {
 fn main() -> std::process::ExitCode {
     harness::run(vec![
         gpu!(default_slicing_converges_on_a_real_mri_head).needs_data(MRI_HEAD),
-        gpu!(the_lecture_sampling_claims_show_at_the_defaults).needs_data(MRI_HEAD),
+        gpu!(the_lecture_sampling_claims_show_along_the_axis).needs_data(MRI_HEAD),
         gpu!(runs_of_slices_per_fragment_change_only_rounding),
         cpu!(the_pass_footprint_covers_every_ray_that_meets_the_box),
     ])

@@ -23,7 +23,7 @@ const PRE: Classification = Classification::PreIntegrated;
 
 fn reference(scene: &Scene, spec: &FrameSpec, classification: Classification) -> Image {
     ReferenceRenderer::with_options(ReferenceOptions {
-        classification,
+        classification: classification.into(),
         ..ReferenceOptions::default()
     })
     .unwrap()
@@ -77,7 +77,7 @@ fn raycast_matches_the_preintegrated_reference(b: &Backend) {
     let mut rc = RaycastRenderer::new(
         &b.ctx,
         RaycastOptions {
-            classification: PRE,
+            classification: PRE.into(),
             volume_format: Some(volume),
             ..RaycastOptions::reference(format)
         },
@@ -132,7 +132,7 @@ fn raycast_skipping_is_exact(
     jitter: bool,
 ) {
     let opts = |skip| RaycastOptions {
-        classification: PRE,
+        classification: PRE.into(),
         volume_format: Some(volume),
         empty_space_skipping: skip,
         jitter,

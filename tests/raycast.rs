@@ -138,7 +138,7 @@ fn exact_format(ctx: &GpuContext) -> (TargetFormat, f32) {
 
 fn options(format: TargetFormat, skipping: bool, termination: Option<f32>) -> RaycastOptions {
     RaycastOptions {
-        early_termination: termination,
+        early_termination: termination.into(),
         empty_space_skipping: skipping,
         ..RaycastOptions::reference(format)
     }
@@ -628,15 +628,15 @@ fn bad_options_are_refused(backend: &Backend) {
     let base = RaycastOptions::default();
     for o in [
         RaycastOptions {
-            early_termination: Some(0.0),
+            early_termination: volslice::scene::optics::Termination::At(0.0),
             ..base
         },
         RaycastOptions {
-            early_termination: Some(1.5),
+            early_termination: volslice::scene::optics::Termination::At(1.5),
             ..base
         },
         RaycastOptions {
-            early_termination: Some(f32::NAN),
+            early_termination: volslice::scene::optics::Termination::At(f32::NAN),
             ..base
         },
         RaycastOptions {

@@ -57,7 +57,7 @@ fn render(ctx: &GpuContext, method: Method, c: Cull, scene: &Scene, spec: &Frame
                     format,
                     slices_per_pass: c.per_pass,
                     empty_space_skipping: c.skipping,
-                    early_termination: c.termination,
+                    early_termination: c.termination.into(),
                     brick_size: c.brick,
                     ..ViewAlignedOptions::default()
                 },
@@ -71,7 +71,7 @@ fn render(ctx: &GpuContext, method: Method, c: Cull, scene: &Scene, spec: &Frame
                     format,
                     slices_per_pass: c.per_pass,
                     empty_space_skipping: c.skipping,
-                    early_termination: c.termination,
+                    early_termination: c.termination.into(),
                     brick_size: c.brick,
                     ..AxisAlignedOptions::default()
                 },
@@ -230,8 +230,12 @@ fn defaults_match_the_full_composite(backend: &Backend) {
     let test = "defaults_match_the_full_composite";
     let (name, ctx) = (backend.name, &backend.ctx);
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.04);
-    let t = volslice::methods::raycast::DEFAULT_EARLY_TERMINATION;
     for (label, volume, tf) in scenes(32) {
+        // The default threshold follows the step in voxels.
+        let auto = volslice::scene::optics::Termination::Auto;
+        let t = auto
+            .threshold(0.04 / volume.min_spacing())
+            .expect("auto terminates");
         let scene = Scene::new(volume, tf).with_camera(Camera::orbit(30.0, 20.0));
         for method in [Method::ViewAligned, Method::AxisAligned] {
             let default = match method {
@@ -245,7 +249,7 @@ fn defaults_match_the_full_composite(backend: &Backend) {
                     (o.empty_space_skipping, o.early_termination)
                 }
             };
-            assert_eq!(default, (true, Some(t)), "{}", method.name());
+            assert_eq!(default, (true, auto), "{}", method.name());
             let on = Cull {
                 skipping: true,
                 termination: Some(t),
@@ -323,7 +327,7 @@ fn bad_options_are_refused(backend: &Backend) {
         let e = ViewAlignedRenderer::new(
             ctx,
             ViewAlignedOptions {
-                early_termination: Some(t),
+                early_termination: volslice::scene::optics::Termination::At(t),
                 ..Default::default()
             },
         )

@@ -46,7 +46,7 @@ fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
                     ctx,
                     AxisAlignedOptions {
                         format: format.into(),
-                        early_termination: None,
+                        early_termination: volslice::scene::optics::Termination::Off,
                         ..Default::default()
                     },
                 )
@@ -60,7 +60,7 @@ fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
                     ctx,
                     ViewAlignedOptions {
                         format: format.into(),
-                        early_termination: None,
+                        early_termination: volslice::scene::optics::Termination::Off,
                         ..Default::default()
                     },
                 )

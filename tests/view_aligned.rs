@@ -43,7 +43,7 @@ fn slicer(ctx: &GpuContext, format: TargetFormat, correction: bool) -> ViewAlign
             },
             // Culling's bounded error (1 - T, tests/skipping.rs) is left out: these bounds
             // are slicing's and rounding's.
-            early_termination: None,
+            early_termination: volslice::scene::optics::Termination::Off,
             ..ViewAlignedOptions::default()
         },
     )

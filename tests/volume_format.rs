@@ -14,6 +14,7 @@ use volslice::gpu::{estimate_bytes, Target, VolumeFormat, FILTER_TOLERANCE};
 use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::classification::ClassificationChoice;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::volume::ScalarData;
 use volslice::{Error, FrameSpec, Method, Renderer, Scene, Volume};
@@ -313,10 +314,13 @@ fn memory_matches_the_estimate(b: &Backend) {
         let e = estimate_bytes(dims, f, Method::Raycast);
         assert_eq!(e.volume, n as u64 * f.bytes());
         assert_eq!(e.skipping, 3 * 2 * 2);
+        // Post-classified: a pre-integration table (what `auto` may choose) depends on the
+        // transfer function, not the volume, and is not in the estimate.
         let mut rc = RaycastRenderer::new(
             ctx,
             RaycastOptions {
                 volume_format: Some(f),
+                classification: ClassificationChoice::PostClassified,
                 ..RaycastOptions::default()
             },
         )

@@ -284,6 +284,17 @@ pub fn all_reduce_sum_u64(comm: &(impl Comm + ?Sized), values: &mut [u64]) -> Re
     )
 }
 
+/// Element-wise sum over all ranks, added in rank order (so every rank gets the same bits).
+pub fn all_reduce_sum_f64(comm: &(impl Comm + ?Sized), values: &mut [f64]) -> Result<()> {
+    reduce(
+        comm,
+        values,
+        |v| v.to_le_bytes(),
+        f64::from_le_bytes,
+        |a, b| a + b,
+    )
+}
+
 /// Element-wise maximum over all ranks.
 pub fn all_reduce_max_u64(comm: &(impl Comm + ?Sized), values: &mut [u64]) -> Result<()> {
     reduce(

@@ -13,12 +13,13 @@ use serde::{Deserialize, Serialize};
 use web_time::Instant;
 
 use super::{
-    agree, all_reduce_max_f32, all_reduce_max_u64, all_reduce_min_f32, all_reduce_sum_u64,
-    composite, Comm, KdTree,
+    agree, all_reduce_max_f32, all_reduce_max_u64, all_reduce_min_f32, all_reduce_sum_f64,
+    all_reduce_sum_u64, composite, Comm, KdTree,
 };
 use crate::error::{Error, Result};
 use crate::image::Image;
 use crate::render::{FrameSpec, Renderer};
+use crate::scene::classification::{self, ClassificationDecision, StepErrors, StepModel};
 use crate::scene::histogram::Histogram;
 use crate::scene::transfer::{presets, TransferFunction};
 use crate::scene::volume::{ScalarType, Volume, VoxelBox};
@@ -129,7 +130,8 @@ pub fn render(
     all_reduce_min_f32(comm, &mut lo)?;
     all_reduce_max_f32(comm, &mut hi)?;
     let range = (f64::from(lo[0]), f64::from(hi[0]));
-    let local = agree(comm, local.map(|v| v.with_value_range(range)).transpose())?;
+    let local =
+        agree(comm, local.map(|v| v.with_value_range(range)).transpose())?.map(std::sync::Arc::new);
     let mut kind = [local
         .as_ref()
         .map_or(0, |v| type_code(v.data().scalar_type()))];
@@ -171,10 +173,52 @@ pub fn render(
             }
         }
     };
+    // The classification for methods that choose it (`auto`): one decision for every rank,
+    // from every rank's slab (each measures the points it holds), so that the parts are
+    // classified alike and as one process would classify the whole.
+    let decision = {
+        let local_errors = agree(
+            comm,
+            match &local {
+                Some(v) => {
+                    let tf_scene = Scene::new(std::sync::Arc::clone(v), tf.clone());
+                    spec.sample_distance(&tf_scene).map(|h| {
+                        classification::estimate_step_errors(
+                            v,
+                            &tf,
+                            tf_scene.opacity_unit_distance(),
+                            h,
+                            StepModel::Along,
+                        )
+                    })
+                }
+                None => Ok(StepErrors {
+                    post: 0.0,
+                    pre: 0.0,
+                    samples: 0,
+                    micros: 0,
+                }),
+            },
+        )?;
+        let n = f64::from(local_errors.samples);
+        let mut sums = [local_errors.post * n, local_errors.pre * n, n];
+        all_reduce_sum_f64(comm, &mut sums)?;
+        let m = sums[2].max(1.0);
+        let e = StepErrors {
+            post: sums[0] / m,
+            pre: sums[1] / m,
+            samples: sums[2] as u32,
+            micros: local_errors.micros,
+        };
+        ClassificationDecision {
+            chosen: e.better(),
+            estimate: Some(e),
+        }
+    };
     let b = options.brick_size;
     let core = [0, 1, 2].map(|a| if b >= dims[a] { dims[a] } else { b });
     let counts = [0, 1, 2].map(|a| dims[a].div_ceil(core[a]));
-    let (mut bmin, mut bmax) = brick_ranges(local.as_ref(), slab, core, counts);
+    let (mut bmin, mut bmax) = brick_ranges(local.as_deref(), slab, core, counts);
     drop(local);
     all_reduce_min_f32(comm, &mut bmin)?;
     all_reduce_max_f32(comm, &mut bmax)?;
@@ -203,6 +247,7 @@ pub fn render(
         comm,
         scene_of(volume, tf.clone())
             .and_then(|s| s.with_part(part))
+            .map(|s| s.with_classification(decision))
             .and_then(|scene| {
                 fault.check("render")?;
                 if warm_up {

@@ -22,8 +22,8 @@ pub mod mpi;
 mod tests;
 
 pub use comm::{
-    agree, all_reduce_max_f32, all_reduce_max_u64, all_reduce_min_f32, all_reduce_sum_u64, Comm,
-    LocalComm,
+    agree, all_reduce_max_f32, all_reduce_max_u64, all_reduce_min_f32, all_reduce_sum_f64,
+    all_reduce_sum_u64, Comm, LocalComm,
 };
 pub use composite::{composite, over, swap_range, CompositeStats};
 pub use kdtree::{KdTree, Node, NodeKind, Part, Split};

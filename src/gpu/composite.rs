@@ -368,6 +368,10 @@ pub(crate) struct Compositor {
     format: TargetFormat,
     path: CompositePath,
     per_pass: u32,
+    /// The slices per pass asked for (`None`: [`default_slices_per_pass`] for the frame's
+    /// classification) and whether skipping is on, for [`Compositor::set_frame`].
+    requested_per_pass: Option<u32>,
+    skipping: bool,
     prev_layout: wgpu::BindGroupLayout,
     resolve: Resolve,
     ping_pong: Option<PingPong>,
@@ -420,6 +424,8 @@ impl Compositor {
             per_pass: slices_per_pass.unwrap_or_else(|| {
                 default_slices_per_pass(method, path, cull.skipping, preintegrated)
             }),
+            requested_per_pass: slices_per_pass,
+            skipping: cull.skipping,
             resolve: Resolve::new(ctx, &prev_layout),
             prev_layout,
             ping_pong: None,
@@ -430,6 +436,18 @@ impl Compositor {
             counter: None,
             prepared: None,
         })
+    }
+
+    /// Sets what the next frame resolved: its classification (pre-integrated or not; the
+    /// default slices per pass follow it) and its early-termination threshold (the occlusion
+    /// check's; ignored without culling).
+    pub(crate) fn set_frame(&mut self, preintegrated: bool, termination: Option<f32>) {
+        self.per_pass = self.requested_per_pass.unwrap_or_else(|| {
+            default_slices_per_pass(self.method, self.path, self.skipping, preintegrated)
+        });
+        if let Some(c) = &mut self.culling {
+            c.set_threshold(termination);
+        }
     }
 
     /// Counts the fragments of the following frames ([`crate::gpu::counter`]) or stops;
@@ -540,7 +558,7 @@ impl Compositor {
         let read_frame = self
             .culling
             .as_ref()
-            .is_some_and(|c| c.options().termination.is_some())
+            .is_some_and(|c| c.options().termination.is_on())
             && self.path == CompositePath::Hardware;
         let copies = match self.path {
             CompositePath::Hardware if view_format == draw_format && !read_frame => {

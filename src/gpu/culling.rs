@@ -26,6 +26,7 @@ use crate::error::Result;
 use crate::gpu::counter::FragmentCounter;
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
 use crate::gpu::GpuContext;
+use crate::scene::optics::Termination;
 
 /// The stencil attachment's format.
 pub(crate) const STENCIL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Stencil8;
@@ -95,14 +96,15 @@ impl StencilUse {
 pub(crate) struct CullOptions {
     /// Empty-space skipping (the slicer draws only the occupied boxes).
     pub(crate) skipping: bool,
-    /// Occlusion culling at this alpha (front to back only).
-    pub(crate) termination: Option<f32>,
+    /// Occlusion culling (front to back only); each frame's threshold is
+    /// [`Culling::set_threshold`]'s.
+    pub(crate) termination: Termination,
 }
 
 impl CullOptions {
     /// Whether frames draw through the stencil at all.
     pub(crate) fn active(&self) -> bool {
-        self.skipping || self.termination.is_some()
+        self.skipping || self.termination.is_on()
     }
 }
 
@@ -111,6 +113,8 @@ impl CullOptions {
 #[derive(Debug)]
 pub(crate) struct Culling {
     options: CullOptions,
+    /// The frame's occlusion threshold (`None`: no check).
+    threshold: Option<f32>,
     module: wgpu::ShaderModule,
     image_layout: wgpu::BindGroupLayout,
     pipelines: PipelineCache,
@@ -159,6 +163,7 @@ impl Culling {
         };
         Culling {
             options,
+            threshold: None,
             layout_float: layout(&[None, Some(&image_layout)]),
             layout_bits: layout(&[None, None, Some(prev_layout)]),
             module,
@@ -173,6 +178,11 @@ impl Culling {
     /// The options.
     pub(crate) fn options(&self) -> CullOptions {
         self.options
+    }
+
+    /// The next frame's occlusion threshold (`None`: no check), where culling is on.
+    pub(crate) fn set_threshold(&mut self, t: Option<f32>) {
+        self.threshold = t.filter(|_| self.options.termination.is_on());
     }
 
     /// Layout of the float image the hardware path's check reads (bind group 1).
@@ -201,7 +211,7 @@ impl Culling {
             self.stencil = Some((texture.create_view(&Default::default()), size));
         }
         self.check_every = (CHECK_SLICES / slices_per_unit.max(1)).max(1);
-        self.mark = match self.options.termination {
+        self.mark = match self.threshold {
             None => None,
             Some(t) => {
                 let bits = image_format == wgpu::TextureFormat::Rgba32Uint;

@@ -131,6 +131,8 @@ impl<R: GpuRenderer> Offscreen<R> {
             passes: prepared.passes,
             fragments,
             bricks: prepared.bricks,
+            classification: prepared.classification,
+            termination: prepared.termination,
         }
     }
 }

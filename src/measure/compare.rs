@@ -10,9 +10,9 @@ use crate::image::Image;
 use crate::measure::draw::{Canvas, LogScale};
 use crate::measure::metrics::{self, Metrics};
 use crate::methods::axis_aligned::{AxisAlignedOptions, Stack};
-use crate::methods::raycast::RaycastOptions;
 use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, FrameStats, Method};
+use crate::scene::classification::{ClassificationChoice, ClassificationDecision};
 use crate::scene::Scene;
 
 /// One column of the comparison: a method with its options.
@@ -26,11 +26,11 @@ pub struct Entry {
 
 /// The demo's standard line-up from `base` (the options the command line set): the CPU
 /// reference, the GPU ray caster, axis-aligned slicing with and without the two-slice blend,
-/// and view-aligned slicing. Ray casting runs without early termination, so every GPU method
-/// shows only its own sampling error.
+/// and view-aligned slicing, each with the command line's options (by default the library's:
+/// early termination and classification chosen for the step and the scene).
 pub fn default_entries(base: &AllOptions) -> Vec<Entry> {
     // Pre-integrated GPU methods say so; the reference stays the post-classified ground truth.
-    let pre = if base.raycast.classification.is_preintegrated() {
+    let pre = if base.raycast.classification == ClassificationChoice::PreIntegrated {
         ", pre-integrated"
     } else {
         ""
@@ -55,13 +55,7 @@ pub fn default_entries(base: &AllOptions) -> Vec<Entry> {
             "reference (CPU f64)",
             MethodConfig::Reference(Default::default()),
         ),
-        e(
-            "raycast (GPU)",
-            MethodConfig::Raycast(RaycastOptions {
-                early_termination: None,
-                ..base.raycast
-            }),
-        ),
+        e("raycast (GPU)", MethodConfig::Raycast(base.raycast)),
         e("axis, 2-slice blend", axis(true)),
         e("axis, no blend", axis(false)),
         e("view-aligned", MethodConfig::ViewAligned(base.view_aligned)),
@@ -112,11 +106,25 @@ pub struct Row {
     pub format: Option<TargetFormat>,
     /// How the slices were composited (`None` for the ray casters and the reference).
     pub composite: Option<CompositePath>,
+    /// The classification the frame used and, where it was chosen (`auto`), why.
+    pub classification: Option<ClassificationDecision>,
+    /// The early-termination threshold it used (`None`: none).
+    pub termination: Option<f32>,
     /// The frame, linear premultiplied RGBA.
     pub image: Image,
 }
 
 impl Row {
+    /// What the frame resolved, in one line ([`FrameStats::resolved_summary`]).
+    pub fn resolved(&self) -> String {
+        FrameStats {
+            classification: self.classification,
+            termination: self.termination,
+            ..FrameStats::default()
+        }
+        .resolved_summary()
+    }
+
     /// The format as the table shows it ([`FrameStats::format_label`]): `rgba32float`,
     /// `rgba32float/shader`, `f64`.
     pub fn format_label(&self) -> String {
@@ -213,6 +221,8 @@ pub fn run(
             slices: stats.slices,
             format: stats.format,
             composite: stats.composite,
+            classification: stats.classification,
+            termination: stats.termination,
             image,
         });
     }
@@ -305,18 +315,21 @@ impl Comparison {
             "ms/frame: g = GPU timestamp median, w = wall time. Errors vs the CPU f64 reference.\n\
              format: the framebuffer each method composited into (/shader: in the shader, no \
              hardware blending); f64: the CPU reference.\n";
+        for r in &self.rows {
+            s += &format!("{}: {}\n", r.label, r.resolved());
+        }
         s
     }
 
     /// CSV with one row per method.
     pub fn to_csv(&self) -> String {
         let mut s = String::from(
-            "method,label,rmse_rgb,max_rgb,psnr_rgb,rmse_alpha,max_alpha,psnr_alpha,ssim,median_ms,gpu_timed,gpu_memory_bytes,slices,sample_distance,reference_sample_distance,format,composite\n",
+            "method,label,rmse_rgb,max_rgb,psnr_rgb,rmse_alpha,max_alpha,psnr_alpha,ssim,median_ms,gpu_timed,gpu_memory_bytes,slices,sample_distance,reference_sample_distance,format,composite,classification,early_termination,classification_reason\n",
         );
         for r in &self.rows {
             let m = &r.metrics;
             s += &format!(
-                "{},\"{}\",{:e},{:e},{},{:e},{:e},{},{},{},{},{},{},{},{},{},{}\n",
+                "{},\"{}\",{:e},{:e},{},{:e},{:e},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
                 r.method.name(),
                 r.label,
                 m.rmse_color,
@@ -334,6 +347,11 @@ impl Comparison {
                 self.reference_sample_distance,
                 format_name(r.format),
                 r.composite.map(CompositePath::name).unwrap_or_default(),
+                r.classification
+                    .map(|d| d.chosen.name())
+                    .unwrap_or_default(),
+                r.termination.map(|t| t.to_string()).unwrap_or_default(),
+                r.classification.map(|d| d.reason()).unwrap_or_default(),
             );
         }
         s
@@ -371,6 +389,9 @@ impl Comparison {
                     "format": format_name(r.format),
                     "composite": r.composite.map(CompositePath::name),
                     "format_label": r.format_label(),
+                    "classification": r.classification.map(|d| d.chosen.name()),
+                    "classification_reason": r.classification.map(|d| d.reason()),
+                    "early_termination": r.termination,
                 })
             })
             .collect();

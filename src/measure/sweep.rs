@@ -78,6 +78,7 @@ use crate::methods::reference::{ray_box, ReferenceRenderer};
 use crate::methods::MethodConfig;
 use crate::render::{FrameSpec, Method, Renderer};
 use crate::scene::camera::CameraFrame;
+use crate::scene::optics::Termination;
 use crate::scene::preintegration::{Classification, PreintegrationTable};
 use crate::scene::transfer::{ControlPoint, TransferFunction};
 use crate::scene::volume::Volume;
@@ -140,7 +141,11 @@ pub fn default_entries() -> Vec<Entry> {
     };
     let raycast = |skip_and_terminate: bool| {
         MethodConfig::Raycast(RaycastOptions {
-            early_termination: skip_and_terminate.then_some(DEFAULT_EARLY_TERMINATION),
+            early_termination: if skip_and_terminate {
+                Termination::Auto
+            } else {
+                Termination::Off
+            },
             empty_space_skipping: skip_and_terminate,
             ..RaycastOptions::default()
         })
@@ -149,7 +154,7 @@ pub fn default_entries() -> Vec<Entry> {
     let view = MethodConfig::default_for(Method::ViewAligned);
     let plain = |c: MethodConfig| {
         c.with_empty_space_skipping(false)
-            .with_early_termination(None)
+            .with_early_termination(Termination::Off)
     };
     vec![
         e("raycast", raycast(false)),
@@ -572,15 +577,15 @@ fn measure(
     let (samples, samples_kind) = match &entry.config {
         MethodConfig::ViewAligned(o) => (
             view_fragments(scene, cam, h)?,
-            slice_kind(o.empty_space_skipping || o.early_termination.is_some()),
+            slice_kind(o.empty_space_skipping || o.early_termination.is_on()),
         ),
         MethodConfig::AxisAligned(o) => (
             axis_fragments(scene, cam, h),
-            slice_kind(o.empty_space_skipping || o.early_termination.is_some()),
+            slice_kind(o.empty_space_skipping || o.early_termination.is_on()),
         ),
         MethodConfig::Reference(_) => (ray_steps(scene, cam, h), "ray steps (chord / step)"),
         MethodConfig::Raycast(o) => {
-            let kind = if o.early_termination.is_some() || o.empty_space_skipping {
+            let kind = if o.early_termination.is_on() || o.empty_space_skipping {
                 "ray steps, nominal (ESS/ET take fewer)"
             } else {
                 "ray steps (chord / step)"
@@ -946,16 +951,17 @@ pub fn skipping_speedup_with(
     repeats: usize,
 ) -> Result<SkipSpeedup> {
     let format = base.format.resolve(ctx);
-    let t = Some(DEFAULT_EARLY_TERMINATION);
+    let t = Termination::At(DEFAULT_EARLY_TERMINATION);
+    let off = Termination::Off;
     let far = base.max_skip_distance;
     let mut configs = vec![
-        ("none", None, false, far),
+        ("none", off, false, far),
         ("early termination", t, false, far),
-        ("empty-space skipping", None, true, far),
+        ("empty-space skipping", off, true, far),
         ("both", t, true, far),
     ];
     if far > 1 {
-        configs.push(("skipping, 1-brick leaps", None, true, 1));
+        configs.push(("skipping, 1-brick leaps", off, true, 1));
         configs.push(("both, 1-brick leaps", t, true, 1));
     }
     let mut out = Vec::new();
@@ -1052,11 +1058,11 @@ pub fn slicer_skipping(
             format!("{} is not a slicer", method.name()),
         ));
     }
-    let t = Some(DEFAULT_EARLY_TERMINATION);
+    let t = Termination::At(DEFAULT_EARLY_TERMINATION);
     let configs = [
-        ("none", None, false),
+        ("none", Termination::Off, false),
         ("early termination", t, false),
-        ("empty-space skipping", None, true),
+        ("empty-space skipping", Termination::Off, true),
         ("both", t, true),
     ];
     let (mut out, mut images, mut fragments, mut geometry) =

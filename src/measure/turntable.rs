@@ -58,7 +58,7 @@ pub fn run(
     for (name, method, _) in TRACKS {
         let config = match options.config(method) {
             MethodConfig::Raycast(o) => MethodConfig::Raycast(RaycastOptions {
-                early_termination: None,
+                early_termination: crate::scene::optics::Termination::Off,
                 ..o
             }),
             MethodConfig::AxisAligned(o) => MethodConfig::AxisAligned(AxisAlignedOptions {

@@ -3,8 +3,8 @@
 use crate::error::{Error, Result};
 use crate::gpu::{ContextOptions, FormatChoice, GpuContext, Offscreen};
 use crate::render::{GpuRenderer, Method, Renderer};
-use crate::scene::optics::OpacityCorrection;
-use crate::scene::preintegration::Classification;
+use crate::scene::classification::ClassificationChoice;
+use crate::scene::optics::{OpacityCorrection, Termination};
 
 use super::axis_aligned::{AxisAlignedOptions, AxisAlignedSlicer};
 use super::raycast::{RaycastOptions, Raycaster};
@@ -101,9 +101,11 @@ impl MethodConfig {
         self
     }
 
-    /// Returns the config with early termination at `t` (`None`: off) for the GPU methods:
+    /// Returns the config with early termination `t` (`Auto`, `Off`, `At(T)`, or an
+    /// `Option<f32>`: `None` off) for the GPU methods:
     /// the ray caster stops rays there, the slicers composite front to back and cull.
-    pub fn with_early_termination(mut self, t: Option<f32>) -> MethodConfig {
+    pub fn with_early_termination(mut self, t: impl Into<Termination>) -> MethodConfig {
+        let t = t.into();
         match &mut self {
             MethodConfig::Reference(_) => {}
             MethodConfig::Raycast(o) => o.early_termination = t,
@@ -115,7 +117,8 @@ impl MethodConfig {
 
     /// Returns the config with classification `c` (the reference's pre-integrated mode
     /// integrates each slab exactly, without a table).
-    pub fn with_classification(mut self, c: Classification) -> MethodConfig {
+    pub fn with_classification(mut self, c: impl Into<ClassificationChoice>) -> MethodConfig {
+        let c = c.into();
         match &mut self {
             MethodConfig::Reference(o) => o.classification = c,
             MethodConfig::Raycast(o) => o.classification = c,

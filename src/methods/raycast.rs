@@ -46,7 +46,10 @@ use crate::gpu::{
     TargetFormat, VolumeFormat, LUT_SIZE,
 };
 use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
-use crate::scene::optics::OpacityCorrection;
+use crate::scene::classification::{
+    ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
+};
+use crate::scene::optics::{OpacityCorrection, Termination};
 use crate::scene::preintegration::{self, Classification};
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::Volume;
@@ -60,9 +63,10 @@ pub struct RaycastOptions {
     /// Format of the target [`crate::Renderer::render`] draws into ([`FormatChoice::Auto`]:
     /// `rgba32float`, stored as f32 bits where the device cannot render it).
     pub format: FormatChoice,
-    /// Stop a ray once its opacity reaches this threshold, in `(0, 1]`; `None` marches every ray
-    /// to the end.
-    pub early_termination: Option<f32>,
+    /// Stop a ray once its opacity reaches a threshold: by default (`Auto`) one that follows
+    /// the square of the step ([`Termination::threshold`]), or a fixed one; `Off` marches
+    /// every ray to the end.
+    pub early_termination: Termination,
     /// Skip segments inside bricks the transfer function makes fully transparent. Exact: the
     /// image is the same with and without it.
     pub empty_space_skipping: bool,
@@ -83,33 +87,35 @@ pub struct RaycastOptions {
     /// How the volume is stored; `None` is [`VolumeFormat::best`].
     pub volume_format: Option<VolumeFormat>,
     /// Post-classified segments, or pre-integrated slabs between the same samples
-    /// ([`crate::scene::preintegration`]).
-    pub classification: Classification,
+    /// ([`crate::scene::preintegration`]); by default (`Auto`) whichever errs less on the
+    /// scene at the step ([`crate::scene::classification`]).
+    pub classification: ClassificationChoice,
     /// One 3D texture, or bricks where the volume does not fit one (or a memory budget);
     /// [`crate::gpu::bricks`].
     pub bricking: Bricking,
 }
 
-/// The default early-termination threshold: what it can drop, `(1 - T)` times the brightest
-/// emission (at most 1.2 with the default headlight), is 1.2e-3, under half a step of an 8-bit
-/// display.
+/// The fixed early-termination threshold of earlier versions and of `--early-termination
+/// 0.999`: what it can drop, `(1 - T)` times the brightest emission (at most 1.2 with the
+/// default headlight), is 1.2e-3, under half a step of an 8-bit display. The default is
+/// [`Termination::Auto`], which is this threshold at one voxel and tighter below.
 pub const DEFAULT_EARLY_TERMINATION: f32 = 0.999;
 
 impl Default for RaycastOptions {
     /// Fast and visually exact: empty-space skipping on (it changes nothing) with the longest
-    /// leaps, early termination at [`DEFAULT_EARLY_TERMINATION`], no jitter, 8^3 bricks, the
-    /// most precise target.
+    /// leaps, early termination following the step ([`Termination::Auto`]), no jitter, 8^3
+    /// bricks, the most precise target.
     fn default() -> Self {
         RaycastOptions {
             format: FormatChoice::Auto,
-            early_termination: Some(DEFAULT_EARLY_TERMINATION),
+            early_termination: Termination::Auto,
             empty_space_skipping: true,
             jitter: false,
             opacity_correction: OpacityCorrection::Auto,
             brick_size: 8,
             max_skip_distance: MAX_SKIP_DISTANCE,
             volume_format: None,
-            classification: Classification::PostClassified,
+            classification: ClassificationChoice::Auto,
             bricking: Bricking::default(),
         }
     }
@@ -117,26 +123,21 @@ impl Default for RaycastOptions {
 
 impl RaycastOptions {
     /// Every optimisation off, for measurements against the CPU reference: every ray is
-    /// marched to its end, in `format`.
+    /// marched to its end, in `format`, post-classified as the reference is by default (so
+    /// that its samples are the reference's own).
     pub fn reference(format: impl Into<FormatChoice>) -> RaycastOptions {
         RaycastOptions {
             format: format.into(),
-            early_termination: None,
+            early_termination: Termination::Off,
             empty_space_skipping: false,
             jitter: false,
+            classification: ClassificationChoice::PostClassified,
             ..RaycastOptions::default()
         }
     }
 
     fn check(&self) -> Result<()> {
-        if let Some(t) = self.early_termination {
-            if !(t > 0.0 && t <= 1.0) {
-                return Err(Error::param(
-                    "early-termination",
-                    format!("{t} must lie in (0, 1]"),
-                ));
-            }
-        }
+        self.early_termination.check()?;
         if self.max_skip_distance == 0 {
             return Err(Error::param(
                 "max-skip-distance",
@@ -506,6 +507,11 @@ pub struct Raycaster {
     volume: Option<VolumeSlot>,
     state: Option<VolumeState>,
     prepared: Option<Prepared>,
+    /// `options.classification` resolved for the current scene and step.
+    classifier: ClassificationCache,
+    decision: ClassificationDecision,
+    /// `options.early_termination` resolved for the step.
+    threshold: Option<f32>,
 }
 
 /// The GPU ray caster drawing into its own target and reading each frame back.
@@ -590,6 +596,9 @@ impl Raycaster {
                 volume: None,
                 state: None,
                 prepared: None,
+                classifier: ClassificationCache::default(),
+                decision: ClassificationDecision::fixed(Classification::PostClassified),
+                threshold: None,
             })
         })
     }
@@ -623,10 +632,22 @@ impl Raycaster {
         })
     }
 
+    /// The classification of the prepared frame (`options.classification` resolved).
+    fn classification(&self) -> Classification {
+        self.decision.chosen
+    }
+
     /// Uploads what changed and returns the bricks to draw, front to back (`None` for one
     /// texture); [`Raycaster::stream`] uploads them.
     fn upload(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Option<Vec<usize>>> {
         let h = spec.sample_distance(scene)?;
+        self.decision =
+            self.classifier
+                .resolve(self.options.classification, scene, h, StepModel::Along);
+        self.threshold = self
+            .options
+            .early_termination
+            .threshold(h / scene.volume().min_spacing());
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the ray caster's inputs", || {
@@ -640,8 +661,8 @@ impl Raycaster {
                 let tf = scene.transfer_function();
                 let range = scene.volume().value_range();
                 let preint = self
-                    .options
-                    .classification
+                    .decision
+                    .chosen
                     .is_preintegrated()
                     .then(|| preintegration::table_size(tf, range));
                 let key = (tf.clone(), range, preint);
@@ -664,22 +685,14 @@ impl Raycaster {
             }
             let o = &self.options;
             let uniforms = RaycastUniforms {
-                opts: [
-                    o.early_termination.unwrap_or(2.0),
-                    0.0,
-                    0.0,
-                    o.brick_size as f32,
-                ],
+                opts: [self.threshold.unwrap_or(2.0), 0.0, 0.0, o.brick_size as f32],
                 bricks,
             };
             self.scene_binding.write(
                 &ctx,
                 scene,
                 &SceneUniforms::new(scene, &cam, h).for_format(format, scene.volume()),
-                self.options
-                    .classification
-                    .is_preintegrated()
-                    .then_some((h, h)),
+                self.decision.chosen.is_preintegrated().then_some((h, h)),
             )?;
             ctx.queue()
                 .write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
@@ -719,7 +732,7 @@ impl Raycaster {
         format.check_data(scene.volume())?;
         let ctx = &self.ctx;
         let volume: &Volume = scene.volume();
-        let preintegrated = self.options.classification.is_preintegrated();
+        let preintegrated = self.classification().is_preintegrated();
         // Pre-integrated slabs reach past their front sample's brick: the grid's apron follows.
         let apron = if preintegrated {
             slab_apron(h, volume.spacing())
@@ -728,7 +741,7 @@ impl Raycaster {
         };
         let layout = BrickLayout::plan(
             volume.dims(),
-            brick_apron(self.options.classification, h, volume.spacing()),
+            brick_apron(self.classification(), h, volume.spacing()),
             ctx.limits().max_texture_dimension_3d,
             format.bytes(),
             &self.options.bricking,
@@ -887,7 +900,7 @@ impl GpuRenderer for Raycaster {
             .flag("SHADING", scene.light().is_some())
             .flag("SKIPPING", o.empty_space_skipping)
             .flag("JITTER", o.jitter)
-            .flag("PREINTEGRATED", o.classification.is_preintegrated())
+            .flag("PREINTEGRATED", self.decision.chosen.is_preintegrated())
             .constant(
                 "OPACITY_CORRECTION",
                 o.opacity_correction.pipeline_constant(),
@@ -904,7 +917,11 @@ impl GpuRenderer for Raycaster {
                 .pipelines
                 .get(&self.ctx, &desc(&fragment, view_format, false))?;
             self.prepared = Some(Prepared::Single(pipeline));
-            return Ok(EncodeStats::default());
+            return Ok(EncodeStats {
+                classification: Some(self.decision),
+                termination: self.threshold,
+                ..EncodeStats::default()
+            });
         };
         let footprint_layout = [Some(crate::gpu::composite::FOOTPRINT_LAYOUT)];
         let between = self.pipelines.get(
@@ -955,6 +972,8 @@ impl GpuRenderer for Raycaster {
         self.prepared = Some(Prepared::Bricked { between, last });
         Ok(EncodeStats {
             bricks: Some(drawn),
+            classification: Some(self.decision),
+            termination: self.threshold,
             ..EncodeStats::default()
         })
     }

@@ -35,6 +35,9 @@ use crate::image::Image;
 use crate::render::FrameTiming;
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::camera::{CameraFrame, Ray};
+use crate::scene::classification::{
+    ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
+};
 use crate::scene::optics::{self, FrontToBack, Light};
 use crate::scene::preintegration::{self, Classification};
 use crate::scene::transfer::TransferFunction;
@@ -46,7 +49,7 @@ use crate::scene::Scene;
 pub const MAX_PIXELS: u64 = 1 << 26;
 
 /// Options of the reference integrator.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReferenceOptions {
     /// Stop a ray once its accumulated opacity reaches this value (in `(0, 1]`). `None` (the
     /// default) integrates every ray to its exit, so the reference carries no termination error.
@@ -55,8 +58,21 @@ pub struct ReferenceOptions {
     /// (`t0 + (k + 1/2) h`, the post-classified midpoints) integrated exactly for a scalar
     /// linear between them ([`preintegration::slab`], f64, no table), the pieces before the
     /// first sample and after the last at their midpoint with their exact length; shaded with
-    /// the gradient at each slab's midpoint.
-    pub classification: Classification,
+    /// the gradient at each slab's midpoint. `Auto` decides per scene as the GPU methods do
+    /// ([`crate::scene::classification`]); the default is post-classified, the ground truth's
+    /// midpoint rule.
+    pub classification: ClassificationChoice,
+}
+
+impl Default for ReferenceOptions {
+    /// No early termination, post-classified: the exact integral the GPU methods are
+    /// measured against.
+    fn default() -> ReferenceOptions {
+        ReferenceOptions {
+            early_termination: None,
+            classification: ClassificationChoice::PostClassified,
+        }
+    }
 }
 
 /// The CPU reference renderer ([`Method::Reference`]); see the [module docs](self).
@@ -92,6 +108,26 @@ impl ReferenceRenderer {
 
     /// Renders into an image without timing, for callers that want only the pixels.
     pub fn render_image(&self, scene: &Scene, spec: &FrameSpec) -> Result<Image> {
+        self.render_classified(scene, spec).map(|(image, _)| image)
+    }
+
+    /// The classification of a frame of `scene` at sample distance `h`: the options', or for
+    /// `Auto` the scene's decision or the estimate's ([`crate::scene::classification`]).
+    fn classification(&self, scene: &Scene, h: f64) -> ClassificationDecision {
+        ClassificationCache::default().resolve(
+            self.options.classification,
+            scene,
+            h,
+            StepModel::Along,
+        )
+    }
+
+    /// The image and the classification it was integrated with.
+    fn render_classified(
+        &self,
+        scene: &Scene,
+        spec: &FrameSpec,
+    ) -> Result<(Image, ClassificationDecision)> {
         let h = spec.sample_distance(scene)?;
         let pixels = u64::from(spec.width) * u64::from(spec.height);
         if pixels > MAX_PIXELS {
@@ -104,7 +140,8 @@ impl ReferenceRenderer {
             ));
         }
         let cam = scene.camera_frame(spec.width, spec.height)?;
-        let integrator = RayIntegrator::new(scene, h, self.options);
+        let decision = self.classification(scene, h);
+        let integrator = RayIntegrator::new(scene, h, self.options, decision.chosen);
         let mut image = Image::new(spec.width, spec.height);
         let w = spec.width as usize;
         image
@@ -118,7 +155,7 @@ impl ReferenceRenderer {
                     *px = [c[0] as f32, c[1] as f32, c[2] as f32, a as f32];
                 }
             });
-        Ok(image)
+        Ok((image, decision))
     }
 }
 
@@ -129,7 +166,7 @@ impl Renderer for ReferenceRenderer {
 
     fn render(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Frame> {
         let start = Instant::now();
-        let image = self.render_image(scene, spec)?;
+        let (image, decision) = self.render_classified(scene, spec)?;
         Ok(Frame {
             image,
             stats: FrameStats {
@@ -138,6 +175,7 @@ impl Renderer for ReferenceRenderer {
                     wall: start.elapsed(),
                 },
                 gpu_memory_bytes: 0,
+                classification: Some(decision),
                 ..FrameStats::default()
             },
         })
@@ -148,7 +186,13 @@ impl Renderer for ReferenceRenderer {
 /// premultiplied colour and opacity. `h` must be finite and positive (otherwise the ray is
 /// returned transparent).
 pub fn integrate_ray(scene: &Scene, ray: &Ray, h: f64) -> ([f64; 3], f64) {
-    RayIntegrator::new(scene, h, ReferenceOptions::default()).integrate(ray)
+    RayIntegrator::new(
+        scene,
+        h,
+        ReferenceOptions::default(),
+        Classification::PostClassified,
+    )
+    .integrate(ray)
 }
 
 /// Entry and exit distances `(t_enter, t_exit)` of the line `ray.origin + t ray.dir` through the
@@ -191,7 +235,12 @@ struct RayIntegrator<'a> {
 }
 
 impl<'a> RayIntegrator<'a> {
-    fn new(scene: &'a Scene, h: f64, options: ReferenceOptions) -> RayIntegrator<'a> {
+    fn new(
+        scene: &'a Scene,
+        h: f64,
+        options: ReferenceOptions,
+        classification: Classification,
+    ) -> RayIntegrator<'a> {
         let volume = scene.volume();
         let (lo, hi) = volume.value_range();
         RayIntegrator {
@@ -209,7 +258,7 @@ impl<'a> RayIntegrator<'a> {
             },
             // Opacity never exceeds 1, so a threshold above 1 never stops a ray.
             stop_at: options.early_termination.unwrap_or(2.0),
-            preintegrated: options.classification.is_preintegrated(),
+            preintegrated: classification.is_preintegrated(),
         }
     }
 

@@ -69,11 +69,13 @@ use crate::gpu::{
     VolumeFormat,
 };
 use crate::methods::proxy::{ProxyGeometry, SliceSetup};
-use crate::methods::raycast::DEFAULT_EARLY_TERMINATION;
 use crate::methods::skipping::{self, OccupancyCache, PlaneLattice, UnitBoxes, WorldBox};
 use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
 use crate::scene::camera::CameraFrame;
-use crate::scene::optics::OpacityCorrection;
+use crate::scene::classification::{
+    ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
+};
+use crate::scene::optics::{OpacityCorrection, Termination};
 use crate::scene::preintegration::{self, Classification};
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
@@ -115,14 +117,16 @@ pub struct ViewAlignedOptions {
     /// Occlusion culling at this alpha, in (0, 1]: planes are composited front to back, and
     /// no fragment runs where the image so far is this opaque (`gpu::culling`; each
     /// pixel then differs from the full composite by at most `1 - alpha` per channel, as for
-    /// the ray caster's early termination). `None`: back to front, every plane.
-    pub early_termination: Option<f32>,
+    /// the ray caster's early termination); by default (`Auto`) at a threshold that follows
+    /// the square of the step ([`Termination::threshold`]). `Off`: back to front, every plane.
+    pub early_termination: Termination,
     /// Brick edge (voxels) of the skipping's occupancy; `None` is
     /// [`crate::methods::skipping::DEFAULT_SLICER_BRICK`].
     pub brick_size: Option<u32>,
     /// Post-classified planes, or pre-integrated slabs between consecutive planes
-    /// ([`crate::scene::preintegration`]).
-    pub classification: Classification,
+    /// ([`crate::scene::preintegration`]); by default (`Auto`) whichever errs less on the
+    /// scene at the step ([`crate::scene::classification`]).
+    pub classification: ClassificationChoice,
     /// One 3D texture, or bricks packed into an atlas where the volume does not fit one (or
     /// a memory budget, or `brick_size` asks for it), or brick by brick, streamed, where the atlas
     /// would exceed the budget ([`crate::gpu::bricks`]).
@@ -131,7 +135,8 @@ pub struct ViewAlignedOptions {
 
 impl Default for ViewAlignedOptions {
     /// Opacity correction on, the most precise target, the best volume format, empty-space
-    /// skipping and occlusion culling at [`DEFAULT_EARLY_TERMINATION`] (as the ray caster).
+    /// skipping and occlusion culling following the step ([`Termination::Auto`], as the ray
+    /// caster), the classification chosen per scene.
     fn default() -> Self {
         ViewAlignedOptions {
             format: FormatChoice::Auto,
@@ -139,9 +144,9 @@ impl Default for ViewAlignedOptions {
             opacity_correction: OpacityCorrection::Auto,
             volume_format: None,
             empty_space_skipping: true,
-            early_termination: Some(DEFAULT_EARLY_TERMINATION),
+            early_termination: Termination::Auto,
             brick_size: None,
-            classification: Classification::PostClassified,
+            classification: ClassificationChoice::Auto,
             bricking: crate::gpu::bricks::Bricking::default(),
         }
     }
@@ -161,15 +166,8 @@ impl ViewAlignedOptions {
 }
 
 /// Checks an early-termination threshold and a brick size of a slicer's options.
-pub(crate) fn check_cull_options(termination: Option<f32>, brick: Option<u32>) -> Result<()> {
-    if let Some(t) = termination {
-        if !(t > 0.0 && t <= 1.0) {
-            return Err(Error::param(
-                "early-termination",
-                format!("{t} is outside (0, 1]"),
-            ));
-        }
-    }
+pub(crate) fn check_cull_options(termination: Termination, brick: Option<u32>) -> Result<()> {
+    termination.check()?;
     if brick == Some(0) {
         return Err(Error::param("skip-brick-size", "0 voxels"));
     }
@@ -296,6 +294,11 @@ pub struct ViewAlignedSlicer {
     box_buffer: Option<wgpu::Buffer>,
     /// Skipping: the bricks' skip distances (binding 3) and the classification they are of.
     leaps: Option<(wgpu::Texture, u64)>,
+    /// `options.classification` resolved for the current scene and step.
+    classifier: ClassificationCache,
+    decision: ClassificationDecision,
+    /// `options.early_termination` resolved for the step.
+    threshold: Option<f32>,
 }
 
 /// The view-aligned slicer drawing into its own target and reading each frame back.
@@ -315,7 +318,7 @@ impl ViewAlignedSlicer {
                 options.format,
                 options.slices_per_pass,
                 cull,
-                options.classification.is_preintegrated(),
+                options.classification == ClassificationChoice::PreIntegrated,
             )?;
             let shader = crate::shaders::module(device, SHADER);
             let scene_binding = SceneBinding::new(ctx)?;
@@ -370,6 +373,9 @@ impl ViewAlignedSlicer {
                 units: UnitBoxes::default(),
                 box_buffer: None,
                 leaps: None,
+                classifier: ClassificationCache::default(),
+                decision: ClassificationDecision::fixed(Classification::PostClassified),
+                threshold: None,
             })
         })
     }
@@ -449,12 +455,12 @@ impl ViewAlignedSlicer {
                 spacing: setup.spacing,
                 planes: k_first..k_end,
                 per_unit: per_pass,
-                front_to_back: self.options.early_termination.is_some(),
+                front_to_back: self.options.early_termination.is_on(),
             };
             let whole = [skipping::whole_box(scene.volume())];
             let boxes: &[WorldBox] = if self.options.empty_space_skipping {
                 let format = self.volume_format(scene.volume());
-                let slab = self.options.classification.is_preintegrated().then(|| {
+                let slab = self.decision.chosen.is_preintegrated().then(|| {
                     let tf = scene.transfer_function();
                     (
                         preintegration::table_size(tf, scene.volume().value_range()),
@@ -606,7 +612,7 @@ impl ViewAlignedSlicer {
         let in_use = match grid {
             Some(g)
                 if self.options.empty_space_skipping
-                    && !self.options.classification.is_preintegrated() =>
+                    && !self.decision.chosen.is_preintegrated() =>
             {
                 crate::gpu::bricks::bricks_in_use(&layout, g, distances, 1)
             }
@@ -621,7 +627,7 @@ impl ViewAlignedSlicer {
             self.atlas = None;
             // Pre-integrated slabs reach the farther plane from their front sample's brick.
             let apron = crate::methods::raycast::brick_apron(
-                self.options.classification,
+                self.decision.chosen,
                 longest_slab,
                 volume.spacing(),
             );
@@ -709,9 +715,9 @@ impl ViewAlignedSlicer {
     ) -> Result<u32> {
         let footprint = [Some(composite::FOOTPRINT_LAYOUT)];
         let (shaded, perspective) = (scene.light().is_some(), cam.perspective);
-        let preintegrated = self.options.classification.is_preintegrated();
+        let preintegrated = self.decision.chosen.is_preintegrated();
         let correction = self.options.opacity_correction.pipeline_constant();
-        let termination = self.options.early_termination.map_or(2.0, f64::from);
+        let termination = self.threshold.map_or(2.0, f64::from);
         let desc = |vertex: &'static str, fragment: &str, format| {
             PipelineDesc::bufferless(
                 "volslice view-aligned bricks",
@@ -811,7 +817,7 @@ impl ViewAlignedSlicer {
         let pass_layout = [Some(composite::FOOTPRINT_LAYOUT)];
         let box_layout = [Some(composite::BOX_LAYOUT)];
         let over = Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING);
-        let front_to_back = self.options.early_termination.is_some();
+        let front_to_back = self.options.early_termination.is_on();
         let stencil = self.compositor.stencil_use();
         let (vertex, fragment, buffers, layout, blend) = match self.compositor.program() {
             Program::Pass if stencil.is_some() => (
@@ -870,18 +876,12 @@ impl ViewAlignedSlicer {
             self.options.opacity_correction.pipeline_constant(),
         )
         .flag("FRONT_TO_BACK", front_to_back)
-        .flag(
-            "PREINTEGRATED",
-            self.options.classification.is_preintegrated(),
-        )
+        .flag("PREINTEGRATED", self.decision.chosen.is_preintegrated())
         .flag(
             "LEAPS",
             self.options.empty_space_skipping && self.compositor.program() != Program::Slice,
         )
-        .constant(
-            "TERMINATION",
-            self.options.early_termination.map_or(2.0, f64::from),
-        )
+        .constant("TERMINATION", self.threshold.map_or(2.0, f64::from))
         .stencil(stencil)
         .cull(stencil.map(|_| box_back_faces(mirrored)));
         self.pipelines.get(&self.ctx, &desc)
@@ -929,6 +929,16 @@ impl GpuRenderer for ViewAlignedSlicer {
         self.prepared = None;
         self.brick_prepared = None;
         let cam = scene.camera_frame(spec.width, spec.height)?;
+        let h = spec.sample_distance(scene)?;
+        self.decision =
+            self.classifier
+                .resolve(self.options.classification, scene, h, StepModel::Along);
+        self.threshold = self
+            .options
+            .early_termination
+            .threshold(h / scene.volume().min_spacing());
+        self.compositor
+            .set_frame(self.decision.chosen.is_preintegrated(), self.threshold);
         let ctx = self.ctx.clone();
         ctx.scoped("preparing a view-aligned frame", || {
             let s = self.build_geometry(scene, spec, &cam)?;
@@ -958,8 +968,8 @@ impl GpuRenderer for ViewAlignedSlicer {
                 self.passes = 0;
             }
             let slabs = self
-                .options
-                .classification
+                .decision
+                .chosen
                 .is_preintegrated()
                 .then(|| self.slab_lengths(&cam, s));
             self.scene_binding.write(
@@ -976,6 +986,8 @@ impl GpuRenderer for ViewAlignedSlicer {
                     slices: Some(self.geometry.slices().len() as u32),
                     passes: Some(bricks),
                     bricks: Some(bricks),
+                    classification: Some(self.decision),
+                    termination: self.threshold,
                 });
             }
             self.prepared =
@@ -985,6 +997,8 @@ impl GpuRenderer for ViewAlignedSlicer {
                 slices: Some(self.geometry.slices().len() as u32),
                 passes: Some(self.passes),
                 bricks: self.atlas.as_ref().map(|a| a.resident() as u32),
+                classification: Some(self.decision),
+                termination: self.threshold,
             })
         })
     }

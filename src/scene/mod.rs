@@ -3,6 +3,7 @@
 //! phantoms.
 
 pub mod camera;
+pub mod classification;
 pub mod histogram;
 pub mod optics;
 pub mod orientation;
@@ -15,6 +16,7 @@ use std::sync::Arc;
 
 use crate::error::Result;
 use crate::scene::camera::{Camera, CameraFrame};
+use crate::scene::classification::ClassificationDecision;
 use crate::scene::optics::Light;
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::{Volume, VoxelBox};
@@ -31,6 +33,7 @@ pub struct Scene {
     pub camera: Camera,
     light: Option<Light>,
     part: Option<VoxelBox>,
+    classification: Option<ClassificationDecision>,
 }
 
 impl Scene {
@@ -42,6 +45,7 @@ impl Scene {
             camera: Camera::default(),
             light: None,
             part: None,
+            classification: None,
         }
     }
 
@@ -76,6 +80,20 @@ impl Scene {
     /// The part of the volume this scene draws (`None`: all of it); see [`Scene::with_part`].
     pub fn part(&self) -> Option<VoxelBox> {
         self.part
+    }
+
+    /// Returns the scene with its classification decided already: methods whose
+    /// classification is `Auto` take this decision instead of estimating one from the volume
+    /// they hold. A distributed frame decides once from every rank's data, so that every part
+    /// is classified alike ([`crate::distributed::frame`]).
+    pub fn with_classification(mut self, decision: ClassificationDecision) -> Scene {
+        self.classification = Some(decision);
+        self
+    }
+
+    /// The decided classification of [`Scene::with_classification`], if any.
+    pub fn classification(&self) -> Option<ClassificationDecision> {
+        self.classification
     }
 
     /// Returns the scene with another camera.

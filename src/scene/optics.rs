@@ -102,6 +102,118 @@ impl std::str::FromStr for OpacityCorrection {
     }
 }
 
+/// Early termination: where a ray (a slicer's pixel) stops compositing, one vocabulary for
+/// every GPU method. A pixel that stops at opacity `A >= T` leaves out at most `1 - A <= 1 - T`
+/// of its alpha and `(1 - A)` times the brightest emission behind it in colour.
+///
+/// `Auto` (the default) lets `1 - T` follow the square of the step ([`Termination::threshold`]):
+/// every method's discretization error falls with the square of the step (midpoint samples,
+/// exact end pieces), so a fixed `T` that is invisible at one voxel (`1 - T = 1e-3` against
+/// an error of about 1e-3) caps convergence at fine steps (the ray caster at 0.1 voxel on the
+/// T1 head: 88 dB with 0.999 against 128 dB without). With `1 - T` proportional to `h^2` what
+/// termination leaves out stays the same fraction of the discretization error at every step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Termination {
+    /// Every ray is composited to its end (the slicers composite back to front).
+    Off,
+    /// `1 - T` proportional to the square of the step ([`Termination::threshold`]).
+    #[default]
+    Auto,
+    /// At a fixed opacity `T` in `(0, 1]`.
+    At(f32),
+}
+
+/// `1 - T` of [`Termination::Auto`] at a step of one voxel.
+pub const AUTO_TERMINATION_AT_ONE_VOXEL: f64 = 1e-3;
+
+/// The levels [`Termination::Auto`] takes `1 - T` from (1 and 3 per decade, 1e-2 down to
+/// 1e-6): a few pipelines serve every step (the slicers compile `T` in), and `T` stays
+/// representable and reachable in f32 (its spacing below 1 is 6e-8).
+const AUTO_TERMINATION_LEVELS: [f64; 9] = [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6];
+
+impl Termination {
+    /// The threshold `T` for a step of `step_voxels` voxels (the sample distance over the
+    /// smallest spacing); `None` where off. `Auto`: `1 - T` is the largest level of
+    /// 1e-2, 3e-3, 1e-3, ..., 1e-6 not above [`AUTO_TERMINATION_AT_ONE_VOXEL`] `step^2` (0.999
+    /// at one voxel, 0.9997 at 0.5, 0.99997 at 0.25, 0.99999 at 0.1, 0.999999 from 0.032 voxel
+    /// down).
+    pub fn threshold(self, step_voxels: f64) -> Option<f32> {
+        match self {
+            Termination::Off => None,
+            Termination::At(t) => Some(t),
+            Termination::Auto => {
+                let want = AUTO_TERMINATION_AT_ONE_VOXEL * step_voxels * step_voxels;
+                let level = AUTO_TERMINATION_LEVELS
+                    .iter()
+                    .copied()
+                    .find(|&l| l <= want * (1.0 + 1e-9))
+                    .unwrap_or(AUTO_TERMINATION_LEVELS[AUTO_TERMINATION_LEVELS.len() - 1]);
+                Some((1.0 - level) as f32)
+            }
+        }
+    }
+
+    /// True unless off: the ray caster stops rays, the slicers composite front to back and cull.
+    pub fn is_on(self) -> bool {
+        self != Termination::Off
+    }
+
+    /// Checks a fixed threshold: in `(0, 1]`.
+    pub fn check(self) -> crate::Result<()> {
+        if let Termination::At(t) = self {
+            if !(t > 0.0 && t <= 1.0) {
+                return Err(crate::Error::param(
+                    "early-termination",
+                    format!("{t} must lie in (0, 1]"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The name on the command line: `auto`, `off` or the threshold.
+    pub fn name(self) -> String {
+        match self {
+            Termination::Off => "off".into(),
+            Termination::Auto => "auto".into(),
+            Termination::At(t) => t.to_string(),
+        }
+    }
+}
+
+impl From<Option<f32>> for Termination {
+    /// `Some(T)` at `T`, `None` off.
+    fn from(t: Option<f32>) -> Termination {
+        t.map_or(Termination::Off, Termination::At)
+    }
+}
+
+impl std::str::FromStr for Termination {
+    type Err = crate::Error;
+    /// `auto`, `off`, or a threshold in `(0, 1)` (`1` means off, as on the command line: a
+    /// ray at opacity 1 has nothing left to add).
+    fn from_str(s: &str) -> crate::Result<Self> {
+        match s {
+            "auto" => Ok(Termination::Auto),
+            "off" => Ok(Termination::Off),
+            _ => {
+                let t: f32 = s.parse().map_err(|_| {
+                    crate::Error::param(
+                        "early-termination",
+                        format!("{s:?}: auto, off, or a threshold in (0, 1]"),
+                    )
+                })?;
+                if t == 1.0 {
+                    return Ok(Termination::Off);
+                }
+                let t = Termination::At(t);
+                t.check()?;
+                Ok(t)
+            }
+        }
+    }
+}
+
 /// The textbook form `1 - (1 - a)^r`, kept to test the stable forms against.
 /// It loses all precision when `a * r` is tiny.
 #[inline]

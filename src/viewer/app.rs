@@ -13,6 +13,7 @@ use winit::window::{Window, WindowId};
 use crate::error::{Error, Result};
 use crate::gpu::{GpuContext, TargetFormat};
 use crate::render::Method;
+use crate::scene::classification::ClassificationChoice;
 use crate::scene::Scene;
 
 use super::controls::{FrameTimes, Histogram, Orbit, Settings, VIEWER_METHODS};
@@ -837,10 +838,19 @@ impl Running {
             gpu,
             egui::Checkbox::new(&mut s.empty_space_skipping, "empty-space skipping"),
         );
-        ui.add_enabled(
-            gpu,
-            egui::Checkbox::new(&mut s.preintegrated, "pre-integrated classification"),
-        );
+        ui.add_enabled_ui(gpu, |ui| {
+            egui::ComboBox::from_label("classification")
+                .selected_text(s.classification.name())
+                .show_ui(ui, |ui| {
+                    for c in [
+                        ClassificationChoice::Auto,
+                        ClassificationChoice::PostClassified,
+                        ClassificationChoice::PreIntegrated,
+                    ] {
+                        ui.selectable_value(&mut s.classification, c, c.name());
+                    }
+                });
+        });
         ui.checkbox(&mut self.continuous, "render continuously");
         ui.horizontal(|ui| {
             if ui.button("reset view").clicked() {

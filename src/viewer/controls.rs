@@ -7,13 +7,12 @@ use glam::DVec3;
 
 use crate::error::{Error, Result};
 use crate::gpu::TargetFormat;
-use crate::methods::raycast::DEFAULT_EARLY_TERMINATION;
 use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, Method};
 use crate::scene::camera::{Camera, Projection};
+use crate::scene::classification::ClassificationChoice;
 use crate::scene::optics::Light;
-use crate::scene::optics::OpacityCorrection;
-use crate::scene::preintegration::Classification;
+use crate::scene::optics::{OpacityCorrection, Termination};
 use crate::scene::Scene;
 
 /// The GPU methods the viewer offers; the CPU reference is far too slow to be interactive.
@@ -34,13 +33,13 @@ pub struct Settings {
     pub opacity_correction: bool,
     /// Gradient shading with the default headlight.
     pub shading: bool,
-    /// Early termination at [`DEFAULT_EARLY_TERMINATION`]: the ray caster stops rays, the
-    /// slicers composite front to back and cull.
+    /// Early termination at the threshold that follows the step ([`Termination::Auto`]): the
+    /// ray caster stops rays, the slicers composite front to back and cull.
     pub early_termination: bool,
     /// Empty-space skipping (every GPU method).
     pub empty_space_skipping: bool,
-    /// Pre-integrated classification (every GPU method).
-    pub preintegrated: bool,
+    /// Classification (every GPU method): chosen per scene (`Auto`), or fixed.
+    pub classification: ClassificationChoice,
     /// While the camera moves, the sample distance is multiplied by this (1: no quality drop).
     /// Opacity correction uses the real distance, so brightness holds across the change.
     pub interaction_factor: f64,
@@ -59,7 +58,7 @@ impl Default for Settings {
             shading: false,
             early_termination: true,
             empty_space_skipping: true,
-            preintegrated: false,
+            classification: ClassificationChoice::Auto,
             interaction_factor: 2.0,
         }
     }
@@ -105,13 +104,13 @@ impl Settings {
         o.config(self.method)
             .with_format(self.format)
             .with_opacity_correction(correction)
-            .with_early_termination(self.early_termination.then_some(DEFAULT_EARLY_TERMINATION))
-            .with_empty_space_skipping(self.empty_space_skipping)
-            .with_classification(if self.preintegrated {
-                Classification::PreIntegrated
+            .with_early_termination(if self.early_termination {
+                Termination::Auto
             } else {
-                Classification::PostClassified
+                Termination::Off
             })
+            .with_empty_space_skipping(self.empty_space_skipping)
+            .with_classification(self.classification)
     }
 
     /// World-unit sample distance for `scene`, coarser by [`Settings::interaction_factor`]

@@ -23,9 +23,6 @@ use volslice::scene::transfer::presets;
 use volslice::{Camera, FrameSpec, Image, Light, Method, Projection, Scene, TransferFunction};
 use wasm_bindgen::prelude::*;
 
-/// The default early-termination threshold of the command line.
-const EARLY_TERMINATION: f32 = volslice::methods::raycast::DEFAULT_EARLY_TERMINATION;
-
 /// Renderers kept between frames (one per method and options seen last).
 const MAX_RENDERERS: usize = 6;
 
@@ -290,7 +287,7 @@ impl App {
     /// - `interpolation` (axis-aligned two-slice blend), `shading`, `skipping`,
     ///   `early_termination` (the slicers' culling): `on` or `off`;
     /// - `opacity_correction`: `auto`, `off`, `per-slice`, `per-fragment`;
-    /// - `classification`: `post` or `preintegrated`;
+    /// - `classification`: `auto` (the default: chosen per scene), `post` or `preintegrated`;
     /// - `slices_per_pass` (the slicers): `auto` or how many slices one fragment composites;
     /// - `projection`: `ortho` or `perspective` (40 degrees);
     /// - `preset`: the transfer function, `ct`, `mri` (over the volume's range) or `auto`
@@ -331,7 +328,12 @@ impl App {
                 o.view_aligned.empty_space_skipping = on;
             }
             "early_termination" => {
-                let t = on_off(key, value)?.then_some(EARLY_TERMINATION);
+                // On: the threshold that follows the step, as the command line's default.
+                let t = if on_off(key, value)? {
+                    volslice::scene::optics::Termination::Auto
+                } else {
+                    volslice::scene::optics::Termination::Off
+                };
                 o.raycast.early_termination = t;
                 o.axis_aligned.early_termination = t;
                 o.view_aligned.early_termination = t;
@@ -458,12 +460,14 @@ impl App {
             let st = frame.stats;
             let json = format!(
                 "{{\"method\":\"{}\",\"millis\":{:.3},\"slices\":{},\"gpu_memory_bytes\":{},\
-                 \"format\":\"{}\"}}",
+                 \"format\":\"{}\",\"resolved\":\"{}\"}}",
                 method.name(),
                 st.timing.wall.as_secs_f64() * 1e3,
                 st.slices.map_or("null".to_string(), |n| n.to_string()),
                 st.gpu_memory_bytes,
                 st.format_label(),
+                // Classification and termination as chosen (no quotes or backslashes in it).
+                st.resolved_summary(),
             );
             s.last = Some(frame.image);
             Ok(JsValue::from_str(&json))

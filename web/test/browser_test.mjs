@@ -338,7 +338,7 @@ try {
       writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
       run(volslice, ['render', '--phantom', 'ct', '--phantom-size', '64', '--method', m,
         '--size', `${n}x${n}`, '--azimuth', String(az), '--elevation', String(el),
-        '--early-termination', termination === 'off' ? 'off' : '0.999',
+        '--early-termination', termination === 'off' ? 'off' : 'auto',
         '--out', join(out, `native_${name}.exr`)]);
       const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), `${n}x${n}`);
       results.images.push({ name, format: stats.format, ...d });

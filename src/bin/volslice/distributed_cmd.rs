@@ -104,7 +104,13 @@ fn run_rank(a: &RenderArgs, comm: &MpiComm) -> anyhow::Result<()> {
     let step = a.sample_distance.unwrap_or(0.5 * spacing.min_element());
     // The apron a part's slabs may reach: the longest slab a view-aligned or axis-aligned
     // ray has is under twice the spacing, a slicer's first and last partial slabs included.
-    let classification = options.raycast.classification;
+    // `auto` is decided inside the frame (from every rank's data): read the apron either
+    // classification needs.
+    let classification = options
+        .raycast
+        .classification
+        .fixed()
+        .unwrap_or(volslice::scene::preintegration::Classification::PreIntegrated);
     let reach = volslice::methods::raycast::brick_apron(classification, 2.0 * step, spacing);
     let dist = DistributedOptions {
         brick_size: brick,

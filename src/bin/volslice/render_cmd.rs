@@ -7,14 +7,15 @@ use anyhow::Context;
 use clap::Args;
 use volslice::gpu::bricks::Bricking;
 use volslice::gpu::{CompositePath, TargetFormat};
-use volslice::methods::axis_aligned::{AxisAlignedOptions, Compositing, Stack};
+use volslice::methods::axis_aligned::{AxisAlignedOptions, Compositing, SliceSpacing, Stack};
 use volslice::methods::raycast::RaycastOptions;
 use volslice::methods::reference::ReferenceOptions;
 use volslice::methods::view_aligned::ViewAlignedOptions;
 use volslice::methods::{self, AllOptions};
 use volslice::render::FrameStats;
+use volslice::scene::classification::ClassificationChoice;
 use volslice::scene::optics::OpacityCorrection;
-use volslice::scene::preintegration::Classification;
+use volslice::scene::optics::Termination;
 use volslice::{FrameSpec, Method};
 
 use crate::args::{parse_format, parse_rgb, parse_size, parse_slices_per_pass, SceneArgs};
@@ -89,10 +90,14 @@ pub(crate) struct MethodArgs {
     /// 64 where the shader composites).
     #[arg(long, default_value = "auto")]
     pub(crate) slices_per_pass: String,
-    /// Early termination at this opacity (0 < T <= 1; 1 or `off` disables): ray casters stop
-    /// a ray there; the slicers composite front to back and cull (no fragment runs on a pixel
-    /// already this opaque). Either way a pixel errs by at most 1 - T per channel.
-    #[arg(long, default_value = "0.999")]
+    /// Early termination: auto, a fixed opacity T (0 < T <= 1; 1 or `off` disables), or off.
+    /// Ray casters stop a ray at T; the slicers composite front to back and cull (no fragment
+    /// runs on a pixel already this opaque). Either way a pixel errs by at most 1 - T per
+    /// channel. auto: 1 - T = 1e-3 (step / voxel)^2 rounded down to 1 or 3 per decade within
+    /// [1e-6, 1e-2] (0.999 at 1 voxel, 0.99997 at 0.25, 0.99999 at 0.1), because every
+    /// method's error falls with the square of the step: a fixed T that is invisible at 1
+    /// voxel would be the largest error at fine steps.
+    #[arg(long, default_value = "auto")]
     pub(crate) early_termination: String,
     /// Skip bricks the transfer function maps to zero opacity (on|off): the ray caster steps
     /// over them, the slicers draw no fragment there. The image is unchanged (axis-aligned
@@ -108,17 +113,28 @@ pub(crate) struct MethodArgs {
     /// Axis-aligned: two-slice blend between layers (on|off; off snaps slices to layers).
     #[arg(long, default_value = "on")]
     pub(crate) interp: String,
+    /// Axis-aligned: where slices go. sample-distance: rays cross them --sample-distance
+    /// apart at every view (slices that times the view's cosine to the stack axis apart
+    /// along it), as the other methods sample; along-axis: --sample-distance apart along the
+    /// axis, the textbook placement, whose rays sample up to 1.73x farther apart as the view
+    /// turns (the lecture's inconsistent sampling rate); layers: one slice per voxel layer.
+    #[arg(long, default_value = "sample-distance")]
+    pub(crate) slice_spacing: String,
     /// Opacity correction for the length each sample stands for along its ray: auto (on:
     /// the exact length for each method), off (the sample distance for every ray),
     /// per-slice (axis-aligned: one length per slice from the view angle) or per-fragment.
     #[arg(long, default_value = "auto")]
     pub(crate) opacity_correction: String,
-    /// Classification: post (each sample through the transfer function, standing for its
-    /// segment) or preintegrated (each slab between two consecutive samples from a table of
-    /// exact integrals for a scalar linear between them: the transfer function's sharp
+    /// Classification: auto, post (each sample through the transfer function, standing for
+    /// its segment) or preintegrated (each slab between two consecutive samples from a table
+    /// of exact integrals for a scalar linear between them: the transfer function's sharp
     /// features survive coarse steps; measured in docs/RESULTS.md). Every method, the
-    /// reference included (it integrates each slab exactly, without a table).
-    #[arg(long, default_value = "post")]
+    /// reference included (it integrates each slab exactly, without a table). auto measures
+    /// one step of each on the scene's own data (4096 points, both classifications against a
+    /// 16x finer integral) and takes the one with the smaller error: pre-integrated where the
+    /// transfer function changes faster than the data crosses it in a step (narrow bands),
+    /// post-classified where it is smooth over curved data; --stats says which and why.
+    #[arg(long, default_value = "auto")]
     pub(crate) classification: String,
     /// Axis-aligned: compositing order (auto|back-to-front|front-to-back); auto is front to
     /// back with early termination, back to front without (back-to-front needs
@@ -174,25 +190,19 @@ impl MethodArgs {
 
     /// Every method's options (the one mapping from flags to the library's options).
     pub(crate) fn options(&self) -> anyhow::Result<AllOptions> {
-        let early_termination = match self.early_termination.as_str() {
-            "off" => None,
-            t => {
-                let t: f32 = t
-                    .parse()
-                    .with_context(|| format!("--early-termination {t:?}: a number or off"))?;
-                if !(t > 0.0 && t <= 1.0) {
-                    anyhow::bail!("--early-termination {t} must be in (0, 1], or off");
-                }
-                (t < 1.0).then_some(t)
-            }
-        };
+        let early_termination: Termination = self.early_termination.parse().map_err(|_| {
+            anyhow::anyhow!(
+                "--early-termination {:?}: use auto, off, or a threshold in (0, 1]",
+                self.early_termination
+            )
+        })?;
         let format = parse_format(&self.format)?;
         let volume_format = volslice::gpu::VolumeFormat::parse(&self.volume_format)
             .map_err(|e| anyhow::anyhow!("--volume-format {e}"))?;
         let slices_per_pass = parse_slices_per_pass(&self.slices_per_pass)?;
         let opacity_correction: OpacityCorrection = self.opacity_correction.parse()?;
         let empty_space_skipping = on_off("empty-space-skipping", &self.empty_space_skipping)?;
-        let classification: Classification = self.classification.parse()?;
+        let classification: ClassificationChoice = self.classification.parse()?;
         if self.brick_size == Some(0) {
             anyhow::bail!("--brick-size 0: use 1 or more voxels");
         }
@@ -206,7 +216,7 @@ impl MethodArgs {
                 None => None,
             },
         };
-        if self.compositing == "back-to-front" && early_termination.is_some() {
+        if self.compositing == "back-to-front" && early_termination.is_on() {
             anyhow::bail!(
                 "--compositing back-to-front cannot terminate early: add --early-termination off, \
                  or use --compositing auto (front to back with early termination)"
@@ -233,6 +243,14 @@ impl MethodArgs {
                 slices_per_pass,
                 stack: parse_stack(&self.stack)?,
                 interpolation: on_off("interp", &self.interp)?,
+                slice_spacing: match self.slice_spacing.as_str() {
+                    "sample-distance" => SliceSpacing::SampleDistance,
+                    "along-axis" => SliceSpacing::AlongAxis,
+                    "layers" => SliceSpacing::Layers,
+                    s => anyhow::bail!(
+                        "--slice-spacing {s:?}: use sample-distance, along-axis or layers"
+                    ),
+                },
                 opacity_correction,
                 compositing: match self.compositing.as_str() {
                     "auto" => Compositing::Auto,
@@ -374,7 +392,11 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "volume_format": volume_format.map(volslice::gpu::VolumeFormat::wgpu_name),
             "volume_data_bytes": scene.volume().data_bytes(),
             "sample_distance": sample_distance,
-            "classification": a.options.classification,
+            "classification": s.classification.map(|d| d.chosen.name()),
+            "classification_option": a.options.classification,
+            "classification_reason": s.classification.map(|d| d.reason()),
+            "early_termination": s.termination,
+            "early_termination_option": a.options.early_termination,
             "size": [w, h],
             "out": a.out.display().to_string(),
         });

@@ -80,7 +80,11 @@ use crate::gpu::{
     VolumeFormat,
 };
 use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
+use crate::scene::classification::{
+    ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
+};
 pub use crate::scene::optics::OpacityCorrection;
+use crate::scene::optics::Termination;
 use crate::scene::preintegration::{self, Classification};
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
@@ -200,11 +204,11 @@ pub enum Compositing {
 }
 
 impl Compositing {
-    /// The order for a frame with early termination at `termination` (`Auto` resolved).
-    pub fn resolve(self, termination: Option<f32>) -> Compositing {
-        match (self, termination) {
-            (Compositing::Auto, Some(_)) => Compositing::FrontToBack,
-            (Compositing::Auto, None) => Compositing::BackToFront,
+    /// The order for frames with early termination `termination` (`Auto` resolved).
+    pub fn resolve(self, termination: Termination) -> Compositing {
+        match (self, termination.is_on()) {
+            (Compositing::Auto, true) => Compositing::FrontToBack,
+            (Compositing::Auto, false) => Compositing::BackToFront,
             (c, _) => c,
         }
     }
@@ -213,11 +217,21 @@ impl Compositing {
 /// Where slices go along the stack axis.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum SliceSpacing {
-    /// Spaced by the frame's sample distance ([`FrameSpec::sample_distance`], by default the
-    /// scene's), cut from the face where the view enters the box; what the other methods use,
-    /// so frames compare at equal sample distance.
+    /// Rays sample the frame's sample distance `h` ([`FrameSpec::sample_distance`], by
+    /// default the scene's) apart, as with the other methods: slices `h |c|` apart along the
+    /// axis, `c` the selection direction's component along it (at least `1/sqrt(3)`, the
+    /// least a chosen stack has), cut from the face where the view enters the box. Under
+    /// orthographic projection every ray then crosses the slices exactly `h` apart at any
+    /// angle, so the sampling rate no longer changes with the view (the lecture's
+    /// "inconsistent sampling rate", kept as [`SliceSpacing::AlongAxis`] to measure it):
+    /// at azimuth 60, elevation 30 the slices `h` apart along the axis are `1.33 h` apart
+    /// along every ray, 5 dB below view-aligned slicing at equal `h` on the T1 head.
     #[default]
     SampleDistance,
+    /// Slices the frame's sample distance apart along the stack axis, `h / |c|` apart along
+    /// the rays: the textbook placement, whose sampling rate changes with the view angle (up
+    /// to `sqrt(3) h` at the diagonal).
+    AlongAxis,
     /// One slice per layer at the voxel centres, each standing for one voxel of depth (the
     /// lecture's basic method); the frame's sample distance is ignored.
     Layers,
@@ -264,15 +278,17 @@ pub struct AxisAlignedOptions {
     /// Occlusion culling at this alpha, in (0, 1]: slices composited front to back, and no
     /// fragment runs where the image so far is this opaque (`gpu::culling`; a pixel
     /// then differs from the full composite by at most `1 - alpha` per channel, as for the
-    /// ray caster's early termination). `None`: every slice. Cross-fading frames draw their
-    /// second stack without skipping or culling.
-    pub early_termination: Option<f32>,
+    /// ray caster's early termination); by default (`Auto`) at a threshold that follows the
+    /// square of the step ([`Termination::threshold`]). `Off`: every slice. Cross-fading
+    /// frames draw their second stack without skipping or culling.
+    pub early_termination: Termination,
     /// Brick edge (voxels) of the skipping's occupancy; `None` is
     /// [`crate::methods::skipping::DEFAULT_SLICER_BRICK`].
     pub brick_size: Option<u32>,
     /// Post-classified slices, or pre-integrated slabs between consecutive slices
-    /// ([`crate::scene::preintegration`]).
-    pub classification: Classification,
+    /// ([`crate::scene::preintegration`]); by default (`Auto`) whichever errs less on the
+    /// scene at the step ([`crate::scene::classification`]).
+    pub classification: ClassificationChoice,
     /// Stacks split into arrays of at most `brick_size` layers (and where they exceed the
     /// device's `max_texture_array_layers`), built on the CPU where the volume exceeds the 3D
     /// limit, held within `memory_budget`; see `stacks.rs`.
@@ -296,9 +312,9 @@ impl Default for AxisAlignedOptions {
             keep_volume_texture: false,
             crossfade_deg: None,
             empty_space_skipping: true,
-            early_termination: Some(crate::methods::raycast::DEFAULT_EARLY_TERMINATION),
+            early_termination: Termination::Auto,
             brick_size: None,
-            classification: Classification::PostClassified,
+            classification: ClassificationChoice::Auto,
             bricking: crate::gpu::bricks::Bricking::default(),
             volume_format: None,
         }
@@ -314,7 +330,7 @@ impl AxisAlignedOptions {
     fn check(&self) -> Result<()> {
         crate::methods::view_aligned::check_cull_options(self.early_termination, self.brick_size)?;
         self.bricking.check()?;
-        if self.compositing == Compositing::BackToFront && self.early_termination.is_some() {
+        if self.compositing == Compositing::BackToFront && self.early_termination.is_on() {
             return Err(Error::param(
                 "compositing",
                 "back to front cannot terminate early: turn early termination off \
@@ -378,6 +394,9 @@ pub struct AxisAlignedSlicer {
     prepared: Option<PreparedFrame>,
     /// Skipping: the occupied boxes of the scene.
     occupancy: OccupancyCache,
+    /// `options.classification` resolved for the current scene and step.
+    classifier: ClassificationCache,
+    decision: ClassificationDecision,
 }
 
 /// The pipelines and bind groups of the prepared frame's passes, and its cross-fade.
@@ -405,7 +424,7 @@ impl AxisAlignedSlicer {
                 skipping: options.empty_space_skipping,
                 termination: options.early_termination,
             },
-            options.classification.is_preintegrated(),
+            options.classification == ClassificationChoice::PreIntegrated,
         )?;
         if compositor.path() == CompositePath::Shader && options.crossfade_deg.is_some() {
             return Err(Error::param(
@@ -439,6 +458,8 @@ impl AxisAlignedSlicer {
                 last_crossfade: None,
                 prepared: None,
                 occupancy: OccupancyCache::default(),
+                classifier: ClassificationCache::default(),
+                decision: ClassificationDecision::fixed(Classification::PostClassified),
             })
         })
     }
@@ -512,6 +533,22 @@ impl AxisAlignedSlicer {
         let shaded = scene.light().is_some();
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
+        // Rays cross the slices h apart (SampleDistance), h / |c| apart (AlongAxis), or one
+        // layer over |c| apart (Layers).
+        let (step, model) = match self.options.slice_spacing {
+            SliceSpacing::SampleDistance => (h, StepModel::Along),
+            SliceSpacing::AlongAxis => (h, StepModel::AxisAligned),
+            SliceSpacing::Layers => (scene.volume().min_spacing(), StepModel::AxisAligned),
+        };
+        self.decision = self
+            .classifier
+            .resolve(self.options.classification, scene, step, model);
+        let threshold = self
+            .options
+            .early_termination
+            .threshold(h / scene.volume().min_spacing());
+        self.compositor
+            .set_frame(self.decision.chosen.is_preintegrated(), threshold);
         self.volume_format = self.format_for(scene.volume());
         self.volume_format.check_data(scene.volume())?;
         self.stacks.sync(scene, self.volume_format);
@@ -530,7 +567,7 @@ impl AxisAlignedSlicer {
             self.stacks
                 .ensure(scene, a, self.volume_format, &self.options.bricking)?;
         }
-        let preint = self.options.classification.is_preintegrated();
+        let preint = self.decision.chosen.is_preintegrated();
         let slab_lengths = preint.then(|| {
             axes.iter()
                 .map(|&a| slices::slab_lengths(scene.volume(), &cam, dir, a, h, &self.options))
@@ -555,7 +592,7 @@ impl AxisAlignedSlicer {
         crate::gpu::bricks::check_part_held(
             scene,
             crate::methods::raycast::brick_apron(
-                self.options.classification,
+                self.decision.chosen,
                 slab.map_or(h, |(_, longest)| longest),
                 scene.volume().spacing(),
             ),
@@ -596,7 +633,10 @@ impl AxisAlignedSlicer {
                 self.options.opacity_correction,
                 program,
                 boxes.map(|b| (b, shader_path)),
-                preint.then(|| slices::cut(scene.volume(), a, dir[a.index()], h, &self.options)),
+                (
+                    slices::cut(scene.volume(), a, dir[a.index()], h, &self.options),
+                    preint,
+                ),
                 self.stacks
                     .get(a)
                     .map_or([1e9; 4], stacks::StackTexture::part_starts),
@@ -615,10 +655,7 @@ impl AxisAlignedSlicer {
         for (i, &a) in axes.iter().enumerate() {
             let pass = &self.passes[i];
             let cull = match i {
-                0 => (
-                    self.compositor.stencil_use(),
-                    self.options.early_termination,
-                ),
+                0 => (self.compositor.stencil_use(), threshold),
                 _ => (None, None),
             };
             let pipeline = self.pipelines.get(
@@ -667,6 +704,8 @@ impl AxisAlignedSlicer {
                 .get(axis)
                 .map(|s| s.part_count())
                 .filter(|&p| p > 1),
+            classification: Some(self.decision),
+            termination: threshold,
         })
     }
 

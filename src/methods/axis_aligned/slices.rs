@@ -39,6 +39,7 @@ pub(crate) struct SlicingUniforms {
     pub(crate) parts: [f32; 4],
     pub(crate) part_lo: [f32; 4],
     pub(crate) part_hi: [f32; 4],
+    pub(crate) inv_dir: [f32; 4],
 }
 
 /// The faces of `part` in the volume's texture coordinates (`part_lo`, `part_hi` of the
@@ -121,10 +122,10 @@ pub(crate) fn slice_list(
                 [p as f32, k as f32, s as f32, k as f32]
             })
             .collect(),
-        SliceSpacing::SampleDistance => {
+        SliceSpacing::SampleDistance | SliceSpacing::AlongAxis => {
+            let h = axis_step(options.slice_spacing, dir_a, h);
             let len = hi - lo;
-            // A length within rounding of a whole number of steps is that many steps.
-            let n = ((len / h) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+            let n = sample_distance_slices(len, h);
             let (start, step) = if dir_a < 0.0 { (hi, -1.0) } else { (lo, 1.0) };
             (0..n)
                 .map(|j| {
@@ -138,14 +139,37 @@ pub(crate) fn slice_list(
     }
 }
 
+/// The least component along its axis a stack's selection direction has (`1/sqrt(3)`, at
+/// the cube's diagonal): a forced stack seen more nearly edge-on gets the spacing of this
+/// angle rather than ever more slices.
+const MIN_AXIS_COSINE: f64 = 0.577_350_269_189_625_8;
+
+/// The step along the axis between slices for a sample distance `h` along the rays, with the
+/// selection direction's axis component `dir_a` ([`SliceSpacing`]).
+pub(crate) fn axis_step(spacing: SliceSpacing, dir_a: f64, h: f64) -> f64 {
+    match spacing {
+        SliceSpacing::SampleDistance => h * dir_a.abs().clamp(MIN_AXIS_COSINE, 1.0),
+        SliceSpacing::AlongAxis | SliceSpacing::Layers => h,
+    }
+}
+
+/// Slices of a cut `h` apart through an axis extent `len`: a length within rounding of a
+/// whole number of steps is that many steps.
+fn sample_distance_slices(len: f64, h: f64) -> usize {
+    ((len / h) * (1.0 - 1e-12)).ceil().max(1.0) as usize
+}
+
 /// Where the cut of [`slice_list`] starts along an axis (the face), its signed step and the
 /// axis extent in steps: slice `j` lies at `start + step (j + min(j + 1, steps)) / 2`, the
-/// shader's `slice_x`.
+/// shader's `slice_x`, and stands for the axis interval from `start + step j` to
+/// `start + step min(j + 1, steps)` (`cut_bound`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Cut {
     pub(crate) start: f64,
     pub(crate) step: f64,
     pub(crate) steps: f64,
+    /// The slices of the cut ([`slice_list`]'s length).
+    pub(crate) count: u32,
     /// Two-slice interpolation (off: every sample takes its nearest layer).
     pub(crate) interpolation: bool,
 }
@@ -160,17 +184,20 @@ pub(crate) fn cut(
 ) -> Cut {
     let a = axis.index();
     let (lo, hi) = (volume.box_min()[a], volume.box_max()[a]);
-    let (start, step, steps) = match options.slice_spacing {
+    let (start, step, steps, count) = match options.slice_spacing {
         SliceSpacing::Layers => {
             let s = volume.spacing()[a];
-            (lo, s, f64::from(volume.dims()[a]))
+            let n = volume.dims()[a];
+            (lo, s, f64::from(n), n)
         }
-        SliceSpacing::SampleDistance => {
+        SliceSpacing::SampleDistance | SliceSpacing::AlongAxis => {
+            let h = axis_step(options.slice_spacing, dir_a, h);
             let steps = (hi - lo) / h;
+            let n = sample_distance_slices(hi - lo, h) as u32;
             if dir_a < 0.0 {
-                (hi, -h, steps)
+                (hi, -h, steps, n)
             } else {
-                (lo, h, steps)
+                (lo, h, steps, n)
             }
         }
     };
@@ -178,6 +205,7 @@ pub(crate) fn cut(
         start,
         step,
         steps,
+        count,
         interpolation: options.interpolation,
     }
 }
@@ -378,8 +406,9 @@ impl PassBuffers {
     /// Writes the pass of `slices` (in drawing order) along `axis` seen through `cam`: the
     /// per-slice opacity correction, the instance buffer, the slice-list texture (passes of
     /// several slices, and stencil mode), the uniforms; in stencil mode (`boxes`: the boxes to
-    /// draw, and whether each unit also draws the previous unit's) each unit's boxes; with
-    /// `cut` ([`cut`]: pre-integrated classification) the slabs between the slices.
+    /// draw, and whether each unit also draws the previous unit's) each unit's boxes. `cut`
+    /// ([`cut`]) places the slabs the slices stand for (their end pieces at the box faces,
+    /// and with `preintegrated` the slabs between the slices).
     #[expect(clippy::too_many_arguments, reason = "one pass's full description")]
     pub(super) fn write(
         &mut self,
@@ -392,7 +421,7 @@ impl PassBuffers {
         correction: OpacityCorrection,
         (program, per_pass): (Program, u32),
         boxes: Option<(&[WorldBox], bool)>,
-        cut: Option<Cut>,
+        (cut, preintegrated): (Cut, bool),
         parts: [f32; 4],
         part: Option<VoxelBox>,
     ) -> Result<()> {
@@ -427,14 +456,14 @@ impl PassBuffers {
             correction,
             perspective: cam.perspective,
             mirrored: cam.mirrored,
-            preintegrated: cut.is_some(),
+            preintegrated,
             preint_lengths: false,
             parts: 1,
         };
         // Pre-integration samples between slices too (the far slice, the pieces, the slab
         // midpoints), wherever interpolation is on.
         let variant = Variant {
-            two_layers: variant.two_layers || cut.is_some_and(|c| c.interpolation),
+            two_layers: variant.two_layers || (preintegrated && cut.interpolation),
             ..variant
         };
         let device = ctx.device();
@@ -492,16 +521,20 @@ impl PassBuffers {
         let v4 = |p: DVec3| [p.x as f32, p.y as f32, p.z as f32, 0.0];
         let slicing = SlicingUniforms {
             axes: [a as u32, u as u32, v as u32, volume.dims()[a]],
-            params: cut.map_or([0.0, diag, 0.0, 0.0], |c| {
-                [c.start as f32, diag, c.step as f32, c.steps as f32]
-            }),
+            params: [cut.start as f32, diag, cut.step as f32, cut.steps as f32],
             ray0: v4(r0),
             ray_dx: v4(dx),
             ray_dy: v4(dy),
-            passes: [0.0, per_pass as f32, n as f32, 0.0],
+            passes: [cut.count as f32, per_pass as f32, n as f32, 0.0],
             parts,
             part_lo,
             part_hi,
+            inv_dir: {
+                // As ray_box replaces a zero component, in f32.
+                let d = cam.view_dir().as_vec3();
+                let r = |c: f32| 1.0 / if c.abs() < 1e-30 { 1e-30 } else { c };
+                [r(d.x), r(d.y), r(d.z), 0.0]
+            },
         };
         queue.write_buffer(&self.slicing, 0, bytemuck::bytes_of(&slicing));
         self.axis = axis;
