@@ -5,7 +5,8 @@
 //! cargo run --release --example convergence -- [VOLUME | --phantom NAME] [--size N]
 //!     [--views VIEW:AZ/EL,...] [--steps 1,0.5,0.25,0.1] [--reference finest|half|STEP]
 //!     [--formats auto,rgba16float] [--methods axis,view,raycast] [--slices-per-pass K]
-//!     [--early-termination auto|off|T] [--classification auto|post|pre] [--tf preset|narrow|FILE]
+//!     [--early-termination auto|off|T] [--classification auto|post|pre]
+//!     [--tf preset|narrow|ramp|FILE]
 //!     [--pad N] [--shading]
 //! ```
 //!
@@ -19,7 +20,8 @@
 //! are the finest reference's own). `--views` takes `VIEW:AZ/EL` items (`auto:33/12`,
 //! `axes:60/30`; VIEW is an anatomical view, `axes` or `auto`); `--tf narrow` is a narrow
 //! band (opacity 0.6 from 88 to 104 of the volume's value range scaled to 0..255, ramps of 4
-//! on either side), `preset` the default transfer function; `--pad N` surrounds the volume
+//! on either side), `ramp` a smooth one (opacity rising linearly to 0.3 from a tenth of the
+//! range to its top), `preset` the default transfer function; `--pad N` surrounds the volume
 //! with N zero voxels on every side (the faces then hold no data). The backend is
 //! `WGPU_BACKEND`'s (or the default adapter's). Frame times are medians of 5 timed frames
 //! after one warm-up (GPU timestamps where the device has them). The last column of each row
@@ -192,6 +194,10 @@ fn main() -> Res<()> {
             None => volslice::scene::transfer::presets::for_volume(&v),
         },
         "narrow" => narrow_band(&v)?,
+        "ramp" => {
+            let (lo, hi) = v.value_range();
+            TransferFunction::ramp(lo + 0.1 * (hi - lo), hi, 0.3)?
+        }
         file => TransferFunction::from_json_file(file)?,
     };
     let vox = v.spacing().min_element();
@@ -279,7 +285,12 @@ fn main() -> Res<()> {
                     resolved = fr.stats.resolved_summary();
                     let p =
                         volslice::measure::metrics::compare_all(&fr.image, &reference)?.psnr_rgba();
-                    cells.push(format!("{p:.1} ({:.1} ms)", times[2]));
+                    // Where the classification is chosen, which one each step got.
+                    let chosen = match (&a.classification, fr.stats.classification) {
+                        (Some(c), Some(d)) if c == "auto" => format!(" {}", d.chosen.name()),
+                        _ => String::new(),
+                    };
+                    cells.push(format!("{p:.1} ({:.1} ms){chosen}", times[2]));
                 }
                 println!(
                     "| {} | {} ({}) | {} | {resolved} |",

@@ -19,7 +19,7 @@ use super::{
 use crate::error::{Error, Result};
 use crate::image::Image;
 use crate::render::{FrameSpec, Renderer};
-use crate::scene::classification::{self, ClassificationDecision, StepErrors, StepModel};
+use crate::scene::classification::{self, ClassificationDecision, StepModel, StepSums};
 use crate::scene::histogram::Histogram;
 use crate::scene::transfer::{presets, TransferFunction};
 use crate::scene::volume::{ScalarType, Volume, VoxelBox};
@@ -76,6 +76,9 @@ pub struct DistributedFrame {
     /// The transfer function the frame used (the default one is chosen from the whole
     /// volume's histogram, as a single process chooses it).
     pub transfer_function: TransferFunction,
+    /// The classification every rank's `auto` took (methods with a fixed one keep theirs),
+    /// decided from every rank's part as a single process decides it from the whole volume.
+    pub classification: ClassificationDecision,
 }
 
 /// Where a rank's voxels come from: `read(box)` returns a volume holding at least that box
@@ -130,8 +133,7 @@ pub fn render(
     all_reduce_min_f32(comm, &mut lo)?;
     all_reduce_max_f32(comm, &mut hi)?;
     let range = (f64::from(lo[0]), f64::from(hi[0]));
-    let local =
-        agree(comm, local.map(|v| v.with_value_range(range)).transpose())?.map(std::sync::Arc::new);
+    let local = agree(comm, local.map(|v| v.with_value_range(range)).transpose())?;
     let mut kind = [local
         .as_ref()
         .map_or(0, |v| type_code(v.data().scalar_type()))];
@@ -173,52 +175,10 @@ pub fn render(
             }
         }
     };
-    // The classification for methods that choose it (`auto`): one decision for every rank,
-    // from every rank's slab (each measures the points it holds), so that the parts are
-    // classified alike and as one process would classify the whole.
-    let decision = {
-        let local_errors = agree(
-            comm,
-            match &local {
-                Some(v) => {
-                    let tf_scene = Scene::new(std::sync::Arc::clone(v), tf.clone());
-                    spec.sample_distance(&tf_scene).map(|h| {
-                        classification::estimate_step_errors(
-                            v,
-                            &tf,
-                            tf_scene.opacity_unit_distance(),
-                            h,
-                            StepModel::Along,
-                        )
-                    })
-                }
-                None => Ok(StepErrors {
-                    post: 0.0,
-                    pre: 0.0,
-                    samples: 0,
-                    micros: 0,
-                }),
-            },
-        )?;
-        let n = f64::from(local_errors.samples);
-        let mut sums = [local_errors.post * n, local_errors.pre * n, n];
-        all_reduce_sum_f64(comm, &mut sums)?;
-        let m = sums[2].max(1.0);
-        let e = StepErrors {
-            post: sums[0] / m,
-            pre: sums[1] / m,
-            samples: sums[2] as u32,
-            micros: local_errors.micros,
-        };
-        ClassificationDecision {
-            chosen: e.better(),
-            estimate: Some(e),
-        }
-    };
     let b = options.brick_size;
     let core = [0, 1, 2].map(|a| if b >= dims[a] { dims[a] } else { b });
     let counts = [0, 1, 2].map(|a| dims[a].div_ceil(core[a]));
-    let (mut bmin, mut bmax) = brick_ranges(local.as_deref(), slab, core, counts);
+    let (mut bmin, mut bmax) = brick_ranges(local.as_ref(), slab, core, counts);
     drop(local);
     all_reduce_min_f32(comm, &mut bmin)?;
     all_reduce_max_f32(comm, &mut bmax)?;
@@ -242,25 +202,31 @@ pub fn render(
     )?;
     let read_ms = t_read.elapsed().as_secs_f64() * 1e3;
     let held_voxels = volume.held().voxel_count();
-    // 3. Render the part from a clear image.
-    let rendered = agree(
+    // 3. The part's scene, classified as every rank's (for methods that choose it, `auto`):
+    // one decision from the points centred in each rank's part (the parts tile the volume, and
+    // each holds an apron of more than half a step), as one process decides from the whole.
+    let scene = agree(
         comm,
-        scene_of(volume, tf.clone())
-            .and_then(|s| s.with_part(part))
-            .map(|s| s.with_classification(decision))
-            .and_then(|scene| {
-                fault.check("render")?;
-                if warm_up {
-                    renderer.render(&scene, spec)?;
-                }
-                let frame = renderer.render(&scene, spec)?;
-                let cam = scene.camera_frame(spec.width, spec.height)?;
-                let v = scene.volume();
-                Ok((frame, cam, v.box_min(), v.spacing()))
-            }),
+        scene_of(volume, tf.clone()).and_then(|s| s.with_part(part)),
     )?;
+    let decision = decide_classification(comm, &scene, part, spec)?;
+    let scene = scene.with_classification(decision);
+    // 4. Render the part from a clear image.
+    let rendered = agree(comm, {
+        let mut render = || -> Result<_> {
+            fault.check("render")?;
+            if warm_up {
+                renderer.render(&scene, spec)?;
+            }
+            let frame = renderer.render(&scene, spec)?;
+            let cam = scene.camera_frame(spec.width, spec.height)?;
+            let v = scene.volume();
+            Ok((frame, cam, v.box_min(), v.spacing()))
+        };
+        render()
+    })?;
     let (frame, cam, box_min, spacing) = rendered;
-    // 4. Binary swap in visibility order: across a split plane the side holding the eye
+    // 5. Binary swap in visibility order: across a split plane the side holding the eye
     // (perspective) or the side the view direction starts from (orthographic) is in front.
     let low_in_front = |axis: usize, voxel: u32| {
         if cam.perspective {
@@ -300,6 +266,40 @@ pub fn render(
         image,
         ranks,
         transfer_function: tf,
+        classification: decision,
+    })
+}
+
+/// The classification every rank's `auto` takes: [`classification::step_sums`]
+/// over the points centred in this rank's `part` of its `scene`'s volume (the part and its
+/// apron), summed over the ranks in rank order.
+fn decide_classification(
+    comm: &dyn Comm,
+    scene: &Scene,
+    part: VoxelBox,
+    spec: &FrameSpec,
+) -> Result<ClassificationDecision> {
+    let start = web_time::Instant::now();
+    let local = agree(
+        comm,
+        spec.sample_distance(scene).map(|h| {
+            classification::step_sums(
+                scene.volume(),
+                part,
+                scene.transfer_function(),
+                scene.opacity_unit_distance(),
+                h,
+                StepModel::Along,
+            )
+        }),
+    )?;
+    let mut sums = local.to_array();
+    all_reduce_sum_f64(comm, &mut sums)?;
+    let estimate = StepSums::from_array(sums)
+        .errors(scene.volume().extent(), start.elapsed().as_micros() as u64);
+    Ok(ClassificationDecision {
+        chosen: estimate.better(),
+        estimate: Some(estimate),
     })
 }
 

@@ -23,15 +23,30 @@
 //! linear between its ends ([`preintegration::slab`], exact for the transfer function), and
 //! as the reference does at [`SUBSTEPS`] times finer (sub-steps pre-integrated between
 //! trilinear samples: exact in the transfer function, the data linear over 1/16 of a step).
-//! The errors are summed in squares over premultiplied RGBA, as the image's RMSE is; the
-//! smaller sum wins. Ties and an all-transparent scene keep post-classification (no table to
-//! build). What the slicers draw at an angle (axis-aligned slices are `h / max|d_i|` apart
-//! along a ray) is what `L` is per direction ([`StepModel`]).
+//! Each classification's error per channel of premultiplied RGBA has a mean (a bias: a
+//! pre-integrated slab across a sharp edge puts a narrow band's whole opacity into it every
+//! time) and a scatter (a post-classified sample hits or misses the band), and a ray adds `n`
+//! steps: `n` times the variance plus `(n mean)^2`, with `n` the box's mean chord in steps
+//! (fewer where rays saturate first). The smaller error wins; ties and an all-transparent scene
+//! keep post-classification (no table to build). What the slicers draw at an angle
+//! (axis-aligned slices along the axis are `h / max|d_i|` apart along a ray) is what `L` is per
+//! direction ([`StepModel`]).
 //!
 //! The decision is per scene (volume, transfer function, step), not per frame: it does not
 //! depend on the camera, so a rotating view never flips between the two (each method caches
-//! it, [`ClassificationCache`]). The cost, about 10-40 ms on these machines, is paid when the
-//! transfer function, the volume or the step change, and is in the decision's one-line reason.
+//! it, [`ClassificationCache`]), and it is the better classification over the views, not at
+//! every one. Measured (azimuth 33, elevation 12, 2 to 0.25 voxel, against the reference at
+//! 0.02 voxel; `examples/convergence.rs`): on the T1 head under its preset and on the CT phantom
+//! under a smooth ramp it keeps post-classification (3-10 dB better), on the head under a
+//! narrow band it pre-integrates (7-10 dB better); on the CT phantom under the narrow band,
+//! whose bone edges jump 1000 HU within a voxel, the two are within 4 dB of each other and
+//! which is better depends on the view and the step: it pre-integrates, which gains 12-50 dB
+//! looking down an axis and 0.6-2.1 dB at 0.5 and 0.25 voxel here, and loses 1.6-3.6 dB at 1
+//! and 2 voxels at this view. Whole rays measured instead (256 isotropic rays, composited with
+//! attenuation, against pre-integration at a quarter step: a prototype) chose the same in every
+//! case, at 10-20x the cost. The cost, about 5-25 ms on these machines, is
+//! paid when the transfer function, the volume or the step change, and is in the decision's
+//! one-line reason.
 
 use std::sync::{Arc, Weak};
 
@@ -42,7 +57,7 @@ use crate::error::{Error, Result};
 use crate::scene::optics;
 use crate::scene::preintegration::{self, Classification};
 use crate::scene::transfer::TransferFunction;
-use crate::scene::volume::Volume;
+use crate::scene::volume::{Volume, VoxelBox};
 use crate::scene::Scene;
 
 /// Which classification a method uses: chosen per scene (`Auto`, the default), or fixed.
@@ -137,14 +152,18 @@ impl StepModel {
     }
 }
 
-/// What [`estimate_step_errors`] measured: the mean squared per-step error of each
-/// classification over premultiplied RGBA, and what it cost.
+/// What [`estimate_step_errors`] measured: the mean squared error per channel of
+/// premultiplied RGBA each classification makes along a ray of `ray_steps` steps, and what it
+/// cost.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepErrors {
     /// Post-classified.
     pub post: f64,
     /// Pre-integrated.
     pub pre: f64,
+    /// The steps of a ray the errors add up over: the box's mean chord in steps, fewer where
+    /// rays saturate first.
+    pub ray_steps: f64,
     /// Points measured (those whose step leaves the box are not counted).
     pub samples: u32,
     /// CPU time the estimate took, in microseconds.
@@ -180,8 +199,9 @@ impl ClassificationDecision {
         }
     }
 
-    /// One line saying what was chosen and why, e.g. `preintegrated (auto: step RMS error
-    /// pre 2.1e-4 < post 8.3e-4; 4096 points; 14.2 ms)` (no commas: it goes into CSV cells).
+    /// One line saying what was chosen and why, e.g. `preintegrated (auto: ray RMS error pre
+    /// 2.1e-4 < post 8.3e-4 over 120 steps; 4096 points; 14.2 ms)` (no commas: it goes into
+    /// CSV cells).
     pub fn reason(&self) -> String {
         match &self.estimate {
             None => format!("{} (fixed)", self.chosen.name()),
@@ -198,8 +218,10 @@ impl ClassificationDecision {
                     (rms(e.post), rms(e.pre))
                 };
                 format!(
-                    "{} (auto: step RMS error {a} {ea:.2e} {op} {b} {eb:.2e}; {} points; {:.1} ms)",
+                    "{} (auto: ray RMS error {a} {ea:.2e} {op} {b} {eb:.2e} over {:.0} steps; {} \
+                     points; {:.1} ms)",
                     self.chosen.name(),
+                    e.ray_steps,
                     e.samples,
                     e.micros as f64 / 1e3
                 )
@@ -219,8 +241,8 @@ fn lattice(i: u32, d: usize) -> f64 {
 
 /// Estimates the per-step error of both classifications for `volume` under `tf` (opacity unit
 /// distance `d0`) at sample distance `h` (world units), with the method's step lengths
-/// (`model`); see the [module docs](self). Points outside the voxels `volume` holds
-/// ([`Volume::held`]) are not measured.
+/// (`model`); see the [module docs](self). Points whose step reaches past the voxels `volume`
+/// holds ([`Volume::held`]) are not measured.
 pub fn estimate_step_errors(
     volume: &Volume,
     tf: &TransferFunction,
@@ -229,16 +251,33 @@ pub fn estimate_step_errors(
     model: StepModel,
 ) -> StepErrors {
     let start = Instant::now();
+    let sums = step_sums(volume, volume.held(), tf, d0, h, model);
+    sums.errors(volume.extent(), start.elapsed().as_micros() as u64)
+}
+
+/// The sums behind [`estimate_step_errors`] over the points whose centre lies in `core` (a box
+/// of voxels, half-open; its faces on the volume's own faces reach past them): the parts of a
+/// volume that tile it measure every point once between them, each from the voxels it holds
+/// (its part and an apron of at least half a step), and their sums ([`StepSums::add`]) are
+/// the whole volume's (added element-wise in [`StepSums::to_array`]).
+pub fn step_sums(
+    volume: &Volume,
+    core: VoxelBox,
+    tf: &TransferFunction,
+    d0: f64,
+    h: f64,
+    model: StepModel,
+) -> StepSums {
     let lo = volume.box_min();
     let ext = volume.extent();
     let held = volume.held();
     let dims = volume.dims();
-    let (mut post, mut pre, mut n) = (0.0, 0.0, 0u32);
-    let sq = |c: [f64; 3], a: f64, r: ([f64; 3], f64)| -> f64 {
-        (0..3).map(|k| (c[k] - r.0[k]).powi(2)).sum::<f64>() + (a - r.1).powi(2)
-    };
     let d0 = if d0 > 0.0 { d0 } else { volume.min_spacing() };
+    // Per classification: the sums of the signed error per channel and of its square.
+    let (mut post, mut pre) = (Moments::default(), Moments::default());
+    let (mut n, mut active, mut depth) = (0u32, 0u32, 0.0f64);
     let mut values = [0.0; SUBSTEPS + 1];
+    let mut mean_length = 0.0;
     for i in 0..SAMPLES {
         let u = DVec3::new(lattice(i, 0), lattice(i, 1), lattice(i, 2));
         let p = lo + u * ext;
@@ -250,17 +289,26 @@ pub fn estimate_step_errors(
         let len = model.length(h, d);
         let a = p - 0.5 * len * d;
         let b = p + 0.5 * len * d;
+        let voxels =
+            |q: DVec3| (q - lo) / ext * DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64);
         let inside = |q: DVec3| {
-            let v = (q - lo) / ext * DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64);
+            let v = voxels(q);
             (0..3).all(|k| v[k] >= f64::from(held.lo[k]) && v[k] <= f64::from(held.hi[k]))
         };
-        if !inside(a) || !inside(b) {
+        // The same expression for every part: u is the point's fraction of the box.
+        let c = u * DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64);
+        let centred = (0..3).all(|k| {
+            (core.lo[k] == 0 || c[k] >= f64::from(core.lo[k]))
+                && (core.hi[k] == dims[k] || c[k] < f64::from(core.hi[k]))
+        });
+        if !centred || !inside(a) || !inside(b) {
             continue;
         }
         for (k, v) in values.iter_mut().enumerate() {
             *v = volume.sample(a + (b - a) * (k as f64 / SUBSTEPS as f64));
         }
         n += 1;
+        mean_length += len;
         // The fine integral: sub-steps pre-integrated between trilinear samples.
         let sub = len / SUBSTEPS as f64;
         let (mut c, mut t) = ([0.0; 3], 1.0);
@@ -271,21 +319,131 @@ pub fn estimate_step_errors(
             }
             t *= 1.0 - sa;
         }
-        let fine = (c, 1.0 - t);
+        let fine = [c[0], c[1], c[2], 1.0 - t];
+        if fine[3] > 0.0 {
+            active += 1;
+            depth += -(t.max(1e-300)).ln();
+        }
         // Post-classified: the midpoint's classification for the whole step.
         let (mc, ma) = tf.eval(volume.sample(p));
         let alpha = optics::segment_opacity(optics::extinction(ma, d0), len);
-        post += sq(mc.map(|x| x * alpha), alpha, fine);
+        post.add([mc[0] * alpha, mc[1] * alpha, mc[2] * alpha, alpha], fine);
         // Pre-integrated: the scalar linear between the step's ends.
         let (pc, pa) = preintegration::slab(tf, d0, values[0], values[SUBSTEPS], len, 1);
-        pre += sq(pc, pa, fine);
+        pre.add([pc[0], pc[1], pc[2], pa], fine);
     }
-    let m = f64::from(n.max(1));
-    StepErrors {
-        post: post / m,
-        pre: pre / m,
-        samples: n,
-        micros: start.elapsed().as_micros() as u64,
+    StepSums {
+        post,
+        pre,
+        points: f64::from(n),
+        active: f64::from(active),
+        depth,
+        length: mean_length,
+    }
+}
+
+/// What [`step_sums`] adds up over its points, to be added over the parts of a volume.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepSums {
+    post: Moments,
+    pre: Moments,
+    points: f64,
+    /// Points whose step is visible (the fine integral's opacity above 0).
+    active: f64,
+    /// The fine integral's optical depth summed over the active points.
+    depth: f64,
+    /// Step lengths summed.
+    length: f64,
+}
+
+/// Values in [`StepSums::to_array`].
+pub const STEP_SUMS_LEN: usize = 20;
+
+impl StepSums {
+    /// The sums as numbers (for a reduction across processes), and back.
+    pub fn to_array(&self) -> [f64; STEP_SUMS_LEN] {
+        let mut a = [0.0; STEP_SUMS_LEN];
+        a[0..4].copy_from_slice(&self.post.sum);
+        a[4..8].copy_from_slice(&self.post.square);
+        a[8..12].copy_from_slice(&self.pre.sum);
+        a[12..16].copy_from_slice(&self.pre.square);
+        a[16..20].copy_from_slice(&[self.points, self.active, self.depth, self.length]);
+        a
+    }
+
+    /// [`StepSums::to_array`]'s inverse.
+    pub fn from_array(a: [f64; STEP_SUMS_LEN]) -> StepSums {
+        let four = |i: usize| [a[i], a[i + 1], a[i + 2], a[i + 3]];
+        StepSums {
+            post: Moments {
+                sum: four(0),
+                square: four(4),
+            },
+            pre: Moments {
+                sum: four(8),
+                square: four(12),
+            },
+            points: a[16],
+            active: a[17],
+            depth: a[18],
+            length: a[19],
+        }
+    }
+
+    /// The errors along a ray of a box of `extent` (world units): the box's mean chord (4 V /
+    /// S, Cauchy's formula) in steps, each step visible with the measured frequency; a ray
+    /// stops adding once its transmittance is down to 5% (optical depth 3), after 3 over the
+    /// mean visible step's optical depth visible steps. `micros` is what measuring cost.
+    pub fn errors(&self, extent: DVec3, micros: u64) -> StepErrors {
+        let m = self.points.max(1.0);
+        let (x, y, z) = (extent.x, extent.y, extent.z);
+        let chord = 4.0 * x * y * z / (2.0 * (x * y + y * z + z * x));
+        let steps = chord / (self.length / m).max(f64::MIN_POSITIVE);
+        let f = self.active / m;
+        let saturating = if self.depth > 0.0 {
+            3.0 / (self.depth / self.active) / f
+        } else {
+            f64::INFINITY
+        };
+        let ray_steps = steps.min(saturating).max(1.0);
+        StepErrors {
+            post: self.post.ray_error(m, ray_steps),
+            pre: self.pre.ray_error(m, ray_steps),
+            ray_steps,
+            samples: self.points as u32,
+            micros,
+        }
+    }
+}
+
+/// The first two moments of one classification's per-step error over premultiplied RGBA.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Moments {
+    sum: [f64; 4],
+    square: [f64; 4],
+}
+
+impl Moments {
+    fn add(&mut self, got: [f64; 4], want: [f64; 4]) {
+        for k in 0..4 {
+            let e = got[k] - want[k];
+            self.sum[k] += e;
+            self.square[k] += e * e;
+        }
+    }
+
+    /// The mean squared error per channel of the sum of `steps` independent steps whose
+    /// errors have these moments over `n` points: `steps` times the variance plus the square
+    /// of `steps` times the mean. A bias adds up along a ray where scatter partly cancels.
+    fn ray_error(&self, n: f64, steps: f64) -> f64 {
+        (0..4)
+            .map(|k| {
+                let mean = self.sum[k] / n;
+                let var = (self.square[k] / n - mean * mean).max(0.0);
+                steps * var + (steps * mean).powi(2)
+            })
+            .sum::<f64>()
+            / 4.0
     }
 }
 

@@ -7,6 +7,7 @@ use anyhow::Context;
 
 use volslice::distributed::frame::{self, DistributedOptions};
 use volslice::distributed::{Comm, MpiComm};
+use volslice::scene::classification::ClassificationDecision;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::volume::VoxelBox;
 use volslice::{FrameSpec, Method, Scene, Volume};
@@ -154,6 +155,16 @@ fn run_rank(a: &RenderArgs, comm: &MpiComm) -> anyhow::Result<()> {
         sent as f64 / image_bytes as f64,
         a.out.display()
     );
+    // What the frame classified with: the options' fixed choice, or the ranks' joint `auto`.
+    let classification = match options.config(method) {
+        volslice::methods::MethodConfig::Raycast(o) => o.classification,
+        volslice::methods::MethodConfig::AxisAligned(o) => o.classification,
+        volslice::methods::MethodConfig::ViewAligned(o) => o.classification,
+        volslice::methods::MethodConfig::Reference(o) => o.classification,
+    }
+    .fixed()
+    .map_or(frame.classification, ClassificationDecision::fixed);
+    eprintln!("classification: {}", classification.reason());
     for r in &frame.ranks {
         eprintln!(
             "  rank {}: {} ({} bricks, {} visible), read {:.1} ms, render {:.1} ms, composite {:.1} ms, sent {:.2} MiB",
@@ -177,6 +188,8 @@ fn run_rank(a: &RenderArgs, comm: &MpiComm) -> anyhow::Result<()> {
             "slowest_render_ms": render,
             "slowest_composite_ms": composite,
             "bytes_sent": sent,
+            "classification": classification.chosen.name(),
+            "classification_reason": classification.reason(),
             "per_rank": frame.ranks,
         });
         let text = serde_json::to_string_pretty(&json)? + "\n";
