@@ -163,6 +163,9 @@ fn convergence_with_sample_density(backend: &Backend) {
             Phantom::MarschnerLobb,
             Camera::orbit(40.0, -25.0).with_perspective(45.0),
         ),
+        // Data up to every face of the box: rays enter and leave through it, across the
+        // axis-aligned stack's sides at 60/30.
+        ("slab 60/30 ortho", Phantom::Slab, Camera::orbit(60.0, 30.0)),
     ] {
         let scene = phantom_scene(p, 32, cam);
         let fine = render_reference(&scene, &spec(1.0 / 32.0)).unwrap();
@@ -231,8 +234,10 @@ fn convergence_with_sample_density(backend: &Backend) {
             // Measured 2026-12 over the four halvings: reference, raycast and view fall
             // 150-310x (second order, the midpoint rule), axis 317x orthographic and 145x
             // under perspective (33x before its end pieces were exact: a ray entering through
-            // a side face between two slices took a whole slab, first order). 20x is below
-            // the slowest.
+            // a side face between two slices took a whole slab, first order); on the slab,
+            // whose data fills the box, at 60/30: reference 364x, axis 331x, view 109x (its
+            // partial slabs at the faces are sampled at the planes, not their midpoints). 20x
+            // is below the slowest.
             assert!(
                 c[0] > 20.0 * c[c.len() - 1],
                 "{label} {name}: error falls too slowly: {c:?}"

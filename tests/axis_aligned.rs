@@ -467,6 +467,102 @@ fn crossfade_removes_the_pop(backend: &Backend) {
     assert_eq!(diff(&plain.image, &faded.image).0, 0.0);
 }
 
+/// The end pieces: a box of constant extinction, anisotropic and filled to its faces, is
+/// integrated exactly by any tiling of each ray's chord, so every way of drawing the slices
+/// (quads, passes of several slices, along-axis spacing, perspective, the camera inside) must
+/// match the reference, which is exact there, to rounding: a ray entering or leaving through a
+/// face parallel to the stack axis between two slices gets its partial slab from the first or
+/// last slice it meets. Before the end pieces, such rays took whole slabs (up to one slab's
+/// opacity off, 0.03 here, on a band along the silhouette). Left out: rays whose chord is
+/// shorter than the slabs are long along rays (at most sqrt(3) h), which may pass between two
+/// slices' samples and meet none (a few pixels along the silhouette; view-aligned planes do
+/// the same): measured up to one slab's opacity there, and counted.
+fn a_constant_box_is_exact_from_every_view(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let dims = [24u32, 20, 14];
+    let n = dims.iter().product::<u32>() as usize;
+    let volume = std::sync::Arc::new(
+        volslice::Volume::new(
+            dims,
+            [1.0, 1.5, 0.8],
+            volslice::ScalarData::F32(vec![0.5; n]),
+        )
+        .unwrap(),
+    );
+    let opacity = 0.06;
+    let point = |value| volslice::ControlPoint {
+        value,
+        color: [0.9, 0.6, 0.3],
+        opacity,
+    };
+    let tf = volslice::TransferFunction::new(vec![point(0.0), point(1.0)], None).unwrap();
+    // Extinction per world unit (the opacity is per smallest spacing, 0.8).
+    let sigma = -(1.0f64 - opacity).ln() / 0.8;
+    let cameras = [
+        ("30/20", Camera::orbit(30.0, 20.0)),
+        ("60/30", Camera::orbit(60.0, 30.0)),
+        ("-40/-70", Camera::orbit(-40.0, -70.0)),
+        (
+            "perspective 20/35",
+            Camera::orbit(20.0, 35.0).with_perspective(50.0),
+        ),
+        (
+            "inside",
+            Camera::orbit(10.0, 5.0)
+                .with_perspective(70.0)
+                .with_distance(3.0),
+        ),
+    ];
+    let h = 0.7;
+    let spec = FrameSpec::new(40, 36).with_sample_distance(h);
+    for (view, cam) in cameras {
+        let scene = Scene::new(volume.clone(), tf.clone()).with_camera(cam);
+        let want = render_reference(&scene, &spec).unwrap();
+        // The reference's chord of each pixel, from its opacity.
+        let long = |px: &[f32; 4]| -(1.0 - f64::from(px[3])).max(1e-12).ln() / sigma > 1.8 * h;
+        for (what, spacing, per_pass) in [
+            ("quads", SliceSpacing::SampleDistance, Some(1)),
+            ("passes of 7", SliceSpacing::SampleDistance, Some(7)),
+            ("along the axis", SliceSpacing::AlongAxis, None),
+        ] {
+            let opts = AxisAlignedOptions {
+                format: TargetFormat::Rgba32Float.into(),
+                early_termination: volslice::scene::optics::Termination::Off,
+                classification: POST,
+                slice_spacing: spacing,
+                slices_per_pass: per_pass,
+                ..Default::default()
+            };
+            let got = render(ctx, opts, &scene, &spec);
+            let (mut inner, mut short, mut shorts) = (0.0f64, 0.0f64, 0);
+            for (g, w) in got.pixels().iter().zip(want.pixels()) {
+                let d = (0..4)
+                    .map(|k| f64::from((g[k] - w[k]).abs()))
+                    .fold(0.0, f64::max);
+                if long(w) {
+                    inner = inner.max(d);
+                } else if w[3] > 0.0 {
+                    short = short.max(d);
+                    shorts += 1;
+                }
+            }
+            note!(
+                "{name} {view} {what}: max {inner:.2e} where the chord is longer than 1.8 h; \
+                 {shorts} pixels of shorter chords, max {short:.2e}"
+            );
+            // f32 ray setup and compositing of up to 60 slices, exact-length pieces: measured
+            // at most 5.6e-6 on lavapipe and llvmpipe (perspective quads).
+            assert!(inner < 1e-5, "{name} {view} {what}: max {inner:.2e}");
+            // A chord shorter than a slab is at most one slab's opacity off.
+            let slab = 1.0 - (-sigma * 1.8 * h).exp();
+            assert!(
+                short <= slab,
+                "{name} {view} {what}: {short:.2e} > {slab:.2e}"
+            );
+        }
+    }
+}
+
 fn main() -> std::process::ExitCode {
     harness::run(vec![
         gpu!(matches_reference_looking_down_an_axis),
@@ -480,5 +576,6 @@ fn main() -> std::process::ExitCode {
         gpu!(perspective_per_fragment_correction),
         gpu!(popping_at_the_switching_angle),
         gpu!(crossfade_removes_the_pop),
+        gpu!(a_constant_box_is_exact_from_every_view),
     ])
 }

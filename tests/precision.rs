@@ -1,7 +1,8 @@
-//! Precision by default: at the options a user gets without flags, slicing converges on a real
-//! MRI head on every backend, the lecture's sampling-rate claims show, and compositing several
-//! slices per fragment (the path where the device cannot blend rgba32float) changes nothing
-//! but rounding.
+//! Precision by default: at the options a user gets without flags, every GPU method converges
+//! on a real MRI head (oriented, cut at its faces) at oblique anatomical and axis views on every
+//! backend, early termination costs nothing measurable at any step, the lecture's sampling-rate
+//! claims show for the textbook slice placement, and compositing several slices per fragment
+//! (the path where the device cannot blend rgba32float) changes nothing but rounding.
 //!
 //! PSNR is over premultiplied RGBA against the f64 reference at the finest step
 //! (`Metrics::psnr_rgba`). Run with `--nocapture` for the tables. The references on the head
@@ -18,7 +19,7 @@ use volslice::methods::axis_aligned::{AxisAlignedOptions, SliceSpacing};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::MethodConfig;
 use volslice::scene::phantom::Phantom;
-use volslice::{Camera, FrameSpec, Method, Scene};
+use volslice::{Camera, FrameSpec, Method, Scene, View};
 
 fn voxel(scene: &Scene) -> f64 {
     scene.volume().spacing().min_element()
@@ -30,76 +31,175 @@ fn psnr(img: &volslice::Image, reference: &volslice::Image) -> f64 {
         .psnr_rgba()
 }
 
-/// The least PSNR each backend must reach at 0.1 voxel with the default options: the bounds
-/// the rgba32float default was accepted with. Vulkan blends rgba32float in hardware; GL composites it in the
-/// shader (two f32 images, "over" in f32), and its R16Float volume texture (GL filters no
-/// r32float) bounds what it can reach.
-///
-/// Vulkan's was 85 dB with the head's default transfer function over its value range (0-255;
-/// axis-aligned measured 86.6 dB). Since that function sits between the 1st and 99.5th
-/// percentiles (0-187), it is 255/187 = 1.36x steeper, and errors that follow its slope grow
-/// by as much: 20 log10(1.36) = 2.7 dB, measured 83.7 dB (view-aligned 93 dB). 82 dB keeps the
-/// old margin.
+/// The least PSNR every GPU method must reach at 0.1 voxel with the default options on the
+/// head (the issue's acceptance: 85 dB on Vulkan, 80 dB on GL). Vulkan blends rgba32float in
+/// hardware; GL composites it in the shader (two f32 images, "over" in f32). Measured with
+/// exact end pieces and termination following the step: 93-98 dB on both, the ray caster 128
+/// dB (its samples at 0.1 voxel are the reference's own).
 fn floor_db(backend: &str) -> f64 {
     if backend == "gl" {
-        70.0
+        80.0
     } else {
-        82.0
+        85.0
     }
 }
 
-fn default_slicing_converges_on_a_real_mri_head(backend: &Backend) {
-    static SCENE: OnceLock<(Scene, volslice::Image)> = OnceLock::new();
+/// The head at oblique views: one anatomical (anterior, the default for an oriented volume),
+/// two of the world axes (60/30 crosses the axis-aligned stack's sides most obliquely). Its data
+/// touches four of its six box faces, so rays enter and leave through tissue.
+const HEAD_VIEWS: [(&str, View, f64, f64); 3] = [
+    ("anterior 33/12", View::Auto, 33.0, 12.0),
+    ("axes 60/30", View::Axes, 60.0, 30.0),
+    ("axes -40/25", View::Axes, -40.0, 25.0),
+];
+
+/// The head at `HEAD_VIEWS[i]` and its f64 reference at `step` voxels, rendered once per
+/// binary and shared by the backends' trials.
+fn head_reference(i: usize, step: f64) -> &'static (Scene, volslice::Image) {
+    static REFS: OnceLock<std::sync::Mutex<Vec<(usize, u64, &'static (Scene, volslice::Image))>>> =
+        OnceLock::new();
+    let refs = REFS.get_or_init(Default::default);
+    let mut refs = refs.lock().unwrap();
+    if let Some(r) = refs.iter().find(|r| r.0 == i && r.1 == step.to_bits()) {
+        return r.2;
+    }
+    let (_, view, az, el) = HEAD_VIEWS[i];
+    let scene = mri_head(Camera::orbit(az, el).with_view(view));
+    let spec = FrameSpec::new(128, 128).with_sample_distance(step * voxel(&scene));
+    let reference = ReferenceRenderer::new()
+        .render_image(&scene, &spec)
+        .unwrap();
+    let r: &'static _ = Box::leak(Box::new((scene, reference)));
+    refs.push((i, step.to_bits(), r));
+    r
+}
+
+/// PSNR of each GPU method at its defaults (and `config`'s changes) at `steps` voxels against
+/// the reference at `reference_step`, on the head at view `i`; with the frames' resolved
+/// summary.
+fn head_psnr(
+    ctx: &volslice::gpu::GpuContext,
+    config: MethodConfig,
+    i: usize,
+    steps: &[f64],
+    reference_step: f64,
+) -> (Vec<f64>, String, String) {
+    let (scene, reference) = head_reference(i, reference_step);
+    let mut r = config.renderer(Some(ctx)).unwrap();
+    let mut row = Vec::new();
+    let (mut label, mut resolved) = (String::new(), String::new());
+    for &s in steps {
+        let spec = FrameSpec::new(128, 128).with_sample_distance(s * voxel(scene));
+        let frame = r.render(scene, &spec).unwrap();
+        label = frame.stats.format_label();
+        resolved = frame.stats.resolved_summary();
+        row.push(psnr(&frame.image, reference));
+    }
+    (row, label, resolved)
+}
+
+const GPU_METHODS: [Method; 3] = [Method::AxisAligned, Method::ViewAligned, Method::Raycast];
+
+/// At the defaults, every GPU method's PSNR on the real head rises from 1 to 0.5, 0.25 and 0.1
+/// voxel at every view of `HEAD_VIEWS` and reaches the backend's floor at 0.1 voxel (against
+/// the reference at 0.1 voxel), and axis-aligned slicing at 60/30 is within 3 dB of
+/// view-aligned slicing at 0.25 and 0.1 voxel (it was 13-14 dB below before its end pieces
+/// were exact and its slices h cos apart).
+fn every_method_converges_at_the_defaults_on_a_real_head(backend: &Backend) {
     let steps = [1.0, 0.5, 0.25, 0.1];
-    let spec =
-        |scene: &Scene, s: f64| FrameSpec::new(128, 128).with_sample_distance(s * voxel(scene));
-    let (scene, reference) = SCENE.get_or_init(|| {
-        let scene = mri_head(Camera::orbit(33.0, 12.0));
-        let reference = ReferenceRenderer::new()
-            .render_image(&scene, &spec(&scene, 0.1))
-            .unwrap();
-        (scene, reference)
-    });
     let (backend, ctx) = (backend.name, &backend.ctx);
-    for method in [Method::AxisAligned, Method::ViewAligned] {
-        let mut r = MethodConfig::default_for(method)
-            .renderer(Some(ctx))
-            .unwrap();
-        let mut row = Vec::new();
-        let mut label = String::new();
-        for s in steps {
-            let frame = r.render(scene, &spec(scene, s)).unwrap();
-            label = frame.stats.format_label();
-            row.push(psnr(&frame.image, reference));
-        }
-        note!(
-            "{backend} {} ({label}): {}",
-            method.name(),
-            row.iter()
-                .zip(steps)
-                .map(|(p, s)| format!("{s} vox {p:.1} dB"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        assert!(
-            label.starts_with("rgba32float"),
-            "{backend} {}: the default format resolved to {label}",
-            method.name()
-        );
-        for w in row.windows(2) {
+    for (i, (view, ..)) in HEAD_VIEWS.iter().enumerate() {
+        let mut rows = Vec::new();
+        for method in GPU_METHODS {
+            let (row, label, resolved) =
+                head_psnr(ctx, MethodConfig::default_for(method), i, &steps, 0.1);
+            note!(
+                "{backend} {view} {} ({label}): {} ({resolved})",
+                method.name(),
+                row.iter()
+                    .zip(steps)
+                    .map(|(p, s)| format!("{s} vox {p:.1} dB"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
             assert!(
-                w[1] > w[0],
-                "{backend} {}: PSNR must rise as the slices get denser: {row:?}",
+                label.starts_with("rgba32float"),
+                "{backend} {}: the default format resolved to {label}",
                 method.name()
             );
+            for w in row.windows(2) {
+                assert!(
+                    w[1] > w[0],
+                    "{backend} {view} {}: PSNR must rise as the step shrinks: {row:?}",
+                    method.name()
+                );
+            }
+            let last = row[row.len() - 1];
+            assert!(
+                last >= floor_db(backend),
+                "{backend} {view} {}: {last:.1} dB at 0.1 voxel, below {} dB",
+                method.name(),
+                floor_db(backend)
+            );
+            rows.push(row);
         }
-        let last = row[row.len() - 1];
-        assert!(
-            last >= floor_db(backend),
-            "{backend} {}: {last:.1} dB at 0.1 voxel, below {} dB",
-            method.name(),
-            floor_db(backend)
-        );
+        if *view == "axes 60/30" {
+            for k in [2, 3] {
+                assert!(
+                    rows[0][k] >= rows[1][k] - 3.0,
+                    "{backend} {view}: axis-aligned {:.1} dB against view-aligned {:.1} dB at \
+                     {} voxel",
+                    rows[0][k],
+                    rows[1][k],
+                    steps[k]
+                );
+            }
+        }
+    }
+}
+
+/// Second order on data that touches the box: from 0.5 to 0.25 and 0.125 voxel each halving
+/// gains at least 5 dB for every GPU method at its defaults (6 dB is the midpoint rule's
+/// second order; a first-order error at the faces gained 3 dB), against the reference at
+/// 1/16 voxel; and early termination's default (`auto`: 1 - T follows the square of the
+/// step) costs at most 0.5 dB against none at every one of those steps.
+fn halvings_gain_and_termination_costs_nothing_measurable(backend: &Backend) {
+    let steps = [0.5, 0.25, 0.125];
+    let (backend, ctx) = (backend.name, &backend.ctx);
+    for i in [0, 1] {
+        let view = HEAD_VIEWS[i].0;
+        for method in GPU_METHODS {
+            let config = MethodConfig::default_for(method);
+            let (auto, _, resolved) = head_psnr(ctx, config, i, &steps, 0.0625);
+            let off = head_psnr(
+                ctx,
+                config.with_early_termination(volslice::scene::optics::Termination::Off),
+                i,
+                &steps,
+                0.0625,
+            )
+            .0;
+            note!(
+                "{backend} {view} {}: {auto:.1?} dB at {steps:?} voxel ({resolved}); \
+                 termination off {off:.1?}",
+                method.name()
+            );
+            for w in auto.windows(2) {
+                assert!(
+                    w[1] >= w[0] + 5.0,
+                    "{backend} {view} {}: a halving gained {:.1} dB: {auto:?}",
+                    method.name(),
+                    w[1] - w[0]
+                );
+            }
+            for (a, o) in auto.iter().zip(&off) {
+                assert!(
+                    a >= &(o - 0.5),
+                    "{backend} {view} {}: termination auto {a:.2} dB against off {o:.2} dB",
+                    method.name()
+                );
+            }
+        }
     }
 }
 
@@ -329,7 +429,8 @@ fn the_pass_footprint_covers_every_ray_that_meets_the_box() {
 
 fn main() -> std::process::ExitCode {
     harness::run(vec![
-        gpu!(default_slicing_converges_on_a_real_mri_head).needs_data(MRI_HEAD),
+        gpu!(every_method_converges_at_the_defaults_on_a_real_head).needs_data(MRI_HEAD),
+        gpu!(halvings_gain_and_termination_costs_nothing_measurable).needs_data(MRI_HEAD),
         gpu!(the_lecture_sampling_claims_show_along_the_axis).needs_data(MRI_HEAD),
         gpu!(runs_of_slices_per_fragment_change_only_rounding),
         cpu!(the_pass_footprint_covers_every_ray_that_meets_the_box),
