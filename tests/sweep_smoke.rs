@@ -48,6 +48,10 @@ fn quick_sweep_writes_a_complete_csv(backend: &Backend) {
     assert_eq!(body.len(), expected, "{backend}");
     for row in &body {
         assert_eq!(row.len(), header.len(), "{backend}: {row:?}");
+        // Every row says how it classified (and why, where auto chose).
+        let c = row[col("classification")].as_str();
+        assert!(c == "post" || c == "preintegrated", "{backend}: {row:?}");
+        assert!(!row[col("classification_reason")].is_empty(), "{backend}: {row:?}");
         for name in [
             "sample_distance_vox",
             "median_ms",

@@ -332,6 +332,10 @@ pub struct SweepRow {
     /// one more frame after the timed ones) where the device counts; `None` for the ray
     /// casters and elsewhere.
     pub fragments: Option<u64>,
+    /// The classification the frames used and, where it was chosen (`auto`), why.
+    pub classification: Option<crate::scene::classification::ClassificationDecision>,
+    /// The early-termination threshold they used (`None`: none).
+    pub termination: Option<f32>,
 }
 
 impl SweepRow {
@@ -541,6 +545,7 @@ fn measure(
     let mut gpu_timed = true;
     let mut slices = None;
     let mut last = None;
+    let mut resolved = (None, None);
     for _ in 0..config.repeats {
         let f = r.render(scene, &time_spec)?;
         gpu_timed &= f.stats.timing.gpu.is_some();
@@ -548,6 +553,7 @@ fn measure(
         walls.push(f.stats.timing.wall);
         geometry.extend(f.stats.geometry_cpu);
         slices = f.stats.slices;
+        resolved = (f.stats.classification, f.stats.termination);
         last = Some(f.image);
     }
     let gpu_memory_bytes = r.gpu_memory_bytes();
@@ -616,6 +622,8 @@ fn measure(
             samples_per_s: 0.0,
         },
         fragments,
+        classification: resolved.0,
+        termination: resolved.1,
     })
 }
 
@@ -1313,6 +1321,9 @@ pub const CSV_COLUMNS: &[&str] = &[
     "fill_samples_per_s",
     "fill_ratio",
     "fragments_gpu",
+    "classification",
+    "early_termination",
+    "classification_reason",
 ];
 
 const COLOURS: [[u8; 3]; 10] = [
@@ -1336,7 +1347,7 @@ impl Sweep {
         for r in &self.rows {
             let m = &r.metrics;
             s += &format!(
-                "\"{}\",{},\"{}\",{},{},{},{},{},{},{},{},{},{:e},{},{:e},{:e},{},{:e},{},{},\"{}\",{:e},{},{},{:e},{},{}\n",
+                "\"{}\",{},\"{}\",{},{},{},{},{},{},{},{},{},{:e},{},{:e},{:e},{},{:e},{},{},\"{}\",{:e},{},{},{:e},{},{},{},{},\"{}\"\n",
                 r.scene,
                 r.method.name(),
                 r.label,
@@ -1366,6 +1377,9 @@ impl Sweep {
                 r.baseline.samples_per_s,
                 r.fill_ratio(),
                 r.fragments.map(|f| f.to_string()).unwrap_or_default(),
+                r.classification.map(|d| d.chosen.name()).unwrap_or_default(),
+                r.termination.map(|t| t.to_string()).unwrap_or_default(),
+                r.classification.map(|d| d.reason()).unwrap_or_default(),
             );
         }
         s
@@ -1418,15 +1432,24 @@ impl Sweep {
         let mut s = String::new();
         for scene in self.scene_names() {
             s += &format!("### {scene}\n\n");
-            s += "| method | format | step (vox) | slices | ms/frame | geometry CPU (us) | GPU MiB | RMSE rgb | PSNR dB | max rgb | RMSE a | Msamples/s | fill Msamples/s | ratio | GPU fragments |\n";
-            s += "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+            s += "| method | format | step (vox) | classification | T | slices | ms/frame | geometry CPU (us) | GPU MiB | RMSE rgb | PSNR dB | max rgb | RMSE a | Msamples/s | fill Msamples/s | ratio | GPU fragments |\n";
+            s += "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
             for r in self.rows.iter().filter(|r| r.scene == scene) {
                 let m = &r.metrics;
                 s += &format!(
-                    "| {} | {} | {} | {} | {:.1}{} | {} | {:.1} | {:.2e} | {:.1} | {:.2e} | {:.2e} | {:.0} | {:.0} | {:.2} | {} |\n",
+                    "| {} | {} | {} | {} | {} | {} | {:.1}{} | {} | {:.1} | {:.2e} | {:.1} | {:.2e} | {:.2e} | {:.0} | {:.0} | {:.2} | {} |\n",
                     r.label,
                     r.format.name(),
                     r.sample_distance_vox,
+                    r.classification.map_or_else(
+                        || "-".to_string(),
+                        |d| format!(
+                            "{}{}",
+                            d.chosen.name(),
+                            if d.estimate.is_some() { " (auto)" } else { "" }
+                        )
+                    ),
+                    r.termination.map_or_else(|| "off".to_string(), |t| t.to_string()),
                     r.slices.map(|n| n.to_string()).unwrap_or_else(|| "-".into()),
                     r.time.as_secs_f64() * 1e3,
                     if r.gpu_timed { "" } else { " (wall)" },

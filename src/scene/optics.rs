@@ -404,4 +404,44 @@ mod tests {
         }
         assert!((f.alpha - b.alpha).abs() < 1e-15);
     }
+
+    #[test]
+    fn termination_follows_the_square_of_the_step() {
+        let auto = |step: f64| 1.0 - f64::from(Termination::Auto.threshold(step).unwrap());
+        let near = |got: f64, want: f64| (got - want).abs() < 1e-7;
+        // 1e-3 step^2 rounded down to 1 or 3 per decade, within [1e-6, 1e-2].
+        for (step, want) in [
+            (4.0, 1e-2),
+            (2.0, 3e-3),
+            (1.0, 1e-3),
+            (0.5, 1e-4),
+            (0.6, 3e-4),
+            (0.25, 3e-5),
+            (0.1, 1e-5),
+            (0.05, 1e-6),
+            (1e-3, 1e-6),
+        ] {
+            assert!(near(auto(step), want), "{step}: {} vs {want}", auto(step));
+        }
+        assert_eq!(Termination::Off.threshold(1.0), None);
+        assert_eq!(Termination::At(0.99).threshold(0.1), Some(0.99));
+        // Reachable in f32: the finest threshold stays below 1.
+        assert!(Termination::Auto.threshold(1e-9).unwrap() < 1.0);
+    }
+
+    #[test]
+    fn termination_parses() {
+        assert_eq!("auto".parse::<Termination>().unwrap(), Termination::Auto);
+        assert_eq!("off".parse::<Termination>().unwrap(), Termination::Off);
+        assert_eq!("1".parse::<Termination>().unwrap(), Termination::Off);
+        assert_eq!(
+            "0.99".parse::<Termination>().unwrap(),
+            Termination::At(0.99)
+        );
+        for bad in ["1.5", "0", "-1", "soon", "nan"] {
+            assert!(bad.parse::<Termination>().is_err(), "{bad}");
+        }
+        assert_eq!(Termination::from(Some(0.9f32)), Termination::At(0.9));
+        assert_eq!(Termination::from(None::<f32>), Termination::Off);
+    }
 }
