@@ -132,8 +132,9 @@ pub struct SweepConfig {
 /// empty-space skipping and early termination, axis-aligned slicing with the two-slice blend,
 /// and view-aligned slicing (at their defaults: slices per pass, skipping and culling), each
 /// slicer with neither skipping nor culling ("plain"), each slicer at the other count:
-/// axis-aligned with 64 slices per pass, view-aligned with one polygon per plane; and the
-/// fast ray caster and both default slicers pre-integrated ("pre").
+/// axis-aligned with 64 slices per pass, view-aligned with one polygon per plane (all of these
+/// choosing their classification per scene and step, the default); and the fast ray caster and
+/// both default slicers post-classified ("post") and pre-integrated ("pre").
 pub fn default_entries() -> Vec<Entry> {
     let e = |label: &str, config| Entry {
         label: label.to_string(),
@@ -171,7 +172,20 @@ pub fn default_entries() -> Vec<Entry> {
         // where the device cannot blend the format).
         e("axis x64", plain(axis).with_slices_per_pass(Some(64))),
         e("view x1", plain(view).with_slices_per_pass(Some(1))),
-        // Pre-integrated classification at the defaults otherwise.
+        // Each classification fixed, at the defaults otherwise (the rows above choose one
+        // per scene and step: `auto`).
+        e(
+            "raycast+ess+et post",
+            raycast(true).with_classification(Classification::PostClassified),
+        ),
+        e(
+            "axis post",
+            axis.with_classification(Classification::PostClassified),
+        ),
+        e(
+            "view post",
+            view.with_classification(Classification::PostClassified),
+        ),
         e(
             "raycast+ess+et pre",
             raycast(true).with_classification(Classification::PreIntegrated),
