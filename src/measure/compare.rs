@@ -29,7 +29,7 @@ pub struct Entry {
 /// and view-aligned slicing, each with the command line's options (by default the library's:
 /// early termination and classification chosen for the step and the scene).
 pub fn default_entries(base: &AllOptions) -> Vec<Entry> {
-    // Pre-integrated GPU methods say so; the reference stays the post-classified ground truth.
+    // Forced pre-integration says so in the labels (auto says what it chose under the table).
     let pre = if base.raycast.classification == ClassificationChoice::PreIntegrated {
         ", pre-integrated"
     } else {
@@ -51,9 +51,12 @@ pub fn default_entries(base: &AllOptions) -> Vec<Entry> {
         })
     };
     vec![
+        // The reference classifies as the command line says (by default `auto`, deciding as
+        // the GPU methods do), so that each method's error is its departure from the exact
+        // integral of the same classification.
         e(
             "reference (CPU f64)",
-            MethodConfig::Reference(Default::default()),
+            MethodConfig::Reference(base.reference),
         ),
         e("raycast (GPU)", MethodConfig::Raycast(base.raycast)),
         e("axis, 2-slice blend", axis(true)),
@@ -176,7 +179,13 @@ pub fn run(
     progress(&format!(
         "reference: CPU f64 at sample distance {reference_sample_distance:.4}"
     ));
-    let mut reference_renderer = MethodConfig::Reference(Default::default()).renderer(None)?;
+    // The line-up's own reference configuration, else the post-classified default.
+    let reference_config = entries
+        .iter()
+        .map(|e| e.config)
+        .find(|c| c.method() == Method::Reference)
+        .unwrap_or(MethodConfig::Reference(Default::default()));
+    let mut reference_renderer = reference_config.renderer(None)?;
     let reference_frame = reference_renderer.render(scene, &ref_spec)?;
     let reference = reference_frame.image;
 
