@@ -14,9 +14,10 @@
 //! termination (as in `volslice compare`), the slicers with their defaults.
 
 use anyhow::{Context, Result};
-use volslice::gpu::{estimate_bytes, ContextOptions, GpuContext, VolumeFormat, FILTER_TOLERANCE};
+use volslice::gpu::{ContextOptions, GpuContext, VolumeFormat, FILTER_TOLERANCE};
 use volslice::measure::compare::{self, Config, Entry};
 use volslice::methods::axis_aligned::AxisAlignedOptions;
+use volslice::methods::estimate_bytes;
 use volslice::methods::raycast::RaycastOptions;
 use volslice::methods::view_aligned::ViewAlignedOptions;
 use volslice::methods::MethodConfig;

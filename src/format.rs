@@ -1,10 +1,8 @@
 //! The framebuffer formats a renderer composites into and how, as measurements report them.
 //! The names, the choice and the parsing need no GPU; what a device can do with each format
-//! (feature `gpu`) is asked of a `gpu::GpuContext`.
+//! (feature `gpu`) is in `gpu` (`TargetFormat::composite_path`, `FormatChoice::resolve`).
 
 use crate::error::{Error, Result};
-#[cfg(feature = "gpu")]
-use crate::gpu::GpuContext;
 
 /// Framebuffer formats a renderer can composite into.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -52,36 +50,6 @@ impl TargetFormat {
             TargetFormat::Rgba32Float => 16,
         }
     }
-
-    /// How slices composite into this format on `ctx`: by the blending hardware where the
-    /// device can blend it, else by the "over" operator in the fragment shader between two
-    /// targets (only `rgba32float` lacks blending anywhere: `FLOAT32_BLENDABLE`).
-    #[cfg(feature = "gpu")]
-    pub fn composite_path(self, ctx: &GpuContext) -> CompositePath {
-        if self == TargetFormat::Rgba32Float && !ctx.has(wgpu::Features::FLOAT32_BLENDABLE) {
-            CompositePath::Shader
-        } else {
-            CompositePath::Hardware
-        }
-    }
-
-    /// Whether the blending hardware of `ctx` can composite into this format
-    /// ([`CompositePath::Hardware`]).
-    #[cfg(feature = "gpu")]
-    pub fn blendable(self, ctx: &GpuContext) -> bool {
-        self.composite_path(ctx) == CompositePath::Hardware
-    }
-
-    /// Whether `ctx` can use this format as a render attachment itself; where it cannot
-    /// (`rgba32float` on wgpu's GL backend), the target stores the f32 bit patterns in an
-    /// `rgba32uint` texture instead (`gpu::Target::storage_format`).
-    #[cfg(feature = "gpu")]
-    pub fn renderable(self, ctx: &GpuContext) -> bool {
-        ctx.adapter()
-            .get_texture_format_features(self.wgpu())
-            .allowed_usages
-            .contains(wgpu::TextureUsages::RENDER_ATTACHMENT)
-    }
 }
 
 /// How a slicer's fragments are composited into the target.
@@ -120,15 +88,6 @@ pub enum FormatChoice {
 }
 
 impl FormatChoice {
-    /// The format this choice means on `ctx`.
-    #[cfg(feature = "gpu")]
-    pub fn resolve(self, _ctx: &GpuContext) -> TargetFormat {
-        match self {
-            FormatChoice::Auto => TargetFormat::Rgba32Float,
-            FormatChoice::Fixed(f) => f,
-        }
-    }
-
     /// `auto` or the fixed format's name.
     pub fn name(self) -> &'static str {
         match self {

@@ -18,6 +18,7 @@
 
 pub mod distributed;
 pub mod error;
+mod files;
 pub mod format;
 #[cfg(feature = "gpu")]
 pub mod gpu;

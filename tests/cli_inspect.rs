@@ -82,7 +82,7 @@ fn inspect_json_has_the_documented_keys() {
             volslice::Method::ViewAligned,
             volslice::Method::AxisAligned,
         ] {
-            let e = volslice::gpu::estimate_bytes([4, 3, 2], format, m);
+            let e = volslice::methods::estimate_bytes([4, 3, 2], format, m);
             assert_eq!(formats[name][m.name()]["total"], e.total(), "{name} {m:?}");
             assert_eq!(formats[name][m.name()]["peak"], e.peak, "{name} {m:?}");
         }

@@ -7,9 +7,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use common::harness::{self, gpu, note, Backend};
+use volslice::gpu::GpuRenderer;
 use volslice::gpu::{DisplayPass, FormatChoice, GpuContext, Target, TargetFormat};
 use volslice::methods::MethodConfig;
-use volslice::render::GpuRenderer;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Image, Method, Scene};
 

@@ -53,11 +53,13 @@ const HEAD_VIEWS: [(&str, View, f64, f64); 3] = [
     ("axes -40/25", View::Axes, -40.0, 25.0),
 ];
 
+/// A rendered reference: the view's index, the step's bits, the scene and its image.
+type HeadReference = (usize, u64, &'static (Scene, volslice::Image));
+
 /// The head at `HEAD_VIEWS[i]` and its f64 reference at `step` voxels, rendered once per
 /// binary and shared by the backends' trials.
 fn head_reference(i: usize, step: f64) -> &'static (Scene, volslice::Image) {
-    static REFS: OnceLock<std::sync::Mutex<Vec<(usize, u64, &'static (Scene, volslice::Image))>>> =
-        OnceLock::new();
+    static REFS: OnceLock<std::sync::Mutex<Vec<HeadReference>>> = OnceLock::new();
     let refs = REFS.get_or_init(Default::default);
     let mut refs = refs.lock().unwrap();
     if let Some(r) = refs.iter().find(|r| r.0 == i && r.1 == step.to_bits()) {

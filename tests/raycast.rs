@@ -8,12 +8,12 @@ use common::tolerance::{comparison_format, tolerance, Bound, Metric};
 
 use std::sync::Arc;
 
+use volslice::gpu::GpuRenderer;
 use volslice::gpu::{GpuContext, TargetFormat, VolumeFormat};
 use volslice::methods::raycast::{
     skip_distances, BrickGrid, RaycastOptions, RaycastRenderer, MAX_SKIP_DISTANCE,
 };
 use volslice::methods::reference::ReferenceRenderer;
-use volslice::render::GpuRenderer;
 use volslice::scene::phantom::Phantom;
 use volslice::{
     Camera, ControlPoint, Error, FrameSpec, Image, Light, Method, Renderer, Scene,

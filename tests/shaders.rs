@@ -157,7 +157,7 @@ fn every_shader_validates() {
 /// members in the same order at the same offsets, and the same size (naga's layouter, the
 /// rules wgpu validates buffers against). A field added on one side only fails here.
 fn mirrored_uniform_structs_match_their_wgsl_layout() {
-    let structs = volslice::shaders::mirrored_structs();
+    let structs = volslice::measure::layouts::mirrored_structs();
     assert!(structs.len() >= 5, "{structs:?}");
     for m in structs {
         let src = volslice::shaders::assemble(m.shader).unwrap();

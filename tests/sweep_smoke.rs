@@ -51,7 +51,10 @@ fn quick_sweep_writes_a_complete_csv(backend: &Backend) {
         // Every row says how it classified (and why, where auto chose).
         let c = row[col("classification")].as_str();
         assert!(c == "post" || c == "preintegrated", "{backend}: {row:?}");
-        assert!(!row[col("classification_reason")].is_empty(), "{backend}: {row:?}");
+        assert!(
+            !row[col("classification_reason")].is_empty(),
+            "{backend}: {row:?}"
+        );
         for name in [
             "sample_distance_vox",
             "median_ms",

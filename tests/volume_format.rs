@@ -10,7 +10,8 @@ use common::tolerance::{comparison_format, tolerance, Metric};
 
 use std::sync::Arc;
 
-use volslice::gpu::{estimate_bytes, Target, VolumeFormat, FILTER_TOLERANCE};
+use volslice::gpu::{Target, VolumeFormat, FILTER_TOLERANCE};
+use volslice::methods::estimate_bytes;
 use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};

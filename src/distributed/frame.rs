@@ -32,7 +32,7 @@ pub struct DistributedOptions {
     /// `Bricking::brick_size` (they draw a part through its bricks).
     pub brick_size: u32,
     /// Voxels of apron each rank reads around its part: at least what the method's samples,
-    /// gradients and slabs reach (`methods::raycast::brick_apron`); too little is an error
+    /// gradients and slabs reach (`gpu::occupancy::brick_apron`); too little is an error
     /// naming both boxes.
     pub apron: [u32; 3],
 }

@@ -497,10 +497,9 @@ impl GpuBricks {
                 )))
         })?;
         let slice_bytes = u64::from(texels[0]) * u64::from(texels[1]) * format.bytes();
-        let slab =
-            (super::resources::UPLOAD_SLAB_BYTES / slice_bytes).clamp(1, u64::from(texels[2]));
+        let slab = (super::volume::UPLOAD_SLAB_BYTES / slice_bytes).clamp(1, u64::from(texels[2]));
         let origin = brick.origin();
-        super::resources::write_slabs(
+        super::volume::write_slabs(
             ctx,
             &texture,
             (texels, format, slab as u32),
@@ -571,7 +570,7 @@ impl GpuBricks {
 /// alone, 1 to cover the central differences of shading around visible samples.
 pub(crate) fn bricks_in_use(
     layout: &BrickLayout,
-    grid: &crate::methods::raycast::BrickGrid,
+    grid: &crate::gpu::occupancy::BrickGrid,
     distances: &[u8],
     reach: u32,
 ) -> Vec<bool> {
@@ -908,7 +907,7 @@ impl GpuAtlas {
             resident += 1;
             pending += data.len() as u64;
             // As GpuVolume::upload: free wgpu's staging copies every 64 MiB.
-            if pending >= super::resources::UPLOAD_SLAB_BYTES {
+            if pending >= super::volume::UPLOAD_SLAB_BYTES {
                 ctx.queue().submit([]);
                 ctx.wait()?;
                 pending = 0;
@@ -1270,7 +1269,7 @@ impl BrickFrames {
         view: Option<&wgpu::TextureView>,
     ) -> Result<()> {
         let (Some(carry), Some(vertices)) = (&self.carry, &self.footprints) else {
-            return Err(crate::render::not_prepared(crate::render::Method::Raycast));
+            return Err(crate::gpu::not_prepared(crate::render::Method::Raycast));
         };
         let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
         if first == 0 {
@@ -1285,7 +1284,7 @@ impl BrickFrames {
         }
         for (j, &b) in bricks.iter().enumerate() {
             let Some(group) = &self.groups[b] else {
-                return Err(crate::render::not_prepared(crate::render::Method::Raycast));
+                return Err(crate::gpu::not_prepared(crate::render::Method::Raycast));
             };
             let i = first + j;
             let last = i + 1 == total;
@@ -1365,4 +1364,20 @@ impl BrickFrames {
         self.carry = Some(Carry { images, reads });
         Ok(())
     }
+}
+
+/// A uniform buffer holding [`BrickUniforms::zeroed_identity`](crate::gpu::bricks::BrickUniforms):
+/// binding 4 of a 3D-texture method's group 1 when the volume is one texture.
+pub(crate) fn identity_brick_buffer(ctx: &super::GpuContext) -> wgpu::Buffer {
+    let buf = super::resources::uniform_buffer(
+        ctx.device(),
+        "volslice whole volume",
+        std::mem::size_of::<crate::gpu::bricks::BrickUniforms>(),
+    );
+    ctx.queue().write_buffer(
+        &buf,
+        0,
+        bytemuck::bytes_of(&crate::gpu::bricks::BrickUniforms::zeroed_identity()),
+    );
+    buf
 }

@@ -177,10 +177,14 @@ pub(crate) const FOOTPRINT_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::Ver
     }],
 };
 
-/// The vertex layout of box instances in stencil mode (`BoxIn` in `shaders/composite.wgsl`,
-/// [`crate::methods::skipping::BoxInstance`]): two `vec4<f32>` per instance.
+/// Bytes per box instance of stencil mode: two `vec4<f32>`, the box's corners (with its unit
+/// in the first's `w`; `BoxIn` in `shaders/composite.wgsl`, the slicers' `BoxInstance`).
+pub(crate) const BOX_INSTANCE_BYTES: u64 = 32;
+
+/// The vertex layout of box instances in stencil mode (`BoxIn` in `shaders/composite.wgsl`):
+/// two `vec4<f32>` per instance.
 pub(crate) const BOX_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
-    array_stride: crate::methods::skipping::BOX_INSTANCE_BYTES,
+    array_stride: BOX_INSTANCE_BYTES,
     step_mode: wgpu::VertexStepMode::Instance,
     attributes: &wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4],
 };
@@ -617,7 +621,7 @@ impl Compositor {
     fn prepared(&self) -> Result<&Prepared> {
         self.prepared
             .as_ref()
-            .ok_or_else(|| crate::render::not_prepared(self.method))
+            .ok_or_else(|| crate::gpu::not_prepared(self.method))
     }
 
     /// The skeleton of a hardware-blended frame: `record` draws into the frame's image (the
@@ -678,7 +682,7 @@ impl Compositor {
         let pp = self
             .ping_pong
             .as_ref()
-            .ok_or_else(|| crate::render::not_prepared(self.method))?;
+            .ok_or_else(|| crate::gpu::not_prepared(self.method))?;
         let image = |i: usize| (pp.images[i].view(), &pp.reads[i]);
         let counter = self.counter.as_ref();
         if let Some(c) = counter {
@@ -774,7 +778,7 @@ impl Compositor {
         let culling = self
             .culling
             .as_ref()
-            .ok_or_else(|| crate::render::not_prepared(self.method))?;
+            .ok_or_else(|| crate::gpu::not_prepared(self.method))?;
         if self.path == CompositePath::Hardware {
             return self.hardware_frame(
                 encoder,

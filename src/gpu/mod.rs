@@ -4,25 +4,33 @@ pub mod bricks;
 pub mod composite;
 pub(crate) mod counter;
 pub(crate) mod culling;
+pub mod occupancy;
 mod offscreen;
 pub(crate) mod pipeline;
 pub mod present;
 mod probe;
+mod renderer;
 pub(crate) mod resources;
+pub(crate) mod scene_binding;
 mod target;
 mod timer;
+pub(crate) mod volume;
+pub(crate) mod volume_format;
 
 pub use crate::format::{CompositePath, FormatChoice, TargetFormat};
 pub use crate::render::FrameTiming;
 pub use offscreen::Offscreen;
 pub use present::DisplayPass;
 pub use probe::FormatProbe;
-pub use resources::{
-    estimate_bytes, GpuTransferFunction, GpuVolume, MemoryEstimate, VolumeFormat, FILTER_TOLERANCE,
+pub(crate) use renderer::not_prepared;
+pub use renderer::{GpuMethod, GpuRenderer};
+pub use scene_binding::{
+    scene_bind_group_layout, GpuTransferFunction, SceneBinding, SceneUniforms, LUT_SIZE,
 };
-pub use resources::{scene_bind_group_layout, SceneBinding, SceneUniforms, LUT_SIZE};
 pub use target::{fragment_entry, storage_format, Target};
 pub use timer::GpuTimer;
+pub use volume::GpuVolume;
+pub use volume_format::{VolumeFormat, FILTER_TOLERANCE};
 
 use std::sync::{Arc, Mutex, Weak};
 

@@ -2,10 +2,9 @@
 //! frame timed and read back. What the command line, the tests and the benchmarks drive.
 
 use crate::error::Result;
+use crate::gpu::GpuRenderer;
 use crate::gpu::{GpuTimer, Target};
-use crate::render::{
-    EncodeStats, Frame, FrameSpec, FrameStats, FrameTiming, GpuRenderer, Method, Renderer,
-};
+use crate::render::{EncodeStats, Frame, FrameSpec, FrameStats, FrameTiming, Method, Renderer};
 use crate::scene::Scene;
 
 /// A GPU renderer drawing into its own offscreen [`Target`] (in the renderer's
@@ -33,7 +32,7 @@ pub struct Offscreen<R> {
     timer: GpuTimer,
 }
 
-impl<R: crate::render::GpuMethod> Offscreen<R> {
+impl<R: super::GpuMethod> Offscreen<R> {
     /// The renderer `R` built from `options` on `ctx`, with its own target (e.g.
     /// `RaycastRenderer::new(&ctx, RaycastOptions::default())`).
     pub fn new(ctx: &crate::gpu::GpuContext, options: R::Options) -> Result<Offscreen<R>> {

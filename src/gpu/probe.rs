@@ -8,7 +8,7 @@
 //! apart, so the maximum is the worst case a sharp edge in a volume meets. The error is in
 //! units of the texture's full range, which is the normalised value's range for a volume
 //! whose values span the codes; [`VolumeFormat::best`] compares it with
-//! [`FILTER_TOLERANCE`](super::resources::FILTER_TOLERANCE).
+//! [`FILTER_TOLERANCE`](super::volume_format::FILTER_TOLERANCE).
 
 use crate::error::Result;
 use crate::gpu::resources::{linear_clamp_sampler, texture_2d, texture_3d_descriptor};

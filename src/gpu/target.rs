@@ -1,7 +1,7 @@
 //! Offscreen render targets and their readback.
 
 use crate::error::{Error, Result};
-use crate::format::TargetFormat;
+use crate::format::{CompositePath, FormatChoice, TargetFormat};
 use crate::gpu::GpuContext;
 use crate::image::Image;
 
@@ -262,5 +262,45 @@ impl Target {
         }
         Image::from_pixels(self.width, self.height, pixels)
             .ok_or_else(|| Error::Readback("pixel count mismatch".into()))
+    }
+}
+
+/// What a device can do with each framebuffer format.
+impl TargetFormat {
+    /// How slices composite into this format on `ctx`: by the blending hardware where the
+    /// device can blend it, else by the "over" operator in the fragment shader between two
+    /// targets (only `rgba32float` lacks blending anywhere: `FLOAT32_BLENDABLE`).
+    pub fn composite_path(self, ctx: &GpuContext) -> CompositePath {
+        if self == TargetFormat::Rgba32Float && !ctx.has(wgpu::Features::FLOAT32_BLENDABLE) {
+            CompositePath::Shader
+        } else {
+            CompositePath::Hardware
+        }
+    }
+
+    /// Whether the blending hardware of `ctx` can composite into this format
+    /// ([`CompositePath::Hardware`]).
+    pub fn blendable(self, ctx: &GpuContext) -> bool {
+        self.composite_path(ctx) == CompositePath::Hardware
+    }
+
+    /// Whether `ctx` can use this format as a render attachment itself; where it cannot
+    /// (`rgba32float` on wgpu's GL backend), the target stores the f32 bit patterns in an
+    /// `rgba32uint` texture instead (`gpu::Target::storage_format`).
+    pub fn renderable(self, ctx: &GpuContext) -> bool {
+        ctx.adapter()
+            .get_texture_format_features(self.wgpu())
+            .allowed_usages
+            .contains(wgpu::TextureUsages::RENDER_ATTACHMENT)
+    }
+}
+
+impl FormatChoice {
+    /// The format this choice means on `ctx`.
+    pub fn resolve(self, _ctx: &GpuContext) -> TargetFormat {
+        match self {
+            FormatChoice::Auto => TargetFormat::Rgba32Float,
+            FormatChoice::Fixed(f) => f,
+        }
     }
 }

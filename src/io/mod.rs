@@ -37,6 +37,7 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::error::{Error, Result};
+pub(crate) use crate::files::{open_regular_as, quote};
 use crate::scene::orientation::Orientation;
 use crate::scene::volume::{
     checked_voxel_count, ScalarData, ScalarType, Volume, VoxelBox, MAX_VOXELS,
@@ -263,21 +264,6 @@ pub(crate) fn format_err(path: &Path, reason: impl Into<String>) -> Error {
     }
 }
 
-/// Quotes text taken from a file for a message: control characters (NUL, CR, escape, ...)
-/// and the replacement characters of invalid UTF-8 are escaped, so a message stays one
-/// readable line whatever the file holds.
-pub(crate) fn quote(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        if c.is_control() || c == '\u{fffd}' {
-            out.extend(c.escape_default());
-        } else {
-            out.push(c);
-        }
-    }
-    out
-}
-
 /// Moves a volume-level complaint (bad dims, bad spacing, NaN samples) onto the file it came
 /// from, so the user learns which file is wrong.
 fn in_file(path: &Path, e: Error) -> Error {
@@ -344,60 +330,6 @@ pub(crate) fn voxel_count(path: &Path, dims: [u32; 3]) -> Result<u64> {
 /// the open handle, so a file swapped between the two checks is refused too.
 pub(crate) fn open_regular(path: &Path) -> Result<(File, u64)> {
     open_regular_as(path, "volumes", |reason| format_err(path, reason))
-}
-
-/// [`open_regular`] for files other than volumes: the refusal says volslice reads `what`
-/// (plural) from regular files only, and `error` turns that reason into the caller's error.
-pub(crate) fn open_regular_as(
-    path: &Path,
-    what: &str,
-    error: impl Fn(String) -> Error,
-) -> Result<(File, u64)> {
-    let check = |meta: &std::fs::Metadata| match regular_kind(meta) {
-        None => Ok(()),
-        Some(kind) => Err(error(format!(
-            "not a regular file ({kind}); volslice reads {what} from regular files only"
-        ))),
-    };
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    check(&meta)?;
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let meta = file.metadata().map_err(|e| Error::io(path, e))?;
-    check(&meta)?;
-    Ok((file, meta.len()))
-}
-
-/// `None` for a regular file, else what it is.
-fn regular_kind(meta: &std::fs::Metadata) -> Option<&'static str> {
-    if meta.is_file() {
-        None
-    } else if meta.is_dir() {
-        Some("a directory")
-    } else {
-        Some(file_kind(meta))
-    }
-}
-
-#[cfg(unix)]
-fn file_kind(meta: &std::fs::Metadata) -> &'static str {
-    use std::os::unix::fs::FileTypeExt;
-    let t = meta.file_type();
-    if t.is_fifo() {
-        "a FIFO"
-    } else if t.is_char_device() {
-        "a character device"
-    } else if t.is_block_device() {
-        "a block device"
-    } else if t.is_socket() {
-        "a socket"
-    } else {
-        "not a plain file"
-    }
-}
-
-#[cfg(not(unix))]
-fn file_kind(_: &std::fs::Metadata) -> &'static str {
-    "not a plain file"
 }
 
 /// The most bytes past the samples a compressed stream may hold when extra bytes are allowed

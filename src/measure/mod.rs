@@ -8,6 +8,9 @@ pub mod compare;
 pub mod draw;
 #[cfg(feature = "measure")]
 pub mod ladder;
+#[cfg(feature = "gpu")]
+#[doc(hidden)]
+pub mod layouts;
 pub mod metrics;
 #[cfg(feature = "measure")]
 pub mod sweep;

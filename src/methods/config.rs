@@ -1,8 +1,9 @@
 //! [`MethodConfig`]: a method and its options, the one place renderers are built from.
 
 use crate::error::{Error, Result};
+use crate::gpu::GpuRenderer;
 use crate::gpu::{ContextOptions, FormatChoice, GpuContext, Offscreen};
-use crate::render::{GpuRenderer, Method, Renderer};
+use crate::render::{Method, Renderer};
 use crate::scene::classification::ClassificationChoice;
 use crate::scene::optics::{OpacityCorrection, Termination};
 
@@ -184,7 +185,7 @@ impl MethodConfig {
 
 /// The options of every method at once, as one command line sets them; each method's
 /// [`MethodConfig`] is taken from it ([`AllOptions::config`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AllOptions {
     /// The CPU reference's.
     pub reference: ReferenceOptions,
@@ -194,6 +195,24 @@ pub struct AllOptions {
     pub axis_aligned: AxisAlignedOptions,
     /// View-aligned slicing's.
     pub view_aligned: ViewAlignedOptions,
+}
+
+impl Default for AllOptions {
+    /// Every method's defaults, as a command line without flags sets them: the reference
+    /// classifies as the GPU methods do (`auto`, where `ReferenceOptions::default` is the
+    /// post-classified ground truth), so that a comparison measures each method against the
+    /// exact integral of its own classification.
+    fn default() -> AllOptions {
+        AllOptions {
+            reference: ReferenceOptions {
+                classification: ClassificationChoice::Auto,
+                ..ReferenceOptions::default()
+            },
+            raycast: RaycastOptions::default(),
+            axis_aligned: AxisAlignedOptions::default(),
+            view_aligned: ViewAlignedOptions::default(),
+        }
+    }
 }
 
 impl AllOptions {

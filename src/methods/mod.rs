@@ -32,4 +32,8 @@ pub mod view_aligned;
 #[cfg(feature = "gpu")]
 mod config;
 #[cfg(feature = "gpu")]
+mod memory;
+#[cfg(feature = "gpu")]
 pub use config::{context_for, AllOptions, MethodConfig};
+#[cfg(feature = "gpu")]
+pub use memory::{estimate_bytes, MemoryEstimate};

@@ -21,8 +21,8 @@ use std::sync::{Arc, Weak};
 use glam::DVec3;
 
 use crate::error::Result;
+use crate::gpu::occupancy::BrickGrid;
 use crate::gpu::VolumeFormat;
-use crate::methods::raycast::BrickGrid;
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
@@ -123,7 +123,7 @@ pub(crate) struct OccupancyCache {
     grid: Option<BrickGrid>,
     key: Option<ClassifiedFor>,
     boxes: Vec<WorldBox>,
-    /// Per brick, the skip distance ([`crate::methods::raycast::skip_distances`]).
+    /// Per brick, the skip distance ([`crate::gpu::occupancy::skip_distances`]).
     distances: Vec<u8>,
     /// Incremented whenever the boxes and distances change.
     generation: u64,
@@ -135,7 +135,7 @@ impl OccupancyCache {
     ///
     /// With `slab` (pre-integrated classification: the table's entries and the longest slab in
     /// world units), the grid's apron reaches as far as such a slab does from its front
-    /// sample's brick ([`crate::methods::raycast::slab_apron`]), and a brick is occupied unless
+    /// sample's brick ([`crate::gpu::occupancy::slab_apron`]), and a brick is occupied unless
     /// the function is zero over its whole range ([`BrickGrid::occupancy_preintegrated`]).
     pub(crate) fn boxes(
         &mut self,
@@ -147,7 +147,7 @@ impl OccupancyCache {
         let arc: &Arc<Volume> = scene.volume_arc();
         // Pre-integrated slabs reach past their front sample's brick: the grid's apron follows.
         let apron = slab.map_or([1; 3], |(_, length)| {
-            crate::methods::raycast::slab_apron(length, scene.volume().spacing())
+            crate::gpu::occupancy::slab_apron(length, scene.volume().spacing())
         });
         let same_volume = self.volume.as_ref().is_some_and(|(w, f, b)| {
             w.upgrade().is_some_and(|v| Arc::ptr_eq(&v, arc)) && *f == format && *b == brick
@@ -173,7 +173,7 @@ impl OccupancyCache {
             };
             self.occupied = occupancy.iter().filter(|&&o| o != 0).count();
             self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
-            self.distances = crate::methods::raycast::skip_distances(&occupancy, grid.dims());
+            self.distances = crate::gpu::occupancy::skip_distances(&occupancy, grid.dims());
             self.generation += 1;
             self.key = Some((tf.clone(), range, preint));
         }
@@ -206,8 +206,7 @@ impl OccupancyCache {
 /// and the unit's index, the largest corner and 0.
 pub type BoxInstance = [f32; 8];
 
-/// Bytes per [`BoxInstance`].
-pub(crate) const BOX_INSTANCE_BYTES: u64 = 32;
+pub(crate) use crate::gpu::composite::BOX_INSTANCE_BYTES;
 
 /// The boxes each drawing unit draws: the instances of unit `u` are
 /// `instances[ranges[u][0]]` and `instances[ranges[u][1]]`.

@@ -63,14 +63,15 @@ use crate::error::{Error, Result};
 use crate::gpu::composite::{self, Compositor, Program};
 use crate::gpu::culling::{box_back_faces, CullOptions};
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
-use crate::gpu::resources::VolumeSlot;
+use crate::gpu::volume::VolumeSlot;
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
     VolumeFormat,
 };
+use crate::gpu::{GpuMethod, GpuRenderer};
 use crate::methods::proxy::{ProxyGeometry, SliceSetup};
 use crate::methods::skipping::{self, OccupancyCache, PlaneLattice, UnitBoxes, WorldBox};
-use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
+use crate::render::{EncodeStats, FrameSpec, Method};
 use crate::scene::camera::CameraFrame;
 use crate::scene::classification::{
     ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
@@ -308,7 +309,7 @@ impl ViewAlignedSlicer {
     /// A view-aligned slicer on `ctx`. Fails when `options.slices_per_pass` is 0 or the
     /// device cannot filter `options.volume_format`.
     pub fn new(ctx: &GpuContext, options: ViewAlignedOptions) -> Result<ViewAlignedSlicer> {
-        crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
+        crate::gpu::volume_format::check_volume_format(ctx, options.volume_format)?;
         let cull = options.cull_options()?;
         let device = ctx.device();
         ctx.scoped("creating the view-aligned slicer", || {
@@ -354,7 +355,7 @@ impl ViewAlignedSlicer {
                 shader_pipeline_layout,
                 pipelines: PipelineCache::default(),
                 va_buffer,
-                whole_volume: crate::gpu::resources::identity_brick_buffer(ctx),
+                whole_volume: crate::gpu::bricks::identity_brick_buffer(ctx),
                 no_atlas: crate::gpu::bricks::NoAtlas::new(ctx),
                 atlas: None,
                 scene_binding,
@@ -545,7 +546,7 @@ impl ViewAlignedSlicer {
             return Ok(());
         }
         let Some((leaps, _)) = &self.leaps else {
-            return Err(crate::render::not_prepared(Method::ViewAligned));
+            return Err(crate::gpu::not_prepared(Method::ViewAligned));
         };
         let leaps_view = leaps.create_view(&Default::default());
         let (view, sampler, atlas_uniforms, page) = match (&self.volume, &self.atlas) {
@@ -556,7 +557,7 @@ impl ViewAlignedSlicer {
                 &self.no_atlas.page_view,
             ),
             (None, Some(a)) => (a.view(), a.sampler(), a.uniforms(), a.page_view()),
-            (None, None) => return Err(crate::render::not_prepared(Method::ViewAligned)),
+            (None, None) => return Err(crate::gpu::not_prepared(Method::ViewAligned)),
         };
         self.bind_group = Some(crate::gpu::resources::volume3d_group(
             ctx,
@@ -626,7 +627,7 @@ impl ViewAlignedSlicer {
         if !atlas_fits || scene.part().is_some() {
             self.atlas = None;
             // Pre-integrated slabs reach the farther plane from their front sample's brick.
-            let apron = crate::methods::raycast::brick_apron(
+            let apron = crate::gpu::occupancy::brick_apron(
                 self.decision.chosen,
                 longest_slab,
                 volume.spacing(),
@@ -747,7 +748,7 @@ impl ViewAlignedSlicer {
             .pipelines
             .get(&self.ctx, &desc("vs_fullscreen", &fragment, view_format))?;
         let (Some((frames, in_use)), Some((leaps, _))) = (&mut self.frames, &self.leaps) else {
-            return Err(crate::render::not_prepared(Method::ViewAligned));
+            return Err(crate::gpu::not_prepared(Method::ViewAligned));
         };
         let volume = scene.volume();
         let order: Vec<usize> = frames
@@ -1016,7 +1017,7 @@ impl GpuRenderer for ViewAlignedSlicer {
             );
         }
         let (Some(pipeline), Some(group)) = (&self.prepared, &self.bind_group) else {
-            return Err(crate::render::not_prepared(Method::ViewAligned));
+            return Err(crate::gpu::not_prepared(Method::ViewAligned));
         };
         let bind = |pass: &mut wgpu::RenderPass<'_>| {
             pass.set_pipeline(pipeline);
@@ -1026,7 +1027,7 @@ impl GpuRenderer for ViewAlignedSlicer {
         let label = "volslice view-aligned";
         if self.compositor.stencil_mode() {
             let Some(boxes) = &self.box_buffer else {
-                return Err(crate::render::not_prepared(Method::ViewAligned));
+                return Err(crate::gpu::not_prepared(Method::ViewAligned));
             };
             let bytes = self.units.len() as u64 * skipping::BOX_INSTANCE_BYTES;
             return self.compositor.record_units(

@@ -94,7 +94,7 @@ impl TransferFunction {
         let raw: TfJson = serde_json::from_str(text).map_err(|e| {
             Error::InvalidTransferFunction(format!(
                 "bad JSON: {}",
-                crate::io::quote(&e.to_string())
+                crate::files::quote(&e.to_string())
             ))
         })?;
         let mut points = Vec::with_capacity(raw.points.len());
@@ -143,7 +143,7 @@ impl TransferFunction {
         let path = path.as_ref();
         let in_file =
             |m: String| Error::InvalidTransferFunction(format!("{}: {m}", path.display()));
-        let (file, len) = crate::io::open_regular_as(path, "transfer functions", in_file)?;
+        let (file, len) = crate::files::open_regular_as(path, "transfer functions", in_file)?;
         if len > MAX_JSON_BYTES {
             return Err(in_file(too_big(len)));
         }

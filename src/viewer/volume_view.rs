@@ -3,9 +3,10 @@
 //! background and encodes sRGB into the `rgba8unorm` texture egui shows. Needs no window.
 
 use crate::error::{Error, Result};
+use crate::gpu::GpuRenderer;
 use crate::gpu::{DisplayPass, GpuContext, Target};
 use crate::methods::MethodConfig;
-use crate::render::{GpuRenderer, Method};
+use crate::render::Method;
 use crate::scene::Scene;
 
 use super::controls::Settings;

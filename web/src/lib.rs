@@ -17,7 +17,7 @@ use volslice::measure::compare::{default_entries, heat_scale};
 use volslice::measure::draw::{heat, to_srgb8};
 use volslice::measure::metrics::{self, Metrics};
 use volslice::methods::{AllOptions, MethodConfig};
-use volslice::render::GpuRenderer;
+use volslice::gpu::GpuRenderer;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::transfer::presets;
 use volslice::{Camera, FrameSpec, Image, Light, Method, Projection, Scene, TransferFunction};
@@ -496,8 +496,8 @@ impl App {
     }
 
     /// The comparison demo (`volslice compare`'s line-up: the CPU f64 reference, the GPU ray
-    /// caster without early termination, axis-aligned slicing with and without the two-slice
-    /// blend, view-aligned slicing) at `width x height`, the reference at `reference_step`
+    /// caster, axis-aligned slicing with and without the two-slice blend, view-aligned
+    /// slicing, each at the page's options) at `width x height`, the reference at `reference_step`
     /// voxels (0: the methods' own step, as `compare` does by default). Resolves to JSON:
     /// `{"rows": [{label, rmse_color, rmse_alpha, psnr_color, max_abs_color, max_abs_alpha,
     /// millis}], "scale": [low_exp, high_exp]}`; the panels' images and heat maps stay for

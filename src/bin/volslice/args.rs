@@ -234,3 +234,52 @@ pub(crate) fn parse_slices_per_pass(s: &str) -> anyhow::Result<Option<u32>> {
         _ => bail!("--slices-per-pass {s:?}: use auto or a whole number from 1"),
     }
 }
+
+/// `--stats FILE`: a `.json` file in a folder that exists and can be written.
+pub(crate) fn check_stats_path(p: &std::path::Path) -> anyhow::Result<()> {
+    let json = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    if !json {
+        anyhow::bail!("--stats {}: use a .json file", p.display());
+    }
+    if p.is_dir() {
+        anyhow::bail!("--stats {}: is a folder", p.display());
+    }
+    if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            anyhow::bail!(
+                "--stats {}: folder {} does not exist",
+                p.display(),
+                dir.display()
+            );
+        }
+    }
+    // Read-only folders and /sys: say so before the render.
+    volslice::io::output::check_writable(p).map_err(|e| anyhow::anyhow!("--stats: {e}"))?;
+    Ok(())
+}
+
+/// `--out FILE`: a `.png` or `.exr` file in a folder that exists and can be written.
+pub(crate) fn check_output_path(p: &std::path::Path) -> anyhow::Result<()> {
+    let ext = p
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if ext != "png" && ext != "exr" {
+        anyhow::bail!("--out {}: the extension must be .png or .exr", p.display());
+    }
+    if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            anyhow::bail!(
+                "--out {}: folder {} does not exist",
+                p.display(),
+                dir.display()
+            );
+        }
+    }
+    // Read-only folders, /sys, a directory given as the file: say so before the render.
+    volslice::io::output::check_writable(p).map_err(|e| anyhow::anyhow!("--out: {e}"))?;
+    Ok(())
+}

@@ -12,8 +12,8 @@ use volslice::scene::phantom::Phantom;
 use volslice::scene::volume::VoxelBox;
 use volslice::{FrameSpec, Method, Scene, Volume};
 
-use crate::args::{parse_rgb, parse_size};
-use crate::render_cmd::{check_output_path, check_stats_path, RenderArgs};
+use crate::args::{check_output_path, check_stats_path, parse_rgb, parse_size};
+use crate::render_cmd::RenderArgs;
 
 /// The kd-tree's brick when `--brick-size` is not given: cores of 32 voxels (64 texels with
 /// a pre-integrated apron), small enough that 4 ranks find several visible bricks each in a
@@ -112,7 +112,7 @@ fn run_rank(a: &RenderArgs, comm: &MpiComm) -> anyhow::Result<()> {
         .classification
         .fixed()
         .unwrap_or(volslice::scene::preintegration::Classification::PreIntegrated);
-    let reach = volslice::methods::raycast::brick_apron(classification, 2.0 * step, spacing);
+    let reach = volslice::gpu::occupancy::brick_apron(classification, 2.0 * step, spacing);
     let dist = DistributedOptions {
         brick_size: brick,
         apron: reach.map(|r| r + 1),

@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use volslice::gpu::{estimate_bytes, VolumeFormat};
+use volslice::gpu::VolumeFormat;
+use volslice::methods::estimate_bytes;
 use volslice::scene::histogram::Histogram;
 use volslice::scene::transfer::presets::{self, Choice};
 use volslice::{Method, Volume};

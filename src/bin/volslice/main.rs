@@ -45,6 +45,7 @@ fn main() {
     env_logger_init();
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Render(a) if a.distributed => distributed(*a),
         Command::Render(a) => render_cmd::run(*a),
         Command::Compare(a) => compare_cmd::run(*a),
         Command::Sweep(a) => sweep_cmd::run(*a),
@@ -56,6 +57,21 @@ fn main() {
     if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(1);
+    }
+}
+
+/// `volslice render --distributed`: one rank of an MPI job, where volslice is built with MPI.
+fn distributed(a: render_cmd::RenderArgs) -> anyhow::Result<()> {
+    #[cfg(feature = "mpi")]
+    return distributed_cmd::run(a);
+    #[cfg(not(feature = "mpi"))]
+    {
+        let _ = a;
+        anyhow::bail!(
+            "--distributed needs a volslice built with MPI: cargo build --release --features \
+             mpi (OpenMPI: apt-get install libopenmpi-dev openmpi-bin libclang-dev), then \
+             mpirun -np N target/release/volslice render --distributed ..."
+        )
     }
 }
 

@@ -18,7 +18,10 @@ use volslice::scene::optics::OpacityCorrection;
 use volslice::scene::optics::Termination;
 use volslice::{FrameSpec, Method};
 
-use crate::args::{parse_format, parse_rgb, parse_size, parse_slices_per_pass, SceneArgs};
+use crate::args::{
+    check_output_path, check_stats_path, parse_format, parse_rgb, parse_size,
+    parse_slices_per_pass, SceneArgs,
+};
 
 /// Arguments of `volslice render`.
 #[derive(Args, Debug)]
@@ -286,18 +289,9 @@ impl MethodArgs {
 /// The most `--frames` a render takes.
 const MAX_FRAMES: i64 = 10_000;
 
-/// Runs `volslice render`.
+/// Runs `volslice render` in one process (`--distributed` is `distributed_cmd::run`'s, which
+/// `main` calls instead).
 pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
-    if a.distributed {
-        #[cfg(feature = "mpi")]
-        return crate::distributed_cmd::run(a);
-        #[cfg(not(feature = "mpi"))]
-        anyhow::bail!(
-            "--distributed needs a volslice built with MPI: cargo build --release --features \
-             mpi (OpenMPI: apt-get install libopenmpi-dev openmpi-bin libclang-dev), then \
-             mpirun -np N target/release/volslice render --distributed ..."
-        );
-    }
     let method: Method = a.method.parse()?;
     let (w, h) = parse_size(&a.size)?;
     let frames = check_frames(a.frames)?;
@@ -455,51 +449,4 @@ fn check_frames(n: i64) -> anyhow::Result<usize> {
         anyhow::bail!("--frames {n}: must be a whole number in 1..={MAX_FRAMES}");
     }
     Ok(n as usize)
-}
-
-pub(crate) fn check_stats_path(p: &std::path::Path) -> anyhow::Result<()> {
-    let json = p
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
-    if !json {
-        anyhow::bail!("--stats {}: use a .json file", p.display());
-    }
-    if p.is_dir() {
-        anyhow::bail!("--stats {}: is a folder", p.display());
-    }
-    if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !dir.is_dir() {
-            anyhow::bail!(
-                "--stats {}: folder {} does not exist",
-                p.display(),
-                dir.display()
-            );
-        }
-    }
-    // Read-only folders and /sys: say so before the render.
-    volslice::io::output::check_writable(p).map_err(|e| anyhow::anyhow!("--stats: {e}"))?;
-    Ok(())
-}
-
-pub(crate) fn check_output_path(p: &std::path::Path) -> anyhow::Result<()> {
-    let ext = p
-        .extension()
-        .map(|e| e.to_string_lossy().to_lowercase())
-        .unwrap_or_default();
-    if ext != "png" && ext != "exr" {
-        anyhow::bail!("--out {}: the extension must be .png or .exr", p.display());
-    }
-    if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !dir.is_dir() {
-            anyhow::bail!(
-                "--out {}: folder {} does not exist",
-                p.display(),
-                dir.display()
-            );
-        }
-    }
-    // Read-only folders, /sys, a directory given as the file: say so before the render.
-    volslice::io::output::check_writable(p).map_err(|e| anyhow::anyhow!("--out: {e}"))?;
-    Ok(())
 }

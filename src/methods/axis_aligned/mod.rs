@@ -79,7 +79,8 @@ use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
     VolumeFormat,
 };
-use crate::render::{EncodeStats, FrameSpec, GpuMethod, GpuRenderer, Method};
+use crate::gpu::{GpuMethod, GpuRenderer};
+use crate::render::{EncodeStats, FrameSpec, Method};
 use crate::scene::classification::{
     ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
 };
@@ -414,7 +415,7 @@ impl AxisAlignedSlicer {
     /// device cannot blend.
     pub fn new(ctx: &GpuContext, options: AxisAlignedOptions) -> Result<AxisAlignedSlicer> {
         options.check()?;
-        crate::gpu::resources::check_volume_format(ctx, options.volume_format)?;
+        crate::gpu::volume_format::check_volume_format(ctx, options.volume_format)?;
         let compositor = Compositor::new(
             ctx,
             Method::AxisAligned,
@@ -591,7 +592,7 @@ impl AxisAlignedSlicer {
         // A part's samples, two-slice blends, gradients and slabs must read held voxels.
         crate::gpu::bricks::check_part_held(
             scene,
-            crate::methods::raycast::brick_apron(
+            crate::gpu::occupancy::brick_apron(
                 self.decision.chosen,
                 slab.map_or(h, |(_, longest)| longest),
                 scene.volume().spacing(),
@@ -678,7 +679,7 @@ impl AxisAlignedSlicer {
                         &self.sampler,
                     )
                 })
-                .ok_or_else(|| crate::render::not_prepared(Method::AxisAligned))?;
+                .ok_or_else(|| crate::gpu::not_prepared(Method::AxisAligned))?;
             passes.push((pipeline, group));
         }
         let fade = match crossfade {
@@ -781,14 +782,14 @@ impl GpuRenderer for AxisAlignedSlicer {
         let frame = self
             .prepared
             .as_ref()
-            .ok_or_else(|| crate::render::not_prepared(Method::AxisAligned))?;
+            .ok_or_else(|| crate::gpu::not_prepared(Method::AxisAligned))?;
         let label = "axis-aligned slices";
         if self.compositor.stencil_mode() {
             let pass = &self.passes[0];
             let (Some((pipeline, group)), Some((boxes, bytes))) =
                 (frame.passes.first(), pass.boxes())
             else {
-                return Err(crate::render::not_prepared(Method::AxisAligned));
+                return Err(crate::gpu::not_prepared(Method::AxisAligned));
             };
             let units = if pass.slices == 0 { 0 } else { pass.draws };
             return self.compositor.record_units(
@@ -824,7 +825,7 @@ impl GpuRenderer for AxisAlignedSlicer {
             let (first, draws) = (&self.passes[0], self.passes[0].draws);
             let draws = if first.slices == 0 { 0 } else { draws };
             let Some((pipeline, group)) = frame.passes.first() else {
-                return Err(crate::render::not_prepared(Method::AxisAligned));
+                return Err(crate::gpu::not_prepared(Method::AxisAligned));
             };
             return self
                 .compositor

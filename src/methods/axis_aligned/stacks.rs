@@ -7,7 +7,8 @@ use web_time::Instant;
 
 use crate::error::Result;
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
-use crate::gpu::resources::{texture_entry, VolumeSlot};
+use crate::gpu::resources::texture_entry;
+use crate::gpu::volume::VolumeSlot;
 use crate::gpu::{GpuContext, VolumeFormat};
 use crate::scene::Scene;
 
@@ -344,9 +345,7 @@ impl Stacks {
         let layers = dims[a];
         VolumeSlot::sync(&mut self.source, &self.ctx, scene, format)?;
         let Some(source) = &self.source else {
-            return Err(crate::render::not_prepared(
-                crate::render::Method::AxisAligned,
-            ));
+            return Err(crate::gpu::not_prepared(crate::render::Method::AxisAligned));
         };
         let build_pipeline = self.pipelines.get(
             &self.ctx,
@@ -362,7 +361,7 @@ impl Stacks {
         let align = u64::from(self.ctx.limits().min_uniform_buffer_offset_alignment);
         let stride = (std::mem::size_of::<BuildUniforms>() as u64).div_ceil(align) * align;
         let mut uniforms = Vec::new();
-        crate::gpu::resources::try_reserve(
+        crate::gpu::volume::try_reserve(
             &mut uniforms,
             stride * u64::from(layers),
             "the axis-aligned stack build's uniforms",
@@ -484,7 +483,7 @@ impl Stacks {
             );
             pending += data.len() as u64;
             // As GpuVolume::upload: free wgpu's staging copies every 64 MiB.
-            if pending >= crate::gpu::resources::UPLOAD_SLAB_BYTES {
+            if pending >= crate::gpu::volume::UPLOAD_SLAB_BYTES {
                 self.ctx.queue().submit([]);
                 self.ctx.wait()?;
                 pending = 0;
