@@ -1,0 +1,398 @@
+//! Each slice's attributes, and the series' geometry from them: positions, spacing,
+//! orientation.
+
+use super::*;
+
+/// What one slice says about its geometry and samples, checked.
+pub(super) struct Slice {
+    pub(super) image: Image,
+    pub(super) rows: u32,
+    pub(super) columns: u32,
+    pub(super) bits_allocated: u16,
+    pub(super) bits_stored: u16,
+    pub(super) high_bit: u16,
+    pub(super) signed: bool,
+    pub(super) photometric: String,
+    pub(super) slope: f64,
+    pub(super) intercept: f64,
+    pub(super) pixel_spacing: Option<[f64; 2]>,
+    pub(super) iop: Option<[f64; 6]>,
+    pub(super) ipp: Option<[f64; 3]>,
+    /// Position along the normal (mm), once known.
+    pub(super) position: f64,
+}
+
+pub(super) fn floats(image: &Image, tag: Tag, what: &str, n: usize, path: &Path) -> Result<Option<Vec<f64>>> {
+    let Some(e) = image.header.element_opt(tag).ok().flatten() else {
+        return Ok(None);
+    };
+    if e.is_empty() {
+        return Ok(None);
+    }
+    let bad = |why: String| format_err(path, format!("{}: {what} {why}", image.name));
+    let v = e
+        .to_multi_float64()
+        .map_err(|err| bad(format!("is not a list of numbers ({err})")))?;
+    if v.len() != n {
+        return Err(bad(format!("has {} values, not {n}: {v:?}", v.len())));
+    }
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(bad(format!("has a non-finite value: {v:?}")));
+    }
+    Ok(Some(v))
+}
+
+pub(super) fn uint(image: &Image, tag: Tag, what: &str, path: &Path) -> Result<Option<u32>> {
+    let Some(e) = image.header.element_opt(tag).ok().flatten() else {
+        return Ok(None);
+    };
+    if e.is_empty() {
+        return Ok(None);
+    }
+    e.to_int::<u32>().map(Some).map_err(|err| {
+        format_err(
+            path,
+            format!(
+                "{}: {what} is not a non-negative integer ({err})",
+                image.name
+            ),
+        )
+    })
+}
+
+pub(super) fn parse_slice(path: &Path, image: Image) -> Result<Slice> {
+    let name = image.name.clone();
+    let err = |why: String| format_err(path, format!("{name}: {why}"));
+    let need = |v: Option<u32>, what: &str| v.ok_or_else(|| err(format!("no {what}")));
+    let rows = need(uint(&image, tags::ROWS, "Rows", path)?, "Rows")?;
+    let columns = need(uint(&image, tags::COLUMNS, "Columns", path)?, "Columns")?;
+    let frames = uint(&image, tags::NUMBER_OF_FRAMES, "NumberOfFrames", path)?.unwrap_or(1);
+    if frames > 1 {
+        return Err(err(format!(
+            "a multi-frame image ({frames} frames); volslice reads series of single-frame \
+             images only"
+        )));
+    }
+    let samples = uint(&image, tags::SAMPLES_PER_PIXEL, "SamplesPerPixel", path)?.unwrap_or(1);
+    let photometric = image.text(tags::PHOTOMETRIC_INTERPRETATION);
+    if samples != 1 || !matches!(photometric.as_str(), "MONOCHROME1" | "MONOCHROME2") {
+        return Err(err(format!(
+            "PhotometricInterpretation {photometric:?} with {samples} samples per pixel; \
+             volslice reads grey images only (MONOCHROME1 or MONOCHROME2)"
+        )));
+    }
+    let bits_allocated = need(
+        uint(&image, tags::BITS_ALLOCATED, "BitsAllocated", path)?,
+        "BitsAllocated",
+    )?;
+    if bits_allocated != 8 && bits_allocated != 16 {
+        return Err(err(format!(
+            "BitsAllocated {bits_allocated}; volslice reads 8- and 16-bit samples"
+        )));
+    }
+    let bits_stored =
+        uint(&image, tags::BITS_STORED, "BitsStored", path)?.unwrap_or(bits_allocated);
+    let high_bit =
+        uint(&image, tags::HIGH_BIT, "HighBit", path)?.unwrap_or(bits_stored.saturating_sub(1));
+    if bits_stored == 0
+        || bits_stored > bits_allocated
+        || high_bit >= bits_allocated
+        || high_bit + 1 < bits_stored
+    {
+        return Err(err(format!(
+            "BitsStored {bits_stored} and HighBit {high_bit} do not fit BitsAllocated \
+             {bits_allocated}"
+        )));
+    }
+    let signed = match uint(
+        &image,
+        tags::PIXEL_REPRESENTATION,
+        "PixelRepresentation",
+        path,
+    )?
+    .unwrap_or(0)
+    {
+        0 => false,
+        1 => true,
+        r => {
+            return Err(err(format!(
+                "PixelRepresentation {r}, not 0 (unsigned) or 1 (signed)"
+            )))
+        }
+    };
+    let one = |tag, what| -> Result<Option<f64>> {
+        Ok(floats(&image, tag, what, 1, path)?.map(|v| v[0]))
+    };
+    let slope = one(tags::RESCALE_SLOPE, "RescaleSlope")?.unwrap_or(1.0);
+    let intercept = one(tags::RESCALE_INTERCEPT, "RescaleIntercept")?.unwrap_or(0.0);
+    if slope == 0.0 {
+        return Err(err(
+            "RescaleSlope is 0: every sample would be the intercept".into(),
+        ));
+    }
+    let pixel_spacing =
+        floats(&image, tags::PIXEL_SPACING, "PixelSpacing", 2, path)?.map(|v| [v[0], v[1]]);
+    if let Some(ps) = pixel_spacing {
+        if ps.iter().any(|&s| s <= 0.0) {
+            return Err(err(format!("PixelSpacing {ps:?} is not positive")));
+        }
+    }
+    let iop = floats(
+        &image,
+        tags::IMAGE_ORIENTATION_PATIENT,
+        "ImageOrientationPatient",
+        6,
+        path,
+    )?
+    .map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]]);
+    let ipp = floats(
+        &image,
+        tags::IMAGE_POSITION_PATIENT,
+        "ImagePositionPatient",
+        3,
+        path,
+    )?
+    .map(|v| [v[0], v[1], v[2]]);
+    let narrow = |v: u32| v as u16;
+    Ok(Slice {
+        image,
+        rows,
+        columns,
+        bits_allocated: narrow(bits_allocated),
+        bits_stored: narrow(bits_stored),
+        high_bit: narrow(high_bit),
+        signed,
+        photometric,
+        slope,
+        intercept,
+        pixel_spacing,
+        iop,
+        ipp,
+        position: 0.0,
+    })
+}
+
+/// The geometry of a checked, sorted stack.
+pub(super) struct Geometry {
+    pub(super) spacing: [f64; 3],
+    pub(super) orientation: Option<Orientation>,
+}
+
+/// An attribute's values for a message, or `none`.
+pub(super) fn values<const N: usize>(v: Option<[f64; N]>) -> String {
+    match v {
+        Some(v) => format!("{v:?}"),
+        None => "none".into(),
+    }
+}
+
+pub(super) fn fmt3(v: DVec3) -> String {
+    format!("({:.4}, {:.4}, {:.4})", v.x, v.y, v.z)
+}
+
+/// Checks the slices against the first, sorts them along the normal and finds the step.
+pub(super) fn geometry(path: &Path, slices: &mut [Slice]) -> Result<Geometry> {
+    let first = &slices[0];
+    for s in &slices[1..] {
+        let differ = |what: &str, a: String, b: String| {
+            Err(format_err(
+                path,
+                format!(
+                    "mixed {what} in one series: {} has {a}, {} has {b}",
+                    first.image.name, s.image.name
+                ),
+            ))
+        };
+        if (s.columns, s.rows) != (first.columns, first.rows) {
+            return differ(
+                "image sizes (Columns x Rows)",
+                format!("{}x{}", first.columns, first.rows),
+                format!("{}x{}", s.columns, s.rows),
+            );
+        }
+        let format = |s: &Slice| {
+            format!(
+                "{} bits {} {}",
+                s.bits_allocated,
+                if s.signed { "signed" } else { "unsigned" },
+                s.photometric
+            )
+        };
+        if format(s) != format(first) {
+            return differ("pixel formats", format(first), format(s));
+        }
+        let close =
+            |a: &[f64], b: &[f64], tol: f64| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol);
+        match (first.pixel_spacing, s.pixel_spacing) {
+            (Some(a), Some(b)) if close(&a, &b, 1e-4 * a[0].max(a[1])) => {}
+            (None, None) => {}
+            (a, b) => return differ("PixelSpacing", values(a), values(b)),
+        }
+        match (first.iop, s.iop) {
+            (Some(a), Some(b)) if close(&a, &b, 1e-4) => {}
+            (None, None) => {}
+            (a, b) => {
+                return differ(
+                    "ImageOrientationPatient (slices of different planes)",
+                    values(a),
+                    values(b),
+                )
+            }
+        }
+    }
+    let [row_spacing, col_spacing] = match first.pixel_spacing {
+        Some(ps) => ps,
+        None => {
+            return Err(format_err(
+                path,
+                format!(
+                    "{}: no PixelSpacing (0028,0030): the pixel size is unknown",
+                    first.image.name
+                ),
+            ))
+        }
+    };
+    let pixel = row_spacing.min(col_spacing);
+    if slices.len() == 1 {
+        let s = &slices[0];
+        let one = |tag, what| -> Result<Option<f64>> {
+            Ok(floats(&s.image, tag, what, 1, path)?.map(|v| v[0]))
+        };
+        let step = one(tags::SPACING_BETWEEN_SLICES, "SpacingBetweenSlices")?
+            .filter(|&d| d > 0.0)
+            .or(one(tags::SLICE_THICKNESS, "SliceThickness")?.filter(|&d| d > 0.0))
+            .unwrap_or(1.0);
+        let orientation = match (s.iop, s.ipp) {
+            (Some(iop), Some(ipp)) => Some(orientation(path, &s.image.name, iop, ipp)?),
+            _ => None,
+        };
+        return Ok(Geometry {
+            spacing: [col_spacing, row_spacing, step],
+            orientation,
+        });
+    }
+    let need = |s: &Slice| -> Result<([f64; 6], [f64; 3])> {
+        match (s.iop, s.ipp) {
+            (Some(iop), Some(ipp)) => Ok((iop, ipp)),
+            _ => Err(format_err(
+                path,
+                format!(
+                    "{}: no ImageOrientationPatient or ImagePositionPatient, so the slices \
+                     cannot be ordered",
+                    s.image.name
+                ),
+            )),
+        }
+    };
+    let (iop, _) = need(first)?;
+    let row = DVec3::new(iop[0], iop[1], iop[2]);
+    let col = DVec3::new(iop[3], iop[4], iop[5]);
+    let normal = row.cross(col).normalize_or_zero();
+    if normal == DVec3::ZERO || !normal.is_finite() {
+        return Err(format_err(
+            path,
+            format!(
+                "{}: ImageOrientationPatient {iop:?} has parallel or zero directions",
+                first.image.name
+            ),
+        ));
+    }
+    for s in slices.iter_mut() {
+        let (_, ipp) = need(s)?;
+        s.position = DVec3::from_array(ipp).dot(normal);
+    }
+    slices.sort_by(|a, b| a.position.total_cmp(&b.position));
+    let p0 = DVec3::from_array(slices[0].ipp.unwrap_or_default());
+    for s in &slices[1..] {
+        let d = DVec3::from_array(s.ipp.unwrap_or_default()) - p0;
+        let along = d.dot(normal);
+        let off = (d - along * normal).length();
+        if off > IN_PLANE_TOLERANCE * pixel {
+            return Err(format_err(
+                path,
+                format!(
+                    "the slices are sheared (gantry tilt of {:.2} degrees?): {} at {} lies \
+                     {off:.3} mm off the slice normal {} through {} at {} (more than a quarter \
+                     pixel, {:.3} mm); volslice cannot stack a sheared grid as a box, resample \
+                     the series first",
+                    off.atan2(along.abs()).to_degrees(),
+                    s.image.name,
+                    fmt3(p0 + d),
+                    fmt3(normal),
+                    slices[0].image.name,
+                    fmt3(p0),
+                    IN_PLANE_TOLERANCE * pixel
+                ),
+            ));
+        }
+    }
+    let gaps: Vec<f64> = slices
+        .windows(2)
+        .map(|w| w[1].position - w[0].position)
+        .collect();
+    let mut sorted = gaps.clone();
+    sorted.sort_by(f64::total_cmp);
+    let step = sorted[(sorted.len() - 1) / 2];
+    let (rel, abs) = SLICE_GAP_TOLERANCE;
+    let duplicate = 1e-3_f64.max(0.01 * pixel);
+    for (n, &g) in gaps.iter().enumerate() {
+        let (a, b) = (&slices[n], &slices[n + 1]);
+        if g <= duplicate {
+            return Err(format_err(
+                path,
+                format!(
+                    "two slices at position {:.3} mm along the normal: {} and {} (a series of \
+                     several volumes, such as time points or echoes, is not read)",
+                    a.position, a.image.name, b.image.name
+                ),
+            ));
+        }
+    }
+    for (n, &g) in gaps.iter().enumerate() {
+        if (g - step).abs() > rel * step + abs {
+            let (a, b) = (&slices[n], &slices[n + 1]);
+            let missing = (g / step).round();
+            let why = if missing >= 2.0 && (g - missing * step).abs() <= rel * g + abs {
+                let k = missing as u64 - 1;
+                if k == 1 {
+                    "a slice is missing".to_string()
+                } else {
+                    format!("{k} slices are missing")
+                }
+            } else {
+                format!(
+                    "the spacing is not uniform (tolerance {}% + {abs} mm)",
+                    rel * 100.0
+                )
+            };
+            return Err(format_err(
+                path,
+                format!(
+                    "slice gap of {g:.3} mm between positions {:.3} ({}) and {:.3} ({}) where the \
+                     series steps {step:.3} mm: {why}",
+                    a.position, a.image.name, b.position, b.image.name
+                ),
+            ));
+        }
+    }
+    let n = slices.len();
+    let mean = (slices[n - 1].position - slices[0].position) / (n - 1) as f64;
+    let orientation = orientation(
+        path,
+        &slices[0].image.name,
+        iop,
+        slices[0].ipp.unwrap_or_default(),
+    )?;
+    Ok(Geometry {
+        spacing: [col_spacing, row_spacing, mean],
+        orientation: Some(orientation),
+    })
+}
+
+pub(super) fn orientation(path: &Path, name: &str, iop: [f64; 6], ipp: [f64; 3]) -> Result<Orientation> {
+    let row = DVec3::new(iop[0], iop[1], iop[2]);
+    let col = DVec3::new(iop[3], iop[4], iop[5]);
+    let normal = row.cross(col).normalize_or_zero();
+    Orientation::from_lps([row.to_array(), col.to_array(), normal.to_array()], ipp)
+        .map_err(|e| in_field(path, &format!("{name}: ImageOrientationPatient {iop:?}"), e))
+}

@@ -1,0 +1,297 @@
+//! Where the volume lives: one texture shared with the context, an atlas of bricks, or bricks
+//! drawn one by one and streamed through the budget.
+
+use super::*;
+
+impl ViewAlignedSlicer {
+    pub(super) fn sync_volume(&mut self, scene: &Scene, longest_slab: f64) -> Result<()> {
+        let format = self.volume_format(scene.volume());
+        let volume_changed = self.sync_storage(scene, format, longest_slab)?;
+        let ctx = &self.ctx;
+        // The skip distances of the classification build_geometry made (none without
+        // skipping: one texel of distance 0, and the pipeline compiles leaps out).
+        let generation = self
+            .options
+            .empty_space_skipping
+            .then(|| self.occupancy.distances().2);
+        let leaps_changed = self.leaps.as_ref().map(|l| l.1) != Some(generation.unwrap_or(0));
+        if leaps_changed {
+            let (distances, dims, _) = self.occupancy.distances();
+            let dims = if generation.is_some() {
+                dims
+            } else {
+                [1, 1, 1]
+            };
+            let texture = crate::gpu::resources::occupancy_texture(
+                ctx,
+                "volslice view-aligned skip distances",
+                dims,
+            );
+            if generation.is_some() {
+                crate::gpu::resources::write_3d(ctx, &texture, distances, dims);
+            }
+            self.leaps = Some((texture, generation.unwrap_or(0)));
+        }
+        if self.frames.is_some() {
+            // Each brick binds its own group 1 (prepare).
+            self.bind_group = None;
+            return Ok(());
+        }
+        if !volume_changed && !leaps_changed && self.bind_group.is_some() {
+            return Ok(());
+        }
+        let Some((leaps, _)) = &self.leaps else {
+            return Err(crate::gpu::not_prepared(Method::ViewAligned));
+        };
+        let leaps_view = leaps.create_view(&Default::default());
+        let (view, sampler, atlas_uniforms, page) = match (&self.volume, &self.atlas) {
+            (Some(slot), _) => (
+                slot.gpu().view(),
+                slot.gpu().sampler(),
+                &self.no_atlas.uniforms,
+                &self.no_atlas.page_view,
+            ),
+            (None, Some(a)) => (a.view(), a.sampler(), a.uniforms(), a.page_view()),
+            (None, None) => return Err(crate::gpu::not_prepared(Method::ViewAligned)),
+        };
+        self.bind_group = Some(crate::gpu::resources::volume3d_group(
+            ctx,
+            "volslice view-aligned volume",
+            &self.volume_layout,
+            crate::gpu::resources::Volume3dGroup {
+                uniforms: &self.va_buffer,
+                volume: (view, sampler),
+                skip: &leaps_view,
+                brick: &self.whole_volume,
+                atlas: (atlas_uniforms, page),
+            },
+        ));
+        Ok(())
+    }
+
+    /// Makes the volume one texture (`volume`), or an atlas of the bricks a frame may read
+    /// (`atlas`) where it does not fit one, the budget, or `bricking` asks for bricks; true
+    /// when what is bound changed.
+    pub(super) fn sync_storage(
+        &mut self,
+        scene: &Scene,
+        format: VolumeFormat,
+        longest_slab: f64,
+    ) -> Result<bool> {
+        let ctx = &self.ctx.clone();
+        let volume = scene.volume();
+        let layout = crate::gpu::bricks::BrickLayout::plan(
+            volume.dims(),
+            [1; 3],
+            ctx.limits().max_texture_dimension_3d,
+            format.bytes(),
+            &self.options.bricking,
+        )?;
+        // A part (sort-last) is drawn brick by brick: only its bricks, from a clear image.
+        if layout.is_single() {
+            // A part needs bricks: refused here, naming why.
+            crate::gpu::bricks::bricks_in_part(&layout, scene)?;
+            self.frames = None;
+            let was_atlas = self.atlas.take().is_some();
+            self.options
+                .bricking
+                .check_single(volume.dims(), format.bytes())?;
+
+            return Ok(VolumeSlot::sync(&mut self.volume, ctx, scene, format)? || was_atlas);
+        }
+        self.volume = None;
+        // Post-classified with skipping: a brick no visible sample lies in or next to (the
+        // gradient's reach) is left out. Pre-integrated slabs read both ends wherever they
+        // lie, so every brick stays.
+        let grid = self.occupancy.grid();
+        let (distances, _, _) = self.occupancy.distances();
+        let in_use = match grid {
+            Some(g)
+                if self.options.empty_space_skipping
+                    && !self.decision.chosen.is_preintegrated() =>
+            {
+                crate::gpu::bricks::bricks_in_use(&layout, g, distances, 1)
+            }
+            _ => vec![true; layout.len()],
+        };
+        // Where the atlas would exceed the budget (or the device), frames are drawn brick by
+        // brick, streaming through the budget.
+        let budget = self.options.bricking.memory_budget;
+        let atlas_fits = crate::gpu::bricks::atlas_bytes(ctx, &layout, &in_use, format)
+            .is_ok_and(|bytes| budget.is_none_or(|b| bytes <= b));
+        if !atlas_fits || scene.part().is_some() {
+            self.atlas = None;
+            // Pre-integrated slabs reach the farther plane from their front sample's brick.
+            let apron = crate::gpu::occupancy::brick_apron(
+                self.decision.chosen,
+                longest_slab,
+                volume.spacing(),
+            );
+            let layout = crate::gpu::bricks::BrickLayout::plan(
+                volume.dims(),
+                apron,
+                ctx.limits().max_texture_dimension_3d,
+                format.bytes(),
+                &self.options.bricking,
+            )?;
+            let in_part = crate::gpu::bricks::bricks_in_part(&layout, scene)?;
+            let in_use: Vec<bool> = match grid {
+                Some(g) if self.options.empty_space_skipping => {
+                    crate::gpu::bricks::bricks_in_use(&layout, g, distances, 0)
+                }
+                _ => vec![true; layout.len()],
+            }
+            .into_iter()
+            .zip(in_part)
+            .map(|(used, ours)| used && ours)
+            .collect();
+            let same = self
+                .frames
+                .as_ref()
+                .is_some_and(|(f, _)| f.gpu.matches(scene.volume_arc(), format, &layout));
+            if same {
+                if let Some((_, used)) = &mut self.frames {
+                    *used = in_use;
+                }
+                return Ok(false);
+            }
+            self.frames = None;
+            self.frames = Some((
+                crate::gpu::bricks::BrickFrames::new(crate::gpu::bricks::GpuBricks::new(
+                    ctx,
+                    scene.volume_arc(),
+                    format,
+                    layout,
+                )),
+                in_use,
+            ));
+            return Ok(true);
+        }
+        self.frames = None;
+        if self
+            .atlas
+            .as_ref()
+            .is_some_and(|a| a.matches(scene.volume_arc(), format, &layout, &in_use))
+        {
+            return Ok(false);
+        }
+        // A left-out brick's samples read a value of a skip-grid brick its core overlaps:
+        // all of those are transparent under the transfer function.
+        let fill: Vec<f32> = layout
+            .bricks()
+            .map(|b| match grid {
+                Some(g) => {
+                    let e = g.brick_size();
+                    let [i, j, k] = [0, 1, 2].map(|a| (b.lo[a] / e).min(g.dims()[a] - 1));
+                    g.range(i, j, k).0
+                }
+                None => 0.0,
+            })
+            .collect();
+        self.atlas = None;
+        self.atlas = Some(crate::gpu::bricks::GpuAtlas::new(
+            ctx,
+            scene.volume_arc(),
+            format,
+            layout,
+            in_use,
+            &fill,
+            self.options.bricking.memory_budget,
+        )?);
+        Ok(true)
+    }
+
+    /// Prepares a brick-by-brick frame (`frames`): its pipelines, then the bricks drawn in
+    /// visibility order, streaming through the budget. Returns the bricks drawn.
+    pub(super) fn prepare_bricks(
+        &mut self,
+        scene: &Scene,
+        cam: &CameraFrame,
+        view_format: wgpu::TextureFormat,
+    ) -> Result<u32> {
+        let footprint = [Some(composite::FOOTPRINT_LAYOUT)];
+        let (shaded, perspective) = (scene.light().is_some(), cam.perspective);
+        let preintegrated = self.decision.chosen.is_preintegrated();
+        let correction = self.options.opacity_correction.pipeline_constant();
+        let termination = self.threshold.map_or(2.0, f64::from);
+        let desc = |vertex: &'static str, fragment: &str, format| {
+            PipelineDesc::bufferless(
+                "volslice view-aligned bricks",
+                &self.shader_pipeline_layout,
+                &self.shader,
+                (vertex, fragment),
+                format,
+            )
+            .flag("SHADING", shaded)
+            .flag("PERSPECTIVE", perspective)
+            .flag("BRICKED", true)
+            .flag("PREINTEGRATED", preintegrated)
+            .constant("OPACITY_CORRECTION", correction)
+            .constant("TERMINATION", termination)
+        };
+        let between = self.pipelines.get(
+            &self.ctx,
+            &desc(
+                "vs_footprint",
+                "fs_brick_bits",
+                wgpu::TextureFormat::Rgba32Uint,
+            )
+            .vertices(wgpu::PrimitiveTopology::TriangleList, &footprint),
+        )?;
+        let fragment = crate::gpu::fragment_entry("fs_brick", view_format);
+        let last = self
+            .pipelines
+            .get(&self.ctx, &desc("vs_fullscreen", &fragment, view_format))?;
+        let (Some((frames, in_use)), Some((leaps, _))) = (&mut self.frames, &self.leaps) else {
+            return Err(crate::gpu::not_prepared(Method::ViewAligned));
+        };
+        let volume = scene.volume();
+        let order: Vec<usize> = frames
+            .gpu
+            .layout()
+            .visibility_order(cam, volume.box_min(), volume.spacing())
+            .into_iter()
+            .filter(|&i| in_use[i])
+            .collect();
+        let drawn = order.len() as u32;
+        let leaps_view = leaps.create_view(&Default::default());
+        let (ctx, layout, va) = (&self.ctx, &self.volume_layout, &self.va_buffer);
+        let no_atlas = &self.no_atlas;
+        frames.prepare(
+            ctx,
+            cam,
+            volume,
+            order,
+            self.options.bricking.memory_budget,
+            self.compositor.prev_layout(),
+            &crate::gpu::bricks::BrickPipelines {
+                between: &between,
+                last: &last,
+                scene: self.scene_binding.group(),
+            },
+            &mut |view, sampler, brick| {
+                crate::gpu::resources::volume3d_group(
+                    ctx,
+                    "volslice view-aligned brick",
+                    layout,
+                    crate::gpu::resources::Volume3dGroup {
+                        uniforms: va,
+                        volume: (view, sampler),
+                        skip: &leaps_view,
+                        brick,
+                        atlas: (&no_atlas.uniforms, &no_atlas.page_view),
+                    },
+                )
+            },
+        )?;
+        self.brick_prepared = Some([between, last]);
+        Ok(drawn)
+    }
+
+    /// What the last brick-by-brick frame streamed (nothing for one texture or the atlas).
+    pub fn stream_stats(&self) -> crate::gpu::bricks::StreamStats {
+        self.frames
+            .as_ref()
+            .map_or_else(Default::default, |(f, _)| f.stats())
+    }
+}
