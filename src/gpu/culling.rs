@@ -28,9 +28,6 @@ use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
 use crate::gpu::GpuContext;
 use crate::scene::optics::Termination;
 
-/// The stencil attachment's format.
-pub(crate) const STENCIL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Stencil8;
-
 /// The stencil value of a culled pixel: above every unit's reference.
 const OPAQUE: u32 = 255;
 
@@ -57,39 +54,7 @@ pub(crate) fn box_back_faces(mirrored: bool) -> wgpu::Face {
     }
 }
 
-/// Which stencil test a pipeline runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub(crate) enum StencilUse {
-    /// Slices: pass where the unit's reference exceeds the stored value, then store it.
-    Units,
-    /// The occlusion check: store the reference (255) wherever the fragment survives.
-    Mark,
-}
-
-impl StencilUse {
-    /// The depth-stencil state of a pipeline.
-    pub(crate) fn state(self) -> wgpu::DepthStencilState {
-        let compare = match self {
-            StencilUse::Units => wgpu::CompareFunction::Greater,
-            StencilUse::Mark => wgpu::CompareFunction::Always,
-        };
-        let face = wgpu::StencilFaceState {
-            compare,
-            fail_op: wgpu::StencilOperation::Keep,
-            depth_fail_op: wgpu::StencilOperation::Keep,
-            pass_op: wgpu::StencilOperation::Replace,
-        };
-        wgpu::DepthStencilState::stencil(
-            STENCIL_FORMAT,
-            wgpu::StencilState {
-                front: face,
-                back: face,
-                read_mask: 0xff,
-                write_mask: 0xff,
-            },
-        )
-    }
-}
+pub(crate) use crate::gpu::pipeline::{StencilUse, STENCIL_FORMAT};
 
 /// What a slicer's frame spends fragments on.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

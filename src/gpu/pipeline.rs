@@ -38,7 +38,7 @@ pub(crate) struct PipelineDesc<'a> {
     /// Values of the WGSL `override` constants.
     pub(crate) constants: Vec<(&'static str, f64)>,
     /// The stencil test, where the pass has a stencil attachment (`gpu::culling`).
-    pub(crate) stencil: Option<crate::gpu::culling::StencilUse>,
+    pub(crate) stencil: Option<StencilUse>,
     /// Faces not drawn.
     pub(crate) cull: Option<wgpu::Face>,
     /// No colour target (a pass that writes only the stencil).
@@ -79,7 +79,7 @@ impl<'a> PipelineDesc<'a> {
     }
 
     /// Returns the description with override `name` set to `value`.
-    pub(crate) fn stencil(mut self, stencil: Option<crate::gpu::culling::StencilUse>) -> Self {
+    pub(crate) fn stencil(mut self, stencil: Option<StencilUse>) -> Self {
         self.stencil = stencil;
         self
     }
@@ -163,7 +163,7 @@ impl<'a> PipelineDesc<'a> {
                         cull_mode: self.cull,
                         ..Default::default()
                     },
-                    depth_stencil: self.stencil.map(crate::gpu::culling::StencilUse::state),
+                    depth_stencil: self.stencil.map(StencilUse::state),
                     multisample: wgpu::MultisampleState::default(),
                     fragment: Some(wgpu::FragmentState {
                         module: self.module,
@@ -189,7 +189,7 @@ struct PipelineKey {
     format: wgpu::TextureFormat,
     blend: Option<wgpu::BlendState>,
     constants: Vec<(&'static str, u64)>,
-    stencil: Option<crate::gpu::culling::StencilUse>,
+    stencil: Option<StencilUse>,
     cull: Option<wgpu::Face>,
     no_target: bool,
 }
@@ -220,3 +220,40 @@ impl PipelineCache {
         Ok(p)
     }
 }
+
+/// Which stencil test a pipeline runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum StencilUse {
+    /// Slices: pass where the unit's reference exceeds the stored value, then store it.
+    Units,
+    /// The occlusion check: store the reference (255) wherever the fragment survives.
+    Mark,
+}
+
+impl StencilUse {
+    /// The depth-stencil state of a pipeline.
+    pub(crate) fn state(self) -> wgpu::DepthStencilState {
+        let compare = match self {
+            StencilUse::Units => wgpu::CompareFunction::Greater,
+            StencilUse::Mark => wgpu::CompareFunction::Always,
+        };
+        let face = wgpu::StencilFaceState {
+            compare,
+            fail_op: wgpu::StencilOperation::Keep,
+            depth_fail_op: wgpu::StencilOperation::Keep,
+            pass_op: wgpu::StencilOperation::Replace,
+        };
+        wgpu::DepthStencilState::stencil(
+            STENCIL_FORMAT,
+            wgpu::StencilState {
+                front: face,
+                back: face,
+                read_mask: 0xff,
+                write_mask: 0xff,
+            },
+        )
+    }
+}
+
+/// The stencil attachment's format.
+pub(crate) const STENCIL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Stencil8;

@@ -199,7 +199,7 @@ impl DisplayPass {
     /// A display pass into views of `view_format` over the linear `background` colour.
     pub fn new(ctx: &GpuContext, view_format: wgpu::TextureFormat, background: [f32; 3]) -> Self {
         // The same bit-pattern source layout as shader compositing's image so far.
-        let bits_layout = crate::gpu::composite::prev_image_layout(ctx.device());
+        let bits_layout = crate::gpu::target::prev_image_layout(ctx.device());
         DisplayPass {
             ctx: ctx.clone(),
             sources: Sources::new(ctx, &bits_layout),

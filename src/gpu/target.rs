@@ -304,3 +304,32 @@ impl FormatChoice {
         }
     }
 }
+
+/// The bind group layout of group 2 of a shader-composited pass: the image so far.
+pub(crate) fn prev_image_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("volslice image so far"),
+        entries: &[crate::gpu::resources::texture_entry(
+            0,
+            wgpu::ShaderStages::FRAGMENT,
+            wgpu::TextureViewDimension::D2,
+            wgpu::TextureSampleType::Uint,
+        )],
+    })
+}
+
+/// A bind group of the image-so-far layout reading `view`.
+pub(crate) fn read_group(
+    ctx: &GpuContext,
+    layout: &wgpu::BindGroupLayout,
+    view: &wgpu::TextureView,
+) -> wgpu::BindGroup {
+    ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("volslice image so far"),
+        layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::TextureView(view),
+        }],
+    })
+}

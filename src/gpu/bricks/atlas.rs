@@ -250,14 +250,14 @@ impl GpuAtlas {
                 pending = 0;
             }
         }
-        let page_texture = ctx
-            .device()
-            .create_texture(&crate::gpu::resources::texture_3d_descriptor(
-                "volslice page table",
-                counts,
-                wgpu::TextureFormat::Rgba32Float,
-                wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            ));
+        let page_texture =
+            ctx.device()
+                .create_texture(&crate::gpu::resources::texture_3d_descriptor(
+                    "volslice page table",
+                    counts,
+                    wgpu::TextureFormat::Rgba32Float,
+                    wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                ));
         ctx.queue().write_texture(
             page_texture.as_image_copy(),
             bytemuck::cast_slice(&page),

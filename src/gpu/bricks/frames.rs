@@ -265,7 +265,8 @@ impl BrickFrames {
                 Some(v) if last => (v, clear),
                 _ => (carry.images[i % 2].view(), wgpu::LoadOp::Load),
             };
-            let mut pass = crate::gpu::resources::color_pass(encoder, "volslice brick", target, load);
+            let mut pass =
+                crate::gpu::resources::color_pass(encoder, "volslice brick", target, load);
             pass.set_pipeline(if last { p.last } else { p.between });
             pass.set_bind_group(0, p.scene, &[]);
             pass.set_bind_group(1, group, &[]);
@@ -333,7 +334,8 @@ impl BrickFrames {
             crate::gpu::Target::new_bits(ctx, width, height)?,
             crate::gpu::Target::new_bits(ctx, width, height)?,
         ];
-        let reads = [0, 1].map(|i| crate::gpu::composite::read_group(ctx, layout, images[i].view()));
+        let reads =
+            [0, 1].map(|i| crate::gpu::composite::read_group(ctx, layout, images[i].view()));
         self.carry = Some(Carry { images, reads });
         Ok(())
     }

@@ -408,7 +408,7 @@ mod textures;
 
 pub use atlas::AtlasUniforms;
 pub(crate) use atlas::{atlas_bytes, GpuAtlas, NoAtlas};
-pub(crate) use frames::{BrickFrames, BrickPipelines};
 pub use frames::StreamStats;
+pub(crate) use frames::{BrickFrames, BrickPipelines};
 pub(crate) use in_use::{bricks_in_part, bricks_in_use, check_part_held};
 pub(crate) use textures::{identity_brick_buffer, GpuBricks};

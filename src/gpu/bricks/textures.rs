@@ -99,7 +99,8 @@ impl GpuBricks {
                 )))
         })?;
         let slice_bytes = u64::from(texels[0]) * u64::from(texels[1]) * format.bytes();
-        let slab = (crate::gpu::volume::UPLOAD_SLAB_BYTES / slice_bytes).clamp(1, u64::from(texels[2]));
+        let slab =
+            (crate::gpu::volume::UPLOAD_SLAB_BYTES / slice_bytes).clamp(1, u64::from(texels[2]));
         let origin = brick.origin();
         crate::gpu::volume::write_slabs(
             ctx,

@@ -22,7 +22,13 @@ pub(super) struct Slice {
     pub(super) position: f64,
 }
 
-pub(super) fn floats(image: &Image, tag: Tag, what: &str, n: usize, path: &Path) -> Result<Option<Vec<f64>>> {
+pub(super) fn floats(
+    image: &Image,
+    tag: Tag,
+    what: &str,
+    n: usize,
+    path: &Path,
+) -> Result<Option<Vec<f64>>> {
     let Some(e) = image.header.element_opt(tag).ok().flatten() else {
         return Ok(None);
     };
@@ -389,7 +395,12 @@ pub(super) fn geometry(path: &Path, slices: &mut [Slice]) -> Result<Geometry> {
     })
 }
 
-pub(super) fn orientation(path: &Path, name: &str, iop: [f64; 6], ipp: [f64; 3]) -> Result<Orientation> {
+pub(super) fn orientation(
+    path: &Path,
+    name: &str,
+    iop: [f64; 6],
+    ipp: [f64; 3],
+) -> Result<Orientation> {
     let row = DVec3::new(iop[0], iop[1], iop[2]);
     let col = DVec3::new(iop[3], iop[4], iop[5]);
     let normal = row.cross(col).normalize_or_zero();

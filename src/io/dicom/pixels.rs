@@ -213,7 +213,11 @@ impl Crop {
 
 /// Decodes one slice and returns the smallest and largest of its stored values (bits outside
 /// BitsStored dropped, the sign extended); with `out`, appends those of the crop.
-pub(super) fn decode_slice(path: &Path, s: &Slice, out: Option<(&Crop, &mut Stored)>) -> Result<(i32, i32)> {
+pub(super) fn decode_slice(
+    path: &Path,
+    s: &Slice,
+    out: Option<(&Crop, &mut Stored)>,
+) -> Result<(i32, i32)> {
     let name = &s.image.name;
     let obj = guarded(path, name, || dicom_object::open_file(&s.image.path))?.map_err(|e| {
         format_err(

@@ -40,7 +40,12 @@ pub(super) fn resolve_data_file(header_path: &Path, name: &str) -> Result<PathBu
 
 /// Skips `n` lines without storing them, reading at most `limit` bytes (what is left of the
 /// file), so a file that never ends cannot make this spin.
-pub(super) fn skip_lines(path: &Path, reader: &mut impl BufRead, n: u64, limit: u64) -> Result<u64> {
+pub(super) fn skip_lines(
+    path: &Path,
+    reader: &mut impl BufRead,
+    n: u64,
+    limit: u64,
+) -> Result<u64> {
     let mut skipped = 0u64;
     for line in 0..n {
         loop {

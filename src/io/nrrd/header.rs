@@ -106,7 +106,12 @@ pub(super) fn check_magic(path: &Path, line: &str) -> Result<()> {
     }
 }
 
-pub(super) fn parse_line(path: &Path, line_no: usize, line: &str, header: &mut Header) -> Result<()> {
+pub(super) fn parse_line(
+    path: &Path,
+    line_no: usize,
+    line: &str,
+    header: &mut Header,
+) -> Result<()> {
     if line.starts_with('#') {
         return Ok(());
     }

@@ -395,7 +395,13 @@ pub(super) fn check_f32_range(path: &Path, v: &[f32], name: &str) -> Result<()> 
 }
 
 /// `n` samples written as text, whitespace-separated.
-pub(super) fn read_ascii(path: &Path, text: &[u8], ty: VtkType, n: u64, name: &str) -> Result<ScalarData> {
+pub(super) fn read_ascii(
+    path: &Path,
+    text: &[u8],
+    ty: VtkType,
+    n: u64,
+    name: &str,
+) -> Result<ScalarData> {
     let text = std::str::from_utf8(text).map_err(|_| {
         format_err(
             path,

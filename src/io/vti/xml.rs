@@ -440,7 +440,11 @@ pub(super) fn grid(path: &Path, e: &BytesStart<'_>) -> Result<Grid> {
     })
 }
 
-pub(super) fn data_array<'a>(path: &Path, e: &BytesStart<'_>, text: Option<&'a [u8]>) -> Result<Array<'a>> {
+pub(super) fn data_array<'a>(
+    path: &Path,
+    e: &BytesStart<'_>,
+    text: Option<&'a [u8]>,
+) -> Result<Array<'a>> {
     let name = attr(path, e, "Name")?.unwrap_or_else(|| "(unnamed)".into());
     let count = |attribute: &str| -> Result<Option<u64>> {
         attr(path, e, attribute)?

@@ -648,8 +648,8 @@ mod report;
 mod samples;
 
 pub use classification::{
-    band, bone_only, classification_ladder, narrow_band, spacing_at_equal_error,
-    table_build_times, EqualError, LadderPoint,
+    band, bone_only, classification_ladder, narrow_band, spacing_at_equal_error, table_build_times,
+    EqualError, LadderPoint,
 };
 pub use experiments::{
     proxy_timing, skipping_speedup, skipping_speedup_with, slicer_skipping, ProxyTiming,

@@ -1,0 +1,149 @@
+//! Screenshots and the self-test: the frame texture read back, scripted input driven.
+
+use super::*;
+
+impl Running {
+    /// Reads the frame texture (UI included) back and writes it as PNG.
+    pub(super) fn save_screenshot(&self, path: &Path) -> Result<()> {
+        let (w, h) = (self.config.width, self.config.height);
+        let bgra = matches!(
+            self.config.format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        );
+        let rgba = matches!(
+            self.config.format,
+            wgpu::TextureFormat::Rgba8Unorm | wgpu::TextureFormat::Rgba8UnormSrgb
+        );
+        if !(bgra || rgba) {
+            return Err(Error::param(
+                "screenshot",
+                format!(
+                    "surface format {:?} is not 8-bit RGBA/BGRA",
+                    self.config.format
+                ),
+            ));
+        }
+        let padded = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let device = self.ctx.device();
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("volslice screenshot"),
+            size: u64::from(padded) * u64::from(h),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        self.ctx.scoped("reading back the screenshot", || {
+            let mut enc = device.create_command_encoder(&Default::default());
+            enc.copy_texture_to_buffer(
+                self.frame.as_image_copy(),
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &buffer,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(padded),
+                        rows_per_image: Some(h),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+            );
+            self.ctx.queue().submit([enc.finish()]);
+            Ok(())
+        })?;
+        let mut out = Vec::with_capacity((w * h * 4) as usize);
+        {
+            let data = self.ctx.map_read(buffer.slice(..))?;
+            for row in data.chunks(padded as usize).take(h as usize) {
+                for px in row[..(w * 4) as usize].chunks_exact(4) {
+                    if bgra {
+                        out.extend_from_slice(&[px[2], px[1], px[0], 255]);
+                    } else {
+                        out.extend_from_slice(&[px[0], px[1], px[2], 255]);
+                    }
+                }
+            }
+        }
+        buffer.unmap();
+        let img = image::RgbaImage::from_raw(w, h, out)
+            .ok_or_else(|| Error::Readback("screenshot size mismatch".into()))?;
+        img.save(path).map_err(Error::from)
+    }
+
+    /// The self-test: after startup, a pointer drag on the volume (through egui's input, the
+    /// same path as the mouse), a method switch (the same action as the method box), a few
+    /// frames, then a screenshot and exit.
+    pub(super) fn drive_autotest(&mut self, raw: &mut egui::RawInput) {
+        let center = self.view_center;
+        let Some(t) = self.autotest.as_mut() else {
+            return;
+        };
+        t.frame += 1;
+        let f = t.frame;
+        let ev = &mut raw.events;
+        let drag = |k: f32| center + egui::vec2(12.0 * k, 4.0 * k);
+        match f {
+            4 => ev.push(egui::Event::PointerMoved(center)),
+            5 => ev.push(egui::Event::PointerButton {
+                pos: center,
+                button: egui::PointerButton::Primary,
+                pressed: true,
+                modifiers: egui::Modifiers::NONE,
+            }),
+            6..=10 => ev.push(egui::Event::PointerMoved(drag((f - 5) as f32))),
+            11 => ev.push(egui::Event::PointerButton {
+                pos: drag(5.0),
+                button: egui::PointerButton::Primary,
+                pressed: false,
+                modifiers: egui::Modifiers::NONE,
+            }),
+            13 => {
+                let i = VIEWER_METHODS
+                    .iter()
+                    .position(|&m| m == t.start_method)
+                    .unwrap_or(0);
+                let next = VIEWER_METHODS[(i + 2) % VIEWER_METHODS.len()];
+                t.switched_to = Some(next);
+                self.actions.push(Action::SetMethod(next));
+            }
+            18 => self.actions.push(Action::Screenshot(Some(t.out.clone()))),
+            _ => {}
+        }
+    }
+
+    pub(super) fn finish_autotest(&self, t: &Autotest, path: &Path) -> Result<()> {
+        let rotated = (self.orbit.azimuth_deg - t.start_azimuth).abs() > 1.0;
+        let switched = t.switched_to == Some(self.settings.method)
+            && self.view.method() == Some(self.settings.method);
+        println!(
+            "autotest: {:?} {}: azimuth {:.1} -> {:.1}, elevation {:.1}, method {} -> {}, {} frames \
+             in {:.2} s, median frame {:.1} ms (volume {:.1} ms), wrote {} ({}x{})",
+            self.ctx.info().backend,
+            self.ctx.info().name,
+            t.start_azimuth,
+            self.orbit.azimuth_deg,
+            self.orbit.elevation_deg,
+            t.start_method.name(),
+            self.settings.method.name(),
+            t.frame,
+            t.started.elapsed().as_secs_f64(),
+            self.times.median().unwrap_or_default().as_secs_f64() * 1e3,
+            self.volume_times.median().unwrap_or_default().as_secs_f64() * 1e3,
+            path.display(),
+            self.config.width,
+            self.config.height,
+        );
+        if !rotated {
+            return Err(Error::param(
+                "autotest",
+                "the drag did not rotate the camera",
+            ));
+        }
+        if !switched {
+            return Err(Error::param("autotest", "the method switch did not take"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,241 @@
+//! The control panel and the volume's view in it: the method, format and step, the
+//! options, the frame-time readout, the transfer-function editor, the orbit.
+
+use super::*;
+
+impl Running {
+    pub(super) fn ui(&mut self, ui: &mut egui::Ui, ppp: f32) {
+        if ui.input(|i| i.key_pressed(egui::Key::F12))
+            || (!ui.ctx().egui_wants_keyboard_input() && ui.input(|i| i.key_pressed(egui::Key::P)))
+        {
+            self.actions.push(Action::Screenshot(None));
+        }
+        let dropped: Vec<PathBuf> = ui.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_path_buf())
+                .collect()
+        });
+        if let Some(p) = dropped.into_iter().next() {
+            self.actions.push(Action::Open(p));
+        }
+        egui::Panel::left("volslice controls")
+            .resizable(false)
+            .exact_size(270.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
+            });
+        egui::CentralPanel::no_frame().show(ui, |ui| self.volume_ui(ui, ppp));
+    }
+
+    pub(super) fn controls(&mut self, ui: &mut egui::Ui) {
+        ui.heading("volslice");
+        self.readout(ui);
+        ui.separator();
+        let mut method = self.settings.method;
+        egui::ComboBox::from_label("method")
+            .selected_text(method_label(method))
+            .show_ui(ui, |ui| {
+                for m in VIEWER_METHODS {
+                    ui.selectable_value(&mut method, m, method_label(m));
+                }
+            });
+        if method != self.settings.method {
+            self.actions.push(Action::SetMethod(method));
+        }
+        let mut fmt = self.settings.format;
+        // Every format works everywhere; one the device cannot blend composites in the shader.
+        let label = |f: TargetFormat| {
+            if f.blendable(&self.ctx) {
+                f.name().to_string()
+            } else {
+                format!("{} (shader)", f.name())
+            }
+        };
+        egui::ComboBox::from_label("framebuffer")
+            .selected_text(label(fmt))
+            .show_ui(ui, |ui| {
+                for f in TargetFormat::ALL {
+                    ui.selectable_value(&mut fmt, f, label(f));
+                }
+            });
+        self.settings.format = fmt;
+        ui.add(
+            egui::Slider::new(&mut self.settings.sample_distance_voxels, 0.1..=4.0)
+                .logarithmic(true)
+                .text("sample distance (voxels)"),
+        );
+        ui.add(
+            egui::Slider::new(&mut self.settings.interaction_factor, 1.0..=8.0)
+                .text("while moving: distance x"),
+        );
+        let s = &mut self.settings;
+        let slicer = matches!(s.method, Method::AxisAligned | Method::ViewAligned);
+        ui.add_enabled(
+            s.method == Method::AxisAligned,
+            egui::Checkbox::new(&mut s.interpolation, "two-slice interpolation"),
+        );
+        ui.add_enabled(
+            slicer,
+            egui::Checkbox::new(&mut s.opacity_correction, "opacity correction"),
+        );
+        ui.checkbox(&mut s.shading, "shading (headlight)");
+        let gpu = s.method != Method::Reference;
+        ui.add_enabled(
+            gpu,
+            egui::Checkbox::new(&mut s.early_termination, "early termination / culling"),
+        );
+        ui.add_enabled(
+            gpu,
+            egui::Checkbox::new(&mut s.empty_space_skipping, "empty-space skipping"),
+        );
+        ui.add_enabled_ui(gpu, |ui| {
+            egui::ComboBox::from_label("classification")
+                .selected_text(s.classification.name())
+                .show_ui(ui, |ui| {
+                    for c in [
+                        ClassificationChoice::Auto,
+                        ClassificationChoice::PostClassified,
+                        ClassificationChoice::PreIntegrated,
+                    ] {
+                        ui.selectable_value(&mut s.classification, c, c.name());
+                    }
+                });
+        });
+        ui.checkbox(&mut self.continuous, "render continuously");
+        ui.horizontal(|ui| {
+            if ui.button("reset view").clicked() {
+                self.orbit = Orbit::from_camera(&self.base_camera);
+            }
+            if ui.button("screenshot (F12)").clicked() {
+                self.actions.push(Action::Screenshot(None));
+            }
+        });
+        ui.separator();
+        ui.label("transfer function");
+        if let Some(tf) = self
+            .tf_editor
+            .ui(ui, self.scene.transfer_function(), &self.histogram)
+        {
+            self.scene.set_transfer_function(tf);
+        }
+        ui.separator();
+        let v = self.scene.volume();
+        let d = v.dims();
+        let (lo, hi) = v.value_range();
+        ui.label(format!(
+            "{}x{}x{} voxels, values {lo:.4}..{hi:.4}",
+            d[0], d[1], d[2]
+        ));
+        ui.label(format!(
+            "sample distance {:.4} world units{}",
+            self.last_sample_distance,
+            if self.interacting { " (moving)" } else { "" }
+        ));
+        ui.label(
+            "drag: rotate; right/middle or shift drag: pan; wheel: zoom; drop a file to open it",
+        );
+        ui.label("The CPU reference is not offered: it takes seconds per frame.");
+        if !self.status.is_empty() {
+            ui.colored_label(egui::Color32::LIGHT_YELLOW, &self.status);
+        }
+    }
+
+    /// stats.js-style readout: the last frames as bars, the last frame and their median.
+    pub(super) fn readout(&self, ui: &mut egui::Ui) {
+        let last = self.times.last().unwrap_or_default().as_secs_f64() * 1e3;
+        let median = self.times.median().unwrap_or_default().as_secs_f64() * 1e3;
+        let vol = self.volume_times.median().unwrap_or_default().as_secs_f64() * 1e3;
+        ui.monospace(format!(
+            "frame {last:6.1} ms, median {median:6.1} ms\nof {} frames; volume median {vol:.1} ms",
+            self.times.len()
+        ));
+        let (resp, painter) =
+            ui.allocate_painter(egui::vec2(ui.available_width(), 40.0), egui::Sense::hover());
+        let r = resp.rect;
+        painter.rect_filled(r, 0.0, egui::Color32::from_rgb(0, 0, 34));
+        let scale = self
+            .times
+            .iter()
+            .max()
+            .unwrap_or_default()
+            .as_secs_f64()
+            .max(1e-3);
+        let n = 120.0;
+        let bw = r.width() / n;
+        let offset = n as usize - self.times.len();
+        for (i, t) in self.times.iter().enumerate() {
+            let x = r.min.x + (offset + i) as f32 * bw;
+            let hgt = (t.as_secs_f64() / scale) as f32 * r.height();
+            painter.rect_filled(
+                egui::Rect::from_min_max(egui::pos2(x, r.max.y - hgt), egui::pos2(x + bw, r.max.y)),
+                0.0,
+                egui::Color32::from_rgb(0, 255, 255),
+            );
+        }
+        let my = r.max.y - (median / 1e3 / scale) as f32 * r.height();
+        painter.line_segment(
+            [egui::pos2(r.min.x, my), egui::pos2(r.max.x, my)],
+            egui::Stroke::new(1.0, egui::Color32::YELLOW),
+        );
+    }
+
+    pub(super) fn volume_ui(&mut self, ui: &mut egui::Ui, ppp: f32) {
+        let rect = ui.available_rect_before_wrap();
+        let px = (
+            ((rect.width() * ppp).round() as u32).max(1),
+            ((rect.height() * ppp).round() as u32).max(1),
+        );
+        if px != self.view_size {
+            self.view_size = px;
+            ui.ctx().request_repaint();
+        }
+        self.view_center = rect.center();
+        let resp = match self.volume_tex {
+            Some(id) => ui.put(
+                rect,
+                egui::Image::new((id, rect.size())).sense(egui::Sense::click_and_drag()),
+            ),
+            None => {
+                ui.ctx().request_repaint();
+                ui.allocate_rect(rect, egui::Sense::click_and_drag())
+            }
+        };
+        let shift = ui.input(|i| i.modifiers.shift);
+        let delta = resp.drag_delta() * ppp;
+        let mut moving = false;
+        if resp.dragged_by(egui::PointerButton::Primary) && !shift {
+            self.orbit.rotate(f64::from(delta.x), f64::from(delta.y));
+            moving = true;
+        } else if resp.dragged() {
+            let (w, h) = self.view_size;
+            self.orbit.pan(
+                &self.scene.resolved_camera(),
+                self.scene.volume().bounding_radius(),
+                w,
+                h,
+                f64::from(delta.x),
+                f64::from(delta.y),
+            );
+            moving = true;
+        }
+        if resp.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                self.orbit.zoom_by(f64::from(scroll) / 50.0);
+                moving = true;
+            }
+        }
+        self.interacting = moving || resp.dragged();
+    }
+}
+
+pub(super) fn method_label(m: Method) -> &'static str {
+    match m {
+        Method::Raycast => "ray casting (GPU)",
+        Method::AxisAligned => "axis-aligned slices",
+        Method::ViewAligned => "view-aligned slices",
+        Method::Reference => "CPU reference",
+    }
+}
