@@ -1,4 +1,4 @@
-//! `volslice inspect FILE [--json]`: the keys README documents, with values computed here from
+//! `volslice inspect FILE [--json]`: the keys docs/CONVENTIONS.md documents, with values computed here from
 //! the file the test writes, and `--view` on the command line.
 
 mod common;

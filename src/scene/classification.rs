@@ -14,7 +14,7 @@
 //! only from how much *the data curves within a step* (`sigma'(s) s''`, twice the midpoint
 //! rule's share and of the other sign; and the table's resolution). A smooth transfer function
 //! over curved data favours post-classification by about 6 dB, a narrow band pre-integration
-//! by 10 dB or more (T1 head, view-aligned: README).
+//! by 10 dB or more (T1 head, view-aligned: docs/OPTIONS.md).
 //!
 //! [`estimate_step_errors`] measures both per-step errors directly instead of modelling them:
 //! at [`SAMPLES`] points spread over the volume (a scrambled 3D lattice, the same for every

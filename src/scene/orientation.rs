@@ -155,7 +155,7 @@ fn axis_code(axes: DMat3) -> String {
 }
 
 /// An anatomical view: the camera's basis before azimuth and elevation, named for where the eye
-/// is, with the radiological conventions (`README.md`, "Patient orientation").
+/// is, with the radiological conventions (`docs/CONVENTIONS.md`, "Patient orientation").
 ///
 /// | view | eye toward | image up | image right |
 /// |---|---|---|---|

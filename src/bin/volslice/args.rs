@@ -33,7 +33,7 @@ pub(crate) struct SceneArgs {
     pub(crate) tf: Option<PathBuf>,
     /// Where the camera looks from before --azimuth and --elevation: an anatomical view
     /// (radiological conventions: anterior looks at the face, superior up, the patient's left
-    /// on the image's right; README "Patient orientation"), `axes` for the world axes (0, 0
+    /// on the image's right; docs/CONVENTIONS.md, "Patient orientation"), `axes` for the world axes (0, 0
     /// looks from +Z with +Y up), or `auto`: anterior for a volume whose file gives its
     /// orientation, axes otherwise.
     #[arg(long, default_value = "auto", value_parser = parse_view)]

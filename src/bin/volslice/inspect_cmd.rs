@@ -24,7 +24,7 @@ pub(crate) struct InspectArgs {
     /// The SeriesInstanceUID to read from a folder holding several DICOM series.
     #[arg(long, conflicts_with = "raw")]
     pub(crate) series: Option<String>,
-    /// Print JSON (keys in README "volslice inspect") instead of text.
+    /// Print JSON (keys in docs/CONVENTIONS.md, "Patient orientation") instead of text.
     #[arg(long)]
     pub(crate) json: bool,
     /// Do not open a GPU to find the volume format `--volume-format auto` picks there.
