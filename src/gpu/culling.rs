@@ -24,7 +24,7 @@
 
 use crate::error::Result;
 use crate::gpu::counter::FragmentCounter;
-use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
+use crate::gpu::pipeline::{F32Bits, Overrides, PipelineCache, PipelineDesc};
 use crate::gpu::GpuContext;
 use crate::scene::optics::Termination;
 
@@ -73,6 +73,19 @@ impl CullOptions {
     }
 }
 
+/// What the occlusion check compiles in (occlusion.wgsl's `override` constant).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct OcclusionOverrides {
+    /// `THRESHOLD`: the opacity from which a pixel is opaque.
+    threshold: F32Bits,
+}
+
+impl Overrides for OcclusionOverrides {
+    fn constants(&self) -> Vec<(&'static str, f64)> {
+        vec![("THRESHOLD", f64::from(self.threshold.get()))]
+    }
+}
+
 /// The stencil image, the occlusion check's pipelines and the unit loops of both composite
 /// paths.
 #[derive(Debug)]
@@ -82,7 +95,7 @@ pub(crate) struct Culling {
     threshold: Option<f32>,
     module: wgpu::ShaderModule,
     image_layout: wgpu::BindGroupLayout,
-    pipelines: PipelineCache,
+    pipelines: PipelineCache<OcclusionOverrides>,
     layout_float: wgpu::PipelineLayout,
     layout_bits: wgpu::PipelineLayout,
     stencil: Option<(wgpu::TextureView, (u32, u32))>,
@@ -193,7 +206,9 @@ impl Culling {
                     image_format,
                 )
                 .stencil(Some(StencilUse::Mark))
-                .constant("THRESHOLD", f64::from(t));
+                .overrides(OcclusionOverrides {
+                    threshold: F32Bits::new(t),
+                });
                 if !bits {
                     desc = desc.no_target();
                 }
@@ -404,4 +419,20 @@ fn begin<'e>(
         occlusion_query_set: None,
         multiview_mask: None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// common.wgsl's classification constants, which no entry point of this shader reads.
+    const CLASSIFICATION: &[&str] = &["OPACITY_CORRECTION", "PREINTEGRATED", "PREINT_LENGTHS"];
+
+    #[test]
+    fn the_occlusion_overrides_set_every_constant_of_the_shader() {
+        let key = OcclusionOverrides {
+            threshold: F32Bits::new(0.999),
+        };
+        crate::gpu::pipeline::check_overrides("occlusion.wgsl", CLASSIFICATION, &[key]);
+    }
 }

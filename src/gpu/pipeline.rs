@@ -6,16 +6,67 @@
 //! constants (llvmpipe runs both sides of a branch under a mask, so optional work, such as
 //! shading, is compiled out rather than branched over). [`PipelineDesc`] names all of these;
 //! [`PipelineCache`] creates each distinct one once, keyed on exactly those fields.
+//!
+//! The override constants are typed: each shader program has one [`Overrides`] struct (the ray
+//! caster's, the slicers', the present pass's...), hashable, so that the cache keys on it and
+//! the compiler checks every use; its `constants` is the one place where the WGSL names are
+//! spelt, and each struct's unit test ([`check_overrides`]) holds those names to the shader's
+//! `override` declarations, both ways.
 
 use std::collections::HashMap;
+use std::fmt::Debug;
+use std::hash::Hash;
 
 use crate::error::Result;
 use crate::gpu::GpuContext;
 
+/// The values of one shader program's WGSL `override` constants, as a typed key.
+pub(crate) trait Overrides: Clone + Debug + Eq + Hash {
+    /// Each constant's WGSL name and value (`bool` as 0 or 1).
+    fn constants(&self) -> Vec<(&'static str, f64)>;
+}
+
+/// A program without override constants.
+impl Overrides for () {
+    fn constants(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
+}
+
+/// An `f32` override value in a key: its bits, so that the key can be hashed and compared
+/// (the same bits compile the same pipeline).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct F32Bits(u32);
+
+impl F32Bits {
+    pub(crate) fn new(value: f32) -> F32Bits {
+        F32Bits(value.to_bits())
+    }
+
+    pub(crate) fn get(self) -> f32 {
+        f32::from_bits(self.0)
+    }
+}
+
+/// The `TERMINATION` constant of the slicers' compositing (composite.wgsl): the opacity
+/// `1 - T` at which a ray stops; 2.0 (never reached) where termination is off.
+pub(crate) fn termination_constant(threshold: Option<F32Bits>) -> f64 {
+    threshold.map_or(2.0, |t| f64::from(t.get()))
+}
+
+/// `on` as a WGSL `bool` override value.
+pub(crate) fn flag(on: bool) -> f64 {
+    if on {
+        1.0
+    } else {
+        0.0
+    }
+}
+
 /// Everything that defines one render pipeline of a renderer: both stages from one module,
-/// one colour target.
+/// one colour target, and the module's override constants `O`.
 #[derive(Clone, Debug)]
-pub(crate) struct PipelineDesc<'a> {
+pub(crate) struct PipelineDesc<'a, O = ()> {
     /// Debug label.
     pub(crate) label: &'static str,
     /// The pipeline layout (fixed per entry-point pair within a renderer).
@@ -36,7 +87,7 @@ pub(crate) struct PipelineDesc<'a> {
     /// The colour target's blend state (`None`: written, not blended).
     pub(crate) blend: Option<wgpu::BlendState>,
     /// Values of the WGSL `override` constants.
-    pub(crate) constants: Vec<(&'static str, f64)>,
+    pub(crate) overrides: O,
     /// The stencil test, where the pass has a stencil attachment (`gpu::culling`).
     pub(crate) stencil: Option<StencilUse>,
     /// Faces not drawn.
@@ -47,7 +98,8 @@ pub(crate) struct PipelineDesc<'a> {
 
 impl<'a> PipelineDesc<'a> {
     /// A pipeline that draws without vertex buffers (full-screen triangles, quads generated
-    /// from the vertex index) into `format`, unblended, no constants.
+    /// from the vertex index) into `format`, unblended, no constants (see
+    /// [`PipelineDesc::overrides`]).
     pub(crate) fn bufferless(
         label: &'static str,
         layout: &'a wgpu::PipelineLayout,
@@ -65,43 +117,56 @@ impl<'a> PipelineDesc<'a> {
             topology: wgpu::PrimitiveTopology::TriangleList,
             format,
             blend: None,
-            constants: Vec::new(),
+            overrides: (),
             stencil: None,
             cull: None,
             no_target: false,
         }
     }
 
+    /// Returns the description compiled with `overrides`.
+    pub(crate) fn overrides<O: Overrides>(self, overrides: O) -> PipelineDesc<'a, O> {
+        PipelineDesc {
+            label: self.label,
+            layout: self.layout,
+            module: self.module,
+            vertex: self.vertex,
+            fragment: self.fragment,
+            buffers: self.buffers,
+            topology: self.topology,
+            format: self.format,
+            blend: self.blend,
+            overrides,
+            stencil: self.stencil,
+            cull: self.cull,
+            no_target: self.no_target,
+        }
+    }
+}
+
+impl<'a, O: Overrides> PipelineDesc<'a, O> {
     /// Returns the description with `blend`.
     pub(crate) fn blend(mut self, blend: Option<wgpu::BlendState>) -> Self {
         self.blend = blend;
         self
     }
 
-    /// Returns the description with override `name` set to `value`.
+    /// Returns the description with the stencil test `stencil`.
     pub(crate) fn stencil(mut self, stencil: Option<StencilUse>) -> Self {
         self.stencil = stencil;
         self
     }
 
+    /// Returns the description culling `face`.
     pub(crate) fn cull(mut self, face: Option<wgpu::Face>) -> Self {
         self.cull = face;
         self
     }
 
+    /// Returns the description without a colour target.
     pub(crate) fn no_target(mut self) -> Self {
         self.no_target = true;
         self
-    }
-
-    pub(crate) fn constant(mut self, name: &'static str, value: f64) -> Self {
-        self.constants.push((name, value));
-        self
-    }
-
-    /// Returns the description with override `name` set to 1 (true) or 0 (false).
-    pub(crate) fn flag(self, name: &'static str, on: bool) -> Self {
-        self.constant(name, if on { 1.0 } else { 0.0 })
     }
 
     /// Returns the description drawing `topology` from `buffers`.
@@ -116,20 +181,14 @@ impl<'a> PipelineDesc<'a> {
     }
 
     /// What distinguishes this pipeline from the renderer's others.
-    fn key(&self) -> PipelineKey {
-        let mut constants: Vec<(&'static str, u64)> = self
-            .constants
-            .iter()
-            .map(|&(n, v)| (n, v.to_bits()))
-            .collect();
-        constants.sort_unstable();
+    fn key(&self) -> PipelineKey<O> {
         PipelineKey {
             vertex: self.vertex,
             fragment: self.fragment.clone(),
             topology: self.topology,
             format: self.format,
             blend: self.blend,
-            constants,
+            overrides: self.overrides.clone(),
             stencil: self.stencil,
             cull: self.cull,
             no_target: self.no_target,
@@ -138,6 +197,7 @@ impl<'a> PipelineDesc<'a> {
 
     /// Creates the pipeline (inside an error scope, so a bad description is an error).
     pub(crate) fn create(&self, ctx: &GpuContext) -> Result<wgpu::RenderPipeline> {
+        let constants = self.overrides.constants();
         let target = [Some(wgpu::ColorTargetState {
             format: self.format,
             blend: self.blend,
@@ -153,7 +213,7 @@ impl<'a> PipelineDesc<'a> {
                         module: self.module,
                         entry_point: Some(self.vertex),
                         compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &self.constants,
+                            constants: &constants,
                             ..Default::default()
                         },
                         buffers: self.buffers,
@@ -169,7 +229,7 @@ impl<'a> PipelineDesc<'a> {
                         module: self.module,
                         entry_point: Some(&self.fragment),
                         compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &self.constants,
+                            constants: &constants,
                             ..Default::default()
                         },
                         targets: if self.no_target { &[] } else { &target },
@@ -182,13 +242,13 @@ impl<'a> PipelineDesc<'a> {
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
-struct PipelineKey {
+struct PipelineKey<O> {
     vertex: &'static str,
     fragment: String,
     topology: wgpu::PrimitiveTopology,
     format: wgpu::TextureFormat,
     blend: Option<wgpu::BlendState>,
-    constants: Vec<(&'static str, u64)>,
+    overrides: O,
     stencil: Option<StencilUse>,
     cull: Option<wgpu::Face>,
     no_target: bool,
@@ -199,17 +259,25 @@ struct PipelineKey {
 /// The key is what a [`PipelineDesc`] compiles in; its layout, module and vertex layouts are
 /// fixed per entry-point pair within one renderer, so one cache must not be shared between
 /// renderers with different layouts.
-#[derive(Debug, Default)]
-pub(crate) struct PipelineCache {
-    pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+#[derive(Debug)]
+pub(crate) struct PipelineCache<O = ()> {
+    pipelines: HashMap<PipelineKey<O>, wgpu::RenderPipeline>,
 }
 
-impl PipelineCache {
+impl<O> Default for PipelineCache<O> {
+    fn default() -> Self {
+        PipelineCache {
+            pipelines: HashMap::new(),
+        }
+    }
+}
+
+impl<O: Overrides> PipelineCache<O> {
     /// The pipeline `desc` describes, created now if it is new.
     pub(crate) fn get(
         &mut self,
         ctx: &GpuContext,
-        desc: &PipelineDesc<'_>,
+        desc: &PipelineDesc<'_, O>,
     ) -> Result<wgpu::RenderPipeline> {
         let key = desc.key();
         if let Some(p) = self.pipelines.get(&key) {
@@ -257,3 +325,31 @@ impl StencilUse {
 
 /// The stencil attachment's format.
 pub(crate) const STENCIL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Stencil8;
+
+/// Checks an [`Overrides`] type against the shader it compiles: every name that `keys` set is
+/// an `override` of the assembled `shader`, and every `override` of it is set by each key (no
+/// WGSL default is left to apply unseen) except those in `not_read`, the prelude's constants
+/// that this program's entry points never read. For the unit test beside each type.
+#[cfg(test)]
+pub(crate) fn check_overrides<O: Overrides>(shader: &str, not_read: &[&str], keys: &[O]) {
+    let source = crate::shaders::assemble(shader).expect("a shader volslice ships");
+    let declared: std::collections::BTreeSet<&str> = source
+        .lines()
+        .filter_map(|l| l.trim_start().strip_prefix("override "))
+        .map(|rest| {
+            rest.split(|c: char| c == ':' || c == '=' || c.is_whitespace())
+                .next()
+        })
+        .map(|name| name.expect("override name"))
+        .filter(|name| !not_read.contains(name))
+        .collect();
+    assert!(!keys.is_empty());
+    for key in keys {
+        let set: std::collections::BTreeSet<&str> =
+            key.constants().iter().map(|&(name, _)| name).collect();
+        assert_eq!(
+            set, declared,
+            "{key:?} should set exactly the overrides of {shader}"
+        );
+    }
+}

@@ -4,7 +4,7 @@
 //! texture or an 8-bit image.
 
 use crate::error::Result;
-use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
+use crate::gpu::pipeline::{flag, F32Bits, Overrides, PipelineCache, PipelineDesc};
 use crate::gpu::resources::texture_entry;
 use crate::gpu::GpuContext;
 
@@ -172,6 +172,28 @@ impl Resolve {
     }
 }
 
+/// What the display pass compiles in (present.wgsl's `override` constants; the copies read
+/// none of them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct DisplayOverrides {
+    /// `BG_R`, `BG_G`, `BG_B`: the linear background colour.
+    background: [F32Bits; 3],
+    /// `SRGB_ENCODE`: encode sRGB in the shader (a unorm view).
+    srgb_encode: bool,
+}
+
+impl Overrides for DisplayOverrides {
+    fn constants(&self) -> Vec<(&'static str, f64)> {
+        let [r, g, b] = self.background.map(|c| f64::from(c.get()));
+        vec![
+            ("BG_R", r),
+            ("BG_G", g),
+            ("BG_B", b),
+            ("SRGB_ENCODE", flag(self.srgb_encode)),
+        ]
+    }
+}
+
 /// Shows a linear premultiplied RGBA image, as every renderer produces: composited over an
 /// opaque background colour, clamped to [0, 1] and sRGB-encoded (in the shader for a unorm
 /// view, by the hardware for an `*Srgb` view), into a view of a displayable format
@@ -190,7 +212,7 @@ impl Resolve {
 pub struct DisplayPass {
     ctx: GpuContext,
     sources: Sources,
-    pipelines: PipelineCache,
+    pipelines: PipelineCache<DisplayOverrides>,
     view_format: wgpu::TextureFormat,
     background: [f32; 3],
 }
@@ -230,7 +252,6 @@ impl DisplayPass {
         } else {
             "fs_display_from_float"
         };
-        let [r, g, b] = self.background.map(f64::from);
         let desc = PipelineDesc::bufferless(
             "volslice display",
             &self.sources.layouts[i],
@@ -238,13 +259,34 @@ impl DisplayPass {
             ("vs_present", fragment),
             self.view_format,
         )
-        .constant("BG_R", r)
-        .constant("BG_G", g)
-        .constant("BG_B", b)
-        .flag("SRGB_ENCODE", !self.view_format.is_srgb());
+        .overrides(DisplayOverrides {
+            background: self.background.map(F32Bits::new),
+            srgb_encode: !self.view_format.is_srgb(),
+        });
         let pipeline = self.pipelines.get(&self.ctx, &desc)?;
         let group = self.sources.group(&self.ctx, source, source_format);
         PreparedCopy { pipeline, group }.record(encoder, view);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// common.wgsl's classification constants, which no entry point of this shader reads.
+    const CLASSIFICATION: &[&str] = &["OPACITY_CORRECTION", "PREINTEGRATED", "PREINT_LENGTHS"];
+
+    #[test]
+    fn the_display_overrides_set_every_constant_of_the_shader() {
+        let key = |srgb_encode| DisplayOverrides {
+            background: [0.1, 0.2, 0.3].map(F32Bits::new),
+            srgb_encode,
+        };
+        crate::gpu::pipeline::check_overrides(
+            "present.wgsl",
+            CLASSIFICATION,
+            &[key(false), key(true)],
+        );
     }
 }

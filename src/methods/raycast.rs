@@ -42,7 +42,7 @@ use crate::gpu::bricks::{BrickFrames, BrickLayout, BrickPipelines, Bricking, Gpu
 pub use crate::gpu::occupancy::{
     brick_apron, skip_distances, slab_apron, BrickGrid, MAX_SKIP_DISTANCE,
 };
-use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
+use crate::gpu::pipeline::{flag, Overrides, PipelineCache, PipelineDesc};
 use crate::gpu::volume::VolumeSlot;
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, Target,
@@ -197,6 +197,43 @@ struct VolumeState {
     storage: Storage,
 }
 
+/// What the ray caster's pipelines compile in (raycast.wgsl's `override` constants).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct RaycastOverrides {
+    /// `SHADING`: the headlight's gradient fetches.
+    shading: bool,
+    /// `SKIPPING`: leaps over empty bricks.
+    skipping: bool,
+    /// `JITTER`: each ray's first sample offset by a per-pixel fraction of the step.
+    jitter: bool,
+    /// `PREINTEGRATED`: slabs between samples looked up in the pre-integration table.
+    preintegrated: bool,
+    /// `OPACITY_CORRECTION`.
+    opacity_correction: OpacityCorrection,
+    /// `BRICKED`: the volume in streamed bricks, one pass per brick.
+    bricked: bool,
+}
+
+impl Overrides for RaycastOverrides {
+    fn constants(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("SHADING", flag(self.shading)),
+            ("SKIPPING", flag(self.skipping)),
+            ("JITTER", flag(self.jitter)),
+            ("PREINTEGRATED", flag(self.preintegrated)),
+            // One slab length: the ray caster's step is the same for every sample.
+            ("PREINT_LENGTHS", flag(false)),
+            (
+                "OPACITY_CORRECTION",
+                self.opacity_correction.pipeline_constant(),
+            ),
+            ("BRICKED", flag(self.bricked)),
+            // Streamed bricks, each in its own texture: no atlas.
+            ("ATLAS", flag(false)),
+        ]
+    }
+}
+
 /// The pipelines and bricks of the prepared frame.
 #[derive(Debug)]
 enum Prepared {
@@ -220,7 +257,7 @@ pub struct Raycaster {
     volume_layout: wgpu::BindGroupLayout,
     carry_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    pipelines: PipelineCache,
+    pipelines: PipelineCache<RaycastOverrides>,
     raycast_buffer: wgpu::Buffer,
     /// The whole volume as the one brick (binding 4 of group 1 for one texture).
     whole_volume: wgpu::Buffer,
@@ -601,27 +638,26 @@ impl GpuRenderer for Raycaster {
         // llvmpipe runs both sides of a branch under a mask, so the shading code (6 extra
         // fetches) cost unshaded frames 2x until it was compiled out through this override;
         // skipping, jitter and bricks likewise.
+        let overrides = RaycastOverrides {
+            shading: scene.light().is_some(),
+            skipping: o.empty_space_skipping,
+            jitter: o.jitter,
+            preintegrated: self.decision.chosen.is_preintegrated(),
+            opacity_correction: o.opacity_correction,
+            bricked: false,
+        };
         let desc = |fragment: &str, format: wgpu::TextureFormat, bricked: bool| {
-            let desc = PipelineDesc::bufferless(
+            PipelineDesc::bufferless(
                 "volslice raycast",
                 &self.pipeline_layout,
                 &self.shader,
                 ("vs_fullscreen", fragment),
                 format,
             )
-            .flag("SHADING", scene.light().is_some())
-            .flag("SKIPPING", o.empty_space_skipping)
-            .flag("JITTER", o.jitter)
-            .flag("PREINTEGRATED", self.decision.chosen.is_preintegrated())
-            .constant(
-                "OPACITY_CORRECTION",
-                o.opacity_correction.pipeline_constant(),
-            );
-            if bricked {
-                desc.flag("BRICKED", true)
-            } else {
-                desc
-            }
+            .overrides(RaycastOverrides {
+                bricked,
+                ..overrides
+            })
         };
         let fragment = crate::gpu::fragment_entry("fs_raycast", view_format);
         let Some(order) = order else {
@@ -735,5 +771,31 @@ impl GpuRenderer for Raycaster {
             Storage::Bricked(frames) => frames.memory_bytes(),
         });
         self.scene_binding.memory_bytes() + volume + occupancy + uniforms + bricks
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_overrides_set_every_constant_of_the_shader() {
+        let off = RaycastOverrides {
+            shading: false,
+            skipping: false,
+            jitter: false,
+            preintegrated: false,
+            opacity_correction: OpacityCorrection::Off,
+            bricked: false,
+        };
+        let on = RaycastOverrides {
+            shading: true,
+            skipping: true,
+            jitter: true,
+            preintegrated: true,
+            opacity_correction: OpacityCorrection::PerFragment,
+            bricked: true,
+        };
+        crate::gpu::pipeline::check_overrides("raycast.wgsl", &[], &[off, on]);
     }
 }

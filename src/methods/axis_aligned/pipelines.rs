@@ -4,12 +4,61 @@
 use crate::error::Result;
 use crate::gpu::composite::{self, Program};
 use crate::gpu::culling::StencilUse;
-use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
+use crate::gpu::pipeline::{
+    flag, termination_constant, F32Bits, Overrides, PipelineCache, PipelineDesc,
+};
 use crate::gpu::resources::{sampler_entry, texture_entry, uniform_entry};
 use crate::gpu::{GpuContext, SceneBinding};
+use crate::scene::optics::OpacityCorrection;
 
 use super::slices::{SliceInstance, SlicingUniforms, Variant};
 use super::Compositing;
+
+/// What the slice pipelines compile in (axis_aligned.wgsl's `override` constants; `PARTS`
+/// only in the split stacks' module).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) struct SliceOverrides {
+    /// `SHADING`: the headlight's gradient fetches.
+    shading: bool,
+    /// `TWO_LAYERS`: the two-slice blend between adjacent layers.
+    two_layers: bool,
+    /// `OPACITY_CORRECTION`, resolved for the projection.
+    opacity_correction: OpacityCorrection,
+    /// `PERSPECTIVE`: passes of several slices rebuild each pixel's ray.
+    perspective: bool,
+    /// `PREINTEGRATED`: slabs between consecutive slices from the table.
+    preintegrated: bool,
+    /// `PREINT_LENGTHS`: the table holds several slab lengths.
+    preint_lengths: bool,
+    /// `FRONT_TO_BACK`: composite under, for early termination.
+    front_to_back: bool,
+    /// `TERMINATION`: the opacity at which a ray stops (`None`: never).
+    termination: Option<F32Bits>,
+    /// `PARTS`: the arrays a split stack is in (`None`: one array, the other module).
+    parts: Option<u32>,
+}
+
+impl Overrides for SliceOverrides {
+    fn constants(&self) -> Vec<(&'static str, f64)> {
+        let mut constants = vec![
+            ("SHADING", flag(self.shading)),
+            ("TWO_LAYERS", flag(self.two_layers)),
+            (
+                "OPACITY_CORRECTION",
+                self.opacity_correction.pipeline_constant(),
+            ),
+            ("PERSPECTIVE", flag(self.perspective)),
+            ("PREINTEGRATED", flag(self.preintegrated)),
+            ("PREINT_LENGTHS", flag(self.preint_lengths)),
+            ("FRONT_TO_BACK", flag(self.front_to_back)),
+            ("TERMINATION", termination_constant(self.termination)),
+        ];
+        if let Some(parts) = self.parts {
+            constants.push(("PARTS", f64::from(parts)));
+        }
+        constants
+    }
+}
 
 #[derive(Debug)]
 pub(super) struct SlicePipelines {
@@ -24,7 +73,7 @@ pub(super) struct SlicePipelines {
     pipeline_layout: wgpu::PipelineLayout,
     /// With group 2, the image so far, for shader compositing.
     shader_pipeline_layout: wgpu::PipelineLayout,
-    cache: PipelineCache,
+    cache: PipelineCache<SliceOverrides>,
 }
 
 impl SlicePipelines {
@@ -205,21 +254,57 @@ impl SlicePipelines {
         )
         .vertices(topology, buffers)
         .blend(blend)
-        .flag("SHADING", shaded)
-        .flag("TWO_LAYERS", variant.two_layers)
-        .constant("OPACITY_CORRECTION", variant.correction.pipeline_constant())
-        .flag("PERSPECTIVE", variant.perspective)
-        .flag("PREINTEGRATED", variant.preintegrated)
-        .flag("PREINT_LENGTHS", variant.preint_lengths)
-        .flag("FRONT_TO_BACK", compositing == Compositing::FrontToBack)
-        .constant("TERMINATION", termination.map_or(2.0, f64::from))
+        .overrides(SliceOverrides {
+            shading: shaded,
+            two_layers: variant.two_layers,
+            opacity_correction: variant.correction,
+            perspective: variant.perspective,
+            preintegrated: variant.preintegrated,
+            preint_lengths: variant.preint_lengths,
+            front_to_back: compositing == Compositing::FrontToBack,
+            termination: termination.map(F32Bits::new),
+            parts: split.then_some(variant.parts),
+        })
         .stencil(stencil)
         .cull(stencil.map(|_| crate::gpu::culling::box_back_faces(variant.mirrored)));
-        let desc = if split {
-            desc.constant("PARTS", f64::from(variant.parts))
-        } else {
-            desc
-        };
         self.cache.get(ctx, &desc)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_overrides_set_every_constant_of_the_shaders() {
+        let off = SliceOverrides {
+            shading: false,
+            two_layers: false,
+            opacity_correction: OpacityCorrection::Off,
+            perspective: false,
+            preintegrated: false,
+            preint_lengths: false,
+            front_to_back: false,
+            termination: None,
+            parts: None,
+        };
+        let on = SliceOverrides {
+            shading: true,
+            two_layers: true,
+            opacity_correction: OpacityCorrection::PerSlice,
+            perspective: true,
+            preintegrated: true,
+            preint_lengths: true,
+            front_to_back: true,
+            termination: Some(F32Bits::new(0.99)),
+            parts: None,
+        };
+        let check = crate::gpu::pipeline::check_overrides::<SliceOverrides>;
+        check("axis_aligned.wgsl", &[], &[off, on]);
+        let split = |k: SliceOverrides| SliceOverrides {
+            parts: Some(3),
+            ..k
+        };
+        check("axis_aligned_split.wgsl", &[], &[split(off), split(on)]);
     }
 }

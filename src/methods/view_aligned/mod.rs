@@ -263,7 +263,7 @@ pub struct ViewAlignedSlicer {
     volume_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     shader_pipeline_layout: wgpu::PipelineLayout,
-    pipelines: PipelineCache,
+    pipelines: PipelineCache<pipelines::ViewAlignedOverrides>,
     va_buffer: wgpu::Buffer,
     /// The whole volume as the one brick (binding 4, `vbrick` in volume3d.wgsl).
     whole_volume: wgpu::Buffer,

@@ -1,6 +1,52 @@
 //! The frame's pipeline, specialised on what it draws.
 
 use super::*;
+use crate::gpu::pipeline::{flag, termination_constant, F32Bits, Overrides};
+
+/// What view-aligned slicing's pipelines compile in (view_aligned.wgsl's `override`
+/// constants): one key for the slices, their passes and the brick-by-brick frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) struct ViewAlignedOverrides {
+    /// `SHADING`: the headlight's gradient fetches.
+    pub(super) shading: bool,
+    /// `PERSPECTIVE`: each fragment rebuilds its ray (passes of several slices).
+    pub(super) perspective: bool,
+    /// `ATLAS`: the volume's bricks packed in one texture.
+    pub(super) atlas: bool,
+    /// `BRICKED`: streamed bricks, one pass per brick.
+    pub(super) bricked: bool,
+    /// `OPACITY_CORRECTION`.
+    pub(super) opacity_correction: OpacityCorrection,
+    /// `FRONT_TO_BACK`: passes composite under, for early termination.
+    pub(super) front_to_back: bool,
+    /// `PREINTEGRATED`: slabs between slices from the pre-integration table.
+    pub(super) preintegrated: bool,
+    /// `LEAPS`: passes leap over empty bricks.
+    pub(super) leaps: bool,
+    /// `TERMINATION`: the opacity at which a ray stops (`None`: never).
+    pub(super) termination: Option<F32Bits>,
+}
+
+impl Overrides for ViewAlignedOverrides {
+    fn constants(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("SHADING", flag(self.shading)),
+            ("PERSPECTIVE", flag(self.perspective)),
+            ("ATLAS", flag(self.atlas)),
+            ("BRICKED", flag(self.bricked)),
+            (
+                "OPACITY_CORRECTION",
+                self.opacity_correction.pipeline_constant(),
+            ),
+            ("FRONT_TO_BACK", flag(self.front_to_back)),
+            ("PREINTEGRATED", flag(self.preintegrated)),
+            // One slab length: every slice is the same distance from the next.
+            ("PREINT_LENGTHS", flag(false)),
+            ("LEAPS", flag(self.leaps)),
+            ("TERMINATION", termination_constant(self.termination)),
+        ]
+    }
+}
 
 impl ViewAlignedSlicer {
     pub(super) fn pipeline(
@@ -72,22 +118,51 @@ impl ViewAlignedSlicer {
         )
         .vertices(wgpu::PrimitiveTopology::TriangleList, buffers)
         .blend(blend)
-        .flag("SHADING", shaded)
-        .flag("PERSPECTIVE", perspective)
-        .flag("ATLAS", self.atlas.is_some())
-        .constant(
-            "OPACITY_CORRECTION",
-            self.options.opacity_correction.pipeline_constant(),
-        )
-        .flag("FRONT_TO_BACK", front_to_back)
-        .flag("PREINTEGRATED", self.decision.chosen.is_preintegrated())
-        .flag(
-            "LEAPS",
-            self.options.empty_space_skipping && self.compositor.program() != Program::Slice,
-        )
-        .constant("TERMINATION", self.threshold.map_or(2.0, f64::from))
+        .overrides(ViewAlignedOverrides {
+            shading: shaded,
+            perspective,
+            atlas: self.atlas.is_some(),
+            bricked: false,
+            opacity_correction: self.options.opacity_correction,
+            front_to_back,
+            preintegrated: self.decision.chosen.is_preintegrated(),
+            leaps: self.options.empty_space_skipping && self.compositor.program() != Program::Slice,
+            termination: self.threshold.map(F32Bits::new),
+        })
         .stencil(stencil)
         .cull(stencil.map(|_| box_back_faces(mirrored)));
         self.pipelines.get(&self.ctx, &desc)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_overrides_set_every_constant_of_the_shader() {
+        let off = ViewAlignedOverrides {
+            shading: false,
+            perspective: false,
+            atlas: false,
+            bricked: false,
+            opacity_correction: OpacityCorrection::Off,
+            front_to_back: false,
+            preintegrated: false,
+            leaps: false,
+            termination: None,
+        };
+        let on = ViewAlignedOverrides {
+            shading: true,
+            perspective: true,
+            atlas: true,
+            bricked: true,
+            opacity_correction: OpacityCorrection::PerFragment,
+            front_to_back: true,
+            preintegrated: true,
+            leaps: true,
+            termination: Some(F32Bits::new(0.99)),
+        };
+        crate::gpu::pipeline::check_overrides("view_aligned.wgsl", &[], &[off, on]);
     }
 }

@@ -1,7 +1,9 @@
 //! Where the volume lives: one texture shared with the context, an atlas of bricks, or bricks
 //! drawn one by one and streamed through the budget.
 
+use super::pipelines::ViewAlignedOverrides;
 use super::*;
+use crate::gpu::pipeline::F32Bits;
 
 impl ViewAlignedSlicer {
     pub(super) fn sync_volume(&mut self, scene: &Scene, longest_slab: f64) -> Result<()> {
@@ -210,10 +212,17 @@ impl ViewAlignedSlicer {
         view_format: wgpu::TextureFormat,
     ) -> Result<u32> {
         let footprint = [Some(composite::FOOTPRINT_LAYOUT)];
-        let (shaded, perspective) = (scene.light().is_some(), cam.perspective);
-        let preintegrated = self.decision.chosen.is_preintegrated();
-        let correction = self.options.opacity_correction.pipeline_constant();
-        let termination = self.threshold.map_or(2.0, f64::from);
+        let overrides = ViewAlignedOverrides {
+            shading: scene.light().is_some(),
+            perspective: cam.perspective,
+            atlas: false,
+            bricked: true,
+            opacity_correction: self.options.opacity_correction,
+            front_to_back: false,
+            preintegrated: self.decision.chosen.is_preintegrated(),
+            leaps: false,
+            termination: self.threshold.map(F32Bits::new),
+        };
         let desc = |vertex: &'static str, fragment: &str, format| {
             PipelineDesc::bufferless(
                 "volslice view-aligned bricks",
@@ -222,12 +231,7 @@ impl ViewAlignedSlicer {
                 (vertex, fragment),
                 format,
             )
-            .flag("SHADING", shaded)
-            .flag("PERSPECTIVE", perspective)
-            .flag("BRICKED", true)
-            .flag("PREINTEGRATED", preintegrated)
-            .constant("OPACITY_CORRECTION", correction)
-            .constant("TERMINATION", termination)
+            .overrides(overrides)
         };
         let between = self.pipelines.get(
             &self.ctx,
