@@ -10,7 +10,7 @@ use crate::gpu::GpuContext;
 use crate::gpu::VolumeFormat;
 use crate::scene::camera::CameraFrame;
 use crate::scene::preintegration::{self, PreintegrationTable};
-use crate::scene::transfer::TransferFunction;
+use crate::scene::transfer::TfVersion;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
 
@@ -112,7 +112,7 @@ impl SceneUniforms {
 pub struct GpuTransferFunction {
     texture: wgpu::Texture,
     view: wgpu::TextureView,
-    key: Option<(TransferFunction, f64, (f64, f64))>,
+    key: Option<(TfVersion, f64, (f64, f64))>,
 }
 
 impl GpuTransferFunction {
@@ -137,7 +137,7 @@ impl GpuTransferFunction {
     /// changed. Returns true when it did.
     pub fn update(&mut self, ctx: &GpuContext, scene: &Scene) -> bool {
         let key = (
-            scene.transfer_function().clone(),
+            scene.transfer_function().version(),
             scene.opacity_unit_distance(),
             scene.volume().value_range(),
         );
@@ -145,7 +145,9 @@ impl GpuTransferFunction {
             return false;
         }
         let (lo, hi) = key.2;
-        let lut = key.0.lut(lo, hi, LUT_SIZE as usize, key.1);
+        let lut = scene
+            .transfer_function()
+            .lut(lo, hi, LUT_SIZE as usize, key.1);
         ctx.queue().write_texture(
             self.texture.as_image_copy(),
             bytemuck::cast_slice(&lut),
@@ -319,7 +321,7 @@ fn scene_group(
 }
 
 /// What a pre-integration table is built from: it is rebuilt only when this changes.
-type PreintKey = (TransferFunction, f64, (f64, f64), usize, Vec<f64>);
+type PreintKey = (TfVersion, f64, (f64, f64), usize, Vec<f64>);
 
 /// The pre-integration table on the GPU: an `N x N` Rgba32Float array with one layer per slab
 /// length (`shaders/common.wgsl`, `preint_slab`), or one texel while post-classified.
@@ -363,7 +365,7 @@ impl GpuPreintegration {
         let size = preintegration::table_size(tf, range);
         let levels = preintegration::table_lengths(lo, hi, size)?;
         let key = (
-            tf.clone(),
+            tf.version(),
             scene.opacity_unit_distance(),
             range,
             size,

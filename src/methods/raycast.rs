@@ -38,12 +38,11 @@
 
 use crate::error::{Error, Result};
 pub use crate::gpu::bricks::StreamStats;
-use crate::gpu::bricks::{BrickFrames, BrickLayout, BrickPipelines, Bricking, GpuBricks};
+use crate::gpu::bricks::{BrickLayout, BrickPipelines, Bricking, StoragePlan, VolumeStore};
 pub use crate::gpu::occupancy::{
     brick_apron, skip_distances, slab_apron, BrickGrid, MAX_SKIP_DISTANCE,
 };
 use crate::gpu::pipeline::{flag, Overrides, PipelineCache, PipelineDesc};
-use crate::gpu::volume::VolumeSlot;
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, Target,
     TargetFormat, VolumeFormat,
@@ -55,7 +54,7 @@ use crate::scene::classification::{
 };
 use crate::scene::optics::{OpacityCorrection, Termination};
 use crate::scene::preintegration::{self, Classification};
-use crate::scene::transfer::TransferFunction;
+use crate::scene::transfer::TfVersion;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
 
@@ -172,19 +171,11 @@ pub struct RaycastUniforms {
 
 /// What the occupancy texture was classified for: the transfer function, the value range,
 /// and for pre-integration the table size (the grid's apron is the slab's reach).
-type OccupancyKey = (TransferFunction, (f64, f64), Option<usize>);
+type OccupancyKey = (TfVersion, (f64, f64), Option<usize>);
 
-/// How the volume is held: one texture (shared with the context's other renderers), or
-/// bricks ([`crate::gpu::bricks`]) with a bind group each once uploaded.
-#[derive(Debug)]
-enum Storage {
-    Single(wgpu::BindGroup),
-    Bricked(Box<BrickFrames>),
-}
-
-/// What the ray caster derives from the volume: the brick grid and its occupancy texture
-/// (the [`skip_distances`] of the bricks) for the current transfer function, and the volume's
-/// storage, bound in group 1.
+/// What the ray caster derives from the volume's storage: the brick grid and its occupancy
+/// texture (the [`skip_distances`] of the bricks) for the current transfer function, and where
+/// the volume is one texture, its group 1 (streamed bricks bind one group each).
 #[derive(Debug)]
 struct VolumeState {
     bricks: Option<BrickGrid>,
@@ -194,7 +185,7 @@ struct VolumeState {
     /// The skip distances last written (empty without skipping): which volume bricks hold a
     /// visible sample.
     distances: Vec<u8>,
-    storage: Storage,
+    single_group: Option<wgpu::BindGroup>,
 }
 
 /// What the ray caster's pipelines compile in (raycast.wgsl's `override` constants).
@@ -267,7 +258,8 @@ pub struct Raycaster {
     /// atlas).
     no_atlas: crate::gpu::bricks::NoAtlas,
     scene_binding: SceneBinding,
-    volume: Option<VolumeSlot>,
+    /// One texture, or bricks drawn one by one ([`crate::gpu::bricks`]; no atlas).
+    store: VolumeStore,
     state: Option<VolumeState>,
     prepared: Option<Prepared>,
     /// `options.classification` resolved for the current scene and step.
@@ -342,7 +334,7 @@ impl Raycaster {
                 no_carry: (texel, no_carry_group),
                 no_atlas: crate::gpu::bricks::NoAtlas::new(ctx),
                 scene_binding,
-                volume: None,
+                store: VolumeStore::default(),
                 state: None,
                 prepared: None,
                 classifier: ClassificationCache::default(),
@@ -354,10 +346,7 @@ impl Raycaster {
 
     /// What the last bricked frame uploaded and submitted.
     pub fn stream_stats(&self) -> StreamStats {
-        match self.state.as_ref().map(|v| &v.storage) {
-            Some(Storage::Bricked(frames)) => frames.stats(),
-            _ => StreamStats::default(),
-        }
+        self.store.stream_stats()
     }
 
     /// The options it was created with.
@@ -374,11 +363,7 @@ impl Raycaster {
     /// How the current volume is split into bricks ([`BrickLayout::is_single`] for one
     /// texture), once a volume has been rendered.
     pub fn brick_layout(&self) -> Option<BrickLayout> {
-        let vs = self.state.as_ref()?;
-        Some(match &vs.storage {
-            Storage::Single(_) => BrickLayout::single(self.volume.as_ref()?.gpu().dims()),
-            Storage::Bricked(frames) => frames.gpu.layout().clone(),
-        })
+        self.store.layout()
     }
 
     /// The classification of the prepared frame (`options.classification` resolved).
@@ -414,7 +399,7 @@ impl Raycaster {
                     .chosen
                     .is_preintegrated()
                     .then(|| preintegration::table_size(tf, range));
-                let key = (tf.clone(), range, preint);
+                let key = (tf.version(), range, preint);
                 if vs.occupancy_key.as_ref() != Some(&key) {
                     let mut dist = match preint {
                         None => grid.skip_distances(tf, range),
@@ -446,8 +431,8 @@ impl Raycaster {
             ctx.queue()
                 .write_buffer(&self.raycast_buffer, 0, bytemuck::bytes_of(&uniforms));
             let volume = scene.volume();
-            let Storage::Bricked(frames) = &vs.storage else {
-                crate::gpu::bricks::bricks_in_part(&BrickLayout::single(volume.dims()), scene)?;
+            // One texture (which the store refuses for a part): one pass.
+            let Some(frames) = self.store.streamed() else {
                 return Ok(None);
             };
             let gpu = &frames.gpu;
@@ -488,35 +473,14 @@ impl Raycaster {
         } else {
             [1; 3]
         };
-        let layout = BrickLayout::plan(
-            volume.dims(),
-            brick_apron(self.classification(), h, volume.spacing()),
-            ctx.limits().max_texture_dimension_3d,
-            format.bytes(),
-            &self.options.bricking,
-        )?;
-        let was_single = matches!(
-            self.state.as_ref().map(|v| &v.storage),
-            Some(Storage::Single(_))
-        );
-        let unchanged = if layout.is_single() {
-            if !was_single {
-                // Free the bricks before the whole texture is allocated.
-                self.state = None;
-            }
-            self.options
-                .bricking
-                .check_single(volume.dims(), format.bytes())?;
-
-            !VolumeSlot::sync(&mut self.volume, ctx, scene, format)? && was_single
-        } else {
-            self.volume = None;
-            matches!(
-                self.state.as_ref().map(|v| &v.storage),
-                Some(Storage::Bricked(frames)) if frames.gpu.matches(scene.volume_arc(), format, &layout)
-            )
+        let plan = StoragePlan {
+            format,
+            bricking: &self.options.bricking,
+            streamed_apron: brick_apron(self.classification(), h, volume.spacing()),
+            atlas: None,
         };
-        if unchanged {
+        let changed = self.store.sync(ctx, scene, &plan)?;
+        if !changed {
             if let Some(vs) = self.state.as_mut() {
                 if let Some(grid) = vs.bricks.as_mut().filter(|g| g.apron() != apron) {
                     *grid = BrickGrid::with_apron(volume, format, self.options.brick_size, apron)?;
@@ -525,7 +489,7 @@ impl Raycaster {
                 return Ok(());
             }
         }
-        // Free the old brick data before building the new.
+        // What was derived from the old storage goes first.
         self.state = None;
         let bricks = if self.options.empty_space_skipping {
             Some(BrickGrid::with_apron(
@@ -543,12 +507,8 @@ impl Raycaster {
         let occupancy =
             crate::gpu::resources::occupancy_texture(ctx, "volslice raycast occupancy", occ_dims);
         let occupancy_view = occupancy.create_view(&Default::default());
-        let storage = if layout.is_single() {
-            let Some(slot) = &self.volume else {
-                return Err(crate::gpu::not_prepared(Method::Raycast));
-            };
-            let gpu = slot.gpu();
-            Storage::Single(volume_group(
+        let single_group = self.store.single().map(|gpu| {
+            volume_group(
                 ctx,
                 &self.volume_layout,
                 [&self.raycast_buffer, &self.whole_volume],
@@ -556,22 +516,15 @@ impl Raycaster {
                 gpu.sampler(),
                 &occupancy_view,
                 &self.no_atlas,
-            ))
-        } else {
-            Storage::Bricked(Box::new(BrickFrames::new(GpuBricks::new(
-                ctx,
-                scene.volume_arc(),
-                format,
-                layout,
-            ))))
-        };
+            )
+        });
         self.state = Some(VolumeState {
             bricks,
             occupancy,
             occupancy_view,
             occupancy_key: None,
             distances: Vec::new(),
-            storage,
+            single_group,
         });
         Ok(())
     }
@@ -685,10 +638,7 @@ impl GpuRenderer for Raycaster {
             .get(&self.ctx, &desc(&fragment, view_format, true))?;
         let drawn = order.len() as u32;
         let cam = scene.camera_frame(spec.width, spec.height)?;
-        let Some(vs) = self.state.as_mut() else {
-            return Err(crate::gpu::not_prepared(Method::Raycast));
-        };
-        let Storage::Bricked(frames) = &mut vs.storage else {
+        let (Some(vs), Some(frames)) = (self.state.as_ref(), self.store.streamed_mut()) else {
             return Err(crate::gpu::not_prepared(Method::Raycast));
         };
         let (ctx, layout, buffer) = (&self.ctx, &self.volume_layout, &self.raycast_buffer);
@@ -731,8 +681,8 @@ impl GpuRenderer for Raycaster {
             return Err(crate::gpu::not_prepared(Method::Raycast));
         };
         let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
-        match (prepared, &vs.storage) {
-            (Prepared::Single(pipeline), Storage::Single(group)) => {
+        match (prepared, &vs.single_group, self.store.streamed()) {
+            (Prepared::Single(pipeline), Some(group), _) => {
                 let mut pass =
                     crate::gpu::resources::color_pass(encoder, "volslice raycast", view, clear);
                 pass.set_pipeline(pipeline);
@@ -741,7 +691,7 @@ impl GpuRenderer for Raycaster {
                 pass.set_bind_group(2, &self.no_carry.1, &[]);
                 pass.draw(0..3, 0..1);
             }
-            (Prepared::Bricked { between, last }, Storage::Bricked(frames)) => {
+            (Prepared::Bricked { between, last }, _, Some(frames)) => {
                 frames.encode(
                     encoder,
                     view,
@@ -761,16 +711,12 @@ impl GpuRenderer for Raycaster {
     /// table, brick occupancy and uniforms.
     fn gpu_memory_bytes(&self) -> u64 {
         let uniforms = std::mem::size_of::<RaycastUniforms>() as u64;
-        let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes());
+        let volume = self.store.memory_bytes();
         let occupancy = self.state.as_ref().map_or(0, |v| {
             let d = v.occupancy.size();
             u64::from(d.width) * u64::from(d.height) * u64::from(d.depth_or_array_layers)
         });
-        let bricks = self.state.as_ref().map_or(0, |v| match &v.storage {
-            Storage::Single(_) => 0,
-            Storage::Bricked(frames) => frames.memory_bytes(),
-        });
-        self.scene_binding.memory_bytes() + volume + occupancy + uniforms + bricks
+        self.scene_binding.memory_bytes() + volume + occupancy + uniforms
     }
 }
 

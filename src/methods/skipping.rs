@@ -23,7 +23,7 @@ use glam::DVec3;
 use crate::error::Result;
 use crate::gpu::occupancy::BrickGrid;
 use crate::gpu::VolumeFormat;
-use crate::scene::transfer::TransferFunction;
+use crate::scene::transfer::TfVersion;
 use crate::scene::volume::Volume;
 use crate::scene::Scene;
 
@@ -112,7 +112,7 @@ pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Ve
 
 /// What an occupancy was classified for: the transfer function, the value range, and for
 /// pre-integration the table's entries and the grid's apron.
-type ClassifiedFor = (TransferFunction, (f64, f64), Option<(usize, [u32; 3])>);
+type ClassifiedFor = (TfVersion, (f64, f64), Option<(usize, [u32; 3])>);
 
 /// The occupied boxes of a scene's volume under its transfer function: the brick grid is
 /// rebuilt when the volume (or its format, or the brick size) changes, the boxes when the
@@ -165,7 +165,7 @@ impl OccupancyCache {
         let fresh = self
             .key
             .as_ref()
-            .is_some_and(|(t, r, p)| t == tf && *r == range && *p == preint);
+            .is_some_and(|(t, r, p)| *t == tf.version() && *r == range && *p == preint);
         if let (false, Some(grid)) = (fresh, &self.grid) {
             let occupancy = match preint {
                 None => grid.occupancy(tf, range),
@@ -175,7 +175,7 @@ impl OccupancyCache {
             self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
             self.distances = crate::gpu::occupancy::skip_distances(&occupancy, grid.dims());
             self.generation += 1;
-            self.key = Some((tf.clone(), range, preint));
+            self.key = Some((tf.version(), range, preint));
         }
         Ok(&self.boxes)
     }

@@ -56,7 +56,7 @@ use web_time::Instant;
 use crate::error::{Error, Result};
 use crate::scene::optics;
 use crate::scene::preintegration::{self, Classification};
-use crate::scene::transfer::TransferFunction;
+use crate::scene::transfer::{TfVersion, TransferFunction};
 use crate::scene::volume::{Volume, VoxelBox};
 use crate::scene::Scene;
 
@@ -452,7 +452,7 @@ impl Moments {
 #[derive(Debug)]
 struct DecidedFor {
     volume: Weak<Volume>,
-    tf: TransferFunction,
+    tf: TfVersion,
     d0: f64,
     h: f64,
     model: StepModel,
@@ -495,7 +495,7 @@ impl ClassificationCache {
         self.decided.retain(|(k, _)| k.volume.strong_count() > 0);
         let found = self.decided.iter().position(|(k, _)| {
             k.volume.upgrade().is_some_and(|v| Arc::ptr_eq(&v, arc))
-                && &k.tf == tf
+                && k.tf == tf.version()
                 && k.d0 == d0
                 && k.h == h
                 && k.model == model
@@ -517,7 +517,7 @@ impl ClassificationCache {
         self.decided.push((
             DecidedFor {
                 volume: Arc::downgrade(arc),
-                tf: tf.clone(),
+                tf: tf.version(),
                 d0,
                 h,
                 model,

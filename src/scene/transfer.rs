@@ -31,10 +31,34 @@ pub struct ControlPoint {
 /// assert!((a - 0.25).abs() < 1e-12 && (rgb[0] - 0.5).abs() < 1e-12);
 /// # Ok(()) }
 /// ```
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct TransferFunction {
     points: Vec<ControlPoint>,
     opacity_unit_distance: Option<f64>,
+    version: TfVersion,
+}
+
+/// Equal points and opacity unit distance (whatever the [`TfVersion`]).
+impl PartialEq for TransferFunction {
+    fn eq(&self, other: &TransferFunction) -> bool {
+        self.points == other.points && self.opacity_unit_distance == other.opacity_unit_distance
+    }
+}
+
+/// Which transfer function something was derived from: each function made (parsed, built or
+/// given another opacity unit distance) has its own, and its clones share it. What the
+/// renderers derive from a function (the GPU table, the pre-integration table, the skip
+/// distances and occupied boxes, the classification choice) is cached under it, so a frame
+/// compares one number, not the control points; a function rebuilt with the same points is
+/// derived again once (correct, only not free).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct TfVersion(u64);
+
+impl TfVersion {
+    fn next() -> TfVersion {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        TfVersion(NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed))
+    }
 }
 
 #[derive(serde::Deserialize)]
@@ -84,7 +108,13 @@ impl TransferFunction {
         Ok(TransferFunction {
             points,
             opacity_unit_distance,
+            version: TfVersion::next(),
         })
+    }
+
+    /// Its version: what caches of what it classifies compare.
+    pub(crate) fn version(&self) -> TfVersion {
+        self.version
     }
 
     /// Parses the JSON form `{"points": [[value, r, g, b, a], ...], "opacity_unit_distance": D}`.
@@ -201,8 +231,7 @@ impl TransferFunction {
     }
 
     /// Returns a copy with another opacity unit distance.
-    pub fn with_opacity_unit_distance(mut self, d: Option<f64>) -> Result<TransferFunction> {
-        self.opacity_unit_distance = d;
+    pub fn with_opacity_unit_distance(self, d: Option<f64>) -> Result<TransferFunction> {
         TransferFunction::new(self.points, d)
     }
 
@@ -308,7 +337,7 @@ pub const MAX_JSON_BYTES: u64 = 16 << 20;
 
 /// Transfer-function presets for CT-like and MRI-like data.
 pub mod presets {
-    use super::{ControlPoint, TransferFunction};
+    use super::{ControlPoint, TfVersion, TransferFunction};
     use crate::scene::histogram::Histogram;
     use crate::scene::volume::Volume;
 
@@ -341,6 +370,7 @@ pub mod presets {
                 },
             ],
             opacity_unit_distance: None,
+            version: TfVersion::next(),
         }
     }
 
@@ -451,6 +481,19 @@ pub mod presets {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clones_share_a_version_and_each_function_made_has_its_own() {
+        let a = TransferFunction::ramp(0.0, 1.0, 0.5).unwrap();
+        let b = TransferFunction::ramp(0.0, 1.0, 0.5).unwrap();
+        assert_eq!(a.clone().version(), a.version());
+        // Equal points, equal functions, but derived data is not shared between them.
+        assert_eq!(a, b);
+        assert_ne!(a.version(), b.version());
+        let c = a.clone().with_opacity_unit_distance(Some(2.0)).unwrap();
+        assert_ne!(c, a);
+        assert_ne!(c.version(), a.version());
+    }
 
     #[test]
     fn eval_interpolates_and_clamps() {

@@ -324,6 +324,11 @@ impl GpuAtlas {
         &self.uniforms
     }
 
+    /// The layout whose bricks it holds.
+    pub(crate) fn layout(&self) -> &BrickLayout {
+        &self.key.layout
+    }
+
     /// Bytes of the atlas and its page table.
     pub(crate) fn memory_bytes(&self) -> u64 {
         self.bytes

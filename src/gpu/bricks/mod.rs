@@ -404,6 +404,7 @@ pub(crate) fn mib(bytes: u64) -> String {
 mod atlas;
 mod frames;
 mod in_use;
+mod store;
 mod textures;
 
 pub use atlas::AtlasUniforms;
@@ -411,4 +412,5 @@ pub(crate) use atlas::{atlas_bytes, GpuAtlas, NoAtlas};
 pub use frames::StreamStats;
 pub(crate) use frames::{BrickFrames, BrickPipelines};
 pub(crate) use in_use::{bricks_in_part, bricks_in_use, check_part_held};
+pub(crate) use store::{StoragePlan, VolumeStore};
 pub(crate) use textures::{identity_brick_buffer, GpuBricks};

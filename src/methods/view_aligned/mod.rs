@@ -63,7 +63,6 @@ use crate::error::{Error, Result};
 use crate::gpu::composite::{self, Compositor, Program};
 use crate::gpu::culling::{box_back_faces, CullOptions};
 use crate::gpu::pipeline::{PipelineCache, PipelineDesc};
-use crate::gpu::volume::VolumeSlot;
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, TargetFormat,
     VolumeFormat,
@@ -269,16 +268,15 @@ pub struct ViewAlignedSlicer {
     whole_volume: wgpu::Buffer,
     /// Bindings 5 and 6 where the volume is one texture.
     no_atlas: crate::gpu::bricks::NoAtlas,
-    /// The volume's bricks where it is not one texture (then `volume` is `None`).
-    atlas: Option<crate::gpu::bricks::GpuAtlas>,
-    /// The volume drawn brick by brick, where even the atlas of the bricks a frame reads
-    /// exceeds the memory budget (or the device), with the bricks a frame draws.
-    frames: Option<(crate::gpu::bricks::BrickFrames, Vec<bool>)>,
+    /// One texture, the atlas of the bricks a frame reads, or the bricks drawn one by one
+    /// where even that atlas exceeds the memory budget (or the device).
+    store: crate::gpu::bricks::VolumeStore,
+    /// The streamed bricks a frame draws (skipping and the part leave some out).
+    streamed_in_use: Vec<bool>,
     /// The prepared brick-by-brick frame's pipelines (into the ping-pong images, into the
     /// view).
     brick_prepared: Option<[wgpu::RenderPipeline; 2]>,
     scene_binding: SceneBinding,
-    volume: Option<VolumeSlot>,
     bind_group: Option<wgpu::BindGroup>,
     geometry: ProxyGeometry,
     vertices: Vec<[f32; 4]>,
@@ -357,9 +355,9 @@ impl ViewAlignedSlicer {
                 va_buffer,
                 whole_volume: crate::gpu::bricks::identity_brick_buffer(ctx),
                 no_atlas: crate::gpu::bricks::NoAtlas::new(ctx),
-                atlas: None,
+                store: Default::default(),
+                streamed_in_use: Vec::new(),
                 scene_binding,
-                volume: None,
                 bind_group: None,
                 geometry: ProxyGeometry::new(),
                 vertices: Vec::new(),
@@ -368,7 +366,6 @@ impl ViewAlignedSlicer {
                 passes: 0,
                 geometry_cpu: Duration::ZERO,
                 prepared: None,
-                frames: None,
                 brick_prepared: None,
                 occupancy: OccupancyCache::default(),
                 units: UnitBoxes::default(),

@@ -121,7 +121,7 @@ impl ViewAlignedSlicer {
         .overrides(ViewAlignedOverrides {
             shading: shaded,
             perspective,
-            atlas: self.atlas.is_some(),
+            atlas: self.store.atlas().is_some(),
             bricked: false,
             opacity_correction: self.options.opacity_correction,
             front_to_back,

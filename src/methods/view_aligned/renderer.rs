@@ -93,7 +93,7 @@ impl GpuRenderer for ViewAlignedSlicer {
                     .for_format(self.volume_format(scene.volume()), scene.volume()),
                 slabs,
             )?;
-            if self.frames.is_some() {
+            if self.store.streamed().is_some() {
                 let bricks = self.prepare_bricks(scene, &cam, view_format)?;
                 return Ok(EncodeStats {
                     geometry_cpu: Some(self.geometry_cpu),
@@ -110,7 +110,7 @@ impl GpuRenderer for ViewAlignedSlicer {
                 geometry_cpu: Some(self.geometry_cpu),
                 slices: Some(self.geometry.slices().len() as u32),
                 passes: Some(self.passes),
-                bricks: self.atlas.as_ref().map(|a| a.resident() as u32),
+                bricks: self.store.atlas().map(|a| a.resident() as u32),
                 classification: Some(self.decision),
                 termination: self.threshold,
             })
@@ -118,7 +118,8 @@ impl GpuRenderer for ViewAlignedSlicer {
     }
 
     fn encode(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) -> Result<()> {
-        if let (Some((frames, _)), Some([between, last])) = (&self.frames, &self.brick_prepared) {
+        if let (Some(frames), Some([between, last])) = (self.store.streamed(), &self.brick_prepared)
+        {
             return frames.encode(
                 encoder,
                 view,
@@ -206,12 +207,7 @@ impl GpuRenderer for ViewAlignedSlicer {
     /// uniforms.
     fn gpu_memory_bytes(&self) -> u64 {
         let uniforms = std::mem::size_of::<ViewAlignedUniforms>() as u64;
-        let volume = self.volume.as_ref().map_or(0, |v| v.gpu().memory_bytes())
-            + self
-                .atlas
-                .as_ref()
-                .map_or(0, crate::gpu::bricks::GpuAtlas::memory_bytes)
-            + self.frames.as_ref().map_or(0, |(f, _)| f.memory_bytes());
+        let volume = self.store.memory_bytes();
         let vertices = self.vertex_buffer.as_ref().map_or(0, wgpu::Buffer::size)
             + self.box_buffer.as_ref().map_or(0, wgpu::Buffer::size);
         let leaps = self.leaps.as_ref().map_or(0, |(t, _)| {

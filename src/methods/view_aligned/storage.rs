@@ -3,6 +3,7 @@
 
 use super::pipelines::ViewAlignedOverrides;
 use super::*;
+use crate::gpu::bricks::{BrickLayout, StoragePlan};
 use crate::gpu::pipeline::F32Bits;
 
 impl ViewAlignedSlicer {
@@ -34,7 +35,7 @@ impl ViewAlignedSlicer {
             }
             self.leaps = Some((texture, generation.unwrap_or(0)));
         }
-        if self.frames.is_some() {
+        if self.store.streamed().is_some() {
             // Each brick binds its own group 1 (prepare).
             self.bind_group = None;
             return Ok(());
@@ -46,10 +47,11 @@ impl ViewAlignedSlicer {
             return Err(crate::gpu::not_prepared(Method::ViewAligned));
         };
         let leaps_view = leaps.create_view(&Default::default());
-        let (view, sampler, atlas_uniforms, page) = match (&self.volume, &self.atlas) {
-            (Some(slot), _) => (
-                slot.gpu().view(),
-                slot.gpu().sampler(),
+        let (view, sampler, atlas_uniforms, page) = match (self.store.single(), self.store.atlas())
+        {
+            (Some(gpu), _) => (
+                gpu.view(),
+                gpu.sampler(),
                 &self.no_atlas.uniforms,
                 &self.no_atlas.page_view,
             ),
@@ -71,136 +73,76 @@ impl ViewAlignedSlicer {
         Ok(())
     }
 
-    /// Makes the volume one texture (`volume`), or an atlas of the bricks a frame may read
-    /// (`atlas`) where it does not fit one, the budget, or `bricking` asks for bricks; true
-    /// when what is bound changed.
+    /// Makes the volume one texture, or an atlas of the bricks a frame may read where it does
+    /// not fit one, the budget, or `bricking` asks for bricks, or bricks drawn one by one where
+    /// the atlas does not fit either ([`VolumeStore::sync`]); true when what is bound changed.
     pub(super) fn sync_storage(
         &mut self,
         scene: &Scene,
         format: VolumeFormat,
         longest_slab: f64,
     ) -> Result<bool> {
-        let ctx = &self.ctx.clone();
         let volume = scene.volume();
-        let layout = crate::gpu::bricks::BrickLayout::plan(
-            volume.dims(),
-            [1; 3],
-            ctx.limits().max_texture_dimension_3d,
-            format.bytes(),
-            &self.options.bricking,
-        )?;
-        // A part (sort-last) is drawn brick by brick: only its bricks, from a clear image.
-        if layout.is_single() {
-            // A part needs bricks: refused here, naming why.
-            crate::gpu::bricks::bricks_in_part(&layout, scene)?;
-            self.frames = None;
-            let was_atlas = self.atlas.take().is_some();
-            self.options
-                .bricking
-                .check_single(volume.dims(), format.bytes())?;
-
-            return Ok(VolumeSlot::sync(&mut self.volume, ctx, scene, format)? || was_atlas);
-        }
-        self.volume = None;
-        // Post-classified with skipping: a brick no visible sample lies in or next to (the
-        // gradient's reach) is left out. Pre-integrated slabs read both ends wherever they
-        // lie, so every brick stays.
         let grid = self.occupancy.grid();
         let (distances, _, _) = self.occupancy.distances();
-        let in_use = match grid {
-            Some(g)
-                if self.options.empty_space_skipping
-                    && !self.decision.chosen.is_preintegrated() =>
-            {
-                crate::gpu::bricks::bricks_in_use(&layout, g, distances, 1)
-            }
-            _ => vec![true; layout.len()],
+        let skipping = self.options.empty_space_skipping;
+        let preintegrated = self.decision.chosen.is_preintegrated();
+        let atlas_bricks = |layout: &BrickLayout| {
+            // Post-classified with skipping: a brick no visible sample lies in or next to (the
+            // gradient's reach) is left out. Pre-integrated slabs read both ends wherever they
+            // lie, so every brick stays.
+            let in_use = match grid {
+                Some(g) if skipping && !preintegrated => {
+                    crate::gpu::bricks::bricks_in_use(layout, g, distances, 1)
+                }
+                _ => vec![true; layout.len()],
+            };
+            // A left-out brick's samples read a value of a skip-grid brick its core overlaps:
+            // all of those are transparent under the transfer function.
+            let fill: Vec<f32> = layout
+                .bricks()
+                .map(|b| match grid {
+                    Some(g) => {
+                        let e = g.brick_size();
+                        let [i, j, k] = [0, 1, 2].map(|a| (b.lo[a] / e).min(g.dims()[a] - 1));
+                        g.range(i, j, k).0
+                    }
+                    None => 0.0,
+                })
+                .collect();
+            (in_use, fill)
         };
-        // Where the atlas would exceed the budget (or the device), frames are drawn brick by
-        // brick, streaming through the budget.
-        let budget = self.options.bricking.memory_budget;
-        let atlas_fits = crate::gpu::bricks::atlas_bytes(ctx, &layout, &in_use, format)
-            .is_ok_and(|bytes| budget.is_none_or(|b| bytes <= b));
-        if !atlas_fits || scene.part().is_some() {
-            self.atlas = None;
+        let plan = StoragePlan {
+            format,
+            bricking: &self.options.bricking,
             // Pre-integrated slabs reach the farther plane from their front sample's brick.
-            let apron = crate::gpu::occupancy::brick_apron(
+            streamed_apron: crate::gpu::occupancy::brick_apron(
                 self.decision.chosen,
                 longest_slab,
                 volume.spacing(),
-            );
-            let layout = crate::gpu::bricks::BrickLayout::plan(
-                volume.dims(),
-                apron,
-                ctx.limits().max_texture_dimension_3d,
-                format.bytes(),
-                &self.options.bricking,
-            )?;
-            let in_part = crate::gpu::bricks::bricks_in_part(&layout, scene)?;
-            let in_use: Vec<bool> = match grid {
-                Some(g) if self.options.empty_space_skipping => {
-                    crate::gpu::bricks::bricks_in_use(&layout, g, distances, 0)
+            ),
+            atlas: Some(&atlas_bricks),
+        };
+        let changed = self.store.sync(&self.ctx, scene, &plan)?;
+        // Streamed, a frame draws the bricks of its part that hold a visible sample.
+        self.streamed_in_use = match self.store.streamed() {
+            Some(frames) => {
+                let layout = frames.gpu.layout();
+                let in_part = crate::gpu::bricks::bricks_in_part(layout, scene)?;
+                match grid {
+                    Some(g) if skipping => {
+                        crate::gpu::bricks::bricks_in_use(layout, g, distances, 0)
+                    }
+                    _ => vec![true; layout.len()],
                 }
-                _ => vec![true; layout.len()],
+                .into_iter()
+                .zip(in_part)
+                .map(|(used, ours)| used && ours)
+                .collect()
             }
-            .into_iter()
-            .zip(in_part)
-            .map(|(used, ours)| used && ours)
-            .collect();
-            let same = self
-                .frames
-                .as_ref()
-                .is_some_and(|(f, _)| f.gpu.matches(scene.volume_arc(), format, &layout));
-            if same {
-                if let Some((_, used)) = &mut self.frames {
-                    *used = in_use;
-                }
-                return Ok(false);
-            }
-            self.frames = None;
-            self.frames = Some((
-                crate::gpu::bricks::BrickFrames::new(crate::gpu::bricks::GpuBricks::new(
-                    ctx,
-                    scene.volume_arc(),
-                    format,
-                    layout,
-                )),
-                in_use,
-            ));
-            return Ok(true);
-        }
-        self.frames = None;
-        if self
-            .atlas
-            .as_ref()
-            .is_some_and(|a| a.matches(scene.volume_arc(), format, &layout, &in_use))
-        {
-            return Ok(false);
-        }
-        // A left-out brick's samples read a value of a skip-grid brick its core overlaps:
-        // all of those are transparent under the transfer function.
-        let fill: Vec<f32> = layout
-            .bricks()
-            .map(|b| match grid {
-                Some(g) => {
-                    let e = g.brick_size();
-                    let [i, j, k] = [0, 1, 2].map(|a| (b.lo[a] / e).min(g.dims()[a] - 1));
-                    g.range(i, j, k).0
-                }
-                None => 0.0,
-            })
-            .collect();
-        self.atlas = None;
-        self.atlas = Some(crate::gpu::bricks::GpuAtlas::new(
-            ctx,
-            scene.volume_arc(),
-            format,
-            layout,
-            in_use,
-            &fill,
-            self.options.bricking.memory_budget,
-        )?);
-        Ok(true)
+            None => Vec::new(),
+        };
+        Ok(changed)
     }
 
     /// Prepares a brick-by-brick frame (`frames`): its pipelines, then the bricks drawn in
@@ -246,7 +188,8 @@ impl ViewAlignedSlicer {
         let last = self
             .pipelines
             .get(&self.ctx, &desc("vs_fullscreen", &fragment, view_format))?;
-        let (Some((frames, in_use)), Some((leaps, _))) = (&mut self.frames, &self.leaps) else {
+        let in_use = &self.streamed_in_use;
+        let (Some(frames), Some((leaps, _))) = (self.store.streamed_mut(), &self.leaps) else {
             return Err(crate::gpu::not_prepared(Method::ViewAligned));
         };
         let volume = scene.volume();
@@ -294,8 +237,6 @@ impl ViewAlignedSlicer {
 
     /// What the last brick-by-brick frame streamed (nothing for one texture or the atlas).
     pub fn stream_stats(&self) -> crate::gpu::bricks::StreamStats {
-        self.frames
-            .as_ref()
-            .map_or_else(Default::default, |(f, _)| f.stats())
+        self.store.stream_stats()
     }
 }
