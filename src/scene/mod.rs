@@ -123,9 +123,12 @@ impl Scene {
         &self.tf
     }
 
-    /// Replaces the transfer function.
+    /// Replaces the transfer function; one with the same points and opacity unit distance as
+    /// the current one leaves it (and what the renderers derived from it) in place.
     pub fn set_transfer_function(&mut self, tf: TransferFunction) {
-        self.tf = tf;
+        if tf != self.tf {
+            self.tf = tf;
+        }
     }
 
     /// The headlight, if shading is on.
