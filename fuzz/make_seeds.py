@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Writes the fuzz targets' seed corpora into fuzz/seeds/<target>/ (committed; a few KB each).
 
-The seeds are the files tests/io.rs writes (NRRD, NIfTI, raw, good and a few bad; VTK image
-data as tests/vti.rs writes it), in each
+The seeds are the files tests/files/io.rs writes (NRRD, NIfTI, raw, good and a few bad; VTK image
+data as tests/files/vti.rs writes it), in each
 target's input form (see the doc comment of fuzz_targets/<target>.rs), plus two NIfTI crops of
 the real volumes in ../shared/data (their headers as written by real tools, an 8x8x4 block of
 their samples). Run from anywhere: python3 fuzz/make_seeds.py
@@ -16,7 +16,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 SEEDS = os.path.join(HERE, "seeds")
 SHARED = os.path.join(HERE, "..", "..", "shared", "data")
 
-# x + 10 y + 100 z on a 4x3x2 grid, as in tests/io.rs.
+# x + 10 y + 100 z on a 4x3x2 grid, as in tests/files/io.rs.
 RAMP = [x + 10 * y + 100 * z for z in range(2) for y in range(3) for x in range(4)]
 
 
@@ -112,7 +112,7 @@ def nrrd_seeds():
 
 
 class Nii:
-    """A NIfTI-1 header as tests/io.rs writes it (nifti1.h offsets)."""
+    """A NIfTI-1 header as tests/files/io.rs writes it (nifti1.h offsets)."""
 
     def __init__(self, datatype, bitpix):
         self.dim = [3, 4, 3, 2, 1, 1, 1, 1]

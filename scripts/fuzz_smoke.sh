@@ -14,7 +14,7 @@
 # largest legitimate ones, 64 MiB of gzip drained past the samples, in about a second under
 # ASan). A crash leaves its input in fuzz/artifacts/<target>/ and this script exits 1; the
 # fix's regression input goes into fuzz/regressions/<target>/ (replayed by
-# tests/fuzz_regressions.rs).
+# tests/files/fuzz_regressions.rs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

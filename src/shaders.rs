@@ -1,6 +1,6 @@
 //! WGSL sources, assembled by one mechanism: the preludes a method needs
 //! (`shaders/common.wgsl` always, `shaders/volume3d.wgsl` for 3D-texture methods), then the
-//! method's own file. The naga test (`tests/shaders.rs`) validates exactly what
+//! method's own file. The naga test (`tests/rendering/shaders.rs`) validates exactly what
 //! [`assemble`] returns.
 
 /// The shared prelude of every method: scene uniforms, transfer function, opacity, shading.

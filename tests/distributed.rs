@@ -19,7 +19,7 @@ use volslice::Image;
 /// The bound of the issue: the ranks take the single process's samples in its order; the
 /// composite is associated differently (partial images joined by "over"), and the ranks draw
 /// their parts through bricks where one process uses one texture (measured up to 6.8e-6 in
-/// tests/bricking.rs): f32 rounding.
+/// tests/rendering/bricking.rs): f32 rounding.
 const DISTRIBUTED_MAX: f64 = 1e-5;
 
 /// A hang fails the test instead of stalling CI.
@@ -76,7 +76,7 @@ fn rendered(out: &Output, path: &Path, what: &str) -> Image {
     volslice::io::output::read_exr(path).unwrap()
 }
 
-/// The largest difference of any channel (as tests/bricking.rs measures it).
+/// The largest difference of any channel (as tests/rendering/bricking.rs measures it).
 fn max_diff(a: &Image, b: &Image) -> f64 {
     let m = compare_all(a, b).unwrap();
     m.max_abs_color.max(m.max_abs_alpha)

@@ -3,7 +3,7 @@
 //! fails with a one-line message of the reader's error kind, or gives a volume whose
 //! invariants hold.
 //!
-//! `tests/fuzz_regressions.rs` in the main crate includes this file as a module and replays
+//! `tests/files/fuzz_regressions.rs` in the main crate includes this file as a module and replays
 //! `fuzz/seeds/` and `fuzz/regressions/` through the same functions, so a finding stays fixed
 //! without the nightly toolchain. It must therefore use only what the main crate's tests can
 //! use: volslice and flate2.

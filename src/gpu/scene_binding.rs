@@ -17,7 +17,7 @@ use crate::scene::Scene;
 /// Number of transfer-function LUT entries.
 pub const LUT_SIZE: u32 = 4096;
 
-/// Mirrors `struct Scene` in `shaders/common.wgsl` (layout checked by `tests/shaders.rs`).
+/// Mirrors `struct Scene` in `shaders/common.wgsl` (layout checked by `tests/rendering/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct SceneUniforms {

@@ -1,11 +1,11 @@
 //! Every uniform struct the Rust side writes for a shader to read, with its WGSL twin: what the
-//! layout test (`tests/shaders.rs`) compares with naga's layout of the WGSL struct. Here, at
+//! layout test (`tests/rendering/shaders.rs`) compares with naga's layout of the WGSL struct. Here, at
 //! the top of the library, because it names structs of every layer below (the scene's, the
 //! bricks', each method's, the sweep's).
 
 /// One uniform struct mirrored between Rust (`#[repr(C)]`) and WGSL: the shader file that
 /// declares it, its WGSL name, and the Rust side's size and field offsets, for the layout test
-/// (`tests/shaders.rs`), which compares them with naga's layout of the WGSL struct.
+/// (`tests/rendering/shaders.rs`), which compares them with naga's layout of the WGSL struct.
 #[doc(hidden)]
 #[derive(Clone, Debug)]
 pub struct MirroredStruct {

@@ -38,7 +38,7 @@ impl MemoryEstimate {
 /// and a pre-integration table (built only for pre-integrated frames). The reference holds
 /// nothing on the GPU (0). For the ray caster the total equals what
 /// [`crate::render::Renderer::gpu_memory_bytes`] reports after a post-classified frame
-/// (`tests/volume_format.rs`).
+/// (`tests/rendering/volume_format.rs`).
 pub fn estimate_bytes(dims: [u32; 3], format: VolumeFormat, method: Method) -> MemoryEstimate {
     let voxels = dims.iter().map(|&d| u64::from(d)).product::<u64>();
     let texture = voxels * format.bytes();

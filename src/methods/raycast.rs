@@ -158,7 +158,7 @@ impl RaycastOptions {
     }
 }
 
-/// Mirrors `struct Raycast` in `shaders/raycast.wgsl` (layout checked by `tests/shaders.rs`).
+/// Mirrors `struct Raycast` in `shaders/raycast.wgsl` (layout checked by `tests/rendering/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct RaycastUniforms {

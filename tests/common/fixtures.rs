@@ -2,6 +2,11 @@
 
 use std::sync::Arc;
 
+use volslice::gpu::bricks::Bricking;
+use volslice::gpu::FormatChoice;
+use volslice::methods::axis_aligned::AxisAlignedOptions;
+use volslice::methods::raycast::RaycastOptions;
+use volslice::methods::view_aligned::ViewAlignedOptions;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, ControlPoint, Light, ScalarData, Scene, TransferFunction, Volume};
 
@@ -90,8 +95,8 @@ pub(crate) fn cameras(radius: f64) -> Vec<(&'static str, Camera)> {
     ]
 }
 
-/// The views view-aligned slicing is held to its accuracy bound at (tests/view_aligned.rs, and
-/// pre-integrated in tests/preintegration.rs): orthographic and perspective, shaded and not.
+/// The views view-aligned slicing is held to its accuracy bound at (tests/rendering/view_aligned.rs, and
+/// pre-integrated in tests/rendering/preintegration.rs): orthographic and perspective, shaded and not.
 pub(crate) fn view_aligned_views() -> Vec<(&'static str, Camera, Option<Light>)> {
     vec![
         ("ortho", Camera::orbit(30.0, 20.0), None),
@@ -111,4 +116,36 @@ pub(crate) fn view_aligned_views() -> Vec<(&'static str, Camera, Option<Light>)>
             Some(Light::default()),
         ),
     ]
+}
+
+/// Bricks of at most `size` voxels per side (their cores; the apron comes on top), no budget.
+pub(crate) fn bricks_of(size: u32) -> Bricking {
+    Bricking {
+        brick_size: Some(size),
+        memory_budget: None,
+    }
+}
+
+/// The ray caster's defaults, into `format`.
+pub(crate) fn raycast_into(format: FormatChoice) -> RaycastOptions {
+    RaycastOptions {
+        format,
+        ..RaycastOptions::default()
+    }
+}
+
+/// View-aligned slicing's defaults, into `format`.
+pub(crate) fn view_aligned_into(format: FormatChoice) -> ViewAlignedOptions {
+    ViewAlignedOptions {
+        format,
+        ..ViewAlignedOptions::default()
+    }
+}
+
+/// Axis-aligned slicing's defaults, into `format`.
+pub(crate) fn axis_aligned_into(format: FormatChoice) -> AxisAlignedOptions {
+    AxisAlignedOptions {
+        format,
+        ..AxisAlignedOptions::default()
+    }
 }

@@ -2,21 +2,30 @@
 //! `libtest-mimic`), so that each GPU check runs once per backend as its own named trial and
 //! what cannot run here shows as *ignored*, not passed.
 //!
-//! A test file lists its tests in `main`:
+//! The suite is a few binaries by area (`tests/rendering/`, `tests/files/`, `tests/cli/`, as
+//! wgpu's GPU tests are one binary with a module per area), plus `tests/distributed.rs` (MPI)
+//! and `tests/viewer.rs` (the viewer feature). Each module of a binary lists its tests, and
+//! the binary's `main` runs every module's:
 //!
 //! ```ignore
-//! fn main() {
-//!     harness::run(vec![
+//! pub(crate) fn tests() -> Vec<Test> {
+//!     vec![
 //!         cpu!(parses_every_header),
 //!         gpu!(matches_reference_at_defaults),           // fn(&Backend), once per backend
 //!         gpu!(converges_on_the_mri_head).needs_data(HEAD),
 //!         gpu!(measures_blending).needs("rgba32float blending", |c| c.has(..)),
-//!     ]);
+//!     ]
+//! }
+//!
+//! fn main() -> std::process::ExitCode {
+//!     harness::run_groups(vec![("view_aligned", view_aligned::tests()), ...])
 //! }
 //! ```
 //!
-//! Trials are named `<binary>::<test>` and `<binary>::<test>::<backend>`
-//! (e.g. `view_aligned::stats_and_memory::gl`). A backend with no adapter here, or left out by
+//! Trials are named `<module>::<test>` and `<module>::<test>::<backend>`
+//! (e.g. `view_aligned::stats_and_memory::gl`; a one-file binary's module is the binary). A
+//! binary builds once and links once, its trials share one context per backend and run in one
+//! pool of threads (`--test-threads`). A backend with no adapter here, or left out by
 //! `WGPU_BACKEND`, makes its trials ignored, and the reason is printed once to stderr;
 //! `VOLSLICE_REQUIRE_BACKENDS=vulkan,gl` (CI) turns a missing adapter into failed trials
 //! instead. A missing `../shared/data` file or device feature ignores the trials that need it,
@@ -225,22 +234,31 @@ fn open(name: &'static str, backends: wgpu::Backends) -> Availability {
     }
 }
 
-/// Builds the trials of `tests` and runs them as the command line says; the exit code says
-/// whether any failed.
+/// Builds the trials of `tests` and runs them as the command line says, named after the
+/// binary; the exit code says whether any failed.
 pub(crate) fn run(tests: Vec<Test>) -> ExitCode {
+    run_groups(vec![(env!("CARGO_CRATE_NAME"), tests)])
+}
+
+/// The same for a binary of several modules: each group's trials are named after it.
+pub(crate) fn run_groups(groups: Vec<(&'static str, Vec<Test>)>) -> ExitCode {
     let args = Arguments::from_args();
     let _ = NOCAPTURE.set(args.nocapture);
     let binary = env!("CARGO_CRATE_NAME");
-    let trial_name = |test: &Test, backend: Option<&str>| match backend {
-        Some(b) => format!("{binary}::{}::{b}", test.name),
-        None => format!("{binary}::{}", test.name),
+    let tests: Vec<(&'static str, Test)> = groups
+        .into_iter()
+        .flat_map(|(group, tests)| tests.into_iter().map(move |t| (group, t)))
+        .collect();
+    let trial_name = |(group, test): &(&str, Test), backend: Option<&str>| match backend {
+        Some(b) => format!("{group}::{}::{b}", test.name),
+        None => format!("{group}::{}", test.name),
     };
     // A context only where a trial of its backend is left after filtering, and not for a
     // plain `--list` (which does not show what is ignored).
     let wanted = |backend: &str| {
         (!args.list || args.ignored)
             && tests.iter().any(|t| {
-                matches!(t.body, Body::Gpu(_))
+                matches!(t.1.body, Body::Gpu(_))
                     && !args.is_filtered_out(&probe(trial_name(t, Some(backend))))
             })
     };
@@ -260,7 +278,8 @@ pub(crate) fn run(tests: Vec<Test>) -> ExitCode {
 
     let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
     let mut trials = Vec::new();
-    for test in &tests {
+    for entry in &tests {
+        let test = &entry.1;
         let missing_data: Vec<String> = test
             .data
             .iter()
@@ -269,7 +288,7 @@ pub(crate) fn run(tests: Vec<Test>) -> ExitCode {
             .collect();
         match test.body {
             Body::Cpu(f) => {
-                let name = trial_name(test, None);
+                let name = trial_name(entry, None);
                 trials.push(match missing_data.first() {
                     Some(why) => ignored(name, why.clone(), &mut reasons),
                     None => Trial::ignorable_test(name, move || outcome(f)),
@@ -277,7 +296,7 @@ pub(crate) fn run(tests: Vec<Test>) -> ExitCode {
             }
             Body::Gpu(f) => {
                 for ((backend, _), avail) in BACKENDS.iter().zip(&available) {
-                    let name = trial_name(test, Some(backend));
+                    let name = trial_name(entry, Some(backend));
                     let why = match avail {
                         // Filtered out: the flag does not matter, it will not be listed.
                         None => Some("filtered out".to_string()),

@@ -18,6 +18,20 @@ pub(crate) struct Bound {
     pub(crate) reason: &'static str,
 }
 
+impl Bound {
+    /// Asserts that `error` is within the bound (a NaN is not); the failure names `what`, the
+    /// error, the bound and its reason.
+    #[track_caller]
+    pub(crate) fn check(&self, what: impl std::fmt::Display, error: f64) {
+        assert!(
+            error <= self.max,
+            "{what}: error {error:.3e} > bound {:.1e} ({})",
+            self.max,
+            self.reason
+        );
+    }
+}
+
 /// What is compared.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Metric {

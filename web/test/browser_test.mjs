@@ -300,7 +300,7 @@ try {
 // Axis-aligned slicing then checks its early termination per run of slices instead of per
 // slice, which moves pixels within 1 - T of the full composite on both sides: it is compared
 // with termination off on both, within PATHS_BOUND: the two paths sample the same points but
-// round the running image in different places (tests/precision.rs bounds them by 5e-5 on the
+// round the running image in different places (tests/rendering/precision.rs bounds them by 5e-5 on the
 // CT phantom; measured here 2.8e-5).
 const PATHS_BOUND = 5e-5;
 const gl = await chromium.launch({

@@ -4,7 +4,7 @@
 use super::*;
 
 /// Mirrors `struct VolumeAtlas` in `shaders/volume3d.wgsl` (layout checked by
-/// `tests/shaders.rs`): where the atlas holds each brick.
+/// `tests/rendering/shaders.rs`): where the atlas holds each brick.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct AtlasUniforms {

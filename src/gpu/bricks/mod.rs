@@ -11,7 +11,7 @@
 //! Each pass continues its pixels' compositing from the image the passes before it left (front
 //! to back, early termination included), so a bricked frame composites the same samples in
 //! the same order as one texture would: it differs only where the brick's texture coordinates
-//! round differently (measured in `tests/bricking.rs`).
+//! round differently (measured in `tests/rendering/bricking.rs`).
 //!
 //! [`BrickLayout::visibility_order`] orders the bricks front to back for every ray at once:
 //! along a ray the brick index moves monotonically away from the eye's brick on each axis
@@ -163,7 +163,7 @@ impl Brick {
 }
 
 /// Mirrors `struct VolumeBrick` in `shaders/volume3d.wgsl` (layout checked by
-/// `tests/shaders.rs`): which samples a brick's pass takes and where its texture holds them.
+/// `tests/rendering/shaders.rs`): which samples a brick's pass takes and where its texture holds them.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct BrickUniforms {

@@ -124,7 +124,7 @@ pub(super) fn read_header(path: &Path, name: &str) -> Result<Header> {
 
 /// `f`'s result, or an error naming the file where it panicked: dicom-rs can panic on damaged
 /// input (dicom-transfer-syntax-registry 0.10.1's RLE decoder indexes past a segment whose
-/// offsets a corrupted byte moved; found by `tests/dicom.rs`'s damaged copies), and a bad
+/// offsets a corrupted byte moved; found by `tests/files/dicom.rs`'s damaged copies), and a bad
 /// file must be an error, not a crash. The default panic hook still prints the panic.
 pub(super) fn guarded<T>(path: &Path, name: &str, f: impl FnOnce() -> T) -> Result<T> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|panic| {

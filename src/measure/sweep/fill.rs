@@ -2,7 +2,7 @@
 
 use super::*;
 
-/// Mirrors `struct Fill` in `shaders/fill.wgsl` (layout checked by `tests/shaders.rs`).
+/// Mirrors `struct Fill` in `shaders/fill.wgsl` (layout checked by `tests/rendering/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct FillUniforms {

@@ -56,7 +56,7 @@
 //! sides; what remains is the resampling difference, strongest on thin, high-frequency
 //! structure. Measured on a 32^3 Marschner-Lobb phantom at 48x48 between azimuth 44.9 and
 //! 45.1 degrees: the image changes by 4.9e-3 on average (0.14 at worst), while the reference
-//! changes by 1.4e-3 (`tests/axis_aligned.rs`, `popping_at_the_switching_angle`).
+//! changes by 1.4e-3 (`tests/rendering/axis_aligned.rs`, `popping_at_the_switching_angle`).
 //!
 //! [`AxisAlignedOptions::crossfade_deg`] draws both stacks inside a band around the switch
 //! and mixes the two images, weights meeting at one half on the switch

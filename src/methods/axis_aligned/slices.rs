@@ -26,7 +26,7 @@ pub fn selection_direction(cam: &CameraFrame) -> DVec3 {
 }
 
 /// Mirrors `struct Slicing` in `shaders/axis_aligned.wgsl` (layout checked by
-/// `tests/shaders.rs`).
+/// `tests/rendering/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct SlicingUniforms {

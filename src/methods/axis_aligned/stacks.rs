@@ -15,7 +15,7 @@ use crate::scene::Scene;
 use super::Axis;
 
 /// Mirrors `struct Build` in `shaders/axis_stack_build.wgsl` (layout checked by
-/// `tests/shaders.rs`).
+/// `tests/rendering/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct BuildUniforms {

@@ -175,7 +175,7 @@ pub(crate) fn check_cull_options(termination: Termination, brick: Option<u32>) -
 }
 
 /// Mirrors `struct ViewAligned` in `shaders/view_aligned.wgsl` (layout checked by
-/// `tests/shaders.rs`).
+/// `tests/rendering/shaders.rs`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ViewAlignedUniforms {

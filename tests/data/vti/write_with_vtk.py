@@ -1,5 +1,5 @@
 """Writes the .vti files in this folder with VTK's own writer (vtkXMLImageDataWriter, VTK 9.7.2)
-for tests/vti.rs: every data mode, encoding and compression, UInt64 headers with big endian,
+for tests/files/vti.rs: every data mode, encoding and compression, UInt64 headers with big endian,
 the types volslice keeps and three it converts, and one 3-component array. Needs `pip install
 vtk numpy`; run as `python3 tests/data/vti/write_with_vtk.py tests/data/vti`.
 """

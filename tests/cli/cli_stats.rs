@@ -1,0 +1,413 @@
+//! `volslice render --frames N --stats FILE.json`: the measurement contract. The JSON has every
+//! key with values that agree with the library and the device, medians are medians of the
+//! per-frame times it lists, and bad arguments fail before any rendering.
+
+use crate::common::harness::{cpu, gpu, Backend, Test};
+
+use std::path::Path;
+use std::process::Command;
+
+use volslice::gpu::TargetFormat;
+use volslice::scene::phantom::Phantom;
+use volslice::Scene;
+
+fn volslice() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_volslice"))
+}
+
+/// Every key the stats JSON promises.
+const KEYS: [&str; 20] = [
+    "method",
+    "format",
+    "composite",
+    "backend",
+    "adapter",
+    "gpu_ms_median",
+    "wall_ms_median",
+    "frames",
+    "slices",
+    "passes",
+    "bricks",
+    "gpu_memory_bytes",
+    "volume_format",
+    "volume_data_bytes",
+    "sample_distance",
+    "classification",
+    "size",
+    "wall_ms",
+    "gpu_ms",
+    "warm_up_frames",
+];
+
+/// Runs `render` on the sphere phantom at 32x32 with `extra` arguments and returns the stats
+/// JSON; panics with stderr when it fails.
+fn render_stats(dir: &Path, backend: Option<&str>, extra: &[&str]) -> serde_json::Value {
+    let stats = dir.join("x.json");
+    let image = dir.join("x.png");
+    let mut cmd = volslice();
+    cmd.args(["render", "--phantom", "sphere", "--phantom-size", "16"])
+        .args(["--size", "32x32"])
+        .args(extra)
+        .arg("--stats")
+        .arg(&stats)
+        .arg("--out")
+        .arg(&image);
+    if let Some(b) = backend {
+        cmd.env("WGPU_BACKEND", b);
+    }
+    let out = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "render {extra:?} failed: {err}");
+    let png = image::open(&image).unwrap();
+    assert_eq!((png.width(), png.height()), (32, 32));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    for k in KEYS {
+        assert!(json.get(k).is_some(), "key {k:?} missing: {json}");
+    }
+    // The stderr summary line names the resolved format too.
+    let label = json["format_label"].as_str().unwrap();
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with(json["method"].as_str().unwrap()) && l.contains(label)),
+        "no summary line with {label}: {err}"
+    );
+    json
+}
+
+/// The per-frame times listed under `key` (N of them, each positive) and their median.
+fn check_median(json: &serde_json::Value, key: &str, frames: usize) -> f64 {
+    let each: Vec<f64> = json[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("{key} is not an array: {json}"))
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(each.len(), frames, "{key}: {json}");
+    assert!(each.iter().all(|t| *t > 0.0), "{key}: {json}");
+    let mut sorted = each.clone();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    let want = if n % 2 == 1 {
+        sorted[n / 2]
+    } else {
+        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+    };
+    let got = json[format!("{key}_median")].as_f64().unwrap();
+    assert!(
+        (got - want).abs() <= 1e-5,
+        "{key}_median {got}, want {want}"
+    );
+    got
+}
+
+fn default_sample_distance() -> f64 {
+    let p = Phantom::Sphere;
+    Scene::new(p.volume(16).unwrap(), p.transfer_function()).default_sample_distance()
+}
+
+fn reference_stats_have_every_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let j = render_stats(
+        dir.path(),
+        None,
+        &["--method", "reference", "--frames", "3"],
+    );
+    assert_eq!(j["method"], "reference");
+    assert_eq!(j["format"], "f64");
+    assert_eq!(j["composite"], serde_json::Value::Null);
+    assert_eq!(j["backend"], serde_json::Value::Null);
+    assert_eq!(j["adapter"], serde_json::Value::Null);
+    assert_eq!(j["gpu_ms_median"], serde_json::Value::Null);
+    assert_eq!(j["gpu_ms"], serde_json::Value::Null);
+    assert_eq!(j["slices"], serde_json::Value::Null);
+    assert_eq!(j["passes"], serde_json::Value::Null);
+    assert_eq!(j["frames"], 3);
+    assert_eq!(j["warm_up_frames"], 1);
+    assert_eq!(j["gpu_memory_bytes"], 0);
+    assert_eq!(j["volume_format"], serde_json::Value::Null);
+    assert_eq!(j["volume_data_bytes"], 16 * 16 * 16 * 4);
+    assert_eq!(j["size"], serde_json::json!([32, 32]));
+    assert_eq!(
+        j["sample_distance"].as_f64(),
+        Some(default_sample_distance())
+    );
+    check_median(&j, "wall_ms", 3);
+
+    // An explicit sample distance is the one reported; an even count's median is the mean of
+    // the middle two.
+    let j = render_stats(
+        dir.path(),
+        None,
+        &[
+            "--method",
+            "reference",
+            "--frames",
+            "4",
+            "--sample-distance",
+            "0.75",
+        ],
+    );
+    assert_eq!(j["sample_distance"].as_f64(), Some(0.75));
+    assert_eq!(j["frames"], 4);
+    check_median(&j, "wall_ms", 4);
+}
+
+fn gpu_stats_have_every_key_on_each_backend(backend: &Backend) {
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let dir = tempfile::tempdir().unwrap();
+    let j = render_stats(
+        dir.path(),
+        Some(name),
+        &["--method", "view", "--frames", "3"],
+    );
+    let info = ctx.info();
+    assert_eq!(j["method"], "view", "{name}");
+    assert_eq!(
+        j["format"], "rgba32float",
+        "{name}: the default resolves to it"
+    );
+    let composite = TargetFormat::Rgba32Float.composite_path(ctx).name();
+    assert_eq!(j["composite"], composite, "{name}");
+    let label = if composite == "shader" {
+        "rgba32float/shader"
+    } else {
+        "rgba32float"
+    };
+    assert_eq!(j["format_label"], label, "{name}");
+    assert_eq!(j["backend"], name);
+    assert_eq!(j["adapter"].as_str(), Some(info.name.as_str()), "{name}");
+    assert_eq!(j["frames"], 3, "{name}");
+    assert_eq!(j["warm_up_frames"], 1, "{name}");
+    assert_eq!(j["size"], serde_json::json!([32, 32]), "{name}");
+    assert_eq!(
+        j["sample_distance"].as_f64(),
+        Some(default_sample_distance()),
+        "{name}"
+    );
+    let slices = j["slices"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{name}: {j}"));
+    let passes = j["passes"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{name}: {j}"));
+    assert!(slices > 0 && (1..=slices).contains(&passes), "{name}: {j}");
+    assert!(j["gpu_memory_bytes"].as_u64().unwrap() > 0, "{name}: {j}");
+    // The f32 sphere: r32float where the device filters it, else r16float.
+    let volume_format = if ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
+        "r32float"
+    } else {
+        "r16float"
+    };
+    assert_eq!(j["volume_format"], volume_format, "{name}: {j}");
+    check_median(&j, "wall_ms", 3);
+    let timestamps =
+        ctx.has(wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
+    if timestamps {
+        check_median(&j, "gpu_ms", 3);
+    } else {
+        assert_eq!(j["gpu_ms_median"], serde_json::Value::Null, "{name}: {j}");
+    }
+
+    // A forced volume format is the one used, and one the data cannot take is refused.
+    let j = render_stats(
+        dir.path(),
+        Some(name),
+        &["--method", "raycast", "--volume-format", "f16"],
+    );
+    assert_eq!(j["volume_format"], "r16float", "{name}: {j}");
+    let out = volslice()
+        .args(["render", "--phantom", "sphere", "--phantom-size", "8"])
+        .args([
+            "--method",
+            "raycast",
+            "--volume-format",
+            "r8",
+            "--size",
+            "8x8",
+        ])
+        .arg("--out")
+        .arg(dir.path().join("r8.png"))
+        .env("WGPU_BACKEND", name)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{name}: r8 for f32 data rendered");
+    assert!(
+        err.contains("r8") && err.contains("quantise"),
+        "{name}: {err}"
+    );
+
+    // A ray caster draws no slices and composites nothing.
+    let j = render_stats(dir.path(), Some(name), &["--method", "raycast"]);
+    assert_eq!(j["format"], "rgba32float", "{name}");
+    assert_eq!(j["composite"], serde_json::Value::Null, "{name}");
+    assert_eq!(j["slices"], serde_json::Value::Null, "{name}");
+    assert_eq!(j["passes"], serde_json::Value::Null, "{name}");
+    assert_eq!(j["frames"], 1, "{name}");
+    assert_eq!(j["warm_up_frames"], 1, "{name}: --stats always warms up");
+
+    // A fixed format is the one reported.
+    let j = render_stats(
+        dir.path(),
+        Some(name),
+        &["--method", "view", "--format", "rgba16float"],
+    );
+    assert_eq!(j["format"], "rgba16float", "{name}");
+    assert_eq!(j["composite"], "hardware", "{name}");
+}
+
+fn bad_frames_and_stats_paths_fail_before_rendering() {
+    let dir = tempfile::tempdir().unwrap();
+    let image = dir.path().join("never.png");
+    let missing = dir.path().join("no-such-folder").join("s.json");
+    let missing = missing.to_str().unwrap();
+    for (extra, needle) in [
+        (vec!["--frames", "0"], "--frames 0"),
+        (vec!["--frames", "10001"], "--frames 10001"),
+        (vec!["--frames", "-3"], "--frames -3"),
+        (vec!["--frames", "many"], "--frames"),
+        (vec!["--stats", missing], "does not exist"),
+        (
+            vec!["--stats", "stats.txt"],
+            "--stats stats.txt: use a .json file",
+        ),
+        // The slicers' skipping and culling flags (issue 14).
+        (
+            vec!["--compositing", "back-to-front"],
+            "add --early-termination off",
+        ),
+        (vec!["--early-termination", "1.5"], "(0, 1]"),
+        (vec!["--early-termination", "soon"], "--early-termination"),
+        (vec!["--empty-space-skipping", "maybe"], "use on or off"),
+        (vec!["--compositing", "sideways"], "--compositing"),
+        // Pre-integration (issue 15).
+        (
+            vec!["--classification", "fancy"],
+            "use auto, post or preintegrated",
+        ),
+    ] {
+        let out = volslice()
+            .args(["render", "--method", "reference"])
+            .args(&extra)
+            .arg("--out")
+            .arg(&image)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{extra:?} succeeded");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert!(!err.contains("panicked"), "{extra:?} panicked: {err}");
+        assert!(!image.exists(), "{extra:?} rendered before failing");
+        assert!(
+            !err.contains("scene:"),
+            "{extra:?} loaded the scene first: {err}"
+        );
+    }
+}
+
+/// `--classification preintegrated` renders with every method and says so in the stats; the
+/// pre-integrated image differs from the post-classified one (a sphere at 2 voxels).
+fn preintegrated_renders_with_every_method(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    for method in ["reference", "raycast", "axis", "view"] {
+        if method == "reference" && backend.name != "vulkan" {
+            continue;
+        }
+        let read = |c: &str| {
+            let json = render_stats(
+                dir.path(),
+                Some(backend.name),
+                &[
+                    "--method",
+                    method,
+                    "--classification",
+                    c,
+                    "--sample-distance",
+                    "2",
+                ],
+            );
+            assert_eq!(json["classification"], c, "{method}");
+            image::open(dir.path().join("x.png")).unwrap().to_rgba8()
+        };
+        let post = read("post");
+        let pre = read("preintegrated");
+        assert_ne!(post, pre, "{method}: pre-integration changed nothing");
+    }
+}
+
+/// `--brick-size` splits the volume for every GPU method (the stats count the bricks, or the
+/// arrays of the axis-aligned stack; the image is the one-texture image to within rounding),
+/// and bad values fail before the scene loads.
+fn brick_size_bricks_the_volume(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    for method in ["raycast", "view", "axis"] {
+        let read = |extra: &[&str]| {
+            let mut args = vec!["--method", method];
+            args.extend_from_slice(extra);
+            let json = render_stats(dir.path(), Some(backend.name), &args);
+            let png = image::open(dir.path().join("x.png")).unwrap().to_rgba8();
+            (json, png)
+        };
+        let (one, one_png) = read(&[]);
+        assert!(one["bricks"].is_null(), "{method}: {one}");
+        let (bricked, bricked_png) = read(&["--brick-size", "6"]);
+        let n = bricked["bricks"].as_u64().unwrap_or(0);
+        assert!(
+            (2..=27).contains(&n),
+            "{method}: {n} bricks of 16^3 in cores of 6"
+        );
+        // 8-bit PNGs of images within 1e-5 of each other: at most one code apart.
+        let off = one_png
+            .pixels()
+            .zip(bricked_png.pixels())
+            .map(|(a, b)| (0..4).map(|c| a[c].abs_diff(b[c])).max().unwrap_or(0))
+            .max()
+            .unwrap_or(0);
+        assert!(off <= 1, "{method}: bricked PNG differs by {off} codes");
+    }
+    // Axis-aligned slicing reads at most 4 arrays per stack: a brick size that cuts more is
+    // refused naming the smallest that works (16 layers in cores of 3: 6 arrays; 4 works).
+    let out = volslice()
+        .args([
+            "render",
+            "--phantom",
+            "sphere",
+            "--phantom-size",
+            "16",
+            "--size",
+            "8x8",
+        ])
+        .args(["--method", "axis", "--brick-size", "3", "--out"])
+        .arg(dir.path().join("c.png"))
+        .env("WGPU_BACKEND", backend.name)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("brick-size") && err.contains("at least 4"),
+        "{err}"
+    );
+    for bad in [["--brick-size", "0"], ["--gpu-memory-budget", "0"]] {
+        let out = volslice()
+            .args(["render", "--phantom", "sphere", "--out"])
+            .arg(dir.path().join("b.png"))
+            .args(bad)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(bad[0]),
+            "{bad:?}: {err}"
+        );
+    }
+}
+
+pub(crate) fn tests() -> Vec<Test> {
+    vec![
+        cpu!(reference_stats_have_every_key),
+        gpu!(gpu_stats_have_every_key_on_each_backend),
+        cpu!(bad_frames_and_stats_paths_fail_before_rendering),
+        gpu!(preintegrated_renders_with_every_method),
+        gpu!(brick_size_bricks_the_volume),
+    ]
+}

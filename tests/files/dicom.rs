@@ -1,0 +1,1005 @@
+//! DICOM series (feature `dicom`): small series the tests write with dicom-rs, good and bad.
+
+use crate::common::windows::{assert_bad_windows, assert_windows, vbox};
+use crate::common::{assert_mentions, format_error};
+
+use crate::common::harness::{cpu, Test};
+
+use std::path::{Path, PathBuf};
+
+use dicom_core::value::{PixelFragmentSequence, C};
+use dicom_core::{DataElement, DicomValue, PrimitiveValue, Tag, VR};
+use dicom_dictionary_std::{tags, uids};
+use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
+use glam::{DMat3, DVec3};
+use volslice::io::{
+    list_dicom_series, read_dicom, read_dicom_info, read_dicom_window, read_volume,
+    read_volume_info, read_volume_window, VolumeInfo,
+};
+use volslice::{ScalarData, ScalarType, Volume};
+
+// ---------------------------------------------------------------------------------------------
+// Writing series
+
+const COLS: usize = 6;
+const ROWS: usize = 5;
+
+/// One slice to write: its geometry and samples; everything else has a default.
+#[derive(Clone)]
+struct Slice {
+    series: String,
+    description: String,
+    rows: usize,
+    cols: usize,
+    iop: [f64; 6],
+    ipp: [f64; 3],
+    pixel_spacing: [f64; 2],
+    samples: Samples,
+    /// BitsStored (default: BitsAllocated).
+    bits_stored: Option<u16>,
+    slope: Option<f64>,
+    intercept: Option<f64>,
+    /// Decimals of ImagePositionPatient as written.
+    decimals: usize,
+    ts: &'static str,
+    rle: bool,
+    extra: Vec<(Tag, VR, PrimitiveValue)>,
+}
+
+#[derive(Clone)]
+enum Samples {
+    U8(Vec<u8>),
+    /// Bit patterns of 16-bit samples; signed when the flag is set.
+    U16(Vec<u16>, bool),
+}
+
+const AXIAL: [f64; 6] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+
+/// The test pattern's value at voxel (i, j, k): distinct for every voxel of a 6x5x7 series.
+fn pattern(i: usize, j: usize, k: usize) -> i32 {
+    (i + COLS * j + 30 * k) as i32
+}
+
+fn u8_slice(k: usize) -> Vec<u8> {
+    (0..ROWS * COLS)
+        .map(|p| pattern(p % COLS, p / COLS, k) as u8)
+        .collect()
+}
+
+impl Slice {
+    /// Slice `k` of an axial u8 series stepping 2.5 mm along +z (LPS) from (-100, -120, 30).
+    fn axial(k: usize) -> Slice {
+        Slice {
+            series: "1.2.826.0.1.3680043.2.1125.1".into(),
+            description: "AX TEST".into(),
+            rows: ROWS,
+            cols: COLS,
+            iop: AXIAL,
+            ipp: [-100.0, -120.0, 30.0 + 2.5 * k as f64],
+            pixel_spacing: [0.8, 0.6],
+            samples: Samples::U8(u8_slice(k)),
+            bits_stored: None,
+            slope: None,
+            intercept: None,
+            decimals: 6,
+            ts: uids::EXPLICIT_VR_LITTLE_ENDIAN,
+            rle: false,
+            extra: Vec::new(),
+        }
+    }
+
+    fn object(&self, k: usize) -> InMemDicomObject {
+        let ds = |v: &[f64], decimals: usize| {
+            PrimitiveValue::Strs(
+                v.iter()
+                    .map(|x| format!("{x:.decimals$}"))
+                    .collect::<Vec<_>>()
+                    .into(),
+            )
+        };
+        let (bits, signed) = match &self.samples {
+            Samples::U8(_) => (8u16, false),
+            Samples::U16(_, signed) => (16u16, *signed),
+        };
+        let mut obj = InMemDicomObject::from_element_iter([
+            DataElement::new(
+                tags::SOP_CLASS_UID,
+                VR::UI,
+                PrimitiveValue::from(uids::CT_IMAGE_STORAGE),
+            ),
+            DataElement::new(
+                tags::SOP_INSTANCE_UID,
+                VR::UI,
+                PrimitiveValue::from(format!("{}.{}", self.series, k + 100)),
+            ),
+            DataElement::new(tags::MODALITY, VR::CS, PrimitiveValue::from("CT")),
+            DataElement::new(
+                tags::SERIES_DESCRIPTION,
+                VR::LO,
+                PrimitiveValue::from(self.description.as_str()),
+            ),
+            DataElement::new(
+                tags::SERIES_INSTANCE_UID,
+                VR::UI,
+                PrimitiveValue::from(self.series.as_str()),
+            ),
+            DataElement::new(
+                tags::IMAGE_POSITION_PATIENT,
+                VR::DS,
+                ds(&self.ipp, self.decimals),
+            ),
+            DataElement::new(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, ds(&self.iop, 6)),
+            DataElement::new(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
+            DataElement::new(
+                tags::PHOTOMETRIC_INTERPRETATION,
+                VR::CS,
+                PrimitiveValue::from("MONOCHROME2"),
+            ),
+            DataElement::new(tags::ROWS, VR::US, PrimitiveValue::from(self.rows as u16)),
+            DataElement::new(
+                tags::COLUMNS,
+                VR::US,
+                PrimitiveValue::from(self.cols as u16),
+            ),
+            DataElement::new(tags::PIXEL_SPACING, VR::DS, ds(&self.pixel_spacing, 4)),
+            DataElement::new(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(bits)),
+            DataElement::new(
+                tags::BITS_STORED,
+                VR::US,
+                PrimitiveValue::from(self.bits_stored.unwrap_or(bits)),
+            ),
+            DataElement::new(
+                tags::HIGH_BIT,
+                VR::US,
+                PrimitiveValue::from(self.bits_stored.unwrap_or(bits) - 1),
+            ),
+            DataElement::new(
+                tags::PIXEL_REPRESENTATION,
+                VR::US,
+                PrimitiveValue::from(u16::from(signed)),
+            ),
+        ]);
+        if let Some(s) = self.slope {
+            obj.put(DataElement::new(tags::RESCALE_SLOPE, VR::DS, ds(&[s], 4)));
+        }
+        if let Some(b) = self.intercept {
+            obj.put(DataElement::new(
+                tags::RESCALE_INTERCEPT,
+                VR::DS,
+                ds(&[b], 4),
+            ));
+        }
+        for (tag, vr, v) in &self.extra {
+            obj.put(DataElement::new(*tag, *vr, v.clone()));
+        }
+        let pixels = if self.rle {
+            let frame = match &self.samples {
+                Samples::U8(v) => rle(std::slice::from_ref(v)),
+                Samples::U16(v, _) => rle(&[
+                    v.iter().map(|x| (x >> 8) as u8).collect(),
+                    v.iter().map(|&x| x as u8).collect(),
+                ]),
+            };
+            let offsets: C<u32> = C::new();
+            DataElement::new(
+                tags::PIXEL_DATA,
+                VR::OB,
+                DicomValue::PixelSequence(PixelFragmentSequence::new(offsets, vec![frame])),
+            )
+        } else {
+            match &self.samples {
+                Samples::U8(v) => DataElement::new(
+                    tags::PIXEL_DATA,
+                    VR::OB,
+                    PrimitiveValue::U8(v.clone().into()),
+                ),
+                Samples::U16(v, _) => DataElement::new(
+                    tags::PIXEL_DATA,
+                    VR::OW,
+                    PrimitiveValue::U16(v.clone().into()),
+                ),
+            }
+        };
+        obj.put(pixels);
+        obj
+    }
+
+    fn write(&self, dir: &Path, name: &str, k: usize) -> PathBuf {
+        let ts = if self.rle {
+            uids::RLE_LOSSLESS
+        } else {
+            self.ts
+        };
+        let file = self
+            .object(k)
+            .with_meta(FileMetaTableBuilder::new().transfer_syntax(ts))
+            .expect("meta table");
+        let p = dir.join(name);
+        file.write_to_file(&p).expect("write DICOM file");
+        p
+    }
+}
+
+/// DICOM RLE Lossless of one frame: a 64-byte header and one PackBits segment per byte plane,
+/// written as literal runs only (valid RLE, if not small).
+fn rle(planes: &[Vec<u8>]) -> Vec<u8> {
+    let segments: Vec<Vec<u8>> = planes
+        .iter()
+        .map(|plane| {
+            let mut seg = Vec::new();
+            for run in plane.chunks(128) {
+                seg.push((run.len() - 1) as u8);
+                seg.extend_from_slice(run);
+            }
+            if seg.len() % 2 == 1 {
+                seg.push(0);
+            }
+            seg
+        })
+        .collect();
+    let mut header = [0u32; 16];
+    header[0] = segments.len() as u32;
+    let mut offset = 64;
+    for (n, s) in segments.iter().enumerate() {
+        header[n + 1] = offset;
+        offset += s.len() as u32;
+    }
+    let mut out: Vec<u8> = header.iter().flat_map(|h| h.to_le_bytes()).collect();
+    for s in segments {
+        out.extend(s);
+    }
+    out
+}
+
+/// A fresh folder under the system's temporary directory, removed when dropped.
+fn tmp() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("volslice-dicom-")
+        .tempdir()
+        .expect("temp dir")
+}
+
+/// Writes slices `0..n` of `make(k)` under names that sort them backwards (so that the reader
+/// must sort them by position).
+fn write_series(dir: &Path, n: usize, make: impl Fn(usize) -> Slice) -> Vec<PathBuf> {
+    (0..n)
+        .map(|k| {
+            let s = make(k);
+            s.write(dir, &format!("IM{:04}", (7 * k + 3) % 11 + 10 * (n - k)), k)
+        })
+        .collect()
+}
+
+fn ras(v: [f64; 3]) -> DVec3 {
+    DVec3::new(-v[0], -v[1], v[2])
+}
+
+fn assert_close(a: DVec3, b: DVec3, what: &str) {
+    assert!((a - b).length() < 1e-5, "{what}: {a} != {b}");
+}
+
+fn assert_pattern(v: &Volume, f: impl Fn(usize, usize, usize) -> f64) {
+    let [nx, ny, nz] = v.dims();
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let (got, want) = (v.voxel(i, j, k), f(i as usize, j as usize, k as usize));
+                assert!(
+                    (got - want).abs() < 1e-4,
+                    "voxel ({i}, {j}, {k}): {got}, expected {want}"
+                );
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Tests
+
+/// Dims, spacing (columns, rows, step), orientation and values of an axial u8 series whose file
+/// names do not follow its positions; read_volume reads the folder the same way.
+fn axial_u8_series_sorted_by_position() {
+    let dir = tmp();
+    write_series(dir.path(), 5, Slice::axial);
+    let v = read_dicom(dir.path(), None).expect("read series");
+    assert_eq!(v.dims(), [6, 5, 5]);
+    assert_close(v.spacing(), DVec3::new(0.6, 0.8, 2.5), "spacing");
+    assert_eq!(v.data().scalar_type(), ScalarType::U8);
+    assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k)));
+    let o = v.orientation().expect("oriented");
+    assert_close(o.axes().x_axis, DVec3::new(-1.0, 0.0, 0.0), "i axis");
+    assert_close(o.axes().y_axis, DVec3::new(0.0, -1.0, 0.0), "j axis");
+    assert_close(o.axes().z_axis, DVec3::new(0.0, 0.0, 1.0), "k axis");
+    assert_close(o.origin(), DVec3::new(100.0, 120.0, 30.0), "origin");
+    assert_eq!(o.axis_code(), "LPS");
+
+    let again = read_volume(dir.path()).expect("read_volume of a folder");
+    assert_eq!(again.data(), v.data());
+}
+
+/// A series rotated 30 degrees about (1, 1, 1), stepping along its normal: the axes and origin
+/// are the LPS directions turned into RAS, and k follows the normal even when the files are
+/// written from the far end.
+fn oblique_series_orientation() {
+    let rot = DMat3::from_axis_angle(DVec3::ONE.normalize(), 30f64.to_radians());
+    let (row, col) = (rot * DVec3::X, rot * DVec3::Y);
+    let normal = row.cross(col);
+    let origin = DVec3::new(12.5, -40.0, 7.25);
+    let step = 1.25;
+    let dir = tmp();
+    let iop = [row.x, row.y, row.z, col.x, col.y, col.z];
+    write_series(dir.path(), 6, |k| Slice {
+        iop,
+        ipp: (origin + normal * (step * k as f64)).to_array(),
+        ..Slice::axial(k)
+    });
+    let v = read_dicom(dir.path(), None).expect("read oblique series");
+    assert_eq!(v.dims(), [6, 5, 6]);
+    assert!((v.spacing().z - step).abs() < 1e-5, "step {}", v.spacing());
+    assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k)));
+    let o = v.orientation().expect("oriented");
+    assert_close(o.axes().x_axis, ras(row.to_array()), "i axis");
+    assert_close(o.axes().y_axis, ras(col.to_array()), "j axis");
+    assert_close(o.axes().z_axis, ras(normal.to_array()), "k axis");
+    assert_close(o.origin(), ras(origin.to_array()), "origin");
+}
+
+/// u16 (with bits above BitsStored set, which are dropped) and signed i16 (12 stored bits,
+/// negative values sign-extended) keep their types and values.
+fn u16_and_i16_values() {
+    let dir = tmp();
+    let value = |i, j, k| 50000 + 100 * pattern(i, j, k);
+    write_series(dir.path(), 4, |k| {
+        let px = (0..ROWS * COLS)
+            .map(|p| value(p % COLS, p / COLS, k) as u16)
+            .collect();
+        Slice {
+            samples: Samples::U16(px, false),
+            ..Slice::axial(k)
+        }
+    });
+    let v = read_dicom(dir.path(), None).expect("u16 series");
+    assert_eq!(v.data().scalar_type(), ScalarType::U16);
+    assert_pattern(&v, |i, j, k| f64::from(value(i, j, k)));
+
+    // 12 bits stored, garbage in the 4 bits above them.
+    let dir = tmp();
+    let signed = |i, j, k| pattern(i, j, k) * 16 - 1500;
+    write_series(dir.path(), 4, |k| {
+        let px = (0..ROWS * COLS)
+            .map(|p| (signed(p % COLS, p / COLS, k) as u16 & 0x0fff) | 0xa000)
+            .collect();
+        Slice {
+            samples: Samples::U16(px, true),
+            bits_stored: Some(12),
+            ..Slice::axial(k)
+        }
+    });
+    let v = read_dicom(dir.path(), None).expect("i16 series");
+    assert_eq!(v.data().scalar_type(), ScalarType::I16);
+    assert_pattern(&v, |i, j, k| f64::from(signed(i, j, k)));
+    let ScalarData::I16(d) = v.data() else {
+        unreachable!()
+    };
+    assert!(d.iter().any(|&x| x < 0), "negative samples");
+}
+
+/// RescaleSlope and RescaleIntercept: an integral shift keeps a native type that holds the
+/// result (u16 -1024 becomes i16, u8 +100 becomes u16), a fractional slope gives f32.
+fn rescale_native_or_f32() {
+    let u16_series = |slope: f64, intercept: f64| {
+        let dir = tmp();
+        write_series(dir.path(), 4, |k| {
+            let px = (0..ROWS * COLS)
+                .map(|p| (20 * pattern(p % COLS, p / COLS, k)) as u16)
+                .collect();
+            Slice {
+                samples: Samples::U16(px, false),
+                slope: Some(slope),
+                intercept: Some(intercept),
+                ..Slice::axial(k)
+            }
+        });
+        read_dicom(dir.path(), None).expect("rescaled series")
+    };
+    let v = u16_series(1.0, -1024.0);
+    assert_eq!(v.data().scalar_type(), ScalarType::I16);
+    assert_pattern(&v, |i, j, k| f64::from(20 * pattern(i, j, k) - 1024));
+    let v = u16_series(0.5, 10.0);
+    assert_eq!(v.data().scalar_type(), ScalarType::F32);
+    assert_pattern(&v, |i, j, k| f64::from(20 * pattern(i, j, k)) * 0.5 + 10.0);
+    let v = u16_series(1.0, -0.5);
+    assert_eq!(v.data().scalar_type(), ScalarType::F32);
+    let v = u16_series(1.0, 7.0);
+    assert_eq!(v.data().scalar_type(), ScalarType::U16);
+    assert_pattern(&v, |i, j, k| f64::from(20 * pattern(i, j, k) + 7));
+
+    // Four slices reach 119 + 100, which u8 holds; seven reach 209 + 100, which it does not.
+    for (n, ty) in [(4, ScalarType::U8), (7, ScalarType::U16)] {
+        let dir = tmp();
+        write_series(dir.path(), n, |k| Slice {
+            intercept: Some(100.0),
+            ..Slice::axial(k)
+        });
+        let v = read_dicom(dir.path(), None).expect("u8 + 100");
+        assert_eq!(v.data().scalar_type(), ty, "{n} slices");
+        assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k) + 100));
+    }
+    let dir = tmp();
+    write_series(dir.path(), 4, |k| Slice {
+        intercept: Some(-100.0),
+        ..Slice::axial(k)
+    });
+    let v = read_dicom(dir.path(), None).expect("u8 - 100");
+    assert_eq!(v.data().scalar_type(), ScalarType::I16);
+    assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k) - 100));
+}
+
+/// Positions written with two decimals (a 0.625 mm step as 0.63, 1.25, 1.88, ...) are
+/// accepted and the step is their mean gap; a gap off the step by less than the tolerance
+/// (1% + 0.01 mm: 0.035 mm at 2.5 mm) passes, one off by more is refused.
+fn jittered_positions_within_tolerance() {
+    let dir = tmp();
+    write_series(dir.path(), 7, |k| Slice {
+        ipp: [-100.0, -120.0, 0.625 * k as f64],
+        decimals: 2,
+        ..Slice::axial(k)
+    });
+    let v = read_dicom(dir.path(), None).expect("jittered series");
+    assert_eq!(v.dims(), [6, 5, 7]);
+    assert!((v.spacing().z - 0.625).abs() < 1e-3, "{}", v.spacing());
+    assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k)));
+
+    let at = |zs: [f64; 5]| {
+        let dir = tmp();
+        write_series(dir.path(), 5, |k| Slice {
+            ipp: [-100.0, -120.0, zs[k]],
+            ..Slice::axial(k)
+        });
+        read_dicom(dir.path(), None)
+    };
+    at([0.0, 2.5, 5.03, 7.5, 10.0]).expect("0.03 mm off the step is within tolerance");
+    let msg = format_error(at([0.0, 2.5, 5.06, 7.5, 10.0]));
+    assert_mentions(
+        &msg,
+        &["slice gap of 2.560 mm", "2.500", "5.060", "not uniform"],
+    );
+}
+
+/// A missing slice is named by its gap and the positions around it.
+fn missing_slice_named() {
+    let dir = tmp();
+    let files = write_series(dir.path(), 6, |k| {
+        let k = if k >= 3 { k + 1 } else { k };
+        Slice {
+            ipp: [-100.0, -120.0, 10.0 + 2.5 * k as f64],
+            ..Slice::axial(k)
+        }
+    });
+    let msg = format_error(read_dicom(dir.path(), None));
+    assert_mentions(
+        &msg,
+        &[
+            "slice gap of 5.000 mm between positions 15.000",
+            "and 20.000",
+            "steps 2.500 mm",
+            "a slice is missing",
+        ],
+    );
+    let name = files[2].file_name().unwrap().to_string_lossy().into_owned();
+    assert_mentions(&msg, &[&name]);
+}
+
+/// Two series in one folder: refused with both listed, listed by list_dicom_series, and each
+/// read when picked by its UID.
+fn two_series_listed_then_picked() {
+    let dir = tmp();
+    let (a, b) = ("1.2.3.4.100", "1.2.3.4.200");
+    for k in 0..4 {
+        Slice {
+            series: a.into(),
+            description: "AX T1".into(),
+            ..Slice::axial(k)
+        }
+        .write(dir.path(), &format!("a{k}.dcm"), k);
+    }
+    for k in 0..5 {
+        Slice {
+            series: b.into(),
+            description: "SAG T2".into(),
+            rows: 4,
+            cols: 3,
+            samples: Samples::U8(vec![k as u8; 12]),
+            ..Slice::axial(k)
+        }
+        .write(dir.path(), &format!("b{k}.dcm"), k);
+    }
+    let msg = format_error(read_dicom(dir.path(), None));
+    assert_mentions(
+        &msg,
+        &[
+            "2 series", "--series", a, "AX T1", b, "SAG T2", "4 slices", "5 slices",
+        ],
+    );
+    assert_eq!(
+        format_error(read_volume(dir.path())),
+        msg,
+        "read_volume reads a folder as read_dicom(.., None)"
+    );
+    let list = list_dicom_series(dir.path()).expect("list");
+    assert_eq!(list.len(), 2);
+    assert_eq!(
+        (list[0].uid.as_str(), list[0].description.as_str()),
+        (a, "AX T1")
+    );
+    assert_eq!((list[0].slices, list[0].rows, list[0].columns), (4, 5, 6));
+    assert_eq!(list[0].modality, "CT");
+    assert_eq!(
+        (
+            list[1].uid.as_str(),
+            list[1].slices,
+            list[1].rows,
+            list[1].columns
+        ),
+        (b, 5, 4, 3)
+    );
+    assert_eq!(
+        read_dicom(dir.path(), Some(a)).expect("a").dims(),
+        [6, 5, 4]
+    );
+    let vb = read_dicom(dir.path(), Some(b)).expect("b");
+    assert_eq!(vb.dims(), [3, 4, 5]);
+    assert_pattern(&vb, |_, _, k| k as f64);
+    let msg = format_error(read_dicom(dir.path(), Some("9.9.9")));
+    assert_mentions(&msg, &["no series 9.9.9", a, b]);
+}
+
+/// Slices that cannot stack into one grid: each refused, naming what differs and where.
+fn malformed_series_refused() {
+    let refused = |n: usize, make: &dyn Fn(usize) -> Slice, words: &[&str]| {
+        let dir = tmp();
+        write_series(dir.path(), n, make);
+        let msg = format_error(read_dicom(dir.path(), None));
+        assert_mentions(&msg, words);
+        assert_mentions(&msg, &[&dir.path().display().to_string()]);
+    };
+    // Mixed sizes.
+    refused(
+        4,
+        &|k| {
+            let mut s = Slice::axial(k);
+            if k == 2 {
+                s.rows = 4;
+                s.samples = Samples::U8(vec![0; 4 * COLS]);
+            }
+            s
+        },
+        &["mixed image sizes", "6x5", "6x4"],
+    );
+    // Gantry tilt: each slice 2.5 mm up and tan(15 deg) * 2.5 mm along y.
+    let tan = 15f64.to_radians().tan();
+    refused(
+        4,
+        &|k| Slice {
+            ipp: [-100.0, -120.0 + 2.5 * tan * k as f64, 30.0 + 2.5 * k as f64],
+            ..Slice::axial(k)
+        },
+        &["sheared", "gantry tilt of 15.00 degrees"],
+    );
+    // Two slices at one position.
+    refused(
+        4,
+        &|k| Slice {
+            ipp: [-100.0, -120.0, 30.0 + 2.5 * k.min(2) as f64],
+            ..Slice::axial(k)
+        },
+        &["two slices at position 35.000"],
+    );
+    // Mixed orientations.
+    refused(
+        4,
+        &|k| Slice {
+            iop: if k == 1 {
+                [1.0, 0.0, 0.0, 0.0, 0.0, -1.0]
+            } else {
+                AXIAL
+            },
+            ..Slice::axial(k)
+        },
+        &["mixed ImageOrientationPatient"],
+    );
+    // Mixed pixel spacing.
+    refused(
+        3,
+        &|k| Slice {
+            pixel_spacing: if k == 0 { [0.8, 0.6] } else { [0.8, 0.7] },
+            ..Slice::axial(k)
+        },
+        &["mixed PixelSpacing"],
+    );
+    // Colour, multi-frame and 32-bit images.
+    let with = |extra: Vec<(Tag, VR, PrimitiveValue)>| {
+        move |k| Slice {
+            extra: extra.clone(),
+            ..Slice::axial(k)
+        }
+    };
+    refused(
+        2,
+        &with(vec![(
+            tags::PHOTOMETRIC_INTERPRETATION,
+            VR::CS,
+            PrimitiveValue::from("RGB"),
+        )]),
+        &["\"RGB\"", "MONOCHROME2"],
+    );
+    refused(
+        2,
+        &with(vec![(
+            tags::NUMBER_OF_FRAMES,
+            VR::IS,
+            PrimitiveValue::from("2"),
+        )]),
+        &["multi-frame", "2 frames"],
+    );
+    refused(
+        2,
+        &with(vec![(
+            tags::RESCALE_SLOPE,
+            VR::DS,
+            PrimitiveValue::from("abc"),
+        )]),
+        &["RescaleSlope"],
+    );
+    refused(
+        2,
+        &with(vec![(
+            tags::BITS_ALLOCATED,
+            VR::US,
+            PrimitiveValue::from(32u16),
+        )]),
+        &["BitsAllocated 32", "8- and 16-bit"],
+    );
+    refused(
+        2,
+        &with(vec![(
+            tags::RESCALE_SLOPE,
+            VR::DS,
+            PrimitiveValue::from("0"),
+        )]),
+        &["RescaleSlope is 0"],
+    );
+}
+
+/// A README and a DICOM file without an image (a DICOMDIR) are skipped; a folder of only such
+/// files is refused, saying so.
+fn non_dicom_files_skipped() {
+    let dir = tmp();
+    std::fs::write(dir.path().join("README"), "not DICOM").unwrap();
+    std::fs::create_dir(dir.path().join("subfolder")).unwrap();
+    let dicomdir = InMemDicomObject::from_element_iter([
+        DataElement::new(
+            tags::SOP_CLASS_UID,
+            VR::UI,
+            PrimitiveValue::from(uids::MEDIA_STORAGE_DIRECTORY_STORAGE),
+        ),
+        DataElement::new(
+            tags::SOP_INSTANCE_UID,
+            VR::UI,
+            PrimitiveValue::from("1.2.3.9"),
+        ),
+    ])
+    .with_meta(FileMetaTableBuilder::new().transfer_syntax(uids::EXPLICIT_VR_LITTLE_ENDIAN))
+    .unwrap();
+    dicomdir.write_to_file(dir.path().join("DICOMDIR")).unwrap();
+    let msg = format_error(read_dicom(dir.path(), None));
+    assert_mentions(
+        &msg,
+        &[
+            "no DICOM image",
+            "1 files without the `DICM` magic",
+            "1 DICOM files without an image",
+        ],
+    );
+
+    write_series(dir.path(), 4, Slice::axial);
+    let v = read_dicom(dir.path(), None).expect("skips README and DICOMDIR");
+    assert_eq!(v.dims(), [6, 5, 4]);
+
+    let empty = tmp();
+    let msg = format_error(read_dicom(empty.path(), None));
+    assert_mentions(&msg, &["no DICOM image"]);
+    let not = empty.path().join("x.dcm");
+    std::fs::write(&not, vec![0u8; 300]).unwrap();
+    assert_mentions(
+        &format_error(read_volume(&not)),
+        &["x.dcm", "not a DICOM file"],
+    );
+}
+
+/// MONOCHROME1 (white at the low end) keeps its values as stored: the inversion is a display
+/// convention, the transfer function's business.
+fn monochrome1_kept_as_stored() {
+    let dir = tmp();
+    write_series(dir.path(), 3, |k| {
+        let mut s = Slice::axial(k);
+        s.extra.push((
+            tags::PHOTOMETRIC_INTERPRETATION,
+            VR::CS,
+            PrimitiveValue::from("MONOCHROME1"),
+        ));
+        s
+    });
+    let v = read_dicom(dir.path(), None).expect("MONOCHROME1");
+    assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k)));
+}
+
+/// One file: a one-slice volume whose step is SliceThickness; read_volume reads `.dcm`.
+fn single_file() {
+    let dir = tmp();
+    let mut s = Slice::axial(3);
+    s.extra
+        .push((tags::SLICE_THICKNESS, VR::DS, PrimitiveValue::from("3.0")));
+    let p = s.write(dir.path(), "one.dcm", 3);
+    let v = read_volume(&p).expect("one file");
+    assert_eq!(v.dims(), [6, 5, 1]);
+    assert_close(v.spacing(), DVec3::new(0.6, 0.8, 3.0), "spacing");
+    assert_pattern(&v, |i, j, _| f64::from(pattern(i, j, 3)));
+    assert_close(
+        v.orientation().unwrap().origin(),
+        DVec3::new(100.0, 120.0, 37.5),
+        "origin",
+    );
+}
+
+/// Implicit little endian, explicit big endian and RLE lossless (8- and 16-bit, signed) read
+/// the same samples as explicit little endian.
+fn transfer_syntaxes() {
+    let signed = |k: usize| Slice {
+        samples: Samples::U16(
+            (0..ROWS * COLS)
+                .map(|p| (pattern(p % COLS, p / COLS, k) * 37 - 3000) as i16 as u16)
+                .collect(),
+            true,
+        ),
+        ..Slice::axial(k)
+    };
+    let reference = {
+        let dir = tmp();
+        write_series(dir.path(), 4, signed);
+        read_dicom(dir.path(), None).expect("explicit little endian")
+    };
+    assert_pattern(&reference, |i, j, k| {
+        f64::from(pattern(i, j, k) * 37 - 3000)
+    });
+    // Explicit VR big endian (retired, so its constant in dicom-dictionary-std is deprecated).
+    for ts in [uids::IMPLICIT_VR_LITTLE_ENDIAN, "1.2.840.10008.1.2.2"] {
+        let dir = tmp();
+        write_series(dir.path(), 4, |k| Slice { ts, ..signed(k) });
+        let v = read_dicom(dir.path(), None).unwrap_or_else(|e| panic!("{ts}: {e}"));
+        assert_eq!(v.data(), reference.data(), "{ts}");
+    }
+    let dir = tmp();
+    write_series(dir.path(), 4, |k| Slice {
+        rle: true,
+        ..signed(k)
+    });
+    let v = read_dicom(dir.path(), None).expect("RLE 16-bit");
+    assert_eq!(v.data(), reference.data(), "RLE 16-bit signed");
+    let dir = tmp();
+    write_series(dir.path(), 4, |k| Slice {
+        rle: true,
+        ..Slice::axial(k)
+    });
+    let v = read_dicom(dir.path(), None).expect("RLE 8-bit");
+    assert_eq!(v.data().scalar_type(), ScalarType::U8);
+    assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k)));
+}
+
+/// JPEG baseline (lossy, 8-bit), encoded by dicom-pixeldata's transcoder: decoded through the
+/// `jpeg` feature, close to the samples written.
+fn jpeg_baseline() {
+    use dicom_pixeldata::Transcode;
+    let dir = tmp();
+    for p in write_series(dir.path(), 4, Slice::axial) {
+        let mut obj = dicom_object::open_file(&p).expect("reopen");
+        obj.transcode(&dicom_transfer_syntax_registry::entries::JPEG_BASELINE.erased())
+            .expect("encode JPEG baseline");
+        obj.write_to_file(&p).expect("rewrite");
+        let back = dicom_object::open_file(&p).expect("reopen");
+        assert_eq!(back.meta().transfer_syntax(), uids::JPEG_BASELINE8_BIT);
+    }
+    let v = read_dicom(dir.path(), None).expect("JPEG baseline series");
+    assert_eq!(v.dims(), [6, 5, 4]);
+    assert_eq!(v.data().scalar_type(), ScalarType::U8);
+    let [nx, ny, nz] = v.dims();
+    let mut worst = 0.0f64;
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let want = f64::from(pattern(i as usize, j as usize, k as usize));
+                worst = worst.max((v.voxel(i, j, k) - want).abs());
+            }
+        }
+    }
+    crate::common::note!("JPEG baseline: worst sample {worst} grey levels off");
+    // Quality 85 (the encoder's default) on these ramps: measured 1 grey level off at worst
+    // (dicom-pixeldata 0.10.1, jpeg-encoder 0.7); 6 leaves room for another encoder version.
+    assert!(worst <= 6.0, "JPEG samples {worst} grey levels off");
+}
+
+/// Headers asking for more voxels than volslice accepts are refused before any pixel data is
+/// decoded or samples allocated.
+fn absurd_sizes_refused_before_allocating() {
+    let dir = tmp();
+    write_series(dir.path(), 2, |k| Slice {
+        rows: 65535,
+        cols: 65535,
+        ..Slice::axial(k)
+    });
+    let msg = format_error(read_dicom(dir.path(), None));
+    assert_mentions(&msg, &["65535x65535x2", "voxels"]);
+}
+
+/// Prefixes of a file (every 11th length) and single-byte corruptions of it (every fifth byte
+/// past the preamble), plain and RLE, 8- and 16-bit, read as an error or a volume, never a
+/// panic: dicom-rs parses what a damaged
+/// file holds, and the reader checks what it gets before trusting it.
+fn damaged_files_never_panic() {
+    let dir = tmp();
+    let files = [
+        Slice::axial(2).write(dir.path(), "plain.dcm", 2),
+        Slice {
+            rle: true,
+            ..Slice::axial(2)
+        }
+        .write(dir.path(), "rle.dcm", 2),
+        Slice {
+            samples: Samples::U16((0..(ROWS * COLS) as u16).map(|v| v * 999).collect(), true),
+            ..Slice::axial(2)
+        }
+        .write(dir.path(), "signed.dcm", 2),
+    ];
+    let damaged = dir.path().join("damaged");
+    std::fs::create_dir_all(&damaged).unwrap();
+    let target = damaged.join("x.dcm");
+    let (mut errors, mut volumes) = (0, 0);
+    for file in &files {
+        let bytes = std::fs::read(file).unwrap();
+        let prefixes = (0..bytes.len()).step_by(11).map(|n| bytes[..n].to_vec());
+        let flips = (132..bytes.len()).step_by(5).map(|i| {
+            let mut b = bytes.clone();
+            b[i] ^= 0xa5;
+            b
+        });
+        for b in prefixes.chain(flips) {
+            std::fs::write(&target, &b).unwrap();
+            let r = std::panic::catch_unwind(|| read_dicom(&target, None));
+            match r {
+                Ok(Ok(_)) => volumes += 1,
+                Ok(Err(_)) => errors += 1,
+                Err(_) => panic!("{}: a damaged copy panicked", file.display()),
+            }
+        }
+    }
+    crate::common::note!("{errors} errors, {volumes} volumes");
+    assert!(errors > 0);
+}
+
+/// Windows of a series read alone (read_dicom_window) equal the whole read's, sample type
+/// included, where the headers decide the type (u8; 12 stored bits; a fractional slope) and
+/// where only the other slices' values do (16 bits shifted by -1024; u8 + 100 over seven
+/// slices, which the first slices alone would keep in u8); read_dicom_info equals the whole
+/// read's too.
+fn windows_equal_the_whole_reads() {
+    type Make = Box<dyn Fn(usize) -> Slice>;
+    let u16_shifted: Make = Box::new(|k| {
+        let px = (0..ROWS * COLS)
+            .map(|p| (20 * pattern(p % COLS, p / COLS, k)) as u16)
+            .collect();
+        Slice {
+            samples: Samples::U16(px, false),
+            intercept: Some(-1024.0),
+            ..Slice::axial(k)
+        }
+    });
+    let signed_12: Make = Box::new(|k| {
+        let px = (0..ROWS * COLS)
+            .map(|p| ((pattern(p % COLS, p / COLS, k) * 16 - 1500) as u16 & 0x0fff) | 0xa000)
+            .collect();
+        Slice {
+            samples: Samples::U16(px, true),
+            bits_stored: Some(12),
+            ..Slice::axial(k)
+        }
+    });
+    let cases: Vec<(&str, Make, ScalarType)> = vec![
+        ("u8", Box::new(Slice::axial), ScalarType::U8),
+        ("u16 - 1024", u16_shifted, ScalarType::I16),
+        (
+            "u8 + 100",
+            Box::new(|k| Slice {
+                intercept: Some(100.0),
+                ..Slice::axial(k)
+            }),
+            ScalarType::U16,
+        ),
+        ("12 bits signed", signed_12, ScalarType::I16),
+        (
+            "slope 0.5",
+            Box::new(|k| Slice {
+                slope: Some(0.5),
+                ..Slice::axial(k)
+            }),
+            ScalarType::F32,
+        ),
+    ];
+    for (name, make, ty) in cases {
+        let dir = tmp();
+        write_series(dir.path(), 7, make);
+        let whole = read_dicom(dir.path(), None).expect(name);
+        assert_eq!(
+            (whole.dims(), whole.data().scalar_type()),
+            ([6, 5, 7], ty),
+            "{name}"
+        );
+        assert_windows(name, &whole, |w| read_dicom_window(dir.path(), None, w));
+        let info = read_dicom_info(dir.path(), None).expect(name);
+        assert_eq!(info, VolumeInfo::of(&whole), "{name}");
+        assert_eq!(read_volume_info(dir.path()).expect(name), info, "{name}");
+        let w = vbox([1, 1, 0], [5, 4, 2]);
+        let part = read_volume_window(dir.path(), w).expect(name);
+        assert_eq!(part.data(), whole.window(w).unwrap().data(), "{name}");
+        assert_bad_windows(name, whole.dims(), |w| {
+            read_dicom_window(dir.path(), None, w)
+        });
+    }
+}
+
+/// Only the files of the window's slices are decoded: with the pixel data of the last three
+/// slices cut short, the whole read fails, a window in the first four slices reads (and
+/// read_dicom_info from the headers), and a window reaching a cut slice names its file.
+fn window_decodes_only_its_slices() {
+    let dir = tmp();
+    let files = write_series(dir.path(), 7, Slice::axial);
+    let whole = read_dicom(dir.path(), None).expect("the series");
+    for file in &files[4..] {
+        let bytes = std::fs::read(file).unwrap();
+        std::fs::write(file, &bytes[..bytes.len() - 10]).unwrap();
+    }
+    let msg = format_error(read_dicom(dir.path(), None));
+    assert_mentions(&msg, &["not a readable DICOM file"]);
+    let first = vbox([0, 1, 0], [6, 5, 4]);
+    let got = read_dicom_window(dir.path(), None, first).expect("the first four slices");
+    assert_eq!(got.data(), whole.window(first).unwrap().data());
+    assert_eq!(
+        read_dicom_info(dir.path(), None).expect("headers"),
+        VolumeInfo::of(&whole)
+    );
+    let last = vbox([0, 0, 5], [2, 2, 6]);
+    let msg = format_error(read_dicom_window(dir.path(), None, last));
+    let name = files[5].file_name().unwrap().to_string_lossy().into_owned();
+    assert_mentions(&msg, &[&name]);
+}
+
+pub(crate) fn tests() -> Vec<Test> {
+    vec![
+        cpu!(damaged_files_never_panic),
+        cpu!(axial_u8_series_sorted_by_position),
+        cpu!(oblique_series_orientation),
+        cpu!(u16_and_i16_values),
+        cpu!(rescale_native_or_f32),
+        cpu!(jittered_positions_within_tolerance),
+        cpu!(missing_slice_named),
+        cpu!(two_series_listed_then_picked),
+        cpu!(malformed_series_refused),
+        cpu!(non_dicom_files_skipped),
+        cpu!(monochrome1_kept_as_stored),
+        cpu!(single_file),
+        cpu!(transfer_syntaxes),
+        cpu!(jpeg_baseline),
+        cpu!(absurd_sizes_refused_before_allocating),
+        cpu!(windows_equal_the_whole_reads),
+        cpu!(window_decodes_only_its_slices),
+    ]
+}
