@@ -9,6 +9,18 @@
 override SHADING: bool = true;
 override SKIPPING: bool = true;
 override JITTER: bool = false;
+// The rendering mode (scene::mode::RenderMode::pipeline_constant): what a ray's samples
+// become. Composite integrates; the projections keep one value per ray and map it through the
+// transfer function at the end; the isosurface mode stops at the first crossing.
+const MODE_COMPOSITE: u32 = 0u;
+const MODE_MAXIMUM: u32 = 1u;
+const MODE_MINIMUM: u32 = 2u;
+const MODE_AVERAGE: u32 = 3u;
+const MODE_ISOSURFACE: u32 = 4u;
+override MODE: u32 = 0u;
+// Bisection steps that refine an isosurface crossing between the two samples that bracket it,
+// before the final linear interpolation (0: the interpolation alone).
+override ISO_REFINE: u32 = 4u;
 
 struct Raycast {
     // x: early-termination opacity (> 1 disables it); w: brick edge in voxels; y, z: unused
@@ -16,6 +28,11 @@ struct Raycast {
     opts: vec4<f32>,
     // xyz: bricks along each axis; w: unused.
     bricks: vec4<f32>,
+    // Isosurfaces (MODE_ISOSURFACE): x the number of values in iso, y 1 to write the
+    // crossing's distance along the ray instead of its colour; z, w unused.
+    mode: vec4<f32>,
+    // The isosurface values, normalised as the volume's samples are, ascending.
+    iso: array<vec4<f32>, 2>,
 }
 
 @group(1) @binding(0) var<uniform> rc: Raycast;
@@ -157,6 +174,12 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
     let tiny = vec3<f32>(1e-30);
     let inv_d = 1.0 / select(d_tex, tiny, abs(d_tex) < tiny);
 
+    if (MODE == MODE_ISOSURFACE) {
+        return march_iso(o_tex, d_tex, d, t0, t1, h, jit, n, inv_d);
+    }
+    if (MODE != MODE_COMPOSITE) {
+        return march_projection(o_tex, d_tex, t0, t1, h, jit, n);
+    }
     if (PREINTEGRATED) {
         return march_slabs(o_tex, d_tex, d, t0, t1, h, jit, inv_d, start);
     }
@@ -320,4 +343,177 @@ fn march_slabs(
         return acc;
     }
     return acc + (1.0 - acc.a) * piece(o, dt, d, last, t1);
+}
+
+// The projections (maximum, minimum, average) of the field sampled at the segments' midpoints
+// (the composite lattice), the projected value mapped through the transfer function: its
+// opacity is the pixel's (VTK's blend modes). One texture only (no bricks).
+fn march_projection(
+    o: vec3<f32>,
+    dt: vec3<f32>,
+    t0: f32,
+    t1: f32,
+    h: f32,
+    jit: f32,
+    n: u32,
+) -> vec4<f32> {
+    var best = select(3e38, -3e38, MODE == MODE_MAXIMUM);
+    var sum = 0.0;
+    var len = 0.0;
+    for (var k = 0u; k < n; k += 1u) {
+        let ta = max(t0, t0 + (f32(k) - jit) * h);
+        let tz = min(t1, t0 + (f32(k) + 1.0 - jit) * h);
+        if (!(tz > ta)) {
+            continue;
+        }
+        let v = sample_volume(o + dt * (0.5 * (ta + tz)));
+        if (MODE == MODE_MAXIMUM) {
+            best = max(best, v);
+            // Normalised values lie in [0, 1]: a maximum of 1 can grow no more.
+            if (best >= 1.0) {
+                break;
+            }
+        } else if (MODE == MODE_MINIMUM) {
+            best = min(best, v);
+            if (best <= 0.0) {
+                break;
+            }
+        } else {
+            sum += v * (tz - ta);
+            len += tz - ta;
+        }
+    }
+    var value = best;
+    if (MODE == MODE_AVERAGE) {
+        if (!(len > 0.0)) {
+            return vec4<f32>(0.0);
+        }
+        value = sum / len;
+    } else if (abs(best) > 1e30) {
+        return vec4<f32>(0.0);
+    }
+    let s = tf_lookup(value);
+    let a = opacity_from_extinction(s.a, scene.spacing.w);
+    return vec4<f32>(s.rgb * a, a);
+}
+
+// The isosurface value i (normalised).
+fn iso_value(i: u32) -> f32 {
+    return rc.iso[i / 4u][i % 4u];
+}
+
+// The first crossing of any isosurface value between samples (ta, fa) and (tb, fb): the
+// earliest root among the values they bracket, refined by ISO_REFINE bisection steps and a
+// final linear interpolation; x the ray parameter (or -1 for none), y the value's index.
+fn crossing(o: vec3<f32>, dt: vec3<f32>, ta: f32, fa: f32, tb: f32, fb: f32) -> vec2<f32> {
+    var best = vec2<f32>(-1.0, 0.0);
+    let count = u32(rc.mode.x);
+    for (var i = 0u; i < count; i += 1u) {
+        let iv = iso_value(i);
+        let ga = fa - iv;
+        let gb = fb - iv;
+        if (!(ga == 0.0 || (ga < 0.0) != (gb < 0.0))) {
+            continue;
+        }
+        if (ga == 0.0) {
+            if (best.x < 0.0 || ta < best.x) {
+                best = vec2<f32>(ta, f32(i));
+            }
+            continue;
+        }
+        var lo = ta;
+        var hi = tb;
+        var glo = ga;
+        var ghi = gb;
+        for (var s = 0u; s < ISO_REFINE; s += 1u) {
+            let mid = 0.5 * (lo + hi);
+            let gm = sample_volume(o + dt * mid) - iv;
+            if ((gm < 0.0) == (glo < 0.0) && gm != 0.0) {
+                lo = mid;
+                glo = gm;
+            } else {
+                hi = mid;
+                ghi = gm;
+            }
+        }
+        var t = lo;
+        if (glo != ghi) {
+            t = lo + (hi - lo) * clamp(glo / (glo - ghi), 0.0, 1.0);
+        }
+        if (best.x < 0.0 || t < best.x) {
+            best = vec2<f32>(t, f32(i));
+        }
+    }
+    return best;
+}
+
+// The first isosurface crossing along the ray: samples at the entry t0, at the segments'
+// midpoints (the composite lattice) and at the exit t1, each pair that brackets a value refined
+// (crossing). With skipping, a brick whose value range (apron included) holds no isosurface
+// value holds no crossing, nor does the empty cube of such bricks around it (on one side of
+// every value throughout, by continuity): the march takes the sample where it meets the cube,
+// leaps to the last lattice point inside it and goes on from there, so that every bracket it
+// tests is one it would have tested without skipping, and the image is the same.
+fn march_iso(
+    o: vec3<f32>,
+    dt: vec3<f32>,
+    d: vec3<f32>,
+    t0: f32,
+    t1: f32,
+    h: f32,
+    jit: f32,
+    n: u32,
+    inv_d: vec3<f32>,
+) -> vec4<f32> {
+    let nb = vec3<i32>(rc.bricks.xyz);
+    let bricks_per_tex = scene.dims.xyz / rc.opts.w;
+    let brick_tex = rc.opts.w / scene.dims.xyz;
+    var ta = t0;
+    var fa = sample_volume(o + dt * t0);
+    var hit = vec2<f32>(-1.0, 0.0);
+    var k = 0u;
+    // Lattice points 0..n-1 are the midpoints; point n is the exit.
+    loop {
+        if (k > n) {
+            break;
+        }
+        var tb = t1;
+        if (k < n) {
+            let lo = max(t0, t0 + (f32(k) - jit) * h);
+            let hi = min(t1, t0 + (f32(k) + 1.0 - jit) * h);
+            tb = 0.5 * (lo + hi);
+        }
+        let fb = sample_volume(o + dt * tb);
+        hit = crossing(o, dt, ta, fa, tb, fb);
+        if (hit.x >= 0.0) {
+            break;
+        }
+        ta = tb;
+        fa = fb;
+        k += 1u;
+        if (SKIPPING && k < n) {
+            let t_exit = empty_cube_exit(o + dt * tb, o, inv_d, nb, bricks_per_tex, brick_tex);
+            if (t_exit > -1e30) {
+                // The last midpoint before the cube's exit (still inside it), as the next
+                // bracket's front sample.
+                let last = floor((t_exit - t0) / h + jit - 0.5 - 1e-3);
+                let j = u32(clamp(last, f32(k - 1u), f32(n - 1u)));
+                if (j + 1u > k) {
+                    let lo = max(t0, t0 + (f32(j) - jit) * h);
+                    let hi = min(t1, t0 + (f32(j) + 1.0 - jit) * h);
+                    ta = 0.5 * (lo + hi);
+                    fa = sample_volume(o + dt * ta);
+                    k = j + 1u;
+                }
+            }
+        }
+    }
+    if (hit.x < 0.0) {
+        return vec4<f32>(0.0);
+    }
+    if (rc.mode.y > 0.5) {
+        return vec4<f32>(vec3<f32>(hit.x), 1.0);
+    }
+    let c = tf_lookup(iso_value(u32(hit.y))).rgb;
+    return vec4<f32>(shade(c, volume_gradient(o + dt * hit.x), -d), 1.0);
 }

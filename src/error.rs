@@ -60,6 +60,10 @@ pub enum Error {
         /// What needed it.
         needed_for: String,
     },
+    /// The combination asked for is not implemented (a rendering mode a method does not draw
+    /// yet, for example): the message says what is, and what to use instead.
+    #[error("not supported: {0}")]
+    Unsupported(String),
     /// A buffer of the CPU side could not be allocated (the volume's upload or a derived copy of
     /// it): reported instead of aborting the process.
     #[error(

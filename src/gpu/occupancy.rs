@@ -167,6 +167,25 @@ impl BrickGrid {
         self.classify(tf, value_range, entries, &self.min, &self.max)
     }
 
+    /// One byte per brick (x fastest): 1 where some sample the shader can read inside the
+    /// brick may equal one of `values` (normalised as the texture's samples: the isosurfaces),
+    /// 0 where the brick's range holds none of them, so that no crossing lies inside it. The
+    /// range is widened by the same relative margin as [`BrickGrid::occupancy`]'s.
+    pub fn occupancy_of_values(&self, values: &[f32]) -> Vec<u8> {
+        self.min
+            .iter()
+            .zip(&self.max)
+            .map(|(&mn, &mx)| {
+                if mn > mx {
+                    return 0;
+                }
+                let lo = f64::from(mn) - 1e-5 * f64::from(mn).abs() - 1e-7;
+                let hi = f64::from(mx) + 1e-5 * f64::from(mx).abs() + 1e-7;
+                u8::from(values.iter().any(|&v| (lo..=hi).contains(&f64::from(v))))
+            })
+            .collect()
+    }
+
     fn classify(
         &self,
         tf: &TransferFunction,

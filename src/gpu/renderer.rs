@@ -86,6 +86,21 @@ pub trait GpuMethod: GpuRenderer + Sized {
     fn create(ctx: &GpuContext, options: Self::Options) -> Result<Self>;
 }
 
+/// Refuses a scene whose rendering mode `method` does not draw yet (every mode but composite,
+/// for the slicers), naming the method that does.
+pub(crate) fn composite_only(method: Method, scene: &Scene) -> Result<()> {
+    let mode = scene.mode();
+    if *mode == crate::scene::mode::RenderMode::Composite {
+        return Ok(());
+    }
+    Err(Error::Unsupported(format!(
+        "{} does not draw --mode {} yet; the ray caster (--method raycast) and the reference \
+         (--method reference) do",
+        method.name(),
+        mode.name()
+    )))
+}
+
 /// The error of an [`GpuRenderer::encode`] whose frame was not prepared (or whose
 /// preparation failed): the renderer has nothing to draw.
 pub(crate) fn not_prepared(method: Method) -> Error {

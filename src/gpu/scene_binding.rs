@@ -57,7 +57,7 @@ impl SceneUniforms {
         let m = |m: glam::DMat4| m.as_mat4().to_cols_array_2d();
         let v4 = |a: glam::DVec3, w: f64| [a.x as f32, a.y as f32, a.z as f32, w as f32];
         let dims = v.dims();
-        let light = scene.light();
+        let light = scene.shading();
         // Gradient threshold in normalised units per world unit, matching the reference's
         // threshold in data units per world unit (optics::MIN_GRADIENT scaled by the range).
         let grad_threshold = if hi > lo {

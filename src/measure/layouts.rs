@@ -58,7 +58,7 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
             "raycast.wgsl",
             "Raycast",
             crate::methods::raycast::RaycastUniforms,
-            [opts, bricks]
+            [opts, bricks, mode, iso]
         ),
         mirrored!(
             "raycast.wgsl",

@@ -52,6 +52,7 @@ use crate::render::{EncodeStats, FrameSpec, Method};
 use crate::scene::classification::{
     ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
 };
+use crate::scene::mode::{IsoOutput, RenderMode};
 use crate::scene::optics::{OpacityCorrection, Termination};
 use crate::scene::preintegration::{self, Classification};
 use crate::scene::transfer::TfVersion;
@@ -96,7 +97,15 @@ pub struct RaycastOptions {
     /// One 3D texture, or bricks where the volume does not fit one (or a memory budget);
     /// [`crate::gpu::bricks`].
     pub bricking: Bricking,
+    /// Isosurface mode: bisection steps refining each crossing between the two samples that
+    /// bracket it, before a final linear interpolation (0: the interpolation alone), at most
+    /// [`MAX_ISO_REFINEMENT`].
+    pub iso_refinement: u32,
 }
+
+/// The most bisection steps [`RaycastOptions::iso_refinement`] takes: 16 halve a one-voxel
+/// bracket to 1.5e-5 voxel, below the f32 resolution of a ray parameter.
+pub const MAX_ISO_REFINEMENT: u32 = 16;
 
 /// The fixed early-termination threshold of earlier versions and of `--early-termination
 /// 0.999`: what it can drop, `(1 - T)` times the brightest emission (at most 1.2 with the
@@ -120,6 +129,7 @@ impl Default for RaycastOptions {
             volume_format: None,
             classification: ClassificationChoice::Auto,
             bricking: Bricking::default(),
+            iso_refinement: 4,
         }
     }
 }
@@ -148,6 +158,15 @@ impl RaycastOptions {
             ));
         }
         self.bricking.check()?;
+        if self.iso_refinement > MAX_ISO_REFINEMENT {
+            return Err(Error::param(
+                "iso-refinement",
+                format!(
+                    "{} steps; at most {MAX_ISO_REFINEMENT}",
+                    self.iso_refinement
+                ),
+            ));
+        }
         if !(1..=256).contains(&self.brick_size) {
             return Err(Error::param(
                 "skip-brick-size",
@@ -167,11 +186,17 @@ pub struct RaycastUniforms {
     pub opts: [f32; 4],
     /// Bricks along x, y, z; w unused.
     pub bricks: [f32; 4],
+    /// Isosurface mode: the number of values in `iso`, 1 to write the crossing's depth; z, w
+    /// unused.
+    pub mode: [f32; 4],
+    /// The isosurface values, normalised as the texture's samples.
+    pub iso: [[f32; 4]; 2],
 }
 
 /// What the occupancy texture was classified for: the transfer function, the value range,
-/// and for pre-integration the table size (the grid's apron is the slab's reach).
-type OccupancyKey = (TfVersion, (f64, f64), Option<usize>);
+/// for pre-integration the table size (the grid's apron is the slab's reach), and in
+/// isosurface mode the normalised values (their bits), which decide it instead.
+type OccupancyKey = (TfVersion, (f64, f64), Option<usize>, Vec<u32>);
 
 /// What the ray caster derives from the volume's storage: the brick grid and its occupancy
 /// texture (the [`skip_distances`] of the bricks) for the current transfer function, and where
@@ -203,6 +228,10 @@ struct RaycastOverrides {
     opacity_correction: OpacityCorrection,
     /// `BRICKED`: the volume in streamed bricks, one pass per brick.
     bricked: bool,
+    /// `MODE`: [`RenderMode::pipeline_constant`].
+    mode: u32,
+    /// `ISO_REFINE`: [`RaycastOptions::iso_refinement`].
+    iso_refine: u32,
 }
 
 impl Overrides for RaycastOverrides {
@@ -219,6 +248,8 @@ impl Overrides for RaycastOverrides {
                 self.opacity_correction.pipeline_constant(),
             ),
             ("BRICKED", flag(self.bricked)),
+            ("MODE", f64::from(self.mode)),
+            ("ISO_REFINE", f64::from(self.iso_refine)),
             // Streamed bricks, each in its own texture: no atlas.
             ("ATLAS", flag(false)),
         ]
@@ -375,13 +406,24 @@ impl Raycaster {
     /// texture); [`Raycaster::stream`] uploads them.
     fn upload(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Option<Vec<usize>>> {
         let h = spec.sample_distance(scene)?;
-        self.decision =
+        let mode = scene.mode();
+        // Classification and early termination are the compositing integral's: the other
+        // modes neither classify segments nor accumulate opacity.
+        let composite = *mode == RenderMode::Composite;
+        self.decision = if composite {
             self.classifier
-                .resolve(self.options.classification, scene, h, StepModel::Along);
-        self.threshold = self
-            .options
-            .early_termination
-            .threshold(h / scene.volume().min_spacing());
+                .resolve(self.options.classification, scene, h, StepModel::Along)
+        } else {
+            ClassificationDecision::fixed(Classification::PostClassified)
+        };
+        self.threshold = if composite {
+            self.options
+                .early_termination
+                .threshold(h / scene.volume().min_spacing())
+        } else {
+            None
+        };
+        let iso = iso_uniforms(scene);
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the ray caster's inputs", || {
@@ -399,11 +441,18 @@ impl Raycaster {
                     .chosen
                     .is_preintegrated()
                     .then(|| preintegration::table_size(tf, range));
-                let key = (tf.version(), range, preint);
+                let iso_bits = match mode {
+                    RenderMode::Isosurface(_) => iso.1.iter().map(|v| v.to_bits()).collect(),
+                    _ => Vec::new(),
+                };
+                let key = (tf.version(), range, preint, iso_bits);
                 if vs.occupancy_key.as_ref() != Some(&key) {
-                    let mut dist = match preint {
-                        None => grid.skip_distances(tf, range),
-                        Some(entries) => skip_distances(
+                    let mut dist = match (mode, preint) {
+                        (RenderMode::Isosurface(_), _) => {
+                            skip_distances(&grid.occupancy_of_values(&iso.1), grid.dims())
+                        }
+                        (_, None) => grid.skip_distances(tf, range),
+                        (_, Some(entries)) => skip_distances(
                             &grid.occupancy_preintegrated(tf, range, entries),
                             grid.dims(),
                         ),
@@ -421,6 +470,8 @@ impl Raycaster {
             let uniforms = RaycastUniforms {
                 opts: [self.threshold.unwrap_or(2.0), 0.0, 0.0, o.brick_size as f32],
                 bricks,
+                mode: iso.0,
+                iso: iso.2,
             };
             self.scene_binding.write(
                 &ctx,
@@ -435,6 +486,15 @@ impl Raycaster {
             let Some(frames) = self.store.streamed() else {
                 return Ok(None);
             };
+            if !composite {
+                return Err(Error::Unsupported(format!(
+                    "the ray caster renders --mode {} from one 3D texture only; this volume \
+                     is drawn in streamed bricks (it exceeds the device's 3D texture limit or \
+                     the memory budget, or is a part of a distributed frame), where only \
+                     composite is implemented",
+                    mode.name()
+                )));
+            }
             let gpu = &frames.gpu;
             // Bricks whose core holds no sample the transfer function leaves visible are
             // neither drawn nor uploaded (with skipping on; each sample lies in one of the
@@ -530,6 +590,26 @@ impl Raycaster {
     }
 }
 
+/// The isosurface part of the uniforms (`mode`, the values in data units normalised over the
+/// volume's value range, `iso`), zero outside isosurface mode.
+fn iso_uniforms(scene: &Scene) -> ([f32; 4], Vec<f32>, [[f32; 4]; 2]) {
+    let Some(iso) = scene.mode().isosurface() else {
+        return ([0.0; 4], Vec::new(), [[0.0; 4]; 2]);
+    };
+    let (lo, hi) = scene.volume().value_range();
+    let norm: Vec<f32> = iso
+        .values()
+        .iter()
+        .map(|&v| if hi > lo { ((v - lo) / (hi - lo)) as f32 } else { (v - lo) as f32 })
+        .collect();
+    let mut packed = [[0.0; 4]; 2];
+    for (i, v) in norm.iter().enumerate() {
+        packed[i / 4][i % 4] = *v;
+    }
+    let depth = f32::from(u8::from(iso.output == IsoOutput::Depth));
+    ([norm.len() as f32, depth, 0.0, 0.0], norm, packed)
+}
+
 /// Group 1 of a pass: the ray caster's uniforms and the brick's (`buffers`), the volume's (or
 /// brick's) texture and sampler, the skip distances.
 fn volume_group(
@@ -591,13 +671,18 @@ impl GpuRenderer for Raycaster {
         // llvmpipe runs both sides of a branch under a mask, so the shading code (6 extra
         // fetches) cost unshaded frames 2x until it was compiled out through this override;
         // skipping, jitter and bricks likewise.
+        let mode = scene.mode();
         let overrides = RaycastOverrides {
-            shading: scene.light().is_some(),
-            skipping: o.empty_space_skipping,
+            shading: scene.shading().is_some(),
+            // The projections would need per-brick extrema to skip (not kept yet); the
+            // isosurface mode skips bricks whose range holds no value.
+            skipping: o.empty_space_skipping && !mode.is_projection(),
             jitter: o.jitter,
             preintegrated: self.decision.chosen.is_preintegrated(),
             opacity_correction: o.opacity_correction,
             bricked: false,
+            mode: mode.pipeline_constant(),
+            iso_refine: o.iso_refinement,
         };
         let desc = |fragment: &str, format: wgpu::TextureFormat, bricked: bool| {
             PipelineDesc::bufferless(
@@ -733,6 +818,8 @@ mod tests {
             preintegrated: false,
             opacity_correction: OpacityCorrection::Off,
             bricked: false,
+            mode: 0,
+            iso_refine: 0,
         };
         let on = RaycastOverrides {
             shading: true,
@@ -741,6 +828,8 @@ mod tests {
             preintegrated: true,
             opacity_correction: OpacityCorrection::PerFragment,
             bricked: true,
+            mode: 4,
+            iso_refine: 4,
         };
         crate::gpu::pipeline::check_overrides("raycast.wgsl", &[], &[off, on]);
     }

@@ -5,6 +5,7 @@
 pub mod camera;
 pub mod classification;
 pub mod histogram;
+pub mod mode;
 pub mod optics;
 pub mod orientation;
 pub mod phantom;
@@ -17,11 +18,12 @@ use std::sync::Arc;
 use crate::error::Result;
 use crate::scene::camera::{Camera, CameraFrame};
 use crate::scene::classification::ClassificationDecision;
+use crate::scene::mode::RenderMode;
 use crate::scene::optics::Light;
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::{Volume, VoxelBox};
 
-/// A volume, its transfer function, the camera and an optional headlight.
+/// A volume, its transfer function, the camera, an optional headlight and the rendering mode.
 ///
 /// The volume is shared (`Arc`) so that several renderers and scenes can hold it without
 /// copies; GPU renderers re-upload it only when the `Arc` changes.
@@ -34,6 +36,7 @@ pub struct Scene {
     light: Option<Light>,
     part: Option<VoxelBox>,
     classification: Option<ClassificationDecision>,
+    mode: RenderMode,
 }
 
 impl Scene {
@@ -46,6 +49,7 @@ impl Scene {
             light: None,
             part: None,
             classification: None,
+            mode: RenderMode::Composite,
         }
     }
 
@@ -96,6 +100,22 @@ impl Scene {
         self.classification
     }
 
+    /// Returns the scene rendered in another mode ([`RenderMode`]; composite by default).
+    pub fn with_mode(mut self, mode: RenderMode) -> Scene {
+        self.mode = mode;
+        self
+    }
+
+    /// The rendering mode.
+    pub fn mode(&self) -> &RenderMode {
+        &self.mode
+    }
+
+    /// Sets the rendering mode.
+    pub fn set_mode(&mut self, mode: RenderMode) {
+        self.mode = mode;
+    }
+
     /// Returns the scene with another camera.
     pub fn with_camera(mut self, camera: Camera) -> Scene {
         self.camera = camera;
@@ -134,6 +154,15 @@ impl Scene {
     /// The headlight, if shading is on.
     pub fn light(&self) -> Option<Light> {
         self.light
+    }
+
+    /// The light the renderers shade with: the headlight, or in isosurface mode the default
+    /// headlight where the scene has none (an unshaded surface is a flat silhouette).
+    pub fn shading(&self) -> Option<Light> {
+        match (&self.mode, self.light) {
+            (RenderMode::Isosurface(_), None) => Some(Light::default()),
+            (_, light) => light,
+        }
     }
 
     /// Sets or clears the headlight.

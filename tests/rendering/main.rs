@@ -14,6 +14,7 @@ mod bricking;
 mod embedding;
 mod gpu_smoke;
 mod metrics;
+mod modes;
 mod orientation;
 mod parts;
 mod phantom;
@@ -38,6 +39,7 @@ fn main() -> std::process::ExitCode {
         ("embedding", embedding::tests()),
         ("gpu_smoke", gpu_smoke::tests()),
         ("metrics", metrics::tests()),
+        ("modes", modes::tests()),
         ("orientation", orientation::tests()),
         ("parts", parts::tests()),
         ("phantom", phantom::tests()),

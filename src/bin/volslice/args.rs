@@ -6,6 +6,7 @@ use std::sync::Arc;
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use volslice::gpu::FormatChoice;
+use volslice::scene::mode::{IsoOutput, RenderMode};
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, Light, Projection, Scene, TransferFunction, Volume};
 
@@ -55,9 +56,33 @@ pub(crate) struct SceneArgs {
     /// Vertical field of view in degrees, for perspective.
     #[arg(long, default_value_t = 40.0)]
     pub(crate) fov: f64,
-    /// Gradient shading with a headlight.
+    /// Gradient shading with a headlight (always on in --mode iso).
     #[arg(long)]
     pub(crate) shading: bool,
+    /// What each ray's samples become: composite (emission-absorption compositing), mip
+    /// (maximum intensity projection), minip (minimum), average (the mean along the ray), or
+    /// iso (the first crossing of --iso, shaded). The projections map the projected value
+    /// through the transfer function, whose opacity becomes the pixel's; iso colours the
+    /// surface with the transfer function's colour at its value. The ray caster and the
+    /// reference draw every mode; the slicers composite only (for now).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(volslice::scene::mode::MODE_NAMES))]
+    pub(crate) mode: Option<String>,
+    /// Isosurface values in data units, comma-separated (up to 8); implies --mode iso.
+    #[arg(long, value_name = "V[,V...]", allow_hyphen_values = true, value_delimiter = ',')]
+    pub(crate) iso: Option<Vec<f64>>,
+    /// In --mode iso: write the shaded surface (shaded), or its distance along each ray in
+    /// world units from the ray's start on the near plane (depth: RGB, alpha 1; EXR keeps it).
+    #[arg(long, value_enum, default_value_t = IsoOutputArg::Shaded)]
+    pub(crate) iso_output: IsoOutputArg,
+}
+
+/// `--iso-output`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum IsoOutputArg {
+    /// The shaded surface.
+    Shaded,
+    /// The surface's distance along each ray.
+    Depth,
 }
 
 /// The projection on the command line.
@@ -88,7 +113,26 @@ impl SceneArgs {
         let (camera, light) = self.camera_and_light();
         Ok(Scene::new(Arc::new(volume), tf)
             .with_camera(camera)
-            .with_light(light))
+            .with_light(light)
+            .with_mode(self.render_mode()?))
+    }
+
+    /// The rendering mode of `--mode`, `--iso` and `--iso-output`.
+    pub(crate) fn render_mode(&self) -> anyhow::Result<RenderMode> {
+        let name = match (&self.mode, &self.iso) {
+            (Some(m), _) => m.as_str(),
+            (None, Some(_)) => "iso",
+            (None, None) => "composite",
+        };
+        let mut mode = RenderMode::parse(name, self.iso.as_deref())?;
+        if let RenderMode::Isosurface(iso) = &mut mode {
+            if self.iso_output == IsoOutputArg::Depth {
+                iso.output = IsoOutput::Depth;
+            }
+        } else if self.iso_output == IsoOutputArg::Depth {
+            bail!("--iso-output depth applies to --mode iso");
+        }
+        Ok(mode)
     }
 
     /// The transfer function of `--tf`, if given.

@@ -251,6 +251,7 @@ impl GpuRenderer for AxisAlignedSlicer {
         view_format: wgpu::TextureFormat,
     ) -> Result<EncodeStats> {
         self.prepared = None;
+        crate::gpu::composite_only(Method::AxisAligned, scene)?;
         let ctx = self.ctx.clone();
         ctx.scoped("preparing an axis-aligned frame", || {
             self.prepare_frame(scene, spec, view_format)

@@ -42,6 +42,7 @@ impl GpuRenderer for ViewAlignedSlicer {
     ) -> Result<EncodeStats> {
         self.prepared = None;
         self.brick_prepared = None;
+        crate::gpu::composite_only(Method::ViewAligned, scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let h = spec.sample_distance(scene)?;
         self.decision =

@@ -25,6 +25,8 @@
 //! # Ok(()) }
 //! ```
 
+mod projection;
+
 use web_time::Instant;
 
 use glam::DVec3;
@@ -35,6 +37,7 @@ use crate::image::Image;
 use crate::render::FrameTiming;
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::camera::{CameraFrame, Ray};
+use crate::scene::mode::RenderMode;
 use crate::scene::classification::{
     ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
 };
@@ -232,6 +235,7 @@ struct RayIntegrator<'a> {
     grad_scale: f64,
     stop_at: f64,
     preintegrated: bool,
+    mode: &'a RenderMode,
 }
 
 impl<'a> RayIntegrator<'a> {
@@ -250,7 +254,7 @@ impl<'a> RayIntegrator<'a> {
             h,
             bmin: volume.box_min(),
             bmax: volume.box_max(),
-            light: scene.light(),
+            light: scene.shading(),
             grad_scale: if hi > lo {
                 optics::MIN_GRADIENT * (hi - lo) / volume.min_spacing()
             } else {
@@ -259,6 +263,7 @@ impl<'a> RayIntegrator<'a> {
             // Opacity never exceeds 1, so a threshold above 1 never stops a ray.
             stop_at: options.early_termination.unwrap_or(2.0),
             preintegrated: classification.is_preintegrated(),
+            mode: scene.mode(),
         }
     }
 
@@ -274,6 +279,21 @@ impl<'a> RayIntegrator<'a> {
         let t0 = enter.max(0.0);
         if t1 <= t0 {
             return (acc.color, acc.alpha);
+        }
+        if *self.mode != RenderMode::Composite {
+            let field = projection::LineField {
+                volume: self.volume,
+                ray,
+            };
+            return projection::project(
+                self.mode,
+                &field,
+                self.tf,
+                self.light,
+                self.grad_scale,
+                t0,
+                t1,
+            );
         }
         if self.preintegrated {
             self.integrate_slabs(ray, t0, t1, &mut acc);

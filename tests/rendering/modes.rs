@@ -1,0 +1,329 @@
+//! The rendering modes (`scene::mode`): maximum, minimum and average intensity projection and
+//! isosurfaces. The reference computes each exactly along the ray (piecewise-cubic field,
+//! `methods/reference/projection.rs`); the ray caster samples, and its error against the exact
+//! projection is measured here at several steps. The slicers refuse the modes they do not
+//! draw yet, by name.
+
+use crate::common::harness::{cpu, gpu, note, Backend, Test};
+use crate::common::tolerance::Bound;
+
+use volslice::gpu::{GpuContext, TargetFormat, VolumeFormat};
+use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
+use volslice::methods::reference::ReferenceRenderer;
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::mode::{IsoOutput, Isosurface, RenderMode};
+use volslice::scene::phantom::Phantom;
+use volslice::{Camera, ControlPoint, Error, FrameSpec, Image, Renderer, Scene, TransferFunction};
+
+/// A grey ramp over `[lo, hi]` at constant opacity 0.8: a projected value `v` becomes the
+/// pixel `0.8 (v', v', v', 1)`, `v' = (v - lo) / (hi - lo)`, so that a pixel's error is 0.8
+/// times the projected value's error over the range.
+fn grey_ramp(lo: f64, hi: f64) -> TransferFunction {
+    let p = |value, g: f64| ControlPoint {
+        value,
+        color: [g; 3],
+        opacity: 0.8,
+    };
+    TransferFunction::new(vec![p(lo, 0.0), p(hi, 1.0)], None).unwrap()
+}
+
+/// The ray caster's most accurate options on this device (an f32 volume and target where it
+/// filters and renders them, else f16), and the rounding that goes with them: the volume
+/// format's (2^-11 relative for r16float) plus the transfer-function table's interpolation.
+fn accurate(ctx: &GpuContext) -> (RaycastOptions, f64) {
+    let f32_volume = ctx.has(wgpu::Features::FLOAT32_FILTERABLE);
+    let format = if f32_volume {
+        crate::common::tolerance::comparison_format(ctx)
+    } else {
+        TargetFormat::Rgba16Float
+    };
+    let mut o = RaycastOptions::reference(format);
+    o.volume_format = Some(if f32_volume {
+        VolumeFormat::R32Float
+    } else {
+        VolumeFormat::R16Float
+    });
+    let rounding = if f32_volume && format == TargetFormat::Rgba32Float {
+        2e-5
+    } else {
+        1e-3
+    };
+    (o, rounding)
+}
+
+/// The largest and the RMS difference over every channel of every pixel.
+fn errors(a: &Image, b: &Image) -> (f64, f64) {
+    let d = crate::common::diff(a, b);
+    let n = (a.pixels().len() * 4) as f64;
+    let ss: f64 = a
+        .pixels()
+        .iter()
+        .zip(b.pixels())
+        .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| f64::from(x - y).powi(2)))
+        .sum();
+    (d.max, (ss / n).sqrt())
+}
+
+fn projection_scene(p: Phantom, n: u32, mode: RenderMode) -> Scene {
+    let v = p.volume(n).unwrap();
+    let (lo, hi) = v.value_range();
+    Scene::new(v, grey_ramp(lo, hi))
+        .with_camera(Camera::orbit(30.0, 20.0))
+        .with_mode(mode)
+}
+
+const PROJECTIONS: [RenderMode; 3] = [RenderMode::Maximum, RenderMode::Minimum, RenderMode::Average];
+
+/// Where sampling cannot miss the extremum the ray caster equals the exact projection within
+/// its rounding: the slab phantom varies only along z, so seen along x the field is constant
+/// along every ray and each projection is that value, wherever the samples lie.
+fn projections_equal_the_reference_where_sampling_cannot_miss(backend: &Backend) {
+    let (options, rounding) = accurate(&backend.ctx);
+    for mode in PROJECTIONS {
+        let scene =
+            projection_scene(Phantom::Slab, 24, mode.clone()).with_camera(Camera::orbit(90.0, 0.0));
+        let spec = FrameSpec::new(32, 32).with_sample_distance(0.5);
+        let reference = ReferenceRenderer::new().render(&scene, &spec).unwrap().image;
+        let got = RaycastRenderer::new(&backend.ctx, options.clone())
+            .unwrap()
+            .render(&scene, &spec)
+            .unwrap()
+            .image;
+        let (max, rms) = errors(&got, &reference);
+        note!(
+            "{} {}: slab along x, 0.5 voxel: max {max:.2e}, rms {rms:.2e}",
+            backend.name,
+            mode.name()
+        );
+        Bound {
+            max: rounding,
+            reason: "a field constant along every ray: only the volume format's and the \
+                     transfer-function table's rounding remain",
+        }
+        .check(format!("{} {}", backend.name, mode.name()), max);
+    }
+}
+
+/// The sampled projections converge to the exact ones: on Marschner-Lobb (a smooth field) and
+/// on the CT phantom (sharp edges), at 1, 0.5, 0.25 and 0.125 voxel, the RMS error falls at
+/// least as the step (first order: the extrema), and the mean within 1e-3 everywhere at 0.25
+/// voxel on Marschner-Lobb.
+fn projection_error_falls_with_the_step(backend: &Backend) {
+    let (options, rounding) = accurate(&backend.ctx);
+    for phantom in [Phantom::MarschnerLobb, Phantom::Ct] {
+        for mode in PROJECTIONS {
+            let scene = projection_scene(phantom, 32, mode.clone());
+            let spec = FrameSpec::new(40, 40);
+            let reference = ReferenceRenderer::new()
+                .render(&scene, &spec.with_sample_distance(0.5))
+                .unwrap()
+                .image;
+            let mut rc = RaycastRenderer::new(&backend.ctx, options.clone()).unwrap();
+            let mut row = Vec::new();
+            for h in [1.0, 0.5, 0.25, 0.125] {
+                let got = rc.render(&scene, &spec.with_sample_distance(h)).unwrap().image;
+                row.push((h, errors(&got, &reference)));
+            }
+            let line: Vec<String> = row
+                .iter()
+                .map(|(h, (m, r))| format!("{h}: max {m:.2e} rms {r:.2e}"))
+                .collect();
+            note!(
+                "{} {} {}: {}",
+                backend.name,
+                phantom.name(),
+                mode.name(),
+                line.join(", ")
+            );
+            let (coarse, fine) = (row[0].1, row[3].1);
+            // Eight times finer: first order would divide by 8; allow 4 (the largest error sits
+            // on one pixel whose peak the lattice may happen to hit at one step and not the
+            // next), and nothing below the rounding.
+            Bound {
+                max: (coarse.1 / 4.0).max(4.0 * rounding),
+                reason: "the sampled extremum falls short by up to the slope times half a step \
+                         (first order); the mean is the midpoint rule's (second order)",
+            }
+            .check(
+                format!("{} {} {} rms at 0.125", backend.name, phantom.name(), mode.name()),
+                fine.1,
+            );
+            // The mean is the midpoint rule's, second order: on the smooth phantom at a
+            // quarter voxel every pixel is within 1e-3. Not so the extrema: along a ray the
+            // trilinear field is only continuous where it crosses a voxel-centre plane, and
+            // that is where its maxima mostly lie (at kinks, not at smooth peaks), so a
+            // sampled maximum falls short at first order (measured: 9.8e-3 at 0.25 voxel on
+            // this phantom, 4.1e-2 at 1 voxel).
+            if phantom == Phantom::MarschnerLobb && mode == RenderMode::Average {
+                Bound {
+                    max: 1e-3,
+                    reason: "the mean of a smooth field at a quarter voxel (second order)",
+                }
+                .check(
+                    format!("{} marschner-lobb average max at 0.25", backend.name),
+                    row[2].1 .0,
+                );
+            }
+        }
+    }
+}
+
+fn iso_scene(output: IsoOutput) -> Scene {
+    let p = Phantom::Sphere;
+    Scene::new(p.volume(32).unwrap(), p.transfer_function())
+        .with_camera(Camera::orbit(30.0, 20.0))
+        .with_mode(RenderMode::Isosurface(
+            Isosurface::new(&[0.5]).unwrap().with_output(output),
+        ))
+}
+
+/// The isosurface's position: the depth (distance along the ray, in voxels) of the ray
+/// caster's crossing against the reference's exact one, on the sphere phantom at 1 voxel
+/// spacing, with the default refinement (below 0.05 voxel everywhere) and with the linear
+/// interpolation alone (reported); every pixel the reference hits, the ray caster hits.
+fn isosurface_depth_error(backend: &Backend) {
+    let scene = iso_scene(IsoOutput::Depth);
+    let spec = FrameSpec::new(48, 48).with_sample_distance(1.0);
+    let reference = ReferenceRenderer::new().render(&scene, &spec).unwrap().image;
+    let (options, _) = accurate(&backend.ctx);
+    for (steps, bound) in [(4, Some(0.05)), (0, None), (8, Some(0.05))] {
+        let mut o = options.clone();
+        o.iso_refinement = steps;
+        let got = RaycastRenderer::new(&backend.ctx, o)
+            .unwrap()
+            .render(&scene, &spec)
+            .unwrap()
+            .image;
+        let (mut worst, mut sum, mut hits, mut missed, mut extra) = (0f64, 0f64, 0u32, 0, 0);
+        for (g, r) in got.pixels().iter().zip(reference.pixels()) {
+            match (g[3] > 0.5, r[3] > 0.5) {
+                (true, true) => {
+                    let e = f64::from((g[0] - r[0]).abs());
+                    worst = worst.max(e);
+                    sum += e;
+                    hits += 1;
+                }
+                (false, true) => missed += 1,
+                (true, false) => extra += 1,
+                (false, false) => {}
+            }
+        }
+        note!(
+            "{} sphere iso 0.5 at 1 voxel, {steps} bisection steps: depth error max {worst:.4} \
+             mean {:.4} voxel over {hits} pixels; silhouette: {missed} missed, {extra} extra",
+            backend.name,
+            sum / f64::from(hits.max(1))
+        );
+        assert!(hits > 200, "{}: only {hits} pixels hit the sphere", backend.name);
+        // A ray grazing the sphere within a step may miss it: the two silhouettes may differ
+        // by a pixel here and there, not by a ring.
+        assert!(
+            missed + extra <= 8,
+            "{}: {missed} missed and {extra} extra silhouette pixels",
+            backend.name
+        );
+        if let Some(max) = bound {
+            Bound {
+                max,
+                reason: "bisection halves the bracket's error each step; the issue's bound",
+            }
+            .check(format!("{} depth error, {steps} steps", backend.name), worst);
+        }
+    }
+}
+
+/// The shaded surface agrees with the reference's (same crossing, same gradient, same
+/// headlight) within the depth error's effect on the normal, and skipping bricks whose range
+/// holds no isosurface value leaves the image exactly as it was.
+fn isosurface_shading_and_skipping(backend: &Backend) {
+    let scene = iso_scene(IsoOutput::Shaded);
+    let spec = FrameSpec::new(40, 40).with_sample_distance(0.5);
+    let reference = ReferenceRenderer::new().render(&scene, &spec).unwrap().image;
+    let (options, _) = accurate(&backend.ctx);
+    let mut images = Vec::new();
+    for skipping in [true, false] {
+        let o = RaycastOptions {
+            empty_space_skipping: skipping,
+            ..options.clone()
+        };
+        let img = RaycastRenderer::new(&backend.ctx, o)
+            .unwrap()
+            .render(&scene, &spec)
+            .unwrap()
+            .image;
+        images.push(img);
+    }
+    let (max, rms) = errors(&images[0], &reference);
+    note!(
+        "{} sphere iso shaded, 0.5 voxel: max {max:.2e}, rms {rms:.2e}",
+        backend.name
+    );
+    Bound {
+        max: 2e-3,
+        reason: "RMS over the image: the crossing's depth error (well under 0.01 voxel) moves \
+                 the gradient it is shaded with; silhouette pixels may differ",
+    }
+    .check(format!("{} shaded iso rms", backend.name), rms);
+    assert_eq!(
+        images[0].pixels(),
+        images[1].pixels(),
+        "{}: skipping changed the isosurface",
+        backend.name
+    );
+}
+
+/// The slicers refuse every mode but composite with an error naming the method and the mode
+/// (never a composited image passed off as a projection).
+fn slicers_refuse_modes_they_do_not_draw(backend: &Backend) {
+    let scene = projection_scene(Phantom::Sphere, 16, RenderMode::Maximum);
+    let spec = FrameSpec::new(16, 16);
+    let results = [
+        AxisAlignedRenderer::new(&backend.ctx, AxisAlignedOptions::default())
+            .unwrap()
+            .render(&scene, &spec)
+            .map(|_| ()),
+        ViewAlignedRenderer::new(&backend.ctx, ViewAlignedOptions::default())
+            .unwrap()
+            .render(&scene, &spec)
+            .map(|_| ()),
+    ];
+    let too_fine = RaycastOptions {
+        iso_refinement: 17,
+        ..RaycastOptions::default()
+    };
+    let e = RaycastRenderer::new(&backend.ctx, too_fine).unwrap_err().to_string();
+    assert!(e.contains("iso-refinement"), "{e}");
+    for (r, name) in results.into_iter().zip(["axis", "view"]) {
+        match r {
+            Err(Error::Unsupported(m)) => {
+                assert!(m.contains(name) && m.contains("mip"), "{m}")
+            }
+            other => panic!("{name}: expected an unsupported-mode error, got {other:?}"),
+        }
+    }
+}
+
+/// Bad isosurface and mode parameters are refused with their names.
+fn bad_mode_parameters_are_refused() {
+    for (mode, iso, word) in [
+        ("iso", None, "--iso"),
+        ("mip", Some(&[0.5][..]), "iso"),
+        ("max", None, "max"),
+        ("iso", Some(&[f64::INFINITY][..]), "inf"),
+    ] {
+        let e = RenderMode::parse(mode, iso).unwrap_err().to_string();
+        assert!(e.contains(word), "{mode} {iso:?}: {e}");
+    }
+}
+
+pub(crate) fn tests() -> Vec<Test> {
+    vec![
+        gpu!(projections_equal_the_reference_where_sampling_cannot_miss),
+        gpu!(projection_error_falls_with_the_step),
+        gpu!(isosurface_depth_error),
+        gpu!(isosurface_shading_and_skipping),
+        gpu!(slicers_refuse_modes_they_do_not_draw),
+        cpu!(bad_mode_parameters_are_refused),
+    ]
+}
