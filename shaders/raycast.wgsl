@@ -178,7 +178,7 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
         return march_iso(o_tex, d_tex, d, t0, t1, h, jit, n, inv_d);
     }
     if (MODE != MODE_COMPOSITE) {
-        return march_projection(o_tex, d_tex, t0, t1, h, jit, n);
+        return march_projection(o_tex, d_tex, t0, t1, h, jit, n, inv_d);
     }
     if (PREINTEGRATED) {
         return march_slabs(o_tex, d_tex, d, t0, t1, h, jit, inv_d, start);
@@ -356,20 +356,46 @@ fn march_projection(
     h: f32,
     jit: f32,
     n: u32,
+    inv_d: vec3<f32>,
 ) -> vec4<f32> {
-    var best = select(3e38, -3e38, MODE == MODE_MAXIMUM);
+    // Normalised samples lie in [0, 1], so a maximum may start at 0 and a minimum at 1: the
+    // result is the same, and bricks bounded by 0 (1) are leapt from the first sample on.
+    var best = select(1.0, 0.0, MODE == MODE_MAXIMUM);
     var sum = 0.0;
     var len = 0.0;
-    for (var k = 0u; k < n; k += 1u) {
+    let nb = vec3<i32>(rc.bricks.xyz);
+    let bricks_per_tex = scene.dims.xyz / rc.opts.w;
+    let brick_tex = rc.opts.w / scene.dims.xyz;
+    var k = 0u;
+    loop {
+        if (k >= n) {
+            break;
+        }
         let ta = max(t0, t0 + (f32(k) - jit) * h);
         let tz = min(t1, t0 + (f32(k) + 1.0 - jit) * h);
         if (!(tz > ta)) {
+            k += 1u;
             continue;
         }
-        let v = sample_volume(o + dt * (0.5 * (ta + tz)));
+        let tc = o + dt * (0.5 * (ta + tz));
+        if (SKIPPING && MODE != MODE_AVERAGE) {
+            // The occupancy texture holds each brick's value bound in 255ths (from above for
+            // a maximum, from below for a minimum; gpu::occupancy::BrickGrid::value_bounds).
+            let b = clamp(vec3<i32>(floor(tc * bricks_per_tex)), vec3<i32>(0), nb - vec3<i32>(1));
+            let q = f32(textureLoad(occupancy, b, 0).r) / 255.0;
+            if (select(q >= best, q <= best, MODE == MODE_MAXIMUM)) {
+                let lo = vec3<f32>(b) * brick_tex;
+                let e = max((lo - o) * inv_d, (lo + brick_tex - o) * inv_d);
+                let t_exit = min(min(e.x, e.y), e.z);
+                let next = ceil((t_exit - t0) / h + jit - 0.5 - 1e-3);
+                k = u32(clamp(next, f32(k + 1u), f32(n)));
+                continue;
+            }
+        }
+        let v = sample_volume(tc);
         if (MODE == MODE_MAXIMUM) {
             best = max(best, v);
-            // Normalised values lie in [0, 1]: a maximum of 1 can grow no more.
+            // A maximum of 1 can grow no more.
             if (best >= 1.0) {
                 break;
             }
@@ -382,6 +408,7 @@ fn march_projection(
             sum += v * (tz - ta);
             len += tz - ta;
         }
+        k += 1u;
     }
     var value = best;
     if (MODE == MODE_AVERAGE) {
@@ -389,8 +416,6 @@ fn march_projection(
             return vec4<f32>(0.0);
         }
         value = sum / len;
-    } else if (abs(best) > 1e30) {
-        return vec4<f32>(0.0);
     }
     let s = tf_lookup(value);
     let a = opacity_from_extinction(s.a, scene.spacing.w);

@@ -186,6 +186,31 @@ impl BrickGrid {
             .collect()
     }
 
+    /// One byte per brick (x fastest): a bound on every sample the shader can read inside the
+    /// brick, in 255ths of the normalised range, rounded outward with the same relative margin
+    /// as [`BrickGrid::occupancy`]: from above (`upper`: no sample exceeds it) or from below.
+    /// A maximum intensity projection that already holds a value at or above a brick's upper
+    /// bound leaps the brick (a minimum one likewise below the lower bound): exact, since no
+    /// sample there can change it. Bricks with no voxel held bound nothing: 0 from above, 255
+    /// from below.
+    pub fn value_bounds(&self, upper: bool) -> Vec<u8> {
+        self.min
+            .iter()
+            .zip(&self.max)
+            .map(|(&mn, &mx)| {
+                if mn > mx {
+                    return if upper { 0 } else { 255 };
+                }
+                let q = if upper {
+                    (f64::from(mx) * 255.0 * (1.0 + 1e-5)).ceil()
+                } else {
+                    (f64::from(mn) * 255.0 * (1.0 - 1e-5)).floor()
+                };
+                q.clamp(0.0, 255.0) as u8
+            })
+            .collect()
+    }
+
     fn classify(
         &self,
         tf: &TransferFunction,

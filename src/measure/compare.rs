@@ -153,6 +153,11 @@ pub struct Comparison {
     pub sample_distance: f64,
     /// The GPU adapter, if one was used.
     pub adapter: Option<String>,
+    /// The scene's rendering mode (`composite`, `mip 0.5`, ...).
+    pub mode: String,
+    /// The entries left out because their method does not draw the scene's mode: the label
+    /// and why.
+    pub skipped: Vec<(String, String)>,
 }
 
 /// Renders `scene` with each entry and measures it against the CPU reference. `progress` is
@@ -187,38 +192,30 @@ pub fn run(
         .unwrap_or(MethodConfig::Reference(Default::default()));
     let mut reference_renderer = reference_config.renderer(None)?;
     let reference_frame = reference_renderer.render(scene, &ref_spec)?;
-    let reference = reference_frame.image;
+    let reference = reference_frame.image.clone();
 
     let mut rows = Vec::with_capacity(entries.len());
+    let mut skipped = Vec::new();
     for entry in entries {
         progress(&format!("{}: rendering", entry.label));
-        let (image, median_time, gpu_timed, mem, stats) =
-            if entry.config.method() == Method::Reference {
-                let t = reference_frame.stats.timing.wall;
-                if ref_spec == config.spec {
-                    (reference.clone(), t, false, 0, reference_frame.stats)
-                } else {
-                    let f = reference_renderer.render(scene, &config.spec)?;
-                    (f.image, f.stats.timing.wall, false, 0, f.stats)
-                }
-            } else {
-                let mut r = entry.config.renderer(ctx)?;
-                let warm = r.render(scene, &config.spec)?;
-                let mut times = Vec::with_capacity(config.repeats);
-                let mut last = warm;
-                for _ in 0..config.repeats {
-                    last = r.render(scene, &config.spec)?;
-                    times.push(last.stats.timing.best());
-                }
-                times.sort();
-                (
-                    last.image,
-                    times[times.len() / 2],
-                    last.stats.timing.gpu.is_some(),
-                    r.gpu_memory_bytes(),
-                    last.stats,
-                )
-            };
+        let rendered = render_entry(
+            scene,
+            ctx,
+            entry,
+            config,
+            &ref_spec,
+            &reference_frame,
+            &mut reference_renderer,
+        );
+        let (image, median_time, gpu_timed, mem, stats) = match rendered {
+            Ok(r) => r,
+            Err(Error::Unsupported(why)) => {
+                progress(&format!("{}: left out: {why}", entry.label));
+                skipped.push((entry.label.clone(), why));
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
         let m = metrics::compare_all(&image, &reference)?;
         rows.push(Row {
             label: entry.label.clone(),
@@ -241,6 +238,57 @@ pub fn run(
         reference_sample_distance,
         sample_distance,
         adapter: ctx.map(|c| c.describe()),
+        mode: scene.mode().to_string(),
+        skipped,
+    })
+}
+
+/// What one entry's frames give: the last image, the median time, whether it was GPU-timed,
+/// the GPU memory and the last frame's statistics.
+type Rendered = (
+    Image,
+    std::time::Duration,
+    bool,
+    u64,
+    crate::render::FrameStats,
+);
+
+/// Renders one entry (the reference's frame reused where its spec is the same).
+fn render_entry(
+    scene: &Scene,
+    ctx: Option<&GpuContext>,
+    entry: &Entry,
+    config: &Config,
+    ref_spec: &FrameSpec,
+    reference_frame: &crate::render::Frame,
+    reference_renderer: &mut Box<dyn crate::render::Renderer>,
+) -> Result<Rendered> {
+    let reference = &reference_frame.image;
+    Ok(if entry.config.method() == Method::Reference {
+        let t = reference_frame.stats.timing.wall;
+        if *ref_spec == config.spec {
+            (reference.clone(), t, false, 0, reference_frame.stats)
+        } else {
+            let f = reference_renderer.render(scene, &config.spec)?;
+            (f.image, f.stats.timing.wall, false, 0, f.stats)
+        }
+    } else {
+        let mut r = entry.config.renderer(ctx)?;
+        let warm = r.render(scene, &config.spec)?;
+        let mut times = Vec::with_capacity(config.repeats);
+        let mut last = warm;
+        for _ in 0..config.repeats {
+            last = r.render(scene, &config.spec)?;
+            times.push(last.stats.timing.best());
+        }
+        times.sort();
+        (
+            last.image,
+            times[times.len() / 2],
+            last.stats.timing.gpu.is_some(),
+            r.gpu_memory_bytes(),
+            last.stats,
+        )
     })
 }
 
@@ -327,6 +375,10 @@ impl Comparison {
         for r in &self.rows {
             s += &format!("{}: {}\n", r.label, r.resolved());
         }
+        s += &format!("mode: {}\n", self.mode);
+        for (label, why) in &self.skipped {
+            s += &format!("{label}: left out: {why}\n");
+        }
         s
     }
 
@@ -404,8 +456,15 @@ impl Comparison {
                 })
             })
             .collect();
+        let skipped: Vec<_> = self
+            .skipped
+            .iter()
+            .map(|(label, why)| serde_json::json!({"label": label, "why": why}))
+            .collect();
         serde_json::to_string_pretty(&serde_json::json!({
             "adapter": self.adapter,
+            "mode": self.mode,
+            "left_out": skipped,
             "sample_distance": self.sample_distance,
             "reference_sample_distance": self.reference_sample_distance,
             "methods": rows,

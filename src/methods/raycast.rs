@@ -194,8 +194,9 @@ pub struct RaycastUniforms {
 }
 
 /// What the occupancy texture was classified for: the transfer function, the value range,
-/// for pre-integration the table size (the grid's apron is the slab's reach), and in
-/// isosurface mode the normalised values (their bits), which decide it instead.
+/// for pre-integration the table size (the grid's apron is the slab's reach), and the mode's
+/// pipeline constant followed, in isosurface mode, by the normalised values (their bits): the
+/// projections and the isosurfaces fill the texture with value bounds instead.
 type OccupancyKey = (TfVersion, (f64, f64), Option<usize>, Vec<u32>);
 
 /// What the ray caster derives from the volume's storage: the brick grid and its occupancy
@@ -441,24 +442,27 @@ impl Raycaster {
                     .chosen
                     .is_preintegrated()
                     .then(|| preintegration::table_size(tf, range));
-                let iso_bits = match mode {
-                    RenderMode::Isosurface(_) => iso.1.iter().map(|v| v.to_bits()).collect(),
-                    _ => Vec::new(),
-                };
-                let key = (tf.version(), range, preint, iso_bits);
+                let mut mode_key = vec![mode.pipeline_constant()];
+                mode_key.extend(iso.1.iter().map(|v| v.to_bits()));
+                let key = (tf.version(), range, preint, mode_key);
                 if vs.occupancy_key.as_ref() != Some(&key) {
                     let mut dist = match (mode, preint) {
                         (RenderMode::Isosurface(_), _) => {
                             skip_distances(&grid.occupancy_of_values(&iso.1), grid.dims())
                         }
+                        // Bounds, not distances: a leap crosses one brick at a time.
+                        (RenderMode::Maximum, _) => grid.value_bounds(true),
+                        (RenderMode::Minimum, _) => grid.value_bounds(false),
                         (_, None) => grid.skip_distances(tf, range),
                         (_, Some(entries)) => skip_distances(
                             &grid.occupancy_preintegrated(tf, range, entries),
                             grid.dims(),
                         ),
                     };
-                    let cap = self.options.max_skip_distance;
-                    dist.iter_mut().for_each(|d| *d = (*d).min(cap));
+                    if !mode.is_projection() {
+                        let cap = self.options.max_skip_distance;
+                        dist.iter_mut().for_each(|d| *d = (*d).min(cap));
+                    }
                     crate::gpu::resources::write_3d(&ctx, &vs.occupancy, &dist, grid.dims());
                     vs.distances = dist;
                     vs.occupancy_key = Some(key);
@@ -600,7 +604,13 @@ fn iso_uniforms(scene: &Scene) -> ([f32; 4], Vec<f32>, [[f32; 4]; 2]) {
     let norm: Vec<f32> = iso
         .values()
         .iter()
-        .map(|&v| if hi > lo { ((v - lo) / (hi - lo)) as f32 } else { (v - lo) as f32 })
+        .map(|&v| {
+            if hi > lo {
+                ((v - lo) / (hi - lo)) as f32
+            } else {
+                (v - lo) as f32
+            }
+        })
         .collect();
     let mut packed = [[0.0; 4]; 2];
     for (i, v) in norm.iter().enumerate() {
@@ -674,9 +684,10 @@ impl GpuRenderer for Raycaster {
         let mode = scene.mode();
         let overrides = RaycastOverrides {
             shading: scene.shading().is_some(),
-            // The projections would need per-brick extrema to skip (not kept yet); the
-            // isosurface mode skips bricks whose range holds no value.
-            skipping: o.empty_space_skipping && !mode.is_projection(),
+            // Maximum and minimum projections leap bricks whose value bound cannot change what
+            // the ray holds, isosurfaces bricks whose range holds no value; every sample counts
+            // toward a mean.
+            skipping: o.empty_space_skipping && *mode != RenderMode::Average,
             jitter: o.jitter,
             preintegrated: self.decision.chosen.is_preintegrated(),
             opacity_correction: o.opacity_correction,

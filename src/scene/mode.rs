@@ -139,7 +139,10 @@ impl RenderMode {
             other => {
                 return Err(Error::param(
                     "mode",
-                    format!("unknown mode {other:?}; expected one of {}", MODE_NAMES.join(", ")),
+                    format!(
+                        "unknown mode {other:?}; expected one of {}",
+                        MODE_NAMES.join(", ")
+                    ),
                 ))
             }
         };
@@ -216,12 +219,17 @@ mod tests {
         assert!(e.contains("mipp") && e.contains("minip"), "{e}");
         let e = RenderMode::parse("iso", None).unwrap_err().to_string();
         assert!(e.contains("--iso"), "{e}");
-        let e = RenderMode::parse("mip", Some(&[1.0])).unwrap_err().to_string();
+        let e = RenderMode::parse("mip", Some(&[1.0]))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("mip"), "{e}");
         assert!(Isosurface::new(&[f64::NAN]).is_err());
         assert!(Isosurface::new(&[0.0; 0]).is_err());
         let many: Vec<f64> = (0..9).map(f64::from).collect();
         assert!(Isosurface::new(&many).is_err());
-        assert_eq!(Isosurface::new(&[2.0, 1.0, 2.0]).unwrap().values(), [1.0, 2.0]);
+        assert_eq!(
+            Isosurface::new(&[2.0, 1.0, 2.0]).unwrap().values(),
+            [1.0, 2.0]
+        );
     }
 }

@@ -73,7 +73,11 @@ fn projection_scene(p: Phantom, n: u32, mode: RenderMode) -> Scene {
         .with_mode(mode)
 }
 
-const PROJECTIONS: [RenderMode; 3] = [RenderMode::Maximum, RenderMode::Minimum, RenderMode::Average];
+const PROJECTIONS: [RenderMode; 3] = [
+    RenderMode::Maximum,
+    RenderMode::Minimum,
+    RenderMode::Average,
+];
 
 /// Where sampling cannot miss the extremum the ray caster equals the exact projection within
 /// its rounding: the slab phantom varies only along z, so seen along x the field is constant
@@ -84,8 +88,11 @@ fn projections_equal_the_reference_where_sampling_cannot_miss(backend: &Backend)
         let scene =
             projection_scene(Phantom::Slab, 24, mode.clone()).with_camera(Camera::orbit(90.0, 0.0));
         let spec = FrameSpec::new(32, 32).with_sample_distance(0.5);
-        let reference = ReferenceRenderer::new().render(&scene, &spec).unwrap().image;
-        let got = RaycastRenderer::new(&backend.ctx, options.clone())
+        let reference = ReferenceRenderer::new()
+            .render(&scene, &spec)
+            .unwrap()
+            .image;
+        let got = RaycastRenderer::new(&backend.ctx, options)
             .unwrap()
             .render(&scene, &spec)
             .unwrap()
@@ -119,10 +126,13 @@ fn projection_error_falls_with_the_step(backend: &Backend) {
                 .render(&scene, &spec.with_sample_distance(0.5))
                 .unwrap()
                 .image;
-            let mut rc = RaycastRenderer::new(&backend.ctx, options.clone()).unwrap();
+            let mut rc = RaycastRenderer::new(&backend.ctx, options).unwrap();
             let mut row = Vec::new();
             for h in [1.0, 0.5, 0.25, 0.125] {
-                let got = rc.render(&scene, &spec.with_sample_distance(h)).unwrap().image;
+                let got = rc
+                    .render(&scene, &spec.with_sample_distance(h))
+                    .unwrap()
+                    .image;
                 row.push((h, errors(&got, &reference)));
             }
             let line: Vec<String> = row
@@ -146,7 +156,12 @@ fn projection_error_falls_with_the_step(backend: &Backend) {
                          (first order); the mean is the midpoint rule's (second order)",
             }
             .check(
-                format!("{} {} {} rms at 0.125", backend.name, phantom.name(), mode.name()),
+                format!(
+                    "{} {} {} rms at 0.125",
+                    backend.name,
+                    phantom.name(),
+                    mode.name()
+                ),
                 fine.1,
             );
             // The mean is the midpoint rule's, second order: on the smooth phantom at a
@@ -169,6 +184,39 @@ fn projection_error_falls_with_the_step(backend: &Backend) {
     }
 }
 
+/// Leaping bricks whose value bound cannot change the ray's maximum (minimum) leaves the
+/// projection exactly as it was, on the CT phantom (air around a body) and on the sphere.
+fn projection_skipping_leaves_the_image_unchanged(backend: &Backend) {
+    for phantom in [Phantom::Ct, Phantom::Sphere] {
+        for mode in [RenderMode::Maximum, RenderMode::Minimum] {
+            let scene = projection_scene(phantom, 48, mode.clone());
+            let spec = FrameSpec::new(48, 48);
+            let images: Vec<Image> = [true, false]
+                .into_iter()
+                .map(|skipping| {
+                    let o = RaycastOptions {
+                        empty_space_skipping: skipping,
+                        ..RaycastOptions::default()
+                    };
+                    RaycastRenderer::new(&backend.ctx, o)
+                        .unwrap()
+                        .render(&scene, &spec)
+                        .unwrap()
+                        .image
+                })
+                .collect();
+            assert_eq!(
+                images[0].pixels(),
+                images[1].pixels(),
+                "{} {} {}: skipping changed the projection",
+                backend.name,
+                phantom.name(),
+                mode.name()
+            );
+        }
+    }
+}
+
 fn iso_scene(output: IsoOutput) -> Scene {
     let p = Phantom::Sphere;
     Scene::new(p.volume(32).unwrap(), p.transfer_function())
@@ -185,10 +233,13 @@ fn iso_scene(output: IsoOutput) -> Scene {
 fn isosurface_depth_error(backend: &Backend) {
     let scene = iso_scene(IsoOutput::Depth);
     let spec = FrameSpec::new(48, 48).with_sample_distance(1.0);
-    let reference = ReferenceRenderer::new().render(&scene, &spec).unwrap().image;
+    let reference = ReferenceRenderer::new()
+        .render(&scene, &spec)
+        .unwrap()
+        .image;
     let (options, _) = accurate(&backend.ctx);
     for (steps, bound) in [(4, Some(0.05)), (0, None), (8, Some(0.05))] {
-        let mut o = options.clone();
+        let mut o = options;
         o.iso_refinement = steps;
         let got = RaycastRenderer::new(&backend.ctx, o)
             .unwrap()
@@ -215,7 +266,11 @@ fn isosurface_depth_error(backend: &Backend) {
             backend.name,
             sum / f64::from(hits.max(1))
         );
-        assert!(hits > 200, "{}: only {hits} pixels hit the sphere", backend.name);
+        assert!(
+            hits > 200,
+            "{}: only {hits} pixels hit the sphere",
+            backend.name
+        );
         // A ray grazing the sphere within a step may miss it: the two silhouettes may differ
         // by a pixel here and there, not by a ring.
         assert!(
@@ -228,7 +283,10 @@ fn isosurface_depth_error(backend: &Backend) {
                 max,
                 reason: "bisection halves the bracket's error each step; the issue's bound",
             }
-            .check(format!("{} depth error, {steps} steps", backend.name), worst);
+            .check(
+                format!("{} depth error, {steps} steps", backend.name),
+                worst,
+            );
         }
     }
 }
@@ -239,13 +297,16 @@ fn isosurface_depth_error(backend: &Backend) {
 fn isosurface_shading_and_skipping(backend: &Backend) {
     let scene = iso_scene(IsoOutput::Shaded);
     let spec = FrameSpec::new(40, 40).with_sample_distance(0.5);
-    let reference = ReferenceRenderer::new().render(&scene, &spec).unwrap().image;
+    let reference = ReferenceRenderer::new()
+        .render(&scene, &spec)
+        .unwrap()
+        .image;
     let (options, _) = accurate(&backend.ctx);
     let mut images = Vec::new();
     for skipping in [true, false] {
         let o = RaycastOptions {
             empty_space_skipping: skipping,
-            ..options.clone()
+            ..options
         };
         let img = RaycastRenderer::new(&backend.ctx, o)
             .unwrap()
@@ -292,7 +353,9 @@ fn slicers_refuse_modes_they_do_not_draw(backend: &Backend) {
         iso_refinement: 17,
         ..RaycastOptions::default()
     };
-    let e = RaycastRenderer::new(&backend.ctx, too_fine).unwrap_err().to_string();
+    let e = RaycastRenderer::new(&backend.ctx, too_fine)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("iso-refinement"), "{e}");
     for (r, name) in results.into_iter().zip(["axis", "view"]) {
         match r {
@@ -321,6 +384,7 @@ pub(crate) fn tests() -> Vec<Test> {
     vec![
         gpu!(projections_equal_the_reference_where_sampling_cannot_miss),
         gpu!(projection_error_falls_with_the_step),
+        gpu!(projection_skipping_leaves_the_image_unchanged),
         gpu!(isosurface_depth_error),
         gpu!(isosurface_shading_and_skipping),
         gpu!(slicers_refuse_modes_they_do_not_draw),

@@ -68,7 +68,12 @@ pub(crate) struct SceneArgs {
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(volslice::scene::mode::MODE_NAMES))]
     pub(crate) mode: Option<String>,
     /// Isosurface values in data units, comma-separated (up to 8); implies --mode iso.
-    #[arg(long, value_name = "V[,V...]", allow_hyphen_values = true, value_delimiter = ',')]
+    #[arg(
+        long,
+        value_name = "V[,V...]",
+        allow_hyphen_values = true,
+        value_delimiter = ','
+    )]
     pub(crate) iso: Option<Vec<f64>>,
     /// In --mode iso: write the shaded surface (shaded), or its distance along each ray in
     /// world units from the ray's start on the near plane (depth: RGB, alpha 1; EXR keeps it).

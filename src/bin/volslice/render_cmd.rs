@@ -311,6 +311,9 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     }
     let scene = a.scene.scene()?;
     eprintln!("scene: {}", SceneArgs::describe(&scene));
+    if *scene.mode() != volslice::scene::mode::RenderMode::Composite {
+        eprintln!("mode: {}", scene.mode());
+    }
     let mut spec = FrameSpec::new(w, h);
     spec.sample_distance = a.sample_distance;
     let sample_distance = spec.sample_distance(&scene)?;
@@ -374,6 +377,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         let info = ctx.as_ref().map(|c| c.info());
         let json = serde_json::json!({
             "method": method.name(),
+            "mode": scene.mode().to_string(),
             "format": s.format.map_or("f64", TargetFormat::name),
             "composite": s.composite.map(CompositePath::name),
             "format_label": s.format_label(),

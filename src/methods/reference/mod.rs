@@ -37,10 +37,10 @@ use crate::image::Image;
 use crate::render::FrameTiming;
 use crate::render::{Frame, FrameSpec, FrameStats, Method, Renderer};
 use crate::scene::camera::{CameraFrame, Ray};
-use crate::scene::mode::RenderMode;
 use crate::scene::classification::{
     ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
 };
+use crate::scene::mode::RenderMode;
 use crate::scene::optics::{self, FrontToBack, Light};
 use crate::scene::preintegration::{self, Classification};
 use crate::scene::transfer::TransferFunction;
@@ -117,6 +117,10 @@ impl ReferenceRenderer {
     /// The classification of a frame of `scene` at sample distance `h`: the options', or for
     /// `Auto` the scene's decision or the estimate's ([`crate::scene::classification`]).
     fn classification(&self, scene: &Scene, h: f64) -> ClassificationDecision {
+        // The other modes project the field; only compositing classifies segments.
+        if *scene.mode() != RenderMode::Composite {
+            return ClassificationDecision::fixed(Classification::PostClassified);
+        }
         ClassificationCache::default().resolve(
             self.options.classification,
             scene,
