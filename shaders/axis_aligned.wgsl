@@ -640,6 +640,9 @@ fn vs_pass_box(@builtin(vertex_index) i: u32, b: BoxIn) -> PassVertex {
 // pixel's ray meets its plane (what rasterising its quad interpolates), skipped where that
 // lies outside the box or before the near plane (what the quad's edges and clipping skip).
 fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
+    if (MODE != MODE_COMPOSITE) {
+        return pass_mode(pix, range);
+    }
     let a = slicing.axes.x;
     let ray = axis_pixel_ray(pix);
     var acc = vec4<f32>(0.0);
@@ -680,6 +683,118 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         return add_axis_pieces(acc, r, near, far);
     }
     return acc;
+}
+
+// The stack's field (bilinear in the layer, the two-slice blend across layers) at a world
+// point.
+fn stack_field(p: vec3<f32>) -> f32 {
+    return stack_sample(uv_of(p), layer_of(p[slicing.axes.x]));
+}
+
+// The field along the world ray o + t d, for modes.wgsl: the stack's, as the slices sample it.
+fn mode_field(o: vec3<f32>, d: vec3<f32>, t: f32) -> f32 {
+    return stack_field(o + d * t);
+}
+
+// The other rendering modes (modes.wgsl) over slices range.x .. range.y - 1 of the list, which
+// one pass holds all of: each slice's sample where the pixel's ray meets it (as pass_colour
+// takes it), standing for its segment's share of the ray (end_share: the end slices for the
+// pieces beyond them). Isosurfaces: front to back, each pair of consecutive samples from the
+// box entry through the slices to the exit bracketing a crossing, refined between them
+// through the stack's own field (iso_crossing; the entry and the exit sampled through it
+// too), shaded with the stack's gradient at the crossing.
+fn pass_mode(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
+    let a = slicing.axes.x;
+    let ray = axis_pixel_ray(pix);
+    if (!(abs(ray.d[a]) > 1e-30)) {
+        return vec4<f32>(0.0);
+    }
+    let inv = 1.0 / ray.d[a];
+    let r = axis_ray(pix);
+    if (!(r.t_exit > r.t_enter)) {
+        return vec4<f32>(0.0);
+    }
+    let lo = u32(range.x);
+    let n = u32(range.y) - lo;
+    if (MODE == MODE_ISOSURFACE) {
+        var ta = r.t_enter;
+        var fa = stack_field(r.o + r.d * ta);
+        var i = 0u;
+        loop {
+            var tb = r.t_exit;
+            var fb = 0.0;
+            if (i < n) {
+                // The list runs front to back or back to front (FRONT_TO_BACK).
+                let j = select(lo + n - 1u - i, lo + i, FRONT_TO_BACK);
+                let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
+                let h = slice_point(ray, inv, s.x);
+                if (!in_slice(h) || h.t < ta) {
+                    i += 1u;
+                    continue;
+                }
+                tb = h.t;
+                fb = stack_sample(h.uv, s.y);
+            } else {
+                fb = stack_field(r.o + r.d * tb);
+            }
+            let hit = iso_crossing(r.o, r.d, ta, fa, tb, fb);
+            if (hit.x >= 0.0) {
+                let p = r.o + r.d * hit.x;
+                let c = shade_slice(iso_colour(u32(hit.y)), uv_of(p), layer_of(p[a]), p);
+                return iso_pixel(hit.x, c);
+            }
+            if (i >= n) {
+                break;
+            }
+            ta = tb;
+            fa = fb;
+            i += 1u;
+        }
+        return vec4<f32>(0.0);
+    }
+    if (MODE == MODE_AVERAGE) {
+        // The trapezoid rule over the entry, the slices (front to back) and the exit, the
+        // entry and the exit sampled through the stack: second order, the end pieces
+        // included.
+        var ta = r.t_enter;
+        var fa = stack_field(r.o + r.d * ta);
+        var sum = 0.0;
+        for (var i = 0u; i < n; i += 1u) {
+            let j = select(lo + n - 1u - i, lo + i, FRONT_TO_BACK);
+            let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
+            let h = slice_point(ray, inv, s.x);
+            if (!in_slice(h) || h.t < ta || h.t > r.t_exit) {
+                continue;
+            }
+            let fb = stack_sample(h.uv, s.y);
+            sum += 0.5 * (fa + fb) * (h.t - ta);
+            ta = h.t;
+            fa = fb;
+        }
+        sum += 0.5 * (fa + stack_field(r.o + r.d * r.t_exit)) * (r.t_exit - ta);
+        return projection_pixel(Projection(0.0, sum, r.t_exit - r.t_enter));
+    }
+    var p = projection_start();
+    var met = false;
+    for (var j = lo; j < lo + n; j += 1u) {
+        let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
+        let h = slice_point(ray, inv, s.x);
+        if (!in_slice(h)) {
+            continue;
+        }
+        met = true;
+        let w = s.z * end_share(slice_ends(s.x, s.w), h.p, ray.d, h.t);
+        p = projection_add(p, stack_sample(h.uv, s.y), w);
+        if (projection_done(p)) {
+            break;
+        }
+    }
+    // A ray through a corner of the box between two slices meets none: its piece stands for
+    // itself, sampled at its midpoint through the stack (see view_aligned.wgsl's pass_mode).
+    if (!met) {
+        p = projection_add(p, stack_field(r.o + r.d * (0.5 * (r.t_enter + r.t_exit))), 1.0);
+    }
+    return projection_pixel(p);
 }
 
 // Cross-fade: the second stack's image, drawn over the first with blend constant w

@@ -31,6 +31,11 @@ struct Scene {
     // A volume texel t to its normalised value: t * x + y (gpu::VolumeFormat::value_map: the
     // integer formats hold the data's codes, the float formats normalised values).
     value_map: vec4<f32>,
+    // Isosurfaces (modes.wgsl): x the number of values in iso, y 1 to write the crossing's
+    // distance along the ray instead of its colour; z, w unused.
+    mode: vec4<f32>,
+    // The isosurface values, normalised as the volume's samples are, ascending.
+    iso: array<vec4<f32>, 2>,
 }
 
 @group(0) @binding(0) var<uniform> scene: Scene;

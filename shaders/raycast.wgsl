@@ -9,18 +9,7 @@
 override SHADING: bool = true;
 override SKIPPING: bool = true;
 override JITTER: bool = false;
-// The rendering mode (scene::mode::RenderMode::pipeline_constant): what a ray's samples
-// become. Composite integrates; the projections keep one value per ray and map it through the
-// transfer function at the end; the isosurface mode stops at the first crossing.
-const MODE_COMPOSITE: u32 = 0u;
-const MODE_MAXIMUM: u32 = 1u;
-const MODE_MINIMUM: u32 = 2u;
-const MODE_AVERAGE: u32 = 3u;
-const MODE_ISOSURFACE: u32 = 4u;
-override MODE: u32 = 0u;
-// Bisection steps that refine an isosurface crossing between the two samples that bracket it,
-// before the final linear interpolation (0: the interpolation alone).
-override ISO_REFINE: u32 = 4u;
+// The rendering mode is modes.wgsl's MODE (and ISO_REFINE).
 
 struct Raycast {
     // x: early-termination opacity (> 1 disables it); w: brick edge in voxels; y, z: unused
@@ -28,11 +17,6 @@ struct Raycast {
     opts: vec4<f32>,
     // xyz: bricks along each axis; w: unused.
     bricks: vec4<f32>,
-    // Isosurfaces (MODE_ISOSURFACE): x the number of values in iso, y 1 to write the
-    // crossing's distance along the ray instead of its colour; z, w unused.
-    mode: vec4<f32>,
-    // The isosurface values, normalised as the volume's samples are, ascending.
-    iso: array<vec4<f32>, 2>,
 }
 
 @group(1) @binding(0) var<uniform> rc: Raycast;
@@ -358,11 +342,7 @@ fn march_projection(
     n: u32,
     inv_d: vec3<f32>,
 ) -> vec4<f32> {
-    // Normalised samples lie in [0, 1], so a maximum may start at 0 and a minimum at 1: the
-    // result is the same, and bricks bounded by 0 (1) are leapt from the first sample on.
-    var best = select(1.0, 0.0, MODE == MODE_MAXIMUM);
-    var sum = 0.0;
-    var len = 0.0;
+    var p = projection_start();
     let nb = vec3<i32>(rc.bricks.xyz);
     let bricks_per_tex = scene.dims.xyz / rc.opts.w;
     let brick_tex = rc.opts.w / scene.dims.xyz;
@@ -383,7 +363,7 @@ fn march_projection(
             // a maximum, from below for a minimum; gpu::occupancy::BrickGrid::value_bounds).
             let b = clamp(vec3<i32>(floor(tc * bricks_per_tex)), vec3<i32>(0), nb - vec3<i32>(1));
             let q = f32(textureLoad(occupancy, b, 0).r) / 255.0;
-            if (select(q >= best, q <= best, MODE == MODE_MAXIMUM)) {
+            if (select(q >= p.best, q <= p.best, MODE == MODE_MAXIMUM)) {
                 let lo = vec3<f32>(b) * brick_tex;
                 let e = max((lo - o) * inv_d, (lo + brick_tex - o) * inv_d);
                 let t_exit = min(min(e.x, e.y), e.z);
@@ -392,89 +372,23 @@ fn march_projection(
                 continue;
             }
         }
-        let v = sample_volume(tc);
-        if (MODE == MODE_MAXIMUM) {
-            best = max(best, v);
-            // A maximum of 1 can grow no more.
-            if (best >= 1.0) {
-                break;
-            }
-        } else if (MODE == MODE_MINIMUM) {
-            best = min(best, v);
-            if (best <= 0.0) {
-                break;
-            }
-        } else {
-            sum += v * (tz - ta);
-            len += tz - ta;
+        p = projection_add(p, sample_volume(tc), tz - ta);
+        if (projection_done(p)) {
+            break;
         }
         k += 1u;
     }
-    var value = best;
-    if (MODE == MODE_AVERAGE) {
-        if (!(len > 0.0)) {
-            return vec4<f32>(0.0);
-        }
-        value = sum / len;
-    }
-    let s = tf_lookup(value);
-    let a = opacity_from_extinction(s.a, scene.spacing.w);
-    return vec4<f32>(s.rgb * a, a);
+    return projection_pixel(p);
 }
 
-// The isosurface value i (normalised).
-fn iso_value(i: u32) -> f32 {
-    return rc.iso[i / 4u][i % 4u];
-}
-
-// The first crossing of any isosurface value between samples (ta, fa) and (tb, fb): the
-// earliest root among the values they bracket, refined by ISO_REFINE bisection steps and a
-// final linear interpolation; x the ray parameter (or -1 for none), y the value's index.
-fn crossing(o: vec3<f32>, dt: vec3<f32>, ta: f32, fa: f32, tb: f32, fb: f32) -> vec2<f32> {
-    var best = vec2<f32>(-1.0, 0.0);
-    let count = u32(rc.mode.x);
-    for (var i = 0u; i < count; i += 1u) {
-        let iv = iso_value(i);
-        let ga = fa - iv;
-        let gb = fb - iv;
-        if (!(ga == 0.0 || (ga < 0.0) != (gb < 0.0))) {
-            continue;
-        }
-        if (ga == 0.0) {
-            if (best.x < 0.0 || ta < best.x) {
-                best = vec2<f32>(ta, f32(i));
-            }
-            continue;
-        }
-        var lo = ta;
-        var hi = tb;
-        var glo = ga;
-        var ghi = gb;
-        for (var s = 0u; s < ISO_REFINE; s += 1u) {
-            let mid = 0.5 * (lo + hi);
-            let gm = sample_volume(o + dt * mid) - iv;
-            if ((gm < 0.0) == (glo < 0.0) && gm != 0.0) {
-                lo = mid;
-                glo = gm;
-            } else {
-                hi = mid;
-                ghi = gm;
-            }
-        }
-        var t = lo;
-        if (glo != ghi) {
-            t = lo + (hi - lo) * clamp(glo / (glo - ghi), 0.0, 1.0);
-        }
-        if (best.x < 0.0 || t < best.x) {
-            best = vec2<f32>(t, f32(i));
-        }
-    }
-    return best;
+// The field along the ray o + t d (texture coordinates), for modes.wgsl.
+fn mode_field(o: vec3<f32>, d: vec3<f32>, t: f32) -> f32 {
+    return sample_volume(o + d * t);
 }
 
 // The first isosurface crossing along the ray: samples at the entry t0, at the segments'
 // midpoints (the composite lattice) and at the exit t1, each pair that brackets a value refined
-// (crossing). With skipping, a brick whose value range (apron included) holds no isosurface
+// (modes.wgsl's iso_crossing). With skipping, a brick whose value range (apron included) holds no isosurface
 // value holds no crossing, nor does the empty cube of such bricks around it (on one side of
 // every value throughout, by continuity): the march takes the sample where it meets the cube,
 // leaps to the last lattice point inside it and goes on from there, so that every bracket it
@@ -509,7 +423,7 @@ fn march_iso(
             tb = 0.5 * (lo + hi);
         }
         let fb = sample_volume(o + dt * tb);
-        hit = crossing(o, dt, ta, fa, tb, fb);
+        hit = iso_crossing(o, dt, ta, fa, tb, fb);
         if (hit.x >= 0.0) {
             break;
         }
@@ -536,9 +450,6 @@ fn march_iso(
     if (hit.x < 0.0) {
         return vec4<f32>(0.0);
     }
-    if (rc.mode.y > 0.5) {
-        return vec4<f32>(vec3<f32>(hit.x), 1.0);
-    }
-    let c = tf_lookup(iso_value(u32(hit.y))).rgb;
-    return vec4<f32>(shade(c, volume_gradient(o + dt * hit.x), -d), 1.0);
+    let grad = volume_gradient(o + dt * hit.x);
+    return iso_pixel(hit.x, shade(iso_colour(u32(hit.y)), grad, -d));
 }

@@ -365,6 +365,9 @@ fn leap(r: PixelRay, f: LeapFrame, tc: vec3<f32>, toward_far: bool) -> Leap {
 // nothing); the apron of the bricks covers half a voxel beyond each, so rounding at the cube's
 // face is harmless, and the next plane is chosen on the near side of it.
 fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
+    if (MODE != MODE_COMPOSITE) {
+        return pass_mode(pix, range);
+    }
     let r = pixel_ray(pix);
     // The planes the ray meets inside the box, widened by one on each side against rounding
     // (plane_colour's exact test decides): tk = (e - (k + 1/2) s) / cos in [t0, t1].
@@ -460,6 +463,101 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
         return add_pieces(acc, pieces, r);
     }
     return acc;
+}
+
+// The field along the ray o + t d (texture coordinates), for modes.wgsl.
+fn mode_field(o: vec3<f32>, d: vec3<f32>, t: f32) -> f32 {
+    return sample_volume(o + d * t);
+}
+
+// The other rendering modes (modes.wgsl) over planes range.x .. range.y - 1, which one pass
+// holds all of: each plane's sample where the pixel's ray meets it inside the box, standing
+// for its slab's length along the ray (the nearest and farthest planes for the partial slabs
+// beyond them, as in plane_colour, so that the lengths add up to t1 - t0). Isosurfaces: the
+// nearest plane first, each pair of consecutive samples from the entry through the planes to
+// the exit bracketing a crossing, refined between them (iso_crossing).
+fn pass_mode(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
+    let r = pixel_ray(pix);
+    if (!(r.t1 > r.t0)) {
+        return vec4<f32>(0.0);
+    }
+    let s = va.params.x;
+    let e = va.params.y - scene.forward.w;
+    let first = max(range.x, floor((e - r.t1 / r.inv_cos) / s - 0.5) - 1.0);
+    let last = min(range.y - 1.0, ceil((e - r.t0 / r.inv_cos) / s - 0.5) + 1.0);
+    if (MODE == MODE_ISOSURFACE) {
+        var ta = r.t0;
+        var fa = value_at(r, ta);
+        // Higher k is nearer: from the nearest plane to the farthest, then the exit.
+        var k = last;
+        loop {
+            var tb = r.t1;
+            if (k >= first) {
+                let tk = plane_depths(k).x * r.inv_cos;
+                if (!(tk >= r.t0 && tk <= r.t1)) {
+                    k -= 1.0;
+                    continue;
+                }
+                tb = tk;
+            }
+            let fb = value_at(r, tb);
+            let hit = iso_crossing(r.o_tex, r.d_tex, ta, fa, tb, fb);
+            if (hit.x >= 0.0) {
+                let grad = volume_gradient(r.o_tex + r.d_tex * hit.x);
+                return iso_pixel(hit.x, shade(iso_colour(u32(hit.y)), grad, -r.d));
+            }
+            if (k < first) {
+                break;
+            }
+            ta = tb;
+            fa = fb;
+            k -= 1.0;
+        }
+        return vec4<f32>(0.0);
+    }
+    if (MODE == MODE_AVERAGE) {
+        // The trapezoid rule over the entry, the planes (near to far) and the exit: second
+        // order, the end pieces included.
+        var ta = r.t0;
+        var fa = value_at(r, ta);
+        var sum = 0.0;
+        for (var k = last; k >= first; k -= 1.0) {
+            let tk = plane_depths(k).x * r.inv_cos;
+            if (!(tk >= ta && tk <= r.t1)) {
+                continue;
+            }
+            let fb = value_at(r, tk);
+            sum += 0.5 * (fa + fb) * (tk - ta);
+            ta = tk;
+            fa = fb;
+        }
+        sum += 0.5 * (fa + value_at(r, r.t1)) * (r.t1 - ta);
+        return projection_pixel(Projection(0.0, sum, r.t1 - r.t0));
+    }
+    var p = projection_start();
+    let h = s * r.inv_cos;
+    var met = false;
+    for (var k = first; k <= last; k += 1.0) {
+        let d = plane_depths(k);
+        let tk = d.x * r.inv_cos;
+        if (!(tk >= r.t0 && tk <= r.t1)) {
+            continue;
+        }
+        met = true;
+        let lo = select(tk - 0.5 * h, r.t0, d.y * r.inv_cos < r.t0);
+        let hi = select(tk + 0.5 * h, r.t1, d.z * r.inv_cos > r.t1);
+        p = projection_add(p, value_at(r, tk), hi - lo);
+        if (projection_done(p)) {
+            break;
+        }
+    }
+    // A ray through a corner of the box shorter than a slab may meet no plane: its piece
+    // stands for itself, sampled at its midpoint (a projection shows the whole transfer
+    // function there, where compositing would show a piece of negligible opacity).
+    if (!met) {
+        p = projection_add(p, value_at(r, 0.5 * (r.t0 + r.t1)), r.t1 - r.t0);
+    }
+    return projection_pixel(p);
 }
 
 // ---- Brick by brick (BRICKED; gpu::bricks::BrickFrames) ----

@@ -11,6 +11,7 @@ pub const PRELUDES: &[(&str, &str)] = &[
     ("common.wgsl", COMMON),
     ("volume3d.wgsl", include_str!("../shaders/volume3d.wgsl")),
     ("composite.wgsl", include_str!("../shaders/composite.wgsl")),
+    ("modes.wgsl", include_str!("../shaders/modes.wgsl")),
     (
         "axis_one_array.wgsl",
         include_str!("../shaders/axis_one_array.wgsl"),
@@ -37,13 +38,13 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
     (
         "axis_aligned.wgsl",
         include_str!("../shaders/axis_aligned.wgsl"),
-        &["composite.wgsl", "axis_one_array.wgsl"],
+        &["modes.wgsl", "composite.wgsl", "axis_one_array.wgsl"],
     ),
     // The same slicer for stacks split into several arrays.
     (
         "axis_aligned_split.wgsl",
         include_str!("../shaders/axis_aligned.wgsl"),
-        &["composite.wgsl", "axis_split.wgsl"],
+        &["modes.wgsl", "composite.wgsl", "axis_split.wgsl"],
     ),
     (
         "axis_stack_build.wgsl",
@@ -53,7 +54,7 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
     (
         "raycast.wgsl",
         include_str!("../shaders/raycast.wgsl"),
-        &["volume3d.wgsl"],
+        &["volume3d.wgsl", "modes.wgsl"],
     ),
     (
         "occlusion.wgsl",
@@ -64,7 +65,7 @@ pub const METHOD_SHADERS: &[(&str, &str, &[&str])] = &[
     (
         "view_aligned.wgsl",
         include_str!("../shaders/view_aligned.wgsl"),
-        &["volume3d.wgsl", "composite.wgsl"],
+        &["volume3d.wgsl", "modes.wgsl", "composite.wgsl"],
     ),
 ];
 

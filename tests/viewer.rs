@@ -14,7 +14,7 @@ use std::process::Command;
 use std::sync::Arc;
 
 use volslice::scene::phantom::Phantom;
-use volslice::viewer::{Settings, ViewFrame, VolumeView, VIEWER_METHODS};
+use volslice::viewer::{Settings, ViewFrame, ViewerMode, VolumeView, VIEWER_METHODS};
 use volslice::{Camera, Scene};
 
 fn mean_alpha(
@@ -73,6 +73,48 @@ fn quality_drop_keeps_brightness(backend: &Backend) {
             "{backend} {}: brightness jumps by {rel:.3}",
             method.name()
         );
+    }
+}
+
+/// The panel's mode switch reaches the scene live: every viewer method draws each mode (the
+/// projections and the isosurface differ from compositing and from one another), and
+/// switching back restores the composite frame exactly.
+fn mode_switch_is_live(backend: &Backend) {
+    let volume = Arc::new(Phantom::Ct.volume(32).unwrap());
+    let mut scene =
+        Scene::new(volume, Phantom::Ct.transfer_function()).with_camera(Camera::orbit(35.0, 25.0));
+    let ctx = &backend.ctx;
+    let mut view = VolumeView::new(ctx).unwrap();
+    for method in VIEWER_METHODS {
+        let mut frames = Vec::new();
+        for mode in ViewerMode::ALL.into_iter().chain([ViewerMode::Composite]) {
+            let s = Settings {
+                method,
+                mode,
+                ..Settings::default()
+            };
+            s.apply_to_scene(&mut scene).unwrap();
+            assert_eq!(scene.mode().name(), mode.name());
+            let mut enc = ctx.device().create_command_encoder(&Default::default());
+            view.encode(&scene, &s, 48, 48, false, &mut enc).unwrap();
+            ctx.queue().submit([enc.finish()]);
+            frames.push(view.target().unwrap().read(ctx).unwrap());
+        }
+        let n = frames.len();
+        for i in 0..n - 1 {
+            for j in i + 1..n - 1 {
+                assert_ne!(
+                    frames[i].pixels(),
+                    frames[j].pixels(),
+                    "{} {}: {} and {} drew the same frame",
+                    backend.name,
+                    method.name(),
+                    ViewerMode::ALL[i].name(),
+                    ViewerMode::ALL[j].name()
+                );
+            }
+        }
+        assert_eq!(frames[0].pixels(), frames[n - 1].pixels());
     }
 }
 
@@ -201,6 +243,7 @@ fn window_autotest_under_xvfb(backend: &Backend) {
 fn main() -> std::process::ExitCode {
     harness::run(vec![
         gpu!(quality_drop_keeps_brightness),
+        gpu!(mode_switch_is_live),
         gpu!(window_autotest_under_xvfb),
     ])
 }

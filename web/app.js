@@ -363,7 +363,11 @@ function setupControls() {
   for (const id of ['interpolation', 'shading', 'skipping', 'early_termination']) {
     $(id).addEventListener('change', (e) => setOption(id, e.target.checked ? 'on' : 'off'));
   }
-  for (const id of ['opacity_correction', 'classification', 'projection']) {
+  $('iso').addEventListener('input', (e) => {
+    $('iso-out').textContent = Number(e.target.value).toFixed(2);
+    setOption('iso', e.target.value);
+  });
+  for (const id of ['opacity_correction', 'classification', 'projection', 'mode']) {
     $(id).addEventListener('change', (e) => setOption(id, e.target.value));
   }
   // A view is exact, as on the command line: the orbit restarts from it (auto: 30, 20).

@@ -54,6 +54,46 @@ pub(crate) fn termination_constant(threshold: Option<F32Bits>) -> f64 {
     threshold.map_or(2.0, |t| f64::from(t.get()))
 }
 
+/// `shaders/modes.wgsl`'s override constants, which every method that draws the rendering
+/// modes compiles in: `MODE` and `ISO_REFINE`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub(crate) struct ModeOverrides {
+    /// `MODE`: [`crate::scene::mode::RenderMode::pipeline_constant`].
+    pub(crate) mode: u32,
+    /// `ISO_REFINE`: the isosurfaces' [`crate::scene::mode::Isosurface::refinement`] (0 in the other modes).
+    pub(crate) iso_refine: u32,
+}
+
+impl ModeOverrides {
+    /// The constants of `scene`'s mode.
+    pub(crate) fn of(scene: &crate::scene::Scene) -> ModeOverrides {
+        let mode = scene.mode();
+        ModeOverrides {
+            mode: mode.pipeline_constant(),
+            iso_refine: mode.isosurface().map_or(0, |iso| iso.refinement),
+        }
+    }
+
+    /// Composite (no mode code runs).
+    pub(crate) const COMPOSITE: ModeOverrides = ModeOverrides {
+        mode: 0,
+        iso_refine: 0,
+    };
+
+    /// Whether the mode is composite.
+    pub(crate) fn composite(self) -> bool {
+        self.mode == 0
+    }
+
+    /// The two constants, for an [`Overrides::constants`].
+    pub(crate) fn constants(self) -> [(&'static str, f64); 2] {
+        [
+            ("MODE", f64::from(self.mode)),
+            ("ISO_REFINE", f64::from(self.iso_refine)),
+        ]
+    }
+}
+
 /// `on` as a WGSL `bool` override value.
 pub(crate) fn flag(on: bool) -> f64 {
     if on {

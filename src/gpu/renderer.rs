@@ -86,19 +86,22 @@ pub trait GpuMethod: GpuRenderer + Sized {
     fn create(ctx: &GpuContext, options: Self::Options) -> Result<Self>;
 }
 
-/// Refuses a scene whose rendering mode `method` does not draw yet (every mode but composite,
-/// for the slicers), naming the method that does.
-pub(crate) fn composite_only(method: Method, scene: &Scene) -> Result<()> {
+/// Refuses a scene in a mode other than composite that `method` would draw `how` (streamed
+/// bricks, a part of a distributed frame, a cross-fade), where only compositing is
+/// implemented; `Ok` for composite scenes and for `how == None`.
+pub(crate) fn composite_only(method: Method, scene: &Scene, how: Option<&str>) -> Result<()> {
     let mode = scene.mode();
-    if *mode == crate::scene::mode::RenderMode::Composite {
-        return Ok(());
+    match how {
+        Some(how) if *mode != crate::scene::mode::RenderMode::Composite => {
+            Err(Error::Unsupported(format!(
+                "{} draws --mode {} from one volume texture (or stack) only, not {how}, where \
+                 only composite is implemented",
+                method.name(),
+                mode.name()
+            )))
+        }
+        _ => Ok(()),
     }
-    Err(Error::Unsupported(format!(
-        "{} does not draw --mode {} yet; the ray caster (--method raycast) and the reference \
-         (--method reference) do",
-        method.name(),
-        mode.name()
-    )))
 }
 
 /// The error of an [`GpuRenderer::encode`] whose frame was not prepared (or whose

@@ -47,6 +47,11 @@ pub struct SceneUniforms {
     /// A volume texel to its normalised value: `t * x + y` ([`VolumeFormat::value_map`];
     /// `[1, 0, 0, 0]` from [`SceneUniforms::new`], [`SceneUniforms::for_format`] sets it).
     pub value_map: [f32; 4],
+    /// Isosurfaces: the number of values in `iso`, 1 to write the crossing's depth; z, w
+    /// unused.
+    pub mode: [f32; 4],
+    /// The isosurface values, normalised over the volume's value range.
+    pub iso: [[f32; 4]; 2],
 }
 
 impl SceneUniforms {
@@ -58,6 +63,7 @@ impl SceneUniforms {
         let v4 = |a: glam::DVec3, w: f64| [a.x as f32, a.y as f32, a.z as f32, w as f32];
         let dims = v.dims();
         let light = scene.shading();
+        let iso = iso_uniforms(scene);
         // Gradient threshold in normalised units per world unit, matching the reference's
         // threshold in data units per world unit (optics::MIN_GRADIENT scaled by the range).
         let grad_threshold = if hi > lo {
@@ -95,6 +101,8 @@ impl SceneUniforms {
             ],
             preint: [0.0; 4],
             value_map: [1.0, 0.0, 0.0, 0.0],
+            mode: iso.0,
+            iso: iso.1,
         }
     }
 
@@ -103,6 +111,39 @@ impl SceneUniforms {
         self.value_map = format.value_map(volume);
         self
     }
+}
+
+/// The isosurface values of `scene` normalised over the volume's value range (as the shaders'
+/// samples are), empty outside isosurface mode.
+pub(crate) fn iso_values_normalised(scene: &Scene) -> Vec<f32> {
+    let Some(iso) = scene.mode().isosurface() else {
+        return Vec::new();
+    };
+    let (lo, hi) = scene.volume().value_range();
+    iso.values()
+        .iter()
+        .map(|&v| {
+            if hi > lo {
+                ((v - lo) / (hi - lo)) as f32
+            } else {
+                (v - lo) as f32
+            }
+        })
+        .collect()
+}
+
+/// The `mode` and `iso` uniforms of `scene` (zero outside isosurface mode).
+fn iso_uniforms(scene: &Scene) -> ([f32; 4], [[f32; 4]; 2]) {
+    let Some(iso) = scene.mode().isosurface() else {
+        return ([0.0; 4], [[0.0; 4]; 2]);
+    };
+    let norm = iso_values_normalised(scene);
+    let mut packed = [[0.0; 4]; 2];
+    for (i, v) in norm.iter().enumerate() {
+        packed[i / 4][i % 4] = *v;
+    }
+    let depth = f32::from(u8::from(iso.output == crate::scene::mode::IsoOutput::Depth));
+    ([norm.len() as f32, depth, 0.0, 0.0], packed)
 }
 
 /// The transfer function as an `LUT_SIZE x 1` Rgba32Float texture (RGB, extinction per world

@@ -51,14 +51,16 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
                 light,
                 params,
                 preint,
-                value_map
+                value_map,
+                mode,
+                iso
             ]
         ),
         mirrored!(
             "raycast.wgsl",
             "Raycast",
             crate::methods::raycast::RaycastUniforms,
-            [opts, bricks, mode, iso]
+            [opts, bricks]
         ),
         mirrored!(
             "raycast.wgsl",

@@ -42,7 +42,7 @@ use crate::gpu::bricks::{BrickLayout, BrickPipelines, Bricking, StoragePlan, Vol
 pub use crate::gpu::occupancy::{
     brick_apron, skip_distances, slab_apron, BrickGrid, MAX_SKIP_DISTANCE,
 };
-use crate::gpu::pipeline::{flag, Overrides, PipelineCache, PipelineDesc};
+use crate::gpu::pipeline::{flag, ModeOverrides, Overrides, PipelineCache, PipelineDesc};
 use crate::gpu::{
     CompositePath, FormatChoice, GpuContext, Offscreen, SceneBinding, SceneUniforms, Target,
     TargetFormat, VolumeFormat,
@@ -52,7 +52,7 @@ use crate::render::{EncodeStats, FrameSpec, Method};
 use crate::scene::classification::{
     ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
 };
-use crate::scene::mode::{IsoOutput, RenderMode};
+use crate::scene::mode::RenderMode;
 use crate::scene::optics::{OpacityCorrection, Termination};
 use crate::scene::preintegration::{self, Classification};
 use crate::scene::transfer::TfVersion;
@@ -97,15 +97,7 @@ pub struct RaycastOptions {
     /// One 3D texture, or bricks where the volume does not fit one (or a memory budget);
     /// [`crate::gpu::bricks`].
     pub bricking: Bricking,
-    /// Isosurface mode: bisection steps refining each crossing between the two samples that
-    /// bracket it, before a final linear interpolation (0: the interpolation alone), at most
-    /// [`MAX_ISO_REFINEMENT`].
-    pub iso_refinement: u32,
 }
-
-/// The most bisection steps [`RaycastOptions::iso_refinement`] takes: 16 halve a one-voxel
-/// bracket to 1.5e-5 voxel, below the f32 resolution of a ray parameter.
-pub const MAX_ISO_REFINEMENT: u32 = 16;
 
 /// The fixed early-termination threshold of earlier versions and of `--early-termination
 /// 0.999`: what it can drop, `(1 - T)` times the brightest emission (at most 1.2 with the
@@ -129,7 +121,6 @@ impl Default for RaycastOptions {
             volume_format: None,
             classification: ClassificationChoice::Auto,
             bricking: Bricking::default(),
-            iso_refinement: 4,
         }
     }
 }
@@ -158,15 +149,6 @@ impl RaycastOptions {
             ));
         }
         self.bricking.check()?;
-        if self.iso_refinement > MAX_ISO_REFINEMENT {
-            return Err(Error::param(
-                "iso-refinement",
-                format!(
-                    "{} steps; at most {MAX_ISO_REFINEMENT}",
-                    self.iso_refinement
-                ),
-            ));
-        }
         if !(1..=256).contains(&self.brick_size) {
             return Err(Error::param(
                 "skip-brick-size",
@@ -186,11 +168,6 @@ pub struct RaycastUniforms {
     pub opts: [f32; 4],
     /// Bricks along x, y, z; w unused.
     pub bricks: [f32; 4],
-    /// Isosurface mode: the number of values in `iso`, 1 to write the crossing's depth; z, w
-    /// unused.
-    pub mode: [f32; 4],
-    /// The isosurface values, normalised as the texture's samples.
-    pub iso: [[f32; 4]; 2],
 }
 
 /// What the occupancy texture was classified for: the transfer function, the value range,
@@ -229,10 +206,8 @@ struct RaycastOverrides {
     opacity_correction: OpacityCorrection,
     /// `BRICKED`: the volume in streamed bricks, one pass per brick.
     bricked: bool,
-    /// `MODE`: [`RenderMode::pipeline_constant`].
-    mode: u32,
-    /// `ISO_REFINE`: [`RaycastOptions::iso_refinement`].
-    iso_refine: u32,
+    /// `MODE` and `ISO_REFINE`.
+    mode: ModeOverrides,
 }
 
 impl Overrides for RaycastOverrides {
@@ -249,11 +224,12 @@ impl Overrides for RaycastOverrides {
                 self.opacity_correction.pipeline_constant(),
             ),
             ("BRICKED", flag(self.bricked)),
-            ("MODE", f64::from(self.mode)),
-            ("ISO_REFINE", f64::from(self.iso_refine)),
             // Streamed bricks, each in its own texture: no atlas.
             ("ATLAS", flag(false)),
         ]
+        .into_iter()
+        .chain(self.mode.constants())
+        .collect()
     }
 }
 
@@ -424,7 +400,7 @@ impl Raycaster {
         } else {
             None
         };
-        let iso = iso_uniforms(scene);
+        let iso = crate::gpu::scene_binding::iso_values_normalised(scene);
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
         ctx.scoped("uploading the ray caster's inputs", || {
@@ -443,12 +419,12 @@ impl Raycaster {
                     .is_preintegrated()
                     .then(|| preintegration::table_size(tf, range));
                 let mut mode_key = vec![mode.pipeline_constant()];
-                mode_key.extend(iso.1.iter().map(|v| v.to_bits()));
+                mode_key.extend(iso.iter().map(|v| v.to_bits()));
                 let key = (tf.version(), range, preint, mode_key);
                 if vs.occupancy_key.as_ref() != Some(&key) {
                     let mut dist = match (mode, preint) {
                         (RenderMode::Isosurface(_), _) => {
-                            skip_distances(&grid.occupancy_of_values(&iso.1), grid.dims())
+                            skip_distances(&grid.occupancy_of_values(&iso), grid.dims())
                         }
                         // Bounds, not distances: a leap crosses one brick at a time.
                         (RenderMode::Maximum, _) => grid.value_bounds(true),
@@ -474,8 +450,6 @@ impl Raycaster {
             let uniforms = RaycastUniforms {
                 opts: [self.threshold.unwrap_or(2.0), 0.0, 0.0, o.brick_size as f32],
                 bricks,
-                mode: iso.0,
-                iso: iso.2,
             };
             self.scene_binding.write(
                 &ctx,
@@ -594,32 +568,6 @@ impl Raycaster {
     }
 }
 
-/// The isosurface part of the uniforms (`mode`, the values in data units normalised over the
-/// volume's value range, `iso`), zero outside isosurface mode.
-fn iso_uniforms(scene: &Scene) -> ([f32; 4], Vec<f32>, [[f32; 4]; 2]) {
-    let Some(iso) = scene.mode().isosurface() else {
-        return ([0.0; 4], Vec::new(), [[0.0; 4]; 2]);
-    };
-    let (lo, hi) = scene.volume().value_range();
-    let norm: Vec<f32> = iso
-        .values()
-        .iter()
-        .map(|&v| {
-            if hi > lo {
-                ((v - lo) / (hi - lo)) as f32
-            } else {
-                (v - lo) as f32
-            }
-        })
-        .collect();
-    let mut packed = [[0.0; 4]; 2];
-    for (i, v) in norm.iter().enumerate() {
-        packed[i / 4][i % 4] = *v;
-    }
-    let depth = f32::from(u8::from(iso.output == IsoOutput::Depth));
-    ([norm.len() as f32, depth, 0.0, 0.0], norm, packed)
-}
-
 /// Group 1 of a pass: the ray caster's uniforms and the brick's (`buffers`), the volume's (or
 /// brick's) texture and sampler, the skip distances.
 fn volume_group(
@@ -692,8 +640,7 @@ impl GpuRenderer for Raycaster {
             preintegrated: self.decision.chosen.is_preintegrated(),
             opacity_correction: o.opacity_correction,
             bricked: false,
-            mode: mode.pipeline_constant(),
-            iso_refine: o.iso_refinement,
+            mode: ModeOverrides::of(scene),
         };
         let desc = |fragment: &str, format: wgpu::TextureFormat, bricked: bool| {
             PipelineDesc::bufferless(
@@ -829,8 +776,7 @@ mod tests {
             preintegrated: false,
             opacity_correction: OpacityCorrection::Off,
             bricked: false,
-            mode: 0,
-            iso_refine: 0,
+            mode: ModeOverrides::COMPOSITE,
         };
         let on = RaycastOverrides {
             shading: true,
@@ -839,8 +785,10 @@ mod tests {
             preintegrated: true,
             opacity_correction: OpacityCorrection::PerFragment,
             bricked: true,
-            mode: 4,
-            iso_refine: 4,
+            mode: ModeOverrides {
+                mode: 4,
+                iso_refine: 4,
+            },
         };
         crate::gpu::pipeline::check_overrides("raycast.wgsl", &[], &[off, on]);
     }

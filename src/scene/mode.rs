@@ -52,7 +52,20 @@ pub struct Isosurface {
     values: Vec<f64>,
     /// What a ray that meets a surface writes.
     pub output: IsoOutput,
+    /// The GPU methods' bisection steps refining each crossing between the two samples (or
+    /// slices) that bracket it, before a final linear interpolation (0: the interpolation
+    /// alone, the pre-integrated-isosurface idea), at most [`MAX_ISO_REFINEMENT`]; the
+    /// reference's crossing is exact. Each step halves the error.
+    pub refinement: u32,
 }
+
+/// The most refinement steps of an isosurface: 16 halve a one-voxel bracket to 1.5e-5 voxel,
+/// below the f32 resolution of a ray parameter.
+pub const MAX_ISO_REFINEMENT: u32 = 16;
+
+/// The default [`Isosurface::refinement`]: 4 steps put the crossing within 0.01 voxel at one
+/// sample per voxel on the sphere phantom (tests/rendering/modes.rs).
+pub const DEFAULT_ISO_REFINEMENT: u32 = 4;
 
 /// What an isosurface pixel holds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -89,7 +102,21 @@ impl Isosurface {
         Ok(Isosurface {
             values,
             output: IsoOutput::Shaded,
+            refinement: DEFAULT_ISO_REFINEMENT,
         })
+    }
+
+    /// The same surfaces refined by `steps` bisection steps; more than [`MAX_ISO_REFINEMENT`]
+    /// is refused.
+    pub fn with_refinement(mut self, steps: u32) -> Result<Isosurface> {
+        if steps > MAX_ISO_REFINEMENT {
+            return Err(Error::param(
+                "iso-refinement",
+                format!("{steps} steps; at most {MAX_ISO_REFINEMENT}"),
+            ));
+        }
+        self.refinement = steps;
+        Ok(self)
     }
 
     /// The same surfaces writing `output`.
@@ -155,15 +182,18 @@ impl RenderMode {
         Ok(mode)
     }
 
-    /// The `MODE` pipeline constant of the shaders that draw it: 0 composite, 1 maximum, 2
-    /// minimum, 3 average, 4 isosurface.
+    /// The `MODE` pipeline constant of [`RenderMode::Isosurface`].
+    pub const ISOSURFACE: u32 = 4;
+
+    /// The `MODE` pipeline constant of the shaders that draw it (`shaders/modes.wgsl`): 0
+    /// composite, 1 maximum, 2 minimum, 3 average, 4 isosurface.
     pub fn pipeline_constant(&self) -> u32 {
         match self {
             RenderMode::Composite => 0,
             RenderMode::Maximum => 1,
             RenderMode::Minimum => 2,
             RenderMode::Average => 3,
-            RenderMode::Isosurface(_) => 4,
+            RenderMode::Isosurface(_) => RenderMode::ISOSURFACE,
         }
     }
 

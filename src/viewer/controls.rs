@@ -11,6 +11,7 @@ use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, Method};
 use crate::scene::camera::{Camera, Projection};
 use crate::scene::classification::ClassificationChoice;
+use crate::scene::mode::{Isosurface, RenderMode};
 use crate::scene::optics::Light;
 use crate::scene::optics::{OpacityCorrection, Termination};
 use crate::scene::Scene;
@@ -43,6 +44,43 @@ pub struct Settings {
     /// While the camera moves, the sample distance is multiplied by this (1: no quality drop).
     /// Opacity correction uses the real distance, so brightness holds across the change.
     pub interaction_factor: f64,
+    /// What the rays' samples become ([`RenderMode`]).
+    pub mode: ViewerMode,
+    /// The isosurface value in data units, in [`ViewerMode::Isosurface`] (`None`: the middle of
+    /// the volume's value range).
+    pub iso_value: Option<f64>,
+}
+
+/// The rendering modes the viewer offers: [`RenderMode`] without its values.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ViewerMode {
+    /// Compositing.
+    #[default]
+    Composite,
+    /// Maximum intensity projection.
+    Maximum,
+    /// Minimum intensity projection.
+    Minimum,
+    /// The mean along each ray.
+    Average,
+    /// One isosurface ([`Settings::iso_value`]).
+    Isosurface,
+}
+
+impl ViewerMode {
+    /// Every mode, in the menu's order.
+    pub const ALL: [ViewerMode; 5] = [
+        ViewerMode::Composite,
+        ViewerMode::Maximum,
+        ViewerMode::Minimum,
+        ViewerMode::Average,
+        ViewerMode::Isosurface,
+    ];
+
+    /// The command line's name (`--mode`).
+    pub fn name(self) -> &'static str {
+        crate::scene::mode::MODE_NAMES[self as usize]
+    }
 }
 
 impl Default for Settings {
@@ -60,6 +98,8 @@ impl Default for Settings {
             empty_space_skipping: true,
             classification: ClassificationChoice::Auto,
             interaction_factor: 2.0,
+            mode: ViewerMode::Composite,
+            iso_value: None,
         }
     }
 }
@@ -135,12 +175,33 @@ impl Settings {
         FrameSpec::new(width, height).with_sample_distance(self.sample_distance(scene, interacting))
     }
 
-    /// Applies the scene-side settings (shading) to `scene`.
-    pub fn apply_to_scene(&self, scene: &mut Scene) {
+    /// The rendering mode for `scene` (its isosurface value defaults to the middle of the
+    /// volume's value range).
+    pub fn render_mode(&self, scene: &Scene) -> Result<RenderMode> {
+        Ok(match self.mode {
+            ViewerMode::Composite => RenderMode::Composite,
+            ViewerMode::Maximum => RenderMode::Maximum,
+            ViewerMode::Minimum => RenderMode::Minimum,
+            ViewerMode::Average => RenderMode::Average,
+            ViewerMode::Isosurface => {
+                let (lo, hi) = scene.volume().value_range();
+                let v = self.iso_value.unwrap_or(0.5 * (lo + hi));
+                RenderMode::Isosurface(Isosurface::new(&[v])?)
+            }
+        })
+    }
+
+    /// Applies the scene-side settings (shading, the rendering mode) to `scene`.
+    pub fn apply_to_scene(&self, scene: &mut Scene) -> Result<()> {
         let want = self.shading.then(Light::default);
         if scene.light() != want {
             scene.set_light(want);
         }
+        let mode = self.render_mode(scene)?;
+        if *scene.mode() != mode {
+            scene.set_mode(mode);
+        }
+        Ok(())
     }
 }
 

@@ -29,7 +29,9 @@ mod volume_view;
 
 use std::path::PathBuf;
 
-pub use controls::{FrameTimes, Histogram, Orbit, Settings, MAX_ELEVATION_DEG, VIEWER_METHODS};
+pub use controls::{
+    FrameTimes, Histogram, Orbit, Settings, ViewerMode, MAX_ELEVATION_DEG, VIEWER_METHODS,
+};
 pub use tf_editor::TfEditor;
 pub use volume_view::{ViewFrame, VolumeView, BACKGROUND, DISPLAY_FORMAT};
 

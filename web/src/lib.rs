@@ -54,6 +54,10 @@ struct State {
     last: Option<Image>,
     panels: Vec<Panel>,
     scale: Option<volslice::measure::draw::LogScale>,
+    /// The rendering mode's name (`composite`, `mip`, `minip`, `average`, `iso`).
+    mode: String,
+    /// The isosurface value as a fraction of the volume's value range.
+    iso_fraction: f64,
 }
 
 /// The page's handle on volslice. Calls that return a promise must be awaited before the
@@ -145,11 +149,25 @@ impl State {
         let camera = self.scene.camera;
         let light = self.scene.light();
         self.scene = scene.with_camera(camera).with_light(light);
+        // The mode carries over; an isosurface's value follows the new volume's range.
+        if let Err(e) = self.apply_mode() {
+            web_sys::console::error_1(&format!("volslice: {e}").into());
+        }
         self.source = source;
         // Renderers hold the old volume's textures.
         self.renderers.clear();
         self.panels.clear();
         self.last = None;
+    }
+
+    /// Sets the scene's rendering mode from `mode` and `iso_fraction`.
+    fn apply_mode(&mut self) -> volslice::Result<()> {
+        let (lo, hi) = self.scene.volume().value_range();
+        let iso = [lo + self.iso_fraction * (hi - lo)];
+        let values = (self.mode == "iso").then_some(&iso[..]);
+        let mode = volslice::scene::mode::RenderMode::parse(&self.mode, values)?;
+        self.scene.set_mode(mode);
+        Ok(())
     }
 
     /// The renderer for `config`, kept or made (its pipelines inside error scopes, so that a
@@ -227,6 +245,8 @@ impl App {
                 last: None,
                 panels: Vec::new(),
                 scale: None,
+                mode: "composite".into(),
+                iso_fraction: 0.5,
             })),
         })
     }
@@ -357,6 +377,25 @@ impl App {
             }
             "view" => {
                 s.scene.camera.view = volslice::View::parse(value).map_err(js_err)?;
+            }
+            "mode" => {
+                let old = std::mem::replace(&mut s.mode, value.to_string());
+                if let Err(e) = s.apply_mode() {
+                    s.mode = old;
+                    return Err(js_err(e));
+                }
+            }
+            "iso" => {
+                let f: f64 = value
+                    .parse()
+                    .map_err(|_| JsError::new(&format!("iso: {value:?} is not a number")))?;
+                if !(0.0..=1.0).contains(&f) {
+                    return Err(JsError::new(&format!(
+                        "iso {f} must be a fraction of the value range in [0, 1]"
+                    )));
+                }
+                s.iso_fraction = f;
+                s.apply_mode().map_err(js_err)?;
             }
             "projection" => {
                 let mut camera = s.scene.camera;

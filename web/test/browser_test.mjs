@@ -177,6 +177,33 @@ try {
 
   await page.selectOption('#projection', 'ortho');
 
+  // The View select and the Mode select (with the isosurface value at the middle of the CT
+  // phantom's range, -1000..2000 HU), each against the command line's flags.
+  const selects = [
+    ['view_anterior', { '#view': 'anterior' }, ['--view', 'anterior'], 10, 5],
+    ['mode_mip', { '#mode': 'mip' }, ['--mode', 'mip'], 30, 20],
+    ['mode_average', { '#mode': 'average' }, ['--mode', 'average'], 30, 20],
+    ['mode_iso', { '#mode': 'iso' }, ['--iso', '500'], 30, 20],
+  ];
+  for (const [label, choice, flags, az, el] of selects) {
+    for (const [sel, value] of Object.entries(choice)) await page.selectOption(sel, value);
+    for (const m of ['raycast', 'axis', 'view']) {
+      const pixels = await frame(m, az, el, n);
+      const name = `ct64_${m}_${label}`;
+      writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
+      run(volslice, ['render', '--phantom', 'ct', '--phantom-size', '64', '--method', m,
+        '--size', `${n}x${n}`, '--azimuth', String(az), '--elevation', String(el), ...flags,
+        '--out', join(out, `native_${name}.exr`)]);
+      const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), `${n}x${n}`);
+      results.images.push({ name, ...d });
+      check(d.max_abs_color <= IMAGE_BOUND && d.max_abs_alpha <= IMAGE_BOUND,
+        `${name}: browser vs native max |d| colour ${d.max_abs_color.toExponential(2)}, ` +
+        `alpha ${d.max_abs_alpha.toExponential(2)} (bound ${IMAGE_BOUND})`);
+    }
+  }
+  await page.selectOption('#view', 'auto');
+  await page.selectOption('#mode', 'composite');
+
   // Frame times at 512x512 on SwiftShader: median of 5 after a warm-up, submit to readback.
   results.timings = await frameTimes(page, 'in the browser (WebGPU)');
 

@@ -79,6 +79,12 @@ pub(crate) struct SceneArgs {
     /// world units from the ray's start on the near plane (depth: RGB, alpha 1; EXR keeps it).
     #[arg(long, value_enum, default_value_t = IsoOutputArg::Shaded)]
     pub(crate) iso_output: IsoOutputArg,
+    /// In --mode iso, the GPU methods: bisection steps refining each surface crossing between
+    /// the two samples (or slices) that bracket it, before a final linear interpolation (0:
+    /// the interpolation alone), 0..=16. Each step halves the crossing's error; 4 put it
+    /// within 0.01 voxel at one sample per voxel on the sphere phantom.
+    #[arg(long, default_value_t = volslice::scene::mode::DEFAULT_ISO_REFINEMENT)]
+    pub(crate) iso_refinement: u32,
 }
 
 /// `--iso-output`.
@@ -129,12 +135,15 @@ impl SceneArgs {
             (None, Some(_)) => "iso",
             (None, None) => "composite",
         };
-        let mut mode = RenderMode::parse(name, self.iso.as_deref())?;
-        if let RenderMode::Isosurface(iso) = &mut mode {
+        let mode = RenderMode::parse(name, self.iso.as_deref())?;
+        if let RenderMode::Isosurface(iso) = mode {
+            let mut iso = iso.with_refinement(self.iso_refinement)?;
             if self.iso_output == IsoOutputArg::Depth {
                 iso.output = IsoOutput::Depth;
             }
-        } else if self.iso_output == IsoOutputArg::Depth {
+            return Ok(RenderMode::Isosurface(iso));
+        }
+        if self.iso_output == IsoOutputArg::Depth {
             bail!("--iso-output depth applies to --mode iso");
         }
         Ok(mode)

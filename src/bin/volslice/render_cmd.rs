@@ -110,12 +110,6 @@ pub(crate) struct MethodArgs {
     /// Ray caster: jitter ray starts (trades wood-grain artifacts for noise).
     #[arg(long)]
     pub(crate) jitter: bool,
-    /// Ray caster, --mode iso: bisection steps refining each surface crossing between the two
-    /// samples that bracket it, before a final linear interpolation (0: the interpolation
-    /// alone), 0..=16. Each step halves the crossing's error; 4 put it below 0.01 voxel at
-    /// one sample per voxel on smooth surfaces (docs/RESULTS.md).
-    #[arg(long, default_value_t = 4)]
-    pub(crate) iso_refinement: u32,
     /// Axis-aligned: which stack (auto|x|y|z).
     #[arg(long, default_value = "auto")]
     pub(crate) stack: String,
@@ -245,7 +239,6 @@ impl MethodArgs {
                 classification,
                 bricking,
                 volume_format,
-                iso_refinement: self.iso_refinement,
                 ..RaycastOptions::default()
             },
             axis_aligned: AxisAlignedOptions {

@@ -119,6 +119,10 @@ impl PingPong {
     }
 }
 
+/// Slices per pass of a frame that is one pass of all its slices (more than any frame has, and
+/// exact in f32, which the shaders' pass ranges are).
+const ONE_PASS: u32 = 1 << 24;
+
 /// How a slicer's frame reaches the caller's view: the composite path and fragment program
 /// for the renderer's format, the box footprint its passes draw, the images it composites in
 /// where the view cannot take the slices itself, and the copy into the view. Both slicers
@@ -149,6 +153,8 @@ pub(crate) struct Compositor {
     footprint_count: u32,
     /// Skipping and culling: frames drawn in units through the stencil.
     culling: Option<Culling>,
+    /// The culling set aside while frames are drawn in a mode other than composite.
+    parked_culling: Option<Culling>,
     /// Fragment counting (pipeline statistics), where asked for and the device can.
     counter: Option<FragmentCounter>,
     prepared: Option<Prepared>,
@@ -202,6 +208,7 @@ impl Compositor {
             footprint: None,
             footprint_count: 0,
             culling,
+            parked_culling: None,
             counter: None,
             prepared: None,
         })
@@ -210,7 +217,27 @@ impl Compositor {
     /// Sets what the next frame resolved: its classification (pre-integrated or not; the
     /// default slices per pass follow it) and its early-termination threshold (the occlusion
     /// check's; ignored without culling).
-    pub(crate) fn set_frame(&mut self, preintegrated: bool, termination: Option<f32>) {
+    ///
+    /// A frame in a mode other than composite (`projection`: the projections and isosurfaces
+    /// of [`crate::scene::mode`]) is one pass of every slice, each fragment reducing its
+    /// pixel's samples itself, without the stencil: its skipping and culling follow opacity,
+    /// which those modes do not accumulate. Its culling is set aside until a composite frame.
+    pub(crate) fn set_frame(
+        &mut self,
+        preintegrated: bool,
+        termination: Option<f32>,
+        projection: bool,
+    ) {
+        if projection {
+            if let Some(c) = self.culling.take() {
+                self.parked_culling = Some(c);
+            }
+            self.per_pass = ONE_PASS;
+            return;
+        }
+        if let Some(c) = self.parked_culling.take() {
+            self.culling = Some(c);
+        }
         self.per_pass = self.requested_per_pass.unwrap_or_else(|| {
             default_slices_per_pass(self.method, self.path, self.skipping, preintegrated)
         });
@@ -583,7 +610,10 @@ impl Compositor {
 
     /// Bytes held: the images, the footprint buffer, the stencil image.
     pub(crate) fn memory_bytes(&self) -> u64 {
-        self.culling.as_ref().map_or(0, Culling::memory_bytes)
+        self.culling
+            .as_ref()
+            .or(self.parked_culling.as_ref())
+            .map_or(0, Culling::memory_bytes)
             + self.ping_pong.as_ref().map_or(0, PingPong::memory_bytes)
             + self.staging.as_ref().map_or(0, Target::memory_bytes)
             + self.footprint.as_ref().map_or(0, wgpu::Buffer::size)

@@ -10,7 +10,15 @@ impl AxisAlignedSlicer {
         spec: &FrameSpec,
         view_format: wgpu::TextureFormat,
     ) -> Result<EncodeStats> {
-        let shaded = scene.light().is_some();
+        let shaded = scene.shading().is_some();
+        let mode = crate::gpu::pipeline::ModeOverrides::of(scene);
+        let composite = mode.composite();
+        if scene.part().is_some() {
+            crate::gpu::composite_only(Method::AxisAligned, scene, Some("a part of a volume"))?;
+        }
+        if self.options.crossfade_deg.is_some() {
+            crate::gpu::composite_only(Method::AxisAligned, scene, Some("a cross-fade"))?;
+        }
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         // Rays cross the slices h apart (SampleDistance), h / |c| apart (AlongAxis), or one
@@ -20,15 +28,25 @@ impl AxisAlignedSlicer {
             SliceSpacing::AlongAxis => (h, StepModel::AxisAligned),
             SliceSpacing::Layers => (scene.volume().min_spacing(), StepModel::AxisAligned),
         };
-        self.decision = self
-            .classifier
-            .resolve(self.options.classification, scene, step, model);
-        let threshold = self
-            .options
-            .early_termination
-            .threshold(h / scene.volume().min_spacing());
-        self.compositor
-            .set_frame(self.decision.chosen.is_preintegrated(), threshold);
+        // Classification and termination are compositing's; the other modes are one pass.
+        self.decision = if composite {
+            self.classifier
+                .resolve(self.options.classification, scene, step, model)
+        } else {
+            ClassificationDecision::fixed(Classification::PostClassified)
+        };
+        let threshold = if composite {
+            self.options
+                .early_termination
+                .threshold(h / scene.volume().min_spacing())
+        } else {
+            None
+        };
+        self.compositor.set_frame(
+            self.decision.chosen.is_preintegrated(),
+            threshold,
+            !composite,
+        );
         self.volume_format = self.format_for(scene.volume());
         self.volume_format.check_data(scene.volume())?;
         self.stacks.sync(scene, self.volume_format);
@@ -123,6 +141,12 @@ impl AxisAlignedSlicer {
                 scene.part(),
             )?;
             self.passes[i].variant.preint_lengths = self.scene_binding.preint_lengths();
+            self.passes[i].variant.mode = mode;
+            // Isosurfaces sample between slices too (the box entry and exit).
+            if mode.mode == crate::scene::mode::RenderMode::ISOSURFACE && self.options.interpolation
+            {
+                self.passes[i].variant.two_layers = true;
+            }
             self.passes[i].variant.parts = self.stacks.get(a).map_or(1, |s| s.part_count());
             geometry_cpu += t0.elapsed();
             draws += self.passes[i].draws;
@@ -251,7 +275,6 @@ impl GpuRenderer for AxisAlignedSlicer {
         view_format: wgpu::TextureFormat,
     ) -> Result<EncodeStats> {
         self.prepared = None;
-        crate::gpu::composite_only(Method::AxisAligned, scene)?;
         let ctx = self.ctx.clone();
         ctx.scoped("preparing an axis-aligned frame", || {
             self.prepare_frame(scene, spec, view_format)

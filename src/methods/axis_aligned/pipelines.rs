@@ -5,7 +5,7 @@ use crate::error::Result;
 use crate::gpu::composite::{self, Program};
 use crate::gpu::culling::StencilUse;
 use crate::gpu::pipeline::{
-    flag, termination_constant, F32Bits, Overrides, PipelineCache, PipelineDesc,
+    flag, termination_constant, F32Bits, ModeOverrides, Overrides, PipelineCache, PipelineDesc,
 };
 use crate::gpu::resources::{sampler_entry, texture_entry, uniform_entry};
 use crate::gpu::{GpuContext, SceneBinding};
@@ -36,6 +36,8 @@ pub(super) struct SliceOverrides {
     termination: Option<F32Bits>,
     /// `PARTS`: the arrays a split stack is in (`None`: one array, the other module).
     parts: Option<u32>,
+    /// `MODE` and `ISO_REFINE`.
+    mode: ModeOverrides,
 }
 
 impl Overrides for SliceOverrides {
@@ -53,6 +55,7 @@ impl Overrides for SliceOverrides {
             ("FRONT_TO_BACK", flag(self.front_to_back)),
             ("TERMINATION", termination_constant(self.termination)),
         ];
+        constants.extend(self.mode.constants());
         if let Some(parts) = self.parts {
             constants.push(("PARTS", f64::from(parts)));
         }
@@ -264,6 +267,7 @@ impl SlicePipelines {
             front_to_back: compositing == Compositing::FrontToBack,
             termination: termination.map(F32Bits::new),
             parts: split.then_some(variant.parts),
+            mode: variant.mode,
         })
         .stencil(stencil)
         .cull(stencil.map(|_| crate::gpu::culling::box_back_faces(variant.mirrored)));
@@ -287,6 +291,7 @@ mod tests {
             front_to_back: false,
             termination: None,
             parts: None,
+            mode: ModeOverrides::COMPOSITE,
         };
         let on = SliceOverrides {
             shading: true,
@@ -298,6 +303,10 @@ mod tests {
             front_to_back: true,
             termination: Some(F32Bits::new(0.99)),
             parts: None,
+            mode: ModeOverrides {
+                mode: 4,
+                iso_refine: 4,
+            },
         };
         let check = crate::gpu::pipeline::check_overrides::<SliceOverrides>;
         check("axis_aligned.wgsl", &[], &[off, on]);

@@ -301,6 +301,8 @@ pub(super) struct Variant {
     pub(super) parts: u32,
     /// The box frame mirrors the world ([`CameraFrame::mirrored`]): boxes wind the other way.
     pub(super) mirrored: bool,
+    /// `MODE` and `ISO_REFINE`: the scene's rendering mode.
+    pub(super) mode: crate::gpu::pipeline::ModeOverrides,
 }
 
 /// Uniforms and slice list of one stack's pass (two passes when cross-fading).
@@ -459,6 +461,7 @@ impl PassBuffers {
             preintegrated,
             preint_lengths: false,
             parts: 1,
+            mode: crate::gpu::pipeline::ModeOverrides::COMPOSITE,
         };
         // Pre-integration samples between slices too (the far slice, the pieces, the slab
         // midpoints), wherever interpolation is on.

@@ -1,7 +1,7 @@
 //! The frame's pipeline, specialised on what it draws.
 
 use super::*;
-use crate::gpu::pipeline::{flag, termination_constant, F32Bits, Overrides};
+use crate::gpu::pipeline::{flag, termination_constant, F32Bits, ModeOverrides, Overrides};
 
 /// What view-aligned slicing's pipelines compile in (view_aligned.wgsl's `override`
 /// constants): one key for the slices, their passes and the brick-by-brick frames.
@@ -25,6 +25,8 @@ pub(super) struct ViewAlignedOverrides {
     pub(super) leaps: bool,
     /// `TERMINATION`: the opacity at which a ray stops (`None`: never).
     pub(super) termination: Option<F32Bits>,
+    /// `MODE` and `ISO_REFINE`.
+    pub(super) mode: ModeOverrides,
 }
 
 impl Overrides for ViewAlignedOverrides {
@@ -45,6 +47,9 @@ impl Overrides for ViewAlignedOverrides {
             ("LEAPS", flag(self.leaps)),
             ("TERMINATION", termination_constant(self.termination)),
         ]
+        .into_iter()
+        .chain(self.mode.constants())
+        .collect()
     }
 }
 
@@ -54,6 +59,7 @@ impl ViewAlignedSlicer {
         shaded: bool,
         perspective: bool,
         mirrored: bool,
+        mode: ModeOverrides,
     ) -> Result<wgpu::RenderPipeline> {
         let slice_layout = [Some(wgpu::VertexBufferLayout {
             array_stride: VERTEX_BYTES,
@@ -126,8 +132,12 @@ impl ViewAlignedSlicer {
             opacity_correction: self.options.opacity_correction,
             front_to_back,
             preintegrated: self.decision.chosen.is_preintegrated(),
-            leaps: self.options.empty_space_skipping && self.compositor.program() != Program::Slice,
+            // Leaps follow the transfer function's opacity: compositing's alone.
+            leaps: self.options.empty_space_skipping
+                && self.compositor.program() != Program::Slice
+                && mode.composite(),
             termination: self.threshold.map(F32Bits::new),
+            mode,
         })
         .stencil(stencil)
         .cull(stencil.map(|_| box_back_faces(mirrored)));
@@ -151,6 +161,7 @@ mod tests {
             preintegrated: false,
             leaps: false,
             termination: None,
+            mode: ModeOverrides::COMPOSITE,
         };
         let on = ViewAlignedOverrides {
             shading: true,
@@ -162,6 +173,10 @@ mod tests {
             preintegrated: true,
             leaps: true,
             termination: Some(F32Bits::new(0.99)),
+            mode: ModeOverrides {
+                mode: 4,
+                iso_refine: 4,
+            },
         };
         crate::gpu::pipeline::check_overrides("view_aligned.wgsl", &[], &[off, on]);
     }

@@ -42,18 +42,32 @@ impl GpuRenderer for ViewAlignedSlicer {
     ) -> Result<EncodeStats> {
         self.prepared = None;
         self.brick_prepared = None;
-        crate::gpu::composite_only(Method::ViewAligned, scene)?;
+        let mode = crate::gpu::pipeline::ModeOverrides::of(scene);
+        if scene.part().is_some() {
+            crate::gpu::composite_only(Method::ViewAligned, scene, Some("a part of a volume"))?;
+        }
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let h = spec.sample_distance(scene)?;
-        self.decision =
+        // Classification and termination are compositing's; the other modes are one pass.
+        let composite = mode.composite();
+        self.decision = if composite {
             self.classifier
-                .resolve(self.options.classification, scene, h, StepModel::Along);
-        self.threshold = self
-            .options
-            .early_termination
-            .threshold(h / scene.volume().min_spacing());
-        self.compositor
-            .set_frame(self.decision.chosen.is_preintegrated(), self.threshold);
+                .resolve(self.options.classification, scene, h, StepModel::Along)
+        } else {
+            ClassificationDecision::fixed(Classification::PostClassified)
+        };
+        self.threshold = if composite {
+            self.options
+                .early_termination
+                .threshold(h / scene.volume().min_spacing())
+        } else {
+            None
+        };
+        self.compositor.set_frame(
+            self.decision.chosen.is_preintegrated(),
+            self.threshold,
+            !composite,
+        );
         let ctx = self.ctx.clone();
         ctx.scoped("preparing a view-aligned frame", || {
             let s = self.build_geometry(scene, spec, &cam)?;
@@ -95,6 +109,7 @@ impl GpuRenderer for ViewAlignedSlicer {
                 slabs,
             )?;
             if self.store.streamed().is_some() {
+                crate::gpu::composite_only(Method::ViewAligned, scene, Some("streamed bricks"))?;
                 let bricks = self.prepare_bricks(scene, &cam, view_format)?;
                 return Ok(EncodeStats {
                     geometry_cpu: Some(self.geometry_cpu),
@@ -105,8 +120,12 @@ impl GpuRenderer for ViewAlignedSlicer {
                     termination: self.threshold,
                 });
             }
-            self.prepared =
-                Some(self.pipeline(scene.light().is_some(), cam.perspective, cam.mirrored)?);
+            self.prepared = Some(self.pipeline(
+                scene.shading().is_some(),
+                cam.perspective,
+                cam.mirrored,
+                mode,
+            )?);
             Ok(EncodeStats {
                 geometry_cpu: Some(self.geometry_cpu),
                 slices: Some(self.geometry.slices().len() as u32),

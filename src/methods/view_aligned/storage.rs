@@ -4,7 +4,12 @@
 use super::pipelines::ViewAlignedOverrides;
 use super::*;
 use crate::gpu::bricks::{BrickLayout, StoragePlan};
-use crate::gpu::pipeline::F32Bits;
+use crate::gpu::pipeline::{F32Bits, ModeOverrides};
+
+/// Whether `scene` composites (the mode whose skipping follows the transfer function).
+fn composites(scene: &Scene) -> bool {
+    *scene.mode() == crate::scene::mode::RenderMode::Composite
+}
 
 impl ViewAlignedSlicer {
     pub(super) fn sync_volume(&mut self, scene: &Scene, longest_slab: f64) -> Result<()> {
@@ -12,10 +17,9 @@ impl ViewAlignedSlicer {
         let volume_changed = self.sync_storage(scene, format, longest_slab)?;
         let ctx = &self.ctx;
         // The skip distances of the classification build_geometry made (none without
-        // skipping: one texel of distance 0, and the pipeline compiles leaps out).
-        let generation = self
-            .options
-            .empty_space_skipping
+        // skipping, nor in the other modes, which do not leap: one texel of distance 0, and
+        // the pipeline compiles leaps out).
+        let generation = (self.options.empty_space_skipping && composites(scene))
             .then(|| self.occupancy.distances().2);
         let leaps_changed = self.leaps.as_ref().map(|l| l.1) != Some(generation.unwrap_or(0));
         if leaps_changed {
@@ -85,7 +89,9 @@ impl ViewAlignedSlicer {
         let volume = scene.volume();
         let grid = self.occupancy.grid();
         let (distances, _, _) = self.occupancy.distances();
-        let skipping = self.options.empty_space_skipping;
+        // The other modes read every brick: a brick the transfer function makes transparent
+        // still holds values a projection or an isosurface sees.
+        let skipping = self.options.empty_space_skipping && composites(scene);
         let preintegrated = self.decision.chosen.is_preintegrated();
         let atlas_bricks = |layout: &BrickLayout| {
             // Post-classified with skipping: a brick no visible sample lies in or next to (the
@@ -164,6 +170,8 @@ impl ViewAlignedSlicer {
             preintegrated: self.decision.chosen.is_preintegrated(),
             leaps: false,
             termination: self.threshold.map(F32Bits::new),
+            // Streamed bricks composite only (prepare refuses the other modes there).
+            mode: ModeOverrides::COMPOSITE,
         };
         let desc = |vertex: &'static str, fragment: &str, format| {
             PipelineDesc::bufferless(

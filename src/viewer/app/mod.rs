@@ -16,7 +16,7 @@ use crate::render::Method;
 use crate::scene::classification::ClassificationChoice;
 use crate::scene::Scene;
 
-use super::controls::{FrameTimes, Histogram, Orbit, Settings, VIEWER_METHODS};
+use super::controls::{FrameTimes, Histogram, Orbit, Settings, ViewerMode, VIEWER_METHODS};
 use super::tf_editor::TfEditor;
 use super::volume_view::VolumeView;
 use super::ViewerOptions;
@@ -375,7 +375,9 @@ impl Running {
                 Action::Open(path) => self.open(&path),
             }
         }
-        self.settings.apply_to_scene(&mut self.scene);
+        if let Err(e) = self.settings.apply_to_scene(&mut self.scene) {
+            self.status = e.to_string();
+        }
         if self.settings != self.applied {
             self.times.clear();
             self.volume_times.clear();

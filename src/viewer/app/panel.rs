@@ -61,15 +61,17 @@ impl Running {
                 }
             });
         self.settings.format = fmt;
+        // Labels above their sliders: beside them they were cut off at the panel's edge.
+        ui.label("sample distance (voxels)");
         ui.add(
             egui::Slider::new(&mut self.settings.sample_distance_voxels, 0.1..=4.0)
-                .logarithmic(true)
-                .text("sample distance (voxels)"),
+                .logarithmic(true),
         );
-        ui.add(
-            egui::Slider::new(&mut self.settings.interaction_factor, 1.0..=8.0)
-                .text("while moving: distance x"),
-        );
+        ui.label("while moving: sample distance x");
+        ui.add(egui::Slider::new(
+            &mut self.settings.interaction_factor,
+            1.0..=8.0,
+        ));
         let s = &mut self.settings;
         let slicer = matches!(s.method, Method::AxisAligned | Method::ViewAligned);
         ui.add_enabled(
@@ -103,6 +105,21 @@ impl Running {
                     }
                 });
         });
+        ui.label("mode");
+        egui::ComboBox::from_id_salt("volslice mode")
+            .selected_text(s.mode.name())
+            .show_ui(ui, |ui| {
+                for m in ViewerMode::ALL {
+                    ui.selectable_value(&mut s.mode, m, m.name());
+                }
+            });
+        if s.mode == ViewerMode::Isosurface {
+            let (lo, hi) = self.scene.volume().value_range();
+            let mut v = s.iso_value.unwrap_or(0.5 * (lo + hi));
+            ui.label("isosurface value");
+            ui.add(egui::Slider::new(&mut v, lo..=hi.max(lo + f64::EPSILON)));
+            s.iso_value = Some(v);
+        }
         ui.checkbox(&mut self.continuous, "render continuously");
         ui.horizontal(|ui| {
             if ui.button("reset view").clicked() {

@@ -1,0 +1,137 @@
+// The rendering modes (scene::mode::RenderMode), written once for every method that draws
+// them: the ray caster, and both slicers in their one-pass form (every slice composited per
+// fragment). Composite integrates; the projections keep one value per ray and map it through
+// the transfer function at the end (its opacity is the pixel's, VTK's blend modes); the
+// isosurface mode stops at the first crossing of any of the values in scene.iso.
+
+const MODE_COMPOSITE: u32 = 0u;
+const MODE_MAXIMUM: u32 = 1u;
+const MODE_MINIMUM: u32 = 2u;
+const MODE_AVERAGE: u32 = 3u;
+const MODE_ISOSURFACE: u32 = 4u;
+// RenderMode::pipeline_constant.
+override MODE: u32 = 0u;
+// Bisection steps that refine an isosurface crossing between the two samples that bracket it,
+// before the final linear interpolation (0: the interpolation alone; Isosurface::refinement).
+override ISO_REFINE: u32 = 4u;
+
+// A projection in progress: the extremum so far, and for the mean the integral and length.
+struct Projection {
+    best: f32,
+    sum: f32,
+    len: f32,
+}
+
+// Normalised samples lie in [0, 1], so a maximum may start at 0 and a minimum at 1: the result
+// is the same, and bricks bounded by 0 (1) can be leapt from the first sample on.
+fn projection_start() -> Projection {
+    return Projection(select(1.0, 0.0, MODE == MODE_MAXIMUM), 0.0, 0.0);
+}
+
+// p with the sample v standing for a length dt of the ray.
+fn projection_add(p: Projection, v: f32, dt: f32) -> Projection {
+    var out = p;
+    if (MODE == MODE_MAXIMUM) {
+        out.best = max(p.best, v);
+    } else if (MODE == MODE_MINIMUM) {
+        out.best = min(p.best, v);
+    } else {
+        out.sum = p.sum + v * dt;
+        out.len = p.len + dt;
+    }
+    return out;
+}
+
+// Whether no later sample can change p (a maximum of 1, a minimum of 0).
+fn projection_done(p: Projection) -> bool {
+    return (MODE == MODE_MAXIMUM && p.best >= 1.0) || (MODE == MODE_MINIMUM && p.best <= 0.0);
+}
+
+// The pixel of a finished projection: the transfer function at the projected value,
+// premultiplied, its opacity for the opacity unit distance used as the pixel's. A mean over no
+// length (a ray that met no sample) is transparent.
+fn projection_pixel(p: Projection) -> vec4<f32> {
+    var value = p.best;
+    if (MODE == MODE_AVERAGE) {
+        if (!(p.len > 0.0)) {
+            return vec4<f32>(0.0);
+        }
+        value = p.sum / p.len;
+    }
+    let s = tf_lookup(value);
+    let a = opacity_from_extinction(s.a, scene.spacing.w);
+    return vec4<f32>(s.rgb * a, a);
+}
+
+// The number of isosurface values, and value i (normalised).
+fn iso_count() -> u32 {
+    return u32(scene.mode.x);
+}
+
+fn iso_value(i: u32) -> f32 {
+    return scene.iso[i / 4u][i % 4u];
+}
+
+// Whether the samples fa (front) and fb (back) bracket value iv: a sign change of f - iv, or
+// the front sample on it.
+fn brackets(fa: f32, fb: f32, iv: f32) -> bool {
+    let ga = fa - iv;
+    let gb = fb - iv;
+    return ga == 0.0 || (ga < 0.0) != (gb < 0.0);
+}
+
+// The first crossing between samples (ta, fa) and (tb, fb) of the field along the ray o + t d
+// (each method's own coordinates; `mode_field`, which each method's shader defines, samples
+// it): for every value the two bracket, ISO_REFINE bisection steps of the field, then linear
+// interpolation within the last bracket (with no steps, the pre-integrated-isosurface
+// interpolation of Engel et al. 2001); the earliest of them. x the ray parameter (-1 where no
+// value is bracketed), y the value's index.
+fn iso_crossing(o: vec3<f32>, d: vec3<f32>, ta: f32, fa: f32, tb: f32, fb: f32) -> vec2<f32> {
+    var best = vec2<f32>(-1.0, 0.0);
+    for (var i = 0u; i < iso_count(); i += 1u) {
+        let iv = iso_value(i);
+        if (!brackets(fa, fb, iv)) {
+            continue;
+        }
+        var t = ta;
+        if (fa != iv) {
+            var lo = ta;
+            var hi = tb;
+            var glo = fa - iv;
+            var ghi = fb - iv;
+            for (var s = 0u; s < ISO_REFINE; s += 1u) {
+                let mid = 0.5 * (lo + hi);
+                let gm = mode_field(o, d, mid) - iv;
+                if ((gm < 0.0) == (glo < 0.0) && gm != 0.0) {
+                    lo = mid;
+                    glo = gm;
+                } else {
+                    hi = mid;
+                    ghi = gm;
+                }
+            }
+            t = lo;
+            if (glo != ghi) {
+                t = lo + (hi - lo) * clamp(glo / (glo - ghi), 0.0, 1.0);
+            }
+        }
+        if (best.x < 0.0 || t < best.x) {
+            best = vec2<f32>(t, f32(i));
+        }
+    }
+    return best;
+}
+
+// The transfer function's colour at isosurface value `index`: the surface's colour.
+fn iso_colour(index: u32) -> vec3<f32> {
+    return tf_lookup(iso_value(index)).rgb;
+}
+
+// The pixel of a crossing at ray parameter t whose colour, shaded by the method at the
+// crossing, is `shaded`: its depth (scene.mode.y), or the colour, opaque.
+fn iso_pixel(t: f32, shaded: vec3<f32>) -> vec4<f32> {
+    if (scene.mode.y > 0.5) {
+        return vec4<f32>(vec3<f32>(t), 1.0);
+    }
+    return vec4<f32>(shaded, 1.0);
+}
