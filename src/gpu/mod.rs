@@ -22,7 +22,7 @@ pub use crate::render::FrameTiming;
 pub use offscreen::Offscreen;
 pub use present::DisplayPass;
 pub use probe::FormatProbe;
-pub(crate) use renderer::{composite_only, not_prepared};
+pub(crate) use renderer::{composite_only, not_prepared, resolve_frame};
 pub use renderer::{GpuMethod, GpuRenderer};
 pub use scene_binding::{
     scene_bind_group_layout, GpuTransferFunction, SceneBinding, SceneUniforms, LUT_SIZE,

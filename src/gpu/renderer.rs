@@ -8,6 +8,10 @@ use crate::error::{Error, Result};
 use crate::format::{CompositePath, TargetFormat};
 use crate::gpu::GpuContext;
 use crate::render::{EncodeStats, FrameSpec, Method};
+use crate::scene::classification::{
+    ClassificationCache, ClassificationChoice, ClassificationDecision, StepModel,
+};
+use crate::scene::optics::Termination;
 use crate::scene::Scene;
 
 /// A GPU rendering method: prepares a frame of a scene, then records it into a texture view
@@ -84,6 +88,27 @@ pub trait GpuMethod: GpuRenderer + Sized {
     type Options;
     /// The renderer on `ctx`.
     fn create(ctx: &GpuContext, options: Self::Options) -> Result<Self>;
+}
+
+/// A frame's classification and early-termination threshold, resolved from a method's
+/// options for `scene`: in composite mode its `auto` choices (`choice` at `step` under
+/// `model`; `termination` for the sample distance `h`); the other modes neither classify
+/// segments nor accumulate opacity, so they are post-classified without termination.
+pub(crate) fn resolve_frame(
+    classifier: &mut ClassificationCache,
+    (choice, termination): (ClassificationChoice, Termination),
+    scene: &Scene,
+    (step, model): (f64, StepModel),
+    h: f64,
+) -> (ClassificationDecision, Option<f32>) {
+    if *scene.mode() != crate::scene::mode::RenderMode::Composite {
+        let post = crate::scene::preintegration::Classification::PostClassified;
+        return (ClassificationDecision::fixed(post), None);
+    }
+    (
+        classifier.resolve(choice, scene, step, model),
+        termination.threshold(h / scene.volume().min_spacing()),
+    )
 }
 
 /// Refuses a scene in a mode other than composite that `method` would draw `how` (streamed

@@ -384,22 +384,15 @@ impl Raycaster {
     fn upload(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Option<Vec<usize>>> {
         let h = spec.sample_distance(scene)?;
         let mode = scene.mode();
-        // Classification and early termination are the compositing integral's: the other
-        // modes neither classify segments nor accumulate opacity.
         let composite = *mode == RenderMode::Composite;
-        self.decision = if composite {
-            self.classifier
-                .resolve(self.options.classification, scene, h, StepModel::Along)
-        } else {
-            ClassificationDecision::fixed(Classification::PostClassified)
-        };
-        self.threshold = if composite {
-            self.options
-                .early_termination
-                .threshold(h / scene.volume().min_spacing())
-        } else {
-            None
-        };
+        let o = &self.options;
+        (self.decision, self.threshold) = crate::gpu::resolve_frame(
+            &mut self.classifier,
+            (o.classification, o.early_termination),
+            scene,
+            (h, StepModel::Along),
+            h,
+        );
         let iso = crate::gpu::scene_binding::iso_values_normalised(scene);
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();

@@ -16,8 +16,9 @@ fn volslice() -> Command {
 }
 
 /// Every key the stats JSON promises.
-const KEYS: [&str; 20] = [
+const KEYS: [&str; 21] = [
     "method",
+    "mode",
     "format",
     "composite",
     "backend",
@@ -402,8 +403,46 @@ fn brick_size_bricks_the_volume(backend: &Backend) {
     }
 }
 
+/// `--mode` and `--iso` reach every method and the stats say which mode ran; mode arguments
+/// that do not fit together are refused before rendering, naming the flag.
+fn modes_render_with_every_method(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    for method in ["reference", "raycast", "axis", "view"] {
+        for (flags, mode) in [
+            (&["--mode", "mip"][..], "mip"),
+            (&["--mode", "average"][..], "average"),
+            (&["--iso", "0.5", "--iso-output", "depth"][..], "iso 0.5 (depth)"),
+        ] {
+            let mut args = vec!["--method", method];
+            args.extend_from_slice(flags);
+            let v = render_stats(dir.path(), Some(backend.name), &args);
+            assert_eq!(v["mode"], mode, "{method} {flags:?}");
+        }
+    }
+    for (flags, word) in [
+        (&["--mode", "iso"][..], "--iso"),
+        (&["--iso-output", "depth"][..], "--iso-output"),
+        (&["--mode", "mip", "--iso", "0.5"][..], "iso"),
+        (&["--iso", "0.5", "--iso-refinement", "17"][..], "iso-refinement"),
+        (&["--mode", "maximum"][..], "maximum"),
+    ] {
+        let out = volslice()
+            .args(["render", "--phantom", "sphere", "--phantom-size", "8", "--size", "8x8"])
+            .args(flags)
+            .arg("--out")
+            .arg(dir.path().join("refused.png"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{flags:?} was accepted");
+        assert!(err.contains(word), "{flags:?}: {err}");
+        assert!(!dir.path().join("refused.png").exists());
+    }
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
+        gpu!(modes_render_with_every_method),
         cpu!(reference_stats_have_every_key),
         gpu!(gpu_stats_have_every_key_on_each_backend),
         cpu!(bad_frames_and_stats_paths_fail_before_rendering),

@@ -180,10 +180,10 @@ try {
   // The View select and the Mode select (with the isosurface value at the middle of the CT
   // phantom's range, -1000..2000 HU), each against the command line's flags.
   const selects = [
-    ['view_anterior', { '#view': 'anterior' }, ['--view', 'anterior'], 10, 5],
-    ['mode_mip', { '#mode': 'mip' }, ['--mode', 'mip'], 30, 20],
-    ['mode_average', { '#mode': 'average' }, ['--mode', 'average'], 30, 20],
-    ['mode_iso', { '#mode': 'iso' }, ['--iso', '500'], 30, 20],
+    ['view_anterior', { '#view': 'anterior', '#mode': 'composite' }, ['--view', 'anterior'], 10, 5],
+    ['mode_mip', { '#view': 'auto', '#mode': 'mip' }, ['--mode', 'mip'], 30, 20],
+    ['mode_average', { '#view': 'auto', '#mode': 'average' }, ['--mode', 'average'], 30, 20],
+    ['mode_iso', { '#view': 'auto', '#mode': 'iso' }, ['--iso', '500'], 30, 20],
   ];
   for (const [label, choice, flags, az, el] of selects) {
     for (const [sel, value] of Object.entries(choice)) await page.selectOption(sel, value);

@@ -28,20 +28,16 @@ impl AxisAlignedSlicer {
             SliceSpacing::AlongAxis => (h, StepModel::AxisAligned),
             SliceSpacing::Layers => (scene.volume().min_spacing(), StepModel::AxisAligned),
         };
-        // Classification and termination are compositing's; the other modes are one pass.
-        self.decision = if composite {
-            self.classifier
-                .resolve(self.options.classification, scene, step, model)
-        } else {
-            ClassificationDecision::fixed(Classification::PostClassified)
-        };
-        let threshold = if composite {
-            self.options
-                .early_termination
-                .threshold(h / scene.volume().min_spacing())
-        } else {
-            None
-        };
+        // The other modes are one pass of every slice.
+        let o = &self.options;
+        let threshold;
+        (self.decision, threshold) = crate::gpu::resolve_frame(
+            &mut self.classifier,
+            (o.classification, o.early_termination),
+            scene,
+            (step, model),
+            h,
+        );
         self.compositor.set_frame(
             self.decision.chosen.is_preintegrated(),
             threshold,

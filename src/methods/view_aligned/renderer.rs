@@ -48,21 +48,16 @@ impl GpuRenderer for ViewAlignedSlicer {
         }
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let h = spec.sample_distance(scene)?;
-        // Classification and termination are compositing's; the other modes are one pass.
+        // The other modes are one pass of every plane.
         let composite = mode.composite();
-        self.decision = if composite {
-            self.classifier
-                .resolve(self.options.classification, scene, h, StepModel::Along)
-        } else {
-            ClassificationDecision::fixed(Classification::PostClassified)
-        };
-        self.threshold = if composite {
-            self.options
-                .early_termination
-                .threshold(h / scene.volume().min_spacing())
-        } else {
-            None
-        };
+        let o = &self.options;
+        (self.decision, self.threshold) = crate::gpu::resolve_frame(
+            &mut self.classifier,
+            (o.classification, o.early_termination),
+            scene,
+            (h, StepModel::Along),
+            h,
+        );
         self.compositor.set_frame(
             self.decision.chosen.is_preintegrated(),
             self.threshold,
