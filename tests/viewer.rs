@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::harness::{self, gpu, note, Backend};
+use common::harness::{self, cpu, gpu, note, Backend};
 
 use std::path::Path;
 use std::process::Command;
@@ -116,6 +116,18 @@ fn mode_switch_is_live(backend: &Backend) {
         }
         assert_eq!(frames[0].pixels(), frames[n - 1].pixels());
     }
+}
+
+/// The window opens at 85% of the screen, never below 800x520 where the screen has room (the
+/// panel and a useful view), never past the screen, and 1024x640 where the screen is unknown.
+fn window_size_suits_the_screen() {
+    use volslice::viewer::window_size_for;
+    assert_eq!(window_size_for(None), (1024, 640));
+    assert_eq!(window_size_for(Some((1920, 1080))), (1632, 918));
+    assert_eq!(window_size_for(Some((1280, 800))), (1088, 680));
+    assert_eq!(window_size_for(Some((900, 600))), (800, 520));
+    assert_eq!(window_size_for(Some((640, 480))), (640, 480));
+    assert_eq!(window_size_for(Some((0, 0))), (1024, 640));
 }
 
 fn have(cmd: &str) -> bool {
@@ -244,6 +256,7 @@ fn main() -> std::process::ExitCode {
     harness::run(vec![
         gpu!(quality_drop_keeps_brightness),
         gpu!(mode_switch_is_live),
+        cpu!(window_size_suits_the_screen),
         gpu!(window_autotest_under_xvfb),
     ])
 }

@@ -81,6 +81,17 @@ impl ViewerMode {
     pub fn name(self) -> &'static str {
         crate::scene::mode::MODE_NAMES[self as usize]
     }
+
+    /// The viewer's mode for a scene's, with an isosurface's first value.
+    pub fn of(mode: &RenderMode) -> (ViewerMode, Option<f64>) {
+        match mode {
+            RenderMode::Composite => (ViewerMode::Composite, None),
+            RenderMode::Maximum => (ViewerMode::Maximum, None),
+            RenderMode::Minimum => (ViewerMode::Minimum, None),
+            RenderMode::Average => (ViewerMode::Average, None),
+            RenderMode::Isosurface(iso) => (ViewerMode::Isosurface, iso.values().first().copied()),
+        }
+    }
 }
 
 impl Default for Settings {

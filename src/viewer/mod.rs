@@ -45,8 +45,8 @@ pub struct ViewerOptions {
     pub scene: Scene,
     /// The starting settings.
     pub settings: Settings,
-    /// Window size in physical pixels.
-    pub size: (u32, u32),
+    /// Window size in physical pixels; `None` suits it to the screen ([`window_size_for`]).
+    pub size: Option<(u32, u32)>,
     /// Window title.
     pub title: String,
     /// Self-test: after startup, drag the volume and switch the method through the viewer's
@@ -57,17 +57,29 @@ pub struct ViewerOptions {
 }
 
 impl ViewerOptions {
-    /// A 1024x640 window on `scene` with the default settings.
+    /// A window suited to the screen on `scene` with the default settings.
     pub fn new(scene: Scene) -> ViewerOptions {
         ViewerOptions {
             scene,
             settings: Settings::default(),
-            size: (1024, 640),
+            size: None,
             title: "volslice view".into(),
             autotest: None,
             validation: None,
         }
     }
+}
+
+/// The window size the viewer opens at on a screen of `screen` physical pixels (`None`:
+/// unknown): 85% of it each way, so that the panel and a large view fit with the desktop's
+/// bars around them, at least 800x520 where the screen has room (the panel's 270 pixels and a
+/// useful view), 1024x640 where the screen is unknown.
+pub fn window_size_for(screen: Option<(u32, u32)>) -> (u32, u32) {
+    let Some((sw, sh)) = screen.filter(|&(w, h)| w > 0 && h > 0) else {
+        return (1024, 640);
+    };
+    let fit = |s: u32, min: u32| ((f64::from(s) * 0.85) as u32).max(min.min(s));
+    (fit(sw, 800), fit(sh, 520))
 }
 
 /// Opens the window and runs until it closes (or the self-test ends). Needs a display

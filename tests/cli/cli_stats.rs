@@ -411,7 +411,10 @@ fn modes_render_with_every_method(backend: &Backend) {
         for (flags, mode) in [
             (&["--mode", "mip"][..], "mip"),
             (&["--mode", "average"][..], "average"),
-            (&["--iso", "0.5", "--iso-output", "depth"][..], "iso 0.5 (depth)"),
+            (
+                &["--iso", "0.5", "--iso-output", "depth"][..],
+                "iso 0.5 (depth)",
+            ),
         ] {
             let mut args = vec!["--method", method];
             args.extend_from_slice(flags);
@@ -423,11 +426,22 @@ fn modes_render_with_every_method(backend: &Backend) {
         (&["--mode", "iso"][..], "--iso"),
         (&["--iso-output", "depth"][..], "--iso-output"),
         (&["--mode", "mip", "--iso", "0.5"][..], "iso"),
-        (&["--iso", "0.5", "--iso-refinement", "17"][..], "iso-refinement"),
+        (
+            &["--iso", "0.5", "--iso-refinement", "17"][..],
+            "iso-refinement",
+        ),
         (&["--mode", "maximum"][..], "maximum"),
     ] {
         let out = volslice()
-            .args(["render", "--phantom", "sphere", "--phantom-size", "8", "--size", "8x8"])
+            .args([
+                "render",
+                "--phantom",
+                "sphere",
+                "--phantom-size",
+                "8",
+                "--size",
+                "8x8",
+            ])
             .args(flags)
             .arg("--out")
             .arg(dir.path().join("refused.png"))

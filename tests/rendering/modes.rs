@@ -241,6 +241,63 @@ fn projection_error_falls_with_the_step(backend: &Backend) {
     }
 }
 
+/// The same on the shared MRI head (181x217x181 u8, cut at four of its faces, seen from
+/// anterior at an oblique angle): the maximum projection's RMS error against the exact one
+/// falls with the step for every method, the slicers within 2x of the ray caster.
+fn mip_error_on_a_real_head(backend: &Backend) {
+    let (mut methods, rounding) = gpu_methods(&backend.ctx);
+    let head = crate::common::fixtures::mri_head(Camera::orbit(33.0, 12.0));
+    let (lo, hi) = head.volume().value_range();
+    let scene = Scene::new(head.volume_arc().clone(), grey_ramp(lo, hi))
+        .with_camera(head.camera)
+        .with_mode(RenderMode::Maximum);
+    let spec = FrameSpec::new(40, 40);
+    let reference = ReferenceRenderer::new()
+        .render(&scene, &spec)
+        .unwrap()
+        .image;
+    let mut rms_of: Vec<Vec<f64>> = Vec::new();
+    for (name, r) in &mut methods {
+        let row: Vec<(f64, f64)> = STEPS
+            .iter()
+            .map(|&h| {
+                let got = r
+                    .render(&scene, &spec.with_sample_distance(h))
+                    .unwrap()
+                    .image;
+                errors(&got, &reference)
+            })
+            .collect();
+        let line: Vec<String> = STEPS
+            .iter()
+            .zip(&row)
+            .map(|(h, (m, r))| format!("{h}: max {m:.2e} rms {r:.2e}"))
+            .collect();
+        note!("{} {name} mri head mip: {}", backend.name, line.join(", "));
+        Bound {
+            max: (row[0].1 / 4.0).max(4.0 * rounding),
+            reason: "first order: eight times finer, at least four times smaller",
+        }
+        .check(
+            format!("{} {name} mri head mip rms at 0.125", backend.name),
+            row[3].1,
+        );
+        rms_of.push(row.iter().map(|(_, r)| *r).collect());
+    }
+    for (m, rms) in rms_of.iter().enumerate().skip(1) {
+        for (i, h) in STEPS.iter().enumerate() {
+            Bound {
+                max: 2.0 * rms_of[0][i] + 4.0 * rounding,
+                reason: "the issue's bound: a slicer within 2x of the ray caster",
+            }
+            .check(
+                format!("{} {} mri head mip rms at {h}", backend.name, methods[m].0),
+                rms[i],
+            );
+        }
+    }
+}
+
 /// The steps the convergence is measured at, in voxels.
 const STEPS: [f64; 4] = [1.0, 0.5, 0.25, 0.125];
 
@@ -500,6 +557,7 @@ pub(crate) fn tests() -> Vec<Test> {
     vec![
         gpu!(projections_equal_the_reference_where_sampling_cannot_miss),
         gpu!(projection_error_falls_with_the_step),
+        gpu!(mip_error_on_a_real_head).needs_data(crate::common::fixtures::MRI_HEAD),
         gpu!(projection_skipping_leaves_the_image_unchanged),
         gpu!(isosurface_depth_error),
         gpu!(isosurface_shading_and_skipping),

@@ -25,9 +25,10 @@ pub(crate) struct ViewArgs {
     /// cannot blend it), rgba8unorm, rgba16float or rgba32float.
     #[arg(long, default_value = "auto")]
     pub(crate) format: String,
-    /// Window size WxH in pixels.
-    #[arg(long, default_value = "1024x640")]
-    pub(crate) size: String,
+    /// Window size WxH in pixels [default: 85% of the screen each way, at least 800x520
+    /// where it has room].
+    #[arg(long)]
+    pub(crate) size: Option<String>,
     /// Self-test: drag the volume, switch the method, write a screenshot of the window to
     /// this PNG and exit (0 when the drag rotated and the switch took).
     #[arg(long)]
@@ -45,7 +46,7 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
             a.method
         );
     }
-    let (w, h) = parse_size(&a.size)?;
+    let size = a.size.as_deref().map(parse_size).transpose()?;
     let scene = a.scene.scene()?;
     eprintln!("volslice view: {}", SceneArgs::describe(&scene));
     let mut options = ViewerOptions::new(scene);
@@ -58,7 +59,12 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
         shading: a.scene.shading,
         ..Settings::default()
     };
-    options.size = (w, h);
+    // --mode and --iso start the viewer in that mode (its menu offers one isosurface: the
+    // first value).
+    let (mode, iso_value) = volslice::viewer::ViewerMode::of(options.scene.mode());
+    options.settings.mode = mode;
+    options.settings.iso_value = iso_value;
+    options.size = size;
     if let Some(p) = a.scene.volume.as_ref() {
         options.title = format!("volslice view - {}", p.display());
     }

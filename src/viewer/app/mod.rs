@@ -212,7 +212,13 @@ fn create_frame_texture(ctx: &GpuContext, config: &wgpu::SurfaceConfiguration) -
 
 impl Running {
     pub(super) fn new(event_loop: &ActiveEventLoop, options: ViewerOptions) -> Result<Running> {
-        let (w, h) = options.size;
+        let screen = event_loop
+            .primary_monitor()
+            .or_else(|| event_loop.available_monitors().next())
+            .map(|m| (m.size().width, m.size().height));
+        let (w, h) = options
+            .size
+            .unwrap_or_else(|| super::window_size_for(screen));
         let attrs = Window::default_attributes()
             .with_title(options.title.clone())
             .with_inner_size(PhysicalSize::new(w.max(64), h.max(64)));
