@@ -108,6 +108,40 @@ fn quick_sweep_writes_a_complete_csv(backend: &Backend) {
     assert!(!result.markdown_tables().is_empty());
 }
 
+/// The sweep's mode axis: each mode other than composite is its own scene, named after it,
+/// with every entry's rows measured against the reference in that mode.
+fn sweep_modes_are_scenes_of_their_own(backend: &Backend) {
+    let p = Phantom::Sphere;
+    let scene = Scene::new(p.volume(16).unwrap(), p.transfer_function());
+    let scenes = [SweepScene::new("sphere", scene)];
+    let config = SweepConfig {
+        formats: vec![volslice::gpu::TargetFormat::Rgba32Float],
+        sample_distances_vox: vec![1.0],
+        modes: vec![
+            volslice::scene::mode::RenderMode::Composite,
+            volslice::scene::mode::RenderMode::Maximum,
+            volslice::scene::mode::RenderMode::parse("iso", Some(&[0.5])).unwrap(),
+        ],
+        ..SweepConfig::quick()
+    };
+    let result = sweep::run(&backend.ctx, &scenes, &config, &mut |_| {}).unwrap();
+    assert!(result.skipped.is_empty(), "{:?}", result.skipped);
+    for name in ["sphere", "sphere (mip)", "sphere (iso 0.5)"] {
+        let rows: Vec<_> = result.rows.iter().filter(|r| r.scene == name).collect();
+        assert_eq!(rows.len(), config.entries.len(), "{} {name}", backend.name);
+        // Each is measured against its own mode's reference: the methods agree with it.
+        for r in rows {
+            assert!(
+                r.metrics.psnr_color > 25.0,
+                "{} {name} {}: {}",
+                backend.name,
+                r.label,
+                r.metrics.psnr_color
+            );
+        }
+    }
+}
+
 fn proxy_timing_and_sample_counts() {
     let v = Phantom::Sphere.volume(32).unwrap();
     let scene = Scene::new(v, Phantom::Sphere.transfer_function());
@@ -172,6 +206,7 @@ fn fragment_ladder_measures_every_rung(backend: &Backend) {
 
 pub(crate) fn tests() -> Vec<Test> {
     vec![
+        gpu!(sweep_modes_are_scenes_of_their_own),
         gpu!(quick_sweep_writes_a_complete_csv),
         cpu!(proxy_timing_and_sample_counts),
         gpu!(fragment_ladder_measures_every_rung),

@@ -78,6 +78,7 @@ use crate::methods::reference::{ray_box, ReferenceRenderer};
 use crate::methods::MethodConfig;
 use crate::render::{FrameSpec, Method, Renderer};
 use crate::scene::camera::CameraFrame;
+use crate::scene::mode::RenderMode;
 use crate::scene::optics::Termination;
 use crate::scene::preintegration::{Classification, PreintegrationTable};
 use crate::scene::transfer::{ControlPoint, TransferFunction};
@@ -126,6 +127,10 @@ pub struct SweepConfig {
     pub repeats: usize,
     /// Sample distance of the CPU f64 reference, in voxels.
     pub reference_step_vox: f64,
+    /// The rendering modes each scene is swept in (composite by default); a scene in another
+    /// mode is reported as `name (mode)`, against the reference's exact projection or
+    /// surface.
+    pub modes: Vec<RenderMode>,
 }
 
 /// The sweep's standard line-up: the ray caster marching every step, the ray caster with
@@ -215,6 +220,7 @@ impl SweepConfig {
             warmup: 1,
             repeats: 3,
             reference_step_vox: 0.25,
+            modes: vec![RenderMode::Composite],
         }
     }
 
@@ -245,6 +251,9 @@ impl SweepConfig {
                 "sample-distances",
                 "need at least one finite positive sample distance",
             ));
+        }
+        if self.modes.is_empty() {
+            return Err(Error::param("modes", "need at least one rendering mode"));
         }
         if !(self.reference_step_vox.is_finite() && self.reference_step_vox > 0.0) {
             return Err(Error::param(
@@ -403,7 +412,20 @@ pub fn run(
     }
     let start = Instant::now();
     let cells = config.sample_distances_vox.len() * config.formats.len();
-    let total = scenes.len() * (1 + cells * (1 + config.entries.len()));
+    let total = scenes.len() * config.modes.len() * (1 + cells * (1 + config.entries.len()));
+    // Each scene in each mode, composite keeping the scene's own name.
+    let scenes: Vec<SweepScene> = scenes
+        .iter()
+        .flat_map(|sc| {
+            config.modes.iter().map(move |mode| SweepScene {
+                name: match mode {
+                    RenderMode::Composite => sc.name.clone(),
+                    m => format!("{} ({m})", sc.name),
+                },
+                scene: sc.scene.clone().with_mode(mode.clone()),
+            })
+        })
+        .collect();
     let mut done = 0;
     let mut step = |done: &mut usize, message: String| {
         progress(&Progress {
@@ -419,7 +441,7 @@ pub fn run(
     let mut rows = Vec::new();
     let mut skipped = Vec::new();
     let mut references = Vec::new();
-    for sc in scenes {
+    for sc in &scenes {
         let scene = &sc.scene;
         let voxel = scene.volume().min_spacing();
         let ref_h = config.reference_step_vox * voxel;

@@ -14,6 +14,7 @@ use volslice::gpu::{CompositePath, GpuContext, TargetFormat};
 use volslice::measure::ladder::{self, FragmentLadder, Rung};
 use volslice::measure::sweep::{self, ProxyTiming, SkipSpeedup, Sweep, SweepConfig, SweepScene};
 use volslice::methods::MethodConfig;
+use volslice::scene::mode::RenderMode;
 use volslice::scene::phantom::Phantom;
 use volslice::Method;
 use volslice::{FrameSpec, Scene};
@@ -52,6 +53,11 @@ pub(crate) struct SweepArgs {
     /// Framebuffer formats, comma-separated.
     #[arg(long, default_value = "rgba8unorm,rgba16float,rgba32float")]
     pub(crate) formats: String,
+    /// Rendering modes each scene is swept in, comma-separated: composite, mip, minip,
+    /// average, iso=V (an isosurface at V in data units); each mode other than composite is
+    /// reported as its own scene, `name (mode)`.
+    #[arg(long, default_value = "composite")]
+    pub(crate) modes: String,
     /// Timed frames per configuration (default 3; 1 with --quick); the median is reported.
     #[arg(long)]
     pub(crate) repeats: Option<usize>,
@@ -109,6 +115,22 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
         config.sample_distances_vox = parse_list(s, "sample-distances")?;
     }
     config.formats = parse_list::<TargetFormat>(&a.formats, "formats")?;
+    config.modes = a
+        .modes
+        .split(',')
+        .map(|m| {
+            let m = m.trim();
+            match m.split_once('=') {
+                Some(("iso", v)) => {
+                    let v: f64 = v
+                        .parse()
+                        .with_context(|| format!("--modes {m:?}: {v:?} is not a number"))?;
+                    Ok(RenderMode::parse("iso", Some(&[v]))?)
+                }
+                _ => Ok(RenderMode::parse(m, None)?),
+            }
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
     if let Some(r) = a.repeats {
         config.repeats = r;
     }
