@@ -32,13 +32,41 @@ struct Scene {
     // integer formats hold the data's codes, the float formats normalised values).
     value_map: vec4<f32>,
     // Isosurfaces (modes.wgsl): x the number of values in iso, y 1 to write the crossing's
-    // distance along the ray instead of its colour; z, w unused.
+    // distance along the ray instead of its colour; z the number of clipping planes in clip;
+    // w unused.
     mode: vec4<f32>,
     // The isosurface values, normalised as the volume's samples are, ascending.
     iso: array<vec4<f32>, 2>,
+    // Clipping planes in the box frame (scene::clip): xyz the unit normal n, w the distance d;
+    // each keeps n . p <= d.
+    clip: array<vec4<f32>, 6>,
 }
 
 @group(0) @binding(0) var<uniform> scene: Scene;
+
+// The part of [t.x, t.y] of the ray o + t d (box frame, world units) that every clipping plane
+// keeps (scene::clip::cut_interval): empty (y <= x) where none is.
+fn clip_interval(o: vec3<f32>, d: vec3<f32>, t: vec2<f32>) -> vec2<f32> {
+    var out = t;
+    for (var i = 0u; i < u32(scene.mode.z); i += 1u) {
+        let p = scene.clip[i];
+        let along = dot(p.xyz, d);
+        let at_origin = dot(p.xyz, o);
+        if (along == 0.0) {
+            if (at_origin > p.w) {
+                out.y = out.x;
+            }
+            continue;
+        }
+        let tc = (p.w - at_origin) / along;
+        if (along > 0.0) {
+            out.y = min(out.y, tc);
+        } else {
+            out.x = max(out.x, tc);
+        }
+    }
+    return out;
+}
 
 // The normalised value of a (filtered) volume texel: the one place every method maps the
 // texture's contents to the transfer function's coordinate. Twin of `VolumeFormat::decode`.

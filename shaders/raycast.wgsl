@@ -129,9 +129,11 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
     let bmin = scene.box_min.xyz;
     let bmax = scene.box_max.xyz;
     let tb = ray_box(o, d, bmin, bmax);
-    // Rays start on the near plane: a camera inside the box sees from there on.
-    let t0 = max(tb.x, 0.0);
-    let t1 = tb.y;
+    // Rays start on the near plane: a camera inside the box sees from there on; the clipping
+    // planes cut the interval before the lattice is placed on it (scene::clip).
+    let cut = clip_interval(o, d, vec2<f32>(max(tb.x, 0.0), tb.y));
+    let t0 = cut.x;
+    let t1 = cut.y;
     let start = carried(frag);
     if (!(t1 > t0) || start.a >= rc.opts.x) {
         return start;

@@ -100,9 +100,16 @@ fn pixel_ray(pix: vec2<f32>) -> PixelRay {
     let tb = (vec3<f32>(1.0) - r.o_tex) * inv_dir;
     let lo3 = min(ta, tb);
     let hi3 = max(ta, tb);
-    // Rays start on the near plane (t = 0): a camera inside the box sees from there on.
-    r.t0 = max(max(max(lo3.x, lo3.y), lo3.z), 0.0);
-    r.t1 = min(min(hi3.x, hi3.y), hi3.z);
+    // Rays start on the near plane (t = 0): a camera inside the box sees from there on. The
+    // clipping planes cut the interval (world units: the same t), so that the nearest and
+    // farthest planes' partial slabs end at the cut, as they end at the box's faces.
+    let cut = clip_interval(
+        scene.box_min.xyz + r.o_tex / va.inv_size.xyz,
+        r.d_tex / va.inv_size.xyz,
+        vec2<f32>(max(max(max(lo3.x, lo3.y), lo3.z), 0.0), min(min(hi3.x, hi3.y), hi3.z)),
+    );
+    r.t0 = cut.x;
+    r.t1 = cut.y;
     return r;
 }
 

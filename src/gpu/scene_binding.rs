@@ -52,6 +52,8 @@ pub struct SceneUniforms {
     pub mode: [f32; 4],
     /// The isosurface values, normalised over the volume's value range.
     pub iso: [[f32; 4]; 2],
+    /// The clipping planes in the box frame (normal, distance); `mode[2]` counts them.
+    pub clip: [[f32; 4]; 6],
 }
 
 impl SceneUniforms {
@@ -64,6 +66,7 @@ impl SceneUniforms {
         let dims = v.dims();
         let light = scene.shading();
         let iso = iso_uniforms(scene);
+        let clip = scene.clip_planes_in_box_frame();
         // Gradient threshold in normalised units per world unit, matching the reference's
         // threshold in data units per world unit (optics::MIN_GRADIENT scaled by the range).
         let grad_threshold = if hi > lo {
@@ -101,8 +104,16 @@ impl SceneUniforms {
             ],
             preint: [0.0; 4],
             value_map: [1.0, 0.0, 0.0, 0.0],
-            mode: iso.0,
+            mode: [iso.0[0], iso.0[1], clip.len() as f32, 0.0],
             iso: iso.1,
+            clip: {
+                let mut c = [[0.0; 4]; 6];
+                for (slot, p) in c.iter_mut().zip(&clip) {
+                    let n = p.normal();
+                    *slot = [n.x as f32, n.y as f32, n.z as f32, p.distance() as f32];
+                }
+                c
+            },
         }
     }
 

@@ -53,7 +53,8 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
                 preint,
                 value_map,
                 mode,
-                iso
+                iso,
+                clip
             ]
         ),
         mirrored!(

@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod classification;
+pub mod clip;
 pub mod histogram;
 pub mod mode;
 pub mod optics;
@@ -18,6 +19,7 @@ use std::sync::Arc;
 use crate::error::Result;
 use crate::scene::camera::{Camera, CameraFrame};
 use crate::scene::classification::ClassificationDecision;
+use crate::scene::clip::ClipPlane;
 use crate::scene::mode::RenderMode;
 use crate::scene::optics::Light;
 use crate::scene::transfer::TransferFunction;
@@ -37,6 +39,7 @@ pub struct Scene {
     part: Option<VoxelBox>,
     classification: Option<ClassificationDecision>,
     mode: RenderMode,
+    clip: Vec<ClipPlane>,
 }
 
 impl Scene {
@@ -50,6 +53,7 @@ impl Scene {
             part: None,
             classification: None,
             mode: RenderMode::Composite,
+            clip: Vec::new(),
         }
     }
 
@@ -114,6 +118,25 @@ impl Scene {
     /// Sets the rendering mode.
     pub fn set_mode(&mut self, mode: RenderMode) {
         self.mode = mode;
+    }
+
+    /// Returns the scene cut by clipping planes (world frame, at most
+    /// [`clip::MAX_CLIP_PLANES`]; see [`clip`]), replacing any it had.
+    pub fn with_clip_planes(mut self, planes: Vec<ClipPlane>) -> Result<Scene> {
+        clip::check_planes(&planes)?;
+        self.clip = planes;
+        Ok(self)
+    }
+
+    /// The clipping planes, in the world frame.
+    pub fn clip_planes(&self) -> &[ClipPlane] {
+        &self.clip
+    }
+
+    /// The clipping planes in the box frame the renderers work in.
+    pub fn clip_planes_in_box_frame(&self) -> Vec<ClipPlane> {
+        let r = self.volume.world_from_box();
+        self.clip.iter().map(|p| p.in_box_frame(r)).collect()
     }
 
     /// Returns the scene with another camera.

@@ -11,6 +11,7 @@ mod common;
 mod artifacts;
 mod axis_aligned;
 mod bricking;
+mod clipping;
 mod embedding;
 mod gpu_smoke;
 mod metrics;
@@ -36,6 +37,7 @@ fn main() -> std::process::ExitCode {
         ("artifacts", artifacts::tests()),
         ("axis_aligned", axis_aligned::tests()),
         ("bricking", bricking::tests()),
+        ("clipping", clipping::tests()),
         ("embedding", embedding::tests()),
         ("gpu_smoke", gpu_smoke::tests()),
         ("metrics", metrics::tests()),

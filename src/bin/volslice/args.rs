@@ -85,6 +85,12 @@ pub(crate) struct SceneArgs {
     /// within 0.01 voxel at one sample per voxel on the sphere phantom.
     #[arg(long, default_value_t = volslice::scene::mode::DEFAULT_ISO_REFINEMENT)]
     pub(crate) iso_refinement: u32,
+    /// A clipping plane keeping NX x + NY y + NZ z <= D, in the world frame (the patient
+    /// axes centred on the volume, millimetres for an oriented volume; docs/CONVENTIONS.md);
+    /// repeat for up to 6. The ray caster, view-aligned slicing and the reference cut each
+    /// ray exactly at the plane; axis-aligned slicing refuses it (for now).
+    #[arg(long, value_name = "NX,NY,NZ,D", allow_hyphen_values = true)]
+    pub(crate) clip: Vec<String>,
 }
 
 /// `--iso-output`.
@@ -125,7 +131,13 @@ impl SceneArgs {
         Ok(Scene::new(Arc::new(volume), tf)
             .with_camera(camera)
             .with_light(light)
-            .with_mode(self.render_mode()?))
+            .with_mode(self.render_mode()?)
+            .with_clip_planes(
+                self.clip
+                    .iter()
+                    .map(|c| volslice::scene::clip::ClipPlane::parse(c))
+                    .collect::<volslice::Result<Vec<_>>>()?,
+            )?)
     }
 
     /// The rendering mode of `--mode`, `--iso` and `--iso-output`.

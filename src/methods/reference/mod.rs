@@ -240,6 +240,8 @@ struct RayIntegrator<'a> {
     stop_at: f64,
     preintegrated: bool,
     mode: &'a RenderMode,
+    /// The clipping planes in the box frame.
+    clip: Vec<crate::scene::clip::ClipPlane>,
 }
 
 impl<'a> RayIntegrator<'a> {
@@ -268,6 +270,7 @@ impl<'a> RayIntegrator<'a> {
             stop_at: options.early_termination.unwrap_or(2.0),
             preintegrated: classification.is_preintegrated(),
             mode: scene.mode(),
+            clip: scene.clip_planes_in_box_frame(),
         }
     }
 
@@ -280,7 +283,9 @@ impl<'a> RayIntegrator<'a> {
         let Some((enter, t1)) = ray_box(ray, self.bmin, self.bmax) else {
             return (acc.color, acc.alpha);
         };
-        let t0 = enter.max(0.0);
+        // The clipping planes cut the interval before any sample is placed: the piece from
+        // the cut to the first sample is classified with its own length.
+        let (t0, t1) = crate::scene::clip::cut_interval(&self.clip, ray, (enter.max(0.0), t1));
         if t1 <= t0 {
             return (acc.color, acc.alpha);
         }

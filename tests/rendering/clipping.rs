@@ -1,0 +1,201 @@
+//! Clipping planes (`scene::clip`): the reference against the closed-form integral of the
+//! clipped ray, the GPU methods that clip (the ray caster, view-aligned slicing) against the
+//! reference with no more error at the cut than elsewhere, and axis-aligned slicing refusing
+//! planes by name until it clips.
+
+use crate::common::fixtures::{constant_box, data_path, MRI_HEAD};
+use crate::common::harness::{cpu, gpu, note, Backend, Test};
+use crate::common::tolerance::Bound;
+
+use glam::DVec3;
+
+use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
+use volslice::methods::reference::{ray_box, ReferenceRenderer};
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::scene::clip::ClipPlane;
+use volslice::scene::phantom::Phantom;
+use volslice::{Camera, Error, FrameSpec, Image, Renderer, Scene};
+
+/// An oblique plane through the box, off its centre.
+fn oblique() -> ClipPlane {
+    ClipPlane::new(DVec3::new(0.6, -0.3, 0.74), 1.3).unwrap()
+}
+
+/// A box of constant extinction cut by an oblique plane: each pixel's opacity is
+/// `1 - (1 - a)^(L / d0)` for the length L of its ray inside the box and the kept half-space,
+/// computed here from the slab method and the plane on its own; the reference gives it to f64
+/// rounding, at any step.
+fn reference_is_the_closed_form_of_the_clipped_ray() {
+    let plane = oblique();
+    let a = 0.2;
+    let scene = constant_box(16, a)
+        .with_camera(Camera::orbit(35.0, 25.0))
+        .with_clip_planes(vec![plane])
+        .unwrap();
+    let spec = FrameSpec::new(24, 24).with_sample_distance(0.7);
+    let image = ReferenceRenderer::new()
+        .render(&scene, &spec)
+        .unwrap()
+        .image;
+    let cam = scene.camera_frame(24, 24).unwrap();
+    let (lo, hi) = (scene.volume().box_min(), scene.volume().box_max());
+    let (mut worst, mut cut_pixels) = (0f64, 0);
+    for y in 0..24 {
+        for x in 0..24 {
+            let ray = cam.ray(f64::from(x) + 0.5, f64::from(y) + 0.5);
+            let length = ray_box(&ray, lo, hi).map_or(0.0, |(t0, t1)| {
+                let (mut t0, mut t1) = (t0.max(0.0), t1);
+                let (n, d) = (plane.normal(), plane.distance());
+                let t = (d - n.dot(ray.origin)) / n.dot(ray.dir);
+                if n.dot(ray.dir) > 0.0 {
+                    t1 = t1.min(t);
+                } else {
+                    t0 = t0.max(t);
+                }
+                let full = ray_box(&ray, lo, hi).map_or(0.0, |(u0, u1)| u1 - u0.max(0.0));
+                if (t1 - t0).max(0.0) < full - 1e-9 {
+                    cut_pixels += 1;
+                }
+                (t1 - t0).max(0.0)
+            });
+            let want = 1.0 - (1.0 - a).powf(length);
+            let got = f64::from(image.pixels()[(y * 24 + x) as usize][3]);
+            worst = worst.max((got - want).abs());
+        }
+    }
+    note!("constant box cut obliquely: {cut_pixels} pixels cut, largest |alpha - closed form| {worst:.2e}");
+    assert!(cut_pixels > 50, "the plane cuts only {cut_pixels} pixels");
+    Bound {
+        max: 1e-6,
+        reason: "f32 storage of the image; the integral itself is exact for a constant field",
+    }
+    .check("reference against the clipped closed form", worst);
+}
+
+fn methods(backend: &Backend) -> Vec<(&'static str, Box<dyn Renderer>)> {
+    let ctx = &backend.ctx;
+    vec![
+        (
+            "raycast",
+            Box::new(RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap()),
+        ),
+        (
+            "view",
+            Box::new(ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap()),
+        ),
+    ]
+}
+
+/// On the slab phantom (smooth layers) cut by an oblique plane, at 0.25 and 0.1 voxel: the
+/// ray caster's largest error against the clipped reference stays within 1.5x of its error
+/// uncut (it places its lattice from the cut: the piece to the first sample is a segment of its
+/// own length); view-aligned slicing's RMS error within 3x of its uncut RMS (measured 1.2x at
+/// 0.25 voxel, 2.6x at 0.1). Its largest error
+/// is not bounded so: its nearest and farthest planes stand for the pieces beyond them with
+/// their own sample, and a ray whose stretch between a box face and the cut holds no plane
+/// (along the lines where the plane meets the faces) adds nothing, as rays through the box's
+/// corners do (measured: 3.8e-3 at 0.25 voxel, 1.7e-3 at 0.1, first order, against 1.9e-3 /
+/// 3.1e-4 uncut).
+fn the_cut_adds_no_error(backend: &Backend) {
+    let p = Phantom::Slab;
+    let base = Scene::new(p.volume(32).unwrap(), p.transfer_function())
+        .with_camera(Camera::orbit(30.0, 20.0));
+    let cut = base.clone().with_clip_planes(vec![oblique()]).unwrap();
+    for (name, mut r) in methods(backend) {
+        for h in [0.25, 0.1] {
+            let spec = FrameSpec::new(40, 40).with_sample_distance(h);
+            let reference = |s: &Scene| ReferenceRenderer::new().render(s, &spec).unwrap().image;
+            let err = |a: &Image, b: &Image| {
+                let d = crate::common::diff(a, b);
+                let n = (a.pixels().len() * 4) as f64;
+                let ss: f64 = a
+                    .pixels()
+                    .iter()
+                    .zip(b.pixels())
+                    .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| f64::from(x - y).powi(2)))
+                    .sum();
+                (d.max, (ss / n).sqrt())
+            };
+            let uncut = err(&r.render(&base, &spec).unwrap().image, &reference(&base));
+            let clipped = err(&r.render(&cut, &spec).unwrap().image, &reference(&cut));
+            note!(
+                "{} {name} slab at {h} voxel: uncut max {:.2e} rms {:.2e}; cut obliquely max \
+                 {:.2e} rms {:.2e}",
+                backend.name,
+                uncut.0,
+                uncut.1,
+                clipped.0,
+                clipped.1
+            );
+            let (what, got, bound) = if name == "raycast" {
+                ("max", clipped.0, 1.5 * uncut.0 + 1e-5)
+            } else {
+                ("rms", clipped.1, 3.0 * uncut.1 + 1e-6)
+            };
+            Bound {
+                max: bound,
+                reason: "the cut classified as the box faces are, per method (see above)",
+            }
+            .check(format!("{} {name} cut at {h}, {what}", backend.name), got);
+        }
+    }
+}
+
+/// The MRI head cut open by an oblique plane through tissue: each clipping method's PSNR at 0.5
+/// voxel is within 2 dB of its uncut PSNR (no ridge along the cut).
+fn head_cut_open_loses_no_accuracy(backend: &Backend) {
+    let v = volslice::io::read_volume(data_path(MRI_HEAD)).unwrap();
+    let tf = volslice::scene::transfer::presets::for_volume(&v);
+    let base = Scene::new(v, tf).with_camera(Camera::orbit(33.0, 12.0));
+    // Through the head's middle, tilted: keeps the half behind it (world frame, mm).
+    let plane = ClipPlane::new(DVec3::new(0.3, 0.8, 0.5), 5.0).unwrap();
+    let cut = base.clone().with_clip_planes(vec![plane]).unwrap();
+    let spec = FrameSpec::new(48, 48).with_sample_distance(0.5);
+    let fine = FrameSpec::new(48, 48).with_sample_distance(0.25);
+    for (name, mut r) in methods(backend) {
+        let psnr = |s: &Scene, r: &mut Box<dyn Renderer>| {
+            let reference = ReferenceRenderer::new().render(s, &fine).unwrap().image;
+            let got = r.render(s, &spec).unwrap().image;
+            volslice::measure::metrics::compare_all(&got, &reference)
+                .unwrap()
+                .psnr_rgba()
+        };
+        let (uncut, clipped) = (psnr(&base, &mut r), psnr(&cut, &mut r));
+        note!(
+            "{} {name} MRI head at 0.5 voxel: PSNR uncut {uncut:.1} dB, cut open {clipped:.1} dB",
+            backend.name
+        );
+        Bound {
+            max: 2.0,
+            reason: "the issue's bound: no extra error at the cut",
+        }
+        .check(
+            format!("{} {name} PSNR lost to the cut", backend.name),
+            uncut - clipped,
+        );
+    }
+}
+
+/// Axis-aligned slicing refuses planes with an error that says which methods clip.
+fn axis_aligned_refuses_planes(backend: &Backend) {
+    let scene = constant_box(8, 0.3)
+        .with_clip_planes(vec![oblique()])
+        .unwrap();
+    let r = AxisAlignedRenderer::new(&backend.ctx, AxisAlignedOptions::default())
+        .unwrap()
+        .render(&scene, &FrameSpec::new(8, 8));
+    match r {
+        Err(Error::Unsupported(m)) => assert!(m.contains("clip") && m.contains("raycast"), "{m}"),
+        other => panic!("expected an unsupported error, got {:?}", other.map(|_| ())),
+    }
+}
+
+pub(crate) fn tests() -> Vec<Test> {
+    vec![
+        cpu!(reference_is_the_closed_form_of_the_clipped_ray),
+        gpu!(the_cut_adds_no_error),
+        gpu!(head_cut_open_loses_no_accuracy).needs_data(MRI_HEAD),
+        gpu!(axis_aligned_refuses_planes),
+    ]
+}
