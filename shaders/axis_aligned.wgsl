@@ -337,8 +337,13 @@ fn end_share(ends: vec4<f32>, p: vec3<f32>, d: vec3<f32>, t_near: f32) -> f32 {
     let bu1 = (scene.box_max[u] - p[u]) * ku;
     let bv0 = (scene.box_min[v] - p[v]) * kv;
     let bv1 = (scene.box_max[v] - p[v]) * kv;
-    let y_enter = max(max(min(bu0, bu1), min(bv0, bv1)), -t_near * da);
-    let y_exit = min(max(bu0, bu1), max(bv0, bv1));
+    var y_enter = max(max(min(bu0, bu1), min(bv0, bv1)), -t_near * da);
+    var y_exit = min(max(bu0, bu1), max(bv0, bv1));
+    // The clipping planes cut the ray as the faces do (a ray parameter t from the sample is
+    // y = t |d[a]|).
+    let cut = clip_interval(p, d, vec2<f32>(-3e38, 3e38));
+    y_enter = max(y_enter, cut.x * da);
+    y_exit = min(y_exit, cut.y * da);
     let lo = select(y_enter, ends.z, ends.x >= y_enter);
     let hi = select(y_exit, ends.w, ends.y <= y_exit);
     return select(1.0, (hi - lo) / (ends.w - ends.z), hi > lo);
@@ -439,8 +444,10 @@ fn slice_point(r: AxisRay, inv: f32, plane: f32) -> SlicePoint {
 fn axis_ray(pix: vec2<f32>) -> AxisRay {
     var r = axis_pixel_ray(pix);
     let tb = ray_box(r.o, r.d, scene.box_min.xyz, scene.box_max.xyz);
-    r.t_enter = max(tb.x, 0.0);
-    r.t_exit = tb.y;
+    // The clipping planes cut the interval (scene::clip): the end pieces end at the cut.
+    let cut = clip_interval(r.o, r.d, vec2<f32>(max(tb.x, 0.0), tb.y));
+    r.t_enter = cut.x;
+    r.t_exit = cut.y;
     return r;
 }
 
@@ -464,7 +471,7 @@ fn slice_interior(r: AxisRay, layer: f32, j: f32) -> SliceHit {
     let t = (slice_x(j) - r.o[a]) / da;
     let uv = uv_of(r.o + r.d * t);
     if (!(t >= 0.0) || any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))
-        || !in_part(slice_x(j), uv)) {
+        || !in_part(slice_x(j), uv) || t < r.t_enter || t > r.t_exit) {
         return hit;
     }
     // The cut's slices (a part's list holds fewer).
@@ -562,7 +569,7 @@ fn in_part(plane: f32, uv: vec2<f32>) -> bool {
 // the slice's samples.
 fn in_slice(h: SlicePoint) -> bool {
     return h.t >= 0.0 && all(h.uv >= vec2<f32>(0.0)) && all(h.uv <= vec2<f32>(1.0))
-        && in_part(h.p[slicing.axes.x], h.uv);
+        && in_part(h.p[slicing.axes.x], h.uv) && clip_keeps(h.p);
 }
 
 fn slice_contribution(pix: vec2<f32>, h: SlicePoint, layer: f32, segment: f32, j: f32, ends: vec4<f32>) -> vec4<f32> {

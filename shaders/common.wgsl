@@ -68,6 +68,16 @@ fn clip_interval(o: vec3<f32>, d: vec3<f32>, t: vec2<f32>) -> vec2<f32> {
     return out;
 }
 
+// Whether every clipping plane keeps the point p (box frame).
+fn clip_keeps(p: vec3<f32>) -> bool {
+    for (var i = 0u; i < u32(scene.mode.z); i += 1u) {
+        if (dot(scene.clip[i].xyz, p) > scene.clip[i].w) {
+            return false;
+        }
+    }
+    return true;
+}
+
 // The normalised value of a (filtered) volume texel: the one place every method maps the
 // texture's contents to the transfer function's coordinate. Twin of `VolumeFormat::decode`.
 fn texel_value(t: f32) -> f32 {

@@ -87,8 +87,8 @@ pub(crate) struct SceneArgs {
     pub(crate) iso_refinement: u32,
     /// A clipping plane keeping NX x + NY y + NZ z <= D, in the world frame (the patient
     /// axes centred on the volume, millimetres for an oriented volume; docs/CONVENTIONS.md);
-    /// repeat for up to 6. The ray caster, view-aligned slicing and the reference cut each
-    /// ray exactly at the plane; axis-aligned slicing refuses it (for now).
+    /// repeat for up to 6. Every method cuts each ray's interval at the planes before placing
+    /// samples (docs/OPTIONS.md: what that costs the slicers).
     #[arg(long, value_name = "NX,NY,NZ,D", allow_hyphen_values = true)]
     pub(crate) clip: Vec<String>,
 }

@@ -16,14 +16,6 @@ impl AxisAlignedSlicer {
         if scene.part().is_some() {
             crate::gpu::composite_only(Method::AxisAligned, scene, Some("a part of a volume"))?;
         }
-        if !scene.clip_planes().is_empty() {
-            return Err(crate::Error::Unsupported(
-                "axis-aligned slicing does not clip yet (its end pieces follow the box's faces); \
-                 the ray caster (--method raycast), view-aligned slicing (--method view) and the \
-                 reference clip exactly"
-                    .into(),
-            ));
-        }
         if self.options.crossfade_deg.is_some() {
             crate::gpu::composite_only(Method::AxisAligned, scene, Some("a cross-fade"))?;
         }
