@@ -411,8 +411,14 @@ impl Raycaster {
                     .chosen
                     .is_preintegrated()
                     .then(|| preintegration::table_size(tf, range));
+                let planes = scene.clip_planes_in_box_frame();
                 let mut mode_key = vec![mode.pipeline_constant()];
                 mode_key.extend(iso.iter().map(|v| v.to_bits()));
+                // The clipping planes' bits (f32 is enough to tell them apart).
+                mode_key.extend(planes.iter().flat_map(|p| {
+                    let n = p.normal();
+                    [n.x, n.y, n.z, p.distance()].map(|v| (v as f32).to_bits())
+                }));
                 let key = (tf.version(), range, preint, mode_key);
                 if vs.occupancy_key.as_ref() != Some(&key) {
                     let mut dist = match (mode, preint) {
@@ -422,11 +428,21 @@ impl Raycaster {
                         // Bounds, not distances: a leap crosses one brick at a time.
                         (RenderMode::Maximum, _) => grid.value_bounds(true),
                         (RenderMode::Minimum, _) => grid.value_bounds(false),
-                        (_, None) => grid.skip_distances(tf, range),
-                        (_, Some(entries)) => skip_distances(
-                            &grid.occupancy_preintegrated(tf, range, entries),
-                            grid.dims(),
-                        ),
+                        (_, preint) => {
+                            let mut occ = match preint {
+                                None => grid.occupancy(tf, range),
+                                Some(entries) => grid.occupancy_preintegrated(tf, range, entries),
+                            };
+                            // Bricks the clipping planes cut away: neither marched (the ray's
+                            // interval excludes them) nor, streamed, uploaded.
+                            if !planes.is_empty() {
+                                let kept = grid.kept_by(&planes, scene.volume());
+                                occ.iter_mut()
+                                    .zip(kept)
+                                    .for_each(|(o, k)| *o &= u8::from(k));
+                            }
+                            skip_distances(&occ, grid.dims())
+                        }
                     };
                     if !mode.is_projection() {
                         let cap = self.options.max_skip_distance;

@@ -110,9 +110,10 @@ pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Ve
     boxes
 }
 
-/// What an occupancy was classified for: the transfer function, the value range, and for
-/// pre-integration the table's entries and the grid's apron.
-type ClassifiedFor = (TfVersion, (f64, f64), Option<(usize, [u32; 3])>);
+/// What an occupancy was classified for: the transfer function, the value range, for
+/// pre-integration the table's entries and the grid's apron, and the clipping planes (box
+/// frame, their bits: bricks wholly cut away are empty).
+type ClassifiedFor = (TfVersion, (f64, f64), Option<(usize, [u32; 3])>, Vec<u64>);
 
 /// The occupied boxes of a scene's volume under its transfer function: the brick grid is
 /// rebuilt when the volume (or its format, or the brick size) changes, the boxes when the
@@ -162,20 +163,35 @@ impl OccupancyCache {
         let range = scene.volume().value_range();
         let tf = scene.transfer_function();
         let preint = slab.map(|(entries, _)| (entries, apron));
-        let fresh = self
-            .key
-            .as_ref()
-            .is_some_and(|(t, r, p)| *t == tf.version() && *r == range && *p == preint);
+        let planes = scene.clip_planes_in_box_frame();
+        let clip: Vec<u64> = planes
+            .iter()
+            .flat_map(|p| {
+                let n = p.normal();
+                [n.x, n.y, n.z, p.distance()].map(f64::to_bits)
+            })
+            .collect();
+        let fresh = self.key.as_ref().is_some_and(|(t, r, p, c)| {
+            *t == tf.version() && *r == range && *p == preint && *c == clip
+        });
         if let (false, Some(grid)) = (fresh, &self.grid) {
-            let occupancy = match preint {
+            let mut occupancy = match preint {
                 None => grid.occupancy(tf, range),
                 Some((entries, _)) => grid.occupancy_preintegrated(tf, range, entries),
             };
+            // Bricks the clipping planes cut away hold no sample: neither drawn nor leapt into.
+            if !planes.is_empty() {
+                let kept = grid.kept_by(&planes, scene.volume());
+                occupancy
+                    .iter_mut()
+                    .zip(kept)
+                    .for_each(|(o, k)| *o &= u8::from(k));
+            }
             self.occupied = occupancy.iter().filter(|&&o| o != 0).count();
             self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
             self.distances = crate::gpu::occupancy::skip_distances(&occupancy, grid.dims());
             self.generation += 1;
-            self.key = Some((tf.version(), range, preint));
+            self.key = Some((tf.version(), range, preint, clip));
         }
         Ok(&self.boxes)
     }

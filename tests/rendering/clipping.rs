@@ -186,10 +186,86 @@ fn head_cut_open_loses_no_accuracy(backend: &Backend) {
     }
 }
 
+/// Skipping knows the cut: bricks the planes cut away are neither drawn nor leapt into, and
+/// the image is the one without skipping (axis-aligned quads: within the rounding of their
+/// interpolated texture coordinates, as uncut).
+fn skipping_with_a_cut_changes_no_pixel(backend: &Backend) {
+    let ctx = &backend.ctx;
+    let p = Phantom::Ct;
+    let scene = Scene::new(p.volume(48).unwrap(), p.transfer_function())
+        .with_camera(Camera::orbit(30.0, 20.0))
+        .with_clip_planes(vec![
+            ClipPlane::new(DVec3::new(0.2, 0.1, 1.0), -6.0).unwrap()
+        ])
+        .unwrap();
+    let spec = FrameSpec::new(48, 48);
+    let render = |r: &mut dyn Renderer| r.render(&scene, &spec).unwrap().image;
+    let pairs: Vec<(&str, Image, Image, f64)> = vec![
+        (
+            "raycast",
+            render(&mut RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap()),
+            render(
+                &mut RaycastRenderer::new(
+                    ctx,
+                    RaycastOptions {
+                        empty_space_skipping: false,
+                        ..RaycastOptions::default()
+                    },
+                )
+                .unwrap(),
+            ),
+            0.0,
+        ),
+        (
+            "axis",
+            render(&mut AxisAlignedRenderer::new(ctx, AxisAlignedOptions::default()).unwrap()),
+            render(
+                &mut AxisAlignedRenderer::new(
+                    ctx,
+                    AxisAlignedOptions {
+                        empty_space_skipping: false,
+                        ..AxisAlignedOptions::default()
+                    },
+                )
+                .unwrap(),
+            ),
+            1e-4,
+        ),
+        (
+            "view",
+            render(&mut ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap()),
+            render(
+                &mut ViewAlignedRenderer::new(
+                    ctx,
+                    ViewAlignedOptions {
+                        empty_space_skipping: false,
+                        ..ViewAlignedOptions::default()
+                    },
+                )
+                .unwrap(),
+            ),
+            1e-6,
+        ),
+    ];
+    for (name, on, off, max) in pairs {
+        let d = crate::common::diff(&on, &off).max;
+        note!(
+            "{} {name}: skipping on vs off with a cut: max {d:.2e}",
+            backend.name
+        );
+        Bound {
+            max,
+            reason: "skipping is exact; axis quads round their texture coordinates per box",
+        }
+        .check(format!("{} {name} skipping with a cut", backend.name), d);
+    }
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(reference_is_the_closed_form_of_the_clipped_ray),
         gpu!(the_cut_adds_no_error),
+        gpu!(skipping_with_a_cut_changes_no_pixel),
         gpu!(head_cut_open_loses_no_accuracy).needs_data(MRI_HEAD),
     ]
 }
