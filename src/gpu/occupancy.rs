@@ -211,32 +211,41 @@ impl BrickGrid {
             .collect()
     }
 
-    /// One flag per brick (x fastest): whether any point of the brick's core (its own voxels'
-    /// cells, box frame of `volume`) lies on the kept side of every plane (box frame). A
-    /// brick wholly cut away holds no sample any method takes: its occupancy may be 0.
-    pub fn kept_by(&self, planes: &[crate::scene::clip::ClipPlane], volume: &Volume) -> Vec<bool> {
+    /// Clears the occupancy (one byte per brick, x fastest) of every brick whose core (its own
+    /// voxels' cells, box frame of `volume`) lies wholly on the cut-away side of one of
+    /// `planes` (box frame): such a brick holds no sample any method takes.
+    pub fn clear_cut_away(
+        &self,
+        occupancy: &mut [u8],
+        planes: &[crate::scene::clip::ClipPlane],
+        volume: &Volume,
+    ) {
+        if planes.is_empty() {
+            return;
+        }
         let s = volume.spacing();
-        let lo0 = volume.box_min();
-        let hi0 = volume.box_max();
+        let (lo0, hi0) = (volume.box_min(), volume.box_max());
         let b = f64::from(self.brick);
-        let mut out = Vec::with_capacity(self.min.len());
-        for k in 0..self.dims[2] {
-            for j in 0..self.dims[1] {
-                for i in 0..self.dims[0] {
-                    let lo =
-                        lo0 + glam::DVec3::new(f64::from(i), f64::from(j), f64::from(k)) * b * s;
-                    let hi = (lo + glam::DVec3::splat(b) * s).min(hi0);
-                    let (c, h) = (0.5 * (lo + hi), 0.5 * (hi - lo));
-                    // The least n . p over the box (its support in -n), with a margin of a
-                    // thousandth of a voxel against rounding.
-                    out.push(planes.iter().all(|p| {
-                        let n = p.normal();
-                        n.dot(c) - n.abs().dot(h) <= p.distance() + 1e-3 * s.min_element()
-                    }));
-                }
+        let [nx, ny, _] = self.dims.map(|d| d as usize);
+        for (idx, o) in occupancy.iter_mut().enumerate() {
+            let ijk = glam::DVec3::new(
+                (idx % nx) as f64,
+                ((idx / nx) % ny) as f64,
+                (idx / (nx * ny)) as f64,
+            );
+            let lo = lo0 + ijk * b * s;
+            let hi = (lo + glam::DVec3::splat(b) * s).min(hi0);
+            let (c, h) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+            // The least n . p over the box (its support in -n), with a margin of a thousandth
+            // of a voxel against rounding.
+            let kept = planes.iter().all(|p| {
+                let n = p.normal();
+                n.dot(c) - n.abs().dot(h) <= p.distance() + 1e-3 * s.min_element()
+            });
+            if !kept {
+                *o = 0;
             }
         }
-        out
     }
 
     fn classify(

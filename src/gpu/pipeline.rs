@@ -55,7 +55,7 @@ pub(crate) fn termination_constant(threshold: Option<F32Bits>) -> f64 {
 }
 
 /// `shaders/modes.wgsl`'s override constants, which every method that draws the rendering
-/// modes compiles in: `MODE` and `ISO_REFINE`.
+/// modes compiles in: `MODE` and `ISO_REFINE`. The default is composite (no mode code runs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub(crate) struct ModeOverrides {
     /// `MODE`: [`crate::scene::mode::RenderMode::pipeline_constant`].
@@ -73,12 +73,6 @@ impl ModeOverrides {
             iso_refine: mode.isosurface().map_or(0, |iso| iso.refinement),
         }
     }
-
-    /// Composite (no mode code runs).
-    pub(crate) const COMPOSITE: ModeOverrides = ModeOverrides {
-        mode: 0,
-        iso_refine: 0,
-    };
 
     /// Whether the mode is composite.
     pub(crate) fn composite(self) -> bool {

@@ -113,20 +113,18 @@ pub(crate) fn resolve_frame(
 
 /// Refuses a scene in a mode other than composite that `method` would draw `how` (streamed
 /// bricks, a part of a distributed frame, a cross-fade), where only compositing is
-/// implemented; `Ok` for composite scenes and for `how == None`.
-pub(crate) fn composite_only(method: Method, scene: &Scene, how: Option<&str>) -> Result<()> {
+/// implemented; `Ok` for composite scenes.
+pub(crate) fn composite_only(method: Method, scene: &Scene, how: &str) -> Result<()> {
     let mode = scene.mode();
-    match how {
-        Some(how) if *mode != crate::scene::mode::RenderMode::Composite => {
-            Err(Error::Unsupported(format!(
-                "{} draws --mode {} from one volume texture (or stack) only, not {how}, where \
-                 only composite is implemented",
-                method.name(),
-                mode.name()
-            )))
-        }
-        _ => Ok(()),
+    if *mode == crate::scene::mode::RenderMode::Composite {
+        return Ok(());
     }
+    Err(Error::Unsupported(format!(
+        "{} draws --mode {} from one volume texture (or stack) only, not {how}, where only \
+         composite is implemented",
+        method.name(),
+        mode.name()
+    )))
 }
 
 /// The error of an [`GpuRenderer::encode`] whose frame was not prepared (or whose

@@ -192,7 +192,6 @@ pub fn run(
         .unwrap_or(MethodConfig::Reference(Default::default()));
     let mut reference_renderer = reference_config.renderer(None)?;
     let reference_frame = reference_renderer.render(scene, &ref_spec)?;
-    let reference = reference_frame.image.clone();
 
     let mut rows = Vec::with_capacity(entries.len());
     let mut skipped = Vec::new();
@@ -216,7 +215,7 @@ pub fn run(
             }
             Err(e) => return Err(e),
         };
-        let m = metrics::compare_all(&image, &reference)?;
+        let m = metrics::compare_all(&image, &reference_frame.image)?;
         rows.push(Row {
             label: entry.label.clone(),
             method: entry.config.method(),
@@ -234,7 +233,7 @@ pub fn run(
     }
     Ok(Comparison {
         rows,
-        reference,
+        reference: reference_frame.image,
         reference_sample_distance,
         sample_distance,
         adapter: ctx.map(|c| c.describe()),
@@ -263,11 +262,16 @@ fn render_entry(
     reference_frame: &crate::render::Frame,
     reference_renderer: &mut Box<dyn crate::render::Renderer>,
 ) -> Result<Rendered> {
-    let reference = &reference_frame.image;
     Ok(if entry.config.method() == Method::Reference {
         let t = reference_frame.stats.timing.wall;
         if *ref_spec == config.spec {
-            (reference.clone(), t, false, 0, reference_frame.stats)
+            (
+                reference_frame.image.clone(),
+                t,
+                false,
+                0,
+                reference_frame.stats,
+            )
         } else {
             let f = reference_renderer.render(scene, &config.spec)?;
             (f.image, f.stats.timing.wall, false, 0, f.stats)

@@ -171,10 +171,11 @@ pub struct RaycastUniforms {
 }
 
 /// What the occupancy texture was classified for: the transfer function, the value range,
-/// for pre-integration the table size (the grid's apron is the slab's reach), and the mode's
+/// for pre-integration the table size (the grid's apron is the slab's reach), the mode's
 /// pipeline constant followed, in isosurface mode, by the normalised values (their bits): the
-/// projections and the isosurfaces fill the texture with value bounds instead.
-type OccupancyKey = (TfVersion, (f64, f64), Option<usize>, Vec<u32>);
+/// projections and the isosurfaces fill the texture with value bounds instead; and the
+/// clipping planes ([`crate::scene::clip::planes_key`]), whose cut-away bricks are empty.
+type OccupancyKey = (TfVersion, (f64, f64), Option<usize>, Vec<u32>, Vec<u64>);
 
 /// What the ray caster derives from the volume's storage: the brick grid and its occupancy
 /// texture (the [`skip_distances`] of the bricks) for the current transfer function, and where
@@ -384,7 +385,6 @@ impl Raycaster {
     fn upload(&mut self, scene: &Scene, spec: &FrameSpec) -> Result<Option<Vec<usize>>> {
         let h = spec.sample_distance(scene)?;
         let mode = scene.mode();
-        let composite = *mode == RenderMode::Composite;
         let o = &self.options;
         (self.decision, self.threshold) = crate::gpu::resolve_frame(
             &mut self.classifier,
@@ -414,12 +414,8 @@ impl Raycaster {
                 let planes = scene.clip_planes_in_box_frame();
                 let mut mode_key = vec![mode.pipeline_constant()];
                 mode_key.extend(iso.iter().map(|v| v.to_bits()));
-                // The clipping planes' bits (f32 is enough to tell them apart).
-                mode_key.extend(planes.iter().flat_map(|p| {
-                    let n = p.normal();
-                    [n.x, n.y, n.z, p.distance()].map(|v| (v as f32).to_bits())
-                }));
-                let key = (tf.version(), range, preint, mode_key);
+                let clip = crate::scene::clip::planes_key(&planes);
+                let key = (tf.version(), range, preint, mode_key, clip);
                 if vs.occupancy_key.as_ref() != Some(&key) {
                     let mut dist = match (mode, preint) {
                         (RenderMode::Isosurface(_), _) => {
@@ -435,12 +431,7 @@ impl Raycaster {
                             };
                             // Bricks the clipping planes cut away: neither marched (the ray's
                             // interval excludes them) nor, streamed, uploaded.
-                            if !planes.is_empty() {
-                                let kept = grid.kept_by(&planes, scene.volume());
-                                occ.iter_mut()
-                                    .zip(kept)
-                                    .for_each(|(o, k)| *o &= u8::from(k));
-                            }
+                            grid.clear_cut_away(&mut occ, &planes, scene.volume());
                             skip_distances(&occ, grid.dims())
                         }
                     };
@@ -473,15 +464,12 @@ impl Raycaster {
             let Some(frames) = self.store.streamed() else {
                 return Ok(None);
             };
-            if !composite {
-                return Err(Error::Unsupported(format!(
-                    "the ray caster renders --mode {} from one 3D texture only; this volume \
-                     is drawn in streamed bricks (it exceeds the device's 3D texture limit or \
-                     the memory budget, or is a part of a distributed frame), where only \
-                     composite is implemented",
-                    mode.name()
-                )));
-            }
+            crate::gpu::composite_only(
+                Method::Raycast,
+                scene,
+                "streamed bricks (a volume past the device's 3D texture limit or the memory \
+                 budget, or a part of a distributed frame)",
+            )?;
             let gpu = &frames.gpu;
             // Bricks whose core holds no sample the transfer function leaves visible are
             // neither drawn nor uploaded (with skipping on; each sample lies in one of the
@@ -785,7 +773,7 @@ mod tests {
             preintegrated: false,
             opacity_correction: OpacityCorrection::Off,
             bricked: false,
-            mode: ModeOverrides::COMPOSITE,
+            mode: ModeOverrides::default(),
         };
         let on = RaycastOverrides {
             shading: true,

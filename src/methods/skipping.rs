@@ -164,13 +164,7 @@ impl OccupancyCache {
         let tf = scene.transfer_function();
         let preint = slab.map(|(entries, _)| (entries, apron));
         let planes = scene.clip_planes_in_box_frame();
-        let clip: Vec<u64> = planes
-            .iter()
-            .flat_map(|p| {
-                let n = p.normal();
-                [n.x, n.y, n.z, p.distance()].map(f64::to_bits)
-            })
-            .collect();
+        let clip = crate::scene::clip::planes_key(&planes);
         let fresh = self.key.as_ref().is_some_and(|(t, r, p, c)| {
             *t == tf.version() && *r == range && *p == preint && *c == clip
         });
@@ -180,13 +174,7 @@ impl OccupancyCache {
                 Some((entries, _)) => grid.occupancy_preintegrated(tf, range, entries),
             };
             // Bricks the clipping planes cut away hold no sample: neither drawn nor leapt into.
-            if !planes.is_empty() {
-                let kept = grid.kept_by(&planes, scene.volume());
-                occupancy
-                    .iter_mut()
-                    .zip(kept)
-                    .for_each(|(o, k)| *o &= u8::from(k));
-            }
+            grid.clear_cut_away(&mut occupancy, &planes, scene.volume());
             self.occupied = occupancy.iter().filter(|&&o| o != 0).count();
             self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
             self.distances = crate::gpu::occupancy::skip_distances(&occupancy, grid.dims());

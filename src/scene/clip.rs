@@ -117,6 +117,14 @@ pub fn check_planes(planes: &[ClipPlane]) -> Result<()> {
     Ok(())
 }
 
+/// The planes as a cache key: each plane's normal and distance as f64 bits.
+pub fn planes_key(planes: &[ClipPlane]) -> Vec<u64> {
+    planes
+        .iter()
+        .flat_map(|p| [p.normal.x, p.normal.y, p.normal.z, p.distance].map(f64::to_bits))
+        .collect()
+}
+
 /// `[t0, t1]` of `ray` cut by every plane.
 pub fn cut_interval(planes: &[ClipPlane], ray: &Ray, t: (f64, f64)) -> (f64, f64) {
     planes.iter().fold(t, |t, p| p.cut(ray, t))

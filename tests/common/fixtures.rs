@@ -149,3 +149,22 @@ pub(crate) fn axis_aligned_into(format: FormatChoice) -> AxisAlignedOptions {
         ..AxisAlignedOptions::default()
     }
 }
+
+/// The ray caster's most accurate options for comparisons with the f64 reference on this
+/// device: an r32float volume and the comparison target where the device filters f32, else
+/// r16float into rgba16float (even for u8 data: llvmpipe filters R8Unorm with 8-bit weights).
+pub(crate) fn accurate_raycast(ctx: &volslice::gpu::GpuContext) -> RaycastOptions {
+    use volslice::gpu::{TargetFormat, VolumeFormat};
+    let format = if ctx.has(wgpu::Features::FLOAT32_FILTERABLE) {
+        super::tolerance::comparison_format(ctx)
+    } else {
+        TargetFormat::Rgba16Float
+    };
+    let mut o = RaycastOptions::reference(format);
+    o.volume_format = Some(if format == TargetFormat::Rgba32Float {
+        VolumeFormat::R32Float
+    } else {
+        VolumeFormat::R16Float
+    });
+    o
+}

@@ -22,6 +22,8 @@ pub(crate) struct Diff {
     pub(crate) max: f64,
     /// The mean over every channel of every pixel.
     pub(crate) mean: f64,
+    /// The root mean square over every channel of every pixel.
+    pub(crate) rms: f64,
     /// The pixel index (row-major) of the largest.
     pub(crate) at: usize,
 }
@@ -32,6 +34,7 @@ pub(crate) fn diff(a: &volslice::Image, b: &volslice::Image) -> Diff {
     let mut out = Diff {
         max: 0.0,
         mean: 0.0,
+        rms: 0.0,
         at: 0,
     };
     for (i, (p, q)) in a.pixels().iter().zip(b.pixels()).enumerate() {
@@ -39,13 +42,16 @@ pub(crate) fn diff(a: &volslice::Image, b: &volslice::Image) -> Diff {
             let d = (f64::from(*x) - f64::from(*y)).abs();
             let d = if d.is_nan() { f64::INFINITY } else { d };
             out.mean += d;
+            out.rms += d * d;
             if d > out.max {
                 out.max = d;
                 out.at = i;
             }
         }
     }
-    out.mean /= (4 * a.pixels().len()).max(1) as f64;
+    let n = (4 * a.pixels().len()).max(1) as f64;
+    out.mean /= n;
+    out.rms = (out.rms / n).sqrt();
     out
 }
 

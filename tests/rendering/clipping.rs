@@ -111,14 +111,7 @@ fn the_cut_adds_no_error(backend: &Backend) {
             let reference = |s: &Scene| ReferenceRenderer::new().render(s, &spec).unwrap().image;
             let err = |a: &Image, b: &Image| {
                 let d = crate::common::diff(a, b);
-                let n = (a.pixels().len() * 4) as f64;
-                let ss: f64 = a
-                    .pixels()
-                    .iter()
-                    .zip(b.pixels())
-                    .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| f64::from(x - y).powi(2)))
-                    .sum();
-                (d.max, (ss / n).sqrt())
+                (d.max, d.rms)
             };
             let uncut = err(&r.render(&base, &spec).unwrap().image, &reference(&base));
             let clipped = err(&r.render(&cut, &spec).unwrap().image, &reference(&cut));

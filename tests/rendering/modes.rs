@@ -28,23 +28,13 @@ fn grey_ramp(lo: f64, hi: f64) -> TransferFunction {
     TransferFunction::new(vec![p(lo, 0.0), p(hi, 1.0)], None).unwrap()
 }
 
-/// The ray caster's most accurate options on this device (an f32 volume and target where it
-/// filters and renders them, else f16), and the rounding that goes with them: the volume
-/// format's (2^-11 relative for r16float) plus the transfer-function table's interpolation.
+/// The ray caster's most accurate options on this device
+/// ([`crate::common::fixtures::accurate_raycast`]: an f32 volume and target where it filters and
+/// renders them, else f16), and the rounding that goes with them: the volume format's (2^-11
+/// relative for r16float) plus the transfer-function table's interpolation.
 fn accurate(ctx: &GpuContext) -> (RaycastOptions, f64) {
-    let f32_volume = ctx.has(wgpu::Features::FLOAT32_FILTERABLE);
-    let format = if f32_volume {
-        crate::common::tolerance::comparison_format(ctx)
-    } else {
-        TargetFormat::Rgba16Float
-    };
-    let mut o = RaycastOptions::reference(format);
-    o.volume_format = Some(if f32_volume {
-        VolumeFormat::R32Float
-    } else {
-        VolumeFormat::R16Float
-    });
-    let rounding = if f32_volume && format == TargetFormat::Rgba32Float {
+    let o = crate::common::fixtures::accurate_raycast(ctx);
+    let rounding = if o.volume_format == Some(VolumeFormat::R32Float) {
         2e-5
     } else {
         1e-3
@@ -86,14 +76,7 @@ fn gpu_methods(ctx: &GpuContext) -> (Vec<Named>, f64) {
 /// The largest and the RMS difference over every channel of every pixel.
 fn errors(a: &Image, b: &Image) -> (f64, f64) {
     let d = crate::common::diff(a, b);
-    let n = (a.pixels().len() * 4) as f64;
-    let ss: f64 = a
-        .pixels()
-        .iter()
-        .zip(b.pixels())
-        .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| f64::from(x - y).powi(2)))
-        .sum();
-    (d.max, (ss / n).sqrt())
+    (d.max, d.rms)
 }
 
 fn projection_scene(p: Phantom, n: u32, mode: RenderMode) -> Scene {

@@ -1,6 +1,6 @@
 //! The GPU ray caster against the f64 CPU reference, and its optimisations against itself.
 
-use crate::common::fixtures::{cameras, data_path, ANISO_VOX};
+use crate::common::fixtures::{accurate_raycast, cameras, data_path, ANISO_VOX};
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
 use crate::common::tolerance::{comparison_format, tolerance, Bound, Metric};
 
@@ -25,22 +25,11 @@ fn max_diff(a: &Image, b: &Image) -> (f32, usize) {
     (d.max as f32, d.at)
 }
 
-/// The most accurate options each backend has for comparisons with the f64 reference, and
-/// the tolerance that goes with them: an r32float volume where the device filters it, else
-/// R16Float (even for u8 data: llvmpipe filters R8Unorm with 8-bit weights).
+/// The most accurate options each backend has for comparisons with the f64 reference
+/// ([`accurate_raycast`]), and the tolerance that goes with them.
 fn accurate(ctx: &GpuContext) -> (RaycastOptions, Bound) {
-    let filters_f32 = ctx.has(wgpu::Features::FLOAT32_FILTERABLE);
-    let format = if filters_f32 {
-        comparison_format(ctx)
-    } else {
-        TargetFormat::Rgba16Float
-    };
-    let mut o = RaycastOptions::reference(format);
-    o.volume_format = Some(if format == TargetFormat::Rgba32Float {
-        VolumeFormat::R32Float
-    } else {
-        VolumeFormat::R16Float
-    });
+    let o = accurate_raycast(ctx);
+    let format = o.format.resolve(ctx);
     (
         o,
         tolerance(Method::Raycast, format, Metric::AgainstReference),

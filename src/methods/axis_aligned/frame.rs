@@ -14,10 +14,10 @@ impl AxisAlignedSlicer {
         let mode = crate::gpu::pipeline::ModeOverrides::of(scene);
         let composite = mode.composite();
         if scene.part().is_some() {
-            crate::gpu::composite_only(Method::AxisAligned, scene, Some("a part of a volume"))?;
+            crate::gpu::composite_only(Method::AxisAligned, scene, "a part of a volume")?;
         }
         if self.options.crossfade_deg.is_some() {
-            crate::gpu::composite_only(Method::AxisAligned, scene, Some("a cross-fade"))?;
+            crate::gpu::composite_only(Method::AxisAligned, scene, "a cross-fade")?;
         }
         let h = spec.sample_distance(scene)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;

@@ -291,7 +291,7 @@ mod tests {
             front_to_back: false,
             termination: None,
             parts: None,
-            mode: ModeOverrides::COMPOSITE,
+            mode: ModeOverrides::default(),
         };
         let on = SliceOverrides {
             shading: true,

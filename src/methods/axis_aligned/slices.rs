@@ -461,7 +461,7 @@ impl PassBuffers {
             preintegrated,
             preint_lengths: false,
             parts: 1,
-            mode: crate::gpu::pipeline::ModeOverrides::COMPOSITE,
+            mode: crate::gpu::pipeline::ModeOverrides::default(),
         };
         // Pre-integration samples between slices too (the far slice, the pieces, the slab
         // midpoints), wherever interpolation is on.

@@ -161,7 +161,7 @@ mod tests {
             preintegrated: false,
             leaps: false,
             termination: None,
-            mode: ModeOverrides::COMPOSITE,
+            mode: ModeOverrides::default(),
         };
         let on = ViewAlignedOverrides {
             shading: true,

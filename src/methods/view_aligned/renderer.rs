@@ -44,7 +44,7 @@ impl GpuRenderer for ViewAlignedSlicer {
         self.brick_prepared = None;
         let mode = crate::gpu::pipeline::ModeOverrides::of(scene);
         if scene.part().is_some() {
-            crate::gpu::composite_only(Method::ViewAligned, scene, Some("a part of a volume"))?;
+            crate::gpu::composite_only(Method::ViewAligned, scene, "a part of a volume")?;
         }
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let h = spec.sample_distance(scene)?;
@@ -104,7 +104,7 @@ impl GpuRenderer for ViewAlignedSlicer {
                 slabs,
             )?;
             if self.store.streamed().is_some() {
-                crate::gpu::composite_only(Method::ViewAligned, scene, Some("streamed bricks"))?;
+                crate::gpu::composite_only(Method::ViewAligned, scene, "streamed bricks")?;
                 let bricks = self.prepare_bricks(scene, &cam, view_format)?;
                 return Ok(EncodeStats {
                     geometry_cpu: Some(self.geometry_cpu),

@@ -171,7 +171,7 @@ impl ViewAlignedSlicer {
             leaps: false,
             termination: self.threshold.map(F32Bits::new),
             // Streamed bricks composite only (prepare refuses the other modes there).
-            mode: ModeOverrides::COMPOSITE,
+            mode: ModeOverrides::default(),
         };
         let desc = |vertex: &'static str, fragment: &str, format| {
             PipelineDesc::bufferless(
