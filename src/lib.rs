@@ -40,5 +40,5 @@ pub use scene::camera::{Camera, CameraFrame, Projection, Ray};
 pub use scene::optics::Light;
 pub use scene::orientation::{Orientation, View};
 pub use scene::transfer::{ControlPoint, TransferFunction};
-pub use scene::volume::{ScalarData, ScalarType, Volume};
+pub use scene::volume::{ScalarData, ScalarType, Volume, VoxelBox};
 pub use scene::Scene;

@@ -274,6 +274,23 @@ fn a_failing_rank_stops_every_rank(b: &Backend) {
             "rank {r}:\n{stderr}"
         );
     }
+    // What a part does not draw yet is refused by name, not dropped.
+    for (extra, word) in [
+        (&["--mode", "mip"][..], "--mode mip"),
+        (&["--clip", "0,0,1,0"][..], "--clip"),
+        (&["--crop", "0:8,:,:"][..], "--crop"),
+    ] {
+        let out = run(2, b.name, &scene_args("raycast", &[], extra, &path), &[]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && out.status.code() != Some(124),
+            "{extra:?}: {stderr}"
+        );
+        assert!(
+            stderr.contains("rank 0 of 2 stops") && stderr.contains(word),
+            "{extra:?}:\n{stderr}"
+        );
+    }
 }
 
 /// A u16 raw volume of 32x32x96 voxels (a blob, so that the default transfer function has

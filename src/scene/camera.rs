@@ -301,6 +301,23 @@ impl CameraFrame {
         }
     }
 
+    /// The frame in coordinates whose origin is `origin` of these (`p' = p - origin`): a
+    /// cropped scene's box frame is the whole volume's moved to the crop's centre.
+    pub fn moved_origin(self, origin: DVec3) -> CameraFrame {
+        if origin == DVec3::ZERO {
+            return self;
+        }
+        let view = self.view * DMat4::from_translation(origin);
+        let view_proj = self.proj * view;
+        CameraFrame {
+            eye: self.eye - origin,
+            view,
+            view_proj,
+            inv_view_proj: view_proj.inverse(),
+            ..self
+        }
+    }
+
     /// The ray through a point of the image given in pixels (`(0, 0)` the top-left corner,
     /// `(x + 0.5, y + 0.5)` the centre of pixel `(x, y)`). It starts on the near plane.
     pub fn ray(&self, px: f64, py: f64) -> Ray {

@@ -77,6 +77,14 @@ impl ClipPlane {
         }
     }
 
+    /// The same plane in coordinates whose origin is `origin` of these (`p' = p - origin`).
+    pub fn moved_origin(&self, origin: DVec3) -> ClipPlane {
+        ClipPlane {
+            normal: self.normal,
+            distance: self.distance - self.normal.dot(origin),
+        }
+    }
+
     /// Whether `p` is kept.
     pub fn keeps(&self, p: DVec3) -> bool {
         self.normal.dot(p) <= self.distance

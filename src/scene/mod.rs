@@ -40,6 +40,14 @@ pub struct Scene {
     classification: Option<ClassificationDecision>,
     mode: RenderMode,
     clip: Vec<ClipPlane>,
+    crop: Option<Crop>,
+}
+
+/// A cropped scene's box and the whole volume it was cut from.
+#[derive(Clone, Debug)]
+struct Crop {
+    region: VoxelBox,
+    whole: Arc<Volume>,
 }
 
 impl Scene {
@@ -54,6 +62,7 @@ impl Scene {
             classification: None,
             mode: RenderMode::Composite,
             clip: Vec::new(),
+            crop: None,
         }
     }
 
@@ -65,6 +74,15 @@ impl Scene {
     /// bricks (`Bricking::brick_size`), whose cores must tile the part. Refused when `part` is
     /// empty or reaches past the volume or past the voxels it holds ([`Volume::window`]).
     pub fn with_part(mut self, part: VoxelBox) -> Result<Scene> {
+        if let Some(crop) = &self.crop {
+            return Err(crate::Error::param(
+                "part",
+                format!(
+                    "the scene is cropped to {}: sort-last parts of a cropped scene are not supported",
+                    crop.region
+                ),
+            ));
+        }
         let dims = self.volume.dims();
         if part.is_empty() || !VoxelBox::whole(dims).contains_box(&part) {
             return Err(crate::Error::param(
@@ -133,10 +151,62 @@ impl Scene {
         &self.clip
     }
 
-    /// The clipping planes in the box frame the renderers work in.
+    /// The clipping planes in the box frame the renderers work in (a cropped scene's: centred
+    /// on the crop).
     pub fn clip_planes_in_box_frame(&self) -> Vec<ClipPlane> {
         let r = self.volume.world_from_box();
-        self.clip.iter().map(|p| p.in_box_frame(r)).collect()
+        let centre = self.crop_centre();
+        self.clip
+            .iter()
+            .map(|p| p.in_box_frame(r).moved_origin(centre))
+            .collect()
+    }
+
+    /// Returns the scene cropped to `region` of the whole volume (voxels, half-open; the whole
+    /// volume clears the crop): it renders [`Volume::cropped`], the region as a volume of its
+    /// own, where it lies in the whole volume, seen by the camera fitted to the whole volume
+    /// (cropping neither moves nor zooms the view). Every method and mode draws exactly what
+    /// it would draw of that sub-volume alone: its faces get the box faces' exact end pieces
+    /// and its samples near a face read the region's own voxels (clamp-to-edge), and the GPU
+    /// methods hold only the region. Refused: an empty region, one past the volume, a volume
+    /// that holds only a window, and a scene drawing one part ([`Scene::with_part`]).
+    pub fn with_crop(mut self, region: VoxelBox) -> Result<Scene> {
+        if self.part.is_some() {
+            return Err(crate::Error::param(
+                "crop",
+                "the scene draws one part of a sort-last frame: crop the whole scene instead",
+            ));
+        }
+        if self.crop() == Some(region) {
+            return Ok(self);
+        }
+        let whole = self.crop.take().map_or(self.volume, |c| c.whole);
+        if region.is_whole(whole.dims()) {
+            self.volume = whole;
+            return Ok(self);
+        }
+        self.volume = Arc::new(whole.cropped(region)?);
+        self.crop = Some(Crop { region, whole });
+        Ok(self)
+    }
+
+    /// The region the scene is cropped to, if any ([`Scene::with_crop`]).
+    pub fn crop(&self) -> Option<VoxelBox> {
+        self.crop.as_ref().map(|c| c.region)
+    }
+
+    /// The whole volume: the one a cropped scene was cut from, else [`Scene::volume`].
+    pub fn whole_volume(&self) -> &Volume {
+        self.crop.as_ref().map_or(&self.volume, |c| &c.whole)
+    }
+
+    /// The centre of the crop's box in the whole volume's box frame (zero uncropped).
+    fn crop_centre(&self) -> glam::DVec3 {
+        self.crop.as_ref().map_or(glam::DVec3::ZERO, |c| {
+            let lo = glam::DVec3::from_array(c.region.lo.map(f64::from));
+            let hi = glam::DVec3::from_array(c.region.hi.map(f64::from));
+            c.whole.box_min() + 0.5 * (lo + hi) * c.whole.spacing()
+        })
     }
 
     /// Returns the scene with another camera.
@@ -151,7 +221,8 @@ impl Scene {
         self
     }
 
-    /// The volume.
+    /// The volume the scene renders: the crop of the whole volume where the scene is cropped
+    /// ([`Scene::with_crop`], [`Scene::whole_volume`]).
     pub fn volume(&self) -> &Volume {
         &self.volume
     }
@@ -208,19 +279,21 @@ impl Scene {
 
     /// The camera resolved for this volume and an image size, in the box frame the renderers
     /// work in: its [`View::Auto`](crate::View::Auto) resolved for the volume, then carried
-    /// from the world frame by the volume's orientation ([`CameraFrame::in_box_frame`]).
+    /// from the world frame by the volume's orientation ([`CameraFrame::in_box_frame`]), and
+    /// for a cropped scene moved to the crop's centre ([`CameraFrame::moved_origin`]).
     pub fn camera_frame(&self, width: u32, height: u32) -> Result<CameraFrame> {
         Ok(self
             .world_camera_frame(width, height)?
-            .in_box_frame(self.volume.world_from_box()))
+            .in_box_frame(self.volume.world_from_box())
+            .moved_origin(self.crop_centre()))
     }
 
     /// The camera resolved for this volume and an image size in the world frame (the patient
-    /// frame's axes centred on the volume), before [`Scene::camera_frame`] carries it into the
-    /// box frame.
+    /// frame's axes centred on the whole volume), before [`Scene::camera_frame`] carries it
+    /// into the box frame.
     pub fn world_camera_frame(&self, width: u32, height: u32) -> Result<CameraFrame> {
         self.resolved_camera()
-            .frame(self.volume.bounding_radius(), width, height)
+            .frame(self.whole_volume().bounding_radius(), width, height)
     }
 
     /// The camera with its [`View::Auto`](crate::View::Auto) resolved for the volume (what a

@@ -107,6 +107,11 @@ impl Orientation {
         }
     }
 
+    /// The same axes with the centre of voxel `(0, 0, 0)` at `origin` (a sub-volume's).
+    pub(crate) fn with_origin(self, origin: DVec3) -> Orientation {
+        Orientation { origin, ..self }
+    }
+
     /// The RAS+ unit directions of the voxel axes i, j, k (the matrix's columns).
     pub fn axes(&self) -> DMat3 {
         self.axes

@@ -164,6 +164,48 @@ impl VoxelBox {
     pub fn is_whole(&self, dims: [u32; 3]) -> bool {
         *self == VoxelBox::whole(dims)
     }
+
+    /// Parses `X0:X1,Y0:Y1,Z0:Z1` (`--crop`): half-open voxel index ranges, a side left
+    /// empty meaning the volume's first or last voxel (`:` is the whole axis). Refused: not
+    /// three ranges, a bound that is not an integer, an empty range or one past `dims`.
+    pub fn parse(s: &str, dims: [u32; 3]) -> Result<VoxelBox> {
+        let bad = |why: String| {
+            Error::param(
+                "crop",
+                format!("{s:?}: {why} (X0:X1,Y0:Y1,Z0:Z1, half-open voxel ranges)"),
+            )
+        };
+        let ranges: Vec<&str> = s.split(',').map(str::trim).collect();
+        if ranges.len() != 3 {
+            return Err(bad(format!("{} ranges, not 3", ranges.len())));
+        }
+        let mut b = VoxelBox::whole(dims);
+        for (a, r) in ranges.iter().enumerate() {
+            let (lo, hi) = r
+                .split_once(':')
+                .ok_or_else(|| bad(format!("{r:?} has no ':'")))?;
+            let bound = |t: &str, default: u32| -> Result<u32> {
+                let t = t.trim();
+                if t.is_empty() {
+                    return Ok(default);
+                }
+                t.parse::<u32>()
+                    .map_err(|_| bad(format!("{t:?} is not a voxel index")))
+            };
+            b.lo[a] = bound(lo, 0)?;
+            b.hi[a] = bound(hi, dims[a])?;
+            if b.lo[a] >= b.hi[a] || b.hi[a] > dims[a] {
+                return Err(bad(format!(
+                    "{}:{} along {} is empty or reaches past its {} voxels",
+                    b.lo[a],
+                    b.hi[a],
+                    ["x", "y", "z"][a],
+                    dims[a]
+                )));
+            }
+        }
+        Ok(b)
+    }
 }
 
 impl std::fmt::Display for VoxelBox {
@@ -271,6 +313,40 @@ impl Volume {
             orientation: self.orientation,
             held: part,
         })
+    }
+
+    /// The voxels of `crop` as a volume of their own: the box's dims, the same spacing and
+    /// value range (so that its samples normalise as the whole volume's do), the orientation
+    /// moved so that its voxel `(0, 0, 0)` is this volume's voxel `crop.lo`. What a scene
+    /// cropped to `crop` renders ([`Scene::with_crop`](crate::Scene::with_crop)). Refused:
+    /// an empty box, one past the volume, or a volume that holds only a window.
+    pub fn cropped(&self, crop: VoxelBox) -> Result<Volume> {
+        if self.is_partial() {
+            return Err(Error::param(
+                "crop",
+                format!(
+                    "the volume holds only {} of its voxels (one process's part); crop the whole volume",
+                    self.held
+                ),
+            ));
+        }
+        if crop.is_empty() || !self.held.contains_box(&crop) {
+            return Err(Error::param(
+                "crop",
+                format!(
+                    "{crop} is empty or reaches past the volume of {:?} voxels",
+                    self.dims
+                ),
+            ));
+        }
+        let mut v = self.window(crop)?;
+        v.dims = crop.dims();
+        v.held = VoxelBox::whole(v.dims);
+        let lo = DVec3::from_array(crop.lo.map(f64::from));
+        v.orientation = self
+            .orientation
+            .map(|o| o.with_origin(self.world_from_voxel().transform_point3(lo)));
+        Ok(v)
     }
 
     /// The volume with `range` as its value range, which must hold the samples' own: the
@@ -577,4 +653,60 @@ fn value_range(data: &ScalarData) -> Result<(f64, f64)> {
             minmax(v)
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crop_parses_and_cuts_in_place() {
+        let dims = [4, 3, 2];
+        let b = VoxelBox::parse("1:3, :, 1:", dims).unwrap();
+        assert_eq!(
+            b,
+            VoxelBox {
+                lo: [1, 0, 1],
+                hi: [3, 3, 2]
+            }
+        );
+        for bad in [
+            "1:3,:",
+            "1:3,:,2:2",
+            "1:5,:,:",
+            "a:2,:,:",
+            "1,:,:",
+            "-1:2,:,:",
+        ] {
+            let e = VoxelBox::parse(bad, dims).unwrap_err().to_string();
+            assert!(e.contains("crop"), "{bad}: {e}");
+        }
+        let data: Vec<f32> = (0..24).map(|i| i as f32).collect();
+        let o = Orientation::from_ras(
+            [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            [5.0, 0.0, 0.0],
+        )
+        .unwrap();
+        let v = Volume::new(dims, [2.0, 1.0, 1.0], ScalarData::F32(data))
+            .unwrap()
+            .with_orientation(o);
+        let c = v.cropped(b).unwrap();
+        assert_eq!(c.dims(), [2, 3, 1]);
+        assert!(!c.is_partial());
+        // Voxel (0, 0, 0) of the crop is voxel (1, 0, 1) of the whole, value 1 + 12.
+        assert_eq!(c.voxel(0, 0, 0), 13.0);
+        assert_eq!(c.voxel(1, 2, 0), 2.0 + 4.0 * 2.0 + 12.0);
+        // The same value range, and the same place in the patient frame.
+        assert_eq!(c.value_range(), (0.0, 23.0));
+        let at = |v: &Volume, p: [f64; 3]| v.world_from_voxel().transform_point3(DVec3::from(p));
+        assert_eq!(at(&c, [1.0, 2.0, 0.0]), at(&v, [2.0, 2.0, 1.0]));
+        assert!(v
+            .cropped(VoxelBox {
+                lo: [0; 3],
+                hi: [5, 1, 1]
+            })
+            .is_err());
+        let window = v.window(b).unwrap();
+        assert!(window.cropped(b).is_err());
+    }
 }

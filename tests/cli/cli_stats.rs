@@ -16,9 +16,11 @@ fn volslice() -> Command {
 }
 
 /// Every key the stats JSON promises.
-const KEYS: [&str; 21] = [
+const KEYS: [&str; 23] = [
     "method",
     "mode",
+    "crop",
+    "clip_planes",
     "format",
     "composite",
     "backend",
@@ -454,9 +456,57 @@ fn modes_render_with_every_method(backend: &Backend) {
     }
 }
 
+/// `--crop` and `--clip` reach every method (the stats say what they cut) and bad ones are
+/// refused before rendering, naming the flag.
+fn crop_and_clip_render_with_every_method(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    for method in ["reference", "raycast", "axis", "view"] {
+        let args = [
+            "--method",
+            method,
+            "--crop",
+            "2:14,:,4:",
+            "--clip",
+            "0,0,2,3",
+        ];
+        let v = render_stats(dir.path(), Some(backend.name), &args);
+        assert_eq!(
+            v["crop"],
+            serde_json::json!([[2, 14], [0, 16], [4, 16]]),
+            "{method}"
+        );
+        assert_eq!(
+            v["clip_planes"],
+            serde_json::json!([[0.0, 0.0, 1.0, 1.5]]),
+            "{method}"
+        );
+    }
+    for (flags, word) in [
+        (&["--crop", "2:14,:"][..], "crop"),
+        (&["--crop", "4:4,:,:"][..], "empty"),
+        (&["--crop", ":,:,0:9"][..], "past its 8 voxels"),
+        (&["--clip", "0,0,0,1"][..], "clip"),
+    ] {
+        let out = volslice()
+            .args(["render", "--phantom", "sphere", "--phantom-size", "8"])
+            .args(["--size", "8x8"])
+            .args(flags)
+            .arg("--out")
+            .arg(dir.path().join("refused.png"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{flags:?} was accepted");
+        assert!(err.contains(word), "{flags:?}: {err}");
+        assert!(!err.contains("panicked"), "{flags:?}: {err}");
+        assert!(!dir.path().join("refused.png").exists());
+    }
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         gpu!(modes_render_with_every_method),
+        gpu!(crop_and_clip_render_with_every_method),
         cpu!(reference_stats_have_every_key),
         gpu!(gpu_stats_have_every_key_on_each_backend),
         cpu!(bad_frames_and_stats_paths_fail_before_rendering),

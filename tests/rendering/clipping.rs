@@ -254,9 +254,86 @@ fn skipping_with_a_cut_changes_no_pixel(backend: &Backend) {
     }
 }
 
+/// A crop (`Scene::with_crop`) renders what the region alone renders, in place: the CT
+/// phantom cropped off-centre and cut by a plane, under perspective, against the region as a
+/// volume of its own whose camera looks at the same point from the same place (its target the
+/// whole volume's centre; distance and near plane given, so that neither depends on the
+/// bounding radius). The reference and every GPU method, each against itself.
+fn crop_is_the_region_alone(backend: Option<&Backend>) {
+    let p = Phantom::Ct;
+    let whole = p.volume(40).unwrap();
+    let region = volslice::VoxelBox {
+        lo: [6, 10, 4],
+        hi: [30, 36, 22],
+    };
+    // The region's centre in the whole volume's box (voxels of spacing 1, box centred).
+    let centre = DVec3::new(18.0, 23.0, 13.0) - DVec3::splat(20.0);
+    let camera = Camera {
+        distance: Some(70.0),
+        near: Some(0.5),
+        ..Camera::orbit(35.0, 25.0).with_perspective(40.0)
+    };
+    let plane = ClipPlane::new(DVec3::new(0.4, -0.3, 0.8), 3.0).unwrap();
+    let cropped = Scene::new(whole.clone(), p.transfer_function())
+        .with_camera(camera)
+        .with_clip_planes(vec![plane])
+        .unwrap()
+        .with_crop(region)
+        .unwrap();
+    assert_eq!(cropped.volume().dims(), [24, 26, 18]);
+    assert_eq!(cropped.whole_volume().dims(), [40, 40, 40]);
+    let alone = Scene::new(whole.cropped(region).unwrap(), p.transfer_function())
+        .with_camera(Camera {
+            target: -centre,
+            ..camera
+        })
+        .with_clip_planes(vec![plane.moved_origin(centre)])
+        .unwrap();
+    let spec = FrameSpec::new(40, 40);
+    let mut renderers: Vec<(&str, Box<dyn Renderer>, f64)> = match backend {
+        None => vec![("reference", Box::new(ReferenceRenderer::new()), 1e-6)],
+        Some(b) => methods(b)
+            .into_iter()
+            .map(|(name, r)| (name, r, 2e-4))
+            .collect(),
+    };
+    let prefix = backend.map_or("cpu", |b| b.name);
+    for (name, r, max) in &mut renderers {
+        let a = r.render(&cropped, &spec).unwrap().image;
+        let b = r.render(&alone, &spec).unwrap().image;
+        let d = crate::common::diff(&a, &b);
+        let covered = a.pixels().iter().filter(|p| p[3] > 0.01).count();
+        note!(
+            "{prefix} {name}: cropped vs the region alone: max {:.2e}, rms {:.2e}; {covered} pixels covered",
+            d.max,
+            d.rms
+        );
+        assert!(
+            covered > 100,
+            "{name}: the crop covers only {covered} pixels"
+        );
+        Bound {
+            max: *max,
+            reason: "the same sub-volume and rays; the camera placed by a translation in f64 \
+                     (reference) or f32 (GPU geometry and positions)",
+        }
+        .check(format!("{prefix} {name} crop"), d.max);
+    }
+}
+
+fn reference_crop_is_the_region_alone() {
+    crop_is_the_region_alone(None);
+}
+
+fn gpu_crop_is_the_region_alone(backend: &Backend) {
+    crop_is_the_region_alone(Some(backend));
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(reference_is_the_closed_form_of_the_clipped_ray),
+        cpu!(reference_crop_is_the_region_alone),
+        gpu!(gpu_crop_is_the_region_alone),
         gpu!(the_cut_adds_no_error),
         gpu!(skipping_with_a_cut_changes_no_pixel),
         gpu!(head_cut_open_loses_no_accuracy).needs_data(MRI_HEAD),

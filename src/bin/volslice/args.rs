@@ -91,6 +91,12 @@ pub(crate) struct SceneArgs {
     /// samples (docs/OPTIONS.md: what that costs the slicers).
     #[arg(long, value_name = "NX,NY,NZ,D", allow_hyphen_values = true)]
     pub(crate) clip: Vec<String>,
+    /// Crops the volume to half-open voxel index ranges X0:X1,Y0:Y1,Z0:Z1 (a side left empty
+    /// is the first or last voxel, `:` the whole axis): every method renders the region as a
+    /// volume of its own, in place, with the camera fitted to the whole volume; the GPU
+    /// methods hold only the region.
+    #[arg(long, value_name = "X0:X1,Y0:Y1,Z0:Z1")]
+    pub(crate) crop: Option<String>,
 }
 
 /// `--iso-output`.
@@ -128,7 +134,17 @@ impl SceneArgs {
         };
         let tf = self.transfer_function()?.unwrap_or(default_tf);
         let (camera, light) = self.camera_and_light();
-        Ok(Scene::new(Arc::new(volume), tf)
+        let crop = self
+            .crop
+            .as_deref()
+            .map(|c| volslice::VoxelBox::parse(c, volume.dims()))
+            .transpose()?;
+        let scene = Scene::new(Arc::new(volume), tf);
+        let scene = match crop {
+            Some(c) => scene.with_crop(c)?,
+            None => scene,
+        };
+        Ok(scene
             .with_camera(camera)
             .with_light(light)
             .with_mode(self.render_mode()?)

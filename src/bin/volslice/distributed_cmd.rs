@@ -42,6 +42,14 @@ fn run_rank(a: &RenderArgs, comm: &MpiComm) -> anyhow::Result<()> {
             "--distributed renders with a GPU method (raycast, axis, view), not the CPU reference"
         );
     }
+    // What a part does not draw yet: refused by name rather than dropped.
+    let mode = a.scene.render_mode()?;
+    if mode != volslice::scene::mode::RenderMode::Composite {
+        anyhow::bail!("--distributed renders composite only, not --mode {mode}");
+    }
+    if !a.scene.clip.is_empty() || a.scene.crop.is_some() {
+        anyhow::bail!("--distributed does not take --clip or --crop yet");
+    }
     let (w, h) = parse_size(&a.size)?;
     let background = parse_rgb(&a.background)?;
     let mut options = a.options.options()?;

@@ -371,6 +371,11 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         let json = serde_json::json!({
             "method": method.name(),
             "mode": scene.mode().to_string(),
+            "crop": scene.crop().map(|c| [0, 1, 2].map(|a| [c.lo[a], c.hi[a]])),
+            "clip_planes": scene.clip_planes().iter().map(|p| {
+                let n = p.normal();
+                [n.x, n.y, n.z, p.distance()]
+            }).collect::<Vec<_>>(),
             "format": s.format.map_or("f64", TargetFormat::name),
             "composite": s.composite.map(CompositePath::name),
             "format_label": s.format_label(),

@@ -392,7 +392,7 @@ impl Running {
         let (vw, vh) = self.view_size;
         self.scene.camera = self.orbit.camera(
             &self.base_camera,
-            self.scene.volume().bounding_radius(),
+            self.scene.whole_volume().bounding_radius(),
             vw,
             vh,
         );

@@ -229,7 +229,7 @@ impl Running {
             let (w, h) = self.view_size;
             self.orbit.pan(
                 &self.scene.resolved_camera(),
-                self.scene.volume().bounding_radius(),
+                self.scene.whole_volume().bounding_radius(),
                 w,
                 h,
                 f64::from(delta.x),

@@ -58,6 +58,14 @@ pub(crate) struct SweepArgs {
     /// reported as its own scene, `name (mode)`.
     #[arg(long, default_value = "composite")]
     pub(crate) modes: String,
+    /// A clipping plane keeping NX x + NY y + NZ z <= D (world frame, as `render --clip`),
+    /// applied to every scene; repeat for up to 6.
+    #[arg(long, value_name = "NX,NY,NZ,D", allow_hyphen_values = true)]
+    pub(crate) clip: Vec<String>,
+    /// Crops every scene to half-open voxel ranges X0:X1,Y0:Y1,Z0:Z1 (as `render --crop`;
+    /// each scene's volume must hold the region).
+    #[arg(long, value_name = "X0:X1,Y0:Y1,Z0:Z1")]
+    pub(crate) crop: Option<String>,
     /// Timed frames per configuration (default 3; 1 with --quick); the median is reported.
     #[arg(long)]
     pub(crate) repeats: Option<usize>,
@@ -177,6 +185,24 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
             );
             eprintln!("note: {note}");
             notes.push(note);
+        }
+    }
+
+    let planes = a
+        .clip
+        .iter()
+        .map(|c| volslice::scene::clip::ClipPlane::parse(c))
+        .collect::<volslice::Result<Vec<_>>>()?;
+    for sc in &mut scenes {
+        if !planes.is_empty() {
+            sc.scene = sc.scene.clone().with_clip_planes(planes.clone())?;
+            sc.name = format!("{}, {} clipping plane(s)", sc.name, planes.len());
+        }
+        if let Some(c) = &a.crop {
+            let region = volslice::VoxelBox::parse(c, sc.scene.volume().dims())
+                .with_context(|| format!("cropping {}", sc.name))?;
+            sc.scene = sc.scene.clone().with_crop(region)?;
+            sc.name = format!("{}, cropped to {region}", sc.name);
         }
     }
 
