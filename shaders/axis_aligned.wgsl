@@ -316,10 +316,10 @@ fn slice_ends(plane: f32, j: f32) -> vec4<f32> {
     return vec4<f32>(y_prev, y_next, near, far);
 }
 
-// The share of its slab that a slice with `ends` (slice_ends) owns along the ray of
-// direction d (unit) through its sample p, which lies t_near along d past the near plane:
-// 1 for every slice between two met ones (exactly: the same expression over itself).
-fn end_share(ends: vec4<f32>, p: vec3<f32>, d: vec3<f32>, t_near: f32) -> f32 {
+// The box interval (cut by the clipping planes) of the ray of direction d (unit) through a
+// slice's sample p, which lies t_near along d past the near plane, in ahead coordinates (a ray
+// parameter t from the sample is y = t |d[a]|): x the entry, y the exit.
+fn ray_ahead_interval(p: vec3<f32>, d: vec3<f32>, t_near: f32) -> vec2<f32> {
     let a = slicing.axes.x;
     let u = slicing.axes.y;
     let v = slicing.axes.z;
@@ -327,9 +327,8 @@ fn end_share(ends: vec4<f32>, p: vec3<f32>, d: vec3<f32>, t_near: f32) -> f32 {
     if (PERSPECTIVE) {
         inv_d = 1.0 / select(d, vec3<f32>(1e-30), abs(d) < vec3<f32>(1e-30));
     }
-    // The ray's box interval across the layer axes and from the near plane, in ahead
-    // coordinates (a ray parameter t from the sample is y = t |d[a]|); the faces along the
-    // stack axis are the cut's own boundaries, which bound the slab where it has no neighbour.
+    // Across the layer axes and from the near plane; the faces along the stack axis are the
+    // cut's own boundaries, which bound the slab where it has no neighbour.
     let da = abs(d[a]);
     let ku = inv_d[u] * da;
     let kv = inv_d[v] * da;
@@ -337,16 +336,52 @@ fn end_share(ends: vec4<f32>, p: vec3<f32>, d: vec3<f32>, t_near: f32) -> f32 {
     let bu1 = (scene.box_max[u] - p[u]) * ku;
     let bv0 = (scene.box_min[v] - p[v]) * kv;
     let bv1 = (scene.box_max[v] - p[v]) * kv;
-    var y_enter = max(max(min(bu0, bu1), min(bv0, bv1)), -t_near * da);
-    var y_exit = min(max(bu0, bu1), max(bv0, bv1));
-    // The clipping planes cut the ray as the faces do (a ray parameter t from the sample is
-    // y = t |d[a]|).
+    let y_enter = max(max(min(bu0, bu1), min(bv0, bv1)), -t_near * da);
+    let y_exit = min(max(bu0, bu1), max(bv0, bv1));
+    // The clipping planes cut the ray as the faces do.
     let cut = clip_interval(p, d, vec2<f32>(-3e38, 3e38));
-    y_enter = max(y_enter, cut.x * da);
-    y_exit = min(y_exit, cut.y * da);
-    let lo = select(y_enter, ends.z, ends.x >= y_enter);
-    let hi = select(y_exit, ends.w, ends.y <= y_exit);
+    return vec2<f32>(max(y_enter, cut.x * da), min(y_exit, cut.y * da));
+}
+
+// The share of its slab that a slice with `ends` (slice_ends) stands for along the ray of
+// direction d through its sample p (t_near past the near plane), the slab extended to the
+// ray's entry or exit where the slice has no neighbour met that way: 1 for every slice
+// between two met ones (exactly: the same expression over itself). The modes weigh samples by
+// it; compositing takes the pieces beyond the slab as segments of their own (slab_span).
+fn end_share(ends: vec4<f32>, p: vec3<f32>, d: vec3<f32>, t_near: f32) -> f32 {
+    let y = ray_ahead_interval(p, d, t_near);
+    let lo = select(y.x, ends.z, ends.x >= y.x);
+    let hi = select(y.y, ends.w, ends.y <= y.y);
     return select(1.0, (hi - lo) / (ends.w - ends.z), hi > lo);
+}
+
+// What a slice stands for in compositing (post-classified): `share` of its own slab (cut at
+// the ray's entry and exit: the midpoint rule about its sample), and the pieces beyond it
+// where it has no neighbour met that way, as ray parameters from its sample: near from the
+// entry to the slab, far from the slab to the exit (empty where y <= x). Classified at their
+// midpoints, they make a cut through opaque tissue converge as the interior does.
+struct SlabSpan {
+    share: f32,
+    near: vec2<f32>,
+    far: vec2<f32>,
+}
+
+fn slab_span(ends: vec4<f32>, p: vec3<f32>, d: vec3<f32>, t_near: f32) -> SlabSpan {
+    let y = ray_ahead_interval(p, d, t_near);
+    let lo = max(y.x, ends.z);
+    let hi = min(y.y, ends.w);
+    let inv_da = 1.0 / max(abs(d[slicing.axes.x]), 1e-30);
+    var out: SlabSpan;
+    out.share = select(1.0, (hi - lo) / (ends.w - ends.z), hi > lo);
+    out.near = vec2<f32>(0.0);
+    out.far = vec2<f32>(0.0);
+    if (ends.x < y.x) {
+        out.near = vec2<f32>(y.x, ends.z) * inv_da;
+    }
+    if (ends.y > y.y) {
+        out.far = vec2<f32>(ends.w, y.y) * inv_da;
+    }
+    return out;
 }
 
 // The layer coordinate of a point at axis coordinate x (the trilinear convention: integer =
@@ -374,7 +409,9 @@ fn corrected_length(len: f32, da: f32) -> f32 {
     return len;
 }
 
-// The post-classified piece [ta, tz] of the ray o + t d, premultiplied.
+// The piece [ta, tz] of the ray o + t d, premultiplied, classified at its midpoint with its
+// length (both classifications: the pre-integrated reference classifies its end pieces so,
+// scene::preintegration).
 fn axis_piece(o: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f32> {
     let len = tz - ta;
     if (!(len > 0.0)) {
@@ -451,6 +488,67 @@ fn axis_ray(pix: vec2<f32>) -> AxisRay {
     return r;
 }
 
+// A ray whose interval [t_enter, t_exit] meets no slice would add nothing: a stretch between a
+// box face and a clipping plane shorter than a slab, along the lines where the plane meets the
+// faces (view_aligned.wgsl's lone_piece_plane). The slice of the cut just past the stretch
+// along the ray takes the whole piece (axis_piece: classified at its midpoint with its length,
+// the ray's only contribution), or where the ray meets that slice outside the box (its quad
+// does not cover the pixel), the slice just before it. Returns that slice's index j of the
+// cut, -1e30 where the interval meets a slice or is empty.
+fn lone_slice(r: AxisRay) -> f32 {
+    let a = slicing.axes.x;
+    let da = r.d[a];
+    if (!(r.t_exit > r.t_enter) || !(abs(da) > 1e-30)) {
+        return -1e30;
+    }
+    let n = slicing.passes.x;
+    // Slices jm and jm + 1 bracket the stretch's midpoint along the axis.
+    let xm = r.o[a] + da * (0.5 * (r.t_enter + r.t_exit));
+    let jm = floor((xm - slicing.params.x) / slicing.params.z - 0.5);
+    for (var i = -1.0; i <= 2.0; i += 1.0) {
+        let j = jm + i;
+        if (j >= 0.0 && j < n) {
+            let t = (slice_x(j) - r.o[a]) / da;
+            if (t >= r.t_enter && t <= r.t_exit) {
+                return -1e30;
+            }
+        }
+    }
+    let ahead = sign(da) * sign(slicing.params.z);
+    let past = select(jm, jm + 1.0, ahead > 0.0);
+    let before = select(jm + 1.0, jm, ahead > 0.0);
+    if (lone_slice_covers(r, past)) {
+        return past;
+    }
+    if (lone_slice_covers(r, before)) {
+        return before;
+    }
+    return -1e30;
+}
+
+// Whether slice j of the cut exists and r meets it inside the box (past the near plane).
+fn lone_slice_covers(r: AxisRay, j: f32) -> bool {
+    if (!(j >= 0.0 && j < slicing.passes.x)) {
+        return false;
+    }
+    let t = (slice_x(j) - r.o[slicing.axes.x]) / r.d[slicing.axes.x];
+    let uv = uv_of(r.o + r.d * t);
+    return t >= 0.0 && all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0));
+}
+
+// The lone piece of r (lone_slice) if slice j owns it and its midpoint lies in the frame's
+// part, else zero.
+fn lone_piece(r: AxisRay, j: f32) -> vec4<f32> {
+    if (lone_slice(r) != j) {
+        return vec4<f32>(0.0);
+    }
+    let pm = r.o + r.d * (0.5 * (r.t_enter + r.t_exit));
+    if (!in_part(pm[slicing.axes.x], uv_of(pm))) {
+        return vec4<f32>(0.0);
+    }
+    return axis_piece(r.o, r.d, r.t_enter, r.t_exit);
+}
+
 // What slice j of the cut contributes along r without its end pieces, and which of them it
 // owns: c the slab from the slice to the next one along the ray (zero past the exit), near
 // and far the ray parameter of the slice where it owns the piece from the entry to it or from
@@ -506,8 +604,8 @@ fn slice_interior(r: AxisRay, layer: f32, j: f32) -> SliceHit {
     return hit;
 }
 
-// acc with the end pieces whose slices were met (near and far as in SliceHit): the near one
-// in front, the far one behind; added once per fragment, not per slice (llvmpipe runs both
+// acc with the end pieces whose slices were met: the near one from the entry to `near`, in
+// front, the far one from `far` to the exit, behind (SliceHit; post-classified, slab_span); added once per fragment, not per slice (llvmpipe runs both
 // sides of a branch, so a piece inside the loop would cost every slice its sample).
 fn add_axis_pieces(acc: vec4<f32>, r: AxisRay, near: f32, far: f32) -> vec4<f32> {
     var out = acc;
@@ -584,7 +682,11 @@ fn slice_contribution(pix: vec2<f32>, h: SlicePoint, layer: f32, segment: f32, j
         d = normalize(h.p - scene.eye.xyz);
         t_near = h.t / dot(d, scene.forward.xyz);
     }
-    return slice_colour(h.uv, layer, segment, end_share(ends, h.p, d, t_near), h.p);
+    let span = slab_span(ends, h.p, d, t_near);
+    let c = slice_colour(h.uv, layer, segment, span.share, h.p);
+    let far = c + (1.0 - c.a) * axis_piece(h.p, d, span.far.x, span.far.y);
+    let near = axis_piece(h.p, d, span.near.x, span.near.y);
+    return near + (1.0 - near.a) * far;
 }
 
 // Stencil mode (composite.wgsl): a box flattened into the plane of slice j = i / 36 of the
@@ -611,16 +713,21 @@ fn vs_slice_box(@builtin(vertex_index) i: u32, b: BoxIn) -> VsOut {
 fn fs_slice_stencil(in: VsOut) -> @location(0) vec4<f32> {
     let h = fragment_hit(in);
     let c = slice_contribution(in.clip.xy, h, in.layer, in.segment, in.index, in.ends);
-    return select(vec4<f32>(0.0), c, in_slice(h));
+    return select(lone_piece(axis_ray(in.clip.xy), in.index), c, in_slice(h));
 }
 
 @fragment
 fn fs_slice(in: VsOut) -> @location(0) vec4<f32> {
     // The quads reach past the box (EDGE_MARGIN_PX); outside it the reference sees nothing, so
-    // neither does the slice.
+    // neither does the slice (but for the lone piece of a ray that meets no slice, which lies
+    // inside: lone_slice).
     let h = fragment_hit(in);
     if (!in_slice(h)) {
-        discard;
+        let lone = lone_piece(axis_ray(in.clip.xy), in.index);
+        if (!(lone.a > 0.0)) {
+            discard;
+        }
+        return lone;
     }
     return slice_contribution(in.clip.xy, h, in.layer, in.segment, in.index, in.ends);
 }
@@ -662,8 +769,12 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
     let r = axis_ray(pix);
     var near = -3e38;
     var far = -3e38;
+    // The run holds the slice that owns the lone piece of a ray meeting no slice (lone_slice).
+    let lone = lone_slice(r);
+    var owns_lone = false;
     for (var j = u32(range.x); j < u32(range.y); j += 1u) {
         let s = textureLoad(slice_list, vec2<u32>(j % 256u, j / 256u), 0);
+        owns_lone = owns_lone || s.w == lone;
         var c: vec4<f32>;
         if (PREINTEGRATED) {
             let hit = slice_interior(r, s.y, s.w);
@@ -675,7 +786,16 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
             if (!in_slice(h)) {
                 continue;
             }
-            c = slice_colour(h.uv, s.y, s.z, end_share(slice_ends(s.x, s.w), h.p, ray.d, h.t), h.p);
+            let span = slab_span(slice_ends(s.x, s.w), h.p, ray.d, h.t);
+            c = slice_colour(h.uv, s.y, s.z, span.share, h.p);
+            // The pieces, as add_axis_pieces takes them: where the near one ends and the far
+            // one starts along the pixel's ray.
+            if (span.near.y > span.near.x) {
+                near = max(near, h.t + span.near.y);
+            }
+            if (span.far.y > span.far.x) {
+                far = max(far, h.t + span.far.x);
+            }
         }
         if (FRONT_TO_BACK) {
             acc = acc + (1.0 - acc.a) * c;
@@ -686,10 +806,10 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
             acc = c + (1.0 - c.a) * acc;
         }
     }
-    if (PREINTEGRATED) {
-        return add_axis_pieces(acc, r, near, far);
+    if (owns_lone) {
+        acc = acc + (1.0 - acc.a) * lone_piece(r, lone);
     }
-    return acc;
+    return add_axis_pieces(acc, r, near, far);
 }
 
 // The stack's field (bilinear in the layer, the two-slice blend across layers) at a world

@@ -75,6 +75,9 @@ struct PixelRay {
     inv_cos: f32,
     t0: f32,
     t1: f32,
+    // The box interval before the clipping planes cut it (from the near plane on).
+    b0: f32,
+    b1: f32,
 }
 
 fn pixel_ray(pix: vec2<f32>) -> PixelRay {
@@ -103,14 +106,54 @@ fn pixel_ray(pix: vec2<f32>) -> PixelRay {
     // Rays start on the near plane (t = 0): a camera inside the box sees from there on. The
     // clipping planes cut the interval (world units: the same t), so that the nearest and
     // farthest planes' partial slabs end at the cut, as they end at the box's faces.
+    r.b0 = max(max(max(lo3.x, lo3.y), lo3.z), 0.0);
+    r.b1 = min(min(hi3.x, hi3.y), hi3.z);
     let cut = clip_interval(
         scene.box_min.xyz + r.o_tex / va.inv_size.xyz,
         r.d_tex / va.inv_size.xyz,
-        vec2<f32>(max(max(max(lo3.x, lo3.y), lo3.z), 0.0), min(min(hi3.x, hi3.y), hi3.z)),
+        vec2<f32>(r.b0, r.b1),
     );
     r.t0 = cut.x;
     r.t1 = cut.y;
     return r;
+}
+
+// A ray whose interval [t0, t1] holds no plane would add nothing: a stretch between a box face
+// and a clipping plane shorter than a slab, along the lines where the plane meets the faces.
+// The plane just past the stretch takes the whole piece (plane_piece: classified at its
+// midpoint with its length; it is the ray's only contribution, so where it is composited does
+// not matter). Returns that plane's lattice index, -1e30 where the interval holds a plane or
+// is empty. The candidates are tested with plane_depths, the expression every plane's own
+// test uses, so a ray's planes agree on whether one of them lies inside.
+fn lone_piece_plane(r: PixelRay) -> f32 {
+    if (!(r.t1 > r.t0)) {
+        return -1e30;
+    }
+    let s = va.params.x;
+    let e = va.params.y - scene.forward.w;
+    // Plane k is the first at or past t0 (k descends away from the eye), up to rounding.
+    let k = floor((e - r.t0 / r.inv_cos) / s - 0.5);
+    let far = plane_depths(k - 1.0).x * r.inv_cos;
+    let at = plane_depths(k).x * r.inv_cos;
+    let near = plane_depths(k + 1.0).x * r.inv_cos;
+    let inside = (far >= r.t0 && far <= r.t1) || (at >= r.t0 && at <= r.t1)
+        || (near >= r.t0 && near <= r.t1);
+    if (inside) {
+        return -1e30;
+    }
+    return select(k - 1.0, k, at > r.t1);
+}
+
+// lone_piece_plane for one polygon per plane, which covers the pixel only where the ray meets
+// its plane inside the box: the plane just past the stretch, or where that lies past the box's
+// exit, the one just before it (which then lies inside: the stretch is between a face and a
+// cut).
+fn lone_piece_polygon(r: PixelRay) -> f32 {
+    let k = lone_piece_plane(r);
+    if (k < -1e29 || plane_depths(k).x * r.inv_cos <= r.b1) {
+        return k;
+    }
+    return k + 1.0;
 }
 
 // Depth beyond the near plane of plane k (x), of its nearer neighbour k + 1 (y) and of its
@@ -131,16 +174,15 @@ fn plane_colour(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
     if (!(tk >= r.t0 && tk <= r.t1)) {
         return vec4<f32>(0.0);
     }
-    // The slab of plane k spans h = s / cos(phi) along this ray. The nearest and farthest
-    // planes the ray meets inside the box also take the partial slabs beyond them, whose own
-    // planes it meets outside the box (or before the near plane), so the lengths of one ray's
-    // fragments add up to exactly t1 - t0.
+    // The slab of plane k spans h = s / cos(phi) along this ray, centred on its sample (the
+    // midpoint rule), cut at the box's faces and the clipping planes. The pieces beyond the
+    // nearest and farthest planes' slabs are their own segments (note_pieces, add_pieces),
+    // classified at their midpoints, so the lengths of one ray's segments add up to exactly
+    // t1 - t0 and a cut through opaque tissue converges as the interior does.
     let s = va.params.x;
     let h = s * r.inv_cos;
-    let t_front = depths.y * r.inv_cos;
-    let t_back = depths.z * r.inv_cos;
-    let lo = select(tk - 0.5 * h, r.t0, t_front < r.t0);
-    let hi = select(tk + 0.5 * h, r.t1, t_back > r.t1);
+    let lo = max(tk - 0.5 * h, r.t0);
+    let hi = min(tk + 0.5 * h, r.t1);
     var dt = hi - lo;
     if (OPACITY_CORRECTION != CORRECTION_PER_FRAGMENT) {
         // Off, or per slice (the slab normal is the view direction): as if every ray crossed
@@ -181,7 +223,9 @@ fn plane_ts(r: PixelRay, depths: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(tk, depths.z * r.inv_cos, select(0.0, 1.0, tk >= r.t0 && tk <= r.t1));
 }
 
-// The post-classified piece [ta, tz] of r, premultiplied.
+// The piece [ta, tz] of r, premultiplied, classified at its midpoint with its length (both
+// classifications: the pre-integrated reference classifies its end pieces so,
+// scene::preintegration).
 fn plane_piece(r: PixelRay, ta: f32, tz: f32) -> vec4<f32> {
     var dt = tz - ta;
     if (!(dt > 0.0)) {
@@ -243,16 +287,30 @@ fn note_pieces(p: Pieces, r: PixelRay, depths: vec3<f32>, ts: vec3<f32>) -> Piec
 }
 
 // acc (the run's composite) with its end pieces: the near one in front, the far one behind.
+// Pre-integrated, plane k owns the slab from its sample on, so the pieces run from the entry
+// to the nearest plane and from the farthest to the exit; post-classified, its slab is
+// centred on its sample, so they stop half a slab short of the planes (and vanish where the
+// cut slab reaches the entry or the exit).
 fn add_pieces(acc: vec4<f32>, p: Pieces, r: PixelRay) -> vec4<f32> {
+    var half = 0.0;
+    if (!PREINTEGRATED) {
+        half = 0.5 * va.params.x * r.inv_cos;
+    }
     var out = acc;
     if (p.far > -1e30) {
-        out = out + (1.0 - out.a) * plane_piece(r, p.far, r.t1);
+        out = out + (1.0 - out.a) * plane_piece(r, p.far + half, r.t1);
     }
     if (p.near > -1e30) {
-        let n = plane_piece(r, r.t0, p.near);
+        let n = plane_piece(r, r.t0, p.near - half);
         out = n + (1.0 - n.a) * out;
     }
     return out;
+}
+
+// plane_colour with the end pieces the plane owns (one plane per fragment or per brick).
+fn plane_colour_with_pieces(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
+    let p = note_pieces(Pieces(-3e38, -3e38), r, depths, plane_ts(r, depths));
+    return add_pieces(plane_colour(r, depths), p, r);
 }
 
 // The value at ray parameter t of r.
@@ -278,12 +336,16 @@ fn plane_contribution(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
     if (PREINTEGRATED) {
         return plane_preintegrated(r, depths);
     }
-    return plane_colour(r, depths);
+    return plane_colour_with_pieces(r, depths);
 }
 
 @fragment
 fn fs_slice(in: SliceVertex) -> @location(0) vec4<f32> {
-    let c = plane_contribution(pixel_ray(in.clip.xy), in.depths);
+    let r = pixel_ray(in.clip.xy);
+    var c = plane_contribution(r, in.depths);
+    if (in.index == lone_piece_polygon(r)) {
+        c = plane_piece(r, r.t0, r.t1);
+    }
     if (!(c.a > 0.0)) {
         discard;
     }
@@ -420,6 +482,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
                 pieces = note_pieces(pieces, r, d, ts);
                 c = plane_interior(r, ts, front, carry);
             } else {
+                pieces = note_pieces(pieces, r, d, plane_ts(r, d));
                 c = plane_colour(r, d);
             }
             acc = acc + (1.0 - acc.a) * c;
@@ -428,10 +491,7 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
             }
             k -= 1.0;
         }
-        if (PREINTEGRATED) {
-            return add_pieces(acc, pieces, r);
-        }
-        return acc;
+        return add_lone_piece(add_pieces(acc, pieces, r), r, range);
     }
     var k = first;
     loop {
@@ -461,15 +521,28 @@ fn pass_colour(pix: vec2<f32>, range: vec2<f32>) -> vec4<f32> {
             pieces = note_pieces(pieces, r, d, ts);
             c = plane_interior(r, ts, carry, back);
         } else {
+            pieces = note_pieces(pieces, r, d, plane_ts(r, d));
             c = plane_colour(r, d);
         }
         acc = c + (1.0 - c.a) * acc;
         k += 1.0;
     }
-    if (PREINTEGRATED) {
-        return add_pieces(acc, pieces, r);
+    return add_lone_piece(add_pieces(acc, pieces, r), r, range);
+}
+
+// acc with the lone piece of r (lone_piece_plane) where the pass of planes range.x ..
+// range.y - 1 owns it: the pass holding its plane, which every pass's footprint covers (the
+// index clamped to the lattice's planes).
+fn add_lone_piece(acc: vec4<f32>, r: PixelRay, range: vec2<f32>) -> vec4<f32> {
+    let k = lone_piece_plane(r);
+    if (k < -1e29) {
+        return acc;
     }
-    return acc;
+    let owner = clamp(k, va.passes.x, va.passes.z - 1.0);
+    if (owner < range.x || owner >= range.y) {
+        return acc;
+    }
+    return acc + (1.0 - acc.a) * plane_piece(r, r.t0, r.t1);
 }
 
 // The field along the ray o + t d (texture coordinates), for modes.wgsl.
@@ -606,13 +679,18 @@ fn brick_colour(frag: vec4<f32>) -> vec4<f32> {
             if (PREINTEGRATED) {
                 acc = brick_slab(acc, r, d);
             } else {
-                acc = acc + (1.0 - acc.a) * plane_colour(r, d);
+                acc = acc + (1.0 - acc.a) * plane_colour_with_pieces(r, d);
             }
             if (acc.a >= TERMINATION) {
                 break;
             }
         }
         k -= 1.0;
+    }
+    // The lone piece of a ray whose interval holds no plane (lone_piece_plane), in the brick
+    // holding its midpoint.
+    if (lone_piece_plane(r) > -1e29 && in_brick(r.o_tex + r.d_tex * (0.5 * (r.t0 + r.t1)))) {
+        acc = acc + (1.0 - acc.a) * plane_piece(r, r.t0, r.t1);
     }
     return acc;
 }

@@ -1,6 +1,7 @@
 //! The interactive viewer: its quality drop while moving keeps brightness (headless, through
 //! the viewer's own `VolumeView`), and the window itself under Xvfb: `volslice view --autotest`
-//! drags the volume, switches the method and writes a screenshot, which is checked for content.
+//! drags the volume, switches the method, enables a clipping plane and a crop (which must cover
+//! fewer pixels) and writes a screenshot, which is checked for content.
 //!
 //! Run with `cargo test --release --features viewer --test viewer` (or scripts/viewer_test.sh,
 //! which installs Xvfb first); Cargo builds it only with the `viewer` feature.
@@ -118,6 +119,115 @@ fn mode_switch_is_live(backend: &Backend) {
     }
 }
 
+/// Pixels of a frame with alpha above 0.01.
+fn covered(img: &volslice::Image) -> usize {
+    img.pixels().iter().filter(|p| p[3] > 0.01).count()
+}
+
+/// The panel's clip section reaches the scene live: the clipping plane and the crop each cover
+/// fewer pixels (both together fewer than either), every viewer method draws the settings'
+/// crop exactly as a scene cropped by `Scene::with_crop` itself, switching both off restores
+/// the first frame exactly, the crop is re-cut only when its region changes, and a region the
+/// library refuses is an error naming the crop that leaves the scene as it was.
+fn clip_and_crop_are_live(backend: &Backend) {
+    use volslice::viewer::ClipControl;
+    use volslice::VoxelBox;
+    let volume = Arc::new(Phantom::Ct.volume(32).unwrap());
+    let base_scene = Scene::new(volume.clone(), Phantom::Ct.transfer_function())
+        .with_camera(Camera::orbit(35.0, 25.0));
+    let mut scene = base_scene.clone();
+    let ctx = &backend.ctx;
+    let mut view = VolumeView::new(ctx).unwrap();
+    let clip = ClipControl {
+        enabled: true,
+        ..ClipControl::default()
+    }
+    .with_normal(glam::DVec3::X)
+    .unwrap();
+    let crop = VoxelBox {
+        lo: [0, 10, 0],
+        hi: [32, 22, 32],
+    };
+    let mut draw = |scene: &Scene, s: &Settings| {
+        let mut enc = ctx.device().create_command_encoder(&Default::default());
+        view.encode(scene, s, 48, 48, false, &mut enc).unwrap();
+        ctx.queue().submit([enc.finish()]);
+        view.target().unwrap().read(ctx).unwrap()
+    };
+    for method in VIEWER_METHODS {
+        let base = Settings {
+            method,
+            ..Settings::default()
+        };
+        let cases = [
+            ("none", ClipControl::default(), None),
+            ("clip", clip, None),
+            ("crop", ClipControl::default(), Some(crop)),
+            ("both", clip, Some(crop)),
+            ("none again", ClipControl::default(), None),
+        ];
+        let mut frames = Vec::new();
+        for (label, clip, crop) in cases {
+            let s = Settings { clip, crop, ..base };
+            s.apply_to_scene(&mut scene).unwrap();
+            assert_eq!(scene.crop(), crop, "{label}");
+            assert_eq!(
+                scene.clip_planes().len(),
+                usize::from(clip.enabled),
+                "{label}"
+            );
+            // The same settings again: the crop's volume is kept, not cut again.
+            let held = scene.volume_arc().clone();
+            s.apply_to_scene(&mut scene).unwrap();
+            assert!(
+                Arc::ptr_eq(&held, scene.volume_arc()),
+                "{label}: cropped again"
+            );
+            frames.push(draw(&scene, &s));
+            if let Some(region) = crop {
+                // As a scene cropped (and cut) by the library directly.
+                let direct = base_scene
+                    .clone()
+                    .with_crop(region)
+                    .unwrap()
+                    .with_clip_planes(clip.plane().unwrap().into_iter().collect())
+                    .unwrap();
+                let img = draw(&direct, &s);
+                assert_eq!(
+                    img.pixels(),
+                    frames.last().unwrap().pixels(),
+                    "{} {label}: the settings' crop differs from Scene::with_crop's",
+                    method.name()
+                );
+            }
+        }
+        let n: Vec<usize> = frames.iter().map(covered).collect();
+        note!(
+            "{} {}: covered pixels none {}, clip {}, crop {}, both {}",
+            backend.name,
+            method.name(),
+            n[0],
+            n[1],
+            n[2],
+            n[3]
+        );
+        assert!(n[1] < n[0] && n[2] < n[0], "{}: {n:?}", method.name());
+        assert!(n[3] < n[1] && n[3] < n[2], "{}: {n:?}", method.name());
+        assert_eq!(frames[0].pixels(), frames[4].pixels(), "{}", method.name());
+    }
+    // A region past the volume: the crop's error, the scene untouched.
+    let bad = Settings {
+        crop: Some(VoxelBox {
+            lo: [0, 0, 0],
+            hi: [40, 32, 32],
+        }),
+        ..Settings::default()
+    };
+    let e = bad.apply_to_scene(&mut scene).unwrap_err().to_string();
+    assert!(e.contains("crop"), "{e}");
+    assert_eq!(scene.crop(), None);
+}
+
 /// The window opens at 85% of the screen, never below 800x520 where the screen has room (the
 /// panel and a useful view), never past the screen, and 1024x640 where the screen is unknown.
 fn window_size_suits_the_screen() {
@@ -177,7 +287,8 @@ fn check_screenshot(path: &Path) {
         100.0 * pb
     );
     // Measured (48^3 CT phantom, 560x360, lavapipe and llvmpipe GL): the volume region is
-    // 15.6 % bright with sd 83 and ~250 levels; the panel 7.2 % bright, sd 30, ~190 levels.
+    // 15.6 % bright with sd 83 and ~250 levels (8.2 %, sd 62, once the self-test's plane and
+    // crop cut it); the panel 7.2 % bright, sd 30, ~190 levels.
     // The bounds only catch a black, uniform or UI-less window.
     assert!(
         vb > 0.03 && vsd > 10.0 && vl > 30,
@@ -189,8 +300,10 @@ fn check_screenshot(path: &Path) {
     );
 }
 
-/// Starts the viewer under Xvfb on the trial's backend, lets it drag the volume and switch
-/// the method through its input paths, and checks the screenshot it writes.
+/// Starts the viewer under Xvfb on the trial's backend, lets it drag the volume, switch the
+/// method and enable the clipping plane and a crop (the viewer fails itself unless they reach
+/// the scene and cover fewer pixels, or when the library refuses one), and checks the
+/// screenshot it writes.
 fn window_autotest_under_xvfb(backend: &Backend) {
     if !have("xvfb-run") || !have("Xvfb") {
         harness::ignore(
@@ -249,6 +362,7 @@ fn window_autotest_under_xvfb(backend: &Backend) {
     }
     assert!(stdout.contains("autotest:"), "{stdout}");
     assert!(stdout.contains("method raycast -> view"), "{stdout}");
+    assert!(stdout.contains("covered pixels"), "{stdout}");
     check_screenshot(&out);
 }
 
@@ -256,6 +370,7 @@ fn main() -> std::process::ExitCode {
     harness::run(vec![
         gpu!(quality_drop_keeps_brightness),
         gpu!(mode_switch_is_live),
+        gpu!(clip_and_crop_are_live),
         cpu!(window_size_suits_the_screen),
         gpu!(window_autotest_under_xvfb),
     ])

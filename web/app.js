@@ -130,6 +130,95 @@ function setOption(key, value) {
   return serial(() => app.set(key, value)).then(changed, showError);
 }
 
+// --- the clipping plane and the crop box ---
+const AXES = ['x', 'y', 'z'];
+
+/** Shows the command line's flags for the page's plane and crop. */
+async function showFlags() {
+  const flags = await serial(() => app.flags());
+  $('clip-flags').textContent = flags || '(no plane, no crop)';
+  $('summary').textContent = await serial(() => app.summary());
+}
+
+/** The oblique normal of the two angle sliders: azimuth about +y from +z toward +x,
+ * elevation toward +y (the viewer's convention). */
+function obliqueNormal() {
+  const az = parseFloat($('clip-azimuth').value) * Math.PI / 180;
+  const el = parseFloat($('clip-elevation').value) * Math.PI / 180;
+  return [Math.cos(el) * Math.sin(az), Math.sin(el), Math.cos(el) * Math.cos(az)].join(',');
+}
+
+function sendNormal() {
+  const oblique = $('clip-normal').value === 'oblique';
+  $('clip-azimuth').disabled = !oblique;
+  $('clip-elevation').disabled = !oblique;
+  return setOption('clip_normal', oblique ? obliqueNormal() : $('clip-normal').value)
+    .then(showFlags);
+}
+
+/** The crop box of the six range inputs, keeping lo < hi per axis (`moved`: the input the
+ * user moved, whose partner gives way). */
+function cropValue(moved) {
+  return AXES.map((a) => {
+    const lo = $(`crop-${a}0`);
+    const hi = $(`crop-${a}1`);
+    let [l, h] = [parseInt(lo.value, 10), parseInt(hi.value, 10)];
+    if (l >= h) {
+      if (moved === hi) l = h - 1; else h = l + 1;
+      lo.value = String(l);
+      hi.value = String(h);
+      [l, h] = [parseInt(lo.value, 10), parseInt(hi.value, 10)];
+    }
+    $(`crop-${a}-out`).textContent = `${l}:${h}`;
+    return `${l}:${h}`;
+  }).join(',');
+}
+
+/** The crop inputs spanning the whole volume of the volume shown (after a load: no crop). */
+async function resetCropInputs() {
+  const dims = await serial(() => app.dims());
+  AXES.forEach((a, i) => {
+    const lo = $(`crop-${a}0`);
+    const hi = $(`crop-${a}1`);
+    lo.max = String(dims[i] - 1);
+    hi.max = String(dims[i]);
+    lo.value = '0';
+    hi.value = String(dims[i]);
+  });
+  cropValue(null);
+  await showFlags();
+}
+
+function setupClip() {
+  $('clip').addEventListener('change', (e) =>
+    setOption('clip', e.target.checked ? 'on' : 'off').then(showFlags));
+  $('clip-flip').addEventListener('change', (e) =>
+    setOption('clip_flip', e.target.checked ? 'on' : 'off').then(showFlags));
+  $('clip-normal').addEventListener('change', sendNormal);
+  for (const id of ['clip-azimuth', 'clip-elevation']) {
+    $(id).addEventListener('input', (e) => {
+      $(`${id}-out`).textContent = e.target.value;
+      sendNormal();
+    });
+  }
+  $('clip-offset').addEventListener('input', (e) => {
+    $('clip-offset-out').textContent = Number(e.target.value).toFixed(2);
+    setOption('clip_offset', e.target.value).then(showFlags);
+  });
+  // The numbers follow the thumbs; the crop (a re-upload of the region) on release.
+  for (const a of AXES) {
+    for (const end of ['0', '1']) {
+      const input = $(`crop-${a}${end}`);
+      input.addEventListener('input', () => cropValue(input));
+      input.addEventListener('change', () => setOption('crop', cropValue(input)).then(showFlags));
+    }
+  }
+  $('crop-reset').addEventListener('click', async () => {
+    await setOption('crop', 'none');
+    await resetCropInputs();
+  });
+}
+
 // --- transfer-function editor: the histogram (log counts) and the opacity of each point ---
 let tf = null;
 let histogram = null;
@@ -319,6 +408,7 @@ async function loadFile(file) {
     const summary = await serial(() => app.load_file(file.name, bytes));
     $('summary').textContent = summary;
     await refreshTf();
+    await resetCropInputs();
     changed();
   } catch (e) {
     // The volume shown before stays, and so does its line.
@@ -335,6 +425,7 @@ async function loadPhantom() {
   try {
     $('summary').textContent = await serial(() => app.load_phantom(name, n));
     await refreshTf();
+    await resetCropInputs();
     changed();
   } catch (e) {
     showError(e);
@@ -391,9 +482,11 @@ async function main() {
   $('adapter').textContent = app.adapter();
   $('summary').textContent = app.summary();
   setupControls();
+  setupClip();
   setupOrbit();
   setupTfEditor();
   await refreshTf();
+  await resetCropInputs();
   changed();
 }
 

@@ -11,9 +11,11 @@ use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, Method};
 use crate::scene::camera::{Camera, Projection};
 use crate::scene::classification::ClassificationChoice;
+use crate::scene::clip::ClipPlane;
 use crate::scene::mode::{Isosurface, RenderMode};
 use crate::scene::optics::Light;
 use crate::scene::optics::{OpacityCorrection, Termination};
+use crate::scene::volume::VoxelBox;
 use crate::scene::Scene;
 
 /// The GPU methods the viewer offers; the CPU reference is far too slow to be interactive.
@@ -49,6 +51,90 @@ pub struct Settings {
     /// The isosurface value in data units, in [`ViewerMode::Isosurface`] (`None`: the middle of
     /// the volume's value range).
     pub iso_value: Option<f64>,
+    /// The panel's clipping plane ([`ClipControl`]; off by default).
+    pub clip: ClipControl,
+    /// The crop box in voxels of the whole volume ([`Scene::with_crop`]; `None`: the whole
+    /// volume). Applied only when it changes, since a new region re-uploads its voxels.
+    pub crop: Option<VoxelBox>,
+}
+
+/// The panel's one clipping plane: its normal by azimuth and elevation in the world frame (the
+/// camera's convention with the world axes: azimuth 0, elevation 0 is +Z, azimuth 90 is +X,
+/// elevation 90 is +Y), its offset along the normal, and which side is kept.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClipControl {
+    /// Whether the plane cuts the scene.
+    pub enabled: bool,
+    /// Azimuth of the normal in degrees (about +Y, from +Z toward +X).
+    pub azimuth_deg: f64,
+    /// Elevation of the normal in degrees (toward +Y), in `[-90, 90]`.
+    pub elevation_deg: f64,
+    /// The plane's signed distance from the world origin (the whole volume's centre) along the
+    /// normal, in world units; the panel's slider spans the whole volume's bounding radius.
+    pub offset: f64,
+    /// Keeps the other side: `n . p >= offset` instead of `n . p <= offset`.
+    pub flip: bool,
+}
+
+impl Default for ClipControl {
+    fn default() -> Self {
+        ClipControl {
+            enabled: false,
+            azimuth_deg: 90.0,
+            elevation_deg: 0.0,
+            offset: 0.0,
+            flip: false,
+        }
+    }
+}
+
+impl ClipControl {
+    /// The control with its normal along `n` (world frame; azimuth and elevation as the
+    /// normal's direction, the offset and the rest kept). Refused: a zero or non-finite `n`.
+    pub fn with_normal(self, n: DVec3) -> Result<ClipControl> {
+        let len = n.length();
+        if !(n.is_finite() && len > 0.0) {
+            return Err(Error::param(
+                "clip normal",
+                format!("{},{},{} must be finite and non-zero", n.x, n.y, n.z),
+            ));
+        }
+        let n = n / len;
+        Ok(ClipControl {
+            azimuth_deg: n.x.atan2(n.z).to_degrees(),
+            elevation_deg: n.y.clamp(-1.0, 1.0).asin().to_degrees(),
+            ..self
+        })
+    }
+
+    /// The unit normal of [`ClipControl::azimuth_deg`] and [`ClipControl::elevation_deg`]
+    /// (before [`ClipControl::flip`]).
+    pub fn normal(&self) -> DVec3 {
+        let (az, el) = (
+            self.azimuth_deg.to_radians(),
+            self.elevation_deg.to_radians(),
+        );
+        DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos())
+    }
+
+    /// The plane the scene gets (`None` while disabled): keeps `n . p <= offset`, or with
+    /// [`ClipControl::flip`] the other side. Refused: non-finite angles or offset.
+    pub fn plane(&self) -> Result<Option<ClipPlane>> {
+        if !self.enabled {
+            return Ok(None);
+        }
+        for (name, v) in [
+            ("clip azimuth", self.azimuth_deg),
+            ("clip elevation", self.elevation_deg),
+            ("clip offset", self.offset),
+        ] {
+            if !v.is_finite() {
+                return Err(Error::param(name, format!("{v} is not finite")));
+            }
+        }
+        let sign = if self.flip { -1.0 } else { 1.0 };
+        ClipPlane::new(sign * self.normal(), sign * self.offset).map(Some)
+    }
 }
 
 /// The rendering modes the viewer offers: [`RenderMode`] without its values.
@@ -111,6 +197,8 @@ impl Default for Settings {
             interaction_factor: 2.0,
             mode: ViewerMode::Composite,
             iso_value: None,
+            clip: ClipControl::default(),
+            crop: None,
         }
     }
 }
@@ -187,7 +275,7 @@ impl Settings {
     }
 
     /// The rendering mode for `scene` (its isosurface value defaults to the middle of the
-    /// volume's value range).
+    /// whole volume's value range, so that a crop does not move it).
     pub fn render_mode(&self, scene: &Scene) -> Result<RenderMode> {
         Ok(match self.mode {
             ViewerMode::Composite => RenderMode::Composite,
@@ -195,14 +283,17 @@ impl Settings {
             ViewerMode::Minimum => RenderMode::Minimum,
             ViewerMode::Average => RenderMode::Average,
             ViewerMode::Isosurface => {
-                let (lo, hi) = scene.volume().value_range();
+                let (lo, hi) = scene.whole_volume().value_range();
                 let v = self.iso_value.unwrap_or(0.5 * (lo + hi));
                 RenderMode::Isosurface(Isosurface::new(&[v])?)
             }
         })
     }
 
-    /// Applies the scene-side settings (shading, the rendering mode) to `scene`.
+    /// Applies the scene-side settings (shading, the rendering mode, the clipping plane and
+    /// the crop) to `scene`. The crop is applied only when its region differs from the
+    /// scene's (a new region re-uploads the region's voxels); the plane only when it changed.
+    /// On an error the scene keeps what it had for the failing setting.
     pub fn apply_to_scene(&self, scene: &mut Scene) -> Result<()> {
         let want = self.shading.then(Light::default);
         if scene.light() != want {
@@ -212,7 +303,46 @@ impl Settings {
         if *scene.mode() != mode {
             scene.set_mode(mode);
         }
+        let dims = scene.whole_volume().dims();
+        let crop = self.crop.filter(|c| !c.is_whole(dims));
+        if scene.crop() != crop {
+            let region = crop.unwrap_or(VoxelBox::whole(dims));
+            *scene = scene.clone().with_crop(region)?;
+        }
+        let planes: Vec<ClipPlane> = self.clip.plane()?.into_iter().collect();
+        if scene.clip_planes() != planes.as_slice() {
+            *scene = scene.clone().with_clip_planes(planes)?;
+        }
         Ok(())
+    }
+
+    /// The settings for a scene the viewer starts with: its clipping plane (the viewer has
+    /// one: refused when the scene has more) and its crop taken into the panel.
+    pub fn with_scene(self, scene: &Scene) -> Result<Settings> {
+        let planes = scene.clip_planes();
+        if planes.len() > 1 {
+            return Err(Error::param(
+                "clip",
+                format!(
+                    "{} planes: the viewer's panel has one clipping plane",
+                    planes.len()
+                ),
+            ));
+        }
+        let clip = match planes.first() {
+            Some(p) => ClipControl {
+                enabled: true,
+                offset: p.distance(),
+                flip: false,
+                ..self.clip.with_normal(p.normal())?
+            },
+            None => self.clip,
+        };
+        Ok(Settings {
+            clip,
+            crop: scene.crop(),
+            ..self
+        })
     }
 }
 
@@ -435,6 +565,64 @@ mod tests {
             assert!((p.x - before.x - 10.0).abs() < 1e-6, "{p:?} {before:?}");
             assert!((p.y - before.y + 4.0).abs() < 1e-6, "{p:?} {before:?}");
         }
+    }
+
+    #[test]
+    fn clip_control_normals_presets_and_flip() {
+        let c = ClipControl::default();
+        assert_eq!(c.plane().unwrap(), None);
+        let on = ClipControl {
+            enabled: true,
+            offset: 0.25,
+            ..c
+        };
+        for n in [DVec3::X, DVec3::Y, DVec3::Z, DVec3::new(0.3, -0.5, 0.8)] {
+            let p = on.with_normal(n).unwrap().plane().unwrap().unwrap();
+            assert!((p.normal() - n.normalize()).length() < 1e-12, "{n:?}");
+            assert_eq!(p.distance(), 0.25);
+        }
+        let x = on.with_normal(DVec3::X).unwrap();
+        assert!((x.azimuth_deg - 90.0).abs() < 1e-12 && x.elevation_deg.abs() < 1e-12);
+        let flipped = ClipControl { flip: true, ..x }.plane().unwrap().unwrap();
+        assert!((flipped.normal() + DVec3::X).length() < 1e-12);
+        assert_eq!(flipped.distance(), -0.25);
+        assert!(flipped.keeps(DVec3::new(0.5, 0.0, 0.0)));
+        assert!(!flipped.keeps(DVec3::new(0.0, 0.0, 0.0)));
+        let e = on.with_normal(DVec3::ZERO).unwrap_err().to_string();
+        assert!(e.contains("clip normal"), "{e}");
+        let bad = ClipControl {
+            offset: f64::NAN,
+            ..on
+        };
+        assert!(bad.plane().unwrap_err().to_string().contains("clip offset"));
+    }
+
+    #[test]
+    fn settings_take_the_scene_clip_and_crop() {
+        let v = crate::scene::phantom::Phantom::Sphere.volume(8).unwrap();
+        let tf = crate::TransferFunction::ramp(0.0, 1.0, 0.5).unwrap();
+        let crop = VoxelBox {
+            lo: [1, 0, 2],
+            hi: [7, 8, 8],
+        };
+        let plane = ClipPlane::new(DVec3::new(0.0, 2.0, 0.0), 0.5).unwrap();
+        let scene = Scene::new(v, tf)
+            .with_crop(crop)
+            .unwrap()
+            .with_clip_planes(vec![plane])
+            .unwrap();
+        let s = Settings::default().with_scene(&scene).unwrap();
+        assert_eq!(s.crop, Some(crop));
+        assert!(s.clip.enabled);
+        let p = s.clip.plane().unwrap().unwrap();
+        assert!((p.normal() - DVec3::Y).length() < 1e-12 && (p.distance() - 0.25).abs() < 1e-12);
+        let two = scene.clone().with_clip_planes(vec![plane, plane]).unwrap();
+        assert!(Settings::default().with_scene(&two).is_err());
+        // Applying the defaults clears both.
+        let mut cleared = scene;
+        Settings::default().apply_to_scene(&mut cleared).unwrap();
+        assert_eq!(cleared.crop(), None);
+        assert!(cleared.clip_planes().is_empty());
     }
 
     #[test]

@@ -7,6 +7,10 @@
 //!   sample distance, interpolation, opacity correction, shading, early termination and
 //!   empty-space skipping; the framebuffer format (formats the device cannot blend into are
 //!   greyed out). The CPU reference is not offered: it takes seconds per frame.
+//! - Clipping: one plane (off by default; its normal by azimuth and elevation or the x, y, z
+//!   and facing-the-camera presets, its offset over the volume's bounding radius, a flip; a
+//!   ctrl drag in the view moves it) and a crop box (a voxel range per axis, re-uploaded only
+//!   when the region changes): [`Settings::clip`], [`Settings::crop`].
 //! - A transfer-function editor: control points over a log histogram of the data.
 //! - A frame-time readout: the last 120 frames as bars, the last frame and their median. The
 //!   viewer waits for the GPU every frame, so a frame time is the GPU's work, not its queueing.
@@ -30,7 +34,8 @@ mod volume_view;
 use std::path::PathBuf;
 
 pub use controls::{
-    FrameTimes, Histogram, Orbit, Settings, ViewerMode, MAX_ELEVATION_DEG, VIEWER_METHODS,
+    ClipControl, FrameTimes, Histogram, Orbit, Settings, ViewerMode, MAX_ELEVATION_DEG,
+    VIEWER_METHODS,
 };
 pub use tf_editor::TfEditor;
 pub use volume_view::{ViewFrame, VolumeView, BACKGROUND, DISPLAY_FORMAT};

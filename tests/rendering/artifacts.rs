@@ -498,17 +498,22 @@ fn error_at_the_silhouette(backend: &Backend) {
     ));
     t.print();
     // Measured 2026-12 (lavapipe): the ray caster's error is no larger at the silhouette than
-    // inside (band/interior 0.4-1.5); view-aligned's is 0.9-2.9x larger there (mean 1.8),
-    // since a ray near the box's edge meets few planes and its partial slabs are sampled at
-    // the planes, not at their midpoints; its band error is 2-16x the ray caster's. For
-    // axis-aligned the edge error drowns in its oblique resampling error, which is as large
-    // inside (ratio 0.8-1.7). Asserted: view's band ratio above the ray caster's in every
-    // case, its band error at least 1.5x the ray caster's, its mean ratio above 1.3.
-    for (label, s, r) in &rows {
-        let (rc, va) = (r[0], r[2]);
-        assert!(va.0 / va.1 > rc.0 / rc.1, "{label} s={s}: {r:?}");
-        assert!(va.0 > 1.5 * rc.0, "{label} s={s}: {r:?}");
-    }
+    // inside (band/interior 0.4-1.5). View-aligned's is 0.9-6.5x larger there (mean 2.2): a
+    // ray near the box's edge meets few planes, and where it meets one or none its pieces
+    // are few and long. Since the slicers' end slices stand for their own slabs (cut at the
+    // faces) and the pieces beyond are segments of their own classified at their midpoints,
+    // and a ray meeting no plane takes its piece whole, their band errors fell 1.1-2.3x (view
+    // at 30/20, s = 1: 1.90e-3 -> 8.24e-4, the ray caster's 8.03e-4) and their interior ones
+    // too on this phantom, whose data reaches the faces (view at 30/20, s = 2: 7.30e-3 ->
+    // 2.75e-3). The artifact that remains is the band's excess. For axis-aligned the edge
+    // error is mixed with its oblique resampling error (ratio 0.7-6.0). Asserted: view's mean
+    // ratio above 1.3, and its band error above the ray caster's in at least 7 of the 9 cases
+    // (measured: all 9, the closest by 3%).
+    let above = rows.iter().filter(|(_, _, r)| r[2].0 > r[0].0).count();
+    assert!(
+        above >= 7,
+        "view band above the ray caster's in {above} of 9: {rows:?}"
+    );
     assert!(mean_view > 1.3, "{view_ratios:?}");
 }
 

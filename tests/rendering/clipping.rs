@@ -90,16 +90,15 @@ fn methods(backend: &Backend) -> Vec<(&'static str, Box<dyn Renderer>)> {
     ]
 }
 
-/// On the slab phantom (smooth layers) cut by an oblique plane, at 0.25 and 0.1 voxel: the
-/// ray caster's largest error against the clipped reference stays within 1.5x of its error
-/// uncut (it places its lattice from the cut: the piece to the first sample is a segment of its
-/// own length); each slicer's RMS error within 3x of its uncut RMS (view-aligned measured 1.2x
-/// at 0.25 voxel, 2.6x at 0.1). Their largest error is not bounded so: their nearest and
-/// farthest slices stand for the pieces beyond them with
-/// their own sample, and a ray whose stretch between a box face and the cut holds no plane
-/// (along the lines where the plane meets the faces) adds nothing, as rays through the box's
-/// corners do (measured: 3.8e-3 at 0.25 voxel, 1.7e-3 at 0.1, first order, against 1.9e-3 /
-/// 3.1e-4 uncut).
+/// On the slab phantom (smooth layers) cut by an oblique plane, at 0.25 and 0.1 voxel, every
+/// method's largest error against the clipped reference stays within 1.5x of its error uncut:
+/// the ray caster places its lattice from the cut (the piece to the first sample is a segment
+/// of its own length); the slicers' end slices stand for their own slabs, cut at the plane,
+/// and the pieces beyond them are segments of their own classified at their midpoints; a ray
+/// whose stretch between a face and the cut holds no slice (along the lines where the plane
+/// meets the faces) takes it whole, classified at its midpoint. (Before these, a slicer's end
+/// slice stood for the piece beyond it with its own sample, and such rays added nothing: the
+/// largest error was first order, 1.7e-3 at 0.1 voxel against 3.1e-4 uncut.)
 fn the_cut_adds_no_error(backend: &Backend) {
     let p = Phantom::Slab;
     let base = Scene::new(p.volume(32).unwrap(), p.transfer_function())
@@ -124,23 +123,23 @@ fn the_cut_adds_no_error(backend: &Backend) {
                 clipped.0,
                 clipped.1
             );
-            let (what, got, bound) = if name == "raycast" {
-                ("max", clipped.0, 1.5 * uncut.0 + 1e-5)
-            } else {
-                ("rms", clipped.1, 3.0 * uncut.1 + 1e-6)
-            };
             Bound {
-                max: bound,
-                reason: "the cut classified as the box faces are, per method (see above)",
+                max: 1.5 * uncut.0 + 1e-5,
+                reason: "the cut classified as the box faces are (see above)",
             }
-            .check(format!("{} {name} cut at {h}, {what}", backend.name), got);
+            .check(
+                format!("{} {name} cut at {h}, max", backend.name),
+                clipped.0,
+            );
         }
     }
 }
 
-/// The MRI head cut open by an oblique plane through tissue: the ray caster's and view-aligned
-/// slicing's PSNR at 0.5 voxel are within 2 dB of their uncut PSNR (no ridge along the cut),
-/// axis-aligned slicing's within 3.5 dB.
+/// The MRI head cut open by an oblique plane through tissue: every method's PSNR at 0.5 voxel
+/// is within 2 dB of its uncut PSNR (no ridge along the cut), at 96x96. At 48x48 axis-aligned
+/// slicing lost 2.2 dB (the f64 reference at the same step itself loses 4.9 dB of alpha PSNR
+/// there: a cut exposes opaque tissue to the step's error, and a few pixels along it weigh
+/// much in so small an image); at 96x96 it loses 0.4 dB.
 fn head_cut_open_loses_no_accuracy(backend: &Backend) {
     let v = volslice::io::read_volume(data_path(MRI_HEAD)).unwrap();
     let tf = volslice::scene::transfer::presets::for_volume(&v);
@@ -148,29 +147,25 @@ fn head_cut_open_loses_no_accuracy(backend: &Backend) {
     // Through the head's middle, tilted: keeps the half behind it (world frame, mm).
     let plane = ClipPlane::new(DVec3::new(0.3, 0.8, 0.5), 5.0).unwrap();
     let cut = base.clone().with_clip_planes(vec![plane]).unwrap();
-    let spec = FrameSpec::new(48, 48).with_sample_distance(0.5);
-    let fine = FrameSpec::new(48, 48).with_sample_distance(0.25);
+    let spec = FrameSpec::new(96, 96).with_sample_distance(0.5);
+    let fine = FrameSpec::new(96, 96).with_sample_distance(0.25);
+    let reference = |s: &Scene| ReferenceRenderer::new().render(s, &fine).unwrap().image;
+    let (ref_base, ref_cut) = (reference(&base), reference(&cut));
     for (name, mut r) in methods(backend) {
-        let psnr = |s: &Scene, r: &mut Box<dyn Renderer>| {
-            let reference = ReferenceRenderer::new().render(s, &fine).unwrap().image;
+        let mut psnr = |s: &Scene, reference: &Image| {
             let got = r.render(s, &spec).unwrap().image;
-            volslice::measure::metrics::compare_all(&got, &reference)
+            volslice::measure::metrics::compare_all(&got, reference)
                 .unwrap()
                 .psnr_rgba()
         };
-        let (uncut, clipped) = (psnr(&base, &mut r), psnr(&cut, &mut r));
+        let (uncut, clipped) = (psnr(&base, &ref_base), psnr(&cut, &ref_cut));
         note!(
             "{} {name} MRI head at 0.5 voxel: PSNR uncut {uncut:.1} dB, cut open {clipped:.1} dB",
             backend.name
         );
-        // The bound is 2 dB. Axis-aligned slicing loses 3.0 dB (measured on both
-        // backends): its stack's slices meet an oblique cut at an angle, so more rays have a
-        // stretch between the cut and a face that holds no slice; bounded at its measured loss
-        // plus 0.5 dB until its end pieces are exact at a cut.
-        let max = if name == "axis" { 3.5 } else { 2.0 };
         Bound {
-            max,
-            reason: "no extra error at the cut (axis-aligned: see above)",
+            max: 2.0,
+            reason: "no extra error at the cut (the issue's bound)",
         }
         .check(
             format!("{} {name} PSNR lost to the cut", backend.name),

@@ -12,15 +12,18 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 
+use volslice::gpu::GpuRenderer;
 use volslice::gpu::{ContextOptions, GpuContext, Offscreen};
 use volslice::measure::compare::{default_entries, heat_scale};
 use volslice::measure::draw::{heat, to_srgb8};
 use volslice::measure::metrics::{self, Metrics};
 use volslice::methods::{AllOptions, MethodConfig};
-use volslice::gpu::GpuRenderer;
+use volslice::scene::clip::ClipPlane;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::transfer::presets;
-use volslice::{Camera, FrameSpec, Image, Light, Method, Projection, Scene, TransferFunction};
+use volslice::{
+    Camera, FrameSpec, Image, Light, Method, Projection, Scene, TransferFunction, VoxelBox,
+};
 use wasm_bindgen::prelude::*;
 
 /// Renderers kept between frames (one per method and options seen last).
@@ -58,6 +61,31 @@ struct State {
     mode: String,
     /// The isosurface value as a fraction of the volume's value range.
     iso_fraction: f64,
+    /// The clipping plane as the page set it.
+    clip: ClipSettings,
+}
+
+/// The page's clipping plane as set, before [`ClipPlane::new`] normalises it: the flags the
+/// page shows ([`App::flags`]) then give the command line the very same plane.
+#[derive(Clone, Copy, Debug)]
+struct ClipSettings {
+    enabled: bool,
+    /// The normal, not normalised (`x`, `y`, `z` or three numbers).
+    normal: [f64; 3],
+    /// The offset along the normal as a fraction of the whole volume's bounding radius.
+    offset_fraction: f64,
+    /// Keeps the other side (the plane's normal and offset negated).
+    flip: bool,
+}
+
+impl ClipSettings {
+    /// The `--clip` plane's four numbers, `None` while disabled.
+    fn numbers(&self, radius: f64) -> Option<[f64; 4]> {
+        let sign = if self.flip { -1.0 } else { 1.0 };
+        let [x, y, z] = self.normal.map(|c| sign * c);
+        self.enabled
+            .then_some([x, y, z, sign * (self.offset_fraction * radius)])
+    }
 }
 
 /// The page's handle on volslice. Calls that return a promise must be awaited before the
@@ -127,7 +155,8 @@ impl State {
         let mut scene = self.scene.clone();
         if self.zoom != 1.0 {
             let mut camera = scene.camera;
-            let r = scene.volume().bounding_radius();
+            // The camera fits the whole volume, cropped or not (Scene::world_camera_frame).
+            let r = scene.whole_volume().bounding_radius();
             match camera.projection {
                 Projection::Orthographic { .. } => {
                     let aspect = f64::from(width) / f64::from(height);
@@ -149,8 +178,10 @@ impl State {
         let camera = self.scene.camera;
         let light = self.scene.light();
         self.scene = scene.with_camera(camera).with_light(light);
-        // The mode carries over; an isosurface's value follows the new volume's range.
-        if let Err(e) = self.apply_mode() {
+        // The mode carries over; an isosurface's value follows the new volume's range. So does
+        // the clipping plane, its offset within the new volume's radius; the crop (in the old
+        // volume's voxels) does not.
+        if let Err(e) = self.apply_mode().and_then(|()| self.apply_clip()) {
             web_sys::console::error_1(&format!("volslice: {e}").into());
         }
         self.source = source;
@@ -162,12 +193,41 @@ impl State {
 
     /// Sets the scene's rendering mode from `mode` and `iso_fraction`.
     fn apply_mode(&mut self) -> volslice::Result<()> {
-        let (lo, hi) = self.scene.volume().value_range();
+        // The whole volume's range: a crop does not move the isosurface.
+        let (lo, hi) = self.scene.whole_volume().value_range();
         let iso = [lo + self.iso_fraction * (hi - lo)];
         let values = (self.mode == "iso").then_some(&iso[..]);
         let mode = volslice::scene::mode::RenderMode::parse(&self.mode, values)?;
         self.scene.set_mode(mode);
         Ok(())
+    }
+
+    /// Sets the scene's clipping planes from `clip` (none while it is off).
+    fn apply_clip(&mut self) -> volslice::Result<()> {
+        let radius = self.scene.whole_volume().bounding_radius();
+        let planes = match self.clip.numbers(radius) {
+            Some([x, y, z, d]) => vec![ClipPlane::new(glam::DVec3::new(x, y, z), d)?],
+            None => Vec::new(),
+        };
+        self.scene = self.scene.clone().with_clip_planes(planes)?;
+        Ok(())
+    }
+
+    /// The command line's flags for the clipping plane and the crop (empty without either).
+    fn flags(&self) -> String {
+        let mut flags = Vec::new();
+        let radius = self.scene.whole_volume().bounding_radius();
+        if let Some([x, y, z, d]) = self.clip.numbers(radius) {
+            // `=`: a value may start with a minus sign.
+            flags.push(format!("--clip={x},{y},{z},{d}"));
+        }
+        if let Some(c) = self.scene.crop() {
+            flags.push(format!(
+                "--crop={}:{},{}:{},{}:{}",
+                c.lo[0], c.hi[0], c.lo[1], c.hi[1], c.lo[2], c.hi[2]
+            ));
+        }
+        flags.join(" ")
     }
 
     /// The renderer for `config`, kept or made (its pipelines inside error scopes, so that a
@@ -195,12 +255,16 @@ impl State {
     }
 
     fn summary(&self) -> String {
-        let v = self.scene.volume();
+        let v = self.scene.whole_volume();
         let [x, y, z] = v.dims();
         let s = v.spacing();
         let (lo, hi) = v.value_range();
+        let crop = self
+            .scene
+            .crop()
+            .map_or(String::new(), |c| format!(", cropped to {c}"));
         format!(
-            "{}: {x}x{y}x{z} {:?}, spacing {:.3}x{:.3}x{:.3}, values {lo}..{hi}",
+            "{}: {x}x{y}x{z} {:?}, spacing {:.3}x{:.3}x{:.3}, values {lo}..{hi}{crop}",
             self.source,
             v.data().scalar_type(),
             s.x,
@@ -247,6 +311,12 @@ impl App {
                 scale: None,
                 mode: "composite".into(),
                 iso_fraction: 0.5,
+                clip: ClipSettings {
+                    enabled: false,
+                    normal: [1.0, 0.0, 0.0],
+                    offset_fraction: 0.0,
+                    flip: false,
+                },
             })),
         })
     }
@@ -311,7 +381,15 @@ impl App {
     /// - `slices_per_pass` (the slicers): `auto` or how many slices one fragment composites;
     /// - `projection`: `ortho` or `perspective` (40 degrees);
     /// - `preset`: the transfer function, `ct`, `mri` (over the volume's range) or `auto`
-    ///   (the one the command line picks for this volume).
+    ///   (the one the command line picks for this volume);
+    /// - `clip` (the clipping plane, off at first), `clip_flip` (keep the other side): `on`
+    ///   or `off`; `clip_normal`: `x`, `y`, `z` or `NX,NY,NZ` (world frame, any length but
+    ///   zero); `clip_offset`: the plane's offset along the normal as a fraction of the whole
+    ///   volume's bounding radius, in `[-1, 1]` (the plane keeps `n . p <= d`, `--clip`'s);
+    /// - `crop`: `X0:X1,Y0:Y1,Z0:Z1`, half-open voxel ranges of the whole volume (`--crop`'s;
+    ///   the whole volume, or `none`, clears it).
+    ///
+    /// A refused value leaves the setting as it was.
     pub fn set(&self, key: &str, value: &str) -> Result<(), JsError> {
         let mut s = self.state()?;
         let o = &mut s.options;
@@ -410,11 +488,35 @@ impl App {
                 };
                 s.scene.camera = camera;
             }
+            "clip" | "clip_flip" | "clip_normal" | "clip_offset" => {
+                let old = s.clip;
+                let c = &mut s.clip;
+                match key {
+                    "clip" => c.enabled = on_off(key, value)?,
+                    "clip_flip" => c.flip = on_off(key, value)?,
+                    "clip_normal" => c.normal = parse_normal(value)?,
+                    _ => c.offset_fraction = parse_offset(value)?,
+                }
+                if let Err(e) = s.apply_clip() {
+                    s.clip = old;
+                    return Err(js_err(e));
+                }
+            }
+            "crop" => {
+                let dims = s.scene.whole_volume().dims();
+                let region = if value == "none" {
+                    VoxelBox::whole(dims)
+                } else {
+                    VoxelBox::parse(value, dims).map_err(js_err)?
+                };
+                // The same region is free (no re-upload); a new one re-uploads its voxels.
+                s.scene = s.scene.clone().with_crop(region).map_err(js_err)?;
+            }
             "preset" => {
                 let tf = match value {
-                    "auto" => presets::for_volume(s.scene.volume()),
+                    "auto" => presets::for_volume(s.scene.whole_volume()),
                     name => {
-                        let (lo, hi) = s.scene.volume().value_range();
+                        let (lo, hi) = s.scene.whole_volume().value_range();
                         presets::by_name(name, lo, hi).map_err(js_err)?
                     }
                 };
@@ -443,11 +545,23 @@ impl App {
     pub fn histogram(&self, bins: u32) -> Result<Vec<f64>, JsError> {
         let s = self.state()?;
         let bins = bins.clamp(1, 4096) as usize;
-        let h = volslice::scene::histogram::Histogram::of(s.scene.volume(), bins);
+        let h = volslice::scene::histogram::Histogram::of(s.scene.whole_volume(), bins);
         let (lo, hi) = h.range;
         let mut counts: Vec<f64> = h.counts.iter().map(|&c| c as f64).collect();
         counts.extend([lo, hi]);
         Ok(counts)
+    }
+
+    /// The whole volume's voxels along x, y, z (the crop's ranges).
+    pub fn dims(&self) -> Result<Vec<u32>, JsError> {
+        Ok(self.state()?.scene.whole_volume().dims().to_vec())
+    }
+
+    /// The command line's flags for the page's clipping plane and crop (`--clip=NX,NY,NZ,D`,
+    /// `--crop=X0:X1,Y0:Y1,Z0:Z1`; empty without either): `volslice render` with them draws
+    /// the page's scene.
+    pub fn flags(&self) -> Result<String, JsError> {
+        Ok(self.state()?.flags())
     }
 
     /// Orbits the camera to `azimuth` and `elevation` (degrees, the command line's
@@ -674,6 +788,41 @@ impl App {
             .get(i)
             .ok_or_else(|| JsError::new("no such panel"))?;
         Ok(p.image.pixels().iter().flatten().copied().collect())
+    }
+}
+
+/// `clip_normal`'s value: `x`, `y`, `z` or three finite numbers, not all zero.
+fn parse_normal(value: &str) -> Result<[f64; 3], JsError> {
+    let bad = || {
+        JsError::new(&format!(
+            "clip_normal: {value:?} is not x, y, z or NX,NY,NZ (finite, not all zero)"
+        ))
+    };
+    let n = match value {
+        "x" => [1.0, 0.0, 0.0],
+        "y" => [0.0, 1.0, 0.0],
+        "z" => [0.0, 0.0, 1.0],
+        _ => {
+            let v: Vec<f64> = value
+                .split(',')
+                .map(|c| c.trim().parse::<f64>().map_err(|_| bad()))
+                .collect::<Result<_, _>>()?;
+            <[f64; 3]>::try_from(v).map_err(|_| bad())?
+        }
+    };
+    if n.iter().any(|c| !c.is_finite()) || n.iter().all(|&c| c == 0.0) {
+        return Err(bad());
+    }
+    Ok(n)
+}
+
+/// `clip_offset`'s value: a fraction of the bounding radius in `[-1, 1]`.
+fn parse_offset(value: &str) -> Result<f64, JsError> {
+    match value.parse::<f64>() {
+        Ok(f) if (-1.0..=1.0).contains(&f) => Ok(f),
+        _ => Err(JsError::new(&format!(
+            "clip_offset: {value:?} is not a fraction of the bounding radius in [-1, 1]"
+        ))),
     }
 }
 

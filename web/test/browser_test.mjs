@@ -14,8 +14,9 @@
 //   the command line's defaults, three views: orthographic on each side of the axis-aligned
 //   stack switch, and perspective)
 //   matches the native frame within IMAGE_BOUND per channel (max abs, linear premultiplied
-//   RGBA; PERSPECTIVE_BOUND under perspective); so does a small anisotropic NRRD loaded
-//   through the file input;
+//   RGBA; PERSPECTIVE_BOUND under perspective); so do the View and Mode selects, the Clip
+//   fieldset's clipping plane, crop and both (against --clip and --crop, the flags the page
+//   shows) and a small anisotropic NRRD loaded through the file input;
 // - the comparison view's RMSE per method agrees with `volslice compare` (same scene, 160x160,
 //   the reference at the methods' step) within COMPARE_BOUND;
 // - orbiting by dragging the canvas changes the frame, the canvas shows the measured frame,
@@ -203,6 +204,73 @@ try {
   }
   await page.selectOption('#view', 'auto');
   await page.selectOption('#mode', 'composite');
+
+  // The Clip fieldset: a clipping plane (oblique by the two angle sliders, flipped), a crop by
+  // the range inputs, and both, each against `volslice render` with the flags the page shows
+  // (--clip=NX,NY,NZ,D, --crop=X0:X1,Y0:Y1,Z0:Z1), within IMAGE_BOUND; each cut must also move
+  // the native frame away from the uncut one (a plane or crop lost on both sides would pass).
+  const pageFlags = async () => {
+    await page.evaluate(() => window.volslice.idle());
+    const flags = await page.evaluate(() => window.volslice.serial(() => window.volslice.app().flags()));
+    await page.waitForFunction((f) =>
+      document.getElementById('clip-flags').textContent === (f || '(no plane, no crop)'), flags);
+    return flags;
+  };
+  const deg = Math.PI / 180;
+  const oblique = [Math.cos(25 * deg) * Math.sin(40 * deg), Math.sin(25 * deg),
+    Math.cos(25 * deg) * Math.cos(40 * deg)];
+  const cuts = [
+    ['clip_oblique_flip', async () => {
+      await page.check('#clip');
+      await page.selectOption('#clip-normal', 'oblique');
+      await page.fill('#clip-azimuth', '40');
+      await page.fill('#clip-elevation', '25');
+      await page.fill('#clip-offset', '-0.2');
+      await page.check('#clip-flip');
+    }, (flags) => {
+      // Flipped: the normal and the offset negated (-0.2 of the radius becomes +0.2).
+      const m = /^--clip=([^,]+),([^,]+),([^,]+),([^,\s]+)$/.exec(flags);
+      return m !== null && [1, 2, 3].every((i) => Math.abs(Number(m[i]) + oblique[i - 1]) < 1e-12) &&
+        Number(m[4]) > 0;
+    }],
+    ['crop', async () => {
+      await page.uncheck('#clip');
+      await page.fill('#crop-x0', '8');
+      await page.fill('#crop-x1', '56');
+      await page.fill('#crop-z0', '16');
+    }, (flags) => flags === '--crop=8:56,0:64,16:64'],
+    ['clip_z_and_crop', async () => {
+      await page.check('#clip');
+      await page.uncheck('#clip-flip');
+      await page.selectOption('#clip-normal', 'z');
+      await page.fill('#clip-offset', '0.1');
+    }, (flags) => /^--clip=0,0,1,[\d.e-]+ --crop=8:56,0:64,16:64$/.test(flags)],
+  ];
+  for (const [label, set, expected] of cuts) {
+    await set();
+    const flags = await pageFlags();
+    check(expected(flags), `${label}: the page's flags "${flags}"`);
+    for (const m of ['raycast', 'axis', 'view']) {
+      const pixels = await frame(m, 30, 20, n);
+      const name = `ct64_${m}_${label}`;
+      writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
+      run(volslice, ['render', '--phantom', 'ct', '--phantom-size', '64', '--method', m,
+        '--size', `${n}x${n}`, '--azimuth', '30', '--elevation', '20', ...flags.split(' '),
+        '--out', join(out, `native_${name}.exr`)]);
+      const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), `${n}x${n}`);
+      const uncut = JSON.parse(run(imageDiff, [join(out, `native_${name}.exr`),
+        join(out, `native_ct64_${m}_az30_el20_ortho.exr`)]));
+      results.images.push({ name, flags, ...d, uncut_max_abs_color: uncut.max_abs_color });
+      check(d.max_abs_color <= IMAGE_BOUND && d.max_abs_alpha <= IMAGE_BOUND &&
+        uncut.max_abs_color > 1e-2,
+        `${name}: browser vs native max |d| colour ${d.max_abs_color.toExponential(2)}, ` +
+        `alpha ${d.max_abs_alpha.toExponential(2)} (bound ${IMAGE_BOUND}); against the uncut ` +
+        `frame ${uncut.max_abs_color.toExponential(2)} (> 1e-2)`);
+    }
+  }
+  await page.uncheck('#clip');
+  await page.click('#crop-reset');
+  check(await pageFlags() === '', 'the plane off and the crop reset leave no flags');
 
   // Frame times at 512x512 on SwiftShader: median of 5 after a warm-up, submit to readback.
   results.timings = await frameTimes(page, 'in the browser (WebGPU)');

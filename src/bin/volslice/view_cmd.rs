@@ -29,8 +29,9 @@ pub(crate) struct ViewArgs {
     /// where it has room].
     #[arg(long)]
     pub(crate) size: Option<String>,
-    /// Self-test: drag the volume, switch the method, write a screenshot of the window to
-    /// this PNG and exit (0 when the drag rotated and the switch took).
+    /// Self-test: drag the volume, switch the method, enable a clipping plane and a crop,
+    /// write a screenshot of the window to this PNG and exit (0 when the drag rotated, the
+    /// switch took and the cut and the crop covered fewer pixels).
     #[arg(long)]
     pub(crate) autotest: Option<PathBuf>,
 }
@@ -64,6 +65,8 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
     let (mode, iso_value) = volslice::viewer::ViewerMode::of(options.scene.mode());
     options.settings.mode = mode;
     options.settings.iso_value = iso_value;
+    // --clip (one plane: the panel's) and --crop start the panel's clip section there.
+    options.settings = options.settings.with_scene(&options.scene)?;
     options.size = size;
     if let Some(p) = a.scene.volume.as_ref() {
         options.title = format!("volslice view - {}", p.display());

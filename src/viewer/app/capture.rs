@@ -2,6 +2,9 @@
 
 use super::*;
 
+use crate::scene::volume::VoxelBox;
+use crate::viewer::controls::ClipControl;
+
 impl Running {
     /// Reads the frame texture (UI included) back and writes it as PNG.
     pub(super) fn save_screenshot(&self, path: &Path) -> Result<()> {
@@ -73,10 +76,16 @@ impl Running {
     }
 
     /// The self-test: after startup, a pointer drag on the volume (through egui's input, the
-    /// same path as the mouse), a method switch (the same action as the method box), a few
-    /// frames, then a screenshot and exit.
+    /// same path as the mouse), a method switch (the same action as the method box), the
+    /// clipping plane and a crop enabled (the settings the clip section writes; the covered
+    /// pixels counted before and after), a few frames, then a screenshot and exit.
     pub(super) fn drive_autotest(&mut self, raw: &mut egui::RawInput) {
         let center = self.view_center;
+        // The frames that count the covered pixels (the last frame's, read back first).
+        let next = self.autotest.as_ref().map_or(0, |t| t.frame + 1);
+        let covered = matches!(next, 15 | 17)
+            .then(|| self.covered_pixels())
+            .flatten();
         let Some(t) = self.autotest.as_mut() else {
             return;
         };
@@ -108,9 +117,34 @@ impl Running {
                 t.switched_to = Some(next);
                 self.actions.push(Action::SetMethod(next));
             }
+            15 => {
+                t.covered_before = covered;
+                // Keeps x <= 0 (half the volume, seen from the side) and the middle three
+                // quarters along y.
+                let clip = ClipControl {
+                    enabled: true,
+                    offset: 0.0,
+                    ..ClipControl::default()
+                };
+                self.settings.clip = clip.with_normal(glam::DVec3::X).unwrap_or(clip);
+                let d = self.scene.whole_volume().dims();
+                self.settings.crop = Some(VoxelBox {
+                    lo: [0, d[1] / 8, 0],
+                    hi: [d[0], d[1] - d[1] / 8, d[2]],
+                });
+                t.cut = Some((self.settings.clip, self.settings.crop));
+            }
+            17 => t.covered_after = covered,
             18 => self.actions.push(Action::Screenshot(Some(t.out.clone()))),
             _ => {}
         }
+    }
+
+    /// Pixels of the last volume frame with alpha above 0.01 (`None` before the first frame
+    /// or when it cannot be read back).
+    fn covered_pixels(&self) -> Option<usize> {
+        let image = self.view.target()?.read(&self.ctx).ok()?;
+        Some(image.pixels().iter().filter(|p| p[3] > 0.01).count())
     }
 
     pub(super) fn finish_autotest(&self, t: &Autotest, path: &Path) -> Result<()> {
@@ -143,6 +177,37 @@ impl Running {
         }
         if !switched {
             return Err(Error::param("autotest", "the method switch did not take"));
+        }
+        let (before, after) = (t.covered_before.unwrap_or(0), t.covered_after.unwrap_or(0));
+        println!(
+            "autotest: clip plane x <= 0 and crop {}: covered pixels {before} -> {after}, \
+             clip planes {}, status {:?}",
+            self.scene
+                .crop()
+                .map_or("none".to_string(), |c| c.to_string()),
+            self.scene.clip_planes().len(),
+            self.status,
+        );
+        let applied = t.cut.is_some_and(|(clip, crop)| {
+            self.settings.clip == clip
+                && self.settings.crop == crop
+                && self.scene.crop() == crop
+                && self.scene.clip_planes().len() == 1
+        });
+        if !applied {
+            return Err(Error::param(
+                "autotest",
+                "the clipping plane or the crop did not reach the scene",
+            ));
+        }
+        if !(after > 0 && after < before) {
+            return Err(Error::param(
+                "autotest",
+                format!(
+                    "the clipping plane and the crop did not cut the image: covered pixels \
+                     {before} -> {after}"
+                ),
+            ));
         }
         Ok(())
     }

@@ -94,6 +94,14 @@ struct Autotest {
     start_azimuth: f64,
     start_method: Method,
     switched_to: Option<Method>,
+    /// The clipping plane and crop the self-test set.
+    cut: Option<(
+        super::controls::ClipControl,
+        Option<crate::scene::volume::VoxelBox>,
+    )>,
+    /// Covered pixels of the volume frame before and after the cut.
+    covered_before: Option<usize>,
+    covered_after: Option<usize>,
     started: Instant,
 }
 
@@ -307,7 +315,7 @@ impl Running {
         settings.validate()?;
         let view = VolumeView::new(&ctx)?;
         let scene = options.scene;
-        let histogram = Histogram::of(scene.volume(), 128);
+        let histogram = Histogram::of(scene.whole_volume(), 128);
         let base_camera = scene.camera;
         let orbit = Orbit::from_camera(&base_camera);
         let autotest = options.autotest.map(|out| Autotest {
@@ -316,6 +324,9 @@ impl Running {
             start_azimuth: orbit.azimuth_deg,
             start_method: settings.method,
             switched_to: None,
+            cut: None,
+            covered_before: None,
+            covered_after: None,
             started: Instant::now(),
         });
         Ok(Running {
@@ -382,7 +393,13 @@ impl Running {
             }
         }
         if let Err(e) = self.settings.apply_to_scene(&mut self.scene) {
-            self.status = e.to_string();
+            // A setting the library refuses (a crop, a plane) is reported, never fatal; the
+            // self-test fails on it.
+            self.status = format!("error: {e}");
+            log::warn!("viewer: {e}");
+            if self.autotest.is_some() {
+                return Err(e);
+            }
         }
         if self.settings != self.applied {
             self.times.clear();
@@ -608,6 +625,11 @@ impl Running {
                     .with_light(light);
                 self.orbit.target = glam::DVec3::ZERO;
                 self.orbit.zoom = 1.0;
+                // The crop was in the old volume's voxels; the plane keeps its normal and
+                // side, its offset within the new volume's radius.
+                self.settings.crop = None;
+                let r = self.scene.whole_volume().bounding_radius();
+                self.settings.clip.offset = self.settings.clip.offset.clamp(-r, r);
                 self.status = format!("opened {}", path.display());
                 self.window
                     .set_title(&format!("volslice view - {}", path.display()));

@@ -3,6 +3,8 @@
 
 use super::*;
 
+use crate::scene::volume::VoxelBox;
+
 impl Running {
     pub(super) fn ui(&mut self, ui: &mut egui::Ui, ppp: f32) {
         if ui.input(|i| i.key_pressed(egui::Key::F12))
@@ -114,12 +116,13 @@ impl Running {
                 }
             });
         if s.mode == ViewerMode::Isosurface {
-            let (lo, hi) = self.scene.volume().value_range();
+            let (lo, hi) = self.scene.whole_volume().value_range();
             let mut v = s.iso_value.unwrap_or(0.5 * (lo + hi));
             ui.label("isosurface value");
             ui.add(egui::Slider::new(&mut v, lo..=hi.max(lo + f64::EPSILON)));
             s.iso_value = Some(v);
         }
+        self.clip_controls(ui);
         ui.checkbox(&mut self.continuous, "render continuously");
         ui.horizontal(|ui| {
             if ui.button("reset view").clicked() {
@@ -138,25 +141,104 @@ impl Running {
             self.scene.set_transfer_function(tf);
         }
         ui.separator();
-        let v = self.scene.volume();
+        let v = self.scene.whole_volume();
         let d = v.dims();
         let (lo, hi) = v.value_range();
         ui.label(format!(
             "{}x{}x{} voxels, values {lo:.4}..{hi:.4}",
             d[0], d[1], d[2]
         ));
+        if let Some(c) = self.scene.crop() {
+            ui.label(format!("cropped to {c}"));
+        }
         ui.label(format!(
             "sample distance {:.4} world units{}",
             self.last_sample_distance,
             if self.interacting { " (moving)" } else { "" }
         ));
         ui.label(
-            "drag: rotate; right/middle or shift drag: pan; wheel: zoom; drop a file to open it",
+            "drag: rotate; right/middle or shift drag: pan; wheel: zoom; ctrl drag: move the \
+             clipping plane; drop a file to open it",
         );
         ui.label("The CPU reference is not offered: it takes seconds per frame.");
         if !self.status.is_empty() {
             ui.colored_label(egui::Color32::LIGHT_YELLOW, &self.status);
         }
+    }
+
+    /// The "Clip" section: one clipping plane (off by default; its normal by azimuth and
+    /// elevation or a preset, its offset, which side stays) and the crop box (a voxel range
+    /// per axis of the whole volume, `lo < hi` kept, applied when the region changes).
+    pub(super) fn clip_controls(&mut self, ui: &mut egui::Ui) {
+        ui.separator();
+        ui.strong("clip");
+        let radius = self.scene.whole_volume().bounding_radius();
+        let toward_eye = -self.scene.resolved_camera().forward();
+        let c = &mut self.settings.clip;
+        ui.checkbox(&mut c.enabled, "clipping plane");
+        let mut preset = None;
+        ui.add_enabled_ui(c.enabled, |ui| {
+            ui.horizontal_wrapped(|ui| {
+                ui.label("normal");
+                for (name, n) in [
+                    ("x", glam::DVec3::X),
+                    ("y", glam::DVec3::Y),
+                    ("z", glam::DVec3::Z),
+                    ("facing the camera", toward_eye),
+                ] {
+                    if ui.button(name).clicked() {
+                        preset = Some(n);
+                    }
+                }
+            });
+            ui.label("normal azimuth, elevation (degrees)");
+            ui.add(egui::Slider::new(&mut c.azimuth_deg, -180.0..=180.0));
+            ui.add(egui::Slider::new(&mut c.elevation_deg, -90.0..=90.0));
+            ui.label("offset along the normal (world units)");
+            c.offset = c.offset.clamp(-radius, radius);
+            ui.add(egui::Slider::new(
+                &mut c.offset,
+                -radius..=radius.max(f64::EPSILON),
+            ));
+            ui.checkbox(&mut c.flip, "flip (keep the other side)");
+        });
+        if let Some(n) = preset {
+            match c.with_normal(n) {
+                Ok(next) => *c = next,
+                Err(e) => self.status = format!("error: {e}"),
+            }
+        }
+
+        let dims = self.scene.whole_volume().dims();
+        let whole = VoxelBox::whole(dims);
+        let mut b = self
+            .settings
+            .crop
+            .filter(|b| whole.contains_box(b) && !b.is_empty())
+            .unwrap_or(whole);
+        ui.label("crop box (voxels, half-open)");
+        for (a, axis) in ["x", "y", "z"].into_iter().enumerate() {
+            let n = dims[a].max(1);
+            let (mut lo, mut hi) = (b.lo[a], b.hi[a]);
+            let lo_changed = ui
+                .add(egui::Slider::new(&mut lo, 0..=n - 1).text(format!("{axis} from")))
+                .changed();
+            let hi_changed = ui
+                .add(egui::Slider::new(&mut hi, 1..=n).text(format!("{axis} to")))
+                .changed();
+            // Keep lo < hi: the bound moved pushes the other one.
+            if lo_changed && lo >= hi {
+                hi = lo + 1;
+            } else if hi_changed && hi <= lo {
+                lo = hi - 1;
+            }
+            b.lo[a] = lo;
+            b.hi[a] = hi;
+        }
+        if ui.button("reset crop").clicked() {
+            b = whole;
+        }
+        self.settings.crop = (!b.is_whole(dims)).then_some(b);
     }
 
     /// stats.js-style readout: the last frames as bars, the last frame and their median.
@@ -219,10 +301,12 @@ impl Running {
                 ui.allocate_rect(rect, egui::Sense::click_and_drag())
             }
         };
-        let shift = ui.input(|i| i.modifiers.shift);
+        let (shift, ctrl) = ui.input(|i| (i.modifiers.shift, i.modifiers.ctrl));
         let delta = resp.drag_delta() * ppp;
         let mut moving = false;
-        if resp.dragged_by(egui::PointerButton::Primary) && !shift {
+        if resp.dragged_by(egui::PointerButton::Primary) && ctrl && self.settings.clip.enabled {
+            self.drag_clip_plane(f64::from(delta.x), f64::from(delta.y));
+        } else if resp.dragged_by(egui::PointerButton::Primary) && !shift {
             self.orbit.rotate(f64::from(delta.x), f64::from(delta.y));
             moving = true;
         } else if resp.dragged() {
@@ -245,6 +329,40 @@ impl Running {
             }
         }
         self.interacting = moving || resp.dragged();
+    }
+}
+
+impl Running {
+    /// A ctrl drag of `(dx, dy)` pixels in the view: the clipping plane's offset follows the
+    /// pointer along the normal's direction on screen (up the screen where the normal points
+    /// nearly along the view), within the whole volume's bounding radius.
+    fn drag_clip_plane(&mut self, dx: f64, dy: f64) {
+        let radius = self.scene.whole_volume().bounding_radius();
+        let (w, h) = self.view_size;
+        let camera = self.scene.resolved_camera();
+        let Ok(f) = camera.frame(radius, w.max(1), h.max(1)) else {
+            return;
+        };
+        let depth = if f.perspective {
+            (f.eye - camera.target).length()
+        } else {
+            1.0
+        };
+        // World units per pixel at the target's depth.
+        let per_px = 2.0 * f.half_height * depth / f64::from(h.max(1));
+        let c = &mut self.settings.clip;
+        let n = c.normal();
+        // Pixels (x right, y down) a point moves per world unit along the normal.
+        let (sx, sy) = (n.dot(f.right), -n.dot(f.up));
+        let s2 = sx * sx + sy * sy;
+        let t = if s2 > 0.09 {
+            per_px * (dx * sx + dy * sy) / s2
+        } else {
+            -per_px * dy
+        };
+        if t.is_finite() {
+            c.offset = (c.offset + t).clamp(-radius, radius);
+        }
     }
 }
 
