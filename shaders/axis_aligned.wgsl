@@ -256,7 +256,7 @@ fn shade_slice(rgb: vec3<f32>, uv: vec2<f32>, layer: f32, world: vec3<f32>) -> v
     var grad = put(vec3<f32>(0.0), a, ga);
     grad = put(grad, u, gu);
     grad = put(grad, v, gv);
-    return shade(rgb, grad, to_eye);
+    return shade(rgb, capped_gradient(grad, world), to_eye);
 }
 
 // ---- Pre-integrated classification (PREINTEGRATED) ----

@@ -68,6 +68,27 @@ fn clip_interval(o: vec3<f32>, d: vec3<f32>, t: vec2<f32>) -> vec2<f32> {
     return out;
 }
 
+// The gradient shading sees at p (box frame): within one smallest voxel spacing inside a
+// clipping plane, the nearest such plane's normal, longer than the shading threshold (a cut
+// through opaque tissue is lit as the flat face it is); elsewhere grad. Twin of
+// scene::clip::capped_gradient.
+fn capped_gradient(grad: vec3<f32>, p: vec3<f32>) -> vec3<f32> {
+    let layer = min(min(scene.spacing.x, scene.spacing.y), scene.spacing.z);
+    var best = 3e38;
+    var n = vec3<f32>(0.0);
+    for (var i = 0u; i < u32(scene.mode.z); i += 1u) {
+        let inside = scene.clip[i].w - dot(scene.clip[i].xyz, p);
+        if (inside >= 0.0 && inside <= layer && inside < best) {
+            best = inside;
+            n = scene.clip[i].xyz;
+        }
+    }
+    if (best > 1e38) {
+        return grad;
+    }
+    return n * (length(grad) + 2.0 * scene.params.y + 1.0);
+}
+
 // Whether every clipping plane keeps the point p (box frame).
 fn clip_keeps(p: vec3<f32>) -> bool {
     for (var i = 0u; i < u32(scene.mode.z); i += 1u) {

@@ -93,7 +93,9 @@ fn volume_gradient(tc: vec3<f32>) -> vec3<f32> {
         sample_volume(tc + dy) - sample_volume(tc - dy),
         sample_volume(tc + dz) - sample_volume(tc - dz),
     );
-    return g / (2.0 * scene.spacing.xyz);
+    // Capped at the clipping planes (capped_gradient), at the sample's box-frame position.
+    let p = scene.box_min.xyz + tc * (scene.box_max.xyz - scene.box_min.xyz);
+    return capped_gradient(g / (2.0 * scene.spacing.xyz), p);
 }
 
 // The vertex stages of brick-by-brick passes (gpu::bricks::BrickFrames), for the ray caster and

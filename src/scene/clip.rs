@@ -133,6 +133,32 @@ pub fn planes_key(planes: &[ClipPlane]) -> Vec<u64> {
         .collect()
 }
 
+/// The gradient shading sees at `p` (box frame) of a scene cut by `planes` (box frame):
+/// capping. Within `layer` inside a plane (`0 <= d - n . p <= layer`; the renderers use one
+/// smallest voxel spacing) the nearest such plane's normal replaces the data's gradient, with a
+/// length above the shading threshold `threshold`, so that a cut through opaque tissue is lit
+/// as the flat face it is (as VTK and 3D Slicer shade a cut); elsewhere `grad`. Twin of
+/// `capped_gradient` in shaders/common.wgsl.
+pub fn capped_gradient(
+    planes: &[ClipPlane],
+    grad: DVec3,
+    p: DVec3,
+    layer: f64,
+    threshold: f64,
+) -> DVec3 {
+    let mut nearest: Option<(f64, DVec3)> = None;
+    for plane in planes {
+        let inside = plane.distance - plane.normal.dot(p);
+        if (0.0..=layer).contains(&inside) && nearest.is_none_or(|(d, _)| inside < d) {
+            nearest = Some((inside, plane.normal));
+        }
+    }
+    match nearest {
+        Some((_, n)) => n * (grad.length() + 2.0 * threshold + 1.0),
+        None => grad,
+    }
+}
+
 /// `[t0, t1]` of `ray` cut by every plane.
 pub fn cut_interval(planes: &[ClipPlane], ray: &Ray, t: (f64, f64)) -> (f64, f64) {
     planes.iter().fold(t, |t, p| p.cut(ray, t))

@@ -324,10 +324,120 @@ fn gpu_crop_is_the_region_alone(backend: &Backend) {
     crop_is_the_region_alone(Some(backend));
 }
 
+/// Capping: with shading on, a box of constant extinction (no gradient anywhere, so unlit)
+/// cut by an oblique plane is lit by the plane's normal within one voxel inside the cut
+/// (scene::clip::capped_gradient). Each pixel's closed form: the ray's interval inside the box
+/// and the kept half-space, the part of it within the layer (an interval, the distance to the
+/// plane being linear along the ray) with the shaded colour, the rest with the unlit one. The
+/// reference at 0.1 voxel and every GPU method at 0.25 against it: the layer's inner edge is a
+/// step in colour, which a step h resolves to first order (a sample's segment straddling it
+/// takes one colour for both sides), so the bound is the step's share of the layer.
+fn capping_lights_the_cut_face(backend: Option<&Backend>) {
+    let a = 0.5;
+    let plane = oblique();
+    let light = volslice::Light::default();
+    let scene = constant_box(16, a)
+        .with_camera(Camera::orbit(35.0, 25.0))
+        .with_light(Some(light))
+        .with_clip_planes(vec![plane])
+        .unwrap();
+    let (size, h) = (32, if backend.is_some() { 0.25 } else { 0.1 });
+    let cam = scene.camera_frame(size, size).unwrap();
+    let (lo, hi) = (scene.volume().box_min(), scene.volume().box_max());
+    let sigma = -(1.0f64 - a).ln();
+    // Without a gradient a sample is lit as if it faced the light (optics::MIN_GRADIENT).
+    let c = 0.9 * (light.ambient + light.diffuse) + light.specular;
+    let (n, d) = (plane.normal(), plane.distance());
+    let mut want = vec![(0.0, 0.0, false); (size * size) as usize];
+    for y in 0..size {
+        for x in 0..size {
+            let ray = cam.ray(f64::from(x) + 0.5, f64::from(y) + 0.5);
+            let Some((b0, b1)) = ray_box(&ray, lo, hi) else {
+                continue;
+            };
+            let (mut t0, mut t1) = (b0.max(0.0), b1);
+            let along = n.dot(ray.dir);
+            let t_cut = (d - n.dot(ray.origin)) / along;
+            if along > 0.0 {
+                t1 = t1.min(t_cut);
+            } else {
+                t0 = t0.max(t_cut);
+            }
+            if t1 <= t0 {
+                continue;
+            }
+            // inside(t) = d - n . p(t), linear: the layer is 0 <= inside <= 1.
+            let inside = |t: f64| d - n.dot(ray.origin + ray.dir * t);
+            let t_layer = (d - 1.0 - n.dot(ray.origin)) / along;
+            let (ta, tb) = {
+                let (u, v) = (t_cut.min(t_layer), t_cut.max(t_layer));
+                (u.clamp(t0, t1), v.clamp(t0, t1))
+            };
+            let ndotl = along.abs();
+            let lit = 0.9 * (light.ambient + light.diffuse * ndotl)
+                + light.specular * ndotl.powf(light.shininess);
+            let e = |len: f64| (-sigma * len).exp();
+            let colour = c * (1.0 - e(ta - t0))
+                + e(ta - t0) * lit * (1.0 - e(tb - ta))
+                + e(tb - t0) * c * (1.0 - e(t1 - tb));
+            let capped = tb > ta && inside(0.5 * (ta + tb)) >= 0.0;
+            want[(y * size + x) as usize] = (colour, 1.0 - e(t1 - t0), capped);
+        }
+    }
+    let capped_pixels = want.iter().filter(|w| w.2).count();
+    assert!(
+        capped_pixels > 100,
+        "only {capped_pixels} pixels see the cut face"
+    );
+    let spec = FrameSpec::new(size, size).with_sample_distance(h);
+    let mut renderers: Vec<(&str, Box<dyn Renderer>)> = match backend {
+        None => vec![("reference", Box::new(ReferenceRenderer::new()))],
+        Some(b) => methods(b),
+    };
+    let prefix = backend.map_or("cpu", |b| b.name);
+    for (name, r) in &mut renderers {
+        let image = r.render(&scene, &spec).unwrap().image;
+        let (mut worst_cut, mut worst_rest) = (0f64, 0f64);
+        for (p, w) in image.pixels().iter().zip(&want) {
+            let e = (f64::from(p[0]) - w.0)
+                .abs()
+                .max((f64::from(p[3]) - w.1).abs());
+            if w.2 {
+                worst_cut = worst_cut.max(e);
+            } else {
+                worst_rest = worst_rest.max(e);
+            }
+        }
+        note!(
+            "{prefix} {name} capping at {h} voxel: {capped_pixels} pixels see the cut face; largest |error| there {worst_cut:.2e}, elsewhere {worst_rest:.2e}"
+        );
+        // A segment of length h straddling the layer's edge takes one colour for both
+        // sides: at most sigma h |lit - c| of colour, sigma = 0.69, |lit - c| <= 1.1.
+        Bound {
+            max: 0.7 * 1.1 * h,
+            reason: "the layer's edge is a colour step, resolved to first order in the step",
+        }
+        .check(
+            format!("{prefix} {name} capping at the cut face"),
+            worst_cut,
+        );
+    }
+}
+
+fn reference_caps_the_cut() {
+    capping_lights_the_cut_face(None);
+}
+
+fn gpu_caps_the_cut(backend: &Backend) {
+    capping_lights_the_cut_face(Some(backend));
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(reference_is_the_closed_form_of_the_clipped_ray),
         cpu!(reference_crop_is_the_region_alone),
+        cpu!(reference_caps_the_cut),
+        gpu!(gpu_caps_the_cut),
         gpu!(gpu_crop_is_the_region_alone),
         gpu!(the_cut_adds_no_error),
         gpu!(skipping_with_a_cut_changes_no_pixel),

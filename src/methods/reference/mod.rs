@@ -299,6 +299,7 @@ impl<'a> RayIntegrator<'a> {
                 &field,
                 self.tf,
                 self.light,
+                &|p| self.gradient(p),
                 self.grad_scale,
                 t0,
                 t1,
@@ -324,6 +325,18 @@ impl<'a> RayIntegrator<'a> {
         (acc.color, acc.alpha)
     }
 
+    /// The gradient shading sees at `p`: the data's, capped at the clipping planes
+    /// ([`crate::scene::clip::capped_gradient`]).
+    fn gradient(&self, p: glam::DVec3) -> glam::DVec3 {
+        crate::scene::clip::capped_gradient(
+            &self.clip,
+            self.volume.gradient(p),
+            p,
+            self.volume.min_spacing(),
+            self.grad_scale,
+        )
+    }
+
     /// The post-classified segment `[a, b]` of `ray`: classified at its midpoint, with the
     /// opacity of its length. Returns true when the ray may stop.
     fn add_segment(&self, ray: &Ray, a: f64, b: f64, acc: &mut FrontToBack) -> bool {
@@ -336,7 +349,7 @@ impl<'a> RayIntegrator<'a> {
         if let Some(light) = &self.light {
             // The ray direction is the unit vector from the eye, so -dir points toward the
             // eye under both projections (perspective rays pass through the eye).
-            c = light.shade(c, self.volume.gradient(p), -ray.dir, self.grad_scale);
+            c = light.shade(c, self.gradient(p), -ray.dir, self.grad_scale);
         }
         acc.add(c, alpha);
         acc.alpha >= self.stop_at
@@ -369,7 +382,7 @@ impl<'a> RayIntegrator<'a> {
             let mut colour = c.map(|ci| ci / alpha);
             if let Some(light) = &self.light {
                 let p = ray.origin + ray.dir * (0.5 * (ta + tb));
-                colour = light.shade(colour, self.volume.gradient(p), -ray.dir, self.grad_scale);
+                colour = light.shade(colour, self.gradient(p), -ray.dir, self.grad_scale);
             }
             acc.add(colour, alpha);
             if acc.alpha >= self.stop_at {

@@ -223,6 +223,7 @@ pub(super) fn project(
     field: &LineField<'_>,
     tf: &TransferFunction,
     light: Option<Light>,
+    gradient: &dyn Fn(glam::DVec3) -> glam::DVec3,
     grad_scale: f64,
     t0: f64,
     t1: f64,
@@ -236,7 +237,7 @@ pub(super) fn project(
         RenderMode::Maximum => mapped(field.extremum(t0, t1, true)),
         RenderMode::Minimum => mapped(field.extremum(t0, t1, false)),
         RenderMode::Average => mapped(field.mean(t0, t1)),
-        RenderMode::Isosurface(iso) => surface(iso, field, tf, light, grad_scale, t0, t1),
+        RenderMode::Isosurface(iso) => surface(iso, field, tf, light, gradient, grad_scale, t0, t1),
     }
 }
 
@@ -245,6 +246,7 @@ fn surface(
     field: &LineField<'_>,
     tf: &TransferFunction,
     light: Option<Light>,
+    gradient: &dyn Fn(glam::DVec3) -> glam::DVec3,
     grad_scale: f64,
     t0: f64,
     t1: f64,
@@ -266,7 +268,7 @@ fn surface(
     let (c, _) = tf.eval(value);
     let p = field.ray.origin + field.ray.dir * t;
     let light = light.unwrap_or_default();
-    let shaded = light.shade(c, field.volume.gradient(p), -field.ray.dir, grad_scale);
+    let shaded = light.shade(c, gradient(p), -field.ray.dir, grad_scale);
     (shaded, 1.0)
 }
 
