@@ -298,9 +298,11 @@ impl<'a> RayIntegrator<'a> {
                 self.mode,
                 &field,
                 self.tf,
-                self.light,
-                &|p| self.gradient(p),
-                self.grad_scale,
+                &projection::Lighting {
+                    light: self.light,
+                    gradient: &|p| self.gradient(p),
+                    grad_scale: self.grad_scale,
+                },
                 t0,
                 t1,
             );

@@ -216,15 +216,21 @@ impl LineField<'_> {
     }
 }
 
+/// How a surface is lit: the light (`None`: the default headlight), the gradient shading sees
+/// at a point (capped at the clipping planes) and the length below which it counts as none.
+pub(super) struct Lighting<'a> {
+    pub(super) light: Option<Light>,
+    pub(super) gradient: &'a dyn Fn(glam::DVec3) -> glam::DVec3,
+    pub(super) grad_scale: f64,
+}
+
 /// One ray's pixel in a mode other than composite: `[t0, t1]` is its interval inside the box.
 /// Premultiplied colour and opacity.
 pub(super) fn project(
     mode: &RenderMode,
     field: &LineField<'_>,
     tf: &TransferFunction,
-    light: Option<Light>,
-    gradient: &dyn Fn(glam::DVec3) -> glam::DVec3,
-    grad_scale: f64,
+    lighting: &Lighting<'_>,
     t0: f64,
     t1: f64,
 ) -> ([f64; 3], f64) {
@@ -237,7 +243,7 @@ pub(super) fn project(
         RenderMode::Maximum => mapped(field.extremum(t0, t1, true)),
         RenderMode::Minimum => mapped(field.extremum(t0, t1, false)),
         RenderMode::Average => mapped(field.mean(t0, t1)),
-        RenderMode::Isosurface(iso) => surface(iso, field, tf, light, gradient, grad_scale, t0, t1),
+        RenderMode::Isosurface(iso) => surface(iso, field, tf, lighting, t0, t1),
     }
 }
 
@@ -245,9 +251,7 @@ fn surface(
     iso: &Isosurface,
     field: &LineField<'_>,
     tf: &TransferFunction,
-    light: Option<Light>,
-    gradient: &dyn Fn(glam::DVec3) -> glam::DVec3,
-    grad_scale: f64,
+    lighting: &Lighting<'_>,
     t0: f64,
     t1: f64,
 ) -> ([f64; 3], f64) {
@@ -267,8 +271,13 @@ fn surface(
         .unwrap_or(v);
     let (c, _) = tf.eval(value);
     let p = field.ray.origin + field.ray.dir * t;
-    let light = light.unwrap_or_default();
-    let shaded = light.shade(c, gradient(p), -field.ray.dir, grad_scale);
+    let light = lighting.light.unwrap_or_default();
+    let shaded = light.shade(
+        c,
+        (lighting.gradient)(p),
+        -field.ray.dir,
+        lighting.grad_scale,
+    );
     (shaded, 1.0)
 }
 
