@@ -100,19 +100,31 @@ fn methods(backend: &Backend) -> Vec<(&'static str, Box<dyn Renderer>)> {
 /// slice stood for the piece beyond it with its own sample, and such rays added nothing: the
 /// largest error was first order, 1.7e-3 at 0.1 voxel against 3.1e-4 uncut.)
 fn the_cut_adds_no_error(backend: &Backend) {
+    use volslice::scene::classification::ClassificationDecision;
+    use volslice::scene::preintegration::Classification;
     let p = Phantom::Slab;
-    let base = Scene::new(p.volume(32).unwrap(), p.transfer_function())
+    let auto = Scene::new(p.volume(32).unwrap(), p.transfer_function())
         .with_camera(Camera::orbit(30.0, 20.0));
-    let cut = base.clone().with_clip_planes(vec![oblique()]).unwrap();
+    // The defaults (auto: post-classified here), and pre-integrated slabs, which the cut must
+    // leave exact too.
+    let pre = auto
+        .clone()
+        .with_classification(ClassificationDecision::fixed(Classification::PreIntegrated));
     for (name, mut r) in methods(backend) {
-        for h in [0.25, 0.1] {
+        for ((h, base), class) in [0.25, 0.1]
+            .into_iter()
+            .flat_map(|h| [(h, &auto), (h, &pre)])
+            .zip(["auto", "pre", "auto", "pre"])
+        {
+            let cut = base.clone().with_clip_planes(vec![oblique()]).unwrap();
+            let name = format!("{name} ({class})");
             let spec = FrameSpec::new(40, 40).with_sample_distance(h);
             let reference = |s: &Scene| ReferenceRenderer::new().render(s, &spec).unwrap().image;
             let err = |a: &Image, b: &Image| {
                 let d = crate::common::diff(a, b);
                 (d.max, d.rms)
             };
-            let uncut = err(&r.render(&base, &spec).unwrap().image, &reference(&base));
+            let uncut = err(&r.render(base, &spec).unwrap().image, &reference(base));
             let clipped = err(&r.render(&cut, &spec).unwrap().image, &reference(&cut));
             note!(
                 "{} {name} slab at {h} voxel: uncut max {:.2e} rms {:.2e}; cut obliquely max \
