@@ -523,7 +523,9 @@ fn lone_slice(r: AxisRay) -> f32 {
     if (lone_slice_covers(r, before)) {
         return before;
     }
-    return -1e30;
+    // A ray past a corner of the box may meet neither inside it: a pass (whose footprint
+    // covers the pixel) or a quad reaching past the box (EDGE_MARGIN_PX) takes it.
+    return clamp(past, 0.0, slicing.passes.x - 1.0);
 }
 
 // Whether slice j of the cut exists and r meets it inside the box (past the near plane).

@@ -21,48 +21,62 @@ fn oblique() -> ClipPlane {
     ClipPlane::new(DVec3::new(0.6, -0.3, 0.74), 1.3).unwrap()
 }
 
-/// A box of constant extinction cut by an oblique plane: each pixel's opacity is
-/// `1 - (1 - a)^(L / d0)` for the length L of its ray inside the box and the kept half-space,
-/// computed here from the slab method and the plane on its own; the reference gives it to f64
-/// rounding, at any step.
-fn reference_is_the_closed_form_of_the_clipped_ray() {
-    let plane = oblique();
-    let a = 0.2;
+/// A box of constant extinction `a` per unit length, 16^3, from 35/25, cut by `plane` or not:
+/// each pixel's opacity is `1 - (1 - a)^L` for the length L of its ray inside the box and the
+/// kept half-space, computed here from the slab method and the plane on its own. Returns the
+/// scene, the opacities (24x24) and how many rays the plane cut.
+fn constant_box_closed_form(a: f64, plane: Option<ClipPlane>) -> (Scene, Vec<f64>, usize) {
     let scene = constant_box(16, a)
         .with_camera(Camera::orbit(35.0, 25.0))
-        .with_clip_planes(vec![plane])
+        .with_clip_planes(plane.into_iter().collect())
         .unwrap();
-    let spec = FrameSpec::new(24, 24).with_sample_distance(0.7);
-    let image = ReferenceRenderer::new()
-        .render(&scene, &spec)
-        .unwrap()
-        .image;
     let cam = scene.camera_frame(24, 24).unwrap();
     let (lo, hi) = (scene.volume().box_min(), scene.volume().box_max());
-    let (mut worst, mut cut_pixels) = (0f64, 0);
+    let mut cut_pixels = 0;
+    let mut want = Vec::new();
     for y in 0..24 {
         for x in 0..24 {
             let ray = cam.ray(f64::from(x) + 0.5, f64::from(y) + 0.5);
             let length = ray_box(&ray, lo, hi).map_or(0.0, |(t0, t1)| {
                 let (mut t0, mut t1) = (t0.max(0.0), t1);
-                let (n, d) = (plane.normal(), plane.distance());
-                let t = (d - n.dot(ray.origin)) / n.dot(ray.dir);
-                if n.dot(ray.dir) > 0.0 {
-                    t1 = t1.min(t);
-                } else {
-                    t0 = t0.max(t);
+                let full = t1 - t0;
+                if let Some(plane) = plane {
+                    let (n, d) = (plane.normal(), plane.distance());
+                    let t = (d - n.dot(ray.origin)) / n.dot(ray.dir);
+                    if n.dot(ray.dir) > 0.0 {
+                        t1 = t1.min(t);
+                    } else {
+                        t0 = t0.max(t);
+                    }
                 }
-                let full = ray_box(&ray, lo, hi).map_or(0.0, |(u0, u1)| u1 - u0.max(0.0));
                 if (t1 - t0).max(0.0) < full - 1e-9 {
                     cut_pixels += 1;
                 }
                 (t1 - t0).max(0.0)
             });
-            let want = 1.0 - (1.0 - a).powf(length);
-            let got = f64::from(image.pixels()[(y * 24 + x) as usize][3]);
-            worst = worst.max((got - want).abs());
+            want.push(1.0 - (1.0 - a).powf(length));
         }
     }
+    (scene, want, cut_pixels)
+}
+
+/// The largest |alpha - closed form| of `r` on the constant box, cut or not.
+fn constant_box_error(r: &mut dyn Renderer, scene: &Scene, want: &[f64], h: f64) -> f64 {
+    let spec = FrameSpec::new(24, 24).with_sample_distance(h);
+    let image = r.render(scene, &spec).unwrap().image;
+    image
+        .pixels()
+        .iter()
+        .zip(want)
+        .map(|(p, w)| (f64::from(p[3]) - w).abs())
+        .fold(0.0, f64::max)
+}
+
+/// The constant box cut by an oblique plane: the reference gives the closed form to f64
+/// rounding, at any step.
+fn reference_is_the_closed_form_of_the_clipped_ray() {
+    let (scene, want, cut_pixels) = constant_box_closed_form(0.2, Some(oblique()));
+    let worst = constant_box_error(&mut ReferenceRenderer::new(), &scene, &want, 0.7);
     note!("constant box cut obliquely: {cut_pixels} pixels cut, largest |alpha - closed form| {worst:.2e}");
     assert!(cut_pixels > 50, "the plane cuts only {cut_pixels} pixels");
     Bound {
@@ -70,6 +84,34 @@ fn reference_is_the_closed_form_of_the_clipped_ray() {
         reason: "f32 storage of the image; the integral itself is exact for a constant field",
     }
     .check("reference against the clipped closed form", worst);
+}
+
+/// Every GPU method on the constant box, cut and uncut, against the closed form at 0.25 and
+/// 0.1 voxel: the cut adds no error (the same bound as uncut: f32 geometry and compositing).
+/// (Found by this test: axis-aligned slicing dropped a ray past a box corner whose 0.07-voxel
+/// chord met no slice inside the box, 1.5e-2 of alpha, until its lone piece fell back to a
+/// pass or a quad's margin.)
+fn gpu_methods_are_the_closed_form_of_the_clipped_ray(backend: &Backend) {
+    let (whole, want_whole, _) = constant_box_closed_form(0.2, None);
+    let (cut, want_cut, _) = constant_box_closed_form(0.2, Some(oblique()));
+    for (name, mut r) in methods(backend) {
+        for h in [0.25, 0.1] {
+            let uncut = constant_box_error(r.as_mut(), &whole, &want_whole, h);
+            let clipped = constant_box_error(r.as_mut(), &cut, &want_cut, h);
+            note!(
+                "{} {name} constant box at {h} voxel: largest |alpha - closed form| uncut {uncut:.2e}, cut {clipped:.2e}",
+                backend.name
+            );
+            Bound {
+                max: 2.0 * uncut.max(1e-6),
+                reason: "the uncut error (f32 geometry and compositing), doubled for rounding",
+            }
+            .check(
+                format!("{} {name} constant box cut at {h}", backend.name),
+                clipped,
+            );
+        }
+    }
 }
 
 fn methods(backend: &Backend) -> Vec<(&'static str, Box<dyn Renderer>)> {
@@ -447,6 +489,7 @@ fn gpu_caps_the_cut(backend: &Backend) {
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(reference_is_the_closed_form_of_the_clipped_ray),
+        gpu!(gpu_methods_are_the_closed_form_of_the_clipped_ray),
         cpu!(reference_crop_is_the_region_alone),
         cpu!(reference_caps_the_cut),
         gpu!(gpu_caps_the_cut),
