@@ -194,6 +194,9 @@ fn vs_slice(@builtin(vertex_index) i: u32, s: SliceIn) -> VsOut {
 // The trilinear field (normalised value) at in-layer coordinates uv and continuous layer
 // coordinate g, clamped like `Volume::sample` (clamp-to-edge in the layer by the sampler, across layers here).
 fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
+    if (LABELS) {
+        return stack_label(uv, g);
+    }
     let last = i32(slicing.axes.w) - 1;
     let gc = clamp(g, 0.0, f32(last));
     if (!TWO_LAYERS) {
@@ -207,6 +210,30 @@ fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
     return texel_value(mix(a, b, gc - l0));
 }
 
+
+// A label map's winning label at in-layer coordinates uv and layer coordinate g (LABELS:
+// label_winner over the 4 texels around uv in the 2 layers around g, each read at its centre).
+fn stack_label(uv: vec2<f32>, g: f32) -> f32 {
+    let nl = f32(slicing.axes.w);
+    let nu = scene.dims[slicing.axes.y];
+    let nv = scene.dims[slicing.axes.z];
+    let n = vec3<f32>(nu, nv, nl);
+    let p = clamp(vec3<f32>(uv.x * nu - 0.5, uv.y * nv - 0.5, g), vec3<f32>(0.0), n - 1.0);
+    let i0 = floor(p);
+    let f = p - i0;
+    let i1 = min(i0 + 1.0, n - 1.0);
+    var k: array<f32, 8>;
+    var w: array<f32, 8>;
+    for (var c = 0u; c < 8u; c += 1u) {
+        let pick = vec3<bool>((c & 1u) != 0u, (c & 2u) != 0u, (c & 4u) != 0u);
+        let wc = select(1.0 - f, f, pick);
+        w[c] = wc.x * wc.y * wc.z;
+        let at = select(i0, i1, pick);
+        let t = texel_value(layer_sample((at.xy + 0.5) / vec2<f32>(nu, nv), i32(at.z)));
+        k[c] = round(t * scene.mode.w);
+    }
+    return label_winner(k, w);
+}
 
 // Premultiplied colour of the slice at layer coordinate `layer` with segment length
 // `segment` times `share` (end_share), at in-layer coordinates uv and world position `world`.

@@ -33,7 +33,7 @@ struct Scene {
     value_map: vec4<f32>,
     // Isosurfaces (modes.wgsl): x the number of values in iso, y 1 to write the crossing's
     // distance along the ray instead of its colour; z the number of clipping planes in clip;
-    // w unused.
+    // w a label map's value span (largest minus smallest label; LABELS), else 0.
     mode: vec4<f32>,
     // The isosurface values, normalised as the volume's samples are, ascending.
     iso: array<vec4<f32>, 2>,
@@ -43,6 +43,11 @@ struct Scene {
 }
 
 @group(0) @binding(0) var<uniform> scene: Scene;
+
+// The volume is a label map (scene::labels): sampled by the winning label of the 8 voxels
+// around each sample (label_winner in modes.wgsl), classified by the nearest table entry
+// (tf_lookup).
+override LABELS: bool = false;
 
 // The part of [t.x, t.y] of the ray o + t d (box frame, world units) that every clipping plane
 // keeps (scene::clip::cut_interval): empty (y <= x) where none is.
@@ -116,9 +121,15 @@ override OPACITY_CORRECTION: u32 = CORRECTION_PER_FRAGMENT;
 // Read with textureLoad and interpolated by hand: Rgba32Float is not filterable everywhere.
 @group(0) @binding(1) var tf_lut: texture_2d<f32>;
 
-// Colour (rgb) and extinction (a) at a normalised scalar in [0, 1].
+// Colour (rgb) and extinction (a) at a normalised scalar in [0, 1]; a label map's (LABELS,
+// modes.wgsl) at the entry nearest its label, whose plateau in the categorical table holds
+// it (scene::labels::LabelTable::transfer_function).
 fn tf_lookup(v: f32) -> vec4<f32> {
     let n = scene.dims.w;
+    if (LABELS) {
+        let i = u32(round(clamp(v, 0.0, 1.0) * (n - 1.0)));
+        return textureLoad(tf_lut, vec2<u32>(min(i, u32(n) - 1u), 0u), 0);
+    }
     let x = clamp(v, 0.0, 1.0) * (n - 1.0);
     let i0 = min(u32(floor(x)), u32(n) - 1u);
     let i1 = min(i0 + 1u, u32(n) - 1u);

@@ -14,6 +14,26 @@ override MODE: u32 = 0u;
 // Bisection steps that refine an isosurface crossing between the two samples that bracket it,
 // before the final linear interpolation (0: the interpolation alone; Isosurface::refinement).
 override ISO_REFINE: u32 = 4u;
+// The label of the 8 voxels around continuous voxel coordinate g (integer = voxel centre)
+// whose trilinearly interpolated indicator is largest, ties to the smaller; `corner(i)` reads
+// the normalised value of voxel i exactly (a filtered fetch at its centre, rounded to the
+// label's code by the value span scene.mode.w). Returns the label normalised as samples are.
+// Twin of scene::labels::label_sample.
+fn label_winner(k: array<f32, 8>, w: array<f32, 8>) -> f32 {
+    var best_w = -1.0;
+    var best_k = 0.0;
+    for (var a = 0u; a < 8u; a += 1u) {
+        var sum = 0.0;
+        for (var b = 0u; b < 8u; b += 1u) {
+            sum += select(0.0, w[b], k[b] == k[a]);
+        }
+        if (sum > best_w || (sum == best_w && k[a] < best_k)) {
+            best_w = sum;
+            best_k = k[a];
+        }
+    }
+    return best_k / max(scene.mode.w, 1.0);
+}
 
 // A projection in progress: the extremum so far, and for the mean the integral and length.
 struct Projection {

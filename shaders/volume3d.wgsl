@@ -56,9 +56,31 @@ struct VolumeAtlas {
 // the atlas leaves out, x a value the transfer function makes transparent, w = 0.
 @group(1) @binding(6) var page_table: texture_3d<f32>;
 
+// The sample at texture coordinates of the whole volume: trilinear, or a label map's winning
+// label (LABELS: label_winner over the 8 voxels around it, each read at its centre).
+fn sample_volume(tc: vec3<f32>) -> f32 {
+    if (LABELS) {
+        let n = scene.dims.xyz;
+        let g = clamp(tc * n - 0.5, vec3<f32>(0.0), n - 1.0);
+        let i0 = floor(g);
+        let f = g - i0;
+        let i1 = min(i0 + 1.0, n - 1.0);
+        var k: array<f32, 8>;
+        var w: array<f32, 8>;
+        for (var c = 0u; c < 8u; c += 1u) {
+            let pick = vec3<bool>((c & 1u) != 0u, (c & 2u) != 0u, (c & 4u) != 0u);
+            let wc = select(1.0 - f, f, pick);
+            w[c] = wc.x * wc.y * wc.z;
+            k[c] = round(trilinear_volume((select(i0, i1, pick) + 0.5) / n) * scene.mode.w);
+        }
+        return label_winner(k, w);
+    }
+    return trilinear_volume(tc);
+}
+
 // Trilinear sample at texture coordinates of the whole volume; textureSampleLevel so that
 // ray-march loops with data-dependent exits stay valid everywhere.
-fn sample_volume(tc: vec3<f32>) -> f32 {
+fn trilinear_volume(tc: vec3<f32>) -> f32 {
     if (ATLAS) {
         // Clamped to the outermost voxel centres, which is what clamp-to-edge filtering
         // reads beyond them; the position's brick then holds its trilinear reach.

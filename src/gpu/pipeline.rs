@@ -55,13 +55,16 @@ pub(crate) fn termination_constant(threshold: Option<F32Bits>) -> f64 {
 }
 
 /// `shaders/modes.wgsl`'s override constants, which every method that draws the rendering
-/// modes compiles in: `MODE` and `ISO_REFINE`. The default is composite (no mode code runs).
+/// modes compiles in: `MODE`, `ISO_REFINE` and `LABELS`. The default is composite (no mode code runs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub(crate) struct ModeOverrides {
     /// `MODE`: [`crate::scene::mode::RenderMode::pipeline_constant`].
     pub(crate) mode: u32,
     /// `ISO_REFINE`: the isosurfaces' [`crate::scene::mode::Isosurface::refinement`] (0 in the other modes).
     pub(crate) iso_refine: u32,
+    /// `LABELS`: the volume is a label map, sampled by the winning label
+    /// ([`crate::scene::labels`]) and classified by the nearest table entry.
+    pub(crate) labels: bool,
 }
 
 impl ModeOverrides {
@@ -71,6 +74,7 @@ impl ModeOverrides {
         ModeOverrides {
             mode: mode.pipeline_constant(),
             iso_refine: mode.isosurface().map_or(0, |iso| iso.refinement),
+            labels: scene.volume().is_labels(),
         }
     }
 
@@ -79,11 +83,12 @@ impl ModeOverrides {
         self.mode == 0
     }
 
-    /// The two constants, for an [`Overrides::constants`].
-    pub(crate) fn constants(self) -> [(&'static str, f64); 2] {
+    /// The three constants, for an [`Overrides::constants`].
+    pub(crate) fn constants(self) -> [(&'static str, f64); 3] {
         [
             ("MODE", f64::from(self.mode)),
             ("ISO_REFINE", f64::from(self.iso_refine)),
+            ("LABELS", flag(self.labels)),
         ]
     }
 }

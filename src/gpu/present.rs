@@ -275,7 +275,12 @@ mod tests {
     use super::*;
 
     /// common.wgsl's classification constants, which no entry point of this shader reads.
-    const CLASSIFICATION: &[&str] = &["OPACITY_CORRECTION", "PREINTEGRATED", "PREINT_LENGTHS"];
+    const CLASSIFICATION: &[&str] = &[
+        "OPACITY_CORRECTION",
+        "PREINTEGRATED",
+        "PREINT_LENGTHS",
+        "LABELS",
+    ];
 
     #[test]
     fn the_display_overrides_set_every_constant_of_the_shader() {

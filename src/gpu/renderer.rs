@@ -93,22 +93,26 @@ pub trait GpuMethod: GpuRenderer + Sized {
 /// A frame's classification and early-termination threshold, resolved from a method's
 /// options for `scene`: in composite mode its `auto` choices (`choice` at `step` under
 /// `model`; `termination` for the sample distance `h`); the other modes neither classify
-/// segments nor accumulate opacity, so they are post-classified without termination.
+/// segments nor accumulate opacity, so they are post-classified without termination; a label
+/// map is post-classified (refused in another mode or pre-integrated by name:
+/// [`crate::scene::labels::check_scene`]).
 pub(crate) fn resolve_frame(
     classifier: &mut ClassificationCache,
     (choice, termination): (ClassificationChoice, Termination),
     scene: &Scene,
     (step, model): (f64, StepModel),
     h: f64,
-) -> (ClassificationDecision, Option<f32>) {
+) -> Result<(ClassificationDecision, Option<f32>)> {
+    crate::scene::labels::check_scene(scene, choice)?;
+    let post = crate::scene::preintegration::Classification::PostClassified;
     if *scene.mode() != crate::scene::mode::RenderMode::Composite {
-        let post = crate::scene::preintegration::Classification::PostClassified;
-        return (ClassificationDecision::fixed(post), None);
+        return Ok((ClassificationDecision::fixed(post), None));
     }
-    (
-        classifier.resolve(choice, scene, step, model),
-        termination.threshold(h / scene.volume().min_spacing()),
-    )
+    let threshold = termination.threshold(h / scene.volume().min_spacing());
+    if scene.volume().is_labels() {
+        return Ok((ClassificationDecision::fixed(post), threshold));
+    }
+    Ok((classifier.resolve(choice, scene, step, model), threshold))
 }
 
 /// Refuses a scene in a mode other than composite that `method` would draw `how` (streamed

@@ -104,7 +104,12 @@ impl SceneUniforms {
             ],
             preint: [0.0; 4],
             value_map: [1.0, 0.0, 0.0, 0.0],
-            mode: [iso.0[0], iso.0[1], clip.len() as f32, 0.0],
+            mode: [
+                iso.0[0],
+                iso.0[1],
+                clip.len() as f32,
+                if v.is_labels() { (hi - lo) as f32 } else { 0.0 },
+            ],
             iso: iso.1,
             clip: {
                 let mut c = [[0.0; 4]; 6];

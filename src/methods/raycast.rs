@@ -392,7 +392,7 @@ impl Raycaster {
             scene,
             (h, StepModel::Along),
             h,
-        );
+        )?;
         let iso = crate::gpu::scene_binding::iso_values_normalised(scene);
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let ctx = self.ctx.clone();
@@ -785,6 +785,7 @@ mod tests {
             mode: ModeOverrides {
                 mode: 4,
                 iso_refine: 4,
+                labels: false,
             },
         };
         crate::gpu::pipeline::check_overrides("raycast.wgsl", &[], &[off, on]);

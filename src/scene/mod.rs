@@ -6,6 +6,7 @@ pub mod camera;
 pub mod classification;
 pub mod clip;
 pub mod histogram;
+pub mod labels;
 pub mod mode;
 pub mod optics;
 pub mod orientation;

@@ -8,6 +8,7 @@
 use glam::{DMat3, DMat4, DVec3};
 
 use crate::error::{Error, Result};
+use crate::scene::labels::VolumeKind;
 use crate::scene::orientation::Orientation;
 
 /// The largest number of voxels a volume may have (4 Gi): larger requests are refused before any
@@ -111,6 +112,8 @@ pub struct Volume {
     /// The voxels `data` holds: the whole volume, or one process's part of it with its apron
     /// ([`Volume::window`]).
     held: VoxelBox,
+    /// How its samples are read (scalars or labels).
+    kind: VolumeKind,
 }
 
 /// A box of voxels, `[lo, hi)` along each axis: a part of a volume (one process's share in
@@ -244,6 +247,7 @@ impl Volume {
             range,
             orientation: None,
             held: VoxelBox::whole(dims),
+            kind: VolumeKind::Scalar,
         })
     }
 
@@ -312,6 +316,7 @@ impl Volume {
             range: self.range,
             orientation: self.orientation,
             held: part,
+            kind: self.kind,
         })
     }
 
@@ -483,8 +488,56 @@ impl Volume {
             .get(i as usize + nx as usize * (j as usize + ny as usize * k as usize))
     }
 
-    /// Trilinear sample at a world position, clamp-to-edge (the texture convention).
+    /// Returns the volume read as `kind`: a label map ([`VolumeKind::Labels`]) is sampled by
+    /// the winning label ([`crate::scene::labels`]). Refused for labels: samples that are not
+    /// integers, or values spanning more than [`crate::scene::labels::MAX_LABEL_SPAN`].
+    pub fn with_kind(mut self, kind: VolumeKind) -> Result<Volume> {
+        if kind == VolumeKind::Labels {
+            let (lo, hi) = self.range;
+            if hi - lo > crate::scene::labels::MAX_LABEL_SPAN {
+                return Err(Error::param(
+                    "labels",
+                    format!(
+                        "the values span {lo} .. {hi}, more than {} labels apart",
+                        crate::scene::labels::MAX_LABEL_SPAN
+                    ),
+                ));
+            }
+            if let ScalarData::F32(v) = &self.data {
+                if let Some(x) = v.iter().find(|x| x.fract() != 0.0) {
+                    return Err(Error::param(
+                        "labels",
+                        format!("sample {x} is not an integer: not a label map"),
+                    ));
+                }
+            }
+        }
+        self.kind = kind;
+        Ok(self)
+    }
+
+    /// How the samples are read.
+    pub fn kind(&self) -> VolumeKind {
+        self.kind
+    }
+
+    /// True for a label map.
+    pub fn is_labels(&self) -> bool {
+        self.kind == VolumeKind::Labels
+    }
+
+    /// The sample at a world position, clamp-to-edge: trilinear for scalars, the winning label
+    /// for a label map ([`crate::scene::labels::label_sample`]).
     pub fn sample(&self, p: DVec3) -> f64 {
+        if self.kind == VolumeKind::Labels {
+            return crate::scene::labels::label_sample(self, p);
+        }
+        self.trilinear(p)
+    }
+
+    /// Trilinear sample at a world position, clamp-to-edge (the texture convention), whatever
+    /// the kind.
+    pub fn trilinear(&self, p: DVec3) -> f64 {
         // Continuous voxel coordinate whose integer values are voxel centres.
         let g = (p - self.box_min()) / self.spacing - DVec3::splat(0.5);
         let mut i0 = [0u32; 3];

@@ -1,7 +1,7 @@
 //! `volslice inspect FILE [--json]`: the keys docs/CONVENTIONS.md documents, with values computed here from
 //! the file the test writes, and `--view` on the command line.
 
-use crate::common::harness::{cpu, Test};
+use crate::common::harness::{cpu, gpu, Backend, Test};
 
 use std::process::Command;
 
@@ -123,8 +123,159 @@ fn inspect_and_view_errors_name_the_problem() {
     );
 }
 
+/// A 24^3 u8 NRRD label map: 0 background, a block of label 4 and a block of label 7
+/// touching it, as a segmentation tool writes one.
+fn write_label_nrrd(dir: &std::path::Path) -> std::path::PathBuf {
+    let path = dir.join("seg.nrrd");
+    let mut bytes = b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 24 24 24\nendian: little\n\
+encoding: raw\nspacings: 1 1 1\n\n"
+        .to_vec();
+    for k in 0..24 {
+        for j in 0..24 {
+            for i in 0..24 {
+                let inside = (4..20).contains(&j) && (4..20).contains(&k);
+                bytes.push(match i {
+                    4..=11 if inside => 4,
+                    12..=19 if inside => 7,
+                    _ => 0,
+                });
+            }
+        }
+    }
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+/// A label map is taken for one by default: `inspect` says so and lists its labels with their
+/// voxel counts, `render` colours them (two distinct colours, the background hidden) on every
+/// method; `--labels off` reads it as a scalar volume; a table file recolours it, and bad
+/// tables and label flags are refused by name.
+fn label_maps_are_detected_listed_and_coloured(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_label_nrrd(dir.path());
+    let out = volslice()
+        .args(["inspect", "--json", "--no-gpu"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["label_map"], true);
+    assert_eq!(j["default_transfer_function"], "labels");
+    assert_eq!(
+        j["labels"],
+        serde_json::json!([
+            {"value": 0, "voxels": 24 * 24 * 24 - 2 * 8 * 16 * 16},
+            {"value": 4, "voxels": 8 * 16 * 16},
+            {"value": 7, "voxels": 8 * 16 * 16},
+        ])
+    );
+    let text = volslice()
+        .args(["inspect", "--no-gpu"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("label map    yes") && text.contains("categorical"),
+        "{text}"
+    );
+    let render = |extra: &[&str], method: &str| {
+        let png = dir.path().join(format!("{}-{method}.png", backend.name));
+        let out = volslice()
+            .args([
+                "render",
+                "--method",
+                method,
+                "--size",
+                "32x32",
+                "--azimuth",
+                "0",
+            ])
+            .args(["--elevation", "0", "--volume"])
+            .arg(&path)
+            .args(extra)
+            .arg("--out")
+            .arg(&png)
+            .env("WGPU_BACKEND", backend.name)
+            .output()
+            .unwrap();
+        (out, png)
+    };
+    for method in ["reference", "raycast", "axis", "view"] {
+        let (out, png) = render(&[], method);
+        assert!(
+            out.status.success(),
+            "{method}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let img = image::open(&png).unwrap().to_rgba8();
+        // Looking down -z at x: the left half label 4, the right half label 7.
+        let left = img.get_pixel(12, 16).0;
+        let right = img.get_pixel(20, 16).0;
+        let corner = img.get_pixel(1, 1).0;
+        assert!(
+            left[3] > 100 && right[3] > 100,
+            "{method}: {left:?} {right:?}"
+        );
+        assert_ne!(left[..3], right[..3], "{method}: one colour for two labels");
+        assert!(
+            corner[3] < 5 || corner[..3] == img.get_pixel(0, 0).0[..3],
+            "{method}: {corner:?}"
+        );
+    }
+    let table = dir.path().join("t.csv");
+    std::fs::write(
+        &table,
+        "value,name,r,g,b,a\n4,left,1,0,0,1\n7,right,0,0,1,1\n",
+    )
+    .unwrap();
+    let (out, png) = render(&["--labels-table", table.to_str().unwrap()], "raycast");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = image::open(&png).unwrap().to_rgba8();
+    let (l, r) = (img.get_pixel(12, 16).0, img.get_pixel(20, 16).0);
+    assert!(
+        l[0] > 200 && l[2] < 30 && r[2] > 200 && r[0] < 30,
+        "{l:?} {r:?}"
+    );
+    for (flags, word) in [
+        (
+            vec!["--labels-table", "/nonexistent/t.csv"],
+            "/nonexistent/t.csv",
+        ),
+        (
+            vec!["--labels", "off", "--labels-table", table.to_str().unwrap()],
+            "label map",
+        ),
+        (vec!["--mode", "mip"], "composite"),
+        (vec!["--classification", "pre"], "post-classified"),
+    ] {
+        let (out, _) = render(&flags, "raycast");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{flags:?} was accepted");
+        assert!(err.contains(word), "{flags:?}: {err}");
+        assert!(!err.contains("panicked"), "{flags:?}: {err}");
+    }
+    std::fs::write(&table, "value,name,r,g,b,a\n4,left,2,0,0,1\n").unwrap();
+    let (out, _) = render(&["--labels-table", table.to_str().unwrap()], "raycast");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("labels-table"),
+        "{err}"
+    );
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
+        gpu!(label_maps_are_detected_listed_and_coloured),
         cpu!(inspect_json_has_the_documented_keys),
         cpu!(inspect_and_view_errors_name_the_problem),
     ]

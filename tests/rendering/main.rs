@@ -14,6 +14,7 @@ mod bricking;
 mod clipping;
 mod embedding;
 mod gpu_smoke;
+mod labels;
 mod metrics;
 mod modes;
 mod orientation;
@@ -39,6 +40,7 @@ fn main() -> std::process::ExitCode {
         ("bricking", bricking::tests()),
         ("clipping", clipping::tests()),
         ("embedding", embedding::tests()),
+        ("labels", labels::tests()),
         ("gpu_smoke", gpu_smoke::tests()),
         ("metrics", metrics::tests()),
         ("modes", modes::tests()),

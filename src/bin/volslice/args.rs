@@ -32,6 +32,19 @@ pub(crate) struct SceneArgs {
     /// Transfer function JSON: {"points": [[value, r, g, b, a], ...], "opacity_unit_distance": D}.
     #[arg(long)]
     pub(crate) tf: Option<PathBuf>,
+    /// Whether the volume is a label map (a segmentation): `auto` takes it for one when it is
+    /// unmistakably one (integer samples, 2 to 64 distinct values, piecewise constant;
+    /// `inspect` says), `on`, `off`. A label map is sampled by the winning label (no false
+    /// labels between two: docs/OPTIONS.md, "Label maps"), post-classified, composite only,
+    /// and coloured by a categorical table (--labels-table, or distinct colours with the
+    /// background hidden). `--distributed` takes `auto` as `off`.
+    #[arg(long, value_enum, default_value_t = LabelsArg::Auto)]
+    pub(crate) labels: LabelsArg,
+    /// The label map's table: CSV (value,name,r,g,b,a[,visible] per line, linear RGB and
+    /// opacity in [0, 1]) or JSON ([{"value": 1, "name": "liver", "color": [r, g, b],
+    /// "opacity": a, "visible": true}, ...]); labels it leaves out are transparent.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) labels_table: Option<PathBuf>,
     /// Where the camera looks from before --azimuth and --elevation: an anatomical view
     /// (radiological conventions: anterior looks at the face, superior up, the patient's left
     /// on the image's right; docs/CONVENTIONS.md, "Patient orientation"), `axes` for the world axes (0, 0
@@ -99,6 +112,17 @@ pub(crate) struct SceneArgs {
     pub(crate) crop: Option<String>,
 }
 
+/// `--labels`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum LabelsArg {
+    /// A label map when unmistakably one.
+    Auto,
+    /// Always a label map.
+    On,
+    /// Never a label map.
+    Off,
+}
+
 /// `--iso-output`.
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum IsoOutputArg {
@@ -132,6 +156,7 @@ impl SceneArgs {
             }
             (p.volume(self.phantom_size)?, p.transfer_function())
         };
+        let (volume, default_tf) = self.as_labels(volume, default_tf)?;
         let tf = self.transfer_function()?.unwrap_or(default_tf);
         let (camera, light) = self.camera_and_light();
         let crop = self
@@ -175,6 +200,39 @@ impl SceneArgs {
             bail!("--iso-output depth applies to --mode iso");
         }
         Ok(mode)
+    }
+
+    /// The volume read as `--labels` says, and its default transfer function: a label map's
+    /// categorical table (`--labels-table`, or distinct colours with the background hidden).
+    fn as_labels(
+        &self,
+        volume: volslice::Volume,
+        default_tf: TransferFunction,
+    ) -> anyhow::Result<(volslice::Volume, TransferFunction)> {
+        use volslice::scene::labels::{looks_like_labels, LabelTable, VolumeKind};
+        let labels = match self.labels {
+            LabelsArg::On => true,
+            LabelsArg::Off => false,
+            LabelsArg::Auto => looks_like_labels(&volume),
+        };
+        if !labels {
+            if let Some(t) = &self.labels_table {
+                bail!(
+                    "--labels-table {} applies to a label map, and this volume is not taken for \
+                     one (--labels on)",
+                    t.display()
+                );
+            }
+            return Ok((volume, default_tf));
+        }
+        let table = match &self.labels_table {
+            Some(path) => LabelTable::from_file(path)?,
+            None => LabelTable::default_for(&volume)?,
+        };
+        Ok((
+            volume.with_kind(VolumeKind::Labels)?,
+            table.transfer_function()?,
+        ))
     }
 
     /// The transfer function of `--tf`, if given.

@@ -87,6 +87,10 @@ struct Report<'a> {
     /// The format `auto` picks on this machine's default adapter and the adapter, or why no
     /// adapter opened; `None` with `--no-gpu`.
     auto_format: Option<Result<(VolumeFormat, String), String>>,
+    /// Whether `--labels auto` takes the volume for a label map, and its distinct values with
+    /// their voxel counts (where its samples are integers and at most
+    /// `labels::MAX_LABEL_SPAN + 1` distinct).
+    labels: (bool, Option<Vec<(i64, u64)>>),
 }
 
 impl<'a> Report<'a> {
@@ -97,6 +101,13 @@ impl<'a> Report<'a> {
             default_tf: presets::choose(volume, &histogram),
             histogram,
             auto_format: None,
+            labels: (
+                volslice::scene::labels::looks_like_labels(volume),
+                volslice::scene::labels::label_counts(
+                    volume,
+                    volslice::scene::labels::MAX_LABEL_SPAN as usize + 1,
+                ),
+            ),
         }
     }
 
@@ -172,10 +183,20 @@ impl<'a> Report<'a> {
                 "bin_width": self.histogram.bin_width(),
                 "percentiles": quantiles,
             },
-            "default_transfer_function": match self.default_tf {
-                Choice::Ct => "ct",
-                Choice::Mri { .. } => "mri",
+            "default_transfer_function": if self.labels.0 {
+                "labels"
+            } else {
+                match self.default_tf {
+                    Choice::Ct => "ct",
+                    Choice::Mri { .. } => "mri",
+                }
             },
+            "label_map": self.labels.0,
+            "labels": self.labels.1.as_ref().map(|c| {
+                c.iter()
+                    .map(|&(value, voxels)| serde_json::json!({"value": value, "voxels": voxels}))
+                    .collect::<Vec<_>>()
+            }),
             "gpu_memory": self.memory_json(),
         })
     }
@@ -241,10 +262,37 @@ impl<'a> Report<'a> {
                 self.histogram.bin_width()
             );
         }
+        match (&self.labels, v.voxel_count() as f64) {
+            ((true, Some(counts)), n) => {
+                let _ = writeln!(
+                    out,
+                    "  label map    yes (--labels auto): {} labels, voxels per label:",
+                    counts.len()
+                );
+                for (value, voxels) in counts {
+                    let _ = writeln!(
+                        out,
+                        "    {value:>8} {voxels:>12} ({:.2}%)",
+                        100.0 * *voxels as f64 / n
+                    );
+                }
+            }
+            ((false, Some(counts)), _) => {
+                let _ = writeln!(
+                    out,
+                    "  label map    no ({} distinct integer values; --labels on to take it for one)",
+                    counts.len()
+                );
+            }
+            _ => {}
+        }
         let _ = writeln!(
             out,
             "  default transfer function: {}",
             match self.default_tf {
+                _ if self.labels.0 => {
+                    "categorical (distinct colours, the background hidden)".to_string()
+                }
                 Choice::Ct => "ct (values look like Hounsfield units)".to_string(),
                 Choice::Mri { lo, hi } => format!(
                     "mri placed between p{} and p{} of the samples: {lo:.4} .. {hi:.4}",

@@ -37,7 +37,7 @@ impl AxisAlignedSlicer {
             scene,
             (step, model),
             h,
-        );
+        )?;
         self.compositor.set_frame(
             self.decision.chosen.is_preintegrated(),
             threshold,

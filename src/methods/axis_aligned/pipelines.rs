@@ -306,6 +306,7 @@ mod tests {
             mode: ModeOverrides {
                 mode: 4,
                 iso_refine: 4,
+                labels: false,
             },
         };
         let check = crate::gpu::pipeline::check_overrides::<SliceOverrides>;

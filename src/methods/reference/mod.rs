@@ -117,8 +117,9 @@ impl ReferenceRenderer {
     /// The classification of a frame of `scene` at sample distance `h`: the options', or for
     /// `Auto` the scene's decision or the estimate's ([`crate::scene::classification`]).
     fn classification(&self, scene: &Scene, h: f64) -> ClassificationDecision {
-        // The other modes project the field; only compositing classifies segments.
-        if *scene.mode() != RenderMode::Composite {
+        // The other modes project the field; only compositing classifies segments. Label
+        // maps are post-classified (crate::scene::labels).
+        if *scene.mode() != RenderMode::Composite || scene.volume().is_labels() {
             return ClassificationDecision::fixed(Classification::PostClassified);
         }
         ClassificationCache::default().resolve(
@@ -146,6 +147,7 @@ impl ReferenceRenderer {
                 ),
             ));
         }
+        crate::scene::labels::check_scene(scene, self.options.classification)?;
         let cam = scene.camera_frame(spec.width, spec.height)?;
         let decision = self.classification(scene, h);
         let integrator = RayIntegrator::new(scene, h, self.options, decision.chosen);

@@ -176,6 +176,7 @@ mod tests {
             mode: ModeOverrides {
                 mode: 4,
                 iso_refine: 4,
+                labels: false,
             },
         };
         crate::gpu::pipeline::check_overrides("view_aligned.wgsl", &[], &[off, on]);

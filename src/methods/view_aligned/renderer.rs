@@ -57,7 +57,7 @@ impl GpuRenderer for ViewAlignedSlicer {
             scene,
             (h, StepModel::Along),
             h,
-        );
+        )?;
         self.compositor.set_frame(
             self.decision.chosen.is_preintegrated(),
             self.threshold,
