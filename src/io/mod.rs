@@ -49,7 +49,7 @@ pub use self::dicom::{
     IN_PLANE_TOLERANCE, SLICE_GAP_TOLERANCE,
 };
 pub use self::nifti::{read_nifti, read_nifti_bytes};
-pub use self::nrrd::{read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes};
+pub use self::nrrd::{read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes, read_segment_table};
 pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
 pub use self::vti::{read_vti, read_vti_bytes};
 

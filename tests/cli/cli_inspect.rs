@@ -125,11 +125,13 @@ fn inspect_and_view_errors_name_the_problem() {
 
 /// A 24^3 u8 NRRD label map: 0 background, a block of label 4 and a block of label 7
 /// touching it, as a segmentation tool writes one.
-fn write_label_nrrd(dir: &std::path::Path) -> std::path::PathBuf {
-    let path = dir.join("seg.nrrd");
-    let mut bytes = b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 24 24 24\nendian: little\n\
-encoding: raw\nspacings: 1 1 1\n\n"
-        .to_vec();
+fn write_label_nrrd(dir: &std::path::Path, name: &str, header: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    let mut bytes = format!(
+        "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 24 24 24\nendian: little\n\
+encoding: raw\nspacings: 1 1 1\n{header}\n"
+    )
+    .into_bytes();
     for k in 0..24 {
         for j in 0..24 {
             for i in 0..24 {
@@ -152,7 +154,7 @@ encoding: raw\nspacings: 1 1 1\n\n"
 /// tables and label flags are refused by name.
 fn label_maps_are_detected_listed_and_coloured(backend: &Backend) {
     let dir = tempfile::tempdir().unwrap();
-    let path = write_label_nrrd(dir.path());
+    let path = write_label_nrrd(dir.path(), "labels.nrrd", "");
     let out = volslice()
         .args(["inspect", "--json", "--no-gpu"])
         .arg(&path)
@@ -169,9 +171,9 @@ fn label_maps_are_detected_listed_and_coloured(backend: &Backend) {
     assert_eq!(
         j["labels"],
         serde_json::json!([
-            {"value": 0, "voxels": 24 * 24 * 24 - 2 * 8 * 16 * 16},
-            {"value": 4, "voxels": 8 * 16 * 16},
-            {"value": 7, "voxels": 8 * 16 * 16},
+            {"value": 0, "voxels": 24 * 24 * 24 - 2 * 8 * 16 * 16, "name": null},
+            {"value": 4, "voxels": 8 * 16 * 16, "name": null},
+            {"value": 7, "voxels": 8 * 16 * 16, "name": null},
         ])
     );
     let text = volslice()
@@ -270,6 +272,58 @@ fn label_maps_are_detected_listed_and_coloured(backend: &Backend) {
     assert!(
         !out.status.success() && err.contains("labels-table"),
         "{err}"
+    );
+
+    // A 3D Slicer segmentation names and colours its segments in its header.
+    let seg = write_label_nrrd(
+        dir.path(),
+        "head.seg.nrrd",
+        "Segment0_ID:=Segment_1\nSegment0_Name:=left\nSegment0_Color:=1 0 0\n\
+         Segment0_LabelValue:=4\nSegment0_Layer:=0\nSegment1_Name:=right\n\
+         Segment1_Color:=0 0 1\nSegment1_LabelValue:=7\nSegment1_Layer:=0\n",
+    );
+    let out = volslice()
+        .args(["inspect", "--json", "--no-gpu"])
+        .arg(&seg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["label_map"], true);
+    assert_eq!(j["labels"][1]["name"], "left");
+    assert_eq!(j["labels"][2]["name"], "right");
+    let png = dir.path().join(format!("{}-seg.png", backend.name));
+    let out = volslice()
+        .args([
+            "render",
+            "--method",
+            "view",
+            "--size",
+            "32x32",
+            "--azimuth",
+            "0",
+        ])
+        .args(["--elevation", "0", "--volume"])
+        .arg(&seg)
+        .arg("--out")
+        .arg(&png)
+        .env("WGPU_BACKEND", backend.name)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = image::open(&png).unwrap().to_rgba8();
+    let (l, r) = (img.get_pixel(12, 16).0, img.get_pixel(20, 16).0);
+    assert!(
+        l[0] > 100 && l[2] < 30 && r[2] > 100 && r[0] < 30,
+        "{l:?} {r:?}"
     );
 }
 

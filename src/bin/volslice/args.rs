@@ -112,6 +112,13 @@ pub(crate) struct SceneArgs {
     pub(crate) crop: Option<String>,
 }
 
+/// True for a `.nrrd` or `.nhdr` path.
+fn is_nrrd(path: &std::path::Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("nrrd") || e.eq_ignore_ascii_case("nhdr"))
+}
+
 /// `--labels`.
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum LabelsArg {
@@ -210,10 +217,15 @@ impl SceneArgs {
         default_tf: TransferFunction,
     ) -> anyhow::Result<(volslice::Volume, TransferFunction)> {
         use volslice::scene::labels::{looks_like_labels, LabelTable, VolumeKind};
+        // A 3D Slicer segmentation names its segments (value, name, colour) in its header.
+        let segments = match &self.volume {
+            Some(path) if is_nrrd(path) => volslice::io::read_segment_table(path)?,
+            _ => None,
+        };
         let labels = match self.labels {
             LabelsArg::On => true,
             LabelsArg::Off => false,
-            LabelsArg::Auto => looks_like_labels(&volume),
+            LabelsArg::Auto => segments.is_some() || looks_like_labels(&volume),
         };
         if !labels {
             if let Some(t) = &self.labels_table {
@@ -225,9 +237,10 @@ impl SceneArgs {
             }
             return Ok((volume, default_tf));
         }
-        let table = match &self.labels_table {
-            Some(path) => LabelTable::from_file(path)?,
-            None => LabelTable::default_for(&volume)?,
+        let table = match (&self.labels_table, segments) {
+            (Some(path), _) => LabelTable::from_file(path)?,
+            (None, Some(table)) => table,
+            (None, None) => LabelTable::default_for(&volume)?,
         };
         Ok((
             volume.with_kind(VolumeKind::Labels)?,

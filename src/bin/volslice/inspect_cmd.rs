@@ -42,6 +42,15 @@ const BINS: usize = presets::HISTOGRAM_BINS;
 pub(crate) fn run(a: InspectArgs) -> anyhow::Result<()> {
     let volume = crate::args::read_volume(&a.path, a.raw.as_deref(), a.series.as_deref())?;
     let mut report = Report::of(&volume);
+    let is_nrrd = a
+        .path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("nrrd") || e.eq_ignore_ascii_case("nhdr"));
+    if is_nrrd {
+        report.segments = volslice::io::read_segment_table(&a.path)?;
+        report.labels.0 |= report.segments.is_some();
+    }
     if !a.no_gpu {
         // The format `--volume-format auto` picks depends on the device's measured filtering.
         report.auto_format = Some(
@@ -91,6 +100,8 @@ struct Report<'a> {
     /// their voxel counts (where its samples are integers and at most
     /// `labels::MAX_LABEL_SPAN + 1` distinct).
     labels: (bool, Option<Vec<(i64, u64)>>),
+    /// The segments a 3D Slicer segmentation's header names.
+    segments: Option<volslice::scene::labels::LabelTable>,
 }
 
 impl<'a> Report<'a> {
@@ -101,6 +112,7 @@ impl<'a> Report<'a> {
             default_tf: presets::choose(volume, &histogram),
             histogram,
             auto_format: None,
+            segments: None,
             labels: (
                 volslice::scene::labels::looks_like_labels(volume),
                 volslice::scene::labels::label_counts(
@@ -156,6 +168,17 @@ impl<'a> Report<'a> {
         m.map(|row| row.map(|x| if x == 0.0 { 0.0 } else { x }))
     }
 
+    /// The name the file gives label `value`, if any.
+    fn segment_name(&self, value: i64) -> Option<&str> {
+        self.segments
+            .as_ref()?
+            .entries()
+            .iter()
+            .find(|e| e.value == value)?
+            .name
+            .as_deref()
+    }
+
     fn json(&self, path: &std::path::Path) -> serde_json::Value {
         let v = self.volume;
         let (lo, hi) = v.value_range();
@@ -194,7 +217,9 @@ impl<'a> Report<'a> {
             "label_map": self.labels.0,
             "labels": self.labels.1.as_ref().map(|c| {
                 c.iter()
-                    .map(|&(value, voxels)| serde_json::json!({"value": value, "voxels": voxels}))
+                    .map(|&(value, voxels)| {
+                        serde_json::json!({"value": value, "voxels": voxels, "name": self.segment_name(value)})
+                    })
                     .collect::<Vec<_>>()
             }),
             "gpu_memory": self.memory_json(),
@@ -272,8 +297,11 @@ impl<'a> Report<'a> {
                 for (value, voxels) in counts {
                     let _ = writeln!(
                         out,
-                        "    {value:>8} {voxels:>12} ({:.2}%)",
-                        100.0 * *voxels as f64 / n
+                        "    {value:>8} {voxels:>12} ({:.2}%){}",
+                        100.0 * *voxels as f64 / n,
+                        self.segment_name(*value)
+                            .map(|s| format!("  {s}"))
+                            .unwrap_or_default()
                     );
                 }
             }

@@ -18,6 +18,8 @@ pub(super) struct Header {
     pub(super) byte_skip: Option<String>,
     pub(super) line_skip: Option<String>,
     pub(super) ended_by_blank_line: bool,
+    /// The `key:=value` pairs, in order (3D Slicer's segmentation keys among them).
+    pub(super) key_values: Vec<(String, String)>,
 }
 
 /// Reads the magic line and the fields up to the blank line (or the end of a detached header).
@@ -118,7 +120,12 @@ pub(super) fn parse_line(
     let field = line.find(": ");
     let key_value = line.find(":=");
     let (name, value) = match (field, key_value) {
-        (_, Some(kv)) if field.is_none_or(|f| kv < f) => return Ok(()),
+        (_, Some(kv)) if field.is_none_or(|f| kv < f) => {
+            header
+                .key_values
+                .push((line[..kv].to_string(), line[kv + 2..].to_string()));
+            return Ok(());
+        }
         (Some(f), _) => (&line[..f], line[f + 2..].trim()),
         _ => match line.strip_suffix(':') {
             // A field with an empty value.

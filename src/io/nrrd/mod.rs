@@ -187,6 +187,77 @@ pub(crate) fn read_nrrd_window(path: &Path, window: VoxelBox) -> Result<Volume> 
     )
 }
 
+/// The segments a 3D Slicer segmentation (`.seg.nrrd`) names in its header, as a label table:
+/// for each `SegmentN_`, its `LabelValue`, `Name`, `Color` (linear RGB in [0, 1]) and
+/// whether it is shown, at [`crate::scene::labels::DEFAULT_LABEL_OPACITY`]. `Ok(None)` for a
+/// file without segments. Segments in several layers (`SegmentN_Layer` above 0: overlapping
+/// segments, one 4D volume) are refused by name. Only the header is read.
+pub fn read_segment_table(
+    path: impl AsRef<Path>,
+) -> Result<Option<crate::scene::labels::LabelTable>> {
+    use crate::scene::labels::{LabelEntry, LabelTable, DEFAULT_LABEL_OPACITY};
+    let path = path.as_ref();
+    let (file, _) = open_regular(path)?;
+    let (header, _) = read_header(path, &mut BufReader::new(file))?;
+    let mut segments: std::collections::BTreeMap<u32, LabelEntry> = Default::default();
+    let mut layers = std::collections::BTreeSet::new();
+    for (key, value) in &header.key_values {
+        let Some(rest) = key.strip_prefix("Segment") else {
+            continue;
+        };
+        let Some((n, field)) = rest.split_once('_') else {
+            continue;
+        };
+        let Ok(n) = n.parse::<u32>() else {
+            continue;
+        };
+        let e = segments.entry(n).or_insert(LabelEntry {
+            value: i64::from(n) + 1,
+            name: None,
+            color: [1.0; 3],
+            opacity: DEFAULT_LABEL_OPACITY,
+            visible: true,
+        });
+        let bad = |what: &str| format_err(path, format!("header key `{key}:={value}`: {what}"));
+        match field {
+            "LabelValue" => {
+                e.value = value.trim().parse().map_err(|_| bad("not an integer"))?;
+            }
+            "Name" => e.name = Some(value.trim().to_string()),
+            "Color" => {
+                let c: Vec<f64> = value
+                    .split_whitespace()
+                    .map(|x| x.parse::<f64>())
+                    .collect::<std::result::Result<_, _>>()
+                    .map_err(|_| bad("not three numbers"))?;
+                if c.len() != 3 || c.iter().any(|x| !(0.0..=1.0).contains(x)) {
+                    return Err(bad("not three numbers in [0, 1]"));
+                }
+                // Slicer's colours are sRGB-like display values; the tables are linear.
+                e.color = [c[0], c[1], c[2]].map(|x| x.powf(2.2));
+            }
+            "Layer" => {
+                layers.insert(value.trim().to_string());
+            }
+            _ => {}
+        }
+    }
+    if layers.len() > 1 {
+        return Err(format_err(
+            path,
+            format!(
+                "its segments lie in {} layers (overlapping segments): volslice reads \
+                 single-layer segmentations",
+                layers.len()
+            ),
+        ));
+    }
+    if segments.is_empty() {
+        return Ok(None);
+    }
+    LabelTable::new(segments.into_values().collect()).map(Some)
+}
+
 /// What a NRRD header says (see [`read_volume_info`](super::read_volume_info)); the data
 /// (attached or in its `data file:`) is not read.
 pub(crate) fn read_nrrd_info(path: &Path) -> Result<VolumeInfo> {
