@@ -968,6 +968,107 @@ fn framebuffer_precision(backend: &Backend) {
     }
 }
 
+/// Label maps (issue 34): the rate of false-label pixels and the error at label boundaries,
+/// per method, as label maps (the winning label) and as plain trilinear filtering of the same
+/// map and table, at 1, 0.5 and 0.25 voxel, against the label-map reference at 1/8 voxel.
+/// The scene (tests/rendering/labels.rs): a ball of labels 1 (red) and 3 (blue) touching,
+/// label 2 (green) elsewhere; a false-label pixel shows green away from label 2; the boundary
+/// band is the pixels where the reference shows both red and blue.
+fn false_labels_and_boundary_error(backend: &Backend) {
+    use crate::labels::{false_green, near_label_two, scene};
+    use volslice::scene::labels::VolumeKind;
+    let ctx = &backend.ctx;
+    let mut t = Table::new(
+        "false_labels_and_boundary_error: the two-label ball 32^3 at 30/20, 40x40; false-label \
+         pixels (green away from label 2) per coloured pixel, and rgb rmse in the 1/3 boundary \
+         band against the label reference at 1/8 voxel"
+            .to_string(),
+    );
+    t.row(format!(
+        "{:>9} {:>5} {:>10} {:>12} {:>12}",
+        "sampling", "s", "method", "false/px", "band rmse"
+    ));
+    let cam = Camera::orbit(30.0, 20.0);
+    let size = 40;
+    let labels = scene(VolumeKind::Labels, cam);
+    let near = near_label_two(&labels, size);
+    let fine = render_reference(
+        &labels,
+        &FrameSpec::new(size, size).with_sample_distance(0.125),
+    )
+    .unwrap();
+    let band: Vec<bool> = fine
+        .pixels()
+        .iter()
+        .map(|p| p[0] > 0.02 && p[2] > 0.02)
+        .collect();
+    let band_rms = |img: &Image| {
+        let (sum, n) = img
+            .pixels()
+            .iter()
+            .zip(&fine.pixels().to_vec())
+            .zip(&band)
+            .filter(|(_, &b)| b)
+            .fold((0f64, 0usize), |(s, n), ((a, b), _)| {
+                let d: f64 = (0..3)
+                    .map(|i| (f64::from(a[i]) - f64::from(b[i])).powi(2))
+                    .sum();
+                (s + d / 3.0, n + 1)
+            });
+        (sum / n.max(1) as f64).sqrt()
+    };
+    let mut worst_labels = 0f64;
+    let mut least_trilinear = f64::INFINITY;
+    for (kind, sampling) in [
+        (VolumeKind::Labels, "labels"),
+        (VolumeKind::Scalar, "trilinear"),
+    ] {
+        let sc = scene(kind, cam);
+        for h in [1.0, 0.5, 0.25] {
+            let spec = FrameSpec::new(size, size).with_sample_distance(h);
+            let mut rows: Vec<(&str, Image)> =
+                vec![("reference", render_reference(&sc, &spec).unwrap())];
+            for m in Gpu::ALL {
+                // The defaults (post-classified for labels; auto otherwise).
+                let mut r: Box<dyn Renderer> = match m {
+                    Gpu::Raycast => {
+                        Box::new(RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap())
+                    }
+                    Gpu::Axis => Box::new(axis(ctx, AxisAlignedOptions::default())),
+                    Gpu::View => Box::new(
+                        ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap(),
+                    ),
+                };
+                rows.push((m.name(), render(r.as_mut(), &sc, &spec)));
+            }
+            for (name, img) in rows {
+                let (count, _, coloured) = false_green(&img, &near);
+                let rate = count as f64 / coloured.max(1) as f64;
+                let e = band_rms(&img);
+                t.row(format!(
+                    "{sampling:>9} {h:>5} {name:>10} {rate:>12.3} {e:>12.3e}"
+                ));
+                if kind == VolumeKind::Labels {
+                    worst_labels = worst_labels.max(rate);
+                } else {
+                    least_trilinear = least_trilinear.min(rate);
+                }
+            }
+        }
+    }
+    t.print();
+    note!(
+        "false-label rate: labels at most {worst_labels}, trilinear at least {least_trilinear:.3}"
+    );
+    // Measured: 0 for every method and step as label maps; trilinear filtering of the same
+    // map shows label 2 in 0.3-0.6 of the coloured pixels.
+    assert_eq!(worst_labels, 0.0, "a label map showed a false label");
+    assert!(
+        least_trilinear > 0.1,
+        "trilinear showed no fringe: {least_trilinear}"
+    );
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     let float32 = |t: Test| {
         t.needs(
@@ -984,5 +1085,6 @@ pub(crate) fn tests() -> Vec<Test> {
         float32(gpu!(perspective_error_by_radius)),
         float32(gpu!(opacity_correction_keeps_opacity_across_slice_counts)),
         float32(gpu!(framebuffer_precision)),
+        float32(gpu!(false_labels_and_boundary_error)),
     ]
 }

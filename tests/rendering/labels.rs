@@ -60,13 +60,13 @@ fn table() -> LabelTable {
     .unwrap()
 }
 
-fn scene(kind: VolumeKind, camera: Camera) -> Scene {
+pub(crate) fn scene(kind: VolumeKind, camera: Camera) -> Scene {
     let v = two_labels().with_kind(kind).unwrap();
     Scene::new(v, table().transfer_function().unwrap()).with_camera(camera)
 }
 
 /// The pixels whose ray passes within 1.5 voxels of the label-2 cube (where green belongs).
-fn near_label_two(scene: &Scene, size: u32) -> Vec<bool> {
+pub(crate) fn near_label_two(scene: &Scene, size: u32) -> Vec<bool> {
     let cam = scene.camera_frame(size, size).unwrap();
     let half = f64::from(N) / 2.0;
     let lo = DVec3::splat(2.0 - half - 1.5);
@@ -81,7 +81,7 @@ fn near_label_two(scene: &Scene, size: u32) -> Vec<bool> {
 
 /// (pixels showing label 2's green away from label 2, largest such green, pixels showing
 /// red or blue).
-fn false_green(image: &Image, near: &[bool]) -> (usize, f32, usize) {
+pub(crate) fn false_green(image: &Image, near: &[bool]) -> (usize, f32, usize) {
     let mut count = 0;
     let mut worst = 0f32;
     let mut coloured = 0;
