@@ -209,9 +209,58 @@ fn gpu_methods_show_no_false_label(backend: &Backend) {
     }
 }
 
+/// Bricked label maps equal one texture: the winning label reads its 8 voxels through the
+/// same sampling function as every sample (the ray caster's and view-aligned slicing's
+/// bricks, axis-aligned slicing's stack split into several arrays), so the image is the same.
+fn bricked_label_maps_equal_one_texture(backend: &Backend) {
+    let ctx = &backend.ctx;
+    let labels = scene(VolumeKind::Labels, Camera::orbit(30.0, 20.0));
+    let spec = FrameSpec::new(32, 32);
+    let mut pairs: Vec<(&str, Box<dyn Renderer>, Box<dyn Renderer>)> = Vec::new();
+    let mut rc = RaycastOptions::default();
+    let plain: Box<dyn Renderer> = Box::new(RaycastRenderer::new(ctx, rc.clone()).unwrap());
+    rc.bricking.brick_size = Some(8);
+    pairs.push((
+        "raycast",
+        plain,
+        Box::new(RaycastRenderer::new(ctx, rc).unwrap()),
+    ));
+    let mut va = ViewAlignedOptions::default();
+    let plain: Box<dyn Renderer> = Box::new(ViewAlignedRenderer::new(ctx, va.clone()).unwrap());
+    va.bricking.brick_size = Some(8);
+    pairs.push((
+        "view",
+        plain,
+        Box::new(ViewAlignedRenderer::new(ctx, va).unwrap()),
+    ));
+    let mut ax = AxisAlignedOptions::default();
+    let plain: Box<dyn Renderer> = Box::new(AxisAlignedRenderer::new(ctx, ax.clone()).unwrap());
+    ax.bricking.brick_size = Some(8);
+    pairs.push((
+        "axis",
+        plain,
+        Box::new(AxisAlignedRenderer::new(ctx, ax).unwrap()),
+    ));
+    for (name, mut a, mut b) in pairs {
+        let one = a.render(&labels, &spec).unwrap().image;
+        let bricked = b.render(&labels, &spec).unwrap().image;
+        let d = crate::common::diff(&one, &bricked).max;
+        note!(
+            "{} {name}: label map bricked vs one texture: max {d:.2e}",
+            backend.name
+        );
+        Bound {
+            max: 1e-6,
+            reason: "the same samples through bricks (rounding of the brick-local coordinates)",
+        }
+        .check(format!("{} {name} bricked labels", backend.name), d);
+    }
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(reference_shows_no_false_label),
         gpu!(gpu_methods_show_no_false_label),
+        gpu!(bricked_label_maps_equal_one_texture),
     ]
 }
