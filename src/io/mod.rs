@@ -46,10 +46,13 @@ use crate::scene::volume::{
 #[cfg(feature = "dicom")]
 pub use self::dicom::{
     list_dicom_series, read_dicom, read_dicom_info, read_dicom_window, DicomSeries,
-    IN_PLANE_TOLERANCE, SLICE_GAP_TOLERANCE,
+    IN_PLANE_TOLERANCE, SLICE_GAP_TOLERANCE, SLICE_JITTER_TOLERANCE,
 };
 pub use self::nifti::{read_nifti, read_nifti_bytes};
-pub use self::nrrd::{read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes, read_segment_table};
+pub use self::nrrd::{
+    read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes, read_segment_table,
+    read_segment_table_bytes,
+};
 pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
 pub use self::vti::{read_vti, read_vti_bytes};
 
@@ -82,13 +85,33 @@ enum Format {
     Vti,
 }
 
-/// The format of `path` by its name (see [`read_volume`]), or the error saying why it has none.
+/// True for a file with DICOM's preamble (`DICM` at byte 128), whatever its name: archives and
+/// scanners write files without extensions (UIDs, `IM0001`). Only a file without one of the
+/// other formats' extensions is opened to look.
+fn has_dicom_preamble(path: &Path) -> bool {
+    use std::io::Read;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    let known = [".nrrd", ".nhdr", ".nii", ".nii.gz", ".vti", ".raw"];
+    if known.iter().any(|e| name.ends_with(e)) || !path.is_file() {
+        return false;
+    }
+    let mut head = [0u8; 132];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok_and(|_| &head[128..] == b"DICM")
+}
+
+/// The format of `path` by its name or, for a file without a known extension, DICOM's
+/// preamble (see [`read_volume`]), or the error saying why it has none.
 fn format_of(path: &Path) -> Result<Format> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
-    if path.is_dir() || name.ends_with(".dcm") {
+    if path.is_dir() || name.ends_with(".dcm") || has_dicom_preamble(path) {
         if cfg!(feature = "dicom") {
             return Ok(Format::Dicom);
         }
@@ -114,7 +137,8 @@ fn format_of(path: &Path) -> Result<Format> {
         Err(format_err(
             path,
             "unknown file type: volslice reads .nrrd, .nhdr, .nii, .nii.gz and .vti, DICOM \
-             series (a folder or a .dcm file), and raw bricks through io::read_raw",
+             series (a folder, a .dcm file, or a file with DICOM's preamble), and raw bricks \
+             through io::read_raw",
         ))
     }
 }

@@ -459,11 +459,47 @@ fn jittered_positions_within_tolerance() {
         read_dicom(dir.path(), None)
     };
     at([0.0, 2.5, 5.03, 7.5, 10.0]).expect("0.03 mm off the step is within tolerance");
-    let msg = format_error(at([0.0, 2.5, 5.06, 7.5, 10.0]));
+    // Jitter as scanners write it (2.4% here) is read at the mean spacing, with a warning.
+    let v = at([0.0, 2.5, 5.06, 7.5, 10.0]).expect("2.4% jitter is read");
+    assert!((v.spacing().z - 2.5).abs() < 1e-9, "{}", v.spacing());
+    // Beyond 10% of the step: refused, naming the gap.
+    let msg = format_error(at([0.0, 2.5, 5.4, 7.5, 10.0]));
     assert_mentions(
         &msg,
-        &["slice gap of 2.560 mm", "2.500", "5.060", "not uniform"],
+        &["slice gap of 2.900 mm", "2.500", "5.400", "not uniform"],
     );
+}
+
+/// A real series' jitter (issue 37: gaps of 6.958-7.071 mm around 7.0 mm, 20 slices) loads at
+/// the mean spacing, within 1% of a slice of where the positions put the slices.
+fn scanner_jitter_loads_at_the_mean_spacing() {
+    let dir = tmp();
+    let jitter = [
+        0.0, 0.042, -0.03, 0.071, -0.042, 0.02, 0.0, -0.01, 0.05, -0.06,
+    ];
+    let z = |k: usize| 7.0 * k as f64 + jitter[k % jitter.len()];
+    write_series(dir.path(), 20, |k| Slice {
+        ipp: [-100.0, -120.0, z(k)],
+        ..Slice::axial(k)
+    });
+    let v = read_dicom(dir.path(), None).expect("a jittered series loads");
+    assert_eq!(v.dims()[2], 20);
+    let mean = (z(19) - z(0)) / 19.0;
+    assert!(
+        (v.spacing().z - mean).abs() < 1e-9,
+        "{} vs {mean}",
+        v.spacing()
+    );
+    for k in 0..20 {
+        let at = v.spacing().z * k as f64 + z(0);
+        // The jitter itself (at most 0.071 mm) plus the mean's drift from 7.0 over 19 gaps.
+        let drift = 19.0 * (mean - 7.0).abs();
+        assert!(
+            (at - z(k)).abs() <= 0.071 + drift + 1e-9,
+            "slice {k}: {at} vs {}",
+            z(k)
+        );
+    }
 }
 
 /// A missing slice is named by its gap and the positions around it.
@@ -750,6 +786,16 @@ fn single_file() {
         DVec3::new(100.0, 120.0, 37.5),
         "origin",
     );
+    // Without an extension (as archives write them): recognised by DICOM's preamble.
+    let bare = s.write(dir.path(), "1.2.840.113619.2.55", 3);
+    let w = read_volume(&bare).expect("a DICOM file without an extension");
+    assert_eq!(w.dims(), [6, 5, 1]);
+    let im = s.write(dir.path(), "IM0001", 3);
+    assert_eq!(read_volume(&im).expect("IM0001").dims(), [6, 5, 1]);
+    // A file without an extension that is not DICOM is still an unknown type.
+    let junk = dir.path().join("notes");
+    std::fs::write(&junk, vec![b'x'; 300]).unwrap();
+    assert_mentions(&format_error(read_volume(&junk)), &["unknown file type"]);
 }
 
 /// Implicit little endian, explicit big endian and RLE lossless (8- and 16-bit, signed) read
@@ -990,6 +1036,7 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(u16_and_i16_values),
         cpu!(rescale_native_or_f32),
         cpu!(jittered_positions_within_tolerance),
+        cpu!(scanner_jitter_loads_at_the_mean_spacing),
         cpu!(missing_slice_named),
         cpu!(two_series_listed_then_picked),
         cpu!(malformed_series_refused),

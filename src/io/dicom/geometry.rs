@@ -354,11 +354,17 @@ pub(super) fn geometry(path: &Path, slices: &mut [Slice]) -> Result<Geometry> {
             ));
         }
     }
+    let mut worst: Option<(usize, f64)> = None;
     for (n, &g) in gaps.iter().enumerate() {
-        if (g - step).abs() > rel * step + abs {
+        let off = (g - step).abs();
+        if off > rel * step + abs && worst.is_none_or(|(_, w)| off > w) {
+            worst = Some((n, off));
+        }
+        let missing = (g / step).round();
+        let is_missing = missing >= 2.0 && (g - missing * step).abs() <= SLICE_JITTER_TOLERANCE * g;
+        if off > SLICE_JITTER_TOLERANCE * step + abs || is_missing {
             let (a, b) = (&slices[n], &slices[n + 1]);
-            let missing = (g / step).round();
-            let why = if missing >= 2.0 && (g - missing * step).abs() <= rel * g + abs {
+            let why = if is_missing {
                 let k = missing as u64 - 1;
                 if k == 1 {
                     "a slice is missing".to_string()
@@ -367,8 +373,8 @@ pub(super) fn geometry(path: &Path, slices: &mut [Slice]) -> Result<Geometry> {
                 }
             } else {
                 format!(
-                    "the spacing is not uniform (tolerance {}% + {abs} mm)",
-                    rel * 100.0
+                    "the spacing is not uniform (tolerance {}% of the step + {abs} mm)",
+                    SLICE_JITTER_TOLERANCE * 100.0
                 )
             };
             return Err(format_err(
@@ -383,6 +389,16 @@ pub(super) fn geometry(path: &Path, slices: &mut [Slice]) -> Result<Geometry> {
     }
     let n = slices.len();
     let mean = (slices[n - 1].position - slices[0].position) / (n - 1) as f64;
+    if let Some((k, off)) = worst {
+        log::warn!(
+            "{}: the slice positions jitter: gaps differ from the step {step:.3} mm by up to \
+             {off:.3} mm ({:.1}%, between {} and {}); read at the mean spacing {mean:.4} mm",
+            path.display(),
+            100.0 * off / step,
+            slices[k].image.name,
+            slices[k + 1].image.name
+        );
+    }
     let orientation = orientation(
         path,
         &slices[0].image.name,

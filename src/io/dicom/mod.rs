@@ -32,6 +32,13 @@ use crate::scene::volume::{ScalarData, ScalarType, Volume, VoxelBox};
 /// isocentre. A missing slice makes a gap twice the step, far outside either.
 pub const SLICE_GAP_TOLERANCE: (f64, f64) = (0.01, 0.01);
 
+/// The most a gap may differ from the series' step and still be read, with a warning naming
+/// the largest deviation, as a fraction of the step: 10%. Scanners write slice positions that
+/// jitter by about 1-2% (gaps of 6.958-7.071 mm around 7.0 mm); 3D Slicer, ITK and dcm2niix
+/// read such series with a warning, and so does volslice, at the mean spacing. A missing slice
+/// (a gap near a multiple of the step) is refused whatever this tolerance.
+pub const SLICE_JITTER_TOLERANCE: f64 = 0.10;
+
 /// The most a slice's ImagePositionPatient may lie off the line through the first slice's
 /// along the slice normal, as a fraction of the smaller pixel spacing: a quarter of a pixel.
 /// Farther, the slices are sheared (gantry tilt) and stacking them as a box would misplace

@@ -195,10 +195,39 @@ pub(crate) fn read_nrrd_window(path: &Path, window: VoxelBox) -> Result<Volume> 
 pub fn read_segment_table(
     path: impl AsRef<Path>,
 ) -> Result<Option<crate::scene::labels::LabelTable>> {
-    use crate::scene::labels::{LabelEntry, LabelTable, DEFAULT_LABEL_OPACITY};
     let path = path.as_ref();
     let (file, _) = open_regular(path)?;
-    let (header, _) = read_header(path, &mut BufReader::new(file))?;
+    segment_table_from(path, &mut BufReader::new(file))
+}
+
+/// [`read_segment_table`] from memory: the segments named in the header at the start of
+/// `bytes` (a whole `.seg.nrrd`, or its header alone); `name` stands for the file in
+/// messages. What the web page reads a dropped file's table with.
+///
+/// ```
+/// # fn main() -> volslice::Result<()> {
+/// let header = b"NRRD0004\ndimension: 3\ntype: uchar\nsizes: 2 1 1\nencoding: raw\n\
+///     Segment0_LabelValue:=4\nSegment0_Name:=liver\nSegment0_Color:=1 0 0\n\n";
+/// let table = volslice::io::read_segment_table_bytes("a.seg.nrrd", header)?.unwrap();
+/// assert_eq!(table.entries()[0].value, 4);
+/// assert_eq!(table.entries()[0].name.as_deref(), Some("liver"));
+/// # Ok(()) }
+/// ```
+pub fn read_segment_table_bytes(
+    name: impl AsRef<Path>,
+    bytes: &[u8],
+) -> Result<Option<crate::scene::labels::LabelTable>> {
+    segment_table_from(name.as_ref(), &mut Cursor::new(bytes))
+}
+
+/// The segment table of the header `reader` stands at the start of (see
+/// [`read_segment_table`]).
+fn segment_table_from(
+    path: &Path,
+    reader: &mut impl BufRead,
+) -> Result<Option<crate::scene::labels::LabelTable>> {
+    use crate::scene::labels::{LabelEntry, LabelTable, DEFAULT_LABEL_OPACITY};
+    let (header, _) = read_header(path, reader)?;
     let mut segments: std::collections::BTreeMap<u32, LabelEntry> = Default::default();
     let mut layers = std::collections::BTreeSet::new();
     for (key, value) in &header.key_values {
