@@ -100,7 +100,10 @@ impl FrameSpec {
     }
 
     /// The sample distance for `scene`, checked: finite, positive, and at most
-    /// [`MAX_SAMPLES_PER_RAY`] samples across the box diagonal.
+    /// [`MAX_SAMPLES_PER_RAY`] samples across the box diagonal. A distance longer than the
+    /// diagonal is the diagonal: either samples each ray once over its whole chord (the same
+    /// image), and past it f32 geometry and slab aprons would overflow (issue 37: 1e39 rendered
+    /// an empty image).
     pub fn sample_distance(&self, scene: &Scene) -> Result<f64> {
         let d = self
             .sample_distance
@@ -112,6 +115,9 @@ impl FrameSpec {
             ));
         }
         let diag = 2.0 * scene.volume().bounding_radius();
+        if d > diag {
+            return Ok(diag);
+        }
         if diag / d > MAX_SAMPLES_PER_RAY {
             return Err(Error::param(
                 "sample-distance",

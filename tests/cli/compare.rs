@@ -150,6 +150,36 @@ fn bad_arguments_fail_with_a_clear_message() {
             "early-termination",
         ),
         (vec!["compare", "--angles", "50..40:3"], "angles"),
+        // Negative numbers are values, refused by their flag's own check (issue 37).
+        (vec!["render", "--brick-size", "-1"], "--brick-size"),
+        (
+            vec!["render", "--gpu-memory-budget", "-5"],
+            "--gpu-memory-budget",
+        ),
+        (
+            vec!["render", "--slices-per-pass", "-1"],
+            "--slices-per-pass",
+        ),
+        (
+            vec!["render", "--distance", "-5", "--size", "8x8"],
+            "distance",
+        ),
+        (
+            vec![
+                "render",
+                "--method",
+                "axis",
+                "--crossfade",
+                "-10",
+                "--size",
+                "8x8",
+            ],
+            "crossfade",
+        ),
+        (
+            vec!["compare", "--sample-distance", "-1"],
+            "sample-distance",
+        ),
     ] {
         let out = volslice().args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);

@@ -221,15 +221,27 @@ fn bricked_label_maps_equal_one_texture(backend: &Backend) {
     let mut rc = RaycastOptions::default();
     let plain: Box<dyn Renderer> = Box::new(RaycastRenderer::new(ctx, rc).unwrap());
     rc.bricking.brick_size = Some(8);
-    pairs.push(("raycast", plain, Box::new(RaycastRenderer::new(ctx, rc).unwrap())));
+    pairs.push((
+        "raycast",
+        plain,
+        Box::new(RaycastRenderer::new(ctx, rc).unwrap()),
+    ));
     let mut va = ViewAlignedOptions::default();
     let plain: Box<dyn Renderer> = Box::new(ViewAlignedRenderer::new(ctx, va).unwrap());
     va.bricking.brick_size = Some(8);
-    pairs.push(("view", plain, Box::new(ViewAlignedRenderer::new(ctx, va).unwrap())));
+    pairs.push((
+        "view",
+        plain,
+        Box::new(ViewAlignedRenderer::new(ctx, va).unwrap()),
+    ));
     let mut ax = AxisAlignedOptions::default();
     let plain: Box<dyn Renderer> = Box::new(AxisAlignedRenderer::new(ctx, ax).unwrap());
     ax.bricking.brick_size = Some(8);
-    pairs.push(("axis", plain, Box::new(AxisAlignedRenderer::new(ctx, ax).unwrap())));
+    pairs.push((
+        "axis",
+        plain,
+        Box::new(AxisAlignedRenderer::new(ctx, ax).unwrap()),
+    ));
     for (name, mut a, mut b) in pairs {
         let one = a.render(&labels, &spec).unwrap().image;
         let bricked = b.render(&labels, &spec).unwrap().image;

@@ -277,6 +277,39 @@ fn extreme_slice_counts_and_views(backend: &Backend) {
     note!("{}", out.trim_end());
 }
 
+/// A sample distance past the box diagonal is the diagonal (FrameSpec::sample_distance): one
+/// sample over each ray's chord either way. At 1e39 (beyond f32) every method used to render an
+/// empty image with success (issue 37); now each gives its image at the diagonal, which is not
+/// empty.
+fn sample_distance_past_the_diagonal(backend: &Backend) {
+    let p = Phantom::Sphere;
+    let volume = std::sync::Arc::new(p.volume(16).unwrap());
+    let diag = 2.0 * volume.bounding_radius();
+    let scene = Scene::new(volume, p.transfer_function()).with_camera(Camera::orbit(30.0, 20.0));
+    for (name, mut r) in renderers(&backend.ctx) {
+        for s in [1e39, 1e308] {
+            let far = r
+                .render(&scene, &FrameSpec::new(SIZE, SIZE).with_sample_distance(s))
+                .unwrap();
+            let at = r
+                .render(
+                    &scene,
+                    &FrameSpec::new(SIZE, SIZE).with_sample_distance(diag),
+                )
+                .unwrap()
+                .image;
+            let covered = far.image.pixels().iter().filter(|p| p[3] > 1e-3).count();
+            let d = max_diff(&far.image, &at);
+            note!(
+                "{} {name} at s = {s:e}: {covered} pixels covered, max |diff| to s = diagonal {d:.1e}",
+                backend.name
+            );
+            assert!(covered > 10, "{name} at {s:e}: an empty image");
+            assert!(d < 1e-6, "{name} at {s:e}: {d} off the diagonal's image");
+        }
+    }
+}
+
 fn degenerate_volumes(backend: &Backend) {
     let test = "degenerate_volumes";
     let mut out = format!("{test}\n");
@@ -560,6 +593,7 @@ pub(crate) fn tests() -> Vec<Test> {
     vec![
         gpu!(extreme_transfer_functions),
         gpu!(extreme_slice_counts_and_views),
+        gpu!(sample_distance_past_the_diagonal),
         gpu!(degenerate_volumes),
         gpu!(camera_inside_and_on_the_surface),
         cpu!(non_finite_data_is_refused),

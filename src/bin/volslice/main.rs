@@ -24,15 +24,23 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Render one scene with one method into a PNG or EXR.
+    // A negative number is a value (and its flag's parser names the flag), not a flag.
+    #[command(allow_negative_numbers = true)]
     Render(Box<render_cmd::RenderArgs>),
     /// Render one scene with every method side by side, with error maps against the CPU
     /// reference and a metrics table (the default scene when no volume is given).
+    // A negative number is a value (and its flag's parser names the flag), not a flag.
+    #[command(allow_negative_numbers = true)]
     Compare(Box<compare_cmd::CompareArgs>),
     /// Benchmark every method x sample distance x framebuffer format: GPU time, geometry CPU
     /// time, memory, error against the reference, fill-rate ratios; CSV, Pareto chart, report.
+    // A negative number is a value (and its flag's parser names the flag), not a flag.
+    #[command(allow_negative_numbers = true)]
     Sweep(Box<sweep_cmd::SweepArgs>),
     /// Open the interactive viewer (trackball, method switching, transfer-function editor).
     #[cfg(feature = "viewer")]
+    // A negative number is a value (and its flag's parser names the flag), not a flag.
+    #[command(allow_negative_numbers = true)]
     View(Box<view_cmd::ViewArgs>),
     /// Describe a volume file: dims, type, values, spacing, orientation in the patient frame
     /// (world-from-voxel matrix), histogram percentiles, the default transfer function.
