@@ -236,9 +236,16 @@ impl Camera {
                 (false, 0.5 * h, 2.0 * radius)
             }
         };
-        let distance = self.distance.unwrap_or(fit_distance);
+        let mut distance = self.distance.unwrap_or(fit_distance);
         if !(distance.is_finite() && distance >= 0.0) {
             return Err(Error::param("distance", format!("{distance} must be >= 0")));
+        }
+        if !perspective {
+            // An orthographic image does not depend on how far back the eye stands once the
+            // volume's bounding sphere lies wholly in front of it: stand at most that far, so
+            // that f32 geometry keeps its precision (issue 37: at 1e9 every GPU method drew
+            // nothing).
+            distance = distance.min(2.0 * radius + self.target.length());
         }
         let near = self.near.unwrap_or(1e-3 * radius);
         if !(near.is_finite() && near > 0.0) {

@@ -310,6 +310,28 @@ fn sample_distance_past_the_diagonal(backend: &Backend) {
     }
 }
 
+/// An orthographic image does not depend on the eye's distance: at 1e9 (issue 37: every GPU
+/// method drew nothing) each method draws what it draws at the fitted distance.
+fn orthographic_eye_far_away(backend: &Backend) {
+    let p = Phantom::Sphere;
+    let scene = Scene::new(p.volume(16).unwrap(), p.transfer_function());
+    let fitted = scene.clone().with_camera(Camera::orbit(30.0, 20.0));
+    let far = scene.with_camera(Camera::orbit(30.0, 20.0).with_distance(1e9));
+    let spec = FrameSpec::new(SIZE, SIZE);
+    for (name, mut r) in renderers(&backend.ctx) {
+        let a = r.render(&fitted, &spec).unwrap().image;
+        let b = r.render(&far, &spec).unwrap().image;
+        let covered = b.pixels().iter().filter(|p| p[3] > 1e-3).count();
+        let d = max_diff(&a, &b);
+        note!(
+            "{} {name}: orthographic eye at 1e9: {covered} pixels covered, max |diff| {d:.1e}",
+            backend.name
+        );
+        assert!(covered > 10, "{name}: an empty image");
+        assert!(d < 1e-5, "{name}: {d} off the fitted camera's image");
+    }
+}
+
 fn degenerate_volumes(backend: &Backend) {
     let test = "degenerate_volumes";
     let mut out = format!("{test}\n");
@@ -594,6 +616,7 @@ pub(crate) fn tests() -> Vec<Test> {
         gpu!(extreme_transfer_functions),
         gpu!(extreme_slice_counts_and_views),
         gpu!(sample_distance_past_the_diagonal),
+        gpu!(orthographic_eye_far_away),
         gpu!(degenerate_volumes),
         gpu!(camera_inside_and_on_the_surface),
         cpu!(non_finite_data_is_refused),
