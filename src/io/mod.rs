@@ -85,6 +85,41 @@ enum Format {
     Vti,
 }
 
+thread_local! {
+    /// How deep this thread is inside a decoder call whose panics the reader turns into an
+    /// error ([`dicom`]'s `guarded`).
+    static GUARDED: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+
+/// Runs `f`, a call into a dependency that may panic on damaged input, with its panic caught
+/// by the caller: marks the thread so that [`quiet_guarded_panics`]'s hook stays silent.
+#[cfg_attr(not(feature = "dicom"), allow(dead_code))]
+pub(crate) fn while_guarded<T>(f: impl FnOnce() -> T) -> T {
+    struct Depth;
+    impl Drop for Depth {
+        fn drop(&mut self) {
+            GUARDED.with(|g| g.set(g.get() - 1));
+        }
+    }
+    GUARDED.with(|g| g.set(g.get() + 1));
+    let _depth = Depth;
+    f()
+}
+
+/// Installs a panic hook that prints nothing for a panic the readers catch and report as an
+/// error themselves (a DICOM decoder failing on a damaged file: the error names the file and
+/// carries the panic's message), and defers to the previous hook for every other panic. The
+/// command line installs it, so that a damaged file gives one clean error line, never
+/// `thread 'main' panicked at ...`; an embedding application may too.
+pub fn quiet_guarded_panics() {
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if GUARDED.with(|g| g.get()) == 0 {
+            previous(info);
+        }
+    }));
+}
+
 /// True for a file with DICOM's preamble (`DICM` at byte 128), whatever its name: archives and
 /// scanners write files without extensions (UIDs, `IM0001`). Only a file without one of the
 /// other formats' extensions is opened to look.

@@ -910,6 +910,8 @@ fn damaged_files_never_panic() {
     std::fs::create_dir_all(&damaged).unwrap();
     let target = damaged.join("x.dcm");
     let (mut errors, mut volumes) = (0, 0);
+    // Copies on which a decoder panicked (caught, and reported as an error).
+    let mut decoder_panics = Vec::new();
     for file in &files {
         let bytes = std::fs::read(file).unwrap();
         let prefixes = (0..bytes.len()).step_by(11).map(|n| bytes[..n].to_vec());
@@ -923,13 +925,37 @@ fn damaged_files_never_panic() {
             let r = std::panic::catch_unwind(|| read_dicom(&target, None));
             match r {
                 Ok(Ok(_)) => volumes += 1,
-                Ok(Err(_)) => errors += 1,
+                Ok(Err(e)) => {
+                    errors += 1;
+                    if e.to_string().contains("decoder failed") && decoder_panics.len() < 3 {
+                        decoder_panics.push(b.clone());
+                    }
+                }
                 Err(_) => panic!("{}: a damaged copy panicked", file.display()),
             }
         }
     }
-    crate::common::note!("{errors} errors, {volumes} volumes");
+    crate::common::note!(
+        "{errors} errors, {volumes} volumes; {} copies seen making a decoder panic",
+        decoder_panics.len()
+    );
     assert!(errors > 0);
+    // The command line says so in one error line, without panic text (issue 37), even with a
+    // backtrace asked for.
+    for (i, b) in decoder_panics.iter().enumerate() {
+        let file = damaged.join(format!("panic{i}.dcm"));
+        std::fs::write(&file, b).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
+            .args(["inspect", "--no-gpu"])
+            .arg(&file)
+            .env("RUST_BACKTRACE", "1")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{err}");
+        assert!(err.contains("decoder failed"), "{err}");
+        assert!(!err.contains("panicked"), "panic text on stderr: {err}");
+    }
 }
 
 /// Windows of a series read alone (read_dicom_window) equal the whole read's, sample type

@@ -51,6 +51,8 @@ enum Command {
 
 fn main() {
     env_logger_init();
+    // A decoder's panic on a damaged file is reported as one error line, not panic text.
+    volslice::io::quiet_guarded_panics();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) if a.distributed => distributed(*a),

@@ -125,19 +125,22 @@ pub(super) fn read_header(path: &Path, name: &str) -> Result<Header> {
 /// `f`'s result, or an error naming the file where it panicked: dicom-rs can panic on damaged
 /// input (dicom-transfer-syntax-registry 0.10.1's RLE decoder indexes past a segment whose
 /// offsets a corrupted byte moved; found by `tests/files/dicom.rs`'s damaged copies), and a bad
-/// file must be an error, not a crash. The default panic hook still prints the panic.
+/// file must be an error, not a crash. Under [`crate::io::quiet_guarded_panics`]'s hook (the
+/// command line's) the panic prints nothing: the error carries its message.
 pub(super) fn guarded<T>(path: &Path, name: &str, f: impl FnOnce() -> T) -> Result<T> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|panic| {
-        let why = panic
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| panic.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "no message".into());
-        format_err(
-            path,
-            format!("{name}: the DICOM decoder failed on this file (it is damaged): {why}"),
-        )
-    })
+    crate::io::while_guarded(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))).map_err(
+        |panic| {
+            let why = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "no message".into());
+            format_err(
+                path,
+                format!("{name}: the DICOM decoder failed on this file (it is damaged): {why}"),
+            )
+        },
+    )
 }
 
 /// An error with its sources, one message (dicom-rs puts the detail in the sources).
