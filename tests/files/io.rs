@@ -464,6 +464,38 @@ fn nrrd_gzip_cut_short_or_corrupt() {
     assert_mentions(&msg, &["gzip", "corrupt"]);
 }
 
+/// Issue 37's NRRD messages: a `space` typo is refused with the known names (it used to drop
+/// the orientation silently), a non-finite `space origin` is blamed on `space origin` (it was
+/// reported under `space directions`), and no message holds a run of spaces from a string
+/// continuation.
+fn nrrd_space_messages_name_the_field() {
+    let dirs = "space directions: (1,0,0) (0,1,0) (0,0,1)\n";
+    let typo = format!("{GOOD_U16}space: right_anterior_superior\n{dirs}");
+    let msg = nrrd_error(&typo, &ramp_le());
+    assert_mentions(
+        &msg,
+        &[
+            "right_anterior_superior",
+            "right-anterior-superior",
+            "scanner-xyz",
+        ],
+    );
+    let other = format!("{GOOD_U16}space: scanner-xyz\n{dirs}");
+    let d = tmp();
+    let p = write(d.path(), "scanner.nrrd", &nrrd(&other, &ramp_le()));
+    assert!(read_nrrd(&p)
+        .expect("scanner-xyz is a space NRRD names")
+        .orientation()
+        .is_none());
+    let nan = format!("{GOOD_U16}space: RAS\n{dirs}space origin: (nan,0,0)\n");
+    let msg = nrrd_error(&nan, &ramp_le());
+    assert_mentions(&msg, &["space origin", "not finite"]);
+    assert!(!msg.contains("space directions"), "{msg}");
+    let two = format!("{GOOD_U16}space: RAS\nspace directions: (1,0) (0,1) (1,1)\n");
+    let msg = nrrd_error(&two, &ramp_le());
+    assert!(!msg.contains("  "), "a run of spaces: {msg:?}");
+}
+
 fn nrrd_absurd_sizes_refused_before_allocating() {
     // 2^60 voxels: refused by the voxel limit, without touching the (tiny) data.
     let msg = nrrd_error(
@@ -1657,6 +1689,7 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(nrrd_gzip_lies_about_size),
         cpu!(nrrd_gzip_cut_short_or_corrupt),
         cpu!(nrrd_absurd_sizes_refused_before_allocating),
+        cpu!(nrrd_space_messages_name_the_field),
         cpu!(nrrd_unsupported_types_and_encodings),
         cpu!(nrrd_bad_spacing),
         cpu!(nrrd_missing_required_fields),

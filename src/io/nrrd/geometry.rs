@@ -101,6 +101,16 @@ pub(super) fn patient_space(name: &str) -> Option<(f64, f64)> {
     }
 }
 
+/// The spaces NRRD names that are not patient frames (lower case).
+const OTHER_SPACES: [&str; 6] = [
+    "scanner-xyz",
+    "3d-right-handed",
+    "3d-left-handed",
+    "scanner-xyz-time",
+    "3d-right-handed-time",
+    "3d-left-handed-time",
+];
+
 /// The volume's orientation: from `space directions` (unit vectors of the spatial axes) and
 /// `space origin` (zero when absent) where `space` names a patient frame (RAS, LAS or LPS,
 /// converted to RAS). Other spaces (`scanner-xyz`, `3D-right-handed`, ...) and headers without
@@ -110,6 +120,23 @@ pub(super) fn orientation(path: &Path, h: &Header, first: usize) -> Result<Optio
         return Ok(None);
     };
     let Some((sx, sy)) = patient_space(space) else {
+        if !OTHER_SPACES.contains(&space.trim().to_lowercase().as_str()) {
+            // A typo (`right_anterior_superior`) would silently drop the orientation.
+            return Err(format_err(
+                path,
+                format!(
+                    "`space: {space}` is not a space NRRD names: the patient frames are \
+                     right-anterior-superior (RAS), left-anterior-superior (LAS) and \
+                     left-posterior-superior (LPS), the others {} (each also with -time)",
+                    OTHER_SPACES
+                        .iter()
+                        .filter(|s| !s.ends_with("-time"))
+                        .copied()
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        }
         log::info!(
             "{}: `space: {space}` is not a patient frame; the grid is rendered as stored",
             path.display()
@@ -128,7 +155,8 @@ pub(super) fn orientation(path: &Path, h: &Header, first: usize) -> Result<Optio
             return Err(format_err(
                 path,
                 format!(
-                    "`space: {space}` is 3-D but the `space directions` vectors have {}                      components",
+                    "`space: {space}` is 3-D but the `space directions` vectors have {} \
+                     components",
                     v.len()
                 ),
             ));
@@ -151,6 +179,12 @@ pub(super) fn orientation(path: &Path, h: &Header, first: usize) -> Result<Optio
                         format!("`space origin: {text}` is not one vector `(x,y,z)`"),
                     )
                 })?;
+            if !v.iter().all(|c| c.is_finite()) {
+                return Err(format_err(
+                    path,
+                    format!("`space origin: {text}` has a component that is not finite"),
+                ));
+            }
             v
         }
     };
