@@ -756,6 +756,23 @@ fn bad_extent() {
         .replace("Spacing=\"0.5 2 1.5\"", "Spacing=\"0.5 x 1.5\"");
     let m = format_error(read_vti_bytes("test.vti", xml.as_bytes()));
     assert_mentions(&m, &["Spacing", "`x` is not a number"]);
+    // A non-finite value names its own attribute (issue 37: a NaN Spacing was blamed on
+    // Direction).
+    for (attr, from, to) in [
+        (
+            "Spacing",
+            "Spacing=\"0.5 2 1.5\"",
+            "Spacing=\"0.5 nan 1.5\"",
+        ),
+        ("Origin", "Origin=\"10 20 30\"", "Origin=\"10 inf 30\""),
+    ] {
+        let xml = String::from_utf8(spec::<u8>("UInt8", Enc::Ascii).xml())
+            .expect("text")
+            .replace(from, to);
+        let m = format_error(read_vti_bytes("test.vti", xml.as_bytes()));
+        assert_mentions(&m, &[attr, "non-finite"]);
+        assert!(!m.contains("Direction"), "{m}");
+    }
 }
 
 fn unsupported_type() {

@@ -426,11 +426,18 @@ pub(super) fn grid(path: &Path, e: &BytesStart<'_>) -> Result<Grid> {
         Some(text) => numbers(path, "ImageData", "Direction", &text)?,
         None => [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
     };
-    if let Some(bad) = origin.iter().chain(&direction).find(|v| !v.is_finite()) {
-        return Err(format_err(
-            path,
-            format!("<ImageData> has a non-finite Origin or Direction value ({bad})"),
-        ));
+    // Each attribute named on its own (issue 37: a NaN Spacing was blamed on Direction).
+    for (name, values) in [
+        ("Spacing", &spacing[..]),
+        ("Origin", &origin[..]),
+        ("Direction", &direction[..]),
+    ] {
+        if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
+            return Err(format_err(
+                path,
+                format!("<ImageData> {name} has a non-finite value ({bad})"),
+            ));
+        }
     }
     Ok(Grid {
         extent,
