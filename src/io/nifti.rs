@@ -356,6 +356,16 @@ fn orientation(
             [r[0][col] * s, r[1][col] * s, r[2][col] * s]
         });
         let origin = [f(h.quatern_x), f(h.quatern_y), f(h.quatern_z)];
+        // Named on its own (issue 37: an infinite qoffset was called "not a rotation").
+        if let Some(bad) = origin.iter().find(|v| !v.is_finite()) {
+            return Err(format_err(
+                path,
+                format!(
+                    "the qform's offset (qoffset_x, y, z = {}, {}, {}) has a non-finite value ({bad})",
+                    origin[0], origin[1], origin[2]
+                ),
+            ));
+        }
         // A quaternion whose b, c, d exceed unit length is not a rotation.
         let what = format!("the qform (quatern_b, c, d = {b}, {c}, {d}) is not a rotation");
         return Orientation::from_ras(axes, origin)

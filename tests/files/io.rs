@@ -1134,6 +1134,13 @@ fn nifti_bad_files() {
     let p = write(d.path(), "short.nii", &good().bytes(&[])[..200]);
     assert_mentions(&format_error(read_nifti(&p)), &["truncated", "header"]);
 
+    // An infinite qoffset names the offset (issue 37: it was called "not a rotation").
+    let mut nii = good();
+    nii.qform = Some(([0.0, 0.0, 0.0], [0.0, f32::INFINITY, 0.0]));
+    let msg = nii_error(&nii, &data);
+    assert_mentions(&msg, &["qoffset", "non-finite"]);
+    assert!(!msg.contains("rotation"), "{msg}");
+
     // A header that lies about the size: dims say far more than the file holds.
     let mut nii = good();
     nii.dim = [3, 30000, 30000, 4, 1, 1, 1, 1];
