@@ -1,7 +1,9 @@
 //! The interactive viewer: its quality drop while moving keeps brightness (headless, through
-//! the viewer's own `VolumeView`), and the window itself under Xvfb: `volslice view --autotest`
-//! drags the volume, switches the method, enables a clipping plane and a crop (which must cover
-//! fewer pixels) and writes a screenshot, which is checked for content.
+//! the viewer's own `VolumeView`), a label map's Labels section reaches the frame (a hidden
+//! label's colour leaves it, a new colour changes it), and the window itself under Xvfb:
+//! `volslice view --autotest` drags the volume, switches the method, enables a clipping plane
+//! and a crop (which must cover fewer pixels), on a label map hides a label (fewer pixels
+//! again) and writes a screenshot, which is checked for content.
 //!
 //! Run with `cargo test --release --features viewer --test viewer` (or scripts/viewer_test.sh,
 //! which installs Xvfb first); Cargo builds it only with the `viewer` feature.
@@ -228,6 +230,114 @@ fn clip_and_crop_are_live(backend: &Backend) {
     assert_eq!(scene.crop(), None);
 }
 
+/// A 24^3 `u8` label map: background 0, and two touching 16 x 8 x 16 blocks, label 4 at
+/// y in 4..12 and label 7 at y in 12..20 (both x and z in 4..20).
+fn two_blocks() -> volslice::Volume {
+    let n = 24usize;
+    let data = (0..n * n * n)
+        .map(|i| {
+            let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
+            let inside = |c: usize| (4..20).contains(&c);
+            match (inside(x) && inside(z), y) {
+                (true, 4..=11) => 4,
+                (true, 12..=19) => 7,
+                _ => 0,
+            }
+        })
+        .collect();
+    volslice::Volume::new([24; 3], [1.0; 3], volslice::ScalarData::U8(data)).unwrap()
+}
+
+/// The largest value of channel `c` over a frame's pixels.
+fn channel_max(img: &volslice::Image, c: usize) -> f32 {
+    img.pixels().iter().map(|p| p[c]).fold(0.0, f32::max)
+}
+
+/// The Labels section's edits reach the frame, on every viewer method: with label 4 pure red
+/// and label 7 pure blue, both show; hiding label 4 takes every trace of red out of the frame
+/// (and covers fewer pixels); turning label 7 green takes the blue out and changes the frame;
+/// undoing both restores the first frame exactly. A refused edit names the label and leaves
+/// the table as it was.
+fn labels_are_live(backend: &Backend) {
+    use volslice::scene::labels::{LabelTable, VolumeKind};
+    use volslice::viewer::LabelEditor;
+    let volume = two_blocks().with_kind(VolumeKind::Labels).unwrap();
+    let mut editor = LabelEditor::new(LabelTable::default_for(&volume).unwrap(), &volume);
+    assert_eq!(editor.voxels(4), Some(16 * 8 * 16));
+    assert_eq!(editor.voxels(0), Some(24 * 24 * 24 - 2 * 16 * 8 * 16));
+    let values: Vec<(i64, bool)> = editor
+        .table()
+        .entries()
+        .iter()
+        .map(|e| (e.value, e.visible))
+        .collect();
+    assert_eq!(values, [(0, false), (4, true), (7, true)]);
+    let (red, green, blue) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+    editor.set_color(4, red).unwrap();
+    editor.set_color(7, blue).unwrap();
+    let mut scene = Scene::new(volume, editor.table().transfer_function().unwrap())
+        .with_camera(Camera::orbit(35.0, 25.0));
+    let ctx = &backend.ctx;
+    let mut view = VolumeView::new(ctx).unwrap();
+    let mut draw = |scene: &Scene, s: &Settings| {
+        let mut enc = ctx.device().create_command_encoder(&Default::default());
+        view.encode(scene, s, 48, 48, false, &mut enc).unwrap();
+        ctx.queue().submit([enc.finish()]);
+        view.target().unwrap().read(ctx).unwrap()
+    };
+    for method in VIEWER_METHODS {
+        let s = Settings {
+            method,
+            ..Settings::default()
+        };
+        let name = format!("{} {}", backend.name, method.name());
+        let both = draw(&scene, &s);
+        editor.set_visible(4, false).unwrap();
+        editor.apply(&mut scene).unwrap();
+        let hidden = draw(&scene, &s);
+        editor.set_color(7, green).unwrap();
+        editor.apply(&mut scene).unwrap();
+        let recoloured = draw(&scene, &s);
+        editor.set_visible(4, true).unwrap();
+        editor.set_color(7, blue).unwrap();
+        editor.apply(&mut scene).unwrap();
+        let restored = draw(&scene, &s);
+        let [r, b, g] = [0, 2, 1].map(|c| [&both, &hidden, &recoloured].map(|i| channel_max(i, c)));
+        note!(
+            "{name}: max red {:.3} -> {:.3} hidden, max blue {:.3} -> {:.3} green (green \
+             {:.3}); covered pixels {} -> {} hidden",
+            r[0],
+            r[1],
+            b[1],
+            b[2],
+            g[2],
+            covered(&both),
+            covered(&hidden)
+        );
+        assert!(
+            r[0] > 0.05 && b[0] > 0.05,
+            "{name}: both labels show: {r:?} {b:?}"
+        );
+        assert!(
+            r[1] < 1e-6 && b[1] > 0.05,
+            "{name}: label 4 hidden: {r:?} {b:?}"
+        );
+        assert!(covered(&hidden) < covered(&both), "{name}");
+        assert!(
+            b[2] < 1e-6 && g[2] > 0.05,
+            "{name}: label 7 green: {b:?} {g:?}"
+        );
+        assert_ne!(recoloured.pixels(), hidden.pixels(), "{name}");
+        assert_eq!(restored.pixels(), both.pixels(), "{name}: undone");
+    }
+    let before = editor.clone();
+    let e = editor.set_visible(5, false).unwrap_err().to_string();
+    assert!(e.contains("label") && e.contains('5'), "{e}");
+    assert!(editor.set_color(7, [1.5, 0.0, 0.0]).is_err());
+    assert!(editor.set_opacity(7, f64::NAN).is_err());
+    assert_eq!(editor, before);
+}
+
 /// The window opens at 85% of the screen, never below 800x520 where the screen has room (the
 /// panel and a useful view), never past the screen, and 1024x640 where the screen is unknown.
 fn window_size_suits_the_screen() {
@@ -300,41 +410,34 @@ fn check_screenshot(path: &Path) {
     );
 }
 
-/// Starts the viewer under Xvfb on the trial's backend, lets it drag the volume, switch the
-/// method and enable the clipping plane and a crop (the viewer fails itself unless they reach
-/// the scene and cover fewer pixels, or when the library refuses one), and checks the
-/// screenshot it writes.
-fn window_autotest_under_xvfb(backend: &Backend) {
+/// Runs `volslice view ARGS --size 560x360 --autotest OUT` under Xvfb on the trial's backend
+/// and returns its stdout and the screenshot's path (in `dir`); ignores the trial where the
+/// viewer cannot start (no adapter for this backend, no display), fails it where the viewer
+/// started and then failed its own checks.
+fn run_autotest(backend: &Backend, dir: &Path, args: &[&str]) -> (String, std::path::PathBuf) {
     if !have("xvfb-run") || !have("Xvfb") {
         harness::ignore(
             "xvfb-run/Xvfb not installed (apt-get install xvfb xauth, or scripts/viewer_test.sh)",
         );
     }
-    let dir = tempfile::tempdir().unwrap();
     let name = backend.name;
-    let out = dir.path().join(format!("viewer-{name}.png"));
+    let out = dir.join(format!("viewer-{name}.png"));
     let start = std::time::Instant::now();
     let run = Command::new("timeout")
         .arg("300")
         .arg("xvfb-run")
         .args(["-a", "-s", "-screen 0 1280x800x24"])
         .arg(env!("CARGO_BIN_EXE_volslice"))
-        .args([
-            "view",
-            "--phantom",
-            "ct",
-            "--phantom-size",
-            "48",
-            "--size",
-            "560x360",
-        ])
+        .arg("view")
+        .args(args)
+        .args(["--size", "560x360"])
         .arg("--autotest")
         .arg(&out)
         .env("WGPU_BACKEND", name)
-        .env("XDG_RUNTIME_DIR", dir.path())
+        .env("XDG_RUNTIME_DIR", dir)
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
     let stderr = String::from_utf8_lossy(&run.stderr);
     note!(
         "{name}: {:.1} s\n{stdout}{stderr}",
@@ -363,7 +466,41 @@ fn window_autotest_under_xvfb(backend: &Backend) {
     assert!(stdout.contains("autotest:"), "{stdout}");
     assert!(stdout.contains("method raycast -> view"), "{stdout}");
     assert!(stdout.contains("covered pixels"), "{stdout}");
+    (stdout, out)
+}
+
+/// Starts the viewer under Xvfb on the trial's backend, lets it drag the volume, switch the
+/// method and enable the clipping plane and a crop (the viewer fails itself unless they reach
+/// the scene and cover fewer pixels, or when the library refuses one), and checks the
+/// screenshot it writes.
+fn window_autotest_under_xvfb(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let args = ["--phantom", "ct", "--phantom-size", "48"];
+    let (_, out) = run_autotest(backend, dir.path(), &args);
     check_screenshot(&out);
+}
+
+/// The same on a label map read from a NRRD file (taken for one by `--labels auto`): the
+/// viewer also hides its first visible label through the Labels section (it fails itself
+/// unless the label leaves the transfer function and the frame covers fewer pixels).
+fn label_window_autotest_under_xvfb(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let nrrd = dir.path().join("blocks.nrrd");
+    let v = two_blocks();
+    let mut bytes =
+        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 24 24 24\nencoding: raw\n\n".to_vec();
+    bytes.extend((0..v.voxel_count()).map(|i| v.data().get(i) as u8));
+    std::fs::write(&nrrd, bytes).unwrap();
+    let path = nrrd.to_str().unwrap();
+    let (stdout, out) = run_autotest(backend, dir.path(), &["--volume", path]);
+    assert!(
+        stdout.contains("label map of 3 labels, label 4 hidden"),
+        "{stdout}"
+    );
+    // The panel shows the Labels section; the screenshot has UI and some volume.
+    let img = image::open(&out).unwrap().to_rgb8();
+    let lit = img.pixels().filter(|p| p.0.iter().any(|&c| c > 40)).count();
+    assert!(lit > 1000, "{lit} lit pixels");
 }
 
 fn main() -> std::process::ExitCode {
@@ -371,7 +508,9 @@ fn main() -> std::process::ExitCode {
         gpu!(quality_drop_keeps_brightness),
         gpu!(mode_switch_is_live),
         gpu!(clip_and_crop_are_live),
+        gpu!(labels_are_live),
         cpu!(window_size_suits_the_screen),
         gpu!(window_autotest_under_xvfb),
+        gpu!(label_window_autotest_under_xvfb),
     ])
 }

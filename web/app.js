@@ -219,6 +219,81 @@ function setupClip() {
   });
 }
 
+// --- a label map's labels: visibility, colour and opacity per label ---
+let labelsCsvUrl = null;
+
+/** Offers the page's table as labels.csv (what --labels-table reads). */
+async function refreshLabelsCsv() {
+  if (labelsCsvUrl) URL.revokeObjectURL(labelsCsvUrl);
+  labelsCsvUrl = null;
+  const link = $('labels-csv');
+  if ($('labels-fieldset').hidden) return;
+  const csv = await serial(() => app.labels_csv());
+  labelsCsvUrl = URL.createObjectURL(new Blob([csv], { type: 'text/csv' }));
+  link.href = labelsCsvUrl;
+}
+
+function setLabel(value, field, setting) {
+  return serial(() => app.set_label(value, field, setting))
+    .then(() => { changed(); return Promise.all([refreshLabelsCsv(), showFlags()]); }, showError);
+}
+
+/** The Labels list for the volume shown (hidden for a scalar volume, whose transfer-function
+ * editor shows instead; a label map's table would be overwritten by it). */
+async function refreshLabels() {
+  const labels = JSON.parse(await serial(() => app.labels()));
+  const isLabels = labels.length > 0;
+  $('labels-fieldset').hidden = !isLabels;
+  $('tf-fieldset').hidden = isLabels;
+  // Composite only: the projections and isosurfaces of a label field are not defined.
+  $('mode').disabled = isLabels;
+  $('iso').disabled = isLabels;
+  if (isLabels) $('mode').value = 'composite';
+  const list = $('labels');
+  list.replaceChildren();
+  for (const l of labels) {
+    const row = document.createElement('label');
+    row.className = 'label-row';
+    row.title = `${l.voxels} voxels`;
+    const visible = document.createElement('input');
+    visible.type = 'checkbox';
+    visible.checked = l.visible;
+    visible.dataset.label = String(l.value);
+    visible.addEventListener('change', () =>
+      setLabel(l.value, 'visible', visible.checked ? 'on' : 'off'));
+    const colour = document.createElement('input');
+    colour.type = 'color';
+    colour.value = l.srgb;
+    colour.dataset.label = String(l.value);
+    colour.addEventListener('change', () => setLabel(l.value, 'color', colour.value));
+    const opacity = document.createElement('input');
+    opacity.type = 'number';
+    opacity.min = '0';
+    opacity.max = '1';
+    opacity.step = '0.05';
+    opacity.value = String(l.opacity);
+    opacity.title = 'opacity per opacity unit distance';
+    opacity.addEventListener('change', () => setLabel(l.value, 'opacity', opacity.value));
+    const text = document.createElement('span');
+    text.textContent = l.name === null ? String(l.value) : `${l.value} ${l.name}`;
+    row.append(visible, colour, text, opacity);
+    list.append(row);
+  }
+  await refreshLabelsCsv();
+}
+
+function setupLabels() {
+  for (const [id, on] of [['labels-show', true], ['labels-hide', false]]) {
+    $(id).addEventListener('click', async () => {
+      for (const box of document.querySelectorAll('#labels input[type=checkbox]')) {
+        if (box.checked === on) continue;
+        box.checked = on;
+        await setLabel(Number(box.dataset.label), 'visible', on ? 'on' : 'off');
+      }
+    });
+  }
+}
+
 // --- transfer-function editor: the histogram (log counts) and the opacity of each point ---
 let tf = null;
 let histogram = null;
@@ -408,6 +483,7 @@ async function loadFile(file) {
     const summary = await serial(() => app.load_file(file.name, bytes));
     $('summary').textContent = summary;
     await refreshTf();
+    await refreshLabels();
     await resetCropInputs();
     changed();
   } catch (e) {
@@ -425,6 +501,7 @@ async function loadPhantom() {
   try {
     $('summary').textContent = await serial(() => app.load_phantom(name, n));
     await refreshTf();
+    await refreshLabels();
     await resetCropInputs();
     changed();
   } catch (e) {
@@ -485,7 +562,9 @@ async function main() {
   setupClip();
   setupOrbit();
   setupTfEditor();
+  setupLabels();
   await refreshTf();
+  await refreshLabels();
   await resetCropInputs();
   changed();
 }

@@ -186,6 +186,19 @@ pub fn looks_like_labels(volume: &Volume) -> bool {
     pairs > 0 && same * 4 >= pairs * 3
 }
 
+/// The table `--labels auto` colours `volume` with, or `None` where it takes the volume for
+/// a scalar one: a segmentation's own table (`segments`, from its header:
+/// [`crate::io::read_segment_table`]), else [`LabelTable::default_for`] where
+/// [`looks_like_labels`]. The viewer's dropped files and the web page decide by it, as the
+/// command line's default does.
+pub fn auto_table(volume: &Volume, segments: Option<LabelTable>) -> Result<Option<LabelTable>> {
+    match segments {
+        Some(table) => Ok(Some(table)),
+        None if looks_like_labels(volume) => LabelTable::default_for(volume).map(Some),
+        None => Ok(None),
+    }
+}
+
 /// One label of a [`LabelTable`].
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LabelEntry {
@@ -371,6 +384,53 @@ impl LabelTable {
         &self.entries
     }
 
+    /// The entry of label `value`, if the table lists it.
+    pub fn entry(&self, value: i64) -> Option<&LabelEntry> {
+        self.entries
+            .binary_search_by_key(&value, |e| e.value)
+            .ok()
+            .map(|i| &self.entries[i])
+    }
+
+    /// The table with label `value`'s entry changed by `edit` (its value kept), checked as
+    /// [`LabelTable::new`] checks. Refused: a value the table does not list, a colour or
+    /// opacity outside `[0, 1]`.
+    pub fn edited(&self, value: i64, edit: impl FnOnce(&mut LabelEntry)) -> Result<LabelTable> {
+        let Ok(i) = self.entries.binary_search_by_key(&value, |e| e.value) else {
+            return Err(Error::param(
+                "label",
+                format!("{value} is not in the label table"),
+            ));
+        };
+        let mut entries = self.entries.clone();
+        edit(&mut entries[i]);
+        entries[i].value = value;
+        LabelTable::new(entries)
+    }
+
+    /// The table as CSV, the form [`LabelTable::from_file`] reads back exactly (a header line,
+    /// then `value,name,r,g,b,a,visible` per label, numbers written to round-trip). A name's
+    /// commas become spaces (the CSV has no quoting).
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("value,name,r,g,b,a,visible\n");
+        for e in &self.entries {
+            let name = e
+                .name
+                .as_deref()
+                .unwrap_or("")
+                .replace([',', '\n', '\r'], " ");
+            let [r, g, b] = e.color;
+            out.push_str(&format!(
+                "{},{},{r:?},{g:?},{b:?},{:?},{}\n",
+                e.value,
+                name.trim(),
+                e.opacity,
+                e.visible
+            ));
+        }
+        out
+    }
+
     /// The categorical transfer function: each visible label's colour and opacity on
     /// `[value - 1/2, value + 1/2]`, transparent elsewhere (steps, so that a label's own value
     /// is classified as exactly its colour on the CPU and in the GPU table, whose entries
@@ -486,6 +546,10 @@ mod tests {
         let s = Volume::new([8, 8, 8], [1.0; 3], ScalarData::F32(smooth)).unwrap();
         assert!(!looks_like_labels(&s));
         let t = LabelTable::default_for(&v).unwrap();
+        assert_eq!(auto_table(&v, None).unwrap().as_ref(), Some(&t));
+        assert_eq!(auto_table(&s, None).unwrap(), None);
+        let given = LabelTable::new(Vec::new()).unwrap();
+        assert_eq!(auto_table(&s, Some(given.clone())).unwrap(), Some(given));
         // No 0: the background is the faces' most common value (both 16; the smaller wins).
         assert_eq!(t.entries().len(), 2);
         let tf = t.transfer_function().unwrap();
@@ -524,6 +588,29 @@ mod tests {
         )
         .unwrap();
         assert_eq!(LabelTable::from_file(&json).unwrap().entries()[0].value, 5);
+        // Written as CSV and read back: the same table (names' commas become spaces).
+        let edited = t
+            .edited(2, |e| {
+                e.name = Some("a, b".into());
+                e.color = [0.1, 1.0 / 3.0, 0.7];
+                e.visible = true;
+            })
+            .unwrap();
+        assert_eq!(edited.entry(2).unwrap().color[1], 1.0 / 3.0);
+        assert!(t.entry(3).is_none());
+        assert!(t
+            .edited(3, |_| {})
+            .unwrap_err()
+            .to_string()
+            .contains("label"));
+        assert!(t.edited(1, |e| e.opacity = 2.0).is_err());
+        std::fs::write(&csv, edited.to_csv()).unwrap();
+        let back = LabelTable::from_file(&csv).unwrap();
+        assert_eq!(back.entry(2).unwrap().name.as_deref(), Some("a  b"));
+        let fixed = edited.edited(2, |e| e.name = Some("a  b".into())).unwrap();
+        assert_eq!(back, fixed);
+        std::fs::write(&csv, t.to_csv()).unwrap();
+        assert_eq!(LabelTable::from_file(&csv).unwrap(), t);
         for bad in [
             "1,a,2,0,0,1\n",
             "1,a,1,0,0\n",

@@ -11,7 +11,10 @@
 //!   and facing-the-camera presets, its offset over the volume's bounding radius, a flip; a
 //!   ctrl drag in the view moves it) and a crop box (a voxel range per axis, re-uploaded only
 //!   when the region changes): [`Settings::clip`], [`Settings::crop`].
-//! - A transfer-function editor: control points over a log histogram of the data.
+//! - A transfer-function editor: control points over a log histogram of the data. For a label
+//!   map, a "Labels" section instead ([`LabelEditor`]): each label's visibility, colour
+//!   (linear RGB) and opacity, applied as the categorical transfer function of the edited
+//!   [`LabelTable`](crate::scene::labels::LabelTable); the mode is composite only.
 //! - A frame-time readout: the last 120 frames as bars, the last frame and their median. The
 //!   viewer waits for the GPU every frame, so a frame time is the GPU's work, not its queueing.
 //! - Files open from the command line (`volslice view FILE`) or by drag and drop.
@@ -28,6 +31,7 @@
 
 mod app;
 mod controls;
+mod labels;
 mod tf_editor;
 mod volume_view;
 
@@ -37,10 +41,12 @@ pub use controls::{
     ClipControl, FrameTimes, Histogram, Orbit, Settings, ViewerMode, MAX_ELEVATION_DEG,
     VIEWER_METHODS,
 };
+pub use labels::LabelEditor;
 pub use tf_editor::TfEditor;
 pub use volume_view::{ViewFrame, VolumeView, BACKGROUND, DISPLAY_FORMAT};
 
 use crate::error::Result;
+use crate::scene::labels::LabelTable;
 use crate::scene::Scene;
 
 /// What the viewer starts with.
@@ -50,6 +56,11 @@ pub struct ViewerOptions {
     pub scene: Scene,
     /// The starting settings.
     pub settings: Settings,
+    /// For a label map, the table its "Labels" section starts from (the one the scene's
+    /// transfer function was made from); `None` takes [`LabelTable::default_for`] the volume.
+    /// The scene's transfer function is kept until the first edit. Refused at start for a
+    /// scalar volume.
+    pub labels: Option<LabelTable>,
     /// Window size in physical pixels; `None` suits it to the screen ([`window_size_for`]).
     pub size: Option<(u32, u32)>,
     /// Window title.
@@ -67,6 +78,7 @@ impl ViewerOptions {
         ViewerOptions {
             scene,
             settings: Settings::default(),
+            labels: None,
             size: None,
             title: "volslice view".into(),
             autotest: None,

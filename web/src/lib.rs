@@ -19,6 +19,7 @@ use volslice::measure::draw::{heat, to_srgb8};
 use volslice::measure::metrics::{self, Metrics};
 use volslice::methods::{AllOptions, MethodConfig};
 use volslice::scene::clip::ClipPlane;
+use volslice::scene::labels::{auto_table, label_counts, LabelTable, VolumeKind, MAX_LABEL_SPAN};
 use volslice::scene::phantom::Phantom;
 use volslice::scene::transfer::presets;
 use volslice::{
@@ -63,6 +64,17 @@ struct State {
     iso_fraction: f64,
     /// The clipping plane as the page set it.
     clip: ClipSettings,
+    /// A label map's table as the page edited it (`None`: a scalar volume).
+    labels: Option<Labels>,
+}
+
+/// A label map's tables: the one `--labels auto` gives the volume on the command line, and the
+/// page's (edited by [`App::set_label`]), which colours the scene.
+struct Labels {
+    auto: LabelTable,
+    table: LabelTable,
+    /// `(value, voxels)` ascending.
+    counts: Vec<(i64, u64)>,
 }
 
 /// The page's clipping plane as set, before [`ClipPlane::new`] normalises it: the flags the
@@ -115,18 +127,91 @@ fn on_off(key: &str, value: &str) -> Result<bool, JsError> {
     }
 }
 
-/// The phantom a name stands for, at `size^3` (the label map on its own grid).
-fn phantom_scene(name: &str, size: u32) -> Result<Scene, JsError> {
+/// The phantom a name stands for, at `size^3` (the label map on its own grid), read as the
+/// command line's `--labels auto` reads it.
+fn phantom_scene(name: &str, size: u32) -> Result<(Scene, Option<Labels>), JsError> {
     let p: Phantom = name.parse().map_err(js_err)?;
     if !(2..=256).contains(&size) {
         return Err(JsError::new(&format!(
             "phantom size {size} must be in 2..=256 in the browser"
         )));
     }
-    Ok(Scene::new(
-        p.volume(size).map_err(js_err)?,
-        p.transfer_function(),
-    ))
+    auto_scene(p.volume(size).map_err(js_err)?, None, p.transfer_function())
+}
+
+/// The scene of `volume` as `--labels auto` takes it: a label map coloured by its table
+/// (`segments`, a segmentation header's, else the default one:
+/// [`volslice::scene::labels::auto_table`]) where it is one, else a scalar volume with
+/// `scalar_tf`.
+fn auto_scene(
+    volume: volslice::Volume,
+    segments: Option<LabelTable>,
+    scalar_tf: TransferFunction,
+) -> Result<(Scene, Option<Labels>), JsError> {
+    match auto_table(&volume, segments).map_err(js_err)? {
+        Some(table) => {
+            let tf = table.transfer_function().map_err(js_err)?;
+            let counts = label_counts(&volume, MAX_LABEL_SPAN as usize + 1).unwrap_or_default();
+            let volume = volume.with_kind(VolumeKind::Labels).map_err(js_err)?;
+            let labels = Labels {
+                auto: table.clone(),
+                table,
+                counts,
+            };
+            Ok((Scene::new(volume, tf), Some(labels)))
+        }
+        None => Ok((Scene::new(volume, scalar_tf), None)),
+    }
+}
+
+/// The sRGB encoding of a linear component in `[0, 1]` (IEC 61966-2-1), as the page's colour
+/// inputs show it.
+fn linear_to_srgb(c: f64) -> f64 {
+    let c = c.clamp(0.0, 1.0);
+    if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// The linear component of an sRGB-encoded one in `[0, 1]`.
+fn srgb_to_linear(c: f64) -> f64 {
+    if c <= 0.040_45 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// A label's colour as `set_label` takes it: `#rrggbb` (sRGB, what a colour input gives) or
+/// `r,g,b` (linear, each in `[0, 1]`, the table's own form).
+fn parse_label_color(value: &str) -> Result<[f64; 3], JsError> {
+    let bad = || {
+        JsError::new(&format!(
+            "label color: {value:?} is not #rrggbb (sRGB) or r,g,b (linear, each in [0, 1])"
+        ))
+    };
+    if let Some(hex) = value.strip_prefix('#') {
+        if hex.len() != 6 || !hex.is_ascii() {
+            return Err(bad());
+        }
+        let mut rgb = [0.0; 3];
+        for (i, c) in rgb.iter_mut().enumerate() {
+            let byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
+            *c = srgb_to_linear(f64::from(byte) / 255.0);
+        }
+        return Ok(rgb);
+    }
+    let v: Vec<f64> = value
+        .split(',')
+        .map(|c| c.trim().parse::<f64>().map_err(|_| bad()))
+        .collect::<Result<_, _>>()?;
+    let rgb = <[f64; 3]>::try_from(v).map_err(|_| bad())?;
+    if rgb.iter().any(|c| !(0.0..=1.0).contains(c)) {
+        return Err(bad());
+    }
+    Ok(rgb)
 }
 
 /// Linear premultiplied RGBA over black, sRGB-encoded bytes: what the command line's PNGs hold.
@@ -174,10 +259,15 @@ impl State {
         Ok(scene)
     }
 
-    fn set_scene(&mut self, scene: Scene, source: String) {
+    fn set_scene(&mut self, (scene, labels): (Scene, Option<Labels>), source: String) {
         let camera = self.scene.camera;
         let light = self.scene.light();
         self.scene = scene.with_camera(camera).with_light(light);
+        // A label map renders in composite mode only.
+        if labels.is_some() {
+            self.mode = "composite".into();
+        }
+        self.labels = labels;
         // The mode carries over; an isosurface's value follows the new volume's range. So does
         // the clipping plane, its offset within the new volume's radius; the crop (in the old
         // volume's voxels) does not.
@@ -213,9 +303,17 @@ impl State {
         Ok(())
     }
 
-    /// The command line's flags for the clipping plane and the crop (empty without either).
+    /// The command line's flags for the clipping plane, the crop and an edited label table
+    /// (empty without any).
     fn flags(&self) -> String {
         let mut flags = Vec::new();
+        if let Some(l) = &self.labels {
+            // The table `--labels auto` gives needs no flag; an edited one is the CSV the
+            // page offers as labels.csv (App::labels_csv).
+            if l.table != l.auto {
+                flags.push("--labels-table=labels.csv".to_string());
+            }
+        }
         let radius = self.scene.whole_volume().bounding_radius();
         if let Some([x, y, z, d]) = self.clip.numbers(radius) {
             // `=`: a value may start with a minus sign.
@@ -263,8 +361,11 @@ impl State {
             .scene
             .crop()
             .map_or(String::new(), |c| format!(", cropped to {c}"));
+        let labels = self.labels.as_ref().map_or(String::new(), |l| {
+            format!(", a label map of {} labels", l.table.entries().len())
+        });
         format!(
-            "{}: {x}x{y}x{z} {:?}, spacing {:.3}x{:.3}x{:.3}, values {lo}..{hi}{crop}",
+            "{}: {x}x{y}x{z} {:?}, spacing {:.3}x{:.3}x{:.3}, values {lo}..{hi}{crop}{labels}",
             self.source,
             v.data().scalar_type(),
             s.x,
@@ -296,7 +397,7 @@ impl App {
             .on_uncaptured_error(std::sync::Arc::new(|e: wgpu::Error| {
                 web_sys::console::error_1(&format!("volslice: uncaught GPU error: {e}").into());
             }));
-        let scene = phantom_scene("ct", 64)?.with_camera(Camera::default());
+        let scene = phantom_scene("ct", 64)?.0.with_camera(Camera::default());
         Ok(App {
             state: Rc::new(RefCell::new(State {
                 ctx,
@@ -317,6 +418,7 @@ impl App {
                     offset_fraction: 0.0,
                     flip: false,
                 },
+                labels: None,
             })),
         })
     }
@@ -336,7 +438,8 @@ impl App {
     }
 
     /// Shows a built-in phantom (`ct`, `sphere`, `marschner-lobb`, `slab`, `label-map`) of
-    /// `size^3` voxels with its own transfer function; returns the summary.
+    /// `size^3` voxels with its own transfer function (the label map, taken for one as by the
+    /// command line's `--labels auto`, with the default label table); returns the summary.
     pub fn load_phantom(&self, name: &str, size: u32) -> Result<String, JsError> {
         let scene = phantom_scene(name, size)?;
         let mut s = self.state()?;
@@ -346,9 +449,16 @@ impl App {
 
     /// Shows a volume file the user picked or dropped (`.nrrd` with attached data, `.nii`,
     /// `.nii.gz`, `.vti`), with the command line's transfer function for it; returns the summary.
+    /// A label map (as `--labels auto` decides: a 3D Slicer `.seg.nrrd` header's segments, or
+    /// [`volslice::scene::labels::looks_like_labels`]) is coloured by its label table ([`App::labels`]).
     /// A bad file is an error naming the problem.
     pub fn load_file(&self, name: &str, bytes: &[u8]) -> Result<String, JsError> {
         let lower = name.to_ascii_lowercase();
+        let segments = if lower.ends_with(".nrrd") {
+            volslice::io::read_segment_table_bytes(name, bytes).map_err(js_err)?
+        } else {
+            None
+        };
         let volume = if lower.ends_with(".nrrd") {
             volslice::io::read_nrrd_bytes(name, bytes)
         } else if lower.ends_with(".nii") || lower.ends_with(".nii.gz") {
@@ -367,8 +477,9 @@ impl App {
         }
         .map_err(js_err)?;
         let tf = presets::for_volume(&volume);
+        let scene = auto_scene(volume, segments, tf)?;
         let mut s = self.state()?;
-        s.set_scene(Scene::new(volume, tf), name.to_string());
+        s.set_scene(scene, name.to_string());
         Ok(s.summary())
     }
 
@@ -388,6 +499,9 @@ impl App {
     ///   volume's bounding radius, in `[-1, 1]` (the plane keeps `n . p <= d`, `--clip`'s);
     /// - `crop`: `X0:X1,Y0:Y1,Z0:Z1`, half-open voxel ranges of the whole volume (`--crop`'s;
     ///   the whole volume, or `none`, clears it).
+    ///
+    /// A label map takes `mode` composite only and no `preset` (its table colours it:
+    /// [`App::set_label`]).
     ///
     /// A refused value leaves the setting as it was.
     pub fn set(&self, key: &str, value: &str) -> Result<(), JsError> {
@@ -457,6 +571,11 @@ impl App {
                 s.scene.camera.view = volslice::View::parse(value).map_err(js_err)?;
             }
             "mode" => {
+                if s.labels.is_some() && value != "composite" {
+                    return Err(JsError::new(&format!(
+                        "mode: a label map renders in composite mode only, not {value}"
+                    )));
+                }
                 let old = std::mem::replace(&mut s.mode, value.to_string());
                 if let Err(e) = s.apply_mode() {
                     s.mode = old;
@@ -513,6 +632,11 @@ impl App {
                 s.scene = s.scene.clone().with_crop(region).map_err(js_err)?;
             }
             "preset" => {
+                if s.labels.is_some() {
+                    return Err(JsError::new(
+                        "preset: a label map is coloured by its label table (the Labels list)",
+                    ));
+                }
                 let tf = match value {
                     "auto" => presets::for_volume(s.scene.whole_volume()),
                     name => {
@@ -528,11 +652,107 @@ impl App {
     }
 
     /// Replaces the transfer function by one in volslice's JSON form (the editor's, and
-    /// `--tf`'s).
+    /// `--tf`'s). Refused for a label map, which its label table colours ([`App::set_label`]).
     pub fn set_transfer_function(&self, json: &str) -> Result<(), JsError> {
         let tf = TransferFunction::from_json(json).map_err(js_err)?;
-        self.state()?.scene.set_transfer_function(tf);
+        let mut s = self.state()?;
+        if s.labels.is_some() {
+            return Err(JsError::new(
+                "transfer function: a label map is coloured by its label table (set_label)",
+            ));
+        }
+        s.scene.set_transfer_function(tf);
         Ok(())
+    }
+
+    /// A label map's labels as JSON, ascending by value: `[{"value", "name" (or null),
+    /// "color": [r, g, b] (linear), "srgb": "#rrggbb" (for a colour input), "opacity",
+    /// "visible", "voxels"}, ...]`; `[]` for a scalar volume.
+    pub fn labels(&self) -> Result<String, JsError> {
+        let s = self.state()?;
+        let Some(l) = &s.labels else {
+            return Ok("[]".into());
+        };
+        let rows: Vec<serde_json::Value> = l
+            .table
+            .entries()
+            .iter()
+            .map(|e| {
+                let hex = e
+                    .color
+                    .map(|c| (linear_to_srgb(c) * 255.0).round() as u8)
+                    .map(|b| format!("{b:02x}"))
+                    .concat();
+                let voxels = l
+                    .counts
+                    .binary_search_by_key(&e.value, |c| c.0)
+                    .map_or(0, |i| l.counts[i].1);
+                serde_json::json!({
+                    "value": e.value,
+                    "name": e.name,
+                    "color": e.color,
+                    "srgb": format!("#{hex}"),
+                    "opacity": e.opacity,
+                    "visible": e.visible,
+                    "voxels": voxels,
+                })
+            })
+            .collect();
+        Ok(serde_json::Value::Array(rows).to_string())
+    }
+
+    /// Edits label `value` of a label map and recolours the scene: `field` `visible` (`on` or
+    /// `off`), `color` (`#rrggbb`, sRGB as a colour input gives it, or `r,g,b` linear) or
+    /// `opacity` (per opacity unit distance, in `[0, 1]`). A refused edit leaves the table as
+    /// it was.
+    pub fn set_label(&self, value: f64, field: &str, setting: &str) -> Result<(), JsError> {
+        let mut s = self.state()?;
+        let Some(l) = s.labels.as_mut() else {
+            return Err(JsError::new("label: the volume shown is not a label map"));
+        };
+        if value.fract() != 0.0 || value.abs() > 1e15 {
+            return Err(JsError::new(&format!(
+                "label: {value} is not a label value"
+            )));
+        }
+        let v = value as i64;
+        let table = match field {
+            "visible" => {
+                let on = on_off("label visible", setting)?;
+                l.table.edited(v, |e| e.visible = on)
+            }
+            "color" => {
+                let rgb = parse_label_color(setting)?;
+                l.table.edited(v, |e| e.color = rgb)
+            }
+            "opacity" => {
+                let a = setting.parse::<f64>().map_err(|_| {
+                    JsError::new(&format!("label opacity: {setting:?} is not a number"))
+                })?;
+                l.table.edited(v, |e| e.opacity = a)
+            }
+            _ => {
+                return Err(JsError::new(&format!(
+                    "label: unknown field {field:?} (visible, color, opacity)"
+                )))
+            }
+        }
+        .map_err(js_err)?;
+        let tf = table.transfer_function().map_err(js_err)?;
+        l.table = table;
+        s.scene.set_transfer_function(tf);
+        Ok(())
+    }
+
+    /// A label map's table as CSV (`value,name,r,g,b,a,visible`, linear RGB): the file
+    /// `--labels-table` reads, which [`App::flags`] names `labels.csv` once the table is edited.
+    pub fn labels_csv(&self) -> Result<String, JsError> {
+        let s = self.state()?;
+        let l = s
+            .labels
+            .as_ref()
+            .ok_or_else(|| JsError::new("labels: the volume shown is not a label map"))?;
+        Ok(l.table.to_csv())
     }
 
     /// The transfer function in volslice's JSON form.
@@ -557,9 +777,11 @@ impl App {
         Ok(self.state()?.scene.whole_volume().dims().to_vec())
     }
 
-    /// The command line's flags for the page's clipping plane and crop (`--clip=NX,NY,NZ,D`,
-    /// `--crop=X0:X1,Y0:Y1,Z0:Z1`; empty without either): `volslice render` with them draws
-    /// the page's scene.
+    /// The command line's flags for the page's clipping plane, crop and label table
+    /// (`--clip=NX,NY,NZ,D`, `--crop=X0:X1,Y0:Y1,Z0:Z1`, and `--labels-table=labels.csv` once a
+    /// label map's table is edited: the file [`App::labels_csv`] gives; empty without any):
+    /// `volslice render` with them draws the page's scene. A label map as loaded needs no
+    /// flag: the command line's `--labels auto` takes it for one with the same table.
     pub fn flags(&self) -> Result<String, JsError> {
         Ok(self.state()?.flags())
     }

@@ -17,6 +17,11 @@
 //   RGBA; PERSPECTIVE_BOUND under perspective); so do the View and Mode selects, the Clip
 //   fieldset's clipping plane, crop and both (against --clip and --crop, the flags the page
 //   shows) and a small anisotropic NRRD loaded through the file input;
+// - a label map: a 3D Slicer .seg.nrrd loaded through the file input is listed with its
+//   segments' names and matches `volslice render` on the same file (both take it for a label
+//   map by --labels auto); unchecking a label changes the frame, and so does a colour input,
+//   each matching the command line given the table the page offers (--labels-table, the flag
+//   the page shows); the label-map phantom picked in the page matches the command line's;
 // - the comparison view's RMSE per method agrees with `volslice compare` (same scene, 160x160,
 //   the reference at the methods' step) within COMPARE_BOUND;
 // - orbiting by dragging the canvas changes the frame, the canvas shows the measured frame,
@@ -92,6 +97,28 @@ function writeNrrd(path) {
   }
   const header = 'NRRD0004\ntype: ushort\ndimension: 3\n' +
     `sizes: ${x} ${y} ${z}\nspacings: 1 1.25 2\nendian: little\nencoding: raw\n\n`;
+  writeFileSync(path, Buffer.concat([Buffer.from(header), Buffer.from(data.buffer)]));
+}
+
+/** Two touching blocks of labels 4 and 7 in a 24^3 u8 volume (background 0), as a 3D Slicer
+ * segmentation: its header names the two segments and their colours. */
+function writeSegNrrd(path) {
+  const n = 24;
+  const data = new Uint8Array(n * n * n);
+  const inside = (c) => c >= 4 && c < 20;
+  for (let k = 0; k < n; k++) {
+    for (let j = 0; j < n; j++) {
+      for (let i = 0; i < n; i++) {
+        if (inside(i) && inside(k) && inside(j)) data[i + n * (j + n * k)] = j < 12 ? 4 : 7;
+      }
+    }
+  }
+  const header = 'NRRD0004\ntype: uchar\ndimension: 3\n' +
+    `sizes: ${n} ${n} ${n}\nspacings: 1 1 1\nencoding: raw\n` +
+    'Segment0_ID:=Segment_1\nSegment0_LabelValue:=4\nSegment0_Layer:=0\nSegment0_Name:=liver\n' +
+    'Segment0_Color:=0.9 0.4 0.2\n' +
+    'Segment1_ID:=Segment_2\nSegment1_LabelValue:=7\nSegment1_Layer:=0\nSegment1_Name:=kidney\n' +
+    'Segment1_Color:=0.3 0.5 0.95\n\n';
   writeFileSync(path, Buffer.concat([Buffer.from(header), Buffer.from(data.buffer)]));
 }
 
@@ -380,6 +407,69 @@ try {
   check(/broken\.nrrd/.test(message), `a bad file names itself on the page: "${message}"`);
   const still = await page.textContent('#summary');
   check(/ball\.nrrd: 40x32x24/.test(still), `the volume before it stays shown: "${still}"`);
+
+  // A label map: a .seg.nrrd through the file input, against the command line on the same
+  // file (both take it for a label map, coloured by its header's segments).
+  const seg = join(out, 'blocks.seg.nrrd');
+  writeSegNrrd(seg);
+  await page.setInputFiles('#file', seg);
+  await page.waitForFunction(() =>
+    /blocks\.seg\.nrrd: 24x24x24.*a label map of 2 labels/.test(document.getElementById('summary').textContent));
+  await page.evaluate(() => window.volslice.idle());
+  const listed = await page.evaluate(() => Array.from(
+    document.querySelectorAll('#labels .label-row'), (r) => r.textContent.trim()));
+  const tfHidden = await page.evaluate(() => document.getElementById('tf-fieldset').hidden);
+  check(listed.length === 2 && /4 liver/.test(listed[0]) && /7 kidney/.test(listed[1]) && tfHidden,
+    `the Labels list shows the segments (${JSON.stringify(listed)}), the scalar editor hidden (${tfHidden})`);
+  check(await pageFlags() === '', 'a label map as loaded needs no flag (--labels auto)');
+  const labelFrame = async (name, method, flags) => {
+    const pixels = await frame(method, 30, 20, n);
+    writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
+    run(volslice, ['render', '--volume', seg, '--method', method, '--size', `${n}x${n}`,
+      ...flags, '--out', join(out, `native_${name}.exr`)]);
+    const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), `${n}x${n}`);
+    results.images.push({ name, flags, ...d });
+    check(d.max_abs_color <= IMAGE_BOUND && d.max_abs_alpha <= IMAGE_BOUND,
+      `${name}: browser vs native max |d| colour ${d.max_abs_color.toExponential(2)}, ` +
+      `alpha ${d.max_abs_alpha.toExponential(2)} (bound ${IMAGE_BOUND})`);
+  };
+  for (const m of ['raycast', 'axis', 'view']) await labelFrame(`seg_${m}`, m, []);
+  // The page's table as the file its flag names.
+  const tableFlags = async (file) => {
+    const flags = await pageFlags();
+    const csv = await page.evaluate(() => window.volslice.serial(() => window.volslice.app().labels_csv()));
+    writeFileSync(join(out, file), csv);
+    check(flags === '--labels-table=labels.csv', `an edited table shows its flag: "${flags}"`);
+    return [`--labels-table=${join(out, file)}`];
+  };
+  await page.uncheck('#labels input[type=checkbox][data-label="4"]');
+  await labelFrame('seg_hidden_raycast', 'raycast', await tableFlags('labels_hidden.csv'));
+  const hiddenVsAll = JSON.parse(run(imageDiff, [join(out, 'native_seg_hidden_raycast.exr'),
+    join(out, 'native_seg_raycast.exr')]));
+  check(hiddenVsAll.max_abs_color > 1e-2,
+    `unchecking label 4 changes the frame (max |d| ${hiddenVsAll.max_abs_color.toExponential(2)} > 1e-2)`);
+  await page.fill('#labels input[type=color][data-label="7"]', '#00ff00');
+  await labelFrame('seg_green_raycast', 'raycast', await tableFlags('labels_green.csv'));
+  const greenVsHidden = JSON.parse(run(imageDiff, [join(out, 'native_seg_green_raycast.exr'),
+    join(out, 'native_seg_hidden_raycast.exr')]));
+  check(greenVsHidden.max_abs_color > 1e-2,
+    `a new colour for label 7 changes the frame (max |d| ${greenVsHidden.max_abs_color.toExponential(2)} > 1e-2)`);
+
+  // The label-map phantom picked in the page: the default table on both sides.
+  await page.selectOption('#phantom', 'label-map');
+  await page.waitForFunction(() =>
+    /label-map phantom: 32x30x12/.test(document.getElementById('summary').textContent));
+  const lmSummary = await page.textContent('#summary');
+  check(/a label map of \d+ labels/.test(lmSummary), `the label-map phantom is taken for one: "${lmSummary}"`);
+  const lm = await frame('raycast', 30, 20, n);
+  writeFileSync(join(out, 'browser_labelmap32_raycast.f32'), Buffer.from(new Float32Array(lm).buffer));
+  run(volslice, ['render', '--phantom', 'label-map', '--phantom-size', '32', '--method', 'raycast',
+    '--size', `${n}x${n}`, '--out', join(out, 'native_labelmap32_raycast.exr')]);
+  const dl = diff(join(out, 'native_labelmap32_raycast.exr'), join(out, 'browser_labelmap32_raycast.f32'), `${n}x${n}`);
+  results.images.push({ name: 'labelmap32_raycast', ...dl });
+  check(dl.max_abs_color <= IMAGE_BOUND && dl.max_abs_alpha <= IMAGE_BOUND,
+    `label-map phantom 32 (picked in the page): browser vs native max |d| colour ` +
+    `${dl.max_abs_color.toExponential(2)} (bound ${IMAGE_BOUND})`);
 
   await page.screenshot({ path: join(out, 'page.png'), fullPage: true });
 } catch (e) {

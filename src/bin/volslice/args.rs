@@ -151,6 +151,15 @@ pub(crate) enum ProjectionArg {
 impl SceneArgs {
     /// Loads the volume (or builds the phantom) and assembles the scene.
     pub(crate) fn scene(&self) -> anyhow::Result<Scene> {
+        Ok(self.scene_and_labels()?.0)
+    }
+
+    /// [`SceneArgs::scene`] with, for a label map, the table its transfer function was made
+    /// from (`--labels-table`, a segmentation's header or the default; the viewer edits it).
+    /// `None` for a scalar volume, and where `--tf` replaced the table's transfer function.
+    pub(crate) fn scene_and_labels(
+        &self,
+    ) -> anyhow::Result<(Scene, Option<volslice::scene::labels::LabelTable>)> {
         let (volume, default_tf) = if let Some(path) = &self.volume {
             let v = read_volume(path, self.raw.as_deref(), self.series.as_deref())?;
             let tf = volslice::scene::transfer::presets::for_volume(&v);
@@ -163,8 +172,10 @@ impl SceneArgs {
             }
             (p.volume(self.phantom_size)?, p.transfer_function())
         };
-        let (volume, default_tf) = self.as_labels(volume, default_tf)?;
-        let tf = self.transfer_function()?.unwrap_or(default_tf);
+        let (volume, default_tf, table) = self.as_labels(volume, default_tf)?;
+        let given_tf = self.transfer_function()?;
+        let table = table.filter(|_| given_tf.is_none());
+        let tf = given_tf.unwrap_or(default_tf);
         let (camera, light) = self.camera_and_light();
         let crop = self
             .crop
@@ -176,7 +187,7 @@ impl SceneArgs {
             Some(c) => scene.with_crop(c)?,
             None => scene,
         };
-        Ok(scene
+        let scene = scene
             .with_camera(camera)
             .with_light(light)
             .with_mode(self.render_mode()?)
@@ -185,7 +196,8 @@ impl SceneArgs {
                     .iter()
                     .map(|c| volslice::scene::clip::ClipPlane::parse(c))
                     .collect::<volslice::Result<Vec<_>>>()?,
-            )?)
+            )?;
+        Ok((scene, table))
     }
 
     /// The rendering mode of `--mode`, `--iso` and `--iso-output`.
@@ -209,13 +221,18 @@ impl SceneArgs {
         Ok(mode)
     }
 
-    /// The volume read as `--labels` says, and its default transfer function: a label map's
-    /// categorical table (`--labels-table`, or distinct colours with the background hidden).
+    /// The volume read as `--labels` says, its default transfer function and, for a label
+    /// map, the categorical table that function is made from (`--labels-table`, the
+    /// segmentation's header, or distinct colours with the background hidden).
     fn as_labels(
         &self,
         volume: volslice::Volume,
         default_tf: TransferFunction,
-    ) -> anyhow::Result<(volslice::Volume, TransferFunction)> {
+    ) -> anyhow::Result<(
+        volslice::Volume,
+        TransferFunction,
+        Option<volslice::scene::labels::LabelTable>,
+    )> {
         use volslice::scene::labels::{looks_like_labels, LabelTable, VolumeKind};
         // A 3D Slicer segmentation names its segments (value, name, colour) in its header.
         let segments = match &self.volume {
@@ -235,17 +252,15 @@ impl SceneArgs {
                     t.display()
                 );
             }
-            return Ok((volume, default_tf));
+            return Ok((volume, default_tf, None));
         }
         let table = match (&self.labels_table, segments) {
             (Some(path), _) => LabelTable::from_file(path)?,
             (None, Some(table)) => table,
             (None, None) => LabelTable::default_for(&volume)?,
         };
-        Ok((
-            volume.with_kind(VolumeKind::Labels)?,
-            table.transfer_function()?,
-        ))
+        let tf = table.transfer_function()?;
+        Ok((volume.with_kind(VolumeKind::Labels)?, tf, Some(table)))
     }
 
     /// The transfer function of `--tf`, if given.

@@ -29,9 +29,10 @@ pub(crate) struct ViewArgs {
     /// where it has room].
     #[arg(long)]
     pub(crate) size: Option<String>,
-    /// Self-test: drag the volume, switch the method, enable a clipping plane and a crop,
-    /// write a screenshot of the window to this PNG and exit (0 when the drag rotated, the
-    /// switch took and the cut and the crop covered fewer pixels).
+    /// Self-test: drag the volume, switch the method, enable a clipping plane and a crop (and
+    /// for a label map hide its first visible label), write a screenshot of the window to
+    /// this PNG and exit (0 when the drag rotated, the switch took, and the cut, the crop and
+    /// the hidden label each covered fewer pixels).
     #[arg(long)]
     pub(crate) autotest: Option<PathBuf>,
 }
@@ -48,9 +49,12 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
         );
     }
     let size = a.size.as_deref().map(parse_size).transpose()?;
-    let scene = a.scene.scene()?;
+    let (scene, labels) = a.scene.scene_and_labels()?;
     eprintln!("volslice view: {}", SceneArgs::describe(&scene));
     let mut options = ViewerOptions::new(scene);
+    // A label map's table, for the panel's Labels section (none where --tf replaced it: the
+    // section then starts from the default table, the scene from --tf until the first edit).
+    options.labels = labels;
     options.settings = Settings {
         method,
         format: match parse_format(&a.format)? {

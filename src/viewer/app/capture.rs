@@ -78,14 +78,18 @@ impl Running {
     /// The self-test: after startup, a pointer drag on the volume (through egui's input, the
     /// same path as the mouse), a method switch (the same action as the method box), the
     /// clipping plane and a crop enabled (the settings the clip section writes; the covered
-    /// pixels counted before and after), a few frames, then a screenshot and exit.
+    /// pixels counted before and after), for a label map its first visible label hidden (the
+    /// edit the Labels section makes; the covered pixels counted after), a few frames, then a
+    /// screenshot and exit.
     pub(super) fn drive_autotest(&mut self, raw: &mut egui::RawInput) {
         let center = self.view_center;
         // The frames that count the covered pixels (the last frame's, read back first).
         let next = self.autotest.as_ref().map_or(0, |t| t.frame + 1);
-        let covered = matches!(next, 15 | 17)
+        let covered = matches!(next, 15 | 17 | 21)
             .then(|| self.covered_pixels())
             .flatten();
+        // A label map's self-test goes on to hide a label, then takes the screenshot.
+        let screenshot_at = if self.labels.is_some() { 22 } else { 18 };
         let Some(t) = self.autotest.as_mut() else {
             return;
         };
@@ -135,7 +139,24 @@ impl Running {
                 t.cut = Some((self.settings.clip, self.settings.crop));
             }
             17 => t.covered_after = covered,
-            18 => self.actions.push(Action::Screenshot(Some(t.out.clone()))),
+            19 => {
+                if let Some(editor) = self.labels.as_mut() {
+                    let first = editor.table().entries().iter().find(|e| e.visible);
+                    let hidden = match first.map(|e| e.value) {
+                        Some(v) => editor
+                            .set_visible(v, false)
+                            .and_then(|()| editor.apply(&mut self.scene))
+                            .map(|()| v),
+                        None => Err(Error::param("autotest", "no visible label to hide")),
+                    };
+                    match hidden {
+                        Ok(v) => t.hidden_label = Some(v),
+                        Err(e) => self.status = format!("error: {e}"),
+                    }
+                }
+            }
+            21 => t.covered_hidden = covered,
+            f if f == screenshot_at => self.actions.push(Action::Screenshot(Some(t.out.clone()))),
             _ => {}
         }
     }
@@ -208,6 +229,34 @@ impl Running {
                      {before} -> {after}"
                 ),
             ));
+        }
+        if let Some(editor) = &self.labels {
+            let hidden = t.covered_hidden.unwrap_or(0);
+            let Some(v) = t.hidden_label else {
+                return Err(Error::param(
+                    "autotest",
+                    format!("no label was hidden (status {:?})", self.status),
+                ));
+            };
+            println!(
+                "autotest: label map of {} labels, label {v} hidden: covered pixels {after} -> \
+                 {hidden}",
+                editor.table().entries().len()
+            );
+            let gone = editor.table().entry(v).is_some_and(|e| !e.visible)
+                && self.scene.transfer_function().eval(v as f64).1 == 0.0;
+            if !gone {
+                return Err(Error::param(
+                    "autotest",
+                    format!("hiding label {v} did not reach the transfer function"),
+                ));
+            }
+            if hidden >= after {
+                return Err(Error::param(
+                    "autotest",
+                    format!("hiding label {v} did not uncover pixels: covered {after} -> {hidden}"),
+                ));
+            }
         }
         Ok(())
     }

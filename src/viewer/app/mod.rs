@@ -17,6 +17,7 @@ use crate::scene::classification::ClassificationChoice;
 use crate::scene::Scene;
 
 use super::controls::{FrameTimes, Histogram, Orbit, Settings, ViewerMode, VIEWER_METHODS};
+use super::labels::LabelEditor;
 use super::tf_editor::TfEditor;
 use super::volume_view::VolumeView;
 use super::ViewerOptions;
@@ -71,6 +72,8 @@ struct Running {
     applied: Settings,
     histogram: Histogram,
     tf_editor: TfEditor,
+    /// The "Labels" section, for a label map (which the scalar editor then leaves alone).
+    labels: Option<LabelEditor>,
     times: FrameTimes,
     volume_times: FrameTimes,
     /// Volume image size in physical pixels, as the last layout left it.
@@ -102,6 +105,9 @@ struct Autotest {
     /// Covered pixels of the volume frame before and after the cut.
     covered_before: Option<usize>,
     covered_after: Option<usize>,
+    /// For a label map: the label the self-test hid, and the covered pixels after.
+    hidden_label: Option<i64>,
+    covered_hidden: Option<usize>,
     started: Instant,
 }
 
@@ -315,6 +321,7 @@ impl Running {
         settings.validate()?;
         let view = VolumeView::new(&ctx)?;
         let scene = options.scene;
+        let labels = start_labels(&scene, &settings, options.labels)?;
         let histogram = Histogram::of(scene.whole_volume(), 128);
         let base_camera = scene.camera;
         let orbit = Orbit::from_camera(&base_camera);
@@ -327,6 +334,8 @@ impl Running {
             cut: None,
             covered_before: None,
             covered_after: None,
+            hidden_label: None,
+            covered_hidden: None,
             started: Instant::now(),
         });
         Ok(Running {
@@ -348,6 +357,7 @@ impl Running {
             applied: settings,
             histogram,
             tf_editor: TfEditor::default(),
+            labels,
             times: FrameTimes::new(120),
             volume_times: FrameTimes::new(120),
             view_size: (size.width.max(1), size.height.max(1)),
@@ -614,12 +624,19 @@ impl Running {
     }
 
     pub(super) fn open(&mut self, path: &Path) {
-        match crate::io::read_volume(path) {
-            Ok(v) => {
-                let tf = crate::scene::transfer::presets::for_volume(&v);
+        match read_for_view(path) {
+            Ok((v, tf, table)) => {
                 self.histogram = Histogram::of(&v, 128);
                 let camera = self.scene.camera;
                 let light = self.scene.light();
+                self.labels = table.map(|t| LabelEditor::new(t, &v));
+                if self.labels.is_some() {
+                    // A label map is composite and post-classified only.
+                    self.settings.mode = ViewerMode::Composite;
+                    if self.settings.classification == ClassificationChoice::PreIntegrated {
+                        self.settings.classification = ClassificationChoice::Auto;
+                    }
+                }
                 self.scene = Scene::new(Arc::new(v), tf)
                     .with_camera(camera)
                     .with_light(light);
@@ -635,6 +652,71 @@ impl Running {
                     .set_title(&format!("volslice view - {}", path.display()));
             }
             Err(e) => self.status = format!("cannot open {}: {e}", path.display()),
+        }
+    }
+}
+
+/// The "Labels" section the viewer starts with: `given` (or the default table) for a label
+/// map, whose settings must then be composite and not pre-integrated; `None` for a scalar
+/// volume, for which a table is refused.
+fn start_labels(
+    scene: &Scene,
+    settings: &Settings,
+    given: Option<crate::scene::labels::LabelTable>,
+) -> Result<Option<LabelEditor>> {
+    let volume = scene.whole_volume();
+    if !volume.is_labels() {
+        if given.is_some() {
+            return Err(Error::param(
+                "labels",
+                "a label table was given for a volume that is not a label map",
+            ));
+        }
+        return Ok(None);
+    }
+    if settings.mode != ViewerMode::Composite {
+        return Err(Error::Unsupported(format!(
+            "a label map renders in composite mode only, not --mode {}",
+            settings.mode.name()
+        )));
+    }
+    crate::scene::labels::check_scene(scene, settings.classification)?;
+    let table = match given {
+        Some(t) => t,
+        None => crate::scene::labels::LabelTable::default_for(volume)?,
+    };
+    Ok(Some(LabelEditor::new(table, volume)))
+}
+
+/// A dropped file read as the command line's `--labels auto` reads it: a label map (its
+/// segment table where a `.seg.nrrd` header names one, else the default table) when
+/// [`crate::scene::labels::auto_table`] takes it for one, else a scalar volume with its preset.
+fn read_for_view(
+    path: &Path,
+) -> Result<(
+    crate::scene::volume::Volume,
+    crate::TransferFunction,
+    Option<crate::scene::labels::LabelTable>,
+)> {
+    use crate::scene::labels::{auto_table, VolumeKind};
+    let v = crate::io::read_volume(path)?;
+    let nrrd = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("nrrd") || e.eq_ignore_ascii_case("nhdr"));
+    let segments = if nrrd {
+        crate::io::read_segment_table(path)?
+    } else {
+        None
+    };
+    match auto_table(&v, segments)? {
+        Some(table) => {
+            let tf = table.transfer_function()?;
+            Ok((v.with_kind(VolumeKind::Labels)?, tf, Some(table)))
+        }
+        None => {
+            let tf = crate::scene::transfer::presets::for_volume(&v);
+            Ok((v, tf, None))
         }
     }
 }

@@ -94,7 +94,9 @@ impl Running {
             gpu,
             egui::Checkbox::new(&mut s.empty_space_skipping, "empty-space skipping"),
         );
-        ui.add_enabled_ui(gpu, |ui| {
+        // A label map is post-classified and composite only (check_scene refuses the rest).
+        let labels = self.labels.is_some();
+        ui.add_enabled_ui(gpu && !labels, |ui| {
             egui::ComboBox::from_label("classification")
                 .selected_text(s.classification.name())
                 .show_ui(ui, |ui| {
@@ -108,13 +110,17 @@ impl Running {
                 });
         });
         ui.label("mode");
-        egui::ComboBox::from_id_salt("volslice mode")
-            .selected_text(s.mode.name())
-            .show_ui(ui, |ui| {
-                for m in ViewerMode::ALL {
-                    ui.selectable_value(&mut s.mode, m, m.name());
-                }
-            });
+        ui.add_enabled_ui(!labels, |ui| {
+            egui::ComboBox::from_id_salt("volslice mode")
+                .selected_text(s.mode.name())
+                .show_ui(ui, |ui| {
+                    for m in ViewerMode::ALL {
+                        ui.selectable_value(&mut s.mode, m, m.name());
+                    }
+                })
+                .response
+                .on_disabled_hover_text("a label map renders in composite mode only");
+        });
         if s.mode == ViewerMode::Isosurface {
             let (lo, hi) = self.scene.whole_volume().value_range();
             let mut v = s.iso_value.unwrap_or(0.5 * (lo + hi));
@@ -133,12 +139,16 @@ impl Running {
             }
         });
         ui.separator();
-        ui.label("transfer function");
-        if let Some(tf) = self
-            .tf_editor
-            .ui(ui, self.scene.transfer_function(), &self.histogram)
-        {
-            self.scene.set_transfer_function(tf);
+        if self.labels.is_some() {
+            self.label_controls(ui);
+        } else {
+            ui.label("transfer function");
+            if let Some(tf) = self
+                .tf_editor
+                .ui(ui, self.scene.transfer_function(), &self.histogram)
+            {
+                self.scene.set_transfer_function(tf);
+            }
         }
         ui.separator();
         let v = self.scene.whole_volume();
@@ -239,6 +249,29 @@ impl Running {
             b = whole;
         }
         self.settings.crop = (!b.is_whole(dims)).then_some(b);
+    }
+
+    /// The "Labels" section of a label map (in place of the scalar transfer-function editor,
+    /// which would overwrite the categorical one): each label's visibility, colour and
+    /// opacity; an edit rebuilds the scene's transfer function from the table, a refused one
+    /// goes to the status line.
+    pub(super) fn label_controls(&mut self, ui: &mut egui::Ui) {
+        let Some(editor) = self.labels.as_mut() else {
+            return;
+        };
+        ui.strong("labels");
+        ui.label("visible, colour (linear RGB), opacity per label");
+        let applied = editor.ui(ui).and_then(|changed| {
+            if changed {
+                editor.apply(&mut self.scene)
+            } else {
+                Ok(())
+            }
+        });
+        if let Err(e) = applied {
+            self.status = format!("error: {e}");
+            log::warn!("viewer: {e}");
+        }
     }
 
     /// stats.js-style readout: the last frames as bars, the last frame and their median.
