@@ -225,11 +225,9 @@ fn stack_label(uv: vec2<f32>, g: f32) -> f32 {
     var k: array<f32, 8>;
     var w: array<f32, 8>;
     for (var c = 0u; c < 8u; c += 1u) {
-        let pick = vec3<bool>((c & 1u) != 0u, (c & 2u) != 0u, (c & 4u) != 0u);
-        let wc = select(1.0 - f, f, pick);
-        w[c] = wc.x * wc.y * wc.z;
-        let at = select(i0, i1, pick);
-        let t = texel_value(layer_sample((at.xy + 0.5) / vec2<f32>(nu, nv), i32(at.z)));
+        let q = cell_corner(c, i0, i1, f);
+        w[c] = q.w;
+        let t = texel_value(layer_sample((q.xy + 0.5) / vec2<f32>(nu, nv), i32(q.z)));
         k[c] = round(t * scene.mode.w);
     }
     return label_winner(k, w);

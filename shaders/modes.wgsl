@@ -14,6 +14,15 @@ override MODE: u32 = 0u;
 // Bisection steps that refine an isosurface crossing between the two samples that bracket it,
 // before the final linear interpolation (0: the interpolation alone; Isosurface::refinement).
 override ISO_REFINE: u32 = 4u;
+// Corner c of the cell from voxel i0 to voxel i1 (bit a of c: the upper voxel along axis a):
+// xyz its voxel, w its trilinear weight at the cell fraction f. What the label samplers
+// (sample_volume, stack_label) read the 8 voxels around a sample by.
+fn cell_corner(c: u32, i0: vec3<f32>, i1: vec3<f32>, f: vec3<f32>) -> vec4<f32> {
+    let pick = vec3<bool>((c & 1u) != 0u, (c & 2u) != 0u, (c & 4u) != 0u);
+    let w = select(1.0 - f, f, pick);
+    return vec4<f32>(select(i0, i1, pick), w.x * w.y * w.z);
+}
+
 // The label of the 8 voxels around continuous voxel coordinate g (integer = voxel centre)
 // whose trilinearly interpolated indicator is largest, ties to the smaller; `corner(i)` reads
 // the normalised value of voxel i exactly (a filtered fetch at its centre, rounded to the

@@ -68,10 +68,9 @@ fn sample_volume(tc: vec3<f32>) -> f32 {
         var k: array<f32, 8>;
         var w: array<f32, 8>;
         for (var c = 0u; c < 8u; c += 1u) {
-            let pick = vec3<bool>((c & 1u) != 0u, (c & 2u) != 0u, (c & 4u) != 0u);
-            let wc = select(1.0 - f, f, pick);
-            w[c] = wc.x * wc.y * wc.z;
-            k[c] = round(trilinear_volume((select(i0, i1, pick) + 0.5) / n) * scene.mode.w);
+            let q = cell_corner(c, i0, i1, f);
+            w[c] = q.w;
+            k[c] = round(trilinear_volume((q.xyz + 0.5) / n) * scene.mode.w);
         }
         return label_winner(k, w);
     }

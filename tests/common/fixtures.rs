@@ -4,9 +4,9 @@ use std::sync::Arc;
 
 use volslice::gpu::bricks::Bricking;
 use volslice::gpu::FormatChoice;
-use volslice::methods::axis_aligned::AxisAlignedOptions;
-use volslice::methods::raycast::RaycastOptions;
-use volslice::methods::view_aligned::ViewAlignedOptions;
+use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
+use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
+use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, ControlPoint, Light, ScalarData, Scene, TransferFunction, Volume};
 
@@ -167,4 +167,25 @@ pub(crate) fn accurate_raycast(ctx: &volslice::gpu::GpuContext) -> RaycastOption
         VolumeFormat::R16Float
     });
     o
+}
+
+/// Every GPU method at its defaults on `ctx`, named as on the command line: what a test of a
+/// feature every method must carry (clipping, label maps) renders with.
+pub(crate) fn default_gpu_methods(
+    ctx: &volslice::gpu::GpuContext,
+) -> Vec<(&'static str, Box<dyn volslice::Renderer>)> {
+    vec![
+        (
+            "raycast",
+            Box::new(RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap()),
+        ),
+        (
+            "axis",
+            Box::new(AxisAlignedRenderer::new(ctx, AxisAlignedOptions::default()).unwrap()),
+        ),
+        (
+            "view",
+            Box::new(ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap()),
+        ),
+    ]
 }

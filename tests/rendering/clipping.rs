@@ -115,21 +115,7 @@ fn gpu_methods_are_the_closed_form_of_the_clipped_ray(backend: &Backend) {
 }
 
 fn methods(backend: &Backend) -> Vec<(&'static str, Box<dyn Renderer>)> {
-    let ctx = &backend.ctx;
-    vec![
-        (
-            "raycast",
-            Box::new(RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap()),
-        ),
-        (
-            "axis",
-            Box::new(AxisAlignedRenderer::new(ctx, AxisAlignedOptions::default()).unwrap()),
-        ),
-        (
-            "view",
-            Box::new(ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap()),
-        ),
-    ]
+    crate::common::fixtures::default_gpu_methods(&backend.ctx)
 }
 
 /// On the slab phantom (smooth layers) cut by an oblique plane, at 0.25 and 0.1 voxel, every

@@ -144,21 +144,7 @@ fn reference_shows_no_false_label() {
 }
 
 fn methods(backend: &Backend) -> Vec<(&'static str, Box<dyn Renderer>)> {
-    let ctx = &backend.ctx;
-    vec![
-        (
-            "raycast",
-            Box::new(RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap()),
-        ),
-        (
-            "axis",
-            Box::new(AxisAlignedRenderer::new(ctx, AxisAlignedOptions::default()).unwrap()),
-        ),
-        (
-            "view",
-            Box::new(ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap()),
-        ),
-    ]
+    crate::common::fixtures::default_gpu_methods(&backend.ctx)
 }
 
 /// Every GPU method at its defaults: no false label at any view or step, and near the
