@@ -502,6 +502,26 @@ fn scanner_jitter_loads_at_the_mean_spacing() {
     }
 }
 
+/// PixelData whose length does not match Columns x Rows x BitsAllocated / 8 is an error naming
+/// both numbers (issue 37: 8 bits allocated over twice the bytes was read as garbage); one
+/// byte of padding (DICOM's even length) is not.
+fn pixel_data_length_must_match() {
+    let dir = tmp();
+    write_series(dir.path(), 3, |k| Slice {
+        samples: Samples::U8(vec![7; 2 * ROWS * COLS]),
+        ..Slice::axial(k)
+    });
+    let msg = format_error(read_dicom(dir.path(), None));
+    assert_mentions(
+        &msg,
+        &[
+            &format!("holds {} bytes", 2 * ROWS * COLS),
+            &format!("need {}", ROWS * COLS),
+            "BitsAllocated",
+        ],
+    );
+}
+
 /// A missing slice is named by its gap and the positions around it.
 fn missing_slice_named() {
     let dir = tmp();
@@ -1063,6 +1083,7 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(rescale_native_or_f32),
         cpu!(jittered_positions_within_tolerance),
         cpu!(scanner_jitter_loads_at_the_mean_spacing),
+        cpu!(pixel_data_length_must_match),
         cpu!(missing_slice_named),
         cpu!(two_series_listed_then_picked),
         cpu!(malformed_series_refused),

@@ -254,11 +254,15 @@ pub(super) fn decode_slice(
     let size = usize::from(s.bits_allocated / 8);
     let per_slice = (s.columns as usize) * (s.rows as usize);
     let need = per_slice * size;
-    if bytes.len() < need {
+    // DICOM pads an odd length with one byte; more than that means the header's size or
+    // BitsAllocated does not describe the data (issue 37: 8 bits allocated over twice the
+    // bytes was read as garbage).
+    if bytes.len() < need || bytes.len() > need + 1 {
         return Err(format_err(
             path,
             format!(
-                "{name}: the pixel data holds {} bytes, {}x{} samples of {} bits need {need}",
+                "{name}: the pixel data holds {} bytes, but {}x{} samples of {} bits \
+                 (Columns x Rows, BitsAllocated) need {need}",
                 bytes.len(),
                 s.columns,
                 s.rows,
