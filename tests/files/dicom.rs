@@ -716,6 +716,25 @@ fn malformed_series_refused() {
         )]),
         &["BitsAllocated 32", "8- and 16-bit"],
     );
+    // Issue 37: each named by its attribute, before anything derived from it fails.
+    refused(
+        2,
+        &with(vec![(
+            tags::RESCALE_SLOPE,
+            VR::DS,
+            PrimitiveValue::from("1e300"),
+        )]),
+        &["RescaleSlope 1e300", "f32"],
+    );
+    refused(
+        2,
+        &with(vec![(
+            tags::PIXEL_SPACING,
+            VR::DS,
+            PrimitiveValue::from("1e20\\1e20"),
+        )]),
+        &["PixelSpacing", "beyond"],
+    );
     refused(
         2,
         &with(vec![(

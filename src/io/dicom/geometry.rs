@@ -3,6 +3,9 @@
 
 use super::*;
 
+/// The widest pixel a DICOM image is read with: 100 m (a PixelSpacing beyond is damage).
+const MAX_PIXEL_SPACING_MM: f64 = 1e5;
+
 /// What one slice says about its geometry and samples, checked.
 pub(super) struct Slice {
     pub(super) image: Image,
@@ -136,11 +139,26 @@ pub(super) fn parse_slice(path: &Path, image: Image) -> Result<Slice> {
             "RescaleSlope is 0: every sample would be the intercept".into(),
         ));
     }
+    // Every stored value (at most 16 bits) rescaled must be a finite f32 (issue 37: a slope of
+    // 1e300 surfaced as "sample 60 is inf", naming neither the attribute nor the file).
+    if !(slope.abs() * 65536.0 + intercept.abs() < f64::from(f32::MAX)) {
+        return Err(err(format!(
+            "RescaleSlope {slope:e} and RescaleIntercept {intercept:e} take 16-bit samples past \
+             the f32 range"
+        )));
+    }
     let pixel_spacing =
         floats(&image, tags::PIXEL_SPACING, "PixelSpacing", 2, path)?.map(|v| [v[0], v[1]]);
     if let Some(ps) = pixel_spacing {
         if ps.iter().any(|&s| s <= 0.0) {
             return Err(err(format!("PixelSpacing {ps:?} is not positive")));
+        }
+        // Checked before any test that scales by the pixel (issue 37: 1e20 was reported as
+        // two slices at one position).
+        if ps.iter().any(|&s| !(s <= MAX_PIXEL_SPACING_MM)) {
+            return Err(err(format!(
+                "PixelSpacing {ps:?} is beyond {MAX_PIXEL_SPACING_MM} mm per pixel"
+            )));
         }
     }
     let iop = floats(
