@@ -141,7 +141,8 @@ pub(super) fn parse_slice(path: &Path, image: Image) -> Result<Slice> {
     }
     // Every stored value (at most 16 bits) rescaled must be a finite f32 (issue 37: a slope of
     // 1e300 surfaced as "sample 60 is inf", naming neither the attribute nor the file).
-    if !(slope.abs() * 65536.0 + intercept.abs() < f64::from(f32::MAX)) {
+    let reach = slope.abs() * 65536.0 + intercept.abs();
+    if reach.is_nan() || reach >= f64::from(f32::MAX) {
         return Err(err(format!(
             "RescaleSlope {slope:e} and RescaleIntercept {intercept:e} take 16-bit samples past \
              the f32 range"
@@ -155,7 +156,7 @@ pub(super) fn parse_slice(path: &Path, image: Image) -> Result<Slice> {
         }
         // Checked before any test that scales by the pixel (issue 37: 1e20 was reported as
         // two slices at one position).
-        if ps.iter().any(|&s| !(s <= MAX_PIXEL_SPACING_MM)) {
+        if ps.iter().any(|&s| s.is_nan() || s > MAX_PIXEL_SPACING_MM) {
             return Err(err(format!(
                 "PixelSpacing {ps:?} is beyond {MAX_PIXEL_SPACING_MM} mm per pixel"
             )));
