@@ -204,8 +204,11 @@ impl Layout {
                 format!("unknown NIfTI datatype code {}", header.datatype),
             )
         })?;
-        let mut spacing = spacing(path, &header)?;
+        // pixdim, then the sform's column lengths where it has them (which stand in for a
+        // pixdim of 0, as nibabel and ITK read it), then checked.
+        let mut spacing = [1, 2, 3].map(|i| f64::from(header.pixdim[i]).abs());
         let orientation = orientation(path, &header, &mut spacing)?;
+        check_spacing(path, &header, &spacing)?;
         let scaling = scaling(path, &header)?;
 
         let n = voxel_count(path, dims)?;
@@ -312,7 +315,8 @@ fn orientation(
                 // f32 rounding (writers store both from one number), pixdim's value is kept, so
                 // that 4 mm stays 4 and not 3.99999992.
                 for (s, l) in spacing.iter_mut().zip(lengths) {
-                    if (*s - l).abs() > 1e-6 * l {
+                    let unusable = !(s.is_finite() && *s > 0.0);
+                    if unusable || (*s - l).abs() > 1e-6 * l {
                         *s = l;
                     }
                 }
@@ -488,24 +492,23 @@ fn dims(path: &Path, h: &NiftiHeader) -> Result<[u32; 3]> {
     Ok([1, 2, 3].map(|i| u32::from(h.dim[i])))
 }
 
-fn spacing(path: &Path, h: &NiftiHeader) -> Result<[f64; 3]> {
-    let mut out = [0.0; 3];
-    for (axis, s) in out.iter_mut().enumerate() {
-        let p = h.pixdim[axis + 1];
-        let v = f64::from(p).abs();
+/// Refuses a spacing that is not finite and positive: pixdim's, where no sform gave one.
+fn check_spacing(path: &Path, h: &NiftiHeader, spacing: &[f64; 3]) -> Result<()> {
+    for (axis, &v) in spacing.iter().enumerate() {
         if !(v.is_finite() && v > 0.0) {
             return Err(format_err(
                 path,
                 format!(
-                    "pixdim[{}] (the {} spacing) is {p}; it must be finite and non-zero",
+                    "pixdim[{}] (the {} spacing) is {}, and no sform gives it; it must be \
+                     finite and non-zero",
                     axis + 1,
-                    ["x", "y", "z"][axis]
+                    ["x", "y", "z"][axis],
+                    h.pixdim[axis + 1]
                 ),
             ));
         }
-        *s = v;
     }
-    Ok(out)
+    Ok(())
 }
 
 /// `(slope, inter)` to apply, or `None` for samples in their stored values.

@@ -1134,6 +1134,22 @@ fn nifti_bad_files() {
     let p = write(d.path(), "short.nii", &good().bytes(&[])[..200]);
     assert_mentions(&format_error(read_nifti(&p)), &["truncated", "header"]);
 
+    // pixdim 0 where a valid sform gives the spacing is read with the sform's (issue 37:
+    // nibabel and ITK read it); without an sform it is refused, naming pixdim.
+    let mut nii = good();
+    nii.pixdim = [1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0];
+    nii.sform = Some([
+        [2.0, 0.0, 0.0, -3.0],
+        [0.0, 3.0, 0.0, -4.0],
+        [0.0, 0.0, 4.0, -5.0],
+    ]);
+    let d = tmp();
+    let p = write(d.path(), "sform.nii", &nii.bytes(&data));
+    let v = read_nifti(&p).expect("pixdim 0 with an sform");
+    assert_eq!(v.spacing().to_array(), [2.0, 3.0, 4.0]);
+    nii.sform = None;
+    assert_mentions(&nii_error(&nii, &data), &["pixdim[1]", "no sform"]);
+
     // An infinite qoffset names the offset (issue 37: it was called "not a rotation").
     let mut nii = good();
     nii.qform = Some(([0.0, 0.0, 0.0], [0.0, f32::INFINITY, 0.0]));
