@@ -913,6 +913,31 @@ fn jpeg_baseline() {
     assert!(worst <= 6.0, "JPEG samples {worst} grey levels off");
 }
 
+/// A JPEG frame header claiming another size than Columns x Rows is refused before decoding
+/// (issue 37: one claiming 65535x65535 for an 8x8 image made the decoder allocate 4 GiB).
+fn jpeg_frame_size_checked_before_decoding() {
+    use dicom_pixeldata::Transcode;
+    let dir = tmp();
+    for p in write_series(dir.path(), 2, Slice::axial) {
+        let mut obj = dicom_object::open_file(&p).expect("reopen");
+        obj.transcode(&dicom_transfer_syntax_registry::entries::JPEG_BASELINE.erased())
+            .expect("encode JPEG baseline");
+        obj.write_to_file(&p).expect("rewrite");
+        // Baseline SOF0: FF C0, length, precision, then height and width.
+        let mut bytes = std::fs::read(&p).unwrap();
+        let at = bytes
+            .windows(2)
+            .position(|w| w == [0xFF, 0xC0])
+            .expect("a SOF0 marker");
+        bytes[at + 5..at + 9].copy_from_slice(&[0xFF, 0xFF, 0xFF, 0xFF]);
+        std::fs::write(&p, bytes).unwrap();
+    }
+    let start = std::time::Instant::now();
+    let msg = format_error(read_dicom(dir.path(), None));
+    assert_mentions(&msg, &["JPEG frame header", "65535x65535", "6x5"]);
+    assert!(start.elapsed().as_secs() < 5, "took {:?}", start.elapsed());
+}
+
 /// Headers asking for more voxels than volslice accepts are refused before any pixel data is
 /// decoded or samples allocated.
 fn absurd_sizes_refused_before_allocating() {
@@ -1103,6 +1128,7 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(jittered_positions_within_tolerance),
         cpu!(scanner_jitter_loads_at_the_mean_spacing),
         cpu!(pixel_data_length_must_match),
+        cpu!(jpeg_frame_size_checked_before_decoding),
         cpu!(missing_slice_named),
         cpu!(two_series_listed_then_picked),
         cpu!(malformed_series_refused),

@@ -211,6 +211,61 @@ impl Crop {
     }
 }
 
+/// Refuses encapsulated JPEG (or JPEG-LS) pixel data whose own frame header gives another
+/// size than Columns x Rows, before decoding it: a decoder allocates from that header (issue
+/// 37: a 942-byte file whose JPEG claimed 65535x65535 for an 8x8 image asked for 4 GiB).
+fn check_encoded_frame(path: &Path, name: &str, obj: &DefaultDicomObject, s: &Slice) -> Result<()> {
+    let Ok(element) = obj.element(tags::PIXEL_DATA) else {
+        return Ok(());
+    };
+    let Some(fragment) = element.value().fragments().and_then(|f| f.first()) else {
+        return Ok(());
+    };
+    if let Some((w, h)) = jpeg_frame_size(fragment) {
+        if (w, h) != (s.columns, s.rows) {
+            return Err(format_err(
+                path,
+                format!(
+                    "{name}: the JPEG frame header gives {w}x{h} pixels, but Columns x Rows is \
+                     {}x{}: the pixel data is damaged (not decoded)",
+                    s.columns, s.rows
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The width and height a JPEG stream's start-of-frame header gives (baseline, extended,
+/// progressive, lossless, JPEG-LS), walking its segments from SOI; `None` where the bytes are
+/// no JPEG stream or end before a frame header.
+fn jpeg_frame_size(b: &[u8]) -> Option<(u32, u32)> {
+    if b.get(..2)? != [0xFF, 0xD8] {
+        return None;
+    }
+    let mut i = 2;
+    loop {
+        while *b.get(i)? == 0xFF && *b.get(i + 1)? == 0xFF {
+            i += 1; // fill bytes
+        }
+        if *b.get(i)? != 0xFF {
+            return None;
+        }
+        let marker = *b.get(i + 1)?;
+        let len = usize::from(u16::from_be_bytes([*b.get(i + 2)?, *b.get(i + 3)?]));
+        let is_sof = matches!(marker, 0xC0..=0xCF) && !matches!(marker, 0xC4 | 0xC8 | 0xCC);
+        if is_sof || marker == 0xF7 {
+            let h = u16::from_be_bytes([*b.get(i + 5)?, *b.get(i + 6)?]);
+            let w = u16::from_be_bytes([*b.get(i + 7)?, *b.get(i + 8)?]);
+            return Some((u32::from(w), u32::from(h)));
+        }
+        if marker == 0xDA || len < 2 {
+            return None; // the scan starts before any frame header
+        }
+        i += 2 + len;
+    }
+}
+
 /// Decodes one slice and returns the smallest and largest of its stored values (bits outside
 /// BitsStored dropped, the sign extended); with `out`, appends those of the crop.
 pub(super) fn decode_slice(
@@ -225,6 +280,7 @@ pub(super) fn decode_slice(
             format!("{name}: not a readable DICOM file: {}", chain(&e)),
         )
     })?;
+    check_encoded_frame(path, name, &obj, s)?;
     let decoded = guarded(path, name, || obj.decode_pixel_data())?.map_err(|e| {
         format_err(
             path,
