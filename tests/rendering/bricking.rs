@@ -114,6 +114,21 @@ fn plan_bricks_only_where_needed() {
     };
     let b = BrickLayout::plan([256, 256, 256], apron, 2048, 4, &budget).unwrap();
     assert!(!b.is_single() && b.len() >= 8, "{:?}", b.counts());
+    // The bricks follow the budget: eight of them fit in it (issue 37: a budget under one
+    // 128^3 brick was refused, asking for a smaller --brick-size).
+    for budget_bytes in [1u64 << 20, 256 << 10] {
+        let budget = Bricking {
+            memory_budget: Some(budget_bytes),
+            ..none
+        };
+        let b = BrickLayout::plan([256, 256, 256], apron, 2048, 4, &budget).unwrap();
+        let brick = b.brick(0);
+        let side = (brick.hi[0] - brick.lo[0] + 2 * apron[0]).next_power_of_two();
+        assert!(
+            8 * u64::from(side).pow(3) * 4 <= budget_bytes,
+            "{budget_bytes} bytes: bricks of {side}^3 texels"
+        );
+    }
     for (bad, what) in [
         (
             Bricking {

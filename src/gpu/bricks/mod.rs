@@ -280,7 +280,19 @@ impl BrickLayout {
             None if fits && !over_budget => return Ok(BrickLayout::single(dims)),
             None => [0, 1, 2].map(|a| {
                 let most = if over_budget {
-                    BUDGET_BRICK.min(top).saturating_sub(2 * apron[a]).max(1)
+                    // The brick's texture side from the budget (issue 37: a budget under one
+                    // 128^3 brick was refused asking for a smaller --brick-size): halved
+                    // until eight bricks fit, so that bricks can stream through it, while a
+                    // core remains inside the apron.
+                    let budget = bricking.memory_budget.unwrap_or(u64::MAX);
+                    let widest_apron = apron.iter().copied().max().unwrap_or(0);
+                    let mut side = BUDGET_BRICK.min(top);
+                    while side / 2 > 2 * widest_apron
+                        && 8 * u64::from(side).pow(3) * bytes_per_voxel > budget
+                    {
+                        side /= 2;
+                    }
+                    side.saturating_sub(2 * apron[a]).max(1)
                 } else {
                     largest[a]
                 };
