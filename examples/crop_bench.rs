@@ -10,9 +10,6 @@
 //! `--frames` frames after a warm-up, the GPU memory each frame's renderer held, and the
 //! speed-ups; and checks that the cropped image equals the region rendered alone.
 
-use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
-use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
-use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 use volslice::scene::clip::ClipPlane;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Renderer, Scene, VoxelBox};
@@ -48,17 +45,8 @@ fn time(
 
 /// A renderer of the named GPU method at its defaults.
 fn renderer(ctx: &volslice::gpu::GpuContext, name: &str) -> anyhow::Result<Box<dyn Renderer>> {
-    Ok(match name {
-        "raycast" => Box::new(RaycastRenderer::new(ctx, RaycastOptions::default())?),
-        "axis" => Box::new(AxisAlignedRenderer::new(
-            ctx,
-            AxisAlignedOptions::default(),
-        )?),
-        _ => Box::new(ViewAlignedRenderer::new(
-            ctx,
-            ViewAlignedOptions::default(),
-        )?),
-    })
+    let method: volslice::Method = name.parse()?;
+    Ok(volslice::methods::MethodConfig::default_for(method).renderer(Some(ctx))?)
 }
 
 fn main() -> anyhow::Result<()> {

@@ -10,9 +10,6 @@
 //! Prints, per method, the median GPU time (wall time where the adapter has no timestamps) of
 //! `--frames` frames after a warm-up, and the ratio.
 
-use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
-use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
-use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
 use volslice::scene::labels::{LabelTable, VolumeKind};
 use volslice::{Camera, FrameSpec, Renderer, ScalarData, Scene, Volume};
 
@@ -52,18 +49,10 @@ fn segmentation(n: u32) -> Volume {
     Volume::new([n; 3], [1.0; 3], ScalarData::U8(data)).expect("a valid volume")
 }
 
+/// A renderer of the named GPU method at its defaults.
 fn renderer(ctx: &volslice::gpu::GpuContext, name: &str) -> anyhow::Result<Box<dyn Renderer>> {
-    Ok(match name {
-        "raycast" => Box::new(RaycastRenderer::new(ctx, RaycastOptions::default())?),
-        "axis" => Box::new(AxisAlignedRenderer::new(
-            ctx,
-            AxisAlignedOptions::default(),
-        )?),
-        _ => Box::new(ViewAlignedRenderer::new(
-            ctx,
-            ViewAlignedOptions::default(),
-        )?),
-    })
+    let method: volslice::Method = name.parse()?;
+    Ok(volslice::methods::MethodConfig::default_for(method).renderer(Some(ctx))?)
 }
 
 fn main() -> anyhow::Result<()> {

@@ -50,8 +50,7 @@ pub use self::dicom::{
 };
 pub use self::nifti::{read_nifti, read_nifti_bytes};
 pub use self::nrrd::{
-    read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes, read_segment_table,
-    read_segment_table_bytes,
+    read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes, read_segment_table_bytes,
 };
 pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
 pub use self::vti::{read_vti, read_vti_bytes};
@@ -120,23 +119,40 @@ pub fn quiet_guarded_panics() {
     }));
 }
 
+/// The label table a volume file's header names: a 3D Slicer segmentation's (`.seg.nrrd`,
+/// [`read_segment_table_bytes`] for what is read), `Ok(None)` for a NRRD without segments and
+/// for every other format. What `--labels auto`, `inspect` and the viewer's dropped files ask.
+pub fn read_segment_table(
+    path: impl AsRef<Path>,
+) -> Result<Option<crate::scene::labels::LabelTable>> {
+    let path = path.as_ref();
+    match format_of(path) {
+        Ok(Format::Nrrd) => nrrd::read_segment_table(path),
+        _ => Ok(None),
+    }
+}
+
 /// True for a file with DICOM's preamble (`DICM` at byte 128), whatever its name: archives and
-/// scanners write files without extensions (UIDs, `IM0001`). Only a file without one of the
-/// other formats' extensions is opened to look.
+/// scanners write files without extensions (UIDs, `IM0001`).
 fn has_dicom_preamble(path: &Path) -> bool {
     use std::io::Read;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_lowercase())
-        .unwrap_or_default();
-    let known = [".nrrd", ".nhdr", ".nii", ".nii.gz", ".vti", ".raw"];
-    if known.iter().any(|e| name.ends_with(e)) || !path.is_file() {
-        return false;
-    }
     let mut head = [0u8; 132];
-    std::fs::File::open(path)
-        .and_then(|mut f| f.read_exact(&mut head))
-        .is_ok_and(|_| &head[128..] == b"DICM")
+    path.is_file()
+        && std::fs::File::open(path)
+            .and_then(|mut f| f.read_exact(&mut head))
+            .is_ok_and(|_| &head[128..] == b"DICM")
+}
+
+/// The DICOM format, where this build reads it.
+fn dicom_format(path: &Path) -> Result<Format> {
+    if cfg!(feature = "dicom") {
+        return Ok(Format::Dicom);
+    }
+    Err(format_err(
+        path,
+        "a DICOM series (a folder or a .dcm file), but this build of volslice lacks DICOM \
+         support: build it with the cargo feature `dicom`",
+    ))
 }
 
 /// The format of `path` by its name or, for a file without a known extension, DICOM's
@@ -146,15 +162,8 @@ fn format_of(path: &Path) -> Result<Format> {
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
-    if path.is_dir() || name.ends_with(".dcm") || has_dicom_preamble(path) {
-        if cfg!(feature = "dicom") {
-            return Ok(Format::Dicom);
-        }
-        return Err(format_err(
-            path,
-            "a DICOM series (a folder or a .dcm file), but this build of volslice lacks DICOM \
-             support: build it with the cargo feature `dicom`",
-        ));
+    if path.is_dir() || name.ends_with(".dcm") {
+        return dicom_format(path);
     }
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         Ok(Format::Nrrd)
@@ -168,6 +177,8 @@ fn format_of(path: &Path) -> Result<Format> {
             "a raw brick has no header: give its dims, type, spacing and byte order \
              (io::read_raw, or a RawSpec such as `256x256x128:u16:1x1x2:little`)",
         ))
+    } else if has_dicom_preamble(path) {
+        dicom_format(path)
     } else {
         Err(format_err(
             path,

@@ -4,9 +4,9 @@ use std::sync::Arc;
 
 use volslice::gpu::bricks::Bricking;
 use volslice::gpu::FormatChoice;
-use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
-use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
-use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::methods::axis_aligned::AxisAlignedOptions;
+use volslice::methods::raycast::RaycastOptions;
+use volslice::methods::view_aligned::ViewAlignedOptions;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, ControlPoint, Light, ScalarData, Scene, TransferFunction, Volume};
 
@@ -174,18 +174,12 @@ pub(crate) fn accurate_raycast(ctx: &volslice::gpu::GpuContext) -> RaycastOption
 pub(crate) fn default_gpu_methods(
     ctx: &volslice::gpu::GpuContext,
 ) -> Vec<(&'static str, Box<dyn volslice::Renderer>)> {
-    vec![
-        (
-            "raycast",
-            Box::new(RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap()),
-        ),
-        (
-            "axis",
-            Box::new(AxisAlignedRenderer::new(ctx, AxisAlignedOptions::default()).unwrap()),
-        ),
-        (
-            "view",
-            Box::new(ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap()),
-        ),
-    ]
+    use volslice::methods::MethodConfig;
+    use volslice::Method;
+    [Method::Raycast, Method::AxisAligned, Method::ViewAligned]
+        .map(|m| {
+            let r = MethodConfig::default_for(m).renderer(Some(ctx)).unwrap();
+            (m.name(), r)
+        })
+        .into()
 }

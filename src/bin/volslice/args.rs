@@ -112,13 +112,6 @@ pub(crate) struct SceneArgs {
     pub(crate) crop: Option<String>,
 }
 
-/// True for a `.nrrd` or `.nhdr` path.
-fn is_nrrd(path: &std::path::Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("nrrd") || e.eq_ignore_ascii_case("nhdr"))
-}
-
 /// `--labels`.
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum LabelsArg {
@@ -233,34 +226,37 @@ impl SceneArgs {
         TransferFunction,
         Option<volslice::scene::labels::LabelTable>,
     )> {
-        use volslice::scene::labels::{looks_like_labels, LabelTable, VolumeKind};
+        use volslice::scene::labels::{auto_table, LabelTable, VolumeKind};
         // A 3D Slicer segmentation names its segments (value, name, colour) in its header.
         let segments = match &self.volume {
-            Some(path) if is_nrrd(path) => volslice::io::read_segment_table(path)?,
-            _ => None,
+            Some(path) => volslice::io::read_segment_table(path)?,
+            None => None,
         };
-        let labels = match self.labels {
-            LabelsArg::On => true,
-            LabelsArg::Off => false,
-            LabelsArg::Auto => segments.is_some() || looks_like_labels(&volume),
-        };
-        if !labels {
-            if let Some(t) = &self.labels_table {
-                bail!(
-                    "--labels-table {} applies to a label map, and this volume is not taken for \
-                     one (--labels on)",
-                    t.display()
-                );
+        let table = match (self.labels, &self.labels_table) {
+            (LabelsArg::Off, None) => None,
+            // The file's table or the default, where `auto` takes the volume for a label map.
+            (LabelsArg::Auto, None) => auto_table(&volume, segments)?,
+            (LabelsArg::On, None) => Some(match segments {
+                Some(table) => table,
+                None => LabelTable::default_for(&volume)?,
+            }),
+            (LabelsArg::Auto, Some(path)) if auto_table(&volume, segments)?.is_some() => {
+                Some(LabelTable::from_file(path)?)
             }
-            return Ok((volume, default_tf, None));
-        }
-        let table = match (&self.labels_table, segments) {
-            (Some(path), _) => LabelTable::from_file(path)?,
-            (None, Some(table)) => table,
-            (None, None) => LabelTable::default_for(&volume)?,
+            (LabelsArg::On, Some(path)) => Some(LabelTable::from_file(path)?),
+            (_, Some(path)) => bail!(
+                "--labels-table {} applies to a label map, and this volume is not taken for \
+                 one (--labels on)",
+                path.display()
+            ),
         };
-        let tf = table.transfer_function()?;
-        Ok((volume.with_kind(VolumeKind::Labels)?, tf, Some(table)))
+        match table {
+            Some(table) => {
+                let tf = table.transfer_function()?;
+                Ok((volume.with_kind(VolumeKind::Labels)?, tf, Some(table)))
+            }
+            None => Ok((volume, default_tf, None)),
+        }
     }
 
     /// The transfer function of `--tf`, if given.

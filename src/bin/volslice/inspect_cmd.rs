@@ -42,15 +42,8 @@ const BINS: usize = presets::HISTOGRAM_BINS;
 pub(crate) fn run(a: InspectArgs) -> anyhow::Result<()> {
     let volume = crate::args::read_volume(&a.path, a.raw.as_deref(), a.series.as_deref())?;
     let mut report = Report::of(&volume);
-    let is_nrrd = a
-        .path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("nrrd") || e.eq_ignore_ascii_case("nhdr"));
-    if is_nrrd {
-        report.segments = volslice::io::read_segment_table(&a.path)?;
-        report.labels.0 |= report.segments.is_some();
-    }
+    report.segments = volslice::io::read_segment_table(&a.path)?;
+    report.labels.0 |= report.segments.is_some();
     if !a.no_gpu {
         // The format `--volume-format auto` picks depends on the device's measured filtering.
         report.auto_format = Some(

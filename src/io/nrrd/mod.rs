@@ -192,15 +192,12 @@ pub(crate) fn read_nrrd_window(path: &Path, window: VoxelBox) -> Result<Volume> 
 /// whether it is shown, at [`crate::scene::labels::DEFAULT_LABEL_OPACITY`]. `Ok(None)` for a
 /// file without segments. Segments in several layers (`SegmentN_Layer` above 0: overlapping
 /// segments, one 4D volume) are refused by name. Only the header is read.
-pub fn read_segment_table(
-    path: impl AsRef<Path>,
-) -> Result<Option<crate::scene::labels::LabelTable>> {
-    let path = path.as_ref();
+pub(crate) fn read_segment_table(path: &Path) -> Result<Option<crate::scene::labels::LabelTable>> {
     let (file, _) = open_regular(path)?;
     segment_table_from(path, &mut BufReader::new(file))
 }
 
-/// [`read_segment_table`] from memory: the segments named in the header at the start of
+/// `io::read_segment_table` from memory: the segments named in the header at the start of
 /// `bytes` (a whole `.seg.nrrd`, or its header alone); `name` stands for the file in
 /// messages. What the web page reads a dropped file's table with.
 ///
@@ -221,7 +218,7 @@ pub fn read_segment_table_bytes(
 }
 
 /// The segment table of the header `reader` stands at the start of (see
-/// [`read_segment_table`]).
+/// `io::read_segment_table`).
 fn segment_table_from(
     path: &Path,
     reader: &mut impl BufRead,

@@ -700,16 +700,7 @@ fn read_for_view(
 )> {
     use crate::scene::labels::{auto_table, VolumeKind};
     let v = crate::io::read_volume(path)?;
-    let nrrd = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("nrrd") || e.eq_ignore_ascii_case("nhdr"));
-    let segments = if nrrd {
-        crate::io::read_segment_table(path)?
-    } else {
-        None
-    };
-    match auto_table(&v, segments)? {
+    match auto_table(&v, crate::io::read_segment_table(path)?)? {
         Some(table) => {
             let tf = table.transfer_function()?;
             Ok((v.with_kind(VolumeKind::Labels)?, tf, Some(table)))
