@@ -55,8 +55,7 @@ fn main() -> anyhow::Result<()> {
     let frames = arg("--frames", 7).max(1);
     let p = Phantom::Ct;
     let volume = p.volume(n)?;
-    // The camera fitted to the whole volume, written out, so that the region alone is seen
-    // the same way.
+    // The camera fitted to the whole volume, written out.
     let r = volume.bounding_radius();
     let camera = Camera {
         distance: Some(2.0 * r),
@@ -72,10 +71,17 @@ fn main() -> anyhow::Result<()> {
         lo: [c; 3],
         hi: [c + q; 3],
     };
-    let cropped = whole.clone().with_crop(region)?;
+    // The crop and the region alone from one place: an orthographic eye stands at most just
+    // outside a volume's bounding sphere, the region's for the region alone, so both stand
+    // twice the region's radius away (the same orthographic view as the whole volume's).
+    let near_camera = Camera {
+        distance: Some(2.0 * r / 4.0),
+        ..camera
+    };
+    let cropped = whole.clone().with_crop(region)?.with_camera(near_camera);
     // The region alone, seen from the same place (its centre is the whole volume's).
-    let alone = Scene::new(whole.volume().cropped(region)?, p.transfer_function())
-        .with_camera(whole.camera);
+    let alone =
+        Scene::new(whole.volume().cropped(region)?, p.transfer_function()).with_camera(near_camera);
     // Keeps x + y <= -extent/4: about a quarter of the box's cross-section.
     let clipped = whole.clone().with_clip_planes(vec![ClipPlane::new(
         glam::DVec3::new(1.0, 1.0, 0.0),

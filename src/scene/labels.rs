@@ -169,18 +169,14 @@ pub fn looks_like_labels(volume: &Volume) -> bool {
     if counts.len() < 2 || span as f64 > MAX_LABEL_SPAN {
         return false;
     }
-    let [nx, ny, nz] = volume.held().dims();
+    // The samples held, x fastest: each voxel against its +x neighbour within a row.
+    let data = volume.data();
+    let nx = volume.held().dims()[0] as usize;
     let (mut same, mut pairs) = (0u64, 0u64);
-    for k in 0..nz {
-        for j in 0..ny {
-            for i in 1..nx {
-                pairs += 1;
-                let h = volume.held();
-                let at = |i: u32| volume.voxel(h.lo[0] + i, h.lo[1] + j, h.lo[2] + k);
-                if at(i) == at(i - 1) {
-                    same += 1;
-                }
-            }
+    for i in (0..data.len()).filter(|i| i % nx != 0) {
+        pairs += 1;
+        if data.get(i) == data.get(i - 1) {
+            same += 1;
         }
     }
     pairs > 0 && same * 4 >= pairs * 3
