@@ -2,7 +2,8 @@
 //! at its defaults: a synthetic segmentation `n^3` (u8: 12 labelled balls in a background of
 //! 0), drawn once as a label map (each sample the winning label of its 8 voxels, read one by
 //! one) and once as a scalar volume (one trilinear fetch per sample) with the same categorical
-//! transfer function.
+//! transfer function, and once as the scalar volume with the label map as its overlay
+//! (`Scene::with_overlay`: the overlay's winning label sampled at every sample as well).
 //!
 //! ```text
 //! cargo run --release --example labels_bench -- [--n 128] [--size 256] [--frames 7]
@@ -68,10 +69,14 @@ fn main() -> anyhow::Result<()> {
         "segmentation {n}^3 (13 labels), {size}x{size}, median of {frames} frames after a warm-up"
     );
     let spec = FrameSpec::new(size, size);
+    let overlay =
+        volslice::scene::overlay::Overlay::new(labels.clone(), LabelTable::default_for(&scalar)?)?;
     for name in ["raycast", "axis", "view"] {
         let mut medians = Vec::new();
-        for v in [&scalar, &labels] {
-            let scene = Scene::new(v.clone(), tf.clone()).with_camera(Camera::orbit(30.0, 20.0));
+        for (v, o) in [(&scalar, None), (&labels, None), (&scalar, Some(&overlay))] {
+            let scene = Scene::new(v.clone(), tf.clone())
+                .with_overlay(o.cloned())
+                .with_camera(Camera::orbit(30.0, 20.0));
             let mut r = renderer(&ctx, name)?;
             r.render(&scene, &spec)?;
             let mut times: Vec<f64> = (0..frames)
@@ -84,10 +89,13 @@ fn main() -> anyhow::Result<()> {
             medians.push(times[times.len() / 2]);
         }
         println!(
-            "{name:<8} scalar {:8.2} ms, labels {:8.2} ms: {:.2}x the scalar time",
+            "{name:<8} scalar {:8.2} ms, labels {:8.2} ms: {:.2}x the scalar time; scalar with \
+             the overlay {:8.2} ms: {:.2}x",
             medians[0],
             medians[1],
-            medians[1] / medians[0]
+            medians[1] / medians[0],
+            medians[2],
+            medians[2] / medians[0]
         );
     }
     Ok(())

@@ -249,9 +249,18 @@ fn slice_colour(uv: vec2<f32>, layer: f32, segment: f32, share: f32, world: vec3
         let diag = slicing.params.y;
         dt = select(diag, segment / c, c * diag > segment);
     }
-    let alpha = opacity_from_extinction(tf.a, dt * share);
-
-    return vec4<f32>(shade_slice(tf.rgb, uv, layer, world) * alpha, alpha);
+    let ov = overlay_at(world_to_tex(world));
+    let alpha = opacity_from_extinction(tf.a + ov.a, dt * share);
+    if (!(alpha > 0.0)) {
+        return vec4<f32>(0.0);
+    }
+    var c = tf.rgb;
+    if (tf.a > 0.0) {
+        c = shade_slice(c, uv, layer, world);
+    }
+    // The overlay (unshaded) in the same medium (scene::overlay).
+    c = mix_media(vec4<f32>(c, tf.a), ov).rgb;
+    return vec4<f32>(c * alpha, alpha);
 }
 
 // The headlight on colour rgb at in-layer coordinates uv, layer coordinate `layer` and world
@@ -446,11 +455,17 @@ fn axis_piece(o: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f32> {
     let g = layer_of(p[slicing.axes.x]);
     let uv = uv_of(p);
     let tf = tf_lookup(stack_sample(uv, g));
-    let alpha = opacity_from_extinction(tf.a, corrected_length(len, d[slicing.axes.x]));
+    let ov = overlay_at(world_to_tex(p));
+    let alpha = opacity_from_extinction(tf.a + ov.a, corrected_length(len, d[slicing.axes.x]));
     if (!(alpha > 0.0)) {
         return vec4<f32>(0.0);
     }
-    return vec4<f32>(shade_slice(tf.rgb, uv, g, p) * alpha, alpha);
+    var c = tf.rgb;
+    if (tf.a > 0.0) {
+        c = shade_slice(c, uv, g, p);
+    }
+    c = mix_media(vec4<f32>(c, tf.a), ov).rgb;
+    return vec4<f32>(c * alpha, alpha);
 }
 
 // The pixel's ray (framebuffer position pix): origin on the near plane and unit direction,

@@ -40,6 +40,11 @@ struct Scene {
     // Clipping planes in the box frame (scene::clip): xyz the unit normal n, w the distance d;
     // each keeps n . p <= d.
     clip: array<vec4<f32>, 6>,
+    // The volume's texture coordinates to the overlay's (OVERLAY; Scene::overlay_tex_from_tex).
+    overlay: mat4x4<f32>,
+    // The overlay (OVERLAY): x its labels' value span (largest minus smallest), y the entries
+    // of overlay_lut; z, w unused.
+    overlay_params: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> scene: Scene;
@@ -48,6 +53,24 @@ struct Scene {
 // around each sample (label_winner in modes.wgsl), classified by the nearest table entry
 // (tf_lookup).
 override LABELS: bool = false;
+
+// A segmentation drawn over the volume (scene::overlay): its label codes (the label minus the
+// smallest) and its categorical table (RGB, extinction per world unit, as tf_lut), sampled at
+// every sample of the volume by overlay_at (modes.wgsl) and combined by mix_media.
+override OVERLAY: bool = false;
+@group(0) @binding(3) var overlay_tex: texture_3d<u32>;
+@group(0) @binding(4) var overlay_lut: texture_2d<f32>;
+
+// The volume's classified sample s (RGB, extinction) and the overlay's o combined as one medium
+// (scene::overlay::mix_media): extinctions add, colours weighted by extinction; s alone
+// without an overlay there.
+fn mix_media(s: vec4<f32>, o: vec4<f32>) -> vec4<f32> {
+    let sigma = s.a + o.a;
+    if (!(o.a > 0.0) || !(sigma > 0.0)) {
+        return s;
+    }
+    return vec4<f32>((s.rgb * s.a + o.rgb * o.a) / sigma, sigma);
+}
 
 // The part of [t.x, t.y] of the ray o + t d (box frame, world units) that every clipping plane
 // keeps (scene::clip::cut_interval): empty (y <= x) where none is.

@@ -29,6 +29,19 @@ fn cell_corner(c: u32, i0: vec3<f32>, i1: vec3<f32>, f: vec3<f32>) -> vec4<f32> 
 // label's code by the value span scene.mode.w). Returns the label normalised as samples are.
 // Twin of scene::labels::label_sample.
 fn label_winner(k: array<f32, 8>, w: array<f32, 8>) -> f32 {
+    return winning_code(k, w) / max(scene.mode.w, 1.0);
+}
+
+// label_winner's label code (k's own units), not normalised.
+fn winning_code(k: array<f32, 8>, w: array<f32, 8>) -> f32 {
+    // Inside a region (the common case) all 8 agree.
+    var uniform = true;
+    for (var c = 1u; c < 8u; c += 1u) {
+        uniform = uniform && k[c] == k[0];
+    }
+    if (uniform) {
+        return k[0];
+    }
     var best_w = -1.0;
     var best_k = 0.0;
     for (var a = 0u; a < 8u; a += 1u) {
@@ -41,7 +54,38 @@ fn label_winner(k: array<f32, 8>, w: array<f32, 8>) -> f32 {
             best_k = k[a];
         }
     }
-    return best_k / max(scene.mode.w, 1.0);
+    return best_k;
+}
+
+// The overlay's colour and extinction (OVERLAY; scene::overlay::Overlay::classify) at the
+// volume's texture coordinates tc: the winning label of the 8 overlay voxels around the point
+// (label_winner's rule), looked up in overlay_lut; zero outside the overlay's box or without
+// an overlay.
+fn overlay_at(tc: vec3<f32>) -> vec4<f32> {
+    if (!OVERLAY) {
+        return vec4<f32>(0.0);
+    }
+    let q = (scene.overlay * vec4<f32>(tc, 1.0)).xyz;
+    if (any(q < vec3<f32>(0.0)) || any(q > vec3<f32>(1.0))) {
+        return vec4<f32>(0.0);
+    }
+    let n = vec3<f32>(textureDimensions(overlay_tex));
+    let g = clamp(q * n - 0.5, vec3<f32>(0.0), n - 1.0);
+    let i0 = floor(g);
+    let f = g - i0;
+    let i1 = min(i0 + 1.0, n - 1.0);
+    var k: array<f32, 8>;
+    var w: array<f32, 8>;
+    for (var c = 0u; c < 8u; c += 1u) {
+        let p = cell_corner(c, i0, i1, f);
+        w[c] = p.w;
+        k[c] = f32(textureLoad(overlay_tex, vec3<u32>(p.xyz), 0).r);
+    }
+    let span = scene.overlay_params.x;
+    let m = scene.overlay_params.y;
+    let v = select(0.0, winning_code(k, w) / span, span > 0.0);
+    let i = u32(round(clamp(v, 0.0, 1.0) * (m - 1.0)));
+    return textureLoad(overlay_lut, vec2<u32>(min(i, u32(m) - 1u), 0u), 0);
 }
 
 // A projection in progress: the extremum so far, and for the mean the integral and length.

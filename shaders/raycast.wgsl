@@ -203,14 +203,17 @@ fn march(frag: vec4<f32>) -> vec4<f32> {
         if (dt > 0.0) {
             let v = sample_volume(tc);
             let s = tf_lookup(v);
+            let ov = overlay_at(tc);
             // Off: every segment counts as the sample distance, the shortened last one too.
-            let a = opacity_from_extinction(s.a, select(dt, h, OPACITY_CORRECTION == CORRECTION_OFF));
+            let a = opacity_from_extinction(s.a + ov.a, select(dt, h, OPACITY_CORRECTION == CORRECTION_OFF));
             if (a > 0.0) {
                 var c = s.rgb;
-                if (SHADING && scene.params.x > 0.5) {
+                if (SHADING && scene.params.x > 0.5 && s.a > 0.0) {
                     // Rays pass through the eye (or are parallel), so -d points at it.
                     c = shade(c, volume_gradient(tc), -d);
                 }
+                // The overlay (unshaded) in the same medium (scene::overlay).
+                c = mix_media(vec4<f32>(c, s.a), ov).rgb;
                 let w = a * (1.0 - alpha);
                 color += c * w;
                 alpha += w;
@@ -233,14 +236,16 @@ fn piece(o: vec3<f32>, dt: vec3<f32>, d: vec3<f32>, ta: f32, tz: f32) -> vec4<f3
     }
     let tc = o + dt * (0.5 * (ta + tz));
     let s = tf_lookup(sample_volume(tc));
-    let a = opacity_from_extinction(s.a, len);
+    let ov = overlay_at(tc);
+    let a = opacity_from_extinction(s.a + ov.a, len);
     if (!(a > 0.0)) {
         return vec4<f32>(0.0);
     }
     var c = s.rgb;
-    if (SHADING && scene.params.x > 0.5) {
+    if (SHADING && scene.params.x > 0.5 && s.a > 0.0) {
         c = shade(c, volume_gradient(tc), -d);
     }
+    c = mix_media(vec4<f32>(c, s.a), ov).rgb;
     return vec4<f32>(c * a, a);
 }
 

@@ -196,14 +196,17 @@ fn plane_colour(r: PixelRay, depths: vec3<f32>) -> vec4<f32> {
 // (post-classification) and shaded, premultiplied.
 fn classified(r: PixelRay, tc: vec3<f32>, dt: f32) -> vec4<f32> {
     let cs = tf_lookup(sample_volume(tc));
-    let a = opacity_from_extinction(cs.a, dt);
+    let ov = overlay_at(tc);
+    let a = opacity_from_extinction(cs.a + ov.a, dt);
     if (!(a > 0.0)) {
         return vec4<f32>(0.0);
     }
     var c = cs.rgb;
-    if (SHADING && scene.params.x > 0.5) {
+    if (SHADING && scene.params.x > 0.5 && cs.a > 0.0) {
         c = shade(c, volume_gradient(tc), -r.d);
     }
+    // The overlay (unshaded) in the same medium (scene::overlay).
+    c = mix_media(vec4<f32>(c, cs.a), ov).rgb;
     return vec4<f32>(c * a, a);
 }
 

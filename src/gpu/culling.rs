@@ -431,6 +431,7 @@ mod tests {
         "PREINTEGRATED",
         "PREINT_LENGTHS",
         "LABELS",
+        "OVERLAY",
     ];
 
     #[test]

@@ -248,6 +248,52 @@ impl BrickGrid {
         }
     }
 
+    /// Marks occupied every brick (apron included, box frame of `scene`'s volume) over which
+    /// the scene's overlay may show a label ([`crate::scene::overlay::Overlay::visible_in`]):
+    /// the overlay is one medium with the volume, so a brick the transfer function leaves
+    /// empty is not empty where the segmentation is visible. Nothing without an overlay.
+    pub fn mark_overlay(&self, occupancy: &mut [u8], scene: &crate::Scene) {
+        let (Some(o), Some(m)) = (scene.overlay(), scene.overlay_from_box()) else {
+            return;
+        };
+        let volume = scene.volume();
+        let s = volume.spacing();
+        let (lo0, hi0) = (volume.box_min(), volume.box_max());
+        let ov = o.volume();
+        let (omin, os) = (ov.box_min(), ov.spacing());
+        let b = f64::from(self.brick);
+        let apron = glam::DVec3::from_array(self.apron.map(f64::from));
+        let [nx, ny, _] = self.dims.map(|d| d as usize);
+        for (idx, occ) in occupancy.iter_mut().enumerate() {
+            if *occ != 0 {
+                continue;
+            }
+            let ijk = glam::DVec3::new(
+                (idx % nx) as f64,
+                ((idx / nx) % ny) as f64,
+                (idx / (nx * ny)) as f64,
+            );
+            let lo = (lo0 + (ijk * b - apron) * s).max(lo0);
+            let hi = (lo0 + ((ijk + 1.0) * b + apron) * s).min(hi0);
+            // The brick's corners in the overlay's voxel indices; their bounding box holds
+            // every point of the brick (the map is affine).
+            let (mut vlo, mut vhi) = (glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY);
+            for c in 0..8 {
+                let p = glam::DVec3::new(
+                    if c & 1 == 0 { lo.x } else { hi.x },
+                    if c & 2 == 0 { lo.y } else { hi.y },
+                    if c & 4 == 0 { lo.z } else { hi.z },
+                );
+                let v = (m.transform_point3(p) - omin) / os - glam::DVec3::splat(0.5);
+                vlo = vlo.min(v);
+                vhi = vhi.max(v);
+            }
+            if o.visible_in(vlo, vhi) {
+                *occ = 1;
+            }
+        }
+    }
+
     fn classify(
         &self,
         tf: &TransferFunction,

@@ -55,7 +55,7 @@ pub(crate) fn termination_constant(threshold: Option<F32Bits>) -> f64 {
 }
 
 /// `shaders/modes.wgsl`'s override constants, which every method that draws the rendering
-/// modes compiles in: `MODE`, `ISO_REFINE` and `LABELS`. The default is composite (no mode code runs).
+/// modes compiles in: `MODE`, `ISO_REFINE`, `LABELS` and `OVERLAY`. The default is composite (no mode code runs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub(crate) struct ModeOverrides {
     /// `MODE`: [`crate::scene::mode::RenderMode::pipeline_constant`].
@@ -65,6 +65,8 @@ pub(crate) struct ModeOverrides {
     /// `LABELS`: the volume is a label map, sampled by the winning label
     /// ([`crate::scene::labels`]) and classified by the nearest table entry.
     pub(crate) labels: bool,
+    /// `OVERLAY`: a segmentation is drawn over the volume ([`crate::scene::overlay`]).
+    pub(crate) overlay: bool,
 }
 
 impl ModeOverrides {
@@ -75,6 +77,7 @@ impl ModeOverrides {
             mode: mode.pipeline_constant(),
             iso_refine: mode.isosurface().map_or(0, |iso| iso.refinement),
             labels: scene.volume().is_labels(),
+            overlay: scene.overlay().is_some(),
         }
     }
 
@@ -83,12 +86,13 @@ impl ModeOverrides {
         self.mode == 0
     }
 
-    /// The three constants, for an [`Overrides::constants`].
-    pub(crate) fn constants(self) -> [(&'static str, f64); 3] {
+    /// The four constants, for an [`Overrides::constants`].
+    pub(crate) fn constants(self) -> [(&'static str, f64); 4] {
         [
             ("MODE", f64::from(self.mode)),
             ("ISO_REFINE", f64::from(self.iso_refine)),
             ("LABELS", flag(self.labels)),
+            ("OVERLAY", flag(self.overlay)),
         ]
     }
 }

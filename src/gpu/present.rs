@@ -280,6 +280,7 @@ mod tests {
         "PREINTEGRATED",
         "PREINT_LENGTHS",
         "LABELS",
+        "OVERLAY",
     ];
 
     #[test]

@@ -109,7 +109,7 @@ pub(crate) fn resolve_frame(
         return Ok((ClassificationDecision::fixed(post), None));
     }
     let threshold = termination.threshold(h / scene.volume().min_spacing());
-    if scene.volume().is_labels() {
+    if scene.volume().is_labels() || scene.overlay().is_some() {
         return Ok((ClassificationDecision::fixed(post), threshold));
     }
     Ok((classifier.resolve(choice, scene, step, model), threshold))

@@ -54,6 +54,11 @@ pub struct SceneUniforms {
     pub iso: [[f32; 4]; 2],
     /// The clipping planes in the box frame (normal, distance); `mode[2]` counts them.
     pub clip: [[f32; 4]; 6],
+    /// The volume's texture coordinates to the overlay's ([`Scene::overlay_tex_from_tex`];
+    /// the identity without an overlay).
+    pub overlay: [[f32; 4]; 4],
+    /// The overlay's label span and table entries (zero without an overlay); z, w unused.
+    pub overlay_params: [f32; 4],
 }
 
 impl SceneUniforms {
@@ -119,6 +124,13 @@ impl SceneUniforms {
                 }
                 c
             },
+            overlay: m(scene
+                .overlay_tex_from_tex()
+                .unwrap_or(glam::DMat4::IDENTITY)),
+            overlay_params: scene.overlay().map_or([0.0; 4], |o| {
+                let (lo, hi) = o.volume().value_range();
+                [(hi - lo) as f32, LUT_SIZE as f32, 0.0, 0.0]
+            }),
         }
     }
 
@@ -205,9 +217,16 @@ impl GpuTransferFunction {
         let lut = scene
             .transfer_function()
             .lut(lo, hi, LUT_SIZE as usize, key.1);
+        self.write(ctx, &lut);
+        self.key = Some(key);
+        true
+    }
+
+    /// Writes `LUT_SIZE` entries into the table.
+    fn write(&self, ctx: &GpuContext, lut: &[[f32; 4]]) {
         ctx.queue().write_texture(
             self.texture.as_image_copy(),
-            bytemuck::cast_slice(&lut),
+            bytemuck::cast_slice(lut),
             wgpu::TexelCopyBufferLayout {
                 offset: 0,
                 bytes_per_row: Some(LUT_SIZE * 16),
@@ -219,8 +238,6 @@ impl GpuTransferFunction {
                 depth_or_array_layers: 1,
             },
         );
-        self.key = Some(key);
-        true
     }
 
     /// A view of the table.
@@ -234,7 +251,8 @@ impl GpuTransferFunction {
     }
 }
 
-/// The layout of bind group 0 (scene uniforms, TF table), shared by every renderer.
+/// The layout of bind group 0 (scene uniforms, TF table, pre-integration table, the overlay's
+/// labels and table), shared by every renderer.
 pub fn scene_bind_group_layout(ctx: &GpuContext) -> wgpu::BindGroupLayout {
     ctx.device()
         .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -257,6 +275,18 @@ pub fn scene_bind_group_layout(ctx: &GpuContext) -> wgpu::BindGroupLayout {
                     wgpu::TextureViewDimension::D2Array,
                     wgpu::TextureSampleType::Float { filterable: false },
                 ),
+                texture_entry(
+                    3,
+                    wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    wgpu::TextureViewDimension::D3,
+                    wgpu::TextureSampleType::Uint,
+                ),
+                texture_entry(
+                    4,
+                    wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    wgpu::TextureViewDimension::D2,
+                    wgpu::TextureSampleType::Float { filterable: false },
+                ),
             ],
         })
 }
@@ -270,6 +300,7 @@ pub struct SceneBinding {
     buffer: wgpu::Buffer,
     tf: GpuTransferFunction,
     preint: GpuPreintegration,
+    overlay: GpuOverlay,
     group: wgpu::BindGroup,
 }
 
@@ -285,12 +316,14 @@ impl SceneBinding {
         );
         let tf = GpuTransferFunction::new(ctx)?;
         let preint = GpuPreintegration::new(ctx)?;
-        let group = scene_group(ctx, &layout, &buffer, &tf, &preint);
+        let overlay = GpuOverlay::new(ctx)?;
+        let group = scene_group(ctx, &layout, &buffer, &tf, &preint, &overlay);
         Ok(SceneBinding {
             layout,
             buffer,
             tf,
             preint,
+            overlay,
             group,
         })
     }
@@ -314,8 +347,16 @@ impl SceneBinding {
     ) -> Result<()> {
         self.tf.update(ctx, scene);
         let mut uniforms = *uniforms;
-        if self.preint.update(ctx, scene, slab_lengths)? {
-            self.group = scene_group(ctx, &self.layout, &self.buffer, &self.tf, &self.preint);
+        let preint = self.preint.update(ctx, scene, slab_lengths)?;
+        if self.overlay.update(ctx, scene)? | preint {
+            self.group = scene_group(
+                ctx,
+                &self.layout,
+                &self.buffer,
+                &self.tf,
+                &self.preint,
+                &self.overlay,
+            );
         }
         uniforms.preint = self.preint.uniforms();
         ctx.queue()
@@ -346,6 +387,7 @@ impl SceneBinding {
     pub fn memory_bytes(&self) -> u64 {
         self.tf.memory_bytes()
             + self.preint.memory_bytes()
+            + self.overlay.memory_bytes()
             + std::mem::size_of::<SceneUniforms>() as u64
     }
 }
@@ -356,6 +398,7 @@ fn scene_group(
     buffer: &wgpu::Buffer,
     tf: &GpuTransferFunction,
     preint: &GpuPreintegration,
+    overlay: &GpuOverlay,
 ) -> wgpu::BindGroup {
     ctx.device().create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("volslice scene"),
@@ -373,8 +416,178 @@ fn scene_group(
                 binding: 2,
                 resource: wgpu::BindingResource::TextureView(&preint.view),
             },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(&overlay.view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: wgpu::BindingResource::TextureView(overlay.table_view()),
+            },
         ],
     })
+}
+
+/// What a transfer-function table is built from: the function, the opacity unit distance and
+/// the value range.
+type TableKey = (TfVersion, f64, (f64, f64));
+
+/// The overlay on the GPU ([`crate::scene::overlay`]): its label codes (label minus the
+/// smallest) in an `R8Uint` or `R16Uint` 3D texture, and its categorical table in a
+/// [`GpuTransferFunction`]-shaped one; one texel each without an overlay.
+#[derive(Debug)]
+struct GpuOverlay {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    /// The table, while there is an overlay.
+    table: Option<GpuTransferFunction>,
+    /// One texel bound in the table's place without an overlay.
+    no_table: wgpu::TextureView,
+    /// The label map uploaded, and the table's key.
+    key: Option<(std::sync::Weak<Volume>, TableKey)>,
+}
+
+impl GpuOverlay {
+    fn new(ctx: &GpuContext) -> Result<GpuOverlay> {
+        let (texture, view) = overlay_texture(ctx, [1, 1, 1], wgpu::TextureFormat::R8Uint)?;
+        let no_table = texture_2d(
+            ctx,
+            "volslice overlay table (none)",
+            (1, 1, 1),
+            wgpu::TextureFormat::Rgba32Float,
+            wgpu::TextureUsages::TEXTURE_BINDING,
+        )?
+        .create_view(&Default::default());
+        Ok(GpuOverlay {
+            texture,
+            view,
+            table: None,
+            no_table,
+            key: None,
+        })
+    }
+
+    fn table_view(&self) -> &wgpu::TextureView {
+        self.table.as_ref().map_or(&self.no_table, |t| t.view())
+    }
+
+    /// Uploads the scene's overlay when it changed (or frees it, down to one texel, when the
+    /// scene has none); true when the texture was replaced.
+    fn update(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<bool> {
+        let Some(o) = scene.overlay() else {
+            if self.key.is_none() {
+                return Ok(false);
+            }
+            self.key = None;
+            self.table = None;
+            (self.texture, self.view) =
+                overlay_texture(ctx, [1, 1, 1], wgpu::TextureFormat::R8Uint)?;
+            return Ok(true);
+        };
+        let v = o.volume();
+        let (lo, hi) = v.value_range();
+        let table_key = (
+            o.transfer_function().version(),
+            o.opacity_unit_distance(),
+            (lo, hi),
+        );
+        let same_volume = self.key.as_ref().is_some_and(|(w, _)| {
+            w.upgrade()
+                .is_some_and(|held| std::sync::Arc::ptr_eq(&held, o.volume_arc()))
+        });
+        let new_table = self.table.is_none();
+        if new_table {
+            self.table = Some(GpuTransferFunction::new(ctx)?);
+        }
+        if let (Some(table), true) = (
+            &self.table,
+            new_table || self.key.as_ref().map(|k| &k.1) != Some(&table_key),
+        ) {
+            let lut = o
+                .transfer_function()
+                .lut(lo, hi, LUT_SIZE as usize, table_key.1);
+            table.write(ctx, &lut);
+        }
+        let replaced = !same_volume || new_table;
+        if replaced {
+            let dims = v.dims();
+            let wide = hi - lo > 255.0;
+            let format = if wide {
+                wgpu::TextureFormat::R16Uint
+            } else {
+                wgpu::TextureFormat::R8Uint
+            };
+            let max = ctx.device().limits().max_texture_dimension_3d;
+            if dims.iter().any(|&d| d > max) {
+                return Err(crate::Error::Unsupported(format!(
+                    "the overlay's {dims:?} voxels exceed this device's largest 3D texture                      ({max} per side); crop or downsample the segmentation"
+                )));
+            }
+            // Free the old labels before allocating the new.
+            (self.texture, self.view) =
+                overlay_texture(ctx, [1, 1, 1], wgpu::TextureFormat::R8Uint)?;
+            (self.texture, self.view) = overlay_texture(ctx, dims, format)?;
+            let data = v.data();
+            let code = |i: usize| (data.get(i) - lo) as u16;
+            let bytes: Vec<u8> = if wide {
+                (0..data.len())
+                    .flat_map(|i| code(i).to_le_bytes())
+                    .collect()
+            } else {
+                (0..data.len()).map(|i| code(i) as u8).collect()
+            };
+            let bpp = if wide { 2 } else { 1 };
+            ctx.queue().write_texture(
+                self.texture.as_image_copy(),
+                &bytes,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(dims[0] * bpp),
+                    rows_per_image: Some(dims[1]),
+                },
+                wgpu::Extent3d {
+                    width: dims[0],
+                    height: dims[1],
+                    depth_or_array_layers: dims[2],
+                },
+            );
+        }
+        self.key = Some((std::sync::Arc::downgrade(o.volume_arc()), table_key));
+        Ok(replaced)
+    }
+
+    fn memory_bytes(&self) -> u64 {
+        let bpp = if self.texture.format() == wgpu::TextureFormat::R16Uint {
+            2
+        } else {
+            1
+        };
+        u64::from(self.texture.width())
+            * u64::from(self.texture.height())
+            * u64::from(self.texture.depth_or_array_layers())
+            * bpp
+            + self
+                .table
+                .as_ref()
+                .map_or(16, GpuTransferFunction::memory_bytes)
+    }
+}
+
+fn overlay_texture(
+    ctx: &GpuContext,
+    dims: [u32; 3],
+    format: wgpu::TextureFormat,
+) -> Result<(wgpu::Texture, wgpu::TextureView)> {
+    let texture = ctx
+        .device()
+        .create_texture(&crate::gpu::resources::texture_3d_descriptor(
+            "volslice overlay labels",
+            dims,
+            format,
+            wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        ));
+    let view = texture.create_view(&Default::default());
+    Ok((texture, view))
 }
 
 /// What a pre-integration table is built from: it is rebuilt only when this changes.

@@ -175,7 +175,14 @@ pub struct RaycastUniforms {
 /// pipeline constant followed, in isosurface mode, by the normalised values (their bits): the
 /// projections and the isosurfaces fill the texture with value bounds instead; and the
 /// clipping planes ([`crate::scene::clip::planes_key`]), whose cut-away bricks are empty.
-type OccupancyKey = (TfVersion, (f64, f64), Option<usize>, Vec<u32>, Vec<u64>);
+type OccupancyKey = (
+    TfVersion,
+    (f64, f64),
+    Option<usize>,
+    Vec<u32>,
+    Vec<u64>,
+    Option<crate::scene::overlay::OverlayKey>,
+);
 
 /// What the ray caster derives from the volume's storage: the brick grid and its occupancy
 /// texture (the [`skip_distances`] of the bricks) for the current transfer function, and where
@@ -415,7 +422,8 @@ impl Raycaster {
                 let mut mode_key = vec![mode.pipeline_constant()];
                 mode_key.extend(iso.iter().map(|v| v.to_bits()));
                 let clip = crate::scene::clip::planes_key(&planes);
-                let key = (tf.version(), range, preint, mode_key, clip);
+                let overlay = crate::scene::overlay::occupancy_key(scene);
+                let key = (tf.version(), range, preint, mode_key, clip, overlay);
                 if vs.occupancy_key.as_ref() != Some(&key) {
                     let mut dist = match (mode, preint) {
                         (RenderMode::Isosurface(_), _) => {
@@ -429,6 +437,7 @@ impl Raycaster {
                                 None => grid.occupancy(tf, range),
                                 Some(entries) => grid.occupancy_preintegrated(tf, range, entries),
                             };
+                            grid.mark_overlay(&mut occ, scene);
                             // Bricks the clipping planes cut away: neither marched (the ray's
                             // interval excludes them) nor, streamed, uploaded.
                             grid.clear_cut_away(&mut occ, &planes, scene.volume());
@@ -785,7 +794,8 @@ mod tests {
             mode: ModeOverrides {
                 mode: 4,
                 iso_refine: 4,
-                labels: false,
+                labels: true,
+                overlay: true,
             },
         };
         crate::gpu::pipeline::check_overrides("raycast.wgsl", &[], &[off, on]);

@@ -113,7 +113,13 @@ pub fn occupied_boxes(grid: &BrickGrid, occupancy: &[u8], volume: &Volume) -> Ve
 /// What an occupancy was classified for: the transfer function, the value range, for
 /// pre-integration the table's entries and the grid's apron, and the clipping planes (box
 /// frame, their bits: bricks wholly cut away are empty).
-type ClassifiedFor = (TfVersion, (f64, f64), Option<(usize, [u32; 3])>, Vec<u64>);
+type ClassifiedFor = (
+    TfVersion,
+    (f64, f64),
+    Option<(usize, [u32; 3])>,
+    Vec<u64>,
+    Option<crate::scene::overlay::OverlayKey>,
+);
 
 /// The occupied boxes of a scene's volume under its transfer function: the brick grid is
 /// rebuilt when the volume (or its format, or the brick size) changes, the boxes when the
@@ -165,21 +171,23 @@ impl OccupancyCache {
         let preint = slab.map(|(entries, _)| (entries, apron));
         let planes = scene.clip_planes_in_box_frame();
         let clip = crate::scene::clip::planes_key(&planes);
-        let fresh = self.key.as_ref().is_some_and(|(t, r, p, c)| {
-            *t == tf.version() && *r == range && *p == preint && *c == clip
+        let overlay = crate::scene::overlay::occupancy_key(scene);
+        let fresh = self.key.as_ref().is_some_and(|(t, r, p, c, o)| {
+            *t == tf.version() && *r == range && *p == preint && *c == clip && *o == overlay
         });
         if let (false, Some(grid)) = (fresh, &self.grid) {
             let mut occupancy = match preint {
                 None => grid.occupancy(tf, range),
                 Some((entries, _)) => grid.occupancy_preintegrated(tf, range, entries),
             };
+            grid.mark_overlay(&mut occupancy, scene);
             // Bricks the clipping planes cut away hold no sample: neither drawn nor leapt into.
             grid.clear_cut_away(&mut occupancy, &planes, scene.volume());
             self.occupied = occupancy.iter().filter(|&&o| o != 0).count();
             self.boxes = occupied_boxes(grid, &occupancy, scene.volume());
             self.distances = crate::gpu::occupancy::skip_distances(&occupancy, grid.dims());
             self.generation += 1;
-            self.key = Some((tf.version(), range, preint, clip));
+            self.key = Some((tf.version(), range, preint, clip, overlay));
         }
         Ok(&self.boxes)
     }

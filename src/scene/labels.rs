@@ -21,27 +21,32 @@ use crate::error::{Error, Result};
 use crate::scene::transfer::{ControlPoint, TransferFunction};
 use crate::scene::volume::{ScalarData, Volume};
 
-/// Refuses what a label map is not drawn with: another mode than composite (the projections
-/// and isosurfaces of a label field are not defined here), or pre-integration asked for by
-/// name (`Auto` is post-classified for labels). `Ok` for scalar volumes.
+/// Refuses what a label map, or a scene with an overlay ([`crate::scene::overlay`]), is not
+/// drawn with: another mode than composite (the projections and isosurfaces of a label field
+/// are not defined here), or pre-integration asked for by name (`Auto` is post-classified
+/// for labels). `Ok` for scalar volumes without an overlay.
 pub fn check_scene(
     scene: &crate::scene::Scene,
     classification: crate::scene::classification::ClassificationChoice,
 ) -> Result<()> {
-    if !scene.volume().is_labels() {
-        return Ok(());
-    }
+    let what = match (scene.volume().is_labels(), scene.overlay().is_some()) {
+        (_, true) => "a scene with an overlay (--overlay)",
+        (true, false) => "a label map",
+        (false, false) => return Ok(()),
+    };
     if *scene.mode() != crate::scene::mode::RenderMode::Composite {
         return Err(Error::Unsupported(format!(
-            "a label map renders in composite mode only, not --mode {}",
+            "{what} renders in composite mode only, not --mode {}",
             scene.mode().name()
         )));
     }
     if classification.fixed().is_some_and(|c| c.is_preintegrated()) {
         return Err(Error::param(
             "classification",
-            "a label map is post-classified (a slab between two labels is no linear ramp); \
-             use --classification auto or post",
+            format!(
+                "{what} is post-classified (a slab between two labels is no linear ramp); \
+                 use --classification auto or post"
+            ),
         ));
     }
     Ok(())

@@ -10,6 +10,7 @@ pub mod labels;
 pub mod mode;
 pub mod optics;
 pub mod orientation;
+pub mod overlay;
 pub mod phantom;
 pub mod preintegration;
 pub mod transfer;
@@ -23,6 +24,7 @@ use crate::scene::classification::ClassificationDecision;
 use crate::scene::clip::ClipPlane;
 use crate::scene::mode::RenderMode;
 use crate::scene::optics::Light;
+use crate::scene::overlay::Overlay;
 use crate::scene::transfer::TransferFunction;
 use crate::scene::volume::{Volume, VoxelBox};
 
@@ -42,6 +44,7 @@ pub struct Scene {
     mode: RenderMode,
     clip: Vec<ClipPlane>,
     crop: Option<Crop>,
+    overlay: Option<Overlay>,
 }
 
 /// A cropped scene's box and the whole volume it was cut from.
@@ -64,6 +67,7 @@ impl Scene {
             mode: RenderMode::Composite,
             clip: Vec::new(),
             crop: None,
+            overlay: None,
         }
     }
 
@@ -208,6 +212,40 @@ impl Scene {
             let hi = glam::DVec3::from_array(c.region.hi.map(f64::from));
             c.whole.box_min() + 0.5 * (lo + hi) * c.whole.spacing()
         })
+    }
+
+    /// Returns the scene with a segmentation drawn over its volume ([`overlay`]: one medium
+    /// with the image, on every method), or without one (`None`).
+    pub fn with_overlay(mut self, overlay: Option<Overlay>) -> Scene {
+        self.overlay = overlay;
+        self
+    }
+
+    /// The segmentation drawn over the volume, if any ([`Scene::with_overlay`]).
+    pub fn overlay(&self) -> Option<&Overlay> {
+        self.overlay.as_ref()
+    }
+
+    /// A point of the box frame the renderers work in (a cropped scene's: centred on the
+    /// crop) to the overlay's own box frame, through the patient frame (each volume's
+    /// orientation; [`overlay`]). `None` without an overlay.
+    pub fn overlay_from_box(&self) -> Option<glam::DMat4> {
+        let o = self.overlay.as_ref()?;
+        let whole = self.whole_volume();
+        let world_from_box = overlay::world_from_box_point(whole)
+            * glam::DMat4::from_translation(self.crop_centre());
+        Some(overlay::world_from_box_point(o.volume()).inverse() * world_from_box)
+    }
+
+    /// The volume's texture coordinates (`[0, 1]^3` over the box the renderers draw) to the
+    /// overlay's, what the shaders sample the overlay by. `None` without an overlay.
+    pub fn overlay_tex_from_tex(&self) -> Option<glam::DMat4> {
+        let o = self.overlay.as_ref()?;
+        Some(
+            overlay::box_point_from_tex(o.volume()).inverse()
+                * self.overlay_from_box()?
+                * overlay::box_point_from_tex(&self.volume),
+        )
     }
 
     /// Returns the scene with another camera.

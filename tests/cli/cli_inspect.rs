@@ -325,6 +325,64 @@ fn label_maps_are_detected_listed_and_coloured(backend: &Backend) {
         l[0] > 100 && l[2] < 30 && r[2] > 100 && r[0] < 30,
         "{l:?} {r:?}"
     );
+
+    // The segmentation as an overlay over a faint grey image (the same grid read as a
+    // scalar volume), on every method: its header's colours, left red and right blue.
+    let tf = dir.path().join("faint.json");
+    std::fs::write(
+        &tf,
+        r#"{"points": [[0, 0.5, 0.5, 0.5, 0.0], [7, 0.5, 0.5, 0.5, 0.02]]}"#,
+    )
+    .unwrap();
+    let overlay = |method: &str, extra: &[&str]| {
+        let png = dir
+            .path()
+            .join(format!("{}-overlay-{method}.png", backend.name));
+        let out = volslice()
+            .args(["render", "--method", method, "--size", "32x32"])
+            .args(["--azimuth", "0", "--elevation", "0", "--labels", "off"])
+            .arg("--volume")
+            .arg(&seg)
+            .arg("--tf")
+            .arg(&tf)
+            .arg("--overlay")
+            .arg(&seg)
+            .args(extra)
+            .arg("--out")
+            .arg(&png)
+            .env("WGPU_BACKEND", backend.name)
+            .output()
+            .unwrap();
+        (out, png)
+    };
+    for method in ["reference", "raycast", "axis", "view"] {
+        let (out, png) = overlay(method, &[]);
+        assert!(
+            out.status.success(),
+            "overlay {method}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let img = image::open(&png).unwrap().to_rgba8();
+        let (l, r) = (img.get_pixel(12, 16).0, img.get_pixel(20, 16).0);
+        assert!(
+            l[0] > 100 && l[2] < 60 && r[2] > 100 && r[0] < 60,
+            "overlay {method}: {l:?} {r:?}"
+        );
+    }
+    for (flags, word) in [
+        (vec!["--mode", "mip"], "composite"),
+        (vec!["--classification", "pre"], "post-classified"),
+        (
+            vec!["--overlay-table", "/nonexistent/o.csv"],
+            "/nonexistent/o.csv",
+        ),
+    ] {
+        let (out, _) = overlay("raycast", &flags);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "overlay {flags:?} was accepted");
+        assert!(err.contains(word), "overlay {flags:?}: {err}");
+        assert!(!err.contains("panicked"), "overlay {flags:?}: {err}");
+    }
 }
 
 pub(crate) fn tests() -> Vec<Test> {

@@ -18,6 +18,7 @@ mod labels;
 mod metrics;
 mod modes;
 mod orientation;
+mod overlay;
 mod parts;
 mod phantom;
 mod precision;
@@ -45,6 +46,7 @@ fn main() -> std::process::ExitCode {
         ("metrics", metrics::tests()),
         ("modes", modes::tests()),
         ("orientation", orientation::tests()),
+        ("overlay", overlay::tests()),
         ("parts", parts::tests()),
         ("phantom", phantom::tests()),
         ("precision", precision::tests()),

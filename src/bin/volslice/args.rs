@@ -45,6 +45,17 @@ pub(crate) struct SceneArgs {
     /// "opacity": a, "visible": true}, ...]); labels it leaves out are transparent.
     #[arg(long, value_name = "FILE")]
     pub(crate) labels_table: Option<PathBuf>,
+    /// A segmentation drawn over the volume: a label map in any format --volume reads, on its
+    /// own grid, placed by its own orientation (two files without one share their boxes'
+    /// centre). Sampled at every sample of the volume by the winning label and combined with
+    /// it as one medium (extinctions add; docs/OPTIONS.md, "Overlays"), on every method;
+    /// composite, post-classified, the overlay unshaded.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) overlay: Option<PathBuf>,
+    /// The overlay's table (the formats of --labels-table); by default the segmentation's
+    /// header (.seg.nrrd) or distinct colours with the background hidden.
+    #[arg(long, value_name = "FILE", requires = "overlay")]
+    pub(crate) overlay_table: Option<PathBuf>,
     /// Where the camera looks from before --azimuth and --elevation: an anatomical view
     /// (radiological conventions: anterior looks at the face, superior up, the patient's left
     /// on the image's right; docs/CONVENTIONS.md, "Patient orientation"), `axes` for the world axes (0, 0
@@ -181,6 +192,7 @@ impl SceneArgs {
             None => scene,
         };
         let scene = scene
+            .with_overlay(self.overlay()?)
             .with_camera(camera)
             .with_light(light)
             .with_mode(self.render_mode()?)
@@ -257,6 +269,29 @@ impl SceneArgs {
             }
             None => Ok((volume, default_tf, None)),
         }
+    }
+
+    /// The segmentation of `--overlay`, with `--overlay-table`, its header's table or the
+    /// default one.
+    fn overlay(&self) -> anyhow::Result<Option<volslice::scene::overlay::Overlay>> {
+        use volslice::scene::labels::{LabelTable, VolumeKind};
+        let Some(path) = &self.overlay else {
+            return Ok(None);
+        };
+        let context = || format!("--overlay {}", path.display());
+        let volume = volslice::io::read_volume(path).with_context(context)?;
+        let table = match &self.overlay_table {
+            Some(t) => LabelTable::from_file(t)
+                .with_context(|| format!("--overlay-table {}", t.display()))?,
+            None => match volslice::io::read_segment_table(path)? {
+                Some(table) => table,
+                None => LabelTable::default_for(&volume).with_context(context)?,
+            },
+        };
+        let volume = volume.with_kind(VolumeKind::Labels).with_context(context)?;
+        Ok(Some(
+            volslice::scene::overlay::Overlay::new(volume, table).with_context(context)?,
+        ))
     }
 
     /// The transfer function of `--tf`, if given.

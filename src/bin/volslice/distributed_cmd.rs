@@ -50,6 +50,9 @@ fn run_rank(a: &RenderArgs, comm: &MpiComm) -> anyhow::Result<()> {
     if !a.scene.clip.is_empty() || a.scene.crop.is_some() {
         anyhow::bail!("--distributed does not take --clip or --crop yet");
     }
+    if a.scene.overlay.is_some() {
+        anyhow::bail!("--distributed does not draw overlays yet (--overlay)");
+    }
     if a.scene.labels == crate::args::LabelsArg::On || a.scene.labels_table.is_some() {
         anyhow::bail!("--distributed does not render label maps yet (--labels, --labels-table)");
     }

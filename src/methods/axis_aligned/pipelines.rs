@@ -306,7 +306,8 @@ mod tests {
             mode: ModeOverrides {
                 mode: 4,
                 iso_refine: 4,
-                labels: false,
+                labels: true,
+                overlay: true,
             },
         };
         let check = crate::gpu::pipeline::check_overrides::<SliceOverrides>;

@@ -119,7 +119,10 @@ impl ReferenceRenderer {
     fn classification(&self, scene: &Scene, h: f64) -> ClassificationDecision {
         // The other modes project the field; only compositing classifies segments. Label
         // maps are post-classified (crate::scene::labels).
-        if *scene.mode() != RenderMode::Composite || scene.volume().is_labels() {
+        if *scene.mode() != RenderMode::Composite
+            || scene.volume().is_labels()
+            || scene.overlay().is_some()
+        {
             return ClassificationDecision::fixed(Classification::PostClassified);
         }
         ClassificationCache::default().resolve(
@@ -244,6 +247,8 @@ struct RayIntegrator<'a> {
     mode: &'a RenderMode,
     /// The clipping planes in the box frame.
     clip: Vec<crate::scene::clip::ClipPlane>,
+    /// The overlay and the map from the box frame into its own ([`Scene::overlay_from_box`]).
+    overlay: Option<(&'a crate::scene::overlay::Overlay, glam::DMat4)>,
 }
 
 impl<'a> RayIntegrator<'a> {
@@ -273,6 +278,7 @@ impl<'a> RayIntegrator<'a> {
             preintegrated: classification.is_preintegrated(),
             mode: scene.mode(),
             clip: scene.clip_planes_in_box_frame(),
+            overlay: scene.overlay().zip(scene.overlay_from_box()),
         }
     }
 
@@ -346,16 +352,24 @@ impl<'a> RayIntegrator<'a> {
     fn add_segment(&self, ray: &Ray, a: f64, b: f64, acc: &mut FrontToBack) -> bool {
         let p = ray.origin + ray.dir * (0.5 * (a + b));
         let (mut c, a_tf) = self.tf.eval(self.volume.sample(p));
-        if a_tf <= 0.0 {
+        let over = self
+            .overlay
+            .and_then(|(o, m)| o.classify(m.transform_point3(p)));
+        if a_tf <= 0.0 && over.is_none() {
             return false;
         }
-        let alpha = optics::segment_opacity(optics::extinction(a_tf, self.d0), b - a);
-        if let Some(light) = &self.light {
+        if let (Some(light), true) = (&self.light, a_tf > 0.0) {
             // The ray direction is the unit vector from the eye, so -dir points toward the
             // eye under both projections (perspective rays pass through the eye).
             c = light.shade(c, self.gradient(p), -ray.dir, self.grad_scale);
         }
-        acc.add(c, alpha);
+        let mut medium = (c, optics::extinction(a_tf, self.d0));
+        if let Some(o) = over {
+            // One medium with the image's (crate::scene::overlay); the overlay unshaded.
+            medium = crate::scene::overlay::mix_media(medium, o);
+        }
+        let alpha = optics::segment_opacity(medium.1, b - a);
+        acc.add(medium.0, alpha);
         acc.alpha >= self.stop_at
     }
 

@@ -176,7 +176,8 @@ mod tests {
             mode: ModeOverrides {
                 mode: 4,
                 iso_refine: 4,
-                labels: false,
+                labels: true,
+                overlay: true,
             },
         };
         crate::gpu::pipeline::check_overrides("view_aligned.wgsl", &[], &[off, on]);
