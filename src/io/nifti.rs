@@ -95,7 +95,35 @@ fn read_nifti_from(path: &Path, mut buffered: impl BufRead, file_len: u64) -> Re
         trailing,
     };
     let data = samples(path, &layout, stream)?;
-    new_volume(path, layout.dims, layout.spacing, data, layout.orientation)
+    let volume = new_volume(path, layout.dims, layout.spacing, data, layout.orientation)?;
+    Ok(as_intended(path, &layout.header, volume))
+}
+
+/// NIfTI-1's intent code of a label map (`NIFTI_INTENT_LABEL`): the samples are indices
+/// into a label table.
+const INTENT_LABEL: i16 = 1002;
+
+/// `volume` as its header's intent says: a label map (`NIFTI_INTENT_LABEL`) is read as one
+/// ([`crate::scene::labels`]) where its samples allow (integers, a span the GPU table holds),
+/// else read as scalars with a warning that says why.
+fn as_intended(path: &Path, header: &NiftiHeader, volume: Volume) -> Volume {
+    if header.intent_code != INTENT_LABEL {
+        return volume;
+    }
+    match volume
+        .clone()
+        .with_kind(crate::scene::labels::VolumeKind::Labels)
+    {
+        Ok(labels) => labels,
+        Err(e) => {
+            log::warn!(
+                "{}: the header's intent is a label map (NIFTI_INTENT_LABEL), but {e}; read as \
+                 a scalar volume",
+                path.display()
+            );
+            volume
+        }
+    }
 }
 
 /// The window of a NIfTI-1 file (see [`read_volume_window`](super::read_volume_window)): a

@@ -54,7 +54,9 @@ pub fn mirrored_structs() -> Vec<MirroredStruct> {
                 value_map,
                 mode,
                 iso,
-                clip
+                clip,
+                overlay,
+                overlay_params
             ]
         ),
         mirrored!(

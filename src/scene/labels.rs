@@ -189,13 +189,15 @@ pub fn looks_like_labels(volume: &Volume) -> bool {
 
 /// The table `--labels auto` colours `volume` with, or `None` where it takes the volume for
 /// a scalar one: a segmentation's own table (`segments`, from its header:
-/// [`crate::io::read_segment_table`]), else [`LabelTable::default_for`] where
-/// [`looks_like_labels`]. The viewer's dropped files and the web page decide by it, as the
+/// [`crate::io::read_segment_table`]), else [`LabelTable::default_for`] where the file said
+/// it is a label map (a NIfTI intent, [`Volume::is_labels`]) or it [`looks_like_labels`]. The viewer's dropped files and the web page decide by it, as the
 /// command line's default does.
 pub fn auto_table(volume: &Volume, segments: Option<LabelTable>) -> Result<Option<LabelTable>> {
     match segments {
         Some(table) => Ok(Some(table)),
-        None if looks_like_labels(volume) => LabelTable::default_for(volume).map(Some),
+        None if volume.is_labels() || looks_like_labels(volume) => {
+            LabelTable::default_for(volume).map(Some)
+        }
         None => Ok(None),
     }
 }

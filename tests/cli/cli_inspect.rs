@@ -385,8 +385,68 @@ fn label_maps_are_detected_listed_and_coloured(backend: &Backend) {
     }
 }
 
+/// The label-map phantom renders in distinct colours by default (taken for a label map,
+/// the background hidden), and written to a file, `inspect --json` lists its labels.
+fn label_map_phantom_is_coloured_and_listed(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("phantom.png");
+    let out = volslice()
+        .args(["render", "--phantom", "label-map", "--phantom-size", "64"])
+        .args(["--method", "raycast", "--size", "96x96", "--out"])
+        .arg(&png)
+        .env("WGPU_BACKEND", backend.name)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = image::open(&png).unwrap().to_rgba8();
+    // Distinct hues among the well-covered pixels (quantised, so that blending is one hue).
+    let mut hues = std::collections::BTreeSet::new();
+    for p in img.pixels().filter(|p| p.0[3] > 200) {
+        let [r, g, b, _] = p.0;
+        let m = r.max(g).max(b).max(1) as u32;
+        hues.insert([r, g, b].map(|c| (c as u32 * 4 / (m + 1)) as u8));
+    }
+    assert!(
+        hues.len() >= 4,
+        "only {} distinct colours: {hues:?}",
+        hues.len()
+    );
+
+    let v = volslice::scene::phantom::Phantom::LabelMap
+        .volume(64)
+        .unwrap();
+    let d = v.dims();
+    let mut bytes = format!(
+        "NRRD0004\ntype: uchar\ndimension: 3\nsizes: {} {} {}\nencoding: raw\nspacings: 1 1 1.5\n\n",
+        d[0], d[1], d[2]
+    )
+    .into_bytes();
+    bytes.extend((0..v.voxel_count()).map(|i| v.data().get(i) as u8));
+    let path = dir.path().join("phantom.nrrd");
+    std::fs::write(&path, bytes).unwrap();
+    let out = volslice()
+        .args(["inspect", "--json", "--no-gpu"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["label_map"], true, "{j}");
+    let values: Vec<i64> = j["labels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l["value"].as_i64().unwrap())
+        .collect();
+    assert_eq!(values, (0..=6).collect::<Vec<_>>());
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
+        gpu!(label_map_phantom_is_coloured_and_listed),
         gpu!(label_maps_are_detected_listed_and_coloured),
         cpu!(inspect_json_has_the_documented_keys),
         cpu!(inspect_and_view_errors_name_the_problem),

@@ -16,6 +16,8 @@ pub(crate) struct Nii {
     pub(crate) sform: Option<[[f32; 4]; 3]>,
     /// `(quatern_b, c, d)` and `(qoffset_x, y, z)`, written with `qform_code` 1 when present.
     pub(crate) qform: Option<([f32; 3], [f32; 3])>,
+    /// `intent_code` (0: none; 1002: a label map).
+    pub(crate) intent: i16,
 }
 
 impl Nii {
@@ -33,6 +35,7 @@ impl Nii {
             big: false,
             sform: None,
             qform: None,
+            intent: 0,
         }
     }
 
@@ -66,6 +69,7 @@ impl Nii {
         for (i, &d) in self.dim.iter().enumerate() {
             put(40 + 2 * i, &i16b(d));
         }
+        put(68, &i16b(self.intent));
         put(70, &i16b(self.datatype));
         put(72, &i16b(self.bitpix));
         for (i, &p) in self.pixdim.iter().enumerate() {

@@ -888,6 +888,31 @@ fn nii_error(nii: &Nii, data: &[u8]) -> String {
     format_error(read_nifti(&p))
 }
 
+/// A NIfTI whose intent is a label map (NIFTI_INTENT_LABEL) is read as one; float samples
+/// that are not integers are read as scalars (with a warning) instead of refused.
+fn nifti_label_intent_reads_a_label_map() {
+    let d = tmp();
+    let nii = Nii {
+        intent: 1002,
+        ..Nii::new(2, 8)
+    };
+    let p = write(d.path(), "seg.nii", &nii.bytes(&ramp_u8()));
+    let v = read_volume(&p).expect("u8 labels");
+    assert!(v.is_labels());
+    let p = write(d.path(), "plain.nii", &Nii::new(2, 8).bytes(&ramp_u8()));
+    assert!(!read_volume(&p).unwrap().is_labels());
+    let halves: Vec<u8> = (0..24)
+        .flat_map(|i| (i as f32 + 0.5).to_le_bytes())
+        .collect();
+    let nii = Nii {
+        intent: 1002,
+        ..Nii::new(16, 32)
+    };
+    let p = write(d.path(), "float.nii", &nii.bytes(&halves));
+    let v = read_volume(&p).expect("read as scalars");
+    assert!(!v.is_labels());
+}
+
 fn nifti_native_types_keep_their_type() {
     let d = tmp();
     let p = write(d.path(), "u8.nii", &Nii::new(2, 8).bytes(&ramp_u8()));
@@ -1725,6 +1750,7 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(raw_bad_inputs),
         cpu!(raw_spec_parse_display_read),
         cpu!(nifti_native_types_keep_their_type),
+        cpu!(nifti_label_intent_reads_a_label_map),
         cpu!(nifti_big_endian_and_gzip_and_extension_offset),
         cpu!(nifti_gzip_crc_checked_past_the_samples),
         cpu!(nifti_multi_member_gzip),

@@ -267,7 +267,8 @@ impl SceneArgs {
                 let tf = table.transfer_function()?;
                 Ok((volume.with_kind(VolumeKind::Labels)?, tf, Some(table)))
             }
-            None => Ok((volume, default_tf, None)),
+            // A file's own label intent (NIfTI) gives way to --labels off.
+            None => Ok((volume.with_kind(VolumeKind::Scalar)?, default_tf, None)),
         }
     }
 
