@@ -214,6 +214,13 @@ fn stack_sample(uv: vec2<f32>, g: f32) -> f32 {
 // A label map's winning label at in-layer coordinates uv and layer coordinate g (LABELS:
 // label_winner over the 4 texels around uv in the 2 layers around g, each read at its centre).
 fn stack_label(uv: vec2<f32>, g: f32) -> f32 {
+    let cell = stack_cell(uv, g);
+    return label_winner(cell.k, cell.w);
+}
+
+// A label map's 8 voxels around in-layer coordinates uv and layer coordinate g (LABELS): the
+// 4 texels around uv in the 2 layers around g, each read at its centre, and their weights.
+fn stack_cell(uv: vec2<f32>, g: f32) -> LabelCell {
     let nl = f32(slicing.axes.w);
     let nu = scene.dims[slicing.axes.y];
     let nv = scene.dims[slicing.axes.z];
@@ -222,15 +229,23 @@ fn stack_label(uv: vec2<f32>, g: f32) -> f32 {
     let i0 = floor(p);
     let f = p - i0;
     let i1 = min(i0 + 1.0, n - 1.0);
-    var k: array<f32, 8>;
-    var w: array<f32, 8>;
+    var cell: LabelCell;
     for (var c = 0u; c < 8u; c += 1u) {
         let q = cell_corner(c, i0, i1, f);
-        w[c] = q.w;
+        cell.w[c] = q.w;
         let t = texel_value(layer_sample((q.xy + 0.5) / vec2<f32>(nu, nv), i32(q.z)));
-        k[c] = round(t * scene.mode.w);
+        cell.k[c] = round(t * scene.mode.w);
     }
-    return label_winner(k, w);
+    return cell;
+}
+
+// What shade_slice differentiates at (uv, layer): the field, or for a label map (LABELS) the
+// indicator of label code `code` (its boundary's normal; scene::labels::indicator_gradient).
+fn stack_shading_field(uv: vec2<f32>, layer: f32, code: f32) -> f32 {
+    if (LABELS) {
+        return cell_indicator(stack_cell(uv, layer), code);
+    }
+    return stack_sample(uv, layer);
 }
 
 // Premultiplied colour of the slice at layer coordinate `layer` with segment length
@@ -282,11 +297,17 @@ fn shade_slice(rgb: vec3<f32>, uv: vec2<f32>, layer: f32, world: vec3<f32>) -> v
     let du = 1.0 / n[u];
     let dv = 1.0 / n[v];
     let h = scene.spacing.xyz;
-    let gu = (stack_sample(uv + vec2<f32>(du, 0.0), layer)
-        - stack_sample(uv - vec2<f32>(du, 0.0), layer)) / (2.0 * h[u]);
-    let gv = (stack_sample(uv + vec2<f32>(0.0, dv), layer)
-        - stack_sample(uv - vec2<f32>(0.0, dv), layer)) / (2.0 * h[v]);
-    let ga = (stack_sample(uv, layer + 1.0) - stack_sample(uv, layer - 1.0)) / (2.0 * h[a]);
+    var code = 0.0;
+    if (LABELS) {
+        let here = stack_cell(uv, layer);
+        code = winning_code(here.k, here.w);
+    }
+    let gu = (stack_shading_field(uv + vec2<f32>(du, 0.0), layer, code)
+        - stack_shading_field(uv - vec2<f32>(du, 0.0), layer, code)) / (2.0 * h[u]);
+    let gv = (stack_shading_field(uv + vec2<f32>(0.0, dv), layer, code)
+        - stack_shading_field(uv - vec2<f32>(0.0, dv), layer, code)) / (2.0 * h[v]);
+    let ga = (stack_shading_field(uv, layer + 1.0, code)
+        - stack_shading_field(uv, layer - 1.0, code)) / (2.0 * h[a]);
     var grad = put(vec3<f32>(0.0), a, ga);
     grad = put(grad, u, gu);
     grad = put(grad, v, gv);

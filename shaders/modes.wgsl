@@ -23,6 +23,24 @@ fn cell_corner(c: u32, i0: vec3<f32>, i1: vec3<f32>, f: vec3<f32>) -> vec4<f32> 
     return vec4<f32>(select(i0, i1, pick), w.x * w.y * w.z);
 }
 
+// The 8 voxels of a cell around a point: their label codes k and trilinear weights w (what
+// volume_cell, stack_cell and overlay_at read).
+struct LabelCell {
+    k: array<f32, 8>,
+    w: array<f32, 8>,
+}
+
+// The trilinearly interpolated indicator of label code `code` over the cell: the summed weight
+// of its voxels holding it. Its gradient is the normal of that label's boundary (label maps
+// shade by it; twin of scene::labels::indicator).
+fn cell_indicator(cell: LabelCell, code: f32) -> f32 {
+    var sum = 0.0;
+    for (var c = 0u; c < 8u; c += 1u) {
+        sum += select(0.0, cell.w[c], cell.k[c] == code);
+    }
+    return sum;
+}
+
 // The label of the 8 voxels around continuous voxel coordinate g (integer = voxel centre)
 // whose trilinearly interpolated indicator is largest, ties to the smaller; `corner(i)` reads
 // the normalised value of voxel i exactly (a filtered fetch at its centre, rounded to the

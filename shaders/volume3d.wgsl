@@ -60,21 +60,27 @@ struct VolumeAtlas {
 // label (LABELS: label_winner over the 8 voxels around it, each read at its centre).
 fn sample_volume(tc: vec3<f32>) -> f32 {
     if (LABELS) {
-        let n = scene.dims.xyz;
-        let g = clamp(tc * n - 0.5, vec3<f32>(0.0), n - 1.0);
-        let i0 = floor(g);
-        let f = g - i0;
-        let i1 = min(i0 + 1.0, n - 1.0);
-        var k: array<f32, 8>;
-        var w: array<f32, 8>;
-        for (var c = 0u; c < 8u; c += 1u) {
-            let q = cell_corner(c, i0, i1, f);
-            w[c] = q.w;
-            k[c] = round(trilinear_volume((q.xyz + 0.5) / n) * scene.mode.w);
-        }
-        return label_winner(k, w);
+        let cell = volume_cell(tc);
+        return label_winner(cell.k, cell.w);
     }
     return trilinear_volume(tc);
+}
+
+// A label map's 8 voxels around texture coordinates tc (LABELS): their label codes, each
+// read at its centre, and their trilinear weights.
+fn volume_cell(tc: vec3<f32>) -> LabelCell {
+    let n = scene.dims.xyz;
+    let g = clamp(tc * n - 0.5, vec3<f32>(0.0), n - 1.0);
+    let i0 = floor(g);
+    let f = g - i0;
+    let i1 = min(i0 + 1.0, n - 1.0);
+    var cell: LabelCell;
+    for (var c = 0u; c < 8u; c += 1u) {
+        let q = cell_corner(c, i0, i1, f);
+        cell.w[c] = q.w;
+        cell.k[c] = round(trilinear_volume((q.xyz + 0.5) / n) * scene.mode.w);
+    }
+    return cell;
 }
 
 // Trilinear sample at texture coordinates of the whole volume; textureSampleLevel so that
@@ -109,11 +115,24 @@ fn volume_gradient(tc: vec3<f32>) -> vec3<f32> {
     let dx = vec3<f32>(1.0 / scene.dims.x, 0.0, 0.0);
     let dy = vec3<f32>(0.0, 1.0 / scene.dims.y, 0.0);
     let dz = vec3<f32>(0.0, 0.0, 1.0 / scene.dims.z);
-    let g = vec3<f32>(
-        sample_volume(tc + dx) - sample_volume(tc - dx),
-        sample_volume(tc + dy) - sample_volume(tc - dy),
-        sample_volume(tc + dz) - sample_volume(tc - dz),
-    );
+    var g: vec3<f32>;
+    if (LABELS) {
+        // A label map: the gradient of the winning label's indicator (its boundary's normal;
+        // scene::labels::indicator_gradient), in indicator units per world unit.
+        let here = volume_cell(tc);
+        let code = winning_code(here.k, here.w);
+        g = vec3<f32>(
+            cell_indicator(volume_cell(tc + dx), code) - cell_indicator(volume_cell(tc - dx), code),
+            cell_indicator(volume_cell(tc + dy), code) - cell_indicator(volume_cell(tc - dy), code),
+            cell_indicator(volume_cell(tc + dz), code) - cell_indicator(volume_cell(tc - dz), code),
+        );
+    } else {
+        g = vec3<f32>(
+            sample_volume(tc + dx) - sample_volume(tc - dx),
+            sample_volume(tc + dy) - sample_volume(tc - dy),
+            sample_volume(tc + dz) - sample_volume(tc - dz),
+        );
+    }
     // Capped at the clipping planes (capped_gradient), at the sample's box-frame position.
     let p = scene.box_min.xyz + tc * (scene.box_max.xyz - scene.box_min.xyz);
     return capped_gradient(g / (2.0 * scene.spacing.xyz), p);

@@ -74,6 +74,37 @@ pub const MAX_LABEL_SPAN: f64 = 4094.0;
 /// label of the 8 voxels around `p` whose trilinearly interpolated indicator is largest, ties
 /// to the smaller value; clamp-to-edge, as trilinear sampling is.
 pub fn label_sample(volume: &Volume, p: DVec3) -> f64 {
+    let (labels, weights) = cell(volume, p);
+    winner(&labels, &weights)
+}
+
+/// The trilinearly interpolated indicator of `label` at box-frame point `p` (the summed
+/// weight of the 8 voxels around `p` that hold it), clamp-to-edge: 1 inside the label, 0 away
+/// from it, smooth across its boundary.
+pub fn indicator(volume: &Volume, p: DVec3, label: f64) -> f64 {
+    let (labels, weights) = cell(volume, p);
+    labels
+        .iter()
+        .zip(weights)
+        .filter(|(l, _)| **l == label)
+        .map(|(_, w)| w)
+        .sum()
+}
+
+/// The normal a label map shades by at `p`: the gradient of the winning label's
+/// [`indicator`] by central differences one voxel apart along each axis, in indicator units
+/// per world unit (a label boundary's normal, pointing into the label; zero inside a region).
+/// Twin of `volume_gradient`'s label branch in `shaders/volume3d.wgsl` and `shade_slice`'s in
+/// `shaders/axis_aligned.wgsl`.
+pub fn indicator_gradient(volume: &Volume, p: DVec3) -> DVec3 {
+    let label = label_sample(volume, p);
+    let h = volume.spacing();
+    let d = |e: DVec3| indicator(volume, p + e, label) - indicator(volume, p - e, label);
+    DVec3::new(d(DVec3::X * h.x), d(DVec3::Y * h.y), d(DVec3::Z * h.z)) / (2.0 * h)
+}
+
+/// The 8 voxels around box-frame point `p`: their labels and trilinear weights.
+fn cell(volume: &Volume, p: DVec3) -> ([f64; 8], [f64; 8]) {
     let dims = volume.dims();
     let g = (p - volume.box_min()) / volume.spacing() - DVec3::splat(0.5);
     let mut i0 = [0u32; 3];
@@ -96,7 +127,7 @@ pub fn label_sample(volume: &Volume, p: DVec3) -> f64 {
             .map(|a| if pick(a) { f[a] } else { 1.0 - f[a] })
             .product();
     }
-    winner(&labels, &weights)
+    (labels, weights)
 }
 
 /// The label of `labels` whose summed weight is largest, ties to the smaller label.

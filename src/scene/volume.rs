@@ -561,8 +561,15 @@ impl Volume {
     }
 
     /// Gradient of the trilinear field by central differences one voxel apart along each
-    /// axis, in data units per world unit.
+    /// axis, in data units per world unit; for a label map, the gradient of the winning
+    /// label's indicator ([`crate::scene::labels::indicator_gradient`]) times the value span.
     pub fn gradient(&self, p: DVec3) -> DVec3 {
+        if self.kind == VolumeKind::Labels {
+            // The winning label's boundary normal, in data units as the scalars' (the
+            // indicator's unit is the whole value span, as a normalised sample's).
+            let (lo, hi) = self.range;
+            return crate::scene::labels::indicator_gradient(self, p) * (hi - lo);
+        }
         let h = self.spacing;
         DVec3::new(
             self.sample(p + DVec3::X * h.x) - self.sample(p - DVec3::X * h.x),

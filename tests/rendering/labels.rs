@@ -244,8 +244,78 @@ fn bricked_label_maps_equal_one_texture(backend: &Backend) {
     }
 }
 
+/// A label map shades by its boundary's normal: where labels 1 and 3 meet at the plane
+/// x = 16, the gradient the reference shades with is along x (the winning label's
+/// indicator, smooth across the boundary), whatever the point's y and z.
+fn label_boundary_normal_is_the_plane_normal() {
+    let v = two_labels().with_kind(VolumeKind::Labels).unwrap();
+    for (y, z) in [(0.0, 0.0), (3.3, -2.1), (-5.0, 4.7)] {
+        for x in [-0.4, -0.1, 0.0, 0.25] {
+            let p = DVec3::new(x, y, z);
+            let g = v.gradient(p);
+            let off_axis = (g.y.powi(2) + g.z.powi(2)).sqrt();
+            assert!(
+                g.x.abs() > 0.1 && off_axis < 1e-12 * g.x.abs(),
+                "{p}: gradient {g}"
+            );
+        }
+    }
+}
+
+/// Shaded label maps on every GPU method at its defaults against the reference at the same
+/// step: the boundary normal (the winning label's indicator gradient) is the same function on
+/// the CPU and in the shaders (the ray caster within f32 rounding; the slicers within the
+/// unshaded label bound, 2.5e-2 h).
+fn shaded_label_maps_match_the_reference(backend: &Backend) {
+    let size = 40;
+    let h = 0.5;
+    let spec = FrameSpec::new(size, size).with_sample_distance(h);
+    for (name, mut r) in methods(backend) {
+        for (view, cam) in cameras() {
+            let labels =
+                scene(VolumeKind::Labels, cam).with_light(Some(volslice::Light::default()));
+            let image = r.render(&labels, &spec).unwrap().image;
+            let reference = ReferenceRenderer::new()
+                .render(&labels, &spec)
+                .unwrap()
+                .image;
+            let unshaded = ReferenceRenderer::new()
+                .render(&labels.clone().with_light(None), &spec)
+                .unwrap()
+                .image;
+            let shading = crate::common::diff(&reference, &unshaded).max;
+            assert!(shading > 0.1, "{view}: shading changes only {shading}");
+            let d = crate::common::diff(&image, &reference);
+            note!(
+                "{} {name} {view} shaded labels at {h}: rms {:.2e} max {:.2e}",
+                backend.name,
+                d.rms,
+                d.max
+            );
+            let bound = if name == "raycast" {
+                Bound {
+                    max: 1e-4,
+                    reason: "the same samples and normals in f32",
+                }
+            } else {
+                Bound {
+                    max: 2.5e-2 * h,
+                    reason: "a label boundary is a colour step, resolved to first order by \
+                             two lattices (the unshaded bound)",
+                }
+            };
+            bound.check(
+                format!("{} {name} {view} shaded labels rms", backend.name),
+                d.rms,
+            );
+        }
+    }
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
+        cpu!(label_boundary_normal_is_the_plane_normal),
+        gpu!(shaded_label_maps_match_the_reference),
         cpu!(reference_shows_no_false_label),
         gpu!(gpu_methods_show_no_false_label),
         gpu!(bricked_label_maps_equal_one_texture),
