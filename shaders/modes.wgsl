@@ -92,16 +92,15 @@ fn overlay_at(tc: vec3<f32>) -> vec4<f32> {
     let i0 = floor(g);
     let f = g - i0;
     let i1 = min(i0 + 1.0, n - 1.0);
-    var k: array<f32, 8>;
-    var w: array<f32, 8>;
+    var cell: LabelCell;
     for (var c = 0u; c < 8u; c += 1u) {
         let p = cell_corner(c, i0, i1, f);
-        w[c] = p.w;
-        k[c] = f32(textureLoad(overlay_tex, vec3<u32>(p.xyz), 0).r);
+        cell.w[c] = p.w;
+        cell.k[c] = f32(textureLoad(overlay_tex, vec3<u32>(p.xyz), 0).r);
     }
     let span = scene.overlay_params.x;
     let m = scene.overlay_params.y;
-    let v = select(0.0, winning_code(k, w) / span, span > 0.0);
+    let v = select(0.0, winning_code(cell.k, cell.w) / span, span > 0.0);
     let i = u32(round(clamp(v, 0.0, 1.0) * (m - 1.0)));
     return textureLoad(overlay_lut, vec2<u32>(min(i, u32(m) - 1u), 0u), 0);
 }
