@@ -31,6 +31,8 @@ pub mod output;
 mod raw;
 mod vti;
 mod window;
+#[cfg(feature = "zarr")]
+mod zarr;
 
 use std::fs::File;
 use std::io::Read;
@@ -54,6 +56,11 @@ pub use self::nrrd::{
 };
 pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
 pub use self::vti::{read_vti, read_vti_bytes};
+#[cfg(feature = "zarr")]
+pub use self::zarr::{
+    read_ome_zarr, read_ome_zarr_info, write_ome_zarr, OmeZarrAxis, OmeZarrInfo, OmeZarrLevel,
+    ZarrSelection, ZarrWriteOptions,
+};
 
 /// Byte order of multi-byte samples in a file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -82,6 +89,8 @@ enum Format {
     Nrrd,
     Nifti,
     Vti,
+    /// A folder holding a Zarr group (feature `zarr`).
+    OmeZarr,
 }
 
 thread_local! {
@@ -162,6 +171,9 @@ fn format_of(path: &Path) -> Result<Format> {
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
+    if path.is_dir() && (name.ends_with(".zarr") || zarr_store(path)) {
+        return Ok(Format::OmeZarr);
+    }
     if path.is_dir() || name.ends_with(".dcm") {
         return dicom_format(path);
     }
@@ -205,7 +217,27 @@ pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
         Format::Nrrd => read_nrrd(path),
         Format::Nifti => read_nifti(path),
         Format::Vti => read_vti(path),
+        #[cfg(feature = "zarr")]
+        Format::OmeZarr => read_ome_zarr(path, ZarrSelection::default()),
+        #[cfg(not(feature = "zarr"))]
+        Format::OmeZarr => Err(no_zarr(path)),
     }
+}
+
+/// Whether `path` (a folder) holds a Zarr group at its root.
+fn zarr_store(path: &Path) -> bool {
+    ["zarr.json", ".zgroup", ".zattrs"]
+        .iter()
+        .any(|f| path.join(f).is_file())
+}
+
+/// The error for an OME-Zarr store without the feature `zarr`.
+#[cfg(not(feature = "zarr"))]
+fn no_zarr(path: &Path) -> Error {
+    format_err(
+        path,
+        "an OME-Zarr store: this build of volslice lacks the `zarr` feature",
+    )
 }
 
 /// Reads the voxels of `window` alone from a volume file (the formats of [`read_volume`]):
@@ -270,6 +302,10 @@ pub fn read_volume_window(path: impl AsRef<Path>, window: VoxelBox) -> Result<Vo
                 whole.orientation().copied(),
             )
         }
+        #[cfg(feature = "zarr")]
+        Format::OmeZarr => zarr::read_ome_zarr_window(path, window),
+        #[cfg(not(feature = "zarr"))]
+        Format::OmeZarr => Err(no_zarr(path)),
     }
 }
 
@@ -315,6 +351,10 @@ pub fn read_volume_info(path: impl AsRef<Path>) -> Result<VolumeInfo> {
         Format::Nrrd => nrrd::read_nrrd_info(path),
         Format::Nifti => nifti::read_nifti_info(path),
         Format::Vti => vti::read_vti_info(path),
+        #[cfg(feature = "zarr")]
+        Format::OmeZarr => zarr::read_ome_zarr_volume_info(path),
+        #[cfg(not(feature = "zarr"))]
+        Format::OmeZarr => Err(no_zarr(path)),
     }
 }
 

@@ -14,6 +14,8 @@ mod io;
 mod layering;
 mod output;
 mod vti;
+#[cfg(feature = "zarr")]
+mod zarr;
 
 fn main() -> std::process::ExitCode {
     common::harness::run_groups(vec![
@@ -24,5 +26,7 @@ fn main() -> std::process::ExitCode {
         ("layering", layering::tests()),
         ("output", output::tests()),
         ("vti", vti::tests()),
+        #[cfg(feature = "zarr")]
+        ("zarr", zarr::tests()),
     ])
 }

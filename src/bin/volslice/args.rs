@@ -165,7 +165,20 @@ impl SceneArgs {
         &self,
     ) -> anyhow::Result<(Scene, Option<volslice::scene::labels::LabelTable>)> {
         let (volume, default_tf) = if let Some(path) = &self.volume {
-            let v = read_volume(path, self.raw.as_deref(), self.series.as_deref())?;
+            let v = match (self.level, self.time, self.channel) {
+                (None, None, None) => {
+                    read_volume(path, self.raw.as_deref(), self.series.as_deref())?
+                }
+                (level, time, channel) => volslice::io::read_ome_zarr(
+                    path,
+                    volslice::io::ZarrSelection {
+                        level: level.unwrap_or(0),
+                        time: time.unwrap_or(0),
+                        channel: channel.unwrap_or(0),
+                    },
+                )
+                .context("--level, --time and --channel select within an OME-Zarr store")?,
+            };
             let tf = volslice::scene::transfer::presets::for_volume(&v);
             (v, tf)
         } else {

@@ -3,6 +3,7 @@
 
 mod args;
 mod compare_cmd;
+mod convert_cmd;
 #[cfg(feature = "mpi")]
 mod distributed_cmd;
 mod inspect_cmd;
@@ -45,6 +46,8 @@ enum Command {
     /// Describe a volume file: dims, type, values, spacing, orientation in the patient frame
     /// (world-from-voxel matrix), histogram percentiles, the default transfer function.
     Inspect(inspect_cmd::InspectArgs),
+    /// Convert a volume file into a multiscale OME-Zarr store (NGFF v0.5).
+    Convert(convert_cmd::ConvertArgs),
     /// Print the GPU adapter volslice picks and what it can do.
     Info,
 }
@@ -62,6 +65,7 @@ fn main() {
         #[cfg(feature = "viewer")]
         Command::View(a) => view_cmd::run(*a),
         Command::Inspect(a) => inspect_cmd::run(a),
+        Command::Convert(a) => convert_cmd::run(a),
         Command::Info => info(),
     };
     if let Err(e) = result {
