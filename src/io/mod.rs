@@ -58,8 +58,8 @@ pub use self::raw::{read_raw, read_raw_bytes, RawSpec};
 pub use self::vti::{read_vti, read_vti_bytes};
 #[cfg(feature = "zarr")]
 pub use self::zarr::{
-    read_ome_zarr, read_ome_zarr_info, write_ome_zarr, OmeZarrAxis, OmeZarrInfo, OmeZarrLevel,
-    ZarrSelection, ZarrWriteOptions,
+    read_ome_zarr, read_ome_zarr_info, write_ome_zarr, write_ome_zarr_from, OmeZarrAxis,
+    OmeZarrInfo, OmeZarrLevel, ZarrSelection, ZarrWriteOptions,
 };
 
 /// Byte order of multi-byte samples in a file.

@@ -486,6 +486,38 @@ pub fn write_ome_zarr(
     path: impl AsRef<Path>,
     options: ZarrWriteOptions,
 ) -> Result<OmeZarrInfo> {
+    if volume.is_partial() {
+        return Err(Error::param(
+            "volume",
+            "the volume holds only a window of its voxels",
+        ));
+    }
+    let info = super::VolumeInfo::of(volume);
+    write_ome_zarr_from(
+        &info,
+        volume.kind(),
+        |w| Ok(volume.window(w)?.data().clone()),
+        path,
+        options,
+        |_, _| {},
+    )
+}
+
+/// [`write_ome_zarr`] of a volume described by `info` (of kind `kind`) that is read a slab at
+/// a time: `read(window)` returns the samples of a window (x fastest) spanning x and y and
+/// at most `options.chunk` slices of z, so memory holds one such slab (and, for the coarser
+/// levels, which are read back from the store, a few slices of the level above), never the
+/// volume: a raw file larger than memory converts in bounded memory
+/// ([`super::read_volume_window`] or [`super::RawSpec::read_window`] as `read`).
+/// `progress(done, total)` counts the voxels written over all levels.
+pub fn write_ome_zarr_from(
+    info: &super::VolumeInfo,
+    kind: VolumeKind,
+    mut read: impl FnMut(crate::scene::volume::VoxelBox) -> Result<ScalarData>,
+    path: impl AsRef<Path>,
+    options: ZarrWriteOptions,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<OmeZarrInfo> {
     let path = path.as_ref();
     if options.chunk == 0 || options.max_levels == 0 {
         return Err(Error::param(
@@ -493,12 +525,7 @@ pub fn write_ome_zarr(
             "chunks of at least 1 voxel and at least 1 level",
         ));
     }
-    if volume.is_partial() {
-        return Err(Error::param(
-            "volume",
-            "the volume holds only a window of its voxels",
-        ));
-    }
+    checked_voxel_count(info.dims)?;
     if path.exists() {
         return Err(zerr(path, "already exists; give a new folder"));
     }
@@ -508,28 +535,38 @@ pub fn write_ome_zarr(
         error: e,
     })?;
     let store = open_store(path)?;
-    let mut levels: Vec<Volume> = vec![volume.clone()];
-    while levels.len() < options.max_levels {
-        let last = levels.last().expect("level 0");
-        if last.dims().iter().all(|&d| d <= options.chunk) {
+    // Every level's dims (x, y, z) and spacing.
+    let mut dims = vec![info.dims];
+    let mut spacing = vec![info.spacing];
+    while dims.len() < options.max_levels {
+        let (d, s) = (dims[dims.len() - 1], spacing[spacing.len() - 1]);
+        if d.iter().all(|&n| n <= options.chunk) {
             break;
         }
-        levels.push(downsample(last)?);
+        let f = d.map(|n| if n > 1 { 2 } else { 1 });
+        dims.push([0, 1, 2].map(|a| d[a].div_ceil(f[a])));
+        spacing.push([0, 1, 2].map(|a| s[a] * f64::from(f[a])));
     }
-    let s0 = volume.spacing();
-    let mut datasets = Vec::new();
-    for (i, level) in levels.iter().enumerate() {
-        let [nx, ny, nz] = level.dims().map(u64::from);
-        let c = u64::from(options.chunk);
-        let (t, fill) = match level.data() {
-            ScalarData::U8(_) => (data_type::uint8(), zarrs::array::FillValue::from(0u8)),
-            ScalarData::U16(_) => (data_type::uint16(), 0u16.into()),
-            ScalarData::I16(_) => (data_type::int16(), 0i16.into()),
-            ScalarData::F32(_) => (data_type::float32(), 0f32.into()),
+    let total: u64 = dims
+        .iter()
+        .map(|d| d.iter().map(|&n| u64::from(n)).product::<u64>())
+        .sum();
+    let mut done = 0u64;
+    let c = options.chunk;
+    let labels = kind == VolumeKind::Labels;
+    let mut arrays: Vec<Array<FilesystemStore>> = Vec::new();
+    for (l, d) in dims.iter().enumerate() {
+        let [nx, ny, nz] = d.map(u64::from);
+        let cu = u64::from(c);
+        let (t, fill) = match info.scalar_type {
+            crate::ScalarType::U8 => (data_type::uint8(), zarrs::array::FillValue::from(0u8)),
+            crate::ScalarType::U16 => (data_type::uint16(), 0u16.into()),
+            crate::ScalarType::I16 => (data_type::int16(), 0i16.into()),
+            crate::ScalarType::F32 => (data_type::float32(), 0f32.into()),
         };
         let mut builder = zarrs::array::ArrayBuilder::new(
             vec![nz, ny, nx],
-            vec![c.min(nz), c.min(ny), c.min(nx)],
+            vec![cu.min(nz), cu.min(ny), cu.min(nx)],
             t,
             fill,
         );
@@ -539,28 +576,59 @@ pub fn write_ome_zarr(
             ))])
             .dimension_names(Some(["z", "y", "x"]));
         let array = builder
-            .build(store.clone(), &format!("/{i}"))
+            .build(store.clone(), &format!("/{l}"))
             .map_err(|e| werr(&e))?;
         array.store_metadata().map_err(|e| werr(&e))?;
-        let all = array.subset_all();
-        match level.data() {
-            ScalarData::U8(v) => array.store_array_subset(&all, v.as_slice()),
-            ScalarData::U16(v) => array.store_array_subset(&all, v.as_slice()),
-            ScalarData::I16(v) => array.store_array_subset(&all, v.as_slice()),
-            ScalarData::F32(v) => array.store_array_subset(&all, v.as_slice()),
+        // Slabs of `c` slices (whole chunks along z).
+        for z0 in (0..d[2]).step_by(c as usize) {
+            let z1 = (z0 + c).min(d[2]);
+            let slab = match l {
+                0 => {
+                    let window = crate::scene::volume::VoxelBox {
+                        lo: [0, 0, z0],
+                        hi: [d[0], d[1], z1],
+                    };
+                    let data = read(window)?;
+                    if data.len() as u64 != window.voxel_count() {
+                        return Err(zerr(
+                            path,
+                            format!("the source gave {} samples for {window}", data.len()),
+                        ));
+                    }
+                    data
+                }
+                _ => coarser_slab(path, &arrays[l - 1], dims[l - 1], (z0, z1), labels)?,
+            };
+            let ranges = [u64::from(z0)..u64::from(z1), 0..ny, 0..nx];
+            let subset = ArraySubset::new_with_ranges(&ranges);
+            match &slab {
+                ScalarData::U8(v) => array.store_array_subset(&subset, v.as_slice()),
+                ScalarData::U16(v) => array.store_array_subset(&subset, v.as_slice()),
+                ScalarData::I16(v) => array.store_array_subset(&subset, v.as_slice()),
+                ScalarData::F32(v) => array.store_array_subset(&subset, v.as_slice()),
+            }
+            .map_err(|e| werr(&e))?;
+            done += slab.len() as u64;
+            progress(done, total);
         }
-        .map_err(|e| werr(&e))?;
-        let s = level.spacing();
-        // Level i's voxel 0 is the centre of level 0's first 2^i block (along halved axes).
-        let t = (s - s0) * 0.5;
-        datasets.push(serde_json::json!({
-            "path": i.to_string(),
-            "coordinateTransformations": [
-                {"type": "scale", "scale": [s.z, s.y, s.x]},
-                {"type": "translation", "translation": [t.z, t.y, t.x]},
-            ],
-        }));
+        arrays.push(array);
     }
+    let s0 = spacing[0];
+    let datasets: Vec<serde_json::Value> = spacing
+        .iter()
+        .enumerate()
+        .map(|(l, s)| {
+            // Level l's voxel 0 is the centre of level 0's first 2^l block.
+            let t = [0, 1, 2].map(|a| (s[a] - s0[a]) * 0.5);
+            serde_json::json!({
+                "path": l.to_string(),
+                "coordinateTransformations": [
+                    {"type": "scale", "scale": [s[2], s[1], s[0]]},
+                    {"type": "translation", "translation": [t[2], t[1], t[0]]},
+                ],
+            })
+        })
+        .collect();
     let axes: Vec<serde_json::Value> = ["z", "y", "x"]
         .iter()
         .map(|a| serde_json::json!({"name": a, "type": "space"}))
@@ -577,7 +645,7 @@ pub fn write_ome_zarr(
                 "axes": axes,
                 "datasets": datasets,
                 "metadata": {
-                    "method": if volume.kind() == VolumeKind::Labels {
+                    "method": if labels {
                         "volslice: most common label of 2x2x2"
                     } else {
                         "volslice: mean of 2x2x2"
@@ -590,60 +658,108 @@ pub fn write_ome_zarr(
     read_ome_zarr_info(path)
 }
 
-/// The next coarser level of `v`: each axis longer than 1 halved (rounded up; a last odd
-/// voxel its own block), each block's mean (scalars, rounded for integer types) or most
-/// common label (label maps, ties to the smaller).
-pub(crate) fn downsample(v: &Volume) -> Result<Volume> {
-    let d = v.dims();
-    let f = d.map(|n| if n > 1 { 2 } else { 1 });
-    let nd = [0, 1, 2].map(|a| d[a].div_ceil(f[a]));
-    let labels = v.is_labels();
-    let data = v.data();
-    let mut out = Vec::with_capacity(nd.iter().map(|&n| n as usize).product());
-    let mut block: Vec<f64> = Vec::with_capacity(8);
-    for k in 0..nd[2] {
-        for j in 0..nd[1] {
-            for i in 0..nd[0] {
-                block.clear();
-                for dk in 0..f[2] {
-                    for dj in 0..f[1] {
-                        for di in 0..f[0] {
-                            let (x, y, z) = (i * f[0] + di, j * f[1] + dj, k * f[2] + dk);
-                            if x < d[0] && y < d[1] && z < d[2] {
-                                block.push(data.get(
-                                    x as usize
-                                        + d[0] as usize * (y as usize + d[1] as usize * z as usize),
-                                ));
+/// Slices `z0..z1` of the level below `finer` (of dims `fd`), read back from its array a few
+/// slices at a time: each axis longer than 1 halved (a last odd voxel its own block), each
+/// block's mean (rounded for integer types) or most common label.
+fn coarser_slab(
+    path: &Path,
+    finer: &Array<FilesystemStore>,
+    fd: [u32; 3],
+    (z0, z1): (u32, u32),
+    labels: bool,
+) -> Result<ScalarData> {
+    let f = fd.map(|n| if n > 1 { 2u32 } else { 1 });
+    let nd = [0, 1, 2].map(|a| fd[a].div_ceil(f[a]));
+    // Output slices per read: 8 (16 slices of the finer level in memory).
+    const STEP: u32 = 8;
+    let mut out: Vec<f64> =
+        Vec::with_capacity(nd[0] as usize * nd[1] as usize * (z1 - z0) as usize);
+    for s0 in (z0..z1).step_by(STEP as usize) {
+        let s1 = (s0 + STEP).min(z1);
+        let (i0, i1) = (s0 * f[2], (s1 * f[2]).min(fd[2]));
+        let ranges = [
+            u64::from(i0)..u64::from(i1),
+            0..u64::from(fd[1]),
+            0..u64::from(fd[0]),
+        ];
+        let finer_slab = retrieve(path, finer, &ranges)?;
+        let sd = [fd[0], fd[1], i1 - i0];
+        let mut block: Vec<f64> = Vec::with_capacity(8);
+        for k in 0..(s1 - s0) {
+            for j in 0..nd[1] {
+                for i in 0..nd[0] {
+                    block.clear();
+                    for dk in 0..f[2] {
+                        for dj in 0..f[1] {
+                            for di in 0..f[0] {
+                                let (x, y, z) = (i * f[0] + di, j * f[1] + dj, k * f[2] + dk);
+                                if x < sd[0] && y < sd[1] && z < sd[2] {
+                                    block.push(finer_slab.get(
+                                        x as usize
+                                            + sd[0] as usize
+                                                * (y as usize + sd[1] as usize * z as usize),
+                                    ));
+                                }
                             }
                         }
                     }
+                    out.push(if labels {
+                        most_common(&block)
+                    } else {
+                        block.iter().sum::<f64>() / block.len() as f64
+                    });
                 }
-                out.push(if labels {
-                    most_common(&block)
-                } else {
-                    block.iter().sum::<f64>() / block.len() as f64
-                });
             }
         }
     }
-    let data = match data {
-        ScalarData::U8(_) => ScalarData::U8(out.iter().map(|x| x.round() as u8).collect()),
-        ScalarData::U16(_) => ScalarData::U16(out.iter().map(|x| x.round() as u16).collect()),
-        ScalarData::I16(_) => ScalarData::I16(out.iter().map(|x| x.round() as i16).collect()),
-        ScalarData::F32(_) => ScalarData::F32(out.iter().map(|&x| x as f32).collect()),
-    };
-    let s = v.spacing();
-    let spacing = [
-        s.x * f64::from(f[0]),
-        s.y * f64::from(f[1]),
-        s.z * f64::from(f[2]),
-    ];
-    let out = Volume::new(nd, spacing, data)?;
-    if labels {
-        out.with_kind(VolumeKind::Labels)
+    Ok(match finer.data_type() {
+        t if *t == data_type::uint8() => {
+            ScalarData::U8(out.iter().map(|x| x.round() as u8).collect())
+        }
+        t if *t == data_type::uint16() => {
+            ScalarData::U16(out.iter().map(|x| x.round() as u16).collect())
+        }
+        t if *t == data_type::int16() => {
+            ScalarData::I16(out.iter().map(|x| x.round() as i16).collect())
+        }
+        _ => ScalarData::F32(out.iter().map(|&x| x as f32).collect()),
+    })
+}
+
+/// The samples of `ranges` of an array this module wrote (u8, u16, i16 or f32).
+fn retrieve(
+    path: &Path,
+    array: &Array<FilesystemStore>,
+    ranges: &[std::ops::Range<u64>],
+) -> Result<ScalarData> {
+    let subset = ArraySubset::new_with_ranges(ranges);
+    let err = |e: zarrs::array::ArrayError| zerr(path, format!("reading back: {e}"));
+    let t = array.data_type();
+    Ok(if *t == data_type::uint8() {
+        ScalarData::U8(
+            array
+                .retrieve_array_subset::<Vec<u8>>(&subset)
+                .map_err(err)?,
+        )
+    } else if *t == data_type::uint16() {
+        ScalarData::U16(
+            array
+                .retrieve_array_subset::<Vec<u16>>(&subset)
+                .map_err(err)?,
+        )
+    } else if *t == data_type::int16() {
+        ScalarData::I16(
+            array
+                .retrieve_array_subset::<Vec<i16>>(&subset)
+                .map_err(err)?,
+        )
     } else {
-        Ok(out)
-    }
+        ScalarData::F32(
+            array
+                .retrieve_array_subset::<Vec<f32>>(&subset)
+                .map_err(err)?,
+        )
+    })
 }
 
 /// The most common value of `block`, ties to the smaller.

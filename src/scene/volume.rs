@@ -427,6 +427,11 @@ impl Volume {
         &self.data
     }
 
+    /// The samples, given up (what [`Volume::data`] borrows).
+    pub fn into_data(self) -> ScalarData {
+        self.data
+    }
+
     /// Smallest and largest sample value, in data units.
     pub fn value_range(&self) -> (f64, f64) {
         self.range

@@ -444,8 +444,74 @@ fn label_map_phantom_is_coloured_and_listed(backend: &Backend) {
     assert_eq!(values, (0..=6).collect::<Vec<_>>());
 }
 
+/// `volslice convert` writes a multiscale OME-Zarr that `render` reads at any level; a level
+/// past the store's and an existing output are refused by name.
+fn convert_writes_an_ome_zarr_that_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = write_label_nrrd(dir.path(), "labels.nrrd", "");
+    let out = dir.path().join("labels.ome.zarr");
+    let run = |args: &[&std::ffi::OsStr]| volslice().args(args).output().unwrap();
+    let o = run(&[
+        "convert".as_ref(),
+        input.as_os_str(),
+        out.as_os_str(),
+        "--chunk".as_ref(),
+        "8".as_ref(),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // 24^3 in chunks of 8: levels of 24, 12 and 6 voxels a side; a label map.
+    assert!(
+        stdout.contains("level 2: [6, 6, 6]") && stdout.contains("label map"),
+        "{stdout}"
+    );
+    for level in ["0", "2"] {
+        let png = dir.path().join(format!("l{level}.png"));
+        let o = run(&[
+            "render".as_ref(),
+            "--volume".as_ref(),
+            out.as_os_str(),
+            "--level".as_ref(),
+            level.as_ref(),
+            "--method".as_ref(),
+            "reference".as_ref(),
+            "--size".as_ref(),
+            "16x16".as_ref(),
+            "--out".as_ref(),
+            png.as_os_str(),
+        ]);
+        assert!(
+            o.status.success(),
+            "level {level}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    for (args, word) in [
+        (
+            vec![
+                "render".as_ref(),
+                "--volume".as_ref(),
+                out.as_os_str(),
+                "--level".as_ref(),
+                "9".as_ref(),
+            ],
+            "level 9",
+        ),
+        (
+            vec!["convert".as_ref(), input.as_os_str(), out.as_os_str()],
+            "already exists",
+        ),
+    ] {
+        let o = run(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(word), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
+        cpu!(convert_writes_an_ome_zarr_that_renders),
         gpu!(label_map_phantom_is_coloured_and_listed),
         gpu!(label_maps_are_detected_listed_and_coloured),
         cpu!(inspect_json_has_the_documented_keys),

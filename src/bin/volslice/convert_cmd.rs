@@ -32,20 +32,45 @@ pub(crate) struct ConvertArgs {
 
 pub(crate) fn run(a: ConvertArgs) -> anyhow::Result<()> {
     use volslice::scene::labels::{looks_like_labels, VolumeKind};
-    let volume = crate::args::read_volume(&a.input, a.raw.as_deref(), None)
-        .with_context(|| format!("reading {}", a.input.display()))?;
+    use volslice::VoxelBox;
+    // Read a slab at a time (read_volume_window), so that a volume larger than memory
+    // converts in bounded memory.
+    let raw = a
+        .raw
+        .as_deref()
+        .map(str::parse::<volslice::io::RawSpec>)
+        .transpose()?;
+    let info = match &raw {
+        Some(spec) => spec.info(),
+        None => volslice::io::read_volume_info(&a.input)
+            .with_context(|| format!("reading {}", a.input.display()))?,
+    };
+    let read = |w: VoxelBox| -> volslice::Result<volslice::Volume> {
+        match &raw {
+            Some(spec) => spec.read_window(&a.input, w),
+            None => volslice::io::read_volume_window(&a.input, w),
+        }
+    };
     let labels = match a.labels {
         crate::args::LabelsArg::On => true,
         crate::args::LabelsArg::Off => false,
-        crate::args::LabelsArg::Auto => volume.is_labels() || looks_like_labels(&volume),
+        // Decided on the first slab of up to 64 slices (the volume need not fit in memory).
+        crate::args::LabelsArg::Auto => {
+            let [nx, ny, nz] = info.dims;
+            let first = read(VoxelBox {
+                lo: [0, 0, 0],
+                hi: [nx, ny, nz.min(64)],
+            })?;
+            let slab = volslice::Volume::new(first.held().dims(), info.spacing, first.into_data())?;
+            looks_like_labels(&slab)
+        }
     };
     let kind = if labels {
         VolumeKind::Labels
     } else {
         VolumeKind::Scalar
     };
-    let volume = volume.with_kind(kind)?;
-    if volume.orientation().is_some() {
+    if info.orientation.is_some() {
         log::warn!(
             "{}: its patient orientation is not written (OME-Zarr v0.5 has none), only its spacing",
             a.input.display()
@@ -56,7 +81,23 @@ pub(crate) fn run(a: ConvertArgs) -> anyhow::Result<()> {
         max_levels: a.levels,
     };
     let start = std::time::Instant::now();
-    let info = volslice::io::write_ome_zarr(&volume, &a.output, options)?;
+    let bar = indicatif::ProgressBar::new(1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {percent}% of {len} voxels, {eta} left")
+            .expect("a valid template"),
+    );
+    let info = volslice::io::write_ome_zarr_from(
+        &info,
+        kind,
+        |w| read(w).map(volslice::Volume::into_data),
+        &a.output,
+        options,
+        |done, total| {
+            bar.set_length(total);
+            bar.set_position(done);
+        },
+    )?;
+    bar.finish_and_clear();
     for (i, l) in info.levels.iter().enumerate() {
         println!(
             "level {i}: {:?} voxels (z, y, x), chunks {:?}, scale {:?}, {} bytes of {}",
