@@ -6,6 +6,7 @@
 pub mod compare;
 #[cfg(feature = "measure")]
 pub mod draw;
+pub mod estimate;
 #[cfg(feature = "measure")]
 pub mod ladder;
 #[cfg(feature = "gpu")]

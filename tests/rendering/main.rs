@@ -13,6 +13,7 @@ mod axis_aligned;
 mod bricking;
 mod clipping;
 mod embedding;
+mod estimate;
 mod gpu_smoke;
 mod labels;
 mod metrics;
@@ -41,6 +42,7 @@ fn main() -> std::process::ExitCode {
         ("bricking", bricking::tests()),
         ("clipping", clipping::tests()),
         ("embedding", embedding::tests()),
+        ("estimate", estimate::tests()),
         ("labels", labels::tests()),
         ("gpu_smoke", gpu_smoke::tests()),
         ("metrics", metrics::tests()),
