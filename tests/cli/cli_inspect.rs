@@ -72,7 +72,10 @@ fn inspect_json_has_the_documented_keys() {
     // u16 values spanning 230 codes: r8 holds them exactly, as r16 and f32 do; f16 is listed
     // as the format every adapter filters.
     let formats = j["gpu_memory"]["formats"].as_object().unwrap();
-    let names: Vec<&str> = formats.keys().map(String::as_str).collect();
+    // Key order is serde_json's map order (insertion order once a dependency enables
+    // `preserve_order`, as zarrs does): compare as a set.
+    let mut names: Vec<&str> = formats.keys().map(String::as_str).collect();
+    names.sort_unstable();
     assert_eq!(names, ["f16", "f32", "r16", "r8"]);
     for (name, format) in volslice::gpu::VolumeFormat::ALL.map(|f| (f.name(), f)) {
         for m in [
@@ -465,6 +468,20 @@ fn convert_writes_an_ome_zarr_that_renders() {
         stdout.contains("level 2: [6, 6, 6]") && stdout.contains("label map"),
         "{stdout}"
     );
+    let o = run(&[
+        "inspect".as_ref(),
+        "--json".as_ref(),
+        "--no-gpu".as_ref(),
+        out.as_os_str(),
+    ]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["ome_zarr"]["version"], "0.5", "{j}");
+    assert_eq!(j["ome_zarr"]["levels"].as_array().unwrap().len(), 3);
+    assert_eq!(
+        j["ome_zarr"]["levels"][2]["scale"],
+        serde_json::json!([4.0, 4.0, 4.0])
+    );
+    assert_eq!(j["dims"], serde_json::json!([24, 24, 24]));
     for level in ["0", "2"] {
         let png = dir.path().join(format!("l{level}.png"));
         let o = run(&[
