@@ -6,6 +6,10 @@ data as tests/files/vti.rs writes it), in each
 target's input form (see the doc comment of fuzz_targets/<target>.rs), plus two NIfTI crops of
 the real volumes in ../shared/data (their headers as written by real tools, an 8x8x4 block of
 their samples). Run from anywhere: python3 fuzz/make_seeds.py
+
+The `dicom` target's seeds (fuzz/seeds/dicom/) are not written here but by the DICOM writers of
+tests/files/dicom.rs (`VOLSLICE_UPDATE_FUZZ_SEEDS=1 cargo test --release --test files --
+dicom_fuzz_seeds`), which also check that the committed ones are current.
 """
 import gzip
 import os

@@ -42,6 +42,7 @@ dict_of() {
     raw) echo fuzz/dicts/raw.dict ;;
     transfer_json) echo fuzz/dicts/json.dict ;;
     vti) echo fuzz/dicts/vti.dict ;;
+    dicom) echo fuzz/dicts/dicom.dict ;;
   esac
 }
 

@@ -206,6 +206,25 @@ pub fn vti(data: &[u8]) {
     check(volslice::io::read_vti_bytes(NAME, data));
 }
 
+/// The bytes of a DICOM file (Part 10) without its 128-byte preamble and `DICM` magic: what
+/// the `dicom` target's inputs are (see [`dicom`]).
+pub fn dicom_input(file: &[u8]) -> Option<&[u8]> {
+    match file.get(128..132) {
+        Some(b"DICM") => Some(&file[132..]),
+        _ => None,
+    }
+}
+
+/// Target `dicom`: one DICOM file (a single image, or an enhanced multi-frame one, in any
+/// transfer syntax the reader decodes) read from memory. The input is the file after its
+/// preamble and `DICM` magic ([`dicom_input`]); the target puts them back.
+pub fn dicom(data: &[u8]) {
+    let mut file = vec![0u8; 128];
+    file.extend_from_slice(b"DICM");
+    file.extend_from_slice(data);
+    check(volslice::io::read_dicom_bytes(NAME, &file));
+}
+
 /// Target `transfer_json`: the transfer-function JSON (`--tf`), as bytes. A function that
 /// parses must evaluate to colours and opacities in [0, 1] everywhere, give a finite
 /// non-negative lookup table, and come back unchanged from its own JSON form.

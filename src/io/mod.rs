@@ -47,8 +47,9 @@ use crate::scene::volume::{
 
 #[cfg(feature = "dicom")]
 pub use self::dicom::{
-    list_dicom_series, read_dicom, read_dicom_info, read_dicom_window, DicomSeries,
-    IN_PLANE_TOLERANCE, SLICE_GAP_TOLERANCE, SLICE_JITTER_TOLERANCE,
+    choose_dicom_series, list_dicom_series, read_dicom, read_dicom_bytes, read_dicom_info,
+    read_dicom_window, DicomSeries, IN_PLANE_TOLERANCE, SLICE_GAP_TOLERANCE,
+    SLICE_JITTER_TOLERANCE,
 };
 pub use self::nifti::{read_nifti, read_nifti_bytes};
 pub use self::nrrd::{
@@ -203,8 +204,8 @@ fn format_of(path: &Path) -> Result<Format> {
 
 /// Reads a volume, choosing the format from the file name: `.nrrd` and `.nhdr` (NRRD),
 /// `.nii` and `.nii.gz` (NIfTI-1), `.vti` (VTK XML image data), and a folder or a `.dcm` file
-/// (a DICOM series with the feature `dicom`: `read_dicom(path, None)`, which refuses a folder of
-/// several series). The comparison ignores case.
+/// (a DICOM series with the feature `dicom`: `read_dicom(path, None)`, which reads the largest
+/// of several series in a folder, with a warning). The comparison ignores case.
 ///
 /// Raw bricks carry no header, so they are not read here: use [`read_raw`] or [`RawSpec`].
 pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {

@@ -7,7 +7,7 @@ use crate::common::harness::{cpu, Test};
 
 use std::path::{Path, PathBuf};
 
-use dicom_core::value::{PixelFragmentSequence, C};
+use dicom_core::value::{DataSetSequence, PixelFragmentSequence, C};
 use dicom_core::{DataElement, DicomValue, PrimitiveValue, Tag, VR};
 use dicom_dictionary_std::{tags, uids};
 use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
@@ -546,68 +546,497 @@ fn missing_slice_named() {
     assert_mentions(&msg, &[&name]);
 }
 
-/// Two series in one folder: refused with both listed, listed by list_dicom_series, and each
-/// read when picked by its UID.
-fn two_series_listed_then_picked() {
-    let dir = tmp();
-    let (a, b) = ("1.2.3.4.100", "1.2.3.4.200");
+/// Writes two series into `dir`: `A` (4 slices of 6x5, 120 voxels, "AX T1") and `B` (5 of 3x4,
+/// 60 voxels, "SAG T2", every sample its slice's index); `A` is listed first (UID order).
+fn two_series(dir: &Path) {
     for k in 0..4 {
         Slice {
-            series: a.into(),
+            series: SERIES_A.into(),
             description: "AX T1".into(),
             ..Slice::axial(k)
         }
-        .write(dir.path(), &format!("a{k}.dcm"), k);
+        .write(dir, &format!("a{k}.dcm"), k);
     }
     for k in 0..5 {
         Slice {
-            series: b.into(),
+            series: SERIES_B.into(),
             description: "SAG T2".into(),
             rows: 4,
             cols: 3,
             samples: Samples::U8(vec![k as u8; 12]),
             ..Slice::axial(k)
         }
-        .write(dir.path(), &format!("b{k}.dcm"), k);
+        .write(dir, &format!("b{k}.dcm"), k);
     }
-    let msg = format_error(read_dicom(dir.path(), None));
-    assert_mentions(
-        &msg,
-        &[
-            "2 series", "--series", a, "AX T1", b, "SAG T2", "4 slices", "5 slices",
-        ],
-    );
-    assert_eq!(
-        format_error(read_volume(dir.path())),
-        msg,
-        "read_volume reads a folder as read_dicom(.., None)"
-    );
+}
+
+const SERIES_A: &str = "1.2.3.4.100";
+const SERIES_B: &str = "1.2.3.4.200";
+
+/// The command line's `volslice ARGS...`: its exit status, stdout and stderr.
+fn volslice(args: &[&std::ffi::OsStr]) -> (bool, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
+        .args(args)
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("run volslice");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Two series in one folder: listed by list_dicom_series with their index, UID, modality,
+/// description, files, slices and size, and each read when picked by its UID or its index.
+fn series_picked_by_uid_or_index() {
+    let dir = tmp();
+    two_series(dir.path());
+    let (a, b) = (SERIES_A, SERIES_B);
     let list = list_dicom_series(dir.path()).expect("list");
     assert_eq!(list.len(), 2);
     assert_eq!(
-        (list[0].uid.as_str(), list[0].description.as_str()),
-        (a, "AX T1")
+        (
+            list[0].index,
+            list[0].uid.as_str(),
+            list[0].description.as_str()
+        ),
+        (1, a, "AX T1")
     );
-    assert_eq!((list[0].slices, list[0].rows, list[0].columns), (4, 5, 6));
+    assert_eq!(
+        (list[0].files, list[0].slices, list[0].rows, list[0].columns),
+        (4, 4, 5, 6)
+    );
     assert_eq!(list[0].modality, "CT");
+    assert_eq!(list[0].voxels(), 120);
     assert_eq!(
         (
+            list[1].index,
             list[1].uid.as_str(),
             list[1].slices,
             list[1].rows,
             list[1].columns
         ),
-        (b, 5, 4, 3)
+        (2, b, 5, 4, 3)
     );
+    for pick in [a, "1", " 1 "] {
+        let v = read_dicom(dir.path(), Some(pick)).expect(pick);
+        assert_eq!(v.dims(), [6, 5, 4], "--series {pick:?}");
+        assert_pattern(&v, |i, j, k| f64::from(pattern(i, j, k)));
+    }
+    for pick in [b, "2"] {
+        let vb = read_dicom(dir.path(), Some(pick)).expect(pick);
+        assert_eq!(vb.dims(), [3, 4, 5], "--series {pick:?}");
+        assert_pattern(&vb, |_, _, k| k as f64);
+        let info = read_dicom_info(dir.path(), Some(pick)).expect(pick);
+        assert_eq!(info, VolumeInfo::of(&vb));
+    }
     assert_eq!(
-        read_dicom(dir.path(), Some(a)).expect("a").dims(),
-        [6, 5, 4]
+        volslice::io::choose_dicom_series(dir.path(), &list, Some("2")).unwrap(),
+        1
     );
-    let vb = read_dicom(dir.path(), Some(b)).expect("b");
-    assert_eq!(vb.dims(), [3, 4, 5]);
-    assert_pattern(&vb, |_, _, k| k as f64);
-    let msg = format_error(read_dicom(dir.path(), Some("9.9.9")));
-    assert_mentions(&msg, &["no series 9.9.9", a, b]);
+}
+
+/// Without --series, the largest series is read (the most voxels, then the most slices, then
+/// the first UID), and the command line says which in one warning line naming how to pick
+/// another.
+fn largest_series_read_by_default_with_a_warning() {
+    let dir = tmp();
+    two_series(dir.path());
+    let v = read_dicom(dir.path(), None).expect("the largest by default");
+    assert_eq!(v.dims(), [6, 5, 4], "A (120 voxels) over B (60)");
+    assert_eq!(
+        read_volume(dir.path()).expect("read_volume").data(),
+        v.data()
+    );
+    let (ok, _, err) = volslice(&["inspect".as_ref(), "--no-gpu".as_ref(), dir.path().as_ref()]);
+    assert!(ok, "{err}");
+    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("series")).collect();
+    assert_eq!(warnings.len(), 1, "one warning line: {err}");
+    assert_mentions(
+        warnings[0],
+        &[
+            "WARN",
+            "2 series here",
+            "reading the largest",
+            SERIES_A,
+            "AX T1",
+            "--series N",
+            "--series UID",
+        ],
+    );
+    // With a choice, no warning.
+    let (ok, _, err) = volslice(&[
+        "inspect".as_ref(),
+        "--no-gpu".as_ref(),
+        "--series".as_ref(),
+        "2".as_ref(),
+        dir.path().as_ref(),
+    ]);
+    assert!(ok && !err.contains("WARN"), "{err}");
+
+    // Ties: a third series of 120 voxels in more slices (8 of 3x5) wins over A; one of 120
+    // voxels in 4 slices (as A) loses to A, the first in UID order.
+    for (uid, slices, rows, cols, wins) in [
+        ("1.2.3.4.300", 8, 5, 3, true),
+        ("1.2.3.4.150", 4, 5, 6, false),
+    ] {
+        let dir = tmp();
+        two_series(dir.path());
+        for k in 0..slices {
+            Slice {
+                series: uid.into(),
+                rows,
+                cols,
+                samples: Samples::U8(vec![7; rows * cols]),
+                ..Slice::axial(k)
+            }
+            .write(dir.path(), &format!("c{k}.dcm"), k);
+        }
+        let list = list_dicom_series(dir.path()).unwrap();
+        let chosen = volslice::io::choose_dicom_series(dir.path(), &list, None).unwrap();
+        let want = if wins { uid } else { SERIES_A };
+        assert_eq!(list[chosen].uid, want, "{uid}");
+        let v = read_dicom(dir.path(), None).unwrap();
+        assert_eq!(v.dims()[2] as usize, list[chosen].slices, "{uid}");
+    }
+}
+
+/// An index past the listing, 0, or a UID that is not there: refused, listing every series
+/// with its index.
+fn bad_series_choice_lists_the_series() {
+    let dir = tmp();
+    two_series(dir.path());
+    for (pick, words) in [
+        ("3", &["--series 3", "no series 3", "from 1 to 2"][..]),
+        ("0", &["no series 0", "from 1 to 2"][..]),
+        (
+            "9.9.9",
+            &["no series 9.9.9", "no SeriesInstanceUID and no index"][..],
+        ),
+    ] {
+        let msg = format_error(read_dicom(dir.path(), Some(pick)));
+        assert_mentions(&msg, words);
+        assert_mentions(
+            &msg,
+            &[
+                &dir.path().display().to_string(),
+                &format!("1: {SERIES_A} \"AX T1\" (CT, 4 slices of 6x5)"),
+                &format!("2: {SERIES_B} \"SAG T2\" (CT, 5 slices of 3x4)"),
+            ],
+        );
+        let (ok, _, err) = volslice(&[
+            "inspect".as_ref(),
+            "--no-gpu".as_ref(),
+            "--series".as_ref(),
+            pick.as_ref(),
+            dir.path().as_ref(),
+        ]);
+        assert!(!ok);
+        assert_mentions(&err, words);
+    }
+}
+
+/// `volslice inspect FOLDER` lists the series, in text and in JSON, marking the one read.
+fn inspect_lists_the_series() {
+    let dir = tmp();
+    two_series(dir.path());
+    let (ok, out, err) = volslice(&["inspect".as_ref(), "--no-gpu".as_ref(), dir.path().as_ref()]);
+    assert!(ok, "{err}");
+    assert_mentions(
+        &out,
+        &[
+            "DICOM series 2 here",
+            &format!("*   1  {SERIES_A}  CT  \"AX T1\"  4 files, 4 slices of 6x5"),
+            &format!("    2  {SERIES_B}  CT  \"SAG T2\"  5 files, 5 slices of 3x4"),
+        ],
+    );
+    let (ok, out, err) = volslice(&[
+        "inspect".as_ref(),
+        "--no-gpu".as_ref(),
+        "--json".as_ref(),
+        "--series".as_ref(),
+        SERIES_B.as_ref(),
+        dir.path().as_ref(),
+    ]);
+    assert!(ok, "{err}");
+    let json: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    assert_eq!(json["dims"], serde_json::json!([3, 4, 5]));
+    let list = json["dicom_series"].as_array().expect("dicom_series");
+    assert_eq!(list.len(), 2);
+    assert_eq!(
+        list[0],
+        serde_json::json!({
+            "index": 1, "uid": SERIES_A, "modality": "CT", "description": "AX T1",
+            "files": 4, "slices": 4, "rows": 5, "columns": 6, "read": false,
+        })
+    );
+    assert_eq!(list[1]["uid"], SERIES_B);
+    assert_eq!(list[1]["read"], true);
+    // Another format has no such key.
+    let nrrd = dir.path().join("x.nrrd");
+    let mut bytes =
+        b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n".to_vec();
+    bytes.extend(0..8u8);
+    std::fs::write(&nrrd, bytes).unwrap();
+    let (ok, out, err) = volslice(&[
+        "inspect".as_ref(),
+        "--no-gpu".as_ref(),
+        "--json".as_ref(),
+        nrrd.as_ref(),
+    ]);
+    assert!(ok, "{err}");
+    let json: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    assert_eq!(json["dicom_series"], serde_json::Value::Null);
+}
+
+/// An item of a functional-group macro: `seq` holding one item of `elements`.
+fn macro_seq(
+    seq: Tag,
+    elements: Vec<DataElement<InMemDicomObject>>,
+) -> DataElement<InMemDicomObject> {
+    DataElement::new(
+        seq,
+        VR::SQ,
+        DataSetSequence::from(vec![InMemDicomObject::from_element_iter(elements)]),
+    )
+}
+
+fn ds_value(v: &[f64]) -> PrimitiveValue {
+    PrimitiveValue::Strs(v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().into())
+}
+
+/// An enhanced CT image of `frames` frames of 6x5 u16 samples, stored in the order `order`
+/// (frame `f` of the file is slice `order[f]` of the volume): oblique (30 degrees about
+/// (1, 1, 1)), stepping 1.75 mm along its normal from (12.5, -40, 7.25); the orientation and
+/// PixelSpacing 0.8\0.6 in SharedFunctionalGroupsSequence, each frame's position and a
+/// RescaleIntercept of -1000 + 10 x slice in PerFrameFunctionalGroupsSequence; stored values
+/// `pattern + 100`, so the rescaled ones are `pattern - 900 + 10 k`. `encoded`: the frames RLE
+/// encoded, one fragment each.
+fn enhanced_ct(order: &[usize], encoded: bool) -> (InMemDicomObject, [DVec3; 3]) {
+    let rot = DMat3::from_axis_angle(DVec3::ONE.normalize(), 30f64.to_radians());
+    let (row, col) = (rot * DVec3::X, rot * DVec3::Y);
+    let normal = row.cross(col);
+    let origin = DVec3::new(12.5, -40.0, 7.25);
+    let mut obj = Slice::axial(0).object(0);
+    for tag in [
+        tags::IMAGE_POSITION_PATIENT,
+        tags::IMAGE_ORIENTATION_PATIENT,
+        tags::PIXEL_SPACING,
+    ] {
+        obj.remove_element(tag);
+    }
+    obj.put(DataElement::new(
+        tags::SOP_CLASS_UID,
+        VR::UI,
+        PrimitiveValue::from(uids::ENHANCED_CT_IMAGE_STORAGE),
+    ));
+    obj.put(DataElement::new(
+        tags::NUMBER_OF_FRAMES,
+        VR::IS,
+        PrimitiveValue::from(order.len().to_string()),
+    ));
+    for (tag, v) in [
+        (tags::BITS_ALLOCATED, 16u16),
+        (tags::BITS_STORED, 16),
+        (tags::HIGH_BIT, 15),
+    ] {
+        obj.put(DataElement::new(tag, VR::US, PrimitiveValue::from(v)));
+    }
+    obj.put(DataElement::new(
+        tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE,
+        VR::SQ,
+        DataSetSequence::from(vec![InMemDicomObject::from_element_iter([
+            macro_seq(
+                tags::PLANE_ORIENTATION_SEQUENCE,
+                vec![DataElement::new(
+                    tags::IMAGE_ORIENTATION_PATIENT,
+                    VR::DS,
+                    ds_value(&[row.x, row.y, row.z, col.x, col.y, col.z]),
+                )],
+            ),
+            macro_seq(
+                tags::PIXEL_MEASURES_SEQUENCE,
+                vec![
+                    DataElement::new(tags::PIXEL_SPACING, VR::DS, ds_value(&[0.8, 0.6])),
+                    DataElement::new(tags::SLICE_THICKNESS, VR::DS, ds_value(&[1.75])),
+                ],
+            ),
+        ])]),
+    ));
+    let per_frame: Vec<InMemDicomObject> = order
+        .iter()
+        .map(|&k| {
+            let ipp = origin + normal * (1.75 * k as f64);
+            InMemDicomObject::from_element_iter([
+                macro_seq(
+                    tags::PLANE_POSITION_SEQUENCE,
+                    vec![DataElement::new(
+                        tags::IMAGE_POSITION_PATIENT,
+                        VR::DS,
+                        ds_value(&ipp.to_array()),
+                    )],
+                ),
+                macro_seq(
+                    tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+                    vec![
+                        DataElement::new(
+                            tags::RESCALE_INTERCEPT,
+                            VR::DS,
+                            ds_value(&[-1000.0 + 10.0 * k as f64]),
+                        ),
+                        DataElement::new(tags::RESCALE_SLOPE, VR::DS, ds_value(&[1.0])),
+                    ],
+                ),
+            ])
+        })
+        .collect();
+    obj.put(DataElement::new(
+        tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE,
+        VR::SQ,
+        DataSetSequence::from(per_frame),
+    ));
+    let frame = |k: usize| -> Vec<u16> {
+        (0..ROWS * COLS)
+            .map(|p| (pattern(p % COLS, p / COLS, k) + 100) as u16)
+            .collect()
+    };
+    if encoded {
+        let fragments: Vec<Vec<u8>> = order
+            .iter()
+            .map(|&k| {
+                let v = frame(k);
+                rle(&[
+                    v.iter().map(|x| (x >> 8) as u8).collect(),
+                    v.iter().map(|&x| x as u8).collect(),
+                ])
+            })
+            .collect();
+        obj.put(DataElement::new(
+            tags::PIXEL_DATA,
+            VR::OB,
+            DicomValue::PixelSequence(PixelFragmentSequence::new(C::<u32>::new(), fragments)),
+        ));
+    } else {
+        let all: Vec<u16> = order.iter().flat_map(|&k| frame(k)).collect();
+        obj.put(DataElement::new(
+            tags::PIXEL_DATA,
+            VR::OW,
+            PrimitiveValue::U16(all.into()),
+        ));
+    }
+    (obj, [row, col, origin])
+}
+
+fn write_object(obj: InMemDicomObject, ts: &str, path: &Path) {
+    obj.with_meta(FileMetaTableBuilder::new().transfer_syntax(ts))
+        .expect("meta table")
+        .write_to_file(path)
+        .expect("write DICOM file");
+}
+
+/// An enhanced (multi-frame) CT image reads as a volume of its frames, sorted along the normal
+/// whatever their order in the file: each frame's position and rescale from its per-frame
+/// functional groups, the orientation and pixel spacing from the shared ones; native and RLE
+/// (one fragment per frame) alike, windows equal to the whole read, listed as one file of 7
+/// slices.
+fn enhanced_multi_frame() {
+    let order = [3, 0, 6, 1, 5, 2, 4];
+    let dir = tmp();
+    let mut reference: Option<Volume> = None;
+    for (rle_frames, ts) in [
+        (false, uids::EXPLICIT_VR_LITTLE_ENDIAN),
+        (true, uids::RLE_LOSSLESS),
+    ] {
+        let (obj, [row, col, origin]) = enhanced_ct(&order, rle_frames);
+        let p = dir
+            .path()
+            .join(if rle_frames { "rle.dcm" } else { "native.dcm" });
+        write_object(obj, ts, &p);
+        let v = read_dicom(&p, None).unwrap_or_else(|e| panic!("{ts}: {e}"));
+        assert_eq!(v.dims(), [6, 5, 7], "{ts}");
+        assert_close(v.spacing(), DVec3::new(0.6, 0.8, 1.75), "spacing");
+        assert_eq!(v.data().scalar_type(), ScalarType::I16, "{ts}");
+        assert_pattern(&v, |i, j, k| {
+            f64::from(pattern(i, j, k) - 900 + 10 * k as i32)
+        });
+        let o = v.orientation().expect("oriented");
+        assert_close(o.axes().x_axis, ras(row.to_array()), "i axis");
+        assert_close(o.axes().y_axis, ras(col.to_array()), "j axis");
+        assert_close(o.axes().z_axis, ras(row.cross(col).to_array()), "k axis");
+        assert_close(
+            o.origin(),
+            ras(origin.to_array()),
+            "origin (slice 0, the file's frame 2)",
+        );
+        assert_windows(ts, &v, |w| read_dicom_window(&p, None, w));
+        assert_eq!(read_dicom_info(&p, None).unwrap(), VolumeInfo::of(&v));
+        assert_eq!(read_volume(&p).unwrap().data(), v.data());
+        let list = list_dicom_series(&p).unwrap();
+        assert_eq!((list[0].files, list[0].slices), (1, 7));
+        if let Some(r) = &reference {
+            assert_eq!(v.data(), r.data(), "RLE reads as native");
+        }
+        reference = Some(v);
+    }
+    // PixelSpacing in a frame's own item wins over the shared one: mixed spacing is refused,
+    // naming the frame.
+    let (mut obj, _) = enhanced_ct(&order, false);
+    let mut items = obj
+        .element(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE)
+        .unwrap()
+        .items()
+        .unwrap()
+        .to_vec();
+    items[4].put(macro_seq(
+        tags::PIXEL_MEASURES_SEQUENCE,
+        vec![DataElement::new(
+            tags::PIXEL_SPACING,
+            VR::DS,
+            ds_value(&[0.9, 0.6]),
+        )],
+    ));
+    obj.put(DataElement::new(
+        tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE,
+        VR::SQ,
+        DataSetSequence::from(items),
+    ));
+    let p = dir.path().join("mixed.dcm");
+    write_object(obj, uids::EXPLICIT_VR_LITTLE_ENDIAN, &p);
+    assert_mentions(
+        &format_error(read_dicom(&p, None)),
+        &["mixed PixelSpacing", "mixed.dcm frame 5", "[0.9, 0.6]"],
+    );
+    // Fewer per-frame items than frames, and pixel data short of the frames: named.
+    let (mut obj, _) = enhanced_ct(&order, false);
+    obj.put(DataElement::new(
+        tags::NUMBER_OF_FRAMES,
+        VR::IS,
+        PrimitiveValue::from("8"),
+    ));
+    let p = dir.path().join("count.dcm");
+    write_object(obj, uids::EXPLICIT_VR_LITTLE_ENDIAN, &p);
+    assert_mentions(
+        &format_error(read_dicom(&p, None)),
+        &["NumberOfFrames is 8", "holds 7 items"],
+    );
+    let (mut obj, _) = enhanced_ct(&order, false);
+    obj.put(DataElement::new(
+        tags::PIXEL_DATA,
+        VR::OW,
+        PrimitiveValue::U16(vec![0u16; ROWS * COLS * 6].into()),
+    ));
+    let p = dir.path().join("short.dcm");
+    write_object(obj, uids::EXPLICIT_VR_LITTLE_ENDIAN, &p);
+    assert_mentions(
+        &format_error(read_dicom(&p, None)),
+        &[
+            "short.dcm",
+            "holds 360 bytes",
+            "7 frames of 6x5",
+            "need 420",
+        ],
+    );
 }
 
 /// Slices that cannot stack into one grid: each refused, naming what differs and where.
@@ -913,29 +1342,272 @@ fn jpeg_baseline() {
     assert!(worst <= 6.0, "JPEG samples {worst} grey levels off");
 }
 
+// A JPEG 2000 codestream of slice 0 of the u8 test pattern (6x5 pixels, lossless, two
+// resolution levels), encoded by OpenJPEG 2.5.0 (`opj_compress -n 2` from a PGM file, the COM
+// marker removed) and checked by `opj_decompress`: dicom-rs has no JPEG 2000 encoder. A real
+// stream, so that the refusal below is of a file as archives hold it.
+const J2K_U8_0: [u8; 102] = [
+    0xff, 0x4f, 0xff, 0x51, 0x00, 0x29, 0x00, 0x00, 0x00, 0x00, 0x00, 0x06, 0x00, 0x00, 0x00, 0x05,
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x06, 0x00, 0x00, 0x00, 0x05,
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x01, 0x07, 0x01, 0x01, 0xff, 0x52, 0x00,
+    0x0c, 0x00, 0x00, 0x00, 0x01, 0x00, 0x01, 0x04, 0x04, 0x00, 0x01, 0xff, 0x5c, 0x00, 0x07, 0x40,
+    0x40, 0x48, 0x48, 0x50, 0xff, 0x90, 0x00, 0x0a, 0x00, 0x00, 0x00, 0x00, 0x00, 0x20, 0x00, 0x01,
+    0xff, 0x93, 0xdf, 0x80, 0x50, 0x06, 0x95, 0xd8, 0xec, 0xf3, 0x67, 0x91, 0x47, 0x40, 0xbf, 0xc0,
+    0x11, 0x00, 0x15, 0x7f, 0xff, 0xd9,
+];
+
+/// Writes `slice` (its attributes; its samples are not written) with `fragments` as encapsulated
+/// pixel data in transfer syntax `ts`.
+fn write_encapsulated(s: &Slice, k: usize, ts: &str, fragments: Vec<Vec<u8>>, path: &Path) {
+    let mut obj = s.object(k);
+    obj.put(DataElement::new(
+        tags::PIXEL_DATA,
+        VR::OB,
+        DicomValue::PixelSequence(PixelFragmentSequence::new(C::<u32>::new(), fragments)),
+    ));
+    write_object(obj, ts, path);
+}
+
+/// A transfer syntax without a decoder in this build (JPEG-LS: CharLS is C++; JPEG 2000:
+/// openjp2 0.6.1 is unsound) is refused by its UID and name, before its pixel data is read,
+/// saying what is read; on the command line in one error line.
+fn undecodable_transfer_syntax_named() {
+    let dir = tmp();
+    let jpeg_ls = vec![0xFF, 0xD8, 0xFF, 0xF7];
+    for (uid, name, stream) in [
+        (
+            "1.2.840.10008.1.2.4.80",
+            "JPEG-LS Lossless",
+            jpeg_ls.clone(),
+        ),
+        ("1.2.840.10008.1.2.4.81", "JPEG-LS Lossy", jpeg_ls),
+        (
+            "1.2.840.10008.1.2.4.90",
+            "JPEG 2000 Image Compression (Lossless Only)",
+            J2K_U8_0.to_vec(),
+        ),
+        (
+            "1.2.840.10008.1.2.4.91",
+            "JPEG 2000 Image Compression",
+            J2K_U8_0.to_vec(),
+        ),
+    ] {
+        let p = dir.path().join("enc.dcm");
+        write_encapsulated(&Slice::axial(0), 0, uid, vec![stream], &p);
+        let msg = format_error(read_dicom(&p, None));
+        assert_mentions(
+            &msg,
+            &[
+                "enc.dcm",
+                &format!("transfer syntax {uid} ({name}"),
+                "no decoder",
+                "RLE Lossless",
+                "JPEG Baseline",
+            ],
+        );
+        let (ok, _, err) = volslice(&["inspect".as_ref(), "--no-gpu".as_ref(), p.as_ref()]);
+        assert!(!ok);
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert_mentions(&err, &[uid, "no decoder"]);
+    }
+}
+
+/// RLE frames the decoder would index past (dicom-transfer-syntax-registry 0.10.1 panics on
+/// them) are refused before decoding, naming what is wrong: a header shorter than 64 bytes,
+/// 16 segments, a segment offset past the data, a segment that decodes to fewer bytes than the
+/// frame, a replicate run without its byte.
+fn rle_damage_refused_before_decoding() {
+    let s = Slice::axial(0);
+    let good = rle(&[u8_slice(0)]);
+    let mut sixteen = good.clone();
+    sixteen[..4].copy_from_slice(&16u32.to_le_bytes());
+    let mut past = good.clone();
+    past[4..8].copy_from_slice(&9999u32.to_le_bytes());
+    let mut short = good.clone();
+    short.truncate(64 + 10);
+    let mut no_byte = good[..64].to_vec();
+    // Two literal bytes, then "repeat 17 times" at the end (an even length, so not padded).
+    no_byte.extend([0x01, 7, 8, 0xF0]);
+    let dir = tmp();
+    for (frame, words) in [
+        (
+            good[..40].to_vec(),
+            &["RLE frame is 40 bytes", "64-byte header"][..],
+        ),
+        (sixteen, &["RLE header gives 16 segments", "need 1"][..]),
+        (past, &["RLE segment 1 spans bytes 9999.."][..]),
+        (
+            short,
+            &["RLE segment 1 decodes to 9 bytes", "30 pixels", "6x5"][..],
+        ),
+        (no_byte, &["RLE segment 1 decodes to too few bytes"][..]),
+    ] {
+        let p = dir.path().join("rle.dcm");
+        write_encapsulated(&s, 0, uids::RLE_LOSSLESS, vec![frame], &p);
+        let msg = format_error(read_dicom(&p, None));
+        assert_mentions(&msg, words);
+        assert_mentions(&msg, &["rle.dcm", "damaged (not decoded)"]);
+    }
+    let p = dir.path().join("rle.dcm");
+    write_encapsulated(&s, 0, uids::RLE_LOSSLESS, vec![good], &p);
+    assert_pattern(&read_dicom(&p, None).expect("the good frame"), |i, j, _| {
+        f64::from(pattern(i, j, 0))
+    });
+}
+
+/// A data element claiming more bytes than the file holds (4 GB in a file of a few hundred) is
+/// refused before dicom-rs parses the file, naming the element, the claim and what follows: its
+/// parser reserves and zero-fills a declared length before reading it (the `dicom` fuzz target
+/// found a 1.3 GB OB claim taking 1.3 GB; fuzz/regressions/dicom/). At the top level, inside a
+/// sequence's item, in the file meta group, and as the pixel data; from a file and from memory.
+fn declared_lengths_past_the_file_refused() {
+    let marker = *b"BOMBBOMB";
+    let document = |tag| DataElement::new(tag, VR::OB, PrimitiveValue::from(marker.to_vec()));
+    let top = Slice {
+        extra: vec![(
+            tags::ENCAPSULATED_DOCUMENT,
+            VR::OB,
+            PrimitiveValue::from(marker.to_vec()),
+        )],
+        ..Slice::axial(0)
+    };
+    let dir = tmp();
+    let nested = dir.path().join("nested.dcm");
+    let mut obj = Slice::axial(0).object(0);
+    obj.put(DataElement::new(
+        tags::REFERENCED_IMAGE_SEQUENCE,
+        VR::SQ,
+        DataSetSequence::from(vec![InMemDicomObject::from_element_iter([document(
+            tags::ENCAPSULATED_DOCUMENT,
+        )])]),
+    ));
+    write_object(obj, uids::EXPLICIT_VR_LITTLE_ENDIAN, &nested);
+    let cases = [
+        (top.write(dir.path(), "top.dcm", 0), "(0042,0011)"),
+        (nested, "(0042,0011)"),
+        (
+            Slice::axial(0).write(dir.path(), "meta.dcm", 0),
+            "(0002,0001)",
+        ),
+        (
+            Slice::axial(0).write(dir.path(), "pixels.dcm", 0),
+            "(7FE0,0010)",
+        ),
+    ];
+    for (p, tag) in cases {
+        let mut bytes = std::fs::read(&p).unwrap();
+        // The 4-byte length before the value: the marker's, FileMetaInformationVersion's (after
+        // the 12 bytes of the group length; its value is 2 bytes), or Pixel Data's (30 bytes).
+        let at = match tag {
+            "(0002,0001)" => 132 + 12 + 8,
+            "(7FE0,0010)" => {
+                bytes
+                    .windows(4)
+                    .rposition(|w| w == [0xE0, 0x7F, 0x10, 0x00])
+                    .unwrap()
+                    + 8
+            }
+            _ => bytes.windows(8).position(|w| w == marker).unwrap() - 4,
+        };
+        bytes[at..at + 4].copy_from_slice(&0xF000_0000u32.to_le_bytes());
+        std::fs::write(&p, &bytes).unwrap();
+        let start = std::time::Instant::now();
+        let msg = format_error(read_dicom(&p, None));
+        assert_mentions(
+            &msg,
+            &[tag, "claims 4026531840 bytes", "the file is damaged"],
+        );
+        assert_eq!(
+            format_error(volslice::io::read_dicom_bytes(&p, &bytes)),
+            msg,
+            "from memory as from the file"
+        );
+        assert!(start.elapsed().as_secs() < 2, "took {:?}", start.elapsed());
+    }
+    // The fuzz findings: a claim in a sequence's item, inside a deflated data set (cut short),
+    // and after a file meta group whose group length has another VR than UL (which dicom-object
+    // accepts) too.
+    for finding in [
+        "oom-element-length-past-the-file",
+        "oom-deflated-element-length-past-the-data",
+        "oom-sequence-item-length-past-the-file",
+        "oom-meta-group-length-of-another-vr",
+    ] {
+        let mut bytes = vec![0u8; 128];
+        bytes.extend_from_slice(b"DICM");
+        bytes.extend(
+            std::fs::read(
+                Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("fuzz/regressions/dicom")
+                    .join(finding),
+            )
+            .unwrap(),
+        );
+        let msg = format_error(volslice::io::read_dicom_bytes("finding.dcm", &bytes));
+        assert_mentions(&msg, &["claims", "the file is damaged"]);
+    }
+}
+
 /// A JPEG frame header claiming another size than Columns x Rows is refused before decoding
-/// (issue 37: one claiming 65535x65535 for an 8x8 image made the decoder allocate 4 GiB).
+/// (issue 37: one claiming 65535x65535 for an 8x8 image made the decoder allocate 4 GiB), and
+/// so is one claiming three components or 12-bit samples for an 8-bit grey image (the decoder
+/// would give three or two times the frame's bytes, which dicom-rs copies into a frame-sized
+/// buffer: a panic).
 fn jpeg_frame_size_checked_before_decoding() {
     use dicom_pixeldata::Transcode;
-    let dir = tmp();
-    for p in write_series(dir.path(), 2, Slice::axial) {
-        let mut obj = dicom_object::open_file(&p).expect("reopen");
-        obj.transcode(&dicom_transfer_syntax_registry::entries::JPEG_BASELINE.erased())
-            .expect("encode JPEG baseline");
-        obj.write_to_file(&p).expect("rewrite");
-        // Baseline SOF0: FF C0, length, precision, then height and width.
-        let mut bytes = std::fs::read(&p).unwrap();
-        let at = bytes
-            .windows(2)
-            .position(|w| w == [0xFF, 0xC0])
-            .expect("a SOF0 marker");
-        bytes[at + 5..at + 9].copy_from_slice(&[0xFF, 0xFF, 0xFF, 0xFF]);
-        std::fs::write(&p, bytes).unwrap();
-    }
-    let start = std::time::Instant::now();
-    let msg = format_error(read_dicom(dir.path(), None));
-    assert_mentions(&msg, &["JPEG frame header", "65535x65535", "6x5"]);
-    assert!(start.elapsed().as_secs() < 5, "took {:?}", start.elapsed());
+    // Baseline SOF0: FF C0, length (2 bytes), precision, height, width (2 bytes each), then
+    // the number of components.
+    let damaged = |at: usize, with: &[u8], words: &[&str]| {
+        let dir = tmp();
+        for p in write_series(dir.path(), 2, Slice::axial) {
+            let mut obj = dicom_object::open_file(&p).expect("reopen");
+            obj.transcode(&dicom_transfer_syntax_registry::entries::JPEG_BASELINE.erased())
+                .expect("encode JPEG baseline");
+            obj.write_to_file(&p).expect("rewrite");
+            let mut bytes = std::fs::read(&p).unwrap();
+            let sof = bytes
+                .windows(2)
+                .position(|w| w == [0xFF, 0xC0])
+                .expect("a SOF0 marker");
+            bytes[sof + at..sof + at + with.len()].copy_from_slice(with);
+            std::fs::write(&p, bytes).unwrap();
+        }
+        let start = std::time::Instant::now();
+        let msg = format_error(read_dicom(dir.path(), None));
+        assert_mentions(&msg, words);
+        assert_mentions(&msg, &["not decoded"]);
+        assert!(start.elapsed().as_secs() < 5, "took {:?}", start.elapsed());
+    };
+    damaged(
+        5,
+        &[0xFF, 0xFF, 0xFF, 0xFF],
+        &["JPEG frame header gives 65535x65535", "6x5"],
+    );
+    damaged(9, &[3], &["JPEG frame header gives 3 components"]);
+    // The `dicom` fuzz target's finding: bytes between SOI and the next marker (which
+    // jpeg-decoder skips, as libjpeg does) hid a frame header of 6x13 for a 6x5 image, and the
+    // decoded frame overran dicom-rs's buffer (a panic in jpeg.rs:81).
+    let mut bytes = vec![0u8; 128];
+    bytes.extend_from_slice(b"DICM");
+    bytes.extend(
+        std::fs::read(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("fuzz/regressions/dicom/crash-jpeg-frame-larger-than-the-image"),
+        )
+        .unwrap(),
+    );
+    assert_mentions(
+        &format_error(volslice::io::read_dicom_bytes("finding.dcm", &bytes)),
+        &["JPEG frame header gives 6x13 pixels", "6x5", "not decoded"],
+    );
+    damaged(
+        4,
+        &[12],
+        &[
+            "JPEG frame header gives 12-bit samples",
+            "BitsAllocated is 8",
+        ],
+    );
 }
 
 /// Headers asking for more voxels than volslice accepts are refused before any pixel data is
@@ -974,9 +1646,12 @@ fn damaged_files_never_panic() {
     std::fs::create_dir_all(&damaged).unwrap();
     let target = damaged.join("x.dcm");
     let (mut errors, mut volumes) = (0, 0);
-    // Copies on which a decoder panicked (caught, and reported as an error).
-    let mut decoder_panics = Vec::new();
-    for file in &files {
+    // Copies on which a decoder panicked (caught, and reported as an error): none since the
+    // RLE frames are checked before decoding (before, damaged RLE segments made
+    // dicom-transfer-syntax-registry's decoder index past them). The first copies of the RLE
+    // file refused go to the command line below.
+    let (mut decoder_panics, mut rle_errors) = (Vec::new(), Vec::new());
+    for (n, file) in files.iter().enumerate() {
         let bytes = std::fs::read(file).unwrap();
         let prefixes = (0..bytes.len()).step_by(11).map(|n| bytes[..n].to_vec());
         let flips = (132..bytes.len()).step_by(5).map(|i| {
@@ -991,8 +1666,11 @@ fn damaged_files_never_panic() {
                 Ok(Ok(_)) => volumes += 1,
                 Ok(Err(e)) => {
                     errors += 1;
-                    if e.to_string().contains("decoder failed") && decoder_panics.len() < 3 {
-                        decoder_panics.push(b.clone());
+                    let m = e.to_string();
+                    if m.contains("decoder failed") {
+                        decoder_panics.push(m);
+                    } else if n == 1 && rle_errors.len() < 3 {
+                        rle_errors.push(b.clone());
                     }
                 }
                 Err(_) => panic!("{}: a damaged copy panicked", file.display()),
@@ -1004,10 +1682,15 @@ fn damaged_files_never_panic() {
         decoder_panics.len()
     );
     assert!(errors > 0);
+    assert!(
+        decoder_panics.is_empty(),
+        "damaged copies reached a decoder that panicked: {decoder_panics:#?}"
+    );
+    assert_eq!(rle_errors.len(), 3, "damaged RLE copies refused");
     // The command line says so in one error line, without panic text (issue 37), even with a
     // backtrace asked for.
-    for (i, b) in decoder_panics.iter().enumerate() {
-        let file = damaged.join(format!("panic{i}.dcm"));
+    for (i, b) in rle_errors.iter().enumerate() {
+        let file = damaged.join(format!("rle{i}.dcm"));
         std::fs::write(&file, b).unwrap();
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_volslice"))
             .args(["inspect", "--no-gpu"])
@@ -1017,7 +1700,7 @@ fn damaged_files_never_panic() {
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{err}");
-        assert!(err.contains("decoder failed"), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(!err.contains("panicked"), "panic text on stderr: {err}");
     }
 }
@@ -1104,7 +1787,10 @@ fn window_decodes_only_its_slices() {
         std::fs::write(file, &bytes[..bytes.len() - 10]).unwrap();
     }
     let msg = format_error(read_dicom(dir.path(), None));
-    assert_mentions(&msg, &["not a readable DICOM file"]);
+    assert_mentions(
+        &msg,
+        &["element (7FE0,0010)", "claims 30 bytes", "only 20 follow"],
+    );
     let first = vbox([0, 1, 0], [6, 5, 4]);
     let got = read_dicom_window(dir.path(), None, first).expect("the first four slices");
     assert_eq!(got.data(), whole.window(first).unwrap().data());
@@ -1116,6 +1802,128 @@ fn window_decodes_only_its_slices() {
     let msg = format_error(read_dicom_window(dir.path(), None, last));
     let name = files[5].file_name().unwrap().to_string_lossy().into_owned();
     assert_mentions(&msg, &[&name]);
+}
+
+/// The `dicom` fuzz target's seeds (fuzz/seeds/dicom/): one small file per transfer syntax the
+/// reader decodes, 8- and 16-bit, and enhanced multi-frame images, written by this file's
+/// writers, without their preamble and `DICM` magic (the target's input form). Each reads from
+/// memory as from its file; the committed seeds must equal what the writers write (a missing
+/// or different one fails; `VOLSLICE_UPDATE_FUZZ_SEEDS=1` rewrites them).
+fn dicom_fuzz_seeds_are_current() {
+    use dicom_pixeldata::Transcode;
+    let dir = tmp();
+    let signed = |k: usize| Slice {
+        samples: Samples::U16(
+            (0..ROWS * COLS)
+                .map(|p| (pattern(p % COLS, p / COLS, k) * 37 - 3000) as i16 as u16)
+                .collect(),
+            true,
+        ),
+        bits_stored: Some(12),
+        slope: Some(1.0),
+        intercept: Some(-1024.0),
+        ..Slice::axial(k)
+    };
+    let file = |name: &str, s: Slice| s.write(dir.path(), name, 0);
+    let mut seeds: Vec<(&str, PathBuf)> = vec![
+        ("explicit_le_u8", file("a", Slice::axial(0))),
+        (
+            "implicit_le_i16",
+            file(
+                "b",
+                Slice {
+                    ts: uids::IMPLICIT_VR_LITTLE_ENDIAN,
+                    ..signed(0)
+                },
+            ),
+        ),
+        (
+            "explicit_be_i16",
+            file(
+                "c",
+                Slice {
+                    ts: "1.2.840.10008.1.2.2",
+                    ..signed(0)
+                },
+            ),
+        ),
+        (
+            "deflated_u8",
+            file(
+                "d",
+                Slice {
+                    ts: uids::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN,
+                    slope: Some(0.5),
+                    ..Slice::axial(0)
+                },
+            ),
+        ),
+        (
+            "rle_u8",
+            file(
+                "e",
+                Slice {
+                    rle: true,
+                    ..Slice::axial(0)
+                },
+            ),
+        ),
+        (
+            "rle_i16",
+            file(
+                "f",
+                Slice {
+                    rle: true,
+                    ..signed(0)
+                },
+            ),
+        ),
+    ];
+    let jpeg = file("g", Slice::axial(0));
+    let mut obj = dicom_object::open_file(&jpeg).expect("reopen");
+    obj.transcode(&dicom_transfer_syntax_registry::entries::JPEG_BASELINE.erased())
+        .expect("encode JPEG baseline");
+    obj.write_to_file(&jpeg).expect("rewrite");
+    seeds.push(("jpeg_baseline_u8", jpeg));
+    for (name, ts, encoded) in [
+        ("enhanced_ct_native", uids::EXPLICIT_VR_LITTLE_ENDIAN, false),
+        ("enhanced_ct_rle", uids::RLE_LOSSLESS, true),
+    ] {
+        let p = dir.path().join(name);
+        write_object(enhanced_ct(&[2, 0, 1], encoded).0, ts, &p);
+        seeds.push((name, p));
+    }
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/dicom");
+    let update = std::env::var_os("VOLSLICE_UPDATE_FUZZ_SEEDS").is_some();
+    if update {
+        std::fs::create_dir_all(&committed).unwrap();
+    }
+    for (name, p) in &seeds {
+        let bytes = std::fs::read(p).unwrap();
+        let v = volslice::io::read_dicom_bytes(p, &bytes)
+            .unwrap_or_else(|e| panic!("seed {name}: {e}"));
+        assert_eq!(v.data(), read_dicom(p, None).unwrap().data(), "{name}");
+        assert_eq!(&bytes[128..132], b"DICM");
+        let input = &bytes[132..];
+        let seed = committed.join(name);
+        if update {
+            std::fs::write(&seed, input).unwrap();
+            continue;
+        }
+        match std::fs::read(&seed) {
+            Ok(old) => assert!(
+                old == input,
+                "{} differs from what the writers write now; VOLSLICE_UPDATE_FUZZ_SEEDS=1 \
+                 rewrites the seeds",
+                seed.display()
+            ),
+            Err(e) => panic!(
+                "{}: {e}; VOLSLICE_UPDATE_FUZZ_SEEDS=1 writes the seeds",
+                seed.display()
+            ),
+        }
+    }
+    crate::common::note!("{} DICOM seeds", seeds.len());
 }
 
 pub(crate) fn tests() -> Vec<Test> {
@@ -1130,7 +1938,15 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(pixel_data_length_must_match),
         cpu!(jpeg_frame_size_checked_before_decoding),
         cpu!(missing_slice_named),
-        cpu!(two_series_listed_then_picked),
+        cpu!(series_picked_by_uid_or_index),
+        cpu!(largest_series_read_by_default_with_a_warning),
+        cpu!(bad_series_choice_lists_the_series),
+        cpu!(inspect_lists_the_series),
+        cpu!(enhanced_multi_frame),
+        cpu!(undecodable_transfer_syntax_named),
+        cpu!(rle_damage_refused_before_decoding),
+        cpu!(dicom_fuzz_seeds_are_current),
+        cpu!(declared_lengths_past_the_file_refused),
         cpu!(malformed_series_refused),
         cpu!(non_dicom_files_skipped),
         cpu!(monochrome1_kept_as_stored),

@@ -7,8 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use volslice::io::{
-    read_nifti, read_nifti_bytes, read_nrrd, read_nrrd_bytes, read_nrrd_detached_bytes, read_raw,
-    read_raw_bytes, read_vti, read_vti_bytes, Endian,
+    read_dicom, read_dicom_bytes, read_nifti, read_nifti_bytes, read_nrrd, read_nrrd_bytes,
+    read_nrrd_detached_bytes, read_raw, read_raw_bytes, read_vti, read_vti_bytes, Endian,
 };
 use volslice::{Result, ScalarType, TransferFunction, Volume};
 
@@ -23,7 +23,7 @@ mod bodies;
 
 type Target = fn(&[u8]);
 
-const TARGETS: [(&str, Target); 7] = [
+const TARGETS: [(&str, Target); 8] = [
     ("nrrd_attached", bodies::nrrd_attached),
     ("nrrd_detached", bodies::nrrd_detached),
     ("nifti", bodies::nifti),
@@ -31,6 +31,7 @@ const TARGETS: [(&str, Target); 7] = [
     ("raw", bodies::raw),
     ("transfer_json", bodies::transfer_json),
     ("vti", bodies::vti),
+    ("dicom", bodies::dicom),
 ];
 
 fn fuzz_dir() -> PathBuf {
@@ -147,7 +148,22 @@ fn bytes_and_files_read_alike() {
         );
         n += 1;
     }
-    assert!(n >= 48, "only {n} seeds compared");
+    for seed in files(&seeds.join("dicom")) {
+        // The target's input is the file after its preamble and magic.
+        let mut bytes = vec![0u8; 128];
+        bytes.extend_from_slice(b"DICM");
+        bytes.extend(std::fs::read(&seed).expect("read seed"));
+        assert_eq!(bodies::dicom_input(&bytes), Some(&bytes[132..]));
+        let p = dir.path().join("seed.dcm");
+        std::fs::write(&p, &bytes).expect("write");
+        same(
+            &read_dicom(&p, None),
+            &read_dicom_bytes(&p, &bytes),
+            &seed.display().to_string(),
+        );
+        n += 1;
+    }
+    assert!(n >= 59, "only {n} seeds compared");
 
     // Detached: the header names its data relative to itself; from memory the data is given.
     std::fs::create_dir_all(dir.path().join("bits")).expect("mkdir");

@@ -17,12 +17,23 @@ pub(crate) struct SceneArgs {
     /// files, or one .dcm file), or a raw brick with --raw.
     #[arg(long, conflicts_with = "phantom")]
     pub(crate) volume: Option<PathBuf>,
-    /// The SeriesInstanceUID to read from a --volume folder holding several DICOM series.
+    /// The DICOM series to read from a --volume folder holding several: its index as `volslice
+    /// inspect` lists it (from 1) or its SeriesInstanceUID; by default the largest.
     #[arg(long, requires = "volume", conflicts_with = "raw")]
     pub(crate) series: Option<String>,
     /// Describes a raw --volume file: DIMS:TYPE:SPACING[:ENDIAN], e.g. 256x256x128:u16:1x1x2:little.
     #[arg(long, requires = "volume")]
     pub(crate) raw: Option<String>,
+    /// An OME-Zarr --volume's resolution level to read (0, the default: the finest; `volslice
+    /// inspect` lists them).
+    #[arg(long, requires = "volume", value_name = "N")]
+    pub(crate) level: Option<usize>,
+    /// An OME-Zarr --volume's time point, where it has a time axis [default: 0].
+    #[arg(long, requires = "volume", value_name = "T")]
+    pub(crate) time: Option<u64>,
+    /// An OME-Zarr --volume's channel, where it has a channel axis [default: 0].
+    #[arg(long, requires = "volume", value_name = "C")]
+    pub(crate) channel: Option<u64>,
     /// A built-in phantom: sphere, marschner-lobb, slab, ct (the default scene).
     #[arg(long)]
     pub(crate) phantom: Option<String>,

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use volslice::gpu::VolumeFormat;
+use volslice::io::DicomSeries;
 use volslice::methods::estimate_bytes;
 use volslice::scene::histogram::Histogram;
 use volslice::scene::transfer::presets::{self, Choice};
@@ -21,7 +22,8 @@ pub(crate) struct InspectArgs {
     /// Describes a raw file: DIMS:TYPE:SPACING[:ENDIAN], e.g. 256x256x128:u16:1x1x2:little.
     #[arg(long)]
     pub(crate) raw: Option<String>,
-    /// The SeriesInstanceUID to read from a folder holding several DICOM series.
+    /// The DICOM series to read from a folder holding several: its index as listed here (from
+    /// 1) or its SeriesInstanceUID; by default the largest.
     #[arg(long, conflicts_with = "raw")]
     pub(crate) series: Option<String>,
     /// Print JSON (keys in docs/CONVENTIONS.md, "Patient orientation") instead of text.
@@ -44,6 +46,10 @@ pub(crate) fn run(a: InspectArgs) -> anyhow::Result<()> {
     let mut report = Report::of(&volume);
     report.segments = volslice::io::read_segment_table(&a.path)?;
     report.labels.0 |= report.segments.is_some();
+    report.ome_zarr = volslice::io::read_ome_zarr_info(&a.path).ok();
+    if report.ome_zarr.is_none() {
+        report.series = dicom_series(&a)?;
+    }
     if !a.no_gpu {
         // The format `--volume-format auto` picks depends on the device's measured filtering.
         report.auto_format = Some(
@@ -74,6 +80,22 @@ pub(crate) fn run(a: InspectArgs) -> anyhow::Result<()> {
     }
 }
 
+/// The series of a DICOM folder or file and the position of the one read; `None` for other
+/// formats.
+fn dicom_series(a: &InspectArgs) -> anyhow::Result<Option<(Vec<DicomSeries>, usize)>> {
+    if a.raw.is_some() {
+        return Ok(None);
+    }
+    let list = match volslice::io::list_dicom_series(&a.path) {
+        Ok(list) => list,
+        // A file of another format (the volume was read, so a folder is DICOM).
+        Err(_) if !a.path.is_dir() => return Ok(None),
+        Err(e) => return Err(e.into()),
+    };
+    let chosen = volslice::io::choose_dicom_series(&a.path, &list, a.series.as_deref())?;
+    Ok(Some((list, chosen)))
+}
+
 /// `x` to 7 significant digits, trailing zeros dropped (the f32 digits of most headers).
 fn g(x: f64) -> String {
     let s = format!("{:.*e}", 6, x);
@@ -95,6 +117,10 @@ struct Report<'a> {
     labels: (bool, Option<Vec<(i64, u64)>>),
     /// The segments a 3D Slicer segmentation's header names.
     segments: Option<volslice::scene::labels::LabelTable>,
+    /// A DICOM folder's series, and the position of the one read.
+    series: Option<(Vec<DicomSeries>, usize)>,
+    /// An OME-Zarr store's metadata (its levels; level 0 is the volume described).
+    ome_zarr: Option<volslice::io::OmeZarrInfo>,
 }
 
 impl<'a> Report<'a> {
@@ -106,6 +132,8 @@ impl<'a> Report<'a> {
             histogram,
             auto_format: None,
             segments: None,
+            series: None,
+            ome_zarr: None,
             labels: (
                 volslice::scene::labels::looks_like_labels(volume),
                 volslice::scene::labels::label_counts(
@@ -216,6 +244,25 @@ impl<'a> Report<'a> {
                     .collect::<Vec<_>>()
             }),
             "gpu_memory": self.memory_json(),
+            "ome_zarr": self.ome_zarr,
+            "dicom_series": self.series.as_ref().map(|(list, chosen)| {
+                list.iter()
+                    .enumerate()
+                    .map(|(n, s)| {
+                        serde_json::json!({
+                            "index": s.index,
+                            "uid": s.uid,
+                            "modality": s.modality,
+                            "description": s.description,
+                            "files": s.files,
+                            "slices": s.slices,
+                            "rows": s.rows,
+                            "columns": s.columns,
+                            "read": n == *chosen,
+                        })
+                    })
+                    .collect::<Vec<_>>()
+            }),
         })
     }
 
@@ -230,6 +277,55 @@ impl<'a> Report<'a> {
         let bytes = v.data_bytes();
         let mut out = String::new();
         let _ = writeln!(out, "{}", path.display());
+        if let Some((list, chosen)) = &self.series {
+            let _ = writeln!(
+                out,
+                "  DICOM series {} here, * read (--series N or --series UID picks one):",
+                list.len()
+            );
+            for (n, s) in list.iter().enumerate() {
+                let _ =
+                    writeln!(
+                    out,
+                    "    {} {:>3}  {}  {}  \"{}\"  {} file{}, {} slices of {}x{} (Columns x Rows)",
+                    if n == *chosen { "*" } else { " " },
+                    s.index,
+                    if s.uid.is_empty() { "(no SeriesInstanceUID)" } else { &s.uid },
+                    if s.modality.is_empty() { "-" } else { &s.modality },
+                    s.description,
+                    s.files,
+                    if s.files == 1 { "" } else { "s" },
+                    s.slices,
+                    s.columns,
+                    s.rows
+                );
+            }
+        }
+        if let Some(z) = &self.ome_zarr {
+            let axes: Vec<&str> = z.axes.iter().map(|a| a.name.as_str()).collect();
+            let _ = writeln!(
+                out,
+                "  OME-Zarr     NGFF {} on Zarr v{}, axes {}, {} level{} (--level N reads one; level 0 below):",
+                z.version,
+                z.zarr_format,
+                axes.join(" "),
+                z.levels.len(),
+                if z.levels.len() == 1 { "" } else { "s" }
+            );
+            for (i, l) in z.levels.iter().enumerate() {
+                let _ = writeln!(
+                    out,
+                    "    {i}  `{}`  shape {:?}, chunks {:?}, scale {:?}, translation {:?}, {}, {:.1} MiB",
+                    l.path,
+                    l.shape,
+                    l.chunk_shape,
+                    l.scale,
+                    l.translation,
+                    l.data_type,
+                    l.bytes as f64 / (1u64 << 20) as f64
+                );
+            }
+        }
         let _ = writeln!(
             out,
             "  dims         {nx} x {ny} x {nz} ({} voxels), {} ({:.1} MiB)",

@@ -9,6 +9,9 @@ const MAX_PIXEL_SPACING_MM: f64 = 1e5;
 /// What one slice says about its geometry and samples, checked.
 pub(super) struct Slice {
     pub(super) image: Image,
+    /// The frame's index from 0 in its file, and how many frames the file holds.
+    pub(super) frame: u32,
+    pub(super) frames: u32,
     pub(super) rows: u32,
     pub(super) columns: u32,
     pub(super) bits_allocated: u16,
@@ -32,7 +35,7 @@ pub(super) fn floats(
     n: usize,
     path: &Path,
 ) -> Result<Option<Vec<f64>>> {
-    let Some(e) = image.header.element_opt(tag).ok().flatten() else {
+    let Some(e) = image.element(tag) else {
         return Ok(None);
     };
     if e.is_empty() {
@@ -52,7 +55,7 @@ pub(super) fn floats(
 }
 
 pub(super) fn uint(image: &Image, tag: Tag, what: &str, path: &Path) -> Result<Option<u32>> {
-    let Some(e) = image.header.element_opt(tag).ok().flatten() else {
+    let Some(e) = image.element(tag) else {
         return Ok(None);
     };
     if e.is_empty() {
@@ -69,19 +72,88 @@ pub(super) fn uint(image: &Image, tag: Tag, what: &str, path: &Path) -> Result<O
     })
 }
 
+/// The images of a file's slices: the file itself where it holds one frame, else one per
+/// frame (named `FILE frame N`), which PerFrameFunctionalGroupsSequence must describe item by
+/// item (an enhanced CT or MR image; the items also bound the frames to what the file holds).
+pub(super) fn frames_of(path: &Path, image: Image) -> Result<Vec<Image>> {
+    let frames = uint(&image, tags::NUMBER_OF_FRAMES, "NumberOfFrames", path)?.unwrap_or(1);
+    let err = |why: String| format_err(path, format!("{}: {why}", image.name));
+    if frames == 0 {
+        return Err(err("NumberOfFrames is 0: the image holds no frame".into()));
+    }
+    let items = image
+        .header
+        .element_opt(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE)
+        .ok()
+        .flatten()
+        .and_then(|e| e.items())
+        .map(<[_]>::len);
+    match items {
+        None if frames == 1 => Ok(vec![image]),
+        None => Err(err(format!(
+            "a multi-frame image ({frames} frames) without PerFrameFunctionalGroupsSequence \
+             (5200,9230), so its frames' positions are unknown; volslice reads enhanced \
+             multi-frame CT and MR images and series of single-frame images"
+        ))),
+        Some(n) if n != frames as usize => Err(err(format!(
+            "NumberOfFrames is {frames}, but PerFrameFunctionalGroupsSequence (5200,9230) holds \
+             {n} items (one per frame)"
+        ))),
+        Some(_) if frames == 1 => Ok(vec![Image {
+            frame: Some(0),
+            ..image
+        }]),
+        Some(_) => Ok((0..frames)
+            .map(|f| Image {
+                name: format!("{} frame {}", image.name, f + 1),
+                frame: Some(f),
+                ..image.clone()
+            })
+            .collect()),
+    }
+}
+
+/// Refuses a transfer syntax whose pixel data this build cannot decode, by its UID and name,
+/// before any pixel data is read.
+fn check_transfer_syntax(path: &Path, image: &Image) -> Result<()> {
+    use dicom_encoding::TransferSyntaxIndex;
+    use dicom_transfer_syntax_registry::TransferSyntaxRegistry;
+    let uid = image
+        .header
+        .meta()
+        .transfer_syntax()
+        .trim_end_matches(|c: char| c == '\0' || c.is_whitespace());
+    let why = match TransferSyntaxRegistry.get(uid) {
+        Some(ts) if ts.can_decode_all() => return Ok(()),
+        Some(ts) => format!("transfer syntax {uid} ({})", ts.name()),
+        None => format!("transfer syntax {uid} (not a transfer syntax dicom-rs knows)"),
+    };
+    let mut readable: Vec<&str> = TransferSyntaxRegistry
+        .iter()
+        .filter(|ts| ts.can_decode_all())
+        .map(|ts| ts.name())
+        .collect();
+    readable.sort_unstable();
+    readable.dedup();
+    Err(format_err(
+        path,
+        format!(
+            "{}: {why}: this build of volslice has no decoder for its pixel data (it reads {})",
+            image.name,
+            readable.join(", ")
+        ),
+    ))
+}
+
 pub(super) fn parse_slice(path: &Path, image: Image) -> Result<Slice> {
     let name = image.name.clone();
     let err = |why: String| format_err(path, format!("{name}: {why}"));
     let need = |v: Option<u32>, what: &str| v.ok_or_else(|| err(format!("no {what}")));
     let rows = need(uint(&image, tags::ROWS, "Rows", path)?, "Rows")?;
     let columns = need(uint(&image, tags::COLUMNS, "Columns", path)?, "Columns")?;
-    let frames = uint(&image, tags::NUMBER_OF_FRAMES, "NumberOfFrames", path)?.unwrap_or(1);
-    if frames > 1 {
-        return Err(err(format!(
-            "a multi-frame image ({frames} frames); volslice reads series of single-frame \
-             images only"
-        )));
-    }
+    let frames = frame_count(&image);
+    let frame = image.frame.unwrap_or(0);
+    check_transfer_syntax(path, &image)?;
     let samples = uint(&image, tags::SAMPLES_PER_PIXEL, "SamplesPerPixel", path)?.unwrap_or(1);
     let photometric = image.text(tags::PHOTOMETRIC_INTERPRETATION);
     if samples != 1 || !matches!(photometric.as_str(), "MONOCHROME1" | "MONOCHROME2") {
@@ -181,6 +253,8 @@ pub(super) fn parse_slice(path: &Path, image: Image) -> Result<Slice> {
     let narrow = |v: u32| v as u16;
     Ok(Slice {
         image,
+        frame,
+        frames,
         rows,
         columns,
         bits_allocated: narrow(bits_allocated),

@@ -1,19 +1,24 @@
-//! DICOM series: a folder of single-frame images (or one image) stacked into a volume.
+//! DICOM series: a folder of single-frame images (or one image, or one enhanced multi-frame
+//! image) stacked into a volume.
 //!
 //! Files are recognised by the `DICM` magic at byte 128 (DICOM Part 10); others in a folder
 //! (a README, a `.DS_Store`) are skipped, and so are DICOM files that hold no image (a
 //! DICOMDIR, a structured report: no Rows and Columns). The headers of every image are read
-//! first, the series chosen, its slices checked against each other and sorted; only then are
-//! the samples allocated and the pixel data decoded, one file at a time.
+//! first, the series chosen, its slices (a multi-frame image's frames) checked against each
+//! other and sorted; only then are the samples allocated and the pixel data decoded, one file
+//! (or frame) at a time.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::io::Read;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use dicom_core::header::HasLength;
 use dicom_core::Tag;
 use dicom_dictionary_std::tags;
-use dicom_object::{DefaultDicomObject, OpenFileOptions};
+use dicom_object::file::ReadPreamble;
+use dicom_object::mem::InMemElement;
+use dicom_object::{DefaultDicomObject, InMemDicomObject, OpenFileOptions};
 use dicom_pixeldata::PixelDecoder;
 use glam::DVec3;
 
@@ -48,6 +53,8 @@ pub const IN_PLANE_TOLERANCE: f64 = 0.25;
 /// One series in a DICOM folder, as [`list_dicom_series`] finds it.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct DicomSeries {
+    /// Its place in the listing, from 1: what `--series N` takes.
+    pub index: usize,
     /// SeriesInstanceUID (0020,000E); empty when the files lack it.
     pub uid: String,
     /// SeriesDescription (0008,103E); empty when absent.
@@ -55,6 +62,9 @@ pub struct DicomSeries {
     /// Modality (0008,0060): `CT`, `MR`, ...; empty when absent.
     pub modality: String,
     /// How many image files belong to the series.
+    pub files: usize,
+    /// How many slices they hold: one per file, NumberOfFrames (0028,0008) for a multi-frame
+    /// (enhanced) image.
     pub slices: usize,
     /// Rows (0028,0010) of the series' first image (in file-name order).
     pub rows: u32,
@@ -62,13 +72,28 @@ pub struct DicomSeries {
     pub columns: u32,
 }
 
+impl DicomSeries {
+    /// Rows x Columns x slices: what [`choose_dicom_series`] ranks series by.
+    pub fn voxels(&self) -> u64 {
+        u64::from(self.rows) * u64::from(self.columns) * self.slices as u64
+    }
+}
+
 /// Reads a DICOM series into a volume: `path` is a folder of single-frame images (its files,
 /// not its subfolders) or one image file.
 ///
-/// A folder holding several series (by SeriesInstanceUID) is refused with a list of them
-/// unless `series` names one ([`list_dicom_series`] lists them too). The slices are sorted by
-/// their position along the slice normal (the cross product of the row and column directions
-/// of ImageOrientationPatient), whatever the file names.
+/// A folder may hold several series (by SeriesInstanceUID): `series` picks one by its UID or
+/// by its index from 1 in [`list_dicom_series`]' order; without it the largest is read, with
+/// a warning naming it (see [`choose_dicom_series`]). The slices are sorted by their position
+/// along the slice normal (the cross product of the row and column directions of
+/// ImageOrientationPatient), whatever the file names.
+///
+/// An enhanced (multi-frame) CT or MR image, one file holding NumberOfFrames slices, is read
+/// as a stack of its frames: each frame's ImagePositionPatient from its
+/// PerFrameFunctionalGroupsSequence item (PlanePositionSequence), and ImageOrientationPatient
+/// (PlaneOrientationSequence), PixelSpacing and SliceThickness (PixelMeasuresSequence),
+/// RescaleSlope and RescaleIntercept (PixelValueTransformationSequence) from the frame's item,
+/// else the SharedFunctionalGroupsSequence, else the top level of the file.
 ///
 /// The voxel axes are: i along the row direction (increasing column index), j along the column
 /// direction, k along the normal; the spacing is `[PixelSpacing[1], PixelSpacing[0], step]`,
@@ -83,13 +108,18 @@ pub struct DicomSeries {
 /// rescaled values fit it (or fit the other 16-bit type); otherwise the samples are `f32`.
 /// Uncompressed transfer syntaxes (implicit and explicit little endian, explicit big endian,
 /// deflated) and the compressed ones the pure-Rust decoders read (RLE lossless, JPEG baseline,
-/// extended and lossless) are read.
+/// extended and lossless) are read; another (JPEG-LS, whose decoder CharLS is C++; JPEG 2000,
+/// whose pure-Rust decoder is unsound, see Cargo.toml) is refused by its UID and name before
+/// any pixel data is read. Encapsulated frames are checked against Columns x Rows, one
+/// component and BitsAllocated (JPEG headers, RLE segment offsets and lengths) before they
+/// are decoded.
 ///
-/// Refused, with a message naming the files: several series without a choice, mixed Rows or
+/// Refused, with a message naming the files: a `series` that names none of them, mixed Rows or
 /// Columns, mixed pixel formats or PixelSpacing, mixed ImageOrientationPatient, two slices at
 /// one position, a gap between slices that differs from the step by more than
 /// [`SLICE_GAP_TOLERANCE`] (a missing slice, or non-uniform spacing), slices offset in their
-/// plane by more than [`IN_PLANE_TOLERANCE`] (gantry tilt), multi-frame files, colour images.
+/// plane by more than [`IN_PLANE_TOLERANCE`] (gantry tilt), multi-frame files without
+/// per-frame functional groups, colour images.
 pub fn read_dicom(path: impl AsRef<Path>, series: Option<&str>) -> Result<Volume> {
     let path = path.as_ref();
     let stack = Stack::new(path, choose(path, scan(path)?, series)?)?;
@@ -125,6 +155,16 @@ pub fn read_dicom_window(
     stack.read(path, window)
 }
 
+/// Reads one DICOM file from memory (`bytes`: the whole file, preamble included): the volume
+/// [`read_dicom`] reads from that file, a single image or an enhanced multi-frame one; `name`
+/// stands for the file's path in messages (given the file's path, the messages are the file
+/// reader's). What the `dicom` fuzz target drives.
+pub fn read_dicom_bytes(name: impl AsRef<Path>, bytes: &[u8]) -> Result<Volume> {
+    let path = name.as_ref();
+    let stack = Stack::new(path, scan_bytes(path, bytes)?)?;
+    stack.read(path, VoxelBox::whole(stack.dims))
+}
+
 /// What a DICOM series holds ([`VolumeInfo`](super::VolumeInfo)): its dims, spacing and
 /// orientation from the headers of its files (read up to Pixel Data), and its sample type,
 /// from the headers where they decide it (see [`read_dicom_window`]), else from the smallest
@@ -143,14 +183,30 @@ pub fn read_dicom_info(path: impl AsRef<Path>, series: Option<&str>) -> Result<V
 }
 
 /// The series in a DICOM folder (its files, not its subfolders), in the order of their
-/// SeriesInstanceUIDs. Files that are not DICOM images are skipped; a folder with none is an
-/// error.
+/// SeriesInstanceUIDs, each with its [`index`](DicomSeries::index) from 1. Files that are not
+/// DICOM images are skipped; a folder with none is an error. A single file is a folder of one.
 pub fn list_dicom_series(dir: impl AsRef<Path>) -> Result<Vec<DicomSeries>> {
     let dir = dir.as_ref();
     Ok(group(scan(dir)?)
         .into_values()
-        .map(|files| summary(&files))
+        .enumerate()
+        .map(|(n, files)| summary(n + 1, &files))
         .collect())
+}
+
+/// The position in `list` (what [`list_dicom_series`] returned for `path`) of the series that
+/// `choice` names, and so the one [`read_dicom`] reads.
+///
+/// `choice` is a SeriesInstanceUID, or an index from 1 as listed (a UID wins where both
+/// match). Without a choice, the largest series: the most voxels (Rows x Columns x slices),
+/// then the most slices, then the first in the listing's UID order. A choice that names no
+/// series is an error listing them all.
+pub fn choose_dicom_series(
+    path: impl AsRef<Path>,
+    list: &[DicomSeries],
+    choice: Option<&str>,
+) -> Result<usize> {
+    pick(path.as_ref(), list, choice)
 }
 
 mod geometry;
