@@ -1,0 +1,182 @@
+"""The rest of the API: inspect as the CLI prints it, compare, transfer functions, statistics,
+the GIL released while rendering, Ctrl-C between frames, Jupyter's PNG."""
+
+from __future__ import annotations
+
+import _thread
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import volslice
+from conftest import REPO, backend_or_skip, bits, run_cli, write_nifti
+
+
+def small_nifti(tmp_path, labels=False):
+    x, y, z = np.meshgrid(*[np.linspace(-1, 1, n) for n in (22, 18, 12)], indexing="ij")
+    if labels:
+        a = ((x > 0).astype(np.uint8) + (y > 0.3).astype(np.uint8) * 2)
+    else:
+        a = np.round(900 * np.exp(-2 * (x**2 + y**2 + z**2))).astype(np.int16) - 300
+    return write_nifti(tmp_path / ("labels.nii" if labels else "v.nii"), np.asfortranarray(a),
+                       spacing=(1.0, 1.2, 2.0))
+
+
+@pytest.mark.parametrize("which", ["scalar", "labels", "shared"])
+def test_inspect_is_the_cli_json(cli, tmp_path, which):
+    if which == "shared":
+        path = REPO.parent / "shared" / "data" / "KmeansTest_T1UCharRaw.nii.gz"
+        if not path.is_file():
+            pytest.skip(f"{path} is not here")
+    else:
+        path = small_nifti(tmp_path, labels=which == "labels")
+    r = run_cli(cli, "inspect", "--json", "--no-gpu", str(path))
+    assert r.returncode == 0, r.stderr
+    assert volslice.inspect(path, gpu=False) == json.loads(r.stdout)
+
+
+def test_inspect_with_the_gpu_is_the_cli_json(cli, tmp_path):
+    backend_or_skip("vulkan")
+    path = small_nifti(tmp_path)
+    r = run_cli(cli, "inspect", "--json", str(path))
+    assert r.returncode == 0, r.stderr
+    got = volslice.inspect(path)
+    assert got == json.loads(r.stdout)
+    assert got["gpu_memory"]["auto_format"] is not None
+
+
+def test_read_takes_label_maps_as_the_cli_does(tmp_path):
+    v = volslice.read(small_nifti(tmp_path, labels=True))
+    assert v.kind == "labels"
+    assert volslice.read(small_nifti(tmp_path, labels=True), kind="scalar").kind == "scalar"
+
+
+def test_transfer_functions_and_presets(tmp_path):
+    tf = volslice.TransferFunction([(0, 0, 0, 0, 0), (10, 1, 0.5, 0, 0.8)], opacity_unit_distance=2.0)
+    assert tf.points[1] == (10, 1, 0.5, 0, 0.8) and tf.opacity_unit_distance == 2.0
+    assert tf(5.0) == pytest.approx((0.5, 0.25, 0, 0.4))
+    assert volslice.TransferFunction.from_json(tf.to_json()) == tf
+    assert volslice.TransferFunction(np.array([[0, 0, 0, 0, 0], [10, 1, 0.5, 0, 0.8]])).points == tf.points
+    (tmp_path / "tf.json").write_text(tf.to_json())
+    assert volslice.TransferFunction.from_file(tmp_path / "tf.json") == tf
+    assert volslice.presets.ct() == volslice.TransferFunction.ct()
+    assert volslice.presets.by_name("mri", 0, 100) == volslice.presets.mri(0, 100)
+    # A file's default is the preset for its values (a phantom's is its own: the CLI-equality
+    # tests render phantoms without `tf`).
+    v = volslice.read(small_nifti(tmp_path))
+    assert v.default_transfer_function == volslice.presets.for_volume(v)
+
+
+def test_a_given_transfer_function_is_what_the_cli_renders_with_tf(cli, tmp_path, backend):
+    tf = volslice.TransferFunction([(0, 0, 0, 0, 0), (0.5, 0.2, 0.6, 1, 0.3), (1, 1, 1, 1, 0.9)])
+    (tmp_path / "tf.json").write_text(tf.to_json())
+    out = tmp_path / "o.exr"
+    r = run_cli(cli, "render", "--method", "view", "--phantom", "marschner-lobb", "--phantom-size",
+                "24", "--size", "40x40", "--tf", str(tmp_path / "tf.json"), "--out", str(out),
+                backend=backend)
+    assert r.returncode == 0, r.stderr
+    got = volslice.render(volslice.phantom("marschner-lobb", 24), "view", (40, 40), tf=tf,
+                          backend=backend)
+    assert np.array_equal(bits(got), bits(volslice.read_exr(out)))
+
+
+def test_last_stats_has_the_frame_stats(backend):
+    r = volslice.Renderer("view", (48, 40), backend=backend)
+    assert r.last_stats is None
+    img = r.render(volslice.phantom("ct", 24))
+    s = r.last_stats
+    for k in ["wall_ms", "gpu_ms", "call_ms", "geometry_cpu_ms", "slices", "passes", "fragments",
+              "bricks", "gpu_memory_bytes", "format", "composite", "format_label",
+              "classification", "classification_reason", "early_termination", "sample_distance",
+              "size", "backend", "adapter", "method"]:
+        assert k in s, k
+    assert s["backend"] == backend and s["size"] == (48, 40) and s["slices"] > 0
+    assert img.stats == s and r.gpu_memory_bytes > 0 and r.backend == backend
+
+
+def test_compare_rows_and_heat_maps(cli, tmp_path, backend):
+    vol = volslice.phantom("ct", 24)
+    out = volslice.compare(vol, size=(40, 32), repeats=1, backend=backend)
+    rows = out["rows"]
+    assert [r["method"] for r in rows] == ["reference", "raycast", "axis", "axis", "view"]
+    ref = out["reference"]
+    assert ref.shape == (32, 40, 4)
+    for row in rows:
+        err = np.abs(np.asarray(row["image"], np.float64) - np.asarray(ref, np.float64)).max(axis=2)
+        assert row["error_map"].shape == (32, 40)
+        assert np.allclose(row["error_map"], err, atol=1e-7)
+        assert row["max_rgb"] <= row["error_map"].max() + 1e-7
+    assert rows[0]["rmse_rgb"] == 0
+    assert out["sheet"].dtype == np.uint8 and out["sheet"].shape[2] == 3
+    # The same metrics as `volslice compare --table x.json` (frame times aside).
+    table = tmp_path / "t.json"
+    r = run_cli(cli, "compare", "--phantom", "ct", "--phantom-size", "24", "--size", "40x32",
+                "--repeats", "1", "--out", str(tmp_path / "c.png"), "--table", str(table),
+                backend=backend)
+    assert r.returncode == 0, r.stderr
+    want = json.loads(table.read_text())["methods"]
+    for mine, theirs in zip(rows, want):
+        assert set(theirs) <= set(mine)
+        for k in ["label", "rmse_rgb", "max_rgb", "psnr_rgb", "rmse_alpha", "ssim", "slices",
+                  "format_label", "classification", "early_termination"]:
+            assert mine[k] == theirs[k], (mine["label"], k)
+    only = volslice.compare(vol, size=(24, 24), repeats=1, backend=backend, methods=["view"])
+    assert [r["method"] for r in only["rows"]] == ["view"]
+
+
+def test_the_gil_is_released_while_rendering():
+    vol = volslice.phantom("ct", 48)
+    r = volslice.Renderer("reference", (96, 96))
+    done = threading.Event()
+    ticks = 0
+
+    def render():
+        r.render(vol)
+        done.set()
+
+    t = threading.Thread(target=render)
+    t0 = time.perf_counter()
+    t.start()
+    while not done.is_set():
+        ticks += 1
+    t.join()
+    took = time.perf_counter() - t0
+    # Held GIL: the loop would run only in the interpreter's 5 ms switch slices, a few hundred
+    # times a second; released, it spins freely (tens of thousands of times a second here).
+    assert took > 0.05 and ticks / took > 20000, (ticks, took)
+
+
+def test_ctrl_c_is_raised_after_the_frame():
+    vol = volslice.phantom("ct", 48)
+    r = volslice.Renderer("reference", (96, 96))
+    threading.Timer(0.05, _thread.interrupt_main).start()
+    with pytest.raises(KeyboardInterrupt):
+        r.render(vol)
+
+
+def test_image_shows_in_jupyter(backend):
+    img = volslice.render(volslice.phantom("ct", 16), "raycast", (20, 16), backend=backend)
+    assert isinstance(img, np.ndarray) and isinstance(img, volslice.Image)
+    png = img._repr_png_()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert img[..., 3]._repr_png_() is None
+    assert img.png((1, 1, 1)) != png
+
+
+def test_stubs_cover_the_extension_module():
+    """`_volslice.pyi` names what the extension defines, and the wheel ships it with py.typed."""
+    import ast
+    from pathlib import Path
+
+    pkg = Path(volslice.__file__).parent
+    assert (pkg / "py.typed").is_file() and (pkg / "_volslice.pyi").is_file()
+    tree = ast.parse((pkg / "_volslice.pyi").read_text())
+    stubbed = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    stubbed |= {t.target.id for t in tree.body if isinstance(t, ast.AnnAssign)}
+    public = {n for n in dir(volslice._volslice) if not n.startswith("_")} | {"__version__"}
+    assert public - {"__version__"} <= stubbed, public - stubbed
+    for name in ["Volume", "Renderer", "TransferFunction", "Camera", "read", "render", "compare"]:
+        assert getattr(volslice, name).__doc__, name
