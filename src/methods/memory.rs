@@ -50,10 +50,8 @@ pub fn estimate_bytes(dims: [u32; 3], format: VolumeFormat, method: Method) -> M
     // The transfer-function table, the two-texel pre-integration table, the scene uniforms and,
     // without an overlay, its one-texel label texture (1 byte) and table (16 bytes)
     // (`SceneBinding::memory_bytes`).
-    let scene = u64::from(LUT_SIZE) * 16
-        + 2 * 16
-        + (1 + 16)
-        + std::mem::size_of::<SceneUniforms>() as u64;
+    let scene =
+        u64::from(LUT_SIZE) * 16 + 2 * 16 + (1 + 16) + std::mem::size_of::<SceneUniforms>() as u64;
     let e = match method {
         Method::Reference => MemoryEstimate::default(),
         Method::Raycast => MemoryEstimate {

@@ -40,12 +40,7 @@ fn smooth_field_on_every_gpu_method(backend: &Backend) {
     let scene = Scene::new(p.volume(32).unwrap(), p.transfer_function())
         .with_camera(Camera::orbit(30.0, 20.0));
     for (name, mut r) in crate::common::fixtures::default_gpu_methods(&backend.ctx) {
-        check(
-            &format!("{} {name}", backend.name),
-            r.as_mut(),
-            &scene,
-            1.0,
-        );
+        check(&format!("{} {name}", backend.name), r.as_mut(), &scene, 1.0);
     }
 }
 
