@@ -131,6 +131,9 @@ impl Report<'_> {
                     .collect::<Vec<_>>()
             }),
             "gpu_memory": self.memory_json(),
+            // The CLI lists an OME-Zarr store's levels here; this build reads no OME-Zarr
+            // (feature `zarr` is off for the package), so the key is always null.
+            "ome_zarr": serde_json::Value::Null,
             "dicom_series": self.series.as_ref().map(|(list, chosen)| {
                 list.iter()
                     .enumerate()
