@@ -165,9 +165,11 @@ pub(crate) fn ignore(reason: impl Into<String>) -> ! {
 
 /// Runs `body` as one trial: its notes kept for a failure, [`ignore`] turned into an ignored
 /// outcome, a panic into a failure with the panic's message.
-fn outcome(body: impl FnOnce()) -> Result<Completion, Failed> {
+fn outcome(name: &str, body: impl FnOnce()) -> Result<Completion, Failed> {
     CAPTURED.with(|c| c.borrow_mut().clear());
+    let start = std::time::Instant::now();
     let result = catch_unwind(AssertUnwindSafe(body));
+    record_time(name, start.elapsed());
     let notes = CAPTURED.with(|c| std::mem::take(&mut *c.borrow_mut()));
     match result {
         Ok(()) => Ok(Completion::Completed),
@@ -186,6 +188,23 @@ fn outcome(body: impl FnOnce()) -> Result<Completion, Failed> {
                 format!("{msg}\n---- notes ----\n{notes}").into()
             })
         }
+    }
+}
+
+/// With `VOLSLICE_TRIAL_TIMES=FILE` set, each trial appends `seconds<TAB>name` to FILE, so
+/// that the slow trials of a binary can be found (`sort -rn FILE | head`).
+fn record_time(name: &str, took: std::time::Duration) {
+    use std::io::Write;
+    let Some(path) = std::env::var_os("VOLSLICE_TRIAL_TIMES") else {
+        return;
+    };
+    let line = format!("{:.2}\t{name}\n", took.as_secs_f64());
+    if let Ok(mut f) = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+    {
+        let _ = f.write_all(line.as_bytes());
     }
 }
 
@@ -291,7 +310,10 @@ pub(crate) fn run_groups(groups: Vec<(&'static str, Vec<Test>)>) -> ExitCode {
                 let name = trial_name(entry, None);
                 trials.push(match missing_data.first() {
                     Some(why) => ignored(name, why.clone(), &mut reasons),
-                    None => Trial::ignorable_test(name, move || outcome(f)),
+                    None => {
+                        let n = name.clone();
+                        Trial::ignorable_test(name, move || outcome(&n, f))
+                    }
                 });
             }
             Body::Gpu(f) => {
@@ -318,7 +340,8 @@ pub(crate) fn run_groups(groups: Vec<(&'static str, Vec<Test>)>) -> ExitCode {
                     trials.push(match (why, avail) {
                         (None, Some(Availability::Ready(b))) => {
                             let b = Arc::clone(b);
-                            Trial::ignorable_test(name, move || outcome(|| f(&b)))
+                            let n = name.clone();
+                            Trial::ignorable_test(name, move || outcome(&n, || f(&b)))
                         }
                         (why, _) => ignored(name, why.unwrap_or_default(), &mut reasons),
                     });

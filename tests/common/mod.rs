@@ -76,3 +76,28 @@ pub(crate) fn assert_mentions(msg: &str, words: &[&str]) {
         );
     }
 }
+
+/// Renderers kept by what they were built with, so that a trial that renders many scenes with
+/// a few configurations builds each configuration once. On the CPU drivers a renderer's first
+/// frame compiles its pipelines (0.4 to 0.8 s on lavapipe) and its later frames take
+/// milliseconds; a renderer re-uploads what a new scene changes, so one per configuration
+/// tests the same code a viewer runs.
+#[derive(Default)]
+pub(crate) struct Renderers {
+    kept: std::collections::HashMap<String, Box<dyn volslice::Renderer>>,
+}
+
+impl Renderers {
+    /// The renderer kept for `key` (its configuration, printed by `Debug`), built by `make`
+    /// the first time.
+    pub(crate) fn get(
+        &mut self,
+        key: impl std::fmt::Debug,
+        make: impl FnOnce() -> Box<dyn volslice::Renderer>,
+    ) -> &mut dyn volslice::Renderer {
+        self.kept
+            .entry(format!("{key:?}"))
+            .or_insert_with(make)
+            .as_mut()
+    }
+}

@@ -5,6 +5,7 @@
 
 use crate::common::fixtures::cameras;
 use crate::common::harness::{gpu, note, Backend, Test};
+use crate::common::Renderers;
 
 use std::sync::Arc;
 
@@ -33,7 +34,14 @@ const NONE: Cull = Cull {
 
 /// Renders with `c`; view-aligned slicing without an explicit run length takes the one it has
 /// with skipping on, so that skipping on and off differ only in skipping.
-fn render(ctx: &GpuContext, method: Method, c: Cull, scene: &Scene, spec: &FrameSpec) -> Image {
+fn render(
+    kept: &mut Renderers,
+    ctx: &GpuContext,
+    method: Method,
+    c: Cull,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> Image {
     let format = TargetFormat::Rgba32Float.into();
     let c = match (method, c.per_pass) {
         (Method::ViewAligned, None) => Cull {
@@ -47,37 +55,42 @@ fn render(ctx: &GpuContext, method: Method, c: Cull, scene: &Scene, spec: &Frame
         },
         _ => c,
     };
-    let mut r: Box<dyn Renderer> = match method {
-        Method::ViewAligned => Box::new(
-            ViewAlignedRenderer::new(
-                ctx,
-                ViewAlignedOptions {
-                    format,
-                    slices_per_pass: c.per_pass,
-                    empty_space_skipping: c.skipping,
-                    early_termination: c.termination.into(),
-                    brick_size: c.brick,
-                    ..ViewAlignedOptions::default()
-                },
-            )
-            .unwrap(),
-        ),
-        _ => Box::new(
-            AxisAlignedRenderer::new(
-                ctx,
-                AxisAlignedOptions {
-                    format,
-                    slices_per_pass: c.per_pass,
-                    empty_space_skipping: c.skipping,
-                    early_termination: c.termination.into(),
-                    brick_size: c.brick,
-                    ..AxisAlignedOptions::default()
-                },
-            )
-            .unwrap(),
-        ),
+    let make = || -> Box<dyn Renderer> {
+        match method {
+            Method::ViewAligned => Box::new(
+                ViewAlignedRenderer::new(
+                    ctx,
+                    ViewAlignedOptions {
+                        format,
+                        slices_per_pass: c.per_pass,
+                        empty_space_skipping: c.skipping,
+                        early_termination: c.termination.into(),
+                        brick_size: c.brick,
+                        ..ViewAlignedOptions::default()
+                    },
+                )
+                .unwrap(),
+            ),
+            _ => Box::new(
+                AxisAlignedRenderer::new(
+                    ctx,
+                    AxisAlignedOptions {
+                        format,
+                        slices_per_pass: c.per_pass,
+                        empty_space_skipping: c.skipping,
+                        early_termination: c.termination.into(),
+                        brick_size: c.brick,
+                        ..AxisAlignedOptions::default()
+                    },
+                )
+                .unwrap(),
+            ),
+        }
     };
-    r.render(scene, spec).unwrap().image
+    kept.get((method, c), make)
+        .render(scene, spec)
+        .unwrap()
+        .image
 }
 
 fn max_diff(a: &Image, b: &Image) -> (f64, usize) {
@@ -108,12 +121,15 @@ fn scenes(n: u32) -> Vec<(&'static str, Arc<volslice::Volume>, TransferFunction)
 fn skipping_changes_no_pixel(backend: &Backend) {
     let test = "skipping_changes_no_pixel";
     let (name, ctx) = (backend.name, &backend.ctx);
+    let mut kept = Renderers::default();
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.04);
     let mut worst = 0.0f64;
     for (label, volume, tf) in scenes(32) {
         let radius = volume.bounding_radius();
-        for (i, (view, cam)) in cameras(radius).into_iter().enumerate() {
-            let light = (i % 2 == 1).then(Light::default);
+        // Shaded on one scene only: a shaded scene is a pipeline of its own, compiled once per
+        // renderer (the compiles, not the frames, are this trial's time on the CPU drivers).
+        let light = (label == "sphere").then(Light::default);
+        for (view, cam) in cameras(radius) {
             let scene = Scene::new(volume.clone(), tf.clone())
                 .with_camera(cam)
                 .with_light(light);
@@ -133,8 +149,15 @@ fn skipping_changes_no_pixel(backend: &Backend) {
                         skipping: true,
                         ..off
                     };
-                    let a = render(ctx, method, off, &scene, &spec);
-                    let b = render(ctx, method, on, &scene, &spec);
+                    let quads = method == Method::AxisAligned
+                        && termination.is_none()
+                        && per_pass.is_none()
+                        && ctx.has(wgpu::Features::FLOAT32_BLENDABLE);
+                    if quads {
+                        continue;
+                    }
+                    let a = render(&mut kept, ctx, method, off, &scene, &spec);
+                    let b = render(&mut kept, ctx, method, on, &scene, &spec);
                     let (d, at) = max_diff(&a, &b);
                     worst = worst.max(d);
                     note!(
@@ -143,13 +166,6 @@ fn skipping_changes_no_pixel(backend: &Backend) {
                         method.name(),
                         termination.is_some()
                     );
-                    let quads = method == Method::AxisAligned
-                        && termination.is_none()
-                        && per_pass.is_none()
-                        && ctx.has(wgpu::Features::FLOAT32_BLENDABLE);
-                    if quads {
-                        continue;
-                    }
                     // Quads of one slice (axis-aligned, hardware blending, one slice a unit)
                     // interpolate their coordinates across each box: rounding of positions.
                     let quads = method == Method::AxisAligned
@@ -174,6 +190,7 @@ fn skipping_changes_no_pixel(backend: &Backend) {
 fn culling_stays_within_its_bound(backend: &Backend) {
     let test = "culling_stays_within_its_bound";
     let (name, ctx) = (backend.name, &backend.ctx);
+    let mut kept = Renderers::default();
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.03);
     let volume = Arc::new(Phantom::Ct.volume(32).unwrap());
     let radius = volume.bounding_radius();
@@ -193,8 +210,8 @@ fn culling_stays_within_its_bound(backend: &Backend) {
                         termination: Some(t),
                         ..full
                     };
-                    let a = render(ctx, method, full, &scene, &spec);
-                    let b = render(ctx, method, culled, &scene, &spec);
+                    let a = render(&mut kept, ctx, method, full, &scene, &spec);
+                    let b = render(&mut kept, ctx, method, culled, &scene, &spec);
                     let (d, at) = max_diff(&a, &b);
                     let opaque = a.pixels().iter().filter(|p| p[3] >= t).count();
                     note!(
@@ -227,6 +244,7 @@ fn culling_stays_within_its_bound(backend: &Backend) {
 fn defaults_match_the_full_composite(backend: &Backend) {
     let test = "defaults_match_the_full_composite";
     let (name, ctx) = (backend.name, &backend.ctx);
+    let mut kept = Renderers::default();
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.04);
     for (label, volume, tf) in scenes(32) {
         // The default threshold follows the step in voxels.
@@ -253,8 +271,8 @@ fn defaults_match_the_full_composite(backend: &Backend) {
                 termination: Some(t),
                 ..NONE
             };
-            let a = render(ctx, method, NONE, &scene, &spec);
-            let b = render(ctx, method, on, &scene, &spec);
+            let a = render(&mut kept, ctx, method, NONE, &scene, &spec);
+            let b = render(&mut kept, ctx, method, on, &scene, &spec);
             let (d, at) = max_diff(&a, &b);
             note!(
                 "{test}: {name}: {} {label}: max diff {d:.2e}",
