@@ -26,6 +26,8 @@ pub mod image;
 pub mod io;
 pub mod measure;
 pub mod methods;
+#[cfg(feature = "gpu")]
+pub mod quality;
 pub mod render;
 pub mod scene;
 #[cfg(feature = "gpu")]

@@ -131,6 +131,16 @@ pub const AUTO_TERMINATION_AT_ONE_VOXEL: f64 = 1e-3;
 /// representable and reachable in f32 (its spacing below 1 is 6e-8).
 const AUTO_TERMINATION_LEVELS: [f64; 9] = [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6];
 
+/// The largest automatic early-termination level (`1 - T`: 1e-2, 3e-3, ..., 1e-6) not above
+/// `x`, or the smallest level where `x` is below them all.
+pub fn termination_level_at_most(x: f64) -> f64 {
+    AUTO_TERMINATION_LEVELS
+        .iter()
+        .copied()
+        .find(|&l| l <= x * (1.0 + 1e-9))
+        .unwrap_or(AUTO_TERMINATION_LEVELS[AUTO_TERMINATION_LEVELS.len() - 1])
+}
+
 impl Termination {
     /// The threshold `T` for a step of `step_voxels` voxels (the sample distance over the
     /// smallest spacing); `None` where off. `Auto`: `1 - T` is the largest level of
@@ -143,11 +153,7 @@ impl Termination {
             Termination::At(t) => Some(t),
             Termination::Auto => {
                 let want = AUTO_TERMINATION_AT_ONE_VOXEL * step_voxels * step_voxels;
-                let level = AUTO_TERMINATION_LEVELS
-                    .iter()
-                    .copied()
-                    .find(|&l| l <= want * (1.0 + 1e-9))
-                    .unwrap_or(AUTO_TERMINATION_LEVELS[AUTO_TERMINATION_LEVELS.len() - 1]);
+                let level = termination_level_at_most(want);
                 Some((1.0 - level) as f32)
             }
         }

@@ -32,6 +32,7 @@ mod shaders;
 #[cfg(feature = "measure")]
 mod skipping;
 mod stability;
+mod target;
 mod view_aligned;
 mod volume_format;
 
@@ -61,6 +62,7 @@ fn main() -> std::process::ExitCode {
         #[cfg(feature = "measure")]
         ("skipping", skipping::tests()),
         ("stability", stability::tests()),
+        ("target", target::tests()),
         ("view_aligned", view_aligned::tests()),
         ("volume_format", volume_format::tests()),
     ])

@@ -36,7 +36,12 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
 
 fn run_rank(a: &RenderArgs, comm: &MpiComm) -> anyhow::Result<()> {
     let (rank, size) = (comm.rank(), comm.size());
-    let method: Method = a.method.parse()?;
+    let method: Method = a.method.as_deref().unwrap_or("raycast").parse()?;
+    anyhow::ensure!(
+        a.target.target()?.is_none(),
+        "--distributed with a target: each rank would choose for its own part; give \
+         --method and --sample-distance instead"
+    );
     if method == Method::Reference {
         anyhow::bail!(
             "--distributed renders with a GPU method (raycast, axis, view), not the CPU reference"

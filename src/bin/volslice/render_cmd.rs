@@ -29,9 +29,11 @@ pub(crate) struct RenderArgs {
     #[command(flatten)]
     pub(crate) scene: SceneArgs,
     /// Rendering method: reference (f64 CPU), raycast (GPU), axis (axis-aligned slicing), view
-    /// (view-aligned slicing).
-    #[arg(long, default_value = "raycast")]
-    pub(crate) method: String,
+    /// (view-aligned slicing). Default raycast; with --target-error or --target-psnr the
+    /// fastest GPU method that reaches the target is chosen (naming one restricts the choice
+    /// to it).
+    #[arg(long)]
+    pub(crate) method: Option<String>,
     /// Image size WxH.
     #[arg(long, default_value = "512x512")]
     pub(crate) size: String,
@@ -70,7 +72,115 @@ pub(crate) struct RenderArgs {
     #[arg(long)]
     pub(crate) distributed: bool,
     #[command(flatten)]
+    pub(crate) target: TargetArgs,
+    #[command(flatten)]
     pub(crate) options: MethodArgs,
+}
+
+/// A requested error instead of the method and step (`volslice::quality`).
+#[derive(Args, Debug, Clone)]
+pub(crate) struct TargetArgs {
+    /// Render to this RMS error (per channel of premultiplied RGBA, against the f64 reference;
+    /// 1e-5 to 0.25) at the least frame time on this device: the method (unless --method
+    /// names one), sample distance, classification (unless --classification fixes one) and
+    /// early termination are chosen from error estimates of probe frames (at most 128 pixels
+    /// a side; no reference rendered) and a cost model calibrated on the device on first use
+    /// (cached per adapter and driver in $XDG_CACHE_HOME/volslice or $VOLSLICE_CACHE_DIR).
+    /// Composite mode only; a target that cannot be reached is refused with the best
+    /// reachable error.
+    #[arg(long, value_name = "RMSE", conflicts_with = "target_psnr")]
+    pub(crate) target_error: Option<f64>,
+    /// The target as a PSNR in dB over a unit range (RMSE = 10^(-dB/20): 40 dB is 1e-2).
+    #[arg(long, value_name = "DB")]
+    pub(crate) target_psnr: Option<f64>,
+    /// With a target, print every candidate the choice weighed (method, classification, step,
+    /// termination, estimated error, predicted time, the probes' steps and estimates).
+    #[arg(long)]
+    pub(crate) explain: bool,
+}
+
+impl TargetArgs {
+    /// The target RMSE, checked; `None` without one.
+    pub(crate) fn target(&self) -> anyhow::Result<Option<f64>> {
+        let q = match (self.target_error, self.target_psnr) {
+            (Some(e), _) => volslice::quality::Quality::target_error(e)?,
+            (None, Some(db)) => volslice::quality::Quality::target_psnr(db)?,
+            (None, None) => {
+                anyhow::ensure!(
+                    !self.explain,
+                    "--explain explains a --target-error or --target-psnr choice: add one"
+                );
+                return Ok(None);
+            }
+        };
+        Ok(q.target())
+    }
+}
+
+/// What `--target-error` chose, for the log and `--stats`.
+struct Targeted {
+    choice: volslice::quality::Choice,
+    source: String,
+}
+
+impl Targeted {
+    fn json(&self, voxel: f64) -> serde_json::Value {
+        let c = &self.choice;
+        let b = c.best();
+        serde_json::json!({
+            "target_rmse": c.target,
+            "target_psnr_db": -20.0 * c.target.log10(),
+            "estimated_rmse": b.estimate.map(|e| e.rmse),
+            "estimated_order": b.estimate.map(|e| e.order),
+            "predicted_ms": b.predicted_ms,
+            "probe_size": [c.probe_size.0, c.probe_size.1],
+            "probe_ms": c.probe_time.as_secs_f64() * 1e3,
+            "choice_ms": c.model_time.as_secs_f64() * 1e3,
+            "cost_model": self.source,
+            "candidates": c.candidates.iter().map(|k| serde_json::json!({
+                "method": k.method.name(),
+                "classification": k.classification.name(),
+                "sample_distance": k.sample_distance,
+                "step_voxels": k.sample_distance / voxel,
+                "early_termination": k.termination,
+                "estimated_rmse": k.estimate.map(|e| e.rmse),
+                "predicted_ms": k.predicted_ms,
+                "meets": k.meets,
+                "refused": k.refused,
+            })).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// The methods and classifications a target may choose among, from the flags given.
+fn target_candidates(
+    method: Option<&str>,
+    o: &MethodArgs,
+) -> anyhow::Result<(
+    Vec<Method>,
+    Vec<volslice::scene::preintegration::Classification>,
+)> {
+    let methods = match method {
+        None => volslice::quality::METHODS.to_vec(),
+        Some(m) => {
+            let m: Method = m.parse()?;
+            anyhow::ensure!(
+                m != Method::Reference,
+                "--method reference with a target: the reference is what the target is measured                  against; choose a GPU method or leave --method out"
+            );
+            vec![m]
+        }
+    };
+    let classifications = match o.classification.parse::<ClassificationChoice>()?.fixed() {
+        None => volslice::quality::CLASSIFICATIONS.to_vec(),
+        Some(c) => vec![c],
+    };
+    anyhow::ensure!(
+        o.early_termination == "auto",
+        "--early-termination {} with a target: the target chooses the threshold (a tenth of          the target at most); leave it at auto",
+        o.early_termination
+    );
+    Ok((methods, classifications))
 }
 
 /// Options of the individual methods.
@@ -292,7 +402,8 @@ const MAX_FRAMES: i64 = 10_000;
 /// Runs `volslice render` in one process (`--distributed` is `distributed_cmd::run`'s, which
 /// `main` calls instead).
 pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
-    let method: Method = a.method.parse()?;
+    let target = a.target.target()?;
+    let mut method: Method = a.method.as_deref().unwrap_or("raycast").parse()?;
     let (w, h) = parse_size(&a.size)?;
     let frames = check_frames(a.frames)?;
     let background = parse_rgb(&a.background)?;
@@ -302,19 +413,83 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.stats {
         check_stats_path(p)?;
     }
-    let scene = a.scene.scene()?;
+    let candidates = match target {
+        Some(_) => {
+            anyhow::ensure!(
+                a.sample_distance.is_none(),
+                "--sample-distance with a target: the target chooses the sample distance; give one or the other"
+            );
+            Some(target_candidates(a.method.as_deref(), &a.options)?)
+        }
+        None => None,
+    };
+    let mut scene = a.scene.scene()?;
     eprintln!("scene: {}", SceneArgs::describe(&scene));
     if *scene.mode() != volslice::scene::mode::RenderMode::Composite {
         eprintln!("mode: {}", scene.mode());
     }
     let mut spec = FrameSpec::new(w, h);
     spec.sample_distance = a.sample_distance;
-    let sample_distance = spec.sample_distance(&scene)?;
-    let ctx = methods::context_for(method)?;
+    let ctx = match target {
+        Some(_) => methods::context_for(Method::Raycast)?,
+        None => methods::context_for(method)?,
+    };
     if let Some(ctx) = &ctx {
         eprintln!("adapter: {}", ctx.describe());
     }
-    let mut renderer = options.config(method).renderer(ctx.as_ref())?;
+    let mut owned;
+    let mut chooser;
+    let mut targeted = None;
+    let renderer: &mut dyn volslice::Renderer = match (target, &ctx, candidates) {
+        (Some(target), Some(ctx), Some((methods, classifications))) => {
+            let start = std::time::Instant::now();
+            let (model, source) = volslice::quality::CostModel::load_or_calibrate(ctx)?;
+            let source = match source {
+                volslice::quality::ModelSource::Cached(p) => {
+                    format!("cached in {}", p.display())
+                }
+                volslice::quality::ModelSource::Calibrated(p, why) => format!(
+                    "calibrated on this device in {:.1} s{}",
+                    start.elapsed().as_secs_f64(),
+                    match (p, why) {
+                        (Some(p), _) => format!(", cached in {}", p.display()),
+                        (None, Some(why)) => format!(", not cached: {why}"),
+                        (None, None) => String::new(),
+                    }
+                ),
+            };
+            eprintln!("cost model: {source}");
+            chooser = volslice::quality::Chooser::new(ctx, model, options);
+            let choice = chooser.choose(&scene, &spec, target, &methods, &classifications)?;
+            let voxel = scene.volume().min_spacing();
+            if a.target.explain {
+                eprint!("{}", choice.explain(voxel));
+            }
+            let b = choice.best();
+            eprintln!(
+                "target RMSE {target:.2e}: {} {} at {:.4} voxel, early termination {}: estimated RMSE {:.2e}, predicted {:.1} ms (probes {:.0} ms, choice {:.2} ms)",
+                b.method.name(),
+                b.classification.name(),
+                b.sample_distance / voxel,
+                b.termination,
+                b.estimate.map_or(f64::NAN, |e| e.rmse),
+                b.predicted_ms.unwrap_or(f64::NAN),
+                choice.probe_time.as_secs_f64() * 1e3,
+                choice.model_time.as_secs_f64() * 1e3,
+            );
+            method = b.method;
+            scene = choice.scene(&scene);
+            spec = choice.spec(&spec);
+            targeted = Some(Targeted { choice, source });
+            let t = targeted.as_ref().expect("just set");
+            chooser.renderer_for(&t.choice)?
+        }
+        _ => {
+            owned = options.config(method).renderer(ctx.as_ref())?;
+            owned.as_mut()
+        }
+    };
+    let sample_distance = spec.sample_distance(&scene)?;
     // The first frame pays for pipeline and upload work the later ones do not: drop it
     // whenever the times are meant as measurements.
     let warm_up = frames > 1 || a.stats.is_some();
@@ -400,6 +575,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "classification_reason": s.classification.map(|d| d.reason()),
             "early_termination": s.termination,
             "early_termination_option": a.options.early_termination,
+            "target": targeted.as_ref().map(|t| t.json(scene.volume().min_spacing())),
             "size": [w, h],
             "out": a.out.display().to_string(),
         });

@@ -1,0 +1,914 @@
+//! Quality as a number (issue 38): render to a requested error at the least cost on this
+//! device, instead of choosing the method and the step by hand.
+//!
+//! A target is an RMS error per channel of premultiplied RGBA against the f64 reference
+//! ([`Quality::TargetError`]; a PSNR in dB is `rmse = 10^(-dB / 20)` for a unit range,
+//! [`Quality::target_psnr`]). [`Chooser::choose`] weighs every GPU method under both
+//! classifications and returns the [`Choice`] that reaches the target at the least predicted
+//! frame time. Two models meet there:
+//!
+//! - **The error of each candidate on this scene and view** comes from
+//!   [`estimate_error`] (no reference needed: frames at `h`, `h / 2`, `h / 4`), rendered at a
+//!   probe size of at most [`PROBE_SIDE`] pixels on the longer side with the frame's camera.
+//!   The step is searched: from the scene's default, each probe's estimate and measured order
+//!   `p` predict the step `h (aim / e)^(1 / p)` for an aim of half the target, until an
+//!   estimate lands within [`ACCEPT`] of the aim (at most [`MAX_PROBES`] estimates). Half the
+//!   target leaves a factor 2 for the estimate's own error (measured within 2x in 78 of 80
+//!   cases, docs/RESULTS.md) on either side: the frame's true error should lie in
+//!   `[target / 4, target]`.
+//! - **The cost of each candidate on this device** comes from a [`CostModel`]: per method and
+//!   classification, `ms = a + b * Msamples + c * kslices`, fitted by least squares to frames of
+//!   a dense calibration scene at two sizes and three steps on the device itself
+//!   ([`CostModel::calibrate`]), and cached per adapter and driver in the user's cache directory
+//!   ([`CostModel::load_or_calibrate`]): a new driver, adapter or volslice version calibrates
+//!   again. A candidate's samples are the frame's pixels times their mean chord through the box
+//!   over the step (from a coarse grid of the frame's own rays), its slices the longest chord
+//!   over the step. The model does not see empty-space skipping or early termination, which
+//!   every method does alike.
+//!
+//! Early termination is chosen from the target: `1 - T` is the largest of the automatic
+//! levels (1 and 3 per decade) not above a tenth of the target, or the step's automatic
+//! level where that is smaller, so that terminating adds at most a tenth of the target at any
+//! pixel. The probes render with it, so their estimates include it.
+//!
+//! What is refused, with the best reachable error: a target no candidate reaches at the
+//! smallest step the probes may take ([`MIN_STEP_VOXELS`] or the per-ray sample limit), and
+//! targets below [`MIN_TARGET`] (the f32 compositing and the volume formats' rounding floor,
+//! which the estimate cannot see, is measured at 1e-5 to 2e-4 in docs/RESULTS.md) or above
+//! [`MAX_TARGET`]. Composite mode only: MIP, isosurfaces and the other modes have no
+//! convergence in the step to estimate from.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::measure::estimate::{estimate_error, ErrorEstimate, MIN_ORDER};
+use crate::methods::reference::ray_box;
+use crate::methods::{AllOptions, MethodConfig};
+use crate::render::{FrameSpec, Method, Renderer, MAX_SAMPLES_PER_RAY};
+use crate::scene::classification::ClassificationDecision;
+use crate::scene::mode::RenderMode;
+use crate::scene::optics::Termination;
+use crate::scene::phantom::Phantom;
+use crate::scene::preintegration::Classification;
+use crate::scene::Scene;
+
+/// The smallest target accepted: below it the rounding floor of f32 compositing and of the
+/// volume formats (1e-5 to 2e-4, docs/RESULTS.md), which the estimate cannot see, decides.
+pub const MIN_TARGET: f64 = 1e-5;
+/// The largest target accepted (an RMS of half the unit range is no image).
+pub const MAX_TARGET: f64 = 0.25;
+/// The longer side of the probe frames, in pixels (smaller frames are probed at their size).
+pub const PROBE_SIDE: u32 = 128;
+/// The most error estimates per candidate (each renders three probe frames).
+pub const MAX_PROBES: usize = 5;
+/// An estimate within this factor of the aim (half the target) ends a candidate's search.
+pub const ACCEPT: f64 = 1.25;
+/// The finest step a probe takes, in voxels (the estimate renders a quarter of it).
+pub const MIN_STEP_VOXELS: f64 = 1.0 / 32.0;
+/// An unsettled candidate is refined while its predicted time is below this factor times the
+/// cheapest settled candidate that meets the target.
+pub const REFINE_MARGIN: f64 = 1.2;
+/// The coarsest step a probe takes, in voxels.
+pub const MAX_STEP_VOXELS: f64 = 4.0;
+/// The GPU methods the chooser weighs.
+pub const METHODS: [Method; 3] = [Method::Raycast, Method::AxisAligned, Method::ViewAligned];
+/// The classifications it weighs.
+pub const CLASSIFICATIONS: [Classification; 2] = [
+    Classification::PostClassified,
+    Classification::PreIntegrated,
+];
+/// The version of the cost model's file: a cache of another version is calibrated again.
+const MODEL_VERSION: u32 = 1;
+
+/// How a frame's quality is set.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Quality {
+    /// By the method and its options, as given.
+    #[default]
+    Explicit,
+    /// By an RMS error per channel of premultiplied RGBA against the f64 reference: the
+    /// method, step, classification and early termination are chosen ([`Chooser`]).
+    TargetError(f64),
+}
+
+impl Quality {
+    /// A target PSNR in dB over a unit range: `TargetError(10^(-db / 20))`.
+    pub fn target_psnr(db: f64) -> Result<Quality> {
+        if !db.is_finite() {
+            return Err(Error::param("target-psnr", format!("{db} is not finite")));
+        }
+        Quality::target_error(10f64.powf(-db / 20.0)).map_err(|_| {
+            Error::param(
+                "target-psnr",
+                format!(
+                    "{db} dB is outside {:.0} to {:.0} dB (RMSE {MAX_TARGET:e} to {MIN_TARGET:e})",
+                    -20.0 * MAX_TARGET.log10(),
+                    -20.0 * MIN_TARGET.log10()
+                ),
+            )
+        })
+    }
+
+    /// A target RMSE, checked against [`MIN_TARGET`] and [`MAX_TARGET`].
+    pub fn target_error(e: f64) -> Result<Quality> {
+        if !(e.is_finite() && e > 0.0) {
+            return Err(Error::param(
+                "target-error",
+                format!("{e} must be a finite positive RMSE"),
+            ));
+        }
+        if e < MIN_TARGET {
+            return Err(Error::param(
+                "target-error",
+                format!(
+                    "{e:e} is below {MIN_TARGET:e}: there the rounding of f32 compositing and of the \
+                     volume formats (1e-5 to 2e-4 measured), which the error estimate cannot see, \
+                     decides the error; use --sample-distance and measure with `volslice compare`"
+                ),
+            ));
+        }
+        if e > MAX_TARGET {
+            return Err(Error::param(
+                "target-error",
+                format!("{e} is above {MAX_TARGET}: an RMSE that large is no image"),
+            ));
+        }
+        Ok(Quality::TargetError(e))
+    }
+
+    /// The target RMSE, if any.
+    pub fn target(self) -> Option<f64> {
+        match self {
+            Quality::Explicit => None,
+            Quality::TargetError(e) => Some(e),
+        }
+    }
+}
+
+/// The early-termination threshold for a target and a step: `1 - T` the largest automatic
+/// level not above `target / 10`, or the step's own automatic level where smaller ([module
+/// docs](self)).
+pub fn termination_for(target: f64, step_voxels: f64) -> f32 {
+    let auto = 1.0 - f64::from(Termination::Auto.threshold(step_voxels).unwrap_or(1.0));
+    let level = crate::scene::optics::termination_level_at_most(0.1 * target);
+    (1.0 - level.min(auto)) as f32
+}
+
+/// What one frame of a scene costs: its samples and slices at a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Work {
+    /// Millions of samples: pixels times their mean chord through the box over the step.
+    pub msamples: f64,
+    /// Thousands of slices: the longest chord over the step.
+    pub kslices: f64,
+}
+
+impl Work {
+    /// The work of a frame of `spec`'s size of `scene` at step `h`, from a 24 x 24 grid of
+    /// the frame's own rays.
+    pub fn of(scene: &Scene, width: u32, height: u32, h: f64) -> Result<Work> {
+        const GRID: u32 = 24;
+        let cam = scene.camera_frame(width, height)?;
+        let (lo, hi) = (scene.volume().box_min(), scene.volume().box_max());
+        let (mut sum, mut longest) = (0.0f64, 0.0f64);
+        for j in 0..GRID {
+            for i in 0..GRID {
+                let px = (f64::from(i) + 0.5) / f64::from(GRID) * f64::from(width);
+                let py = (f64::from(j) + 0.5) / f64::from(GRID) * f64::from(height);
+                let ray = cam.ray(px, py);
+                if let Some((t0, t1)) = ray_box(&ray, lo, hi) {
+                    let chord = (t1 - t0.max(0.0)).max(0.0);
+                    sum += chord;
+                    longest = longest.max(chord);
+                }
+            }
+        }
+        let mean = sum / f64::from(GRID * GRID);
+        let pixels = f64::from(width) * f64::from(height);
+        Ok(Work {
+            msamples: pixels * mean / h / 1e6,
+            kslices: longest / h / 1e3,
+        })
+    }
+}
+
+/// One method and classification's frame time on the device: `a + b Msamples + c kslices`
+/// milliseconds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CostLine {
+    /// The method's command-line name.
+    pub method: String,
+    /// The classification's name.
+    pub classification: String,
+    /// Milliseconds per frame.
+    pub a_ms: f64,
+    /// Milliseconds per million samples.
+    pub ms_per_msample: f64,
+    /// Milliseconds per thousand slices.
+    pub ms_per_kslice: f64,
+    /// The RMS of the fit's relative residuals over the calibration frames.
+    pub fit_rms: f64,
+}
+
+/// Frame time per method and classification on one device ([module docs](self)).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CostModel {
+    /// Which device and driver it was calibrated on, and by which volslice.
+    pub key: String,
+    /// The lines, one per method and classification.
+    pub lines: Vec<CostLine>,
+    /// Seconds the calibration took.
+    pub calibration_s: f64,
+}
+
+/// Where a [`CostModel`] came from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ModelSource {
+    /// Read from the cache file.
+    Cached(PathBuf),
+    /// Calibrated now and written to the cache file (`None`: it could not be written, with
+    /// the reason).
+    Calibrated(Option<PathBuf>, Option<String>),
+}
+
+impl CostModel {
+    /// The cache key of `ctx`'s adapter and driver.
+    pub fn key_of(ctx: &GpuContext) -> String {
+        let i = ctx.info();
+        format!(
+            "{} | {:?} | vendor {:#x} device {:#x} | driver {} {} | volslice {} | model {MODEL_VERSION}",
+            i.name,
+            i.backend,
+            i.vendor,
+            i.device,
+            i.driver,
+            i.driver_info,
+            env!("CARGO_PKG_VERSION")
+        )
+    }
+
+    /// The cache file for `ctx` under `dir`: a hash of its key in the name.
+    pub fn cache_file(dir: &Path, ctx: &GpuContext) -> PathBuf {
+        // FNV-1a: stable across builds, unlike std's hasher.
+        let h = CostModel::key_of(ctx)
+            .bytes()
+            .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+            });
+        dir.join(format!("cost-model-{h:016x}.json"))
+    }
+
+    /// The user's cache directory for volslice: `$VOLSLICE_CACHE_DIR`, else
+    /// `$XDG_CACHE_HOME/volslice`, `$HOME/.cache/volslice` or `%LOCALAPPDATA%\volslice`.
+    pub fn cache_dir() -> Option<PathBuf> {
+        let var = |k| {
+            std::env::var_os(k)
+                .filter(|v| !v.is_empty())
+                .map(PathBuf::from)
+        };
+        var("VOLSLICE_CACHE_DIR")
+            .or_else(|| var("XDG_CACHE_HOME").map(|d| d.join("volslice")))
+            .or_else(|| var("HOME").map(|d| d.join(".cache").join("volslice")))
+            .or_else(|| var("LOCALAPPDATA").map(|d| d.join("volslice")))
+    }
+
+    /// The model cached for `ctx` in [`CostModel::cache_dir`], or a calibration written
+    /// there. A cache file of another device, driver or volslice (its key differs), or one that
+    /// cannot be read, is calibrated again.
+    pub fn load_or_calibrate(ctx: &GpuContext) -> Result<(CostModel, ModelSource)> {
+        CostModel::load_or_calibrate_in(CostModel::cache_dir().as_deref(), ctx)
+    }
+
+    /// The model cached for `ctx` in `dir`: `None` where there is none, it cannot be read, or
+    /// it is another device's, driver's or volslice's (its key differs).
+    pub fn cached(dir: &Path, ctx: &GpuContext) -> Option<CostModel> {
+        std::fs::read(CostModel::cache_file(dir, ctx))
+            .ok()
+            .and_then(|b| serde_json::from_slice::<CostModel>(&b).ok())
+            .filter(|m| m.key == CostModel::key_of(ctx) && m.complete())
+    }
+
+    /// [`CostModel::load_or_calibrate`] with the cache in `dir` (`None`: no cache).
+    pub fn load_or_calibrate_in(
+        dir: Option<&Path>,
+        ctx: &GpuContext,
+    ) -> Result<(CostModel, ModelSource)> {
+        if let Some(m) = dir.and_then(|d| CostModel::cached(d, ctx)) {
+            return Ok((
+                m,
+                ModelSource::Cached(CostModel::cache_file(dir.unwrap(), ctx)),
+            ));
+        }
+        let model = CostModel::calibrate(ctx)?;
+        let written = match dir {
+            None => Err("no cache directory (set VOLSLICE_CACHE_DIR or HOME)".to_string()),
+            Some(dir) => {
+                let file = CostModel::cache_file(dir, ctx);
+                std::fs::create_dir_all(dir)
+                    .and_then(|()| {
+                        std::fs::write(&file, serde_json::to_vec_pretty(&model).unwrap_or_default())
+                    })
+                    .map(|()| file.clone())
+                    .map_err(|e| format!("{}: {e}", file.display()))
+            }
+        };
+        let source = match written {
+            Ok(f) => ModelSource::Calibrated(Some(f), None),
+            Err(why) => ModelSource::Calibrated(None, Some(why)),
+        };
+        Ok((model, source))
+    }
+
+    /// Whether every method and classification has a line.
+    fn complete(&self) -> bool {
+        METHODS
+            .iter()
+            .all(|m| CLASSIFICATIONS.iter().all(|&c| self.line(*m, c).is_some()))
+    }
+
+    /// Calibrates on `ctx`: the Marschner-Lobb phantom at 64^3 (every brick visible, no ray
+    /// saturates), orthographic at 30/20, 128^2 and 256^2 at 1, 0.5 and 0.25 voxel, each
+    /// method and classification without early termination; the median of three frames after
+    /// a warm-up at each.
+    pub fn calibrate(ctx: &GpuContext) -> Result<CostModel> {
+        let start = Instant::now();
+        let p = Phantom::MarschnerLobb;
+        let volume = p.volume(64)?;
+        let voxel = volume.min_spacing();
+        let scene =
+            Scene::new(volume, p.transfer_function()).with_camera(crate::Camera::orbit(30.0, 20.0));
+        let mut lines = Vec::new();
+        for method in METHODS {
+            let config = MethodConfig::default_for(method).with_early_termination(Termination::Off);
+            let mut r = config.renderer(Some(ctx))?;
+            for c in CLASSIFICATIONS {
+                let scene = scene
+                    .clone()
+                    .with_classification(ClassificationDecision::fixed(c));
+                let mut rows = Vec::new();
+                for side in [128u32, 256] {
+                    for steps in [1.0, 0.5, 0.25] {
+                        let h = steps * voxel;
+                        let spec = FrameSpec::new(side, side).with_sample_distance(h);
+                        r.render(&scene, &spec)?;
+                        let mut t: Vec<f64> = (0..3)
+                            .map(|_| {
+                                r.render(&scene, &spec)
+                                    .map(|f| f.stats.timing.wall.as_secs_f64() * 1e3)
+                            })
+                            .collect::<Result<_>>()?;
+                        t.sort_by(f64::total_cmp);
+                        let w = Work::of(&scene, side, side, h)?;
+                        rows.push((w, t[1]));
+                    }
+                }
+                lines.push(fit(method, c, &rows));
+            }
+        }
+        Ok(CostModel {
+            key: CostModel::key_of(ctx),
+            lines,
+            calibration_s: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The line of `method` under `c`.
+    pub fn line(&self, method: Method, c: Classification) -> Option<&CostLine> {
+        self.lines
+            .iter()
+            .find(|l| l.method == method.name() && l.classification == c.name())
+    }
+
+    /// The predicted milliseconds of a frame of `work`.
+    pub fn predict_ms(&self, method: Method, c: Classification, work: Work) -> Option<f64> {
+        self.line(method, c)
+            .map(|l| l.a_ms + l.ms_per_msample * work.msamples + l.ms_per_kslice * work.kslices)
+    }
+}
+
+/// Least squares of `ms = a + b Msamples + c kslices` over `rows`, with no coefficient below
+/// zero (a negative one is dropped and the rest refitted).
+fn fit(method: Method, c: Classification, rows: &[(Work, f64)]) -> CostLine {
+    let features = |w: &Work| [1.0, w.msamples, w.kslices];
+    let mut keep = [true; 3];
+    let mut coef = [0.0; 3];
+    for _ in 0..3 {
+        coef = solve_normal(rows, &keep, features);
+        match (0..3).find(|&k| keep[k] && coef[k] < 0.0) {
+            Some(k) => keep[k] = false,
+            None => break,
+        }
+    }
+    let coef = coef.map(|c| c.max(0.0));
+    let rel: f64 = rows
+        .iter()
+        .map(|(w, t)| {
+            let f = features(w);
+            let p: f64 = (0..3).map(|k| coef[k] * f[k]).sum();
+            ((p - t) / t.max(1e-6)).powi(2)
+        })
+        .sum::<f64>()
+        / rows.len().max(1) as f64;
+    CostLine {
+        method: method.name().to_string(),
+        classification: c.name().to_string(),
+        a_ms: coef[0],
+        ms_per_msample: coef[1],
+        ms_per_kslice: coef[2],
+        fit_rms: rel.sqrt(),
+    }
+}
+
+/// The least-squares coefficients of the kept features (the others zero), by the normal
+/// equations and Gaussian elimination (a singular system keeps zeros).
+fn solve_normal(
+    rows: &[(Work, f64)],
+    keep: &[bool; 3],
+    features: impl Fn(&Work) -> [f64; 3],
+) -> [f64; 3] {
+    let idx: Vec<usize> = (0..3).filter(|&k| keep[k]).collect();
+    let n = idx.len();
+    let mut m = vec![vec![0.0f64; n + 1]; n];
+    for (w, t) in rows {
+        let f = features(w);
+        for (r, &i) in idx.iter().enumerate() {
+            for (c, &j) in idx.iter().enumerate() {
+                m[r][c] += f[i] * f[j];
+            }
+            m[r][n] += f[i] * t;
+        }
+    }
+    for col in 0..n {
+        let Some(piv) = (col..n).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))
+        else {
+            continue;
+        };
+        if m[piv][col].abs() < 1e-300 {
+            continue;
+        }
+        m.swap(col, piv);
+        for r in 0..n {
+            if r != col {
+                let k = m[r][col] / m[col][col];
+                for c in col..=n {
+                    m[r][c] -= k * m[col][c];
+                }
+            }
+        }
+    }
+    let mut out = [0.0; 3];
+    for (r, &i) in idx.iter().enumerate() {
+        if m[r][r].abs() > 1e-300 {
+            out[i] = m[r][n] / m[r][r];
+        }
+    }
+    out
+}
+
+/// One method and classification the chooser weighed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    /// The method.
+    pub method: Method,
+    /// The classification.
+    pub classification: Classification,
+    /// The step the search ended at, in world units.
+    pub sample_distance: f64,
+    /// The early-termination threshold it renders with.
+    pub termination: f32,
+    /// The last estimate (at `sample_distance`), if the search got one.
+    pub estimate: Option<ErrorEstimate>,
+    /// Every estimate the search made: (step, estimated RMSE).
+    pub probes: Vec<(f64, f64)>,
+    /// The predicted frame time at the frame's size.
+    pub predicted_ms: Option<f64>,
+    /// Whether the last estimate reaches the target (within [`ACCEPT`] of the aim, half
+    /// the target).
+    pub meets: bool,
+    /// Whether the search ended (the estimate within [`ACCEPT`] of the aim, a step limit, or
+    /// [`MAX_PROBES`]); an unsettled candidate was left once it was predicted slower than a
+    /// settled one that meets the target.
+    pub settled: bool,
+    /// Why the candidate was left out, where it was.
+    pub refused: Option<String>,
+}
+
+/// What [`Chooser::choose`] chose, and what it weighed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Choice {
+    /// The target RMSE.
+    pub target: f64,
+    /// Every candidate, in the order weighed.
+    pub candidates: Vec<Candidate>,
+    /// The index of the chosen one in `candidates`.
+    pub chosen: usize,
+    /// The probe frames' size.
+    pub probe_size: (u32, u32),
+    /// Time spent rendering the probes.
+    pub probe_time: Duration,
+    /// Time spent on the choice from the estimates and the cost model (no rendering).
+    pub model_time: Duration,
+}
+
+impl Choice {
+    /// The chosen candidate.
+    pub fn best(&self) -> &Candidate {
+        &self.candidates[self.chosen]
+    }
+
+    /// `spec` at the chosen step.
+    pub fn spec(&self, spec: &FrameSpec) -> FrameSpec {
+        spec.with_sample_distance(self.best().sample_distance)
+    }
+
+    /// `scene` with the chosen classification fixed.
+    pub fn scene(&self, scene: &Scene) -> Scene {
+        scene
+            .clone()
+            .with_classification(ClassificationDecision::fixed(self.best().classification))
+    }
+
+    /// The chosen method's configuration, from `base` (the caller's options) with the chosen
+    /// early termination.
+    pub fn config(&self, base: &AllOptions) -> MethodConfig {
+        base.config(self.best().method)
+            .with_early_termination(Termination::At(self.best().termination))
+            .with_classification(self.best().classification)
+    }
+
+    /// The candidates as a table, one line each, the chosen one marked.
+    pub fn explain(&self, voxel: f64) -> String {
+        let mut s = format!(
+            "target RMSE {:.2e} ({:.1} dB); probes at {}x{}, aim {:.2e}\n",
+            self.target,
+            -20.0 * self.target.log10(),
+            self.probe_size.0,
+            self.probe_size.1,
+            0.5 * self.target
+        );
+        s += "  method  classification  step (voxels)  termination  estimated RMSE  order  predicted ms  probes\n";
+        for (i, c) in self.candidates.iter().enumerate() {
+            let mark = if i == self.chosen { '*' } else { ' ' };
+            let probes = c
+                .probes
+                .iter()
+                .map(|(h, e)| format!("{:.3}:{e:.1e}", h / voxel))
+                .collect::<Vec<_>>()
+                .join(" ");
+            match &c.refused {
+                Some(why) => {
+                    s += &format!(
+                        "{mark} {:<7} {:<15} refused: {why}\n",
+                        c.method.name(),
+                        c.classification.name()
+                    );
+                }
+                None => {
+                    s += &format!(
+                        "{mark} {:<7} {:<15} {:>13.4} {:>12} {:>15} {:>6} {:>13} {}{}\n",
+                        c.method.name(),
+                        c.classification.name(),
+                        c.sample_distance / voxel,
+                        c.termination,
+                        c.estimate.map_or("-".into(), |e| format!("{:.2e}", e.rmse)),
+                        c.estimate.map_or("-".into(), |e| format!("{:.2}", e.order)),
+                        c.predicted_ms.map_or("-".into(), |m| format!("{m:.1}")),
+                        probes,
+                        match (c.settled, c.meets) {
+                            (false, _) => " (left: predicted slower)",
+                            (true, false) => " (misses the target)",
+                            (true, true) => "",
+                        }
+                    );
+                }
+            }
+        }
+        s
+    }
+}
+
+/// Chooses how to render to a target error on one device, and keeps the renderers it probed
+/// with (one per method), so that the chosen one renders the frame without compiling again.
+pub struct Chooser<'a> {
+    ctx: &'a GpuContext,
+    model: CostModel,
+    base: AllOptions,
+    renderers: HashMap<(Method, u32), Box<dyn Renderer>>,
+}
+
+impl<'a> Chooser<'a> {
+    /// A chooser on `ctx` with `model`, building renderers from `base` (the caller's other
+    /// options: format, skipping, volume format...).
+    pub fn new(ctx: &'a GpuContext, model: CostModel, base: AllOptions) -> Chooser<'a> {
+        Chooser {
+            ctx,
+            model,
+            base,
+            renderers: HashMap::new(),
+        }
+    }
+
+    /// The cost model.
+    pub fn model(&self) -> &CostModel {
+        &self.model
+    }
+
+    /// The renderer of `method` with early termination at `t`, built on first use.
+    pub fn renderer(&mut self, method: Method, t: f32) -> Result<&mut dyn Renderer> {
+        let key = (method, t.to_bits());
+        if !self.renderers.contains_key(&key) {
+            let r = self
+                .base
+                .config(method)
+                .with_early_termination(Termination::At(t))
+                .renderer(Some(self.ctx))?;
+            self.renderers.insert(key, r);
+        }
+        Ok(self.renderers.get_mut(&key).expect("inserted").as_mut())
+    }
+
+    /// The renderer for `choice` (the one its probes used).
+    pub fn renderer_for(&mut self, choice: &Choice) -> Result<&mut dyn Renderer> {
+        let b = choice.best();
+        self.renderer(b.method, b.termination)
+    }
+
+    /// Weighs `methods` x `classifications` for `scene` at `spec`'s size and returns the
+    /// choice that reaches `target` at the least predicted frame time ([module docs](self)),
+    /// or refuses with the best reachable error.
+    pub fn choose(
+        &mut self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        target: f64,
+        methods: &[Method],
+        classifications: &[Classification],
+    ) -> Result<Choice> {
+        Quality::target_error(target)?;
+        if *scene.mode() != RenderMode::Composite {
+            return Err(Error::param(
+                "target-error",
+                format!(
+                    "the {} mode has no error to aim at (composite only): set --sample-distance",
+                    scene.mode()
+                ),
+            ));
+        }
+        if spec.sample_distance.is_some() {
+            return Err(Error::param(
+                "target-error",
+                "a target chooses the sample distance: leave --sample-distance out",
+            ));
+        }
+        let voxel = scene.volume().min_spacing();
+        let diag = 2.0 * scene.volume().bounding_radius();
+        let h_min = (MIN_STEP_VOXELS * voxel).max(4.0 * diag / MAX_SAMPLES_PER_RAY);
+        let h_max = (MAX_STEP_VOXELS * voxel).min(diag);
+        let scale = f64::from(PROBE_SIDE) / f64::from(spec.width.max(spec.height));
+        let probe_size = if scale < 1.0 {
+            (
+                ((f64::from(spec.width) * scale).round() as u32).max(1),
+                ((f64::from(spec.height) * scale).round() as u32).max(1),
+            )
+        } else {
+            (spec.width, spec.height)
+        };
+        let aim = 0.5 * target;
+        let start = Instant::now();
+        // Every candidate is probed once at the default step; then the one predicted cheapest
+        // at the step its estimate predicts is refined, until the cheapest candidate is
+        // settled (its estimate within ACCEPT of the aim, or stuck at a step limit).
+        let mut candidates = Vec::new();
+        let mut next = Vec::new();
+        for &method in methods {
+            for &c in classifications {
+                let fixed = scene
+                    .clone()
+                    .with_classification(ClassificationDecision::fixed(c));
+                let mut cand = Candidate {
+                    method,
+                    classification: c,
+                    sample_distance: scene.default_sample_distance().clamp(h_min, h_max),
+                    termination: 1.0,
+                    estimate: None,
+                    probes: Vec::new(),
+                    predicted_ms: None,
+                    meets: false,
+                    settled: false,
+                    refused: None,
+                };
+                if let Err(e) = crate::scene::labels::check_scene(&fixed, c.into()) {
+                    cand.refused = Some(e.to_string());
+                }
+                let h = cand.sample_distance;
+                candidates.push(cand);
+                next.push(h);
+            }
+        }
+        let probe = FrameSpec::new(probe_size.0, probe_size.1);
+        let mut first = true;
+        loop {
+            let open: Vec<usize> = if first {
+                (0..candidates.len())
+                    .filter(|&i| candidates[i].refused.is_none())
+                    .collect()
+            } else {
+                // The cheapest unsettled candidate at its predicted step, if it could beat the
+                // cheapest settled one that meets the target.
+                let cost = |i: usize, h: f64| -> Result<f64> {
+                    let c = &candidates[i];
+                    let work = Work::of(scene, spec.width, spec.height, h)?;
+                    Ok(self
+                        .model
+                        .predict_ms(c.method, c.classification, work)
+                        .unwrap_or(f64::INFINITY))
+                };
+                let mut best_settled = f64::INFINITY;
+                let mut cheapest: Option<(usize, f64)> = None;
+                for i in 0..candidates.len() {
+                    let c = &candidates[i];
+                    if c.refused.is_some() {
+                        continue;
+                    }
+                    if c.settled {
+                        if c.meets {
+                            best_settled = best_settled.min(cost(i, c.sample_distance)?);
+                        }
+                    } else {
+                        let ms = cost(i, next[i])?;
+                        if cheapest.is_none_or(|(_, m)| ms < m) {
+                            cheapest = Some((i, ms));
+                        }
+                    }
+                }
+                match cheapest {
+                    Some((i, ms)) if ms < REFINE_MARGIN * best_settled => vec![i],
+                    _ => break,
+                }
+            };
+            first = false;
+            for i in open {
+                let (method, c) = (candidates[i].method, candidates[i].classification);
+                let fixed = scene
+                    .clone()
+                    .with_classification(ClassificationDecision::fixed(c));
+                let h = next[i];
+                let t = termination_for(target, h / voxel);
+                let r = self.renderer(method, t)?;
+                let est = match estimate_error(r, &fixed, &probe.with_sample_distance(h)) {
+                    Ok((_, est)) => est,
+                    Err(e) => {
+                        candidates[i].refused = Some(e.to_string());
+                        continue;
+                    }
+                };
+                let cand = &mut candidates[i];
+                cand.probes.push((h, est.rmse));
+                cand.sample_distance = h;
+                cand.termination = t;
+                cand.estimate = Some(est);
+                cand.meets = est.rmse <= aim * ACCEPT;
+                let within = est.rmse <= aim * ACCEPT && est.rmse >= aim / ACCEPT;
+                let stuck_fine = est.rmse > aim && h <= h_min * (1.0 + 1e-9);
+                let stuck_coarse = est.rmse < aim && h >= h_max * (1.0 - 1e-9);
+                cand.settled =
+                    within || stuck_fine || stuck_coarse || cand.probes.len() >= MAX_PROBES;
+                let ratio = if est.rmse > 0.0 { aim / est.rmse } else { 16.0 };
+                next[i] = (h * ratio.powf(1.0 / est.order.max(MIN_ORDER)))
+                    .clamp(h / 16.0, h * 16.0)
+                    .clamp(h_min, h_max);
+            }
+        }
+        let probe_time = start.elapsed();
+        let start = Instant::now();
+        for cand in candidates.iter_mut().filter(|c| c.refused.is_none()) {
+            let work = Work::of(scene, spec.width, spec.height, cand.sample_distance)?;
+            cand.predicted_ms = self
+                .model
+                .predict_ms(cand.method, cand.classification, work);
+        }
+        let chosen = candidates
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.meets && c.settled && c.predicted_ms.is_some())
+            .min_by(|a, b| {
+                a.1.predicted_ms
+                    .unwrap()
+                    .total_cmp(&b.1.predicted_ms.unwrap())
+            })
+            .map(|(i, _)| i);
+        let model_time = start.elapsed();
+        let Some(chosen) = chosen else {
+            let best = candidates
+                .iter()
+                .filter_map(|c| c.estimate.map(|e| (c, e.rmse)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            return Err(Error::param(
+                "target-error",
+                match best {
+                    Some((c, e)) => format!(
+                        "{target:e} cannot be reached here: the best estimated RMSE is {e:.2e} \
+                         ({} {} at {:.4} voxel, the finest step the probes take is {:.4} voxel); \
+                         ask for {:.1e} or more",
+                        c.method.name(),
+                        c.classification.name(),
+                        c.sample_distance / voxel,
+                        h_min / voxel,
+                        2.0 * e / ACCEPT
+                    ),
+                    None => format!(
+                        "no method could render this scene: {}",
+                        candidates
+                            .iter()
+                            .filter_map(|c| c.refused.as_deref())
+                            .next()
+                            .unwrap_or("no candidates")
+                    ),
+                },
+            ));
+        };
+        Ok(Choice {
+            target,
+            candidates,
+            chosen,
+            probe_size,
+            probe_time,
+            model_time,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn work(msamples: f64, kslices: f64) -> Work {
+        Work { msamples, kslices }
+    }
+
+    /// The fit recovers an exact line, and drops a coefficient that would be negative.
+    #[test]
+    fn the_fit_recovers_a_line() {
+        let rows: Vec<(Work, f64)> = [(1.0, 0.1), (2.0, 0.2), (4.0, 0.1), (8.0, 0.4)]
+            .iter()
+            .map(|&(s, k)| (work(s, k), 3.0 + 2.0 * s + 10.0 * k))
+            .collect();
+        let l = fit(Method::Raycast, Classification::PostClassified, &rows);
+        assert!((l.a_ms - 3.0).abs() < 1e-9, "{l:?}");
+        assert!((l.ms_per_msample - 2.0).abs() < 1e-9, "{l:?}");
+        assert!((l.ms_per_kslice - 10.0).abs() < 1e-9, "{l:?}");
+        assert!(l.fit_rms < 1e-9);
+        // Time falling with slices: that coefficient is dropped, not negative.
+        let rows: Vec<(Work, f64)> = [(1.0, 0.1), (2.0, 0.4), (4.0, 0.2), (8.0, 0.8)]
+            .iter()
+            .map(|&(s, k)| (work(s, k), 1.0 + 2.0 * s - 1.0 * k))
+            .collect();
+        let l = fit(Method::Raycast, Classification::PostClassified, &rows);
+        assert_eq!(l.ms_per_kslice, 0.0, "{l:?}");
+        assert!(l.a_ms >= 0.0 && l.ms_per_msample > 1.5, "{l:?}");
+    }
+
+    /// Targets and PSNRs outside the accepted range are refused by name.
+    #[test]
+    fn bad_targets_are_refused() {
+        for e in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e-7, 0.5] {
+            let msg = Quality::target_error(e).unwrap_err().to_string();
+            assert!(msg.contains("target-error"), "{msg}");
+        }
+        assert_eq!(
+            Quality::target_psnr(40.0).unwrap(),
+            Quality::TargetError(1e-2)
+        );
+        assert!(Quality::target_psnr(150.0).is_err());
+        assert!(Quality::target_psnr(f64::NAN).is_err());
+    }
+
+    /// Early termination errs by at most a tenth of the target, and never more than the
+    /// step's automatic level.
+    #[test]
+    fn termination_follows_the_target() {
+        assert_eq!(termination_for(1e-2, 4.0), 0.999);
+        assert_eq!(termination_for(3e-4, 4.0), (1.0 - 3e-5f64) as f32);
+        // At 0.1 voxel the automatic level (1e-5) is below 1e-3 / 10.
+        assert_eq!(termination_for(1e-2, 0.1), (1.0 - 1e-5f64) as f32);
+    }
+
+    /// The work of a frame: an orthographic view down an axis of a cube sees every ray
+    /// cross the whole cube.
+    #[test]
+    fn work_counts_the_chords() {
+        let p = Phantom::Sphere;
+        let v = p.volume(16).unwrap();
+        let side = v.extent().x;
+        let scene =
+            Scene::new(v, p.transfer_function()).with_camera(crate::Camera::orbit(0.0, 0.0));
+        let w = Work::of(&scene, 100, 100, side / 10.0).unwrap();
+        assert!((w.kslices * 1e3 - 10.0).abs() < 1e-6, "{w:?}");
+        assert!(w.msamples > 0.0 && w.msamples <= 100.0 * 100.0 * 10.0 / 1e6 + 1e-12);
+    }
+}
