@@ -288,6 +288,23 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
             vec!["--classification", "fancy"],
             "use auto, post or preintegrated",
         ),
+        // Render to a requested error (issue 38).
+        (vec!["--target-error", "0"], "target-error"),
+        (vec!["--target-error", "1e-9"], "below"),
+        (vec!["--target-psnr", "300"], "target-psnr"),
+        (vec!["--explain"], "--explain explains"),
+        (
+            vec!["--target-error", "1e-3", "--sample-distance", "0.5"],
+            "--sample-distance with a target",
+        ),
+        (
+            vec!["--target-error", "1e-3"],
+            "--method reference with a target",
+        ),
+        (
+            vec!["--target-error", "1e-3", "--target-psnr", "40"],
+            "cannot be used with",
+        ),
     ] {
         let out = volslice()
             .args(["render", "--method", "reference"])
@@ -304,6 +321,85 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
         assert!(
             !err.contains("scene:"),
             "{extra:?} loaded the scene first: {err}"
+        );
+    }
+}
+
+/// `--target-error` chooses by the cost model in the cache (written here by hand for this
+/// adapter, so that the trial does not calibrate): view-aligned slicing costs a tenth of the
+/// rest, so it is chosen; the stats name the choice, its estimate (at most the target) and
+/// every candidate; `--method` restricts the choice.
+fn target_error_chooses_by_the_cached_model(backend: &Backend) {
+    use volslice::quality::{CostLine, CostModel, CLASSIFICATIONS, METHODS};
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    std::fs::create_dir(&cache).unwrap();
+    let mut lines = Vec::new();
+    for m in METHODS {
+        for c in CLASSIFICATIONS {
+            let k = if m == volslice::Method::ViewAligned {
+                0.1
+            } else {
+                1.0
+            };
+            lines.push(CostLine {
+                method: m.name().into(),
+                classification: c.name().into(),
+                a_ms: 1.0,
+                ms_per_msample: 10.0 * k,
+                ms_per_kslice: 0.0,
+                fit_rms: 0.0,
+            });
+        }
+    }
+    let model = CostModel {
+        key: CostModel::key_of(&backend.ctx),
+        lines,
+        calibration_s: 0.0,
+    };
+    std::fs::write(
+        CostModel::cache_file(&cache, &backend.ctx),
+        serde_json::to_vec(&model).unwrap(),
+    )
+    .unwrap();
+    for (extra, method) in [(vec![], "view"), (vec!["--method", "raycast"], "raycast")] {
+        let stats = dir.path().join("t.json");
+        let out = volslice()
+            .args(["render", "--phantom", "ct", "--phantom-size", "24"])
+            .args(["--size", "32x32", "--target-error", "3e-3", "--explain"])
+            .args(&extra)
+            .arg("--stats")
+            .arg(&stats)
+            .arg("--out")
+            .arg(dir.path().join("t.png"))
+            .env("WGPU_BACKEND", backend.name)
+            .env("VOLSLICE_CACHE_DIR", &cache)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{extra:?}: {err}");
+        assert!(err.contains("cost model: cached in"), "{err}");
+        assert!(err.contains("target RMSE 3.00e-3"), "{err}");
+        let json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+        assert_eq!(json["method"], method, "{json}");
+        let t = &json["target"];
+        assert_eq!(t["target_rmse"], 3e-3);
+        assert!(t["estimated_rmse"].as_f64().unwrap() <= 3e-3, "{t}");
+        let n = t["candidates"].as_array().unwrap().len();
+        assert_eq!(n, if extra.is_empty() { 6 } else { 2 }, "{t}");
+        assert_eq!(
+            json["sample_distance"],
+            t["candidates"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|c| c["method"] == method
+                    && c["meets"] == true
+                    && c["predicted_ms"].is_number())
+                .map(|c| c["sample_distance"].clone())
+                .unwrap_or_default(),
+            "{t}"
         );
     }
 }
@@ -512,5 +608,6 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(bad_frames_and_stats_paths_fail_before_rendering),
         gpu!(preintegrated_renders_with_every_method),
         gpu!(brick_size_bricks_the_volume),
+        gpu!(target_error_chooses_by_the_cached_model),
     ]
 }
