@@ -55,10 +55,10 @@ fn main() -> Result<()> {
         data as f64 / 1048576.0,
         VolumeFormat::best(&ctx, &volume).wgpu_name()
     );
-    let mut entries = vec![Entry {
-        label: "reference".into(),
-        config: MethodConfig::Reference(Default::default()),
-    }];
+    let mut entries = vec![Entry::new(
+        "reference",
+        MethodConfig::Reference(Default::default()),
+    )];
     for f in VolumeFormat::ALL {
         if f.check(&ctx).is_err() || f.check_data(&volume).is_err() {
             continue;
@@ -79,10 +79,7 @@ fn main() -> Result<()> {
                 ..AxisAlignedOptions::default()
             }),
         ] {
-            entries.push(Entry {
-                label: f.wgpu_name().into(),
-                config,
-            });
+            entries.push(Entry::new(f.wgpu_name(), config));
         }
     }
     let config = Config {

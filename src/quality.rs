@@ -73,6 +73,8 @@ pub const MIN_STEP_VOXELS: f64 = 1.0 / 32.0;
 /// An unsettled candidate is refined while its predicted time is below this factor times the
 /// cheapest settled candidate that meets the target.
 pub const REFINE_MARGIN: f64 = 1.2;
+/// The smallest scene efficiency the prediction takes (a probe frame's time is noisy).
+pub const MIN_EFFICIENCY: f64 = 0.05;
 /// The coarsest step a probe takes, in voxels.
 pub const MAX_STEP_VOXELS: f64 = 4.0;
 /// The GPU methods the chooser weighs.
@@ -487,6 +489,9 @@ pub struct Candidate {
     pub probes: Vec<(f64, f64)>,
     /// The predicted frame time at the frame's size.
     pub predicted_ms: Option<f64>,
+    /// The per-sample cost of the scene's probe frames against the model's ([`Chooser`]'s
+    /// `efficiency`), which scales the prediction's per-sample part.
+    pub efficiency: f64,
     /// Whether the last estimate reaches the target (within [`ACCEPT`] of the aim, half
     /// the target).
     pub meets: bool,
@@ -551,7 +556,7 @@ impl Choice {
             self.probe_size.1,
             0.5 * self.target
         );
-        s += "  method  classification  step (voxels)  termination  estimated RMSE  order  predicted ms  probes\n";
+        s += "  method  classification  step (voxels)  termination  estimated RMSE  order  efficiency  predicted ms  probes\n";
         for (i, c) in self.candidates.iter().enumerate() {
             let mark = if i == self.chosen { '*' } else { ' ' };
             let probes = c
@@ -570,13 +575,14 @@ impl Choice {
                 }
                 None => {
                     s += &format!(
-                        "{mark} {:<7} {:<15} {:>13.4} {:>12} {:>15} {:>6} {:>13} {}{}\n",
+                        "{mark} {:<7} {:<15} {:>13.4} {:>12} {:>15} {:>6} {:>11.2} {:>13} {}{}\n",
                         c.method.name(),
                         c.classification.name(),
                         c.sample_distance / voxel,
                         c.termination,
                         c.estimate.map_or("-".into(), |e| format!("{:.2e}", e.rmse)),
                         c.estimate.map_or("-".into(), |e| format!("{:.2}", e.order)),
+                        c.efficiency,
                         c.predicted_ms.map_or("-".into(), |m| format!("{m:.1}")),
                         probes,
                         match (c.settled, c.meets) {
@@ -636,6 +642,67 @@ impl<'a> Chooser<'a> {
     pub fn renderer_for(&mut self, choice: &Choice) -> Result<&mut dyn Renderer> {
         let b = choice.best();
         self.renderer(b.method, b.termination)
+    }
+
+    /// Why `method` under the chooser's options has an error that does not fall with the
+    /// step (which the estimate, made of step halvings, cannot see), if it does not.
+    fn not_convergent(&self, method: Method) -> Option<&'static str> {
+        let o = &self.base.axis_aligned;
+        if method != Method::AxisAligned {
+            return None;
+        }
+        if !o.interpolation {
+            return Some(
+                "axis-aligned slicing without the two-slice blend (--interp off) snaps samples to \
+                 voxel layers: that error does not fall with the step, and a target cannot be aimed at",
+            );
+        }
+        if o.slice_spacing == crate::methods::axis_aligned::SliceSpacing::Layers {
+            return Some(
+                "axis-aligned slicing with --slice-spacing layers has no step to choose: one slice \
+                 per voxel layer",
+            );
+        }
+        None
+    }
+
+    /// The predicted milliseconds of candidate `c` at step `h` and `spec`'s size: the cost
+    /// model's line with its per-sample part scaled by the probes' efficiency.
+    fn predict(
+        &self,
+        scene: &Scene,
+        spec: &FrameSpec,
+        probe: (u32, u32),
+        c: &Candidate,
+        h: f64,
+    ) -> Result<Option<f64>> {
+        let work = Work::of(scene, spec.width, spec.height, h)?;
+        let e = self.efficiency(scene, probe, c)?;
+        Ok(self.model.line(c.method, c.classification).map(|l| {
+            l.a_ms + e * (l.ms_per_msample * work.msamples + l.ms_per_kslice * work.kslices)
+        }))
+    }
+
+    /// What the scene's own probe frames took against what the model predicts for them (the
+    /// per-sample part only): empty-space skipping and early termination, which the dense
+    /// calibration scene does not have, make it below 1. From the last estimate's frames at
+    /// `h / 2` and `h / 4`, clamped to [[`MIN_EFFICIENCY`], 2]; 1 without an estimate.
+    fn efficiency(&self, scene: &Scene, probe: (u32, u32), c: &Candidate) -> Result<f64> {
+        let (Some(est), Some(line)) = (c.estimate, self.model.line(c.method, c.classification))
+        else {
+            return Ok(1.0);
+        };
+        let (mut measured, mut predicted) = (0.0, 0.0);
+        for (k, t) in [(0.5, est.finer_times.0), (0.25, est.finer_times.1)] {
+            let w = Work::of(scene, probe.0, probe.1, k * est.sample_distance)?;
+            measured += (t.as_secs_f64() * 1e3 - line.a_ms).max(0.0);
+            predicted += line.ms_per_msample * w.msamples + line.ms_per_kslice * w.kslices;
+        }
+        Ok(if predicted > 0.0 {
+            (measured / predicted).clamp(MIN_EFFICIENCY, 2.0)
+        } else {
+            1.0
+        })
     }
 
     /// Weighs `methods` x `classifications` for `scene` at `spec`'s size and returns the
@@ -700,10 +767,14 @@ impl<'a> Chooser<'a> {
                     predicted_ms: None,
                     meets: false,
                     settled: false,
+                    efficiency: 1.0,
                     refused: None,
                 };
                 if let Err(e) = crate::scene::labels::check_scene(&fixed, c.into()) {
                     cand.refused = Some(e.to_string());
+                }
+                if let Some(why) = self.not_convergent(method) {
+                    cand.refused = Some(why.to_string());
                 }
                 let h = cand.sample_distance;
                 candidates.push(cand);
@@ -721,11 +792,8 @@ impl<'a> Chooser<'a> {
                 // The cheapest unsettled candidate at its predicted step, if it could beat the
                 // cheapest settled one that meets the target.
                 let cost = |i: usize, h: f64| -> Result<f64> {
-                    let c = &candidates[i];
-                    let work = Work::of(scene, spec.width, spec.height, h)?;
                     Ok(self
-                        .model
-                        .predict_ms(c.method, c.classification, work)
+                        .predict(scene, spec, probe_size, &candidates[i], h)?
                         .unwrap_or(f64::INFINITY))
                 };
                 let mut best_settled = f64::INFINITY;
@@ -786,11 +854,15 @@ impl<'a> Chooser<'a> {
         }
         let probe_time = start.elapsed();
         let start = Instant::now();
-        for cand in candidates.iter_mut().filter(|c| c.refused.is_none()) {
-            let work = Work::of(scene, spec.width, spec.height, cand.sample_distance)?;
-            cand.predicted_ms = self
-                .model
-                .predict_ms(cand.method, cand.classification, work);
+        for i in 0..candidates.len() {
+            if candidates[i].refused.is_some() {
+                continue;
+            }
+            let c = &candidates[i];
+            let predicted = self.predict(scene, spec, probe_size, c, c.sample_distance)?;
+            let efficiency = self.efficiency(scene, probe_size, c)?;
+            candidates[i].efficiency = efficiency;
+            candidates[i].predicted_ms = predicted;
         }
         let chosen = candidates
             .iter()
@@ -822,7 +894,7 @@ impl<'a> Chooser<'a> {
                         2.0 * e / ACCEPT
                     ),
                     None => format!(
-                        "no method could render this scene: {}",
+                        "no candidate can aim at it: {}",
                         candidates
                             .iter()
                             .filter_map(|c| c.refused.as_deref())

@@ -22,6 +22,23 @@ pub struct Entry {
     pub label: String,
     /// The method and its options.
     pub config: MethodConfig,
+    /// The entry's own sample distance (`None`: the comparison's), e.g. the step a target
+    /// error chose for it (`volslice compare --target-error`).
+    pub sample_distance: Option<f64>,
+    /// The entry's own fixed classification (`None`: its options').
+    pub classification: Option<crate::scene::preintegration::Classification>,
+}
+
+impl Entry {
+    /// An entry at the comparison's sample distance.
+    pub fn new(label: impl Into<String>, config: MethodConfig) -> Entry {
+        Entry {
+            label: label.into(),
+            config,
+            sample_distance: None,
+            classification: None,
+        }
+    }
 }
 
 /// The demo's standard line-up from `base` (the options the command line set): the CPU
@@ -35,13 +52,15 @@ pub fn default_entries(base: &AllOptions) -> Vec<Entry> {
     } else {
         ""
     };
-    let e = |label: &str, config: MethodConfig| Entry {
-        label: if config.method() == Method::Reference {
-            label.to_string()
-        } else {
-            format!("{label}{pre}")
-        },
-        config,
+    let e = |label: &str, config: MethodConfig| {
+        Entry::new(
+            if config.method() == Method::Reference {
+                label.to_string()
+            } else {
+                format!("{label}{pre}")
+            },
+            config,
+        )
     };
     let axis = |interpolation| {
         MethodConfig::AxisAligned(AxisAlignedOptions {
@@ -113,6 +132,8 @@ pub struct Row {
     pub classification: Option<ClassificationDecision>,
     /// The early-termination threshold it used (`None`: none).
     pub termination: Option<f32>,
+    /// The sample distance it rendered at.
+    pub sample_distance: f64,
     /// The frame, linear premultiplied RGBA.
     pub image: Image,
 }
@@ -216,7 +237,12 @@ pub fn run(
             Err(e) => return Err(e),
         };
         let m = metrics::compare_all(&image, &reference_frame.image)?;
+        let row_distance = match entry.config.method() {
+            Method::Reference => reference_sample_distance,
+            _ => entry.sample_distance.unwrap_or(sample_distance),
+        };
         rows.push(Row {
+            sample_distance: row_distance,
             label: entry.label.clone(),
             method: entry.config.method(),
             metrics: m,
@@ -278,11 +304,25 @@ fn render_entry(
         }
     } else {
         let mut r = entry.config.renderer(ctx)?;
-        let warm = r.render(scene, &config.spec)?;
+        let spec = FrameSpec {
+            sample_distance: entry.sample_distance.or(config.spec.sample_distance),
+            ..config.spec
+        };
+        let fixed;
+        let scene = match entry.classification {
+            Some(c) => {
+                fixed = scene.clone().with_classification(
+                    crate::scene::classification::ClassificationDecision::fixed(c),
+                );
+                &fixed
+            }
+            None => scene,
+        };
+        let warm = r.render(scene, &spec)?;
         let mut times = Vec::with_capacity(config.repeats);
         let mut last = warm;
         for _ in 0..config.repeats {
-            last = r.render(scene, &config.spec)?;
+            last = r.render(scene, &spec)?;
             times.push(last.stats.timing.best());
         }
         times.sort();
@@ -377,7 +417,13 @@ impl Comparison {
              format: the framebuffer each method composited into (/shader: in the shader, no \
              hardware blending); f64: the CPU reference.\n";
         for r in &self.rows {
-            s += &format!("{}: {}\n", r.label, r.resolved());
+            let own = if r.method != Method::Reference && r.sample_distance != self.sample_distance
+            {
+                format!("; sample distance {:.4}", r.sample_distance)
+            } else {
+                String::new()
+            };
+            s += &format!("{}: {}{own}\n", r.label, r.resolved());
         }
         s += &format!("mode: {}\n", self.mode);
         for (label, why) in &self.skipped {
@@ -408,7 +454,7 @@ impl Comparison {
                 r.gpu_timed,
                 r.gpu_memory_bytes,
                 r.slices.map(|s| s.to_string()).unwrap_or_default(),
-                self.sample_distance,
+                r.sample_distance,
                 self.reference_sample_distance,
                 format_name(r.format),
                 r.composite.map(CompositePath::name).unwrap_or_default(),
@@ -451,6 +497,7 @@ impl Comparison {
                     "gpu_timed": r.gpu_timed,
                     "gpu_memory_bytes": r.gpu_memory_bytes,
                     "slices": r.slices,
+                    "sample_distance": r.sample_distance,
                     "format": format_name(r.format),
                     "composite": r.composite.map(CompositePath::name),
                     "format_label": r.format_label(),

@@ -51,6 +51,9 @@ pub struct ErrorEstimate {
     pub order: f64,
     /// The RMS difference between the frames at `h` and `h / 2`, and at `h / 2` and `h / 4`.
     pub differences: (f64, f64),
+    /// The wall times of the frames at `h / 2` and `h / 4` (the frame at `h` may be its
+    /// renderer's first, which compiles pipelines).
+    pub finer_times: (std::time::Duration, std::time::Duration),
 }
 
 /// The RMS over every channel of every pixel of `a - b` (equal sizes).
@@ -111,8 +114,10 @@ pub fn estimate_error(
         Some(decision) => scene.clone().with_classification(decision),
         None => scene.clone(),
     };
-    let half = renderer.render(&fixed, &at(0.5 * h))?.image;
-    let quarter = renderer.render(&fixed, &at(0.25 * h))?.image;
+    let half = renderer.render(&fixed, &at(0.5 * h))?;
+    let quarter = renderer.render(&fixed, &at(0.25 * h))?;
+    let finer_times = (half.stats.timing.wall, quarter.stats.timing.wall);
+    let (half, quarter) = (half.image, quarter.image);
     let d1 = rms_difference(&frame.image, &half);
     let d2 = rms_difference(&half, &quarter);
     let (order, rho) = if d1 > ROUNDING_RMS && d2 > ROUNDING_RMS {
@@ -132,6 +137,7 @@ pub fn estimate_error(
             rmse,
             order,
             differences: (d1, d2),
+            finer_times,
         },
     ))
 }

@@ -330,38 +330,9 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
 /// rest, so it is chosen; the stats name the choice, its estimate (at most the target) and
 /// every candidate; `--method` restricts the choice.
 fn target_error_chooses_by_the_cached_model(backend: &Backend) {
-    use volslice::quality::{CostLine, CostModel, CLASSIFICATIONS, METHODS};
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("cache");
-    std::fs::create_dir(&cache).unwrap();
-    let mut lines = Vec::new();
-    for m in METHODS {
-        for c in CLASSIFICATIONS {
-            let k = if m == volslice::Method::ViewAligned {
-                0.1
-            } else {
-                1.0
-            };
-            lines.push(CostLine {
-                method: m.name().into(),
-                classification: c.name().into(),
-                a_ms: 1.0,
-                ms_per_msample: 10.0 * k,
-                ms_per_kslice: 0.0,
-                fit_rms: 0.0,
-            });
-        }
-    }
-    let model = CostModel {
-        key: CostModel::key_of(&backend.ctx),
-        lines,
-        calibration_s: 0.0,
-    };
-    std::fs::write(
-        CostModel::cache_file(&cache, &backend.ctx),
-        serde_json::to_vec(&model).unwrap(),
-    )
-    .unwrap();
+    write_cost_model(&cache, backend);
     for (extra, method) in [(vec![], "view"), (vec!["--method", "raycast"], "raycast")] {
         let stats = dir.path().join("t.json");
         let out = volslice()
@@ -402,6 +373,90 @@ fn target_error_chooses_by_the_cached_model(backend: &Backend) {
             "{t}"
         );
     }
+}
+
+/// `compare --target-error`: every GPU entry at its own chosen step, measured against the
+/// reference at 1/16 voxel, each within the target; the entry without the two-slice blend
+/// (whose error does not fall with the step) is left out, saying why.
+fn compare_to_a_target(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    write_cost_model(&cache, backend);
+    let out = volslice()
+        .current_dir(dir.path())
+        .args(["compare", "--phantom", "ct", "--phantom-size", "24"])
+        .args([
+            "--size",
+            "32x32",
+            "--repeats",
+            "1",
+            "--target-error",
+            "3e-3",
+        ])
+        .args(["--table", "t.json"])
+        .env("WGPU_BACKEND", backend.name)
+        .env("VOLSLICE_CACHE_DIR", &cache)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("axis, no blend: left out") && err.contains("--interp off"),
+        "{err}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("t.json")).unwrap()).unwrap();
+    assert!((json["reference_sample_distance"].as_f64().unwrap() - 1.0 / 16.0).abs() < 1e-12);
+    let rows = json["methods"].as_array().unwrap();
+    let gpu: Vec<_> = rows.iter().filter(|r| r["method"] != "reference").collect();
+    assert_eq!(gpu.len(), 3, "{json}");
+    let lines: Vec<&str> = text.lines().filter(|l| l.contains("RMSE (RGBA)")).collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    for l in lines {
+        let ratio: f64 = l
+            .rsplit_once(" (")
+            .and_then(|(_, x)| x.split('x').next())
+            .and_then(|x| x.parse().ok())
+            .unwrap_or_else(|| panic!("no ratio in {l:?}"));
+        assert!((0.25..=1.0).contains(&ratio), "{l}");
+    }
+}
+
+/// Writes a cost model for `backend`'s adapter into `cache`, in which view-aligned slicing
+/// costs a tenth of the rest per sample. The costs are far above what the probes measure, so
+/// every candidate's probe efficiency is clamped alike and the order stays the model's.
+fn write_cost_model(cache: &Path, backend: &Backend) {
+    use volslice::quality::{CostLine, CostModel, CLASSIFICATIONS, METHODS};
+    std::fs::create_dir_all(cache).unwrap();
+    let mut lines = Vec::new();
+    for m in METHODS {
+        for c in CLASSIFICATIONS {
+            let k = if m == volslice::Method::ViewAligned {
+                0.1
+            } else {
+                1.0
+            };
+            lines.push(CostLine {
+                method: m.name().into(),
+                classification: c.name().into(),
+                a_ms: 1.0,
+                ms_per_msample: 1e6 * k,
+                ms_per_kslice: 0.0,
+                fit_rms: 0.0,
+            });
+        }
+    }
+    let model = CostModel {
+        key: CostModel::key_of(&backend.ctx),
+        lines,
+        calibration_s: 0.0,
+    };
+    std::fs::write(
+        CostModel::cache_file(cache, &backend.ctx),
+        serde_json::to_vec(&model).unwrap(),
+    )
+    .unwrap();
 }
 
 /// `--classification preintegrated` renders with every method and says so in the stats; the
@@ -609,5 +664,6 @@ pub(crate) fn tests() -> Vec<Test> {
         gpu!(preintegrated_renders_with_every_method),
         gpu!(brick_size_bricks_the_volume),
         gpu!(target_error_chooses_by_the_cached_model),
+        gpu!(compare_to_a_target),
     ]
 }

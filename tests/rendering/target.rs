@@ -16,7 +16,9 @@ use volslice::scene::preintegration::Classification;
 use volslice::{Camera, FrameSpec, Method, Renderer, Scene};
 
 /// A model in which every method and classification costs the same per sample, except
-/// `cheap`, which costs a tenth.
+/// `cheap`, which costs a tenth. The costs are far above what the probes measure, so every
+/// candidate's probe efficiency is clamped alike (`quality::MIN_EFFICIENCY`) and the order
+/// stays the model's.
 fn model(ctx: &volslice::gpu::GpuContext, cheap: (Method, Classification)) -> CostModel {
     let mut lines = Vec::new();
     for m in METHODS {
@@ -26,7 +28,7 @@ fn model(ctx: &volslice::gpu::GpuContext, cheap: (Method, Classification)) -> Co
                 method: m.name().into(),
                 classification: c.name().into(),
                 a_ms: 1.0,
-                ms_per_msample: 10.0 * k,
+                ms_per_msample: 1e6 * k,
                 ms_per_kslice: 0.0,
                 fit_rms: 0.0,
             });

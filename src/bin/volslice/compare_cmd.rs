@@ -9,7 +9,7 @@ use volslice::methods;
 use volslice::{FrameSpec, Method};
 
 use crate::args::{parse_rgb, parse_size, SceneArgs};
-use crate::render_cmd::MethodArgs;
+use crate::render_cmd::{MethodArgs, TargetArgs};
 
 /// Arguments of `volslice compare`.
 #[derive(Args, Debug)]
@@ -49,10 +49,24 @@ pub(crate) struct CompareArgs {
     #[arg(long, default_value = "turntable.png")]
     pub(crate) turntable_out: PathBuf,
     #[command(flatten)]
+    pub(crate) target: TargetArgs,
+    #[command(flatten)]
     pub(crate) options: MethodArgs,
 }
 
 pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
+    let target = a.target.target()?;
+    if target.is_some() {
+        anyhow::ensure!(
+            a.sample_distance.is_none(),
+            "--sample-distance with a target: the target chooses each method's sample distance; give one or the other"
+        );
+        anyhow::ensure!(
+            a.options.early_termination == "auto",
+            "--early-termination {} with a target: the target chooses the threshold; leave it at auto",
+            a.options.early_termination
+        );
+    }
     let (w, h) = parse_size(&a.size)?;
     let background = parse_rgb(&a.background)?;
     let options = a.options.options()?;
@@ -101,15 +115,91 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
     }
     let mut spec = FrameSpec::new(w, h);
     spec.sample_distance = a.sample_distance;
+    let mut entries = compare::default_entries(&options);
+    let mut reference_sample_distance = a.reference_sample_distance;
+    if let (Some(target), Some(ctx)) = (target, &ctx) {
+        let classifications = match a
+            .options
+            .classification
+            .parse::<volslice::scene::classification::ClassificationChoice>()?
+            .fixed()
+        {
+            None => volslice::quality::CLASSIFICATIONS.to_vec(),
+            Some(c) => vec![c],
+        };
+        let (model, source) = volslice::quality::CostModel::load_or_calibrate(ctx)?;
+        eprintln!("cost model: {source:?}");
+        let voxel = scene.volume().min_spacing();
+        let mut left_out = Vec::new();
+        for (i, e) in entries.iter_mut().enumerate() {
+            let method = e.config.method();
+            if method == Method::Reference {
+                continue;
+            }
+            // The entry's own options (the axis-aligned entries differ in the blend).
+            let mut base = options;
+            if let volslice::methods::MethodConfig::AxisAligned(o) = e.config {
+                base.axis_aligned = o;
+            }
+            let mut chooser = volslice::quality::Chooser::new(ctx, model.clone(), base);
+            let choice = match chooser.choose(&scene, &spec, target, &[method], &classifications) {
+                Ok(c) => c,
+                Err(err) => {
+                    // An entry the target cannot aim (its error does not fall with the step,
+                    // or the target is out of its reach) is left out, saying why.
+                    eprintln!("{}: left out: {err}", e.label);
+                    left_out.push(i);
+                    continue;
+                }
+            };
+            if a.target.explain {
+                eprint!("{}:\n{}", e.label, choice.explain(voxel));
+            }
+            let b = choice.best();
+            eprintln!(
+                "{}: target {target:.2e}: {} at {:.4} voxel, early termination {}, estimated RMSE {:.2e}",
+                e.label,
+                b.classification.name(),
+                b.sample_distance / voxel,
+                b.termination,
+                b.estimate.map_or(f64::NAN, |x| x.rmse)
+            );
+            e.sample_distance = Some(b.sample_distance);
+            e.classification = Some(b.classification);
+            e.config = choice.config(&base);
+        }
+        for i in left_out.into_iter().rev() {
+            entries.remove(i);
+        }
+        anyhow::ensure!(
+            entries
+                .iter()
+                .any(|e| e.config.method() != Method::Reference),
+            "no GPU method reaches the target {target:e} here (each one's reason above)"
+        );
+        // The errors are measured against the reference at 1/16 voxel (second order: its own
+        // error 1/64 of the default step's), unless --reference-sample-distance says otherwise.
+        reference_sample_distance = reference_sample_distance.or(Some(voxel / 16.0));
+    }
     let config = Config {
         spec,
-        reference_sample_distance: a.reference_sample_distance,
+        reference_sample_distance,
         repeats: a.repeats,
     };
-    let entries = compare::default_entries(&options);
     let mut progress = |s: &str| eprintln!("[{}] {s}", chrono_like_now());
     let cmp = compare::run(&scene, ctx.as_ref(), &entries, &config, &mut progress)?;
     print!("{}", cmp.table());
+    if let Some(target) = target {
+        for r in cmp.rows.iter().filter(|r| r.method != Method::Reference) {
+            let e = volslice::measure::estimate::rms_difference(&r.image, &cmp.reference);
+            println!(
+                "{}: RMSE (RGBA) {e:.2e} against the target {target:.2e} ({:.2}x), at sample distance {:.4}",
+                r.label,
+                e / target,
+                r.sample_distance
+            );
+        }
+    }
     cmp.sheet(background)?
         .save_png(&a.out)
         .with_context(|| format!("writing {}", a.out.display()))?;

@@ -141,10 +141,7 @@ pub struct SweepConfig {
 /// choosing their classification per scene and step, the default); and the fast ray caster and
 /// both default slicers post-classified ("post") and pre-integrated ("pre").
 pub fn default_entries() -> Vec<Entry> {
-    let e = |label: &str, config| Entry {
-        label: label.to_string(),
-        config,
-    };
+    let e = |label: &str, config| Entry::new(label, config);
     let raycast = |skip_and_terminate: bool| {
         MethodConfig::Raycast(RaycastOptions {
             early_termination: if skip_and_terminate {
