@@ -4,7 +4,9 @@
 //! target and at least a quarter of it, and its frame time within 1.5x of the fastest
 //! configuration that meets the target in an exhaustive sweep of method x step x
 //! classification rendered in the same run (the sweep's early termination is the one the
-//! chooser would take for the target at each step, so both sides terminate alike).
+//! chooser would take for the target at each step, so both sides terminate alike). The ratio
+//! is of the chosen configuration and the sweep's fastest timed again in alternation, so that
+//! a shared machine's load falls on both alike.
 //!
 //! ```text
 //! cargo run --release --example target_error -- [--size 160] [--n 64] [--quick]
@@ -182,7 +184,13 @@ fn main() -> anyhow::Result<()> {
                 let true_rmse = rms_difference(&image, &truth);
                 let est = best.estimate.map_or(f64::NAN, |e| e.rmse);
                 // The exhaustive sweep.
-                let mut fastest: Option<(String, f64)> = None;
+                let mut fastest: Option<(
+                    String,
+                    f64,
+                    Method,
+                    volslice::scene::preintegration::Classification,
+                    f64,
+                )> = None;
                 for method in METHODS {
                     for c in CLASSIFICATIONS {
                         let fixed = scene
@@ -212,11 +220,53 @@ fn main() -> anyhow::Result<()> {
                                 fastest = Some((
                                     format!("{} {} {steps:.3}", method.name(), c.name()),
                                     ms,
+                                    method,
+                                    c,
+                                    h,
                                 ));
                             }
                         }
                     }
                 }
+                // The sweep's times and the chosen frame's were taken minutes apart on a
+                // shared machine: the chosen configuration and the sweep's fastest are timed
+                // again in alternation (7 rounds, medians), and the ratio is of those.
+                let (ms, fastest) = match fastest {
+                    Some((label, _, m, c, h)) => {
+                        let best_scene = scene
+                            .clone()
+                            .with_classification(ClassificationDecision::fixed(c));
+                        let best_spec = spec.with_sample_distance(h);
+                        let t = termination_for(target, h / voxel);
+                        let (chosen_scene, chosen_spec) =
+                            (choice.scene(&scene), choice.spec(&spec));
+                        let (mut a, mut b) = (Vec::new(), Vec::new());
+                        for _ in 0..7 {
+                            let r = chooser.renderer_for(&choice)?;
+                            a.push(
+                                r.render(&chosen_scene, &chosen_spec)?
+                                    .stats
+                                    .timing
+                                    .wall
+                                    .as_secs_f64()
+                                    * 1e3,
+                            );
+                            let r = sweepers.get_mut(&(m, t.to_bits())).expect("swept");
+                            b.push(
+                                r.render(&best_scene, &best_spec)?
+                                    .stats
+                                    .timing
+                                    .wall
+                                    .as_secs_f64()
+                                    * 1e3,
+                            );
+                        }
+                        a.sort_by(f64::total_cmp);
+                        b.sort_by(f64::total_cmp);
+                        (a[3], Some((label, b[3])))
+                    }
+                    None => (ms, None),
+                };
                 cases += 1;
                 let ok_band = true_rmse <= target && true_rmse >= 0.25 * target;
                 let ratio = fastest.as_ref().map_or(f64::NAN, |f| ms / f.1);

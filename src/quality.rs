@@ -75,6 +75,8 @@ pub const MIN_STEP_VOXELS: f64 = 1.0 / 32.0;
 pub const REFINE_MARGIN: f64 = 1.2;
 /// The smallest scene efficiency the prediction takes (a probe frame's time is noisy).
 pub const MIN_EFFICIENCY: f64 = 0.05;
+/// The largest scene efficiency the prediction takes.
+pub const MAX_EFFICIENCY: f64 = 10.0;
 /// The coarsest step a probe takes, in voxels.
 pub const MAX_STEP_VOXELS: f64 = 4.0;
 /// The GPU methods the chooser weighs.
@@ -686,7 +688,8 @@ impl<'a> Chooser<'a> {
     /// What the scene's own probe frames took against what the model predicts for them (the
     /// per-sample part only): empty-space skipping and early termination, which the dense
     /// calibration scene does not have, make it below 1. From the last estimate's frames at
-    /// `h / 2` and `h / 4`, clamped to [[`MIN_EFFICIENCY`], 2]; 1 without an estimate.
+    /// `h / 2` and `h / 4`, clamped to [[`MIN_EFFICIENCY`], [`MAX_EFFICIENCY`]]; 1 without an
+    /// estimate.
     fn efficiency(&self, scene: &Scene, probe: (u32, u32), c: &Candidate) -> Result<f64> {
         let (Some(est), Some(line)) = (c.estimate, self.model.line(c.method, c.classification))
         else {
@@ -699,7 +702,7 @@ impl<'a> Chooser<'a> {
             predicted += line.ms_per_msample * w.msamples + line.ms_per_kslice * w.kslices;
         }
         Ok(if predicted > 0.0 {
-            (measured / predicted).clamp(MIN_EFFICIENCY, 2.0)
+            (measured / predicted).clamp(MIN_EFFICIENCY, MAX_EFFICIENCY)
         } else {
             1.0
         })
