@@ -456,11 +456,12 @@ fn solve_normal(
             continue;
         }
         m.swap(col, piv);
-        for r in 0..n {
+        let pivot = m[col].clone();
+        for (r, row) in m.iter_mut().enumerate() {
             if r != col {
-                let k = m[r][col] / m[col][col];
-                for c in col..=n {
-                    m[r][c] -= k * m[col][c];
+                let k = row[col] / pivot[col];
+                for (x, p) in row.iter_mut().zip(&pivot).skip(col) {
+                    *x -= k * p;
                 }
             }
         }
@@ -857,15 +858,9 @@ impl<'a> Chooser<'a> {
         }
         let probe_time = start.elapsed();
         let start = Instant::now();
-        for i in 0..candidates.len() {
-            if candidates[i].refused.is_some() {
-                continue;
-            }
-            let c = &candidates[i];
-            let predicted = self.predict(scene, spec, probe_size, c, c.sample_distance)?;
-            let efficiency = self.efficiency(scene, probe_size, c)?;
-            candidates[i].efficiency = efficiency;
-            candidates[i].predicted_ms = predicted;
+        for c in candidates.iter_mut().filter(|c| c.refused.is_none()) {
+            c.predicted_ms = self.predict(scene, spec, probe_size, c, c.sample_distance)?;
+            c.efficiency = self.efficiency(scene, probe_size, c)?;
         }
         let chosen = candidates
             .iter()
