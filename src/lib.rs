@@ -23,6 +23,8 @@ pub mod format;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod image;
+#[cfg(feature = "gpu")]
+pub mod inspect;
 pub mod io;
 pub mod measure;
 pub mod methods;

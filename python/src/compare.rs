@@ -113,6 +113,7 @@ pub fn compare<'py>(
         d.set_item("gpu_timed", r.gpu_timed)?;
         d.set_item("gpu_memory_bytes", r.gpu_memory_bytes)?;
         d.set_item("slices", r.slices)?;
+        d.set_item("sample_distance", r.sample_distance)?;
         d.set_item(
             "format",
             r.format.map_or("f64", volslice::gpu::TargetFormat::name),
