@@ -18,7 +18,6 @@
 //! the totals; times are wall medians of 3 frames after a warm-up on this machine's adapter.
 //! The cost model is calibrated (or read from the cache) first, and its cost printed.
 
-use std::collections::HashMap;
 use std::time::Instant;
 
 use volslice::gpu::GpuContext;
@@ -28,7 +27,6 @@ use volslice::methods::reference::{ReferenceOptions, ReferenceRenderer};
 use volslice::methods::AllOptions;
 use volslice::quality::{termination_for, Chooser, CostModel, CLASSIFICATIONS, METHODS};
 use volslice::scene::classification::{ClassificationChoice, ClassificationDecision};
-use volslice::scene::optics::Termination;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Image, Method, Renderer, Scene};
 
@@ -135,9 +133,9 @@ fn main() -> anyhow::Result<()> {
     ];
     let targets = [1e-2, 3e-3, 1e-3, 3e-4];
     let spec = FrameSpec::new(size, size);
-    let mut chooser = Chooser::new(&ctx, model, AllOptions::default());
-    // Sweep renderers, by method and termination bits.
-    let mut sweepers: HashMap<(Method, u32), Box<dyn Renderer>> = HashMap::new();
+    let mut chooser = Chooser::new(&ctx, model.clone(), AllOptions::default());
+    // The sweep's renderers, one per method and termination, kept apart from the chooser's.
+    let mut sweepers = Chooser::new(&ctx, model, AllOptions::default());
 
     println!(
         "\n| scene | view | target | chosen | step (vox) | est. RMSE | true RMSE | true/target | ms | sweep best | its ms | ratio | choose s | model ms |"
@@ -202,15 +200,8 @@ fn main() -> anyhow::Result<()> {
                         for steps in sweep_steps() {
                             let h = steps * voxel;
                             let t = termination_for(target, steps);
-                            let r = sweepers.entry((method, t.to_bits())).or_insert_with(|| {
-                                AllOptions::default()
-                                    .config(method)
-                                    .with_early_termination(Termination::At(t))
-                                    .renderer(Some(&ctx))
-                                    .expect("a renderer")
-                            });
-                            let Ok((ms, img)) =
-                                timed(r.as_mut(), &fixed, &spec.with_sample_distance(h))
+                            let r = sweepers.renderer(method, t)?;
+                            let Ok((ms, img)) = timed(r, &fixed, &spec.with_sample_distance(h))
                             else {
                                 continue;
                             };
@@ -251,7 +242,7 @@ fn main() -> anyhow::Result<()> {
                                     .as_secs_f64()
                                     * 1e3,
                             );
-                            let r = sweepers.get_mut(&(m, t.to_bits())).expect("swept");
+                            let r = sweepers.renderer(m, t)?;
                             b.push(
                                 r.render(&best_scene, &best_spec)?
                                     .stats

@@ -219,6 +219,19 @@ pub struct CostLine {
     pub fit_rms: f64,
 }
 
+impl CostLine {
+    /// The per-sample part of a frame of `work`, in milliseconds: `b Msamples + c kslices`.
+    pub fn per_sample_ms(&self, work: Work) -> f64 {
+        self.ms_per_msample * work.msamples + self.ms_per_kslice * work.kslices
+    }
+
+    /// The milliseconds of a frame of `work`, its per-sample part scaled by `efficiency` (1:
+    /// the calibration scene's).
+    pub fn predict_ms(&self, work: Work, efficiency: f64) -> f64 {
+        self.a_ms + efficiency * self.per_sample_ms(work)
+    }
+}
+
 /// Frame time per method and classification on one device ([module docs](self)).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CostModel {
@@ -390,8 +403,7 @@ impl CostModel {
 
     /// The predicted milliseconds of a frame of `work`.
     pub fn predict_ms(&self, method: Method, c: Classification, work: Work) -> Option<f64> {
-        self.line(method, c)
-            .map(|l| l.a_ms + l.ms_per_msample * work.msamples + l.ms_per_kslice * work.kslices)
+        self.line(method, c).map(|l| l.predict_ms(work, 1.0))
     }
 }
 
@@ -670,20 +682,19 @@ impl<'a> Chooser<'a> {
     }
 
     /// The predicted milliseconds of candidate `c` at step `h` and `spec`'s size: the cost
-    /// model's line with its per-sample part scaled by the probes' efficiency.
+    /// model's line with its per-sample part scaled by the candidate's probe efficiency.
     fn predict(
         &self,
         scene: &Scene,
         spec: &FrameSpec,
-        probe: (u32, u32),
         c: &Candidate,
         h: f64,
     ) -> Result<Option<f64>> {
         let work = Work::of(scene, spec.width, spec.height, h)?;
-        let e = self.efficiency(scene, probe, c)?;
-        Ok(self.model.line(c.method, c.classification).map(|l| {
-            l.a_ms + e * (l.ms_per_msample * work.msamples + l.ms_per_kslice * work.kslices)
-        }))
+        Ok(self
+            .model
+            .line(c.method, c.classification)
+            .map(|l| l.predict_ms(work, c.efficiency)))
     }
 
     /// What the scene's own probe frames took against what the model predicts for them (the
@@ -700,7 +711,7 @@ impl<'a> Chooser<'a> {
         for (k, t) in [(0.5, est.finer_times.0), (0.25, est.finer_times.1)] {
             let w = Work::of(scene, probe.0, probe.1, k * est.sample_distance)?;
             measured += (t.as_secs_f64() * 1e3 - line.a_ms).max(0.0);
-            predicted += line.ms_per_msample * w.msamples + line.ms_per_kslice * w.kslices;
+            predicted += line.per_sample_ms(w);
         }
         Ok(if predicted > 0.0 {
             (measured / predicted).clamp(MIN_EFFICIENCY, MAX_EFFICIENCY)
@@ -755,6 +766,7 @@ impl<'a> Chooser<'a> {
         // at the step its estimate predicts is refined, until the cheapest candidate is
         // settled (its estimate within ACCEPT of the aim, or stuck at a step limit).
         let mut candidates = Vec::new();
+        let mut fixed_scenes = Vec::new();
         let mut next = Vec::new();
         for &method in methods {
             for &c in classifications {
@@ -780,9 +792,9 @@ impl<'a> Chooser<'a> {
                 if let Some(why) = self.not_convergent(method) {
                     cand.refused = Some(why.to_string());
                 }
-                let h = cand.sample_distance;
+                next.push(cand.sample_distance);
                 candidates.push(cand);
-                next.push(h);
+                fixed_scenes.push(fixed);
             }
         }
         let probe = FrameSpec::new(probe_size.0, probe_size.1);
@@ -797,7 +809,7 @@ impl<'a> Chooser<'a> {
                 // cheapest settled one that meets the target.
                 let cost = |i: usize, h: f64| -> Result<f64> {
                     Ok(self
-                        .predict(scene, spec, probe_size, &candidates[i], h)?
+                        .predict(scene, spec, &candidates[i], h)?
                         .unwrap_or(f64::INFINITY))
                 };
                 let mut best_settled = f64::INFINITY;
@@ -825,14 +837,12 @@ impl<'a> Chooser<'a> {
             };
             first = false;
             for i in open {
-                let (method, c) = (candidates[i].method, candidates[i].classification);
-                let fixed = scene
-                    .clone()
-                    .with_classification(ClassificationDecision::fixed(c));
+                let method = candidates[i].method;
                 let h = next[i];
                 let t = termination_for(target, h / voxel);
                 let r = self.renderer(method, t)?;
-                let est = match estimate_error(r, &fixed, &probe.with_sample_distance(h)) {
+                let est = match estimate_error(r, &fixed_scenes[i], &probe.with_sample_distance(h))
+                {
                     Ok((_, est)) => est,
                     Err(e) => {
                         candidates[i].refused = Some(e.to_string());
@@ -844,6 +854,7 @@ impl<'a> Chooser<'a> {
                 cand.sample_distance = h;
                 cand.termination = t;
                 cand.estimate = Some(est);
+                cand.efficiency = self.efficiency(scene, probe_size, cand)?;
                 cand.meets = est.rmse <= aim * ACCEPT;
                 let within = est.rmse <= aim * ACCEPT && est.rmse >= aim / ACCEPT;
                 let stuck_fine = est.rmse > aim && h <= h_min * (1.0 + 1e-9);
@@ -859,8 +870,7 @@ impl<'a> Chooser<'a> {
         let probe_time = start.elapsed();
         let start = Instant::now();
         for c in candidates.iter_mut().filter(|c| c.refused.is_none()) {
-            c.predicted_ms = self.predict(scene, spec, probe_size, c, c.sample_distance)?;
-            c.efficiency = self.efficiency(scene, probe_size, c)?;
+            c.predicted_ms = self.predict(scene, spec, c, c.sample_distance)?;
         }
         let chosen = candidates
             .iter()

@@ -424,34 +424,13 @@ fn compare_to_a_target(backend: &Backend) {
 }
 
 /// Writes a cost model for `backend`'s adapter into `cache`, in which view-aligned slicing
-/// costs a tenth of the rest per sample. The costs are far above what the probes measure, so
-/// every candidate's probe efficiency is clamped alike and the order stays the model's.
+/// costs a tenth of the rest per sample (`fixtures::cost_model`).
 fn write_cost_model(cache: &Path, backend: &Backend) {
-    use volslice::quality::{CostLine, CostModel, CLASSIFICATIONS, METHODS};
+    use volslice::quality::CostModel;
     std::fs::create_dir_all(cache).unwrap();
-    let mut lines = Vec::new();
-    for m in METHODS {
-        for c in CLASSIFICATIONS {
-            let k = if m == volslice::Method::ViewAligned {
-                0.1
-            } else {
-                1.0
-            };
-            lines.push(CostLine {
-                method: m.name().into(),
-                classification: c.name().into(),
-                a_ms: 1.0,
-                ms_per_msample: 1e6 * k,
-                ms_per_kslice: 0.0,
-                fit_rms: 0.0,
-            });
-        }
-    }
-    let model = CostModel {
-        key: CostModel::key_of(&backend.ctx),
-        lines,
-        calibration_s: 0.0,
-    };
+    let model = crate::common::fixtures::cost_model(&backend.ctx, |m, _| {
+        m == volslice::Method::ViewAligned
+    });
     std::fs::write(
         CostModel::cache_file(cache, &backend.ctx),
         serde_json::to_vec(&model).unwrap(),

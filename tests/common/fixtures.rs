@@ -34,6 +34,46 @@ pub(crate) fn phantom_scene(p: Phantom, n: u32, camera: Camera) -> Scene {
     Scene::new(p.volume(n).unwrap(), p.transfer_function()).with_camera(camera)
 }
 
+/// The label-map phantom at `n` as a label map, in its default colours, seen from `camera`.
+pub(crate) fn label_map_scene(n: u32, camera: Camera) -> Scene {
+    let v = Phantom::LabelMap.volume(n).unwrap();
+    let table = volslice::scene::labels::LabelTable::default_for(&v).unwrap();
+    let v = v
+        .with_kind(volslice::scene::labels::VolumeKind::Labels)
+        .unwrap();
+    Scene::new(v, table.transfer_function().unwrap()).with_camera(camera)
+}
+
+/// A cost model for `ctx`'s adapter in which every method and classification costs the same
+/// per sample, except those `cheap` picks, which cost a tenth. The costs are far above what
+/// probes measure, so every candidate's probe efficiency is clamped alike
+/// (`quality::MIN_EFFICIENCY`) and the order stays the model's.
+pub(crate) fn cost_model(
+    ctx: &volslice::gpu::GpuContext,
+    cheap: impl Fn(volslice::Method, volslice::scene::preintegration::Classification) -> bool,
+) -> volslice::quality::CostModel {
+    use volslice::quality::{CostLine, CostModel, CLASSIFICATIONS, METHODS};
+    let mut lines = Vec::new();
+    for m in METHODS {
+        for c in CLASSIFICATIONS {
+            let k = if cheap(m, c) { 0.1 } else { 1.0 };
+            lines.push(CostLine {
+                method: m.name().into(),
+                classification: c.name().into(),
+                a_ms: 1.0,
+                ms_per_msample: 1e6 * k,
+                ms_per_kslice: 0.0,
+                fit_rms: 0.0,
+            });
+        }
+    }
+    CostModel {
+        key: CostModel::key_of(ctx),
+        lines,
+        calibration_s: 0.0,
+    }
+}
+
 /// The sphere phantom at `n`^3 from `camera`, with the default headlight where `light`.
 pub(crate) fn sphere_scene(n: u32, camera: Camera, light: bool) -> Scene {
     phantom_scene(Phantom::Sphere, n, camera).with_light(light.then(Light::default))

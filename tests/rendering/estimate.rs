@@ -45,13 +45,7 @@ fn smooth_field_on_every_gpu_method(backend: &Backend) {
 }
 
 fn label_map_on_the_reference() {
-    let v = Phantom::LabelMap.volume(48).unwrap();
-    let table = volslice::scene::labels::LabelTable::default_for(&v).unwrap();
-    let v = v
-        .with_kind(volslice::scene::labels::VolumeKind::Labels)
-        .unwrap();
-    let scene =
-        Scene::new(v, table.transfer_function().unwrap()).with_camera(Camera::orbit(30.0, 20.0));
+    let scene = crate::common::fixtures::label_map_scene(48, Camera::orbit(30.0, 20.0));
     let h = 0.5 * scene.volume().min_spacing();
     check(
         "reference, label map",

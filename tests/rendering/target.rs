@@ -4,41 +4,21 @@
 //! The cost models here are written by hand (a calibration takes 10-30 s on the CPU drivers;
 //! `examples/target_error.rs` calibrates and measures the whole trade).
 
+use crate::common::fixtures::{cost_model, label_map_scene};
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
 
 use volslice::measure::estimate::rms_difference;
 use volslice::methods::reference::{ReferenceOptions, ReferenceRenderer};
 use volslice::methods::AllOptions;
-use volslice::quality::{Chooser, CostLine, CostModel, Quality, CLASSIFICATIONS, METHODS};
+use volslice::quality::{Chooser, CostModel, Quality, CLASSIFICATIONS, METHODS};
 use volslice::scene::classification::ClassificationChoice;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::preintegration::Classification;
 use volslice::{Camera, FrameSpec, Method, Renderer, Scene};
 
-/// A model in which every method and classification costs the same per sample, except
-/// `cheap`, which costs a tenth. The costs are far above what the probes measure, so every
-/// candidate's probe efficiency is clamped alike (`quality::MIN_EFFICIENCY`) and the order
-/// stays the model's.
+/// The hand-written model in which `cheap` costs a tenth of the rest.
 fn model(ctx: &volslice::gpu::GpuContext, cheap: (Method, Classification)) -> CostModel {
-    let mut lines = Vec::new();
-    for m in METHODS {
-        for c in CLASSIFICATIONS {
-            let k = if (m, c) == cheap { 0.1 } else { 1.0 };
-            lines.push(CostLine {
-                method: m.name().into(),
-                classification: c.name().into(),
-                a_ms: 1.0,
-                ms_per_msample: 1e6 * k,
-                ms_per_kslice: 0.0,
-                fit_rms: 0.0,
-            });
-        }
-    }
-    CostModel {
-        key: CostModel::key_of(ctx),
-        lines,
-        calibration_s: 0.0,
-    }
+    cost_model(ctx, |m, c| (m, c) == cheap)
 }
 
 fn scene() -> Scene {
@@ -149,13 +129,7 @@ fn restrictions_and_refusals(backend: &Backend) {
         .to_string();
     assert!(e.contains("sample distance"), "{e}");
     // A label map: pre-integration refused, the post-classified candidates weighed.
-    let v = Phantom::LabelMap.volume(32).unwrap();
-    let table = volslice::scene::labels::LabelTable::default_for(&v).unwrap();
-    let v = v
-        .with_kind(volslice::scene::labels::VolumeKind::Labels)
-        .unwrap();
-    let labels =
-        Scene::new(v, table.transfer_function().unwrap()).with_camera(Camera::orbit(30.0, 20.0));
+    let labels = label_map_scene(32, Camera::orbit(30.0, 20.0));
     let c = chooser
         .choose(&labels, &spec, 1e-2, &[Method::Raycast], &CLASSIFICATIONS)
         .unwrap();
@@ -173,13 +147,7 @@ fn restrictions_and_refusals(backend: &Backend) {
 /// at 24x24 is out of reach.
 fn unreachable_target_says_what_is_reachable(backend: &Backend) {
     let ctx = &backend.ctx;
-    let v = Phantom::LabelMap.volume(32).unwrap();
-    let table = volslice::scene::labels::LabelTable::default_for(&v).unwrap();
-    let v = v
-        .with_kind(volslice::scene::labels::VolumeKind::Labels)
-        .unwrap();
-    let labels =
-        Scene::new(v, table.transfer_function().unwrap()).with_camera(Camera::orbit(30.0, 20.0));
+    let labels = label_map_scene(32, Camera::orbit(30.0, 20.0));
     let mut chooser = Chooser::new(
         ctx,
         model(ctx, (Method::Raycast, Classification::PostClassified)),

@@ -9,7 +9,7 @@ use volslice::methods;
 use volslice::{FrameSpec, Method};
 
 use crate::args::{parse_rgb, parse_size, SceneArgs};
-use crate::render_cmd::{MethodArgs, TargetArgs};
+use crate::render_cmd::{cost_model, target_candidates, MethodArgs, TargetArgs};
 
 /// Arguments of `volslice compare`.
 #[derive(Args, Debug)]
@@ -56,17 +56,11 @@ pub(crate) struct CompareArgs {
 
 pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
     let target = a.target.target()?;
-    if target.is_some() {
-        anyhow::ensure!(
-            a.sample_distance.is_none(),
-            "--sample-distance with a target: the target chooses each method's sample distance; give one or the other"
-        );
-        anyhow::ensure!(
-            a.options.early_termination == "auto",
-            "--early-termination {} with a target: the target chooses the threshold; leave it at auto",
-            a.options.early_termination
-        );
-    }
+    // Each entry is its own method; the classifications the target may choose among.
+    let classifications = match target {
+        Some(_) => target_candidates(None, a.sample_distance, &a.options)?.1,
+        None => Vec::new(),
+    };
     let (w, h) = parse_size(&a.size)?;
     let background = parse_rgb(&a.background)?;
     let options = a.options.options()?;
@@ -118,17 +112,8 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
     let mut entries = compare::default_entries(&options);
     let mut reference_sample_distance = a.reference_sample_distance;
     if let (Some(target), Some(ctx)) = (target, &ctx) {
-        let classifications = match a
-            .options
-            .classification
-            .parse::<volslice::scene::classification::ClassificationChoice>()?
-            .fixed()
-        {
-            None => volslice::quality::CLASSIFICATIONS.to_vec(),
-            Some(c) => vec![c],
-        };
-        let (model, source) = volslice::quality::CostModel::load_or_calibrate(ctx)?;
-        eprintln!("cost model: {source:?}");
+        let (model, source) = cost_model(ctx)?;
+        eprintln!("cost model: {source}");
         let voxel = scene.volume().min_spacing();
         let mut left_out = Vec::new();
         for (i, e) in entries.iter_mut().enumerate() {

@@ -152,21 +152,33 @@ impl Targeted {
     }
 }
 
-/// The methods and classifications a target may choose among, from the flags given.
-fn target_candidates(
-    method: Option<&str>,
-    o: &MethodArgs,
-) -> anyhow::Result<(
+/// The methods and the classifications a target chooses among.
+pub(crate) type TargetCandidates = (
     Vec<Method>,
     Vec<volslice::scene::preintegration::Classification>,
-)> {
+);
+
+/// The methods and classifications a target may choose among, from the flags given
+/// (`render` and `compare`): `--method` restricts the methods (never to the reference), a fixed
+/// `--classification` the classifications; `--sample-distance` and a fixed
+/// `--early-termination` are refused, because the target chooses them.
+pub(crate) fn target_candidates(
+    method: Option<&str>,
+    sample_distance: Option<f64>,
+    o: &MethodArgs,
+) -> anyhow::Result<TargetCandidates> {
+    anyhow::ensure!(
+        sample_distance.is_none(),
+        "--sample-distance with a target: the target chooses the sample distance; give one or the other"
+    );
     let methods = match method {
         None => volslice::quality::METHODS.to_vec(),
         Some(m) => {
             let m: Method = m.parse()?;
             anyhow::ensure!(
                 m != Method::Reference,
-                "--method reference with a target: the reference is what the target is measured                  against; choose a GPU method or leave --method out"
+                "--method reference with a target: the reference is what the target is measured \
+                 against; choose a GPU method or leave --method out"
             );
             vec![m]
         }
@@ -177,10 +189,33 @@ fn target_candidates(
     };
     anyhow::ensure!(
         o.early_termination == "auto",
-        "--early-termination {} with a target: the target chooses the threshold (a tenth of          the target at most); leave it at auto",
+        "--early-termination {} with a target: the target chooses the threshold (a tenth of \
+         the target at most); leave it at auto",
         o.early_termination
     );
     Ok((methods, classifications))
+}
+
+/// The device's cost model (`quality::CostModel::load_or_calibrate`) and where it came from,
+/// in words for the log.
+pub(crate) fn cost_model(
+    ctx: &volslice::gpu::GpuContext,
+) -> anyhow::Result<(volslice::quality::CostModel, String)> {
+    let start = std::time::Instant::now();
+    let (model, source) = volslice::quality::CostModel::load_or_calibrate(ctx)?;
+    let source = match source {
+        volslice::quality::ModelSource::Cached(p) => format!("cached in {}", p.display()),
+        volslice::quality::ModelSource::Calibrated(p, why) => format!(
+            "calibrated on this device in {:.1} s{}",
+            start.elapsed().as_secs_f64(),
+            match (p, why) {
+                (Some(p), _) => format!(", cached in {}", p.display()),
+                (None, Some(why)) => format!(", not cached: {why}"),
+                (None, None) => String::new(),
+            }
+        ),
+    };
+    Ok((model, source))
 }
 
 /// Options of the individual methods.
@@ -414,13 +449,11 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         check_stats_path(p)?;
     }
     let candidates = match target {
-        Some(_) => {
-            anyhow::ensure!(
-                a.sample_distance.is_none(),
-                "--sample-distance with a target: the target chooses the sample distance; give one or the other"
-            );
-            Some(target_candidates(a.method.as_deref(), &a.options)?)
-        }
+        Some(_) => Some(target_candidates(
+            a.method.as_deref(),
+            a.sample_distance,
+            &a.options,
+        )?),
         None => None,
     };
     let mut scene = a.scene.scene()?;
@@ -442,22 +475,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     let mut targeted = None;
     let renderer: &mut dyn volslice::Renderer = match (target, &ctx, candidates) {
         (Some(target), Some(ctx), Some((methods, classifications))) => {
-            let start = std::time::Instant::now();
-            let (model, source) = volslice::quality::CostModel::load_or_calibrate(ctx)?;
-            let source = match source {
-                volslice::quality::ModelSource::Cached(p) => {
-                    format!("cached in {}", p.display())
-                }
-                volslice::quality::ModelSource::Calibrated(p, why) => format!(
-                    "calibrated on this device in {:.1} s{}",
-                    start.elapsed().as_secs_f64(),
-                    match (p, why) {
-                        (Some(p), _) => format!(", cached in {}", p.display()),
-                        (None, Some(why)) => format!(", not cached: {why}"),
-                        (None, None) => String::new(),
-                    }
-                ),
-            };
+            let (model, source) = cost_model(ctx)?;
             eprintln!("cost model: {source}");
             chooser = volslice::quality::Chooser::new(ctx, model, options);
             let choice = chooser.choose(&scene, &spec, target, &methods, &classifications)?;
