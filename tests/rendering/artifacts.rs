@@ -14,6 +14,7 @@
 
 use crate::common::fixtures::phantom_scene;
 use crate::common::harness::{gpu, note, Backend, Test};
+use crate::common::Renderers;
 
 use std::sync::Arc;
 
@@ -454,6 +455,9 @@ fn error_at_the_silhouette(backend: &Backend) {
         "view", "s", "method", "band", "interior", "ratio"
     ));
     let mut rows = vec![];
+    // One renderer per method across the views and steps (a renderer's first frame compiles
+    // its pipelines, most of a second on the CPU drivers; its later frames take milliseconds).
+    let mut kept = Renderers::default();
     for (label, cam) in [
         ("30/20", Camera::orbit(30.0, 20.0)),
         ("40/35", Camera::orbit(40.0, 35.0)),
@@ -474,11 +478,8 @@ fn error_at_the_silhouette(backend: &Backend) {
             let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(s);
             let mut row = vec![];
             for m in Gpu::ALL {
-                let img = render(
-                    renderer(ctx, m, TargetFormat::Rgba32Float).as_mut(),
-                    &scene,
-                    &spec,
-                );
+                let r = kept.get(m, || renderer(ctx, m, TargetFormat::Rgba32Float));
+                let img = render(r, &scene, &spec);
                 let eb = compare(&img, &fine, &band).unwrap().rmse_color;
                 let ei = compare(&img, &fine, &inner).unwrap().rmse_color;
                 t.row(format!(
@@ -530,6 +531,8 @@ fn two_slice_blend_against_nearest_layer(backend: &Backend) {
         "scene", "s", "slices", "blend", "nearest", "ratio"
     ));
     let mut curves = vec![];
+    // One renderer per interpolation across the scenes and steps (its first frame compiles).
+    let mut kept = Renderers::default();
     for (label, p, cam) in [
         ("ml 0/0", Phantom::MarschnerLobb, Camera::orbit(0.0, 0.0)),
         (
@@ -550,20 +553,18 @@ fn two_slice_blend_against_nearest_layer(backend: &Backend) {
             let mut errs = vec![];
             let mut slices = 0;
             for interpolation in [true, false] {
-                let mut r = axis(
-                    ctx,
-                    AxisAlignedOptions {
-                        format: TargetFormat::Rgba32Float.into(),
-                        interpolation,
-                        // h apart along the axis: at s = 1 every slice sits on a layer.
-                        slice_spacing: SliceSpacing::AlongAxis,
-                        // The artifacts of slicing itself: culling's bounded error (1 - T,
-                        // tests/rendering/skipping.rs) is left out, as the ray caster's early termination is.
-                        early_termination: volslice::scene::optics::Termination::Off,
-                        classification: POST,
-                        ..Default::default()
-                    },
-                );
+                let o = AxisAlignedOptions {
+                    format: TargetFormat::Rgba32Float.into(),
+                    interpolation,
+                    // h apart along the axis: at s = 1 every slice sits on a layer.
+                    slice_spacing: SliceSpacing::AlongAxis,
+                    // The artifacts of slicing itself: culling's bounded error (1 - T,
+                    // tests/rendering/skipping.rs) is left out, as the ray caster's early termination is.
+                    early_termination: volslice::scene::optics::Termination::Off,
+                    classification: POST,
+                    ..Default::default()
+                };
+                let r = kept.get(o, || Box::new(axis(ctx, o)));
                 let f = r.render(&scene, &spec).unwrap();
                 assert!(f.image.is_finite());
                 slices = f.stats.slices.unwrap_or(0);
@@ -905,6 +906,8 @@ fn framebuffer_precision(backend: &Backend) {
     header += &format!(" {:>12}", "raycast rgba8");
     t.row(header);
     let mut rows = vec![];
+    // One renderer per method and format across the slice counts (its first frame compiles).
+    let mut kept = Renderers::default();
     for slices in [64u32, 128, 256, 512, 1024, 2048, 4096] {
         let s = 32.0 / f64::from(slices);
         let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(s);
@@ -912,7 +915,8 @@ fn framebuffer_precision(backend: &Backend) {
         let mut row = format!("{slices:>7} {per_slice:>10.2e}");
         let mut r = vec![];
         for f in TargetFormat::ALL {
-            let img = render(renderer(ctx, Gpu::View, f).as_mut(), &scene, &spec);
+            let view = kept.get((Gpu::View, f), || renderer(ctx, Gpu::View, f));
+            let img = render(view, &scene, &spec);
             let m = compare_all(&img, &fine).unwrap();
             let bias = alpha_bias(&img, &fine);
             let max = m.max_abs_color.max(m.max_abs_alpha);
@@ -921,8 +925,9 @@ fn framebuffer_precision(backend: &Backend) {
             r.push((bias, max, brightest));
         }
         // The ray caster writes each pixel once: rgba8unorm costs it one rounding.
+        let rc8_key = (Gpu::Raycast, TargetFormat::Rgba8Unorm);
         let img = render(
-            renderer(ctx, Gpu::Raycast, TargetFormat::Rgba8Unorm).as_mut(),
+            kept.get(rc8_key, || renderer(ctx, rc8_key.0, rc8_key.1)),
             &scene,
             &spec,
         );
@@ -1019,6 +1024,8 @@ fn false_labels_and_boundary_error(backend: &Backend) {
     };
     let mut worst_labels = 0f64;
     let mut least_trilinear = f64::INFINITY;
+    // One renderer per method across both volumes and every step (its first frame compiles).
+    let mut kept = Renderers::default();
     for (kind, sampling) in [
         (VolumeKind::Labels, "labels"),
         (VolumeKind::Scalar, "trilinear"),
@@ -1030,16 +1037,18 @@ fn false_labels_and_boundary_error(backend: &Backend) {
                 vec![("reference", render_reference(&sc, &spec).unwrap())];
             for m in Gpu::ALL {
                 // The defaults (post-classified for labels; auto otherwise).
-                let mut r: Box<dyn Renderer> = match m {
-                    Gpu::Raycast => {
-                        Box::new(RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap())
+                let r = kept.get(m, || -> Box<dyn Renderer> {
+                    match m {
+                        Gpu::Raycast => {
+                            Box::new(RaycastRenderer::new(ctx, RaycastOptions::default()).unwrap())
+                        }
+                        Gpu::Axis => Box::new(axis(ctx, AxisAlignedOptions::default())),
+                        Gpu::View => Box::new(
+                            ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap(),
+                        ),
                     }
-                    Gpu::Axis => Box::new(axis(ctx, AxisAlignedOptions::default())),
-                    Gpu::View => Box::new(
-                        ViewAlignedRenderer::new(ctx, ViewAlignedOptions::default()).unwrap(),
-                    ),
-                };
-                rows.push((m.name(), render(r.as_mut(), &sc, &spec)));
+                });
+                rows.push((m.name(), render(r, &sc, &spec)));
             }
             for (name, img) in rows {
                 let (count, _, coloured) = false_green(&img, &near);

@@ -10,6 +10,7 @@
 use crate::common::fixtures::{phantom_scene, sphere_scene};
 use crate::common::harness::{gpu, note, Backend, Test};
 use crate::common::tolerance::{comparison_format, tolerance, Metric};
+use crate::common::Renderers;
 
 use volslice::gpu::{GpuContext, TargetFormat};
 use volslice::methods::axis_aligned::{
@@ -27,7 +28,22 @@ fn diff(a: &Image, b: &Image) -> (f64, f64) {
 }
 
 fn render(ctx: &GpuContext, options: AxisAlignedOptions, scene: &Scene, spec: &FrameSpec) -> Image {
-    let mut r = AxisAlignedRenderer::new(ctx, options).unwrap();
+    render_kept(&mut Renderers::default(), ctx, options, scene, spec)
+}
+
+/// [`render`] with the renderer of `options` kept in `kept` (built the first time), for trials
+/// that render several views with a few options: a renderer's first frame compiles its
+/// pipelines (most of a second on the CPU drivers), its later frames take milliseconds.
+fn render_kept(
+    kept: &mut Renderers,
+    ctx: &GpuContext,
+    options: AxisAlignedOptions,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> Image {
+    let r = kept.get(options, || {
+        Box::new(AxisAlignedRenderer::new(ctx, options).unwrap())
+    });
     let f = r.render(scene, spec).unwrap();
     assert!(f.image.is_finite(), "NaN or infinite pixels");
     f.image
@@ -162,6 +178,7 @@ fn stacks_are_chosen_by_the_view_and_can_be_forced(backend: &Backend) {
         assert_eq!(r.last_stack(), Some(want), "{name} az {az} el {el}");
     }
     // Forced stacks up to grazing: at 90 degrees every z slice is seen edge-on.
+    let mut kept = Renderers::default();
     for az in [60.0, 85.0, 89.9, 90.0] {
         let scene = sphere_scene(16, Camera::orbit(az, 0.0), true);
         for correction in [OpacityCorrection::PerSlice, OpacityCorrection::PerFragment] {
@@ -171,7 +188,7 @@ fn stacks_are_chosen_by_the_view_and_can_be_forced(backend: &Backend) {
                 early_termination: volslice::scene::optics::Termination::Off,
                 ..Default::default()
             };
-            let img = render(ctx, opts, &scene, &spec);
+            let img = render_kept(&mut kept, ctx, opts, &scene, &spec);
             assert!(
                 img.pixels().iter().all(|p| p[3] <= 1.0 + 1e-3),
                 "{name} az {az}"
@@ -183,7 +200,7 @@ fn stacks_are_chosen_by_the_view_and_can_be_forced(backend: &Backend) {
             early_termination: volslice::scene::optics::Termination::Off,
             ..Default::default()
         };
-        render(ctx, opts, &persp, &spec);
+        render_kept(&mut kept, ctx, opts, &persp, &spec);
     }
 }
 
@@ -498,6 +515,7 @@ fn a_constant_box_is_exact_from_every_view(backend: &Backend) {
     ];
     let h = 0.7;
     let spec = FrameSpec::new(40, 36).with_sample_distance(h);
+    let mut kept = Renderers::default();
     for (view, cam) in cameras {
         let scene = Scene::new(volume.clone(), tf.clone()).with_camera(cam);
         let want = render_reference(&scene, &spec).unwrap();
@@ -516,7 +534,7 @@ fn a_constant_box_is_exact_from_every_view(backend: &Backend) {
                 slices_per_pass: per_pass,
                 ..Default::default()
             };
-            let got = render(ctx, opts, &scene, &spec);
+            let got = render_kept(&mut kept, ctx, opts, &scene, &spec);
             let (mut inner, mut short, mut shorts) = (0.0f64, 0.0f64, 0);
             for (g, w) in got.pixels().iter().zip(want.pixels()) {
                 let d = (0..4)

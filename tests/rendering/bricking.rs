@@ -9,6 +9,7 @@ use crate::common::fixtures::{
 };
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
 use crate::common::tolerance::{tolerance, Metric};
+use crate::common::Renderers;
 
 use std::sync::Arc;
 
@@ -261,6 +262,48 @@ fn view_aligned(
         .unwrap()
 }
 
+/// A frame of `scene` from the ray caster with options `o` kept in `kept` (built the first
+/// time): the trials below render many views with a few options, and a renderer's first
+/// frame compiles its pipelines (most of a second on the CPU drivers) where its later frames
+/// take milliseconds.
+fn kept_raycast(
+    kept: &mut Renderers,
+    ctx: &volslice::gpu::GpuContext,
+    o: RaycastOptions,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> volslice::Frame {
+    kept.get(o, || Box::new(RaycastRenderer::new(ctx, o).unwrap()))
+        .render(scene, spec)
+        .unwrap()
+}
+
+/// [`kept_raycast`] for view-aligned slicing.
+fn kept_view_aligned(
+    kept: &mut Renderers,
+    ctx: &volslice::gpu::GpuContext,
+    o: ViewAlignedOptions,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> volslice::Frame {
+    kept.get(o, || Box::new(ViewAlignedRenderer::new(ctx, o).unwrap()))
+        .render(scene, spec)
+        .unwrap()
+}
+
+/// [`kept_raycast`] for axis-aligned slicing.
+fn kept_axis_aligned(
+    kept: &mut Renderers,
+    ctx: &volslice::gpu::GpuContext,
+    o: AxisAlignedOptions,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> volslice::Frame {
+    kept.get(o, || Box::new(AxisAlignedRenderer::new(ctx, o).unwrap()))
+        .render(scene, spec)
+        .unwrap()
+}
+
 /// The bound for a bricked image against the one-texture image (the issue's): every sample
 /// is taken at the same position, in the same order, from a brick texture whose coordinate
 /// conversion rounds nothing (power-of-two sizes), so what is left is the rounding of the
@@ -278,7 +321,9 @@ fn bricked_raycast_equals_one_texture(b: &Backend) {
     let format = TargetFormat::Rgba32Float.into();
     let spec = FrameSpec::new(48, 48);
     let mut worst: f64 = 0.0;
-    for (name, camera) in cameras(Phantom::Ct.volume(n).unwrap().bounding_radius()) {
+    let mut kept = Renderers::default();
+    let ct = phantom_scene(Phantom::Ct, n, Camera::default());
+    for (name, camera) in cameras(ct.volume().bounding_radius()) {
         for (what, base, light) in [
             ("defaults", raycast_into(format), None),
             (
@@ -306,14 +351,14 @@ fn bricked_raycast_equals_one_texture(b: &Backend) {
                 None,
             ),
         ] {
-            let scene = phantom_scene(Phantom::Ct, n, camera).with_light(light);
-            let one = raycast(&b.ctx, base, &scene, &spec);
+            let scene = ct.clone().with_camera(camera).with_light(light);
+            let one = kept_raycast(&mut kept, &b.ctx, base, &scene, &spec);
             assert_eq!(one.stats.bricks, None);
             let bricked_opts = RaycastOptions {
                 bricking: bricks_of(14),
                 ..base
             };
-            let bricked = raycast(&b.ctx, bricked_opts, &scene, &spec);
+            let bricked = kept_raycast(&mut kept, &b.ctx, bricked_opts, &scene, &spec);
             let drawn = bricked
                 .stats
                 .bricks
@@ -355,7 +400,9 @@ fn bricked_view_aligned_equals_one_texture(b: &Backend) {
     let spec = FrameSpec::new(48, 48);
     let mut worst: f64 = 0.0;
     let mut worst_shaded: f64 = 0.0;
-    for (name, camera) in cameras(Phantom::Ct.volume(n).unwrap().bounding_radius()) {
+    let mut kept = Renderers::default();
+    let ct = phantom_scene(Phantom::Ct, n, Camera::default());
+    for (name, camera) in cameras(ct.volume().bounding_radius()) {
         for (what, base, light) in [
             ("defaults", view_aligned_into(format), None),
             (
@@ -389,14 +436,14 @@ fn bricked_view_aligned_equals_one_texture(b: &Backend) {
                 Some(Light::default()),
             ),
         ] {
-            let scene = phantom_scene(Phantom::Ct, n, camera).with_light(light);
-            let one = view_aligned(&b.ctx, base, &scene, &spec);
+            let scene = ct.clone().with_camera(camera).with_light(light);
+            let one = kept_view_aligned(&mut kept, &b.ctx, base, &scene, &spec);
             assert_eq!(one.stats.bricks, None);
             let bricked_opts = ViewAlignedOptions {
                 bricking: bricks_of(14),
                 ..base
             };
-            let bricked = view_aligned(&b.ctx, bricked_opts, &scene, &spec);
+            let bricked = kept_view_aligned(&mut kept, &b.ctx, bricked_opts, &scene, &spec);
             let held = bricked.stats.bricks.expect("an atlas counts its bricks");
             assert!((1..=27).contains(&held), "{held} of 27 bricks");
             let max = max_diff(&one.image, &bricked.image);
@@ -434,7 +481,9 @@ fn split_stacks_equal_one_array(b: &Backend) {
     let format = TargetFormat::Rgba32Float.into();
     let spec = FrameSpec::new(48, 48);
     let mut worst: f64 = 0.0;
-    for (name, camera) in cameras(Phantom::Ct.volume(n).unwrap().bounding_radius()) {
+    let mut kept = Renderers::default();
+    let ct = phantom_scene(Phantom::Ct, n, Camera::default());
+    for (name, camera) in cameras(ct.volume().bounding_radius()) {
         for (what, base, light) in [
             ("defaults", axis_aligned_into(format), None),
             ("shaded", axis_aligned_into(format), Some(Light::default())),
@@ -449,9 +498,10 @@ fn split_stacks_equal_one_array(b: &Backend) {
                 None,
             ),
         ] {
-            let scene = phantom_scene(Phantom::Ct, n, camera).with_light(light);
-            let one = axis_aligned(&b.ctx, base, &scene, &spec);
-            let split = axis_aligned(
+            let scene = ct.clone().with_camera(camera).with_light(light);
+            let one = kept_axis_aligned(&mut kept, &b.ctx, base, &scene, &spec);
+            let split = kept_axis_aligned(
+                &mut kept,
                 &b.ctx,
                 AxisAlignedOptions {
                     bricking: bricks_of(14),
@@ -871,9 +921,11 @@ fn brick_size_32_equals_one_texture_for_every_method(b: &Backend) {
     let spec = FrameSpec::new(48, 48);
     let bricking = bricks_of(32);
     let mut worst = [0f64; 3];
-    for (_, camera) in cameras(Phantom::Ct.volume(n).unwrap().bounding_radius()) {
+    let mut kept = Renderers::default();
+    let ct = phantom_scene(Phantom::Ct, n, Camera::default());
+    for (_, camera) in cameras(ct.volume().bounding_radius()) {
         for light in [None, Some(Light::default())] {
-            let scene = phantom_scene(Phantom::Ct, n, camera).with_light(light);
+            let scene = ct.clone().with_camera(camera).with_light(light);
             let rc = |bricking| RaycastOptions {
                 format,
                 bricking,
@@ -889,18 +941,19 @@ fn brick_size_32_equals_one_texture_for_every_method(b: &Backend) {
                 bricking,
                 ..AxisAlignedOptions::default()
             };
+            let (k, ctx) = (&mut kept, &b.ctx);
             let pairs = [
                 (
-                    raycast(&b.ctx, rc(Bricking::default()), &scene, &spec),
-                    raycast(&b.ctx, rc(bricking), &scene, &spec),
+                    kept_raycast(k, ctx, rc(Bricking::default()), &scene, &spec),
+                    kept_raycast(k, ctx, rc(bricking), &scene, &spec),
                 ),
                 (
-                    view_aligned(&b.ctx, va(Bricking::default()), &scene, &spec),
-                    view_aligned(&b.ctx, va(bricking), &scene, &spec),
+                    kept_view_aligned(k, ctx, va(Bricking::default()), &scene, &spec),
+                    kept_view_aligned(k, ctx, va(bricking), &scene, &spec),
                 ),
                 (
-                    axis_aligned(&b.ctx, aa(Bricking::default()), &scene, &spec),
-                    axis_aligned(&b.ctx, aa(bricking), &scene, &spec),
+                    kept_axis_aligned(k, ctx, aa(Bricking::default()), &scene, &spec),
+                    kept_axis_aligned(k, ctx, aa(bricking), &scene, &spec),
                 ),
             ];
             for (m, (one, bricked)) in pairs.iter().enumerate() {

@@ -139,22 +139,30 @@ fn the_cut_adds_no_error(backend: &Backend) {
     let pre = auto
         .clone()
         .with_classification(ClassificationDecision::fixed(Classification::PreIntegrated));
-    for (name, mut r) in methods(backend) {
-        for ((h, base), class) in [0.25, 0.1]
-            .into_iter()
-            .flat_map(|h| [(h, &auto), (h, &pre)])
-            .zip(["auto", "pre", "auto", "pre"])
-        {
+    // The scenes and their references, once for the three methods (they depend on neither):
+    // the step, the scene uncut and cut, the classification, and the references.
+    let cases: Vec<_> = [0.25, 0.1]
+        .into_iter()
+        .flat_map(|h| [(h, &auto), (h, &pre)])
+        .zip(["auto", "pre", "auto", "pre"])
+        .map(|((h, base), class)| {
             let cut = base.clone().with_clip_planes(vec![oblique()]).unwrap();
-            let name = format!("{name} ({class})");
             let spec = FrameSpec::new(40, 40).with_sample_distance(h);
             let reference = |s: &Scene| ReferenceRenderer::new().render(s, &spec).unwrap().image;
+            let references = (reference(base), reference(&cut));
+            (h, base, cut, class, spec, references)
+        })
+        .collect();
+    for (name, mut r) in methods(backend) {
+        for (h, base, cut, class, spec, (base_ref, cut_ref)) in &cases {
+            let (h, spec) = (*h, *spec);
+            let name = format!("{name} ({class})");
             let err = |a: &Image, b: &Image| {
                 let d = crate::common::diff(a, b);
                 (d.max, d.rms)
             };
-            let uncut = err(&r.render(base, &spec).unwrap().image, &reference(base));
-            let clipped = err(&r.render(&cut, &spec).unwrap().image, &reference(&cut));
+            let uncut = err(&r.render(base, &spec).unwrap().image, base_ref);
+            let clipped = err(&r.render(cut, &spec).unwrap().image, cut_ref);
             note!(
                 "{} {name} slab at {h} voxel: uncut max {:.2e} rms {:.2e}; cut obliquely max \
                  {:.2e} rms {:.2e}",

@@ -153,18 +153,21 @@ fn methods(backend: &Backend) -> Vec<(&'static str, Box<dyn Renderer>)> {
 /// which two lattices resolve to first order: 1.8e-2 h at most, largest differences 0.4 h).
 fn gpu_methods_show_no_false_label(backend: &Backend) {
     let size = 40;
-    for (name, mut r) in methods(backend) {
-        for (view, cam) in cameras() {
-            for h in [1.0, 0.5, 0.25] {
-                let spec = FrameSpec::new(size, size).with_sample_distance(h);
-                let labels = scene(VolumeKind::Labels, cam);
-                let near = near_label_two(&labels, size);
+    let mut methods = methods(backend);
+    for (view, cam) in cameras() {
+        // The scene, and its reference at each step, once for the three methods (they depend
+        // on neither).
+        let labels = scene(VolumeKind::Labels, cam);
+        let near = near_label_two(&labels, size);
+        for h in [1.0, 0.5, 0.25] {
+            let spec = FrameSpec::new(size, size).with_sample_distance(h);
+            let reference = ReferenceRenderer::new()
+                .render(&labels, &spec)
+                .unwrap()
+                .image;
+            for (name, r) in &mut methods {
                 let image = r.render(&labels, &spec).unwrap().image;
                 let (count, worst, coloured) = false_green(&image, &near);
-                let reference = ReferenceRenderer::new()
-                    .render(&labels, &spec)
-                    .unwrap()
-                    .image;
                 let d = crate::common::diff(&image, &reference);
                 note!(
                     "{} {name} {view} at {h} voxel: {count} false-green pixels (max {worst:.1e}), {coloured} coloured; against the reference rms {:.2e} max {:.2e}",
@@ -270,21 +273,22 @@ fn shaded_label_maps_match_the_reference(backend: &Backend) {
     let size = 40;
     let h = 0.5;
     let spec = FrameSpec::new(size, size).with_sample_distance(h);
-    for (name, mut r) in methods(backend) {
-        for (view, cam) in cameras() {
-            let labels =
-                scene(VolumeKind::Labels, cam).with_light(Some(volslice::Light::default()));
+    let mut methods = methods(backend);
+    for (view, cam) in cameras() {
+        // The scene and its references once for the three methods.
+        let labels = scene(VolumeKind::Labels, cam).with_light(Some(volslice::Light::default()));
+        let reference = ReferenceRenderer::new()
+            .render(&labels, &spec)
+            .unwrap()
+            .image;
+        let unshaded = ReferenceRenderer::new()
+            .render(&labels.clone().with_light(None), &spec)
+            .unwrap()
+            .image;
+        let shading = crate::common::diff(&reference, &unshaded).max;
+        assert!(shading > 0.1, "{view}: shading changes only {shading}");
+        for (name, r) in &mut methods {
             let image = r.render(&labels, &spec).unwrap().image;
-            let reference = ReferenceRenderer::new()
-                .render(&labels, &spec)
-                .unwrap()
-                .image;
-            let unshaded = ReferenceRenderer::new()
-                .render(&labels.clone().with_light(None), &spec)
-                .unwrap()
-                .image;
-            let shading = crate::common::diff(&reference, &unshaded).max;
-            assert!(shading > 0.1, "{view}: shading changes only {shading}");
             let d = crate::common::diff(&image, &reference);
             note!(
                 "{} {name} {view} shaded labels at {h}: rms {:.2e} max {:.2e}",
@@ -292,7 +296,7 @@ fn shaded_label_maps_match_the_reference(backend: &Backend) {
                 d.rms,
                 d.max
             );
-            let bound = if name == "raycast" {
+            let bound = if *name == "raycast" {
                 Bound {
                     max: 1e-4,
                     reason: "the same samples and normals in f32",

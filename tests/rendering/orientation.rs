@@ -14,6 +14,7 @@ use crate::common::fixtures::{data_path, ANISO_VOX, MRI_HEAD};
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
 use crate::common::nifti::Nii;
 use crate::common::tolerance::{comparison_format, tolerance, Metric};
+use crate::common::Renderers;
 
 use glam::{DMat3, DMat4, DVec3, DVec4};
 use volslice::methods::MethodConfig;
@@ -381,6 +382,7 @@ fn oriented_volume_is_as_accurate_as_a_plain_one(b: &Backend) {
             },
         ),
     ];
+    let mut kept = Renderers::default();
     for (what, camera) in cameras {
         let a = Scene::new(Arc::new(oriented.clone()), patient_tf()).with_camera(camera);
         let frame = a.camera_frame(48, 48).unwrap();
@@ -407,7 +409,8 @@ fn oriented_volume_is_as_accurate_as_a_plain_one(b: &Backend) {
         let (ra, rp) = (reference(&a), reference(&p));
         for m in [Method::Raycast, Method::AxisAligned, Method::ViewAligned] {
             let config = MethodConfig::default_for(m).with_format(format);
-            let mut r = config.renderer(Some(&b.ctx)).unwrap();
+            // Kept across the views (a renderer's first frame compiles its pipelines).
+            let r = kept.get(config, || config.renderer(Some(&b.ctx)).unwrap());
             let ea = crate::common::diff(&r.render(&a, &spec).unwrap().image, &ra).max;
             let ep = crate::common::diff(&r.render(&p, &spec).unwrap().image, &rp).max;
             let bound = 2.0 * ep

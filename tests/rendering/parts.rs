@@ -160,12 +160,15 @@ fn parts_compose_to_the_whole_image(b: &Backend) {
             Box::new(AxisAlignedRenderer::new(&b.ctx, aa).unwrap()),
         ),
     ];
-    let radius = Phantom::Ct.volume(N).unwrap().bounding_radius();
+    // One volume and transfer function for every view (clones share them: the renderers keep
+    // what they derived from the whole volume between its frames).
+    let ct = phantom_scene(Phantom::Ct, N, volslice::Camera::default());
+    let radius = ct.volume().bounding_radius();
     let mut worst = [0f64; 3];
     let mut failures = Vec::new();
     for (view, camera) in cameras(radius) {
         for light in [None, Some(Light::default())] {
-            let scene = phantom_scene(Phantom::Ct, N, camera).with_light(light);
+            let scene = ct.clone().with_camera(camera).with_light(light);
             for (m, (name, r)) in methods.iter_mut().enumerate() {
                 let whole = r.render(&scene, &spec).unwrap();
                 let decision = whole

@@ -10,6 +10,7 @@
 
 use crate::common::fixtures::{mri_head, MRI_HEAD};
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
+use crate::common::Renderers;
 
 use std::sync::{Arc, OnceLock};
 
@@ -76,16 +77,18 @@ fn head_reference(i: usize, step: f64) -> &'static (Scene, volslice::Image) {
 
 /// PSNR of each GPU method at its defaults (and `config`'s changes) at `steps` voxels against
 /// the reference at `reference_step`, on the head at view `i`; with the frames' resolved
-/// summary.
+/// summary. The renderer is `config`'s in `kept` (built the first time: the trials keep one
+/// per configuration across the views, as its first frame compiles its pipelines).
 fn head_psnr(
     ctx: &volslice::gpu::GpuContext,
+    kept: &mut Renderers,
     config: MethodConfig,
     i: usize,
     steps: &[f64],
     reference_step: f64,
 ) -> (Vec<f64>, String, String) {
     let (scene, reference) = head_reference(i, reference_step);
-    let mut r = config.renderer(Some(ctx)).unwrap();
+    let r = kept.get(config, || config.renderer(Some(ctx)).unwrap());
     let mut row = Vec::new();
     let (mut label, mut resolved) = (String::new(), String::new());
     for &s in steps {
@@ -108,11 +111,12 @@ const GPU_METHODS: [Method; 3] = [Method::AxisAligned, Method::ViewAligned, Meth
 fn every_method_converges_at_the_defaults_on_a_real_head(backend: &Backend) {
     let steps = [1.0, 0.5, 0.25, 0.1];
     let (backend, ctx) = (backend.name, &backend.ctx);
+    let mut kept = Renderers::default();
     for (i, (view, ..)) in HEAD_VIEWS.iter().enumerate() {
         let mut rows = Vec::new();
         for method in GPU_METHODS {
-            let (row, label, resolved) =
-                head_psnr(ctx, MethodConfig::default_for(method), i, &steps, 0.1);
+            let config = MethodConfig::default_for(method);
+            let (row, label, resolved) = head_psnr(ctx, &mut kept, config, i, &steps, 0.1);
             note!(
                 "{backend} {view} {} ({label}): {} ({resolved})",
                 method.name(),
@@ -166,13 +170,15 @@ fn every_method_converges_at_the_defaults_on_a_real_head(backend: &Backend) {
 fn halvings_gain_and_termination_costs_nothing_measurable(backend: &Backend) {
     let steps = [0.5, 0.25, 0.125];
     let (backend, ctx) = (backend.name, &backend.ctx);
+    let mut kept = Renderers::default();
     for i in [0, 1] {
         let view = HEAD_VIEWS[i].0;
         for method in GPU_METHODS {
             let config = MethodConfig::default_for(method);
-            let (auto, _, resolved) = head_psnr(ctx, config, i, &steps, 0.0625);
+            let (auto, _, resolved) = head_psnr(ctx, &mut kept, config, i, &steps, 0.0625);
             let off = head_psnr(
                 ctx,
+                &mut kept,
                 config.with_early_termination(volslice::scene::optics::Termination::Off),
                 i,
                 &steps,
@@ -286,6 +292,10 @@ fn the_lecture_sampling_claims_show_along_the_axis(backend: &Backend) {
 fn runs_of_slices_per_fragment_change_only_rounding(backend: &Backend) {
     let p = Phantom::Ct;
     let volume = Arc::new(p.volume(32).unwrap());
+    // One transfer function for every scene: its clones share a version, so a kept renderer
+    // keeps what it derived from it (the pre-integration table of a view, a second or so on
+    // the CPU, is rebuilt only where the view changes the slab lengths).
+    let tf = p.transfer_function();
     let cameras = [
         ("ortho", Camera::orbit(30.0, 20.0)),
         (
@@ -301,21 +311,24 @@ fn runs_of_slices_per_fragment_change_only_rounding(backend: &Backend) {
     ];
     let spec = FrameSpec::new(48, 40);
     let (backend, ctx) = (backend.name, &backend.ctx);
+    // One renderer per method and run length, kept across the views and shading (a renderer's
+    // first frame compiles its pipelines, most of a second on the CPU drivers).
+    let mut kept = Renderers::default();
     for method in [Method::AxisAligned, Method::ViewAligned] {
         for (name, cam) in &cameras {
             for shaded in [false, true] {
-                let scene = Scene::new(volume.clone(), p.transfer_function())
+                let scene = Scene::new(volume.clone(), tf.clone())
                     .with_camera(*cam)
                     .with_light(shaded.then(volslice::Light::default));
-                let image = |k: Option<u32>| {
+                let mut image = |k: Option<u32>| {
                     // Rounding alone: culling's bounded error (tests/rendering/skipping.rs) would move
                     // with the check points, which depend on the run length.
-                    let mut r = MethodConfig::default_for(method)
+                    let config = MethodConfig::default_for(method)
                         .with_slices_per_pass(k)
-                        .with_early_termination(None)
-                        .renderer(Some(ctx))
-                        .unwrap();
-                    r.render(&scene, &spec).unwrap()
+                        .with_early_termination(None);
+                    kept.get(config, || config.renderer(Some(ctx)).unwrap())
+                        .render(&scene, &spec)
+                        .unwrap()
                 };
                 let one = image(Some(1));
                 let what = format!(

@@ -186,6 +186,49 @@ fn slicers_match_the_preintegrated_reference(b: &Backend) {
     }
 }
 
+/// One view of [`slicer_matches_the_preintegrated_reference`]: the scene's name, the view's,
+/// the step, the scene and its frame, and the CPU reference pre-integrated and post-classified.
+struct SlicerCase {
+    name: &'static str,
+    view: &'static str,
+    s: f64,
+    scene: Scene,
+    spec: FrameSpec,
+    pre: Image,
+    post: Image,
+}
+
+/// The cases of [`slicer_matches_the_preintegrated_reference`]: every scene of [`scenes`] at
+/// every view of `cameras` at steps 0.5 and 1.5, with both references. They depend on neither
+/// the slicer nor the backend, so they are rendered once per binary and shared by both
+/// slicers and both backends' trials (each rendered them twice, once per slicer, before).
+fn slicer_cases() -> &'static [SlicerCase] {
+    static CASES: std::sync::OnceLock<Vec<SlicerCase>> = std::sync::OnceLock::new();
+    CASES.get_or_init(|| {
+        let mut cases = Vec::new();
+        for (name, scene) in scenes() {
+            for (view, cam) in cameras(scene.volume().bounding_radius()) {
+                let scene = scene.clone().with_camera(cam);
+                for s in [0.5, 1.5] {
+                    let spec = FrameSpec::new(24, 24).with_sample_distance(s);
+                    let pre = reference(&scene, &spec, PRE);
+                    let post = reference(&scene, &spec, Classification::PostClassified);
+                    cases.push(SlicerCase {
+                        name,
+                        view,
+                        s,
+                        scene: scene.clone(),
+                        spec,
+                        pre,
+                        post,
+                    });
+                }
+            }
+        }
+        cases
+    })
+}
+
 /// The scenes and bounds the post-classified slicers are held to (tests/rendering/axis_aligned.rs,
 /// tests/rendering/view_aligned.rs), with pre-integration on both sides.
 fn slicers_meet_the_post_classified_bounds(b: &Backend) {
@@ -222,8 +265,9 @@ fn slicers_meet_the_post_classified_bounds(b: &Backend) {
         .renderer(Some(ctx))
         .unwrap();
     let volume = std::sync::Arc::new(Phantom::Sphere.volume(32).unwrap());
+    let tf = Phantom::Sphere.transfer_function();
     for (label, cam, light) in crate::common::fixtures::view_aligned_views() {
-        let scene = Scene::new(volume.clone(), Phantom::Sphere.transfer_function())
+        let scene = Scene::new(volume.clone(), tf.clone())
             .with_camera(cam)
             .with_light(light);
         for s in [1.0, 0.5, 0.25] {
@@ -281,48 +325,43 @@ fn slicer_matches_the_preintegrated_reference(b: &Backend, method: Method) {
     let mut pre = slicer(PRE);
     let mut post = slicer(Classification::PostClassified);
     let floor = tolerance(Method::Raycast, format, Metric::AgainstReference);
-    for (name, scene) in scenes() {
-        for (view, cam) in cameras(scene.volume().bounding_radius()) {
-            let scene = scene.clone().with_camera(cam);
-            for s in [0.5, 1.5] {
-                let spec = FrameSpec::new(24, 24).with_sample_distance(s);
-                let d_pre = crate::common::diff(
-                    &pre.render(&scene, &spec).unwrap().image,
-                    &reference(&scene, &spec, PRE),
-                );
-                let d_post = crate::common::diff(
-                    &post.render(&scene, &spec).unwrap().image,
-                    &reference(&scene, &spec, Classification::PostClassified),
-                );
-                note!(
-                    "{} {method:?} {name} {view} s={s}: pre max {:.2e} mean {:.1e}; post max {:.2e} mean {:.1e}",
-                    b.name,
-                    d_pre.max,
-                    d_pre.mean,
-                    d_post.max,
-                    d_post.mean
-                );
-                // A net over many views and scenes (the bounds of post-classification are
-                // checked on their own scenes by slicers_meet_the_post_classified_bounds):
-                // the slicers' samples and the reference's segment midpoints are different
-                // lattices except head-on at a step that divides the box, and both
-                // classifications differ from their reference by that. Measured: pre-integrated
-                // max at most 2.3x the post-classified one (a shaded camera inside the volume,
-                // one pixel), means at most 1.9x; where the lattices coincide, the table's
-                // resolution, at most 1.2e-3, under the ray caster's bound.
-                let max = (3.0 * d_post.max).max(floor.max);
-                let mean = 2.0 * d_post.mean + 1e-4;
-                assert!(
-                    d_pre.max <= max && d_pre.mean <= mean,
-                    "{method:?} {name} {view} s={s}: pre-integrated max {} mean {} against post-classified \
-                     max {} mean {}",
-                    d_pre.max,
-                    d_pre.mean,
-                    d_post.max,
-                    d_post.mean
-                );
-            }
-        }
+    for case in slicer_cases() {
+        let SlicerCase {
+            name,
+            view,
+            s,
+            scene,
+            spec,
+            ..
+        } = case;
+        let d_pre = crate::common::diff(&pre.render(scene, spec).unwrap().image, &case.pre);
+        let d_post = crate::common::diff(&post.render(scene, spec).unwrap().image, &case.post);
+        note!(
+            "{} {method:?} {name} {view} s={s}: pre max {:.2e} mean {:.1e}; post max {:.2e} mean {:.1e}",
+            b.name,
+            d_pre.max,
+            d_pre.mean,
+            d_post.max,
+            d_post.mean
+        );
+        // A net over many views and scenes (the bounds of post-classification are checked on
+        // their own scenes by slicers_meet_the_post_classified_bounds): the slicers' samples
+        // and the reference's segment midpoints are different lattices except head-on at a
+        // step that divides the box, and both classifications differ from their reference by
+        // that. Measured: pre-integrated max at most 2.3x the post-classified one (a shaded
+        // camera inside the volume, one pixel), means at most 1.9x; where the lattices
+        // coincide, the table's resolution, at most 1.2e-3, under the ray caster's bound.
+        let max = (3.0 * d_post.max).max(floor.max);
+        let mean = 2.0 * d_post.mean + 1e-4;
+        assert!(
+            d_pre.max <= max && d_pre.mean <= mean,
+            "{method:?} {name} {view} s={s}: pre-integrated max {} mean {} against post-classified \
+             max {} mean {}",
+            d_pre.max,
+            d_pre.mean,
+            d_post.max,
+            d_post.mean
+        );
     }
 }
 

@@ -3,6 +3,7 @@
 use crate::common::fixtures::{accurate_raycast, cameras, data_path, ANISO_VOX};
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
 use crate::common::tolerance::{comparison_format, tolerance, Bound, Metric};
+use crate::common::Renderers;
 
 use std::sync::Arc;
 
@@ -40,13 +41,21 @@ fn raycaster(ctx: &GpuContext, options: RaycastOptions) -> RaycastRenderer {
     RaycastRenderer::new(ctx, options).unwrap()
 }
 
-/// Renders `scene` with the reference and on `backend`, and checks the error.
-fn check_against_reference(backend: &Backend, label: &str, scene: &Scene, spec: &FrameSpec) {
+/// Renders `scene` with the reference and on `backend`, and checks the error. The ray caster
+/// is the one kept in `kept` (the trials keep it across their scenes: its first frame
+/// compiles its pipelines, most of a second on the CPU drivers).
+fn check_against_reference(
+    backend: &Backend,
+    kept: &mut Renderers,
+    label: &str,
+    scene: &Scene,
+    spec: &FrameSpec,
+) {
     let (name, ctx) = (backend.name, &backend.ctx);
     let reference = ReferenceRenderer::new().render(scene, spec).unwrap().image;
     let (options, tol) = accurate(ctx);
     let format = options.format;
-    let mut rc = raycaster(ctx, options);
+    let rc = kept.get(options, || Box::new(raycaster(ctx, options)));
     let got = rc.render(scene, spec).unwrap().image;
     let (err, at) = max_diff(&got, &reference);
     note!(
@@ -66,14 +75,17 @@ fn check_against_reference(backend: &Backend, label: &str, scene: &Scene, spec: 
 
 fn matches_reference_on_phantoms(backend: &Backend) {
     let n = 32;
+    let mut kept = Renderers::default();
     for p in Phantom::ALL {
         let volume = Arc::new(p.volume(n).unwrap());
         let radius = volume.bounding_radius();
+        let tf = p.transfer_function();
         for (label, cam) in cameras(radius) {
-            let scene = Scene::new(volume.clone(), p.transfer_function()).with_camera(cam);
+            let scene = Scene::new(volume.clone(), tf.clone()).with_camera(cam);
             // A quarter voxel; 40 x 30 so that aspect and row padding are exercised.
             let spec = FrameSpec::new(40, 30).with_sample_distance(0.25);
-            check_against_reference(backend, &format!("{p} {label}"), &scene, &spec);
+            let label = format!("{p} {label}");
+            check_against_reference(backend, &mut kept, &label, &scene, &spec);
         }
     }
 }
@@ -83,15 +95,18 @@ fn matches_reference_with_shading(backend: &Backend) {
     // so gradients are not dominated by half-float noise where the field is flat (the f32
     // sphere's core measured 1e-2 on GL: shading amplifies noise in near-zero gradients).
     let n = 32;
+    let mut kept = Renderers::default();
     for p in [Phantom::Sphere, Phantom::MarschnerLobb, Phantom::Ct] {
         let volume = Arc::new(p.volume_u8(n).unwrap());
         let radius = volume.bounding_radius();
+        let tf = p.transfer_function_u8(n).unwrap();
         for (label, cam) in cameras(radius).into_iter().skip(1).step_by(2) {
-            let scene = Scene::new(volume.clone(), p.transfer_function_u8(n).unwrap())
+            let scene = Scene::new(volume.clone(), tf.clone())
                 .with_camera(cam)
                 .with_light(Some(Light::default()));
             let spec = FrameSpec::new(32, 32).with_sample_distance(0.25);
-            check_against_reference(backend, &format!("{p} shaded {label}"), &scene, &spec);
+            let label = format!("{p} shaded {label}");
+            check_against_reference(backend, &mut kept, &label, &scene, &spec);
         }
     }
 }
@@ -104,6 +119,7 @@ fn matches_reference_on_real_data(backend: &Backend) {
     let tf = TransferFunction::ramp(lo + 0.15 * (hi - lo), hi, 0.3).unwrap();
     let radius = volume.bounding_radius();
     let h = 0.25 * volume.min_spacing();
+    let mut kept = Renderers::default();
     for (label, cam) in cameras(radius) {
         for light in [None, Some(Light::default())] {
             let scene = Scene::new(volume.clone(), tf.clone())
@@ -111,7 +127,7 @@ fn matches_reference_on_real_data(backend: &Backend) {
                 .with_light(light);
             let spec = FrameSpec::new(36, 36).with_sample_distance(h);
             let label = format!("aniso_vox {label} shaded={}", light.is_some());
-            check_against_reference(backend, &label, &scene, &spec);
+            check_against_reference(backend, &mut kept, &label, &scene, &spec);
         }
     }
 }
@@ -234,40 +250,62 @@ fn empty_space_skipping_is_exact_on_a_label_map(backend: &Backend) {
     assert!(d <= 1e-6, "{name}: {d} at {at}");
 }
 
+/// Skipping on against off at three brick sizes, on three phantoms, at every view of
+/// `cameras`, shaded at every other view and jittered at every third (so that each of the four
+/// combinations of shading and jitter occurs). The renderers are kept per options across the
+/// phantoms and views (a renderer's first frame compiles its pipelines, most of a second on the
+/// CPU drivers; its later frames take milliseconds), and the full march is rendered once per
+/// view for the three brick sizes it is compared with.
 fn empty_space_skipping_leaves_the_image_unchanged(backend: &Backend) {
     let test = "empty_space_skipping_leaves_the_image_unchanged";
     let n = 32;
     let (name, ctx) = (backend.name, &backend.ctx);
     let (format, _) = exact_format(ctx);
+    let mut kept = Renderers::default();
+    let bricks = [4, 5, 8];
     for p in [Phantom::Sphere, Phantom::MarschnerLobb, Phantom::Ct] {
         let volume = Arc::new(p.volume(n).unwrap());
         let radius = volume.bounding_radius();
         let mut most_empty = 0;
-        for brick in [4, 5, 8] {
+        let mut occupancy = Vec::new();
+        for brick in bricks {
             let grid = BrickGrid::new(&volume, VolumeFormat::R16Float, brick).unwrap();
             let occ = grid.occupancy(&p.transfer_function(), volume.value_range());
             let empty = occ.iter().filter(|&&o| o == 0).count();
             most_empty = most_empty.max(empty);
-            for (i, (label, cam)) in cameras(radius).into_iter().enumerate() {
-                let light = (i % 2 == 1).then(Light::default);
-                let jitter = i % 3 == 2;
-                let scene = Scene::new(volume.clone(), p.transfer_function())
-                    .with_camera(cam)
-                    .with_light(light);
-                let spec = FrameSpec::new(32, 24).with_sample_distance(0.4);
-                let mut off = options(format, false, None);
-                off.jitter = jitter;
+            occupancy.push((empty, occ.len()));
+        }
+        // One transfer function (its clones share a version): a kept renderer keeps what it
+        // derived from it.
+        let tf = p.transfer_function();
+        for (i, (label, cam)) in cameras(radius).into_iter().enumerate() {
+            let light = (i % 2 == 1).then(Light::default);
+            let jitter = i % 3 == 2;
+            let scene = Scene::new(volume.clone(), tf.clone())
+                .with_camera(cam)
+                .with_light(light);
+            let spec = FrameSpec::new(32, 24).with_sample_distance(0.4);
+            let mut off = options(format, false, None);
+            off.jitter = jitter;
+            let a = kept
+                .get(off, || Box::new(raycaster(ctx, off)))
+                .render(&scene, &spec)
+                .unwrap()
+                .image;
+            for (brick, (empty, total)) in bricks.into_iter().zip(&occupancy) {
                 let on = RaycastOptions {
                     empty_space_skipping: true,
                     brick_size: brick,
                     ..off
                 };
-                let a = raycaster(ctx, off).render(&scene, &spec).unwrap().image;
-                let b = raycaster(ctx, on).render(&scene, &spec).unwrap().image;
+                let b = kept
+                    .get(on, || Box::new(raycaster(ctx, on)))
+                    .render(&scene, &spec)
+                    .unwrap()
+                    .image;
                 let (d, at) = max_diff(&a, &b);
                 note!(
-                    "{test}: {name}: {p} brick {brick} ({empty}/{} empty) {label} shaded={} jitter={jitter}: max diff {d:.1e}",
-                    occ.len(),
+                    "{test}: {name}: {p} brick {brick} ({empty}/{total} empty) {label} shaded={} jitter={jitter}: max diff {d:.1e}",
                     light.is_some()
                 );
                 // The samples taken are bit for bit those of the full march and the
@@ -401,13 +439,21 @@ fn empty_space_leaps_are_exact_on_the_label_map_phantom(backend: &Backend) {
     let volume = Arc::new(p.volume(64).unwrap());
     let radius = volume.bounding_radius();
     let mut visible = 0usize;
+    // One renderer per options, kept across views and steps (its first frame compiles), and
+    // one transfer function (its clones share a version: a renderer keeps what it derived).
+    let mut kept = Renderers::default();
+    let tf = p.transfer_function();
     for (i, (label, cam)) in cameras(radius).into_iter().enumerate() {
-        let scene = Scene::new(volume.clone(), p.transfer_function()).with_camera(cam);
+        let scene = Scene::new(volume.clone(), tf.clone()).with_camera(cam);
         for h in [0.5, 1.0] {
             let spec = FrameSpec::new(40, 32).with_sample_distance(h);
             let mut off = options(format, false, None);
             off.jitter = i % 2 == 1;
-            let full = raycaster(ctx, off).render(&scene, &spec).unwrap().image;
+            let full = kept
+                .get(off, || Box::new(raycaster(ctx, off)))
+                .render(&scene, &spec)
+                .unwrap()
+                .image;
             visible += full.pixels().iter().filter(|p| p[3] > 0.05).count();
             for brick in [4, 8] {
                 for leap in [MAX_SKIP_DISTANCE, 1] {
@@ -417,7 +463,11 @@ fn empty_space_leaps_are_exact_on_the_label_map_phantom(backend: &Backend) {
                         max_skip_distance: leap,
                         ..off
                     };
-                    let got = raycaster(ctx, on).render(&scene, &spec).unwrap().image;
+                    let got = kept
+                        .get(on, || Box::new(raycaster(ctx, on)))
+                        .render(&scene, &spec)
+                        .unwrap()
+                        .image;
                     let (d, at) = max_diff(&full, &got);
                     note!(
                         "{test}: {name}: {label} h={h} jitter={} brick {brick} leaps <= {leap}: max diff {d:.1e}",
@@ -442,26 +492,41 @@ fn early_termination_stays_within_its_bound(backend: &Backend) {
     let n = 32;
     let (name, ctx) = (backend.name, &backend.ctx);
     let (format, eps) = exact_format(ctx);
+    // One renderer per options, kept across phantoms, lights, thresholds and views (its first
+    // frame compiles); the full march of each view is rendered once for the three thresholds.
+    let mut kept = Renderers::default();
+    let spec = FrameSpec::new(32, 24).with_sample_distance(0.5);
     for p in [Phantom::Sphere, Phantom::Ct] {
         let volume = Arc::new(p.volume(n).unwrap());
         let radius = volume.bounding_radius();
+        let tf = p.transfer_function();
         for light in [None, Some(Light::default())] {
             // Brightest emission behind the stop: TF colours are at most 1; the headlight
             // scales by ambient + diffuse and adds specular.
             let c_max = light.map_or(1.0, |l| (l.ambient + l.diffuse + l.specular) as f32);
-            for threshold in [0.5f32, 0.9, 0.99] {
-                let mut changed = 0.0f32;
-                for (label, cam) in cameras(radius).into_iter().step_by(2) {
-                    let scene = Scene::new(volume.clone(), p.transfer_function())
+            let views: Vec<(&str, Scene, Image)> = cameras(radius)
+                .into_iter()
+                .step_by(2)
+                .map(|(label, cam)| {
+                    let scene = Scene::new(volume.clone(), tf.clone())
                         .with_camera(cam)
                         .with_light(light);
-                    let spec = FrameSpec::new(32, 24).with_sample_distance(0.5);
-                    let full = raycaster(ctx, options(format, false, None))
+                    let o = options(format, false, None);
+                    let full = kept
+                        .get(o, || Box::new(raycaster(ctx, o)))
                         .render(&scene, &spec)
                         .unwrap()
                         .image;
-                    let cut = raycaster(ctx, options(format, true, Some(threshold)))
-                        .render(&scene, &spec)
+                    (label, scene, full)
+                })
+                .collect();
+            for threshold in [0.5f32, 0.9, 0.99] {
+                let mut changed = 0.0f32;
+                for (label, scene, full) in &views {
+                    let o = options(format, true, Some(threshold));
+                    let cut = kept
+                        .get(o, || Box::new(raycaster(ctx, o)))
+                        .render(scene, &spec)
                         .unwrap()
                         .image;
                     let mut worst_ratio = 0.0f32;

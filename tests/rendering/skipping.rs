@@ -194,23 +194,27 @@ fn culling_stays_within_its_bound(backend: &Backend) {
     let spec = FrameSpec::new(40, 32).with_sample_distance(0.03);
     let volume = Arc::new(Phantom::Ct.volume(32).unwrap());
     let radius = volume.bounding_radius();
+    // One transfer function (its clones share a version: a kept renderer keeps what it
+    // derived from it).
+    let tf = Phantom::Ct.transfer_function();
     let (mut stopped, mut changed) = (0usize, 0usize);
-    for t in [0.9f32, 0.99] {
-        for (view, cam) in cameras(radius) {
-            let scene =
-                Scene::new(volume.clone(), Phantom::Ct.transfer_function()).with_camera(cam);
-            for method in [Method::ViewAligned, Method::AxisAligned] {
-                for skipping in [false, true] {
-                    let full = Cull {
-                        skipping,
-                        termination: Some(1.0),
-                        ..NONE
-                    };
+    for (view, cam) in cameras(radius) {
+        let scene = Scene::new(volume.clone(), tf.clone()).with_camera(cam);
+        for method in [Method::ViewAligned, Method::AxisAligned] {
+            for skipping in [false, true] {
+                let full = Cull {
+                    skipping,
+                    termination: Some(1.0),
+                    ..NONE
+                };
+                // The full composite once for both thresholds (the same renderer, scene and
+                // spec: the same image).
+                let a = render(&mut kept, ctx, method, full, &scene, &spec);
+                for t in [0.9f32, 0.99] {
                     let culled = Cull {
                         termination: Some(t),
                         ..full
                     };
-                    let a = render(&mut kept, ctx, method, full, &scene, &spec);
                     let b = render(&mut kept, ctx, method, culled, &scene, &spec);
                     let (d, at) = max_diff(&a, &b);
                     let opaque = a.pixels().iter().filter(|p| p[3] >= t).count();

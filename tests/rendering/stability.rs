@@ -9,6 +9,7 @@
 use crate::common::fixtures::{constant_volume, one_point_tf};
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
 use crate::common::tolerance::{comparison_format, tolerance, Metric};
+use crate::common::Renderers;
 
 use std::io::Write;
 
@@ -29,43 +30,45 @@ use volslice::{
 
 const SIZE: u32 = 32;
 
-/// The GPU methods, image-changing optimisations off.
-fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
+/// The GPU methods' names, in the order of the bounds (raycast, axis, view).
+const METHODS: [&str; 3] = ["raycast", "axis", "view"];
+
+/// The GPU method `name` (one of [`METHODS`]), image-changing optimisations off.
+fn renderer(ctx: &GpuContext, name: &str) -> Box<dyn Renderer> {
     let format = comparison_format(ctx);
-    vec![
-        (
-            "raycast",
-            Box::new(RaycastRenderer::new(ctx, RaycastOptions::reference(format)).unwrap()),
+    match name {
+        "raycast" => {
+            Box::new(RaycastRenderer::new(ctx, RaycastOptions::reference(format)).unwrap())
+        }
+        "axis" => Box::new(
+            AxisAlignedRenderer::new(
+                ctx,
+                AxisAlignedOptions {
+                    format: format.into(),
+                    early_termination: volslice::scene::optics::Termination::Off,
+                    ..Default::default()
+                },
+            )
+            .unwrap(),
         ),
-        (
-            "axis",
-            Box::new(
-                AxisAlignedRenderer::new(
-                    ctx,
-                    AxisAlignedOptions {
-                        format: format.into(),
-                        early_termination: volslice::scene::optics::Termination::Off,
-                        ..Default::default()
-                    },
-                )
-                .unwrap(),
-            ),
+        "view" => Box::new(
+            ViewAlignedRenderer::new(
+                ctx,
+                ViewAlignedOptions {
+                    format: format.into(),
+                    early_termination: volslice::scene::optics::Termination::Off,
+                    ..Default::default()
+                },
+            )
+            .unwrap(),
         ),
-        (
-            "view",
-            Box::new(
-                ViewAlignedRenderer::new(
-                    ctx,
-                    ViewAlignedOptions {
-                        format: format.into(),
-                        early_termination: volslice::scene::optics::Termination::Off,
-                        ..Default::default()
-                    },
-                )
-                .unwrap(),
-            ),
-        ),
-    ]
+        _ => unreachable!("{name} is not one of {METHODS:?}"),
+    }
+}
+
+/// The GPU methods, image-changing optimisations off, each a fresh renderer.
+fn renderers(ctx: &GpuContext) -> Vec<(&'static str, Box<dyn Renderer>)> {
+    METHODS.map(|name| (name, renderer(ctx, name))).into()
 }
 
 /// No NaN, no infinity, alpha in [0, 1] (a hair above 1 allowed for rounding), colour >= 0.
@@ -89,9 +92,13 @@ fn max_diff(a: &Image, b: &Image) -> f64 {
 
 /// One extreme case: the reference and every GPU method on `backend`, each sane and within
 /// `bound` (per method: raycast, axis, view) of the reference at the same sample distance.
-/// Returns the printed rows.
+/// Returns the printed rows. The methods' renderers are kept in `kept` from case to case of a
+/// trial, as a viewer keeps its renderer when the volume, camera or step changes: on the CPU
+/// drivers a renderer's first frame compiles its pipelines (most of a second each), its later
+/// frames take milliseconds; the first case of each trial is a fresh renderer's first frame.
 fn case(
     backend: &Backend,
+    kept: &mut Renderers,
     label: &str,
     scene: &Scene,
     spec: &FrameSpec,
@@ -111,8 +118,9 @@ fn case(
         let slices = 2.0 * scene.volume().bounding_radius() / spec.sample_distance(scene).unwrap();
         tolerance(Method::ViewAligned, format, Metric::Blending { slices }).max + 4e-3
     };
-    for (i, (name, mut r)) in renderers(ctx).into_iter().enumerate() {
-        let frame = r
+    for (i, name) in METHODS.into_iter().enumerate() {
+        let frame = kept
+            .get(name, || renderer(ctx, name))
             .render(scene, spec)
             .unwrap_or_else(|e| panic!("{label}: {backend} {name}: {e}"));
         sane(&frame.image).unwrap_or_else(|e| panic!("{label}: {backend} {name}: {e}"));
@@ -158,6 +166,7 @@ const ORDINARY: [f64; 3] = [1e-4, 2e-2, 1.5e-2];
 
 fn extreme_transfer_functions(backend: &Backend) {
     let test = "extreme_transfer_functions";
+    let mut kept = Renderers::default();
     let sphere = std::sync::Arc::new(Phantom::Sphere.volume(16).unwrap());
     let spec = FrameSpec::new(SIZE, SIZE);
     let mut out = format!("{test}: sphere 16^3, 30/20 ortho, s = 0.5\n");
@@ -191,13 +200,14 @@ fn extreme_transfer_functions(backend: &Backend) {
         ),
     ] {
         let scene = Scene::new(sphere.clone(), tf).with_camera(Camera::orbit(30.0, 20.0));
-        out += &case(backend, label, &scene, &spec, bound);
+        out += &case(backend, &mut kept, label, &scene, &spec, bound);
     }
     note!("{}", out.trim_end());
 }
 
 fn extreme_slice_counts_and_views(backend: &Backend) {
     let test = "extreme_slice_counts_and_views";
+    let mut kept = Renderers::default();
     let p = Phantom::Sphere;
     let volume = std::sync::Arc::new(p.volume(16).unwrap());
     let diag = 2.0 * volume.bounding_radius();
@@ -272,7 +282,7 @@ fn extreme_slice_counts_and_views(backend: &Backend) {
     ] {
         let scene = base.clone().with_camera(cam);
         let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(s);
-        out += &case(backend, label, &scene, &spec, bound);
+        out += &case(backend, &mut kept, label, &scene, &spec, bound);
     }
     note!("{}", out.trim_end());
 }
@@ -334,6 +344,7 @@ fn orthographic_eye_far_away(backend: &Backend) {
 
 fn degenerate_volumes(backend: &Backend) {
     let test = "degenerate_volumes";
+    let mut kept = Renderers::default();
     let mut out = format!("{test}\n");
     let ramp = |dims: [u32; 3]| {
         let n: usize = dims.iter().map(|&d| d as usize).product();
@@ -391,7 +402,14 @@ fn degenerate_volumes(backend: &Backend) {
             // of four pixels: the reference's rays miss them. The rasteriser (8 sub-pixel bits)
             // used to cover one with the axis-aligned quad (0.994 at pixel (15, 15)); the
             // slice shader now discards fragments outside the box, so the general bound holds.
-            out += &case(backend, &l, &scene, &FrameSpec::new(SIZE, SIZE), bound);
+            out += &case(
+                backend,
+                &mut kept,
+                &l,
+                &scene,
+                &FrameSpec::new(SIZE, SIZE),
+                bound,
+            );
         }
     }
     // A sample distance beyond the box's depth along the view: view-aligned slicing used to
@@ -404,6 +422,7 @@ fn degenerate_volumes(backend: &Backend) {
     let spec = FrameSpec::new(SIZE, SIZE).with_sample_distance(4.0);
     out += &case(
         backend,
+        &mut kept,
         "32x32x1 at 0/0, step 4 voxels",
         &scene,
         &spec,
@@ -414,6 +433,7 @@ fn degenerate_volumes(backend: &Backend) {
 
 fn camera_inside_and_on_the_surface(backend: &Backend) {
     let test = "camera_inside_and_on_the_surface";
+    let mut kept = Renderers::default();
     let p = Phantom::Sphere;
     let volume = std::sync::Arc::new(p.volume(16).unwrap());
     let r = volume.bounding_radius();
@@ -466,7 +486,14 @@ fn camera_inside_and_on_the_surface(backend: &Backend) {
         ),
     ] {
         let scene = base.clone().with_camera(cam);
-        out += &case(backend, label, &scene, &FrameSpec::new(SIZE, SIZE), inside);
+        out += &case(
+            backend,
+            &mut kept,
+            label,
+            &scene,
+            &FrameSpec::new(SIZE, SIZE),
+            inside,
+        );
     }
     note!("{}", out.trim_end());
 }
@@ -573,6 +600,7 @@ fn wgsl_opacity_form_on_a_constant_box(backend: &Backend) {
     let test = "wgsl_opacity_form_on_a_constant_box";
     let mut out = format!("{test}: 16^3 box seen along z (L = 16, d0 = 1), s = 0.5: relative alpha error at the centre pixel\n");
     let (backend, ctx) = (backend.name, &backend.ctx);
+    let mut kept = Renderers::default();
     for a in [1e-7, 1e-5, 1e-3, 0.1, 0.9] {
         let scene = Scene::new(
             constant_volume([16; 3], 0.5),
@@ -590,8 +618,12 @@ fn wgsl_opacity_form_on_a_constant_box(backend: &Backend) {
         // The image holds f32.
         assert!(rel(&reference) < 1e-7);
         let format = comparison_format(ctx);
-        for (name, mut r) in renderers(ctx) {
-            let img = r.render(&scene, &spec).unwrap().image;
+        for name in METHODS {
+            let img = kept
+                .get(name, || renderer(ctx, name))
+                .render(&scene, &spec)
+                .unwrap()
+                .image;
             sane(&img).unwrap();
             let e = rel(&img);
             out += &format!(" {name} {e:.1e}");
