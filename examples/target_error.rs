@@ -23,10 +23,9 @@ use std::time::Instant;
 use volslice::gpu::GpuContext;
 use volslice::measure::estimate::rms_difference;
 use volslice::measure::sweep::{band, narrow_band};
-use volslice::methods::reference::{ReferenceOptions, ReferenceRenderer};
 use volslice::methods::AllOptions;
 use volslice::quality::{termination_for, Chooser, CostModel, CLASSIFICATIONS, METHODS};
-use volslice::scene::classification::{ClassificationChoice, ClassificationDecision};
+use volslice::scene::classification::ClassificationDecision;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Image, Method, Renderer, Scene};
 
@@ -148,14 +147,8 @@ fn main() -> anyhow::Result<()> {
         let voxel = scene.volume().min_spacing();
         for (view, cam) in &cameras {
             let scene = scene.clone().with_camera(*cam);
-            let mut reference = ReferenceRenderer::with_options(ReferenceOptions {
-                classification: ClassificationChoice::Auto,
-                ..ReferenceOptions::default()
-            })?;
             let t0 = Instant::now();
-            let truth = reference
-                .render(&scene, &spec.with_sample_distance(voxel / 16.0))?
-                .image;
+            let truth = volslice::quality::truth(&scene, spec.width, spec.height)?;
             eprintln!(
                 "{label} {view}: reference in {:.1} s",
                 t0.elapsed().as_secs_f64()

@@ -50,7 +50,7 @@ use crate::measure::estimate::{estimate_error, ErrorEstimate, MIN_ORDER};
 use crate::methods::reference::ray_box;
 use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, Method, Renderer, MAX_SAMPLES_PER_RAY};
-use crate::scene::classification::ClassificationDecision;
+use crate::scene::classification::{ClassificationChoice, ClassificationDecision};
 use crate::scene::mode::RenderMode;
 use crate::scene::optics::Termination;
 use crate::scene::phantom::Phantom;
@@ -154,6 +154,32 @@ impl Quality {
     }
 }
 
+/// The methods and classifications a target chooses among, from what the user fixed: `method`
+/// restricts the methods (`None`: every GPU method, [`METHODS`]; never the CPU reference, which
+/// the target is measured against), a fixed `classification` the classifications (`Auto`: both,
+/// [`CLASSIFICATIONS`]). `volslice render` and `compare` and the viewer take theirs from here.
+pub fn candidates(
+    method: Option<Method>,
+    classification: ClassificationChoice,
+) -> Result<(Vec<Method>, Vec<Classification>)> {
+    let methods = match method {
+        None => METHODS.to_vec(),
+        Some(Method::Reference) => {
+            return Err(Error::param(
+                "method",
+                "--method reference with a target: the reference is what the target is \
+                 measured against; choose a GPU method or leave --method out",
+            ))
+        }
+        Some(m) => vec![m],
+    };
+    let classifications = match classification.fixed() {
+        None => CLASSIFICATIONS.to_vec(),
+        Some(c) => vec![c],
+    };
+    Ok((methods, classifications))
+}
+
 /// The early-termination threshold for a target and a step: `1 - T` the largest automatic
 /// level not above `target / 10`, or the step's own automatic level where smaller ([module
 /// docs](self)).
@@ -161,6 +187,53 @@ pub fn termination_for(target: f64, step_voxels: f64) -> f32 {
     let auto = 1.0 - f64::from(Termination::Auto.threshold(step_voxels).unwrap_or(1.0));
     let level = crate::scene::optics::termination_level_at_most(0.1 * target);
     (1.0 - level.min(auto)) as f32
+}
+
+/// The step, in voxels (of the smallest spacing), of the f64 reference a frame's true error
+/// is measured against ([`measure_error`]), the truth of docs/RESULTS.md's measurements of
+/// the target. The reference's own error at that step is not zero: it falls at second order
+/// in the step for smooth fields, more slowly for colour steps (a label map's).
+pub const TRUTH_STEP_VOXELS: f64 = 1.0 / 16.0;
+
+/// The most reference samples, in millions ([`reference_work`]), that `volslice render
+/// --measure-error auto` renders unasked. The CPU reference took 1.4 to 2.9 million samples
+/// per second on this project's 2-core machine (CT phantom 64^3 and the anisotropic MRI volume
+/// at 256x256, other work sharing the cores), so this is about 5 to 12 seconds there.
+pub const CHEAP_REFERENCE_MSAMPLES: f64 = 16.0;
+
+/// The work of the reference [`measure_error`] renders for a `width` x `height` frame of
+/// `scene` (at [`TRUTH_STEP_VOXELS`]).
+pub fn reference_work(scene: &Scene, width: u32, height: u32) -> Result<Work> {
+    Work::of(
+        scene,
+        width,
+        height,
+        TRUTH_STEP_VOXELS * scene.volume().min_spacing(),
+    )
+}
+
+/// The truth a `width` x `height` frame of `scene` is measured against: the CPU f64
+/// reference at [`TRUTH_STEP_VOXELS`], with the classification decided per scene
+/// ([`ClassificationChoice::Auto`](crate::scene::classification::ClassificationChoice::Auto),
+/// as the GPU methods do) and no early termination. `scene` is the scene as the user gave it
+/// (its classification option, not the one a [`Choice`] fixed). Costs [`reference_work`]
+/// samples on the CPU.
+pub fn truth(scene: &Scene, width: u32, height: u32) -> Result<crate::Image> {
+    use crate::methods::reference::{ReferenceOptions, ReferenceRenderer};
+    let mut reference = ReferenceRenderer::with_options(ReferenceOptions {
+        classification: crate::scene::classification::ClassificationChoice::Auto,
+        ..ReferenceOptions::default()
+    })?;
+    let spec = FrameSpec::new(width, height)
+        .with_sample_distance(TRUTH_STEP_VOXELS * scene.volume().min_spacing());
+    Ok(reference.render(scene, &spec)?.image)
+}
+
+/// The true error of `image`, a frame of `scene`: its RMSE (every channel of premultiplied
+/// RGBA) against [`truth`].
+pub fn measure_error(scene: &Scene, image: &crate::Image) -> Result<f64> {
+    let truth = truth(scene, image.width(), image.height())?;
+    Ok(crate::measure::estimate::rms_difference(image, &truth))
 }
 
 /// What one frame of a scene costs: its samples and slices at a step.
@@ -966,6 +1039,27 @@ mod tests {
         );
         assert!(Quality::target_psnr(150.0).is_err());
         assert!(Quality::target_psnr(f64::NAN).is_err());
+    }
+
+    /// The candidates follow what the user fixed; the reference is refused by name.
+    #[test]
+    fn candidates_follow_the_fixed_choices() {
+        let (m, c) = candidates(None, ClassificationChoice::Auto).unwrap();
+        assert_eq!(
+            (m.as_slice(), c.as_slice()),
+            (&METHODS[..], &CLASSIFICATIONS[..])
+        );
+        let (m, c) = candidates(
+            Some(Method::AxisAligned),
+            ClassificationChoice::PostClassified,
+        )
+        .unwrap();
+        assert_eq!(m, [Method::AxisAligned]);
+        assert_eq!(c, [Classification::PostClassified]);
+        let e = candidates(Some(Method::Reference), ClassificationChoice::Auto)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--method reference with a target"), "{e}");
     }
 
     /// Early termination errs by at most a tenth of the target, and never more than the

@@ -16,7 +16,7 @@ fn volslice() -> Command {
 }
 
 /// Every key the stats JSON promises.
-const KEYS: [&str; 23] = [
+const KEYS: [&str; 25] = [
     "method",
     "mode",
     "crop",
@@ -40,6 +40,8 @@ const KEYS: [&str; 23] = [
     "wall_ms",
     "gpu_ms",
     "warm_up_frames",
+    "measured_rmse",
+    "measured_note",
 ];
 
 /// Runs `render` on the sphere phantom at 32x32 with `extra` arguments and returns the stats
@@ -305,6 +307,11 @@ fn bad_frames_and_stats_paths_fail_before_rendering() {
             vec!["--target-error", "1e-3", "--target-psnr", "40"],
             "cannot be used with",
         ),
+        (
+            vec!["--measure-error", "on"],
+            "--measure-error on with --method reference",
+        ),
+        (vec!["--measure-error", "sometimes"], "--measure-error"),
     ] {
         let out = volslice()
             .args(["render", "--method", "reference"])
@@ -357,6 +364,12 @@ fn target_error_chooses_by_the_cached_model(backend: &Backend) {
         let t = &json["target"];
         assert_eq!(t["target_rmse"], 3e-3);
         assert!(t["estimated_rmse"].as_f64().unwrap() <= 3e-3, "{t}");
+        // The reference of a 32x32 frame is cheap: --measure-error auto measured the frame
+        // against it, within the target.
+        assert_eq!(json["measured_note"], "measured", "{json}");
+        let measured = json["measured_rmse"].as_f64().unwrap();
+        assert!(measured > 0.0 && measured <= 3e-3, "{json}");
+        assert!(err.contains("measured RMSE"), "{err}");
         let n = t["candidates"].as_array().unwrap().len();
         assert_eq!(n, if extra.is_empty() { 6 } else { 2 }, "{t}");
         assert_eq!(
@@ -373,6 +386,37 @@ fn target_error_chooses_by_the_cached_model(backend: &Backend) {
             "{t}"
         );
     }
+}
+
+/// `--measure-error`: auto leaves a render without a target unmeasured and says so; on
+/// measures it against the reference at 1/16 voxel (the sphere at the default half voxel
+/// measured 2.5e-4 at 32x32 on both backends; 1e-2 is forty times that); off says
+/// it was off.
+fn measure_error_when_asked(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let name = Some(backend.name);
+    let j = render_stats(dir.path(), name, &["--method", "raycast"]);
+    assert_eq!(j["measured_rmse"], serde_json::Value::Null, "{j}");
+    let note = j["measured_note"].as_str().unwrap();
+    assert!(note.contains("auto measures with a target"), "{j}");
+    let j = render_stats(
+        dir.path(),
+        name,
+        &["--method", "raycast", "--measure-error", "on"],
+    );
+    let e = j["measured_rmse"].as_f64().unwrap();
+    assert!(e > 0.0 && e < 1e-2, "{j}");
+    assert_eq!(j["measured_reference_sample_distance"], 1.0 / 16.0, "{j}");
+    assert!((j["measured_psnr_db"].as_f64().unwrap() + 20.0 * e.log10()).abs() < 1e-9);
+    let j = render_stats(
+        dir.path(),
+        name,
+        &["--method", "raycast", "--measure-error", "off"],
+    );
+    assert_eq!(
+        j["measured_note"], "not measured: --measure-error off",
+        "{j}"
+    );
 }
 
 /// `compare --target-error`: every GPU entry at its own chosen step, measured against the
@@ -644,5 +688,6 @@ pub(crate) fn tests() -> Vec<Test> {
         gpu!(brick_size_bricks_the_volume),
         gpu!(target_error_chooses_by_the_cached_model),
         gpu!(compare_to_a_target),
+        gpu!(measure_error_when_asked),
     ]
 }

@@ -71,10 +71,28 @@ pub(crate) struct RenderArgs {
     /// with it each rank terminates on its own part's opacity (within 1 - T of that).
     #[arg(long)]
     pub(crate) distributed: bool,
+    /// Measure the frame's true error: render the CPU f64 reference at 1/16 voxel (automatic
+    /// classification, no termination) at the same size and report the frame's RMSE against
+    /// it (every channel of premultiplied RGBA) in the log and in --stats (`measured_rmse`).
+    /// auto: with a target, when the reference is cheap (at most 16 million samples, 5 to 12
+    /// seconds on a 2-core machine); on: always (the reference may take minutes); off: never.
+    #[arg(long, value_enum, value_name = "WHEN", default_value_t = MeasureErrorArg::Auto)]
+    pub(crate) measure_error: MeasureErrorArg,
     #[command(flatten)]
     pub(crate) target: TargetArgs,
     #[command(flatten)]
     pub(crate) options: MethodArgs,
+}
+
+/// `--measure-error`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum MeasureErrorArg {
+    /// With a target, when the reference is cheap.
+    Auto,
+    /// Always.
+    On,
+    /// Never.
+    Off,
 }
 
 /// A requested error instead of the method and step (`volslice::quality`).
@@ -160,7 +178,8 @@ pub(crate) type TargetCandidates = (
 
 /// The methods and classifications a target may choose among, from the flags given
 /// (`render` and `compare`): `--method` restricts the methods (never to the reference), a fixed
-/// `--classification` the classifications; `--sample-distance` and a fixed
+/// `--classification` the classifications (`volslice::quality::candidates`, which the viewer
+/// takes its candidates from too); `--sample-distance` and a fixed
 /// `--early-termination` are refused, because the target chooses them.
 pub(crate) fn target_candidates(
     method: Option<&str>,
@@ -171,22 +190,9 @@ pub(crate) fn target_candidates(
         sample_distance.is_none(),
         "--sample-distance with a target: the target chooses the sample distance; give one or the other"
     );
-    let methods = match method {
-        None => volslice::quality::METHODS.to_vec(),
-        Some(m) => {
-            let m: Method = m.parse()?;
-            anyhow::ensure!(
-                m != Method::Reference,
-                "--method reference with a target: the reference is what the target is measured \
-                 against; choose a GPU method or leave --method out"
-            );
-            vec![m]
-        }
-    };
-    let classifications = match o.classification.parse::<ClassificationChoice>()?.fixed() {
-        None => volslice::quality::CLASSIFICATIONS.to_vec(),
-        Some(c) => vec![c],
-    };
+    let method = method.map(str::parse::<Method>).transpose()?;
+    let classification = o.classification.parse::<ClassificationChoice>()?;
+    let (methods, classifications) = volslice::quality::candidates(method, classification)?;
     anyhow::ensure!(
         o.early_termination == "auto",
         "--early-termination {} with a target: the target chooses the threshold (a tenth of \
@@ -448,6 +454,10 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.stats {
         check_stats_path(p)?;
     }
+    anyhow::ensure!(
+        !(a.measure_error == MeasureErrorArg::On && method == Method::Reference && target.is_none()),
+        "--measure-error on with --method reference: the reference is what the error is measured against"
+    );
     let candidates = match target {
         Some(_) => Some(target_candidates(
             a.method.as_deref(),
@@ -457,6 +467,9 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         None => None,
     };
     let mut scene = a.scene.scene()?;
+    // The scene as given, for the reference of --measure-error (a target fixes the
+    // classification of the one rendered).
+    let given = scene.clone();
     eprintln!("scene: {}", SceneArgs::describe(&scene));
     if *scene.mode() != volslice::scene::mode::RenderMode::Composite {
         eprintln!("mode: {}", scene.mode());
@@ -522,6 +535,13 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     }
     volslice::io::output::write_image(&frame.image, &a.out, background)?;
     let m = Measured::of(&timed);
+    let measured = measured_error(
+        a.measure_error,
+        target.is_some(),
+        method,
+        &given,
+        &frame.image,
+    )?;
     // The format the GPU methods stored the volume in (they resolve auto the same way).
     let volume_format = ctx
         .as_ref()
@@ -594,6 +614,11 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "early_termination": s.termination,
             "early_termination_option": a.options.early_termination,
             "target": targeted.as_ref().map(|t| t.json(scene.volume().min_spacing())),
+            "measured_rmse": measured.rmse,
+            "measured_psnr_db": measured.rmse.map(|e| -20.0 * e.log10()),
+            "measured_reference_sample_distance": measured.rmse.map(|_| measured.reference_sample_distance),
+            "measured_reference_ms": measured.reference_ms,
+            "measured_note": measured.note,
             "size": [w, h],
             "out": a.out.display().to_string(),
         });
@@ -602,6 +627,80 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         eprintln!("stats -> {}", path.display());
     }
     Ok(())
+}
+
+/// What `--measure-error` measured.
+struct MeasuredError {
+    /// The frame's RMSE against the reference; `None` where not measured.
+    rmse: Option<f64>,
+    /// The reference's step.
+    reference_sample_distance: f64,
+    /// The reference's wall time.
+    reference_ms: Option<f64>,
+    /// Why it was measured or not.
+    note: String,
+}
+
+/// The true error of `image`, a frame of `scene` (as the user gave it), as `--measure-error`
+/// `when` asks; logged.
+fn measured_error(
+    when: MeasureErrorArg,
+    targeted: bool,
+    method: Method,
+    scene: &volslice::Scene,
+    image: &volslice::Image,
+) -> anyhow::Result<MeasuredError> {
+    use volslice::quality;
+    let work = quality::reference_work(scene, image.width(), image.height())?;
+    let reference_sample_distance = quality::TRUTH_STEP_VOXELS * scene.volume().min_spacing();
+    let skipped = |note: String| MeasuredError {
+        rmse: None,
+        reference_sample_distance,
+        reference_ms: None,
+        note,
+    };
+    if method == Method::Reference {
+        return Ok(skipped("the reference renders the frame".into()));
+    }
+    if *scene.mode() != volslice::scene::mode::RenderMode::Composite {
+        return Ok(skipped(format!(
+            "not measured: the {} mode's reference is not an integral the step converges to",
+            scene.mode()
+        )));
+    }
+    let measure = match when {
+        MeasureErrorArg::Off => false,
+        MeasureErrorArg::On => true,
+        MeasureErrorArg::Auto => targeted && work.msamples <= quality::CHEAP_REFERENCE_MSAMPLES,
+    };
+    if !measure {
+        return Ok(skipped(match when {
+            MeasureErrorArg::Auto if targeted => format!(
+                "not measured: the reference would take {:.0} million samples (auto measures up                  to {:.0}); --measure-error on forces it",
+                work.msamples,
+                quality::CHEAP_REFERENCE_MSAMPLES
+            ),
+            MeasureErrorArg::Auto => {
+                "not measured: auto measures with a target; --measure-error on forces it".into()
+            }
+            _ => "not measured: --measure-error off".into(),
+        }));
+    }
+    let start = std::time::Instant::now();
+    let rmse = quality::measure_error(scene, image)?;
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    eprintln!(
+        "measured RMSE {rmse:.2e} ({:.1} dB) against the f64 reference at {reference_sample_distance:.4} ({:.1} million samples, {:.2} s)",
+        -20.0 * rmse.log10(),
+        work.msamples,
+        ms / 1e3
+    );
+    Ok(MeasuredError {
+        rmse: Some(rmse),
+        reference_sample_distance,
+        reference_ms: Some(ms),
+        note: "measured".into(),
+    })
 }
 
 /// What the timed frames measured, in milliseconds.
