@@ -40,7 +40,9 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use web_time::Instant;
 
 use serde::{Deserialize, Serialize};
 
@@ -236,6 +238,123 @@ pub fn measure_error(scene: &Scene, image: &crate::Image) -> Result<f64> {
     Ok(crate::measure::estimate::rms_difference(image, &truth))
 }
 
+/// When to measure a frame's true error ([`measure`]): `volslice render --measure-error`,
+/// Python's `measure_error=`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MeasureError {
+    /// With a target, where the reference takes at most [`CHEAP_REFERENCE_MSAMPLES`].
+    #[default]
+    Auto,
+    /// Always (a GPU frame in composite mode), whatever the reference costs.
+    On,
+    /// Never.
+    Off,
+}
+
+impl std::str::FromStr for MeasureError {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<MeasureError> {
+        match s {
+            "auto" => Ok(MeasureError::Auto),
+            "on" => Ok(MeasureError::On),
+            "off" => Ok(MeasureError::Off),
+            _ => Err(Error::param(
+                "measure-error",
+                format!("{s:?}; use auto, on or off"),
+            )),
+        }
+    }
+}
+
+/// A frame's measured error ([`measure`]), or why it was not measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measurement {
+    /// The frame's RMSE against [`truth`]; `None` where not measured.
+    pub rmse: Option<f64>,
+    /// The reference's step, world units.
+    pub reference_sample_distance: f64,
+    /// The reference's samples, in millions ([`reference_work`]).
+    pub reference_msamples: f64,
+    /// How long the reference took, where it rendered.
+    pub reference_time: Option<Duration>,
+    /// `"measured"`, or why not.
+    pub note: String,
+}
+
+impl Measurement {
+    /// The PSNR of the measured RMSE over a unit range, dB.
+    pub fn psnr_db(&self) -> Option<f64> {
+        self.rmse.map(|e| -20.0 * e.log10())
+    }
+
+    /// The measurement under the keys `volslice render --stats` writes: `measured_rmse`,
+    /// `measured_psnr_db`, `measured_reference_sample_distance`, `measured_reference_ms`,
+    /// `measured_note`.
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "measured_rmse": self.rmse,
+            "measured_psnr_db": self.psnr_db(),
+            "measured_reference_sample_distance": self.rmse.map(|_| self.reference_sample_distance),
+            "measured_reference_ms": self.reference_time.map(|t| t.as_secs_f64() * 1e3),
+            "measured_note": self.note,
+        })
+    }
+}
+
+/// The true error of `image`, a frame of `scene` (as the user gave it) rendered by `method`,
+/// where `when` asks for it ([`MeasureError`]; `targeted`: the frame was rendered to a
+/// target). The reference itself, and modes other than composite (MIP, isosurfaces: no
+/// integral the step converges to), are not measured; the note says why.
+pub fn measure(
+    when: MeasureError,
+    targeted: bool,
+    method: Method,
+    scene: &Scene,
+    image: &crate::Image,
+) -> Result<Measurement> {
+    let work = reference_work(scene, image.width(), image.height())?;
+    let mut m = Measurement {
+        rmse: None,
+        reference_sample_distance: TRUTH_STEP_VOXELS * scene.volume().min_spacing(),
+        reference_msamples: work.msamples,
+        reference_time: None,
+        note: String::new(),
+    };
+    let cheap = work.msamples <= CHEAP_REFERENCE_MSAMPLES;
+    let why_not = if method == Method::Reference {
+        Some("not measured: the reference renders the frame".to_string())
+    } else if *scene.mode() != RenderMode::Composite {
+        Some(format!(
+            "not measured: the {} mode has no integral the step converges to",
+            scene.mode()
+        ))
+    } else {
+        match when {
+            MeasureError::Off => Some("not measured: measure-error off".into()),
+            MeasureError::On => None,
+            MeasureError::Auto if !targeted => {
+                Some("not measured: auto measures with a target; measure-error on forces it".into())
+            }
+            MeasureError::Auto if !cheap => Some(format!(
+                "not measured: the reference would take {:.0} million samples (auto measures up \
+                 to {CHEAP_REFERENCE_MSAMPLES:.0}); measure-error on forces it",
+                work.msamples
+            )),
+            MeasureError::Auto => None,
+        }
+    };
+    if let Some(why) = why_not {
+        m.note = why;
+        return Ok(m);
+    }
+    let start = Instant::now();
+    m.rmse = Some(measure_error(scene, image)?);
+    m.reference_time = Some(start.elapsed());
+    m.note = "measured".into();
+    Ok(m)
+}
+
 /// What one frame of a scene costs: its samples and slices at a step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Work {
@@ -324,6 +443,25 @@ pub enum ModelSource {
     /// Calibrated now and written to the cache file (`None`: it could not be written, with
     /// the reason).
     Calibrated(Option<PathBuf>, Option<String>),
+}
+
+impl ModelSource {
+    /// Where the model came from, in words for a log: `cached in PATH`, or `calibrated on this
+    /// device in S s` (`took`) and where it was cached or why not.
+    pub fn describe(&self, took: Duration) -> String {
+        match self {
+            ModelSource::Cached(p) => format!("cached in {}", p.display()),
+            ModelSource::Calibrated(p, why) => format!(
+                "calibrated on this device in {:.1} s{}",
+                took.as_secs_f64(),
+                match (p, why) {
+                    (Some(p), _) => format!(", cached in {}", p.display()),
+                    (None, Some(why)) => format!(", not cached: {why}"),
+                    (None, None) => String::new(),
+                }
+            ),
+        }
+    }
 }
 
 impl CostModel {
@@ -609,6 +747,35 @@ pub struct Choice {
 }
 
 impl Choice {
+    /// The choice under the keys of `volslice render --stats`'s `target` object (without
+    /// `cost_model`, which the caller knows): the target, the chosen candidate's estimate and
+    /// predicted time, the probe size and times, and every candidate. `voxel`: the volume's
+    /// smallest spacing, for the steps in voxels.
+    pub fn json(&self, voxel: f64) -> serde_json::Value {
+        let b = self.best();
+        serde_json::json!({
+            "target_rmse": self.target,
+            "target_psnr_db": -20.0 * self.target.log10(),
+            "estimated_rmse": b.estimate.map(|e| e.rmse),
+            "estimated_order": b.estimate.map(|e| e.order),
+            "predicted_ms": b.predicted_ms,
+            "probe_size": [self.probe_size.0, self.probe_size.1],
+            "probe_ms": self.probe_time.as_secs_f64() * 1e3,
+            "choice_ms": self.model_time.as_secs_f64() * 1e3,
+            "candidates": self.candidates.iter().map(|k| serde_json::json!({
+                "method": k.method.name(),
+                "classification": k.classification.name(),
+                "sample_distance": k.sample_distance,
+                "step_voxels": k.sample_distance / voxel,
+                "early_termination": k.termination,
+                "estimated_rmse": k.estimate.map(|e| e.rmse),
+                "predicted_ms": k.predicted_ms,
+                "meets": k.meets,
+                "refused": k.refused,
+            })).collect::<Vec<_>>(),
+        })
+    }
+
     /// The chosen candidate.
     pub fn best(&self) -> &Candidate {
         &self.candidates[self.chosen]

@@ -5,6 +5,11 @@
 //! and a crop (which must cover fewer pixels), on a label map hides a label (fewer pixels
 //! again) and writes a screenshot, which is checked for content.
 //!
+//! With a quality target: a choice of `quality::Chooser` sets the frames' step (times the
+//! interaction factor while moving), classification and termination through `VolumeView`;
+//! `volslice view --target-psnr DB --autotest` checks that its last frame took the step chosen
+//! for the final scene; a bad target is refused before the window opens.
+//!
 //! Run with `cargo test --release --features viewer --test viewer` (or scripts/viewer_test.sh,
 //! which installs Xvfb first); Cargo builds it only with the `viewer` feature.
 
@@ -434,6 +439,8 @@ fn run_autotest(backend: &Backend, dir: &Path, args: &[&str]) -> (String, std::p
         .arg("--autotest")
         .arg(&out)
         .env("WGPU_BACKEND", name)
+        // A quality target's cost model comes from (or goes to) the trial's own cache.
+        .env("VOLSLICE_CACHE_DIR", dir.join("cache"))
         .env("XDG_RUNTIME_DIR", dir)
         .output()
         .unwrap();
@@ -503,14 +510,155 @@ fn label_window_autotest_under_xvfb(backend: &Backend) {
     assert!(lit > 1000, "{lit} lit pixels");
 }
 
+/// A quality target's choice reaches the frames through the viewer's own `VolumeView`: the
+/// chosen step, classification and termination for the selected method (a choice for another
+/// method is not used), the step times the interaction factor while moving. The choice is
+/// `quality::Chooser`'s over the settings' candidates, with the probes' options the frames'.
+fn a_target_choice_sets_the_frames(backend: &Backend) {
+    use volslice::quality::Chooser;
+    use volslice::viewer::Aimed;
+    let volume = Arc::new(Phantom::Sphere.volume(32).unwrap());
+    let scene = Scene::new(volume, Phantom::Sphere.transfer_function())
+        .with_camera(Camera::orbit(35.0, 25.0));
+    let ctx = &backend.ctx;
+    let voxel = scene.volume().min_spacing();
+    let mut view = VolumeView::new(ctx).unwrap();
+    for method in VIEWER_METHODS {
+        let s = Settings {
+            method,
+            target_psnr_db: Some(40.0),
+            ..Settings::default()
+        };
+        let (methods, classifications) = s.aim_candidates(&scene).unwrap();
+        assert_eq!(methods, [method]);
+        let model = common::fixtures::cost_model(ctx, |_, _| false);
+        let mut chooser = Chooser::new(ctx, model, s.options());
+        let target = s.target_rmse().unwrap().unwrap();
+        let choice = chooser
+            .choose(
+                &scene,
+                &volslice::FrameSpec::new(64, 64),
+                target,
+                &methods,
+                &classifications,
+            )
+            .unwrap();
+        let a = Aimed::from_choice(&choice, voxel);
+        assert_eq!(a.method, method);
+        assert!(a.estimated_rmse <= target, "{a:?}");
+        let mut draw = |aimed: Option<&Aimed>, moving: bool| {
+            let mut enc = ctx.device().create_command_encoder(&Default::default());
+            let vf = view
+                .encode_aimed(&scene, &s, aimed, 64, 64, moving, &mut enc)
+                .unwrap();
+            ctx.queue().submit([enc.finish()]);
+            vf
+        };
+        let still = draw(Some(&a), false);
+        let moving = draw(Some(&a), true);
+        note!(
+            "{} {}: {} at {:.3} voxel, termination {}, estimated RMSE {:.2e} (order {:.2}); \
+             moving at {:.3} voxel, error about {:.1e}",
+            backend.name,
+            method.name(),
+            a.classification.name(),
+            a.step_voxels,
+            a.termination,
+            a.estimated_rmse,
+            a.order,
+            moving.sample_distance / voxel,
+            a.relaxed_error(s.interaction_factor)
+        );
+        assert!((still.sample_distance / voxel - a.step_voxels).abs() < 1e-9);
+        assert!(
+            (moving.sample_distance / still.sample_distance - s.interaction_factor).abs() < 1e-12
+        );
+        assert_eq!(
+            s.frame_config(Some(&a)),
+            choice.config(&s.options()),
+            "{}: the frames' options are the probes'",
+            method.name()
+        );
+        // A choice for another method: the explicit step.
+        let other = Aimed {
+            method: VIEWER_METHODS[(VIEWER_METHODS.iter().position(|&m| m == method).unwrap() + 1)
+                % VIEWER_METHODS.len()],
+            ..a
+        };
+        let explicit = draw(Some(&other), false);
+        assert!((explicit.sample_distance / voxel - s.sample_distance_voxels).abs() < 1e-12);
+    }
+}
+
+/// `volslice view --target-psnr` is checked before the scene loads or a window opens: out
+/// of range, not finite, not a number.
+fn view_refuses_a_bad_target() {
+    for (value, needle) in [
+        ("300", "target-psnr"),
+        ("5", "outside"),
+        ("-20", "target-psnr"),
+        ("nan", "not finite"),
+        ("loud", "--target-psnr"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_volslice"))
+            .args(["view", "--phantom", "sphere", "--target-psnr", value])
+            .env("DISPLAY", "")
+            .env("WAYLAND_DISPLAY", "")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{value} succeeded");
+        assert!(err.contains(needle), "{value}: {err}");
+        assert!(!err.contains("panicked"), "{value} panicked: {err}");
+        assert!(
+            !err.contains("volslice view:"),
+            "{value} loaded the scene first: {err}"
+        );
+    }
+}
+
+/// The window self-test with the quality target on (`--target-psnr 40`, the cost model
+/// written to the trial's cache for this adapter so that it does not calibrate where the
+/// viewer picks the same adapter): the viewer fails itself unless the last outcome was made
+/// for the final scene and its last frame took the chosen step.
+fn target_window_autotest_under_xvfb(backend: &Backend) {
+    use volslice::quality::CostModel;
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    std::fs::create_dir_all(&cache).unwrap();
+    let model = common::fixtures::cost_model(&backend.ctx, |_, _| false);
+    std::fs::write(
+        CostModel::cache_file(&cache, &backend.ctx),
+        serde_json::to_vec(&model).unwrap(),
+    )
+    .unwrap();
+    let args = [
+        "--phantom",
+        "ct",
+        "--phantom-size",
+        "48",
+        "--target-psnr",
+        "40",
+    ];
+    let (stdout, out) = run_autotest(backend, dir.path(), &args);
+    assert!(
+        stdout.contains("autotest: target 40.0 dB: view "),
+        "{stdout}"
+    );
+    check_screenshot(&out);
+}
+
 fn main() -> std::process::ExitCode {
     harness::run(vec![
         gpu!(quality_drop_keeps_brightness),
         gpu!(mode_switch_is_live),
+        gpu!(a_target_choice_sets_the_frames),
+        cpu!(view_refuses_a_bad_target),
         gpu!(clip_and_crop_are_live),
         gpu!(labels_are_live),
         cpu!(window_size_suits_the_screen),
         gpu!(window_autotest_under_xvfb),
         gpu!(label_window_autotest_under_xvfb),
+        gpu!(target_window_autotest_under_xvfb),
     ])
 }

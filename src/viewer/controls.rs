@@ -1,6 +1,7 @@
 //! The viewer's state that needs no window: render settings, the orbit trackball, frame times.
 
 use std::collections::VecDeque;
+use std::sync::{Arc, Weak};
 use std::time::Duration;
 
 use glam::DVec3;
@@ -8,6 +9,7 @@ use glam::DVec3;
 use crate::error::{Error, Result};
 use crate::gpu::TargetFormat;
 use crate::methods::{AllOptions, MethodConfig};
+use crate::quality::{Choice, Quality};
 use crate::render::{FrameSpec, Method};
 use crate::scene::camera::{Camera, Projection};
 use crate::scene::classification::ClassificationChoice;
@@ -15,7 +17,9 @@ use crate::scene::clip::ClipPlane;
 use crate::scene::mode::{Isosurface, RenderMode};
 use crate::scene::optics::Light;
 use crate::scene::optics::{OpacityCorrection, Termination};
-use crate::scene::volume::VoxelBox;
+use crate::scene::preintegration::Classification;
+use crate::scene::transfer::TransferFunction;
+use crate::scene::volume::{Volume, VoxelBox};
 use crate::scene::Scene;
 
 /// The GPU methods the viewer offers; the CPU reference is far too slow to be interactive.
@@ -28,8 +32,14 @@ pub struct Settings {
     pub method: Method,
     /// Framebuffer format the volume is composited into.
     pub format: TargetFormat,
-    /// Sample (ray casters) or slice (slicers) distance in units of the smallest voxel spacing.
+    /// Sample (ray casters) or slice (slicers) distance in units of the smallest voxel spacing:
+    /// the step of every frame without a quality target, and where a target is refused.
     pub sample_distance_voxels: f64,
+    /// A quality target as a PSNR in dB over a unit range (RMSE `10^(-dB / 20)` per channel of
+    /// premultiplied RGBA against the f64 reference; `None`, the default: off). While it is
+    /// set, the step, the classification and early termination of the frames are chosen for
+    /// the selected method by `volslice::quality::Chooser` ([`Aimed`], [`AimState`]).
+    pub target_psnr_db: Option<f64>,
     /// Axis-aligned: two-slice interpolation between layers.
     pub interpolation: bool,
     /// Opacity correction for the real distance along each ray (`Auto`), or none (`Off`).
@@ -188,6 +198,7 @@ impl Default for Settings {
             // cannot blend it.
             format: TargetFormat::Rgba32Float,
             sample_distance_voxels: 0.5,
+            target_psnr_db: None,
             interpolation: true,
             opacity_correction: true,
             shading: false,
@@ -227,21 +238,84 @@ impl Settings {
                 format!("{} must be at least 1", self.interaction_factor),
             ));
         }
+        self.target_rmse()?;
         Ok(())
     }
 
-    /// The method and options the renderer is built with (the ones a renderer fixes at
-    /// construction); the rest are the library's defaults.
-    pub fn config(&self) -> MethodConfig {
+    /// The quality target as an RMSE ([`Settings::target_psnr_db`] through
+    /// [`Quality::target_psnr`]; `None` while off). Refused: a PSNR outside the range the
+    /// chooser accepts, or not finite.
+    pub fn target_rmse(&self) -> Result<Option<f64>> {
+        match self.target_psnr_db {
+            None => Ok(None),
+            Some(db) => Ok(Quality::target_psnr(db)?.target()),
+        }
+    }
+
+    /// The methods and classifications a quality target chooses among for `scene`: the
+    /// selected method, and the classifications the setting leaves
+    /// ([`crate::quality::candidates`], as `volslice render --target-psnr --method M` takes
+    /// them) that the scene allows (a label map or an overlay is post-classified only).
+    /// Refused before any probe, with the reason: a mode other than composite, and
+    /// axis-aligned slicing without the two-slice interpolation (its error does not fall with
+    /// the step).
+    pub fn aim_candidates(&self, scene: &Scene) -> Result<(Vec<Method>, Vec<Classification>)> {
+        if self.mode != ViewerMode::Composite {
+            return Err(Error::param(
+                "target-psnr",
+                format!(
+                    "the {} mode has no error to aim at (composite only): the frames take the \
+                     explicit sample distance",
+                    self.mode.name()
+                ),
+            ));
+        }
+        if self.method == Method::AxisAligned && !self.interpolation {
+            return Err(Error::param(
+                "target-psnr",
+                "axis-aligned slicing without two-slice interpolation snaps samples to voxel \
+                 layers: that error does not fall with the step, and a target cannot be aimed \
+                 at; turn the interpolation on",
+            ));
+        }
+        let (methods, mut classifications) =
+            crate::quality::candidates(Some(self.method), self.classification)?;
+        classifications.retain(|&c| crate::scene::labels::check_scene(scene, c.into()).is_ok());
+        if classifications.is_empty() {
+            crate::scene::labels::check_scene(scene, self.classification)?;
+            return Err(Error::param(
+                "classification",
+                "no classification can aim at this scene",
+            ));
+        }
+        Ok((methods, classifications))
+    }
+
+    /// Every method's options as the panel sets them (what a quality target's probes render
+    /// with, `volslice::quality::Chooser`'s base).
+    pub fn options(&self) -> AllOptions {
         let mut o = AllOptions::default();
         o.axis_aligned.interpolation = self.interpolation;
+        for m in VIEWER_METHODS {
+            match self.configure(o.config(m)) {
+                MethodConfig::Reference(r) => o.reference = r,
+                MethodConfig::Raycast(r) => o.raycast = r,
+                MethodConfig::AxisAligned(a) => o.axis_aligned = a,
+                MethodConfig::ViewAligned(v) => o.view_aligned = v,
+            }
+        }
+        o
+    }
+
+    /// `c` with the panel's format, opacity correction, early termination, skipping and
+    /// classification.
+    fn configure(&self, c: MethodConfig) -> MethodConfig {
         let correction = if self.opacity_correction {
             OpacityCorrection::Auto
         } else {
             OpacityCorrection::Off
         };
-        o.config(self.method)
-            .with_format(self.format)
+        c.with_format(self.format)
             .with_opacity_correction(correction)
             .with_early_termination(if self.early_termination {
                 Termination::Auto
@@ -252,10 +326,48 @@ impl Settings {
             .with_classification(self.classification)
     }
 
+    /// The method and options the renderer is built with (the ones a renderer fixes at
+    /// construction); the rest are the library's defaults.
+    pub fn config(&self) -> MethodConfig {
+        self.options().config(self.method)
+    }
+
+    /// The configuration of a frame: [`Settings::config`], with the classification and the
+    /// early termination of `aimed` where it is a choice for the selected method.
+    pub fn frame_config(&self, aimed: Option<&Aimed>) -> MethodConfig {
+        match aimed.filter(|a| a.method == self.method) {
+            None => self.config(),
+            Some(a) => self
+                .config()
+                .with_early_termination(Termination::At(a.termination))
+                .with_classification(a.classification),
+        }
+    }
+
     /// World-unit sample distance for `scene`, coarser by [`Settings::interaction_factor`]
     /// while `interacting`.
     pub fn sample_distance(&self, scene: &Scene, interacting: bool) -> f64 {
-        let d = self.sample_distance_voxels * scene.volume().min_spacing();
+        self.frame_sample_distance(scene, interacting, None)
+    }
+
+    /// The step of a frame in voxels: `aimed`'s where it is a choice for the selected method,
+    /// else [`Settings::sample_distance_voxels`].
+    pub fn step_voxels(&self, aimed: Option<&Aimed>) -> f64 {
+        aimed
+            .filter(|a| a.method == self.method)
+            .map_or(self.sample_distance_voxels, |a| a.step_voxels)
+    }
+
+    /// World-unit sample distance of a frame of `scene`: [`Settings::step_voxels`], coarser by
+    /// [`Settings::interaction_factor`] while `interacting` (with a choice, the relaxed target
+    /// of [`Aimed::relaxed_error`]: no probe while the camera moves).
+    pub fn frame_sample_distance(
+        &self,
+        scene: &Scene,
+        interacting: bool,
+        aimed: Option<&Aimed>,
+    ) -> f64 {
+        let d = self.step_voxels(aimed) * scene.volume().min_spacing();
         if interacting {
             d * self.interaction_factor
         } else {
@@ -343,6 +455,182 @@ impl Settings {
             crop: scene.crop(),
             ..self
         })
+    }
+}
+
+/// An RMSE as a PSNR in dB over a unit range, `-20 log10(rmse)`.
+pub fn psnr_db(rmse: f64) -> f64 {
+    -20.0 * rmse.log10()
+}
+
+/// What a quality target chose for the frames ([`Settings::target_psnr_db`]): the chosen
+/// candidate of a [`Choice`], as the panel shows it and the frames use it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aimed {
+    /// The target RMSE.
+    pub target: f64,
+    /// The method it was chosen for (the selected one: a choice for another is not used).
+    pub method: Method,
+    /// The chosen classification.
+    pub classification: Classification,
+    /// The chosen step, in units of the smallest voxel spacing.
+    pub step_voxels: f64,
+    /// The chosen early-termination threshold.
+    pub termination: f32,
+    /// The estimated RMSE of a frame at the chosen step (about half the target).
+    pub estimated_rmse: f64,
+    /// The convergence order the estimate measured: the error goes as `step^order`.
+    pub order: f64,
+    /// The probe frames' size.
+    pub probe_size: (u32, u32),
+    /// Time spent rendering the probes.
+    pub probe_time: Duration,
+}
+
+impl Aimed {
+    /// The chosen candidate of `choice`, its step over `voxel` (the scene's smallest voxel
+    /// spacing).
+    pub fn from_choice(choice: &Choice, voxel: f64) -> Aimed {
+        let b = choice.best();
+        Aimed {
+            target: choice.target,
+            method: b.method,
+            classification: b.classification,
+            step_voxels: b.sample_distance / voxel,
+            termination: b.termination,
+            estimated_rmse: b.estimate.map_or(f64::NAN, |e| e.rmse),
+            order: b
+                .estimate
+                .map_or(crate::measure::estimate::MIN_ORDER, |e| e.order),
+            probe_size: choice.probe_size,
+            probe_time: choice.probe_time,
+        }
+    }
+
+    /// The error a frame at `factor` times the chosen step is estimated at: about
+    /// `target * factor^order` (the error grows as the step to the order the probes measured).
+    /// What the viewer's moving frames relax the target to, without probing.
+    pub fn relaxed_error(&self, factor: f64) -> f64 {
+        self.target * factor.max(1.0).powf(self.order)
+    }
+}
+
+/// What a quality choice depends on: the settings that shape the image (the step, the
+/// interaction factor and early termination left out: the target chooses those), the
+/// transfer function, the volume and the trackball. When it changes, the viewer chooses again
+/// ([`AimState`]).
+#[derive(Clone, Debug)]
+pub struct AimKey {
+    settings: Settings,
+    transfer: TransferFunction,
+    volume: Weak<Volume>,
+    orbit: Orbit,
+}
+
+impl AimKey {
+    /// The key of `settings` on `scene` seen through `orbit`.
+    pub fn new(settings: &Settings, scene: &Scene, orbit: &Orbit) -> AimKey {
+        let neutral = Settings::default();
+        AimKey {
+            settings: Settings {
+                sample_distance_voxels: neutral.sample_distance_voxels,
+                interaction_factor: neutral.interaction_factor,
+                early_termination: neutral.early_termination,
+                ..*settings
+            },
+            transfer: scene.transfer_function().clone(),
+            // Weak: the allocation outlives the volume, so a new volume never takes its
+            // address and passes for the old one.
+            volume: Arc::downgrade(scene.volume_arc()),
+            orbit: *orbit,
+        }
+    }
+}
+
+impl PartialEq for AimKey {
+    fn eq(&self, other: &AimKey) -> bool {
+        self.settings == other.settings
+            && self.transfer == other.transfer
+            && Weak::ptr_eq(&self.volume, &other.volume)
+            && self.orbit == other.orbit
+    }
+}
+
+/// What the viewer does about the quality target this frame ([`AimState::next`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AimStep {
+    /// Keep the last outcome (nothing changed, or the camera moves or a pointer is held).
+    Keep,
+    /// Something changed: say that a choice (and, the first time, a calibration) is coming
+    /// and draw another frame, since the choice blocks the window.
+    Announce,
+    /// Draw the frame that shows the announcement (this frame's panel was laid out after the
+    /// last one's announcement), then choose on the next.
+    Wait,
+    /// Choose now ([`AimState::finish`] with the outcome).
+    Choose,
+}
+
+/// When the viewer chooses for its quality target: once for each [`AimKey`] it is asked
+/// for, once nothing is held (the camera still and no pointer button down, so that a drag of
+/// the camera, a slider or a control point is one choice when it ends), after a frame that
+/// shows it is coming (the panel is laid out before a frame decides, so the announcement made
+/// on one frame is on screen at the end of the next, and the choice is made on the third). A refusal is kept for its key like a choice: it is
+/// not probed again until something changes.
+#[derive(Clone, Debug, Default)]
+pub struct AimState {
+    made_for: Option<AimKey>,
+    outcome: Option<std::result::Result<Aimed, String>>,
+    /// Frames since the announcement of the choice to come (0: none pending).
+    announced: u8,
+}
+
+impl AimState {
+    /// What to do this frame for `now`, `held` while the camera moves or a pointer button is
+    /// down.
+    pub fn next(&mut self, now: &AimKey, held: bool) -> AimStep {
+        if held || self.made_for.as_ref() == Some(now) {
+            return AimStep::Keep;
+        }
+        self.announced = self.announced.saturating_add(1);
+        match self.announced {
+            1 => AimStep::Announce,
+            2 => AimStep::Wait,
+            _ => AimStep::Choose,
+        }
+    }
+
+    /// Records the outcome of the choice made for `key`: the choice, or the refusal's message.
+    pub fn finish(&mut self, key: AimKey, outcome: std::result::Result<Aimed, String>) {
+        self.made_for = Some(key);
+        self.outcome = Some(outcome);
+        self.announced = 0;
+    }
+
+    /// The last choice, where it is one for `method`.
+    pub fn aimed(&self, method: Method) -> Option<&Aimed> {
+        match &self.outcome {
+            Some(Ok(a)) if a.method == method => Some(a),
+            _ => None,
+        }
+    }
+
+    /// The last refusal's message, if the last outcome was one.
+    pub fn refusal(&self) -> Option<&str> {
+        match &self.outcome {
+            Some(Err(e)) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// Whether the last outcome was made for `key`.
+    pub fn is_for(&self, key: &AimKey) -> bool {
+        self.made_for.as_ref() == Some(key)
+    }
+
+    /// Whether a choice has been announced and not yet made.
+    pub fn is_pending(&self) -> bool {
+        self.announced > 0
     }
 }
 
@@ -623,6 +911,259 @@ mod tests {
         Settings::default().apply_to_scene(&mut cleared).unwrap();
         assert_eq!(cleared.crop(), None);
         assert!(cleared.clip_planes().is_empty());
+    }
+
+    fn sphere_scene() -> Scene {
+        let v = crate::scene::phantom::Phantom::Sphere.volume(8).unwrap();
+        Scene::new(v, crate::TransferFunction::ramp(0.0, 1.0, 0.5).unwrap())
+    }
+
+    fn aimed(method: Method) -> Aimed {
+        Aimed {
+            target: 1e-2,
+            method,
+            classification: Classification::PreIntegrated,
+            step_voxels: 0.3,
+            termination: 0.9999,
+            estimated_rmse: 4e-3,
+            order: 2.0,
+            probe_size: (128, 96),
+            probe_time: Duration::from_millis(40),
+        }
+    }
+
+    /// The quality target is off by default; on, it is validated through
+    /// `Quality::target_psnr`, naming the parameter.
+    #[test]
+    fn quality_target_is_off_by_default_and_validated() {
+        let s = Settings::default();
+        assert_eq!(s.target_psnr_db, None);
+        assert_eq!(s.target_rmse().unwrap(), None);
+        let on = Settings {
+            target_psnr_db: Some(40.0),
+            ..s
+        };
+        assert!(on.validate().is_ok());
+        assert!((on.target_rmse().unwrap().unwrap() - 1e-2).abs() < 1e-15);
+        for db in [300.0, 5.0, f64::NAN, f64::INFINITY] {
+            let bad = Settings {
+                target_psnr_db: Some(db),
+                ..s
+            };
+            let e = bad.validate().unwrap_err().to_string();
+            assert!(e.contains("target-psnr"), "{db}: {e}");
+        }
+    }
+
+    /// The candidates: the selected method alone, the classifications the setting and the
+    /// scene leave (a label map: post-classified); refused by name before any probe: another
+    /// mode, axis-aligned slicing without interpolation, a label map fixed pre-integrated.
+    #[test]
+    fn aim_candidates_follow_the_settings_and_the_scene() {
+        let scene = sphere_scene();
+        let s = Settings {
+            target_psnr_db: Some(40.0),
+            ..Settings::default()
+        };
+        let (m, c) = s.aim_candidates(&scene).unwrap();
+        assert_eq!(m, [Method::Raycast]);
+        assert_eq!(
+            c,
+            [
+                Classification::PostClassified,
+                Classification::PreIntegrated
+            ]
+        );
+        let post = Settings {
+            method: Method::ViewAligned,
+            classification: ClassificationChoice::PostClassified,
+            ..s
+        };
+        let (m, c) = post.aim_candidates(&scene).unwrap();
+        assert_eq!(
+            (m, c),
+            (
+                vec![Method::ViewAligned],
+                vec![Classification::PostClassified]
+            )
+        );
+        let mip = Settings {
+            mode: ViewerMode::Maximum,
+            ..s
+        };
+        let e = mip.aim_candidates(&scene).unwrap_err().to_string();
+        assert!(e.contains("composite only"), "{e}");
+        let snapped = Settings {
+            method: Method::AxisAligned,
+            interpolation: false,
+            ..s
+        };
+        let e = snapped.aim_candidates(&scene).unwrap_err().to_string();
+        assert!(e.contains("interpolation"), "{e}");
+
+        use crate::scene::labels::VolumeKind;
+        let p = crate::scene::phantom::Phantom::LabelMap;
+        let labels = Scene::new(
+            p.volume(16).unwrap().with_kind(VolumeKind::Labels).unwrap(),
+            p.transfer_function(),
+        );
+        let (_, c) = s.aim_candidates(&labels).unwrap();
+        assert_eq!(c, [Classification::PostClassified]);
+        let pre = Settings {
+            classification: ClassificationChoice::PreIntegrated,
+            ..s
+        };
+        let e = pre.aim_candidates(&labels).unwrap_err().to_string();
+        assert!(e.contains("post-classified"), "{e}");
+    }
+
+    /// A choice sets the frames' step, classification and termination (for its own method
+    /// only); moving frames take its step times the interaction factor, whose error is
+    /// about target * factor^order.
+    #[test]
+    fn a_choice_sets_the_frames_and_moving_relaxes_it() {
+        let scene = sphere_scene();
+        let voxel = scene.volume().min_spacing();
+        let s = Settings {
+            target_psnr_db: Some(40.0),
+            interaction_factor: 2.0,
+            ..Settings::default()
+        };
+        let a = aimed(Method::Raycast);
+        assert!((s.frame_sample_distance(&scene, false, Some(&a)) - 0.3 * voxel).abs() < 1e-15);
+        assert!((s.frame_sample_distance(&scene, true, Some(&a)) - 0.6 * voxel).abs() < 1e-15);
+        assert!((a.relaxed_error(2.0) - 4e-2).abs() < 1e-15);
+        assert!((a.relaxed_error(1.0) - 1e-2).abs() < 1e-15);
+        assert!((psnr_db(a.relaxed_error(2.0)) - (40.0 - 40.0 * 2f64.log10())).abs() < 1e-9);
+        let c = s.frame_config(Some(&a));
+        assert_eq!(
+            c,
+            s.config()
+                .with_early_termination(Termination::At(0.9999))
+                .with_classification(Classification::PreIntegrated)
+        );
+        // A choice for another method is not used: the explicit step and options.
+        let other = aimed(Method::ViewAligned);
+        assert_eq!(s.step_voxels(Some(&other)), s.sample_distance_voxels);
+        assert_eq!(s.frame_config(Some(&other)), s.config());
+        assert_eq!(s.frame_config(None), s.config());
+        // The probes' options are the frames' for every method.
+        for m in VIEWER_METHODS {
+            let t = Settings { method: m, ..s };
+            assert_eq!(t.options().config(m), t.config());
+        }
+    }
+
+    /// A choice is made once per change, after a frame announcing it, never while the camera
+    /// moves or a pointer is held; a refusal is not probed again until something changes.
+    #[test]
+    fn choices_follow_the_changes_not_the_frames() {
+        let scene = sphere_scene();
+        let s = Settings {
+            target_psnr_db: Some(40.0),
+            ..Settings::default()
+        };
+        let orbit = Orbit::from_camera(&scene.camera);
+        let k = AimKey::new(&s, &scene, &orbit);
+        let mut st = AimState::default();
+        assert_eq!(st.next(&k, false), AimStep::Announce);
+        assert!(st.is_pending());
+        assert_eq!(st.next(&k, false), AimStep::Wait);
+        // Held in between: no choice yet, and none forgotten.
+        assert_eq!(st.next(&k, true), AimStep::Keep);
+        assert_eq!(st.next(&k, false), AimStep::Choose);
+        st.finish(k.clone(), Ok(aimed(Method::Raycast)));
+        assert!(st.is_for(&k) && !st.is_pending());
+        for _ in 0..3 {
+            assert_eq!(st.next(&k, false), AimStep::Keep);
+        }
+        assert!(st.aimed(Method::Raycast).is_some());
+        assert!(st.aimed(Method::AxisAligned).is_none());
+        // The step, the interaction factor and early termination are the choice's to set:
+        // changing them chooses nothing.
+        let same = Settings {
+            sample_distance_voxels: 2.0,
+            interaction_factor: 4.0,
+            early_termination: false,
+            ..s
+        };
+        assert_eq!(AimKey::new(&same, &scene, &orbit), k);
+        // The camera moves: the last choice is kept; when it stops, one choice.
+        let mut moved = orbit;
+        moved.rotate(30.0, 0.0);
+        let km = AimKey::new(&s, &scene, &moved);
+        assert_ne!(km, k);
+        assert_eq!(st.next(&km, true), AimStep::Keep);
+        assert_eq!(st.next(&km, true), AimStep::Keep);
+        assert!(st.aimed(Method::Raycast).is_some());
+        assert_eq!(st.next(&km, false), AimStep::Announce);
+        assert_eq!(st.next(&km, false), AimStep::Wait);
+        assert_eq!(st.next(&km, false), AimStep::Choose);
+        st.finish(km.clone(), Err("unreachable".into()));
+        assert_eq!(st.refusal(), Some("unreachable"));
+        assert!(st.aimed(Method::Raycast).is_none());
+        assert_eq!(st.next(&km, false), AimStep::Keep);
+        // The target, the method, the transfer function, the volume and the clip or crop each
+        // choose again.
+        let changes = [
+            AimKey::new(
+                &Settings {
+                    target_psnr_db: Some(50.0),
+                    ..s
+                },
+                &scene,
+                &moved,
+            ),
+            AimKey::new(
+                &Settings {
+                    method: Method::ViewAligned,
+                    ..s
+                },
+                &scene,
+                &moved,
+            ),
+            AimKey::new(
+                &Settings {
+                    clip: ClipControl {
+                        enabled: true,
+                        ..ClipControl::default()
+                    },
+                    ..s
+                },
+                &scene,
+                &moved,
+            ),
+            AimKey::new(
+                &Settings {
+                    crop: Some(VoxelBox {
+                        lo: [0, 0, 0],
+                        hi: [4, 8, 8],
+                    }),
+                    ..s
+                },
+                &scene,
+                &moved,
+            ),
+            AimKey::new(
+                &s,
+                &{
+                    let mut edited = scene.clone();
+                    edited.set_transfer_function(
+                        crate::TransferFunction::ramp(0.0, 1.0, 0.9).unwrap(),
+                    );
+                    edited
+                },
+                &moved,
+            ),
+            AimKey::new(&s, &sphere_scene(), &moved),
+        ];
+        for (i, c) in changes.iter().enumerate() {
+            assert_ne!(c, &km, "change {i}");
+            let mut st = st.clone();
+            assert_eq!(st.next(c, false), AimStep::Announce, "change {i}");
+        }
+        // A clone of the scene shares its volume: no change.
+        assert_eq!(AimKey::new(&s, &scene.clone(), &moved), km);
     }
 
     #[test]

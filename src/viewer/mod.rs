@@ -22,6 +22,22 @@
 //! - While the camera moves the sample distance grows by [`Settings::interaction_factor`]
 //!   (2 by default) and the frame after it stops refines. Every renderer corrects opacity for
 //!   the distance it actually uses, so brightness holds across the change (tested).
+//! - A quality target beside the step ([`Settings::target_psnr_db`], off by default; `volslice
+//!   view --target-psnr DB`): "aim at an error" in dB, and the step, classification and early
+//!   termination of the selected method are chosen by [`crate::quality::Chooser`] with the
+//!   device's cost model ([`crate::quality::CostModel::load_or_calibrate`]; the first use
+//!   calibrates, said on the status line, and is cached). The panel shows the choice
+//!   ([`Aimed`]: method, classification, step, termination, estimated RMSE, probe time) and
+//!   the step slider the chosen step, read-only. The viewer has no worker: the probes run on
+//!   the UI thread, once per change of what the choice depends on ([`AimKey`]: the target,
+//!   the method and the other image settings, the transfer function, the volume, the clip and
+//!   crop, the trackball), and only once nothing is held ([`AimState`]: the camera still, no
+//!   pointer button down), so the refinement when the camera stops is a new choice. Moving
+//!   frames do not probe: they take the chosen step times the interaction factor, an error
+//!   of about `target * factor^order` ([`Aimed::relaxed_error`]), which the panel shows. A
+//!   refusal (another mode, axis-aligned slicing without interpolation, a label map fixed
+//!   pre-integrated, a target no step reaches) is shown in the panel, and the frames take the
+//!   explicit step.
 //!
 //! Every frame goes the same way: egui lays out the UI and turns input into camera and setting
 //! changes; [`VolumeView`] draws the volume with the method's `encode` into an offscreen target
@@ -38,8 +54,8 @@ mod volume_view;
 use std::path::PathBuf;
 
 pub use controls::{
-    ClipControl, FrameTimes, Histogram, Orbit, Settings, ViewerMode, MAX_ELEVATION_DEG,
-    VIEWER_METHODS,
+    psnr_db, AimKey, AimState, AimStep, Aimed, ClipControl, FrameTimes, Histogram, Orbit, Settings,
+    ViewerMode, MAX_ELEVATION_DEG, VIEWER_METHODS,
 };
 pub use labels::LabelEditor;
 pub use tf_editor::TfEditor;

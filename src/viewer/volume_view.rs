@@ -6,10 +6,10 @@ use crate::error::{Error, Result};
 use crate::gpu::GpuRenderer;
 use crate::gpu::{DisplayPass, GpuContext, Target};
 use crate::methods::MethodConfig;
-use crate::render::Method;
+use crate::render::{FrameSpec, Method};
 use crate::scene::Scene;
 
-use super::controls::Settings;
+use super::controls::{Aimed, Settings};
 
 /// Format of the display texture: egui treats texture contents as sRGB-encoded values.
 pub const DISPLAY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -68,8 +68,29 @@ impl VolumeView {
         interacting: bool,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<ViewFrame> {
+        self.encode_aimed(scene, settings, None, width, height, interacting, encoder)
+    }
+
+    /// [`VolumeView::encode`] with a quality target's choice: where `aimed` is one for the
+    /// selected method, the frame takes its step (times the interaction factor while
+    /// `interacting`), classification and early termination ([`Settings::frame_config`],
+    /// [`Settings::frame_sample_distance`]); else the settings' own.
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "encode's arguments and the choice; a struct for one call would only rename them"
+    )]
+    pub fn encode_aimed(
+        &mut self,
+        scene: &Scene,
+        settings: &Settings,
+        aimed: Option<&Aimed>,
+        width: u32,
+        height: u32,
+        interacting: bool,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<ViewFrame> {
         settings.validate()?;
-        let config = settings.config();
+        let config = settings.frame_config(aimed);
         if self.gpu.as_ref().map(|(c, _)| *c) != Some(config) {
             // Drop the old renderer first: it may hold a volume-sized texture.
             self.gpu = None;
@@ -95,7 +116,8 @@ impl VolumeView {
                 message: "no target".into(),
             });
         };
-        let spec = settings.frame_spec(scene, width, height, interacting);
+        let spec = FrameSpec::new(width, height)
+            .with_sample_distance(settings.frame_sample_distance(scene, interacting, aimed));
         let stats = gpu.prepare(scene, &spec, target.storage_format())?;
         gpu.encode(encoder, target.view())?;
         self.display_pass.encode(

@@ -25,6 +25,15 @@ pub(crate) struct ViewArgs {
     /// cannot blend it), rgba8unorm, rgba16float or rgba32float.
     #[arg(long, default_value = "auto")]
     pub(crate) format: String,
+    /// Start with the panel's "aim at an error" on at this PSNR in dB over a unit range (RMSE
+    /// = 10^(-dB/20): 40 dB is 1e-2; 12 to 100 dB): the step, classification and early
+    /// termination of the selected method are chosen from probe frames (at most 128 pixels a
+    /// side) and the device's cost model, calibrated on first use and cached as for `volslice
+    /// render --target-psnr`; chosen again when the camera stops and when the target, method,
+    /// transfer function, volume or clip and crop change. Composite mode only (another mode
+    /// falls back to the explicit step, saying why).
+    #[arg(long, value_name = "DB", allow_hyphen_values = true)]
+    pub(crate) target_psnr: Option<f64>,
     /// Window size WxH in pixels [default: 85% of the screen each way, at least 800x520
     /// where it has room].
     #[arg(long)]
@@ -32,7 +41,9 @@ pub(crate) struct ViewArgs {
     /// Self-test: drag the volume, switch the method, enable a clipping plane and a crop (and
     /// for a label map hide its first visible label), write a screenshot of the window to
     /// this PNG and exit (0 when the drag rotated, the switch took, and the cut, the crop and
-    /// the hidden label each covered fewer pixels).
+    /// the hidden label each covered fewer pixels; with --target-psnr also when the last
+    /// frame took the step chosen for the final scene, or the target was refused with a
+    /// message).
     #[arg(long)]
     pub(crate) autotest: Option<PathBuf>,
 }
@@ -49,6 +60,10 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
         );
     }
     let size = a.size.as_deref().map(parse_size).transpose()?;
+    // Checked before the scene loads and the window opens.
+    if let Some(db) = a.target_psnr {
+        volslice::quality::Quality::target_psnr(db)?;
+    }
     let (scene, labels) = a.scene.scene_and_labels()?;
     eprintln!("volslice view: {}", SceneArgs::describe(&scene));
     let mut options = ViewerOptions::new(scene);
@@ -62,6 +77,7 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
             FormatChoice::Fixed(f) => f,
         },
         shading: a.scene.shading,
+        target_psnr_db: a.target_psnr,
         ..Settings::default()
     };
     // --mode and --iso start the viewer in that mode (its menu offers one isosurface: the
@@ -71,6 +87,7 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
     options.settings.iso_value = iso_value;
     // --clip (one plane: the panel's) and --crop start the panel's clip section there.
     options.settings = options.settings.with_scene(&options.scene)?;
+    options.settings.validate()?;
     options.size = size;
     if let Some(p) = a.scene.volume.as_ref() {
         options.title = format!("volslice view - {}", p.display());

@@ -161,6 +161,71 @@ impl Running {
         }
     }
 
+    /// With a quality target: the last outcome was made for the final scene and settings, and
+    /// where it is a choice the last frame took its step (a refusal passes, with its message).
+    fn check_autotest_target(&self) -> Result<()> {
+        let Some(db) = self.settings.target_psnr_db else {
+            return Ok(());
+        };
+        let key = crate::viewer::controls::AimKey::new(&self.settings, &self.scene, &self.orbit);
+        if !self.aim.is_for(&key) {
+            return Err(Error::param(
+                "autotest",
+                format!(
+                    "the quality target was not chosen for the final scene (status {:?})",
+                    self.status
+                ),
+            ));
+        }
+        if let Some(why) = self.aim.refusal() {
+            println!("autotest: target {db:.1} dB refused: {why}");
+            return Ok(());
+        }
+        let Some(a) = self.aimed() else {
+            return Err(Error::param(
+                "autotest",
+                "the quality target's choice is for another method",
+            ));
+        };
+        let voxel = self.scene.volume().min_spacing();
+        let last = self.last_sample_distance / voxel;
+        println!(
+            "autotest: target {db:.1} dB: {} {} at {:.4} voxel, termination {}, estimated RMSE \
+             {:.2e} (order {:.2}), probes {:.0} ms at {}x{}; last frame at {last:.4} voxel; {}",
+            a.method.name(),
+            a.classification.name(),
+            a.step_voxels,
+            a.termination,
+            a.estimated_rmse,
+            a.order,
+            a.probe_time.as_secs_f64() * 1e3,
+            a.probe_size.0,
+            a.probe_size.1,
+            self.cost_model
+                .as_ref()
+                .map_or("no cost model", |(_, s)| s.as_str()),
+        );
+        if (last - a.step_voxels).abs() > 1e-9 * a.step_voxels {
+            return Err(Error::param(
+                "autotest",
+                format!(
+                    "the last frame took {last} voxel, not the chosen step {}",
+                    a.step_voxels
+                ),
+            ));
+        }
+        if a.estimated_rmse.is_nan() || a.estimated_rmse > a.target {
+            return Err(Error::param(
+                "autotest",
+                format!(
+                    "the choice's estimate {:.2e} misses the target {:.2e}",
+                    a.estimated_rmse, a.target
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Pixels of the last volume frame with alpha above 0.01 (`None` before the first frame
     /// or when it cannot be read back).
     fn covered_pixels(&self) -> Option<usize> {
@@ -230,6 +295,7 @@ impl Running {
                 ),
             ));
         }
+        self.check_autotest_target()?;
         if let Some(editor) = &self.labels {
             let hidden = t.covered_hidden.unwrap_or(0);
             let Some(v) = t.hidden_label else {

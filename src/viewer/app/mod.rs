@@ -16,7 +16,9 @@ use crate::render::Method;
 use crate::scene::classification::ClassificationChoice;
 use crate::scene::Scene;
 
-use super::controls::{FrameTimes, Histogram, Orbit, Settings, ViewerMode, VIEWER_METHODS};
+use super::controls::{
+    AimState, FrameTimes, Histogram, Orbit, Settings, ViewerMode, VIEWER_METHODS,
+};
 use super::labels::LabelEditor;
 use super::tf_editor::TfEditor;
 use super::volume_view::VolumeView;
@@ -86,6 +88,12 @@ struct Running {
     actions: Vec<Action>,
     status: String,
     last_sample_distance: f64,
+    /// The quality target's choices and when to make them.
+    aim: AimState,
+    /// The device's cost model and where it came from, once the quality target first needed it.
+    cost_model: Option<(crate::quality::CostModel, String)>,
+    /// The target the "aim at an error" checkbox turns on at (the last one set).
+    aim_db: f64,
     screenshots: u32,
     autotest: Option<Autotest>,
     repaint_at: Option<Instant>,
@@ -368,6 +376,9 @@ impl Running {
             actions: Vec::new(),
             status: String::new(),
             last_sample_distance: f64::NAN,
+            aim: AimState::default(),
+            cost_model: None,
+            aim_db: settings.target_psnr_db.unwrap_or(DEFAULT_TARGET_DB),
             screenshots: 0,
             autotest,
             repaint_at: None,
@@ -386,7 +397,7 @@ impl Running {
 
     /// One frame. `Some(result)` ends the viewer (the self-test finished).
     pub(super) fn redraw(&mut self) -> Result<Option<Result<()>>> {
-        let start = Instant::now();
+        let mut start = Instant::now();
         let mut raw = self.egui_state.take_egui_input(&self.window);
         self.drive_autotest(&mut raw);
         let ppp = self.window.scale_factor() as f32;
@@ -423,15 +434,22 @@ impl Running {
             vw,
             vh,
         );
+        // The quality target chooses only when the camera and the pointer are still.
+        let held = self.interacting || self.egui_ctx.input(|i| i.pointer.any_down());
+        if self.update_aim(held) {
+            start = Instant::now();
+        }
+        let aimed = self.aimed().copied();
 
         let device = self.ctx.device().clone();
         let queue = self.ctx.queue().clone();
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("volslice viewer frame"),
         });
-        match self.view.encode(
+        match self.view.encode_aimed(
             &self.scene,
             &self.settings,
+            aimed.as_ref(),
             vw,
             vh,
             self.interacting,
@@ -617,6 +635,14 @@ impl Running {
             .render(&mut pass.forget_lifetime(), prims, screen);
     }
 
+    /// The quality target's choice the frames use: the last one, where the target is on and
+    /// it was made for the selected method.
+    pub(super) fn aimed(&self) -> Option<&super::controls::Aimed> {
+        self.settings
+            .target_psnr_db
+            .and_then(|_| self.aim.aimed(self.settings.method))
+    }
+
     pub(super) fn set_method(&mut self, m: Method) {
         if VIEWER_METHODS.contains(&m) {
             self.settings.method = m;
@@ -712,5 +738,9 @@ fn read_for_view(
     }
 }
 
+/// The target the panel's "aim at an error" starts at, in dB (RMSE 1e-2).
+const DEFAULT_TARGET_DB: f64 = 40.0;
+
+mod aim;
 mod capture;
 mod panel;

@@ -4,6 +4,7 @@
 use super::*;
 
 use crate::scene::volume::VoxelBox;
+use crate::viewer::controls::psnr_db;
 
 impl Running {
     pub(super) fn ui(&mut self, ui: &mut egui::Ui, ppp: f32) {
@@ -63,12 +64,9 @@ impl Running {
                 }
             });
         self.settings.format = fmt;
+        let aiming = self.aimed().is_some();
         // Labels above their sliders: beside them they were cut off at the panel's edge.
-        ui.label("sample distance (voxels)");
-        ui.add(
-            egui::Slider::new(&mut self.settings.sample_distance_voxels, 0.1..=4.0)
-                .logarithmic(true),
-        );
+        self.step_controls(ui);
         ui.label("while moving: sample distance x");
         ui.add(egui::Slider::new(
             &mut self.settings.interaction_factor,
@@ -86,10 +84,12 @@ impl Running {
         );
         ui.checkbox(&mut s.shading, "shading (headlight)");
         let gpu = s.method != Method::Reference;
+        // A quality target's choice sets the threshold (a tenth of the target at most).
         ui.add_enabled(
-            gpu,
+            gpu && !aiming,
             egui::Checkbox::new(&mut s.early_termination, "early termination / culling"),
-        );
+        )
+        .on_disabled_hover_text("the quality target chooses the threshold");
         ui.add_enabled(
             gpu,
             egui::Checkbox::new(&mut s.empty_space_skipping, "empty-space skipping"),
@@ -173,6 +173,107 @@ impl Running {
         ui.label("The CPU reference is not offered: it takes seconds per frame.");
         if !self.status.is_empty() {
             ui.colored_label(egui::Color32::LIGHT_YELLOW, &self.status);
+        }
+    }
+
+    /// The step and the quality target beside it: the sample-distance slider (read-only,
+    /// showing the chosen step, while a target's choice is in use), the "aim at an error"
+    /// checkbox and its slider in dB with the RMSE, and what was chosen or why it was refused.
+    pub(super) fn step_controls(&mut self, ui: &mut egui::Ui) {
+        ui.label("sample distance (voxels)");
+        match self.aimed().copied() {
+            Some(a) => {
+                let mut shown = a.step_voxels;
+                ui.add_enabled(
+                    false,
+                    egui::Slider::new(&mut shown, a.step_voxels.min(0.1)..=a.step_voxels.max(4.0))
+                        .logarithmic(true),
+                )
+                .on_disabled_hover_text("chosen for the quality target");
+            }
+            None => {
+                ui.add(
+                    egui::Slider::new(&mut self.settings.sample_distance_voxels, 0.1..=4.0)
+                        .logarithmic(true),
+                );
+            }
+        }
+        let mut on = self.settings.target_psnr_db.is_some();
+        ui.checkbox(&mut on, "aim at an error");
+        match (on, self.settings.target_psnr_db) {
+            (true, None) => self.settings.target_psnr_db = Some(self.aim_db),
+            (false, Some(db)) => {
+                self.aim_db = db;
+                self.settings.target_psnr_db = None;
+            }
+            _ => {}
+        }
+        let Some(db) = self.settings.target_psnr_db.as_mut() else {
+            return;
+        };
+        ui.label("target PSNR (dB over a unit range)");
+        ui.add(egui::Slider::new(db, db.min(20.0)..=db.max(70.0)).suffix(" dB"));
+        let db = *db;
+        ui.label(format!(
+            "target RMSE {:.2e} (premultiplied RGBA)",
+            10f64.powf(-db / 20.0)
+        ));
+        let small = |ui: &mut egui::Ui, text: String| {
+            ui.label(egui::RichText::new(text).small());
+        };
+        if let Some(why) = self.aim.refusal() {
+            ui.colored_label(
+                egui::Color32::from_rgb(255, 140, 120),
+                format!("refused: {why}"),
+            );
+            small(ui, "the explicit step above is used".into());
+        } else if let Some(a) = self.aimed().copied() {
+            let f = self.settings.interaction_factor;
+            small(
+                ui,
+                format!(
+                    "chosen: {}, {}\nstep {:.3} voxel, termination {}\nestimated RMSE {:.2e} \
+                     ({:.1} dB), order {:.2}\nprobes {:.0} ms at {}x{}",
+                    method_label(a.method),
+                    a.classification.name(),
+                    a.step_voxels,
+                    a.termination,
+                    a.estimated_rmse,
+                    psnr_db(a.estimated_rmse),
+                    a.order,
+                    a.probe_time.as_secs_f64() * 1e3,
+                    a.probe_size.0,
+                    a.probe_size.1,
+                ),
+            );
+            let moving = format!(
+                "{} step x{f:.1} = {:.3} voxel: error about {:.1e} ({:.1} dB, target x \
+                 {f:.1}^{:.1}), refined when it stops",
+                if self.interacting {
+                    "moving:"
+                } else {
+                    "while moving:"
+                },
+                a.step_voxels * f,
+                a.relaxed_error(f),
+                psnr_db(a.relaxed_error(f)),
+                a.order
+            );
+            if self.interacting {
+                ui.colored_label(egui::Color32::LIGHT_YELLOW, moving);
+            } else {
+                small(ui, moving);
+            }
+        } else if self.aim.is_pending() {
+            small(ui, "choosing...".into());
+        } else {
+            small(
+                ui,
+                "chosen when the camera and the pointer are still".into(),
+            );
+        }
+        if let Some((_, source)) = &self.cost_model {
+            small(ui, source.clone());
         }
     }
 
