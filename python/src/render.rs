@@ -15,8 +15,10 @@ use volslice::methods::raycast::Raycaster;
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::view_aligned::ViewAlignedSlicer;
 use volslice::methods::{AllOptions, MethodConfig};
+use volslice::quality::{self, MeasureError, Quality};
 use volslice::scene::clip::ClipPlane;
 use volslice::scene::mode::{IsoOutput, RenderMode};
+use volslice::scene::optics::Termination;
 use volslice::{Camera, FrameSpec, FrameStats, Image, Light, Method, Projection, Scene, View};
 
 use crate::errors::{param, IntoPy};
@@ -792,13 +794,20 @@ impl PyRenderer {
 /// Renders one frame with a renderer made for it: `Renderer(method, size, backend, **options)
 /// .render(volume, camera, tf, ...)`. Returns the `(H, W, 4)` float32 array and the frame's
 /// statistics as `(image, stats)`.
+///
+/// `target_error=E` (or `target_psnr=DB`) renders to that RMSE instead of a method and a step
+/// (`volslice render --target-error`): `method` (default every GPU method) and a fixed
+/// `classification` restrict the choice, `sample_distance` and a fixed `early_termination`
+/// are refused; `stats["target"]` is `--stats`'s target object plus `explain`, the table of
+/// candidates. `measure_error` (`"auto"`, `"on"`, `"off"`) measures the frame against the f64
+/// reference at 1/16 voxel as `--measure-error` does: the `measured_*` keys of the stats.
 #[pyfunction]
-#[pyo3(signature = (volume, method="view", size=(512, 512), camera=None, tf=None, *, backend=None, adapter=None, shading=false, mode=None, iso=None, iso_refinement=None, iso_output=None, clip=None, crop=None, **options))]
+#[pyo3(signature = (volume, method=None, size=(512, 512), camera=None, tf=None, *, backend=None, adapter=None, shading=false, mode=None, iso=None, iso_refinement=None, iso_output=None, clip=None, crop=None, target_error=None, target_psnr=None, measure_error="auto", **options))]
 #[allow(clippy::too_many_arguments, reason = "the keywords of a Python call")]
 pub fn render<'py>(
     py: Python<'py>,
     volume: &PyVolume,
-    method: &str,
+    method: Option<&str>,
     size: (u32, u32),
     camera: Option<Bound<'py, PyAny>>,
     tf: Option<PyTransferFunction>,
@@ -811,8 +820,23 @@ pub fn render<'py>(
     iso_output: Option<String>,
     clip: Option<Vec<[f64; 4]>>,
     crop: Option<Bound<'py, PyAny>>,
+    target_error: Option<f64>,
+    target_psnr: Option<f64>,
+    measure_error: &str,
     options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyTuple>> {
+    let target = match (target_error, target_psnr) {
+        (Some(_), Some(_)) => {
+            return Err(param(
+                "target_psnr",
+                "give target_error or target_psnr, not both",
+            ))
+        }
+        (Some(e), None) => Quality::target_error(e).py()?.target(),
+        (None, Some(db)) => Quality::target_psnr(db).py()?.target(),
+        (None, None) => None,
+    };
+    let when: MeasureError = measure_error.parse().py()?;
     let args = SceneArgs {
         camera,
         tf,
@@ -825,9 +849,32 @@ pub fn render<'py>(
         crop,
     };
     let scene = args.scene(volume)?;
-    let mut r = PyRenderer::build(py, method, size, backend, adapter, options)?;
-    let image = r.frame(py, &scene, size, None)?;
-    let stats = r.last_stats(py)?;
+    let (image, stats) = match target {
+        None => {
+            let mut r = PyRenderer::build(
+                py,
+                method.unwrap_or("view"),
+                size,
+                backend,
+                adapter,
+                options,
+            )?;
+            let image = r.frame(py, &scene, size, None)?;
+            let stats = r.last_stats(py)?.expect("a frame rendered");
+            let m = py
+                .detach(|| quality::measure(when, false, r.method, &scene, &image))
+                .py()?;
+            (image, (stats, m))
+        }
+        Some(target) => render_to_target(
+            py, &scene, method, size, backend, adapter, target, when, options,
+        )?,
+    };
+    let (stats, measurement) = stats;
+    let json = py.import("json")?;
+    let m = json.call_method1("loads", (measurement.json().to_string(),))?;
+    stats.call_method1("update", (m,))?;
+    py.check_signals()?;
     PyTuple::new(
         py,
         [
@@ -835,4 +882,71 @@ pub fn render<'py>(
             stats.into_pyobject(py)?.into_any(),
         ],
     )
+}
+
+/// The frame of `render(..., target_error=...)` and its statistics (with `target`) and
+/// measurement.
+#[allow(clippy::too_many_arguments, reason = "render's keywords, passed on")]
+fn render_to_target<'py>(
+    py: Python<'py>,
+    scene: &Scene,
+    method: Option<&str>,
+    size: (u32, u32),
+    backend: Option<&str>,
+    adapter: Option<&str>,
+    target: f64,
+    when: MeasureError,
+    options_kw: Option<&Bound<'py, PyDict>>,
+) -> PyResult<(Image, (Bound<'py, PyDict>, quality::Measurement))> {
+    let size = check_size(size)?;
+    let (all, sample_distance) = options(options_kw)?;
+    if sample_distance.is_some() {
+        return Err(param(
+            "sample_distance",
+            "a target chooses the sample distance: give one or the other",
+        ));
+    }
+    if all.raycast.early_termination != Termination::Auto {
+        return Err(param(
+            "early_termination",
+            "a target chooses the threshold (a tenth of the target at most): leave it at auto",
+        ));
+    }
+    let method = method.map(str::parse::<Method>).transpose().py()?;
+    let (methods, classifications) =
+        quality::candidates(method, all.raycast.classification).py()?;
+    let ctx = context(py, backend, adapter)?;
+    let spec = FrameSpec::new(size.0, size.1);
+    let voxel = scene.volume().min_spacing();
+    let (choice, source, frame, call, measurement) = py
+        .detach(|| -> volslice::Result<_> {
+            let start = Instant::now();
+            let (model, source) = quality::CostModel::load_or_calibrate(&ctx)?;
+            let source = source.describe(start.elapsed());
+            let mut chooser = quality::Chooser::new(&ctx, model, all);
+            let choice = chooser.choose(scene, &spec, target, &methods, &classifications)?;
+            let r = chooser.renderer_for(&choice)?;
+            let t = Instant::now();
+            let frame = r.render(&choice.scene(scene), &choice.spec(&spec))?;
+            let call = t.elapsed();
+            let m = quality::measure(when, true, choice.best().method, scene, &frame.image)?;
+            Ok((choice, source, frame, call, m))
+        })
+        .py()?;
+    let best = choice.best();
+    let stats = stats_dict(
+        py,
+        best.method,
+        &frame.stats,
+        best.sample_distance,
+        size,
+        call,
+        Some(&ctx),
+    )?;
+    let mut t = choice.json(voxel);
+    t["cost_model"] = source.into();
+    t["explain"] = choice.explain(voxel).into();
+    let t = py.import("json")?.call_method1("loads", (t.to_string(),))?;
+    stats.set_item("target", t)?;
+    Ok((frame.image, (stats, measurement)))
 }

@@ -7,6 +7,7 @@ import _thread
 import json
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -97,6 +98,63 @@ def test_last_stats_has_the_frame_stats(backend):
     assert img.stats == s and r.gpu_memory_bytes > 0 and r.backend == backend
 
 
+@pytest.fixture(scope="session")
+def cost_cache(tmp_path_factory) -> Path:
+    """A cache directory for the target's cost model, shared by the session's target tests
+    (each backend calibrates once, seconds on the CPU drivers)."""
+    return tmp_path_factory.mktemp("cost-cache")
+
+
+def test_render_to_a_target_error(backend, cost_cache, monkeypatch):
+    monkeypatch.setenv("VOLSLICE_CACHE_DIR", str(cost_cache))
+    vol = volslice.phantom("ct", 24)
+    img = volslice.render(vol, size=(32, 32), backend=backend, target_error=3e-3)
+    s = img.stats
+    t = s["target"]
+    assert t["target_rmse"] == 3e-3 and abs(t["target_psnr_db"] - 50.46) < 0.01
+    assert len(t["candidates"]) == 6
+    chosen = [c for c in t["candidates"] if c["method"] == s["method"] and c["meets"]
+              and c["sample_distance"] == s["sample_distance"]]
+    assert chosen, t
+    assert t["estimated_rmse"] <= 3e-3
+    assert "target RMSE 3.00e-3" in t["explain"]
+    assert "cached in" in t["cost_model"] or "calibrated" in t["cost_model"]
+    # The 32x32 frame's reference is cheap: measured (auto), within the target.
+    assert s["measured_note"] == "measured"
+    assert 0 < s["measured_rmse"] <= 3e-3
+    assert abs(s["measured_psnr_db"] + 20 * np.log10(s["measured_rmse"])) < 1e-9
+    # A method restricts the choice; a PSNR is the same target.
+    img = volslice.render(vol, "raycast", (32, 32), backend=backend, target_psnr=50,
+                          measure_error="off")
+    assert img.stats["method"] == "raycast"
+    assert len(img.stats["target"]["candidates"]) == 2
+    assert img.stats["measured_rmse"] is None
+    assert img.stats["measured_note"] == "not measured: measure-error off"
+
+
+def test_measure_error_without_a_target(backend):
+    vol = volslice.phantom("sphere", 16)
+    s = volslice.render(vol, "raycast", (32, 32), backend=backend).stats
+    assert s["measured_rmse"] is None and "auto measures with a target" in s["measured_note"]
+    s = volslice.render(vol, "raycast", (32, 32), backend=backend, measure_error="on").stats
+    assert 0 < s["measured_rmse"] < 1e-2
+    assert s["measured_reference_sample_distance"] == 1 / 16
+
+
+@pytest.mark.parametrize("kw, needle", [
+    (dict(target_error=3e-3, target_psnr=50), "not both"),
+    (dict(target_error=0.0), "target-error"),
+    (dict(target_psnr=300), "target-psnr"),
+    (dict(target_error=3e-3, sample_distance=0.5), "sample_distance"),
+    (dict(target_error=3e-3, early_termination=0.99), "early_termination"),
+    (dict(target_error=3e-3, method="reference"), "reference"),
+    (dict(measure_error="sometimes"), "measure-error"),
+])
+def test_bad_targets_are_refused(kw, needle):
+    with pytest.raises(ValueError, match=needle):
+        volslice.render(volslice.phantom("sphere", 8), size=(8, 8), **kw)
+
+
 def test_compare_rows_and_heat_maps(cli, tmp_path, backend):
     vol = volslice.phantom("ct", 24)
     out = volslice.compare(vol, size=(40, 32), repeats=1, backend=backend)
@@ -150,11 +208,31 @@ def test_the_gil_is_released_while_rendering():
 
 
 def test_ctrl_c_is_raised_after_the_frame():
+    # A frame of about a second here; the interrupt comes 50 ms into it (the reference holds
+    # both cores, so on a loaded machine the timer thread may start late: when it fired only
+    # after the frame, there was nothing to test, and the trial says so as a skip).
     vol = volslice.phantom("ct", 48)
-    r = volslice.Renderer("reference", (96, 96))
-    threading.Timer(0.05, _thread.interrupt_main).start()
-    with pytest.raises(KeyboardInterrupt):
+    r = volslice.Renderer("reference", (160, 160), sample_distance=0.25)
+    fired = []
+
+    def interrupt():
+        _thread.interrupt_main()
+        fired.append(time.monotonic())
+
+    timer = threading.Timer(0.05, interrupt)
+    timer.start()
+    try:
         r.render(vol)
+        end = time.monotonic()
+    except KeyboardInterrupt:
+        return
+    try:
+        timer.join()
+        time.sleep(0.5)  # the late interrupt lands here, not in a later test
+    except KeyboardInterrupt:
+        pass
+    assert fired and fired[0] >= end, "interrupted during the frame, but nothing was raised"
+    pytest.skip("the 50 ms timer fired only after the frame ended (a loaded machine)")
 
 
 def test_image_shows_in_jupyter(backend):

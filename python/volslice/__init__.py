@@ -119,10 +119,20 @@ class Renderer(_volslice.Renderer):
         return Image(array, self.last_stats)
 
 
-def render(volume: Volume, method: str = "view", size: tuple = (512, 512), camera: Any = None,
-           tf: Optional[TransferFunction] = None, **kwargs: Any) -> Image:
+def render(volume: Volume, method: Optional[str] = None, size: tuple = (512, 512),
+           camera: Any = None, tf: Optional[TransferFunction] = None, **kwargs: Any) -> Image:
     """One frame with a renderer made for it (``Renderer(method, size, **options).render(
-    volume, camera, tf, **scene)``); the scene keywords and the options may be mixed."""
+    volume, camera, tf, **scene)``; ``method`` defaults to ``"view"``); the scene keywords
+    and the options may be mixed.
+
+    ``target_error=E`` (or ``target_psnr=DB``) renders to that RMS error per channel of
+    premultiplied RGBA instead of a method and a step, as ``volslice render --target-error``
+    does: the fastest GPU method (``method`` restricts it), step, classification and early
+    termination that reach it on this device; ``stats["target"]`` says what was chosen and
+    weighed (``explain``: the table of candidates). ``measure_error`` (``"auto"``, ``"on"``,
+    ``"off"``) measures the frame against the f64 reference at 1/16 voxel (``auto``: with a
+    target, when the reference is cheap): ``stats["measured_rmse"]`` and the other
+    ``measured_*`` keys."""
     array, stats = _volslice.render(volume, method, size, camera, tf, **kwargs)
     return Image(array, stats)
 

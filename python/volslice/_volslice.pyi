@@ -164,10 +164,14 @@ def inspect(
 ) -> dict[str, Any]: ...
 def render(
     volume: Volume,
-    method: Method = "view",
+    method: Optional[Method] = None,
     size: Tuple[int, int] = (512, 512),
     camera: CameraLike = None,
     tf: Optional[TransferFunction] = None,
+    *,
+    target_error: Optional[float] = None,
+    target_psnr: Optional[float] = None,
+    measure_error: Literal["auto", "on", "off"] = "auto",
     **kwargs: Any,
 ) -> Tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
 def compare(

@@ -413,10 +413,7 @@ fn measure_error_when_asked(backend: &Backend) {
         name,
         &["--method", "raycast", "--measure-error", "off"],
     );
-    assert_eq!(
-        j["measured_note"], "not measured: --measure-error off",
-        "{j}"
-    );
+    assert_eq!(j["measured_note"], "not measured: measure-error off", "{j}");
 }
 
 /// `compare --target-error`: every GPU entry at its own chosen step, measured against the

@@ -76,23 +76,12 @@ pub(crate) struct RenderArgs {
     /// it (every channel of premultiplied RGBA) in the log and in --stats (`measured_rmse`).
     /// auto: with a target, when the reference is cheap (at most 16 million samples, 5 to 12
     /// seconds on a 2-core machine); on: always (the reference may take minutes); off: never.
-    #[arg(long, value_enum, value_name = "WHEN", default_value_t = MeasureErrorArg::Auto)]
-    pub(crate) measure_error: MeasureErrorArg,
+    #[arg(long, value_name = "WHEN", default_value = "auto")]
+    pub(crate) measure_error: volslice::quality::MeasureError,
     #[command(flatten)]
     pub(crate) target: TargetArgs,
     #[command(flatten)]
     pub(crate) options: MethodArgs,
-}
-
-/// `--measure-error`.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum MeasureErrorArg {
-    /// With a target, when the reference is cheap.
-    Auto,
-    /// Always.
-    On,
-    /// Never.
-    Off,
 }
 
 /// A requested error instead of the method and step (`volslice::quality`).
@@ -143,30 +132,9 @@ struct Targeted {
 
 impl Targeted {
     fn json(&self, voxel: f64) -> serde_json::Value {
-        let c = &self.choice;
-        let b = c.best();
-        serde_json::json!({
-            "target_rmse": c.target,
-            "target_psnr_db": -20.0 * c.target.log10(),
-            "estimated_rmse": b.estimate.map(|e| e.rmse),
-            "estimated_order": b.estimate.map(|e| e.order),
-            "predicted_ms": b.predicted_ms,
-            "probe_size": [c.probe_size.0, c.probe_size.1],
-            "probe_ms": c.probe_time.as_secs_f64() * 1e3,
-            "choice_ms": c.model_time.as_secs_f64() * 1e3,
-            "cost_model": self.source,
-            "candidates": c.candidates.iter().map(|k| serde_json::json!({
-                "method": k.method.name(),
-                "classification": k.classification.name(),
-                "sample_distance": k.sample_distance,
-                "step_voxels": k.sample_distance / voxel,
-                "early_termination": k.termination,
-                "estimated_rmse": k.estimate.map(|e| e.rmse),
-                "predicted_ms": k.predicted_ms,
-                "meets": k.meets,
-                "refused": k.refused,
-            })).collect::<Vec<_>>(),
-        })
+        let mut j = self.choice.json(voxel);
+        j["cost_model"] = self.source.clone().into();
+        j
     }
 }
 
@@ -209,18 +177,7 @@ pub(crate) fn cost_model(
 ) -> anyhow::Result<(volslice::quality::CostModel, String)> {
     let start = std::time::Instant::now();
     let (model, source) = volslice::quality::CostModel::load_or_calibrate(ctx)?;
-    let source = match source {
-        volslice::quality::ModelSource::Cached(p) => format!("cached in {}", p.display()),
-        volslice::quality::ModelSource::Calibrated(p, why) => format!(
-            "calibrated on this device in {:.1} s{}",
-            start.elapsed().as_secs_f64(),
-            match (p, why) {
-                (Some(p), _) => format!(", cached in {}", p.display()),
-                (None, Some(why)) => format!(", not cached: {why}"),
-                (None, None) => String::new(),
-            }
-        ),
-    };
+    let source = source.describe(start.elapsed());
     Ok((model, source))
 }
 
@@ -455,7 +412,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         check_stats_path(p)?;
     }
     anyhow::ensure!(
-        !(a.measure_error == MeasureErrorArg::On && method == Method::Reference && target.is_none()),
+        !(a.measure_error == volslice::quality::MeasureError::On && method == Method::Reference && target.is_none()),
         "--measure-error on with --method reference: the reference is what the error is measured against"
     );
     let candidates = match target {
@@ -581,7 +538,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     if let Some(path) = &a.stats {
         let s = &frame.stats;
         let info = ctx.as_ref().map(|c| c.info());
-        let json = serde_json::json!({
+        let mut json = serde_json::json!({
             "method": method.name(),
             "mode": scene.mode().to_string(),
             "crop": scene.crop().map(|c| [0, 1, 2].map(|a| [c.lo[a], c.hi[a]])),
@@ -614,14 +571,12 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "early_termination": s.termination,
             "early_termination_option": a.options.early_termination,
             "target": targeted.as_ref().map(|t| t.json(scene.volume().min_spacing())),
-            "measured_rmse": measured.rmse,
-            "measured_psnr_db": measured.rmse.map(|e| -20.0 * e.log10()),
-            "measured_reference_sample_distance": measured.rmse.map(|_| measured.reference_sample_distance),
-            "measured_reference_ms": measured.reference_ms,
-            "measured_note": measured.note,
             "size": [w, h],
             "out": a.out.display().to_string(),
         });
+        if let (Some(o), serde_json::Value::Object(m)) = (json.as_object_mut(), measured.json()) {
+            o.extend(m);
+        }
         let text = serde_json::to_string_pretty(&json)? + "\n";
         std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("stats -> {}", path.display());
@@ -629,78 +584,26 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// What `--measure-error` measured.
-struct MeasuredError {
-    /// The frame's RMSE against the reference; `None` where not measured.
-    rmse: Option<f64>,
-    /// The reference's step.
-    reference_sample_distance: f64,
-    /// The reference's wall time.
-    reference_ms: Option<f64>,
-    /// Why it was measured or not.
-    note: String,
-}
-
-/// The true error of `image`, a frame of `scene` (as the user gave it), as `--measure-error`
-/// `when` asks; logged.
+/// The true error of `image`, a frame of `scene` (as the user gave it), where `--measure-error`
+/// asks for it (`quality::measure`); logged when measured.
 fn measured_error(
-    when: MeasureErrorArg,
+    when: volslice::quality::MeasureError,
     targeted: bool,
     method: Method,
     scene: &volslice::Scene,
     image: &volslice::Image,
-) -> anyhow::Result<MeasuredError> {
-    use volslice::quality;
-    let work = quality::reference_work(scene, image.width(), image.height())?;
-    let reference_sample_distance = quality::TRUTH_STEP_VOXELS * scene.volume().min_spacing();
-    let skipped = |note: String| MeasuredError {
-        rmse: None,
-        reference_sample_distance,
-        reference_ms: None,
-        note,
-    };
-    if method == Method::Reference {
-        return Ok(skipped("the reference renders the frame".into()));
+) -> anyhow::Result<volslice::quality::Measurement> {
+    let m = volslice::quality::measure(when, targeted, method, scene, image)?;
+    if let (Some(rmse), Some(t)) = (m.rmse, m.reference_time) {
+        eprintln!(
+            "measured RMSE {rmse:.2e} ({:.1} dB) against the f64 reference at {:.4} ({:.1} million samples, {:.2} s)",
+            -20.0 * rmse.log10(),
+            m.reference_sample_distance,
+            m.reference_msamples,
+            t.as_secs_f64()
+        );
     }
-    if *scene.mode() != volslice::scene::mode::RenderMode::Composite {
-        return Ok(skipped(format!(
-            "not measured: the {} mode's reference is not an integral the step converges to",
-            scene.mode()
-        )));
-    }
-    let measure = match when {
-        MeasureErrorArg::Off => false,
-        MeasureErrorArg::On => true,
-        MeasureErrorArg::Auto => targeted && work.msamples <= quality::CHEAP_REFERENCE_MSAMPLES,
-    };
-    if !measure {
-        return Ok(skipped(match when {
-            MeasureErrorArg::Auto if targeted => format!(
-                "not measured: the reference would take {:.0} million samples (auto measures up                  to {:.0}); --measure-error on forces it",
-                work.msamples,
-                quality::CHEAP_REFERENCE_MSAMPLES
-            ),
-            MeasureErrorArg::Auto => {
-                "not measured: auto measures with a target; --measure-error on forces it".into()
-            }
-            _ => "not measured: --measure-error off".into(),
-        }));
-    }
-    let start = std::time::Instant::now();
-    let rmse = quality::measure_error(scene, image)?;
-    let ms = start.elapsed().as_secs_f64() * 1e3;
-    eprintln!(
-        "measured RMSE {rmse:.2e} ({:.1} dB) against the f64 reference at {reference_sample_distance:.4} ({:.1} million samples, {:.2} s)",
-        -20.0 * rmse.log10(),
-        work.msamples,
-        ms / 1e3
-    );
-    Ok(MeasuredError {
-        rmse: Some(rmse),
-        reference_sample_distance,
-        reference_ms: Some(ms),
-        note: "measured".into(),
-    })
+    Ok(m)
 }
 
 /// What the timed frames measured, in milliseconds.
