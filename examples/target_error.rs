@@ -1,6 +1,7 @@
 //! Does rendering to a requested error work (`volslice::quality`, issue 38)? For each scene,
 //! view and target, the chooser picks a method, step, classification and early termination;
-//! the chosen frame's true error (against the f64 reference at 1/16 voxel) must be at most the
+//! the chosen frame's true error (against the f64 reference at 1/256 voxel, an eighth of the
+//! finest step the chooser probes: `quality::truth_step`) must be at most the
 //! target and at least a quarter of it, and its frame time within 1.5x of the fastest
 //! configuration that meets the target in an exhaustive sweep of method x step x
 //! classification rendered in the same run (the sweep's early termination is the one the
@@ -9,7 +10,7 @@
 //! a shared machine's load falls on both alike.
 //!
 //! ```text
-//! cargo run --release --example target_error -- [--size 160] [--n 64] [--quick]
+//! cargo run --release --example target_error -- [--size 160] [--n 64] [--quick] [--scene NAME]
 //! ```
 //! Scenes: the CT phantom under its own (translucent) transfer function and under a narrow
 //! band, the Marschner-Lobb phantom, the label-map phantom as a label map, and (when
@@ -143,12 +144,28 @@ fn main() -> anyhow::Result<()> {
     let (mut cases, mut in_band, mut fast, mut est_within) = (0, 0, 0, 0);
     let mut misses = Vec::new();
     let mut model_ms = Vec::new();
+    // --scene NAME: only the scenes whose label starts with NAME (e.g. "labels", "ML").
+    let only: Option<String> = std::env::args().skip_while(|a| a != "--scene").nth(1);
+    if let Some(o) = &only {
+        scenes.retain(|(l, _)| l.starts_with(o.as_str()));
+        anyhow::ensure!(
+            !scenes.is_empty(),
+            "--scene {o}: no scene's label starts with it"
+        );
+    }
     for (label, scene) in &scenes {
         let voxel = scene.volume().min_spacing();
         for (view, cam) in &cameras {
             let scene = scene.clone().with_camera(*cam);
             let t0 = Instant::now();
-            let truth = volslice::quality::truth(&scene, spec.width, spec.height)?;
+            // The truth for the finest step compared (the chooser's smallest probe step, finer
+            // than the sweep's): an eighth of it (quality::truth_step).
+            let truth = volslice::quality::truth(
+                &scene,
+                spec.width,
+                spec.height,
+                volslice::quality::MIN_STEP_VOXELS * voxel,
+            )?;
             eprintln!(
                 "{label} {view}: reference in {:.1} s",
                 t0.elapsed().as_secs_f64()

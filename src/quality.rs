@@ -191,11 +191,25 @@ pub fn termination_for(target: f64, step_voxels: f64) -> f32 {
     (1.0 - level.min(auto)) as f32
 }
 
-/// The step, in voxels (of the smallest spacing), of the f64 reference a frame's true error
-/// is measured against ([`measure_error`]), the truth of docs/RESULTS.md's measurements of
-/// the target. The reference's own error at that step is not zero: it falls at second order
-/// in the step for smooth fields, more slowly for colour steps (a label map's).
+/// The coarsest step, in voxels (of the smallest spacing), of the f64 reference a frame's
+/// true error is measured against ([`truth_step`]).
 pub const TRUTH_STEP_VOXELS: f64 = 1.0 / 16.0;
+
+/// How much finer than the frame's step the reference a frame is measured against is at
+/// least ([`truth_step`]).
+pub const TRUTH_REFINEMENT: f64 = 8.0;
+
+/// The step of the f64 reference a frame of `scene` at `frame_step` (world units) is measured
+/// against: [`TRUTH_STEP_VOXELS`], or an eighth of the frame's step where that is finer. The
+/// reference's own error is not zero: measured on the 64^3 phantoms at 160x160 against one at
+/// 1/64 voxel, at 1/16 voxel it was 2-3e-5 (CT), 3.6e-5 and 1.7e-4 (Marschner-Lobb, ortho and
+/// perspective) and 6.8-7.2e-4 (the label map: colour steps alias, first order in the step),
+/// which is as large as a label-map frame's own error at 1/16 voxel. Converging at first order
+/// at worst, a reference eight times finer than the frame errs by about an eighth of what the
+/// frame does at most.
+pub fn truth_step(scene: &Scene, frame_step: f64) -> f64 {
+    (TRUTH_STEP_VOXELS * scene.volume().min_spacing()).min(frame_step / TRUTH_REFINEMENT)
+}
 
 /// The most reference samples, in millions ([`reference_work`]), that `volslice render
 /// --measure-error auto` renders unasked. The CPU reference took 1.4 to 2.9 million samples
@@ -204,37 +218,31 @@ pub const TRUTH_STEP_VOXELS: f64 = 1.0 / 16.0;
 pub const CHEAP_REFERENCE_MSAMPLES: f64 = 16.0;
 
 /// The work of the reference [`measure_error`] renders for a `width` x `height` frame of
-/// `scene` (at [`TRUTH_STEP_VOXELS`]).
-pub fn reference_work(scene: &Scene, width: u32, height: u32) -> Result<Work> {
-    Work::of(
-        scene,
-        width,
-        height,
-        TRUTH_STEP_VOXELS * scene.volume().min_spacing(),
-    )
+/// `scene` at `frame_step` ([`truth_step`]).
+pub fn reference_work(scene: &Scene, width: u32, height: u32, frame_step: f64) -> Result<Work> {
+    Work::of(scene, width, height, truth_step(scene, frame_step))
 }
 
-/// The truth a `width` x `height` frame of `scene` is measured against: the CPU f64
-/// reference at [`TRUTH_STEP_VOXELS`], with the classification decided per scene
+/// The truth a `width` x `height` frame of `scene` at `frame_step` is measured against: the
+/// CPU f64 reference at [`truth_step`], with the classification decided per scene
 /// ([`ClassificationChoice::Auto`](crate::scene::classification::ClassificationChoice::Auto),
 /// as the GPU methods do) and no early termination. `scene` is the scene as the user gave it
 /// (its classification option, not the one a [`Choice`] fixed). Costs [`reference_work`]
 /// samples on the CPU.
-pub fn truth(scene: &Scene, width: u32, height: u32) -> Result<crate::Image> {
+pub fn truth(scene: &Scene, width: u32, height: u32, frame_step: f64) -> Result<crate::Image> {
     use crate::methods::reference::{ReferenceOptions, ReferenceRenderer};
     let mut reference = ReferenceRenderer::with_options(ReferenceOptions {
         classification: crate::scene::classification::ClassificationChoice::Auto,
         ..ReferenceOptions::default()
     })?;
-    let spec = FrameSpec::new(width, height)
-        .with_sample_distance(TRUTH_STEP_VOXELS * scene.volume().min_spacing());
+    let spec = FrameSpec::new(width, height).with_sample_distance(truth_step(scene, frame_step));
     Ok(reference.render(scene, &spec)?.image)
 }
 
-/// The true error of `image`, a frame of `scene`: its RMSE (every channel of premultiplied
-/// RGBA) against [`truth`].
-pub fn measure_error(scene: &Scene, image: &crate::Image) -> Result<f64> {
-    let truth = truth(scene, image.width(), image.height())?;
+/// The true error of `image`, a frame of `scene` at `frame_step`: its RMSE (every channel of
+/// premultiplied RGBA) against [`truth`].
+pub fn measure_error(scene: &Scene, image: &crate::Image, frame_step: f64) -> Result<f64> {
+    let truth = truth(scene, image.width(), image.height(), frame_step)?;
     Ok(crate::measure::estimate::rms_difference(image, &truth))
 }
 
@@ -302,8 +310,8 @@ impl Measurement {
     }
 }
 
-/// The true error of `image`, a frame of `scene` (as the user gave it) rendered by `method`,
-/// where `when` asks for it ([`MeasureError`]; `targeted`: the frame was rendered to a
+/// The true error of `image`, a frame of `scene` (as the user gave it) rendered by `method` at
+/// `frame_step` (world units), where `when` asks for it ([`MeasureError`]; `targeted`: the frame was rendered to a
 /// target). The reference itself, and modes other than composite (MIP, isosurfaces: no
 /// integral the step converges to), are not measured; the note says why.
 pub fn measure(
@@ -312,11 +320,12 @@ pub fn measure(
     method: Method,
     scene: &Scene,
     image: &crate::Image,
+    frame_step: f64,
 ) -> Result<Measurement> {
-    let work = reference_work(scene, image.width(), image.height())?;
+    let work = reference_work(scene, image.width(), image.height(), frame_step)?;
     let mut m = Measurement {
         rmse: None,
-        reference_sample_distance: TRUTH_STEP_VOXELS * scene.volume().min_spacing(),
+        reference_sample_distance: truth_step(scene, frame_step),
         reference_msamples: work.msamples,
         reference_time: None,
         note: String::new(),
@@ -349,7 +358,7 @@ pub fn measure(
         return Ok(m);
     }
     let start = Instant::now();
-    m.rmse = Some(measure_error(scene, image)?);
+    m.rmse = Some(measure_error(scene, image, frame_step)?);
     m.reference_time = Some(start.elapsed());
     m.note = "measured".into();
     Ok(m)

@@ -800,7 +800,7 @@ impl PyRenderer {
 /// `classification` restrict the choice, `sample_distance` and a fixed `early_termination`
 /// are refused; `stats["target"]` is `--stats`'s target object plus `explain`, the table of
 /// candidates. `measure_error` (`"auto"`, `"on"`, `"off"`) measures the frame against the f64
-/// reference at 1/16 voxel as `--measure-error` does: the `measured_*` keys of the stats.
+/// reference at 1/16 voxel (or an eighth of the frame's step) as `--measure-error` does: the `measured_*` keys of the stats.
 #[pyfunction]
 #[pyo3(signature = (volume, method=None, size=(512, 512), camera=None, tf=None, *, backend=None, adapter=None, shading=false, mode=None, iso=None, iso_refinement=None, iso_output=None, clip=None, crop=None, target_error=None, target_psnr=None, measure_error="auto", **options))]
 #[allow(clippy::too_many_arguments, reason = "the keywords of a Python call")]
@@ -862,7 +862,10 @@ pub fn render<'py>(
             let image = r.frame(py, &scene, size, None)?;
             let stats = r.last_stats(py)?.expect("a frame rendered");
             let m = py
-                .detach(|| quality::measure(when, false, r.method, &scene, &image))
+                .detach(|| {
+                    let step = r.last.as_ref().map_or(f64::NAN, |l| l.1);
+                    quality::measure(when, false, r.method, &scene, &image, step)
+                })
                 .py()?;
             (image, (stats, m))
         }
@@ -929,7 +932,8 @@ fn render_to_target<'py>(
             let t = Instant::now();
             let frame = r.render(&choice.scene(scene), &choice.spec(&spec))?;
             let call = t.elapsed();
-            let m = quality::measure(when, true, choice.best().method, scene, &frame.image)?;
+            let b = choice.best();
+            let m = quality::measure(when, true, b.method, scene, &frame.image, b.sample_distance)?;
             Ok((choice, source, frame, call, m))
         })
         .py()?;

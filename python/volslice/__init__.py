@@ -130,9 +130,9 @@ def render(volume: Volume, method: Optional[str] = None, size: tuple = (512, 512
     does: the fastest GPU method (``method`` restricts it), step, classification and early
     termination that reach it on this device; ``stats["target"]`` says what was chosen and
     weighed (``explain``: the table of candidates). ``measure_error`` (``"auto"``, ``"on"``,
-    ``"off"``) measures the frame against the f64 reference at 1/16 voxel (``auto``: with a
-    target, when the reference is cheap): ``stats["measured_rmse"]`` and the other
-    ``measured_*`` keys."""
+    ``"off"``) measures the frame against the f64 reference at 1/16 voxel or an eighth of its
+    step (``auto``: with a target, when the reference is cheap): ``stats["measured_rmse"]``
+    and the other ``measured_*`` keys."""
     array, stats = _volslice.render(volume, method, size, camera, tf, **kwargs)
     return Image(array, stats)
 

@@ -417,7 +417,7 @@ fn measure_error_when_asked(backend: &Backend) {
 }
 
 /// `compare --target-error`: every GPU entry at its own chosen step, measured against the
-/// reference at 1/16 voxel, each within the target; the entry without the two-slice blend
+/// reference at 1/16 voxel or an eighth of the finest chosen step, each within the target; the entry without the two-slice blend
 /// (whose error does not fall with the step) is left out, saying why.
 fn compare_to_a_target(backend: &Backend) {
     let dir = tempfile::tempdir().unwrap();
@@ -448,10 +448,17 @@ fn compare_to_a_target(backend: &Backend) {
     );
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("t.json")).unwrap()).unwrap();
-    assert!((json["reference_sample_distance"].as_f64().unwrap() - 1.0 / 16.0).abs() < 1e-12);
     let rows = json["methods"].as_array().unwrap();
     let gpu: Vec<_> = rows.iter().filter(|r| r["method"] != "reference").collect();
     assert_eq!(gpu.len(), 3, "{json}");
+    // The reference at 1/16 voxel, or an eighth of the finest chosen step where finer.
+    let finest = gpu
+        .iter()
+        .map(|r| r["sample_distance"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    let want = (1.0f64 / 16.0).min(finest / 8.0);
+    let got = json["reference_sample_distance"].as_f64().unwrap();
+    assert!((got - want).abs() < 1e-12, "{got} {want}: {json}");
     let lines: Vec<&str> = text.lines().filter(|l| l.contains("RMSE (RGBA)")).collect();
     assert_eq!(lines.len(), 3, "{text}");
     for l in lines {

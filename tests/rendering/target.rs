@@ -7,14 +7,11 @@
 use crate::common::fixtures::{cost_model, label_map_scene};
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
 
-use volslice::measure::estimate::rms_difference;
-use volslice::methods::reference::{ReferenceOptions, ReferenceRenderer};
 use volslice::methods::AllOptions;
 use volslice::quality::{Chooser, CostModel, Quality, CLASSIFICATIONS, METHODS};
-use volslice::scene::classification::ClassificationChoice;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::preintegration::Classification;
-use volslice::{Camera, FrameSpec, Method, Renderer, Scene};
+use volslice::{Camera, FrameSpec, Method, Scene};
 
 /// The hand-written model in which `cheap` costs a tenth of the rest.
 fn model(ctx: &volslice::gpu::GpuContext, cheap: (Method, Classification)) -> CostModel {
@@ -28,21 +25,13 @@ fn scene() -> Scene {
 
 /// For two targets, the frame rendered as chosen (the cheap candidate of the model) has a
 /// true RMSE in [target / 4, target]: the estimate aims at half the target, and is within 2x
-/// of the truth (docs/RESULTS.md). The reference is at 1/16 voxel with its own automatic
-/// classification, so its error (second order: 1/256 of the default step's) is far below.
+/// of the truth (docs/RESULTS.md). The truth is `quality::measure_error`'s: the reference at
+/// 1/16 voxel or an eighth of the chosen step, with its own automatic classification.
 fn chosen_frame_meets_the_target(backend: &Backend) {
     let ctx = &backend.ctx;
     let scene = scene();
     let spec = FrameSpec::new(40, 40);
     let voxel = scene.volume().min_spacing();
-    let truth = ReferenceRenderer::with_options(ReferenceOptions {
-        classification: ClassificationChoice::Auto,
-        ..ReferenceOptions::default()
-    })
-    .unwrap()
-    .render(&scene, &spec.with_sample_distance(voxel / 16.0))
-    .unwrap()
-    .image;
     for (target, cheap) in [
         (3e-3, (Method::ViewAligned, Classification::PostClassified)),
         (1e-3, (Method::Raycast, Classification::PreIntegrated)),
@@ -63,7 +52,8 @@ fn chosen_frame_meets_the_target(backend: &Backend) {
             .unwrap()
             .render(&choice.scene(&scene), &choice.spec(&spec))
             .unwrap();
-        let e = rms_difference(&frame.image, &truth);
+        // The truth: the reference at 1/16 voxel or an eighth of the chosen step.
+        let e = volslice::quality::measure_error(&scene, &frame.image, b.sample_distance).unwrap();
         note!(
             "{}: target {target:.0e}: {} {} at {:.3} voxel, T {}: estimated {:.2e}, true {e:.2e} ({:.2}x the target)",
             backend.name,

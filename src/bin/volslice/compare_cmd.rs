@@ -162,9 +162,15 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
                 .any(|e| e.config.method() != Method::Reference),
             "no GPU method reaches the target {target:e} here (each one's reason above)"
         );
-        // The errors are measured against the reference at 1/16 voxel (second order: its own
-        // error 1/64 of the default step's), unless --reference-sample-distance says otherwise.
-        reference_sample_distance = reference_sample_distance.or(Some(voxel / 16.0));
+        // The errors are measured against the reference at 1/16 voxel or an eighth of the
+        // finest chosen step where that is finer (quality::truth_step), unless
+        // --reference-sample-distance says otherwise.
+        let finest = entries
+            .iter()
+            .filter_map(|e| e.sample_distance)
+            .fold(f64::INFINITY, f64::min);
+        reference_sample_distance =
+            reference_sample_distance.or(Some(volslice::quality::truth_step(&scene, finest)));
     }
     let config = Config {
         spec,

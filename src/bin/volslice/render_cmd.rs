@@ -71,8 +71,9 @@ pub(crate) struct RenderArgs {
     /// with it each rank terminates on its own part's opacity (within 1 - T of that).
     #[arg(long)]
     pub(crate) distributed: bool,
-    /// Measure the frame's true error: render the CPU f64 reference at 1/16 voxel (automatic
-    /// classification, no termination) at the same size and report the frame's RMSE against
+    /// Measure the frame's true error: render the CPU f64 reference at 1/16 voxel, or an eighth
+    /// of the frame's step where finer (automatic classification, no termination), at the same
+    /// size and report the frame's RMSE against
     /// it (every channel of premultiplied RGBA) in the log and in --stats (`measured_rmse`).
     /// auto: with a target, when the reference is cheap (at most 16 million samples, 5 to 12
     /// seconds on a 2-core machine); on: always (the reference may take minutes); off: never.
@@ -498,6 +499,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         method,
         &given,
         &frame.image,
+        sample_distance,
     )?;
     // The format the GPU methods stored the volume in (they resolve auto the same way).
     let volume_format = ctx
@@ -592,8 +594,9 @@ fn measured_error(
     method: Method,
     scene: &volslice::Scene,
     image: &volslice::Image,
+    frame_step: f64,
 ) -> anyhow::Result<volslice::quality::Measurement> {
-    let m = volslice::quality::measure(when, targeted, method, scene, image)?;
+    let m = volslice::quality::measure(when, targeted, method, scene, image, frame_step)?;
     if let (Some(rmse), Some(t)) = (m.rmse, m.reference_time) {
         eprintln!(
             "measured RMSE {rmse:.2e} ({:.1} dB) against the f64 reference at {:.4} ({:.1} million samples, {:.2} s)",
