@@ -56,24 +56,6 @@ pub struct Report {
     ome_zarr: Option<crate::io::OmeZarrInfo>,
 }
 
-/// The volume at `path` as the command line reads it: a raw brick by its spec, the DICOM
-/// series `series` names, or [`crate::io::read_volume`].
-fn read_volume(path: &Path, raw: Option<&str>, series: Option<&str>) -> Result<Volume> {
-    match (raw, series) {
-        (Some(spec), _) => spec.parse::<crate::io::RawSpec>()?.read(path),
-        #[cfg(feature = "dicom")]
-        (None, Some(uid)) => crate::io::read_dicom(path, Some(uid)),
-        #[cfg(not(feature = "dicom"))]
-        (None, Some(_)) => Err(crate::Error::InvalidParameter {
-            name: "series",
-            reason: "this build of volslice lacks DICOM support: build it with the cargo \
-                     feature `dicom`"
-                .into(),
-        }),
-        (None, None) => crate::io::read_volume(path),
-    }
-}
-
 /// The series of a DICOM folder or file and the position of the one read; `None` for other
 /// formats.
 #[cfg(feature = "dicom")]
@@ -107,7 +89,7 @@ impl Report {
     /// [`RawSpec`]: crate::io::RawSpec
     pub fn read(path: impl AsRef<Path>, raw: Option<&str>, series: Option<&str>) -> Result<Report> {
         let path = path.as_ref();
-        let volume = read_volume(path, raw, series)?;
+        let volume = crate::io::Source { raw, series }.read(path)?;
         let histogram = Histogram::of_values(&volume, BINS);
         let segments = crate::io::read_segment_table(path)?;
         let labels = (

@@ -427,23 +427,12 @@ pub fn read(
     raw: Option<&str>,
     series: Option<&str>,
 ) -> PyResult<PyVolume> {
-    let v = py.detach(|| read_any(&path, raw, series)).py()?;
+    let v = py
+        .detach(|| volslice::io::Source { raw, series }.read(&path))
+        .py()?;
     let segments = volslice::io::read_segment_table(&path).py()?;
     let (v, tf) = with_kind(v, kind, segments, None)?;
     Ok(PyVolume::new(v, tf))
-}
-
-/// The volume at `path` as the command line reads it (`args::read_volume`).
-pub fn read_any(
-    path: &std::path::Path,
-    raw: Option<&str>,
-    series: Option<&str>,
-) -> volslice::Result<Volume> {
-    match (raw, series) {
-        (Some(spec), _) => spec.parse::<volslice::io::RawSpec>()?.read(path),
-        (None, Some(s)) => volslice::io::read_dicom(path, Some(s)),
-        (None, None) => volslice::io::read_volume(path),
-    }
 }
 
 /// A built-in phantom as `volslice render --phantom NAME --phantom-size SIZE` builds it:

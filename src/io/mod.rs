@@ -359,6 +359,72 @@ pub fn read_volume_info(path: impl AsRef<Path>) -> Result<VolumeInfo> {
     }
 }
 
+/// What to read at a path besides what its name says: a raw brick's spec (`--raw`; raw bricks
+/// carry no header), or which DICOM series of a folder (`--series`, a SeriesInstanceUID).
+/// Neither: the file as [`read_volume`] reads it. The command line's `--raw` and `--series`,
+/// Python's `raw=` and `series=`, and [`crate::inspect`] read through it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Source<'a> {
+    /// A [`RawSpec`] (`256x256x128:u16:1x1x2:little`): the file is a raw brick. Wins over
+    /// `series`.
+    pub raw: Option<&'a str>,
+    /// The SeriesInstanceUID of the series to read from a DICOM folder.
+    pub series: Option<&'a str>,
+}
+
+impl Source<'_> {
+    /// The volume at `path`.
+    pub fn read(&self, path: impl AsRef<Path>) -> Result<Volume> {
+        let path = path.as_ref();
+        match (self.raw, self.series) {
+            (Some(spec), _) => spec.parse::<RawSpec>()?.read(path),
+            #[cfg(feature = "dicom")]
+            (None, Some(uid)) => read_dicom(path, Some(uid)),
+            #[cfg(not(feature = "dicom"))]
+            (None, Some(_)) => Err(no_dicom_series()),
+            (None, None) => read_volume(path),
+        }
+    }
+
+    /// What [`Source::read`] would read, by its header ([`read_volume_info`]).
+    pub fn info(&self, path: impl AsRef<Path>) -> Result<VolumeInfo> {
+        let path = path.as_ref();
+        match (self.raw, self.series) {
+            (Some(spec), _) => Ok(spec.parse::<RawSpec>()?.info()),
+            #[cfg(feature = "dicom")]
+            (None, Some(uid)) => read_dicom_info(path, Some(uid)),
+            #[cfg(not(feature = "dicom"))]
+            (None, Some(_)) => Err(no_dicom_series()),
+            (None, None) => read_volume_info(path),
+        }
+    }
+
+    /// The `window` of what [`Source::read`] would read, reading only what the window needs
+    /// where the format allows ([`read_volume_window`]).
+    pub fn read_window(&self, path: impl AsRef<Path>, window: VoxelBox) -> Result<Volume> {
+        let path = path.as_ref();
+        match (self.raw, self.series) {
+            (Some(spec), _) => spec.parse::<RawSpec>()?.read_window(path, window),
+            #[cfg(feature = "dicom")]
+            (None, Some(uid)) => read_dicom_window(path, Some(uid), window),
+            #[cfg(not(feature = "dicom"))]
+            (None, Some(_)) => Err(no_dicom_series()),
+            (None, None) => read_volume_window(path, window),
+        }
+    }
+}
+
+/// A series asked for without the feature `dicom`.
+#[cfg(not(feature = "dicom"))]
+fn no_dicom_series() -> Error {
+    Error::InvalidParameter {
+        name: "series",
+        reason: "this build of volslice lacks DICOM support: build it with the cargo feature \
+                 `dicom`"
+            .into(),
+    }
+}
+
 /// [`format_of`] refuses DICOM without the feature: never reached.
 #[cfg(not(feature = "dicom"))]
 fn unreachable_dicom<T>(path: &Path) -> Result<T> {

@@ -235,10 +235,12 @@ fn visible_sums(volume: &Volume, tf: &TransferFunction) -> Vec<u32> {
 }
 
 /// What empty-space skipping depends on through a scene's overlay ([`occupancy_key`]).
+#[cfg(feature = "gpu")]
 pub(crate) type OverlayKey = (usize, LabelTable, [u64; 16]);
 
 /// What the empty-space skipping of `scene` depends on through its overlay (the label map,
 /// its table and where it lies), for the renderers' occupancy caches; `None` without one.
+#[cfg(feature = "gpu")]
 pub(crate) fn occupancy_key(scene: &crate::Scene) -> Option<OverlayKey> {
     let o = scene.overlay()?;
     let m = scene.overlay_from_box()?.to_cols_array().map(f64::to_bits);

@@ -362,49 +362,13 @@ impl SceneArgs {
 }
 
 /// The volume at `path`: a raw brick described by `raw`, the DICOM series `series` of a
-/// folder, or any file `io::read_volume` reads.
+/// folder, or any file `io::read_volume` reads (`io::Source`).
 pub(crate) fn read_volume(
     path: &std::path::Path,
     raw: Option<&str>,
     series: Option<&str>,
 ) -> anyhow::Result<Volume> {
-    Ok(match (raw, series) {
-        (Some(spec), _) => spec.parse::<volslice::io::RawSpec>()?.read(path)?,
-        (None, Some(uid)) => volslice::io::read_dicom(path, Some(uid))?,
-        (None, None) => volslice::io::read_volume(path)?,
-    })
-}
-
-/// What `read_volume` would read, by its header: dims, spacing, type, orientation.
-#[cfg(feature = "mpi")]
-pub(crate) fn read_volume_info(
-    path: &std::path::Path,
-    raw: Option<&str>,
-    series: Option<&str>,
-) -> anyhow::Result<volslice::io::VolumeInfo> {
-    Ok(match (raw, series) {
-        (Some(spec), _) => spec.parse::<volslice::io::RawSpec>()?.info(),
-        (None, Some(uid)) => volslice::io::read_dicom_info(path, Some(uid))?,
-        (None, None) => volslice::io::read_volume_info(path)?,
-    })
-}
-
-/// The `window` of what `read_volume` would read, reading only what the window needs where
-/// the format allows (see `io::read_volume_window`).
-#[cfg(feature = "mpi")]
-pub(crate) fn read_volume_window(
-    path: &std::path::Path,
-    raw: Option<&str>,
-    series: Option<&str>,
-    window: volslice::scene::volume::VoxelBox,
-) -> volslice::Result<Volume> {
-    match (raw, series) {
-        (Some(spec), _) => spec
-            .parse::<volslice::io::RawSpec>()?
-            .read_window(path, window),
-        (None, Some(uid)) => volslice::io::read_dicom_window(path, Some(uid), window),
-        (None, None) => volslice::io::read_volume_window(path, window),
-    }
+    Ok(volslice::io::Source { raw, series }.read(path)?)
 }
 
 /// A `--view` name.

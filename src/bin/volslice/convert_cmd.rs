@@ -35,22 +35,15 @@ pub(crate) fn run(a: ConvertArgs) -> anyhow::Result<()> {
     use volslice::VoxelBox;
     // Read a slab at a time (read_volume_window), so that a volume larger than memory
     // converts in bounded memory.
-    let raw = a
-        .raw
-        .as_deref()
-        .map(str::parse::<volslice::io::RawSpec>)
-        .transpose()?;
-    let info = match &raw {
-        Some(spec) => spec.info(),
-        None => volslice::io::read_volume_info(&a.input)
-            .with_context(|| format!("reading {}", a.input.display()))?,
+    let source = volslice::io::Source {
+        raw: a.raw.as_deref(),
+        series: None,
     };
-    let read = |w: VoxelBox| -> volslice::Result<volslice::Volume> {
-        match &raw {
-            Some(spec) => spec.read_window(&a.input, w),
-            None => volslice::io::read_volume_window(&a.input, w),
-        }
-    };
+    let info = source
+        .info(&a.input)
+        .with_context(|| format!("reading {}", a.input.display()))?;
+    let read =
+        |w: VoxelBox| -> volslice::Result<volslice::Volume> { source.read_window(&a.input, w) };
     let labels = match a.labels {
         crate::args::LabelsArg::On => true,
         crate::args::LabelsArg::Off => false,

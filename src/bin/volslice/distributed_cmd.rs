@@ -88,16 +88,19 @@ fn run_rank(a: &RenderArgs, comm: &MpiComm) -> anyhow::Result<()> {
         let v = p.volume(a.scene.phantom_size)?;
         Ok(phantom.get_or_init(|| Arc::new(v)).clone())
     };
-    let (series, raw) = (a.scene.series.as_deref(), a.scene.raw.as_deref());
+    let source = volslice::io::Source {
+        raw: a.scene.raw.as_deref(),
+        series: a.scene.series.as_deref(),
+    };
     let read = |b: VoxelBox| -> volslice::Result<Volume> {
         match &a.scene.volume {
-            Some(path) => crate::args::read_volume_window(path, raw, series, b),
+            Some(path) => source.read_window(path, b),
             None => generate()?.window(b),
         }
     };
     let (dims, spacing) = match &a.scene.volume {
         Some(path) => {
-            let info = crate::args::read_volume_info(path, raw, series)?;
+            let info = source.info(path)?;
             (info.dims, glam::DVec3::from_array(info.spacing))
         }
         None => {
