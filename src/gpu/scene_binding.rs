@@ -2,6 +2,8 @@
 //! the transfer function's lookup table ([`GpuTransferFunction`]) and the pre-integration
 //! table, each re-uploaded only when what it mirrors changes.
 
+use std::sync::Arc;
+
 use crate::error::Result;
 use crate::gpu::resources::{
     gl_safe_array_layers, texture_2d, texture_entry, uniform_buffer, uniform_entry,
@@ -380,7 +382,7 @@ impl SceneBinding {
 
     /// The pre-integration table last built, if the last frame was pre-integrated.
     pub fn preintegration(&self) -> Option<&PreintegrationTable> {
-        self.preint.table.as_ref()
+        self.preint.table.as_deref()
     }
 
     /// Bytes held on the GPU: the tables and the uniforms.
@@ -594,12 +596,14 @@ fn overlay_texture(
 type PreintKey = (TfVersion, f64, (f64, f64), usize, Vec<f64>);
 
 /// The pre-integration table on the GPU: an `N x N` Rgba32Float array with one layer per slab
-/// length (`shaders/common.wgsl`, `preint_slab`), or one texel while post-classified.
+/// length (`shaders/common.wgsl`, `preint_slab`), or one texel while post-classified. The
+/// table itself is the process's shared one ([`PreintegrationTable::shared`]), so renderers
+/// that need the same table build it once and hold one copy.
 #[derive(Debug)]
 struct GpuPreintegration {
     texture: wgpu::Texture,
     view: wgpu::TextureView,
-    table: Option<PreintegrationTable>,
+    table: Option<Arc<PreintegrationTable>>,
     key: Option<PreintKey>,
 }
 
@@ -644,7 +648,12 @@ impl GpuPreintegration {
         if self.key.as_ref() == Some(&key) {
             return Ok(false);
         }
-        let table = PreintegrationTable::build(tf, range, key.1, size, &key.4)?;
+        let table = PreintegrationTable::shared(tf, range, key.1, size, &key.4)?;
+        // Another function with the same points: the table already uploaded.
+        if self.table.as_ref().is_some_and(|t| Arc::ptr_eq(t, &table)) {
+            self.key = Some(key);
+            return Ok(false);
+        }
         let n = size as u32;
         let layers = key.4.len() as u32;
         let replaced = self.texture.width() != n

@@ -43,7 +43,19 @@
 //! same length, so each diagonal's windows of `d` sub-slabs are composited with prefix and
 //! suffix products over blocks of `d` (no division, so no cancellation): `O(N^2)` work per
 //! length, where the direct composition is `O(N^3)`. [`slab`] is the brute-force f64 oracle.
+//!
+//! # Shared tables
+//!
+//! A table depends only on what [`PreintegrationTable::build`] is given, and building one
+//! (64 MiB for 512 entries and 16 lengths) is most of the CPU time of a pre-integrated frame
+//! that needs a new one, while several renderers of a process often need the same one: a pair
+//! of renderers that differ in skipping only, a viewer switching methods, a quality chooser
+//! probing steps. The renderers therefore take theirs from [`PreintegrationTable::shared`],
+//! which keeps the last [`SHARED_TABLES`] tables built (at most [`SHARED_BYTES`]) for the
+//! process, keyed on the bits of every input: the control points, the value range, the opacity
+//! unit distance, the entries and the lengths.
 
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
 use web_time::Instant;
@@ -116,6 +128,14 @@ pub const MAX_LEVELS: usize = 16;
 
 /// The largest table, in bytes ([`PreintegrationTable::build`] refuses larger ones).
 pub const MAX_TABLE_BYTES: u64 = 64 << 20;
+
+/// The most tables [`PreintegrationTable::shared`] keeps for reuse.
+pub const SHARED_TABLES: usize = 8;
+
+/// The most bytes of tables [`PreintegrationTable::shared`] keeps for reuse: two of the
+/// largest. Tables a renderer still holds are not freed by leaving the store, so this bounds
+/// only what is kept for a later renderer.
+pub const SHARED_BYTES: u64 = 2 * MAX_TABLE_BYTES;
 
 /// Entries per axis for a transfer function over a value range: the smallest power of two
 /// that gives the narrowest interval between two control points with different values at
@@ -490,6 +510,33 @@ impl PreintegrationTable {
         })
     }
 
+    /// The table [`PreintegrationTable::build`] gives for these arguments, built once and
+    /// shared: a table built before with the same inputs, to the bit, while it is among the
+    /// last [`SHARED_TABLES`] built (at most [`SHARED_BYTES`]), else a new one, kept. Safe to
+    /// call from several threads; two that ask for the same new table at once may both build
+    /// it. Errors are [`PreintegrationTable::build`]'s, and are not kept.
+    ///
+    /// ```
+    /// # fn main() -> volslice::Result<()> {
+    /// use volslice::scene::preintegration::PreintegrationTable;
+    /// use volslice::TransferFunction;
+    /// let tf = TransferFunction::ramp(0.0, 1.0, 0.5)?;
+    /// let a = PreintegrationTable::shared(&tf, (0.0, 1.0), 1.0, 64, &[0.5])?;
+    /// // The same points, value range, unit distance, entries and lengths: the same table.
+    /// let b = PreintegrationTable::shared(&tf.clone(), (0.0, 1.0), 1.0, 64, &[0.5])?;
+    /// assert_eq!(a.texels(), b.texels());
+    /// # Ok(()) }
+    /// ```
+    pub fn shared(
+        tf: &TransferFunction,
+        value_range: (f64, f64),
+        d0: f64,
+        size: usize,
+        lengths: &[f64],
+    ) -> Result<Arc<PreintegrationTable>> {
+        SHARED.get_or_build(tf, value_range, d0, size, lengths)
+    }
+
     /// Entries per axis.
     pub fn size(&self) -> usize {
         self.size
@@ -506,7 +553,8 @@ impl PreintegrationTable {
         &self.texels
     }
 
-    /// How long [`PreintegrationTable::build`] took.
+    /// How long [`PreintegrationTable::build`] took (for a table from
+    /// [`PreintegrationTable::shared`], the build that made it).
     pub fn build_time(&self) -> Duration {
         self.build_time
     }
@@ -546,6 +594,11 @@ impl PreintegrationTable {
         (colour.map(|c| c * alpha), alpha)
     }
 
+    /// Bytes of texels.
+    fn bytes(&self) -> u64 {
+        std::mem::size_of_val(self.texels.as_slice()) as u64
+    }
+
     /// The two levels around `length` and the weight of the second.
     fn level(&self, length: f64) -> (usize, usize, f64) {
         let m = self.lengths.len();
@@ -556,6 +609,106 @@ impl PreintegrationTable {
         let x = ((length - lo) / (hi - lo)).clamp(0.0, 1.0) * (m - 1) as f64;
         let m0 = (x.floor() as usize).min(m - 2);
         (m0, m0 + 1, x - m0 as f64)
+    }
+}
+
+/// Everything [`PreintegrationTable::build`] reads, to the bit: the transfer function's
+/// control points (all of it that `eval` and `breaks` see; its own opacity unit distance is
+/// resolved into `d0` by the caller), the value range, `d0`, the entries and the lengths.
+/// Equal keys build equal tables; a key that differs in any bit (`-0.0` against `0.0`
+/// included) is another table.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct TableKey {
+    points: Vec<[u64; 5]>,
+    value_range: [u64; 2],
+    d0: u64,
+    size: usize,
+    lengths: Vec<u64>,
+}
+
+impl TableKey {
+    fn new(
+        tf: &TransferFunction,
+        value_range: (f64, f64),
+        d0: f64,
+        size: usize,
+        lengths: &[f64],
+    ) -> TableKey {
+        TableKey {
+            points: tf
+                .points()
+                .iter()
+                .map(|p| [p.value, p.color[0], p.color[1], p.color[2], p.opacity].map(f64::to_bits))
+                .collect(),
+            value_range: [value_range.0.to_bits(), value_range.1.to_bits()],
+            d0: d0.to_bits(),
+            size,
+            lengths: lengths.iter().map(|l| l.to_bits()).collect(),
+        }
+    }
+}
+
+/// The tables [`PreintegrationTable::shared`] hands out.
+static SHARED: TableCache = TableCache::new(SHARED_TABLES, SHARED_BYTES);
+
+/// Built tables by [`TableKey`], least recently used first, at most `max_tables` of them and
+/// `max_bytes` of texels.
+#[derive(Debug)]
+struct TableCache {
+    max_tables: usize,
+    max_bytes: u64,
+    slots: Mutex<Vec<(TableKey, Arc<PreintegrationTable>)>>,
+}
+
+impl TableCache {
+    const fn new(max_tables: usize, max_bytes: u64) -> TableCache {
+        TableCache {
+            max_tables,
+            max_bytes,
+            slots: Mutex::new(Vec::new()),
+        }
+    }
+
+    fn get_or_build(
+        &self,
+        tf: &TransferFunction,
+        value_range: (f64, f64),
+        d0: f64,
+        size: usize,
+        lengths: &[f64],
+    ) -> Result<Arc<PreintegrationTable>> {
+        let key = TableKey::new(tf, value_range, d0, size, lengths);
+        // The slots only ever hold whole entries, so a panic elsewhere leaves them usable.
+        {
+            let mut slots = self.slots.lock().unwrap_or_else(PoisonError::into_inner);
+            if let Some(i) = slots.iter().position(|(k, _)| *k == key) {
+                let slot = slots.remove(i);
+                let table = slot.1.clone();
+                slots.push(slot);
+                return Ok(table);
+            }
+        }
+        // Built without the lock held: a caller on one of rayon's workers runs other jobs of
+        // the pool while its build waits, and one of them asking for a table would wait on the
+        // lock for ever.
+        let table = Arc::new(PreintegrationTable::build(
+            tf,
+            value_range,
+            d0,
+            size,
+            lengths,
+        )?);
+        let mut slots = self.slots.lock().unwrap_or_else(PoisonError::into_inner);
+        slots.retain(|(k, _)| *k != key);
+        slots.push((key, table.clone()));
+        let bytes = |slots: &[(TableKey, Arc<PreintegrationTable>)]| -> u64 {
+            slots.iter().map(|(_, t)| t.bytes()).sum()
+        };
+        while !slots.is_empty() && (slots.len() > self.max_tables || bytes(&slots) > self.max_bytes)
+        {
+            slots.remove(0);
+        }
+        Ok(table)
     }
 }
 
@@ -726,6 +879,126 @@ mod tests {
             (a - 0.5).abs() < 1e-6 && (c[0] - 0.5).abs() < 1e-6,
             "{c:?} {a}"
         );
+    }
+
+    /// `band` with `edit` applied to its points.
+    fn band_with(
+        edit: impl FnOnce(&mut Vec<crate::scene::transfer::ControlPoint>),
+    ) -> TransferFunction {
+        let mut points = band().points().to_vec();
+        edit(&mut points);
+        TransferFunction::new(points, None).unwrap()
+    }
+
+    #[test]
+    fn shared_tables_follow_every_input() {
+        let cache = TableCache::new(64, SHARED_BYTES);
+        let get = |tf: &TransferFunction, range, d0, size, lengths: &[f64]| {
+            let got = cache.get_or_build(tf, range, d0, size, lengths).unwrap();
+            let fresh = PreintegrationTable::build(tf, range, d0, size, lengths).unwrap();
+            assert_eq!(got.texels(), fresh.texels());
+            assert_eq!((got.size(), got.lengths()), (fresh.size(), fresh.lengths()));
+            got
+        };
+        let tf = band();
+        let base = get(&tf, (0.0, 1.0), 1.0, 32, &[0.5]);
+        // Each a change of one input: another table, never the one kept for `base`.
+        let variants = [
+            (
+                "opacity",
+                band_with(|p| p[2].opacity = 0.8),
+                (0.0, 1.0),
+                1.0,
+                32,
+                vec![0.5],
+            ),
+            (
+                "colour",
+                band_with(|p| p[3].color[1] = 0.2),
+                (0.0, 1.0),
+                1.0,
+                32,
+                vec![0.5],
+            ),
+            (
+                "value",
+                band_with(|p| p[1].value = 0.44),
+                (0.0, 1.0),
+                1.0,
+                32,
+                vec![0.5],
+            ),
+            ("range", band(), (0.0, 1.5), 1.0, 32, vec![0.5]),
+            ("unit distance", band(), (0.0, 1.0), 0.5, 32, vec![0.5]),
+            ("entries", band(), (0.0, 1.0), 1.0, 64, vec![0.5]),
+            ("length", band(), (0.0, 1.0), 1.0, 32, vec![0.25]),
+            ("lengths", band(), (0.0, 1.0), 1.0, 32, vec![0.5, 0.6]),
+        ];
+        for (what, tf, range, d0, size, lengths) in &variants {
+            let other = get(tf, *range, *d0, *size, lengths);
+            assert!(!Arc::ptr_eq(&base, &other), "{what}");
+            if other.texels().len() == base.texels().len() {
+                assert_ne!(other.texels(), base.texels(), "{what} changes no texel");
+            }
+        }
+        // The same inputs: the table kept, for a clone and for the same points made again.
+        let again = TransferFunction::from_json(&tf.to_json()).unwrap();
+        assert!(Arc::ptr_eq(
+            &base,
+            &get(&tf.clone(), (0.0, 1.0), 1.0, 32, &[0.5])
+        ));
+        assert!(Arc::ptr_eq(
+            &base,
+            &get(&again, (0.0, 1.0), 1.0, 32, &[0.5])
+        ));
+    }
+
+    #[test]
+    fn shared_table_equals_a_fresh_build() {
+        let tf = band();
+        let lengths = table_lengths(0.5, 0.6, 128).unwrap();
+        let fresh = PreintegrationTable::build(&tf, (-1.0, 3.0), 0.7, 128, &lengths).unwrap();
+        for _ in 0..2 {
+            let shared = PreintegrationTable::shared(&tf, (-1.0, 3.0), 0.7, 128, &lengths).unwrap();
+            assert_eq!(shared.size(), fresh.size());
+            assert_eq!(shared.lengths(), fresh.lengths());
+            assert_eq!(shared.texels(), fresh.texels());
+        }
+        assert!(PreintegrationTable::shared(&tf, (0.0, 1.0), 1.0, 1, &[1.0]).is_err());
+    }
+
+    #[test]
+    fn shared_tables_are_bounded() {
+        let tf = band();
+        let one = |size| (size * size * 16) as u64;
+        let cache = TableCache::new(2, SHARED_BYTES);
+        let get = |cache: &TableCache, length| {
+            cache
+                .get_or_build(&tf, (0.0, 1.0), 1.0, 16, &[length])
+                .unwrap()
+        };
+        let a = get(&cache, 1.0);
+        let b = get(&cache, 2.0);
+        assert!(Arc::ptr_eq(&a, &get(&cache, 1.0)));
+        // Three tables in a store of two: the least recently used one (b) leaves.
+        let c = get(&cache, 3.0);
+        assert!(Arc::ptr_eq(&a, &get(&cache, 1.0)));
+        assert!(Arc::ptr_eq(&c, &get(&cache, 3.0)));
+        assert!(!Arc::ptr_eq(&b, &get(&cache, 2.0)));
+        // A store of one table's bytes keeps one table; a table larger than it, none.
+        let cache = TableCache::new(8, one(16));
+        let a = get(&cache, 1.0);
+        assert!(Arc::ptr_eq(&a, &get(&cache, 1.0)));
+        get(&cache, 2.0);
+        assert!(!Arc::ptr_eq(&a, &get(&cache, 1.0)));
+        let big = |cache: &TableCache| {
+            cache
+                .get_or_build(&tf, (0.0, 1.0), 1.0, 32, &[1.0])
+                .unwrap()
+        };
+        let d = big(&cache);
+        assert!(!Arc::ptr_eq(&d, &big(&cache)));
+        assert!(cache.slots.lock().unwrap().is_empty());
     }
 
     #[test]
