@@ -599,9 +599,13 @@ impl CostModel {
                                     .map(|f| f.stats.timing.wall.as_secs_f64() * 1e3)
                             })
                             .collect::<Result<_>>()?;
+                        // The fastest of three: other work on a shared machine only adds
+                        // time, and the model is of the device (with the median, a
+                        // calibration on lavapipe while other work shared the cores fitted
+                        // its lines to 12-28% rms).
                         t.sort_by(f64::total_cmp);
                         let w = Work::of(&scene, side, side, h)?;
-                        rows.push((w, t[1]));
+                        rows.push((w, t[0]));
                     }
                 }
                 lines.push(fit(method, c, &rows));
