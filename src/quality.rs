@@ -48,7 +48,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
-use crate::measure::estimate::{estimate_error, ErrorEstimate, MIN_ORDER};
+use crate::measure::estimate::{estimate_error, ErrorEstimate};
 use crate::methods::reference::ray_box;
 use crate::methods::{AllOptions, MethodConfig};
 use crate::render::{FrameSpec, Method, Renderer, MAX_SAMPLES_PER_RAY};
@@ -58,6 +58,13 @@ use crate::scene::optics::Termination;
 use crate::scene::phantom::Phantom;
 use crate::scene::preintegration::Classification;
 use crate::scene::Scene;
+
+/// The least convergence order the search predicts a candidate's next step with. An estimate
+/// whose differences hardly shrink reads an order near its clamp ([`MIN_ORDER`](crate::measure::estimate::MIN_ORDER), 0.5), and
+/// `h (aim / e)^(1 / p)` then predicts a step so fine that the candidate is left as too slow
+/// before its own error at a finer step is seen (pre-integrated slicing in perspective at
+/// 0.5 voxel, docs/RESULTS.md); first order predicts the next probe, whose estimate decides.
+pub const PREDICT_MIN_ORDER: f64 = 1.0;
 
 /// The smallest target accepted: below it the rounding floor of f32 compositing and of the
 /// volume formats (1e-5 to 2e-4, docs/RESULTS.md), which the estimate cannot see, decides.
@@ -1115,7 +1122,7 @@ impl<'a> Chooser<'a> {
                 cand.settled =
                     within || stuck_fine || stuck_coarse || cand.probes.len() >= MAX_PROBES;
                 let ratio = if est.rmse > 0.0 { aim / est.rmse } else { 16.0 };
-                next[i] = (h * ratio.powf(1.0 / est.order.max(MIN_ORDER)))
+                next[i] = (h * ratio.powf(1.0 / est.order.max(PREDICT_MIN_ORDER)))
                     .clamp(h / 16.0, h * 16.0)
                     .clamp(h_min, h_max);
             }
