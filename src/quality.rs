@@ -11,7 +11,8 @@
 //!   [`estimate_error`] (no reference needed: frames at `h`, `h / 2`, `h / 4`), rendered at a
 //!   probe size of at most [`PROBE_SIDE`] pixels on the longer side with the frame's camera.
 //!   The step is searched: from the scene's default, each probe's estimate and measured order
-//!   `p` predict the step `h (aim / e)^(1 / p)` for an aim of half the target, until an
+//!   `p` (at least [`PREDICT_MIN_ORDER`]) predict the step `h (aim / e)^(1 / p)` for an aim of
+//!   half the target, until an
 //!   estimate lands within [`ACCEPT`] of the aim (at most [`MAX_PROBES`] estimates). Half the
 //!   target leaves a factor 2 for the estimate's own error (measured within 2x in 78 of 80
 //!   cases, docs/RESULTS.md) on either side: the frame's true error should lie in
