@@ -622,16 +622,9 @@ fn view_refuses_a_bad_target() {
 /// viewer picks the same adapter): the viewer fails itself unless the last outcome was made
 /// for the final scene and its last frame took the chosen step.
 fn target_window_autotest_under_xvfb(backend: &Backend) {
-    use volslice::quality::CostModel;
     let dir = tempfile::tempdir().unwrap();
-    let cache = dir.path().join("cache");
-    std::fs::create_dir_all(&cache).unwrap();
     let model = common::fixtures::cost_model(&backend.ctx, |_, _| false);
-    std::fs::write(
-        CostModel::cache_file(&cache, &backend.ctx),
-        serde_json::to_vec(&model).unwrap(),
-    )
-    .unwrap();
+    common::fixtures::write_cost_model(&dir.path().join("cache"), &backend.ctx, &model);
     let args = [
         "--phantom",
         "ct",

@@ -474,16 +474,10 @@ fn compare_to_a_target(backend: &Backend) {
 /// Writes a cost model for `backend`'s adapter into `cache`, in which view-aligned slicing
 /// costs a tenth of the rest per sample (`fixtures::cost_model`).
 fn write_cost_model(cache: &Path, backend: &Backend) {
-    use volslice::quality::CostModel;
-    std::fs::create_dir_all(cache).unwrap();
     let model = crate::common::fixtures::cost_model(&backend.ctx, |m, _| {
         m == volslice::Method::ViewAligned
     });
-    std::fs::write(
-        CostModel::cache_file(cache, &backend.ctx),
-        serde_json::to_vec(&model).unwrap(),
-    )
-    .unwrap();
+    crate::common::fixtures::write_cost_model(cache, &backend.ctx, &model);
 }
 
 /// `--classification preintegrated` renders with every method and says so in the stats; the

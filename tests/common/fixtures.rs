@@ -74,6 +74,22 @@ pub(crate) fn cost_model(
     }
 }
 
+/// Writes `model` into the cost-model cache folder `cache` (made if missing) under `ctx`'s
+/// adapter, as `CostModel::load_or_calibrate_in` reads it, so that a command run with
+/// `VOLSLICE_CACHE_DIR=cache` takes it instead of calibrating.
+pub(crate) fn write_cost_model(
+    cache: &std::path::Path,
+    ctx: &volslice::gpu::GpuContext,
+    model: &volslice::quality::CostModel,
+) {
+    std::fs::create_dir_all(cache).unwrap();
+    std::fs::write(
+        volslice::quality::CostModel::cache_file(cache, ctx),
+        serde_json::to_vec(model).unwrap(),
+    )
+    .unwrap();
+}
+
 /// The sphere phantom at `n`^3 from `camera`, with the default headlight where `light`.
 pub(crate) fn sphere_scene(n: u32, camera: Camera, light: bool) -> Scene {
     phantom_scene(Phantom::Sphere, n, camera).with_light(light.then(Light::default))

@@ -21,6 +21,7 @@ use volslice::methods::axis_aligned::{AxisAlignedOptions, AxisAlignedRenderer};
 use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::methods::view_aligned::{ViewAlignedOptions, ViewAlignedRenderer};
+use volslice::methods::MethodConfig;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::preintegration::Classification;
 use volslice::scene::transfer::ControlPoint;
@@ -262,44 +263,18 @@ fn view_aligned(
         .unwrap()
 }
 
-/// A frame of `scene` from the ray caster with options `o` kept in `kept` (built the first
-/// time): the trials below render many views with a few options, and a renderer's first
-/// frame compiles its pipelines (most of a second on the CPU drivers) where its later frames
-/// take milliseconds.
-fn kept_raycast(
+/// A frame of `scene` from the renderer of `config` kept in `kept` (built the first time):
+/// the trials below render many views with a few options, and a renderer's first frame
+/// compiles its pipelines (most of a second on the CPU drivers) where its later frames take
+/// milliseconds.
+fn kept_frame(
     kept: &mut Renderers,
     ctx: &volslice::gpu::GpuContext,
-    o: RaycastOptions,
+    config: MethodConfig,
     scene: &Scene,
     spec: &FrameSpec,
 ) -> volslice::Frame {
-    kept.get(o, || Box::new(RaycastRenderer::new(ctx, o).unwrap()))
-        .render(scene, spec)
-        .unwrap()
-}
-
-/// [`kept_raycast`] for view-aligned slicing.
-fn kept_view_aligned(
-    kept: &mut Renderers,
-    ctx: &volslice::gpu::GpuContext,
-    o: ViewAlignedOptions,
-    scene: &Scene,
-    spec: &FrameSpec,
-) -> volslice::Frame {
-    kept.get(o, || Box::new(ViewAlignedRenderer::new(ctx, o).unwrap()))
-        .render(scene, spec)
-        .unwrap()
-}
-
-/// [`kept_raycast`] for axis-aligned slicing.
-fn kept_axis_aligned(
-    kept: &mut Renderers,
-    ctx: &volslice::gpu::GpuContext,
-    o: AxisAlignedOptions,
-    scene: &Scene,
-    spec: &FrameSpec,
-) -> volslice::Frame {
-    kept.get(o, || Box::new(AxisAlignedRenderer::new(ctx, o).unwrap()))
+    kept.get(config, || config.renderer(Some(ctx)).unwrap())
         .render(scene, spec)
         .unwrap()
 }
@@ -352,13 +327,25 @@ fn bricked_raycast_equals_one_texture(b: &Backend) {
             ),
         ] {
             let scene = ct.clone().with_camera(camera).with_light(light);
-            let one = kept_raycast(&mut kept, &b.ctx, base, &scene, &spec);
+            let one = kept_frame(
+                &mut kept,
+                &b.ctx,
+                MethodConfig::Raycast(base),
+                &scene,
+                &spec,
+            );
             assert_eq!(one.stats.bricks, None);
             let bricked_opts = RaycastOptions {
                 bricking: bricks_of(14),
                 ..base
             };
-            let bricked = kept_raycast(&mut kept, &b.ctx, bricked_opts, &scene, &spec);
+            let bricked = kept_frame(
+                &mut kept,
+                &b.ctx,
+                MethodConfig::Raycast(bricked_opts),
+                &scene,
+                &spec,
+            );
             let drawn = bricked
                 .stats
                 .bricks
@@ -437,13 +424,25 @@ fn bricked_view_aligned_equals_one_texture(b: &Backend) {
             ),
         ] {
             let scene = ct.clone().with_camera(camera).with_light(light);
-            let one = kept_view_aligned(&mut kept, &b.ctx, base, &scene, &spec);
+            let one = kept_frame(
+                &mut kept,
+                &b.ctx,
+                MethodConfig::ViewAligned(base),
+                &scene,
+                &spec,
+            );
             assert_eq!(one.stats.bricks, None);
             let bricked_opts = ViewAlignedOptions {
                 bricking: bricks_of(14),
                 ..base
             };
-            let bricked = kept_view_aligned(&mut kept, &b.ctx, bricked_opts, &scene, &spec);
+            let bricked = kept_frame(
+                &mut kept,
+                &b.ctx,
+                MethodConfig::ViewAligned(bricked_opts),
+                &scene,
+                &spec,
+            );
             let held = bricked.stats.bricks.expect("an atlas counts its bricks");
             assert!((1..=27).contains(&held), "{held} of 27 bricks");
             let max = max_diff(&one.image, &bricked.image);
@@ -499,14 +498,20 @@ fn split_stacks_equal_one_array(b: &Backend) {
             ),
         ] {
             let scene = ct.clone().with_camera(camera).with_light(light);
-            let one = kept_axis_aligned(&mut kept, &b.ctx, base, &scene, &spec);
-            let split = kept_axis_aligned(
+            let one = kept_frame(
                 &mut kept,
                 &b.ctx,
-                AxisAlignedOptions {
+                MethodConfig::AxisAligned(base),
+                &scene,
+                &spec,
+            );
+            let split = kept_frame(
+                &mut kept,
+                &b.ctx,
+                MethodConfig::AxisAligned(AxisAlignedOptions {
                     bricking: bricks_of(14),
                     ..base
-                },
+                }),
                 &scene,
                 &spec,
             );
@@ -944,16 +949,46 @@ fn brick_size_32_equals_one_texture_for_every_method(b: &Backend) {
             let (k, ctx) = (&mut kept, &b.ctx);
             let pairs = [
                 (
-                    kept_raycast(k, ctx, rc(Bricking::default()), &scene, &spec),
-                    kept_raycast(k, ctx, rc(bricking), &scene, &spec),
+                    kept_frame(
+                        k,
+                        ctx,
+                        MethodConfig::Raycast(rc(Bricking::default())),
+                        &scene,
+                        &spec,
+                    ),
+                    kept_frame(k, ctx, MethodConfig::Raycast(rc(bricking)), &scene, &spec),
                 ),
                 (
-                    kept_view_aligned(k, ctx, va(Bricking::default()), &scene, &spec),
-                    kept_view_aligned(k, ctx, va(bricking), &scene, &spec),
+                    kept_frame(
+                        k,
+                        ctx,
+                        MethodConfig::ViewAligned(va(Bricking::default())),
+                        &scene,
+                        &spec,
+                    ),
+                    kept_frame(
+                        k,
+                        ctx,
+                        MethodConfig::ViewAligned(va(bricking)),
+                        &scene,
+                        &spec,
+                    ),
                 ),
                 (
-                    kept_axis_aligned(k, ctx, aa(Bricking::default()), &scene, &spec),
-                    kept_axis_aligned(k, ctx, aa(bricking), &scene, &spec),
+                    kept_frame(
+                        k,
+                        ctx,
+                        MethodConfig::AxisAligned(aa(Bricking::default())),
+                        &scene,
+                        &spec,
+                    ),
+                    kept_frame(
+                        k,
+                        ctx,
+                        MethodConfig::AxisAligned(aa(bricking)),
+                        &scene,
+                        &spec,
+                    ),
                 ),
             ];
             for (m, (one, bricked)) in pairs.iter().enumerate() {
