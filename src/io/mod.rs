@@ -25,6 +25,8 @@
 
 #[cfg(feature = "dicom")]
 mod dicom;
+#[cfg(feature = "zarr")]
+pub mod lod;
 mod nifti;
 mod nrrd;
 pub mod output;
@@ -223,6 +225,12 @@ pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
         #[cfg(not(feature = "zarr"))]
         Format::OmeZarr => Err(no_zarr(path)),
     }
+}
+
+/// Whether `path` is what [`read_volume`] reads as an OME-Zarr store (a folder named `.zarr`
+/// or holding a Zarr group at its root).
+pub fn is_ome_zarr(path: impl AsRef<Path>) -> bool {
+    matches!(format_of(path.as_ref()), Ok(Format::OmeZarr))
 }
 
 /// Whether `path` (a folder) holds a Zarr group at its root.

@@ -21,7 +21,7 @@ use zarrs::group::Group;
 
 use crate::error::{Error, Result};
 use crate::scene::labels::VolumeKind;
-use crate::scene::volume::{checked_voxel_count, ScalarData, Volume};
+use crate::scene::volume::{checked_voxel_count, checked_windowed_voxel_count, ScalarData, Volume};
 
 /// One resolution level of an OME-Zarr multiscale.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -332,8 +332,22 @@ pub(crate) fn read_ome_zarr_volume_info(path: &Path) -> Result<super::VolumeInfo
     })
 }
 
+/// The bytes per sample of a level of Zarr type `name` once read (i8 widened to i16, the
+/// types not kept converted to f32; [`read_ome_zarr`]).
+pub(super) fn read_sample_bytes(name: &str) -> u64 {
+    match name {
+        "uint8" => 1,
+        "uint16" | "int16" | "int8" => 2,
+        _ => 4,
+    }
+}
+
 /// A level's dims (x, y, z) and spacing, checked.
-fn level_geometry(path: &Path, info: &OmeZarrInfo, level: usize) -> Result<([u32; 3], [f64; 3])> {
+pub(super) fn level_geometry(
+    path: &Path,
+    info: &OmeZarrInfo,
+    level: usize,
+) -> Result<([u32; 3], [f64; 3])> {
     let l = info.levels.get(level).ok_or_else(|| {
         zerr(
             path,
@@ -345,13 +359,14 @@ fn level_geometry(path: &Path, info: &OmeZarrInfo, level: usize) -> Result<([u32
     })?;
     let n = info.axes.len();
     let dims = [n - 1, n - 2, n - 3].map(|a| u32::try_from(l.shape[a]).unwrap_or(u32::MAX));
-    checked_voxel_count(dims).map_err(|e| super::in_file(path, e))?;
+    // A level may span more voxels than memory holds; what is read of it is checked below.
+    checked_windowed_voxel_count(dims).map_err(|e| super::in_file(path, e))?;
     Ok((dims, [n - 1, n - 2, n - 3].map(|a| l.scale[a])))
 }
 
 /// The samples of `selection` (and of `window` alone, where given) with the level's dims and
 /// spacing.
-fn read_level(
+pub(super) fn read_level(
     path: &Path,
     selection: ZarrSelection,
     window: Option<crate::scene::volume::VoxelBox>,
@@ -398,6 +413,7 @@ fn read_level(
         }
         None => crate::scene::volume::VoxelBox::whole(dims),
     };
+    checked_voxel_count(window.dims()).map_err(|e| super::in_file(path, e))?;
     for a in [2, 1, 0] {
         ranges.push(u64::from(window.lo[a])..u64::from(window.hi[a]));
     }
@@ -525,7 +541,8 @@ pub fn write_ome_zarr_from(
             "chunks of at least 1 voxel and at least 1 level",
         ));
     }
-    checked_voxel_count(info.dims)?;
+    // Written a slab at a time: the volume may be larger than memory.
+    checked_windowed_voxel_count(info.dims)?;
     if path.exists() {
         return Err(zerr(path, "already exists; give a new folder"));
     }

@@ -52,6 +52,10 @@ pub struct Scene {
 struct Crop {
     region: VoxelBox,
     whole: Arc<Volume>,
+    /// For the window of a view ([`Scene::with_view_window`]): the box the image is of (the
+    /// whole volume or the user's crop of it), whose centre decides what depends on the box
+    /// rather than on the samples (the axis-aligned stack under perspective).
+    of: Option<VoxelBox>,
 }
 
 impl Scene {
@@ -191,8 +195,50 @@ impl Scene {
             return Ok(self);
         }
         self.volume = Arc::new(whole.cropped(region)?);
-        self.crop = Some(Crop { region, whole });
+        self.crop = Some(Crop {
+            region,
+            whole,
+            of: None,
+        });
         Ok(self)
+    }
+
+    /// Returns the scene cropped to `region`, the window of the volume one view sees (every
+    /// visible ray's samples and their neighbours inside it) of the image of `of` (the whole
+    /// volume, or a region cropped as [`Scene::with_crop`] crops, holding `region`): it draws
+    /// what the scene cropped to `of` draws (what depends on the box rather than on the samples,
+    /// the axis-aligned stack under perspective, follows `of`), holding only `region`.
+    /// [`crate::io::lod`] reads such windows.
+    pub fn with_view_window(self, region: VoxelBox, of: VoxelBox) -> Result<Scene> {
+        if !of.contains_box(&region) {
+            return Err(crate::Error::param(
+                "window",
+                format!("the window {region} reaches past the box {of} it is of"),
+            ));
+        }
+        let mut scene = self.with_crop(region)?;
+        if let Some(c) = &mut scene.crop {
+            c.of = Some(of);
+        }
+        Ok(scene)
+    }
+
+    /// The point (in the box frame the renderers work in) whose direction from the eye
+    /// decides what depends on the box: the box's centre, or for the window of a view
+    /// ([`Scene::with_view_window`]) the centre of the box the image is of.
+    pub fn slicing_centre(&self) -> glam::DVec3 {
+        match &self.crop {
+            Some(Crop {
+                of: Some(of),
+                whole,
+                ..
+            }) => {
+                let lo = glam::DVec3::from_array(of.lo.map(f64::from));
+                let hi = glam::DVec3::from_array(of.hi.map(f64::from));
+                whole.box_min() + 0.5 * (lo + hi) * whole.spacing() - self.crop_centre()
+            }
+            _ => glam::DVec3::ZERO,
+        }
     }
 
     /// The region the scene is cropped to, if any ([`Scene::with_crop`]).

@@ -15,6 +15,11 @@ use crate::scene::orientation::Orientation;
 /// allocation, so a lying header cannot ask for terabytes.
 pub const MAX_VOXELS: u64 = 1 << 32;
 
+/// The largest number of voxels a volume read a window at a time may span (16 Ti, 32 TiB of
+/// u16): its dims only describe the geometry; what is held is still at most [`MAX_VOXELS`]
+/// ([`Volume::from_window`], multiscale stores read by level of detail).
+pub const MAX_WINDOWED_VOXELS: u64 = 1 << 44;
+
 /// Scalar samples in their native type, x fastest, then y, then z.
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
@@ -261,7 +266,7 @@ impl Volume {
         held: VoxelBox,
         data: ScalarData,
     ) -> Result<Volume> {
-        checked_voxel_count(dims)?;
+        checked_windowed_voxel_count(dims)?;
         if held.is_empty() || !VoxelBox::whole(dims).contains_box(&held) {
             return Err(Error::InvalidVolume(format!(
                 "the window {held} is empty or reaches past the volume of {dims:?} voxels"
@@ -324,23 +329,23 @@ impl Volume {
     /// value range (so that its samples normalise as the whole volume's do), the orientation
     /// moved so that its voxel `(0, 0, 0)` is this volume's voxel `crop.lo`. What a scene
     /// cropped to `crop` renders ([`Scene::with_crop`](crate::Scene::with_crop)). Refused:
-    /// an empty box, one past the volume, or a volume that holds only a window.
+    /// an empty box, one past the volume, or one past the voxels a window holds.
     pub fn cropped(&self, crop: VoxelBox) -> Result<Volume> {
-        if self.is_partial() {
-            return Err(Error::param(
-                "crop",
-                format!(
-                    "the volume holds only {} of its voxels (one process's part); crop the whole volume",
-                    self.held
-                ),
-            ));
-        }
-        if crop.is_empty() || !self.held.contains_box(&crop) {
+        if crop.is_empty() || !VoxelBox::whole(self.dims).contains_box(&crop) {
             return Err(Error::param(
                 "crop",
                 format!(
                     "{crop} is empty or reaches past the volume of {:?} voxels",
                     self.dims
+                ),
+            ));
+        }
+        if !self.held.contains_box(&crop) {
+            return Err(Error::param(
+                "crop",
+                format!(
+                    "the volume holds only {} of its voxels (a window); {crop} reaches past it",
+                    self.held
                 ),
             ));
         }
@@ -670,6 +675,16 @@ fn check_geometry(dims: [u32; 3], spacing: [f64; 3]) -> Result<()> {
 
 /// `dims[0] * dims[1] * dims[2]`, refusing zero and absurd sizes before anything is allocated.
 pub fn checked_voxel_count(dims: [u32; 3]) -> Result<u64> {
+    voxel_count_within(dims, MAX_VOXELS)
+}
+
+/// [`checked_voxel_count`] for the dims of a volume read a window at a time: up to
+/// [`MAX_WINDOWED_VOXELS`].
+pub fn checked_windowed_voxel_count(dims: [u32; 3]) -> Result<u64> {
+    voxel_count_within(dims, MAX_WINDOWED_VOXELS)
+}
+
+fn voxel_count_within(dims: [u32; 3], limit: u64) -> Result<u64> {
     if dims.contains(&0) {
         return Err(Error::InvalidVolume(format!(
             "dims {}x{}x{} contain a zero",
@@ -678,9 +693,9 @@ pub fn checked_voxel_count(dims: [u32; 3]) -> Result<u64> {
     }
     // In u128: three u32 factors can exceed u64 (and wrap below the limit in release builds).
     let n = u128::from(dims[0]) * u128::from(dims[1]) * u128::from(dims[2]);
-    if n > u128::from(MAX_VOXELS) {
+    if n > u128::from(limit) {
         return Err(Error::InvalidVolume(format!(
-            "dims {}x{}x{} ask for {n} voxels, more than the {MAX_VOXELS} volslice accepts",
+            "dims {}x{}x{} ask for {n} voxels, more than the {limit} volslice accepts",
             dims[0], dims[1], dims[2]
         )));
     }

@@ -16,6 +16,8 @@ mod embedding;
 mod estimate;
 mod gpu_smoke;
 mod labels;
+#[cfg(feature = "zarr")]
+mod lod;
 mod metrics;
 mod modes;
 mod orientation;
@@ -45,6 +47,8 @@ fn main() -> std::process::ExitCode {
         ("embedding", embedding::tests()),
         ("estimate", estimate::tests()),
         ("labels", labels::tests()),
+        #[cfg(feature = "zarr")]
+        ("lod", lod::tests()),
         ("gpu_smoke", gpu_smoke::tests()),
         ("metrics", metrics::tests()),
         ("modes", modes::tests()),

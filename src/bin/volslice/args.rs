@@ -10,6 +10,20 @@ use volslice::scene::mode::{IsoOutput, RenderMode};
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, Light, Projection, Scene, TransferFunction, Volume};
 
+/// A scene as the flags make it ([`SceneArgs::scene_for_view`]).
+pub(crate) struct Loaded {
+    /// The scene.
+    pub(crate) scene: Scene,
+    /// A label map's table, where the scene's transfer function was made from one.
+    #[cfg_attr(
+        not(feature = "viewer"),
+        allow(dead_code, reason = "the viewer edits the table")
+    )]
+    pub(crate) table: Option<volslice::scene::labels::LabelTable>,
+    /// What a read by level of detail chose (an OME-Zarr store without --level).
+    pub(crate) lod: Option<volslice::io::lod::ViewPlan>,
+}
+
 /// Where the volume comes from and how it is classified and seen.
 #[derive(Args, Debug, Clone)]
 pub(crate) struct SceneArgs {
@@ -28,6 +42,16 @@ pub(crate) struct SceneArgs {
     /// inspect` lists them).
     #[arg(long, requires = "volume", value_name = "N")]
     pub(crate) level: Option<usize>,
+    /// An OME-Zarr --volume without --level is read by level of detail: the coarsest level
+    /// whose voxels span at most this many pixels at the nearest point the view sees, and of
+    /// it only the part the view sees (docs/OPTIONS.md, "Level of detail"; 0: level 0).
+    #[arg(long, value_name = "PIXELS", default_value_t = 1.0)]
+    pub(crate) lod_error: f64,
+    /// The most MiB of samples an OME-Zarr --volume read by level of detail may hold: a finer
+    /// level whose view needs more gives way to a coarser one [default: half the machine's
+    /// memory].
+    #[arg(long, value_name = "MIB")]
+    pub(crate) cpu_memory_budget: Option<u64>,
     /// An OME-Zarr --volume's time point, where it has a time axis [default: 0].
     #[arg(long, requires = "volume", value_name = "T")]
     pub(crate) time: Option<u64>,
@@ -164,56 +188,87 @@ pub(crate) enum ProjectionArg {
 }
 
 impl SceneArgs {
-    /// Loads the volume (or builds the phantom) and assembles the scene.
-    pub(crate) fn scene(&self) -> anyhow::Result<Scene> {
-        Ok(self.scene_and_labels()?.0)
+    /// Loads the volume (or builds the phantom) and assembles the scene, for images of
+    /// `size` (an OME-Zarr store is read by level of detail for that view; `None`: 1024x1024).
+    pub(crate) fn scene(&self, size: Option<(u32, u32)>) -> anyhow::Result<Scene> {
+        Ok(self.scene_for_view(size, true)?.scene)
     }
 
     /// [`SceneArgs::scene`] with, for a label map, the table its transfer function was made
-    /// from (`--labels-table`, a segmentation's header or the default; the viewer edits it).
-    /// `None` for a scalar volume, and where `--tf` replaced the table's transfer function.
-    pub(crate) fn scene_and_labels(
+    /// from (`--labels-table`, a segmentation's header or the default; the viewer edits it;
+    /// `None` for a scalar volume, and where `--tf` replaced the table's transfer function),
+    /// and what a read by level of detail chose.
+    /// A viewer (`still: false`) reads the level whole, within --crop: its camera moves.
+    pub(crate) fn scene_for_view(
         &self,
-    ) -> anyhow::Result<(Scene, Option<volslice::scene::labels::LabelTable>)> {
-        let (volume, default_tf) = if let Some(path) = &self.volume {
-            let v = match (self.level, self.time, self.channel) {
-                (None, None, None) => {
-                    read_volume(path, self.raw.as_deref(), self.series.as_deref())?
-                }
-                (level, time, channel) => volslice::io::read_ome_zarr(
-                    path,
-                    volslice::io::ZarrSelection {
-                        level: level.unwrap_or(0),
-                        time: time.unwrap_or(0),
-                        channel: channel.unwrap_or(0),
-                    },
-                )
-                .context("--level, --time and --channel select within an OME-Zarr store")?,
-            };
-            let tf = volslice::scene::transfer::presets::for_volume(&v);
-            (v, tf)
-        } else {
-            let name = self.phantom.as_deref().unwrap_or("ct");
-            let p: Phantom = name.parse()?;
-            if !(2..=1024).contains(&self.phantom_size) {
-                bail!("--phantom-size {} must be in 2..=1024", self.phantom_size);
+        size: Option<(u32, u32)>,
+        still: bool,
+    ) -> anyhow::Result<Loaded> {
+        let (camera, light) = self.camera_and_light();
+        let mut lod = None;
+        let (volume, default_tf) = match &self.volume {
+            Some(path)
+                if self.level.is_none()
+                    && self.raw.is_none()
+                    && self.series.is_none()
+                    && volslice::io::is_ome_zarr(path) =>
+            {
+                let selection = volslice::io::ZarrSelection {
+                    level: 0,
+                    time: self.time.unwrap_or(0),
+                    channel: self.channel.unwrap_or(0),
+                };
+                let size = size.unwrap_or((1024, 1024));
+                let (volume, tf, plan) = self.read_by_lod(path, selection, &camera, size, still)?;
+                lod = Some(plan);
+                (volume, tf)
             }
-            (p.volume(self.phantom_size)?, p.transfer_function())
+            Some(path) => {
+                let v = match (self.level, self.time, self.channel) {
+                    (None, None, None) => {
+                        read_volume(path, self.raw.as_deref(), self.series.as_deref())?
+                    }
+                    (level, time, channel) => volslice::io::read_ome_zarr(
+                        path,
+                        volslice::io::ZarrSelection {
+                            level: level.unwrap_or(0),
+                            time: time.unwrap_or(0),
+                            channel: channel.unwrap_or(0),
+                        },
+                    )
+                    .context("--level, --time and --channel select within an OME-Zarr store")?,
+                };
+                let tf = volslice::scene::transfer::presets::for_volume(&v);
+                (v, tf)
+            }
+            None => {
+                let name = self.phantom.as_deref().unwrap_or("ct");
+                let p: Phantom = name.parse()?;
+                if !(2..=1024).contains(&self.phantom_size) {
+                    bail!("--phantom-size {} must be in 2..=1024", self.phantom_size);
+                }
+                (p.volume(self.phantom_size)?, p.transfer_function())
+            }
         };
         let (volume, default_tf, table) = self.as_labels(volume, default_tf)?;
         let given_tf = self.transfer_function()?;
         let table = table.filter(|_| given_tf.is_none());
         let tf = given_tf.unwrap_or(default_tf);
-        let (camera, light) = self.camera_and_light();
-        let crop = self
-            .crop
-            .as_deref()
-            .map(|c| volslice::VoxelBox::parse(c, volume.dims()))
-            .transpose()?;
-        let scene = Scene::new(Arc::new(volume), tf);
-        let scene = match crop {
-            Some(c) => scene.with_crop(c)?,
-            None => scene,
+        let scene = match &lod {
+            // A read by level of detail took --crop already: the scene is cropped to its window.
+            Some(plan) => plan.scene(volume, tf)?,
+            None => {
+                let crop = self
+                    .crop
+                    .as_deref()
+                    .map(|c| volslice::VoxelBox::parse(c, volume.dims()))
+                    .transpose()?;
+                let scene = Scene::new(Arc::new(volume), tf);
+                match crop {
+                    Some(c) => scene.with_crop(c)?,
+                    None => scene,
+                }
+            }
         };
         let scene = scene
             .with_overlay(self.overlay()?)
@@ -226,7 +281,70 @@ impl SceneArgs {
                     .map(|c| volslice::scene::clip::ClipPlane::parse(c))
                     .collect::<volslice::Result<Vec<_>>>()?,
             )?;
-        Ok((scene, table))
+        Ok(Loaded { scene, table, lod })
+    }
+
+    /// Reads an OME-Zarr store by level of detail for a view of `size` through `camera`
+    /// (`--lod-error`, `--cpu-memory-budget`, `--crop` in level 0's voxels): the window read,
+    /// the default transfer function (from the coarsest level where it fits the budget beside
+    /// the window, so that the default does not change with the view; else from the window),
+    /// and the plan. The window's value range is widened to the coarsest level's.
+    fn read_by_lod(
+        &self,
+        path: &std::path::Path,
+        selection: volslice::io::ZarrSelection,
+        camera: &Camera,
+        size: (u32, u32),
+        still: bool,
+    ) -> anyhow::Result<(Volume, TransferFunction, volslice::io::lod::ViewPlan)> {
+        use volslice::io::lod::{default_cpu_budget, read_ome_zarr_for_view, LevelOfDetail};
+        let cpu_budget = match self.cpu_memory_budget {
+            Some(0) => bail!("--cpu-memory-budget 0: use 1 MiB or more"),
+            Some(m) => m.checked_mul(1 << 20).with_context(|| {
+                format!("--cpu-memory-budget {m} MiB does not fit in 64 bits of bytes")
+            })?,
+            None => default_cpu_budget(),
+        };
+        let crop = match &self.crop {
+            Some(c) => {
+                let info = volslice::io::read_volume_info(path)?;
+                Some(volslice::VoxelBox::parse(c, info.dims)?)
+            }
+            None => None,
+        };
+        let lod = LevelOfDetail {
+            max_voxel_px: self.lod_error,
+            cpu_budget,
+            view_window: still,
+        };
+        let read = read_ome_zarr_for_view(path, selection, camera, size, crop, lod).context(
+            "reading the OME-Zarr store by level of detail (--lod-error, --cpu-memory-budget)",
+        )?;
+        let plan = read.plan;
+        log::info!("{}: {}", path.display(), plan.describe());
+        let coarsest = plan.levels - 1;
+        let info = volslice::io::read_ome_zarr_info(path)?;
+        let coarsest_bytes = info.levels[coarsest].bytes;
+        let (volume, tf) = if plan.level < coarsest && coarsest_bytes + plan.bytes <= cpu_budget {
+            let c = volslice::io::read_ome_zarr(
+                path,
+                volslice::io::ZarrSelection {
+                    level: coarsest,
+                    ..selection
+                },
+            )?;
+            let (lo, hi) = read.volume.value_range();
+            let (clo, chi) = c.value_range();
+            let tf = volslice::scene::transfer::presets::for_volume(&c);
+            (
+                read.volume.with_value_range((lo.min(clo), hi.max(chi)))?,
+                tf,
+            )
+        } else {
+            let tf = volslice::scene::transfer::presets::for_volume(&read.volume);
+            (read.volume, tf)
+        };
+        Ok((volume, tf, plan))
     }
 
     /// The rendering mode of `--mode`, `--iso` and `--iso-output`.

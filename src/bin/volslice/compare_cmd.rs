@@ -91,7 +91,7 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<()> {
         Some("json") => "json",
         _ => anyhow::bail!("--table {}: use a .csv or .json file", a.table.display()),
     };
-    let scene = a.scene.scene()?;
+    let scene = a.scene.scene(Some((w, h)))?;
     eprintln!("scene: {}", SceneArgs::describe(&scene));
     let ctx = methods::context_for(Method::Raycast)?;
     if let Some(c) = &ctx {

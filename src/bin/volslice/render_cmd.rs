@@ -424,7 +424,9 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         )?),
         None => None,
     };
-    let mut scene = a.scene.scene()?;
+    let loaded = a.scene.scene_for_view(Some((w, h)), true)?;
+    let lod = loaded.lod;
+    let mut scene = loaded.scene;
     // The scene as given, for the reference of --measure-error (a target fixes the
     // classification of the one rendered).
     let given = scene.clone();
@@ -573,6 +575,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "early_termination": s.termination,
             "early_termination_option": a.options.early_termination,
             "target": targeted.as_ref().map(|t| t.json(scene.volume().min_spacing())),
+            "lod": lod.as_ref().map(volslice::io::lod::ViewPlan::json),
             "size": [w, h],
             "out": a.out.display().to_string(),
         });

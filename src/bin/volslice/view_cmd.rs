@@ -64,7 +64,8 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
     if let Some(db) = a.target_psnr {
         volslice::quality::Quality::target_psnr(db)?;
     }
-    let (scene, labels) = a.scene.scene_and_labels()?;
+    let loaded = a.scene.scene_for_view(size, false)?;
+    let (scene, labels) = (loaded.scene, loaded.table);
     eprintln!("volslice view: {}", SceneArgs::describe(&scene));
     let mut options = ViewerOptions::new(scene);
     // A label map's table, for the panel's Labels section (none where --tf replaced it: the

@@ -46,7 +46,7 @@ impl AxisAlignedSlicer {
         self.volume_format = self.format_for(scene.volume());
         self.volume_format.check_data(scene.volume())?;
         self.stacks.sync(scene, self.volume_format);
-        let dir = selection_direction(&cam);
+        let dir = slices::selection_direction_from(&cam, scene.slicing_centre());
         let (axis, crossfade) = match (self.options.stack.axis(), self.options.crossfade_deg) {
             (Some(a), _) => (a, None),
             (None, band) => (

@@ -16,8 +16,15 @@ use super::{Axis, AxisAlignedOptions, Compositing, SliceSpacing};
 /// vector from the eye to the volume centre (the origin) under perspective, or `forward` when
 /// the eye sits at the centre.
 pub fn selection_direction(cam: &CameraFrame) -> DVec3 {
+    selection_direction_from(cam, DVec3::ZERO)
+}
+
+/// [`selection_direction`] toward `centre` instead of the box's centre under perspective: a
+/// scene cropped to the window of a view ([`crate::Scene::with_view_window`]) chooses its
+/// stack as the whole box would.
+pub(super) fn selection_direction_from(cam: &CameraFrame, centre: DVec3) -> DVec3 {
     if cam.perspective {
-        let d = -cam.eye;
+        let d = centre - cam.eye;
         if d.length() > 1e-12 * (1.0 + cam.near) {
             return d.normalize();
         }
