@@ -54,6 +54,26 @@ pub struct Report {
     /// An OME-Zarr store's metadata (its levels; level 0 is the volume described).
     #[cfg(feature = "zarr")]
     ome_zarr: Option<crate::io::OmeZarrInfo>,
+    /// The level of an OME-Zarr store the volume is (and the values, histogram and labels
+    /// are of): the finest whose samples fit in half the CPU memory budget's default and in
+    /// [`crate::scene::volume::MAX_VOXELS`].
+    zarr_level: Option<usize>,
+}
+
+/// The finest level of a store [`Report::read`] reads whole: within half of
+/// [`crate::io::lod::default_cpu_budget`] and [`crate::scene::volume::MAX_VOXELS`] (the
+/// coarsest where none is).
+#[cfg(feature = "zarr")]
+fn level_to_read(info: &crate::io::OmeZarrInfo) -> usize {
+    let budget = crate::io::lod::default_cpu_budget() / 2;
+    let n = info.axes.len();
+    info.levels
+        .iter()
+        .position(|l| {
+            let voxels: u64 = l.shape[n.saturating_sub(3)..].iter().product();
+            l.bytes <= budget && voxels <= crate::scene::volume::MAX_VOXELS
+        })
+        .unwrap_or(info.levels.len().saturating_sub(1))
 }
 
 /// The series of a DICOM folder or file and the position of the one read; `None` for other
@@ -89,7 +109,27 @@ impl Report {
     /// [`RawSpec`]: crate::io::RawSpec
     pub fn read(path: impl AsRef<Path>, raw: Option<&str>, series: Option<&str>) -> Result<Report> {
         let path = path.as_ref();
-        let volume = crate::io::Source { raw, series }.read(path)?;
+        // An OME-Zarr store: its finest level that fits (level 0 may exceed memory).
+        #[cfg(feature = "zarr")]
+        let zarr_level = match (raw, series) {
+            (None, None) if crate::io::is_ome_zarr(path) => {
+                Some(level_to_read(&crate::io::read_ome_zarr_info(path)?))
+            }
+            _ => None,
+        };
+        #[cfg(not(feature = "zarr"))]
+        let zarr_level: Option<usize> = None;
+        let volume = match zarr_level {
+            #[cfg(feature = "zarr")]
+            Some(level) => crate::io::read_ome_zarr(
+                path,
+                crate::io::ZarrSelection {
+                    level,
+                    ..Default::default()
+                },
+            )?,
+            _ => crate::io::Source { raw, series }.read(path)?,
+        };
         let histogram = Histogram::of_values(&volume, BINS);
         let segments = crate::io::read_segment_table(path)?;
         let labels = (
@@ -122,6 +162,7 @@ impl Report {
             series,
             #[cfg(feature = "zarr")]
             ome_zarr,
+            zarr_level,
         })
     }
 
@@ -254,7 +295,8 @@ impl Report {
     /// The report as `volslice inspect --json` prints it (and `volslice.inspect` returns it):
     /// file, dims, voxels, spacing, extent, scalar_type, bytes, value_range, frame, oriented,
     /// orientation, world_from_voxel, histogram, default_transfer_function, label_map,
-    /// labels, gpu_memory, ome_zarr and dicom_series.
+    /// labels, gpu_memory, ome_zarr, ome_zarr_level_read (the level the other keys describe:
+    /// 0 unless level 0 is too large to read whole) and dicom_series.
     pub fn json(&self) -> Value {
         let v = &self.volume;
         let (lo, hi) = v.value_range();
@@ -300,6 +342,7 @@ impl Report {
             }),
             "gpu_memory": self.memory_json(),
             "ome_zarr": self.ome_zarr_json(),
+            "ome_zarr_level_read": self.zarr_level,
             "dicom_series": self.dicom_series_json(),
         })
     }
@@ -347,12 +390,18 @@ impl Report {
             let axes: Vec<&str> = z.axes.iter().map(|a| a.name.as_str()).collect();
             let _ = writeln!(
                 out,
-                "  OME-Zarr     NGFF {} on Zarr v{}, axes {}, {} level{} (--level N reads one; level 0 below):",
+                "  OME-Zarr     NGFF {} on Zarr v{}, axes {}, {} level{} (--level N reads one; render reads by --lod-error; level {} below{}):",
                 z.version,
                 z.zarr_format,
                 axes.join(" "),
                 z.levels.len(),
-                if z.levels.len() == 1 { "" } else { "s" }
+                if z.levels.len() == 1 { "" } else { "s" },
+                self.zarr_level.unwrap_or(0),
+                if self.zarr_level.unwrap_or(0) > 0 {
+                    ", the finest that fits in memory"
+                } else {
+                    ""
+                }
             );
             for (i, l) in z.levels.iter().enumerate() {
                 let _ = writeln!(
@@ -500,5 +549,43 @@ impl Report {
             None => {}
         }
         out
+    }
+}
+
+#[cfg(all(test, feature = "zarr"))]
+mod tests {
+    use crate::io::{OmeZarrAxis, OmeZarrInfo, OmeZarrLevel};
+
+    fn level(side: u64) -> OmeZarrLevel {
+        OmeZarrLevel {
+            path: side.to_string(),
+            shape: vec![side; 3],
+            chunk_shape: vec![64; 3],
+            scale: vec![1.0; 3],
+            translation: vec![0.0; 3],
+            data_type: "uint16".into(),
+            bytes: side.pow(3) * 2,
+        }
+    }
+
+    /// A level 0 past MAX_VOXELS (or the budget) gives way to the finest level that fits.
+    #[test]
+    fn inspect_reads_the_finest_level_that_fits() {
+        let axis = |n: &str| OmeZarrAxis {
+            name: n.into(),
+            kind: "space".into(),
+            unit: None,
+        };
+        let mut info = OmeZarrInfo {
+            version: "0.5".into(),
+            zarr_format: 3,
+            name: None,
+            axes: vec![axis("z"), axis("y"), axis("x")],
+            levels: vec![level(64), level(32)],
+        };
+        assert_eq!(super::level_to_read(&info), 0);
+        // 4096^3: 64 Gi voxels, past MAX_VOXELS whatever the memory.
+        info.levels.insert(0, level(4096));
+        assert_eq!(super::level_to_read(&info), 1);
     }
 }

@@ -526,9 +526,94 @@ fn convert_writes_an_ome_zarr_that_renders() {
     }
 }
 
+/// `render` reads an OME-Zarr store without `--level` by level of detail: the level whose
+/// voxel spans at most `--lod-error` pixels (`--stats` says which, and its window), a zoomed
+/// view only its window, `--cpu-memory-budget` a coarser level where a finer one does not
+/// fit, and bad values are refused by name.
+fn render_reads_ome_zarr_by_level_of_detail() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = write_label_nrrd(dir.path(), "labels.nrrd", "");
+    let out = dir.path().join("labels.ome.zarr");
+    let run = |args: &[&str]| {
+        volslice()
+            .args(["render", "--volume"])
+            .arg(&out)
+            .args(["--method", "reference", "--out"])
+            .arg(dir.path().join("x.png"))
+            .arg("--stats")
+            .arg(dir.path().join("x.json"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let o = volslice()
+        .arg("convert")
+        .arg(&input)
+        .arg(&out)
+        .args(["--chunk", "8"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let lod = |args: &[&str]| -> serde_json::Value {
+        let o = run(args);
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let j: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.path().join("x.json")).unwrap()).unwrap();
+        j["lod"].clone()
+    };
+    // Levels of 24, 12 and 6 voxels; the fitted box's diagonal spans the 16 px image: a
+    // pixel covers 2.6 voxels of level 0, so level 1's voxel spans 0.77 px.
+    let j = lod(&["--size", "16x16"]);
+    assert_eq!(
+        (j["level"].as_u64(), j["levels"].as_u64()),
+        (Some(1), Some(3)),
+        "{j}"
+    );
+    assert!(
+        (j["voxel_px"].as_f64().unwrap() - 0.770).abs() < 0.01,
+        "{j}"
+    );
+    assert_eq!(lod(&["--size", "16x16", "--lod-error", "0"])["level"], 0);
+    assert_eq!(lod(&["--size", "16x16", "--lod-error", "4"])["level"], 2);
+    // Zoomed in head-on (perspective from 20 voxels of the face): level 0, a window of it.
+    let j = lod(&[
+        "--size",
+        "16x16",
+        "--projection",
+        "perspective",
+        "--fov",
+        "20",
+        "--view",
+        "axes",
+        "--distance",
+        "20",
+    ]);
+    assert_eq!(j["level"], 0, "{j}");
+    let w = &j["window"];
+    let side = w["hi"][0].as_u64().unwrap() - w["lo"][0].as_u64().unwrap();
+    assert!(side < 24 && w["hi"][2].as_u64() == Some(24), "{j}");
+    // A budget too small for a level is the library's test (tests/rendering/lod.rs): every
+    // level here fits in the least budget the flag takes (1 MiB).
+    for (args, word) in [
+        (vec!["--lod-error", "nan"], "lod-error"),
+        (vec!["--lod-error", "-1"], "lod-error"),
+        (vec!["--cpu-memory-budget", "0"], "--cpu-memory-budget 0"),
+    ] {
+        let o = run(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(word), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(convert_writes_an_ome_zarr_that_renders),
+        cpu!(render_reads_ome_zarr_by_level_of_detail),
         gpu!(label_map_phantom_is_coloured_and_listed),
         gpu!(label_maps_are_detected_listed_and_coloured),
         cpu!(inspect_json_has_the_documented_keys),

@@ -16,7 +16,7 @@ fn volslice() -> Command {
 }
 
 /// Every key the stats JSON promises.
-const KEYS: [&str; 25] = [
+const KEYS: [&str; 29] = [
     "method",
     "mode",
     "crop",
@@ -42,6 +42,10 @@ const KEYS: [&str; 25] = [
     "warm_up_frames",
     "measured_rmse",
     "measured_note",
+    "lod",
+    "load_ms",
+    "first_frame_ms",
+    "peak_rss_bytes",
 ];
 
 /// Runs `render` on the sphere phantom at 32x32 with `extra` arguments and returns the stats

@@ -424,7 +424,9 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         )?),
         None => None,
     };
+    let started = std::time::Instant::now();
     let loaded = a.scene.scene_for_view(Some((w, h)), true)?;
+    let load_ms = started.elapsed().as_secs_f64() * 1e3;
     let lod = loaded.lod;
     let mut scene = loaded.scene;
     // The scene as given, for the reference of --measure-error (a target fixes the
@@ -484,10 +486,12 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
     // The first frame pays for pipeline and upload work the later ones do not: drop it
     // whenever the times are meant as measurements.
     let warm_up = frames > 1 || a.stats.is_some();
-    if warm_up {
-        renderer.render(&scene, &spec)?;
-    }
     let mut frame = renderer.render(&scene, &spec)?;
+    // From the start of reading the volume to the first frame read back.
+    let first_frame_ms = started.elapsed().as_secs_f64() * 1e3;
+    if warm_up {
+        frame = renderer.render(&scene, &spec)?;
+    }
     let mut timed = vec![frame.stats];
     for _ in 1..frames {
         frame = renderer.render(&scene, &spec)?;
@@ -576,6 +580,9 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "early_termination_option": a.options.early_termination,
             "target": targeted.as_ref().map(|t| t.json(scene.volume().min_spacing())),
             "lod": lod.as_ref().map(volslice::io::lod::ViewPlan::json),
+            "load_ms": load_ms,
+            "first_frame_ms": first_frame_ms,
+            "peak_rss_bytes": peak_rss_bytes(),
             "size": [w, h],
             "out": a.out.display().to_string(),
         });
@@ -587,6 +594,20 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         eprintln!("stats -> {}", path.display());
     }
     Ok(())
+}
+
+/// The process's peak resident memory (Linux: `VmHWM` of `/proc/self/status`), if known.
+fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kib = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))?
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse::<u64>()
+        .ok()?;
+    Some(kib * 1024)
 }
 
 /// The true error of `image`, a frame of `scene` (as the user gave it), where `--measure-error`
