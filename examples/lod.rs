@@ -8,7 +8,8 @@
 //! ```text
 //! cargo build --release && cargo run --release --example lod -- [--dims 4096x4096x2048] [--dir /tmp/volslice-lod]
 //! ```
-//! The store is kept in `--dir` and reused by a later run with the same dims.
+//! The store is kept in `--dir` and reused by a later run with the same dims; `--skip-fit`
+//! measures the crop alone.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -127,24 +128,27 @@ fn main() {
             t.elapsed().as_secs_f64()
         );
     }
-    println!("| method | level read | voxel on screen | window MiB | peak RSS MiB | first frame ms | warm frame ms (wall, median of 3) |");
-    println!("|---|---|---|---|---|---|---|");
-    let budgets = ["--cpu-memory-budget", "2048", "--gpu-memory-budget", "512"];
-    for m in ["raycast", "axis", "view"] {
-        let mut extra = vec!["--method", m];
-        extra.extend(budgets);
-        let s = render(&bin, &store, &dir, &format!("fit-{m}"), &extra);
-        let lod = &s["lod"];
-        println!(
-            "| {m} | {} of {} | {:.2} px | {:.0} | {:.0} | {:.0} | {:.1} |",
-            lod["level"],
-            lod["levels"],
-            lod["voxel_px"].as_f64().unwrap(),
-            lod["bytes"].as_f64().unwrap() / (1u64 << 20) as f64,
-            s["peak_rss_bytes"].as_f64().unwrap_or(f64::NAN) / (1u64 << 20) as f64,
-            s["first_frame_ms"].as_f64().unwrap(),
-            s["wall_ms_median"].as_f64().unwrap(),
-        );
+    let skip_fit = std::env::args().any(|a| a == "--skip-fit");
+    if !skip_fit {
+        println!("| method | level read | voxel on screen | window MiB | peak RSS MiB | first frame ms | warm frame ms (wall, median of 3) |");
+        println!("|---|---|---|---|---|---|---|");
+        let budgets = ["--cpu-memory-budget", "2048", "--gpu-memory-budget", "512"];
+        for m in ["raycast", "axis", "view"] {
+            let mut extra = vec!["--method", m];
+            extra.extend(budgets);
+            let s = render(&bin, &store, &dir, &format!("fit-{m}"), &extra);
+            let lod = &s["lod"];
+            println!(
+                "| {m} | {} of {} | {:.2} px | {:.0} | {:.0} | {:.0} | {:.1} |",
+                lod["level"],
+                lod["levels"],
+                lod["voxel_px"].as_f64().unwrap(),
+                lod["bytes"].as_f64().unwrap() / (1u64 << 20) as f64,
+                s["peak_rss_bytes"].as_f64().unwrap_or(f64::NAN) / (1u64 << 20) as f64,
+                s["first_frame_ms"].as_f64().unwrap(),
+                s["wall_ms_median"].as_f64().unwrap(),
+            );
+        }
     }
     // A centred crop of at most 1024 per side, fitted to the view: LOD against level 0.
     let side = dims.map(|n| n.min(1024));
@@ -158,42 +162,74 @@ fn main() {
         lo[2],
         lo[2] + side[2]
     );
-    println!(
-        "\ncrop {crop} ({}x{}x{}), 512x512:",
-        side[0], side[1], side[2]
-    );
-    println!("| method | level at --lod-error 1 | PSNR vs --lod-error 0 (dB) | LOD frame ms | level 0 frame ms | ratio |");
-    println!("|---|---|---|---|---|---|");
-    for m in ["raycast", "axis", "view"] {
-        let mut extra = vec![
-            "--method",
-            m,
-            "--crop",
-            &crop,
-            "--gpu-memory-budget",
-            "4096",
-        ];
-        let full = {
-            // Level 0 of the crop: 2 GiB of u16 at 1024^3.
-            let mut extra0 = extra.clone();
-            extra0.extend(["--lod-error", "0", "--cpu-memory-budget", "8192"]);
-            render(&bin, &store, &dir, &format!("crop-full-{m}"), &extra0)
-        };
-        extra.extend(["--cpu-memory-budget", "2048"]);
-        let lod = render(&bin, &store, &dir, &format!("crop-lod-{m}"), &extra);
-        let a = volslice::io::output::read_exr(dir.join(format!("crop-lod-{m}.exr"))).unwrap();
-        let b = volslice::io::output::read_exr(dir.join(format!("crop-full-{m}.exr"))).unwrap();
-        let metrics = volslice::measure::metrics::compare_all(&b, &a).unwrap();
-        let (tl, tf) = (
-            lod["wall_ms_median"].as_f64().unwrap(),
-            full["wall_ms_median"].as_f64().unwrap(),
-        );
+    // Seen two ways: by the camera fitted to the whole volume (the crop small on screen,
+    // zoomed out), and by a perspective camera whose distance fits the crop's bounding sphere
+    // (fov 40: the crop fills the view).
+    let r = 0.5
+        * side
+            .map(f64::from)
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt();
+    let t = 20f64.to_radians().tan();
+    let fill = format!("{:.1}", r * (1.0 + t * t).sqrt() / t);
+    let views: [(&str, Vec<&str>); 2] = [
+        ("fitted to the whole volume", vec![]),
+        (
+            "perspective, filling the view",
+            vec![
+                "--projection",
+                "perspective",
+                "--fov",
+                "40",
+                "--distance",
+                &fill,
+            ],
+        ),
+    ];
+    for (i, (what, view)) in views.iter().enumerate() {
         println!(
-            "| {m} | {} | {:.1} | {tl:.1} | {tf:.1} | {:.2} |",
-            lod["lod"]["level"],
-            metrics.psnr_rgba(),
-            tf / tl
+            "\ncrop {crop} ({}x{}x{}), 512x512, {what}:",
+            side[0], side[1], side[2]
         );
+        println!("| method | level at --lod-error 1 | PSNR vs --lod-error 0 (dB) | LOD frame ms | level 0 frame ms | ratio |");
+        println!("|---|---|---|---|---|---|");
+        for m in ["raycast", "axis", "view"] {
+            let mut extra = vec![
+                "--method",
+                m,
+                "--crop",
+                &crop,
+                "--gpu-memory-budget",
+                "4096",
+            ];
+            extra.extend(view.iter().copied());
+            let full = {
+                // Level 0 of the crop: 2 GiB of u16 at 1024^3.
+                let mut extra0 = extra.clone();
+                extra0.extend(["--lod-error", "0", "--cpu-memory-budget", "8192"]);
+                render(&bin, &store, &dir, &format!("crop{i}-full-{m}"), &extra0)
+            };
+            extra.extend(["--cpu-memory-budget", "2048"]);
+            let lod = render(&bin, &store, &dir, &format!("crop{i}-lod-{m}"), &extra);
+            let read = |n: &str| {
+                volslice::io::output::read_exr(dir.join(format!("crop{i}-{n}-{m}.exr"))).unwrap()
+            };
+            let metrics =
+                volslice::measure::metrics::compare_all(&read("full"), &read("lod")).unwrap();
+            let (tl, tf) = (
+                lod["wall_ms_median"].as_f64().unwrap(),
+                full["wall_ms_median"].as_f64().unwrap(),
+            );
+            println!(
+                "| {m} | {} ({:.2} px) | {:.1} | {tl:.1} | {tf:.1} | {:.2} |",
+                lod["lod"]["level"],
+                lod["lod"]["voxel_px"].as_f64().unwrap(),
+                metrics.psnr_rgba(),
+                tf / tl
+            );
+        }
     }
 }
 

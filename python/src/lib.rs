@@ -29,6 +29,7 @@ fn _volslice(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<render::PyCamera>()?;
     m.add_class::<render::PyRenderer>()?;
     m.add_function(wrap_pyfunction!(volume::read, m)?)?;
+    m.add_function(wrap_pyfunction!(volume::read_for_view, m)?)?;
     m.add_function(wrap_pyfunction!(volume::phantom, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::inspect, m)?)?;
     m.add_function(wrap_pyfunction!(render::render, m)?)?;

@@ -108,7 +108,7 @@ impl PyCamera {
 }
 
 /// A camera from `None` (the command line's default), a `Camera`, or `(azimuth, elevation)`.
-fn camera_of(camera: Option<&Bound<'_, PyAny>>) -> PyResult<Camera> {
+pub(crate) fn camera_of(camera: Option<&Bound<'_, PyAny>>) -> PyResult<Camera> {
     let Some(c) = camera.filter(|c| !c.is_none()) else {
         return Ok(Camera::orbit(30.0, 20.0));
     };
@@ -146,8 +146,20 @@ impl SceneArgs<'_> {
         };
         let camera = camera_of(self.camera.as_ref())?;
         let light = self.shading.then(Light::default);
-        let scene = Scene::new(Arc::clone(&volume.inner), tf);
+        let scene = match &volume.view {
+            Some(plan) => {
+                if self.crop.as_ref().is_some_and(|c| !c.is_none()) {
+                    return Err(param(
+                        "crop",
+                        "the volume was read for one view (read_for_view): give its crop there",
+                    ));
+                }
+                plan.scene(Arc::clone(&volume.inner), tf).py()?
+            }
+            None => Scene::new(Arc::clone(&volume.inner), tf),
+        };
         let scene = match &self.crop {
+            _ if volume.view.is_some() => scene,
             Some(c) if !c.is_none() => {
                 let dims = volume.inner.dims();
                 let b = if let Ok(s) = c.extract::<String>() {

@@ -47,6 +47,9 @@ pub struct PyVolume {
     /// a phantom's own, a label map's table, else the preset for its values (computed once,
     /// so that every frame shares one function and what the renderers derive from it).
     default_tf: OnceLock<TransferFunction>,
+    /// For a volume read for one view ([`read_for_view`]): what was read, which the scene
+    /// is cropped by.
+    pub view: Option<volslice::io::lod::ViewPlan>,
 }
 
 impl PyVolume {
@@ -58,6 +61,7 @@ impl PyVolume {
         PyVolume {
             inner: Arc::new(volume),
             default_tf: cell,
+            view: None,
         }
     }
 
@@ -281,6 +285,19 @@ impl PyVolume {
         Ok(PyVolume::new(v, tf))
     }
 
+    /// For a volume read by [`read_for_view`]: the level read, the window of it, its voxel's
+    /// size on screen and its bytes (`volslice render --stats`'s `lod`); else `None`.
+    #[getter]
+    fn lod<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        self.view
+            .as_ref()
+            .map(|p| {
+                py.import("json")?
+                    .call_method1("loads", (p.json().to_string(),))
+            })
+            .transpose()
+    }
+
     /// Voxels along x, y, z (the array's shape).
     #[getter]
     fn shape(&self) -> (u32, u32, u32) {
@@ -419,20 +436,97 @@ impl PyVolume {
 /// SeriesInstanceUID; default the largest). `kind="auto"` takes the volume for a label map
 /// as `--labels auto` does (a `.seg.nrrd`'s segments name its table).
 #[pyfunction]
-#[pyo3(signature = (path, kind="auto", raw=None, series=None))]
+#[pyo3(signature = (path, kind="auto", raw=None, series=None, level=None, time=None, channel=None))]
+#[allow(clippy::too_many_arguments, reason = "Python keywords")]
 pub fn read(
     py: Python<'_>,
     path: PathBuf,
     kind: &str,
     raw: Option<&str>,
     series: Option<&str>,
+    level: Option<usize>,
+    time: Option<u64>,
+    channel: Option<u64>,
 ) -> PyResult<PyVolume> {
-    let v = py
-        .detach(|| volslice::io::Source { raw, series }.read(&path))
-        .py()?;
+    let v = match (level, time, channel) {
+        (None, None, None) => py
+            .detach(|| volslice::io::Source { raw, series }.read(&path))
+            .py()?,
+        (level, time, channel) => {
+            let selection = volslice::io::ZarrSelection {
+                level: level.unwrap_or(0),
+                time: time.unwrap_or(0),
+                channel: channel.unwrap_or(0),
+            };
+            py.detach(|| volslice::io::read_ome_zarr(&path, selection))
+                .py()?
+        }
+    };
     let segments = volslice::io::read_segment_table(&path).py()?;
     let (v, tf) = with_kind(v, kind, segments, None)?;
     Ok(PyVolume::new(v, tf))
+}
+
+/// Reads an OME-Zarr store for one view, as `volslice render` reads one without `--level`
+/// (docs/OPTIONS.md, "Level of detail"): the coarsest level whose voxel spans at most
+/// `lod_error` pixels at the nearest point a `size` image through `camera` sees (0: level
+/// 0), and of it only the window the view sees, within `cpu_memory_budget` MiB (default:
+/// half the machine's memory; a coarser level where a finer one's window does not fit).
+/// `crop` (in level 0's voxels, as `render`'s `crop=`) bounds it. Render it with the same
+/// camera and size: the volume holds only what that view sees (`Volume.lod` says what was
+/// read), and `render`'s `crop=` is refused for it.
+#[pyfunction]
+#[pyo3(signature = (path, camera=None, size=(512, 512), lod_error=1.0, cpu_memory_budget=None, crop=None, kind="auto", time=0, channel=0))]
+#[allow(clippy::too_many_arguments, reason = "Python keywords")]
+pub fn read_for_view(
+    py: Python<'_>,
+    path: PathBuf,
+    camera: Option<Bound<'_, PyAny>>,
+    size: (u32, u32),
+    lod_error: f64,
+    cpu_memory_budget: Option<u64>,
+    crop: Option<&str>,
+    kind: &str,
+    time: u64,
+    channel: u64,
+) -> PyResult<PyVolume> {
+    let camera = crate::render::camera_of(camera.as_ref())?;
+    let cpu_budget = match cpu_memory_budget {
+        Some(0) => return Err(param("cpu_memory_budget", "0 MiB: give 1 or more")),
+        Some(m) => m.checked_mul(1 << 20).ok_or_else(|| {
+            param(
+                "cpu_memory_budget",
+                format!("{m} MiB does not fit in 64 bits of bytes"),
+            )
+        })?,
+        None => volslice::io::lod::default_cpu_budget(),
+    };
+    let crop = match crop {
+        Some(c) => {
+            let info = volslice::io::read_volume_info(&path).py()?;
+            Some(volslice::VoxelBox::parse(c, info.dims).py()?)
+        }
+        None => None,
+    };
+    let lod = volslice::io::lod::LevelOfDetail {
+        max_voxel_px: lod_error,
+        cpu_budget,
+        view_window: true,
+    };
+    let selection = volslice::io::ZarrSelection {
+        level: 0,
+        time,
+        channel,
+    };
+    let read = py
+        .detach(|| {
+            volslice::io::lod::read_ome_zarr_for_view(&path, selection, &camera, size, crop, lod)
+        })
+        .py()?;
+    let (v, tf) = with_kind(read.volume, kind, None, Some(read.default_tf))?;
+    let mut volume = PyVolume::new(v, tf);
+    volume.view = Some(read.plan);
+    Ok(volume)
 }
 
 /// A built-in phantom as `volslice render --phantom NAME --phantom-size SIZE` builds it:

@@ -121,3 +121,32 @@ def test_png_equals_cli_png(cli, tmp_path):
     except volslice.GpuError as e:
         pytest.skip(str(e))
     assert img._repr_png_() == out.read_bytes()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_ome_zarr_by_level_of_detail_equals_cli_exr(cli, tmp_path, backend, method):
+    """An OME-Zarr store read for one view (`read_for_view`) renders what `volslice render`
+    renders of it without `--level`: the same level, window and default transfer function, bit
+    for bit; `read(level=)` reads one level whole; a crop given to render is refused."""
+    x, y, z = np.meshgrid(np.linspace(-1, 1, 32), np.linspace(-1, 1, 32), np.linspace(-1, 1, 32),
+                          indexing="ij")
+    data = np.asfortranarray(np.clip(220 * np.exp(-3 * (x**2 + y**2 + 2 * z**2)), 0, 255)
+                             .astype(np.uint8))
+    nii = write_nifti(tmp_path / "blob.nii", data)
+    store = tmp_path / "blob.ome.zarr"
+    r = run_cli(cli, "convert", str(nii), str(store), "--chunk", "8")
+    assert r.returncode == 0, r.stderr
+    persp = ["--projection", "perspective", "--fov", "30", "--view", "axes", "--distance", "30"]
+    camera = volslice.Camera(0, 0, view="axes", projection="perspective", fov=30, distance=30)
+    for flags, cam, size, level in [([], None, (16, 16), 1), (persp, camera, (24, 24), 0)]:
+        want = cli_frame(cli, tmp_path, backend, ["--method", method, "--volume", str(store),
+                                                   "--size", f"{size[0]}x{size[1]}", *flags])
+        vol = volslice.read_for_view(store, camera=cam, size=size)
+        assert vol.lod["level"] == level, vol.lod
+        assert_same_bits(volslice.render(vol, method, size, cam, backend=backend), want)
+    # The perspective view from 30 (14 in front of the face) sees a window of level 0.
+    assert vol.lod["window"]["hi"][0] - vol.lod["window"]["lo"][0] < 32, vol.lod
+    with pytest.raises(ValueError, match="crop"):
+        volslice.render(vol, method, (24, 24), camera, crop="0:8,0:8,0:8", backend=backend)
+    assert volslice.read(store, level=1).shape == (16, 16, 16)
+    assert volslice.read(store).lod is None

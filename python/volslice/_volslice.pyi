@@ -37,6 +37,8 @@ class Volume:
         kind: Kind = "scalar",
     ) -> None: ...
     @property
+    def lod(self) -> Optional[dict[str, Any]]: ...
+    @property
     def shape(self) -> Tuple[int, int, int]: ...
     @property
     def spacing(self) -> Tuple[float, float, float]: ...
@@ -156,7 +158,24 @@ class Renderer:
     def backend(self) -> Optional[str]: ...
 
 def read(
-    path: PathLike, kind: Kind = "auto", raw: Optional[str] = None, series: Optional[str] = None
+    path: PathLike,
+    kind: Kind = "auto",
+    raw: Optional[str] = None,
+    series: Optional[str] = None,
+    level: Optional[int] = None,
+    time: Optional[int] = None,
+    channel: Optional[int] = None,
+) -> Volume: ...
+def read_for_view(
+    path: PathLike,
+    camera: CameraLike = None,
+    size: Tuple[int, int] = (512, 512),
+    lod_error: float = 1.0,
+    cpu_memory_budget: Optional[int] = None,
+    crop: Optional[str] = None,
+    kind: Kind = "auto",
+    time: int = 0,
+    channel: int = 0,
 ) -> Volume: ...
 def phantom(name: str = "ct", size: int = 128) -> Volume: ...
 def inspect(

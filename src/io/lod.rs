@@ -29,6 +29,7 @@
 //! LOD error is an artifact like any other (`examples/lod.rs`).
 
 use std::path::Path;
+use std::sync::Arc;
 
 use glam::{DMat3, DVec3, DVec4};
 
@@ -117,6 +118,10 @@ pub struct ViewRead {
     pub volume: Volume,
     /// What was chosen.
     pub plan: ViewPlan,
+    /// The default transfer function (`presets::for_volume`) of the coarsest level, where
+    /// it fits in the budget beside the window (the window's value range is then widened to
+    /// that level's), else of the window.
+    pub default_tf: TransferFunction,
 }
 
 impl ViewPlan {
@@ -148,7 +153,7 @@ impl ViewPlan {
     /// map) with `tf`: cropped to [`ViewPlan::region`], and `tf`'s opacities defined for level
     /// 0's voxels where it does not say for what length (else a coarser level's larger
     /// spacing would make the same function more opaque).
-    pub fn scene(&self, volume: Volume, tf: TransferFunction) -> Result<Scene> {
+    pub fn scene(&self, volume: impl Into<Arc<Volume>>, tf: TransferFunction) -> Result<Scene> {
         let tf = match tf.opacity_unit_distance() {
             Some(_) => tf,
             None => tf.with_opacity_unit_distance(Some(self.finest_min_spacing))?,
@@ -416,5 +421,29 @@ pub fn read_ome_zarr_for_view(
     let (_, _, data) = read_level(path, selection, Some(plan.window))?;
     let volume =
         super::window::window_volume(path, plan.dims, plan.spacing, plan.window, data, None)?;
-    Ok(ViewRead { volume, plan })
+    // The default transfer function from the coarsest level where it fits beside the window
+    // (so that it does not change with the view), with the window's range widened to it.
+    let coarsest = plan.levels - 1;
+    let (volume, default_tf) = if plan.level < coarsest
+        && info.levels[coarsest].bytes.saturating_add(plan.bytes) <= lod.cpu_budget
+    {
+        let c = super::read_ome_zarr(
+            path,
+            ZarrSelection {
+                level: coarsest,
+                ..selection
+            },
+        )?;
+        let ((lo, hi), (clo, chi)) = (volume.value_range(), c.value_range());
+        let tf = crate::scene::transfer::presets::for_volume(&c);
+        (volume.with_value_range((lo.min(clo), hi.max(chi)))?, tf)
+    } else {
+        let tf = crate::scene::transfer::presets::for_volume(&volume);
+        (volume, tf)
+    };
+    Ok(ViewRead {
+        volume,
+        plan,
+        default_tf,
+    })
 }

@@ -286,9 +286,7 @@ impl SceneArgs {
 
     /// Reads an OME-Zarr store by level of detail for a view of `size` through `camera`
     /// (`--lod-error`, `--cpu-memory-budget`, `--crop` in level 0's voxels): the window read,
-    /// the default transfer function (from the coarsest level where it fits the budget beside
-    /// the window, so that the default does not change with the view; else from the window),
-    /// and the plan. The window's value range is widened to the coarsest level's.
+    /// its default transfer function and the plan ([`volslice::io::lod::ViewRead`]).
     fn read_by_lod(
         &self,
         path: &std::path::Path,
@@ -320,30 +318,8 @@ impl SceneArgs {
         let read = read_ome_zarr_for_view(path, selection, camera, size, crop, lod).context(
             "reading the OME-Zarr store by level of detail (--lod-error, --cpu-memory-budget)",
         )?;
-        let plan = read.plan;
-        log::info!("{}: {}", path.display(), plan.describe());
-        let coarsest = plan.levels - 1;
-        let info = volslice::io::read_ome_zarr_info(path)?;
-        let coarsest_bytes = info.levels[coarsest].bytes;
-        let (volume, tf) = if plan.level < coarsest && coarsest_bytes + plan.bytes <= cpu_budget {
-            let c = volslice::io::read_ome_zarr(
-                path,
-                volslice::io::ZarrSelection {
-                    level: coarsest,
-                    ..selection
-                },
-            )?;
-            let (lo, hi) = read.volume.value_range();
-            let (clo, chi) = c.value_range();
-            let tf = volslice::scene::transfer::presets::for_volume(&c);
-            (
-                read.volume.with_value_range((lo.min(clo), hi.max(chi)))?,
-                tf,
-            )
-        } else {
-            let tf = volslice::scene::transfer::presets::for_volume(&read.volume);
-            (read.volume, tf)
-        };
+        log::info!("{}: {}", path.display(), read.plan.describe());
+        let (volume, tf, plan) = (read.volume, read.default_tf, read.plan);
         Ok((volume, tf, plan))
     }
 
