@@ -96,6 +96,8 @@ pub struct ViewPlan {
     /// The user's crop in the level's voxels (the whole level without one): the box the
     /// image is of.
     pub crop: VoxelBox,
+    /// Whether `window` is the view's ([`LevelOfDetail::view_window`]) or the crop.
+    pub view_window: bool,
     /// How many pixels one of its voxels spans at the nearest visible point.
     pub voxel_px: f64,
     /// The same for level 0.
@@ -158,7 +160,12 @@ impl ViewPlan {
             Some(_) => tf,
             None => tf.with_opacity_unit_distance(Some(self.finest_min_spacing))?,
         };
-        Scene::new(volume, tf).with_view_window(self.region, self.crop)
+        let scene = Scene::new(volume, tf);
+        match self.view_window {
+            true => scene.with_view_window(self.region, self.crop),
+            // The level whole within the crop: a crop as any other.
+            false => scene.with_crop(self.region),
+        }
     }
 
     /// The plan as JSON (for `--stats`).
@@ -357,6 +364,7 @@ pub fn plan_view(
                 window,
                 region: window,
                 crop: crop_of(d),
+                view_window: lod.view_window,
                 voxel_px: voxel_px(d),
                 finest_voxel_px,
                 finest_min_spacing: s0.min_element(),

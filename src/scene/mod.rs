@@ -209,18 +209,48 @@ impl Scene {
     /// what the scene cropped to `of` draws (what depends on the box rather than on the samples,
     /// the axis-aligned stack under perspective, follows `of`), holding only `region`.
     /// [`crate::io::lod`] reads such windows.
-    pub fn with_view_window(self, region: VoxelBox, of: VoxelBox) -> Result<Scene> {
+    /// A volume that holds exactly `region` and is shared with nothing else gives its samples
+    /// to the scene without a copy; [`Scene::whole_volume`] is then a stand-in holding one
+    /// voxel (the whole's geometry and value range).
+    pub fn with_view_window(mut self, region: VoxelBox, of: VoxelBox) -> Result<Scene> {
         if !of.contains_box(&region) {
             return Err(crate::Error::param(
                 "window",
                 format!("the window {region} reaches past the box {of} it is of"),
             ));
         }
-        let mut scene = self.with_crop(region)?;
-        if let Some(c) = &mut scene.crop {
-            c.of = Some(of);
+        if self.part.is_some() || self.crop.is_some() {
+            return Err(crate::Error::param(
+                "window",
+                "the scene draws a part or a crop already: give the window of the whole volume",
+            ));
         }
-        Ok(scene)
+        let whole = self.volume;
+        if region.is_whole(whole.dims()) {
+            self.volume = whole;
+            return Ok(self);
+        }
+        // A volume holding just the window (and held nowhere else) gives its samples to the
+        // crop, and a stand-in of one voxel keeps the whole's geometry and value range.
+        let (cropped, whole) = match Arc::try_unwrap(whole) {
+            Ok(w) if w.held() == region => {
+                let one = VoxelBox {
+                    lo: region.lo,
+                    hi: region.lo.map(|v| v + 1),
+                };
+                let stand_in = Arc::new(w.window(one)?);
+                (w.into_cropped(region)?, stand_in)
+            }
+            Ok(w) => (w.cropped(region)?, Arc::new(w)),
+            Err(w) => (w.cropped(region)?, w),
+        };
+        self.volume = Arc::new(cropped);
+        self.crop = Some(Crop {
+            region,
+            whole,
+            of: Some(of),
+        });
+        Ok(self)
     }
 
     /// The point (in the box frame the renderers work in) whose direction from the eye
@@ -246,7 +276,9 @@ impl Scene {
         self.crop.as_ref().map(|c| c.region)
     }
 
-    /// The whole volume: the one a cropped scene was cut from, else [`Scene::volume`].
+    /// The whole volume: the one a cropped scene was cut from, else [`Scene::volume`]. For
+    /// the window of a view that held only the window ([`Scene::with_view_window`]): a
+    /// stand-in of one voxel with the whole's geometry and value range.
     pub fn whole_volume(&self) -> &Volume {
         self.crop.as_ref().map_or(&self.volume, |c| &c.whole)
     }

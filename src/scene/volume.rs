@@ -359,6 +359,21 @@ impl Volume {
         Ok(v)
     }
 
+    /// [`Volume::cropped`] that moves the samples where the volume holds exactly `crop` (a
+    /// window read for one view) instead of copying them.
+    pub fn into_cropped(mut self, crop: VoxelBox) -> Result<Volume> {
+        if self.held != crop || crop.is_empty() {
+            return self.cropped(crop);
+        }
+        let lo = DVec3::from_array(crop.lo.map(f64::from));
+        self.orientation = self
+            .orientation
+            .map(|o| o.with_origin(self.world_from_voxel().transform_point3(lo)));
+        self.dims = crop.dims();
+        self.held = VoxelBox::whole(self.dims);
+        Ok(self)
+    }
+
     /// The volume with `range` as its value range, which must hold the samples' own: the
     /// range of the whole volume, for a [`window`](Volume::window) made from a part read
     /// alone, so that every process normalises its samples the same way.
