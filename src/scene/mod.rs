@@ -257,6 +257,15 @@ impl Scene {
     /// decides what depends on the box: the box's centre, or for the window of a view
     /// ([`Scene::with_view_window`]) the centre of the box the image is of.
     pub fn slicing_centre(&self) -> glam::DVec3 {
+        let (lo, hi) = self.slicing_box();
+        0.5 * (lo + hi)
+    }
+
+    /// The box (its least and greatest corners, in the box frame the renderers work in) what
+    /// depends on the box is placed by: the volume's box, or for the window of a view
+    /// ([`Scene::with_view_window`]) the box the image is of (axis-aligned slices start at
+    /// its faces, so that the window draws the slices the whole box would).
+    pub fn slicing_box(&self) -> (glam::DVec3, glam::DVec3) {
         match &self.crop {
             Some(Crop {
                 of: Some(of),
@@ -265,9 +274,11 @@ impl Scene {
             }) => {
                 let lo = glam::DVec3::from_array(of.lo.map(f64::from));
                 let hi = glam::DVec3::from_array(of.hi.map(f64::from));
-                whole.box_min() + 0.5 * (lo + hi) * whole.spacing() - self.crop_centre()
+                let at =
+                    |v: glam::DVec3| whole.box_min() + v * whole.spacing() - self.crop_centre();
+                (at(lo), at(hi))
             }
-            _ => glam::DVec3::ZERO,
+            _ => (self.volume.box_min(), self.volume.box_max()),
         }
     }
 

@@ -801,7 +801,26 @@ mod tests {
                 hi: [5, 1, 1]
             })
             .is_err());
+        // A window crops within what it holds (copied, or moved where it holds just that),
+        // and refuses a crop past it.
         let window = v.window(b).unwrap();
-        assert!(window.cropped(b).is_err());
+        let same = |x: &Volume| {
+            (
+                x.dims(),
+                x.data(),
+                x.value_range(),
+                x.held(),
+                x.world_from_voxel(),
+            ) == (
+                c.dims(),
+                c.data(),
+                c.value_range(),
+                c.held(),
+                c.world_from_voxel(),
+            )
+        };
+        assert!(same(&window.cropped(b).unwrap()));
+        assert!(same(&window.clone().into_cropped(b).unwrap()));
+        assert!(window.cropped(VoxelBox::whole(v.dims())).is_err());
     }
 }

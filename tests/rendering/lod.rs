@@ -141,7 +141,7 @@ fn ct_store() -> (tempfile::TempDir, std::path::PathBuf) {
 /// A window read for a view draws, on every GPU method at its defaults, what the whole level
 /// draws: zoomed views read a fraction of the level, and the images agree to `WINDOW_MAX`
 /// (the largest channel difference) for the ray caster and view-aligned slicing, and to
-/// `AXIS_WINDOW_MIN_PSNR` for axis-aligned slicing.
+/// `AXIS_WINDOW_MAX` for axis-aligned slicing.
 fn lod_window_draws_what_the_whole_level_draws(b: &Backend) {
     let (_dir, path) = ct_store();
     let tf = Phantom::Ct.transfer_function();
@@ -188,7 +188,7 @@ fn lod_window_draws_what_the_whole_level_draws(b: &Backend) {
                 m.psnr_rgba()
             );
             let holds = match *name {
-                "axis" => m.psnr_rgba() >= AXIS_WINDOW_MIN_PSNR,
+                "axis" => d <= AXIS_WINDOW_MAX,
                 _ => d <= WINDOW_MAX,
             };
             if !holds {
@@ -208,14 +208,13 @@ fn lod_window_draws_what_the_whole_level_draws(b: &Backend) {
 /// at most 7.8e-6 at these views.
 const WINDOW_MAX: f64 = 5e-5;
 
-/// Axis-aligned slicing's bound: its slices start at the face of the box where the rays
-/// enter it, a whole step apart, so a window whose face lies elsewhere along the slicing axis
-/// shifts every slice by a fraction of a step, which changes the image by what that step's
-/// discretization costs (the inside view, whose window ends at z = 49 of 64: PSNR 51.8 dB,
-/// max 3.1e-2; the other views, whose windows span the slicing axis: 140 dB and more).
-/// Anchoring the cut at the box the image is of (`Scene::slicing_centre`'s box) would remove
-/// it.
-const AXIS_WINDOW_MIN_PSNR: f64 = 45.0;
+/// Axis-aligned slicing's bound: its slices start at the faces of the box the image is of
+/// (`Scene::slicing_box`), so a window draws the whole level's slices, but their positions
+/// and segments are computed relative to the window's centre in f32, and the slices near a
+/// window face the whole level would draw past it are dropped. Measured: 9.1e-5 at the
+/// inside view (whose window ends at z = 49 of 64; 3.1e-2 before the cut started at the
+/// image's box), 1.6e-6 where the window spans the slicing axis.
+const AXIS_WINDOW_MAX: f64 = 2e-4;
 
 /// A coarser level, where its voxel spans at most a pixel, against level 0: the error LOD
 /// costs, measured (PSNR of premultiplied RGBA) and held to `LOD_MIN_PSNR`, and the same

@@ -47,6 +47,10 @@ impl AxisAlignedSlicer {
         self.volume_format.check_data(scene.volume())?;
         self.stacks.sync(scene, self.volume_format);
         let dir = slices::selection_direction_from(&cam, scene.slicing_centre());
+        // The faces the cuts start at: the box the image is of (a view's window draws the
+        // slices of the whole).
+        let (box_lo, box_hi) = scene.slicing_box();
+        let bounds = |a: Axis| (box_lo[a.index()], box_hi[a.index()]);
         let (axis, crossfade) = match (self.options.stack.axis(), self.options.crossfade_deg) {
             (Some(a), _) => (a, None),
             (None, band) => (
@@ -64,7 +68,9 @@ impl AxisAlignedSlicer {
         let preint = self.decision.chosen.is_preintegrated();
         let slab_lengths = preint.then(|| {
             axes.iter()
-                .map(|&a| slices::slab_lengths(scene.volume(), &cam, dir, a, h, &self.options))
+                .map(|&a| {
+                    slices::slab_lengths(scene.volume(), bounds(a), &cam, dir, a, h, &self.options)
+                })
                 .fold((f64::INFINITY, 0.0f64), |(lo, hi), (l, m)| {
                     (lo.min(l), hi.max(m))
                 })
@@ -99,7 +105,8 @@ impl AxisAlignedSlicer {
         let shader_path = self.compositor.path() == CompositePath::Shader;
         for (i, &a) in axes.iter().enumerate() {
             let t0 = web_time::Instant::now();
-            let list = slices::ordered_slices(scene.volume(), &cam, dir, a, h, &self.options);
+            let list =
+                slices::ordered_slices(scene.volume(), bounds(a), &cam, dir, a, h, &self.options);
             // The first stack draws through the stencil; a cross-fade's second one does not.
             let boxes: Option<&[WorldBox]> =
                 match (stencil && i == 0, self.options.empty_space_skipping) {
@@ -128,7 +135,14 @@ impl AxisAlignedSlicer {
                 program,
                 boxes.map(|b| (b, shader_path)),
                 (
-                    slices::cut(scene.volume(), a, dir[a.index()], h, &self.options),
+                    slices::cut(
+                        scene.volume(),
+                        bounds(a),
+                        a,
+                        dir[a.index()],
+                        h,
+                        &self.options,
+                    ),
                     preint,
                 ),
                 self.stacks

@@ -109,13 +109,28 @@ pub(crate) fn slice_list(
     options: &AxisAlignedOptions,
 ) -> Vec<SliceInstance> {
     let a = axis.index();
+    let bounds = (volume.box_min()[a], volume.box_max()[a]);
+    slice_list_in(volume, bounds, axis, dir_a, h, options)
+}
+
+/// [`slice_list`] of the cut through `(lo, hi)` along the axis (the faces of the box the
+/// image is of: [`crate::Scene::slicing_box`]) instead of the volume's faces, keeping the
+/// slices within a step of the volume's box (a view's window draws the slices of the whole).
+fn slice_list_in(
+    volume: &Volume,
+    (lo, hi): (f64, f64),
+    axis: Axis,
+    dir_a: f64,
+    h: f64,
+    options: &AxisAlignedOptions,
+) -> Vec<SliceInstance> {
+    let a = axis.index();
     let n_layers = volume.dims()[a];
     let s = volume.spacing()[a];
-    let lo = volume.box_min()[a];
-    let hi = volume.box_max()[a];
+    let (vlo, vhi) = (volume.box_min()[a], volume.box_max()[a]);
     let last = f64::from(n_layers - 1);
     let layer = |p: f64| {
-        let g = (p - lo) / s - 0.5;
+        let g = (p - vlo) / s - 0.5;
         if options.interpolation {
             g
         } else {
@@ -123,9 +138,10 @@ pub(crate) fn slice_list(
         }
     };
     match options.slice_spacing {
+        // The layers are the voxels' own planes, the same in a window and the whole.
         SliceSpacing::Layers => (0..n_layers)
             .map(|k| {
-                let p = lo + (f64::from(k) + 0.5) * s;
+                let p = vlo + (f64::from(k) + 0.5) * s;
                 [p as f32, k as f32, s as f32, k as f32]
             })
             .collect(),
@@ -141,6 +157,7 @@ pub(crate) fn slice_list(
                     let p = start + step * 0.5 * (t0 + t1);
                     [p as f32, layer(p) as f32, (t1 - t0) as f32, j as f32]
                 })
+                .filter(|sl| (vlo - h..=vhi + h).contains(&f64::from(sl[0])))
                 .collect()
         }
     }
@@ -181,21 +198,23 @@ pub(crate) struct Cut {
     pub(crate) interpolation: bool,
 }
 
-/// The cut of [`slice_list`] along `axis`.
+/// The cut of [`slice_list`] along `axis`, through `bounds` (the axis's faces of
+/// [`crate::Scene::slicing_box`]).
 pub(crate) fn cut(
     volume: &Volume,
+    bounds: (f64, f64),
     axis: Axis,
     dir_a: f64,
     h: f64,
     options: &AxisAlignedOptions,
 ) -> Cut {
     let a = axis.index();
-    let (lo, hi) = (volume.box_min()[a], volume.box_max()[a]);
+    let (lo, hi) = bounds;
     let (start, step, steps, count) = match options.slice_spacing {
         SliceSpacing::Layers => {
             let s = volume.spacing()[a];
             let n = volume.dims()[a];
-            (lo, s, f64::from(n), n)
+            (volume.box_min()[a], s, f64::from(n), n)
         }
         SliceSpacing::SampleDistance | SliceSpacing::AlongAxis => {
             let h = axis_step(options.slice_spacing, dir_a, h);
@@ -224,6 +243,7 @@ pub(crate) fn cut(
 /// slab of a shortened last step included; along the axis alone without opacity correction.
 pub(crate) fn slab_lengths(
     volume: &Volume,
+    bounds: (f64, f64),
     cam: &CameraFrame,
     dir: DVec3,
     axis: Axis,
@@ -231,7 +251,7 @@ pub(crate) fn slab_lengths(
     options: &AxisAlignedOptions,
 ) -> (f64, f64) {
     let a = axis.index();
-    let Cut { step, steps, .. } = cut(volume, axis, dir[a], h, options);
+    let Cut { step, steps, .. } = cut(volume, bounds, axis, dir[a], h, options);
     let hs = step.abs();
     // The last step's share of a full one, in (0, 1]; the last slab spans half of each.
     let last = steps - (steps.ceil() - 1.0).max(0.0);
@@ -267,6 +287,7 @@ pub(crate) fn slab_lengths(
 /// perspective), reversed for front-to-back compositing.
 pub(super) fn ordered_slices(
     volume: &Volume,
+    bounds: (f64, f64),
     cam: &CameraFrame,
     dir: DVec3,
     axis: Axis,
@@ -274,7 +295,7 @@ pub(super) fn ordered_slices(
     options: &AxisAlignedOptions,
 ) -> Vec<SliceInstance> {
     let a = axis.index();
-    let mut slices = slice_list(volume, axis, dir[a], h, options);
+    let mut slices = slice_list_in(volume, bounds, axis, dir[a], h, options);
     let back_to_front = |s: &SliceInstance| -> f64 {
         let p = f64::from(s[0]);
         if cam.perspective {
