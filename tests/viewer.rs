@@ -510,6 +510,21 @@ fn label_window_autotest_under_xvfb(backend: &Backend) {
     assert!(lit > 1000, "{lit} lit pixels");
 }
 
+/// The self-test on an OME-Zarr store (written by `io::write_ome_zarr`): the viewer reads
+/// the level its window needs whole (`--lod-error`), and the frame shows the volume.
+fn zarr_window_autotest_under_xvfb(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("ct.ome.zarr");
+    let options = volslice::io::ZarrWriteOptions {
+        chunk: 16,
+        max_levels: 3,
+    };
+    volslice::io::write_ome_zarr(&Phantom::Ct.volume(48).unwrap(), &store, options).unwrap();
+    let path = store.to_str().unwrap();
+    let (_, out) = run_autotest(backend, dir.path(), &["--volume", path]);
+    check_screenshot(&out);
+}
+
 /// A quality target's choice reaches the frames through the viewer's own `VolumeView`: the
 /// chosen step, classification and termination for the selected method (a choice for another
 /// method is not used), the step times the interaction factor while moving. The choice is
@@ -652,6 +667,7 @@ fn main() -> std::process::ExitCode {
         cpu!(window_size_suits_the_screen),
         gpu!(window_autotest_under_xvfb),
         gpu!(label_window_autotest_under_xvfb),
+        gpu!(zarr_window_autotest_under_xvfb),
         gpu!(target_window_autotest_under_xvfb),
     ])
 }
