@@ -138,6 +138,24 @@ fn ct_store() -> (tempfile::TempDir, std::path::PathBuf) {
     (dir, path)
 }
 
+/// The store at `path` read for a 48x48 view through `camera` at `max_voxel_px`, as a scene
+/// of `tf` seen from it, with what was read.
+fn read_scene(
+    path: &std::path::Path,
+    camera: Camera,
+    max_voxel_px: f64,
+    tf: &volslice::TransferFunction,
+) -> (Scene, volslice::io::lod::ViewPlan) {
+    let lod = LevelOfDetail {
+        max_voxel_px,
+        ..budget(1 << 30)
+    };
+    let read = read_ome_zarr_for_view(path, ZarrSelection::default(), &camera, (48, 48), None, lod)
+        .unwrap();
+    let scene = read.plan.scene(read.volume, tf.clone()).unwrap();
+    (scene.with_camera(camera), read.plan)
+}
+
 /// A window read for a view draws, on every GPU method at its defaults, what the whole level
 /// draws: zoomed views read a fraction of the level, and the images agree to `WINDOW_MAX`
 /// (the largest channel difference) for the ray caster and view-aligned slicing, and to
@@ -147,24 +165,11 @@ fn lod_window_draws_what_the_whole_level_draws(b: &Backend) {
     let tf = Phantom::Ct.transfer_function();
     let whole = read_ome_zarr(&path, ZarrSelection::default()).unwrap();
     let spec = FrameSpec::new(48, 48);
-    let lod = LevelOfDetail {
-        max_voxel_px: 0.0,
-        ..budget(1 << 30)
-    };
     let mut methods = default_gpu_methods(&b.ctx);
     let mut failures = Vec::new();
     for (view, camera) in zoomed_views() {
-        let read = read_ome_zarr_for_view(
-            &path,
-            ZarrSelection::default(),
-            &camera,
-            (48, 48),
-            None,
-            lod,
-        )
-        .unwrap();
-        let fraction = read.plan.window.voxel_count() as f64 / 64f64.powi(3);
-        let windowed = read.plan.scene(read.volume, tf.clone()).unwrap();
+        let (windowed, plan) = read_scene(&path, camera, 0.0, &tf);
+        let fraction = plan.window.voxel_count() as f64 / 64f64.powi(3);
         let tf_u = match tf.opacity_unit_distance() {
             Some(_) => tf.clone(),
             None => tf
@@ -172,10 +177,8 @@ fn lod_window_draws_what_the_whole_level_draws(b: &Backend) {
                 .with_opacity_unit_distance(Some(whole.min_spacing()))
                 .unwrap(),
         };
-        let full = Scene::new(whole.clone(), tf_u);
+        let full = Scene::new(whole.clone(), tf_u).with_camera(camera);
         assert!(windowed.crop().is_some(), "{view}: the whole level read");
-        let windowed = windowed.with_camera(camera);
-        let full = full.with_camera(camera);
         for (name, r) in methods.iter_mut() {
             let a = r.render(&full, &spec).unwrap().image;
             let w = r.render(&windowed, &spec).unwrap().image;
@@ -183,7 +186,7 @@ fn lod_window_draws_what_the_whole_level_draws(b: &Backend) {
             let d = m.max_abs_color.max(m.max_abs_alpha);
             note!(
                 "{view} {name}: window {} ({:.0}% of the level), max diff {d:.2e}, psnr {:.1} dB",
-                read.plan.window,
+                plan.window,
                 100.0 * fraction,
                 m.psnr_rgba()
             );
@@ -225,23 +228,9 @@ fn lod_level_error_against_level_zero(b: &Backend) {
     let spec = FrameSpec::new(48, 48);
     let mut methods = default_gpu_methods(&b.ctx);
     let camera = Camera::orbit(30.0, 20.0);
-    let scene_at = |max_voxel_px: f64| -> (Scene, usize) {
-        let lod = LevelOfDetail {
-            max_voxel_px,
-            ..budget(1 << 30)
-        };
-        let read = read_ome_zarr_for_view(
-            &path,
-            ZarrSelection::default(),
-            &camera,
-            (48, 48),
-            None,
-            lod,
-        )
-        .unwrap();
-        let level = read.plan.level;
-        let scene = read.plan.scene(read.volume, tf.clone()).unwrap();
-        (scene.with_camera(camera), level)
+    let scene_at = |max_voxel_px: f64| {
+        let (scene, plan) = read_scene(&path, camera, max_voxel_px, &tf);
+        (scene, plan.level)
     };
     let (full, l0) = scene_at(0.0);
     let (coarse, l1) = scene_at(1.0);
