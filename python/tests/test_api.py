@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import _thread
 import json
+import signal
 import threading
 import time
 from pathlib import Path
@@ -210,21 +211,20 @@ def test_the_gil_is_released_while_rendering():
 def test_ctrl_c_is_raised_after_the_frame():
     # A frame of about a second here; the interrupt comes 50 ms into it (the reference holds
     # both cores, so on a loaded machine the timer thread may start late: when it fired only
-    # after the frame, there was nothing to test, and the trial says so as a skip). In about
-    # one full-suite run in several (CI, 2 shared cores) an interrupt that fired during the
-    # frame was not raised after it, nor later; alone it has never failed here. Up to three
-    # frames are tried, and the trial fails only if none of them raises: an interrupt that
-    # is lost every time is still caught.
+    # after the frame, there was nothing to test, and the trial says so as a skip).
     vol = volslice.phantom("ct", 48)
     r = volslice.Renderer("reference", (160, 160), sample_distance=0.25)
-    lost = []
-    for _ in range(3):
-        fired = []
+    fired = []
 
-        def interrupt():
-            _thread.interrupt_main()
-            fired.append(time.monotonic())
+    def interrupt():
+        _thread.interrupt_main()
+        fired.append(time.monotonic())
 
+    # A process started in the background by a non-interactive shell (`cmd &`) inherits
+    # SIGINT ignored, and Python then installs no handler: `interrupt_main` does nothing. A
+    # user's Ctrl-C reaches Python's handler; the test installs it where it is missing.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
         timer = threading.Timer(0.05, interrupt)
         timer.start()
         try:
@@ -237,10 +237,10 @@ def test_ctrl_c_is_raised_after_the_frame():
             time.sleep(0.5)  # the late interrupt lands here, not in a later test
         except KeyboardInterrupt:
             pass
-        if not (fired and fired[0] < end):
-            pytest.skip("the 50 ms timer fired only after the frame ended (a loaded machine)")
-        lost.append(end - fired[0])
-    pytest.fail(f"interrupted during each of 3 frames ({lost} s before their ends), never raised")
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert fired and fired[0] >= end, "interrupted during the frame, but nothing was raised"
+    pytest.skip("the 50 ms timer fired only after the frame ended (a loaded machine)")
 
 
 def test_image_shows_in_jupyter(backend):
