@@ -21,9 +21,10 @@
 //! over its own dims. For dims divisible by the level's factor this is its scale exactly; for
 //! others (a last odd voxel its own block) voxel centres move by less than one voxel of the
 //! level, less than [`LevelOfDetail::max_voxel_px`] pixels on screen. The window is returned
-//! as a [`Volume`] holding only it ([`Volume::from_window`]); the scene crops to
-//! [`ViewRead::region`] ([`crate::Scene::with_crop`]), whose faces other than the user's crop
-//! lie outside the view, so every visible ray reads what it would read of the whole level.
+//! as a [`Volume`] holding only it ([`Volume::from_window`]); [`ViewPlan::scene`] crops the
+//! scene to [`ViewPlan::region`] ([`crate::Scene::with_view_window`]), whose faces other than
+//! the user's crop lie outside the view, so every visible ray reads what it would read of the
+//! whole level.
 //!
 //! The CPU reference renders what it is given: measured against `--lod-error 0` (level 0), the
 //! LOD error is an artifact like any other (`examples/lod.rs`).

@@ -319,8 +319,7 @@ impl SceneArgs {
             "reading the OME-Zarr store by level of detail (--lod-error, --cpu-memory-budget)",
         )?;
         log::info!("{}: {}", path.display(), read.plan.describe());
-        let (volume, tf, plan) = (read.volume, read.default_tf, read.plan);
-        Ok((volume, tf, plan))
+        Ok((read.volume, read.default_tf, read.plan))
     }
 
     /// The rendering mode of `--mode`, `--iso` and `--iso-output`.
