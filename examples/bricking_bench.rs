@@ -33,16 +33,11 @@ use volslice::{Camera, FrameSpec, Renderer, ScalarType, Scene, TransferFunction}
 
 /// `VmRSS` and `VmHWM` of this process in MiB.
 fn rss_mib() -> (f64, f64) {
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    let field = |name: &str| {
-        status
-            .lines()
-            .find(|l| l.starts_with(name))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|v| v.parse::<f64>().ok())
-            .map_or(f64::NAN, |kb| kb / 1024.0)
+    let field = |key: &str| {
+        volslice::io::proc_kb_bytes("/proc/self/status", key)
+            .map_or(f64::NAN, |b| b as f64 / (1u64 << 20) as f64)
     };
-    (field("VmRSS:"), field("VmHWM:"))
+    (field("VmRSS"), field("VmHWM"))
 }
 
 fn arg(name: &str, default: u64) -> u64 {

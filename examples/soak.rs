@@ -53,11 +53,8 @@ const FORMATS: [FormatChoice; 3] = [
 ];
 
 fn rss_kib() -> Result<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").context("read /proc/self/status")?;
-    status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+    volslice::io::proc_kb_bytes("/proc/self/status", "VmRSS")
+        .map(|b| b / 1024)
         .context("no VmRSS in /proc/self/status")
 }
 

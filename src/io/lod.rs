@@ -69,13 +69,7 @@ impl Default for LevelOfDetail {
 /// Half the machine's memory (Linux: `MemTotal` of `/proc/meminfo`), or 4 GiB where it cannot
 /// be read: what a read by level of detail may hold by default.
 pub fn default_cpu_budget() -> u64 {
-    let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
-        s.lines()
-            .find_map(|l| l.strip_prefix("MemTotal:"))
-            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
-            .map(|kib| kib * 1024)
-    });
-    total.map_or(4 << 30, |b| b / 2)
+    super::proc_kb_bytes("/proc/meminfo", "MemTotal").map_or(4 << 30, |b| b / 2)
 }
 
 /// What [`plan_view`] chose: a level, and the window of it to read.

@@ -227,6 +227,21 @@ pub fn read_volume(path: impl AsRef<Path>) -> Result<Volume> {
     }
 }
 
+/// The size a Linux `/proc` file gives in kB for `key` (`VmRSS`, `VmHWM` of
+/// `/proc/self/status`, `MemTotal` of `/proc/meminfo`), in bytes; `None` where the file or the
+/// key is missing (other systems).
+pub fn proc_kb_bytes(file: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(file).ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix(key)?.strip_prefix(':'))?
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse::<u64>()
+        .ok()
+        .map(|kb| kb * 1024)
+}
+
 /// Whether `path` is what [`read_volume`] reads as an OME-Zarr store (a folder named `.zarr`
 /// or holding a Zarr group at its root).
 pub fn is_ome_zarr(path: impl AsRef<Path>) -> bool {

@@ -582,7 +582,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "lod": lod.as_ref().map(volslice::io::lod::ViewPlan::json),
             "load_ms": load_ms,
             "first_frame_ms": first_frame_ms,
-            "peak_rss_bytes": peak_rss_bytes(),
+            "peak_rss_bytes": volslice::io::proc_kb_bytes("/proc/self/status", "VmHWM"),
             "size": [w, h],
             "out": a.out.display().to_string(),
         });
@@ -594,20 +594,6 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         eprintln!("stats -> {}", path.display());
     }
     Ok(())
-}
-
-/// The process's peak resident memory (Linux: `VmHWM` of `/proc/self/status`), if known.
-fn peak_rss_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let kib = status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))?
-        .trim()
-        .trim_end_matches("kB")
-        .trim()
-        .parse::<u64>()
-        .ok()?;
-    Some(kib * 1024)
 }
 
 /// The true error of `image`, a frame of `scene` (as the user gave it), where `--measure-error`
