@@ -81,9 +81,10 @@ pub(crate) struct SweepArgs {
     /// Output folder for sweep.csv, sweep-pareto.png and sweep-extra.json (created if missing).
     #[arg(long, default_value = "sweep-out")]
     pub(crate) out: PathBuf,
-    /// Also write the Markdown report here (e.g. docs/RESULTS.md). Text between
-    /// `<!-- interpretation:begin -->` and `<!-- interpretation:end -->` in an existing file is
-    /// kept.
+    /// Also write the Markdown report here (e.g. docs/RESULTS.md). The hand-written blocks of
+    /// an existing file are kept: the text between `<!-- interpretation:begin -->` and
+    /// `<!-- interpretation:end -->`, and between `<!-- examples:begin -->` and
+    /// `<!-- examples:end -->` (the examples' measurements).
     #[arg(long)]
     pub(crate) results: Option<PathBuf>,
     /// The VTK peer's table (`peer.csv` from scripts/vtk_peer.py), quoted in the report.
@@ -105,6 +106,10 @@ where
 }
 
 pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
+    // A results file the rewrite would damage is refused before the sweep's long run.
+    if let Some(path) = &a.results {
+        read_results(path)?;
+    }
     let mut config = if a.quick {
         SweepConfig::quick()
     } else {
@@ -375,14 +380,32 @@ pub(crate) fn run(a: SweepArgs) -> anyhow::Result<()> {
             ),
             None => None,
         };
-        let kept = std::fs::read_to_string(path)
-            .ok()
-            .and_then(|s| kept_interpretation(&s));
-        let doc = report(&result, &extras, &a, &png, peer.as_deref(), kept, &notes);
+        let kept = kept_blocks(&read_results(path)?);
+        let doc = report(&result, &extras, &a, &png, peer.as_deref(), &kept, &notes);
         std::fs::write(path, doc).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// The existing results file (empty where there is none), refused where one of its
+/// hand-written blocks is open without its end marker (the rewrite would drop its text).
+fn read_results(path: &Path) -> anyhow::Result<String> {
+    let old = match std::fs::read_to_string(path) {
+        Ok(s) => s,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(String::new()),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    let unclosed = unclosed_blocks(&old);
+    if !unclosed.is_empty() {
+        anyhow::bail!(
+            "{}: the hand-written block(s) {} open without their `:end` marker; close them, \
+             or the rewrite would drop their text",
+            path.display(),
+            unclosed.join(", ")
+        );
+    }
+    Ok(old)
 }
 
 fn load_average() -> String {
