@@ -34,7 +34,7 @@ use std::sync::Arc;
 
 use glam::{DMat3, DVec3, DVec4};
 
-use super::zarr::{level_geometry, read_level};
+use super::zarr::level_geometry;
 use super::{OmeZarrInfo, ZarrSelection};
 use crate::error::{Error, Result};
 use crate::scene::camera::{Camera, CameraFrame};
@@ -390,6 +390,106 @@ pub fn plan_view(
     ))
 }
 
+/// A multiscale OME-Zarr store as the planner sees it, its metadata read once: the levels'
+/// dims, level 0's spacing and the bytes per sample. Plans views ([`LodStore::plan`]) and
+/// reads their windows ([`LodStore::read`]); cheap to clone, and `Send`, so that a viewer can
+/// read on another thread while it plans on its own.
+#[derive(Clone, Debug)]
+pub struct LodStore {
+    path: std::path::PathBuf,
+    info: OmeZarrInfo,
+    levels: Vec<[u32; 3]>,
+    spacing0: [f64; 3],
+    sample_bytes: u64,
+}
+
+impl LodStore {
+    /// Reads the store's metadata.
+    pub fn open(path: impl AsRef<Path>) -> Result<LodStore> {
+        let path = path.as_ref();
+        let info: OmeZarrInfo = super::read_ome_zarr_info(path)?;
+        let mut levels = Vec::with_capacity(info.levels.len());
+        for l in 0..info.levels.len() {
+            levels.push(level_geometry(path, &info, l)?.0);
+        }
+        let (_, spacing0) = level_geometry(path, &info, 0)?;
+        let sample_bytes = super::zarr::read_sample_bytes(&info.levels[0].data_type);
+        Ok(LodStore {
+            path: path.to_path_buf(),
+            info,
+            levels,
+            spacing0,
+            sample_bytes,
+        })
+    }
+
+    /// The store's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The levels' dims (x, y, z), finest first.
+    pub fn levels(&self) -> &[[u32; 3]] {
+        &self.levels
+    }
+
+    /// The bytes of samples level `level` holds whole (0 past the last level).
+    pub fn level_bytes(&self, level: usize) -> u64 {
+        self.info.levels.get(level).map_or(0, |l| l.bytes)
+    }
+
+    /// The level and window a view of `width x height` pixels through `camera` needs
+    /// ([module docs](self)), within the crop `crop` of level 0's voxels. The camera is
+    /// fitted to level 0's box (the store has no patient orientation: its box frame is the
+    /// world frame).
+    pub fn plan(
+        &self,
+        camera: &Camera,
+        (width, height): (u32, u32),
+        crop: Option<VoxelBox>,
+        lod: LevelOfDetail,
+    ) -> Result<ViewPlan> {
+        let extent =
+            DVec3::from_array(self.levels[0].map(f64::from)) * DVec3::from_array(self.spacing0);
+        let radius = 0.5 * extent.length();
+        let camera = camera.with_view(camera.view.resolve(false));
+        let frame = camera.frame(radius, width, height)?;
+        plan_view(
+            &self.levels,
+            self.spacing0,
+            self.sample_bytes,
+            &frame,
+            crop,
+            lod,
+        )
+        .map_err(|e| super::in_file(&self.path, e))
+    }
+
+    /// Reads `plan`'s window of its level, of the time point and channel of `selection` (its
+    /// level is ignored): a volume holding only the window ([`Volume::from_window`]).
+    pub fn read(&self, selection: ZarrSelection, plan: &ViewPlan) -> Result<Volume> {
+        if plan.levels != self.levels.len() || self.levels.get(plan.level) != Some(&plan.dims) {
+            return Err(Error::param(
+                "plan",
+                format!(
+                    "the plan is of level {} ({:?}) of {} levels, not of this store's {} levels",
+                    plan.level,
+                    plan.dims,
+                    plan.levels,
+                    self.levels.len()
+                ),
+            ));
+        }
+        let selection = ZarrSelection {
+            level: plan.level,
+            ..selection
+        };
+        let (_, _, data) =
+            super::zarr::read_level_of(&self.path, &self.info, selection, Some(plan.window))?;
+        super::window::window_volume(&self.path, plan.dims, plan.spacing, plan.window, data, None)
+    }
+}
+
 /// Reads, of the OME-Zarr store at `path` (the time point and channel of `selection`; its
 /// level is ignored), the level and window a view of `width x height` pixels through
 /// `camera` needs ([module docs](self)), within the crop `crop` of level 0's voxels. The
@@ -399,36 +499,19 @@ pub fn read_ome_zarr_for_view(
     path: impl AsRef<Path>,
     selection: ZarrSelection,
     camera: &Camera,
-    (width, height): (u32, u32),
+    size: (u32, u32),
     crop: Option<VoxelBox>,
     lod: LevelOfDetail,
 ) -> Result<ViewRead> {
-    let path = path.as_ref();
-    let info: OmeZarrInfo = super::read_ome_zarr_info(path)?;
-    let mut levels = Vec::with_capacity(info.levels.len());
-    for l in 0..info.levels.len() {
-        levels.push(level_geometry(path, &info, l)?.0);
-    }
-    let (_, spacing0) = level_geometry(path, &info, 0)?;
-    let sample_bytes = super::zarr::read_sample_bytes(&info.levels[0].data_type);
-    let extent = DVec3::from_array(levels[0].map(f64::from)) * DVec3::from_array(spacing0);
-    let radius = 0.5 * extent.length();
-    let camera = camera.with_view(camera.view.resolve(false));
-    let frame = camera.frame(radius, width, height)?;
-    let plan = plan_view(&levels, spacing0, sample_bytes, &frame, crop, lod)
-        .map_err(|e| super::in_file(path, e))?;
-    let selection = ZarrSelection {
-        level: plan.level,
-        ..selection
-    };
-    let (_, _, data) = read_level(path, selection, Some(plan.window))?;
-    let volume =
-        super::window::window_volume(path, plan.dims, plan.spacing, plan.window, data, None)?;
+    let store = LodStore::open(path)?;
+    let path = store.path();
+    let plan = store.plan(camera, size, crop, lod)?;
+    let volume = store.read(selection, &plan)?;
     // The default transfer function from the coarsest level where it fits beside the window
     // (so that it does not change with the view), with the window's range widened to it.
     let coarsest = plan.levels - 1;
     let (volume, default_tf) = if plan.level < coarsest
-        && info.levels[coarsest].bytes.saturating_add(plan.bytes) <= lod.cpu_budget
+        && store.level_bytes(coarsest).saturating_add(plan.bytes) <= lod.cpu_budget
     {
         let c = super::read_ome_zarr(
             path,

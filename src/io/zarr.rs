@@ -371,8 +371,17 @@ pub(super) fn read_level(
     selection: ZarrSelection,
     window: Option<crate::scene::volume::VoxelBox>,
 ) -> Result<([u32; 3], [f64; 3], ScalarData)> {
-    let info = read_ome_zarr_info(path)?;
-    let (dims, spacing) = level_geometry(path, &info, selection.level)?;
+    read_level_of(path, &read_ome_zarr_info(path)?, selection, window)
+}
+
+/// [`read_level`] with the store's metadata read already.
+pub(super) fn read_level_of(
+    path: &Path,
+    info: &OmeZarrInfo,
+    selection: ZarrSelection,
+    window: Option<crate::scene::volume::VoxelBox>,
+) -> Result<([u32; 3], [f64; 3], ScalarData)> {
+    let (dims, spacing) = level_geometry(path, info, selection.level)?;
     let level = &info.levels[selection.level];
     let n = info.axes.len();
     let mut ranges = Vec::with_capacity(n);
