@@ -511,7 +511,9 @@ fn label_window_autotest_under_xvfb(backend: &Backend) {
 }
 
 /// The self-test on an OME-Zarr store (written by `io::write_ome_zarr`): the viewer reads
-/// the level its window needs whole (`--lod-error`), and the frame shows the volume.
+/// the level its window needs whole (`--lod-error 10`: level 1 of 48^3 at this window), and
+/// zoomed in 3x the still view reads and draws level 0's window (the self-test fails
+/// otherwise); the frame shows the volume.
 fn zarr_window_autotest_under_xvfb(backend: &Backend) {
     let dir = tempfile::tempdir().unwrap();
     let store = dir.path().join("ct.ome.zarr");
@@ -521,8 +523,154 @@ fn zarr_window_autotest_under_xvfb(backend: &Backend) {
     };
     volslice::io::write_ome_zarr(&Phantom::Ct.volume(48).unwrap(), &store, options).unwrap();
     let path = store.to_str().unwrap();
-    let (_, out) = run_autotest(backend, dir.path(), &["--volume", path]);
+    let (stdout, out) = run_autotest(
+        backend,
+        dir.path(),
+        &["--volume", path, "--lod-error", "10"],
+    );
+    assert!(
+        stdout.contains("zoomed 3x, level 0 of 3, the view's window"),
+        "{stdout}"
+    );
     check_screenshot(&out);
+}
+
+/// One frame of `scene` through the viewer's `VolumeView` at 96x96 (ray casting, defaults).
+fn view_frame(
+    ctx: &volslice::gpu::GpuContext,
+    view: &mut VolumeView,
+    scene: &Scene,
+) -> volslice::Image {
+    let mut enc = ctx.device().create_command_encoder(&Default::default());
+    view.encode(scene, &Settings::default(), 96, 96, false, &mut enc)
+        .unwrap();
+    ctx.queue().submit([enc.finish()]);
+    view.target().unwrap().read(ctx).unwrap()
+}
+
+/// Progressive level of detail: an OME-Zarr store whose fitted view takes level 1 whole,
+/// zoomed in 3x along an axis. A moving frame draws level 1; a still frame starts reading the finer level's
+/// window on the refiner's thread (which wakes the window when done) and then draws it: a
+/// window of level 0, smaller than the level, whose image matches level 0 read whole (PSNR
+/// over 50 dB: the same samples, only the texture's extent differs) and is closer to it than
+/// level 1's. The detail follows the scene's transfer function, and the renderers of both
+/// volumes are kept (no upload when they alternate).
+fn a_still_zoomed_view_refines_to_a_finer_level(backend: &Backend) {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use volslice::io::lod::{LevelOfDetail, LodStore};
+    use volslice::measure::metrics::compare_all;
+    use volslice::viewer::{LodSource, Orbit, Refinement, Refiner};
+    let (name, ctx) = (backend.name, &backend.ctx);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ct.ome.zarr");
+    let ct = Phantom::Ct.volume(64).unwrap();
+    let options = volslice::io::ZarrWriteOptions {
+        chunk: 16,
+        max_levels: 3,
+    };
+    volslice::io::write_ome_zarr(&ct, &path, options).unwrap();
+    let store = LodStore::open(&path).unwrap();
+    let size = (96, 96);
+    // Along an axis, so that the view's window is a third of the box across (an oblique
+    // view's axis-aligned window spans more of it).
+    let fitted = Camera::orbit(0.0, 0.0);
+    // Two pixels a voxel: level 1 fits the fitted view (level 0's voxels span 0.87 px).
+    let lod = LevelOfDetail {
+        max_voxel_px: 2.0,
+        cpu_budget: 1 << 30,
+        view_window: false,
+    };
+    let base_plan = store.plan(&fitted, size, None, lod).unwrap();
+    assert_eq!(base_plan.level, 1, "{}", base_plan.describe());
+    let selection = volslice::io::ZarrSelection::default();
+    let level1 = store.read(selection, &base_plan).unwrap();
+    let tf = Phantom::Ct.transfer_function();
+    let mut base = base_plan.scene(level1, tf.clone()).unwrap();
+    let mut orbit = Orbit::from_camera(&fitted);
+    orbit.zoom = 3.0;
+    base.camera = orbit.camera(
+        &fitted,
+        base.whole_volume().bounding_radius(),
+        size.0,
+        size.1,
+    );
+
+    let woken = Arc::new(AtomicUsize::new(0));
+    let w = woken.clone();
+    let source = LodSource {
+        store,
+        selection,
+        lod,
+        base: base_plan,
+        gpu_budget: volslice::viewer::DEFAULT_DETAIL_GPU_BUDGET,
+    };
+    let mut refiner = Refiner::new(source, move || {
+        w.fetch_add(1, Ordering::SeqCst);
+    });
+    assert!(refiner.frame(&base, size, false).is_none());
+    assert_eq!(refiner.last(), &Refinement::Base);
+    let start = std::time::Instant::now();
+    let detail = loop {
+        if let Some(d) = refiner.frame(&base, size, true) {
+            break d.clone();
+        }
+        assert!(
+            matches!(refiner.last(), Refinement::Reading),
+            "{name}: {:?}",
+            refiner.last()
+        );
+        assert!(start.elapsed().as_secs() < 60, "{name}: no detail in 60 s");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    assert_eq!(
+        woken.load(Ordering::SeqCst),
+        1,
+        "{name}: the read woke the window once"
+    );
+    note!("{name}: {}", refiner.describe());
+    let held = detail.volume().dims();
+    assert!(
+        held.iter().product::<u32>() < 64 * 64 * 64 / 2,
+        "{name}: the detail holds {held:?} of level 0's 64^3"
+    );
+    assert_eq!(detail.whole_volume().dims(), [64; 3], "{name}");
+    // Moving again: the whole level.
+    assert!(refiner.frame(&base, size, false).is_none());
+
+    let mut view = VolumeView::new(ctx).unwrap();
+    let finest = Scene::new(
+        Arc::new(ct),
+        tf.clone()
+            .with_opacity_unit_distance(Some(base.opacity_unit_distance()))
+            .unwrap(),
+    )
+    .with_camera(base.camera);
+    let truth = view_frame(ctx, &mut view, &finest);
+    let coarse = view_frame(ctx, &mut view, &base);
+    let fine = view_frame(ctx, &mut view, &detail);
+    let (c, f) = (
+        compare_all(&coarse, &truth).unwrap().psnr_rgba(),
+        compare_all(&fine, &truth).unwrap().psnr_rgba(),
+    );
+    note!("{name}: against level 0 whole: level 1 {c:.1} dB, the detail {f:.1} dB");
+    assert!(
+        f > 50.0 && f > c + 3.0,
+        "{name}: level 1 {c:.1} dB, detail {f:.1} dB"
+    );
+    assert_eq!(view.kept_renderers(), 2, "{name}");
+
+    // The detail follows the scene's transfer function.
+    let (lo, hi) = base.volume().value_range();
+    let brighter = volslice::TransferFunction::ramp(lo, hi, 0.3).unwrap();
+    base.set_transfer_function(brighter.clone());
+    let d = refiner
+        .frame(&base, size, true)
+        .expect("the same view keeps its detail");
+    assert_eq!(
+        d.transfer_function().points(),
+        brighter.points(),
+        "{name}: the detail's transfer function"
+    );
 }
 
 /// A quality target's choice reaches the frames through the viewer's own `VolumeView`: the
@@ -668,6 +816,7 @@ fn main() -> std::process::ExitCode {
         gpu!(window_autotest_under_xvfb),
         gpu!(label_window_autotest_under_xvfb),
         gpu!(zarr_window_autotest_under_xvfb),
+        gpu!(a_still_zoomed_view_refines_to_a_finer_level),
         gpu!(target_window_autotest_under_xvfb),
     ])
 }

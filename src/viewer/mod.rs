@@ -18,6 +18,10 @@
 //! - A frame-time readout: the last 120 frames as bars, the last frame and their median. The
 //!   viewer waits for the GPU every frame, so a frame time is the GPU's work, not its queueing.
 //! - Files open from the command line (`volslice view FILE`) or by drag and drop.
+//! - An OME-Zarr store is read by level of detail: the scene holds the coarsest level fine
+//!   enough for the fitted view, whole, and a still view that needs a finer level reads its
+//!   window on a worker thread and draws it ([`Refiner`]: coarse while moving, full detail
+//!   when still, within the CPU memory budget).
 //! - F12 (or P) writes a PNG of the window, UI included.
 //! - While the camera moves the sample distance grows by [`Settings::interaction_factor`]
 //!   (2 by default) and the frame after it stops refines. Every renderer corrects opacity for
@@ -47,6 +51,7 @@
 
 mod app;
 mod controls;
+mod detail;
 mod labels;
 mod tf_editor;
 mod volume_view;
@@ -57,6 +62,7 @@ pub use controls::{
     psnr_db, AimKey, AimState, AimStep, Aimed, ClipControl, FrameTimes, Histogram, Orbit, Settings,
     ViewerMode, MAX_ELEVATION_DEG, VIEWER_METHODS,
 };
+pub use detail::{LodSource, Refinement, Refiner, DEFAULT_DETAIL_GPU_BUDGET};
 pub use labels::LabelEditor;
 pub use tf_editor::TfEditor;
 pub use volume_view::{ViewFrame, VolumeView, BACKGROUND, DISPLAY_FORMAT};
@@ -86,6 +92,9 @@ pub struct ViewerOptions {
     pub autotest: Option<PathBuf>,
     /// wgpu validation; `None` is on in debug builds.
     pub validation: Option<bool>,
+    /// The OME-Zarr store the scene's level was read from by level of detail: still views
+    /// that need a finer level read its window ([`Refiner`]).
+    pub lod: Option<LodSource>,
 }
 
 impl ViewerOptions {
@@ -99,6 +108,7 @@ impl ViewerOptions {
             title: "volslice view".into(),
             autotest: None,
             validation: None,
+            lod: None,
         }
     }
 }

@@ -33,11 +33,21 @@ struct DisplayImage {
     view: wgpu::TextureView,
 }
 
+/// A renderer and the volume it last drew.
+struct Drawn {
+    config: MethodConfig,
+    volume: std::sync::Weak<crate::scene::volume::Volume>,
+    gpu: Box<dyn GpuRenderer>,
+}
+
 /// Draws the scene with the selected GPU method into an offscreen target and converts it for
-/// display; the viewer's one path to the renderers.
+/// display; the viewer's one path to the renderers. It keeps the renderers of the last two
+/// volumes it drew, so that a scene's whole level and a view's detail ([`super::Refiner`])
+/// alternate without uploading again.
 pub struct VolumeView {
     ctx: GpuContext,
-    gpu: Option<(MethodConfig, Box<dyn GpuRenderer>)>,
+    /// Most recently used first; at most [`VolumeView::KEPT`].
+    gpus: Vec<Drawn>,
     target: Option<Target>,
     display: Option<DisplayImage>,
     display_pass: DisplayPass,
@@ -48,7 +58,7 @@ impl VolumeView {
     pub fn new(ctx: &GpuContext) -> Result<VolumeView> {
         Ok(VolumeView {
             ctx: ctx.clone(),
-            gpu: None,
+            gpus: Vec::new(),
             target: None,
             display: None,
             display_pass: DisplayPass::new(ctx, DISPLAY_FORMAT, BACKGROUND),
@@ -91,11 +101,7 @@ impl VolumeView {
     ) -> Result<ViewFrame> {
         settings.validate()?;
         let config = settings.frame_config(aimed);
-        if self.gpu.as_ref().map(|(c, _)| *c) != Some(config) {
-            // Drop the old renderer first: it may hold a volume-sized texture.
-            self.gpu = None;
-            self.gpu = Some((config, config.gpu_renderer(&self.ctx)?));
-        }
+        self.select(config, scene)?;
         let mut new_texture = false;
         let stale = self.target.as_ref().is_none_or(|t| {
             t.width() != width || t.height() != height || t.format() != settings.format
@@ -108,8 +114,8 @@ impl VolumeView {
             self.target = Some(target);
             new_texture = true;
         }
-        let (Some(target), Some(display), Some((_, gpu))) =
-            (&self.target, &self.display, &mut self.gpu)
+        let (Some(target), Some(display), Some(Drawn { gpu, .. })) =
+            (&self.target, &self.display, self.gpus.first_mut())
         else {
             return Err(Error::Gpu {
                 during: "preparing the viewer frame",
@@ -130,6 +136,52 @@ impl VolumeView {
             slices: stats.slices,
             new_texture,
         })
+    }
+
+    /// How many volumes' renderers are kept.
+    const KEPT: usize = 2;
+
+    /// Puts first a renderer of `config` for `scene`'s volume: the one that drew it last,
+    /// else one whose volume is gone, else a new one (the least recently used of two goes).
+    fn select(&mut self, config: MethodConfig, scene: &Scene) -> Result<()> {
+        // Drop renderers of another configuration first: they may hold volume-sized textures.
+        self.gpus.retain(|d| d.config == config);
+        let arc = scene.volume_arc();
+        let i = self
+            .gpus
+            .iter()
+            .position(|d| {
+                d.volume
+                    .upgrade()
+                    .is_some_and(|v| std::sync::Arc::ptr_eq(&v, arc))
+            })
+            .or_else(|| self.gpus.iter().position(|d| d.volume.strong_count() == 0));
+        let drawn = match i {
+            Some(i) => self.gpus.remove(i),
+            None => {
+                if self.gpus.len() >= Self::KEPT {
+                    self.gpus.pop();
+                }
+                Drawn {
+                    config,
+                    volume: std::sync::Weak::new(),
+                    gpu: config.gpu_renderer(&self.ctx)?,
+                }
+            }
+        };
+        self.gpus.insert(
+            0,
+            Drawn {
+                volume: std::sync::Arc::downgrade(arc),
+                ..drawn
+            },
+        );
+        Ok(())
+    }
+
+    /// How many renderers (one per volume drawn lately) are kept.
+    pub fn kept_renderers(&self) -> usize {
+        self.gpus.len()
     }
 
     fn make_display(&self, target: &Target) -> Result<DisplayImage> {
@@ -163,6 +215,6 @@ impl VolumeView {
 
     /// The method the current renderer draws with.
     pub fn method(&self) -> Option<Method> {
-        self.gpu.as_ref().map(|(c, _)| c.method())
+        self.gpus.first().map(|d| d.config.method())
     }
 }

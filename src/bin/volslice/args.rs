@@ -295,14 +295,8 @@ impl SceneArgs {
         size: (u32, u32),
         still: bool,
     ) -> anyhow::Result<(Volume, TransferFunction, volslice::io::lod::ViewPlan)> {
-        use volslice::io::lod::{default_cpu_budget, read_ome_zarr_for_view, LevelOfDetail};
-        let cpu_budget = match self.cpu_memory_budget {
-            Some(0) => bail!("--cpu-memory-budget 0: use 1 MiB or more"),
-            Some(m) => m.checked_mul(1 << 20).with_context(|| {
-                format!("--cpu-memory-budget {m} MiB does not fit in 64 bits of bytes")
-            })?,
-            None => default_cpu_budget(),
-        };
+        use volslice::io::lod::read_ome_zarr_for_view;
+        let lod = self.level_of_detail(still)?;
         let crop = match &self.crop {
             Some(c) => {
                 let info = volslice::io::read_volume_info(path)?;
@@ -310,16 +304,31 @@ impl SceneArgs {
             }
             None => None,
         };
-        let lod = LevelOfDetail {
-            max_voxel_px: self.lod_error,
-            cpu_budget,
-            view_window: still,
-        };
         let read = read_ome_zarr_for_view(path, selection, camera, size, crop, lod).context(
             "reading the OME-Zarr store by level of detail (--lod-error, --cpu-memory-budget)",
         )?;
         log::info!("{}: {}", path.display(), read.plan.describe());
         Ok((read.volume, read.default_tf, read.plan))
+    }
+
+    /// `--lod-error` and `--cpu-memory-budget` (MiB; default half the machine's memory), for
+    /// a still image (`still`: only the view's window is read) or a viewer.
+    pub(crate) fn level_of_detail(
+        &self,
+        still: bool,
+    ) -> anyhow::Result<volslice::io::lod::LevelOfDetail> {
+        let cpu_budget = match self.cpu_memory_budget {
+            Some(0) => bail!("--cpu-memory-budget 0: use 1 MiB or more"),
+            Some(m) => m.checked_mul(1 << 20).with_context(|| {
+                format!("--cpu-memory-budget {m} MiB does not fit in 64 bits of bytes")
+            })?,
+            None => volslice::io::lod::default_cpu_budget(),
+        };
+        Ok(volslice::io::lod::LevelOfDetail {
+            max_voxel_px: self.lod_error,
+            cpu_budget,
+            view_window: still,
+        })
     }
 
     /// The rendering mode of `--mode`, `--iso` and `--iso-output`.

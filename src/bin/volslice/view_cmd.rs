@@ -34,6 +34,12 @@ pub(crate) struct ViewArgs {
     /// falls back to the explicit step, saying why).
     #[arg(long, value_name = "DB", allow_hyphen_values = true)]
     pub(crate) target_psnr: Option<f64>,
+    /// For an OME-Zarr store: the most GPU memory, in MiB, the detail a still view reads may
+    /// take beside the level shown whole (wgpu does not report an adapter's memory). A zoomed
+    /// view reads the finest level whose window fits this and what the CPU memory budget
+    /// leaves.
+    #[arg(long, value_name = "MIB", default_value_t = volslice::viewer::DEFAULT_DETAIL_GPU_BUDGET >> 20)]
+    pub(crate) gpu_memory_budget: u64,
     /// Window size WxH in pixels [default: 85% of the screen each way, at least 800x520
     /// where it has room].
     #[arg(long)]
@@ -66,11 +72,32 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
     }
     let loaded = a.scene.scene_for_view(size, false)?;
     let (scene, labels) = (loaded.scene, loaded.table);
+    // An OME-Zarr store read by level of detail: still views refine from it.
+    let lod = match (loaded.lod, a.scene.volume.as_ref()) {
+        (Some(base), Some(path)) => Some(volslice::viewer::LodSource {
+            store: volslice::io::lod::LodStore::open(path)?,
+            selection: volslice::io::ZarrSelection {
+                level: 0,
+                time: a.scene.time.unwrap_or(0),
+                channel: a.scene.channel.unwrap_or(0),
+            },
+            lod: a.scene.level_of_detail(false)?,
+            base,
+            gpu_budget: match a.gpu_memory_budget {
+                0 => bail!("--gpu-memory-budget 0: use 1 MiB or more"),
+                m => m.checked_mul(1 << 20).ok_or_else(|| {
+                    anyhow::anyhow!("--gpu-memory-budget {m} MiB does not fit in 64 bits of bytes")
+                })?,
+            },
+        }),
+        _ => None,
+    };
     eprintln!("volslice view: {}", SceneArgs::describe(&scene));
     let mut options = ViewerOptions::new(scene);
     // A label map's table, for the panel's Labels section (none where --tf replaced it: the
     // section then starts from the default table, the scene from --tf until the first edit).
     options.labels = labels;
+    options.lod = lod;
     options.settings = Settings {
         method,
         format: match parse_format(&a.format)? {

@@ -90,6 +90,12 @@ impl Running {
             .flatten();
         // A label map's self-test goes on to hide a label, then takes the screenshot.
         let screenshot_at = if self.labels.is_some() { 22 } else { 18 };
+        // An OME-Zarr store's self-test then zooms in 3x, and takes the screenshot once the
+        // still view's detail is read (or its read failed), within a minute.
+        let refining = self
+            .refiner
+            .as_ref()
+            .map(|r| r.busy() || *r.last() == super::super::Refinement::Reading);
         let Some(t) = self.autotest.as_mut() else {
             return;
         };
@@ -156,7 +162,13 @@ impl Running {
                 }
             }
             21 => t.covered_hidden = covered,
+            f if f == screenshot_at && refining.is_some() => self.orbit.zoom *= 3.0,
             f if f == screenshot_at => self.actions.push(Action::Screenshot(Some(t.out.clone()))),
+            f if f > screenshot_at + 1
+                && refining.is_some_and(|busy| !busy || t.started.elapsed().as_secs() > 60) =>
+            {
+                self.actions.push(Action::Screenshot(Some(t.out.clone())));
+            }
             _ => {}
         }
     }
@@ -220,6 +232,31 @@ impl Running {
                 format!(
                     "the choice's estimate {:.2e} misses the target {:.2e}",
                     a.estimated_rmse, a.target
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// For an OME-Zarr store: the zoomed still view drew the detail it needs where the scene's
+    /// level is coarser than level 0 (else the scene's level).
+    fn check_autotest_refinement(&self) -> Result<()> {
+        use super::super::Refinement;
+        let Some(r) = &self.refiner else {
+            return Ok(());
+        };
+        println!("autotest: zoomed 3x, {}", r.describe());
+        let want = match r.source().base.level {
+            0 => Refinement::Base,
+            _ => Refinement::Detail,
+        };
+        if *r.last() != want {
+            return Err(Error::param(
+                "autotest",
+                format!(
+                    "the zoomed still view drew {:?}, not {want:?}: {}",
+                    r.last(),
+                    r.describe()
                 ),
             ));
         }
@@ -296,6 +333,7 @@ impl Running {
             ));
         }
         self.check_autotest_target()?;
+        self.check_autotest_refinement()?;
         if let Some(editor) = &self.labels {
             let hidden = t.covered_hidden.unwrap_or(0);
             let Some(v) = t.hidden_label else {

@@ -33,6 +33,7 @@ pub(super) fn run(options: ViewerOptions) -> Result<()> {
     let event_loop = EventLoop::new().map_err(win_err)?;
     event_loop.set_control_flow(ControlFlow::Wait);
     let mut app = App {
+        proxy: event_loop.create_proxy(),
         options: Some(options),
         running: None,
         result: Ok(()),
@@ -42,6 +43,8 @@ pub(super) fn run(options: ViewerOptions) -> Result<()> {
 }
 
 struct App {
+    /// Wakes the loop from the level-of-detail reader's thread.
+    proxy: winit::event_loop::EventLoopProxy<()>,
     options: Option<ViewerOptions>,
     running: Option<Running>,
     result: Result<()>,
@@ -68,6 +71,10 @@ struct Running {
     volume_tex: Option<egui::TextureId>,
     view: VolumeView,
     scene: Scene,
+    /// For an OME-Zarr store: the detail still views read.
+    refiner: Option<super::Refiner>,
+    /// Wakes the loop when a detail read ends.
+    proxy: winit::event_loop::EventLoopProxy<()>,
     base_camera: crate::scene::camera::Camera,
     orbit: Orbit,
     settings: Settings,
@@ -124,7 +131,7 @@ impl ApplicationHandler for App {
         let Some(options) = self.options.take() else {
             return;
         };
-        match Running::new(event_loop, options) {
+        match Running::new(event_loop, options, self.proxy.clone()) {
             Ok(r) => {
                 r.window.request_redraw();
                 self.running = Some(r);
@@ -168,6 +175,13 @@ impl ApplicationHandler for App {
                     r.window.request_redraw();
                 }
             }
+        }
+    }
+
+    fn user_event(&mut self, _event_loop: &ActiveEventLoop, _event: ()) {
+        // A level-of-detail read ended: draw it.
+        if let Some(r) = self.running.as_ref() {
+            r.window.request_redraw();
         }
     }
 
@@ -233,7 +247,11 @@ fn create_frame_texture(ctx: &GpuContext, config: &wgpu::SurfaceConfiguration) -
 }
 
 impl Running {
-    pub(super) fn new(event_loop: &ActiveEventLoop, options: ViewerOptions) -> Result<Running> {
+    pub(super) fn new(
+        event_loop: &ActiveEventLoop,
+        options: ViewerOptions,
+        proxy: winit::event_loop::EventLoopProxy<()>,
+    ) -> Result<Running> {
         let screen = event_loop
             .primary_monitor()
             .or_else(|| event_loop.available_monitors().next())
@@ -359,6 +377,8 @@ impl Running {
             volume_tex: None,
             view,
             scene,
+            refiner: options.lod.map(|l| refiner(l, &proxy)),
+            proxy,
             base_camera,
             orbit,
             settings,
@@ -440,6 +460,13 @@ impl Running {
             start = Instant::now();
         }
         let aimed = self.aimed().copied();
+        // A still view of an OME-Zarr store draws the detail it needs, once read.
+        let detail = self
+            .refiner
+            .as_mut()
+            .and_then(|r| r.frame(&self.scene, (vw, vh), !held));
+        let drew_detail = detail.is_some();
+        let drawn = detail.unwrap_or(&self.scene);
 
         let device = self.ctx.device().clone();
         let queue = self.ctx.queue().clone();
@@ -447,7 +474,7 @@ impl Running {
             label: Some("volslice viewer frame"),
         });
         match self.view.encode_aimed(
-            &self.scene,
+            drawn,
             &self.settings,
             aimed.as_ref(),
             vw,
@@ -478,6 +505,15 @@ impl Running {
                         Some(_) => {}
                     }
                 }
+            }
+            Err(e) if drew_detail => {
+                // The GPU refused the view's detail (its texture, say): the view goes back to
+                // the scene's level, saying why.
+                self.status = format!("error: {e}");
+                if let Some(r) = self.refiner.as_mut() {
+                    r.detail_failed(&e);
+                }
+                self.window.request_redraw();
             }
             Err(e) => {
                 // A bad setting (e.g. a format the device cannot blend) must not kill the
@@ -650,12 +686,23 @@ impl Running {
     }
 
     pub(super) fn open(&mut self, path: &Path) {
-        match read_for_view(path) {
-            Ok((v, tf, table)) => {
-                self.histogram = Histogram::of(&v, 128);
+        let lod = self.refiner.as_ref().map_or_else(
+            || crate::io::lod::LevelOfDetail {
+                view_window: false,
+                ..Default::default()
+            },
+            |r| r.source().lod,
+        );
+        let gpu_budget = self
+            .refiner
+            .as_ref()
+            .map_or(super::DEFAULT_DETAIL_GPU_BUDGET, |r| r.source().gpu_budget);
+        match read_for_view(path, &self.base_camera, self.view_size, lod, gpu_budget) {
+            Ok((scene, table, source)) => {
                 let camera = self.scene.camera;
                 let light = self.scene.light();
-                self.labels = table.map(|t| LabelEditor::new(t, &v));
+                self.histogram = Histogram::of(scene.whole_volume(), 128);
+                self.labels = table.map(|t| LabelEditor::new(t, scene.whole_volume()));
                 if self.labels.is_some() {
                     // A label map is composite and post-classified only.
                     self.settings.mode = ViewerMode::Composite;
@@ -663,9 +710,8 @@ impl Running {
                         self.settings.classification = ClassificationChoice::Auto;
                     }
                 }
-                self.scene = Scene::new(Arc::new(v), tf)
-                    .with_camera(camera)
-                    .with_light(light);
+                self.scene = scene.with_camera(camera).with_light(light);
+                self.refiner = source.map(|l| refiner(l, &self.proxy));
                 self.orbit.target = glam::DVec3::ZERO;
                 self.orbit.zoom = 1.0;
                 // The crop was in the old volume's voxels; the plane keeps its normal and
@@ -680,6 +726,18 @@ impl Running {
             Err(e) => self.status = format!("cannot open {}: {e}", path.display()),
         }
     }
+}
+
+/// The refiner of `source`, waking the window through `proxy` when a read ends.
+fn refiner(
+    source: super::LodSource,
+    proxy: &winit::event_loop::EventLoopProxy<()>,
+) -> super::Refiner {
+    let proxy = proxy.clone();
+    super::Refiner::new(source, move || {
+        // The loop is gone when the window closed before the read ended.
+        let _ = proxy.send_event(());
+    })
 }
 
 /// The "Labels" section the viewer starts with: `given` (or the default table) for a label
@@ -717,24 +775,55 @@ fn start_labels(
 /// A dropped file read as the command line's `--labels auto` reads it: a label map (its
 /// segment table where a `.seg.nrrd` header names one, else the default table) when
 /// [`crate::scene::labels::auto_table`] takes it for one, else a scalar volume with its preset.
+/// An OME-Zarr store is read by level of detail as `volslice view` reads it: the coarsest
+/// level fine enough for a view of `size` through `camera` (fitted), whole, within `lod`'s
+/// budget; its [`super::LodSource`] (with `gpu_budget` for the detail) comes with it.
 fn read_for_view(
     path: &Path,
+    camera: &crate::scene::camera::Camera,
+    size: (u32, u32),
+    lod: crate::io::lod::LevelOfDetail,
+    gpu_budget: u64,
 ) -> Result<(
-    crate::scene::volume::Volume,
-    crate::TransferFunction,
+    Scene,
     Option<crate::scene::labels::LabelTable>,
+    Option<super::LodSource>,
 )> {
     use crate::scene::labels::{auto_table, VolumeKind};
-    let v = crate::io::read_volume(path)?;
-    match auto_table(&v, crate::io::read_segment_table(path)?)? {
+    let (v, plan) = match crate::io::is_ome_zarr(path) {
+        true => {
+            let store = crate::io::lod::LodStore::open(path)?;
+            let lod = crate::io::lod::LevelOfDetail {
+                view_window: false,
+                ..lod
+            };
+            let plan = store.plan(camera, size, None, lod)?;
+            let selection = crate::io::ZarrSelection::default();
+            let v = store.read(selection, &plan)?;
+            let source = super::LodSource {
+                store,
+                selection,
+                lod,
+                base: plan.clone(),
+                gpu_budget,
+            };
+            (v, Some((plan, source)))
+        }
+        false => (crate::io::read_volume(path)?, None),
+    };
+    let (v, tf, table) = match auto_table(&v, crate::io::read_segment_table(path)?)? {
         Some(table) => {
             let tf = table.transfer_function()?;
-            Ok((v.with_kind(VolumeKind::Labels)?, tf, Some(table)))
+            (v.with_kind(VolumeKind::Labels)?, tf, Some(table))
         }
         None => {
             let tf = crate::scene::transfer::presets::for_volume(&v);
-            Ok((v, tf, None))
+            (v, tf, None)
         }
+    };
+    match plan {
+        Some((plan, source)) => Ok((plan.scene(v, tf)?, table, Some(source))),
+        None => Ok((Scene::new(Arc::new(v), tf), table, None)),
     }
 }
 

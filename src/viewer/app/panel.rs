@@ -161,6 +161,9 @@ impl Running {
         if let Some(c) = self.scene.crop() {
             ui.label(format!("cropped to {c}"));
         }
+        if let Some(r) = &self.refiner {
+            ui.label(format!("OME-Zarr: {}", r.describe()));
+        }
         ui.label(format!(
             "sample distance {:.4} world units{}",
             self.last_sample_distance,
