@@ -392,8 +392,8 @@ pub fn plan_view(
 
 /// A multiscale OME-Zarr store as the planner sees it, its metadata read once: the levels'
 /// dims, level 0's spacing and the bytes per sample. Plans views ([`LodStore::plan`]) and
-/// reads their windows ([`LodStore::read`]); cheap to clone, and `Send`, so that a viewer can
-/// read on another thread while it plans on its own.
+/// reads their windows ([`LodStore::read`]); cheap to clone (clones share the chunk cache),
+/// and `Send`, so that a viewer can read on another thread while it plans on its own.
 #[derive(Clone, Debug)]
 pub struct LodStore {
     path: std::path::PathBuf,
@@ -401,6 +401,9 @@ pub struct LodStore {
     levels: Vec<[u32; 3]>,
     spacing0: [f64; 3],
     sample_bytes: u64,
+    /// The decoded chunks of the level read last, within `cache_bytes` ([`LodStore::with_chunk_cache`]).
+    cache: Arc<std::sync::Mutex<Option<super::zarr::LevelCache>>>,
+    cache_bytes: u64,
 }
 
 impl LodStore {
@@ -420,7 +423,25 @@ impl LodStore {
             levels,
             spacing0,
             sample_bytes,
+            cache: Arc::default(),
+            cache_bytes: 0,
         })
+    }
+
+    /// The store keeping up to `bytes` of the decoded chunks of the level it read last (`0`:
+    /// none, the default), so that the windows of views near each other decode each chunk
+    /// once. Reading another level lets the cache go. The cache holds whole chunks: a window
+    /// that cuts through them holds less than its chunks do.
+    pub fn with_chunk_cache(mut self, bytes: u64) -> LodStore {
+        self.cache = Arc::default();
+        self.cache_bytes = bytes;
+        self
+    }
+
+    /// How many decoded chunks the cache holds, and of which level.
+    pub fn cached_chunks(&self) -> Option<(usize, usize)> {
+        let cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        cache.as_ref().map(|c| (c.level, c.chunks()))
     }
 
     /// The store's path.
@@ -484,8 +505,23 @@ impl LodStore {
             level: plan.level,
             ..selection
         };
-        let (_, _, data) =
-            super::zarr::read_level_of(&self.path, &self.info, selection, Some(plan.window))?;
+        let window = Some(plan.window);
+        let (_, _, data) = if self.cache_bytes == 0 {
+            super::zarr::read_level_of(&self.path, &self.info, selection, window, None)?
+        } else {
+            let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+            if cache.as_ref().is_none_or(|c| c.level != plan.level) {
+                // The old level's chunks go before the new level's come.
+                *cache = None;
+                *cache = Some(super::zarr::LevelCache::new(
+                    &self.path,
+                    &self.info,
+                    plan.level,
+                    self.cache_bytes,
+                )?);
+            }
+            super::zarr::read_level_of(&self.path, &self.info, selection, window, cache.as_ref())?
+        };
         super::window::window_volume(&self.path, plan.dims, plan.spacing, plan.window, data, None)
     }
 }

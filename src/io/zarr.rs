@@ -371,7 +371,62 @@ pub(super) fn read_level(
     selection: ZarrSelection,
     window: Option<crate::scene::volume::VoxelBox>,
 ) -> Result<([u32; 3], [f64; 3], ScalarData)> {
-    read_level_of(path, &read_ome_zarr_info(path)?, selection, window)
+    read_level_of(path, &read_ome_zarr_info(path)?, selection, window, None)
+}
+
+/// A cache of one level's decoded chunks, least recently used out past its size: what a
+/// reader of many windows of one level ([`super::lod::LodStore`]) keeps between reads.
+pub(super) struct LevelCache {
+    /// The level it caches.
+    pub(super) level: usize,
+    cache: zarrs::array::chunk_cache::ChunkCacheDecodedLruSizeLimit,
+}
+
+impl std::fmt::Debug for LevelCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LevelCache")
+            .field("level", &self.level)
+            .field(
+                "chunks",
+                &zarrs::array::chunk_cache::ChunkCache::len(&self.cache),
+            )
+            .finish()
+    }
+}
+
+impl LevelCache {
+    /// A cache of at most `bytes` of level `level`'s decoded chunks.
+    pub(super) fn new(
+        path: &Path,
+        info: &OmeZarrInfo,
+        level: usize,
+        bytes: u64,
+    ) -> Result<LevelCache> {
+        let l = info.levels.get(level).ok_or_else(|| {
+            zerr(
+                path,
+                format!(
+                    "level {level} requested; the store has {} levels",
+                    info.levels.len()
+                ),
+            )
+        })?;
+        let store: Arc<dyn zarrs::storage::ReadableStorageTraits> = open_store(path)?;
+        let array = Array::open(store, &format!("/{}", l.path.trim_matches('/')))
+            .map_err(|e| zerr(path, format!("level {level}: {e}")))?;
+        Ok(LevelCache {
+            level,
+            cache: zarrs::array::chunk_cache::ChunkCacheDecodedLruSizeLimit::new(
+                Arc::new(array),
+                bytes,
+            ),
+        })
+    }
+
+    /// The decoded chunks it holds.
+    pub(super) fn chunks(&self) -> usize {
+        zarrs::array::chunk_cache::ChunkCache::len(&self.cache)
+    }
 }
 
 /// [`read_level`] with the store's metadata read already.
@@ -380,7 +435,9 @@ pub(super) fn read_level_of(
     info: &OmeZarrInfo,
     selection: ZarrSelection,
     window: Option<crate::scene::volume::VoxelBox>,
+    cache: Option<&LevelCache>,
 ) -> Result<([u32; 3], [f64; 3], ScalarData)> {
+    let cache = cache.filter(|c| c.level == selection.level);
     let (dims, spacing) = level_geometry(path, info, selection.level)?;
     let level = &info.levels[selection.level];
     let n = info.axes.len();
@@ -438,9 +495,17 @@ pub(super) fn read_level_of(
     };
     macro_rules! get {
         ($t:ty) => {
-            array
-                .retrieve_array_subset::<Vec<$t>>(&subset)
-                .map_err(read)?
+            match cache {
+                Some(c) => zarrs::array::chunk_cache::ChunkCache::retrieve_array_subset::<Vec<$t>>(
+                    &c.cache,
+                    &subset,
+                    &zarrs::array::CodecOptions::default(),
+                )
+                .map_err(read)?,
+                None => array
+                    .retrieve_array_subset::<Vec<$t>>(&subset)
+                    .map_err(read)?,
+            }
         };
     }
     let t = array.data_type();

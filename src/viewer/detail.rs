@@ -9,10 +9,12 @@
 //!
 //! The detail follows the scene the panel edits: its transfer function (with the scene's
 //! opacity unit distance, so that its finer voxels do not change the opacity), light, mode,
-//! clipping plane and camera, and the scene's crop mapped to level 0's voxels. The detail and
-//! the whole level share the CPU memory budget: the detail may hold what the level leaves,
-//! and at most [`LodSource::gpu_budget`] (its texture sits on the GPU beside the level's; wgpu
-//! does not report an adapter's memory). Within those, a zoomed view gets the finest level
+//! clipping plane and camera, and the scene's crop mapped to level 0's voxels. The detail, the
+//! whole level and a cache of decoded chunks share the CPU memory budget: of what the level
+//! leaves, half is the detail's, at most [`LodSource::gpu_budget`] (its texture sits on the
+//! GPU beside the level's; wgpu does not report an adapter's memory), and as much again at
+//! most the cache's ([`LodSource::cache_budget`]: views near each other decode each chunk
+//! once). Within those, a zoomed view gets the finest level
 //! whose window fits; a detail the GPU still refuses ([`Refiner::detail_failed`]) leaves the
 //! view at the scene's level, saying why.
 
@@ -41,6 +43,26 @@ pub struct LodSource {
     /// The most bytes of samples a detail may hold (its texture is on the GPU beside the
     /// scene's level): `volslice view --gpu-memory-budget`, [`DEFAULT_DETAIL_GPU_BUDGET`].
     pub gpu_budget: u64,
+}
+
+impl LodSource {
+    /// What the CPU memory budget leaves beside the whole level.
+    fn left(&self) -> u64 {
+        self.lod.cpu_budget.saturating_sub(self.base.bytes)
+    }
+
+    /// The most bytes a detail window may hold: half of what the CPU budget leaves beside the
+    /// whole level, and at most [`LodSource::gpu_budget`].
+    pub fn detail_budget(&self) -> u64 {
+        (self.left() / 2).min(self.gpu_budget).max(1)
+    }
+
+    /// The chunk cache's size ([`LodStore::with_chunk_cache`]): the detail's budget, from the
+    /// other half of what the CPU budget leaves, so that the next view's window finds the
+    /// chunks of this one's decoded.
+    pub fn cache_budget(&self) -> u64 {
+        self.detail_budget().min(self.left() - self.left() / 2)
+    }
 }
 
 /// The default of [`LodSource::gpu_budget`]: 1 GiB.
@@ -90,7 +112,9 @@ pub struct Refiner {
 impl Refiner {
     /// A refiner for the scene read as `source` says; `wake` is called (on the worker
     /// thread) when a read ends, so that the window draws again.
-    pub fn new(source: LodSource, wake: impl Fn() + Send + Sync + 'static) -> Refiner {
+    pub fn new(mut source: LodSource, wake: impl Fn() + Send + Sync + 'static) -> Refiner {
+        let cache = source.cache_budget();
+        source.store = source.store.with_chunk_cache(cache);
         Refiner {
             source,
             detail: None,
@@ -179,13 +203,7 @@ impl Refiner {
         let crop0 = self.crop0(base)?;
         let lod = LevelOfDetail {
             view_window: true,
-            cpu_budget: self
-                .source
-                .lod
-                .cpu_budget
-                .saturating_sub(self.source.base.bytes)
-                .min(self.source.gpu_budget)
-                .max(1),
+            cpu_budget: self.source.detail_budget(),
             ..self.source.lod
         };
         let plan = match self.source.store.plan(&base.camera, size, Some(crop0), lod) {

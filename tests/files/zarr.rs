@@ -237,11 +237,83 @@ fn bad_stores_are_refused_by_name() {
     assert!(e.contains("level 0") || e.contains("scale"), "{e}");
 }
 
+/// `LodStore`'s chunk cache: windows read through it equal windows read without it (for two
+/// overlapping views and another level), it holds the chunks of the level read last, and it
+/// keeps within its size (whole chunks, least recently used out).
+fn the_chunk_cache_reads_what_the_store_holds() {
+    use volslice::io::lod::{LevelOfDetail, LodStore};
+    use volslice::scene::camera::Projection;
+    use volslice::Camera;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("f.ome.zarr");
+    let v = field([40, 36, 30], |x, y, z| {
+        (x * 7 + y * 3) as f32 - 0.5 * z as f32
+    });
+    let options = ZarrWriteOptions {
+        chunk: 8,
+        max_levels: 2,
+    };
+    write_ome_zarr(&v, &path, options).unwrap();
+    let plain = LodStore::open(&path).unwrap();
+    let cached = LodStore::open(&path).unwrap().with_chunk_cache(1 << 20);
+    assert_eq!(cached.cached_chunks(), None);
+    let lod = LevelOfDetail {
+        max_voxel_px: 0.0,
+        cpu_budget: 1 << 30,
+        view_window: true,
+    };
+    let selection = ZarrSelection::default();
+    let mut chunks = Vec::new();
+    // Two zoomed views a little apart, then the whole box.
+    for (azimuth, height) in [(0.0, Some(20.0)), (8.0, Some(20.0)), (0.0, None)] {
+        let mut camera = Camera::orbit(azimuth, 0.0);
+        camera.projection = Projection::Orthographic { height };
+        let plan = plain.plan(&camera, (64, 64), None, lod).unwrap();
+        assert_eq!(plan.level, 0);
+        let a = plain.read(selection, &plan).unwrap();
+        let b = cached.read(selection, &plan).unwrap();
+        assert_eq!(a.data(), b.data(), "azimuth {azimuth}, height {height:?}");
+        assert_eq!(a.held(), b.held());
+        chunks.push(cached.cached_chunks().unwrap());
+    }
+    // Level 0 is 5 x 5 x 4 chunks of 8^3 f32 (2 KiB each): all of them fit in 1 MiB.
+    assert!(chunks[0].1 > 0 && chunks[1].1 >= chunks[0].1, "{chunks:?}");
+    assert_eq!(chunks[2], (0, 100), "{chunks:?}");
+    // Level 1 lets level 0's chunks go.
+    let one = LevelOfDetail {
+        max_voxel_px: 100.0,
+        ..lod
+    };
+    let plan = plain
+        .plan(&Camera::orbit(0.0, 0.0), (64, 64), None, one)
+        .unwrap();
+    assert_eq!(plan.level, 1);
+    assert_eq!(
+        plain.read(selection, &plan).unwrap().data(),
+        cached.read(selection, &plan).unwrap().data()
+    );
+    assert_eq!(cached.cached_chunks().map(|c| c.0), Some(1));
+    // A cache of 10 chunks' bytes holds at most about that many.
+    let small = LodStore::open(&path)
+        .unwrap()
+        .with_chunk_cache(10 * 8 * 8 * 8 * 4);
+    let plan = plain
+        .plan(&Camera::orbit(0.0, 0.0), (64, 64), None, lod)
+        .unwrap();
+    assert_eq!(
+        plain.read(selection, &plan).unwrap().data(),
+        small.read(selection, &plan).unwrap().data()
+    );
+    let held = small.cached_chunks().unwrap().1;
+    assert!(held <= 12, "{held} chunks in a cache of 10 chunks' bytes");
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(python_v04_store_reads_back),
         cpu!(written_store_reads_back),
         cpu!(label_levels_take_the_most_common_label),
         cpu!(bad_stores_are_refused_by_name),
+        cpu!(the_chunk_cache_reads_what_the_store_holds),
     ]
 }
