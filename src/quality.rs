@@ -876,19 +876,19 @@ impl Choice {
 
 /// Chooses how to render to a target error on one device, and keeps the renderers it probed
 /// with (one per method), so that the chosen one renders the frame without compiling again.
-pub struct Chooser<'a> {
-    ctx: &'a GpuContext,
+pub struct Chooser {
+    ctx: GpuContext,
     model: CostModel,
     base: AllOptions,
-    renderers: HashMap<(Method, u32), Box<dyn Renderer>>,
+    renderers: HashMap<(Method, u32), crate::render::BoxedRenderer>,
 }
 
-impl<'a> Chooser<'a> {
+impl Chooser {
     /// A chooser on `ctx` with `model`, building renderers from `base` (the caller's other
     /// options: format, skipping, volume format...).
-    pub fn new(ctx: &'a GpuContext, model: CostModel, base: AllOptions) -> Chooser<'a> {
+    pub fn new(ctx: &GpuContext, model: CostModel, base: AllOptions) -> Chooser {
         Chooser {
-            ctx,
+            ctx: ctx.clone(),
             model,
             base,
             renderers: HashMap::new(),
@@ -908,10 +908,18 @@ impl<'a> Chooser<'a> {
                 .base
                 .config(method)
                 .with_early_termination(Termination::At(t))
-                .renderer(Some(self.ctx))?;
+                .boxed_renderer(Some(&self.ctx))?;
             self.renderers.insert(key, r);
         }
         Ok(self.renderers.get_mut(&key).expect("inserted").as_mut())
+    }
+
+    /// The GPU memory the renderers the chooser keeps hold now, in bytes.
+    pub fn gpu_memory_bytes(&mut self) -> u64 {
+        self.renderers
+            .values_mut()
+            .map(|r| r.gpu_memory_bytes())
+            .sum()
     }
 
     /// The renderer for `choice` (the one its probes used).

@@ -212,6 +212,14 @@ pub struct Frame {
     pub stats: FrameStats,
 }
 
+/// A boxed [`Renderer`] that is `Send` wherever wgpu's handles are (every target but the
+/// web, whose GPU objects stay on one thread): [`MethodConfig::boxed_renderer`](crate::methods::MethodConfig::boxed_renderer).
+#[cfg(not(target_arch = "wasm32"))]
+pub type BoxedRenderer = Box<dyn Renderer + Send>;
+/// A boxed [`Renderer`] (on the web, where GPU objects are not `Send`).
+#[cfg(target_arch = "wasm32")]
+pub type BoxedRenderer = Box<dyn Renderer>;
+
 /// A rendering method. The demo, the tests and the benchmarks all drive this interface.
 pub trait Renderer {
     /// Which method this is.

@@ -598,23 +598,69 @@ pub fn stats_dict<'py>(
 /// A method with its options, holding its GPU state (pipelines, the uploaded volume, the
 /// framebuffer) from one frame to the next.
 ///
-/// `Renderer(method="view", size=(512, 512), backend=None, adapter=None, **options)`:
-/// `method` is `"raycast"`, `"axis"`, `"view"` or `"reference"` (the CPU f64 integrator);
+/// `Renderer(method=None, size=(512, 512), backend=None, adapter=None, target_error=None,
+/// target_psnr=None, measure_error="auto", **options)`: `method` is `"raycast"`, `"axis"`,
+/// `"view"` (the default without a target) or `"reference"` (the CPU f64 integrator);
 /// `size` is `(width, height)`; `backend` `"vulkan"` or `"gl"` (default: `WGPU_BACKEND`, else
 /// any); the options are `volslice render`'s flags with underscores (`format`,
 /// `volume_format`, `slices_per_pass`, `early_termination`, `empty_space_skipping`, `jitter`,
 /// `stack`, `interpolation`, `slice_spacing`, `opacity_correction`, `classification`,
 /// `compositing`, `crossfade`, `brick_size`, `gpu_memory_budget` in MiB, `sample_distance`),
 /// each defaulting as the flag does. Renderers on one backend share one device.
+///
+/// `target_error=E` (or `target_psnr=DB`) renders every frame to that RMS error per channel of
+/// premultiplied RGBA instead of a method and a step (`volslice render --target-error`): for
+/// each frame, the fastest GPU method (`method` restricts it), step, classification and early
+/// termination that reach it on this device, chosen from probe frames (seconds on a CPU
+/// driver) and the device's cost model (calibrated once and cached); `last_stats["target"]`
+/// says what was chosen and weighed. `sample_distance` and a fixed `early_termination` are
+/// refused with a target. `measure_error` (`"auto"`, `"on"`, `"off"`) measures each frame
+/// against the f64 reference (`auto`: with a target, where the reference is cheap): the
+/// `measured_*` keys of `last_stats`.
 #[pyclass(module = "volslice", name = "Renderer", subclass)]
 pub struct PyRenderer {
     /// Locked only while a frame renders (a second thread's frame waits for it).
-    engine: Mutex<Engine>,
-    method: Method,
+    engine: Mutex<Drive>,
+    /// The method (with a target: the last frame's choice, `None` before it).
+    method: Option<Method>,
     ctx: Option<GpuContext>,
     size: (u32, u32),
     sample_distance: Option<f64>,
-    last: Option<(FrameStats, f64, (u32, u32), Duration)>,
+    /// When frames are measured against the f64 reference.
+    when: MeasureError,
+    last: Option<Last>,
+}
+
+/// What drives the frames: one method's renderer, or a target error's chooser.
+#[expect(
+    clippy::large_enum_variant,
+    reason = "one per Renderer, never moved in a loop (as Engine)"
+)]
+enum Drive {
+    Fixed(Engine),
+    Aimed(Aim),
+}
+
+/// A target error: the chooser (its cost model and the renderers its probes built), the
+/// candidates and where the cost model came from.
+struct Aim {
+    chooser: quality::Chooser,
+    target: f64,
+    methods: Vec<Method>,
+    classifications: Vec<volslice::scene::preintegration::Classification>,
+    cost_model: String,
+}
+
+/// The last frame: its statistics, sample distance, size and call time, the measurement, and
+/// with a target what was chosen (`--stats`' target object with `explain`).
+struct Last {
+    stats: FrameStats,
+    method: Method,
+    sample_distance: f64,
+    size: (u32, u32),
+    call: Duration,
+    measurement: quality::Measurement,
+    target: Option<serde_json::Value>,
 }
 
 fn check_size(size: (u32, u32)) -> PyResult<(u32, u32)> {
@@ -629,34 +675,83 @@ fn check_size(size: (u32, u32)) -> PyResult<(u32, u32)> {
 }
 
 impl PyRenderer {
+    /// A renderer of `method` (default `"view"`), or with `target` (an RMSE) the fastest
+    /// configuration of `method` (default every GPU method) that reaches it, chosen for each
+    /// frame; frames measured against the reference as `when` says.
+    #[allow(clippy::too_many_arguments, reason = "the constructor's keywords")]
     pub fn build(
         py: Python<'_>,
-        method: &str,
+        method: Option<&str>,
         size: (u32, u32),
         backend: Option<&str>,
         adapter: Option<&str>,
+        target: Option<f64>,
+        when: MeasureError,
         kwargs: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<PyRenderer> {
-        let method: Method = method.parse().py()?;
         let size = check_size(size)?;
         let (all, sample_distance) = options(kwargs)?;
-        let ctx = match method {
-            Method::Reference => None,
-            _ => Some(context(py, backend, adapter)?),
+        let Some(target) = target else {
+            let method: Method = method.unwrap_or("view").parse().py()?;
+            let ctx = match method {
+                Method::Reference => None,
+                _ => Some(context(py, backend, adapter)?),
+            };
+            let config = all.config(method);
+            let engine = py.detach(|| Engine::new(&config, ctx.as_ref())).py()?;
+            return Ok(PyRenderer {
+                engine: Mutex::new(Drive::Fixed(engine)),
+                method: Some(method),
+                ctx,
+                size,
+                sample_distance,
+                when,
+                last: None,
+            });
         };
-        let config = all.config(method);
-        let engine = py.detach(|| Engine::new(&config, ctx.as_ref())).py()?;
+        if sample_distance.is_some() {
+            return Err(param(
+                "sample_distance",
+                "a target chooses the sample distance: give one or the other",
+            ));
+        }
+        if all.raycast.early_termination != Termination::Auto {
+            return Err(param(
+                "early_termination",
+                "a target chooses the threshold (a tenth of the target at most): leave it at auto",
+            ));
+        }
+        let method = method.map(str::parse::<Method>).transpose().py()?;
+        let (methods, classifications) =
+            quality::candidates(method, all.raycast.classification).py()?;
+        let ctx = context(py, backend, adapter)?;
+        let (model, cost_model) = py
+            .detach(|| -> volslice::Result<_> {
+                let start = Instant::now();
+                let (model, source) = quality::CostModel::load_or_calibrate(&ctx)?;
+                Ok((model, source.describe(start.elapsed())))
+            })
+            .py()?;
+        let aim = Aim {
+            chooser: quality::Chooser::new(&ctx, model, all),
+            target,
+            methods,
+            classifications,
+            cost_model,
+        };
         Ok(PyRenderer {
-            engine: Mutex::new(engine),
-            method,
-            ctx,
+            engine: Mutex::new(Drive::Aimed(aim)),
+            method: None,
+            ctx: Some(ctx),
             size,
-            sample_distance,
+            sample_distance: None,
+            when,
             last: None,
         })
     }
 
-    /// One frame of `scene`, the GIL released while it renders; Ctrl-C is raised after it.
+    /// One frame of `scene` (with a target: chosen for it), measured as the renderer's
+    /// `measure_error` says, the GIL released while it renders; Ctrl-C is raised after it.
     pub fn frame<'py>(
         &mut self,
         py: Python<'py>,
@@ -666,35 +761,126 @@ impl PyRenderer {
     ) -> PyResult<Image> {
         let mut spec = FrameSpec::new(size.0, size.1);
         spec.sample_distance = sample_distance.or(self.sample_distance);
-        let d = spec.sample_distance(scene).py()?;
-        let engine = &self.engine;
-        let (frame, call) = py
-            .detach(|| {
+        let (engine, when) = (&self.engine, self.when);
+        let (image, last) = py
+            .detach(|| -> volslice::Result<(Image, Last)> {
                 let mut engine = engine.lock().unwrap_or_else(|e| e.into_inner());
-                let t = Instant::now();
-                let f = engine.get().render(scene, &spec);
-                f.map(|f| (f, t.elapsed()))
+                match &mut *engine {
+                    Drive::Fixed(e) => {
+                        let d = spec.sample_distance(scene)?;
+                        let t = Instant::now();
+                        let f = e.get().render(scene, &spec)?;
+                        let call = t.elapsed();
+                        let method = e.get().method();
+                        let measurement =
+                            quality::measure(when, false, method, scene, &f.image, d)?;
+                        let last = Last {
+                            stats: f.stats,
+                            method,
+                            sample_distance: d,
+                            size,
+                            call,
+                            measurement,
+                            target: None,
+                        };
+                        Ok((f.image, last))
+                    }
+                    Drive::Aimed(aim) => {
+                        if spec.sample_distance.is_some() {
+                            return Err(volslice::Error::InvalidParameter {
+                                name: "sample_distance",
+                                reason: "a target chooses the sample distance: give one or the \
+                                         other"
+                                    .into(),
+                            });
+                        }
+                        let choice = aim.chooser.choose(
+                            scene,
+                            &spec,
+                            aim.target,
+                            &aim.methods,
+                            &aim.classifications,
+                        )?;
+                        let r = aim.chooser.renderer_for(&choice)?;
+                        let t = Instant::now();
+                        let f = r.render(&choice.scene(scene), &choice.spec(&spec))?;
+                        let call = t.elapsed();
+                        let b = choice.best();
+                        let measurement = quality::measure(
+                            when,
+                            true,
+                            b.method,
+                            scene,
+                            &f.image,
+                            b.sample_distance,
+                        )?;
+                        let voxel = scene.volume().min_spacing();
+                        let mut json = choice.json(voxel);
+                        json["cost_model"] = aim.cost_model.clone().into();
+                        json["explain"] = choice.explain(voxel).into();
+                        let last = Last {
+                            stats: f.stats,
+                            method: b.method,
+                            sample_distance: b.sample_distance,
+                            size,
+                            call,
+                            measurement,
+                            target: Some(json),
+                        };
+                        Ok((f.image, last))
+                    }
+                }
             })
             .py()?;
-        self.last = Some((frame.stats, d, size, call));
+        self.method = Some(last.method);
+        self.last = Some(last);
         py.check_signals()?;
-        Ok(frame.image)
+        Ok(image)
+    }
+
+    /// The last frame's statistics, with the measurement's keys and (with a target) `target`.
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(l) = &self.last else {
+            return Ok(None);
+        };
+        let d = stats_dict(
+            py,
+            l.method,
+            &l.stats,
+            l.sample_distance,
+            l.size,
+            l.call,
+            self.ctx.as_ref(),
+        )?;
+        let json = py.import("json")?;
+        if let Some(t) = &l.target {
+            d.set_item("target", json.call_method1("loads", (t.to_string(),))?)?;
+        }
+        let m = json.call_method1("loads", (l.measurement.json().to_string(),))?;
+        d.call_method1("update", (m,))?;
+        Ok(Some(d))
     }
 }
 
 #[pymethods]
 impl PyRenderer {
     #[new]
-    #[pyo3(signature = (method="view", size=(512, 512), *, backend=None, adapter=None, **options))]
+    #[pyo3(signature = (method=None, size=(512, 512), *, backend=None, adapter=None, target_error=None, target_psnr=None, measure_error="auto", **options))]
+    #[allow(clippy::too_many_arguments, reason = "the keywords of a Python call")]
     fn py_new(
         py: Python<'_>,
-        method: &str,
+        method: Option<&str>,
         size: (u32, u32),
         backend: Option<&str>,
         adapter: Option<&str>,
+        target_error: Option<f64>,
+        target_psnr: Option<f64>,
+        measure_error: &str,
         options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        PyRenderer::build(py, method, size, backend, adapter, options)
+        let target = target_of(target_error, target_psnr)?;
+        let when: MeasureError = measure_error.parse().py()?;
+        PyRenderer::build(py, method, size, backend, adapter, target, when, options)
     }
 
     /// Renders `volume` and returns the frame: an `(H, W, 4)` float32 array of linear,
@@ -750,18 +936,24 @@ impl PyRenderer {
     /// `adapter`, `method`: the fields of `volslice render --stats`.
     #[getter]
     fn last_stats<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        self.last
-            .as_ref()
-            .map(|(s, d, size, call)| {
-                stats_dict(py, self.method, s, *d, *size, *call, self.ctx.as_ref())
-            })
-            .transpose()
+        self.stats(py)
     }
 
-    /// The method's name (`raycast`, `axis`, `view`, `reference`).
+    /// The method's name (`raycast`, `axis`, `view`, `reference`); with a target, the last
+    /// frame's choice (`"auto"` before the first frame).
     #[getter]
     fn method(&self) -> &'static str {
-        self.method.name()
+        self.method.map_or("auto", Method::name)
+    }
+
+    /// The target RMSE the frames are rendered to, `None` for a fixed method.
+    #[getter]
+    fn target_error(&self) -> Option<f64> {
+        let engine = self.engine.lock().unwrap_or_else(|e| e.into_inner());
+        match &*engine {
+            Drive::Aimed(a) => Some(a.target),
+            Drive::Fixed(_) => None,
+        }
     }
 
     /// `(width, height)` of the frames.
@@ -774,7 +966,10 @@ impl PyRenderer {
     #[getter]
     fn gpu_memory_bytes(&self) -> u64 {
         let mut engine = self.engine.lock().unwrap_or_else(|e| e.into_inner());
-        engine.get().gpu_memory_bytes()
+        match &mut *engine {
+            Drive::Fixed(e) => e.get().gpu_memory_bytes(),
+            Drive::Aimed(a) => a.chooser.gpu_memory_bytes(),
+        }
     }
 
     /// The adapter and what it can do (`volslice info`'s first lines); `None` for the CPU
@@ -793,7 +988,7 @@ impl PyRenderer {
     fn __repr__(&self) -> String {
         format!(
             "volslice.Renderer(method={:?}, size={:?}{})",
-            self.method.name(),
+            self.method.map_or("auto", Method::name),
             self.size,
             self.ctx
                 .as_ref()
@@ -837,17 +1032,7 @@ pub fn render<'py>(
     measure_error: &str,
     options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let target = match (target_error, target_psnr) {
-        (Some(_), Some(_)) => {
-            return Err(param(
-                "target_psnr",
-                "give target_error or target_psnr, not both",
-            ))
-        }
-        (Some(e), None) => Quality::target_error(e).py()?.target(),
-        (None, Some(db)) => Quality::target_psnr(db).py()?.target(),
-        (None, None) => None,
-    };
+    let target = target_of(target_error, target_psnr)?;
     let when: MeasureError = measure_error.parse().py()?;
     let args = SceneArgs {
         camera,
@@ -861,35 +1046,9 @@ pub fn render<'py>(
         crop,
     };
     let scene = args.scene(volume)?;
-    let (image, stats) = match target {
-        None => {
-            let mut r = PyRenderer::build(
-                py,
-                method.unwrap_or("view"),
-                size,
-                backend,
-                adapter,
-                options,
-            )?;
-            let image = r.frame(py, &scene, size, None)?;
-            let stats = r.last_stats(py)?.expect("a frame rendered");
-            let m = py
-                .detach(|| {
-                    let step = r.last.as_ref().map_or(f64::NAN, |l| l.1);
-                    quality::measure(when, false, r.method, &scene, &image, step)
-                })
-                .py()?;
-            (image, (stats, m))
-        }
-        Some(target) => render_to_target(
-            py, &scene, method, size, backend, adapter, target, when, options,
-        )?,
-    };
-    let (stats, measurement) = stats;
-    let json = py.import("json")?;
-    let m = json.call_method1("loads", (measurement.json().to_string(),))?;
-    stats.call_method1("update", (m,))?;
-    py.check_signals()?;
+    let mut r = PyRenderer::build(py, method, size, backend, adapter, target, when, options)?;
+    let image = r.frame(py, &scene, r.size, None)?;
+    let stats = r.stats(py)?.expect("a frame rendered");
     PyTuple::new(
         py,
         [
@@ -899,70 +1058,17 @@ pub fn render<'py>(
     )
 }
 
-/// The frame of `render(..., target_error=...)` and its statistics (with `target`) and
-/// measurement.
-#[allow(clippy::too_many_arguments, reason = "render's keywords, passed on")]
-fn render_to_target<'py>(
-    py: Python<'py>,
-    scene: &Scene,
-    method: Option<&str>,
-    size: (u32, u32),
-    backend: Option<&str>,
-    adapter: Option<&str>,
-    target: f64,
-    when: MeasureError,
-    options_kw: Option<&Bound<'py, PyDict>>,
-) -> PyResult<(Image, (Bound<'py, PyDict>, quality::Measurement))> {
-    let size = check_size(size)?;
-    let (all, sample_distance) = options(options_kw)?;
-    if sample_distance.is_some() {
-        return Err(param(
-            "sample_distance",
-            "a target chooses the sample distance: give one or the other",
-        ));
-    }
-    if all.raycast.early_termination != Termination::Auto {
-        return Err(param(
-            "early_termination",
-            "a target chooses the threshold (a tenth of the target at most): leave it at auto",
-        ));
-    }
-    let method = method.map(str::parse::<Method>).transpose().py()?;
-    let (methods, classifications) =
-        quality::candidates(method, all.raycast.classification).py()?;
-    let ctx = context(py, backend, adapter)?;
-    let spec = FrameSpec::new(size.0, size.1);
-    let voxel = scene.volume().min_spacing();
-    let (choice, source, frame, call, measurement) = py
-        .detach(|| -> volslice::Result<_> {
-            let start = Instant::now();
-            let (model, source) = quality::CostModel::load_or_calibrate(&ctx)?;
-            let source = source.describe(start.elapsed());
-            let mut chooser = quality::Chooser::new(&ctx, model, all);
-            let choice = chooser.choose(scene, &spec, target, &methods, &classifications)?;
-            let r = chooser.renderer_for(&choice)?;
-            let t = Instant::now();
-            let frame = r.render(&choice.scene(scene), &choice.spec(&spec))?;
-            let call = t.elapsed();
-            let b = choice.best();
-            let m = quality::measure(when, true, b.method, scene, &frame.image, b.sample_distance)?;
-            Ok((choice, source, frame, call, m))
-        })
-        .py()?;
-    let best = choice.best();
-    let stats = stats_dict(
-        py,
-        best.method,
-        &frame.stats,
-        best.sample_distance,
-        size,
-        call,
-        Some(&ctx),
-    )?;
-    let mut t = choice.json(voxel);
-    t["cost_model"] = source.into();
-    t["explain"] = choice.explain(voxel).into();
-    let t = py.import("json")?.call_method1("loads", (t.to_string(),))?;
-    stats.set_item("target", t)?;
-    Ok((frame.image, (stats, measurement)))
+/// The target RMSE of `target_error=` or `target_psnr=` (not both), checked.
+fn target_of(target_error: Option<f64>, target_psnr: Option<f64>) -> PyResult<Option<f64>> {
+    Ok(match (target_error, target_psnr) {
+        (Some(_), Some(_)) => {
+            return Err(param(
+                "target_psnr",
+                "give target_error or target_psnr, not both",
+            ))
+        }
+        (Some(e), None) => Quality::target_error(e).py()?.target(),
+        (None, Some(db)) => Quality::target_psnr(db).py()?.target(),
+        (None, None) => None,
+    })
 }

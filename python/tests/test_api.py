@@ -133,6 +133,33 @@ def test_render_to_a_target_error(backend, cost_cache, monkeypatch):
     assert img.stats["measured_note"] == "not measured: measure-error off"
 
 
+def test_a_renderer_renders_each_frame_to_its_target(backend, cost_cache, monkeypatch):
+    monkeypatch.setenv("VOLSLICE_CACHE_DIR", str(cost_cache))
+    vol = volslice.phantom("ct", 24)
+    r = volslice.Renderer(size=(32, 32), backend=backend, target_error=3e-3)
+    assert r.method == "auto" and r.target_error == 3e-3 and r.last_stats is None
+    for camera in [(30, 20), (120, -10)]:
+        img = r.render(vol, camera)
+        s = img.stats
+        assert r.method == s["method"] and s["method"] in ("raycast", "axis", "view")
+        t = s["target"]
+        assert t["target_rmse"] == 3e-3 and t["estimated_rmse"] <= 3e-3
+        assert len(t["candidates"]) == 6
+        # The 32x32 frame's reference is cheap: measured (auto), within the target.
+        assert s["measured_note"] == "measured" and 0 < s["measured_rmse"] <= 3e-3, s
+    assert r.gpu_memory_bytes > 0
+    # The target chooses the step: a frame's own is refused.
+    with pytest.raises(ValueError, match="sample_distance"):
+        r.render(vol, sample_distance=0.5)
+    # A method restricts the choice; a fixed renderer has no target.
+    r = volslice.Renderer("raycast", (32, 32), backend=backend, target_psnr=50,
+                          measure_error="off")
+    assert r.render(vol).stats["method"] == "raycast" and r.method == "raycast"
+    assert volslice.Renderer("view", (8, 8), backend=backend).target_error is None
+    with pytest.raises(ValueError, match="reference"):
+        volslice.Renderer("reference", target_error=3e-3)
+
+
 def test_measure_error_without_a_target(backend):
     vol = volslice.phantom("sphere", 16)
     s = volslice.render(vol, "raycast", (32, 32), backend=backend).stats

@@ -115,15 +115,22 @@ class Renderer:
     Options (``volslice render``'s flags, underscores for dashes): format, volume_format,
     slices_per_pass, early_termination, empty_space_skipping, jitter, stack, interpolation,
     slice_spacing, opacity_correction, classification, compositing, crossfade, brick_size,
-    gpu_memory_budget (MiB), sample_distance."""
+    gpu_memory_budget (MiB), sample_distance.
+
+    ``target_error`` (or ``target_psnr``) renders each frame to that RMSE instead of a method
+    and a step: the fastest GPU method (``method`` restricts it), step, classification and
+    early termination reaching it, chosen per frame; ``last_stats["target"]`` says what."""
 
     def __init__(
         self,
-        method: Method = "view",
+        method: Optional[Method] = None,
         size: Tuple[int, int] = (512, 512),
         *,
         backend: Optional[str] = None,
         adapter: Optional[str] = None,
+        target_error: Optional[float] = None,
+        target_psnr: Optional[float] = None,
+        measure_error: Literal["auto", "on", "off"] = "auto",
         **options: Any,
     ) -> None: ...
     def render(
@@ -148,6 +155,8 @@ class Renderer:
     def last_stats(self) -> Optional[dict[str, Any]]: ...
     @property
     def method(self) -> str: ...
+    @property
+    def target_error(self) -> Optional[float]: ...
     @property
     def size(self) -> Tuple[int, int]: ...
     @property

@@ -3,7 +3,7 @@
 use crate::error::{Error, Result};
 use crate::gpu::GpuRenderer;
 use crate::gpu::{ContextOptions, FormatChoice, GpuContext, Offscreen};
-use crate::render::{Method, Renderer};
+use crate::render::{BoxedRenderer, Method, Renderer};
 use crate::scene::classification::ClassificationChoice;
 use crate::scene::optics::{OpacityCorrection, Termination};
 
@@ -158,6 +158,14 @@ impl MethodConfig {
     /// The renderer: the CPU reference, or a GPU method behind an offscreen target
     /// ([`Offscreen`]); GPU methods need `ctx`.
     pub fn renderer(&self, ctx: Option<&GpuContext>) -> Result<Box<dyn Renderer>> {
+        let r: Box<dyn Renderer> = self.boxed_renderer(ctx)?;
+        Ok(r)
+    }
+
+    /// [`MethodConfig::renderer`] as a [`BoxedRenderer`]: one that moves between threads
+    /// wherever wgpu's handles do (every target but the web), for holders that must be
+    /// `Send` (a Python object, a worker).
+    pub fn boxed_renderer(&self, ctx: Option<&GpuContext>) -> Result<BoxedRenderer> {
         if let MethodConfig::Reference(o) = self {
             return Ok(Box::new(ReferenceRenderer::with_options(*o)?));
         }
