@@ -130,6 +130,43 @@ fn restrictions_and_refusals(backend: &Backend) {
         .unwrap();
     assert!(pre.refused.is_some(), "{}", c.explain(1.0));
     assert_eq!(c.best().classification, Classification::PostClassified);
+    // Axis-aligned slicing without the two-slice blend has an error the step does not
+    // shrink: alone it is refused, saying why; beside another method it is left, saying why.
+    let mut snapped = AllOptions::default();
+    snapped.axis_aligned.interpolation = false;
+    let mut chooser = Chooser::new(
+        ctx,
+        model(ctx, (Method::Raycast, Classification::PostClassified)),
+        snapped,
+    );
+    let post = [Classification::PostClassified];
+    let e = chooser
+        .choose(&scene, &spec, 1e-2, &[Method::AxisAligned], &post)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("two-slice blend"), "{e}");
+    let c = chooser
+        .choose(
+            &scene,
+            &spec,
+            1e-2,
+            &[Method::AxisAligned, Method::Raycast],
+            &post,
+        )
+        .unwrap();
+    assert_eq!(c.best().method, Method::Raycast);
+    let axis = c
+        .candidates
+        .iter()
+        .find(|k| k.method == Method::AxisAligned)
+        .unwrap();
+    assert!(
+        axis.refused
+            .as_deref()
+            .is_some_and(|r| r.contains("two-slice blend")),
+        "{}",
+        c.explain(1.0)
+    );
 }
 
 /// A target below what the finest probe step reaches is refused with the best reachable
