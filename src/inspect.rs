@@ -70,7 +70,10 @@ fn level_to_read(info: &crate::io::OmeZarrInfo) -> usize {
     info.levels
         .iter()
         .position(|l| {
-            let voxels: u64 = l.shape[n.saturating_sub(3)..].iter().product();
+            // Saturating: the shape is the store's metadata, its product may pass u64.
+            let voxels = l.shape[n.saturating_sub(3)..]
+                .iter()
+                .fold(1u64, |v, &d| v.saturating_mul(d));
             l.bytes <= budget && voxels <= crate::scene::volume::MAX_VOXELS
         })
         .unwrap_or(info.levels.len().saturating_sub(1))

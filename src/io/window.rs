@@ -127,7 +127,13 @@ impl<R: Read> Read for Seeking<R> {
 impl<R: Read + Seek> Source for Seeking<R> {
     fn advance(&mut self, from: u64, to: u64) -> std::io::Result<u64> {
         if !self.placed || to != from {
-            self.inner.seek(SeekFrom::Start(self.start + to))?;
+            let at = self.start.checked_add(to).ok_or_else(|| {
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    "an offset past the largest a file can have",
+                )
+            })?;
+            self.inner.seek(SeekFrom::Start(at))?;
             self.placed = true;
         }
         Ok(to)
@@ -218,7 +224,7 @@ impl Plan<'_> {
         let total = self.dims.iter().map(|&d| u64::from(d)).product::<u64>() * size;
         let end = window_end(self.dims, self.window, size);
         if let Some(len) = source.len() {
-            if self.base + end > len {
+            if self.base.saturating_add(end) > len {
                 return Err(self.truncated(end, len.saturating_sub(self.base)));
             }
         }
@@ -273,7 +279,7 @@ impl Plan<'_> {
 
     /// The error of data that ends at byte `got` of the samples, before the window's `end`.
     fn truncated(&self, end: u64, got: u64) -> Error {
-        let (need, ends) = (self.base + end, self.base + got);
+        let (need, ends) = (self.base.saturating_add(end), self.base.saturating_add(got));
         format_err(
             self.path,
             format!(

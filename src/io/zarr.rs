@@ -168,7 +168,8 @@ pub fn read_ome_zarr_info(path: impl AsRef<Path>) -> Result<OmeZarrInfo> {
             scale,
             translation,
             data_type,
-            bytes: array.shape().iter().product::<u64>() * size,
+            // Saturating: the shape is the metadata's, and its product may pass u64.
+            bytes: array.shape().iter().fold(size, |b, &n| b.saturating_mul(n)),
         });
     }
     Ok(OmeZarrInfo {
@@ -672,7 +673,7 @@ pub fn write_ome_zarr_from(
         array.store_metadata().map_err(|e| werr(&e))?;
         // Slabs of `c` slices (whole chunks along z).
         for z0 in (0..d[2]).step_by(c as usize) {
-            let z1 = (z0 + c).min(d[2]);
+            let z1 = z0.saturating_add(c).min(d[2]);
             let slab = match l {
                 0 => {
                     let window = crate::scene::volume::VoxelBox {

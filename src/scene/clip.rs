@@ -24,19 +24,27 @@ impl ClipPlane {
     /// The plane keeping `n . p <= d` (world frame); `n` is normalised (and `d` with it).
     /// Refused: a zero, non-finite normal or a non-finite distance.
     pub fn new(n: DVec3, d: f64) -> Result<ClipPlane> {
-        let len = n.length();
-        if !(n.is_finite() && len > 0.0 && d.is_finite()) {
-            return Err(Error::param(
-                "clip",
-                format!(
-                    "{},{},{},{d}: the normal must be finite and non-zero, the distance finite",
-                    n.x, n.y, n.z
-                ),
+        let bad = |why: &str| Error::param("clip", format!("{},{},{},{d}: {why}", n.x, n.y, n.z));
+        // Scaled by its largest component first: the length of a normal with components
+        // past 1e154 overflows to infinity (which made the normal zero), and below 1e-154
+        // underflows to zero.
+        let largest = n.abs().max_element();
+        if !(n.is_finite() && largest > 0.0 && d.is_finite()) {
+            return Err(bad(
+                "the normal must be finite and non-zero, the distance finite",
+            ));
+        }
+        let unit = n / largest;
+        let len = unit.length();
+        let distance = d / largest / len;
+        if !distance.is_finite() {
+            return Err(bad(
+                "the distance is too large for the normal's length (their ratio overflows)",
             ));
         }
         Ok(ClipPlane {
-            normal: n / len,
-            distance: d / len,
+            normal: unit / len,
+            distance,
         })
     }
 
@@ -190,6 +198,37 @@ mod tests {
         }
         let many = vec![p; MAX_CLIP_PLANES + 1];
         assert!(check_planes(&many).is_err());
+    }
+
+    /// Normals whose length overflows or underflows f64 still give a unit normal (a length
+    /// of infinity made the normal zero and the plane keep everything or nothing), and a
+    /// distance whose ratio to the normal overflows is refused.
+    #[test]
+    fn extreme_normals_stay_unit() {
+        for (s, want) in [
+            ("1e300,0,0,2e300", (DVec3::X, 2.0)),
+            ("0,-1e-300,0,3e-300", (-DVec3::Y, 3.0)),
+            (
+                "1e200,1e200,0,0",
+                (DVec3::new(1.0, 1.0, 0.0).normalize(), 0.0),
+            ),
+        ] {
+            let p = ClipPlane::parse(s).unwrap();
+            assert!(
+                (p.normal() - want.0).length() < 1e-15,
+                "{s}: {:?}",
+                p.normal()
+            );
+            assert!(
+                (p.distance() - want.1).abs() < 1e-12,
+                "{s}: {}",
+                p.distance()
+            );
+        }
+        let e = ClipPlane::parse("1e-300,0,0,1e300")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("clip") && e.contains("overflows"), "{e}");
     }
 
     #[test]

@@ -291,7 +291,9 @@ impl LabelTable {
             }
         }
         if let (Some(a), Some(b)) = (entries.first(), entries.last()) {
-            if (b.value - a.value) as f64 > MAX_LABEL_SPAN {
+            // In i128: values from a file may lie i64::MAX apart and more (a wrapped i64
+            // difference would pass the check).
+            if (i128::from(b.value) - i128::from(a.value)) as f64 > MAX_LABEL_SPAN {
                 return Err(Error::param(
                     "labels-table",
                     format!(
@@ -655,5 +657,33 @@ mod tests {
             let e = LabelTable::from_file(&csv).unwrap_err().to_string();
             assert!(e.contains("labels-table"), "{bad}: {e}");
         }
+    }
+
+    /// Values i64::MAX and more apart are refused by their span (their i64 difference
+    /// overflowed: a panic with overflow checks, a wrapped span that passed without them).
+    #[test]
+    fn extreme_label_values_span_too_far() {
+        let entry = |value| LabelEntry {
+            value,
+            name: None,
+            color: [1.0; 3],
+            opacity: 0.5,
+            visible: true,
+        };
+        for (a, b) in [(i64::MIN, i64::MAX), (-1, i64::MAX), (i64::MIN, 0)] {
+            let e = LabelTable::new(vec![entry(a), entry(b)])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("span more than"), "{a}, {b}: {e}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let csv = dir.path().join("far.csv");
+        std::fs::write(
+            &csv,
+            "-9223372036854775808,a,1,0,0,1\n9223372036854775807,b,0,1,0,1\n",
+        )
+        .unwrap();
+        let e = LabelTable::from_file(&csv).unwrap_err().to_string();
+        assert!(e.contains("span more than"), "{e}");
     }
 }

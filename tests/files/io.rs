@@ -432,6 +432,20 @@ fn nrrd_error(header: &str, data: &[u8]) -> String {
     format_error(read_nrrd(&p))
 }
 
+/// A `byte skip` past the file's end (up to u64::MAX) is named, whole and for a window: the
+/// window's read once added it to the window's offsets (an overflow).
+fn nrrd_byte_skip_past_the_end() {
+    let d = tmp();
+    for skip in ["100", "18446744073709551615"] {
+        let header = format!("{GOOD_U16}byte skip: {skip}\n");
+        let p = write(d.path(), "skip-far.nrrd", &nrrd(&header, &ramp_le()));
+        let msg = format_error(read_nrrd(&p));
+        assert_mentions(&msg, &[&format!("byte skip: {skip}"), "past the end"]);
+        let msg = format_error(read_volume_window(&p, vbox([0, 0, 1], [4, 3, 2])));
+        assert_mentions(&msg, &[&format!("byte skip: {skip}"), "past the end"]);
+    }
+}
+
 fn nrrd_truncated_raw_data() {
     let data = ramp_le();
     let msg = nrrd_error(GOOD_U16, &data[..data.len() - 1]);
@@ -1732,6 +1746,7 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(nrrd_detached_header_data_file_relative_to_header),
         cpu!(nrrd_four_d_with_leading_size_one_axis),
         cpu!(nrrd_skips_and_default_spacing),
+        cpu!(nrrd_byte_skip_past_the_end),
         cpu!(nrrd_truncated_raw_data),
         cpu!(nrrd_header_lies_about_size),
         cpu!(nrrd_gzip_lies_about_size),

@@ -237,6 +237,34 @@ fn bad_stores_are_refused_by_name() {
     assert!(e.contains("level 0") || e.contains("scale"), "{e}");
 }
 
+/// A level whose shape's product passes u64 (metadata only: no chunk exists) is described
+/// with a saturated size, not a wrapped one (2^96 bytes wrapped to 0), and refused by its
+/// voxel count when read.
+fn absurd_shapes_saturate_and_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("huge.zarr");
+    std::fs::create_dir_all(store.join("0")).unwrap();
+    std::fs::write(
+        store.join("zarr.json"),
+        r#"{"zarr_format": 3, "node_type": "group", "attributes": {"ome": {"version": "0.5",
+            "multiscales": [{"axes": ["z", "y", "x"], "datasets": [{"path": "0"}]}]}}}"#,
+    )
+    .unwrap();
+    std::fs::write(
+        store.join("0").join("zarr.json"),
+        r#"{"zarr_format": 3, "node_type": "array",
+            "shape": [4294967296, 4294967296, 4294967296], "data_type": "uint8",
+            "chunk_grid": {"name": "regular", "configuration": {"chunk_shape": [64, 64, 64]}},
+            "chunk_key_encoding": {"name": "default"}, "fill_value": 0,
+            "codecs": [{"name": "bytes"}]}"#,
+    )
+    .unwrap();
+    let info = read_ome_zarr_info(&store).unwrap();
+    assert_eq!(info.levels[0].bytes, u64::MAX);
+    let e = read_volume(&store).unwrap_err().to_string();
+    assert!(e.contains("huge.zarr") && e.contains("voxels"), "{e}");
+}
+
 /// `LodStore`'s chunk cache: windows read through it equal windows read without it (for two
 /// overlapping views and another level), it holds the chunks of the level read last, and it
 /// keeps within its size (whole chunks, least recently used out).
@@ -314,6 +342,7 @@ pub(crate) fn tests() -> Vec<Test> {
         cpu!(written_store_reads_back),
         cpu!(label_levels_take_the_most_common_label),
         cpu!(bad_stores_are_refused_by_name),
+        cpu!(absurd_shapes_saturate_and_are_refused),
         cpu!(the_chunk_cache_reads_what_the_store_holds),
     ]
 }

@@ -561,6 +561,10 @@ pub(super) fn describe(s: &DicomSeries) -> String {
 /// See [`choose_dicom_series`].
 pub(super) fn pick(path: &Path, list: &[DicomSeries], choice: Option<&str>) -> Result<usize> {
     let listed = || list.iter().map(describe).collect::<Vec<_>>().join("; ");
+    if list.is_empty() {
+        // `choose_dicom_series` is public: position 0 of an empty list is no answer.
+        return Err(format_err(path, "no DICOM series to choose from"));
+    }
     let Some(choice) = choice.map(str::trim) else {
         // The largest; ties: the most slices, then the first in UID order.
         let mut best = 0;

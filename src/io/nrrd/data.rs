@@ -197,7 +197,20 @@ pub(super) fn raw_start(
     let [x, y, z] = layout.dims;
     let ty = layout.scalar_type.name();
     let start = match layout.byte_skip {
-        Some(skip) => offset.saturating_add(skip),
+        // A skip past the file's end is named as such (a window's read would otherwise seek
+        // and count offsets past u64::MAX).
+        Some(skip) => offset
+            .checked_add(skip)
+            .filter(|&start| start <= file_len)
+            .ok_or_else(|| {
+                format_err(
+                    path,
+                    format!(
+                        "`byte skip: {skip}` reaches past the end of the file: the data starts \
+                         at byte {offset} of its {file_len}"
+                    ),
+                )
+            })?,
         None => file_len.checked_sub(expected).ok_or_else(|| {
             format_err(
                 path,
