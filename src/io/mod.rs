@@ -170,6 +170,9 @@ fn dicom_format(path: &Path) -> Result<Format> {
 /// The format of `path` by its name or, for a file without a known extension, DICOM's
 /// preamble (see [`read_volume`]), or the error saying why it has none.
 fn format_of(path: &Path) -> Result<Format> {
+    // A path that is not there is said so, whatever its name (a missing `.zarr` folder or
+    // extensionless file would otherwise read as an unknown type).
+    std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
@@ -198,8 +201,9 @@ fn format_of(path: &Path) -> Result<Format> {
         Err(format_err(
             path,
             "unknown file type: volslice reads .nrrd, .nhdr, .nii, .nii.gz and .vti, DICOM \
-             series (a folder, a .dcm file, or a file with DICOM's preamble), and raw bricks \
-             through io::read_raw",
+             series (a folder, a .dcm file, or a file with DICOM's preamble), OME-Zarr stores \
+             (a folder named .zarr or holding a Zarr group), and raw bricks through \
+             io::read_raw",
         ))
     }
 }

@@ -150,7 +150,13 @@ pub fn check_writable(path: impl AsRef<Path>) -> Result<()> {
 /// reads as opaque).
 pub fn read_exr(path: impl AsRef<Path>) -> Result<Image> {
     let path = path.as_ref();
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    // A FIFO or a device would block the read: refused before it is opened.
+    let (file, _) = crate::files::open_regular_as(path, "images", |reason| {
+        Error::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, reason),
+        )
+    })?;
     let decoded = ImageReader::with_format(BufReader::new(file), ImageFormat::OpenExr)
         .decode()
         .map_err(|e| image_err(path, e))?

@@ -737,9 +737,12 @@ fn read_volume_dispatch() {
         ),
     );
     check_ramp(&read_volume(&p).expect("upper-case extension"));
-    match read_volume(d.path().join("absent.nrrd")) {
-        Err(e @ Error::Io { .. }) => assert_mentions(&e.to_string(), &["absent.nrrd"]),
-        other => panic!("expected an I/O error, got {other:?}"),
+    // A missing path is an I/O error whatever its name says it would be.
+    for absent in ["absent.nrrd", "absent.ome.zarr", "absent"] {
+        match read_volume(d.path().join(absent)) {
+            Err(e @ Error::Io { .. }) => assert_mentions(&e.to_string(), &[absent]),
+            other => panic!("{absent}: expected an I/O error, got {other:?}"),
+        }
     }
 }
 
@@ -1569,10 +1572,8 @@ fn vti_windows_read_whole_then_cropped() {
     assert_windows("w.vti", &whole, |w| read_volume_window(&p, w));
     assert_eq!(read_volume_info(&p).expect("info"), VolumeInfo::of(&whole));
     assert_bad_windows("w.vti", WDIMS, |w| read_volume_window(&p, w));
-    let msg = format_error(read_volume_window(
-        d.path().join("w.raw"),
-        vbox([0; 3], [1; 3]),
-    ));
+    let raw = write(d.path(), "w.raw", &[0u8; 8]);
+    let msg = format_error(read_volume_window(&raw, vbox([0; 3], [1; 3])));
     assert_mentions(&msg, &["raw brick has no header"]);
 }
 

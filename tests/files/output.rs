@@ -155,6 +155,11 @@ fn unknown_extensions_and_bad_images_are_refused() {
     let junk = dir.path().join("junk.exr");
     std::fs::write(&junk, b"not an exr file").expect("write junk");
     assert!(read_exr(&junk).is_err());
+    // A directory (as a FIFO or a device) is refused before it is opened, not read.
+    match read_exr(dir.path()) {
+        Err(e @ Error::Io { .. }) => assert!(e.to_string().contains("regular file"), "{e}"),
+        other => panic!("expected an I/O error, got {other:?}"),
+    }
 }
 
 fn srgb_curve() {
