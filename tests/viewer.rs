@@ -657,13 +657,7 @@ fn a_still_zoomed_view_refines_to_a_finer_level(backend: &Backend) {
         f > 50.0 && f > c + 3.0,
         "{name}: level 1 {c:.1} dB, detail {f:.1} dB"
     );
-    // Both volumes' renderers are kept, but one on GL (see VolumeView::kept_renderers).
-    let kept = if ctx.info().backend == wgpu::Backend::Gl {
-        1
-    } else {
-        2
-    };
-    assert_eq!(view.kept_renderers(), kept, "{name}");
+    assert_eq!(view.kept_renderers(), 2, "{name}");
 
     // The detail follows the scene's transfer function.
     let (lo, hi) = base.volume().value_range();

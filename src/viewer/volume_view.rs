@@ -42,11 +42,11 @@ struct Drawn {
 
 /// Draws the scene with the selected GPU method into an offscreen target and converts it for
 /// display; the viewer's one path to the renderers. It keeps the renderers of the last two
-/// volumes it drew (one on GL: [`VolumeView::kept_renderers`]), so that a scene's whole level
-/// and a view's detail ([`super::Refiner`]) alternate without uploading again.
+/// volumes it drew, so that a scene's whole level and a view's detail ([`super::Refiner`])
+/// alternate without uploading again.
 pub struct VolumeView {
     ctx: GpuContext,
-    /// Most recently used first; at most [`VolumeView::kept`].
+    /// Most recently used first; at most [`VolumeView::KEPT`].
     gpus: Vec<Drawn>,
     target: Option<Target>,
     display: Option<DisplayImage>,
@@ -138,17 +138,8 @@ impl VolumeView {
         })
     }
 
-    /// How many volumes' renderers are kept: two, but one on GL. On GL (llvmpipe through EGL),
-    /// with two renderers drawing into the one target, the new renderer's first frame left the
-    /// target as the other had drawn it in 4 of 6 runs of `tests/viewer.rs`'s refinement trial
-    /// (its second frame was right; Vulkan was right in every run). Until that is understood, GL
-    /// re-uploads when the volume changes, as the viewer always did.
-    fn kept(&self) -> usize {
-        match self.ctx.info().backend {
-            wgpu::Backend::Gl => 1,
-            _ => 2,
-        }
-    }
+    /// How many volumes' renderers are kept.
+    const KEPT: usize = 2;
 
     /// Puts first a renderer of `config` for `scene`'s volume: the one that drew it last,
     /// else one whose volume is gone, else a new one (the least recently used of two goes).
@@ -168,7 +159,7 @@ impl VolumeView {
         let drawn = match i {
             Some(i) => self.gpus.remove(i),
             None => {
-                if self.gpus.len() >= self.kept() {
+                if self.gpus.len() >= Self::KEPT {
                     self.gpus.pop();
                 }
                 Drawn {
@@ -188,8 +179,7 @@ impl VolumeView {
         Ok(())
     }
 
-    /// How many renderers (one per volume drawn lately) are kept: at most two, one on GL,
-    /// where a second renderer's first frame into the shared target was seen left unwritten.
+    /// How many renderers (one per volume drawn lately) are kept.
     pub fn kept_renderers(&self) -> usize {
         self.gpus.len()
     }

@@ -245,13 +245,6 @@ fn display_pass_shows_a_linear_frame(b: &Backend) {
         [2.0, 0.1, 0.0, 1.0],
     ];
     let background = [0.2f32, 0.4, 0.0];
-    let srgb = |c: f32| {
-        if c <= 0.0031308 {
-            c * 12.92
-        } else {
-            1.055 * c.powf(1.0 / 2.4) - 0.055
-        }
-    };
     for (format, bytes) in [
         (
             wgpu::TextureFormat::Rgba32Float,
@@ -309,6 +302,90 @@ fn display_pass_shows_a_linear_frame(b: &Backend) {
     }
 }
 
+/// Two renderers of one configuration, each with its own volume, alive together and drawing in
+/// turn into one target that the display pass then shows in the same encoder (the viewer's
+/// whole level and its detail, `viewer::VolumeView`; a new renderer replaces the older one
+/// most turns): every frame read back is the frame a renderer of its volume alone draws. On
+/// GL (Mesa 22.3 llvmpipe) the read returned the previous frame in every run before
+/// `Target::read` waited for the frame there.
+fn two_renderers_take_turns_in_one_target(b: &Backend) {
+    let ctx = &b.ctx;
+    let spec = FrameSpec::new(48, 40);
+    let scenes = [scene(), {
+        // The same type as the first (the viewer's whole level and its detail are), another
+        // size and view.
+        let p = Phantom::Ct;
+        Scene::new(p.volume(24).unwrap(), p.transfer_function())
+            .with_camera(Camera::orbit(-20.0, 35.0))
+    }];
+    for method in GPU_METHODS {
+        let config = MethodConfig::default_for(method);
+        let format = TargetFormat::Rgba32Float;
+        let alone: Vec<Image> = scenes
+            .iter()
+            .map(|s| {
+                let mut r = config.gpu_renderer(ctx).unwrap();
+                encode_into(ctx, r.as_mut(), s, &spec, format)
+            })
+            .collect();
+        let target = Target::new(ctx, spec.width, spec.height, format).unwrap();
+        // Shown as the viewer shows it: the display pass reads the target in the same encoder.
+        let shown = Target::new(ctx, spec.width, spec.height, TargetFormat::Rgba8Unorm).unwrap();
+        let mut display = DisplayPass::new(ctx, wgpu::TextureFormat::Rgba8Unorm, [0.0; 3]);
+        // The viewer's pattern: the two volumes' renderers kept, the least recent replaced.
+        let mut renderers: Vec<Option<Box<dyn GpuRenderer>>> = vec![None, None];
+        for (turn, i) in [0, 1, 0, 1, 1, 0, 1, 0, 1].into_iter().enumerate() {
+            if turn % 3 != 2 || renderers[i].is_none() {
+                renderers[i] = Some(config.gpu_renderer(ctx).unwrap());
+            }
+            let r = renderers[i].as_mut().unwrap();
+            r.prepare(&scenes[i], &spec, target.storage_format())
+                .unwrap();
+            let mut enc = ctx.device().create_command_encoder(&Default::default());
+            r.encode(&mut enc, target.view()).unwrap();
+            display
+                .encode(
+                    &mut enc,
+                    (target.view(), target.storage_format()),
+                    shown.view(),
+                )
+                .unwrap();
+            ctx.queue().submit([enc.finish()]);
+            let got = target.read(ctx).unwrap();
+            let d = max_diff(&got, &alone[i]);
+            assert!(
+                d <= 1e-6,
+                "{} {method:?}: turn {turn} (renderer {i}) differs from its volume drawn alone \
+                 by {d}; from the other's frame by {}",
+                b.name,
+                max_diff(&got, &alone[1 - i])
+            );
+            // And what is shown is that frame over black, sRGB-encoded (8 bits: within 2 codes).
+            let seen = shown.read(ctx).unwrap();
+            let off = seen
+                .pixels()
+                .iter()
+                .zip(alone[i].pixels())
+                .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - srgb(q[k].clamp(0.0, 1.0))).abs()))
+                .fold(0.0, f32::max);
+            assert!(
+                off <= 2.0 / 255.0,
+                "{} {method:?}: turn {turn}: shown {off} off",
+                b.name
+            );
+        }
+    }
+}
+
+/// The sRGB encoding of a linear value in [0, 1].
+fn srgb(c: f32) -> f32 {
+    if c <= 0.0031308 {
+        c * 12.92
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    }
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         gpu!(every_method_composites_in_its_own_format_whatever_the_view),
@@ -316,6 +393,7 @@ pub(crate) fn tests() -> Vec<Test> {
         gpu!(render_async_is_render),
         gpu!(from_parts_keeps_the_host_error_handler),
         gpu!(uploads_are_shared_per_volume_and_format),
+        gpu!(two_renderers_take_turns_in_one_target),
         gpu!(display_pass_shows_a_linear_frame),
     ]
 }
