@@ -391,12 +391,11 @@ pub fn options(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(AllOptions, Opti
                 _ => return Err(param(&k, "use 1 or more voxels")),
             },
             "gpu_memory_budget" => match v.extract::<u64>() {
-                Ok(m) if m > 0 => {
-                    bricking.memory_budget = Some(m.checked_mul(1 << 20).ok_or_else(|| {
-                        param(&k, format!("{m} MiB does not fit in 64 bits of bytes"))
-                    })?)
+                Ok(m) => {
+                    bricking.memory_budget =
+                        Some(volslice::methods::budget_bytes("gpu_memory_budget", m).py()?)
                 }
-                _ => return Err(param(&k, "use 1 MiB or more")),
+                _ => return Err(param(&k, "a whole number of MiB, 1 or more")),
             },
             "sample_distance" => sample_distance = Some(v.extract::<f64>()?),
             _ => return Err(unknown(&k)),

@@ -492,13 +492,7 @@ pub fn read_for_view(
 ) -> PyResult<PyVolume> {
     let camera = crate::render::camera_of(camera.as_ref())?;
     let cpu_budget = match cpu_memory_budget {
-        Some(0) => return Err(param("cpu_memory_budget", "0 MiB: give 1 or more")),
-        Some(m) => m.checked_mul(1 << 20).ok_or_else(|| {
-            param(
-                "cpu_memory_budget",
-                format!("{m} MiB does not fit in 64 bits of bytes"),
-            )
-        })?,
+        Some(m) => volslice::methods::budget_bytes("cpu_memory_budget", m).py()?,
         None => volslice::io::lod::default_cpu_budget(),
     };
     let crop = match crop {

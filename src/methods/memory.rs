@@ -1,8 +1,24 @@
 //! What each GPU method holds on the device for a volume, without a device: for `volslice
 //! inspect` and for planning.
 
+use crate::error::{Error, Result};
 use crate::gpu::{SceneUniforms, VolumeFormat, LUT_SIZE};
 use crate::render::Method;
+
+/// The bytes of a memory budget given in MiB (`--cpu-memory-budget`, `--gpu-memory-budget`
+/// and their Python keywords): refuses 0 and a count whose bytes do not fit in 64 bits, with
+/// an error naming `option`.
+pub fn budget_bytes(option: &'static str, mib: u64) -> Result<u64> {
+    if mib == 0 {
+        return Err(Error::param(option, "0 MiB; use 1 MiB or more"));
+    }
+    mib.checked_mul(1 << 20).ok_or_else(|| {
+        Error::param(
+            option,
+            format!("{mib} MiB does not fit in 64 bits of bytes"),
+        )
+    })
+}
 
 /// The GPU memory a method would take for a volume, by part: what [`estimate_bytes`] returns.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -76,5 +92,24 @@ pub fn estimate_bytes(dims: [u32; 3], format: VolumeFormat, method: Method) -> M
     MemoryEstimate {
         peak: e.peak.max(e.total()),
         ..e
+    }
+}
+
+#[cfg(test)]
+mod budget_tests {
+    use super::budget_bytes;
+
+    #[test]
+    fn budgets_are_mib_and_refuse_zero_and_overflow() {
+        assert_eq!(budget_bytes("gpu-memory-budget", 512).unwrap(), 512 << 20);
+        let zero = budget_bytes("gpu-memory-budget", 0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            zero.contains("gpu-memory-budget") && zero.contains("1 MiB"),
+            "{zero}"
+        );
+        let huge = budget_bytes("cpu-memory-budget", u64::MAX >> 10).unwrap_err();
+        assert!(huge.to_string().contains("64 bits"), "{huge}");
     }
 }

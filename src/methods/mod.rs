@@ -36,4 +36,4 @@ mod memory;
 #[cfg(feature = "gpu")]
 pub use config::{context_for, AllOptions, MethodConfig};
 #[cfg(feature = "gpu")]
-pub use memory::{estimate_bytes, MemoryEstimate};
+pub use memory::{budget_bytes, estimate_bytes, MemoryEstimate};

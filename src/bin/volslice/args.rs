@@ -318,10 +318,8 @@ impl SceneArgs {
         still: bool,
     ) -> anyhow::Result<volslice::io::lod::LevelOfDetail> {
         let cpu_budget = match self.cpu_memory_budget {
-            Some(0) => bail!("--cpu-memory-budget 0: use 1 MiB or more"),
-            Some(m) => m.checked_mul(1 << 20).with_context(|| {
-                format!("--cpu-memory-budget {m} MiB does not fit in 64 bits of bytes")
-            })?,
+            Some(m) => volslice::methods::budget_bytes("cpu-memory-budget", m)
+                .with_context(|| format!("--cpu-memory-budget {m}"))?,
             None => volslice::io::lod::default_cpu_budget(),
         };
         Ok(volslice::io::lod::LevelOfDetail {

@@ -320,13 +320,13 @@ impl MethodArgs {
         }
         let bricking = Bricking {
             brick_size: self.brick_size,
-            memory_budget: match self.gpu_memory_budget {
-                Some(0) => anyhow::bail!("--gpu-memory-budget 0: use 1 MiB or more"),
-                Some(m) => Some(m.checked_mul(1 << 20).with_context(|| {
-                    format!("--gpu-memory-budget {m} MiB does not fit in 64 bits of bytes")
-                })?),
-                None => None,
-            },
+            memory_budget: self
+                .gpu_memory_budget
+                .map(|m| {
+                    volslice::methods::budget_bytes("gpu-memory-budget", m)
+                        .with_context(|| format!("--gpu-memory-budget {m}"))
+                })
+                .transpose()?,
         };
         if self.compositing == "back-to-front" && early_termination.is_on() {
             anyhow::bail!(

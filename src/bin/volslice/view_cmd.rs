@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
+use anyhow::{bail, Context};
 use clap::Args;
 use volslice::gpu::FormatChoice;
 use volslice::viewer::{self, Settings, ViewerOptions, VIEWER_METHODS};
@@ -83,12 +83,8 @@ pub(crate) fn run(mut a: ViewArgs) -> anyhow::Result<()> {
             },
             lod: a.scene.level_of_detail(false)?,
             base,
-            gpu_budget: match a.gpu_memory_budget {
-                0 => bail!("--gpu-memory-budget 0: use 1 MiB or more"),
-                m => m.checked_mul(1 << 20).ok_or_else(|| {
-                    anyhow::anyhow!("--gpu-memory-budget {m} MiB does not fit in 64 bits of bytes")
-                })?,
-            },
+            gpu_budget: volslice::methods::budget_bytes("gpu-memory-budget", a.gpu_memory_budget)
+                .with_context(|| format!("--gpu-memory-budget {}", a.gpu_memory_budget))?,
         }),
         _ => None,
     };
