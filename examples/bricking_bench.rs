@@ -19,6 +19,9 @@
 //! 5.8 GiB more RSS on these drivers), last, after the peak RSS of the budgeted cases is
 //! recorded; `--resident-only` skips the budgeted cases.
 
+mod common;
+use common::{flag, num};
+
 use std::io::Write;
 use std::sync::Arc;
 use std::time::Instant;
@@ -38,15 +41,6 @@ fn rss_mib() -> (f64, f64) {
             .map_or(f64::NAN, |b| b as f64 / (1u64 << 20) as f64)
     };
     (field("VmRSS"), field("VmHWM"))
-}
-
-fn arg(name: &str, default: u64) -> u64 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
 }
 
 /// Writes the volume slice by slice (no full copy in memory): zero, with balls of value 200
@@ -181,11 +175,11 @@ fn bench(
 }
 
 fn main() -> volslice::Result<()> {
-    let n = arg("--n", 1024) as usize;
-    let budget = arg("--budget-mib", 512) << 20;
-    let frames = arg("--frames", 2);
-    let size = arg("--size", 512) as u32;
-    let resident = std::env::args().any(|a| a == "--resident");
+    let n = num("--n", 1024) as usize;
+    let budget = num("--budget-mib", 512) << 20;
+    let frames = num("--frames", 2);
+    let size = num("--size", 512) as u32;
+    let resident = flag("--resident");
     let path = std::env::temp_dir().join(format!("volslice_bricking_bench_{n}.raw"));
     if std::fs::metadata(&path).map(|m| m.len()).ok() != Some((n * n * n) as u64) {
         let t0 = Instant::now();
@@ -216,7 +210,7 @@ fn main() -> volslice::Result<()> {
         brick_size: None,
         memory_budget: Some(budget),
     };
-    let budgeted = !std::env::args().any(|a| a == "--resident-only");
+    let budgeted = !flag("--resident-only");
     for (name, dense) in [("sparse", false), ("dense", true)]
         .into_iter()
         .filter(|_| budgeted)

@@ -8,29 +8,15 @@
 //! ```
 //! `examples/lod.rs` writes a store larger than memory to use here.
 
+mod common;
+use common::{num, value};
+
 use std::time::{Duration, Instant};
 
 use volslice::io::lod::{LevelOfDetail, LodStore};
 use volslice::io::ZarrSelection;
 use volslice::scene::camera::Projection;
 use volslice::Camera;
-
-fn arg(name: &str) -> Option<String> {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1).cloned())
-}
-
-fn num<T: std::str::FromStr>(name: &str, default: T) -> T {
-    match arg(name) {
-        Some(v) => v.parse().unwrap_or_else(|_| {
-            eprintln!("{name} {v:?}: not a number");
-            std::process::exit(2)
-        }),
-        None => default,
-    }
-}
 
 fn median(mut v: Vec<Duration>) -> Duration {
     v.sort();
@@ -42,7 +28,7 @@ fn main() -> volslice::Result<()> {
         eprintln!("usage: chunk_cache STORE.ome.zarr [--size WxH] [--zoom Z] [--cache-mib M] [--views N] [--step DEG]");
         std::process::exit(2);
     };
-    let size = arg("--size").unwrap_or_else(|| "800x520".into());
+    let size = value("--size").unwrap_or_else(|| "800x520".into());
     let Some((w, h)) = size
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))

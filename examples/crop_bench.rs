@@ -10,18 +10,12 @@
 //! `--frames` frames after a warm-up, the GPU memory each frame's renderer held, and the
 //! speed-ups; and checks that the cropped image equals the region rendered alone.
 
+mod common;
+use common::num;
+
 use volslice::scene::clip::ClipPlane;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Renderer, Scene, VoxelBox};
-
-fn arg(name: &str, default: u32) -> u32 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// Median frame time (ms), GPU memory (bytes) and the last image.
 fn time(
@@ -50,9 +44,9 @@ fn renderer(ctx: &volslice::gpu::GpuContext, name: &str) -> anyhow::Result<Box<d
 }
 
 fn main() -> anyhow::Result<()> {
-    let n = arg("--n", 256);
-    let size = arg("--size", 256);
-    let frames = arg("--frames", 7).max(1);
+    let n = num("--n", 256);
+    let size = num("--size", 256);
+    let frames = num("--frames", 7).max(1);
     let p = Phantom::Ct;
     let volume = p.volume(n)?;
     // The camera fitted to the whole volume, written out.

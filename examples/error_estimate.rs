@@ -10,23 +10,17 @@
 //! Prints one row per case (estimated, true, their ratio, the order and step correlation used) and how many cases
 //! the estimate got within 2x of the truth, listing the others.
 
+mod common;
+use common::num;
+
 use volslice::measure::estimate::{estimate_error, rms_difference};
 use volslice::methods::reference::ReferenceRenderer;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Method, Renderer, Scene};
 
-fn arg(name: &str, default: u32) -> u32 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
 fn main() -> anyhow::Result<()> {
-    let size = arg("--size", 96);
-    let n = arg("--n", 48);
+    let size = num("--size", 96);
+    let n = num("--n", 48);
     let ctx = volslice::gpu::GpuContext::new(&Default::default())?;
     println!(
         "adapter: {}",

@@ -11,17 +11,11 @@
 //! Prints, per method, the median GPU time (wall time where the adapter has no timestamps) of
 //! `--frames` frames after a warm-up, and the ratio.
 
+mod common;
+use common::num;
+
 use volslice::scene::labels::{LabelTable, VolumeKind};
 use volslice::{Camera, FrameSpec, Renderer, ScalarData, Scene, Volume};
-
-fn arg(name: &str, default: u32) -> u32 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// 12 balls on a ring and one in the middle, labels 1 ..= 13, in a background of 0.
 fn segmentation(n: u32) -> Volume {
@@ -57,9 +51,9 @@ fn renderer(ctx: &volslice::gpu::GpuContext, name: &str) -> anyhow::Result<Box<d
 }
 
 fn main() -> anyhow::Result<()> {
-    let n = arg("--n", 128);
-    let size = arg("--size", 256);
-    let frames = arg("--frames", 7).max(1);
+    let n = num("--n", 128);
+    let size = num("--size", 256);
+    let frames = num("--frames", 7).max(1);
     let scalar = segmentation(n);
     let tf = LabelTable::default_for(&scalar)?.transfer_function()?;
     let labels = scalar.clone().with_kind(VolumeKind::Labels)?;

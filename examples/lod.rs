@@ -11,6 +11,9 @@
 //! The store is kept in `--dir` and reused by a later run with the same dims; `--skip-fit`
 //! measures the crop alone.
 
+mod common;
+use common::{flag, value};
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -18,13 +21,6 @@ use std::time::Instant;
 use volslice::io::{write_ome_zarr_from, VolumeInfo, ZarrWriteOptions};
 use volslice::scene::labels::VolumeKind;
 use volslice::scene::volume::{ScalarData, ScalarType, VoxelBox};
-
-fn arg(name: &str) -> Option<String> {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1).cloned())
-}
 
 /// The synthetic field: inside a sphere of 0.45 of the shortest side, a separable smooth sum
 /// (three 1D tables) quantized to steps of 64; zero outside.
@@ -82,13 +78,13 @@ fn render(bin: &Path, store: &Path, dir: &Path, name: &str, extra: &[&str]) -> s
 }
 
 fn main() {
-    let dims: Vec<u32> = arg("--dims")
+    let dims: Vec<u32> = value("--dims")
         .unwrap_or_else(|| "4096x4096x2048".into())
         .split('x')
         .map(|s| s.parse().expect("--dims WxHxD"))
         .collect();
     let dims = [dims[0], dims[1], dims[2]];
-    let dir = PathBuf::from(arg("--dir").unwrap_or_else(|| "/tmp/volslice-lod".into()));
+    let dir = PathBuf::from(value("--dir").unwrap_or_else(|| "/tmp/volslice-lod".into()));
     std::fs::create_dir_all(&dir).unwrap();
     let store = dir.join(format!(
         "synthetic-{}x{}x{}.ome.zarr",
@@ -128,7 +124,7 @@ fn main() {
             t.elapsed().as_secs_f64()
         );
     }
-    let skip_fit = std::env::args().any(|a| a == "--skip-fit");
+    let skip_fit = flag("--skip-fit");
     if !skip_fit {
         println!("| method | level read | voxel on screen | window MiB | peak RSS MiB | first frame ms | warm frame ms (wall, median of 3) |");
         println!("|---|---|---|---|---|---|---|");

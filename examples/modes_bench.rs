@@ -11,21 +11,15 @@
 //! Prints, per mode, the median GPU time (wall time where the adapter has no timestamps) of
 //! `--frames` frames after a warm-up, with skipping on and off, and their ratio.
 
+mod common;
+use common::num;
+
 use std::sync::Arc;
 
 use volslice::methods::raycast::{RaycastOptions, RaycastRenderer};
 use volslice::scene::mode::{Isosurface, RenderMode};
 use volslice::scene::volume::ScalarData;
 use volslice::{Camera, FrameSpec, Renderer, Scene, TransferFunction, Volume};
-
-fn arg(name: &str, default: u32) -> u32 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// A small deterministic generator (xorshift), so that every run draws the same tubes.
 struct Rng(u64);
@@ -77,9 +71,9 @@ fn vessels(n: u32) -> Volume {
 }
 
 fn main() -> anyhow::Result<()> {
-    let n = arg("--n", 128);
-    let size = arg("--size", 256);
-    let frames = arg("--frames", 7).max(1);
+    let n = num("--n", 128);
+    let size = num("--size", 256);
+    let frames = num("--frames", 7).max(1);
     let volume = Arc::new(vessels(n));
     let tf = TransferFunction::ramp(0.0, 255.0, 1.0)?;
     let ctx = volslice::gpu::GpuContext::new(&Default::default())?;

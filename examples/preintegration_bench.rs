@@ -8,6 +8,9 @@
 //!     [--light]
 //! ```
 
+mod common;
+use common::{num, value};
+
 use std::sync::Arc;
 
 use volslice::gpu::{GpuContext, TargetFormat};
@@ -15,23 +18,16 @@ use volslice::measure::sweep;
 use volslice::scene::phantom::Phantom;
 use volslice::{FrameSpec, Method, Scene};
 
-fn arg(name: &str) -> Option<String> {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1).cloned())
-}
-
 fn main() -> volslice::Result<()> {
-    let n: u32 = arg("--phantom-size").map_or(256, |s| s.parse().expect("a size"));
-    let fine: f64 = arg("--fine").map_or(0.05, |s| s.parse().expect("a step"));
-    let es: u32 = arg("--error-size").map_or(128, |s| s.parse().expect("a size"));
-    let ts: u32 = arg("--size").map_or(512, |s| s.parse().expect("a size"));
-    let which = arg("--scene").unwrap_or_else(|| "both".into());
+    let n: u32 = num("--phantom-size", 256);
+    let fine: f64 = num("--fine", 0.05);
+    let es: u32 = num("--error-size", 128);
+    let ts: u32 = num("--size", 512);
+    let which = value("--scene").unwrap_or_else(|| "both".into());
     let light = std::env::args()
         .any(|a| a == "--light")
         .then(volslice::Light::default);
-    let methods: Vec<Method> = arg("--methods")
+    let methods: Vec<Method> = value("--methods")
         .unwrap_or_else(|| "raycast,view,axis".into())
         .split(',')
         .map(|m| m.parse().expect("a method"))

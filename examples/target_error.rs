@@ -19,6 +19,9 @@
 //! the totals; times are wall medians of 3 frames after a warm-up on this machine's adapter.
 //! The cost model is calibrated (or read from the cache) first, and its cost printed.
 
+mod common;
+use common::{flag, num};
+
 use std::time::Instant;
 
 use volslice::gpu::GpuContext;
@@ -29,15 +32,6 @@ use volslice::quality::{termination_for, Chooser, CostModel, CLASSIFICATIONS, ME
 use volslice::scene::classification::ClassificationDecision;
 use volslice::scene::phantom::Phantom;
 use volslice::{Camera, FrameSpec, Image, Method, Renderer, Scene};
-
-fn arg(name: &str, default: u32) -> u32 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// The steps of the exhaustive sweep, in voxels: 2^(k/2) from 4 down to 1/16.
 fn sweep_steps() -> Vec<f64> {
@@ -61,9 +55,9 @@ fn timed(r: &mut dyn Renderer, scene: &Scene, spec: &FrameSpec) -> anyhow::Resul
 }
 
 fn main() -> anyhow::Result<()> {
-    let size = arg("--size", 160);
-    let n = arg("--n", 64);
-    let quick = std::env::args().any(|a| a == "--quick");
+    let size = num("--size", 160);
+    let n = num("--n", 64);
+    let quick = flag("--quick");
     let ctx = GpuContext::new(&Default::default())?;
     println!(
         "adapter: {}",
