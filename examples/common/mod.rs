@@ -6,7 +6,7 @@
 use std::str::FromStr;
 
 /// The value after `name`, if `name` is given.
-pub fn value(name: &str) -> Option<String> {
+pub(crate) fn value(name: &str) -> Option<String> {
     let args: Vec<String> = std::env::args().collect();
     args.iter()
         .position(|a| a == name)
@@ -15,7 +15,7 @@ pub fn value(name: &str) -> Option<String> {
 
 /// The value after `name` parsed, or `default` where `name` is not given; a value that does
 /// not parse (or is missing) exits with status 2 and a message.
-pub fn num<T: FromStr>(name: &str, default: T) -> T {
+pub(crate) fn num<T: FromStr>(name: &str, default: T) -> T {
     let given = std::env::args().any(|a| a == name);
     match value(name) {
         Some(v) => v.parse().unwrap_or_else(|_| {
@@ -31,6 +31,6 @@ pub fn num<T: FromStr>(name: &str, default: T) -> T {
 }
 
 /// Whether `name` is given.
-pub fn flag(name: &str) -> bool {
+pub(crate) fn flag(name: &str) -> bool {
     std::env::args().any(|a| a == name)
 }
