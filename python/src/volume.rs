@@ -1,6 +1,6 @@
 //! `volslice.Volume`: a volume from a NumPy array or a file, and the phantoms.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 use numpy::ndarray::{Array3, ShapeBuilder};
@@ -19,7 +19,7 @@ use crate::transfer::PyTransferFunction;
 
 /// A scalar volume (or a label map) on a regular grid, indexed `[x, y, z]`.
 ///
-/// `Volume(array, spacing=None, affine=None, kind="scalar")`:
+/// `Volume(array, spacing=None, affine=None, kind="scalar", labels_table=None)`:
 ///
 /// - `array`: a 3D NumPy array indexed `[x, y, z]` (nibabel's order: `img.dataobj[i, j, k]`),
 ///   C- or F-ordered or strided. volslice stores x fastest, which is the F-ordered layout of an
@@ -40,6 +40,9 @@ use crate::transfer::PyTransferFunction;
 /// - `kind`: `"scalar"`, `"labels"` (a segmentation: sampled by the winning label, coloured by
 ///   a table), or `"auto"` (labels where the samples unmistakably are a label map, as
 ///   `volslice render --labels auto`).
+/// - `labels_table`: a label map's table, a CSV (`value,name,r,g,b,a[,visible]` per line,
+///   linear RGB and opacity in [0, 1]) or JSON file, as `--labels-table` takes; labels it
+///   leaves out are transparent. Refused for a volume not taken for a label map.
 #[pyclass(module = "volslice", name = "Volume", frozen)]
 pub struct PyVolume {
     pub inner: Arc<Volume>,
@@ -73,21 +76,40 @@ impl PyVolume {
 }
 
 /// `volume` read as `kind` says, and the transfer function that goes with it (the label
-/// table's for a label map, else `scalar_tf`): what `volslice render --labels KIND` does.
+/// table's for a label map, else `scalar_tf`): what `volslice render --labels KIND
+/// [--labels-table FILE]` does. `table` (`labels_table=`: CSV or JSON, the formats of
+/// `--labels-table`) replaces the file's own table and the default; it applies to a label
+/// map only, so with `kind="scalar"`, or `"auto"` on a volume not taken for one, it is refused.
 pub fn with_kind(
     volume: Volume,
     kind: &str,
     segments: Option<LabelTable>,
+    table: Option<&Path>,
     scalar_tf: Option<TransferFunction>,
 ) -> PyResult<(Volume, Option<TransferFunction>)> {
-    let table = match kind {
-        "scalar" => None,
-        "labels" => Some(match segments {
+    let from_file = |path: &Path| LabelTable::from_file(path).py();
+    let table = match (kind, table) {
+        ("scalar", None) => None,
+        ("labels", None) => Some(match segments {
             Some(t) => t,
             None => LabelTable::default_for(&volume).py()?,
         }),
-        "auto" => auto_table(&volume, segments).py()?,
-        other => {
+        ("auto", None) => auto_table(&volume, segments).py()?,
+        ("labels", Some(path)) => Some(from_file(path)?),
+        ("auto", Some(path)) if auto_table(&volume, segments).py()?.is_some() => {
+            Some(from_file(path)?)
+        }
+        ("scalar" | "auto", Some(path)) => {
+            return Err(param(
+                "labels_table",
+                format!(
+                    "{} applies to a label map, and this volume is not taken for one \
+                     (kind=\"labels\")",
+                    path.display()
+                ),
+            ))
+        }
+        (other, _) => {
             return Err(param(
                 "kind",
                 format!("{other:?}: use \"scalar\", \"labels\" or \"auto\""),
@@ -267,13 +289,14 @@ fn kind_name(v: &Volume) -> &'static str {
 #[pymethods]
 impl PyVolume {
     #[new]
-    #[pyo3(signature = (array, spacing=None, affine=None, kind="scalar"))]
+    #[pyo3(signature = (array, spacing=None, affine=None, kind="scalar", labels_table=None))]
     fn py_new(
         py: Python<'_>,
         array: &Bound<'_, PyAny>,
         spacing: Option<[f64; 3]>,
         affine: Option<[[f64; 4]; 4]>,
         kind: &str,
+        labels_table: Option<PathBuf>,
     ) -> PyResult<PyVolume> {
         let (spacing, orientation) = geometry(spacing, affine)?;
         let (dims, data) = scalar_data(py, array)?;
@@ -281,7 +304,7 @@ impl PyVolume {
         if let Some(o) = orientation {
             v = v.with_orientation(o);
         }
-        let (v, tf) = with_kind(v, kind, None, None)?;
+        let (v, tf) = with_kind(v, kind, None, labels_table.as_deref(), None)?;
         Ok(PyVolume::new(v, tf))
     }
 
@@ -434,9 +457,10 @@ impl PyVolume {
 /// "DIMS:TYPE:SPACING[:ENDIAN]"` (e.g. `"256x256x128:u16:1x1x2:little"`), as `volslice render
 /// --volume` reads it. `series` picks a DICOM series of a folder (its index from 1, or its
 /// SeriesInstanceUID; default the largest). `kind="auto"` takes the volume for a label map
-/// as `--labels auto` does (a `.seg.nrrd`'s segments name its table).
+/// as `--labels auto` does (a `.seg.nrrd`'s segments name its table); `labels_table` (CSV or
+/// JSON, as `--labels-table`) replaces that table or the default one.
 #[pyfunction]
-#[pyo3(signature = (path, kind="auto", raw=None, series=None, level=None, time=None, channel=None))]
+#[pyo3(signature = (path, kind="auto", raw=None, series=None, level=None, time=None, channel=None, labels_table=None))]
 #[allow(clippy::too_many_arguments, reason = "Python keywords")]
 pub fn read(
     py: Python<'_>,
@@ -447,6 +471,7 @@ pub fn read(
     level: Option<usize>,
     time: Option<u64>,
     channel: Option<u64>,
+    labels_table: Option<PathBuf>,
 ) -> PyResult<PyVolume> {
     let v = match (level, time, channel) {
         (None, None, None) => py
@@ -463,7 +488,7 @@ pub fn read(
         }
     };
     let segments = volslice::io::read_segment_table(&path).py()?;
-    let (v, tf) = with_kind(v, kind, segments, None)?;
+    let (v, tf) = with_kind(v, kind, segments, labels_table.as_deref(), None)?;
     Ok(PyVolume::new(v, tf))
 }
 
@@ -517,7 +542,7 @@ pub fn read_for_view(
             volslice::io::lod::read_ome_zarr_for_view(&path, selection, &camera, size, crop, lod)
         })
         .py()?;
-    let (v, tf) = with_kind(read.volume, kind, None, Some(read.default_tf))?;
+    let (v, tf) = with_kind(read.volume, kind, None, None, Some(read.default_tf))?;
     let mut volume = PyVolume::new(v, tf);
     volume.view = Some(read.plan);
     Ok(volume)
@@ -534,6 +559,6 @@ pub fn phantom(py: Python<'_>, name: &str, size: u32) -> PyResult<PyVolume> {
         return Err(param("size", format!("{size} must be in 2..=1024")));
     }
     let v = py.detach(|| p.volume(size)).py()?;
-    let (v, tf) = with_kind(v, "auto", None, Some(p.transfer_function()))?;
+    let (v, tf) = with_kind(v, "auto", None, None, Some(p.transfer_function()))?;
     Ok(PyVolume::new(v, tf))
 }

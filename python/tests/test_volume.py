@@ -121,6 +121,39 @@ def test_labels_kind():
         volslice.Volume(a + np.float32(0.5), kind="labels")
 
 
+def test_labels_table(tmp_path):
+    """labels_table= colours a label map as --labels-table does: label 1 pure red, label 2 left
+    out (transparent); the same from read() of the file; refused for a scalar volume."""
+    a = np.zeros(SHAPE, np.uint8)
+    a[4:12, 3:9, 2:6] = 1
+    a[12:18, 3:9, 2:6] = 2
+    table = tmp_path / "labels.csv"
+    table.write_text("value,name,r,g,b,a\n1,red,1,0,0,0.8\n")
+    v = volslice.Volume(a, kind="labels", labels_table=table)
+    assert v.kind == "labels"
+    img = frame(v)
+    assert img[..., 0].max() > 0.5
+    assert img[..., 1].max() == 0 and img[..., 2].max() == 0
+    # Label 2 is left out: only label 1's half of the volume's width is coloured.
+    default = frame(volslice.Volume(a, kind="labels"))
+    assert (img[..., 3] > 0).sum() < (default[..., 3] > 0).sum()
+    assert np.array_equal(bits(img), bits(frame(volslice.Volume(a, kind="auto",
+                                                                labels_table=table))))
+    path = tmp_path / "labels.nii"
+    write_nifti(path, a)
+    assert np.array_equal(bits(img), bits(frame(volslice.read(path, labels_table=table))))
+    with pytest.raises(ValueError, match="applies to a label map"):
+        volslice.Volume(field(np.float32), kind="auto", labels_table=table)
+    with pytest.raises(ValueError, match="applies to a label map"):
+        volslice.Volume(a, kind="scalar", labels_table=table)
+    with pytest.raises(OSError):
+        volslice.Volume(a, kind="labels", labels_table=tmp_path / "missing.csv")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("1,red,1,0\n")
+    with pytest.raises(ValueError, match="4 fields"):
+        volslice.Volume(a, kind="labels", labels_table=bad)
+
+
 def test_nibabel_example_from_the_readme(tmp_path):
     """The README's nibabel recipe: the array and affine nibabel gives equal volslice.read."""
     nib = pytest.importorskip("nibabel")

@@ -35,6 +35,7 @@ class Volume:
         spacing: Optional[Tuple[float, float, float]] = None,
         affine: Optional[npt.ArrayLike] = None,
         kind: Kind = "scalar",
+        labels_table: Optional[PathLike] = None,
     ) -> None: ...
     @property
     def lod(self) -> Optional[dict[str, Any]]: ...
@@ -174,6 +175,7 @@ def read(
     level: Optional[int] = None,
     time: Optional[int] = None,
     channel: Optional[int] = None,
+    labels_table: Optional[PathLike] = None,
 ) -> Volume: ...
 def read_for_view(
     path: PathLike,
