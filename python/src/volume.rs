@@ -7,7 +7,7 @@ use numpy::ndarray::{Array3, ShapeBuilder};
 use numpy::{Element, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyMemoryError, PyTypeError};
 use pyo3::prelude::*;
-use volslice::scene::labels::{auto_table, LabelTable, VolumeKind};
+use volslice::scene::labels::{table_for, LabelTable, LabelsChoice, VolumeKind};
 use volslice::scene::orientation::Orientation;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::transfer::presets;
@@ -87,35 +87,18 @@ pub fn with_kind(
     table: Option<&Path>,
     scalar_tf: Option<TransferFunction>,
 ) -> PyResult<(Volume, Option<TransferFunction>)> {
-    let from_file = |path: &Path| LabelTable::from_file(path).py();
-    let table = match (kind, table) {
-        ("scalar", None) => None,
-        ("labels", None) => Some(match segments {
-            Some(t) => t,
-            None => LabelTable::default_for(&volume).py()?,
-        }),
-        ("auto", None) => auto_table(&volume, segments).py()?,
-        ("labels", Some(path)) => Some(from_file(path)?),
-        ("auto", Some(path)) if auto_table(&volume, segments).py()?.is_some() => {
-            Some(from_file(path)?)
-        }
-        ("scalar" | "auto", Some(path)) => {
-            return Err(param(
-                "labels_table",
-                format!(
-                    "{} applies to a label map, and this volume is not taken for one \
-                     (kind=\"labels\")",
-                    path.display()
-                ),
-            ))
-        }
-        (other, _) => {
+    let choice = match kind {
+        "scalar" => LabelsChoice::Off,
+        "labels" => LabelsChoice::On,
+        "auto" => LabelsChoice::Auto,
+        other => {
             return Err(param(
                 "kind",
                 format!("{other:?}: use \"scalar\", \"labels\" or \"auto\""),
             ))
         }
     };
+    let table = table_for(&volume, choice, segments, table).py()?;
     match table {
         Some(t) => {
             let tf = t.transfer_function().py()?;

@@ -233,6 +233,51 @@ pub fn auto_table(volume: &Volume, segments: Option<LabelTable>) -> Result<Optio
     }
 }
 
+/// Whether a volume is taken for a label map: `--labels auto|on|off`, Python's
+/// `kind="auto"|"labels"|"scalar"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LabelsChoice {
+    /// A label map where [`auto_table`] takes it for one.
+    Auto,
+    /// Always a label map.
+    On,
+    /// Never a label map.
+    Off,
+}
+
+/// The table `volume` is coloured by as `choice` says, or `None` for a scalar volume: the
+/// file `table_file` (`--labels-table`, [`LabelTable::from_file`]) where given, else the
+/// segmentation's own `segments`, else [`LabelTable::default_for`]; `Auto` takes the volume
+/// for a label map as [`auto_table`] does. A table file for a volume not taken for a label
+/// map (`Off`, or `Auto` on one [`auto_table`] leaves scalar) is refused.
+pub fn table_for(
+    volume: &Volume,
+    choice: LabelsChoice,
+    segments: Option<LabelTable>,
+    table_file: Option<&Path>,
+) -> Result<Option<LabelTable>> {
+    match (choice, table_file) {
+        (LabelsChoice::Off, None) => Ok(None),
+        (LabelsChoice::Auto, None) => auto_table(volume, segments),
+        (LabelsChoice::On, None) => match segments {
+            Some(table) => Ok(Some(table)),
+            None => LabelTable::default_for(volume).map(Some),
+        },
+        (LabelsChoice::Auto, Some(path)) if auto_table(volume, segments)?.is_some() => {
+            LabelTable::from_file(path).map(Some)
+        }
+        (LabelsChoice::On, Some(path)) => LabelTable::from_file(path).map(Some),
+        (_, Some(path)) => Err(Error::param(
+            "labels-table",
+            format!(
+                "{} applies to a label map, and this volume is not taken for one (`--labels \
+                 on`, Python's `kind=\"labels\"`, takes it for one)",
+                path.display()
+            ),
+        )),
+    }
+}
+
 /// One label of a [`LabelTable`].
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LabelEntry {
@@ -656,6 +701,51 @@ mod tests {
             std::fs::write(&csv, bad).unwrap();
             let e = LabelTable::from_file(&csv).unwrap_err().to_string();
             assert!(e.contains("labels-table"), "{bad}: {e}");
+        }
+    }
+
+    /// `--labels` and a table file: the file where the volume is taken for a label map, the
+    /// default or nothing without one, and a file for a scalar volume refused by name.
+    #[test]
+    fn table_for_follows_the_choice_and_the_file() {
+        let v = two_labels();
+        let scalar = Volume::new(
+            [8, 2, 2],
+            [1.0; 3],
+            ScalarData::F32((0..32).map(|i| i as f32 * 0.37).collect()),
+        )
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("t.csv");
+        std::fs::write(&file, "1,one,1,0,0,1\n").unwrap();
+        let from_file = LabelTable::from_file(&file).unwrap();
+        let default = LabelTable::default_for(&v).unwrap();
+        let f = Some(file.as_path());
+        assert_eq!(table_for(&v, LabelsChoice::Off, None, None).unwrap(), None);
+        assert_eq!(
+            table_for(&v, LabelsChoice::Auto, None, None).unwrap(),
+            Some(default.clone())
+        );
+        assert_eq!(
+            table_for(&v, LabelsChoice::On, None, None).unwrap(),
+            Some(default)
+        );
+        assert_eq!(
+            table_for(&scalar, LabelsChoice::Auto, None, None).unwrap(),
+            None
+        );
+        for choice in [LabelsChoice::Auto, LabelsChoice::On] {
+            assert_eq!(
+                table_for(&v, choice, None, f).unwrap(),
+                Some(from_file.clone())
+            );
+        }
+        for (vol, choice) in [(&v, LabelsChoice::Off), (&scalar, LabelsChoice::Auto)] {
+            let e = table_for(vol, choice, None, f).unwrap_err().to_string();
+            assert!(
+                e.contains("labels-table") && e.contains("applies to a label map"),
+                "{e}"
+            );
         }
     }
 

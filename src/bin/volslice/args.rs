@@ -362,30 +362,18 @@ impl SceneArgs {
         TransferFunction,
         Option<volslice::scene::labels::LabelTable>,
     )> {
-        use volslice::scene::labels::{auto_table, LabelTable, VolumeKind};
+        use volslice::scene::labels::{table_for, LabelsChoice, VolumeKind};
         // A 3D Slicer segmentation names its segments (value, name, colour) in its header.
         let segments = match &self.volume {
             Some(path) => volslice::io::read_segment_table(path)?,
             None => None,
         };
-        let table = match (self.labels, &self.labels_table) {
-            (LabelsArg::Off, None) => None,
-            // The file's table or the default, where `auto` takes the volume for a label map.
-            (LabelsArg::Auto, None) => auto_table(&volume, segments)?,
-            (LabelsArg::On, None) => Some(match segments {
-                Some(table) => table,
-                None => LabelTable::default_for(&volume)?,
-            }),
-            (LabelsArg::Auto, Some(path)) if auto_table(&volume, segments)?.is_some() => {
-                Some(LabelTable::from_file(path)?)
-            }
-            (LabelsArg::On, Some(path)) => Some(LabelTable::from_file(path)?),
-            (_, Some(path)) => bail!(
-                "--labels-table {} applies to a label map, and this volume is not taken for \
-                 one (--labels on)",
-                path.display()
-            ),
+        let choice = match self.labels {
+            LabelsArg::Auto => LabelsChoice::Auto,
+            LabelsArg::On => LabelsChoice::On,
+            LabelsArg::Off => LabelsChoice::Off,
         };
+        let table = table_for(&volume, choice, segments, self.labels_table.as_deref())?;
         match table {
             Some(table) => {
                 let tf = table.transfer_function()?;
