@@ -64,3 +64,17 @@ impl Image {
         self.pixels.iter().flatten().all(|v| v.is_finite())
     }
 }
+
+/// `front` over `back`, premultiplied: `front + (1 - front.a) * back` per channel, the same f32
+/// arithmetic as the single-process front-to-back compositing (sort-last parts compose by it:
+/// `distributed`, `methods::levels`).
+#[inline]
+pub fn over(front: [f32; 4], back: [f32; 4]) -> [f32; 4] {
+    let t = 1.0 - front[3];
+    [
+        front[0] + t * back[0],
+        front[1] + t * back[1],
+        front[2] + t * back[2],
+        front[3] + t * back[3],
+    ]
+}

@@ -37,18 +37,7 @@ pub struct CompositeStats {
     pub messages: u32,
 }
 
-/// `front` over `back`, premultiplied: `front + (1 - front.a) * back` per channel, the same f32
-/// arithmetic as the single-process front-to-back compositing.
-#[inline]
-pub fn over(front: [f32; 4], back: [f32; 4]) -> [f32; 4] {
-    let t = 1.0 - front[3];
-    [
-        front[0] + t * back[0],
-        front[1] + t * back[1],
-        front[2] + t * back[2],
-        front[3] + t * back[3],
-    ]
-}
+pub use crate::image::over;
 
 /// Composites `mine` (low side of `split`) with `theirs` (high side) into `mine`, in the order
 /// `low_in_front` gives for the split. `mine_is_low` swaps the sides.

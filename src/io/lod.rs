@@ -390,6 +390,434 @@ pub fn plan_view(
     ))
 }
 
+/// A frame drawn from several levels ([`plan_levels`]): boxes of level 0's box, each read
+/// from the coarsest level its nearest visible point allows, in front-to-back order for the
+/// view they were planned for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LevelsPlan {
+    /// The parts, front to back.
+    pub parts: Vec<LevelPart>,
+    /// Voxels per side of the bricks the parts are drawn through (`Bricking::brick_size`,
+    /// `--brick-size`): every part's faces lie on its level's bricks.
+    pub brick: u32,
+    /// Voxels of level 0 per side of the cells a part is made of: the unit the level may
+    /// change at.
+    pub cell: [u32; 3],
+    /// The store's levels.
+    pub levels: usize,
+    /// Level 0's smallest spacing (see [`ViewPlan::finest_min_spacing`]).
+    pub finest_min_spacing: f64,
+    /// The bytes of samples the parts' windows hold, together.
+    pub bytes: u64,
+    /// The one-level plan of the same view (what it replaces): its level is the finest a part
+    /// takes.
+    pub single: ViewPlan,
+}
+
+/// One part of a [`LevelsPlan`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct LevelPart {
+    /// Its level.
+    pub level: usize,
+    /// The level's dims (x, y, z).
+    pub dims: [u32; 3],
+    /// The level's spacing, placed over level 0's box.
+    pub spacing: [f64; 3],
+    /// The voxels it draws, of its level (on the level's bricks).
+    pub part: VoxelBox,
+    /// The voxels read: `part` and an apron.
+    pub window: VoxelBox,
+    /// How many pixels one of its voxels spans at its nearest visible point.
+    pub voxel_px: f64,
+    /// The bytes of samples `window` holds.
+    pub bytes: u64,
+}
+
+impl LevelsPlan {
+    /// One line for logs: the parts per level and the bytes, against the one-level read.
+    pub fn describe(&self) -> String {
+        let mut per_level = vec![0usize; self.levels];
+        for p in &self.parts {
+            per_level[p.level] += 1;
+        }
+        let counts: Vec<String> = per_level
+            .iter()
+            .enumerate()
+            .filter(|(_, &n)| n > 0)
+            .map(|(l, n)| format!("{n} of level {l}"))
+            .collect();
+        format!(
+            "{} parts ({}; bricks of {}), {:.1} MiB in all, where level {} alone would read \
+             {:.1} MiB",
+            self.parts.len(),
+            counts.join(", "),
+            self.brick,
+            self.bytes as f64 / (1u64 << 20) as f64,
+            self.single.level,
+            self.single.bytes as f64 / (1u64 << 20) as f64,
+        )
+    }
+
+    /// The plan as JSON (for `--stats`).
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "brick": self.brick,
+            "cell": self.cell,
+            "bytes": self.bytes,
+            "single": self.single.json(),
+            "parts": self.parts.iter().map(|p| serde_json::json!({
+                "level": p.level,
+                "part": {"lo": p.part.lo, "hi": p.part.hi},
+                "window": {"lo": p.window.lo, "hi": p.window.hi},
+                "voxel_px": p.voxel_px,
+                "bytes": p.bytes,
+            })).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// When a still view is drawn as parts from several levels ([`plan_levels`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MixLevels {
+    /// Where one level for the whole view does not fit the CPU memory budget at the detail
+    /// the nearest visible point needs (so that [`plan_view`] took a coarser level): the parts
+    /// keep that detail near the eye within the budget. Elsewhere one level, which draws in
+    /// one pass (a frame of parts draws each part through its bricks: measured 7x to 37x
+    /// slower per frame on lavapipe, docs/RESULTS.md).
+    #[default]
+    Auto,
+    /// Wherever the view's parts take more than one level.
+    Always,
+    /// One level for the whole view.
+    Never,
+}
+
+impl std::str::FromStr for MixLevels {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<MixLevels> {
+        match s {
+            "auto" => Ok(MixLevels::Auto),
+            "mixed" => Ok(MixLevels::Always),
+            "one" => Ok(MixLevels::Never),
+            _ => Err(Error::param(
+                "lod-levels",
+                format!("{s:?}; use auto, mixed or one"),
+            )),
+        }
+    }
+}
+
+/// How a frame of parts is cut ([`plan_levels`]).
+#[derive(Clone, Copy)]
+pub struct PartOptions<'a> {
+    /// When to cut one.
+    pub mix: MixLevels,
+    /// Voxels per side of the bricks the parts are drawn through (`None`: chosen for the
+    /// store; a renderer's `Bricking::brick_size` must then be it).
+    pub brick: Option<u32>,
+    /// The apron a part of a level of this spacing is read with (what the method's samples,
+    /// gradients and slabs reach: `methods::levels::part_apron`).
+    pub apron: &'a dyn Fn([f64; 3]) -> [u32; 3],
+}
+
+/// The brick size parts are drawn through when the caller names none: 32 voxels, or 16 or 8
+/// for volumes under 512 or 256 voxels along their longest axis (so that a small volume still
+/// has cells to change level at).
+fn default_part_brick(d0: [u32; 3]) -> u32 {
+    let longest = d0.into_iter().max().unwrap_or(1);
+    [32, 16]
+        .into_iter()
+        .find(|&b| longest >= 16 * b)
+        .unwrap_or(8)
+}
+
+/// Per level, its factor along each axis against level 0 (`d0 = factor * d`), for the levels
+/// from 0 on whose factors are exact and each a multiple of the previous level's: the levels
+/// whose voxel boundaries lie on level 0's (a pyramid of power-of-two dims has them all).
+fn exact_factors(levels: &[[u32; 3]]) -> Vec<[u32; 3]> {
+    let d0 = levels[0];
+    let mut out = vec![[1u32; 3]];
+    for d in &levels[1..] {
+        let prev = out[out.len() - 1];
+        let f = [0, 1, 2].map(|a| d0[a] / d[a].max(1));
+        let exact = (0..3).all(|a| d[a] > 0 && f[a] * d[a] == d0[a] && f[a] % prev[a] == 0);
+        if !exact {
+            break;
+        }
+        out.push(f);
+    }
+    out
+}
+
+/// The plane across a box of cells (`lo..hi`) that a frame of parts gains most by: the one
+/// whose two sides, each drawn at the finest level one of its visible cells takes (`cost`:
+/// those cells' voxels at it), hold the fewest voxels together, where that is at most seven
+/// eighths of the box's as one part (each part costs a pass over the image: a cut must pay
+/// for it). The axis and the plane (a cell index), or `None`: the box is one part.
+fn best_cut(
+    lo: [u32; 3],
+    hi: [u32; 3],
+    cost: &dyn Fn([u32; 3], [u32; 3]) -> Option<f64>,
+) -> Option<(usize, u32)> {
+    let whole = cost(lo, hi)?;
+    let mut best: Option<(f64, usize, u32)> = None;
+    for axis in 0..3 {
+        for mid in lo[axis] + 1..hi[axis] {
+            let (mut low_hi, mut high_lo) = (hi, lo);
+            low_hi[axis] = mid;
+            high_lo[axis] = mid;
+            let c = cost(lo, low_hi).unwrap_or(0.0) + cost(high_lo, hi).unwrap_or(0.0);
+            if best.is_none_or(|(b, _, _)| c < b) {
+                best = Some((c, axis, mid));
+            }
+        }
+    }
+    best.filter(|&(c, _, _)| c <= 0.875 * whole)
+        .map(|(_, axis, mid)| (axis, mid))
+}
+
+/// Plans a frame of parts from several levels ([`LevelsPlan`]) for a still view of the
+/// whole store (no crop), or says that one level serves (`Ok(None)`): where
+/// [`PartOptions::mix`] does not ask for parts ([`MixLevels`]); under parallel projection,
+/// where every voxel spans the same pixels, so one level is what every part would take; and
+/// where the view's parts all take one level or hold more bytes than the budget. Then
+/// [`plan_view`] reads the view.
+///
+/// **The cells.** Level 0's box is cut into cells of `brick * f` voxels of level 0, `f` the
+/// factor of the coarsest level a part may take: the coarsest whose voxel boundaries lie on
+/// level 0's and that leaves at least four cells along the longest axis. Every level up to it
+/// has bricks whose faces lie on the cells'. Each cell the view sees (the box and the view's
+/// side planes bound a polytope, as in [`plan_view`]) takes the coarsest level whose voxels
+/// project to at most [`LevelOfDetail::max_voxel_px`] pixels at the cell's nearest visible
+/// point, never finer than the level the nearest visible point of the whole view needs
+/// (what [`plan_view`] takes where the budget allows).
+///
+/// **The parts.** A box of cells whose visible cells take several levels is cut in two by the
+/// plane that leaves the fewest voxels to read when each side takes the finest level one of
+/// its cells takes, where that saves at least an eighth (each part costs a pass over the
+/// image); a box that is not cut is a part at the finest level its cells take (its invisible
+/// cells dropped, and it shrunk to the bricks its level's visible voxels lie in). The cut is a tree, so its leaves
+/// are listed front to back (at each cut, the side holding the eye under perspective, the
+/// side the view starts from under parallel projection). A part is read with `apron(spacing)`
+/// voxels around it (what the method's samples, gradients and slabs reach at its level's
+/// spacing), within the level.
+pub fn plan_levels(
+    levels: &[[u32; 3]],
+    spacing0: [f64; 3],
+    sample_bytes: u64,
+    frame: &CameraFrame,
+    lod: LevelOfDetail,
+    parts: &PartOptions<'_>,
+) -> Result<Option<LevelsPlan>> {
+    let PartOptions { mix, brick, apron } = *parts;
+    let single = plan_view(levels, spacing0, sample_bytes, frame, None, lod)?;
+    if brick == Some(0) {
+        return Err(Error::param("brick-size", "0 voxels; use 1 or more"));
+    }
+    let over_budget = single.over_budget.is_some();
+    if mix == MixLevels::Never
+        || (mix == MixLevels::Auto && !over_budget)
+        || !frame.perspective
+        || !lod.view_window
+        || lod.max_voxel_px == 0.0
+    {
+        return Ok(None);
+    }
+    // The level the nearest visible point needs, whatever the budget: the finest a part takes.
+    let unbounded = LevelOfDetail {
+        cpu_budget: u64::MAX,
+        ..lod
+    };
+    let finest_needed = plan_view(levels, spacing0, sample_bytes, frame, None, unbounded)?.level;
+    let d0 = levels[0];
+    let brick = brick.unwrap_or_else(|| default_part_brick(d0));
+    let factors = exact_factors(levels);
+    let longest = (0..3).max_by_key(|&a| d0[a]).unwrap_or(0);
+    // The coarsest level a part may take: at least four cells along the longest axis.
+    let Some(coarsest) = (1..factors.len())
+        .rev()
+        .find(|&l| d0[longest].div_ceil(brick.saturating_mul(factors[l][longest])) >= 4)
+    else {
+        return Ok(None);
+    };
+    if coarsest <= finest_needed {
+        return Ok(None);
+    }
+    let cell = factors[coarsest].map(|f| brick.saturating_mul(f));
+    let counts = [0, 1, 2].map(|a| d0[a].div_ceil(cell[a]));
+    let s0 = DVec3::from_array(spacing0);
+    let extent = DVec3::from_array(d0.map(f64::from)) * s0;
+    let box_min = -0.5 * extent;
+    let per_depth = 2.0 * frame.half_height / f64::from(frame.height);
+    // A box of level 0's voxels in the box frame.
+    let world = |lo: [u32; 3], hi: [u32; 3]| {
+        (
+            box_min + DVec3::from_array(lo.map(f64::from)) * s0,
+            box_min + DVec3::from_array(hi.map(f64::from)) * s0,
+        )
+    };
+    let cell_box = |c: [u32; 3]| -> ([u32; 3], [u32; 3]) {
+        (
+            [0, 1, 2].map(|a| c[a] * cell[a]),
+            [0, 1, 2].map(|a| ((c[a] + 1) * cell[a]).min(d0[a])),
+        )
+    };
+    let spacing_of = |l: usize| -> DVec3 { extent / DVec3::from_array(levels[l].map(f64::from)) };
+    // The level each visible cell takes (None: unseen), x fastest.
+    let n = counts.iter().map(|&c| c as usize).product::<usize>();
+    let mut wanted: Vec<Option<usize>> = Vec::with_capacity(n);
+    for z in 0..counts[2] {
+        for y in 0..counts[1] {
+            for x in 0..counts[0] {
+                let (lo, hi) = cell_box([x, y, z]);
+                let (wlo, whi) = world(lo, hi);
+                let vertices = visible_vertices(frame, wlo, whi);
+                let depth = vertices
+                    .iter()
+                    .map(|v| (*v - frame.eye).dot(frame.forward))
+                    .fold(f64::INFINITY, f64::min);
+                wanted.push((!vertices.is_empty()).then(|| {
+                    let pixel = per_depth * depth.max(frame.near);
+                    (finest_needed..=coarsest)
+                        .rev()
+                        .find(|&l| spacing_of(l).max_element() / pixel <= lod.max_voxel_px)
+                        .unwrap_or(finest_needed)
+                }));
+            }
+        }
+    }
+    let at = |c: [u32; 3]| {
+        wanted[c[0] as usize
+            + counts[0] as usize * (c[1] as usize + counts[1] as usize * c[2] as usize)]
+    };
+    // A box of cells drawn as one part: the voxels of its visible cells at the finest level
+    // one of them takes (None: none visible).
+    let wanted_cost = |lo: [u32; 3], hi: [u32; 3]| -> Option<f64> {
+        let mut finest = usize::MAX;
+        let mut voxels = 0u64;
+        for z in lo[2]..hi[2] {
+            for y in lo[1]..hi[1] {
+                for x in lo[0]..hi[0] {
+                    if let Some(l) = at([x, y, z]) {
+                        finest = finest.min(l);
+                        let (a, b) = cell_box([x, y, z]);
+                        voxels += (0..3).map(|i| u64::from(b[i] - a[i])).product::<u64>();
+                    }
+                }
+            }
+        }
+        (finest != usize::MAX).then(|| {
+            let f = factors[finest];
+            voxels as f64 / f.iter().map(|&v| f64::from(v)).product::<f64>()
+        })
+    };
+    // The cut, depth first, the nearer side first.
+    let mut parts = Vec::new();
+    let mut stack = vec![([0u32; 3], counts)];
+    while let Some((lo, hi)) = stack.pop() {
+        let mut seen: Option<(usize, usize)> = None;
+        let (mut vlo, mut vhi) = ([u32::MAX; 3], [0u32; 3]);
+        for z in lo[2]..hi[2] {
+            for y in lo[1]..hi[1] {
+                for x in lo[0]..hi[0] {
+                    if let Some(l) = at([x, y, z]) {
+                        seen = Some(seen.map_or((l, l), |(a, b)| (a.min(l), b.max(l))));
+                        for (a, c) in [x, y, z].into_iter().enumerate() {
+                            vlo[a] = vlo[a].min(c);
+                            vhi[a] = vhi[a].max(c + 1);
+                        }
+                    }
+                }
+            }
+        }
+        let Some((finest, coarser)) = seen else {
+            continue;
+        };
+        if finest != coarser {
+            if let Some((axis, mid)) = best_cut(lo, hi, &wanted_cost) {
+                let (mut low_hi, mut high_lo) = (hi, lo);
+                low_hi[axis] = mid;
+                high_lo[axis] = mid;
+                let plane = box_min[axis] + f64::from(mid * cell[axis]) * s0[axis];
+                let low_in_front = frame.eye[axis] < plane;
+                // Popped last is drawn first: push the far side first.
+                let (near, far) = if low_in_front {
+                    ((lo, low_hi), (high_lo, hi))
+                } else {
+                    ((high_lo, hi), (lo, low_hi))
+                };
+                stack.push(far);
+                stack.push(near);
+                continue;
+            }
+        }
+        // One level: the part is the bricks of that level the view sees of these cells.
+        let level = finest;
+        let dims = levels[level];
+        let f = factors[level];
+        let s = spacing_of(level);
+        let (clo, _) = cell_box(vlo);
+        let chi = [0, 1, 2].map(|a| (vhi[a] * cell[a]).min(d0[a]));
+        let (wlo, whi) = world(clo, chi);
+        let (blo, bhi) = (
+            [0, 1, 2].map(|a| clo[a] / f[a]),
+            [0, 1, 2].map(|a| chi[a].div_ceil(f[a]).min(dims[a])),
+        );
+        let vertices = visible_vertices(frame, wlo, whi);
+        let (mut plo, mut phi) = (bhi, blo);
+        for v in &vertices {
+            for a in 0..3 {
+                let u = ((v[a] - box_min[a]) / s[a]).clamp(0.0, f64::from(dims[a]));
+                let i = (u.floor() as u32).clamp(blo[a], bhi[a] - 1);
+                plo[a] = plo[a].min(i);
+                phi[a] = phi[a].max(i + 1);
+            }
+        }
+        // Out to the level's bricks (`blo` lies on one, `bhi` too or is the level's face).
+        let part = VoxelBox {
+            lo: [0, 1, 2].map(|a| plo[a].min(bhi[a] - 1) / brick * brick),
+            hi: [0, 1, 2].map(|a| {
+                phi[a]
+                    .max(plo[a] + 1)
+                    .div_ceil(brick)
+                    .saturating_mul(brick)
+                    .min(bhi[a])
+            }),
+        };
+        let window = part.grown(apron(s.to_array()), dims);
+        let pixel = per_depth
+            * vertices
+                .iter()
+                .map(|v| (*v - frame.eye).dot(frame.forward))
+                .fold(f64::INFINITY, f64::min)
+                .max(frame.near);
+        parts.push(LevelPart {
+            level,
+            dims,
+            spacing: s.to_array(),
+            part,
+            window,
+            voxel_px: s.max_element() / pixel,
+            bytes: window.voxel_count() * sample_bytes,
+        });
+    }
+    let bytes = parts.iter().map(|p| p.bytes).sum::<u64>();
+    let one_level = parts.windows(2).all(|w| w[0].level == w[1].level);
+    if parts.len() < 2 || one_level || bytes > lod.cpu_budget {
+        return Ok(None);
+    }
+    Ok(Some(LevelsPlan {
+        parts,
+        brick,
+        cell,
+        levels: levels.len(),
+        finest_min_spacing: s0.min_element(),
+        bytes,
+        single,
+    }))
+}
+
 /// A multiscale OME-Zarr store as the planner sees it, its metadata read once: the levels'
 /// dims, level 0's spacing and the bytes per sample. Plans views ([`LodStore::plan`]) and
 /// reads their windows ([`LodStore::read`]); cheap to clone (clones share the chunk cache),
@@ -470,11 +898,7 @@ impl LodStore {
         crop: Option<VoxelBox>,
         lod: LevelOfDetail,
     ) -> Result<ViewPlan> {
-        let extent =
-            DVec3::from_array(self.levels[0].map(f64::from)) * DVec3::from_array(self.spacing0);
-        let radius = 0.5 * extent.length();
-        let camera = camera.with_view(camera.view.resolve(false));
-        let frame = camera.frame(radius, width, height)?;
+        let frame = self.frame(camera, width, height)?;
         plan_view(
             &self.levels,
             self.spacing0,
@@ -501,28 +925,117 @@ impl LodStore {
                 ),
             ));
         }
-        let selection = ZarrSelection {
-            level: plan.level,
-            ..selection
-        };
-        let window = Some(plan.window);
+        self.read_window(selection, plan.level, plan.spacing, plan.window)
+    }
+
+    /// The frame of parts from several levels a view of `width x height` pixels through
+    /// `camera` needs ([`plan_levels`]; `None` where one level serves: [`LodStore::plan`]),
+    /// cut as `parts` asks.
+    pub fn plan_levels(
+        &self,
+        camera: &Camera,
+        (width, height): (u32, u32),
+        lod: LevelOfDetail,
+        parts: &PartOptions<'_>,
+    ) -> Result<Option<LevelsPlan>> {
+        let frame = self.frame(camera, width, height)?;
+        plan_levels(
+            &self.levels,
+            self.spacing0,
+            self.sample_bytes,
+            &frame,
+            lod,
+            parts,
+        )
+        .map_err(|e| super::in_file(&self.path, e))
+    }
+
+    /// Reads one part of a [`LevelsPlan`]: its window of its level, of the time point and
+    /// channel of `selection` (its level is ignored).
+    pub fn read_part(&self, selection: ZarrSelection, part: &LevelPart) -> Result<Volume> {
+        if self.levels.get(part.level) != Some(&part.dims) {
+            return Err(Error::param(
+                "plan",
+                format!(
+                    "the part is of level {} ({:?}), not of this store's {} levels",
+                    part.level,
+                    part.dims,
+                    self.levels.len()
+                ),
+            ));
+        }
+        self.read_window(selection, part.level, part.spacing, part.window)
+    }
+
+    /// The default transfer function (`presets::for_volume`) and value range of the coarsest
+    /// level, where it is coarser than `level` and fits in `lod`'s budget beside `bytes` read
+    /// already (so that the default does not change with the view); `None` otherwise.
+    fn coarsest_default(
+        &self,
+        selection: ZarrSelection,
+        level: usize,
+        bytes: u64,
+        lod: LevelOfDetail,
+    ) -> Result<Option<(TransferFunction, (f64, f64))>> {
+        let coarsest = self.levels.len() - 1;
+        if level >= coarsest || self.level_bytes(coarsest).saturating_add(bytes) > lod.cpu_budget {
+            return Ok(None);
+        }
+        let c = super::read_ome_zarr(
+            &self.path,
+            ZarrSelection {
+                level: coarsest,
+                ..selection
+            },
+        )?;
+        Ok(Some((
+            crate::scene::transfer::presets::for_volume(&c),
+            c.value_range(),
+        )))
+    }
+
+    /// The camera fitted to level 0's box, resolved for a `width x height` image.
+    fn frame(&self, camera: &Camera, width: u32, height: u32) -> Result<CameraFrame> {
+        let extent =
+            DVec3::from_array(self.levels[0].map(f64::from)) * DVec3::from_array(self.spacing0);
+        let radius = 0.5 * extent.length();
+        let camera = camera.with_view(camera.view.resolve(false));
+        camera.frame(radius, width, height)
+    }
+
+    /// `window` of level `level` (placed over level 0's box with `spacing`).
+    fn read_window(
+        &self,
+        selection: ZarrSelection,
+        level: usize,
+        spacing: [f64; 3],
+        window: VoxelBox,
+    ) -> Result<Volume> {
+        let dims = self.levels[level];
+        let selection = ZarrSelection { level, ..selection };
         let (_, _, data) = if self.cache_bytes == 0 {
-            super::zarr::read_level_of(&self.path, &self.info, selection, window, None)?
+            super::zarr::read_level_of(&self.path, &self.info, selection, Some(window), None)?
         } else {
             let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
-            if cache.as_ref().is_none_or(|c| c.level != plan.level) {
+            if cache.as_ref().is_none_or(|c| c.level != level) {
                 // The old level's chunks go before the new level's come.
                 *cache = None;
                 *cache = Some(super::zarr::LevelCache::new(
                     &self.path,
                     &self.info,
-                    plan.level,
+                    level,
                     self.cache_bytes,
                 )?);
             }
-            super::zarr::read_level_of(&self.path, &self.info, selection, window, cache.as_ref())?
+            super::zarr::read_level_of(
+                &self.path,
+                &self.info,
+                selection,
+                Some(window),
+                cache.as_ref(),
+            )?
         };
-        super::window::window_volume(&self.path, plan.dims, plan.spacing, plan.window, data, None)
+        super::window::window_volume(&self.path, dims, spacing, window, data, None)
     }
 }
 
@@ -540,32 +1053,102 @@ pub fn read_ome_zarr_for_view(
     lod: LevelOfDetail,
 ) -> Result<ViewRead> {
     let store = LodStore::open(path)?;
-    let path = store.path();
     let plan = store.plan(camera, size, crop, lod)?;
     let volume = store.read(selection, &plan)?;
-    // The default transfer function from the coarsest level where it fits beside the window
-    // (so that it does not change with the view), with the window's range widened to it.
-    let coarsest = plan.levels - 1;
-    let (volume, default_tf) = if plan.level < coarsest
-        && store.level_bytes(coarsest).saturating_add(plan.bytes) <= lod.cpu_budget
-    {
-        let c = super::read_ome_zarr(
-            path,
-            ZarrSelection {
-                level: coarsest,
-                ..selection
-            },
-        )?;
-        let ((lo, hi), (clo, chi)) = (volume.value_range(), c.value_range());
-        let tf = crate::scene::transfer::presets::for_volume(&c);
-        (volume.with_value_range((lo.min(clo), hi.max(chi)))?, tf)
-    } else {
-        let tf = crate::scene::transfer::presets::for_volume(&volume);
-        (volume, tf)
-    };
+    let (volume, default_tf) =
+        match store.coarsest_default(selection, plan.level, plan.bytes, lod)? {
+            Some((tf, (clo, chi))) => {
+                let (lo, hi) = volume.value_range();
+                (volume.with_value_range((lo.min(clo), hi.max(chi)))?, tf)
+            }
+            None => {
+                let tf = crate::scene::transfer::presets::for_volume(&volume);
+                (volume, tf)
+            }
+        };
     Ok(ViewRead {
         volume,
         plan,
         default_tf,
     })
+}
+
+/// A view's read of a multiscale store from several levels ([`read_ome_zarr_levels_for_view`]).
+#[derive(Clone, Debug)]
+pub struct LevelsRead {
+    /// Each part's window, in the plan's order (front to back), a volume of its level's dims
+    /// holding only it; all of one value range (their union's, widened to the coarsest
+    /// level's where that was read for the default transfer function).
+    pub volumes: Vec<Arc<Volume>>,
+    /// What was chosen.
+    pub plan: LevelsPlan,
+    /// The default transfer function, as [`ViewRead::default_tf`] (of the coarsest level, or
+    /// of the nearest part).
+    pub default_tf: TransferFunction,
+}
+
+impl LevelsRead {
+    /// The parts' scenes, front to back: each part's volume drawing its part
+    /// ([`Scene::with_part`]), with `tf` (its opacities defined for level 0's voxels where it
+    /// does not say for what length, as [`ViewPlan::scene`] does). A frame of them is drawn
+    /// by `methods::levels::LevelsRenderer`.
+    pub fn scenes(&self, tf: &TransferFunction) -> Result<Vec<Scene>> {
+        let tf = match tf.opacity_unit_distance() {
+            Some(_) => tf.clone(),
+            None => tf
+                .clone()
+                .with_opacity_unit_distance(Some(self.plan.finest_min_spacing))?,
+        };
+        self.volumes
+            .iter()
+            .zip(&self.plan.parts)
+            .map(|(v, p)| Scene::new(v.clone(), tf.clone()).with_part(p.part))
+            .collect()
+    }
+}
+
+/// Reads, of the OME-Zarr store at `path` (the time point and channel of `selection`), the
+/// parts from several levels a still view of `size` pixels through `camera` needs
+/// ([`plan_levels`]), or `None` where one level serves the view ([`read_ome_zarr_for_view`]
+/// reads it), cut as `parts` asks.
+pub fn read_ome_zarr_levels_for_view(
+    path: impl AsRef<Path>,
+    selection: ZarrSelection,
+    camera: &Camera,
+    size: (u32, u32),
+    lod: LevelOfDetail,
+    parts: &PartOptions<'_>,
+) -> Result<Option<LevelsRead>> {
+    let store = LodStore::open(path)?;
+    let Some(plan) = store.plan_levels(camera, size, lod, parts)? else {
+        return Ok(None);
+    };
+    let volumes = plan
+        .parts
+        .iter()
+        .map(|p| store.read_part(selection, p))
+        .collect::<Result<Vec<_>>>()?;
+    let finest = plan.parts.iter().map(|p| p.level).min().unwrap_or(0);
+    let mut range = volumes
+        .iter()
+        .map(Volume::value_range)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
+            (lo.min(a), hi.max(b))
+        });
+    let default_tf = match store.coarsest_default(selection, finest, plan.bytes, lod)? {
+        Some((tf, (lo, hi))) => {
+            range = (range.0.min(lo), range.1.max(hi));
+            tf
+        }
+        None => crate::scene::transfer::presets::for_volume(&volumes[0]),
+    };
+    let volumes = volumes
+        .into_iter()
+        .map(|v| v.with_value_range(range).map(Arc::new))
+        .collect::<Result<_>>()?;
+    Ok(Some(LevelsRead {
+        volumes,
+        plan,
+        default_tf,
+    }))
 }

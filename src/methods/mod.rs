@@ -20,6 +20,7 @@
 
 #[cfg(feature = "gpu")]
 pub mod axis_aligned;
+pub mod levels;
 pub mod proxy;
 #[cfg(feature = "gpu")]
 pub mod raycast;

@@ -112,6 +112,33 @@ impl Scene {
         Ok(self)
     }
 
+    /// Returns the scene drawing `part` of `volume` in place of its own volume: one part of a
+    /// frame drawn from several volumes of one box (the levels of a multiscale store, each
+    /// part from its own: `methods::levels`), composited like [`Scene::with_part`]'s. Refused
+    /// where `volume`'s box is not this scene's (its corner or extent differ by more than
+    /// 1e-9 of the extent), and where [`Scene::with_part`] refuses.
+    pub fn with_part_of(mut self, volume: Arc<Volume>, part: VoxelBox) -> Result<Scene> {
+        let (a, b) = (self.volume.extent(), volume.extent());
+        let tol = 1e-9 * a.max_element();
+        if (a - b).abs().max_element() > tol
+            || (self.volume.box_min() - volume.box_min())
+                .abs()
+                .max_element()
+                > tol
+        {
+            return Err(crate::Error::param(
+                "part",
+                format!(
+                    "a volume of extent {b} is not of the scene's box (extent {a}): parts of one \
+                     frame share one box"
+                ),
+            ));
+        }
+        self.volume = volume;
+        self.part = None;
+        self.with_part(part)
+    }
+
     /// The part of the volume this scene draws (`None`: all of it); see [`Scene::with_part`].
     pub fn part(&self) -> Option<VoxelBox> {
         self.part

@@ -610,10 +610,108 @@ fn render_reads_ome_zarr_by_level_of_detail() {
     }
 }
 
+/// `render --lod-levels`: a perspective view with depth of a 3-level store is drawn as parts
+/// from two levels (`mixed`; `--stats` lists them), from one (`one`), and at the default
+/// (`auto`) with an ample budget from one; a bad value is refused by name.
+fn render_draws_parts_from_several_levels(backend: &Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let (raw, store) = (
+        dir.path().join("ball.raw"),
+        dir.path().join("ball.ome.zarr"),
+    );
+    let n = 128u32;
+    let mut bytes = Vec::with_capacity((n * n * n * 2) as usize);
+    for z in 0..n {
+        for y in 0..n {
+            for x in 0..n {
+                let p = [x, y, z].map(|v| (f64::from(v) + 0.5) / f64::from(n) - 0.5);
+                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                let v = if r < 0.45 {
+                    (20000.0 + 10000.0 * (p[0] * 20.0).sin() * (p[1] * 15.0).cos()) as u16
+                } else {
+                    0
+                };
+                bytes.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    std::fs::write(&raw, bytes).unwrap();
+    let o = volslice()
+        .arg("convert")
+        .arg(&raw)
+        .arg(&store)
+        .args([
+            "--raw",
+            "128x128x128:u16:1x1x1",
+            "--chunk",
+            "32",
+            "--levels",
+            "3",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let render = |extra: &[&str]| {
+        let stats = dir.path().join("x.json");
+        let o = volslice()
+            .args(["render", "--volume"])
+            .arg(&store)
+            .args([
+                "--projection",
+                "perspective",
+                "--fov",
+                "60",
+                "--distance",
+                "150",
+            ])
+            .args([
+                "--azimuth",
+                "30",
+                "--elevation",
+                "20",
+                "--size",
+                "64x64",
+                "--out",
+            ])
+            .arg(dir.path().join("x.png"))
+            .arg("--stats")
+            .arg(&stats)
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        let json = o.status.success().then(|| {
+            serde_json::from_slice::<serde_json::Value>(&std::fs::read(&stats).unwrap()).unwrap()
+        });
+        (json, err)
+    };
+    let (j, err) = render(&["--lod-levels", "mixed"]);
+    let j = j.unwrap_or_else(|| panic!("{err}"));
+    let parts = j["levels"]["parts"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{j}"));
+    let levels: Vec<u64> = parts.iter().map(|p| p["level"].as_u64().unwrap()).collect();
+    assert!(
+        levels.len() >= 2 && levels.contains(&0) && levels.contains(&1),
+        "{levels:?}"
+    );
+    assert!(err.contains("levels: "), "{err}");
+    assert_eq!(j["lod"]["level"], 0, "{j}");
+    for (extra, what) in [(&["--lod-levels", "one"][..], "one"), (&[][..], "auto")] {
+        let (j, err) = render(extra);
+        let j = j.unwrap_or_else(|| panic!("{what}: {err}"));
+        assert!(j["levels"].is_null(), "{what}: {j}");
+        assert_eq!(j["lod"]["level"], 0, "{what}: {j}");
+    }
+    let (j, err) = render(&["--lod-levels", "some"]);
+    assert!(j.is_none() && err.contains("--lod-levels"), "{err}");
+}
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(convert_writes_an_ome_zarr_that_renders),
         cpu!(render_reads_ome_zarr_by_level_of_detail),
+        gpu!(render_draws_parts_from_several_levels),
         gpu!(label_map_phantom_is_coloured_and_listed),
         gpu!(label_maps_are_detected_listed_and_coloured),
         cpu!(inspect_json_has_the_documented_keys),

@@ -5,11 +5,19 @@
 use crate::common::fixtures::default_gpu_methods;
 use crate::common::harness::{cpu, gpu, note, Backend, Test};
 
-use volslice::io::lod::{plan_view, read_ome_zarr_for_view, LevelOfDetail};
+use std::sync::Arc;
+
+use volslice::io::lod::{
+    plan_levels, plan_view, read_ome_zarr_for_view, read_ome_zarr_levels_for_view, LevelOfDetail,
+    MixLevels, PartOptions,
+};
 use volslice::io::{read_ome_zarr, write_ome_zarr, ZarrSelection, ZarrWriteOptions};
 use volslice::measure::metrics::compare_all;
+use volslice::methods::levels::{part_apron, part_options, LevelsRenderer};
+use volslice::methods::AllOptions;
+use volslice::methods::MethodConfig;
 use volslice::scene::phantom::Phantom;
-use volslice::{Camera, FrameSpec, Projection, Scene};
+use volslice::{Camera, FrameSpec, Method, Projection, Renderer, Scene};
 
 /// The views a window is checked at: zoomed in under parallel projection, close perspective
 /// from outside, and perspective from inside the volume (radius of the 64^3 phantom: 55.4).
@@ -262,10 +270,205 @@ fn lod_level_error_against_level_zero(b: &Backend) {
 /// See [`lod_level_error_against_level_zero`].
 const LOD_MIN_PSNR: f64 = 25.0;
 
+/// Under perspective, parts of the view take their own levels: the near part level 0, parts
+/// farther away coarser ones, fewer bytes than one level for all, the parts on their levels'
+/// bricks and disjoint; parallel projection and `--lod-error 0` take one level.
+fn lod_levels_plan_mixes_levels_by_depth() {
+    let levels = [[256, 256, 256], [128, 128, 128], [64, 64, 64], [32, 32, 32]];
+    let radius = 0.5 * (3.0f64).sqrt() * 256.0;
+    let apron = |_: [f64; 3]| [3u32; 3];
+    let mixed = PartOptions {
+        mix: MixLevels::Always,
+        brick: None,
+        apron: &apron,
+    };
+    // 60 degrees at 128 px: a pixel spans 0.0090 x depth, so level 1's voxel (2) spans at
+    // most 1 px from depth 222 on: the near face (depth 72) needs level 0 (1.54 px there),
+    // the far quarter of the box (from depth 264) takes level 1.
+    let camera = Camera::orbit(0.0, 0.0)
+        .with_perspective(60.0)
+        .with_distance(200.0);
+    let frame = camera.frame(radius, 128, 128).unwrap();
+    let plan = plan_levels(&levels, [1.0; 3], 2, &frame, budget(1 << 30), &mixed)
+        .unwrap()
+        .expect("a view with depth mixes levels");
+    note!("{}", plan.describe());
+    assert_eq!(plan.single.level, 0);
+    assert_eq!(plan.parts[0].level, 0, "the nearest part is the finest");
+    assert!(plan.parts.iter().any(|p| p.level > 0));
+    assert!(
+        plan.bytes < plan.single.bytes,
+        "{} bytes in parts, {} for level 0 alone",
+        plan.bytes,
+        plan.single.bytes
+    );
+    let in_level0 = |p: &volslice::io::lod::LevelPart| {
+        let f = 1u32 << p.level;
+        volslice::VoxelBox {
+            lo: p.part.lo.map(|v| v * f),
+            hi: p.part.hi.map(|v| v * f),
+        }
+    };
+    for (i, p) in plan.parts.iter().enumerate() {
+        for a in 0..3 {
+            assert_eq!(p.part.lo[a] % plan.brick, 0, "{:?}", p.part);
+            assert!(p.part.hi[a] % plan.brick == 0 || p.part.hi[a] == p.dims[a]);
+        }
+        assert!(p.window.contains_box(&p.part));
+        // Level 0 spans 1.54 px at the nearest point: no level is fine enough there.
+        assert!(
+            p.voxel_px <= 1.0 + 1e-9 || p.level == 0,
+            "part {i}: {} px",
+            p.voxel_px
+        );
+        for q in &plan.parts[i + 1..] {
+            let (a, b) = (in_level0(p), in_level0(q));
+            let overlap = (0..3).all(|x| a.lo[x] < b.hi[x] && b.lo[x] < a.hi[x]);
+            assert!(!overlap, "{a} and {b} overlap");
+        }
+    }
+    // Parallel projection: every voxel the same on screen, one level.
+    let ortho = Camera::orbit(0.0, 0.0).frame(radius, 128, 128).unwrap();
+    assert!(
+        plan_levels(&levels, [1.0; 3], 2, &ortho, budget(1 << 30), &mixed)
+            .unwrap()
+            .is_none()
+    );
+    let finest = LevelOfDetail {
+        max_voxel_px: 0.0,
+        ..budget(1 << 30)
+    };
+    assert!(plan_levels(&levels, [1.0; 3], 2, &frame, finest, &mixed)
+        .unwrap()
+        .is_none());
+    let zero = PartOptions {
+        brick: Some(0),
+        ..mixed
+    };
+    let e = plan_levels(&levels, [1.0; 3], 2, &frame, budget(1 << 30), &zero).unwrap_err();
+    assert!(e.to_string().contains("brick-size"), "{e}");
+    // `auto`: one level where it fits the budget at the detail the view needs; parts where
+    // it does not, keeping that detail near the eye (one level would take level 1).
+    let auto = PartOptions {
+        mix: MixLevels::Auto,
+        ..mixed
+    };
+    let ample = plan_levels(&levels, [1.0; 3], 2, &frame, budget(1 << 30), &auto).unwrap();
+    assert!(ample.is_none());
+    let tight = budget(plan.bytes);
+    let plan = plan_levels(&levels, [1.0; 3], 2, &frame, tight, &auto)
+        .unwrap()
+        .expect("over the budget at level 0: parts");
+    assert_eq!((plan.single.level, plan.parts[0].level), (1, 0));
+    assert!(plan.bytes <= tight.cpu_budget);
+}
+
+/// The CT phantom at 128^3 as a 3-level store (levels 128, 64, 32; 32^3 chunks).
+fn ct_store_128() -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ct128.ome.zarr");
+    let v = Phantom::Ct.volume(128).unwrap();
+    let options = ZarrWriteOptions {
+        chunk: 32,
+        max_levels: 3,
+    };
+    write_ome_zarr(&v, &path, options).unwrap();
+    (dir, path)
+}
+
+/// A frame of parts from several levels, on every GPU method at its defaults: drawn with
+/// every part from level 0 it is the one-level frame of level 0 (to `PARTS_MAX`: the parts
+/// sample the one lattice and compose by "over"; what differs is rounding, and early ray
+/// termination, which a part applies to its own opacity: measured 9.8e-5 on both backends);
+/// drawn from the levels the view takes, it holds fewer bytes than one level for the view and
+/// its error against level 0 is held to `LOD_MIN_PSNR`, as a coarser level's is.
+fn lod_levels_draw_what_one_level_draws(b: &Backend) {
+    let (_dir, path) = ct_store_128();
+    let tf = Phantom::Ct.transfer_function();
+    let whole = Arc::new(read_ome_zarr(&path, ZarrSelection::default()).unwrap());
+    let spec = FrameSpec::new(64, 64);
+    // Radius 110.9: depths 40 to 260, level 0 to 2 at 64 px and 60 degrees.
+    let camera = Camera::orbit(30.0, 20.0)
+        .with_perspective(60.0)
+        .with_distance(150.0);
+    let read = read_ome_zarr_levels_for_view(
+        &path,
+        ZarrSelection::default(),
+        &camera,
+        (64, 64),
+        budget(1 << 30),
+        &PartOptions {
+            mix: MixLevels::Always,
+            brick: None,
+            apron: &|s| part_apron(None, s),
+        },
+    )
+    .unwrap()
+    .expect("the view mixes levels");
+    let plan = &read.plan;
+    note!("{}", plan.describe());
+    assert!(plan.bytes < plan.single.bytes);
+    let scenes = read.scenes(&tf).unwrap();
+    let unit_tf = scenes[0].transfer_function().clone();
+    let full = Scene::new(whole.clone(), unit_tf).with_camera(camera);
+    let mixed: Vec<_> = read
+        .volumes
+        .iter()
+        .zip(&plan.parts)
+        .map(|(v, p)| (v.clone(), p.part))
+        .collect();
+    let level0: Vec<_> = plan
+        .parts
+        .iter()
+        .map(|p| {
+            let f = 1u32 << p.level;
+            let part = volslice::VoxelBox {
+                lo: p.part.lo.map(|v| v * f),
+                hi: p.part.hi.map(|v| v * f),
+            };
+            (whole.clone(), part)
+        })
+        .collect();
+    let options = part_options(AllOptions::default(), plan.brick).unwrap();
+    let mut failures = Vec::new();
+    for m in [Method::Raycast, Method::AxisAligned, Method::ViewAligned] {
+        let name = m.name();
+        let mut plain = MethodConfig::default_for(m).renderer(Some(&b.ctx)).unwrap();
+        let one = plain.render(&full, &spec).unwrap().image;
+        let inner = || options.config(m).renderer(Some(&b.ctx)).unwrap();
+        let mut parts0 = LevelsRenderer::new(inner(), level0.clone()).unwrap();
+        let p0 = parts0.render(&full, &spec).unwrap().image;
+        let mut levels = LevelsRenderer::new(inner(), mixed.clone()).unwrap();
+        let lv = levels.render(&full, &spec).unwrap().image;
+        let d0 = compare_all(&one, &p0).unwrap();
+        let dl = compare_all(&one, &lv).unwrap();
+        let max0 = d0.max_abs_color.max(d0.max_abs_alpha);
+        note!(
+            "{name}: {} parts of level 0 vs one texture: max {max0:.2e}, psnr {:.1} dB; of their \
+             levels vs level 0: psnr {:.1} dB",
+            plan.parts.len(),
+            d0.psnr_rgba(),
+            dl.psnr_rgba()
+        );
+        if max0 > PARTS_MAX || dl.psnr_rgba() < LOD_MIN_PSNR {
+            failures.push(format!(
+                "{name}: max {max0:.2e}, levels {:.1} dB",
+                dl.psnr_rgba()
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+/// See [`lod_levels_draw_what_one_level_draws`].
+const PARTS_MAX: f64 = 5e-4;
+
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(lod_plan_follows_the_pixel_and_the_budget),
         gpu!(lod_window_draws_what_the_whole_level_draws),
         gpu!(lod_level_error_against_level_zero),
+        cpu!(lod_levels_plan_mixes_levels_by_depth),
+        gpu!(lod_levels_draw_what_one_level_draws),
     ]
 }

@@ -24,6 +24,18 @@ pub(crate) struct Loaded {
     pub(crate) lod: Option<volslice::io::lod::ViewPlan>,
 }
 
+/// A still view of an OME-Zarr store read as parts from several levels
+/// ([`SceneArgs::levels_for_view`]).
+pub(crate) struct LevelsLoaded {
+    /// The scene of the nearest part (its camera, light, transfer function and the rest are
+    /// every part's; `methods::levels::LevelsRenderer` draws the parts).
+    pub(crate) scene: Scene,
+    /// Every part's volume and the box of it drawn, front to back.
+    pub(crate) parts: Vec<(Arc<Volume>, volslice::VoxelBox)>,
+    /// What was chosen.
+    pub(crate) plan: volslice::io::lod::LevelsPlan,
+}
+
 /// Where the volume comes from and how it is classified and seen.
 #[derive(Args, Debug, Clone)]
 pub(crate) struct SceneArgs {
@@ -47,6 +59,15 @@ pub(crate) struct SceneArgs {
     /// it only the part the view sees (docs/OPTIONS.md, "Level of detail"; 0: level 0).
     #[arg(long, value_name = "PIXELS", default_value_t = 1.0)]
     pub(crate) lod_error: f64,
+    /// How a still perspective view of an OME-Zarr --volume read by level of detail takes its
+    /// levels: `mixed`, parts of the view each from the coarsest level --lod-error allows at
+    /// the part's nearest point (a GPU method in composite mode, without --crop, --clip,
+    /// --overlay or a label map); `one`, the level the nearest visible point needs for all of
+    /// it; `auto`, mixed where one level would not fit --cpu-memory-budget at that detail,
+    /// else one (a frame of parts draws through bricks, slower per frame: docs/OPTIONS.md,
+    /// "Level of detail").
+    #[arg(long, value_enum, default_value_t = LodLevelsArg::Auto)]
+    pub(crate) lod_levels: LodLevelsArg,
     /// The most MiB of samples an OME-Zarr --volume read by level of detail may hold: a finer
     /// level whose view needs more gives way to a coarser one [default: half the machine's
     /// memory].
@@ -178,6 +199,17 @@ pub(crate) enum IsoOutputArg {
     Depth,
 }
 
+/// `--lod-levels`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum LodLevelsArg {
+    /// Mixed where one level would not fit the budget at the detail the view needs.
+    Auto,
+    /// Parts from several levels, where the view's depth asks for them.
+    Mixed,
+    /// One level for the whole view.
+    One,
+}
+
 /// The projection on the command line.
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum ProjectionArg {
@@ -204,7 +236,7 @@ impl SceneArgs {
         size: Option<(u32, u32)>,
         still: bool,
     ) -> anyhow::Result<Loaded> {
-        let (camera, light) = self.camera_and_light();
+        let (camera, _) = self.camera_and_light();
         let mut lod = None;
         let (volume, default_tf) = match &self.volume {
             Some(path)
@@ -270,7 +302,14 @@ impl SceneArgs {
                 }
             }
         };
-        let scene = scene
+        let scene = self.seen(scene)?;
+        Ok(Loaded { scene, table, lod })
+    }
+
+    /// `scene` with the overlay, camera, light, mode and clipping planes of the flags.
+    fn seen(&self, scene: Scene) -> anyhow::Result<Scene> {
+        let (camera, light) = self.camera_and_light();
+        Ok(scene
             .with_overlay(self.overlay()?)
             .with_camera(camera)
             .with_light(light)
@@ -280,8 +319,90 @@ impl SceneArgs {
                     .iter()
                     .map(|c| volslice::scene::clip::ClipPlane::parse(c))
                     .collect::<volslice::Result<Vec<_>>>()?,
-            )?;
-        Ok(Loaded { scene, table, lod })
+            )?)
+    }
+
+    /// A still view of `size` of an OME-Zarr --volume read by level of detail as parts from
+    /// several levels (docs/OPTIONS.md, "Level of detail"), drawn through `options`'s bricks:
+    /// `None` where one level serves the view (parallel projection, a view whose parts would
+    /// all take one level), or where a frame of parts does not draw what the flags ask
+    /// (--level, --crop, --clip, --overlay, a mode other than composite, a label map): then
+    /// [`SceneArgs::scene_for_view`] reads one level.
+    pub(crate) fn levels_for_view(
+        &self,
+        size: (u32, u32),
+        options: &volslice::methods::AllOptions,
+        sample_distance: Option<f64>,
+    ) -> anyhow::Result<Option<LevelsLoaded>> {
+        let Some(path) = &self.volume else {
+            return Ok(None);
+        };
+        let one_level = self.lod_levels == LodLevelsArg::One
+            || self.level.is_some()
+            || self.raw.is_some()
+            || self.series.is_some()
+            || self.crop.is_some()
+            || !self.clip.is_empty()
+            || self.overlay.is_some()
+            || self.labels == LabelsArg::On
+            || self.labels_table.is_some()
+            || self.render_mode()? != RenderMode::Composite
+            || !volslice::io::is_ome_zarr(path);
+        if one_level {
+            return Ok(None);
+        }
+        let selection = volslice::io::ZarrSelection {
+            level: 0,
+            time: self.time.unwrap_or(0),
+            channel: self.channel.unwrap_or(0),
+        };
+        let (camera, _) = self.camera_and_light();
+        let lod = self.level_of_detail(true)?;
+        let brick = options
+            .raycast
+            .bricking
+            .brick_size
+            .or(options.view_aligned.bricking.brick_size);
+        let apron = |s: [f64; 3]| volslice::methods::levels::part_apron(sample_distance, s);
+        let parts = volslice::io::lod::PartOptions {
+            mix: match self.lod_levels {
+                LodLevelsArg::Auto => volslice::io::lod::MixLevels::Auto,
+                LodLevelsArg::Mixed => volslice::io::lod::MixLevels::Always,
+                LodLevelsArg::One => volslice::io::lod::MixLevels::Never,
+            },
+            brick,
+            apron: &apron,
+        };
+        let read = volslice::io::lod::read_ome_zarr_levels_for_view(
+            path, selection, &camera, size, lod, &parts,
+        )
+        .context(
+            "reading the OME-Zarr store by level of detail (--lod-error, --cpu-memory-budget)",
+        )?;
+        let Some(read) = read else {
+            return Ok(None);
+        };
+        // A label map (as --labels auto takes the nearest part) is read from one level.
+        if self.labels_table_for(&read.volumes[0])?.is_some() {
+            return Ok(None);
+        }
+        log::info!("{}: {}", path.display(), read.plan.describe());
+        let tf = self
+            .transfer_function()?
+            .unwrap_or_else(|| read.default_tf.clone());
+        let scenes = read.scenes(&tf)?;
+        let parts = read
+            .volumes
+            .iter()
+            .cloned()
+            .zip(read.plan.parts.iter().map(|p| p.part))
+            .collect();
+        let scene = self.seen(scenes.into_iter().next().expect("parts"))?;
+        Ok(Some(LevelsLoaded {
+            scene,
+            parts,
+            plan: read.plan,
+        }))
     }
 
     /// Reads an OME-Zarr store by level of detail for a view of `size` through `camera`
@@ -350,6 +471,31 @@ impl SceneArgs {
         Ok(mode)
     }
 
+    /// The table `volume` is coloured by where --labels (and --labels-table, or a
+    /// segmentation's header) take it for a label map; `None` for a scalar volume.
+    fn labels_table_for(
+        &self,
+        volume: &Volume,
+    ) -> anyhow::Result<Option<volslice::scene::labels::LabelTable>> {
+        use volslice::scene::labels::{table_for, LabelsChoice};
+        // A 3D Slicer segmentation names its segments (value, name, colour) in its header.
+        let segments = match &self.volume {
+            Some(path) => volslice::io::read_segment_table(path)?,
+            None => None,
+        };
+        let choice = match self.labels {
+            LabelsArg::Auto => LabelsChoice::Auto,
+            LabelsArg::On => LabelsChoice::On,
+            LabelsArg::Off => LabelsChoice::Off,
+        };
+        Ok(table_for(
+            volume,
+            choice,
+            segments,
+            self.labels_table.as_deref(),
+        )?)
+    }
+
     /// The volume read as `--labels` says, its default transfer function and, for a label
     /// map, the categorical table that function is made from (`--labels-table`, the
     /// segmentation's header, or distinct colours with the background hidden).
@@ -362,19 +508,8 @@ impl SceneArgs {
         TransferFunction,
         Option<volslice::scene::labels::LabelTable>,
     )> {
-        use volslice::scene::labels::{table_for, LabelsChoice, VolumeKind};
-        // A 3D Slicer segmentation names its segments (value, name, colour) in its header.
-        let segments = match &self.volume {
-            Some(path) => volslice::io::read_segment_table(path)?,
-            None => None,
-        };
-        let choice = match self.labels {
-            LabelsArg::Auto => LabelsChoice::Auto,
-            LabelsArg::On => LabelsChoice::On,
-            LabelsArg::Off => LabelsChoice::Off,
-        };
-        let table = table_for(&volume, choice, segments, self.labels_table.as_deref())?;
-        match table {
+        use volslice::scene::labels::VolumeKind;
+        match self.labels_table_for(&volume)? {
             Some(table) => {
                 let tf = table.transfer_function()?;
                 Ok((volume.with_kind(VolumeKind::Labels)?, tf, Some(table)))

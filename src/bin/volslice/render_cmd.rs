@@ -425,7 +425,29 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
         None => None,
     };
     let started = std::time::Instant::now();
-    let loaded = a.scene.scene_for_view(Some((w, h)), true)?;
+    // An OME-Zarr store seen in perspective: parts from several levels, where the view's
+    // parts take more than one (a GPU method; a target or --measure-error on read one level).
+    let levels = match target {
+        None if method != Method::Reference
+            && a.measure_error != volslice::quality::MeasureError::On =>
+        {
+            a.scene
+                .levels_for_view((w, h), &options, a.sample_distance)?
+        }
+        _ => None,
+    };
+    let (loaded, levels) = match levels {
+        Some(l) => {
+            eprintln!("levels: {}", l.plan.describe());
+            let loaded = crate::args::Loaded {
+                scene: l.scene,
+                table: None,
+                lod: Some(l.plan.single.clone()),
+            };
+            (loaded, Some((l.parts, l.plan)))
+        }
+        None => (a.scene.scene_for_view(Some((w, h)), true)?, None),
+    };
     let load_ms = started.elapsed().as_secs_f64() * 1e3;
     let lod = loaded.lod;
     let mut scene = loaded.scene;
@@ -478,7 +500,17 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             chooser.renderer_for(&t.choice)?
         }
         _ => {
-            owned = options.config(method).renderer(ctx.as_ref())?;
+            owned = match &levels {
+                Some((parts, plan)) => {
+                    let o = volslice::methods::levels::part_options(options, plan.brick)?;
+                    let inner = o.config(method).renderer(ctx.as_ref())?;
+                    let r = volslice::methods::levels::LevelsRenderer::new(inner, parts.clone())?;
+                    // Every part samples the one step the renderer takes.
+                    spec.sample_distance = Some(r.sample_distance(&scene, &spec)?);
+                    Box::new(r)
+                }
+                None => options.config(method).renderer(ctx.as_ref())?,
+            };
             owned.as_mut()
         }
     };
@@ -571,7 +603,10 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "bricks": s.bricks,
             "gpu_memory_bytes": renderer.gpu_memory_bytes(),
             "volume_format": volume_format.map(volslice::gpu::VolumeFormat::wgpu_name),
-            "volume_data_bytes": scene.volume().data_bytes(),
+            "volume_data_bytes": match &levels {
+                Some((parts, _)) => parts.iter().map(|(v, _)| v.data_bytes()).sum(),
+                None => scene.volume().data_bytes(),
+            },
             "sample_distance": sample_distance,
             "classification": s.classification.map(|d| d.chosen.name()),
             "classification_option": a.options.classification,
@@ -580,6 +615,7 @@ pub(crate) fn run(a: RenderArgs) -> anyhow::Result<()> {
             "early_termination_option": a.options.early_termination,
             "target": targeted.as_ref().map(|t| t.json(scene.volume().min_spacing())),
             "lod": lod.as_ref().map(volslice::io::lod::ViewPlan::json),
+            "levels": levels.as_ref().map(|(_, plan)| plan.json()),
             "load_ms": load_ms,
             "first_frame_ms": first_frame_ms,
             "peak_rss_bytes": volslice::io::proc_kb_bytes("/proc/self/status", "VmHWM"),
