@@ -522,7 +522,8 @@ impl GpuOverlay {
             let max = ctx.device().limits().max_texture_dimension_3d;
             if dims.iter().any(|&d| d > max) {
                 return Err(crate::Error::Unsupported(format!(
-                    "the overlay's {dims:?} voxels exceed this device's largest 3D texture                      ({max} per side); crop or downsample the segmentation"
+                    "the overlay's {dims:?} voxels exceed this device's largest 3D texture \
+                    ({max} per side); crop or downsample the segmentation"
                 )));
             }
             // Free the old labels before allocating the new.

@@ -654,6 +654,7 @@ fn render_draws_parts_from_several_levels(backend: &Backend) {
     let render = |extra: &[&str]| {
         let stats = dir.path().join("x.json");
         let o = volslice()
+            .env("WGPU_BACKEND", backend.name)
             .args(["render", "--volume"])
             .arg(&store)
             .args([

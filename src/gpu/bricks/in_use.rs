@@ -48,7 +48,8 @@ pub(crate) fn bricks_in_part(
         return Err(Error::param(
             "part",
             format!(
-                "drawing {part} alone needs the volume in bricks whose cores tile it: set                  Bricking::brick_size (--brick-size)"
+                "drawing {part} alone needs the volume in bricks whose cores tile it: set \
+                    Bricking::brick_size (--brick-size)"
             ),
         ));
     }
@@ -64,7 +65,8 @@ pub(crate) fn bricks_in_part(
                     return Err(Error::param(
                         "part",
                         format!(
-                            "brick {:?} of {part} reads {reach} (its core and apron), but the                              volume holds only {held}",
+                            "brick {:?} of {part} reads {reach} (its core and apron), but the \
+                    volume holds only {held}",
                             b.index
                         ),
                     ));
@@ -76,7 +78,8 @@ pub(crate) fn bricks_in_part(
                 Err(Error::param(
                     "part",
                     format!(
-                        "{part} cuts brick {:?} (voxels {:?}..{:?}): a part's faces must lie on                          the bricks' boundaries",
+                        "{part} cuts brick {:?} (voxels {:?}..{:?}): a part's faces must lie on \
+                    the bricks' boundaries",
                         b.index, b.lo, b.hi
                     ),
                 ))
