@@ -397,6 +397,19 @@ impl GpuContext {
             })
     }
 
+    /// Before a copy out of a texture for reading back: on native GL, waits for the work
+    /// submitted so far. On GL (Mesa's llvmpipe 22.3 through EGL), a copy submitted while a
+    /// frame that drew into the texture and then sampled it (a display pass) was still
+    /// running read the texture as it was before that frame, in most runs; waiting for the
+    /// frame first reads what it drew (`tests/rendering/embedding.rs`, two renderers taking
+    /// turns). The map waits for the GPU anyway, so this costs the overlap of one copy.
+    pub(crate) fn settle_before_readback(&self) -> Result<()> {
+        if self.info().backend == wgpu::Backend::Gl && !cfg!(target_arch = "wasm32") {
+            self.wait()?;
+        }
+        Ok(())
+    }
+
     /// Maps `slice` for reading, waits for the GPU, and returns the mapped bytes (unmap the
     /// buffer after dropping them). Readback failures become [`Error::Readback`].
     ///

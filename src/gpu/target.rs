@@ -203,14 +203,7 @@ impl Target {
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let padded = unpadded.div_ceil(align) * align;
         let device = ctx.device();
-        // On GL (Mesa's llvmpipe 22.3 through EGL), a copy submitted while a frame that drew
-        // into the target and then sampled it (the display pass) was still running read the
-        // target as it was before that frame, in most runs; waiting for the frame first reads
-        // what it drew (`tests/rendering/embedding.rs`, two renderers taking turns). The map
-        // waits for the GPU anyway, so this costs the overlap of one copy.
-        if ctx.info().backend == wgpu::Backend::Gl && !cfg!(target_arch = "wasm32") {
-            ctx.wait()?;
-        }
+        ctx.settle_before_readback()?;
         let buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("volslice readback"),
             size: u64::from(padded) * u64::from(self.height),

@@ -202,11 +202,13 @@ impl Renderer for LevelsRenderer {
     }
 }
 
-/// `options` made to draw parts of `brick` voxels: the ray caster and view-aligned slicing
-/// draw a part through its bricks (`Bricking::brick_size`; a size the user gave must be it),
-/// axis-aligned slicing through its `in_part` test, its stacks whole (a brick size would split
-/// each stack into arrays), as a distributed frame sets them. Refused where `options` name
-/// another brick size.
+/// `options` made to draw the parts a plan cut on bricks of `brick` voxels: where the user
+/// named no brick size, the ray caster and view-aligned slicing draw each part as one brick
+/// (`gpu::bricks::BrickLayout::part`: one pass over the part, where a grid of small bricks
+/// costs a pass each); a brick size named must be the plan's (the parts' faces lie on its
+/// bricks). Axis-aligned slicing draws a part through its `in_part` test, its stacks whole (a
+/// brick size would split each stack into arrays), as a distributed frame sets it. Refused
+/// where `options` name another brick size.
 #[cfg(feature = "gpu")]
 pub fn part_options(
     mut options: crate::methods::AllOptions,
@@ -226,8 +228,6 @@ pub fn part_options(
             ));
         }
     }
-    options.raycast.bricking.brick_size = Some(brick);
-    options.view_aligned.bricking.brick_size = Some(brick);
     options.axis_aligned.bricking.brick_size = None;
     Ok(options)
 }

@@ -65,13 +65,65 @@ fn layout_covers_every_voxel_once() {
     }
 }
 
+/// A sort-last part without a brick size is drawn as one brick: its core is the part, its
+/// texture the part and the apron (no power of two: it is the only brick drawn), the bricks
+/// around it reach the volume's faces and are outside the part; a part that is the volume is
+/// one texture, a brick size keeps the grid, and a part whose brick would exceed the budget
+/// or the device falls back to the grid the budget asks for.
+fn plan_draws_a_part_as_one_brick() {
+    use volslice::VoxelBox;
+    let none = Bricking::default();
+    let apron = [3; 3];
+    let part = VoxelBox {
+        lo: [0, 16, 40],
+        hi: [96, 80, 96],
+    };
+    let layout = BrickLayout::plan([96, 96, 96], apron, 2048, 2, &none, Some(part)).unwrap();
+    assert_eq!(layout.counts(), [1, 3, 2]);
+    let inside: Vec<_> = layout
+        .bricks()
+        .filter(|b| part.contains_box(&VoxelBox { lo: b.lo, hi: b.hi }))
+        .collect();
+    assert_eq!(inside.len(), 1);
+    let b = inside[0];
+    assert_eq!((b.lo, b.hi), (part.lo, part.hi));
+    assert_eq!(b.texels(), [96, 64 + 6, 56 + 6]);
+    let covered: u64 = layout
+        .bricks()
+        .map(|b| {
+            (0..3)
+                .map(|a| u64::from(b.hi[a] - b.lo[a]))
+                .product::<u64>()
+        })
+        .sum();
+    assert_eq!(covered, 96 * 96 * 96, "the bricks tile the volume");
+    let whole = VoxelBox::whole([96; 3]);
+    assert!(
+        BrickLayout::plan([96; 3], apron, 2048, 2, &none, Some(whole))
+            .unwrap()
+            .is_single()
+    );
+    let forced = Bricking {
+        brick_size: Some(32),
+        ..Bricking::default()
+    };
+    let grid = BrickLayout::plan([96; 3], apron, 2048, 2, &forced, Some(part)).unwrap();
+    assert_eq!(grid.counts(), [3, 3, 3]);
+    let tight = Bricking {
+        memory_budget: Some(100_000),
+        ..Bricking::default()
+    };
+    let budgeted = BrickLayout::plan([96; 3], apron, 2048, 2, &tight, Some(part)).unwrap();
+    assert!(budgeted.len() > 6, "{:?}", budgeted.counts());
+}
+
 fn plan_bricks_only_where_needed() {
     let none = Bricking::default();
     let apron = [2; 3];
-    assert!(BrickLayout::plan([96, 96, 96], apron, 2048, 4, &none)
+    assert!(BrickLayout::plan([96, 96, 96], apron, 2048, 4, &none, None)
         .unwrap()
         .is_single());
-    let long = BrickLayout::plan([3000, 96, 96], apron, 2048, 2, &none).unwrap();
+    let long = BrickLayout::plan([3000, 96, 96], apron, 2048, 2, &none, None).unwrap();
     assert_eq!(long.counts(), [2, 1, 1], "the long axis alone is split");
     let texels: Vec<[u32; 3]> = long.bricks().map(|b| b.texels()).collect();
     assert_eq!(
@@ -84,7 +136,7 @@ fn plan_bricks_only_where_needed() {
         ..none
     };
     assert_eq!(
-        BrickLayout::plan([64, 64, 40], apron, 2048, 4, &forced)
+        BrickLayout::plan([64, 64, 40], apron, 2048, 4, &forced, None)
             .unwrap()
             .counts(),
         [2, 2, 2]
@@ -98,6 +150,7 @@ fn plan_bricks_only_where_needed() {
             brick_size: Some(2046),
             ..none
         },
+        None,
     )
     .unwrap_err();
     assert!(e.to_string().contains("4096 texels"), "{e}");
@@ -106,7 +159,7 @@ fn plan_bricks_only_where_needed() {
         brick_size: Some(128),
         ..none
     };
-    assert!(BrickLayout::plan([64, 64, 40], apron, 2048, 4, &big)
+    assert!(BrickLayout::plan([64, 64, 40], apron, 2048, 4, &big, None)
         .unwrap()
         .is_single());
     // Over the budget: bricks small enough to leave empty ones out.
@@ -114,7 +167,7 @@ fn plan_bricks_only_where_needed() {
         memory_budget: Some(1 << 20),
         ..none
     };
-    let b = BrickLayout::plan([256, 256, 256], apron, 2048, 4, &budget).unwrap();
+    let b = BrickLayout::plan([256, 256, 256], apron, 2048, 4, &budget, None).unwrap();
     assert!(!b.is_single() && b.len() >= 8, "{:?}", b.counts());
     // The bricks follow the budget: eight of them fit in it (issue 37: a budget under one
     // 128^3 brick was refused, asking for a smaller --brick-size).
@@ -123,7 +176,7 @@ fn plan_bricks_only_where_needed() {
             memory_budget: Some(budget_bytes),
             ..none
         };
-        let b = BrickLayout::plan([256, 256, 256], apron, 2048, 4, &budget).unwrap();
+        let b = BrickLayout::plan([256, 256, 256], apron, 2048, 4, &budget, None).unwrap();
         let brick = b.brick(0);
         let side = (brick.hi[0] - brick.lo[0] + 2 * apron[0]).next_power_of_two();
         assert!(
@@ -147,10 +200,10 @@ fn plan_bricks_only_where_needed() {
             "gpu-memory-budget",
         ),
     ] {
-        let e = BrickLayout::plan([64; 3], apron, 2048, 4, &bad).unwrap_err();
+        let e = BrickLayout::plan([64; 3], apron, 2048, 4, &bad, None).unwrap_err();
         assert!(e.to_string().contains(what), "{e}");
     }
-    let e = BrickLayout::plan([4000; 3], [1100; 3], 2048, 4, &none).unwrap_err();
+    let e = BrickLayout::plan([4000; 3], [1100; 3], 2048, 4, &none, None).unwrap_err();
     assert!(e.to_string().contains("max_texture_dimension_3d"), "{e}");
 }
 
@@ -1008,6 +1061,7 @@ pub(crate) fn tests() -> Vec<Test> {
     vec![
         cpu!(layout_covers_every_voxel_once),
         cpu!(plan_bricks_only_where_needed),
+        cpu!(plan_draws_a_part_as_one_brick),
         cpu!(visibility_order_is_front_to_back_for_every_ray),
         cpu!(encoded_box_clamps_to_the_edge),
         gpu!(bricked_raycast_equals_one_texture),

@@ -22,6 +22,7 @@ use glam::DVec3;
 
 use crate::error::{Error, Result};
 use crate::scene::camera::CameraFrame;
+use crate::scene::volume::VoxelBox;
 
 /// How a GPU method stores the volume: one 3D texture where it fits, bricks where it does not
 /// (the adapter's `max_texture_dimension_3d`, or the memory budget).
@@ -84,6 +85,9 @@ pub struct BrickLayout {
     core: [u32; 3],
     counts: [u32; 3],
     apron: [u32; 3],
+    /// The bricks' faces per axis where they are not a grid of `core` ([`BrickLayout::part`]:
+    /// the faces of a sort-last part and of the volume); `None` for a grid.
+    cuts: Option<Box<[Vec<u32>; 3]>>,
 }
 
 /// One brick of a [`BrickLayout`].
@@ -98,6 +102,9 @@ pub struct Brick {
     /// Voxels of apron on each side of the core (0 along an axis that is not split).
     pub apron: [u32; 3],
     split: [bool; 3],
+    /// Whether a split axis's texels are rounded up to a power of two (a grid's bricks, which
+    /// filter bit for bit like the whole texture; a part's one brick holds its texels only).
+    pow2: bool,
 }
 
 impl Brick {
@@ -115,7 +122,7 @@ impl Brick {
     pub fn texels(&self) -> [u32; 3] {
         [0, 1, 2].map(|a| {
             let used = self.hi[a] - self.lo[a] + 2 * self.apron[a];
-            if self.split[a] {
+            if self.split[a] && self.pow2 {
                 used.next_power_of_two()
             } else {
                 used
@@ -200,6 +207,30 @@ impl BrickLayout {
             core: dims,
             counts: [1; 3],
             apron: [0; 3],
+            cuts: None,
+        }
+    }
+
+    /// The bricks a sort-last `part` of a volume of `dims` is drawn through as one brick: the
+    /// part's core with `apron` voxels on each side, and the bricks around it up to the
+    /// volume's faces (never drawn: they lie outside the part). One brick where the part is
+    /// the whole volume.
+    pub fn part(dims: [u32; 3], part: VoxelBox, apron: [u32; 3]) -> BrickLayout {
+        if part.is_whole(dims) {
+            return BrickLayout::single(dims);
+        }
+        let cuts: [Vec<u32>; 3] = [0, 1, 2].map(|a| {
+            let mut c = vec![0, part.lo[a], part.hi[a], dims[a]];
+            c.dedup();
+            c
+        });
+        let counts = [0, 1, 2].map(|a| cuts[a].len() as u32 - 1);
+        BrickLayout {
+            dims,
+            core: [0, 1, 2].map(|a| part.hi[a] - part.lo[a]),
+            counts,
+            apron: [0, 1, 2].map(|a| if counts[a] == 1 { 0 } else { apron[a] }),
+            cuts: Some(Box::new(cuts)),
         }
     }
 
@@ -223,6 +254,7 @@ impl BrickLayout {
             core: [0, 1, 2].map(|a| if counts[a] == 1 { dims[a] } else { core[a] }),
             counts,
             apron: [0, 1, 2].map(|a| if counts[a] == 1 { 0 } else { apron[a] }),
+            cuts: None,
         })
     }
 
@@ -230,15 +262,34 @@ impl BrickLayout {
     /// on an adapter whose 3D textures hold at most `max_side` texels per axis: one texture
     /// where the volume fits and `bricking` asks for nothing else, else bricks with `apron`
     /// voxels on each side that fit `max_side` (and, under a memory budget, of at most 128
-    /// voxels, so that empty ones can be left out).
+    /// voxels, so that empty ones can be left out). A sort-last `part` without a brick size
+    /// is drawn as one brick ([`BrickLayout::part`]) where that brick fits `max_side` and the
+    /// budget (else through bricks, whose faces the part's must lie on).
     pub fn plan(
         dims: [u32; 3],
         apron: [u32; 3],
         max_side: u32,
         bytes_per_voxel: u64,
         bricking: &Bricking,
+        part: Option<VoxelBox>,
     ) -> Result<BrickLayout> {
         bricking.check()?;
+        if let (None, Some(part)) = (bricking.brick_size, part) {
+            let layout = BrickLayout::part(dims, part, apron);
+            let fits_part = layout
+                .bricks()
+                .all(|b| b.texels().iter().all(|&t| t <= max_side));
+            let bytes = layout
+                .bricks()
+                .map(|b| b.texture_bytes(bytes_per_voxel))
+                .max();
+            let in_budget = bricking
+                .memory_budget
+                .is_none_or(|m| bytes.is_some_and(|b| b <= m));
+            if fits_part && in_budget && !layout.is_single() {
+                return Ok(layout);
+            }
+        }
         let fits = dims.iter().all(|&d| d <= max_side);
         let whole = dims.iter().map(|&d| u64::from(d)).product::<u64>() * bytes_per_voxel;
         let over_budget = bricking.memory_budget.is_some_and(|b| whole > b);
@@ -348,14 +399,26 @@ impl BrickLayout {
     pub fn brick(&self, i: usize) -> Brick {
         let [cx, cy, _] = self.counts.map(|c| c as usize);
         let index = [i % cx, (i / cx) % cy, i / (cx * cy)].map(|v| v as u32);
-        let lo = [0, 1, 2].map(|a| index[a] * self.core[a]);
-        let hi = [0, 1, 2].map(|a| (lo[a] + self.core[a]).min(self.dims[a]));
+        let (lo, hi) = match &self.cuts {
+            Some(cuts) => (
+                [0, 1, 2].map(|a| cuts[a][index[a] as usize]),
+                [0, 1, 2].map(|a| cuts[a][index[a] as usize + 1]),
+            ),
+            None => {
+                let lo = [0, 1, 2].map(|a| index[a] * self.core[a]);
+                (
+                    lo,
+                    [0, 1, 2].map(|a| (lo[a] + self.core[a]).min(self.dims[a])),
+                )
+            }
+        };
         Brick {
             index,
             lo,
             hi,
             apron: self.apron,
             split: self.counts.map(|c| c > 1),
+            pow2: self.cuts.is_none(),
         }
     }
 
@@ -383,8 +446,16 @@ impl BrickLayout {
         let dist: [Vec<u32>; 3] = [0, 1, 2].map(|a| {
             let n = self.counts[a];
             if cam.perspective {
-                let e = (cam.eye[a] - box_min[a]) / spacing[a] / f64::from(self.core[a]);
-                let eb = e.floor().clamp(0.0, f64::from(n - 1)) as u32;
+                let v = (cam.eye[a] - box_min[a]) / spacing[a];
+                let eb = match &self.cuts {
+                    Some(cuts) => cuts[a][1..]
+                        .iter()
+                        .position(|&c| v < f64::from(c))
+                        .unwrap_or(n as usize - 1) as u32,
+                    None => (v / f64::from(self.core[a]))
+                        .floor()
+                        .clamp(0.0, f64::from(n - 1)) as u32,
+                };
                 (0..n).map(|b| b.abs_diff(eb)).collect()
             } else if cam.forward[a] > 0.0 {
                 (0..n).collect()

@@ -72,6 +72,7 @@ impl VolumeStore {
             max_side,
             format.bytes(),
             bricking,
+            scene.part(),
         )?;
         if layout.is_single() {
             bricks_in_part(&layout, scene)?;
@@ -117,6 +118,7 @@ impl VolumeStore {
                 max_side,
                 format.bytes(),
                 bricking,
+                scene.part(),
             )?
         } else {
             layout

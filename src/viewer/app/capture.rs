@@ -29,6 +29,9 @@ impl Running {
         let padded = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
             * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let device = self.ctx.device();
+        // The frame drew the volume's frame and sampled it (the display pass): GL must finish
+        // it before the copy (GpuContext::settle_before_readback).
+        self.ctx.settle_before_readback()?;
         let buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("volslice screenshot"),
             size: u64::from(padded) * u64::from(h),
