@@ -709,10 +709,7 @@ impl PyRenderer {
             });
         };
         if sample_distance.is_some() {
-            return Err(param(
-                "sample_distance",
-                "a target chooses the sample distance: give one or the other",
-            ));
+            return Err(target_chooses_the_sample_distance()).py();
         }
         if all.raycast.early_termination != Termination::Auto {
             return Err(param(
@@ -786,12 +783,7 @@ impl PyRenderer {
                     }
                     Drive::Aimed(aim) => {
                         if spec.sample_distance.is_some() {
-                            return Err(volslice::Error::InvalidParameter {
-                                name: "sample_distance",
-                                reason: "a target chooses the sample distance: give one or the \
-                                         other"
-                                    .into(),
-                            });
+                            return Err(target_chooses_the_sample_distance());
                         }
                         let choice = aim.chooser.choose(
                             scene,
@@ -1070,4 +1062,12 @@ fn target_of(target_error: Option<f64>, target_psnr: Option<f64>) -> PyResult<Op
         (None, Some(db)) => Quality::target_psnr(db).py()?.target(),
         (None, None) => None,
     })
+}
+
+/// The refusal of a sample distance beside a target (at construction and per call).
+fn target_chooses_the_sample_distance() -> volslice::Error {
+    volslice::Error::InvalidParameter {
+        name: "sample_distance",
+        reason: "a target chooses the sample distance: give one or the other".into(),
+    }
 }
