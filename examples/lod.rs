@@ -9,7 +9,8 @@
 //! cargo build --release && cargo run --release --example lod -- [--dims 4096x4096x2048] [--dir /tmp/volslice-lod]
 //! ```
 //! The store is kept in `--dir` and reused by a later run with the same dims; `--skip-fit`
-//! measures the crop alone.
+//! measures the crop alone; `--levels` measures parts from several levels in one frame
+//! against one level, at a perspective view with depth (`--dims 256x256x256` for a quick run).
 
 mod common;
 use common::{flag, value};
@@ -59,14 +60,20 @@ fn writer(dims: [u32; 3]) -> impl FnMut(VoxelBox) -> volslice::Result<ScalarData
     }
 }
 
-/// One `volslice render` run: its --stats JSON and image.
+/// One `volslice render` run (512x512 unless `extra` names a --size): its --stats JSON and
+/// image.
 fn render(bin: &Path, store: &Path, dir: &Path, name: &str, extra: &[&str]) -> serde_json::Value {
     let stats = dir.join(format!("{name}.json"));
     let out = dir.join(format!("{name}.exr"));
     let status = Command::new(bin)
         .args(["render", "--volume"])
         .arg(store)
-        .args(["--size", "512x512", "--frames", "3", "--stats"])
+        .args(if extra.contains(&"--size") {
+            &[][..]
+        } else {
+            &["--size", "512x512"][..]
+        })
+        .args(["--frames", "3", "--stats"])
         .arg(&stats)
         .arg("--out")
         .arg(&out)
@@ -123,6 +130,10 @@ fn main() {
             on_disk as f64 / (1u64 << 30) as f64,
             t.elapsed().as_secs_f64()
         );
+    }
+    if flag("--levels") {
+        levels(&bin, &store, &dir, dims);
+        return;
     }
     let skip_fit = flag("--skip-fit");
     if !skip_fit {
@@ -224,6 +235,96 @@ fn main() {
                 lod["lod"]["voxel_px"].as_f64().unwrap(),
                 metrics.psnr_rgba(),
                 tf / tl
+            );
+        }
+    }
+}
+
+/// `--levels`: one perspective view with depth (60 degrees, the eye 0.78 of the longest side
+/// from the centre, 128x128), every method: one level and parts from several
+/// (`--lod-levels one|mixed`) with an ample budget, then with a budget between what the parts
+/// and one level need (`one` takes a coarser level there, the default `auto` draws parts);
+/// each image's PSNR against `--lod-error 0`, the bytes read and the frame times.
+fn levels(bin: &Path, store: &Path, dir: &Path, dims: [u32; 3]) {
+    let distance = format!("{:.1}", 0.78 * f64::from(*dims.iter().max().unwrap()));
+    let view = [
+        "--projection",
+        "perspective",
+        "--fov",
+        "60",
+        "--distance",
+        &distance,
+        "--azimuth",
+        "0",
+        "--elevation",
+        "0",
+        "--size",
+        "128x128",
+    ];
+    println!("perspective view from {distance}, 128x128:");
+    println!("| method | run | levels read | MiB read | PSNR vs --lod-error 0 (dB) | warm frame ms (wall) | GPU ms |");
+    println!("|---|---|---|---|---|---|---|");
+    let mib = |b: &serde_json::Value| b.as_f64().unwrap_or(f64::NAN) / (1u64 << 20) as f64;
+    for m in ["raycast", "axis", "view"] {
+        let run = |name: &str, extra: &[&str]| {
+            let mut args = vec!["--method", m];
+            args.extend(view);
+            args.extend(extra);
+            render(bin, store, dir, &format!("levels-{m}-{name}"), &args)
+        };
+        // The truth: level 0 whole.
+        run("full", &["--lod-error", "0"]);
+        let mixed = run("mixed", &["--lod-levels", "mixed"]);
+        let (parts, single) = (
+            mixed["levels"]["bytes"].as_u64().unwrap_or(0),
+            mixed["levels"]["single"]["bytes"].as_u64().unwrap_or(0),
+        );
+        let budget = (parts + single).div_ceil(2).div_ceil(1 << 20).to_string();
+        let rows = [
+            ("one, ample budget", run("one", &["--lod-levels", "one"])),
+            ("mixed, ample budget", mixed.clone()),
+            (
+                "one, budget between",
+                run(
+                    "one-tight",
+                    &["--lod-levels", "one", "--cpu-memory-budget", &budget],
+                ),
+            ),
+            (
+                "auto (default), budget between",
+                run("auto-tight", &["--cpu-memory-budget", &budget]),
+            ),
+        ];
+        let names = ["one", "mixed", "one-tight", "auto-tight"];
+        let truth =
+            volslice::io::output::read_exr(dir.join(format!("levels-{m}-full.exr"))).unwrap();
+        for ((what, s), n) in rows.iter().zip(names) {
+            let image =
+                volslice::io::output::read_exr(dir.join(format!("levels-{m}-{n}.exr"))).unwrap();
+            let psnr = volslice::measure::metrics::compare_all(&truth, &image)
+                .unwrap()
+                .psnr_rgba();
+            let (read, bytes) = match s["levels"]["parts"].as_array() {
+                Some(parts) => {
+                    let mut l: Vec<u64> =
+                        parts.iter().filter_map(|p| p["level"].as_u64()).collect();
+                    l.dedup();
+                    (format!("parts of {l:?}"), mib(&s["levels"]["bytes"]))
+                }
+                None => (
+                    format!("level {}", s["lod"]["level"]),
+                    mib(&s["lod"]["bytes"]),
+                ),
+            };
+            println!(
+                "| {m} | {what}{} | {read} | {bytes:.1} | {psnr:.1} | {:.1} | {:.1} |",
+                if n.ends_with("tight") {
+                    format!(" ({budget} MiB)")
+                } else {
+                    String::new()
+                },
+                s["wall_ms_median"].as_f64().unwrap_or(f64::NAN),
+                s["gpu_ms_median"].as_f64().unwrap_or(f64::NAN),
             );
         }
     }

@@ -482,8 +482,8 @@ pub enum MixLevels {
     /// Where one level for the whole view does not fit the CPU memory budget at the detail
     /// the nearest visible point needs (so that [`plan_view`] took a coarser level): the parts
     /// keep that detail near the eye within the budget. Elsewhere one level, which draws in
-    /// one pass (a frame of parts draws each part through its bricks: measured 7x to 37x
-    /// slower per frame on lavapipe, docs/RESULTS.md).
+    /// one pass (a frame of parts draws a pass per part and uploads every part each frame:
+    /// 1.4x to 3.8x the GPU time of one level on lavapipe, docs/RESULTS.md).
     #[default]
     Auto,
     /// Wherever the view's parts take more than one level.
