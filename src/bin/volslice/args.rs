@@ -64,7 +64,7 @@ pub(crate) struct SceneArgs {
     /// the part's nearest point (a GPU method in composite mode, without --crop, --clip,
     /// --overlay or a label map); `one`, the level the nearest visible point needs for all of
     /// it; `auto`, mixed where one level would not fit --cpu-memory-budget at that detail,
-    /// else one (a frame of parts draws through bricks, slower per frame: docs/OPTIONS.md,
+    /// else one (a frame of parts draws a pass per part, slower per frame: docs/OPTIONS.md,
     /// "Level of detail").
     #[arg(long, value_enum, default_value_t = LodLevelsArg::Auto)]
     pub(crate) lod_levels: LodLevelsArg,
