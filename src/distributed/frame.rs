@@ -297,10 +297,7 @@ fn decide_classification(
     all_reduce_sum_f64(comm, &mut sums)?;
     let estimate = StepSums::from_array(sums)
         .errors(scene.volume().extent(), start.elapsed().as_micros() as u64);
-    Ok(ClassificationDecision {
-        chosen: estimate.better(),
-        estimate: Some(estimate),
-    })
+    Ok(ClassificationDecision::estimated(estimate))
 }
 
 /// `v` cut to `want`, or refused where it does not hold `want` of a volume of `dims`.

@@ -20,9 +20,7 @@ use web_time::Instant;
 use crate::error::{Error, Result};
 use crate::image::{over, Image};
 use crate::render::{Frame, FrameSpec, FrameStats, FrameTiming, Method, Renderer};
-use crate::scene::classification::{
-    self, ClassificationDecision, StepModel, StepSums, STEP_SUMS_LEN,
-};
+use crate::scene::classification::{self, ClassificationDecision, StepModel, StepSums};
 use crate::scene::mode::RenderMode;
 use crate::scene::volume::{Volume, VoxelBox};
 use crate::scene::Scene;
@@ -100,19 +98,12 @@ impl LevelsRenderer {
             }
         }
         let start = Instant::now();
-        let mut sums = [0.0; STEP_SUMS_LEN];
+        let mut sums = StepSums::default();
         for (v, part) in &self.parts {
-            let s = classification::step_sums(v, *part, tf, unit, h, StepModel::Along).to_array();
-            for (a, b) in sums.iter_mut().zip(s) {
-                *a += b;
-            }
+            sums += classification::step_sums(v, *part, tf, unit, h, StepModel::Along);
         }
-        let estimate = StepSums::from_array(sums)
-            .errors(scene.volume().extent(), start.elapsed().as_micros() as u64);
-        let d = ClassificationDecision {
-            chosen: estimate.better(),
-            estimate: Some(estimate),
-        };
+        let estimate = sums.errors(scene.volume().extent(), start.elapsed().as_micros() as u64);
+        let d = ClassificationDecision::estimated(estimate);
         self.decision = Some((key, d));
         d
     }

@@ -199,6 +199,14 @@ impl ClassificationDecision {
         }
     }
 
+    /// The classification an estimate finds better (`auto`), with the estimate.
+    pub fn estimated(estimate: StepErrors) -> ClassificationDecision {
+        ClassificationDecision {
+            chosen: estimate.better(),
+            estimate: Some(estimate),
+        }
+    }
+
     /// One line saying what was chosen and why, e.g. `preintegrated (auto: ray RMS error pre
     /// 2.1e-4 < post 8.3e-4 over 120 steps; 4096 points; 14.2 ms)` (no commas: it goes into
     /// CSV cells).
@@ -258,7 +266,7 @@ pub fn estimate_step_errors(
 /// The sums behind [`estimate_step_errors`] over the points whose centre lies in `core` (a box
 /// of voxels, half-open; its faces on the volume's own faces reach past them): the parts of a
 /// volume that tile it measure every point once between them, each from the voxels it holds
-/// (its part and an apron of at least half a step), and their sums ([`StepSums::add`]) are
+/// (its part and an apron of at least half a step), and their sums (`+=`) are
 /// the whole volume's (added element-wise in [`StepSums::to_array`]).
 pub fn step_sums(
     volume: &Volume,
@@ -354,6 +362,17 @@ pub struct StepSums {
     depth: f64,
     /// Step lengths summed.
     length: f64,
+}
+
+/// The sums of two parts' points: element-wise.
+impl std::ops::AddAssign for StepSums {
+    fn add_assign(&mut self, other: StepSums) {
+        let (mut a, b) = (self.to_array(), other.to_array());
+        for (x, y) in a.iter_mut().zip(b) {
+            *x += y;
+        }
+        *self = StepSums::from_array(a);
+    }
 }
 
 /// Values in [`StepSums::to_array`].
@@ -507,10 +526,7 @@ impl ClassificationCache {
             return decision;
         }
         let estimate = estimate_step_errors(scene.volume(), tf, d0, h, model);
-        let decision = ClassificationDecision {
-            chosen: estimate.better(),
-            estimate: Some(estimate),
-        };
+        let decision = ClassificationDecision::estimated(estimate);
         if self.decided.len() == CACHED_DECISIONS {
             self.decided.remove(0);
         }
@@ -602,6 +618,25 @@ mod tests {
             StepModel::Along,
         );
         assert_eq!(fixed.reason(), "preintegrated (fixed)");
+    }
+
+    #[test]
+    fn the_sums_of_parts_add_up_to_the_whole() {
+        // Two halves along z, each holding an apron: their sums add to the whole volume's.
+        let v = ramp_volume(16, true);
+        let band = tf(r#"{"points": [[100, 1,1,1, 0], [140, 1,1,1, 0.6], [180, 1,1,1, 0]]}"#);
+        let half = |lo: u32, hi: u32| VoxelBox {
+            lo: [0, 0, lo],
+            hi: [16, 16, hi],
+        };
+        let whole = step_sums(&v, half(0, 16), &band, 1.0, 1.0, StepModel::Along);
+        let mut parts = step_sums(&v, half(0, 8), &band, 1.0, 1.0, StepModel::Along);
+        parts += step_sums(&v, half(8, 16), &band, 1.0, 1.0, StepModel::Along);
+        for (a, b) in whole.to_array().into_iter().zip(parts.to_array()) {
+            assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "{a} vs {b}");
+        }
+        let d = ClassificationDecision::estimated(parts.errors(v.extent(), 0));
+        assert_eq!(Some(d.chosen), d.estimate.map(|e| e.better()));
     }
 
     #[test]
