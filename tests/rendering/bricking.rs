@@ -69,7 +69,8 @@ fn layout_covers_every_voxel_once() {
 /// texture the part and the apron (no power of two: it is the only brick drawn), the bricks
 /// around it reach the volume's faces and are outside the part; a part that is the volume is
 /// one texture, a brick size keeps the grid, and a part whose brick would exceed the budget
-/// or the device falls back to the grid the budget asks for.
+/// or the device falls back to the grid the budget asks for (the bricks beside it, never
+/// uploaded, do not count).
 fn plan_draws_a_part_as_one_brick() {
     use volslice::VoxelBox;
     let none = Bricking::default();
@@ -115,6 +116,18 @@ fn plan_draws_a_part_as_one_brick() {
     };
     let budgeted = BrickLayout::plan([96; 3], apron, 2048, 2, &tight, Some(part)).unwrap();
     assert!(budgeted.len() > 6, "{:?}", budgeted.counts());
+    // The budget holds the part's brick (96 x 96 x 22 texels, 396 KiB) but not the brick
+    // beside it, which is never uploaded: the part is still one brick.
+    let slab = VoxelBox {
+        lo: [0, 0, 80],
+        hi: [96, 96, 96],
+    };
+    let room = Bricking {
+        memory_budget: Some(500_000),
+        ..Bricking::default()
+    };
+    let one = BrickLayout::plan([96; 3], apron, 2048, 2, &room, Some(slab)).unwrap();
+    assert_eq!(one.counts(), [1, 1, 2]);
 }
 
 fn plan_bricks_only_where_needed() {

@@ -276,17 +276,15 @@ impl BrickLayout {
         bricking.check()?;
         if let (None, Some(part)) = (bricking.brick_size, part) {
             let layout = BrickLayout::part(dims, part, apron);
-            let fits_part = layout
-                .bricks()
-                .all(|b| b.texels().iter().all(|&t| t <= max_side));
-            let bytes = layout
-                .bricks()
-                .map(|b| b.texture_bytes(bytes_per_voxel))
-                .max();
-            let in_budget = bricking
-                .memory_budget
-                .is_none_or(|m| bytes.is_some_and(|b| b <= m));
-            if fits_part && in_budget && !layout.is_single() {
+            // Only the part's brick is ever uploaded: the others lie outside the part.
+            let drawn = layout.bricks().find(|b| (b.lo, b.hi) == (part.lo, part.hi));
+            let fits = drawn.is_some_and(|b| {
+                b.texels().iter().all(|&t| t <= max_side)
+                    && bricking
+                        .memory_budget
+                        .is_none_or(|m| b.texture_bytes(bytes_per_voxel) <= m)
+            });
+            if fits && !layout.is_single() {
                 return Ok(layout);
             }
         }
