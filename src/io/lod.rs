@@ -151,11 +151,7 @@ impl ViewPlan {
     /// 0's voxels where it does not say for what length (else a coarser level's larger
     /// spacing would make the same function more opaque).
     pub fn scene(&self, volume: impl Into<Arc<Volume>>, tf: TransferFunction) -> Result<Scene> {
-        let tf = match tf.opacity_unit_distance() {
-            Some(_) => tf,
-            None => tf.with_opacity_unit_distance(Some(self.finest_min_spacing))?,
-        };
-        let scene = Scene::new(volume, tf);
+        let scene = Scene::new(volume, at_level0_unit(&tf, self.finest_min_spacing)?);
         match self.view_window {
             true => scene.with_view_window(self.region, self.crop),
             // The level whole within the crop: a crop as any other.
@@ -235,6 +231,34 @@ pub fn visible_vertices(frame: &CameraFrame, lo: DVec3, hi: DVec3) -> Vec<DVec3>
     out
 }
 
+/// The world length one pixel spans at the nearest of `vertices` (a visible polytope's):
+/// `2 half_height / height` under parallel projection, and that times the nearest vertex's
+/// depth under perspective (at least the near plane's: the eye inside what it sees, or
+/// nothing seen).
+fn pixel_at_nearest(frame: &CameraFrame, vertices: &[DVec3]) -> f64 {
+    let per_depth = 2.0 * frame.half_height / f64::from(frame.height);
+    if !frame.perspective {
+        return per_depth;
+    }
+    let depth = vertices
+        .iter()
+        .map(|v| (*v - frame.eye).dot(frame.forward))
+        .fold(f64::INFINITY, f64::min);
+    per_depth * depth.max(frame.near)
+}
+
+/// `tf` with its opacities defined for `finest_min_spacing` (level 0's smallest spacing)
+/// where it does not say for what length, so that a coarser level's larger spacing does not
+/// make the same function more opaque.
+fn at_level0_unit(tf: &TransferFunction, finest_min_spacing: f64) -> Result<TransferFunction> {
+    match tf.opacity_unit_distance() {
+        Some(_) => Ok(tf.clone()),
+        None => tf
+            .clone()
+            .with_opacity_unit_distance(Some(finest_min_spacing)),
+    }
+}
+
 /// Chooses the level and window a view needs ([module docs](self)), from the levels' dims
 /// (x, y, z; finest first), level 0's spacing, the bytes per sample, the camera frame (fitted
 /// to level 0's box, in its box frame), the user's crop in level 0's voxels, and `lod`.
@@ -279,20 +303,7 @@ pub fn plan_view(
     let hi = box_min + DVec3::from_array(crop.hi.map(f64::from)) * s0;
     let vertices = visible_vertices(frame, lo, hi);
     // The world length one pixel spans at the nearest visible point.
-    let pixel = {
-        let per_depth = 2.0 * frame.half_height / f64::from(frame.height);
-        if frame.perspective {
-            let depth = vertices
-                .iter()
-                .map(|v| (*v - frame.eye).dot(frame.forward))
-                .fold(f64::INFINITY, f64::min);
-            // The eye inside what it sees (or nothing seen): the finest footprint the near
-            // plane allows.
-            per_depth * depth.max(frame.near)
-        } else {
-            per_depth
-        }
-    };
+    let pixel = pixel_at_nearest(frame, &vertices);
     let spacing_of = |d: [u32; 3]| {
         let s = extent / DVec3::from_array(d.map(f64::from));
         s.to_array()
@@ -624,12 +635,17 @@ pub fn plan_levels(
     {
         return Ok(None);
     }
-    // The level the nearest visible point needs, whatever the budget: the finest a part takes.
-    let unbounded = LevelOfDetail {
-        cpu_budget: u64::MAX,
-        ..lod
+    // The level the nearest visible point needs, whatever the budget: the finest a part takes
+    // (the one-level plan's, unless the budget made that coarser).
+    let finest_needed = if over_budget {
+        let unbounded = LevelOfDetail {
+            cpu_budget: u64::MAX,
+            ..lod
+        };
+        plan_view(levels, spacing0, sample_bytes, frame, None, unbounded)?.level
+    } else {
+        single.level
     };
-    let finest_needed = plan_view(levels, spacing0, sample_bytes, frame, None, unbounded)?.level;
     let d0 = levels[0];
     let brick = brick.unwrap_or_else(|| default_part_brick(d0));
     let factors = exact_factors(levels);
@@ -649,7 +665,6 @@ pub fn plan_levels(
     let s0 = DVec3::from_array(spacing0);
     let extent = DVec3::from_array(d0.map(f64::from)) * s0;
     let box_min = -0.5 * extent;
-    let per_depth = 2.0 * frame.half_height / f64::from(frame.height);
     // A box of level 0's voxels in the box frame.
     let world = |lo: [u32; 3], hi: [u32; 3]| {
         (
@@ -673,12 +688,8 @@ pub fn plan_levels(
                 let (lo, hi) = cell_box([x, y, z]);
                 let (wlo, whi) = world(lo, hi);
                 let vertices = visible_vertices(frame, wlo, whi);
-                let depth = vertices
-                    .iter()
-                    .map(|v| (*v - frame.eye).dot(frame.forward))
-                    .fold(f64::INFINITY, f64::min);
                 wanted.push((!vertices.is_empty()).then(|| {
-                    let pixel = per_depth * depth.max(frame.near);
+                    let pixel = pixel_at_nearest(frame, &vertices);
                     (finest_needed..=coarsest)
                         .rev()
                         .find(|&l| spacing_of(l).max_element() / pixel <= lod.max_voxel_px)
@@ -786,12 +797,7 @@ pub fn plan_levels(
             }),
         };
         let window = part.grown(apron(s.to_array()), dims);
-        let pixel = per_depth
-            * vertices
-                .iter()
-                .map(|v| (*v - frame.eye).dot(frame.forward))
-                .fold(f64::INFINITY, f64::min)
-                .max(frame.near);
+        let pixel = pixel_at_nearest(frame, &vertices);
         parts.push(LevelPart {
             level,
             dims,
@@ -1088,21 +1094,22 @@ pub struct LevelsRead {
 }
 
 impl LevelsRead {
-    /// The parts' scenes, front to back: each part's volume drawing its part
-    /// ([`Scene::with_part`]), with `tf` (its opacities defined for level 0's voxels where it
-    /// does not say for what length, as [`ViewPlan::scene`] does). A frame of them is drawn
-    /// by `methods::levels::LevelsRenderer`.
-    pub fn scenes(&self, tf: &TransferFunction) -> Result<Vec<Scene>> {
-        let tf = match tf.opacity_unit_distance() {
-            Some(_) => tf.clone(),
-            None => tf
-                .clone()
-                .with_opacity_unit_distance(Some(self.plan.finest_min_spacing))?,
-        };
+    /// The nearest part's scene with `tf` (its opacities defined for level 0's voxels where it
+    /// does not say for what length, as [`ViewPlan::scene`] does): the scene a frame of the
+    /// parts is drawn for by `methods::levels::LevelsRenderer`, which gives each part its own
+    /// volume.
+    pub fn scene(&self, tf: &TransferFunction) -> Result<Scene> {
+        let tf = at_level0_unit(tf, self.plan.finest_min_spacing)?;
+        Scene::new(self.volumes[0].clone(), tf).with_part(self.plan.parts[0].part)
+    }
+
+    /// Each part's volume and the box of its voxels it draws, front to back (what
+    /// `methods::levels::LevelsRenderer::new` takes).
+    pub fn parts(&self) -> Vec<(Arc<Volume>, VoxelBox)> {
         self.volumes
             .iter()
-            .zip(&self.plan.parts)
-            .map(|(v, p)| Scene::new(v.clone(), tf.clone()).with_part(p.part))
+            .cloned()
+            .zip(self.plan.parts.iter().map(|p| p.part))
             .collect()
     }
 }

@@ -408,15 +408,9 @@ fn lod_levels_draw_what_one_level_draws(b: &Backend) {
     let plan = &read.plan;
     note!("{}", plan.describe());
     assert!(plan.bytes < plan.single.bytes);
-    let scenes = read.scenes(&tf).unwrap();
-    let unit_tf = scenes[0].transfer_function().clone();
+    let unit_tf = read.scene(&tf).unwrap().transfer_function().clone();
     let full = Scene::new(whole.clone(), unit_tf).with_camera(camera);
-    let mixed: Vec<_> = read
-        .volumes
-        .iter()
-        .zip(&plan.parts)
-        .map(|(v, p)| (v.clone(), p.part))
-        .collect();
+    let mixed = read.parts();
     let level0: Vec<_> = plan
         .parts
         .iter()

@@ -238,24 +238,14 @@ impl SceneArgs {
     ) -> anyhow::Result<Loaded> {
         let (camera, _) = self.camera_and_light();
         let mut lod = None;
-        let (volume, default_tf) = match &self.volume {
-            Some(path)
-                if self.level.is_none()
-                    && self.raw.is_none()
-                    && self.series.is_none()
-                    && volslice::io::is_ome_zarr(path) =>
-            {
-                let selection = volslice::io::ZarrSelection {
-                    level: 0,
-                    time: self.time.unwrap_or(0),
-                    channel: self.channel.unwrap_or(0),
-                };
+        let (volume, default_tf) = match (&self.volume, self.lod_selection()) {
+            (Some(path), Some(selection)) => {
                 let size = size.unwrap_or((1024, 1024));
                 let (volume, tf, plan) = self.read_by_lod(path, selection, &camera, size, still)?;
                 lod = Some(plan);
                 (volume, tf)
             }
-            Some(path) => {
+            (Some(path), None) => {
                 let v = match (self.level, self.time, self.channel) {
                     (None, None, None) => {
                         read_volume(path, self.raw.as_deref(), self.series.as_deref())?
@@ -273,7 +263,7 @@ impl SceneArgs {
                 let tf = volslice::scene::transfer::presets::for_volume(&v);
                 (v, tf)
             }
-            None => {
+            (None, _) => {
                 let name = self.phantom.as_deref().unwrap_or("ct");
                 let p: Phantom = name.parse()?;
                 if !(2..=1024).contains(&self.phantom_size) {
@@ -306,6 +296,22 @@ impl SceneArgs {
         Ok(Loaded { scene, table, lod })
     }
 
+    /// The time point and channel a --volume that is an OME-Zarr store is read by level of
+    /// detail at, where it is one (and not read at a --level, nor described by --raw or
+    /// --series); `None` otherwise.
+    fn lod_selection(&self) -> Option<volslice::io::ZarrSelection> {
+        let path = self.volume.as_ref()?;
+        (self.level.is_none()
+            && self.raw.is_none()
+            && self.series.is_none()
+            && volslice::io::is_ome_zarr(path))
+        .then(|| volslice::io::ZarrSelection {
+            level: 0,
+            time: self.time.unwrap_or(0),
+            channel: self.channel.unwrap_or(0),
+        })
+    }
+
     /// `scene` with the overlay, camera, light, mode and clipping planes of the flags.
     fn seen(&self, scene: Scene) -> anyhow::Result<Scene> {
         let (camera, light) = self.camera_and_light();
@@ -334,28 +340,19 @@ impl SceneArgs {
         options: &volslice::methods::AllOptions,
         sample_distance: Option<f64>,
     ) -> anyhow::Result<Option<LevelsLoaded>> {
-        let Some(path) = &self.volume else {
+        let (Some(path), Some(selection)) = (&self.volume, self.lod_selection()) else {
             return Ok(None);
         };
         let one_level = self.lod_levels == LodLevelsArg::One
-            || self.level.is_some()
-            || self.raw.is_some()
-            || self.series.is_some()
             || self.crop.is_some()
             || !self.clip.is_empty()
             || self.overlay.is_some()
             || self.labels == LabelsArg::On
             || self.labels_table.is_some()
-            || self.render_mode()? != RenderMode::Composite
-            || !volslice::io::is_ome_zarr(path);
+            || self.render_mode()? != RenderMode::Composite;
         if one_level {
             return Ok(None);
         }
-        let selection = volslice::io::ZarrSelection {
-            level: 0,
-            time: self.time.unwrap_or(0),
-            channel: self.channel.unwrap_or(0),
-        };
         let (camera, _) = self.camera_and_light();
         let lod = self.level_of_detail(true)?;
         let brick = options
@@ -390,17 +387,9 @@ impl SceneArgs {
         let tf = self
             .transfer_function()?
             .unwrap_or_else(|| read.default_tf.clone());
-        let scenes = read.scenes(&tf)?;
-        let parts = read
-            .volumes
-            .iter()
-            .cloned()
-            .zip(read.plan.parts.iter().map(|p| p.part))
-            .collect();
-        let scene = self.seen(scenes.into_iter().next().expect("parts"))?;
         Ok(Some(LevelsLoaded {
-            scene,
-            parts,
+            scene: self.seen(read.scene(&tf)?)?,
+            parts: read.parts(),
             plan: read.plan,
         }))
     }
