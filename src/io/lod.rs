@@ -1099,8 +1099,11 @@ impl LevelsRead {
     /// parts is drawn for by `methods::levels::LevelsRenderer`, which gives each part its own
     /// volume.
     pub fn scene(&self, tf: &TransferFunction) -> Result<Scene> {
+        let (Some(volume), Some(part)) = (self.volumes.first(), self.plan.parts.first()) else {
+            return Err(Error::param("parts", "a frame of levels needs a part"));
+        };
         let tf = at_level0_unit(tf, self.plan.finest_min_spacing)?;
-        Scene::new(self.volumes[0].clone(), tf).with_part(self.plan.parts[0].part)
+        Scene::new(volume.clone(), tf).with_part(part.part)
     }
 
     /// Each part's volume and the box of its voxels it draws, front to back (what
