@@ -576,54 +576,26 @@ impl CostModel {
             .all(|m| CLASSIFICATIONS.iter().all(|&c| self.line(*m, c).is_some()))
     }
 
-    /// Calibrates on `ctx`: the Marschner-Lobb phantom at 64^3 (every brick visible, no ray
-    /// saturates), orthographic at 30/20, 128^2 and 256^2 at 1, 0.5 and 0.25 voxel, each
-    /// method and classification without early termination; the median of three frames after
-    /// a warm-up at each.
+    /// Calibrates on `ctx`: the [`Calibration`] of every method at 128^2 and 256^2
+    /// ([`CALIBRATION_SIDES`]), the fastest of [`CALIBRATION_REPEATS`] frames after a warm-up
+    /// at each point, the frames read back as they are drawn.
     pub fn calibrate(ctx: &GpuContext) -> Result<CostModel> {
-        let start = Instant::now();
-        let p = Phantom::MarschnerLobb;
-        let volume = p.volume(64)?;
-        let voxel = volume.min_spacing();
-        let scene =
-            Scene::new(volume, p.transfer_function()).with_camera(crate::Camera::orbit(30.0, 20.0));
-        let mut lines = Vec::new();
+        let mut cal = Calibration::new(&METHODS, &CALIBRATION_SIDES)?;
         for method in METHODS {
-            let config = MethodConfig::default_for(method).with_early_termination(Termination::Off);
-            let mut r = config.renderer(Some(ctx))?;
-            for c in CLASSIFICATIONS {
-                let scene = scene
-                    .clone()
-                    .with_classification(ClassificationDecision::fixed(c));
-                let mut rows = Vec::new();
-                for side in [128u32, 256] {
-                    for steps in [1.0, 0.5, 0.25] {
-                        let h = steps * voxel;
-                        let spec = FrameSpec::new(side, side).with_sample_distance(h);
-                        r.render(&scene, &spec)?;
-                        let mut t: Vec<f64> = (0..3)
-                            .map(|_| {
-                                r.render(&scene, &spec)
-                                    .map(|f| f.stats.timing.wall.as_secs_f64() * 1e3)
-                            })
-                            .collect::<Result<_>>()?;
-                        // The fastest of three: other work on a shared machine only adds
-                        // time, and the model is of the device (with the median, a
-                        // calibration on lavapipe while other work shared the cores fitted
-                        // its lines to 12-28% rms).
-                        t.sort_by(f64::total_cmp);
-                        let w = Work::of(&scene, side, side, h)?;
-                        rows.push((w, t[0]));
-                    }
-                }
-                lines.push(fit(method, c, &rows));
+            let mut r = Calibration::config(method).renderer(Some(ctx))?;
+            for point in cal.points_of(method) {
+                let (scene, spec) = (cal.scene(&point), point.spec);
+                r.render(&scene, &spec)?;
+                let t: Vec<f64> = (0..CALIBRATION_REPEATS)
+                    .map(|_| {
+                        r.render(&scene, &spec)
+                            .map(|f| f.stats.timing.wall.as_secs_f64() * 1e3)
+                    })
+                    .collect::<Result<_>>()?;
+                cal.record(&point, &t)?;
             }
         }
-        Ok(CostModel {
-            key: CostModel::key_of(ctx),
-            lines,
-            calibration_s: start.elapsed().as_secs_f64(),
-        })
+        Ok(cal.model(ctx))
     }
 
     /// The line of `method` under `c`.
@@ -636,6 +608,156 @@ impl CostModel {
     /// The predicted milliseconds of a frame of `work`.
     pub fn predict_ms(&self, method: Method, c: Classification, work: Work) -> Option<f64> {
         self.line(method, c).map(|l| l.predict_ms(work, 1.0))
+    }
+}
+
+/// The frame sizes [`CostModel::calibrate`] fits its lines to (the square's side).
+pub const CALIBRATION_SIDES: [u32; 2] = [128, 256];
+/// The frames timed per calibration point after the warm-up (the fastest is kept).
+pub const CALIBRATION_REPEATS: usize = 3;
+/// The steps of the calibration points, in voxels.
+const CALIBRATION_STEPS: [f64; 3] = [1.0, 0.5, 0.25];
+
+/// One calibration point: a method and classification's frame at one size and step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CalibrationPoint {
+    /// The method.
+    pub method: Method,
+    /// The classification.
+    pub classification: Classification,
+    /// The frame: its size and sample distance.
+    pub spec: FrameSpec,
+}
+
+/// A calibration as a value, to be driven with frames read back as they are drawn
+/// ([`CostModel::calibrate`]) or through futures (the web page): the Marschner-Lobb phantom at
+/// 64^3 (every brick visible, no ray saturates), orthographic at 30/20, at each size and at
+/// 1, 0.5 and 0.25 voxel, each method and classification without early termination
+/// ([`Calibration::config`]). Each point takes the fastest of its timed frames: other work
+/// on a shared machine only adds time, and the model is of the device (with the median, a
+/// calibration on lavapipe while other work shared the cores fitted its lines to 12-28% rms).
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    scene: Scene,
+    points: Vec<CalibrationPoint>,
+    rows: Vec<(CalibrationPoint, Work, f64)>,
+    started: Instant,
+}
+
+impl Calibration {
+    /// The calibration of `methods` at square frames of `sides`.
+    pub fn new(methods: &[Method], sides: &[u32]) -> Result<Calibration> {
+        let p = Phantom::MarschnerLobb;
+        let volume = p.volume(64)?;
+        let voxel = volume.min_spacing();
+        let scene =
+            Scene::new(volume, p.transfer_function()).with_camera(crate::Camera::orbit(30.0, 20.0));
+        let mut points = Vec::new();
+        for &method in methods {
+            for classification in CLASSIFICATIONS {
+                for &side in sides {
+                    for steps in CALIBRATION_STEPS {
+                        points.push(CalibrationPoint {
+                            method,
+                            classification,
+                            spec: FrameSpec::new(side, side).with_sample_distance(steps * voxel),
+                        });
+                    }
+                }
+            }
+        }
+        Ok(Calibration {
+            scene,
+            points,
+            rows: Vec::new(),
+            started: Instant::now(),
+        })
+    }
+
+    /// The configuration the points of `method` render with: the method's defaults without
+    /// early termination (the calibration scene's rays never saturate).
+    pub fn config(method: Method) -> MethodConfig {
+        MethodConfig::default_for(method).with_early_termination(Termination::Off)
+    }
+
+    /// Every point, method by method.
+    pub fn points(&self) -> &[CalibrationPoint] {
+        &self.points
+    }
+
+    /// The points of `method`.
+    pub fn points_of(&self, method: Method) -> Vec<CalibrationPoint> {
+        self.points
+            .iter()
+            .filter(|p| p.method == method)
+            .copied()
+            .collect()
+    }
+
+    /// The scene `point` renders: the calibration scene under its classification.
+    pub fn scene(&self, point: &CalibrationPoint) -> Scene {
+        self.scene
+            .clone()
+            .with_classification(ClassificationDecision::fixed(point.classification))
+    }
+
+    /// Records the frame times of `point` in milliseconds (the fastest is kept). Refuses an
+    /// empty or non-finite list, and a point not of this calibration.
+    pub fn record(&mut self, point: &CalibrationPoint, millis: &[f64]) -> Result<()> {
+        if !self.points.contains(point) {
+            return Err(Error::param(
+                "calibration",
+                "a point that is not of this calibration",
+            ));
+        }
+        let fastest = millis.iter().copied().fold(f64::INFINITY, f64::min);
+        if !(fastest.is_finite() && fastest >= 0.0) || millis.iter().any(|t| !t.is_finite()) {
+            return Err(Error::param(
+                "calibration",
+                format!("frame times {millis:?} ms: at least one, each finite"),
+            ));
+        }
+        let w = Work::of(
+            &self.scene,
+            point.spec.width,
+            point.spec.height,
+            point.spec.sample_distance.unwrap_or(1.0),
+        )?;
+        self.rows.push((*point, w, fastest));
+        Ok(())
+    }
+
+    /// The lines fitted to the recorded points, one per method and classification that has
+    /// any.
+    pub fn lines(&self) -> Vec<CostLine> {
+        let mut lines = Vec::new();
+        for p in &self.points {
+            let key = (p.method, p.classification);
+            if lines.iter().any(|l: &CostLine| {
+                (l.method.as_str(), l.classification.as_str()) == (key.0.name(), key.1.name())
+            }) {
+                continue;
+            }
+            let rows: Vec<(Work, f64)> = self
+                .rows
+                .iter()
+                .filter(|(q, _, _)| (q.method, q.classification) == key)
+                .map(|&(_, w, t)| (w, t))
+                .collect();
+            if !rows.is_empty() {
+                lines.push(fit(key.0, key.1, &rows));
+            }
+        }
+        lines
+    }
+
+    /// The model of `ctx` from the recorded points.
+    pub fn model(&self, ctx: &GpuContext) -> CostModel {
+        CostModel {
+            key: CostModel::key_of(ctx),
+            lines: self.lines(),
+            calibration_s: self.started.elapsed().as_secs_f64(),
+        }
     }
 }
 
@@ -770,7 +892,8 @@ pub struct Choice {
 impl Choice {
     /// The choice under the keys of `volslice render --stats`'s `target` object (without
     /// `cost_model`, which the caller knows): the target, the chosen candidate's estimate and
-    /// predicted time, the probe size and times, and every candidate. `voxel`: the volume's
+    /// predicted time, the probe size and times, every candidate and the chosen one's index
+    /// in them (`chosen`). `voxel`: the volume's
     /// smallest spacing, for the steps in voxels.
     pub fn json(&self, voxel: f64) -> serde_json::Value {
         let b = self.best();
@@ -783,6 +906,7 @@ impl Choice {
             "probe_size": [self.probe_size.0, self.probe_size.1],
             "probe_ms": self.probe_time.as_secs_f64() * 1e3,
             "choice_ms": self.model_time.as_secs_f64() * 1e3,
+            "chosen": self.chosen,
             "candidates": self.candidates.iter().map(|k| serde_json::json!({
                 "method": k.method.name(),
                 "classification": k.classification.name(),
@@ -928,70 +1052,10 @@ impl Chooser {
         self.renderer(b.method, b.termination)
     }
 
-    /// Why `method` under the chooser's options has an error that does not fall with the
-    /// step (which the estimate, made of step halvings, cannot see), if it does not.
-    fn not_convergent(&self, method: Method) -> Option<&'static str> {
-        let o = &self.base.axis_aligned;
-        if method != Method::AxisAligned {
-            return None;
-        }
-        if !o.interpolation {
-            return Some(
-                "axis-aligned slicing without the two-slice blend (--interp off) snaps samples to \
-                 voxel layers: that error does not fall with the step, and a target cannot be aimed at",
-            );
-        }
-        if o.slice_spacing == crate::methods::axis_aligned::SliceSpacing::Layers {
-            return Some(
-                "axis-aligned slicing with --slice-spacing layers has no step to choose: one slice \
-                 per voxel layer",
-            );
-        }
-        None
-    }
-
-    /// The predicted milliseconds of candidate `c` at step `h` and `spec`'s size: the cost
-    /// model's line with its per-sample part scaled by the candidate's probe efficiency.
-    fn predict(
-        &self,
-        scene: &Scene,
-        spec: &FrameSpec,
-        c: &Candidate,
-        h: f64,
-    ) -> Result<Option<f64>> {
-        let work = Work::of(scene, spec.width, spec.height, h)?;
-        Ok(self
-            .model
-            .line(c.method, c.classification)
-            .map(|l| l.predict_ms(work, c.efficiency)))
-    }
-
-    /// What the scene's own probe frames took against what the model predicts for them (the
-    /// per-sample part only): empty-space skipping and early termination, which the dense
-    /// calibration scene does not have, make it below 1. From the last estimate's frames at
-    /// `h / 2` and `h / 4`, clamped to [[`MIN_EFFICIENCY`], [`MAX_EFFICIENCY`]]; 1 without an
-    /// estimate.
-    fn efficiency(&self, scene: &Scene, probe: (u32, u32), c: &Candidate) -> Result<f64> {
-        let (Some(est), Some(line)) = (c.estimate, self.model.line(c.method, c.classification))
-        else {
-            return Ok(1.0);
-        };
-        let (mut measured, mut predicted) = (0.0, 0.0);
-        for (k, t) in [(0.5, est.finer_times.0), (0.25, est.finer_times.1)] {
-            let w = Work::of(scene, probe.0, probe.1, k * est.sample_distance)?;
-            measured += (t.as_secs_f64() * 1e3 - line.a_ms).max(0.0);
-            predicted += line.per_sample_ms(w);
-        }
-        Ok(if predicted > 0.0 {
-            (measured / predicted).clamp(MIN_EFFICIENCY, MAX_EFFICIENCY)
-        } else {
-            1.0
-        })
-    }
-
     /// Weighs `methods` x `classifications` for `scene` at `spec`'s size and returns the
     /// choice that reaches `target` at the least predicted frame time ([module docs](self)),
-    /// or refuses with the best reachable error.
+    /// or refuses with the best reachable error. The [`Search`] driven with this chooser's
+    /// renderers, each probe's frames read back as they are drawn.
     pub fn choose(
         &mut self,
         scene: &Scene,
@@ -1000,6 +1064,126 @@ impl Chooser {
         methods: &[Method],
         classifications: &[Classification],
     ) -> Result<Choice> {
+        let mut search = Search::new(
+            scene,
+            spec,
+            target,
+            methods,
+            classifications,
+            &self.model,
+            &self.base,
+        )?;
+        while let Some(probe) = search.next_probe()? {
+            let r = self.renderer(probe.method, probe.termination)?;
+            let estimate = estimate_error(r, search.scene(&probe), &probe.spec).map(|(_, e)| e);
+            search.record(&probe, estimate)?;
+        }
+        search.finish()
+    }
+}
+
+/// Why `method` under `options` has an error that does not fall with the step (which the
+/// estimate, made of step halvings, cannot see), if it does not: axis-aligned slicing without
+/// the two-slice blend, or with one slice per voxel layer. Such a method is refused a target.
+pub fn not_convergent(options: &AllOptions, method: Method) -> Option<&'static str> {
+    let o = &options.axis_aligned;
+    if method != Method::AxisAligned {
+        return None;
+    }
+    if !o.interpolation {
+        return Some(
+            "axis-aligned slicing without the two-slice blend (--interp off) snaps samples to \
+             voxel layers: that error does not fall with the step, and a target cannot be aimed at",
+        );
+    }
+    if o.slice_spacing == crate::methods::axis_aligned::SliceSpacing::Layers {
+        return Some(
+            "axis-aligned slicing with --slice-spacing layers has no step to choose: one slice \
+             per voxel layer",
+        );
+    }
+    None
+}
+
+/// One error estimate a [`Search`] asks for: [`estimate_error`] (or its asynchronous twin,
+/// [`estimate_error_async`](crate::measure::estimate::estimate_error_async)) of `method` with
+/// early termination at `termination`, on [`Search::scene`], at `spec` (the probe size at the
+/// step to try).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Probe {
+    /// The candidate's index in the search (and in [`Choice::candidates`]).
+    pub candidate: usize,
+    /// The method to render with.
+    pub method: Method,
+    /// The early-termination threshold to render with.
+    pub termination: f32,
+    /// The probe frame: its size, and the step to estimate at.
+    pub spec: FrameSpec,
+}
+
+/// The search of [`Chooser::choose`] as a value: it hands out [`Probe`]s and takes their
+/// estimates back, so that it can be driven with frames read back as they are drawn (the
+/// chooser) or through futures (the web page, where nothing may block), the same search
+/// either way. Every candidate is probed once at the scene's default step; then the one
+/// predicted cheapest at the step its estimate predicts is refined, until the cheapest
+/// candidate is settled (its estimate within [`ACCEPT`] of the aim, or stuck at a step
+/// limit).
+///
+/// ```no_run
+/// # fn main() -> volslice::Result<()> {
+/// # let (scene, spec, model, mut renderer): (volslice::Scene, volslice::FrameSpec,
+/// #     volslice::quality::CostModel, Box<dyn volslice::Renderer>) = todo!();
+/// use volslice::measure::estimate::estimate_error;
+/// use volslice::quality::{Search, CLASSIFICATIONS};
+/// use volslice::render::Method;
+/// let base = volslice::methods::AllOptions::default();
+/// let mut search =
+///     Search::new(&scene, &spec, 1e-2, &[Method::Raycast], &CLASSIFICATIONS, &model, &base)?;
+/// while let Some(probe) = search.next_probe()? {
+///     // A renderer of probe.method with early termination at probe.termination.
+///     let estimate = estimate_error(renderer.as_mut(), search.scene(&probe), &probe.spec);
+///     search.record(&probe, estimate.map(|(_, e)| e))?;
+/// }
+/// let choice = search.finish()?;
+/// # Ok(()) }
+/// ```
+#[derive(Clone, Debug)]
+pub struct Search {
+    scene: Scene,
+    spec: FrameSpec,
+    model: CostModel,
+    target: f64,
+    aim: f64,
+    voxel: f64,
+    h_min: f64,
+    h_max: f64,
+    probe_size: (u32, u32),
+    candidates: Vec<Candidate>,
+    /// Each candidate's scene, its classification fixed.
+    fixed_scenes: Vec<Scene>,
+    /// The step each candidate is to be probed at next.
+    next: Vec<f64>,
+    /// The candidates still to be probed once at the default step.
+    first_round: std::collections::VecDeque<usize>,
+    /// The probe handed out and not yet recorded.
+    pending: Option<Probe>,
+    started: Instant,
+}
+
+impl Search {
+    /// The search for `target` over `methods` x `classifications` for `scene` at `spec`'s
+    /// size, predicting frame times with `model`; `base`, the caller's options, tells which
+    /// methods cannot aim ([`not_convergent`]). Refuses a bad target, a mode other than
+    /// composite and a fixed sample distance.
+    pub fn new(
+        scene: &Scene,
+        spec: &FrameSpec,
+        target: f64,
+        methods: &[Method],
+        classifications: &[Classification],
+        model: &CostModel,
+        base: &AllOptions,
+    ) -> Result<Search> {
         Quality::target_error(target)?;
         if *scene.mode() != RenderMode::Composite {
             return Err(Error::param(
@@ -1029,11 +1213,6 @@ impl Chooser {
         } else {
             (spec.width, spec.height)
         };
-        let aim = 0.5 * target;
-        let start = Instant::now();
-        // Every candidate is probed once at the default step; then the one predicted cheapest
-        // at the step its estimate predicts is refined, until the cheapest candidate is
-        // settled (its estimate within ACCEPT of the aim, or stuck at a step limit).
         let mut candidates = Vec::new();
         let mut fixed_scenes = Vec::new();
         let mut next = Vec::new();
@@ -1058,7 +1237,7 @@ impl Chooser {
                 if let Err(e) = crate::scene::labels::check_scene(&fixed, c.into()) {
                     cand.refused = Some(e.to_string());
                 }
-                if let Some(why) = self.not_convergent(method) {
+                if let Some(why) = not_convergent(base, method) {
                     cand.refused = Some(why.to_string());
                 }
                 next.push(cand.sample_distance);
@@ -1066,81 +1245,160 @@ impl Chooser {
                 fixed_scenes.push(fixed);
             }
         }
-        let probe = FrameSpec::new(probe_size.0, probe_size.1);
-        let mut first = true;
-        loop {
-            let open: Vec<usize> = if first {
-                (0..candidates.len())
-                    .filter(|&i| candidates[i].refused.is_none())
-                    .collect()
+        let first_round = (0..candidates.len())
+            .filter(|&i| candidates[i].refused.is_none())
+            .collect();
+        Ok(Search {
+            scene: scene.clone(),
+            spec: *spec,
+            model: model.clone(),
+            target,
+            aim: 0.5 * target,
+            voxel,
+            h_min,
+            h_max,
+            probe_size,
+            candidates,
+            fixed_scenes,
+            next,
+            first_round,
+            pending: None,
+            started: Instant::now(),
+        })
+    }
+
+    /// The next estimate to make, or `None` once the search has ended ([`Search::finish`]
+    /// then makes the choice). The probe handed out last and not yet recorded is handed out
+    /// again.
+    pub fn next_probe(&mut self) -> Result<Option<Probe>> {
+        if let Some(p) = self.pending {
+            return Ok(Some(p));
+        }
+        let i = match self.first_round.pop_front() {
+            Some(i) => i,
+            None => match self.cheapest_open()? {
+                Some(i) => i,
+                None => return Ok(None),
+            },
+        };
+        let h = self.next[i];
+        let probe = Probe {
+            candidate: i,
+            method: self.candidates[i].method,
+            termination: termination_for(self.target, h / self.voxel),
+            spec: FrameSpec::new(self.probe_size.0, self.probe_size.1).with_sample_distance(h),
+        };
+        self.pending = Some(probe);
+        Ok(Some(probe))
+    }
+
+    /// The scene `probe` renders: the frame's, with its candidate's classification fixed.
+    pub fn scene(&self, probe: &Probe) -> &Scene {
+        &self.fixed_scenes[probe.candidate]
+    }
+
+    /// Takes the estimate `probe` asked for back; an estimate that failed (a frame the
+    /// method cannot draw) leaves the candidate out, with the error as the reason. Refuses a
+    /// probe that is not the one handed out last.
+    pub fn record(&mut self, probe: &Probe, estimate: Result<ErrorEstimate>) -> Result<()> {
+        if self.pending.as_ref() != Some(probe) {
+            return Err(Error::param(
+                "probe",
+                "a probe the search did not hand out last (record each probe once, in order)",
+            ));
+        }
+        self.pending = None;
+        let i = probe.candidate;
+        let est = match estimate {
+            Ok(est) => est,
+            Err(e) => {
+                self.candidates[i].refused = Some(e.to_string());
+                return Ok(());
+            }
+        };
+        let h = probe.spec.sample_distance.unwrap_or(est.sample_distance);
+        self.candidates[i].estimate = Some(est);
+        let efficiency = efficiency(
+            &self.model,
+            &self.scene,
+            self.probe_size,
+            &self.candidates[i],
+        )?;
+        let aim = self.aim;
+        let cand = &mut self.candidates[i];
+        cand.probes.push((h, est.rmse));
+        cand.sample_distance = h;
+        cand.termination = probe.termination;
+        cand.efficiency = efficiency;
+        cand.meets = est.rmse <= aim * ACCEPT;
+        let within = est.rmse <= aim * ACCEPT && est.rmse >= aim / ACCEPT;
+        let stuck_fine = est.rmse > aim && h <= self.h_min * (1.0 + 1e-9);
+        let stuck_coarse = est.rmse < aim && h >= self.h_max * (1.0 - 1e-9);
+        cand.settled = within || stuck_fine || stuck_coarse || cand.probes.len() >= MAX_PROBES;
+        let ratio = if est.rmse > 0.0 { aim / est.rmse } else { 16.0 };
+        self.next[i] = (h * ratio.powf(1.0 / est.order.max(PREDICT_MIN_ORDER)))
+            .clamp(h / 16.0, h * 16.0)
+            .clamp(self.h_min, self.h_max);
+        Ok(())
+    }
+
+    /// The predicted milliseconds of candidate `c` at step `h` and the frame's size.
+    fn predict(&self, c: &Candidate, h: f64) -> Result<Option<f64>> {
+        predict(&self.model, &self.scene, &self.spec, c, h)
+    }
+
+    /// The cheapest unsettled candidate at its predicted step, if it could beat the cheapest
+    /// settled one that meets the target.
+    fn cheapest_open(&self) -> Result<Option<usize>> {
+        let cost = |i: usize, h: f64| -> Result<f64> {
+            Ok(self
+                .predict(&self.candidates[i], h)?
+                .unwrap_or(f64::INFINITY))
+        };
+        let mut best_settled = f64::INFINITY;
+        let mut cheapest: Option<(usize, f64)> = None;
+        for (i, c) in self.candidates.iter().enumerate() {
+            if c.refused.is_some() {
+                continue;
+            }
+            if c.settled {
+                if c.meets {
+                    best_settled = best_settled.min(cost(i, c.sample_distance)?);
+                }
             } else {
-                // The cheapest unsettled candidate at its predicted step, if it could beat the
-                // cheapest settled one that meets the target.
-                let cost = |i: usize, h: f64| -> Result<f64> {
-                    Ok(self
-                        .predict(scene, spec, &candidates[i], h)?
-                        .unwrap_or(f64::INFINITY))
-                };
-                let mut best_settled = f64::INFINITY;
-                let mut cheapest: Option<(usize, f64)> = None;
-                for i in 0..candidates.len() {
-                    let c = &candidates[i];
-                    if c.refused.is_some() {
-                        continue;
-                    }
-                    if c.settled {
-                        if c.meets {
-                            best_settled = best_settled.min(cost(i, c.sample_distance)?);
-                        }
-                    } else {
-                        let ms = cost(i, next[i])?;
-                        if cheapest.is_none_or(|(_, m)| ms < m) {
-                            cheapest = Some((i, ms));
-                        }
-                    }
+                let ms = cost(i, self.next[i])?;
+                if cheapest.is_none_or(|(_, m)| ms < m) {
+                    cheapest = Some((i, ms));
                 }
-                match cheapest {
-                    Some((i, ms)) if ms < REFINE_MARGIN * best_settled => vec![i],
-                    _ => break,
-                }
-            };
-            first = false;
-            for i in open {
-                let method = candidates[i].method;
-                let h = next[i];
-                let t = termination_for(target, h / voxel);
-                let r = self.renderer(method, t)?;
-                let est = match estimate_error(r, &fixed_scenes[i], &probe.with_sample_distance(h))
-                {
-                    Ok((_, est)) => est,
-                    Err(e) => {
-                        candidates[i].refused = Some(e.to_string());
-                        continue;
-                    }
-                };
-                let cand = &mut candidates[i];
-                cand.probes.push((h, est.rmse));
-                cand.sample_distance = h;
-                cand.termination = t;
-                cand.estimate = Some(est);
-                cand.efficiency = self.efficiency(scene, probe_size, cand)?;
-                cand.meets = est.rmse <= aim * ACCEPT;
-                let within = est.rmse <= aim * ACCEPT && est.rmse >= aim / ACCEPT;
-                let stuck_fine = est.rmse > aim && h <= h_min * (1.0 + 1e-9);
-                let stuck_coarse = est.rmse < aim && h >= h_max * (1.0 - 1e-9);
-                cand.settled =
-                    within || stuck_fine || stuck_coarse || cand.probes.len() >= MAX_PROBES;
-                let ratio = if est.rmse > 0.0 { aim / est.rmse } else { 16.0 };
-                next[i] = (h * ratio.powf(1.0 / est.order.max(PREDICT_MIN_ORDER)))
-                    .clamp(h / 16.0, h * 16.0)
-                    .clamp(h_min, h_max);
             }
         }
-        let probe_time = start.elapsed();
-        let start = Instant::now();
-        for c in candidates.iter_mut().filter(|c| c.refused.is_none()) {
-            c.predicted_ms = self.predict(scene, spec, c, c.sample_distance)?;
+        Ok(match cheapest {
+            Some((i, ms)) if ms < REFINE_MARGIN * best_settled => Some(i),
+            _ => None,
+        })
+    }
+
+    /// The choice: the settled candidate that meets the target at the least predicted time,
+    /// or the refusal with the best reachable error. Refuses a search with a probe handed out
+    /// and not recorded.
+    pub fn finish(mut self) -> Result<Choice> {
+        if self.pending.is_some() {
+            return Err(Error::param(
+                "probe",
+                "the search was finished with a probe handed out and not recorded",
+            ));
         }
+        let probe_time = self.started.elapsed();
+        let start = Instant::now();
+        for i in 0..self.candidates.len() {
+            let c = &self.candidates[i];
+            if c.refused.is_none() {
+                let ms = self.predict(c, c.sample_distance)?;
+                self.candidates[i].predicted_ms = ms;
+            }
+        }
+        let (target, voxel, h_min) = (self.target, self.voxel, self.h_min);
+        let candidates = self.candidates;
         let chosen = candidates
             .iter()
             .enumerate()
@@ -1185,11 +1443,48 @@ impl Chooser {
             target,
             candidates,
             chosen,
-            probe_size,
+            probe_size: self.probe_size,
             probe_time,
             model_time,
         })
     }
+}
+
+/// The predicted milliseconds of candidate `c` at step `h` and `spec`'s size: `model`'s line
+/// with its per-sample part scaled by the candidate's probe efficiency.
+fn predict(
+    model: &CostModel,
+    scene: &Scene,
+    spec: &FrameSpec,
+    c: &Candidate,
+    h: f64,
+) -> Result<Option<f64>> {
+    let work = Work::of(scene, spec.width, spec.height, h)?;
+    Ok(model
+        .line(c.method, c.classification)
+        .map(|l| l.predict_ms(work, c.efficiency)))
+}
+
+/// What the scene's own probe frames took against what `model` predicts for them (the
+/// per-sample part only): empty-space skipping and early termination, which the dense
+/// calibration scene does not have, make it below 1. From the last estimate's frames at
+/// `h / 2` and `h / 4`, clamped to [[`MIN_EFFICIENCY`], [`MAX_EFFICIENCY`]]; 1 without an
+/// estimate.
+fn efficiency(model: &CostModel, scene: &Scene, probe: (u32, u32), c: &Candidate) -> Result<f64> {
+    let (Some(est), Some(line)) = (c.estimate, model.line(c.method, c.classification)) else {
+        return Ok(1.0);
+    };
+    let (mut measured, mut predicted) = (0.0, 0.0);
+    for (k, t) in [(0.5, est.finer_times.0), (0.25, est.finer_times.1)] {
+        let w = Work::of(scene, probe.0, probe.1, k * est.sample_distance)?;
+        measured += (t.as_secs_f64() * 1e3 - line.a_ms).max(0.0);
+        predicted += line.per_sample_ms(w);
+    }
+    Ok(if predicted > 0.0 {
+        (measured / predicted).clamp(MIN_EFFICIENCY, MAX_EFFICIENCY)
+    } else {
+        1.0
+    })
 }
 
 #[cfg(test)]
@@ -1220,6 +1515,161 @@ mod tests {
         let l = fit(Method::Raycast, Classification::PostClassified, &rows);
         assert_eq!(l.ms_per_kslice, 0.0, "{l:?}");
         assert!(l.a_ms >= 0.0 && l.ms_per_msample > 1.5, "{l:?}");
+    }
+
+    /// A cost model whose lines make the ray caster cheaper than view-aligned slicing per
+    /// sample, both classifications alike.
+    fn model() -> CostModel {
+        let line = |m: Method, c: Classification, b: f64| CostLine {
+            method: m.name().into(),
+            classification: c.name().into(),
+            a_ms: 1.0,
+            ms_per_msample: b,
+            ms_per_kslice: 0.0,
+            fit_rms: 0.0,
+        };
+        let mut lines = Vec::new();
+        for c in CLASSIFICATIONS {
+            lines.push(line(Method::Raycast, c, 10.0));
+            lines.push(line(Method::ViewAligned, c, 20.0));
+        }
+        CostModel {
+            key: "test".into(),
+            lines,
+            calibration_s: 0.0,
+        }
+    }
+
+    /// An estimate of a second-order method: `k h^2` per voxel-squared step.
+    fn second_order(h: f64, voxel: f64, k: f64) -> ErrorEstimate {
+        ErrorEstimate {
+            step_correlation: 1.0,
+            sample_distance: h,
+            rmse: k * (h / voxel).powi(2),
+            order: 2.0,
+            differences: (0.0, 0.0),
+            finer_times: (Duration::from_millis(2), Duration::from_millis(4)),
+        }
+    }
+
+    /// The search, driven with estimates of a known error model instead of frames: every
+    /// candidate is probed once first, each estimate is taken back once and in order, and the
+    /// choice is the cheaper method at the step where `k h^2` lands within ACCEPT of half the
+    /// target. A candidate whose estimate failed is left out with the error.
+    #[test]
+    fn the_search_hands_out_probes_and_chooses_from_their_estimates() {
+        let p = Phantom::Sphere;
+        let scene = Scene::new(p.volume(16).unwrap(), p.transfer_function());
+        let voxel = scene.volume().min_spacing();
+        let spec = FrameSpec::new(64, 64);
+        let base = AllOptions::default();
+        let methods = [Method::Raycast, Method::ViewAligned];
+        let mut search = Search::new(
+            &scene,
+            &spec,
+            1e-3,
+            &methods,
+            &[Classification::PostClassified],
+            &model(),
+            &base,
+        )
+        .unwrap();
+        let mut seen = Vec::new();
+        while let Some(probe) = search.next_probe().unwrap() {
+            // Handed out again until recorded.
+            assert_eq!(search.next_probe().unwrap(), Some(probe));
+            assert_eq!(probe.spec.width, 64);
+            seen.push(probe.candidate);
+            let h = probe.spec.sample_distance.unwrap();
+            let est = if probe.method == Method::ViewAligned {
+                Err(Error::param("test", "this frame failed"))
+            } else {
+                Ok(second_order(h, voxel, 4e-3))
+            };
+            search.record(&probe, est).unwrap();
+            // A probe recorded twice is refused.
+            assert!(search
+                .record(&probe, Ok(second_order(h, voxel, 4e-3)))
+                .is_err());
+            assert!(seen.len() < 20, "the search does not end: {seen:?}");
+        }
+        assert_eq!(&seen[..2], &[0, 1], "every candidate first, once");
+        let choice = search.finish().unwrap();
+        let best = choice.best();
+        assert_eq!(best.method, Method::Raycast);
+        let failed = choice.candidates[1].refused.as_deref().unwrap_or_default();
+        assert!(failed.contains("this frame failed"), "{failed}");
+        let e = best.estimate.unwrap().rmse;
+        assert!(
+            (0.5e-3 / ACCEPT..=0.5e-3 * ACCEPT).contains(&e),
+            "{}",
+            choice.explain(voxel)
+        );
+        assert!((e - 4e-3 * (best.sample_distance / voxel).powi(2)).abs() < 1e-15);
+        assert_eq!(
+            best.termination,
+            termination_for(1e-3, best.sample_distance / voxel)
+        );
+        // Finishing with a probe out is refused; so is a target no step reaches.
+        let mut s = Search::new(
+            &scene,
+            &spec,
+            1e-3,
+            &methods,
+            &CLASSIFICATIONS,
+            &model(),
+            &base,
+        )
+        .unwrap();
+        s.next_probe().unwrap();
+        assert!(s.finish().is_err());
+        let mut s = Search::new(
+            &scene,
+            &spec,
+            1e-5,
+            &[Method::Raycast],
+            &[Classification::PostClassified],
+            &model(),
+            &base,
+        )
+        .unwrap();
+        while let Some(probe) = s.next_probe().unwrap() {
+            let h = probe.spec.sample_distance.unwrap();
+            s.record(&probe, Ok(second_order(h, voxel, 1.0))).unwrap();
+        }
+        let e = s.finish().unwrap_err().to_string();
+        assert!(e.contains("cannot be reached here"), "{e}");
+    }
+
+    /// A calibration records each point's fastest frame and fits a line per method and
+    /// classification; a point of another calibration and a bad time are refused.
+    #[test]
+    fn a_calibration_fits_the_times_it_records() {
+        let mut cal = Calibration::new(&[Method::Raycast], &[16, 32]).unwrap();
+        assert_eq!(cal.points().len(), 2 * 2 * 3);
+        let points = cal.points_of(Method::Raycast);
+        for p in &points {
+            let w = Work::of(
+                &cal.scene(p),
+                p.spec.width,
+                p.spec.height,
+                p.spec.sample_distance.unwrap(),
+            )
+            .unwrap();
+            let ms = 2.0 + 100.0 * w.msamples + 3.0 * w.kslices;
+            cal.record(p, &[ms + 5.0, ms, ms + 1.0]).unwrap();
+        }
+        let lines = cal.lines();
+        assert_eq!(lines.len(), 2);
+        for l in &lines {
+            assert!((l.a_ms - 2.0).abs() < 1e-6, "{l:?}");
+            assert!((l.ms_per_msample - 100.0).abs() < 1e-4, "{l:?}");
+        }
+        let mut other = points[0];
+        other.spec.width = 7;
+        assert!(cal.record(&other, &[1.0]).is_err());
+        assert!(cal.record(&points[0], &[]).is_err());
+        assert!(cal.record(&points[0], &[f64::NAN]).is_err());
     }
 
     /// Targets and PSNRs outside the accepted range are refused by name.

@@ -107,39 +107,71 @@ pub fn estimate_error(
     spec: &FrameSpec,
 ) -> Result<(Frame, ErrorEstimate)> {
     let h = spec.sample_distance(scene)?;
-    let at = |s: f64| spec.with_sample_distance(s);
-    let frame = renderer.render(scene, &at(h))?;
-    // The finer frames keep the first one's classification.
-    let fixed = match frame.stats.classification {
+    let frame = renderer.render(scene, &spec.with_sample_distance(h))?;
+    let fixed = finer_scene(scene, &frame);
+    let half = renderer.render(&fixed, &spec.with_sample_distance(0.5 * h))?;
+    let quarter = renderer.render(&fixed, &spec.with_sample_distance(0.25 * h))?;
+    let estimate = estimate_from_frames(h, &frame, &half, &quarter);
+    Ok((frame, estimate))
+}
+
+/// [`estimate_error`] with the frames rendered and read back through futures
+/// ([`Offscreen::render_async`](crate::gpu::Offscreen::render_async)), for the web, where
+/// nothing may block: the same frames and the same estimate.
+#[cfg(feature = "gpu")]
+pub async fn estimate_error_async<R: crate::gpu::GpuRenderer>(
+    renderer: &mut crate::gpu::Offscreen<R>,
+    scene: &Scene,
+    spec: &FrameSpec,
+) -> Result<(Frame, ErrorEstimate)> {
+    let h = spec.sample_distance(scene)?;
+    let frame = renderer
+        .render_async(scene, &spec.with_sample_distance(h))
+        .await?;
+    let fixed = finer_scene(scene, &frame);
+    let half = renderer
+        .render_async(&fixed, &spec.with_sample_distance(0.5 * h))
+        .await?;
+    let quarter = renderer
+        .render_async(&fixed, &spec.with_sample_distance(0.25 * h))
+        .await?;
+    let estimate = estimate_from_frames(h, &frame, &half, &quarter);
+    Ok((frame, estimate))
+}
+
+/// The scene of the finer frames: `scene` with the classification the first frame took
+/// (an `auto` choice may change with the step, which is no convergence).
+fn finer_scene(scene: &Scene, first: &Frame) -> Scene {
+    match first.stats.classification {
         Some(decision) => scene.clone().with_classification(decision),
         None => scene.clone(),
-    };
-    let half = renderer.render(&fixed, &at(0.5 * h))?;
-    let quarter = renderer.render(&fixed, &at(0.25 * h))?;
+    }
+}
+
+/// The estimate of the error of `frame` (at step `h`) from it and the frames at `h / 2` and
+/// `h / 4` ([module docs](self)).
+fn estimate_from_frames(h: f64, frame: &Frame, half: &Frame, quarter: &Frame) -> ErrorEstimate {
     let finer_times = (half.stats.timing.wall, quarter.stats.timing.wall);
-    let (half, quarter) = (half.image, quarter.image);
-    let d1 = rms_difference(&frame.image, &half);
-    let d2 = rms_difference(&half, &quarter);
+    let (frame, half, quarter) = (&frame.image, &half.image, &quarter.image);
+    let d1 = rms_difference(frame, half);
+    let d2 = rms_difference(half, quarter);
     let (order, rho) = if d1 > ROUNDING_RMS && d2 > ROUNDING_RMS {
         let order = (d1 / d2).log2().clamp(MIN_ORDER, MAX_ORDER);
-        let c = correlation(&frame.image, &half, &quarter);
+        let c = correlation(frame, half, quarter);
         (order, step_correlation(c, 2f64.powf(-order)))
     } else {
         (2.0, 1.0)
     };
     let a = 2f64.powf(-order);
     let rmse = d1 / (1.0 + a * a - 2.0 * rho * a).max(1e-12).sqrt();
-    Ok((
-        frame,
-        ErrorEstimate {
-            step_correlation: rho,
-            sample_distance: h,
-            rmse,
-            order,
-            differences: (d1, d2),
-            finer_times,
-        },
-    ))
+    ErrorEstimate {
+        step_correlation: rho,
+        sample_distance: h,
+        rmse,
+        order,
+        differences: (d1, d2),
+        finer_times,
+    }
 }
 
 #[cfg(test)]

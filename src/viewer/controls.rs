@@ -270,12 +270,10 @@ impl Settings {
                 ),
             ));
         }
-        if self.method == Method::AxisAligned && !self.interpolation {
+        if let Some(why) = crate::quality::not_convergent(&self.options(), self.method) {
             return Err(Error::param(
                 "target-psnr",
-                "axis-aligned slicing without two-slice interpolation snaps samples to voxel \
-                 layers: that error does not fall with the step, and a target cannot be aimed \
-                 at; turn the interpolation on",
+                format!("{why}; turn the interpolation on"),
             ));
         }
         let (methods, mut classifications) =
