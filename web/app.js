@@ -56,10 +56,81 @@ async function renderFrame() {
   const stats = JSON.parse(await app.render(method(), n, n));
   put($('canvas'), app.display_rgba8(), n, n);
   const slices = stats.slices === null ? '' : `, ${stats.slices} slices`;
+  let aim = '';
+  if (stats.aim && stats.aim.refused) {
+    aim = '; the target is refused (the step above applies)';
+  } else if (stats.aim) {
+    aim = stats.aim.relaxed
+      ? `; moving: step ${stats.aim.step_voxels.toPrecision(3)} voxel, about ` +
+        `${psnr(stats.aim.about_rmse).toFixed(1)} dB until the view rests`
+      : `; aimed: ${stats.aim.classification} at ${stats.aim.step_voxels.toPrecision(3)} ` +
+        `voxel, estimated RMSE ${stats.aim.estimated_rmse.toExponential(2)}`;
+  }
   $('frame').textContent = `${stats.method}: ${stats.millis.toFixed(1)} ms per frame ` +
     `(submit to pixels read back)${slices}, ${stats.format}, ` +
-    `${(stats.gpu_memory_bytes / 1048576).toFixed(1)} MiB on the GPU`;
+    `${(stats.gpu_memory_bytes / 1048576).toFixed(1)} MiB on the GPU${aim}`;
   return stats;
+}
+
+function psnr(rmse) {
+  return -20 * Math.log10(rmse);
+}
+
+// --- the quality target: a PSNR in dB instead of the step ---
+const MODEL_CACHE = 'volslice-cost-model:';
+
+/** Takes the cost model this browser cached for this adapter, if any (a stale one is
+ * dropped: the next choice calibrates again). */
+function loadCostModel() {
+  const key = MODEL_CACHE + app.cost_model_key();
+  const json = localStorage.getItem(key);
+  if (!json) return false;
+  try {
+    app.set_cost_model(json);
+    return true;
+  } catch (e) {
+    localStorage.removeItem(key);
+    return false;
+  }
+}
+
+/** Chooses for the target at the current view, then shows what was chosen (or why not).
+ * Resolves to the choice's JSON, or null after a refusal. */
+async function choose() {
+  const n = size();
+  app.set_camera(view.azimuth, view.elevation, view.zoom);
+  $('aim-status').textContent = 'choosing (probe frames at the target)…';
+  try {
+    const choice = JSON.parse(await app.choose(method(), n, n));
+    const model = app.cost_model();
+    if (model) localStorage.setItem(MODEL_CACHE + choice.cost_model_key, model);
+    const best = choice.candidates[choice.chosen];
+    const calibrated = choice.calibration_s > 0
+      ? `; calibrated this method on this device in ${choice.calibration_s.toFixed(1)} s` : '';
+    $('aim-status').textContent = `${best.classification} at ` +
+      `${best.step_voxels.toPrecision(3)} voxel, termination at 1 - ` +
+      `${(1 - best.early_termination).toExponential(1)}, ` +
+      `estimated RMSE ${choice.estimated_rmse.toExponential(2)}, predicted ` +
+      `${choice.predicted_ms.toFixed(1)} ms; probes took ${(choice.probe_ms / 1000).toFixed(1)} s` +
+      calibrated;
+    $('aim-status').title = choice.explain;
+    return choice;
+  } catch (e) {
+    $('aim-status').textContent = (e && e.message) ? e.message : String(e);
+    $('aim-status').title = '';
+    return null;
+  }
+}
+
+function setAim() {
+  const on = $('aim').checked;
+  const db = parseFloat($('aim-db').value);
+  $('aim-db').disabled = !on;
+  $('step').disabled = on;
+  $('aim-db-out').textContent = `${db} dB`;
+  $('aim-rmse-out').textContent = Math.pow(10, -db / 20).toExponential(1);
+  if (!on) $('aim-status').textContent = '';
+  return setOption('aim', on ? String(db) : 'off');
 }
 
 /** Runs the comparison line-up and shows each panel, its heat map and its numbers. */
@@ -95,7 +166,8 @@ async function compare() {
   return result;
 }
 
-/** Draws what is dirty, then (when the view has rested) the comparison. */
+/** Draws what is dirty, then (when the view has rested) the quality target's choice for the
+ * view and its frame, and the comparison. */
 async function pump() {
   if (pumping) return;
   pumping = true;
@@ -109,6 +181,13 @@ async function pump() {
       const rest = 400 - (performance.now() - lastMove);
       if (rest > 0) {
         await new Promise((r) => setTimeout(r, rest));
+        continue;
+      }
+      const n = size();
+      if (await serial(() => app.aim_due(method(), n, n))) {
+        await serial(choose);
+        // The frame at the choice (or, refused, at the step); a move meanwhile wins.
+        dirty = true;
         continue;
       }
       compareDue = false;
@@ -550,6 +629,13 @@ function setupControls() {
     await refreshTf();
   });
   $('ref-step').addEventListener('change', () => { compareDue = true; pump(); });
+  $('aim').addEventListener('change', setAim);
+  $('aim-db').addEventListener('input', () => {
+    const db = parseFloat($('aim-db').value);
+    $('aim-db-out').textContent = `${db} dB`;
+    $('aim-rmse-out').textContent = Math.pow(10, -db / 20).toExponential(1);
+  });
+  $('aim-db').addEventListener('change', setAim);
   $('compare-now').addEventListener('click', () => serial(compare).catch(showError));
 }
 
@@ -557,6 +643,7 @@ async function main() {
   await init();
   app = await App.create();
   $('adapter').textContent = app.adapter();
+  loadCostModel();
   $('summary').textContent = app.summary();
   setupControls();
   setupClip();
@@ -577,6 +664,8 @@ window.volslice = {
   app: () => app,
   renderFrame: () => serial(renderFrame),
   compare: () => serial(compare),
+  choose: () => serial(choose),
+  loadCostModel: () => loadCostModel(),
   idle: async () => {
     while (pumping) await new Promise((r) => setTimeout(r, 20));
     await queue;

@@ -16,10 +16,13 @@ use volslice::gpu::GpuRenderer;
 use volslice::gpu::{ContextOptions, GpuContext, Offscreen};
 use volslice::measure::compare::{default_entries, heat_scale};
 use volslice::measure::draw::{heat, to_srgb8};
+use volslice::measure::estimate::estimate_error_async;
 use volslice::measure::metrics::{self, Metrics};
 use volslice::methods::{AllOptions, MethodConfig};
+use volslice::quality::{self, Calibration, Choice, CostModel, Quality, Search, CLASSIFICATIONS};
 use volslice::scene::clip::ClipPlane;
 use volslice::scene::labels::{auto_table, label_counts, LabelTable, VolumeKind, MAX_LABEL_SPAN};
+use volslice::scene::optics::Termination;
 use volslice::scene::phantom::Phantom;
 use volslice::scene::transfer::presets;
 use volslice::{
@@ -27,8 +30,21 @@ use volslice::{
 };
 use wasm_bindgen::prelude::*;
 
-/// Renderers kept between frames (one per method and options seen last).
-const MAX_RENDERERS: usize = 6;
+/// Renderers kept between frames (one per method and options seen last: a quality target's
+/// probes take one per early-termination level, and the calibration one per method).
+const MAX_RENDERERS: usize = 8;
+
+/// The sides of the square frames the page calibrates its cost model at: the native
+/// calibration's halved ([`volslice::quality::CALIBRATION_SIDES`]), since the browser's CPU
+/// WebGPU (SwiftShader) draws a 512x512 frame in 0.9 to 3.9 s and the page calibrates while
+/// its user waits. The model is linear in samples and slices, so smaller frames fit the same
+/// lines where the frame's fixed cost is small beside them.
+const WEB_CALIBRATION_SIDES: [u32; 2] = [64, 128];
+
+/// How much coarser the step of a frame is while the view has moved since the last choice
+/// (the viewer's default interaction factor): the target relaxes while the camera moves, to
+/// about `target x factor^order`, and the choice for the new view refines it when still.
+const INTERACTION_FACTOR: f64 = 2.0;
 
 #[wasm_bindgen(start)]
 fn start() {
@@ -66,6 +82,17 @@ struct State {
     clip: ClipSettings,
     /// A label map's table as the page edited it (`None`: a scalar volume).
     labels: Option<Labels>,
+    /// Counts the changes to what a frame shows besides the camera (options, transfer
+    /// function, labels, volume): a quality target's choice holds for one count.
+    generation: u64,
+    /// The quality target, an RMSE (`None`: the page's step).
+    aim: Option<f64>,
+    /// The cost model the target's choices predict frame times with, its lines calibrated
+    /// per method on first use ([`App::cost_model`] gives it to the page to cache).
+    model: Option<CostModel>,
+    /// The last choice for the target, or its refusal, and what it was made for
+    /// ([`State::aim_key`]).
+    aimed: Option<(String, Result<Choice, String>)>,
 }
 
 /// A label map's tables: the one `--labels auto` gives the volume on the command line, and the
@@ -224,6 +251,67 @@ fn display_bytes(image: &Image) -> Vec<u8> {
 }
 
 impl State {
+    /// What a choice for a quality target is made for: the target, everything the frame shows
+    /// ([`State::generation`]), the method, the size and the camera.
+    fn aim_key(&self, method: Method, width: u32, height: u32) -> String {
+        format!(
+            "{:?}|{}|{}|{width}x{height}|{:?}|{}",
+            self.aim,
+            self.generation,
+            method.name(),
+            self.scene.camera,
+            self.zoom
+        )
+    }
+
+    /// The last choice where it is one for `method`, and whether it was made for this very
+    /// frame (`false`: the view or the size moved since, and the frame relaxes it).
+    fn aimed(&self, method: Method, width: u32, height: u32) -> Option<(&Choice, bool)> {
+        self.aim?;
+        match &self.aimed {
+            Some((key, Ok(c))) if c.best().method == method => {
+                Some((c, *key == self.aim_key(method, width, height)))
+            }
+            _ => None,
+        }
+    }
+
+    /// Calibrates the cost model's lines of `method` on this device, where the model lacks
+    /// them (a model of another adapter is replaced); resolves to the seconds it took (0 where
+    /// the lines were there).
+    async fn ensure_model(&mut self, method: Method) -> Result<f64, JsError> {
+        let key = CostModel::key_of(&self.ctx);
+        let has = |m: &CostModel| {
+            m.key == key && CLASSIFICATIONS.iter().all(|&c| m.line(method, c).is_some())
+        };
+        if self.model.as_ref().is_some_and(has) {
+            return Ok(0.0);
+        }
+        let mut cal = Calibration::new(&[method], &WEB_CALIBRATION_SIDES).map_err(js_err)?;
+        let r = self.renderer(Calibration::config(method)).await?;
+        for point in cal.points_of(method) {
+            let scene = cal.scene(&point);
+            // A warm-up, then one frame timed: submit to pixels read back, as the page's
+            // frames are timed.
+            r.render_async(&scene, &point.spec).await.map_err(js_err)?;
+            let f = r.render_async(&scene, &point.spec).await.map_err(js_err)?;
+            cal.record(&point, &[f.stats.timing.wall.as_secs_f64() * 1e3])
+                .map_err(js_err)?;
+        }
+        let fresh = cal.model(&self.ctx);
+        let model = match self.model.take() {
+            Some(mut m) if m.key == key => {
+                m.lines.retain(|l| l.method != method.name());
+                m.lines.extend(fresh.lines);
+                m.calibration_s += fresh.calibration_s;
+                m
+            }
+            _ => fresh.clone(),
+        };
+        self.model = Some(model);
+        Ok(fresh.calibration_s)
+    }
+
     fn spec(&self, width: u32, height: u32) -> Result<FrameSpec, JsError> {
         if width == 0 || height == 0 || width > 2048 || height > 2048 {
             return Err(JsError::new(&format!(
@@ -275,6 +363,7 @@ impl State {
             web_sys::console::error_1(&format!("volslice: {e}").into());
         }
         self.source = source;
+        self.generation += 1;
         // Renderers hold the old volume's textures.
         self.renderers.clear();
         self.panels.clear();
@@ -375,6 +464,52 @@ impl State {
     }
 }
 
+/// The choice for `target` with `method` at `width x height` and the state's view, and the
+/// seconds the model's calibration took (0: none), or the refusal in words.
+async fn choose_for(
+    s: &mut State,
+    method: Method,
+    target: f64,
+    width: u32,
+    height: u32,
+) -> Result<(Choice, f64), String> {
+    let err = |e: JsError| {
+        use wasm_bindgen::JsCast;
+        String::from(JsValue::from(e).unchecked_into::<js_sys::Error>().message())
+    };
+    let scene = s.zoomed(width, height).map_err(err)?;
+    // The page sets every method's classification alike (`set("classification", ...)`).
+    let classification = s.options.raycast.classification;
+    let (methods, classifications) =
+        quality::candidates(Some(method), classification).map_err(|e| e.to_string())?;
+    let calibration_s = s.ensure_model(method).await.map_err(err)?;
+    let model = s.model.clone().ok_or("no cost model")?;
+    let spec = FrameSpec::new(width, height);
+    let mut search = Search::new(
+        &scene,
+        &spec,
+        target,
+        &methods,
+        &classifications,
+        &model,
+        &s.options,
+    )
+    .map_err(|e| e.to_string())?;
+    while let Some(probe) = search.next_probe().map_err(|e| e.to_string())? {
+        let config = s
+            .options
+            .config(probe.method)
+            .with_early_termination(Termination::At(probe.termination));
+        let r = s.renderer(config).await.map_err(err)?;
+        let estimate = estimate_error_async(r, search.scene(&probe), &probe.spec)
+            .await
+            .map(|(_, e)| e);
+        search.record(&probe, estimate).map_err(|e| e.to_string())?;
+    }
+    let choice = search.finish().map_err(|e| e.to_string())?;
+    Ok((choice, calibration_s))
+}
+
 #[wasm_bindgen]
 impl App {
     /// Asks the browser for an adapter and a device (WebGPU, else WebGL2) and shows the CT
@@ -419,6 +554,10 @@ impl App {
                     flip: false,
                 },
                 labels: None,
+                generation: 0,
+                aim: None,
+                model: None,
+                aimed: None,
             })),
         })
     }
@@ -506,8 +645,20 @@ impl App {
     /// A refused value leaves the setting as it was.
     pub fn set(&self, key: &str, value: &str) -> Result<(), JsError> {
         let mut s = self.state()?;
+        s.generation += 1;
         let o = &mut s.options;
         match key {
+            "aim" => {
+                s.aim = match value {
+                    "off" => None,
+                    db => {
+                        let db: f64 = db.parse().map_err(|_| {
+                            JsError::new(&format!("aim: {value:?} is not off or a PSNR in dB"))
+                        })?;
+                        Quality::target_psnr(db).map_err(js_err)?.target()
+                    }
+                };
+            }
             "step" => {
                 let v: f64 = value
                     .parse()
@@ -662,6 +813,7 @@ impl App {
             ));
         }
         s.scene.set_transfer_function(tf);
+        s.generation += 1;
         Ok(())
     }
 
@@ -707,6 +859,7 @@ impl App {
     /// it was.
     pub fn set_label(&self, value: f64, field: &str, setting: &str) -> Result<(), JsError> {
         let mut s = self.state()?;
+        s.generation += 1;
         let Some(l) = s.labels.as_mut() else {
             return Err(JsError::new("label: the volume shown is not a label map"));
         };
@@ -823,9 +976,42 @@ impl App {
                 )
                 .into());
             }
-            let spec = s.spec(width, height)?;
-            let scene = s.zoomed(width, height)?;
-            let config = s.options.config(method);
+            let mut spec = s.spec(width, height)?;
+            let mut scene = s.zoomed(width, height)?;
+            let mut config = s.options.config(method);
+            // With a quality target, the choice for this method (relaxed where the view moved
+            // since it was made); without one, or after a refusal, the page's step.
+            let aim = match s.aimed(method, width, height) {
+                Some((choice, exact)) => {
+                    let b = choice.best();
+                    let factor = if exact { 1.0 } else { INTERACTION_FACTOR };
+                    spec.sample_distance = Some(b.sample_distance * factor);
+                    scene = choice.scene(&scene);
+                    // The probes' renderer: the choice's termination, the scene's fixed
+                    // classification.
+                    config = config.with_early_termination(Termination::At(b.termination));
+                    let order = b.estimate.map_or(1.0, |e| e.order);
+                    let relaxed = choice.target * factor.powf(order);
+                    format!(
+                        "{{\"target_rmse\":{:e},\"relaxed\":{},\"about_rmse\":{relaxed:e},\
+                         \"step_voxels\":{},\"classification\":\"{}\",\"termination\":{},\
+                         \"estimated_rmse\":{}}}",
+                        choice.target,
+                        !exact,
+                        b.sample_distance * factor / scene.volume().min_spacing(),
+                        b.classification.name(),
+                        b.termination,
+                        b.estimate
+                            .map_or("null".into(), |e| format!("{:e}", e.rmse)),
+                    )
+                }
+                None => match (&s.aim, &s.aimed) {
+                    (Some(_), Some((_, Err(why)))) => {
+                        format!("{{\"refused\":{}}}", serde_json::Value::from(why.as_str()))
+                    }
+                    _ => "null".into(),
+                },
+            };
             let frame = s
                 .renderer(config)
                 .await?
@@ -835,7 +1021,7 @@ impl App {
             let st = frame.stats;
             let json = format!(
                 "{{\"method\":\"{}\",\"millis\":{:.3},\"slices\":{},\"gpu_memory_bytes\":{},\
-                 \"format\":\"{}\",\"resolved\":\"{}\"}}",
+                 \"format\":\"{}\",\"resolved\":\"{}\",\"step_voxels\":{},\"aim\":{aim}}}",
                 method.name(),
                 st.timing.wall.as_secs_f64() * 1e3,
                 st.slices.map_or("null".to_string(), |n| n.to_string()),
@@ -843,10 +1029,96 @@ impl App {
                 st.format_label(),
                 // Classification and termination as chosen (no quotes or backslashes in it).
                 st.resolved_summary(),
+                spec.sample_distance(&scene).map_err(js_err)? / scene.volume().min_spacing(),
             );
             s.last = Some(frame.image);
             Ok(JsValue::from_str(&json))
         })
+    }
+
+    /// Whether a quality target is set and no choice (or refusal) has been made for `method`
+    /// at `width x height` and the view as it is: the page calls [`App::choose`] once the view
+    /// rests.
+    pub fn aim_due(&self, method: &str, width: u32, height: u32) -> Result<bool, JsError> {
+        let s = self.state()?;
+        let method: Method = method.parse().map_err(js_err)?;
+        let key = s.aim_key(method, width, height);
+        Ok(s.aim.is_some() && s.aimed.as_ref().is_none_or(|(k, _)| *k != key))
+    }
+
+    /// Chooses the step, classification and early termination of `method` that reach the
+    /// quality target (`set("aim", DB)`) at the least predicted frame time on this device
+    /// at `width x height` and the view as it is: `volslice::quality::Search`, the native
+    /// chooser's search, its probes' frames read back through futures. The first choice for
+    /// a method calibrates its cost-model lines (at [`WEB_CALIBRATION_SIDES`]). Later frames of
+    /// `method` take the choice ([`App::render`]). Resolves to JSON: the `--stats` target
+    /// object (`volslice::quality::Choice::json`) plus `explain` (the candidates weighed, as
+    /// `--explain` prints them), `calibration_s` (0 where the model had the method's lines) and
+    /// `cost_model_key`; rejects with the refusal (e.g. the best reachable error), which the
+    /// frames then show as `aim.refused`.
+    #[allow(
+        clippy::await_holding_refcell_ref,
+        reason = "the state is held for the whole search on purpose: a call made meanwhile \
+                  gets the busy error from try_borrow_mut, never a second mutable borrow"
+    )]
+    pub fn choose(&self, method: String, width: u32, height: u32) -> js_sys::Promise {
+        let state = self.state.clone();
+        wasm_bindgen_futures::future_to_promise(async move {
+            let mut s = borrow(&state)?;
+            let method: Method = method.parse().map_err(js_err)?;
+            let target = s
+                .aim
+                .ok_or_else(|| JsError::new("choose: no quality target (set aim to a PSNR)"))?;
+            s.spec(width, height)?;
+            let key = s.aim_key(method, width, height);
+            let outcome = choose_for(&mut s, method, target, width, height).await;
+            let result = match &outcome {
+                Ok((choice, calibration_s)) => {
+                    let voxel = s.scene.volume().min_spacing();
+                    let mut json = choice.json(voxel);
+                    json["explain"] = choice.explain(voxel).into();
+                    json["calibration_s"] = (*calibration_s).into();
+                    json["cost_model_key"] = CostModel::key_of(&s.ctx).into();
+                    Ok(JsValue::from_str(&json.to_string()))
+                }
+                Err(e) => Err(JsError::new(e).into()),
+            };
+            s.aimed = Some((key, outcome.map(|(c, _)| c)));
+            result
+        })
+    }
+
+    /// The cache key of this adapter's cost model (adapter, backend, driver and volslice
+    /// version: `volslice::quality::CostModel::key_of`), for the page's cache.
+    pub fn cost_model_key(&self) -> Result<String, JsError> {
+        Ok(CostModel::key_of(&self.state()?.ctx))
+    }
+
+    /// The cost model as JSON (`""` before the first choice calibrated it), for the page to
+    /// cache ([`App::set_cost_model`] takes it back).
+    pub fn cost_model(&self) -> Result<String, JsError> {
+        let s = self.state()?;
+        Ok(s.model.as_ref().map_or(String::new(), |m| {
+            serde_json::to_string(m).unwrap_or_default()
+        }))
+    }
+
+    /// Takes a cost model the page cached. Refused, naming the reason, where it does not
+    /// parse or is of another adapter, driver or volslice (the page drops it and the next
+    /// choice calibrates again).
+    pub fn set_cost_model(&self, json: &str) -> Result<(), JsError> {
+        let mut s = self.state()?;
+        let model: CostModel = serde_json::from_str(json)
+            .map_err(|e| JsError::new(&format!("cost model: not a cost model ({e})")))?;
+        let key = CostModel::key_of(&s.ctx);
+        if model.key != key {
+            return Err(JsError::new(&format!(
+                "cost model: made on {:?}, not on this adapter ({key:?})",
+                model.key
+            )));
+        }
+        s.model = Some(model);
+        Ok(())
     }
 
     /// The last rendered image over black, sRGB bytes (RGBA8, for a canvas).

@@ -24,6 +24,10 @@
 //   the page shows); the label-map phantom picked in the page matches the command line's;
 // - the comparison view's RMSE per method agrees with `volslice compare` (same scene, 160x160,
 //   the reference at the methods' step) within COMPARE_BOUND;
+// - the quality target: aiming at 40 dB chooses (calibrating the ray caster on this device
+//   first) and draws the frame at the choice, which equals `volslice render` with the chosen
+//   options and whose true RMSE (--measure-error) is within [target / 4, target]; a move
+//   relaxes it; the cost model is cached in localStorage, another adapter's refused;
 // - orbiting by dragging the canvas changes the frame, the canvas shows the measured frame,
 //   and a bad file shows a message that names it;
 // - with WebGPU off, the page falls back to WebGL2 and each method's frame matches the
@@ -347,6 +351,108 @@ try {
     check(ok, `compare "${row.label}": RMSE browser ${row.rmse_color.toExponential(4)}, ` +
       `native ${nat.rmse_rgb.toExponential(4)}, |d| ${d.toExponential(1)} (bound ${COMPARE_BOUND})`);
   });
+
+  // The quality target (the Options' "aim at an error"): checked in the page, the pump
+  // chooses for the view once it rests (calibrating the ray caster's cost-model lines on this
+  // device first) and draws the frame at the choice. That frame must equal `volslice render`
+  // with the chosen method, classification, step and termination (IMAGE_BOUND), and the
+  // command line's --measure-error on that frame (against the f64 reference) must be at most
+  // the target: the page's own measurement of the same image. A move relaxes the choice
+  // (step x 2) until the view rests; the cost model is cached per adapter in localStorage.
+  {
+    await page.check('input[name=method][value=raycast]');
+    await page.selectOption('#size', '256');
+    await page.evaluate(() => {
+      const v = window.volslice;
+      v.view.azimuth = 30;
+      v.view.elevation = 20;
+      v.view.zoom = 1;
+    });
+    const t0 = Date.now();
+    await page.check('#aim');
+    // The pump: a frame at the page's step, the rest, the choice, the frame at it.
+    await page.waitForFunction(() => /aimed:/.test(document.getElementById('frame').textContent),
+      null, { timeout: 600000 });
+    await page.evaluate(() => window.volslice.idle());
+    const aimMs = Date.now() - t0;
+    const status = await page.textContent('#aim-status');
+    const frameText = await page.textContent('#frame');
+    console.log(`     aim 40 dB in the page: ${status} (${(aimMs / 1000).toFixed(1)} s, calibration included); frame: ${frameText}`);
+    results.aim = { status, frame: frameText, seconds: aimMs / 1000 };
+    check(/estimated RMSE/.test(status) && /calibrated this method/.test(status),
+      `the page's target chose, calibrating first: "${status}"`);
+    const [stats, choice, pixels, model] = await page.evaluate(async () => {
+      const v = window.volslice;
+      return v.serial(async () => {
+        const app = v.app();
+        app.set_camera(30, 20, 1);
+        const st = JSON.parse(await app.render('raycast', 256, 256));
+        const key = 'volslice-cost-model:' + app.cost_model_key();
+        return [st, JSON.parse(await app.choose('raycast', 256, 256)),
+          Array.from(app.image_f32()), localStorage.getItem(key)];
+      });
+    });
+    results.aim.choice = choice;
+    const best = choice.candidates[choice.chosen];
+    check(stats.aim && stats.aim.relaxed === false && best.method === 'raycast' &&
+      choice.calibration_s === 0,
+      `the frame takes the choice (${best.classification} at ${best.step_voxels.toFixed(4)} ` +
+      `voxel, termination ${best.early_termination}); a second choice does not calibrate`);
+    check(typeof model === 'string' && JSON.parse(model).lines.length === 2,
+      'the page cached the cost model (two lines: the ray caster under both classifications)');
+    const name = 'aim40_raycast';
+    writeFileSync(join(out, `browser_${name}.f32`), Buffer.from(new Float32Array(pixels).buffer));
+    run(volslice, ['render', '--phantom', 'ct', '--phantom-size', '64', '--method', 'raycast',
+      '--size', '256x256', '--classification', best.classification,
+      '--sample-distance', String(best.sample_distance),
+      '--early-termination', String(best.early_termination), '--measure-error', 'on',
+      '--stats', join(out, `native_${name}.json`), '--out', join(out, `native_${name}.exr`)]);
+    const d = diff(join(out, `native_${name}.exr`), join(out, `browser_${name}.f32`), '256x256');
+    results.images.push({ name, ...d });
+    check(d.max_abs_color <= IMAGE_BOUND && d.max_abs_alpha <= IMAGE_BOUND,
+      `${name}: the aimed frame vs native with the chosen options, max |d| colour ` +
+      `${d.max_abs_color.toExponential(2)} (bound ${IMAGE_BOUND})`);
+    const measured = JSON.parse(readFileSync(join(out, `native_${name}.json`), 'utf8')).measured_rmse;
+    results.aim.measured_rmse = measured;
+    check(measured <= choice.target_rmse && measured >= choice.target_rmse / 4,
+      `the aimed frame's true RMSE ${measured.toExponential(2)} (against the f64 reference) is ` +
+      `in [target / 4, target] = [${(choice.target_rmse / 4).toExponential(2)}, ` +
+      `${choice.target_rmse.toExponential(2)}]; estimated ${choice.estimated_rmse.toExponential(2)}`);
+    // A move relaxes the choice until the view rests and it is chosen again.
+    const moved = await page.evaluate(async () => {
+      const v = window.volslice;
+      return v.serial(async () => {
+        const app = v.app();
+        app.set_camera(40, 20, 1);
+        const st = JSON.parse(await app.render('raycast', 256, 256));
+        const due = app.aim_due('raycast', 256, 256);
+        app.set_camera(30, 20, 1);
+        return [st, due];
+      });
+    });
+    check(moved[0].aim.relaxed === true && moved[1] === true &&
+      Math.abs(moved[0].aim.step_voxels - 2 * best.step_voxels) < 1e-9,
+      `a moved view relaxes the choice (step ${moved[0].aim.step_voxels.toFixed(4)} voxel, ` +
+      `about ${moved[0].aim.about_rmse.toExponential(2)}) and asks for a new one`);
+    // The cache: the page's model is taken back; another adapter's, and a bad target, are refused by name.
+    const refusals = await page.evaluate(async (json) => {
+      const v = window.volslice;
+      return v.serial(async () => {
+        const app = v.app();
+        const msg = (f) => { try { f(); return ''; } catch (e) { return e.message; } };
+        const other = JSON.parse(json);
+        other.key = 'another adapter';
+        return [msg(() => app.set_cost_model(json)), msg(() => app.set_cost_model(JSON.stringify(other))),
+          msg(() => app.set('aim', 'loud')), msg(() => app.set('aim', '300'))];
+      });
+    }, model);
+    check(refusals[0] === '' && /not on this adapter/.test(refusals[1]) &&
+      /aim: "loud"/.test(refusals[2]) && /target-psnr/.test(refusals[3]),
+      `the cached model is taken back; refused: ${refusals.slice(1).map((r) => `"${r}"`).join(', ')}`);
+    await page.uncheck('#aim');
+    await page.selectOption('#size', '512');
+    await page.evaluate(() => window.volslice.idle());
+  }
 
   // Another phantom through the page's own selects, against the command line.
   await page.selectOption('#phantom-size', '32');
