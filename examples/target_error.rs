@@ -15,7 +15,8 @@
 //! Scenes: the CT phantom under its own (translucent) transfer function and under a narrow
 //! band, the Marschner-Lobb phantom, the label-map phantom as a label map, and (when
 //! `../shared/data` has it) the MRI head under its preset and a narrow band; views orthographic
-//! 30/20 and perspective 90/0; targets 1e-2, 3e-3, 1e-3 and 3e-4. Prints one row per case and
+//! 30/20 and perspective 90/0; and the anisotropic brain (`aniso_vox.nii.gz`, 4 x 4 x 5 mm)
+//! under its preset at oblique views (35/25, orthographic and perspective); targets 1e-2, 3e-3, 1e-3 and 3e-4. Prints one row per case and
 //! the totals; times are wall medians of 3 frames after a warm-up on this machine's adapter.
 //! The cost model is calibrated (or read from the cache) first, and its cost printed.
 
@@ -118,11 +119,30 @@ fn main() -> anyhow::Result<()> {
     } else {
         println!("(../shared/data has no MRI head: left out)");
     }
+    // The oriented anisotropic brain (4 x 4 x 5 mm), at oblique views (below).
+    let aniso =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/aniso_vox.nii.gz");
+    if aniso.exists() {
+        let v = std::sync::Arc::new(volslice::io::read_volume(&aniso)?);
+        let tf = volslice::scene::transfer::presets::for_volume(&v);
+        scenes.push(("aniso brain".into(), Scene::new(v, tf)));
+    } else {
+        println!("(../shared/data has no aniso_vox.nii.gz: left out)");
+    }
     let cameras = [
         ("ortho 30/20", Camera::orbit(30.0, 20.0)),
         (
             "persp 90/0",
             Camera::orbit(90.0, 0.0).with_perspective(40.0),
+        ),
+    ];
+    // The anisotropic volume at an oblique view, neither along an axis nor a diagonal, where
+    // its 5 mm axis is crossed at a slant.
+    let oblique = [
+        ("ortho 35/25", Camera::orbit(35.0, 25.0)),
+        (
+            "persp 35/25",
+            Camera::orbit(35.0, 25.0).with_perspective(40.0),
         ),
     ];
     let targets = [1e-2, 3e-3, 1e-3, 3e-4];
@@ -149,7 +169,12 @@ fn main() -> anyhow::Result<()> {
     }
     for (label, scene) in &scenes {
         let voxel = scene.volume().min_spacing();
-        for (view, cam) in &cameras {
+        let views = if label.starts_with("aniso") {
+            &oblique
+        } else {
+            &cameras
+        };
+        for (view, cam) in views {
             let scene = scene.clone().with_camera(*cam);
             let t0 = Instant::now();
             // The truth for the finest step compared (the chooser's smallest probe step, finer
