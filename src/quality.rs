@@ -571,9 +571,14 @@ impl CostModel {
 
     /// Whether every method and classification has a line.
     fn complete(&self) -> bool {
-        METHODS
+        METHODS.iter().all(|&m| self.covers(m))
+    }
+
+    /// Whether `method` has a line under every classification.
+    pub fn covers(&self, method: Method) -> bool {
+        CLASSIFICATIONS
             .iter()
-            .all(|m| CLASSIFICATIONS.iter().all(|&c| self.line(*m, c).is_some()))
+            .all(|&c| self.line(method, c).is_some())
     }
 
     /// Calibrates on `ctx`: the [`Calibration`] of every method at 128^2 and 256^2
@@ -730,25 +735,23 @@ impl Calibration {
     /// The lines fitted to the recorded points, one per method and classification that has
     /// any.
     pub fn lines(&self) -> Vec<CostLine> {
-        let mut lines = Vec::new();
+        let mut keys = Vec::new();
         for p in &self.points {
-            let key = (p.method, p.classification);
-            if lines.iter().any(|l: &CostLine| {
-                (l.method.as_str(), l.classification.as_str()) == (key.0.name(), key.1.name())
-            }) {
-                continue;
-            }
-            let rows: Vec<(Work, f64)> = self
-                .rows
-                .iter()
-                .filter(|(q, _, _)| (q.method, q.classification) == key)
-                .map(|&(_, w, t)| (w, t))
-                .collect();
-            if !rows.is_empty() {
-                lines.push(fit(key.0, key.1, &rows));
+            if !keys.contains(&(p.method, p.classification)) {
+                keys.push((p.method, p.classification));
             }
         }
-        lines
+        keys.into_iter()
+            .filter_map(|key| {
+                let rows: Vec<(Work, f64)> = self
+                    .rows
+                    .iter()
+                    .filter(|(q, _, _)| (q.method, q.classification) == key)
+                    .map(|&(_, w, t)| (w, t))
+                    .collect();
+                (!rows.is_empty()).then(|| fit(key.0, key.1, &rows))
+            })
+            .collect()
     }
 
     /// The model of `ctx` from the recorded points.

@@ -19,7 +19,7 @@ use volslice::measure::draw::{heat, to_srgb8};
 use volslice::measure::estimate::estimate_error_async;
 use volslice::measure::metrics::{self, Metrics};
 use volslice::methods::{AllOptions, MethodConfig};
-use volslice::quality::{self, Calibration, Choice, CostModel, Quality, Search, CLASSIFICATIONS};
+use volslice::quality::{self, Calibration, Choice, CostModel, Quality, Search};
 use volslice::scene::clip::ClipPlane;
 use volslice::scene::labels::{auto_table, label_counts, LabelTable, VolumeKind, MAX_LABEL_SPAN};
 use volslice::scene::optics::Termination;
@@ -281,10 +281,11 @@ impl State {
     /// the lines were there).
     async fn ensure_model(&mut self, method: Method) -> Result<f64, JsError> {
         let key = CostModel::key_of(&self.ctx);
-        let has = |m: &CostModel| {
-            m.key == key && CLASSIFICATIONS.iter().all(|&c| m.line(method, c).is_some())
-        };
-        if self.model.as_ref().is_some_and(has) {
+        if self
+            .model
+            .as_ref()
+            .is_some_and(|m| m.key == key && m.covers(method))
+        {
             return Ok(0.0);
         }
         let mut cal = Calibration::new(&[method], &WEB_CALIBRATION_SIDES).map_err(js_err)?;
